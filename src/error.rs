@@ -1,0 +1,49 @@
+//! The library's error type.
+
+use thiserror::Error;
+
+/// Everything the library can refuse or fail at.
+#[derive(Debug, Error)]
+pub enum Error {
+    /// A scenario value outside its allowed range.
+    #[error("invalid scenario value `{key}` = {value}: allowed {allowed}")]
+    Invalid {
+        /// Dotted scenario key.
+        key: String,
+        /// The offending value as written.
+        value: String,
+        /// The allowed range or set.
+        allowed: String,
+    },
+    /// A scenario file that is not valid TOML or does not match the schema.
+    #[error("{origin}: {message}")]
+    Parse {
+        /// File name or preset name.
+        origin: String,
+        /// One-line description naming the key and line.
+        message: String,
+    },
+    /// An unknown preset name.
+    #[error("unknown scenario `{0}`: not a preset (see `torsim scenarios`) and not a readable file")]
+    UnknownScenario(String),
+    /// A numerical failure (e.g. an eigen-solve that did not converge).
+    #[error("numerical failure: {0}")]
+    Numerical(String),
+    /// File input/output.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The cause.
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+/// Library result.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// Shorthand for an [`Error::Invalid`].
+pub fn invalid(key: &str, value: impl std::fmt::Display, allowed: &str) -> Error {
+    Error::Invalid { key: key.to_string(), value: value.to_string(), allowed: allowed.to_string() }
+}

@@ -1,0 +1,464 @@
+//! Newmark average acceleration (`gamma = 1/2`, `beta = 1/4`) with Newton on the full residual.
+//!
+//! # Coordinates
+//!
+//! SPEC.md section 4 forbids carrying large absolute angles (they would ruin an `f32` run), so
+//! the generalised coordinates are the motor angle *increment* and the element twists:
+//!
+//! ```text
+//! q = [phi1, Delta, psi_m, psi_c]      Delta = phi1 - phi2, psi_m = phi1 - alpha_m,
+//!                                       psi_c = phi2 - alpha_c                       [rad]
+//! node accelerations  a1 = q1'', a2 = q1'' - q2'', a_m = q1'' - q3'', a_c = q1'' - q2'' - q4''
+//! ```
+//!
+//! `phi1` itself is never stored: only its increment over a step enters the excitation phase,
+//! which is carried wrapped to [-pi, pi):
+//!
+//! ```text
+//! theta_{n+1} = wrap(theta_n + p (w_syn dt - dphi1))          [rad]
+//! ```
+//!
+//! # Equations (node form, SPEC.md section 1)
+//!
+//! ```text
+//! J1  a1  = T_m - T_c - T_am          T_c  = T_s(Delta) + C_eq(Delta, w1) Delta'
+//! J2  a2  = T_c - T_L - T_ac          T_am = K_a,m psi_m + C_a,m psi_m'
+//! Jam a_m = T_am                      T_ac = K_a,c psi_c + C_a,c psi_c'
+//! Jac a_c = T_ac
+//! T_m = A(n1) + O(n1) sin(theta),  T_L = L(n2) tanh(w2 / 0.1 rad/s)          [N m]
+//! ```
+//!
+//! # Step
+//!
+//! With `b = beta dt^2`, `g = gamma dt`, the unknown is `x = q''_{n+1}`:
+//!
+//! ```text
+//! q_{n+1} = q_n + dt q'_n + (1/2 - beta) dt^2 q''_n + b x
+//! q'_{n+1} = q'_n + (1 - gamma) dt q''_n + g x
+//! ```
+//!
+//! Newton solves `R(x) = 0` with the exact Jacobian (motor torque slope in speed and phase,
+//! load slope, the coupling's tangent stiffness, and the dependence of the rubber damping on
+//! the motor speed and on the rubber's tangent stiffness). It stops when the update is below
+//! `tol (|x|_inf + T_r/(J1+J2))`; the iteration count is bounded and reported. A step that does
+//! not converge, or a non-finite state, ends the run with a [`Status`], never a panic.
+
+use crate::model::coupling::series_solve;
+use crate::model::curves::horner;
+use crate::model::params::{SolverParams, LOAD_TANH_SPEED};
+use crate::model::Real;
+
+/// How a run ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Status {
+    /// Integrated to pull-in or to `t_end`.
+    Ok,
+    /// A step's Newton iteration hit its bound without converging.
+    NewtonNotConverged,
+    /// The state became non-finite.
+    NonFinite,
+}
+
+impl Status {
+    /// The status string used in JSON and Parquet.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Status::Ok => "ok",
+            Status::NewtonNotConverged => "newton_not_converged",
+            Status::NonFinite => "non_finite",
+        }
+    }
+}
+
+/// What an observer sees after each step (and once for the initial state, `step = 0`).
+#[derive(Clone, Copy, Debug)]
+pub struct StepState<F> {
+    /// Step index (0 = initial state).
+    pub step: u64,
+    /// Time [s].
+    pub t: F,
+    /// Node speeds `[w1, w2, w_ring_m, w_ring_c]` [rad/s].
+    pub w: [F; 4],
+    /// Node angle increments over the last step [rad] (zero at step 0).
+    pub dphi: [F; 4],
+    /// Coupling twist `Delta` [rad].
+    pub delta: F,
+    /// Twist rate `Delta'` [rad/s].
+    pub delta_rate: F,
+    /// Ring deflections `[psi_m, psi_c]` [rad].
+    pub psi: [F; 2],
+    /// Ring deflection rates [rad/s].
+    pub psi_rate: [F; 2],
+    /// Rubber share of the twist [rad].
+    pub rubber_deflection: F,
+    /// Elastic coupling torque `T_s` [N m].
+    pub elastic_torque: F,
+    /// Total coupling torque `T_c = T_s + C_eq Delta'` [N m].
+    pub coupling_torque: F,
+    /// Coupling damping `C_eq` [N m s/rad].
+    pub coupling_damping: F,
+    /// Ring link torques `[T_am, T_ac]` [N m].
+    pub ring_torque: [F; 2],
+    /// Motor torque `T_m` [N m].
+    pub motor_torque: F,
+    /// Load torque `T_L` [N m] (acts as `-T_L` on the compressor).
+    pub load_torque: F,
+    /// Excitation frequency `w_exc = 2 w_l (1 - w1/w_syn)` [rad/s].
+    pub w_exc: F,
+    /// Excitation phase, wrapped to [-pi, pi) [rad].
+    pub theta: F,
+}
+
+/// A per-step consumer (metrics, traces, test recorders).
+pub trait Observer<F: Real> {
+    /// Called for the initial state and after every accepted step.
+    fn observe(&mut self, s: &StepState<F>);
+}
+
+impl<F: Real, A: Observer<F>, B: Observer<F>> Observer<F> for (A, B) {
+    fn observe(&mut self, s: &StepState<F>) {
+        self.0.observe(s);
+        self.1.observe(s);
+    }
+}
+
+/// Summary of one integration.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RunInfo<F> {
+    /// How it ended.
+    pub status: Status,
+    /// Accepted steps.
+    pub steps: u64,
+    /// Largest Newton iteration count of any step.
+    pub newton_iters_max: u32,
+    /// Total Newton iterations.
+    pub newton_iters_total: u64,
+    /// Pull-in time, interpolated within the step [s].
+    pub t_pullin: Option<F>,
+    /// Time of the last accepted step [s].
+    pub t_last: F,
+}
+
+/// Forces and their derivatives at one Newton iterate.
+struct Eval<F> {
+    r: [F; 4],
+    jac: [[F; 4]; 4],
+    d: F,
+    t_s: F,
+    t_c: F,
+    c_eq: F,
+    t_ring: [F; 2],
+    t_m: F,
+    t_l: F,
+    w_exc: F,
+    theta: F,
+}
+
+#[inline(always)]
+fn clip_pu<F: Real>(n: F) -> (F, F) {
+    let hi = F::c(1.1);
+    if n < F::zero() {
+        (F::zero(), F::zero())
+    } else if n > hi {
+        (hi, F::zero())
+    } else {
+        (n, F::one())
+    }
+}
+
+/// `tanh`, returning exactly +-1 where `f64`'s tanh already rounds to it.
+#[inline(always)]
+fn tanh_sat<F: Real>(x: F) -> F {
+    if x.abs() > F::c(20.0) {
+        x.signum()
+    } else {
+        x.tanh()
+    }
+}
+
+/// Evaluates residual and Jacobian at `q`, `v` (generalised), `x` (generalised accelerations)
+/// with the phase `theta` already advanced to this iterate.
+#[inline(always)]
+fn evaluate<F: Real>(
+    p: &SolverParams<F>,
+    q: &[F; 4],
+    v: &[F; 4],
+    x: &[F; 4],
+    theta: F,
+    d_guess: F,
+    b: F,
+    g: F,
+) -> Eval<F> {
+    let one = F::one();
+    let zero = F::zero();
+    let inv_wsyn = one / p.w_syn;
+    // Motor torque.
+    let w1 = v[0];
+    let (n1, in1) = clip_pu(w1 * inv_wsyn);
+    let (a_avg, da_avg) = horner(&p.torque_avg, n1);
+    let (a_osc, da_osc) = horner(&p.torque_osc, n1);
+    let (s_th, c_th) = theta.sin_cos();
+    let t_m = a_avg + a_osc * s_th;
+    let tm_w = (da_avg + da_osc * s_th) * inv_wsyn * in1;
+    let tm_th = a_osc * c_th;
+    // Load torque on the compressor.
+    let w2 = v[0] - v[1];
+    let (n2, in2) = clip_pu(w2 * inv_wsyn);
+    let (l, dl) = horner(&p.torque_load, n2);
+    let ts = F::c(1.0 / LOAD_TANH_SPEED);
+    let th = tanh_sat(w2 * ts);
+    let t_l = l * th;
+    let tl_w = dl * inv_wsyn * in2 * th + l * (one - th * th) * ts;
+    // Coupling: elastic part.
+    let delta = q[1];
+    let (d, t_s, k_s, k_r, dk_r_ddelta) = if p.rubber_polynomial {
+        let (d, t_r, k_r, dk_r) = series_solve(&p.rubber_poly, p.gear_stiffness, delta, d_guess);
+        let kg = p.gear_stiffness;
+        let dd = kg / (kg + k_r);
+        (d, t_r, k_r * dd, k_r, dk_r * dd)
+    } else {
+        let kg = p.gear_stiffness;
+        let kr = p.rubber_stiffness;
+        let k_eq = kg * kr / (kg + kr);
+        (delta * kg / (kg + kr), k_eq * delta, k_eq, kr, zero)
+    };
+    // Coupling: rubber damping C_R = k_R / (M w_d), in series with the gear damper.
+    let w_exc = p.two_w_line * (one - w1 * inv_wsyn);
+    let (w_d, dwd_dw1) = if w_exc.abs() > p.damping_floor_rad_s {
+        (w_exc.abs(), -w_exc.signum() * p.two_w_line * inv_wsyn)
+    } else {
+        (p.damping_floor_rad_s, zero)
+    };
+    let c_r = k_r * p.inv_magnifier / w_d;
+    let c_eq = if p.gear_damping_inv > zero { one / (one / c_r + p.gear_damping_inv) } else { c_r };
+    let dceq_dcr = if c_r > zero { (c_eq / c_r) * (c_eq / c_r) } else { one };
+    let dceq_ddelta = dceq_dcr * dk_r_ddelta * p.inv_magnifier / w_d;
+    let dceq_dw1 = dceq_dcr * (-c_r / w_d) * dwd_dw1;
+    let rate = v[1];
+    let t_c = t_s + c_eq * rate;
+    let dtc_dx1 = (k_s + dceq_ddelta * rate) * b + c_eq * g;
+    let dtc_dx0 = dceq_dw1 * rate * g;
+    // Rings.
+    let t_am = p.ring_stiffness[0] * q[2] + p.ring_damping[0] * v[2];
+    let t_ac = p.ring_stiffness[1] * q[3] + p.ring_damping[1] * v[3];
+    let ka = p.ring_stiffness[0] * b + p.ring_damping[0] * g;
+    let kc = p.ring_stiffness[1] * b + p.ring_damping[1] * g;
+    let dtm_dx0 = tm_w * g - tm_th * p.poles * b;
+    let [j1, j2, jm, jc] = p.inertia;
+    let a1 = x[0];
+    let a2 = x[0] - x[1];
+    let mut r = [
+        j1 * a1 - t_m + t_c + t_am,
+        j2 * a2 - t_c + t_l + t_ac,
+        zero,
+        zero,
+    ];
+    let mut jac = [
+        [j1 - dtm_dx0 + dtc_dx0, dtc_dx1, ka, zero],
+        [j2 - dtc_dx0 + tl_w * g, -j2 - dtc_dx1 - tl_w * g, zero, kc],
+        [zero, zero, one, zero],
+        [zero, zero, zero, one],
+    ];
+    if p.ring_on[0] {
+        r[2] = jm * (x[0] - x[2]) - t_am;
+        jac[2] = [jm, zero, -jm - ka, zero];
+    } else {
+        r[2] = x[2];
+    }
+    if p.ring_on[1] {
+        r[3] = jc * (x[0] - x[1] - x[3]) - t_ac;
+        jac[3] = [jc, -jc, zero, -jc - kc];
+    } else {
+        r[3] = x[3];
+    }
+    Eval { r, jac, d, t_s, t_c, c_eq, t_ring: [t_am, t_ac], t_m, t_l, w_exc, theta }
+}
+
+/// Solves the 4x4 system `a y = r` by Gaussian elimination without pivoting.
+///
+/// The Newton matrix is dominated by the inertia terms (`J` against `K beta dt^2`, a factor of
+/// several thousand for the paper's train), so the diagonal pivots never vanish.
+#[inline(always)]
+fn solve4<F: Real>(mut a: [[F; 4]; 4], mut r: [F; 4]) -> [F; 4] {
+    for k in 0..4 {
+        let inv = F::one() / a[k][k];
+        for i in (k + 1)..4 {
+            let f = a[i][k] * inv;
+            if f != F::zero() {
+                for j in (k + 1)..4 {
+                    a[i][j] = a[i][j] - f * a[k][j];
+                }
+                r[i] = r[i] - f * r[k];
+            }
+        }
+    }
+    let mut y = [F::zero(); 4];
+    for k in (0..4).rev() {
+        let mut s = r[k];
+        for j in (k + 1)..4 {
+            s = s - a[k][j] * y[j];
+        }
+        y[k] = s / a[k][k];
+    }
+    y
+}
+
+#[inline(always)]
+fn wrap_phase<F: Real>(th: F) -> F {
+    let pi = F::c(std::f64::consts::PI);
+    let two_pi = pi + pi;
+    let mut t = th;
+    while t >= pi {
+        t = t - two_pi;
+    }
+    while t < -pi {
+        t = t + two_pi;
+    }
+    t
+}
+
+/// Integrates one start-up from rest to pull-in or `t_end`, streaming every step to `obs`.
+///
+/// ```
+/// use torsim::{scenario::Scenario, solver::integrate, model::SolverParams};
+/// let train = Scenario::preset("paper-fig08").unwrap().resolve().unwrap();
+/// let p = SolverParams::<f64>::from_train(&train);
+/// let mut steps = 0u64;
+/// struct Count<'a>(&'a mut u64);
+/// impl torsim::solver::Observer<f64> for Count<'_> {
+///     fn observe(&mut self, _s: &torsim::solver::StepState<f64>) { *self.0 += 1; }
+/// }
+/// let info = integrate(&p, &mut Count(&mut steps));
+/// assert!(info.t_pullin.is_some());
+/// assert_eq!(steps, info.steps + 1);
+/// ```
+pub fn integrate<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> RunInfo<F> {
+    let zero = F::zero();
+    let half = F::c(0.5);
+    let beta = F::c(0.25);
+    let gamma = half;
+    let dt = p.dt;
+    let b = beta * dt * dt;
+    let g = gamma * dt;
+    let a_ref = p.rated_torque / (p.inertia[0] + p.inertia[1]);
+
+    let mut q = [zero; 4];
+    let mut v = [zero; 4];
+    let mut theta = zero;
+    let mut d_prev = zero;
+    // Initial accelerations: the residual is linear in x at rest (b = g = 0).
+    let e0 = evaluate(p, &q, &v, &[zero; 4], theta, zero, zero, zero);
+    let mut a = solve4(e0.jac, e0.r.map(|r| -r));
+    let state = |step: u64, t: F, q: &[F; 4], v: &[F; 4], dq: &[F; 4], e: &Eval<F>| StepState {
+        step,
+        t,
+        w: [v[0], v[0] - v[1], v[0] - v[2], v[0] - v[1] - v[3]],
+        dphi: [dq[0], dq[0] - dq[1], dq[0] - dq[2], dq[0] - dq[1] - dq[3]],
+        delta: q[1],
+        delta_rate: v[1],
+        psi: [q[2], q[3]],
+        psi_rate: [v[2], v[3]],
+        rubber_deflection: e.d,
+        elastic_torque: e.t_s,
+        coupling_torque: e.t_c,
+        coupling_damping: e.c_eq,
+        ring_torque: e.t_ring,
+        motor_torque: e.t_m,
+        load_torque: e.t_l,
+        w_exc: e.w_exc,
+        theta: e.theta,
+    };
+    obs.observe(&state(0, zero, &q, &v, &[zero; 4], &e0));
+
+    let mut info = RunInfo {
+        status: Status::Ok,
+        steps: 0,
+        newton_iters_max: 0,
+        newton_iters_total: 0,
+        t_pullin: None,
+        t_last: zero,
+    };
+    let n_max = (p.t_end / dt).round().to_u64().unwrap_or(0);
+    let tol = p.newton_tol;
+    for step in 1..=n_max {
+        // Predictors.
+        let mut q_pred = [zero; 4];
+        let mut v_pred = [zero; 4];
+        for i in 0..4 {
+            q_pred[i] = dt * v[i] + (half - beta) * dt * dt * a[i];
+            if i > 0 {
+                q_pred[i] = q_pred[i] + q[i];
+            }
+            v_pred[i] = v[i] + (F::one() - gamma) * dt * a[i];
+        }
+        // Phase advance without the unknown part: p (w_syn dt - dphi1_pred).
+        let dth_pred = p.poles * ((p.w_syn - v[0]) * dt - (half - beta) * dt * dt * a[0]);
+        let mut x = a;
+        let mut converged = false;
+        let mut iters = 0u32;
+        let mut last: Option<Eval<F>> = None;
+        while iters < p.newton_max_iter {
+            iters += 1;
+            let mut qi = [zero; 4];
+            let mut vi = [zero; 4];
+            for i in 0..4 {
+                qi[i] = q_pred[i] + b * x[i];
+                vi[i] = v_pred[i] + g * x[i];
+            }
+            let th = theta + dth_pred - p.poles * b * x[0];
+            let e = evaluate(p, &qi, &vi, &x, th, d_prev, b, g);
+            let dx = solve4(e.jac, e.r);
+            let mut dmax = zero;
+            let mut xmax = zero;
+            for i in 0..4 {
+                x[i] = x[i] - dx[i];
+                dmax = dmax.max(dx[i].abs());
+                xmax = xmax.max(x[i].abs());
+            }
+            d_prev = e.d;
+            last = Some(e);
+            if !(dmax.is_finite() && xmax.is_finite()) {
+                break;
+            }
+            if dmax <= tol * (xmax + a_ref) {
+                converged = true;
+                break;
+            }
+        }
+        info.newton_iters_max = info.newton_iters_max.max(iters);
+        info.newton_iters_total += iters as u64;
+        let Some(e) = last else {
+            info.status = Status::NewtonNotConverged;
+            break;
+        };
+        let mut dq = [zero; 4];
+        let w1_old = v[0];
+        for i in 0..4 {
+            dq[i] = q_pred[i] + b * x[i] - if i > 0 { q[i] } else { zero };
+            q[i] = if i > 0 { q[i] + dq[i] } else { zero };
+            v[i] = v_pred[i] + g * x[i];
+        }
+        a = x;
+        theta = wrap_phase(theta + dth_pred - p.poles * b * x[0]);
+        let finite = q.iter().chain(v.iter()).all(|z| z.is_finite()) && theta.is_finite();
+        if !finite {
+            info.status = Status::NonFinite;
+            break;
+        }
+        if !converged {
+            info.status = Status::NewtonNotConverged;
+            break;
+        }
+        let t = F::from_u64(step).unwrap_or(zero) * dt;
+        info.steps = step;
+        info.t_last = t;
+        obs.observe(&state(step, t, &q, &v, &dq, &e));
+        if v[0] >= p.w_pullin {
+            let frac = (p.w_pullin - w1_old) / (v[0] - w1_old);
+            info.t_pullin = Some(t - dt + frac * dt);
+            break;
+        }
+    }
+    info
+}
