@@ -276,7 +276,7 @@ impl Default for SimulationSpec {
             dt_s: 5e-4,
             t_end_s: 16.0,
             pullin_speed_pu: 0.99,
-            newton_tolerance: 1e-10,
+            newton_tolerance: 1e-7,
             newton_max_iterations: 25,
         }
     }

@@ -108,25 +108,29 @@ pub fn rubber_poly_torque<F: Real>(poly: &[F; 9], d: F) -> (F, F, F) {
 }
 
 /// The series solve: the rubber share `d` of a total coupling twist `delta` [rad], from a
-/// starting guess `d0` (the previous step's share is a good one).
+/// starting guess `d0` (the previous iterate's share is a good one).
 ///
 /// Newton on `g(d) = d + T_R(d)/K_G - delta`; `g' = 1 + k_R/K_G` stays close to one because the
-/// gear is two orders stiffer than the rubber, so it converges in two to four iterations.
+/// gear is two orders stiffer than the rubber. Once an update is below `sqrt(eps) |d|` the
+/// remaining error is of order `eps |d|`, so the torque is carried to the new `d` by its
+/// tangent instead of a further evaluation (the error of that is of the same order).
 /// Returns `(d, T_R(d), k_R(d), dk_R/dd)`.
 #[inline(always)]
 pub fn series_solve<F: Real>(poly: &[F; 9], k_gear: F, delta: F, d0: F) -> (F, F, F, F) {
-    let tol = F::epsilon() * F::c(4.0);
+    let small = F::epsilon().sqrt();
+    let tiny = F::c(1e-15);
     let mut d = d0;
-    let mut out = rubber_poly_torque(poly, d);
-    for _ in 0..12 {
-        let (t, k, _) = out;
+    let (mut t, mut k, mut dk) = rubber_poly_torque(poly, d);
+    for _ in 0..16 {
         let g = d + t / k_gear - delta;
         let dd = g / (F::one() + k / k_gear);
         d = d - dd;
-        out = rubber_poly_torque(poly, d);
-        if dd.abs() <= tol * (d.abs() + F::c(1e-12)) {
+        if dd.abs() <= small * d.abs() + tiny {
+            t = t - k * dd;
+            k = k - dk * dd;
             break;
         }
+        (t, k, dk) = rubber_poly_torque(poly, d);
     }
-    (d, out.0, out.1, out.2)
+    (d, t, k, dk)
 }

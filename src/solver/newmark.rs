@@ -140,10 +140,62 @@ pub struct RunInfo<F> {
     pub t_last: F,
 }
 
-/// Forces and their derivatives at one Newton iterate.
+/// Per-run constants of the Newton iteration (hoisted out of the step loop).
+struct Consts<F> {
+    inv_wsyn: F,
+    b: F,
+    g: F,
+    inv_tanh_speed: F,
+    /// Linear rubber: series stiffness and the rubber's share of the twist.
+    k_eq: F,
+    rubber_share: F,
+    /// Ring link stiffness in the Newton matrix, `K_a b + C_a g`.
+    ring_k: [F; 2],
+    /// Ring condensation factors `k/(J+k)` and `k J/(J+k)` (zero for an absent ring).
+    ring_kf: [F; 2],
+    ring_kjf: [F; 2],
+    /// `1/(J+k)` and `J/(J+k)` to recover the ring update.
+    ring_f: [F; 2],
+    ring_jf: [F; 2],
+}
+
+impl<F: Real> Consts<F> {
+    fn new(p: &SolverParams<F>, b: F, g: F) -> Self {
+        let zero = F::zero();
+        let kg = p.gear_stiffness;
+        let kr = p.rubber_stiffness;
+        let mut c = Consts {
+            inv_wsyn: F::one() / p.w_syn,
+            b,
+            g,
+            inv_tanh_speed: F::c(1.0 / LOAD_TANH_SPEED),
+            k_eq: if p.rubber_polynomial { zero } else { kg * kr / (kg + kr) },
+            rubber_share: if p.rubber_polynomial { zero } else { kg / (kg + kr) },
+            ring_k: [zero; 2],
+            ring_kf: [zero; 2],
+            ring_kjf: [zero; 2],
+            ring_f: [zero; 2],
+            ring_jf: [zero; 2],
+        };
+        for i in 0..2 {
+            if p.ring_on[i] {
+                let j = p.inertia[2 + i];
+                let k = p.ring_stiffness[i] * b + p.ring_damping[i] * g;
+                let f = F::one() / (j + k);
+                c.ring_k[i] = k;
+                c.ring_f[i] = f;
+                c.ring_jf[i] = j * f;
+                c.ring_kf[i] = k * f;
+                c.ring_kjf[i] = k * j * f;
+            }
+        }
+        c
+    }
+}
+
+/// Forces at one Newton iterate, and the Newton update that cancels its residual.
 struct Eval<F> {
-    r: [F; 4],
-    jac: [[F; 4]; 4],
+    dx: [F; 4],
     d: F,
     t_s: F,
     t_c: F,
@@ -152,7 +204,6 @@ struct Eval<F> {
     t_m: F,
     t_l: F,
     w_exc: F,
-    theta: F,
 }
 
 #[inline(always)]
@@ -177,39 +228,40 @@ fn tanh_sat<F: Real>(x: F) -> F {
     }
 }
 
-/// Evaluates residual and Jacobian at `q`, `v` (generalised), `x` (generalised accelerations)
-/// with the phase `theta` already advanced to this iterate.
+/// Residual at `q`, `v` (generalised), `x` (generalised accelerations), with the excitation
+/// phase given by its sine and cosine, and the Newton update `J^-1 R`.
+///
+/// The Newton matrix has the fixed structure of the train: the ring rows couple only to their
+/// host, so the two ring unknowns are condensed onto the motor/twist pair and a 2x2 system
+/// remains (exact elimination, no approximation).
 #[inline(always)]
 fn evaluate<F: Real>(
     p: &SolverParams<F>,
+    k: &Consts<F>,
     q: &[F; 4],
     v: &[F; 4],
     x: &[F; 4],
-    theta: F,
+    (s_th, c_th): (F, F),
     d_guess: F,
-    b: F,
-    g: F,
 ) -> Eval<F> {
     let one = F::one();
     let zero = F::zero();
-    let inv_wsyn = one / p.w_syn;
+    let (b, g) = (k.b, k.g);
     // Motor torque.
     let w1 = v[0];
-    let (n1, in1) = clip_pu(w1 * inv_wsyn);
+    let (n1, in1) = clip_pu(w1 * k.inv_wsyn);
     let (a_avg, da_avg) = horner(&p.torque_avg, n1);
     let (a_osc, da_osc) = horner(&p.torque_osc, n1);
-    let (s_th, c_th) = theta.sin_cos();
     let t_m = a_avg + a_osc * s_th;
-    let tm_w = (da_avg + da_osc * s_th) * inv_wsyn * in1;
+    let tm_w = (da_avg + da_osc * s_th) * k.inv_wsyn * in1;
     let tm_th = a_osc * c_th;
     // Load torque on the compressor.
     let w2 = v[0] - v[1];
-    let (n2, in2) = clip_pu(w2 * inv_wsyn);
+    let (n2, in2) = clip_pu(w2 * k.inv_wsyn);
     let (l, dl) = horner(&p.torque_load, n2);
-    let ts = F::c(1.0 / LOAD_TANH_SPEED);
-    let th = tanh_sat(w2 * ts);
+    let th = tanh_sat(w2 * k.inv_tanh_speed);
     let t_l = l * th;
-    let tl_w = dl * inv_wsyn * in2 * th + l * (one - th * th) * ts;
+    let tl_w = dl * k.inv_wsyn * in2 * th + l * (one - th * th) * k.inv_tanh_speed;
     // Coupling: elastic part.
     let delta = q[1];
     let (d, t_s, k_s, k_r, dk_r_ddelta) = if p.rubber_polynomial {
@@ -218,23 +270,25 @@ fn evaluate<F: Real>(
         let dd = kg / (kg + k_r);
         (d, t_r, k_r * dd, k_r, dk_r * dd)
     } else {
-        let kg = p.gear_stiffness;
-        let kr = p.rubber_stiffness;
-        let k_eq = kg * kr / (kg + kr);
-        (delta * kg / (kg + kr), k_eq * delta, k_eq, kr, zero)
+        (delta * k.rubber_share, k.k_eq * delta, k.k_eq, p.rubber_stiffness, zero)
     };
     // Coupling: rubber damping C_R = k_R / (M w_d), in series with the gear damper.
-    let w_exc = p.two_w_line * (one - w1 * inv_wsyn);
+    let w_exc = p.two_w_line * (one - w1 * k.inv_wsyn);
     let (w_d, dwd_dw1) = if w_exc.abs() > p.damping_floor_rad_s {
-        (w_exc.abs(), -w_exc.signum() * p.two_w_line * inv_wsyn)
+        (w_exc.abs(), -w_exc.signum() * p.two_w_line * k.inv_wsyn)
     } else {
         (p.damping_floor_rad_s, zero)
     };
-    let c_r = k_r * p.inv_magnifier / w_d;
-    let c_eq = if p.gear_damping_inv > zero { one / (one / c_r + p.gear_damping_inv) } else { c_r };
-    let dceq_dcr = if c_r > zero { (c_eq / c_r) * (c_eq / c_r) } else { one };
-    let dceq_ddelta = dceq_dcr * dk_r_ddelta * p.inv_magnifier / w_d;
-    let dceq_dw1 = dceq_dcr * (-c_r / w_d) * dwd_dw1;
+    let inv_wd = one / w_d;
+    let c_r = k_r * p.inv_magnifier * inv_wd;
+    let (c_eq, dceq_dcr) = if p.gear_damping_inv > zero {
+        let c_eq = one / (one / c_r + p.gear_damping_inv);
+        (c_eq, (c_eq / c_r) * (c_eq / c_r))
+    } else {
+        (c_r, one)
+    };
+    let dceq_ddelta = dceq_dcr * dk_r_ddelta * p.inv_magnifier * inv_wd;
+    let dceq_dw1 = -dceq_dcr * c_r * inv_wd * dwd_dw1;
     let rate = v[1];
     let t_c = t_s + c_eq * rate;
     let dtc_dx1 = (k_s + dceq_ddelta * rate) * b + c_eq * g;
@@ -242,66 +296,39 @@ fn evaluate<F: Real>(
     // Rings.
     let t_am = p.ring_stiffness[0] * q[2] + p.ring_damping[0] * v[2];
     let t_ac = p.ring_stiffness[1] * q[3] + p.ring_damping[1] * v[3];
-    let ka = p.ring_stiffness[0] * b + p.ring_damping[0] * g;
-    let kc = p.ring_stiffness[1] * b + p.ring_damping[1] * g;
     let dtm_dx0 = tm_w * g - tm_th * p.poles * b;
     let [j1, j2, jm, jc] = p.inertia;
-    let a1 = x[0];
-    let a2 = x[0] - x[1];
-    let mut r = [
-        j1 * a1 - t_m + t_c + t_am,
-        j2 * a2 - t_c + t_l + t_ac,
-        zero,
-        zero,
-    ];
-    let mut jac = [
-        [j1 - dtm_dx0 + dtc_dx0, dtc_dx1, ka, zero],
-        [j2 - dtc_dx0 + tl_w * g, -j2 - dtc_dx1 - tl_w * g, zero, kc],
-        [zero, zero, one, zero],
-        [zero, zero, zero, one],
-    ];
-    if p.ring_on[0] {
-        r[2] = jm * (x[0] - x[2]) - t_am;
-        jac[2] = [jm, zero, -jm - ka, zero];
-    } else {
-        r[2] = x[2];
-    }
-    if p.ring_on[1] {
-        r[3] = jc * (x[0] - x[1] - x[3]) - t_ac;
-        jac[3] = [jc, -jc, zero, -jc - kc];
-    } else {
-        r[3] = x[3];
-    }
-    Eval { r, jac, d, t_s, t_c, c_eq, t_ring: [t_am, t_ac], t_m, t_l, w_exc, theta }
+    let r0 = j1 * x[0] - t_m + t_c + t_am;
+    let r1 = j2 * (x[0] - x[1]) - t_c + t_l + t_ac;
+    let r2 = if p.ring_on[0] { jm * (x[0] - x[2]) - t_am } else { zero };
+    let r3 = if p.ring_on[1] { jc * (x[0] - x[1] - x[3]) - t_ac } else { zero };
+    // Newton matrix rows 0, 1 (rows 2, 3: [jm, 0, -jm-km, 0], [jc, -jc, 0, -jc-kc]).
+    let a00 = j1 - dtm_dx0 + dtc_dx0;
+    let a01 = dtc_dx1;
+    let a10 = j2 - dtc_dx0 + tl_w * g;
+    let a11 = -j2 - dtc_dx1 - tl_w * g;
+    // Condense the rings: d2 = (jm d0 - r2)/(jm+km), d3 = (jc d0 - jc d1 - r3)/(jc+kc).
+    let b00 = a00 + k.ring_kjf[0];
+    let b10 = a10 + k.ring_kjf[1];
+    let b11 = a11 - k.ring_kjf[1];
+    let s0 = r0 + k.ring_kf[0] * r2;
+    let s1 = r1 + k.ring_kf[1] * r3;
+    let inv_det = one / (b00 * b11 - a01 * b10);
+    let d0 = (s0 * b11 - a01 * s1) * inv_det;
+    let d1 = (b00 * s1 - b10 * s0) * inv_det;
+    let d2 = k.ring_jf[0] * d0 - k.ring_f[0] * r2;
+    let d3 = k.ring_jf[1] * (d0 - d1) - k.ring_f[1] * r3;
+    Eval { dx: [d0, d1, d2, d3], d, t_s, t_c, c_eq, t_ring: [t_am, t_ac], t_m, t_l, w_exc }
 }
 
-/// Solves the 4x4 system `a y = r` by Gaussian elimination without pivoting.
-///
-/// The Newton matrix is dominated by the inertia terms (`J` against `K beta dt^2`, a factor of
-/// several thousand for the paper's train), so the diagonal pivots never vanish.
+/// Sine and cosine of `theta + eps` from those of `theta`, for a small Newton correction
+/// `eps` (|eps| < 1e-3 rad: the series below is then exact to rounding).
 #[inline(always)]
-fn solve4<F: Real>(mut a: [[F; 4]; 4], mut r: [F; 4]) -> [F; 4] {
-    for k in 0..4 {
-        let inv = F::one() / a[k][k];
-        for i in (k + 1)..4 {
-            let f = a[i][k] * inv;
-            if f != F::zero() {
-                for j in (k + 1)..4 {
-                    a[i][j] = a[i][j] - f * a[k][j];
-                }
-                r[i] = r[i] - f * r[k];
-            }
-        }
-    }
-    let mut y = [F::zero(); 4];
-    for k in (0..4).rev() {
-        let mut s = r[k];
-        for j in (k + 1)..4 {
-            s = s - a[k][j] * y[j];
-        }
-        y[k] = s / a[k][k];
-    }
-    y
+fn rotate<F: Real>((s, c): (F, F), eps: F) -> (F, F) {
+    let e2 = eps * eps;
+    let ce = F::one() - e2 * F::c(0.5) * (F::one() - e2 * F::c(1.0 / 12.0));
+    let se = eps * (F::one() - e2 * F::c(1.0 / 6.0) * (F::one() - e2 * F::c(0.05)));
+    (s * ce + c * se, c * ce - s * se)
 }
 
 #[inline(always)]
@@ -347,10 +374,14 @@ pub fn integrate<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> R
     let mut v = [zero; 4];
     let mut theta = zero;
     let mut d_prev = zero;
-    // Initial accelerations: the residual is linear in x at rest (b = g = 0).
-    let e0 = evaluate(p, &q, &v, &[zero; 4], theta, zero, zero, zero);
-    let mut a = solve4(e0.jac, e0.r.map(|r| -r));
-    let state = |step: u64, t: F, q: &[F; 4], v: &[F; 4], dq: &[F; 4], e: &Eval<F>| StepState {
+    let mut delta_prev = zero;
+    // Initial accelerations: at rest the residual is linear in x with the bare inertia matrix
+    // (b = g = 0), so one Newton update from x = 0 is exact.
+    let k0 = Consts::new(p, zero, zero);
+    let e0 = evaluate(p, &k0, &q, &v, &[zero; 4], theta.sin_cos(), zero);
+    let mut a = e0.dx.map(|d| -d);
+    let k = Consts::new(p, b, g);
+    let state = |step: u64, t: F, q: &[F; 4], v: &[F; 4], dq: &[F; 4], e: &Eval<F>, e_theta: F| StepState {
         step,
         t,
         w: [v[0], v[0] - v[1], v[0] - v[2], v[0] - v[1] - v[3]],
@@ -367,9 +398,9 @@ pub fn integrate<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> R
         motor_torque: e.t_m,
         load_torque: e.t_l,
         w_exc: e.w_exc,
-        theta: e.theta,
+        theta: e_theta,
     };
-    obs.observe(&state(0, zero, &q, &v, &[zero; 4], &e0));
+    obs.observe(&state(0, zero, &q, &v, &[zero; 4], &e0, theta));
 
     let mut info = RunInfo {
         status: Status::Ok,
@@ -398,6 +429,8 @@ pub fn integrate<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> R
         let mut converged = false;
         let mut iters = 0u32;
         let mut last: Option<Eval<F>> = None;
+        let x0_first = x[0];
+        let sc_first = (theta + dth_pred - p.poles * b * x0_first).sin_cos();
         while iters < p.newton_max_iter {
             iters += 1;
             let mut qi = [zero; 4];
@@ -406,17 +439,23 @@ pub fn integrate<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> R
                 qi[i] = q_pred[i] + b * x[i];
                 vi[i] = v_pred[i] + g * x[i];
             }
-            let th = theta + dth_pred - p.poles * b * x[0];
-            let e = evaluate(p, &qi, &vi, &x, th, d_prev, b, g);
-            let dx = solve4(e.jac, e.r);
+            let eps = -p.poles * b * (x[0] - x0_first);
+            let sc = if eps.abs() < F::c(1e-3) {
+                rotate(sc_first, eps)
+            } else {
+                (theta + dth_pred - p.poles * b * x[0]).sin_cos()
+            };
+            // The rubber takes almost all of a twist change (K_G >> k_R): a good series-solve guess.
+            let e = evaluate(p, &k, &qi, &vi, &x, sc, d_prev + (qi[1] - delta_prev));
             let mut dmax = zero;
             let mut xmax = zero;
             for i in 0..4 {
-                x[i] = x[i] - dx[i];
-                dmax = dmax.max(dx[i].abs());
+                x[i] = x[i] - e.dx[i];
+                dmax = dmax.max(e.dx[i].abs());
                 xmax = xmax.max(x[i].abs());
             }
             d_prev = e.d;
+            delta_prev = qi[1];
             last = Some(e);
             if !(dmax.is_finite() && xmax.is_finite()) {
                 break;
@@ -453,7 +492,7 @@ pub fn integrate<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> R
         let t = F::from_u64(step).unwrap_or(zero) * dt;
         info.steps = step;
         info.t_last = t;
-        obs.observe(&state(step, t, &q, &v, &dq, &e));
+        obs.observe(&state(step, t, &q, &v, &dq, &e, theta));
         if v[0] >= p.w_pullin {
             let frac = (p.w_pullin - w1_old) / (v[0] - w1_old);
             info.t_pullin = Some(t - dt + frac * dt);
