@@ -25,12 +25,13 @@
 //! ```
 #![warn(missing_docs)]
 
-//pub mod analysis;
-//pub mod cli;
+pub mod analysis;
+pub mod bench;
+pub mod cli;
 pub mod error;
-//pub mod io;
+pub mod io;
 pub mod metrics;
 pub mod model;
-//pub mod report;
+pub mod report;
 pub mod scenario;
 pub mod solver;

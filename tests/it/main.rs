@@ -1,1 +1,18 @@
+//! The physics test suite of `torsim`: one integration binary (`cargo test --release --test it`).
+//!
+//! Every test compares the library with a value derived independently of it: a closed form,
+//! a different algorithm written here, or a figure published in the paper / fixed by SPEC.md
+//! (section 6). Each assertion states its tolerance and where it comes from.
+//!
+//! - [`physics`]: SPEC.md section 6 reference values, closed-form 2-DOF modes, absolute versus
+//!   relative (paper eqs. 10, 22) assemblies, Den Hartog's fixed points, the series coupling.
+//! - [`integrator`]: exact solution and convergence order of the Newmark integrator, energy
+//!   balance, batch determinism.
+//! - [`rainflow`]: ASTM E1049-85 rainflow counting and Miner damage.
+//! - [`curves`]: the Table 1 torque curves (paper Fig. 5) and the Table 2 rubber slope.
 
+mod physics;
+mod integrator;
+mod rainflow;
+mod curves;
+// (CLI tests go here: `mod cli;`)

@@ -1,0 +1,11 @@
+//! Linear analyses of a train: natural frequencies and mode shapes, the interference
+//! (Campbell) crossings, the API 617 separation check, and the frequency response.
+//!
+//! All of them use the linear (or linearised, for a non-linear rubber) coupling stiffness, in
+//! absolute coordinates `[phi1, phi2, alpha_m, alpha_c]` (present rings only).
+
+pub mod frf;
+pub mod modes;
+
+pub use frf::{frf, FrfPoint};
+pub use modes::{modes, separation_check, LinearModel, Modes, Separation};

@@ -1,0 +1,108 @@
+//! Raw command-line flags (clap derive). Validation of values happens in the commands.
+
+use clap::{Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+
+/// Start-up torsional vibration of synchronous-motor-driven compressors with tuned absorbers.
+#[derive(Debug, Parser)]
+#[command(name = "torsim", version, about)]
+pub struct Cli {
+    /// The command.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Backends of `torsim bench`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Backend {
+    /// rayon, f64: the reference path.
+    Cpu,
+    /// The same Rust code in f32 (separates precision from implementation differences).
+    CpuF32,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// List the built-in scenarios.
+    Scenarios {
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Natural frequencies, mode shapes, absorber design, crossing speeds, API 617 separation.
+    Modes {
+        /// Preset name or path to a scenario TOML file.
+        scenario: String,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Frequency response to a unit per-unit motor torque.
+    Frf {
+        /// Preset name or path to a scenario TOML file.
+        scenario: String,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+        /// Write the response as CSV to this file.
+        #[arg(long)]
+        csv: Option<PathBuf>,
+        /// Draw the response to this PNG file.
+        #[arg(long)]
+        plot: Option<PathBuf>,
+        /// Lowest frequency [Hz].
+        #[arg(long, default_value_t = 0.5)]
+        f_min_hz: f64,
+        /// Highest frequency [Hz] (default: twice the line frequency).
+        #[arg(long)]
+        f_max_hz: Option<f64>,
+        /// Frequency step [Hz].
+        #[arg(long, default_value_t = 0.05)]
+        df_hz: f64,
+    },
+    /// Integrate one start-up and print its metrics.
+    Simulate {
+        /// Preset name or path to a scenario TOML file.
+        scenario: String,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+        /// Write a decimated time history to this CSV file.
+        #[arg(long)]
+        trace: Option<PathBuf>,
+        /// Time between trace rows [s] (rounded to a whole number of steps).
+        #[arg(long, default_value_t = 1e-3)]
+        trace_dt_s: f64,
+        /// Draw the paper-style panels to this PNG file.
+        #[arg(long)]
+        plot: Option<PathBuf>,
+    },
+    /// Reproduce the paper's figures and reference values.
+    Paper {
+        /// Output folder.
+        #[arg(long, default_value = "reports/paper")]
+        out: PathBuf,
+        /// Print one JSON object (the files written).
+        #[arg(long)]
+        json: bool,
+    },
+    /// Benchmark a jittered batch of the linear-dual and non-linear-dual presets.
+    Bench {
+        /// Backend.
+        #[arg(long, value_enum, default_value = "cpu")]
+        backend: Backend,
+        /// Samples per preset.
+        #[arg(long, default_value_t = 4096)]
+        samples: usize,
+        /// Relative jitter half-width of the varied inputs.
+        #[arg(long, default_value_t = 0.1)]
+        jitter: f64,
+        /// Seed of the jitter.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Accepted for symmetry with the other commands: bench always prints JSON.
+        #[arg(long)]
+        json: bool,
+    },
+}

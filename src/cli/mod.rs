@@ -1,0 +1,43 @@
+//! The `torsim` command line: raw flags ([`args`]) are parsed by clap, scenarios are loaded and
+//! validated, the library does the work, and results are printed as a table or, with `--json`,
+//! as one JSON object on stdout.
+//!
+//! Exit codes: 0 success, 1 a run-time failure, 2 bad input (a scenario value out of range, an
+//! unknown key, a wrong type, a bad flag).
+
+pub mod args;
+mod commands;
+
+use crate::error::Error;
+use clap::Parser;
+
+/// Exit code for bad input.
+pub const EXIT_BAD_INPUT: u8 = 2;
+
+/// Parses the process arguments and runs the command; returns the exit code.
+pub fn main() -> u8 {
+    let cli = match args::Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = e.print();
+            return if e.use_stderr() { EXIT_BAD_INPUT } else { 0 };
+        }
+    };
+    match commands::run(cli) {
+        Ok(()) => 0,
+        Err(e) => {
+            eprintln!("torsim: error: {e:#}");
+            let bad_input = e.chain().any(|c| {
+                matches!(
+                    c.downcast_ref::<Error>(),
+                    Some(Error::Invalid { .. } | Error::Parse { .. } | Error::UnknownScenario(_))
+                )
+            });
+            if bad_input {
+                EXIT_BAD_INPUT
+            } else {
+                1
+            }
+        }
+    }
+}

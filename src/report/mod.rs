@@ -1,0 +1,4 @@
+//! Reports and figures: `torsim paper` ([`paper`]) and the plotting helpers ([`plot`]).
+
+pub mod paper;
+pub mod plot;
