@@ -251,7 +251,7 @@ pub fn write_paper(dir: &Path) -> Result<Vec<String>> {
     let mut rows = vec![
         Row { quantity: "base natural frequency, K_R = 0.47 MN m/rad".into(), paper: "11.75".into(), torsim: m08.natural_frequencies_hz[1], unit: "Hz", paper_value: Some(11.75), accepted: "+-0.01 Hz".into(), pass: Some((m08.natural_frequencies_hz[1] - 11.75).abs() <= 0.01), note: "gear and rubber in series (eq. 7)".into() },
         Row { quantity: "modal inertia J_M".into(), paper: "225".into(), torsim: design.modal_inertia_kgm2, unit: "kg m^2", paper_value: Some(225.0), accepted: "+-0.5 kg m^2".into(), pass: Some((design.modal_inertia_kgm2 - 225.0).abs() <= 0.5), note: "J1 + J1^2/J2 (eq. 17)".into() },
-        Row { quantity: "optimum damping ratio, mu = 0.25".into(), paper: "0.278".into(), torsim: design.zeta, unit: "-", paper_value: Some(0.278), accepted: "Kelly formula exact (0.2739)".into(), pass: Some((design.zeta - (0.75f64 / 10.0).sqrt()).abs() < 1e-12), note: "the paper's 0.278 is not what its own eq. 21 gives".into() },
+        Row { quantity: "optimum damping ratio, mu = 0.25".into(), paper: "0.278".into(), torsim: design.zeta, unit: "", paper_value: Some(0.278), accepted: "Kelly formula exact (0.2739)".into(), pass: Some((design.zeta - (0.75f64 / 10.0).sqrt()).abs() < 1e-12), note: "the paper's 0.278 is not what its own eq. 21 gives".into() },
         Row { quantity: "interference crossing, K_R = 0.47".into(), paper: "around 0.80".into(), torsim: cross, unit: "p.u.", paper_value: Some(0.80), accepted: "0.85-0.90 p.u. at 50 Hz".into(), pass: in_range(cross, 0.85, 0.90), note: "n = 1 - f/(2 f_l) = 0.8825 at 50 Hz; 'around 80 %' is read off the paper's Fig. 12".into() },
         Row { quantity: "max p-p deflection, linear K_R = 0.47 (Fig. 8)".into(), paper: "3.7".into(), torsim: pp("paper-fig08"), unit: "deg", paper_value: Some(3.7), accepted: "+-3 %".into(), pass: Some((pp("paper-fig08") / 3.7 - 1.0).abs() <= 0.03), note: "dynamic magnifier M = 2.5 (the paper gives none)".into() },
         Row { quantity: "max p-p deflection, linear K_R = 0.987 (Fig. 9)".into(), paper: "not quoted".into(), torsim: pp("paper-fig09"), unit: "deg", paper_value: None, accepted: "-".into(), pass: None, note: "reference for Figs. 14-15".into() },
@@ -268,7 +268,7 @@ pub fn write_paper(dir: &Path) -> Result<Vec<String>> {
         rows.push(Row { quantity: "FRF coupling deflection peak, dual absorber (Fig. 16a)".into(), paper: "about 2.2 at around 10 Hz".into(), torsim: pk.coupling_twist_deg_per_pu, unit: "deg/p.u.", paper_value: Some(2.2), accepted: "not a test".into(), pass: None, note: format!("torsim peak at {:.2} Hz; C_R taken at the excitation frequency", pk.frequency_hz) });
     }
     for (n, paper) in [("paper-fig09", "about 4 (Fig. 7/9)"), ("paper-fig14", "about 2.5")] {
-        rows.push(Row { quantity: format!("transient duration, {n}"), paper: paper.into(), torsim: results[n].1.metrics.transient_duration_s, unit: "s", paper_value: None, accepted: "not a test".into(), pass: None, note: "torsim: first to last instant with |T_s - T_rigid| >= 0.5 T_r (SPEC.md section 5); the paper's is read by eye off its plots".into() });
+        rows.push(Row { quantity: format!("transient duration, {n}"), paper: paper.into(), torsim: results[n].1.metrics.transient_duration_s, unit: "s", paper_value: None, accepted: "not a test".into(), pass: None, note: "torsim: first to last instant with abs(T_s - T_rigid) >= 0.5 T_r (SPEC.md section 5); the paper's is read by eye off its plots".into() });
     }
 
     let mut md = String::new();

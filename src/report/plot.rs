@@ -91,6 +91,13 @@ fn range(panel: &Panel, x: bool) -> (f64, f64) {
     }
 }
 
+/// Axis tick text: at most three decimals, trailing zeros and a negative zero removed.
+pub fn tick(v: f64) -> String {
+    let s = format!("{v:.3}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s == "-0" { "0".into() } else { s.to_string() }
+}
+
 /// Renders panels stacked vertically, sharing the x label, to a PNG at `path` (atomically).
 pub fn panels_png(path: &Path, title: &str, x_label: &str, panels: &[Panel], width: u32) -> Result<()> {
     ensure_font();
@@ -117,6 +124,8 @@ pub fn panels_png(path: &Path, title: &str, x_label: &str, panels: &[Panel], wid
                 .label_style(("sans-serif", 14))
                 .axis_desc_style(("sans-serif", 16))
                 .light_line_style(RGBColor(235, 235, 235))
+                .x_label_formatter(&|v| tick(*v))
+                .y_label_formatter(&|v| tick(*v))
                 .draw()
                 .map_err(|e| e.to_string())?;
             let mut legend = false;

@@ -183,10 +183,10 @@ fn rainflow_gate_small_wiggles() {
 
 #[test]
 fn rainflow_gate_large_wiggle() {
-    // The gate must not hide a real reversal: with gate 0.1 a dip of 0.15 (1 -> 0.85 -> 1)
-    // between 1 and -1 is a full cycle of range 0.15 on top of the clean counts (hand count:
-    // stack 0, 1, 0.85, 1 closes the inner pair as one cycle). The dip is exactly
-    // representable (0.875 = 1 - 1/8) so the range is exact.
+    // The gate must not hide a real reversal: with gate 0.1 a dip of 0.125 (1 -> 0.875 -> 1)
+    // between 1 and -1 is a full cycle of range 0.125 on top of the clean counts (hand count:
+    // stack 0, 1, 0.875, 1 closes the inner pair as one cycle). 0.875 = 1 - 1/8 is exactly
+    // representable, so the range is exact.
     let mut rf = counter(0.1);
     for v in [0.0, 0.5, 1.0, 0.875, 1.0, -1.0, 1.0] {
         rf.push(v);

@@ -1,0 +1,152 @@
+//! The `torsim` binary end to end: bad input exits 2 with one message that names the key, the
+//! value and the allowed range; nothing already written is touched; JSON outputs carry the
+//! documented keys.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn torsim(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_torsim")).args(args).output().expect("run torsim")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("torsim-it-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Each case: file body, then the fragments the one-line message must contain.
+const BAD: &[(&str, &[&str])] = &[
+    ("[train]\nmotor_inertia_kgm2 = 0.0\n", &["train.motor_inertia_kgm2", "0", "> 0"]),
+    ("[train]\ncompressor_inertia_kgm2 = -224.0\n", &["train.compressor_inertia_kgm2", "-224", "> 0"]),
+    ("[train]\nmotor_inertia_kgm2 = nan\n", &["train.motor_inertia_kgm2", "NaN", "finite"]),
+    ("[coupling]\ngear_stiffness_nm_per_rad = inf\n", &["coupling.gear_stiffness_nm_per_rad", "inf", "finite"]),
+    ("[coupling]\ngear_stiffness_nm_per_rad = -9.77e7\n", &["coupling.gear_stiffness_nm_per_rad", "-97700000", "> 0"]),
+    ("[coupling]\nrubber_stiffness_nm_per_rad = 0.0\n", &["coupling.rubber_stiffness_nm_per_rad", "0", "> 0"]),
+    ("frobnicate = 1\n", &["frobnicate", "unknown field", "line 1"]),
+    ("[train]\nmotr_inertia = 139.0\n", &["motr_inertia", "unknown field", "motor_inertia_kgm2"]),
+    ("[train]\nmotor_inertia_kgm2 = \"heavy\"\n", &["motor_inertia_kgm2", "heavy", "expected f64"]),
+    ("[motor]\npoles = 3\n", &["motor.poles", "3", "even integer"]),
+    ("[motor]\npoles = 0\n", &["motor.poles", "0", "even integer"]),
+    ("[simulation]\ndt_s = 2e-3\n", &["simulation.dt_s", "0.002", "10 steps a cycle"]),
+    ("[motor]\nline_frequency_hz = 60.0\n[simulation]\ndt_s = 9e-4\n", &["simulation.dt_s", "0.0009", "120 Hz"]),
+    ("[simulation]\nt_end_s = 0.0\n", &["simulation.t_end_s", "0", "(0, 3600]"]),
+    ("[simulation]\nt_end_s = -1.0\n", &["simulation.t_end_s", "-1", "(0, 3600]"]),
+    ("[absorber]\nplacement = \"dual\"\nmass_ratio = 0.0\n", &["absorber.mass_ratio", "0", "(0, 1]"]),
+    ("[absorber]\nmass_ratio = 1.5\n", &["absorber.mass_ratio", "1.5", "(0, 1]"]),
+    ("[coupling]\nrubber_stiffness_scale = -0.1\n", &["coupling.rubber_stiffness_scale", "-0.1", "> 0"]),
+    ("[motor]\naverage_torque_scale = -1.0\n", &["motor.average_torque_scale", "-1", ">= 0"]),
+    ("[absorber.motor]\nstiffness_scale = -1.0\n", &["absorber.motor.stiffness_scale", "-1", "> 0"]),
+    ("[absorber]\ndamping_scale = -0.5\n", &["absorber.damping_scale", "-0.5", ">= 0"]),
+    ("[absorber]\nplacement = \"both\"\n", &["placement", "both", "dual"]),
+    ("[coupling]\ndynamic_magnifier = 0.0\n", &["coupling.dynamic_magnifier", "0", "> 0"]),
+    ("[coupling]\nrubber = \"rubbery\"\n", &["coupling.rubber", "rubbery", "paper-table2"]),
+    ("[coupling]\ngear_damping_nms_per_rad = \"soft\"\n", &["coupling.gear_damping_nms_per_rad", "soft", "rigid"]),
+    ("[simulation]\npullin_speed_pu = 1.2\n", &["simulation.pullin_speed_pu", "1.2", "(0, 1.1)"]),
+    ("[motor]\ntorque_curves = \"inline\"\n", &["motor.curves", "missing", "avg, osc, load"]),
+    ("[motor]\nrated_power_w = 0.0\n", &["motor.rated_power_w", "0", "> 0"]),
+    ("[fatigue]\nbasquin_exponent = -6.0\n", &["fatigue.basquin_exponent", "-6", "> 0"]),
+    ("[[[\n", &["line 1", "invalid"]),
+];
+
+#[test]
+fn cli_bad_scenarios_exit_2_with_one_message() {
+    let dir = scratch("bad");
+    assert!(BAD.len() >= 20);
+    for (i, (body, fragments)) in BAD.iter().enumerate() {
+        let path = dir.join(format!("case{i:02}.toml"));
+        std::fs::write(&path, body).unwrap();
+        let out = torsim(&["simulate", path.to_str().unwrap(), "--json"]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "case {i} ({body:?}): exit {:?}, stderr {err}", out.status.code());
+        assert_eq!(err.trim().lines().count(), 1, "case {i}: one message, got {err}");
+        for f in *fragments {
+            assert!(err.contains(f), "case {i} ({body:?}): message lacks {f:?}: {err}");
+        }
+        assert!(out.stdout.is_empty(), "case {i}: nothing on stdout");
+    }
+}
+
+#[test]
+fn cli_unknown_preset_exits_2() {
+    let out = torsim(&["modes", "paper-fig99"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("paper-fig99"));
+}
+
+#[test]
+fn cli_bad_input_leaves_existing_outputs_untouched() {
+    let dir = scratch("keep");
+    let trace = dir.join("trace.csv");
+    std::fs::write(&trace, "previous contents\n").unwrap();
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "[train]\nmotor_inertia_kgm2 = -1.0\n").unwrap();
+    let out = torsim(&["simulate", bad.to_str().unwrap(), "--trace", trace.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert_eq!(std::fs::read_to_string(&trace).unwrap(), "previous contents\n");
+    let leftovers: Vec<_> = std::fs::read_dir(&dir).unwrap().filter_map(|e| e.ok()).map(|e| e.file_name()).collect();
+    assert_eq!(leftovers.len(), 2, "no temporary files left: {leftovers:?}");
+}
+
+#[test]
+fn cli_failed_render_keeps_previous_file() {
+    // The atomic writer removes its temporary file and leaves the destination alone when the
+    // render step fails.
+    let dir = scratch("atomic");
+    let f = dir.join("out.png");
+    std::fs::write(&f, b"old").unwrap();
+    let r = torsim::io::write_atomic_with(&f, |_tmp: &Path| Err::<(), _>("render failed"));
+    assert!(r.is_err());
+    assert_eq!(std::fs::read(&f).unwrap(), b"old");
+    assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1);
+}
+
+#[test]
+fn cli_simulate_json_has_exactly_the_spec_keys() {
+    let out = torsim(&["simulate", "paper-fig08", "--json"]);
+    assert_eq!(out.status.code(), Some(0));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let keys: Vec<&String> = v["metrics"].as_object().unwrap().keys().collect();
+    let mut want: Vec<&str> = torsim::metrics::METRIC_KEYS.to_vec();
+    want.sort();
+    let mut got: Vec<&str> = keys.iter().map(|s| s.as_str()).collect();
+    got.sort();
+    assert_eq!(got, want);
+    assert_eq!(v["status"], "ok");
+    assert_eq!(v["solver"]["dt_s"], 5e-4);
+    // SPEC.md section 6: 3.7 deg within 3 %.
+    let pp = v["metrics"]["max_pp_deflection_deg"].as_f64().unwrap();
+    assert!((pp / 3.7 - 1.0).abs() <= 0.03, "{pp}");
+}
+
+#[test]
+fn cli_modes_json_gives_the_paper_frequency() {
+    let out = torsim(&["modes", "paper-fig08", "--json"]);
+    assert_eq!(out.status.code(), Some(0));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let f = v["natural_frequencies_hz"][1].as_f64().unwrap();
+    assert!((f - 11.75).abs() <= 0.01, "{f}");
+    // crossing n = 1 - f/(2 f_l) at 50 Hz
+    let n = v["crossing_speeds_pu"][1].as_f64().unwrap();
+    assert!((n - (1.0 - f / 100.0)).abs() < 1e-12);
+    assert_eq!(v["separation"].as_array().unwrap().len(), 3);
+}
+
+#[test]
+fn cli_frf_csv_and_trace_files_are_written() {
+    let dir = scratch("files");
+    let csv = dir.join("frf.csv");
+    let out = torsim(&["frf", "paper-fig15", "--csv", csv.to_str().unwrap(), "--f-max-hz", "20"]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    // 0.5 .. 20 Hz by 0.05 Hz: 391 rows + header.
+    assert_eq!(text.lines().count(), 392);
+    let trace = dir.join("trace.csv");
+    let out = torsim(&["simulate", "paper-fig14", "--trace", trace.to_str().unwrap(), "--trace-dt-s", "0.01"]);
+    assert_eq!(out.status.code(), Some(0));
+    let text = std::fs::read_to_string(&trace).unwrap();
+    assert!(text.starts_with("time_s,motor_speed_rpm"));
+    // every 20th step of ~24000 steps, plus the header and the final row
+    let rows = text.lines().count() - 1;
+    assert!((1150..=1250).contains(&rows), "{rows}");
+}
