@@ -162,7 +162,7 @@ impl<F: Real> MetricsObserver<F> {
 }
 
 impl<F: Real> crate::solver::Observer<F> for MetricsObserver<F> {
-    #[inline]
+    #[inline(always)]
     fn observe(&mut self, s: &StepState<F>) {
         // Turning points of the twist.
         let d = s.delta;

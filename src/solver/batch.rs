@@ -35,6 +35,7 @@ pub fn simulate_with<F: Real, O: Observer<F>>(p: &SolverParams<F>, extra: &mut O
 }
 
 impl<F: Real, O: Observer<F>> Observer<F> for &mut O {
+    #[inline(always)]
     fn observe(&mut self, s: &super::StepState<F>) {
         (**self).observe(s);
     }

@@ -117,6 +117,7 @@ pub trait Observer<F: Real> {
 }
 
 impl<F: Real, A: Observer<F>, B: Observer<F>> Observer<F> for (A, B) {
+    #[inline(always)]
     fn observe(&mut self, s: &StepState<F>) {
         self.0.observe(s);
         self.1.observe(s);
@@ -412,6 +413,7 @@ pub fn integrate<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> R
     };
     let n_max = (p.t_end / dt).round().to_u64().unwrap_or(0);
     let tol = p.newton_tol;
+    let noise_tol = F::epsilon() * F::c(1e4);
     for step in 1..=n_max {
         // Predictors.
         let mut q_pred = [zero; 4];
@@ -429,6 +431,7 @@ pub fn integrate<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> R
         let mut converged = false;
         let mut iters = 0u32;
         let mut last: Option<Eval<F>> = None;
+        let mut dmax_prev = F::infinity();
         let x0_first = x[0];
         let sc_first = (theta + dth_pred - p.poles * b * x0_first).sin_cos();
         while iters < p.newton_max_iter {
@@ -460,10 +463,15 @@ pub fn integrate<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> R
             if !(dmax.is_finite() && xmax.is_finite()) {
                 break;
             }
-            if dmax <= tol * (xmax + a_ref) {
+            let scale = xmax + a_ref;
+            // In f32 the iterate can stall on a two-point cycle at the rounding floor of the
+            // residual (the speeds and twists no longer change with x at that level); an update
+            // that stops shrinking while below the noise floor counts as converged.
+            if dmax <= tol * scale || (iters >= 3 && dmax >= F::c(0.5) * dmax_prev && dmax <= noise_tol * scale) {
                 converged = true;
                 break;
             }
+            dmax_prev = dmax;
         }
         info.newton_iters_max = info.newton_iters_max.max(iters);
         info.newton_iters_total += iters as u64;

@@ -385,7 +385,7 @@ fn den_hartog_fixed_points_equal_height() {
     let g = diff(&grid);
     let mut fixed = vec![];
     for i in 0..grid.len() - 1 {
-        if g[i] == 0.0 || g[i].signum() != g[i + 1].signum() {
+        if g[i].signum() != g[i + 1].signum() {
             let (mut a, mut b) = (grid[i], grid[i + 1]);
             let sa = g[i].signum();
             for _ in 0..60 {
@@ -457,7 +457,7 @@ fn series_solve_table2_inverse() {
             let (t_hand, k_hand) = rubber_by_hand(d);
             let resid = d + t_hand / k_g - delta;
             if delta == 0.0 {
-                assert!(d.abs() < 1e-300 || d.abs() < 1e-18, "delta 0: d = {d}");
+                assert!(d.abs() <= 1e-18, "delta 0: d = {d}");
                 continue;
             }
             worst = worst.max(resid.abs() / delta.abs());

@@ -4,7 +4,6 @@
 //! computed by hand, and the hysteresis gate (oscillations smaller than the gate are not
 //! reversals).
 
-use std::collections::BTreeMap;
 use torsim::metrics::rainflow::Rainflow;
 
 /// A counter with a negligible gate and the neutral S-N curve `m = 1, S_ref = 1, N_ref = 1`.
@@ -160,7 +159,7 @@ fn rainflow_damage_hand() {
         rf.push_reversal(x);
     }
     let (_, d) = rf.finish();
-    let want = (1.0 + 0.5 * 64.0 + 0.5 * 729.0) / 1e6;
+    let want: f64 = (1.0 + 0.5 * 64.0 + 0.5 * 729.0) / 1e6;
     assert!((d - want).abs() <= 1e-12 * want, "D = {d}, want {want}");
 }
 

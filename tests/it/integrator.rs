@@ -1,0 +1,329 @@
+//! The Newmark average-acceleration integrator (`torsim::solver`), against references that do
+//! not come from it:
+//!
+//! - the exact solution of the undamped linear two-inertia train under a constant motor torque
+//!   (twist `Delta(t) = T J2/(J_tot K_eq) (1 - cos w t)`), with an error bound from Newmark's
+//!   period error, and convergence order 2 as `dt` halves;
+//! - the energy balance work in = kinetic + strain + dissipated, accumulated here by an
+//!   observer from the forces and angle increments of every step (paper-fig15, paper-fig17);
+//! - determinism of `run_batch`: bit-identical, in input order, on 1 and 2 threads.
+
+use std::f64::consts::PI;
+use torsim::metrics::Metrics;
+use torsim::model::curves::TABLE2_TORQUE_KNM;
+use torsim::model::{SolverParams, Train, DEG_PER_RAD};
+use torsim::scenario::Scenario;
+use torsim::solver::{integrate, run_batch, simulate, Observer, Status, StepState};
+
+fn series(a: f64, b: f64) -> f64 {
+    1.0 / (1.0 / a + 1.0 / b)
+}
+
+// ---------------------------------------------------------------------------------------------
+// Exact solution and order.
+
+/// Records `(t, Delta)` of every step.
+struct Twist(Vec<(f64, f64)>);
+
+impl Observer<f64> for Twist {
+    fn observe(&mut self, s: &StepState<f64>) {
+        self.0.push((s.t, s.delta));
+    }
+}
+
+/// Constant motor torque 0.5 T_r (inline curves), no load, no oscillating torque, linear
+/// rubber 0.47e6, the paper's inertias; undamped by `inv_magnifier = 0`.
+fn constant_torque_params(dt: f64) -> (Train, SolverParams<f64>) {
+    let toml = "name = \"constant-torque\"\n\
+        [motor]\ntorque_curves = \"inline\"\n[motor.curves]\navg = [0.5]\nosc = [0.0]\nload = [0.0]\n\
+        [coupling]\nrubber = \"linear\"\nrubber_stiffness_nm_per_rad = 0.47e6\n\
+        [simulation]\nt_end_s = 1.0\n";
+    let train = Scenario::from_toml_str(toml, "constant-torque").unwrap().resolve().unwrap();
+    let mut p = SolverParams::<f64>::from_train(&train);
+    p.inv_magnifier = 0.0;
+    p.dt = dt;
+    p.t_end = 1.0;
+    (train, p)
+}
+
+struct ExactRun {
+    /// max |Delta_n - Delta(t_n)| [rad]
+    err: f64,
+    /// max |Delta_n - Delta_s (1 - cos(n theta))| [rad], theta = 2 atan(w dt / 2)
+    err_discrete: f64,
+    delta_s: f64,
+    w: f64,
+}
+
+fn exact_run(dt: f64) -> ExactRun {
+    let (train, p) = constant_torque_params(dt);
+    let (j1, j2) = (train.motor_inertia_kgm2, train.compressor_inertia_kgm2);
+    let j_tot = j1 + j2;
+    let k_eq = series(9.77e7, 0.47e6);
+    let torque = 0.5 * 2.237e6 / (50.0 * PI); // 0.5 T_r, T_r = P / w_syn, w_syn = 2 w_l / p
+    let w = (k_eq * j_tot / (j1 * j2)).sqrt();
+    let delta_s = torque * j2 / (j_tot * k_eq);
+    let theta = 2.0 * (w * dt / 2.0).atan();
+    let mut rec = Twist(vec![]);
+    let info = integrate(&p, &mut rec);
+    assert_eq!(info.status, Status::Ok);
+    assert!(info.t_pullin.is_none(), "0.5 T_r on 363 kg m^2 needs ~8 s to pull in");
+    assert_eq!(rec.0.len() as u64, info.steps + 1);
+    assert!((info.t_last - 1.0).abs() < 1e-9);
+    let (mut err, mut err_discrete) = (0.0f64, 0.0f64);
+    for (n, &(t, d)) in rec.0.iter().enumerate() {
+        let exact = delta_s * (1.0 - (w * t).cos());
+        let discrete = delta_s * (1.0 - (n as f64 * theta).cos());
+        err = err.max((d - exact).abs());
+        err_discrete = err_discrete.max((d - discrete).abs());
+    }
+    ExactRun { err, err_discrete, delta_s, w }
+}
+
+#[test]
+fn newmark_exact_solution_constant_torque() {
+    // Newmark average acceleration on an undamped oscillator conserves the amplitude exactly
+    // and lengthens the period: the discrete phase per step is theta = 2 atan(w dt/2)
+    // = w dt (1 - (w dt)^2/12 + ...). The constant torque's static part is reproduced exactly,
+    // so the twist is Delta_n = Delta_s (1 - cos(n theta)) and its error against the exact
+    // solution is |cos(n theta) - cos(w t_n)| Delta_s <= Delta_s w t (w dt)^2/12, the bound
+    // asserted (t = t_end = 1 s). It must also be reached to within a factor 2 (the error is a
+    // phase drift that peaks once a half period), so the test sees the integrator's error.
+    let dt = 5e-4;
+    let r = exact_run(dt);
+    let bound = r.delta_s * r.w * 1.0 * (r.w * dt).powi(2) / 12.0;
+    eprintln!(
+        "exact: Delta_s {:e} rad, w {} rad/s, max err {:e} rad, bound {:e}, vs discrete {:e}",
+        r.delta_s, r.w, r.err, bound, r.err_discrete
+    );
+    assert!(r.err <= bound, "max err {} > bound {bound}", r.err);
+    assert!(r.err >= 0.5 * bound, "max err {} far below the phase-error bound {bound}", r.err);
+    // The closed-form discrete solution itself: rounding only (Newton on a linear residual is
+    // exact after one update), 1e-9 of Delta_s.
+    assert!(r.err_discrete <= 1e-9 * r.delta_s, "vs discrete {}", r.err_discrete);
+}
+
+#[test]
+fn newmark_order_two() {
+    // Halving dt divides the phase error (w dt)^2/12 by 4; the max error over 1 s follows it
+    // (ratio 3.5 to 4.5, brief; higher-order terms of the period error are ~(w dt)^2/10 ~ 1e-4).
+    let e1 = exact_run(5e-4).err;
+    let e2 = exact_run(2.5e-4).err;
+    let ratio = e1 / e2;
+    eprintln!("order: err(5e-4) {e1:e}, err(2.5e-4) {e2:e}, ratio {ratio}");
+    assert!((3.5..=4.5).contains(&ratio), "ratio {ratio}");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Energy balance.
+
+/// Accumulates the work and energy terms of SPEC.md section 6's energy balance with the
+/// trapezoidal rule (average of the forces at steps n and n+1 times the step's increments).
+struct Energy {
+    j: [f64; 4],
+    ring_k: [f64; 2],
+    ring_c: [f64; 2],
+    /// `Some(K_eq)` for a linear coupling (strain 1/2 K_eq Delta^2), `None` for the non-linear
+    /// one (strain = accumulated trapezoid sum of avg(T_s) dDelta).
+    k_eq: Option<f64>,
+    prev: Option<StepState<f64>>,
+    work: f64,
+    dissipated: f64,
+    strain_acc: f64,
+    /// `(t, W, KE, U, D)` at every 1000th step and at the last one.
+    samples: Vec<[f64; 5]>,
+    last: [f64; 5],
+    /// Last twist and rubber share, for the exact-strain comparison.
+    last_delta: (f64, f64, f64),
+}
+
+impl Energy {
+    fn new(train: &Train, p: &SolverParams<f64>, linear: bool) -> Self {
+        let ring = |i: usize| train.rings[i].map_or((0.0, 0.0), |r| (r.stiffness_nm_per_rad, r.damping_nms_per_rad));
+        Self {
+            j: p.inertia,
+            ring_k: [ring(0).0, ring(1).0],
+            ring_c: [ring(0).1, ring(1).1],
+            k_eq: linear.then(|| train.coupling.equivalent_stiffness()),
+            prev: None,
+            work: 0.0,
+            dissipated: 0.0,
+            strain_acc: 0.0,
+            samples: vec![],
+            last: [0.0; 5],
+            last_delta: (0.0, 0.0, 0.0),
+        }
+    }
+}
+
+impl Observer<f64> for Energy {
+    fn observe(&mut self, s: &StepState<f64>) {
+        if let Some(p) = &self.prev {
+            let avg = |a: f64, b: f64| 0.5 * (a + b);
+            let dd = s.delta - p.delta;
+            self.work += avg(p.motor_torque, s.motor_torque) * s.dphi[0]
+                - avg(p.load_torque, s.load_torque) * s.dphi[1];
+            self.dissipated +=
+                avg(p.coupling_torque - p.elastic_torque, s.coupling_torque - s.elastic_torque) * dd;
+            self.strain_acc += avg(p.elastic_torque, s.elastic_torque) * dd;
+            for i in 0..2 {
+                let dpsi = s.psi[i] - p.psi[i];
+                self.dissipated += self.ring_c[i] * avg(p.psi_rate[i], s.psi_rate[i]) * dpsi;
+            }
+        }
+        let ke: f64 = (0..4).map(|i| 0.5 * self.j[i] * s.w[i] * s.w[i]).sum();
+        let ring_u: f64 = (0..2).map(|i| 0.5 * self.ring_k[i] * s.psi[i] * s.psi[i]).sum();
+        let u = match self.k_eq {
+            Some(k) => 0.5 * k * s.delta * s.delta,
+            None => self.strain_acc,
+        } + ring_u;
+        self.last = [s.t, self.work, ke, u, self.dissipated];
+        self.last_delta = (s.delta, s.rubber_deflection, s.elastic_torque);
+        if s.step % 1000 == 0 && s.step > 0 {
+            self.samples.push(self.last);
+        }
+        self.prev = Some(*s);
+    }
+}
+
+fn energy_run(name: &str, linear: bool) -> Energy {
+    let train = Scenario::preset(name).unwrap().resolve().unwrap();
+    let mut p = SolverParams::<f64>::from_train(&train);
+    p.newton_tol = 1e-13;
+    let mut e = Energy::new(&train, &p, linear);
+    let info = integrate(&p, &mut e);
+    assert_eq!(info.status, Status::Ok, "{name}");
+    assert!(info.t_pullin.is_some(), "{name} pulls in");
+    e.samples.push(e.last);
+    e
+}
+
+/// Newmark average acceleration: dq = dt (v_n + v_{n+1})/2 and dv = dt (a_n + a_{n+1})/2, so
+/// with the equations of motion M a = f_ext - f_int holding at both ends of a step,
+/// avg(f_ext - f_int) . dq = dq . M (a_n + a_{n+1})/2 = (v_{n+1} + v_n) . M (v_{n+1} - v_n)/2
+/// = change of kinetic energy, exactly. With linear springs avg(K x) dx = d(1/2 K x^2)
+/// exactly too, so the trapezoidal work balance closes up to the Newton tolerance (1e-13 here)
+/// and rounding, not the O(dt^2) truncation error. 1e-6 of W (brief) is therefore loose; the
+/// vibration part is checked more tightly below against the dissipated energy itself.
+fn assert_balance(name: &str, e: &Energy) {
+    for &[t, w, ke, u, d] in &e.samples {
+        let resid = w - (ke + u + d);
+        eprintln!("{name} t {t:.3}: W {w:.6e} KE {ke:.6e} U {u:.6e} D {d:.6e} resid {resid:e} ({:e} of W, {:e} of D)", resid / w, resid / d);
+        assert!(resid.abs() / w < 1e-6, "{name} t {t}: |W - (KE+U+D)|/W = {}", resid.abs() / w);
+        // Tighter: against the dissipated energy (vibration-scale), 1e-6 as well.
+        assert!(resid.abs() / d < 1e-6, "{name} t {t}: residual / D = {}", resid.abs() / d);
+    }
+    let [_, w, ke, u, d] = e.last;
+    assert!(d > 0.0 && u > 0.0 && ke > 0.5 * w, "{name}: plausible split W {w} KE {ke} U {u} D {d}");
+}
+
+#[test]
+fn energy_balance_paper_fig15() {
+    let e = energy_run("paper-fig15", true);
+    assert!(e.samples.len() >= 4, "several checkpoints along the run");
+    assert_balance("fig15", &e);
+}
+
+#[test]
+fn energy_balance_paper_fig17() {
+    // Non-linear rubber: the trapezoid of avg(T_s) dDelta is not the exact strain energy, so U
+    // is the accumulated trapezoid sum (the balance then checks the equations of motion, as for
+    // the linear case). Separately, that sum must approximate the exact strain energy of the
+    // series element, T_s^2/(2 K_G) + integral_0^d T_R: trapezoid truncation error O(dDelta^2)
+    // of U, 1e-4 relative asserted.
+    let e = energy_run("paper-fig17", false);
+    assert_balance("fig17", &e);
+    let (delta, d, t_s) = e.last_delta;
+    let c = TABLE2_TORQUE_KNM.0;
+    let x = d.abs() * DEG_PER_RAD;
+    let int_p: f64 = (0..8).map(|i| c[i] * x.powi(9 - i as i32) / (9 - i) as f64).sum();
+    let u_exact = t_s * t_s / (2.0 * 9.77e7) + 1e3 * int_p / DEG_PER_RAD;
+    // strain_acc holds the coupling only (the rings are linear and not part of it).
+    let err = (e.strain_acc - u_exact).abs() / u_exact;
+    eprintln!("fig17 final twist {delta:e} rad: strain trapezoid {:e} J, exact {u_exact:e} J, rel {err:e}", e.strain_acc);
+    assert!(err < 1e-4, "strain trapezoid vs exact: {err}");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Batch determinism.
+
+fn metric_bits(m: &Metrics) -> Vec<u64> {
+    let opt = |o: Option<f64>| [o.is_some() as u64, o.map_or(0, f64::to_bits)];
+    let mut v = vec![
+        m.max_pp_deflection_deg.to_bits(),
+        m.max_abs_deflection_deg.to_bits(),
+        m.max_coupling_torque_pct.to_bits(),
+        m.max_elastic_torque_pct.to_bits(),
+        m.max_dynamic_torque_pct.to_bits(),
+        m.transient_duration_s.to_bits(),
+        m.rainflow_cycles.to_bits(),
+        m.fatigue_damage.to_bits(),
+        m.reached_pullin as u64,
+        m.left_fit_range as u64,
+    ];
+    for o in [
+        m.t_pullin_s,
+        m.t_cross_s,
+        m.max_absorber_deflection_deg_motor,
+        m.max_absorber_deflection_deg_compressor,
+        m.safe_starts,
+    ] {
+        v.extend(opt(o));
+    }
+    v
+}
+
+/// 16 jittered scenarios (paper-fig08/10/15/17 in turn, inertias and rubber stiffness moved by
+/// up to +-5 % with a fixed LCG), shortened to 3 s.
+fn jittered() -> Vec<SolverParams<f64>> {
+    let mut state: u64 = 0x2545_f491_4f6c_dd1d;
+    let mut u = move || {
+        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64 * 0.1 - 0.05
+    };
+    let names = ["paper-fig08", "paper-fig10", "paper-fig15", "paper-fig17"];
+    (0..16)
+        .map(|i| {
+            let mut s = Scenario::preset(names[i % 4]).unwrap();
+            s.train.motor_inertia_kgm2 *= 1.0 + u();
+            s.train.compressor_inertia_kgm2 *= 1.0 + u();
+            s.coupling.rubber_stiffness_nm_per_rad *= 1.0 + u();
+            s.coupling.rubber_stiffness_scale *= 1.0 + u();
+            s.simulation.t_end_s = 3.0;
+            SolverParams::<f64>::from_train(&s.resolve().unwrap())
+        })
+        .collect()
+}
+
+#[test]
+fn batch_determinism_threads() {
+    let ps = jittered();
+    let run_on = |n: usize| {
+        rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap().install(|| run_batch(&ps))
+    };
+    let one = run_on(1);
+    let two = run_on(2);
+    assert_eq!(one.len(), ps.len());
+    assert_eq!(two.len(), ps.len());
+    for (i, p) in ps.iter().enumerate() {
+        let single = simulate(p);
+        let b = metric_bits(&single.metrics);
+        // Bit-identical on 1 and 2 threads, and equal to the serial run of the same input
+        // (so the order is the input order).
+        assert_eq!(metric_bits(&one[i].metrics), b, "input {i}, 1 thread");
+        assert_eq!(metric_bits(&two[i].metrics), b, "input {i}, 2 threads");
+        for o in [&one[i], &two[i]] {
+            assert_eq!((o.status, o.steps, o.newton_iters_max), (single.status, single.steps, single.newton_iters_max));
+        }
+    }
+    // The order check is only meaningful if the inputs give distinct results.
+    for i in 0..ps.len() {
+        for j in 0..i {
+            assert_ne!(
+                one[i].metrics.max_pp_deflection_deg.to_bits(),
+                one[j].metrics.max_pp_deflection_deg.to_bits(),
+                "inputs {i} and {j} give the same result"
+            );
+        }
+    }
+}
