@@ -4,6 +4,7 @@
 //! ```text
 //! (K - w^2 J + i w C(w)) X = F,   F = [T_r, 0, ...]                 [rad]
 //! twist = |X_motor - X_compressor|,  ring = |X_host - X_ring|     [deg per p.u. torque]
+//! dof_i = |X_i| (absolute; grows without bound as w -> 0 on the free-free train)
 //! ```
 //!
 //! `C(w)` takes the rubber damping at the excitation frequency `w`, `C_R = K_R/(M max(w, w_floor))`.
@@ -19,6 +20,8 @@ use serde::Serialize;
 pub struct FrfPoint {
     /// Excitation frequency [Hz].
     pub frequency_hz: f64,
+    /// Absolute amplitude of each DOF (order of [`LinearModel::labels`]) [deg per p.u. torque].
+    pub dof_deg_per_pu: [Option<f64>; 4],
     /// Coupling twist amplitude [deg per p.u. torque].
     pub coupling_twist_deg_per_pu: f64,
     /// Motor ring deflection amplitude [deg per p.u. torque] (null without that ring).
@@ -47,8 +50,13 @@ pub fn frf(t: &Train, freqs_hz: &[f64]) -> Result<Vec<FrfPoint>> {
                 .solve(&f)
                 .ok_or_else(|| Error::Numerical(format!("singular FRF matrix at {fh} Hz")))?;
             let ring = |r: Option<(usize, usize)>| r.map(|(d, h)| (x[h] - x[d]).norm() * DEG_PER_RAD);
+            let mut dof = [None; 4];
+            for (i, d) in dof.iter_mut().enumerate().take(n) {
+                *d = Some(x[i].norm() * DEG_PER_RAD);
+            }
             Ok(FrfPoint {
                 frequency_hz: fh,
+                dof_deg_per_pu: dof,
                 coupling_twist_deg_per_pu: (x[0] - x[1]).norm() * DEG_PER_RAD,
                 motor_ring_deg_per_pu: ring(m.rings[0]),
                 compressor_ring_deg_per_pu: ring(m.rings[1]),

@@ -172,10 +172,18 @@ fn cmd_frf(
     let freqs: Vec<f64> = (0..=n).map(|i| f_min + df * i as f64).collect();
     let resp = frf(&t, &freqs)?;
     if let Some(path) = csv {
-        let mut s = String::from("frequency_hz,coupling_twist_deg_per_pu,motor_ring_deg_per_pu,compressor_ring_deg_per_pu\n");
+        let mut s = String::from("frequency_hz,coupling_twist_deg_per_pu,motor_ring_deg_per_pu,compressor_ring_deg_per_pu,motor_deg_per_pu,compressor_deg_per_pu\n");
         let o = |x: Option<f64>| x.map_or(String::new(), |v| format!("{v:.9e}"));
         for p in &resp {
-            s.push_str(&format!("{:.6},{:.9e},{},{}\n", p.frequency_hz, p.coupling_twist_deg_per_pu, o(p.motor_ring_deg_per_pu), o(p.compressor_ring_deg_per_pu)));
+            s.push_str(&format!(
+                "{:.6},{:.9e},{},{},{},{}\n",
+                p.frequency_hz,
+                p.coupling_twist_deg_per_pu,
+                o(p.motor_ring_deg_per_pu),
+                o(p.compressor_ring_deg_per_pu),
+                o(p.dof_deg_per_pu[0]),
+                o(p.dof_deg_per_pu[1])
+            ));
         }
         write_atomic(path, s.as_bytes())?;
     }
@@ -277,7 +285,10 @@ fn cmd_simulate(arg: &str, json_out: bool, trace: Option<&Path>, trace_dt: f64, 
     for k in crate::metrics::METRIC_KEYS {
         let val = &v[k];
         let s = match val {
-            serde_json::Value::Number(n) => format!("{:.6}", n.as_f64().unwrap_or(f64::NAN)),
+            serde_json::Value::Number(n) => {
+                let x = n.as_f64().unwrap_or(f64::NAN);
+                if x != 0.0 && (x.abs() < 1e-3 || x.abs() >= 1e6) { format!("{x:.6e}") } else { format!("{x:.6}") }
+            }
             other => other.to_string(),
         };
         println!("  {k:<40} {s}");

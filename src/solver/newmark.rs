@@ -72,6 +72,12 @@ impl Status {
 }
 
 /// What an observer sees after each step (and once for the initial state, `step = 0`).
+///
+/// Twists, speeds and increments are those of the accepted state. The torques, the rubber
+/// deflection and the excitation frequency come from the last Newton evaluation, whose iterate
+/// differs from the accepted one by less than the Newton tolerance (relative); an observer
+/// that needs them exact at the accepted state (e.g. an energy balance to 1e-12) runs with a
+/// tighter `newton_tol`.
 #[derive(Clone, Copy, Debug)]
 pub struct StepState<F> {
     /// Step index (0 = initial state).

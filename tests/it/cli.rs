@@ -46,7 +46,7 @@ const BAD: &[(&str, &[&str])] = &[
     ("[motor]\ntorque_curves = \"inline\"\n", &["motor.curves", "missing", "avg, osc, load"]),
     ("[motor]\nrated_power_w = 0.0\n", &["motor.rated_power_w", "0", "> 0"]),
     ("[fatigue]\nbasquin_exponent = -6.0\n", &["fatigue.basquin_exponent", "-6", "> 0"]),
-    ("[[[\n", &["line 1", "invalid"]),
+    ("[[[\n", &["line 1", "[[["]),
 ];
 
 #[test]

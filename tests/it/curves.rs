@@ -87,14 +87,18 @@ fn curve_descending_reading_matches_naive_powers() {
     for poly in [TABLE1_AVG, TABLE1_OSC, TABLE1_LOAD] {
         let n: f64 = 0.37;
         let naive: f64 = (0..9).map(|i| poly.0[i] * n.powi(8 - i as i32)).sum();
-        assert!((poly.eval(n) - naive).abs() < 1e-12, "{} vs {naive}", poly.eval(n));
+        assert!(
+            (poly.eval(n) - naive).abs() < 1e-12,
+            "{} vs {naive}",
+            poly.eval(n)
+        );
     }
 }
 
 #[test]
 fn rubber_slope_table2_zero() {
     // SPEC.md section 1: the Table 2 torque row's slope at zero deflection is 5.38 kN m/deg,
-    // i.e. 5.38e3 * 180/pi = 0.3083e6 N m/rad, quoted as 0.308e6. Tolerance 0.5 % (brief).
+    // i.e. 5.38e3 * 180/pi = 0.3083e6 N m/rad, quoted as 0.308e6. Tolerance 0.5 % (the quoted value has three digits; 0.3083 vs 0.308 is 0.08 %).
     let slope_knm_per_deg = TABLE2_TORQUE_KNM.eval_d(0.0).1;
     let slope_nm_per_rad = slope_knm_per_deg * 1e3 * DEG_PER_RAD;
     eprintln!("Table 2 slope at 0: {slope_knm_per_deg} kN m/deg = {slope_nm_per_rad} N m/rad");
@@ -107,7 +111,11 @@ fn rubber_slope_element_tangent_zero() {
     // The coupling element built from the paper-table2 scenario (P(0) removed, N m vs deg)
     // must have tangent stiffness 0.308e6 N m/rad at zero deflection (0.5 %), and zero torque.
     let train = Scenario::preset("paper-fig10").unwrap().resolve().unwrap();
-    let poly: [f64; 9] = train.coupling.rubber_poly_nm_vs_deg().expect("polynomial rubber").cast();
+    let poly: [f64; 9] = train
+        .coupling
+        .rubber_poly_nm_vs_deg()
+        .expect("polynomial rubber")
+        .cast();
     let (t, k, _) = rubber_poly_torque(&poly, 0.0);
     eprintln!("element at 0: T = {t}, k = {k}");
     assert_eq!(t, 0.0, "T_R(0) must be exactly zero (P(0) removed)");

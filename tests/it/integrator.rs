@@ -38,7 +38,10 @@ fn constant_torque_params(dt: f64) -> (Train, SolverParams<f64>) {
         [motor]\ntorque_curves = \"inline\"\n[motor.curves]\navg = [0.5]\nosc = [0.0]\nload = [0.0]\n\
         [coupling]\nrubber = \"linear\"\nrubber_stiffness_nm_per_rad = 0.47e6\n\
         [simulation]\nt_end_s = 1.0\n";
-    let train = Scenario::from_toml_str(toml, "constant-torque").unwrap().resolve().unwrap();
+    let train = Scenario::from_toml_str(toml, "constant-torque")
+        .unwrap()
+        .resolve()
+        .unwrap();
     let mut p = SolverParams::<f64>::from_train(&train);
     p.inv_magnifier = 0.0;
     p.dt = dt;
@@ -67,7 +70,10 @@ fn exact_run(dt: f64) -> ExactRun {
     let mut rec = Twist(vec![]);
     let info = integrate(&p, &mut rec);
     assert_eq!(info.status, Status::Ok);
-    assert!(info.t_pullin.is_none(), "0.5 T_r on 363 kg m^2 needs ~8 s to pull in");
+    assert!(
+        info.t_pullin.is_none(),
+        "0.5 T_r on 363 kg m^2 needs ~8 s to pull in"
+    );
     assert_eq!(rec.0.len() as u64, info.steps + 1);
     assert!((info.t_last - 1.0).abs() < 1e-9);
     let (mut err, mut err_discrete) = (0.0f64, 0.0f64);
@@ -77,7 +83,12 @@ fn exact_run(dt: f64) -> ExactRun {
         err = err.max((d - exact).abs());
         err_discrete = err_discrete.max((d - discrete).abs());
     }
-    ExactRun { err, err_discrete, delta_s, w }
+    ExactRun {
+        err,
+        err_discrete,
+        delta_s,
+        w,
+    }
 }
 
 #[test]
@@ -97,16 +108,24 @@ fn newmark_exact_solution_constant_torque() {
         r.delta_s, r.w, r.err, bound, r.err_discrete
     );
     assert!(r.err <= bound, "max err {} > bound {bound}", r.err);
-    assert!(r.err >= 0.5 * bound, "max err {} far below the phase-error bound {bound}", r.err);
+    assert!(
+        r.err >= 0.5 * bound,
+        "max err {} far below the phase-error bound {bound}",
+        r.err
+    );
     // The closed-form discrete solution itself: rounding only (Newton on a linear residual is
     // exact after one update), 1e-9 of Delta_s.
-    assert!(r.err_discrete <= 1e-9 * r.delta_s, "vs discrete {}", r.err_discrete);
+    assert!(
+        r.err_discrete <= 1e-9 * r.delta_s,
+        "vs discrete {}",
+        r.err_discrete
+    );
 }
 
 #[test]
 fn newmark_order_two() {
     // Halving dt divides the phase error (w dt)^2/12 by 4; the max error over 1 s follows it
-    // (ratio 3.5 to 4.5, brief; higher-order terms of the period error are ~(w dt)^2/10 ~ 1e-4).
+    // (asserted 3.5 to 4.5; the higher-order terms of the period error are ~(w dt)^2/10 ~ 1e-4 relative).
     let e1 = exact_run(5e-4).err;
     let e2 = exact_run(2.5e-4).err;
     let ratio = e1 / e2;
@@ -130,6 +149,9 @@ struct Energy {
     work: f64,
     dissipated: f64,
     strain_acc: f64,
+    /// The same sum with the Euler-Maclaurin end correction `- dDelta^2/12 (k_{n+1} - k_n)`,
+    /// `k` the series tangent stiffness computed here from Table 2 (non-linear runs only).
+    strain_corrected: f64,
     /// `(t, W, KE, U, D)` at every 1000th step and at the last one.
     samples: Vec<[f64; 5]>,
     last: [f64; 5],
@@ -139,7 +161,11 @@ struct Energy {
 
 impl Energy {
     fn new(train: &Train, p: &SolverParams<f64>, linear: bool) -> Self {
-        let ring = |i: usize| train.rings[i].map_or((0.0, 0.0), |r| (r.stiffness_nm_per_rad, r.damping_nms_per_rad));
+        let ring = |i: usize| {
+            train.rings[i].map_or((0.0, 0.0), |r| {
+                (r.stiffness_nm_per_rad, r.damping_nms_per_rad)
+            })
+        };
         Self {
             j: p.inertia,
             ring_k: [ring(0).0, ring(1).0],
@@ -149,6 +175,7 @@ impl Energy {
             work: 0.0,
             dissipated: 0.0,
             strain_acc: 0.0,
+            strain_corrected: 0.0,
             samples: vec![],
             last: [0.0; 5],
             last_delta: (0.0, 0.0, 0.0),
@@ -163,16 +190,25 @@ impl Observer<f64> for Energy {
             let dd = s.delta - p.delta;
             self.work += avg(p.motor_torque, s.motor_torque) * s.dphi[0]
                 - avg(p.load_torque, s.load_torque) * s.dphi[1];
-            self.dissipated +=
-                avg(p.coupling_torque - p.elastic_torque, s.coupling_torque - s.elastic_torque) * dd;
+            self.dissipated += avg(
+                p.coupling_torque - p.elastic_torque,
+                s.coupling_torque - s.elastic_torque,
+            ) * dd;
             self.strain_acc += avg(p.elastic_torque, s.elastic_torque) * dd;
+            if self.k_eq.is_none() {
+                let dk = series_tangent(s.rubber_deflection) - series_tangent(p.rubber_deflection);
+                self.strain_corrected +=
+                    avg(p.elastic_torque, s.elastic_torque) * dd - dd * dd / 12.0 * dk;
+            }
             for i in 0..2 {
                 let dpsi = s.psi[i] - p.psi[i];
                 self.dissipated += self.ring_c[i] * avg(p.psi_rate[i], s.psi_rate[i]) * dpsi;
             }
         }
         let ke: f64 = (0..4).map(|i| 0.5 * self.j[i] * s.w[i] * s.w[i]).sum();
-        let ring_u: f64 = (0..2).map(|i| 0.5 * self.ring_k[i] * s.psi[i] * s.psi[i]).sum();
+        let ring_u: f64 = (0..2)
+            .map(|i| 0.5 * self.ring_k[i] * s.psi[i] * s.psi[i])
+            .sum();
         let u = match self.k_eq {
             Some(k) => 0.5 * k * s.delta * s.delta,
             None => self.strain_acc,
@@ -184,6 +220,22 @@ impl Observer<f64> for Energy {
         }
         self.prev = Some(*s);
     }
+}
+
+/// Table 2 rubber (N m, rad) by naive powers here: `(T_R(d), k_R(d))`.
+fn table2_by_hand(d: f64) -> (f64, f64) {
+    let c = TABLE2_TORQUE_KNM.0;
+    let x = d.abs() * DEG_PER_RAD;
+    let p: f64 = (0..8).map(|i| c[i] * x.powi(8 - i as i32)).sum();
+    let dp: f64 = (0..8)
+        .map(|i| (8 - i) as f64 * c[i] * x.powi(7 - i as i32))
+        .sum();
+    (d.signum() * p * 1e3, dp * 1e3 * DEG_PER_RAD)
+}
+
+/// Tangent of the gear + rubber series element at rubber share `d`: `K_G k_R / (K_G + k_R)`.
+fn series_tangent(d: f64) -> f64 {
+    series(9.77e7, table2_by_hand(d).1)
 }
 
 fn energy_run(name: &str, linear: bool) -> Energy {
@@ -203,18 +255,29 @@ fn energy_run(name: &str, linear: bool) -> Energy {
 /// avg(f_ext - f_int) . dq = dq . M (a_n + a_{n+1})/2 = (v_{n+1} + v_n) . M (v_{n+1} - v_n)/2
 /// = change of kinetic energy, exactly. With linear springs avg(K x) dx = d(1/2 K x^2)
 /// exactly too, so the trapezoidal work balance closes up to the Newton tolerance (1e-13 here)
-/// and rounding, not the O(dt^2) truncation error. 1e-6 of W (brief) is therefore loose; the
+/// and rounding, not the O(dt^2) truncation error. 1e-6 of W (the required tolerance) is therefore loose; the
 /// vibration part is checked more tightly below against the dissipated energy itself.
 fn assert_balance(name: &str, e: &Energy) {
     for &[t, w, ke, u, d] in &e.samples {
         let resid = w - (ke + u + d);
         eprintln!("{name} t {t:.3}: W {w:.6e} KE {ke:.6e} U {u:.6e} D {d:.6e} resid {resid:e} ({:e} of W, {:e} of D)", resid / w, resid / d);
-        assert!(resid.abs() / w < 1e-6, "{name} t {t}: |W - (KE+U+D)|/W = {}", resid.abs() / w);
+        assert!(
+            resid.abs() / w < 1e-6,
+            "{name} t {t}: |W - (KE+U+D)|/W = {}",
+            resid.abs() / w
+        );
         // Tighter: against the dissipated energy (vibration-scale), 1e-6 as well.
-        assert!(resid.abs() / d < 1e-6, "{name} t {t}: residual / D = {}", resid.abs() / d);
+        assert!(
+            resid.abs() / d < 1e-6,
+            "{name} t {t}: residual / D = {}",
+            resid.abs() / d
+        );
     }
     let [_, w, ke, u, d] = e.last;
-    assert!(d > 0.0 && u > 0.0 && ke > 0.5 * w, "{name}: plausible split W {w} KE {ke} U {u} D {d}");
+    assert!(
+        d > 0.0 && u > 0.0 && ke > 0.5 * w,
+        "{name}: plausible split W {w} KE {ke} U {u} D {d}"
+    );
 }
 
 #[test]
@@ -228,20 +291,38 @@ fn energy_balance_paper_fig15() {
 fn energy_balance_paper_fig17() {
     // Non-linear rubber: the trapezoid of avg(T_s) dDelta is not the exact strain energy, so U
     // is the accumulated trapezoid sum (the balance then checks the equations of motion, as for
-    // the linear case). Separately, that sum must approximate the exact strain energy of the
-    // series element, T_s^2/(2 K_G) + integral_0^d T_R: trapezoid truncation error O(dDelta^2)
-    // of U, 1e-4 relative asserted.
+    // the linear case). Separately, that sum must be the exact strain energy of the series
+    // element, T_s^2/(2 K_G) + integral_0^d T_R (evaluated here from Table 2), up to the
+    // trapezoid's truncation error: per step -dDelta^3/12 T_s'' + O(dDelta^5). With the
+    // Euler-Maclaurin end correction -dDelta^2/12 (k_{n+1} - k_n) the remainder is O(dDelta^5)
+    // per step, and the corrected sum must match the exact energy to 1e-6 relative (the raw
+    // sum differs by ~5e-4: the O(dDelta^3) terms, which the correction must remove; asserted
+    // as a reduction of at least a factor 100, so the comparison is not vacuous).
     let e = energy_run("paper-fig17", false);
     assert_balance("fig17", &e);
     let (delta, d, t_s) = e.last_delta;
     let c = TABLE2_TORQUE_KNM.0;
     let x = d.abs() * DEG_PER_RAD;
-    let int_p: f64 = (0..8).map(|i| c[i] * x.powi(9 - i as i32) / (9 - i) as f64).sum();
+    let int_p: f64 = (0..8)
+        .map(|i| c[i] * x.powi(9 - i as i32) / (9 - i) as f64)
+        .sum();
     let u_exact = t_s * t_s / (2.0 * 9.77e7) + 1e3 * int_p / DEG_PER_RAD;
-    // strain_acc holds the coupling only (the rings are linear and not part of it).
+    // The reported elastic torque is the series element's: T_s = T_R(d), d + T_R(d)/K_G = Delta.
+    let (t_hand, _) = table2_by_hand(d);
+    assert!((t_s - t_hand).abs() <= 1e-9 * t_hand.abs());
+    assert!((d + t_hand / 9.77e7 - delta).abs() <= 1e-9 * delta.abs());
+    // strain sums hold the coupling only (the rings are linear and not part of them).
     let err = (e.strain_acc - u_exact).abs() / u_exact;
-    eprintln!("fig17 final twist {delta:e} rad: strain trapezoid {:e} J, exact {u_exact:e} J, rel {err:e}", e.strain_acc);
-    assert!(err < 1e-4, "strain trapezoid vs exact: {err}");
+    let err_c = (e.strain_corrected - u_exact).abs() / u_exact;
+    eprintln!(
+        "fig17 final twist {delta:e} rad: strain trapezoid {:e} J (rel {err:e}), corrected {:e} J (rel {err_c:e}), exact {u_exact:e} J",
+        e.strain_acc, e.strain_corrected
+    );
+    assert!(err_c < 1e-6, "corrected strain vs exact: {err_c}");
+    assert!(
+        err_c < 0.01 * err,
+        "the end correction must remove the trapezoid error"
+    );
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -278,7 +359,9 @@ fn metric_bits(m: &Metrics) -> Vec<u64> {
 fn jittered() -> Vec<SolverParams<f64>> {
     let mut state: u64 = 0x2545_f491_4f6c_dd1d;
     let mut u = move || {
-        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         (state >> 11) as f64 / (1u64 << 53) as f64 * 0.1 - 0.05
     };
     let names = ["paper-fig08", "paper-fig10", "paper-fig15", "paper-fig17"];
@@ -299,7 +382,11 @@ fn jittered() -> Vec<SolverParams<f64>> {
 fn batch_determinism_threads() {
     let ps = jittered();
     let run_on = |n: usize| {
-        rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap().install(|| run_batch(&ps))
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .unwrap()
+            .install(|| run_batch(&ps))
     };
     let one = run_on(1);
     let two = run_on(2);
@@ -313,7 +400,10 @@ fn batch_determinism_threads() {
         assert_eq!(metric_bits(&one[i].metrics), b, "input {i}, 1 thread");
         assert_eq!(metric_bits(&two[i].metrics), b, "input {i}, 2 threads");
         for o in [&one[i], &two[i]] {
-            assert_eq!((o.status, o.steps, o.newton_iters_max), (single.status, single.steps, single.newton_iters_max));
+            assert_eq!(
+                (o.status, o.steps, o.newton_iters_max),
+                (single.status, single.steps, single.newton_iters_max)
+            );
         }
     }
     // The order check is only meaningful if the inputs give distinct results.

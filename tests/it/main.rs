@@ -10,9 +10,10 @@
 //!   balance, batch determinism.
 //! - [`rainflow`]: ASTM E1049-85 rainflow counting and Miner damage.
 //! - [`curves`]: the Table 1 torque curves (paper Fig. 5) and the Table 2 rubber slope.
+//! - [`cli`]: the binary end to end: bad-input table, JSON keys, atomic files.
 
 mod physics;
 mod integrator;
 mod rainflow;
 mod curves;
-// (CLI tests go here: `mod cli;`)
+mod cli;

@@ -43,7 +43,10 @@ fn max_pp(name: &str) -> f64 {
     let out = simulate(&SolverParams::<f64>::from_train(&preset(name)));
     assert_eq!(out.status, Status::Ok, "{name}: {:?}", out.status);
     assert!(out.metrics.reached_pullin, "{name} never pulled in");
-    eprintln!("{name}: max_pp_deflection_deg = {}", out.metrics.max_pp_deflection_deg);
+    eprintln!(
+        "{name}: max_pp_deflection_deg = {}",
+        out.metrics.max_pp_deflection_deg
+    );
     out.metrics.max_pp_deflection_deg
 }
 
@@ -70,7 +73,10 @@ fn base_frequency_paper_fig08() {
     let train = preset("paper-fig08");
     let m = modes(&LinearModel::from_train(&train)).unwrap();
     let f = m.natural_frequencies_hz[1];
-    eprintln!("fig08 base frequency {f} Hz, train.base_frequency_hz {}", train.base_frequency_hz());
+    eprintln!(
+        "fig08 base frequency {f} Hz, train.base_frequency_hz {}",
+        train.base_frequency_hz()
+    );
     assert!((f - 11.75).abs() <= 0.01, "f = {f}");
     assert_eq!(m.natural_frequencies_hz[0], 0.0, "rigid-body mode first");
     // The metric's base frequency (t_cross) is the same mode: 1e-9 relative.
@@ -90,7 +96,9 @@ fn base_frequency_paper_fig10_linearised() {
 #[test]
 fn modal_inertia_paper_fig15_design() {
     // Paper section 4.4: J_M = 225 kg m^2. Tolerance 0.5 kg m^2 (SPEC.md 6).
-    let d = preset("paper-fig15").design.expect("fig15 has an absorber design");
+    let d = preset("paper-fig15")
+        .design
+        .expect("fig15 has an absorber design");
     eprintln!("fig15 design J_M = {}", d.modal_inertia_kgm2);
     assert!((d.modal_inertia_kgm2 - 225.0).abs() <= 0.5);
     // Closed form J1 + J1^2/J2 = 225.254 (SPEC.md 3), to 1e-12 relative.
@@ -104,7 +112,10 @@ fn modal_inertia_paper_fig08_mode_shape() {
     // J_M = J1 + J1^2/J2 to 1e-9 relative (eigenvector accuracy of the symmetric solver).
     let m = modes(&LinearModel::from_train(&preset("paper-fig08"))).unwrap();
     let jm = m.modal_inertia_kgm2[1];
-    eprintln!("fig08 mode-1 modal inertia {jm}, shape {:?}", m.mode_shapes[1]);
+    eprintln!(
+        "fig08 mode-1 modal inertia {jm}, shape {:?}",
+        m.mode_shapes[1]
+    );
     assert!((jm - 225.0).abs() <= 0.5);
     assert!(rel(jm, J1 + J1 * J1 / J2) < 1e-9);
     assert!((m.mode_shapes[1][0] - 1.0).abs() < 1e-12);
@@ -128,9 +139,13 @@ fn crossing_speed_paper_fig08() {
     // SPEC.md 6: between 0.85 and 0.90 p.u. at 50 Hz, for the quoted and the computed frequency.
     let train = preset("paper-fig08");
     assert_eq!(train.motor.line_frequency_hz, 50.0);
-    let f = modes(&LinearModel::from_train(&train)).unwrap().natural_frequencies_hz[1];
+    let f = modes(&LinearModel::from_train(&train))
+        .unwrap()
+        .natural_frequencies_hz[1];
     for f_hz in [11.75, f] {
-        let n = train.crossing_speed_pu(f_hz).expect("a crossing below synchronous speed");
+        let n = train
+            .crossing_speed_pu(f_hz)
+            .expect("a crossing below synchronous speed");
         eprintln!("crossing for {f_hz} Hz: {n} p.u.");
         assert!((0.85..=0.90).contains(&n), "n = {n}");
         // Closed form 1 - f/(2 f_l), 1e-12.
@@ -177,13 +192,30 @@ fn absorber_values_mu025() {
     let d = train.design.unwrap();
     eprintln!(
         "design: J_a {} q {} zeta {} K_a {} C_a {} f {}",
-        d.inertia_kgm2, d.q, d.zeta, d.stiffness_nm_per_rad, d.damping_nms_per_rad, d.design_frequency_hz
+        d.inertia_kgm2,
+        d.q,
+        d.zeta,
+        d.stiffness_nm_per_rad,
+        d.damping_nms_per_rad,
+        d.design_frequency_hz
     );
-    assert!((d.inertia_kgm2 - 56.31).abs() <= 0.005, "J_a = {}", d.inertia_kgm2);
+    assert!(
+        (d.inertia_kgm2 - 56.31).abs() <= 0.005,
+        "J_a = {}",
+        d.inertia_kgm2
+    );
     assert!((d.q - 0.8).abs() <= 1e-15, "q = {}", d.q);
     assert!((d.zeta - 0.274).abs() <= 0.0005, "zeta = {}", d.zeta);
-    assert!((d.stiffness_nm_per_rad - 1.965e5).abs() <= 0.0005e5, "K_a = {}", d.stiffness_nm_per_rad);
-    assert!((d.damping_nms_per_rad - 1822.0).abs() <= 0.5, "C_a = {}", d.damping_nms_per_rad);
+    assert!(
+        (d.stiffness_nm_per_rad - 1.965e5).abs() <= 0.0005e5,
+        "K_a = {}",
+        d.stiffness_nm_per_rad
+    );
+    assert!(
+        (d.damping_nms_per_rad - 1822.0).abs() <= 0.5,
+        "C_a = {}",
+        d.damping_nms_per_rad
+    );
     // The design is done on the original system (0.47), not the fitted one (0.987): the design
     // frequency is the 11.75 Hz of Fig. 8 (0.01 Hz).
     assert!((d.design_frequency_hz - 11.75).abs() <= 0.01);
@@ -224,7 +256,10 @@ fn two_dof_frequency_closed_form() {
              [coupling]\nrubber = \"linear\"\ngear_stiffness_nm_per_rad = {kg:e}\n\
              rubber_stiffness_nm_per_rad = {kr:e}\nrubber_stiffness_scale = {s:e}\n"
         );
-        let train = Scenario::from_toml_str(&toml, "two-dof").unwrap().resolve().unwrap();
+        let train = Scenario::from_toml_str(&toml, "two-dof")
+            .unwrap()
+            .resolve()
+            .unwrap();
         let k_eq = series(kg, s * kr);
         let want = (k_eq * (j1 + j2) / (j1 * j2)).sqrt() / (2.0 * PI);
         let m = modes(&LinearModel::from_train(&train)).unwrap();
@@ -258,7 +293,10 @@ fn generalised_eigenvalues(m: DMatrix<f64>, k: DMatrix<f64>) -> Vec<f64> {
 
 fn library_eigenvalues(train: &Train) -> Vec<f64> {
     let m = modes(&LinearModel::from_train(train)).unwrap();
-    m.natural_frequencies_hz.iter().map(|f| (2.0 * PI * f).powi(2)).collect()
+    m.natural_frequencies_hz
+        .iter()
+        .map(|f| (2.0 * PI * f).powi(2))
+        .collect()
 }
 
 /// Compares the zero mode absolutely (|w0^2| <= 1e-9 of the largest) and the others to 1e-8
@@ -303,7 +341,12 @@ fn relative_assembly_paper_fig14_eq10() {
     ]);
     let ev = generalised_eigenvalues(m, k);
     let lib = library_eigenvalues(&train);
-    eprintln!("fig14 frequencies {:?} Hz", lib.iter().map(|l| l.sqrt() / (2.0 * PI)).collect::<Vec<_>>());
+    eprintln!(
+        "fig14 frequencies {:?} Hz",
+        lib.iter()
+            .map(|l| l.sqrt() / (2.0 * PI))
+            .collect::<Vec<_>>()
+    );
     assert_same_spectrum(&ev, &lib);
 }
 
@@ -330,7 +373,12 @@ fn relative_assembly_paper_fig15_eq22() {
     ]);
     let ev = generalised_eigenvalues(m, k);
     let lib = library_eigenvalues(&train);
-    eprintln!("fig15 frequencies {:?} Hz", lib.iter().map(|l| l.sqrt() / (2.0 * PI)).collect::<Vec<_>>());
+    eprintln!(
+        "fig15 frequencies {:?} Hz",
+        lib.iter()
+            .map(|l| l.sqrt() / (2.0 * PI))
+            .collect::<Vec<_>>()
+    );
     assert_same_spectrum(&ev, &lib);
 }
 
@@ -350,11 +398,18 @@ fn grounded(damping: Option<f64>) -> Train {
     if let Some(c) = damping {
         toml += &format!("damping_nms_per_rad = {c:e}\n");
     }
-    Scenario::from_toml_str(&toml, "den-hartog").unwrap().resolve().unwrap()
+    Scenario::from_toml_str(&toml, "den-hartog")
+        .unwrap()
+        .resolve()
+        .unwrap()
 }
 
 fn twist(train: &Train, f_hz: &[f64]) -> Vec<f64> {
-    frf(train, f_hz).unwrap().iter().map(|p| p.coupling_twist_deg_per_pu).collect()
+    frf(train, f_hz)
+        .unwrap()
+        .iter()
+        .map(|p| p.coupling_twist_deg_per_pu)
+        .collect()
 }
 
 #[test]
@@ -370,18 +425,37 @@ fn den_hartog_fixed_points_equal_height() {
     let w_n = (k_eq * (J1 + j2) / (J1 * j2)).sqrt();
     assert!(rel(d.modal_inertia_kgm2, J1 * (1.0 + J1 / j2)) < 1e-12);
     assert!(rel(r.inertia_kgm2, MU * d.modal_inertia_kgm2) < 1e-12);
-    assert!(rel((r.stiffness_nm_per_rad / r.inertia_kgm2).sqrt(), w_n / (1.0 + MU)) < 1e-12);
+    assert!(
+        rel(
+            (r.stiffness_nm_per_rad / r.inertia_kgm2).sqrt(),
+            w_n / (1.0 + MU)
+        ) < 1e-12
+    );
     assert!(base.rings[1].is_none());
     let c_opt = r.damping_nms_per_rad;
-    eprintln!("grounded design: J_a {} K_a {} C_a {} f_n {} Hz", r.inertia_kgm2, r.stiffness_nm_per_rad, c_opt, w_n / (2.0 * PI));
+    eprintln!(
+        "grounded design: J_a {} K_a {} C_a {} f_n {} Hz",
+        r.inertia_kgm2,
+        r.stiffness_nm_per_rad,
+        c_opt,
+        w_n / (2.0 * PI)
+    );
 
     let (lo, hi) = (grounded(Some(0.05 * c_opt)), grounded(Some(20.0 * c_opt)));
     assert_eq!(lo.rings[0].unwrap().damping_nms_per_rad, 0.05 * c_opt);
     let f_n = w_n / (2.0 * PI);
     // Two curves of different ring damping cross only where |H| does not depend on the
     // damping: Den Hartog's fixed points (w = 0 aside). Grid 0.5 to 1.5 f_n, then bisection.
-    let grid: Vec<f64> = (0..=2000).map(|i| f_n * (0.5 + i as f64 / 2000.0)).collect();
-    let diff = |f: &[f64]| -> Vec<f64> { twist(&lo, f).iter().zip(twist(&hi, f)).map(|(a, b)| a - b).collect() };
+    let grid: Vec<f64> = (0..=2000)
+        .map(|i| f_n * (0.5 + i as f64 / 2000.0))
+        .collect();
+    let diff = |f: &[f64]| -> Vec<f64> {
+        twist(&lo, f)
+            .iter()
+            .zip(twist(&hi, f))
+            .map(|(a, b)| a - b)
+            .collect()
+    };
     let g = diff(&grid);
     let mut fixed = vec![];
     for i in 0..grid.len() - 1 {
@@ -407,7 +481,7 @@ fn den_hartog_fixed_points_equal_height() {
     let want = (1.0 + 2.0 / MU).sqrt() * x_st;
     eprintln!("fixed points {fixed:?} Hz, heights {h:?} (optimum damping {h_opt:?}); want {want} = 3 x {x_st}");
     assert_eq!(fixed.len(), 2, "exactly two fixed points, got {fixed:?}");
-    // Den Hartog: equal height (1 %, brief) and height sqrt(1 + 2/mu) x_st = 3 x_st (1 %).
+    // Den Hartog: equal height (1 %) and height sqrt(1 + 2/mu) x_st = 3 x_st (1 %).
     assert!(rel(h[0], h[1]) < 0.01);
     for &hi in &h {
         assert!(rel(hi, want) < 0.01, "height {hi} vs {want}");
@@ -434,7 +508,9 @@ fn rubber_by_hand(d: f64) -> (f64, f64) {
     let c = TABLE2_TORQUE_KNM.0;
     let x = d.abs() * DEG_PER_RAD;
     let p: f64 = (0..8).map(|i| c[i] * x.powi(8 - i as i32)).sum();
-    let dp: f64 = (0..8).map(|i| (8 - i) as f64 * c[i] * x.powi(7 - i as i32)).sum();
+    let dp: f64 = (0..8)
+        .map(|i| (8 - i) as f64 * c[i] * x.powi(7 - i as i32))
+        .sum();
     (d.signum() * p * 1e3, dp * 1e3 * DEG_PER_RAD)
 }
 
@@ -461,9 +537,18 @@ fn series_solve_table2_inverse() {
                 continue;
             }
             worst = worst.max(resid.abs() / delta.abs());
-            assert!(resid.abs() <= 1e-12 * delta.abs(), "delta {delta} d0 {d0}: residual {resid}");
-            assert!((t - t_hand).abs() <= 1e-10 * t_hand.abs().max(1.0), "T {t} vs {t_hand}");
-            assert!((k - k_hand).abs() <= 1e-10 * k_hand.abs(), "k {k} vs {k_hand}");
+            assert!(
+                resid.abs() <= 1e-12 * delta.abs(),
+                "delta {delta} d0 {d0}: residual {resid}"
+            );
+            assert!(
+                (t - t_hand).abs() <= 1e-10 * t_hand.abs().max(1.0),
+                "T {t} vs {t_hand}"
+            );
+            assert!(
+                (k - k_hand).abs() <= 1e-10 * k_hand.abs(),
+                "k {k} vs {k_hand}"
+            );
             // The same root from every guess (the residual is monotone: g' = 1 + k_R/K_G > 0).
             match first {
                 None => first = Some(d),

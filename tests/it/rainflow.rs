@@ -38,7 +38,10 @@ fn from_reversals(rev: &[f64]) -> (Rainflow<f64>, f64, f64) {
 fn assert_histogram(got: &[(f64, f64)], want: &[(f64, f64)], tol: f64) {
     assert_eq!(got.len(), want.len(), "got {got:?}, want {want:?}");
     for (g, w) in got.iter().zip(want) {
-        assert!((g.0 - w.0).abs() <= tol && g.1 == w.1, "got {got:?}, want {want:?}");
+        assert!(
+            (g.0 - w.0).abs() <= tol && g.1 == w.1,
+            "got {got:?}, want {want:?}"
+        );
     }
 }
 
@@ -97,7 +100,11 @@ fn rainflow_dense_signal_astm() {
         let (a, b) = (w[0], w[1]);
         for k in 1..=40 {
             let s = k as f64 / 40.0;
-            let x = if k == 40 { b } else { a + (b - a) * 0.5 * (1.0 - (std::f64::consts::PI * s).cos()) };
+            let x = if k == 40 {
+                b
+            } else {
+                a + (b - a) * 0.5 * (1.0 - (std::f64::consts::PI * s).cos())
+            };
             rf.push(x);
         }
     }
@@ -115,7 +122,9 @@ fn rainflow_dense_sine() {
     // to `push_reversal` must give exactly the counts of `push` on the samples. By hand: start
     // 0 and 11 peaks of +-0.8: range 0.8: 0.5 cycle, range 1.6: 5 cycles (bins 1e-9 wide: the
     // sampled peaks differ from 0.8 by rounding only, ~1e-16).
-    let x: Vec<f64> = (0..=1050).map(|k| 0.8 * (2.0 * std::f64::consts::PI * k as f64 / 200.0).sin()).collect();
+    let x: Vec<f64> = (0..=1050)
+        .map(|k| 0.8 * (2.0 * std::f64::consts::PI * k as f64 / 200.0).sin())
+        .collect();
     let mut rf = counter(1e-6);
     for &v in &x {
         rf.push(v);
@@ -150,7 +159,10 @@ fn rainflow_damage_hand() {
     let (cycles, d) = rf.finish();
     eprintln!("damage: {d} (hand 1.094), cycles {cycles}");
     assert!((d - 1.094).abs() <= 1e-12 * 1.094, "D = {d}");
-    let by_table: f64 = ASTM_TABLE.iter().map(|(r, n)| n * (r / 2.0 / 0.5f64).powi(3) / 1e3).sum();
+    let by_table: f64 = ASTM_TABLE
+        .iter()
+        .map(|(r, n)| n * (r / 2.0 / 0.5f64).powi(3) / 1e3)
+        .sum();
     assert!((d - by_table).abs() <= 1e-12 * by_table);
     // Default-like curve m = 6, S_ref = 1, N_ref = 1e6 on one full cycle of range 2 (S_a = 1):
     // the inner loop of 0, 4, 1, 3, -2 plus halves 4 and 6: D = (1 + 0.5*2^6 + 0.5*3^6)/1e6.
@@ -168,7 +180,10 @@ fn rainflow_gate_small_wiggles() {
     // Gate 0.1: wiggles of 0.05, 0.08 and 0.099 on the way between the reversals 0, 1, -1, 1
     // are not reversals, so the counts equal those of the clean reversals exactly
     // (range 1: 0.5, range 2: 1.0).
-    let noisy = [0.0, 0.04, -0.05, 0.5, 1.0, 0.95, 1.0, 0.92, 0.97, 0.3, -1.0, -0.901, -0.95, 0.2, 0.9, 1.0, 0.99];
+    let noisy = [
+        0.0, 0.04, -0.05, 0.5, 1.0, 0.95, 1.0, 0.92, 0.97, 0.3, -1.0, -0.901, -0.95, 0.2, 0.9, 1.0,
+        0.99,
+    ];
     let mut rf = counter(0.1);
     for &v in &noisy {
         rf.push(v);
