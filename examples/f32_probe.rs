@@ -2,8 +2,13 @@
 use torsim::{model::SolverParams, scenario::Scenario, solver::simulate};
 
 fn main() {
-    let name = std::env::args().nth(1).unwrap_or_else(|| "paper-fig15".into());
-    let train = Scenario::preset(&name).expect("preset").resolve().expect("valid");
+    let name = std::env::args()
+        .nth(1)
+        .unwrap_or_else(|| "paper-fig15".into());
+    let train = Scenario::preset(&name)
+        .expect("preset")
+        .resolve()
+        .expect("valid");
     let a = simulate(&SolverParams::<f64>::from_train(&train));
     let b = simulate(&SolverParams::<f32>::from_train(&train));
     println!("f64 {:?} {} {:?}", a.status, a.steps, a.metrics);

@@ -6,7 +6,10 @@ fn main() {
     let mut args = std::env::args().skip(1);
     let name = args.next().unwrap_or_else(|| "paper-fig15".into());
     let reps: usize = args.next().and_then(|s| s.parse().ok()).unwrap_or(200);
-    let train = Scenario::preset(&name).expect("preset").resolve().expect("valid");
+    let train = Scenario::preset(&name)
+        .expect("preset")
+        .resolve()
+        .expect("valid");
     let p = SolverParams::<f64>::from_train(&train);
     let t0 = std::time::Instant::now();
     let mut steps = 0;

@@ -24,7 +24,9 @@ pub enum Error {
         message: String,
     },
     /// An unknown preset name.
-    #[error("unknown scenario `{0}`: not a preset (see `torsim scenarios`) and not a readable file")]
+    #[error(
+        "unknown scenario `{0}`: not a preset (see `torsim scenarios`) and not a readable file"
+    )]
     UnknownScenario(String),
     /// A numerical failure (e.g. an eigen-solve that did not converge).
     #[error("numerical failure: {0}")]
@@ -45,5 +47,9 @@ pub type Result<T, E = Error> = std::result::Result<T, E>;
 
 /// Shorthand for an [`Error::Invalid`].
 pub fn invalid(key: &str, value: impl std::fmt::Display, allowed: &str) -> Error {
-    Error::Invalid { key: key.to_string(), value: value.to_string(), allowed: allowed.to_string() }
+    Error::Invalid {
+        key: key.to_string(),
+        value: value.to_string(),
+        allowed: allowed.to_string(),
+    }
 }

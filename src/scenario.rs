@@ -121,7 +121,10 @@ pub struct TrainSpec {
 
 impl Default for TrainSpec {
     fn default() -> Self {
-        Self { motor_inertia_kgm2: 139.0, compressor_inertia_kgm2: 224.0 }
+        Self {
+            motor_inertia_kgm2: 139.0,
+            compressor_inertia_kgm2: 224.0,
+        }
     }
 }
 
@@ -250,7 +253,11 @@ pub struct RingScales {
 
 impl Default for RingScales {
     fn default() -> Self {
-        Self { stiffness_scale: 1.0, inertia_scale: 1.0, damping_scale: 1.0 }
+        Self {
+            stiffness_scale: 1.0,
+            inertia_scale: 1.0,
+            damping_scale: 1.0,
+        }
     }
 }
 
@@ -296,7 +303,11 @@ pub struct FatigueSpec {
 
 impl Default for FatigueSpec {
     fn default() -> Self {
-        Self { basquin_exponent: 6.0, reference_cycles: 1e6, reference_amplitude_pu: 1.0 }
+        Self {
+            basquin_exponent: 6.0,
+            reference_cycles: 1e6,
+            reference_amplitude_pu: 1.0,
+        }
     }
 }
 
@@ -357,8 +368,13 @@ fn poly(key: &str, c: &[f64]) -> Result<Poly8> {
     if let Some(bad) = c.iter().find(|x| !x.is_finite()) {
         return Err(invalid(key, bad, "finite coefficients"));
     }
-    Poly8::from_descending(c)
-        .ok_or_else(|| invalid(key, format!("{} coefficients", c.len()), "1 to 9 coefficients"))
+    Poly8::from_descending(c).ok_or_else(|| {
+        invalid(
+            key,
+            format!("{} coefficients", c.len()),
+            "1 to 9 coefficients",
+        )
+    })
 }
 
 impl Scenario {
@@ -378,7 +394,10 @@ impl Scenario {
                 let line = text.lines().nth(line_no - 1).unwrap_or("").trim();
                 message = format!("line {line_no} (`{line}`): {message}");
             }
-            Error::Parse { origin: origin.to_string(), message }
+            Error::Parse {
+                origin: origin.to_string(),
+                message,
+            }
         })
     }
 
@@ -395,9 +414,20 @@ impl Scenario {
     /// Validates every value and resolves defaults, the absorber design, overrides and scales.
     pub fn resolve(&self) -> Result<Train> {
         let m = &self.motor;
-        let f_l = within("motor.line_frequency_hz", m.line_frequency_hz, 1.0, 1000.0, false, false)?;
+        let f_l = within(
+            "motor.line_frequency_hz",
+            m.line_frequency_hz,
+            1.0,
+            1000.0,
+            false,
+            false,
+        )?;
         if m.poles < 2 || m.poles % 2 != 0 || m.poles > 200 {
-            return Err(invalid("motor.poles", m.poles, "an even integer from 2 to 200"));
+            return Err(invalid(
+                "motor.poles",
+                m.poles,
+                "an even integer from 2 to 200",
+            ));
         }
         let (average, oscillating, load) = match (m.torque_curves.as_str(), &m.curves) {
             ("paper-table1", None) => (TABLE1_AVG, TABLE1_OSC, TABLE1_LOAD),
@@ -414,10 +444,18 @@ impl Scenario {
                 ))
             }
             ("inline", None) => {
-                return Err(invalid("motor.curves", "missing", "a [motor.curves] table with avg, osc, load"))
+                return Err(invalid(
+                    "motor.curves",
+                    "missing",
+                    "a [motor.curves] table with avg, osc, load",
+                ))
             }
             (other, _) => {
-                return Err(invalid("motor.torque_curves", format!("\"{other}\""), "\"paper-table1\" or \"inline\""))
+                return Err(invalid(
+                    "motor.torque_curves",
+                    format!("\"{other}\""),
+                    "\"paper-table1\" or \"inline\"",
+                ))
             }
         };
         let motor = Motor {
@@ -427,7 +465,10 @@ impl Scenario {
             average,
             oscillating,
             load,
-            average_torque_scale: non_negative("motor.average_torque_scale", m.average_torque_scale)?,
+            average_torque_scale: non_negative(
+                "motor.average_torque_scale",
+                m.average_torque_scale,
+            )?,
             oscillating_torque_scale: non_negative(
                 "motor.oscillating_torque_scale",
                 m.oscillating_torque_scale,
@@ -435,14 +476,24 @@ impl Scenario {
             load_torque_scale: non_negative("motor.load_torque_scale", m.load_torque_scale)?,
         };
         let j1 = positive("train.motor_inertia_kgm2", self.train.motor_inertia_kgm2)?;
-        let j2 = positive("train.compressor_inertia_kgm2", self.train.compressor_inertia_kgm2)?;
+        let j2 = positive(
+            "train.compressor_inertia_kgm2",
+            self.train.compressor_inertia_kgm2,
+        )?;
 
         let c = &self.coupling;
-        let k_g = positive("coupling.gear_stiffness_nm_per_rad", c.gear_stiffness_nm_per_rad)?;
+        let k_g = positive(
+            "coupling.gear_stiffness_nm_per_rad",
+            c.gear_stiffness_nm_per_rad,
+        )?;
         let c_g = match &c.gear_damping_nms_per_rad {
             DampingSpec::Word(w) if w == "rigid" => None,
             DampingSpec::Word(w) => {
-                return Err(invalid("coupling.gear_damping_nms_per_rad", format!("\"{w}\""), "\"rigid\" or a finite number > 0"))
+                return Err(invalid(
+                    "coupling.gear_damping_nms_per_rad",
+                    format!("\"{w}\""),
+                    "\"rigid\" or a finite number > 0",
+                ))
             }
             DampingSpec::Value(v) => Some(positive("coupling.gear_damping_nms_per_rad", *v)?),
         };
@@ -450,11 +501,19 @@ impl Scenario {
         let rubber = match (c.rubber.as_str(), &c.rubber_curve) {
             ("linear", _) => Rubber::Linear {
                 stiffness_nm_per_rad: scale
-                    * positive("coupling.rubber_stiffness_nm_per_rad", c.rubber_stiffness_nm_per_rad)?,
+                    * positive(
+                        "coupling.rubber_stiffness_nm_per_rad",
+                        c.rubber_stiffness_nm_per_rad,
+                    )?,
             },
             ("paper-table2", _) | ("inline", Some(_)) => {
                 let curve = if c.rubber == "inline" {
-                    poly("coupling.rubber_curve.torque_knm_vs_deg", &c.rubber_curve.as_ref().map_or(&[][..], |r| &r.torque_knm_vs_deg[..]))?
+                    poly(
+                        "coupling.rubber_curve.torque_knm_vs_deg",
+                        &c.rubber_curve
+                            .as_ref()
+                            .map_or(&[][..], |r| &r.torque_knm_vs_deg[..]),
+                    )?
                 } else {
                     TABLE2_TORQUE_KNM
                 };
@@ -470,10 +529,18 @@ impl Scenario {
                 }
             }
             ("inline", None) => {
-                return Err(invalid("coupling.rubber_curve", "missing", "a [coupling.rubber_curve] table with torque_knm_vs_deg"))
+                return Err(invalid(
+                    "coupling.rubber_curve",
+                    "missing",
+                    "a [coupling.rubber_curve] table with torque_knm_vs_deg",
+                ))
             }
             (other, _) => {
-                return Err(invalid("coupling.rubber", format!("\"{other}\""), "\"linear\", \"paper-table2\" or \"inline\""))
+                return Err(invalid(
+                    "coupling.rubber",
+                    format!("\"{other}\""),
+                    "\"linear\", \"paper-table2\" or \"inline\"",
+                ))
             }
         };
         let coupling = Coupling {
@@ -500,11 +567,22 @@ impl Scenario {
                 non_negative(&format!("{k}.damping_scale"), r.damping_scale)?,
             ])
         };
-        let ring_scales =
-            [ring_scale("absorber.motor", &a.motor)?, ring_scale("absorber.compressor", &a.compressor)?];
-        let j_over = a.inertia_kgm2.map(|v| positive("absorber.inertia_kgm2", v)).transpose()?;
-        let k_over = a.stiffness_nm_per_rad.map(|v| positive("absorber.stiffness_nm_per_rad", v)).transpose()?;
-        let c_over = a.damping_nms_per_rad.map(|v| non_negative("absorber.damping_nms_per_rad", v)).transpose()?;
+        let ring_scales = [
+            ring_scale("absorber.motor", &a.motor)?,
+            ring_scale("absorber.compressor", &a.compressor)?,
+        ];
+        let j_over = a
+            .inertia_kgm2
+            .map(|v| positive("absorber.inertia_kgm2", v))
+            .transpose()?;
+        let k_over = a
+            .stiffness_nm_per_rad
+            .map(|v| positive("absorber.stiffness_nm_per_rad", v))
+            .transpose()?;
+        let c_over = a
+            .damping_nms_per_rad
+            .map(|v| non_negative("absorber.damping_nms_per_rad", v))
+            .transpose()?;
         let (design, rings) = if a.placement == Placement::None {
             (None, [None, None])
         } else {
@@ -532,22 +610,47 @@ impl Scenario {
             invalid(
                 "simulation.dt_s",
                 s.dt_s,
-                &format!("(0, {dt_max}] s: at least 10 steps a cycle of 2 x line frequency ({} Hz)", 2.0 * f_l),
+                &format!(
+                    "(0, {dt_max}] s: at least 10 steps a cycle of 2 x line frequency ({} Hz)",
+                    2.0 * f_l
+                ),
             )
         })?;
         let t_end = within("simulation.t_end_s", s.t_end_s, 0.0, 3600.0, true, false)?;
         if t_end / dt > 1e9 {
-            return Err(invalid("simulation.t_end_s", t_end, "at most 1e9 steps of dt_s"));
+            return Err(invalid(
+                "simulation.t_end_s",
+                t_end,
+                "at most 1e9 steps of dt_s",
+            ));
         }
         let simulation = Simulation {
             dt_s: dt,
             t_end_s: t_end,
-            pullin_speed_pu: within("simulation.pullin_speed_pu", s.pullin_speed_pu, 0.0, 1.1, true, true)?,
-            newton_tolerance: within("simulation.newton_tolerance", s.newton_tolerance, 0.0, 1e-3, true, false)?,
+            pullin_speed_pu: within(
+                "simulation.pullin_speed_pu",
+                s.pullin_speed_pu,
+                0.0,
+                1.1,
+                true,
+                true,
+            )?,
+            newton_tolerance: within(
+                "simulation.newton_tolerance",
+                s.newton_tolerance,
+                0.0,
+                1e-3,
+                true,
+                false,
+            )?,
             newton_max_iterations: {
                 let n = s.newton_max_iterations;
                 if !(1..=200).contains(&n) {
-                    return Err(invalid("simulation.newton_max_iterations", n, "an integer from 1 to 200"));
+                    return Err(invalid(
+                        "simulation.newton_max_iterations",
+                        n,
+                        "an integer from 1 to 200",
+                    ));
                 }
                 n as u32
             },
@@ -556,7 +659,10 @@ impl Scenario {
         let fatigue = Fatigue {
             basquin_exponent: positive("fatigue.basquin_exponent", f.basquin_exponent)?,
             reference_cycles: positive("fatigue.reference_cycles", f.reference_cycles)?,
-            reference_amplitude_pu: positive("fatigue.reference_amplitude_pu", f.reference_amplitude_pu)?,
+            reference_amplitude_pu: positive(
+                "fatigue.reference_amplitude_pu",
+                f.reference_amplitude_pu,
+            )?,
         };
         Ok(Train {
             name: self.name.clone(),

@@ -49,7 +49,8 @@ pub fn frf(t: &Train, freqs_hz: &[f64]) -> Result<Vec<FrfPoint>> {
                 .lu()
                 .solve(&f)
                 .ok_or_else(|| Error::Numerical(format!("singular FRF matrix at {fh} Hz")))?;
-            let ring = |r: Option<(usize, usize)>| r.map(|(d, h)| (x[h] - x[d]).norm() * DEG_PER_RAD);
+            let ring =
+                |r: Option<(usize, usize)>| r.map(|(d, h)| (x[h] - x[d]).norm() * DEG_PER_RAD);
             let mut dof = [None; 4];
             for (i, d) in dof.iter_mut().enumerate().take(n) {
                 *d = Some(x[i].norm() * DEG_PER_RAD);

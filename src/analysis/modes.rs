@@ -52,7 +52,12 @@ impl LinearModel {
                 add_element(&mut k, *host, *dof, ring.stiffness_nm_per_rad);
             }
         }
-        Self { labels, inertia: DVector::from_vec(inertia), stiffness: k, rings }
+        Self {
+            labels,
+            inertia: DVector::from_vec(inertia),
+            stiffness: k,
+            rings,
+        }
     }
 
     /// Damping matrix with the rubber damping taken at excitation frequency `w` [rad/s].
@@ -110,17 +115,25 @@ pub fn modes(m: &LinearModel) -> Result<Modes> {
     for (rank, &i) in order.iter().enumerate() {
         let y = eig.eigenvectors.column(i);
         let mut phi: Vec<f64> = (0..n).map(|r| s[r] * y[r]).collect();
-        let big = phi.iter().copied().fold(0.0f64, |acc, x| if x.abs() > acc.abs() { x } else { acc });
+        let big = phi
+            .iter()
+            .copied()
+            .fold(0.0f64, |acc, x| if x.abs() > acc.abs() { x } else { acc });
         phi.iter_mut().for_each(|x| *x /= big);
         let pv = DVector::from_vec(phi.clone());
         let jm: f64 = (0..n).map(|r| m.inertia[r] * phi[r] * phi[r]).sum();
         let km = (pv.transpose() * &m.stiffness * &pv)[(0, 0)];
         // The rigid-body mode is exactly 0 Hz; round-off would otherwise give ~1e-6 Hz.
-        let f = if rank == 0 { 0.0 } else { eig.eigenvalues[i].max(0.0).sqrt() / (2.0 * PI) };
+        let f = if rank == 0 {
+            0.0
+        } else {
+            eig.eigenvalues[i].max(0.0).sqrt() / (2.0 * PI)
+        };
         out.natural_frequencies_hz.push(f);
         out.mode_shapes.push(phi);
         out.modal_inertia_kgm2.push(jm);
-        out.modal_stiffness_nm_per_rad.push(if rank == 0 { 0.0 } else { km });
+        out.modal_stiffness_nm_per_rad
+            .push(if rank == 0 { 0.0 } else { km });
     }
     Ok(out)
 }
@@ -151,7 +164,11 @@ pub fn separation_check(t: &Train, m: &Modes) -> Vec<Separation> {
     let f_run = t.motor.w_syn() / (2.0 * PI);
     let mut out = vec![];
     for (i, &f) in m.natural_frequencies_hz.iter().enumerate().skip(1) {
-        for (name, fe) in [("1x line", f_l), ("2x line", 2.0 * f_l), ("1x running speed", f_run)] {
+        for (name, fe) in [
+            ("1x line", f_l),
+            ("2x line", 2.0 * f_l),
+            ("1x running speed", f_run),
+        ] {
             let margin = (f - fe).abs() / fe * 100.0;
             out.push(Separation {
                 mode: i,

@@ -22,8 +22,10 @@ pub fn load_scenario(arg: &str) -> Result<Scenario, Error> {
     if !path.exists() {
         return Err(Error::UnknownScenario(arg.to_string()));
     }
-    let text = std::fs::read_to_string(path)
-        .map_err(|source| Error::Io { path: arg.to_string(), source })?;
+    let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+        path: arg.to_string(),
+        source,
+    })?;
     Scenario::from_toml_str(&text, arg)
 }
 
@@ -42,12 +44,36 @@ pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Scenarios { json } => scenarios(json),
         Command::Modes { scenario, json } => cmd_modes(&scenario, json),
-        Command::Frf { scenario, json, csv, plot, f_min_hz, f_max_hz, df_hz } => {
-            cmd_frf(&scenario, json, csv.as_deref(), plot.as_deref(), f_min_hz, f_max_hz, df_hz)
-        }
-        Command::Simulate { scenario, json, trace, trace_dt_s, plot } => {
-            cmd_simulate(&scenario, json, trace.as_deref(), trace_dt_s, plot.as_deref())
-        }
+        Command::Frf {
+            scenario,
+            json,
+            csv,
+            plot,
+            f_min_hz,
+            f_max_hz,
+            df_hz,
+        } => cmd_frf(
+            &scenario,
+            json,
+            csv.as_deref(),
+            plot.as_deref(),
+            f_min_hz,
+            f_max_hz,
+            df_hz,
+        ),
+        Command::Simulate {
+            scenario,
+            json,
+            trace,
+            trace_dt_s,
+            plot,
+        } => cmd_simulate(
+            &scenario,
+            json,
+            trace.as_deref(),
+            trace_dt_s,
+            plot.as_deref(),
+        ),
         Command::Paper { out, json } => {
             let files = write_paper(&out)?;
             if json {
@@ -60,7 +86,13 @@ pub fn run(cli: Cli) -> Result<()> {
                 Ok(())
             }
         }
-        Command::Bench { backend, samples, jitter, seed, json: _ } => cmd_bench(backend, samples, jitter, seed),
+        Command::Bench {
+            backend,
+            samples,
+            jitter,
+            seed,
+            json: _,
+        } => cmd_bench(backend, samples, jitter, seed),
     }
 }
 
@@ -70,7 +102,10 @@ fn scenarios(json: bool) -> Result<()> {
         .map(|(n, _)| Scenario::preset(n).map(|s| (n.to_string(), s.description)))
         .collect::<Result<_, _>>()?;
     if json {
-        let v: Vec<_> = list.iter().map(|(n, d)| json!({ "name": n, "description": d })).collect();
+        let v: Vec<_> = list
+            .iter()
+            .map(|(n, d)| json!({ "name": n, "description": d }))
+            .collect();
         return print_json(&json!({ "scenarios": v }));
     }
     for (n, d) in list {
@@ -118,9 +153,15 @@ fn cmd_modes(arg: &str, json_out: bool) -> Result<()> {
         }));
     }
     println!("scenario {}  (DOFs: {})", t.name, m.dofs.join(", "));
-    println!("{:>4} {:>10} {:>14} {:>16} {:>12}  shape", "mode", "f [Hz]", "J_mod [kg m2]", "K_mod [N m/rad]", "crossing [pu]");
+    println!(
+        "{:>4} {:>10} {:>14} {:>16} {:>12}  shape",
+        "mode", "f [Hz]", "J_mod [kg m2]", "K_mod [N m/rad]", "crossing [pu]"
+    );
     for i in 0..m.natural_frequencies_hz.len() {
-        let shape: Vec<String> = m.mode_shapes[i].iter().map(|x| format!("{x:+.3}")).collect();
+        let shape: Vec<String> = m.mode_shapes[i]
+            .iter()
+            .map(|x| format!("{x:+.3}"))
+            .collect();
         println!(
             "{:>4} {:>10.3} {:>14.2} {:>16.4e} {:>12}  [{}]",
             i,
@@ -141,7 +182,12 @@ fn cmd_modes(arg: &str, json_out: bool) -> Result<()> {
     for s in sep {
         println!(
             "  mode {} {:>8.3} Hz vs {:<17} {:>7.2} Hz: margin {:>6.1} %  {}",
-            s.mode, s.natural_frequency_hz, s.excitation, s.excitation_hz, s.margin_pct, if s.ok { "ok" } else { "VIOLATED" }
+            s.mode,
+            s.natural_frequency_hz,
+            s.excitation,
+            s.excitation_hz,
+            s.margin_pct,
+            if s.ok { "ok" } else { "VIOLATED" }
         );
     }
     Ok(())
@@ -163,10 +209,20 @@ fn cmd_frf(
         return Err(invalid("--f-min-hz", f_min, "a finite number > 0").into());
     }
     if !(f_max.is_finite() && f_max > f_min) {
-        return Err(invalid("--f-max-hz", f_max, &format!("a finite number > --f-min-hz ({f_min})")).into());
+        return Err(invalid(
+            "--f-max-hz",
+            f_max,
+            &format!("a finite number > --f-min-hz ({f_min})"),
+        )
+        .into());
     }
     if !(df.is_finite() && df > 0.0 && (f_max - f_min) / df <= 1e6) {
-        return Err(invalid("--df-hz", df, "a finite number > 0 giving at most 1e6 points").into());
+        return Err(invalid(
+            "--df-hz",
+            df,
+            "a finite number > 0 giving at most 1e6 points",
+        )
+        .into());
     }
     let n = ((f_max - f_min) / df).floor() as usize;
     let freqs: Vec<f64> = (0..=n).map(|i| f_min + df * i as f64).collect();
@@ -189,29 +245,50 @@ fn cmd_frf(
     }
     if let Some(path) = plot {
         let col = |g: &dyn Fn(&crate::analysis::FrfPoint) -> Option<f64>| {
-            resp.iter().filter_map(|p| g(p).map(|v| (p.frequency_hz, v))).collect::<Vec<_>>()
+            resp.iter()
+                .filter_map(|p| g(p).map(|v| (p.frequency_hz, v)))
+                .collect::<Vec<_>>()
         };
         let mut panels = vec![Panel {
             caption: "coupling twist".into(),
             y_label: "deg per p.u. torque".into(),
-            series: vec![Series::line("", col(&|p| Some(p.coupling_twist_deg_per_pu)), PALETTE[0])],
+            series: vec![Series::line(
+                "",
+                col(&|p| Some(p.coupling_twist_deg_per_pu)),
+                PALETTE[0],
+            )],
             y_range: None,
         }];
-        for (i, name) in ["motor-side absorber", "compressor-side absorber"].iter().enumerate() {
+        for (i, name) in ["motor-side absorber", "compressor-side absorber"]
+            .iter()
+            .enumerate()
+        {
             if t.rings[i].is_some() {
                 panels.push(Panel {
                     caption: name.to_string(),
                     y_label: "deg per p.u. torque".into(),
                     series: vec![Series::line(
                         "",
-                        col(&|p| if i == 0 { p.motor_ring_deg_per_pu } else { p.compressor_ring_deg_per_pu }),
+                        col(&|p| {
+                            if i == 0 {
+                                p.motor_ring_deg_per_pu
+                            } else {
+                                p.compressor_ring_deg_per_pu
+                            }
+                        }),
                         PALETTE[3 + i],
                     )],
                     y_range: None,
                 });
             }
         }
-        panels_png(path, &format!("{}: frequency response to 1 p.u. motor torque", t.name), "excitation frequency [Hz]", &panels, 900)?;
+        panels_png(
+            path,
+            &format!("{}: frequency response to 1 p.u. motor torque", t.name),
+            "excitation frequency [Hz]",
+            &panels,
+            900,
+        )?;
     }
     let peak = |g: &dyn Fn(&crate::analysis::FrfPoint) -> Option<f64>| {
         resp.iter()
@@ -225,18 +302,34 @@ fn cmd_frf(
         "compressor_ring": peak(&|p| p.compressor_ring_deg_per_pu),
     });
     if json_out {
-        return print_json(&json!({ "scenario": t.name, "unit": "deg per p.u. motor torque", "peaks": peaks, "points": resp }));
+        return print_json(
+            &json!({ "scenario": t.name, "unit": "deg per p.u. motor torque", "peaks": peaks, "points": resp }),
+        );
     }
-    println!("scenario {}: {} frequencies from {f_min} to {f_max} Hz", t.name, resp.len());
+    println!(
+        "scenario {}: {} frequencies from {f_min} to {f_max} Hz",
+        t.name,
+        resp.len()
+    );
     for (k, v) in peaks.as_object().into_iter().flatten() {
         if !v.is_null() {
-            println!("  peak {k:<16} {:.4} deg/p.u. at {:.3} Hz", v["deg_per_pu"].as_f64().unwrap_or(f64::NAN), v["frequency_hz"].as_f64().unwrap_or(f64::NAN));
+            println!(
+                "  peak {k:<16} {:.4} deg/p.u. at {:.3} Hz",
+                v["deg_per_pu"].as_f64().unwrap_or(f64::NAN),
+                v["frequency_hz"].as_f64().unwrap_or(f64::NAN)
+            );
         }
     }
     Ok(())
 }
 
-fn cmd_simulate(arg: &str, json_out: bool, trace: Option<&Path>, trace_dt: f64, plot: Option<&Path>) -> Result<()> {
+fn cmd_simulate(
+    arg: &str,
+    json_out: bool,
+    trace: Option<&Path>,
+    trace_dt: f64,
+    plot: Option<&Path>,
+) -> Result<()> {
     let t = load_train(arg)?;
     if !(trace_dt.is_finite() && trace_dt > 0.0) {
         return Err(invalid("--trace-dt-s", trace_dt, "a finite number > 0").into());
@@ -247,7 +340,10 @@ fn cmd_simulate(arg: &str, json_out: bool, trace: Option<&Path>, trace_dt: f64, 
         simulate_traced(&t, if plot.is_some() { 1 } else { every })
     } else {
         let o = crate::solver::simulate(&SolverParams::<f64>::from_train(&t));
-        (o, crate::io::trace::TraceRecorder::new(1, &SolverParams::<f64>::from_train(&t)))
+        (
+            o,
+            crate::io::trace::TraceRecorder::new(1, &SolverParams::<f64>::from_train(&t)),
+        )
     };
     let wall = t0.elapsed().as_secs_f64();
     if let Some(path) = trace {
@@ -264,7 +360,10 @@ fn cmd_simulate(arg: &str, json_out: bool, trace: Option<&Path>, trace_dt: f64, 
         write_atomic(path, dec.to_csv().as_bytes())?;
     }
     if let Some(path) = plot {
-        let title = format!("{}: start-up (max p-p {:.2} deg)", t.name, out.metrics.max_pp_deflection_deg);
+        let title = format!(
+            "{}: start-up (max p-p {:.2} deg)",
+            t.name, out.metrics.max_pp_deflection_deg
+        );
         panels_png(path, &title, "time [s]", &transient_panels(&t, &rec), 1000)?;
     }
     let solver = json!({
@@ -281,13 +380,25 @@ fn cmd_simulate(arg: &str, json_out: bool, trace: Option<&Path>, trace_dt: f64, 
         }));
     }
     let v = serde_json::to_value(out.metrics)?;
-    println!("scenario {}: status {}, {} steps of {} s, Newton iterations <= {}, {:.3} s wall", t.name, out.status.as_str(), out.steps, t.simulation.dt_s, out.newton_iters_max, wall);
+    println!(
+        "scenario {}: status {}, {} steps of {} s, Newton iterations <= {}, {:.3} s wall",
+        t.name,
+        out.status.as_str(),
+        out.steps,
+        t.simulation.dt_s,
+        out.newton_iters_max,
+        wall
+    );
     for k in crate::metrics::METRIC_KEYS {
         let val = &v[k];
         let s = match val {
             serde_json::Value::Number(n) => {
                 let x = n.as_f64().unwrap_or(f64::NAN);
-                if x != 0.0 && (x.abs() < 1e-3 || x.abs() >= 1e6) { format!("{x:.6e}") } else { format!("{x:.6}") }
+                if x != 0.0 && (x.abs() < 1e-3 || x.abs() >= 1e6) {
+                    format!("{x:.6e}")
+                } else {
+                    format!("{x:.6}")
+                }
             }
             other => other.to_string(),
         };
@@ -337,6 +448,9 @@ fn time_batch<F: crate::model::Real>(trains: &[Train]) -> (u64, f64, usize) {
     let out = run_batch(&params);
     let wall = t0.elapsed().as_secs_f64();
     let steps = out.iter().map(|o| o.steps).sum();
-    let failed = out.iter().filter(|o| o.status != crate::solver::Status::Ok).count();
+    let failed = out
+        .iter()
+        .filter(|o| o.status != crate::solver::Status::Ok)
+        .count();
     (steps, wall, failed)
 }

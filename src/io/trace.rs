@@ -64,7 +64,13 @@ impl TraceRecorder {
         for r in &self.rows {
             let cells: Vec<String> = r
                 .iter()
-                .map(|x| if x.is_nan() { String::new() } else { format!("{x:.9e}") })
+                .map(|x| {
+                    if x.is_nan() {
+                        String::new()
+                    } else {
+                        format!("{x:.9e}")
+                    }
+                })
                 .collect();
             s.push_str(&cells.join(","));
             s.push('\n');
@@ -74,7 +80,11 @@ impl TraceRecorder {
 
     /// One column as `(time, value)` pairs.
     pub fn series(&self, col: usize) -> Vec<(f64, f64)> {
-        self.rows.iter().filter(|r| !r[col].is_nan()).map(|r| (r[0], r[col])).collect()
+        self.rows
+            .iter()
+            .filter(|r| !r[col].is_nan())
+            .map(|r| (r[0], r[col]))
+            .collect()
     }
 }
 
@@ -83,7 +93,13 @@ impl<F: Real> Observer<F> for TraceRecorder {
         let rpm = 30.0 / std::f64::consts::PI;
         let r = self.motor_side_fraction;
         let t_rigid = (1.0 - r) * s.motor_torque.f64() + r * s.load_torque.f64();
-        let ring = |i: usize| if self.ring_on[i] { s.psi[i].f64() * DEG_PER_RAD } else { f64::NAN };
+        let ring = |i: usize| {
+            if self.ring_on[i] {
+                s.psi[i].f64() * DEG_PER_RAD
+            } else {
+                f64::NAN
+            }
+        };
         let row = [
             s.t.f64(),
             s.w[0].f64() * rpm,

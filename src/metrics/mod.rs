@@ -151,8 +151,7 @@ impl<F: Real> MetricsObserver<F> {
                 _ => 0.0,
             },
             max_absorber_deflection_deg_motor: self.p.ring_on[0].then(|| deg(self.max_psi[0])),
-            max_absorber_deflection_deg_compressor: self.p.ring_on[1]
-                .then(|| deg(self.max_psi[1])),
+            max_absorber_deflection_deg_compressor: self.p.ring_on[1].then(|| deg(self.max_psi[1])),
             rainflow_cycles: cycles.f64(),
             fatigue_damage: damage,
             safe_starts: (damage > 0.0).then(|| 1.0 / damage),

@@ -56,19 +56,29 @@ impl Coupling {
     /// Rubber stiffness used by the linear analyses [N m/rad].
     pub fn linear_rubber_stiffness(&self) -> f64 {
         match &self.rubber {
-            Rubber::Linear { stiffness_nm_per_rad } => *stiffness_nm_per_rad,
-            Rubber::Polynomial { linearised_stiffness_nm_per_rad, .. } => *linearised_stiffness_nm_per_rad,
+            Rubber::Linear {
+                stiffness_nm_per_rad,
+            } => *stiffness_nm_per_rad,
+            Rubber::Polynomial {
+                linearised_stiffness_nm_per_rad,
+                ..
+            } => *linearised_stiffness_nm_per_rad,
         }
     }
 
     /// Series stiffness `K_eq` used by the linear analyses [N m/rad].
     pub fn equivalent_stiffness(&self) -> f64 {
-        series(self.gear_stiffness_nm_per_rad, self.linear_rubber_stiffness())
+        series(
+            self.gear_stiffness_nm_per_rad,
+            self.linear_rubber_stiffness(),
+        )
     }
 
     /// Equivalent damping `C_eq` of the linear coupling at excitation frequency `w` [rad/s].
     pub fn equivalent_damping(&self, w_rad_s: f64) -> f64 {
-        let w_d = w_rad_s.abs().max(2.0 * std::f64::consts::PI * self.damping_floor_hz);
+        let w_d = w_rad_s
+            .abs()
+            .max(2.0 * std::f64::consts::PI * self.damping_floor_hz);
         let c_r = self.linear_rubber_stiffness() / (self.dynamic_magnifier * w_d);
         match self.gear_damping_nms_per_rad {
             None => c_r,
@@ -81,7 +91,11 @@ impl Coupling {
     pub fn rubber_poly_nm_vs_deg(&self) -> Option<Poly8> {
         match &self.rubber {
             Rubber::Linear { .. } => None,
-            Rubber::Polynomial { torque_knm_vs_deg, scale, .. } => {
+            Rubber::Polynomial {
+                torque_knm_vs_deg,
+                scale,
+                ..
+            } => {
                 let mut p = torque_knm_vs_deg.scaled(1e3 * scale);
                 p.0[8] = 0.0;
                 Some(p)

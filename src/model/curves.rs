@@ -73,17 +73,23 @@ pub fn horner2<F: Real>(c: &[F; 9], x: F) -> (F, F, F) {
 }
 
 /// Table 1, average motor torque `Tavg(n)` (p.u. torque, p.u. speed).
-pub const TABLE1_AVG: Poly8 = Poly8([191.4, -748.8, 1162.0, -924.6, 407.1, -98.8, 12.4, -0.400, 0.30]);
+pub const TABLE1_AVG: Poly8 = Poly8([
+    191.4, -748.8, 1162.0, -924.6, 407.1, -98.8, 12.4, -0.400, 0.30,
+]);
 /// Table 1, amplitude of the oscillating motor torque `Tosc(n)`.
-pub const TABLE1_OSC: Poly8 =
-    Poly8([20.72, -145.38, 323.81, -336.82, 184.21, -53.19, 7.54, -0.269, 0.25]);
+pub const TABLE1_OSC: Poly8 = Poly8([
+    20.72, -145.38, 323.81, -336.82, 184.21, -53.19, 7.54, -0.269, 0.25,
+]);
 /// Table 1, load torque `TL(n)` (speed of the compressor referred to the motor).
-pub const TABLE1_LOAD: Poly8 =
-    Poly8([61.50, -224.23, 318.75, -218.43, 69.48, -6.17, -0.53, -0.139, 0.07]);
+pub const TABLE1_LOAD: Poly8 = Poly8([
+    61.50, -224.23, 318.75, -218.43, 69.48, -6.17, -0.53, -0.139, 0.07,
+]);
 /// Table 2, rubber torque in kN m against rubber deflection in degrees.
-pub const TABLE2_TORQUE_KNM: Poly8 =
-    Poly8([6.07, -45.80, 143.84, -244.99, 246.57, -143.0, 42.0, 5.38, 0.045]);
+pub const TABLE2_TORQUE_KNM: Poly8 = Poly8([
+    6.07, -45.80, 143.84, -244.99, 246.57, -143.0, 42.0, 5.38, 0.045,
+]);
 /// Table 2, rubber stiffness in MN m/rad against deflection in degrees (shown in the report
 /// only: it is not consistent with the torque row, SPEC.md section 1).
-pub const TABLE2_STIFFNESS_MNM: Poly8 =
-    Poly8([3.42, -27.69, 91.056, -154.94, 144.71, -72.37, 17.42, -1.217, 0.509]);
+pub const TABLE2_STIFFNESS_MNM: Poly8 = Poly8([
+    3.42, -27.69, 91.056, -154.94, 144.71, -72.37, 17.42, -1.217, 0.509,
+]);

@@ -9,7 +9,9 @@ use crate::error::Result;
 use crate::io::trace::TraceRecorder;
 use crate::io::write_atomic;
 use crate::model::coupling::FIT_RANGE_DEG;
-use crate::model::curves::{TABLE1_AVG, TABLE1_LOAD, TABLE1_OSC, TABLE2_STIFFNESS_MNM, TABLE2_TORQUE_KNM};
+use crate::model::curves::{
+    TABLE1_AVG, TABLE1_LOAD, TABLE1_OSC, TABLE2_STIFFNESS_MNM, TABLE2_TORQUE_KNM,
+};
 use crate::model::{Placement, SolverParams, Train, DEG_PER_RAD};
 use crate::scenario::Scenario;
 use crate::solver::batch::{simulate_with, Outcome};
@@ -89,7 +91,8 @@ pub fn write_paper(dir: &Path) -> Result<Vec<String>> {
 
     // Fig. 5: torque-speed curves.
     let n_grid: Vec<f64> = grid(0.0, 1.0, 400).collect();
-    let curve = |p: &crate::model::Poly8| n_grid.iter().map(|&n| (n, p.eval(n))).collect::<Vec<_>>();
+    let curve =
+        |p: &crate::model::Poly8| n_grid.iter().map(|&n| (n, p.eval(n))).collect::<Vec<_>>();
     let f = "fig05_torque_speed.png";
     panels_png(
         &dir.join(f),
@@ -121,8 +124,22 @@ pub fn write_paper(dir: &Path) -> Result<Vec<String>> {
             caption: format!("fit trusted up to {FIT_RANGE_DEG} deg"),
             y_label: "torque [kN m]".into(),
             series: vec![
-                Series::line("Table 2 torque row", d_grid.iter().map(|&d| (d, TABLE2_TORQUE_KNM.eval(d) - p0)).collect(), PALETTE[0]),
-                Series::line("linear 0.47 MN m/rad", d_grid.iter().map(|&d| (d, 0.47e3 * d / DEG_PER_RAD)).collect(), PALETTE[5]),
+                Series::line(
+                    "Table 2 torque row",
+                    d_grid
+                        .iter()
+                        .map(|&d| (d, TABLE2_TORQUE_KNM.eval(d) - p0))
+                        .collect(),
+                    PALETTE[0],
+                ),
+                Series::line(
+                    "linear 0.47 MN m/rad",
+                    d_grid
+                        .iter()
+                        .map(|&d| (d, 0.47e3 * d / DEG_PER_RAD))
+                        .collect(),
+                    PALETTE[5],
+                ),
             ],
             y_range: None,
         }],
@@ -135,15 +152,26 @@ pub fn write_paper(dir: &Path) -> Result<Vec<String>> {
         "Fig. 7: rubber coupling stiffness vs deflection",
         "rubber deflection [deg]",
         &[Panel {
-            caption: "the two rows of Table 2 are not mutually consistent (SPEC.md section 1)".into(),
+            caption: "the two rows of Table 2 are not mutually consistent (SPEC.md section 1)"
+                .into(),
             y_label: "stiffness [MN m/rad]".into(),
             series: vec![
                 Series::line(
                     "slope of the torque row (used)",
-                    d_grid.iter().map(|&d| (d, TABLE2_TORQUE_KNM.eval_d(d).1 * DEG_PER_RAD / 1e3)).collect(),
+                    d_grid
+                        .iter()
+                        .map(|&d| (d, TABLE2_TORQUE_KNM.eval_d(d).1 * DEG_PER_RAD / 1e3))
+                        .collect(),
                     PALETTE[0],
                 ),
-                Series::line("Table 2 stiffness row (shown only)", d_grid.iter().map(|&d| (d, TABLE2_STIFFNESS_MNM.eval(d))).collect(), PALETTE[1]),
+                Series::line(
+                    "Table 2 stiffness row (shown only)",
+                    d_grid
+                        .iter()
+                        .map(|&d| (d, TABLE2_STIFFNESS_MNM.eval(d)))
+                        .collect(),
+                    PALETTE[1],
+                ),
             ],
             y_range: None,
         }],
@@ -156,16 +184,34 @@ pub fn write_paper(dir: &Path) -> Result<Vec<String>> {
     for (name, title) in [
         ("paper-fig08", "Fig. 8: linear rubber K_R = 0.47 MN m/rad"),
         ("paper-fig09", "Fig. 9: linear rubber K_R = 0.987 MN m/rad"),
-        ("paper-fig10", "Fig. 10: non-linear rubber coupling (Table 2)"),
-        ("paper-fig14", "Fig. 14: K_R = 0.987 MN m/rad, single absorber on the compressor"),
-        ("paper-fig15", "Fig. 15: K_R = 0.987 MN m/rad, dual absorber"),
+        (
+            "paper-fig10",
+            "Fig. 10: non-linear rubber coupling (Table 2)",
+        ),
+        (
+            "paper-fig14",
+            "Fig. 14: K_R = 0.987 MN m/rad, single absorber on the compressor",
+        ),
+        (
+            "paper-fig15",
+            "Fig. 15: K_R = 0.987 MN m/rad, dual absorber",
+        ),
         ("paper-fig17", "Fig. 17: non-linear rubber, dual absorber"),
     ] {
         let t = load(name)?;
         let (out, rec) = simulate_traced(&t, 1);
         let f = format!("{}_transient.png", name.replace("paper-", ""));
-        let title = format!("{title}  (max p-p {:.2} deg)", out.metrics.max_pp_deflection_deg);
-        panels_png(&dir.join(&f), &title, "time [s]", &transient_panels(&t, &rec), 1000)?;
+        let title = format!(
+            "{title}  (max p-p {:.2} deg)",
+            out.metrics.max_pp_deflection_deg
+        );
+        panels_png(
+            &dir.join(&f),
+            &title,
+            "time [s]",
+            &transient_panels(&t, &rec),
+            1000,
+        )?;
         files.push(f);
         results.insert(name, (t, out));
     }
@@ -176,13 +222,20 @@ pub fn write_paper(dir: &Path) -> Result<Vec<String>> {
     let f = "fig11_mode_shape.png";
     panels_png(
         &dir.join(f),
-        &format!("Fig. 11: original system flexible mode, {:.2} Hz", m08.natural_frequencies_hz[1]),
+        &format!(
+            "Fig. 11: original system flexible mode, {:.2} Hz",
+            m08.natural_frequencies_hz[1]
+        ),
         "station (0 = motor, 1 = compressor)",
         &[Panel {
             caption: "normalised to the largest component".into(),
             y_label: "relative amplitude [-]".into(),
             series: vec![
-                Series::line("mode shape", vec![(0.0, shape[0]), (1.0, shape[1])], PALETTE[0]),
+                Series::line(
+                    "mode shape",
+                    vec![(0.0, shape[0]), (1.0, shape[1])],
+                    PALETTE[0],
+                ),
                 Series::markers("", vec![(0.0, shape[0]), (1.0, shape[1])], PALETTE[0]),
                 Series::line("zero", vec![(0.0, 0.0), (1.0, 0.0)], PALETTE[5]),
             ],
@@ -198,14 +251,32 @@ pub fn write_paper(dir: &Path) -> Result<Vec<String>> {
     let single = single.resolve()?;
     let m_single = modes(&LinearModel::from_train(&single))?;
     for (f, title, t, m) in [
-        ("fig12_interference.png", "Fig. 12: original system interference diagram", &fig08, &m08),
-        ("fig13_interference_single.png", "Fig. 13: interference diagram, single absorber on the compressor", &single, &m_single),
+        (
+            "fig12_interference.png",
+            "Fig. 12: original system interference diagram",
+            &fig08,
+            &m08,
+        ),
+        (
+            "fig13_interference_single.png",
+            "Fig. 13: interference diagram, single absorber on the compressor",
+            &single,
+            &m_single,
+        ),
     ] {
         let fl = t.motor.line_frequency_hz;
-        let mut series = vec![Series::line("excitation 2 f_l (1 - n)", vec![(0.0, 2.0 * fl), (1.0, 0.0)], PALETTE[1])];
+        let mut series = vec![Series::line(
+            "excitation 2 f_l (1 - n)",
+            vec![(0.0, 2.0 * fl), (1.0, 0.0)],
+            PALETTE[1],
+        )];
         let mut crossings = vec![];
         for (i, &fnat) in m.natural_frequencies_hz.iter().enumerate().skip(1) {
-            series.push(Series::line(&format!("mode {i}: {fnat:.2} Hz"), vec![(0.0, fnat), (1.0, fnat)], PALETTE[(i + 1) % 6]));
+            series.push(Series::line(
+                &format!("mode {i}: {fnat:.2} Hz"),
+                vec![(0.0, fnat), (1.0, fnat)],
+                PALETTE[(i + 1) % 6],
+            ));
             if let Some(n) = t.crossing_speed_pu(fnat) {
                 crossings.push((n, fnat));
             }
@@ -215,7 +286,12 @@ pub fn write_paper(dir: &Path) -> Result<Vec<String>> {
             &dir.join(f),
             title,
             "motor speed [p.u.]",
-            &[Panel { caption: String::new(), y_label: "frequency [Hz]".into(), series, y_range: Some((0.0, 2.0 * fl)) }],
+            &[Panel {
+                caption: String::new(),
+                y_label: "frequency [Hz]".into(),
+                series,
+                y_range: Some((0.0, 2.0 * fl)),
+            }],
             900,
         )?;
         files.push(f.to_string());
@@ -226,7 +302,9 @@ pub fn write_paper(dir: &Path) -> Result<Vec<String>> {
     let freqs: Vec<f64> = grid(0.5, 40.0, 790).collect();
     let resp = frf(fig15, &freqs)?;
     let col = |g: &dyn Fn(&crate::analysis::FrfPoint) -> Option<f64>| {
-        resp.iter().filter_map(|p| g(p).map(|v| (p.frequency_hz, v))).collect::<Vec<_>>()
+        resp.iter()
+            .filter_map(|p| g(p).map(|v| (p.frequency_hz, v)))
+            .collect::<Vec<_>>()
     };
     let f = "fig16_frf.png";
     panels_png(
@@ -234,68 +312,284 @@ pub fn write_paper(dir: &Path) -> Result<Vec<String>> {
         "Fig. 16: frequency response, K_R = 0.987 MN m/rad with dual absorber",
         "excitation frequency [Hz]",
         &[
-            Panel { caption: "(a) coupling deflection".into(), y_label: "deg per p.u. torque".into(), series: vec![Series::line("", col(&|p| Some(p.coupling_twist_deg_per_pu)), PALETTE[0])], y_range: None },
-            Panel { caption: "(b) motor-side absorber".into(), y_label: "deg per p.u. torque".into(), series: vec![Series::line("", col(&|p| p.motor_ring_deg_per_pu), PALETTE[3])], y_range: None },
-            Panel { caption: "(c) compressor-side absorber".into(), y_label: "deg per p.u. torque".into(), series: vec![Series::line("", col(&|p| p.compressor_ring_deg_per_pu), PALETTE[4])], y_range: None },
+            Panel {
+                caption: "(a) coupling deflection".into(),
+                y_label: "deg per p.u. torque".into(),
+                series: vec![Series::line(
+                    "",
+                    col(&|p| Some(p.coupling_twist_deg_per_pu)),
+                    PALETTE[0],
+                )],
+                y_range: None,
+            },
+            Panel {
+                caption: "(b) motor-side absorber".into(),
+                y_label: "deg per p.u. torque".into(),
+                series: vec![Series::line(
+                    "",
+                    col(&|p| p.motor_ring_deg_per_pu),
+                    PALETTE[3],
+                )],
+                y_range: None,
+            },
+            Panel {
+                caption: "(c) compressor-side absorber".into(),
+                y_label: "deg per p.u. torque".into(),
+                series: vec![Series::line(
+                    "",
+                    col(&|p| p.compressor_ring_deg_per_pu),
+                    PALETTE[4],
+                )],
+                y_range: None,
+            },
         ],
         900,
     )?;
     files.push(f.to_string());
-    let frf_peak = resp.iter().max_by(|a, b| a.coupling_twist_deg_per_pu.total_cmp(&b.coupling_twist_deg_per_pu)).copied();
+    let frf_peak = resp
+        .iter()
+        .max_by(|a, b| {
+            a.coupling_twist_deg_per_pu
+                .total_cmp(&b.coupling_twist_deg_per_pu)
+        })
+        .copied();
 
     // The reference table (SPEC.md section 6 and the paper's other quoted numbers).
     let pp = |n: &str| results[n].1.metrics.max_pp_deflection_deg;
-    let design = results["paper-fig15"].0.design.expect("fig15 has an absorber");
-    let cross = fig08.crossing_speed_pu(m08.natural_frequencies_hz[1]).unwrap_or(f64::NAN);
+    let design = results["paper-fig15"]
+        .0
+        .design
+        .expect("fig15 has an absorber");
+    let cross = fig08
+        .crossing_speed_pu(m08.natural_frequencies_hz[1])
+        .unwrap_or(f64::NAN);
     let in_range = |v: f64, lo: f64, hi: f64| Some(v >= lo && v <= hi);
     let mut rows = vec![
-        Row { quantity: "base natural frequency, K_R = 0.47 MN m/rad".into(), paper: "11.75".into(), torsim: m08.natural_frequencies_hz[1], unit: "Hz", paper_value: Some(11.75), accepted: "+-0.01 Hz".into(), pass: Some((m08.natural_frequencies_hz[1] - 11.75).abs() <= 0.01), note: "gear and rubber in series (eq. 7)".into() },
-        Row { quantity: "modal inertia J_M".into(), paper: "225".into(), torsim: design.modal_inertia_kgm2, unit: "kg m^2", paper_value: Some(225.0), accepted: "+-0.5 kg m^2".into(), pass: Some((design.modal_inertia_kgm2 - 225.0).abs() <= 0.5), note: "J1 + J1^2/J2 (eq. 17)".into() },
-        Row { quantity: "optimum damping ratio, mu = 0.25".into(), paper: "0.278".into(), torsim: design.zeta, unit: "", paper_value: Some(0.278), accepted: "Kelly formula exact (0.2739)".into(), pass: Some((design.zeta - (0.75f64 / 10.0).sqrt()).abs() < 1e-12), note: "the paper's 0.278 is not what its own eq. 21 gives".into() },
-        Row { quantity: "interference crossing, K_R = 0.47".into(), paper: "around 0.80".into(), torsim: cross, unit: "p.u.", paper_value: Some(0.80), accepted: "0.85-0.90 p.u. at 50 Hz".into(), pass: in_range(cross, 0.85, 0.90), note: "n = 1 - f/(2 f_l) = 0.8825 at 50 Hz; 'around 80 %' is read off the paper's Fig. 12".into() },
-        Row { quantity: "max p-p deflection, linear K_R = 0.47 (Fig. 8)".into(), paper: "3.7".into(), torsim: pp("paper-fig08"), unit: "deg", paper_value: Some(3.7), accepted: "+-3 %".into(), pass: Some((pp("paper-fig08") / 3.7 - 1.0).abs() <= 0.03), note: "dynamic magnifier M = 2.5 (the paper gives none)".into() },
-        Row { quantity: "max p-p deflection, linear K_R = 0.987 (Fig. 9)".into(), paper: "not quoted".into(), torsim: pp("paper-fig09"), unit: "deg", paper_value: None, accepted: "-".into(), pass: None, note: "reference for Figs. 14-15".into() },
-        Row { quantity: "max p-p deflection, non-linear (Fig. 10)".into(), paper: "2.0-2.2".into(), torsim: pp("paper-fig10"), unit: "deg", paper_value: Some(2.1), accepted: "2.0-2.2 deg".into(), pass: in_range(pp("paper-fig10"), 2.0, 2.2), note: "Table 2 torque row, descending powers in degrees, in series with K_G".into() },
-        Row { quantity: "max p-p deflection, K_R = 0.987 + single absorber (Fig. 14)".into(), paper: "no significant reduction vs Fig. 9".into(), torsim: pp("paper-fig14"), unit: "deg", paper_value: None, accepted: "-".into(), pass: None, note: format!("{:.0} % below Fig. 9", (1.0 - pp("paper-fig14") / pp("paper-fig09")) * 100.0) },
-        Row { quantity: "max p-p deflection, K_R = 0.987 + dual absorber (Fig. 15)".into(), paper: "almost the same as Fig. 10".into(), torsim: pp("paper-fig15"), unit: "deg", paper_value: None, accepted: "below Fig. 9's value".into(), pass: Some(pp("paper-fig15") < pp("paper-fig09")), note: format!("{:.0} % below Fig. 9", (1.0 - pp("paper-fig15") / pp("paper-fig09")) * 100.0) },
-        Row { quantity: "max p-p deflection, non-linear + dual absorber (Fig. 17)".into(), paper: "about 1.2".into(), torsim: pp("paper-fig17"), unit: "deg", paper_value: Some(1.2), accepted: "1.0-1.6 deg".into(), pass: in_range(pp("paper-fig17"), 1.0, 1.6), note: "absorber designed on K_R = 0.47, fitted to the non-linear train".into() },
+        Row {
+            quantity: "base natural frequency, K_R = 0.47 MN m/rad".into(),
+            paper: "11.75".into(),
+            torsim: m08.natural_frequencies_hz[1],
+            unit: "Hz",
+            paper_value: Some(11.75),
+            accepted: "+-0.01 Hz".into(),
+            pass: Some((m08.natural_frequencies_hz[1] - 11.75).abs() <= 0.01),
+            note: "gear and rubber in series (eq. 7)".into(),
+        },
+        Row {
+            quantity: "modal inertia J_M".into(),
+            paper: "225".into(),
+            torsim: design.modal_inertia_kgm2,
+            unit: "kg m^2",
+            paper_value: Some(225.0),
+            accepted: "+-0.5 kg m^2".into(),
+            pass: Some((design.modal_inertia_kgm2 - 225.0).abs() <= 0.5),
+            note: "J1 + J1^2/J2 (eq. 17)".into(),
+        },
+        Row {
+            quantity: "optimum damping ratio, mu = 0.25".into(),
+            paper: "0.278".into(),
+            torsim: design.zeta,
+            unit: "",
+            paper_value: Some(0.278),
+            accepted: "Kelly formula exact (0.2739)".into(),
+            pass: Some((design.zeta - (0.75f64 / 10.0).sqrt()).abs() < 1e-12),
+            note: "the paper's 0.278 is not what its own eq. 21 gives".into(),
+        },
+        Row {
+            quantity: "interference crossing, K_R = 0.47".into(),
+            paper: "around 0.80".into(),
+            torsim: cross,
+            unit: "p.u.",
+            paper_value: Some(0.80),
+            accepted: "0.85-0.90 p.u. at 50 Hz".into(),
+            pass: in_range(cross, 0.85, 0.90),
+            note:
+                "n = 1 - f/(2 f_l) = 0.8825 at 50 Hz; 'around 80 %' is read off the paper's Fig. 12"
+                    .into(),
+        },
+        Row {
+            quantity: "max p-p deflection, linear K_R = 0.47 (Fig. 8)".into(),
+            paper: "3.7".into(),
+            torsim: pp("paper-fig08"),
+            unit: "deg",
+            paper_value: Some(3.7),
+            accepted: "+-3 %".into(),
+            pass: Some((pp("paper-fig08") / 3.7 - 1.0).abs() <= 0.03),
+            note: "dynamic magnifier M = 2.5 (the paper gives none)".into(),
+        },
+        Row {
+            quantity: "max p-p deflection, linear K_R = 0.987 (Fig. 9)".into(),
+            paper: "not quoted".into(),
+            torsim: pp("paper-fig09"),
+            unit: "deg",
+            paper_value: None,
+            accepted: "-".into(),
+            pass: None,
+            note: "reference for Figs. 14-15".into(),
+        },
+        Row {
+            quantity: "max p-p deflection, non-linear (Fig. 10)".into(),
+            paper: "2.0-2.2".into(),
+            torsim: pp("paper-fig10"),
+            unit: "deg",
+            paper_value: Some(2.1),
+            accepted: "2.0-2.2 deg".into(),
+            pass: in_range(pp("paper-fig10"), 2.0, 2.2),
+            note: "Table 2 torque row, descending powers in degrees, in series with K_G".into(),
+        },
+        Row {
+            quantity: "max p-p deflection, K_R = 0.987 + single absorber (Fig. 14)".into(),
+            paper: "no significant reduction vs Fig. 9".into(),
+            torsim: pp("paper-fig14"),
+            unit: "deg",
+            paper_value: None,
+            accepted: "-".into(),
+            pass: None,
+            note: format!(
+                "{:.0} % below Fig. 9",
+                (1.0 - pp("paper-fig14") / pp("paper-fig09")) * 100.0
+            ),
+        },
+        Row {
+            quantity: "max p-p deflection, K_R = 0.987 + dual absorber (Fig. 15)".into(),
+            paper: "almost the same as Fig. 10".into(),
+            torsim: pp("paper-fig15"),
+            unit: "deg",
+            paper_value: None,
+            accepted: "below Fig. 9's value".into(),
+            pass: Some(pp("paper-fig15") < pp("paper-fig09")),
+            note: format!(
+                "{:.0} % below Fig. 9",
+                (1.0 - pp("paper-fig15") / pp("paper-fig09")) * 100.0
+            ),
+        },
+        Row {
+            quantity: "max p-p deflection, non-linear + dual absorber (Fig. 17)".into(),
+            paper: "about 1.2".into(),
+            torsim: pp("paper-fig17"),
+            unit: "deg",
+            paper_value: Some(1.2),
+            accepted: "1.0-1.6 deg".into(),
+            pass: in_range(pp("paper-fig17"), 1.0, 1.6),
+            note: "absorber designed on K_R = 0.47, fitted to the non-linear train".into(),
+        },
     ];
     if m_single.natural_frequencies_hz.len() >= 3 {
-        rows.push(Row { quantity: "single-absorber natural frequencies (Fig. 13), lower".into(), paper: "10.97".into(), torsim: m_single.natural_frequencies_hz[1], unit: "Hz", paper_value: Some(10.97), accepted: "not a test (SPEC.md section 3)".into(), pass: None, note: "cannot be reproduced under either K_a rule; not tuned to".into() });
-        rows.push(Row { quantity: "single-absorber natural frequencies (Fig. 13), upper".into(), paper: "12.84".into(), torsim: m_single.natural_frequencies_hz[2], unit: "Hz", paper_value: Some(12.84), accepted: "not a test".into(), pass: None, note: "as above".into() });
+        rows.push(Row {
+            quantity: "single-absorber natural frequencies (Fig. 13), lower".into(),
+            paper: "10.97".into(),
+            torsim: m_single.natural_frequencies_hz[1],
+            unit: "Hz",
+            paper_value: Some(10.97),
+            accepted: "not a test (SPEC.md section 3)".into(),
+            pass: None,
+            note: "cannot be reproduced under either K_a rule; not tuned to".into(),
+        });
+        rows.push(Row {
+            quantity: "single-absorber natural frequencies (Fig. 13), upper".into(),
+            paper: "12.84".into(),
+            torsim: m_single.natural_frequencies_hz[2],
+            unit: "Hz",
+            paper_value: Some(12.84),
+            accepted: "not a test".into(),
+            pass: None,
+            note: "as above".into(),
+        });
     }
     if let Some(pk) = frf_peak {
-        rows.push(Row { quantity: "FRF coupling deflection peak, dual absorber (Fig. 16a)".into(), paper: "about 2.2 at around 10 Hz".into(), torsim: pk.coupling_twist_deg_per_pu, unit: "deg/p.u.", paper_value: Some(2.2), accepted: "not a test".into(), pass: None, note: format!("torsim peak at {:.2} Hz; C_R taken at the excitation frequency", pk.frequency_hz) });
+        rows.push(Row {
+            quantity: "FRF coupling deflection peak, dual absorber (Fig. 16a)".into(),
+            paper: "about 2.2 at around 10 Hz".into(),
+            torsim: pk.coupling_twist_deg_per_pu,
+            unit: "deg/p.u.",
+            paper_value: Some(2.2),
+            accepted: "not a test".into(),
+            pass: None,
+            note: format!(
+                "torsim peak at {:.2} Hz; C_R taken at the excitation frequency",
+                pk.frequency_hz
+            ),
+        });
     }
-    for (n, paper) in [("paper-fig09", "about 4 (Fig. 7/9)"), ("paper-fig14", "about 2.5")] {
+    for (n, paper) in [
+        ("paper-fig09", "about 4 (Fig. 7/9)"),
+        ("paper-fig14", "about 2.5"),
+    ] {
         rows.push(Row { quantity: format!("transient duration, {n}"), paper: paper.into(), torsim: results[n].1.metrics.transient_duration_s, unit: "s", paper_value: None, accepted: "not a test".into(), pass: None, note: "torsim: first to last instant with abs(T_s - T_rigid) >= 0.5 T_r (SPEC.md section 5); the paper's is read by eye off its plots".into() });
     }
 
     let mut md = String::new();
-    let _ = writeln!(md, "# torsim: reproduction of Al-Bedoor, Moustafa and Al-Hussain (1999)\n");
+    let _ = writeln!(
+        md,
+        "# torsim: reproduction of Al-Bedoor, Moustafa and Al-Hussain (1999)\n"
+    );
     let _ = writeln!(md, "Generated by `torsim paper` from the built-in presets; do not edit by hand. Data: four-pole motor, 2237 kW, 50 Hz (1500 rpm), J1 = 139 kg m^2, J2 = 224 kg m^2, K_G = 9.77e7 N m/rad, dynamic magnifier M = 2.5, Newmark average acceleration with dt = 0.5 ms, pull-in at 0.99 p.u. speed.\n");
-    let _ = writeln!(md, "## Reference values (SPEC.md section 6 and other numbers the paper quotes)\n");
-    let _ = writeln!(md, "| quantity | paper | torsim | difference | accepted | check | decision behind the gap |");
+    let _ = writeln!(
+        md,
+        "## Reference values (SPEC.md section 6 and other numbers the paper quotes)\n"
+    );
+    let _ = writeln!(
+        md,
+        "| quantity | paper | torsim | difference | accepted | check | decision behind the gap |"
+    );
     let _ = writeln!(md, "|---|---|---|---|---|---|---|");
     for r in &rows {
         let diff = match r.paper_value {
-            Some(pv) => format!("{:+.4} {} ({:+.1} %)", r.torsim - pv, r.unit, (r.torsim / pv - 1.0) * 100.0),
+            Some(pv) => format!(
+                "{:+.4} {} ({:+.1} %)",
+                r.torsim - pv,
+                r.unit,
+                (r.torsim / pv - 1.0) * 100.0
+            ),
             None => "-".into(),
         };
-        let check = match r.pass { Some(true) => "pass", Some(false) => "FAIL", None => "-" };
-        let _ = writeln!(md, "| {} | {} | {:.4} {} | {} | {} | {} | {} |", r.quantity, r.paper, r.torsim, r.unit, diff, r.accepted, check, r.note);
+        let check = match r.pass {
+            Some(true) => "pass",
+            Some(false) => "FAIL",
+            None => "-",
+        };
+        let _ = writeln!(
+            md,
+            "| {} | {} | {:.4} {} | {} | {} | {} | {} |",
+            r.quantity, r.paper, r.torsim, r.unit, diff, r.accepted, check, r.note
+        );
     }
-    let _ = writeln!(md, "\n## Absorber design (mu = 0.25, designed on K_R = 0.47 MN m/rad)\n");
+    let _ = writeln!(
+        md,
+        "\n## Absorber design (mu = 0.25, designed on K_R = 0.47 MN m/rad)\n"
+    );
     let _ = writeln!(md, "| J_M [kg m^2] | design frequency [Hz] | q | zeta | J_a [kg m^2] | K_a [N m/rad] | C_a [N m s/rad] | rule |");
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
-    let _ = writeln!(md, "| {:.2} | {:.3} | {:.4} | {:.4} | {:.2} | {:.4e} | {:.1} | K_a = (q w)^2 J_a |", design.modal_inertia_kgm2, design.design_frequency_hz, design.q, design.zeta, design.inertia_kgm2, design.stiffness_nm_per_rad, design.damping_nms_per_rad);
+    let _ = writeln!(
+        md,
+        "| {:.2} | {:.3} | {:.4} | {:.4} | {:.2} | {:.4e} | {:.1} | K_a = (q w)^2 J_a |",
+        design.modal_inertia_kgm2,
+        design.design_frequency_hz,
+        design.q,
+        design.zeta,
+        design.inertia_kgm2,
+        design.stiffness_nm_per_rad,
+        design.damping_nms_per_rad
+    );
     let _ = writeln!(md, "\n## Start-up metrics of the six transients\n");
     let _ = writeln!(md, "| preset | max p-p [deg] | max coupling torque [% rated] | max dynamic torque [% rated] | t_cross [s] | t_pullin [s] | transient duration [s] | max ring deflection motor / compressor [deg] | Newton iterations max |");
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|");
     for (n, (_, o)) in &results {
         let m = &o.metrics;
         let opt = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.3}"));
-        let _ = writeln!(md, "| {n} | {:.3} | {:.1} | {:.1} | {} | {} | {:.3} | {} / {} | {} |", m.max_pp_deflection_deg, m.max_coupling_torque_pct, m.max_dynamic_torque_pct, opt(m.t_cross_s), opt(m.t_pullin_s), m.transient_duration_s, opt(m.max_absorber_deflection_deg_motor), opt(m.max_absorber_deflection_deg_compressor), o.newton_iters_max);
+        let _ = writeln!(
+            md,
+            "| {n} | {:.3} | {:.1} | {:.1} | {} | {} | {:.3} | {} / {} | {} |",
+            m.max_pp_deflection_deg,
+            m.max_coupling_torque_pct,
+            m.max_dynamic_torque_pct,
+            opt(m.t_cross_s),
+            opt(m.t_pullin_s),
+            m.transient_duration_s,
+            opt(m.max_absorber_deflection_deg_motor),
+            opt(m.max_absorber_deflection_deg_compressor),
+            o.newton_iters_max
+        );
     }
     let _ = writeln!(md, "\n## Figures\n");
     for f in &files {

@@ -44,11 +44,21 @@ pub struct Series {
 impl Series {
     /// A line series.
     pub fn line(name: &str, points: Vec<(f64, f64)>, color: RGBColor) -> Self {
-        Self { name: name.into(), points, color, markers: false }
+        Self {
+            name: name.into(),
+            points,
+            color,
+            markers: false,
+        }
     }
     /// A marker series.
     pub fn markers(name: &str, points: Vec<(f64, f64)>, color: RGBColor) -> Self {
-        Self { name: name.into(), points, color, markers: true }
+        Self {
+            name: name.into(),
+            points,
+            color,
+            markers: true,
+        }
     }
 }
 
@@ -95,17 +105,29 @@ fn range(panel: &Panel, x: bool) -> (f64, f64) {
 pub fn tick(v: f64) -> String {
     let s = format!("{v:.3}");
     let s = s.trim_end_matches('0').trim_end_matches('.');
-    if s == "-0" { "0".into() } else { s.to_string() }
+    if s == "-0" {
+        "0".into()
+    } else {
+        s.to_string()
+    }
 }
 
 /// Renders panels stacked vertically, sharing the x label, to a PNG at `path` (atomically).
-pub fn panels_png(path: &Path, title: &str, x_label: &str, panels: &[Panel], width: u32) -> Result<()> {
+pub fn panels_png(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    panels: &[Panel],
+    width: u32,
+) -> Result<()> {
     ensure_font();
     let height = 90 + 260 * panels.len() as u32;
     write_atomic_with(path, |tmp| -> std::result::Result<(), String> {
         let root = BitMapBackend::new(tmp, (width, height)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| e.to_string())?;
-        let root = root.titled(title, ("sans-serif", 24)).map_err(|e| e.to_string())?;
+        let root = root
+            .titled(title, ("sans-serif", 24))
+            .map_err(|e| e.to_string())?;
         let areas = root.split_evenly((panels.len(), 1));
         for (panel, area) in panels.iter().zip(areas.iter()) {
             let (x0, x1) = range(panel, true);
@@ -144,7 +166,10 @@ pub fn panels_png(path: &Path, title: &str, x_label: &str, panels: &[Panel], wid
                 if !s.name.is_empty() {
                     legend = true;
                     drawn.label(s.name.clone()).legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 22, y)], ShapeStyle::from(&color).stroke_width(3))
+                        PathElement::new(
+                            vec![(x, y), (x + 22, y)],
+                            ShapeStyle::from(&color).stroke_width(3),
+                        )
                     });
                 }
             }

@@ -176,8 +176,16 @@ impl<F: Real> Consts<F> {
             b,
             g,
             inv_tanh_speed: F::c(1.0 / LOAD_TANH_SPEED),
-            k_eq: if p.rubber_polynomial { zero } else { kg * kr / (kg + kr) },
-            rubber_share: if p.rubber_polynomial { zero } else { kg / (kg + kr) },
+            k_eq: if p.rubber_polynomial {
+                zero
+            } else {
+                kg * kr / (kg + kr)
+            },
+            rubber_share: if p.rubber_polynomial {
+                zero
+            } else {
+                kg / (kg + kr)
+            },
             ring_k: [zero; 2],
             ring_kf: [zero; 2],
             ring_kjf: [zero; 2],
@@ -277,7 +285,13 @@ fn evaluate<F: Real>(
         let dd = kg / (kg + k_r);
         (d, t_r, k_r * dd, k_r, dk_r * dd)
     } else {
-        (delta * k.rubber_share, k.k_eq * delta, k.k_eq, p.rubber_stiffness, zero)
+        (
+            delta * k.rubber_share,
+            k.k_eq * delta,
+            k.k_eq,
+            p.rubber_stiffness,
+            zero,
+        )
     };
     // Coupling: rubber damping C_R = k_R / (M w_d), in series with the gear damper.
     let w_exc = p.two_w_line * (one - w1 * k.inv_wsyn);
@@ -307,8 +321,16 @@ fn evaluate<F: Real>(
     let [j1, j2, jm, jc] = p.inertia;
     let r0 = j1 * x[0] - t_m + t_c + t_am;
     let r1 = j2 * (x[0] - x[1]) - t_c + t_l + t_ac;
-    let r2 = if p.ring_on[0] { jm * (x[0] - x[2]) - t_am } else { zero };
-    let r3 = if p.ring_on[1] { jc * (x[0] - x[1] - x[3]) - t_ac } else { zero };
+    let r2 = if p.ring_on[0] {
+        jm * (x[0] - x[2]) - t_am
+    } else {
+        zero
+    };
+    let r3 = if p.ring_on[1] {
+        jc * (x[0] - x[1] - x[3]) - t_ac
+    } else {
+        zero
+    };
     // Newton matrix rows 0, 1 (rows 2, 3: [jm, 0, -jm-km, 0], [jc, -jc, 0, -jc-kc]).
     let a00 = j1 - dtm_dx0 + dtc_dx0;
     let a01 = dtc_dx1;
@@ -325,7 +347,17 @@ fn evaluate<F: Real>(
     let d1 = (b00 * s1 - b10 * s0) * inv_det;
     let d2 = k.ring_jf[0] * d0 - k.ring_f[0] * r2;
     let d3 = k.ring_jf[1] * (d0 - d1) - k.ring_f[1] * r3;
-    Eval { dx: [d0, d1, d2, d3], d, t_s, t_c, c_eq, t_ring: [t_am, t_ac], t_m, t_l, w_exc }
+    Eval {
+        dx: [d0, d1, d2, d3],
+        d,
+        t_s,
+        t_c,
+        c_eq,
+        t_ring: [t_am, t_ac],
+        t_m,
+        t_l,
+        w_exc,
+    }
 }
 
 /// Sine and cosine of `theta + eps` from those of `theta`, for a small Newton correction
@@ -388,25 +420,26 @@ pub fn integrate<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> R
     let e0 = evaluate(p, &k0, &q, &v, &[zero; 4], theta.sin_cos(), zero);
     let mut a = e0.dx.map(|d| -d);
     let k = Consts::new(p, b, g);
-    let state = |step: u64, t: F, q: &[F; 4], v: &[F; 4], dq: &[F; 4], e: &Eval<F>, e_theta: F| StepState {
-        step,
-        t,
-        w: [v[0], v[0] - v[1], v[0] - v[2], v[0] - v[1] - v[3]],
-        dphi: [dq[0], dq[0] - dq[1], dq[0] - dq[2], dq[0] - dq[1] - dq[3]],
-        delta: q[1],
-        delta_rate: v[1],
-        psi: [q[2], q[3]],
-        psi_rate: [v[2], v[3]],
-        rubber_deflection: e.d,
-        elastic_torque: e.t_s,
-        coupling_torque: e.t_c,
-        coupling_damping: e.c_eq,
-        ring_torque: e.t_ring,
-        motor_torque: e.t_m,
-        load_torque: e.t_l,
-        w_exc: e.w_exc,
-        theta: e_theta,
-    };
+    let state =
+        |step: u64, t: F, q: &[F; 4], v: &[F; 4], dq: &[F; 4], e: &Eval<F>, e_theta: F| StepState {
+            step,
+            t,
+            w: [v[0], v[0] - v[1], v[0] - v[2], v[0] - v[1] - v[3]],
+            dphi: [dq[0], dq[0] - dq[1], dq[0] - dq[2], dq[0] - dq[1] - dq[3]],
+            delta: q[1],
+            delta_rate: v[1],
+            psi: [q[2], q[3]],
+            psi_rate: [v[2], v[3]],
+            rubber_deflection: e.d,
+            elastic_torque: e.t_s,
+            coupling_torque: e.t_c,
+            coupling_damping: e.c_eq,
+            ring_torque: e.t_ring,
+            motor_torque: e.t_m,
+            load_torque: e.t_l,
+            w_exc: e.w_exc,
+            theta: e_theta,
+        };
     obs.observe(&state(0, zero, &q, &v, &[zero; 4], &e0, theta));
 
     let mut info = RunInfo {
@@ -473,7 +506,9 @@ pub fn integrate<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> R
             // In f32 the iterate can stall on a two-point cycle at the rounding floor of the
             // residual (the speeds and twists no longer change with x at that level); an update
             // that stops shrinking while below the noise floor counts as converged.
-            if dmax <= tol * scale || (iters >= 3 && dmax >= F::c(0.5) * dmax_prev && dmax <= noise_tol * scale) {
+            if dmax <= tol * scale
+                || (iters >= 3 && dmax >= F::c(0.5) * dmax_prev && dmax <= noise_tol * scale)
+            {
                 converged = true;
                 break;
             }

@@ -6,7 +6,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn torsim(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_torsim")).args(args).output().expect("run torsim")
+    Command::new(env!("CARGO_BIN_EXE_torsim"))
+        .args(args)
+        .output()
+        .expect("run torsim")
 }
 
 fn scratch(name: &str) -> PathBuf {
@@ -17,35 +20,122 @@ fn scratch(name: &str) -> PathBuf {
 
 /// Each case: file body, then the fragments the one-line message must contain.
 const BAD: &[(&str, &[&str])] = &[
-    ("[train]\nmotor_inertia_kgm2 = 0.0\n", &["train.motor_inertia_kgm2", "0", "> 0"]),
-    ("[train]\ncompressor_inertia_kgm2 = -224.0\n", &["train.compressor_inertia_kgm2", "-224", "> 0"]),
-    ("[train]\nmotor_inertia_kgm2 = nan\n", &["train.motor_inertia_kgm2", "NaN", "finite"]),
-    ("[coupling]\ngear_stiffness_nm_per_rad = inf\n", &["coupling.gear_stiffness_nm_per_rad", "inf", "finite"]),
-    ("[coupling]\ngear_stiffness_nm_per_rad = -9.77e7\n", &["coupling.gear_stiffness_nm_per_rad", "-97700000", "> 0"]),
-    ("[coupling]\nrubber_stiffness_nm_per_rad = 0.0\n", &["coupling.rubber_stiffness_nm_per_rad", "0", "> 0"]),
-    ("frobnicate = 1\n", &["frobnicate", "unknown field", "line 1"]),
-    ("[train]\nmotr_inertia = 139.0\n", &["motr_inertia", "unknown field", "motor_inertia_kgm2"]),
-    ("[train]\nmotor_inertia_kgm2 = \"heavy\"\n", &["motor_inertia_kgm2", "heavy", "expected f64"]),
-    ("[motor]\npoles = 3\n", &["motor.poles", "3", "even integer"]),
-    ("[motor]\npoles = 0\n", &["motor.poles", "0", "even integer"]),
-    ("[simulation]\ndt_s = 2e-3\n", &["simulation.dt_s", "0.002", "10 steps a cycle"]),
-    ("[motor]\nline_frequency_hz = 60.0\n[simulation]\ndt_s = 9e-4\n", &["simulation.dt_s", "0.0009", "120 Hz"]),
-    ("[simulation]\nt_end_s = 0.0\n", &["simulation.t_end_s", "0", "(0, 3600]"]),
-    ("[simulation]\nt_end_s = -1.0\n", &["simulation.t_end_s", "-1", "(0, 3600]"]),
-    ("[absorber]\nplacement = \"dual\"\nmass_ratio = 0.0\n", &["absorber.mass_ratio", "0", "(0, 1]"]),
-    ("[absorber]\nmass_ratio = 1.5\n", &["absorber.mass_ratio", "1.5", "(0, 1]"]),
-    ("[coupling]\nrubber_stiffness_scale = -0.1\n", &["coupling.rubber_stiffness_scale", "-0.1", "> 0"]),
-    ("[motor]\naverage_torque_scale = -1.0\n", &["motor.average_torque_scale", "-1", ">= 0"]),
-    ("[absorber.motor]\nstiffness_scale = -1.0\n", &["absorber.motor.stiffness_scale", "-1", "> 0"]),
-    ("[absorber]\ndamping_scale = -0.5\n", &["absorber.damping_scale", "-0.5", ">= 0"]),
-    ("[absorber]\nplacement = \"both\"\n", &["placement", "both", "dual"]),
-    ("[coupling]\ndynamic_magnifier = 0.0\n", &["coupling.dynamic_magnifier", "0", "> 0"]),
-    ("[coupling]\nrubber = \"rubbery\"\n", &["coupling.rubber", "rubbery", "paper-table2"]),
-    ("[coupling]\ngear_damping_nms_per_rad = \"soft\"\n", &["coupling.gear_damping_nms_per_rad", "soft", "rigid"]),
-    ("[simulation]\npullin_speed_pu = 1.2\n", &["simulation.pullin_speed_pu", "1.2", "(0, 1.1)"]),
-    ("[motor]\ntorque_curves = \"inline\"\n", &["motor.curves", "missing", "avg, osc, load"]),
-    ("[motor]\nrated_power_w = 0.0\n", &["motor.rated_power_w", "0", "> 0"]),
-    ("[fatigue]\nbasquin_exponent = -6.0\n", &["fatigue.basquin_exponent", "-6", "> 0"]),
+    (
+        "[train]\nmotor_inertia_kgm2 = 0.0\n",
+        &["train.motor_inertia_kgm2", "0", "> 0"],
+    ),
+    (
+        "[train]\ncompressor_inertia_kgm2 = -224.0\n",
+        &["train.compressor_inertia_kgm2", "-224", "> 0"],
+    ),
+    (
+        "[train]\nmotor_inertia_kgm2 = nan\n",
+        &["train.motor_inertia_kgm2", "NaN", "finite"],
+    ),
+    (
+        "[coupling]\ngear_stiffness_nm_per_rad = inf\n",
+        &["coupling.gear_stiffness_nm_per_rad", "inf", "finite"],
+    ),
+    (
+        "[coupling]\ngear_stiffness_nm_per_rad = -9.77e7\n",
+        &["coupling.gear_stiffness_nm_per_rad", "-97700000", "> 0"],
+    ),
+    (
+        "[coupling]\nrubber_stiffness_nm_per_rad = 0.0\n",
+        &["coupling.rubber_stiffness_nm_per_rad", "0", "> 0"],
+    ),
+    (
+        "frobnicate = 1\n",
+        &["frobnicate", "unknown field", "line 1"],
+    ),
+    (
+        "[train]\nmotr_inertia = 139.0\n",
+        &["motr_inertia", "unknown field", "motor_inertia_kgm2"],
+    ),
+    (
+        "[train]\nmotor_inertia_kgm2 = \"heavy\"\n",
+        &["motor_inertia_kgm2", "heavy", "expected f64"],
+    ),
+    (
+        "[motor]\npoles = 3\n",
+        &["motor.poles", "3", "even integer"],
+    ),
+    (
+        "[motor]\npoles = 0\n",
+        &["motor.poles", "0", "even integer"],
+    ),
+    (
+        "[simulation]\ndt_s = 2e-3\n",
+        &["simulation.dt_s", "0.002", "10 steps a cycle"],
+    ),
+    (
+        "[motor]\nline_frequency_hz = 60.0\n[simulation]\ndt_s = 9e-4\n",
+        &["simulation.dt_s", "0.0009", "120 Hz"],
+    ),
+    (
+        "[simulation]\nt_end_s = 0.0\n",
+        &["simulation.t_end_s", "0", "(0, 3600]"],
+    ),
+    (
+        "[simulation]\nt_end_s = -1.0\n",
+        &["simulation.t_end_s", "-1", "(0, 3600]"],
+    ),
+    (
+        "[absorber]\nplacement = \"dual\"\nmass_ratio = 0.0\n",
+        &["absorber.mass_ratio", "0", "(0, 1]"],
+    ),
+    (
+        "[absorber]\nmass_ratio = 1.5\n",
+        &["absorber.mass_ratio", "1.5", "(0, 1]"],
+    ),
+    (
+        "[coupling]\nrubber_stiffness_scale = -0.1\n",
+        &["coupling.rubber_stiffness_scale", "-0.1", "> 0"],
+    ),
+    (
+        "[motor]\naverage_torque_scale = -1.0\n",
+        &["motor.average_torque_scale", "-1", ">= 0"],
+    ),
+    (
+        "[absorber.motor]\nstiffness_scale = -1.0\n",
+        &["absorber.motor.stiffness_scale", "-1", "> 0"],
+    ),
+    (
+        "[absorber]\ndamping_scale = -0.5\n",
+        &["absorber.damping_scale", "-0.5", ">= 0"],
+    ),
+    (
+        "[absorber]\nplacement = \"both\"\n",
+        &["placement", "both", "dual"],
+    ),
+    (
+        "[coupling]\ndynamic_magnifier = 0.0\n",
+        &["coupling.dynamic_magnifier", "0", "> 0"],
+    ),
+    (
+        "[coupling]\nrubber = \"rubbery\"\n",
+        &["coupling.rubber", "rubbery", "paper-table2"],
+    ),
+    (
+        "[coupling]\ngear_damping_nms_per_rad = \"soft\"\n",
+        &["coupling.gear_damping_nms_per_rad", "soft", "rigid"],
+    ),
+    (
+        "[simulation]\npullin_speed_pu = 1.2\n",
+        &["simulation.pullin_speed_pu", "1.2", "(0, 1.1)"],
+    ),
+    (
+        "[motor]\ntorque_curves = \"inline\"\n",
+        &["motor.curves", "missing", "avg, osc, load"],
+    ),
+    (
+        "[motor]\nrated_power_w = 0.0\n",
+        &["motor.rated_power_w", "0", "> 0"],
+    ),
+    (
+        "[fatigue]\nbasquin_exponent = -6.0\n",
+        &["fatigue.basquin_exponent", "-6", "> 0"],
+    ),
     ("[[[\n", &["line 1", "[[["]),
 ];
 
@@ -58,10 +148,22 @@ fn cli_bad_scenarios_exit_2_with_one_message() {
         std::fs::write(&path, body).unwrap();
         let out = torsim(&["simulate", path.to_str().unwrap(), "--json"]);
         let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "case {i} ({body:?}): exit {:?}, stderr {err}", out.status.code());
-        assert_eq!(err.trim().lines().count(), 1, "case {i}: one message, got {err}");
+        assert_eq!(
+            out.status.code(),
+            Some(2),
+            "case {i} ({body:?}): exit {:?}, stderr {err}",
+            out.status.code()
+        );
+        assert_eq!(
+            err.trim().lines().count(),
+            1,
+            "case {i}: one message, got {err}"
+        );
         for f in *fragments {
-            assert!(err.contains(f), "case {i} ({body:?}): message lacks {f:?}: {err}");
+            assert!(
+                err.contains(f),
+                "case {i} ({body:?}): message lacks {f:?}: {err}"
+            );
         }
         assert!(out.stdout.is_empty(), "case {i}: nothing on stdout");
     }
@@ -81,10 +183,22 @@ fn cli_bad_input_leaves_existing_outputs_untouched() {
     std::fs::write(&trace, "previous contents\n").unwrap();
     let bad = dir.join("bad.toml");
     std::fs::write(&bad, "[train]\nmotor_inertia_kgm2 = -1.0\n").unwrap();
-    let out = torsim(&["simulate", bad.to_str().unwrap(), "--trace", trace.to_str().unwrap()]);
+    let out = torsim(&[
+        "simulate",
+        bad.to_str().unwrap(),
+        "--trace",
+        trace.to_str().unwrap(),
+    ]);
     assert_eq!(out.status.code(), Some(2));
-    assert_eq!(std::fs::read_to_string(&trace).unwrap(), "previous contents\n");
-    let leftovers: Vec<_> = std::fs::read_dir(&dir).unwrap().filter_map(|e| e.ok()).map(|e| e.file_name()).collect();
+    assert_eq!(
+        std::fs::read_to_string(&trace).unwrap(),
+        "previous contents\n"
+    );
+    let leftovers: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name())
+        .collect();
     assert_eq!(leftovers.len(), 2, "no temporary files left: {leftovers:?}");
 }
 
@@ -136,17 +250,63 @@ fn cli_modes_json_gives_the_paper_frequency() {
 fn cli_frf_csv_and_trace_files_are_written() {
     let dir = scratch("files");
     let csv = dir.join("frf.csv");
-    let out = torsim(&["frf", "paper-fig15", "--csv", csv.to_str().unwrap(), "--f-max-hz", "20"]);
-    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = torsim(&[
+        "frf",
+        "paper-fig15",
+        "--csv",
+        csv.to_str().unwrap(),
+        "--f-max-hz",
+        "20",
+    ]);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let text = std::fs::read_to_string(&csv).unwrap();
     // 0.5 .. 20 Hz by 0.05 Hz: 391 rows + header.
     assert_eq!(text.lines().count(), 392);
     let trace = dir.join("trace.csv");
-    let out = torsim(&["simulate", "paper-fig14", "--trace", trace.to_str().unwrap(), "--trace-dt-s", "0.01"]);
+    let out = torsim(&[
+        "simulate",
+        "paper-fig14",
+        "--trace",
+        trace.to_str().unwrap(),
+        "--trace-dt-s",
+        "0.01",
+    ]);
     assert_eq!(out.status.code(), Some(0));
     let text = std::fs::read_to_string(&trace).unwrap();
     assert!(text.starts_with("time_s,motor_speed_rpm"));
     // every 20th step of ~24000 steps, plus the header and the final row
     let rows = text.lines().count() - 1;
     assert!((1150..=1250).contains(&rows), "{rows}");
+}
+
+#[test]
+fn cli_paper_report_is_current() {
+    // The committed reports/paper/ is exactly what `torsim paper` writes (regenerate with
+    // `cargo run --release -- paper` after a change that moves any figure or number).
+    let dir = scratch("paper");
+    let out = torsim(&["paper", "--out", dir.to_str().unwrap(), "--json"]);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let files = v["files"].as_array().unwrap();
+    assert!(files.len() >= 14);
+    let committed = Path::new(env!("CARGO_MANIFEST_DIR")).join("reports/paper");
+    for f in files {
+        let f = f.as_str().unwrap();
+        let fresh = std::fs::read(dir.join(f)).unwrap();
+        let old = std::fs::read(committed.join(f)).unwrap_or_default();
+        assert!(
+            fresh == old,
+            "reports/paper/{f} is stale: run `cargo run --release -- paper`"
+        );
+    }
 }

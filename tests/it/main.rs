@@ -12,8 +12,8 @@
 //! - [`curves`]: the Table 1 torque curves (paper Fig. 5) and the Table 2 rubber slope.
 //! - [`cli`]: the binary end to end: bad-input table, JSON keys, atomic files.
 
-mod physics;
-mod integrator;
-mod rainflow;
-mod curves;
 mod cli;
+mod curves;
+mod integrator;
+mod physics;
+mod rainflow;
