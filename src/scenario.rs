@@ -510,7 +510,7 @@ impl Scenario {
                 let curve = if c.rubber == "inline" {
                     poly(
                         "coupling.rubber_curve.torque_knm_vs_deg",
-                        &c.rubber_curve
+                        c.rubber_curve
                             .as_ref()
                             .map_or(&[][..], |r| &r.torque_knm_vs_deg[..]),
                     )?
@@ -684,7 +684,7 @@ fn check_rubber_curve(p: &Poly8) -> Result<()> {
     for i in 0..=200 {
         let x = crate::model::coupling::FIT_RANGE_DEG * i as f64 / 200.0;
         let (_, k) = p.eval_d(x);
-        if !(k > 0.0) {
+        if k.is_nan() || k <= 0.0 {
             return Err(invalid(
                 "coupling.rubber_curve",
                 format!("slope {k:.4} kN m/deg at {x:.2} deg"),

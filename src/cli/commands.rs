@@ -31,7 +31,7 @@ pub fn load_scenario(arg: &str) -> Result<Scenario, Error> {
 
 fn load_train(arg: &str) -> Result<Train> {
     let s = load_scenario(arg)?;
-    Ok(s.resolve().with_context(|| format!("scenario {arg}"))?)
+    s.resolve().with_context(|| format!("scenario {arg}"))
 }
 
 fn print_json(v: &serde_json::Value) -> Result<()> {
@@ -157,7 +157,7 @@ fn cmd_modes(arg: &str, json_out: bool) -> Result<()> {
         "{:>4} {:>10} {:>14} {:>16} {:>12}  shape",
         "mode", "f [Hz]", "J_mod [kg m2]", "K_mod [N m/rad]", "crossing [pu]"
     );
-    for i in 0..m.natural_frequencies_hz.len() {
+    for (i, crossing) in crossings.iter().enumerate() {
         let shape: Vec<String> = m.mode_shapes[i]
             .iter()
             .map(|x| format!("{x:+.3}"))
@@ -168,7 +168,7 @@ fn cmd_modes(arg: &str, json_out: bool) -> Result<()> {
             m.natural_frequencies_hz[i],
             m.modal_inertia_kgm2[i],
             m.modal_stiffness_nm_per_rad[i],
-            crossings[i].map_or("-".into(), |c| format!("{c:.4}")),
+            crossing.map_or("-".into(), |c| format!("{c:.4}")),
             shape.join(", ")
         );
     }

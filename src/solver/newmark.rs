@@ -491,10 +491,10 @@ pub fn integrate<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> R
             let e = evaluate(p, &k, &qi, &vi, &x, sc, d_prev + (qi[1] - delta_prev));
             let mut dmax = zero;
             let mut xmax = zero;
-            for i in 0..4 {
-                x[i] = x[i] - e.dx[i];
-                dmax = dmax.max(e.dx[i].abs());
-                xmax = xmax.max(x[i].abs());
+            for (xi, &di) in x.iter_mut().zip(e.dx.iter()) {
+                *xi = *xi - di;
+                dmax = dmax.max(di.abs());
+                xmax = xmax.max(xi.abs());
             }
             d_prev = e.d;
             delta_prev = qi[1];
