@@ -46,30 +46,46 @@ impl Poly8 {
     }
 }
 
-/// Horner evaluation of value and first derivative, descending coefficients.
+/// Degree-8 polynomial in ascending coefficients `a[k] x^k`, Estrin's scheme: a tree of
+/// independent products instead of Horner's chain of eight dependent multiply-adds, so the
+/// integrator's critical path (latency, not throughput) is about half as long.
 #[inline(always)]
-pub fn horner<F: Real>(c: &[F; 9], x: F) -> (F, F) {
-    let mut p = c[0];
-    let mut dp = F::zero();
-    for &ci in &c[1..] {
-        dp = dp * x + p;
-        p = p * x + ci;
-    }
-    (p, dp)
+fn estrin8<F: Real>(a: [F; 9], x: F, x2: F, x4: F, x8: F) -> F {
+    let p01 = a[0] + a[1] * x;
+    let p23 = a[2] + a[3] * x;
+    let p45 = a[4] + a[5] * x;
+    let p67 = a[6] + a[7] * x;
+    let q0 = p01 + p23 * x2;
+    let q1 = p45 + p67 * x2;
+    (q0 + q1 * x4) + a[8] * x8
 }
 
-/// Horner evaluation of value, first and second derivative, descending coefficients.
+/// Value and first derivative at `x`, descending coefficients (`c[0]` multiplies `x^8`).
+///
+/// Evaluated with Estrin's scheme (see [`estrin8`]); agrees with Horner's rule to rounding.
+#[inline(always)]
+pub fn horner<F: Real>(c: &[F; 9], x: F) -> (F, F) {
+    let zero = F::zero();
+    let x2 = x * x;
+    let x4 = x2 * x2;
+    let x8 = x4 * x4;
+    let a: [F; 9] = std::array::from_fn(|k| c[8 - k]);
+    let da: [F; 9] = std::array::from_fn(|k| if k < 8 { F::c((k + 1) as f64) * a[k + 1] } else { zero });
+    (estrin8(a, x, x2, x4, x8), estrin8(da, x, x2, x4, x8))
+}
+
+/// Value, first and second derivative at `x`, descending coefficients.
 #[inline(always)]
 pub fn horner2<F: Real>(c: &[F; 9], x: F) -> (F, F, F) {
-    let mut p = c[0];
-    let mut dp = F::zero();
-    let mut ddp = F::zero();
-    for &ci in &c[1..] {
-        ddp = ddp * x + dp;
-        dp = dp * x + p;
-        p = p * x + ci;
-    }
-    (p, dp, ddp + ddp)
+    let zero = F::zero();
+    let x2 = x * x;
+    let x4 = x2 * x2;
+    let x8 = x4 * x4;
+    let a: [F; 9] = std::array::from_fn(|k| c[8 - k]);
+    let da: [F; 9] = std::array::from_fn(|k| if k < 8 { F::c((k + 1) as f64) * a[k + 1] } else { zero });
+    let dda: [F; 9] =
+        std::array::from_fn(|k| if k < 7 { F::c(((k + 1) * (k + 2)) as f64) * a[k + 2] } else { zero });
+    (estrin8(a, x, x2, x4, x8), estrin8(da, x, x2, x4, x8), estrin8(dda, x, x2, x4, x8))
 }
 
 /// Table 1, average motor torque `Tavg(n)` (p.u. torque, p.u. speed).
