@@ -10,7 +10,10 @@ fn main() {
     let mut args = std::env::args().skip(1);
     let name = args.next().unwrap_or_else(|| "paper-fig15".into());
     let reps: usize = args.next().and_then(|s| s.parse().ok()).unwrap_or(200);
-    let train = Scenario::preset(&name).expect("preset").resolve().expect("valid");
+    let train = Scenario::preset(&name)
+        .expect("preset")
+        .resolve()
+        .expect("valid");
     let p = SolverParams::<f64>::from_train(&train);
     let t0 = std::time::Instant::now();
     let mut steps = 0;
@@ -18,12 +21,18 @@ fn main() {
         steps += simulate(&p).steps;
     }
     let wall = t0.elapsed().as_secs_f64();
-    println!("{name}: {:.3e} steps/s on one thread with metrics", steps as f64 / wall);
+    println!(
+        "{name}: {:.3e} steps/s on one thread with metrics",
+        steps as f64 / wall
+    );
     let t0 = std::time::Instant::now();
     let mut steps = 0;
     for _ in 0..reps {
         steps += integrate(&p, &mut Nothing).steps;
     }
     let wall = t0.elapsed().as_secs_f64();
-    println!("{name}: {:.3e} steps/s on one thread, integrator only", steps as f64 / wall);
+    println!(
+        "{name}: {:.3e} steps/s on one thread, integrator only",
+        steps as f64 / wall
+    );
 }

@@ -5,8 +5,8 @@ use crate::analysis::{frf, modes, separation_check, LinearModel};
 use crate::error::{invalid, Error};
 use crate::io::write_atomic;
 use crate::model::{SolverParams, Train};
-use crate::report::paper::{simulate_traced, transient_panels, write_paper};
-use crate::report::plot::{panels_png, Panel, Series, PALETTE};
+use crate::report::paper::{frf_panels, simulate_traced, transient_panels, write_paper};
+use crate::report::plot::panels_png;
 use crate::scenario::{Scenario, PRESETS};
 use crate::solver::run_batch;
 use anyhow::{Context, Result};
@@ -244,49 +244,11 @@ fn cmd_frf(
         write_atomic(path, s.as_bytes())?;
     }
     if let Some(path) = plot {
-        let col = |g: &dyn Fn(&crate::analysis::FrfPoint) -> Option<f64>| {
-            resp.iter()
-                .filter_map(|p| g(p).map(|v| (p.frequency_hz, v)))
-                .collect::<Vec<_>>()
-        };
-        let mut panels = vec![Panel {
-            caption: "coupling twist".into(),
-            y_label: "deg per p.u. torque".into(),
-            series: vec![Series::line(
-                "",
-                col(&|p| Some(p.coupling_twist_deg_per_pu)),
-                PALETTE[0],
-            )],
-            y_range: None,
-        }];
-        for (i, name) in ["motor-side absorber", "compressor-side absorber"]
-            .iter()
-            .enumerate()
-        {
-            if t.rings[i].is_some() {
-                panels.push(Panel {
-                    caption: name.to_string(),
-                    y_label: "deg per p.u. torque".into(),
-                    series: vec![Series::line(
-                        "",
-                        col(&|p| {
-                            if i == 0 {
-                                p.motor_ring_deg_per_pu
-                            } else {
-                                p.compressor_ring_deg_per_pu
-                            }
-                        }),
-                        PALETTE[3 + i],
-                    )],
-                    y_range: None,
-                });
-            }
-        }
         panels_png(
             path,
             &format!("{}: frequency response to 1 p.u. motor torque", t.name),
             "excitation frequency [Hz]",
-            &panels,
+            &frf_panels(&t, &resp),
             900,
         )?;
     }

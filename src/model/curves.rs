@@ -60,32 +60,54 @@ fn estrin8<F: Real>(a: [F; 9], x: F, x2: F, x4: F, x8: F) -> F {
     (q0 + q1 * x4) + a[8] * x8
 }
 
+/// Ascending coefficients of the polynomial and of its derivative.
+#[inline(always)]
+fn ascending<F: Real>(c: &[F; 9]) -> ([F; 9], [F; 9]) {
+    let a: [F; 9] = std::array::from_fn(|k| c[8 - k]);
+    let da = std::array::from_fn(|k| {
+        if k < 8 {
+            F::c((k + 1) as f64) * a[k + 1]
+        } else {
+            F::zero()
+        }
+    });
+    (a, da)
+}
+
 /// Value and first derivative at `x`, descending coefficients (`c[0]` multiplies `x^8`).
 ///
 /// Evaluated with Estrin's scheme (see [`estrin8`]); agrees with Horner's rule to rounding.
 #[inline(always)]
 pub fn horner<F: Real>(c: &[F; 9], x: F) -> (F, F) {
-    let zero = F::zero();
-    let x2 = x * x;
-    let x4 = x2 * x2;
-    let x8 = x4 * x4;
-    let a: [F; 9] = std::array::from_fn(|k| c[8 - k]);
-    let da: [F; 9] = std::array::from_fn(|k| if k < 8 { F::c((k + 1) as f64) * a[k + 1] } else { zero });
+    let (x2, x4, x8) = powers(x);
+    let (a, da) = ascending(c);
     (estrin8(a, x, x2, x4, x8), estrin8(da, x, x2, x4, x8))
 }
 
 /// Value, first and second derivative at `x`, descending coefficients.
 #[inline(always)]
 pub fn horner2<F: Real>(c: &[F; 9], x: F) -> (F, F, F) {
-    let zero = F::zero();
+    let (x2, x4, x8) = powers(x);
+    let (a, da) = ascending(c);
+    let dda = std::array::from_fn(|k| {
+        if k < 7 {
+            F::c(((k + 1) * (k + 2)) as f64) * a[k + 2]
+        } else {
+            F::zero()
+        }
+    });
+    (
+        estrin8(a, x, x2, x4, x8),
+        estrin8(da, x, x2, x4, x8),
+        estrin8(dda, x, x2, x4, x8),
+    )
+}
+
+#[inline(always)]
+fn powers<F: Real>(x: F) -> (F, F, F) {
     let x2 = x * x;
     let x4 = x2 * x2;
-    let x8 = x4 * x4;
-    let a: [F; 9] = std::array::from_fn(|k| c[8 - k]);
-    let da: [F; 9] = std::array::from_fn(|k| if k < 8 { F::c((k + 1) as f64) * a[k + 1] } else { zero });
-    let dda: [F; 9] =
-        std::array::from_fn(|k| if k < 7 { F::c(((k + 1) * (k + 2)) as f64) * a[k + 2] } else { zero });
-    (estrin8(a, x, x2, x4, x8), estrin8(da, x, x2, x4, x8), estrin8(dda, x, x2, x4, x8))
+    (x2, x4, x4 * x4)
 }
 
 /// Table 1, average motor torque `Tavg(n)` (p.u. torque, p.u. speed).

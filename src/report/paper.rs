@@ -4,7 +4,7 @@
 //! formatting), so the committed report is byte for byte what the command writes.
 
 use super::plot::{panels_png, Panel, Series, PALETTE};
-use crate::analysis::{frf, modes, LinearModel};
+use crate::analysis::{frf, modes, FrfPoint, LinearModel};
 use crate::error::Result;
 use crate::io::trace::TraceRecorder;
 use crate::io::write_atomic;
@@ -64,6 +64,43 @@ pub fn transient_panels(train: &Train, rec: &TraceRecorder) -> Vec<Panel> {
             series: s,
             ..Default::default()
         });
+    }
+    panels
+}
+
+/// The frequency-response panels: coupling twist, then each present ring.
+pub fn frf_panels(train: &Train, resp: &[FrfPoint]) -> Vec<Panel> {
+    let col = |g: &dyn Fn(&FrfPoint) -> Option<f64>| {
+        resp.iter()
+            .filter_map(|p| g(p).map(|v| (p.frequency_hz, v)))
+            .collect::<Vec<_>>()
+    };
+    let mut panels = vec![Panel {
+        caption: "(a) coupling deflection".into(),
+        y_label: "deg per p.u. torque".into(),
+        series: vec![Series::line(
+            "",
+            col(&|p| Some(p.coupling_twist_deg_per_pu)),
+            PALETTE[0],
+        )],
+        y_range: None,
+    }];
+    let rings: [(&str, &dyn Fn(&FrfPoint) -> Option<f64>); 2] = [
+        ("motor-side absorber", &|p| p.motor_ring_deg_per_pu),
+        ("compressor-side absorber", &|p| {
+            p.compressor_ring_deg_per_pu
+        }),
+    ];
+    for (i, (name, get)) in rings.into_iter().enumerate() {
+        if train.rings[i].is_some() {
+            let letter = (b'a' + panels.len() as u8) as char;
+            panels.push(Panel {
+                caption: format!("({letter}) {name}"),
+                y_label: "deg per p.u. torque".into(),
+                series: vec![Series::line("", col(get), PALETTE[3 + i])],
+                y_range: None,
+            });
+        }
     }
     panels
 }
@@ -301,48 +338,12 @@ pub fn write_paper(dir: &Path) -> Result<Vec<String>> {
     let fig15 = &results["paper-fig15"].0;
     let freqs: Vec<f64> = grid(0.5, 40.0, 790).collect();
     let resp = frf(fig15, &freqs)?;
-    let col = |g: &dyn Fn(&crate::analysis::FrfPoint) -> Option<f64>| {
-        resp.iter()
-            .filter_map(|p| g(p).map(|v| (p.frequency_hz, v)))
-            .collect::<Vec<_>>()
-    };
     let f = "fig16_frf.png";
     panels_png(
         &dir.join(f),
         "Fig. 16: frequency response, K_R = 0.987 MN m/rad with dual absorber",
         "excitation frequency [Hz]",
-        &[
-            Panel {
-                caption: "(a) coupling deflection".into(),
-                y_label: "deg per p.u. torque".into(),
-                series: vec![Series::line(
-                    "",
-                    col(&|p| Some(p.coupling_twist_deg_per_pu)),
-                    PALETTE[0],
-                )],
-                y_range: None,
-            },
-            Panel {
-                caption: "(b) motor-side absorber".into(),
-                y_label: "deg per p.u. torque".into(),
-                series: vec![Series::line(
-                    "",
-                    col(&|p| p.motor_ring_deg_per_pu),
-                    PALETTE[3],
-                )],
-                y_range: None,
-            },
-            Panel {
-                caption: "(c) compressor-side absorber".into(),
-                y_label: "deg per p.u. torque".into(),
-                series: vec![Series::line(
-                    "",
-                    col(&|p| p.compressor_ring_deg_per_pu),
-                    PALETTE[4],
-                )],
-                y_range: None,
-            },
-        ],
+        &frf_panels(fig15, &resp),
         900,
     )?;
     files.push(f.to_string());
