@@ -395,8 +395,18 @@ fn cmd_bench(backend: Backend, samples: usize, jitter: f64, seed: u64) -> Result
             "failed": failed,
         }));
     }
+    let total = |k: &str| {
+        results
+            .iter()
+            .map(|r| r[k].as_f64().unwrap_or(0.0))
+            .sum::<f64>()
+    };
+    let (all_steps, all_wall) = (total("steps"), total("wall_s"));
     print_json(&json!({
         "backend": match backend { Backend::Cpu => "cpu", Backend::CpuF32 => "cpu-f32" },
+        "samples": samples * results.len(),
+        "wall_s": all_wall,
+        "steps_per_s": all_steps / all_wall,
         "threads": threads,
         "jitter": jitter,
         "seed": seed,

@@ -150,7 +150,7 @@ pub fn write_paper(dir: &Path) -> Result<Vec<String>> {
     files.push(f.to_string());
 
     // Figs. 6-7: rubber torque and stiffness.
-    let d_grid: Vec<f64> = grid(0.0, 2.5, 250).collect();
+    let d_grid: Vec<f64> = grid(0.0, FIT_RANGE_DEG, 200).collect();
     let p0 = TABLE2_TORQUE_KNM.eval(0.0);
     let f = "fig06_rubber_torque.png";
     panels_png(
@@ -158,7 +158,7 @@ pub fn write_paper(dir: &Path) -> Result<Vec<String>> {
         "Fig. 6: rubber coupling torque vs deflection (Table 2, P(0) removed)",
         "rubber deflection [deg]",
         &[Panel {
-            caption: format!("fit trusted up to {FIT_RANGE_DEG} deg"),
+            caption: format!("shown over the fit range, 0 to {FIT_RANGE_DEG} deg"),
             y_label: "torque [kN m]".into(),
             series: vec![
                 Series::line(
