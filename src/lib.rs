@@ -29,6 +29,7 @@ pub mod analysis;
 pub mod bench;
 pub mod cli;
 pub mod error;
+pub mod gpu;
 pub mod io;
 pub mod metrics;
 pub mod model;

@@ -134,28 +134,82 @@ impl<F: Real> MetricsObserver<F> {
     /// The metrics of the finished run.
     pub fn finish(mut self, info: &RunInfo<F>) -> Metrics {
         let (cycles, damage) = self.rainflow.finish();
-        let deg = |x: F| x.f64() * DEG_PER_RAD;
-        let pct = |x: F| x.f64() * self.inv_tr.f64() * 100.0;
-        let damage = damage.f64();
-        Metrics {
-            max_pp_deflection_deg: deg(self.max_pp),
-            max_abs_deflection_deg: deg(self.max_abs),
-            max_coupling_torque_pct: pct(self.max_tc),
-            max_elastic_torque_pct: pct(self.max_ts),
-            max_dynamic_torque_pct: pct(self.max_dyn),
-            t_pullin_s: info.t_pullin.map(|t| t.f64()),
-            reached_pullin: info.t_pullin.is_some(),
+        Accumulated {
+            max_pp_rad: self.max_pp.f64(),
+            max_abs_rad: self.max_abs.f64(),
+            max_coupling_torque_nm: self.max_tc.f64(),
+            max_elastic_torque_nm: self.max_ts.f64(),
+            max_dynamic_torque_nm: self.max_dyn.f64(),
+            max_psi_rad: self.max_psi.map(|x| x.f64()),
+            first_transient_s: self.first_transient.map(|t| t.f64()),
+            last_transient_s: self.last_transient.map(|t| t.f64()),
             t_cross_s: self.t_cross.map(|t| t.f64()),
-            transient_duration_s: match (self.first_transient, self.last_transient) {
-                (Some(a), Some(b)) => (b - a).f64(),
+            t_pullin_s: info.t_pullin.map(|t| t.f64()),
+            left_fit_range: self.left_fit,
+            rainflow_cycles: cycles.f64(),
+            fatigue_damage: damage.f64(),
+        }
+        .into_metrics(self.p.rated_torque.f64(), self.p.ring_on)
+    }
+}
+
+/// The raw accumulators of one start-up in SI units, from any backend (the CPU observer or a
+/// device's final state), before conversion to the reported units.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Accumulated {
+    /// Largest consecutive turning-point difference of the twist [rad].
+    pub max_pp_rad: f64,
+    /// Largest absolute twist [rad].
+    pub max_abs_rad: f64,
+    /// Largest total coupling torque [N m].
+    pub max_coupling_torque_nm: f64,
+    /// Largest elastic coupling torque [N m].
+    pub max_elastic_torque_nm: f64,
+    /// Largest dynamic torque [N m].
+    pub max_dynamic_torque_nm: f64,
+    /// Largest ring deflections [rad].
+    pub max_psi_rad: [f64; 2],
+    /// First instant at or above the transient threshold [s].
+    pub first_transient_s: Option<f64>,
+    /// Last instant at or above the transient threshold [s].
+    pub last_transient_s: Option<f64>,
+    /// Crossing time [s].
+    pub t_cross_s: Option<f64>,
+    /// Pull-in time [s].
+    pub t_pullin_s: Option<f64>,
+    /// Whether the rubber left the fit range.
+    pub left_fit_range: bool,
+    /// Rainflow cycles (closed history).
+    pub rainflow_cycles: f64,
+    /// Miner damage (closed history).
+    pub fatigue_damage: f64,
+}
+
+impl Accumulated {
+    /// Converts to the reported [`Metrics`] (degrees, % of `T_r` [N m]).
+    pub fn into_metrics(self, rated_torque_nm: f64, ring_on: [bool; 2]) -> Metrics {
+        let deg = |x: f64| x * DEG_PER_RAD;
+        let pct = |x: f64| x / rated_torque_nm * 100.0;
+        let damage = self.fatigue_damage;
+        Metrics {
+            max_pp_deflection_deg: deg(self.max_pp_rad),
+            max_abs_deflection_deg: deg(self.max_abs_rad),
+            max_coupling_torque_pct: pct(self.max_coupling_torque_nm),
+            max_elastic_torque_pct: pct(self.max_elastic_torque_nm),
+            max_dynamic_torque_pct: pct(self.max_dynamic_torque_nm),
+            t_pullin_s: self.t_pullin_s,
+            reached_pullin: self.t_pullin_s.is_some(),
+            t_cross_s: self.t_cross_s,
+            transient_duration_s: match (self.first_transient_s, self.last_transient_s) {
+                (Some(a), Some(b)) => b - a,
                 _ => 0.0,
             },
-            max_absorber_deflection_deg_motor: self.p.ring_on[0].then(|| deg(self.max_psi[0])),
-            max_absorber_deflection_deg_compressor: self.p.ring_on[1].then(|| deg(self.max_psi[1])),
-            rainflow_cycles: cycles.f64(),
+            max_absorber_deflection_deg_motor: ring_on[0].then(|| deg(self.max_psi_rad[0])),
+            max_absorber_deflection_deg_compressor: ring_on[1].then(|| deg(self.max_psi_rad[1])),
+            rainflow_cycles: self.rainflow_cycles,
             fatigue_damage: damage,
             safe_starts: (damage > 0.0).then(|| 1.0 / damage),
-            left_fit_range: self.left_fit,
+            left_fit_range: self.left_fit_range,
         }
     }
 }

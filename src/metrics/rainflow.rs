@@ -31,6 +31,7 @@ pub struct Rainflow<F> {
     inv_n_ref: F,
     counted: Vec<(F, F)>,
     keep_counts: bool,
+    max_depth: usize,
 }
 
 impl<F: Real> Rainflow<F> {
@@ -51,7 +52,26 @@ impl<F: Real> Rainflow<F> {
             inv_n_ref: F::one() / n_ref,
             counted: Vec::new(),
             keep_counts: false,
+            max_depth: 0,
         }
+    }
+
+    /// A counter resumed from a residual stack and running totals (a device's final state):
+    /// the next [`Rainflow::push_reversal`] or [`Rainflow::finish`] continues exactly as the
+    /// uninterrupted counter would.
+    pub fn resume(gate: F, exponent: F, s_ref: F, n_ref: F, stack: &[F], cycles: F, damage: F) -> Self {
+        let mut r = Self::new(gate, exponent, s_ref, n_ref);
+        r.started = true;
+        r.stack.extend_from_slice(stack);
+        r.last_rev = stack.last().copied().unwrap_or(F::zero());
+        r.cycles = cycles;
+        r.damage = damage;
+        r
+    }
+
+    /// Deepest residual stack seen so far (the device keeps a bounded one).
+    pub fn max_depth(&self) -> usize {
+        self.max_depth
     }
 
     /// Also keep every counted `(range, count)` pair (for tests and reports).
@@ -119,6 +139,7 @@ impl<F: Real> Rainflow<F> {
 
     fn reversal(&mut self, x: F) {
         self.stack.push(x);
+        self.max_depth = self.max_depth.max(self.stack.len());
         while self.stack.len() >= 3 {
             let n = self.stack.len();
             let xr = (self.stack[n - 1] - self.stack[n - 2]).abs();

@@ -1,0 +1,243 @@
+//! The structs that cross to the device, `#[repr(C)]` and bytemuck-`Pod`, mirrored field by
+//! field by `shaders/params.wgsl`. Only 4-byte scalars and fixed arrays of them: no `vec3`, no
+//! implicit padding. `tests/it/shaders.rs` checks every WGSL member offset and struct size
+//! against [`GpuParams::field_offsets`] / [`GpuState::field_offsets`] with naga, without a GPU.
+
+use crate::model::SolverParams;
+
+/// Depth of the device's bounded rainflow residual stack (`RF_STACK` in the WGSL). The deepest
+/// residual of the presets' start-ups on the CPU is 54 (paper-fig08).
+pub const RF_STACK: usize = 64;
+
+/// Invocations per workgroup of `newmark_batch.wgsl`.
+pub const WORKGROUP_SIZE: u32 = 64;
+
+/// Flag bit: motor ring present.
+pub const FLAG_RING_M: u32 = 1;
+/// Flag bit: compressor ring present.
+pub const FLAG_RING_C: u32 = 2;
+/// Flag bit: polynomial rubber.
+pub const FLAG_POLY: u32 = 4;
+
+/// Sentinel for "never" in device floats (WGSL may assume no infinities).
+pub const NEVER: f32 = 3.0e38;
+
+macro_rules! gpu_struct {
+    ($(#[$m:meta])* pub struct $name:ident { $( $(#[$fm:meta])* pub $field:ident : $ty:ty ),* $(,)? }) => {
+        $(#[$m])*
+        #[repr(C)]
+        #[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+        pub struct $name { $( $(#[$fm])* pub $field: $ty ),* }
+        impl $name {
+            /// Every field's name and byte offset, in declaration order.
+            pub fn field_offsets() -> Vec<(&'static str, usize)> {
+                vec![ $( (stringify!($field), std::mem::offset_of!($name, $field)) ),* ]
+            }
+        }
+    };
+}
+
+gpu_struct! {
+    /// One start-up's parameters on the device: [`SolverParams<f32>`] flattened.
+    pub struct GpuParams {
+        /// Node inertias.
+        pub inertia: [f32; 4],
+        /// Ring stiffness.
+        pub ring_stiffness: [f32; 2],
+        /// Ring damping.
+        pub ring_damping: [f32; 2],
+        /// `K_G`.
+        pub gear_stiffness: f32,
+        /// `1/C_G` (0 rigid).
+        pub gear_damping_inv: f32,
+        /// Linear `K_R`.
+        pub rubber_stiffness: f32,
+        /// `1/M`.
+        pub inv_magnifier: f32,
+        /// `2 pi f_floor`.
+        pub damping_floor_rad_s: f32,
+        /// `T_r`.
+        pub rated_torque: f32,
+        /// `w_syn`.
+        pub w_syn: f32,
+        /// `2 w_l`.
+        pub two_w_line: f32,
+        /// Poles.
+        pub poles: f32,
+        /// Step.
+        pub dt: f32,
+        /// Pull-in speed.
+        pub w_pullin: f32,
+        /// Crossing speed ([`NEVER`] if none).
+        pub w_cross: f32,
+        /// Newton tolerance.
+        pub newton_tol: f32,
+        /// `J_ms/J_tot`.
+        pub motor_side_fraction: f32,
+        /// `0.5 T_r`.
+        pub transient_threshold: f32,
+        /// Basquin exponent.
+        pub basquin_exponent: f32,
+        /// `N_ref`.
+        pub reference_cycles: f32,
+        /// `S_ref`.
+        pub reference_amplitude_pu: f32,
+        /// Fit range [rad].
+        pub fit_range_rad: f32,
+        /// Rainflow hysteresis gate [p.u.].
+        pub rainflow_gate_pu: f32,
+        /// Rubber polynomial.
+        pub rubber_poly: [f32; 9],
+        /// Average torque.
+        pub torque_avg: [f32; 9],
+        /// Oscillating torque.
+        pub torque_osc: [f32; 9],
+        /// Load torque.
+        pub torque_load: [f32; 9],
+        /// [`FLAG_RING_M`] | [`FLAG_RING_C`] | [`FLAG_POLY`].
+        pub flags: u32,
+        /// Newton iteration bound.
+        pub newton_max_iter: u32,
+        /// `round(t_end/dt)`.
+        pub max_steps: u32,
+        /// Padding.
+        pub pad0: u32,
+    }
+}
+
+gpu_struct! {
+    /// One start-up's integration state and metric accumulators, kept on the device between
+    /// time-sliced dispatches and read back at the end.
+    pub struct GpuState {
+        /// Generalised displacements (`q[0]` unused: no absolute angle is kept).
+        pub q: [f32; 4],
+        /// Generalised velocities.
+        pub v: [f32; 4],
+        /// Generalised accelerations.
+        pub a: [f32; 4],
+        /// Wrapped excitation phase.
+        pub theta: f32,
+        /// Last rubber share.
+        pub d_prev: f32,
+        /// Twist of the last rubber share.
+        pub delta_prev: f32,
+        /// Pull-in time (-1 none).
+        pub t_pullin: f32,
+        /// Previous twist.
+        pub prev_delta: f32,
+        /// Last turning point.
+        pub last_turn: f32,
+        /// Max p-p twist [rad].
+        pub max_pp: f32,
+        /// Max abs twist [rad].
+        pub max_abs: f32,
+        /// Max total coupling torque [N m].
+        pub max_tc: f32,
+        /// Max elastic torque [N m].
+        pub max_ts: f32,
+        /// Max dynamic torque [N m].
+        pub max_dyn: f32,
+        /// Max motor-ring deflection [rad].
+        pub max_psi_m: f32,
+        /// Max compressor-ring deflection [rad].
+        pub max_psi_c: f32,
+        /// First transient instant (-1 none).
+        pub first_transient: f32,
+        /// Last transient instant (-1 none).
+        pub last_transient: f32,
+        /// Previous motor speed.
+        pub prev_w1: f32,
+        /// Previous time.
+        pub prev_t: f32,
+        /// Crossing time (-1 none).
+        pub t_cross: f32,
+        /// Rainflow: last reversal.
+        pub rf_last_rev: f32,
+        /// Rainflow: pending extreme.
+        pub rf_cand: f32,
+        /// Rainflow: counted cycles.
+        pub rf_cycles: f32,
+        /// Rainflow: Miner damage (Kahan sum).
+        pub rf_damage: f32,
+        /// Rainflow: Kahan compensation.
+        pub rf_damage_c: f32,
+        /// Rainflow: residual stack.
+        pub rf_stack: [f32; RF_STACK],
+        /// Accepted steps.
+        pub step: u32,
+        /// 0 running, 1 ok, 2 Newton not converged, 3 non-finite.
+        pub status: u32,
+        /// Largest Newton count.
+        pub iters_max: u32,
+        /// Direction of the twist.
+        pub dir: i32,
+        /// Whether a turning point exists.
+        pub has_turn: u32,
+        /// Left the fit range.
+        pub left_fit: u32,
+        /// Rainflow started.
+        pub rf_started: u32,
+        /// Rainflow direction.
+        pub rf_dir: i32,
+        /// Rainflow stack length.
+        pub rf_len: u32,
+        /// Times the bounded stack overflowed.
+        pub rf_overflow: u32,
+    }
+}
+
+gpu_struct! {
+    /// Per-dispatch control (uniform).
+    pub struct Control {
+        /// Samples in this chunk.
+        pub n_samples: u32,
+        /// Steps per dispatch.
+        pub steps_per_dispatch: u32,
+        /// Padding.
+        pub pad0: u32,
+        /// Padding.
+        pub pad1: u32,
+    }
+}
+
+impl GpuParams {
+    /// Flattens the `f32` solver parameters; `max_steps = round(t_end/dt)` as on the CPU.
+    pub fn from_params(p: &SolverParams<f32>) -> Self {
+        let flags = (p.ring_on[0] as u32) * FLAG_RING_M
+            | (p.ring_on[1] as u32) * FLAG_RING_C
+            | (p.rubber_polynomial as u32) * FLAG_POLY;
+        Self {
+            inertia: p.inertia,
+            ring_stiffness: p.ring_stiffness,
+            ring_damping: p.ring_damping,
+            gear_stiffness: p.gear_stiffness,
+            gear_damping_inv: p.gear_damping_inv,
+            rubber_stiffness: p.rubber_stiffness,
+            inv_magnifier: p.inv_magnifier,
+            damping_floor_rad_s: p.damping_floor_rad_s,
+            rated_torque: p.rated_torque,
+            w_syn: p.w_syn,
+            two_w_line: p.two_w_line,
+            poles: p.poles,
+            dt: p.dt,
+            w_pullin: p.w_pullin,
+            w_cross: if p.w_cross.is_finite() { p.w_cross } else { NEVER },
+            newton_tol: p.newton_tol,
+            motor_side_fraction: p.motor_side_fraction,
+            transient_threshold: p.transient_threshold,
+            basquin_exponent: p.basquin_exponent,
+            reference_cycles: p.reference_cycles,
+            reference_amplitude_pu: p.reference_amplitude_pu,
+            fit_range_rad: p.fit_range_rad,
+            rainflow_gate_pu: crate::metrics::RAINFLOW_GATE_PU as f32,
+            rubber_poly: p.rubber_poly,
+            torque_avg: p.torque_avg,
+            torque_osc: p.torque_osc,
+            torque_load: p.torque_load,
+            flags,
+            newton_max_iter: p.newton_max_iter,
+            max_steps: (p.t_end as f64 / p.dt as f64).round() as u32,
+            pad0: 0,
+        }
+    }
+}

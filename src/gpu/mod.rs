@@ -1,0 +1,327 @@
+//! The GPU batch engine: one WGSL invocation integrates one start-up (`shaders/`), with the
+//! same Newmark + Newton scheme and streaming metrics as the CPU reference ([`crate::solver`],
+//! [`crate::metrics`]), in `f32`.
+//!
+//! - [`layout`]: the `#[repr(C)]` parameter/state structs mirrored by `shaders/params.wgsl`.
+//! - [`GpuContext`]: adapter, device and pipeline, built once and reused for every batch.
+//! - [`GpuContext::run`]: a batch of any size in chunks that bound device memory, each chunk
+//!   advanced by time-sliced dispatches (a fixed number of steps per dispatch, the state kept in
+//!   a device buffer in between) so no dispatch runs long enough to trip a driver watchdog.
+//!   Host memory is proportional to the samples, never to the steps.
+//!
+//! Where the device differs from the CPU path:
+//! - the rainflow residual stack is bounded ([`layout::RF_STACK`] = 64 reversals); when it is
+//!   full, its oldest range is counted as the half cycle the full algorithm would count at
+//!   the end, and the oldest point is dropped. This only changes a count when a later reversal
+//!   would have closed a cycle through the dropped point; the presets never reach 64
+//!   (deepest: 54), and `rf_overflow` in the state says when a sample did;
+//! - the fatigue damage is summed with Kahan compensation in `f32`;
+//! - the closing of the rainflow history (the pending extreme and the residual half cycles) is
+//!   done on the host, in `f64`, from the device's final stack.
+
+pub mod layout;
+
+use crate::error::{Error, Result};
+use crate::metrics::rainflow::Rainflow;
+use crate::metrics::{Accumulated, RAINFLOW_GATE_PU};
+use crate::model::SolverParams;
+use crate::solver::{Outcome, Status};
+use layout::{Control, GpuParams, GpuState, WORKGROUP_SIZE};
+use wgpu::util::DeviceExt;
+
+/// The WGSL source: the struct mirror followed by the kernel.
+pub const SHADER_SOURCE: &str =
+    concat!(include_str!("../../shaders/params.wgsl"), include_str!("../../shaders/newmark_batch.wgsl"));
+
+/// Default number of Newmark steps per dispatch.
+pub const STEPS_PER_DISPATCH: u32 = 2048;
+
+/// Largest number of samples per chunk (bounds device memory: about 0.6 KB a sample).
+pub const MAX_CHUNK: usize = 1 << 18;
+
+/// Adapter, device and compute pipeline, built once.
+pub struct GpuContext {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    pipeline: wgpu::ComputePipeline,
+    layout: wgpu::BindGroupLayout,
+    max_binding: u64,
+    /// The adapter.
+    pub info: wgpu::AdapterInfo,
+}
+
+impl std::fmt::Debug for GpuContext {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "GpuContext({})", self.describe())
+    }
+}
+
+fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
+impl GpuContext {
+    /// Finds an adapter and builds the pipeline; `Ok(None)` when the machine has no adapter.
+    pub fn new() -> Result<Option<Self>> {
+        pollster::block_on(Self::new_async())
+    }
+
+    async fn new_async() -> Result<Option<Self>> {
+        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let adapter = match instance
+            .request_adapter(&wgpu::RequestAdapterOptions {
+                power_preference: wgpu::PowerPreference::HighPerformance,
+                force_fallback_adapter: false,
+                compatible_surface: None,
+                apply_limit_buckets: false,
+            })
+            .await
+        {
+            Ok(a) => a,
+            Err(_) => return Ok(None),
+        };
+        let info = adapter.get_info();
+        let limits = adapter.limits();
+        let (device, queue) = adapter
+            .request_device(&wgpu::DeviceDescriptor {
+                label: Some("torsim"),
+                required_features: wgpu::Features::empty(),
+                required_limits: limits.clone(),
+                ..Default::default()
+            })
+            .await
+            .map_err(|e| Error::Numerical(format!("GPU device request failed: {e}")))?;
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("newmark_batch"),
+            source: wgpu::ShaderSource::Wgsl(SHADER_SOURCE.into()),
+        });
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("newmark_batch"),
+            entries: &[
+                storage_entry(0, true),
+                storage_entry(1, false),
+                wgpu::BindGroupLayoutEntry {
+                    binding: 2,
+                    visibility: wgpu::ShaderStages::COMPUTE,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                },
+            ],
+        });
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("newmark_batch"),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("newmark_batch"),
+            layout: Some(&pipeline_layout),
+            module: &module,
+            entry_point: Some("main"),
+            compilation_options: Default::default(),
+            cache: None,
+        });
+        let max_binding = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
+        Ok(Some(Self { device, queue, pipeline, layout, max_binding, info }))
+    }
+
+    /// `name (driver, backend)` of the adapter.
+    pub fn describe(&self) -> String {
+        let i = &self.info;
+        format!("{} ({} {}, {:?})", i.name, i.driver, i.driver_info, i.backend)
+    }
+
+    /// Samples per chunk for this device.
+    pub fn chunk_len(&self) -> usize {
+        let by_state = (self.max_binding / std::mem::size_of::<GpuState>() as u64) as usize;
+        by_state.clamp(WORKGROUP_SIZE as usize, MAX_CHUNK)
+    }
+
+    /// Integrates every sample; `on_chunk(done)` is called after each chunk (progress bars).
+    pub fn run(
+        &self,
+        params: &[SolverParams<f64>],
+        steps_per_dispatch: u32,
+        mut on_chunk: impl FnMut(usize),
+    ) -> Result<Vec<Outcome>> {
+        let mut out = Vec::with_capacity(params.len());
+        for chunk in params.chunks(self.chunk_len()) {
+            let gp: Vec<GpuParams> =
+                chunk.iter().map(|p| GpuParams::from_params(&cast_params(p))).collect();
+            let states = self.run_chunk(&gp, steps_per_dispatch)?;
+            out.extend(states.iter().zip(chunk).map(|(s, p)| outcome(s, p)));
+            on_chunk(out.len());
+        }
+        Ok(out)
+    }
+
+    /// Runs one chunk to completion and returns the final device states.
+    pub fn run_chunk(&self, gp: &[GpuParams], steps_per_dispatch: u32) -> Result<Vec<GpuState>> {
+        let n = gp.len();
+        if n == 0 {
+            return Ok(vec![]);
+        }
+        let d = &self.device;
+        let params_buf = d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("params"),
+            contents: bytemuck::cast_slice(gp),
+            usage: wgpu::BufferUsages::STORAGE,
+        });
+        let zero_states = vec![<GpuState as bytemuck::Zeroable>::zeroed(); n];
+        let state_buf = d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("states"),
+            contents: bytemuck::cast_slice(&zero_states),
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+        });
+        drop(zero_states);
+        let ctrl = Control { n_samples: n as u32, steps_per_dispatch: steps_per_dispatch.max(1), pad0: 0, pad1: 0 };
+        let ctrl_buf = d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("control"),
+            contents: bytemuck::bytes_of(&ctrl),
+            usage: wgpu::BufferUsages::UNIFORM,
+        });
+        let size = (n * std::mem::size_of::<GpuState>()) as u64;
+        let readback = d.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let bind = d.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("newmark_batch"),
+            layout: &self.layout,
+            entries: &[
+                wgpu::BindGroupEntry { binding: 0, resource: params_buf.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 1, resource: state_buf.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 2, resource: ctrl_buf.as_entire_binding() },
+            ],
+        });
+        let max_steps = gp.iter().map(|p| p.max_steps).max().unwrap_or(0);
+        let dispatches = max_steps.div_ceil(ctrl.steps_per_dispatch).max(1);
+        let groups = (n as u32).div_ceil(WORKGROUP_SIZE);
+        for k in 0..dispatches {
+            let mut enc = d.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("slice") });
+            {
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("slice"), timestamp_writes: None });
+                pass.set_pipeline(&self.pipeline);
+                pass.set_bind_group(0, &bind, &[]);
+                pass.dispatch_workgroups(groups, 1, 1);
+            }
+            if k + 1 == dispatches {
+                enc.copy_buffer_to_buffer(&state_buf, 0, &readback, 0, size);
+            }
+            self.queue.submit([enc.finish()]);
+            d.poll(wgpu::PollType::Wait { submission_index: None, timeout: None })
+                .map_err(|e| Error::Numerical(format!("GPU poll failed: {e}")))?;
+        }
+        let slice = readback.slice(..);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        d.poll(wgpu::PollType::Wait { submission_index: None, timeout: None })
+            .map_err(|e| Error::Numerical(format!("GPU poll failed: {e}")))?;
+        rx.recv()
+            .map_err(|e| Error::Numerical(format!("GPU readback lost: {e}")))?
+            .map_err(|e| Error::Numerical(format!("GPU readback failed: {e}")))?;
+        let states = {
+            let view = slice.get_mapped_range().map_err(|e| Error::Numerical(format!("GPU map failed: {e}")))?;
+            bytemuck::cast_slice::<u8, GpuState>(&view).to_vec()
+        };
+        readback.unmap();
+        Ok(states)
+    }
+}
+
+/// The `f64` parameters rounded to `f32`.
+pub fn cast_params(p: &SolverParams<f64>) -> SolverParams<f32> {
+    let c = |x: f64| x as f32;
+    SolverParams {
+        inertia: p.inertia.map(c),
+        ring_on: p.ring_on,
+        ring_stiffness: p.ring_stiffness.map(c),
+        ring_damping: p.ring_damping.map(c),
+        gear_stiffness: c(p.gear_stiffness),
+        gear_damping_inv: c(p.gear_damping_inv),
+        rubber_polynomial: p.rubber_polynomial,
+        rubber_stiffness: c(p.rubber_stiffness),
+        rubber_poly: p.rubber_poly.map(c),
+        inv_magnifier: c(p.inv_magnifier),
+        damping_floor_rad_s: c(p.damping_floor_rad_s),
+        torque_avg: p.torque_avg.map(c),
+        torque_osc: p.torque_osc.map(c),
+        torque_load: p.torque_load.map(c),
+        rated_torque: c(p.rated_torque),
+        w_syn: c(p.w_syn),
+        two_w_line: c(p.two_w_line),
+        poles: c(p.poles),
+        dt: c(p.dt),
+        t_end: c(p.t_end),
+        w_pullin: c(p.w_pullin),
+        w_cross: c(p.w_cross),
+        newton_tol: c(p.newton_tol).max(f32::EPSILON * 16.0),
+        newton_max_iter: p.newton_max_iter,
+        motor_side_fraction: c(p.motor_side_fraction),
+        transient_threshold: c(p.transient_threshold),
+        basquin_exponent: c(p.basquin_exponent),
+        reference_cycles: c(p.reference_cycles),
+        reference_amplitude_pu: c(p.reference_amplitude_pu),
+        fit_range_rad: c(p.fit_range_rad),
+    }
+}
+
+/// The metrics of a finished device state (the rainflow history is closed here, in `f64`).
+pub fn outcome(s: &GpuState, p: &SolverParams<f64>) -> Outcome {
+    let f = |x: f32| x as f64;
+    let opt = |x: f32| (x >= 0.0).then_some(x as f64);
+    let len = (s.rf_len as usize).min(layout::RF_STACK);
+    let stack: Vec<f64> = s.rf_stack[..len].iter().map(|&x| x as f64).collect();
+    let mut rf = Rainflow::resume(
+        RAINFLOW_GATE_PU,
+        p.basquin_exponent,
+        p.reference_amplitude_pu,
+        p.reference_cycles,
+        &stack,
+        f(s.rf_cycles),
+        f(s.rf_damage) - f(s.rf_damage_c),
+    );
+    if s.rf_dir != 0 {
+        rf.push_reversal(f(s.rf_cand));
+    }
+    let (cycles, damage) = rf.finish();
+    let metrics = Accumulated {
+        max_pp_rad: f(s.max_pp),
+        max_abs_rad: f(s.max_abs),
+        max_coupling_torque_nm: f(s.max_tc),
+        max_elastic_torque_nm: f(s.max_ts),
+        max_dynamic_torque_nm: f(s.max_dyn),
+        max_psi_rad: [f(s.max_psi_m), f(s.max_psi_c)],
+        first_transient_s: opt(s.first_transient),
+        last_transient_s: opt(s.last_transient),
+        t_cross_s: opt(s.t_cross),
+        t_pullin_s: opt(s.t_pullin),
+        left_fit_range: s.left_fit != 0,
+        rainflow_cycles: cycles,
+        fatigue_damage: damage,
+    }
+    .into_metrics(p.rated_torque, p.ring_on);
+    let status = match s.status {
+        1 => Status::Ok,
+        2 => Status::NewtonNotConverged,
+        _ => Status::NonFinite,
+    };
+    Outcome { metrics, status, steps: s.step as u64, newton_iters_max: s.iters_max }
+}
