@@ -11,7 +11,7 @@ fn main() {
     };
     println!("adapter: {}", ctx.describe());
     let t0 = std::time::Instant::now();
-    let g = ctx.run(&[p], 2048, |_| {}).expect("run");
+    let g = ctx.run(&[p], 2048, &mut |_| {}).expect("run");
     println!("gpu {:.3} s: {:?} {} {:?}", t0.elapsed().as_secs_f64(), g[0].status, g[0].steps, g[0].metrics);
     let c = simulate(&p);
     println!("cpu: {:?} {} {:?}", c.status, c.steps, c.metrics);

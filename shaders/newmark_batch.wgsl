@@ -22,6 +22,7 @@ const STATUS_OK: u32 = 1u;
 const STATUS_NEWTON: u32 = 2u;
 const STATUS_NON_FINITE: u32 = 3u;
 const R2D: real = 57.29577951308232;
+const FOLD_STEPS: u32 = 256u;
 
 struct Consts {
     inv_wsyn: real,
@@ -84,19 +85,26 @@ fn tanh_sat(x: real) -> real {
     return tanh(x);
 }
 
+// Torque curve in its shifted variable (src/model/curves.rs, Shifted): value, d/dn.
+fn curve_d(c: array<real, 9>, n: real, center: real, ih: real) -> vec2<real> {
+    let r = poly_d(c, (n - center) * ih);
+    return vec2<real>(r.x, r.y * ih);
+}
+
 // Odd polynomial rubber: torque, tangent, derivative of the tangent at deflection d [rad].
-fn rubber_torque(c: array<real, 9>, d: real) -> vec3<real> {
-    let r = poly_dd(c, abs(d) * R2D);
+fn rubber_torque(c: array<real, 9>, center: real, ih: real, d: real) -> vec3<real> {
+    let q = poly_dd(c, (abs(d) * R2D - center) * ih);
+    let r = vec3<real>(q.x, q.y * ih, q.z * ih * ih);
     var s: real = 1.0;
     if (d < 0.0) { s = -1.0; }
     return vec3<real>(s * r.x, r.y * R2D, s * r.z * R2D * R2D);
 }
 
 // The series solve d + T_R(d)/K_G = delta (see src/model/coupling.rs): (d, T, k, dk).
-fn series_solve(c: array<real, 9>, kg: real, delta: real, d0: real) -> vec4<real> {
+fn series_solve(c: array<real, 9>, center: real, ih: real, kg: real, delta: real, d0: real) -> vec4<real> {
     let small = sqrt(1.1920929e-7);
     var d = d0;
-    var out = rubber_torque(c, d);
+    var out = rubber_torque(c, center, ih, d);
     var t = out.x;
     var k = out.y;
     var dk = out.z;
@@ -109,7 +117,7 @@ fn series_solve(c: array<real, 9>, kg: real, delta: real, d0: real) -> vec4<real
             k = k - dk * dd;
             break;
         }
-        out = rubber_torque(c, d);
+        out = rubber_torque(c, center, ih, d);
         t = out.x;
         k = out.y;
         dk = out.z;
@@ -158,15 +166,15 @@ fn evaluate(p: Params, k: Consts, q: array<real, 4>, v: array<real, 4>, x: array
     // Motor torque.
     let w1 = v[0];
     let n1 = clip_pu(w1 * k.inv_wsyn);
-    let avg = poly_d(p.torque_avg, n1.x);
-    let osc = poly_d(p.torque_osc, n1.x);
+    let avg = curve_d(p.torque_avg, n1.x, p.curve_center, p.curve_inv_half_width);
+    let osc = curve_d(p.torque_osc, n1.x, p.curve_center, p.curve_inv_half_width);
     let t_m = avg.x + osc.x * s_th;
     let tm_w = (avg.y + osc.y * s_th) * k.inv_wsyn * n1.y;
     let tm_th = osc.x * c_th;
     // Load torque.
     let w2 = v[0] - v[1];
     let n2 = clip_pu(w2 * k.inv_wsyn);
-    let ld = poly_d(p.torque_load, n2.x);
+    let ld = curve_d(p.torque_load, n2.x, p.curve_center, p.curve_inv_half_width);
     let th = tanh_sat(w2 * INV_TANH_SPEED);
     let t_l = ld.x * th;
     let tl_w = ld.y * k.inv_wsyn * n2.y * th + ld.x * (1.0 - th * th) * INV_TANH_SPEED;
@@ -178,7 +186,7 @@ fn evaluate(p: Params, k: Consts, q: array<real, 4>, v: array<real, 4>, x: array
     var k_r: real;
     var dk_r_ddelta: real = 0.0;
     if ((p.flags & FLAG_POLY) != 0u) {
-        let s = series_solve(p.rubber_poly, p.gear_stiffness, delta, d_guess);
+        let s = series_solve(p.rubber_poly, p.rubber_center, p.rubber_inv_half_width, p.gear_stiffness, delta, d_guess);
         let kg = p.gear_stiffness;
         let dd = kg / (kg + s.z);
         d = s.x;
@@ -251,6 +259,24 @@ fn evaluate(p: Params, k: Consts, q: array<real, 4>, v: array<real, 4>, x: array
     e.t_l = t_l;
     e.w_exc = w_exc;
     return e;
+}
+
+// sin and cos to about 1 ulp for |x| < 8 (Cody-Waite reduction by pi/2, Taylor polynomials
+// on [-pi/4, pi/4]). The built-ins are only required to an absolute error of 2^-11 by
+// Vulkan, which biases the oscillating torque by up to 4e-4 p.u. and the run-up with it.
+fn sin_cos(x: real) -> vec2<real> {
+    let k = round(x * 0.6366197723675814);
+    let r = (x - k * 1.5707963705062866) - k * -4.371139000186243e-8;
+    let r2 = r * r;
+    let sr = r + r * r2 * (-0.16666666666666666 + r2 * (0.008333333333333333
+        + r2 * (-0.0001984126984126984 + r2 * 2.7557319223985893e-6)));
+    let cr = 1.0 - 0.5 * r2 + r2 * r2 * (0.041666666666666664 + r2 * (-0.001388888888888889
+        + r2 * (2.48015873015873e-5 - r2 * 2.755731922398589e-7)));
+    let q = i32(k) & 3;
+    if (q == 0) { return vec2<real>(sr, cr); }
+    if (q == 1) { return vec2<real>(cr, -sr); }
+    if (q == 2) { return vec2<real>(-sr, -cr); }
+    return vec2<real>(-cr, sr);
 }
 
 fn rotate(sc: vec2<real>, eps: real) -> vec2<real> {
@@ -449,7 +475,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         var dmax_prev: real = 3.0e38;
         let x0_first = x[0];
         let th_first = s.theta + dth_pred - p.poles * b * x0_first;
-        let sc_first = vec2<real>(sin(th_first), cos(th_first));
+        let sc_first = sin_cos(th_first);
         var ok = true;
         while (iters < p.newton_max_iter) {
             iters = iters + 1u;
@@ -463,7 +489,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             var sc = rotate(sc_first, eps);
             if (abs(eps) >= 1e-3) {
                 let th = s.theta + dth_pred - p.poles * b * x[0];
-                sc = vec2<real>(sin(th), cos(th));
+                sc = sin_cos(th);
             }
             e = evaluate(p, k, qi, vi, x, sc.x, sc.y, s.d_prev + (qi[1] - s.delta_prev));
             var dmax: real = 0.0;
@@ -486,8 +512,21 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         s.iters_max = max(s.iters_max, iters);
         let w1_old = s.v[0];
         for (var j = 0u; j < 4u; j++) {
-            if (j > 0u) { s.q[j] = q_pred[j] + b * x[j]; }
-            s.v[j] = v_pred[j] + g * x[j];
+            // Increments, accumulated in split high/low parts (`fold` in src/solver/newmark.rs).
+            let dq = dt * s.v[j] + 0.25 * dt * dt * s.a[j] + b * x[j];
+            let dv = 0.5 * dt * s.a[j] + g * x[j];
+            s.q_lo[j] = s.q_lo[j] + dq;
+            s.v_lo[j] = s.v_lo[j] + dv;
+            if (step % FOLD_STEPS == 0u) {
+                let tq = s.q_hi[j] + s.q_lo[j];
+                s.q_lo[j] = s.q_lo[j] - (tq - s.q_hi[j]);
+                s.q_hi[j] = tq;
+                let tv = s.v_hi[j] + s.v_lo[j];
+                s.v_lo[j] = s.v_lo[j] - (tv - s.v_hi[j]);
+                s.v_hi[j] = tv;
+            }
+            if (j > 0u) { s.q[j] = s.q_hi[j] + s.q_lo[j]; }
+            s.v[j] = s.v_hi[j] + s.v_lo[j];
         }
         s.a = x;
         s.theta = wrap_phase(s.theta + dth_pred - p.poles * b * x[0]);

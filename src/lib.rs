@@ -26,7 +26,9 @@
 #![warn(missing_docs)]
 
 pub mod analysis;
+pub mod backend;
 pub mod bench;
+pub mod crosscheck;
 pub mod cli;
 pub mod error;
 pub mod gpu;

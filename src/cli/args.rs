@@ -12,13 +12,28 @@ pub struct Cli {
     pub command: Command,
 }
 
-/// Backends of `torsim bench`.
+/// Batch backends.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum Backend {
+    /// A GPU adapter when one exists, else the CPU reference (with a notice).
+    Auto,
     /// rayon, f64: the reference path.
     Cpu,
     /// The same Rust code in f32 (separates precision from implementation differences).
     CpuF32,
+    /// The WGSL kernel on a wgpu adapter (f32).
+    Gpu,
+}
+
+impl From<Backend> for crate::backend::Choice {
+    fn from(b: Backend) -> Self {
+        match b {
+            Backend::Auto => Self::Auto,
+            Backend::Cpu => Self::Cpu,
+            Backend::CpuF32 => Self::CpuF32,
+            Backend::Gpu => Self::Gpu,
+        }
+    }
 }
 
 /// The subcommands.
@@ -87,11 +102,31 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Run the same jittered samples on a backend and on the CPU f64 reference and compare.
+    Crosscheck {
+        /// Preset name or path to a scenario TOML file.
+        scenario: String,
+        /// Number of jittered samples.
+        #[arg(long, default_value_t = 1000)]
+        samples: usize,
+        /// Relative jitter half-width of the varied inputs.
+        #[arg(long, default_value_t = 0.1)]
+        jitter: f64,
+        /// Seed of the jitter.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Backend compared with the reference.
+        #[arg(long, value_enum, default_value = "gpu")]
+        backend: Backend,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
     /// Benchmark a jittered batch of the linear-dual and non-linear-dual presets.
     Bench {
-        /// Backend.
-        #[arg(long, value_enum, default_value = "cpu")]
-        backend: Backend,
+        /// Only this backend (default: every available backend on the same batch).
+        #[arg(long, value_enum)]
+        backend: Option<Backend>,
         /// Samples per preset.
         #[arg(long, default_value_t = 4096)]
         samples: usize,

@@ -1,14 +1,15 @@
 //! The commands behind each subcommand.
 
-use super::args::{Backend, Cli, Command};
+use super::args::{Backend as BackendArg, Cli, Command};
 use crate::analysis::{frf, modes, separation_check, LinearModel};
+use crate::backend::{select, Backend, CpuF32, CpuF64, Gpu, Progress};
+use crate::crosscheck::compare;
 use crate::error::{invalid, Error};
 use crate::io::write_atomic;
 use crate::model::{SolverParams, Train};
 use crate::report::paper::{frf_panels, simulate_traced, transient_panels, write_paper};
 use crate::report::plot::panels_png;
 use crate::scenario::{Scenario, PRESETS};
-use crate::solver::run_batch;
 use anyhow::{Context, Result};
 use serde_json::json;
 use std::path::Path;
@@ -38,6 +39,11 @@ fn print_json(v: &serde_json::Value) -> Result<()> {
     println!("{}", serde_json::to_string_pretty(v)?);
     Ok(())
 }
+
+/// A cross-check whose tolerance was exceeded (exit status 3).
+#[derive(Debug, thiserror::Error)]
+#[error("cross-check tolerance exceeded")]
+pub struct CrosscheckFailed;
 
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
@@ -86,13 +92,16 @@ pub fn run(cli: Cli) -> Result<()> {
                 Ok(())
             }
         }
-        Command::Bench {
-            backend,
-            samples,
-            jitter,
-            seed,
-            json: _,
-        } => cmd_bench(backend, samples, jitter, seed),
+        Command::Crosscheck { scenario, samples, jitter, seed, backend, json } => {
+            if cmd_crosscheck(&scenario, samples, jitter, seed, backend, json)? {
+                Ok(())
+            } else {
+                Err(CrosscheckFailed.into())
+            }
+        }
+        Command::Bench { backend, samples, jitter, seed, json: _ } => {
+            cmd_bench(backend, samples, jitter, seed)
+        }
     }
 }
 
@@ -369,60 +378,193 @@ fn cmd_simulate(
     Ok(())
 }
 
-fn cmd_bench(backend: Backend, samples: usize, jitter: f64, seed: u64) -> Result<()> {
+fn check_batch_args(samples: usize, jitter: f64) -> Result<()> {
     if samples == 0 || samples > 10_000_000 {
         return Err(invalid("--samples", samples, "1 to 1e7").into());
     }
     if !(jitter.is_finite() && (0.0..0.5).contains(&jitter)) {
         return Err(invalid("--jitter", jitter, "[0, 0.5)").into());
     }
-    let threads = rayon::current_num_threads();
-    let mut results = vec![];
-    for preset in ["paper-fig15", "paper-fig17"] {
-        let base = Scenario::preset(preset)?;
-        let trains = crate::bench::jittered_trains(&base, samples, jitter, seed)?;
-        let (steps, wall, failed) = match backend {
-            Backend::Cpu => time_batch::<f64>(&trains),
-            Backend::CpuF32 => time_batch::<f32>(&trains),
-        };
-        results.push(json!({
-            "preset": preset,
-            "samples": samples,
-            "steps": steps,
-            "wall_s": wall,
-            "steps_per_s": steps as f64 / wall,
-            "startups_per_s": samples as f64 / wall,
-            "failed": failed,
-        }));
-    }
-    let total = |k: &str| {
-        results
-            .iter()
-            .map(|r| r[k].as_f64().unwrap_or(0.0))
-            .sum::<f64>()
-    };
-    let (all_steps, all_wall) = (total("steps"), total("wall_s"));
-    print_json(&json!({
-        "backend": match backend { Backend::Cpu => "cpu", Backend::CpuF32 => "cpu-f32" },
-        "samples": samples * results.len(),
-        "wall_s": all_wall,
-        "steps_per_s": all_steps / all_wall,
-        "threads": threads,
-        "jitter": jitter,
-        "seed": seed,
-        "results": results,
-    }))
+    Ok(())
 }
 
-fn time_batch<F: crate::model::Real>(trains: &[Train]) -> (u64, f64, usize) {
-    let params: Vec<SolverParams<F>> = trains.iter().map(SolverParams::from_train).collect();
+fn run_backend(b: &dyn Backend, params: &[SolverParams<f64>], label: &str) -> Result<(Vec<crate::solver::Outcome>, f64)> {
+    let mut bar = Progress::new(params.len(), label);
     let t0 = std::time::Instant::now();
-    let out = run_batch(&params);
+    let out = b.run_with(params, &mut |d| bar.set(d))?;
     let wall = t0.elapsed().as_secs_f64();
-    let steps = out.iter().map(|o| o.steps).sum();
-    let failed = out
+    bar.finish();
+    Ok((out, wall))
+}
+
+fn cmd_crosscheck(arg: &str, samples: usize, jitter: f64, seed: u64, backend: BackendArg, json_out: bool) -> Result<bool> {
+    check_batch_args(samples, jitter)?;
+    let base = load_scenario(arg)?;
+    let trains = crate::bench::jittered_trains(&base, samples, jitter, seed)?;
+    let params: Vec<SolverParams<f64>> = trains.iter().map(SolverParams::from_train).collect();
+    let (b, notice) = select(backend.into())?;
+    eprintln!("{notice}");
+    let (other, wall_other) = run_backend(b.as_ref(), &params, b.name())?;
+    let (reference, wall_ref) = run_backend(&CpuF64, &params, "cpu")?;
+    let ill = crate::crosscheck::probe_pullin(&params, &reference, &other, 5e-3);
+    let report = compare(&reference, &other, &ill);
+    if json_out {
+        print_json(&json!({
+            "scenario": base.name,
+            "backend": b.name(),
+            "adapter": b.describe(),
+            "jitter": jitter,
+            "seed": seed,
+            "wall_s": { "reference": wall_ref, "backend": wall_other },
+            "report": report,
+        }))?;
+    } else {
+        println!("{}: {} samples jittered by +-{} %, {} against the CPU f64 reference", base.name, samples, jitter * 100.0, b.describe());
+        println!("{:<40} {:>12} {:>12} {:>8} {:>10}  check", "metric", "max", "p99.9", "worst", "tolerance");
+        for m in &report.metrics {
+            let unit = match m.kind { crate::crosscheck::Kind::Relative => "", crate::crosscheck::Kind::AbsoluteSeconds => " s" };
+            println!(
+                "{:<40} {:>12.3e} {:>12.3e} {:>8} {:>10}  {}",
+                format!("{}{}", m.metric, if unit.is_empty() { " (rel)" } else { " (abs, s)" }),
+                m.max,
+                m.p999,
+                m.worst_sample,
+                m.tolerance.map_or("-".into(), |t| format!("{t:.0e}{unit}")),
+                match (m.tolerance, m.pass) { (None, _) => "info", (_, true) => "pass", _ => "FAIL" }
+            );
+        }
+        println!("reached_pullin mismatches: {}, status mismatches or failures: {}", report.reached_pullin_mismatches, report.status_mismatches);
+        if !report.pullin_ill_conditioned.is_empty() {
+            let tp = report.metrics.iter().find(|m| m.metric == "t_pullin_s");
+            println!(
+                "t_pullin_s ill-conditioned in the reference (pull-in moves by one slip cycle under a relative change of J1 <= 1e-5): samples {:?}; max difference elsewhere {:.3e} s",
+                report.pullin_ill_conditioned,
+                tp.map_or(0.0, |m| m.max_well_conditioned)
+            );
+        }
+        println!("{}", if report.pass { "cross-check passed" } else { "cross-check FAILED" });
+    }
+    Ok(report.pass)
+}
+
+/// Hand count of the kernel's floating-point operations per Newmark step (two Newton
+/// iterations; additions, multiplications, divisions and transcendental calls one each),
+/// linear rubber and polynomial rubber.
+const FLOPS_PER_STEP: [(&str, f64); 2] = [("paper-fig15", 620.0), ("paper-fig17", 880.0)];
+
+/// fp32 peak of known adapters [flop/s], with how it was derived.
+fn fp32_peak(name: &str) -> Option<(f64, String)> {
+    let n = name.to_lowercase();
+    for (key, peak) in [("h200", 67e12), ("h100 pcie", 51e12), ("h100", 67e12), ("a100", 19.5e12), ("l40s", 91.6e12)] {
+        if n.contains(key) {
+            return Some((peak, format!("NVIDIA datasheet fp32 peak for {key}")));
+        }
+    }
+    if n.contains("llvmpipe") {
+        // "llvmpipe (LLVM 15.0.6, 256 bits)": lanes = bits/32 per core, 2 FMA units of 2 flop.
+        let bits: f64 = n.split(", ").nth(1)?.split(' ').next()?.parse().ok()?;
+        let cores = std::thread::available_parallelism().ok()?.get() as f64;
+        let mhz: f64 = std::fs::read_to_string("/proc/cpuinfo")
+            .ok()?
+            .lines()
+            .find(|l| l.starts_with("cpu MHz"))?
+            .split(':')
+            .nth(1)?
+            .trim()
+            .parse()
+            .ok()?;
+        let peak = cores * (bits / 32.0) * 4.0 * mhz * 1e6;
+        return Some((peak, format!("{cores} cores x {} lanes x 2 FMA units x 2 flop x {mhz} MHz", bits / 32.0)));
+    }
+    None
+}
+
+fn cmd_bench(backend: Option<BackendArg>, samples: usize, jitter: f64, seed: u64) -> Result<()> {
+    check_batch_args(samples, jitter)?;
+    let mut backends: Vec<Box<dyn Backend>> = vec![];
+    let mut notices = vec![];
+    match backend {
+        Some(b) => {
+            let (b, n) = select(b.into())?;
+            backends.push(b);
+            notices.push(n);
+        }
+        None => {
+            backends.push(Box::new(CpuF64));
+            backends.push(Box::new(CpuF32));
+            match crate::gpu::GpuContext::new()? {
+                Some(ctx) => backends.push(Box::new(Gpu(ctx))),
+                None => notices.push("no GPU adapter found: GPU not measured".to_string()),
+            }
+        }
+    }
+    for n in &notices {
+        eprintln!("{n}");
+    }
+    let presets = ["paper-fig15", "paper-fig17"];
+    let batches: Vec<Vec<SolverParams<f64>>> = presets
         .iter()
-        .filter(|o| o.status != crate::solver::Status::Ok)
-        .count();
-    (steps, wall, failed)
+        .map(|p| -> Result<_> {
+            let base = Scenario::preset(p)?;
+            let trains = crate::bench::jittered_trains(&base, samples, jitter, seed)?;
+            Ok(trains.iter().map(SolverParams::from_train).collect())
+        })
+        .collect::<Result<_>>()?;
+    let mut per_backend = vec![];
+    let mut rates = std::collections::BTreeMap::new();
+    for b in &backends {
+        let mut results = vec![];
+        let (mut all_steps, mut all_wall) = (0.0, 0.0);
+        for (preset, params) in presets.iter().zip(&batches) {
+            let (out, wall) = run_backend(b.as_ref(), params, &format!("{} {preset}", b.name()))?;
+            let steps: u64 = out.iter().map(|o| o.steps).sum();
+            let failed = out.iter().filter(|o| o.status != crate::solver::Status::Ok).count();
+            let rate = steps as f64 / wall;
+            rates.insert((b.name(), *preset), rate);
+            all_steps += steps as f64;
+            all_wall += wall;
+            let mut r = json!({
+                "preset": preset,
+                "samples": samples,
+                "steps": steps,
+                "wall_s": wall,
+                "steps_per_s": rate,
+                "startups_per_s": samples as f64 / wall,
+                "failed": failed,
+            });
+            if b.name() == "gpu" {
+                let flops = FLOPS_PER_STEP.iter().find(|f| f.0 == *preset).map_or(0.0, |f| f.1);
+                r["flops_per_step_estimate"] = json!(flops);
+                r["flop_per_s"] = json!(flops * rate);
+                if let Some((peak, how)) = fp32_peak(&b.describe()) {
+                    r["fp32_peak_flop_per_s"] = json!(peak);
+                    r["fp32_peak_basis"] = json!(how);
+                    r["pct_of_fp32_peak"] = json!(100.0 * flops * rate / peak);
+                }
+            }
+            results.push(r);
+        }
+        per_backend.push(json!({
+            "backend": b.name(),
+            "describe": b.describe(),
+            "samples": samples * presets.len(),
+            "wall_s": all_wall,
+            "steps_per_s": all_steps / all_wall,
+            "results": results,
+        }));
+    }
+    let mut ratios = serde_json::Map::new();
+    for preset in presets {
+        if let (Some(g), Some(c)) = (rates.get(&("gpu", preset)), rates.get(&("cpu", preset))) {
+            ratios.insert(preset.to_string(), json!(g / c));
+        }
+    }
+    print_json(&json!({
+        "threads": rayon::current_num_threads(),
+        "samples": samples,
+        "jitter": jitter,
+        "seed": seed,
+        "backends": per_backend,
+        "gpu_over_cpu": ratios,
+    }))
 }

@@ -3,13 +3,16 @@
 //! as one JSON object on stdout.
 //!
 //! Exit codes: 0 success, 1 a run-time failure, 2 bad input (a scenario value out of range, an
-//! unknown key, a wrong type, a bad flag).
+//! unknown key, a wrong type, a bad flag), 3 a cross-check tolerance exceeded.
 
 pub mod args;
 mod commands;
 
 use crate::error::Error;
 use clap::Parser;
+
+/// Exit code of a cross-check whose tolerance was exceeded.
+pub const EXIT_CROSSCHECK: u8 = 3;
 
 /// Exit code for bad input.
 pub const EXIT_BAD_INPUT: u8 = 2;
@@ -27,6 +30,9 @@ pub fn main() -> u8 {
         Ok(()) => 0,
         Err(e) => {
             eprintln!("torsim: error: {e:#}");
+            if e.downcast_ref::<commands::CrosscheckFailed>().is_some() {
+                return EXIT_CROSSCHECK;
+            }
             let bad_input = e.chain().any(|c| {
                 matches!(
                     c.downcast_ref::<Error>(),

@@ -86,7 +86,15 @@ gpu_struct! {
         pub fit_range_rad: f32,
         /// Rainflow hysteresis gate [p.u.].
         pub rainflow_gate_pu: f32,
-        /// Rubber polynomial.
+        /// Centre of the torque curves' shifted variable.
+        pub curve_center: f32,
+        /// Inverse half width of the torque curves' interval.
+        pub curve_inv_half_width: f32,
+        /// Centre of the rubber curve's shifted variable [deg].
+        pub rubber_center: f32,
+        /// Inverse half width of the rubber curve's interval [1/deg].
+        pub rubber_inv_half_width: f32,
+        /// Rubber polynomial (shifted variable).
         pub rubber_poly: [f32; 9],
         /// Average torque.
         pub torque_avg: [f32; 9],
@@ -115,6 +123,14 @@ gpu_struct! {
         pub v: [f32; 4],
         /// Generalised accelerations.
         pub a: [f32; 4],
+        /// High part of `q` (split accumulation).
+        pub q_hi: [f32; 4],
+        /// Low part of `q`.
+        pub q_lo: [f32; 4],
+        /// High part of `v`.
+        pub v_hi: [f32; 4],
+        /// Low part of `v`.
+        pub v_lo: [f32; 4],
         /// Wrapped excitation phase.
         pub theta: f32,
         /// Last rubber share.
@@ -230,10 +246,14 @@ impl GpuParams {
             reference_amplitude_pu: p.reference_amplitude_pu,
             fit_range_rad: p.fit_range_rad,
             rainflow_gate_pu: crate::metrics::RAINFLOW_GATE_PU as f32,
-            rubber_poly: p.rubber_poly,
-            torque_avg: p.torque_avg,
-            torque_osc: p.torque_osc,
-            torque_load: p.torque_load,
+            curve_center: p.torque_avg.center,
+            curve_inv_half_width: p.torque_avg.inv_half_width,
+            rubber_center: p.rubber_poly.center,
+            rubber_inv_half_width: p.rubber_poly.inv_half_width,
+            rubber_poly: p.rubber_poly.c,
+            torque_avg: p.torque_avg.c,
+            torque_osc: p.torque_osc.c,
+            torque_load: p.torque_load.c,
             flags,
             newton_max_iter: p.newton_max_iter,
             max_steps: (p.t_end as f64 / p.dt as f64).round() as u32,

@@ -150,26 +150,36 @@ impl GpuContext {
         by_state.clamp(WORKGROUP_SIZE as usize, MAX_CHUNK)
     }
 
-    /// Integrates every sample; `on_chunk(done)` is called after each chunk (progress bars).
+    /// Integrates every sample; `progress(done)` is called after each dispatch with an
+    /// estimate of the samples done (progress bars).
     pub fn run(
         &self,
         params: &[SolverParams<f64>],
         steps_per_dispatch: u32,
-        mut on_chunk: impl FnMut(usize),
+        progress: &mut dyn FnMut(usize),
     ) -> Result<Vec<Outcome>> {
         let mut out = Vec::with_capacity(params.len());
         for chunk in params.chunks(self.chunk_len()) {
             let gp: Vec<GpuParams> =
                 chunk.iter().map(|p| GpuParams::from_params(&cast_params(p))).collect();
-            let states = self.run_chunk(&gp, steps_per_dispatch)?;
+            let done = out.len();
+            let states = self.run_chunk(&gp, steps_per_dispatch, &mut |f| {
+                progress(done + (f * chunk.len() as f64) as usize)
+            })?;
             out.extend(states.iter().zip(chunk).map(|(s, p)| outcome(s, p)));
-            on_chunk(out.len());
+            progress(out.len());
         }
         Ok(out)
     }
 
-    /// Runs one chunk to completion and returns the final device states.
-    pub fn run_chunk(&self, gp: &[GpuParams], steps_per_dispatch: u32) -> Result<Vec<GpuState>> {
+    /// Runs one chunk to completion and returns the final device states; `progress(fraction)`
+    /// after each dispatch.
+    pub fn run_chunk(
+        &self,
+        gp: &[GpuParams],
+        steps_per_dispatch: u32,
+        progress: &mut dyn FnMut(f64),
+    ) -> Result<Vec<GpuState>> {
         let n = gp.len();
         if n == 0 {
             return Ok(vec![]);
@@ -226,6 +236,7 @@ impl GpuContext {
             self.queue.submit([enc.finish()]);
             d.poll(wgpu::PollType::Wait { submission_index: None, timeout: None })
                 .map_err(|e| Error::Numerical(format!("GPU poll failed: {e}")))?;
+            progress((k + 1) as f64 / dispatches as f64);
         }
         let slice = readback.slice(..);
         let (tx, rx) = std::sync::mpsc::channel();
@@ -258,12 +269,12 @@ pub fn cast_params(p: &SolverParams<f64>) -> SolverParams<f32> {
         gear_damping_inv: c(p.gear_damping_inv),
         rubber_polynomial: p.rubber_polynomial,
         rubber_stiffness: c(p.rubber_stiffness),
-        rubber_poly: p.rubber_poly.map(c),
+        rubber_poly: p.rubber_poly.cast(),
         inv_magnifier: c(p.inv_magnifier),
         damping_floor_rad_s: c(p.damping_floor_rad_s),
-        torque_avg: p.torque_avg.map(c),
-        torque_osc: p.torque_osc.map(c),
-        torque_load: p.torque_load.map(c),
+        torque_avg: p.torque_avg.cast(),
+        torque_osc: p.torque_osc.cast(),
+        torque_load: p.torque_load.cast(),
         rated_torque: c(p.rated_torque),
         w_syn: c(p.w_syn),
         two_w_line: c(p.two_w_line),

@@ -11,7 +11,7 @@
 //! (odd, zero at zero, `s` the hardness scale). Gear spring and rubber are composed exactly in
 //! series: the rubber share `d` solves `d + T_R(d)/K_G = Delta`.
 
-use super::curves::{horner2, Poly8};
+use super::curves::{Poly8, Shifted};
 use super::{Real, DEG_PER_RAD};
 
 /// The rubber element of the coupling.
@@ -86,8 +86,9 @@ impl Coupling {
         }
     }
 
-    /// The rubber torque curve in N m against radians with `P(0)` removed and the scale
-    /// applied, still a polynomial in **degrees** (`None` for a linear rubber).
+    /// The rubber torque curve in N m with `P(0)` removed and the scale applied, still a
+    /// polynomial in **degrees** (`None` for a linear rubber). [`Coupling::rubber_shifted`]
+    /// is its form for the integrator.
     pub fn rubber_poly_nm_vs_deg(&self) -> Option<Poly8> {
         match &self.rubber {
             Rubber::Linear { .. } => None,
@@ -104,6 +105,14 @@ impl Coupling {
     }
 }
 
+impl Coupling {
+    /// The rubber curve re-expanded on its fit range for the integrator.
+    pub fn rubber_shifted<F: Real>(&self) -> Option<Shifted<F>> {
+        let (lo, hi) = super::curves::RUBBER_CURVE_RANGE_DEG;
+        self.rubber_poly_nm_vs_deg().map(|p| Shifted::new(&p, lo, hi))
+    }
+}
+
 /// Two springs (or dampers) in series.
 pub fn series(a: f64, b: f64) -> f64 {
     a * b / (a + b)
@@ -112,10 +121,10 @@ pub fn series(a: f64, b: f64) -> f64 {
 /// Torque, tangent stiffness and its derivative of an odd polynomial rubber at deflection
 /// `d` [rad]; `poly` in N m against degrees with zero constant term.
 #[inline(always)]
-pub fn rubber_poly_torque<F: Real>(poly: &[F; 9], d: F) -> (F, F, F) {
+pub fn rubber_poly_torque<F: Real>(poly: &Shifted<F>, d: F) -> (F, F, F) {
     let r2d = F::c(DEG_PER_RAD);
     let x = d.abs() * r2d;
-    let (p, dp, ddp) = horner2(poly, x);
+    let (p, dp, ddp) = poly.eval_dd(x);
     let s = if d < F::zero() { -F::one() } else { F::one() };
     // T(d) = s P(|d| r2d); k = dT/dd = P'(|d| r2d) r2d; dk/dd = s P'' r2d^2.
     (s * p, dp * r2d, s * ddp * r2d * r2d)
@@ -130,7 +139,7 @@ pub fn rubber_poly_torque<F: Real>(poly: &[F; 9], d: F) -> (F, F, F) {
 /// tangent instead of a further evaluation (the error of that is of the same order).
 /// Returns `(d, T_R(d), k_R(d), dk_R/dd)`.
 #[inline(always)]
-pub fn series_solve<F: Real>(poly: &[F; 9], k_gear: F, delta: F, d0: F) -> (F, F, F, F) {
+pub fn series_solve<F: Real>(poly: &Shifted<F>, k_gear: F, delta: F, d0: F) -> (F, F, F, F) {
     let small = F::epsilon().sqrt();
     let tiny = F::c(1e-15);
     let mut d = d0;

@@ -110,6 +110,70 @@ fn powers<F: Real>(x: F) -> (F, F, F) {
     (x2, x4, x4 * x4)
 }
 
+/// A [`Poly8`] re-expanded about the centre of its working interval, `x = (n - centre) /
+/// half_width`, for evaluation in `f32`.
+///
+/// Table 1 in powers of `n` on [0, 1.1] sums terms of up to ~2000 p.u. to results of ~0.5 p.u.
+/// (a cancellation factor of ~4000), so its `f32` evaluation carries ~2e-4 relative error,
+/// enough to shift a run-up by milliseconds. Re-expanded on [-1, 1] the coefficients sum to
+/// ~12 p.u. (factor ~20). The re-expansion is exact algebra done in `f64`; both paths use it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Shifted<F> {
+    /// Descending coefficients in the shifted variable.
+    pub c: [F; 9],
+    /// Centre of the interval.
+    pub center: F,
+    /// `1 / half_width`.
+    pub inv_half_width: F,
+}
+
+/// Working interval of the torque curves [p.u. speed] (the speed is clipped to it).
+pub const TORQUE_CURVE_RANGE: (f64, f64) = (0.0, 1.1);
+/// Interval of the rubber curve's variable [deg]: (-1, 1) is the identity, so the rubber stays
+/// in its own powers of the deflection and `T_R(0) = 0` holds exactly (an odd element must not
+/// produce torque at zero twist); its cancellation on [0, 2] deg (~250) costs ~1.5e-5 relative
+/// in `f32`, well inside the cross-check tolerances.
+pub const RUBBER_CURVE_RANGE_DEG: (f64, f64) = (-1.0, 1.0);
+
+impl<F: Real> Shifted<F> {
+    /// Re-expands `p` about the centre of `[lo, hi]`.
+    pub fn new(p: &Poly8, lo: f64, hi: f64) -> Self {
+        let center = 0.5 * (lo + hi);
+        let h = 0.5 * (hi - lo);
+        // a_i (center + h x)^i = sum_j a_i C(i, j) center^(i-j) h^j x^j, ascending in x.
+        let mut asc = [0.0f64; 9];
+        for i in 0..9 {
+            let a = p.0[8 - i];
+            let mut binom = 1.0;
+            for (j, slot) in asc.iter_mut().enumerate().take(i + 1) {
+                *slot += a * binom * center.powi((i - j) as i32) * h.powi(j as i32);
+                binom = binom * (i - j) as f64 / (j + 1) as f64;
+            }
+        }
+        Self { c: std::array::from_fn(|k| F::c(asc[8 - k])), center: F::c(center), inv_half_width: F::c(1.0 / h) }
+    }
+
+    /// Value and first derivative at `x` (original variable).
+    #[inline(always)]
+    pub fn eval_d(&self, x: F) -> (F, F) {
+        let (p, dp) = horner(&self.c, (x - self.center) * self.inv_half_width);
+        (p, dp * self.inv_half_width)
+    }
+
+    /// Value, first and second derivative at `x` (original variable).
+    #[inline(always)]
+    pub fn eval_dd(&self, x: F) -> (F, F, F) {
+        let ih = self.inv_half_width;
+        let (p, dp, ddp) = horner2(&self.c, (x - self.center) * ih);
+        (p, dp * ih, ddp * ih * ih)
+    }
+
+    /// Every coefficient rounded to another float type.
+    pub fn cast<G: Real>(&self) -> Shifted<G> {
+        Shifted { c: self.c.map(|x| G::c(x.f64())), center: G::c(self.center.f64()), inv_half_width: G::c(self.inv_half_width.f64()) }
+    }
+}
+
 /// Table 1, average motor torque `Tavg(n)` (p.u. torque, p.u. speed).
 pub const TABLE1_AVG: Poly8 = Poly8([
     191.4, -748.8, 1162.0, -924.6, 407.1, -98.8, 12.4, -0.400, 0.30,

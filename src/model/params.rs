@@ -10,6 +10,7 @@
 //! absorber (1 -> 3). A general train would add nodes and elements up to a fixed maximum.
 
 use super::coupling::FIT_RANGE_DEG;
+use super::curves::{Poly8, Shifted, TORQUE_CURVE_RANGE};
 use super::{Real, Train, DEG_PER_RAD};
 
 /// Maximum number of inertias (nodes) of the fixed layout.
@@ -35,17 +36,17 @@ pub struct SolverParams<F> {
     /// Linear rubber stiffness `K_R` [N m/rad] (hardness applied).
     pub rubber_stiffness: F,
     /// Rubber torque polynomial in N m vs degrees, `P(0)` removed, hardness applied.
-    pub rubber_poly: [F; 9],
+    pub rubber_poly: Shifted<F>,
     /// `1/M`, the inverse dynamic magnifier (0 gives an undamped rubber).
     pub inv_magnifier: F,
     /// Damping frequency floor `2 pi f_floor` [rad/s].
     pub damping_floor_rad_s: F,
     /// Average motor torque `s_avg T_r Tavg(n)` [N m], descending in per-unit speed.
-    pub torque_avg: [F; 9],
+    pub torque_avg: Shifted<F>,
     /// Oscillating amplitude `s_osc T_r Tosc(n)` [N m].
-    pub torque_osc: [F; 9],
+    pub torque_osc: Shifted<F>,
     /// Load torque `s_L T_r TL(n)` [N m].
-    pub torque_load: [F; 9],
+    pub torque_load: Shifted<F>,
     /// Rated torque `T_r` [N m].
     pub rated_torque: F,
     /// Synchronous speed `w_syn` [rad/s].
@@ -96,10 +97,12 @@ impl<F: Real> SolverParams<F> {
             ring(0).map_or(0.0, |r| r.inertia_kgm2),
             ring(1).map_or(0.0, |r| r.inertia_kgm2),
         ];
-        let (rubber_polynomial, rubber_poly) = match t.coupling.rubber_poly_nm_vs_deg() {
-            Some(p) => (true, p.cast()),
-            None => (false, [F::zero(); 9]),
+        let (rubber_polynomial, rubber_poly) = match t.coupling.rubber_shifted() {
+            Some(p) => (true, p),
+            None => (false, Shifted::new(&Poly8([0.0; 9]), -1.0, 1.0)),
         };
+        let (lo, hi) = TORQUE_CURVE_RANGE;
+        let curve = |p: &Poly8, s: f64| Shifted::new(&p.scaled(tr * s), lo, hi);
         let w_cross = match t.crossing_speed_pu(t.base_frequency_hz()) {
             Some(n) => n * w_syn,
             None => f64::INFINITY,
@@ -116,9 +119,9 @@ impl<F: Real> SolverParams<F> {
             rubber_poly,
             inv_magnifier: F::c(1.0 / t.coupling.dynamic_magnifier),
             damping_floor_rad_s: F::c(2.0 * std::f64::consts::PI * t.coupling.damping_floor_hz),
-            torque_avg: m.average.scaled(tr * m.average_torque_scale).cast(),
-            torque_osc: m.oscillating.scaled(tr * m.oscillating_torque_scale).cast(),
-            torque_load: m.load.scaled(tr * m.load_torque_scale).cast(),
+            torque_avg: curve(&m.average, m.average_torque_scale),
+            torque_osc: curve(&m.oscillating, m.oscillating_torque_scale),
+            torque_load: curve(&m.load, m.load_torque_scale),
             rated_torque: F::c(tr),
             w_syn: F::c(w_syn),
             two_w_line: F::c(4.0 * std::f64::consts::PI * m.line_frequency_hz),

@@ -40,11 +40,12 @@
 //! Newton solves `R(x) = 0` with the exact Jacobian (motor torque slope in speed and phase,
 //! load slope, the coupling's tangent stiffness, and the dependence of the rubber damping on
 //! the motor speed and on the rubber's tangent stiffness). It stops when the update is below
-//! `tol (|x|_inf + T_r/(J1+J2))`; the iteration count is bounded and reported. A step that does
+//! `tol (|x|_inf + T_r/(J1+J2))`; the iteration count is bounded and reported. The twists and
+//! speeds are accumulated in split high/low parts (see [`fold`]) so the `f32` path keeps the
+//! run-up of the `f64` one. A step that does
 //! not converge, or a non-finite state, ends the run with a [`Status`], never a panic.
 
 use crate::model::coupling::series_solve;
-use crate::model::curves::horner;
 use crate::model::params::{SolverParams, LOAD_TANH_SPEED};
 use crate::model::Real;
 
@@ -265,15 +266,15 @@ fn evaluate<F: Real>(
     // Motor torque.
     let w1 = v[0];
     let (n1, in1) = clip_pu(w1 * k.inv_wsyn);
-    let (a_avg, da_avg) = horner(&p.torque_avg, n1);
-    let (a_osc, da_osc) = horner(&p.torque_osc, n1);
+    let (a_avg, da_avg) = p.torque_avg.eval_d(n1);
+    let (a_osc, da_osc) = p.torque_osc.eval_d(n1);
     let t_m = a_avg + a_osc * s_th;
     let tm_w = (da_avg + da_osc * s_th) * k.inv_wsyn * in1;
     let tm_th = a_osc * c_th;
     // Load torque on the compressor.
     let w2 = v[0] - v[1];
     let (n2, in2) = clip_pu(w2 * k.inv_wsyn);
-    let (l, dl) = horner(&p.torque_load, n2);
+    let (l, dl) = p.torque_load.eval_d(n2);
     let th = tanh_sat(w2 * k.inv_tanh_speed);
     let t_l = l * th;
     let tl_w = dl * k.inv_wsyn * in2 * th + l * (one - th * th) * k.inv_tanh_speed;
@@ -370,6 +371,27 @@ fn rotate<F: Real>((s, c): (F, F), eps: F) -> (F, F) {
     (s * ce + c * se, c * ce - s * se)
 }
 
+/// Steps between folds of the low part of the split accumulators into the high part.
+pub const FOLD_STEPS: u64 = 256;
+
+/// Split accumulation of the twists and speeds: each step's increment goes into a small
+/// low part `lo`; every [`FOLD_STEPS`] steps `lo` is folded into the high part `hi` (Fast2Sum,
+/// keeping the rounding remainder in `lo`). The state used by the step is `hi + lo`.
+///
+/// In `f32` the motor speed (~150 rad/s) grows by ~1e-3 rad/s a step, about 70 ulps, so plain
+/// accumulation rounds every increment alike and biases the run-up (measured: pull-in up to
+/// 0.36 s late in 14 s). Added to a small `lo`, an increment loses ~1e-5 of itself instead,
+/// and a fold every 256 steps costs at most half an ulp of `hi` even where a shader compiler
+/// simplifies the remainder `lo - (t - hi)` away (Mesa's NIR applies such inexact algebra to
+/// SPIR-V without `NoContraction`, which defeats per-step Kahan compensation: measured on
+/// lavapipe, Kahan made the GPU run-up worse, not better).
+#[inline(always)]
+fn fold<F: Real>(hi: &mut F, lo: &mut F) {
+    let t = *hi + *lo;
+    *lo = *lo - (t - *hi);
+    *hi = t;
+}
+
 #[inline(always)]
 fn wrap_phase<F: Real>(th: F) -> F {
     let pi = F::c(std::f64::consts::PI);
@@ -411,6 +433,8 @@ pub fn integrate<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> R
 
     let mut q = [zero; 4];
     let mut v = [zero; 4];
+    let (mut q_hi, mut q_lo) = ([zero; 4], [zero; 4]);
+    let (mut v_hi, mut v_lo) = ([zero; 4], [zero; 4]);
     let mut theta = zero;
     let mut d_prev = zero;
     let mut delta_prev = zero;
@@ -523,9 +547,17 @@ pub fn integrate<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> R
         let mut dq = [zero; 4];
         let w1_old = v[0];
         for i in 0..4 {
-            dq[i] = q_pred[i] + b * x[i] - if i > 0 { q[i] } else { zero };
-            q[i] = if i > 0 { q[i] + dq[i] } else { zero };
-            v[i] = v_pred[i] + g * x[i];
+            // Increments, accumulated in split high/low parts (see `fold`).
+            dq[i] = dt * v[i] + (half - beta) * dt * dt * a[i] + b * x[i];
+            let dv = (F::one() - gamma) * dt * a[i] + g * x[i];
+            q_lo[i] = q_lo[i] + dq[i];
+            v_lo[i] = v_lo[i] + dv;
+            if step % FOLD_STEPS == 0 {
+                fold(&mut q_hi[i], &mut q_lo[i]);
+                fold(&mut v_hi[i], &mut v_lo[i]);
+            }
+            q[i] = if i > 0 { q_hi[i] + q_lo[i] } else { zero };
+            v[i] = v_hi[i] + v_lo[i];
         }
         a = x;
         theta = wrap_phase(theta + dth_pred - p.poles * b * x[0]);

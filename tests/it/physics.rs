@@ -521,7 +521,7 @@ fn series_solve_table2_inverse() {
     // torque and tangent match T_R(d), k_R(d) to 1e-10 (rounding of the degree-8 sums with
     // cancellation). Deltas from -3 to 3 deg, four starting guesses each.
     let train = preset("paper-fig10");
-    let poly: [f64; 9] = train.coupling.rubber_poly_nm_vs_deg().unwrap().cast();
+    let poly = train.coupling.rubber_shifted::<f64>().unwrap();
     let k_g = train.coupling.gear_stiffness_nm_per_rad;
     assert_eq!(k_g, K_G);
     let mut worst = 0.0f64;

@@ -1,0 +1,163 @@
+//! Backends that integrate a batch of start-ups: `cpu` (rayon, `f64`, the reference),
+//! `cpu-f32` (the same Rust code in `f32`, to separate precision from implementation
+//! differences) and `gpu` (the WGSL kernel, `f32`). All take the same `f64` parameter sets and
+//! return [`Outcome`]s in input order.
+
+use crate::error::Result;
+use crate::gpu::{cast_params, GpuContext, STEPS_PER_DISPATCH};
+use crate::model::SolverParams;
+use crate::solver::{simulate, Outcome};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use rayon::prelude::*;
+use std::time::{Duration, Instant};
+
+/// A batch integrator.
+pub trait Backend {
+    /// `cpu`, `cpu-f32` or `gpu`.
+    fn name(&self) -> &'static str;
+    /// What runs it (threads, adapter, driver).
+    fn describe(&self) -> String;
+    /// Integrates every parameter set, results in input order; `progress(done)` is called as
+    /// samples complete.
+    fn run_with(&self, params: &[SolverParams<f64>], progress: &mut dyn FnMut(usize)) -> Result<Vec<Outcome>>;
+    /// [`Backend::run_with`] without progress reporting.
+    fn run(&self, params: &[SolverParams<f64>]) -> Result<Vec<Outcome>> {
+        self.run_with(params, &mut |_| {})
+    }
+}
+
+/// Samples per CPU work unit between progress updates.
+const CPU_CHUNK: usize = 1024;
+
+/// The reference: rayon, `f64`.
+pub struct CpuF64;
+/// The same Rust integrator in `f32`.
+pub struct CpuF32;
+/// The WGSL kernel on a wgpu adapter.
+pub struct Gpu(pub GpuContext);
+
+impl Backend for CpuF64 {
+    fn name(&self) -> &'static str {
+        "cpu"
+    }
+    fn describe(&self) -> String {
+        format!("CPU f64, rayon, {} threads", rayon::current_num_threads())
+    }
+    fn run_with(&self, params: &[SolverParams<f64>], progress: &mut dyn FnMut(usize)) -> Result<Vec<Outcome>> {
+        let mut out = Vec::with_capacity(params.len());
+        for chunk in params.chunks(CPU_CHUNK) {
+            out.par_extend(chunk.par_iter().map(simulate));
+            progress(out.len());
+        }
+        Ok(out)
+    }
+}
+
+impl Backend for CpuF32 {
+    fn name(&self) -> &'static str {
+        "cpu-f32"
+    }
+    fn describe(&self) -> String {
+        format!("CPU f32, rayon, {} threads", rayon::current_num_threads())
+    }
+    fn run_with(&self, params: &[SolverParams<f64>], progress: &mut dyn FnMut(usize)) -> Result<Vec<Outcome>> {
+        let mut out = Vec::with_capacity(params.len());
+        for chunk in params.chunks(CPU_CHUNK) {
+            out.par_extend(chunk.par_iter().map(|p| simulate(&cast_params(p))));
+            progress(out.len());
+        }
+        Ok(out)
+    }
+}
+
+impl Backend for Gpu {
+    fn name(&self) -> &'static str {
+        "gpu"
+    }
+    fn describe(&self) -> String {
+        format!("GPU f32, {}", self.0.describe())
+    }
+    fn run_with(&self, params: &[SolverParams<f64>], progress: &mut dyn FnMut(usize)) -> Result<Vec<Outcome>> {
+        self.0.run(params, STEPS_PER_DISPATCH, progress)
+    }
+}
+
+/// Which backend a command asked for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Choice {
+    /// A GPU adapter when one exists, else the CPU reference.
+    Auto,
+    /// [`CpuF64`].
+    Cpu,
+    /// [`CpuF32`].
+    CpuF32,
+    /// [`Gpu`] (an error when no adapter exists).
+    Gpu,
+}
+
+/// Whether the environment demands a GPU (`TORSIM_REQUIRE_GPU=1`, set by CI).
+pub fn gpu_required() -> bool {
+    std::env::var("TORSIM_REQUIRE_GPU").is_ok_and(|v| v == "1")
+}
+
+/// Builds the chosen backend; the second value is a one-line notice for the user (which
+/// adapter `auto` picked, or that it fell back to the CPU).
+pub fn select(choice: Choice) -> Result<(Box<dyn Backend>, String)> {
+    match choice {
+        Choice::Cpu => Ok((Box::new(CpuF64), CpuF64.describe())),
+        Choice::CpuF32 => Ok((Box::new(CpuF32), CpuF32.describe())),
+        Choice::Gpu => match GpuContext::new()? {
+            Some(ctx) => {
+                let b = Gpu(ctx);
+                let d = b.describe();
+                Ok((Box::new(b), d))
+            }
+            None => Err(crate::error::Error::Numerical(
+                "--backend gpu: no GPU adapter found (install a Vulkan driver, e.g. mesa-vulkan-drivers for lavapipe)".into(),
+            )),
+        },
+        Choice::Auto => match GpuContext::new()? {
+            Some(ctx) => {
+                let b = Gpu(ctx);
+                let d = format!("backend auto: using {}", b.describe());
+                Ok((Box::new(b), d))
+            }
+            None => Ok((Box::new(CpuF64), format!("backend auto: no GPU adapter found, using {}", CpuF64.describe()))),
+        },
+    }
+}
+
+/// A progress bar on stderr that appears only once a run has lasted 2 s (and only on a
+/// terminal): samples done and start-ups per second.
+pub struct Progress {
+    bar: ProgressBar,
+    start: Instant,
+    shown: bool,
+}
+
+impl Progress {
+    /// A bar for `total` samples, labelled `what`.
+    pub fn new(total: usize, what: &str) -> Self {
+        let bar = ProgressBar::with_draw_target(Some(total as u64), ProgressDrawTarget::hidden());
+        bar.set_style(
+            ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} start-ups, {per_sec}, eta {eta}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        bar.set_message(what.to_string());
+        Self { bar, start: Instant::now(), shown: false }
+    }
+
+    /// Records `done` samples.
+    pub fn set(&mut self, done: usize) {
+        if !self.shown && self.start.elapsed() > Duration::from_secs(2) {
+            self.bar.set_draw_target(ProgressDrawTarget::stderr());
+            self.shown = true;
+        }
+        self.bar.set_position(done as u64);
+    }
+
+    /// Removes the bar.
+    pub fn finish(self) {
+        self.bar.finish_and_clear();
+    }
+}

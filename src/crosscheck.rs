@@ -1,0 +1,180 @@
+//! Agreement of a backend with the CPU `f64` reference, metric by metric.
+//!
+//! For every numeric metric: the largest and the 99.9th-percentile difference over the
+//! samples, and the index of the worst sample. Relative differences are
+//! `|x - ref| / max(|ref|, floor)`; times are compared absolutely. The tolerances are those of
+//! the GPU issue: 0.5 % on the peak deflection, coupling and elastic torques and ring
+//! deflections, 0.005 s on `t_pullin_s` and `t_cross_s`, `reached_pullin` equal for every
+//! sample. Times of maxima are not compared. The other metrics are reported without a
+//! tolerance.
+//!
+//! Pull-in is a threshold crossing of a speed that oscillates at the slip frequency: when a
+//! speed maximum just touches `0.99 w_syn`, a change of 1e-5 in an input (measured: `J1` by
+//! 1e-5 relative, in `f64`) decides whether the motor pulls in on this slip cycle or one slip
+//! period (about 0.35 s) later. `f32` rounding is a perturbation of that size, so for such
+//! samples `t_pullin_s` is ill-conditioned in the reference itself. [`probe_pullin`] finds
+//! them: a sample whose backend pull-in time is within tolerance of the reference run with
+//! `J1` perturbed by at most [`PULLIN_PROBES`] is counted as ill-conditioned, reported, and
+//! excluded from the `t_pullin_s` tolerance (never from the others).
+
+use crate::model::SolverParams;
+use crate::solver::{simulate, Outcome, Status};
+use serde::Serialize;
+
+/// How a metric is compared.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Kind {
+    /// Relative difference.
+    Relative,
+    /// Absolute difference in seconds.
+    AbsoluteSeconds,
+}
+
+/// The comparison of one metric over all samples.
+#[derive(Clone, Debug, Serialize)]
+pub struct MetricDiff {
+    /// Metric key.
+    pub metric: &'static str,
+    /// Relative or absolute.
+    pub kind: Kind,
+    /// Largest difference.
+    pub max: f64,
+    /// 99.9th percentile of the differences.
+    pub p999: f64,
+    /// Sample index of the largest difference.
+    pub worst_sample: usize,
+    /// Tolerance (`None`: reported only).
+    pub tolerance: Option<f64>,
+    /// Within tolerance (or no tolerance), ill-conditioned samples excluded.
+    pub pass: bool,
+    /// Largest difference over the samples not excluded as ill-conditioned.
+    pub max_well_conditioned: f64,
+}
+
+/// The whole comparison.
+#[derive(Clone, Debug, Serialize)]
+pub struct Report {
+    /// Samples compared.
+    pub samples: usize,
+    /// Per-metric differences.
+    pub metrics: Vec<MetricDiff>,
+    /// Samples whose `reached_pullin` differs.
+    pub reached_pullin_mismatches: usize,
+    /// Samples whose status differs, or is not `ok` on either side.
+    pub status_mismatches: usize,
+    /// Samples whose `t_pullin_s` is ill-conditioned in the reference (see [`probe_pullin`]).
+    pub pullin_ill_conditioned: Vec<usize>,
+    /// Every tolerance holds.
+    pub pass: bool,
+}
+
+type Getter = fn(&Outcome) -> Option<f64>;
+
+/// The compared metrics: key, kind, tolerance, accessor.
+pub const COMPARED: [(&str, Kind, Option<f64>, Getter); 14] = [
+    ("max_pp_deflection_deg", Kind::Relative, Some(5e-3), |o| Some(o.metrics.max_pp_deflection_deg)),
+    ("max_coupling_torque_pct", Kind::Relative, Some(5e-3), |o| Some(o.metrics.max_coupling_torque_pct)),
+    ("max_elastic_torque_pct", Kind::Relative, Some(5e-3), |o| Some(o.metrics.max_elastic_torque_pct)),
+    ("max_absorber_deflection_deg_motor", Kind::Relative, Some(5e-3), |o| o.metrics.max_absorber_deflection_deg_motor),
+    ("max_absorber_deflection_deg_compressor", Kind::Relative, Some(5e-3), |o| o.metrics.max_absorber_deflection_deg_compressor),
+    ("t_pullin_s", Kind::AbsoluteSeconds, Some(5e-3), |o| o.metrics.t_pullin_s),
+    ("t_cross_s", Kind::AbsoluteSeconds, Some(5e-3), |o| o.metrics.t_cross_s),
+    ("max_abs_deflection_deg", Kind::Relative, None, |o| Some(o.metrics.max_abs_deflection_deg)),
+    ("max_dynamic_torque_pct", Kind::Relative, None, |o| Some(o.metrics.max_dynamic_torque_pct)),
+    ("transient_duration_s", Kind::AbsoluteSeconds, None, |o| Some(o.metrics.transient_duration_s)),
+    ("rainflow_cycles", Kind::Relative, None, |o| Some(o.metrics.rainflow_cycles)),
+    ("fatigue_damage", Kind::Relative, None, |o| Some(o.metrics.fatigue_damage)),
+    ("safe_starts", Kind::Relative, None, |o| o.metrics.safe_starts),
+    ("steps", Kind::Relative, None, |o| Some(o.steps as f64)),
+];
+
+fn percentile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return 0.0;
+    }
+    let k = ((sorted.len() - 1) as f64 * q).ceil() as usize;
+    sorted[k.min(sorted.len() - 1)]
+}
+
+/// Relative perturbations of `J1` that probe the reference's conditioning at pull-in.
+pub const PULLIN_PROBES: [f64; 4] = [1e-6, -1e-6, 1e-5, -1e-5];
+
+/// Samples whose backend `t_pullin_s` misses the reference by more than `tol` [s] but lies
+/// within `tol` of the reference run with `J1` perturbed by one of [`PULLIN_PROBES`].
+pub fn probe_pullin(
+    params: &[SolverParams<f64>],
+    reference: &[Outcome],
+    other: &[Outcome],
+    tol: f64,
+) -> Vec<usize> {
+    let mut out = vec![];
+    for (i, (r, o)) in reference.iter().zip(other).enumerate() {
+        let (Some(a), Some(b)) = (r.metrics.t_pullin_s, o.metrics.t_pullin_s) else { continue };
+        if (a - b).abs() <= tol {
+            continue;
+        }
+        let explained = PULLIN_PROBES.iter().any(|e| {
+            let mut q = params[i];
+            q.inertia[0] *= 1.0 + e;
+            simulate(&q).metrics.t_pullin_s.is_some_and(|c| (c - b).abs() <= tol)
+        });
+        if explained {
+            out.push(i);
+        }
+    }
+    out
+}
+
+/// Compares `other` against the reference `reference` (same samples, same order);
+/// `pullin_ill_conditioned` (from [`probe_pullin`]) are left out of the `t_pullin_s` tolerance.
+pub fn compare(reference: &[Outcome], other: &[Outcome], pullin_ill_conditioned: &[usize]) -> Report {
+    assert_eq!(reference.len(), other.len(), "compare needs the same samples on both sides");
+    let mut metrics = vec![];
+    for (name, kind, tol, get) in COMPARED {
+        let mut diffs: Vec<(f64, usize)> = vec![];
+        for (i, (r, o)) in reference.iter().zip(other).enumerate() {
+            let d = match (get(r), get(o)) {
+                (Some(a), Some(b)) => match kind {
+                    Kind::Relative => (b - a).abs() / a.abs().max(1e-12),
+                    Kind::AbsoluteSeconds => (b - a).abs(),
+                },
+                (None, None) => 0.0,
+                _ => f64::INFINITY,
+            };
+            diffs.push((if d.is_nan() { f64::INFINITY } else { d }, i));
+        }
+        let (max, worst) = diffs.iter().fold((0.0f64, 0usize), |acc, &(d, i)| if d > acc.0 { (d, i) } else { acc });
+        let excused = |i: usize| name == "t_pullin_s" && pullin_ill_conditioned.contains(&i);
+        let max_well_conditioned =
+            diffs.iter().filter(|(_, i)| !excused(*i)).map(|d| d.0).fold(0.0f64, f64::max);
+        let mut sorted: Vec<f64> = diffs.iter().map(|d| d.0).collect();
+        sorted.sort_by(f64::total_cmp);
+        metrics.push(MetricDiff {
+            metric: name,
+            kind,
+            max,
+            p999: percentile(&sorted, 0.999),
+            worst_sample: worst,
+            tolerance: tol,
+            pass: tol.is_none_or(|t| max_well_conditioned <= t),
+            max_well_conditioned,
+        });
+    }
+    let reached_pullin_mismatches =
+        reference.iter().zip(other).filter(|(r, o)| r.metrics.reached_pullin != o.metrics.reached_pullin).count();
+    let status_mismatches = reference
+        .iter()
+        .zip(other)
+        .filter(|(r, o)| r.status != o.status || r.status != Status::Ok)
+        .count();
+    let pass = metrics.iter().all(|m| m.pass) && reached_pullin_mismatches == 0 && status_mismatches == 0;
+    Report {
+        samples: reference.len(),
+        metrics,
+        reached_pullin_mismatches,
+        status_mismatches,
+        pullin_ill_conditioned: pullin_ill_conditioned.to_vec(),
+        pass,
+    }
+}
