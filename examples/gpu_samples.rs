@@ -1,5 +1,11 @@
 //! GPU, CPU f32 and CPU f64 pull-in times of chosen jittered samples (precision diagnosis).
-use torsim::{bench::jittered_trains, gpu::{cast_params, GpuContext}, model::SolverParams, scenario::Scenario, solver::simulate};
+use torsim::{
+    bench::jittered_trains,
+    gpu::{cast_params, GpuContext},
+    model::SolverParams,
+    scenario::Scenario,
+    solver::simulate,
+};
 
 fn main() {
     let mut args = std::env::args().skip(1);
@@ -7,7 +13,10 @@ fn main() {
     let idx: Vec<usize> = args.map(|a| a.parse().unwrap()).collect();
     let n = idx.iter().max().copied().unwrap_or(0) + 1;
     let trains = jittered_trains(&Scenario::preset(&name).unwrap(), n, 0.1, 1).unwrap();
-    let params: Vec<SolverParams<f64>> = idx.iter().map(|&i| SolverParams::from_train(&trains[i])).collect();
+    let params: Vec<SolverParams<f64>> = idx
+        .iter()
+        .map(|&i| SolverParams::from_train(&trains[i]))
+        .collect();
     let ctx = GpuContext::new().unwrap().expect("adapter");
     let g = ctx.run(&params, 2048, &mut |_| {}).unwrap();
     for (k, p) in params.iter().enumerate() {

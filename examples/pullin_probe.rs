@@ -1,6 +1,9 @@
 //! Sensitivity of the pull-in time of one jittered sample to precision and to tiny input
 //! perturbations (diagnoses the f32 cross-check of t_pullin_s).
-use torsim::{bench::jittered_trains, gpu::cast_params, model::SolverParams, scenario::Scenario, solver::simulate};
+use torsim::{
+    bench::jittered_trains, gpu::cast_params, model::SolverParams, scenario::Scenario,
+    solver::simulate,
+};
 
 fn main() {
     let mut args = std::env::args().skip(1);
@@ -11,15 +14,27 @@ fn main() {
     let p = SolverParams::<f64>::from_train(&trains[idx]);
     let r = simulate(&p);
     let r32 = simulate(&cast_params(&p));
-    println!("f64 t_pullin {:?} t_cross {:?} steps {}", r.metrics.t_pullin_s, r.metrics.t_cross_s, r.steps);
-    println!("f32 t_pullin {:?} t_cross {:?} steps {}", r32.metrics.t_pullin_s, r32.metrics.t_cross_s, r32.steps);
+    println!(
+        "f64 t_pullin {:?} t_cross {:?} steps {}",
+        r.metrics.t_pullin_s, r.metrics.t_cross_s, r.steps
+    );
+    println!(
+        "f32 t_pullin {:?} t_cross {:?} steps {}",
+        r32.metrics.t_pullin_s, r32.metrics.t_cross_s, r32.steps
+    );
     for eps in [1e-12, 1e-9, 1e-7, 1e-6, 1e-5] {
         let mut q = p;
         q.inertia[0] *= 1.0 + eps;
         let o = simulate(&q);
-        println!("f64, J1 x (1 + {eps:e}): t_pullin {:?}", o.metrics.t_pullin_s);
+        println!(
+            "f64, J1 x (1 + {eps:e}): t_pullin {:?}",
+            o.metrics.t_pullin_s
+        );
     }
     let mut q = p;
     q.newton_tol = 1e-12;
-    println!("f64 tol 1e-12: t_pullin {:?}", simulate(&q).metrics.t_pullin_s);
+    println!(
+        "f64 tol 1e-12: t_pullin {:?}",
+        simulate(&q).metrics.t_pullin_s
+    );
 }

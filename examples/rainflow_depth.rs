@@ -15,7 +15,10 @@ fn main() {
     for (name, _) in PRESETS {
         let t = Scenario::preset(name).unwrap().resolve().unwrap();
         let p = SolverParams::<f64>::from_train(&t);
-        let mut o = Rf(Rainflow::new(RAINFLOW_GATE_PU, 6.0, 1.0, 1e6), p.rated_torque);
+        let mut o = Rf(
+            Rainflow::new(RAINFLOW_GATE_PU, 6.0, 1.0, 1e6),
+            p.rated_torque,
+        );
         integrate(&p, &mut o);
         println!("{name}: max residual depth {}", o.0.max_depth());
     }

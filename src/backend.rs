@@ -19,7 +19,11 @@ pub trait Backend {
     fn describe(&self) -> String;
     /// Integrates every parameter set, results in input order; `progress(done)` is called as
     /// samples complete.
-    fn run_with(&self, params: &[SolverParams<f64>], progress: &mut dyn FnMut(usize)) -> Result<Vec<Outcome>>;
+    fn run_with(
+        &self,
+        params: &[SolverParams<f64>],
+        progress: &mut dyn FnMut(usize),
+    ) -> Result<Vec<Outcome>>;
     /// [`Backend::run_with`] without progress reporting.
     fn run(&self, params: &[SolverParams<f64>]) -> Result<Vec<Outcome>> {
         self.run_with(params, &mut |_| {})
@@ -43,7 +47,11 @@ impl Backend for CpuF64 {
     fn describe(&self) -> String {
         format!("CPU f64, rayon, {} threads", rayon::current_num_threads())
     }
-    fn run_with(&self, params: &[SolverParams<f64>], progress: &mut dyn FnMut(usize)) -> Result<Vec<Outcome>> {
+    fn run_with(
+        &self,
+        params: &[SolverParams<f64>],
+        progress: &mut dyn FnMut(usize),
+    ) -> Result<Vec<Outcome>> {
         let mut out = Vec::with_capacity(params.len());
         for chunk in params.chunks(CPU_CHUNK) {
             out.par_extend(chunk.par_iter().map(simulate));
@@ -60,7 +68,11 @@ impl Backend for CpuF32 {
     fn describe(&self) -> String {
         format!("CPU f32, rayon, {} threads", rayon::current_num_threads())
     }
-    fn run_with(&self, params: &[SolverParams<f64>], progress: &mut dyn FnMut(usize)) -> Result<Vec<Outcome>> {
+    fn run_with(
+        &self,
+        params: &[SolverParams<f64>],
+        progress: &mut dyn FnMut(usize),
+    ) -> Result<Vec<Outcome>> {
         let mut out = Vec::with_capacity(params.len());
         for chunk in params.chunks(CPU_CHUNK) {
             out.par_extend(chunk.par_iter().map(|p| simulate(&cast_params(p))));
@@ -77,7 +89,11 @@ impl Backend for Gpu {
     fn describe(&self) -> String {
         format!("GPU f32, {}", self.0.describe())
     }
-    fn run_with(&self, params: &[SolverParams<f64>], progress: &mut dyn FnMut(usize)) -> Result<Vec<Outcome>> {
+    fn run_with(
+        &self,
+        params: &[SolverParams<f64>],
+        progress: &mut dyn FnMut(usize),
+    ) -> Result<Vec<Outcome>> {
         self.0.run(params, STEPS_PER_DISPATCH, progress)
     }
 }
@@ -140,11 +156,17 @@ impl Progress {
     pub fn new(total: usize, what: &str) -> Self {
         let bar = ProgressBar::with_draw_target(Some(total as u64), ProgressDrawTarget::hidden());
         bar.set_style(
-            ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} start-ups, {per_sec}, eta {eta}")
-                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+            ProgressStyle::with_template(
+                "{msg} {bar:40} {pos}/{len} start-ups, {per_sec}, eta {eta}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
         );
         bar.set_message(what.to_string());
-        Self { bar, start: Instant::now(), shown: false }
+        Self {
+            bar,
+            start: Instant::now(),
+            shown: false,
+        }
     }
 
     /// Records `done` samples.

@@ -12,10 +12,12 @@
 //! speed maximum just touches `0.99 w_syn`, a change of 1e-5 in an input (measured: `J1` by
 //! 1e-5 relative, in `f64`) decides whether the motor pulls in on this slip cycle or one slip
 //! period (about 0.35 s) later. `f32` rounding is a perturbation of that size, so for such
-//! samples `t_pullin_s` is ill-conditioned in the reference itself. [`probe_pullin`] finds
-//! them: a sample whose backend pull-in time is within tolerance of the reference run with
-//! `J1` perturbed by at most [`PULLIN_PROBES`] is counted as ill-conditioned, reported, and
-//! excluded from the `t_pullin_s` tolerance (never from the others).
+//! samples `t_pullin_s` is ill-conditioned in the reference itself. The same holds for
+//! `t_cross_s`: near resonance the motor speed oscillates, and its first crossing of the
+//! crossing speed can move by a fraction of an oscillation period. [`probe_crossing`] finds
+//! such samples: one whose backend time is within tolerance of the reference run with `J1`
+//! perturbed by at most [`PROBES`] (1e-5 relative) is counted as ill-conditioned, reported,
+//! and excluded from that time's tolerance (never from the others).
 
 use crate::model::SolverParams;
 use crate::solver::{simulate, Outcome, Status};
@@ -63,8 +65,8 @@ pub struct Report {
     pub reached_pullin_mismatches: usize,
     /// Samples whose status differs, or is not `ok` on either side.
     pub status_mismatches: usize,
-    /// Samples whose `t_pullin_s` is ill-conditioned in the reference (see [`probe_pullin`]).
-    pub pullin_ill_conditioned: Vec<usize>,
+    /// Per crossing time, the samples ill-conditioned in the reference (see [`probe_crossing`]).
+    pub ill_conditioned: Vec<(&'static str, Vec<usize>)>,
     /// Every tolerance holds.
     pub pass: bool,
 }
@@ -73,19 +75,51 @@ type Getter = fn(&Outcome) -> Option<f64>;
 
 /// The compared metrics: key, kind, tolerance, accessor.
 pub const COMPARED: [(&str, Kind, Option<f64>, Getter); 14] = [
-    ("max_pp_deflection_deg", Kind::Relative, Some(5e-3), |o| Some(o.metrics.max_pp_deflection_deg)),
-    ("max_coupling_torque_pct", Kind::Relative, Some(5e-3), |o| Some(o.metrics.max_coupling_torque_pct)),
-    ("max_elastic_torque_pct", Kind::Relative, Some(5e-3), |o| Some(o.metrics.max_elastic_torque_pct)),
-    ("max_absorber_deflection_deg_motor", Kind::Relative, Some(5e-3), |o| o.metrics.max_absorber_deflection_deg_motor),
-    ("max_absorber_deflection_deg_compressor", Kind::Relative, Some(5e-3), |o| o.metrics.max_absorber_deflection_deg_compressor),
-    ("t_pullin_s", Kind::AbsoluteSeconds, Some(5e-3), |o| o.metrics.t_pullin_s),
-    ("t_cross_s", Kind::AbsoluteSeconds, Some(5e-3), |o| o.metrics.t_cross_s),
-    ("max_abs_deflection_deg", Kind::Relative, None, |o| Some(o.metrics.max_abs_deflection_deg)),
-    ("max_dynamic_torque_pct", Kind::Relative, None, |o| Some(o.metrics.max_dynamic_torque_pct)),
-    ("transient_duration_s", Kind::AbsoluteSeconds, None, |o| Some(o.metrics.transient_duration_s)),
-    ("rainflow_cycles", Kind::Relative, None, |o| Some(o.metrics.rainflow_cycles)),
-    ("fatigue_damage", Kind::Relative, None, |o| Some(o.metrics.fatigue_damage)),
-    ("safe_starts", Kind::Relative, None, |o| o.metrics.safe_starts),
+    ("max_pp_deflection_deg", Kind::Relative, Some(5e-3), |o| {
+        Some(o.metrics.max_pp_deflection_deg)
+    }),
+    ("max_coupling_torque_pct", Kind::Relative, Some(5e-3), |o| {
+        Some(o.metrics.max_coupling_torque_pct)
+    }),
+    ("max_elastic_torque_pct", Kind::Relative, Some(5e-3), |o| {
+        Some(o.metrics.max_elastic_torque_pct)
+    }),
+    (
+        "max_absorber_deflection_deg_motor",
+        Kind::Relative,
+        Some(5e-3),
+        |o| o.metrics.max_absorber_deflection_deg_motor,
+    ),
+    (
+        "max_absorber_deflection_deg_compressor",
+        Kind::Relative,
+        Some(5e-3),
+        |o| o.metrics.max_absorber_deflection_deg_compressor,
+    ),
+    ("t_pullin_s", Kind::AbsoluteSeconds, Some(5e-3), |o| {
+        o.metrics.t_pullin_s
+    }),
+    ("t_cross_s", Kind::AbsoluteSeconds, Some(5e-3), |o| {
+        o.metrics.t_cross_s
+    }),
+    ("max_abs_deflection_deg", Kind::Relative, None, |o| {
+        Some(o.metrics.max_abs_deflection_deg)
+    }),
+    ("max_dynamic_torque_pct", Kind::Relative, None, |o| {
+        Some(o.metrics.max_dynamic_torque_pct)
+    }),
+    ("transient_duration_s", Kind::AbsoluteSeconds, None, |o| {
+        Some(o.metrics.transient_duration_s)
+    }),
+    ("rainflow_cycles", Kind::Relative, None, |o| {
+        Some(o.metrics.rainflow_cycles)
+    }),
+    ("fatigue_damage", Kind::Relative, None, |o| {
+        Some(o.metrics.fatigue_damage)
+    }),
+    ("safe_starts", Kind::Relative, None, |o| {
+        o.metrics.safe_starts
+    }),
     ("steps", Kind::Relative, None, |o| Some(o.steps as f64)),
 ];
 
@@ -97,27 +131,42 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
     sorted[k.min(sorted.len() - 1)]
 }
 
-/// Relative perturbations of `J1` that probe the reference's conditioning at pull-in.
-pub const PULLIN_PROBES: [f64; 4] = [1e-6, -1e-6, 1e-5, -1e-5];
+/// Relative perturbations of `J1` that probe the reference's conditioning.
+pub const PROBES: [f64; 4] = [1e-6, -1e-6, 1e-5, -1e-5];
 
-/// Samples whose backend `t_pullin_s` misses the reference by more than `tol` [s] but lies
-/// within `tol` of the reference run with `J1` perturbed by one of [`PULLIN_PROBES`].
-pub fn probe_pullin(
+/// The threshold-crossing times, whose conditioning is probed.
+pub const CROSSING_TIMES: [&str; 2] = ["t_pullin_s", "t_cross_s"];
+
+fn crossing_time(o: &Outcome, metric: &str) -> Option<f64> {
+    match metric {
+        "t_pullin_s" => o.metrics.t_pullin_s,
+        "t_cross_s" => o.metrics.t_cross_s,
+        _ => None,
+    }
+}
+
+/// Samples whose backend value of the crossing time `metric` (`t_pullin_s` or `t_cross_s`)
+/// misses the reference by more than `tol` [s] but lies within `tol` of the reference run
+/// with `J1` perturbed by one of [`PROBES`]: the reference itself is ill-conditioned there.
+pub fn probe_crossing(
     params: &[SolverParams<f64>],
     reference: &[Outcome],
     other: &[Outcome],
+    metric: &str,
     tol: f64,
 ) -> Vec<usize> {
     let mut out = vec![];
     for (i, (r, o)) in reference.iter().zip(other).enumerate() {
-        let (Some(a), Some(b)) = (r.metrics.t_pullin_s, o.metrics.t_pullin_s) else { continue };
+        let (Some(a), Some(b)) = (crossing_time(r, metric), crossing_time(o, metric)) else {
+            continue;
+        };
         if (a - b).abs() <= tol {
             continue;
         }
-        let explained = PULLIN_PROBES.iter().any(|e| {
+        let explained = PROBES.iter().any(|e| {
             let mut q = params[i];
             q.inertia[0] *= 1.0 + e;
-            simulate(&q).metrics.t_pullin_s.is_some_and(|c| (c - b).abs() <= tol)
+            crossing_time(&simulate(&q), metric).is_some_and(|c| (c - b).abs() <= tol)
         });
         if explained {
             out.push(i);
@@ -126,10 +175,32 @@ pub fn probe_pullin(
     out
 }
 
-/// Compares `other` against the reference `reference` (same samples, same order);
-/// `pullin_ill_conditioned` (from [`probe_pullin`]) are left out of the `t_pullin_s` tolerance.
-pub fn compare(reference: &[Outcome], other: &[Outcome], pullin_ill_conditioned: &[usize]) -> Report {
-    assert_eq!(reference.len(), other.len(), "compare needs the same samples on both sides");
+/// [`probe_crossing`] for every crossing time: `(metric, samples)`.
+pub fn probe_all(
+    params: &[SolverParams<f64>],
+    reference: &[Outcome],
+    other: &[Outcome],
+    tol: f64,
+) -> Vec<(&'static str, Vec<usize>)> {
+    CROSSING_TIMES
+        .iter()
+        .map(|m| (*m, probe_crossing(params, reference, other, m, tol)))
+        .collect()
+}
+
+/// Compares `other` against the reference `reference` (same samples, same order); the samples
+/// listed per crossing time in `ill_conditioned` (from [`probe_all`]) are left out of that
+/// metric's tolerance only.
+pub fn compare(
+    reference: &[Outcome],
+    other: &[Outcome],
+    ill_conditioned: &[(&'static str, Vec<usize>)],
+) -> Report {
+    assert_eq!(
+        reference.len(),
+        other.len(),
+        "compare needs the same samples on both sides"
+    );
     let mut metrics = vec![];
     for (name, kind, tol, get) in COMPARED {
         let mut diffs: Vec<(f64, usize)> = vec![];
@@ -144,10 +215,21 @@ pub fn compare(reference: &[Outcome], other: &[Outcome], pullin_ill_conditioned:
             };
             diffs.push((if d.is_nan() { f64::INFINITY } else { d }, i));
         }
-        let (max, worst) = diffs.iter().fold((0.0f64, 0usize), |acc, &(d, i)| if d > acc.0 { (d, i) } else { acc });
-        let excused = |i: usize| name == "t_pullin_s" && pullin_ill_conditioned.contains(&i);
-        let max_well_conditioned =
-            diffs.iter().filter(|(_, i)| !excused(*i)).map(|d| d.0).fold(0.0f64, f64::max);
+        let (max, worst) =
+            diffs.iter().fold(
+                (0.0f64, 0usize),
+                |acc, &(d, i)| if d > acc.0 { (d, i) } else { acc },
+            );
+        let excused = |i: usize| {
+            ill_conditioned
+                .iter()
+                .any(|(m, v)| *m == name && v.contains(&i))
+        };
+        let max_well_conditioned = diffs
+            .iter()
+            .filter(|(_, i)| !excused(*i))
+            .map(|d| d.0)
+            .fold(0.0f64, f64::max);
         let mut sorted: Vec<f64> = diffs.iter().map(|d| d.0).collect();
         sorted.sort_by(f64::total_cmp);
         metrics.push(MetricDiff {
@@ -161,20 +243,24 @@ pub fn compare(reference: &[Outcome], other: &[Outcome], pullin_ill_conditioned:
             max_well_conditioned,
         });
     }
-    let reached_pullin_mismatches =
-        reference.iter().zip(other).filter(|(r, o)| r.metrics.reached_pullin != o.metrics.reached_pullin).count();
+    let reached_pullin_mismatches = reference
+        .iter()
+        .zip(other)
+        .filter(|(r, o)| r.metrics.reached_pullin != o.metrics.reached_pullin)
+        .count();
     let status_mismatches = reference
         .iter()
         .zip(other)
         .filter(|(r, o)| r.status != o.status || r.status != Status::Ok)
         .count();
-    let pass = metrics.iter().all(|m| m.pass) && reached_pullin_mismatches == 0 && status_mismatches == 0;
+    let pass =
+        metrics.iter().all(|m| m.pass) && reached_pullin_mismatches == 0 && status_mismatches == 0;
     Report {
         samples: reference.len(),
         metrics,
         reached_pullin_mismatches,
         status_mismatches,
-        pullin_ill_conditioned: pullin_ill_conditioned.to_vec(),
+        ill_conditioned: ill_conditioned.to_vec(),
         pass,
     }
 }

@@ -28,8 +28,8 @@
 pub mod analysis;
 pub mod backend;
 pub mod bench;
-pub mod crosscheck;
 pub mod cli;
+pub mod crosscheck;
 pub mod error;
 pub mod gpu;
 pub mod io;

@@ -92,16 +92,27 @@ pub fn run(cli: Cli) -> Result<()> {
                 Ok(())
             }
         }
-        Command::Crosscheck { scenario, samples, jitter, seed, backend, json } => {
+        Command::Crosscheck {
+            scenario,
+            samples,
+            jitter,
+            seed,
+            backend,
+            json,
+        } => {
             if cmd_crosscheck(&scenario, samples, jitter, seed, backend, json)? {
                 Ok(())
             } else {
                 Err(CrosscheckFailed.into())
             }
         }
-        Command::Bench { backend, samples, jitter, seed, json: _ } => {
-            cmd_bench(backend, samples, jitter, seed)
-        }
+        Command::Bench {
+            backend,
+            samples,
+            jitter,
+            seed,
+            json: _,
+        } => cmd_bench(backend, samples, jitter, seed),
     }
 }
 
@@ -388,7 +399,11 @@ fn check_batch_args(samples: usize, jitter: f64) -> Result<()> {
     Ok(())
 }
 
-fn run_backend(b: &dyn Backend, params: &[SolverParams<f64>], label: &str) -> Result<(Vec<crate::solver::Outcome>, f64)> {
+fn run_backend(
+    b: &dyn Backend,
+    params: &[SolverParams<f64>],
+    label: &str,
+) -> Result<(Vec<crate::solver::Outcome>, f64)> {
     let mut bar = Progress::new(params.len(), label);
     let t0 = std::time::Instant::now();
     let out = b.run_with(params, &mut |d| bar.set(d))?;
@@ -397,7 +412,14 @@ fn run_backend(b: &dyn Backend, params: &[SolverParams<f64>], label: &str) -> Re
     Ok((out, wall))
 }
 
-fn cmd_crosscheck(arg: &str, samples: usize, jitter: f64, seed: u64, backend: BackendArg, json_out: bool) -> Result<bool> {
+fn cmd_crosscheck(
+    arg: &str,
+    samples: usize,
+    jitter: f64,
+    seed: u64,
+    backend: BackendArg,
+    json_out: bool,
+) -> Result<bool> {
     check_batch_args(samples, jitter)?;
     let base = load_scenario(arg)?;
     let trains = crate::bench::jittered_trains(&base, samples, jitter, seed)?;
@@ -406,7 +428,7 @@ fn cmd_crosscheck(arg: &str, samples: usize, jitter: f64, seed: u64, backend: Ba
     eprintln!("{notice}");
     let (other, wall_other) = run_backend(b.as_ref(), &params, b.name())?;
     let (reference, wall_ref) = run_backend(&CpuF64, &params, "cpu")?;
-    let ill = crate::crosscheck::probe_pullin(&params, &reference, &other, 5e-3);
+    let ill = crate::crosscheck::probe_all(&params, &reference, &other, 5e-3);
     let report = compare(&reference, &other, &ill);
     if json_out {
         print_json(&json!({
@@ -419,30 +441,66 @@ fn cmd_crosscheck(arg: &str, samples: usize, jitter: f64, seed: u64, backend: Ba
             "report": report,
         }))?;
     } else {
-        println!("{}: {} samples jittered by +-{} %, {} against the CPU f64 reference", base.name, samples, jitter * 100.0, b.describe());
-        println!("{:<40} {:>12} {:>12} {:>8} {:>10}  check", "metric", "max", "p99.9", "worst", "tolerance");
+        println!(
+            "{}: {} samples jittered by +-{} %, {} against the CPU f64 reference",
+            base.name,
+            samples,
+            jitter * 100.0,
+            b.describe()
+        );
+        println!(
+            "{:<40} {:>12} {:>12} {:>8} {:>10}  check",
+            "metric", "max", "p99.9", "worst", "tolerance"
+        );
         for m in &report.metrics {
-            let unit = match m.kind { crate::crosscheck::Kind::Relative => "", crate::crosscheck::Kind::AbsoluteSeconds => " s" };
+            let unit = match m.kind {
+                crate::crosscheck::Kind::Relative => "",
+                crate::crosscheck::Kind::AbsoluteSeconds => " s",
+            };
             println!(
                 "{:<40} {:>12.3e} {:>12.3e} {:>8} {:>10}  {}",
-                format!("{}{}", m.metric, if unit.is_empty() { " (rel)" } else { " (abs, s)" }),
+                format!(
+                    "{}{}",
+                    m.metric,
+                    if unit.is_empty() {
+                        " (rel)"
+                    } else {
+                        " (abs, s)"
+                    }
+                ),
                 m.max,
                 m.p999,
                 m.worst_sample,
                 m.tolerance.map_or("-".into(), |t| format!("{t:.0e}{unit}")),
-                match (m.tolerance, m.pass) { (None, _) => "info", (_, true) => "pass", _ => "FAIL" }
+                match (m.tolerance, m.pass) {
+                    (None, _) => "info",
+                    (_, true) => "pass",
+                    _ => "FAIL",
+                }
             );
         }
-        println!("reached_pullin mismatches: {}, status mismatches or failures: {}", report.reached_pullin_mismatches, report.status_mismatches);
-        if !report.pullin_ill_conditioned.is_empty() {
-            let tp = report.metrics.iter().find(|m| m.metric == "t_pullin_s");
+        println!(
+            "reached_pullin mismatches: {}, status mismatches or failures: {}",
+            report.reached_pullin_mismatches, report.status_mismatches
+        );
+        for (metric, samples) in &report.ill_conditioned {
+            if samples.is_empty() {
+                continue;
+            }
+            let m = report.metrics.iter().find(|m| m.metric == *metric);
             println!(
-                "t_pullin_s ill-conditioned in the reference (pull-in moves by one slip cycle under a relative change of J1 <= 1e-5): samples {:?}; max difference elsewhere {:.3e} s",
-                report.pullin_ill_conditioned,
-                tp.map_or(0.0, |m| m.max_well_conditioned)
+                "{metric} ill-conditioned in the reference (moves past the tolerance under a relative change of J1 <= 1e-5): samples {samples:?}; max difference elsewhere {:.3e} s",
+                m.map_or(0.0, |m| m.max_well_conditioned)
             );
         }
-        println!("{}", if report.pass { "cross-check passed" } else { "cross-check FAILED" });
+        println!(
+            "{}",
+            if report.pass {
+                "cross-check passed"
+            } else {
+                "cross-check FAILED"
+            }
+        );
     }
     Ok(report.pass)
 }
@@ -455,7 +513,13 @@ const FLOPS_PER_STEP: [(&str, f64); 2] = [("paper-fig15", 620.0), ("paper-fig17"
 /// fp32 peak of known adapters [flop/s], with how it was derived.
 fn fp32_peak(name: &str) -> Option<(f64, String)> {
     let n = name.to_lowercase();
-    for (key, peak) in [("h200", 67e12), ("h100 pcie", 51e12), ("h100", 67e12), ("a100", 19.5e12), ("l40s", 91.6e12)] {
+    for (key, peak) in [
+        ("h200", 67e12),
+        ("h100 pcie", 51e12),
+        ("h100", 67e12),
+        ("a100", 19.5e12),
+        ("l40s", 91.6e12),
+    ] {
         if n.contains(key) {
             return Some((peak, format!("NVIDIA datasheet fp32 peak for {key}")));
         }
@@ -474,7 +538,13 @@ fn fp32_peak(name: &str) -> Option<(f64, String)> {
             .parse()
             .ok()?;
         let peak = cores * (bits / 32.0) * 4.0 * mhz * 1e6;
-        return Some((peak, format!("{cores} cores x {} lanes x 2 FMA units x 2 flop x {mhz} MHz", bits / 32.0)));
+        return Some((
+            peak,
+            format!(
+                "{cores} cores x {} lanes x 2 FMA units x 2 flop x {mhz} MHz",
+                bits / 32.0
+            ),
+        ));
     }
     None
 }
@@ -518,7 +588,10 @@ fn cmd_bench(backend: Option<BackendArg>, samples: usize, jitter: f64, seed: u64
         for (preset, params) in presets.iter().zip(&batches) {
             let (out, wall) = run_backend(b.as_ref(), params, &format!("{} {preset}", b.name()))?;
             let steps: u64 = out.iter().map(|o| o.steps).sum();
-            let failed = out.iter().filter(|o| o.status != crate::solver::Status::Ok).count();
+            let failed = out
+                .iter()
+                .filter(|o| o.status != crate::solver::Status::Ok)
+                .count();
             let rate = steps as f64 / wall;
             rates.insert((b.name(), *preset), rate);
             all_steps += steps as f64;
@@ -533,7 +606,10 @@ fn cmd_bench(backend: Option<BackendArg>, samples: usize, jitter: f64, seed: u64
                 "failed": failed,
             });
             if b.name() == "gpu" {
-                let flops = FLOPS_PER_STEP.iter().find(|f| f.0 == *preset).map_or(0.0, |f| f.1);
+                let flops = FLOPS_PER_STEP
+                    .iter()
+                    .find(|f| f.0 == *preset)
+                    .map_or(0.0, |f| f.1);
                 r["flops_per_step_estimate"] = json!(flops);
                 r["flop_per_s"] = json!(flops * rate);
                 if let Some((peak, how)) = fp32_peak(&b.describe()) {

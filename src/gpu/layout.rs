@@ -237,7 +237,11 @@ impl GpuParams {
             poles: p.poles,
             dt: p.dt,
             w_pullin: p.w_pullin,
-            w_cross: if p.w_cross.is_finite() { p.w_cross } else { NEVER },
+            w_cross: if p.w_cross.is_finite() {
+                p.w_cross
+            } else {
+                NEVER
+            },
             newton_tol: p.newton_tol,
             motor_side_fraction: p.motor_side_fraction,
             transient_threshold: p.transient_threshold,

@@ -30,8 +30,10 @@ use layout::{Control, GpuParams, GpuState, WORKGROUP_SIZE};
 use wgpu::util::DeviceExt;
 
 /// The WGSL source: the struct mirror followed by the kernel.
-pub const SHADER_SOURCE: &str =
-    concat!(include_str!("../../shaders/params.wgsl"), include_str!("../../shaders/newmark_batch.wgsl"));
+pub const SHADER_SOURCE: &str = concat!(
+    include_str!("../../shaders/params.wgsl"),
+    include_str!("../../shaders/newmark_batch.wgsl")
+);
 
 /// Default number of Newmark steps per dispatch.
 pub const STEPS_PER_DISPATCH: u32 = 2048;
@@ -76,7 +78,8 @@ impl GpuContext {
     }
 
     async fn new_async() -> Result<Option<Self>> {
-        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let instance =
+            wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
         let adapter = match instance
             .request_adapter(&wgpu::RequestAdapterOptions {
                 power_preference: wgpu::PowerPreference::HighPerformance,
@@ -134,14 +137,26 @@ impl GpuContext {
             compilation_options: Default::default(),
             cache: None,
         });
-        let max_binding = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
-        Ok(Some(Self { device, queue, pipeline, layout, max_binding, info }))
+        let max_binding = limits
+            .max_storage_buffer_binding_size
+            .min(limits.max_buffer_size);
+        Ok(Some(Self {
+            device,
+            queue,
+            pipeline,
+            layout,
+            max_binding,
+            info,
+        }))
     }
 
     /// `name (driver, backend)` of the adapter.
     pub fn describe(&self) -> String {
         let i = &self.info;
-        format!("{} ({} {}, {:?})", i.name, i.driver, i.driver_info, i.backend)
+        format!(
+            "{} ({} {}, {:?})",
+            i.name, i.driver, i.driver_info, i.backend
+        )
     }
 
     /// Samples per chunk for this device.
@@ -160,8 +175,10 @@ impl GpuContext {
     ) -> Result<Vec<Outcome>> {
         let mut out = Vec::with_capacity(params.len());
         for chunk in params.chunks(self.chunk_len()) {
-            let gp: Vec<GpuParams> =
-                chunk.iter().map(|p| GpuParams::from_params(&cast_params(p))).collect();
+            let gp: Vec<GpuParams> = chunk
+                .iter()
+                .map(|p| GpuParams::from_params(&cast_params(p)))
+                .collect();
             let done = out.len();
             let states = self.run_chunk(&gp, steps_per_dispatch, &mut |f| {
                 progress(done + (f * chunk.len() as f64) as usize)
@@ -197,7 +214,12 @@ impl GpuContext {
             usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
         });
         drop(zero_states);
-        let ctrl = Control { n_samples: n as u32, steps_per_dispatch: steps_per_dispatch.max(1), pad0: 0, pad1: 0 };
+        let ctrl = Control {
+            n_samples: n as u32,
+            steps_per_dispatch: steps_per_dispatch.max(1),
+            pad0: 0,
+            pad1: 0,
+        };
         let ctrl_buf = d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("control"),
             contents: bytemuck::bytes_of(&ctrl),
@@ -214,18 +236,32 @@ impl GpuContext {
             label: Some("newmark_batch"),
             layout: &self.layout,
             entries: &[
-                wgpu::BindGroupEntry { binding: 0, resource: params_buf.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 1, resource: state_buf.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 2, resource: ctrl_buf.as_entire_binding() },
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: params_buf.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: state_buf.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: ctrl_buf.as_entire_binding(),
+                },
             ],
         });
         let max_steps = gp.iter().map(|p| p.max_steps).max().unwrap_or(0);
         let dispatches = max_steps.div_ceil(ctrl.steps_per_dispatch).max(1);
         let groups = (n as u32).div_ceil(WORKGROUP_SIZE);
         for k in 0..dispatches {
-            let mut enc = d.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("slice") });
+            let mut enc = d.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("slice"),
+            });
             {
-                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("slice"), timestamp_writes: None });
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("slice"),
+                    timestamp_writes: None,
+                });
                 pass.set_pipeline(&self.pipeline);
                 pass.set_bind_group(0, &bind, &[]);
                 pass.dispatch_workgroups(groups, 1, 1);
@@ -234,8 +270,11 @@ impl GpuContext {
                 enc.copy_buffer_to_buffer(&state_buf, 0, &readback, 0, size);
             }
             self.queue.submit([enc.finish()]);
-            d.poll(wgpu::PollType::Wait { submission_index: None, timeout: None })
-                .map_err(|e| Error::Numerical(format!("GPU poll failed: {e}")))?;
+            d.poll(wgpu::PollType::Wait {
+                submission_index: None,
+                timeout: None,
+            })
+            .map_err(|e| Error::Numerical(format!("GPU poll failed: {e}")))?;
             progress((k + 1) as f64 / dispatches as f64);
         }
         let slice = readback.slice(..);
@@ -243,13 +282,18 @@ impl GpuContext {
         slice.map_async(wgpu::MapMode::Read, move |r| {
             let _ = tx.send(r);
         });
-        d.poll(wgpu::PollType::Wait { submission_index: None, timeout: None })
-            .map_err(|e| Error::Numerical(format!("GPU poll failed: {e}")))?;
+        d.poll(wgpu::PollType::Wait {
+            submission_index: None,
+            timeout: None,
+        })
+        .map_err(|e| Error::Numerical(format!("GPU poll failed: {e}")))?;
         rx.recv()
             .map_err(|e| Error::Numerical(format!("GPU readback lost: {e}")))?
             .map_err(|e| Error::Numerical(format!("GPU readback failed: {e}")))?;
         let states = {
-            let view = slice.get_mapped_range().map_err(|e| Error::Numerical(format!("GPU map failed: {e}")))?;
+            let view = slice
+                .get_mapped_range()
+                .map_err(|e| Error::Numerical(format!("GPU map failed: {e}")))?;
             bytemuck::cast_slice::<u8, GpuState>(&view).to_vec()
         };
         readback.unmap();
@@ -334,5 +378,10 @@ pub fn outcome(s: &GpuState, p: &SolverParams<f64>) -> Outcome {
         2 => Status::NewtonNotConverged,
         _ => Status::NonFinite,
     };
-    Outcome { metrics, status, steps: s.step as u64, newton_iters_max: s.iters_max }
+    Outcome {
+        metrics,
+        status,
+        steps: s.step as u64,
+        newton_iters_max: s.iters_max,
+    }
 }

@@ -59,7 +59,15 @@ impl<F: Real> Rainflow<F> {
     /// A counter resumed from a residual stack and running totals (a device's final state):
     /// the next [`Rainflow::push_reversal`] or [`Rainflow::finish`] continues exactly as the
     /// uninterrupted counter would.
-    pub fn resume(gate: F, exponent: F, s_ref: F, n_ref: F, stack: &[F], cycles: F, damage: F) -> Self {
+    pub fn resume(
+        gate: F,
+        exponent: F,
+        s_ref: F,
+        n_ref: F,
+        stack: &[F],
+        cycles: F,
+        damage: F,
+    ) -> Self {
         let mut r = Self::new(gate, exponent, s_ref, n_ref);
         r.started = true;
         r.stack.extend_from_slice(stack);

@@ -109,7 +109,8 @@ impl Coupling {
     /// The rubber curve re-expanded on its fit range for the integrator.
     pub fn rubber_shifted<F: Real>(&self) -> Option<Shifted<F>> {
         let (lo, hi) = super::curves::RUBBER_CURVE_RANGE_DEG;
-        self.rubber_poly_nm_vs_deg().map(|p| Shifted::new(&p, lo, hi))
+        self.rubber_poly_nm_vs_deg()
+            .map(|p| Shifted::new(&p, lo, hi))
     }
 }
 

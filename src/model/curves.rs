@@ -150,7 +150,11 @@ impl<F: Real> Shifted<F> {
                 binom = binom * (i - j) as f64 / (j + 1) as f64;
             }
         }
-        Self { c: std::array::from_fn(|k| F::c(asc[8 - k])), center: F::c(center), inv_half_width: F::c(1.0 / h) }
+        Self {
+            c: std::array::from_fn(|k| F::c(asc[8 - k])),
+            center: F::c(center),
+            inv_half_width: F::c(1.0 / h),
+        }
     }
 
     /// Value and first derivative at `x` (original variable).
@@ -170,7 +174,11 @@ impl<F: Real> Shifted<F> {
 
     /// Every coefficient rounded to another float type.
     pub fn cast<G: Real>(&self) -> Shifted<G> {
-        Shifted { c: self.c.map(|x| G::c(x.f64())), center: G::c(self.center.f64()), inv_half_width: G::c(self.inv_half_width.f64()) }
+        Shifted {
+            c: self.c.map(|x| G::c(x.f64())),
+            center: G::c(self.center.f64()),
+            inv_half_width: G::c(self.inv_half_width.f64()),
+        }
     }
 }
 

@@ -111,7 +111,10 @@ fn rubber_slope_element_tangent_zero() {
     // The coupling element built from the paper-table2 scenario (P(0) removed, N m vs deg)
     // must have tangent stiffness 0.308e6 N m/rad at zero deflection (0.5 %), and zero torque.
     let train = Scenario::preset("paper-fig10").unwrap().resolve().unwrap();
-    let poly = train.coupling.rubber_shifted::<f64>().expect("polynomial rubber");
+    let poly = train
+        .coupling
+        .rubber_shifted::<f64>()
+        .expect("polynomial rubber");
     let (t, k, _) = rubber_poly_torque(&poly, 0.0);
     eprintln!("element at 0: T = {t}, k = {k}");
     assert_eq!(t, 0.0, "T_R(0) must be exactly zero (P(0) removed)");

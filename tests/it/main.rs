@@ -11,9 +11,13 @@
 //! - [`rainflow`]: ASTM E1049-85 rainflow counting and Miner damage.
 //! - [`curves`]: the Table 1 torque curves (paper Fig. 5) and the Table 2 rubber slope.
 //! - [`cli`]: the binary end to end: bad-input table, JSON keys, atomic files.
+//! - [`shaders`]: WGSL parsed and validated by naga, struct layouts against the Rust mirror.
+//! - [`gpu`]: backend parity (GPU f32 and CPU f32 against CPU f64) on jittered presets.
 
 mod cli;
 mod curves;
+mod gpu;
 mod integrator;
 mod physics;
 mod rainflow;
+mod shaders;

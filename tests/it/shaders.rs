@@ -1,0 +1,87 @@
+//! The WGSL, checked without a GPU: naga parses and validates every shader, and the structs
+//! that cross to the device (`Params`, `State`, `Control`) have exactly the members, byte
+//! offsets and sizes of their `#[repr(C)]` Rust mirrors in `torsim::gpu::layout`.
+
+use naga::valid::{Capabilities, ValidationFlags, Validator};
+use torsim::gpu::layout::{Control, GpuParams, GpuState, RF_STACK, WORKGROUP_SIZE};
+use torsim::gpu::SHADER_SOURCE;
+
+fn module() -> naga::Module {
+    naga::front::wgsl::parse_str(SHADER_SOURCE)
+        .unwrap_or_else(|e| panic!("{}", e.emit_to_string(SHADER_SOURCE)))
+}
+
+#[test]
+fn shaders_parse_and_validate() {
+    let m = module();
+    Validator::new(ValidationFlags::all(), Capabilities::empty())
+        .validate(&m)
+        .unwrap_or_else(|e| panic!("{}", e.emit_to_string(SHADER_SOURCE)));
+    let ep = m
+        .entry_points
+        .iter()
+        .find(|e| e.name == "main")
+        .expect("entry point main");
+    assert_eq!(ep.workgroup_size, [WORKGROUP_SIZE, 1, 1]);
+}
+
+fn check_struct(m: &naga::Module, name: &str, rust: Vec<(&'static str, usize)>, rust_size: usize) {
+    let (_, ty) = m
+        .types
+        .iter()
+        .find(|(_, t)| t.name.as_deref() == Some(name))
+        .unwrap_or_else(|| panic!("WGSL struct {name} missing"));
+    let naga::TypeInner::Struct { members, span } = &ty.inner else {
+        panic!("{name} is not a struct")
+    };
+    let wgsl: Vec<(String, usize)> = members
+        .iter()
+        .map(|mm| (mm.name.clone().unwrap_or_default(), mm.offset as usize))
+        .collect();
+    let rust: Vec<(String, usize)> = rust.into_iter().map(|(n, o)| (n.to_string(), o)).collect();
+    assert_eq!(
+        wgsl, rust,
+        "{name}: member names and offsets must match the Rust mirror"
+    );
+    assert_eq!(*span as usize, rust_size, "{name}: size");
+}
+
+#[test]
+fn shaders_struct_layouts_match_rust() {
+    let m = module();
+    check_struct(
+        &m,
+        "Params",
+        GpuParams::field_offsets(),
+        std::mem::size_of::<GpuParams>(),
+    );
+    check_struct(
+        &m,
+        "State",
+        GpuState::field_offsets(),
+        std::mem::size_of::<GpuState>(),
+    );
+    check_struct(
+        &m,
+        "Control",
+        Control::field_offsets(),
+        std::mem::size_of::<Control>(),
+    );
+}
+
+#[test]
+fn shaders_constants_match_rust() {
+    // RF_STACK and the stack array length are defined once in Rust and mirrored in WGSL.
+    let m = module();
+    let c = m
+        .constants
+        .iter()
+        .find(|(_, c)| c.name.as_deref() == Some("RF_STACK"))
+        .expect("RF_STACK");
+    match &m.global_expressions[c.1.init] {
+        naga::Expression::Literal(naga::Literal::U32(v)) => assert_eq!(*v as usize, RF_STACK),
+        other => panic!("RF_STACK is {other:?}"),
+    }
+    assert_eq!(std::mem::size_of::<GpuState>() % 4, 0);
+    assert_eq!(std::mem::size_of::<GpuParams>() % 4, 0);
+}
