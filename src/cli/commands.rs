@@ -526,7 +526,8 @@ fn fp32_peak(name: &str) -> Option<(f64, String)> {
     }
     if n.contains("llvmpipe") {
         // "llvmpipe (LLVM 15.0.6, 256 bits)": lanes = bits/32 per core, 2 FMA units of 2 flop.
-        let bits: f64 = n.split(", ").nth(1)?.split(' ').next()?.parse().ok()?;
+        let head = &n[..n.find(" bits")?];
+        let bits: f64 = head.rsplit([' ', ',']).next()?.parse().ok()?;
         let cores = std::thread::available_parallelism().ok()?.get() as f64;
         let mhz: f64 = std::fs::read_to_string("/proc/cpuinfo")
             .ok()?
