@@ -80,9 +80,16 @@ fn clip_pu(n: real) -> vec2<real> {
     return vec2<real>(n, 1.0);
 }
 
+// Vulkan has no 64-bit transcendental built-ins: tanh and the Basquin power go through f32
+// in the f64 variant (tanh only shapes the load in the first ~50 ms; the damage terms are
+// summed in `real`). In the f32 variant the casts are no-ops.
 fn tanh_sat(x: real) -> real {
     if (abs(x) > 20.0) { return sign(x); }
-    return tanh(x);
+    return real(tanh(f32(x)));
+}
+
+fn pow_pos(x: real, y: real) -> real {
+    return real(exp2(f32(y) * log2(f32(x))));
 }
 
 // Torque curve in its shifted variable (src/model/curves.rs, Shifted): value, d/dn.
@@ -102,7 +109,7 @@ fn rubber_torque(c: array<real, 9>, center: real, ih: real, d: real) -> vec3<rea
 
 // The series solve d + T_R(d)/K_G = delta (see src/model/coupling.rs): (d, T, k, dk).
 fn series_solve(c: array<real, 9>, center: real, ih: real, kg: real, delta: real, d0: real) -> vec4<real> {
-    let small = sqrt(1.1920929e-7);
+    let small = SQRT_EPS;
     var d = d0;
     var out = rubber_torque(c, center, ih, d);
     var t = out.x;
@@ -266,12 +273,16 @@ fn evaluate(p: Params, k: Consts, q: array<real, 4>, v: array<real, 4>, x: array
 // Vulkan, which biases the oscillating torque by up to 4e-4 p.u. and the run-up with it.
 fn sin_cos(x: real) -> vec2<real> {
     let k = round(x * 0.6366197723675814);
-    let r = (x - k * 1.5707963705062866) - k * -4.371139000186243e-8;
+    // Cody-Waite: pi/2 = PIO2_HI + PIO2_LO with PIO2_HI exact in the working precision.
+    let r = (x - k * PIO2_HI) - k * PIO2_LO;
     let r2 = r * r;
+    // Taylor to r^17 / r^16: truncation below 5e-16 on [-pi/4, pi/4] (enough for f64).
     let sr = r + r * r2 * (-0.16666666666666666 + r2 * (0.008333333333333333
-        + r2 * (-0.0001984126984126984 + r2 * 2.7557319223985893e-6)));
+        + r2 * (-0.0001984126984126984 + r2 * (2.7557319223985893e-6 + r2 * (-2.505210838544172e-8
+        + r2 * (1.6059043836821613e-10 + r2 * (-7.647163731819816e-13 + r2 * 2.8114572543455206e-15)))))));
     let cr = 1.0 - 0.5 * r2 + r2 * r2 * (0.041666666666666664 + r2 * (-0.001388888888888889
-        + r2 * (2.48015873015873e-5 - r2 * 2.755731922398589e-7)));
+        + r2 * (2.48015873015873e-5 + r2 * (-2.755731922398589e-7 + r2 * (2.08767569878681e-9
+        + r2 * (-1.1470745597729725e-11 + r2 * (4.779477332387385e-14 - r2 * 1.5619206968586225e-16)))))));
     let q = i32(k) & 3;
     if (q == 0) { return vec2<real>(sr, cr); }
     if (q == 1) { return vec2<real>(cr, -sr); }
@@ -300,7 +311,7 @@ fn rf_count(s: ptr<function, State>, range: real, n: real, p: Params) {
     let s_a = range * 0.5 / p.reference_amplitude_pu;
     var term: real = 0.0;
     if (s_a > 0.0) {
-        term = n * exp2(p.basquin_exponent * log2(s_a)) / p.reference_cycles;
+        term = n * pow_pos(s_a, p.basquin_exponent) / p.reference_cycles;
     }
     // Kahan summation of the damage.
     let y = term - (*s).rf_damage_c;
@@ -435,7 +446,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let g = 0.5 * dt;
     let a_ref = p.rated_torque / (p.inertia[0] + p.inertia[1]);
     let tol = p.newton_tol;
-    let noise_tol = 1.1920929e-7 * 1.0e4;
+    let noise_tol = EPS * 1.0e4;
     let k = make_consts(p);
     if (s.step == 0u && s.rf_started == 0u) {
         // Initial accelerations at rest: one exact update with the bare inertia matrix.

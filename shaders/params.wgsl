@@ -2,9 +2,16 @@
 //
 // Mirrors `src/gpu/layout.rs` (`GpuParams`, `GpuState`) field by field: the Rust structs are the
 // source of truth and `tests/it/shaders.rs` checks every member offset and the struct sizes
-// with naga, without a GPU. `real` is f32 (the f64 variant rewrites this alias).
+// with naga, without a GPU. `real` is f32; the f64 variant (SHADER_F64) rewrites the alias
+// and the two epsilons below (src/gpu/mod.rs, `shader_source`).
 
 alias real = f32;
+// Machine epsilon of `real` and its square root (the f64 variant rewrites both).
+const EPS: real = 1.1920929e-7;
+const SQRT_EPS: real = 3.4526698e-4;
+// pi/2 split for argument reduction: PIO2_HI has few enough bits that k * PIO2_HI is exact.
+const PIO2_HI: real = 1.5707963705062866;
+const PIO2_LO: real = -4.371139000186243e-8;
 
 // Rainflow residual stack depth on the device (see src/gpu/mod.rs for the overflow rule).
 const RF_STACK: u32 = 64u;

@@ -4,7 +4,7 @@
 //! return [`Outcome`]s in input order.
 
 use crate::error::Result;
-use crate::gpu::{cast_params, GpuContext, STEPS_PER_DISPATCH};
+use crate::gpu::{cast_params, GpuContext, Precision, STEPS_PER_DISPATCH};
 use crate::model::SolverParams;
 use crate::solver::{simulate, Outcome};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -84,10 +84,17 @@ impl Backend for CpuF32 {
 
 impl Backend for Gpu {
     fn name(&self) -> &'static str {
-        "gpu"
+        match self.0.precision() {
+            Precision::F32 => "gpu",
+            Precision::F64 => "gpu-f64",
+        }
     }
     fn describe(&self) -> String {
-        format!("GPU f32, {}", self.0.describe())
+        let p = match self.0.precision() {
+            Precision::F32 => "f32",
+            Precision::F64 => "f64",
+        };
+        format!("GPU {p}, {}", self.0.describe())
     }
     fn run_with(
         &self,
@@ -116,13 +123,13 @@ pub fn gpu_required() -> bool {
     std::env::var("TORSIM_REQUIRE_GPU").is_ok_and(|v| v == "1")
 }
 
-/// Builds the chosen backend; the second value is a one-line notice for the user (which
-/// adapter `auto` picked, or that it fell back to the CPU).
-pub fn select(choice: Choice) -> Result<(Box<dyn Backend>, String)> {
+/// Builds the chosen backend (`precision` applies to the GPU); the second value is a one-line
+/// notice for the user (which adapter `auto` picked, or that it fell back to the CPU).
+pub fn select(choice: Choice, precision: Precision) -> Result<(Box<dyn Backend>, String)> {
     match choice {
         Choice::Cpu => Ok((Box::new(CpuF64), CpuF64.describe())),
         Choice::CpuF32 => Ok((Box::new(CpuF32), CpuF32.describe())),
-        Choice::Gpu => match GpuContext::new()? {
+        Choice::Gpu => match GpuContext::with_precision(precision)? {
             Some(ctx) => {
                 let b = Gpu(ctx);
                 let d = b.describe();
@@ -132,7 +139,7 @@ pub fn select(choice: Choice) -> Result<(Box<dyn Backend>, String)> {
                 "--backend gpu: no GPU adapter found (install a Vulkan driver, e.g. mesa-vulkan-drivers for lavapipe)".into(),
             )),
         },
-        Choice::Auto => match GpuContext::new()? {
+        Choice::Auto => match GpuContext::with_precision(precision)? {
             Some(ctx) => {
                 let b = Gpu(ctx);
                 let d = format!("backend auto: using {}", b.describe());

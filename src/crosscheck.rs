@@ -264,3 +264,18 @@ pub fn compare(
         pass,
     }
 }
+
+/// The same report judged with every tolerance set to `tol` (relative, or seconds for the
+/// times): GPU f64 against CPU f64 must agree to 1e-6.
+pub fn with_tolerance(mut r: Report, tol: f64) -> Report {
+    for m in &mut r.metrics {
+        if m.tolerance.is_some() {
+            m.tolerance = Some(tol);
+            m.pass = m.max_well_conditioned <= tol;
+        }
+    }
+    r.pass = r.metrics.iter().all(|m| m.pass)
+        && r.reached_pullin_mismatches == 0
+        && r.status_mismatches == 0;
+    r
+}

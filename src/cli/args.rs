@@ -36,6 +36,24 @@ impl From<Backend> for crate::backend::Choice {
     }
 }
 
+/// GPU float precision.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Precision {
+    /// f32 (every adapter).
+    F32,
+    /// f64 (adapters with SHADER_F64).
+    F64,
+}
+
+impl From<Precision> for crate::gpu::Precision {
+    fn from(p: Precision) -> Self {
+        match p {
+            Precision::F32 => Self::F32,
+            Precision::F64 => Self::F64,
+        }
+    }
+}
+
 /// The subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
@@ -118,6 +136,9 @@ pub enum Command {
         /// Backend compared with the reference.
         #[arg(long, value_enum, default_value = "gpu")]
         backend: Backend,
+        /// GPU precision.
+        #[arg(long, value_enum, default_value = "f32")]
+        precision: Precision,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
@@ -127,6 +148,9 @@ pub enum Command {
         /// Only this backend (default: every available backend on the same batch).
         #[arg(long, value_enum)]
         backend: Option<Backend>,
+        /// GPU precision.
+        #[arg(long, value_enum, default_value = "f32")]
+        precision: Precision,
         /// Samples per preset.
         #[arg(long, default_value_t = 4096)]
         samples: usize,

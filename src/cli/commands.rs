@@ -98,9 +98,18 @@ pub fn run(cli: Cli) -> Result<()> {
             jitter,
             seed,
             backend,
+            precision,
             json,
         } => {
-            if cmd_crosscheck(&scenario, samples, jitter, seed, backend, json)? {
+            if cmd_crosscheck(
+                &scenario,
+                samples,
+                jitter,
+                seed,
+                backend,
+                precision.into(),
+                json,
+            )? {
                 Ok(())
             } else {
                 Err(CrosscheckFailed.into())
@@ -108,11 +117,12 @@ pub fn run(cli: Cli) -> Result<()> {
         }
         Command::Bench {
             backend,
+            precision,
             samples,
             jitter,
             seed,
             json: _,
-        } => cmd_bench(backend, samples, jitter, seed),
+        } => cmd_bench(backend, precision.into(), samples, jitter, seed),
     }
 }
 
@@ -418,18 +428,23 @@ fn cmd_crosscheck(
     jitter: f64,
     seed: u64,
     backend: BackendArg,
+    precision: crate::gpu::Precision,
     json_out: bool,
 ) -> Result<bool> {
     check_batch_args(samples, jitter)?;
     let base = load_scenario(arg)?;
     let trains = crate::bench::jittered_trains(&base, samples, jitter, seed)?;
     let params: Vec<SolverParams<f64>> = trains.iter().map(SolverParams::from_train).collect();
-    let (b, notice) = select(backend.into())?;
+    let (b, notice) = select(backend.into(), precision)?;
     eprintln!("{notice}");
     let (other, wall_other) = run_backend(b.as_ref(), &params, b.name())?;
     let (reference, wall_ref) = run_backend(&CpuF64, &params, "cpu")?;
     let ill = crate::crosscheck::probe_all(&params, &reference, &other, 5e-3);
-    let report = compare(&reference, &other, &ill);
+    let mut report = compare(&reference, &other, &ill);
+    if b.name() == "gpu-f64" {
+        // GPU f64 against CPU f64: 1e-6 relative on the compared metrics, 1e-6 s on the times.
+        report = crate::crosscheck::with_tolerance(report, 1e-6);
+    }
     if json_out {
         print_json(&json!({
             "scenario": base.name,
@@ -550,13 +565,19 @@ fn fp32_peak(name: &str) -> Option<(f64, String)> {
     None
 }
 
-fn cmd_bench(backend: Option<BackendArg>, samples: usize, jitter: f64, seed: u64) -> Result<()> {
+fn cmd_bench(
+    backend: Option<BackendArg>,
+    precision: crate::gpu::Precision,
+    samples: usize,
+    jitter: f64,
+    seed: u64,
+) -> Result<()> {
     check_batch_args(samples, jitter)?;
     let mut backends: Vec<Box<dyn Backend>> = vec![];
     let mut notices = vec![];
     match backend {
         Some(b) => {
-            let (b, n) = select(b.into())?;
+            let (b, n) = select(b.into(), precision)?;
             backends.push(b);
             notices.push(n);
         }
@@ -564,7 +585,15 @@ fn cmd_bench(backend: Option<BackendArg>, samples: usize, jitter: f64, seed: u64
             backends.push(Box::new(CpuF64));
             backends.push(Box::new(CpuF32));
             match crate::gpu::GpuContext::new()? {
-                Some(ctx) => backends.push(Box::new(Gpu(ctx))),
+                Some(ctx) => {
+                    backends.push(Box::new(Gpu(ctx)));
+                    // The f64 variant too, where the adapter offers SHADER_F64.
+                    if let Ok(Some(ctx)) =
+                        crate::gpu::GpuContext::with_precision(crate::gpu::Precision::F64)
+                    {
+                        backends.push(Box::new(Gpu(ctx)));
+                    }
+                }
                 None => notices.push("no GPU adapter found: GPU not measured".to_string()),
             }
         }

@@ -22,7 +22,40 @@ pub const FLAG_POLY: u32 = 4;
 /// Sentinel for "never" in device floats (WGSL may assume no infinities).
 pub const NEVER: f32 = 3.0e38;
 
+/// A float type the device structs can carry (`f32`, or `f64` with `SHADER_F64`).
+pub trait DeviceFloat: crate::model::Real + bytemuck::Pod {}
+impl DeviceFloat for f32 {}
+impl DeviceFloat for f64 {}
+
 macro_rules! gpu_struct {
+    ($(#[$m:meta])* pub struct $name:ident<R> { $( $(#[$fm:meta])* pub $field:ident : $ty:ty ),* $(,)? }) => {
+        $(#[$m])*
+        ///
+        /// Generic over the device float `R`; every float field precedes every integer field
+        /// and the integer fields come in even numbers, so neither `f32` nor `f64` leaves
+        /// padding (checked at compile time below, which is what makes `Pod` sound).
+        #[repr(C)]
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        pub struct $name<R> { $( $(#[$fm])* pub $field: $ty ),* }
+        impl<R: DeviceFloat> $name<R> {
+            /// Every field's name and byte offset, in declaration order.
+            pub fn field_offsets() -> Vec<(&'static str, usize)> {
+                vec![ $( (stringify!($field), std::mem::offset_of!($name<R>, $field)) ),* ]
+            }
+        }
+        const _: () = {
+            #[allow(dead_code)]
+            type T32 = $name<f32>;
+            type T64 = $name<f64>;
+            assert!(std::mem::size_of::<T32>() == 0 $( + { #[allow(dead_code)] type R = f32; std::mem::size_of::<$ty>() } )*);
+            assert!(std::mem::size_of::<T64>() == 0 $( + { #[allow(dead_code)] type R = f64; std::mem::size_of::<$ty>() } )*);
+        };
+        // SAFETY: repr(C), only plain scalars and arrays of them, no padding (asserted above).
+        unsafe impl bytemuck::Zeroable for $name<f32> {}
+        unsafe impl bytemuck::Pod for $name<f32> {}
+        unsafe impl bytemuck::Zeroable for $name<f64> {}
+        unsafe impl bytemuck::Pod for $name<f64> {}
+    };
     ($(#[$m:meta])* pub struct $name:ident { $( $(#[$fm:meta])* pub $field:ident : $ty:ty ),* $(,)? }) => {
         $(#[$m])*
         #[repr(C)]
@@ -39,69 +72,69 @@ macro_rules! gpu_struct {
 
 gpu_struct! {
     /// One start-up's parameters on the device: [`SolverParams<f32>`] flattened.
-    pub struct GpuParams {
+    pub struct GpuParams<R> {
         /// Node inertias.
-        pub inertia: [f32; 4],
+        pub inertia: [R; 4],
         /// Ring stiffness.
-        pub ring_stiffness: [f32; 2],
+        pub ring_stiffness: [R; 2],
         /// Ring damping.
-        pub ring_damping: [f32; 2],
+        pub ring_damping: [R; 2],
         /// `K_G`.
-        pub gear_stiffness: f32,
+        pub gear_stiffness: R,
         /// `1/C_G` (0 rigid).
-        pub gear_damping_inv: f32,
+        pub gear_damping_inv: R,
         /// Linear `K_R`.
-        pub rubber_stiffness: f32,
+        pub rubber_stiffness: R,
         /// `1/M`.
-        pub inv_magnifier: f32,
+        pub inv_magnifier: R,
         /// `2 pi f_floor`.
-        pub damping_floor_rad_s: f32,
+        pub damping_floor_rad_s: R,
         /// `T_r`.
-        pub rated_torque: f32,
+        pub rated_torque: R,
         /// `w_syn`.
-        pub w_syn: f32,
+        pub w_syn: R,
         /// `2 w_l`.
-        pub two_w_line: f32,
+        pub two_w_line: R,
         /// Poles.
-        pub poles: f32,
+        pub poles: R,
         /// Step.
-        pub dt: f32,
+        pub dt: R,
         /// Pull-in speed.
-        pub w_pullin: f32,
+        pub w_pullin: R,
         /// Crossing speed ([`NEVER`] if none).
-        pub w_cross: f32,
+        pub w_cross: R,
         /// Newton tolerance.
-        pub newton_tol: f32,
+        pub newton_tol: R,
         /// `J_ms/J_tot`.
-        pub motor_side_fraction: f32,
+        pub motor_side_fraction: R,
         /// `0.5 T_r`.
-        pub transient_threshold: f32,
+        pub transient_threshold: R,
         /// Basquin exponent.
-        pub basquin_exponent: f32,
+        pub basquin_exponent: R,
         /// `N_ref`.
-        pub reference_cycles: f32,
+        pub reference_cycles: R,
         /// `S_ref`.
-        pub reference_amplitude_pu: f32,
+        pub reference_amplitude_pu: R,
         /// Fit range [rad].
-        pub fit_range_rad: f32,
+        pub fit_range_rad: R,
         /// Rainflow hysteresis gate [p.u.].
-        pub rainflow_gate_pu: f32,
+        pub rainflow_gate_pu: R,
         /// Centre of the torque curves' shifted variable.
-        pub curve_center: f32,
+        pub curve_center: R,
         /// Inverse half width of the torque curves' interval.
-        pub curve_inv_half_width: f32,
+        pub curve_inv_half_width: R,
         /// Centre of the rubber curve's shifted variable [deg].
-        pub rubber_center: f32,
+        pub rubber_center: R,
         /// Inverse half width of the rubber curve's interval [1/deg].
-        pub rubber_inv_half_width: f32,
+        pub rubber_inv_half_width: R,
         /// Rubber polynomial (shifted variable).
-        pub rubber_poly: [f32; 9],
+        pub rubber_poly: [R; 9],
         /// Average torque.
-        pub torque_avg: [f32; 9],
+        pub torque_avg: [R; 9],
         /// Oscillating torque.
-        pub torque_osc: [f32; 9],
+        pub torque_osc: [R; 9],
         /// Load torque.
-        pub torque_load: [f32; 9],
+        pub torque_load: [R; 9],
         /// [`FLAG_RING_M`] | [`FLAG_RING_C`] | [`FLAG_POLY`].
         pub flags: u32,
         /// Newton iteration bound.
@@ -116,69 +149,69 @@ gpu_struct! {
 gpu_struct! {
     /// One start-up's integration state and metric accumulators, kept on the device between
     /// time-sliced dispatches and read back at the end.
-    pub struct GpuState {
+    pub struct GpuState<R> {
         /// Generalised displacements (`q[0]` unused: no absolute angle is kept).
-        pub q: [f32; 4],
+        pub q: [R; 4],
         /// Generalised velocities.
-        pub v: [f32; 4],
+        pub v: [R; 4],
         /// Generalised accelerations.
-        pub a: [f32; 4],
+        pub a: [R; 4],
         /// High part of `q` (split accumulation).
-        pub q_hi: [f32; 4],
+        pub q_hi: [R; 4],
         /// Low part of `q`.
-        pub q_lo: [f32; 4],
+        pub q_lo: [R; 4],
         /// High part of `v`.
-        pub v_hi: [f32; 4],
+        pub v_hi: [R; 4],
         /// Low part of `v`.
-        pub v_lo: [f32; 4],
+        pub v_lo: [R; 4],
         /// Wrapped excitation phase.
-        pub theta: f32,
+        pub theta: R,
         /// Last rubber share.
-        pub d_prev: f32,
+        pub d_prev: R,
         /// Twist of the last rubber share.
-        pub delta_prev: f32,
+        pub delta_prev: R,
         /// Pull-in time (-1 none).
-        pub t_pullin: f32,
+        pub t_pullin: R,
         /// Previous twist.
-        pub prev_delta: f32,
+        pub prev_delta: R,
         /// Last turning point.
-        pub last_turn: f32,
+        pub last_turn: R,
         /// Max p-p twist [rad].
-        pub max_pp: f32,
+        pub max_pp: R,
         /// Max abs twist [rad].
-        pub max_abs: f32,
+        pub max_abs: R,
         /// Max total coupling torque [N m].
-        pub max_tc: f32,
+        pub max_tc: R,
         /// Max elastic torque [N m].
-        pub max_ts: f32,
+        pub max_ts: R,
         /// Max dynamic torque [N m].
-        pub max_dyn: f32,
+        pub max_dyn: R,
         /// Max motor-ring deflection [rad].
-        pub max_psi_m: f32,
+        pub max_psi_m: R,
         /// Max compressor-ring deflection [rad].
-        pub max_psi_c: f32,
+        pub max_psi_c: R,
         /// First transient instant (-1 none).
-        pub first_transient: f32,
+        pub first_transient: R,
         /// Last transient instant (-1 none).
-        pub last_transient: f32,
+        pub last_transient: R,
         /// Previous motor speed.
-        pub prev_w1: f32,
+        pub prev_w1: R,
         /// Previous time.
-        pub prev_t: f32,
+        pub prev_t: R,
         /// Crossing time (-1 none).
-        pub t_cross: f32,
+        pub t_cross: R,
         /// Rainflow: last reversal.
-        pub rf_last_rev: f32,
+        pub rf_last_rev: R,
         /// Rainflow: pending extreme.
-        pub rf_cand: f32,
+        pub rf_cand: R,
         /// Rainflow: counted cycles.
-        pub rf_cycles: f32,
+        pub rf_cycles: R,
         /// Rainflow: Miner damage (Kahan sum).
-        pub rf_damage: f32,
+        pub rf_damage: R,
         /// Rainflow: Kahan compensation.
-        pub rf_damage_c: f32,
+        pub rf_damage_c: R,
         /// Rainflow: residual stack.
-        pub rf_stack: [f32; RF_STACK],
+        pub rf_stack: [R; RF_STACK],
         /// Accepted steps.
         pub step: u32,
         /// 0 running, 1 ok, 2 Newton not converged, 3 non-finite.
@@ -216,9 +249,9 @@ gpu_struct! {
     }
 }
 
-impl GpuParams {
-    /// Flattens the `f32` solver parameters; `max_steps = round(t_end/dt)` as on the CPU.
-    pub fn from_params(p: &SolverParams<f32>) -> Self {
+impl<R: DeviceFloat> GpuParams<R> {
+    /// Flattens the solver parameters; `max_steps = round(t_end/dt)` as on the CPU.
+    pub fn from_params(p: &SolverParams<R>) -> Self {
         let flags = (p.ring_on[0] as u32) * FLAG_RING_M
             | (p.ring_on[1] as u32) * FLAG_RING_C
             | (p.rubber_polynomial as u32) * FLAG_POLY;
@@ -240,7 +273,7 @@ impl GpuParams {
             w_cross: if p.w_cross.is_finite() {
                 p.w_cross
             } else {
-                NEVER
+                R::c(NEVER as f64)
             },
             newton_tol: p.newton_tol,
             motor_side_fraction: p.motor_side_fraction,
@@ -249,7 +282,7 @@ impl GpuParams {
             reference_cycles: p.reference_cycles,
             reference_amplitude_pu: p.reference_amplitude_pu,
             fit_range_rad: p.fit_range_rad,
-            rainflow_gate_pu: crate::metrics::RAINFLOW_GATE_PU as f32,
+            rainflow_gate_pu: R::c(crate::metrics::RAINFLOW_GATE_PU),
             curve_center: p.torque_avg.center,
             curve_inv_half_width: p.torque_avg.inv_half_width,
             rubber_center: p.rubber_poly.center,
@@ -260,7 +293,7 @@ impl GpuParams {
             torque_load: p.torque_load.c,
             flags,
             newton_max_iter: p.newton_max_iter,
-            max_steps: (p.t_end as f64 / p.dt as f64).round() as u32,
+            max_steps: (p.t_end / p.dt).round().f64() as u32,
             pad0: 0,
         }
     }

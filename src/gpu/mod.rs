@@ -29,11 +29,39 @@ use crate::solver::{Outcome, Status};
 use layout::{Control, GpuParams, GpuState, WORKGROUP_SIZE};
 use wgpu::util::DeviceExt;
 
-/// The WGSL source: the struct mirror followed by the kernel.
+/// The WGSL source (f32): the struct mirror followed by the kernel.
 pub const SHADER_SOURCE: &str = concat!(
     include_str!("../../shaders/params.wgsl"),
     include_str!("../../shaders/newmark_batch.wgsl")
 );
+
+/// Device float precision.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Precision {
+    /// `f32`: every adapter.
+    F32,
+    /// `f64`: adapters with `SHADER_F64`.
+    F64,
+}
+
+/// The WGSL source for `precision`: the f64 variant rewrites the `real` alias and the
+/// epsilons of `shaders/params.wgsl`.
+pub fn shader_source(precision: Precision) -> String {
+    match precision {
+        Precision::F32 => SHADER_SOURCE.to_string(),
+        Precision::F64 => SHADER_SOURCE
+            .replace("alias real = f32;", "alias real = f64;")
+            .replace(
+                "const EPS: real = 1.1920929e-7;",
+                "const EPS: real = 2.220446049250313e-16;",
+            )
+            .replace(
+                "const SQRT_EPS: real = 3.4526698e-4;",
+                "const SQRT_EPS: real = 1.4901161193847656e-8;",
+            ),
+    }
+}
 
 /// Default number of Newmark steps per dispatch.
 pub const STEPS_PER_DISPATCH: u32 = 2048;
@@ -43,6 +71,7 @@ pub const MAX_CHUNK: usize = 1 << 18;
 
 /// Adapter, device and compute pipeline, built once.
 pub struct GpuContext {
+    precision: Precision,
     device: wgpu::Device,
     queue: wgpu::Queue,
     pipeline: wgpu::ComputePipeline,
@@ -72,12 +101,24 @@ fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
 }
 
 impl GpuContext {
-    /// Finds an adapter and builds the pipeline; `Ok(None)` when the machine has no adapter.
+    /// Finds an adapter and builds the f32 pipeline; `Ok(None)` when the machine has no
+    /// adapter.
     pub fn new() -> Result<Option<Self>> {
-        pollster::block_on(Self::new_async())
+        Self::with_precision(Precision::F32)
     }
 
-    async fn new_async() -> Result<Option<Self>> {
+    /// As [`GpuContext::new`] for `precision`; `f64` on an adapter without `SHADER_F64` is an
+    /// error naming the adapter.
+    pub fn with_precision(precision: Precision) -> Result<Option<Self>> {
+        pollster::block_on(Self::new_async(precision))
+    }
+
+    /// The precision of the pipeline.
+    pub fn precision(&self) -> Precision {
+        self.precision
+    }
+
+    async fn new_async(precision: Precision) -> Result<Option<Self>> {
         let instance =
             wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
         let adapter = match instance
@@ -94,10 +135,22 @@ impl GpuContext {
         };
         let info = adapter.get_info();
         let limits = adapter.limits();
+        let features = match precision {
+            Precision::F32 => wgpu::Features::empty(),
+            Precision::F64 => {
+                if !adapter.features().contains(wgpu::Features::SHADER_F64) {
+                    return Err(Error::Numerical(format!(
+                        "--precision f64: adapter {} does not offer SHADER_F64",
+                        info.name
+                    )));
+                }
+                wgpu::Features::SHADER_F64
+            }
+        };
         let (device, queue) = adapter
             .request_device(&wgpu::DeviceDescriptor {
                 label: Some("torsim"),
-                required_features: wgpu::Features::empty(),
+                required_features: features,
                 required_limits: limits.clone(),
                 ..Default::default()
             })
@@ -105,7 +158,7 @@ impl GpuContext {
             .map_err(|e| Error::Numerical(format!("GPU device request failed: {e}")))?;
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("newmark_batch"),
-            source: wgpu::ShaderSource::Wgsl(SHADER_SOURCE.into()),
+            source: wgpu::ShaderSource::Wgsl(shader_source(precision).into()),
         });
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("newmark_batch"),
@@ -141,6 +194,7 @@ impl GpuContext {
             .max_storage_buffer_binding_size
             .min(limits.max_buffer_size);
         Ok(Some(Self {
+            precision,
             device,
             queue,
             pipeline,
@@ -161,7 +215,7 @@ impl GpuContext {
 
     /// Samples per chunk for this device.
     pub fn chunk_len(&self) -> usize {
-        let by_state = (self.max_binding / std::mem::size_of::<GpuState>() as u64) as usize;
+        let by_state = (self.max_binding / std::mem::size_of::<GpuState<f64>>() as u64) as usize;
         by_state.clamp(WORKGROUP_SIZE as usize, MAX_CHUNK)
     }
 
@@ -173,11 +227,30 @@ impl GpuContext {
         steps_per_dispatch: u32,
         progress: &mut dyn FnMut(usize),
     ) -> Result<Vec<Outcome>> {
+        match self.precision {
+            Precision::F32 => {
+                self.run_as::<f32>(params, steps_per_dispatch, progress, |p| cast_params(p))
+            }
+            Precision::F64 => self.run_as::<f64>(params, steps_per_dispatch, progress, |p| *p),
+        }
+    }
+
+    fn run_as<R: layout::DeviceFloat>(
+        &self,
+        params: &[SolverParams<f64>],
+        steps_per_dispatch: u32,
+        progress: &mut dyn FnMut(usize),
+        convert: impl Fn(&SolverParams<f64>) -> SolverParams<R>,
+    ) -> Result<Vec<Outcome>>
+    where
+        GpuParams<R>: bytemuck::Pod,
+        GpuState<R>: bytemuck::Pod,
+    {
         let mut out = Vec::with_capacity(params.len());
         for chunk in params.chunks(self.chunk_len()) {
-            let gp: Vec<GpuParams> = chunk
+            let gp: Vec<GpuParams<R>> = chunk
                 .iter()
-                .map(|p| GpuParams::from_params(&cast_params(p)))
+                .map(|p| GpuParams::from_params(&convert(p)))
                 .collect();
             let done = out.len();
             let states = self.run_chunk(&gp, steps_per_dispatch, &mut |f| {
@@ -191,12 +264,16 @@ impl GpuContext {
 
     /// Runs one chunk to completion and returns the final device states; `progress(fraction)`
     /// after each dispatch.
-    pub fn run_chunk(
+    pub fn run_chunk<R: layout::DeviceFloat>(
         &self,
-        gp: &[GpuParams],
+        gp: &[GpuParams<R>],
         steps_per_dispatch: u32,
         progress: &mut dyn FnMut(f64),
-    ) -> Result<Vec<GpuState>> {
+    ) -> Result<Vec<GpuState<R>>>
+    where
+        GpuParams<R>: bytemuck::Pod,
+        GpuState<R>: bytemuck::Pod,
+    {
         let n = gp.len();
         if n == 0 {
             return Ok(vec![]);
@@ -207,7 +284,7 @@ impl GpuContext {
             contents: bytemuck::cast_slice(gp),
             usage: wgpu::BufferUsages::STORAGE,
         });
-        let zero_states = vec![<GpuState as bytemuck::Zeroable>::zeroed(); n];
+        let zero_states = vec![<GpuState<R> as bytemuck::Zeroable>::zeroed(); n];
         let state_buf = d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("states"),
             contents: bytemuck::cast_slice(&zero_states),
@@ -225,7 +302,7 @@ impl GpuContext {
             contents: bytemuck::bytes_of(&ctrl),
             usage: wgpu::BufferUsages::UNIFORM,
         });
-        let size = (n * std::mem::size_of::<GpuState>()) as u64;
+        let size = (n * std::mem::size_of::<GpuState<R>>()) as u64;
         let readback = d.create_buffer(&wgpu::BufferDescriptor {
             label: Some("readback"),
             size,
@@ -294,7 +371,7 @@ impl GpuContext {
             let view = slice
                 .get_mapped_range()
                 .map_err(|e| Error::Numerical(format!("GPU map failed: {e}")))?;
-            bytemuck::cast_slice::<u8, GpuState>(&view).to_vec()
+            bytemuck::cast_slice::<u8, GpuState<R>>(&view).to_vec()
         };
         readback.unmap();
         Ok(states)
@@ -339,11 +416,11 @@ pub fn cast_params(p: &SolverParams<f64>) -> SolverParams<f32> {
 }
 
 /// The metrics of a finished device state (the rainflow history is closed here, in `f64`).
-pub fn outcome(s: &GpuState, p: &SolverParams<f64>) -> Outcome {
-    let f = |x: f32| x as f64;
-    let opt = |x: f32| (x >= 0.0).then_some(x as f64);
+pub fn outcome<R: layout::DeviceFloat>(s: &GpuState<R>, p: &SolverParams<f64>) -> Outcome {
+    let f = |x: R| x.f64();
+    let opt = |x: R| (x >= R::zero()).then_some(x.f64());
     let len = (s.rf_len as usize).min(layout::RF_STACK);
-    let stack: Vec<f64> = s.rf_stack[..len].iter().map(|&x| x as f64).collect();
+    let stack: Vec<f64> = s.rf_stack[..len].iter().map(|&x| x.f64()).collect();
     let mut rf = Rainflow::resume(
         RAINFLOW_GATE_PU,
         p.basquin_exponent,

@@ -108,3 +108,34 @@ fn cpu_f32_agrees_with_cpu_f64_on_jittered_presets() {
         check("cpu-f32", preset, params, &reference, &other);
     }
 }
+
+#[test]
+fn gpu_f64_agrees_with_cpu_f64_to_1e6() {
+    // Where the adapter offers SHADER_F64, the f64 variant of the same kernel agrees with the
+    // CPU reference to 1e-6 relative (1e-6 s on the times): same algorithm, same precision.
+    let Some(ctx) = (match torsim::gpu::GpuContext::with_precision(torsim::gpu::Precision::F64) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("skipping GPU f64 test: {e}");
+            return;
+        }
+    }) else {
+        if gpu_required() {
+            panic!("TORSIM_REQUIRE_GPU=1 but no GPU adapter was found");
+        }
+        eprintln!("skipping GPU f64 test: no adapter");
+        return;
+    };
+    let g = Gpu(ctx);
+    for preset in ["paper-fig15", "paper-fig17"] {
+        let params = batch(preset);
+        let params = &params[..200];
+        let reference = CpuF64.run(params).unwrap();
+        let other = g.run(params).unwrap();
+        let r = torsim::crosscheck::with_tolerance(compare(&reference, &other, &[]), 1e-6);
+        for m in &r.metrics {
+            eprintln!("gpu-f64 {preset} {:<40} max {:.3e} {}", m.metric, m.max, if m.pass { "" } else { "FAIL" });
+        }
+        assert!(r.pass, "gpu-f64 {preset}");
+    }
+}

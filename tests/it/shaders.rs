@@ -4,19 +4,30 @@
 
 use naga::valid::{Capabilities, ValidationFlags, Validator};
 use torsim::gpu::layout::{Control, GpuParams, GpuState, RF_STACK, WORKGROUP_SIZE};
-use torsim::gpu::SHADER_SOURCE;
+use torsim::gpu::{shader_source, Precision};
+
+fn module_for(p: Precision) -> (naga::Module, String) {
+    let src = shader_source(p);
+    let m =
+        naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("{}", e.emit_to_string(&src)));
+    (m, src)
+}
 
 fn module() -> naga::Module {
-    naga::front::wgsl::parse_str(SHADER_SOURCE)
-        .unwrap_or_else(|e| panic!("{}", e.emit_to_string(SHADER_SOURCE)))
+    module_for(Precision::F32).0
 }
 
 #[test]
 fn shaders_parse_and_validate() {
-    let m = module();
+    // f32 needs no capability; the f64 variant needs FLOAT64 (wgpu's SHADER_F64) only.
+    let (m64, src64) = module_for(Precision::F64);
+    Validator::new(ValidationFlags::all(), Capabilities::FLOAT64)
+        .validate(&m64)
+        .unwrap_or_else(|e| panic!("{}", e.emit_to_string(&src64)));
+    let (m, src) = module_for(Precision::F32);
     Validator::new(ValidationFlags::all(), Capabilities::empty())
         .validate(&m)
-        .unwrap_or_else(|e| panic!("{}", e.emit_to_string(SHADER_SOURCE)));
+        .unwrap_or_else(|e| panic!("{}", e.emit_to_string(&src)));
     let ep = m
         .entry_points
         .iter()
@@ -47,19 +58,42 @@ fn check_struct(m: &naga::Module, name: &str, rust: Vec<(&'static str, usize)>, 
 }
 
 #[test]
+fn shaders_struct_layouts_match_rust_f64() {
+    let m = module_for(Precision::F64).0;
+    check_struct(
+        &m,
+        "Params",
+        GpuParams::<f64>::field_offsets(),
+        std::mem::size_of::<GpuParams<f64>>(),
+    );
+    check_struct(
+        &m,
+        "State",
+        GpuState::<f64>::field_offsets(),
+        std::mem::size_of::<GpuState<f64>>(),
+    );
+    check_struct(
+        &m,
+        "Control",
+        Control::field_offsets(),
+        std::mem::size_of::<Control>(),
+    );
+}
+
+#[test]
 fn shaders_struct_layouts_match_rust() {
     let m = module();
     check_struct(
         &m,
         "Params",
-        GpuParams::field_offsets(),
-        std::mem::size_of::<GpuParams>(),
+        GpuParams::<f32>::field_offsets(),
+        std::mem::size_of::<GpuParams<f32>>(),
     );
     check_struct(
         &m,
         "State",
-        GpuState::field_offsets(),
-        std::mem::size_of::<GpuState>(),
+        GpuState::<f32>::field_offsets(),
+        std::mem::size_of::<GpuState<f32>>(),
     );
     check_struct(
         &m,
@@ -82,6 +116,6 @@ fn shaders_constants_match_rust() {
         naga::Expression::Literal(naga::Literal::U32(v)) => assert_eq!(*v as usize, RF_STACK),
         other => panic!("RF_STACK is {other:?}"),
     }
-    assert_eq!(std::mem::size_of::<GpuState>() % 4, 0);
-    assert_eq!(std::mem::size_of::<GpuParams>() % 4, 0);
+    assert_eq!(std::mem::size_of::<GpuState<f32>>() % 4, 0);
+    assert_eq!(std::mem::size_of::<GpuParams<f32>>() % 4, 0);
 }
