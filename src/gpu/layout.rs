@@ -252,9 +252,10 @@ gpu_struct! {
 impl<R: DeviceFloat> GpuParams<R> {
     /// Flattens the solver parameters; `max_steps = round(t_end/dt)` as on the CPU.
     pub fn from_params(p: &SolverParams<R>) -> Self {
-        let flags = (p.ring_on[0] as u32) * FLAG_RING_M
-            | (p.ring_on[1] as u32) * FLAG_RING_C
-            | (p.rubber_polynomial as u32) * FLAG_POLY;
+        let flag = |on: bool, bit: u32| if on { bit } else { 0 };
+        let flags = flag(p.ring_on[0], FLAG_RING_M)
+            | flag(p.ring_on[1], FLAG_RING_C)
+            | flag(p.rubber_polynomial, FLAG_POLY);
         Self {
             inertia: p.inertia,
             ring_stiffness: p.ring_stiffness,

@@ -229,7 +229,7 @@ impl GpuContext {
     ) -> Result<Vec<Outcome>> {
         match self.precision {
             Precision::F32 => {
-                self.run_as::<f32>(params, steps_per_dispatch, progress, |p| cast_params(p))
+                self.run_as::<f32>(params, steps_per_dispatch, progress, cast_params)
             }
             Precision::F64 => self.run_as::<f64>(params, steps_per_dispatch, progress, |p| *p),
         }

@@ -85,7 +85,8 @@ pub fn frf_panels(train: &Train, resp: &[FrfPoint]) -> Vec<Panel> {
         )],
         y_range: None,
     }];
-    let rings: [(&str, &dyn Fn(&FrfPoint) -> Option<f64>); 2] = [
+    type Get<'a> = &'a dyn Fn(&FrfPoint) -> Option<f64>;
+    let rings: [(&str, Get); 2] = [
         ("motor-side absorber", &|p| p.motor_ring_deg_per_pu),
         ("compressor-side absorber", &|p| {
             p.compressor_ring_deg_per_pu

@@ -29,7 +29,10 @@ fn batch(preset: &str) -> Vec<SolverParams<f64>> {
 fn gpu() -> Option<Gpu> {
     match GpuContext::new().expect("GPU initialisation") {
         Some(ctx) => {
-            eprintln!("GPU tests on {}", ctx.describe());
+            // Written to the stderr handle itself (not eprintln!) so the CI log shows the
+            // adapter even though libtest captures the output of passing tests.
+            use std::io::Write;
+            let _ = writeln!(std::io::stderr(), "GPU tests running on {}", ctx.describe());
             Some(Gpu(ctx))
         }
         None if gpu_required() => panic!("TORSIM_REQUIRE_GPU=1 but no GPU adapter was found"),
