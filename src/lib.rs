@@ -38,3 +38,4 @@ pub mod model;
 pub mod report;
 pub mod scenario;
 pub mod solver;
+pub mod study;

@@ -53,6 +53,9 @@ pub struct Scenario {
     /// `[study]`: parsed here, used by the Monte-Carlo studies.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub study: Option<StudySpec>,
+    /// `[limits]`: ratings for the studies' exceedance probabilities.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub limits: Option<LimitsSpec>,
 }
 
 fn default_name() -> String {
@@ -311,29 +314,110 @@ impl Default for FatigueSpec {
     }
 }
 
-/// `[study]` (validated and used by the Monte-Carlo studies).
+/// `[study]`: a Monte-Carlo study around the scenario (validated and run by [`crate::study`]).
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct StudySpec {
-    /// Number of samples.
+    /// Number of samples (default 1000).
     pub samples: Option<u64>,
-    /// Seed.
+    /// Seed (default 1).
     pub seed: Option<u64>,
-    /// Sampler name.
+    /// Sampler: `random`, `lhs` or `sobol` (default `sobol`).
     pub sampler: Option<String>,
-    /// Varied inputs.
+    /// Varied inputs, in column order.
     #[serde(default)]
-    pub vary: Vec<toml::Table>,
+    pub vary: Vec<VarySpec>,
+    /// Rank (Spearman) correlations between varied inputs.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub correlate: Vec<CorrelateSpec>,
+}
+
+/// One `[[study.vary]]` entry: a distribution on a numeric scenario key.
+///
+/// Parameters are absolute (`mean`, `sd`, `lo`, `hi`, `mode`) or relative to the key's
+/// nominal value (`rel_sd` = sd / nominal; `rel_lo`, `rel_hi`, `rel_mode` = factors of the
+/// nominal, so `rel_lo = 0.97` is 3 % below it). `mean` and `mode` default to the nominal.
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct VarySpec {
+    /// Dotted scenario key, e.g. `train.motor_inertia_kgm2`.
+    pub key: String,
+    /// Further keys that take the same sampled value (e.g. both torque scales for one supply
+    /// voltage).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub also: Vec<String>,
+    /// `normal`, `lognormal`, `uniform`, `truncnormal` or `triangular`.
+    pub dist: String,
+    /// Mean (normal, truncnormal: of the parent normal; lognormal: arithmetic mean).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mean: Option<f64>,
+    /// Standard deviation (normal, truncnormal: of the parent normal; lognormal: arithmetic).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sd: Option<f64>,
+    /// `sd` relative to the nominal (lognormal: the coefficient of variation).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rel_sd: Option<f64>,
+    /// Lower bound (uniform, truncnormal, triangular).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lo: Option<f64>,
+    /// Upper bound.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hi: Option<f64>,
+    /// Lower bound as a factor of the nominal.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rel_lo: Option<f64>,
+    /// Upper bound as a factor of the nominal.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rel_hi: Option<f64>,
+    /// Mode (triangular).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mode: Option<f64>,
+    /// Mode as a factor of the nominal.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rel_mode: Option<f64>,
+}
+
+/// One `[[study.correlate]]` entry: a Spearman rank correlation between two varied keys.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CorrelateSpec {
+    /// The two `key`s of `[[study.vary]]` entries.
+    pub keys: [String; 2],
+    /// Spearman rank correlation in (-1, 1).
+    pub rank: f64,
+}
+
+/// `[limits]`: the ratings a study's exceedance probabilities are computed against.
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct LimitsSpec {
+    /// Coupling peak torque rating [% T_r], against `max_coupling_torque_pct`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub coupling_peak_torque_pct: Option<f64>,
+    /// Peak-to-peak coupling deflection limit [deg], against `max_pp_deflection_deg`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pp_deflection_deg: Option<f64>,
+    /// Absorber ring deflection limit [deg], against the larger of the two rings.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub absorber_deflection_deg: Option<f64>,
+    /// Whether to count samples with a natural frequency within the API 617 separation
+    /// margin (10 %) of 1x / 2x line frequency or 1x running speed (default true).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub separation_margin: Option<bool>,
 }
 
 /// The built-in presets: `(name, TOML text)`.
-pub const PRESETS: [(&str, &str); 6] = [
+pub const PRESETS: [(&str, &str); 7] = [
     ("paper-fig08", include_str!("../scenarios/paper-fig08.toml")),
     ("paper-fig09", include_str!("../scenarios/paper-fig09.toml")),
     ("paper-fig10", include_str!("../scenarios/paper-fig10.toml")),
     ("paper-fig14", include_str!("../scenarios/paper-fig14.toml")),
     ("paper-fig15", include_str!("../scenarios/paper-fig15.toml")),
     ("paper-fig17", include_str!("../scenarios/paper-fig17.toml")),
+    (
+        "paper-fig15-study",
+        include_str!("../scenarios/paper-fig15-study.toml"),
+    ),
 ];
 
 fn positive(key: &str, v: f64) -> Result<f64> {

@@ -8,4 +8,4 @@ pub mod frf;
 pub mod modes;
 
 pub use frf::{frf, FrfPoint};
-pub use modes::{modes, separation_check, LinearModel, Modes, Separation};
+pub use modes::{modes, separation_check, LinearModel, Modes, Separation, API617_MARGIN_PCT};

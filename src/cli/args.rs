@@ -164,4 +164,48 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Run the scenario's Monte-Carlo study ([study]) and write Parquet summaries.
+    Study {
+        /// Preset name (e.g. paper-fig15-study) or path to a scenario TOML file with [study].
+        scenario: String,
+        /// Output folder (samples.parquet, summary.parquet, exceedance.parquet, manifest.json).
+        #[arg(long)]
+        out: PathBuf,
+        /// Number of samples (default: study.samples).
+        #[arg(long)]
+        samples: Option<u64>,
+        /// Backend.
+        #[arg(long, value_enum, default_value = "auto")]
+        backend: Backend,
+        /// GPU precision.
+        #[arg(long, value_enum, default_value = "f32")]
+        precision: Precision,
+        /// Run only shard I of N (0-based), e.g. --shard "$SLURM_ARRAY_TASK_ID/16".
+        #[arg(long)]
+        shard: Option<String>,
+        /// Continue an interrupted study from its completed chunks.
+        #[arg(long)]
+        resume: bool,
+        /// Samples per chunk (one Parquet row group; the unit of --resume).
+        #[arg(long, default_value_t = crate::study::DEFAULT_CHUNK)]
+        chunk: u64,
+        /// Print one JSON object (the manifest and the headline numbers).
+        #[arg(long)]
+        json: bool,
+    },
+    /// Merge study shards into the files a single run writes.
+    Merge {
+        /// Shard output folders.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Rows per row group of the merged samples.parquet.
+        #[arg(long, default_value_t = crate::study::DEFAULT_CHUNK)]
+        chunk: u64,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
 }

@@ -92,6 +92,18 @@ pub fn run(cli: Cli) -> Result<()> {
                 Ok(())
             }
         }
+        Command::Study {
+            scenario,
+            out,
+            samples,
+            backend,
+            precision,
+            shard,
+            resume,
+            chunk,
+            json,
+        } => cmd_study(&scenario, &out, samples, backend, precision.into(), shard.as_deref(), resume, chunk, json),
+        Command::Merge { dirs, out, chunk, json } => cmd_merge(&dirs, &out, chunk, json),
         Command::Crosscheck {
             scenario,
             samples,
@@ -673,4 +685,113 @@ fn cmd_bench(
         "backends": per_backend,
         "gpu_over_cpu": ratios,
     }))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn cmd_study(
+    arg: &str,
+    out: &Path,
+    samples: Option<u64>,
+    backend: BackendArg,
+    precision: crate::gpu::Precision,
+    shard: Option<&str>,
+    resume: bool,
+    chunk: u64,
+    json_out: bool,
+) -> Result<()> {
+    use crate::study::{run, RunOptions, Shard, Study};
+    let scenario = load_scenario(arg)?;
+    let study = Study::new(&scenario, samples).with_context(|| format!("scenario {arg}"))?;
+    let shard = shard.map(Shard::parse).transpose()?.unwrap_or(Shard::ALL);
+    let (b, notice) = select(backend.into(), precision)?;
+    eprintln!("{notice}");
+    let precision_label = match (b.name(), precision) {
+        ("gpu" | "gpu-f64", crate::gpu::Precision::F64) => "f64",
+        ("gpu", _) => "f32",
+        ("cpu-f32", _) => "f32",
+        _ => "f64",
+    };
+    let opts = RunOptions {
+        out: out.to_path_buf(),
+        shard,
+        chunk,
+        resume,
+        stop_after_chunks: None,
+        precision: precision_label.into(),
+        progress: true,
+    };
+    let report = run(&study, b.as_ref(), &b.describe(), &opts)?;
+    print_study(out, &report, json_out)
+}
+
+fn cmd_merge(dirs: &[std::path::PathBuf], out: &Path, chunk: u64, json_out: bool) -> Result<()> {
+    if chunk == 0 {
+        return Err(invalid("--chunk", chunk, "at least 1").into());
+    }
+    let report = crate::study::merge(dirs, out, chunk)?;
+    print_study(out, &report, json_out)
+}
+
+fn print_study(out: &Path, r: &crate::study::RunReport, json_out: bool) -> Result<()> {
+    let m = &r.manifest;
+    let q = |name: &str| r.summaries.iter().find(|s| s.0 == name);
+    if json_out {
+        let head = q("max_coupling_torque_pct").map(|(_, s, _)| {
+            json!({"p50": s.quantiles[2], "p99": s.quantiles[4], "count": s.count})
+        });
+        print_json(&json!({
+            "out": out.display().to_string(),
+            "already_complete": r.already_complete,
+            "manifest": m,
+            "max_coupling_torque_pct": head,
+            "exceedance": r.exceedance,
+            "summary": r.summaries.iter().map(|(name, s, excluded)| json!({"column": name, "excluded": excluded, "summary": s})).collect::<Vec<_>>(),
+        }))?;
+        return Ok(());
+    }
+    if r.already_complete {
+        println!("{}: study already complete (manifest and file hashes check out)", out.display());
+        return Ok(());
+    }
+    println!(
+        "{} ({} sampler, seed {}): {} samples, shard {}/{}, {} excluded (status not ok), on {}",
+        m["scenario_name"].as_str().unwrap_or(""),
+        m["sampler"].as_str().unwrap_or(""),
+        m["seed"],
+        m["rows"],
+        m["shard"]["index"],
+        m["shard"]["count"],
+        m["excluded"],
+        m["adapter"].as_str().unwrap_or(""),
+    );
+    if let Some((_, s, _)) = q("max_coupling_torque_pct") {
+        let f = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.1}"));
+        println!(
+            "peak coupling torque [% rated]: median {:.1} (95 % CI {} to {}), p99 {:.1} (95 % CI {} to {}), max {:.1}",
+            s.quantiles[2].value, f(s.quantiles[2].lo), f(s.quantiles[2].hi),
+            s.quantiles[4].value, f(s.quantiles[4].lo), f(s.quantiles[4].hi), s.max
+        );
+    }
+    if let Some((_, s, _)) = q("max_pp_deflection_deg") {
+        println!("peak-to-peak coupling deflection [deg]: median {:.3}, p99 {:.3}", s.quantiles[2].value, s.quantiles[4].value);
+    }
+    for e in &r.exceedance {
+        println!(
+            "P({} {} {} {}) = {:.4} (95 % CI {:.4} to {:.4}; {} of {})",
+            e.metric,
+            if e.limit == "separation_margin" { "<" } else { ">" },
+            e.limit_value,
+            e.unit,
+            e.probability,
+            e.probability_lo,
+            e.probability_hi,
+            e.exceedances,
+            e.count
+        );
+    }
+    if let Some(w) = m["wall_s"].as_f64() {
+        println!("wall {w:.1} s, {:.3e} steps/s", m["steps_per_s"].as_f64().unwrap_or(0.0));
+    }
+    println!("files in {}: samples.parquet, summary.parquet, exceedance.parquet, manifest.json", out.display());
+    Ok(())
 }

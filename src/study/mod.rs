@@ -1,0 +1,466 @@
+//! Monte-Carlo studies: a scenario's `[study]` section turned into a reproducible set of
+//! sampled start-ups, integrated on any [`Backend`], and summarised to Parquet.
+//!
+//! Data flow: [`Study::new`] validates the `[[study.vary]]` entries against the nominal
+//! scenario; sample `i`'s inputs are a pure function of `(seed, i)` ([`Study::values`]); each
+//! chunk of indices is resolved into trains (rayon), integrated on the backend, and written as
+//! one Parquet file under `DIR/chunks/` with a SHA-256 sidecar ([`run`]); when every chunk of the
+//! shard is there, [`finalize`] streams them into `samples.parquet` (one row group per chunk),
+//! reads it back one column at a time for `summary.parquet` and `exceedance.parquet`, and
+//! writes `manifest.json`. [`merge`] concatenates shards and calls the same [`finalize`].
+//!
+//! Decisions where the issue and SPEC.md are silent:
+//! - The absorber is frozen at the nominal scenario's design (its inertia, stiffness and
+//!   damping become explicit overrides) before sampling: the ring is built to the drawing while
+//!   the machine varies around it, and the detuning scales act on that fixed ring. Without this
+//!   the Kelly design would follow every sampled machine and hide the mistuning the study is
+//!   about.
+//! - `also = [...]` keys move by the same factor as the entry's key (`value / nominal`), e.g.
+//!   one supply voltage scaling both torque curves.
+//! - Rank correlation uses a Gaussian copula on the unit coordinates of the correlated entries
+//!   (Pearson `r = 2 sin(pi rho_s / 6)` for Spearman `rho_s`), which keeps every sample a pure
+//!   function of its index; uncorrelated entries keep their LHS/Sobol structure exactly, the
+//!   correlated ones keep their marginals but not the stratification.
+//! - Shards are contiguous index ranges `[I N_s / N, (I + 1) N_s / N)` on a global chunk grid,
+//!   so a shard's chunks are the single run's chunks cut at the shard's ends.
+//! - A sample whose inputs do not resolve (a combination that is invalid although each entry's
+//!   range was checked alone, e.g. `dt_s` against a varied line frequency) keeps its row with
+//!   `status = "invalid_input"` and null metrics.
+
+pub mod dist;
+pub mod sampler;
+pub mod stats;
+pub mod table;
+
+use crate::analysis::{modes, separation_check, LinearModel, API617_MARGIN_PCT};
+use crate::backend::Backend;
+use crate::error::{invalid, Error, Result};
+use crate::model::{Placement, SolverParams, Train};
+use crate::scenario::Scenario;
+use crate::solver::Outcome;
+use dist::Dist;
+use nalgebra::DMatrix;
+use rayon::prelude::*;
+use sampler::{Sampler, SOBOL_MAX_DIMS};
+use serde::Serialize;
+use sha2::{Digest, Sha256};
+
+/// Default chunk size (samples per chunk file and Parquet row group).
+pub const DEFAULT_CHUNK: u64 = 16384;
+
+/// One varied input.
+#[derive(Clone, Debug, Serialize)]
+pub struct Input {
+    /// Dotted scenario key (the Parquet column name).
+    pub key: String,
+    /// Keys that move by the same factor.
+    pub also: Vec<(String, f64)>,
+    /// Nominal value of `key`.
+    pub nominal: f64,
+    /// Its distribution.
+    pub dist: Dist,
+}
+
+/// The ratings of `[limits]`.
+#[derive(Clone, Debug, Default, Serialize, PartialEq)]
+pub struct Limits {
+    /// [% T_r] against `max_coupling_torque_pct`.
+    pub coupling_peak_torque_pct: Option<f64>,
+    /// [deg] against `max_pp_deflection_deg`.
+    pub pp_deflection_deg: Option<f64>,
+    /// [deg] against the larger absorber ring deflection.
+    pub absorber_deflection_deg: Option<f64>,
+    /// Count API 617 separation-margin violations.
+    pub separation_margin: bool,
+}
+
+/// A validated study.
+#[derive(Clone, Debug)]
+pub struct Study {
+    /// The scenario as given (with its `[study]`).
+    pub scenario: Scenario,
+    /// The nominal scenario with the absorber frozen, as a TOML table.
+    base: toml::Table,
+    /// Varied inputs in column order.
+    pub inputs: Vec<Input>,
+    /// Lower Cholesky factor of the copula correlation, and the correlated dimensions.
+    copula: Option<(DMatrix<f64>, Vec<usize>)>,
+    /// Sampler.
+    pub sampler: Sampler,
+    /// Seed.
+    pub seed: u64,
+    /// Number of samples `N`.
+    pub samples: u64,
+    /// Ratings.
+    pub limits: Limits,
+    /// SHA-256 of the scenario's canonical TOML.
+    pub scenario_sha256: String,
+}
+
+fn get_path<'a>(t: &'a toml::Table, key: &str) -> Option<&'a toml::Value> {
+    let mut parts = key.split('.');
+    let mut v = t.get(parts.next()?)?;
+    for p in parts {
+        v = v.as_table()?.get(p)?;
+    }
+    Some(v)
+}
+
+fn set_path(t: &mut toml::Table, key: &str, x: f64) {
+    let mut parts: Vec<&str> = key.split('.').collect();
+    let last = parts.pop().expect("non-empty key");
+    let mut cur = t;
+    for p in parts {
+        cur = cur
+            .get_mut(p)
+            .and_then(|v| v.as_table_mut())
+            .expect("key checked at validation");
+    }
+    cur.insert(last.to_string(), toml::Value::Float(x));
+}
+
+/// Hex SHA-256 of bytes.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    let d = Sha256::digest(bytes);
+    d.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+fn numeric_nominal(base: &toml::Table, field: &str, key: &str) -> Result<f64> {
+    if key.starts_with("study.") || key.starts_with("limits.") || key == "name" || key == "description" {
+        return Err(invalid(&format!("{field}.key"), format!("\"{key}\""), "a numeric machine, simulation or fatigue key, not a study setting"));
+    }
+    match get_path(base, key) {
+        Some(toml::Value::Float(x)) => Ok(*x),
+        Some(toml::Value::Integer(_)) => Err(invalid(
+            &format!("{field}.key"),
+            format!("\"{key}\""),
+            "a continuous numeric key (this one is an integer)",
+        )),
+        Some(other) => Err(invalid(
+            &format!("{field}.key"),
+            format!("\"{key}\" = {other}"),
+            "a numeric key (this one is not a number)",
+        )),
+        None => Err(invalid(
+            &format!("{field}.key"),
+            format!("\"{key}\""),
+            "an existing numeric scenario key such as train.motor_inertia_kgm2 (an optional key must first be given a nominal value)",
+        )),
+    }
+}
+
+impl Study {
+    /// Validates `scenario`'s `[study]` and `[limits]`; `samples` overrides `study.samples`.
+    pub fn new(scenario: &Scenario, samples: Option<u64>) -> Result<Self> {
+        let spec = scenario.study.as_ref().ok_or_else(|| {
+            invalid("study", "missing", "a [study] section with at least one [[study.vary]] entry")
+        })?;
+        let nominal = scenario.resolve()?;
+        let mut frozen = scenario.clone();
+        frozen.study = None;
+        frozen.limits = None;
+        if nominal.placement != Placement::None {
+            let d = nominal.design.as_ref().expect("design with rings");
+            let a = &mut frozen.absorber;
+            a.inertia_kgm2.get_or_insert(d.inertia_kgm2);
+            a.stiffness_nm_per_rad.get_or_insert(d.stiffness_nm_per_rad);
+            a.damping_nms_per_rad.get_or_insert(d.damping_nms_per_rad);
+        }
+        let base = toml::Table::try_from(&frozen)
+            .map_err(|e| Error::Numerical(format!("scenario to TOML: {e}")))?;
+
+        if spec.vary.is_empty() {
+            return Err(invalid("study.vary", "empty", "at least one [[study.vary]] entry"));
+        }
+        let mut inputs: Vec<Input> = Vec::new();
+        let mut seen: Vec<String> = Vec::new();
+        for (i, v) in spec.vary.iter().enumerate() {
+            let field = format!("study.vary[{i}]");
+            let nominal = numeric_nominal(&base, &field, &v.key)?;
+            let mut also = Vec::new();
+            for k in std::iter::once(&v.key).chain(&v.also) {
+                if seen.contains(k) {
+                    return Err(invalid(&format!("{field}.key"), format!("\"{k}\""), "a key varied by only one entry"));
+                }
+                seen.push(k.clone());
+            }
+            for k in &v.also {
+                let n = numeric_nominal(&base, &format!("{field}.also"), k)?;
+                if nominal == 0.0 {
+                    return Err(invalid(&format!("{field}.also"), "given", "a key with a non-zero nominal value"));
+                }
+                also.push((k.clone(), n));
+            }
+            let dist = Dist::from_spec(&field, v, nominal)?;
+            let input = Input { key: v.key.clone(), also, nominal, dist };
+            let (lo, hi) = dist.support();
+            for (end, x) in [("low", lo), ("high", hi)] {
+                let mut t = base.clone();
+                apply(&mut t, &input, x);
+                let r = toml::Value::Table(t)
+                    .try_into::<Scenario>()
+                    .map_err(|e| Error::Numerical(e.to_string()))
+                    .and_then(|s| s.resolve());
+                if let Err(e) = r {
+                    return Err(invalid(
+                        &field,
+                        format!("{} reaching {x:.6e} at the {end} end of its range (u = 1e-9)", v.dist),
+                        &format!("values the scenario accepts ({e}); use truncnormal or lognormal, or narrower bounds"),
+                    ));
+                }
+            }
+            inputs.push(input);
+        }
+
+        let sampler_name = spec.sampler.as_deref().unwrap_or("sobol");
+        let sampler = Sampler::parse(sampler_name).ok_or_else(|| {
+            invalid("study.sampler", format!("\"{sampler_name}\""), "\"random\", \"lhs\" or \"sobol\"")
+        })?;
+        if sampler == Sampler::Sobol && inputs.len() > SOBOL_MAX_DIMS {
+            return Err(invalid("study.vary", inputs.len(), "at most 256 entries with the sobol sampler"));
+        }
+        let n = samples.or(spec.samples).unwrap_or(1000);
+        if n == 0 || n > 1_000_000_000 {
+            return Err(invalid("study.samples", n, "1 to 1e9"));
+        }
+        let copula = copula(spec, &inputs)?;
+        let limits = {
+            let l = scenario.limits.clone().unwrap_or_default();
+            let chk = |k: &str, v: Option<f64>| -> Result<Option<f64>> {
+                v.map(|x| {
+                    if x.is_finite() && x > 0.0 {
+                        Ok(x)
+                    } else {
+                        Err(invalid(&format!("limits.{k}"), x, "a finite number > 0"))
+                    }
+                })
+                .transpose()
+            };
+            Limits {
+                coupling_peak_torque_pct: chk("coupling_peak_torque_pct", l.coupling_peak_torque_pct)?,
+                pp_deflection_deg: chk("pp_deflection_deg", l.pp_deflection_deg)?,
+                absorber_deflection_deg: chk("absorber_deflection_deg", l.absorber_deflection_deg)?,
+                separation_margin: l.separation_margin.unwrap_or(true),
+            }
+        };
+        let canonical = toml::to_string(scenario).map_err(|e| Error::Numerical(e.to_string()))?;
+        Ok(Self {
+            scenario: scenario.clone(),
+            base,
+            inputs,
+            copula,
+            sampler,
+            seed: spec.seed.unwrap_or(1),
+            samples: n,
+            limits,
+            scenario_sha256: sha256_hex(canonical.as_bytes()),
+        })
+    }
+
+    /// Column names of the varied inputs (entry keys, then their `also` keys).
+    pub fn input_columns(&self) -> Vec<String> {
+        let mut c: Vec<String> = self.inputs.iter().map(|i| i.key.clone()).collect();
+        for i in &self.inputs {
+            c.extend(i.also.iter().map(|(k, _)| k.clone()));
+        }
+        c
+    }
+
+    /// Unit coordinates of sample `index`, after the copula.
+    pub fn unit(&self, index: u64) -> Vec<f64> {
+        let mut u = self.sampler.unit(self.seed, self.samples, index, self.inputs.len());
+        if let Some((l, dims)) = &self.copula {
+            let z: Vec<f64> = dims.iter().map(|&d| dist::phi_inv(u[d].clamp(dist::U_MIN, 1.0 - dist::U_MIN))).collect();
+            for (r, &d) in dims.iter().enumerate() {
+                let zr: f64 = (0..=r).map(|c| l[(r, c)] * z[c]).sum();
+                u[d] = dist::phi(zr);
+            }
+        }
+        u
+    }
+
+    /// Values of the input columns of sample `index`.
+    pub fn values(&self, index: u64) -> Vec<f64> {
+        let u = self.unit(index);
+        let main: Vec<f64> = self.inputs.iter().zip(&u).map(|(i, &u)| i.dist.quantile(u)).collect();
+        let mut out = main.clone();
+        for (i, &x) in self.inputs.iter().zip(&main) {
+            out.extend(i.also.iter().map(|(_, n)| n * (x / i.nominal)));
+        }
+        out
+    }
+
+    /// The scenario of sample `index` (absorber frozen at the nominal design).
+    pub fn scenario_at(&self, index: u64) -> Result<Scenario> {
+        let u = self.unit(index);
+        let mut t = self.base.clone();
+        for (i, &u) in self.inputs.iter().zip(&u) {
+            apply(&mut t, i, i.dist.quantile(u));
+        }
+        toml::Value::Table(t)
+            .try_into::<Scenario>()
+            .map_err(|e| Error::Numerical(format!("sample {index}: {e}")))
+    }
+}
+
+fn apply(t: &mut toml::Table, i: &Input, x: f64) {
+    set_path(t, &i.key, x);
+    for (k, n) in &i.also {
+        set_path(t, k, n * (x / i.nominal));
+    }
+}
+
+fn copula(spec: &crate::scenario::StudySpec, inputs: &[Input]) -> Result<Option<(DMatrix<f64>, Vec<usize>)>> {
+    if spec.correlate.is_empty() {
+        return Ok(None);
+    }
+    let idx = |field: &str, k: &str| -> Result<usize> {
+        inputs.iter().position(|i| i.key == k).ok_or_else(|| {
+            invalid(field, format!("\"{k}\""), "the key of a [[study.vary]] entry")
+        })
+    };
+    let mut dims: Vec<usize> = Vec::new();
+    let mut pairs = Vec::new();
+    for (j, c) in spec.correlate.iter().enumerate() {
+        let field = format!("study.correlate[{j}]");
+        let a = idx(&format!("{field}.keys"), &c.keys[0])?;
+        let b = idx(&format!("{field}.keys"), &c.keys[1])?;
+        if a == b {
+            return Err(invalid(&format!("{field}.keys"), format!("{:?}", c.keys), "two different keys"));
+        }
+        if !(c.rank.is_finite() && c.rank > -1.0 && c.rank < 1.0) {
+            return Err(invalid(&format!("{field}.rank"), c.rank, "(-1, 1)"));
+        }
+        for d in [a, b] {
+            if !dims.contains(&d) {
+                dims.push(d);
+            }
+        }
+        pairs.push((a, b, 2.0 * (std::f64::consts::PI * c.rank / 6.0).sin()));
+    }
+    dims.sort_unstable();
+    let m = dims.len();
+    let mut r = DMatrix::<f64>::identity(m, m);
+    for (a, b, rho) in pairs {
+        let (ia, ib) = (dims.iter().position(|&d| d == a).unwrap(), dims.iter().position(|&d| d == b).unwrap());
+        r[(ia, ib)] = rho;
+        r[(ib, ia)] = rho;
+    }
+    let chol = nalgebra::Cholesky::new(r).ok_or_else(|| {
+        invalid("study.correlate", "the given ranks", "a positive-definite correlation matrix")
+    })?;
+    Ok(Some((chol.l(), dims)))
+}
+
+/// One sample's row.
+#[derive(Clone, Debug)]
+pub struct Row {
+    /// Sample index.
+    pub index: u64,
+    /// Input column values.
+    pub values: Vec<f64>,
+    /// Metrics (None when the inputs did not resolve).
+    pub outcome: Option<Outcome>,
+    /// `ok`, `newton_not_converged`, `non_finite` or `invalid_input`.
+    pub status: &'static str,
+    /// Flexible natural frequencies, ascending (up to 3).
+    pub natural_frequencies_hz: [Option<f64>; 3],
+    /// Smallest API 617 separation margin of any mode against any excitation [%].
+    pub min_separation_margin_pct: Option<f64>,
+}
+
+struct Prepared {
+    index: u64,
+    values: Vec<f64>,
+    params: Option<SolverParams<f64>>,
+    /// Rigid-body estimate of the integration length [s] (work ordering only).
+    length_s: f64,
+    freqs: [Option<f64>; 3],
+    margin: Option<f64>,
+}
+
+fn prepare(study: &Study, index: u64) -> Prepared {
+    let values = study.values(index);
+    let train: Option<Train> = study.scenario_at(index).and_then(|s| s.resolve()).ok();
+    let mut freqs = [None; 3];
+    let mut margin = None;
+    if let Some(t) = &train {
+        if let Ok(m) = modes(&LinearModel::from_train(t)) {
+            for (f, v) in freqs.iter_mut().zip(m.natural_frequencies_hz.iter().skip(1)) {
+                *f = Some(*v);
+            }
+            margin = separation_check(t, &m).iter().map(|s| s.margin_pct).reduce(f64::min);
+        }
+    }
+    Prepared {
+        index,
+        values,
+        length_s: train.as_ref().map_or(0.0, rigid_length_s),
+        params: train.as_ref().map(SolverParams::from_train),
+        freqs,
+        margin,
+    }
+}
+
+/// The rigid-train start-up time to pull-in, `J_tot w_syn / T_r * integral dn / (T_avg - T_L)`
+/// (64-point midpoint rule), capped at `t_end`; `t_end` when the motor torque does not exceed
+/// the load somewhere below pull-in.
+pub fn rigid_length_s(t: &Train) -> f64 {
+    let m = &t.motor;
+    let n_end = t.simulation.pullin_speed_pu;
+    let k = 64;
+    let mut integral = 0.0;
+    for i in 0..k {
+        let n = (i as f64 + 0.5) / k as f64 * n_end;
+        let net = m.average_torque_scale * m.average.eval(n) - m.load_torque_scale * m.load.eval(n);
+        if net <= 0.0 {
+            return t.simulation.t_end_s;
+        }
+        integral += n_end / k as f64 / net;
+    }
+    (t.total_inertia() * m.w_syn() / m.rated_torque_nm() * integral).min(t.simulation.t_end_s)
+}
+
+/// Integrates samples `indices` on `backend`; rows in index order.
+///
+/// The backend gets the samples ordered by their rigid-body start-up time, so that start-ups
+/// of similar length share SIMD lanes and workgroups on a device (a lane that has pulled in
+/// idles until its group is done); every start-up is independent, so the order changes no
+/// result, only the wall time.
+pub fn run_indices(
+    study: &Study,
+    indices: std::ops::Range<u64>,
+    backend: &dyn Backend,
+    progress: &mut dyn FnMut(usize),
+) -> Result<Vec<Row>> {
+    let prepared: Vec<Prepared> = indices.into_par_iter().map(|i| prepare(study, i)).collect();
+    let mut order: Vec<usize> = (0..prepared.len()).filter(|&i| prepared[i].params.is_some()).collect();
+    order.sort_by(|&a, &b| prepared[a].length_s.total_cmp(&prepared[b].length_s));
+    let params: Vec<SolverParams<f64>> = order.iter().filter_map(|&i| prepared[i].params).collect();
+    let sorted = backend.run_with(&params, progress)?;
+    let mut outcomes: Vec<Option<Outcome>> = vec![None; prepared.len()];
+    for (&i, o) in order.iter().zip(sorted) {
+        outcomes[i] = Some(o);
+    }
+    let mut it = outcomes.into_iter().flatten();
+    Ok(prepared
+        .into_iter()
+        .map(|p| {
+            let outcome = p.params.and_then(|_| it.next());
+            Row {
+                index: p.index,
+                values: p.values,
+                status: outcome.map_or("invalid_input", |o| o.status.as_str()),
+                outcome,
+                natural_frequencies_hz: p.freqs,
+                min_separation_margin_pct: p.margin,
+            }
+        })
+        .collect())
+}
+
+/// The separation-margin limit [%] (API 617).
+pub const SEPARATION_MARGIN_PCT: f64 = API617_MARGIN_PCT;
+
+mod run;
+pub use run::{finalize, merge, run, RunOptions, RunReport, Shard};

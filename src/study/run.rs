@@ -1,0 +1,543 @@
+//! Running a study in chunks (sharded, resumable), finalising its files, merging shards.
+
+use super::stats::{clopper_pearson, summarize, Summary, QUANTILES};
+use super::table::{
+    column_f64, column_str, column_u64, parquet_rows, pq_err, read_parquet,
+    read_parquet_slice, samples_frame, write_parquet, StreamWriter,
+};
+use super::{Study, SEPARATION_MARGIN_PCT};
+use crate::backend::{Backend, Progress};
+use crate::error::{invalid, Error, Result};
+use crate::io::write_atomic;
+use crate::metrics::METRIC_KEYS;
+use crate::scenario::Scenario;
+use polars::prelude::*;
+use serde_json::{json, Value};
+use sha2::{Digest, Sha256};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Shard `index` of `count` (0-based).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shard {
+    /// 0-based shard index.
+    pub index: u64,
+    /// Number of shards.
+    pub count: u64,
+}
+
+impl Shard {
+    /// The whole study.
+    pub const ALL: Shard = Shard { index: 0, count: 1 };
+
+    /// Parses `I/N` (0 <= I < N).
+    pub fn parse(s: &str) -> Result<Self> {
+        let bad = || invalid("--shard", s, "I/N with 0 <= I < N, e.g. 3/16 (0-based, as SLURM_ARRAY_TASK_ID with --array=0-15)");
+        let (i, n) = s.split_once('/').ok_or_else(bad)?;
+        let (i, n): (u64, u64) = (i.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
+        if n == 0 || i >= n {
+            return Err(bad());
+        }
+        Ok(Self { index: i, count: n })
+    }
+
+    /// The indices `[I N_s / N, (I + 1) N_s / N)` of `samples`.
+    pub fn range(self, samples: u64) -> std::ops::Range<u64> {
+        let at = |k: u64| ((k as u128 * samples as u128) / self.count as u128) as u64;
+        at(self.index)..at(self.index + 1)
+    }
+}
+
+/// How to run a study.
+#[derive(Clone, Debug)]
+pub struct RunOptions {
+    /// Output folder.
+    pub out: PathBuf,
+    /// Which shard.
+    pub shard: Shard,
+    /// Samples per chunk (and Parquet row group).
+    pub chunk: u64,
+    /// Continue from completed chunks.
+    pub resume: bool,
+    /// Test hook: stop (with an error) after computing this many chunks, as a kill would.
+    pub stop_after_chunks: Option<usize>,
+    /// GPU precision label for the manifest (`f32`/`f64`; `f64` on the CPU backend).
+    pub precision: String,
+    /// Show the progress bar.
+    pub progress: bool,
+}
+
+/// What a finished study reports.
+#[derive(Clone, Debug)]
+pub struct RunReport {
+    /// The manifest written.
+    pub manifest: Value,
+    /// Per summarised column: name, summary, excluded rows.
+    pub summaries: Vec<(String, Summary, u64)>,
+    /// Exceedance rows.
+    pub exceedance: Vec<Exceedance>,
+    /// Whether the study was already complete (a `--resume` of a finished study).
+    pub already_complete: bool,
+}
+
+/// One exceedance row.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Exceedance {
+    /// The `[limits]` key.
+    pub limit: String,
+    /// The compared column.
+    pub metric: String,
+    /// The limit value.
+    pub limit_value: f64,
+    /// Its unit.
+    pub unit: String,
+    /// Samples beyond the limit.
+    pub exceedances: u64,
+    /// Samples compared.
+    pub count: u64,
+    /// Rows excluded (status not ok, or the metric absent).
+    pub excluded: u64,
+    /// `exceedances / count`.
+    pub probability: f64,
+    /// Clopper-Pearson 95 % lower bound.
+    pub probability_lo: f64,
+    /// Clopper-Pearson 95 % upper bound.
+    pub probability_hi: f64,
+}
+
+fn plan(study: &Study, o: &RunOptions, backend: &dyn Backend) -> Value {
+    json!({
+        "scenario_sha256": study.scenario_sha256,
+        "seed": study.seed,
+        "sampler": study.sampler.as_str(),
+        "samples": study.samples,
+        "shard": [o.shard.index, o.shard.count],
+        "chunk": o.chunk,
+        "backend": backend.name(),
+        "precision": o.precision,
+    })
+}
+
+fn read_json(path: &Path) -> Result<Value> {
+    let text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.display().to_string(), source })?;
+    serde_json::from_str(&text).map_err(|e| pq_err(path, e))
+}
+
+fn write_json(path: &Path, v: &Value) -> Result<()> {
+    write_atomic(path, (serde_json::to_string_pretty(v).expect("json") + "\n").as_bytes())
+}
+
+/// Streaming SHA-256 of a file.
+pub fn file_sha256(path: &Path) -> Result<String> {
+    use std::io::Read;
+    let mut f = std::fs::File::open(path).map_err(|source| Error::Io { path: path.display().to_string(), source })?;
+    let mut h = Sha256::new();
+    let mut buf = vec![0u8; 1 << 20];
+    loop {
+        let n = f.read(&mut buf).map_err(|source| Error::Io { path: path.display().to_string(), source })?;
+        if n == 0 {
+            break;
+        }
+        h.update(&buf[..n]);
+    }
+    Ok(h.finalize().iter().map(|b| format!("{b:02x}")).collect())
+}
+
+fn chunk_paths(dir: &Path, first: u64) -> (PathBuf, PathBuf) {
+    (dir.join(format!("chunk-{first:012}.parquet")), dir.join(format!("chunk-{first:012}.json")))
+}
+
+/// A completed chunk is one whose sidecar names its range and whose file has that SHA-256 and
+/// row count; anything else (missing, partial, corrupt) is recomputed.
+fn chunk_valid(dir: &Path, first: u64, end: u64) -> bool {
+    let (pq, side) = chunk_paths(dir, first);
+    let Ok(meta) = read_json(&side) else { return false };
+    if meta["first"] != json!(first) || meta["end"] != json!(end) {
+        return false;
+    }
+    match file_sha256(&pq) {
+        Ok(h) if meta["sha256"] == json!(h) => {}
+        _ => return false,
+    }
+    matches!(parquet_rows(&pq), Ok(r) if r as u64 == end - first)
+}
+
+fn git_commit() -> Option<&'static str> {
+    option_env!("TORSIM_GIT_COMMIT").filter(|s| !s.is_empty())
+}
+
+/// Runs (or resumes) shard `o.shard` of `study` on `backend` and finalises its files.
+pub fn run(study: &Study, backend: &dyn Backend, adapter: &str, o: &RunOptions) -> Result<RunReport> {
+    let t0 = Instant::now();
+    if o.chunk == 0 || o.chunk > 10_000_000 {
+        return Err(invalid("--chunk", o.chunk, "1 to 1e7 samples"));
+    }
+    let dir = &o.out;
+    let chunks = dir.join("chunks");
+    let manifest_path = dir.join("manifest.json");
+    let plan_now = plan(study, o, backend);
+    if manifest_path.exists() {
+        if !o.resume {
+            return Err(invalid("--out", dir.display(), "a folder without a finished study (use --resume to check it, or a new --out)"));
+        }
+        let m = read_json(&manifest_path)?;
+        if m["plan"] == plan_now && verify_files(dir, &m).is_ok() {
+            return Ok(RunReport { manifest: m, summaries: vec![], exceedance: vec![], already_complete: true });
+        }
+        return Err(invalid("--out", dir.display(), "the same study (its manifest.json describes a different study or its files changed)"));
+    }
+    let plan_path = chunks.join("plan.json");
+    if plan_path.exists() {
+        if !o.resume {
+            return Err(invalid("--out", dir.display(), "a folder without a started study (it holds chunks: add --resume to continue)"));
+        }
+        let old = read_json(&plan_path)?;
+        if old != plan_now {
+            let field = ["scenario_sha256", "seed", "sampler", "samples", "shard", "chunk", "backend", "precision"]
+                .into_iter()
+                .find(|k| old[*k] != plan_now[*k])
+                .unwrap_or("plan");
+            return Err(invalid("--resume", field, &format!("the value of the interrupted run ({})", old[field])));
+        }
+    } else {
+        std::fs::create_dir_all(&chunks).map_err(|source| Error::Io { path: chunks.display().to_string(), source })?;
+        write_json(&plan_path, &plan_now)?;
+    }
+
+    let range = o.shard.range(study.samples);
+    let mut grid: Vec<(u64, u64)> = Vec::new();
+    let mut c = range.start / o.chunk;
+    while c * o.chunk < range.end {
+        let first = (c * o.chunk).max(range.start);
+        let end = ((c + 1) * o.chunk).min(range.end);
+        if first < end {
+            grid.push((first, end));
+        }
+        c += 1;
+    }
+    let total = (range.end - range.start) as usize;
+    let mut bar = o.progress.then(|| Progress::new(total, "study"));
+    let (mut done, mut computed, mut reused) = (0usize, 0usize, 0usize);
+    let (mut steps, mut integrate_s, mut write_s) = (0u64, 0.0f64, 0.0f64);
+    let inputs = study.input_columns();
+    for &(first, end) in &grid {
+        if o.resume && chunk_valid(&chunks, first, end) {
+            done += (end - first) as usize;
+            reused += 1;
+            if let Some(b) = bar.as_mut() {
+                b.set(done);
+            }
+            continue;
+        }
+        if o.stop_after_chunks.is_some_and(|k| computed >= k) {
+            return Err(Error::Numerical(format!("stopped after {computed} chunks (test hook)")));
+        }
+        let ti = Instant::now();
+        let base = done;
+        let rows = super::run_indices(study, first..end, backend, &mut |k| {
+            if let Some(b) = bar.as_mut() {
+                b.set(base + k);
+            }
+        })?;
+        integrate_s += ti.elapsed().as_secs_f64();
+        steps += rows.iter().filter_map(|r| r.outcome.map(|o| o.steps)).sum::<u64>();
+        let tw = Instant::now();
+        let mut df = samples_frame(&inputs, &rows)?;
+        let (pq, side) = chunk_paths(&chunks, first);
+        write_parquet(&pq, &mut df)?;
+        write_json(&side, &json!({"first": first, "end": end, "rows": end - first, "sha256": file_sha256(&pq)?}))?;
+        write_s += tw.elapsed().as_secs_f64();
+        done += (end - first) as usize;
+        computed += 1;
+        if let Some(b) = bar.as_mut() {
+            b.set(done);
+        }
+    }
+    if let Some(b) = bar {
+        b.finish();
+    }
+    let tf = Instant::now();
+    let frames = grid.iter().map(|&(first, _)| read_parquet(&chunk_paths(&chunks, first).0, None));
+    let mut report = finalize(
+        dir,
+        study,
+        range.clone(),
+        frames,
+        json!({
+            "plan": plan_now,
+            "backend": backend.name(),
+            "adapter": adapter,
+            "precision": o.precision,
+            "shard": {"index": o.shard.index, "count": o.shard.count, "first": range.start, "end": range.end},
+            "chunks": {"size": o.chunk, "count": grid.len(), "computed_now": computed, "resumed": reused},
+        }),
+    )?;
+    let finalize_s = tf.elapsed().as_secs_f64();
+    let wall = t0.elapsed().as_secs_f64();
+    let m = report.manifest.as_object_mut().expect("object");
+    m.insert("wall_s".into(), json!(wall));
+    m.insert("timing_s".into(), json!({"integrate": integrate_s, "write_chunks": write_s, "finalize": finalize_s}));
+    m.insert("steps_computed_now".into(), json!(steps));
+    m.insert("steps_per_s".into(), json!(if integrate_s > 0.0 { steps as f64 / integrate_s } else { 0.0 }));
+    write_json(&dir.join("manifest.json"), &report.manifest)?;
+    let _ = std::fs::remove_dir_all(&chunks);
+    Ok(report)
+}
+
+fn verify_files(dir: &Path, m: &Value) -> Result<()> {
+    let files = m["files"].as_object().ok_or_else(|| pq_err(&dir.join("manifest.json"), "no files"))?;
+    for (name, h) in files {
+        let got = file_sha256(&dir.join(name))?;
+        if json!(got) != *h {
+            return Err(pq_err(&dir.join(name), "SHA-256 differs from manifest.json"));
+        }
+    }
+    Ok(())
+}
+
+/// Writes `samples.parquet` from `frames` (which must hold the indices of `range` in order),
+/// then `summary.parquet`, `exceedance.parquet` and `manifest.json` (with `extra` merged in).
+pub fn finalize(
+    dir: &Path,
+    study: &Study,
+    range: std::ops::Range<u64>,
+    frames: impl Iterator<Item = Result<DataFrame>>,
+    extra: Value,
+) -> Result<RunReport> {
+    let samples_path = dir.join("samples.parquet");
+    let mut w = StreamWriter::new(&samples_path)?;
+    let mut next = range.start;
+    let mut steps_total = 0u64;
+    for df in frames {
+        let df = df?;
+        let idx = column_u64(&df, "sample_index")?;
+        for v in &idx {
+            if *v != Some(next) {
+                return Err(pq_err(&samples_path, format!("sample index {v:?} where {next} was expected (missing or doubled)")));
+            }
+            next += 1;
+        }
+        steps_total += column_u64(&df, "steps")?.iter().flatten().sum::<u64>();
+        w.write(&df)?;
+    }
+    if next != range.end {
+        return Err(pq_err(&samples_path, format!("indices end at {next}, expected {}", range.end)));
+    }
+    w.finish()?;
+
+    // Summaries, one column at a time (memory: 8 bytes x samples).
+    let status = column_str(&read_parquet(&samples_path, Some(&["status"]))?, "status")?;
+    let ok: Vec<bool> = status.iter().map(|s| s == "ok").collect();
+    let n_bad = ok.iter().filter(|b| !**b).count() as u64;
+    let inputs = study.input_columns();
+    let mut columns: Vec<(String, &str)> = inputs.iter().map(|c| (c.clone(), "input")).collect();
+    columns.extend(METRIC_KEYS.iter().map(|k| (k.to_string(), "metric")));
+    for k in ["nat_freq_1_hz", "nat_freq_2_hz", "nat_freq_3_hz", "min_separation_margin_pct", "steps"] {
+        columns.push((k.to_string(), "derived"));
+    }
+    let mut summaries = Vec::new();
+    let mut cache: std::collections::HashMap<String, Vec<Option<f64>>> = Default::default();
+    let wanted = ["max_coupling_torque_pct", "max_pp_deflection_deg", "max_absorber_deflection_deg_motor", "max_absorber_deflection_deg_compressor", "min_separation_margin_pct"];
+    for (name, kind) in &columns {
+        let v = column_f64(&read_parquet(&samples_path, Some(&[name.as_str()]))?, name)?;
+        let only_ok = *kind != "input";
+        let mut x: Vec<f64> = v
+            .iter()
+            .zip(&ok)
+            .filter(|(_, ok)| !only_ok || **ok)
+            .filter_map(|(v, _)| v.filter(|x| x.is_finite()))
+            .collect();
+        let excluded = if only_ok { n_bad } else { 0 };
+        summaries.push((name.clone(), summarize(&mut x), excluded));
+        if wanted.contains(&name.as_str()) {
+            cache.insert(name.clone(), v);
+        }
+    }
+    let mut sum_cols: Vec<Column> = vec![
+        Column::new("column".into(), columns.iter().map(|c| c.0.as_str()).collect::<Vec<_>>()),
+        Column::new("kind".into(), columns.iter().map(|c| c.1).collect::<Vec<_>>()),
+        Column::new("count".into(), summaries.iter().map(|s| s.1.count).collect::<Vec<u64>>()),
+        Column::new("excluded".into(), summaries.iter().map(|s| s.2).collect::<Vec<u64>>()),
+        Column::new("mean".into(), summaries.iter().map(|s| s.1.mean).collect::<Vec<f64>>()),
+        Column::new("sd".into(), summaries.iter().map(|s| s.1.sd).collect::<Vec<f64>>()),
+        Column::new("min".into(), summaries.iter().map(|s| s.1.min).collect::<Vec<f64>>()),
+    ];
+    for (q, (qname, _)) in QUANTILES.iter().enumerate() {
+        sum_cols.push(Column::new((*qname).into(), summaries.iter().map(|s| s.1.quantiles[q].value).collect::<Vec<f64>>()));
+        sum_cols.push(Column::new(format!("{qname}_lo").into(), summaries.iter().map(|s| s.1.quantiles[q].lo).collect::<Vec<Option<f64>>>()));
+        sum_cols.push(Column::new(format!("{qname}_hi").into(), summaries.iter().map(|s| s.1.quantiles[q].hi).collect::<Vec<Option<f64>>>()));
+    }
+    sum_cols.push(Column::new("max".into(), summaries.iter().map(|s| s.1.max).collect::<Vec<f64>>()));
+    let mut sdf = DataFrame::new(columns.len(), sum_cols).map_err(|e| Error::Numerical(e.to_string()))?;
+    write_parquet(&dir.join("summary.parquet"), &mut sdf)?;
+
+    // Exceedance of each limit.
+    let l = &study.limits;
+    let mut ex = Vec::new();
+    let mut count = |limit: &str, metric: &str, unit: &str, value: f64, xs: Vec<Option<f64>>, above: bool| {
+        let (mut k, mut n) = (0u64, 0u64);
+        for (x, ok) in xs.iter().zip(&ok) {
+            if let (Some(x), true) = (x, *ok) {
+                n += 1;
+                if (above && *x > value) || (!above && *x < value) {
+                    k += 1;
+                }
+            }
+        }
+        let (lo, hi) = clopper_pearson(k, n);
+        ex.push(Exceedance {
+            limit: limit.into(),
+            metric: metric.into(),
+            limit_value: value,
+            unit: unit.into(),
+            exceedances: k,
+            count: n,
+            excluded: ok.len() as u64 - n,
+            probability: if n > 0 { k as f64 / n as f64 } else { f64::NAN },
+            probability_lo: lo,
+            probability_hi: hi,
+        });
+    };
+    if let Some(v) = l.coupling_peak_torque_pct {
+        count("coupling_peak_torque_pct", "max_coupling_torque_pct", "% rated torque", v, cache["max_coupling_torque_pct"].clone(), true);
+    }
+    if let Some(v) = l.pp_deflection_deg {
+        count("pp_deflection_deg", "max_pp_deflection_deg", "deg", v, cache["max_pp_deflection_deg"].clone(), true);
+    }
+    if let Some(v) = l.absorber_deflection_deg {
+        let m = &cache["max_absorber_deflection_deg_motor"];
+        let c = &cache["max_absorber_deflection_deg_compressor"];
+        let both: Vec<Option<f64>> = m
+            .iter()
+            .zip(c)
+            .map(|(a, b)| match (a, b) {
+                (Some(a), Some(b)) => Some(a.max(*b)),
+                (a, b) => a.or(*b),
+            })
+            .collect();
+        count("absorber_deflection_deg", "max_absorber_deflection_deg", "deg", v, both, true);
+    }
+    if l.separation_margin {
+        count("separation_margin", "min_separation_margin_pct", "% (API 617, below is a violation)", SEPARATION_MARGIN_PCT, cache["min_separation_margin_pct"].clone(), false);
+    }
+    let mut edf = DataFrame::new(
+        ex.len(),
+        vec![
+            Column::new("limit".into(), ex.iter().map(|e| e.limit.as_str()).collect::<Vec<_>>()),
+            Column::new("metric".into(), ex.iter().map(|e| e.metric.as_str()).collect::<Vec<_>>()),
+            Column::new("limit_value".into(), ex.iter().map(|e| e.limit_value).collect::<Vec<f64>>()),
+            Column::new("unit".into(), ex.iter().map(|e| e.unit.as_str()).collect::<Vec<_>>()),
+            Column::new("exceedances".into(), ex.iter().map(|e| e.exceedances).collect::<Vec<u64>>()),
+            Column::new("count".into(), ex.iter().map(|e| e.count).collect::<Vec<u64>>()),
+            Column::new("excluded".into(), ex.iter().map(|e| e.excluded).collect::<Vec<u64>>()),
+            Column::new("probability".into(), ex.iter().map(|e| e.probability).collect::<Vec<f64>>()),
+            Column::new("probability_lo".into(), ex.iter().map(|e| e.probability_lo).collect::<Vec<f64>>()),
+            Column::new("probability_hi".into(), ex.iter().map(|e| e.probability_hi).collect::<Vec<f64>>()),
+        ],
+    )
+    .map_err(|e| Error::Numerical(e.to_string()))?;
+    write_parquet(&dir.join("exceedance.parquet"), &mut edf)?;
+
+    let mut files = serde_json::Map::new();
+    for f in ["samples.parquet", "summary.parquet", "exceedance.parquet"] {
+        files.insert(f.into(), json!(file_sha256(&dir.join(f))?));
+    }
+    let mut manifest = json!({
+        "torsim_version": env!("CARGO_PKG_VERSION"),
+        "git_commit": git_commit(),
+        "scenario_name": study.scenario.name,
+        "scenario_sha256": study.scenario_sha256,
+        "scenario_toml": toml::to_string(&study.scenario).map_err(|e| Error::Numerical(e.to_string()))?,
+        "seed": study.seed,
+        "sampler": study.sampler.as_str(),
+        "samples": study.samples,
+        "rows": range.end - range.start,
+        "excluded": n_bad,
+        "steps": steps_total,
+        "inputs": study.inputs,
+        "limits": study.limits,
+        "files": files,
+    });
+    if let (Some(m), Some(e)) = (manifest.as_object_mut(), extra.as_object()) {
+        for (k, v) in e {
+            m.insert(k.clone(), v.clone());
+        }
+    }
+    write_json(&dir.join("manifest.json"), &manifest)?;
+    Ok(RunReport { manifest, summaries, exceedance: ex, already_complete: false })
+}
+
+/// Merges shard folders into `out`: checks that their manifests describe the same study (same
+/// scenario hash, seed, sampler, sample count, shard count, backend and precision) and that the
+/// shards cover every index exactly once, then writes the files a single run writes.
+pub fn merge(dirs: &[PathBuf], out: &Path, chunk: u64) -> Result<RunReport> {
+    if dirs.is_empty() {
+        return Err(invalid("merge", "no folders", "one or more shard folders"));
+    }
+    let mut shards: Vec<(u64, PathBuf, Value)> = Vec::new();
+    for d in dirs {
+        let m = read_json(&d.join("manifest.json"))?;
+        verify_files(d, &m)?;
+        shards.push((m["shard"]["index"].as_u64().unwrap_or(u64::MAX), d.clone(), m));
+    }
+    let first = shards[0].2.clone();
+    for (_, d, m) in &shards {
+        for k in ["scenario_sha256", "seed", "sampler", "samples", "backend", "precision"] {
+            if m[k] != first[k] {
+                return Err(invalid(&format!("{}/manifest.json: {k}", d.display()), &m[k], &format!("the value of the other shards ({})", first[k])));
+            }
+        }
+        if m["shard"]["count"] != first["shard"]["count"] {
+            return Err(invalid(&format!("{}/manifest.json: shard.count", d.display()), &m["shard"]["count"], &format!("{}", first["shard"]["count"])));
+        }
+    }
+    let count = first["shard"]["count"].as_u64().unwrap_or(0);
+    shards.sort_by_key(|s| s.0);
+    let got: Vec<u64> = shards.iter().map(|s| s.0).collect();
+    let want: Vec<u64> = (0..count).collect();
+    if got != want {
+        return Err(invalid("merge", format!("shards {got:?}"), &format!("each of the shards 0..{count} exactly once")));
+    }
+    let text = first["scenario_toml"].as_str().unwrap_or("");
+    let scenario = Scenario::from_toml_str(text, "manifest.json")?;
+    let study = Study::new(&scenario, first["samples"].as_u64())?;
+    if study.scenario_sha256 != first["scenario_sha256"].as_str().unwrap_or("") {
+        return Err(invalid("merge", "scenario_toml", "a scenario whose hash matches scenario_sha256"));
+    }
+    if out.join("manifest.json").exists() {
+        return Err(invalid("--out", out.display(), "a folder without a finished study"));
+    }
+    std::fs::create_dir_all(out).map_err(|source| Error::Io { path: out.display().to_string(), source })?;
+    let mut slices: Vec<(PathBuf, usize, usize)> = Vec::new();
+    for (_, d, _) in &shards {
+        let p = d.join("samples.parquet");
+        let rows = parquet_rows(&p)?;
+        let mut off = 0;
+        while off < rows {
+            let len = (chunk as usize).min(rows - off);
+            slices.push((p.clone(), off, len));
+            off += len;
+        }
+    }
+    let frames = slices.iter().map(|(p, off, len)| read_parquet_slice(p, *off, *len));
+    let merged_from: Vec<Value> = shards
+        .iter()
+        .map(|(i, d, m)| json!({"shard": i, "dir": d.display().to_string(), "samples_sha256": m["files"]["samples.parquet"]}))
+        .collect();
+    let wall: f64 = shards.iter().filter_map(|s| s.2["wall_s"].as_f64()).sum();
+    finalize(
+        out,
+        &study,
+        0..study.samples,
+        frames,
+        json!({
+            "plan": {"merged": true},
+            "backend": first["backend"],
+            "adapter": first["adapter"],
+            "precision": first["precision"],
+            "shard": {"index": 0, "count": 1, "first": 0, "end": study.samples},
+            "merged_from": merged_from,
+            "wall_s_shards_sum": wall,
+        }),
+    )
+}

@@ -1,0 +1,241 @@
+//! The Parquet tables of a study (polars): the `samples` schema, and atomic Parquet I/O.
+//!
+//! `samples.parquet` columns, in order (the README lists them with their types):
+//! `sample_index` (u64); one f64 column per varied input under its scenario key; the SPEC.md
+//! section 5 metrics under their keys (f64, nullable where the metric can be absent; booleans
+//! for `reached_pullin` and `left_fit_range`); `status` (string); `steps` (u64),
+//! `newton_iters_max` (u32); `nat_freq_1_hz` .. `nat_freq_3_hz` (flexible natural frequencies,
+//! ascending, null where the train has fewer modes); `min_separation_margin_pct` and
+//! `separation_violation` (API 617, 10 %). Rows whose inputs did not resolve have null metrics.
+
+use super::Row;
+use crate::error::{Error, Result};
+use crate::io::write_atomic_with;
+use crate::metrics::{Metrics, METRIC_KEYS};
+use polars::prelude::*;
+use std::path::Path;
+
+/// Parquet files are written with zstd.
+fn compression() -> ParquetCompression {
+    ParquetCompression::Zstd(None)
+}
+
+/// Maps a polars error on `path`.
+pub fn pq_err(path: &Path, e: impl std::fmt::Display) -> Error {
+    Error::Io {
+        path: path.display().to_string(),
+        source: std::io::Error::other(e.to_string()),
+    }
+}
+
+/// A metric value of either type.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum MetricValue {
+    /// A number (or null).
+    Num(Option<f64>),
+    /// A flag.
+    Flag(bool),
+}
+
+/// Metric `key` of `m`.
+pub fn metric(m: &Metrics, key: &str) -> MetricValue {
+    use MetricValue::{Flag, Num};
+    match key {
+        "max_pp_deflection_deg" => Num(Some(m.max_pp_deflection_deg)),
+        "max_abs_deflection_deg" => Num(Some(m.max_abs_deflection_deg)),
+        "max_coupling_torque_pct" => Num(Some(m.max_coupling_torque_pct)),
+        "max_elastic_torque_pct" => Num(Some(m.max_elastic_torque_pct)),
+        "max_dynamic_torque_pct" => Num(Some(m.max_dynamic_torque_pct)),
+        "t_pullin_s" => Num(m.t_pullin_s),
+        "reached_pullin" => Flag(m.reached_pullin),
+        "t_cross_s" => Num(m.t_cross_s),
+        "transient_duration_s" => Num(Some(m.transient_duration_s)),
+        "max_absorber_deflection_deg_motor" => Num(m.max_absorber_deflection_deg_motor),
+        "max_absorber_deflection_deg_compressor" => Num(m.max_absorber_deflection_deg_compressor),
+        "rainflow_cycles" => Num(Some(m.rainflow_cycles)),
+        "fatigue_damage" => Num(Some(m.fatigue_damage)),
+        "safe_starts" => Num(m.safe_starts),
+        "left_fit_range" => Flag(m.left_fit_range),
+        other => panic!("unknown metric {other}"),
+    }
+}
+
+/// Whether metric `key` is a boolean column.
+pub fn is_flag(key: &str) -> bool {
+    matches!(key, "reached_pullin" | "left_fit_range")
+}
+
+/// The samples table of `rows` with the input columns `inputs`.
+pub fn samples_frame(inputs: &[String], rows: &[Row]) -> Result<DataFrame> {
+    let n = rows.len();
+    let mut cols: Vec<Column> = Vec::new();
+    cols.push(Column::new("sample_index".into(), rows.iter().map(|r| r.index).collect::<Vec<u64>>()));
+    for (j, name) in inputs.iter().enumerate() {
+        cols.push(Column::new(name.as_str().into(), rows.iter().map(|r| r.values[j]).collect::<Vec<f64>>()));
+    }
+    for key in METRIC_KEYS {
+        if is_flag(key) {
+            let v: Vec<Option<bool>> = rows
+                .iter()
+                .map(|r| r.outcome.map(|o| matches!(metric(&o.metrics, key), MetricValue::Flag(true))))
+                .collect();
+            cols.push(Column::new(key.into(), v));
+        } else {
+            let v: Vec<Option<f64>> = rows
+                .iter()
+                .map(|r| {
+                    r.outcome.and_then(|o| match metric(&o.metrics, key) {
+                        MetricValue::Num(x) => x,
+                        MetricValue::Flag(_) => None,
+                    })
+                })
+                .collect();
+            cols.push(Column::new(key.into(), v));
+        }
+    }
+    cols.push(Column::new("status".into(), rows.iter().map(|r| r.status).collect::<Vec<&str>>()));
+    cols.push(Column::new("steps".into(), rows.iter().map(|r| r.outcome.map(|o| o.steps)).collect::<Vec<Option<u64>>>()));
+    cols.push(Column::new(
+        "newton_iters_max".into(),
+        rows.iter().map(|r| r.outcome.map(|o| o.newton_iters_max)).collect::<Vec<Option<u32>>>(),
+    ));
+    for k in 0..3 {
+        cols.push(Column::new(
+            format!("nat_freq_{}_hz", k + 1).into(),
+            rows.iter().map(|r| r.natural_frequencies_hz[k]).collect::<Vec<Option<f64>>>(),
+        ));
+    }
+    cols.push(Column::new(
+        "min_separation_margin_pct".into(),
+        rows.iter().map(|r| r.min_separation_margin_pct).collect::<Vec<Option<f64>>>(),
+    ));
+    cols.push(Column::new(
+        "separation_violation".into(),
+        rows.iter()
+            .map(|r| r.min_separation_margin_pct.map(|m| m < super::SEPARATION_MARGIN_PCT))
+            .collect::<Vec<Option<bool>>>(),
+    ));
+    DataFrame::new(n, cols).map_err(|e| Error::Numerical(e.to_string()))
+}
+
+/// Writes `df` to `path` atomically (one row group per `row_group` rows).
+pub fn write_parquet(path: &Path, df: &mut DataFrame) -> Result<()> {
+    let rows = df.height().max(1);
+    write_atomic_with(path, |tmp| -> std::result::Result<(), String> {
+        let f = std::fs::File::create(tmp).map_err(|e| e.to_string())?;
+        ParquetWriter::new(f)
+            .with_compression(compression())
+            .with_row_group_size(Some(rows))
+            .finish(df)
+            .map_err(|e| e.to_string())?;
+        Ok(())
+    })
+}
+
+/// A Parquet file written row group by row group, renamed into place by [`StreamWriter::finish`].
+pub struct StreamWriter {
+    path: std::path::PathBuf,
+    tmp: std::path::PathBuf,
+    writer: Option<polars::io::parquet::write::BatchedWriter<std::fs::File>>,
+}
+
+impl StreamWriter {
+    /// Starts `path` (under a temporary name).
+    pub fn new(path: &Path) -> Result<Self> {
+        crate::io::ensure_parent(path)?;
+        let tmp = crate::io::temp_sibling(path);
+        Ok(Self { path: path.to_path_buf(), tmp, writer: None })
+    }
+
+    /// Appends `df` as one row group (the first frame fixes the schema).
+    pub fn write(&mut self, df: &DataFrame) -> Result<()> {
+        if self.writer.is_none() {
+            let f = std::fs::File::create(&self.tmp).map_err(|e| pq_err(&self.path, e))?;
+            let w = ParquetWriter::new(f)
+                .with_compression(compression())
+                .with_row_group_size(Some(df.height().max(1)))
+                .batched(df.schema())
+                .map_err(|e| pq_err(&self.path, e))?;
+            self.writer = Some(w);
+        }
+        let w = self.writer.as_mut().expect("writer");
+        w.write_batch(df).map_err(|e| pq_err(&self.path, e))
+    }
+
+    /// Finishes the file and renames it into place.
+    pub fn finish(self) -> Result<()> {
+        match self.writer {
+            Some(w) => {
+                if let Err(e) = w.finish() {
+                    let _ = std::fs::remove_file(&self.tmp);
+                    return Err(pq_err(&self.path, e));
+                }
+                crate::io::commit(&self.tmp, &self.path)
+            }
+            None => Err(pq_err(&self.path, "no rows to write")),
+        }
+    }
+}
+
+/// Reads `path` (only `columns` when given).
+pub fn read_parquet(path: &Path, columns: Option<&[&str]>) -> Result<DataFrame> {
+    let f = std::fs::File::open(path).map_err(|e| pq_err(path, e))?;
+    ParquetReader::new(f)
+        .with_columns(columns.map(|c| c.iter().map(|s| s.to_string()).collect()))
+        .finish()
+        .map_err(|e| pq_err(path, e))
+}
+
+/// Reads rows `[offset, offset + len)` of `path`.
+pub fn read_parquet_slice(path: &Path, offset: usize, len: usize) -> Result<DataFrame> {
+    let f = std::fs::File::open(path).map_err(|e| pq_err(path, e))?;
+    ParquetReader::new(f)
+        .with_slice(Some((offset, len)))
+        .finish()
+        .map_err(|e| pq_err(path, e))
+}
+
+/// Number of rows of `path`.
+pub fn parquet_rows(path: &Path) -> Result<usize> {
+    let f = std::fs::File::open(path).map_err(|e| pq_err(path, e))?;
+    ParquetReader::new(f).num_rows().map_err(|e| pq_err(path, e))
+}
+
+/// A column as `f64` values (booleans as 0/1, nulls as None).
+pub fn column_f64(df: &DataFrame, name: &str) -> Result<Vec<Option<f64>>> {
+    let c = df.column(name).map_err(|e| Error::Numerical(e.to_string()))?;
+    let s = c.as_materialized_series();
+    let out = match s.dtype() {
+        DataType::Boolean => s.bool().map_err(|e| Error::Numerical(e.to_string()))?.iter().map(|v| v.map(|b| b as u8 as f64)).collect(),
+        DataType::Float64 => s.f64().map_err(|e| Error::Numerical(e.to_string()))?.iter().collect(),
+        _ => s
+            .cast(&DataType::Float64)
+            .map_err(|e| Error::Numerical(e.to_string()))?
+            .f64()
+            .map_err(|e| Error::Numerical(e.to_string()))?
+            .iter()
+            .collect(),
+    };
+    Ok(out)
+}
+
+/// A string column.
+pub fn column_str(df: &DataFrame, name: &str) -> Result<Vec<String>> {
+    let c = df.column(name).map_err(|e| Error::Numerical(e.to_string()))?;
+    Ok(c.as_materialized_series()
+        .str()
+        .map_err(|e| Error::Numerical(e.to_string()))?
+        .iter()
+        .map(|v| v.unwrap_or("").to_string())
+        .collect())
+}
+
+/// A u64 column.
+pub fn column_u64(df: &DataFrame, name: &str) -> Result<Vec<Option<u64>>> {
+    let c = df.column(name).map_err(|e| Error::Numerical(e.to_string()))?;
+    Ok(c.as_materialized_series()
+        .u64()
+        .map_err(|e| Error::Numerical(e.to_string()))?
+        .iter()
+        .collect())
+}
