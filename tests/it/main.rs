@@ -13,6 +13,7 @@
 //! - [`cli`]: the binary end to end: bad-input table, JSON keys, atomic files.
 //! - [`shaders`]: WGSL parsed and validated by naga, struct layouts against the Rust mirror.
 //! - [`gpu`]: backend parity (GPU f32 and CPU f32 against CPU f64) on jittered presets.
+//! - [`study`]: Monte-Carlo samplers, Parquet outputs, shards, merge and resume.
 
 mod cli;
 mod curves;
@@ -21,3 +22,4 @@ mod integrator;
 mod physics;
 mod rainflow;
 mod shaders;
+mod study;
