@@ -732,6 +732,15 @@ fn cmd_merge(dirs: &[std::path::PathBuf], out: &Path, chunk: u64, json_out: bool
     print_study(out, &report, json_out)
 }
 
+/// A probability with 4 significant digits: fixed for >= 1e-3, scientific below.
+fn fmt_p(p: f64) -> String {
+    if p == 0.0 || p >= 1e-3 {
+        format!("{p:.4}")
+    } else {
+        format!("{p:.3e}")
+    }
+}
+
 fn print_study(out: &Path, r: &crate::study::RunReport, json_out: bool) -> Result<()> {
     let m = &r.manifest;
     let q = |name: &str| r.summaries.iter().find(|s| s.0 == name);
@@ -777,14 +786,14 @@ fn print_study(out: &Path, r: &crate::study::RunReport, json_out: bool) -> Resul
     }
     for e in &r.exceedance {
         println!(
-            "P({} {} {} {}) = {:.4} (95 % CI {:.4} to {:.4}; {} of {})",
+            "P({} {} {} {}) = {} (95 % CI {} to {}; {} of {})",
             e.metric,
             if e.limit == "separation_margin" { "<" } else { ">" },
             e.limit_value,
             e.unit,
-            e.probability,
-            e.probability_lo,
-            e.probability_hi,
+            fmt_p(e.probability),
+            fmt_p(e.probability_lo),
+            fmt_p(e.probability_hi),
             e.exceedances,
             e.count
         );

@@ -2,7 +2,7 @@
 
 use super::stats::{clopper_pearson, summarize, Summary, QUANTILES};
 use super::table::{
-    column_f64, column_str, column_u64, parquet_rows, pq_err, read_parquet,
+    column_f64, column_is, column_u64, parquet_rows, pq_err, read_parquet,
     read_parquet_slice, samples_frame, write_parquet, StreamWriter,
 };
 use super::{Study, SEPARATION_MARGIN_PCT};
@@ -326,8 +326,7 @@ pub fn finalize(
     w.finish()?;
 
     // Summaries, one column at a time (memory: 8 bytes x samples).
-    let status = column_str(&read_parquet(&samples_path, Some(&["status"]))?, "status")?;
-    let ok: Vec<bool> = status.iter().map(|s| s == "ok").collect();
+    let ok: Vec<bool> = column_is(&read_parquet(&samples_path, Some(&["status"]))?, "status", "ok")?;
     let n_bad = ok.iter().filter(|b| !**b).count() as u64;
     let inputs = study.input_columns();
     let mut columns: Vec<(String, &str)> = inputs.iter().map(|c| (c.clone(), "input")).collect();
@@ -354,7 +353,7 @@ pub fn finalize(
         }
     }
     let mut sum_cols: Vec<Column> = vec![
-        Column::new("column".into(), columns.iter().map(|c| c.0.as_str()).collect::<Vec<_>>()),
+        Column::new("quantity".into(), columns.iter().map(|c| c.0.as_str()).collect::<Vec<_>>()),
         Column::new("kind".into(), columns.iter().map(|c| c.1).collect::<Vec<_>>()),
         Column::new("count".into(), summaries.iter().map(|s| s.1.count).collect::<Vec<u64>>()),
         Column::new("excluded".into(), summaries.iter().map(|s| s.2).collect::<Vec<u64>>()),
@@ -423,7 +422,7 @@ pub fn finalize(
     let mut edf = DataFrame::new(
         ex.len(),
         vec![
-            Column::new("limit".into(), ex.iter().map(|e| e.limit.as_str()).collect::<Vec<_>>()),
+            Column::new("limit_name".into(), ex.iter().map(|e| e.limit.as_str()).collect::<Vec<_>>()),
             Column::new("metric".into(), ex.iter().map(|e| e.metric.as_str()).collect::<Vec<_>>()),
             Column::new("limit_value".into(), ex.iter().map(|e| e.limit_value).collect::<Vec<f64>>()),
             Column::new("unit".into(), ex.iter().map(|e| e.unit.as_str()).collect::<Vec<_>>()),

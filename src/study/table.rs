@@ -230,6 +230,17 @@ pub fn column_str(df: &DataFrame, name: &str) -> Result<Vec<String>> {
         .collect())
 }
 
+/// Whether each value of string column `name` equals `value` (null: false).
+pub fn column_is(df: &DataFrame, name: &str, value: &str) -> Result<Vec<bool>> {
+    let c = df.column(name).map_err(|e| Error::Numerical(e.to_string()))?;
+    Ok(c.as_materialized_series()
+        .str()
+        .map_err(|e| Error::Numerical(e.to_string()))?
+        .iter()
+        .map(|v| v == Some(value))
+        .collect())
+}
+
 /// A u64 column.
 pub fn column_u64(df: &DataFrame, name: &str) -> Result<Vec<Option<u64>>> {
     let c = df.column(name).map_err(|e| Error::Numerical(e.to_string()))?;

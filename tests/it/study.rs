@@ -340,13 +340,13 @@ fn parquet_round_trip_has_the_documented_schema() {
     x.sort_by(f64::total_cmp);
     let med = 0.5 * (x[74] + x[75]);
     let s = frame(&dir, "summary.parquet");
-    let names = s.column("column").unwrap().str().unwrap().clone();
+    let names = s.column("quantity").unwrap().str().unwrap().clone();
     let k = names.iter().position(|n| n == Some("max_pp_deflection_deg")).unwrap();
     assert_eq!(s.column("p50").unwrap().f64().unwrap().get(k), Some(med));
     // The exceedance count is the count of the column above the limit.
     let e = frame(&dir, "exceedance.parquet");
     let k_pp = x.iter().filter(|&&v| v > 0.8).count() as u64;
-    let limits = e.column("limit").unwrap().str().unwrap().clone();
+    let limits = e.column("limit_name").unwrap().str().unwrap().clone();
     let row = limits.iter().position(|n| n == Some("pp_deflection_deg")).unwrap();
     assert_eq!(e.column("exceedances").unwrap().u64().unwrap().get(row), Some(k_pp));
     assert!(r.manifest["files"]["samples.parquet"].is_string());
@@ -458,7 +458,7 @@ fn cli_study_prints_the_headline_and_refuses_to_overwrite() {
     let out = Command::new(env!("CARGO_BIN_EXE_torsim")).args(args).output().unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    for f in ["peak coupling torque", "median", "p99", "P(max_coupling_torque_pct > 300", "samples.parquet"] {
+    for f in ["peak coupling torque", "median", "p99", "P(max_coupling_torque_pct > 130", "samples.parquet"] {
         assert!(text.contains(f), "`{f}` not in: {text}");
     }
     let manifest: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out_dir.join("manifest.json")).unwrap()).unwrap();
