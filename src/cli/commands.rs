@@ -150,8 +150,9 @@ fn scenarios(json: bool) -> Result<()> {
             .collect();
         return print_json(&json!({ "scenarios": v }));
     }
+    let w = list.iter().map(|(n, _)| n.len()).max().unwrap_or(0);
     for (n, d) in list {
-        println!("{n:<14} {d}");
+        println!("{n:<w$}  {d}");
     }
     Ok(())
 }
