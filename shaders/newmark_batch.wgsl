@@ -310,7 +310,7 @@ fn rf_count(s: ptr<function, State>, range: real, n: real, p: Params) {
     (*s).rf_cycles = (*s).rf_cycles + n;
     let s_a = range * 0.5 / p.reference_amplitude_pu;
     var term: real = 0.0;
-    if (s_a > 0.0) {
+    if (s_a > 0.0 && range * 0.5 >= p.endurance_limit_pu) {
         term = n * pow_pos(s_a, p.basquin_exponent) / p.reference_cycles;
     }
     // Kahan summation of the damage.

@@ -38,6 +38,7 @@ struct Params {
     basquin_exponent: real,
     reference_cycles: real,
     reference_amplitude_pu: real,
+    endurance_limit_pu: real,
     fit_range_rad: real,
     rainflow_gate_pu: real,
     curve_center: real,

@@ -37,5 +37,6 @@ pub mod metrics;
 pub mod model;
 pub mod report;
 pub mod scenario;
+pub mod risk;
 pub mod solver;
 pub mod study;

@@ -302,6 +302,28 @@ pub struct FatigueSpec {
     pub reference_cycles: f64,
     /// `S_ref` [p.u.].
     pub reference_amplitude_pu: f64,
+    /// Name of the shaft or coupling section the S-N curve belongs to (reports only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub section: Option<String>,
+    /// Nominal stress in that section at 1 p.u. (rated) torque [MPa]; with it the S-N curve
+    /// is given in stress (`reference_amplitude_mpa`, `endurance_limit_mpa`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stress_per_torque_mpa: Option<f64>,
+    /// Stress concentration factor `K_t` of the section (keyway, shoulder fillet).
+    pub stress_concentration: f64,
+    /// `S_ref` as a stress amplitude [MPa] (needs `stress_per_torque_mpa`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reference_amplitude_mpa: Option<f64>,
+    /// Endurance limit as a stress amplitude [MPa]: smaller cycles do no damage.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub endurance_limit_mpa: Option<f64>,
+    /// Endurance limit as a torque amplitude [p.u.].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub endurance_limit_pu: Option<f64>,
+    /// Starts the section must survive (API 617 practice: often 1,000-5,000); studies report
+    /// P(safe_starts < required_starts).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub required_starts: Option<f64>,
 }
 
 impl Default for FatigueSpec {
@@ -310,6 +332,51 @@ impl Default for FatigueSpec {
             basquin_exponent: 6.0,
             reference_cycles: 1e6,
             reference_amplitude_pu: 1.0,
+            section: None,
+            stress_per_torque_mpa: None,
+            stress_concentration: 1.0,
+            reference_amplitude_mpa: None,
+            endurance_limit_mpa: None,
+            endurance_limit_pu: None,
+            required_starts: None,
+        }
+    }
+}
+
+impl FatigueSpec {
+    /// The S-N curve in p.u. torque: `(S_ref [p.u.], endurance [p.u.])`. With a stress factor,
+    /// a stress amplitude `S` corresponds to the torque amplitude `S / (K_t k_s)`.
+    pub fn resolved(&self) -> Result<(f64, f64)> {
+        let kt = within("fatigue.stress_concentration", self.stress_concentration, 1.0, 20.0, false, false)?;
+        match self.stress_per_torque_mpa {
+            Some(ks) => {
+                let ks = positive("fatigue.stress_per_torque_mpa", ks)?;
+                if self.reference_amplitude_pu != 1.0 {
+                    return Err(invalid("fatigue.reference_amplitude_pu", self.reference_amplitude_pu, "left out when stress_per_torque_mpa is given (use reference_amplitude_mpa)"));
+                }
+                if self.endurance_limit_pu.is_some() {
+                    return Err(invalid("fatigue.endurance_limit_pu", "given", "left out when stress_per_torque_mpa is given (use endurance_limit_mpa)"));
+                }
+                let s_ref = self.reference_amplitude_mpa.ok_or_else(|| {
+                    invalid("fatigue.reference_amplitude_mpa", "missing", "a stress amplitude [MPa] > 0 when stress_per_torque_mpa is given")
+                })?;
+                let s_ref = positive("fatigue.reference_amplitude_mpa", s_ref)?;
+                let e = self.endurance_limit_mpa.map(|e| non_negative("fatigue.endurance_limit_mpa", e)).transpose()?.unwrap_or(0.0);
+                Ok((s_ref / (kt * ks), e / (kt * ks)))
+            }
+            None => {
+                for (k, v) in [("fatigue.reference_amplitude_mpa", self.reference_amplitude_mpa), ("fatigue.endurance_limit_mpa", self.endurance_limit_mpa)] {
+                    if v.is_some() {
+                        return Err(invalid(k, "given", "only together with fatigue.stress_per_torque_mpa"));
+                    }
+                }
+                if kt != 1.0 {
+                    return Err(invalid("fatigue.stress_concentration", kt, "1 unless fatigue.stress_per_torque_mpa is given"));
+                }
+                let s_ref = positive("fatigue.reference_amplitude_pu", self.reference_amplitude_pu)?;
+                let e = self.endurance_limit_pu.map(|e| non_negative("fatigue.endurance_limit_pu", e)).transpose()?.unwrap_or(0.0);
+                Ok((s_ref, e))
+            }
         }
     }
 }
@@ -740,13 +807,15 @@ impl Scenario {
             },
         };
         let f = &self.fatigue;
+        let (s_ref_pu, endurance_pu) = f.resolved()?;
+        if let Some(n) = f.required_starts {
+            positive("fatigue.required_starts", n)?;
+        }
         let fatigue = Fatigue {
             basquin_exponent: positive("fatigue.basquin_exponent", f.basquin_exponent)?,
             reference_cycles: positive("fatigue.reference_cycles", f.reference_cycles)?,
-            reference_amplitude_pu: positive(
-                "fatigue.reference_amplitude_pu",
-                f.reference_amplitude_pu,
-            )?,
+            reference_amplitude_pu: s_ref_pu,
+            endurance_limit_pu: endurance_pu,
         };
         Ok(Train {
             name: self.name.clone(),

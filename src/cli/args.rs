@@ -208,4 +208,98 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Global sensitivity (Saltelli S1/ST, Morris mu*/sigma, or given-data SRC/PRCC).
+    Sensitivity {
+        /// Preset or scenario file (its [study] entries, or the default tolerances).
+        #[arg(required_unless_present = "from")]
+        scenario: Option<String>,
+        /// Output folder (default: the --from folder).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Given-data SRC/PRCC on an existing study folder's samples.parquet.
+        #[arg(long, conflicts_with = "scenario")]
+        from: Option<PathBuf>,
+        /// `saltelli` (N (k + 2) runs) or `morris` (N (k + 1) runs).
+        #[arg(long, value_enum, default_value = "saltelli")]
+        method: SensMethod,
+        /// Base rows N (Saltelli) or trajectories (Morris).
+        #[arg(long, default_value_t = 512)]
+        samples: usize,
+        /// Backend.
+        #[arg(long, value_enum, default_value = "auto")]
+        backend: Backend,
+        /// GPU precision.
+        #[arg(long, value_enum, default_value = "f32")]
+        precision: Precision,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Absorber mistuning map: stiffness scale x damping scale, each cell a small Monte-Carlo.
+    Mistuning {
+        /// Preset or scenario file with an absorber.
+        scenario: String,
+        /// Output folder (mistuning.parquet, mistuning.json, mistuning.png).
+        #[arg(long)]
+        out: PathBuf,
+        /// Stiffness-scale range `lo,hi`.
+        #[arg(long, default_value = "0.7,1.3")]
+        k_range: String,
+        /// Stiffness-scale grid points.
+        #[arg(long, default_value_t = 13)]
+        k_points: usize,
+        /// Damping-scale range `lo,hi` (log-spaced).
+        #[arg(long, default_value = "0.25,4")]
+        c_range: String,
+        /// Damping-scale grid points.
+        #[arg(long, default_value_t = 9)]
+        c_points: usize,
+        /// Samples of the other tolerances per cell.
+        #[arg(long, default_value_t = 64)]
+        samples_per_cell: u64,
+        /// Backend.
+        #[arg(long, value_enum, default_value = "auto")]
+        backend: Backend,
+        /// GPU precision.
+        #[arg(long, value_enum, default_value = "f32")]
+        precision: Precision,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Fleet risk: one study per unit, ranked.
+    Fleet {
+        /// Fleet file (.csv or .parquet), one row per unit.
+        file: PathBuf,
+        /// Output folder (fleet.parquet, fleet.png).
+        #[arg(long)]
+        out: PathBuf,
+        /// Backend.
+        #[arg(long, value_enum, default_value = "auto")]
+        backend: Backend,
+        /// GPU precision.
+        #[arg(long, value_enum, default_value = "f32")]
+        precision: Precision,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Write report.md and its figures from study, sensitivity, mistuning or fleet folders.
+    Report {
+        /// Output folders of `study`, `sensitivity`, `mistuning`, `fleet`.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Report folder (default: the first folder).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+/// Sensitivity methods.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum SensMethod {
+    /// Saltelli design, S1 (Saltelli 2010) and ST (Jansen).
+    Saltelli,
+    /// Morris elementary effects.
+    Morris,
 }

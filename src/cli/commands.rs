@@ -104,6 +104,14 @@ pub fn run(cli: Cli) -> Result<()> {
             json,
         } => cmd_study(&scenario, &out, samples, backend, precision.into(), shard.as_deref(), resume, chunk, json),
         Command::Merge { dirs, out, chunk, json } => cmd_merge(&dirs, &out, chunk, json),
+        Command::Sensitivity { scenario, out, from, method, samples, backend, precision, json } => {
+            cmd_sensitivity(scenario.as_deref(), out.as_deref(), from.as_deref(), method, samples, backend, precision.into(), json)
+        }
+        Command::Mistuning { scenario, out, k_range, k_points, c_range, c_points, samples_per_cell, backend, precision, json } => {
+            cmd_mistuning(&scenario, &out, (&k_range, k_points), (&c_range, c_points), samples_per_cell, backend, precision.into(), json)
+        }
+        Command::Fleet { file, out, backend, precision, json } => cmd_fleet(&file, &out, backend, precision.into(), json),
+        Command::Report { dirs, out } => cmd_report(&dirs, out.as_deref()),
         Command::Crosscheck {
             scenario,
             samples,
@@ -799,9 +807,219 @@ fn print_study(out: &Path, r: &crate::study::RunReport, json_out: bool) -> Resul
             e.count
         );
     }
+    if let Some((_, s, _)) = q("reached_pullin") {
+        if s.count > 0 && s.mean < 1.0 {
+            eprintln!(
+                "warning: {:.1} % of the samples did not reach pull-in by t_end (raise simulation.t_end_s: their peaks may be missed)",
+                (1.0 - s.mean) * 100.0
+            );
+        }
+    }
     if let Some(w) = m["wall_s"].as_f64() {
         println!("wall {w:.1} s, {:.3e} steps/s", m["steps_per_s"].as_f64().unwrap_or(0.0));
     }
     println!("files in {}: samples.parquet, summary.parquet, exceedance.parquet, manifest.json", out.display());
+    Ok(())
+}
+
+fn progress_bar(total: usize, what: &str) -> Progress {
+    Progress::new(total, what)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn cmd_sensitivity(
+    scenario: Option<&str>,
+    out: Option<&Path>,
+    from: Option<&Path>,
+    method: super::args::SensMethod,
+    samples: usize,
+    backend: BackendArg,
+    precision: crate::gpu::Precision,
+    json_out: bool,
+) -> Result<()> {
+    use crate::risk::{run_sensitivity, sensitivity_from, study_for, write_sensitivity};
+    let (rows, meta, dir) = if let Some(from) = from {
+        let dir = out.unwrap_or(from).to_path_buf();
+        let rows = sensitivity_from(from, 1)?;
+        (rows, json!({"method": "given-data", "from": from.display().to_string(), "note": "Given-data SRC and PRCC on the study's own samples (status ok); SRC is meaningful where the linear fit's R^2 is near 1, PRCC for monotone effects."}), dir)
+    } else {
+        let arg = scenario.expect("clap requires a scenario without --from");
+        let out = out.ok_or_else(|| invalid("--out", "missing", "an output folder"))?;
+        if !(8..=1_000_000).contains(&samples) {
+            return Err(invalid("--samples", samples, "8 to 1e6 base rows / trajectories").into());
+        }
+        let s = load_scenario(arg)?;
+        let study = study_for(&s, Some(samples as u64), &[])?;
+        let k = study.inputs.len();
+        let morris = method == super::args::SensMethod::Morris;
+        let runs = if morris { samples * (k + 1) } else { samples * (k + 2) };
+        let (b, notice) = select(backend.into(), precision)?;
+        eprintln!("{notice}");
+        let mut bar = progress_bar(runs, "sensitivity");
+        let t0 = std::time::Instant::now();
+        let rows = run_sensitivity(&study, samples, morris, b.as_ref(), &mut |d| bar.set(d))?;
+        bar.finish();
+        let correlated = s.study.as_ref().map_or(!crate::risk::default_tolerances().correlate.is_empty(), |st| !st.correlate.is_empty());
+        let mut note = format!("{} design, {} base rows, {} runs on {}, {:.1} s; inputs sampled independently from their marginals.", if morris { "Morris" } else { "Saltelli" }, samples, runs, b.describe(), t0.elapsed().as_secs_f64());
+        if correlated {
+            note.push_str(" The scenario's rank correlations are not applied: variance-based indices assume independent inputs.");
+            eprintln!("note: sensitivity samples the inputs independently (the [[study.correlate]] entries are not applied)");
+        }
+        if s.study.is_none() {
+            note.push_str(" The scenario has no [study]: the default tolerances were used.");
+        }
+        (rows, json!({"method": if morris { "morris" } else { "saltelli" }, "scenario": s.name, "samples": samples, "runs": runs, "backend": b.describe(), "note": note, "inputs": study.inputs}), out.to_path_buf())
+    };
+    if rows.is_empty() {
+        return Err(invalid("sensitivity", "no metric", "at least one metric with finite values").into());
+    }
+    write_sensitivity(&dir.join("sensitivity.parquet"), &rows)?;
+    write_atomic(&dir.join("sensitivity.json"), (serde_json::to_string_pretty(&meta)? + "\n").as_bytes())?;
+    if json_out {
+        return print_json(&json!({"out": dir.display().to_string(), "meta": meta, "rows": rows}));
+    }
+    println!("{}", meta["note"].as_str().unwrap_or(""));
+    let mut last = String::new();
+    for r in &rows {
+        if r.metric != last {
+            println!("{}:", r.metric);
+            last = r.metric.clone();
+        }
+        let e = |x: Option<crate::risk::sensitivity::Est>| x.map_or("-".to_string(), |e| format!("{:.3} [{:.3}, {:.3}]", e.value, e.lo, e.hi));
+        match r.method.as_str() {
+            "saltelli" => println!("  {:42} S1 {:24} ST {}", r.input, e(r.s1), e(r.st)),
+            "morris" => println!("  {:42} mu* {:24} sigma {:.4}", r.input, e(r.mu_star), r.sigma.unwrap_or(f64::NAN)),
+            _ => println!("  {:42} SRC {:24} PRCC {}  (R^2 {:.3})", r.input, e(r.src), e(r.prcc), r.r2.unwrap_or(f64::NAN)),
+        }
+    }
+    println!("wrote {}", dir.join("sensitivity.parquet").display());
+    Ok(())
+}
+
+fn parse_range(flag: &str, s: &str) -> Result<(f64, f64), Error> {
+    let bad = || invalid(flag, s, "two numbers lo,hi");
+    let (a, b) = s.split_once(',').ok_or_else(bad)?;
+    Ok((a.trim().parse().map_err(|_| bad())?, b.trim().parse().map_err(|_| bad())?))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn cmd_mistuning(
+    arg: &str,
+    out: &Path,
+    k: (&str, usize),
+    c: (&str, usize),
+    samples_per_cell: u64,
+    backend: BackendArg,
+    precision: crate::gpu::Precision,
+    json_out: bool,
+) -> Result<()> {
+    use crate::risk::mistuning::{run, write, Options};
+    let (k_lo, k_hi) = parse_range("--k-range", k.0)?;
+    let (c_lo, c_hi) = parse_range("--c-range", c.0)?;
+    let o = Options::grid((k_lo, k_hi, k.1), (c_lo, c_hi, c.1), samples_per_cell)?;
+    let s = load_scenario(arg)?;
+    let (b, notice) = select(backend.into(), precision)?;
+    eprintln!("{notice}");
+    let total = (o.stiffness_scales.len() * o.damping_scales.len() + 1) * samples_per_cell as usize;
+    let mut bar = progress_bar(total, "mistuning");
+    let t0 = std::time::Instant::now();
+    let map = run(&s, &o, b.as_ref(), &mut |d| bar.set(d))?;
+    bar.finish();
+    let wall = t0.elapsed().as_secs_f64();
+    std::fs::create_dir_all(out).with_context(|| out.display().to_string())?;
+    write(&out.join("mistuning.parquet"), &map)?;
+    let mut meta = serde_json::to_value(&map)?;
+    meta["backend"] = json!(b.describe());
+    meta["wall_s"] = json!(wall);
+    meta["samples_per_cell"] = json!(samples_per_cell);
+    if let Some(o) = meta.as_object_mut() {
+        o.remove("cells");
+    }
+    write_atomic(&out.join("mistuning.json"), (serde_json::to_string_pretty(&meta)? + "\n").as_bytes())?;
+    crate::report::study::mistuning_png(out, &out.join("mistuning.png"), &meta)?;
+    if json_out {
+        return print_json(&meta);
+    }
+    println!(
+        "{} ({} absorber): {} x {} cells x {} samples + no-absorber baseline on {}, {:.1} s",
+        map.scenario, map.placement, o.stiffness_scales.len(), o.damping_scales.len(), samples_per_cell, b.describe(), wall
+    );
+    let design = map
+        .cells
+        .iter()
+        .min_by(|a, b| {
+            let d = |c: &crate::risk::mistuning::Cell| (c.stiffness_scale.unwrap_or(0.0) - 1.0).abs() + (c.damping_scale.unwrap_or(0.0).ln()).abs();
+            d(a).total_cmp(&d(b))
+        })
+        .expect("cells");
+    println!(
+        "p95 peak coupling torque: no absorber {:.1} %, design cell (k x{:.3}, c x{:.3}) {:.1} %",
+        map.baseline.coupling_torque.p95, design.stiffness_scale.unwrap_or(1.0), design.damping_scale.unwrap_or(1.0), design.coupling_torque.p95
+    );
+    match (map.band_stiffness_scale, map.band_frequency_detuning_pct) {
+        (Some((a, b2)), Some((fa, fb))) => println!(
+            "absorber beats the no-absorber train at p95 for stiffness scale {}{a:.3} to {}{b2:.3} (frequency detuning {fa:+.1} % to {fb:+.1} %) at design damping",
+            if map.band_open.0 { "<= " } else { "" },
+            if map.band_open.1 { ">= " } else { "" }
+        ),
+        _ => println!("absorber does not beat the no-absorber train at p95 at design damping anywhere on the grid"),
+    }
+    if let (Some((a, b2)), Some((fa, fb))) = (map.half_benefit_stiffness_scale, map.half_benefit_frequency_detuning_pct) {
+        println!(
+            "absorber keeps at least half of its design reduction ({:.1} -> {:.1} %) for stiffness scale {}{a:.3} to {}{b2:.3} (frequency detuning {fa:+.1} % to {fb:+.1} %)",
+            map.baseline.coupling_torque.p95,
+            map.design_p95,
+            if map.half_benefit_open.0 { "<= " } else { "" },
+            if map.half_benefit_open.1 { ">= " } else { "" }
+        );
+    }
+    if map.no_pullin > 0 {
+        eprintln!("warning: {} samples did not reach pull-in by t_end (raise simulation.t_end_s: their peaks may be missed)", map.no_pullin);
+    }
+    println!("wrote {}/mistuning.parquet, mistuning.json, mistuning.png", out.display());
+    Ok(())
+}
+
+fn cmd_fleet(file: &Path, out: &Path, backend: BackendArg, precision: crate::gpu::Precision, json_out: bool) -> Result<()> {
+    use crate::risk::fleet::{read, run, write};
+    let units = read(file)?;
+    let (b, notice) = select(backend.into(), precision)?;
+    eprintln!("{notice}");
+    let total: usize = units.iter().map(|u| u.samples as usize).sum();
+    let mut bar = progress_bar(total, "fleet");
+    let t0 = std::time::Instant::now();
+    let risk = run(&units, b.as_ref(), &mut |d| bar.set(d))?;
+    bar.finish();
+    std::fs::create_dir_all(out).with_context(|| out.display().to_string())?;
+    write(&out.join("fleet.parquet"), &risk)?;
+    if json_out {
+        return print_json(&json!({"out": out.display().to_string(), "backend": b.describe(), "wall_s": t0.elapsed().as_secs_f64(), "units": risk}));
+    }
+    println!("{} units, {} start-ups in one batch on {}, {:.1} s", units.len(), total, b.describe(), t0.elapsed().as_secs_f64());
+    println!("{:>4}  {:10} {:>10} {:>12} {:>22} {:>10} {:>10}  driver", "rank", "unit", "p95 [%]", "threshold", "P(exceed)/start", "exc./yr", "life used");
+    for u in &risk {
+        println!(
+            "{:>4}  {:10} {:>10.1} {:>12.1} {:>9.4} [{:.4},{:.4}] {:>10.3} {:>9.1}%  {}",
+            u.rank, u.unit_id, u.coupling_torque_p95_pct, u.threshold_pct, u.p_exceed, u.p_exceed_lo, u.p_exceed_hi, u.exceedances_per_year, u.life_consumed * 100.0, u.driver
+        );
+    }
+    for u in risk.iter().filter(|u| u.p_no_pullin > 0.0) {
+        eprintln!("warning: unit {}: {:.1} % of the samples did not reach pull-in by t_end (raise simulation.t_end_s: their peaks may be missed)", u.unit_id, u.p_no_pullin * 100.0);
+    }
+    println!("wrote {}", out.join("fleet.parquet").display());
+    Ok(())
+}
+
+fn cmd_report(dirs: &[std::path::PathBuf], out: Option<&Path>) -> Result<()> {
+    let out = out.unwrap_or(&dirs[0]);
+    let command = format!(
+        "torsim report {}{}",
+        dirs.iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(" "),
+        if out == dirs[0].as_path() { String::new() } else { format!(" --out {}", out.display()) }
+    );
+    let files = crate::report::study::write_report(dirs, out, &command)?;
+    for f in files {
+        println!("wrote {}", f.display());
+    }
     Ok(())
 }

@@ -115,6 +115,8 @@ gpu_struct! {
         pub reference_cycles: R,
         /// `S_ref`.
         pub reference_amplitude_pu: R,
+        /// Endurance limit [p.u. amplitude] (0: none).
+        pub endurance_limit_pu: R,
         /// Fit range [rad].
         pub fit_range_rad: R,
         /// Rainflow hysteresis gate [p.u.].
@@ -282,6 +284,7 @@ impl<R: DeviceFloat> GpuParams<R> {
             basquin_exponent: p.basquin_exponent,
             reference_cycles: p.reference_cycles,
             reference_amplitude_pu: p.reference_amplitude_pu,
+            endurance_limit_pu: p.endurance_limit_pu,
             fit_range_rad: p.fit_range_rad,
             rainflow_gate_pu: R::c(crate::metrics::RAINFLOW_GATE_PU),
             curve_center: p.torque_avg.center,

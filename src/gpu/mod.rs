@@ -411,6 +411,7 @@ pub fn cast_params(p: &SolverParams<f64>) -> SolverParams<f32> {
         basquin_exponent: c(p.basquin_exponent),
         reference_cycles: c(p.reference_cycles),
         reference_amplitude_pu: c(p.reference_amplitude_pu),
+        endurance_limit_pu: c(p.endurance_limit_pu),
         fit_range_rad: c(p.fit_range_rad),
     }
 }
@@ -429,7 +430,8 @@ pub fn outcome<R: layout::DeviceFloat>(s: &GpuState<R>, p: &SolverParams<f64>) -
         &stack,
         f(s.rf_cycles),
         f(s.rf_damage) - f(s.rf_damage_c),
-    );
+    )
+    .with_endurance(p.endurance_limit_pu);
     if s.rf_dir != 0 {
         rf.push_reversal(f(s.rf_cand));
     }

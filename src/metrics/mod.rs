@@ -127,7 +127,8 @@ impl<F: Real> MetricsObserver<F> {
                 p.basquin_exponent,
                 p.reference_amplitude_pu,
                 p.reference_cycles,
-            ),
+            )
+            .with_endurance(p.endurance_limit_pu),
         }
     }
 

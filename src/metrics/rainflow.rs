@@ -29,6 +29,7 @@ pub struct Rainflow<F> {
     exponent: F,
     inv_s_ref: F,
     inv_n_ref: F,
+    endurance: F,
     counted: Vec<(F, F)>,
     keep_counts: bool,
     max_depth: usize,
@@ -50,6 +51,7 @@ impl<F: Real> Rainflow<F> {
             exponent,
             inv_s_ref: F::one() / s_ref,
             inv_n_ref: F::one() / n_ref,
+            endurance: F::zero(),
             counted: Vec::new(),
             keep_counts: false,
             max_depth: 0,
@@ -75,6 +77,13 @@ impl<F: Real> Rainflow<F> {
         r.cycles = cycles;
         r.damage = damage;
         r
+    }
+
+    /// Cycles with an amplitude (half range) below `endurance` [p.u.] count but do no damage
+    /// (an S-N curve with an endurance limit; 0: none).
+    pub fn with_endurance(mut self, endurance: F) -> Self {
+        self.endurance = endurance;
+        self
     }
 
     /// Deepest residual stack seen so far (the device keeps a bounded one).
@@ -138,8 +147,10 @@ impl<F: Real> Rainflow<F> {
 
     fn count(&mut self, range: F, n: F) {
         self.cycles = self.cycles + n;
-        let s_a = range * F::c(0.5) * self.inv_s_ref;
-        self.damage = self.damage + n * s_a.powf(self.exponent) * self.inv_n_ref;
+        if range * F::c(0.5) >= self.endurance {
+            let s_a = range * F::c(0.5) * self.inv_s_ref;
+            self.damage = self.damage + n * s_a.powf(self.exponent) * self.inv_n_ref;
+        }
         if self.keep_counts {
             self.counted.push((range, n));
         }

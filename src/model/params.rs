@@ -77,6 +77,8 @@ pub struct SolverParams<F> {
     pub reference_cycles: F,
     /// `S_ref` [p.u.].
     pub reference_amplitude_pu: F,
+    /// Endurance limit as a torque amplitude [p.u.] (0: none).
+    pub endurance_limit_pu: F,
     /// Rubber deflection beyond which the fit is not trusted [rad].
     pub fit_range_rad: F,
 }
@@ -137,6 +139,7 @@ impl<F: Real> SolverParams<F> {
             basquin_exponent: F::c(t.fatigue.basquin_exponent),
             reference_cycles: F::c(t.fatigue.reference_cycles),
             reference_amplitude_pu: F::c(t.fatigue.reference_amplitude_pu),
+            endurance_limit_pu: F::c(t.fatigue.endurance_limit_pu),
             fit_range_rad: F::c(FIT_RANGE_DEG / DEG_PER_RAD),
         }
     }

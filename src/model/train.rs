@@ -108,6 +108,8 @@ pub struct Fatigue {
     pub reference_cycles: f64,
     /// Reference amplitude `S_ref` [p.u. torque].
     pub reference_amplitude_pu: f64,
+    /// Endurance limit as a torque amplitude [p.u.]: smaller cycles do no damage (0: none).
+    pub endurance_limit_pu: f64,
 }
 
 /// A fully resolved drive train.

@@ -1,4 +1,7 @@
-//! Reports and figures: `torsim paper` ([`paper`]) and the plotting helpers ([`plot`]).
+//! Reports and figures: `torsim paper` ([`paper`]), `torsim report` ([`study`]), the stacked
+//! line panels ([`plot`]) and the study-report charts ([`charts`]).
 
+pub mod charts;
 pub mod paper;
 pub mod plot;
+pub mod study;

@@ -11,7 +11,7 @@ use std::sync::Once;
 static FONT: Once = Once::new();
 const FONT_BYTES: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
 
-fn ensure_font() {
+pub(crate) fn ensure_font() {
     FONT.call_once(|| {
         // The bundled font is valid; if registration failed, text would be missing, not wrong.
         let _ = register_font("sans-serif", FontStyle::Normal, FONT_BYTES);

@@ -281,8 +281,13 @@ impl Study {
 
     /// Values of the input columns of sample `index`.
     pub fn values(&self, index: u64) -> Vec<f64> {
-        let u = self.unit(index);
-        let main: Vec<f64> = self.inputs.iter().zip(&u).map(|(i, &u)| i.dist.quantile(u)).collect();
+        self.values_from_unit(&self.unit(index))
+    }
+
+    /// Values of the input columns (entry keys, then `also` keys) at unit coordinates `u`
+    /// (one per entry, after any copula).
+    pub fn values_from_unit(&self, u: &[f64]) -> Vec<f64> {
+        let main: Vec<f64> = self.inputs.iter().zip(u).map(|(i, &u)| i.dist.quantile(u)).collect();
         let mut out = main.clone();
         for (i, &x) in self.inputs.iter().zip(&main) {
             out.extend(i.also.iter().map(|(_, n)| n * (x / i.nominal)));
@@ -292,14 +297,40 @@ impl Study {
 
     /// The scenario of sample `index` (absorber frozen at the nominal design).
     pub fn scenario_at(&self, index: u64) -> Result<Scenario> {
-        let u = self.unit(index);
+        self.scenario_from_unit(&self.unit(index))
+    }
+
+    /// The scenario at unit coordinates `u`.
+    pub fn scenario_from_unit(&self, u: &[f64]) -> Result<Scenario> {
         let mut t = self.base.clone();
-        for (i, &u) in self.inputs.iter().zip(&u) {
+        for (i, &u) in self.inputs.iter().zip(u) {
             apply(&mut t, i, i.dist.quantile(u));
         }
         toml::Value::Table(t)
             .try_into::<Scenario>()
-            .map_err(|e| Error::Numerical(format!("sample {index}: {e}")))
+            .map_err(|e| Error::Numerical(format!("sample scenario: {e}")))
+    }
+
+    /// The same study around a changed nominal: `key` (dotted, existing) set to `value` in the
+    /// frozen base scenario (e.g. a mistuning cell's absorber scales, or `absorber.placement =
+    /// "none"` for the no-absorber baseline under the same tolerances).
+    pub fn with_base(&self, key: &str, value: toml::Value) -> Result<Self> {
+        let mut st = self.clone();
+        if get_path(&st.base, key).is_none() {
+            return Err(invalid(key, "missing", "an existing scenario key"));
+        }
+        let mut parts: Vec<&str> = key.split('.').collect();
+        let last = parts.pop().expect("key");
+        let mut cur = &mut st.base;
+        for p in parts {
+            cur = cur.get_mut(p).and_then(|v| v.as_table_mut()).expect("checked");
+        }
+        cur.insert(last.to_string(), value);
+        toml::Value::Table(st.base.clone())
+            .try_into::<Scenario>()
+            .map_err(|e| Error::Numerical(e.to_string()))?
+            .resolve()?;
+        Ok(st)
     }
 }
 
@@ -379,9 +410,9 @@ struct Prepared {
     margin: Option<f64>,
 }
 
-fn prepare(study: &Study, index: u64) -> Prepared {
-    let values = study.values(index);
-    let train: Option<Train> = study.scenario_at(index).and_then(|s| s.resolve()).ok();
+fn prepare(study: &Study, index: u64, u: &[f64]) -> Prepared {
+    let values = study.values_from_unit(u);
+    let train: Option<Train> = study.scenario_from_unit(u).and_then(|s| s.resolve()).ok();
     let mut freqs = [None; 3];
     let mut margin = None;
     if let Some(t) = &train {
@@ -433,7 +464,35 @@ pub fn run_indices(
     backend: &dyn Backend,
     progress: &mut dyn FnMut(usize),
 ) -> Result<Vec<Row>> {
-    let prepared: Vec<Prepared> = indices.into_par_iter().map(|i| prepare(study, i)).collect();
+    let units: Vec<(u64, Vec<f64>)> = indices.into_par_iter().map(|i| (i, study.unit(i))).collect();
+    run_units(study, &units, backend, progress)
+}
+
+/// Integrates samples given by their unit coordinates (`(id, u)`, one coordinate per entry);
+/// rows in input order. The core of every study-like analysis (Saltelli and Morris designs,
+/// mistuning cells, fleet units).
+pub fn run_units(
+    study: &Study,
+    units: &[(u64, Vec<f64>)],
+    backend: &dyn Backend,
+    progress: &mut dyn FnMut(usize),
+) -> Result<Vec<Row>> {
+    run_many(&[(study, units)], backend, progress).map(|mut v| v.pop().unwrap_or_default())
+}
+
+/// [`run_units`] for several studies in one backend batch (e.g. every unit of a fleet); one
+/// row list per study.
+pub fn run_many(
+    jobs: &[(&Study, &[(u64, Vec<f64>)])],
+    backend: &dyn Backend,
+    progress: &mut dyn FnMut(usize),
+) -> Result<Vec<Vec<Row>>> {
+    let flat: Vec<(usize, u64, &[f64])> = jobs
+        .iter()
+        .enumerate()
+        .flat_map(|(j, (_, units))| units.iter().map(move |(id, u)| (j, *id, u.as_slice())))
+        .collect();
+    let prepared: Vec<Prepared> = flat.par_iter().map(|&(j, id, u)| prepare(jobs[j].0, id, u)).collect();
     let mut order: Vec<usize> = (0..prepared.len()).filter(|&i| prepared[i].params.is_some()).collect();
     order.sort_by(|&a, &b| prepared[a].length_s.total_cmp(&prepared[b].length_s));
     let params: Vec<SolverParams<f64>> = order.iter().filter_map(|&i| prepared[i].params).collect();
@@ -442,21 +501,18 @@ pub fn run_indices(
     for (&i, o) in order.iter().zip(sorted) {
         outcomes[i] = Some(o);
     }
-    let mut it = outcomes.into_iter().flatten();
-    Ok(prepared
-        .into_iter()
-        .map(|p| {
-            let outcome = p.params.and_then(|_| it.next());
-            Row {
-                index: p.index,
-                values: p.values,
-                status: outcome.map_or("invalid_input", |o| o.status.as_str()),
-                outcome,
-                natural_frequencies_hz: p.freqs,
-                min_separation_margin_pct: p.margin,
-            }
-        })
-        .collect())
+    let mut out: Vec<Vec<Row>> = jobs.iter().map(|(_, u)| Vec::with_capacity(u.len())).collect();
+    for ((p, outcome), &(j, _, _)) in prepared.into_iter().zip(outcomes).zip(&flat) {
+        out[j].push(Row {
+            index: p.index,
+            values: p.values,
+            status: outcome.map_or("invalid_input", |o| o.status.as_str()),
+            outcome,
+            natural_frequencies_hz: p.freqs,
+            min_separation_margin_pct: p.margin,
+        });
+    }
+    Ok(out)
 }
 
 /// The separation-margin limit [%] (API 617).
