@@ -207,7 +207,7 @@ pub fn run(scenario: &Scenario, o: &Options, backend: &dyn Backend, progress: &m
 
 /// The contiguous range of `ks` around index `i0` where `p95 < level` (edges interpolated
 /// linearly), and whether it reaches the grid's ends; None when `p95[i0] >= level`.
-fn band_below(ks: &[f64], p95: &[f64], i0: usize, level: f64) -> (Option<(f64, f64)>, (bool, bool)) {
+pub fn band_below(ks: &[f64], p95: &[f64], i0: usize, level: f64) -> (Option<(f64, f64)>, (bool, bool)) {
     let margin: Vec<f64> = p95.iter().map(|p| level - p).collect();
     if !(margin[i0] > 0.0) {
         return (None, (false, false));

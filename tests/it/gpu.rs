@@ -26,7 +26,7 @@ fn batch(preset: &str) -> Vec<SolverParams<f64>> {
     trains.iter().map(SolverParams::from_train).collect()
 }
 
-fn gpu() -> Option<Gpu> {
+pub fn gpu() -> Option<Gpu> {
     match GpuContext::new().expect("GPU initialisation") {
         Some(ctx) => {
             // Written to the stderr handle itself (not eprintln!) so the CI log shows the

@@ -14,6 +14,7 @@
 //! - [`shaders`]: WGSL parsed and validated by naga, struct layouts against the Rust mirror.
 //! - [`gpu`]: backend parity (GPU f32 and CPU f32 against CPU f64) on jittered presets.
 //! - [`study`]: Monte-Carlo samplers, Parquet outputs, shards, merge and resume.
+//! - [`risk`]: sensitivity estimators (Ishigami, linear model), S-N damage, mistuning, fleet, report.
 
 mod cli;
 mod curves;
@@ -22,4 +23,5 @@ mod integrator;
 mod physics;
 mod rainflow;
 mod shaders;
+mod risk;
 mod study;
