@@ -797,7 +797,7 @@ fn print_study(out: &Path, r: &crate::study::RunReport, json_out: bool) -> Resul
         println!(
             "P({} {} {} {}) = {} (95 % CI {} to {}; {} of {})",
             e.metric,
-            if e.limit == "separation_margin" { "<" } else { ">" },
+            if e.limit == "separation_margin" || e.limit == "required_starts" { "<" } else { ">" },
             e.limit_value,
             e.unit,
             fmt_p(e.probability),

@@ -336,7 +336,7 @@ pub fn finalize(
     }
     let mut summaries = Vec::new();
     let mut cache: std::collections::HashMap<String, Vec<Option<f64>>> = Default::default();
-    let wanted = ["max_coupling_torque_pct", "max_pp_deflection_deg", "max_absorber_deflection_deg_motor", "max_absorber_deflection_deg_compressor", "min_separation_margin_pct"];
+    let wanted = ["max_coupling_torque_pct", "max_pp_deflection_deg", "max_absorber_deflection_deg_motor", "max_absorber_deflection_deg_compressor", "min_separation_margin_pct", "safe_starts", "fatigue_damage"];
     for (name, kind) in &columns {
         let v = column_f64(&read_parquet(&samples_path, Some(&[name.as_str()]))?, name)?;
         let only_ok = *kind != "input";
@@ -415,6 +415,15 @@ pub fn finalize(
             })
             .collect();
         count("absorber_deflection_deg", "max_absorber_deflection_deg", "deg", v, both, true);
+    }
+    if let Some(req) = study.scenario.fatigue.required_starts {
+        // A start that does no damage has infinite safe starts (null in the samples).
+        let safe: Vec<Option<f64>> = cache["safe_starts"]
+            .iter()
+            .zip(&cache["fatigue_damage"])
+            .map(|(s, d)| s.or(d.map(|_| f64::INFINITY)))
+            .collect();
+        count("required_starts", "safe_starts", "starts (fatigue.required_starts, below is a shortfall)", req, safe, false);
     }
     if l.separation_margin {
         count("separation_margin", "min_separation_margin_pct", "% (API 617, below is a violation)", SEPARATION_MARGIN_PCT, cache["min_separation_margin_pct"].clone(), false);
