@@ -213,7 +213,7 @@ pub enum Command {
         /// Preset or scenario file (its [study] entries, or the default tolerances).
         #[arg(required_unless_present = "from")]
         scenario: Option<String>,
-        /// Output folder (default: the --from folder).
+        /// Output folder (default: the --from folder, else sensitivity-SCENARIO).
         #[arg(long)]
         out: Option<PathBuf>,
         /// Given-data SRC/PRCC on an existing study folder's samples.parquet.
@@ -239,9 +239,10 @@ pub enum Command {
     Mistuning {
         /// Preset or scenario file with an absorber.
         scenario: String,
-        /// Output folder (mistuning.parquet, mistuning.json, mistuning.png).
+        /// Output folder (mistuning.parquet, mistuning.json, mistuning.png; default
+        /// mistuning-SCENARIO).
         #[arg(long)]
-        out: PathBuf,
+        out: Option<PathBuf>,
         /// Stiffness-scale range `lo,hi`.
         #[arg(long, default_value = "0.7,1.3")]
         k_range: String,
@@ -271,8 +272,8 @@ pub enum Command {
     Fleet {
         /// Fleet file (.csv or .parquet), one row per unit.
         file: PathBuf,
-        /// Output folder (fleet.parquet, fleet.png).
-        #[arg(long)]
+        /// Output folder (fleet.parquet; default fleet-out).
+        #[arg(long, default_value = "fleet-out")]
         out: PathBuf,
         /// Backend.
         #[arg(long, value_enum, default_value = "auto")]

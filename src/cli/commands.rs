@@ -108,6 +108,7 @@ pub fn run(cli: Cli) -> Result<()> {
             cmd_sensitivity(scenario.as_deref(), out.as_deref(), from.as_deref(), method, samples, backend, precision.into(), json)
         }
         Command::Mistuning { scenario, out, k_range, k_points, c_range, c_points, samples_per_cell, backend, precision, json } => {
+            let out = out.unwrap_or_else(|| default_out("mistuning", &scenario));
             cmd_mistuning(&scenario, &out, (&k_range, k_points), (&c_range, c_points), samples_per_cell, backend, precision.into(), json)
         }
         Command::Fleet { file, out, backend, precision, json } => cmd_fleet(&file, &out, backend, precision.into(), json),
@@ -822,6 +823,12 @@ fn print_study(out: &Path, r: &crate::study::RunReport, json_out: bool) -> Resul
     Ok(())
 }
 
+/// `PREFIX-NAME` in the current folder, NAME the scenario argument's file stem.
+fn default_out(prefix: &str, scenario: &str) -> std::path::PathBuf {
+    let stem = Path::new(scenario).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| scenario.to_string());
+    std::path::PathBuf::from(format!("{prefix}-{stem}"))
+}
+
 fn progress_bar(total: usize, what: &str) -> Progress {
     Progress::new(total, what)
 }
@@ -844,7 +851,8 @@ fn cmd_sensitivity(
         (rows, json!({"method": "given-data", "from": from.display().to_string(), "note": "Given-data SRC and PRCC on the study's own samples (status ok); SRC is meaningful where the linear fit's R^2 is near 1, PRCC for monotone effects."}), dir)
     } else {
         let arg = scenario.expect("clap requires a scenario without --from");
-        let out = out.ok_or_else(|| invalid("--out", "missing", "an output folder"))?;
+        let default = default_out("sensitivity", arg);
+        let out = out.unwrap_or(&default);
         if !(8..=1_000_000).contains(&samples) {
             return Err(invalid("--samples", samples, "8 to 1e6 base rows / trajectories").into());
         }

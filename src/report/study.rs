@@ -190,7 +190,13 @@ fn sensitivity_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<
                 _ => ("|coefficient|", ("|SRC|", Some("|PRCC|"))),
             };
             let p = out.join(format!("sensitivity_{m0}_{m}.png"));
-            bars_png(&p, &format!("What drives {m}: {m0}"), x_label, &bars, legend)?;
+            let what = if m == "max_coupling_torque_pct" { "the peak coupling torque" } else { "the peak-to-peak coupling deflection" };
+            let how = match m0.as_str() {
+                "saltelli" => "Sobol indices, Saltelli design",
+                "morris" => "Morris elementary effects",
+                _ => "regression on the study's samples",
+            };
+            bars_png(&p, &format!("What drives {what} ({how})"), x_label, &bars, legend)?;
             let _ = writeln!(md, "![tornado]({})\n", p.file_name().unwrap().to_string_lossy());
             files.push(p);
         }
@@ -280,6 +286,7 @@ fn fleet_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<PathBu
     let (id, sc, drv) = (column_str(&df, "unit_id")?, column_str(&df, "scenario")?, column_str(&df, "driver")?);
     let g = |c: &str| column_f64(&df, c);
     let (rank, thr, p95, p, plo, phi, epy, epyh, life, rem, spy) = (g("rank")?, g("threshold_pct")?, g("coupling_torque_p95_pct")?, g("p_exceed")?, g("p_exceed_lo")?, g("p_exceed_hi")?, g("exceedances_per_year")?, g("exceedances_per_year_hi")?, g("life_consumed")?, g("remaining_life_years")?, g("starts_per_year")?);
+    let epyl = g("exceedances_per_year_lo")?;
     let _ = writeln!(md, "## Fleet ranking ({} units)\n", df.height());
     let _ = writeln!(md, "| rank | unit | scenario | starts/yr | threshold [%] | p95 peak [%] | P(exceed)/start [95 % CI] | exceedances/yr | life consumed | remaining [yr] | driver |\n|---|---|---|---|---|---|---|---|---|---|---|");
     for i in 0..df.height() {
@@ -290,9 +297,9 @@ fn fleet_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<PathBu
         );
     }
     let _ = writeln!(md);
-    let bars: Vec<Bar> = (0..df.height()).map(|i| Bar { label: id[i].clone(), value: epy[i].unwrap_or(0.0), interval: Some((0.0, epyh[i].unwrap_or(0.0))), marker: None }).collect();
+    let bars: Vec<Bar> = (0..df.height()).map(|i| Bar { label: id[i].clone(), value: epy[i].unwrap_or(0.0), interval: Some((epyl[i].unwrap_or(0.0), epyh[i].unwrap_or(0.0))), marker: None }).collect();
     let pth = out.join("fleet_ranking.png");
-    bars_png(&pth, "Fleet ranking: expected coupling-rating exceedances per year", "exceedances per year (bar: estimate, whisker: 95 % upper bound)", &bars, ("expected exceedances per year", None))?;
+    bars_png(&pth, "Fleet ranking: expected coupling-rating exceedances per year", "exceedances per year (bar: estimate, whisker: 95 % Clopper-Pearson interval)", &bars, ("expected exceedances per year", None))?;
     let life_bars: Vec<Bar> = (0..df.height()).map(|i| Bar { label: id[i].clone(), value: life[i].unwrap_or(0.0) * 100.0, interval: None, marker: None }).collect();
     let pth2 = out.join("fleet_life.png");
     bars_png(&pth2, "Fleet: fatigue life consumed so far (Miner)", "life consumed [%]", &life_bars, ("life consumed", None))?;

@@ -195,6 +195,8 @@ pub struct UnitRisk {
     pub p_exceed_hi: f64,
     /// Expected exceedances per year.
     pub exceedances_per_year: f64,
+    /// Lower 95 % bound of that.
+    pub exceedances_per_year_lo: f64,
     /// Upper 95 % bound of that.
     pub exceedances_per_year_hi: f64,
     /// Mean Miner damage per start.
@@ -250,6 +252,7 @@ pub fn run(units: &[Unit], backend: &dyn Backend, progress: &mut dyn FnMut(usize
                 p_exceed_lo: lo,
                 p_exceed_hi: hi,
                 exceedances_per_year: p * u.starts_per_year,
+                exceedances_per_year_lo: lo * u.starts_per_year,
                 exceedances_per_year_hi: hi * u.starts_per_year,
                 damage_per_start_mean: d,
                 life_consumed: consumed,
@@ -298,6 +301,7 @@ pub fn write(path: &Path, r: &[UnitRisk]) -> Result<()> {
         Column::new("p_exceed_lo".into(), f(|u| u.p_exceed_lo)),
         Column::new("p_exceed_hi".into(), f(|u| u.p_exceed_hi)),
         Column::new("exceedances_per_year".into(), f(|u| u.exceedances_per_year)),
+        Column::new("exceedances_per_year_lo".into(), f(|u| u.exceedances_per_year_lo)),
         Column::new("exceedances_per_year_hi".into(), f(|u| u.exceedances_per_year_hi)),
         Column::new("damage_per_start_mean".into(), f(|u| u.damage_per_start_mean)),
         Column::new("life_consumed".into(), f(|u| u.life_consumed)),

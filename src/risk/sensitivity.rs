@@ -2,9 +2,10 @@
 //!
 //! - Variance-based (Saltelli design): base matrices `A`, `B` (`N x k`) are the two halves of a
 //!   `2k`-dimensional Owen-scrambled Sobol sequence; `AB_i` is `A` with column `i` from `B`;
-//!   `N (k + 2)` runs. First-order `S1_i = mean(f_B (f_AB_i - f_A)) / V` (Saltelli et al. 2010,
-//!   their eq. b) and total `ST_i = mean((f_A - f_AB_i)^2) / (2 V)` (Jansen 1999), `V` the
-//!   variance of `f_A` and `f_B` pooled. 95 % intervals by a percentile bootstrap over the `N`
+//!   `N (k + 2)` runs. First-order `S1_i = mean((f_B - mean f) (f_AB_i - f_A)) / V` (Saltelli et
+//!   al. 2010, their eq. b, centred: same expectation, far smaller variance for a large mean)
+//!   and total `ST_i = mean((f_A - f_AB_i)^2) / (2 V)` (Jansen 1999), `V` the variance of `f_A`
+//!   and `f_B` pooled. 95 % intervals by a percentile bootstrap over the `N`
 //!   base rows (the rows of `A`, `B`, `AB_i` resampled together).
 //! - Morris elementary effects (`--method morris`): `r` one-at-a-time trajectories on a 4-level
 //!   grid of the unit coordinates, levels at `u = 1/8, 3/8, 5/8, 7/8` (cell midpoints, so an
@@ -68,7 +69,10 @@ fn indices_on(f: &[f64], k: usize, rows: &[usize]) -> (Vec<f64>, Vec<f64>) {
         let (mut a1, mut at) = (0.0, 0.0);
         for &j in rows {
             let (fa, fb, fab) = (f[j * w], f[j * w + 1], f[j * w + 2 + i]);
-            a1 += fb * (fab - fa);
+            // Centred: E[(f_B - c)(f_AB - f_A)] = E[f_B (f_AB - f_A)] for any constant c, and
+            // c = mean(f) removes the variance a large mean would add (a peak torque of
+            // 120 % with a spread of 8 % otherwise gives S1 intervals of +-1).
+            a1 += (fb - mean) * (fab - fa);
             at += (fa - fab).powi(2);
         }
         s1[i] = a1 / n / var;
