@@ -10,6 +10,14 @@
 @group(0) @binding(0) var<storage, read> params: array<Params>;
 @group(0) @binding(1) var<storage, read_write> states: array<State>;
 @group(0) @binding(2) var<uniform> ctrl: Control;
+// Reversals of T_s/T_r found in the current slice, ctrl.rev_cap slots per sample: the
+// integration kernel (`main`) only extracts reversals; the `rainflow` kernel, dispatched after
+// it, counts them. Keeping the residual stack and its three-point loop out of the step loop
+// keeps the integrator's SIMD lanes in step (on lavapipe the divergent counting code cost a
+// third of the run time).
+@group(0) @binding(3) var<storage, read_write> revs: array<real>;
+
+var<private> rev_base: u32;
 
 const PI: real = 3.141592653589793;
 const TWO_PI: real = 6.283185307179586;
@@ -350,13 +358,20 @@ fn rf_reversal(s: ptr<function, State>, x: real, p: Params) {
     }
 }
 
+// A reversal found by the integration kernel: stored for the `rainflow` kernel. The buffer
+// has steps_per_dispatch + 1 slots, one more than the reversals a slice can produce.
+fn emit_reversal(s: ptr<function, State>, x: real) {
+    revs[rev_base + (*s).rev_n] = x;
+    (*s).rev_n = (*s).rev_n + 1u;
+}
+
 fn rf_push(s: ptr<function, State>, x: real, p: Params) {
     let gate = p.rainflow_gate_pu;
     if ((*s).rf_started == 0u) {
         (*s).rf_started = 1u;
         (*s).rf_last_rev = x;
         (*s).rf_cand = x;
-        rf_reversal(s, x, p);
+        emit_reversal(s, x);
         return;
     }
     if ((*s).rf_dir == 0) {
@@ -369,7 +384,7 @@ fn rf_push(s: ptr<function, State>, x: real, p: Params) {
             (*s).rf_cand = x;
         } else if ((*s).rf_cand - x >= gate) {
             let r = (*s).rf_cand;
-            rf_reversal(s, r, p);
+            emit_reversal(s, r);
             (*s).rf_last_rev = r;
             (*s).rf_dir = -1;
             (*s).rf_cand = x;
@@ -379,7 +394,7 @@ fn rf_push(s: ptr<function, State>, x: real, p: Params) {
             (*s).rf_cand = x;
         } else if (x - (*s).rf_cand >= gate) {
             let r = (*s).rf_cand;
-            rf_reversal(s, r, p);
+            emit_reversal(s, r);
             (*s).rf_last_rev = r;
             (*s).rf_dir = 1;
             (*s).rf_cand = x;
@@ -441,6 +456,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     var s = states[i];
     if (s.status != STATUS_RUNNING) { return; }
     let p = params[i];
+    rev_base = i * ctrl.rev_cap;
     let dt = p.dt;
     let b = 0.25 * dt * dt;
     let g = 0.5 * dt;
@@ -556,5 +572,22 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
     }
     if (s.status == STATUS_RUNNING && s.step >= p.max_steps) { s.status = STATUS_OK; }
+    states[i] = s;
+}
+
+// Counts the reversals `main` stored in this slice, through the bounded residual stack and the
+// ASTM three-point rule (rf_reversal), in the order they were found.
+@compute @workgroup_size(64)
+fn rainflow(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if (i >= ctrl.n_samples) { return; }
+    if (states[i].rev_n == 0u) { return; }
+    var s = states[i];
+    let p = params[i];
+    let base = i * ctrl.rev_cap;
+    for (var k = 0u; k < s.rev_n; k++) {
+        rf_reversal(&s, revs[base + k], p);
+    }
+    s.rev_n = 0u;
     states[i] = s;
 }

@@ -97,11 +97,13 @@ struct State {
     rf_dir: i32,
     rf_len: u32,
     rf_overflow: u32,
+    rev_n: u32,
+    pad1: u32,
 }
 
 struct Control {
     n_samples: u32,
     steps_per_dispatch: u32,
-    pad0: u32,
+    rev_cap: u32,
     pad1: u32,
 }

@@ -637,6 +637,9 @@ fn cmd_bench(
     for b in &backends {
         let mut results = vec![];
         let (mut all_steps, mut all_wall) = (0.0, 0.0);
+        // Warm-up, not timed: a Vulkan driver may compile the pipelines at their first
+        // dispatch (lavapipe takes about a second), which is not throughput.
+        b.run(&batches[0][..batches[0].len().min(64)])?;
         for (preset, params) in presets.iter().zip(&batches) {
             let (out, wall) = run_backend(b.as_ref(), params, &format!("{} {preset}", b.name()))?;
             let steps: u64 = out.iter().map(|o| o.steps).sum();

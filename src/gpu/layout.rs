@@ -234,6 +234,10 @@ gpu_struct! {
         pub rf_len: u32,
         /// Times the bounded stack overflowed.
         pub rf_overflow: u32,
+        /// Reversals written to the reversal buffer in this slice, not yet counted.
+        pub rev_n: u32,
+        /// Padding.
+        pub pad1: u32,
     }
 }
 
@@ -244,8 +248,8 @@ gpu_struct! {
         pub n_samples: u32,
         /// Steps per dispatch.
         pub steps_per_dispatch: u32,
-        /// Padding.
-        pub pad0: u32,
+        /// Reversal-buffer slots per sample (`steps_per_dispatch + 1`).
+        pub rev_cap: u32,
         /// Padding.
         pub pad1: u32,
     }

@@ -8,6 +8,10 @@
 //!   advanced by time-sliced dispatches (a fixed number of steps per dispatch, the state kept in
 //!   a device buffer in between) so no dispatch runs long enough to trip a driver watchdog.
 //!   Host memory is proportional to the samples, never to the steps.
+//! - Two kernels per slice: `main` integrates and only extracts the rainflow reversals into a
+//!   per-sample buffer (`steps_per_dispatch + 1` slots, which a slice cannot overflow);
+//!   `rainflow` then counts them through the residual stack. The counting is the same
+//!   algorithm in the same order, out of the integrator's SIMD lanes.
 //!
 //! Where the device differs from the CPU path:
 //! - the rainflow residual stack is bounded ([`layout::RF_STACK`] = 64 reversals); when it is
@@ -64,9 +68,16 @@ pub fn shader_source(precision: Precision) -> String {
 }
 
 /// Default number of Newmark steps per dispatch.
-pub const STEPS_PER_DISPATCH: u32 = 2048;
+pub const STEPS_PER_DISPATCH: u32 = 1024;
 
-/// Largest number of samples per chunk (bounds device memory: about 0.6 KB a sample).
+/// Reversal-buffer slots per sample for a slice of `steps` steps: a step yields at most one
+/// reversal, and the start one more, so the buffer never overflows.
+pub fn rev_cap(steps: u32) -> u32 {
+    steps.max(1) + 1
+}
+
+/// Largest number of samples per chunk (bounds device memory: about 5 KB a sample in f32 with
+/// the reversal buffer).
 pub const MAX_CHUNK: usize = 1 << 18;
 
 /// Adapter, device and compute pipeline, built once.
@@ -75,6 +86,7 @@ pub struct GpuContext {
     device: wgpu::Device,
     queue: wgpu::Queue,
     pipeline: wgpu::ComputePipeline,
+    rainflow: wgpu::ComputePipeline,
     layout: wgpu::BindGroupLayout,
     max_binding: u64,
     /// The adapter.
@@ -165,6 +177,7 @@ impl GpuContext {
             entries: &[
                 storage_entry(0, true),
                 storage_entry(1, false),
+                storage_entry(3, false),
                 wgpu::BindGroupLayoutEntry {
                     binding: 2,
                     visibility: wgpu::ShaderStages::COMPUTE,
@@ -190,6 +203,14 @@ impl GpuContext {
             compilation_options: Default::default(),
             cache: None,
         });
+        let rainflow = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("rainflow"),
+            layout: Some(&pipeline_layout),
+            module: &module,
+            entry_point: Some("rainflow"),
+            compilation_options: Default::default(),
+            cache: None,
+        });
         let max_binding = limits
             .max_storage_buffer_binding_size
             .min(limits.max_buffer_size);
@@ -198,6 +219,7 @@ impl GpuContext {
             device,
             queue,
             pipeline,
+            rainflow,
             layout,
             max_binding,
             info,
@@ -216,7 +238,8 @@ impl GpuContext {
     /// Samples per chunk for this device.
     pub fn chunk_len(&self) -> usize {
         let by_state = (self.max_binding / std::mem::size_of::<GpuState<f64>>() as u64) as usize;
-        by_state.clamp(WORKGROUP_SIZE as usize, MAX_CHUNK)
+        let by_revs = (self.max_binding / (8 * rev_cap(STEPS_PER_DISPATCH) as u64)) as usize;
+        by_state.min(by_revs).clamp(WORKGROUP_SIZE as usize, MAX_CHUNK)
     }
 
     /// Integrates every sample; `progress(done)` is called after each dispatch with an
@@ -294,13 +317,19 @@ impl GpuContext {
         let ctrl = Control {
             n_samples: n as u32,
             steps_per_dispatch: steps_per_dispatch.max(1),
-            pad0: 0,
+            rev_cap: rev_cap(steps_per_dispatch),
             pad1: 0,
         };
         let ctrl_buf = d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("control"),
             contents: bytemuck::bytes_of(&ctrl),
             usage: wgpu::BufferUsages::UNIFORM,
+        });
+        let revs_buf = d.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("reversals"),
+            size: (n * ctrl.rev_cap as usize * std::mem::size_of::<R>()) as u64,
+            usage: wgpu::BufferUsages::STORAGE,
+            mapped_at_creation: false,
         });
         let size = (n * std::mem::size_of::<GpuState<R>>()) as u64;
         let readback = d.create_buffer(&wgpu::BufferDescriptor {
@@ -325,6 +354,10 @@ impl GpuContext {
                     binding: 2,
                     resource: ctrl_buf.as_entire_binding(),
                 },
+                wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: revs_buf.as_entire_binding(),
+                },
             ],
         });
         let max_steps = gp.iter().map(|p| p.max_steps).max().unwrap_or(0);
@@ -339,8 +372,12 @@ impl GpuContext {
                     label: Some("slice"),
                     timestamp_writes: None,
                 });
-                pass.set_pipeline(&self.pipeline);
                 pass.set_bind_group(0, &bind, &[]);
+                // Integrate a slice, then count its reversals (WebGPU orders the two
+                // dispatches' storage accesses).
+                pass.set_pipeline(&self.pipeline);
+                pass.dispatch_workgroups(groups, 1, 1);
+                pass.set_pipeline(&self.rainflow);
                 pass.dispatch_workgroups(groups, 1, 1);
             }
             if k + 1 == dispatches {
