@@ -871,7 +871,8 @@ fn cmd_sensitivity(
         let rows = run_sensitivity(&study, samples, morris, b.as_ref(), &mut |d| bar.set(d))?;
         bar.finish();
         let correlated = s.study.as_ref().map_or(!crate::risk::default_tolerances().correlate.is_empty(), |st| !st.correlate.is_empty());
-        let mut note = format!("{} design, {} base rows, {} runs on {}, {:.1} s; inputs sampled independently from their marginals.", if morris { "Morris" } else { "Saltelli" }, samples, runs, b.describe(), t0.elapsed().as_secs_f64());
+        let wall = t0.elapsed().as_secs_f64();
+        let mut note = format!("{} design, {} base rows, {} runs on {}; inputs sampled independently from their marginals.", if morris { "Morris" } else { "Saltelli" }, samples, runs, b.describe());
         if correlated {
             note.push_str(" The scenario's rank correlations are not applied: variance-based indices assume independent inputs.");
             eprintln!("note: sensitivity samples the inputs independently (the [[study.correlate]] entries are not applied)");
@@ -879,7 +880,7 @@ fn cmd_sensitivity(
         if s.study.is_none() {
             note.push_str(" The scenario has no [study]: the default tolerances were used.");
         }
-        (rows, json!({"method": if morris { "morris" } else { "saltelli" }, "scenario": s.name, "samples": samples, "runs": runs, "backend": b.describe(), "note": note, "inputs": study.inputs}), out.to_path_buf())
+        (rows, json!({"method": if morris { "morris" } else { "saltelli" }, "scenario": s.name, "samples": samples, "runs": runs, "backend": b.describe(), "wall_s": wall, "note": note, "inputs": study.inputs}), out.to_path_buf())
     };
     if rows.is_empty() {
         return Err(invalid("sensitivity", "no metric", "at least one metric with finite values").into());
