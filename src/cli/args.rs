@@ -258,6 +258,12 @@ pub enum Command {
         /// Samples of the other tolerances per cell.
         #[arg(long, default_value_t = 64)]
         samples_per_cell: u64,
+        /// Coupling peak torque rating [% rated] for P(exceed) (default: limits of the scenario).
+        #[arg(long)]
+        coupling_limit_pct: Option<f64>,
+        /// Peak-to-peak deflection limit [deg] for P(exceed) (default: limits of the scenario).
+        #[arg(long)]
+        pp_limit_deg: Option<f64>,
         /// Backend.
         #[arg(long, value_enum, default_value = "auto")]
         backend: Backend,

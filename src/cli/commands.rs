@@ -107,9 +107,9 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Sensitivity { scenario, out, from, method, samples, backend, precision, json } => {
             cmd_sensitivity(scenario.as_deref(), out.as_deref(), from.as_deref(), method, samples, backend, precision.into(), json)
         }
-        Command::Mistuning { scenario, out, k_range, k_points, c_range, c_points, samples_per_cell, backend, precision, json } => {
+        Command::Mistuning { scenario, out, k_range, k_points, c_range, c_points, samples_per_cell, coupling_limit_pct, pp_limit_deg, backend, precision, json } => {
             let out = out.unwrap_or_else(|| default_out("mistuning", &scenario));
-            cmd_mistuning(&scenario, &out, (&k_range, k_points), (&c_range, c_points), samples_per_cell, backend, precision.into(), json)
+            cmd_mistuning(&scenario, &out, (&k_range, k_points), (&c_range, c_points), samples_per_cell, (coupling_limit_pct, pp_limit_deg), backend, precision.into(), json)
         }
         Command::Fleet { file, out, backend, precision, json } => cmd_fleet(&file, &out, backend, precision.into(), json),
         Command::Report { dirs, out } => cmd_report(&dirs, out.as_deref()),
@@ -921,6 +921,7 @@ fn cmd_mistuning(
     k: (&str, usize),
     c: (&str, usize),
     samples_per_cell: u64,
+    limits: (Option<f64>, Option<f64>),
     backend: BackendArg,
     precision: crate::gpu::Precision,
     json_out: bool,
@@ -929,7 +930,16 @@ fn cmd_mistuning(
     let (k_lo, k_hi) = parse_range("--k-range", k.0)?;
     let (c_lo, c_hi) = parse_range("--c-range", c.0)?;
     let o = Options::grid((k_lo, k_hi, k.1), (c_lo, c_hi, c.1), samples_per_cell)?;
-    let s = load_scenario(arg)?;
+    let mut s = load_scenario(arg)?;
+    let l = s.limits.get_or_insert_with(Default::default);
+    for (flag, v, slot) in [("--coupling-limit-pct", limits.0, &mut l.coupling_peak_torque_pct), ("--pp-limit-deg", limits.1, &mut l.pp_deflection_deg)] {
+        if let Some(v) = v {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(invalid(flag, v, "a finite number > 0").into());
+            }
+            *slot = Some(v);
+        }
+    }
     let (b, notice) = select(backend.into(), precision)?;
     eprintln!("{notice}");
     let total = (o.stiffness_scales.len() * o.damping_scales.len() + 1) * samples_per_cell as usize;
@@ -968,6 +978,9 @@ fn cmd_mistuning(
         "p95 peak coupling torque: no absorber {:.1} %, design cell (k x{:.3}, c x{:.3}) {:.1} %",
         map.baseline.coupling_torque.p95, design.stiffness_scale.unwrap_or(1.0), design.damping_scale.unwrap_or(1.0), design.coupling_torque.p95
     );
+    if let (Some((pb, _, _)), Some((pd, lo, hi)), Some(lim)) = (map.baseline.coupling_torque.p_exceed, design.coupling_torque.p_exceed, s.limits.as_ref().and_then(|l| l.coupling_peak_torque_pct)) {
+        println!("P(peak coupling torque > {lim} %): no absorber {pb:.4}, design cell {pd:.4} (95 % CI {lo:.4} to {hi:.4})");
+    }
     match (map.band_stiffness_scale, map.band_frequency_detuning_pct) {
         (Some((a, b2)), Some((fa, fb))) => println!(
             "absorber beats the no-absorber train at p95 for stiffness scale {}{a:.3} to {}{b2:.3} (frequency detuning {fa:+.1} % to {fb:+.1} %) at design damping",

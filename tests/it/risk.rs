@@ -264,6 +264,31 @@ fn fleet_ranks_units_and_refuses_bad_rows() {
     )
     .unwrap();
     let units = torsim::risk::fleet::read(&csv).unwrap();
+    // The same fleet as Parquet (numeric columns typed as numbers) reads to the same units.
+    {
+        use polars::prelude::*;
+        let mut df = DataFrame::new(
+            2,
+            vec![
+                Column::new("unit_id".into(), vec!["U1", "U2"]),
+                Column::new("scenario".into(), vec!["paper-fig15", "paper-fig09"]),
+                Column::new("starts_per_year".into(), vec![10.0f64, 20.0]),
+                Column::new("years_in_service".into(), vec![5.0f64, 5.0]),
+                Column::new("coupling_rating_pct".into(), vec![1000.0f64, 10.0]),
+                Column::new("samples".into(), vec![8u64, 8]),
+                Column::new("simulation.dt_s".into(), vec![1e-3f64, 1e-3]),
+            ],
+        )
+        .unwrap();
+        let pq = dir.join("fleet.parquet");
+        torsim::study::table::write_parquet(&pq, &mut df).unwrap();
+        let from_pq = torsim::risk::fleet::read(&pq).unwrap();
+        assert_eq!(from_pq.len(), 2);
+        for (a, b) in units.iter().zip(&from_pq) {
+            assert_eq!((&a.id, a.threshold_pct, a.samples, a.starts_per_year), (&b.id, b.threshold_pct, b.samples, b.starts_per_year));
+            assert_eq!(a.scenario.simulation.dt_s, b.scenario.simulation.dt_s);
+        }
+    }
     let r = torsim::risk::fleet::run(&units, &CpuF64, &mut |_| {}).unwrap();
     assert_eq!(r[0].unit_id, "U2");
     assert_eq!((r[0].rank, r[0].p_exceed, r[0].exceedances_per_year), (1, 1.0, 20.0));
