@@ -38,6 +38,38 @@ fn bounds(v: &[f64]) -> (f64, f64) {
     }
 }
 
+/// The legend box every chart uses.
+fn legend_box<'a, CT: plotters::coord::CoordTranslate>(
+    c: &mut ChartContext<'a, BitMapBackend<'a>, CT>,
+    pos: SeriesLabelPosition,
+) -> std::result::Result<(), String> {
+    c.configure_series_labels()
+        .position(pos)
+        .label_font(("sans-serif", 14))
+        .background_style(WHITE.mix(0.9))
+        .border_style(RGBColor(160, 160, 160))
+        .draw()
+        .map_err(e)
+}
+
+/// A vertical limit line at `x` over `y`, with its legend entry.
+fn limit_line<'a, X, Y>(
+    c: &mut ChartContext<'a, BitMapBackend<'a>, Cartesian2d<X, Y>>,
+    x: f64,
+    y: (f64, f64),
+    name: &str,
+) -> std::result::Result<(), String>
+where
+    X: Ranged<ValueType = f64>,
+    Y: Ranged<ValueType = f64>,
+{
+    c.draw_series(LineSeries::new([(x, y.0), (x, y.1)], PALETTE[1].stroke_width(3)))
+        .map_err(e)?
+        .label(name.to_string())
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 22, y)], PALETTE[1].stroke_width(3)));
+    Ok(())
+}
+
 /// A limit line: value and legend text.
 pub type Limit<'a> = Option<(f64, &'a str)>;
 
@@ -85,18 +117,9 @@ pub fn histogram_png(path: &Path, title: &str, x_label: &str, values: &[f64], li
         .label(format!("{} samples", n as u64))
         .legend(|(x, y)| Rectangle::new([(x, y - 6), (x + 18, y + 6)], PALETTE[0].mix(0.75).filled()));
         if let Some((l, name)) = limit {
-            c.draw_series(LineSeries::new([(l, 0.0), (l, top)], PALETTE[1].stroke_width(3)))
-                .map_err(e)?
-                .label(name.to_string())
-                .legend(|(x, y)| PathElement::new([(x, y), (x + 22, y)], PALETTE[1].stroke_width(3)));
+            limit_line(&mut c, l, (0.0, top), name)?;
         }
-        c.configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font(("sans-serif", 14))
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(160, 160, 160))
-            .draw()
-            .map_err(e)
+        legend_box(&mut c, SeriesLabelPosition::UpperRight)
     })
 }
 
@@ -136,18 +159,9 @@ pub fn exceedance_png(path: &Path, title: &str, x_label: &str, values: &[f64], l
             .label(format!("1 - CDF, {} samples (floor 1/2N)", n as u64))
             .legend(|(x, y)| PathElement::new([(x, y), (x + 22, y)], PALETTE[0].stroke_width(3)));
         if let Some((l, name)) = limit {
-            c.draw_series(LineSeries::new([(l, floor * 0.8), (l, 1.2)], PALETTE[1].stroke_width(3)))
-                .map_err(e)?
-                .label(name.to_string())
-                .legend(|(x, y)| PathElement::new([(x, y), (x + 22, y)], PALETTE[1].stroke_width(3)));
+            limit_line(&mut c, l, (floor * 0.8, 1.2), name)?;
         }
-        c.configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font(("sans-serif", 14))
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(160, 160, 160))
-            .draw()
-            .map_err(e)
+        legend_box(&mut c, SeriesLabelPosition::UpperRight)
     })
 }
 
@@ -272,13 +286,7 @@ pub fn heatmap_png(
                 .label(name.to_string())
                 .legend(|(x, y)| Cross::new((x + 10, y), 6, ShapeStyle::from(&RED).stroke_width(3)));
         }
-        c.configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font(("sans-serif", 14))
-            .background_style(WHITE.mix(0.9))
-            .border_style(RGBColor(160, 160, 160))
-            .draw()
-            .map_err(e)?;
+        legend_box(&mut c, SeriesLabelPosition::UpperRight)?;
         // Colour bar.
         let mut cb = ChartBuilder::on(&bar)
             .margin_top(60)
@@ -378,13 +386,7 @@ pub fn bars_png(path: &Path, title: &str, x_label: &str, bars: &[Bar], legend: (
                 .label(name.to_string())
                 .legend(|(x, y)| Circle::new((x + 9, y), 5, PALETTE[1].filled()));
         }
-        c.configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .label_font(("sans-serif", 14))
-            .background_style(WHITE.mix(0.9))
-            .border_style(RGBColor(160, 160, 160))
-            .draw()
-            .map_err(e)
+        legend_box(&mut c, SeriesLabelPosition::LowerRight)
     })
 }
 
@@ -438,12 +440,6 @@ pub fn campbell_png(path: &Path, title: &str, line_hz: f64, running_hz: f64, mod
             .map_err(e)?
             .label("excitation 2 x slip frequency")
             .legend(|(x, y)| PathElement::new([(x, y), (x + 22, y)], PALETTE[1].stroke_width(3)));
-        c.configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font(("sans-serif", 14))
-            .background_style(WHITE.mix(0.9))
-            .border_style(RGBColor(160, 160, 160))
-            .draw()
-            .map_err(e)
+        legend_box(&mut c, SeriesLabelPosition::UpperRight)
     })
 }
