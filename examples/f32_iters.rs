@@ -1,5 +1,10 @@
 //! Average Newton iterations per step of the f32 path for a range of tolerances.
-use torsim::{gpu::cast_params, model::SolverParams, scenario::Scenario, solver::{batch::Nothing, integrate}};
+use torsim::{
+    gpu::cast_params,
+    model::SolverParams,
+    scenario::Scenario,
+    solver::{batch::Nothing, integrate},
+};
 
 fn main() {
     for name in ["paper-fig15", "paper-fig17"] {
@@ -9,7 +14,11 @@ fn main() {
             let mut p = cast_params(&p64);
             p.newton_tol = tol;
             let info = integrate(&p, &mut Nothing);
-            println!("{name} tol {tol:e}: {:.3} iterations/step, max {}", info.newton_iters_total as f64 / info.steps as f64, info.newton_iters_max);
+            println!(
+                "{name} tol {tol:e}: {:.3} iterations/step, max {}",
+                info.newton_iters_total as f64 / info.steps as f64,
+                info.newton_iters_max
+            );
         }
     }
 }

@@ -1,8 +1,17 @@
 //! GPU steps/s on a jittered paper-fig15 / paper-fig17 batch, best of three (shader tuning).
-use torsim::{backend::{Backend, Gpu}, bench::jittered_trains, gpu::GpuContext, model::SolverParams, scenario::Scenario};
+use torsim::{
+    backend::{Backend, Gpu},
+    bench::jittered_trains,
+    gpu::GpuContext,
+    model::SolverParams,
+    scenario::Scenario,
+};
 
 fn main() {
-    let n: usize = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(4096);
+    let n: usize = std::env::args()
+        .nth(1)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(4096);
     let g = Gpu(GpuContext::new().unwrap().expect("adapter"));
     for name in ["paper-fig15", "paper-fig17"] {
         let trains = jittered_trains(&Scenario::preset(name).unwrap(), n, 0.1, 1).unwrap();

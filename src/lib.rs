@@ -36,7 +36,7 @@ pub mod io;
 pub mod metrics;
 pub mod model;
 pub mod report;
-pub mod scenario;
 pub mod risk;
+pub mod scenario;
 pub mod solver;
 pub mod study;

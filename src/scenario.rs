@@ -347,7 +347,14 @@ impl FatigueSpec {
     /// The S-N curve in p.u. torque: `(S_ref [p.u.], endurance [p.u.])`. With a stress factor,
     /// a stress amplitude `S` corresponds to the torque amplitude `S / (K_t k_s)`.
     pub fn resolved(&self) -> Result<(f64, f64)> {
-        let kt = within("fatigue.stress_concentration", self.stress_concentration, 1.0, 20.0, false, false)?;
+        let kt = within(
+            "fatigue.stress_concentration",
+            self.stress_concentration,
+            1.0,
+            20.0,
+            false,
+            false,
+        )?;
         match self.stress_per_torque_mpa {
             Some(ks) => {
                 let ks = positive("fatigue.stress_per_torque_mpa", ks)?;
@@ -355,26 +362,59 @@ impl FatigueSpec {
                     return Err(invalid("fatigue.reference_amplitude_pu", self.reference_amplitude_pu, "left out when stress_per_torque_mpa is given (use reference_amplitude_mpa)"));
                 }
                 if self.endurance_limit_pu.is_some() {
-                    return Err(invalid("fatigue.endurance_limit_pu", "given", "left out when stress_per_torque_mpa is given (use endurance_limit_mpa)"));
+                    return Err(invalid(
+                        "fatigue.endurance_limit_pu",
+                        "given",
+                        "left out when stress_per_torque_mpa is given (use endurance_limit_mpa)",
+                    ));
                 }
                 let s_ref = self.reference_amplitude_mpa.ok_or_else(|| {
-                    invalid("fatigue.reference_amplitude_mpa", "missing", "a stress amplitude [MPa] > 0 when stress_per_torque_mpa is given")
+                    invalid(
+                        "fatigue.reference_amplitude_mpa",
+                        "missing",
+                        "a stress amplitude [MPa] > 0 when stress_per_torque_mpa is given",
+                    )
                 })?;
                 let s_ref = positive("fatigue.reference_amplitude_mpa", s_ref)?;
-                let e = self.endurance_limit_mpa.map(|e| non_negative("fatigue.endurance_limit_mpa", e)).transpose()?.unwrap_or(0.0);
+                let e = self
+                    .endurance_limit_mpa
+                    .map(|e| non_negative("fatigue.endurance_limit_mpa", e))
+                    .transpose()?
+                    .unwrap_or(0.0);
                 Ok((s_ref / (kt * ks), e / (kt * ks)))
             }
             None => {
-                for (k, v) in [("fatigue.reference_amplitude_mpa", self.reference_amplitude_mpa), ("fatigue.endurance_limit_mpa", self.endurance_limit_mpa)] {
+                for (k, v) in [
+                    (
+                        "fatigue.reference_amplitude_mpa",
+                        self.reference_amplitude_mpa,
+                    ),
+                    ("fatigue.endurance_limit_mpa", self.endurance_limit_mpa),
+                ] {
                     if v.is_some() {
-                        return Err(invalid(k, "given", "only together with fatigue.stress_per_torque_mpa"));
+                        return Err(invalid(
+                            k,
+                            "given",
+                            "only together with fatigue.stress_per_torque_mpa",
+                        ));
                     }
                 }
                 if kt != 1.0 {
-                    return Err(invalid("fatigue.stress_concentration", kt, "1 unless fatigue.stress_per_torque_mpa is given"));
+                    return Err(invalid(
+                        "fatigue.stress_concentration",
+                        kt,
+                        "1 unless fatigue.stress_per_torque_mpa is given",
+                    ));
                 }
-                let s_ref = positive("fatigue.reference_amplitude_pu", self.reference_amplitude_pu)?;
-                let e = self.endurance_limit_pu.map(|e| non_negative("fatigue.endurance_limit_pu", e)).transpose()?.unwrap_or(0.0);
+                let s_ref = positive(
+                    "fatigue.reference_amplitude_pu",
+                    self.reference_amplitude_pu,
+                )?;
+                let e = self
+                    .endurance_limit_pu
+                    .map(|e| non_negative("fatigue.endurance_limit_pu", e))
+                    .transpose()?
+                    .unwrap_or(0.0);
                 Ok((s_ref, e))
             }
         }

@@ -102,16 +102,76 @@ pub fn run(cli: Cli) -> Result<()> {
             resume,
             chunk,
             json,
-        } => cmd_study(&scenario, &out, samples, backend, precision.into(), shard.as_deref(), resume, chunk, json),
-        Command::Merge { dirs, out, chunk, json } => cmd_merge(&dirs, &out, chunk, json),
-        Command::Sensitivity { scenario, out, from, method, samples, backend, precision, json } => {
-            cmd_sensitivity(scenario.as_deref(), out.as_deref(), from.as_deref(), method, samples, backend, precision.into(), json)
-        }
-        Command::Mistuning { scenario, out, k_range, k_points, c_range, c_points, samples_per_cell, coupling_limit_pct, pp_limit_deg, backend, precision, json } => {
+        } => cmd_study(
+            &scenario,
+            &out,
+            samples,
+            backend,
+            precision.into(),
+            shard.as_deref(),
+            resume,
+            chunk,
+            json,
+        ),
+        Command::Merge {
+            dirs,
+            out,
+            chunk,
+            json,
+        } => cmd_merge(&dirs, &out, chunk, json),
+        Command::Sensitivity {
+            scenario,
+            out,
+            from,
+            method,
+            samples,
+            backend,
+            precision,
+            json,
+        } => cmd_sensitivity(
+            scenario.as_deref(),
+            out.as_deref(),
+            from.as_deref(),
+            method,
+            samples,
+            backend,
+            precision.into(),
+            json,
+        ),
+        Command::Mistuning {
+            scenario,
+            out,
+            k_range,
+            k_points,
+            c_range,
+            c_points,
+            samples_per_cell,
+            coupling_limit_pct,
+            pp_limit_deg,
+            backend,
+            precision,
+            json,
+        } => {
             let out = out.unwrap_or_else(|| default_out("mistuning", &scenario));
-            cmd_mistuning(&scenario, &out, (&k_range, k_points), (&c_range, c_points), samples_per_cell, (coupling_limit_pct, pp_limit_deg), backend, precision.into(), json)
+            cmd_mistuning(
+                &scenario,
+                &out,
+                (&k_range, k_points),
+                (&c_range, c_points),
+                samples_per_cell,
+                (coupling_limit_pct, pp_limit_deg),
+                backend,
+                precision.into(),
+                json,
+            )
         }
-        Command::Fleet { file, out, backend, precision, json } => cmd_fleet(&file, &out, backend, precision.into(), json),
+        Command::Fleet {
+            file,
+            out,
+            backend,
+            precision,
+            json,
+        } => cmd_fleet(&file, &out, backend, precision.into(), json),
         Command::Report { dirs, out } => cmd_report(&dirs, out.as_deref()),
         Command::Crosscheck {
             scenario,
@@ -758,9 +818,9 @@ fn print_study(out: &Path, r: &crate::study::RunReport, json_out: bool) -> Resul
     let m = &r.manifest;
     let q = |name: &str| r.summaries.iter().find(|s| s.0 == name);
     if json_out {
-        let head = q("max_coupling_torque_pct").map(|(_, s, _)| {
-            json!({"p50": s.quantiles[2], "p99": s.quantiles[4], "count": s.count})
-        });
+        let head = q("max_coupling_torque_pct").map(
+            |(_, s, _)| json!({"p50": s.quantiles[2], "p99": s.quantiles[4], "count": s.count}),
+        );
         print_json(&json!({
             "out": out.display().to_string(),
             "already_complete": r.already_complete,
@@ -772,7 +832,10 @@ fn print_study(out: &Path, r: &crate::study::RunReport, json_out: bool) -> Resul
         return Ok(());
     }
     if r.already_complete {
-        println!("{}: study already complete (manifest and file hashes check out)", out.display());
+        println!(
+            "{}: study already complete (manifest and file hashes check out)",
+            out.display()
+        );
         return Ok(());
     }
     println!(
@@ -795,13 +858,20 @@ fn print_study(out: &Path, r: &crate::study::RunReport, json_out: bool) -> Resul
         );
     }
     if let Some((_, s, _)) = q("max_pp_deflection_deg") {
-        println!("peak-to-peak coupling deflection [deg]: median {:.3}, p99 {:.3}", s.quantiles[2].value, s.quantiles[4].value);
+        println!(
+            "peak-to-peak coupling deflection [deg]: median {:.3}, p99 {:.3}",
+            s.quantiles[2].value, s.quantiles[4].value
+        );
     }
     for e in &r.exceedance {
         println!(
             "P({} {} {} {}) = {} (95 % CI {} to {}; {} of {})",
             e.metric,
-            if e.limit == "separation_margin" || e.limit == "required_starts" { "<" } else { ">" },
+            if e.limit == "separation_margin" || e.limit == "required_starts" {
+                "<"
+            } else {
+                ">"
+            },
             e.limit_value,
             e.unit,
             fmt_p(e.probability),
@@ -820,15 +890,24 @@ fn print_study(out: &Path, r: &crate::study::RunReport, json_out: bool) -> Resul
         }
     }
     if let Some(w) = m["wall_s"].as_f64() {
-        println!("wall {w:.1} s, {:.3e} steps/s", m["steps_per_s"].as_f64().unwrap_or(0.0));
+        println!(
+            "wall {w:.1} s, {:.3e} steps/s",
+            m["steps_per_s"].as_f64().unwrap_or(0.0)
+        );
     }
-    println!("files in {}: samples.parquet, summary.parquet, exceedance.parquet, manifest.json", out.display());
+    println!(
+        "files in {}: samples.parquet, summary.parquet, exceedance.parquet, manifest.json",
+        out.display()
+    );
     Ok(())
 }
 
 /// `PREFIX-NAME` in the current folder, NAME the scenario argument's file stem.
 fn default_out(prefix: &str, scenario: &str) -> std::path::PathBuf {
-    let stem = Path::new(scenario).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| scenario.to_string());
+    let stem = Path::new(scenario)
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| scenario.to_string());
     std::path::PathBuf::from(format!("{prefix}-{stem}"))
 }
 
@@ -851,7 +930,11 @@ fn cmd_sensitivity(
     let (rows, meta, dir) = if let Some(from) = from {
         let dir = out.unwrap_or(from).to_path_buf();
         let rows = sensitivity_from(from, 1)?;
-        (rows, json!({"method": "given-data", "from": from.display().to_string(), "note": "Given-data SRC and PRCC on the study's own samples (status ok); SRC is meaningful where the linear fit's R^2 is near 1, PRCC for monotone effects."}), dir)
+        (
+            rows,
+            json!({"method": "given-data", "from": from.display().to_string(), "note": "Given-data SRC and PRCC on the study's own samples (status ok); SRC is meaningful where the linear fit's R^2 is near 1, PRCC for monotone effects."}),
+            dir,
+        )
     } else {
         let arg = scenario.expect("clap requires a scenario without --from");
         let default = default_out("sensitivity", arg);
@@ -863,14 +946,21 @@ fn cmd_sensitivity(
         let study = study_for(&s, Some(samples as u64), &[])?;
         let k = study.inputs.len();
         let morris = method == super::args::SensMethod::Morris;
-        let runs = if morris { samples * (k + 1) } else { samples * (k + 2) };
+        let runs = if morris {
+            samples * (k + 1)
+        } else {
+            samples * (k + 2)
+        };
         let (b, notice) = select(backend.into(), precision)?;
         eprintln!("{notice}");
         let mut bar = progress_bar(runs, "sensitivity");
         let t0 = std::time::Instant::now();
         let rows = run_sensitivity(&study, samples, morris, b.as_ref(), &mut |d| bar.set(d))?;
         bar.finish();
-        let correlated = s.study.as_ref().map_or(!crate::risk::default_tolerances().correlate.is_empty(), |st| !st.correlate.is_empty());
+        let correlated = s.study.as_ref().map_or(
+            !crate::risk::default_tolerances().correlate.is_empty(),
+            |st| !st.correlate.is_empty(),
+        );
         let wall = t0.elapsed().as_secs_f64();
         let mut note = format!("{} design, {} base rows, {} runs on {}; inputs sampled independently from their marginals.", if morris { "Morris" } else { "Saltelli" }, samples, runs, b.describe());
         if correlated {
@@ -880,13 +970,25 @@ fn cmd_sensitivity(
         if s.study.is_none() {
             note.push_str(" The scenario has no [study]: the default tolerances were used.");
         }
-        (rows, json!({"method": if morris { "morris" } else { "saltelli" }, "scenario": s.name, "samples": samples, "runs": runs, "backend": b.describe(), "wall_s": wall, "note": note, "inputs": study.inputs}), out.to_path_buf())
+        (
+            rows,
+            json!({"method": if morris { "morris" } else { "saltelli" }, "scenario": s.name, "samples": samples, "runs": runs, "backend": b.describe(), "wall_s": wall, "note": note, "inputs": study.inputs}),
+            out.to_path_buf(),
+        )
     };
     if rows.is_empty() {
-        return Err(invalid("sensitivity", "no metric", "at least one metric with finite values").into());
+        return Err(invalid(
+            "sensitivity",
+            "no metric",
+            "at least one metric with finite values",
+        )
+        .into());
     }
     write_sensitivity(&dir.join("sensitivity.parquet"), &rows)?;
-    write_atomic(&dir.join("sensitivity.json"), (serde_json::to_string_pretty(&meta)? + "\n").as_bytes())?;
+    write_atomic(
+        &dir.join("sensitivity.json"),
+        (serde_json::to_string_pretty(&meta)? + "\n").as_bytes(),
+    )?;
     if json_out {
         return print_json(&json!({"out": dir.display().to_string(), "meta": meta, "rows": rows}));
     }
@@ -897,11 +999,26 @@ fn cmd_sensitivity(
             println!("{}:", r.metric);
             last = r.metric.clone();
         }
-        let e = |x: Option<crate::risk::sensitivity::Est>| x.map_or("-".to_string(), |e| format!("{:.3} [{:.3}, {:.3}]", e.value, e.lo, e.hi));
+        let e = |x: Option<crate::risk::sensitivity::Est>| {
+            x.map_or("-".to_string(), |e| {
+                format!("{:.3} [{:.3}, {:.3}]", e.value, e.lo, e.hi)
+            })
+        };
         match r.method.as_str() {
             "saltelli" => println!("  {:42} S1 {:24} ST {}", r.input, e(r.s1), e(r.st)),
-            "morris" => println!("  {:42} mu* {:24} sigma {:.4}", r.input, e(r.mu_star), r.sigma.unwrap_or(f64::NAN)),
-            _ => println!("  {:42} SRC {:24} PRCC {}  (R^2 {:.3})", r.input, e(r.src), e(r.prcc), r.r2.unwrap_or(f64::NAN)),
+            "morris" => println!(
+                "  {:42} mu* {:24} sigma {:.4}",
+                r.input,
+                e(r.mu_star),
+                r.sigma.unwrap_or(f64::NAN)
+            ),
+            _ => println!(
+                "  {:42} SRC {:24} PRCC {}  (R^2 {:.3})",
+                r.input,
+                e(r.src),
+                e(r.prcc),
+                r.r2.unwrap_or(f64::NAN)
+            ),
         }
     }
     println!("wrote {}", dir.join("sensitivity.parquet").display());
@@ -911,7 +1028,10 @@ fn cmd_sensitivity(
 fn parse_range(flag: &str, s: &str) -> Result<(f64, f64), Error> {
     let bad = || invalid(flag, s, "two numbers lo,hi");
     let (a, b) = s.split_once(',').ok_or_else(bad)?;
-    Ok((a.trim().parse().map_err(|_| bad())?, b.trim().parse().map_err(|_| bad())?))
+    Ok((
+        a.trim().parse().map_err(|_| bad())?,
+        b.trim().parse().map_err(|_| bad())?,
+    ))
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -932,7 +1052,14 @@ fn cmd_mistuning(
     let o = Options::grid((k_lo, k_hi, k.1), (c_lo, c_hi, c.1), samples_per_cell)?;
     let mut s = load_scenario(arg)?;
     let l = s.limits.get_or_insert_with(Default::default);
-    for (flag, v, slot) in [("--coupling-limit-pct", limits.0, &mut l.coupling_peak_torque_pct), ("--pp-limit-deg", limits.1, &mut l.pp_deflection_deg)] {
+    for (flag, v, slot) in [
+        (
+            "--coupling-limit-pct",
+            limits.0,
+            &mut l.coupling_peak_torque_pct,
+        ),
+        ("--pp-limit-deg", limits.1, &mut l.pp_deflection_deg),
+    ] {
         if let Some(v) = v {
             if !(v.is_finite() && v > 0.0) {
                 return Err(invalid(flag, v, "a finite number > 0").into());
@@ -957,28 +1084,47 @@ fn cmd_mistuning(
     if let Some(o) = meta.as_object_mut() {
         o.remove("cells");
     }
-    write_atomic(&out.join("mistuning.json"), (serde_json::to_string_pretty(&meta)? + "\n").as_bytes())?;
+    write_atomic(
+        &out.join("mistuning.json"),
+        (serde_json::to_string_pretty(&meta)? + "\n").as_bytes(),
+    )?;
     crate::report::study::mistuning_png(out, &out.join("mistuning.png"), &meta)?;
     if json_out {
         return print_json(&meta);
     }
     println!(
         "{} ({} absorber): {} x {} cells x {} samples + no-absorber baseline on {}, {:.1} s",
-        map.scenario, map.placement, o.stiffness_scales.len(), o.damping_scales.len(), samples_per_cell, b.describe(), wall
+        map.scenario,
+        map.placement,
+        o.stiffness_scales.len(),
+        o.damping_scales.len(),
+        samples_per_cell,
+        b.describe(),
+        wall
     );
     let design = map
         .cells
         .iter()
         .min_by(|a, b| {
-            let d = |c: &crate::risk::mistuning::Cell| (c.stiffness_scale.unwrap_or(0.0) - 1.0).abs() + (c.damping_scale.unwrap_or(0.0).ln()).abs();
+            let d = |c: &crate::risk::mistuning::Cell| {
+                (c.stiffness_scale.unwrap_or(0.0) - 1.0).abs()
+                    + (c.damping_scale.unwrap_or(0.0).ln()).abs()
+            };
             d(a).total_cmp(&d(b))
         })
         .expect("cells");
     println!(
         "p95 peak coupling torque: no absorber {:.1} %, design cell (k x{:.3}, c x{:.3}) {:.1} %",
-        map.baseline.coupling_torque.p95, design.stiffness_scale.unwrap_or(1.0), design.damping_scale.unwrap_or(1.0), design.coupling_torque.p95
+        map.baseline.coupling_torque.p95,
+        design.stiffness_scale.unwrap_or(1.0),
+        design.damping_scale.unwrap_or(1.0),
+        design.coupling_torque.p95
     );
-    if let (Some((pb, _, _)), Some((pd, lo, hi)), Some(lim)) = (map.baseline.coupling_torque.p_exceed, design.coupling_torque.p_exceed, s.limits.as_ref().and_then(|l| l.coupling_peak_torque_pct)) {
+    if let (Some((pb, _, _)), Some((pd, lo, hi)), Some(lim)) = (
+        map.baseline.coupling_torque.p_exceed,
+        design.coupling_torque.p_exceed,
+        s.limits.as_ref().and_then(|l| l.coupling_peak_torque_pct),
+    ) {
         println!("P(peak coupling torque > {lim} %): no absorber {pb:.4}, design cell {pd:.4} (95 % CI {lo:.4} to {hi:.4})");
     }
     match (map.band_stiffness_scale, map.band_frequency_detuning_pct) {
@@ -989,7 +1135,10 @@ fn cmd_mistuning(
         ),
         _ => println!("absorber does not beat the no-absorber train at p95 at design damping anywhere on the grid"),
     }
-    if let (Some((a, b2)), Some((fa, fb))) = (map.half_benefit_stiffness_scale, map.half_benefit_frequency_detuning_pct) {
+    if let (Some((a, b2)), Some((fa, fb))) = (
+        map.half_benefit_stiffness_scale,
+        map.half_benefit_frequency_detuning_pct,
+    ) {
         println!(
             "absorber keeps at least half of its design reduction ({:.1} -> {:.1} %) for stiffness scale {}{a:.3} to {}{b2:.3} (frequency detuning {fa:+.1} % to {fb:+.1} %)",
             map.baseline.coupling_torque.p95,
@@ -1001,11 +1150,20 @@ fn cmd_mistuning(
     if map.no_pullin > 0 {
         eprintln!("warning: {} samples did not reach pull-in by t_end (raise simulation.t_end_s: their peaks may be missed)", map.no_pullin);
     }
-    println!("wrote {}/mistuning.parquet, mistuning.json, mistuning.png", out.display());
+    println!(
+        "wrote {}/mistuning.parquet, mistuning.json, mistuning.png",
+        out.display()
+    );
     Ok(())
 }
 
-fn cmd_fleet(file: &Path, out: &Path, backend: BackendArg, precision: crate::gpu::Precision, json_out: bool) -> Result<()> {
+fn cmd_fleet(
+    file: &Path,
+    out: &Path,
+    backend: BackendArg,
+    precision: crate::gpu::Precision,
+    json_out: bool,
+) -> Result<()> {
     use crate::risk::fleet::{read, run, write};
     let units = read(file)?;
     let (b, notice) = select(backend.into(), precision)?;
@@ -1018,14 +1176,34 @@ fn cmd_fleet(file: &Path, out: &Path, backend: BackendArg, precision: crate::gpu
     std::fs::create_dir_all(out).with_context(|| out.display().to_string())?;
     write(&out.join("fleet.parquet"), &risk)?;
     if json_out {
-        return print_json(&json!({"out": out.display().to_string(), "backend": b.describe(), "wall_s": t0.elapsed().as_secs_f64(), "units": risk}));
+        return print_json(
+            &json!({"out": out.display().to_string(), "backend": b.describe(), "wall_s": t0.elapsed().as_secs_f64(), "units": risk}),
+        );
     }
-    println!("{} units, {} start-ups in one batch on {}, {:.1} s", units.len(), total, b.describe(), t0.elapsed().as_secs_f64());
-    println!("{:>4}  {:10} {:>10} {:>12} {:>22} {:>10} {:>10}  driver", "rank", "unit", "p95 [%]", "threshold", "P(exceed)/start", "exc./yr", "life used");
+    println!(
+        "{} units, {} start-ups in one batch on {}, {:.1} s",
+        units.len(),
+        total,
+        b.describe(),
+        t0.elapsed().as_secs_f64()
+    );
+    println!(
+        "{:>4}  {:10} {:>10} {:>12} {:>22} {:>10} {:>10}  driver",
+        "rank", "unit", "p95 [%]", "threshold", "P(exceed)/start", "exc./yr", "life used"
+    );
     for u in &risk {
         println!(
             "{:>4}  {:10} {:>10.1} {:>12.1} {:>9.4} [{:.4},{:.4}] {:>10.3} {:>9.1}%  {}",
-            u.rank, u.unit_id, u.coupling_torque_p95_pct, u.threshold_pct, u.p_exceed, u.p_exceed_lo, u.p_exceed_hi, u.exceedances_per_year, u.life_consumed * 100.0, u.driver
+            u.rank,
+            u.unit_id,
+            u.coupling_torque_p95_pct,
+            u.threshold_pct,
+            u.p_exceed,
+            u.p_exceed_lo,
+            u.p_exceed_hi,
+            u.exceedances_per_year,
+            u.life_consumed * 100.0,
+            u.driver
         );
     }
     for u in risk.iter().filter(|u| u.p_no_pullin > 0.0) {
@@ -1039,8 +1217,15 @@ fn cmd_report(dirs: &[std::path::PathBuf], out: Option<&Path>) -> Result<()> {
     let out = out.unwrap_or(&dirs[0]);
     let command = format!(
         "torsim report {}{}",
-        dirs.iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(" "),
-        if out == dirs[0].as_path() { String::new() } else { format!(" --out {}", out.display()) }
+        dirs.iter()
+            .map(|d| d.display().to_string())
+            .collect::<Vec<_>>()
+            .join(" "),
+        if out == dirs[0].as_path() {
+            String::new()
+        } else {
+            format!(" --out {}", out.display())
+        }
     );
     let files = crate::report::study::write_report(dirs, out, &command)?;
     for f in files {

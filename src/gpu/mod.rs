@@ -239,7 +239,9 @@ impl GpuContext {
     pub fn chunk_len(&self) -> usize {
         let by_state = (self.max_binding / std::mem::size_of::<GpuState<f64>>() as u64) as usize;
         let by_revs = (self.max_binding / (8 * rev_cap(STEPS_PER_DISPATCH) as u64)) as usize;
-        by_state.min(by_revs).clamp(WORKGROUP_SIZE as usize, MAX_CHUNK)
+        by_state
+            .min(by_revs)
+            .clamp(WORKGROUP_SIZE as usize, MAX_CHUNK)
     }
 
     /// Integrates every sample; `progress(done)` is called after each dispatch with an
@@ -251,9 +253,7 @@ impl GpuContext {
         progress: &mut dyn FnMut(usize),
     ) -> Result<Vec<Outcome>> {
         match self.precision {
-            Precision::F32 => {
-                self.run_as::<f32>(params, steps_per_dispatch, progress, cast_params)
-            }
+            Precision::F32 => self.run_as::<f32>(params, steps_per_dispatch, progress, cast_params),
             Precision::F64 => self.run_as::<f64>(params, steps_per_dispatch, progress, |p| *p),
         }
     }

@@ -12,7 +12,11 @@ use std::path::Path;
 
 type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
 
-fn render(path: &Path, size: (u32, u32), draw: impl FnOnce(&Area) -> std::result::Result<(), String>) -> Result<()> {
+fn render(
+    path: &Path,
+    size: (u32, u32),
+    draw: impl FnOnce(&Area) -> std::result::Result<(), String>,
+) -> Result<()> {
     ensure_font();
     write_atomic_with(path, |tmp| -> std::result::Result<(), String> {
         let root = BitMapBackend::new(tmp, size).into_drawing_area();
@@ -27,8 +31,16 @@ fn e<E: std::fmt::Display>(x: E) -> String {
 }
 
 fn bounds(v: &[f64]) -> (f64, f64) {
-    let lo = v.iter().copied().filter(|x| x.is_finite()).fold(f64::INFINITY, f64::min);
-    let hi = v.iter().copied().filter(|x| x.is_finite()).fold(f64::NEG_INFINITY, f64::max);
+    let lo = v
+        .iter()
+        .copied()
+        .filter(|x| x.is_finite())
+        .fold(f64::INFINITY, f64::min);
+    let hi = v
+        .iter()
+        .copied()
+        .filter(|x| x.is_finite())
+        .fold(f64::NEG_INFINITY, f64::max);
     if !lo.is_finite() {
         (0.0, 1.0)
     } else if hi - lo < 1e-12 * lo.abs().max(1.0) {
@@ -63,10 +75,13 @@ where
     X: Ranged<ValueType = f64>,
     Y: Ranged<ValueType = f64>,
 {
-    c.draw_series(LineSeries::new([(x, y.0), (x, y.1)], PALETTE[1].stroke_width(3)))
-        .map_err(e)?
-        .label(name.to_string())
-        .legend(|(x, y)| PathElement::new([(x, y), (x + 22, y)], PALETTE[1].stroke_width(3)));
+    c.draw_series(LineSeries::new(
+        [(x, y.0), (x, y.1)],
+        PALETTE[1].stroke_width(3),
+    ))
+    .map_err(e)?
+    .label(name.to_string())
+    .legend(|(x, y)| PathElement::new([(x, y), (x + 22, y)], PALETTE[1].stroke_width(3)));
     Ok(())
 }
 
@@ -74,7 +89,13 @@ where
 pub type Limit<'a> = Option<(f64, &'a str)>;
 
 /// Histogram of `values` (40 bins) with an optional vertical limit line.
-pub fn histogram_png(path: &Path, title: &str, x_label: &str, values: &[f64], limit: Limit) -> Result<()> {
+pub fn histogram_png(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    values: &[f64],
+    limit: Limit,
+) -> Result<()> {
     let (mut lo, mut hi) = bounds(values);
     if let Some((l, _)) = limit {
         lo = lo.min(l);
@@ -115,7 +136,9 @@ pub fn histogram_png(path: &Path, title: &str, x_label: &str, values: &[f64], li
         }))
         .map_err(e)?
         .label(format!("{} samples", n as u64))
-        .legend(|(x, y)| Rectangle::new([(x, y - 6), (x + 18, y + 6)], PALETTE[0].mix(0.75).filled()));
+        .legend(|(x, y)| {
+            Rectangle::new([(x, y - 6), (x + 18, y + 6)], PALETTE[0].mix(0.75).filled())
+        });
         if let Some((l, name)) = limit {
             limit_line(&mut c, l, (0.0, top), name)?;
         }
@@ -124,12 +147,22 @@ pub fn histogram_png(path: &Path, title: &str, x_label: &str, values: &[f64], li
 }
 
 /// Exceedance curve `P(X > x)` on a log axis, with an optional limit line.
-pub fn exceedance_png(path: &Path, title: &str, x_label: &str, values: &[f64], limit: Limit) -> Result<()> {
+pub fn exceedance_png(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    values: &[f64],
+    limit: Limit,
+) -> Result<()> {
     let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
     v.sort_by(f64::total_cmp);
     let n = v.len().max(1) as f64;
     let floor = 0.5 / n;
-    let pts: Vec<(f64, f64)> = v.iter().enumerate().map(|(i, &x)| (x, ((n - i as f64 - 1.0) / n).max(floor))).collect();
+    let pts: Vec<(f64, f64)> = v
+        .iter()
+        .enumerate()
+        .map(|(i, &x)| (x, ((n - i as f64 - 1.0) / n).max(floor)))
+        .collect();
     let (mut lo, mut hi) = bounds(&v);
     if let Some((l, _)) = limit {
         lo = lo.min(l);
@@ -154,10 +187,13 @@ pub fn exceedance_png(path: &Path, title: &str, x_label: &str, values: &[f64], l
             .y_label_formatter(&|v| format!("{v:.0e}"))
             .draw()
             .map_err(e)?;
-        c.draw_series(LineSeries::new(pts.iter().copied(), PALETTE[0].stroke_width(2)))
-            .map_err(e)?
-            .label(format!("1 - CDF, {} samples (floor 1/2N)", n as u64))
-            .legend(|(x, y)| PathElement::new([(x, y), (x + 22, y)], PALETTE[0].stroke_width(3)));
+        c.draw_series(LineSeries::new(
+            pts.iter().copied(),
+            PALETTE[0].stroke_width(2),
+        ))
+        .map_err(e)?
+        .label(format!("1 - CDF, {} samples (floor 1/2N)", n as u64))
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 22, y)], PALETTE[0].stroke_width(3)));
         if let Some((l, name)) = limit {
             limit_line(&mut c, l, (floor * 0.8, 1.2), name)?;
         }
@@ -219,12 +255,20 @@ pub fn heatmap_png(
     // Cell edges halfway between grid points (geometric in y).
     let edges = |v: &[f64], log: bool| -> Vec<f64> {
         let m = |a: f64, b: f64| if log { (a * b).sqrt() } else { 0.5 * (a + b) };
-        let mut out = vec![if log { v[0] * v[0] / m(v[0], v[1]) } else { 2.0 * v[0] - m(v[0], v[1]) }];
+        let mut out = vec![if log {
+            v[0] * v[0] / m(v[0], v[1])
+        } else {
+            2.0 * v[0] - m(v[0], v[1])
+        }];
         for k in 0..v.len() - 1 {
             out.push(m(v[k], v[k + 1]));
         }
         let n = v.len();
-        out.push(if log { v[n - 1] * v[n - 1] / m(v[n - 2], v[n - 1]) } else { 2.0 * v[n - 1] - m(v[n - 2], v[n - 1]) });
+        out.push(if log {
+            v[n - 1] * v[n - 1] / m(v[n - 2], v[n - 1])
+        } else {
+            2.0 * v[n - 1] - m(v[n - 2], v[n - 1])
+        });
         out
     };
     let (xe, ye) = (edges(xs, false), edges(ys, true));
@@ -250,14 +294,23 @@ pub fn heatmap_png(
             .label_style(("sans-serif", 14))
             .axis_desc_style(("sans-serif", 16))
             .x_label_formatter(&|v| tick(*v))
-            .y_label_formatter(&|v| if (v - v.round()).abs() < 1e-6 { tick(2f64.powf(v.round())) } else { String::new() })
+            .y_label_formatter(&|v| {
+                if (v - v.round()).abs() < 1e-6 {
+                    tick(2f64.powf(v.round()))
+                } else {
+                    String::new()
+                }
+            })
             .draw()
             .map_err(e)?;
         let mut cells = Vec::new();
         for (i, row) in z.iter().enumerate() {
             for (j, &v) in row.iter().enumerate() {
                 let t = (v - zlo) / (zhi - zlo);
-                cells.push(Rectangle::new([(xe[i], ye[j]), (xe[i + 1], ye[j + 1])], viridis(t).filled()));
+                cells.push(Rectangle::new(
+                    [(xe[i], ye[j]), (xe[i + 1], ye[j + 1])],
+                    viridis(t).filled(),
+                ));
             }
         }
         c.draw_series(cells).map_err(e)?;
@@ -265,26 +318,43 @@ pub fn heatmap_png(
             let segs = contour(xs, &ys_l, z, lvl);
             if segs.is_empty() {
                 // Keep the baseline in the legend even where the map never reaches it.
-                c.draw_series(std::iter::once(PathElement::new(Vec::<(f64, f64)>::new(), ShapeStyle::from(&WHITE))))
-                    .map_err(e)?
-                    .label(format!("{name} (not reached on this map)"))
-                    .legend(|(x, y)| PathElement::new([(x, y), (x + 22, y)], ShapeStyle::from(&BLACK).stroke_width(3)));
+                c.draw_series(std::iter::once(PathElement::new(
+                    Vec::<(f64, f64)>::new(),
+                    ShapeStyle::from(&WHITE),
+                )))
+                .map_err(e)?
+                .label(format!("{name} (not reached on this map)"))
+                .legend(|(x, y)| {
+                    PathElement::new(
+                        [(x, y), (x + 22, y)],
+                        ShapeStyle::from(&BLACK).stroke_width(3),
+                    )
+                });
             }
             let style = ShapeStyle::from(&BLACK).stroke_width(3);
             let mut first = true;
             for s in segs {
                 let d = c.draw_series(LineSeries::new(s, style)).map_err(e)?;
                 if first {
-                    d.label(name.to_string()).legend(move |(x, y)| PathElement::new([(x, y), (x + 22, y)], ShapeStyle::from(&BLACK).stroke_width(3)));
+                    d.label(name.to_string()).legend(move |(x, y)| {
+                        PathElement::new(
+                            [(x, y), (x + 22, y)],
+                            ShapeStyle::from(&BLACK).stroke_width(3),
+                        )
+                    });
                     first = false;
                 }
             }
         }
         if let Some((mx, my, name)) = mark {
-            c.draw_series(std::iter::once(Cross::new((mx, l2(my)), 9, ShapeStyle::from(&RED).stroke_width(3))))
-                .map_err(e)?
-                .label(name.to_string())
-                .legend(|(x, y)| Cross::new((x + 10, y), 6, ShapeStyle::from(&RED).stroke_width(3)));
+            c.draw_series(std::iter::once(Cross::new(
+                (mx, l2(my)),
+                9,
+                ShapeStyle::from(&RED).stroke_width(3),
+            )))
+            .map_err(e)?
+            .label(name.to_string())
+            .legend(|(x, y)| Cross::new((x + 10, y), 6, ShapeStyle::from(&RED).stroke_width(3)));
         }
         legend_box(&mut c, SeriesLabelPosition::UpperRight)?;
         // Colour bar.
@@ -308,7 +378,10 @@ pub fn heatmap_png(
         cb.draw_series((0..steps).map(|k| {
             let a = zlo + (zhi - zlo) * k as f64 / steps as f64;
             let b = zlo + (zhi - zlo) * (k + 1) as f64 / steps as f64;
-            Rectangle::new([(0.0, a), (1.0, b)], viridis(k as f64 / (steps - 1) as f64).filled())
+            Rectangle::new(
+                [(0.0, a), (1.0, b)],
+                viridis(k as f64 / (steps - 1) as f64).filled(),
+            )
         }))
         .map_err(e)?;
         Ok(())
@@ -329,16 +402,32 @@ pub struct Bar {
 }
 
 /// Horizontal bars, first bar on top (a tornado chart when sorted by value).
-pub fn bars_png(path: &Path, title: &str, x_label: &str, bars: &[Bar], legend: (&str, Option<&str>)) -> Result<()> {
+pub fn bars_png(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    bars: &[Bar],
+    legend: (&str, Option<&str>),
+) -> Result<()> {
     let n = bars.len().max(1);
     let hi = bars
         .iter()
-        .flat_map(|b| [b.value, b.interval.map_or(0.0, |i| i.1), b.marker.unwrap_or(0.0)])
+        .flat_map(|b| {
+            [
+                b.value,
+                b.interval.map_or(0.0, |i| i.1),
+                b.marker.unwrap_or(0.0),
+            ]
+        })
         .filter(|v| v.is_finite())
         .fold(0.0f64, f64::max)
         * 1.08
         + 1e-12;
-    let lo = bars.iter().flat_map(|b| [b.value, b.interval.map_or(0.0, |i| i.0)]).filter(|v| v.is_finite()).fold(0.0f64, f64::min);
+    let lo = bars
+        .iter()
+        .flat_map(|b| [b.value, b.interval.map_or(0.0, |i| i.0)])
+        .filter(|v| v.is_finite())
+        .fold(0.0f64, f64::min);
     let label_w = bars.iter().map(|b| b.label.len()).max().unwrap_or(10) as u32 * 8 + 20;
     let height = 140 + 34 * n as u32;
     let labels: Vec<String> = bars.iter().map(|b| b.label.clone()).collect();
@@ -368,23 +457,41 @@ pub fn bars_png(path: &Path, title: &str, x_label: &str, bars: &[Bar], legend: (
             .draw()
             .map_err(e)?;
         let y = |i: usize| (n - 1 - i) as f64;
-        c.draw_series(bars.iter().enumerate().map(|(i, b)| Rectangle::new([(0.0, y(i) - 0.32), (b.value, y(i) + 0.32)], PALETTE[0].mix(0.8).filled())))
-            .map_err(e)?
-            .label(legend.0.to_string())
-            .legend(|(x, y)| Rectangle::new([(x, y - 6), (x + 18, y + 6)], PALETTE[0].mix(0.8).filled()));
+        c.draw_series(bars.iter().enumerate().map(|(i, b)| {
+            Rectangle::new(
+                [(0.0, y(i) - 0.32), (b.value, y(i) + 0.32)],
+                PALETTE[0].mix(0.8).filled(),
+            )
+        }))
+        .map_err(e)?
+        .label(legend.0.to_string())
+        .legend(|(x, y)| {
+            Rectangle::new([(x, y - 6), (x + 18, y + 6)], PALETTE[0].mix(0.8).filled())
+        });
         for (i, b) in bars.iter().enumerate() {
             if let Some((l, h)) = b.interval {
-                c.draw_series(LineSeries::new([(l, y(i)), (h, y(i))], BLACK.stroke_width(2))).map_err(e)?;
+                c.draw_series(LineSeries::new(
+                    [(l, y(i)), (h, y(i))],
+                    BLACK.stroke_width(2),
+                ))
+                .map_err(e)?;
                 for x in [l, h] {
-                    c.draw_series(LineSeries::new([(x, y(i) - 0.15), (x, y(i) + 0.15)], BLACK.stroke_width(2))).map_err(e)?;
+                    c.draw_series(LineSeries::new(
+                        [(x, y(i) - 0.15), (x, y(i) + 0.15)],
+                        BLACK.stroke_width(2),
+                    ))
+                    .map_err(e)?;
                 }
             }
         }
         if let Some(name) = legend.1 {
-            c.draw_series(bars.iter().enumerate().filter_map(|(i, b)| b.marker.map(|m| Circle::new((m, y(i)), 6, PALETTE[1].filled()))))
-                .map_err(e)?
-                .label(name.to_string())
-                .legend(|(x, y)| Circle::new((x + 9, y), 5, PALETTE[1].filled()));
+            c.draw_series(bars.iter().enumerate().filter_map(|(i, b)| {
+                b.marker
+                    .map(|m| Circle::new((m, y(i)), 6, PALETTE[1].filled()))
+            }))
+            .map_err(e)?
+            .label(name.to_string())
+            .legend(|(x, y)| Circle::new((x + 9, y), 5, PALETTE[1].filled()));
         }
         legend_box(&mut c, SeriesLabelPosition::LowerRight)
     })
@@ -396,7 +503,13 @@ pub type Spread = (f64, f64, f64);
 /// The interference (Campbell) diagram of a start-up: the excitation `2 s f_l` against speed,
 /// each natural frequency as its sampled p01-p99 band with the median line, and the API 617
 /// +-10 % bands around 1x and 2x line frequency and 1x running speed.
-pub fn campbell_png(path: &Path, title: &str, line_hz: f64, running_hz: f64, modes: &[Spread]) -> Result<()> {
+pub fn campbell_png(
+    path: &Path,
+    title: &str,
+    line_hz: f64,
+    running_hz: f64,
+    modes: &[Spread],
+) -> Result<()> {
     let f_top = 2.0 * line_hz * 1.15;
     render(path, (1000, 620), |root| {
         let mut c = ChartBuilder::on(root)
@@ -416,30 +529,66 @@ pub fn campbell_png(path: &Path, title: &str, line_hz: f64, running_hz: f64, mod
             .y_label_formatter(&|v| tick(*v))
             .draw()
             .map_err(e)?;
-        let bands = [(line_hz, "1x line"), (2.0 * line_hz, "2x line"), (running_hz, "1x running speed")];
+        let bands = [
+            (line_hz, "1x line"),
+            (2.0 * line_hz, "2x line"),
+            (running_hz, "1x running speed"),
+        ];
         let mut first = true;
         for (f, _) in bands {
-            let d = c.draw_series(std::iter::once(Rectangle::new([(0.0, 0.9 * f), (1.0, (1.1 * f).min(f_top))], RGBColor(255, 190, 120).mix(0.35).filled()))).map_err(e)?;
+            let d = c
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(0.0, 0.9 * f), (1.0, (1.1 * f).min(f_top))],
+                    RGBColor(255, 190, 120).mix(0.35).filled(),
+                )))
+                .map_err(e)?;
             if first {
-                d.label("API 617 +-10 % of 1x/2x line, 1x running").legend(|(x, y)| Rectangle::new([(x, y - 6), (x + 18, y + 6)], RGBColor(255, 190, 120).mix(0.6).filled()));
+                d.label("API 617 +-10 % of 1x/2x line, 1x running")
+                    .legend(|(x, y)| {
+                        Rectangle::new(
+                            [(x, y - 6), (x + 18, y + 6)],
+                            RGBColor(255, 190, 120).mix(0.6).filled(),
+                        )
+                    });
                 first = false;
             }
         }
         for (name, f) in bands.iter().map(|(f, n)| (n, f)) {
-            c.draw_series(std::iter::once(Text::new(name.to_string(), (0.01, *f * 1.0 + 0.012 * f_top), ("sans-serif", 13).into_font().color(&RGBColor(150, 80, 0))))).map_err(e)?;
+            c.draw_series(std::iter::once(Text::new(
+                name.to_string(),
+                (0.01, *f * 1.0 + 0.012 * f_top),
+                ("sans-serif", 13).into_font().color(&RGBColor(150, 80, 0)),
+            )))
+            .map_err(e)?;
         }
         for (k, &(lo, mid, hi)) in modes.iter().enumerate() {
             let col = PALETTE[(k + 2) % PALETTE.len()];
-            c.draw_series(std::iter::once(Rectangle::new([(0.0, lo), (1.0, hi)], col.mix(0.3).filled()))).map_err(e)?;
-            c.draw_series(LineSeries::new([(0.0, mid), (1.0, mid)], col.stroke_width(2)))
-                .map_err(e)?
-                .label(format!("mode {}: {} Hz (p01-p99 {}-{})", k + 1, tick(mid), tick(lo), tick(hi)))
-                .legend(move |(x, y)| PathElement::new([(x, y), (x + 22, y)], col.stroke_width(3)));
-        }
-        c.draw_series(LineSeries::new([(0.0, 2.0 * line_hz), (1.0, 0.0)], PALETTE[1].stroke_width(3)))
+            c.draw_series(std::iter::once(Rectangle::new(
+                [(0.0, lo), (1.0, hi)],
+                col.mix(0.3).filled(),
+            )))
+            .map_err(e)?;
+            c.draw_series(LineSeries::new(
+                [(0.0, mid), (1.0, mid)],
+                col.stroke_width(2),
+            ))
             .map_err(e)?
-            .label("excitation 2 x slip frequency")
-            .legend(|(x, y)| PathElement::new([(x, y), (x + 22, y)], PALETTE[1].stroke_width(3)));
+            .label(format!(
+                "mode {}: {} Hz (p01-p99 {}-{})",
+                k + 1,
+                tick(mid),
+                tick(lo),
+                tick(hi)
+            ))
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 22, y)], col.stroke_width(3)));
+        }
+        c.draw_series(LineSeries::new(
+            [(0.0, 2.0 * line_hz), (1.0, 0.0)],
+            PALETTE[1].stroke_width(3),
+        ))
+        .map_err(e)?
+        .label("excitation 2 x slip frequency")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 22, y)], PALETTE[1].stroke_width(3)));
         legend_box(&mut c, SeriesLabelPosition::UpperRight)
     })
 }

@@ -24,16 +24,30 @@ fn f(v: Option<f64>, digits: usize) -> String {
 }
 
 fn read_json(path: &Path) -> Option<serde_json::Value> {
-    std::fs::read_to_string(path).ok().and_then(|t| serde_json::from_str(&t).ok())
+    std::fs::read_to_string(path)
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
 }
 
 fn ok_values(df: &polars::prelude::DataFrame, ok: &[bool], col: &str) -> Result<Vec<f64>> {
-    Ok(column_f64(df, col)?.into_iter().zip(ok).filter_map(|(v, ok)| if *ok { v.filter(|x| x.is_finite()) } else { None }).collect())
+    Ok(column_f64(df, col)?
+        .into_iter()
+        .zip(ok)
+        .filter_map(|(v, ok)| {
+            if *ok {
+                v.filter(|x| x.is_finite())
+            } else {
+                None
+            }
+        })
+        .collect())
 }
 
 fn study_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<PathBuf>) -> Result<()> {
-    let m = read_json(&dir.join("manifest.json")).ok_or_else(|| invalid("report", dir.display(), "a study folder with manifest.json"))?;
-    let scenario = Scenario::from_toml_str(m["scenario_toml"].as_str().unwrap_or(""), "manifest.json")?;
+    let m = read_json(&dir.join("manifest.json"))
+        .ok_or_else(|| invalid("report", dir.display(), "a study folder with manifest.json"))?;
+    let scenario =
+        Scenario::from_toml_str(m["scenario_toml"].as_str().unwrap_or(""), "manifest.json")?;
     let train = scenario.resolve()?;
     let limits = scenario.limits.clone().unwrap_or_default();
     let name = m["scenario_name"].as_str().unwrap_or("study");
@@ -50,13 +64,32 @@ fn study_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<PathBu
     if let Some(inputs) = m["inputs"].as_array() {
         for i in inputs {
             let d = &i["dist"];
-            let params: Vec<String> = d.as_object().map(|o| o.iter().filter(|(k, _)| *k != "dist").map(|(k, v)| format!("{k} {}", f(v.as_f64(), 4))).collect()).unwrap_or_default();
-            let also: Vec<String> = i["also"].as_array().map(|a| a.iter().filter_map(|x| x[0].as_str().map(String::from)).collect()).unwrap_or_default();
+            let params: Vec<String> = d
+                .as_object()
+                .map(|o| {
+                    o.iter()
+                        .filter(|(k, _)| *k != "dist")
+                        .map(|(k, v)| format!("{k} {}", f(v.as_f64(), 4)))
+                        .collect()
+                })
+                .unwrap_or_default();
+            let also: Vec<String> = i["also"]
+                .as_array()
+                .map(|a| {
+                    a.iter()
+                        .filter_map(|x| x[0].as_str().map(String::from))
+                        .collect()
+                })
+                .unwrap_or_default();
             let _ = writeln!(
                 md,
                 "| `{}`{} | {} ({}) |",
                 i["key"].as_str().unwrap_or(""),
-                if also.is_empty() { String::new() } else { format!(" (and `{}`)", also.join("`, `")) },
+                if also.is_empty() {
+                    String::new()
+                } else {
+                    format!(" (and `{}`)", also.join("`, `"))
+                },
                 d["dist"].as_str().unwrap_or(""),
                 params.join(", ")
             );
@@ -65,11 +98,41 @@ fn study_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<PathBu
     let summary = read_parquet(&dir.join("summary.parquet"), None)?;
     let names = column_str(&summary, "quantity")?;
     let col = |c: &str| column_f64(&summary, c);
-    let (p50, p50l, p50h, p95, p99, p99l, p99h, mx, cnt) =
-        (col("p50")?, col("p50_lo")?, col("p50_hi")?, col("p95")?, col("p99")?, col("p99_lo")?, col("p99_hi")?, col("max")?, col("count")?);
-    let _ = writeln!(md, "\nDistribution of the metrics (95 % order-statistic intervals in brackets):\n");
-    let _ = writeln!(md, "| metric | n | median | p95 | p99 | max |\n|---|---|---|---|---|---|");
-    for key in ["max_coupling_torque_pct", "max_pp_deflection_deg", "max_elastic_torque_pct", "max_dynamic_torque_pct", "max_absorber_deflection_deg_motor", "max_absorber_deflection_deg_compressor", "t_cross_s", "t_pullin_s", "fatigue_damage", "safe_starts", "nat_freq_1_hz", "nat_freq_2_hz", "nat_freq_3_hz", "min_separation_margin_pct"] {
+    let (p50, p50l, p50h, p95, p99, p99l, p99h, mx, cnt) = (
+        col("p50")?,
+        col("p50_lo")?,
+        col("p50_hi")?,
+        col("p95")?,
+        col("p99")?,
+        col("p99_lo")?,
+        col("p99_hi")?,
+        col("max")?,
+        col("count")?,
+    );
+    let _ = writeln!(
+        md,
+        "\nDistribution of the metrics (95 % order-statistic intervals in brackets):\n"
+    );
+    let _ = writeln!(
+        md,
+        "| metric | n | median | p95 | p99 | max |\n|---|---|---|---|---|---|"
+    );
+    for key in [
+        "max_coupling_torque_pct",
+        "max_pp_deflection_deg",
+        "max_elastic_torque_pct",
+        "max_dynamic_torque_pct",
+        "max_absorber_deflection_deg_motor",
+        "max_absorber_deflection_deg_compressor",
+        "t_cross_s",
+        "t_pullin_s",
+        "fatigue_damage",
+        "safe_starts",
+        "nat_freq_1_hz",
+        "nat_freq_2_hz",
+        "nat_freq_3_hz",
+        "min_separation_margin_pct",
+    ] {
         if let Some(i) = names.iter().position(|n| n == key) {
             if cnt[i].unwrap_or(0.0) == 0.0 {
                 continue;
@@ -77,18 +140,52 @@ fn study_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<PathBu
             let _ = writeln!(
                 md,
                 "| `{key}` | {} | {} [{}, {}] | {} | {} [{}, {}] | {} |",
-                cnt[i].unwrap_or(0.0) as u64, f(p50[i], 3), f(p50l[i], 3), f(p50h[i], 3), f(p95[i], 3), f(p99[i], 3), f(p99l[i], 3), f(p99h[i], 3), f(mx[i], 3)
+                cnt[i].unwrap_or(0.0) as u64,
+                f(p50[i], 3),
+                f(p50l[i], 3),
+                f(p50h[i], 3),
+                f(p95[i], 3),
+                f(p99[i], 3),
+                f(p99l[i], 3),
+                f(p99h[i], 3),
+                f(mx[i], 3)
             );
         }
     }
     let ex = read_parquet(&dir.join("exceedance.parquet"), None)?;
     if ex.height() > 0 {
-        let (ln, me, lv, un) = (column_str(&ex, "limit_name")?, column_str(&ex, "metric")?, column_f64(&ex, "limit_value")?, column_str(&ex, "unit")?);
-        let (p, lo, hi, k, n) = (column_f64(&ex, "probability")?, column_f64(&ex, "probability_lo")?, column_f64(&ex, "probability_hi")?, column_f64(&ex, "exceedances")?, column_f64(&ex, "count")?);
-        let _ = writeln!(md, "\nExceedance probabilities per start (Clopper-Pearson 95 %):\n");
+        let (ln, me, lv, un) = (
+            column_str(&ex, "limit_name")?,
+            column_str(&ex, "metric")?,
+            column_f64(&ex, "limit_value")?,
+            column_str(&ex, "unit")?,
+        );
+        let (p, lo, hi, k, n) = (
+            column_f64(&ex, "probability")?,
+            column_f64(&ex, "probability_lo")?,
+            column_f64(&ex, "probability_hi")?,
+            column_f64(&ex, "exceedances")?,
+            column_f64(&ex, "count")?,
+        );
+        let _ = writeln!(
+            md,
+            "\nExceedance probabilities per start (Clopper-Pearson 95 %):\n"
+        );
         let _ = writeln!(md, "| limit | metric | limit value | P | 95 % interval | count |\n|---|---|---|---|---|---|");
         for i in 0..ex.height() {
-            let _ = writeln!(md, "| `{}` | `{}` | {} {} | {} | {} to {} | {} of {} |", ln[i], me[i], f(lv[i], 3), un[i], f(p[i], 4), f(lo[i], 4), f(hi[i], 4), k[i].unwrap_or(0.0) as u64, n[i].unwrap_or(0.0) as u64);
+            let _ = writeln!(
+                md,
+                "| `{}` | `{}` | {} {} | {} | {} to {} | {} of {} |",
+                ln[i],
+                me[i],
+                f(lv[i], 3),
+                un[i],
+                f(p[i], 4),
+                f(lo[i], 4),
+                f(hi[i], 4),
+                k[i].unwrap_or(0.0) as u64,
+                n[i].unwrap_or(0.0) as u64
+            );
         }
     }
     // Figures.
@@ -96,9 +193,27 @@ fn study_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<PathBu
     let ok = column_is(&samples, "status", "ok")?;
     let _ = writeln!(md);
     let figs: [(&str, &str, &str, Option<f64>, &str); 3] = [
-        ("max_coupling_torque_pct", "peak coupling torque [% rated torque]", "coupling_torque", limits.coupling_peak_torque_pct, "coupling rating"),
-        ("max_pp_deflection_deg", "peak-to-peak coupling deflection [deg]", "pp_deflection", limits.pp_deflection_deg, "deflection limit"),
-        ("max_absorber_deflection_deg_compressor", "compressor-ring absorber deflection [deg]", "absorber_deflection", limits.absorber_deflection_deg, "ring limit"),
+        (
+            "max_coupling_torque_pct",
+            "peak coupling torque [% rated torque]",
+            "coupling_torque",
+            limits.coupling_peak_torque_pct,
+            "coupling rating",
+        ),
+        (
+            "max_pp_deflection_deg",
+            "peak-to-peak coupling deflection [deg]",
+            "pp_deflection",
+            limits.pp_deflection_deg,
+            "deflection limit",
+        ),
+        (
+            "max_absorber_deflection_deg_compressor",
+            "compressor-ring absorber deflection [deg]",
+            "absorber_deflection",
+            limits.absorber_deflection_deg,
+            "ring limit",
+        ),
     ];
     for (key, label, stem, limit, lname) in figs {
         let v = ok_values(&samples, &ok, key)?;
@@ -107,10 +222,27 @@ fn study_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<PathBu
         }
         let lim = limit.map(|l| (l, format!("{lname} {}", f(Some(l), 2))));
         let h = out.join(format!("{name}_{stem}_histogram.png"));
-        histogram_png(&h, &format!("{name}: {label}"), label, &v, lim.as_ref().map(|(l, s)| (*l, s.as_str())))?;
+        histogram_png(
+            &h,
+            &format!("{name}: {label}"),
+            label,
+            &v,
+            lim.as_ref().map(|(l, s)| (*l, s.as_str())),
+        )?;
         let c = out.join(format!("{name}_{stem}_exceedance.png"));
-        exceedance_png(&c, &format!("{name}: P(exceed) of the {label}"), label, &v, lim.as_ref().map(|(l, s)| (*l, s.as_str())))?;
-        let _ = writeln!(md, "![{label} histogram]({})\n![{label} exceedance]({})\n", h.file_name().unwrap().to_string_lossy(), c.file_name().unwrap().to_string_lossy());
+        exceedance_png(
+            &c,
+            &format!("{name}: P(exceed) of the {label}"),
+            label,
+            &v,
+            lim.as_ref().map(|(l, s)| (*l, s.as_str())),
+        )?;
+        let _ = writeln!(
+            md,
+            "![{label} histogram]({})\n![{label} exceedance]({})\n",
+            h.file_name().unwrap().to_string_lossy(),
+            c.file_name().unwrap().to_string_lossy()
+        );
         files.extend([h, c]);
     }
     let mut modes = Vec::new();
@@ -126,22 +258,64 @@ fn study_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<PathBu
     if !modes.is_empty() {
         let c = out.join(format!("{name}_campbell.png"));
         let running = train.motor.w_syn() / (2.0 * std::f64::consts::PI);
-        campbell_png(&c, &format!("{name}: interference diagram, natural frequencies across the samples"), train.motor.line_frequency_hz, running, &modes)?;
-        let _ = writeln!(md, "![interference diagram]({})\n", c.file_name().unwrap().to_string_lossy());
+        campbell_png(
+            &c,
+            &format!("{name}: interference diagram, natural frequencies across the samples"),
+            train.motor.line_frequency_hz,
+            running,
+            &modes,
+        )?;
+        let _ = writeln!(
+            md,
+            "![interference diagram]({})\n",
+            c.file_name().unwrap().to_string_lossy()
+        );
         files.push(c);
     }
     Ok(())
 }
 
-fn sensitivity_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<PathBuf>) -> Result<()> {
+fn sensitivity_section(
+    dir: &Path,
+    out: &Path,
+    md: &mut String,
+    files: &mut Vec<PathBuf>,
+) -> Result<()> {
     let df = read_parquet(&dir.join("sensitivity.parquet"), None)?;
     let meta = read_json(&dir.join("sensitivity.json")).unwrap_or_default();
-    let (method, input, metric) = (column_str(&df, "method")?, column_str(&df, "input")?, column_str(&df, "metric")?);
+    let (method, input, metric) = (
+        column_str(&df, "method")?,
+        column_str(&df, "input")?,
+        column_str(&df, "metric")?,
+    );
     let g = |c: &str| column_f64(&df, c);
-    let (s1, s1l, s1h, st, stl, sth, mu, mul, muh, sig, src, srcl, srch, prcc, r2, n) =
-        (g("s1")?, g("s1_lo")?, g("s1_hi")?, g("st")?, g("st_lo")?, g("st_hi")?, g("mu_star")?, g("mu_star_lo")?, g("mu_star_hi")?, g("sigma")?, g("src")?, g("src_lo")?, g("src_hi")?, g("prcc")?, g("r2")?, g("n")?);
+    let (s1, s1l, s1h, st, stl, sth, mu, mul, muh, sig, src, srcl, srch, prcc, r2, n) = (
+        g("s1")?,
+        g("s1_lo")?,
+        g("s1_hi")?,
+        g("st")?,
+        g("st_lo")?,
+        g("st_hi")?,
+        g("mu_star")?,
+        g("mu_star_lo")?,
+        g("mu_star_hi")?,
+        g("sigma")?,
+        g("src")?,
+        g("src_lo")?,
+        g("src_hi")?,
+        g("prcc")?,
+        g("r2")?,
+        g("n")?,
+    );
     let m0 = method.first().cloned().unwrap_or_default();
-    let _ = writeln!(md, "## Sensitivity ({m0}){}\n", meta["scenario"].as_str().map(|s| format!(", `{s}`")).unwrap_or_default());
+    let _ = writeln!(
+        md,
+        "## Sensitivity ({m0}){}\n",
+        meta["scenario"]
+            .as_str()
+            .map(|s| format!(", `{s}`"))
+            .unwrap_or_default()
+    );
     if let Some(note) = meta["note"].as_str() {
         let _ = writeln!(md, "{note}\n");
     }
@@ -162,22 +336,67 @@ fn sensitivity_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<
             "saltelli" => {
                 let _ = writeln!(md, "| input | S1 [95 % CI] | ST [95 % CI] |\n|---|---|---|");
                 for &i in &rows {
-                    let _ = writeln!(md, "| `{}` | {} [{}, {}] | {} [{}, {}] |", input[i], f(s1[i], 3), f(s1l[i], 3), f(s1h[i], 3), f(st[i], 3), f(stl[i], 3), f(sth[i], 3));
-                    bars.push(Bar { label: input[i].clone(), value: st[i].unwrap_or(0.0), interval: stl[i].zip(sth[i]), marker: s1[i] });
+                    let _ = writeln!(
+                        md,
+                        "| `{}` | {} [{}, {}] | {} [{}, {}] |",
+                        input[i],
+                        f(s1[i], 3),
+                        f(s1l[i], 3),
+                        f(s1h[i], 3),
+                        f(st[i], 3),
+                        f(stl[i], 3),
+                        f(sth[i], 3)
+                    );
+                    bars.push(Bar {
+                        label: input[i].clone(),
+                        value: st[i].unwrap_or(0.0),
+                        interval: stl[i].zip(sth[i]),
+                        marker: s1[i],
+                    });
                 }
             }
             "morris" => {
                 let _ = writeln!(md, "| input | mu* [95 % CI] | sigma |\n|---|---|---|");
                 for &i in &rows {
-                    let _ = writeln!(md, "| `{}` | {} [{}, {}] | {} |", input[i], f(mu[i], 4), f(mul[i], 4), f(muh[i], 4), f(sig[i], 4));
-                    bars.push(Bar { label: input[i].clone(), value: mu[i].unwrap_or(0.0), interval: mul[i].zip(muh[i]), marker: sig[i] });
+                    let _ = writeln!(
+                        md,
+                        "| `{}` | {} [{}, {}] | {} |",
+                        input[i],
+                        f(mu[i], 4),
+                        f(mul[i], 4),
+                        f(muh[i], 4),
+                        f(sig[i], 4)
+                    );
+                    bars.push(Bar {
+                        label: input[i].clone(),
+                        value: mu[i].unwrap_or(0.0),
+                        interval: mul[i].zip(muh[i]),
+                        marker: sig[i],
+                    });
                 }
             }
             _ => {
-                let _ = writeln!(md, "| input | SRC [95 % CI] | PRCC | R^2 of the linear fit |\n|---|---|---|---|");
+                let _ = writeln!(
+                    md,
+                    "| input | SRC [95 % CI] | PRCC | R^2 of the linear fit |\n|---|---|---|---|"
+                );
                 for &i in &rows {
-                    let _ = writeln!(md, "| `{}` | {} [{}, {}] | {} | {} |", input[i], f(src[i], 3), f(srcl[i], 3), f(srch[i], 3), f(prcc[i], 3), f(r2[i], 3));
-                    bars.push(Bar { label: input[i].clone(), value: src[i].unwrap_or(0.0).abs(), interval: None, marker: prcc[i].map(f64::abs) });
+                    let _ = writeln!(
+                        md,
+                        "| `{}` | {} [{}, {}] | {} | {} |",
+                        input[i],
+                        f(src[i], 3),
+                        f(srcl[i], 3),
+                        f(srch[i], 3),
+                        f(prcc[i], 3),
+                        f(r2[i], 3)
+                    );
+                    bars.push(Bar {
+                        label: input[i].clone(),
+                        value: src[i].unwrap_or(0.0).abs(),
+                        interval: None,
+                        marker: prcc[i].map(f64::abs),
+                    });
                 }
             }
         }
@@ -185,32 +404,70 @@ fn sensitivity_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<
         if m == "max_coupling_torque_pct" || m == "max_pp_deflection_deg" {
             bars.sort_by(|a, b| b.value.total_cmp(&a.value));
             let (x_label, legend) = match m0.as_str() {
-                "saltelli" => ("Sobol index", ("total index ST (95 % bootstrap CI)", Some("first-order S1"))),
-                "morris" => ("elementary effect [metric unit per unit of the input's probability scale]", ("mu* (95 % bootstrap CI)", Some("sigma"))),
+                "saltelli" => (
+                    "Sobol index",
+                    ("total index ST (95 % bootstrap CI)", Some("first-order S1")),
+                ),
+                "morris" => (
+                    "elementary effect [metric unit per unit of the input's probability scale]",
+                    ("mu* (95 % bootstrap CI)", Some("sigma")),
+                ),
                 _ => ("|coefficient|", ("|SRC|", Some("|PRCC|"))),
             };
             let p = out.join(format!("sensitivity_{m0}_{m}.png"));
-            let what = if m == "max_coupling_torque_pct" { "the peak coupling torque" } else { "the peak-to-peak coupling deflection" };
+            let what = if m == "max_coupling_torque_pct" {
+                "the peak coupling torque"
+            } else {
+                "the peak-to-peak coupling deflection"
+            };
             let how = match m0.as_str() {
                 "saltelli" => "Sobol indices, Saltelli design",
                 "morris" => "Morris elementary effects",
                 _ => "regression on the study's samples",
             };
-            bars_png(&p, &format!("What drives {what} ({how})"), x_label, &bars, legend)?;
-            let _ = writeln!(md, "![tornado]({})\n", p.file_name().unwrap().to_string_lossy());
+            bars_png(
+                &p,
+                &format!("What drives {what} ({how})"),
+                x_label,
+                &bars,
+                legend,
+            )?;
+            let _ = writeln!(
+                md,
+                "![tornado]({})\n",
+                p.file_name().unwrap().to_string_lossy()
+            );
             files.push(p);
         }
     }
     Ok(())
 }
 
-fn mistuning_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<PathBuf>) -> Result<()> {
-    let meta = read_json(&dir.join("mistuning.json")).ok_or_else(|| invalid("report", dir.display(), "a mistuning folder with mistuning.json"))?;
+fn mistuning_section(
+    dir: &Path,
+    out: &Path,
+    md: &mut String,
+    files: &mut Vec<PathBuf>,
+) -> Result<()> {
+    let meta = read_json(&dir.join("mistuning.json")).ok_or_else(|| {
+        invalid(
+            "report",
+            dir.display(),
+            "a mistuning folder with mistuning.json",
+        )
+    })?;
     let name = meta["scenario"].as_str().unwrap_or("mistuning");
-    let _ = writeln!(md, "## Absorber mistuning, `{name}` ({} absorber)\n", meta["placement"].as_str().unwrap_or(""));
+    let _ = writeln!(
+        md,
+        "## Absorber mistuning, `{name}` ({} absorber)\n",
+        meta["placement"].as_str().unwrap_or("")
+    );
     let base = meta["baseline"]["coupling_torque"]["p95"].as_f64();
     let _ = writeln!(md, "Each cell: {} samples of the other tolerances (the same samples in every cell). No-absorber train under the same tolerances: p95 peak coupling torque {} % rated.\n", meta["baseline"]["count"], f(base, 1));
-    match (meta["band_stiffness_scale"].as_array(), meta["band_frequency_detuning_pct"].as_array()) {
+    match (
+        meta["band_stiffness_scale"].as_array(),
+        meta["band_frequency_detuning_pct"].as_array(),
+    ) {
         (Some(k), Some(fd)) => {
             let open = meta["band_open"].as_array().cloned().unwrap_or_default();
             let _ = writeln!(
@@ -230,7 +487,11 @@ fn mistuning_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<Pa
     }
     let p = out.join(format!("{name}_mistuning.png"));
     mistuning_png(dir, &p, &meta)?;
-    let _ = writeln!(md, "![mistuning map]({})\n", p.file_name().unwrap().to_string_lossy());
+    let _ = writeln!(
+        md,
+        "![mistuning map]({})\n",
+        p.file_name().unwrap().to_string_lossy()
+    );
     files.push(p);
     Ok(())
 }
@@ -239,7 +500,11 @@ fn mistuning_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<Pa
 pub fn mistuning_png(dir: &Path, path: &Path, meta: &serde_json::Value) -> Result<()> {
     let df = read_parquet(&dir.join("mistuning.parquet"), None)?;
     let kind = column_str(&df, "kind")?;
-    let (k, c, p95) = (column_f64(&df, "stiffness_scale")?, column_f64(&df, "damping_scale")?, column_f64(&df, "coupling_torque_pct_p95")?);
+    let (k, c, p95) = (
+        column_f64(&df, "stiffness_scale")?,
+        column_f64(&df, "damping_scale")?,
+        column_f64(&df, "coupling_torque_pct_p95")?,
+    );
     let mut ks: Vec<f64> = Vec::new();
     let mut cs: Vec<f64> = Vec::new();
     for i in 0..df.height() {
@@ -269,7 +534,10 @@ pub fn mistuning_png(dir: &Path, path: &Path, meta: &serde_json::Value) -> Resul
     let label = format!("no-absorber p95 = {} %", f(Some(base), 1));
     heatmap_png(
         path,
-        &format!("{name} ({} absorber): p95 of the peak coupling torque", meta["placement"].as_str().unwrap_or("")),
+        &format!(
+            "{name} ({} absorber): p95 of the peak coupling torque",
+            meta["placement"].as_str().unwrap_or("")
+        ),
         "ring stiffness scale (the ring's tuning frequency scales with its square root)",
         "ring damping scale (log)",
         &ks,
@@ -283,9 +551,25 @@ pub fn mistuning_png(dir: &Path, path: &Path, meta: &serde_json::Value) -> Resul
 
 fn fleet_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<PathBuf>) -> Result<()> {
     let df = read_parquet(&dir.join("fleet.parquet"), None)?;
-    let (id, sc, drv) = (column_str(&df, "unit_id")?, column_str(&df, "scenario")?, column_str(&df, "driver")?);
+    let (id, sc, drv) = (
+        column_str(&df, "unit_id")?,
+        column_str(&df, "scenario")?,
+        column_str(&df, "driver")?,
+    );
     let g = |c: &str| column_f64(&df, c);
-    let (rank, thr, p95, p, plo, phi, epy, epyh, life, rem, spy) = (g("rank")?, g("threshold_pct")?, g("coupling_torque_p95_pct")?, g("p_exceed")?, g("p_exceed_lo")?, g("p_exceed_hi")?, g("exceedances_per_year")?, g("exceedances_per_year_hi")?, g("life_consumed")?, g("remaining_life_years")?, g("starts_per_year")?);
+    let (rank, thr, p95, p, plo, phi, epy, epyh, life, rem, spy) = (
+        g("rank")?,
+        g("threshold_pct")?,
+        g("coupling_torque_p95_pct")?,
+        g("p_exceed")?,
+        g("p_exceed_lo")?,
+        g("p_exceed_hi")?,
+        g("exceedances_per_year")?,
+        g("exceedances_per_year_hi")?,
+        g("life_consumed")?,
+        g("remaining_life_years")?,
+        g("starts_per_year")?,
+    );
     let epyl = g("exceedances_per_year_lo")?;
     let _ = writeln!(md, "## Fleet ranking ({} units)\n", df.height());
     let _ = writeln!(md, "| rank | unit | scenario | starts/yr | threshold [%] | p95 peak [%] | P(exceed)/start [95 % CI] | exceedances/yr | life consumed | remaining [yr] | driver |\n|---|---|---|---|---|---|---|---|---|---|---|");
@@ -293,24 +577,70 @@ fn fleet_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<PathBu
         let _ = writeln!(
             md,
             "| {} | {} | `{}` | {} | {} | {} | {} [{}, {}] | {} | {} | {} | {} |",
-            rank[i].unwrap_or(0.0) as u64, id[i], sc[i], f(spy[i], 0), f(thr[i], 1), f(p95[i], 1), f(p[i], 4), f(plo[i], 4), f(phi[i], 4), f(epy[i], 3), f(life[i], 3), f(rem[i], 1), drv[i]
+            rank[i].unwrap_or(0.0) as u64,
+            id[i],
+            sc[i],
+            f(spy[i], 0),
+            f(thr[i], 1),
+            f(p95[i], 1),
+            f(p[i], 4),
+            f(plo[i], 4),
+            f(phi[i], 4),
+            f(epy[i], 3),
+            f(life[i], 3),
+            f(rem[i], 1),
+            drv[i]
         );
     }
     let _ = writeln!(md);
-    let bars: Vec<Bar> = (0..df.height()).map(|i| Bar { label: id[i].clone(), value: epy[i].unwrap_or(0.0), interval: Some((epyl[i].unwrap_or(0.0), epyh[i].unwrap_or(0.0))), marker: None }).collect();
+    let bars: Vec<Bar> = (0..df.height())
+        .map(|i| Bar {
+            label: id[i].clone(),
+            value: epy[i].unwrap_or(0.0),
+            interval: Some((epyl[i].unwrap_or(0.0), epyh[i].unwrap_or(0.0))),
+            marker: None,
+        })
+        .collect();
     let pth = out.join("fleet_ranking.png");
-    bars_png(&pth, "Fleet ranking: expected coupling-rating exceedances per year", "exceedances per year (bar: estimate, whisker: 95 % Clopper-Pearson interval)", &bars, ("expected exceedances per year", None))?;
-    let life_bars: Vec<Bar> = (0..df.height()).map(|i| Bar { label: id[i].clone(), value: life[i].unwrap_or(0.0) * 100.0, interval: None, marker: None }).collect();
+    bars_png(
+        &pth,
+        "Fleet ranking: expected coupling-rating exceedances per year",
+        "exceedances per year (bar: estimate, whisker: 95 % Clopper-Pearson interval)",
+        &bars,
+        ("expected exceedances per year", None),
+    )?;
+    let life_bars: Vec<Bar> = (0..df.height())
+        .map(|i| Bar {
+            label: id[i].clone(),
+            value: life[i].unwrap_or(0.0) * 100.0,
+            interval: None,
+            marker: None,
+        })
+        .collect();
     let pth2 = out.join("fleet_life.png");
-    bars_png(&pth2, "Fleet: fatigue life consumed so far (Miner)", "life consumed [%]", &life_bars, ("life consumed", None))?;
-    let _ = writeln!(md, "![fleet ranking]({})\n![fleet life]({})\n", pth.file_name().unwrap().to_string_lossy(), pth2.file_name().unwrap().to_string_lossy());
+    bars_png(
+        &pth2,
+        "Fleet: fatigue life consumed so far (Miner)",
+        "life consumed [%]",
+        &life_bars,
+        ("life consumed", None),
+    )?;
+    let _ = writeln!(
+        md,
+        "![fleet ranking]({})\n![fleet life]({})\n",
+        pth.file_name().unwrap().to_string_lossy(),
+        pth2.file_name().unwrap().to_string_lossy()
+    );
     files.extend([pth, pth2]);
     Ok(())
 }
 
 /// Writes `out/report.md` and its figures; returns the files written.
 pub fn write_report(dirs: &[PathBuf], out: &Path, command: &str) -> Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(out).map_err(|source| crate::error::Error::Io { path: out.display().to_string(), source })?;
+    std::fs::create_dir_all(out).map_err(|source| crate::error::Error::Io {
+        path: out.display().to_string(),
+        source,
+    })?;
     let mut md = String::from("# torsim report\n\n");
     let _ = writeln!(md, "Generated by `{command}`; every number and figure below is re-created by that command from the Parquet outputs.\n");
     let mut files = Vec::new();
@@ -334,12 +664,20 @@ pub fn write_report(dirs: &[PathBuf], out: &Path, command: &str) -> Result<Vec<P
             found = true;
         }
         if !found {
-            return Err(invalid("report", d.display(), "a folder written by torsim study, sensitivity, mistuning or fleet"));
+            return Err(invalid(
+                "report",
+                d.display(),
+                "a folder written by torsim study, sensitivity, mistuning or fleet",
+            ));
         }
         any = true;
     }
     if !any {
-        return Err(invalid("report", "no folders", "one or more output folders"));
+        return Err(invalid(
+            "report",
+            "no folders",
+            "one or more output folders",
+        ));
     }
     let p = out.join("report.md");
     write_atomic(&p, md.as_bytes())?;

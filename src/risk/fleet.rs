@@ -52,42 +52,90 @@ pub struct Unit {
 }
 
 fn field_err(file: &str, row: usize, id: &str, col: &str, value: &str, allowed: &str) -> Error {
-    invalid(&format!("{file} row {row} (unit {id}) column {col}"), value, allowed)
+    invalid(
+        &format!("{file} row {row} (unit {id}) column {col}"),
+        value,
+        allowed,
+    )
 }
 
 /// Reads a fleet file (`.csv` or `.parquet`).
 pub fn read(path: &Path) -> Result<Vec<Unit>> {
     let file = path.display().to_string();
-    let (header, records): (Vec<String>, Vec<Vec<String>>) = if path.extension().is_some_and(|e| e == "parquet") {
-        let df = crate::study::table::read_parquet(path, None)?;
-        let header: Vec<String> = df.get_column_names().iter().map(|s| s.to_string()).collect();
-        let cols: Vec<Vec<String>> = header
-            .iter()
-            .map(|h| {
-                let s = df.column(h).expect("column").as_materialized_series().cast(&DataType::String).map_err(|e| Error::Numerical(e.to_string()))?;
-                Ok(s.str().map_err(|e| Error::Numerical(e.to_string()))?.iter().map(|v| v.unwrap_or("").to_string()).collect())
-            })
-            .collect::<Result<_>>()?;
-        let recs = (0..df.height()).map(|r| cols.iter().map(|c| c[r].clone()).collect()).collect();
-        (header, recs)
-    } else {
-        let mut rd = csv::ReaderBuilder::new().trim(csv::Trim::All).comment(Some(b'#')).from_path(path).map_err(|e| crate::study::table::pq_err(path, e))?;
-        let header = rd.headers().map_err(|e| crate::study::table::pq_err(path, e))?.iter().map(|s| s.to_string()).collect();
-        let recs = rd
-            .records()
-            .map(|r| r.map(|r| r.iter().map(|s| s.to_string()).collect()).map_err(|e| crate::study::table::pq_err(path, e)))
-            .collect::<Result<_>>()?;
-        (header, recs)
-    };
-    let known = ["unit_id", "scenario", "starts_per_year", "years_in_service", "coupling_rating_pct", "service_factor", "samples"];
+    let (header, records): (Vec<String>, Vec<Vec<String>>) =
+        if path.extension().is_some_and(|e| e == "parquet") {
+            let df = crate::study::table::read_parquet(path, None)?;
+            let header: Vec<String> = df
+                .get_column_names()
+                .iter()
+                .map(|s| s.to_string())
+                .collect();
+            let cols: Vec<Vec<String>> = header
+                .iter()
+                .map(|h| {
+                    let s = df
+                        .column(h)
+                        .expect("column")
+                        .as_materialized_series()
+                        .cast(&DataType::String)
+                        .map_err(|e| Error::Numerical(e.to_string()))?;
+                    Ok(s.str()
+                        .map_err(|e| Error::Numerical(e.to_string()))?
+                        .iter()
+                        .map(|v| v.unwrap_or("").to_string())
+                        .collect())
+                })
+                .collect::<Result<_>>()?;
+            let recs = (0..df.height())
+                .map(|r| cols.iter().map(|c| c[r].clone()).collect())
+                .collect();
+            (header, recs)
+        } else {
+            let mut rd = csv::ReaderBuilder::new()
+                .trim(csv::Trim::All)
+                .comment(Some(b'#'))
+                .from_path(path)
+                .map_err(|e| crate::study::table::pq_err(path, e))?;
+            let header = rd
+                .headers()
+                .map_err(|e| crate::study::table::pq_err(path, e))?
+                .iter()
+                .map(|s| s.to_string())
+                .collect();
+            let recs = rd
+                .records()
+                .map(|r| {
+                    r.map(|r| r.iter().map(|s| s.to_string()).collect())
+                        .map_err(|e| crate::study::table::pq_err(path, e))
+                })
+                .collect::<Result<_>>()?;
+            (header, recs)
+        };
+    let known = [
+        "unit_id",
+        "scenario",
+        "starts_per_year",
+        "years_in_service",
+        "coupling_rating_pct",
+        "service_factor",
+        "samples",
+    ];
     for h in &header {
         if !known.contains(&h.as_str()) && !h.contains('.') {
-            return Err(invalid(&format!("{file} header"), h, &format!("one of {known:?} or a dotted scenario key")));
+            return Err(invalid(
+                &format!("{file} header"),
+                h,
+                &format!("one of {known:?} or a dotted scenario key"),
+            ));
         }
     }
     for req in ["unit_id", "scenario"] {
         if !header.iter().any(|h| h == req) {
-            return Err(invalid(&format!("{file} header"), "missing", &format!("a `{req}` column")));
+            return Err(invalid(
+                &format!("{file} header"),
+                "missing",
+                &format!("a `{req}` column"),
+            ));
         }
     }
     let base_dir = path.parent().unwrap_or(Path::new("."));
@@ -95,15 +143,28 @@ pub fn read(path: &Path) -> Result<Vec<Unit>> {
     let mut seen = std::collections::HashSet::new();
     for (r, rec) in records.iter().enumerate() {
         let row = r + 2;
-        let get = |name: &str| header.iter().position(|h| h == name).map(|i| rec.get(i).map(String::as_str).unwrap_or(""));
+        let get = |name: &str| {
+            header
+                .iter()
+                .position(|h| h == name)
+                .map(|i| rec.get(i).map(String::as_str).unwrap_or(""))
+        };
         let id = get("unit_id").unwrap_or("").to_string();
         if id.is_empty() || !seen.insert(id.clone()) {
-            return Err(invalid(&format!("{file} row {row} column unit_id"), format!("\"{id}\""), "a non-empty id, unique in the fleet"));
+            return Err(invalid(
+                &format!("{file} row {row} column unit_id"),
+                format!("\"{id}\""),
+                "a non-empty id, unique in the fleet",
+            ));
         }
         let num = |name: &str, default: Option<f64>, lo: f64, allowed: &str| -> Result<f64> {
             match get(name).filter(|s| !s.is_empty()) {
                 None => default.ok_or_else(|| field_err(&file, row, &id, name, "missing", allowed)),
-                Some(s) => s.parse::<f64>().ok().filter(|v| v.is_finite() && *v >= lo).ok_or_else(|| field_err(&file, row, &id, name, s, allowed)),
+                Some(s) => s
+                    .parse::<f64>()
+                    .ok()
+                    .filter(|v| v.is_finite() && *v >= lo)
+                    .ok_or_else(|| field_err(&file, row, &id, name, s, allowed)),
             }
         };
         let sc_arg = get("scenario").unwrap_or("").to_string();
@@ -111,16 +172,29 @@ pub fn read(path: &Path) -> Result<Vec<Unit>> {
             Scenario::preset(&sc_arg)?
         } else {
             let p = base_dir.join(&sc_arg);
-            let text = std::fs::read_to_string(&p).map_err(|_| field_err(&file, row, &id, "scenario", &sc_arg, "a preset name or a scenario file next to the fleet file"))?;
+            let text = std::fs::read_to_string(&p).map_err(|_| {
+                field_err(
+                    &file,
+                    row,
+                    &id,
+                    "scenario",
+                    &sc_arg,
+                    "a preset name or a scenario file next to the fleet file",
+                )
+            })?;
             Scenario::from_toml_str(&text, &p.display().to_string())?
         };
-        let mut table = toml::Table::try_from(&scenario).map_err(|e| Error::Numerical(e.to_string()))?;
+        let mut table =
+            toml::Table::try_from(&scenario).map_err(|e| Error::Numerical(e.to_string()))?;
         for (i, h) in header.iter().enumerate() {
             let v = rec.get(i).map(String::as_str).unwrap_or("");
             if !h.contains('.') || v.is_empty() {
                 continue;
             }
-            let value = v.parse::<f64>().map(toml::Value::Float).unwrap_or_else(|_| toml::Value::String(v.to_string()));
+            let value = v
+                .parse::<f64>()
+                .map(toml::Value::Float)
+                .unwrap_or_else(|_| toml::Value::String(v.to_string()));
             let mut parts: Vec<&str> = h.split('.').collect();
             let last = parts.pop().expect("key");
             let mut cur = &mut table;
@@ -133,16 +207,50 @@ pub fn read(path: &Path) -> Result<Vec<Unit>> {
             }
             cur.insert(last.to_string(), value);
         }
-        let mut scenario: Scenario = toml::Value::Table(table)
-            .try_into()
-            .map_err(|e: toml::de::Error| field_err(&file, row, &id, "overrides", &e.message().replace('\n', " "), "valid scenario keys and values"))?;
+        let mut scenario: Scenario =
+            toml::Value::Table(table)
+                .try_into()
+                .map_err(|e: toml::de::Error| {
+                    field_err(
+                        &file,
+                        row,
+                        &id,
+                        "overrides",
+                        &e.message().replace('\n', " "),
+                        "valid scenario keys and values",
+                    )
+                })?;
         scenario.name = format!("{}:{}", id, scenario.name);
-        scenario.resolve().map_err(|e| field_err(&file, row, &id, "overrides", &e.to_string(), "values the scenario accepts"))?;
-        let rating = num("coupling_rating_pct", scenario.limits.as_ref().and_then(|l| l.coupling_peak_torque_pct), 1e-9, "a rating > 0 [% rated torque] (or limits.coupling_peak_torque_pct in the scenario)")?;
+        scenario.resolve().map_err(|e| {
+            field_err(
+                &file,
+                row,
+                &id,
+                "overrides",
+                &e.to_string(),
+                "values the scenario accepts",
+            )
+        })?;
+        let rating = num(
+            "coupling_rating_pct",
+            scenario
+                .limits
+                .as_ref()
+                .and_then(|l| l.coupling_peak_torque_pct),
+            1e-9,
+            "a rating > 0 [% rated torque] (or limits.coupling_peak_torque_pct in the scenario)",
+        )?;
         let sf = num("service_factor", Some(1.0), 1e-9, "a number > 0")?;
         let samples = num("samples", Some(1000.0), 1.0, "an integer from 1 to 1e6")?;
         if samples.fract() != 0.0 || samples > 1e6 {
-            return Err(field_err(&file, row, &id, "samples", &samples.to_string(), "an integer from 1 to 1e6"));
+            return Err(field_err(
+                &file,
+                row,
+                &id,
+                "samples",
+                &samples.to_string(),
+                "an integer from 1 to 1e6",
+            ));
         }
         let starts_per_year = num("starts_per_year", Some(12.0), 1e-9, "a number > 0")?;
         let years_in_service = num("years_in_service", Some(0.0), 0.0, "a number >= 0")?;
@@ -212,28 +320,51 @@ pub struct UnitRisk {
 }
 
 /// Runs every unit (one backend batch) and ranks them.
-pub fn run(units: &[Unit], backend: &dyn Backend, progress: &mut dyn FnMut(usize)) -> Result<Vec<UnitRisk>> {
+pub fn run(
+    units: &[Unit],
+    backend: &dyn Backend,
+    progress: &mut dyn FnMut(usize),
+) -> Result<Vec<UnitRisk>> {
     let studies: Vec<Study> = units
         .iter()
-        .map(|u| study_for(&u.scenario, Some(u.samples), &[]).map_err(|e| invalid(&format!("unit {}", u.id), e, "a valid study")))
+        .map(|u| {
+            study_for(&u.scenario, Some(u.samples), &[])
+                .map_err(|e| invalid(&format!("unit {}", u.id), e, "a valid study"))
+        })
         .collect::<Result<_>>()?;
-    let points: Vec<Vec<(u64, Vec<f64>)>> = studies.iter().map(|s| (0..s.samples).map(|i| (i, s.unit(i))).collect()).collect();
-    let jobs: Vec<(&Study, &[(u64, Vec<f64>)])> = studies.iter().zip(&points).map(|(s, p)| (s, p.as_slice())).collect();
+    let points: Vec<Vec<(u64, Vec<f64>)>> = studies
+        .iter()
+        .map(|s| (0..s.samples).map(|i| (i, s.unit(i))).collect())
+        .collect();
+    let jobs: Vec<(&Study, &[(u64, Vec<f64>)])> = studies
+        .iter()
+        .zip(&points)
+        .map(|(s, p)| (s, p.as_slice()))
+        .collect();
     let rows = run_many(&jobs, backend, progress)?;
     let mut out: Vec<UnitRisk> = units
         .iter()
         .zip(&rows)
         .map(|(u, rows)| {
-            let mut tc: Vec<f64> = rows.iter().map(|r| metric_f64(r, "max_coupling_torque_pct")).filter(|v| v.is_finite()).collect();
+            let mut tc: Vec<f64> = rows
+                .iter()
+                .map(|r| metric_f64(r, "max_coupling_torque_pct"))
+                .filter(|v| v.is_finite())
+                .collect();
             tc.sort_by(f64::total_cmp);
-            let dmg: Vec<f64> = rows.iter().map(|r| metric_f64(r, "fatigue_damage")).filter(|v| v.is_finite()).collect();
+            let dmg: Vec<f64> = rows
+                .iter()
+                .map(|r| metric_f64(r, "fatigue_damage"))
+                .filter(|v| v.is_finite())
+                .collect();
             let n = tc.len() as u64;
             let k = tc.iter().filter(|&&v| v > u.threshold_pct).count() as u64;
             let (lo, hi) = clopper_pearson(k, n);
             let p = if n > 0 { k as f64 / n as f64 } else { f64::NAN };
             let d = dmg.iter().sum::<f64>() / dmg.len().max(1) as f64;
             let consumed = u.years_in_service * u.starts_per_year * d;
-            let remaining = (d > 0.0).then(|| ((1.0 - consumed) / (u.starts_per_year * d)).max(0.0));
+            let remaining =
+                (d > 0.0).then(|| ((1.0 - consumed) / (u.starts_per_year * d)).max(0.0));
             let placement = u.scenario.absorber.placement;
             let (np, nok) = super::no_pullin(rows);
             UnitRisk {
@@ -286,26 +417,55 @@ pub fn write(path: &Path, r: &[UnitRisk]) -> Result<()> {
     let f = |g: fn(&UnitRisk) -> f64| r.iter().map(g).collect::<Vec<f64>>();
     let s = |g: fn(&UnitRisk) -> &str| r.iter().map(g).collect::<Vec<&str>>();
     let cols = vec![
-        Column::new("rank".into(), r.iter().map(|u| u.rank).collect::<Vec<u64>>()),
+        Column::new(
+            "rank".into(),
+            r.iter().map(|u| u.rank).collect::<Vec<u64>>(),
+        ),
         Column::new("unit_id".into(), s(|u| &u.unit_id)),
         Column::new("scenario".into(), s(|u| &u.scenario)),
         Column::new("placement".into(), s(|u| &u.placement)),
-        Column::new("samples".into(), r.iter().map(|u| u.samples).collect::<Vec<u64>>()),
-        Column::new("excluded".into(), r.iter().map(|u| u.excluded).collect::<Vec<u64>>()),
+        Column::new(
+            "samples".into(),
+            r.iter().map(|u| u.samples).collect::<Vec<u64>>(),
+        ),
+        Column::new(
+            "excluded".into(),
+            r.iter().map(|u| u.excluded).collect::<Vec<u64>>(),
+        ),
         Column::new("starts_per_year".into(), f(|u| u.starts_per_year)),
         Column::new("years_in_service".into(), f(|u| u.years_in_service)),
         Column::new("threshold_pct".into(), f(|u| u.threshold_pct)),
-        Column::new("coupling_torque_median_pct".into(), f(|u| u.coupling_torque_median_pct)),
-        Column::new("coupling_torque_p95_pct".into(), f(|u| u.coupling_torque_p95_pct)),
+        Column::new(
+            "coupling_torque_median_pct".into(),
+            f(|u| u.coupling_torque_median_pct),
+        ),
+        Column::new(
+            "coupling_torque_p95_pct".into(),
+            f(|u| u.coupling_torque_p95_pct),
+        ),
         Column::new("p_exceed".into(), f(|u| u.p_exceed)),
         Column::new("p_exceed_lo".into(), f(|u| u.p_exceed_lo)),
         Column::new("p_exceed_hi".into(), f(|u| u.p_exceed_hi)),
         Column::new("exceedances_per_year".into(), f(|u| u.exceedances_per_year)),
-        Column::new("exceedances_per_year_lo".into(), f(|u| u.exceedances_per_year_lo)),
-        Column::new("exceedances_per_year_hi".into(), f(|u| u.exceedances_per_year_hi)),
-        Column::new("damage_per_start_mean".into(), f(|u| u.damage_per_start_mean)),
+        Column::new(
+            "exceedances_per_year_lo".into(),
+            f(|u| u.exceedances_per_year_lo),
+        ),
+        Column::new(
+            "exceedances_per_year_hi".into(),
+            f(|u| u.exceedances_per_year_hi),
+        ),
+        Column::new(
+            "damage_per_start_mean".into(),
+            f(|u| u.damage_per_start_mean),
+        ),
         Column::new("life_consumed".into(), f(|u| u.life_consumed)),
-        Column::new("remaining_life_years".into(), r.iter().map(|u| u.remaining_life_years).collect::<Vec<Option<f64>>>()),
+        Column::new(
+            "remaining_life_years".into(),
+            r.iter()
+                .map(|u| u.remaining_life_years)
+                .collect::<Vec<Option<f64>>>(),
+        ),
         Column::new("p_no_pullin".into(), f(|u| u.p_no_pullin)),
         Column::new("driver".into(), s(|u| &u.driver)),
     ];

@@ -48,17 +48,29 @@ impl Options {
             if lo.is_finite() && hi.is_finite() && lo > 0.0 && lo < hi && (2..=101).contains(&n) {
                 Ok(())
             } else {
-                Err(invalid(name, format!("{lo},{hi} with {n} points"), "0 < lo < hi and 2 to 101 points"))
+                Err(invalid(
+                    name,
+                    format!("{lo},{hi} with {n} points"),
+                    "0 < lo < hi and 2 to 101 points",
+                ))
             }
         };
         ok("--k-range", k.0, k.1, k.2)?;
         ok("--c-range", c.0, c.1, c.2)?;
         if samples_per_cell == 0 || samples_per_cell > 100_000 {
-            return Err(invalid("--samples-per-cell", samples_per_cell, "1 to 100000"));
+            return Err(invalid(
+                "--samples-per-cell",
+                samples_per_cell,
+                "1 to 100000",
+            ));
         }
         Ok(Self {
-            stiffness_scales: (0..k.2).map(|i| k.0 + (k.1 - k.0) * i as f64 / (k.2 - 1) as f64).collect(),
-            damping_scales: (0..c.2).map(|i| (c.0.ln() + (c.1.ln() - c.0.ln()) * i as f64 / (c.2 - 1) as f64).exp()).collect(),
+            stiffness_scales: (0..k.2)
+                .map(|i| k.0 + (k.1 - k.0) * i as f64 / (k.2 - 1) as f64)
+                .collect(),
+            damping_scales: (0..c.2)
+                .map(|i| (c.0.ln() + (c.1.ln() - c.0.ln()) * i as f64 / (c.2 - 1) as f64).exp())
+                .collect(),
             samples_per_cell,
         })
     }
@@ -128,7 +140,11 @@ pub struct Map {
 }
 
 fn stat(rows: &[Row], key: &str, limit: Option<f64>) -> (Stat, u64) {
-    let mut x: Vec<f64> = rows.iter().map(|r| metric_f64(r, key)).filter(|v| v.is_finite()).collect();
+    let mut x: Vec<f64> = rows
+        .iter()
+        .map(|r| metric_f64(r, key))
+        .filter(|v| v.is_finite())
+        .collect();
     x.sort_by(f64::total_cmp);
     let n = x.len() as u64;
     let p_exceed = limit.map(|l| {
@@ -136,23 +152,56 @@ fn stat(rows: &[Row], key: &str, limit: Option<f64>) -> (Stat, u64) {
         let (lo, hi) = clopper_pearson(k, n);
         (k as f64 / n.max(1) as f64, lo, hi)
     });
-    (Stat { median: quantile_sorted(&x, 0.5), p95: quantile_sorted(&x, 0.95), p_exceed }, n)
+    (
+        Stat {
+            median: quantile_sorted(&x, 0.5),
+            p95: quantile_sorted(&x, 0.95),
+            p_exceed,
+        },
+        n,
+    )
 }
 
 fn cell(rows: &[Row], k: Option<f64>, c: Option<f64>, study: &Study) -> Cell {
-    let (tc, n) = stat(rows, "max_coupling_torque_pct", study.limits.coupling_peak_torque_pct);
-    let (pp, _) = stat(rows, "max_pp_deflection_deg", study.limits.pp_deflection_deg);
-    Cell { stiffness_scale: k, damping_scale: c, count: n, excluded: rows.len() as u64 - n, coupling_torque: tc, pp_deflection: pp }
+    let (tc, n) = stat(
+        rows,
+        "max_coupling_torque_pct",
+        study.limits.coupling_peak_torque_pct,
+    );
+    let (pp, _) = stat(
+        rows,
+        "max_pp_deflection_deg",
+        study.limits.pp_deflection_deg,
+    );
+    Cell {
+        stiffness_scale: k,
+        damping_scale: c,
+        count: n,
+        excluded: rows.len() as u64 - n,
+        coupling_torque: tc,
+        pp_deflection: pp,
+    }
 }
 
 /// Runs the map of `scenario` (which must have an absorber) on `backend`.
-pub fn run(scenario: &Scenario, o: &Options, backend: &dyn Backend, progress: &mut dyn FnMut(usize)) -> Result<Map> {
+pub fn run(
+    scenario: &Scenario,
+    o: &Options,
+    backend: &dyn Backend,
+    progress: &mut dyn FnMut(usize),
+) -> Result<Map> {
     let nominal = scenario.resolve()?;
     if nominal.placement == crate::model::Placement::None {
-        return Err(invalid("absorber.placement", "\"none\"", "\"motor\", \"compressor\" or \"dual\" for a mistuning map"));
+        return Err(invalid(
+            "absorber.placement",
+            "\"none\"",
+            "\"motor\", \"compressor\" or \"dual\" for a mistuning map",
+        ));
     }
     let study = study_for(scenario, Some(o.samples_per_cell), &["absorber."])?;
-    let units: Vec<(u64, Vec<f64>)> = (0..o.samples_per_cell).map(|i| (i, study.unit(i))).collect();
+    let units: Vec<(u64, Vec<f64>)> = (0..o.samples_per_cell)
+        .map(|i| (i, study.unit(i)))
+        .collect();
     let mut studies: Vec<Study> = Vec::new();
     for &k in &o.stiffness_scales {
         for &c in &o.damping_scales {
@@ -164,7 +213,8 @@ pub fn run(scenario: &Scenario, o: &Options, backend: &dyn Backend, progress: &m
         }
     }
     studies.push(study.with_base("absorber.placement", toml::Value::String("none".into()))?);
-    let jobs: Vec<(&Study, &[(u64, Vec<f64>)])> = studies.iter().map(|s| (s, units.as_slice())).collect();
+    let jobs: Vec<(&Study, &[(u64, Vec<f64>)])> =
+        studies.iter().map(|s| (s, units.as_slice())).collect();
     let rows = run_many(&jobs, backend, progress)?;
     let nc = o.damping_scales.len();
     let mut cells = Vec::new();
@@ -178,11 +228,19 @@ pub fn run(scenario: &Scenario, o: &Options, backend: &dyn Backend, progress: &m
 
     // Band on the design-damping row.
     let ic = (0..nc)
-        .min_by(|&a, &b| (o.damping_scales[a].ln()).abs().total_cmp(&(o.damping_scales[b].ln()).abs()))
+        .min_by(|&a, &b| {
+            (o.damping_scales[a].ln())
+                .abs()
+                .total_cmp(&(o.damping_scales[b].ln()).abs())
+        })
         .expect("damping scales");
     let ks = &o.stiffness_scales;
-    let i0 = (0..ks.len()).min_by(|&a, &b| (ks[a] - 1.0).abs().total_cmp(&(ks[b] - 1.0).abs())).expect("grid");
-    let p95: Vec<f64> = (0..ks.len()).map(|ik| cells[ik * nc + ic].coupling_torque.p95).collect();
+    let i0 = (0..ks.len())
+        .min_by(|&a, &b| (ks[a] - 1.0).abs().total_cmp(&(ks[b] - 1.0).abs()))
+        .expect("grid");
+    let p95: Vec<f64> = (0..ks.len())
+        .map(|ik| cells[ik * nc + ic].coupling_torque.p95)
+        .collect();
     let base = baseline.coupling_torque.p95;
     let design_p95 = p95[i0];
     let (band, open) = band_below(ks, &p95, i0, base);
@@ -195,11 +253,13 @@ pub fn run(scenario: &Scenario, o: &Options, backend: &dyn Backend, progress: &m
         stiffness_scales: o.stiffness_scales.clone(),
         damping_scales: o.damping_scales.clone(),
         band_stiffness_scale: band,
-        band_frequency_detuning_pct: band.map(|(a, b)| ((a.sqrt() - 1.0) * 100.0, (b.sqrt() - 1.0) * 100.0)),
+        band_frequency_detuning_pct: band
+            .map(|(a, b)| ((a.sqrt() - 1.0) * 100.0, (b.sqrt() - 1.0) * 100.0)),
         band_open: open,
         design_p95,
         half_benefit_stiffness_scale: half,
-        half_benefit_frequency_detuning_pct: half.map(|(a, b)| ((a.sqrt() - 1.0) * 100.0, (b.sqrt() - 1.0) * 100.0)),
+        half_benefit_frequency_detuning_pct: half
+            .map(|(a, b)| ((a.sqrt() - 1.0) * 100.0, (b.sqrt() - 1.0) * 100.0)),
         half_benefit_open: half_open,
         no_pullin,
     })
@@ -207,7 +267,12 @@ pub fn run(scenario: &Scenario, o: &Options, backend: &dyn Backend, progress: &m
 
 /// The contiguous range of `ks` around index `i0` where `p95 < level` (edges interpolated
 /// linearly), and whether it reaches the grid's ends; None when `p95[i0] >= level`.
-pub fn band_below(ks: &[f64], p95: &[f64], i0: usize, level: f64) -> (Option<(f64, f64)>, (bool, bool)) {
+pub fn band_below(
+    ks: &[f64],
+    p95: &[f64],
+    i0: usize,
+    level: f64,
+) -> (Option<(f64, f64)>, (bool, bool)) {
     let margin: Vec<f64> = p95.iter().map(|p| level - p).collect();
     if !(margin[i0] > 0.0) {
         return (None, (false, false));
@@ -220,8 +285,16 @@ pub fn band_below(ks: &[f64], p95: &[f64], i0: usize, level: f64) -> (Option<(f6
         hi_i += 1;
     }
     let edge = |a: usize, b: usize| ks[a] + (ks[b] - ks[a]) * margin[a] / (margin[a] - margin[b]);
-    let lo = if lo_i == 0 { ks[0] } else { edge(lo_i, lo_i - 1) };
-    let hi = if hi_i + 1 == ks.len() { ks[ks.len() - 1] } else { edge(hi_i, hi_i + 1) };
+    let lo = if lo_i == 0 {
+        ks[0]
+    } else {
+        edge(lo_i, lo_i - 1)
+    };
+    let hi = if hi_i + 1 == ks.len() {
+        ks[ks.len() - 1]
+    } else {
+        edge(hi_i, hi_i + 1)
+    };
     (Some((lo, hi)), (lo_i == 0, hi_i + 1 == ks.len()))
 }
 
@@ -230,22 +303,74 @@ pub fn write(path: &Path, m: &Map) -> Result<()> {
     let all: Vec<&Cell> = m.cells.iter().chain(std::iter::once(&m.baseline)).collect();
     let f = |g: fn(&Cell) -> Option<f64>| all.iter().map(|c| g(c)).collect::<Vec<Option<f64>>>();
     let mut cols = vec![
-        Column::new("kind".into(), all.iter().map(|c| if c.stiffness_scale.is_some() { "cell" } else { "no_absorber" }).collect::<Vec<_>>()),
+        Column::new(
+            "kind".into(),
+            all.iter()
+                .map(|c| {
+                    if c.stiffness_scale.is_some() {
+                        "cell"
+                    } else {
+                        "no_absorber"
+                    }
+                })
+                .collect::<Vec<_>>(),
+        ),
         Column::new("stiffness_scale".into(), f(|c| c.stiffness_scale)),
         Column::new("damping_scale".into(), f(|c| c.damping_scale)),
-        Column::new("frequency_detuning_pct".into(), f(|c| c.stiffness_scale.map(|k| (k.sqrt() - 1.0) * 100.0))),
-        Column::new("count".into(), all.iter().map(|c| c.count).collect::<Vec<u64>>()),
-        Column::new("excluded".into(), all.iter().map(|c| c.excluded).collect::<Vec<u64>>()),
+        Column::new(
+            "frequency_detuning_pct".into(),
+            f(|c| c.stiffness_scale.map(|k| (k.sqrt() - 1.0) * 100.0)),
+        ),
+        Column::new(
+            "count".into(),
+            all.iter().map(|c| c.count).collect::<Vec<u64>>(),
+        ),
+        Column::new(
+            "excluded".into(),
+            all.iter().map(|c| c.excluded).collect::<Vec<u64>>(),
+        ),
     ];
-    for (name, g) in [("coupling_torque_pct", (|c: &Cell| c.coupling_torque) as fn(&Cell) -> Stat), ("pp_deflection_deg", |c: &Cell| c.pp_deflection)] {
-        cols.push(Column::new(format!("{name}_median").into(), all.iter().map(|c| g(c).median).collect::<Vec<f64>>()));
-        cols.push(Column::new(format!("{name}_p95").into(), all.iter().map(|c| g(c).p95).collect::<Vec<f64>>()));
-        cols.push(Column::new(format!("{name}_p_exceed").into(), all.iter().map(|c| g(c).p_exceed.map(|p| p.0)).collect::<Vec<_>>()));
-        cols.push(Column::new(format!("{name}_p_exceed_lo").into(), all.iter().map(|c| g(c).p_exceed.map(|p| p.1)).collect::<Vec<_>>()));
-        cols.push(Column::new(format!("{name}_p_exceed_hi").into(), all.iter().map(|c| g(c).p_exceed.map(|p| p.2)).collect::<Vec<_>>()));
+    for (name, g) in [
+        (
+            "coupling_torque_pct",
+            (|c: &Cell| c.coupling_torque) as fn(&Cell) -> Stat,
+        ),
+        ("pp_deflection_deg", |c: &Cell| c.pp_deflection),
+    ] {
+        cols.push(Column::new(
+            format!("{name}_median").into(),
+            all.iter().map(|c| g(c).median).collect::<Vec<f64>>(),
+        ));
+        cols.push(Column::new(
+            format!("{name}_p95").into(),
+            all.iter().map(|c| g(c).p95).collect::<Vec<f64>>(),
+        ));
+        cols.push(Column::new(
+            format!("{name}_p_exceed").into(),
+            all.iter()
+                .map(|c| g(c).p_exceed.map(|p| p.0))
+                .collect::<Vec<_>>(),
+        ));
+        cols.push(Column::new(
+            format!("{name}_p_exceed_lo").into(),
+            all.iter()
+                .map(|c| g(c).p_exceed.map(|p| p.1))
+                .collect::<Vec<_>>(),
+        ));
+        cols.push(Column::new(
+            format!("{name}_p_exceed_hi").into(),
+            all.iter()
+                .map(|c| g(c).p_exceed.map(|p| p.2))
+                .collect::<Vec<_>>(),
+        ));
     }
     let base = m.baseline.coupling_torque.p95;
-    cols.push(Column::new("beats_no_absorber_p95".into(), all.iter().map(|c| c.stiffness_scale.map(|_| c.coupling_torque.p95 < base)).collect::<Vec<Option<bool>>>()));
+    cols.push(Column::new(
+        "beats_no_absorber_p95".into(),
+        all.iter()
+            .map(|c| c.stiffness_scale.map(|_| c.coupling_torque.p95 < base))
+            .collect::<Vec<Option<bool>>>(),
+    ));
     let mut df = DataFrame::new(all.len(), cols).map_err(|e| Error::Numerical(e.to_string()))?;
     write_parquet(path, &mut df)
 }

@@ -10,7 +10,9 @@ pub mod sensitivity;
 use crate::backend::Backend;
 use crate::error::{invalid, Error, Result};
 use crate::scenario::{CorrelateSpec, Scenario, StudySpec, VarySpec};
-use crate::study::table::{column_f64, column_is, metric, read_parquet, write_parquet, MetricValue};
+use crate::study::table::{
+    column_f64, column_is, metric, read_parquet, write_parquet, MetricValue,
+};
 use crate::study::{run_units, Row, Study};
 use polars::prelude::*;
 use sensitivity::Est;
@@ -30,7 +32,12 @@ pub const SENS_METRICS: [&str; 7] = [
 /// Rows (status ok) that did not reach pull-in by `t_end`, and the rows with status ok.
 pub fn no_pullin(rows: &[Row]) -> (u64, u64) {
     let ok: Vec<&Row> = rows.iter().filter(|r| r.status == "ok").collect();
-    (ok.iter().filter(|r| r.outcome.is_some_and(|o| !o.metrics.reached_pullin)).count() as u64, ok.len() as u64)
+    (
+        ok.iter()
+            .filter(|r| r.outcome.is_some_and(|o| !o.metrics.reached_pullin))
+            .count() as u64,
+        ok.len() as u64,
+    )
 }
 
 /// A metric of a row as `f64`: NaN when the sample failed or the metric is absent.
@@ -46,7 +53,11 @@ pub fn metric_f64(r: &Row, key: &str) -> f64 {
 }
 
 fn vary(key: &str, dist: &str) -> VarySpec {
-    VarySpec { key: key.into(), dist: dist.into(), ..Default::default() }
+    VarySpec {
+        key: key.into(),
+        dist: dist.into(),
+        ..Default::default()
+    }
 }
 
 /// The tolerances a study-less scenario is analysed under (the machine tolerances of the
@@ -57,10 +68,23 @@ fn vary(key: &str, dist: &str) -> VarySpec {
 pub fn default_tolerances() -> StudySpec {
     let mut v = Vec::new();
     for k in ["train.motor_inertia_kgm2", "train.compressor_inertia_kgm2"] {
-        v.push(VarySpec { rel_sd: Some(0.015), rel_lo: Some(0.97), rel_hi: Some(1.03), ..vary(k, "truncnormal") });
+        v.push(VarySpec {
+            rel_sd: Some(0.015),
+            rel_lo: Some(0.97),
+            rel_hi: Some(1.03),
+            ..vary(k, "truncnormal")
+        });
     }
-    v.push(VarySpec { rel_lo: Some(0.85), rel_hi: Some(1.15), ..vary("coupling.rubber_stiffness_scale", "uniform") });
-    v.push(VarySpec { rel_lo: Some(0.8), rel_hi: Some(1.2), ..vary("coupling.dynamic_magnifier", "uniform") });
+    v.push(VarySpec {
+        rel_lo: Some(0.85),
+        rel_hi: Some(1.15),
+        ..vary("coupling.rubber_stiffness_scale", "uniform")
+    });
+    v.push(VarySpec {
+        rel_lo: Some(0.8),
+        rel_hi: Some(1.2),
+        ..vary("coupling.dynamic_magnifier", "uniform")
+    });
     v.push(VarySpec {
         also: vec!["motor.oscillating_torque_scale".into()],
         rel_lo: Some(0.8),
@@ -73,7 +97,10 @@ pub fn default_tolerances() -> StudySpec {
         sampler: Some("sobol".into()),
         vary: v,
         correlate: vec![CorrelateSpec {
-            keys: ["coupling.rubber_stiffness_scale".into(), "coupling.dynamic_magnifier".into()],
+            keys: [
+                "coupling.rubber_stiffness_scale".into(),
+                "coupling.dynamic_magnifier".into(),
+            ],
             rank: -0.5,
         }],
     }
@@ -95,10 +122,16 @@ pub fn study_for(scenario: &Scenario, samples: Option<u64>, exclude: &[&str]) ->
     }
     let mut spec = s.study.clone().unwrap_or_else(default_tolerances);
     let dropped = |k: &str| exclude.iter().any(|e| k.starts_with(e));
-    spec.vary.retain(|v| !dropped(&v.key) && !v.also.iter().any(|a| dropped(a)));
-    spec.correlate.retain(|c| !c.keys.iter().any(|k| dropped(k)));
+    spec.vary
+        .retain(|v| !dropped(&v.key) && !v.also.iter().any(|a| dropped(a)));
+    spec.correlate
+        .retain(|c| !c.keys.iter().any(|k| dropped(k)));
     if spec.vary.is_empty() {
-        return Err(invalid("study.vary", "no entries left", "at least one tolerance besides the swept keys"));
+        return Err(invalid(
+            "study.vary",
+            "no entries left",
+            "at least one tolerance besides the swept keys",
+        ));
     }
     s.study = Some(spec);
     Study::new(&s, samples)
@@ -140,28 +173,74 @@ pub fn write_sensitivity(path: &Path, rows: &[SensRow]) -> Result<()> {
         Column::new("metric".into(), s(|r| &r.metric)),
         Column::new("n".into(), rows.iter().map(|r| r.n).collect::<Vec<u64>>()),
     ];
-    let ests: [(&str, fn(&SensRow) -> Option<Est>); 4] =
-        [("s1", |r| r.s1), ("st", |r| r.st), ("mu_star", |r| r.mu_star), ("src", |r| r.src)];
+    let ests: [(&str, fn(&SensRow) -> Option<Est>); 4] = [
+        ("s1", |r| r.s1),
+        ("st", |r| r.st),
+        ("mu_star", |r| r.mu_star),
+        ("src", |r| r.src),
+    ];
     for (name, f) in ests {
-        cols.push(Column::new(name.into(), rows.iter().map(|r| f(r).map(|e| e.value)).collect::<Vec<_>>()));
-        cols.push(Column::new(format!("{name}_lo").into(), rows.iter().map(|r| f(r).map(|e| e.lo)).collect::<Vec<_>>()));
-        cols.push(Column::new(format!("{name}_hi").into(), rows.iter().map(|r| f(r).map(|e| e.hi)).collect::<Vec<_>>()));
+        cols.push(Column::new(
+            name.into(),
+            rows.iter()
+                .map(|r| f(r).map(|e| e.value))
+                .collect::<Vec<_>>(),
+        ));
+        cols.push(Column::new(
+            format!("{name}_lo").into(),
+            rows.iter().map(|r| f(r).map(|e| e.lo)).collect::<Vec<_>>(),
+        ));
+        cols.push(Column::new(
+            format!("{name}_hi").into(),
+            rows.iter().map(|r| f(r).map(|e| e.hi)).collect::<Vec<_>>(),
+        ));
     }
-    cols.push(Column::new("sigma".into(), rows.iter().map(|r| r.sigma).collect::<Vec<_>>()));
-    cols.push(Column::new("prcc".into(), rows.iter().map(|r| r.prcc.map(|e| e.value)).collect::<Vec<_>>()));
-    cols.push(Column::new("prcc_lo".into(), rows.iter().map(|r| r.prcc.map(|e| e.lo)).collect::<Vec<_>>()));
-    cols.push(Column::new("prcc_hi".into(), rows.iter().map(|r| r.prcc.map(|e| e.hi)).collect::<Vec<_>>()));
-    cols.push(Column::new("r2".into(), rows.iter().map(|r| r.r2).collect::<Vec<_>>()));
+    cols.push(Column::new(
+        "sigma".into(),
+        rows.iter().map(|r| r.sigma).collect::<Vec<_>>(),
+    ));
+    cols.push(Column::new(
+        "prcc".into(),
+        rows.iter()
+            .map(|r| r.prcc.map(|e| e.value))
+            .collect::<Vec<_>>(),
+    ));
+    cols.push(Column::new(
+        "prcc_lo".into(),
+        rows.iter()
+            .map(|r| r.prcc.map(|e| e.lo))
+            .collect::<Vec<_>>(),
+    ));
+    cols.push(Column::new(
+        "prcc_hi".into(),
+        rows.iter()
+            .map(|r| r.prcc.map(|e| e.hi))
+            .collect::<Vec<_>>(),
+    ));
+    cols.push(Column::new(
+        "r2".into(),
+        rows.iter().map(|r| r.r2).collect::<Vec<_>>(),
+    ));
     let mut df = DataFrame::new(rows.len(), cols).map_err(|e| Error::Numerical(e.to_string()))?;
     write_parquet(path, &mut df)
 }
 
 /// Runs the Saltelli (`morris = false`) or Morris design of `study` with `n` base rows /
 /// trajectories on `backend`; returns the rows of `sensitivity.parquet`.
-pub fn run_sensitivity(study: &Study, n: usize, morris: bool, backend: &dyn Backend, progress: &mut dyn FnMut(usize)) -> Result<Vec<SensRow>> {
+pub fn run_sensitivity(
+    study: &Study,
+    n: usize,
+    morris: bool,
+    backend: &dyn Backend,
+    progress: &mut dyn FnMut(usize),
+) -> Result<Vec<SensRow>> {
     let k = study.inputs.len();
     if k > 128 {
-        return Err(invalid("study.vary", k, "at most 128 entries for a Saltelli design"));
+        return Err(invalid(
+            "study.vary",
+            k,
+            "at most 128 entries for a Saltelli design",
+        ));
     }
     let (points, moves) = if morris {
         let (p, m) = sensitivity::morris_design(study.seed, n, k);
@@ -169,7 +248,11 @@ pub fn run_sensitivity(study: &Study, n: usize, morris: bool, backend: &dyn Back
     } else {
         (sensitivity::saltelli_design(study.seed, n, k), None)
     };
-    let units: Vec<(u64, Vec<f64>)> = points.into_iter().enumerate().map(|(i, u)| (i as u64, u)).collect();
+    let units: Vec<(u64, Vec<f64>)> = points
+        .into_iter()
+        .enumerate()
+        .map(|(i, u)| (i as u64, u))
+        .collect();
     let rows = run_units(study, &units, backend, progress)?;
     let mut out = Vec::new();
     for m in SENS_METRICS {
@@ -181,13 +264,29 @@ pub fn run_sensitivity(study: &Study, n: usize, morris: bool, backend: &dyn Back
             Some(mv) => {
                 let (mu, sigma, used) = sensitivity::morris_effects(&f, mv, k, study.seed);
                 for (i, inp) in study.inputs.iter().enumerate() {
-                    out.push(SensRow { method: "morris".into(), input: inp.key.clone(), metric: m.into(), n: used as u64, mu_star: Some(mu[i]), sigma: Some(sigma[i]), ..Default::default() });
+                    out.push(SensRow {
+                        method: "morris".into(),
+                        input: inp.key.clone(),
+                        metric: m.into(),
+                        n: used as u64,
+                        mu_star: Some(mu[i]),
+                        sigma: Some(sigma[i]),
+                        ..Default::default()
+                    });
                 }
             }
             None => {
                 let (s1, st, used) = sensitivity::saltelli_indices(&f, k, study.seed);
                 for (i, inp) in study.inputs.iter().enumerate() {
-                    out.push(SensRow { method: "saltelli".into(), input: inp.key.clone(), metric: m.into(), n: used as u64, s1: Some(s1[i]), st: Some(st[i]), ..Default::default() });
+                    out.push(SensRow {
+                        method: "saltelli".into(),
+                        input: inp.key.clone(),
+                        metric: m.into(),
+                        n: used as u64,
+                        s1: Some(s1[i]),
+                        st: Some(st[i]),
+                        ..Default::default()
+                    });
                 }
             }
         }
@@ -210,35 +309,60 @@ pub fn sensitivity_from(dir: &Path, seed: u64) -> Result<Vec<SensRow>> {
     // Inputs that move together (`also` keys) are collinear: keep the first of identical ratios.
     let mut cols: Vec<(String, Vec<f64>)> = Vec::new();
     for name in &inputs {
-        let v: Vec<f64> = column_f64(&df, name)?.into_iter().map(|x| x.unwrap_or(f64::NAN)).collect();
+        let v: Vec<f64> = column_f64(&df, name)?
+            .into_iter()
+            .map(|x| x.unwrap_or(f64::NAN))
+            .collect();
         let dup = cols.iter().any(|(_, c)| {
             let r0 = v[0] / c[0];
-            v.iter().zip(c).all(|(a, b)| ((a / b) - r0).abs() <= 1e-12 * r0.abs())
+            v.iter()
+                .zip(c)
+                .all(|(a, b)| ((a / b) - r0).abs() <= 1e-12 * r0.abs())
         });
         if !dup && v.iter().any(|x| *x != v[0]) {
             cols.push((name.clone(), v));
         }
     }
     if cols.is_empty() {
-        return Err(invalid("--from", dir.display(), "a study folder whose samples.parquet has varied input columns"));
+        return Err(invalid(
+            "--from",
+            dir.display(),
+            "a study folder whose samples.parquet has varied input columns",
+        ));
     }
     let mut out = Vec::new();
     for m in SENS_METRICS {
         let Ok(y) = column_f64(&df, m) else { continue };
         let rows: Vec<usize> = (0..df.height())
-            .filter(|&i| ok[i] && y[i].is_some_and(f64::is_finite) && cols.iter().all(|(_, c)| c[i].is_finite()))
+            .filter(|&i| {
+                ok[i]
+                    && y[i].is_some_and(f64::is_finite)
+                    && cols.iter().all(|(_, c)| c[i].is_finite())
+            })
             .collect();
         if rows.len() < cols.len() + 3 {
             continue;
         }
-        let x: Vec<Vec<f64>> = cols.iter().map(|(_, c)| rows.iter().map(|&i| c[i]).collect()).collect();
+        let x: Vec<Vec<f64>> = cols
+            .iter()
+            .map(|(_, c)| rows.iter().map(|&i| c[i]).collect())
+            .collect();
         let yv: Vec<f64> = rows.iter().map(|&i| y[i].unwrap()).collect();
         if yv.iter().all(|v| *v == yv[0]) {
             continue;
         }
         let (src, prcc, r2) = sensitivity::given_data(&x, &yv, seed);
         for (i, (name, _)) in cols.iter().enumerate() {
-            out.push(SensRow { method: "given-data".into(), input: name.clone(), metric: m.into(), n: rows.len() as u64, src: Some(src[i]), prcc: Some(prcc[i]), r2: Some(r2), ..Default::default() });
+            out.push(SensRow {
+                method: "given-data".into(),
+                input: name.clone(),
+                metric: m.into(),
+                n: rows.len() as u64,
+                src: Some(src[i]),
+                prcc: Some(prcc[i]),
+                r2: Some(r2),
+                ..Default::default()
+            });
         }
     }
     Ok(out)

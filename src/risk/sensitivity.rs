@@ -106,8 +106,13 @@ fn bootstrap<F: Fn(&[usize]) -> Vec<f64>>(n: usize, seed: u64, est: F) -> Vec<Es
 /// returned.
 pub fn saltelli_indices(f: &[f64], k: usize, seed: u64) -> (Vec<Est>, Vec<Est>, usize) {
     let w = k + 2;
-    let rows: Vec<usize> = (0..f.len() / w).filter(|&j| f[j * w..(j + 1) * w].iter().all(|v| v.is_finite())).collect();
-    let g: Vec<f64> = rows.iter().flat_map(|&j| f[j * w..(j + 1) * w].iter().copied()).collect();
+    let rows: Vec<usize> = (0..f.len() / w)
+        .filter(|&j| f[j * w..(j + 1) * w].iter().all(|v| v.is_finite()))
+        .collect();
+    let g: Vec<f64> = rows
+        .iter()
+        .flat_map(|&j| f[j * w..(j + 1) * w].iter().copied())
+        .collect();
     let n = rows.len();
     let both = bootstrap(n, seed, |r| {
         let (a, b) = indices_on(&g, k, r);
@@ -131,7 +136,9 @@ pub fn morris_design(seed: u64, r: usize, k: usize) -> (Vec<Vec<f64>>, Vec<Vec<(
         rng.set_stream(t);
         // Start at a random level per coordinate; a step goes up from the two lower levels
         // and down from the two upper ones, so every point stays on the grid.
-        let mut x: Vec<f64> = (0..k).map(|_| MORRIS_LEVELS[rng.random_range(0..4)]).collect();
+        let mut x: Vec<f64> = (0..k)
+            .map(|_| MORRIS_LEVELS[rng.random_range(0..4)])
+            .collect();
         let mut order: Vec<usize> = (0..k).collect();
         for i in (1..k).rev() {
             order.swap(i, rng.random_range(0..=i));
@@ -152,7 +159,12 @@ pub fn morris_design(seed: u64, r: usize, k: usize) -> (Vec<Vec<f64>>, Vec<Vec<(
 /// `mu*` (with bootstrap interval over trajectories) and `sigma` of each input's elementary
 /// effects, from `f` in [`morris_design`] order. Trajectories with a non-finite value are
 /// dropped; the count used is returned.
-pub fn morris_effects(f: &[f64], moves: &[Vec<(usize, f64)>], k: usize, seed: u64) -> (Vec<Est>, Vec<f64>, usize) {
+pub fn morris_effects(
+    f: &[f64],
+    moves: &[Vec<(usize, f64)>],
+    k: usize,
+    seed: u64,
+) -> (Vec<Est>, Vec<f64>, usize) {
     let w = k + 1;
     let mut ee: Vec<Vec<f64>> = Vec::new(); // per trajectory, per input
     for (t, mv) in moves.iter().enumerate() {
@@ -168,7 +180,9 @@ pub fn morris_effects(f: &[f64], moves: &[Vec<(usize, f64)>], k: usize, seed: u6
     }
     let r = ee.len();
     let mu = bootstrap(r, seed, |idx| {
-        (0..k).map(|i| idx.iter().map(|&t| ee[t][i].abs()).sum::<f64>() / idx.len() as f64).collect()
+        (0..k)
+            .map(|i| idx.iter().map(|&t| ee[t][i].abs()).sum::<f64>() / idx.len() as f64)
+            .collect()
     });
     let sigma = (0..k)
         .map(|i| {
@@ -202,7 +216,10 @@ fn ranks(x: &[f64]) -> Vec<f64> {
 fn corr_matrix(cols: &[&[f64]], rows: &[usize]) -> nalgebra::DMatrix<f64> {
     let p = cols.len();
     let n = rows.len() as f64;
-    let means: Vec<f64> = cols.iter().map(|c| rows.iter().map(|&r| c[r]).sum::<f64>() / n).collect();
+    let means: Vec<f64> = cols
+        .iter()
+        .map(|c| rows.iter().map(|&r| c[r]).sum::<f64>() / n)
+        .collect();
     let mut m = nalgebra::DMatrix::<f64>::zeros(p, p);
     for &r in rows {
         for a in 0..p {
@@ -242,12 +259,17 @@ fn src_on(x: &[Vec<f64>], y: &[f64], rows: &[usize]) -> (Vec<f64>, f64) {
 /// the rank correlation matrix.
 fn prcc_on(x: &[Vec<f64>], y: &[f64], rows: &[usize]) -> Vec<f64> {
     let k = x.len();
-    let mut rk: Vec<Vec<f64>> = x.iter().map(|c| ranks(&rows.iter().map(|&r| c[r]).collect::<Vec<_>>())).collect();
+    let mut rk: Vec<Vec<f64>> = x
+        .iter()
+        .map(|c| ranks(&rows.iter().map(|&r| c[r]).collect::<Vec<_>>()))
+        .collect();
     rk.push(ranks(&rows.iter().map(|&r| y[r]).collect::<Vec<_>>()));
     let cols: Vec<&[f64]> = rk.iter().map(|c| c.as_slice()).collect();
     let all: Vec<usize> = (0..rows.len()).collect();
     match corr_matrix(&cols, &all).try_inverse() {
-        Some(p) => (0..k).map(|i| -p[(i, k)] / (p[(i, i)] * p[(k, k)]).sqrt()).collect(),
+        Some(p) => (0..k)
+            .map(|i| -p[(i, k)] / (p[(i, i)] * p[(k, k)]).sqrt())
+            .collect(),
         None => vec![f64::NAN; k],
     }
 }
@@ -263,7 +285,12 @@ pub fn given_data(x: &[Vec<f64>], y: &[f64], seed: u64) -> (Vec<Est>, Vec<Est>, 
     (src, prcc, r2)
 }
 
-fn bootstrap_n<F: Fn(&[usize]) -> Vec<f64>>(n: usize, seed: u64, reps_n: usize, est: F) -> Vec<Est> {
+fn bootstrap_n<F: Fn(&[usize]) -> Vec<f64>>(
+    n: usize,
+    seed: u64,
+    reps_n: usize,
+    est: F,
+) -> Vec<Est> {
     let all: Vec<usize> = (0..n).collect();
     let point = est(&all);
     let mut reps: Vec<Vec<f64>> = vec![Vec::with_capacity(reps_n); point.len()];
@@ -282,6 +309,10 @@ fn bootstrap_n<F: Fn(&[usize]) -> Vec<f64>>(n: usize, seed: u64, reps_n: usize, 
     point
         .into_iter()
         .zip(reps)
-        .map(|(value, r)| Est { value, lo: percentile(r.clone(), 0.025), hi: percentile(r, 0.975) })
+        .map(|(value, r)| Est {
+            value,
+            lo: percentile(r.clone(), 0.025),
+            hi: percentile(r, 0.975),
+        })
         .collect()
 }

@@ -93,7 +93,11 @@ impl Dist {
             if x.is_finite() && x > 0.0 {
                 Ok(x)
             } else {
-                Err(invalid(&format!("{field}.{name}"), x, "a finite number > 0"))
+                Err(invalid(
+                    &format!("{field}.{name}"),
+                    x,
+                    "a finite number > 0",
+                ))
             }
         };
         let fin = |name: &str, x: f64| -> Result<f64> {
@@ -133,7 +137,11 @@ impl Dist {
         };
         let bound = |abs: Option<f64>, rel: Option<f64>, na: &str, nb: &str| -> Result<f64> {
             one_of(abs, rel, na, nb)?.ok_or_else(|| {
-                invalid(&format!("{field}.{na}"), "missing", &format!("`{na}` or `{nb}` for this distribution"))
+                invalid(
+                    &format!("{field}.{na}"),
+                    "missing",
+                    &format!("`{na}` or `{nb}` for this distribution"),
+                )
             })
         };
         let mean = fin("mean", v.mean.unwrap_or(nominal))?;
@@ -153,10 +161,15 @@ impl Dist {
             if lo < hi {
                 Ok(())
             } else {
-                Err(invalid(&format!("{field}.lo"), lo, &format!("lo < hi (hi = {hi})")))
+                Err(invalid(
+                    &format!("{field}.lo"),
+                    lo,
+                    &format!("lo < hi (hi = {hi})"),
+                ))
             }
         };
-        let has_bounds = v.lo.is_some() || v.hi.is_some() || v.rel_lo.is_some() || v.rel_hi.is_some();
+        let has_bounds =
+            v.lo.is_some() || v.hi.is_some() || v.rel_lo.is_some() || v.rel_hi.is_some();
         let has_sd = v.sd.is_some() || v.rel_sd.is_some();
         let has_mode = v.mode.is_some() || v.rel_mode.is_some();
         match v.dist.as_str() {
@@ -175,7 +188,11 @@ impl Dist {
                 })
             }
             "uniform" => {
-                unused(&[("sd", has_sd), ("mode", has_mode), ("mean", v.mean.is_some())])?;
+                unused(&[
+                    ("sd", has_sd),
+                    ("mode", has_mode),
+                    ("mean", v.mean.is_some()),
+                ])?;
                 let lo = bound(v.lo, v.rel_lo, "lo", "rel_lo")?;
                 let hi = bound(v.hi, v.rel_hi, "hi", "rel_hi")?;
                 lohi(lo, hi)?;
@@ -204,7 +221,11 @@ impl Dist {
                 lohi(lo, hi)?;
                 let mode = one_of(v.mode, v.rel_mode, "mode", "rel_mode")?.unwrap_or(nominal);
                 if !(lo..=hi).contains(&mode) {
-                    return Err(invalid(&format!("{field}.mode"), mode, &format!("[{lo}, {hi}]")));
+                    return Err(invalid(
+                        &format!("{field}.mode"),
+                        mode,
+                        &format!("[{lo}, {hi}]"),
+                    ));
                 }
                 Ok(Dist::Triangular { lo, mode, hi })
             }

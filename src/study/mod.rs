@@ -126,8 +126,16 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
 }
 
 fn numeric_nominal(base: &toml::Table, field: &str, key: &str) -> Result<f64> {
-    if key.starts_with("study.") || key.starts_with("limits.") || key == "name" || key == "description" {
-        return Err(invalid(&format!("{field}.key"), format!("\"{key}\""), "a numeric machine, simulation or fatigue key, not a study setting"));
+    if key.starts_with("study.")
+        || key.starts_with("limits.")
+        || key == "name"
+        || key == "description"
+    {
+        return Err(invalid(
+            &format!("{field}.key"),
+            format!("\"{key}\""),
+            "a numeric machine, simulation or fatigue key, not a study setting",
+        ));
     }
     match get_path(base, key) {
         Some(toml::Value::Float(x)) => Ok(*x),
@@ -153,7 +161,11 @@ impl Study {
     /// Validates `scenario`'s `[study]` and `[limits]`; `samples` overrides `study.samples`.
     pub fn new(scenario: &Scenario, samples: Option<u64>) -> Result<Self> {
         let spec = scenario.study.as_ref().ok_or_else(|| {
-            invalid("study", "missing", "a [study] section with at least one [[study.vary]] entry")
+            invalid(
+                "study",
+                "missing",
+                "a [study] section with at least one [[study.vary]] entry",
+            )
         })?;
         let nominal = scenario.resolve()?;
         let mut frozen = scenario.clone();
@@ -170,7 +182,11 @@ impl Study {
             .map_err(|e| Error::Numerical(format!("scenario to TOML: {e}")))?;
 
         if spec.vary.is_empty() {
-            return Err(invalid("study.vary", "empty", "at least one [[study.vary]] entry"));
+            return Err(invalid(
+                "study.vary",
+                "empty",
+                "at least one [[study.vary]] entry",
+            ));
         }
         let mut inputs: Vec<Input> = Vec::new();
         let mut seen: Vec<String> = Vec::new();
@@ -180,19 +196,32 @@ impl Study {
             let mut also = Vec::new();
             for k in std::iter::once(&v.key).chain(&v.also) {
                 if seen.contains(k) {
-                    return Err(invalid(&format!("{field}.key"), format!("\"{k}\""), "a key varied by only one entry"));
+                    return Err(invalid(
+                        &format!("{field}.key"),
+                        format!("\"{k}\""),
+                        "a key varied by only one entry",
+                    ));
                 }
                 seen.push(k.clone());
             }
             for k in &v.also {
                 let n = numeric_nominal(&base, &format!("{field}.also"), k)?;
                 if nominal == 0.0 {
-                    return Err(invalid(&format!("{field}.also"), "given", "a key with a non-zero nominal value"));
+                    return Err(invalid(
+                        &format!("{field}.also"),
+                        "given",
+                        "a key with a non-zero nominal value",
+                    ));
                 }
                 also.push((k.clone(), n));
             }
             let dist = Dist::from_spec(&field, v, nominal)?;
-            let input = Input { key: v.key.clone(), also, nominal, dist };
+            let input = Input {
+                key: v.key.clone(),
+                also,
+                nominal,
+                dist,
+            };
             let (lo, hi) = dist.support();
             for (end, x) in [("low", lo), ("high", hi)] {
                 let mut t = base.clone();
@@ -214,10 +243,18 @@ impl Study {
 
         let sampler_name = spec.sampler.as_deref().unwrap_or("sobol");
         let sampler = Sampler::parse(sampler_name).ok_or_else(|| {
-            invalid("study.sampler", format!("\"{sampler_name}\""), "\"random\", \"lhs\" or \"sobol\"")
+            invalid(
+                "study.sampler",
+                format!("\"{sampler_name}\""),
+                "\"random\", \"lhs\" or \"sobol\"",
+            )
         })?;
         if sampler == Sampler::Sobol && inputs.len() > SOBOL_MAX_DIMS {
-            return Err(invalid("study.vary", inputs.len(), "at most 256 entries with the sobol sampler"));
+            return Err(invalid(
+                "study.vary",
+                inputs.len(),
+                "at most 256 entries with the sobol sampler",
+            ));
         }
         let n = samples.or(spec.samples).unwrap_or(1000);
         if n == 0 || n > 1_000_000_000 {
@@ -237,7 +274,10 @@ impl Study {
                 .transpose()
             };
             Limits {
-                coupling_peak_torque_pct: chk("coupling_peak_torque_pct", l.coupling_peak_torque_pct)?,
+                coupling_peak_torque_pct: chk(
+                    "coupling_peak_torque_pct",
+                    l.coupling_peak_torque_pct,
+                )?,
                 pp_deflection_deg: chk("pp_deflection_deg", l.pp_deflection_deg)?,
                 absorber_deflection_deg: chk("absorber_deflection_deg", l.absorber_deflection_deg)?,
                 separation_margin: l.separation_margin.unwrap_or(true),
@@ -268,9 +308,14 @@ impl Study {
 
     /// Unit coordinates of sample `index`, after the copula.
     pub fn unit(&self, index: u64) -> Vec<f64> {
-        let mut u = self.sampler.unit(self.seed, self.samples, index, self.inputs.len());
+        let mut u = self
+            .sampler
+            .unit(self.seed, self.samples, index, self.inputs.len());
         if let Some((l, dims)) = &self.copula {
-            let z: Vec<f64> = dims.iter().map(|&d| dist::phi_inv(u[d].clamp(dist::U_MIN, 1.0 - dist::U_MIN))).collect();
+            let z: Vec<f64> = dims
+                .iter()
+                .map(|&d| dist::phi_inv(u[d].clamp(dist::U_MIN, 1.0 - dist::U_MIN)))
+                .collect();
             for (r, &d) in dims.iter().enumerate() {
                 let zr: f64 = (0..=r).map(|c| l[(r, c)] * z[c]).sum();
                 u[d] = dist::phi(zr);
@@ -287,7 +332,12 @@ impl Study {
     /// Values of the input columns (entry keys, then `also` keys) at unit coordinates `u`
     /// (one per entry, after any copula).
     pub fn values_from_unit(&self, u: &[f64]) -> Vec<f64> {
-        let main: Vec<f64> = self.inputs.iter().zip(u).map(|(i, &u)| i.dist.quantile(u)).collect();
+        let main: Vec<f64> = self
+            .inputs
+            .iter()
+            .zip(u)
+            .map(|(i, &u)| i.dist.quantile(u))
+            .collect();
         let mut out = main.clone();
         for (i, &x) in self.inputs.iter().zip(&main) {
             out.extend(i.also.iter().map(|(_, n)| n * (x / i.nominal)));
@@ -323,7 +373,10 @@ impl Study {
         let last = parts.pop().expect("key");
         let mut cur = &mut st.base;
         for p in parts {
-            cur = cur.get_mut(p).and_then(|v| v.as_table_mut()).expect("checked");
+            cur = cur
+                .get_mut(p)
+                .and_then(|v| v.as_table_mut())
+                .expect("checked");
         }
         cur.insert(last.to_string(), value);
         toml::Value::Table(st.base.clone())
@@ -341,13 +394,20 @@ fn apply(t: &mut toml::Table, i: &Input, x: f64) {
     }
 }
 
-fn copula(spec: &crate::scenario::StudySpec, inputs: &[Input]) -> Result<Option<(DMatrix<f64>, Vec<usize>)>> {
+fn copula(
+    spec: &crate::scenario::StudySpec,
+    inputs: &[Input],
+) -> Result<Option<(DMatrix<f64>, Vec<usize>)>> {
     if spec.correlate.is_empty() {
         return Ok(None);
     }
     let idx = |field: &str, k: &str| -> Result<usize> {
         inputs.iter().position(|i| i.key == k).ok_or_else(|| {
-            invalid(field, format!("\"{k}\""), "the key of a [[study.vary]] entry")
+            invalid(
+                field,
+                format!("\"{k}\""),
+                "the key of a [[study.vary]] entry",
+            )
         })
     };
     let mut dims: Vec<usize> = Vec::new();
@@ -357,7 +417,11 @@ fn copula(spec: &crate::scenario::StudySpec, inputs: &[Input]) -> Result<Option<
         let a = idx(&format!("{field}.keys"), &c.keys[0])?;
         let b = idx(&format!("{field}.keys"), &c.keys[1])?;
         if a == b {
-            return Err(invalid(&format!("{field}.keys"), format!("{:?}", c.keys), "two different keys"));
+            return Err(invalid(
+                &format!("{field}.keys"),
+                format!("{:?}", c.keys),
+                "two different keys",
+            ));
         }
         if !(c.rank.is_finite() && c.rank > -1.0 && c.rank < 1.0) {
             return Err(invalid(&format!("{field}.rank"), c.rank, "(-1, 1)"));
@@ -373,12 +437,19 @@ fn copula(spec: &crate::scenario::StudySpec, inputs: &[Input]) -> Result<Option<
     let m = dims.len();
     let mut r = DMatrix::<f64>::identity(m, m);
     for (a, b, rho) in pairs {
-        let (ia, ib) = (dims.iter().position(|&d| d == a).unwrap(), dims.iter().position(|&d| d == b).unwrap());
+        let (ia, ib) = (
+            dims.iter().position(|&d| d == a).unwrap(),
+            dims.iter().position(|&d| d == b).unwrap(),
+        );
         r[(ia, ib)] = rho;
         r[(ib, ia)] = rho;
     }
     let chol = nalgebra::Cholesky::new(r).ok_or_else(|| {
-        invalid("study.correlate", "the given ranks", "a positive-definite correlation matrix")
+        invalid(
+            "study.correlate",
+            "the given ranks",
+            "a positive-definite correlation matrix",
+        )
     })?;
     Ok(Some((chol.l(), dims)))
 }
@@ -417,10 +488,16 @@ fn prepare(study: &Study, index: u64, u: &[f64]) -> Prepared {
     let mut margin = None;
     if let Some(t) = &train {
         if let Ok(m) = modes(&LinearModel::from_train(t)) {
-            for (f, v) in freqs.iter_mut().zip(m.natural_frequencies_hz.iter().skip(1)) {
+            for (f, v) in freqs
+                .iter_mut()
+                .zip(m.natural_frequencies_hz.iter().skip(1))
+            {
                 *f = Some(*v);
             }
-            margin = separation_check(t, &m).iter().map(|s| s.margin_pct).reduce(f64::min);
+            margin = separation_check(t, &m)
+                .iter()
+                .map(|s| s.margin_pct)
+                .reduce(f64::min);
         }
     }
     Prepared {
@@ -464,7 +541,10 @@ pub fn run_indices(
     backend: &dyn Backend,
     progress: &mut dyn FnMut(usize),
 ) -> Result<Vec<Row>> {
-    let units: Vec<(u64, Vec<f64>)> = indices.into_par_iter().map(|i| (i, study.unit(i))).collect();
+    let units: Vec<(u64, Vec<f64>)> = indices
+        .into_par_iter()
+        .map(|i| (i, study.unit(i)))
+        .collect();
     run_units(study, &units, backend, progress)
 }
 
@@ -492,8 +572,13 @@ pub fn run_many(
         .enumerate()
         .flat_map(|(j, (_, units))| units.iter().map(move |(id, u)| (j, *id, u.as_slice())))
         .collect();
-    let prepared: Vec<Prepared> = flat.par_iter().map(|&(j, id, u)| prepare(jobs[j].0, id, u)).collect();
-    let mut order: Vec<usize> = (0..prepared.len()).filter(|&i| prepared[i].params.is_some()).collect();
+    let prepared: Vec<Prepared> = flat
+        .par_iter()
+        .map(|&(j, id, u)| prepare(jobs[j].0, id, u))
+        .collect();
+    let mut order: Vec<usize> = (0..prepared.len())
+        .filter(|&i| prepared[i].params.is_some())
+        .collect();
     order.sort_by(|&a, &b| prepared[a].length_s.total_cmp(&prepared[b].length_s));
     let params: Vec<SolverParams<f64>> = order.iter().filter_map(|&i| prepared[i].params).collect();
     let sorted = backend.run_with(&params, progress)?;
@@ -501,7 +586,10 @@ pub fn run_many(
     for (&i, o) in order.iter().zip(sorted) {
         outcomes[i] = Some(o);
     }
-    let mut out: Vec<Vec<Row>> = jobs.iter().map(|(_, u)| Vec::with_capacity(u.len())).collect();
+    let mut out: Vec<Vec<Row>> = jobs
+        .iter()
+        .map(|(_, u)| Vec::with_capacity(u.len()))
+        .collect();
     for ((p, outcome), &(j, _, _)) in prepared.into_iter().zip(outcomes).zip(&flat) {
         out[j].push(Row {
             index: p.index,

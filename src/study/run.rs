@@ -2,8 +2,8 @@
 
 use super::stats::{clopper_pearson, summarize, Summary, QUANTILES};
 use super::table::{
-    column_f64, column_is, column_u64, parquet_rows, pq_err, read_parquet,
-    read_parquet_slice, samples_frame, write_parquet, StreamWriter,
+    column_f64, column_is, column_u64, parquet_rows, pq_err, read_parquet, read_parquet_slice,
+    samples_frame, write_parquet, StreamWriter,
 };
 use super::{Study, SEPARATION_MARGIN_PCT};
 use crate::backend::{Backend, Progress};
@@ -32,9 +32,14 @@ impl Shard {
 
     /// Parses `I/N` (0 <= I < N).
     pub fn parse(s: &str) -> Result<Self> {
-        let bad = || invalid("--shard", s, "I/N with 0 <= I < N, e.g. 3/16 (0-based, as SLURM_ARRAY_TASK_ID with --array=0-15)");
+        let bad = || {
+            invalid("--shard", s, "I/N with 0 <= I < N, e.g. 3/16 (0-based, as SLURM_ARRAY_TASK_ID with --array=0-15)")
+        };
         let (i, n) = s.split_once('/').ok_or_else(bad)?;
-        let (i, n): (u64, u64) = (i.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
+        let (i, n): (u64, u64) = (
+            i.trim().parse().map_err(|_| bad())?,
+            n.trim().parse().map_err(|_| bad())?,
+        );
         if n == 0 || i >= n {
             return Err(bad());
         }
@@ -119,22 +124,34 @@ fn plan(study: &Study, o: &RunOptions, backend: &dyn Backend) -> Value {
 }
 
 fn read_json(path: &Path) -> Result<Value> {
-    let text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.display().to_string(), source })?;
+    let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+        path: path.display().to_string(),
+        source,
+    })?;
     serde_json::from_str(&text).map_err(|e| pq_err(path, e))
 }
 
 fn write_json(path: &Path, v: &Value) -> Result<()> {
-    write_atomic(path, (serde_json::to_string_pretty(v).expect("json") + "\n").as_bytes())
+    write_atomic(
+        path,
+        (serde_json::to_string_pretty(v).expect("json") + "\n").as_bytes(),
+    )
 }
 
 /// Streaming SHA-256 of a file.
 pub fn file_sha256(path: &Path) -> Result<String> {
     use std::io::Read;
-    let mut f = std::fs::File::open(path).map_err(|source| Error::Io { path: path.display().to_string(), source })?;
+    let mut f = std::fs::File::open(path).map_err(|source| Error::Io {
+        path: path.display().to_string(),
+        source,
+    })?;
     let mut h = Sha256::new();
     let mut buf = vec![0u8; 1 << 20];
     loop {
-        let n = f.read(&mut buf).map_err(|source| Error::Io { path: path.display().to_string(), source })?;
+        let n = f.read(&mut buf).map_err(|source| Error::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
         if n == 0 {
             break;
         }
@@ -144,14 +161,19 @@ pub fn file_sha256(path: &Path) -> Result<String> {
 }
 
 fn chunk_paths(dir: &Path, first: u64) -> (PathBuf, PathBuf) {
-    (dir.join(format!("chunk-{first:012}.parquet")), dir.join(format!("chunk-{first:012}.json")))
+    (
+        dir.join(format!("chunk-{first:012}.parquet")),
+        dir.join(format!("chunk-{first:012}.json")),
+    )
 }
 
 /// A completed chunk is one whose sidecar names its range and whose file has that SHA-256 and
 /// row count; anything else (missing, partial, corrupt) is recomputed.
 fn chunk_valid(dir: &Path, first: u64, end: u64) -> bool {
     let (pq, side) = chunk_paths(dir, first);
-    let Ok(meta) = read_json(&side) else { return false };
+    let Ok(meta) = read_json(&side) else {
+        return false;
+    };
     if meta["first"] != json!(first) || meta["end"] != json!(end) {
         return false;
     }
@@ -167,7 +189,12 @@ fn git_commit() -> Option<&'static str> {
 }
 
 /// Runs (or resumes) shard `o.shard` of `study` on `backend` and finalises its files.
-pub fn run(study: &Study, backend: &dyn Backend, adapter: &str, o: &RunOptions) -> Result<RunReport> {
+pub fn run(
+    study: &Study,
+    backend: &dyn Backend,
+    adapter: &str,
+    o: &RunOptions,
+) -> Result<RunReport> {
     let t0 = Instant::now();
     if o.chunk == 0 || o.chunk > 10_000_000 {
         return Err(invalid("--chunk", o.chunk, "1 to 1e7 samples"));
@@ -178,29 +205,62 @@ pub fn run(study: &Study, backend: &dyn Backend, adapter: &str, o: &RunOptions) 
     let plan_now = plan(study, o, backend);
     if manifest_path.exists() {
         if !o.resume {
-            return Err(invalid("--out", dir.display(), "a folder without a finished study (use --resume to check it, or a new --out)"));
+            return Err(invalid(
+                "--out",
+                dir.display(),
+                "a folder without a finished study (use --resume to check it, or a new --out)",
+            ));
         }
         let m = read_json(&manifest_path)?;
         if m["plan"] == plan_now && verify_files(dir, &m).is_ok() {
-            return Ok(RunReport { manifest: m, summaries: vec![], exceedance: vec![], already_complete: true });
+            return Ok(RunReport {
+                manifest: m,
+                summaries: vec![],
+                exceedance: vec![],
+                already_complete: true,
+            });
         }
-        return Err(invalid("--out", dir.display(), "the same study (its manifest.json describes a different study or its files changed)"));
+        return Err(invalid(
+            "--out",
+            dir.display(),
+            "the same study (its manifest.json describes a different study or its files changed)",
+        ));
     }
     let plan_path = chunks.join("plan.json");
     if plan_path.exists() {
         if !o.resume {
-            return Err(invalid("--out", dir.display(), "a folder without a started study (it holds chunks: add --resume to continue)"));
+            return Err(invalid(
+                "--out",
+                dir.display(),
+                "a folder without a started study (it holds chunks: add --resume to continue)",
+            ));
         }
         let old = read_json(&plan_path)?;
         if old != plan_now {
-            let field = ["scenario_sha256", "seed", "sampler", "samples", "shard", "chunk", "backend", "precision"]
-                .into_iter()
-                .find(|k| old[*k] != plan_now[*k])
-                .unwrap_or("plan");
-            return Err(invalid("--resume", field, &format!("the value of the interrupted run ({})", old[field])));
+            let field = [
+                "scenario_sha256",
+                "seed",
+                "sampler",
+                "samples",
+                "shard",
+                "chunk",
+                "backend",
+                "precision",
+            ]
+            .into_iter()
+            .find(|k| old[*k] != plan_now[*k])
+            .unwrap_or("plan");
+            return Err(invalid(
+                "--resume",
+                field,
+                &format!("the value of the interrupted run ({})", old[field]),
+            ));
         }
     } else {
-        std::fs::create_dir_all(&chunks).map_err(|source| Error::Io { path: chunks.display().to_string(), source })?;
+        std::fs::create_dir_all(&chunks).map_err(|source| Error::Io {
+            path: chunks.display().to_string(),
+            source,
+        })?;
         write_json(&plan_path, &plan_now)?;
     }
 
@@ -230,7 +290,9 @@ pub fn run(study: &Study, backend: &dyn Backend, adapter: &str, o: &RunOptions) 
             continue;
         }
         if o.stop_after_chunks.is_some_and(|k| computed >= k) {
-            return Err(Error::Numerical(format!("stopped after {computed} chunks (test hook)")));
+            return Err(Error::Numerical(format!(
+                "stopped after {computed} chunks (test hook)"
+            )));
         }
         let ti = Instant::now();
         let base = done;
@@ -240,12 +302,18 @@ pub fn run(study: &Study, backend: &dyn Backend, adapter: &str, o: &RunOptions) 
             }
         })?;
         integrate_s += ti.elapsed().as_secs_f64();
-        steps += rows.iter().filter_map(|r| r.outcome.map(|o| o.steps)).sum::<u64>();
+        steps += rows
+            .iter()
+            .filter_map(|r| r.outcome.map(|o| o.steps))
+            .sum::<u64>();
         let tw = Instant::now();
         let mut df = samples_frame(&inputs, &rows)?;
         let (pq, side) = chunk_paths(&chunks, first);
         write_parquet(&pq, &mut df)?;
-        write_json(&side, &json!({"first": first, "end": end, "rows": end - first, "sha256": file_sha256(&pq)?}))?;
+        write_json(
+            &side,
+            &json!({"first": first, "end": end, "rows": end - first, "sha256": file_sha256(&pq)?}),
+        )?;
         write_s += tw.elapsed().as_secs_f64();
         done += (end - first) as usize;
         computed += 1;
@@ -257,7 +325,9 @@ pub fn run(study: &Study, backend: &dyn Backend, adapter: &str, o: &RunOptions) 
         b.finish();
     }
     let tf = Instant::now();
-    let frames = grid.iter().map(|&(first, _)| read_parquet(&chunk_paths(&chunks, first).0, None));
+    let frames = grid
+        .iter()
+        .map(|&(first, _)| read_parquet(&chunk_paths(&chunks, first).0, None));
     let mut report = finalize(
         dir,
         study,
@@ -276,20 +346,35 @@ pub fn run(study: &Study, backend: &dyn Backend, adapter: &str, o: &RunOptions) 
     let wall = t0.elapsed().as_secs_f64();
     let m = report.manifest.as_object_mut().expect("object");
     m.insert("wall_s".into(), json!(wall));
-    m.insert("timing_s".into(), json!({"integrate": integrate_s, "write_chunks": write_s, "finalize": finalize_s}));
+    m.insert(
+        "timing_s".into(),
+        json!({"integrate": integrate_s, "write_chunks": write_s, "finalize": finalize_s}),
+    );
     m.insert("steps_computed_now".into(), json!(steps));
-    m.insert("steps_per_s".into(), json!(if integrate_s > 0.0 { steps as f64 / integrate_s } else { 0.0 }));
+    m.insert(
+        "steps_per_s".into(),
+        json!(if integrate_s > 0.0 {
+            steps as f64 / integrate_s
+        } else {
+            0.0
+        }),
+    );
     write_json(&dir.join("manifest.json"), &report.manifest)?;
     let _ = std::fs::remove_dir_all(&chunks);
     Ok(report)
 }
 
 fn verify_files(dir: &Path, m: &Value) -> Result<()> {
-    let files = m["files"].as_object().ok_or_else(|| pq_err(&dir.join("manifest.json"), "no files"))?;
+    let files = m["files"]
+        .as_object()
+        .ok_or_else(|| pq_err(&dir.join("manifest.json"), "no files"))?;
     for (name, h) in files {
         let got = file_sha256(&dir.join(name))?;
         if json!(got) != *h {
-            return Err(pq_err(&dir.join(name), "SHA-256 differs from manifest.json"));
+            return Err(pq_err(
+                &dir.join(name),
+                "SHA-256 differs from manifest.json",
+            ));
         }
     }
     Ok(())
@@ -313,7 +398,10 @@ pub fn finalize(
         let idx = column_u64(&df, "sample_index")?;
         for v in &idx {
             if *v != Some(next) {
-                return Err(pq_err(&samples_path, format!("sample index {v:?} where {next} was expected (missing or doubled)")));
+                return Err(pq_err(
+                    &samples_path,
+                    format!("sample index {v:?} where {next} was expected (missing or doubled)"),
+                ));
             }
             next += 1;
         }
@@ -321,22 +409,43 @@ pub fn finalize(
         w.write(&df)?;
     }
     if next != range.end {
-        return Err(pq_err(&samples_path, format!("indices end at {next}, expected {}", range.end)));
+        return Err(pq_err(
+            &samples_path,
+            format!("indices end at {next}, expected {}", range.end),
+        ));
     }
     w.finish()?;
 
     // Summaries, one column at a time (memory: 8 bytes x samples).
-    let ok: Vec<bool> = column_is(&read_parquet(&samples_path, Some(&["status"]))?, "status", "ok")?;
+    let ok: Vec<bool> = column_is(
+        &read_parquet(&samples_path, Some(&["status"]))?,
+        "status",
+        "ok",
+    )?;
     let n_bad = ok.iter().filter(|b| !**b).count() as u64;
     let inputs = study.input_columns();
     let mut columns: Vec<(String, &str)> = inputs.iter().map(|c| (c.clone(), "input")).collect();
     columns.extend(METRIC_KEYS.iter().map(|k| (k.to_string(), "metric")));
-    for k in ["nat_freq_1_hz", "nat_freq_2_hz", "nat_freq_3_hz", "min_separation_margin_pct", "steps"] {
+    for k in [
+        "nat_freq_1_hz",
+        "nat_freq_2_hz",
+        "nat_freq_3_hz",
+        "min_separation_margin_pct",
+        "steps",
+    ] {
         columns.push((k.to_string(), "derived"));
     }
     let mut summaries = Vec::new();
     let mut cache: std::collections::HashMap<String, Vec<Option<f64>>> = Default::default();
-    let wanted = ["max_coupling_torque_pct", "max_pp_deflection_deg", "max_absorber_deflection_deg_motor", "max_absorber_deflection_deg_compressor", "min_separation_margin_pct", "safe_starts", "fatigue_damage"];
+    let wanted = [
+        "max_coupling_torque_pct",
+        "max_pp_deflection_deg",
+        "max_absorber_deflection_deg_motor",
+        "max_absorber_deflection_deg_compressor",
+        "min_separation_margin_pct",
+        "safe_starts",
+        "fatigue_damage",
+    ];
     for (name, kind) in &columns {
         let v = column_f64(&read_parquet(&samples_path, Some(&[name.as_str()]))?, name)?;
         let only_ok = *kind != "input";
@@ -353,55 +462,113 @@ pub fn finalize(
         }
     }
     let mut sum_cols: Vec<Column> = vec![
-        Column::new("quantity".into(), columns.iter().map(|c| c.0.as_str()).collect::<Vec<_>>()),
-        Column::new("kind".into(), columns.iter().map(|c| c.1).collect::<Vec<_>>()),
-        Column::new("count".into(), summaries.iter().map(|s| s.1.count).collect::<Vec<u64>>()),
-        Column::new("excluded".into(), summaries.iter().map(|s| s.2).collect::<Vec<u64>>()),
-        Column::new("mean".into(), summaries.iter().map(|s| s.1.mean).collect::<Vec<f64>>()),
-        Column::new("sd".into(), summaries.iter().map(|s| s.1.sd).collect::<Vec<f64>>()),
-        Column::new("min".into(), summaries.iter().map(|s| s.1.min).collect::<Vec<f64>>()),
+        Column::new(
+            "quantity".into(),
+            columns.iter().map(|c| c.0.as_str()).collect::<Vec<_>>(),
+        ),
+        Column::new(
+            "kind".into(),
+            columns.iter().map(|c| c.1).collect::<Vec<_>>(),
+        ),
+        Column::new(
+            "count".into(),
+            summaries.iter().map(|s| s.1.count).collect::<Vec<u64>>(),
+        ),
+        Column::new(
+            "excluded".into(),
+            summaries.iter().map(|s| s.2).collect::<Vec<u64>>(),
+        ),
+        Column::new(
+            "mean".into(),
+            summaries.iter().map(|s| s.1.mean).collect::<Vec<f64>>(),
+        ),
+        Column::new(
+            "sd".into(),
+            summaries.iter().map(|s| s.1.sd).collect::<Vec<f64>>(),
+        ),
+        Column::new(
+            "min".into(),
+            summaries.iter().map(|s| s.1.min).collect::<Vec<f64>>(),
+        ),
     ];
     for (q, (qname, _)) in QUANTILES.iter().enumerate() {
-        sum_cols.push(Column::new((*qname).into(), summaries.iter().map(|s| s.1.quantiles[q].value).collect::<Vec<f64>>()));
-        sum_cols.push(Column::new(format!("{qname}_lo").into(), summaries.iter().map(|s| s.1.quantiles[q].lo).collect::<Vec<Option<f64>>>()));
-        sum_cols.push(Column::new(format!("{qname}_hi").into(), summaries.iter().map(|s| s.1.quantiles[q].hi).collect::<Vec<Option<f64>>>()));
+        sum_cols.push(Column::new(
+            (*qname).into(),
+            summaries
+                .iter()
+                .map(|s| s.1.quantiles[q].value)
+                .collect::<Vec<f64>>(),
+        ));
+        sum_cols.push(Column::new(
+            format!("{qname}_lo").into(),
+            summaries
+                .iter()
+                .map(|s| s.1.quantiles[q].lo)
+                .collect::<Vec<Option<f64>>>(),
+        ));
+        sum_cols.push(Column::new(
+            format!("{qname}_hi").into(),
+            summaries
+                .iter()
+                .map(|s| s.1.quantiles[q].hi)
+                .collect::<Vec<Option<f64>>>(),
+        ));
     }
-    sum_cols.push(Column::new("max".into(), summaries.iter().map(|s| s.1.max).collect::<Vec<f64>>()));
-    let mut sdf = DataFrame::new(columns.len(), sum_cols).map_err(|e| Error::Numerical(e.to_string()))?;
+    sum_cols.push(Column::new(
+        "max".into(),
+        summaries.iter().map(|s| s.1.max).collect::<Vec<f64>>(),
+    ));
+    let mut sdf =
+        DataFrame::new(columns.len(), sum_cols).map_err(|e| Error::Numerical(e.to_string()))?;
     write_parquet(&dir.join("summary.parquet"), &mut sdf)?;
 
     // Exceedance of each limit.
     let l = &study.limits;
     let mut ex = Vec::new();
-    let mut count = |limit: &str, metric: &str, unit: &str, value: f64, xs: Vec<Option<f64>>, above: bool| {
-        let (mut k, mut n) = (0u64, 0u64);
-        for (x, ok) in xs.iter().zip(&ok) {
-            if let (Some(x), true) = (x, *ok) {
-                n += 1;
-                if (above && *x > value) || (!above && *x < value) {
-                    k += 1;
+    let mut count =
+        |limit: &str, metric: &str, unit: &str, value: f64, xs: Vec<Option<f64>>, above: bool| {
+            let (mut k, mut n) = (0u64, 0u64);
+            for (x, ok) in xs.iter().zip(&ok) {
+                if let (Some(x), true) = (x, *ok) {
+                    n += 1;
+                    if (above && *x > value) || (!above && *x < value) {
+                        k += 1;
+                    }
                 }
             }
-        }
-        let (lo, hi) = clopper_pearson(k, n);
-        ex.push(Exceedance {
-            limit: limit.into(),
-            metric: metric.into(),
-            limit_value: value,
-            unit: unit.into(),
-            exceedances: k,
-            count: n,
-            excluded: ok.len() as u64 - n,
-            probability: if n > 0 { k as f64 / n as f64 } else { f64::NAN },
-            probability_lo: lo,
-            probability_hi: hi,
-        });
-    };
+            let (lo, hi) = clopper_pearson(k, n);
+            ex.push(Exceedance {
+                limit: limit.into(),
+                metric: metric.into(),
+                limit_value: value,
+                unit: unit.into(),
+                exceedances: k,
+                count: n,
+                excluded: ok.len() as u64 - n,
+                probability: if n > 0 { k as f64 / n as f64 } else { f64::NAN },
+                probability_lo: lo,
+                probability_hi: hi,
+            });
+        };
     if let Some(v) = l.coupling_peak_torque_pct {
-        count("coupling_peak_torque_pct", "max_coupling_torque_pct", "% rated torque", v, cache["max_coupling_torque_pct"].clone(), true);
+        count(
+            "coupling_peak_torque_pct",
+            "max_coupling_torque_pct",
+            "% rated torque",
+            v,
+            cache["max_coupling_torque_pct"].clone(),
+            true,
+        );
     }
     if let Some(v) = l.pp_deflection_deg {
-        count("pp_deflection_deg", "max_pp_deflection_deg", "deg", v, cache["max_pp_deflection_deg"].clone(), true);
+        count(
+            "pp_deflection_deg",
+            "max_pp_deflection_deg",
+            "deg",
+            v,
+            cache["max_pp_deflection_deg"].clone(),
+            true,
+        );
     }
     if let Some(v) = l.absorber_deflection_deg {
         let m = &cache["max_absorber_deflection_deg_motor"];
@@ -414,7 +581,14 @@ pub fn finalize(
                 (a, b) => a.or(*b),
             })
             .collect();
-        count("absorber_deflection_deg", "max_absorber_deflection_deg", "deg", v, both, true);
+        count(
+            "absorber_deflection_deg",
+            "max_absorber_deflection_deg",
+            "deg",
+            v,
+            both,
+            true,
+        );
     }
     if let Some(req) = study.scenario.fatigue.required_starts {
         // A start that does no damage has infinite safe starts (null in the samples).
@@ -423,24 +597,68 @@ pub fn finalize(
             .zip(&cache["fatigue_damage"])
             .map(|(s, d)| s.or(d.map(|_| f64::INFINITY)))
             .collect();
-        count("required_starts", "safe_starts", "starts (fatigue.required_starts, below is a shortfall)", req, safe, false);
+        count(
+            "required_starts",
+            "safe_starts",
+            "starts (fatigue.required_starts, below is a shortfall)",
+            req,
+            safe,
+            false,
+        );
     }
     if l.separation_margin {
-        count("separation_margin", "min_separation_margin_pct", "% (API 617, below is a violation)", SEPARATION_MARGIN_PCT, cache["min_separation_margin_pct"].clone(), false);
+        count(
+            "separation_margin",
+            "min_separation_margin_pct",
+            "% (API 617, below is a violation)",
+            SEPARATION_MARGIN_PCT,
+            cache["min_separation_margin_pct"].clone(),
+            false,
+        );
     }
     let mut edf = DataFrame::new(
         ex.len(),
         vec![
-            Column::new("limit_name".into(), ex.iter().map(|e| e.limit.as_str()).collect::<Vec<_>>()),
-            Column::new("metric".into(), ex.iter().map(|e| e.metric.as_str()).collect::<Vec<_>>()),
-            Column::new("limit_value".into(), ex.iter().map(|e| e.limit_value).collect::<Vec<f64>>()),
-            Column::new("unit".into(), ex.iter().map(|e| e.unit.as_str()).collect::<Vec<_>>()),
-            Column::new("exceedances".into(), ex.iter().map(|e| e.exceedances).collect::<Vec<u64>>()),
-            Column::new("count".into(), ex.iter().map(|e| e.count).collect::<Vec<u64>>()),
-            Column::new("excluded".into(), ex.iter().map(|e| e.excluded).collect::<Vec<u64>>()),
-            Column::new("probability".into(), ex.iter().map(|e| e.probability).collect::<Vec<f64>>()),
-            Column::new("probability_lo".into(), ex.iter().map(|e| e.probability_lo).collect::<Vec<f64>>()),
-            Column::new("probability_hi".into(), ex.iter().map(|e| e.probability_hi).collect::<Vec<f64>>()),
+            Column::new(
+                "limit_name".into(),
+                ex.iter().map(|e| e.limit.as_str()).collect::<Vec<_>>(),
+            ),
+            Column::new(
+                "metric".into(),
+                ex.iter().map(|e| e.metric.as_str()).collect::<Vec<_>>(),
+            ),
+            Column::new(
+                "limit_value".into(),
+                ex.iter().map(|e| e.limit_value).collect::<Vec<f64>>(),
+            ),
+            Column::new(
+                "unit".into(),
+                ex.iter().map(|e| e.unit.as_str()).collect::<Vec<_>>(),
+            ),
+            Column::new(
+                "exceedances".into(),
+                ex.iter().map(|e| e.exceedances).collect::<Vec<u64>>(),
+            ),
+            Column::new(
+                "count".into(),
+                ex.iter().map(|e| e.count).collect::<Vec<u64>>(),
+            ),
+            Column::new(
+                "excluded".into(),
+                ex.iter().map(|e| e.excluded).collect::<Vec<u64>>(),
+            ),
+            Column::new(
+                "probability".into(),
+                ex.iter().map(|e| e.probability).collect::<Vec<f64>>(),
+            ),
+            Column::new(
+                "probability_lo".into(),
+                ex.iter().map(|e| e.probability_lo).collect::<Vec<f64>>(),
+            ),
+            Column::new(
+                "probability_hi".into(),
+                ex.iter().map(|e| e.probability_hi).collect::<Vec<f64>>(),
+            ),
         ],
     )
     .map_err(|e| Error::Numerical(e.to_string()))?;
@@ -472,7 +690,12 @@ pub fn finalize(
         }
     }
     write_json(&dir.join("manifest.json"), &manifest)?;
-    Ok(RunReport { manifest, summaries, exceedance: ex, already_complete: false })
+    Ok(RunReport {
+        manifest,
+        summaries,
+        exceedance: ex,
+        already_complete: false,
+    })
 }
 
 /// Merges shard folders into `out`: checks that their manifests describe the same study (same
@@ -486,17 +709,36 @@ pub fn merge(dirs: &[PathBuf], out: &Path, chunk: u64) -> Result<RunReport> {
     for d in dirs {
         let m = read_json(&d.join("manifest.json"))?;
         verify_files(d, &m)?;
-        shards.push((m["shard"]["index"].as_u64().unwrap_or(u64::MAX), d.clone(), m));
+        shards.push((
+            m["shard"]["index"].as_u64().unwrap_or(u64::MAX),
+            d.clone(),
+            m,
+        ));
     }
     let first = shards[0].2.clone();
     for (_, d, m) in &shards {
-        for k in ["scenario_sha256", "seed", "sampler", "samples", "backend", "precision"] {
+        for k in [
+            "scenario_sha256",
+            "seed",
+            "sampler",
+            "samples",
+            "backend",
+            "precision",
+        ] {
             if m[k] != first[k] {
-                return Err(invalid(&format!("{}/manifest.json: {k}", d.display()), &m[k], &format!("the value of the other shards ({})", first[k])));
+                return Err(invalid(
+                    &format!("{}/manifest.json: {k}", d.display()),
+                    &m[k],
+                    &format!("the value of the other shards ({})", first[k]),
+                ));
             }
         }
         if m["shard"]["count"] != first["shard"]["count"] {
-            return Err(invalid(&format!("{}/manifest.json: shard.count", d.display()), &m["shard"]["count"], &format!("{}", first["shard"]["count"])));
+            return Err(invalid(
+                &format!("{}/manifest.json: shard.count", d.display()),
+                &m["shard"]["count"],
+                &format!("{}", first["shard"]["count"]),
+            ));
         }
     }
     let count = first["shard"]["count"].as_u64().unwrap_or(0);
@@ -504,18 +746,33 @@ pub fn merge(dirs: &[PathBuf], out: &Path, chunk: u64) -> Result<RunReport> {
     let got: Vec<u64> = shards.iter().map(|s| s.0).collect();
     let want: Vec<u64> = (0..count).collect();
     if got != want {
-        return Err(invalid("merge", format!("shards {got:?}"), &format!("each of the shards 0..{count} exactly once")));
+        return Err(invalid(
+            "merge",
+            format!("shards {got:?}"),
+            &format!("each of the shards 0..{count} exactly once"),
+        ));
     }
     let text = first["scenario_toml"].as_str().unwrap_or("");
     let scenario = Scenario::from_toml_str(text, "manifest.json")?;
     let study = Study::new(&scenario, first["samples"].as_u64())?;
     if study.scenario_sha256 != first["scenario_sha256"].as_str().unwrap_or("") {
-        return Err(invalid("merge", "scenario_toml", "a scenario whose hash matches scenario_sha256"));
+        return Err(invalid(
+            "merge",
+            "scenario_toml",
+            "a scenario whose hash matches scenario_sha256",
+        ));
     }
     if out.join("manifest.json").exists() {
-        return Err(invalid("--out", out.display(), "a folder without a finished study"));
+        return Err(invalid(
+            "--out",
+            out.display(),
+            "a folder without a finished study",
+        ));
     }
-    std::fs::create_dir_all(out).map_err(|source| Error::Io { path: out.display().to_string(), source })?;
+    std::fs::create_dir_all(out).map_err(|source| Error::Io {
+        path: out.display().to_string(),
+        source,
+    })?;
     let mut slices: Vec<(PathBuf, usize, usize)> = Vec::new();
     for (_, d, _) in &shards {
         let p = d.join("samples.parquet");
@@ -527,7 +784,9 @@ pub fn merge(dirs: &[PathBuf], out: &Path, chunk: u64) -> Result<RunReport> {
             off += len;
         }
     }
-    let frames = slices.iter().map(|(p, off, len)| read_parquet_slice(p, *off, *len));
+    let frames = slices
+        .iter()
+        .map(|(p, off, len)| read_parquet_slice(p, *off, *len));
     let merged_from: Vec<Value> = shards
         .iter()
         .map(|(i, d, m)| json!({"shard": i, "dir": d.display().to_string(), "samples_sha256": m["files"]["samples.parquet"]}))

@@ -19,8 +19,13 @@ use statrs::function::beta::beta_reg;
 pub const CONFIDENCE: f64 = 0.95;
 
 /// Quantile levels of the summary.
-pub const QUANTILES: [(&str, f64); 5] =
-    [("p01", 0.01), ("p05", 0.05), ("p50", 0.50), ("p95", 0.95), ("p99", 0.99)];
+pub const QUANTILES: [(&str, f64); 5] = [
+    ("p01", 0.01),
+    ("p05", 0.05),
+    ("p50", 0.50),
+    ("p95", 0.95),
+    ("p99", 0.99),
+];
 
 /// Type-7 quantile of sorted data.
 pub fn quantile_sorted(x: &[f64], p: f64) -> f64 {
@@ -85,12 +90,16 @@ pub fn clopper_pearson(k: u64, n: u64) -> (f64, f64) {
     let lo = if k == 0 {
         0.0
     } else {
-        Beta::new(kf, nf - kf + 1.0).map(|b| b.inverse_cdf(a)).unwrap_or(0.0)
+        Beta::new(kf, nf - kf + 1.0)
+            .map(|b| b.inverse_cdf(a))
+            .unwrap_or(0.0)
     };
     let hi = if k == n {
         1.0
     } else {
-        Beta::new(kf + 1.0, nf - kf).map(|b| b.inverse_cdf(1.0 - a)).unwrap_or(1.0)
+        Beta::new(kf + 1.0, nf - kf)
+            .map(|b| b.inverse_cdf(1.0 - a))
+            .unwrap_or(1.0)
     };
     (lo, hi)
 }
@@ -137,7 +146,11 @@ pub fn summarize(x: &mut [f64]) -> Summary {
             max: nan,
             quantiles: QUANTILES
                 .iter()
-                .map(|_| Quantile { value: nan, lo: None, hi: None })
+                .map(|_| Quantile {
+                    value: nan,
+                    lo: None,
+                    hi: None,
+                })
                 .collect(),
         };
     }

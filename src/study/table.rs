@@ -69,15 +69,24 @@ pub fn is_flag(key: &str) -> bool {
 pub fn samples_frame(inputs: &[String], rows: &[Row]) -> Result<DataFrame> {
     let n = rows.len();
     let mut cols: Vec<Column> = Vec::new();
-    cols.push(Column::new("sample_index".into(), rows.iter().map(|r| r.index).collect::<Vec<u64>>()));
+    cols.push(Column::new(
+        "sample_index".into(),
+        rows.iter().map(|r| r.index).collect::<Vec<u64>>(),
+    ));
     for (j, name) in inputs.iter().enumerate() {
-        cols.push(Column::new(name.as_str().into(), rows.iter().map(|r| r.values[j]).collect::<Vec<f64>>()));
+        cols.push(Column::new(
+            name.as_str().into(),
+            rows.iter().map(|r| r.values[j]).collect::<Vec<f64>>(),
+        ));
     }
     for key in METRIC_KEYS {
         if is_flag(key) {
             let v: Vec<Option<bool>> = rows
                 .iter()
-                .map(|r| r.outcome.map(|o| matches!(metric(&o.metrics, key), MetricValue::Flag(true))))
+                .map(|r| {
+                    r.outcome
+                        .map(|o| matches!(metric(&o.metrics, key), MetricValue::Flag(true)))
+                })
                 .collect();
             cols.push(Column::new(key.into(), v));
         } else {
@@ -93,26 +102,43 @@ pub fn samples_frame(inputs: &[String], rows: &[Row]) -> Result<DataFrame> {
             cols.push(Column::new(key.into(), v));
         }
     }
-    cols.push(Column::new("status".into(), rows.iter().map(|r| r.status).collect::<Vec<&str>>()));
-    cols.push(Column::new("steps".into(), rows.iter().map(|r| r.outcome.map(|o| o.steps)).collect::<Vec<Option<u64>>>()));
+    cols.push(Column::new(
+        "status".into(),
+        rows.iter().map(|r| r.status).collect::<Vec<&str>>(),
+    ));
+    cols.push(Column::new(
+        "steps".into(),
+        rows.iter()
+            .map(|r| r.outcome.map(|o| o.steps))
+            .collect::<Vec<Option<u64>>>(),
+    ));
     cols.push(Column::new(
         "newton_iters_max".into(),
-        rows.iter().map(|r| r.outcome.map(|o| o.newton_iters_max)).collect::<Vec<Option<u32>>>(),
+        rows.iter()
+            .map(|r| r.outcome.map(|o| o.newton_iters_max))
+            .collect::<Vec<Option<u32>>>(),
     ));
     for k in 0..3 {
         cols.push(Column::new(
             format!("nat_freq_{}_hz", k + 1).into(),
-            rows.iter().map(|r| r.natural_frequencies_hz[k]).collect::<Vec<Option<f64>>>(),
+            rows.iter()
+                .map(|r| r.natural_frequencies_hz[k])
+                .collect::<Vec<Option<f64>>>(),
         ));
     }
     cols.push(Column::new(
         "min_separation_margin_pct".into(),
-        rows.iter().map(|r| r.min_separation_margin_pct).collect::<Vec<Option<f64>>>(),
+        rows.iter()
+            .map(|r| r.min_separation_margin_pct)
+            .collect::<Vec<Option<f64>>>(),
     ));
     cols.push(Column::new(
         "separation_violation".into(),
         rows.iter()
-            .map(|r| r.min_separation_margin_pct.map(|m| m < super::SEPARATION_MARGIN_PCT))
+            .map(|r| {
+                r.min_separation_margin_pct
+                    .map(|m| m < super::SEPARATION_MARGIN_PCT)
+            })
             .collect::<Vec<Option<bool>>>(),
     ));
     DataFrame::new(n, cols).map_err(|e| Error::Numerical(e.to_string()))
@@ -144,7 +170,11 @@ impl StreamWriter {
     pub fn new(path: &Path) -> Result<Self> {
         crate::io::ensure_parent(path)?;
         let tmp = crate::io::temp_sibling(path);
-        Ok(Self { path: path.to_path_buf(), tmp, writer: None })
+        Ok(Self {
+            path: path.to_path_buf(),
+            tmp,
+            writer: None,
+        })
     }
 
     /// Appends `df` as one row group (the first frame fixes the schema).
@@ -198,16 +228,29 @@ pub fn read_parquet_slice(path: &Path, offset: usize, len: usize) -> Result<Data
 /// Number of rows of `path`.
 pub fn parquet_rows(path: &Path) -> Result<usize> {
     let f = std::fs::File::open(path).map_err(|e| pq_err(path, e))?;
-    ParquetReader::new(f).num_rows().map_err(|e| pq_err(path, e))
+    ParquetReader::new(f)
+        .num_rows()
+        .map_err(|e| pq_err(path, e))
 }
 
 /// A column as `f64` values (booleans as 0/1, nulls as None).
 pub fn column_f64(df: &DataFrame, name: &str) -> Result<Vec<Option<f64>>> {
-    let c = df.column(name).map_err(|e| Error::Numerical(e.to_string()))?;
+    let c = df
+        .column(name)
+        .map_err(|e| Error::Numerical(e.to_string()))?;
     let s = c.as_materialized_series();
     let out = match s.dtype() {
-        DataType::Boolean => s.bool().map_err(|e| Error::Numerical(e.to_string()))?.iter().map(|v| v.map(|b| b as u8 as f64)).collect(),
-        DataType::Float64 => s.f64().map_err(|e| Error::Numerical(e.to_string()))?.iter().collect(),
+        DataType::Boolean => s
+            .bool()
+            .map_err(|e| Error::Numerical(e.to_string()))?
+            .iter()
+            .map(|v| v.map(|b| b as u8 as f64))
+            .collect(),
+        DataType::Float64 => s
+            .f64()
+            .map_err(|e| Error::Numerical(e.to_string()))?
+            .iter()
+            .collect(),
         _ => s
             .cast(&DataType::Float64)
             .map_err(|e| Error::Numerical(e.to_string()))?
@@ -221,7 +264,9 @@ pub fn column_f64(df: &DataFrame, name: &str) -> Result<Vec<Option<f64>>> {
 
 /// A string column.
 pub fn column_str(df: &DataFrame, name: &str) -> Result<Vec<String>> {
-    let c = df.column(name).map_err(|e| Error::Numerical(e.to_string()))?;
+    let c = df
+        .column(name)
+        .map_err(|e| Error::Numerical(e.to_string()))?;
     Ok(c.as_materialized_series()
         .str()
         .map_err(|e| Error::Numerical(e.to_string()))?
@@ -232,7 +277,9 @@ pub fn column_str(df: &DataFrame, name: &str) -> Result<Vec<String>> {
 
 /// Whether each value of string column `name` equals `value` (null: false).
 pub fn column_is(df: &DataFrame, name: &str, value: &str) -> Result<Vec<bool>> {
-    let c = df.column(name).map_err(|e| Error::Numerical(e.to_string()))?;
+    let c = df
+        .column(name)
+        .map_err(|e| Error::Numerical(e.to_string()))?;
     Ok(c.as_materialized_series()
         .str()
         .map_err(|e| Error::Numerical(e.to_string()))?
@@ -243,7 +290,9 @@ pub fn column_is(df: &DataFrame, name: &str, value: &str) -> Result<Vec<bool>> {
 
 /// A u64 column.
 pub fn column_u64(df: &DataFrame, name: &str) -> Result<Vec<Option<u64>>> {
-    let c = df.column(name).map_err(|e| Error::Numerical(e.to_string()))?;
+    let c = df
+        .column(name)
+        .map_err(|e| Error::Numerical(e.to_string()))?;
     Ok(c.as_materialized_series()
         .u64()
         .map_err(|e| Error::Numerical(e.to_string()))?

@@ -137,7 +137,12 @@ fn gpu_f64_agrees_with_cpu_f64_to_1e6() {
         let other = g.run(params).unwrap();
         let r = torsim::crosscheck::with_tolerance(compare(&reference, &other, &[]), 1e-6);
         for m in &r.metrics {
-            eprintln!("gpu-f64 {preset} {:<40} max {:.3e} {}", m.metric, m.max, if m.pass { "" } else { "FAIL" });
+            eprintln!(
+                "gpu-f64 {preset} {:<40} max {:.3e} {}",
+                m.metric,
+                m.max,
+                if m.pass { "" } else { "FAIL" }
+            );
         }
         assert!(r.pass, "gpu-f64 {preset}");
     }

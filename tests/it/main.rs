@@ -22,6 +22,6 @@ mod gpu;
 mod integrator;
 mod physics;
 mod rainflow;
-mod shaders;
 mod risk;
+mod shaders;
 mod study;

@@ -12,7 +12,9 @@ use std::process::Command;
 use torsim::backend::{Backend, CpuF64};
 use torsim::metrics::rainflow::Rainflow;
 use torsim::model::SolverParams;
-use torsim::risk::sensitivity::{given_data, morris_design, morris_effects, saltelli_design, saltelli_indices, MORRIS_DELTA};
+use torsim::risk::sensitivity::{
+    given_data, morris_design, morris_effects, saltelli_design, saltelli_indices, MORRIS_DELTA,
+};
 use torsim::risk::{run_sensitivity, study_for};
 use torsim::scenario::{FatigueSpec, Scenario};
 
@@ -50,9 +52,22 @@ fn saltelli_recovers_the_ishigami_indices() {
     for i in 0..3 {
         // The 95 % bootstrap interval must hold the true value (plus 0.005 for the percentile
         // interval's own sampling error at 500 replicates).
-        assert!(s1[i].lo - 0.005 <= s1_true[i] && s1_true[i] <= s1[i].hi + 0.005, "S1_{i}: {:?} vs {}", s1[i], s1_true[i]);
-        assert!(st[i].lo - 0.005 <= st_true[i] && st_true[i] <= st[i].hi + 0.005, "ST_{i}: {:?} vs {}", st[i], st_true[i]);
-        assert!((s1[i].value - s1_true[i]).abs() < 0.03 && (st[i].value - st_true[i]).abs() < 0.03, "input {i}");
+        assert!(
+            s1[i].lo - 0.005 <= s1_true[i] && s1_true[i] <= s1[i].hi + 0.005,
+            "S1_{i}: {:?} vs {}",
+            s1[i],
+            s1_true[i]
+        );
+        assert!(
+            st[i].lo - 0.005 <= st_true[i] && st_true[i] <= st[i].hi + 0.005,
+            "ST_{i}: {:?} vs {}",
+            st[i],
+            st_true[i]
+        );
+        assert!(
+            (s1[i].value - s1_true[i]).abs() < 0.03 && (st[i].value - st_true[i]).abs() < 0.03,
+            "input {i}"
+        );
     }
 }
 
@@ -64,14 +79,26 @@ fn linear_model_indices_are_exact() {
     let hi = [1.0f64, 4.0, 2.0, 6.0];
     let var: Vec<f64> = (0..4).map(|i| (hi[i] - lo[i]).powi(2) / 12.0).collect();
     let total: f64 = (0..4).map(|i| b[i] * b[i] * var[i]).sum();
-    let model = |u: &[f64]| -> f64 { (0..4).map(|i| b[i] * (lo[i] + (hi[i] - lo[i]) * u[i])).sum() };
+    let model = |u: &[f64]| -> f64 {
+        (0..4)
+            .map(|i| b[i] * (lo[i] + (hi[i] - lo[i]) * u[i]))
+            .sum()
+    };
     let pts = saltelli_design(9, 4096, 4);
     let f: Vec<f64> = pts.iter().map(|u| model(u)).collect();
     let (s1, st, _) = saltelli_indices(&f, 4, 9);
     for i in 0..4 {
         let t = b[i] * b[i] * var[i] / total;
-        assert!(s1[i].lo - 0.005 <= t && t <= s1[i].hi + 0.005, "S1_{i} {:?} vs {t}", s1[i]);
-        assert!(st[i].lo - 0.005 <= t && t <= st[i].hi + 0.005, "ST_{i} {:?} vs {t}", st[i]);
+        assert!(
+            s1[i].lo - 0.005 <= t && t <= s1[i].hi + 0.005,
+            "S1_{i} {:?} vs {t}",
+            s1[i]
+        );
+        assert!(
+            st[i].lo - 0.005 <= t && t <= st[i].hi + 0.005,
+            "ST_{i} {:?} vs {t}",
+            st[i]
+        );
     }
     // An input without effect: ST is exactly 0 (f(AB_i) == f(A) bit for bit).
     assert_eq!(st[3].value, 0.0);
@@ -85,7 +112,11 @@ fn linear_model_indices_are_exact() {
     assert_eq!(r, 50);
     for i in 0..4 {
         let want = b[i].abs() * (hi[i] - lo[i]);
-        assert!((mu[i].value - want).abs() < 1e-9 * want.max(1.0), "mu*_{i} {} vs {want}", mu[i].value);
+        assert!(
+            (mu[i].value - want).abs() < 1e-9 * want.max(1.0),
+            "mu*_{i} {} vs {want}",
+            mu[i].value
+        );
         assert!(sigma[i] < 1e-9, "sigma_{i} {}", sigma[i]);
     }
     assert_eq!(MORRIS_DELTA, 0.5);
@@ -93,13 +124,25 @@ fn linear_model_indices_are_exact() {
     // Given data: SRC_i = b_i sd_i / sd_y exactly for a noise-free linear model (population
     // values), within the bootstrap interval of the estimate from 5000 random samples.
     let mut rng = ChaCha8Rng::seed_from_u64(4);
-    let x: Vec<Vec<f64>> = (0..4).map(|i| (0..5000).map(|_| lo[i] + (hi[i] - lo[i]) * rng.random::<f64>()).collect()).collect();
-    let y: Vec<f64> = (0..5000).map(|r| (0..4).map(|i| b[i] * x[i][r]).sum()).collect();
+    let x: Vec<Vec<f64>> = (0..4)
+        .map(|i| {
+            (0..5000)
+                .map(|_| lo[i] + (hi[i] - lo[i]) * rng.random::<f64>())
+                .collect()
+        })
+        .collect();
+    let y: Vec<f64> = (0..5000)
+        .map(|r| (0..4).map(|i| b[i] * x[i][r]).sum())
+        .collect();
     let (src, prcc, r2) = given_data(&x, &y, 2);
     assert!((r2 - 1.0).abs() < 1e-9, "R^2 {r2}");
     for i in 0..4 {
         let t = b[i] * var[i].sqrt() / total.sqrt();
-        assert!(src[i].lo - 0.01 <= t && t <= src[i].hi + 0.01, "SRC_{i} {:?} vs {t}", src[i]);
+        assert!(
+            src[i].lo - 0.01 <= t && t <= src[i].hi + 0.01,
+            "SRC_{i} {:?} vs {t}",
+            src[i]
+        );
         // PRCC has the sign of the effect, and is near 0 for the inert input.
         if b[i] != 0.0 {
             assert_eq!(prcc[i].value.signum(), b[i].signum(), "PRCC_{i}");
@@ -134,13 +177,30 @@ dist = "uniform"
 lo = 5e5
 hi = 2e6
 "#;
-    let st = study_for(&Scenario::from_toml_str(text, "sens").unwrap(), Some(16), &[]).unwrap();
+    let st = study_for(
+        &Scenario::from_toml_str(text, "sens").unwrap(),
+        Some(16),
+        &[],
+    )
+    .unwrap();
     let rows = run_sensitivity(&st, 16, false, &CpuF64, &mut |_| {}).unwrap();
     let get = |m: &str, i: &str| rows.iter().find(|r| r.metric == m && r.input == i).unwrap();
     let r = get("max_coupling_torque_pct", "fatigue.reference_cycles");
     assert_eq!((r.s1.unwrap().value, r.st.unwrap().value), (0.0, 0.0));
-    assert!(get("max_coupling_torque_pct", "train.motor_inertia_kgm2").st.unwrap().value > 0.0);
-    assert!(get("fatigue_damage", "fatigue.reference_cycles").st.unwrap().value > 0.0);
+    assert!(
+        get("max_coupling_torque_pct", "train.motor_inertia_kgm2")
+            .st
+            .unwrap()
+            .value
+            > 0.0
+    );
+    assert!(
+        get("fatigue_damage", "fatigue.reference_cycles")
+            .st
+            .unwrap()
+            .value
+            > 0.0
+    );
 }
 
 #[test]
@@ -163,7 +223,9 @@ fn miner_damage_of_a_hand_counted_history() {
     let (s_ref, e) = spec.resolved().unwrap();
     assert_eq!((s_ref, e), (1.0, 0.4));
     let damage = |endurance: f64| {
-        let mut rf = Rainflow::new(1e-9, 5.0, s_ref, 1e6).with_endurance(endurance).keeping_counts();
+        let mut rf = Rainflow::new(1e-9, 5.0, s_ref, 1e6)
+            .with_endurance(endurance)
+            .keeping_counts();
         for x in [0.0, 1.0, 0.2, 0.8, 0.0] {
             rf.push_reversal(x);
         }
@@ -173,12 +235,29 @@ fn miner_damage_of_a_hand_counted_history() {
     assert_eq!(cycles, 2.0);
     assert!((d - 3.125e-8).abs() < 1e-20, "{d}");
     let (_, d0) = damage(0.0);
-    assert!((d0 - (3.125e-8 + 0.3f64.powi(5) / 1e6)).abs() < 1e-20, "{d0}");
+    assert!(
+        (d0 - (3.125e-8 + 0.3f64.powi(5) / 1e6)).abs() < 1e-20,
+        "{d0}"
+    );
     // Mixed units are refused, naming the key.
-    let bad = FatigueSpec { endurance_limit_pu: Some(0.3), ..spec.clone() };
-    assert!(bad.resolved().unwrap_err().to_string().contains("fatigue.endurance_limit_pu"));
-    let bad = FatigueSpec { stress_per_torque_mpa: None, ..spec };
-    assert!(bad.resolved().unwrap_err().to_string().contains("fatigue.reference_amplitude_mpa"));
+    let bad = FatigueSpec {
+        endurance_limit_pu: Some(0.3),
+        ..spec.clone()
+    };
+    assert!(bad
+        .resolved()
+        .unwrap_err()
+        .to_string()
+        .contains("fatigue.endurance_limit_pu"));
+    let bad = FatigueSpec {
+        stress_per_torque_mpa: None,
+        ..spec
+    };
+    assert!(bad
+        .resolved()
+        .unwrap_err()
+        .to_string()
+        .contains("fatigue.reference_amplitude_mpa"));
 }
 
 #[test]
@@ -209,7 +288,11 @@ endurance_limit_mpa = 30.0
     if let Some(g) = super::gpu::gpu() {
         let gpu = g.run(&[p]).unwrap();
         let rel = (gpu[0].metrics.fatigue_damage - d).abs() / d;
-        assert!(rel < 5e-3, "GPU damage {} vs CPU {d} ({rel:.2e})", gpu[0].metrics.fatigue_damage);
+        assert!(
+            rel < 5e-3,
+            "GPU damage {} vs CPU {d} ({rel:.2e})",
+            gpu[0].metrics.fatigue_damage
+        );
     }
 }
 
@@ -222,7 +305,11 @@ fn mistuning_band_edges_interpolate() {
     // 0.9 + (0.8 - 0.9) * 20 / 30 = 0.8333 and 1.1 + 0.1 * 10 / 15 = 1.1667.
     let (band, open) = band_below(&ks, &p95, 2, 170.0);
     let (lo, hi) = band.unwrap();
-    assert!((lo - (0.9 - 0.1 * 20.0 / 30.0)).abs() < 1e-12 && (hi - (1.1 + 0.1 * 10.0 / 15.0)).abs() < 1e-12, "{lo} {hi}");
+    assert!(
+        (lo - (0.9 - 0.1 * 20.0 / 30.0)).abs() < 1e-12
+            && (hi - (1.1 + 0.1 * 10.0 / 15.0)).abs() < 1e-12,
+        "{lo} {hi}"
+    );
     assert_eq!(open, (false, false));
     assert_eq!(band_below(&ks, &p95, 2, 120.0).0, None);
     assert_eq!(band_below(&ks, &p95, 2, 200.0).1, (true, true));
@@ -241,14 +328,27 @@ placement = "dual"
 dt_s = 1e-3
 "#;
     let o = Options::grid((0.8, 1.2, 3), (0.5, 2.0, 2), 6).unwrap();
-    let m = run(&Scenario::from_toml_str(text, "mis").unwrap(), &o, &CpuF64, &mut |_| {}).unwrap();
+    let m = run(
+        &Scenario::from_toml_str(text, "mis").unwrap(),
+        &o,
+        &CpuF64,
+        &mut |_| {},
+    )
+    .unwrap();
     assert_eq!(m.cells.len(), 6);
     assert_eq!(m.baseline.count, 6);
     assert_eq!(m.no_pullin, 0, "default tolerances raise t_end to 40 s");
     // The dual absorber at design stiffness beats the no-absorber train (paper Figs. 9, 15).
-    let design = m.cells.iter().find(|c| c.stiffness_scale == Some(1.0)).unwrap();
+    let design = m
+        .cells
+        .iter()
+        .find(|c| c.stiffness_scale == Some(1.0))
+        .unwrap();
     assert!(design.coupling_torque.p95 < m.baseline.coupling_torque.p95);
-    assert!(Options::grid((1.2, 0.8, 3), (0.5, 2.0, 2), 6).unwrap_err().to_string().contains("--k-range"));
+    assert!(Options::grid((1.2, 0.8, 3), (0.5, 2.0, 2), 6)
+        .unwrap_err()
+        .to_string()
+        .contains("--k-range"));
 }
 
 #[test]
@@ -285,30 +385,67 @@ fn fleet_ranks_units_and_refuses_bad_rows() {
         let from_pq = torsim::risk::fleet::read(&pq).unwrap();
         assert_eq!(from_pq.len(), 2);
         for (a, b) in units.iter().zip(&from_pq) {
-            assert_eq!((&a.id, a.threshold_pct, a.samples, a.starts_per_year), (&b.id, b.threshold_pct, b.samples, b.starts_per_year));
+            assert_eq!(
+                (&a.id, a.threshold_pct, a.samples, a.starts_per_year),
+                (&b.id, b.threshold_pct, b.samples, b.starts_per_year)
+            );
             assert_eq!(a.scenario.simulation.dt_s, b.scenario.simulation.dt_s);
         }
     }
     let r = torsim::risk::fleet::run(&units, &CpuF64, &mut |_| {}).unwrap();
     assert_eq!(r[0].unit_id, "U2");
-    assert_eq!((r[0].rank, r[0].p_exceed, r[0].exceedances_per_year), (1, 1.0, 20.0));
+    assert_eq!(
+        (r[0].rank, r[0].p_exceed, r[0].exceedances_per_year),
+        (1, 1.0, 20.0)
+    );
     assert_eq!((r[1].p_exceed, r[1].p_exceed_lo), (0.0, 0.0));
     // Consumed life is years x starts x mean damage per start.
     assert!((r[0].life_consumed - 5.0 * 20.0 * r[0].damage_per_start_mean).abs() < 1e-18);
     let bad: &[(&str, &[&str])] = &[
-        ("unit_id,scenario,coupling_rating_pct\nA,paper-fig15,150\nA,paper-fig15,150\n", &["row 3", "unit_id", "unique"]),
+        (
+            "unit_id,scenario,coupling_rating_pct\nA,paper-fig15,150\nA,paper-fig15,150\n",
+            &["row 3", "unit_id", "unique"],
+        ),
         ("scenario\npaper-fig15\n", &["unit_id"]),
-        ("unit_id,scenario,coupling_rating_pct,starts_per_year\nA,paper-fig15,150,-3\n", &["unit A", "starts_per_year", "-3", "> 0"]),
-        ("unit_id,scenario,coupling_rating_pct\nA,paper-fig15,\n", &["unit A", "coupling_rating_pct", "missing"]),
-        ("unit_id,scenario,train.motor_inertia\nA,paper-fig15,100\n", &["unit A", "motor_inertia"]),
-        ("unit_id,scenario,train.motor_inertia_kgm2\nA,paper-fig15,-100\n", &["unit A", "train.motor_inertia_kgm2"]),
-        ("unit_id,scenario,colour\nA,paper-fig15,red\n", &["header", "colour"]),
-        ("unit_id,scenario\nA,paper-fig99\n", &["unit A", "scenario", "paper-fig99"]),
+        (
+            "unit_id,scenario,coupling_rating_pct,starts_per_year\nA,paper-fig15,150,-3\n",
+            &["unit A", "starts_per_year", "-3", "> 0"],
+        ),
+        (
+            "unit_id,scenario,coupling_rating_pct\nA,paper-fig15,\n",
+            &["unit A", "coupling_rating_pct", "missing"],
+        ),
+        (
+            "unit_id,scenario,train.motor_inertia\nA,paper-fig15,100\n",
+            &["unit A", "motor_inertia"],
+        ),
+        (
+            "unit_id,scenario,train.motor_inertia_kgm2\nA,paper-fig15,-100\n",
+            &["unit A", "train.motor_inertia_kgm2"],
+        ),
+        (
+            "unit_id,scenario,colour\nA,paper-fig15,red\n",
+            &["header", "colour"],
+        ),
+        (
+            "unit_id,scenario\nA,paper-fig99\n",
+            &["unit A", "scenario", "paper-fig99"],
+        ),
     ];
     for (i, (body, frags)) in bad.iter().enumerate() {
         let p = dir.join(format!("bad{i}.csv"));
         std::fs::write(&p, body).unwrap();
-        let out = Command::new(env!("CARGO_BIN_EXE_torsim")).args(["fleet", p.to_str().unwrap(), "--out", dir.join("o").to_str().unwrap(), "--backend", "cpu"]).output().unwrap();
+        let out = Command::new(env!("CARGO_BIN_EXE_torsim"))
+            .args([
+                "fleet",
+                p.to_str().unwrap(),
+                "--out",
+                dir.join("o").to_str().unwrap(),
+                "--backend",
+                "cpu",
+            ])
+            .output()
+            .unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "case {i}: {err}");
         for f in *frags {
@@ -324,14 +461,37 @@ fn report_writes_markdown_and_figures_for_each_output() {
     let bin = env!("CARGO_BIN_EXE_torsim");
     let run = |args: &[&str]| {
         let o = Command::new(bin).args(args).output().unwrap();
-        assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+        assert!(
+            o.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
     };
-    run(&["study", "paper-fig15-study", "--out", study_dir.to_str().unwrap(), "--samples", "16", "--backend", "cpu"]);
+    run(&[
+        "study",
+        "paper-fig15-study",
+        "--out",
+        study_dir.to_str().unwrap(),
+        "--samples",
+        "16",
+        "--backend",
+        "cpu",
+    ]);
     run(&["sensitivity", "--from", study_dir.to_str().unwrap()]);
     let rep = dir.join("rep");
-    run(&["report", study_dir.to_str().unwrap(), "--out", rep.to_str().unwrap()]);
+    run(&[
+        "report",
+        study_dir.to_str().unwrap(),
+        "--out",
+        rep.to_str().unwrap(),
+    ]);
     let md = std::fs::read_to_string(rep.join("report.md")).unwrap();
-    for s in ["## Study `paper-fig15-study`", "Exceedance probabilities", "## Sensitivity (given-data)", "interference diagram"] {
+    for s in [
+        "## Study `paper-fig15-study`",
+        "Exceedance probabilities",
+        "## Sensitivity (given-data)",
+        "interference diagram",
+    ] {
         assert!(md.contains(s), "`{s}` not in report.md");
     }
     // Every figure the markdown links exists and is a PNG.
@@ -340,6 +500,9 @@ fn report_writes_markdown_and_figures_for_each_output() {
         let bytes = std::fs::read(rep.join(name)).unwrap_or_else(|_| panic!("{name} missing"));
         assert_eq!(&bytes[1..4], b"PNG", "{name}");
     }
-    let o = Command::new(bin).args(["report", dir.join("nothing").to_str().unwrap()]).output().unwrap();
+    let o = Command::new(bin)
+        .args(["report", dir.join("nothing").to_str().unwrap()])
+        .output()
+        .unwrap();
     assert_eq!(o.status.code(), Some(2));
 }

@@ -94,11 +94,16 @@ fn sampler_marginals_pass_kolmogorov_smirnov() {
             ks(cols[0].clone(), |x| normal.cdf(x)),
             ks(cols[1].clone(), |x| logn.cdf(x)),
             ks(cols[2].clone(), |x| unif.cdf(x)),
-            ks(cols[3].clone(), |x| ((parent.cdf(x) - pa) / (pb - pa)).clamp(0.0, 1.0)),
+            ks(cols[3].clone(), |x| {
+                ((parent.cdf(x) - pa) / (pb - pa)).clamp(0.0, 1.0)
+            }),
             ks(cols[4].clone(), |x| tri.cdf(x)),
         ];
         for (j, dj) in d.iter().enumerate() {
-            assert!(*dj < crit, "{sampler}: entry {j}: KS D = {dj:.5} >= {crit:.5}");
+            assert!(
+                *dj < crit,
+                "{sampler}: entry {j}: KS D = {dj:.5} >= {crit:.5}"
+            );
         }
         // Truncation holds exactly.
         assert!(cols[3].iter().all(|x| (2.0..=3.2).contains(x)));
@@ -107,7 +112,9 @@ fn sampler_marginals_pass_kolmogorov_smirnov() {
 
 #[test]
 fn lhs_is_exactly_stratified() {
-    let text = MARGINALS.replace("sampler = \"random\"", "sampler = \"lhs\"").replace("samples = 10000", "samples = 997");
+    let text = MARGINALS
+        .replace("sampler = \"random\"", "sampler = \"lhs\"")
+        .replace("samples = 10000", "samples = 997");
     let st = Study::new(&Scenario::from_toml_str(&text, "m").unwrap(), None).unwrap();
     let n = st.samples;
     for d in 0..5 {
@@ -116,7 +123,11 @@ fn lhs_is_exactly_stratified() {
             let u = st.unit(i)[d];
             hit[(u * n as f64).floor() as usize] += 1;
         }
-        assert!(hit.iter().all(|&h| h == 1), "dimension {d}: a stratum holds {:?} samples", hit.iter().max());
+        assert!(
+            hit.iter().all(|&h| h == 1),
+            "dimension {d}: a stratum holds {:?} samples",
+            hit.iter().max()
+        );
     }
 }
 
@@ -228,7 +239,12 @@ fn frame(dir: &Path, file: &str) -> DataFrame {
 fn same_frames(a: &Path, b: &Path) {
     for f in ["samples.parquet", "summary.parquet", "exceedance.parquet"] {
         let (x, y) = (frame(a, f), frame(b, f));
-        assert!(x.equals_missing(&y), "{f} differs between {} and {}", a.display(), b.display());
+        assert!(
+            x.equals_missing(&y),
+            "{f} differs between {} and {}",
+            a.display(),
+            b.display()
+        );
     }
 }
 
@@ -241,23 +257,44 @@ fn shards_merged_equal_a_single_run() {
     let mut dirs = vec![];
     for i in 0..3 {
         let d = root.join(format!("shard{i}"));
-        run(&st, &CpuF64, "cpu", &opts(&d, Shard { index: i, count: 3 }, 32)).unwrap();
+        run(
+            &st,
+            &CpuF64,
+            "cpu",
+            &opts(&d, Shard { index: i, count: 3 }, 32),
+        )
+        .unwrap();
         dirs.push(d);
     }
     let merged = root.join("merged");
     merge(&dirs, &merged, 32).unwrap();
     same_frames(&single, &merged);
     // A missing shard is refused, naming the gap.
-    let err = merge(&dirs[..2], &root.join("bad"), 32).unwrap_err().to_string();
+    let err = merge(&dirs[..2], &root.join("bad"), 32)
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("exactly once"), "{err}");
     // Indices [k, k + m) regenerated alone equal the study's rows.
     let rows = run_indices(&st, 40..47, &CpuF64, &mut |_| {}).unwrap();
     let df = frame(&single, "samples.parquet");
-    let col = df.column("max_coupling_torque_pct").unwrap().f64().unwrap().clone();
-    let inp = df.column("train.motor_inertia_kgm2").unwrap().f64().unwrap().clone();
+    let col = df
+        .column("max_coupling_torque_pct")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .clone();
+    let inp = df
+        .column("train.motor_inertia_kgm2")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .clone();
     for r in &rows {
         let i = r.index as usize;
-        assert_eq!(col.get(i), Some(r.outcome.unwrap().metrics.max_coupling_torque_pct));
+        assert_eq!(
+            col.get(i),
+            Some(r.outcome.unwrap().metrics.max_coupling_torque_pct)
+        );
         assert_eq!(inp.get(i), Some(r.values[0]));
     }
 }
@@ -285,11 +322,21 @@ fn resume_after_a_kill_equals_an_uninterrupted_run() {
     std::fs::write(&chunk, &bytes).unwrap();
     o.resume = true;
     let r = run(&st, &CpuF64, "cpu", &o).unwrap();
-    assert_eq!(r.manifest["chunks"]["resumed"], 1, "one intact chunk reused");
-    assert_eq!(r.manifest["chunks"]["computed_now"], 3, "the corrupt one and two missing recomputed");
+    assert_eq!(
+        r.manifest["chunks"]["resumed"], 1,
+        "one intact chunk reused"
+    );
+    assert_eq!(
+        r.manifest["chunks"]["computed_now"], 3,
+        "the corrupt one and two missing recomputed"
+    );
     same_frames(&whole, &part);
     for f in ["samples.parquet", "summary.parquet", "exceedance.parquet"] {
-        assert_eq!(r.manifest["files"][f], torsim::study::sha256_hex(&std::fs::read(whole.join(f)).unwrap()), "{f} bytes");
+        assert_eq!(
+            r.manifest["files"][f],
+            torsim::study::sha256_hex(&std::fs::read(whole.join(f)).unwrap()),
+            "{f} bytes"
+        );
     }
     // A resume of a finished study checks it and reports it complete.
     assert!(run(&st, &CpuF64, "cpu", &o).unwrap().already_complete);
@@ -328,7 +375,12 @@ fn parquet_round_trip_has_the_documented_schema() {
     assert_eq!(schema.len(), 1 + 3 + 15 + 1 + 2 + 3 + 2);
     // Values read back equal the in-memory rows (a second, independent run of the same indices).
     let rows = run_indices(&st, 0..150, &CpuF64, &mut |_| {}).unwrap();
-    let col = df.column("max_pp_deflection_deg").unwrap().f64().unwrap().clone();
+    let col = df
+        .column("max_pp_deflection_deg")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .clone();
     let t = df.column("t_pullin_s").unwrap().f64().unwrap().clone();
     for r in &rows {
         let m = r.outcome.unwrap().metrics;
@@ -341,21 +393,32 @@ fn parquet_round_trip_has_the_documented_schema() {
     let med = 0.5 * (x[74] + x[75]);
     let s = frame(&dir, "summary.parquet");
     let names = s.column("quantity").unwrap().str().unwrap().clone();
-    let k = names.iter().position(|n| n == Some("max_pp_deflection_deg")).unwrap();
+    let k = names
+        .iter()
+        .position(|n| n == Some("max_pp_deflection_deg"))
+        .unwrap();
     assert_eq!(s.column("p50").unwrap().f64().unwrap().get(k), Some(med));
     // The exceedance count is the count of the column above the limit.
     let e = frame(&dir, "exceedance.parquet");
     let k_pp = x.iter().filter(|&&v| v > 0.8).count() as u64;
     let limits = e.column("limit_name").unwrap().str().unwrap().clone();
-    let row = limits.iter().position(|n| n == Some("pp_deflection_deg")).unwrap();
-    assert_eq!(e.column("exceedances").unwrap().u64().unwrap().get(row), Some(k_pp));
+    let row = limits
+        .iter()
+        .position(|n| n == Some("pp_deflection_deg"))
+        .unwrap();
+    assert_eq!(
+        e.column("exceedances").unwrap().u64().unwrap().get(row),
+        Some(k_pp)
+    );
     assert!(r.manifest["files"]["samples.parquet"].is_string());
 }
 
 #[test]
 fn failed_samples_keep_their_rows_and_are_excluded() {
     // One Newton iteration with the default tolerance cannot converge on the first step.
-    let text = SMALL.replace("[simulation]", "[simulation]\nnewton_max_iterations = 1").replace("samples = 150", "samples = 20");
+    let text = SMALL
+        .replace("[simulation]", "[simulation]\nnewton_max_iterations = 1")
+        .replace("samples = 150", "samples = 20");
     let st = Study::new(&Scenario::from_toml_str(&text, "fail").unwrap(), None).unwrap();
     let dir = scratch("fail");
     let r = run(&st, &CpuF64, "cpu", &opts(&dir, Shard::ALL, 64)).unwrap();
@@ -364,7 +427,11 @@ fn failed_samples_keep_their_rows_and_are_excluded() {
     let status = df.column("status").unwrap().str().unwrap().clone();
     assert!(status.iter().all(|s| s == Some("newton_not_converged")));
     assert_eq!(r.manifest["excluded"], 20);
-    let (_, s, excluded) = r.summaries.iter().find(|s| s.0 == "max_coupling_torque_pct").unwrap();
+    let (_, s, excluded) = r
+        .summaries
+        .iter()
+        .find(|s| s.0 == "max_coupling_torque_pct")
+        .unwrap();
     assert_eq!((s.count, *excluded), (0, 20));
 }
 
@@ -398,31 +465,81 @@ fn quantile_interval_ranks_match_direct_binomial_sums() {
     for (n, p) in [(20u64, 0.5f64), (100, 0.05), (100, 0.95), (57, 0.3)] {
         let pmf = |k: u64| -> f64 {
             let lg = |x: f64| statrs::function::gamma::ln_gamma(x);
-            (lg(n as f64 + 1.0) - lg(k as f64 + 1.0) - lg((n - k) as f64 + 1.0) + k as f64 * p.ln() + (n - k) as f64 * (1.0 - p).ln()).exp()
+            (lg(n as f64 + 1.0) - lg(k as f64 + 1.0) - lg((n - k) as f64 + 1.0)
+                + k as f64 * p.ln()
+                + (n - k) as f64 * (1.0 - p).ln())
+            .exp()
         };
-        let cdf = |k: i64| -> f64 { (0..=k.max(-1)).map(|j| pmf(j as u64)).sum::<f64>() * (k >= 0) as u8 as f64 };
+        let cdf = |k: i64| -> f64 {
+            (0..=k.max(-1)).map(|j| pmf(j as u64)).sum::<f64>() * (k >= 0) as u8 as f64
+        };
         let (l, u) = quantile_ci_ranks(n, p);
         if let Some(l) = l {
-            assert!(cdf(l as i64 - 1) <= 0.025 + 1e-12 && cdf(l as i64) > 0.025 - 1e-12, "n {n} p {p} l {l}");
+            assert!(
+                cdf(l as i64 - 1) <= 0.025 + 1e-12 && cdf(l as i64) > 0.025 - 1e-12,
+                "n {n} p {p} l {l}"
+            );
         }
         if let Some(u) = u {
-            assert!(cdf(u as i64 - 1) >= 0.975 - 1e-12 && cdf(u as i64 - 2) < 0.975 + 1e-12, "n {n} p {p} u {u}");
+            assert!(
+                cdf(u as i64 - 1) >= 0.975 - 1e-12 && cdf(u as i64 - 2) < 0.975 + 1e-12,
+                "n {n} p {p} u {u}"
+            );
         }
     }
 }
 
 /// Bad `[[study.vary]]` entries: body appended to a minimal study, then message fragments.
 const BAD: &[(&str, &[&str])] = &[
-    ("key = \"train.motor_inertia_kgm2\"\ndist = \"normal\"\nsd = -3.0\n", &["study.vary[0].sd", "-3", "> 0"]),
-    ("key = \"coupling.rubber_stiffness_scale\"\ndist = \"uniform\"\nlo = 1.2\nhi = 0.8\n", &["study.vary[0].lo", "lo < hi"]),
-    ("key = \"train.motor_inertia\"\ndist = \"normal\"\nrel_sd = 0.03\n", &["study.vary[0].key", "train.motor_inertia", "existing numeric"]),
-    ("key = \"coupling.rubber\"\ndist = \"normal\"\nrel_sd = 0.03\n", &["study.vary[0].key", "coupling.rubber", "not a number"]),
-    ("key = \"motor.poles\"\ndist = \"uniform\"\nlo = 2.0\nhi = 6.0\n", &["study.vary[0].key", "motor.poles", "integer"]),
-    ("key = \"train.motor_inertia_kgm2\"\ndist = \"normal\"\nrel_sd = 0.3\n", &["study.vary[0]", "normal", "low end", "truncnormal or lognormal"]),
-    ("key = \"train.motor_inertia_kgm2\"\ndist = \"gamma\"\nrel_sd = 0.3\n", &["study.vary[0].dist", "gamma", "truncnormal"]),
-    ("key = \"train.motor_inertia_kgm2\"\ndist = \"uniform\"\nrel_lo = 0.9\n", &["study.vary[0].hi", "missing"]),
-    ("key = \"study.samples\"\ndist = \"uniform\"\nlo = 1.0\nhi = 2.0\n", &["study.vary[0].key", "study setting"]),
-    ("key = \"train.motor_inertia_kgm2\"\ndist = \"triangular\"\nlo = 100.0\nhi = 120.0\n", &["study.vary[0].mode", "139", "[100, 120]"]),
+    (
+        "key = \"train.motor_inertia_kgm2\"\ndist = \"normal\"\nsd = -3.0\n",
+        &["study.vary[0].sd", "-3", "> 0"],
+    ),
+    (
+        "key = \"coupling.rubber_stiffness_scale\"\ndist = \"uniform\"\nlo = 1.2\nhi = 0.8\n",
+        &["study.vary[0].lo", "lo < hi"],
+    ),
+    (
+        "key = \"train.motor_inertia\"\ndist = \"normal\"\nrel_sd = 0.03\n",
+        &[
+            "study.vary[0].key",
+            "train.motor_inertia",
+            "existing numeric",
+        ],
+    ),
+    (
+        "key = \"coupling.rubber\"\ndist = \"normal\"\nrel_sd = 0.03\n",
+        &["study.vary[0].key", "coupling.rubber", "not a number"],
+    ),
+    (
+        "key = \"motor.poles\"\ndist = \"uniform\"\nlo = 2.0\nhi = 6.0\n",
+        &["study.vary[0].key", "motor.poles", "integer"],
+    ),
+    (
+        "key = \"train.motor_inertia_kgm2\"\ndist = \"normal\"\nrel_sd = 0.3\n",
+        &[
+            "study.vary[0]",
+            "normal",
+            "low end",
+            "truncnormal or lognormal",
+        ],
+    ),
+    (
+        "key = \"train.motor_inertia_kgm2\"\ndist = \"gamma\"\nrel_sd = 0.3\n",
+        &["study.vary[0].dist", "gamma", "truncnormal"],
+    ),
+    (
+        "key = \"train.motor_inertia_kgm2\"\ndist = \"uniform\"\nrel_lo = 0.9\n",
+        &["study.vary[0].hi", "missing"],
+    ),
+    (
+        "key = \"study.samples\"\ndist = \"uniform\"\nlo = 1.0\nhi = 2.0\n",
+        &["study.vary[0].key", "study setting"],
+    ),
+    (
+        "key = \"train.motor_inertia_kgm2\"\ndist = \"triangular\"\nlo = 100.0\nhi = 120.0\n",
+        &["study.vary[0].mode", "139", "[100, 120]"],
+    ),
 ];
 
 #[test]
@@ -430,9 +547,20 @@ fn cli_bad_study_entries_exit_2_naming_the_entry() {
     let dir = scratch("bad");
     for (i, (body, fragments)) in BAD.iter().enumerate() {
         let path = dir.join(format!("bad{i}.toml"));
-        std::fs::write(&path, format!("[study]\nsamples = 10\n[[study.vary]]\n{body}")).unwrap();
+        std::fs::write(
+            &path,
+            format!("[study]\nsamples = 10\n[[study.vary]]\n{body}"),
+        )
+        .unwrap();
         let out = Command::new(env!("CARGO_BIN_EXE_torsim"))
-            .args(["study", path.to_str().unwrap(), "--out", dir.join(format!("o{i}")).to_str().unwrap(), "--backend", "cpu"])
+            .args([
+                "study",
+                path.to_str().unwrap(),
+                "--out",
+                dir.join(format!("o{i}")).to_str().unwrap(),
+                "--backend",
+                "cpu",
+            ])
             .output()
             .unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
@@ -443,7 +571,14 @@ fn cli_bad_study_entries_exit_2_naming_the_entry() {
         assert!(!dir.join(format!("o{i}")).join("manifest.json").exists());
     }
     let out = Command::new(env!("CARGO_BIN_EXE_torsim"))
-        .args(["study", "paper-fig15-study", "--out", dir.join("s").to_str().unwrap(), "--shard", "3/3"])
+        .args([
+            "study",
+            "paper-fig15-study",
+            "--out",
+            dir.join("s").to_str().unwrap(),
+            "--shard",
+            "3/3",
+        ])
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
@@ -454,19 +589,63 @@ fn cli_bad_study_entries_exit_2_naming_the_entry() {
 fn cli_study_prints_the_headline_and_refuses_to_overwrite() {
     let dir = scratch("cli");
     let out_dir = dir.join("out");
-    let args = ["study", "paper-fig15-study", "--out", out_dir.to_str().unwrap(), "--samples", "24", "--backend", "cpu"];
-    let out = Command::new(env!("CARGO_BIN_EXE_torsim")).args(args).output().unwrap();
+    let args = [
+        "study",
+        "paper-fig15-study",
+        "--out",
+        out_dir.to_str().unwrap(),
+        "--samples",
+        "24",
+        "--backend",
+        "cpu",
+    ];
+    let out = Command::new(env!("CARGO_BIN_EXE_torsim"))
+        .args(args)
+        .output()
+        .unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    for f in ["peak coupling torque", "median", "p99", "P(max_coupling_torque_pct > 130", "samples.parquet"] {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for f in [
+        "peak coupling torque",
+        "median",
+        "p99",
+        "P(max_coupling_torque_pct > 130",
+        "samples.parquet",
+    ] {
         assert!(text.contains(f), "`{f}` not in: {text}");
     }
-    let manifest: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out_dir.join("manifest.json")).unwrap()).unwrap();
-    for k in ["torsim_version", "git_commit", "scenario_toml", "seed", "sampler", "samples", "shard", "backend", "adapter", "precision", "wall_s", "steps_per_s", "files"] {
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("manifest.json")).unwrap())
+            .unwrap();
+    for k in [
+        "torsim_version",
+        "git_commit",
+        "scenario_toml",
+        "seed",
+        "sampler",
+        "samples",
+        "shard",
+        "backend",
+        "adapter",
+        "precision",
+        "wall_s",
+        "steps_per_s",
+        "files",
+    ] {
         assert!(manifest.get(k).is_some(), "manifest lacks {k}");
     }
     let before = std::fs::read(out_dir.join("samples.parquet")).unwrap();
-    let again = Command::new(env!("CARGO_BIN_EXE_torsim")).args(args).output().unwrap();
+    let again = Command::new(env!("CARGO_BIN_EXE_torsim"))
+        .args(args)
+        .output()
+        .unwrap();
     assert_eq!(again.status.code(), Some(2));
-    assert_eq!(std::fs::read(out_dir.join("samples.parquet")).unwrap(), before);
+    assert_eq!(
+        std::fs::read(out_dir.join("samples.parquet")).unwrap(),
+        before
+    );
 }
