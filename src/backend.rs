@@ -17,6 +17,8 @@ pub trait Backend {
     fn name(&self) -> &'static str;
     /// What runs it (threads, adapter, driver).
     fn describe(&self) -> String;
+    /// Float precision of the integration: `f64` or `f32`.
+    fn precision(&self) -> &'static str;
     /// Integrates every parameter set, results in input order; `progress(done)` is called as
     /// samples complete.
     fn run_with(
@@ -47,6 +49,9 @@ impl Backend for CpuF64 {
     fn describe(&self) -> String {
         format!("CPU f64, rayon, {} threads", rayon::current_num_threads())
     }
+    fn precision(&self) -> &'static str {
+        "f64"
+    }
     fn run_with(
         &self,
         params: &[SolverParams<f64>],
@@ -67,6 +72,9 @@ impl Backend for CpuF32 {
     }
     fn describe(&self) -> String {
         format!("CPU f32, rayon, {} threads", rayon::current_num_threads())
+    }
+    fn precision(&self) -> &'static str {
+        "f32"
     }
     fn run_with(
         &self,
@@ -90,11 +98,13 @@ impl Backend for Gpu {
         }
     }
     fn describe(&self) -> String {
-        let p = match self.0.precision() {
+        format!("GPU {}, {}", self.precision(), self.0.describe())
+    }
+    fn precision(&self) -> &'static str {
+        match self.0.precision() {
             Precision::F32 => "f32",
             Precision::F64 => "f64",
-        };
-        format!("GPU {p}, {}", self.0.describe())
+        }
     }
     fn run_with(
         &self,

@@ -36,6 +36,17 @@ impl From<Backend> for crate::backend::Choice {
     }
 }
 
+/// `--backend` (default `auto`) and `--precision` of the commands that run start-ups in bulk.
+#[derive(Clone, Copy, Debug, clap::Args)]
+pub struct Device {
+    /// Backend.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub backend: Backend,
+    /// GPU precision.
+    #[arg(long, value_enum, default_value = "f32")]
+    pub precision: Precision,
+}
+
 /// GPU float precision.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum Precision {
@@ -174,12 +185,9 @@ pub enum Command {
         /// Number of samples (default: study.samples).
         #[arg(long)]
         samples: Option<u64>,
-        /// Backend.
-        #[arg(long, value_enum, default_value = "auto")]
-        backend: Backend,
-        /// GPU precision.
-        #[arg(long, value_enum, default_value = "f32")]
-        precision: Precision,
+        /// Backend and precision.
+        #[command(flatten)]
+        device: Device,
         /// Run only shard I of N (0-based), e.g. --shard "$SLURM_ARRAY_TASK_ID/16".
         #[arg(long)]
         shard: Option<String>,
@@ -225,12 +233,9 @@ pub enum Command {
         /// Base rows N (Saltelli) or trajectories (Morris).
         #[arg(long, default_value_t = 512)]
         samples: usize,
-        /// Backend.
-        #[arg(long, value_enum, default_value = "auto")]
-        backend: Backend,
-        /// GPU precision.
-        #[arg(long, value_enum, default_value = "f32")]
-        precision: Precision,
+        /// Backend and precision.
+        #[command(flatten)]
+        device: Device,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
@@ -264,12 +269,9 @@ pub enum Command {
         /// Peak-to-peak deflection limit [deg] for P(exceed) (default: limits of the scenario).
         #[arg(long)]
         pp_limit_deg: Option<f64>,
-        /// Backend.
-        #[arg(long, value_enum, default_value = "auto")]
-        backend: Backend,
-        /// GPU precision.
-        #[arg(long, value_enum, default_value = "f32")]
-        precision: Precision,
+        /// Backend and precision.
+        #[command(flatten)]
+        device: Device,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
@@ -281,12 +283,9 @@ pub enum Command {
         /// Output folder (fleet.parquet; default fleet-out).
         #[arg(long, default_value = "fleet-out")]
         out: PathBuf,
-        /// Backend.
-        #[arg(long, value_enum, default_value = "auto")]
-        backend: Backend,
-        /// GPU precision.
-        #[arg(long, value_enum, default_value = "f32")]
-        precision: Precision,
+        /// Backend and precision.
+        #[command(flatten)]
+        device: Device,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,

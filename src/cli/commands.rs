@@ -1,6 +1,6 @@
 //! The commands behind each subcommand.
 
-use super::args::{Backend as BackendArg, Cli, Command};
+use super::args::{Backend as BackendArg, Cli, Command, Device};
 use crate::analysis::{frf, modes, separation_check, LinearModel};
 use crate::backend::{select, Backend, CpuF32, CpuF64, Gpu, Progress};
 use crate::crosscheck::compare;
@@ -13,6 +13,16 @@ use crate::scenario::{Scenario, PRESETS};
 use anyhow::{Context, Result};
 use serde_json::json;
 use std::path::Path;
+
+/// The chosen backend, with its one-line notice (which adapter, or the CPU fallback) on stderr.
+fn select_noticed(
+    backend: BackendArg,
+    precision: crate::gpu::Precision,
+) -> Result<Box<dyn Backend>> {
+    let (b, notice) = select(backend.into(), precision)?;
+    eprintln!("{notice}");
+    Ok(b)
+}
 
 /// Loads a preset by name, or a scenario file by path.
 pub fn load_scenario(arg: &str) -> Result<Scenario, Error> {
@@ -96,8 +106,7 @@ pub fn run(cli: Cli) -> Result<()> {
             scenario,
             out,
             samples,
-            backend,
-            precision,
+            device,
             shard,
             resume,
             chunk,
@@ -106,8 +115,7 @@ pub fn run(cli: Cli) -> Result<()> {
             &scenario,
             &out,
             samples,
-            backend,
-            precision.into(),
+            device,
             shard.as_deref(),
             resume,
             chunk,
@@ -125,8 +133,7 @@ pub fn run(cli: Cli) -> Result<()> {
             from,
             method,
             samples,
-            backend,
-            precision,
+            device,
             json,
         } => cmd_sensitivity(
             scenario.as_deref(),
@@ -134,8 +141,7 @@ pub fn run(cli: Cli) -> Result<()> {
             from.as_deref(),
             method,
             samples,
-            backend,
-            precision.into(),
+            device,
             json,
         ),
         Command::Mistuning {
@@ -148,8 +154,7 @@ pub fn run(cli: Cli) -> Result<()> {
             samples_per_cell,
             coupling_limit_pct,
             pp_limit_deg,
-            backend,
-            precision,
+            device,
             json,
         } => {
             let out = out.unwrap_or_else(|| default_out("mistuning", &scenario));
@@ -160,18 +165,16 @@ pub fn run(cli: Cli) -> Result<()> {
                 (&c_range, c_points),
                 samples_per_cell,
                 (coupling_limit_pct, pp_limit_deg),
-                backend,
-                precision.into(),
+                device,
                 json,
             )
         }
         Command::Fleet {
             file,
             out,
-            backend,
-            precision,
+            device,
             json,
-        } => cmd_fleet(&file, &out, backend, precision.into(), json),
+        } => cmd_fleet(&file, &out, device, json),
         Command::Report { dirs, out } => cmd_report(&dirs, out.as_deref()),
         Command::Crosscheck {
             scenario,
@@ -517,8 +520,7 @@ fn cmd_crosscheck(
     let base = load_scenario(arg)?;
     let trains = crate::bench::jittered_trains(&base, samples, jitter, seed)?;
     let params: Vec<SolverParams<f64>> = trains.iter().map(SolverParams::from_train).collect();
-    let (b, notice) = select(backend.into(), precision)?;
-    eprintln!("{notice}");
+    let b = select_noticed(backend, precision)?;
     let (other, wall_other) = run_backend(b.as_ref(), &params, b.name())?;
     let (reference, wall_ref) = run_backend(&CpuF64, &params, "cpu")?;
     let ill = crate::crosscheck::probe_all(&params, &reference, &other, 5e-3);
@@ -765,8 +767,7 @@ fn cmd_study(
     arg: &str,
     out: &Path,
     samples: Option<u64>,
-    backend: BackendArg,
-    precision: crate::gpu::Precision,
+    device: Device,
     shard: Option<&str>,
     resume: bool,
     chunk: u64,
@@ -776,24 +777,16 @@ fn cmd_study(
     let scenario = load_scenario(arg)?;
     let study = Study::new(&scenario, samples).with_context(|| format!("scenario {arg}"))?;
     let shard = shard.map(Shard::parse).transpose()?.unwrap_or(Shard::ALL);
-    let (b, notice) = select(backend.into(), precision)?;
-    eprintln!("{notice}");
-    let precision_label = match (b.name(), precision) {
-        ("gpu" | "gpu-f64", crate::gpu::Precision::F64) => "f64",
-        ("gpu", _) => "f32",
-        ("cpu-f32", _) => "f32",
-        _ => "f64",
-    };
+    let b = select_noticed(device.backend, device.precision.into())?;
     let opts = RunOptions {
         out: out.to_path_buf(),
         shard,
         chunk,
         resume,
         stop_after_chunks: None,
-        precision: precision_label.into(),
         progress: true,
     };
-    let report = run(&study, b.as_ref(), &b.describe(), &opts)?;
+    let report = run(&study, b.as_ref(), &opts)?;
     print_study(out, &report, json_out)
 }
 
@@ -911,10 +904,6 @@ fn default_out(prefix: &str, scenario: &str) -> std::path::PathBuf {
     std::path::PathBuf::from(format!("{prefix}-{stem}"))
 }
 
-fn progress_bar(total: usize, what: &str) -> Progress {
-    Progress::new(total, what)
-}
-
 #[allow(clippy::too_many_arguments)]
 fn cmd_sensitivity(
     scenario: Option<&str>,
@@ -922,8 +911,7 @@ fn cmd_sensitivity(
     from: Option<&Path>,
     method: super::args::SensMethod,
     samples: usize,
-    backend: BackendArg,
-    precision: crate::gpu::Precision,
+    device: Device,
     json_out: bool,
 ) -> Result<()> {
     use crate::risk::{run_sensitivity, sensitivity_from, study_for, write_sensitivity};
@@ -951,9 +939,8 @@ fn cmd_sensitivity(
         } else {
             samples * (k + 2)
         };
-        let (b, notice) = select(backend.into(), precision)?;
-        eprintln!("{notice}");
-        let mut bar = progress_bar(runs, "sensitivity");
+        let b = select_noticed(device.backend, device.precision.into())?;
+        let mut bar = Progress::new(runs, "sensitivity");
         let t0 = std::time::Instant::now();
         let rows = run_sensitivity(&study, samples, morris, b.as_ref(), &mut |d| bar.set(d))?;
         bar.finish();
@@ -1042,8 +1029,7 @@ fn cmd_mistuning(
     c: (&str, usize),
     samples_per_cell: u64,
     limits: (Option<f64>, Option<f64>),
-    backend: BackendArg,
-    precision: crate::gpu::Precision,
+    device: Device,
     json_out: bool,
 ) -> Result<()> {
     use crate::risk::mistuning::{run, write, Options};
@@ -1067,10 +1053,9 @@ fn cmd_mistuning(
             *slot = Some(v);
         }
     }
-    let (b, notice) = select(backend.into(), precision)?;
-    eprintln!("{notice}");
+    let b = select_noticed(device.backend, device.precision.into())?;
     let total = (o.stiffness_scales.len() * o.damping_scales.len() + 1) * samples_per_cell as usize;
-    let mut bar = progress_bar(total, "mistuning");
+    let mut bar = Progress::new(total, "mistuning");
     let t0 = std::time::Instant::now();
     let map = run(&s, &o, b.as_ref(), &mut |d| bar.set(d))?;
     bar.finish();
@@ -1157,19 +1142,12 @@ fn cmd_mistuning(
     Ok(())
 }
 
-fn cmd_fleet(
-    file: &Path,
-    out: &Path,
-    backend: BackendArg,
-    precision: crate::gpu::Precision,
-    json_out: bool,
-) -> Result<()> {
+fn cmd_fleet(file: &Path, out: &Path, device: Device, json_out: bool) -> Result<()> {
     use crate::risk::fleet::{read, run, write};
     let units = read(file)?;
-    let (b, notice) = select(backend.into(), precision)?;
-    eprintln!("{notice}");
+    let b = select_noticed(device.backend, device.precision.into())?;
     let total: usize = units.iter().map(|u| u.samples as usize).sum();
-    let mut bar = progress_bar(total, "fleet");
+    let mut bar = Progress::new(total, "fleet");
     let t0 = std::time::Instant::now();
     let risk = run(&units, b.as_ref(), &mut |d| bar.set(d))?;
     bar.finish();

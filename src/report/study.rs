@@ -24,9 +24,7 @@ fn f(v: Option<f64>, digits: usize) -> String {
 }
 
 fn read_json(path: &Path) -> Option<serde_json::Value> {
-    std::fs::read_to_string(path)
-        .ok()
-        .and_then(|t| serde_json::from_str(&t).ok())
+    crate::study::read_json(path).ok()
 }
 
 fn ok_values(df: &polars::prelude::DataFrame, ok: &[bool], col: &str) -> Result<Vec<f64>> {

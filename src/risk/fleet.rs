@@ -27,7 +27,7 @@ use crate::error::{invalid, Error, Result};
 use crate::scenario::Scenario;
 use crate::study::stats::{clopper_pearson, quantile_sorted};
 use crate::study::table::write_parquet;
-use crate::study::{run_many, Study};
+use crate::study::{run_many, Job, Study, UnitPoint};
 use polars::prelude::*;
 use serde::Serialize;
 use std::path::Path;
@@ -195,17 +195,9 @@ pub fn read(path: &Path) -> Result<Vec<Unit>> {
                 .parse::<f64>()
                 .map(toml::Value::Float)
                 .unwrap_or_else(|_| toml::Value::String(v.to_string()));
-            let mut parts: Vec<&str> = h.split('.').collect();
-            let last = parts.pop().expect("key");
-            let mut cur = &mut table;
-            for p in parts {
-                cur = cur
-                    .entry(p.to_string())
-                    .or_insert_with(|| toml::Value::Table(Default::default()))
-                    .as_table_mut()
-                    .ok_or_else(|| field_err(&file, row, &id, h, v, "a scenario key"))?;
+            if !crate::study::set_path(&mut table, h, value) {
+                return Err(field_err(&file, row, &id, h, v, "a scenario key"));
             }
-            cur.insert(last.to_string(), value);
         }
         let mut scenario: Scenario =
             toml::Value::Table(table)
@@ -332,11 +324,11 @@ pub fn run(
                 .map_err(|e| invalid(&format!("unit {}", u.id), e, "a valid study"))
         })
         .collect::<Result<_>>()?;
-    let points: Vec<Vec<(u64, Vec<f64>)>> = studies
+    let points: Vec<Vec<UnitPoint>> = studies
         .iter()
         .map(|s| (0..s.samples).map(|i| (i, s.unit(i))).collect())
         .collect();
-    let jobs: Vec<(&Study, &[(u64, Vec<f64>)])> = studies
+    let jobs: Vec<Job> = studies
         .iter()
         .zip(&points)
         .map(|(s, p)| (s, p.as_slice()))

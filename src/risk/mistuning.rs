@@ -24,7 +24,7 @@ use crate::error::{invalid, Error, Result};
 use crate::scenario::Scenario;
 use crate::study::stats::{clopper_pearson, quantile_sorted};
 use crate::study::table::write_parquet;
-use crate::study::{run_many, Row, Study};
+use crate::study::{run_many, Job, Row, Study, UnitPoint};
 use polars::prelude::*;
 use serde::Serialize;
 use std::path::Path;
@@ -199,7 +199,7 @@ pub fn run(
         ));
     }
     let study = study_for(scenario, Some(o.samples_per_cell), &["absorber."])?;
-    let units: Vec<(u64, Vec<f64>)> = (0..o.samples_per_cell)
+    let units: Vec<UnitPoint> = (0..o.samples_per_cell)
         .map(|i| (i, study.unit(i)))
         .collect();
     let mut studies: Vec<Study> = Vec::new();
@@ -213,8 +213,7 @@ pub fn run(
         }
     }
     studies.push(study.with_base("absorber.placement", toml::Value::String("none".into()))?);
-    let jobs: Vec<(&Study, &[(u64, Vec<f64>)])> =
-        studies.iter().map(|s| (s, units.as_slice())).collect();
+    let jobs: Vec<Job> = studies.iter().map(|s| (s, units.as_slice())).collect();
     let rows = run_many(&jobs, backend, progress)?;
     let nc = o.damping_scales.len();
     let mut cells = Vec::new();
@@ -274,7 +273,7 @@ pub fn band_below(
     level: f64,
 ) -> (Option<(f64, f64)>, (bool, bool)) {
     let margin: Vec<f64> = p95.iter().map(|p| level - p).collect();
-    if !(margin[i0] > 0.0) {
+    if margin[i0].is_nan() || margin[i0] <= 0.0 {
         return (None, (false, false));
     }
     let (mut lo_i, mut hi_i) = (i0, i0);

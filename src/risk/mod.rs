@@ -13,7 +13,7 @@ use crate::scenario::{CorrelateSpec, Scenario, StudySpec, VarySpec};
 use crate::study::table::{
     column_f64, column_is, metric, read_parquet, write_parquet, MetricValue,
 };
-use crate::study::{run_units, Row, Study};
+use crate::study::{run_units, Row, Study, UnitPoint};
 use polars::prelude::*;
 use sensitivity::Est;
 use std::path::Path;
@@ -173,7 +173,8 @@ pub fn write_sensitivity(path: &Path, rows: &[SensRow]) -> Result<()> {
         Column::new("metric".into(), s(|r| &r.metric)),
         Column::new("n".into(), rows.iter().map(|r| r.n).collect::<Vec<u64>>()),
     ];
-    let ests: [(&str, fn(&SensRow) -> Option<Est>); 4] = [
+    type Field = fn(&SensRow) -> Option<Est>;
+    let ests: [(&str, Field); 4] = [
         ("s1", |r| r.s1),
         ("st", |r| r.st),
         ("mu_star", |r| r.mu_star),
@@ -248,7 +249,7 @@ pub fn run_sensitivity(
     } else {
         (sensitivity::saltelli_design(study.seed, n, k), None)
     };
-    let units: Vec<(u64, Vec<f64>)> = points
+    let units: Vec<UnitPoint> = points
         .into_iter()
         .enumerate()
         .map(|(i, u)| (i as u64, u))

@@ -126,9 +126,12 @@ pub const MORRIS_LEVELS: [f64; 4] = [0.125, 0.375, 0.625, 0.875];
 /// Morris step in unit coordinates (two levels).
 pub const MORRIS_DELTA: f64 = 0.5;
 
+/// The steps of one Morris trajectory: the input moved and the direction (+1 or -1).
+pub type Moves = Vec<(usize, f64)>;
+
 /// `r` Morris trajectories of `k + 1` points each, in run order, and for each trajectory the
 /// input moved at each step (`k` entries) with its sign.
-pub fn morris_design(seed: u64, r: usize, k: usize) -> (Vec<Vec<f64>>, Vec<Vec<(usize, f64)>>) {
+pub fn morris_design(seed: u64, r: usize, k: usize) -> (Vec<Vec<f64>>, Vec<Moves>) {
     let mut pts = Vec::with_capacity(r * (k + 1));
     let mut moves = Vec::with_capacity(r);
     for t in 0..r as u64 {
@@ -161,7 +164,7 @@ pub fn morris_design(seed: u64, r: usize, k: usize) -> (Vec<Vec<f64>>, Vec<Vec<(
 /// dropped; the count used is returned.
 pub fn morris_effects(
     f: &[f64],
-    moves: &[Vec<(usize, f64)>],
+    moves: &[Moves],
     k: usize,
     seed: u64,
 ) -> (Vec<Est>, Vec<f64>, usize) {

@@ -106,17 +106,24 @@ fn get_path<'a>(t: &'a toml::Table, key: &str) -> Option<&'a toml::Value> {
     Some(v)
 }
 
-fn set_path(t: &mut toml::Table, key: &str, x: f64) {
+/// Sets the dotted `key` of `t` to `value`, creating missing tables on the way; false when a
+/// part of the path is a value, not a table.
+pub fn set_path(t: &mut toml::Table, key: &str, value: toml::Value) -> bool {
     let mut parts: Vec<&str> = key.split('.').collect();
     let last = parts.pop().expect("non-empty key");
     let mut cur = t;
     for p in parts {
-        cur = cur
-            .get_mut(p)
-            .and_then(|v| v.as_table_mut())
-            .expect("key checked at validation");
+        match cur
+            .entry(p.to_string())
+            .or_insert_with(|| toml::Value::Table(Default::default()))
+            .as_table_mut()
+        {
+            Some(next) => cur = next,
+            None => return false,
+        }
     }
-    cur.insert(last.to_string(), toml::Value::Float(x));
+    cur.insert(last.to_string(), value);
+    true
 }
 
 /// Hex SHA-256 of bytes.
@@ -347,14 +354,15 @@ impl Study {
 
     /// The scenario of sample `index` (absorber frozen at the nominal design).
     pub fn scenario_at(&self, index: u64) -> Result<Scenario> {
-        self.scenario_from_unit(&self.unit(index))
+        self.scenario_from_values(&self.values(index))
     }
 
-    /// The scenario at unit coordinates `u`.
-    pub fn scenario_from_unit(&self, u: &[f64]) -> Result<Scenario> {
+    /// The scenario with the entries' keys at `values` (the first entry-count values of
+    /// [`Study::values_from_unit`]; their `also` keys follow from them).
+    pub fn scenario_from_values(&self, values: &[f64]) -> Result<Scenario> {
         let mut t = self.base.clone();
-        for (i, &u) in self.inputs.iter().zip(u) {
-            apply(&mut t, i, i.dist.quantile(u));
+        for (i, &x) in self.inputs.iter().zip(values) {
+            apply(&mut t, i, x);
         }
         toml::Value::Table(t)
             .try_into::<Scenario>()
@@ -369,16 +377,7 @@ impl Study {
         if get_path(&st.base, key).is_none() {
             return Err(invalid(key, "missing", "an existing scenario key"));
         }
-        let mut parts: Vec<&str> = key.split('.').collect();
-        let last = parts.pop().expect("key");
-        let mut cur = &mut st.base;
-        for p in parts {
-            cur = cur
-                .get_mut(p)
-                .and_then(|v| v.as_table_mut())
-                .expect("checked");
-        }
-        cur.insert(last.to_string(), value);
+        set_path(&mut st.base, key, value);
         toml::Value::Table(st.base.clone())
             .try_into::<Scenario>()
             .map_err(|e| Error::Numerical(e.to_string()))?
@@ -388,9 +387,10 @@ impl Study {
 }
 
 fn apply(t: &mut toml::Table, i: &Input, x: f64) {
-    set_path(t, &i.key, x);
+    // Keys checked at validation: every part exists and is a table.
+    set_path(t, &i.key, toml::Value::Float(x));
     for (k, n) in &i.also {
-        set_path(t, k, n * (x / i.nominal));
+        set_path(t, k, toml::Value::Float(n * (x / i.nominal)));
     }
 }
 
@@ -483,7 +483,10 @@ struct Prepared {
 
 fn prepare(study: &Study, index: u64, u: &[f64]) -> Prepared {
     let values = study.values_from_unit(u);
-    let train: Option<Train> = study.scenario_from_unit(u).and_then(|s| s.resolve()).ok();
+    let train: Option<Train> = study
+        .scenario_from_values(&values[..study.inputs.len()])
+        .and_then(|s| s.resolve())
+        .ok();
     let mut freqs = [None; 3];
     let mut margin = None;
     if let Some(t) = &train {
@@ -541,19 +544,25 @@ pub fn run_indices(
     backend: &dyn Backend,
     progress: &mut dyn FnMut(usize),
 ) -> Result<Vec<Row>> {
-    let units: Vec<(u64, Vec<f64>)> = indices
+    let units: Vec<UnitPoint> = indices
         .into_par_iter()
         .map(|i| (i, study.unit(i)))
         .collect();
     run_units(study, &units, backend, progress)
 }
 
+/// A sample to run: its id (the row's `sample_index`) and its unit coordinates, one per entry.
+pub type UnitPoint = (u64, Vec<f64>);
+
+/// One study and the points to run in it, for [`run_many`].
+pub type Job<'a> = (&'a Study, &'a [UnitPoint]);
+
 /// Integrates samples given by their unit coordinates (`(id, u)`, one coordinate per entry);
 /// rows in input order. The core of every study-like analysis (Saltelli and Morris designs,
 /// mistuning cells, fleet units).
 pub fn run_units(
     study: &Study,
-    units: &[(u64, Vec<f64>)],
+    units: &[UnitPoint],
     backend: &dyn Backend,
     progress: &mut dyn FnMut(usize),
 ) -> Result<Vec<Row>> {
@@ -563,7 +572,7 @@ pub fn run_units(
 /// [`run_units`] for several studies in one backend batch (e.g. every unit of a fleet); one
 /// row list per study.
 pub fn run_many(
-    jobs: &[(&Study, &[(u64, Vec<f64>)])],
+    jobs: &[Job],
     backend: &dyn Backend,
     progress: &mut dyn FnMut(usize),
 ) -> Result<Vec<Vec<Row>>> {
@@ -607,4 +616,4 @@ pub fn run_many(
 pub const SEPARATION_MARGIN_PCT: f64 = API617_MARGIN_PCT;
 
 mod run;
-pub use run::{finalize, merge, run, RunOptions, RunReport, Shard};
+pub use run::{finalize, merge, read_json, run, RunOptions, RunReport, Shard};

@@ -66,8 +66,6 @@ pub struct RunOptions {
     pub resume: bool,
     /// Test hook: stop (with an error) after computing this many chunks, as a kill would.
     pub stop_after_chunks: Option<usize>,
-    /// GPU precision label for the manifest (`f32`/`f64`; `f64` on the CPU backend).
-    pub precision: String,
     /// Show the progress bar.
     pub progress: bool,
 }
@@ -119,11 +117,12 @@ fn plan(study: &Study, o: &RunOptions, backend: &dyn Backend) -> Value {
         "shard": [o.shard.index, o.shard.count],
         "chunk": o.chunk,
         "backend": backend.name(),
-        "precision": o.precision,
+        "precision": backend.precision(),
     })
 }
 
-fn read_json(path: &Path) -> Result<Value> {
+/// Reads a JSON file.
+pub fn read_json(path: &Path) -> Result<Value> {
     let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
         path: path.display().to_string(),
         source,
@@ -189,12 +188,7 @@ fn git_commit() -> Option<&'static str> {
 }
 
 /// Runs (or resumes) shard `o.shard` of `study` on `backend` and finalises its files.
-pub fn run(
-    study: &Study,
-    backend: &dyn Backend,
-    adapter: &str,
-    o: &RunOptions,
-) -> Result<RunReport> {
+pub fn run(study: &Study, backend: &dyn Backend, o: &RunOptions) -> Result<RunReport> {
     let t0 = Instant::now();
     if o.chunk == 0 || o.chunk > 10_000_000 {
         return Err(invalid("--chunk", o.chunk, "1 to 1e7 samples"));
@@ -336,8 +330,8 @@ pub fn run(
         json!({
             "plan": plan_now,
             "backend": backend.name(),
-            "adapter": adapter,
-            "precision": o.precision,
+            "adapter": backend.describe(),
+            "precision": backend.precision(),
             "shard": {"index": o.shard.index, "count": o.shard.count, "first": range.start, "end": range.end},
             "chunks": {"size": o.chunk, "count": grid.len(), "computed_now": computed, "resumed": reused},
         }),

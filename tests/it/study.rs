@@ -227,7 +227,6 @@ fn opts(out: &Path, shard: Shard, chunk: u64) -> RunOptions {
         chunk,
         resume: false,
         stop_after_chunks: None,
-        precision: "f64".into(),
         progress: false,
     }
 }
@@ -253,17 +252,11 @@ fn shards_merged_equal_a_single_run() {
     let st = small();
     let root = scratch("shards");
     let single = root.join("single");
-    run(&st, &CpuF64, "cpu", &opts(&single, Shard::ALL, 32)).unwrap();
+    run(&st, &CpuF64, &opts(&single, Shard::ALL, 32)).unwrap();
     let mut dirs = vec![];
     for i in 0..3 {
         let d = root.join(format!("shard{i}"));
-        run(
-            &st,
-            &CpuF64,
-            "cpu",
-            &opts(&d, Shard { index: i, count: 3 }, 32),
-        )
-        .unwrap();
+        run(&st, &CpuF64, &opts(&d, Shard { index: i, count: 3 }, 32)).unwrap();
         dirs.push(d);
     }
     let merged = root.join("merged");
@@ -304,15 +297,15 @@ fn resume_after_a_kill_equals_an_uninterrupted_run() {
     let st = small();
     let root = scratch("resume");
     let whole = root.join("whole");
-    run(&st, &CpuF64, "cpu", &opts(&whole, Shard::ALL, 40)).unwrap();
+    run(&st, &CpuF64, &opts(&whole, Shard::ALL, 40)).unwrap();
     let part = root.join("part");
     let mut o = opts(&part, Shard::ALL, 40);
     o.stop_after_chunks = Some(2);
-    assert!(run(&st, &CpuF64, "cpu", &o).is_err());
+    assert!(run(&st, &CpuF64, &o).is_err());
     assert!(!part.join("manifest.json").exists());
     // Without --resume the started folder is refused and left as it is.
     o.stop_after_chunks = None;
-    let err = run(&st, &CpuF64, "cpu", &o).unwrap_err().to_string();
+    let err = run(&st, &CpuF64, &o).unwrap_err().to_string();
     assert!(err.contains("--resume"), "{err}");
     // Corrupt the second completed chunk: resume must recompute it, not use it.
     let chunk = part.join("chunks").join("chunk-000000000040.parquet");
@@ -321,7 +314,7 @@ fn resume_after_a_kill_equals_an_uninterrupted_run() {
     bytes[mid] ^= 0xff;
     std::fs::write(&chunk, &bytes).unwrap();
     o.resume = true;
-    let r = run(&st, &CpuF64, "cpu", &o).unwrap();
+    let r = run(&st, &CpuF64, &o).unwrap();
     assert_eq!(
         r.manifest["chunks"]["resumed"], 1,
         "one intact chunk reused"
@@ -339,14 +332,14 @@ fn resume_after_a_kill_equals_an_uninterrupted_run() {
         );
     }
     // A resume of a finished study checks it and reports it complete.
-    assert!(run(&st, &CpuF64, "cpu", &o).unwrap().already_complete);
+    assert!(run(&st, &CpuF64, &o).unwrap().already_complete);
 }
 
 #[test]
 fn parquet_round_trip_has_the_documented_schema() {
     let st = small();
     let dir = scratch("schema");
-    let r = run(&st, &CpuF64, "cpu", &opts(&dir, Shard::ALL, 64)).unwrap();
+    let r = run(&st, &CpuF64, &opts(&dir, Shard::ALL, 64)).unwrap();
     let df = frame(&dir, "samples.parquet");
     assert_eq!(df.height(), 150);
     let schema = df.schema();
@@ -421,7 +414,7 @@ fn failed_samples_keep_their_rows_and_are_excluded() {
         .replace("samples = 150", "samples = 20");
     let st = Study::new(&Scenario::from_toml_str(&text, "fail").unwrap(), None).unwrap();
     let dir = scratch("fail");
-    let r = run(&st, &CpuF64, "cpu", &opts(&dir, Shard::ALL, 64)).unwrap();
+    let r = run(&st, &CpuF64, &opts(&dir, Shard::ALL, 64)).unwrap();
     let df = frame(&dir, "samples.parquet");
     assert_eq!(df.height(), 20);
     let status = df.column("status").unwrap().str().unwrap().clone();
