@@ -3,7 +3,7 @@ use torsim::{
     gpu::cast_params,
     model::SolverParams,
     scenario::Scenario,
-    solver::{batch::Nothing, integrate},
+    solver::{integrate, Nothing},
 };
 
 fn main() {

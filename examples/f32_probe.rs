@@ -1,5 +1,5 @@
 //! Compares the f32 and f64 paths of the same integrator on one preset (precision probe).
-use torsim::{model::SolverParams, scenario::Scenario, solver::simulate};
+use torsim::{engine::simulate, model::SolverParams, scenario::Scenario};
 
 fn main() {
     let name = std::env::args()

@@ -1,5 +1,5 @@
 //! Runs one preset on the GPU and on the CPU f64 path and prints both metric sets.
-use torsim::{gpu::GpuContext, model::SolverParams, scenario::Scenario, solver::simulate};
+use torsim::{engine::simulate, gpu::GpuContext, model::SolverParams, scenario::Scenario};
 
 fn main() {
     let name = std::env::args()

@@ -1,10 +1,10 @@
 //! GPU, CPU f32 and CPU f64 pull-in times of chosen jittered samples (precision diagnosis).
 use torsim::{
     bench::jittered_trains,
+    engine::simulate,
     gpu::{cast_params, GpuContext},
     model::SolverParams,
     scenario::Scenario,
-    solver::simulate,
 };
 
 fn main() {

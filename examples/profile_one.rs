@@ -1,9 +1,10 @@
 //! Runs one preset many times on one thread, with and without the metrics observer (for
 //! profiling the integrator): `cargo run --release --example profile_one -- paper-fig15 200`.
 use torsim::{
+    engine::simulate,
     model::SolverParams,
     scenario::Scenario,
-    solver::{batch::Nothing, integrate, simulate},
+    solver::{integrate, Nothing},
 };
 
 fn main() {

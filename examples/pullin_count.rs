@@ -3,8 +3,8 @@
 //! cross-check of t_pullin_s).
 use rayon::prelude::*;
 use torsim::{
-    bench::jittered_trains, gpu::cast_params, model::SolverParams, scenario::Scenario,
-    solver::simulate,
+    bench::jittered_trains, engine::simulate, gpu::cast_params, model::SolverParams,
+    scenario::Scenario,
 };
 
 fn main() {

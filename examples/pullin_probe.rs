@@ -1,8 +1,8 @@
 //! Sensitivity of the pull-in time of one jittered sample to precision and to tiny input
 //! perturbations (diagnoses the f32 cross-check of t_pullin_s).
 use torsim::{
-    bench::jittered_trains, gpu::cast_params, model::SolverParams, scenario::Scenario,
-    solver::simulate,
+    bench::jittered_trains, engine::simulate, gpu::cast_params, model::SolverParams,
+    scenario::Scenario,
 };
 
 fn main() {

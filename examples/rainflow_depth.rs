@@ -7,7 +7,7 @@ use torsim::solver::{integrate, Observer, StepState};
 struct Rf(Rainflow<f64>, f64);
 impl Observer<f64> for Rf {
     fn observe(&mut self, s: &StepState<f64>) {
-        self.0.push(s.elastic_torque / self.1);
+        self.0.push(s.elastic_torque[1] / self.1);
     }
 }
 

@@ -3,10 +3,10 @@
 //! differences) and `gpu` (the WGSL kernel, `f32`). All take the same `f64` parameter sets and
 //! return [`Outcome`]s in input order.
 
+use crate::engine::{simulate, Outcome};
 use crate::error::Result;
 use crate::gpu::{cast_params, GpuContext, Precision, STEPS_PER_DISPATCH};
 use crate::model::SolverParams;
-use crate::solver::{simulate, Outcome};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
 use std::time::{Duration, Instant};

@@ -19,8 +19,9 @@
 //! perturbed by at most [`PROBES`] (1e-5 relative) is counted as ill-conditioned, reported,
 //! and excluded from that time's tolerance (never from the others).
 
+use crate::engine::{simulate, Outcome};
 use crate::model::SolverParams;
-use crate::solver::{simulate, Outcome, Status};
+use crate::solver::Status;
 use serde::Serialize;
 
 /// How a metric is compared.

@@ -17,7 +17,7 @@
 //! - [`model`]: physics only (curves, coupling, absorber design, the resolved train).
 //!
 //! ```
-//! use torsim::{scenario::Scenario, model::SolverParams, solver::simulate};
+//! use torsim::{scenario::Scenario, model::SolverParams, engine::simulate};
 //! let train = Scenario::preset("paper-fig08")?.resolve()?;
 //! let out = simulate(&SolverParams::<f64>::from_train(&train));
 //! assert!((out.metrics.max_pp_deflection_deg - 3.7).abs() < 0.111);
@@ -30,6 +30,7 @@ pub mod backend;
 pub mod bench;
 pub mod cli;
 pub mod crosscheck;
+pub mod engine;
 pub mod error;
 pub mod gpu;
 pub mod io;

@@ -3,11 +3,13 @@
 //!
 //! ```text
 //! (K - w^2 J + i w C(w)) X = F,   F = [T_r, 0, ...]                 [rad]
-//! twist = |X_motor - X_compressor|,  ring = |X_host - X_ring|     [deg per p.u. torque]
-//! dof_i = |X_i| (absolute; grows without bound as w -> 0 on the free-free train)
+//! element twist = n_e |X_from - X_to|,  ring = n_h |X_host - X_ring|  [deg per p.u. torque]
+//! dof_i = n_i |X_i| (absolute; grows without bound as w -> 0 on the free-free train)
 //! ```
 //!
-//! `C(w)` takes the rubber damping at the excitation frequency `w`, `C_R = K_R/(M max(w, w_floor))`.
+//! Referred to motor speed (SPEC.md section 8.2); amplitudes are reported physical. `C(w)`
+//! takes every frequency-dependent damping at the excitation frequency `w`
+//! (`C_R = K_R/(M max(w, w_floor))`, the magnifier law likewise).
 
 use super::modes::LinearModel;
 use crate::error::{Error, Result};
@@ -16,17 +18,24 @@ use nalgebra::{Complex, DMatrix, DVector};
 use serde::Serialize;
 
 /// One frequency of the response.
-#[derive(Clone, Copy, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize)]
 pub struct FrfPoint {
     /// Excitation frequency [Hz].
     pub frequency_hz: f64,
-    /// Absolute amplitude of each DOF (order of [`LinearModel::labels`]) [deg per p.u. torque].
-    pub dof_deg_per_pu: [Option<f64>; 4],
-    /// Coupling twist amplitude [deg per p.u. torque].
+    /// Physical absolute amplitude of each DOF (order of [`LinearModel::labels`])
+    /// [deg per p.u. torque].
+    pub dof_deg_per_pu: Vec<f64>,
+    /// Physical twist amplitude of each train element (element order) [deg per p.u. torque].
+    pub element_twist_deg_per_pu: Vec<f64>,
+    /// Physical deflection amplitude of each ring (ring order) [deg per p.u. torque].
+    pub ring_deg_per_pu: Vec<f64>,
+    /// Main coupling twist amplitude [deg per p.u. torque].
     pub coupling_twist_deg_per_pu: f64,
-    /// Motor ring deflection amplitude [deg per p.u. torque] (null without that ring).
+    /// Largest ring deflection amplitude on the motor side of the main coupling
+    /// [deg per p.u. torque] (null without such a ring).
     pub motor_ring_deg_per_pu: Option<f64>,
-    /// Compressor ring deflection amplitude [deg per p.u. torque] (null without that ring).
+    /// Largest ring deflection amplitude on the far side of the main coupling
+    /// [deg per p.u. torque] (null without such a ring).
     pub compressor_ring_deg_per_pu: Option<f64>,
 }
 
@@ -49,18 +58,36 @@ pub fn frf(t: &Train, freqs_hz: &[f64]) -> Result<Vec<FrfPoint>> {
                 .lu()
                 .solve(&f)
                 .ok_or_else(|| Error::Numerical(format!("singular FRF matrix at {fh} Hz")))?;
-            let ring =
-                |r: Option<(usize, usize)>| r.map(|(d, h)| (x[h] - x[d]).norm() * DEG_PER_RAD);
-            let mut dof = [None; 4];
-            for (i, d) in dof.iter_mut().enumerate().take(n) {
-                *d = Some(x[i].norm() * DEG_PER_RAD);
-            }
+            let dof: Vec<f64> = (0..n)
+                .map(|i| x[i].norm() * m.speed_ratio[i] * DEG_PER_RAD)
+                .collect();
+            let element_twist: Vec<f64> = m
+                .element_dofs
+                .iter()
+                .enumerate()
+                .map(|(e, &(a, b))| (x[a] - x[b]).norm() * t.element_ratio(e) * DEG_PER_RAD)
+                .collect();
+            let rings: Vec<f64> = m
+                .ring_dofs
+                .iter()
+                .map(|&(d, h)| (x[h] - x[d]).norm() * m.speed_ratio[d] * DEG_PER_RAD)
+                .collect();
+            let side = |motor_side: bool| {
+                t.rings
+                    .iter()
+                    .zip(&rings)
+                    .filter(|(r, _)| t.ring_on_motor_side(r) == motor_side)
+                    .map(|(_, &a)| a)
+                    .reduce(f64::max)
+            };
             Ok(FrfPoint {
                 frequency_hz: fh,
+                coupling_twist_deg_per_pu: element_twist[t.main_coupling],
+                motor_ring_deg_per_pu: side(true),
+                compressor_ring_deg_per_pu: side(false),
                 dof_deg_per_pu: dof,
-                coupling_twist_deg_per_pu: (x[0] - x[1]).norm() * DEG_PER_RAD,
-                motor_ring_deg_per_pu: ring(m.rings[0]),
-                compressor_ring_deg_per_pu: ring(m.rings[1]),
+                element_twist_deg_per_pu: element_twist,
+                ring_deg_per_pu: rings,
             })
         })
         .collect()

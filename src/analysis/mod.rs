@@ -2,7 +2,7 @@
 //! (Campbell) crossings, the API 617 separation check, and the frequency response.
 //!
 //! All of them use the linear (or linearised, for a non-linear rubber) coupling stiffness, in
-//! absolute coordinates `[phi1, phi2, alpha_m, alpha_c]` (present rings only).
+//! absolute node coordinates referred to motor speed (train nodes, then rings).
 
 pub mod frf;
 pub mod modes;

@@ -239,7 +239,7 @@ fn cmd_modes(arg: &str, json_out: bool) -> Result<()> {
         .map(|(i, &f)| if i == 0 { None } else { t.crossing_speed_pu(f) })
         .collect();
     let sep = separation_check(&t, &m);
-    let absorber = t.design.map(|d| {
+    let design_json = |d: &crate::model::AbsorberDesign| {
         json!({
             "inertia_kgm2": d.inertia_kgm2,
             "stiffness_nm_per_rad": d.stiffness_nm_per_rad,
@@ -251,18 +251,52 @@ fn cmd_modes(arg: &str, json_out: bool) -> Result<()> {
             "design_modal_stiffness_nm_per_rad": d.modal_stiffness_nm_per_rad,
             "design_frequency_hz": d.design_frequency_hz,
             "stiffness_rule": d.stiffness_rule,
-            "fitted_rings": { "motor": t.rings[0], "compressor": t.rings[1] },
         })
+    };
+    let fitted = |name: &str| t.rings.iter().find(|r| r.name == name);
+    let absorber = t.rings.first().and_then(|r| r.design.as_ref()).map(|d| {
+        let mut a = design_json(d);
+        a["fitted_rings"] =
+            json!({ "motor": fitted("motor_ring"), "compressor": fitted("compressor_ring") });
+        a
     });
+    let rings: serde_json::Map<String, serde_json::Value> = t
+        .rings
+        .iter()
+        .map(|r| {
+            (
+                r.name.clone(),
+                json!({
+                    "node": t.nodes[r.node].name,
+                    "inertia_kgm2": r.inertia_kgm2,
+                    "stiffness_nm_per_rad": r.stiffness_nm_per_rad,
+                    "damping_nms_per_rad": r.damping_nms_per_rad,
+                    "design": r.design.as_ref().map(design_json),
+                }),
+            )
+        })
+        .collect();
+    let shapes: Vec<serde_json::Map<String, serde_json::Value>> = m
+        .mode_shapes
+        .iter()
+        .map(|phi| {
+            m.dofs
+                .iter()
+                .zip(phi)
+                .map(|(d, x)| (d.clone(), json!(x)))
+                .collect()
+        })
+        .collect();
     if json_out {
         return print_json(&json!({
             "scenario": t.name,
             "dofs": m.dofs,
             "natural_frequencies_hz": m.natural_frequencies_hz,
-            "mode_shapes": m.mode_shapes,
+            "mode_shapes": shapes,
             "modal_inertia_kgm2": m.modal_inertia_kgm2,
             "modal_stiffness_nm_per_rad": m.modal_stiffness_nm_per_rad,
             "absorber": absorber,
+            "rings": rings,
             "crossing_speeds_pu": crossings,
             "separation": sep,
         }));
@@ -287,10 +321,11 @@ fn cmd_modes(arg: &str, json_out: bool) -> Result<()> {
             shape.join(", ")
         );
     }
-    if let Some(d) = t.design {
+    for r in &t.rings {
+        let Some(d) = &r.design else { continue };
         println!(
-            "absorber design: mu = {:.3}, J_M = {:.2} kg m2, f = {:.3} Hz, q = {:.4}, zeta = {:.4}, J_a = {:.2} kg m2, K_a = {:.4e} N m/rad, C_a = {:.1} N m s/rad",
-            d.mass_ratio, d.modal_inertia_kgm2, d.design_frequency_hz, d.q, d.zeta, d.inertia_kgm2, d.stiffness_nm_per_rad, d.damping_nms_per_rad
+            "ring {} on {}: mu = {:.3}, J_M = {:.2} kg m2, f = {:.3} Hz, q = {:.4}, zeta = {:.4}, J_a = {:.2} kg m2, K_a = {:.4e} N m/rad, C_a = {:.1} N m s/rad",
+            r.name, t.nodes[r.node].name, d.mass_ratio, d.modal_inertia_kgm2, d.design_frequency_hz, d.q, d.zeta, d.inertia_kgm2, d.stiffness_nm_per_rad, d.damping_nms_per_rad
         );
     }
     println!("API 617 separation (margin >= 10 %):");
@@ -343,18 +378,30 @@ fn cmd_frf(
     let freqs: Vec<f64> = (0..=n).map(|i| f_min + df * i as f64).collect();
     let resp = frf(&t, &freqs)?;
     if let Some(path) = csv {
-        let mut s = String::from("frequency_hz,coupling_twist_deg_per_pu,motor_ring_deg_per_pu,compressor_ring_deg_per_pu,motor_deg_per_pu,compressor_deg_per_pu\n");
+        let mut s = String::from("frequency_hz,coupling_twist_deg_per_pu,motor_ring_deg_per_pu,compressor_ring_deg_per_pu,motor_deg_per_pu,compressor_deg_per_pu");
+        for e in &t.elements {
+            s.push_str(&format!(",elem_{}_twist_deg_per_pu", e.name));
+        }
+        for r in &t.rings {
+            s.push_str(&format!(",ring_{}_deg_per_pu", r.name));
+        }
+        s.push('\n');
         let o = |x: Option<f64>| x.map_or(String::new(), |v| format!("{v:.9e}"));
+        let far = t.elements[t.main_coupling].to;
         for p in &resp {
             s.push_str(&format!(
-                "{:.6},{:.9e},{},{},{},{}\n",
+                "{:.6},{:.9e},{},{},{:.9e},{:.9e}",
                 p.frequency_hz,
                 p.coupling_twist_deg_per_pu,
                 o(p.motor_ring_deg_per_pu),
                 o(p.compressor_ring_deg_per_pu),
-                o(p.dof_deg_per_pu[0]),
-                o(p.dof_deg_per_pu[1])
+                p.dof_deg_per_pu[0],
+                p.dof_deg_per_pu[far]
             ));
+            for x in p.element_twist_deg_per_pu.iter().chain(&p.ring_deg_per_pu) {
+                s.push_str(&format!(",{x:.9e}"));
+            }
+            s.push('\n');
         }
         write_atomic(path, s.as_bytes())?;
     }
@@ -416,18 +463,15 @@ fn cmd_simulate(
     let (out, rec) = if trace.is_some() || plot.is_some() {
         simulate_traced(&t, if plot.is_some() { 1 } else { every })
     } else {
-        let o = crate::solver::simulate(&SolverParams::<f64>::from_train(&t));
-        (
-            o,
-            crate::io::trace::TraceRecorder::new(1, &SolverParams::<f64>::from_train(&t)),
-        )
+        let o = crate::engine::simulate(&SolverParams::<f64>::from_train(&t));
+        (o, crate::io::trace::TraceRecorder::new(1, &t))
     };
     let wall = t0.elapsed().as_secs_f64();
     if let Some(path) = trace {
         let mut dec = rec.clone();
         if plot.is_some() && every > 1 {
-            let last = dec.rows.last().copied();
-            dec.rows = dec.rows.iter().copied().step_by(every as usize).collect();
+            let last = dec.rows.last().cloned();
+            dec.rows = dec.rows.iter().cloned().step_by(every as usize).collect();
             if let (Some(l), Some(k)) = (last, dec.rows.last()) {
                 if k[0] != l[0] {
                     dec.rows.push(l);
@@ -498,7 +542,7 @@ fn run_backend(
     b: &dyn Backend,
     params: &[SolverParams<f64>],
     label: &str,
-) -> Result<(Vec<crate::solver::Outcome>, f64)> {
+) -> Result<(Vec<crate::engine::Outcome>, f64)> {
     let mut bar = Progress::new(params.len(), label);
     let t0 = std::time::Instant::now();
     let out = b.run_with(params, &mut |d| bar.set(d))?;

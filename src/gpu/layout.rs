@@ -257,20 +257,52 @@ gpu_struct! {
 
 impl<R: DeviceFloat> GpuParams<R> {
     /// Flattens the solver parameters; `max_steps = round(t_end/dt)` as on the CPU.
-    pub fn from_params(p: &SolverParams<R>) -> Self {
+    ///
+    /// The kernel integrates the paper's two-inertia layout (motor, compressor, one coupling,
+    /// up to one ring on each); any other train is refused with an error naming the CPU
+    /// backends, which take every tree.
+    pub fn from_params(p: &SolverParams<R>) -> crate::error::Result<Self> {
+        let zero = R::zero();
+        let rings: Vec<usize> = p.ring_nodes().collect();
+        let host = |h: usize| rings.iter().filter(|&&i| p.parent[i] == h).count();
+        let paper_shape = p.n_train == 2
+            && p.n_couplings == 1
+            && p.couplings[0].node == 1
+            && p.damping[1] == zero
+            && p.ratio[1] == R::one()
+            && p.n_fatigue == 1
+            && p.load_share[1] == R::one()
+            && host(0) <= 1
+            && host(1) <= 1
+            && host(0) + host(1) == rings.len();
+        if !paper_shape {
+            return Err(crate::error::Error::Numerical(
+                "the GPU kernel integrates the paper's two-inertia train (motor, coupling, compressor, a ring on either); run this train on --backend cpu or cpu-f32".into(),
+            ));
+        }
+        let ring = |h: usize| rings.iter().copied().find(|&i| p.parent[i] == h);
+        let pick =
+            |h: usize, a: &[R; crate::model::params::MAX_NODES]| ring(h).map_or(zero, |i| a[i]);
         let flag = |on: bool, bit: u32| if on { bit } else { 0 };
-        let flags = flag(p.ring_on[0], FLAG_RING_M)
-            | flag(p.ring_on[1], FLAG_RING_C)
-            | flag(p.rubber_polynomial, FLAG_POLY);
-        Self {
-            inertia: p.inertia,
-            ring_stiffness: p.ring_stiffness,
-            ring_damping: p.ring_damping,
-            gear_stiffness: p.gear_stiffness,
-            gear_damping_inv: p.gear_damping_inv,
-            rubber_stiffness: p.rubber_stiffness,
-            inv_magnifier: p.inv_magnifier,
-            damping_floor_rad_s: p.damping_floor_rad_s,
+        let cp = &p.couplings[0];
+        let flags = flag(ring(0).is_some(), FLAG_RING_M)
+            | flag(ring(1).is_some(), FLAG_RING_C)
+            | flag(cp.polynomial, FLAG_POLY);
+        let sn = &p.fatigue[0];
+        Ok(Self {
+            inertia: [
+                p.inertia[0],
+                p.inertia[1],
+                pick(0, &p.inertia),
+                pick(1, &p.inertia),
+            ],
+            ring_stiffness: [pick(0, &p.stiffness), pick(1, &p.stiffness)],
+            ring_damping: [pick(0, &p.damping), pick(1, &p.damping)],
+            gear_stiffness: cp.gear_stiffness,
+            gear_damping_inv: cp.gear_damping_inv,
+            rubber_stiffness: cp.rubber_stiffness,
+            inv_magnifier: cp.inv_magnifier,
+            damping_floor_rad_s: p.damping_floor_rad_s[1],
             rated_torque: p.rated_torque,
             w_syn: p.w_syn,
             two_w_line: p.two_w_line,
@@ -283,19 +315,19 @@ impl<R: DeviceFloat> GpuParams<R> {
                 R::c(NEVER as f64)
             },
             newton_tol: p.newton_tol,
-            motor_side_fraction: p.motor_side_fraction,
+            motor_side_fraction: R::one() - p.sub_inertia_fraction[1],
             transient_threshold: p.transient_threshold,
-            basquin_exponent: p.basquin_exponent,
-            reference_cycles: p.reference_cycles,
-            reference_amplitude_pu: p.reference_amplitude_pu,
-            endurance_limit_pu: p.endurance_limit_pu,
+            basquin_exponent: sn.basquin_exponent,
+            reference_cycles: sn.reference_cycles,
+            reference_amplitude_pu: sn.reference_amplitude_pu,
+            endurance_limit_pu: sn.endurance_limit_pu,
             fit_range_rad: p.fit_range_rad,
             rainflow_gate_pu: R::c(crate::metrics::RAINFLOW_GATE_PU),
             curve_center: p.torque_avg.center,
             curve_inv_half_width: p.torque_avg.inv_half_width,
-            rubber_center: p.rubber_poly.center,
-            rubber_inv_half_width: p.rubber_poly.inv_half_width,
-            rubber_poly: p.rubber_poly.c,
+            rubber_center: cp.rubber_poly.center,
+            rubber_inv_half_width: cp.rubber_poly.inv_half_width,
+            rubber_poly: cp.rubber_poly.c,
             torque_avg: p.torque_avg.c,
             torque_osc: p.torque_osc.c,
             torque_load: p.torque_load.c,
@@ -303,6 +335,6 @@ impl<R: DeviceFloat> GpuParams<R> {
             newton_max_iter: p.newton_max_iter,
             max_steps: (p.t_end / p.dt).round().f64() as u32,
             pad0: 0,
-        }
+        })
     }
 }

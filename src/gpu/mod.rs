@@ -25,11 +25,12 @@
 
 pub mod layout;
 
+use crate::engine::Outcome;
 use crate::error::{Error, Result};
 use crate::metrics::rainflow::Rainflow;
-use crate::metrics::{Accumulated, RAINFLOW_GATE_PU};
+use crate::metrics::{Accumulated, ElementAcc, RAINFLOW_GATE_PU};
 use crate::model::SolverParams;
-use crate::solver::{Outcome, Status};
+use crate::solver::Status;
 use layout::{Control, GpuParams, GpuState, WORKGROUP_SIZE};
 use wgpu::util::DeviceExt;
 
@@ -274,6 +275,8 @@ impl GpuContext {
             let gp: Vec<GpuParams<R>> = chunk
                 .iter()
                 .map(|p| GpuParams::from_params(&convert(p)))
+                .collect::<Result<Vec<_>>>()?
+                .into_iter()
                 .collect();
             let done = out.len();
             let states = self.run_chunk(&gp, steps_per_dispatch, &mut |f| {
@@ -417,40 +420,7 @@ impl GpuContext {
 
 /// The `f64` parameters rounded to `f32`.
 pub fn cast_params(p: &SolverParams<f64>) -> SolverParams<f32> {
-    let c = |x: f64| x as f32;
-    SolverParams {
-        inertia: p.inertia.map(c),
-        ring_on: p.ring_on,
-        ring_stiffness: p.ring_stiffness.map(c),
-        ring_damping: p.ring_damping.map(c),
-        gear_stiffness: c(p.gear_stiffness),
-        gear_damping_inv: c(p.gear_damping_inv),
-        rubber_polynomial: p.rubber_polynomial,
-        rubber_stiffness: c(p.rubber_stiffness),
-        rubber_poly: p.rubber_poly.cast(),
-        inv_magnifier: c(p.inv_magnifier),
-        damping_floor_rad_s: c(p.damping_floor_rad_s),
-        torque_avg: p.torque_avg.cast(),
-        torque_osc: p.torque_osc.cast(),
-        torque_load: p.torque_load.cast(),
-        rated_torque: c(p.rated_torque),
-        w_syn: c(p.w_syn),
-        two_w_line: c(p.two_w_line),
-        poles: c(p.poles),
-        dt: c(p.dt),
-        t_end: c(p.t_end),
-        w_pullin: c(p.w_pullin),
-        w_cross: c(p.w_cross),
-        newton_tol: c(p.newton_tol).max(f32::EPSILON * 16.0),
-        newton_max_iter: p.newton_max_iter,
-        motor_side_fraction: c(p.motor_side_fraction),
-        transient_threshold: c(p.transient_threshold),
-        basquin_exponent: c(p.basquin_exponent),
-        reference_cycles: c(p.reference_cycles),
-        reference_amplitude_pu: c(p.reference_amplitude_pu),
-        endurance_limit_pu: c(p.endurance_limit_pu),
-        fit_range_rad: c(p.fit_range_rad),
-    }
+    p.cast()
 }
 
 /// The metrics of a finished device state (the rainflow history is closed here, in `f64`).
@@ -459,43 +429,56 @@ pub fn outcome<R: layout::DeviceFloat>(s: &GpuState<R>, p: &SolverParams<f64>) -
     let opt = |x: R| (x >= R::zero()).then_some(x.f64());
     let len = (s.rf_len as usize).min(layout::RF_STACK);
     let stack: Vec<f64> = s.rf_stack[..len].iter().map(|&x| x.f64()).collect();
+    let sn = &p.fatigue[0];
     let mut rf = Rainflow::resume(
         RAINFLOW_GATE_PU,
-        p.basquin_exponent,
-        p.reference_amplitude_pu,
-        p.reference_cycles,
+        sn.basquin_exponent,
+        sn.reference_amplitude_pu,
+        sn.reference_cycles,
         &stack,
         f(s.rf_cycles),
         f(s.rf_damage) - f(s.rf_damage_c),
     )
-    .with_endurance(p.endurance_limit_pu);
+    .with_endurance(sn.endurance_limit_pu);
     if s.rf_dir != 0 {
         rf.push_reversal(f(s.rf_cand));
     }
     let (cycles, damage) = rf.finish();
-    let metrics = Accumulated {
-        max_pp_rad: f(s.max_pp),
-        max_abs_rad: f(s.max_abs),
-        max_coupling_torque_nm: f(s.max_tc),
-        max_elastic_torque_nm: f(s.max_ts),
-        max_dynamic_torque_nm: f(s.max_dyn),
-        max_psi_rad: [f(s.max_psi_m), f(s.max_psi_c)],
+    let m = Accumulated {
+        elements: vec![ElementAcc {
+            max_pp_rad: f(s.max_pp),
+            max_abs_rad: f(s.max_abs),
+            max_torque_nm: f(s.max_tc),
+            max_elastic_nm: f(s.max_ts),
+            max_dynamic_nm: f(s.max_dyn),
+        }],
+        max_ring_rad: p
+            .ring_nodes()
+            .map(|i| {
+                if p.parent[i] == 0 {
+                    f(s.max_psi_m)
+                } else {
+                    f(s.max_psi_c)
+                }
+            })
+            .collect(),
         first_transient_s: opt(s.first_transient),
         last_transient_s: opt(s.last_transient),
         t_cross_s: opt(s.t_cross),
         t_pullin_s: opt(s.t_pullin),
         left_fit_range: s.left_fit != 0,
-        rainflow_cycles: cycles,
-        fatigue_damage: damage,
+        fatigue: vec![(cycles, damage)],
     }
-    .into_metrics(p.rated_torque, p.ring_on);
+    .into_metrics(p);
     let status = match s.status {
         1 => Status::Ok,
         2 => Status::NewtonNotConverged,
         _ => Status::NonFinite,
     };
     Outcome {
-        metrics,
+        metrics: m.metrics,
+        elements: m.elements,
+        rings: m.rings,
         status,
         steps: s.step as u64,
         newton_iters_max: s.iters_max,

@@ -2,12 +2,19 @@
 //!
 //! This is the one place a history is kept, and only for a single start-up; batches and the
 //! metrics never store one.
+//!
+//! Columns: the ten of the paper's train first ([`MAIN_COLUMNS`], for the main coupling; the
+//! "compressor" speed is the physical speed of the main coupling's far node, the absorber
+//! columns the largest ring deflection on each side, empty without a ring there), then for every
+//! train element `elem_<name>_twist_deg` (physical) and `elem_<name>_torque_pct`, for every
+//! ring `ring_<name>_deflection_deg`, and for every node `node_<name>_speed_rpm` (physical).
 
-use crate::model::{Real, DEG_PER_RAD};
+use crate::model::params::MAX_NODES;
+use crate::model::{Real, SolverParams, Train, DEG_PER_RAD};
 use crate::solver::{Observer, StepState};
 
-/// Column names of the trace CSV, with their units.
-pub const TRACE_COLUMNS: [&str; 10] = [
+/// The first ten columns, with their units.
+pub const MAIN_COLUMNS: [&str; 10] = [
     "time_s",
     "motor_speed_rpm",
     "compressor_speed_rpm",
@@ -20,32 +27,57 @@ pub const TRACE_COLUMNS: [&str; 10] = [
     "excitation_frequency_hz",
 ];
 
-/// One recorded row, in the units of [`TRACE_COLUMNS`].
-pub type TraceRow = [f64; 10];
+/// Index of `coupling_twist_deg`.
+pub const COL_TWIST: usize = 3;
+/// Index of `coupling_torque_pct`.
+pub const COL_TORQUE: usize = 4;
+/// Index of `motor_speed_rpm`.
+pub const COL_MOTOR_SPEED: usize = 1;
+/// Index of `absorber_deflection_deg_motor`.
+pub const COL_RING_MOTOR: usize = 7;
+/// Index of `absorber_deflection_deg_compressor`.
+pub const COL_RING_FAR: usize = 8;
 
 /// Keeps every `every`-th step (and the last one) in output units.
 #[derive(Clone, Debug)]
 pub struct TraceRecorder {
     every: u64,
-    inv_tr_pct: f64,
-    motor_side_fraction: f64,
-    ring_on: [bool; 2],
-    /// The recorded rows.
-    pub rows: Vec<TraceRow>,
-    last: Option<TraceRow>,
+    p: SolverParams<f64>,
+    node_ratio: Vec<f64>,
+    /// Column names.
+    pub columns: Vec<String>,
+    /// The recorded rows, in the order of [`TraceRecorder::columns`].
+    pub rows: Vec<Vec<f64>>,
+    last: Option<Vec<f64>>,
 }
 
 impl TraceRecorder {
-    /// Records every `every`-th step of a run with parameters `p`.
-    pub fn new<F: Real>(every: u64, p: &crate::model::SolverParams<F>) -> Self {
+    /// Records every `every`-th step of a run of `train`.
+    pub fn new(every: u64, train: &Train) -> Self {
+        let mut columns: Vec<String> = MAIN_COLUMNS.iter().map(|s| s.to_string()).collect();
+        for e in &train.elements {
+            columns.push(format!("elem_{}_twist_deg", e.name));
+            columns.push(format!("elem_{}_torque_pct", e.name));
+        }
+        for r in &train.rings {
+            columns.push(format!("ring_{}_deflection_deg", r.name));
+        }
+        for n in &train.nodes {
+            columns.push(format!("node_{}_speed_rpm", n.name));
+        }
         Self {
             every: every.max(1),
-            inv_tr_pct: 100.0 / p.rated_torque.f64(),
-            motor_side_fraction: p.motor_side_fraction.f64(),
-            ring_on: p.ring_on,
+            p: SolverParams::from_train(train),
+            node_ratio: train.nodes.iter().map(|n| n.speed_ratio).collect(),
+            columns,
             rows: vec![],
             last: None,
         }
+    }
+
+    /// Index of a column by name.
+    pub fn column(&self, name: &str) -> Option<usize> {
+        self.columns.iter().position(|c| c == name)
     }
 
     /// Appends the last step if decimation skipped it; call after the run.
@@ -59,7 +91,7 @@ impl TraceRecorder {
 
     /// The CSV text (header + rows).
     pub fn to_csv(&self) -> String {
-        let mut s = TRACE_COLUMNS.join(",");
+        let mut s = self.columns.join(",");
         s.push('\n');
         for r in &self.rows {
             let cells: Vec<String> = r
@@ -90,28 +122,49 @@ impl TraceRecorder {
 
 impl<F: Real> Observer<F> for TraceRecorder {
     fn observe(&mut self, s: &StepState<F>) {
+        let p = &self.p;
         let rpm = 30.0 / std::f64::consts::PI;
-        let r = self.motor_side_fraction;
-        let t_rigid = (1.0 - r) * s.motor_torque.f64() + r * s.load_torque.f64();
-        let ring = |i: usize| {
-            if self.ring_on[i] {
-                s.psi[i].f64() * DEG_PER_RAD
-            } else {
-                f64::NAN
-            }
+        let pct = 100.0 / p.rated_torque;
+        let f = |x: F| x.f64();
+        // Loads beyond each element, for the rigid-train torque (see `metrics`).
+        let mut sub = [0.0; MAX_NODES];
+        for i in 0..p.n_train {
+            sub[i] = f(s.load[i]);
+        }
+        for i in (1..p.n_train).rev() {
+            sub[p.parent[i]] += sub[i];
+        }
+        let m = p.main;
+        let t_rigid = p.sub_inertia_fraction[m] * (f(s.motor_torque) - sub[0]) + sub[m];
+        let side = |far: bool| {
+            p.ring_nodes()
+                .filter(|&i| p.far_side[i] == far)
+                .map(|i| f(s.twist[i]).abs() * p.ratio[i] * DEG_PER_RAD)
+                .reduce(f64::max)
+                .unwrap_or(f64::NAN)
         };
-        let row = [
-            s.t.f64(),
-            s.w[0].f64() * rpm,
-            s.w[1].f64() * rpm,
-            s.delta.f64() * DEG_PER_RAD,
-            s.coupling_torque.f64() * self.inv_tr_pct,
-            s.elastic_torque.f64() * self.inv_tr_pct,
-            (s.elastic_torque.f64() - t_rigid) * self.inv_tr_pct,
-            ring(0),
-            ring(1),
-            s.w_exc.f64() / (2.0 * std::f64::consts::PI),
+        let mut row = vec![
+            f(s.t),
+            f(s.w[0]) * rpm,
+            f(s.w[m]) * rpm * self.node_ratio[m],
+            f(s.twist[m]) * p.ratio[m] * DEG_PER_RAD,
+            f(s.torque[m]) * pct,
+            f(s.elastic_torque[m]) * pct,
+            (f(s.elastic_torque[m]) - t_rigid) * pct,
+            side(false),
+            side(true),
+            f(s.w_exc) / (2.0 * std::f64::consts::PI),
         ];
+        for i in p.train_elements() {
+            row.push(f(s.twist[i]) * p.ratio[i] * DEG_PER_RAD);
+            row.push(f(s.torque[i]) * pct);
+        }
+        for i in p.ring_nodes() {
+            row.push(f(s.twist[i]) * p.ratio[i] * DEG_PER_RAD);
+        }
+        for i in 0..p.n_train {
+            row.push(f(s.w[i]) * rpm * self.node_ratio[i]);
+        }
         if s.step % self.every == 0 {
             self.rows.push(row);
             self.last = None;

@@ -1,4 +1,17 @@
-//! Per-start-up metrics of SPEC.md section 5, computed by a streaming observer.
+//! Per-start-up metrics of SPEC.md sections 5 and 8.4, computed by a streaming observer.
+//!
+//! The section 5 metrics ([`Metrics`]) belong to the train's main coupling; every train
+//! element also gets its own ([`ElementMetrics`]: twists in physical degrees on its own shaft,
+//! torques in % of rated, which is the same number referred or physical, and in physical N m),
+//! and every ring its peak deflection ([`RingMetrics`]). An element's dynamic torque is taken
+//! against the torque it would carry in a rigid train:
+//!
+//! ```text
+//! T_rigid,e = J'_sub,e a_rigid + T_L,sub,e,   a_rigid = (T_m - T_L) / J'_tot
+//! ```
+//!
+//! with `J'_sub,e` and `T_L,sub,e` the referred inertia (rings included) and load beyond `e`;
+//! for the paper's train this is section 5's `((J_tot - J_ms) T_m + J_ms T_L) / J_tot`.
 //!
 //! [`MetricsObserver`] sees every step of an integration and keeps only running extremes,
 //! the last turning point, the rainflow residual stack and a few times; it never stores the
@@ -13,10 +26,15 @@
 //!   and with `m = 6` their damage is below 1e-18 of a 1 p.u. cycle.
 //! - Times of first/last threshold crossing are the step times (no interpolation);
 //!   `t_pullin_s` and `t_cross_s` are interpolated linearly in the motor speed.
+//! - `transient_duration_s` is the main coupling's; `left_fit_range` is set when any
+//!   polynomial rubber of the train leaves its fit range.
+//! - Rainflow counting (and damage) runs on the main coupling always (its S-N curve is
+//!   `[fatigue]`) and on every other element that has an S-N curve of its own.
 
 pub mod rainflow;
 
-use crate::model::{Real, SolverParams, DEG_PER_RAD};
+use crate::model::params::{SolverParams, MAX_NODES};
+use crate::model::{Real, DEG_PER_RAD};
 use crate::solver::{RunInfo, StepState};
 use rainflow::Rainflow;
 use serde::Serialize;
@@ -24,7 +42,8 @@ use serde::Serialize;
 /// Hysteresis gate of the rainflow reversal extraction [p.u. torque].
 pub const RAINFLOW_GATE_PU: f64 = 1e-3;
 
-/// The SPEC.md section 5 metrics of one start-up (JSON keys and Parquet columns).
+/// The SPEC.md section 5 metrics of one start-up, for the main coupling (JSON keys and
+/// Parquet columns).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Metrics {
     /// Largest difference of consecutive turning points of the coupling twist [deg].
@@ -45,9 +64,9 @@ pub struct Metrics {
     pub t_cross_s: Option<f64>,
     /// First to last instant with `|T_s - T_rigid| >= 0.5 T_r` [s].
     pub transient_duration_s: f64,
-    /// Largest `|psi_m|` [deg] (null without a motor ring).
+    /// Largest ring deflection on the motor side of the main coupling [deg] (null: no ring).
     pub max_absorber_deflection_deg_motor: Option<f64>,
-    /// Largest `|psi_c|` [deg] (null without a compressor ring).
+    /// Largest ring deflection on the far side of the main coupling [deg] (null: no ring).
     pub max_absorber_deflection_deg_compressor: Option<f64>,
     /// Rainflow cycles of `T_s/T_r` (half cycles count 1/2).
     pub rainflow_cycles: f64,
@@ -55,7 +74,7 @@ pub struct Metrics {
     pub fatigue_damage: f64,
     /// `1/D` (null when `D = 0`).
     pub safe_starts: Option<f64>,
-    /// Whether the non-linear rubber left the 2 deg fit range.
+    /// Whether a non-linear rubber left the 2 deg fit range.
     pub left_fit_range: bool,
 }
 
@@ -78,98 +97,98 @@ pub const METRIC_KEYS: [&str; 15] = [
     "left_fit_range",
 ];
 
-/// Streaming observer computing [`Metrics`].
-#[derive(Clone, Debug)]
-pub struct MetricsObserver<F: Real> {
-    p: SolverParams<F>,
-    inv_tr: F,
-    prev_delta: F,
-    dir: i8,
-    last_turn: Option<F>,
-    max_pp: F,
-    max_abs: F,
-    max_tc: F,
-    max_ts: F,
-    max_dyn: F,
-    max_psi: [F; 2],
-    first_transient: Option<F>,
-    last_transient: Option<F>,
-    prev_w1: F,
-    prev_t: F,
-    t_cross: Option<F>,
-    left_fit: bool,
-    rainflow: Rainflow<F>,
+/// The SPEC.md section 8.4 metrics of one train element.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct ElementMetrics {
+    /// Largest difference of consecutive turning points of the physical twist [deg].
+    pub max_pp_twist_deg: f64,
+    /// Largest absolute physical twist [deg].
+    pub max_abs_twist_deg: f64,
+    /// Largest total torque [% T_r].
+    pub max_torque_pct: f64,
+    /// Largest elastic torque [% T_r].
+    pub max_elastic_torque_pct: f64,
+    /// Largest elastic torque less the rigid-train torque [% T_r].
+    pub max_dynamic_torque_pct: f64,
+    /// Largest total torque on the element's own shaft [N m].
+    pub max_torque_nm: f64,
+    /// Rainflow cycles of the elastic torque (elements with an S-N curve).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rainflow_cycles: Option<f64>,
+    /// Miner damage per start (elements with an S-N curve).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fatigue_damage: Option<f64>,
 }
 
-impl<F: Real> MetricsObserver<F> {
-    /// A fresh observer for a run with parameters `p`.
-    pub fn new(p: &SolverParams<F>) -> Self {
-        Self {
-            p: *p,
-            inv_tr: F::one() / p.rated_torque,
-            prev_delta: F::zero(),
-            dir: 0,
-            last_turn: None,
-            max_pp: F::zero(),
-            max_abs: F::zero(),
-            max_tc: F::zero(),
-            max_ts: F::zero(),
-            max_dyn: F::zero(),
-            max_psi: [F::zero(); 2],
-            first_transient: None,
-            last_transient: None,
-            prev_w1: F::zero(),
-            prev_t: F::zero(),
-            t_cross: None,
-            left_fit: false,
-            rainflow: Rainflow::new(
-                F::c(RAINFLOW_GATE_PU),
-                p.basquin_exponent,
-                p.reference_amplitude_pu,
-                p.reference_cycles,
-            )
-            .with_endurance(p.endurance_limit_pu),
-        }
-    }
+/// Per-element metric names, in output order (the `Option` ones only where present).
+pub const ELEMENT_METRIC_KEYS: [&str; 8] = [
+    "max_pp_twist_deg",
+    "max_abs_twist_deg",
+    "max_torque_pct",
+    "max_elastic_torque_pct",
+    "max_dynamic_torque_pct",
+    "max_torque_nm",
+    "rainflow_cycles",
+    "fatigue_damage",
+];
 
-    /// The metrics of the finished run.
-    pub fn finish(mut self, info: &RunInfo<F>) -> Metrics {
-        let (cycles, damage) = self.rainflow.finish();
-        Accumulated {
-            max_pp_rad: self.max_pp.f64(),
-            max_abs_rad: self.max_abs.f64(),
-            max_coupling_torque_nm: self.max_tc.f64(),
-            max_elastic_torque_nm: self.max_ts.f64(),
-            max_dynamic_torque_nm: self.max_dyn.f64(),
-            max_psi_rad: self.max_psi.map(|x| x.f64()),
-            first_transient_s: self.first_transient.map(|t| t.f64()),
-            last_transient_s: self.last_transient.map(|t| t.f64()),
-            t_cross_s: self.t_cross.map(|t| t.f64()),
-            t_pullin_s: info.t_pullin.map(|t| t.f64()),
-            left_fit_range: self.left_fit,
-            rainflow_cycles: cycles.f64(),
-            fatigue_damage: damage.f64(),
-        }
-        .into_metrics(self.p.rated_torque.f64(), self.p.ring_on)
+impl ElementMetrics {
+    /// The values in [`ELEMENT_METRIC_KEYS`] order.
+    pub fn values(&self) -> [Option<f64>; 8] {
+        [
+            Some(self.max_pp_twist_deg),
+            Some(self.max_abs_twist_deg),
+            Some(self.max_torque_pct),
+            Some(self.max_elastic_torque_pct),
+            Some(self.max_dynamic_torque_pct),
+            Some(self.max_torque_nm),
+            self.rainflow_cycles,
+            self.fatigue_damage,
+        ]
     }
 }
 
-/// The raw accumulators of one start-up in SI units, from any backend (the CPU observer or a
-/// device's final state), before conversion to the reported units.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Accumulated {
-    /// Largest consecutive turning-point difference of the twist [rad].
+/// The SPEC.md section 8.4 metric of one ring.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct RingMetrics {
+    /// Largest absolute physical deflection [deg].
+    pub max_deflection_deg: f64,
+}
+
+/// Every metric of one start-up.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct AllMetrics {
+    /// The main coupling's SPEC.md section 5 metrics.
+    pub metrics: Metrics,
+    /// Per train element, in element order.
+    pub elements: Vec<ElementMetrics>,
+    /// Per ring, in ring order.
+    pub rings: Vec<RingMetrics>,
+}
+
+/// Running extremes of one element (referred SI units).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ElementAcc {
+    /// Largest consecutive turning-point difference of the referred twist [rad].
     pub max_pp_rad: f64,
-    /// Largest absolute twist [rad].
+    /// Largest absolute referred twist [rad].
     pub max_abs_rad: f64,
-    /// Largest total coupling torque [N m].
-    pub max_coupling_torque_nm: f64,
-    /// Largest elastic coupling torque [N m].
-    pub max_elastic_torque_nm: f64,
-    /// Largest dynamic torque [N m].
-    pub max_dynamic_torque_nm: f64,
-    /// Largest ring deflections [rad].
-    pub max_psi_rad: [f64; 2],
+    /// Largest referred total torque [N m].
+    pub max_torque_nm: f64,
+    /// Largest referred elastic torque [N m].
+    pub max_elastic_nm: f64,
+    /// Largest referred dynamic torque [N m].
+    pub max_dynamic_nm: f64,
+}
+
+/// The raw accumulators of one start-up in referred SI units, from any backend (the CPU
+/// observer or a device's final state), before conversion to the reported units.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Accumulated {
+    /// Per train element (element order).
+    pub elements: Vec<ElementAcc>,
+    /// Largest referred ring deflections [rad] (ring order).
+    pub max_ring_rad: Vec<f64>,
     /// First instant at or above the transient threshold [s].
     pub first_transient_s: Option<f64>,
     /// Last instant at or above the transient threshold [s].
@@ -178,26 +197,57 @@ pub struct Accumulated {
     pub t_cross_s: Option<f64>,
     /// Pull-in time [s].
     pub t_pullin_s: Option<f64>,
-    /// Whether the rubber left the fit range.
+    /// Whether a rubber left the fit range.
     pub left_fit_range: bool,
-    /// Rainflow cycles (closed history).
-    pub rainflow_cycles: f64,
-    /// Miner damage (closed history).
-    pub fatigue_damage: f64,
+    /// `(cycles, damage)` per S-N slot (closed history; slot 0 the main coupling).
+    pub fatigue: Vec<(f64, f64)>,
 }
 
 impl Accumulated {
-    /// Converts to the reported [`Metrics`] (degrees, % of `T_r` [N m]).
-    pub fn into_metrics(self, rated_torque_nm: f64, ring_on: [bool; 2]) -> Metrics {
-        let deg = |x: f64| x * DEG_PER_RAD;
-        let pct = |x: f64| x / rated_torque_nm * 100.0;
-        let damage = self.fatigue_damage;
-        Metrics {
-            max_pp_deflection_deg: deg(self.max_pp_rad),
-            max_abs_deflection_deg: deg(self.max_abs_rad),
-            max_coupling_torque_pct: pct(self.max_coupling_torque_nm),
-            max_elastic_torque_pct: pct(self.max_elastic_torque_nm),
-            max_dynamic_torque_pct: pct(self.max_dynamic_torque_nm),
+    /// Converts to the reported metrics (degrees, % of `T_r`, physical N m) with the layout of
+    /// `p`.
+    pub fn into_metrics<F: Real>(self, p: &SolverParams<F>) -> AllMetrics {
+        let tr = p.rated_torque.f64();
+        let pct = |x: f64| x / tr * 100.0;
+        let el = |e: usize| {
+            let i = e + 1;
+            let a = &self.elements[e];
+            let ratio = p.ratio[i].f64();
+            let slot = (0..p.n_fatigue).find(|&s| p.fatigue[s].node == i);
+            ElementMetrics {
+                max_pp_twist_deg: a.max_pp_rad * ratio * DEG_PER_RAD,
+                max_abs_twist_deg: a.max_abs_rad * ratio * DEG_PER_RAD,
+                max_torque_pct: pct(a.max_torque_nm),
+                max_elastic_torque_pct: pct(a.max_elastic_nm),
+                max_dynamic_torque_pct: pct(a.max_dynamic_nm),
+                max_torque_nm: a.max_torque_nm / ratio,
+                rainflow_cycles: slot.map(|s| self.fatigue[s].0),
+                fatigue_damage: slot.map(|s| self.fatigue[s].1),
+            }
+        };
+        let elements: Vec<ElementMetrics> = p.train_elements().map(|i| el(i - 1)).collect();
+        let rings: Vec<RingMetrics> = p
+            .ring_nodes()
+            .enumerate()
+            .map(|(r, i)| RingMetrics {
+                max_deflection_deg: self.max_ring_rad[r] * p.ratio[i].f64() * DEG_PER_RAD,
+            })
+            .collect();
+        let side = |far: bool| {
+            p.ring_nodes()
+                .zip(&rings)
+                .filter(|(i, _)| p.far_side[*i] == far)
+                .map(|(_, r)| r.max_deflection_deg)
+                .reduce(f64::max)
+        };
+        let main = &elements[p.main - 1];
+        let (cycles, damage) = self.fatigue[0];
+        let metrics = Metrics {
+            max_pp_deflection_deg: main.max_pp_twist_deg,
+            max_abs_deflection_deg: main.max_abs_twist_deg,
+            max_coupling_torque_pct: main.max_torque_pct,
+            max_elastic_torque_pct: main.max_elastic_torque_pct,
+            max_dynamic_torque_pct: main.max_dynamic_torque_pct,
             t_pullin_s: self.t_pullin_s,
             reached_pullin: self.t_pullin_s.is_some(),
             t_cross_s: self.t_cross_s,
@@ -205,61 +255,196 @@ impl Accumulated {
                 (Some(a), Some(b)) => b - a,
                 _ => 0.0,
             },
-            max_absorber_deflection_deg_motor: ring_on[0].then(|| deg(self.max_psi_rad[0])),
-            max_absorber_deflection_deg_compressor: ring_on[1].then(|| deg(self.max_psi_rad[1])),
-            rainflow_cycles: self.rainflow_cycles,
+            max_absorber_deflection_deg_motor: side(false),
+            max_absorber_deflection_deg_compressor: side(true),
+            rainflow_cycles: cycles,
             fatigue_damage: damage,
             safe_starts: (damage > 0.0).then(|| 1.0 / damage),
             left_fit_range: self.left_fit_range,
+        };
+        AllMetrics {
+            metrics,
+            elements,
+            rings,
         }
+    }
+}
+
+/// Streaming turning-point tracker of one signal (consecutive extrema difference).
+#[derive(Clone, Copy, Debug)]
+struct Turns<F> {
+    prev: F,
+    dir: i8,
+    last_turn: Option<F>,
+    max_pp: F,
+}
+
+impl<F: Real> Turns<F> {
+    fn new() -> Self {
+        Self {
+            prev: F::zero(),
+            dir: 0,
+            last_turn: None,
+            max_pp: F::zero(),
+        }
+    }
+
+    #[inline(always)]
+    fn push(&mut self, d: F, first: bool) {
+        if !first {
+            let diff = d - self.prev;
+            if diff != F::zero() {
+                let nd: i8 = if diff > F::zero() { 1 } else { -1 };
+                if self.dir != 0 && nd != self.dir {
+                    if let Some(lt) = self.last_turn {
+                        self.max_pp = self.max_pp.max((self.prev - lt).abs());
+                    }
+                    self.last_turn = Some(self.prev);
+                }
+                self.dir = nd;
+            }
+        }
+        self.prev = d;
+    }
+}
+
+/// Streaming observer computing every metric of one start-up.
+#[derive(Clone, Debug)]
+pub struct MetricsObserver<F: Real> {
+    p: SolverParams<F>,
+    inv_tr: F,
+    turns: [Turns<F>; MAX_NODES],
+    max_abs: [F; MAX_NODES],
+    max_t: [F; MAX_NODES],
+    max_ts: [F; MAX_NODES],
+    max_dyn: [F; MAX_NODES],
+    first_transient: Option<F>,
+    last_transient: Option<F>,
+    prev_w0: F,
+    prev_t: F,
+    t_cross: Option<F>,
+    left_fit: bool,
+    rainflow: Vec<Rainflow<F>>,
+}
+
+impl<F: Real> MetricsObserver<F> {
+    /// A fresh observer for a run with parameters `p`.
+    pub fn new(p: &SolverParams<F>) -> Self {
+        let zero = F::zero();
+        let rainflow = (0..p.n_fatigue)
+            .map(|s| {
+                let f = &p.fatigue[s];
+                Rainflow::new(
+                    F::c(RAINFLOW_GATE_PU),
+                    f.basquin_exponent,
+                    f.reference_amplitude_pu,
+                    f.reference_cycles,
+                )
+                .with_endurance(f.endurance_limit_pu)
+            })
+            .collect();
+        Self {
+            p: *p,
+            inv_tr: F::one() / p.rated_torque,
+            turns: [Turns::new(); MAX_NODES],
+            max_abs: [zero; MAX_NODES],
+            max_t: [zero; MAX_NODES],
+            max_ts: [zero; MAX_NODES],
+            max_dyn: [zero; MAX_NODES],
+            first_transient: None,
+            last_transient: None,
+            prev_w0: zero,
+            prev_t: zero,
+            t_cross: None,
+            left_fit: false,
+            rainflow,
+        }
+    }
+
+    /// The raw accumulators of the finished run.
+    pub fn accumulated(mut self, info: &RunInfo<F>) -> Accumulated {
+        let p = &self.p;
+        Accumulated {
+            elements: p
+                .train_elements()
+                .map(|i| ElementAcc {
+                    max_pp_rad: self.turns[i].max_pp.f64(),
+                    max_abs_rad: self.max_abs[i].f64(),
+                    max_torque_nm: self.max_t[i].f64(),
+                    max_elastic_nm: self.max_ts[i].f64(),
+                    max_dynamic_nm: self.max_dyn[i].f64(),
+                })
+                .collect(),
+            max_ring_rad: p.ring_nodes().map(|i| self.max_abs[i].f64()).collect(),
+            first_transient_s: self.first_transient.map(|t| t.f64()),
+            last_transient_s: self.last_transient.map(|t| t.f64()),
+            t_cross_s: self.t_cross.map(|t| t.f64()),
+            t_pullin_s: info.t_pullin.map(|t| t.f64()),
+            left_fit_range: self.left_fit,
+            fatigue: self
+                .rainflow
+                .iter_mut()
+                .map(|r| {
+                    let (c, d) = r.finish();
+                    (c.f64(), d.f64())
+                })
+                .collect(),
+        }
+    }
+
+    /// The metrics of the finished run.
+    pub fn finish(self, info: &RunInfo<F>) -> AllMetrics {
+        let p = self.p;
+        self.accumulated(info).into_metrics(&p)
     }
 }
 
 impl<F: Real> crate::solver::Observer<F> for MetricsObserver<F> {
     #[inline(always)]
     fn observe(&mut self, s: &StepState<F>) {
-        // Turning points of the twist.
-        let d = s.delta;
-        if s.step > 0 {
-            let diff = d - self.prev_delta;
-            if diff != F::zero() {
-                let nd: i8 = if diff > F::zero() { 1 } else { -1 };
-                if self.dir != 0 && nd != self.dir {
-                    if let Some(lt) = self.last_turn {
-                        self.max_pp = self.max_pp.max((self.prev_delta - lt).abs());
-                    }
-                    self.last_turn = Some(self.prev_delta);
+        let p = &self.p;
+        let first = s.step == 0;
+        // Loads beyond each element: subtree sums, leaves to root.
+        let mut sub = s.load;
+        for i in (1..p.n_train).rev() {
+            let pa = p.parent[i];
+            sub[pa] = sub[pa] + sub[i];
+        }
+        // a_rigid J'_tot = T_m - T_L.
+        let drive = s.motor_torque - sub[0];
+        for i in p.train_elements() {
+            let q = s.twist[i];
+            self.turns[i].push(q, first);
+            self.max_abs[i] = self.max_abs[i].max(q.abs());
+            self.max_t[i] = self.max_t[i].max(s.torque[i].abs());
+            self.max_ts[i] = self.max_ts[i].max(s.elastic_torque[i].abs());
+            let t_rigid = p.sub_inertia_fraction[i] * drive + sub[i];
+            let dyn_t = (s.elastic_torque[i] - t_rigid).abs();
+            self.max_dyn[i] = self.max_dyn[i].max(dyn_t);
+            if i == p.main && dyn_t >= p.transient_threshold {
+                if self.first_transient.is_none() {
+                    self.first_transient = Some(s.t);
                 }
-                self.dir = nd;
+                self.last_transient = Some(s.t);
             }
         }
-        self.prev_delta = d;
-        self.max_abs = self.max_abs.max(d.abs());
-        self.max_tc = self.max_tc.max(s.coupling_torque.abs());
-        self.max_ts = self.max_ts.max(s.elastic_torque.abs());
-        let r = self.p.motor_side_fraction;
-        let t_rigid = (F::one() - r) * s.motor_torque + r * s.load_torque;
-        let dyn_t = (s.elastic_torque - t_rigid).abs();
-        self.max_dyn = self.max_dyn.max(dyn_t);
-        if dyn_t >= self.p.transient_threshold {
-            if self.first_transient.is_none() {
-                self.first_transient = Some(s.t);
-            }
-            self.last_transient = Some(s.t);
+        for i in p.ring_nodes() {
+            self.max_abs[i] = self.max_abs[i].max(s.twist[i].abs());
         }
-        for i in 0..2 {
-            self.max_psi[i] = self.max_psi[i].max(s.psi[i].abs());
-        }
-        let w1 = s.w[0];
-        if self.t_cross.is_none() && s.step > 0 && w1 >= self.p.w_cross {
-            let frac = (self.p.w_cross - self.prev_w1) / (w1 - self.prev_w1);
+        let w0 = s.w[0];
+        if self.t_cross.is_none() && s.step > 0 && w0 >= p.w_cross {
+            let frac = (p.w_cross - self.prev_w0) / (w0 - self.prev_w0);
             self.t_cross = Some(self.prev_t + frac * (s.t - self.prev_t));
         }
-        self.prev_w1 = w1;
+        self.prev_w0 = w0;
         self.prev_t = s.t;
-        if self.p.rubber_polynomial && s.rubber_deflection.abs() > self.p.fit_range_rad {
-            self.left_fit = true;
+        for c in 0..p.n_couplings {
+            if p.couplings[c].polynomial && s.rubber_deflection[c].abs() > p.fit_range_rad {
+                self.left_fit = true;
+            }
         }
-        self.rainflow.push(s.elastic_torque * self.inv_tr);
+        for (slot, rf) in self.rainflow.iter_mut().enumerate() {
+            rf.push(s.elastic_torque[p.fatigue[slot].node] * self.inv_tr);
+        }
     }
 }

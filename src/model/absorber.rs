@@ -63,6 +63,20 @@ pub fn kelly(j1: f64, j2: f64, k_eq: f64, mass_ratio: f64, rule: StiffnessRule) 
     let a2 = -j1 / j2;
     let j_m = j1 + j2 * a2 * a2;
     let k_m = k_eq * (1.0 - a2) * (1.0 - a2);
+    kelly_modal(j_m, k_m, mass_ratio, rule)
+}
+
+/// Kelly's optimum on a mode of modal inertia `j_m` [kg m^2] and modal stiffness `k_m`
+/// [N m/rad] (the general-train design of SPEC.md section 8.3: the mode normalised to unit
+/// amplitude at the design node).
+///
+/// ```
+/// use torsim::model::{absorber::kelly_modal, StiffnessRule};
+/// let d = kelly_modal(225.25, 225.25 * (2.0 * std::f64::consts::PI * 11.75f64).powi(2), 0.25, StiffnessRule::Ring);
+/// assert!((d.design_frequency_hz - 11.75).abs() < 1e-12);
+/// assert!((d.inertia_kgm2 - 56.3125).abs() < 1e-9);
+/// ```
+pub fn kelly_modal(j_m: f64, k_m: f64, mass_ratio: f64, rule: StiffnessRule) -> AbsorberDesign {
     let w = (k_m / j_m).sqrt();
     let mu = mass_ratio;
     let q = 1.0 / (1.0 + mu);

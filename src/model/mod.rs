@@ -9,6 +9,7 @@
 pub mod absorber;
 pub mod coupling;
 pub mod curves;
+pub mod linear;
 pub mod params;
 pub mod real;
 pub mod train;
@@ -16,9 +17,10 @@ pub mod train;
 pub use absorber::{AbsorberDesign, StiffnessRule};
 pub use coupling::{Coupling, Rubber};
 pub use curves::Poly8;
+pub use linear::LinearModel;
 pub use params::SolverParams;
 pub use real::Real;
-pub use train::{Fatigue, Motor, Placement, Ring, Simulation, Train};
+pub use train::{Element, ElementKind, Fatigue, Motor, Node, Placement, Ring, Simulation, Train};
 
 /// Degrees per radian.
 pub const DEG_PER_RAD: f64 = 180.0 / std::f64::consts::PI;

@@ -2,45 +2,120 @@
 //!
 //! This is the one definition of what a start-up needs at run time. Every torque curve is
 //! pre-multiplied by its scale factor and the rated torque, so the integrator evaluates
-//! `T_m = A(n) + O(n) sin(theta)` in N m directly. The GPU issue mirrors this struct as a
-//! `#[repr(C)]` type; keep it to scalars and fixed arrays.
+//! `T_m = A(n) + O(n) sin(theta)` in N m directly. The GPU engine mirrors this struct as a
+//! `#[repr(C)]` type; it holds scalars and fixed arrays only.
 //!
-//! Node layout (fixed, so the same code serves the GPU): 0 motor, 1 compressor, 2 motor ring,
-//! 3 compressor ring. Elements: coupling (0 -> 1), motor absorber (0 -> 2), compressor
-//! absorber (1 -> 3). A general train would add nodes and elements up to a fixed maximum.
+//! # Layout: the tree as flat arrays (SPEC.md section 8)
+//!
+//! Nodes `0 .. n_train` are the train's nodes in tree order (node 0 the motor rotor, every
+//! parent before its children), nodes `n_train .. n_nodes` the absorber rings, each a leaf on
+//! its host. Per-element arrays are indexed by the element's **child node**: `stiffness[i]` is
+//! the element joining node `i` to `parent[i]` (index 0 unused). Everything is referred to
+//! motor speed (SPEC.md section 8.2); `ratio[i]` converts the element's referred twist and
+//! torque back to its own shaft (physical twist `ratio q'`, physical torque `T'/ratio`).
+//!
+//! A coupling element (gear coupling + rubber in series, linear or polynomial) points at one
+//! of [`MAX_COUPLINGS`] coupling slots, evaluated in physical units on its own shaft and then
+//! referred; every other element (shaft, gear mesh, ring link) is linear:
+//!
+//! ```text
+//! T'_i = K'_i q_i + (C'_i + M'_i / w_d,i) q_i'       M'_i = K'_i / M_i for the magnifier law
+//! ```
 
 use super::coupling::FIT_RANGE_DEG;
 use super::curves::{Poly8, Shifted, TORQUE_CURVE_RANGE};
-use super::{Real, Train, DEG_PER_RAD};
+use super::{ElementKind, Real, Train, DEG_PER_RAD};
 
-/// Maximum number of inertias (nodes) of the fixed layout.
-pub const MAX_NODES: usize = 4;
+/// Most train nodes of one start-up.
+pub const MAX_TRAIN_NODES: usize = 16;
+/// Most absorber rings of one start-up.
+pub const MAX_RINGS: usize = 4;
+/// Most nodes (train nodes + rings) of one start-up.
+pub const MAX_NODES: usize = MAX_TRAIN_NODES + MAX_RINGS;
+/// Most coupling elements (gear coupling + rubber) of one start-up.
+pub const MAX_COUPLINGS: usize = 4;
+/// Most elements with an S-N curve (rainflow and damage) of one start-up, the main coupling
+/// included.
+pub const MAX_FATIGUE: usize = 4;
 
-/// Everything one start-up integration needs, in float type `F` (SI units).
+/// No coupling slot (a linear element).
+pub const NO_COUPLING: usize = usize::MAX;
+
+/// One coupling element's data, physical on its own shaft.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SolverParams<F> {
-    /// Node inertias `[J1, J2, J_a,m, J_a,c]` [kg m^2] (0 for an absent ring).
-    pub inertia: [F; MAX_NODES],
-    /// Whether the motor ring and the compressor ring exist.
-    pub ring_on: [bool; 2],
-    /// Ring stiffness [N m/rad].
-    pub ring_stiffness: [F; 2],
-    /// Ring damping [N m s/rad].
-    pub ring_damping: [F; 2],
+pub struct CouplingParams<F> {
+    /// Child node of the element.
+    pub node: usize,
     /// Gear stiffness `K_G` [N m/rad].
     pub gear_stiffness: F,
     /// `1/C_G` [rad/(N m s)]; zero for a rigid gear damper.
     pub gear_damping_inv: F,
     /// Polynomial (true) or linear (false) rubber.
-    pub rubber_polynomial: bool,
+    pub polynomial: bool,
     /// Linear rubber stiffness `K_R` [N m/rad] (hardness applied).
     pub rubber_stiffness: F,
     /// Rubber torque polynomial in N m vs degrees, `P(0)` removed, hardness applied.
     pub rubber_poly: Shifted<F>,
     /// `1/M`, the inverse dynamic magnifier (0 gives an undamped rubber).
     pub inv_magnifier: F,
-    /// Damping frequency floor `2 pi f_floor` [rad/s].
-    pub damping_floor_rad_s: F,
+}
+
+/// One S-N curve on one element (rainflow of the element's elastic torque in p.u.).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FatigueParams<F> {
+    /// Child node of the element.
+    pub node: usize,
+    /// Basquin exponent.
+    pub basquin_exponent: F,
+    /// `N_ref`.
+    pub reference_cycles: F,
+    /// `S_ref` [p.u.].
+    pub reference_amplitude_pu: F,
+    /// Endurance limit as a torque amplitude [p.u.] (0: none).
+    pub endurance_limit_pu: F,
+}
+
+/// Everything one start-up integration needs, in float type `F` (SI units, referred).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SolverParams<F> {
+    /// Nodes in use: train nodes then rings.
+    pub n_nodes: usize,
+    /// Train nodes (the first `n_train` nodes).
+    pub n_train: usize,
+    /// Parent node of each node (`parent[0] = 0`, unused).
+    pub parent: [usize; MAX_NODES],
+    /// Referred node inertias [kg m^2].
+    pub inertia: [F; MAX_NODES],
+    /// Share of the load torque on each node.
+    pub load_share: [F; MAX_NODES],
+    /// Referred linear stiffness of the element into each node [N m/rad] (a coupling's
+    /// linearised series stiffness, unused by its own torque law).
+    pub stiffness: [F; MAX_NODES],
+    /// Referred constant damping of the element into each node [N m s/rad] (explicit plus
+    /// stiffness-proportional).
+    pub damping: [F; MAX_NODES],
+    /// Referred `K'/M` of a magnifier-law element [N m/rad] (0: none).
+    pub magnifier_stiffness: [F; MAX_NODES],
+    /// Damping frequency floor `2 pi f_floor` of each element [rad/s].
+    pub damping_floor_rad_s: [F; MAX_NODES],
+    /// Speed ratio of each element's shaft.
+    pub ratio: [F; MAX_NODES],
+    /// Coupling slot of each element ([`NO_COUPLING`] for a linear element).
+    pub coupling_slot: [usize; MAX_NODES],
+    /// Couplings in use.
+    pub n_couplings: usize,
+    /// Coupling slots.
+    pub couplings: [CouplingParams<F>; MAX_COUPLINGS],
+    /// Child node of the main coupling element.
+    pub main: usize,
+    /// `J'_sub / J'_tot` of each element: the referred inertia beyond it, rings included.
+    pub sub_inertia_fraction: [F; MAX_NODES],
+    /// For a ring node: whether it sits beyond the main coupling (the far side).
+    pub far_side: [bool; MAX_NODES],
+    /// S-N curves in use (slot 0 the main coupling's).
+    pub n_fatigue: usize,
+    /// S-N curves.
+    pub fatigue: [FatigueParams<F>; MAX_FATIGUE],
     /// Average motor torque `s_avg T_r Tavg(n)` [N m], descending in per-unit speed.
     pub torque_avg: Shifted<F>,
     /// Oscillating amplitude `s_osc T_r Tosc(n)` [N m].
@@ -67,18 +142,10 @@ pub struct SolverParams<F> {
     pub newton_tol: F,
     /// Newton iteration bound.
     pub newton_max_iter: u32,
-    /// `J_ms / J_tot` for the rigid-shaft torque `T_rigid = (1 - r) T_m + r T_L`.
-    pub motor_side_fraction: F,
+    /// Reference acceleration of the Newton test, `T_r / J'_train` [rad/s^2].
+    pub a_ref: F,
     /// Threshold of the dynamic torque for `transient_duration_s` [N m] (0.5 T_r).
     pub transient_threshold: F,
-    /// Basquin exponent.
-    pub basquin_exponent: F,
-    /// `N_ref`.
-    pub reference_cycles: F,
-    /// `S_ref` [p.u.].
-    pub reference_amplitude_pu: F,
-    /// Endurance limit as a torque amplitude [p.u.] (0: none).
-    pub endurance_limit_pu: F,
     /// Rubber deflection beyond which the fit is not trusted [rad].
     pub fit_range_rad: F,
 }
@@ -88,39 +155,60 @@ pub const LOAD_TANH_SPEED: f64 = 0.1;
 
 impl<F: Real> SolverParams<F> {
     /// Flattens a train into the integrator's parameters.
+    ///
+    /// The train must fit the capacity ([`MAX_TRAIN_NODES`], [`MAX_RINGS`], [`MAX_COUPLINGS`],
+    /// [`MAX_FATIGUE`]); the scenario resolution refuses one that does not.
     pub fn from_train(t: &Train) -> Self {
+        let zero = F::zero();
         let m = &t.motor;
         let tr = m.rated_torque_nm();
         let w_syn = m.w_syn();
-        let ring = |i: usize| t.rings[i];
-        let inertia = [
-            t.motor_inertia_kgm2,
-            t.compressor_inertia_kgm2,
-            ring(0).map_or(0.0, |r| r.inertia_kgm2),
-            ring(1).map_or(0.0, |r| r.inertia_kgm2),
-        ];
-        let (rubber_polynomial, rubber_poly) = match t.coupling.rubber_shifted() {
-            Some(p) => (true, p),
-            None => (false, Shifted::new(&Poly8([0.0; 9]), -1.0, 1.0)),
-        };
+        let n_train = t.nodes.len();
+        let n_nodes = n_train + t.rings.len();
+        assert!(n_train <= MAX_TRAIN_NODES && t.rings.len() <= MAX_RINGS);
         let (lo, hi) = TORQUE_CURVE_RANGE;
         let curve = |p: &Poly8, s: f64| Shifted::new(&p.scaled(tr * s), lo, hi);
-        let w_cross = match t.crossing_speed_pu(t.base_frequency_hz()) {
+        let w_cross = match t.base_frequency_hz().and_then(|f| t.crossing_speed_pu(f)) {
             Some(n) => n * w_syn,
             None => f64::INFINITY,
         };
-        Self {
-            inertia: inertia.map(F::c),
-            ring_on: [ring(0).is_some(), ring(1).is_some()],
-            ring_stiffness: [0, 1].map(|i| F::c(ring(i).map_or(0.0, |r| r.stiffness_nm_per_rad))),
-            ring_damping: [0, 1].map(|i| F::c(ring(i).map_or(0.0, |r| r.damping_nms_per_rad))),
-            gear_stiffness: F::c(t.coupling.gear_stiffness_nm_per_rad),
-            gear_damping_inv: F::c(t.coupling.gear_damping_nms_per_rad.map_or(0.0, |c| 1.0 / c)),
-            rubber_polynomial,
-            rubber_stiffness: F::c(t.coupling.linear_rubber_stiffness()),
-            rubber_poly,
-            inv_magnifier: F::c(1.0 / t.coupling.dynamic_magnifier),
-            damping_floor_rad_s: F::c(2.0 * std::f64::consts::PI * t.coupling.damping_floor_hz),
+        let empty_poly = Shifted::new(&Poly8([0.0; 9]), -1.0, 1.0);
+        let empty_coupling = CouplingParams {
+            node: 0,
+            gear_stiffness: zero,
+            gear_damping_inv: zero,
+            polynomial: false,
+            rubber_stiffness: zero,
+            rubber_poly: empty_poly,
+            inv_magnifier: zero,
+        };
+        let fat = |node: usize, f: &super::Fatigue| FatigueParams {
+            node,
+            basquin_exponent: F::c(f.basquin_exponent),
+            reference_cycles: F::c(f.reference_cycles),
+            reference_amplitude_pu: F::c(f.reference_amplitude_pu),
+            endurance_limit_pu: F::c(f.endurance_limit_pu),
+        };
+        let main = t.elements[t.main_coupling].to;
+        let mut p = Self {
+            n_nodes,
+            n_train,
+            parent: [0; MAX_NODES],
+            inertia: [zero; MAX_NODES],
+            load_share: [zero; MAX_NODES],
+            stiffness: [zero; MAX_NODES],
+            damping: [zero; MAX_NODES],
+            magnifier_stiffness: [zero; MAX_NODES],
+            damping_floor_rad_s: [F::one(); MAX_NODES],
+            ratio: [F::one(); MAX_NODES],
+            coupling_slot: [NO_COUPLING; MAX_NODES],
+            n_couplings: 0,
+            couplings: [empty_coupling; MAX_COUPLINGS],
+            main,
+            sub_inertia_fraction: [zero; MAX_NODES],
+            far_side: [false; MAX_NODES],
+            n_fatigue: 1,
+            fatigue: [fat(main, &t.fatigue); MAX_FATIGUE],
             torque_avg: curve(&m.average, m.average_torque_scale),
             torque_osc: curve(&m.oscillating, m.oscillating_torque_scale),
             torque_load: curve(&m.load, m.load_torque_scale),
@@ -134,13 +222,143 @@ impl<F: Real> SolverParams<F> {
             w_cross: F::c(w_cross),
             newton_tol: F::c(t.simulation.newton_tolerance.max(F::epsilon().f64() * 16.0)),
             newton_max_iter: t.simulation.newton_max_iterations,
-            motor_side_fraction: F::c(t.motor_side_inertia() / t.total_inertia()),
+            a_ref: F::c(tr / t.train_inertia()),
             transient_threshold: F::c(0.5 * tr),
-            basquin_exponent: F::c(t.fatigue.basquin_exponent),
-            reference_cycles: F::c(t.fatigue.reference_cycles),
-            reference_amplitude_pu: F::c(t.fatigue.reference_amplitude_pu),
-            endurance_limit_pu: F::c(t.fatigue.endurance_limit_pu),
             fit_range_rad: F::c(FIT_RANGE_DEG / DEG_PER_RAD),
+        };
+        let j_tot = t.total_inertia();
+        let beta = t.stiffness_proportional_damping_s;
+        for (i, n) in t.nodes.iter().enumerate() {
+            p.inertia[i] = F::c(n.referred_inertia());
+            p.load_share[i] = F::c(n.load_share);
+            p.parent[i] = n.parent.unwrap_or(0);
+        }
+        for (e, el) in t.elements.iter().enumerate() {
+            let i = el.to;
+            let n_e = t.element_ratio(e);
+            let n2 = n_e * n_e;
+            p.ratio[i] = F::c(n_e);
+            p.stiffness[i] = F::c(n2 * el.linear_stiffness());
+            p.damping[i] = F::c(n2 * (el.damping_nms_per_rad + beta * el.linear_stiffness()));
+            p.damping_floor_rad_s[i] = F::c(2.0 * std::f64::consts::PI * el.damping_floor_hz);
+            p.sub_inertia_fraction[i] = F::c(t.subtree_inertia(i) / j_tot);
+            match &el.kind {
+                ElementKind::Coupling(c) => {
+                    let s = p.n_couplings;
+                    p.n_couplings += 1;
+                    p.coupling_slot[i] = s;
+                    let (polynomial, rubber_poly) = match c.rubber_shifted() {
+                        Some(poly) => (true, poly),
+                        None => (false, empty_poly),
+                    };
+                    p.couplings[s] = CouplingParams {
+                        node: i,
+                        gear_stiffness: F::c(c.gear_stiffness_nm_per_rad),
+                        gear_damping_inv: F::c(c.gear_damping_nms_per_rad.map_or(0.0, |c| 1.0 / c)),
+                        polynomial,
+                        rubber_stiffness: F::c(c.linear_rubber_stiffness()),
+                        rubber_poly,
+                        inv_magnifier: F::c(1.0 / c.dynamic_magnifier),
+                    };
+                    p.damping_floor_rad_s[i] =
+                        F::c(2.0 * std::f64::consts::PI * c.damping_floor_hz);
+                }
+                _ => {
+                    if let Some(mag) = el.dynamic_magnifier {
+                        p.magnifier_stiffness[i] = F::c(n2 * el.stiffness_nm_per_rad / mag);
+                    }
+                }
+            }
+            if let (Some(f), true) = (&el.fatigue, e != t.main_coupling) {
+                p.fatigue[p.n_fatigue] = fat(i, f);
+                p.n_fatigue += 1;
+            }
+        }
+        for (r, ring) in t.rings.iter().enumerate() {
+            let i = n_train + r;
+            let (j, k, c) = t.ring_referred(ring);
+            p.parent[i] = ring.node;
+            p.inertia[i] = F::c(j);
+            p.stiffness[i] = F::c(k);
+            p.damping[i] = F::c(c);
+            p.ratio[i] = F::c(t.nodes[ring.node].speed_ratio);
+            p.sub_inertia_fraction[i] = F::c(j / j_tot);
+            p.far_side[i] = !t.ring_on_motor_side(ring);
+        }
+        p
+    }
+
+    /// The element-into-node indices `1 .. n_train` of the train elements.
+    pub fn train_elements(&self) -> std::ops::Range<usize> {
+        1..self.n_train
+    }
+
+    /// The ring node indices.
+    pub fn ring_nodes(&self) -> std::ops::Range<usize> {
+        self.n_train..self.n_nodes
+    }
+
+    /// Whether any coupling has a polynomial rubber.
+    pub fn any_polynomial(&self) -> bool {
+        self.couplings[..self.n_couplings]
+            .iter()
+            .any(|c| c.polynomial)
+    }
+}
+
+impl<F: Real> SolverParams<F> {
+    /// Every float rounded to another float type (the `f32` mirror of the `f64` reference).
+    pub fn cast<G: Real>(&self) -> SolverParams<G> {
+        let c = |x: F| G::c(x.f64());
+        SolverParams {
+            n_nodes: self.n_nodes,
+            n_train: self.n_train,
+            parent: self.parent,
+            inertia: self.inertia.map(c),
+            load_share: self.load_share.map(c),
+            stiffness: self.stiffness.map(c),
+            damping: self.damping.map(c),
+            magnifier_stiffness: self.magnifier_stiffness.map(c),
+            damping_floor_rad_s: self.damping_floor_rad_s.map(c),
+            ratio: self.ratio.map(c),
+            coupling_slot: self.coupling_slot,
+            n_couplings: self.n_couplings,
+            couplings: self.couplings.map(|k| CouplingParams {
+                node: k.node,
+                gear_stiffness: c(k.gear_stiffness),
+                gear_damping_inv: c(k.gear_damping_inv),
+                polynomial: k.polynomial,
+                rubber_stiffness: c(k.rubber_stiffness),
+                rubber_poly: k.rubber_poly.cast(),
+                inv_magnifier: c(k.inv_magnifier),
+            }),
+            main: self.main,
+            sub_inertia_fraction: self.sub_inertia_fraction.map(c),
+            far_side: self.far_side,
+            n_fatigue: self.n_fatigue,
+            fatigue: self.fatigue.map(|f| FatigueParams {
+                node: f.node,
+                basquin_exponent: c(f.basquin_exponent),
+                reference_cycles: c(f.reference_cycles),
+                reference_amplitude_pu: c(f.reference_amplitude_pu),
+                endurance_limit_pu: c(f.endurance_limit_pu),
+            }),
+            torque_avg: self.torque_avg.cast(),
+            torque_osc: self.torque_osc.cast(),
+            torque_load: self.torque_load.cast(),
+            rated_torque: c(self.rated_torque),
+            w_syn: c(self.w_syn),
+            two_w_line: c(self.two_w_line),
+            poles: c(self.poles),
+            dt: c(self.dt),
+            t_end: c(self.t_end),
+            w_pullin: c(self.w_pullin),
+            w_cross: c(self.w_cross),
+            newton_tol: c(self.newton_tol).max(G::epsilon() * G::c(16.0)),
+            newton_max_iter: self.newton_max_iter,
+            a_ref: c(self.a_ref),
+            transient_threshold: c(self.transient_threshold),
+            fit_range_rad: c(self.fit_range_rad),
         }
     }
 }

@@ -1,11 +1,28 @@
 //! The resolved drive train: every number the analyses need, in SI units, after the scenario's
 //! defaults, overrides and scale factors have been applied.
+//!
+//! A train is a **tree of inertias (nodes) joined by two-node elements** (SPEC.md section 8),
+//! rooted at the motor rotor (node 0), with absorber rings on any node. Nodes are stored parent
+//! before child (every node's parent has a smaller index), and element `e` is the element into
+//! node `e + 1`: the tree is a flat array that every pass walks as a plain loop, forwards
+//! (root to leaves) or backwards (leaves to root). The paper's train (sections 1-3) is the
+//! instance with two nodes `motor`, `compressor`, one element `coupling` and rings named
+//! `motor_ring`, `compressor_ring`.
+//!
+//! Values are stored **physical** (each on its own shaft); the solvers and linear analyses work
+//! on the train referred to motor speed (SPEC.md section 8.2):
+//!
+//! ```text
+//! n_i  = product of the gear ratios on the path from the motor     (speed ratio of node i)
+//! J'_i = n_i^2 J_i,   K'_e = n_e^2 K_e,   C'_e = n_e^2 C_e            n_e: ratio of e's shaft
+//! physical twist = n_e q'_e,   physical torque = T'_e / n_e                (a gear: its `from`)
+//! ```
 
 use super::{AbsorberDesign, Coupling, Poly8};
 use serde::Serialize;
 use std::f64::consts::PI;
 
-/// Where absorber rings are fitted.
+/// Where absorber rings are fitted (the paper shorthand, SPEC.md section 7).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Placement {
@@ -73,15 +90,129 @@ impl Motor {
     }
 }
 
-/// One absorber ring as fitted (design, overrides and detuning scales applied).
+/// One inertia of the train.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Node {
+    /// Name (unique among nodes).
+    pub name: String,
+    /// Physical inertia on its own shaft [kg m^2].
+    pub inertia_kgm2: f64,
+    /// Share of the load torque `T_L` acting here (the shares sum to 1).
+    pub load_share: f64,
+    /// Speed ratio `n_i` to the motor (1 up to the first gear).
+    pub speed_ratio: f64,
+    /// Index of the parent node (`None` for the motor, node 0).
+    pub parent: Option<usize>,
+}
+
+impl Node {
+    /// Inertia referred to motor speed `n_i^2 J_i` [kg m^2].
+    pub fn referred_inertia(&self) -> f64 {
+        self.speed_ratio * self.speed_ratio * self.inertia_kgm2
+    }
+}
+
+/// What an element is.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum ElementKind {
+    /// A linear shaft (spring-damper) on one shaft.
+    Shaft,
+    /// A gear mesh: the `to` node turns `ratio` times as fast as the `from` node; stiffness and
+    /// damping are referred to the `from` shaft.
+    Gear {
+        /// Speed of `to` / speed of `from` (> 0).
+        ratio: f64,
+    },
+    /// The paper's gear coupling + rubber coupling in series (SPEC.md sections 1-2).
+    Coupling(Coupling),
+}
+
+/// An S-N curve in p.u. torque (SPEC.md section 5).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Fatigue {
+    /// Basquin exponent `m`.
+    pub basquin_exponent: f64,
+    /// `N_ref` cycles at the reference amplitude.
+    pub reference_cycles: f64,
+    /// Reference amplitude `S_ref` [p.u. torque].
+    pub reference_amplitude_pu: f64,
+    /// Endurance limit as a torque amplitude [p.u.]: smaller cycles do no damage (0: none).
+    pub endurance_limit_pu: f64,
+}
+
+/// A two-node element: the `from` node is the parent (motor side), `to` the child.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Element {
+    /// Name (unique among elements).
+    pub name: String,
+    /// Parent node.
+    pub from: usize,
+    /// Child node (always `from`'s child; element `e` has `to = e + 1`).
+    pub to: usize,
+    /// Shaft, gear or coupling.
+    pub kind: ElementKind,
+    /// Linear stiffness of a shaft or gear mesh, physical on its (from) shaft [N m/rad]; for a
+    /// coupling its linear (linearised) series stiffness `K_eq`.
+    pub stiffness_nm_per_rad: f64,
+    /// Explicit viscous damping, physical [N m s/rad] (a coupling's own law is in `kind`).
+    pub damping_nms_per_rad: f64,
+    /// Dynamic magnifier of a shaft or gear (`C = K/(M w_d)`, SPEC.md section 1), if given.
+    pub dynamic_magnifier: Option<f64>,
+    /// Floor of the magnifier law's damping frequency [Hz].
+    pub damping_floor_hz: f64,
+    /// The element's own S-N curve (the main coupling uses the train's `[fatigue]`).
+    pub fatigue: Option<Fatigue>,
+}
+
+impl Element {
+    /// Linear (or linearised) stiffness on its own shaft [N m/rad].
+    pub fn linear_stiffness(&self) -> f64 {
+        match &self.kind {
+            ElementKind::Coupling(c) => c.equivalent_stiffness(),
+            _ => self.stiffness_nm_per_rad,
+        }
+    }
+
+    /// Linear damping on its own shaft at excitation frequency `w` [rad/s] [N m s/rad]: the
+    /// coupling's rubber law or the magnifier law, plus explicit and stiffness-proportional
+    /// damping (`beta` [s]).
+    pub fn linear_damping(&self, w_rad_s: f64, beta_s: f64) -> f64 {
+        let law = match (&self.kind, self.dynamic_magnifier) {
+            (ElementKind::Coupling(c), _) => c.equivalent_damping(w_rad_s),
+            (_, Some(m)) => {
+                let w_d = w_rad_s.abs().max(2.0 * PI * self.damping_floor_hz);
+                self.stiffness_nm_per_rad / (m * w_d)
+            }
+            _ => 0.0,
+        };
+        law + self.damping_nms_per_rad + beta_s * self.linear_stiffness()
+    }
+
+    /// The coupling data, for a coupling element.
+    pub fn coupling(&self) -> Option<&Coupling> {
+        match &self.kind {
+            ElementKind::Coupling(c) => Some(c),
+            _ => None,
+        }
+    }
+}
+
+/// One absorber ring as fitted (design, overrides and detuning scales applied), physical.
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Ring {
+    /// Name (unique among rings).
+    pub name: String,
+    /// Host node.
+    pub node: usize,
     /// `J_a` [kg m^2].
     pub inertia_kgm2: f64,
     /// `K_a` [N m/rad].
     pub stiffness_nm_per_rad: f64,
     /// `C_a` [N m s/rad].
     pub damping_nms_per_rad: f64,
+    /// The Kelly design it came from (referred values), when designed by rule.
+    pub design: Option<AbsorberDesign>,
 }
 
 /// Integration settings (SPEC.md section 4).
@@ -99,19 +230,6 @@ pub struct Simulation {
     pub newton_max_iterations: u32,
 }
 
-/// S-N curve for the rainflow damage (SPEC.md section 5).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub struct Fatigue {
-    /// Basquin exponent `m`.
-    pub basquin_exponent: f64,
-    /// `N_ref` cycles at the reference amplitude.
-    pub reference_cycles: f64,
-    /// Reference amplitude `S_ref` [p.u. torque].
-    pub reference_amplitude_pu: f64,
-    /// Endurance limit as a torque amplitude [p.u.]: smaller cycles do no damage (0: none).
-    pub endurance_limit_pu: f64,
-}
-
 /// A fully resolved drive train.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Train {
@@ -119,44 +237,110 @@ pub struct Train {
     pub name: String,
     /// Motor and load.
     pub motor: Motor,
-    /// Motor inertia `J1` [kg m^2].
-    pub motor_inertia_kgm2: f64,
-    /// Compressor inertia `J2` referred to motor speed [kg m^2].
-    pub compressor_inertia_kgm2: f64,
-    /// Gear + rubber coupling.
-    pub coupling: Coupling,
-    /// Absorber placement.
-    pub placement: Placement,
-    /// Kelly design the rings were derived from (`None` when `placement = "none"`).
-    pub design: Option<AbsorberDesign>,
-    /// Fitted rings: `[motor, compressor]`.
-    pub rings: [Option<Ring>; 2],
+    /// Nodes, parent before child; node 0 is the motor rotor.
+    pub nodes: Vec<Node>,
+    /// Elements; element `e` joins `nodes[e + 1]` to its parent.
+    pub elements: Vec<Element>,
+    /// Absorber rings.
+    pub rings: Vec<Ring>,
+    /// Index of the main coupling element (the SPEC.md section 5 metrics).
+    pub main_coupling: usize,
+    /// Stiffness-proportional damping `beta` [s] on every train element.
+    pub stiffness_proportional_damping_s: f64,
+    /// The paper shorthand's placement, when the scenario used the shorthand.
+    pub placement: Option<Placement>,
     /// Integration settings.
     pub simulation: Simulation,
-    /// S-N curve.
+    /// S-N curve of the main coupling.
     pub fatigue: Fatigue,
 }
 
 impl Train {
-    /// Motor-side inertia `J_ms`: `J1` plus a motor ring [kg m^2].
-    pub fn motor_side_inertia(&self) -> f64 {
-        self.motor_inertia_kgm2 + self.rings[0].map_or(0.0, |r| r.inertia_kgm2)
-    }
-    /// Total inertia `J_tot` including the rings [kg m^2].
+    /// Total referred inertia including the rings [kg m^2].
     pub fn total_inertia(&self) -> f64 {
-        self.motor_side_inertia()
-            + self.compressor_inertia_kgm2
-            + self.rings[1].map_or(0.0, |r| r.inertia_kgm2)
+        self.train_inertia()
+            + self
+                .rings
+                .iter()
+                .map(|r| self.ring_referred(r).0)
+                .sum::<f64>()
     }
-    /// Base natural frequency [Hz]: the flexible mode of the two inertias without rings, with the
-    /// linear (or linearised) coupling stiffness.
-    pub fn base_frequency_hz(&self) -> f64 {
-        let (j1, j2) = (self.motor_inertia_kgm2, self.compressor_inertia_kgm2);
-        (self.coupling.equivalent_stiffness() * (j1 + j2) / (j1 * j2)).sqrt() / (2.0 * PI)
+
+    /// Total referred inertia of the train nodes (no rings) [kg m^2].
+    pub fn train_inertia(&self) -> f64 {
+        self.nodes.iter().map(Node::referred_inertia).sum()
     }
+
+    /// Speed ratio of element `e`'s shaft (for a gear: its `from` shaft).
+    pub fn element_ratio(&self, e: usize) -> f64 {
+        self.nodes[self.elements[e].from].speed_ratio
+    }
+
+    /// A ring's referred `(J', K', C')`.
+    pub fn ring_referred(&self, r: &Ring) -> (f64, f64, f64) {
+        let n2 = self.nodes[r.node].speed_ratio.powi(2);
+        (
+            n2 * r.inertia_kgm2,
+            n2 * r.stiffness_nm_per_rad,
+            n2 * r.damping_nms_per_rad,
+        )
+    }
+
+    /// Whether node `i` lies in the subtree of node `root` (itself included).
+    pub fn in_subtree(&self, root: usize, mut i: usize) -> bool {
+        loop {
+            if i == root {
+                return true;
+            }
+            match self.nodes[i].parent {
+                Some(p) => i = p,
+                None => return false,
+            }
+        }
+    }
+
+    /// Whether a ring is on the motor side of the main coupling (else on its far side).
+    pub fn ring_on_motor_side(&self, r: &Ring) -> bool {
+        !self.in_subtree(self.elements[self.main_coupling].to, r.node)
+    }
+
+    /// The main coupling.
+    pub fn main_coupling(&self) -> Option<&Coupling> {
+        self.elements[self.main_coupling].coupling()
+    }
+
+    /// Base natural frequency [Hz]: the lowest flexible mode of the linearised train without
+    /// rings (SPEC.md sections 5 and 8.4); `None` for a single node.
+    pub fn base_frequency_hz(&self) -> Option<f64> {
+        let lm = super::linear::LinearModel::from_train_without_rings(self);
+        lm.eigen()
+            .ok()
+            .and_then(|e| e.frequencies_hz.get(1).copied())
+    }
+
     /// Per-unit speed at which `f_exc` meets `f_hz` (`None` outside `(0, 1)`).
     pub fn crossing_speed_pu(&self, f_hz: f64) -> Option<f64> {
         let n = 1.0 - f_hz / (2.0 * self.motor.line_frequency_hz);
         (n > 0.0 && n < 1.0).then_some(n)
+    }
+
+    /// Node index by name.
+    pub fn node_index(&self, name: &str) -> Option<usize> {
+        self.nodes.iter().position(|n| n.name == name)
+    }
+
+    /// Referred inertia of node `i`'s subtree, rings on it included [kg m^2].
+    pub fn subtree_inertia(&self, root: usize) -> f64 {
+        let nodes: f64 = (0..self.nodes.len())
+            .filter(|&i| self.in_subtree(root, i))
+            .map(|i| self.nodes[i].referred_inertia())
+            .sum();
+        let rings: f64 = self
+            .rings
+            .iter()
+            .filter(|r| self.in_subtree(root, r.node))
+            .map(|r| self.ring_referred(r).0)
+            .sum();
+        nodes + rings
     }
 }

@@ -5,8 +5,9 @@
 
 use super::plot::{panels_png, Panel, Series, PALETTE};
 use crate::analysis::{frf, modes, FrfPoint, LinearModel};
+use crate::engine::{simulate_with, Outcome};
 use crate::error::Result;
-use crate::io::trace::TraceRecorder;
+use crate::io::trace::{TraceRecorder, COL_MOTOR_SPEED, COL_TORQUE, COL_TWIST};
 use crate::io::write_atomic;
 use crate::model::coupling::FIT_RANGE_DEG;
 use crate::model::curves::{
@@ -14,14 +15,13 @@ use crate::model::curves::{
 };
 use crate::model::{Placement, SolverParams, Train, DEG_PER_RAD};
 use crate::scenario::Scenario;
-use crate::solver::batch::{simulate_with, Outcome};
 use std::fmt::Write as _;
 use std::path::Path;
 
 /// Runs one start-up and records its history every `every` steps.
 pub fn simulate_traced(train: &Train, every: u64) -> (Outcome, TraceRecorder) {
     let p = SolverParams::<f64>::from_train(train);
-    let mut rec = TraceRecorder::new(every, &p);
+    let mut rec = TraceRecorder::new(every, train);
     let out = simulate_with(&p, &mut rec);
     rec.finish();
     (out, rec)
@@ -34,38 +34,75 @@ pub fn transient_panels(train: &Train, rec: &TraceRecorder) -> Vec<Panel> {
         Panel {
             caption: "(a) motor speed".into(),
             y_label: "speed [rpm]".into(),
-            series: vec![Series::line("", rec.series(1), PALETTE[0])],
+            series: vec![Series::line("", rec.series(COL_MOTOR_SPEED), PALETTE[0])],
             ..Default::default()
         },
         Panel {
             caption: "(b) coupling deflection".into(),
             y_label: "twist [deg]".into(),
-            series: vec![Series::line("", rec.series(3), PALETTE[1])],
+            series: vec![Series::line("", rec.series(COL_TWIST), PALETTE[1])],
             ..Default::default()
         },
         Panel {
             caption: "(c) coupling torque".into(),
             y_label: "torque [% rated]".into(),
-            series: vec![Series::line("", rec.series(4), PALETTE[2])],
+            series: vec![Series::line("", rec.series(COL_TORQUE), PALETTE[2])],
             ..Default::default()
         },
     ];
-    if train.rings.iter().any(|r| r.is_some()) {
-        let mut s = vec![];
-        if train.rings[0].is_some() {
-            s.push(Series::line("motor ring", rec.series(7), PALETTE[3]));
-        }
-        if train.rings[1].is_some() {
-            s.push(Series::line("compressor ring", rec.series(8), PALETTE[4]));
-        }
+    if train.elements.len() > 1 {
+        let series = train
+            .elements
+            .iter()
+            .enumerate()
+            .filter_map(|(e, el)| {
+                let c = rec.column(&format!("elem_{}_torque_pct", el.name))?;
+                Some(Series::line(
+                    &el.name,
+                    rec.series(c),
+                    PALETTE[e % PALETTE.len()],
+                ))
+            })
+            .collect();
+        panels.push(Panel {
+            caption: "(c') every element's torque".into(),
+            y_label: "torque [% rated]".into(),
+            series,
+            ..Default::default()
+        });
+    }
+    if !train.rings.is_empty() {
+        let series = train
+            .rings
+            .iter()
+            .enumerate()
+            .filter_map(|(r, ring)| {
+                let c = rec.column(&format!("ring_{}_deflection_deg", ring.name))?;
+                Some(Series::line(
+                    &ring.name.replace('_', " "),
+                    rec.series(c),
+                    PALETTE[(3 + ring_slot(train, r)) % PALETTE.len()],
+                ))
+            })
+            .collect();
         panels.push(Panel {
             caption: "(d) absorber deflection".into(),
             y_label: "deflection [deg]".into(),
-            series: s,
+            series,
             ..Default::default()
         });
     }
     panels
+}
+
+/// A ring's colour slot: 0 for the paper's motor ring, 1 for its compressor ring, else its
+/// index.
+fn ring_slot(train: &Train, r: usize) -> usize {
+    match train.rings[r].name.as_str() {
+        "motor_ring" => 0,
+        "compressor_ring" => 1,
+        _ => r,
+    }
 }
 
 /// The frequency-response panels: coupling twist, then each present ring.
@@ -85,23 +122,43 @@ pub fn frf_panels(train: &Train, resp: &[FrfPoint]) -> Vec<Panel> {
         )],
         y_range: None,
     }];
-    type Get<'a> = &'a dyn Fn(&FrfPoint) -> Option<f64>;
-    let rings: [(&str, Get); 2] = [
-        ("motor-side absorber", &|p| p.motor_ring_deg_per_pu),
-        ("compressor-side absorber", &|p| {
-            p.compressor_ring_deg_per_pu
-        }),
-    ];
-    for (i, (name, get)) in rings.into_iter().enumerate() {
-        if train.rings[i].is_some() {
-            let letter = (b'a' + panels.len() as u8) as char;
-            panels.push(Panel {
-                caption: format!("({letter}) {name}"),
-                y_label: "deg per p.u. torque".into(),
-                series: vec![Series::line("", col(get), PALETTE[3 + i])],
-                y_range: None,
-            });
-        }
+    if train.elements.len() > 1 {
+        let letter = (b'a' + panels.len() as u8) as char;
+        panels.push(Panel {
+            caption: format!("({letter}) every element's twist"),
+            y_label: "deg per p.u. torque".into(),
+            series: train
+                .elements
+                .iter()
+                .enumerate()
+                .map(|(e, el)| {
+                    Series::line(
+                        &el.name,
+                        col(&|p| Some(p.element_twist_deg_per_pu[e])),
+                        PALETTE[e % PALETTE.len()],
+                    )
+                })
+                .collect(),
+            y_range: None,
+        });
+    }
+    for (r, ring) in train.rings.iter().enumerate() {
+        let name = match ring.name.as_str() {
+            "motor_ring" => "motor-side absorber".to_string(),
+            "compressor_ring" => "compressor-side absorber".to_string(),
+            other => format!("ring {other}"),
+        };
+        let letter = (b'a' + panels.len() as u8) as char;
+        panels.push(Panel {
+            caption: format!("({letter}) {name}"),
+            y_label: "deg per p.u. torque".into(),
+            series: vec![Series::line(
+                "",
+                col(&|p| Some(p.ring_deg_per_pu[r])),
+                PALETTE[(3 + ring_slot(train, r)) % PALETTE.len()],
+            )],
+            y_range: None,
+        });
     }
     panels
 }
@@ -285,7 +342,7 @@ pub fn write_paper(dir: &Path) -> Result<Vec<String>> {
 
     // Figs. 12-13: interference diagrams.
     let mut single = Scenario::preset("paper-fig08")?;
-    single.absorber.placement = Placement::Compressor;
+    single.absorber.placement = Some(Placement::Compressor);
     let single = single.resolve()?;
     let m_single = modes(&LinearModel::from_train(&single))?;
     for (f, title, t, m) in [
@@ -354,12 +411,11 @@ pub fn write_paper(dir: &Path) -> Result<Vec<String>> {
             a.coupling_twist_deg_per_pu
                 .total_cmp(&b.coupling_twist_deg_per_pu)
         })
-        .copied();
+        .cloned();
 
     // The reference table (SPEC.md section 6 and the paper's other quoted numbers).
     let pp = |n: &str| results[n].1.metrics.max_pp_deflection_deg;
-    let design = results["paper-fig15"]
-        .0
+    let design = results["paper-fig15"].0.rings[0]
         .design
         .expect("fig15 has an absorber");
     let cross = fig08

@@ -357,13 +357,17 @@ pub fn run(
             let consumed = u.years_in_service * u.starts_per_year * d;
             let remaining =
                 (d > 0.0).then(|| ((1.0 - consumed) / (u.starts_per_year * d)).max(0.0));
-            let placement = u.scenario.absorber.placement;
+            let placement = u
+                .scenario
+                .resolve()
+                .map(|t| super::mistuning::placement_label(&t))
+                .unwrap_or_default();
             let (np, nok) = super::no_pullin(rows);
             UnitRisk {
                 rank: 0,
                 unit_id: u.id.clone(),
                 scenario: u.scenario_arg.clone(),
-                placement: format!("{placement:?}").to_lowercase(),
+                placement,
                 samples: rows.len() as u64,
                 excluded: rows.len() as u64 - n,
                 starts_per_year: u.starts_per_year,

@@ -191,11 +191,11 @@ pub fn run(
     progress: &mut dyn FnMut(usize),
 ) -> Result<Map> {
     let nominal = scenario.resolve()?;
-    if nominal.placement == crate::model::Placement::None {
+    if nominal.rings.is_empty() {
         return Err(invalid(
             "absorber.placement",
-            "\"none\"",
-            "\"motor\", \"compressor\" or \"dual\" for a mistuning map",
+            "\"none\" (no ring)",
+            "\"motor\", \"compressor\" or \"dual\" (or [[absorber.ring]] entries) for a mistuning map",
         ));
     }
     let study = study_for(scenario, Some(o.samples_per_cell), &["absorber."])?;
@@ -212,7 +212,11 @@ pub fn run(
             );
         }
     }
-    studies.push(study.with_base("absorber.placement", toml::Value::String("none".into()))?);
+    studies.push(if scenario.is_general() {
+        study.with_base("absorber.ring", toml::Value::Array(vec![]))?
+    } else {
+        study.with_base("absorber.placement", toml::Value::String("none".into()))?
+    });
     let jobs: Vec<Job> = studies.iter().map(|s| (s, units.as_slice())).collect();
     let rows = run_many(&jobs, backend, progress)?;
     let nc = o.damping_scales.len();
@@ -246,7 +250,7 @@ pub fn run(
     let (half, half_open) = band_below(ks, &p95, i0, base - 0.5 * (base - design_p95));
     Ok(Map {
         scenario: scenario.name.clone(),
-        placement: format!("{:?}", nominal.placement).to_lowercase(),
+        placement: placement_label(&nominal),
         cells,
         baseline,
         stiffness_scales: o.stiffness_scales.clone(),
@@ -372,4 +376,17 @@ pub fn write(path: &Path, m: &Map) -> Result<()> {
     ));
     let mut df = DataFrame::new(all.len(), cols).map_err(|e| Error::Numerical(e.to_string()))?;
     write_parquet(path, &mut df)
+}
+
+/// The shorthand's placement word, or the ring names of a general train.
+pub fn placement_label(t: &crate::model::Train) -> String {
+    match t.placement {
+        Some(p) => format!("{p:?}").to_lowercase(),
+        None => t
+            .rings
+            .iter()
+            .map(|r| r.name.as_str())
+            .collect::<Vec<_>>()
+            .join("+"),
+    }
 }

@@ -34,7 +34,11 @@ pub fn no_pullin(rows: &[Row]) -> (u64, u64) {
     let ok: Vec<&Row> = rows.iter().filter(|r| r.status == "ok").collect();
     (
         ok.iter()
-            .filter(|r| r.outcome.is_some_and(|o| !o.metrics.reached_pullin))
+            .filter(|r| {
+                r.outcome
+                    .as_ref()
+                    .is_some_and(|o| !o.metrics.reached_pullin)
+            })
             .count() as u64,
         ok.len() as u64,
     )
@@ -42,7 +46,7 @@ pub fn no_pullin(rows: &[Row]) -> (u64, u64) {
 
 /// A metric of a row as `f64`: NaN when the sample failed or the metric is absent.
 pub fn metric_f64(r: &Row, key: &str) -> f64 {
-    match r.outcome {
+    match &r.outcome {
         Some(o) if r.status == "ok" => match metric(&o.metrics, key) {
             MetricValue::Num(Some(x)) => x,
             MetricValue::Flag(b) => b as u8 as f64,

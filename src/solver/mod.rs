@@ -1,12 +1,10 @@
-//! Time integration of one start-up (SPEC.md section 4) and batches of them.
+//! Time integration of one start-up (SPEC.md section 4) on any tree-structured train.
 //!
 //! [`newmark`] holds the implicit Newmark average-acceleration integrator with Newton
 //! iterations on the full non-linear residual, generic over the float type and streaming every
-//! step to an [`Observer`]; [`batch`] runs many parameter sets on rayon. Nothing here stores a
-//! time history: observers decide what to keep.
+//! step to an [`Observer`]. Nothing here stores a time history or computes a metric: observers
+//! decide what to keep ([`crate::metrics`]), and [`crate::engine`] joins the two.
 
-pub mod batch;
 pub mod newmark;
 
-pub use batch::{run_batch, simulate, Outcome};
-pub use newmark::{integrate, Observer, RunInfo, Status, StepState};
+pub use newmark::{integrate, Nothing, Observer, RunInfo, Status, StepState};

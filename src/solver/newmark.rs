@@ -3,29 +3,29 @@
 //! # Coordinates
 //!
 //! SPEC.md section 4 forbids carrying large absolute angles (they would ruin an `f32` run), so
-//! the generalised coordinates are the motor angle *increment* and the element twists:
+//! the generalised coordinates are the motor angle *increment* and the element twists of the
+//! tree ([`SolverParams`] layout: node `i`'s parent is `parent[i]`, the element into node `i`
+//! carries the twist `q_i`):
 //!
 //! ```text
-//! q = [phi1, Delta, psi_m, psi_c]      Delta = phi1 - phi2, psi_m = phi1 - alpha_m,
-//!                                       psi_c = phi2 - alpha_c                       [rad]
-//! node accelerations  a1 = q1'', a2 = q1'' - q2'', a_m = q1'' - q3'', a_c = q1'' - q2'' - q4''
+//! q_0 = phi_0 (increment only),  q_i = phi_parent(i) - phi_i   (referred twist)     [rad]
+//! node accelerations  a_0 = x_0,  a_i = a_parent(i) - x_i,  x = q''
 //! ```
 //!
-//! `phi1` itself is never stored: only its increment over a step enters the excitation phase,
+//! `phi_0` itself is never stored: only its increment over a step enters the excitation phase,
 //! which is carried wrapped to [-pi, pi):
 //!
 //! ```text
-//! theta_{n+1} = wrap(theta_n + p (w_syn dt - dphi1))          [rad]
+//! theta_{n+1} = wrap(theta_n + p (w_syn dt - dphi_0))          [rad]
 //! ```
 //!
-//! # Equations (node form, SPEC.md section 1)
+//! # Equations (node form, SPEC.md sections 1 and 8)
 //!
 //! ```text
-//! J1  a1  = T_m - T_c - T_am          T_c  = T_s(Delta) + C_eq(Delta, w1) Delta'
-//! J2  a2  = T_c - T_L - T_ac          T_am = K_a,m psi_m + C_a,m psi_m'
-//! Jam a_m = T_am                      T_ac = K_a,c psi_c + C_a,c psi_c'
-//! Jac a_c = T_ac
-//! T_m = A(n1) + O(n1) sin(theta),  T_L = L(n2) tanh(w2 / 0.1 rad/s)          [N m]
+//! J_i a_i = E_i + T_i - sum_{c child of i} T_c          T_i: element into i (drives i)
+//! E_0 = T_m = A(n_0) + O(n_0) sin(theta),   E_i = -s_i L(n_i) tanh(w_i / 0.1 rad/s)   [N m]
+//! coupling: T = n (T_s(n q) + C_eq(k_R, w_d) n q') + C' q'        (physical law, referred)
+//! linear:   T = K' q + (C' + M'/w_d) q'
 //! ```
 //!
 //! # Step
@@ -38,15 +38,29 @@
 //! ```
 //!
 //! Newton solves `R(x) = 0` with the exact Jacobian (motor torque slope in speed and phase,
-//! load slope, the coupling's tangent stiffness, and the dependence of the rubber damping on
-//! the motor speed and on the rubber's tangent stiffness). It stops when the update is below
-//! `tol (|x|_inf + T_r/(J1+J2))`; the iteration count is bounded and reported. The twists and
-//! speeds are accumulated in split high/low parts (see [`fold`]) so the `f32` path keeps the
-//! run-up of the `f64` one. A step that does
-//! not converge, or a non-finite state, ends the run with a [`Status`], never a panic.
+//! load slopes, every element's tangent stiffness, and the dependence of the frequency-
+//! dependent damping on the motor speed and on a rubber's tangent stiffness). In absolute node
+//! corrections `dy` the Newton matrix is the tree's (each element couples its two nodes) plus
+//! one dense column, the motor speed that every damping law reads:
+//!
+//! ```text
+//! A = S + u e_0^T,   S_ii = J_i + k_i + sum_c k_c (+ load or motor slope),  S_i,parent = -k_i
+//! k_i = dT_i/dq b + dT_i/dq' g,   u: -m_i on row i, +m_i on row parent(i),  m_i = dT_i/dw_0 g
+//! ```
+//!
+//! It is solved exactly in O(nodes) by **leaf-to-root elimination**: a backward loop over the
+//! nodes (children before parents) folds each node's condensed row into its parent's
+//! (`d_p -= k_i^2/d_i`, `r_p += k_i r_i/d_i`, `u_p += k_i u_i/d_i`), the root gives
+//! `dy_0 = r_0/(d_0 + u_0)`, and a forward loop recovers `dy_i = (r_i + k_i dy_p - u_i dy_0)/d_i`
+//! and the twist corrections `dx_i = dy_p - dy_i`. The ring condensation of the paper's
+//! two-inertia train is the leaf case of this elimination. Newton stops when the update is
+//! below `tol (|x|_inf + T_r/J'_train)`; the iteration count is bounded and reported. The
+//! twists and speeds are accumulated in split high/low parts (see [`fold`]) so the `f32` path
+//! keeps the run-up of the `f64` one. A step that does not converge, or a non-finite state,
+//! ends the run with a [`Status`], never a panic.
 
 use crate::model::coupling::series_solve;
-use crate::model::params::{SolverParams, LOAD_TANH_SPEED};
+use crate::model::params::{SolverParams, LOAD_TANH_SPEED, MAX_COUPLINGS, MAX_NODES, NO_COUPLING};
 use crate::model::Real;
 
 /// How a run ended.
@@ -74,47 +88,53 @@ impl Status {
 
 /// What an observer sees after each step (and once for the initial state, `step = 0`).
 ///
-/// Twists, speeds and increments are those of the accepted state. The torques, the rubber
-/// deflection and the excitation frequency come from the last Newton evaluation, whose iterate
-/// differs from the accepted one by less than the Newton tolerance (relative); an observer
-/// that needs them exact at the accepted state (e.g. an energy balance to 1e-12) runs with a
-/// tighter `newton_tol`.
+/// Arrays are indexed by node (`0 .. n_nodes`); per-element arrays by the element's child node
+/// (index 0 unused), all referred to motor speed. Twists, speeds and increments are those of
+/// the accepted state. The torques, the rubber deflections and the excitation frequency come
+/// from the last Newton evaluation, whose iterate differs from the accepted one by less than
+/// the Newton tolerance (relative); an observer that needs them exact at the accepted state
+/// (e.g. an energy balance to 1e-12) runs with a tighter `newton_tol`.
 #[derive(Clone, Copy, Debug)]
 pub struct StepState<F> {
     /// Step index (0 = initial state).
     pub step: u64,
     /// Time [s].
     pub t: F,
-    /// Node speeds `[w1, w2, w_ring_m, w_ring_c]` [rad/s].
-    pub w: [F; 4],
+    /// Nodes in use.
+    pub n_nodes: usize,
+    /// Node speeds [rad/s].
+    pub w: [F; MAX_NODES],
     /// Node angle increments over the last step [rad] (zero at step 0).
-    pub dphi: [F; 4],
-    /// Coupling twist `Delta` [rad].
-    pub delta: F,
-    /// Twist rate `Delta'` [rad/s].
-    pub delta_rate: F,
-    /// Ring deflections `[psi_m, psi_c]` [rad].
-    pub psi: [F; 2],
-    /// Ring deflection rates [rad/s].
-    pub psi_rate: [F; 2],
-    /// Rubber share of the twist [rad].
-    pub rubber_deflection: F,
-    /// Elastic coupling torque `T_s` [N m].
-    pub elastic_torque: F,
-    /// Total coupling torque `T_c = T_s + C_eq Delta'` [N m].
-    pub coupling_torque: F,
-    /// Coupling damping `C_eq` [N m s/rad].
-    pub coupling_damping: F,
-    /// Ring link torques `[T_am, T_ac]` [N m].
-    pub ring_torque: [F; 2],
+    pub dphi: [F; MAX_NODES],
+    /// Element twists `q_i` [rad].
+    pub twist: [F; MAX_NODES],
+    /// Element twist rates [rad/s].
+    pub twist_rate: [F; MAX_NODES],
+    /// Element elastic torques (a coupling's `T_s`, a linear element's `K' q`) [N m].
+    pub elastic_torque: [F; MAX_NODES],
+    /// Element total torques [N m].
+    pub torque: [F; MAX_NODES],
+    /// Element total damping coefficients `dT/dq'` at the evaluation [N m s/rad].
+    pub damping: [F; MAX_NODES],
+    /// Load torque on each node [N m] (acts as `-T_L`).
+    pub load: [F; MAX_NODES],
+    /// Rubber share of each coupling slot's physical twist [rad].
+    pub rubber_deflection: [F; MAX_COUPLINGS],
     /// Motor torque `T_m` [N m].
     pub motor_torque: F,
-    /// Load torque `T_L` [N m] (acts as `-T_L` on the compressor).
-    pub load_torque: F,
-    /// Excitation frequency `w_exc = 2 w_l (1 - w1/w_syn)` [rad/s].
+    /// Excitation frequency `w_exc = 2 w_l (1 - w_0/w_syn)` [rad/s].
     pub w_exc: F,
     /// Excitation phase, wrapped to [-pi, pi) [rad].
     pub theta: F,
+}
+
+impl<F: Real> StepState<F> {
+    /// Total load torque `sum_i T_L,i` [N m].
+    pub fn load_total(&self) -> F {
+        self.load[..self.n_nodes]
+            .iter()
+            .fold(F::zero(), |a, &b| a + b)
+    }
 }
 
 /// A per-step consumer (metrics, traces, test recorders).
@@ -129,6 +149,21 @@ impl<F: Real, A: Observer<F>, B: Observer<F>> Observer<F> for (A, B) {
         self.0.observe(s);
         self.1.observe(s);
     }
+}
+
+impl<F: Real, O: Observer<F>> Observer<F> for &mut O {
+    #[inline(always)]
+    fn observe(&mut self, s: &StepState<F>) {
+        (**self).observe(s);
+    }
+}
+
+/// An observer that ignores every step.
+pub struct Nothing;
+
+impl<F: Real> Observer<F> for Nothing {
+    #[inline(always)]
+    fn observe(&mut self, _s: &StepState<F>) {}
 }
 
 /// Summary of one integration.
@@ -154,55 +189,34 @@ struct Consts<F> {
     b: F,
     g: F,
     inv_tanh_speed: F,
-    /// Linear rubber: series stiffness and the rubber's share of the twist.
-    k_eq: F,
-    rubber_share: F,
-    /// Ring link stiffness in the Newton matrix, `K_a b + C_a g`.
-    ring_k: [F; 2],
-    /// Ring condensation factors `k/(J+k)` and `k J/(J+k)` (zero for an absent ring).
-    ring_kf: [F; 2],
-    ring_kjf: [F; 2],
-    /// `1/(J+k)` and `J/(J+k)` to recover the ring update.
-    ring_f: [F; 2],
-    ring_jf: [F; 2],
+    /// Constant part of each linear element's Newton stiffness `K' b + C' g`.
+    k_lin: [F; MAX_NODES],
+    /// Linear rubber: series stiffness and the rubber's share of the twist, per slot.
+    k_eq: [F; MAX_COUPLINGS],
+    rubber_share: [F; MAX_COUPLINGS],
 }
 
 impl<F: Real> Consts<F> {
     fn new(p: &SolverParams<F>, b: F, g: F) -> Self {
         let zero = F::zero();
-        let kg = p.gear_stiffness;
-        let kr = p.rubber_stiffness;
         let mut c = Consts {
             inv_wsyn: F::one() / p.w_syn,
             b,
             g,
             inv_tanh_speed: F::c(1.0 / LOAD_TANH_SPEED),
-            k_eq: if p.rubber_polynomial {
-                zero
-            } else {
-                kg * kr / (kg + kr)
-            },
-            rubber_share: if p.rubber_polynomial {
-                zero
-            } else {
-                kg / (kg + kr)
-            },
-            ring_k: [zero; 2],
-            ring_kf: [zero; 2],
-            ring_kjf: [zero; 2],
-            ring_f: [zero; 2],
-            ring_jf: [zero; 2],
+            k_lin: [zero; MAX_NODES],
+            k_eq: [zero; MAX_COUPLINGS],
+            rubber_share: [zero; MAX_COUPLINGS],
         };
-        for i in 0..2 {
-            if p.ring_on[i] {
-                let j = p.inertia[2 + i];
-                let k = p.ring_stiffness[i] * b + p.ring_damping[i] * g;
-                let f = F::one() / (j + k);
-                c.ring_k[i] = k;
-                c.ring_f[i] = f;
-                c.ring_jf[i] = j * f;
-                c.ring_kf[i] = k * f;
-                c.ring_kjf[i] = k * j * f;
+        for i in 1..p.n_nodes {
+            c.k_lin[i] = p.stiffness[i] * b + p.damping[i] * g;
+        }
+        for s in 0..p.n_couplings {
+            let cp = &p.couplings[s];
+            if !cp.polynomial {
+                let (kg, kr) = (cp.gear_stiffness, cp.rubber_stiffness);
+                c.k_eq[s] = kg * kr / (kg + kr);
+                c.rubber_share[s] = kg / (kg + kr);
             }
         }
         c
@@ -211,14 +225,14 @@ impl<F: Real> Consts<F> {
 
 /// Forces at one Newton iterate, and the Newton update that cancels its residual.
 struct Eval<F> {
-    dx: [F; 4],
-    d: F,
-    t_s: F,
-    t_c: F,
-    c_eq: F,
-    t_ring: [F; 2],
+    dx: [F; MAX_NODES],
+    w: [F; MAX_NODES],
+    d: [F; MAX_COUPLINGS],
+    t_s: [F; MAX_NODES],
+    t: [F; MAX_NODES],
+    c: [F; MAX_NODES],
+    t_l: [F; MAX_NODES],
     t_m: F,
-    t_l: F,
     w_exc: F,
 }
 
@@ -244,121 +258,171 @@ fn tanh_sat<F: Real>(x: F) -> F {
     }
 }
 
-/// Residual at `q`, `v` (generalised), `x` (generalised accelerations), with the excitation
-/// phase given by its sine and cosine, and the Newton update `J^-1 R`.
-///
-/// The Newton matrix has the fixed structure of the train: the ring rows couple only to their
-/// host, so the two ring unknowns are condensed onto the motor/twist pair and a 2x2 system
-/// remains (exact elimination, no approximation).
+/// The damping frequency `w_d = max(|w_exc|, floor)` and its slope in the motor speed.
 #[inline(always)]
+fn damping_frequency<F: Real>(w_exc: F, floor: F, dwexc_dw0: F) -> (F, F) {
+    if w_exc.abs() > floor {
+        (w_exc.abs(), w_exc.signum() * dwexc_dw0)
+    } else {
+        (floor, F::zero())
+    }
+}
+
+/// Residual at `q`, `v` (generalised), `x` (generalised accelerations), with the excitation
+/// phase given by its sine and cosine, and the Newton update `J^-1 R` by leaf-to-root
+/// elimination (module docs).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn evaluate<F: Real>(
     p: &SolverParams<F>,
     k: &Consts<F>,
-    q: &[F; 4],
-    v: &[F; 4],
-    x: &[F; 4],
+    q: &[F; MAX_NODES],
+    v: &[F; MAX_NODES],
+    x: &[F; MAX_NODES],
     (s_th, c_th): (F, F),
-    d_guess: F,
+    d_guess: &[F; MAX_COUPLINGS],
 ) -> Eval<F> {
     let one = F::one();
     let zero = F::zero();
     let (b, g) = (k.b, k.g);
-    // Motor torque.
-    let w1 = v[0];
-    let (n1, in1) = clip_pu(w1 * k.inv_wsyn);
-    let (a_avg, da_avg) = p.torque_avg.eval_d(n1);
-    let (a_osc, da_osc) = p.torque_osc.eval_d(n1);
-    let t_m = a_avg + a_osc * s_th;
-    let tm_w = (da_avg + da_osc * s_th) * k.inv_wsyn * in1;
-    let tm_th = a_osc * c_th;
-    // Load torque on the compressor.
-    let w2 = v[0] - v[1];
-    let (n2, in2) = clip_pu(w2 * k.inv_wsyn);
-    let (l, dl) = p.torque_load.eval_d(n2);
-    let th = tanh_sat(w2 * k.inv_tanh_speed);
-    let t_l = l * th;
-    let tl_w = dl * k.inv_wsyn * in2 * th + l * (one - th * th) * k.inv_tanh_speed;
-    // Coupling: elastic part.
-    let delta = q[1];
-    let (d, t_s, k_s, k_r, dk_r_ddelta) = if p.rubber_polynomial {
-        let (d, t_r, k_r, dk_r) = series_solve(&p.rubber_poly, p.gear_stiffness, delta, d_guess);
-        let kg = p.gear_stiffness;
-        let dd = kg / (kg + k_r);
-        (d, t_r, k_r * dd, k_r, dk_r * dd)
-    } else {
-        (
-            delta * k.rubber_share,
-            k.k_eq * delta,
-            k.k_eq,
-            p.rubber_stiffness,
-            zero,
-        )
+    let n = p.n_nodes;
+    let mut e = Eval {
+        dx: [zero; MAX_NODES],
+        w: [zero; MAX_NODES],
+        d: [zero; MAX_COUPLINGS],
+        t_s: [zero; MAX_NODES],
+        t: [zero; MAX_NODES],
+        c: [zero; MAX_NODES],
+        t_l: [zero; MAX_NODES],
+        t_m: zero,
+        w_exc: zero,
     };
-    // Coupling: rubber damping C_R = k_R / (M w_d), in series with the gear damper.
-    let w_exc = p.two_w_line * (one - w1 * k.inv_wsyn);
-    let (w_d, dwd_dw1) = if w_exc.abs() > p.damping_floor_rad_s {
-        (w_exc.abs(), -w_exc.signum() * p.two_w_line * k.inv_wsyn)
-    } else {
-        (p.damping_floor_rad_s, zero)
-    };
-    let inv_wd = one / w_d;
-    let c_r = k_r * p.inv_magnifier * inv_wd;
-    let (c_eq, dceq_dcr) = if p.gear_damping_inv > zero {
-        let c_eq = one / (one / c_r + p.gear_damping_inv);
-        (c_eq, (c_eq / c_r) * (c_eq / c_r))
-    } else {
-        (c_r, one)
-    };
-    let dceq_ddelta = dceq_dcr * dk_r_ddelta * p.inv_magnifier * inv_wd;
-    let dceq_dw1 = -dceq_dcr * c_r * inv_wd * dwd_dw1;
-    let rate = v[1];
-    let t_c = t_s + c_eq * rate;
-    let dtc_dx1 = (k_s + dceq_ddelta * rate) * b + c_eq * g;
-    let dtc_dx0 = dceq_dw1 * rate * g;
-    // Rings.
-    let t_am = p.ring_stiffness[0] * q[2] + p.ring_damping[0] * v[2];
-    let t_ac = p.ring_stiffness[1] * q[3] + p.ring_damping[1] * v[3];
-    let dtm_dx0 = tm_w * g - tm_th * p.poles * b;
-    let [j1, j2, jm, jc] = p.inertia;
-    let r0 = j1 * x[0] - t_m + t_c + t_am;
-    let r1 = j2 * (x[0] - x[1]) - t_c + t_l + t_ac;
-    let r2 = if p.ring_on[0] {
-        jm * (x[0] - x[2]) - t_am
-    } else {
-        zero
-    };
-    let r3 = if p.ring_on[1] {
-        jc * (x[0] - x[1] - x[3]) - t_ac
-    } else {
-        zero
-    };
-    // Newton matrix rows 0, 1 (rows 2, 3: [jm, 0, -jm-km, 0], [jc, -jc, 0, -jc-kc]).
-    let a00 = j1 - dtm_dx0 + dtc_dx0;
-    let a01 = dtc_dx1;
-    let a10 = j2 - dtc_dx0 + tl_w * g;
-    let a11 = -j2 - dtc_dx1 - tl_w * g;
-    // Condense the rings: d2 = (jm d0 - r2)/(jm+km), d3 = (jc d0 - jc d1 - r3)/(jc+kc).
-    let b00 = a00 + k.ring_kjf[0];
-    let b10 = a10 + k.ring_kjf[1];
-    let b11 = a11 - k.ring_kjf[1];
-    let s0 = r0 + k.ring_kf[0] * r2;
-    let s1 = r1 + k.ring_kf[1] * r3;
-    let inv_det = one / (b00 * b11 - a01 * b10);
-    let d0 = (s0 * b11 - a01 * s1) * inv_det;
-    let d1 = (b00 * s1 - b10 * s0) * inv_det;
-    let d2 = k.ring_jf[0] * d0 - k.ring_f[0] * r2;
-    let d3 = k.ring_jf[1] * (d0 - d1) - k.ring_f[1] * r3;
-    Eval {
-        dx: [d0, d1, d2, d3],
-        d,
-        t_s,
-        t_c,
-        c_eq,
-        t_ring: [t_am, t_ac],
-        t_m,
-        t_l,
-        w_exc,
+    // Node speeds and accelerations, root to leaves.
+    let mut acc = [zero; MAX_NODES];
+    e.w[0] = v[0];
+    acc[0] = x[0];
+    for i in 1..n {
+        let pa = p.parent[i];
+        e.w[i] = e.w[pa] - v[i];
+        acc[i] = acc[pa] - x[i];
     }
+    // Motor torque.
+    let w0 = v[0];
+    let (n0, in0) = clip_pu(w0 * k.inv_wsyn);
+    let (a_avg, da_avg) = p.torque_avg.eval_d(n0);
+    let (a_osc, da_osc) = p.torque_osc.eval_d(n0);
+    e.t_m = a_avg + a_osc * s_th;
+    let tm_w = (da_avg + da_osc * s_th) * k.inv_wsyn * in0;
+    let tm_th = a_osc * c_th;
+    let dtm_dx0 = tm_w * g - tm_th * p.poles * b;
+    // Excitation frequency: every frequency-dependent damping reads it.
+    e.w_exc = p.two_w_line * (one - w0 * k.inv_wsyn);
+    let dwexc_dw0 = -p.two_w_line * k.inv_wsyn;
+    // Diagonal `d`, dense motor column `u`, residual `r`, link stiffness `kt` per node.
+    let mut d = [zero; MAX_NODES];
+    let mut u = [zero; MAX_NODES];
+    let mut r = [zero; MAX_NODES];
+    let mut kt = [zero; MAX_NODES];
+    d[0] = p.inertia[0] - dtm_dx0;
+    r[0] = p.inertia[0] * acc[0] - e.t_m;
+    for i in 1..n {
+        // Loads.
+        let mut tl_w = zero;
+        if p.load_share[i] > zero {
+            let wi = e.w[i];
+            let (ni, ini) = clip_pu(wi * k.inv_wsyn);
+            let (l, dl) = p.torque_load.eval_d(ni);
+            let th = tanh_sat(wi * k.inv_tanh_speed);
+            let s = p.load_share[i];
+            e.t_l[i] = s * l * th;
+            tl_w = s * (dl * k.inv_wsyn * ini * th + l * (one - th * th) * k.inv_tanh_speed);
+        }
+        // Element into node i.
+        let (t_i, ts_i, k_i, m_i, c_i);
+        let slot = p.coupling_slot[i];
+        if slot != NO_COUPLING {
+            let cp = &p.couplings[slot];
+            let nr = p.ratio[i];
+            let delta = nr * q[i];
+            let rate = nr * v[i];
+            let (dr, t_s, k_s, k_r, dk_r_ddelta) = if cp.polynomial {
+                let (dr, t_r, k_r, dk_r) =
+                    series_solve(&cp.rubber_poly, cp.gear_stiffness, delta, d_guess[slot]);
+                let kg = cp.gear_stiffness;
+                let dd = kg / (kg + k_r);
+                (dr, t_r, k_r * dd, k_r, dk_r * dd)
+            } else {
+                (
+                    delta * k.rubber_share[slot],
+                    k.k_eq[slot] * delta,
+                    k.k_eq[slot],
+                    cp.rubber_stiffness,
+                    zero,
+                )
+            };
+            // Rubber damping C_R = k_R / (M w_d), in series with the gear damper.
+            let (w_d, dwd_dw0) = damping_frequency(e.w_exc, p.damping_floor_rad_s[i], dwexc_dw0);
+            let inv_wd = one / w_d;
+            let c_r = k_r * cp.inv_magnifier * inv_wd;
+            let (c_eq, dceq_dcr) = if cp.gear_damping_inv > zero {
+                let c_eq = one / (one / c_r + cp.gear_damping_inv);
+                (c_eq, (c_eq / c_r) * (c_eq / c_r))
+            } else {
+                (c_r, one)
+            };
+            let dceq_ddelta = dceq_dcr * dk_r_ddelta * cp.inv_magnifier * inv_wd;
+            let dceq_dw0 = -dceq_dcr * c_r * inv_wd * dwd_dw0;
+            e.d[slot] = dr;
+            ts_i = nr * t_s;
+            t_i = nr * (t_s + c_eq * rate) + p.damping[i] * v[i];
+            c_i = nr * nr * c_eq + p.damping[i];
+            k_i = nr * nr * ((k_s + dceq_ddelta * rate) * b + c_eq * g) + p.damping[i] * g;
+            m_i = nr * dceq_dw0 * rate * g;
+        } else {
+            let mk = p.magnifier_stiffness[i];
+            let (c_law, dc_dw0) = if mk > zero {
+                let (w_d, dwd_dw0) =
+                    damping_frequency(e.w_exc, p.damping_floor_rad_s[i], dwexc_dw0);
+                let c = mk / w_d;
+                (c, -c / w_d * dwd_dw0)
+            } else {
+                (zero, zero)
+            };
+            ts_i = p.stiffness[i] * q[i];
+            t_i = ts_i + (p.damping[i] + c_law) * v[i];
+            c_i = p.damping[i] + c_law;
+            k_i = k.k_lin[i] + c_law * g;
+            m_i = dc_dw0 * v[i] * g;
+        }
+        e.t[i] = t_i;
+        e.t_s[i] = ts_i;
+        e.c[i] = c_i;
+        kt[i] = k_i;
+        let pa = p.parent[i];
+        d[i] = d[i] + p.inertia[i] + k_i + tl_w * g;
+        d[pa] = d[pa] + k_i;
+        u[i] = u[i] - m_i;
+        u[pa] = u[pa] + m_i;
+        r[i] = r[i] + p.inertia[i] * acc[i] - t_i + e.t_l[i];
+        r[pa] = r[pa] + t_i;
+    }
+    // Leaf-to-root elimination, then root-to-leaf recovery.
+    for i in (1..n).rev() {
+        let pa = p.parent[i];
+        let f = kt[i] / d[i];
+        d[pa] = d[pa] - kt[i] * f;
+        r[pa] = r[pa] + f * r[i];
+        u[pa] = u[pa] + f * u[i];
+    }
+    let mut dy = [zero; MAX_NODES];
+    dy[0] = r[0] / (d[0] + u[0]);
+    e.dx[0] = dy[0];
+    for i in 1..n {
+        let pa = p.parent[i];
+        dy[i] = (r[i] + kt[i] * dy[pa] - u[i] * dy[0]) / d[i];
+        e.dx[i] = dy[pa] - dy[i];
+    }
+    e
 }
 
 /// Sine and cosine of `theta + eps` from those of `theta`, for a small Newton correction
@@ -429,42 +493,57 @@ pub fn integrate<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> R
     let dt = p.dt;
     let b = beta * dt * dt;
     let g = gamma * dt;
-    let a_ref = p.rated_torque / (p.inertia[0] + p.inertia[1]);
+    let a_ref = p.a_ref;
+    let n = p.n_nodes;
 
-    let mut q = [zero; 4];
-    let mut v = [zero; 4];
-    let (mut q_hi, mut q_lo) = ([zero; 4], [zero; 4]);
-    let (mut v_hi, mut v_lo) = ([zero; 4], [zero; 4]);
+    let mut q = [zero; MAX_NODES];
+    let mut v = [zero; MAX_NODES];
+    let (mut q_hi, mut q_lo) = ([zero; MAX_NODES], [zero; MAX_NODES]);
+    let (mut v_hi, mut v_lo) = ([zero; MAX_NODES], [zero; MAX_NODES]);
     let mut theta = zero;
-    let mut d_prev = zero;
-    let mut delta_prev = zero;
+    let mut d_prev = [zero; MAX_COUPLINGS];
+    let mut q_prev = [zero; MAX_NODES];
     // Initial accelerations: at rest the residual is linear in x with the bare inertia matrix
     // (b = g = 0), so one Newton update from x = 0 is exact.
     let k0 = Consts::new(p, zero, zero);
-    let e0 = evaluate(p, &k0, &q, &v, &[zero; 4], theta.sin_cos(), zero);
+    let e0 = evaluate(p, &k0, &q, &v, &[zero; MAX_NODES], theta.sin_cos(), &d_prev);
     let mut a = e0.dx.map(|d| -d);
     let k = Consts::new(p, b, g);
-    let state =
-        |step: u64, t: F, q: &[F; 4], v: &[F; 4], dq: &[F; 4], e: &Eval<F>, e_theta: F| StepState {
+    let state = |step: u64,
+                 t: F,
+                 q: &[F; MAX_NODES],
+                 v: &[F; MAX_NODES],
+                 dq: &[F; MAX_NODES],
+                 e: &Eval<F>,
+                 e_theta: F| {
+        let mut w = [zero; MAX_NODES];
+        let mut dphi = [zero; MAX_NODES];
+        w[0] = v[0];
+        dphi[0] = dq[0];
+        for i in 1..n {
+            let pa = p.parent[i];
+            w[i] = w[pa] - v[i];
+            dphi[i] = dphi[pa] - dq[i];
+        }
+        StepState {
             step,
             t,
-            w: [v[0], v[0] - v[1], v[0] - v[2], v[0] - v[1] - v[3]],
-            dphi: [dq[0], dq[0] - dq[1], dq[0] - dq[2], dq[0] - dq[1] - dq[3]],
-            delta: q[1],
-            delta_rate: v[1],
-            psi: [q[2], q[3]],
-            psi_rate: [v[2], v[3]],
-            rubber_deflection: e.d,
+            n_nodes: n,
+            w,
+            dphi,
+            twist: *q,
+            twist_rate: *v,
             elastic_torque: e.t_s,
-            coupling_torque: e.t_c,
-            coupling_damping: e.c_eq,
-            ring_torque: e.t_ring,
+            torque: e.t,
+            damping: e.c,
+            load: e.t_l,
+            rubber_deflection: e.d,
             motor_torque: e.t_m,
-            load_torque: e.t_l,
             w_exc: e.w_exc,
             theta: e_theta,
-        };
-    obs.observe(&state(0, zero, &q, &v, &[zero; 4], &e0, theta));
+        }
+    };
+    obs.observe(&state(0, zero, &q, &v, &[zero; MAX_NODES], &e0, theta));
 
     let mut info = RunInfo {
         status: Status::Ok,
@@ -479,16 +558,16 @@ pub fn integrate<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> R
     let noise_tol = F::epsilon() * F::c(1e4);
     for step in 1..=n_max {
         // Predictors.
-        let mut q_pred = [zero; 4];
-        let mut v_pred = [zero; 4];
-        for i in 0..4 {
+        let mut q_pred = [zero; MAX_NODES];
+        let mut v_pred = [zero; MAX_NODES];
+        for i in 0..n {
             q_pred[i] = dt * v[i] + (half - beta) * dt * dt * a[i];
             if i > 0 {
                 q_pred[i] = q_pred[i] + q[i];
             }
             v_pred[i] = v[i] + (F::one() - gamma) * dt * a[i];
         }
-        // Phase advance without the unknown part: p (w_syn dt - dphi1_pred).
+        // Phase advance without the unknown part: p (w_syn dt - dphi0_pred).
         let dth_pred = p.poles * ((p.w_syn - v[0]) * dt - (half - beta) * dt * dt * a[0]);
         let mut x = a;
         let mut converged = false;
@@ -499,9 +578,9 @@ pub fn integrate<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> R
         let sc_first = (theta + dth_pred - p.poles * b * x0_first).sin_cos();
         while iters < p.newton_max_iter {
             iters += 1;
-            let mut qi = [zero; 4];
-            let mut vi = [zero; 4];
-            for i in 0..4 {
+            let mut qi = [zero; MAX_NODES];
+            let mut vi = [zero; MAX_NODES];
+            for i in 0..n {
                 qi[i] = q_pred[i] + b * x[i];
                 vi[i] = v_pred[i] + g * x[i];
             }
@@ -511,17 +590,26 @@ pub fn integrate<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> R
             } else {
                 (theta + dth_pred - p.poles * b * x[0]).sin_cos()
             };
-            // The rubber takes almost all of a twist change (K_G >> k_R): a good series-solve guess.
-            let e = evaluate(p, &k, &qi, &vi, &x, sc, d_prev + (qi[1] - delta_prev));
+            // The rubber takes almost all of a twist change (K_G >> k_R): a good series-solve
+            // guess.
+            let mut guess = [zero; MAX_COUPLINGS];
+            for s in 0..p.n_couplings {
+                let i = p.couplings[s].node;
+                guess[s] = d_prev[s] + p.ratio[i] * (qi[i] - q_prev[i]);
+            }
+            let e = evaluate(p, &k, &qi, &vi, &x, sc, &guess);
             let mut dmax = zero;
             let mut xmax = zero;
-            for (xi, &di) in x.iter_mut().zip(e.dx.iter()) {
-                *xi = *xi - di;
-                dmax = dmax.max(di.abs());
-                xmax = xmax.max(xi.abs());
+            for i in 0..n {
+                x[i] = x[i] - e.dx[i];
+                dmax = dmax.max(e.dx[i].abs());
+                xmax = xmax.max(x[i].abs());
             }
             d_prev = e.d;
-            delta_prev = qi[1];
+            for s in 0..p.n_couplings {
+                let i = p.couplings[s].node;
+                q_prev[i] = qi[i];
+            }
             last = Some(e);
             if !(dmax.is_finite() && xmax.is_finite()) {
                 break;
@@ -544,9 +632,9 @@ pub fn integrate<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> R
             info.status = Status::NewtonNotConverged;
             break;
         };
-        let mut dq = [zero; 4];
-        let w1_old = v[0];
-        for i in 0..4 {
+        let mut dq = [zero; MAX_NODES];
+        let w0_old = v[0];
+        for i in 0..n {
             // Increments, accumulated in split high/low parts (see `fold`).
             dq[i] = dt * v[i] + (half - beta) * dt * dt * a[i] + b * x[i];
             let dv = (F::one() - gamma) * dt * a[i] + g * x[i];
@@ -561,7 +649,7 @@ pub fn integrate<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> R
         }
         a = x;
         theta = wrap_phase(theta + dth_pred - p.poles * b * x[0]);
-        let finite = q.iter().chain(v.iter()).all(|z| z.is_finite()) && theta.is_finite();
+        let finite = q[..n].iter().chain(v[..n].iter()).all(|z| z.is_finite()) && theta.is_finite();
         if !finite {
             info.status = Status::NonFinite;
             break;
@@ -575,7 +663,7 @@ pub fn integrate<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> R
         info.t_last = t;
         obs.observe(&state(step, t, &q, &v, &dq, &e, theta));
         if v[0] >= p.w_pullin {
-            let frac = (p.w_pullin - w1_old) / (v[0] - w1_old);
+            let frac = (p.w_pullin - w0_old) / (v[0] - w0_old);
             info.t_pullin = Some(t - dt + frac * dt);
             break;
         }

@@ -34,10 +34,10 @@ pub mod table;
 
 use crate::analysis::{modes, separation_check, LinearModel, API617_MARGIN_PCT};
 use crate::backend::Backend;
+use crate::engine::Outcome;
 use crate::error::{invalid, Error, Result};
-use crate::model::{Placement, SolverParams, Train};
+use crate::model::{SolverParams, Train};
 use crate::scenario::Scenario;
-use crate::solver::Outcome;
 use dist::Dist;
 use nalgebra::DMatrix;
 use rayon::prelude::*;
@@ -164,6 +164,31 @@ fn numeric_nominal(base: &toml::Table, field: &str, key: &str) -> Result<f64> {
     }
 }
 
+/// Freezes every designed ring at its nominal design (physical, before detuning scales) by
+/// writing it as explicit overrides, so that a sample's machine varies around a ring built to
+/// the drawing.
+fn freeze_rings(frozen: &mut Scenario, nominal: &crate::model::Train) {
+    if frozen.is_general() {
+        for spec in &mut frozen.absorber.ring {
+            let Some(r) = nominal.rings.iter().find(|r| r.name == spec.name) else {
+                continue;
+            };
+            let Some(d) = &r.design else { continue };
+            let n2 = nominal.nodes[r.node].speed_ratio.powi(2);
+            spec.inertia_kgm2.get_or_insert(d.inertia_kgm2 / n2);
+            spec.stiffness_nm_per_rad
+                .get_or_insert(d.stiffness_nm_per_rad / n2);
+            spec.damping_nms_per_rad
+                .get_or_insert(d.damping_nms_per_rad / n2);
+        }
+    } else if let Some(d) = nominal.rings.first().and_then(|r| r.design.as_ref()) {
+        let a = &mut frozen.absorber;
+        a.inertia_kgm2.get_or_insert(d.inertia_kgm2);
+        a.stiffness_nm_per_rad.get_or_insert(d.stiffness_nm_per_rad);
+        a.damping_nms_per_rad.get_or_insert(d.damping_nms_per_rad);
+    }
+}
+
 impl Study {
     /// Validates `scenario`'s `[study]` and `[limits]`; `samples` overrides `study.samples`.
     pub fn new(scenario: &Scenario, samples: Option<u64>) -> Result<Self> {
@@ -178,13 +203,7 @@ impl Study {
         let mut frozen = scenario.clone();
         frozen.study = None;
         frozen.limits = None;
-        if nominal.placement != Placement::None {
-            let d = nominal.design.as_ref().expect("design with rings");
-            let a = &mut frozen.absorber;
-            a.inertia_kgm2.get_or_insert(d.inertia_kgm2);
-            a.stiffness_nm_per_rad.get_or_insert(d.stiffness_nm_per_rad);
-            a.damping_nms_per_rad.get_or_insert(d.damping_nms_per_rad);
-        }
+        freeze_rings(&mut frozen, &nominal);
         let base = toml::Table::try_from(&frozen)
             .map_err(|e| Error::Numerical(format!("scenario to TOML: {e}")))?;
 
@@ -603,7 +622,9 @@ pub fn run_many(
         out[j].push(Row {
             index: p.index,
             values: p.values,
-            status: outcome.map_or("invalid_input", |o| o.status.as_str()),
+            status: outcome
+                .as_ref()
+                .map_or("invalid_input", |o| o.status.as_str()),
             outcome,
             natural_frequencies_hz: p.freqs,
             min_separation_margin_pct: p.margin,

@@ -298,7 +298,7 @@ pub fn run(study: &Study, backend: &dyn Backend, o: &RunOptions) -> Result<RunRe
         integrate_s += ti.elapsed().as_secs_f64();
         steps += rows
             .iter()
-            .filter_map(|r| r.outcome.map(|o| o.steps))
+            .filter_map(|r| r.outcome.as_ref().map(|o| o.steps))
             .sum::<u64>();
         let tw = Instant::now();
         let mut df = samples_frame(&inputs, &rows)?;

@@ -85,6 +85,7 @@ pub fn samples_frame(inputs: &[String], rows: &[Row]) -> Result<DataFrame> {
                 .iter()
                 .map(|r| {
                     r.outcome
+                        .as_ref()
                         .map(|o| matches!(metric(&o.metrics, key), MetricValue::Flag(true)))
                 })
                 .collect();
@@ -93,10 +94,12 @@ pub fn samples_frame(inputs: &[String], rows: &[Row]) -> Result<DataFrame> {
             let v: Vec<Option<f64>> = rows
                 .iter()
                 .map(|r| {
-                    r.outcome.and_then(|o| match metric(&o.metrics, key) {
-                        MetricValue::Num(x) => x,
-                        MetricValue::Flag(_) => None,
-                    })
+                    r.outcome
+                        .as_ref()
+                        .and_then(|o| match metric(&o.metrics, key) {
+                            MetricValue::Num(x) => x,
+                            MetricValue::Flag(_) => None,
+                        })
                 })
                 .collect();
             cols.push(Column::new(key.into(), v));
@@ -109,13 +112,13 @@ pub fn samples_frame(inputs: &[String], rows: &[Row]) -> Result<DataFrame> {
     cols.push(Column::new(
         "steps".into(),
         rows.iter()
-            .map(|r| r.outcome.map(|o| o.steps))
+            .map(|r| r.outcome.as_ref().map(|o| o.steps))
             .collect::<Vec<Option<u64>>>(),
     ));
     cols.push(Column::new(
         "newton_iters_max".into(),
         rows.iter()
-            .map(|r| r.outcome.map(|o| o.newton_iters_max))
+            .map(|r| r.outcome.as_ref().map(|o| o.newton_iters_max))
             .collect::<Vec<Option<u32>>>(),
     ));
     for k in 0..3 {

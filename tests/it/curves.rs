@@ -112,7 +112,8 @@ fn rubber_slope_element_tangent_zero() {
     // must have tangent stiffness 0.308e6 N m/rad at zero deflection (0.5 %), and zero torque.
     let train = Scenario::preset("paper-fig10").unwrap().resolve().unwrap();
     let poly = train
-        .coupling
+        .main_coupling()
+        .unwrap()
         .rubber_shifted::<f64>()
         .expect("polynomial rubber");
     let (t, k, _) = rubber_poly_torque(&poly, 0.0);

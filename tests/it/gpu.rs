@@ -47,8 +47,8 @@ fn check(
     name: &str,
     preset: &str,
     params: &[SolverParams<f64>],
-    reference: &[torsim::solver::Outcome],
-    other: &[torsim::solver::Outcome],
+    reference: &[torsim::engine::Outcome],
+    other: &[torsim::engine::Outcome],
 ) -> Report {
     let ill = probe_all(params, reference, other, 5e-3);
     let r = compare(reference, other, &ill);
@@ -95,7 +95,7 @@ fn gpu_results_identical_run_to_run() {
     let a = g.run(params).unwrap();
     let b = g.run(params).unwrap();
     for (x, y) in a.iter().zip(&b) {
-        let bits = |o: &torsim::solver::Outcome| serde_json::to_string(o).unwrap();
+        let bits = |o: &torsim::engine::Outcome| serde_json::to_string(o).unwrap();
         assert_eq!(bits(x), bits(y));
     }
 }

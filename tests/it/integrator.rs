@@ -9,11 +9,12 @@
 //! - determinism of `run_batch`: bit-identical, in input order, on 1 and 2 threads.
 
 use std::f64::consts::PI;
+use torsim::engine::{run_batch, simulate};
 use torsim::metrics::Metrics;
 use torsim::model::curves::TABLE2_TORQUE_KNM;
 use torsim::model::{SolverParams, Train, DEG_PER_RAD};
 use torsim::scenario::Scenario;
-use torsim::solver::{integrate, run_batch, simulate, Observer, Status, StepState};
+use torsim::solver::{integrate, Observer, Status, StepState};
 
 fn series(a: f64, b: f64) -> f64 {
     1.0 / (1.0 / a + 1.0 / b)
@@ -27,7 +28,7 @@ struct Twist(Vec<(f64, f64)>);
 
 impl Observer<f64> for Twist {
     fn observe(&mut self, s: &StepState<f64>) {
-        self.0.push((s.t, s.delta));
+        self.0.push((s.t, s.twist[1]));
     }
 }
 
@@ -43,7 +44,7 @@ fn constant_torque_params(dt: f64) -> (Train, SolverParams<f64>) {
         .resolve()
         .unwrap();
     let mut p = SolverParams::<f64>::from_train(&train);
-    p.inv_magnifier = 0.0;
+    p.couplings[0].inv_magnifier = 0.0;
     p.dt = dt;
     p.t_end = 1.0;
     (train, p)
@@ -60,7 +61,7 @@ struct ExactRun {
 
 fn exact_run(dt: f64) -> ExactRun {
     let (train, p) = constant_torque_params(dt);
-    let (j1, j2) = (train.motor_inertia_kgm2, train.compressor_inertia_kgm2);
+    let (j1, j2) = (train.nodes[0].inertia_kgm2, train.nodes[1].inertia_kgm2);
     let j_tot = j1 + j2;
     let k_eq = series(9.77e7, 0.47e6);
     let torque = 0.5 * 2.237e6 / (50.0 * PI); // 0.5 T_r, T_r = P / w_syn, w_syn = 2 w_l / p
@@ -137,44 +138,51 @@ fn newmark_order_two() {
 // Energy balance.
 
 /// Accumulates the work and energy terms of SPEC.md section 6's energy balance with the
-/// trapezoidal rule (average of the forces at steps n and n+1 times the step's increments).
-struct Energy {
-    j: [f64; 4],
-    ring_k: [f64; 2],
-    ring_c: [f64; 2],
-    /// `Some(K_eq)` for a linear coupling (strain 1/2 K_eq Delta^2), `None` for the non-linear
-    /// one (strain = accumulated trapezoid sum of avg(T_s) dDelta).
-    k_eq: Option<f64>,
+/// trapezoidal rule (average of the forces at steps n and n+1 times the step's increments), on
+/// any tree (referred quantities: the energies are invariant under the referral).
+pub(crate) struct Energy {
+    n: usize,
+    n_train: usize,
+    j: Vec<f64>,
+    /// Per node `i` (its element): `Some(K')` for a linear element (strain 1/2 K' q^2), `None`
+    /// for a polynomial coupling (strain = accumulated trapezoid sum of avg(T_s) dq).
+    k_lin: Vec<Option<f64>>,
+    main: usize,
     prev: Option<StepState<f64>>,
     work: f64,
     dissipated: f64,
-    strain_acc: f64,
-    /// The same sum with the Euler-Maclaurin end correction `- dDelta^2/12 (k_{n+1} - k_n)`,
-    /// `k` the series tangent stiffness computed here from Table 2 (non-linear runs only).
+    strain_acc: Vec<f64>,
+    /// The main coupling's trapezoid sum with the Euler-Maclaurin end correction
+    /// `- dDelta^2/12 (k_{n+1} - k_n)`, `k` the series tangent stiffness computed here from
+    /// Table 2 (non-linear runs only).
     strain_corrected: f64,
     /// `(t, W, KE, U, D)` at every 1000th step and at the last one.
-    samples: Vec<[f64; 5]>,
-    last: [f64; 5],
-    /// Last twist and rubber share, for the exact-strain comparison.
+    pub(crate) samples: Vec<[f64; 5]>,
+    pub(crate) last: [f64; 5],
+    /// Main coupling: last twist, rubber share and elastic torque.
     last_delta: (f64, f64, f64),
 }
 
 impl Energy {
-    fn new(train: &Train, p: &SolverParams<f64>, linear: bool) -> Self {
-        let ring = |i: usize| {
-            train.rings[i].map_or((0.0, 0.0), |r| {
-                (r.stiffness_nm_per_rad, r.damping_nms_per_rad)
+    pub(crate) fn new(p: &SolverParams<f64>) -> Self {
+        let k_lin = (0..p.n_nodes)
+            .map(|i| {
+                let slot = p.coupling_slot[i];
+                let poly =
+                    slot != torsim::model::params::NO_COUPLING && p.couplings[slot].polynomial;
+                (!poly).then_some(p.stiffness[i])
             })
-        };
+            .collect();
         Self {
-            j: p.inertia,
-            ring_k: [ring(0).0, ring(1).0],
-            ring_c: [ring(0).1, ring(1).1],
-            k_eq: linear.then(|| train.coupling.equivalent_stiffness()),
+            n: p.n_nodes,
+            n_train: p.n_train,
+            j: p.inertia[..p.n_nodes].to_vec(),
+            k_lin,
+            main: p.main,
             prev: None,
             work: 0.0,
             dissipated: 0.0,
-            strain_acc: 0.0,
+            strain_acc: vec![0.0; p.n_nodes],
             strain_corrected: 0.0,
             samples: vec![],
             last: [0.0; 5],
@@ -185,36 +193,40 @@ impl Energy {
 
 impl Observer<f64> for Energy {
     fn observe(&mut self, s: &StepState<f64>) {
+        let n = self.n;
         if let Some(p) = &self.prev {
             let avg = |a: f64, b: f64| 0.5 * (a + b);
-            let dd = s.delta - p.delta;
-            self.work += avg(p.motor_torque, s.motor_torque) * s.dphi[0]
-                - avg(p.load_torque, s.load_torque) * s.dphi[1];
-            self.dissipated += avg(
-                p.coupling_torque - p.elastic_torque,
-                s.coupling_torque - s.elastic_torque,
-            ) * dd;
-            self.strain_acc += avg(p.elastic_torque, s.elastic_torque) * dd;
-            if self.k_eq.is_none() {
-                let dk = series_tangent(s.rubber_deflection) - series_tangent(p.rubber_deflection);
-                self.strain_corrected +=
-                    avg(p.elastic_torque, s.elastic_torque) * dd - dd * dd / 12.0 * dk;
+            self.work += avg(p.motor_torque, s.motor_torque) * s.dphi[0];
+            for i in 1..self.n_train {
+                self.work -= avg(p.load[i], s.load[i]) * s.dphi[i];
             }
-            for i in 0..2 {
-                let dpsi = s.psi[i] - p.psi[i];
-                self.dissipated += self.ring_c[i] * avg(p.psi_rate[i], s.psi_rate[i]) * dpsi;
+            for i in 1..n {
+                let dq = s.twist[i] - p.twist[i];
+                self.dissipated += avg(
+                    p.torque[i] - p.elastic_torque[i],
+                    s.torque[i] - s.elastic_torque[i],
+                ) * dq;
+                self.strain_acc[i] += avg(p.elastic_torque[i], s.elastic_torque[i]) * dq;
+            }
+            let m = self.main;
+            if self.k_lin[m].is_none() {
+                let dd = s.twist[m] - p.twist[m];
+                let dk =
+                    series_tangent(s.rubber_deflection[0]) - series_tangent(p.rubber_deflection[0]);
+                self.strain_corrected +=
+                    avg(p.elastic_torque[m], s.elastic_torque[m]) * dd - dd * dd / 12.0 * dk;
             }
         }
-        let ke: f64 = (0..4).map(|i| 0.5 * self.j[i] * s.w[i] * s.w[i]).sum();
-        let ring_u: f64 = (0..2)
-            .map(|i| 0.5 * self.ring_k[i] * s.psi[i] * s.psi[i])
+        let ke: f64 = (0..n).map(|i| 0.5 * self.j[i] * s.w[i] * s.w[i]).sum();
+        let u: f64 = (1..n)
+            .map(|i| match self.k_lin[i] {
+                Some(k) => 0.5 * k * s.twist[i] * s.twist[i],
+                None => self.strain_acc[i],
+            })
             .sum();
-        let u = match self.k_eq {
-            Some(k) => 0.5 * k * s.delta * s.delta,
-            None => self.strain_acc,
-        } + ring_u;
         self.last = [s.t, self.work, ke, u, self.dissipated];
-        self.last_delta = (s.delta, s.rubber_deflection, s.elastic_torque);
+        let m = self.main;
+        self.last_delta = (s.twist[m], s.rubber_deflection[0], s.elastic_torque[m]);
         if s.step % 1000 == 0 && s.step > 0 {
             self.samples.push(self.last);
         }
@@ -238,11 +250,15 @@ fn series_tangent(d: f64) -> f64 {
     series(9.77e7, table2_by_hand(d).1)
 }
 
-fn energy_run(name: &str, linear: bool) -> Energy {
+fn energy_run(name: &str) -> Energy {
     let train = Scenario::preset(name).unwrap().resolve().unwrap();
-    let mut p = SolverParams::<f64>::from_train(&train);
+    energy_run_train(name, &train)
+}
+
+pub(crate) fn energy_run_train(name: &str, train: &Train) -> Energy {
+    let mut p = SolverParams::<f64>::from_train(train);
     p.newton_tol = 1e-13;
-    let mut e = Energy::new(&train, &p, linear);
+    let mut e = Energy::new(&p);
     let info = integrate(&p, &mut e);
     assert_eq!(info.status, Status::Ok, "{name}");
     assert!(info.t_pullin.is_some(), "{name} pulls in");
@@ -257,7 +273,7 @@ fn energy_run(name: &str, linear: bool) -> Energy {
 /// exactly too, so the trapezoidal work balance closes up to the Newton tolerance (1e-13 here)
 /// and rounding, not the O(dt^2) truncation error. 1e-6 of W (the required tolerance) is therefore loose; the
 /// vibration part is checked more tightly below against the dissipated energy itself.
-fn assert_balance(name: &str, e: &Energy) {
+pub(crate) fn assert_balance(name: &str, e: &Energy) {
     for &[t, w, ke, u, d] in &e.samples {
         let resid = w - (ke + u + d);
         eprintln!("{name} t {t:.3}: W {w:.6e} KE {ke:.6e} U {u:.6e} D {d:.6e} resid {resid:e} ({:e} of W, {:e} of D)", resid / w, resid / d);
@@ -282,7 +298,7 @@ fn assert_balance(name: &str, e: &Energy) {
 
 #[test]
 fn energy_balance_paper_fig15() {
-    let e = energy_run("paper-fig15", true);
+    let e = energy_run("paper-fig15");
     assert!(e.samples.len() >= 4, "several checkpoints along the run");
     assert_balance("fig15", &e);
 }
@@ -298,7 +314,7 @@ fn energy_balance_paper_fig17() {
     // per step, and the corrected sum must match the exact energy to 1e-6 relative (the raw
     // sum differs by ~5e-4: the O(dDelta^3) terms, which the correction must remove; asserted
     // as a reduction of at least a factor 100, so the comparison is not vacuous).
-    let e = energy_run("paper-fig17", false);
+    let e = energy_run("paper-fig17");
     assert_balance("fig17", &e);
     let (delta, d, t_s) = e.last_delta;
     let c = TABLE2_TORQUE_KNM.0;
@@ -312,11 +328,12 @@ fn energy_balance_paper_fig17() {
     assert!((t_s - t_hand).abs() <= 1e-9 * t_hand.abs());
     assert!((d + t_hand / 9.77e7 - delta).abs() <= 1e-9 * delta.abs());
     // strain sums hold the coupling only (the rings are linear and not part of them).
-    let err = (e.strain_acc - u_exact).abs() / u_exact;
+    let strain = e.strain_acc[e.main];
+    let err = (strain - u_exact).abs() / u_exact;
     let err_c = (e.strain_corrected - u_exact).abs() / u_exact;
     eprintln!(
         "fig17 final twist {delta:e} rad: strain trapezoid {:e} J (rel {err:e}), corrected {:e} J (rel {err_c:e}), exact {u_exact:e} J",
-        e.strain_acc, e.strain_corrected
+        strain, e.strain_corrected
     );
     assert!(err_c < 1e-6, "corrected strain vs exact: {err_c}");
     assert!(
@@ -368,10 +385,15 @@ fn jittered() -> Vec<SolverParams<f64>> {
     (0..16)
         .map(|i| {
             let mut s = Scenario::preset(names[i % 4]).unwrap();
-            s.train.motor_inertia_kgm2 *= 1.0 + u();
-            s.train.compressor_inertia_kgm2 *= 1.0 + u();
-            s.coupling.rubber_stiffness_nm_per_rad *= 1.0 + u();
-            s.coupling.rubber_stiffness_scale *= 1.0 + u();
+            for x in [
+                &mut s.train.motor_inertia_kgm2,
+                &mut s.train.compressor_inertia_kgm2,
+            ] {
+                *x = x.map(|v| v * (1.0 + u()));
+            }
+            let c = s.coupling.as_mut().unwrap();
+            c.rubber_stiffness_nm_per_rad *= 1.0 + u();
+            c.rubber_stiffness_scale *= 1.0 + u();
             s.simulation.t_end_s = 3.0;
             SolverParams::<f64>::from_train(&s.resolve().unwrap())
         })

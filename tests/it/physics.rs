@@ -12,11 +12,12 @@
 use nalgebra::{DMatrix, SymmetricEigen};
 use std::f64::consts::PI;
 use torsim::analysis::{frf, modes, LinearModel};
+use torsim::engine::simulate;
 use torsim::model::coupling::series_solve;
 use torsim::model::curves::TABLE2_TORQUE_KNM;
 use torsim::model::{SolverParams, Train, DEG_PER_RAD};
 use torsim::scenario::Scenario;
-use torsim::solver::{simulate, Status};
+use torsim::solver::Status;
 
 // Paper data (section 4.1, SPEC.md section 2).
 const J1: f64 = 139.0;
@@ -75,12 +76,12 @@ fn base_frequency_paper_fig08() {
     let f = m.natural_frequencies_hz[1];
     eprintln!(
         "fig08 base frequency {f} Hz, train.base_frequency_hz {}",
-        train.base_frequency_hz()
+        train.base_frequency_hz().unwrap()
     );
     assert!((f - 11.75).abs() <= 0.01, "f = {f}");
     assert_eq!(m.natural_frequencies_hz[0], 0.0, "rigid-body mode first");
     // The metric's base frequency (t_cross) is the same mode: 1e-9 relative.
-    assert!(rel(train.base_frequency_hz(), f) < 1e-9);
+    assert!(rel(train.base_frequency_hz().unwrap(), f) < 1e-9);
 }
 
 #[test]
@@ -96,7 +97,7 @@ fn base_frequency_paper_fig10_linearised() {
 #[test]
 fn modal_inertia_paper_fig15_design() {
     // Paper section 4.4: J_M = 225 kg m^2. Tolerance 0.5 kg m^2 (SPEC.md 6).
-    let d = preset("paper-fig15")
+    let d = preset("paper-fig15").rings[0]
         .design
         .expect("fig15 has an absorber design");
     eprintln!("fig15 design J_M = {}", d.modal_inertia_kgm2);
@@ -126,7 +127,7 @@ fn modal_inertia_paper_fig08_mode_shape() {
 fn damping_ratio_kelly_mu025() {
     // Kelly's optimum zeta = sqrt(3 mu / (8 (1 + mu))) = 0.2739 for mu = 0.25 (SPEC.md 6:
     // "formula exact"): 1e-15 absolute.
-    let d = preset("paper-fig15").design.unwrap();
+    let d = preset("paper-fig15").rings[0].design.unwrap();
     let want = (3.0 * 0.25 / (8.0 * 1.25f64)).sqrt();
     eprintln!("zeta = {} (formula {want})", d.zeta);
     assert!((d.zeta - want).abs() <= 1e-15);
@@ -189,7 +190,7 @@ fn absorber_values_mu025() {
     // K_a = 1.965e5 N m/rad, C_a = 1822 N m s/rad. Tolerance: half a unit of the last printed
     // digit (0.005, 0.0005, 0.0005e5, 0.5); q = 1/(1 + mu) to rounding (1e-15).
     let train = preset("paper-fig15");
-    let d = train.design.unwrap();
+    let d = train.rings[0].design.unwrap();
     eprintln!(
         "design: J_a {} q {} zeta {} K_a {} C_a {} f {}",
         d.inertia_kgm2,
@@ -220,8 +221,8 @@ fn absorber_values_mu025() {
     // frequency is the 11.75 Hz of Fig. 8 (0.01 Hz).
     assert!((d.design_frequency_hz - 11.75).abs() <= 0.01);
     // Both fitted rings are that same design (no override, no detuning): exact.
-    for ring in train.rings {
-        let r = ring.expect("dual absorber has both rings");
+    assert_eq!(train.rings.len(), 2, "dual absorber has both rings");
+    for r in &train.rings {
         assert_eq!(r.inertia_kgm2, d.inertia_kgm2);
         assert_eq!(r.stiffness_nm_per_rad, d.stiffness_nm_per_rad);
         assert_eq!(r.damping_nms_per_rad, d.damping_nms_per_rad);
@@ -267,7 +268,7 @@ fn two_dof_frequency_closed_form() {
         let f = m.natural_frequencies_hz[1];
         eprintln!("2-DOF J1 {j1} J2 {j2} K_G {kg} K_R {kr} x{s}: {f} Hz, closed form {want}");
         assert!(rel(f, want) < 1e-9, "f = {f}, want {want}");
-        assert!(rel(train.base_frequency_hz(), want) < 1e-9);
+        assert!(rel(train.base_frequency_hz().unwrap(), want) < 1e-9);
         let phi = &m.mode_shapes[1];
         assert!(rel(phi[1] / phi[0], -j1 / j2) < 1e-9, "shape {phi:?}");
         // Modal stiffness / modal inertia is w^2 (Rayleigh quotient): 1e-9.
@@ -315,7 +316,12 @@ fn assert_same_spectrum(rel_form: &[f64], lib: &[f64]) {
 /// checked against the train's ring to 1e-12.
 fn paper_ring(train: &Train, side: usize) -> (f64, f64) {
     let (_, _, _, j_a, k_a, _) = kelly_by_hand(J1, J2, series(K_G, K_R_ORIGINAL), MU);
-    let r = train.rings[side].expect("ring present");
+    let name = ["motor_ring", "compressor_ring"][side];
+    let r = train
+        .rings
+        .iter()
+        .find(|r| r.name == name)
+        .expect("ring present");
     assert!(rel(r.inertia_kgm2, j_a) < 1e-12 && rel(r.stiffness_nm_per_rad, k_a) < 1e-12);
     (j_a, k_a)
 }
@@ -325,7 +331,7 @@ fn relative_assembly_paper_fig14_eq10() {
     // Eq. 10, single absorber on the compressor, Psi = alpha - phi2 (relative).
     let train = preset("paper-fig14");
     let k_eq = series(K_G, K_R_STIFF);
-    assert!(rel(train.coupling.equivalent_stiffness(), k_eq) < 1e-14);
+    assert!(rel(train.main_coupling().unwrap().equivalent_stiffness(), k_eq) < 1e-14);
     let (ja, ka) = paper_ring(&train, 1);
     #[rustfmt::skip]
     let m = DMatrix::from_row_slice(3, 3, &[
@@ -415,13 +421,13 @@ fn twist(train: &Train, f_hz: &[f64]) -> Vec<f64> {
 #[test]
 fn den_hartog_fixed_points_equal_height() {
     let base = grounded(None);
-    let d = base.design.unwrap();
+    let d = base.rings[0].design.unwrap();
     // The design, checked here: J_M = J1 (1 + J1/J2) ~ J1, J_a = 0.25 J_M, and the ring's own
     // frequency sqrt(K_a/J_a) is q = 1/(1+mu) times the primary frequency
     // sqrt(K_eq (J1+J2)/(J1 J2)) (Den Hartog's optimal tuning). 1e-12 relative.
     let k_eq = series(K_G, K_R_ORIGINAL);
     let j2 = 1e9;
-    let r = base.rings[0].unwrap();
+    let r = base.rings[0].clone();
     let w_n = (k_eq * (J1 + j2) / (J1 * j2)).sqrt();
     assert!(rel(d.modal_inertia_kgm2, J1 * (1.0 + J1 / j2)) < 1e-12);
     assert!(rel(r.inertia_kgm2, MU * d.modal_inertia_kgm2) < 1e-12);
@@ -431,7 +437,7 @@ fn den_hartog_fixed_points_equal_height() {
             w_n / (1.0 + MU)
         ) < 1e-12
     );
-    assert!(base.rings[1].is_none());
+    assert_eq!(base.rings.len(), 1);
     let c_opt = r.damping_nms_per_rad;
     eprintln!(
         "grounded design: J_a {} K_a {} C_a {} f_n {} Hz",
@@ -442,7 +448,7 @@ fn den_hartog_fixed_points_equal_height() {
     );
 
     let (lo, hi) = (grounded(Some(0.05 * c_opt)), grounded(Some(20.0 * c_opt)));
-    assert_eq!(lo.rings[0].unwrap().damping_nms_per_rad, 0.05 * c_opt);
+    assert_eq!(lo.rings[0].damping_nms_per_rad, 0.05 * c_opt);
     let f_n = w_n / (2.0 * PI);
     // Two curves of different ring damping cross only where |H| does not depend on the
     // damping: Den Hartog's fixed points (w = 0 aside). Grid 0.5 to 1.5 f_n, then bisection.
@@ -521,8 +527,12 @@ fn series_solve_table2_inverse() {
     // torque and tangent match T_R(d), k_R(d) to 1e-10 (rounding of the degree-8 sums with
     // cancellation). Deltas from -3 to 3 deg, four starting guesses each.
     let train = preset("paper-fig10");
-    let poly = train.coupling.rubber_shifted::<f64>().unwrap();
-    let k_g = train.coupling.gear_stiffness_nm_per_rad;
+    let poly = train
+        .main_coupling()
+        .unwrap()
+        .rubber_shifted::<f64>()
+        .unwrap();
+    let k_g = train.main_coupling().unwrap().gear_stiffness_nm_per_rad;
     assert_eq!(k_g, K_G);
     let mut worst = 0.0f64;
     for i in -30..=30 {

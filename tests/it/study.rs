@@ -81,7 +81,10 @@ fn sampler_marginals_pass_kolmogorov_smirnov() {
         let cols: Vec<Vec<f64>> = (0..5)
             .map(|j| (0..n as u64).map(|i| st.values(i)[j]).collect())
             .collect();
-        let (m1, m2) = (s.train.motor_inertia_kgm2, s.train.compressor_inertia_kgm2);
+        let (m1, m2) = (
+            s.train.motor_inertia_kgm2.unwrap(),
+            s.train.compressor_inertia_kgm2.unwrap(),
+        );
         let normal = Normal::new(m1, 0.03 * m1).unwrap();
         // Log-normal with arithmetic mean m2 and coefficient of variation 0.1.
         let s2 = (1.0f64 + 0.01).ln();
@@ -286,7 +289,7 @@ fn shards_merged_equal_a_single_run() {
         let i = r.index as usize;
         assert_eq!(
             col.get(i),
-            Some(r.outcome.unwrap().metrics.max_coupling_torque_pct)
+            Some(r.outcome.as_ref().unwrap().metrics.max_coupling_torque_pct)
         );
         assert_eq!(inp.get(i), Some(r.values[0]));
     }
@@ -376,7 +379,7 @@ fn parquet_round_trip_has_the_documented_schema() {
         .clone();
     let t = df.column("t_pullin_s").unwrap().f64().unwrap().clone();
     for r in &rows {
-        let m = r.outcome.unwrap().metrics;
+        let m = r.outcome.as_ref().unwrap().metrics;
         assert_eq!(col.get(r.index as usize), Some(m.max_pp_deflection_deg));
         assert_eq!(t.get(r.index as usize), m.t_pullin_s);
     }

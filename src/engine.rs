@@ -1,19 +1,28 @@
-//! One start-up with its metrics, and many of them on rayon.
+//! One start-up with its metrics, and many of them on rayon: the integrator
+//! ([`crate::solver`]) driving the metric observer ([`crate::metrics`]).
+//!
+//! This module sits above both, so that neither imports the other's consumer: `solver` owns
+//! the step protocol ([`crate::solver::StepState`], [`crate::solver::Observer`]), `metrics`
+//! reads it, and only this module joins them.
 //!
 //! Determinism: every start-up is an independent pure function of its parameters, and rayon's
 //! indexed `collect` keeps input order, so the results are bit-identical on any thread count.
 
-use super::newmark::{integrate, Observer, Status};
-use crate::metrics::{Metrics, MetricsObserver};
+use crate::metrics::{ElementMetrics, Metrics, MetricsObserver, RingMetrics};
 use crate::model::{Real, SolverParams};
+use crate::solver::{integrate, Nothing, Observer, Status};
 use rayon::prelude::*;
 use serde::Serialize;
 
 /// Metrics and solver statistics of one start-up.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Outcome {
-    /// The SPEC.md section 5 metrics.
+    /// The SPEC.md section 5 metrics (main coupling).
     pub metrics: Metrics,
+    /// Per train element (SPEC.md section 8.4), in element order.
+    pub elements: Vec<ElementMetrics>,
+    /// Per ring, in ring order.
+    pub rings: Vec<RingMetrics>,
     /// How the integration ended.
     pub status: Status,
     /// Accepted steps.
@@ -26,27 +35,15 @@ pub struct Outcome {
 pub fn simulate_with<F: Real, O: Observer<F>>(p: &SolverParams<F>, extra: &mut O) -> Outcome {
     let mut obs = (MetricsObserver::new(p), extra);
     let info = integrate(p, &mut obs);
+    let m = obs.0.finish(&info);
     Outcome {
-        metrics: obs.0.finish(&info),
+        metrics: m.metrics,
+        elements: m.elements,
+        rings: m.rings,
         status: info.status,
         steps: info.steps,
         newton_iters_max: info.newton_iters_max,
     }
-}
-
-impl<F: Real, O: Observer<F>> Observer<F> for &mut O {
-    #[inline(always)]
-    fn observe(&mut self, s: &super::StepState<F>) {
-        (**self).observe(s);
-    }
-}
-
-/// An observer that ignores every step.
-pub struct Nothing;
-
-impl<F: Real> Observer<F> for Nothing {
-    #[inline(always)]
-    fn observe(&mut self, _s: &super::StepState<F>) {}
 }
 
 /// Runs one start-up and returns its metrics.
@@ -57,7 +54,7 @@ pub fn simulate<F: Real>(p: &SolverParams<F>) -> Outcome {
 /// Runs every parameter set on the current rayon pool; results in input order.
 ///
 /// ```
-/// use torsim::{scenario::Scenario, model::SolverParams, solver::run_batch};
+/// use torsim::{scenario::Scenario, model::SolverParams, engine::run_batch};
 /// let train = Scenario::preset("paper-fig08").unwrap().resolve().unwrap();
 /// let p = SolverParams::<f64>::from_train(&train);
 /// let out = run_batch(&[p, p]);

@@ -1,0 +1,315 @@
+//! Resolution of the motor, the couplings, the integration settings and the S-N curves, and
+//! the whole scenario ([`resolve`]); the train itself is resolved in `tree`.
+
+use super::check::{check_rubber_curve, non_negative, poly, positive, within};
+use super::schema::*;
+use super::tree;
+use crate::error::{invalid, Result};
+use crate::model::curves::{TABLE1_AVG, TABLE1_LOAD, TABLE1_OSC, TABLE2_TORQUE_KNM};
+use crate::model::{Coupling, Fatigue, Motor, Rubber, Simulation, Train};
+
+/// Validates every value of `s` and resolves it into a [`Train`].
+pub(super) fn resolve(s: &Scenario) -> Result<Train> {
+    tree::check_form(s)?;
+    let motor = motor(&s.motor)?;
+    let simulation = simulation(&s.simulation, motor.line_frequency_hz)?;
+    let fatigue = fatigue("fatigue", &s.fatigue)?;
+    tree::train(s, motor, simulation, fatigue)
+}
+
+/// `[motor]`.
+pub(super) fn motor(m: &MotorSpec) -> Result<Motor> {
+    let f_l = within(
+        "motor.line_frequency_hz",
+        m.line_frequency_hz,
+        1.0,
+        1000.0,
+        false,
+        false,
+    )?;
+    if m.poles < 2 || m.poles % 2 != 0 || m.poles > 200 {
+        return Err(invalid(
+            "motor.poles",
+            m.poles,
+            "an even integer from 2 to 200",
+        ));
+    }
+    let (average, oscillating, load) = match (m.torque_curves.as_str(), &m.curves) {
+        ("paper-table1", None) => (TABLE1_AVG, TABLE1_OSC, TABLE1_LOAD),
+        ("inline", Some(c)) => (
+            poly("motor.curves.avg", &c.avg)?,
+            poly("motor.curves.osc", &c.osc)?,
+            poly("motor.curves.load", &c.load)?,
+        ),
+        ("paper-table1", Some(_)) => {
+            return Err(invalid(
+                "motor.torque_curves",
+                "\"paper-table1\"",
+                "\"inline\" when [motor.curves] is given",
+            ))
+        }
+        ("inline", None) => {
+            return Err(invalid(
+                "motor.curves",
+                "missing",
+                "a [motor.curves] table with avg, osc, load",
+            ))
+        }
+        (other, _) => {
+            return Err(invalid(
+                "motor.torque_curves",
+                format!("\"{other}\""),
+                "\"paper-table1\" or \"inline\"",
+            ))
+        }
+    };
+    let motor = Motor {
+        rated_power_w: positive("motor.rated_power_w", m.rated_power_w)?,
+        line_frequency_hz: f_l,
+        poles: m.poles as u32,
+        average,
+        oscillating,
+        load,
+        average_torque_scale: non_negative("motor.average_torque_scale", m.average_torque_scale)?,
+        oscillating_torque_scale: non_negative(
+            "motor.oscillating_torque_scale",
+            m.oscillating_torque_scale,
+        )?,
+        load_torque_scale: non_negative("motor.load_torque_scale", m.load_torque_scale)?,
+    };
+    Ok(motor)
+}
+
+/// A coupling's keys (the shorthand's `[coupling]`, or a coupling element's own keys with
+/// their defaults filled), under key prefix `k`.
+pub(super) fn coupling(k: &str, c: &CouplingSpec) -> Result<Coupling> {
+    let k_g = positive(
+        &format!("{k}.gear_stiffness_nm_per_rad"),
+        c.gear_stiffness_nm_per_rad,
+    )?;
+    let c_g = match &c.gear_damping_nms_per_rad {
+        DampingSpec::Word(w) if w == "rigid" => None,
+        DampingSpec::Word(w) => {
+            return Err(invalid(
+                &format!("{k}.gear_damping_nms_per_rad"),
+                format!("\"{w}\""),
+                "\"rigid\" or a finite number > 0",
+            ))
+        }
+        DampingSpec::Value(v) => Some(positive(&format!("{k}.gear_damping_nms_per_rad"), *v)?),
+    };
+    let scale = positive(
+        &format!("{k}.rubber_stiffness_scale"),
+        c.rubber_stiffness_scale,
+    )?;
+    let rubber = match (c.rubber.as_str(), &c.rubber_curve) {
+        ("linear", _) => Rubber::Linear {
+            stiffness_nm_per_rad: scale
+                * positive(
+                    &format!("{k}.rubber_stiffness_nm_per_rad"),
+                    c.rubber_stiffness_nm_per_rad,
+                )?,
+        },
+        ("paper-table2", _) | ("inline", Some(_)) => {
+            let curve = if c.rubber == "inline" {
+                poly(
+                    &format!("{k}.rubber_curve.torque_knm_vs_deg"),
+                    c.rubber_curve
+                        .as_ref()
+                        .map_or(&[][..], |r| &r.torque_knm_vs_deg[..]),
+                )?
+            } else {
+                TABLE2_TORQUE_KNM
+            };
+            check_rubber_curve(&format!("{k}.rubber_curve"), &curve)?;
+            Rubber::Polynomial {
+                torque_knm_vs_deg: curve,
+                scale,
+                linearised_stiffness_nm_per_rad: scale
+                    * positive(
+                        &format!("{k}.linearised_stiffness_nm_per_rad"),
+                        c.linearised_stiffness_nm_per_rad,
+                    )?,
+            }
+        }
+        ("inline", None) => {
+            return Err(invalid(
+                &format!("{k}.rubber_curve"),
+                "missing",
+                "a [coupling.rubber_curve] table with torque_knm_vs_deg",
+            ))
+        }
+        (other, _) => {
+            return Err(invalid(
+                &format!("{k}.rubber"),
+                format!("\"{other}\""),
+                "\"linear\", \"paper-table2\" or \"inline\"",
+            ))
+        }
+    };
+    let coupling = Coupling {
+        gear_stiffness_nm_per_rad: k_g,
+        gear_damping_nms_per_rad: c_g,
+        rubber,
+        dynamic_magnifier: positive(&format!("{k}.dynamic_magnifier"), c.dynamic_magnifier)?,
+        damping_floor_hz: positive(&format!("{k}.damping_floor_hz"), c.damping_floor_hz)?,
+    };
+
+    Ok(coupling)
+}
+
+/// `[simulation]`; `f_l` is the line frequency [Hz].
+pub(super) fn simulation(s: &SimulationSpec, f_l: f64) -> Result<Simulation> {
+    let dt_max = 1.0 / (10.0 * 2.0 * f_l);
+    let dt = within("simulation.dt_s", s.dt_s, 0.0, dt_max, true, false).map_err(|_| {
+        invalid(
+            "simulation.dt_s",
+            s.dt_s,
+            &format!(
+                "(0, {dt_max}] s: at least 10 steps a cycle of 2 x line frequency ({} Hz)",
+                2.0 * f_l
+            ),
+        )
+    })?;
+    let t_end = within("simulation.t_end_s", s.t_end_s, 0.0, 3600.0, true, false)?;
+    if t_end / dt > 1e9 {
+        return Err(invalid(
+            "simulation.t_end_s",
+            t_end,
+            "at most 1e9 steps of dt_s",
+        ));
+    }
+    let simulation = Simulation {
+        dt_s: dt,
+        t_end_s: t_end,
+        pullin_speed_pu: within(
+            "simulation.pullin_speed_pu",
+            s.pullin_speed_pu,
+            0.0,
+            1.1,
+            true,
+            true,
+        )?,
+        newton_tolerance: within(
+            "simulation.newton_tolerance",
+            s.newton_tolerance,
+            0.0,
+            1e-3,
+            true,
+            false,
+        )?,
+        newton_max_iterations: {
+            let n = s.newton_max_iterations;
+            if !(1..=200).contains(&n) {
+                return Err(invalid(
+                    "simulation.newton_max_iterations",
+                    n,
+                    "an integer from 1 to 200",
+                ));
+            }
+            n as u32
+        },
+    };
+    Ok(simulation)
+}
+
+/// An S-N curve (`[fatigue]`, or an element's `fatigue` table) under key prefix `k`.
+pub(super) fn fatigue(k: &str, f: &FatigueSpec) -> Result<Fatigue> {
+    let (s_ref_pu, endurance_pu) = f.resolved_at(k)?;
+    if let Some(n) = f.required_starts {
+        positive(&format!("{k}.required_starts"), n)?;
+    }
+    let fatigue = Fatigue {
+        basquin_exponent: positive(&format!("{k}.basquin_exponent"), f.basquin_exponent)?,
+        reference_cycles: positive(&format!("{k}.reference_cycles"), f.reference_cycles)?,
+        reference_amplitude_pu: s_ref_pu,
+        endurance_limit_pu: endurance_pu,
+    };
+    Ok(fatigue)
+}
+
+impl FatigueSpec {
+    /// The S-N curve in p.u. torque: `(S_ref [p.u.], endurance [p.u.])`. With a stress factor,
+    /// a stress amplitude `S` corresponds to the torque amplitude `S / (K_t k_s)`.
+    pub fn resolved(&self) -> Result<(f64, f64)> {
+        self.resolved_at("fatigue")
+    }
+
+    /// [`FatigueSpec::resolved`] with its keys named under prefix `k`.
+    pub fn resolved_at(&self, k: &str) -> Result<(f64, f64)> {
+        let kt = within(
+            &format!("{k}.stress_concentration"),
+            self.stress_concentration,
+            1.0,
+            20.0,
+            false,
+            false,
+        )?;
+        match self.stress_per_torque_mpa {
+            Some(ks) => {
+                let ks = positive(&format!("{k}.stress_per_torque_mpa"), ks)?;
+                if self.reference_amplitude_pu != 1.0 {
+                    return Err(invalid(&format!("{k}.reference_amplitude_pu"), self.reference_amplitude_pu, "left out when stress_per_torque_mpa is given (use reference_amplitude_mpa)"));
+                }
+                if self.endurance_limit_pu.is_some() {
+                    return Err(invalid(
+                        &format!("{k}.endurance_limit_pu"),
+                        "given",
+                        "left out when stress_per_torque_mpa is given (use endurance_limit_mpa)",
+                    ));
+                }
+                let s_ref = self.reference_amplitude_mpa.ok_or_else(|| {
+                    invalid(
+                        &format!("{k}.reference_amplitude_mpa"),
+                        "missing",
+                        "a stress amplitude [MPa] > 0 when stress_per_torque_mpa is given",
+                    )
+                })?;
+                let s_ref = positive(&format!("{k}.reference_amplitude_mpa"), s_ref)?;
+                let e = self
+                    .endurance_limit_mpa
+                    .map(|e| non_negative(&format!("{k}.endurance_limit_mpa"), e))
+                    .transpose()?
+                    .unwrap_or(0.0);
+                Ok((s_ref / (kt * ks), e / (kt * ks)))
+            }
+            None => {
+                for (k, v) in [
+                    (
+                        &format!("{k}.reference_amplitude_mpa"),
+                        self.reference_amplitude_mpa,
+                    ),
+                    (
+                        &format!("{k}.endurance_limit_mpa"),
+                        self.endurance_limit_mpa,
+                    ),
+                ] {
+                    if v.is_some() {
+                        return Err(invalid(
+                            k,
+                            "given",
+                            &format!("only together with {k}.stress_per_torque_mpa"),
+                        ));
+                    }
+                }
+                if kt != 1.0 {
+                    return Err(invalid(
+                        &format!("{k}.stress_concentration"),
+                        kt,
+                        "1 unless fatigue.stress_per_torque_mpa is given",
+                    ));
+                }
+                let s_ref = positive(
+                    &format!("{k}.reference_amplitude_pu"),
+                    self.reference_amplitude_pu,
+                )?;
+                let e = self
+                    .endurance_limit_pu
+                    .map(|e| non_negative(&format!("{k}.endurance_limit_pu"), e))
+                    .transpose()?
+                    .unwrap_or(0.0);
+                Ok((s_ref, e))
+            }
+        }
+    }
+}
