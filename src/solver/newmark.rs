@@ -183,33 +183,65 @@ pub struct RunInfo<F> {
     pub t_last: F,
 }
 
-/// Per-run constants of the Newton iteration (hoisted out of the step loop).
-struct Consts<F> {
+/// Per-run constants of the Newton iteration (hoisted out of the step loop), for `N` nodes.
+struct Consts<F, const N: usize> {
     inv_wsyn: F,
     b: F,
     g: F,
     inv_tanh_speed: F,
     /// Constant part of each linear element's Newton stiffness `K' b + C' g`.
-    k_lin: [F; MAX_NODES],
+    k_lin: [F; N],
     /// Linear rubber: series stiffness and the rubber's share of the twist, per slot.
     k_eq: [F; MAX_COUPLINGS],
     rubber_share: [F; MAX_COUPLINGS],
+    /// Nodes whose condensed Newton row is constant: a linear element without the magnifier
+    /// law, no load, and only such children (a ring is the usual case). Their elimination
+    /// factors are computed once here, so the step divides only for the others.
+    fixed: [bool; N],
+    /// `1/d_i` of a fixed node's condensed row.
+    inv_d_fixed: [F; N],
+    /// `k_i/d_i` of a fixed node.
+    f_fixed: [F; N],
+    /// Constant part of each node's condensed diagonal: `sum (k_c - k_c f_c)` over its fixed
+    /// children.
+    d_fixed: [F; N],
 }
 
-impl<F: Real> Consts<F> {
-    fn new(p: &SolverParams<F>, b: F, g: F) -> Self {
+impl<F: Real, const N: usize> Consts<F, N> {
+    fn new(p: &SolverParams<F>, n: usize, b: F, g: F) -> Self {
         let zero = F::zero();
         let mut c = Consts {
             inv_wsyn: F::one() / p.w_syn,
             b,
             g,
             inv_tanh_speed: F::c(1.0 / LOAD_TANH_SPEED),
-            k_lin: [zero; MAX_NODES],
+            k_lin: [zero; N],
             k_eq: [zero; MAX_COUPLINGS],
             rubber_share: [zero; MAX_COUPLINGS],
+            fixed: [false; N],
+            inv_d_fixed: [zero; N],
+            f_fixed: [zero; N],
+            d_fixed: [zero; N],
         };
-        for i in 1..p.n_nodes {
+        for i in 1..n {
             c.k_lin[i] = p.stiffness[i] * b + p.damping[i] * g;
+        }
+        let mut children_fixed = [true; N];
+        for i in (1..n).rev() {
+            let pa = p.parent[i];
+            let own = p.coupling_slot[i] == NO_COUPLING
+                && p.magnifier_stiffness[i] == zero
+                && p.load_share[i] == zero;
+            c.fixed[i] = own && children_fixed[i];
+            if c.fixed[i] {
+                let inv = F::one() / (p.inertia[i] + c.k_lin[i] + c.d_fixed[i]);
+                let f = c.k_lin[i] * inv;
+                c.inv_d_fixed[i] = inv;
+                c.f_fixed[i] = f;
+                c.d_fixed[pa] = c.d_fixed[pa] + (c.k_lin[i] - c.k_lin[i] * f);
+            } else {
+                children_fixed[pa] = false;
+            }
         }
         for s in 0..p.n_couplings {
             let cp = &p.couplings[s];
@@ -224,14 +256,13 @@ impl<F: Real> Consts<F> {
 }
 
 /// Forces at one Newton iterate, and the Newton update that cancels its residual.
-struct Eval<F> {
-    dx: [F; MAX_NODES],
-    w: [F; MAX_NODES],
+struct Eval<F, const N: usize> {
+    dx: [F; N],
     d: [F; MAX_COUPLINGS],
-    t_s: [F; MAX_NODES],
-    t: [F; MAX_NODES],
-    c: [F; MAX_NODES],
-    t_l: [F; MAX_NODES],
+    t_s: [F; N],
+    t: [F; N],
+    c: [F; N],
+    t_l: [F; N],
     t_m: F,
     w_exc: F,
 }
@@ -273,37 +304,37 @@ fn damping_frequency<F: Real>(w_exc: F, floor: F, dwexc_dw0: F) -> (F, F) {
 /// elimination (module docs).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn evaluate<F: Real>(
+fn evaluate<F: Real, const N: usize>(
     p: &SolverParams<F>,
-    k: &Consts<F>,
-    q: &[F; MAX_NODES],
-    v: &[F; MAX_NODES],
-    x: &[F; MAX_NODES],
+    n: usize,
+    k: &Consts<F, N>,
+    q: &[F; N],
+    v: &[F; N],
+    x: &[F; N],
     (s_th, c_th): (F, F),
     d_guess: &[F; MAX_COUPLINGS],
-) -> Eval<F> {
+) -> Eval<F, N> {
     let one = F::one();
     let zero = F::zero();
     let (b, g) = (k.b, k.g);
-    let n = p.n_nodes;
     let mut e = Eval {
-        dx: [zero; MAX_NODES],
-        w: [zero; MAX_NODES],
+        dx: [zero; N],
         d: [zero; MAX_COUPLINGS],
-        t_s: [zero; MAX_NODES],
-        t: [zero; MAX_NODES],
-        c: [zero; MAX_NODES],
-        t_l: [zero; MAX_NODES],
+        t_s: [zero; N],
+        t: [zero; N],
+        c: [zero; N],
+        t_l: [zero; N],
         t_m: zero,
         w_exc: zero,
     };
     // Node speeds and accelerations, root to leaves.
-    let mut acc = [zero; MAX_NODES];
-    e.w[0] = v[0];
+    let mut acc = [zero; N];
+    let mut w = [zero; N];
+    w[0] = v[0];
     acc[0] = x[0];
     for i in 1..n {
         let pa = p.parent[i];
-        e.w[i] = e.w[pa] - v[i];
+        w[i] = w[pa] - v[i];
         acc[i] = acc[pa] - x[i];
     }
     // Motor torque.
@@ -319,17 +350,18 @@ fn evaluate<F: Real>(
     e.w_exc = p.two_w_line * (one - w0 * k.inv_wsyn);
     let dwexc_dw0 = -p.two_w_line * k.inv_wsyn;
     // Diagonal `d`, dense motor column `u`, residual `r`, link stiffness `kt` per node.
-    let mut d = [zero; MAX_NODES];
-    let mut u = [zero; MAX_NODES];
-    let mut r = [zero; MAX_NODES];
-    let mut kt = [zero; MAX_NODES];
-    d[0] = p.inertia[0] - dtm_dx0;
+    let mut d = [zero; N];
+    let mut u = [zero; N];
+    let mut r = [zero; N];
+    let mut kt = [zero; N];
+    d[..n].copy_from_slice(&k.d_fixed[..n]);
+    d[0] = d[0] + p.inertia[0] - dtm_dx0;
     r[0] = p.inertia[0] * acc[0] - e.t_m;
     for i in 1..n {
         // Loads.
         let mut tl_w = zero;
         if p.load_share[i] > zero {
-            let wi = e.w[i];
+            let wi = w[i];
             let (ni, ini) = clip_pu(wi * k.inv_wsyn);
             let (l, dl) = p.torque_load.eval_d(ni);
             let th = tanh_sat(wi * k.inv_tanh_speed);
@@ -399,27 +431,36 @@ fn evaluate<F: Real>(
         e.c[i] = c_i;
         kt[i] = k_i;
         let pa = p.parent[i];
-        d[i] = d[i] + p.inertia[i] + k_i + tl_w * g;
-        d[pa] = d[pa] + k_i;
-        u[i] = u[i] - m_i;
-        u[pa] = u[pa] + m_i;
+        if !k.fixed[i] {
+            d[i] = d[i] + p.inertia[i] + k_i + tl_w * g;
+            d[pa] = d[pa] + k_i;
+            u[i] = u[i] - m_i;
+            u[pa] = u[pa] + m_i;
+        }
         r[i] = r[i] + p.inertia[i] * acc[i] - t_i + e.t_l[i];
         r[pa] = r[pa] + t_i;
     }
     // Leaf-to-root elimination, then root-to-leaf recovery.
+    let mut inv_d = [zero; N];
     for i in (1..n).rev() {
         let pa = p.parent[i];
-        let f = kt[i] / d[i];
-        d[pa] = d[pa] - kt[i] * f;
-        r[pa] = r[pa] + f * r[i];
-        u[pa] = u[pa] + f * u[i];
+        if k.fixed[i] {
+            inv_d[i] = k.inv_d_fixed[i];
+            r[pa] = r[pa] + k.f_fixed[i] * r[i];
+        } else {
+            inv_d[i] = one / d[i];
+            let f = kt[i] * inv_d[i];
+            d[pa] = d[pa] - kt[i] * f;
+            r[pa] = r[pa] + f * r[i];
+            u[pa] = u[pa] + f * u[i];
+        }
     }
-    let mut dy = [zero; MAX_NODES];
+    let mut dy = [zero; N];
     dy[0] = r[0] / (d[0] + u[0]);
     e.dx[0] = dy[0];
     for i in 1..n {
         let pa = p.parent[i];
-        dy[i] = (r[i] + kt[i] * dy[pa] - u[i] * dy[0]) / d[i];
+        dy[i] = (r[i] + kt[i] * dy[pa] - u[i] * dy[0]) * inv_d[i];
         e.dx[i] = dy[pa] - dy[i];
     }
     e
@@ -486,6 +527,22 @@ fn wrap_phase<F: Real>(th: F) -> F {
 /// assert_eq!(steps, info.steps + 1);
 /// ```
 pub fn integrate<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> RunInfo<F> {
+    // Specialised on the node count where the paper's trains live (2 to 4 nodes: every loop
+    // unrolls, every array is exact); any other tree runs the general loops.
+    match p.n_nodes {
+        2 => integrate_n::<F, O, 2>(p, obs),
+        3 => integrate_n::<F, O, 3>(p, obs),
+        4 => integrate_n::<F, O, 4>(p, obs),
+        _ => integrate_n::<F, O, MAX_NODES>(p, obs),
+    }
+}
+
+/// [`integrate`] with arrays of `N` nodes (`N = n_nodes`, or [`MAX_NODES`] with runtime loops).
+fn integrate_n<F: Real, O: Observer<F>, const N: usize>(
+    p: &SolverParams<F>,
+    obs: &mut O,
+) -> RunInfo<F> {
+    let n = if N == MAX_NODES { p.n_nodes } else { N };
     let zero = F::zero();
     let half = F::c(0.5);
     let beta = F::c(0.25);
@@ -494,56 +551,69 @@ pub fn integrate<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> R
     let b = beta * dt * dt;
     let g = gamma * dt;
     let a_ref = p.a_ref;
-    let n = p.n_nodes;
 
-    let mut q = [zero; MAX_NODES];
-    let mut v = [zero; MAX_NODES];
-    let (mut q_hi, mut q_lo) = ([zero; MAX_NODES], [zero; MAX_NODES]);
-    let (mut v_hi, mut v_lo) = ([zero; MAX_NODES], [zero; MAX_NODES]);
+    let mut q = [zero; N];
+    let mut v = [zero; N];
+    let (mut q_hi, mut q_lo) = ([zero; N], [zero; N]);
+    let (mut v_hi, mut v_lo) = ([zero; N], [zero; N]);
     let mut theta = zero;
     let mut d_prev = [zero; MAX_COUPLINGS];
-    let mut q_prev = [zero; MAX_NODES];
+    let mut q_prev = [zero; N];
     // Initial accelerations: at rest the residual is linear in x with the bare inertia matrix
     // (b = g = 0), so one Newton update from x = 0 is exact.
-    let k0 = Consts::new(p, zero, zero);
-    let e0 = evaluate(p, &k0, &q, &v, &[zero; MAX_NODES], theta.sin_cos(), &d_prev);
+    let k0 = Consts::<F, N>::new(p, n, zero, zero);
+    let e0 = evaluate(p, n, &k0, &q, &v, &[zero; N], theta.sin_cos(), &d_prev);
     let mut a = e0.dx.map(|d| -d);
-    let k = Consts::new(p, b, g);
-    let state = |step: u64,
-                 t: F,
-                 q: &[F; MAX_NODES],
-                 v: &[F; MAX_NODES],
-                 dq: &[F; MAX_NODES],
-                 e: &Eval<F>,
-                 e_theta: F| {
-        let mut w = [zero; MAX_NODES];
-        let mut dphi = [zero; MAX_NODES];
-        w[0] = v[0];
-        dphi[0] = dq[0];
+    let k = Consts::<F, N>::new(p, n, b, g);
+    // One state handed to the observer, updated in place (entries beyond `n` stay zero).
+    let mut st = StepState {
+        step: 0,
+        t: zero,
+        n_nodes: n,
+        w: [zero; MAX_NODES],
+        dphi: [zero; MAX_NODES],
+        twist: [zero; MAX_NODES],
+        twist_rate: [zero; MAX_NODES],
+        elastic_torque: [zero; MAX_NODES],
+        torque: [zero; MAX_NODES],
+        damping: [zero; MAX_NODES],
+        load: [zero; MAX_NODES],
+        rubber_deflection: [zero; MAX_COUPLINGS],
+        motor_torque: zero,
+        w_exc: zero,
+        theta: zero,
+    };
+    let fill = |st: &mut StepState<F>,
+                step: u64,
+                t: F,
+                q: &[F; N],
+                v: &[F; N],
+                dq: &[F; N],
+                e: &Eval<F, N>,
+                e_theta: F| {
+        st.step = step;
+        st.t = t;
+        st.w[0] = v[0];
+        st.dphi[0] = dq[0];
+        st.twist_rate[0] = v[0];
         for i in 1..n {
             let pa = p.parent[i];
-            w[i] = w[pa] - v[i];
-            dphi[i] = dphi[pa] - dq[i];
+            st.w[i] = st.w[pa] - v[i];
+            st.dphi[i] = st.dphi[pa] - dq[i];
+            st.twist[i] = q[i];
+            st.twist_rate[i] = v[i];
+            st.elastic_torque[i] = e.t_s[i];
+            st.torque[i] = e.t[i];
+            st.damping[i] = e.c[i];
+            st.load[i] = e.t_l[i];
         }
-        StepState {
-            step,
-            t,
-            n_nodes: n,
-            w,
-            dphi,
-            twist: *q,
-            twist_rate: *v,
-            elastic_torque: e.t_s,
-            torque: e.t,
-            damping: e.c,
-            load: e.t_l,
-            rubber_deflection: e.d,
-            motor_torque: e.t_m,
-            w_exc: e.w_exc,
-            theta: e_theta,
-        }
+        st.rubber_deflection = e.d;
+        st.motor_torque = e.t_m;
+        st.w_exc = e.w_exc;
+        st.theta = e_theta;
     };
-    obs.observe(&state(0, zero, &q, &v, &[zero; MAX_NODES], &e0, theta));
+    fill(&mut st, 0, zero, &q, &v, &[zero; N], &e0, theta);
+    obs.observe(&st);
 
     let mut info = RunInfo {
         status: Status::Ok,
@@ -558,8 +628,8 @@ pub fn integrate<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> R
     let noise_tol = F::epsilon() * F::c(1e4);
     for step in 1..=n_max {
         // Predictors.
-        let mut q_pred = [zero; MAX_NODES];
-        let mut v_pred = [zero; MAX_NODES];
+        let mut q_pred = [zero; N];
+        let mut v_pred = [zero; N];
         for i in 0..n {
             q_pred[i] = dt * v[i] + (half - beta) * dt * dt * a[i];
             if i > 0 {
@@ -572,14 +642,14 @@ pub fn integrate<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> R
         let mut x = a;
         let mut converged = false;
         let mut iters = 0u32;
-        let mut last: Option<Eval<F>> = None;
+        let mut last: Option<Eval<F, N>> = None;
         let mut dmax_prev = F::infinity();
         let x0_first = x[0];
         let sc_first = (theta + dth_pred - p.poles * b * x0_first).sin_cos();
         while iters < p.newton_max_iter {
             iters += 1;
-            let mut qi = [zero; MAX_NODES];
-            let mut vi = [zero; MAX_NODES];
+            let mut qi = [zero; N];
+            let mut vi = [zero; N];
             for i in 0..n {
                 qi[i] = q_pred[i] + b * x[i];
                 vi[i] = v_pred[i] + g * x[i];
@@ -597,7 +667,7 @@ pub fn integrate<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> R
                 let i = p.couplings[s].node;
                 guess[s] = d_prev[s] + p.ratio[i] * (qi[i] - q_prev[i]);
             }
-            let e = evaluate(p, &k, &qi, &vi, &x, sc, &guess);
+            let e = evaluate(p, n, &k, &qi, &vi, &x, sc, &guess);
             let mut dmax = zero;
             let mut xmax = zero;
             for i in 0..n {
@@ -632,7 +702,7 @@ pub fn integrate<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> R
             info.status = Status::NewtonNotConverged;
             break;
         };
-        let mut dq = [zero; MAX_NODES];
+        let mut dq = [zero; N];
         let w0_old = v[0];
         for i in 0..n {
             // Increments, accumulated in split high/low parts (see `fold`).
@@ -661,7 +731,8 @@ pub fn integrate<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> R
         let t = F::from_u64(step).unwrap_or(zero) * dt;
         info.steps = step;
         info.t_last = t;
-        obs.observe(&state(step, t, &q, &v, &dq, &e, theta));
+        fill(&mut st, step, t, &q, &v, &dq, &e, theta);
+        obs.observe(&st);
         if v[0] >= p.w_pullin {
             let frac = (p.w_pullin - w0_old) / (v[0] - w0_old);
             info.t_pullin = Some(t - dt + frac * dt);
