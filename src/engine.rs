@@ -63,3 +63,23 @@ pub fn simulate<F: Real>(p: &SolverParams<F>) -> Outcome {
 pub fn run_batch<F: Real>(params: &[SolverParams<F>]) -> Vec<Outcome> {
     params.par_iter().map(simulate).collect()
 }
+
+impl Outcome {
+    /// The per-element and per-ring metrics keyed by name (the `elements` and `rings` objects
+    /// of `simulate --json`, SPEC.md section 8.4).
+    pub fn by_name(&self, train: &crate::model::Train) -> (serde_json::Value, serde_json::Value) {
+        let elements: serde_json::Map<String, serde_json::Value> = train
+            .elements
+            .iter()
+            .zip(&self.elements)
+            .map(|(e, m)| (e.name.clone(), serde_json::to_value(m).unwrap_or_default()))
+            .collect();
+        let rings: serde_json::Map<String, serde_json::Value> = train
+            .rings
+            .iter()
+            .zip(&self.rings)
+            .map(|(r, m)| (r.name.clone(), serde_json::to_value(m).unwrap_or_default()))
+            .collect();
+        (elements.into(), rings.into())
+    }
+}

@@ -492,10 +492,13 @@ fn cmd_simulate(
         "steps": out.steps,
         "newton_iters_max": out.newton_iters_max,
     });
+    let (elements, rings) = out.by_name(&t);
     if json_out {
         return print_json(&json!({
             "scenario": t.name,
             "metrics": out.metrics,
+            "elements": elements,
+            "rings": rings,
             "status": out.status,
             "solver": solver,
         }));
@@ -524,6 +527,29 @@ fn cmd_simulate(
             other => other.to_string(),
         };
         println!("  {k:<40} {s}");
+    }
+    println!(
+        "  {:<16} {:>10} {:>10} {:>10} {:>10} {:>10} {:>12} {:>11}",
+        "element", "p-p [deg]", "|q| [deg]", "T [%]", "T_s [%]", "T_dyn [%]", "T [N m]", "damage"
+    );
+    for (e, m) in t.elements.iter().zip(&out.elements) {
+        println!(
+            "  {:<16} {:>10.4} {:>10.4} {:>10.2} {:>10.2} {:>10.2} {:>12.1} {:>11}",
+            e.name,
+            m.max_pp_twist_deg,
+            m.max_abs_twist_deg,
+            m.max_torque_pct,
+            m.max_elastic_torque_pct,
+            m.max_dynamic_torque_pct,
+            m.max_torque_nm,
+            m.fatigue_damage.map_or("-".into(), |d| format!("{d:.3e}"))
+        );
+    }
+    for (r, m) in t.rings.iter().zip(&out.rings) {
+        println!(
+            "  ring {:<11} on {:<12} max deflection {:.4} deg",
+            r.name, t.nodes[r.node].name, m.max_deflection_deg
+        );
     }
     Ok(())
 }

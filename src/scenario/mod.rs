@@ -109,7 +109,7 @@ impl Scenario {
 }
 
 /// The built-in presets: `(name, TOML text)`.
-pub const PRESETS: [(&str, &str); 7] = [
+pub const PRESETS: [(&str, &str); 10] = [
     (
         "paper-fig08",
         include_str!("../../scenarios/paper-fig08.toml"),
@@ -137,5 +137,17 @@ pub const PRESETS: [(&str, &str); 7] = [
     (
         "paper-fig15-study",
         include_str!("../../scenarios/paper-fig15-study.toml"),
+    ),
+    (
+        "paper-fig17-general",
+        include_str!("../../scenarios/paper-fig17-general.toml"),
+    ),
+    (
+        "general-gearbox-2casing",
+        include_str!("../../scenarios/general-gearbox-2casing.toml"),
+    ),
+    (
+        "general-integrally-geared",
+        include_str!("../../scenarios/general-integrally-geared.toml"),
     ),
 ];

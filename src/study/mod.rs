@@ -97,33 +97,67 @@ pub struct Study {
     pub scenario_sha256: String,
 }
 
+/// Walks a dotted key; inside an array of tables (`[[train.node]]`, `[[train.element]]`,
+/// `[[absorber.ring]]`) the next part is the entry's `name`, so
+/// `train.element.hs_shaft.stiffness_nm_per_rad` reaches that element's stiffness.
 fn get_path<'a>(t: &'a toml::Table, key: &str) -> Option<&'a toml::Value> {
     let mut parts = key.split('.');
     let mut v = t.get(parts.next()?)?;
-    for p in parts {
-        v = v.as_table()?.get(p)?;
+    while let Some(p) = parts.next() {
+        v = match v {
+            toml::Value::Array(entries) => {
+                let entry = named_entry(entries, p)?;
+                entry.get(parts.next()?)?
+            }
+            other => other.as_table()?.get(p)?,
+        };
     }
     Some(v)
 }
 
-/// Sets the dotted `key` of `t` to `value`, creating missing tables on the way; false when a
-/// part of the path is a value, not a table.
+fn named_entry<'a>(entries: &'a [toml::Value], name: &str) -> Option<&'a toml::Table> {
+    entries
+        .iter()
+        .filter_map(|e| e.as_table())
+        .find(|e| e.get("name").and_then(|n| n.as_str()) == Some(name))
+}
+
+/// Sets the dotted `key` of `t` to `value`, creating missing tables on the way (entries of an
+/// array of tables are selected by name, as in [`get_path`], and must exist); false when a
+/// part of the path is a value, not a table, or names no entry.
 pub fn set_path(t: &mut toml::Table, key: &str, value: toml::Value) -> bool {
-    let mut parts: Vec<&str> = key.split('.').collect();
-    let last = parts.pop().expect("non-empty key");
-    let mut cur = t;
-    for p in parts {
-        match cur
-            .entry(p.to_string())
-            .or_insert_with(|| toml::Value::Table(Default::default()))
-            .as_table_mut()
-        {
-            Some(next) => cur = next,
-            None => return false,
-        }
+    let parts: Vec<&str> = key.split('.').collect();
+    set_in(t, &parts, value)
+}
+
+fn set_in(t: &mut toml::Table, parts: &[&str], value: toml::Value) -> bool {
+    let [first, rest @ ..] = parts else {
+        return false;
+    };
+    if rest.is_empty() {
+        t.insert(first.to_string(), value);
+        return true;
     }
-    cur.insert(last.to_string(), value);
-    true
+    match t
+        .entry(first.to_string())
+        .or_insert_with(|| toml::Value::Table(Default::default()))
+    {
+        toml::Value::Table(next) => set_in(next, rest, value),
+        toml::Value::Array(entries) => {
+            let [name, rest @ ..] = rest else {
+                return false;
+            };
+            let entry = entries
+                .iter_mut()
+                .filter_map(|e| e.as_table_mut())
+                .find(|e| e.get("name").and_then(|n| n.as_str()) == Some(*name));
+            match entry {
+                Some(e) if !rest.is_empty() => set_in(e, rest, value),
+                _ => false,
+            }
+        }
+        _ => false,
+    }
 }
 
 /// Hex SHA-256 of bytes.

@@ -161,6 +161,8 @@ pub(crate) struct Energy {
     pub(crate) last: [f64; 5],
     /// Main coupling: last twist, rubber share and elastic torque.
     last_delta: (f64, f64, f64),
+    /// Largest `|W - (KE + U + D)|` over every step [J].
+    pub(crate) max_resid: f64,
 }
 
 impl Energy {
@@ -187,6 +189,7 @@ impl Energy {
             samples: vec![],
             last: [0.0; 5],
             last_delta: (0.0, 0.0, 0.0),
+            max_resid: 0.0,
         }
     }
 }
@@ -225,6 +228,9 @@ impl Observer<f64> for Energy {
             })
             .sum();
         self.last = [s.t, self.work, ke, u, self.dissipated];
+        self.max_resid = self
+            .max_resid
+            .max((self.work - (ke + u + self.dissipated)).abs());
         let m = self.main;
         self.last_delta = (s.twist[m], s.rubber_deflection[0], s.elastic_torque[m]);
         if s.step % 1000 == 0 && s.step > 0 {
@@ -290,6 +296,13 @@ pub(crate) fn assert_balance(name: &str, e: &Energy) {
         );
     }
     let [_, w, ke, u, d] = e.last;
+    // Every step, not only the checkpoints: the largest residual of any step against the
+    // final work and dissipated energy, 1e-6 of each.
+    assert!(
+        e.max_resid <= 1e-6 * w.min(d),
+        "{name}: largest per-step residual {} (W {w}, D {d})",
+        e.max_resid
+    );
     assert!(
         d > 0.0 && u > 0.0 && ke > 0.5 * w,
         "{name}: plausible split W {w} KE {ke} U {u} D {d}"

@@ -8,6 +8,8 @@
 //!   relative (paper eqs. 10, 22) assemblies, Den Hartog's fixed points, the series coupling.
 //! - [`integrator`]: exact solution and convergence order of the Newmark integrator, energy
 //!   balance, batch determinism.
+//! - [`general`]: general trains (SPEC.md section 8.5): explicit paper presets, chain closed
+//!   form, geared train referred by hand and assembled physically, rigid limit, energy, bad trees.
 //! - [`rainflow`]: ASTM E1049-85 rainflow counting and Miner damage.
 //! - [`curves`]: the Table 1 torque curves (paper Fig. 5) and the Table 2 rubber slope.
 //! - [`cli`]: the binary end to end: bad-input table, JSON keys, atomic files.
@@ -18,6 +20,7 @@
 
 mod cli;
 mod curves;
+mod general;
 mod gpu;
 mod integrator;
 mod physics;
