@@ -31,6 +31,7 @@
 //! - Rainflow counting (and damage) runs on the main coupling always (its S-N curve is
 //!   `[fatigue]`) and on every other element that has an S-N curve of its own.
 
+pub mod catalog;
 pub mod rainflow;
 
 use crate::model::params::{SolverParams, MAX_NODES};

@@ -502,14 +502,12 @@ fn general(s: &Scenario, t: &mut Train) -> Result<()> {
 fn unique_names<'a>(key: &str, names: impl Iterator<Item = &'a str>) -> Result<Vec<&'a str>> {
     let mut seen: Vec<&str> = vec![];
     for (i, n) in names.enumerate() {
-        let valid = !n.is_empty()
-            && n.chars()
-                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+        let valid = !n.is_empty() && n.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
         if !valid {
             return Err(invalid(
                 &format!("{key}[{i}].name"),
                 format!("\"{n}\""),
-                "a non-empty name of letters, digits, '_' and '-' (it becomes part of keys and column names)",
+                "a non-empty name of ASCII letters, digits and '_' (it becomes part of keys and column names)",
             ));
         }
         if seen.contains(&n) {

@@ -597,3 +597,46 @@ fn general_bad_trees_exit_2_naming_the_key() {
         );
     }
 }
+
+#[test]
+fn general_metric_catalog_matches_json_keys() {
+    // The serde keys of the metric structs are the catalog's names, in order (one definition):
+    // checked on a train with every kind of column (an element with an S-N curve, a ring).
+    let t = Scenario::preset("general-gearbox-2casing")
+        .unwrap()
+        .resolve()
+        .unwrap();
+    let o = run(&t);
+    let keys =
+        |v: serde_json::Value| -> Vec<String> { v.as_object().unwrap().keys().cloned().collect() };
+    let mut main: Vec<String> = torsim::metrics::catalog::main_keys()
+        .map(String::from)
+        .collect();
+    main.sort();
+    assert_eq!(keys(serde_json::to_value(o.metrics).unwrap()), main);
+    let hs = t
+        .elements
+        .iter()
+        .position(|e| e.name == "hs_coupling")
+        .unwrap();
+    let mut el: Vec<String> = torsim::metrics::catalog::ELEMENT
+        .iter()
+        .map(|d| d.key.to_string())
+        .collect();
+    el.sort();
+    assert_eq!(keys(serde_json::to_value(o.elements[hs]).unwrap()), el);
+    let cols = torsim::metrics::catalog::columns(&t);
+    // 15 main + 6 elements x 6 + 2 S-N columns of hs_coupling + 1 ring.
+    assert_eq!(cols.len(), 15 + 6 * 6 + 2 + 1);
+    let c = cols
+        .iter()
+        .find(|c| c.name == "elem_hs_coupling_fatigue_damage")
+        .unwrap();
+    assert_eq!(
+        c.value(&o.metrics, &o.elements, &o.rings),
+        torsim::metrics::catalog::Value::Num(o.elements[hs].fatigue_damage)
+    );
+    assert!(cols
+        .iter()
+        .any(|c| c.name == "ring_motor_ring_max_deflection_deg"));
+}

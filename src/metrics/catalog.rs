@@ -1,0 +1,387 @@
+//! Every metric declared once: name, unit, scope, type, cross-check tolerance and accessor.
+//!
+//! The JSON keys (serde field names of [`Metrics`], [`ElementMetrics`], [`RingMetrics`]),
+//! the Parquet columns of the studies, the cross-check list and the study summaries are all
+//! derived from the three tables here: [`MAIN`] (SPEC.md section 5, the main coupling),
+//! [`ELEMENT`] (section 8.4, per train element) and [`RING`] (per ring). A test holds the
+//! serde keys equal to these names, so a new metric is one line here plus its field.
+//!
+//! Column names of a train's outputs ([`columns`]): a main metric is its key; an element's is
+//! `elem_<element>_<key>`, a ring's `ring_<ring>_<key>` (names are letters, digits and `_`,
+//! so every column is a plain SQL identifier).
+
+use super::{ElementMetrics, Metrics, RingMetrics};
+use crate::model::Train;
+
+/// A metric's value.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Value {
+    /// A number (or null).
+    Num(Option<f64>),
+    /// A flag.
+    Flag(bool),
+}
+
+impl Value {
+    /// As `f64`: NaN for null, 0/1 for a flag.
+    pub fn f64(self) -> f64 {
+        match self {
+            Value::Num(x) => x.unwrap_or(f64::NAN),
+            Value::Flag(b) => b as u8 as f64,
+        }
+    }
+}
+
+/// How a backend's value is compared with the CPU `f64` reference (`torsim crosscheck`).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Check {
+    /// Relative difference, with the tolerance (`None`: reported only).
+    Relative(Option<f64>),
+    /// Absolute difference in seconds, with the tolerance (`None`: reported only).
+    Seconds(Option<f64>),
+    /// Not compared as a number (flags, derived values).
+    Not,
+}
+
+/// Where a metric lives.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Scope {
+    /// The start-up (SPEC.md section 5, the main coupling).
+    Main,
+    /// One train element.
+    Element,
+    /// One ring.
+    Ring,
+}
+
+/// One declared metric of records of type `T`.
+#[derive(Clone, Copy, Debug)]
+pub struct Def<T: 'static> {
+    /// Key (JSON key, Parquet column or column suffix).
+    pub key: &'static str,
+    /// Unit as printed (`deg`, `% rated`, `s`, `N m`, `1`).
+    pub unit: &'static str,
+    /// Whether it is a flag.
+    pub flag: bool,
+    /// Cross-check.
+    pub check: Check,
+    /// Present only where an S-N curve exists (element rainflow and damage).
+    pub needs_sn_curve: bool,
+    /// One-line description.
+    pub doc: &'static str,
+    /// The value of a record.
+    pub get: fn(&T) -> Value,
+}
+
+const fn num<T>(
+    key: &'static str,
+    unit: &'static str,
+    check: Check,
+    doc: &'static str,
+    get: fn(&T) -> Value,
+) -> Def<T> {
+    Def {
+        key,
+        unit,
+        flag: false,
+        check,
+        needs_sn_curve: false,
+        doc,
+        get,
+    }
+}
+
+const PEAK: Check = Check::Relative(Some(5e-3));
+const TIME: Check = Check::Seconds(Some(5e-3));
+const REPORT: Check = Check::Relative(None);
+
+/// SPEC.md section 5: the start-up's metrics, for the main coupling.
+pub const MAIN: [Def<Metrics>; 15] = [
+    num(
+        "max_pp_deflection_deg",
+        "deg",
+        PEAK,
+        "largest difference of consecutive turning points of the main coupling twist",
+        |m| Value::Num(Some(m.max_pp_deflection_deg)),
+    ),
+    num(
+        "max_abs_deflection_deg",
+        "deg",
+        REPORT,
+        "largest absolute main coupling twist",
+        |m| Value::Num(Some(m.max_abs_deflection_deg)),
+    ),
+    num(
+        "max_coupling_torque_pct",
+        "% rated",
+        PEAK,
+        "largest total main coupling torque",
+        |m| Value::Num(Some(m.max_coupling_torque_pct)),
+    ),
+    num(
+        "max_elastic_torque_pct",
+        "% rated",
+        PEAK,
+        "largest elastic main coupling torque",
+        |m| Value::Num(Some(m.max_elastic_torque_pct)),
+    ),
+    num(
+        "max_dynamic_torque_pct",
+        "% rated",
+        REPORT,
+        "largest elastic torque less the rigid-train torque",
+        |m| Value::Num(Some(m.max_dynamic_torque_pct)),
+    ),
+    num(
+        "t_pullin_s",
+        "s",
+        TIME,
+        "pull-in time (null if never)",
+        |m| Value::Num(m.t_pullin_s),
+    ),
+    Def {
+        key: "reached_pullin",
+        unit: "1",
+        flag: true,
+        check: Check::Not,
+        needs_sn_curve: false,
+        doc: "the motor reached the pull-in speed",
+        get: |m| Value::Flag(m.reached_pullin),
+    },
+    num(
+        "t_cross_s",
+        "s",
+        TIME,
+        "first time the excitation falls to the base natural frequency",
+        |m| Value::Num(m.t_cross_s),
+    ),
+    num(
+        "transient_duration_s",
+        "s",
+        Check::Seconds(None),
+        "first to last instant with a dynamic torque >= 0.5 rated",
+        |m| Value::Num(Some(m.transient_duration_s)),
+    ),
+    num(
+        "max_absorber_deflection_deg_motor",
+        "deg",
+        PEAK,
+        "largest ring deflection on the motor side of the main coupling",
+        |m| Value::Num(m.max_absorber_deflection_deg_motor),
+    ),
+    num(
+        "max_absorber_deflection_deg_compressor",
+        "deg",
+        PEAK,
+        "largest ring deflection on the far side of the main coupling",
+        |m| Value::Num(m.max_absorber_deflection_deg_compressor),
+    ),
+    num(
+        "rainflow_cycles",
+        "1",
+        REPORT,
+        "rainflow cycles of the main coupling's elastic torque",
+        |m| Value::Num(Some(m.rainflow_cycles)),
+    ),
+    num(
+        "fatigue_damage",
+        "1",
+        REPORT,
+        "Miner damage per start ([fatigue] S-N curve)",
+        |m| Value::Num(Some(m.fatigue_damage)),
+    ),
+    num(
+        "safe_starts",
+        "1",
+        Check::Not,
+        "1 / fatigue_damage (null when 0)",
+        |m| Value::Num(m.safe_starts),
+    ),
+    Def {
+        key: "left_fit_range",
+        unit: "1",
+        flag: true,
+        check: Check::Not,
+        needs_sn_curve: false,
+        doc: "a non-linear rubber left its 2 deg fit range",
+        get: |m| Value::Flag(m.left_fit_range),
+    },
+];
+
+/// SPEC.md section 8.4: per train element.
+pub const ELEMENT: [Def<ElementMetrics>; 8] = [
+    num(
+        "max_pp_twist_deg",
+        "deg",
+        PEAK,
+        "largest difference of consecutive turning points of the physical twist",
+        |m| Value::Num(Some(m.max_pp_twist_deg)),
+    ),
+    num(
+        "max_abs_twist_deg",
+        "deg",
+        PEAK,
+        "largest absolute physical twist",
+        |m| Value::Num(Some(m.max_abs_twist_deg)),
+    ),
+    num(
+        "max_torque_pct",
+        "% rated",
+        PEAK,
+        "largest total torque",
+        |m| Value::Num(Some(m.max_torque_pct)),
+    ),
+    num(
+        "max_elastic_torque_pct",
+        "% rated",
+        PEAK,
+        "largest elastic torque",
+        |m| Value::Num(Some(m.max_elastic_torque_pct)),
+    ),
+    num(
+        "max_dynamic_torque_pct",
+        "% rated",
+        PEAK,
+        "largest elastic torque less the rigid-train torque",
+        |m| Value::Num(Some(m.max_dynamic_torque_pct)),
+    ),
+    num(
+        "max_torque_nm",
+        "N m",
+        PEAK,
+        "largest total torque on the element's own shaft",
+        |m| Value::Num(Some(m.max_torque_nm)),
+    ),
+    Def {
+        key: "rainflow_cycles",
+        unit: "1",
+        flag: false,
+        check: REPORT,
+        needs_sn_curve: true,
+        doc: "rainflow cycles of the elastic torque",
+        get: |m| Value::Num(m.rainflow_cycles),
+    },
+    Def {
+        key: "fatigue_damage",
+        unit: "1",
+        flag: false,
+        check: Check::Relative(Some(2e-2)),
+        needs_sn_curve: true,
+        doc: "Miner damage per start (the element's S-N curve)",
+        get: |m| Value::Num(m.fatigue_damage),
+    },
+];
+
+/// SPEC.md section 8.4: per ring.
+pub const RING: [Def<RingMetrics>; 1] = [num(
+    "max_deflection_deg",
+    "deg",
+    PEAK,
+    "largest absolute physical ring deflection",
+    |m| Value::Num(Some(m.max_deflection_deg)),
+)];
+
+/// The SPEC.md section 5 keys, in output order.
+pub fn main_keys() -> impl Iterator<Item = &'static str> {
+    MAIN.iter().map(|d| d.key)
+}
+
+/// Which record a column reads.
+#[derive(Clone, Copy, Debug)]
+pub enum Source {
+    /// A main metric.
+    Main(&'static Def<Metrics>),
+    /// Metric of element `index`.
+    Element(usize, &'static Def<ElementMetrics>),
+    /// Metric of ring `index`.
+    Ring(usize, &'static Def<RingMetrics>),
+}
+
+/// One output column of a train's start-ups.
+#[derive(Clone, Debug)]
+pub struct Column {
+    /// Column name.
+    pub name: String,
+    /// What it reads.
+    pub source: Source,
+}
+
+impl Column {
+    /// Its value in one start-up's metrics.
+    pub fn value(&self, m: &Metrics, elements: &[ElementMetrics], rings: &[RingMetrics]) -> Value {
+        match self.source {
+            Source::Main(d) => (d.get)(m),
+            Source::Element(i, d) => elements.get(i).map_or(Value::Num(None), d.get),
+            Source::Ring(i, d) => rings.get(i).map_or(Value::Num(None), d.get),
+        }
+    }
+
+    /// Unit.
+    pub fn unit(&self) -> &'static str {
+        match self.source {
+            Source::Main(d) => d.unit,
+            Source::Element(_, d) => d.unit,
+            Source::Ring(_, d) => d.unit,
+        }
+    }
+
+    /// Whether it is a flag.
+    pub fn flag(&self) -> bool {
+        match self.source {
+            Source::Main(d) => d.flag,
+            Source::Element(_, d) => d.flag,
+            Source::Ring(_, d) => d.flag,
+        }
+    }
+
+    /// Cross-check.
+    pub fn check(&self) -> Check {
+        match self.source {
+            Source::Main(d) => d.check,
+            Source::Element(_, d) => d.check,
+            Source::Ring(_, d) => d.check,
+        }
+    }
+
+    /// Scope.
+    pub fn scope(&self) -> Scope {
+        match self.source {
+            Source::Main(_) => Scope::Main,
+            Source::Element(..) => Scope::Element,
+            Source::Ring(..) => Scope::Ring,
+        }
+    }
+}
+
+/// Every output column of `train`: the main metrics, then each element's (rainflow and
+/// damage only where the element has an S-N curve; the main coupling's are the main ones),
+/// then each ring's.
+pub fn columns(train: &Train) -> Vec<Column> {
+    let mut out: Vec<Column> = MAIN
+        .iter()
+        .map(|d| Column {
+            name: d.key.to_string(),
+            source: Source::Main(d),
+        })
+        .collect();
+    for (i, e) in train.elements.iter().enumerate() {
+        let sn = e.fatigue.is_some();
+        for d in ELEMENT.iter().filter(|d| !d.needs_sn_curve || sn) {
+            out.push(Column {
+                name: format!("elem_{}_{}", e.name, d.key),
+                source: Source::Element(i, d),
+            });
+        }
+    }
+    for (i, r) in train.rings.iter().enumerate() {
+        for d in &RING {
+            out.push(Column {
+                name: format!("ring_{}_{}", r.name, d.key),
+                source: Source::Ring(i, d),
+            });
+        }
+    }
+    out
+}
