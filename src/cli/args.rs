@@ -81,6 +81,10 @@ pub enum Command {
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
+        /// Also draw the interference (Campbell) diagram, every mode below 2.2 x line
+        /// frequency, to this PNG.
+        #[arg(long)]
+        plot: Option<std::path::PathBuf>,
     },
     /// Frequency response to a unit per-unit motor torque.
     Frf {

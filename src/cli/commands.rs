@@ -59,7 +59,11 @@ pub struct CrosscheckFailed;
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Scenarios { json } => scenarios(json),
-        Command::Modes { scenario, json } => cmd_modes(&scenario, json),
+        Command::Modes {
+            scenario,
+            json,
+            plot,
+        } => cmd_modes(&scenario, json, plot.as_deref()),
         Command::Frf {
             scenario,
             json,
@@ -229,7 +233,7 @@ fn scenarios(json: bool) -> Result<()> {
     Ok(())
 }
 
-fn cmd_modes(arg: &str, json_out: bool) -> Result<()> {
+fn cmd_modes(arg: &str, json_out: bool, plot: Option<&Path>) -> Result<()> {
     let t = load_train(arg)?;
     let m = modes(&LinearModel::from_train(&t))?;
     let crossings: Vec<Option<f64>> = m
@@ -239,6 +243,14 @@ fn cmd_modes(arg: &str, json_out: bool) -> Result<()> {
         .map(|(i, &f)| if i == 0 { None } else { t.crossing_speed_pu(f) })
         .collect();
     let sep = separation_check(&t, &m);
+    if let Some(path) = plot {
+        crate::report::paper::interference_png(
+            path,
+            &format!("{}: interference diagram", t.name),
+            &t,
+            &m,
+        )?;
+    }
     let design_json = |d: &crate::model::AbsorberDesign| {
         json!({
             "inertia_kgm2": d.inertia_kgm2,

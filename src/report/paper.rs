@@ -105,6 +105,53 @@ fn ring_slot(train: &Train, r: usize) -> usize {
     }
 }
 
+/// The interference (Campbell) diagram of a train: the excitation `2 f_l (1 - n)` against
+/// motor speed, every natural frequency below 2.2 x line frequency as a line, and the
+/// crossings (paper Figs. 12-13).
+pub fn interference_png(
+    path: &Path,
+    title: &str,
+    t: &Train,
+    m: &crate::analysis::Modes,
+) -> crate::error::Result<()> {
+    let fl = t.motor.line_frequency_hz;
+    let cutoff = crate::analysis::modes::MODE_CUTOFF_LINE_MULTIPLE * fl;
+    let mut series = vec![Series::line(
+        "excitation 2 f_l (1 - n)",
+        vec![(0.0, 2.0 * fl), (1.0, 0.0)],
+        PALETTE[1],
+    )];
+    let mut crossings = vec![];
+    let mut top = 2.0 * fl;
+    for (i, &fnat) in m.natural_frequencies_hz.iter().enumerate().skip(1) {
+        if fnat >= cutoff {
+            continue;
+        }
+        top = top.max(1.05 * fnat);
+        series.push(Series::line(
+            &format!("mode {i}: {fnat:.2} Hz"),
+            vec![(0.0, fnat), (1.0, fnat)],
+            PALETTE[(i + 1) % 6],
+        ));
+        if let Some(n) = t.crossing_speed_pu(fnat) {
+            crossings.push((n, fnat));
+        }
+    }
+    series.push(Series::markers("", crossings, PALETTE[5]));
+    panels_png(
+        path,
+        title,
+        "motor speed [p.u.]",
+        &[Panel {
+            caption: String::new(),
+            y_label: "frequency [Hz]".into(),
+            series,
+            y_range: Some((0.0, top)),
+        }],
+        900,
+    )
+}
+
 /// The frequency-response panels: coupling twist, then each present ring.
 pub fn frf_panels(train: &Train, resp: &[FrfPoint]) -> Vec<Panel> {
     let col = |g: &dyn Fn(&FrfPoint) -> Option<f64>| {
@@ -359,36 +406,7 @@ pub fn write_paper(dir: &Path) -> Result<Vec<String>> {
             &m_single,
         ),
     ] {
-        let fl = t.motor.line_frequency_hz;
-        let mut series = vec![Series::line(
-            "excitation 2 f_l (1 - n)",
-            vec![(0.0, 2.0 * fl), (1.0, 0.0)],
-            PALETTE[1],
-        )];
-        let mut crossings = vec![];
-        for (i, &fnat) in m.natural_frequencies_hz.iter().enumerate().skip(1) {
-            series.push(Series::line(
-                &format!("mode {i}: {fnat:.2} Hz"),
-                vec![(0.0, fnat), (1.0, fnat)],
-                PALETTE[(i + 1) % 6],
-            ));
-            if let Some(n) = t.crossing_speed_pu(fnat) {
-                crossings.push((n, fnat));
-            }
-        }
-        series.push(Series::markers("", crossings, PALETTE[5]));
-        panels_png(
-            &dir.join(f),
-            title,
-            "motor speed [p.u.]",
-            &[Panel {
-                caption: String::new(),
-                y_label: "frequency [Hz]".into(),
-                series,
-                y_range: Some((0.0, 2.0 * fl)),
-            }],
-            900,
-        )?;
+        interference_png(&dir.join(f), title, t, m)?;
         files.push(f.to_string());
     }
 

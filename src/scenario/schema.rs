@@ -568,4 +568,32 @@ pub struct LimitsSpec {
     /// margin (10 %) of 1x / 2x line frequency or 1x running speed (default true).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub separation_margin: Option<bool>,
+    /// `[limits.element.NAME]`: ratings of one train element (a general train's couplings,
+    /// shafts, meshes), keyed by element name.
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub element: std::collections::BTreeMap<String, ElementLimitsSpec>,
+    /// `[limits.ring.NAME]`: ratings of one ring, keyed by ring name.
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub ring: std::collections::BTreeMap<String, RingLimitsSpec>,
+}
+
+/// `[limits.element.NAME]`.
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ElementLimitsSpec {
+    /// Peak total torque rating [% T_r], against `elem_NAME_max_torque_pct`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub peak_torque_pct: Option<f64>,
+    /// Peak-to-peak twist limit [deg, physical], against `elem_NAME_max_pp_twist_deg`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pp_twist_deg: Option<f64>,
+}
+
+/// `[limits.ring.NAME]`.
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RingLimitsSpec {
+    /// Deflection limit [deg, physical], against `ring_NAME_max_deflection_deg`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub deflection_deg: Option<f64>,
 }
