@@ -1,11 +1,13 @@
 //! Agreement of a backend with the CPU `f64` reference, metric by metric.
 //!
-//! For every numeric metric: the largest and the 99.9th-percentile difference over the
-//! samples, and the index of the worst sample. Relative differences are
-//! `|x - ref| / max(|ref|, floor)`; times are compared absolutely. The tolerances are those of
-//! the GPU issue: 0.5 % on the peak deflection, coupling and elastic torques and ring
-//! deflections, 0.005 s on `t_pullin_s` and `t_cross_s`, `reached_pullin` equal for every
-//! sample. Times of maxima are not compared. The other metrics are reported without a
+//! For every numeric metric of the catalog ([`crate::metrics::catalog`]: the section 5
+//! metrics, every element's and every ring's): the largest and the 99.9th-percentile
+//! difference over the samples, and the index of the worst sample. Relative differences are
+//! `|x - ref| / max(|ref|, floor)`; times are compared absolutely. The tolerances are declared
+//! in the catalog, those of the GPU issue: 0.5 % on the peaks (the main coupling's deflection,
+//! coupling and elastic torques, every element's twists and torques, every ring's deflection),
+//! 0.005 s on `t_pullin_s` and `t_cross_s`, 2 % on an element's own fatigue damage,
+//! `reached_pullin` equal for every sample. The other metrics are reported without a
 //! tolerance.
 //!
 //! Pull-in is a threshold crossing of a speed that oscillates at the slip frequency: when a
@@ -20,7 +22,8 @@
 //! and excluded from that time's tolerance (never from the others).
 
 use crate::engine::{simulate, Outcome};
-use crate::model::SolverParams;
+use crate::metrics::catalog::{self, columns, Check, Source, Value};
+use crate::model::{SolverParams, Train};
 use crate::solver::Status;
 use serde::Serialize;
 
@@ -37,8 +40,8 @@ pub enum Kind {
 /// The comparison of one metric over all samples.
 #[derive(Clone, Debug, Serialize)]
 pub struct MetricDiff {
-    /// Metric key.
-    pub metric: &'static str,
+    /// Metric key (element and ring metrics: their column name).
+    pub metric: String,
     /// Relative or absolute.
     pub kind: Kind,
     /// Largest difference.
@@ -72,57 +75,65 @@ pub struct Report {
     pub pass: bool,
 }
 
-type Getter = fn(&Outcome) -> Option<f64>;
+/// The compared quantities of a train: every number of the metric catalog
+/// ([`crate::metrics::catalog`]: the section 5 metrics, every element's and every ring's) with
+/// its declared check, plus the step count (reported only). Element and ring columns are named
+/// as in the study outputs when `train` is given, else by index (`elem_0_...`).
+pub fn compared(train: Option<&Train>, sample: &Outcome) -> Vec<(String, Check, Source)> {
+    let mut out: Vec<(String, Check, Source)> = vec![];
+    let push = |out: &mut Vec<(String, Check, Source)>, name: String, src: Source| {
+        let check = match src {
+            Source::Main(d) => d.check,
+            Source::Element(_, d) => d.check,
+            Source::Ring(_, d) => d.check,
+        };
+        if check != Check::Not {
+            out.push((name, check, src));
+        }
+    };
+    match train {
+        Some(t) => {
+            for c in columns(t) {
+                push(&mut out, c.name, c.source);
+            }
+        }
+        None => {
+            for d in &catalog::MAIN {
+                push(&mut out, d.key.to_string(), Source::Main(d));
+            }
+            for (i, e) in sample.elements.iter().enumerate() {
+                for d in catalog::ELEMENT
+                    .iter()
+                    .filter(|d| !d.needs_sn_curve || e.fatigue_damage.is_some())
+                {
+                    push(
+                        &mut out,
+                        format!("elem_{i}_{}", d.key),
+                        Source::Element(i, d),
+                    );
+                }
+            }
+            for i in 0..sample.rings.len() {
+                for d in &catalog::RING {
+                    push(&mut out, format!("ring_{i}_{}", d.key), Source::Ring(i, d));
+                }
+            }
+        }
+    }
+    out
+}
 
-/// The compared metrics: key, kind, tolerance, accessor.
-pub const COMPARED: [(&str, Kind, Option<f64>, Getter); 14] = [
-    ("max_pp_deflection_deg", Kind::Relative, Some(5e-3), |o| {
-        Some(o.metrics.max_pp_deflection_deg)
-    }),
-    ("max_coupling_torque_pct", Kind::Relative, Some(5e-3), |o| {
-        Some(o.metrics.max_coupling_torque_pct)
-    }),
-    ("max_elastic_torque_pct", Kind::Relative, Some(5e-3), |o| {
-        Some(o.metrics.max_elastic_torque_pct)
-    }),
-    (
-        "max_absorber_deflection_deg_motor",
-        Kind::Relative,
-        Some(5e-3),
-        |o| o.metrics.max_absorber_deflection_deg_motor,
-    ),
-    (
-        "max_absorber_deflection_deg_compressor",
-        Kind::Relative,
-        Some(5e-3),
-        |o| o.metrics.max_absorber_deflection_deg_compressor,
-    ),
-    ("t_pullin_s", Kind::AbsoluteSeconds, Some(5e-3), |o| {
-        o.metrics.t_pullin_s
-    }),
-    ("t_cross_s", Kind::AbsoluteSeconds, Some(5e-3), |o| {
-        o.metrics.t_cross_s
-    }),
-    ("max_abs_deflection_deg", Kind::Relative, None, |o| {
-        Some(o.metrics.max_abs_deflection_deg)
-    }),
-    ("max_dynamic_torque_pct", Kind::Relative, None, |o| {
-        Some(o.metrics.max_dynamic_torque_pct)
-    }),
-    ("transient_duration_s", Kind::AbsoluteSeconds, None, |o| {
-        Some(o.metrics.transient_duration_s)
-    }),
-    ("rainflow_cycles", Kind::Relative, None, |o| {
-        Some(o.metrics.rainflow_cycles)
-    }),
-    ("fatigue_damage", Kind::Relative, None, |o| {
-        Some(o.metrics.fatigue_damage)
-    }),
-    ("safe_starts", Kind::Relative, None, |o| {
-        o.metrics.safe_starts
-    }),
-    ("steps", Kind::Relative, None, |o| Some(o.steps as f64)),
-];
+fn value(o: &Outcome, src: Source) -> Option<f64> {
+    let v = match src {
+        Source::Main(d) => (d.get)(&o.metrics),
+        Source::Element(i, d) => o.elements.get(i).map_or(Value::Num(None), d.get),
+        Source::Ring(i, d) => o.rings.get(i).map_or(Value::Num(None), d.get),
+    };
+    match v {
+        Value::Num(x) => x,
+        Value::Flag(b) => Some(b as u8 as f64),
+    }
+}
 
 fn percentile(sorted: &[f64], q: f64) -> f64 {
     if sorted.is_empty() {
@@ -197,13 +208,54 @@ pub fn compare(
     other: &[Outcome],
     ill_conditioned: &[(&'static str, Vec<usize>)],
 ) -> Report {
+    compare_train(None, reference, other, ill_conditioned)
+}
+
+/// [`compare`] with the element and ring columns named after `train`'s (all samples share its
+/// topology).
+pub fn compare_train(
+    train: Option<&Train>,
+    reference: &[Outcome],
+    other: &[Outcome],
+    ill_conditioned: &[(&'static str, Vec<usize>)],
+) -> Report {
     assert_eq!(
         reference.len(),
         other.len(),
         "compare needs the same samples on both sides"
     );
     let mut metrics = vec![];
-    for (name, kind, tol, get) in COMPARED {
+    let Some(first) = reference.first() else {
+        return Report {
+            samples: 0,
+            metrics,
+            reached_pullin_mismatches: 0,
+            status_mismatches: 0,
+            ill_conditioned: ill_conditioned.to_vec(),
+            pass: true,
+        };
+    };
+    let steps = |o: &Outcome| Some(o.steps as f64);
+    let mut quantities: Vec<(
+        String,
+        Kind,
+        Option<f64>,
+        Box<dyn Fn(&Outcome) -> Option<f64>>,
+    )> = compared(train, first)
+        .into_iter()
+        .map(|(name, check, src)| {
+            let (kind, tol) = match check {
+                Check::Seconds(t) => (Kind::AbsoluteSeconds, t),
+                Check::Relative(t) => (Kind::Relative, t),
+                Check::Not => (Kind::Relative, None),
+            };
+            let get: Box<dyn Fn(&Outcome) -> Option<f64>> =
+                Box::new(move |o: &Outcome| value(o, src));
+            (name, kind, tol, get)
+        })
+        .collect();
+    quantities.push(("steps".into(), Kind::Relative, None, Box::new(steps)));
+    for (name, kind, tol, get) in quantities {
         let mut diffs: Vec<(f64, usize)> = vec![];
         for (i, (r, o)) in reference.iter().zip(other).enumerate() {
             let d = match (get(r), get(o)) {
@@ -224,7 +276,7 @@ pub fn compare(
         let excused = |i: usize| {
             ill_conditioned
                 .iter()
-                .any(|(m, v)| *m == name && v.contains(&i))
+                .any(|(m, v)| *m == name.as_str() && v.contains(&i))
         };
         let max_well_conditioned = diffs
             .iter()

@@ -3,7 +3,6 @@
 use super::args::{Backend as BackendArg, Cli, Command, Device};
 use crate::analysis::{frf, modes, separation_check, LinearModel};
 use crate::backend::{select, Backend, CpuF32, CpuF64, Gpu, Progress};
-use crate::crosscheck::compare;
 use crate::error::{invalid, Error};
 use crate::io::write_atomic;
 use crate::model::{SolverParams, Train};
@@ -606,7 +605,8 @@ fn cmd_crosscheck(
     let (other, wall_other) = run_backend(b.as_ref(), &params, b.name())?;
     let (reference, wall_ref) = run_backend(&CpuF64, &params, "cpu")?;
     let ill = crate::crosscheck::probe_all(&params, &reference, &other, 5e-3);
-    let mut report = compare(&reference, &other, &ill);
+    let nominal = base.resolve()?;
+    let mut report = crate::crosscheck::compare_train(Some(&nominal), &reference, &other, &ill);
     if b.name() == "gpu-f64" {
         // GPU f64 against CPU f64: 1e-6 relative on the compared metrics, 1e-6 s on the times.
         report = crate::crosscheck::with_tolerance(report, 1e-6);
@@ -629,8 +629,14 @@ fn cmd_crosscheck(
             jitter * 100.0,
             b.describe()
         );
+        let w = report
+            .metrics
+            .iter()
+            .map(|m| m.metric.len() + 9)
+            .max()
+            .unwrap_or(40);
         println!(
-            "{:<40} {:>12} {:>12} {:>8} {:>10}  check",
+            "{:<w$} {:>12} {:>12} {:>8} {:>10}  check",
             "metric", "max", "p99.9", "worst", "tolerance"
         );
         for m in &report.metrics {
@@ -639,7 +645,7 @@ fn cmd_crosscheck(
                 crate::crosscheck::Kind::AbsoluteSeconds => " s",
             };
             println!(
-                "{:<40} {:>12.3e} {:>12.3e} {:>8} {:>10}  {}",
+                "{:<w$} {:>12.3e} {:>12.3e} {:>8} {:>10}  {}",
                 format!(
                     "{}{}",
                     m.metric,
