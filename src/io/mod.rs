@@ -1,10 +1,13 @@
-//! File output: every file is written to a temporary name in its destination folder and
-//! renamed when complete, so a crash or a bad input never leaves a half-written file and never
-//! destroys the previous one.
+//! File output: every file is written to a temporary file in its destination folder
+//! ([`tempfile::NamedTempFile`]), flushed to disk, renamed onto its name when complete, and the
+//! folder flushed too, so a crash or a bad input never leaves a half-written file and never
+//! destroys the previous one. [`AtomicFile`] is that sequence; [`write_atomic`] and
+//! [`write_atomic_with`] are its two common uses.
 
 pub mod trace;
 
 use crate::error::{Error, Result};
+use std::fs::File;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -13,20 +16,6 @@ fn io_err(path: &Path, source: std::io::Error) -> Error {
         path: path.display().to_string(),
         source,
     }
-}
-
-/// A temporary sibling of `path` that keeps its extension (plotters picks the image format
-/// from it): `dir/.name.tmp-PID.ext`.
-pub fn temp_sibling(path: &Path) -> PathBuf {
-    let stem = path
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let ext = path
-        .extension()
-        .map(|e| format!(".{}", e.to_string_lossy()))
-        .unwrap_or_default();
-    path.with_file_name(format!(".{stem}.tmp-{}{ext}", std::process::id()))
 }
 
 /// Creates the parent folder of `path` if needed.
@@ -39,28 +28,89 @@ pub fn ensure_parent(path: &Path) -> Result<()> {
     }
 }
 
-/// Moves a finished temporary file onto its destination.
-pub fn commit(tmp: &Path, path: &Path) -> Result<()> {
-    std::fs::rename(tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(tmp);
-        io_err(path, e)
-    })
+/// The folder `path` is in (`.` for a bare file name).
+fn folder(path: &Path) -> &Path {
+    match path.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() => dir,
+        _ => Path::new("."),
+    }
 }
 
-/// Writes `bytes` to `path` atomically (temporary name, fsync, rename).
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    ensure_parent(path)?;
-    let tmp = temp_sibling(path);
-    let res = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()
-    })();
-    if let Err(e) = res {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(io_err(path, e));
+/// A file being written under a temporary name beside its destination; [`AtomicFile::commit`]
+/// moves it into place, dropping it without a commit removes it.
+pub struct AtomicFile {
+    tmp: tempfile::NamedTempFile,
+    path: PathBuf,
+}
+
+impl AtomicFile {
+    /// Starts `path` (creating its folder): `dir/.NAME.tmp-XXXXXX.EXT`, which keeps the
+    /// extension (plotters picks the image format from it).
+    pub fn new(path: &Path) -> Result<Self> {
+        ensure_parent(path)?;
+        let stem = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let ext = path
+            .extension()
+            .map(|e| format!(".{}", e.to_string_lossy()))
+            .unwrap_or_default();
+        let prefix = format!(".{stem}.tmp-");
+        let mut b = tempfile::Builder::new();
+        b.prefix(&prefix).suffix(&ext);
+        // A temporary file is private (0600) by default; the output gets the permissions of
+        // a plain `File::create` (0666 less the umask), as a reader of the results expects.
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            b.permissions(std::fs::Permissions::from_mode(0o666));
+        }
+        let tmp = b.tempfile_in(folder(path)).map_err(|e| io_err(path, e))?;
+        Ok(Self {
+            tmp,
+            path: path.to_path_buf(),
+        })
     }
-    commit(&tmp, path)
+
+    /// The temporary file's path (for writers that open the file themselves).
+    pub fn temp_path(&self) -> &Path {
+        self.tmp.path()
+    }
+
+    /// The open temporary file.
+    pub fn file(&self) -> &File {
+        self.tmp.as_file()
+    }
+
+    /// The destination.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Flushes the file to disk (through its path, so that a writer which reopened it is
+    /// covered), renames it onto the destination and flushes the folder (Unix).
+    pub fn commit(self) -> Result<()> {
+        let path = self.path;
+        File::open(self.tmp.path())
+            .and_then(|f| f.sync_all())
+            .map_err(|e| io_err(&path, e))?;
+        self.tmp
+            .persist(&path)
+            .map_err(|e| io_err(&path, e.error))?;
+        #[cfg(unix)]
+        File::open(folder(&path))
+            .and_then(|d| d.sync_all())
+            .map_err(|e| io_err(folder(&path), e))?;
+        Ok(())
+    }
+}
+
+/// Writes `bytes` to `path` atomically (temporary file, fsync, rename, fsync of the folder).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let f = AtomicFile::new(path)?;
+    f.file().write_all(bytes).map_err(|e| io_err(path, e))?;
+    f.commit()
 }
 
 /// Renders a file through `render(tmp_path)` and renames it onto `path` when `render`
@@ -69,11 +119,9 @@ pub fn write_atomic_with<E: std::fmt::Display>(
     path: &Path,
     render: impl FnOnce(&Path) -> std::result::Result<(), E>,
 ) -> Result<()> {
-    ensure_parent(path)?;
-    let tmp = temp_sibling(path);
-    if let Err(e) = render(&tmp) {
-        let _ = std::fs::remove_file(&tmp);
+    let f = AtomicFile::new(path)?;
+    if let Err(e) = render(f.temp_path()) {
         return Err(io_err(path, std::io::Error::other(e.to_string())));
     }
-    commit(&tmp, path)
+    f.commit()
 }

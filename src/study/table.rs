@@ -10,7 +10,7 @@
 
 use super::Row;
 use crate::error::{Error, Result};
-use crate::io::write_atomic_with;
+use crate::io::AtomicFile;
 use crate::metrics::{Metrics, METRIC_KEYS};
 use polars::prelude::*;
 use std::path::Path;
@@ -144,65 +144,60 @@ pub fn samples_frame(inputs: &[String], rows: &[Row]) -> Result<DataFrame> {
     DataFrame::new(n, cols).map_err(|e| Error::Numerical(e.to_string()))
 }
 
-/// Writes `df` to `path` atomically (one row group per `row_group` rows).
+/// The one Parquet writer of torsim: zstd, row groups of `row_group` rows.
+fn parquet_writer(f: std::fs::File, row_group: usize) -> ParquetWriter<std::fs::File> {
+    ParquetWriter::new(f)
+        .with_compression(compression())
+        .with_row_group_size(Some(row_group.max(1)))
+}
+
+/// Writes `df` to `path` atomically (one row group).
 pub fn write_parquet(path: &Path, df: &mut DataFrame) -> Result<()> {
-    let rows = df.height().max(1);
-    write_atomic_with(path, |tmp| -> std::result::Result<(), String> {
-        let f = std::fs::File::create(tmp).map_err(|e| e.to_string())?;
-        ParquetWriter::new(f)
-            .with_compression(compression())
-            .with_row_group_size(Some(rows))
-            .finish(df)
-            .map_err(|e| e.to_string())?;
-        Ok(())
-    })
+    let out = AtomicFile::new(path)?;
+    let f = out.file().try_clone().map_err(|e| pq_err(path, e))?;
+    parquet_writer(f, df.height())
+        .finish(df)
+        .map_err(|e| pq_err(path, e))?;
+    out.commit()
 }
 
 /// A Parquet file written row group by row group, renamed into place by [`StreamWriter::finish`].
 pub struct StreamWriter {
-    path: std::path::PathBuf,
-    tmp: std::path::PathBuf,
+    out: AtomicFile,
     writer: Option<polars::io::parquet::write::BatchedWriter<std::fs::File>>,
 }
 
 impl StreamWriter {
     /// Starts `path` (under a temporary name).
     pub fn new(path: &Path) -> Result<Self> {
-        crate::io::ensure_parent(path)?;
-        let tmp = crate::io::temp_sibling(path);
         Ok(Self {
-            path: path.to_path_buf(),
-            tmp,
+            out: AtomicFile::new(path)?,
             writer: None,
         })
     }
 
     /// Appends `df` as one row group (the first frame fixes the schema).
     pub fn write(&mut self, df: &DataFrame) -> Result<()> {
+        let path = self.out.path();
         if self.writer.is_none() {
-            let f = std::fs::File::create(&self.tmp).map_err(|e| pq_err(&self.path, e))?;
-            let w = ParquetWriter::new(f)
-                .with_compression(compression())
-                .with_row_group_size(Some(df.height().max(1)))
+            let f = self.out.file().try_clone().map_err(|e| pq_err(path, e))?;
+            let w = parquet_writer(f, df.height())
                 .batched(df.schema())
-                .map_err(|e| pq_err(&self.path, e))?;
+                .map_err(|e| pq_err(path, e))?;
             self.writer = Some(w);
         }
         let w = self.writer.as_mut().expect("writer");
-        w.write_batch(df).map_err(|e| pq_err(&self.path, e))
+        w.write_batch(df).map_err(|e| pq_err(path, e))
     }
 
     /// Finishes the file and renames it into place.
     pub fn finish(self) -> Result<()> {
         match self.writer {
             Some(w) => {
-                if let Err(e) = w.finish() {
-                    let _ = std::fs::remove_file(&self.tmp);
-                    return Err(pq_err(&self.path, e));
-                }
-                crate::io::commit(&self.tmp, &self.path)
+                w.finish().map_err(|e| pq_err(self.out.path(), e))?;
+                self.out.commit()
             }
-            None => Err(pq_err(&self.path, "no rows to write")),
+            None => Err(pq_err(self.out.path(), "no rows to write")),
         }
     }
 }
