@@ -6,7 +6,7 @@ use super::charts::{bars_png, campbell_png, exceedance_png, heatmap_png, histogr
 use crate::error::{invalid, Result};
 use crate::io::write_atomic;
 use crate::scenario::Scenario;
-use crate::study::table::{column_f64, column_is, column_str, read_parquet};
+use crate::study::table::Table;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -27,8 +27,9 @@ fn read_json(path: &Path) -> Option<serde_json::Value> {
     crate::study::read_json(path).ok()
 }
 
-fn ok_values(df: &polars::prelude::DataFrame, ok: &[bool], col: &str) -> Result<Vec<f64>> {
-    Ok(column_f64(df, col)?
+fn ok_values(df: &Table, ok: &[bool], col: &str) -> Result<Vec<f64>> {
+    Ok(df
+        .f64(col)?
         .into_iter()
         .zip(ok)
         .filter_map(|(v, ok)| {
@@ -93,9 +94,9 @@ fn study_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<PathBu
             );
         }
     }
-    let summary = read_parquet(&dir.join("summary.parquet"), None)?;
-    let names = column_str(&summary, "quantity")?;
-    let col = |c: &str| column_f64(&summary, c);
+    let summary = Table::read(&dir.join("summary.parquet"), None)?;
+    let names = summary.str("quantity")?;
+    let col = |c: &str| summary.f64(c);
     let (p50, p50l, p50h, p95, p99, p99l, p99h, mx, cnt) = (
         col("p50")?,
         col("p50_lo")?,
@@ -150,20 +151,20 @@ fn study_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<PathBu
             );
         }
     }
-    let ex = read_parquet(&dir.join("exceedance.parquet"), None)?;
+    let ex = Table::read(&dir.join("exceedance.parquet"), None)?;
     if ex.height() > 0 {
         let (ln, me, lv, un) = (
-            column_str(&ex, "limit_name")?,
-            column_str(&ex, "metric")?,
-            column_f64(&ex, "limit_value")?,
-            column_str(&ex, "unit")?,
+            ex.str("limit_name")?,
+            ex.str("metric")?,
+            ex.f64("limit_value")?,
+            ex.str("unit")?,
         );
         let (p, lo, hi, k, n) = (
-            column_f64(&ex, "probability")?,
-            column_f64(&ex, "probability_lo")?,
-            column_f64(&ex, "probability_hi")?,
-            column_f64(&ex, "exceedances")?,
-            column_f64(&ex, "count")?,
+            ex.f64("probability")?,
+            ex.f64("probability_lo")?,
+            ex.f64("probability_hi")?,
+            ex.f64("exceedances")?,
+            ex.f64("count")?,
         );
         let _ = writeln!(
             md,
@@ -187,8 +188,8 @@ fn study_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<PathBu
         }
     }
     // Figures.
-    let samples = read_parquet(&dir.join("samples.parquet"), None)?;
-    let ok = column_is(&samples, "status", "ok")?;
+    let samples = Table::read(&dir.join("samples.parquet"), None)?;
+    let ok = samples.is("status", "ok")?;
     let _ = writeln!(md);
     let figs: [(&str, &str, &str, Option<f64>, &str); 3] = [
         (
@@ -279,14 +280,10 @@ fn sensitivity_section(
     md: &mut String,
     files: &mut Vec<PathBuf>,
 ) -> Result<()> {
-    let df = read_parquet(&dir.join("sensitivity.parquet"), None)?;
+    let df = Table::read(&dir.join("sensitivity.parquet"), None)?;
     let meta = read_json(&dir.join("sensitivity.json")).unwrap_or_default();
-    let (method, input, metric) = (
-        column_str(&df, "method")?,
-        column_str(&df, "input")?,
-        column_str(&df, "metric")?,
-    );
-    let g = |c: &str| column_f64(&df, c);
+    let (method, input, metric) = (df.str("method")?, df.str("input")?, df.str("metric")?);
+    let g = |c: &str| df.f64(c);
     let (s1, s1l, s1h, st, stl, sth, mu, mul, muh, sig, src, srcl, srch, prcc, r2, n) = (
         g("s1")?,
         g("s1_lo")?,
@@ -496,12 +493,12 @@ fn mistuning_section(
 
 /// Draws the mistuning heatmap of a `mistuning` folder.
 pub fn mistuning_png(dir: &Path, path: &Path, meta: &serde_json::Value) -> Result<()> {
-    let df = read_parquet(&dir.join("mistuning.parquet"), None)?;
-    let kind = column_str(&df, "kind")?;
+    let df = Table::read(&dir.join("mistuning.parquet"), None)?;
+    let kind = df.str("kind")?;
     let (k, c, p95) = (
-        column_f64(&df, "stiffness_scale")?,
-        column_f64(&df, "damping_scale")?,
-        column_f64(&df, "coupling_torque_pct_p95")?,
+        df.f64("stiffness_scale")?,
+        df.f64("damping_scale")?,
+        df.f64("coupling_torque_pct_p95")?,
     );
     let mut ks: Vec<f64> = Vec::new();
     let mut cs: Vec<f64> = Vec::new();
@@ -548,13 +545,9 @@ pub fn mistuning_png(dir: &Path, path: &Path, meta: &serde_json::Value) -> Resul
 }
 
 fn fleet_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<PathBuf>) -> Result<()> {
-    let df = read_parquet(&dir.join("fleet.parquet"), None)?;
-    let (id, sc, drv) = (
-        column_str(&df, "unit_id")?,
-        column_str(&df, "scenario")?,
-        column_str(&df, "driver")?,
-    );
-    let g = |c: &str| column_f64(&df, c);
+    let df = Table::read(&dir.join("fleet.parquet"), None)?;
+    let (id, sc, drv) = (df.str("unit_id")?, df.str("scenario")?, df.str("driver")?);
+    let g = |c: &str| df.f64(c);
     let (rank, thr, p95, p, plo, phi, epy, epyh, life, rem, spy) = (
         g("rank")?,
         g("threshold_pct")?,

@@ -26,9 +26,8 @@ use crate::backend::Backend;
 use crate::error::{invalid, Error, Result};
 use crate::scenario::Scenario;
 use crate::study::stats::{clopper_pearson, quantile_sorted};
-use crate::study::table::write_parquet;
+use crate::study::table::{Columns, Table};
 use crate::study::{run_many, Job, Study, UnitPoint};
-use polars::prelude::*;
 use serde::Serialize;
 use std::path::Path;
 
@@ -64,27 +63,11 @@ pub fn read(path: &Path) -> Result<Vec<Unit>> {
     let file = path.display().to_string();
     let (header, records): (Vec<String>, Vec<Vec<String>>) =
         if path.extension().is_some_and(|e| e == "parquet") {
-            let df = crate::study::table::read_parquet(path, None)?;
-            let header: Vec<String> = df
-                .get_column_names()
-                .iter()
-                .map(|s| s.to_string())
-                .collect();
+            let df = Table::read(path, None)?;
+            let header = df.column_names();
             let cols: Vec<Vec<String>> = header
                 .iter()
-                .map(|h| {
-                    let s = df
-                        .column(h)
-                        .expect("column")
-                        .as_materialized_series()
-                        .cast(&DataType::String)
-                        .map_err(|e| Error::Numerical(e.to_string()))?;
-                    Ok(s.str()
-                        .map_err(|e| Error::Numerical(e.to_string()))?
-                        .iter()
-                        .map(|v| v.unwrap_or("").to_string())
-                        .collect())
-                })
+                .map(|h| df.to_strings(h))
                 .collect::<Result<_>>()?;
             let recs = (0..df.height())
                 .map(|r| cols.iter().map(|c| c[r].clone()).collect())
@@ -408,59 +391,39 @@ pub fn run(
 pub fn write(path: &Path, r: &[UnitRisk]) -> Result<()> {
     let f = |g: fn(&UnitRisk) -> f64| r.iter().map(g).collect::<Vec<f64>>();
     let s = |g: fn(&UnitRisk) -> &str| r.iter().map(g).collect::<Vec<&str>>();
-    let cols = vec![
-        Column::new(
-            "rank".into(),
-            r.iter().map(|u| u.rank).collect::<Vec<u64>>(),
-        ),
-        Column::new("unit_id".into(), s(|u| &u.unit_id)),
-        Column::new("scenario".into(), s(|u| &u.scenario)),
-        Column::new("placement".into(), s(|u| &u.placement)),
-        Column::new(
-            "samples".into(),
-            r.iter().map(|u| u.samples).collect::<Vec<u64>>(),
-        ),
-        Column::new(
-            "excluded".into(),
+    let mut t = Columns::new(r.len());
+    t.push("rank", r.iter().map(|u| u.rank).collect::<Vec<u64>>())
+        .push("unit_id", s(|u| &u.unit_id))
+        .push("scenario", s(|u| &u.scenario))
+        .push("placement", s(|u| &u.placement))
+        .push("samples", r.iter().map(|u| u.samples).collect::<Vec<u64>>())
+        .push(
+            "excluded",
             r.iter().map(|u| u.excluded).collect::<Vec<u64>>(),
-        ),
-        Column::new("starts_per_year".into(), f(|u| u.starts_per_year)),
-        Column::new("years_in_service".into(), f(|u| u.years_in_service)),
-        Column::new("threshold_pct".into(), f(|u| u.threshold_pct)),
-        Column::new(
-            "coupling_torque_median_pct".into(),
+        )
+        .push("starts_per_year", f(|u| u.starts_per_year))
+        .push("years_in_service", f(|u| u.years_in_service))
+        .push("threshold_pct", f(|u| u.threshold_pct))
+        .push(
+            "coupling_torque_median_pct",
             f(|u| u.coupling_torque_median_pct),
-        ),
-        Column::new(
-            "coupling_torque_p95_pct".into(),
-            f(|u| u.coupling_torque_p95_pct),
-        ),
-        Column::new("p_exceed".into(), f(|u| u.p_exceed)),
-        Column::new("p_exceed_lo".into(), f(|u| u.p_exceed_lo)),
-        Column::new("p_exceed_hi".into(), f(|u| u.p_exceed_hi)),
-        Column::new("exceedances_per_year".into(), f(|u| u.exceedances_per_year)),
-        Column::new(
-            "exceedances_per_year_lo".into(),
-            f(|u| u.exceedances_per_year_lo),
-        ),
-        Column::new(
-            "exceedances_per_year_hi".into(),
-            f(|u| u.exceedances_per_year_hi),
-        ),
-        Column::new(
-            "damage_per_start_mean".into(),
-            f(|u| u.damage_per_start_mean),
-        ),
-        Column::new("life_consumed".into(), f(|u| u.life_consumed)),
-        Column::new(
-            "remaining_life_years".into(),
+        )
+        .push("coupling_torque_p95_pct", f(|u| u.coupling_torque_p95_pct))
+        .push("p_exceed", f(|u| u.p_exceed))
+        .push("p_exceed_lo", f(|u| u.p_exceed_lo))
+        .push("p_exceed_hi", f(|u| u.p_exceed_hi))
+        .push("exceedances_per_year", f(|u| u.exceedances_per_year))
+        .push("exceedances_per_year_lo", f(|u| u.exceedances_per_year_lo))
+        .push("exceedances_per_year_hi", f(|u| u.exceedances_per_year_hi))
+        .push("damage_per_start_mean", f(|u| u.damage_per_start_mean))
+        .push("life_consumed", f(|u| u.life_consumed))
+        .push(
+            "remaining_life_years",
             r.iter()
                 .map(|u| u.remaining_life_years)
                 .collect::<Vec<Option<f64>>>(),
-        ),
-        Column::new("p_no_pullin".into(), f(|u| u.p_no_pullin)),
-        Column::new("driver".into(), s(|u| &u.driver)),
-    ];
-    let mut df = DataFrame::new(r.len(), cols).map_err(|e| Error::Numerical(e.to_string()))?;
-    write_parquet(path, &mut df)
+        )
+        .push("p_no_pullin", f(|u| u.p_no_pullin))
+        .push("driver", s(|u| &u.driver));
+    t.write(path)
 }

@@ -20,12 +20,11 @@
 
 use super::{metric_f64, study_for};
 use crate::backend::Backend;
-use crate::error::{invalid, Error, Result};
+use crate::error::{invalid, Result};
 use crate::scenario::Scenario;
 use crate::study::stats::{clopper_pearson, quantile_sorted};
-use crate::study::table::write_parquet;
+use crate::study::table::Columns;
 use crate::study::{run_many, Job, Row, Study, UnitPoint};
-use polars::prelude::*;
 use serde::Serialize;
 use std::path::Path;
 
@@ -301,34 +300,30 @@ pub fn band_below(
 pub fn write(path: &Path, m: &Map) -> Result<()> {
     let all: Vec<&Cell> = m.cells.iter().chain(std::iter::once(&m.baseline)).collect();
     let f = |g: fn(&Cell) -> Option<f64>| all.iter().map(|c| g(c)).collect::<Vec<Option<f64>>>();
-    let mut cols = vec![
-        Column::new(
-            "kind".into(),
-            all.iter()
-                .map(|c| {
-                    if c.stiffness_scale.is_some() {
-                        "cell"
-                    } else {
-                        "no_absorber"
-                    }
-                })
-                .collect::<Vec<_>>(),
-        ),
-        Column::new("stiffness_scale".into(), f(|c| c.stiffness_scale)),
-        Column::new("damping_scale".into(), f(|c| c.damping_scale)),
-        Column::new(
-            "frequency_detuning_pct".into(),
-            f(|c| c.stiffness_scale.map(|k| (k.sqrt() - 1.0) * 100.0)),
-        ),
-        Column::new(
-            "count".into(),
-            all.iter().map(|c| c.count).collect::<Vec<u64>>(),
-        ),
-        Column::new(
-            "excluded".into(),
-            all.iter().map(|c| c.excluded).collect::<Vec<u64>>(),
-        ),
-    ];
+    let mut t = Columns::new(all.len());
+    t.push(
+        "kind",
+        all.iter()
+            .map(|c| {
+                if c.stiffness_scale.is_some() {
+                    "cell"
+                } else {
+                    "no_absorber"
+                }
+            })
+            .collect::<Vec<_>>(),
+    )
+    .push("stiffness_scale", f(|c| c.stiffness_scale))
+    .push("damping_scale", f(|c| c.damping_scale))
+    .push(
+        "frequency_detuning_pct",
+        f(|c| c.stiffness_scale.map(|k| (k.sqrt() - 1.0) * 100.0)),
+    )
+    .push("count", all.iter().map(|c| c.count).collect::<Vec<u64>>())
+    .push(
+        "excluded",
+        all.iter().map(|c| c.excluded).collect::<Vec<u64>>(),
+    );
     for (name, g) in [
         (
             "coupling_torque_pct",
@@ -336,40 +331,39 @@ pub fn write(path: &Path, m: &Map) -> Result<()> {
         ),
         ("pp_deflection_deg", |c: &Cell| c.pp_deflection),
     ] {
-        cols.push(Column::new(
-            format!("{name}_median").into(),
+        t.push(
+            format!("{name}_median"),
             all.iter().map(|c| g(c).median).collect::<Vec<f64>>(),
-        ));
-        cols.push(Column::new(
-            format!("{name}_p95").into(),
+        );
+        t.push(
+            format!("{name}_p95"),
             all.iter().map(|c| g(c).p95).collect::<Vec<f64>>(),
-        ));
-        cols.push(Column::new(
-            format!("{name}_p_exceed").into(),
+        );
+        t.push(
+            format!("{name}_p_exceed"),
             all.iter()
                 .map(|c| g(c).p_exceed.map(|p| p.0))
                 .collect::<Vec<_>>(),
-        ));
-        cols.push(Column::new(
-            format!("{name}_p_exceed_lo").into(),
+        );
+        t.push(
+            format!("{name}_p_exceed_lo"),
             all.iter()
                 .map(|c| g(c).p_exceed.map(|p| p.1))
                 .collect::<Vec<_>>(),
-        ));
-        cols.push(Column::new(
-            format!("{name}_p_exceed_hi").into(),
+        );
+        t.push(
+            format!("{name}_p_exceed_hi"),
             all.iter()
                 .map(|c| g(c).p_exceed.map(|p| p.2))
                 .collect::<Vec<_>>(),
-        ));
+        );
     }
     let base = m.baseline.coupling_torque.p95;
-    cols.push(Column::new(
-        "beats_no_absorber_p95".into(),
+    t.push(
+        "beats_no_absorber_p95",
         all.iter()
             .map(|c| c.stiffness_scale.map(|_| c.coupling_torque.p95 < base))
             .collect::<Vec<Option<bool>>>(),
-    ));
-    let mut df = DataFrame::new(all.len(), cols).map_err(|e| Error::Numerical(e.to_string()))?;
-    write_parquet(path, &mut df)
+    );
+    t.write(path)
 }

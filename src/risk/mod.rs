@@ -8,13 +8,10 @@ pub mod mistuning;
 pub mod sensitivity;
 
 use crate::backend::Backend;
-use crate::error::{invalid, Error, Result};
+use crate::error::{invalid, Result};
 use crate::scenario::{CorrelateSpec, Scenario, StudySpec, VarySpec};
-use crate::study::table::{
-    column_f64, column_is, metric, read_parquet, write_parquet, MetricValue,
-};
+use crate::study::table::{metric, Columns, MetricValue, Table};
 use crate::study::{run_units, Row, Study, UnitPoint};
-use polars::prelude::*;
 use sensitivity::Est;
 use std::path::Path;
 
@@ -167,12 +164,11 @@ pub struct SensRow {
 /// Writes `rows` as `path` (schema in the README).
 pub fn write_sensitivity(path: &Path, rows: &[SensRow]) -> Result<()> {
     let s = |f: fn(&SensRow) -> &str| rows.iter().map(f).collect::<Vec<&str>>();
-    let mut cols = vec![
-        Column::new("method".into(), s(|r| &r.method)),
-        Column::new("input".into(), s(|r| &r.input)),
-        Column::new("metric".into(), s(|r| &r.metric)),
-        Column::new("n".into(), rows.iter().map(|r| r.n).collect::<Vec<u64>>()),
-    ];
+    let mut t = Columns::new(rows.len());
+    t.push("method", s(|r| &r.method))
+        .push("input", s(|r| &r.input))
+        .push("metric", s(|r| &r.metric))
+        .push("n", rows.iter().map(|r| r.n).collect::<Vec<u64>>());
     type Field = fn(&SensRow) -> Option<Est>;
     let ests: [(&str, Field); 4] = [
         ("s1", |r| r.s1),
@@ -181,49 +177,42 @@ pub fn write_sensitivity(path: &Path, rows: &[SensRow]) -> Result<()> {
         ("src", |r| r.src),
     ];
     for (name, f) in ests {
-        cols.push(Column::new(
-            name.into(),
+        t.push(
+            name,
             rows.iter()
                 .map(|r| f(r).map(|e| e.value))
                 .collect::<Vec<_>>(),
-        ));
-        cols.push(Column::new(
-            format!("{name}_lo").into(),
+        );
+        t.push(
+            format!("{name}_lo"),
             rows.iter().map(|r| f(r).map(|e| e.lo)).collect::<Vec<_>>(),
-        ));
-        cols.push(Column::new(
-            format!("{name}_hi").into(),
+        );
+        t.push(
+            format!("{name}_hi"),
             rows.iter().map(|r| f(r).map(|e| e.hi)).collect::<Vec<_>>(),
-        ));
+        );
     }
-    cols.push(Column::new(
-        "sigma".into(),
-        rows.iter().map(|r| r.sigma).collect::<Vec<_>>(),
-    ));
-    cols.push(Column::new(
-        "prcc".into(),
+    t.push("sigma", rows.iter().map(|r| r.sigma).collect::<Vec<_>>());
+    t.push(
+        "prcc",
         rows.iter()
             .map(|r| r.prcc.map(|e| e.value))
             .collect::<Vec<_>>(),
-    ));
-    cols.push(Column::new(
-        "prcc_lo".into(),
+    );
+    t.push(
+        "prcc_lo",
         rows.iter()
             .map(|r| r.prcc.map(|e| e.lo))
             .collect::<Vec<_>>(),
-    ));
-    cols.push(Column::new(
-        "prcc_hi".into(),
+    );
+    t.push(
+        "prcc_hi",
         rows.iter()
             .map(|r| r.prcc.map(|e| e.hi))
             .collect::<Vec<_>>(),
-    ));
-    cols.push(Column::new(
-        "r2".into(),
-        rows.iter().map(|r| r.r2).collect::<Vec<_>>(),
-    ));
-    let mut df = DataFrame::new(rows.len(), cols).map_err(|e| Error::Numerical(e.to_string()))?;
-    write_parquet(path, &mut df)
+    );
+    t.push("r2", rows.iter().map(|r| r.r2).collect::<Vec<_>>());
+    t.write(path)
 }
 
 /// Runs the Saltelli (`morris = false`) or Morris design of `study` with `n` base rows /
@@ -299,18 +288,18 @@ pub fn run_sensitivity(
 /// columns named in `manifest.json`'s `inputs`, or every column with a `.` in its name.
 pub fn sensitivity_from(dir: &Path, seed: u64) -> Result<Vec<SensRow>> {
     let path = dir.join("samples.parquet");
-    let df = read_parquet(&path, None)?;
-    let ok = column_is(&df, "status", "ok")?;
+    let df = Table::read(&path, None)?;
+    let ok = df.is("status", "ok")?;
     let inputs: Vec<String> = df
-        .get_column_names()
-        .iter()
-        .map(|s| s.to_string())
+        .column_names()
+        .into_iter()
         .filter(|s| s.contains('.'))
         .collect();
     // Inputs that move together (`also` keys) are collinear: keep the first of identical ratios.
     let mut cols: Vec<(String, Vec<f64>)> = Vec::new();
     for name in &inputs {
-        let v: Vec<f64> = column_f64(&df, name)?
+        let v: Vec<f64> = df
+            .f64(name)?
             .into_iter()
             .map(|x| x.unwrap_or(f64::NAN))
             .collect();
@@ -333,7 +322,7 @@ pub fn sensitivity_from(dir: &Path, seed: u64) -> Result<Vec<SensRow>> {
     }
     let mut out = Vec::new();
     for m in SENS_METRICS {
-        let Ok(y) = column_f64(&df, m) else { continue };
+        let Ok(y) = df.f64(m) else { continue };
         let rows: Vec<usize> = (0..df.height())
             .filter(|&i| {
                 ok[i]

@@ -3,7 +3,7 @@
 use super::stats::{clopper_pearson, summarize, Summary, QUANTILES};
 use super::table::{
     column_f64, column_is, column_u64, parquet_rows, pq_err, read_parquet, read_parquet_slice,
-    samples_frame, write_parquet, StreamWriter,
+    samples_frame, write_parquet, Columns, StreamWriter,
 };
 use super::{Study, SEPARATION_MARGIN_PCT};
 use crate::backend::{Backend, Progress};
@@ -455,66 +455,57 @@ pub fn finalize(
             cache.insert(name.clone(), v);
         }
     }
-    let mut sum_cols: Vec<Column> = vec![
-        Column::new(
-            "quantity".into(),
-            columns.iter().map(|c| c.0.as_str()).collect::<Vec<_>>(),
-        ),
-        Column::new(
-            "kind".into(),
-            columns.iter().map(|c| c.1).collect::<Vec<_>>(),
-        ),
-        Column::new(
-            "count".into(),
-            summaries.iter().map(|s| s.1.count).collect::<Vec<u64>>(),
-        ),
-        Column::new(
-            "excluded".into(),
-            summaries.iter().map(|s| s.2).collect::<Vec<u64>>(),
-        ),
-        Column::new(
-            "mean".into(),
-            summaries.iter().map(|s| s.1.mean).collect::<Vec<f64>>(),
-        ),
-        Column::new(
-            "sd".into(),
-            summaries.iter().map(|s| s.1.sd).collect::<Vec<f64>>(),
-        ),
-        Column::new(
-            "min".into(),
-            summaries.iter().map(|s| s.1.min).collect::<Vec<f64>>(),
-        ),
-    ];
+    let mut st = Columns::new(columns.len());
+    st.push(
+        "quantity",
+        columns.iter().map(|c| c.0.as_str()).collect::<Vec<_>>(),
+    )
+    .push("kind", columns.iter().map(|c| c.1).collect::<Vec<_>>())
+    .push(
+        "count",
+        summaries.iter().map(|s| s.1.count).collect::<Vec<u64>>(),
+    )
+    .push(
+        "excluded",
+        summaries.iter().map(|s| s.2).collect::<Vec<u64>>(),
+    )
+    .push(
+        "mean",
+        summaries.iter().map(|s| s.1.mean).collect::<Vec<f64>>(),
+    )
+    .push("sd", summaries.iter().map(|s| s.1.sd).collect::<Vec<f64>>())
+    .push(
+        "min",
+        summaries.iter().map(|s| s.1.min).collect::<Vec<f64>>(),
+    );
     for (q, (qname, _)) in QUANTILES.iter().enumerate() {
-        sum_cols.push(Column::new(
-            (*qname).into(),
+        st.push(
+            qname,
             summaries
                 .iter()
                 .map(|s| s.1.quantiles[q].value)
                 .collect::<Vec<f64>>(),
-        ));
-        sum_cols.push(Column::new(
-            format!("{qname}_lo").into(),
+        );
+        st.push(
+            format!("{qname}_lo"),
             summaries
                 .iter()
                 .map(|s| s.1.quantiles[q].lo)
                 .collect::<Vec<Option<f64>>>(),
-        ));
-        sum_cols.push(Column::new(
-            format!("{qname}_hi").into(),
+        );
+        st.push(
+            format!("{qname}_hi"),
             summaries
                 .iter()
                 .map(|s| s.1.quantiles[q].hi)
                 .collect::<Vec<Option<f64>>>(),
-        ));
+        );
     }
-    sum_cols.push(Column::new(
-        "max".into(),
+    st.push(
+        "max",
         summaries.iter().map(|s| s.1.max).collect::<Vec<f64>>(),
-    ));
-    let mut sdf =
-        DataFrame::new(columns.len(), sum_cols).map_err(|e| Error::Numerical(e.to_string()))?;
-    write_parquet(&dir.join("summary.parquet"), &mut sdf)?;
+    );
+    st.write(&dir.join("summary.parquet"))?;
 
     // Exceedance of each limit.
     let l = &study.limits;
@@ -610,53 +601,45 @@ pub fn finalize(
             false,
         );
     }
-    let mut edf = DataFrame::new(
-        ex.len(),
-        vec![
-            Column::new(
-                "limit_name".into(),
-                ex.iter().map(|e| e.limit.as_str()).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "metric".into(),
-                ex.iter().map(|e| e.metric.as_str()).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "limit_value".into(),
-                ex.iter().map(|e| e.limit_value).collect::<Vec<f64>>(),
-            ),
-            Column::new(
-                "unit".into(),
-                ex.iter().map(|e| e.unit.as_str()).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "exceedances".into(),
-                ex.iter().map(|e| e.exceedances).collect::<Vec<u64>>(),
-            ),
-            Column::new(
-                "count".into(),
-                ex.iter().map(|e| e.count).collect::<Vec<u64>>(),
-            ),
-            Column::new(
-                "excluded".into(),
-                ex.iter().map(|e| e.excluded).collect::<Vec<u64>>(),
-            ),
-            Column::new(
-                "probability".into(),
-                ex.iter().map(|e| e.probability).collect::<Vec<f64>>(),
-            ),
-            Column::new(
-                "probability_lo".into(),
-                ex.iter().map(|e| e.probability_lo).collect::<Vec<f64>>(),
-            ),
-            Column::new(
-                "probability_hi".into(),
-                ex.iter().map(|e| e.probability_hi).collect::<Vec<f64>>(),
-            ),
-        ],
+    let mut et = Columns::new(ex.len());
+    et.push(
+        "limit_name",
+        ex.iter().map(|e| e.limit.as_str()).collect::<Vec<_>>(),
     )
-    .map_err(|e| Error::Numerical(e.to_string()))?;
-    write_parquet(&dir.join("exceedance.parquet"), &mut edf)?;
+    .push(
+        "metric",
+        ex.iter().map(|e| e.metric.as_str()).collect::<Vec<_>>(),
+    )
+    .push(
+        "limit_value",
+        ex.iter().map(|e| e.limit_value).collect::<Vec<f64>>(),
+    )
+    .push(
+        "unit",
+        ex.iter().map(|e| e.unit.as_str()).collect::<Vec<_>>(),
+    )
+    .push(
+        "exceedances",
+        ex.iter().map(|e| e.exceedances).collect::<Vec<u64>>(),
+    )
+    .push("count", ex.iter().map(|e| e.count).collect::<Vec<u64>>())
+    .push(
+        "excluded",
+        ex.iter().map(|e| e.excluded).collect::<Vec<u64>>(),
+    )
+    .push(
+        "probability",
+        ex.iter().map(|e| e.probability).collect::<Vec<f64>>(),
+    )
+    .push(
+        "probability_lo",
+        ex.iter().map(|e| e.probability_lo).collect::<Vec<f64>>(),
+    )
+    .push(
+        "probability_hi",
+        ex.iter().map(|e| e.probability_hi).collect::<Vec<f64>>(),
+    );
+    et.write(&dir.join("exceedance.parquet"))?;
 
     let mut files = serde_json::Map::new();
     for f in ["samples.parquet", "summary.parquet", "exceedance.parquet"] {

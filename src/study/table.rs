@@ -67,17 +67,13 @@ pub fn is_flag(key: &str) -> bool {
 
 /// The samples table of `rows` with the input columns `inputs`.
 pub fn samples_frame(inputs: &[String], rows: &[Row]) -> Result<DataFrame> {
-    let n = rows.len();
-    let mut cols: Vec<Column> = Vec::new();
-    cols.push(Column::new(
-        "sample_index".into(),
+    let mut t = Columns::new(rows.len());
+    t.push(
+        "sample_index",
         rows.iter().map(|r| r.index).collect::<Vec<u64>>(),
-    ));
+    );
     for (j, name) in inputs.iter().enumerate() {
-        cols.push(Column::new(
-            name.as_str().into(),
-            rows.iter().map(|r| r.values[j]).collect::<Vec<f64>>(),
-        ));
+        t.push(name, rows.iter().map(|r| r.values[j]).collect::<Vec<f64>>());
     }
     for key in METRIC_KEYS {
         if is_flag(key) {
@@ -88,7 +84,7 @@ pub fn samples_frame(inputs: &[String], rows: &[Row]) -> Result<DataFrame> {
                         .map(|o| matches!(metric(&o.metrics, key), MetricValue::Flag(true)))
                 })
                 .collect();
-            cols.push(Column::new(key.into(), v));
+            t.push(key, v);
         } else {
             let v: Vec<Option<f64>> = rows
                 .iter()
@@ -99,49 +95,49 @@ pub fn samples_frame(inputs: &[String], rows: &[Row]) -> Result<DataFrame> {
                     })
                 })
                 .collect();
-            cols.push(Column::new(key.into(), v));
+            t.push(key, v);
         }
     }
-    cols.push(Column::new(
-        "status".into(),
+    t.push(
+        "status",
         rows.iter().map(|r| r.status).collect::<Vec<&str>>(),
-    ));
-    cols.push(Column::new(
-        "steps".into(),
+    );
+    t.push(
+        "steps",
         rows.iter()
             .map(|r| r.outcome.map(|o| o.steps))
             .collect::<Vec<Option<u64>>>(),
-    ));
-    cols.push(Column::new(
-        "newton_iters_max".into(),
+    );
+    t.push(
+        "newton_iters_max",
         rows.iter()
             .map(|r| r.outcome.map(|o| o.newton_iters_max))
             .collect::<Vec<Option<u32>>>(),
-    ));
+    );
     for k in 0..3 {
-        cols.push(Column::new(
-            format!("nat_freq_{}_hz", k + 1).into(),
+        t.push(
+            format!("nat_freq_{}_hz", k + 1),
             rows.iter()
                 .map(|r| r.natural_frequencies_hz[k])
                 .collect::<Vec<Option<f64>>>(),
-        ));
+        );
     }
-    cols.push(Column::new(
-        "min_separation_margin_pct".into(),
+    t.push(
+        "min_separation_margin_pct",
         rows.iter()
             .map(|r| r.min_separation_margin_pct)
             .collect::<Vec<Option<f64>>>(),
-    ));
-    cols.push(Column::new(
-        "separation_violation".into(),
+    );
+    t.push(
+        "separation_violation",
         rows.iter()
             .map(|r| {
                 r.min_separation_margin_pct
                     .map(|m| m < super::SEPARATION_MARGIN_PCT)
             })
             .collect::<Vec<Option<bool>>>(),
-    ));
-    DataFrame::new(n, cols).map_err(|e| Error::Numerical(e.to_string()))
+    );
+    t.frame()
 }
 
 /// The one Parquet writer of torsim: zstd, row groups of `row_group` rows.
@@ -199,6 +195,99 @@ impl StreamWriter {
             }
             None => Err(pq_err(self.out.path(), "no rows to write")),
         }
+    }
+}
+
+/// A table under construction, column by column in order, written as Parquet by
+/// [`Columns::write`]: every Parquet table of torsim is built here, so polars stays in this
+/// module.
+pub struct Columns {
+    rows: usize,
+    cols: Vec<Column>,
+}
+
+impl Columns {
+    /// An empty table of `rows` rows.
+    pub fn new(rows: usize) -> Self {
+        Self {
+            rows,
+            cols: Vec::new(),
+        }
+    }
+
+    /// Appends column `name` (`Vec` of `u64`, `u32`, `f64`, `bool`, `&str`, or `Option` of
+    /// those for nullable columns).
+    pub fn push<T, P: ?Sized>(&mut self, name: impl AsRef<str>, values: T) -> &mut Self
+    where
+        Series: NamedFrom<T, P>,
+    {
+        self.cols.push(Column::new(name.as_ref().into(), values));
+        self
+    }
+
+    /// The polars frame (for the study's own streaming writer).
+    pub fn frame(self) -> Result<DataFrame> {
+        DataFrame::new(self.rows, self.cols).map_err(|e| Error::Numerical(e.to_string()))
+    }
+
+    /// Writes the table to `path` atomically (one row group).
+    pub fn write(self, path: &Path) -> Result<()> {
+        write_parquet(path, &mut self.frame()?)
+    }
+}
+
+/// A Parquet table read back, with its columns as plain vectors.
+pub struct Table(DataFrame);
+
+impl Table {
+    /// Reads `path` (only `columns` when given).
+    pub fn read(path: &Path, columns: Option<&[&str]>) -> Result<Self> {
+        read_parquet(path, columns).map(Self)
+    }
+
+    /// Number of rows.
+    pub fn height(&self) -> usize {
+        self.0.height()
+    }
+
+    /// Column names in order.
+    pub fn column_names(&self) -> Vec<String> {
+        self.0
+            .get_column_names()
+            .iter()
+            .map(|s| s.to_string())
+            .collect()
+    }
+
+    /// Column `name` as `f64` (see [`column_f64`]).
+    pub fn f64(&self, name: &str) -> Result<Vec<Option<f64>>> {
+        column_f64(&self.0, name)
+    }
+
+    /// String column `name` (see [`column_str`]).
+    pub fn str(&self, name: &str) -> Result<Vec<String>> {
+        column_str(&self.0, name)
+    }
+
+    /// Whether each value of string column `name` equals `value` (see [`column_is`]).
+    pub fn is(&self, name: &str, value: &str) -> Result<Vec<bool>> {
+        column_is(&self.0, name, value)
+    }
+
+    /// Column `name` of any type as text (null: empty).
+    pub fn to_strings(&self, name: &str) -> Result<Vec<String>> {
+        let s = self
+            .0
+            .column(name)
+            .map_err(|e| Error::Numerical(e.to_string()))?
+            .as_materialized_series()
+            .cast(&DataType::String)
+            .map_err(|e| Error::Numerical(e.to_string()))?;
+        Ok(s.str()
+            .map_err(|e| Error::Numerical(e.to_string()))?
+            .iter()
+            .map(|v| v.unwrap_or("").to_string())
+            .collect())
     }
 }
 
