@@ -833,14 +833,14 @@ fn print_study(out: &Path, r: &crate::study::RunReport, json_out: bool) -> Resul
     }
     println!(
         "{} ({} sampler, seed {}): {} samples, shard {}/{}, {} excluded (status not ok), on {}",
-        m["scenario_name"].as_str().unwrap_or(""),
-        m["sampler"].as_str().unwrap_or(""),
-        m["seed"],
-        m["rows"],
-        m["shard"]["index"],
-        m["shard"]["count"],
-        m["excluded"],
-        m["adapter"].as_str().unwrap_or(""),
+        m.scenario_name,
+        m.sampler.as_str(),
+        m.seed,
+        m.rows,
+        m.shard.index,
+        m.shard.count,
+        m.excluded,
+        m.adapter,
     );
     if let Some((_, s, _)) = q("max_coupling_torque_pct") {
         let f = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.1}"));
@@ -882,10 +882,10 @@ fn print_study(out: &Path, r: &crate::study::RunReport, json_out: bool) -> Resul
             );
         }
     }
-    if let Some(w) = m["wall_s"].as_f64() {
+    if let Some(w) = m.wall_s {
         println!(
             "wall {w:.1} s, {:.3e} steps/s",
-            m["steps_per_s"].as_f64().unwrap_or(0.0)
+            m.steps_per_s.unwrap_or(0.0)
         );
     }
     println!(

@@ -6,6 +6,7 @@ use super::charts::{bars_png, campbell_png, exceedance_png, heatmap_png, histogr
 use crate::error::{invalid, Result};
 use crate::io::write_atomic;
 use crate::scenario::Scenario;
+use crate::study::manifest::Manifest;
 use crate::study::table::Table;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -43,56 +44,47 @@ fn ok_values(df: &Table, ok: &[bool], col: &str) -> Result<Vec<f64>> {
 }
 
 fn study_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<PathBuf>) -> Result<()> {
-    let m = read_json(&dir.join("manifest.json"))
-        .ok_or_else(|| invalid("report", dir.display(), "a study folder with manifest.json"))?;
-    let scenario =
-        Scenario::from_toml_str(m["scenario_toml"].as_str().unwrap_or(""), "manifest.json")?;
+    let m = Manifest::read(&dir.join("manifest.json"))
+        .map_err(|_| invalid("report", dir.display(), "a study folder with manifest.json"))?;
+    let scenario = Scenario::from_toml_str(&m.scenario_toml, "manifest.json")?;
     let train = scenario.resolve()?;
     let limits = scenario.limits.clone().unwrap_or_default();
-    let name = m["scenario_name"].as_str().unwrap_or("study");
+    let name = &m.scenario_name;
     let _ = writeln!(md, "## Study `{name}`\n");
     let _ = writeln!(
         md,
         "{} samples ({} sampler, seed {}), {} excluded (status not ok); backend {} ({}), precision {}; torsim {} {}.\n",
-        m["rows"], m["sampler"].as_str().unwrap_or(""), m["seed"], m["excluded"], m["backend"].as_str().unwrap_or(""),
-        m["adapter"].as_str().unwrap_or(""), m["precision"].as_str().unwrap_or(""), m["torsim_version"].as_str().unwrap_or(""),
-        m["git_commit"].as_str().map(|c| format!("(commit {})", &c[..c.len().min(12)])).unwrap_or_default()
+        m.rows, m.sampler.as_str(), m.seed, m.excluded, m.backend,
+        m.adapter, m.precision, m.torsim_version,
+        m.git_commit.as_deref().map(|c| format!("(commit {})", &c[..c.len().min(12)])).unwrap_or_default()
     );
     let _ = writeln!(md, "Varied inputs:\n");
     let _ = writeln!(md, "| key | distribution |\n|---|---|");
-    if let Some(inputs) = m["inputs"].as_array() {
-        for i in inputs {
-            let d = &i["dist"];
-            let params: Vec<String> = d
-                .as_object()
-                .map(|o| {
-                    o.iter()
-                        .filter(|(k, _)| *k != "dist")
-                        .map(|(k, v)| format!("{k} {}", f(v.as_f64(), 4)))
-                        .collect()
-                })
-                .unwrap_or_default();
-            let also: Vec<String> = i["also"]
-                .as_array()
-                .map(|a| {
-                    a.iter()
-                        .filter_map(|x| x[0].as_str().map(String::from))
-                        .collect()
-                })
-                .unwrap_or_default();
-            let _ = writeln!(
-                md,
-                "| `{}`{} | {} ({}) |",
-                i["key"].as_str().unwrap_or(""),
-                if also.is_empty() {
-                    String::new()
-                } else {
-                    format!(" (and `{}`)", also.join("`, `"))
-                },
-                d["dist"].as_str().unwrap_or(""),
-                params.join(", ")
-            );
-        }
+    for i in &m.inputs {
+        // The distribution's parameters in the manifest's (alphabetical) key order.
+        let d = serde_json::to_value(i.dist).unwrap_or_default();
+        let params: Vec<String> = d
+            .as_object()
+            .map(|o| {
+                o.iter()
+                    .filter(|(k, _)| *k != "dist")
+                    .map(|(k, v)| format!("{k} {}", f(v.as_f64(), 4)))
+                    .collect()
+            })
+            .unwrap_or_default();
+        let also: Vec<&str> = i.also.iter().map(|(k, _)| k.as_str()).collect();
+        let _ = writeln!(
+            md,
+            "| `{}`{} | {} ({}) |",
+            i.key,
+            if also.is_empty() {
+                String::new()
+            } else {
+                format!(" (and `{}`)", also.join("`, `"))
+            },
+            d["dist"].as_str().unwrap_or(""),
+            params.join(", ")
+        );
     }
     let summary = Table::read(&dir.join("summary.parquet"), None)?;
     let names = summary.str("quantity")?;

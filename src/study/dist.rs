@@ -18,14 +18,14 @@
 
 use crate::error::{invalid, Result};
 use crate::scenario::VarySpec;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use statrs::distribution::{ContinuousCDF, Normal};
 
 /// Smallest unit coordinate used (and `1 - U_MIN` the largest).
 pub const U_MIN: f64 = 1e-9;
 
 /// A resolved marginal distribution.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "dist", rename_all = "lowercase")]
 pub enum Dist {
     /// Normal `N(mean, sd^2)`.

@@ -28,6 +28,7 @@
 //!   `status = "invalid_input"` and null metrics.
 
 pub mod dist;
+pub mod manifest;
 pub mod sampler;
 pub mod stats;
 pub mod table;
@@ -42,14 +43,14 @@ use dist::Dist;
 use nalgebra::DMatrix;
 use rayon::prelude::*;
 use sampler::{Sampler, SOBOL_MAX_DIMS};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 /// Default chunk size (samples per chunk file and Parquet row group).
 pub const DEFAULT_CHUNK: u64 = 16384;
 
 /// One varied input.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Input {
     /// Dotted scenario key (the Parquet column name).
     pub key: String,
@@ -62,7 +63,7 @@ pub struct Input {
 }
 
 /// The ratings of `[limits]`.
-#[derive(Clone, Debug, Default, Serialize, PartialEq)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
 pub struct Limits {
     /// [% T_r] against `max_coupling_torque_pct`.
     pub coupling_peak_torque_pct: Option<f64>,
@@ -616,4 +617,5 @@ pub fn run_many(
 pub const SEPARATION_MARGIN_PCT: f64 = API617_MARGIN_PCT;
 
 mod run;
-pub use run::{finalize, merge, read_json, run, RunOptions, RunReport, Shard};
+pub use manifest::Manifest;
+pub use run::{finalize, merge, read_json, run, Provenance, RunOptions, RunReport, Shard};

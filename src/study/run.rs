@@ -1,5 +1,6 @@
 //! Running a study in chunks (sharded, resumable), finalising its files, merging shards.
 
+use super::manifest::{Chunks, Manifest, MergedFrom, Plan, RunPlan, ShardRange, Timing};
 use super::stats::{clopper_pearson, summarize, Summary, QUANTILES};
 use super::table::{
     column_f64, column_is, column_u64, parquet_rows, pq_err, read_parquet, read_parquet_slice,
@@ -74,7 +75,7 @@ pub struct RunOptions {
 #[derive(Clone, Debug)]
 pub struct RunReport {
     /// The manifest written.
-    pub manifest: Value,
+    pub manifest: Manifest,
     /// Per summarised column: name, summary, excluded rows.
     pub summaries: Vec<(String, Summary, u64)>,
     /// Exceedance rows.
@@ -108,17 +109,39 @@ pub struct Exceedance {
     pub probability_hi: f64,
 }
 
-fn plan(study: &Study, o: &RunOptions, backend: &dyn Backend) -> Value {
-    json!({
-        "scenario_sha256": study.scenario_sha256,
-        "seed": study.seed,
-        "sampler": study.sampler.as_str(),
-        "samples": study.samples,
-        "shard": [o.shard.index, o.shard.count],
-        "chunk": o.chunk,
-        "backend": backend.name(),
-        "precision": backend.precision(),
-    })
+fn plan(study: &Study, o: &RunOptions, backend: &dyn Backend) -> RunPlan {
+    RunPlan {
+        scenario_sha256: study.scenario_sha256.clone(),
+        seed: study.seed,
+        sampler: study.sampler,
+        samples: study.samples,
+        shard: [o.shard.index, o.shard.count],
+        chunk: o.chunk,
+        backend: backend.name().into(),
+        precision: backend.precision().into(),
+    }
+}
+
+/// Where a finished folder's rows came from: the manifest keys beside those [`finalize`]
+/// derives from the study and the files.
+#[derive(Clone, Debug)]
+pub struct Provenance {
+    /// The run's plan, or the merge marker.
+    pub plan: Plan,
+    /// Backend name.
+    pub backend: String,
+    /// Backend description (the adapter).
+    pub adapter: String,
+    /// Backend precision.
+    pub precision: String,
+    /// The index range.
+    pub shard: ShardRange,
+    /// A run's chunks.
+    pub chunks: Option<Chunks>,
+    /// A merge's shard folders.
+    pub merged_from: Option<Vec<MergedFrom>>,
+    /// A merge's sum of the shards' wall times [s].
+    pub wall_s_shards_sum: Option<f64>,
 }
 
 /// Reads a JSON file.
@@ -130,7 +153,8 @@ pub fn read_json(path: &Path) -> Result<Value> {
     serde_json::from_str(&text).map_err(|e| pq_err(path, e))
 }
 
-fn write_json(path: &Path, v: &Value) -> Result<()> {
+/// Writes `v` to `path` atomically: pretty JSON and a final newline.
+pub(super) fn write_json(path: &Path, v: &Value) -> Result<()> {
     write_atomic(
         path,
         (serde_json::to_string_pretty(v).expect("json") + "\n").as_bytes(),
@@ -205,8 +229,8 @@ pub fn run(study: &Study, backend: &dyn Backend, o: &RunOptions) -> Result<RunRe
                 "a folder without a finished study (use --resume to check it, or a new --out)",
             ));
         }
-        let m = read_json(&manifest_path)?;
-        if m["plan"] == plan_now && verify_files(dir, &m).is_ok() {
+        let m = Manifest::read(&manifest_path)?;
+        if m.plan == Plan::Run(plan_now.clone()) && verify_files(dir, &m).is_ok() {
             return Ok(RunReport {
                 manifest: m,
                 summaries: vec![],
@@ -230,6 +254,7 @@ pub fn run(study: &Study, backend: &dyn Backend, o: &RunOptions) -> Result<RunRe
             ));
         }
         let old = read_json(&plan_path)?;
+        let plan_now = plan_json(&plan_now);
         if old != plan_now {
             let field = [
                 "scenario_sha256",
@@ -255,7 +280,7 @@ pub fn run(study: &Study, backend: &dyn Backend, o: &RunOptions) -> Result<RunRe
             path: chunks.display().to_string(),
             source,
         })?;
-        write_json(&plan_path, &plan_now)?;
+        write_json(&plan_path, &plan_json(&plan_now))?;
     }
 
     let range = o.shard.range(study.samples);
@@ -327,44 +352,58 @@ pub fn run(study: &Study, backend: &dyn Backend, o: &RunOptions) -> Result<RunRe
         study,
         range.clone(),
         frames,
-        json!({
-            "plan": plan_now,
-            "backend": backend.name(),
-            "adapter": backend.describe(),
-            "precision": backend.precision(),
-            "shard": {"index": o.shard.index, "count": o.shard.count, "first": range.start, "end": range.end},
-            "chunks": {"size": o.chunk, "count": grid.len(), "computed_now": computed, "resumed": reused},
-        }),
+        Provenance {
+            plan: Plan::Run(plan_now),
+            backend: backend.name().into(),
+            adapter: backend.describe(),
+            precision: backend.precision().into(),
+            shard: ShardRange {
+                index: o.shard.index,
+                count: o.shard.count,
+                first: range.start,
+                end: range.end,
+            },
+            chunks: Some(Chunks {
+                size: o.chunk,
+                count: grid.len() as u64,
+                computed_now: computed as u64,
+                resumed: reused as u64,
+            }),
+            merged_from: None,
+            wall_s_shards_sum: None,
+        },
     )?;
     let finalize_s = tf.elapsed().as_secs_f64();
     let wall = t0.elapsed().as_secs_f64();
-    let m = report.manifest.as_object_mut().expect("object");
-    m.insert("wall_s".into(), json!(wall));
-    m.insert(
-        "timing_s".into(),
-        json!({"integrate": integrate_s, "write_chunks": write_s, "finalize": finalize_s}),
-    );
-    m.insert("steps_computed_now".into(), json!(steps));
-    m.insert(
-        "steps_per_s".into(),
-        json!(if integrate_s > 0.0 {
-            steps as f64 / integrate_s
-        } else {
-            0.0
-        }),
-    );
-    write_json(&dir.join("manifest.json"), &report.manifest)?;
+    let m = &mut report.manifest;
+    m.wall_s = Some(wall);
+    m.timing_s = Some(Timing {
+        integrate: integrate_s,
+        write_chunks: write_s,
+        finalize: finalize_s,
+    });
+    m.steps_computed_now = Some(steps);
+    m.steps_per_s = Some(if integrate_s > 0.0 {
+        steps as f64 / integrate_s
+    } else {
+        0.0
+    });
+    m.write(&dir.join("manifest.json"))?;
     let _ = std::fs::remove_dir_all(&chunks);
     Ok(report)
 }
 
-fn verify_files(dir: &Path, m: &Value) -> Result<()> {
-    let files = m["files"]
-        .as_object()
-        .ok_or_else(|| pq_err(&dir.join("manifest.json"), "no files"))?;
-    for (name, h) in files {
+fn plan_json(p: &RunPlan) -> Value {
+    serde_json::to_value(p).expect("a plan is plain data")
+}
+
+fn verify_files(dir: &Path, m: &Manifest) -> Result<()> {
+    if m.files.is_empty() {
+        return Err(pq_err(&dir.join("manifest.json"), "no files"));
+    }
+    for (name, h) in &m.files {
         let got = file_sha256(&dir.join(name))?;
-        if json!(got) != *h {
+        if got != *h {
             return Err(pq_err(
                 &dir.join(name),
                 "SHA-256 differs from manifest.json",
@@ -375,13 +414,13 @@ fn verify_files(dir: &Path, m: &Value) -> Result<()> {
 }
 
 /// Writes `samples.parquet` from `frames` (which must hold the indices of `range` in order),
-/// then `summary.parquet`, `exceedance.parquet` and `manifest.json` (with `extra` merged in).
+/// then `summary.parquet`, `exceedance.parquet` and `manifest.json` (with `from`'s keys).
 pub fn finalize(
     dir: &Path,
     study: &Study,
     range: std::ops::Range<u64>,
     frames: impl Iterator<Item = Result<DataFrame>>,
-    extra: Value,
+    from: Provenance,
 ) -> Result<RunReport> {
     let samples_path = dir.join("samples.parquet");
     let mut w = StreamWriter::new(&samples_path)?;
@@ -641,32 +680,40 @@ pub fn finalize(
     );
     et.write(&dir.join("exceedance.parquet"))?;
 
-    let mut files = serde_json::Map::new();
+    let mut files = std::collections::BTreeMap::new();
     for f in ["samples.parquet", "summary.parquet", "exceedance.parquet"] {
-        files.insert(f.into(), json!(file_sha256(&dir.join(f))?));
+        files.insert(f.to_string(), file_sha256(&dir.join(f))?);
     }
-    let mut manifest = json!({
-        "torsim_version": env!("CARGO_PKG_VERSION"),
-        "git_commit": git_commit(),
-        "scenario_name": study.scenario.name,
-        "scenario_sha256": study.scenario_sha256,
-        "scenario_toml": toml::to_string(&study.scenario).map_err(|e| Error::Numerical(e.to_string()))?,
-        "seed": study.seed,
-        "sampler": study.sampler.as_str(),
-        "samples": study.samples,
-        "rows": range.end - range.start,
-        "excluded": n_bad,
-        "steps": steps_total,
-        "inputs": study.inputs,
-        "limits": study.limits,
-        "files": files,
-    });
-    if let (Some(m), Some(e)) = (manifest.as_object_mut(), extra.as_object()) {
-        for (k, v) in e {
-            m.insert(k.clone(), v.clone());
-        }
-    }
-    write_json(&dir.join("manifest.json"), &manifest)?;
+    let manifest = Manifest {
+        torsim_version: env!("CARGO_PKG_VERSION").into(),
+        git_commit: git_commit().map(String::from),
+        scenario_name: study.scenario.name.clone(),
+        scenario_sha256: study.scenario_sha256.clone(),
+        scenario_toml: toml::to_string(&study.scenario)
+            .map_err(|e| Error::Numerical(e.to_string()))?,
+        seed: study.seed,
+        sampler: study.sampler,
+        samples: study.samples,
+        rows: range.end - range.start,
+        excluded: n_bad,
+        steps: steps_total,
+        inputs: study.inputs.clone(),
+        limits: study.limits.clone(),
+        files,
+        plan: from.plan,
+        backend: from.backend,
+        adapter: from.adapter,
+        precision: from.precision,
+        shard: from.shard,
+        chunks: from.chunks,
+        wall_s: None,
+        timing_s: None,
+        steps_computed_now: None,
+        steps_per_s: None,
+        merged_from: from.merged_from,
+        wall_s_shards_sum: from.wall_s_shards_sum,
+    };
+    manifest.write(&dir.join("manifest.json"))?;
     Ok(RunReport {
         manifest,
         summaries,
@@ -682,43 +729,43 @@ pub fn merge(dirs: &[PathBuf], out: &Path, chunk: u64) -> Result<RunReport> {
     if dirs.is_empty() {
         return Err(invalid("merge", "no folders", "one or more shard folders"));
     }
-    let mut shards: Vec<(u64, PathBuf, Value)> = Vec::new();
+    let mut shards: Vec<(u64, PathBuf, Manifest)> = Vec::new();
     for d in dirs {
-        let m = read_json(&d.join("manifest.json"))?;
+        let m = Manifest::read(&d.join("manifest.json"))?;
         verify_files(d, &m)?;
-        shards.push((
-            m["shard"]["index"].as_u64().unwrap_or(u64::MAX),
-            d.clone(),
-            m,
-        ));
+        shards.push((m.shard.index, d.clone(), m));
     }
     let first = shards[0].2.clone();
+    // The keys every shard must share, as JSON (for the message).
+    let shared = |m: &Manifest| {
+        [
+            ("scenario_sha256", json!(m.scenario_sha256)),
+            ("seed", json!(m.seed)),
+            ("sampler", json!(m.sampler)),
+            ("samples", json!(m.samples)),
+            ("backend", json!(m.backend)),
+            ("precision", json!(m.precision)),
+        ]
+    };
     for (_, d, m) in &shards {
-        for k in [
-            "scenario_sha256",
-            "seed",
-            "sampler",
-            "samples",
-            "backend",
-            "precision",
-        ] {
-            if m[k] != first[k] {
+        for ((k, v), (_, want)) in shared(m).into_iter().zip(shared(&first)) {
+            if v != want {
                 return Err(invalid(
                     &format!("{}/manifest.json: {k}", d.display()),
-                    &m[k],
-                    &format!("the value of the other shards ({})", first[k]),
+                    &v,
+                    &format!("the value of the other shards ({want})"),
                 ));
             }
         }
-        if m["shard"]["count"] != first["shard"]["count"] {
+        if m.shard.count != first.shard.count {
             return Err(invalid(
                 &format!("{}/manifest.json: shard.count", d.display()),
-                &m["shard"]["count"],
-                &format!("{}", first["shard"]["count"]),
+                m.shard.count,
+                &format!("{}", first.shard.count),
             ));
         }
     }
-    let count = first["shard"]["count"].as_u64().unwrap_or(0);
+    let count = first.shard.count;
     shards.sort_by_key(|s| s.0);
     let got: Vec<u64> = shards.iter().map(|s| s.0).collect();
     let want: Vec<u64> = (0..count).collect();
@@ -729,10 +776,9 @@ pub fn merge(dirs: &[PathBuf], out: &Path, chunk: u64) -> Result<RunReport> {
             &format!("each of the shards 0..{count} exactly once"),
         ));
     }
-    let text = first["scenario_toml"].as_str().unwrap_or("");
-    let scenario = Scenario::from_toml_str(text, "manifest.json")?;
-    let study = Study::new(&scenario, first["samples"].as_u64())?;
-    if study.scenario_sha256 != first["scenario_sha256"].as_str().unwrap_or("") {
+    let scenario = Scenario::from_toml_str(&first.scenario_toml, "manifest.json")?;
+    let study = Study::new(&scenario, Some(first.samples))?;
+    if study.scenario_sha256 != first.scenario_sha256 {
         return Err(invalid(
             "merge",
             "scenario_toml",
@@ -764,24 +810,34 @@ pub fn merge(dirs: &[PathBuf], out: &Path, chunk: u64) -> Result<RunReport> {
     let frames = slices
         .iter()
         .map(|(p, off, len)| read_parquet_slice(p, *off, *len));
-    let merged_from: Vec<Value> = shards
+    let merged_from: Vec<MergedFrom> = shards
         .iter()
-        .map(|(i, d, m)| json!({"shard": i, "dir": d.display().to_string(), "samples_sha256": m["files"]["samples.parquet"]}))
+        .map(|(i, d, m)| MergedFrom {
+            shard: *i,
+            dir: d.display().to_string(),
+            samples_sha256: m.files.get("samples.parquet").cloned(),
+        })
         .collect();
-    let wall: f64 = shards.iter().filter_map(|s| s.2["wall_s"].as_f64()).sum();
+    let wall: f64 = shards.iter().filter_map(|s| s.2.wall_s).sum();
     finalize(
         out,
         &study,
         0..study.samples,
         frames,
-        json!({
-            "plan": {"merged": true},
-            "backend": first["backend"],
-            "adapter": first["adapter"],
-            "precision": first["precision"],
-            "shard": {"index": 0, "count": 1, "first": 0, "end": study.samples},
-            "merged_from": merged_from,
-            "wall_s_shards_sum": wall,
-        }),
+        Provenance {
+            plan: Plan::Merged { merged: true },
+            backend: first.backend,
+            adapter: first.adapter,
+            precision: first.precision,
+            shard: ShardRange {
+                index: 0,
+                count: 1,
+                first: 0,
+                end: study.samples,
+            },
+            chunks: None,
+            merged_from: Some(merged_from),
+            wall_s_shards_sum: Some(wall),
+        },
     )
 }

@@ -15,7 +15,7 @@
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Points per Sobol seed in `sobol_burley`.
 pub const SOBOL_BLOCK: u64 = 1 << 16;
@@ -23,7 +23,7 @@ pub const SOBOL_BLOCK: u64 = 1 << 16;
 pub const SOBOL_MAX_DIMS: usize = 256;
 
 /// A sampler of the unit hypercube.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Sampler {
     /// Independent uniform draws.

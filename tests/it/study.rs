@@ -262,6 +262,16 @@ fn shards_merged_equal_a_single_run() {
     let merged = root.join("merged");
     merge(&dirs, &merged, 32).unwrap();
     same_frames(&single, &merged);
+    // The typed manifest of a run and of a merge reads back to the bytes it was written as.
+    for d in [&single, &merged] {
+        let path = d.join("manifest.json");
+        let text = std::fs::read_to_string(&path).unwrap();
+        let m = torsim::study::Manifest::read(&path).unwrap();
+        assert_eq!(
+            serde_json::to_string_pretty(&m.to_json()).unwrap() + "\n",
+            text
+        );
+    }
     // A missing shard is refused, naming the gap.
     let err = merge(&dirs[..2], &root.join("bad"), 32)
         .unwrap_err()
@@ -316,17 +326,19 @@ fn resume_after_a_kill_equals_an_uninterrupted_run() {
     o.resume = true;
     let r = run(&st, &CpuF64, &o).unwrap();
     assert_eq!(
-        r.manifest["chunks"]["resumed"], 1,
+        r.manifest.chunks.unwrap().resumed,
+        1,
         "one intact chunk reused"
     );
     assert_eq!(
-        r.manifest["chunks"]["computed_now"], 3,
+        r.manifest.chunks.unwrap().computed_now,
+        3,
         "the corrupt one and two missing recomputed"
     );
     same_frames(&whole, &part);
     for f in ["samples.parquet", "summary.parquet", "exceedance.parquet"] {
         assert_eq!(
-            r.manifest["files"][f],
+            r.manifest.files[f],
             torsim::study::sha256_hex(&std::fs::read(whole.join(f)).unwrap()),
             "{f} bytes"
         );
@@ -403,7 +415,7 @@ fn parquet_round_trip_has_the_documented_schema() {
         e.column("exceedances").unwrap().u64().unwrap().get(row),
         Some(k_pp)
     );
-    assert!(r.manifest["files"]["samples.parquet"].is_string());
+    assert!(r.manifest.files.contains_key("samples.parquet"));
 }
 
 #[test]
@@ -419,7 +431,7 @@ fn failed_samples_keep_their_rows_and_are_excluded() {
     assert_eq!(df.height(), 20);
     let status = df.column("status").unwrap().str().unwrap().clone();
     assert!(status.iter().all(|s| s == Some("newton_not_converged")));
-    assert_eq!(r.manifest["excluded"], 20);
+    assert_eq!(r.manifest.excluded, 20);
     let (_, s, excluded) = r
         .summaries
         .iter()
