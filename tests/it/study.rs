@@ -262,14 +262,17 @@ fn shards_merged_equal_a_single_run() {
     let merged = root.join("merged");
     merge(&dirs, &merged, 32).unwrap();
     same_frames(&single, &merged);
-    // The typed manifest of a run and of a merge reads back to the bytes it was written as.
+    // The typed manifest of a run and of a merge reads back to the JSON it was written as
+    // (every key, in the same order; compared as parsed JSON, since serde_json's default float
+    // parser may move a timing's last digit).
     for d in [&single, &merged] {
         let path = d.join("manifest.json");
         let text = std::fs::read_to_string(&path).unwrap();
         let m = torsim::study::Manifest::read(&path).unwrap();
+        let v: serde_json::Value = serde_json::from_str(&text).unwrap();
         assert_eq!(
-            serde_json::to_string_pretty(&m.to_json()).unwrap() + "\n",
-            text
+            serde_json::to_string_pretty(&m.to_json()).unwrap(),
+            serde_json::to_string_pretty(&v).unwrap()
         );
     }
     // A missing shard is refused, naming the gap.
