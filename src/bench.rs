@@ -1,13 +1,20 @@
-//! Jittered batches for `torsim bench`: deterministic per-index perturbations of a scenario.
+//! `torsim bench` and the batches of `torsim crosscheck`: deterministic per-index perturbations
+//! of a scenario ([`jittered_trains`]), the timed run of a batch on a backend, and the bench
+//! itself ([`run`]): steps/s per backend and preset, the GPU/CPU ratio, and the GPU's flops per
+//! step against the adapter's fp32 peak.
 //!
 //! Sample `i` draws from a ChaCha8 stream selected by `i`, so any sample can be regenerated
 //! alone. The Monte-Carlo samplers of the studies are separate; this is only a load generator.
 
+use crate::backend::{Backend, CpuF32, CpuF64, Gpu, Progress};
 use crate::error::Result;
-use crate::model::Train;
+use crate::gpu::{GpuContext, Precision};
+use crate::model::{SolverParams, Train};
 use crate::scenario::Scenario;
+use crate::solver::{Outcome, Status};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use serde_json::json;
 
 /// `n` trains around `base`, each varied input multiplied by an independent uniform factor in
 /// `[1 - rel, 1 + rel]`: both inertias, the rubber hardness, the dynamic magnifier and the
@@ -29,4 +36,169 @@ pub fn jittered_trains(base: &Scenario, n: usize, rel: f64, seed: u64) -> Result
             s.resolve()
         })
         .collect()
+}
+
+/// The presets `torsim bench` measures: linear rubber (dual absorber) and polynomial rubber.
+pub const PRESETS: [&str; 2] = ["paper-fig15", "paper-fig17"];
+
+/// Hand count of the kernel's floating-point operations per Newmark step (two Newton
+/// iterations; additions, multiplications, divisions and transcendental calls one each),
+/// linear rubber and polynomial rubber.
+pub const FLOPS_PER_STEP: [(&str, f64); 2] = [("paper-fig15", 620.0), ("paper-fig17", 880.0)];
+
+/// fp32 peak of known adapters [flop/s], with how it was derived.
+pub fn fp32_peak(name: &str) -> Option<(f64, String)> {
+    let n = name.to_lowercase();
+    for (key, peak) in [
+        ("h200", 67e12),
+        ("h100 pcie", 51e12),
+        ("h100", 67e12),
+        ("a100", 19.5e12),
+        ("l40s", 91.6e12),
+    ] {
+        if n.contains(key) {
+            return Some((peak, format!("NVIDIA datasheet fp32 peak for {key}")));
+        }
+    }
+    if n.contains("llvmpipe") {
+        // "llvmpipe (LLVM 15.0.6, 256 bits)": lanes = bits/32 per core, 2 FMA units of 2 flop.
+        let head = &n[..n.find(" bits")?];
+        let bits: f64 = head.rsplit([' ', ',']).next()?.parse().ok()?;
+        let cores = std::thread::available_parallelism().ok()?.get() as f64;
+        let mhz: f64 = std::fs::read_to_string("/proc/cpuinfo")
+            .ok()?
+            .lines()
+            .find(|l| l.starts_with("cpu MHz"))?
+            .split(':')
+            .nth(1)?
+            .trim()
+            .parse()
+            .ok()?;
+        let peak = cores * (bits / 32.0) * 4.0 * mhz * 1e6;
+        return Some((
+            peak,
+            format!(
+                "{cores} cores x {} lanes x 2 FMA units x 2 flop x {mhz} MHz",
+                bits / 32.0
+            ),
+        ));
+    }
+    None
+}
+
+/// A list of backends.
+pub type Backends = Vec<Box<dyn Backend>>;
+
+/// Every backend of this machine: the CPU in f64 and f32, and the GPU in f32 and (where the
+/// adapter offers `SHADER_F64`) f64; with a notice when there is no GPU adapter.
+pub fn all_backends() -> Result<(Backends, Vec<String>)> {
+    let mut backends: Vec<Box<dyn Backend>> = vec![Box::new(CpuF64), Box::new(CpuF32)];
+    let mut notices = vec![];
+    match GpuContext::new()? {
+        Some(ctx) => {
+            backends.push(Box::new(Gpu(ctx)));
+            // The f64 variant too, where the adapter offers SHADER_F64.
+            if let Ok(Some(ctx)) = GpuContext::with_precision(Precision::F64) {
+                backends.push(Box::new(Gpu(ctx)));
+            }
+        }
+        None => notices.push("no GPU adapter found: GPU not measured".to_string()),
+    }
+    Ok((backends, notices))
+}
+
+/// Runs `params` on `b` with a progress bar labelled `label`; returns the outcomes and the
+/// wall time [s].
+pub fn timed_run(
+    b: &dyn Backend,
+    params: &[SolverParams<f64>],
+    label: &str,
+) -> Result<(Vec<Outcome>, f64)> {
+    let mut bar = Progress::new(params.len(), label);
+    let t0 = std::time::Instant::now();
+    let out = b.run_with(params, &mut |d| bar.set(d))?;
+    let wall = t0.elapsed().as_secs_f64();
+    bar.finish();
+    Ok((out, wall))
+}
+
+/// The bench: `samples` start-ups of each of [`PRESETS`] jittered by `jitter` (seed `seed`)
+/// on each of `backends`, after an untimed warm-up; the JSON object `torsim bench` prints.
+pub fn run(
+    backends: &[Box<dyn Backend>],
+    samples: usize,
+    jitter: f64,
+    seed: u64,
+) -> Result<serde_json::Value> {
+    let batches: Vec<Vec<SolverParams<f64>>> = PRESETS
+        .iter()
+        .map(|p| -> Result<_> {
+            let base = Scenario::preset(p)?;
+            let trains = jittered_trains(&base, samples, jitter, seed)?;
+            Ok(trains.iter().map(SolverParams::from_train).collect())
+        })
+        .collect::<Result<_>>()?;
+    let mut per_backend = vec![];
+    let mut rates = std::collections::BTreeMap::new();
+    for b in backends {
+        let mut results = vec![];
+        let (mut all_steps, mut all_wall) = (0.0, 0.0);
+        // Warm-up, not timed: a Vulkan driver may compile the pipelines at their first
+        // dispatch (lavapipe takes about a second), which is not throughput.
+        b.run(&batches[0][..batches[0].len().min(64)])?;
+        for (preset, params) in PRESETS.iter().zip(&batches) {
+            let (out, wall) = timed_run(b.as_ref(), params, &format!("{} {preset}", b.name()))?;
+            let steps: u64 = out.iter().map(|o| o.steps).sum();
+            let failed = out.iter().filter(|o| o.status != Status::Ok).count();
+            let rate = steps as f64 / wall;
+            rates.insert((b.name(), *preset), rate);
+            all_steps += steps as f64;
+            all_wall += wall;
+            let mut r = json!({
+                "preset": preset,
+                "samples": samples,
+                "steps": steps,
+                "wall_s": wall,
+                "steps_per_s": rate,
+                "startups_per_s": samples as f64 / wall,
+                "failed": failed,
+            });
+            if b.name() == "gpu" {
+                let flops = FLOPS_PER_STEP
+                    .iter()
+                    .find(|f| f.0 == *preset)
+                    .map_or(0.0, |f| f.1);
+                r["flops_per_step_estimate"] = json!(flops);
+                r["flop_per_s"] = json!(flops * rate);
+                if let Some((peak, how)) = fp32_peak(&b.describe()) {
+                    r["fp32_peak_flop_per_s"] = json!(peak);
+                    r["fp32_peak_basis"] = json!(how);
+                    r["pct_of_fp32_peak"] = json!(100.0 * flops * rate / peak);
+                }
+            }
+            results.push(r);
+        }
+        per_backend.push(json!({
+            "backend": b.name(),
+            "describe": b.describe(),
+            "samples": samples * PRESETS.len(),
+            "wall_s": all_wall,
+            "steps_per_s": all_steps / all_wall,
+            "results": results,
+        }));
+    }
+    let mut ratios = serde_json::Map::new();
+    for preset in PRESETS {
+        if let (Some(g), Some(c)) = (rates.get(&("gpu", preset)), rates.get(&("cpu", preset))) {
+            ratios.insert(preset.to_string(), json!(g / c));
+        }
+    }
+    Ok(json!({
+        "threads": rayon::current_num_threads(),
+        "samples": samples,
+        "jitter": jitter,
+        "seed": seed,
+        "backends": per_backend,
+        "gpu_over_cpu": ratios,
+    }))
 }

@@ -2,7 +2,8 @@
 
 use super::args::{Backend as BackendArg, Cli, Command, Device};
 use crate::analysis::{frf, modes, separation_check, LinearModel};
-use crate::backend::{select, Backend, CpuF32, CpuF64, Gpu, Progress};
+use crate::backend::{select, Backend, CpuF64, Progress};
+use crate::bench::timed_run;
 use crate::crosscheck::compare;
 use crate::error::{invalid, Error};
 use crate::io::write_atomic;
@@ -343,20 +344,7 @@ fn cmd_frf(
     let freqs: Vec<f64> = (0..=n).map(|i| f_min + df * i as f64).collect();
     let resp = frf(&t, &freqs)?;
     if let Some(path) = csv {
-        let mut s = String::from("frequency_hz,coupling_twist_deg_per_pu,motor_ring_deg_per_pu,compressor_ring_deg_per_pu,motor_deg_per_pu,compressor_deg_per_pu\n");
-        let o = |x: Option<f64>| x.map_or(String::new(), |v| format!("{v:.9e}"));
-        for p in &resp {
-            s.push_str(&format!(
-                "{:.6},{:.9e},{},{},{},{}\n",
-                p.frequency_hz,
-                p.coupling_twist_deg_per_pu,
-                o(p.motor_ring_deg_per_pu),
-                o(p.compressor_ring_deg_per_pu),
-                o(p.dof_deg_per_pu[0]),
-                o(p.dof_deg_per_pu[1])
-            ));
-        }
-        write_atomic(path, s.as_bytes())?;
+        write_atomic(path, crate::io::frf_csv(&resp).as_bytes())?;
     }
     if let Some(path) = plot {
         panels_png(
@@ -424,16 +412,12 @@ fn cmd_simulate(
     };
     let wall = t0.elapsed().as_secs_f64();
     if let Some(path) = trace {
-        let mut dec = rec.clone();
-        if plot.is_some() && every > 1 {
-            let last = dec.rows.last().copied();
-            dec.rows = dec.rows.iter().copied().step_by(every as usize).collect();
-            if let (Some(l), Some(k)) = (last, dec.rows.last()) {
-                if k[0] != l[0] {
-                    dec.rows.push(l);
-                }
-            }
-        }
+        // A plot records every step: the CSV keeps every `every`-th.
+        let dec = if plot.is_some() {
+            rec.decimated(every)
+        } else {
+            rec.clone()
+        };
         write_atomic(path, dec.to_csv().as_bytes())?;
     }
     if let Some(path) = plot {
@@ -494,19 +478,6 @@ fn check_batch_args(samples: usize, jitter: f64) -> Result<()> {
     Ok(())
 }
 
-fn run_backend(
-    b: &dyn Backend,
-    params: &[SolverParams<f64>],
-    label: &str,
-) -> Result<(Vec<crate::solver::Outcome>, f64)> {
-    let mut bar = Progress::new(params.len(), label);
-    let t0 = std::time::Instant::now();
-    let out = b.run_with(params, &mut |d| bar.set(d))?;
-    let wall = t0.elapsed().as_secs_f64();
-    bar.finish();
-    Ok((out, wall))
-}
-
 fn cmd_crosscheck(
     arg: &str,
     samples: usize,
@@ -521,8 +492,8 @@ fn cmd_crosscheck(
     let trains = crate::bench::jittered_trains(&base, samples, jitter, seed)?;
     let params: Vec<SolverParams<f64>> = trains.iter().map(SolverParams::from_train).collect();
     let b = select_noticed(backend, precision)?;
-    let (other, wall_other) = run_backend(b.as_ref(), &params, b.name())?;
-    let (reference, wall_ref) = run_backend(&CpuF64, &params, "cpu")?;
+    let (other, wall_other) = timed_run(b.as_ref(), &params, b.name())?;
+    let (reference, wall_ref) = timed_run(&CpuF64, &params, "cpu")?;
     let ill = crate::crosscheck::probe_all(&params, &reference, &other, 5e-3);
     let mut report = compare(&reference, &other, &ill);
     if b.name() == "gpu-f64" {
@@ -604,51 +575,6 @@ fn cmd_crosscheck(
     Ok(report.pass)
 }
 
-/// Hand count of the kernel's floating-point operations per Newmark step (two Newton
-/// iterations; additions, multiplications, divisions and transcendental calls one each),
-/// linear rubber and polynomial rubber.
-const FLOPS_PER_STEP: [(&str, f64); 2] = [("paper-fig15", 620.0), ("paper-fig17", 880.0)];
-
-/// fp32 peak of known adapters [flop/s], with how it was derived.
-fn fp32_peak(name: &str) -> Option<(f64, String)> {
-    let n = name.to_lowercase();
-    for (key, peak) in [
-        ("h200", 67e12),
-        ("h100 pcie", 51e12),
-        ("h100", 67e12),
-        ("a100", 19.5e12),
-        ("l40s", 91.6e12),
-    ] {
-        if n.contains(key) {
-            return Some((peak, format!("NVIDIA datasheet fp32 peak for {key}")));
-        }
-    }
-    if n.contains("llvmpipe") {
-        // "llvmpipe (LLVM 15.0.6, 256 bits)": lanes = bits/32 per core, 2 FMA units of 2 flop.
-        let head = &n[..n.find(" bits")?];
-        let bits: f64 = head.rsplit([' ', ',']).next()?.parse().ok()?;
-        let cores = std::thread::available_parallelism().ok()?.get() as f64;
-        let mhz: f64 = std::fs::read_to_string("/proc/cpuinfo")
-            .ok()?
-            .lines()
-            .find(|l| l.starts_with("cpu MHz"))?
-            .split(':')
-            .nth(1)?
-            .trim()
-            .parse()
-            .ok()?;
-        let peak = cores * (bits / 32.0) * 4.0 * mhz * 1e6;
-        return Some((
-            peak,
-            format!(
-                "{cores} cores x {} lanes x 2 FMA units x 2 flop x {mhz} MHz",
-                bits / 32.0
-            ),
-        ));
-    }
-    None
-}
-
 fn cmd_bench(
     backend: Option<BackendArg>,
     precision: crate::gpu::Precision,
@@ -657,109 +583,17 @@ fn cmd_bench(
     seed: u64,
 ) -> Result<()> {
     check_batch_args(samples, jitter)?;
-    let mut backends: Vec<Box<dyn Backend>> = vec![];
-    let mut notices = vec![];
-    match backend {
+    let (backends, notices) = match backend {
         Some(b) => {
             let (b, n) = select(b.into(), precision)?;
-            backends.push(b);
-            notices.push(n);
+            (vec![b], vec![n])
         }
-        None => {
-            backends.push(Box::new(CpuF64));
-            backends.push(Box::new(CpuF32));
-            match crate::gpu::GpuContext::new()? {
-                Some(ctx) => {
-                    backends.push(Box::new(Gpu(ctx)));
-                    // The f64 variant too, where the adapter offers SHADER_F64.
-                    if let Ok(Some(ctx)) =
-                        crate::gpu::GpuContext::with_precision(crate::gpu::Precision::F64)
-                    {
-                        backends.push(Box::new(Gpu(ctx)));
-                    }
-                }
-                None => notices.push("no GPU adapter found: GPU not measured".to_string()),
-            }
-        }
-    }
+        None => crate::bench::all_backends()?,
+    };
     for n in &notices {
         eprintln!("{n}");
     }
-    let presets = ["paper-fig15", "paper-fig17"];
-    let batches: Vec<Vec<SolverParams<f64>>> = presets
-        .iter()
-        .map(|p| -> Result<_> {
-            let base = Scenario::preset(p)?;
-            let trains = crate::bench::jittered_trains(&base, samples, jitter, seed)?;
-            Ok(trains.iter().map(SolverParams::from_train).collect())
-        })
-        .collect::<Result<_>>()?;
-    let mut per_backend = vec![];
-    let mut rates = std::collections::BTreeMap::new();
-    for b in &backends {
-        let mut results = vec![];
-        let (mut all_steps, mut all_wall) = (0.0, 0.0);
-        // Warm-up, not timed: a Vulkan driver may compile the pipelines at their first
-        // dispatch (lavapipe takes about a second), which is not throughput.
-        b.run(&batches[0][..batches[0].len().min(64)])?;
-        for (preset, params) in presets.iter().zip(&batches) {
-            let (out, wall) = run_backend(b.as_ref(), params, &format!("{} {preset}", b.name()))?;
-            let steps: u64 = out.iter().map(|o| o.steps).sum();
-            let failed = out
-                .iter()
-                .filter(|o| o.status != crate::solver::Status::Ok)
-                .count();
-            let rate = steps as f64 / wall;
-            rates.insert((b.name(), *preset), rate);
-            all_steps += steps as f64;
-            all_wall += wall;
-            let mut r = json!({
-                "preset": preset,
-                "samples": samples,
-                "steps": steps,
-                "wall_s": wall,
-                "steps_per_s": rate,
-                "startups_per_s": samples as f64 / wall,
-                "failed": failed,
-            });
-            if b.name() == "gpu" {
-                let flops = FLOPS_PER_STEP
-                    .iter()
-                    .find(|f| f.0 == *preset)
-                    .map_or(0.0, |f| f.1);
-                r["flops_per_step_estimate"] = json!(flops);
-                r["flop_per_s"] = json!(flops * rate);
-                if let Some((peak, how)) = fp32_peak(&b.describe()) {
-                    r["fp32_peak_flop_per_s"] = json!(peak);
-                    r["fp32_peak_basis"] = json!(how);
-                    r["pct_of_fp32_peak"] = json!(100.0 * flops * rate / peak);
-                }
-            }
-            results.push(r);
-        }
-        per_backend.push(json!({
-            "backend": b.name(),
-            "describe": b.describe(),
-            "samples": samples * presets.len(),
-            "wall_s": all_wall,
-            "steps_per_s": all_steps / all_wall,
-            "results": results,
-        }));
-    }
-    let mut ratios = serde_json::Map::new();
-    for preset in presets {
-        if let (Some(g), Some(c)) = (rates.get(&("gpu", preset)), rates.get(&("cpu", preset))) {
-            ratios.insert(preset.to_string(), json!(g / c));
-        }
-    }
-    print_json(&json!({
-        "threads": rayon::current_num_threads(),
-        "samples": samples,
-        "jitter": jitter,
-        "seed": seed,
-        "backends": per_backend,
-        "gpu_over_cpu": ratios,
-    }))
+    print_json(&crate::bench::run(&backends, samples, jitter, seed)?)
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -914,14 +748,11 @@ fn cmd_sensitivity(
     device: Device,
     json_out: bool,
 ) -> Result<()> {
-    use crate::risk::{run_sensitivity, sensitivity_from, study_for, write_sensitivity};
-    let (rows, meta, dir) = if let Some(from) = from {
-        let dir = out.unwrap_or(from).to_path_buf();
-        let rows = sensitivity_from(from, 1)?;
+    use crate::risk::{given_data_sensitivity, write_sensitivity_files, SensDesign};
+    let (sens, dir) = if let Some(from) = from {
         (
-            rows,
-            json!({"method": "given-data", "from": from.display().to_string(), "note": "Given-data SRC and PRCC on the study's own samples (status ok); SRC is meaningful where the linear fit's R^2 is near 1, PRCC for monotone effects."}),
-            dir,
+            given_data_sensitivity(from)?,
+            out.unwrap_or(from).to_path_buf(),
         )
     } else {
         let arg = scenario.expect("clap requires a scenario without --from");
@@ -931,57 +762,24 @@ fn cmd_sensitivity(
             return Err(invalid("--samples", samples, "8 to 1e6 base rows / trajectories").into());
         }
         let s = load_scenario(arg)?;
-        let study = study_for(&s, Some(samples as u64), &[])?;
-        let k = study.inputs.len();
-        let morris = method == super::args::SensMethod::Morris;
-        let runs = if morris {
-            samples * (k + 1)
-        } else {
-            samples * (k + 2)
-        };
+        let design = SensDesign::new(&s, samples, method == super::args::SensMethod::Morris)?;
         let b = select_noticed(device.backend, device.precision.into())?;
-        let mut bar = Progress::new(runs, "sensitivity");
-        let t0 = std::time::Instant::now();
-        let rows = run_sensitivity(&study, samples, morris, b.as_ref(), &mut |d| bar.set(d))?;
+        let mut bar = Progress::new(design.runs(), "sensitivity");
+        let sens = design.run(b.as_ref(), &mut |d| bar.set(d))?;
         bar.finish();
-        let correlated = s.study.as_ref().map_or(
-            !crate::risk::default_tolerances().correlate.is_empty(),
-            |st| !st.correlate.is_empty(),
-        );
-        let wall = t0.elapsed().as_secs_f64();
-        let mut note = format!("{} design, {} base rows, {} runs on {}; inputs sampled independently from their marginals.", if morris { "Morris" } else { "Saltelli" }, samples, runs, b.describe());
-        if correlated {
-            note.push_str(" The scenario's rank correlations are not applied: variance-based indices assume independent inputs.");
+        if design.drops_correlations() {
             eprintln!("note: sensitivity samples the inputs independently (the [[study.correlate]] entries are not applied)");
         }
-        if s.study.is_none() {
-            note.push_str(" The scenario has no [study]: the default tolerances were used.");
-        }
-        (
-            rows,
-            json!({"method": if morris { "morris" } else { "saltelli" }, "scenario": s.name, "samples": samples, "runs": runs, "backend": b.describe(), "wall_s": wall, "note": note, "inputs": study.inputs}),
-            out.to_path_buf(),
-        )
+        (sens, out.to_path_buf())
     };
-    if rows.is_empty() {
-        return Err(invalid(
-            "sensitivity",
-            "no metric",
-            "at least one metric with finite values",
-        )
-        .into());
-    }
-    write_sensitivity(&dir.join("sensitivity.parquet"), &rows)?;
-    write_atomic(
-        &dir.join("sensitivity.json"),
-        (serde_json::to_string_pretty(&meta)? + "\n").as_bytes(),
-    )?;
+    write_sensitivity_files(&dir, &sens)?;
+    let (rows, meta) = (&sens.rows, &sens.meta);
     if json_out {
         return print_json(&json!({"out": dir.display().to_string(), "meta": meta, "rows": rows}));
     }
     println!("{}", meta["note"].as_str().unwrap_or(""));
     let mut last = String::new();
-    for r in &rows {
+    for r in rows {
         if r.metric != last {
             println!("{}:", r.metric);
             last = r.metric.clone();
@@ -1032,7 +830,7 @@ fn cmd_mistuning(
     device: Device,
     json_out: bool,
 ) -> Result<()> {
-    use crate::risk::mistuning::{run, write, Options};
+    use crate::risk::mistuning::{run, write_files, Options};
     let (k_lo, k_hi) = parse_range("--k-range", k.0)?;
     let (c_lo, c_hi) = parse_range("--c-range", c.0)?;
     let o = Options::grid((k_lo, k_hi, k.1), (c_lo, c_hi, c.1), samples_per_cell)?;
@@ -1060,19 +858,8 @@ fn cmd_mistuning(
     let map = run(&s, &o, b.as_ref(), &mut |d| bar.set(d))?;
     bar.finish();
     let wall = t0.elapsed().as_secs_f64();
-    std::fs::create_dir_all(out).with_context(|| out.display().to_string())?;
-    write(&out.join("mistuning.parquet"), &map)?;
-    let mut meta = serde_json::to_value(&map)?;
-    meta["backend"] = json!(b.describe());
-    meta["wall_s"] = json!(wall);
-    meta["samples_per_cell"] = json!(samples_per_cell);
-    if let Some(o) = meta.as_object_mut() {
-        o.remove("cells");
-    }
-    write_atomic(
-        &out.join("mistuning.json"),
-        (serde_json::to_string_pretty(&meta)? + "\n").as_bytes(),
-    )?;
+    let meta = map.meta(&b.describe(), wall, samples_per_cell);
+    write_files(out, &map, &meta)?;
     crate::report::study::mistuning_png(out, &out.join("mistuning.png"), &meta)?;
     if json_out {
         return print_json(&meta);
@@ -1087,17 +874,7 @@ fn cmd_mistuning(
         b.describe(),
         wall
     );
-    let design = map
-        .cells
-        .iter()
-        .min_by(|a, b| {
-            let d = |c: &crate::risk::mistuning::Cell| {
-                (c.stiffness_scale.unwrap_or(0.0) - 1.0).abs()
-                    + (c.damping_scale.unwrap_or(0.0).ln()).abs()
-            };
-            d(a).total_cmp(&d(b))
-        })
-        .expect("cells");
+    let design = map.design_cell();
     println!(
         "p95 peak coupling torque: no absorber {:.1} %, design cell (k x{:.3}, c x{:.3}) {:.1} %",
         map.baseline.coupling_torque.p95,
@@ -1151,7 +928,6 @@ fn cmd_fleet(file: &Path, out: &Path, device: Device, json_out: bool) -> Result<
     let t0 = std::time::Instant::now();
     let risk = run(&units, b.as_ref(), &mut |d| bar.set(d))?;
     bar.finish();
-    std::fs::create_dir_all(out).with_context(|| out.display().to_string())?;
     write(&out.join("fleet.parquet"), &risk)?;
     if json_out {
         return print_json(

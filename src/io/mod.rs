@@ -6,6 +6,25 @@
 
 pub mod trace;
 
+/// The CSV text of a frequency response (`torsim frf --csv`): header, then one row per
+/// frequency; absent ring columns are empty.
+pub fn frf_csv(resp: &[crate::analysis::FrfPoint]) -> String {
+    let mut s = String::from("frequency_hz,coupling_twist_deg_per_pu,motor_ring_deg_per_pu,compressor_ring_deg_per_pu,motor_deg_per_pu,compressor_deg_per_pu\n");
+    let o = |x: Option<f64>| x.map_or(String::new(), |v| format!("{v:.9e}"));
+    for p in resp {
+        s.push_str(&format!(
+            "{:.6},{:.9e},{},{},{},{}\n",
+            p.frequency_hz,
+            p.coupling_twist_deg_per_pu,
+            o(p.motor_ring_deg_per_pu),
+            o(p.compressor_ring_deg_per_pu),
+            o(p.dof_deg_per_pu[0]),
+            o(p.dof_deg_per_pu[1])
+        ));
+    }
+    s
+}
+
 use crate::error::{Error, Result};
 use std::fs::File;
 use std::io::Write;

@@ -57,6 +57,22 @@ impl TraceRecorder {
         }
     }
 
+    /// Every `every`-th recorded row, and the last one (a trace recorded at every step for a
+    /// plot, decimated for its CSV).
+    pub fn decimated(&self, every: u64) -> Self {
+        let mut dec = self.clone();
+        if every > 1 {
+            let last = dec.rows.last().copied();
+            dec.rows = dec.rows.iter().copied().step_by(every as usize).collect();
+            if let (Some(l), Some(k)) = (last, dec.rows.last()) {
+                if k[0] != l[0] {
+                    dec.rows.push(l);
+                }
+            }
+        }
+        dec
+    }
+
     /// The CSV text (header + rows).
     pub fn to_csv(&self) -> String {
         let mut s = TRACE_COLUMNS.join(",");

@@ -138,6 +138,44 @@ pub struct Map {
     pub no_pullin: u64,
 }
 
+impl Map {
+    /// The cell nearest the design point (stiffness scale 1, damping scale 1): the smallest
+    /// `|k - 1| + |ln c|`, the first of equals.
+    pub fn design_cell(&self) -> &Cell {
+        let d = |c: &Cell| {
+            (c.stiffness_scale.unwrap_or(0.0) - 1.0).abs()
+                + (c.damping_scale.unwrap_or(0.0).ln()).abs()
+        };
+        self.cells
+            .iter()
+            .min_by(|a, b| d(a).total_cmp(&d(b)))
+            .expect("a map has cells")
+    }
+
+    /// The content of `mistuning.json`: the map without its cells (they are in
+    /// `mistuning.parquet`), with the backend, the wall time [s] and the samples per cell.
+    pub fn meta(&self, backend: &str, wall_s: f64, samples_per_cell: u64) -> serde_json::Value {
+        let mut meta = serde_json::to_value(self).expect("a map is plain data");
+        meta["backend"] = serde_json::json!(backend);
+        meta["wall_s"] = serde_json::json!(wall_s);
+        meta["samples_per_cell"] = serde_json::json!(samples_per_cell);
+        if let Some(o) = meta.as_object_mut() {
+            o.remove("cells");
+        }
+        meta
+    }
+}
+
+/// Writes `DIR/mistuning.parquet` (see [`write`]) and `DIR/mistuning.json` (`meta`, see
+/// [`Map::meta`]).
+pub fn write_files(dir: &Path, m: &Map, meta: &serde_json::Value) -> Result<()> {
+    write(&dir.join("mistuning.parquet"), m)?;
+    crate::io::write_atomic(
+        &dir.join("mistuning.json"),
+        (serde_json::to_string_pretty(meta).expect("json") + "\n").as_bytes(),
+    )
+}
+
 fn stat(rows: &[Row], key: &str, limit: Option<f64>) -> (Stat, u64) {
     let mut x: Vec<f64> = rows
         .iter()

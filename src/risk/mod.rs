@@ -13,6 +13,7 @@ use crate::scenario::{CorrelateSpec, Scenario, StudySpec, VarySpec};
 use crate::study::table::{metric, Columns, MetricValue, Table};
 use crate::study::{run_units, Row, Study, UnitPoint};
 use sensitivity::Est;
+use serde_json::json;
 use std::path::Path;
 
 /// Metrics the sensitivity analysis reports (those that are present).
@@ -213,6 +214,112 @@ pub fn write_sensitivity(path: &Path, rows: &[SensRow]) -> Result<()> {
     );
     t.push("r2", rows.iter().map(|r| r.r2).collect::<Vec<_>>());
     t.write(path)
+}
+
+/// A sensitivity answer: the rows of `sensitivity.parquet` and the content of
+/// `sensitivity.json` (method, provenance, a note on how to read it).
+#[derive(Clone, Debug)]
+pub struct Sensitivity {
+    /// The rows.
+    pub rows: Vec<SensRow>,
+    /// `sensitivity.json`.
+    pub meta: serde_json::Value,
+}
+
+/// Given-data SRC and PRCC of the study folder `from` ([`sensitivity_from`], seed 1).
+pub fn given_data_sensitivity(from: &Path) -> Result<Sensitivity> {
+    Ok(Sensitivity {
+        rows: sensitivity_from(from, 1)?,
+        meta: json!({"method": "given-data", "from": from.display().to_string(), "note": "Given-data SRC and PRCC on the study's own samples (status ok); SRC is meaningful where the linear fit's R^2 is near 1, PRCC for monotone effects."}),
+    })
+}
+
+/// A Saltelli or Morris design on a scenario's tolerances ([`study_for`]).
+pub struct SensDesign<'a> {
+    scenario: &'a Scenario,
+    /// The study whose inputs are varied.
+    pub study: Study,
+    samples: usize,
+    morris: bool,
+}
+
+impl<'a> SensDesign<'a> {
+    /// The design of `samples` base rows (Saltelli) or trajectories (`morris`) on `scenario`.
+    pub fn new(scenario: &'a Scenario, samples: usize, morris: bool) -> Result<Self> {
+        Ok(Self {
+            scenario,
+            study: study_for(scenario, Some(samples as u64), &[])?,
+            samples,
+            morris,
+        })
+    }
+
+    /// Start-ups the design runs: `N (k + 1)` (Morris) or `N (k + 2)` (Saltelli).
+    pub fn runs(&self) -> usize {
+        let k = self.study.inputs.len();
+        if self.morris {
+            self.samples * (k + 1)
+        } else {
+            self.samples * (k + 2)
+        }
+    }
+
+    /// Whether the scenario's tolerances (or the default ones) hold rank correlations, which
+    /// the design does not apply (it samples the inputs independently).
+    pub fn drops_correlations(&self) -> bool {
+        self.scenario
+            .study
+            .as_ref()
+            .map_or(!default_tolerances().correlate.is_empty(), |st| {
+                !st.correlate.is_empty()
+            })
+    }
+
+    /// Runs the design on `backend`.
+    pub fn run(
+        &self,
+        backend: &dyn Backend,
+        progress: &mut dyn FnMut(usize),
+    ) -> Result<Sensitivity> {
+        let t0 = std::time::Instant::now();
+        let (samples, morris, runs) = (self.samples, self.morris, self.runs());
+        let rows = run_sensitivity(&self.study, samples, morris, backend, progress)?;
+        let wall = t0.elapsed().as_secs_f64();
+        let mut note = format!(
+            "{} design, {} base rows, {} runs on {}; inputs sampled independently from their marginals.",
+            if morris { "Morris" } else { "Saltelli" },
+            samples,
+            runs,
+            backend.describe()
+        );
+        if self.drops_correlations() {
+            note.push_str(" The scenario's rank correlations are not applied: variance-based indices assume independent inputs.");
+        }
+        if self.scenario.study.is_none() {
+            note.push_str(" The scenario has no [study]: the default tolerances were used.");
+        }
+        Ok(Sensitivity {
+            rows,
+            meta: json!({"method": if morris { "morris" } else { "saltelli" }, "scenario": self.scenario.name, "samples": samples, "runs": runs, "backend": backend.describe(), "wall_s": wall, "note": note, "inputs": self.study.inputs}),
+        })
+    }
+}
+
+/// Writes `DIR/sensitivity.parquet` and `DIR/sensitivity.json`; refuses an answer without
+/// rows (no metric had finite values).
+pub fn write_sensitivity_files(dir: &Path, s: &Sensitivity) -> Result<()> {
+    if s.rows.is_empty() {
+        return Err(invalid(
+            "sensitivity",
+            "no metric",
+            "at least one metric with finite values",
+        ));
+    }
+    write_sensitivity(&dir.join("sensitivity.parquet"), &s.rows)?;
+    crate::io::write_atomic(
+        &dir.join("sensitivity.json"),
+        (serde_json::to_string_pretty(&s.meta).expect("json") + "\n").as_bytes(),
+    )
 }
 
 /// Runs the Saltelli (`morris = false`) or Morris design of `study` with `n` base rows /
