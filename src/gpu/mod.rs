@@ -131,6 +131,29 @@ impl GpuContext {
     }
 
     async fn new_async(precision: Precision) -> Result<Option<Self>> {
+        // Mesa's Vulkan drivers (lavapipe included) print "XDG_RUNTIME_DIR is invalid or not
+        // set in the environment" twice on stderr when the variable is unset or not a folder,
+        // as on a headless server or in CI. torsim draws nothing, so any private folder does:
+        // once per process, before the first instance, point it at a fresh 0700 temporary
+        // folder of this process (left behind, empty, when it ends). Done before any other
+        // thread reads the environment's copy of it: the driver reads it at instance creation.
+        static XDG: std::sync::Once = std::sync::Once::new();
+        XDG.call_once(|| {
+            let ok = std::env::var_os("XDG_RUNTIME_DIR")
+                .is_some_and(|d| std::path::Path::new(&d).is_dir());
+            if !ok {
+                let mut b = tempfile::Builder::new();
+                b.prefix("torsim-xdg-");
+                #[cfg(unix)]
+                {
+                    use std::os::unix::fs::PermissionsExt;
+                    b.permissions(std::fs::Permissions::from_mode(0o700));
+                }
+                if let Ok(dir) = b.tempdir() {
+                    std::env::set_var("XDG_RUNTIME_DIR", dir.keep());
+                }
+            }
+        });
         let instance =
             wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
         let adapter = match instance
