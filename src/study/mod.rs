@@ -133,6 +133,23 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
     d.iter().map(|b| format!("{b:02x}")).collect()
 }
 
+/// `e` with the `[[study.vary]]` entry `field` (e.g. `study.vary[3]`) named by its key too:
+/// `study.vary[3].lo (key = "train.motor_inertia_kgm2")`; a `.key` error already shows it.
+fn name_entry(e: Error, field: &str, entry_key: &str) -> Error {
+    match e {
+        Error::Invalid {
+            key,
+            value,
+            allowed,
+        } if key.starts_with(field) && !key.ends_with(".key") => Error::Invalid {
+            key: format!("{key} (key = \"{entry_key}\")"),
+            value,
+            allowed,
+        },
+        e => e,
+    }
+}
+
 fn numeric_nominal(base: &toml::Table, field: &str, key: &str) -> Result<f64> {
     if key.starts_with("study.")
         || key.starts_with("limits.")
@@ -200,52 +217,57 @@ impl Study {
         let mut seen: Vec<String> = Vec::new();
         for (i, v) in spec.vary.iter().enumerate() {
             let field = format!("study.vary[{i}]");
-            let nominal = numeric_nominal(&base, &field, &v.key)?;
-            let mut also = Vec::new();
-            for k in std::iter::once(&v.key).chain(&v.also) {
-                if seen.contains(k) {
-                    return Err(invalid(
-                        &format!("{field}.key"),
-                        format!("\"{k}\""),
-                        "a key varied by only one entry",
-                    ));
+            // An entry's error names the entry by its index and by its key.
+            let input = (|| -> Result<Input> {
+                let nominal = numeric_nominal(&base, &field, &v.key)?;
+                let mut also = Vec::new();
+                for k in std::iter::once(&v.key).chain(&v.also) {
+                    if seen.contains(k) {
+                        return Err(invalid(
+                            &format!("{field}.key"),
+                            format!("\"{k}\""),
+                            "a key varied by only one entry",
+                        ));
+                    }
+                    seen.push(k.clone());
                 }
-                seen.push(k.clone());
-            }
-            for k in &v.also {
-                let n = numeric_nominal(&base, &format!("{field}.also"), k)?;
-                if nominal == 0.0 {
-                    return Err(invalid(
-                        &format!("{field}.also"),
-                        "given",
-                        "a key with a non-zero nominal value",
-                    ));
+                for k in &v.also {
+                    let n = numeric_nominal(&base, &format!("{field}.also"), k)?;
+                    if nominal == 0.0 {
+                        return Err(invalid(
+                            &format!("{field}.also"),
+                            "given",
+                            "a key with a non-zero nominal value",
+                        ));
+                    }
+                    also.push((k.clone(), n));
                 }
-                also.push((k.clone(), n));
-            }
-            let dist = Dist::from_spec(&field, v, nominal)?;
-            let input = Input {
-                key: v.key.clone(),
-                also,
-                nominal,
-                dist,
-            };
-            let (lo, hi) = dist.support();
-            for (end, x) in [("low", lo), ("high", hi)] {
-                let mut t = base.clone();
-                apply(&mut t, &input, x);
-                let r = toml::Value::Table(t)
-                    .try_into::<Scenario>()
-                    .map_err(|e| Error::Numerical(e.to_string()))
-                    .and_then(|s| s.resolve());
-                if let Err(e) = r {
-                    return Err(invalid(
-                        &field,
-                        format!("{} reaching {x:.6e} at the {end} end of its range (u = 1e-9)", v.dist),
-                        &format!("values the scenario accepts ({e}); use truncnormal or lognormal, or narrower bounds"),
-                    ));
+                let dist = Dist::from_spec(&field, v, nominal)?;
+                let input = Input {
+                    key: v.key.clone(),
+                    also,
+                    nominal,
+                    dist,
+                };
+                let (lo, hi) = dist.support();
+                for (end, x) in [("low", lo), ("high", hi)] {
+                    let mut t = base.clone();
+                    apply(&mut t, &input, x);
+                    let r = toml::Value::Table(t)
+                        .try_into::<Scenario>()
+                        .map_err(|e| Error::Numerical(e.to_string()))
+                        .and_then(|s| s.resolve());
+                    if let Err(e) = r {
+                        return Err(invalid(
+                            &field,
+                            format!("{} reaching {x:.6e} at the {end} end of its range (u = 1e-9)", v.dist),
+                            &format!("values the scenario accepts ({e}); use truncnormal or lognormal, or narrower bounds"),
+                        ));
+                    }
                 }
-            }
+                Ok(input)
+            })()
+            .map_err(|e| name_entry(e, &field, &v.key))?;
             inputs.push(input);
         }
 
@@ -618,4 +640,7 @@ pub const SEPARATION_MARGIN_PCT: f64 = API617_MARGIN_PCT;
 
 mod run;
 pub use manifest::Manifest;
-pub use run::{finalize, merge, read_json, run, Provenance, RunOptions, RunReport, Shard};
+pub use run::{
+    check_study_folder, finalize, merge, read_json, run, Provenance, RunOptions, RunReport, Shard,
+    STUDY_FILES,
+};
