@@ -167,45 +167,58 @@ pub fn read(path: &Path) -> Result<Vec<Unit>> {
             })?;
             Scenario::from_toml_str(&text, &p.display().to_string())?
         };
-        let mut table =
-            toml::Table::try_from(&scenario).map_err(|e| Error::Numerical(e.to_string()))?;
-        for (i, h) in header.iter().enumerate() {
-            let v = rec.get(i).map(String::as_str).unwrap_or("");
-            if !h.contains('.') || v.is_empty() {
-                continue;
+        let base = toml::Table::try_from(&scenario).map_err(|e| Error::Numerical(e.to_string()))?;
+        let overrides: Vec<(&str, &str)> = header
+            .iter()
+            .enumerate()
+            .map(|(i, h)| (h.as_str(), rec.get(i).map(String::as_str).unwrap_or("")))
+            .filter(|(h, v)| h.contains('.') && !v.is_empty())
+            .collect();
+        // The unit's scenario with `cols` applied: the column at fault (when a path part is a
+        // value), or the message and the allowed values of the failure.
+        let apply = |cols: &[(&str, &str)]| -> std::result::Result<Scenario, (Option<Error>, String, &str)> {
+            let mut table = base.clone();
+            for (h, v) in cols {
+                let value = v
+                    .parse::<f64>()
+                    .map(toml::Value::Float)
+                    .unwrap_or_else(|_| toml::Value::String(v.to_string()));
+                if !crate::study::set_path(&mut table, h, value) {
+                    return Err((Some(field_err(&file, row, &id, h, v, "a scenario key")), String::new(), ""));
+                }
             }
-            let value = v
-                .parse::<f64>()
-                .map(toml::Value::Float)
-                .unwrap_or_else(|_| toml::Value::String(v.to_string()));
-            if !crate::study::set_path(&mut table, h, value) {
-                return Err(field_err(&file, row, &id, h, v, "a scenario key"));
+            let mut scenario: Scenario = toml::Value::Table(table).try_into().map_err(
+                |e: toml::de::Error| {
+                    (None, e.message().replace('\n', " "), "valid scenario keys and values")
+                },
+            )?;
+            scenario.name = format!("{}:{}", id, scenario.name);
+            scenario
+                .resolve()
+                .map_err(|e| (None, e.to_string(), "values the scenario accepts"))?;
+            Ok(scenario)
+        };
+        let scenario = match apply(&overrides) {
+            Ok(s) => s,
+            Err((Some(e), _, _)) => return Err(e),
+            Err((None, message, allowed)) => {
+                // Name the column at fault: the first that fails alone, else all of them.
+                for c in &overrides {
+                    if let Err((e, m, a)) = apply(std::slice::from_ref(c)) {
+                        return Err(e.unwrap_or_else(|| field_err(&file, row, &id, c.0, &m, a)));
+                    }
+                }
+                let cols: Vec<&str> = overrides.iter().map(|c| c.0).collect();
+                return Err(field_err(
+                    &file,
+                    row,
+                    &id,
+                    &format!("overrides ({})", cols.join(", ")),
+                    &message,
+                    allowed,
+                ));
             }
-        }
-        let mut scenario: Scenario =
-            toml::Value::Table(table)
-                .try_into()
-                .map_err(|e: toml::de::Error| {
-                    field_err(
-                        &file,
-                        row,
-                        &id,
-                        "overrides",
-                        &e.message().replace('\n', " "),
-                        "valid scenario keys and values",
-                    )
-                })?;
-        scenario.name = format!("{}:{}", id, scenario.name);
-        scenario.resolve().map_err(|e| {
-            field_err(
-                &file,
-                row,
-                &id,
-                "overrides",
-                &e.to_string(),
-                "values the scenario accepts",
-            )
-        })?;
+        };
         let rating = num(
             "coupling_rating_pct",
             scenario
