@@ -28,17 +28,21 @@ pub enum Error {
         "unknown scenario `{0}`: not a preset (see `torsim scenarios`) and not a readable file"
     )]
     UnknownScenario(String),
+    /// Input that is not what the command reads (a folder given as a scenario file, a folder
+    /// that is not a study): the message says what it is and what it lacks.
+    #[error("{0}")]
+    BadInput(String),
     /// A numerical failure (e.g. an eigen-solve that did not converge).
     #[error("numerical failure: {0}")]
     Numerical(String),
-    /// File input/output.
-    #[error("{path}: {source}")]
+    /// File input/output. The cause is part of the message and deliberately not the error's
+    /// `source()`: a chain printed with `{:#}` (the binary's anyhow) would repeat it.
+    #[error("{path}: {cause}")]
     Io {
         /// The file.
         path: String,
         /// The cause.
-        #[source]
-        source: std::io::Error,
+        cause: std::io::Error,
     },
 }
 

@@ -34,9 +34,14 @@ pub fn load_scenario(arg: &str) -> Result<Scenario, Error> {
     if !path.exists() {
         return Err(Error::UnknownScenario(arg.to_string()));
     }
+    if path.is_dir() {
+        return Err(Error::BadInput(format!(
+            "{arg} is a folder, not a scenario: give a preset name (see `torsim scenarios`) or a scenario TOML file"
+        )));
+    }
     let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
         path: arg.to_string(),
-        source,
+        cause: source,
     })?;
     Scenario::from_toml_str(&text, arg)
 }

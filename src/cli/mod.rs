@@ -3,7 +3,8 @@
 //! as one JSON object on stdout.
 //!
 //! Exit codes: 0 success, 1 a run-time failure, 2 bad input (a scenario value out of range, an
-//! unknown key, a wrong type, a bad flag), 3 a cross-check tolerance exceeded.
+//! unknown key, a wrong type, a bad flag, a folder where a file belongs, a folder that is not a
+//! study), 3 a cross-check tolerance exceeded.
 
 pub mod args;
 mod commands;
@@ -36,7 +37,12 @@ pub fn main() -> u8 {
             let bad_input = e.chain().any(|c| {
                 matches!(
                     c.downcast_ref::<Error>(),
-                    Some(Error::Invalid { .. } | Error::Parse { .. } | Error::UnknownScenario(_))
+                    Some(
+                        Error::Invalid { .. }
+                            | Error::Parse { .. }
+                            | Error::UnknownScenario(_)
+                            | Error::BadInput(_)
+                    )
                 )
             });
             if bad_input {

@@ -33,7 +33,7 @@ use std::path::{Path, PathBuf};
 fn io_err(path: &Path, source: std::io::Error) -> Error {
     Error::Io {
         path: path.display().to_string(),
-        source,
+        cause: source,
     }
 }
 

@@ -394,6 +394,7 @@ pub fn run_sensitivity(
 /// Given-data SRC and PRCC from an existing `samples.parquet` (its `ok` rows): inputs are the
 /// columns named in `manifest.json`'s `inputs`, or every column with a `.` in its name.
 pub fn sensitivity_from(dir: &Path, seed: u64) -> Result<Vec<SensRow>> {
+    crate::study::check_study_folder(dir, &["samples.parquet"])?;
     let path = dir.join("samples.parquet");
     let df = Table::read(&path, None)?;
     let ok = df.is("status", "ok")?;

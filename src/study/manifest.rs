@@ -164,7 +164,7 @@ impl Manifest {
     pub fn read(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
             path: path.display().to_string(),
-            source,
+            cause: source,
         })?;
         serde_json::from_str(&text).map_err(|e| super::table::pq_err(path, e))
     }

@@ -144,11 +144,42 @@ pub struct Provenance {
     pub wall_s_shards_sum: Option<f64>,
 }
 
+/// The files of a finished study folder.
+pub const STUDY_FILES: [&str; 4] = [
+    "manifest.json",
+    "samples.parquet",
+    "summary.parquet",
+    "exceedance.parquet",
+];
+
+/// Checks that `dir` is a folder holding each of `files` (e.g. [`STUDY_FILES`]); the error
+/// (bad input) says what it lacks: `DIR is not a torsim study folder: no manifest.json`.
+pub fn check_study_folder(dir: &Path, files: &[&str]) -> Result<()> {
+    let not = |what: &str| {
+        Err(Error::BadInput(format!(
+            "{} is not a torsim study folder: {what}",
+            dir.display()
+        )))
+    };
+    if !dir.exists() {
+        return not("no such folder");
+    }
+    if !dir.is_dir() {
+        return not("not a folder");
+    }
+    for f in files {
+        if !dir.join(f).is_file() {
+            return not(&format!("no {f}"));
+        }
+    }
+    Ok(())
+}
+
 /// Reads a JSON file.
 pub fn read_json(path: &Path) -> Result<Value> {
     let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
         path: path.display().to_string(),
-        source,
+        cause: source,
     })?;
     serde_json::from_str(&text).map_err(|e| pq_err(path, e))
 }
@@ -166,14 +197,14 @@ pub fn file_sha256(path: &Path) -> Result<String> {
     use std::io::Read;
     let mut f = std::fs::File::open(path).map_err(|source| Error::Io {
         path: path.display().to_string(),
-        source,
+        cause: source,
     })?;
     let mut h = Sha256::new();
     let mut buf = vec![0u8; 1 << 20];
     loop {
         let n = f.read(&mut buf).map_err(|source| Error::Io {
             path: path.display().to_string(),
-            source,
+            cause: source,
         })?;
         if n == 0 {
             break;
@@ -278,7 +309,7 @@ pub fn run(study: &Study, backend: &dyn Backend, o: &RunOptions) -> Result<RunRe
     } else {
         std::fs::create_dir_all(&chunks).map_err(|source| Error::Io {
             path: chunks.display().to_string(),
-            source,
+            cause: source,
         })?;
         write_json(&plan_path, &plan_json(&plan_now))?;
     }
@@ -731,6 +762,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, chunk: u64) -> Result<RunReport> {
     }
     let mut shards: Vec<(u64, PathBuf, Manifest)> = Vec::new();
     for d in dirs {
+        check_study_folder(d, &STUDY_FILES)?;
         let m = Manifest::read(&d.join("manifest.json"))?;
         verify_files(d, &m)?;
         shards.push((m.shard.index, d.clone(), m));
@@ -794,7 +826,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, chunk: u64) -> Result<RunReport> {
     }
     std::fs::create_dir_all(out).map_err(|source| Error::Io {
         path: out.display().to_string(),
-        source,
+        cause: source,
     })?;
     let mut slices: Vec<(PathBuf, usize, usize)> = Vec::new();
     for (_, d, _) in &shards {

@@ -310,3 +310,161 @@ fn cli_paper_report_is_current() {
         );
     }
 }
+
+/// Exit code and stderr of `torsim args`.
+fn fails(args: &[&str]) -> (Option<i32>, String) {
+    let out = torsim(args);
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn issue_8_io_error_prints_its_os_message_once() {
+    let dir = scratch("io-once");
+    // A file where the folder of the output should be.
+    let blocker = dir.join("file");
+    std::fs::write(&blocker, "").unwrap();
+    let csv = blocker.join("x.csv");
+    let (code, err) = fails(&["frf", "paper-fig15", "--csv", csv.to_str().unwrap()]);
+    assert_eq!(code, Some(1), "{err}");
+    let os = err.matches("(os error").count();
+    assert_eq!(os, 1, "the OS message once: {err}");
+}
+
+#[test]
+fn issue_8_merge_report_sensitivity_refuse_a_folder_that_is_not_a_study() {
+    let dir = scratch("not-a-study");
+    let empty = dir.join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let e = empty.to_str().unwrap();
+    let missing = dir.join("missing");
+    let m = missing.to_str().unwrap();
+    let out = dir.join("out");
+    let o = out.to_str().unwrap();
+    let cases: &[(&[&str], &str)] = &[
+        (
+            &["merge", e, "--out", o],
+            "is not a torsim study folder: no manifest.json",
+        ),
+        (
+            &["merge", m, "--out", o],
+            "is not a torsim study folder: no such folder",
+        ),
+        (
+            &["report", e],
+            "is not a torsim study folder: no manifest.json",
+        ),
+        (
+            &["report", m],
+            "is not a torsim study folder: no such folder",
+        ),
+        (
+            &["sensitivity", "--from", e],
+            "is not a torsim study folder: no samples.parquet",
+        ),
+    ];
+    for (args, msg) in cases {
+        let (code, err) = fails(args);
+        assert_eq!(code, Some(2), "{args:?}: {err}");
+        assert!(err.contains(msg), "{args:?}: `{msg}` not in {err}");
+    }
+    // A mistyped report folder is not created.
+    assert!(!missing.exists());
+}
+
+#[test]
+fn issue_8_simulate_a_folder_exits_2() {
+    let dir = scratch("sim-folder");
+    let (code, err) = fails(&["simulate", dir.to_str().unwrap()]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("is a folder, not a scenario"),
+        "message: {err}"
+    );
+    assert_eq!(err.matches("error").count(), 1, "one message: {err}");
+}
+
+#[test]
+fn issue_8_bad_study_entry_is_named_by_index_and_key() {
+    let dir = scratch("vary-key");
+    let f = dir.join("v.toml");
+    std::fs::write(
+        &f,
+        "name = \"v\"\n[study]\nsamples = 10\n\
+         [[study.vary]]\nkey = \"train.motor_inertia_kgm2\"\ndist = \"normal\"\nrel_sd = 0.01\n\
+         [[study.vary]]\nkey = \"train.compressor_inertia_kgm2\"\ndist = \"uniform\"\nrel_lo = 2.0\nrel_hi = 1.0\n",
+    )
+    .unwrap();
+    let out = dir.join("o");
+    let (code, err) = fails(&[
+        "study",
+        f.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--backend",
+        "cpu",
+    ]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("study.vary[1].lo (key = \"train.compressor_inertia_kgm2\")"),
+        "message: {err}"
+    );
+}
+
+#[test]
+fn issue_8_bad_fleet_override_names_the_full_column() {
+    let dir = scratch("fleet-column");
+    let cases = [
+        (
+            "unit_id,scenario,absorber.compressor.stiffness_scale\nA,paper-fig15,abc\n",
+            "column absorber.compressor.stiffness_scale",
+        ),
+        (
+            "unit_id,scenario,train.motor_inertia_kgm2\nA,paper-fig15,-100\n",
+            "column train.motor_inertia_kgm2",
+        ),
+        (
+            "unit_id,scenario,coupling.rubber_stiffness_scale,train.motor_inertia\nA,paper-fig15,1.1,100\n",
+            "column train.motor_inertia",
+        ),
+    ];
+    for (i, (body, msg)) in cases.iter().enumerate() {
+        let f = dir.join(format!("f{i}.csv"));
+        std::fs::write(&f, body).unwrap();
+        let out = dir.join("o");
+        let (code, err) = fails(&[
+            "fleet",
+            f.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--backend",
+            "cpu",
+        ]);
+        assert_eq!(code, Some(2), "case {i}: {err}");
+        assert!(err.contains(msg), "case {i}: `{msg}` not in {err}");
+    }
+}
+
+#[test]
+fn issue_8_no_xdg_runtime_dir_warning_on_a_headless_gpu_run() {
+    // Without XDG_RUNTIME_DIR Mesa's drivers used to print a warning twice per run; torsim now
+    // points the variable at a private folder before the first wgpu instance. (Without a GPU
+    // adapter `auto` runs on the CPU and the check holds trivially.)
+    let out = Command::new(env!("CARGO_BIN_EXE_torsim"))
+        .args([
+            "crosscheck",
+            "paper-fig15",
+            "--samples",
+            "2",
+            "--backend",
+            "auto",
+        ])
+        .env_remove("XDG_RUNTIME_DIR")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    assert!(!err.contains("XDG_RUNTIME_DIR"), "{err}");
+}
