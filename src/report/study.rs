@@ -3,10 +3,11 @@
 //! holds).
 
 use super::charts::{bars_png, campbell_png, exceedance_png, heatmap_png, histogram_png, Bar};
-use crate::error::{invalid, Result};
+use crate::error::{invalid, Error, Result};
 use crate::io::write_atomic;
 use crate::scenario::Scenario;
-use crate::study::table::{column_f64, column_is, column_str, read_parquet};
+use crate::study::manifest::Manifest;
+use crate::study::table::Table;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -27,8 +28,9 @@ fn read_json(path: &Path) -> Option<serde_json::Value> {
     crate::study::read_json(path).ok()
 }
 
-fn ok_values(df: &polars::prelude::DataFrame, ok: &[bool], col: &str) -> Result<Vec<f64>> {
-    Ok(column_f64(df, col)?
+fn ok_values(df: &Table, ok: &[bool], col: &str) -> Result<Vec<f64>> {
+    Ok(df
+        .f64(col)?
         .into_iter()
         .zip(ok)
         .filter_map(|(v, ok)| {
@@ -42,60 +44,51 @@ fn ok_values(df: &polars::prelude::DataFrame, ok: &[bool], col: &str) -> Result<
 }
 
 fn study_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<PathBuf>) -> Result<()> {
-    let m = read_json(&dir.join("manifest.json"))
-        .ok_or_else(|| invalid("report", dir.display(), "a study folder with manifest.json"))?;
-    let scenario =
-        Scenario::from_toml_str(m["scenario_toml"].as_str().unwrap_or(""), "manifest.json")?;
+    let m = Manifest::read(&dir.join("manifest.json"))
+        .map_err(|_| invalid("report", dir.display(), "a study folder with manifest.json"))?;
+    let scenario = Scenario::from_toml_str(&m.scenario_toml, "manifest.json")?;
     let train = scenario.resolve()?;
     let limits = scenario.limits.clone().unwrap_or_default();
-    let name = m["scenario_name"].as_str().unwrap_or("study");
+    let name = &m.scenario_name;
     let _ = writeln!(md, "## Study `{name}`\n");
     let _ = writeln!(
         md,
         "{} samples ({} sampler, seed {}), {} excluded (status not ok); backend {} ({}), precision {}; torsim {} {}.\n",
-        m["rows"], m["sampler"].as_str().unwrap_or(""), m["seed"], m["excluded"], m["backend"].as_str().unwrap_or(""),
-        m["adapter"].as_str().unwrap_or(""), m["precision"].as_str().unwrap_or(""), m["torsim_version"].as_str().unwrap_or(""),
-        m["git_commit"].as_str().map(|c| format!("(commit {})", &c[..c.len().min(12)])).unwrap_or_default()
+        m.rows, m.sampler.as_str(), m.seed, m.excluded, m.backend,
+        m.adapter, m.precision, m.torsim_version,
+        m.git_commit.as_deref().map(|c| format!("(commit {})", &c[..c.len().min(12)])).unwrap_or_default()
     );
     let _ = writeln!(md, "Varied inputs:\n");
     let _ = writeln!(md, "| key | distribution |\n|---|---|");
-    if let Some(inputs) = m["inputs"].as_array() {
-        for i in inputs {
-            let d = &i["dist"];
-            let params: Vec<String> = d
-                .as_object()
-                .map(|o| {
-                    o.iter()
-                        .filter(|(k, _)| *k != "dist")
-                        .map(|(k, v)| format!("{k} {}", f(v.as_f64(), 4)))
-                        .collect()
-                })
-                .unwrap_or_default();
-            let also: Vec<String> = i["also"]
-                .as_array()
-                .map(|a| {
-                    a.iter()
-                        .filter_map(|x| x[0].as_str().map(String::from))
-                        .collect()
-                })
-                .unwrap_or_default();
-            let _ = writeln!(
-                md,
-                "| `{}`{} | {} ({}) |",
-                i["key"].as_str().unwrap_or(""),
-                if also.is_empty() {
-                    String::new()
-                } else {
-                    format!(" (and `{}`)", also.join("`, `"))
-                },
-                d["dist"].as_str().unwrap_or(""),
-                params.join(", ")
-            );
-        }
+    for i in &m.inputs {
+        // The distribution's parameters in the manifest's (alphabetical) key order.
+        let d = serde_json::to_value(i.dist).unwrap_or_default();
+        let params: Vec<String> = d
+            .as_object()
+            .map(|o| {
+                o.iter()
+                    .filter(|(k, _)| *k != "dist")
+                    .map(|(k, v)| format!("{k} {}", f(v.as_f64(), 4)))
+                    .collect()
+            })
+            .unwrap_or_default();
+        let also: Vec<&str> = i.also.iter().map(|(k, _)| k.as_str()).collect();
+        let _ = writeln!(
+            md,
+            "| `{}`{} | {} ({}) |",
+            i.key,
+            if also.is_empty() {
+                String::new()
+            } else {
+                format!(" (and `{}`)", also.join("`, `"))
+            },
+            d["dist"].as_str().unwrap_or(""),
+            params.join(", ")
+        );
     }
-    let summary = read_parquet(&dir.join("summary.parquet"), None)?;
-    let names = column_str(&summary, "quantity")?;
-    let col = |c: &str| column_f64(&summary, c);
+    let summary = Table::read(&dir.join("summary.parquet"), None)?;
+    let names = summary.str("quantity")?;
+    let col = |c: &str| summary.f64(c);
     let (p50, p50l, p50h, p95, p99, p99l, p99h, mx, cnt) = (
         col("p50")?,
         col("p50_lo")?,
@@ -150,20 +143,20 @@ fn study_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<PathBu
             );
         }
     }
-    let ex = read_parquet(&dir.join("exceedance.parquet"), None)?;
+    let ex = Table::read(&dir.join("exceedance.parquet"), None)?;
     if ex.height() > 0 {
         let (ln, me, lv, un) = (
-            column_str(&ex, "limit_name")?,
-            column_str(&ex, "metric")?,
-            column_f64(&ex, "limit_value")?,
-            column_str(&ex, "unit")?,
+            ex.str("limit_name")?,
+            ex.str("metric")?,
+            ex.f64("limit_value")?,
+            ex.str("unit")?,
         );
         let (p, lo, hi, k, n) = (
-            column_f64(&ex, "probability")?,
-            column_f64(&ex, "probability_lo")?,
-            column_f64(&ex, "probability_hi")?,
-            column_f64(&ex, "exceedances")?,
-            column_f64(&ex, "count")?,
+            ex.f64("probability")?,
+            ex.f64("probability_lo")?,
+            ex.f64("probability_hi")?,
+            ex.f64("exceedances")?,
+            ex.f64("count")?,
         );
         let _ = writeln!(
             md,
@@ -187,8 +180,8 @@ fn study_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<PathBu
         }
     }
     // Figures.
-    let samples = read_parquet(&dir.join("samples.parquet"), None)?;
-    let ok = column_is(&samples, "status", "ok")?;
+    let samples = Table::read(&dir.join("samples.parquet"), None)?;
+    let ok = samples.is("status", "ok")?;
     let _ = writeln!(md);
     let figs: [(&str, &str, &str, Option<f64>, &str); 3] = [
         (
@@ -279,14 +272,10 @@ fn sensitivity_section(
     md: &mut String,
     files: &mut Vec<PathBuf>,
 ) -> Result<()> {
-    let df = read_parquet(&dir.join("sensitivity.parquet"), None)?;
+    let df = Table::read(&dir.join("sensitivity.parquet"), None)?;
     let meta = read_json(&dir.join("sensitivity.json")).unwrap_or_default();
-    let (method, input, metric) = (
-        column_str(&df, "method")?,
-        column_str(&df, "input")?,
-        column_str(&df, "metric")?,
-    );
-    let g = |c: &str| column_f64(&df, c);
+    let (method, input, metric) = (df.str("method")?, df.str("input")?, df.str("metric")?);
+    let g = |c: &str| df.f64(c);
     let (s1, s1l, s1h, st, stl, sth, mu, mul, muh, sig, src, srcl, srch, prcc, r2, n) = (
         g("s1")?,
         g("s1_lo")?,
@@ -496,12 +485,12 @@ fn mistuning_section(
 
 /// Draws the mistuning heatmap of a `mistuning` folder.
 pub fn mistuning_png(dir: &Path, path: &Path, meta: &serde_json::Value) -> Result<()> {
-    let df = read_parquet(&dir.join("mistuning.parquet"), None)?;
-    let kind = column_str(&df, "kind")?;
+    let df = Table::read(&dir.join("mistuning.parquet"), None)?;
+    let kind = df.str("kind")?;
     let (k, c, p95) = (
-        column_f64(&df, "stiffness_scale")?,
-        column_f64(&df, "damping_scale")?,
-        column_f64(&df, "coupling_torque_pct_p95")?,
+        df.f64("stiffness_scale")?,
+        df.f64("damping_scale")?,
+        df.f64("coupling_torque_pct_p95")?,
     );
     let mut ks: Vec<f64> = Vec::new();
     let mut cs: Vec<f64> = Vec::new();
@@ -548,13 +537,9 @@ pub fn mistuning_png(dir: &Path, path: &Path, meta: &serde_json::Value) -> Resul
 }
 
 fn fleet_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<PathBuf>) -> Result<()> {
-    let df = read_parquet(&dir.join("fleet.parquet"), None)?;
-    let (id, sc, drv) = (
-        column_str(&df, "unit_id")?,
-        column_str(&df, "scenario")?,
-        column_str(&df, "driver")?,
-    );
-    let g = |c: &str| column_f64(&df, c);
+    let df = Table::read(&dir.join("fleet.parquet"), None)?;
+    let (id, sc, drv) = (df.str("unit_id")?, df.str("scenario")?, df.str("driver")?);
+    let g = |c: &str| df.f64(c);
     let (rank, thr, p95, p, plo, phi, epy, epyh, life, rem, spy) = (
         g("rank")?,
         g("threshold_pct")?,
@@ -635,47 +620,56 @@ fn fleet_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<PathBu
 
 /// Writes `out/report.md` and its figures; returns the files written.
 pub fn write_report(dirs: &[PathBuf], out: &Path, command: &str) -> Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(out).map_err(|source| crate::error::Error::Io {
-        path: out.display().to_string(),
-        source,
-    })?;
-    let mut md = String::from("# torsim report\n\n");
-    let _ = writeln!(md, "Generated by `{command}`; every number and figure below is re-created by that command from the Parquet outputs.\n");
-    let mut files = Vec::new();
-    let mut any = false;
-    for d in dirs {
-        let mut found = false;
-        if d.join("samples.parquet").exists() && d.join("manifest.json").exists() {
-            study_section(d, out, &mut md, &mut files)?;
-            found = true;
-        }
-        if d.join("sensitivity.parquet").exists() {
-            sensitivity_section(d, out, &mut md, &mut files)?;
-            found = true;
-        }
-        if d.join("mistuning.parquet").exists() {
-            mistuning_section(d, out, &mut md, &mut files)?;
-            found = true;
-        }
-        if d.join("fleet.parquet").exists() {
-            fleet_section(d, out, &mut md, &mut files)?;
-            found = true;
-        }
-        if !found {
-            return Err(invalid(
-                "report",
-                d.display(),
-                "a folder written by torsim study, sensitivity, mistuning or fleet",
-            ));
-        }
-        any = true;
-    }
-    if !any {
+    if dirs.is_empty() {
         return Err(invalid(
             "report",
             "no folders",
             "one or more output folders",
         ));
+    }
+    // Every folder is checked before anything is written (`out` is the first folder by
+    // default: a mistyped name must not become a new empty folder).
+    let kinds: Vec<[bool; 4]> = dirs
+        .iter()
+        .map(|d| {
+            let k = [
+                d.join("manifest.json").exists(),
+                d.join("sensitivity.parquet").exists(),
+                d.join("mistuning.parquet").exists(),
+                d.join("fleet.parquet").exists(),
+            ];
+            if k[0] {
+                crate::study::check_study_folder(d, &crate::study::STUDY_FILES)?;
+            } else if !k.iter().any(|x| *x) {
+                crate::study::check_study_folder(d, &[])?;
+                return Err(Error::BadInput(format!(
+                    "{} is not a torsim study folder: no manifest.json (nor the sensitivity.parquet, mistuning.parquet or fleet.parquet of the other commands)",
+                    d.display()
+                )));
+            }
+            Ok(k)
+        })
+        .collect::<Result<_>>()?;
+    std::fs::create_dir_all(out).map_err(|source| Error::Io {
+        path: out.display().to_string(),
+        cause: source,
+    })?;
+    let mut md = String::from("# torsim report\n\n");
+    let _ = writeln!(md, "Generated by `{command}`; every number and figure below is re-created by that command from the Parquet outputs.\n");
+    let mut files = Vec::new();
+    for (d, k) in dirs.iter().zip(&kinds) {
+        if k[0] {
+            study_section(d, out, &mut md, &mut files)?;
+        }
+        if k[1] {
+            sensitivity_section(d, out, &mut md, &mut files)?;
+        }
+        if k[2] {
+            mistuning_section(d, out, &mut md, &mut files)?;
+        }
+        if k[3] {
+            fleet_section(d, out, &mut md, &mut files)?;
+        }
     }
     let p = out.join("report.md");
     write_atomic(&p, md.as_bytes())?;

@@ -8,14 +8,12 @@ pub mod mistuning;
 pub mod sensitivity;
 
 use crate::backend::Backend;
-use crate::error::{invalid, Error, Result};
+use crate::error::{invalid, Result};
 use crate::scenario::{CorrelateSpec, Scenario, StudySpec, VarySpec};
-use crate::study::table::{
-    column_f64, column_is, metric, read_parquet, write_parquet, MetricValue,
-};
+use crate::study::table::{metric, Columns, MetricValue, Table};
 use crate::study::{run_units, Row, Study, UnitPoint};
-use polars::prelude::*;
 use sensitivity::Est;
+use serde_json::json;
 use std::path::Path;
 
 /// Metrics the sensitivity analysis reports (those that are present).
@@ -171,12 +169,11 @@ pub struct SensRow {
 /// Writes `rows` as `path` (schema in the README).
 pub fn write_sensitivity(path: &Path, rows: &[SensRow]) -> Result<()> {
     let s = |f: fn(&SensRow) -> &str| rows.iter().map(f).collect::<Vec<&str>>();
-    let mut cols = vec![
-        Column::new("method".into(), s(|r| &r.method)),
-        Column::new("input".into(), s(|r| &r.input)),
-        Column::new("metric".into(), s(|r| &r.metric)),
-        Column::new("n".into(), rows.iter().map(|r| r.n).collect::<Vec<u64>>()),
-    ];
+    let mut t = Columns::new(rows.len());
+    t.push("method", s(|r| &r.method))
+        .push("input", s(|r| &r.input))
+        .push("metric", s(|r| &r.metric))
+        .push("n", rows.iter().map(|r| r.n).collect::<Vec<u64>>());
     type Field = fn(&SensRow) -> Option<Est>;
     let ests: [(&str, Field); 4] = [
         ("s1", |r| r.s1),
@@ -185,49 +182,148 @@ pub fn write_sensitivity(path: &Path, rows: &[SensRow]) -> Result<()> {
         ("src", |r| r.src),
     ];
     for (name, f) in ests {
-        cols.push(Column::new(
-            name.into(),
+        t.push(
+            name,
             rows.iter()
                 .map(|r| f(r).map(|e| e.value))
                 .collect::<Vec<_>>(),
-        ));
-        cols.push(Column::new(
-            format!("{name}_lo").into(),
+        );
+        t.push(
+            format!("{name}_lo"),
             rows.iter().map(|r| f(r).map(|e| e.lo)).collect::<Vec<_>>(),
-        ));
-        cols.push(Column::new(
-            format!("{name}_hi").into(),
+        );
+        t.push(
+            format!("{name}_hi"),
             rows.iter().map(|r| f(r).map(|e| e.hi)).collect::<Vec<_>>(),
-        ));
+        );
     }
-    cols.push(Column::new(
-        "sigma".into(),
-        rows.iter().map(|r| r.sigma).collect::<Vec<_>>(),
-    ));
-    cols.push(Column::new(
-        "prcc".into(),
+    t.push("sigma", rows.iter().map(|r| r.sigma).collect::<Vec<_>>());
+    t.push(
+        "prcc",
         rows.iter()
             .map(|r| r.prcc.map(|e| e.value))
             .collect::<Vec<_>>(),
-    ));
-    cols.push(Column::new(
-        "prcc_lo".into(),
+    );
+    t.push(
+        "prcc_lo",
         rows.iter()
             .map(|r| r.prcc.map(|e| e.lo))
             .collect::<Vec<_>>(),
-    ));
-    cols.push(Column::new(
-        "prcc_hi".into(),
+    );
+    t.push(
+        "prcc_hi",
         rows.iter()
             .map(|r| r.prcc.map(|e| e.hi))
             .collect::<Vec<_>>(),
-    ));
-    cols.push(Column::new(
-        "r2".into(),
-        rows.iter().map(|r| r.r2).collect::<Vec<_>>(),
-    ));
-    let mut df = DataFrame::new(rows.len(), cols).map_err(|e| Error::Numerical(e.to_string()))?;
-    write_parquet(path, &mut df)
+    );
+    t.push("r2", rows.iter().map(|r| r.r2).collect::<Vec<_>>());
+    t.write(path)
+}
+
+/// A sensitivity answer: the rows of `sensitivity.parquet` and the content of
+/// `sensitivity.json` (method, provenance, a note on how to read it).
+#[derive(Clone, Debug)]
+pub struct Sensitivity {
+    /// The rows.
+    pub rows: Vec<SensRow>,
+    /// `sensitivity.json`.
+    pub meta: serde_json::Value,
+}
+
+/// Given-data SRC and PRCC of the study folder `from` ([`sensitivity_from`], seed 1).
+pub fn given_data_sensitivity(from: &Path) -> Result<Sensitivity> {
+    Ok(Sensitivity {
+        rows: sensitivity_from(from, 1)?,
+        meta: json!({"method": "given-data", "from": from.display().to_string(), "note": "Given-data SRC and PRCC on the study's own samples (status ok); SRC is meaningful where the linear fit's R^2 is near 1, PRCC for monotone effects."}),
+    })
+}
+
+/// A Saltelli or Morris design on a scenario's tolerances ([`study_for`]).
+pub struct SensDesign<'a> {
+    scenario: &'a Scenario,
+    /// The study whose inputs are varied.
+    pub study: Study,
+    samples: usize,
+    morris: bool,
+}
+
+impl<'a> SensDesign<'a> {
+    /// The design of `samples` base rows (Saltelli) or trajectories (`morris`) on `scenario`.
+    pub fn new(scenario: &'a Scenario, samples: usize, morris: bool) -> Result<Self> {
+        Ok(Self {
+            scenario,
+            study: study_for(scenario, Some(samples as u64), &[])?,
+            samples,
+            morris,
+        })
+    }
+
+    /// Start-ups the design runs: `N (k + 1)` (Morris) or `N (k + 2)` (Saltelli).
+    pub fn runs(&self) -> usize {
+        let k = self.study.inputs.len();
+        if self.morris {
+            self.samples * (k + 1)
+        } else {
+            self.samples * (k + 2)
+        }
+    }
+
+    /// Whether the scenario's tolerances (or the default ones) hold rank correlations, which
+    /// the design does not apply (it samples the inputs independently).
+    pub fn drops_correlations(&self) -> bool {
+        self.scenario
+            .study
+            .as_ref()
+            .map_or(!default_tolerances().correlate.is_empty(), |st| {
+                !st.correlate.is_empty()
+            })
+    }
+
+    /// Runs the design on `backend`.
+    pub fn run(
+        &self,
+        backend: &dyn Backend,
+        progress: &mut dyn FnMut(usize),
+    ) -> Result<Sensitivity> {
+        let t0 = std::time::Instant::now();
+        let (samples, morris, runs) = (self.samples, self.morris, self.runs());
+        let rows = run_sensitivity(&self.study, samples, morris, backend, progress)?;
+        let wall = t0.elapsed().as_secs_f64();
+        let mut note = format!(
+            "{} design, {} base rows, {} runs on {}; inputs sampled independently from their marginals.",
+            if morris { "Morris" } else { "Saltelli" },
+            samples,
+            runs,
+            backend.describe()
+        );
+        if self.drops_correlations() {
+            note.push_str(" The scenario's rank correlations are not applied: variance-based indices assume independent inputs.");
+        }
+        if self.scenario.study.is_none() {
+            note.push_str(" The scenario has no [study]: the default tolerances were used.");
+        }
+        Ok(Sensitivity {
+            rows,
+            meta: json!({"method": if morris { "morris" } else { "saltelli" }, "scenario": self.scenario.name, "samples": samples, "runs": runs, "backend": backend.describe(), "wall_s": wall, "note": note, "inputs": self.study.inputs}),
+        })
+    }
+}
+
+/// Writes `DIR/sensitivity.parquet` and `DIR/sensitivity.json`; refuses an answer without
+/// rows (no metric had finite values).
+pub fn write_sensitivity_files(dir: &Path, s: &Sensitivity) -> Result<()> {
+    if s.rows.is_empty() {
+        return Err(invalid(
+            "sensitivity",
+            "no metric",
+            "at least one metric with finite values",
+        ));
+    }
+    write_sensitivity(&dir.join("sensitivity.parquet"), &s.rows)?;
+    crate::io::write_atomic(
+        &dir.join("sensitivity.json"),
+        (serde_json::to_string_pretty(&s.meta).expect("json") + "\n").as_bytes(),
+    )
 }
 
 /// Runs the Saltelli (`morris = false`) or Morris design of `study` with `n` base rows /
@@ -302,19 +398,20 @@ pub fn run_sensitivity(
 /// Given-data SRC and PRCC from an existing `samples.parquet` (its `ok` rows): inputs are the
 /// columns named in `manifest.json`'s `inputs`, or every column with a `.` in its name.
 pub fn sensitivity_from(dir: &Path, seed: u64) -> Result<Vec<SensRow>> {
+    crate::study::check_study_folder(dir, &["samples.parquet"])?;
     let path = dir.join("samples.parquet");
-    let df = read_parquet(&path, None)?;
-    let ok = column_is(&df, "status", "ok")?;
+    let df = Table::read(&path, None)?;
+    let ok = df.is("status", "ok")?;
     let inputs: Vec<String> = df
-        .get_column_names()
-        .iter()
-        .map(|s| s.to_string())
+        .column_names()
+        .into_iter()
         .filter(|s| s.contains('.'))
         .collect();
     // Inputs that move together (`also` keys) are collinear: keep the first of identical ratios.
     let mut cols: Vec<(String, Vec<f64>)> = Vec::new();
     for name in &inputs {
-        let v: Vec<f64> = column_f64(&df, name)?
+        let v: Vec<f64> = df
+            .f64(name)?
             .into_iter()
             .map(|x| x.unwrap_or(f64::NAN))
             .collect();
@@ -337,7 +434,7 @@ pub fn sensitivity_from(dir: &Path, seed: u64) -> Result<Vec<SensRow>> {
     }
     let mut out = Vec::new();
     for m in SENS_METRICS {
-        let Ok(y) = column_f64(&df, m) else { continue };
+        let Ok(y) = df.f64(m) else { continue };
         let rows: Vec<usize> = (0..df.height())
             .filter(|&i| {
                 ok[i]

@@ -1,9 +1,10 @@
 //! Running a study in chunks (sharded, resumable), finalising its files, merging shards.
 
+use super::manifest::{Chunks, Manifest, MergedFrom, Plan, RunPlan, ShardRange, Timing};
 use super::stats::{clopper_pearson, summarize, Summary, QUANTILES};
 use super::table::{
     column_f64, column_is, column_u64, parquet_rows, pq_err, read_parquet, read_parquet_slice,
-    samples_frame, write_parquet, StreamWriter,
+    samples_frame, write_parquet, Columns, StreamWriter,
 };
 use super::{Study, SEPARATION_MARGIN_PCT};
 use crate::backend::{Backend, Progress};
@@ -74,7 +75,7 @@ pub struct RunOptions {
 #[derive(Clone, Debug)]
 pub struct RunReport {
     /// The manifest written.
-    pub manifest: Value,
+    pub manifest: Manifest,
     /// Per summarised column: name, summary, excluded rows.
     pub summaries: Vec<(String, Summary, u64)>,
     /// Exceedance rows.
@@ -108,29 +109,83 @@ pub struct Exceedance {
     pub probability_hi: f64,
 }
 
-fn plan(study: &Study, o: &RunOptions, backend: &dyn Backend) -> Value {
-    json!({
-        "scenario_sha256": study.scenario_sha256,
-        "seed": study.seed,
-        "sampler": study.sampler.as_str(),
-        "samples": study.samples,
-        "shard": [o.shard.index, o.shard.count],
-        "chunk": o.chunk,
-        "backend": backend.name(),
-        "precision": backend.precision(),
-    })
+fn plan(study: &Study, o: &RunOptions, backend: &dyn Backend) -> RunPlan {
+    RunPlan {
+        scenario_sha256: study.scenario_sha256.clone(),
+        seed: study.seed,
+        sampler: study.sampler,
+        samples: study.samples,
+        shard: [o.shard.index, o.shard.count],
+        chunk: o.chunk,
+        backend: backend.name().into(),
+        precision: backend.precision().into(),
+    }
+}
+
+/// Where a finished folder's rows came from: the manifest keys beside those [`finalize`]
+/// derives from the study and the files.
+#[derive(Clone, Debug)]
+pub struct Provenance {
+    /// The run's plan, or the merge marker.
+    pub plan: Plan,
+    /// Backend name.
+    pub backend: String,
+    /// Backend description (the adapter).
+    pub adapter: String,
+    /// Backend precision.
+    pub precision: String,
+    /// The index range.
+    pub shard: ShardRange,
+    /// A run's chunks.
+    pub chunks: Option<Chunks>,
+    /// A merge's shard folders.
+    pub merged_from: Option<Vec<MergedFrom>>,
+    /// A merge's sum of the shards' wall times [s].
+    pub wall_s_shards_sum: Option<f64>,
+}
+
+/// The files of a finished study folder.
+pub const STUDY_FILES: [&str; 4] = [
+    "manifest.json",
+    "samples.parquet",
+    "summary.parquet",
+    "exceedance.parquet",
+];
+
+/// Checks that `dir` is a folder holding each of `files` (e.g. [`STUDY_FILES`]); the error
+/// (bad input) says what it lacks: `DIR is not a torsim study folder: no manifest.json`.
+pub fn check_study_folder(dir: &Path, files: &[&str]) -> Result<()> {
+    let not = |what: &str| {
+        Err(Error::BadInput(format!(
+            "{} is not a torsim study folder: {what}",
+            dir.display()
+        )))
+    };
+    if !dir.exists() {
+        return not("no such folder");
+    }
+    if !dir.is_dir() {
+        return not("not a folder");
+    }
+    for f in files {
+        if !dir.join(f).is_file() {
+            return not(&format!("no {f}"));
+        }
+    }
+    Ok(())
 }
 
 /// Reads a JSON file.
 pub fn read_json(path: &Path) -> Result<Value> {
     let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
         path: path.display().to_string(),
-        source,
+        cause: source,
     })?;
     serde_json::from_str(&text).map_err(|e| pq_err(path, e))
 }
 
-fn write_json(path: &Path, v: &Value) -> Result<()> {
+/// Writes `v` to `path` atomically: pretty JSON and a final newline.
+pub(super) fn write_json(path: &Path, v: &Value) -> Result<()> {
     write_atomic(
         path,
         (serde_json::to_string_pretty(v).expect("json") + "\n").as_bytes(),
@@ -142,14 +197,14 @@ pub fn file_sha256(path: &Path) -> Result<String> {
     use std::io::Read;
     let mut f = std::fs::File::open(path).map_err(|source| Error::Io {
         path: path.display().to_string(),
-        source,
+        cause: source,
     })?;
     let mut h = Sha256::new();
     let mut buf = vec![0u8; 1 << 20];
     loop {
         let n = f.read(&mut buf).map_err(|source| Error::Io {
             path: path.display().to_string(),
-            source,
+            cause: source,
         })?;
         if n == 0 {
             break;
@@ -205,8 +260,8 @@ pub fn run(study: &Study, backend: &dyn Backend, o: &RunOptions) -> Result<RunRe
                 "a folder without a finished study (use --resume to check it, or a new --out)",
             ));
         }
-        let m = read_json(&manifest_path)?;
-        if m["plan"] == plan_now && verify_files(dir, &m).is_ok() {
+        let m = Manifest::read(&manifest_path)?;
+        if m.plan == Plan::Run(plan_now.clone()) && verify_files(dir, &m).is_ok() {
             return Ok(RunReport {
                 manifest: m,
                 summaries: vec![],
@@ -230,6 +285,7 @@ pub fn run(study: &Study, backend: &dyn Backend, o: &RunOptions) -> Result<RunRe
             ));
         }
         let old = read_json(&plan_path)?;
+        let plan_now = plan_json(&plan_now);
         if old != plan_now {
             let field = [
                 "scenario_sha256",
@@ -253,9 +309,9 @@ pub fn run(study: &Study, backend: &dyn Backend, o: &RunOptions) -> Result<RunRe
     } else {
         std::fs::create_dir_all(&chunks).map_err(|source| Error::Io {
             path: chunks.display().to_string(),
-            source,
+            cause: source,
         })?;
-        write_json(&plan_path, &plan_now)?;
+        write_json(&plan_path, &plan_json(&plan_now))?;
     }
 
     let range = o.shard.range(study.samples);
@@ -327,44 +383,58 @@ pub fn run(study: &Study, backend: &dyn Backend, o: &RunOptions) -> Result<RunRe
         study,
         range.clone(),
         frames,
-        json!({
-            "plan": plan_now,
-            "backend": backend.name(),
-            "adapter": backend.describe(),
-            "precision": backend.precision(),
-            "shard": {"index": o.shard.index, "count": o.shard.count, "first": range.start, "end": range.end},
-            "chunks": {"size": o.chunk, "count": grid.len(), "computed_now": computed, "resumed": reused},
-        }),
+        Provenance {
+            plan: Plan::Run(plan_now),
+            backend: backend.name().into(),
+            adapter: backend.describe(),
+            precision: backend.precision().into(),
+            shard: ShardRange {
+                index: o.shard.index,
+                count: o.shard.count,
+                first: range.start,
+                end: range.end,
+            },
+            chunks: Some(Chunks {
+                size: o.chunk,
+                count: grid.len() as u64,
+                computed_now: computed as u64,
+                resumed: reused as u64,
+            }),
+            merged_from: None,
+            wall_s_shards_sum: None,
+        },
     )?;
     let finalize_s = tf.elapsed().as_secs_f64();
     let wall = t0.elapsed().as_secs_f64();
-    let m = report.manifest.as_object_mut().expect("object");
-    m.insert("wall_s".into(), json!(wall));
-    m.insert(
-        "timing_s".into(),
-        json!({"integrate": integrate_s, "write_chunks": write_s, "finalize": finalize_s}),
-    );
-    m.insert("steps_computed_now".into(), json!(steps));
-    m.insert(
-        "steps_per_s".into(),
-        json!(if integrate_s > 0.0 {
-            steps as f64 / integrate_s
-        } else {
-            0.0
-        }),
-    );
-    write_json(&dir.join("manifest.json"), &report.manifest)?;
+    let m = &mut report.manifest;
+    m.wall_s = Some(wall);
+    m.timing_s = Some(Timing {
+        integrate: integrate_s,
+        write_chunks: write_s,
+        finalize: finalize_s,
+    });
+    m.steps_computed_now = Some(steps);
+    m.steps_per_s = Some(if integrate_s > 0.0 {
+        steps as f64 / integrate_s
+    } else {
+        0.0
+    });
+    m.write(&dir.join("manifest.json"))?;
     let _ = std::fs::remove_dir_all(&chunks);
     Ok(report)
 }
 
-fn verify_files(dir: &Path, m: &Value) -> Result<()> {
-    let files = m["files"]
-        .as_object()
-        .ok_or_else(|| pq_err(&dir.join("manifest.json"), "no files"))?;
-    for (name, h) in files {
+fn plan_json(p: &RunPlan) -> Value {
+    serde_json::to_value(p).expect("a plan is plain data")
+}
+
+fn verify_files(dir: &Path, m: &Manifest) -> Result<()> {
+    if m.files.is_empty() {
+        return Err(pq_err(&dir.join("manifest.json"), "no files"));
+    }
+    for (name, h) in &m.files {
         let got = file_sha256(&dir.join(name))?;
-        if json!(got) != *h {
+        if got != *h {
             return Err(pq_err(
                 &dir.join(name),
                 "SHA-256 differs from manifest.json",
@@ -375,13 +445,13 @@ fn verify_files(dir: &Path, m: &Value) -> Result<()> {
 }
 
 /// Writes `samples.parquet` from `frames` (which must hold the indices of `range` in order),
-/// then `summary.parquet`, `exceedance.parquet` and `manifest.json` (with `extra` merged in).
+/// then `summary.parquet`, `exceedance.parquet` and `manifest.json` (with `from`'s keys).
 pub fn finalize(
     dir: &Path,
     study: &Study,
     range: std::ops::Range<u64>,
     frames: impl Iterator<Item = Result<DataFrame>>,
-    extra: Value,
+    from: Provenance,
 ) -> Result<RunReport> {
     let samples_path = dir.join("samples.parquet");
     let mut w = StreamWriter::new(&samples_path)?;
@@ -455,66 +525,57 @@ pub fn finalize(
             cache.insert(name.clone(), v);
         }
     }
-    let mut sum_cols: Vec<Column> = vec![
-        Column::new(
-            "quantity".into(),
-            columns.iter().map(|c| c.0.as_str()).collect::<Vec<_>>(),
-        ),
-        Column::new(
-            "kind".into(),
-            columns.iter().map(|c| c.1).collect::<Vec<_>>(),
-        ),
-        Column::new(
-            "count".into(),
-            summaries.iter().map(|s| s.1.count).collect::<Vec<u64>>(),
-        ),
-        Column::new(
-            "excluded".into(),
-            summaries.iter().map(|s| s.2).collect::<Vec<u64>>(),
-        ),
-        Column::new(
-            "mean".into(),
-            summaries.iter().map(|s| s.1.mean).collect::<Vec<f64>>(),
-        ),
-        Column::new(
-            "sd".into(),
-            summaries.iter().map(|s| s.1.sd).collect::<Vec<f64>>(),
-        ),
-        Column::new(
-            "min".into(),
-            summaries.iter().map(|s| s.1.min).collect::<Vec<f64>>(),
-        ),
-    ];
+    let mut st = Columns::new(columns.len());
+    st.push(
+        "quantity",
+        columns.iter().map(|c| c.0.as_str()).collect::<Vec<_>>(),
+    )
+    .push("kind", columns.iter().map(|c| c.1).collect::<Vec<_>>())
+    .push(
+        "count",
+        summaries.iter().map(|s| s.1.count).collect::<Vec<u64>>(),
+    )
+    .push(
+        "excluded",
+        summaries.iter().map(|s| s.2).collect::<Vec<u64>>(),
+    )
+    .push(
+        "mean",
+        summaries.iter().map(|s| s.1.mean).collect::<Vec<f64>>(),
+    )
+    .push("sd", summaries.iter().map(|s| s.1.sd).collect::<Vec<f64>>())
+    .push(
+        "min",
+        summaries.iter().map(|s| s.1.min).collect::<Vec<f64>>(),
+    );
     for (q, (qname, _)) in QUANTILES.iter().enumerate() {
-        sum_cols.push(Column::new(
-            (*qname).into(),
+        st.push(
+            qname,
             summaries
                 .iter()
                 .map(|s| s.1.quantiles[q].value)
                 .collect::<Vec<f64>>(),
-        ));
-        sum_cols.push(Column::new(
-            format!("{qname}_lo").into(),
+        );
+        st.push(
+            format!("{qname}_lo"),
             summaries
                 .iter()
                 .map(|s| s.1.quantiles[q].lo)
                 .collect::<Vec<Option<f64>>>(),
-        ));
-        sum_cols.push(Column::new(
-            format!("{qname}_hi").into(),
+        );
+        st.push(
+            format!("{qname}_hi"),
             summaries
                 .iter()
                 .map(|s| s.1.quantiles[q].hi)
                 .collect::<Vec<Option<f64>>>(),
-        ));
+        );
     }
-    sum_cols.push(Column::new(
-        "max".into(),
+    st.push(
+        "max",
         summaries.iter().map(|s| s.1.max).collect::<Vec<f64>>(),
-    ));
-    let mut sdf =
-        DataFrame::new(columns.len(), sum_cols).map_err(|e| Error::Numerical(e.to_string()))?;
-    write_parquet(&dir.join("summary.parquet"), &mut sdf)?;
+    );
+    st.write(&dir.join("summary.parquet"))?;
 
     // Exceedance of each limit.
     let l = &study.limits;
@@ -610,80 +671,80 @@ pub fn finalize(
             false,
         );
     }
-    let mut edf = DataFrame::new(
-        ex.len(),
-        vec![
-            Column::new(
-                "limit_name".into(),
-                ex.iter().map(|e| e.limit.as_str()).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "metric".into(),
-                ex.iter().map(|e| e.metric.as_str()).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "limit_value".into(),
-                ex.iter().map(|e| e.limit_value).collect::<Vec<f64>>(),
-            ),
-            Column::new(
-                "unit".into(),
-                ex.iter().map(|e| e.unit.as_str()).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "exceedances".into(),
-                ex.iter().map(|e| e.exceedances).collect::<Vec<u64>>(),
-            ),
-            Column::new(
-                "count".into(),
-                ex.iter().map(|e| e.count).collect::<Vec<u64>>(),
-            ),
-            Column::new(
-                "excluded".into(),
-                ex.iter().map(|e| e.excluded).collect::<Vec<u64>>(),
-            ),
-            Column::new(
-                "probability".into(),
-                ex.iter().map(|e| e.probability).collect::<Vec<f64>>(),
-            ),
-            Column::new(
-                "probability_lo".into(),
-                ex.iter().map(|e| e.probability_lo).collect::<Vec<f64>>(),
-            ),
-            Column::new(
-                "probability_hi".into(),
-                ex.iter().map(|e| e.probability_hi).collect::<Vec<f64>>(),
-            ),
-        ],
+    let mut et = Columns::new(ex.len());
+    et.push(
+        "limit_name",
+        ex.iter().map(|e| e.limit.as_str()).collect::<Vec<_>>(),
     )
-    .map_err(|e| Error::Numerical(e.to_string()))?;
-    write_parquet(&dir.join("exceedance.parquet"), &mut edf)?;
+    .push(
+        "metric",
+        ex.iter().map(|e| e.metric.as_str()).collect::<Vec<_>>(),
+    )
+    .push(
+        "limit_value",
+        ex.iter().map(|e| e.limit_value).collect::<Vec<f64>>(),
+    )
+    .push(
+        "unit",
+        ex.iter().map(|e| e.unit.as_str()).collect::<Vec<_>>(),
+    )
+    .push(
+        "exceedances",
+        ex.iter().map(|e| e.exceedances).collect::<Vec<u64>>(),
+    )
+    .push("count", ex.iter().map(|e| e.count).collect::<Vec<u64>>())
+    .push(
+        "excluded",
+        ex.iter().map(|e| e.excluded).collect::<Vec<u64>>(),
+    )
+    .push(
+        "probability",
+        ex.iter().map(|e| e.probability).collect::<Vec<f64>>(),
+    )
+    .push(
+        "probability_lo",
+        ex.iter().map(|e| e.probability_lo).collect::<Vec<f64>>(),
+    )
+    .push(
+        "probability_hi",
+        ex.iter().map(|e| e.probability_hi).collect::<Vec<f64>>(),
+    );
+    et.write(&dir.join("exceedance.parquet"))?;
 
-    let mut files = serde_json::Map::new();
+    let mut files = std::collections::BTreeMap::new();
     for f in ["samples.parquet", "summary.parquet", "exceedance.parquet"] {
-        files.insert(f.into(), json!(file_sha256(&dir.join(f))?));
+        files.insert(f.to_string(), file_sha256(&dir.join(f))?);
     }
-    let mut manifest = json!({
-        "torsim_version": env!("CARGO_PKG_VERSION"),
-        "git_commit": git_commit(),
-        "scenario_name": study.scenario.name,
-        "scenario_sha256": study.scenario_sha256,
-        "scenario_toml": toml::to_string(&study.scenario).map_err(|e| Error::Numerical(e.to_string()))?,
-        "seed": study.seed,
-        "sampler": study.sampler.as_str(),
-        "samples": study.samples,
-        "rows": range.end - range.start,
-        "excluded": n_bad,
-        "steps": steps_total,
-        "inputs": study.inputs,
-        "limits": study.limits,
-        "files": files,
-    });
-    if let (Some(m), Some(e)) = (manifest.as_object_mut(), extra.as_object()) {
-        for (k, v) in e {
-            m.insert(k.clone(), v.clone());
-        }
-    }
-    write_json(&dir.join("manifest.json"), &manifest)?;
+    let manifest = Manifest {
+        torsim_version: env!("CARGO_PKG_VERSION").into(),
+        git_commit: git_commit().map(String::from),
+        scenario_name: study.scenario.name.clone(),
+        scenario_sha256: study.scenario_sha256.clone(),
+        scenario_toml: toml::to_string(&study.scenario)
+            .map_err(|e| Error::Numerical(e.to_string()))?,
+        seed: study.seed,
+        sampler: study.sampler,
+        samples: study.samples,
+        rows: range.end - range.start,
+        excluded: n_bad,
+        steps: steps_total,
+        inputs: study.inputs.clone(),
+        limits: study.limits.clone(),
+        files,
+        plan: from.plan,
+        backend: from.backend,
+        adapter: from.adapter,
+        precision: from.precision,
+        shard: from.shard,
+        chunks: from.chunks,
+        wall_s: None,
+        timing_s: None,
+        steps_computed_now: None,
+        steps_per_s: None,
+        merged_from: from.merged_from,
+        wall_s_shards_sum: from.wall_s_shards_sum,
+    };
+    manifest.write(&dir.join("manifest.json"))?;
     Ok(RunReport {
         manifest,
         summaries,
@@ -699,43 +760,44 @@ pub fn merge(dirs: &[PathBuf], out: &Path, chunk: u64) -> Result<RunReport> {
     if dirs.is_empty() {
         return Err(invalid("merge", "no folders", "one or more shard folders"));
     }
-    let mut shards: Vec<(u64, PathBuf, Value)> = Vec::new();
+    let mut shards: Vec<(u64, PathBuf, Manifest)> = Vec::new();
     for d in dirs {
-        let m = read_json(&d.join("manifest.json"))?;
+        check_study_folder(d, &STUDY_FILES)?;
+        let m = Manifest::read(&d.join("manifest.json"))?;
         verify_files(d, &m)?;
-        shards.push((
-            m["shard"]["index"].as_u64().unwrap_or(u64::MAX),
-            d.clone(),
-            m,
-        ));
+        shards.push((m.shard.index, d.clone(), m));
     }
     let first = shards[0].2.clone();
+    // The keys every shard must share, as JSON (for the message).
+    let shared = |m: &Manifest| {
+        [
+            ("scenario_sha256", json!(m.scenario_sha256)),
+            ("seed", json!(m.seed)),
+            ("sampler", json!(m.sampler)),
+            ("samples", json!(m.samples)),
+            ("backend", json!(m.backend)),
+            ("precision", json!(m.precision)),
+        ]
+    };
     for (_, d, m) in &shards {
-        for k in [
-            "scenario_sha256",
-            "seed",
-            "sampler",
-            "samples",
-            "backend",
-            "precision",
-        ] {
-            if m[k] != first[k] {
+        for ((k, v), (_, want)) in shared(m).into_iter().zip(shared(&first)) {
+            if v != want {
                 return Err(invalid(
                     &format!("{}/manifest.json: {k}", d.display()),
-                    &m[k],
-                    &format!("the value of the other shards ({})", first[k]),
+                    &v,
+                    &format!("the value of the other shards ({want})"),
                 ));
             }
         }
-        if m["shard"]["count"] != first["shard"]["count"] {
+        if m.shard.count != first.shard.count {
             return Err(invalid(
                 &format!("{}/manifest.json: shard.count", d.display()),
-                &m["shard"]["count"],
-                &format!("{}", first["shard"]["count"]),
+                m.shard.count,
+                &format!("{}", first.shard.count),
             ));
         }
     }
-    let count = first["shard"]["count"].as_u64().unwrap_or(0);
+    let count = first.shard.count;
     shards.sort_by_key(|s| s.0);
     let got: Vec<u64> = shards.iter().map(|s| s.0).collect();
     let want: Vec<u64> = (0..count).collect();
@@ -746,10 +808,9 @@ pub fn merge(dirs: &[PathBuf], out: &Path, chunk: u64) -> Result<RunReport> {
             &format!("each of the shards 0..{count} exactly once"),
         ));
     }
-    let text = first["scenario_toml"].as_str().unwrap_or("");
-    let scenario = Scenario::from_toml_str(text, "manifest.json")?;
-    let study = Study::new(&scenario, first["samples"].as_u64())?;
-    if study.scenario_sha256 != first["scenario_sha256"].as_str().unwrap_or("") {
+    let scenario = Scenario::from_toml_str(&first.scenario_toml, "manifest.json")?;
+    let study = Study::new(&scenario, Some(first.samples))?;
+    if study.scenario_sha256 != first.scenario_sha256 {
         return Err(invalid(
             "merge",
             "scenario_toml",
@@ -765,7 +826,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, chunk: u64) -> Result<RunReport> {
     }
     std::fs::create_dir_all(out).map_err(|source| Error::Io {
         path: out.display().to_string(),
-        source,
+        cause: source,
     })?;
     let mut slices: Vec<(PathBuf, usize, usize)> = Vec::new();
     for (_, d, _) in &shards {
@@ -781,24 +842,34 @@ pub fn merge(dirs: &[PathBuf], out: &Path, chunk: u64) -> Result<RunReport> {
     let frames = slices
         .iter()
         .map(|(p, off, len)| read_parquet_slice(p, *off, *len));
-    let merged_from: Vec<Value> = shards
+    let merged_from: Vec<MergedFrom> = shards
         .iter()
-        .map(|(i, d, m)| json!({"shard": i, "dir": d.display().to_string(), "samples_sha256": m["files"]["samples.parquet"]}))
+        .map(|(i, d, m)| MergedFrom {
+            shard: *i,
+            dir: d.display().to_string(),
+            samples_sha256: m.files.get("samples.parquet").cloned(),
+        })
         .collect();
-    let wall: f64 = shards.iter().filter_map(|s| s.2["wall_s"].as_f64()).sum();
+    let wall: f64 = shards.iter().filter_map(|s| s.2.wall_s).sum();
     finalize(
         out,
         &study,
         0..study.samples,
         frames,
-        json!({
-            "plan": {"merged": true},
-            "backend": first["backend"],
-            "adapter": first["adapter"],
-            "precision": first["precision"],
-            "shard": {"index": 0, "count": 1, "first": 0, "end": study.samples},
-            "merged_from": merged_from,
-            "wall_s_shards_sum": wall,
-        }),
+        Provenance {
+            plan: Plan::Merged { merged: true },
+            backend: first.backend,
+            adapter: first.adapter,
+            precision: first.precision,
+            shard: ShardRange {
+                index: 0,
+                count: 1,
+                first: 0,
+                end: study.samples,
+            },
+            chunks: None,
+            merged_from: Some(merged_from),
+            wall_s_shards_sum: Some(wall),
+        },
     )
 }

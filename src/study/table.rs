@@ -10,7 +10,7 @@
 
 use super::Row;
 use crate::error::{Error, Result};
-use crate::io::write_atomic_with;
+use crate::io::AtomicFile;
 use crate::metrics::{Metrics, METRIC_KEYS};
 use polars::prelude::*;
 use std::path::Path;
@@ -24,7 +24,7 @@ fn compression() -> ParquetCompression {
 pub fn pq_err(path: &Path, e: impl std::fmt::Display) -> Error {
     Error::Io {
         path: path.display().to_string(),
-        source: std::io::Error::other(e.to_string()),
+        cause: std::io::Error::other(e.to_string()),
     }
 }
 
@@ -67,17 +67,13 @@ pub fn is_flag(key: &str) -> bool {
 
 /// The samples table of `rows` with the input columns `inputs`.
 pub fn samples_frame(inputs: &[String], rows: &[Row]) -> Result<DataFrame> {
-    let n = rows.len();
-    let mut cols: Vec<Column> = Vec::new();
-    cols.push(Column::new(
-        "sample_index".into(),
+    let mut t = Columns::new(rows.len());
+    t.push(
+        "sample_index",
         rows.iter().map(|r| r.index).collect::<Vec<u64>>(),
-    ));
+    );
     for (j, name) in inputs.iter().enumerate() {
-        cols.push(Column::new(
-            name.as_str().into(),
-            rows.iter().map(|r| r.values[j]).collect::<Vec<f64>>(),
-        ));
+        t.push(name, rows.iter().map(|r| r.values[j]).collect::<Vec<f64>>());
     }
     for key in METRIC_KEYS {
         if is_flag(key) {
@@ -89,7 +85,7 @@ pub fn samples_frame(inputs: &[String], rows: &[Row]) -> Result<DataFrame> {
                         .map(|o| matches!(metric(&o.metrics, key), MetricValue::Flag(true)))
                 })
                 .collect();
-            cols.push(Column::new(key.into(), v));
+            t.push(key, v);
         } else {
             let v: Vec<Option<f64>> = rows
                 .iter()
@@ -102,111 +98,199 @@ pub fn samples_frame(inputs: &[String], rows: &[Row]) -> Result<DataFrame> {
                         })
                 })
                 .collect();
-            cols.push(Column::new(key.into(), v));
+            t.push(key, v);
         }
     }
-    cols.push(Column::new(
-        "status".into(),
+    t.push(
+        "status",
         rows.iter().map(|r| r.status).collect::<Vec<&str>>(),
-    ));
-    cols.push(Column::new(
-        "steps".into(),
+    );
+    t.push(
+        "steps",
         rows.iter()
             .map(|r| r.outcome.as_ref().map(|o| o.steps))
             .collect::<Vec<Option<u64>>>(),
-    ));
-    cols.push(Column::new(
-        "newton_iters_max".into(),
+    );
+    t.push(
+        "newton_iters_max",
         rows.iter()
             .map(|r| r.outcome.as_ref().map(|o| o.newton_iters_max))
             .collect::<Vec<Option<u32>>>(),
-    ));
+    );
     for k in 0..3 {
-        cols.push(Column::new(
-            format!("nat_freq_{}_hz", k + 1).into(),
+        t.push(
+            format!("nat_freq_{}_hz", k + 1),
             rows.iter()
                 .map(|r| r.natural_frequencies_hz[k])
                 .collect::<Vec<Option<f64>>>(),
-        ));
+        );
     }
-    cols.push(Column::new(
-        "min_separation_margin_pct".into(),
+    t.push(
+        "min_separation_margin_pct",
         rows.iter()
             .map(|r| r.min_separation_margin_pct)
             .collect::<Vec<Option<f64>>>(),
-    ));
-    cols.push(Column::new(
-        "separation_violation".into(),
+    );
+    t.push(
+        "separation_violation",
         rows.iter()
             .map(|r| {
                 r.min_separation_margin_pct
                     .map(|m| m < super::SEPARATION_MARGIN_PCT)
             })
             .collect::<Vec<Option<bool>>>(),
-    ));
-    DataFrame::new(n, cols).map_err(|e| Error::Numerical(e.to_string()))
+    );
+    t.frame()
 }
 
-/// Writes `df` to `path` atomically (one row group per `row_group` rows).
+/// The one Parquet writer of torsim: zstd, row groups of `row_group` rows.
+fn parquet_writer(f: std::fs::File, row_group: usize) -> ParquetWriter<std::fs::File> {
+    ParquetWriter::new(f)
+        .with_compression(compression())
+        .with_row_group_size(Some(row_group.max(1)))
+}
+
+/// Writes `df` to `path` atomically (one row group).
 pub fn write_parquet(path: &Path, df: &mut DataFrame) -> Result<()> {
-    let rows = df.height().max(1);
-    write_atomic_with(path, |tmp| -> std::result::Result<(), String> {
-        let f = std::fs::File::create(tmp).map_err(|e| e.to_string())?;
-        ParquetWriter::new(f)
-            .with_compression(compression())
-            .with_row_group_size(Some(rows))
-            .finish(df)
-            .map_err(|e| e.to_string())?;
-        Ok(())
-    })
+    let out = AtomicFile::new(path)?;
+    let f = out.file().try_clone().map_err(|e| pq_err(path, e))?;
+    parquet_writer(f, df.height())
+        .finish(df)
+        .map_err(|e| pq_err(path, e))?;
+    out.commit()
 }
 
 /// A Parquet file written row group by row group, renamed into place by [`StreamWriter::finish`].
 pub struct StreamWriter {
-    path: std::path::PathBuf,
-    tmp: std::path::PathBuf,
+    out: AtomicFile,
     writer: Option<polars::io::parquet::write::BatchedWriter<std::fs::File>>,
 }
 
 impl StreamWriter {
     /// Starts `path` (under a temporary name).
     pub fn new(path: &Path) -> Result<Self> {
-        crate::io::ensure_parent(path)?;
-        let tmp = crate::io::temp_sibling(path);
         Ok(Self {
-            path: path.to_path_buf(),
-            tmp,
+            out: AtomicFile::new(path)?,
             writer: None,
         })
     }
 
     /// Appends `df` as one row group (the first frame fixes the schema).
     pub fn write(&mut self, df: &DataFrame) -> Result<()> {
+        let path = self.out.path();
         if self.writer.is_none() {
-            let f = std::fs::File::create(&self.tmp).map_err(|e| pq_err(&self.path, e))?;
-            let w = ParquetWriter::new(f)
-                .with_compression(compression())
-                .with_row_group_size(Some(df.height().max(1)))
+            let f = self.out.file().try_clone().map_err(|e| pq_err(path, e))?;
+            let w = parquet_writer(f, df.height())
                 .batched(df.schema())
-                .map_err(|e| pq_err(&self.path, e))?;
+                .map_err(|e| pq_err(path, e))?;
             self.writer = Some(w);
         }
         let w = self.writer.as_mut().expect("writer");
-        w.write_batch(df).map_err(|e| pq_err(&self.path, e))
+        w.write_batch(df).map_err(|e| pq_err(path, e))
     }
 
     /// Finishes the file and renames it into place.
     pub fn finish(self) -> Result<()> {
         match self.writer {
             Some(w) => {
-                if let Err(e) = w.finish() {
-                    let _ = std::fs::remove_file(&self.tmp);
-                    return Err(pq_err(&self.path, e));
-                }
-                crate::io::commit(&self.tmp, &self.path)
+                w.finish().map_err(|e| pq_err(self.out.path(), e))?;
+                self.out.commit()
             }
-            None => Err(pq_err(&self.path, "no rows to write")),
+            None => Err(pq_err(self.out.path(), "no rows to write")),
         }
+    }
+}
+
+/// A table under construction, column by column in order, written as Parquet by
+/// [`Columns::write`]: every Parquet table of torsim is built here, so polars stays in this
+/// module.
+pub struct Columns {
+    rows: usize,
+    cols: Vec<Column>,
+}
+
+impl Columns {
+    /// An empty table of `rows` rows.
+    pub fn new(rows: usize) -> Self {
+        Self {
+            rows,
+            cols: Vec::new(),
+        }
+    }
+
+    /// Appends column `name` (`Vec` of `u64`, `u32`, `f64`, `bool`, `&str`, or `Option` of
+    /// those for nullable columns).
+    pub fn push<T, P: ?Sized>(&mut self, name: impl AsRef<str>, values: T) -> &mut Self
+    where
+        Series: NamedFrom<T, P>,
+    {
+        self.cols.push(Column::new(name.as_ref().into(), values));
+        self
+    }
+
+    /// The polars frame (for the study's own streaming writer).
+    pub fn frame(self) -> Result<DataFrame> {
+        DataFrame::new(self.rows, self.cols).map_err(|e| Error::Numerical(e.to_string()))
+    }
+
+    /// Writes the table to `path` atomically (one row group).
+    pub fn write(self, path: &Path) -> Result<()> {
+        write_parquet(path, &mut self.frame()?)
+    }
+}
+
+/// A Parquet table read back, with its columns as plain vectors.
+pub struct Table(DataFrame);
+
+impl Table {
+    /// Reads `path` (only `columns` when given).
+    pub fn read(path: &Path, columns: Option<&[&str]>) -> Result<Self> {
+        read_parquet(path, columns).map(Self)
+    }
+
+    /// Number of rows.
+    pub fn height(&self) -> usize {
+        self.0.height()
+    }
+
+    /// Column names in order.
+    pub fn column_names(&self) -> Vec<String> {
+        self.0
+            .get_column_names()
+            .iter()
+            .map(|s| s.to_string())
+            .collect()
+    }
+
+    /// Column `name` as `f64` (see [`column_f64`]).
+    pub fn f64(&self, name: &str) -> Result<Vec<Option<f64>>> {
+        column_f64(&self.0, name)
+    }
+
+    /// String column `name` (see [`column_str`]).
+    pub fn str(&self, name: &str) -> Result<Vec<String>> {
+        column_str(&self.0, name)
+    }
+
+    /// Whether each value of string column `name` equals `value` (see [`column_is`]).
+    pub fn is(&self, name: &str, value: &str) -> Result<Vec<bool>> {
+        column_is(&self.0, name, value)
+    }
+
+    /// Column `name` of any type as text (null: empty).
+    pub fn to_strings(&self, name: &str) -> Result<Vec<String>> {
+        let s = self
+            .0
+            .column(name)
+            .map_err(|e| Error::Numerical(e.to_string()))?
+            .as_materialized_series()
+            .cast(&DataType::String)
+            .map_err(|e| Error::Numerical(e.to_string()))?;
+        Ok(s.str()
+            .map_err(|e| Error::Numerical(e.to_string()))?
+            .iter()
+            .map(|v| v.unwrap_or("").to_string())
+            .collect())
     }
 }
 
