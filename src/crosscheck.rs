@@ -123,6 +123,11 @@ pub fn compared(train: Option<&Train>, sample: &Outcome) -> Vec<(String, Check, 
     out
 }
 
+/// One compared quantity: name, kind, tolerance, accessor.
+type Quantity = (String, Kind, Option<f64>, Getter);
+/// An accessor of a compared quantity.
+type Getter = Box<dyn Fn(&Outcome) -> Option<f64>>;
+
 fn value(o: &Outcome, src: Source) -> Option<f64> {
     let v = match src {
         Source::Main(d) => (d.get)(&o.metrics),
@@ -236,12 +241,7 @@ pub fn compare_train(
         };
     };
     let steps = |o: &Outcome| Some(o.steps as f64);
-    let mut quantities: Vec<(
-        String,
-        Kind,
-        Option<f64>,
-        Box<dyn Fn(&Outcome) -> Option<f64>>,
-    )> = compared(train, first)
+    let mut quantities: Vec<Quantity> = compared(train, first)
         .into_iter()
         .map(|(name, check, src)| {
             let (kind, tol) = match check {
@@ -249,8 +249,7 @@ pub fn compare_train(
                 Check::Relative(t) => (Kind::Relative, t),
                 Check::Not => (Kind::Relative, None),
             };
-            let get: Box<dyn Fn(&Outcome) -> Option<f64>> =
-                Box::new(move |o: &Outcome| value(o, src));
+            let get: Getter = Box::new(move |o: &Outcome| value(o, src));
             (name, kind, tol, get)
         })
         .collect();

@@ -501,7 +501,7 @@ fn cmd_simulate(
         out.newton_iters_max,
         wall
     );
-    for k in crate::metrics::METRIC_KEYS {
+    for k in crate::metrics::catalog::main_keys() {
         let val = &v[k];
         let s = match val {
             serde_json::Value::Number(n) => {

@@ -144,8 +144,8 @@ impl<F: Real> Observer<F> for TraceRecorder {
         let f = |x: F| x.f64();
         // Loads beyond each element, for the rigid-train torque (see `metrics`).
         let mut sub = [0.0; MAX_NODES];
-        for i in 0..p.n_train {
-            sub[i] = f(s.load[i]);
+        for (x, &l) in sub.iter_mut().zip(&s.load).take(p.n_train) {
+            *x = f(l);
         }
         for i in (1..p.n_train).rev() {
             sub[p.parent[i]] += sub[i];

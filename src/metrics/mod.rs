@@ -79,25 +79,6 @@ pub struct Metrics {
     pub left_fit_range: bool,
 }
 
-/// Metric names in output order.
-pub const METRIC_KEYS: [&str; 15] = [
-    "max_pp_deflection_deg",
-    "max_abs_deflection_deg",
-    "max_coupling_torque_pct",
-    "max_elastic_torque_pct",
-    "max_dynamic_torque_pct",
-    "t_pullin_s",
-    "reached_pullin",
-    "t_cross_s",
-    "transient_duration_s",
-    "max_absorber_deflection_deg_motor",
-    "max_absorber_deflection_deg_compressor",
-    "rainflow_cycles",
-    "fatigue_damage",
-    "safe_starts",
-    "left_fit_range",
-];
-
 /// The SPEC.md section 8.4 metrics of one train element.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct ElementMetrics {
@@ -119,34 +100,6 @@ pub struct ElementMetrics {
     /// Miner damage per start (elements with an S-N curve).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub fatigue_damage: Option<f64>,
-}
-
-/// Per-element metric names, in output order (the `Option` ones only where present).
-pub const ELEMENT_METRIC_KEYS: [&str; 8] = [
-    "max_pp_twist_deg",
-    "max_abs_twist_deg",
-    "max_torque_pct",
-    "max_elastic_torque_pct",
-    "max_dynamic_torque_pct",
-    "max_torque_nm",
-    "rainflow_cycles",
-    "fatigue_damage",
-];
-
-impl ElementMetrics {
-    /// The values in [`ELEMENT_METRIC_KEYS`] order.
-    pub fn values(&self) -> [Option<f64>; 8] {
-        [
-            Some(self.max_pp_twist_deg),
-            Some(self.max_abs_twist_deg),
-            Some(self.max_torque_pct),
-            Some(self.max_elastic_torque_pct),
-            Some(self.max_dynamic_torque_pct),
-            Some(self.max_torque_nm),
-            self.rainflow_cycles,
-            self.fatigue_damage,
-        ]
-    }
 }
 
 /// The SPEC.md section 8.4 metric of one ring.

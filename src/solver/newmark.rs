@@ -59,6 +59,10 @@
 //! keeps the run-up of the `f64` one. A step that does not converge, or a non-finite state,
 //! ends the run with a [`Status`], never a panic.
 
+// Index loops over the parallel per-node arrays are kept: they are the loops of the WGSL
+// kernel, written the same way on both sides.
+#![allow(clippy::needless_range_loop)]
+
 use crate::model::coupling::series_solve;
 use crate::model::params::{SolverParams, LOAD_TANH_SPEED, MAX_COUPLINGS, MAX_NODES, NO_COUPLING};
 use crate::model::Real;

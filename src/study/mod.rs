@@ -73,6 +73,10 @@ pub struct Limits {
     pub absorber_deflection_deg: Option<f64>,
     /// Count API 617 separation-margin violations.
     pub separation_margin: bool,
+    /// Per element and ring (`[limits.element.NAME]`, `[limits.ring.NAME]`): `(limit name,
+    /// column, unit, value)`, e.g. `("elem_hs_coupling_peak_torque_pct",
+    /// "elem_hs_coupling_max_torque_pct", "% rated torque", 80.0)`.
+    pub named: Vec<(String, String, String, f64)>,
 }
 
 /// A validated study.
@@ -96,6 +100,12 @@ pub struct Study {
     pub limits: Limits,
     /// SHA-256 of the scenario's canonical TOML.
     pub scenario_sha256: String,
+    /// The metric columns of the samples (the nominal train's: every sample shares its
+    /// topology), from the metric catalog.
+    pub columns: Vec<crate::metrics::catalog::Column>,
+    /// Flexible natural frequencies kept per sample (`nat_freq_<k>_hz`): every mode of the
+    /// nominal train below 2.2 x line frequency, and at least 3.
+    pub n_modes: usize,
 }
 
 /// Walks a dotted key; inside an array of tables (`[[train.node]]`, `[[train.element]]`,
@@ -214,6 +224,70 @@ fn numeric_nominal(base: &toml::Table, field: &str, key: &str) -> Result<f64> {
             "an existing numeric scenario key such as train.motor_inertia_kgm2 (an optional key must first be given a nominal value)",
         )),
     }
+}
+
+/// `[limits.element.NAME]` and `[limits.ring.NAME]`, checked against the train's names.
+fn named_limits(
+    t: &Train,
+    l: &crate::scenario::LimitsSpec,
+) -> Result<Vec<(String, String, String, f64)>> {
+    let mut out = vec![];
+    let positive = |k: &str, x: f64| {
+        if x.is_finite() && x > 0.0 {
+            Ok(x)
+        } else {
+            Err(invalid(k, x, "a finite number > 0"))
+        }
+    };
+    for (name, e) in &l.element {
+        if !t.elements.iter().any(|x| x.name == *name) {
+            let names: Vec<&str> = t.elements.iter().map(|x| x.name.as_str()).collect();
+            return Err(invalid(
+                &format!("limits.element.{name}"),
+                format!("\"{name}\""),
+                &format!("the name of an element of the train ({})", names.join(", ")),
+            ));
+        }
+        for (key, v, metric, unit) in [
+            (
+                "peak_torque_pct",
+                e.peak_torque_pct,
+                "max_torque_pct",
+                "% rated torque",
+            ),
+            ("pp_twist_deg", e.pp_twist_deg, "max_pp_twist_deg", "deg"),
+        ] {
+            if let Some(v) = v {
+                let v = positive(&format!("limits.element.{name}.{key}"), v)?;
+                out.push((
+                    format!("elem_{name}_{key}"),
+                    format!("elem_{name}_{metric}"),
+                    unit.to_string(),
+                    v,
+                ));
+            }
+        }
+    }
+    for (name, r) in &l.ring {
+        if !t.rings.iter().any(|x| x.name == *name) {
+            let names: Vec<&str> = t.rings.iter().map(|x| x.name.as_str()).collect();
+            return Err(invalid(
+                &format!("limits.ring.{name}"),
+                format!("\"{name}\""),
+                &format!("the name of a ring of the train ({})", names.join(", ")),
+            ));
+        }
+        if let Some(v) = r.deflection_deg {
+            let v = positive(&format!("limits.ring.{name}.deflection_deg"), v)?;
+            out.push((
+                format!("ring_{name}_deflection_deg"),
+                format!("ring_{name}_max_deflection_deg"),
+                "deg".to_string(),
+                v,
+            ));
+        }
+    }
+    Ok(out)
 }
 
 /// Freezes every designed ring at its nominal design (physical, before detuning scales) by
@@ -364,9 +438,21 @@ impl Study {
                 pp_deflection_deg: chk("pp_deflection_deg", l.pp_deflection_deg)?,
                 absorber_deflection_deg: chk("absorber_deflection_deg", l.absorber_deflection_deg)?,
                 separation_margin: l.separation_margin.unwrap_or(true),
+                named: named_limits(&nominal, &l)?,
             }
         };
         let canonical = toml::to_string(scenario).map_err(|e| Error::Numerical(e.to_string()))?;
+        let cutoff =
+            crate::analysis::modes::MODE_CUTOFF_LINE_MULTIPLE * nominal.motor.line_frequency_hz;
+        let below = modes(&LinearModel::from_train(&nominal))
+            .map(|m| {
+                m.natural_frequencies_hz
+                    .iter()
+                    .skip(1)
+                    .filter(|&&f| f < cutoff)
+                    .count()
+            })
+            .unwrap_or(0);
         Ok(Self {
             scenario: scenario.clone(),
             base,
@@ -377,6 +463,8 @@ impl Study {
             samples: n,
             limits,
             scenario_sha256: sha256_hex(canonical.as_bytes()),
+            columns: crate::metrics::catalog::columns(&nominal),
+            n_modes: below.max(3),
         })
     }
 
@@ -541,8 +629,9 @@ pub struct Row {
     pub outcome: Option<Outcome>,
     /// `ok`, `newton_not_converged`, `non_finite` or `invalid_input`.
     pub status: &'static str,
-    /// Flexible natural frequencies, ascending (up to 3).
-    pub natural_frequencies_hz: [Option<f64>; 3],
+    /// Flexible natural frequencies, ascending ([`Study::n_modes`] of them, null beyond the
+    /// train's).
+    pub natural_frequencies_hz: Vec<Option<f64>>,
     /// Smallest API 617 separation margin of any mode against any excitation [%].
     pub min_separation_margin_pct: Option<f64>,
 }
@@ -553,7 +642,7 @@ struct Prepared {
     params: Option<SolverParams<f64>>,
     /// Rigid-body estimate of the integration length [s] (work ordering only).
     length_s: f64,
-    freqs: [Option<f64>; 3],
+    freqs: Vec<Option<f64>>,
     margin: Option<f64>,
 }
 
@@ -563,7 +652,7 @@ fn prepare(study: &Study, index: u64, u: &[f64]) -> Prepared {
         .scenario_from_values(&values[..study.inputs.len()])
         .and_then(|s| s.resolve())
         .ok();
-    let mut freqs = [None; 3];
+    let mut freqs = vec![None; study.n_modes];
     let mut margin = None;
     if let Some(t) = &train {
         if let Ok(m) = modes(&LinearModel::from_train(t)) {

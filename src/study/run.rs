@@ -10,7 +10,6 @@ use super::{Study, SEPARATION_MARGIN_PCT};
 use crate::backend::{Backend, Progress};
 use crate::error::{invalid, Error, Result};
 use crate::io::write_atomic;
-use crate::metrics::METRIC_KEYS;
 use crate::scenario::Scenario;
 use polars::prelude::*;
 use serde_json::{json, Value};
@@ -357,7 +356,7 @@ pub fn run(study: &Study, backend: &dyn Backend, o: &RunOptions) -> Result<RunRe
             .filter_map(|r| r.outcome.as_ref().map(|o| o.steps))
             .sum::<u64>();
         let tw = Instant::now();
-        let mut df = samples_frame(&inputs, &rows)?;
+        let mut df = samples_frame(study, &inputs, &rows)?;
         let (pq, side) = chunk_paths(&chunks, first);
         write_parquet(&pq, &mut df)?;
         write_json(
@@ -489,14 +488,11 @@ pub fn finalize(
     let n_bad = ok.iter().filter(|b| !**b).count() as u64;
     let inputs = study.input_columns();
     let mut columns: Vec<(String, &str)> = inputs.iter().map(|c| (c.clone(), "input")).collect();
-    columns.extend(METRIC_KEYS.iter().map(|k| (k.to_string(), "metric")));
-    for k in [
-        "nat_freq_1_hz",
-        "nat_freq_2_hz",
-        "nat_freq_3_hz",
-        "min_separation_margin_pct",
-        "steps",
-    ] {
+    columns.extend(study.columns.iter().map(|c| (c.name.clone(), "metric")));
+    for k in 0..study.n_modes {
+        columns.push((format!("nat_freq_{}_hz", k + 1), "derived"));
+    }
+    for k in ["min_separation_margin_pct", "steps"] {
         columns.push((k.to_string(), "derived"));
     }
     let mut summaries = Vec::new();
@@ -644,6 +640,13 @@ pub fn finalize(
             both,
             true,
         );
+    }
+    for (limit, column, unit, value) in &l.named {
+        let v = column_f64(
+            &read_parquet(&samples_path, Some(&[column.as_str()]))?,
+            column,
+        )?;
+        count(limit, column, unit, *value, v, true);
     }
     if let Some(req) = study.scenario.fatigue.required_starts {
         // A start that does no damage has infinite safe starts (null in the samples).

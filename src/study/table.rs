@@ -11,7 +11,7 @@
 use super::Row;
 use crate::error::{Error, Result};
 use crate::io::AtomicFile;
-use crate::metrics::{Metrics, METRIC_KEYS};
+use crate::metrics::{catalog, Metrics};
 use polars::prelude::*;
 use std::path::Path;
 
@@ -37,36 +37,25 @@ pub enum MetricValue {
     Flag(bool),
 }
 
-/// Metric `key` of `m`.
+/// Section 5 metric `key` of `m` (from the metric catalog).
 pub fn metric(m: &Metrics, key: &str) -> MetricValue {
-    use MetricValue::{Flag, Num};
-    match key {
-        "max_pp_deflection_deg" => Num(Some(m.max_pp_deflection_deg)),
-        "max_abs_deflection_deg" => Num(Some(m.max_abs_deflection_deg)),
-        "max_coupling_torque_pct" => Num(Some(m.max_coupling_torque_pct)),
-        "max_elastic_torque_pct" => Num(Some(m.max_elastic_torque_pct)),
-        "max_dynamic_torque_pct" => Num(Some(m.max_dynamic_torque_pct)),
-        "t_pullin_s" => Num(m.t_pullin_s),
-        "reached_pullin" => Flag(m.reached_pullin),
-        "t_cross_s" => Num(m.t_cross_s),
-        "transient_duration_s" => Num(Some(m.transient_duration_s)),
-        "max_absorber_deflection_deg_motor" => Num(m.max_absorber_deflection_deg_motor),
-        "max_absorber_deflection_deg_compressor" => Num(m.max_absorber_deflection_deg_compressor),
-        "rainflow_cycles" => Num(Some(m.rainflow_cycles)),
-        "fatigue_damage" => Num(Some(m.fatigue_damage)),
-        "safe_starts" => Num(m.safe_starts),
-        "left_fit_range" => Flag(m.left_fit_range),
-        other => panic!("unknown metric {other}"),
+    let d = catalog::MAIN
+        .iter()
+        .find(|d| d.key == key)
+        .unwrap_or_else(|| panic!("unknown metric {key}"));
+    match (d.get)(m) {
+        catalog::Value::Num(x) => MetricValue::Num(x),
+        catalog::Value::Flag(b) => MetricValue::Flag(b),
     }
 }
 
-/// Whether metric `key` is a boolean column.
+/// Whether section 5 metric `key` is a boolean column.
 pub fn is_flag(key: &str) -> bool {
-    matches!(key, "reached_pullin" | "left_fit_range")
+    catalog::MAIN.iter().any(|d| d.key == key && d.flag)
 }
 
 /// The samples table of `rows` with the input columns `inputs`.
-pub fn samples_frame(inputs: &[String], rows: &[Row]) -> Result<DataFrame> {
+pub fn samples_frame(study: &super::Study, inputs: &[String], rows: &[Row]) -> Result<DataFrame> {
     let mut t = Columns::new(rows.len());
     t.push(
         "sample_index",
@@ -75,30 +64,27 @@ pub fn samples_frame(inputs: &[String], rows: &[Row]) -> Result<DataFrame> {
     for (j, name) in inputs.iter().enumerate() {
         t.push(name, rows.iter().map(|r| r.values[j]).collect::<Vec<f64>>());
     }
-    for key in METRIC_KEYS {
-        if is_flag(key) {
+    for c in &study.columns {
+        let value = |r: &Row| {
+            r.outcome
+                .as_ref()
+                .map(|o| c.value(&o.metrics, &o.elements, &o.rings))
+        };
+        if c.flag() {
             let v: Vec<Option<bool>> = rows
                 .iter()
-                .map(|r| {
-                    r.outcome
-                        .as_ref()
-                        .map(|o| matches!(metric(&o.metrics, key), MetricValue::Flag(true)))
-                })
+                .map(|r| value(r).map(|v| matches!(v, catalog::Value::Flag(true))))
                 .collect();
-            t.push(key, v);
+            t.push(&c.name, v);
         } else {
             let v: Vec<Option<f64>> = rows
                 .iter()
-                .map(|r| {
-                    r.outcome
-                        .as_ref()
-                        .and_then(|o| match metric(&o.metrics, key) {
-                            MetricValue::Num(x) => x,
-                            MetricValue::Flag(_) => None,
-                        })
+                .map(|r| match value(r) {
+                    Some(catalog::Value::Num(x)) => x,
+                    _ => None,
                 })
                 .collect();
-            t.push(key, v);
+            t.push(&c.name, v);
         }
     }
     t.push(
@@ -117,7 +103,7 @@ pub fn samples_frame(inputs: &[String], rows: &[Row]) -> Result<DataFrame> {
             .map(|r| r.outcome.as_ref().map(|o| o.newton_iters_max))
             .collect::<Vec<Option<u32>>>(),
     );
-    for k in 0..3 {
+    for k in 0..study.n_modes {
         t.push(
             format!("nat_freq_{}_hz", k + 1),
             rows.iter()

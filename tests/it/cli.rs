@@ -221,7 +221,7 @@ fn cli_simulate_json_has_exactly_the_spec_keys() {
     assert_eq!(out.status.code(), Some(0));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let keys: Vec<&String> = v["metrics"].as_object().unwrap().keys().collect();
-    let mut want: Vec<&str> = torsim::metrics::METRIC_KEYS.to_vec();
+    let mut want: Vec<&str> = torsim::metrics::catalog::main_keys().collect();
     want.sort();
     let mut got: Vec<&str> = keys.iter().map(|s| s.as_str()).collect();
     got.sort();

@@ -111,7 +111,7 @@ fn explicit_form(name: &str) -> String {
         c.dynamic_magnifier,
         c.damping_floor_hz,
     );
-    t += &format!("[absorber]\nstiffness_rule = \"ring\"\n");
+    t += "[absorber]\nstiffness_rule = \"ring\"\n";
     let on = a.placement.unwrap().rings();
     for (i, (ring, node)) in [("motor_ring", "motor"), ("compressor_ring", "compressor")]
         .iter()
@@ -142,7 +142,7 @@ fn general_paper_presets_explicit_equal_shorthand() {
     ] {
         let short = Scenario::preset(name).unwrap().resolve().unwrap();
         let long = resolve(&explicit_form(name));
-        assert!(Scenario::preset(name).unwrap().is_general() == false);
+        assert!(!Scenario::preset(name).unwrap().is_general());
         assert_eq!(long.nodes.len(), 2);
         assert_eq!(long.rings.len(), short.rings.len(), "{name}");
         assert_same(&run(&short), &run(&long), 1e-12, name);
@@ -306,8 +306,8 @@ fn general_geared_modes_against_physical_assembly() {
     let mut w2: Vec<f64> = SymmetricEigen::new(h).eigenvalues.iter().copied().collect();
     w2.sort_by(f64::total_cmp);
     let m = modes(&LinearModel::from_train(&t)).unwrap();
-    for i in 1..n {
-        let want = w2[i].sqrt() / (2.0 * PI);
+    for (i, w2i) in w2.iter().enumerate().skip(1) {
+        let want = w2i.sqrt() / (2.0 * PI);
         let got = m.natural_frequencies_hz[i];
         eprintln!("integrally geared mode {i}: {got} Hz (physical assembly {want} Hz)");
         assert!(rel(got, want) < 1e-9, "mode {i}: {got} vs {want}");

@@ -379,11 +379,31 @@ fn parquet_round_trip_has_the_documented_schema() {
         ("nat_freq_1_hz", DataType::Float64),
         ("min_separation_margin_pct", DataType::Float64),
         ("separation_violation", DataType::Boolean),
+        // SPEC 8.4: per element (the shorthand's one `coupling`) and per ring.
+        ("elem_coupling_max_torque_pct", DataType::Float64),
+        ("elem_coupling_max_torque_nm", DataType::Float64),
+        ("ring_compressor_ring_max_deflection_deg", DataType::Float64),
     ];
     for (name, dt) in want {
         assert_eq!(schema.get(name), Some(dt), "column {name}");
     }
-    assert_eq!(schema.len(), 1 + 3 + 15 + 1 + 2 + 3 + 2);
+    // index, 3 inputs, 15 section 5 metrics, 6 of the coupling element, 1 per ring (2),
+    // status, steps and Newton count, 3 natural frequencies, the separation margin and flag.
+    assert_eq!(schema.len(), 1 + 3 + 15 + 6 + 2 + 1 + 2 + 3 + 2);
+    // The main coupling's element columns are its section 5 metrics.
+    let a = df
+        .column("elem_coupling_max_torque_pct")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .clone();
+    let b = df
+        .column("max_coupling_torque_pct")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .clone();
+    assert!((0..a.len()).all(|i| a.get(i) == b.get(i)));
     // Values read back equal the in-memory rows (a second, independent run of the same indices).
     let rows = run_indices(&st, 0..150, &CpuF64, &mut |_| {}).unwrap();
     let col = df
