@@ -267,6 +267,10 @@ pub enum Command {
         /// Samples of the other tolerances per cell.
         #[arg(long, default_value_t = 64)]
         samples_per_cell: u64,
+        /// The rings detuned: `all` (the common [absorber] scales) or ring names `a,b`
+        /// (`motor_ring`, `compressor_ring` for the paper shorthand).
+        #[arg(long, default_value = "all")]
+        rings: String,
         /// Coupling peak torque rating [% rated] for P(exceed) (default: limits of the scenario).
         #[arg(long)]
         coupling_limit_pct: Option<f64>,

@@ -161,6 +161,7 @@ pub fn run(cli: Cli) -> Result<()> {
             c_range,
             c_points,
             samples_per_cell,
+            rings,
             coupling_limit_pct,
             pp_limit_deg,
             device,
@@ -172,7 +173,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 &out,
                 (&k_range, k_points),
                 (&c_range, c_points),
-                samples_per_cell,
+                (samples_per_cell, &rings),
                 (coupling_limit_pct, pp_limit_deg),
                 device,
                 json,
@@ -906,7 +907,7 @@ fn cmd_mistuning(
     out: &Path,
     k: (&str, usize),
     c: (&str, usize),
-    samples_per_cell: u64,
+    (samples_per_cell, rings): (u64, &str),
     limits: (Option<f64>, Option<f64>),
     device: Device,
     json_out: bool,
@@ -914,7 +915,8 @@ fn cmd_mistuning(
     use crate::risk::mistuning::{run, write_files, Options};
     let (k_lo, k_hi) = parse_range("--k-range", k.0)?;
     let (c_lo, c_hi) = parse_range("--c-range", c.0)?;
-    let o = Options::grid((k_lo, k_hi, k.1), (c_lo, c_hi, c.1), samples_per_cell)?;
+    let o =
+        Options::grid((k_lo, k_hi, k.1), (c_lo, c_hi, c.1), samples_per_cell)?.with_rings(rings);
     let mut s = load_scenario(arg)?;
     let l = s.limits.get_or_insert_with(Default::default);
     for (flag, v, slot) in [

@@ -37,6 +37,9 @@ pub struct Options {
     pub damping_scales: Vec<f64>,
     /// Samples per cell.
     pub samples_per_cell: u64,
+    /// The rings detuned (by name); empty: every ring, through the common `[absorber]`
+    /// scales.
+    pub rings: Vec<String>,
 }
 
 impl Options {
@@ -71,7 +74,18 @@ impl Options {
                 .map(|i| (c.0.ln() + (c.1.ln() - c.0.ln()) * i as f64 / (c.2 - 1) as f64).exp())
                 .collect(),
             samples_per_cell,
+            rings: vec![],
         })
+    }
+
+    /// The same grid detuning only the rings named in `rings` (`"all"`: every ring).
+    pub fn with_rings(mut self, rings: &str) -> Self {
+        self.rings = if rings.trim() == "all" {
+            vec![]
+        } else {
+            rings.split(',').map(|r| r.trim().to_string()).collect()
+        };
+        self
     }
 }
 
@@ -110,6 +124,8 @@ pub struct Map {
     pub scenario: String,
     /// Ring placement.
     pub placement: String,
+    /// The rings detuned (`all`, or names joined by `+`).
+    pub detuned_rings: String,
     /// Cells, stiffness-major.
     pub cells: Vec<Cell>,
     /// The no-absorber train under the same tolerances.
@@ -239,14 +255,63 @@ pub fn run(
     let units: Vec<UnitPoint> = (0..o.samples_per_cell)
         .map(|i| (i, study.unit(i)))
         .collect();
+    // The detuned scale keys: the common ones, or each named ring's own (whose nominal value
+    // the detuning multiplies; the study's tolerances on absorber keys are left out above).
+    let mut keys: Vec<(String, String, f64, f64)> = vec![];
+    if o.rings.is_empty() {
+        keys.push((
+            "absorber.stiffness_scale".into(),
+            "absorber.damping_scale".into(),
+            scenario.absorber.stiffness_scale,
+            scenario.absorber.damping_scale,
+        ));
+    } else {
+        for name in &o.rings {
+            let Some(r) = nominal.rings.iter().find(|r| r.name == *name) else {
+                let names: Vec<&str> = nominal.rings.iter().map(|r| r.name.as_str()).collect();
+                return Err(invalid(
+                    "--rings",
+                    format!("\"{name}\""),
+                    &format!("\"all\" or ring names of the train ({})", names.join(", ")),
+                ));
+            };
+            let prefix = if scenario.is_general() {
+                format!("absorber.ring.{}", r.name)
+            } else if r.name == "motor_ring" {
+                "absorber.motor".to_string()
+            } else {
+                "absorber.compressor".to_string()
+            };
+            let (ks, cs) = if scenario.is_general() {
+                let spec = scenario.absorber.ring.iter().find(|x| x.name == r.name);
+                spec.map_or((1.0, 1.0), |x| (x.stiffness_scale, x.damping_scale))
+            } else {
+                let rs = if r.name == "motor_ring" {
+                    &scenario.absorber.motor
+                } else {
+                    &scenario.absorber.compressor
+                };
+                rs.as_ref()
+                    .map_or((1.0, 1.0), |x| (x.stiffness_scale, x.damping_scale))
+            };
+            keys.push((
+                format!("{prefix}.stiffness_scale"),
+                format!("{prefix}.damping_scale"),
+                ks,
+                cs,
+            ));
+        }
+    }
     let mut studies: Vec<Study> = Vec::new();
     for &k in &o.stiffness_scales {
         for &c in &o.damping_scales {
-            studies.push(
-                study
-                    .with_base("absorber.stiffness_scale", toml::Value::Float(k))?
-                    .with_base("absorber.damping_scale", toml::Value::Float(c))?,
-            );
+            let mut st = study.clone();
+            for (kk, ck, k0, c0) in &keys {
+                st = st
+                    .with_base(kk, toml::Value::Float(k * k0))?
+                    .with_base(ck, toml::Value::Float(c * c0))?;
+            }
+            studies.push(st);
         }
     }
     studies.push(if scenario.is_general() {
@@ -288,6 +353,11 @@ pub fn run(
     Ok(Map {
         scenario: scenario.name.clone(),
         placement: placement_label(&nominal),
+        detuned_rings: if o.rings.is_empty() {
+            "all".into()
+        } else {
+            o.rings.join("+")
+        },
         cells,
         baseline,
         stiffness_scales: o.stiffness_scales.clone(),

@@ -640,3 +640,31 @@ fn general_metric_catalog_matches_json_keys() {
         .iter()
         .any(|c| c.name == "ring_motor_ring_max_deflection_deg"));
 }
+
+#[test]
+fn general_mistuning_named_ring_equals_all_on_a_one_ring_train() {
+    // On a train with one ring, detuning that ring by name must give the same map as the
+    // common [absorber] scales (the same common random numbers, the same scales): an exact
+    // check that `--rings` reaches the ring's own keys. A named ring that does not exist is
+    // refused with the names it could be.
+    use torsim::backend::CpuF64;
+    use torsim::risk::mistuning::{run as map, Options};
+    let s = Scenario::preset("general-gearbox-2casing").unwrap();
+    let o = Options::grid((0.8, 1.2, 3), (0.5, 2.0, 2), 6).unwrap();
+    let all = map(&s, &o, &CpuF64, &mut |_| {}).unwrap();
+    let named = map(
+        &s,
+        &o.clone().with_rings("motor_ring"),
+        &CpuF64,
+        &mut |_| {},
+    )
+    .unwrap();
+    assert_eq!(all.cells.len(), 6);
+    for (a, b) in all.cells.iter().zip(&named.cells) {
+        assert_eq!(a.coupling_torque, b.coupling_torque);
+        assert_eq!(a.pp_deflection, b.pp_deflection);
+    }
+    assert_eq!(named.detuned_rings, "motor_ring");
+    let err = map(&s, &o.with_rings("nope"), &CpuF64, &mut |_| {}).unwrap_err();
+    assert!(err.to_string().contains("motor_ring"), "{err}");
+}
