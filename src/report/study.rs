@@ -119,11 +119,13 @@ fn study_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<PathBu
         "t_pullin_s",
         "fatigue_damage",
         "safe_starts",
-        "nat_freq_1_hz",
-        "nat_freq_2_hz",
-        "nat_freq_3_hz",
-        "min_separation_margin_pct",
-    ] {
+    ]
+    .iter()
+    .map(|k| k.to_string())
+    .chain(names.iter().filter(|n| n.starts_with("nat_freq_")).cloned())
+    .chain(std::iter::once("min_separation_margin_pct".to_string()))
+    {
+        let key = key.as_str();
         if let Some(i) = names.iter().position(|n| n == key) {
             if cnt[i].unwrap_or(0.0) == 0.0 {
                 continue;
@@ -142,6 +144,57 @@ fn study_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<PathBu
                 f(mx[i], 3)
             );
         }
+    }
+    // Every element and ring (SPEC.md section 8.4): median and p99 of its peaks.
+    let at = |key: &str| names.iter().position(|n| n == key);
+    let q = |key: String| -> String {
+        match at(&key) {
+            Some(i) if cnt[i].unwrap_or(0.0) > 0.0 => {
+                format!("{} / {}", f(p50[i], 3), f(p99[i], 3))
+            }
+            _ => "-".into(),
+        }
+    };
+    let _ = writeln!(
+        md,
+        "\nEvery element of the train (median / p99 over the samples; twists physical, N m on the element's own shaft):\n"
+    );
+    let _ = writeln!(
+        md,
+        "| element | kind | peak torque [% rated] | dynamic torque [% rated] | p-p twist [deg] | peak torque [N m] | damage per start |\n|---|---|---|---|---|---|---|"
+    );
+    for e in &train.elements {
+        let k = |m: &str| q(format!("elem_{}_{m}", e.name));
+        let kind = match &e.kind {
+            crate::model::ElementKind::Shaft => "shaft".to_string(),
+            crate::model::ElementKind::Gear { ratio } => format!("gear (ratio {ratio})"),
+            crate::model::ElementKind::Coupling(_) => "coupling".to_string(),
+        };
+        let main = train.elements[train.main_coupling].name == e.name;
+        let _ = writeln!(
+            md,
+            "| `{}`{} | {kind} | {} | {} | {} | {} | {} |",
+            e.name,
+            if main { " (main)" } else { "" },
+            k("max_torque_pct"),
+            k("max_dynamic_torque_pct"),
+            k("max_pp_twist_deg"),
+            k("max_torque_nm"),
+            if main {
+                q("fatigue_damage".into())
+            } else {
+                k("fatigue_damage")
+            }
+        );
+    }
+    for r in &train.rings {
+        let _ = writeln!(
+            md,
+            "\nRing `{}` on `{}`: peak deflection {} deg (median / p99).",
+            r.name,
+            train.nodes[r.node].name,
+            q(format!("ring_{}_max_deflection_deg", r.name))
+        );
     }
     let ex = Table::read(&dir.join("exceedance.parquet"), None)?;
     if ex.height() > 0 {
@@ -237,8 +290,11 @@ fn study_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<PathBu
         files.extend([h, c]);
     }
     let mut modes = Vec::new();
-    for k in 1..=3 {
+    let cutoff = crate::analysis::modes::MODE_CUTOFF_LINE_MULTIPLE * train.motor.line_frequency_hz;
+    let present = samples.column_names();
+    for k in (1..).take_while(|k| present.contains(&format!("nat_freq_{k}_hz"))) {
         let mut v = ok_values(&samples, &vec![true; ok.len()], &format!("nat_freq_{k}_hz"))?;
+        v.retain(|&f| f < cutoff);
         if v.is_empty() {
             continue;
         }
