@@ -1,62 +1,65 @@
-// One invocation integrates one start-up: Newmark average acceleration with Newton on the
-// full residual, the same algorithm as src/solver/newmark.rs (read its docs for the
-// equations), streaming the metrics of src/metrics/ into the sample's State. Each dispatch
-// advances every unfinished sample by at most ctrl.steps_per_dispatch steps, so no dispatch
-// runs long; the state lives in the storage buffer between dispatches.
+// One invocation integrates one start-up of any tree: Newmark average acceleration with Newton
+// on the full residual, the same algorithm as src/solver/newmark.rs (read its docs for the
+// equations and the leaf-to-root elimination), streaming the metrics of src/metrics/ into the
+// sample's State. Each dispatch advances every unfinished sample by at most
+// ctrl.steps_per_dispatch steps, so no dispatch runs long; the state lives in the storage
+// buffer between dispatches.
+//
+// The tree's structure is the pipeline's (override constants N_NODES, N_TRAIN, N_FATIGUE, MAIN,
+// topo(i), fatigue_node(f) in params.wgsl): every loop below runs over the nodes with a bound
+// and parent indices that are constants once the pipeline is built, so the driver unrolls it
+// and keeps the per-node arrays (sized MAX_NODES) in registers. Arrays are indexed by node;
+// per-element values by the element's child node.
 //
 // f32 rules (SPEC.md section 4): no absolute angle is carried (twists, speeds, and the phase
-// wrapped to [-pi, pi)); the fatigue damage is summed with Kahan compensation.
+// wrapped to [-pi, pi)); twists and speeds are accumulated in split high/low parts folded
+// every FOLD_STEPS steps; the fatigue damage is summed with Kahan compensation.
 
 @group(0) @binding(0) var<storage, read> params: array<Params>;
 @group(0) @binding(1) var<storage, read_write> states: array<State>;
 @group(0) @binding(2) var<uniform> ctrl: Control;
-// Reversals of T_s/T_r found in the current slice, ctrl.rev_cap slots per sample: the
+// Reversals of the elastic torque in p.u. found in the current slice, ctrl.rev_cap slots per
+// sample and fatigue slot (index ((sample * N_FATIGUE) + slot) * rev_cap + k): the
 // integration kernel (`main`) only extracts reversals; the `rainflow` kernel, dispatched after
 // it, counts them. Keeping the residual stack and its three-point loop out of the step loop
 // keeps the integrator's SIMD lanes in step (on lavapipe the divergent counting code cost a
 // third of the run time).
 @group(0) @binding(3) var<storage, read_write> revs: array<real>;
+@group(0) @binding(4) var<storage, read_write> counters: array<Rainflow>;
 
+// The sample's parameters and per-run constants, copied once per dispatch.
+var<private> P: Params;
+var<private> K: Consts;
 var<private> rev_base: u32;
 
-const PI: real = 3.141592653589793;
-const TWO_PI: real = 6.283185307179586;
-const INV_TANH_SPEED: real = 10.0;      // 1 / (0.1 rad/s)
-const FLAG_RING_M: u32 = 1u;
-const FLAG_RING_C: u32 = 2u;
-const FLAG_POLY: u32 = 4u;
-const STATUS_RUNNING: u32 = 0u;
-const STATUS_OK: u32 = 1u;
-const STATUS_NEWTON: u32 = 2u;
-const STATUS_NON_FINITE: u32 = 3u;
-const R2D: real = 57.29577951308232;
-const FOLD_STEPS: u32 = 256u;
+fn parent_of(i: u32) -> u32 { return topo(i) & TOPO_PARENT_MASK; }
+fn has(i: u32, bit: u32) -> bool { return (topo(i) & bit) != 0u; }
+fn slot_of(i: u32) -> u32 { return (topo(i) >> TOPO_SLOT_SHIFT) & 3u; }
 
+// Per-run constants of the Newton iteration (`Consts` in src/solver/newmark.rs).
 struct Consts {
     inv_wsyn: real,
     b: real,
     g: real,
-    k_eq: real,
-    rubber_share: real,
-    ring_kf_m: real,
-    ring_kf_c: real,
-    ring_kjf_m: real,
-    ring_kjf_c: real,
-    ring_f_m: real,
-    ring_f_c: real,
-    ring_jf_m: real,
-    ring_jf_c: real,
+    // Constant part of each linear element's Newton stiffness K' b + C' g.
+    k_lin: array<real, MAX_NODES>,
+    // Linear rubber: series stiffness and the rubber's share of the twist, per slot.
+    k_eq: array<real, MAX_COUPLINGS>,
+    rubber_share: array<real, MAX_COUPLINGS>,
+    // Fixed (constant-row) nodes: 1/d_i and k_i/d_i; per node, the fixed children's part of
+    // the condensed diagonal.
+    inv_d_fixed: array<real, MAX_NODES>,
+    f_fixed: array<real, MAX_NODES>,
+    d_fixed: array<real, MAX_NODES>,
 }
 
 struct Eval {
-    dx: array<real, 4>,
-    d: real,
-    t_s: real,
-    t_c: real,
-    t_am: real,
-    t_ac: real,
+    dx: array<real, MAX_NODES>,
+    d: array<real, MAX_COUPLINGS>,
+    t_s: array<real, MAX_NODES>,
+    t: array<real, MAX_NODES>,
+    t_l: array<real, MAX_NODES>,
     t_m: real,
-    t_l: real,
     w_exc: real,
 }
 
@@ -101,25 +104,28 @@ fn pow_pos(x: real, y: real) -> real {
 }
 
 // Torque curve in its shifted variable (src/model/curves.rs, Shifted): value, d/dn.
-fn curve_d(c: array<real, 9>, n: real, center: real, ih: real) -> vec2<real> {
-    let r = poly_d(c, (n - center) * ih);
+fn curve_d(c: array<real, 9>, n: real) -> vec2<real> {
+    let ih = P.curve_inv_half_width;
+    let r = poly_d(c, (n - P.curve_center) * ih);
     return vec2<real>(r.x, r.y * ih);
 }
 
-// Odd polynomial rubber: torque, tangent, derivative of the tangent at deflection d [rad].
-fn rubber_torque(c: array<real, 9>, center: real, ih: real, d: real) -> vec3<real> {
-    let q = poly_dd(c, (abs(d) * R2D - center) * ih);
+// Odd polynomial rubber of coupling slot s: torque, tangent, derivative of the tangent at
+// deflection d [rad].
+fn rubber_torque(s: u32, d: real) -> vec3<real> {
+    let ih = P.rubber_inv_half_width[s];
+    let q = poly_dd(P.rubber_poly[s], (abs(d) * R2D - P.rubber_center[s]) * ih);
     let r = vec3<real>(q.x, q.y * ih, q.z * ih * ih);
-    var s: real = 1.0;
-    if (d < 0.0) { s = -1.0; }
-    return vec3<real>(s * r.x, r.y * R2D, s * r.z * R2D * R2D);
+    var sg: real = 1.0;
+    if (d < 0.0) { sg = -1.0; }
+    return vec3<real>(sg * r.x, r.y * R2D, sg * r.z * R2D * R2D);
 }
 
-// The series solve d + T_R(d)/K_G = delta (see src/model/coupling.rs): (d, T, k, dk).
-fn series_solve(c: array<real, 9>, center: real, ih: real, kg: real, delta: real, d0: real) -> vec4<real> {
-    let small = SQRT_EPS;
+// The series solve d + T_R(d)/K_G = delta of slot s (src/model/coupling.rs): (d, T, k, dk).
+fn series_solve(s: u32, delta: real, d0: real) -> vec4<real> {
+    let kg = P.gear_stiffness[s];
     var d = d0;
-    var out = rubber_torque(c, center, ih, d);
+    var out = rubber_torque(s, d);
     var t = out.x;
     var k = out.y;
     var dk = out.z;
@@ -127,12 +133,12 @@ fn series_solve(c: array<real, 9>, center: real, ih: real, kg: real, delta: real
         let g = d + t / kg - delta;
         let dd = g / (1.0 + k / kg);
         d = d - dd;
-        if (abs(dd) <= small * abs(d) + 1e-15) {
+        if (abs(dd) <= SQRT_EPS * abs(d) + 1e-15) {
             t = t - k * dd;
             k = k - dk * dd;
             break;
         }
-        out = rubber_torque(c, center, ih, d);
+        out = rubber_torque(s, d);
         t = out.x;
         k = out.y;
         dk = out.z;
@@ -140,139 +146,202 @@ fn series_solve(c: array<real, 9>, center: real, ih: real, kg: real, delta: real
     return vec4<real>(d, t, k, dk);
 }
 
-fn make_consts(p: Params) -> Consts {
-    var c: Consts;
-    let dt = p.dt;
-    c.b = 0.25 * dt * dt;
-    c.g = 0.5 * dt;
-    c.inv_wsyn = 1.0 / p.w_syn;
-    let kg = p.gear_stiffness;
-    let kr = p.rubber_stiffness;
-    if ((p.flags & FLAG_POLY) == 0u) {
-        c.k_eq = kg * kr / (kg + kr);
-        c.rubber_share = kg / (kg + kr);
-    }
-    if ((p.flags & FLAG_RING_M) != 0u) {
-        let j = p.inertia[2];
-        let k = p.ring_stiffness[0] * c.b + p.ring_damping[0] * c.g;
-        let f = 1.0 / (j + k);
-        c.ring_f_m = f;
-        c.ring_jf_m = j * f;
-        c.ring_kf_m = k * f;
-        c.ring_kjf_m = k * j * f;
-    }
-    if ((p.flags & FLAG_RING_C) != 0u) {
-        let j = p.inertia[3];
-        let k = p.ring_stiffness[1] * c.b + p.ring_damping[1] * c.g;
-        let f = 1.0 / (j + k);
-        c.ring_f_c = f;
-        c.ring_jf_c = j * f;
-        c.ring_kf_c = k * f;
-        c.ring_kjf_c = k * j * f;
-    }
-    return c;
+// The series solve of coupling slot s at the referred twists q, when its rubber is polynomial.
+fn series_slot(s: u32, q: array<real, MAX_NODES>, d_guess: array<real, MAX_COUPLINGS>) -> vec4<real> {
+    if ((P.coupling_flags[s] & COUPLING_POLY) == 0u) { return vec4<real>(0.0); }
+    let i = coupling_node(s);
+    return series_solve(s, P.ratio[i] * q[i], d_guess[s]);
 }
 
-fn evaluate(p: Params, k: Consts, q: array<real, 4>, v: array<real, 4>, x: array<real, 4>,
-            s_th: real, c_th: real, d_guess: real) -> Eval {
+// K for the Newmark parameters b = beta dt^2, g = gamma dt (b = g = 0: the bare inertia
+// matrix of the initial accelerations).
+fn make_consts(b: real, g: real) {
+    var c: Consts;
+    c.inv_wsyn = 1.0 / P.w_syn;
+    c.b = b;
+    c.g = g;
+    for (var i = 1u; i < N_NODES; i++) {
+        c.k_lin[i] = P.stiffness[i] * b + P.damping[i] * g;
+    }
+    for (var j = 1u; j < N_NODES; j++) {
+        let i = N_NODES - j;
+        if (has(i, TOPO_FIXED)) {
+            let pa = parent_of(i);
+            let inv = 1.0 / (P.inertia[i] + c.k_lin[i] + c.d_fixed[i]);
+            let f = c.k_lin[i] * inv;
+            c.inv_d_fixed[i] = inv;
+            c.f_fixed[i] = f;
+            c.d_fixed[pa] = c.d_fixed[pa] + (c.k_lin[i] - c.k_lin[i] * f);
+        }
+        if (has(i, TOPO_COUPLING)) {
+            let s = slot_of(i);
+            if ((P.coupling_flags[s] & COUPLING_POLY) == 0u) {
+                let kg = P.gear_stiffness[s];
+                let kr = P.rubber_stiffness[s];
+                c.k_eq[s] = kg * kr / (kg + kr);
+                c.rubber_share[s] = kg / (kg + kr);
+            }
+        }
+    }
+    K = c;
+}
+
+// The damping frequency w_d = max(|w_exc|, floor) and its slope in the motor speed.
+fn damping_frequency(w_exc: real, floor: real, dwexc_dw0: real) -> vec2<real> {
+    if (abs(w_exc) > floor) { return vec2<real>(abs(w_exc), sign(w_exc) * dwexc_dw0); }
+    return vec2<real>(floor, 0.0);
+}
+
+// Residual at q, v (generalised), x (generalised accelerations), the excitation phase given by
+// its sine and cosine, and the Newton update J^-1 R by leaf-to-root elimination
+// (`evaluate` in src/solver/newmark.rs, line by line).
+fn evaluate(q: array<real, MAX_NODES>, v: array<real, MAX_NODES>, x: array<real, MAX_NODES>,
+            s_th: real, c_th: real, d_guess: array<real, MAX_COUPLINGS>) -> Eval {
     var e: Eval;
-    let b = k.b;
-    let g = k.g;
+    let b = K.b;
+    let g = K.g;
+    // Node speeds and accelerations, root to leaves.
+    var w: array<real, MAX_NODES>;
+    var acc: array<real, MAX_NODES>;
+    w[0] = v[0];
+    acc[0] = x[0];
+    for (var i = 1u; i < N_NODES; i++) {
+        let pa = parent_of(i);
+        w[i] = w[pa] - v[i];
+        acc[i] = acc[pa] - x[i];
+    }
     // Motor torque.
-    let w1 = v[0];
-    let n1 = clip_pu(w1 * k.inv_wsyn);
-    let avg = curve_d(p.torque_avg, n1.x, p.curve_center, p.curve_inv_half_width);
-    let osc = curve_d(p.torque_osc, n1.x, p.curve_center, p.curve_inv_half_width);
-    let t_m = avg.x + osc.x * s_th;
-    let tm_w = (avg.y + osc.y * s_th) * k.inv_wsyn * n1.y;
+    let w0 = v[0];
+    let n0 = clip_pu(w0 * K.inv_wsyn);
+    let avg = curve_d(P.torque_avg, n0.x);
+    let osc = curve_d(P.torque_osc, n0.x);
+    e.t_m = avg.x + osc.x * s_th;
+    let tm_w = (avg.y + osc.y * s_th) * K.inv_wsyn * n0.y;
     let tm_th = osc.x * c_th;
-    // Load torque.
-    let w2 = v[0] - v[1];
-    let n2 = clip_pu(w2 * k.inv_wsyn);
-    let ld = curve_d(p.torque_load, n2.x, p.curve_center, p.curve_inv_half_width);
-    let th = tanh_sat(w2 * INV_TANH_SPEED);
-    let t_l = ld.x * th;
-    let tl_w = ld.y * k.inv_wsyn * n2.y * th + ld.x * (1.0 - th * th) * INV_TANH_SPEED;
-    // Coupling, elastic.
-    let delta = q[1];
-    var d: real;
-    var t_s: real;
-    var k_s: real;
-    var k_r: real;
-    var dk_r_ddelta: real = 0.0;
-    if ((p.flags & FLAG_POLY) != 0u) {
-        let s = series_solve(p.rubber_poly, p.rubber_center, p.rubber_inv_half_width, p.gear_stiffness, delta, d_guess);
-        let kg = p.gear_stiffness;
-        let dd = kg / (kg + s.z);
-        d = s.x;
-        t_s = s.y;
-        k_r = s.z;
-        k_s = s.z * dd;
-        dk_r_ddelta = s.w * dd;
-    } else {
-        d = delta * k.rubber_share;
-        t_s = k.k_eq * delta;
-        k_s = k.k_eq;
-        k_r = p.rubber_stiffness;
+    let dtm_dx0 = tm_w * g - tm_th * P.poles * b;
+    // Excitation frequency: every frequency-dependent damping reads it.
+    e.w_exc = P.two_w_line * (1.0 - w0 * K.inv_wsyn);
+    let dwexc_dw0 = -P.two_w_line * K.inv_wsyn;
+    // Polynomial rubbers: the series solves, slot by slot (outside the node loop, whose body
+    // must hold no loop of its own to be unrolled).
+    var series: array<vec4<real>, MAX_COUPLINGS>;
+    for (var c = 0u; c < N_COUPLINGS; c++) { series[c] = series_slot(c, q, d_guess); }
+    // Diagonal d, dense motor column u, residual r, link stiffness kt per node.
+    var d = K.d_fixed;
+    var u: array<real, MAX_NODES>;
+    var r: array<real, MAX_NODES>;
+    var kt: array<real, MAX_NODES>;
+    d[0] = d[0] + P.inertia[0] - dtm_dx0;
+    r[0] = P.inertia[0] * acc[0] - e.t_m;
+    for (var i = 1u; i < N_NODES; i++) {
+        // Loads.
+        var tl_w: real = 0.0;
+        if (has(i, TOPO_LOADED)) {
+            let wi = w[i];
+            let ni = clip_pu(wi * K.inv_wsyn);
+            let ld = curve_d(P.torque_load, ni.x);
+            let th = tanh_sat(wi * INV_TANH_SPEED);
+            let sh = P.load_share[i];
+            e.t_l[i] = sh * ld.x * th;
+            tl_w = sh * (ld.y * K.inv_wsyn * ni.y * th + ld.x * (1.0 - th * th) * INV_TANH_SPEED);
+        }
+        // Element into node i.
+        var t_i: real;
+        var ts_i: real;
+        var k_i: real;
+        var m_i: real;
+        if (has(i, TOPO_COUPLING)) {
+            let s = slot_of(i);
+            let nr = P.ratio[i];
+            let delta = nr * q[i];
+            let rate = nr * v[i];
+            var dr: real;
+            var t_s: real;
+            var k_s: real;
+            var k_r: real;
+            var dk_r_ddelta: real = 0.0;
+            if ((P.coupling_flags[s] & COUPLING_POLY) != 0u) {
+                let ss = series[s];
+                let kg = P.gear_stiffness[s];
+                let dd = kg / (kg + ss.z);
+                dr = ss.x;
+                t_s = ss.y;
+                k_r = ss.z;
+                k_s = ss.z * dd;
+                dk_r_ddelta = ss.w * dd;
+            } else {
+                dr = delta * K.rubber_share[s];
+                t_s = K.k_eq[s] * delta;
+                k_s = K.k_eq[s];
+                k_r = P.rubber_stiffness[s];
+            }
+            // Rubber damping C_R = k_R / (M w_d), in series with the gear damper.
+            let wd = damping_frequency(e.w_exc, P.damping_floor_rad_s[i], dwexc_dw0);
+            let inv_wd = 1.0 / wd.x;
+            let c_r = k_r * P.inv_magnifier[s] * inv_wd;
+            var c_eq = c_r;
+            var dceq_dcr: real = 1.0;
+            if (P.gear_damping_inv[s] > 0.0) {
+                c_eq = 1.0 / (1.0 / c_r + P.gear_damping_inv[s]);
+                dceq_dcr = (c_eq / c_r) * (c_eq / c_r);
+            }
+            let dceq_ddelta = dceq_dcr * dk_r_ddelta * P.inv_magnifier[s] * inv_wd;
+            let dceq_dw0 = -dceq_dcr * c_r * inv_wd * wd.y;
+            e.d[s] = dr;
+            ts_i = nr * t_s;
+            t_i = nr * (t_s + c_eq * rate) + P.damping[i] * v[i];
+            k_i = nr * nr * ((k_s + dceq_ddelta * rate) * b + c_eq * g) + P.damping[i] * g;
+            m_i = nr * dceq_dw0 * rate * g;
+        } else {
+            var c_law: real = 0.0;
+            var dc_dw0: real = 0.0;
+            if (has(i, TOPO_MAGNIFIER)) {
+                let wd = damping_frequency(e.w_exc, P.damping_floor_rad_s[i], dwexc_dw0);
+                c_law = P.magnifier_stiffness[i] / wd.x;
+                dc_dw0 = -c_law / wd.x * wd.y;
+            }
+            ts_i = P.stiffness[i] * q[i];
+            t_i = ts_i + (P.damping[i] + c_law) * v[i];
+            k_i = K.k_lin[i] + c_law * g;
+            m_i = dc_dw0 * v[i] * g;
+        }
+        e.t[i] = t_i;
+        e.t_s[i] = ts_i;
+        kt[i] = k_i;
+        let pa = parent_of(i);
+        if (!has(i, TOPO_FIXED)) {
+            d[i] = d[i] + P.inertia[i] + k_i + tl_w * g;
+            d[pa] = d[pa] + k_i;
+            u[i] = u[i] - m_i;
+            u[pa] = u[pa] + m_i;
+        }
+        r[i] = r[i] + P.inertia[i] * acc[i] - t_i + e.t_l[i];
+        r[pa] = r[pa] + t_i;
     }
-    // Coupling, rubber damping in series with the gear damper.
-    let w_exc = p.two_w_line * (1.0 - w1 * k.inv_wsyn);
-    var w_d = p.damping_floor_rad_s;
-    var dwd_dw1: real = 0.0;
-    if (abs(w_exc) > p.damping_floor_rad_s) {
-        w_d = abs(w_exc);
-        dwd_dw1 = -sign(w_exc) * p.two_w_line * k.inv_wsyn;
+    // Leaf-to-root elimination, then root-to-leaf recovery.
+    var inv_d: array<real, MAX_NODES>;
+    for (var j = 1u; j < N_NODES; j++) {
+        let i = N_NODES - j;
+        let pa = parent_of(i);
+        if (has(i, TOPO_FIXED)) {
+            inv_d[i] = K.inv_d_fixed[i];
+            r[pa] = r[pa] + K.f_fixed[i] * r[i];
+        } else {
+            inv_d[i] = 1.0 / d[i];
+            let f = kt[i] * inv_d[i];
+            d[pa] = d[pa] - kt[i] * f;
+            r[pa] = r[pa] + f * r[i];
+            u[pa] = u[pa] + f * u[i];
+        }
     }
-    let inv_wd = 1.0 / w_d;
-    let c_r = k_r * p.inv_magnifier * inv_wd;
-    var c_eq = c_r;
-    var dceq_dcr: real = 1.0;
-    if (p.gear_damping_inv > 0.0) {
-        c_eq = 1.0 / (1.0 / c_r + p.gear_damping_inv);
-        dceq_dcr = (c_eq / c_r) * (c_eq / c_r);
+    var dy: array<real, MAX_NODES>;
+    dy[0] = r[0] / (d[0] + u[0]);
+    e.dx[0] = dy[0];
+    for (var i = 1u; i < N_NODES; i++) {
+        let pa = parent_of(i);
+        dy[i] = (r[i] + kt[i] * dy[pa] - u[i] * dy[0]) * inv_d[i];
+        e.dx[i] = dy[pa] - dy[i];
     }
-    let dceq_ddelta = dceq_dcr * dk_r_ddelta * p.inv_magnifier * inv_wd;
-    let dceq_dw1 = -dceq_dcr * c_r * inv_wd * dwd_dw1;
-    let rate = v[1];
-    let t_c = t_s + c_eq * rate;
-    let dtc_dx1 = (k_s + dceq_ddelta * rate) * b + c_eq * g;
-    let dtc_dx0 = dceq_dw1 * rate * g;
-    // Rings.
-    let t_am = p.ring_stiffness[0] * q[2] + p.ring_damping[0] * v[2];
-    let t_ac = p.ring_stiffness[1] * q[3] + p.ring_damping[1] * v[3];
-    let dtm_dx0 = tm_w * g - tm_th * p.poles * b;
-    let j1 = p.inertia[0];
-    let j2 = p.inertia[1];
-    let r0 = j1 * x[0] - t_m + t_c + t_am;
-    let r1 = j2 * (x[0] - x[1]) - t_c + t_l + t_ac;
-    var r2: real = 0.0;
-    var r3: real = 0.0;
-    if ((p.flags & FLAG_RING_M) != 0u) { r2 = p.inertia[2] * (x[0] - x[2]) - t_am; }
-    if ((p.flags & FLAG_RING_C) != 0u) { r3 = p.inertia[3] * (x[0] - x[1] - x[3]) - t_ac; }
-    let a00 = j1 - dtm_dx0 + dtc_dx0;
-    let a01 = dtc_dx1;
-    let a10 = j2 - dtc_dx0 + tl_w * g;
-    let a11 = -j2 - dtc_dx1 - tl_w * g;
-    let b00 = a00 + k.ring_kjf_m;
-    let b10 = a10 + k.ring_kjf_c;
-    let b11 = a11 - k.ring_kjf_c;
-    let s0 = r0 + k.ring_kf_m * r2;
-    let s1 = r1 + k.ring_kf_c * r3;
-    let inv_det = 1.0 / (b00 * b11 - a01 * b10);
-    let d0 = (s0 * b11 - a01 * s1) * inv_det;
-    let d1 = (b00 * s1 - b10 * s0) * inv_det;
-    e.dx[0] = d0;
-    e.dx[1] = d1;
-    e.dx[2] = k.ring_jf_m * d0 - k.ring_f_m * r2;
-    e.dx[3] = k.ring_jf_c * (d0 - d1) - k.ring_f_c * r3;
-    e.d = d;
-    e.t_s = t_s;
-    e.t_c = t_c;
-    e.t_am = t_am;
-    e.t_ac = t_ac;
-    e.t_m = t_m;
-    e.t_l = t_l;
-    e.w_exc = w_exc;
     return e;
 }
 
@@ -298,6 +367,7 @@ fn sin_cos(x: real) -> vec2<real> {
     return vec2<real>(-cr, sr);
 }
 
+// sin and cos of theta + eps from those of theta, for a small Newton correction eps.
 fn rotate(sc: vec2<real>, eps: real) -> vec2<real> {
     let e2 = eps * eps;
     let ce = 1.0 - e2 * 0.5 * (1.0 - e2 * (1.0 / 12.0));
@@ -314,134 +384,112 @@ fn wrap_phase(th: real) -> real {
 
 // ---- streaming metrics (src/metrics/mod.rs, src/metrics/rainflow.rs) ----
 
-fn rf_count(s: ptr<function, State>, range: real, n: real, p: Params) {
-    (*s).rf_cycles = (*s).rf_cycles + n;
-    let s_a = range * 0.5 / p.reference_amplitude_pu;
-    var term: real = 0.0;
-    if (s_a > 0.0 && range * 0.5 >= p.endurance_limit_pu) {
-        term = n * pow_pos(s_a, p.basquin_exponent) / p.reference_cycles;
-    }
-    // Kahan summation of the damage.
-    let y = term - (*s).rf_damage_c;
-    let t = (*s).rf_damage + y;
-    (*s).rf_damage_c = (t - (*s).rf_damage) - y;
-    (*s).rf_damage = t;
+// A reversal of fatigue slot f found by the integration kernel: stored for the `rainflow`
+// kernel. The buffer has steps_per_dispatch + 1 slots per fatigue slot, one more than the
+// reversals a slice can produce.
+fn emit_reversal(s: ptr<function, State>, f: u32, x: real) {
+    revs[rev_base + f * ctrl.rev_cap + (*s).rev_n[f]] = x;
+    (*s).rev_n[f] = (*s).rev_n[f] + 1u;
 }
 
-fn rf_reversal(s: ptr<function, State>, x: real, p: Params) {
-    if ((*s).rf_len == RF_STACK) {
-        // Bounded residual: count the oldest range as the half cycle the full algorithm would
-        // count at the end, and drop the oldest point.
-        rf_count(s, abs((*s).rf_stack[1] - (*s).rf_stack[0]), 0.5, p);
-        for (var i = 1u; i < RF_STACK; i++) { (*s).rf_stack[i - 1u] = (*s).rf_stack[i]; }
-        (*s).rf_len = RF_STACK - 1u;
-        (*s).rf_overflow = (*s).rf_overflow + 1u;
-    }
-    (*s).rf_stack[(*s).rf_len] = x;
-    (*s).rf_len = (*s).rf_len + 1u;
-    loop {
-        let n = (*s).rf_len;
-        if (n < 3u) { break; }
-        let xr = abs((*s).rf_stack[n - 1u] - (*s).rf_stack[n - 2u]);
-        let yr = abs((*s).rf_stack[n - 2u] - (*s).rf_stack[n - 3u]);
-        if (xr < yr) { break; }
-        if (n == 3u) {
-            rf_count(s, yr, 0.5, p);
-            (*s).rf_stack[0] = (*s).rf_stack[1];
-            (*s).rf_stack[1] = (*s).rf_stack[2];
-            (*s).rf_len = 2u;
-        } else {
-            rf_count(s, yr, 1.0, p);
-            (*s).rf_stack[n - 3u] = (*s).rf_stack[n - 1u];
-            (*s).rf_len = n - 2u;
-        }
-    }
-}
-
-// A reversal found by the integration kernel: stored for the `rainflow` kernel. The buffer
-// has steps_per_dispatch + 1 slots, one more than the reversals a slice can produce.
-fn emit_reversal(s: ptr<function, State>, x: real) {
-    revs[rev_base + (*s).rev_n] = x;
-    (*s).rev_n = (*s).rev_n + 1u;
-}
-
-fn rf_push(s: ptr<function, State>, x: real, p: Params) {
-    let gate = p.rainflow_gate_pu;
-    if ((*s).rf_started == 0u) {
-        (*s).rf_started = 1u;
-        (*s).rf_last_rev = x;
-        (*s).rf_cand = x;
-        emit_reversal(s, x);
+// Reversal extraction with the hysteresis gate (Rainflow::push in src/metrics/rainflow.rs).
+fn rf_push(s: ptr<function, State>, f: u32, x: real) {
+    if ((*s).rf_started[f] == 0u) {
+        (*s).rf_started[f] = 1u;
+        (*s).rf_last_rev[f] = x;
+        (*s).rf_cand[f] = x;
+        emit_reversal(s, f, x);
         return;
     }
-    if ((*s).rf_dir == 0) {
-        if (abs(x - (*s).rf_last_rev) >= gate) {
-            if (x > (*s).rf_last_rev) { (*s).rf_dir = 1; } else { (*s).rf_dir = -1; }
-            (*s).rf_cand = x;
+    let dir = (*s).rf_dir[f];
+    let cand = (*s).rf_cand[f];
+    if (dir == 0) {
+        if (abs(x - (*s).rf_last_rev[f]) >= RF_GATE_PU) {
+            if (x > (*s).rf_last_rev[f]) { (*s).rf_dir[f] = 1; } else { (*s).rf_dir[f] = -1; }
+            (*s).rf_cand[f] = x;
         }
-    } else if ((*s).rf_dir == 1) {
-        if (x > (*s).rf_cand) {
-            (*s).rf_cand = x;
-        } else if ((*s).rf_cand - x >= gate) {
-            let r = (*s).rf_cand;
-            emit_reversal(s, r);
-            (*s).rf_last_rev = r;
-            (*s).rf_dir = -1;
-            (*s).rf_cand = x;
+    } else if (dir == 1) {
+        if (x > cand) {
+            (*s).rf_cand[f] = x;
+        } else if (cand - x >= RF_GATE_PU) {
+            emit_reversal(s, f, cand);
+            (*s).rf_last_rev[f] = cand;
+            (*s).rf_dir[f] = -1;
+            (*s).rf_cand[f] = x;
         }
     } else {
-        if (x < (*s).rf_cand) {
-            (*s).rf_cand = x;
-        } else if (x - (*s).rf_cand >= gate) {
-            let r = (*s).rf_cand;
-            emit_reversal(s, r);
-            (*s).rf_last_rev = r;
-            (*s).rf_dir = 1;
-            (*s).rf_cand = x;
+        if (x < cand) {
+            (*s).rf_cand[f] = x;
+        } else if (x - cand >= RF_GATE_PU) {
+            emit_reversal(s, f, cand);
+            (*s).rf_last_rev[f] = cand;
+            (*s).rf_dir[f] = 1;
+            (*s).rf_cand[f] = x;
         }
     }
 }
 
-fn observe(s: ptr<function, State>, p: Params, step: u32, t: real, e: Eval) {
-    let d = (*s).q[1];
-    if (step > 0u) {
-        let diff = d - (*s).prev_delta;
-        if (diff != 0.0) {
-            var nd: i32 = -1;
-            if (diff > 0.0) { nd = 1; }
-            if ((*s).dir != 0 && nd != (*s).dir) {
-                if ((*s).has_turn != 0u) {
-                    (*s).max_pp = max((*s).max_pp, abs((*s).prev_delta - (*s).last_turn));
+// MetricsObserver::observe: per-element extremes, ring deflections, the main coupling's
+// transient window, the crossing time, the fit range, and the reversals of every fatigue slot.
+fn observe(s: ptr<function, State>, step: u32, t: real, e: Eval) {
+    // Loads beyond each element: sums over the subtrees, leaves to root.
+    var sub = e.t_l;
+    for (var j = 1u; j < N_TRAIN; j++) {
+        let i = N_TRAIN - j;
+        let pa = parent_of(i);
+        sub[pa] = sub[pa] + sub[i];
+    }
+    // a_rigid J'_tot = T_m - T_L.
+    let drive = e.t_m - sub[0];
+    for (var i = 1u; i < N_TRAIN; i++) {
+        let q = (*s).q[i];
+        if (step > 0u) {
+            let diff = q - (*s).prev_twist[i];
+            if (diff != 0.0) {
+                var nd: i32 = -1;
+                if (diff > 0.0) { nd = 1; }
+                if ((*s).dir[i] != 0 && nd != (*s).dir[i]) {
+                    if ((*s).has_turn[i] != 0u) {
+                        (*s).max_pp[i] = max((*s).max_pp[i], abs((*s).prev_twist[i] - (*s).last_turn[i]));
+                    }
+                    (*s).last_turn[i] = (*s).prev_twist[i];
+                    (*s).has_turn[i] = 1u;
                 }
-                (*s).last_turn = (*s).prev_delta;
-                (*s).has_turn = 1u;
+                (*s).dir[i] = nd;
             }
-            (*s).dir = nd;
+        }
+        (*s).prev_twist[i] = q;
+        (*s).max_abs[i] = max((*s).max_abs[i], abs(q));
+        (*s).max_t[i] = max((*s).max_t[i], abs(e.t[i]));
+        (*s).max_ts[i] = max((*s).max_ts[i], abs(e.t_s[i]));
+        let t_rigid = P.sub_inertia_fraction[i] * drive + sub[i];
+        let dyn_t = abs(e.t_s[i] - t_rigid);
+        (*s).max_dyn[i] = max((*s).max_dyn[i], dyn_t);
+        if (i == MAIN && dyn_t >= P.transient_threshold) {
+            if ((*s).first_transient < 0.0) { (*s).first_transient = t; }
+            (*s).last_transient = t;
+        }
+        if (has(i, TOPO_COUPLING)) {
+            let sl = slot_of(i);
+            if ((P.coupling_flags[sl] & COUPLING_POLY) != 0u && abs(e.d[sl]) > P.fit_range_rad) {
+                (*s).left_fit = 1u;
+            }
         }
     }
-    (*s).prev_delta = d;
-    (*s).max_abs = max((*s).max_abs, abs(d));
-    (*s).max_tc = max((*s).max_tc, abs(e.t_c));
-    (*s).max_ts = max((*s).max_ts, abs(e.t_s));
-    let r = p.motor_side_fraction;
-    let t_rigid = (1.0 - r) * e.t_m + r * e.t_l;
-    let dyn_t = abs(e.t_s - t_rigid);
-    (*s).max_dyn = max((*s).max_dyn, dyn_t);
-    if (dyn_t >= p.transient_threshold) {
-        if ((*s).first_transient < 0.0) { (*s).first_transient = t; }
-        (*s).last_transient = t;
+    for (var i = N_TRAIN; i < N_NODES; i++) {
+        (*s).max_abs[i] = max((*s).max_abs[i], abs((*s).q[i]));
     }
-    (*s).max_psi_m = max((*s).max_psi_m, abs((*s).q[2]));
-    (*s).max_psi_c = max((*s).max_psi_c, abs((*s).q[3]));
-    let w1 = (*s).v[0];
-    if ((*s).t_cross < 0.0 && step > 0u && w1 >= p.w_cross) {
-        let frac = (p.w_cross - (*s).prev_w1) / (w1 - (*s).prev_w1);
+    let w0 = (*s).v[0];
+    if ((*s).t_cross < 0.0 && step > 0u && w0 >= P.w_cross) {
+        let frac = (P.w_cross - (*s).prev_w0) / (w0 - (*s).prev_w0);
         (*s).t_cross = (*s).prev_t + frac * (t - (*s).prev_t);
     }
-    (*s).prev_w1 = w1;
+    (*s).prev_w0 = w0;
     (*s).prev_t = t;
-    if ((p.flags & FLAG_POLY) != 0u && abs(e.d) > p.fit_range_rad) { (*s).left_fit = 1u; }
-    rf_push(s, e.t_s / p.rated_torque, p);
+    let inv_tr = 1.0 / P.rated_torque;
+    for (var f = 0u; f < N_FATIGUE; f++) {
+        rf_push(s, f, e.t_s[fatigue_node(f)] * inv_tr);
+    }
 }
 
 fn finite(x: real) -> bool {
@@ -449,87 +497,95 @@ fn finite(x: real) -> bool {
     return abs(x) <= 3.0e38;
 }
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP_SIZE)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
     if (i >= ctrl.n_samples) { return; }
     var s = states[i];
     if (s.status != STATUS_RUNNING) { return; }
-    let p = params[i];
-    rev_base = i * ctrl.rev_cap;
-    let dt = p.dt;
+    P = params[i];
+    rev_base = i * N_FATIGUE * ctrl.rev_cap;
+    let dt = P.dt;
     let b = 0.25 * dt * dt;
     let g = 0.5 * dt;
-    let a_ref = p.rated_torque / (p.inertia[0] + p.inertia[1]);
-    let tol = p.newton_tol;
+    let tol = P.newton_tol;
     let noise_tol = EPS * 1.0e4;
-    let k = make_consts(p);
-    if (s.step == 0u && s.rf_started == 0u) {
-        // Initial accelerations at rest: one exact update with the bare inertia matrix.
-        var k0 = k;
-        k0.b = 0.0;
-        k0.g = 0.0;
-        k0.ring_kf_m = 0.0;
-        k0.ring_kf_c = 0.0;
-        k0.ring_kjf_m = 0.0;
-        k0.ring_kjf_c = 0.0;
-        if ((p.flags & FLAG_RING_M) != 0u) { k0.ring_f_m = 1.0 / p.inertia[2]; k0.ring_jf_m = 1.0; }
-        if ((p.flags & FLAG_RING_C) != 0u) { k0.ring_f_c = 1.0 / p.inertia[3]; k0.ring_jf_c = 1.0; }
-        let zero4 = array<real, 4>(0.0, 0.0, 0.0, 0.0);
-        let e0 = evaluate(p, k0, zero4, zero4, zero4, 0.0, 1.0, 0.0);
-        for (var j = 0u; j < 4u; j++) { s.a[j] = -e0.dx[j]; }
+    if (s.started == 0u) {
+        // Initial accelerations at rest: the residual is linear in x with the bare inertia
+        // matrix (b = g = 0), so one Newton update from x = 0 is exact.
+        s.started = 1u;
+        make_consts(0.0, 0.0);
+        var zero: array<real, MAX_NODES>;
+        var no_guess: array<real, MAX_COUPLINGS>;
+        let e0 = evaluate(zero, zero, zero, 0.0, 1.0, no_guess);
+        for (var j = 0u; j < N_NODES; j++) { s.a[j] = -e0.dx[j]; }
         s.first_transient = -1.0;
         s.last_transient = -1.0;
         s.t_cross = -1.0;
         s.t_pullin = -1.0;
-        observe(&s, p, 0u, 0.0, e0);
+        observe(&s, 0u, 0.0, e0);
     }
-    let last = min(s.step + ctrl.steps_per_dispatch, p.max_steps);
+    make_consts(b, g);
+    let last = min(s.step + ctrl.steps_per_dispatch, P.max_steps);
     while (s.step < last) {
         let step = s.step + 1u;
-        var q_pred: array<real, 4>;
-        var v_pred: array<real, 4>;
-        for (var j = 0u; j < 4u; j++) {
+        // Predictors.
+        var q_pred: array<real, MAX_NODES>;
+        var v_pred: array<real, MAX_NODES>;
+        for (var j = 0u; j < N_NODES; j++) {
             q_pred[j] = dt * s.v[j] + 0.25 * dt * dt * s.a[j];
             if (j > 0u) { q_pred[j] = q_pred[j] + s.q[j]; }
             v_pred[j] = s.v[j] + 0.5 * dt * s.a[j];
         }
-        let dth_pred = p.poles * ((p.w_syn - s.v[0]) * dt - 0.25 * dt * dt * s.a[0]);
+        // Phase advance without the unknown part: p (w_syn dt - dphi0_pred).
+        let dth_pred = P.poles * ((P.w_syn - s.v[0]) * dt - 0.25 * dt * dt * s.a[0]);
         var x = s.a;
         var converged = false;
         var iters = 0u;
         var e: Eval;
-        var dmax_prev: real = 3.0e38;
+        var dmax_prev: real = NEVER;
         let x0_first = x[0];
-        let th_first = s.theta + dth_pred - p.poles * b * x0_first;
-        let sc_first = sin_cos(th_first);
+        let sc_first = sin_cos(s.theta + dth_pred - P.poles * b * x0_first);
         var ok = true;
-        while (iters < p.newton_max_iter) {
+        while (iters < P.newton_max_iter) {
             iters = iters + 1u;
-            var qi: array<real, 4>;
-            var vi: array<real, 4>;
-            for (var j = 0u; j < 4u; j++) {
+            var qi: array<real, MAX_NODES>;
+            var vi: array<real, MAX_NODES>;
+            for (var j = 0u; j < N_NODES; j++) {
                 qi[j] = q_pred[j] + b * x[j];
                 vi[j] = v_pred[j] + g * x[j];
             }
-            let eps = -p.poles * b * (x[0] - x0_first);
+            let eps = -P.poles * b * (x[0] - x0_first);
             var sc = rotate(sc_first, eps);
             if (abs(eps) >= 1e-3) {
-                let th = s.theta + dth_pred - p.poles * b * x[0];
-                sc = sin_cos(th);
+                sc = sin_cos(s.theta + dth_pred - P.poles * b * x[0]);
             }
-            e = evaluate(p, k, qi, vi, x, sc.x, sc.y, s.d_prev + (qi[1] - s.delta_prev));
+            // The rubber takes almost all of a twist change (K_G >> k_R): a good series-solve
+            // guess.
+            var guess: array<real, MAX_COUPLINGS>;
+            for (var j = 1u; j < N_NODES; j++) {
+                if (has(j, TOPO_COUPLING)) {
+                    let sl = slot_of(j);
+                    guess[sl] = s.d_prev[sl] + P.ratio[j] * (qi[j] - s.q_prev[sl]);
+                }
+            }
+            e = evaluate(qi, vi, x, sc.x, sc.y, guess);
             var dmax: real = 0.0;
             var xmax: real = 0.0;
-            for (var j = 0u; j < 4u; j++) {
+            for (var j = 0u; j < N_NODES; j++) {
                 x[j] = x[j] - e.dx[j];
                 dmax = max(dmax, abs(e.dx[j]));
                 xmax = max(xmax, abs(x[j]));
             }
             s.d_prev = e.d;
-            s.delta_prev = qi[1];
+            for (var j = 1u; j < N_NODES; j++) {
+                if (has(j, TOPO_COUPLING)) { s.q_prev[slot_of(j)] = qi[j]; }
+            }
             if (!(finite(dmax) && finite(xmax))) { ok = false; break; }
-            let scale = xmax + a_ref;
+            let scale = xmax + P.a_ref;
+            // In f32 the iterate can stall on a two-point cycle at the rounding floor of the
+            // residual; an update that stops shrinking while below the noise floor counts as
+            // converged.
             if (dmax <= tol * scale || (iters >= 3u && dmax >= 0.5 * dmax_prev && dmax <= noise_tol * scale)) {
                 converged = true;
                 break;
@@ -537,8 +593,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             dmax_prev = dmax;
         }
         s.iters_max = max(s.iters_max, iters);
-        let w1_old = s.v[0];
-        for (var j = 0u; j < 4u; j++) {
+        let w0_old = s.v[0];
+        var fin = true;
+        for (var j = 0u; j < N_NODES; j++) {
             // Increments, accumulated in split high/low parts (`fold` in src/solver/newmark.rs).
             let dq = dt * s.v[j] + 0.25 * dt * dt * s.a[j] + b * x[j];
             let dv = 0.5 * dt * s.a[j] + g * x[j];
@@ -554,40 +611,94 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             }
             if (j > 0u) { s.q[j] = s.q_hi[j] + s.q_lo[j]; }
             s.v[j] = s.v_hi[j] + s.v_lo[j];
+            fin = fin && finite(s.q[j]) && finite(s.v[j]);
         }
         s.a = x;
-        s.theta = wrap_phase(s.theta + dth_pred - p.poles * b * x[0]);
-        var fin = finite(s.theta);
-        for (var j = 0u; j < 4u; j++) { fin = fin && finite(s.q[j]) && finite(s.v[j]); }
+        s.theta = wrap_phase(s.theta + dth_pred - P.poles * b * x[0]);
+        fin = fin && finite(s.theta);
         if (!fin || !ok) { s.status = STATUS_NON_FINITE; break; }
         if (!converged) { s.status = STATUS_NEWTON; break; }
         s.step = step;
         let t = real(step) * dt;
-        observe(&s, p, step, t, e);
-        if (s.v[0] >= p.w_pullin) {
-            let frac = (p.w_pullin - w1_old) / (s.v[0] - w1_old);
+        observe(&s, step, t, e);
+        if (s.v[0] >= P.w_pullin) {
+            let frac = (P.w_pullin - w0_old) / (s.v[0] - w0_old);
             s.t_pullin = t - dt + frac * dt;
             s.status = STATUS_OK;
             break;
         }
     }
-    if (s.status == STATUS_RUNNING && s.step >= p.max_steps) { s.status = STATUS_OK; }
+    if (s.status == STATUS_RUNNING && s.step >= P.max_steps) { s.status = STATUS_OK; }
     states[i] = s;
 }
 
-// Counts the reversals `main` stored in this slice, through the bounded residual stack and the
-// ASTM three-point rule (rf_reversal), in the order they were found.
-@compute @workgroup_size(64)
+// ---- rainflow counting: the `rainflow` kernel ----
+
+var<private> RP: Params;
+
+fn rf_count(c: ptr<function, Rainflow>, f: u32, range: real, n: real) {
+    (*c).cycles[f] = (*c).cycles[f] + n;
+    let s_a = range * 0.5 / RP.reference_amplitude_pu[f];
+    var term: real = 0.0;
+    if (s_a > 0.0 && range * 0.5 >= RP.endurance_limit_pu[f]) {
+        term = n * pow_pos(s_a, RP.basquin_exponent[f]) / RP.reference_cycles[f];
+    }
+    // Kahan summation of the damage.
+    let y = term - (*c).damage_c[f];
+    let t = (*c).damage[f] + y;
+    (*c).damage_c[f] = (t - (*c).damage[f]) - y;
+    (*c).damage[f] = t;
+}
+
+// ASTM E1049 three-point rule on the bounded residual stack of slot f.
+fn rf_reversal(c: ptr<function, Rainflow>, f: u32, x: real) {
+    if ((*c).len[f] == RF_STACK) {
+        // Bounded residual: count the oldest range as the half cycle the full algorithm would
+        // count at the end, and drop the oldest point.
+        rf_count(c, f, abs((*c).stack[f][1] - (*c).stack[f][0]), 0.5);
+        for (var k = 1u; k < RF_STACK; k++) { (*c).stack[f][k - 1u] = (*c).stack[f][k]; }
+        (*c).len[f] = RF_STACK - 1u;
+        (*c).overflow[f] = (*c).overflow[f] + 1u;
+    }
+    (*c).stack[f][(*c).len[f]] = x;
+    (*c).len[f] = (*c).len[f] + 1u;
+    loop {
+        let n = (*c).len[f];
+        if (n < 3u) { break; }
+        let xr = abs((*c).stack[f][n - 1u] - (*c).stack[f][n - 2u]);
+        let yr = abs((*c).stack[f][n - 2u] - (*c).stack[f][n - 3u]);
+        if (xr < yr) { break; }
+        if (n == 3u) {
+            rf_count(c, f, yr, 0.5);
+            (*c).stack[f][0] = (*c).stack[f][1];
+            (*c).stack[f][1] = (*c).stack[f][2];
+            (*c).len[f] = 2u;
+        } else {
+            rf_count(c, f, yr, 1.0);
+            (*c).stack[f][n - 3u] = (*c).stack[f][n - 1u];
+            (*c).len[f] = n - 2u;
+        }
+    }
+}
+
+// Counts the reversals `main` stored in this slice, per fatigue slot, in the order they were
+// found.
+@compute @workgroup_size(WORKGROUP_SIZE)
 fn rainflow(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
     if (i >= ctrl.n_samples) { return; }
-    if (states[i].rev_n == 0u) { return; }
-    var s = states[i];
-    let p = params[i];
-    let base = i * ctrl.rev_cap;
-    for (var k = 0u; k < s.rev_n; k++) {
-        rf_reversal(&s, revs[base + k], p);
+    var any = 0u;
+    for (var f = 0u; f < N_FATIGUE; f++) { any = any + states[i].rev_n[f]; }
+    if (any == 0u) { return; }
+    var c = counters[i];
+    RP = params[i];
+    for (var f = 0u; f < N_FATIGUE; f++) {
+        let n = states[i].rev_n[f];
+        let base = (i * N_FATIGUE + f) * ctrl.rev_cap;
+        for (var k = 0u; k < n; k++) {
+            rf_reversal(&c, f, revs[base + k]);
+        }
+        states[i].rev_n[f] = 0u;
     }
-    s.rev_n = 0u;
-    states[i] = s;
+    counters[i] = c;
 }

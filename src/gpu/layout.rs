@@ -1,46 +1,136 @@
-//! The structs that cross to the device, `#[repr(C)]` and bytemuck-`Pod`, mirrored field by
-//! field by `shaders/params.wgsl`. Only 4-byte scalars and fixed arrays of them: no `vec3`, no
-//! implicit padding. `tests/it/shaders.rs` checks every WGSL member offset and struct size
-//! against [`GpuParams::field_offsets`] / [`GpuState::field_offsets`] with naga, without a GPU.
+//! The structs and constants that cross to the device, and the generator of their WGSL mirror.
+//!
+//! Every struct here is `#[repr(C)]` and bytemuck-`Pod`, made of 4-byte (or, for the `f64`
+//! variant, 8-byte) scalars and fixed arrays of them: no `vec3`, no implicit padding. The Rust
+//! side is the source of truth: [`params_wgsl`] renders `shaders/params.wgsl` (the WGSL
+//! structs, field by field from the table each [`gpu_struct!`] builds, every shared constant,
+//! the pipeline-overridable constants of the tree structure and their lookup functions).
+//! `tests/it/shaders.rs` fails when the committed file differs from the rendered text
+//! (`TORSIM_BLESS=1 cargo test --release --test it shaders_params_wgsl_is_generated` rewrites
+//! it), and checks every WGSL member offset and struct size against
+//! [`GpuParams::field_offsets`] & co. with naga, without a GPU.
+//!
+//! # The tree on the device
+//!
+//! [`GpuParams`] holds the numbers of one start-up in the [`SolverParams`] layout (per node
+//! arrays of [`MAX_NODES`], per coupling slot, per fatigue slot). The *structure* of the tree
+//! (node count, parents, element kinds, which nodes are loaded, fatigue nodes) is not in it:
+//! it is a [`Topology`], passed to the kernel as WGSL `override` constants, so the loops over
+//! the nodes have constant bounds and constant parent indices once the pipeline is built. The
+//! driver then unrolls them and keeps every per-node array in registers, as it did for the
+//! old fixed four-node kernel. One pipeline is built per topology in use (a jittered batch or a
+//! study has one), and a batch is run in groups of samples that share it.
 
-use crate::model::SolverParams;
+use super::Precision;
+use crate::model::params::{
+    SolverParams, LOAD_TANH_SPEED, MAX_COUPLINGS, MAX_FATIGUE, MAX_NODES, NO_COUPLING,
+};
 
-/// Depth of the device's bounded rainflow residual stack (`RF_STACK` in the WGSL). The deepest
+/// Depth of the device's bounded rainflow residual stack, per fatigue slot. The deepest
 /// residual of the presets' start-ups on the CPU is 54 (paper-fig08).
 pub const RF_STACK: usize = 64;
 
-/// Invocations per workgroup of `newmark_batch.wgsl`.
+/// Invocations per workgroup of both kernels.
 pub const WORKGROUP_SIZE: u32 = 64;
-
-/// Flag bit: motor ring present.
-pub const FLAG_RING_M: u32 = 1;
-/// Flag bit: compressor ring present.
-pub const FLAG_RING_C: u32 = 2;
-/// Flag bit: polynomial rubber.
-pub const FLAG_POLY: u32 = 4;
 
 /// Sentinel for "never" in device floats (WGSL may assume no infinities).
 pub const NEVER: f32 = 3.0e38;
 
+/// [`Topology::node`]: the parent index occupies the low bits.
+pub const TOPO_PARENT_MASK: u32 = 0xff;
+/// [`Topology::node`]: the element into this node is a coupling (gear coupling + rubber).
+pub const TOPO_COUPLING: u32 = 1 << 8;
+/// [`Topology::node`]: shift of the coupling slot (2 bits).
+pub const TOPO_SLOT_SHIFT: u32 = 9;
+/// [`Topology::node`]: a linear element with the dynamic-magnifier damping law.
+pub const TOPO_MAGNIFIER: u32 = 1 << 11;
+/// [`Topology::node`]: the node carries a share of the load torque.
+pub const TOPO_LOADED: u32 = 1 << 12;
+/// [`Topology::node`]: the node's condensed Newton row is constant (factored once per
+/// dispatch; see `Consts` in `src/solver/newmark.rs`).
+pub const TOPO_FIXED: u32 = 1 << 13;
+/// [`GpuParams::coupling_flags`]: polynomial rubber (else linear).
+pub const COUPLING_POLY: u32 = 1;
+
+/// Run status on the device: still integrating.
+pub const STATUS_RUNNING: u32 = 0;
+/// Run status: reached pull-in or `t_end`.
+pub const STATUS_OK: u32 = 1;
+/// Run status: a Newton iteration hit its bound.
+pub const STATUS_NEWTON: u32 = 2;
+/// Run status: the state became non-finite.
+pub const STATUS_NON_FINITE: u32 = 3;
+
 /// A float type the device structs can carry (`f32`, or `f64` with `SHADER_F64`).
-pub trait DeviceFloat: crate::model::Real + bytemuck::Pod {}
+pub trait DeviceFloat: crate::model::Real + bytemuck::Pod + WgslType {}
 impl DeviceFloat for f32 {}
 impl DeviceFloat for f64 {}
 
+/// The WGSL spelling of a field type (`real` for the device float).
+pub trait WgslType {
+    /// The type as written in WGSL.
+    fn wgsl() -> String;
+}
+impl WgslType for f32 {
+    fn wgsl() -> String {
+        "real".into()
+    }
+}
+impl WgslType for f64 {
+    fn wgsl() -> String {
+        "real".into()
+    }
+}
+impl WgslType for u32 {
+    fn wgsl() -> String {
+        "u32".into()
+    }
+}
+impl WgslType for i32 {
+    fn wgsl() -> String {
+        "i32".into()
+    }
+}
+impl<T: WgslType, const N: usize> WgslType for [T; N] {
+    fn wgsl() -> String {
+        format!("array<{}, {}>", T::wgsl(), N)
+    }
+}
+
+/// One row of a struct's field table: what the WGSL mirror declares.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct WgslField {
+    /// Field name (the same in Rust and WGSL).
+    pub name: &'static str,
+    /// WGSL type (`real`, `u32`, `array<real, 20>`, ...).
+    pub ty: String,
+    /// The field's doc comment, first line.
+    pub doc: &'static str,
+}
+
+/// Declares a device struct: `#[repr(C)]`, `Pod`, its field offsets and its WGSL field table.
 macro_rules! gpu_struct {
-    ($(#[$m:meta])* pub struct $name:ident<R> { $( $(#[$fm:meta])* pub $field:ident : $ty:ty ),* $(,)? }) => {
-        $(#[$m])*
+    ($(#[doc = $d:literal])* pub struct $name:ident<R> { $( $(#[doc = $fd:literal])* pub $field:ident : $ty:ty ),* $(,)? }) => {
+        $(#[doc = $d])*
         ///
         /// Generic over the device float `R`; every float field precedes every integer field
         /// and the integer fields come in even numbers, so neither `f32` nor `f64` leaves
         /// padding (checked at compile time below, which is what makes `Pod` sound).
         #[repr(C)]
         #[derive(Clone, Copy, Debug, PartialEq)]
-        pub struct $name<R> { $( $(#[$fm])* pub $field: $ty ),* }
+        pub struct $name<R> { $( $(#[doc = $fd])* pub $field: $ty ),* }
         impl<R: DeviceFloat> $name<R> {
             /// Every field's name and byte offset, in declaration order.
             pub fn field_offsets() -> Vec<(&'static str, usize)> {
                 vec![ $( (stringify!($field), std::mem::offset_of!($name<R>, $field)) ),* ]
+            }
+            /// Every field's name, WGSL type and doc line, in declaration order.
+            pub fn wgsl_fields() -> Vec<WgslField> {
+                vec![ $( WgslField {
+                    name: stringify!($field),
+                    ty: <$ty as WgslType>::wgsl(),
+                    doc: first_doc(&[$($fd),*]),
+                } ),* ]
             }
         }
         const _: () = {
@@ -56,188 +146,215 @@ macro_rules! gpu_struct {
         unsafe impl bytemuck::Zeroable for $name<f64> {}
         unsafe impl bytemuck::Pod for $name<f64> {}
     };
-    ($(#[$m:meta])* pub struct $name:ident { $( $(#[$fm:meta])* pub $field:ident : $ty:ty ),* $(,)? }) => {
-        $(#[$m])*
+    ($(#[doc = $d:literal])* pub struct $name:ident { $( $(#[doc = $fd:literal])* pub $field:ident : $ty:ty ),* $(,)? }) => {
+        $(#[doc = $d])*
         #[repr(C)]
         #[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
-        pub struct $name { $( $(#[$fm])* pub $field: $ty ),* }
+        pub struct $name { $( $(#[doc = $fd])* pub $field: $ty ),* }
         impl $name {
             /// Every field's name and byte offset, in declaration order.
             pub fn field_offsets() -> Vec<(&'static str, usize)> {
                 vec![ $( (stringify!($field), std::mem::offset_of!($name, $field)) ),* ]
             }
+            /// Every field's name, WGSL type and doc line, in declaration order.
+            pub fn wgsl_fields() -> Vec<WgslField> {
+                vec![ $( WgslField {
+                    name: stringify!($field),
+                    ty: <$ty as WgslType>::wgsl(),
+                    doc: first_doc(&[$($fd),*]),
+                } ),* ]
+            }
         }
     };
 }
 
+fn first_doc(lines: &[&'static str]) -> &'static str {
+    lines.first().map_or("", |l| l.trim())
+}
+
 gpu_struct! {
-    /// One start-up's parameters on the device: [`SolverParams<f32>`] flattened.
+    /// One start-up's numbers on the device: [`SolverParams`] in the device float, per node
+    /// (train nodes then rings; per-element arrays indexed by the element's child node), per
+    /// coupling slot and per fatigue slot. The tree's structure is the pipeline's
+    /// [`Topology`].
     pub struct GpuParams<R> {
-        /// Node inertias.
-        pub inertia: [R; 4],
-        /// Ring stiffness.
-        pub ring_stiffness: [R; 2],
-        /// Ring damping.
-        pub ring_damping: [R; 2],
-        /// `K_G`.
-        pub gear_stiffness: R,
-        /// `1/C_G` (0 rigid).
-        pub gear_damping_inv: R,
-        /// Linear `K_R`.
-        pub rubber_stiffness: R,
-        /// `1/M`.
-        pub inv_magnifier: R,
-        /// `2 pi f_floor`.
-        pub damping_floor_rad_s: R,
-        /// `T_r`.
-        pub rated_torque: R,
-        /// `w_syn`.
-        pub w_syn: R,
-        /// `2 w_l`.
-        pub two_w_line: R,
-        /// Poles.
-        pub poles: R,
-        /// Step.
-        pub dt: R,
-        /// Pull-in speed.
-        pub w_pullin: R,
-        /// Crossing speed ([`NEVER`] if none).
-        pub w_cross: R,
-        /// Newton tolerance.
-        pub newton_tol: R,
-        /// `J_ms/J_tot`.
-        pub motor_side_fraction: R,
-        /// `0.5 T_r`.
-        pub transient_threshold: R,
-        /// Basquin exponent.
-        pub basquin_exponent: R,
-        /// `N_ref`.
-        pub reference_cycles: R,
-        /// `S_ref`.
-        pub reference_amplitude_pu: R,
-        /// Endurance limit [p.u. amplitude] (0: none).
-        pub endurance_limit_pu: R,
-        /// Fit range [rad].
-        pub fit_range_rad: R,
-        /// Rainflow hysteresis gate [p.u.].
-        pub rainflow_gate_pu: R,
+        /// Referred node inertias [kg m^2].
+        pub inertia: [R; MAX_NODES],
+        /// Share of the load torque on each node.
+        pub load_share: [R; MAX_NODES],
+        /// Referred linear stiffness of the element into each node [N m/rad].
+        pub stiffness: [R; MAX_NODES],
+        /// Referred constant damping of the element into each node [N m s/rad].
+        pub damping: [R; MAX_NODES],
+        /// Referred `K'/M` of a magnifier-law element [N m/rad].
+        pub magnifier_stiffness: [R; MAX_NODES],
+        /// Damping frequency floor of each element [rad/s].
+        pub damping_floor_rad_s: [R; MAX_NODES],
+        /// Speed ratio of each element's shaft.
+        pub ratio: [R; MAX_NODES],
+        /// `J'_sub / J'_tot` of each element.
+        pub sub_inertia_fraction: [R; MAX_NODES],
+        /// Coupling slots: `K_G` [N m/rad].
+        pub gear_stiffness: [R; MAX_COUPLINGS],
+        /// Coupling slots: `1/C_G` (0: rigid gear damper).
+        pub gear_damping_inv: [R; MAX_COUPLINGS],
+        /// Coupling slots: linear `K_R` [N m/rad].
+        pub rubber_stiffness: [R; MAX_COUPLINGS],
+        /// Coupling slots: `1/M`.
+        pub inv_magnifier: [R; MAX_COUPLINGS],
+        /// Coupling slots: centre of the rubber curve's shifted variable [deg].
+        pub rubber_center: [R; MAX_COUPLINGS],
+        /// Coupling slots: inverse half width of the rubber curve's interval [1/deg].
+        pub rubber_inv_half_width: [R; MAX_COUPLINGS],
+        /// Coupling slots: rubber polynomial in the shifted variable (descending powers).
+        pub rubber_poly: [[R; 9]; MAX_COUPLINGS],
+        /// Fatigue slots: Basquin exponent.
+        pub basquin_exponent: [R; MAX_FATIGUE],
+        /// Fatigue slots: `N_ref`.
+        pub reference_cycles: [R; MAX_FATIGUE],
+        /// Fatigue slots: `S_ref` [p.u.].
+        pub reference_amplitude_pu: [R; MAX_FATIGUE],
+        /// Fatigue slots: endurance limit [p.u. amplitude] (0: none).
+        pub endurance_limit_pu: [R; MAX_FATIGUE],
+        /// Average motor torque [N m] (shifted variable).
+        pub torque_avg: [R; 9],
+        /// Oscillating motor torque amplitude [N m].
+        pub torque_osc: [R; 9],
+        /// Load torque [N m].
+        pub torque_load: [R; 9],
         /// Centre of the torque curves' shifted variable.
         pub curve_center: R,
         /// Inverse half width of the torque curves' interval.
         pub curve_inv_half_width: R,
-        /// Centre of the rubber curve's shifted variable [deg].
-        pub rubber_center: R,
-        /// Inverse half width of the rubber curve's interval [1/deg].
-        pub rubber_inv_half_width: R,
-        /// Rubber polynomial (shifted variable).
-        pub rubber_poly: [R; 9],
-        /// Average torque.
-        pub torque_avg: [R; 9],
-        /// Oscillating torque.
-        pub torque_osc: [R; 9],
-        /// Load torque.
-        pub torque_load: [R; 9],
-        /// [`FLAG_RING_M`] | [`FLAG_RING_C`] | [`FLAG_POLY`].
-        pub flags: u32,
+        /// `T_r` [N m].
+        pub rated_torque: R,
+        /// `w_syn` [rad/s].
+        pub w_syn: R,
+        /// `2 w_l` [rad/s].
+        pub two_w_line: R,
+        /// Number of poles.
+        pub poles: R,
+        /// Time step [s].
+        pub dt: R,
+        /// Pull-in motor speed [rad/s].
+        pub w_pullin: R,
+        /// Crossing motor speed [rad/s] (`NEVER` if none).
+        pub w_cross: R,
+        /// Relative Newton tolerance.
+        pub newton_tol: R,
+        /// Reference acceleration of the Newton test [rad/s^2].
+        pub a_ref: R,
+        /// Dynamic-torque threshold of the transient window [N m].
+        pub transient_threshold: R,
+        /// Rubber fit range [rad].
+        pub fit_range_rad: R,
+        /// Padding (keeps the float count even).
+        pub pad_f: R,
+        /// Coupling slots: `COUPLING_POLY` or 0.
+        pub coupling_flags: [u32; MAX_COUPLINGS],
         /// Newton iteration bound.
         pub newton_max_iter: u32,
         /// `round(t_end/dt)`.
         pub max_steps: u32,
-        /// Padding.
-        pub pad0: u32,
     }
 }
 
 gpu_struct! {
-    /// One start-up's integration state and metric accumulators, kept on the device between
-    /// time-sliced dispatches and read back at the end.
+    /// One start-up's integration state, metric accumulators and rainflow reversal extraction,
+    /// kept on the device between time-sliced dispatches and read back at the end.
     pub struct GpuState<R> {
-        /// Generalised displacements (`q[0]` unused: no absolute angle is kept).
-        pub q: [R; 4],
-        /// Generalised velocities.
-        pub v: [R; 4],
-        /// Generalised accelerations.
-        pub a: [R; 4],
+        /// Generalised displacements (`q[0]` unused: no absolute angle is kept) [rad].
+        pub q: [R; MAX_NODES],
+        /// Generalised velocities [rad/s].
+        pub v: [R; MAX_NODES],
+        /// Generalised accelerations [rad/s^2].
+        pub a: [R; MAX_NODES],
         /// High part of `q` (split accumulation).
-        pub q_hi: [R; 4],
+        pub q_hi: [R; MAX_NODES],
         /// Low part of `q`.
-        pub q_lo: [R; 4],
+        pub q_lo: [R; MAX_NODES],
         /// High part of `v`.
-        pub v_hi: [R; 4],
+        pub v_hi: [R; MAX_NODES],
         /// Low part of `v`.
-        pub v_lo: [R; 4],
-        /// Wrapped excitation phase.
+        pub v_lo: [R; MAX_NODES],
+        /// Per coupling slot: last rubber share of the physical twist [rad].
+        pub d_prev: [R; MAX_COUPLINGS],
+        /// Per coupling slot: referred twist at that rubber share [rad].
+        pub q_prev: [R; MAX_COUPLINGS],
+        /// Per node: previous twist (turning-point tracker) [rad].
+        pub prev_twist: [R; MAX_NODES],
+        /// Per node: last turning point [rad].
+        pub last_turn: [R; MAX_NODES],
+        /// Per element: largest consecutive turning-point difference [rad].
+        pub max_pp: [R; MAX_NODES],
+        /// Per node: largest absolute twist (rings: deflection) [rad].
+        pub max_abs: [R; MAX_NODES],
+        /// Per element: largest total torque [N m].
+        pub max_t: [R; MAX_NODES],
+        /// Per element: largest elastic torque [N m].
+        pub max_ts: [R; MAX_NODES],
+        /// Per element: largest dynamic torque [N m].
+        pub max_dyn: [R; MAX_NODES],
+        /// Per fatigue slot: last reversal.
+        pub rf_last_rev: [R; MAX_FATIGUE],
+        /// Per fatigue slot: pending extreme.
+        pub rf_cand: [R; MAX_FATIGUE],
+        /// Wrapped excitation phase [rad].
         pub theta: R,
-        /// Last rubber share.
-        pub d_prev: R,
-        /// Twist of the last rubber share.
-        pub delta_prev: R,
-        /// Pull-in time (-1 none).
+        /// Pull-in time [s] (-1: none).
         pub t_pullin: R,
-        /// Previous twist.
-        pub prev_delta: R,
-        /// Last turning point.
-        pub last_turn: R,
-        /// Max p-p twist [rad].
-        pub max_pp: R,
-        /// Max abs twist [rad].
-        pub max_abs: R,
-        /// Max total coupling torque [N m].
-        pub max_tc: R,
-        /// Max elastic torque [N m].
-        pub max_ts: R,
-        /// Max dynamic torque [N m].
-        pub max_dyn: R,
-        /// Max motor-ring deflection [rad].
-        pub max_psi_m: R,
-        /// Max compressor-ring deflection [rad].
-        pub max_psi_c: R,
-        /// First transient instant (-1 none).
+        /// First transient instant [s] (-1: none).
         pub first_transient: R,
-        /// Last transient instant (-1 none).
+        /// Last transient instant [s] (-1: none).
         pub last_transient: R,
-        /// Previous motor speed.
-        pub prev_w1: R,
-        /// Previous time.
+        /// Previous motor speed [rad/s].
+        pub prev_w0: R,
+        /// Previous time [s].
         pub prev_t: R,
-        /// Crossing time (-1 none).
+        /// Crossing time [s] (-1: none).
         pub t_cross: R,
-        /// Rainflow: last reversal.
-        pub rf_last_rev: R,
-        /// Rainflow: pending extreme.
-        pub rf_cand: R,
-        /// Rainflow: counted cycles.
-        pub rf_cycles: R,
-        /// Rainflow: Miner damage (Kahan sum).
-        pub rf_damage: R,
-        /// Rainflow: Kahan compensation.
-        pub rf_damage_c: R,
-        /// Rainflow: residual stack.
-        pub rf_stack: [R; RF_STACK],
+        /// Padding (keeps the float count even).
+        pub pad_f: R,
+        /// Per node: direction of the twist (-1, 0, 1).
+        pub dir: [i32; MAX_NODES],
+        /// Per node: whether a turning point exists.
+        pub has_turn: [u32; MAX_NODES],
+        /// Per fatigue slot: extraction started.
+        pub rf_started: [u32; MAX_FATIGUE],
+        /// Per fatigue slot: extraction direction.
+        pub rf_dir: [i32; MAX_FATIGUE],
+        /// Per fatigue slot: reversals written to the reversal buffer in this slice.
+        pub rev_n: [u32; MAX_FATIGUE],
         /// Accepted steps.
         pub step: u32,
-        /// 0 running, 1 ok, 2 Newton not converged, 3 non-finite.
+        /// `STATUS_RUNNING`, `STATUS_OK`, `STATUS_NEWTON` or `STATUS_NON_FINITE`.
         pub status: u32,
-        /// Largest Newton count.
+        /// Largest Newton iteration count.
         pub iters_max: u32,
-        /// Direction of the twist.
-        pub dir: i32,
-        /// Whether a turning point exists.
-        pub has_turn: u32,
-        /// Left the fit range.
+        /// A polynomial rubber left its fit range.
         pub left_fit: u32,
-        /// Rainflow started.
-        pub rf_started: u32,
-        /// Rainflow direction.
-        pub rf_dir: i32,
-        /// Rainflow stack length.
-        pub rf_len: u32,
-        /// Times the bounded stack overflowed.
-        pub rf_overflow: u32,
-        /// Reversals written to the reversal buffer in this slice, not yet counted.
-        pub rev_n: u32,
+        /// The initial state has been set up.
+        pub started: u32,
         /// Padding.
-        pub pad1: u32,
+        pub pad_u: u32,
+    }
+}
+
+gpu_struct! {
+    /// One start-up's rainflow counters (the `rainflow` kernel's state), per fatigue slot.
+    pub struct GpuRainflow<R> {
+        /// Counted cycles (half cycles count 1/2).
+        pub cycles: [R; MAX_FATIGUE],
+        /// Miner damage (Kahan sum).
+        pub damage: [R; MAX_FATIGUE],
+        /// Kahan compensation of the damage.
+        pub damage_c: [R; MAX_FATIGUE],
+        /// Residual stacks.
+        pub stack: [[R; RF_STACK]; MAX_FATIGUE],
+        /// Residual stack lengths.
+        pub len: [u32; MAX_FATIGUE],
+        /// Times each bounded stack overflowed.
+        pub overflow: [u32; MAX_FATIGUE],
     }
 }
 
@@ -248,61 +365,138 @@ gpu_struct! {
         pub n_samples: u32,
         /// Steps per dispatch.
         pub steps_per_dispatch: u32,
-        /// Reversal-buffer slots per sample (`steps_per_dispatch + 1`).
+        /// Reversal-buffer slots per sample and fatigue slot (`steps_per_dispatch + 1`).
         pub rev_cap: u32,
         /// Padding.
         pub pad1: u32,
     }
 }
 
+/// The structure of one start-up's tree, the pipeline key: samples with equal topologies
+/// run in one pipeline, whose `override` constants it sets ([`Topology::constants`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct Topology {
+    /// Nodes in use (train nodes then rings).
+    pub n_nodes: u32,
+    /// Train nodes.
+    pub n_train: u32,
+    /// Coupling slots in use.
+    pub n_couplings: u32,
+    /// Fatigue slots in use.
+    pub n_fatigue: u32,
+    /// Child node of the main coupling.
+    pub main: u32,
+    /// Per node: parent | `TOPO_*` bits | coupling slot << `TOPO_SLOT_SHIFT`.
+    pub node: [u32; MAX_NODES],
+    /// Per coupling slot: the element's child node.
+    pub coupling_node: [u32; MAX_COUPLINGS],
+    /// Per fatigue slot: the element's child node.
+    pub fatigue_node: [u32; MAX_FATIGUE],
+}
+
+impl Topology {
+    /// The structure of `p`. A node's row is constant ([`TOPO_FIXED`]) by the same rule as the
+    /// CPU integrator's: a linear element without the magnifier law, no load, and only such
+    /// children.
+    pub fn of<F: crate::model::Real>(p: &SolverParams<F>) -> Self {
+        let zero = F::zero();
+        let mut node = [0u32; MAX_NODES];
+        let mut children_fixed = [true; MAX_NODES];
+        for i in (1..p.n_nodes).rev() {
+            let mut d = p.parent[i] as u32;
+            let coupling = p.coupling_slot[i] != NO_COUPLING;
+            if coupling {
+                d |= TOPO_COUPLING | ((p.coupling_slot[i] as u32) << TOPO_SLOT_SHIFT);
+            } else if p.magnifier_stiffness[i] != zero {
+                d |= TOPO_MAGNIFIER;
+            }
+            let loaded = p.load_share[i] > zero;
+            if loaded {
+                d |= TOPO_LOADED;
+            }
+            let own = !coupling && p.magnifier_stiffness[i] == zero && p.load_share[i] == zero;
+            if own && children_fixed[i] {
+                d |= TOPO_FIXED;
+            } else {
+                children_fixed[p.parent[i]] = false;
+            }
+            node[i] = d;
+        }
+        let mut coupling_node = [0u32; MAX_COUPLINGS];
+        for (s, c) in p.couplings[..p.n_couplings].iter().enumerate() {
+            coupling_node[s] = c.node as u32;
+        }
+        let mut fatigue_node = [0u32; MAX_FATIGUE];
+        for (s, f) in p.fatigue[..p.n_fatigue].iter().enumerate() {
+            fatigue_node[s] = f.node as u32;
+        }
+        Self {
+            n_nodes: p.n_nodes as u32,
+            n_train: p.n_train as u32,
+            n_couplings: p.n_couplings as u32,
+            n_fatigue: p.n_fatigue as u32,
+            main: p.main as u32,
+            node,
+            coupling_node,
+            fatigue_node,
+        }
+    }
+
+    /// The pipeline-overridable constants of `shaders/params.wgsl` for this topology.
+    pub fn constants(&self) -> Vec<(String, f64)> {
+        let mut c = vec![
+            ("N_NODES".to_string(), self.n_nodes as f64),
+            ("N_TRAIN".to_string(), self.n_train as f64),
+            ("N_COUPLINGS".to_string(), self.n_couplings as f64),
+            ("N_FATIGUE".to_string(), self.n_fatigue as f64),
+            ("MAIN".to_string(), self.main as f64),
+        ];
+        for (i, &d) in self.node.iter().enumerate() {
+            c.push((format!("TOPO_{i}"), d as f64));
+        }
+        for (s, &n) in self.coupling_node.iter().enumerate() {
+            c.push((format!("COUPLING_NODE_{s}"), n as f64));
+        }
+        for (s, &n) in self.fatigue_node.iter().enumerate() {
+            c.push((format!("FATIGUE_NODE_{s}"), n as f64));
+        }
+        c
+    }
+}
+
 impl<R: DeviceFloat> GpuParams<R> {
-    /// Flattens the solver parameters; `max_steps = round(t_end/dt)` as on the CPU.
-    ///
-    /// The kernel integrates the paper's two-inertia layout (motor, compressor, one coupling,
-    /// up to one ring on each); any other train is refused with an error naming the CPU
-    /// backends, which take every tree.
+    /// Flattens the solver parameters; `max_steps = round(t_end/dt)` as on the CPU. Every
+    /// train that fits [`SolverParams`] fits (the structure goes to [`Topology::of`]).
     pub fn from_params(p: &SolverParams<R>) -> crate::error::Result<Self> {
         let zero = R::zero();
-        let rings: Vec<usize> = p.ring_nodes().collect();
-        let host = |h: usize| rings.iter().filter(|&&i| p.parent[i] == h).count();
-        let paper_shape = p.n_train == 2
-            && p.n_couplings == 1
-            && p.couplings[0].node == 1
-            && p.damping[1] == zero
-            && p.ratio[1] == R::one()
-            && p.n_fatigue == 1
-            && p.load_share[1] == R::one()
-            && host(0) <= 1
-            && host(1) <= 1
-            && host(0) + host(1) == rings.len();
-        if !paper_shape {
-            return Err(crate::error::Error::Numerical(
-                "the GPU kernel integrates the paper's two-inertia train (motor, coupling, compressor, a ring on either); run this train on --backend cpu or cpu-f32".into(),
-            ));
-        }
-        let ring = |h: usize| rings.iter().copied().find(|&i| p.parent[i] == h);
-        let pick =
-            |h: usize, a: &[R; crate::model::params::MAX_NODES]| ring(h).map_or(zero, |i| a[i]);
-        let flag = |on: bool, bit: u32| if on { bit } else { 0 };
-        let cp = &p.couplings[0];
-        let flags = flag(ring(0).is_some(), FLAG_RING_M)
-            | flag(ring(1).is_some(), FLAG_RING_C)
-            | flag(cp.polynomial, FLAG_POLY);
-        let sn = &p.fatigue[0];
+        let cp = &p.couplings;
+        let slots = |f: &dyn Fn(usize) -> R| std::array::from_fn(|s| f(s));
+        let fat = &p.fatigue;
         Ok(Self {
-            inertia: [
-                p.inertia[0],
-                p.inertia[1],
-                pick(0, &p.inertia),
-                pick(1, &p.inertia),
-            ],
-            ring_stiffness: [pick(0, &p.stiffness), pick(1, &p.stiffness)],
-            ring_damping: [pick(0, &p.damping), pick(1, &p.damping)],
-            gear_stiffness: cp.gear_stiffness,
-            gear_damping_inv: cp.gear_damping_inv,
-            rubber_stiffness: cp.rubber_stiffness,
-            inv_magnifier: cp.inv_magnifier,
-            damping_floor_rad_s: p.damping_floor_rad_s[1],
+            inertia: p.inertia,
+            load_share: p.load_share,
+            stiffness: p.stiffness,
+            damping: p.damping,
+            magnifier_stiffness: p.magnifier_stiffness,
+            damping_floor_rad_s: p.damping_floor_rad_s,
+            ratio: p.ratio,
+            sub_inertia_fraction: p.sub_inertia_fraction,
+            gear_stiffness: slots(&|s| cp[s].gear_stiffness),
+            gear_damping_inv: slots(&|s| cp[s].gear_damping_inv),
+            rubber_stiffness: slots(&|s| cp[s].rubber_stiffness),
+            inv_magnifier: slots(&|s| cp[s].inv_magnifier),
+            rubber_center: slots(&|s| cp[s].rubber_poly.center),
+            rubber_inv_half_width: slots(&|s| cp[s].rubber_poly.inv_half_width),
+            rubber_poly: std::array::from_fn(|s| cp[s].rubber_poly.c),
+            basquin_exponent: std::array::from_fn(|s| fat[s].basquin_exponent),
+            reference_cycles: std::array::from_fn(|s| fat[s].reference_cycles),
+            reference_amplitude_pu: std::array::from_fn(|s| fat[s].reference_amplitude_pu),
+            endurance_limit_pu: std::array::from_fn(|s| fat[s].endurance_limit_pu),
+            torque_avg: p.torque_avg.c,
+            torque_osc: p.torque_osc.c,
+            torque_load: p.torque_load.c,
+            curve_center: p.torque_avg.center,
+            curve_inv_half_width: p.torque_avg.inv_half_width,
             rated_torque: p.rated_torque,
             w_syn: p.w_syn,
             two_w_line: p.two_w_line,
@@ -315,26 +509,304 @@ impl<R: DeviceFloat> GpuParams<R> {
                 R::c(NEVER as f64)
             },
             newton_tol: p.newton_tol,
-            motor_side_fraction: R::one() - p.sub_inertia_fraction[1],
+            a_ref: p.a_ref,
             transient_threshold: p.transient_threshold,
-            basquin_exponent: sn.basquin_exponent,
-            reference_cycles: sn.reference_cycles,
-            reference_amplitude_pu: sn.reference_amplitude_pu,
-            endurance_limit_pu: sn.endurance_limit_pu,
             fit_range_rad: p.fit_range_rad,
-            rainflow_gate_pu: R::c(crate::metrics::RAINFLOW_GATE_PU),
-            curve_center: p.torque_avg.center,
-            curve_inv_half_width: p.torque_avg.inv_half_width,
-            rubber_center: cp.rubber_poly.center,
-            rubber_inv_half_width: cp.rubber_poly.inv_half_width,
-            rubber_poly: cp.rubber_poly.c,
-            torque_avg: p.torque_avg.c,
-            torque_osc: p.torque_osc.c,
-            torque_load: p.torque_load.c,
-            flags,
+            pad_f: zero,
+            coupling_flags: std::array::from_fn(|s| {
+                if s < p.n_couplings && cp[s].polynomial {
+                    COUPLING_POLY
+                } else {
+                    0
+                }
+            }),
             newton_max_iter: p.newton_max_iter,
             max_steps: (p.t_end / p.dt).round().f64() as u32,
-            pad0: 0,
         })
     }
+}
+
+/// A WGSL float literal of `x` in `precision` (shortest round-trip spelling).
+fn real_literal(x: f64, precision: Precision) -> String {
+    let s = match precision {
+        Precision::F32 => format!("{:?}", x as f32),
+        Precision::F64 => format!("{x:?}"),
+    };
+    if s.contains('.') || s.contains('e') {
+        s
+    } else {
+        format!("{s}.0")
+    }
+}
+
+/// Every constant shared by Rust and WGSL: `(name, WGSL type, value literal, comment)`.
+pub fn wgsl_constants(precision: Precision) -> Vec<(&'static str, &'static str, String, String)> {
+    let u = |v: u32| format!("{v}u");
+    let r = |v: f64| real_literal(v, precision);
+    let (eps, sqrt_eps) = match precision {
+        Precision::F32 => (f32::EPSILON as f64, (f32::EPSILON as f64).sqrt()),
+        Precision::F64 => (f64::EPSILON, f64::EPSILON.sqrt()),
+    };
+    let pio2 = std::f64::consts::FRAC_PI_2;
+    let pio2_hi = pio2 as f32 as f64;
+    vec![
+        ("EPS", "real", r(eps), "machine epsilon of `real`".into()),
+        ("SQRT_EPS", "real", r(sqrt_eps), "its square root".into()),
+        (
+            "PIO2_HI",
+            "real",
+            format!("{pio2_hi:?}"),
+            "pi/2 split for argument reduction: PIO2_HI has 24 bits, so k * PIO2_HI is exact"
+                .into(),
+        ),
+        (
+            "PIO2_LO",
+            "real",
+            format!("{:?}", pio2 - pio2_hi),
+            "pi/2 - PIO2_HI".into(),
+        ),
+        (
+            "PI",
+            "real",
+            format!("{:?}", std::f64::consts::PI),
+            "pi".into(),
+        ),
+        (
+            "TWO_PI",
+            "real",
+            format!("{:?}", std::f64::consts::TAU),
+            "2 pi".into(),
+        ),
+        (
+            "R2D",
+            "real",
+            format!("{:?}", crate::model::DEG_PER_RAD),
+            "degrees per radian".into(),
+        ),
+        (
+            "INV_TANH_SPEED",
+            "real",
+            r(1.0 / LOAD_TANH_SPEED),
+            "1 / LOAD_TANH_SPEED (model::params) [s/rad]".into(),
+        ),
+        (
+            "RF_GATE_PU",
+            "real",
+            r(crate::metrics::RAINFLOW_GATE_PU),
+            "rainflow hysteresis gate [p.u.] (metrics::RAINFLOW_GATE_PU)".into(),
+        ),
+        (
+            "NEVER",
+            "real",
+            r(NEVER as f64),
+            "\"never\" sentinel".into(),
+        ),
+        (
+            "MAX_NODES",
+            "u32",
+            u(MAX_NODES as u32),
+            "nodes per start-up, rings included".into(),
+        ),
+        (
+            "MAX_COUPLINGS",
+            "u32",
+            u(MAX_COUPLINGS as u32),
+            "coupling slots".into(),
+        ),
+        (
+            "MAX_FATIGUE",
+            "u32",
+            u(MAX_FATIGUE as u32),
+            "fatigue (S-N) slots".into(),
+        ),
+        (
+            "RF_STACK",
+            "u32",
+            u(RF_STACK as u32),
+            "rainflow residual stack depth per slot".into(),
+        ),
+        (
+            "WORKGROUP_SIZE",
+            "u32",
+            u(WORKGROUP_SIZE),
+            "invocations per workgroup".into(),
+        ),
+        (
+            "FOLD_STEPS",
+            "u32",
+            u(crate::solver::newmark::FOLD_STEPS as u32),
+            "steps between folds of the split accumulators (solver::newmark)".into(),
+        ),
+        (
+            "TOPO_PARENT_MASK",
+            "u32",
+            u(TOPO_PARENT_MASK),
+            "topology word: parent".into(),
+        ),
+        (
+            "TOPO_COUPLING",
+            "u32",
+            u(TOPO_COUPLING),
+            "topology word: coupling element".into(),
+        ),
+        (
+            "TOPO_SLOT_SHIFT",
+            "u32",
+            u(TOPO_SLOT_SHIFT),
+            "topology word: coupling slot shift".into(),
+        ),
+        (
+            "TOPO_MAGNIFIER",
+            "u32",
+            u(TOPO_MAGNIFIER),
+            "topology word: magnifier damping law".into(),
+        ),
+        (
+            "TOPO_LOADED",
+            "u32",
+            u(TOPO_LOADED),
+            "topology word: loaded node".into(),
+        ),
+        (
+            "TOPO_FIXED",
+            "u32",
+            u(TOPO_FIXED),
+            "topology word: constant Newton row".into(),
+        ),
+        (
+            "COUPLING_POLY",
+            "u32",
+            u(COUPLING_POLY),
+            "coupling flag: polynomial rubber".into(),
+        ),
+        (
+            "STATUS_RUNNING",
+            "u32",
+            u(STATUS_RUNNING),
+            "status: integrating".into(),
+        ),
+        (
+            "STATUS_OK",
+            "u32",
+            u(STATUS_OK),
+            "status: pull-in or t_end".into(),
+        ),
+        (
+            "STATUS_NEWTON",
+            "u32",
+            u(STATUS_NEWTON),
+            "status: Newton not converged".into(),
+        ),
+        (
+            "STATUS_NON_FINITE",
+            "u32",
+            u(STATUS_NON_FINITE),
+            "status: non-finite state".into(),
+        ),
+    ]
+}
+
+fn render_struct(out: &mut String, doc: &str, name: &str, fields: &[WgslField]) {
+    out.push_str(&format!("// {doc}\nstruct {name} {{\n"));
+    for f in fields {
+        if !f.doc.is_empty() {
+            out.push_str(&format!("    // {}\n", f.doc));
+        }
+        out.push_str(&format!("    {}: {},\n", f.name, f.ty));
+    }
+    out.push_str("}\n\n");
+}
+
+/// The text of `shaders/params.wgsl` for `precision` (the committed file is the `f32` one;
+/// the `f64` kernel is built from the `f64` rendering).
+pub fn params_wgsl(precision: Precision) -> String {
+    let mut s = String::new();
+    s.push_str(
+        "// GENERATED by torsim::gpu::layout::params_wgsl from src/gpu/layout.rs: do not edit.\n\
+         // Regenerate: TORSIM_BLESS=1 cargo test --release --test it shaders_params_wgsl_is_generated\n\
+         //\n\
+         // The structs that cross to the device (field by field from the Rust #[repr(C)] types),\n\
+         // the constants shared with Rust, and the pipeline-overridable constants of the tree\n\
+         // structure (gpu::layout::Topology::constants sets them per pipeline).\n\n",
+    );
+    let real = match precision {
+        Precision::F32 => "f32",
+        Precision::F64 => "f64",
+    };
+    s.push_str(&format!("alias real = {real};\n\n"));
+    for (name, ty, value, comment) in wgsl_constants(precision) {
+        s.push_str(&format!("// {comment}\nconst {name}: {ty} = {value};\n"));
+    }
+    s.push_str(
+        "\n// Tree structure of the pipeline's start-ups (gpu::layout::Topology). The defaults\n\
+         // describe a two-node train (motor, coupling, compressor) for validation only.\n",
+    );
+    s.push_str("override N_NODES: u32 = 2u;\noverride N_TRAIN: u32 = 2u;\n");
+    s.push_str("override N_COUPLINGS: u32 = 1u;\noverride N_FATIGUE: u32 = 1u;\n");
+    s.push_str("override MAIN: u32 = 1u;\n");
+    for i in 0..MAX_NODES {
+        let default = if i == 1 {
+            TOPO_COUPLING | TOPO_LOADED
+        } else {
+            0
+        };
+        s.push_str(&format!("override TOPO_{i}: u32 = {default}u;\n"));
+    }
+    for c in 0..MAX_COUPLINGS {
+        let default = if c == 0 { 1 } else { 0 };
+        s.push_str(&format!("override COUPLING_NODE_{c}: u32 = {default}u;\n"));
+    }
+    for f in 0..MAX_FATIGUE {
+        let default = if f == 0 { 1 } else { 0 };
+        s.push_str(&format!("override FATIGUE_NODE_{f}: u32 = {default}u;\n"));
+    }
+    s.push_str("\n// Topology word of node i (constant once the pipeline's loops are unrolled).\n");
+    s.push_str("fn topo(i: u32) -> u32 {\n    switch i {\n");
+    for i in 0..MAX_NODES {
+        s.push_str(&format!("        case {i}u: {{ return TOPO_{i}; }}\n"));
+    }
+    s.push_str("        default: { return 0u; }\n    }\n}\n\n");
+    s.push_str("// Child node of the element of coupling slot c.\n");
+    s.push_str("fn coupling_node(c: u32) -> u32 {\n    switch c {\n");
+    for c in 0..MAX_COUPLINGS {
+        s.push_str(&format!(
+            "        case {c}u: {{ return COUPLING_NODE_{c}; }}\n"
+        ));
+    }
+    s.push_str("        default: { return 0u; }\n    }\n}\n\n");
+    s.push_str("// Child node of the element of fatigue slot f.\n");
+    s.push_str("fn fatigue_node(f: u32) -> u32 {\n    switch f {\n");
+    for f in 0..MAX_FATIGUE {
+        s.push_str(&format!(
+            "        case {f}u: {{ return FATIGUE_NODE_{f}; }}\n"
+        ));
+    }
+    s.push_str("        default: { return 0u; }\n    }\n}\n\n");
+    render_struct(
+        &mut s,
+        "One start-up's numbers (GpuParams).",
+        "Params",
+        &GpuParams::<f32>::wgsl_fields(),
+    );
+    render_struct(
+        &mut s,
+        "One start-up's integration state and accumulators (GpuState).",
+        "State",
+        &GpuState::<f32>::wgsl_fields(),
+    );
+    render_struct(
+        &mut s,
+        "One start-up's rainflow counters (GpuRainflow).",
+        "Rainflow",
+        &GpuRainflow::<f32>::wgsl_fields(),
+    );
+    render_struct(
+        &mut s,
+        "Per-dispatch control (Control).",
+        "Control",
+        &Control::wgsl_fields(),
+    );
+    s.truncate(s.trim_end().len());
+    s.push('\n');
+    s
 }

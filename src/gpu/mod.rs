@@ -1,29 +1,40 @@
-//! The GPU batch engine: one WGSL invocation integrates one start-up (`shaders/`), with the
-//! same Newmark + Newton scheme and streaming metrics as the CPU reference ([`crate::solver`],
-//! [`crate::metrics`]), in `f32`.
+//! The GPU batch engine: one WGSL invocation integrates one start-up of any tree
+//! (`shaders/`), with the same Newmark + Newton scheme and streaming metrics as the CPU
+//! reference ([`crate::solver`], [`crate::metrics`]), in `f32` (or `f64` where the adapter
+//! offers `SHADER_F64`).
 //!
-//! - [`layout`]: the `#[repr(C)]` parameter/state structs mirrored by `shaders/params.wgsl`.
-//! - [`GpuContext`]: adapter, device and pipeline, built once and reused for every batch.
-//! - [`GpuContext::run`]: a batch of any size in chunks that bound device memory, each chunk
-//!   advanced by time-sliced dispatches (a fixed number of steps per dispatch, the state kept in
-//!   a device buffer in between) so no dispatch runs long enough to trip a driver watchdog.
-//!   Host memory is proportional to the samples, never to the steps.
-//! - Two kernels per slice: `main` integrates and only extracts the rainflow reversals into a
-//!   per-sample buffer (`steps_per_dispatch + 1` slots, which a slice cannot overflow);
-//!   `rainflow` then counts them through the residual stack. The counting is the same
-//!   algorithm in the same order, out of the integrator's SIMD lanes.
+//! - [`layout`]: the `#[repr(C)]` parameter/state structs and the shared constants, and the
+//!   generator of their WGSL mirror `shaders/params.wgsl` ([`layout::params_wgsl`]).
+//! - [`GpuContext`]: adapter, device, shader module and bind-group layout, built once; one
+//!   pair of compute pipelines per tree [`layout::Topology`] in use, built at its first batch
+//!   and cached. The topology (node count, parents, element kinds, loaded nodes, fatigue
+//!   nodes) is set as WGSL `override` constants, so every loop of the kernel over the nodes
+//!   has constant bounds and indices and the driver unrolls it (the paper's four-node trains
+//!   run as fast as the old fixed-layout kernel did).
+//! - [`GpuContext::run`]: a batch of any size, grouped by topology (input order kept in the
+//!   result), in chunks that bound device memory, each chunk advanced by time-sliced
+//!   dispatches (a fixed number of steps per dispatch, the state kept in a device buffer in
+//!   between) so no dispatch runs long enough to trip a driver watchdog. Host memory is
+//!   proportional to the samples, never to the steps.
+//! - Two kernels per slice: `main` integrates and only extracts the rainflow reversals of every
+//!   fatigue slot into a per-sample buffer (`steps_per_dispatch + 1` slots per fatigue slot,
+//!   which a slice cannot overflow); `rainflow` then counts them through the residual stacks.
+//!   The counting is the same algorithm in the same order, out of the integrator's SIMD lanes.
 //!
 //! Where the device differs from the CPU path:
-//! - the rainflow residual stack is bounded ([`layout::RF_STACK`] = 64 reversals); when it is
-//!   full, its oldest range is counted as the half cycle the full algorithm would count at
-//!   the end, and the oldest point is dropped. This only changes a count when a later reversal
-//!   would have closed a cycle through the dropped point; the presets never reach 64
-//!   (deepest: 54), and `rf_overflow` in the state says when a sample did;
+//! - the rainflow residual stack is bounded ([`layout::RF_STACK`] = 64 reversals per fatigue
+//!   slot); when it is full, its oldest range is counted as the half cycle the full algorithm
+//!   would count at the end, and the oldest point is dropped. This only changes a count when
+//!   a later reversal would have closed a cycle through the dropped point; the presets never
+//!   reach 64 (deepest: 54), and `overflow` in the counters says when a sample did;
 //! - the fatigue damage is summed with Kahan compensation in `f32`;
 //! - the closing of the rainflow history (the pending extreme and the residual half cycles) is
-//!   done on the host, in `f64`, from the device's final stack.
+//!   done on the host, in `f64`, from the device's final stacks;
+//! - the load beyond an element is summed leaves to root rather than in node order (rounding
+//!   only).
 
 pub mod layout;
+pub mod specialise;
 
 use crate::engine::Outcome;
 use crate::error::{Error, Result};
@@ -31,10 +42,17 @@ use crate::metrics::rainflow::Rainflow;
 use crate::metrics::{Accumulated, ElementAcc, RAINFLOW_GATE_PU};
 use crate::model::SolverParams;
 use crate::solver::Status;
-use layout::{Control, GpuParams, GpuState, WORKGROUP_SIZE};
+use layout::{Control, GpuParams, GpuRainflow, GpuState, Topology, WORKGROUP_SIZE};
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
 use wgpu::util::DeviceExt;
 
-/// The WGSL source (f32): the struct mirror followed by the kernel.
+/// The integration and rainflow kernels (`shaders/newmark_batch.wgsl`), written once for any
+/// tree and any precision; [`shader_source`] prefixes the struct mirror.
+pub const KERNEL_SOURCE: &str = include_str!("../../shaders/newmark_batch.wgsl");
+
+/// The WGSL source (f32): the generated struct mirror (`shaders/params.wgsl`, as committed)
+/// followed by the kernels.
 pub const SHADER_SOURCE: &str = concat!(
     include_str!("../../shaders/params.wgsl"),
     include_str!("../../shaders/newmark_batch.wgsl")
@@ -50,21 +68,12 @@ pub enum Precision {
     F64,
 }
 
-/// The WGSL source for `precision`: the f64 variant rewrites the `real` alias and the
-/// epsilons of `shaders/params.wgsl`.
+/// The WGSL source for `precision`: the struct mirror rendered for it
+/// ([`layout::params_wgsl`]: the `real` alias and the epsilons) followed by the kernels.
 pub fn shader_source(precision: Precision) -> String {
     match precision {
         Precision::F32 => SHADER_SOURCE.to_string(),
-        Precision::F64 => SHADER_SOURCE
-            .replace("alias real = f32;", "alias real = f64;")
-            .replace(
-                "const EPS: real = 1.1920929e-7;",
-                "const EPS: real = 2.220446049250313e-16;",
-            )
-            .replace(
-                "const SQRT_EPS: real = 3.4526698e-4;",
-                "const SQRT_EPS: real = 1.4901161193847656e-8;",
-            ),
+        Precision::F64 => layout::params_wgsl(Precision::F64) + KERNEL_SOURCE,
     }
 }
 
@@ -77,18 +86,30 @@ pub fn rev_cap(steps: u32) -> u32 {
     steps.max(1) + 1
 }
 
-/// Largest number of samples per chunk (bounds device memory: about 5 KB a sample in f32 with
-/// the reversal buffer).
+/// Largest number of samples per chunk.
 pub const MAX_CHUNK: usize = 1 << 18;
 
-/// Adapter, device and compute pipeline, built once.
+/// Device memory one chunk may take (parameters, states, counters and the reversal buffer);
+/// a chunk is shrunk to fit it.
+pub const MAX_CHUNK_BYTES: u64 = 1 << 30;
+
+/// The pair of compute pipelines of one topology.
+#[derive(Clone, Debug)]
+struct Pipelines {
+    main: wgpu::ComputePipeline,
+    rainflow: wgpu::ComputePipeline,
+}
+
+/// Adapter, device and shader source, built once; the shader module and pipelines of each
+/// topology ([`specialise::unroll`] + its `override` constants), built at first use and kept.
 pub struct GpuContext {
     precision: Precision,
     device: wgpu::Device,
     queue: wgpu::Queue,
-    pipeline: wgpu::ComputePipeline,
-    rainflow: wgpu::ComputePipeline,
+    source: String,
+    pipeline_layout: wgpu::PipelineLayout,
     layout: wgpu::BindGroupLayout,
+    pipelines: Mutex<HashMap<Topology, Arc<Pipelines>>>,
     max_binding: u64,
     /// The adapter.
     pub info: wgpu::AdapterInfo,
@@ -113,8 +134,17 @@ fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
     }
 }
 
+/// Device bytes of one sample in a chunk whose samples have `n_fatigue` fatigue slots.
+fn sample_bytes<R>(n_fatigue: usize, steps_per_dispatch: u32) -> u64 {
+    (std::mem::size_of::<GpuParams<R>>()
+        + std::mem::size_of::<GpuState<R>>()
+        + std::mem::size_of::<GpuRainflow<R>>()
+        + n_fatigue.max(1) * rev_cap(steps_per_dispatch) as usize * std::mem::size_of::<R>())
+        as u64
+}
+
 impl GpuContext {
-    /// Finds an adapter and builds the f32 pipeline; `Ok(None)` when the machine has no
+    /// Finds an adapter and builds the f32 shader module; `Ok(None)` when the machine has no
     /// adapter.
     pub fn new() -> Result<Option<Self>> {
         Self::with_precision(Precision::F32)
@@ -126,7 +156,7 @@ impl GpuContext {
         pollster::block_on(Self::new_async(precision))
     }
 
-    /// The precision of the pipeline.
+    /// The precision of the pipelines.
     pub fn precision(&self) -> Precision {
         self.precision
     }
@@ -169,16 +199,13 @@ impl GpuContext {
             })
             .await
             .map_err(|e| Error::Numerical(format!("GPU device request failed: {e}")))?;
-        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("newmark_batch"),
-            source: wgpu::ShaderSource::Wgsl(shader_source(precision).into()),
-        });
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("newmark_batch"),
             entries: &[
                 storage_entry(0, true),
                 storage_entry(1, false),
                 storage_entry(3, false),
+                storage_entry(4, false),
                 wgpu::BindGroupLayoutEntry {
                     binding: 2,
                     visibility: wgpu::ShaderStages::COMPUTE,
@@ -196,22 +223,6 @@ impl GpuContext {
             bind_group_layouts: &[Some(&layout)],
             immediate_size: 0,
         });
-        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some("newmark_batch"),
-            layout: Some(&pipeline_layout),
-            module: &module,
-            entry_point: Some("main"),
-            compilation_options: Default::default(),
-            cache: None,
-        });
-        let rainflow = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some("rainflow"),
-            layout: Some(&pipeline_layout),
-            module: &module,
-            entry_point: Some("rainflow"),
-            compilation_options: Default::default(),
-            cache: None,
-        });
         let max_binding = limits
             .max_storage_buffer_binding_size
             .min(limits.max_buffer_size);
@@ -219,9 +230,10 @@ impl GpuContext {
             precision,
             device,
             queue,
-            pipeline,
-            rainflow,
+            source: shader_source(precision),
+            pipeline_layout,
             layout,
+            pipelines: Mutex::new(HashMap::new()),
             max_binding,
             info,
         }))
@@ -236,17 +248,59 @@ impl GpuContext {
         )
     }
 
-    /// Samples per chunk for this device.
-    pub fn chunk_len(&self) -> usize {
-        let by_state = (self.max_binding / std::mem::size_of::<GpuState<f64>>() as u64) as usize;
-        let by_revs = (self.max_binding / (8 * rev_cap(STEPS_PER_DISPATCH) as u64)) as usize;
-        by_state
-            .min(by_revs)
-            .clamp(WORKGROUP_SIZE as usize, MAX_CHUNK)
+    /// The pipelines of `topo`, built on first use.
+    fn pipelines(&self, topo: &Topology) -> Arc<Pipelines> {
+        let mut cache = self.pipelines.lock().unwrap_or_else(|e| e.into_inner());
+        cache
+            .entry(*topo)
+            .or_insert_with(|| {
+                let module = self
+                    .device
+                    .create_shader_module(wgpu::ShaderModuleDescriptor {
+                        label: Some("newmark_batch"),
+                        source: wgpu::ShaderSource::Wgsl(
+                            specialise::unroll(&self.source, topo).into(),
+                        ),
+                    });
+                let constants = topo.constants();
+                let constants: Vec<(&str, f64)> =
+                    constants.iter().map(|(k, v)| (k.as_str(), *v)).collect();
+                let build = |entry: &str| {
+                    self.device
+                        .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                            label: Some(entry),
+                            layout: Some(&self.pipeline_layout),
+                            module: &module,
+                            entry_point: Some(entry),
+                            compilation_options: wgpu::PipelineCompilationOptions {
+                                constants: &constants,
+                                zero_initialize_workgroup_memory: false,
+                            },
+                            cache: None,
+                        })
+                };
+                Arc::new(Pipelines {
+                    main: build("main"),
+                    rainflow: build("rainflow"),
+                })
+            })
+            .clone()
+    }
+
+    /// Samples per chunk for this device, for samples with `n_fatigue` fatigue slots: bounded
+    /// by the largest binding and by [`MAX_CHUNK_BYTES`] of device memory.
+    pub fn chunk_len(&self, n_fatigue: usize) -> usize {
+        let per_sample = sample_bytes::<f64>(n_fatigue, STEPS_PER_DISPATCH);
+        let rev_bytes = (n_fatigue.max(1) * rev_cap(STEPS_PER_DISPATCH) as usize * 8) as u64;
+        let by_state = self.max_binding / std::mem::size_of::<GpuState<f64>>() as u64;
+        let by_revs = self.max_binding / rev_bytes;
+        let by_total = MAX_CHUNK_BYTES / per_sample;
+        (by_state.min(by_revs).min(by_total) as usize).clamp(WORKGROUP_SIZE as usize, MAX_CHUNK)
     }
 
     /// Integrates every sample; `progress(done)` is called after each dispatch with an
-    /// estimate of the samples done (progress bars).
+    /// estimate of the samples done (progress bars). Samples are grouped by [`Topology`]
+    /// (one pipeline each); the outcomes come back in input order.
     pub fn run(
         &self,
         params: &[SolverParams<f64>],
@@ -269,54 +323,81 @@ impl GpuContext {
     where
         GpuParams<R>: bytemuck::Pod,
         GpuState<R>: bytemuck::Pod,
+        GpuRainflow<R>: bytemuck::Pod,
     {
-        let mut out = Vec::with_capacity(params.len());
-        for chunk in params.chunks(self.chunk_len()) {
-            let gp: Vec<GpuParams<R>> = chunk
-                .iter()
-                .map(|p| GpuParams::from_params(&convert(p)))
-                .collect::<Result<Vec<_>>>()?
-                .into_iter()
-                .collect();
-            let done = out.len();
-            let states = self.run_chunk(&gp, steps_per_dispatch, &mut |f| {
-                progress(done + (f * chunk.len() as f64) as usize)
-            })?;
-            out.extend(states.iter().zip(chunk).map(|(s, p)| outcome(s, p)));
-            progress(out.len());
+        // Group by topology, groups in order of first appearance, input order within a group.
+        let mut groups: Vec<(Topology, Vec<usize>)> = vec![];
+        let mut index: HashMap<Topology, usize> = HashMap::new();
+        for (i, p) in params.iter().enumerate() {
+            let t = Topology::of(p);
+            let g = *index.entry(t).or_insert_with(|| {
+                groups.push((t, vec![]));
+                groups.len() - 1
+            });
+            groups[g].1.push(i);
         }
-        Ok(out)
+        let mut out: Vec<Option<Outcome>> = vec![None; params.len()];
+        let mut done = 0usize;
+        for (topo, members) in &groups {
+            for chunk in members.chunks(self.chunk_len(topo.n_fatigue as usize)) {
+                let gp: Vec<GpuParams<R>> = chunk
+                    .iter()
+                    .map(|&i| GpuParams::from_params(&convert(&params[i])))
+                    .collect::<Result<_>>()?;
+                let results = self.run_chunk(topo, &gp, steps_per_dispatch, &mut |f| {
+                    progress(done + (f * chunk.len() as f64) as usize)
+                })?;
+                for ((s, c), &i) in results.iter().zip(chunk) {
+                    out[i] = Some(outcome(s, c, &params[i]));
+                }
+                done += chunk.len();
+                progress(done);
+            }
+        }
+        Ok(out
+            .into_iter()
+            .map(|o| o.expect("every sample run"))
+            .collect())
     }
 
-    /// Runs one chunk to completion and returns the final device states; `progress(fraction)`
-    /// after each dispatch.
+    /// Runs one chunk of samples that share `topo` to completion and returns the final device
+    /// states and rainflow counters; `progress(fraction)` after each dispatch.
     pub fn run_chunk<R: layout::DeviceFloat>(
         &self,
+        topo: &Topology,
         gp: &[GpuParams<R>],
         steps_per_dispatch: u32,
         progress: &mut dyn FnMut(f64),
-    ) -> Result<Vec<GpuState<R>>>
+    ) -> Result<Vec<(GpuState<R>, GpuRainflow<R>)>>
     where
         GpuParams<R>: bytemuck::Pod,
         GpuState<R>: bytemuck::Pod,
+        GpuRainflow<R>: bytemuck::Pod,
     {
         let n = gp.len();
         if n == 0 {
             return Ok(vec![]);
         }
+        let pipes = self.pipelines(topo);
         let d = &self.device;
         let params_buf = d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("params"),
             contents: bytemuck::cast_slice(gp),
             usage: wgpu::BufferUsages::STORAGE,
         });
-        let zero_states = vec![<GpuState<R> as bytemuck::Zeroable>::zeroed(); n];
-        let state_buf = d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("states"),
-            contents: bytemuck::cast_slice(&zero_states),
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-        });
-        drop(zero_states);
+        let zeroed = |label, bytes: usize| {
+            d.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: bytes as u64,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: false,
+            })
+        };
+        // wgpu zero-initialises new buffers: every state starts at rest, not started.
+        let state_size = n * std::mem::size_of::<GpuState<R>>();
+        let counter_size = n * std::mem::size_of::<GpuRainflow<R>>();
+        let state_buf = zeroed("states", state_size);
+        let counter_buf = zeroed("counters", counter_size);
         let ctrl = Control {
             n_samples: n as u32,
             steps_per_dispatch: steps_per_dispatch.max(1),
@@ -328,44 +409,44 @@ impl GpuContext {
             contents: bytemuck::bytes_of(&ctrl),
             usage: wgpu::BufferUsages::UNIFORM,
         });
-        let revs_buf = d.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("reversals"),
-            size: (n * ctrl.rev_cap as usize * std::mem::size_of::<R>()) as u64,
-            usage: wgpu::BufferUsages::STORAGE,
-            mapped_at_creation: false,
-        });
-        let size = (n * std::mem::size_of::<GpuState<R>>()) as u64;
+        let n_fat = topo.n_fatigue.max(1) as usize;
+        let revs_buf = zeroed(
+            "reversals",
+            n * n_fat * ctrl.rev_cap as usize * std::mem::size_of::<R>(),
+        );
         let readback = d.create_buffer(&wgpu::BufferDescriptor {
             label: Some("readback"),
-            size,
+            size: (state_size + counter_size) as u64,
             usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
+        fn entry(binding: u32, buf: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
+            wgpu::BindGroupEntry {
+                binding,
+                resource: buf.as_entire_binding(),
+            }
+        }
         let bind = d.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("newmark_batch"),
             layout: &self.layout,
             entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: params_buf.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: state_buf.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: ctrl_buf.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 3,
-                    resource: revs_buf.as_entire_binding(),
-                },
+                entry(0, &params_buf),
+                entry(1, &state_buf),
+                entry(2, &ctrl_buf),
+                entry(3, &revs_buf),
+                entry(4, &counter_buf),
             ],
         });
         let max_steps = gp.iter().map(|p| p.max_steps).max().unwrap_or(0);
         let dispatches = max_steps.div_ceil(ctrl.steps_per_dispatch).max(1);
         let groups = (n as u32).div_ceil(WORKGROUP_SIZE);
+        let wait = || {
+            d.poll(wgpu::PollType::Wait {
+                submission_index: None,
+                timeout: None,
+            })
+            .map_err(|e| Error::Numerical(format!("GPU poll failed: {e}")))
+        };
         for k in 0..dispatches {
             let mut enc = d.create_command_encoder(&wgpu::CommandEncoderDescriptor {
                 label: Some("slice"),
@@ -378,20 +459,23 @@ impl GpuContext {
                 pass.set_bind_group(0, &bind, &[]);
                 // Integrate a slice, then count its reversals (WebGPU orders the two
                 // dispatches' storage accesses).
-                pass.set_pipeline(&self.pipeline);
+                pass.set_pipeline(&pipes.main);
                 pass.dispatch_workgroups(groups, 1, 1);
-                pass.set_pipeline(&self.rainflow);
+                pass.set_pipeline(&pipes.rainflow);
                 pass.dispatch_workgroups(groups, 1, 1);
             }
             if k + 1 == dispatches {
-                enc.copy_buffer_to_buffer(&state_buf, 0, &readback, 0, size);
+                enc.copy_buffer_to_buffer(&state_buf, 0, &readback, 0, state_size as u64);
+                enc.copy_buffer_to_buffer(
+                    &counter_buf,
+                    0,
+                    &readback,
+                    state_size as u64,
+                    counter_size as u64,
+                );
             }
             self.queue.submit([enc.finish()]);
-            d.poll(wgpu::PollType::Wait {
-                submission_index: None,
-                timeout: None,
-            })
-            .map_err(|e| Error::Numerical(format!("GPU poll failed: {e}")))?;
+            wait()?;
             progress((k + 1) as f64 / dispatches as f64);
         }
         let slice = readback.slice(..);
@@ -399,22 +483,24 @@ impl GpuContext {
         slice.map_async(wgpu::MapMode::Read, move |r| {
             let _ = tx.send(r);
         });
-        d.poll(wgpu::PollType::Wait {
-            submission_index: None,
-            timeout: None,
-        })
-        .map_err(|e| Error::Numerical(format!("GPU poll failed: {e}")))?;
+        wait()?;
         rx.recv()
             .map_err(|e| Error::Numerical(format!("GPU readback lost: {e}")))?
             .map_err(|e| Error::Numerical(format!("GPU readback failed: {e}")))?;
-        let states = {
+        let out = {
             let view = slice
                 .get_mapped_range()
                 .map_err(|e| Error::Numerical(format!("GPU map failed: {e}")))?;
-            bytemuck::cast_slice::<u8, GpuState<R>>(&view).to_vec()
+            let states: &[GpuState<R>] = bytemuck::cast_slice(&view[..state_size]);
+            let counters: &[GpuRainflow<R>] = bytemuck::cast_slice(&view[state_size..]);
+            states
+                .iter()
+                .copied()
+                .zip(counters.iter().copied())
+                .collect()
         };
         readback.unmap();
-        Ok(states)
+        Ok(out)
     }
 }
 
@@ -423,56 +509,59 @@ pub fn cast_params(p: &SolverParams<f64>) -> SolverParams<f32> {
     p.cast()
 }
 
-/// The metrics of a finished device state (the rainflow history is closed here, in `f64`).
-pub fn outcome<R: layout::DeviceFloat>(s: &GpuState<R>, p: &SolverParams<f64>) -> Outcome {
+/// The metrics of a finished device state and its rainflow counters (the rainflow history of
+/// every fatigue slot is closed here, in `f64`).
+pub fn outcome<R: layout::DeviceFloat>(
+    s: &GpuState<R>,
+    c: &GpuRainflow<R>,
+    p: &SolverParams<f64>,
+) -> Outcome {
     let f = |x: R| x.f64();
     let opt = |x: R| (x >= R::zero()).then_some(x.f64());
-    let len = (s.rf_len as usize).min(layout::RF_STACK);
-    let stack: Vec<f64> = s.rf_stack[..len].iter().map(|&x| x.f64()).collect();
-    let sn = &p.fatigue[0];
-    let mut rf = Rainflow::resume(
-        RAINFLOW_GATE_PU,
-        sn.basquin_exponent,
-        sn.reference_amplitude_pu,
-        sn.reference_cycles,
-        &stack,
-        f(s.rf_cycles),
-        f(s.rf_damage) - f(s.rf_damage_c),
-    )
-    .with_endurance(sn.endurance_limit_pu);
-    if s.rf_dir != 0 {
-        rf.push_reversal(f(s.rf_cand));
-    }
-    let (cycles, damage) = rf.finish();
+    let fatigue = (0..p.n_fatigue)
+        .map(|slot| {
+            let len = (c.len[slot] as usize).min(layout::RF_STACK);
+            let stack: Vec<f64> = c.stack[slot][..len].iter().map(|&x| x.f64()).collect();
+            let sn = &p.fatigue[slot];
+            let mut rf = Rainflow::resume(
+                RAINFLOW_GATE_PU,
+                sn.basquin_exponent,
+                sn.reference_amplitude_pu,
+                sn.reference_cycles,
+                &stack,
+                f(c.cycles[slot]),
+                f(c.damage[slot]) - f(c.damage_c[slot]),
+            )
+            .with_endurance(sn.endurance_limit_pu);
+            if s.rf_dir[slot] != 0 {
+                rf.push_reversal(f(s.rf_cand[slot]));
+            }
+            rf.finish()
+        })
+        .collect();
     let m = Accumulated {
-        elements: vec![ElementAcc {
-            max_pp_rad: f(s.max_pp),
-            max_abs_rad: f(s.max_abs),
-            max_torque_nm: f(s.max_tc),
-            max_elastic_nm: f(s.max_ts),
-            max_dynamic_nm: f(s.max_dyn),
-        }],
-        max_ring_rad: p
-            .ring_nodes()
-            .map(|i| {
-                if p.parent[i] == 0 {
-                    f(s.max_psi_m)
-                } else {
-                    f(s.max_psi_c)
-                }
+        elements: p
+            .train_elements()
+            .map(|i| ElementAcc {
+                max_pp_rad: f(s.max_pp[i]),
+                max_abs_rad: f(s.max_abs[i]),
+                max_torque_nm: f(s.max_t[i]),
+                max_elastic_nm: f(s.max_ts[i]),
+                max_dynamic_nm: f(s.max_dyn[i]),
             })
             .collect(),
+        max_ring_rad: p.ring_nodes().map(|i| f(s.max_abs[i])).collect(),
         first_transient_s: opt(s.first_transient),
         last_transient_s: opt(s.last_transient),
         t_cross_s: opt(s.t_cross),
         t_pullin_s: opt(s.t_pullin),
         left_fit_range: s.left_fit != 0,
-        fatigue: vec![(cycles, damage)],
+        fatigue,
     }
     .into_metrics(p);
     let status = match s.status {
-        1 => Status::Ok,
-        2 => Status::NewtonNotConverged,
+        layout::STATUS_OK => Status::Ok,
+        layout::STATUS_NEWTON => Status::NewtonNotConverged,
         _ => Status::NonFinite,
     };
     Outcome {

@@ -1,10 +1,41 @@
-//! The WGSL, checked without a GPU: naga parses and validates every shader, and the structs
-//! that cross to the device (`Params`, `State`, `Control`) have exactly the members, byte
-//! offsets and sizes of their `#[repr(C)]` Rust mirrors in `torsim::gpu::layout`.
+//! The WGSL, checked without a GPU: `shaders/params.wgsl` is the text generated from the Rust
+//! layout (`torsim::gpu::layout::params_wgsl`), naga parses and validates every shader, and
+//! the structs that cross to the device (`Params`, `State`, `Rainflow`, `Control`) have exactly
+//! the members, byte offsets and sizes of their `#[repr(C)]` Rust mirrors in
+//! `torsim::gpu::layout`.
 
 use naga::valid::{Capabilities, ValidationFlags, Validator};
-use torsim::gpu::layout::{Control, GpuParams, GpuState, RF_STACK, WORKGROUP_SIZE};
+use torsim::gpu::layout::{
+    params_wgsl, Control, GpuParams, GpuRainflow, GpuState, RF_STACK, WORKGROUP_SIZE,
+};
 use torsim::gpu::{shader_source, Precision};
+
+#[test]
+fn shaders_params_wgsl_is_generated() {
+    // The committed mirror is the generated one; TORSIM_BLESS=1 rewrites a stale copy.
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/shaders/params.wgsl");
+    let want = params_wgsl(Precision::F32);
+    let have = std::fs::read_to_string(path).unwrap_or_default();
+    if have == want {
+        return;
+    }
+    if std::env::var("TORSIM_BLESS").is_ok_and(|v| v == "1") {
+        std::fs::write(path, &want).expect("write shaders/params.wgsl");
+        eprintln!("rewrote {path} (rebuild: the kernel includes it)");
+        return;
+    }
+    let line = have
+        .lines()
+        .zip(want.lines())
+        .position(|(a, b)| a != b)
+        .unwrap_or(have.lines().count().min(want.lines().count()));
+    panic!(
+        "shaders/params.wgsl differs from the text generated from src/gpu/layout.rs (first at \
+         line {}); regenerate it with\n  TORSIM_BLESS=1 cargo test --release --test it \
+         shaders_params_wgsl_is_generated\nand rebuild",
+        line + 1
+    );
+}
 
 fn module_for(p: Precision) -> (naga::Module, String) {
     let src = shader_source(p);
@@ -74,6 +105,12 @@ fn shaders_struct_layouts_match_rust_f64() {
     );
     check_struct(
         &m,
+        "Rainflow",
+        GpuRainflow::<f64>::field_offsets(),
+        std::mem::size_of::<GpuRainflow<f64>>(),
+    );
+    check_struct(
+        &m,
         "Control",
         Control::field_offsets(),
         std::mem::size_of::<Control>(),
@@ -94,6 +131,12 @@ fn shaders_struct_layouts_match_rust() {
         "State",
         GpuState::<f32>::field_offsets(),
         std::mem::size_of::<GpuState<f32>>(),
+    );
+    check_struct(
+        &m,
+        "Rainflow",
+        GpuRainflow::<f32>::field_offsets(),
+        std::mem::size_of::<GpuRainflow<f32>>(),
     );
     check_struct(
         &m,
