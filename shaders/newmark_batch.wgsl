@@ -634,51 +634,58 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
 
 // ---- rainflow counting: the `rainflow` kernel ----
 
-var<private> RP: Params;
+// The sample the `rainflow` invocation counts for: its counters are worked on in the storage
+// buffer itself (four residual stacks are too large for a private copy).
+var<private> RI: u32;
 
-fn rf_count(c: ptr<function, Rainflow>, f: u32, range: real, n: real) {
-    (*c).cycles[f] = (*c).cycles[f] + n;
-    let s_a = range * 0.5 / RP.reference_amplitude_pu[f];
+fn rf_count(f: u32, range: real, n: real) {
+    counters[RI].cycles[f] = counters[RI].cycles[f] + n;
+    let s_a = range * 0.5 / params[RI].reference_amplitude_pu[f];
     var term: real = 0.0;
-    if (s_a > 0.0 && range * 0.5 >= RP.endurance_limit_pu[f]) {
-        term = n * pow_pos(s_a, RP.basquin_exponent[f]) / RP.reference_cycles[f];
+    if (s_a > 0.0 && range * 0.5 >= params[RI].endurance_limit_pu[f]) {
+        term = n * pow_pos(s_a, params[RI].basquin_exponent[f]) / params[RI].reference_cycles[f];
     }
     // Kahan summation of the damage.
-    let y = term - (*c).damage_c[f];
-    let t = (*c).damage[f] + y;
-    (*c).damage_c[f] = (t - (*c).damage[f]) - y;
-    (*c).damage[f] = t;
+    let y = term - counters[RI].damage_c[f];
+    let t = counters[RI].damage[f] + y;
+    counters[RI].damage_c[f] = (t - counters[RI].damage[f]) - y;
+    counters[RI].damage[f] = t;
 }
 
 // ASTM E1049 three-point rule on the bounded residual stack of slot f.
-fn rf_reversal(c: ptr<function, Rainflow>, f: u32, x: real) {
-    if ((*c).len[f] == RF_STACK) {
+fn rf_reversal(f: u32, x: real) {
+    if (counters[RI].len[f] == RF_STACK) {
         // Bounded residual: count the oldest range as the half cycle the full algorithm would
         // count at the end, and drop the oldest point.
-        rf_count(c, f, abs((*c).stack[f][1] - (*c).stack[f][0]), 0.5);
-        for (var k = 1u; k < RF_STACK; k++) { (*c).stack[f][k - 1u] = (*c).stack[f][k]; }
-        (*c).len[f] = RF_STACK - 1u;
-        (*c).overflow[f] = (*c).overflow[f] + 1u;
+        rf_count(f, abs(counters[RI].stack[f][1] - counters[RI].stack[f][0]), 0.5);
+        for (var k = 1u; k < RF_STACK; k++) {
+            counters[RI].stack[f][k - 1u] = counters[RI].stack[f][k];
+        }
+        counters[RI].len[f] = RF_STACK - 1u;
+        counters[RI].overflow[f] = counters[RI].overflow[f] + 1u;
     }
-    (*c).stack[f][(*c).len[f]] = x;
-    (*c).len[f] = (*c).len[f] + 1u;
+    counters[RI].stack[f][counters[RI].len[f]] = x;
+    var n = counters[RI].len[f] + 1u;
     loop {
-        let n = (*c).len[f];
         if (n < 3u) { break; }
-        let xr = abs((*c).stack[f][n - 1u] - (*c).stack[f][n - 2u]);
-        let yr = abs((*c).stack[f][n - 2u] - (*c).stack[f][n - 3u]);
+        let c = counters[RI].stack[f][n - 1u];
+        let b = counters[RI].stack[f][n - 2u];
+        let a = counters[RI].stack[f][n - 3u];
+        let xr = abs(c - b);
+        let yr = abs(b - a);
         if (xr < yr) { break; }
         if (n == 3u) {
-            rf_count(c, f, yr, 0.5);
-            (*c).stack[f][0] = (*c).stack[f][1];
-            (*c).stack[f][1] = (*c).stack[f][2];
-            (*c).len[f] = 2u;
+            rf_count(f, yr, 0.5);
+            counters[RI].stack[f][0] = b;
+            counters[RI].stack[f][1] = c;
+            n = 2u;
         } else {
-            rf_count(c, f, yr, 1.0);
-            (*c).stack[f][n - 3u] = (*c).stack[f][n - 1u];
-            (*c).len[f] = n - 2u;
+            rf_count(f, yr, 1.0);
+            counters[RI].stack[f][n - 3u] = c;
+            n = n - 2u;
         }
     }
+    counters[RI].len[f] = n;
 }
 
 // Counts the reversals `main` stored in this slice, per fatigue slot, in the order they were
@@ -687,18 +694,13 @@ fn rf_reversal(c: ptr<function, Rainflow>, f: u32, x: real) {
 fn rainflow(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
     if (i >= ctrl.n_samples) { return; }
-    var any = 0u;
-    for (var f = 0u; f < N_FATIGUE; f++) { any = any + states[i].rev_n[f]; }
-    if (any == 0u) { return; }
-    var c = counters[i];
-    RP = params[i];
+    RI = i;
     for (var f = 0u; f < N_FATIGUE; f++) {
         let n = states[i].rev_n[f];
         let base = (i * N_FATIGUE + f) * ctrl.rev_cap;
         for (var k = 0u; k < n; k++) {
-            rf_reversal(&c, f, revs[base + k]);
+            rf_reversal(f, revs[base + k]);
         }
         states[i].rev_n[f] = 0u;
     }
-    counters[i] = c;
 }

@@ -34,7 +34,7 @@ const MAX_COUPLINGS: u32 = 4u;
 // fatigue (S-N) slots
 const MAX_FATIGUE: u32 = 4u;
 // rainflow residual stack depth per slot
-const RF_STACK: u32 = 64u;
+const RF_STACK: u32 = 256u;
 // invocations per workgroup
 const WORKGROUP_SIZE: u32 = 64u;
 // steps between folds of the split accumulators (solver::newmark)
@@ -316,7 +316,7 @@ struct Rainflow {
     // Kahan compensation of the damage.
     damage_c: array<real, 4>,
     // Residual stacks.
-    stack: array<array<real, 64>, 4>,
+    stack: array<array<real, 256>, 4>,
     // Residual stack lengths.
     len: array<u32, 4>,
     // Times each bounded stack overflowed.

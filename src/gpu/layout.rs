@@ -27,8 +27,10 @@ use crate::model::params::{
 };
 
 /// Depth of the device's bounded rainflow residual stack, per fatigue slot. The deepest
-/// residual of the presets' start-ups on the CPU is 54 (paper-fig08).
-pub const RF_STACK: usize = 64;
+/// residual of the presets' start-ups on the CPU is 54 (paper-fig08); a lightly damped branch
+/// shaft of a general train rings down through more (the 8-node parity train's `hs_b`: above
+/// 100).
+pub const RF_STACK: usize = 256;
 
 /// Invocations per workgroup of both kernels.
 pub const WORKGROUP_SIZE: u32 = 64;

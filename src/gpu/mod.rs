@@ -22,7 +22,7 @@
 //!   The counting is the same algorithm in the same order, out of the integrator's SIMD lanes.
 //!
 //! Where the device differs from the CPU path:
-//! - the rainflow residual stack is bounded ([`layout::RF_STACK`] = 64 reversals per fatigue
+//! - the rainflow residual stack is bounded ([`layout::RF_STACK`] = 256 reversals per fatigue
 //!   slot); when it is full, its oldest range is counted as the half cycle the full algorithm
 //!   would count at the end, and the oldest point is dropped. This only changes a count when
 //!   a later reversal would have closed a cycle through the dropped point; the presets never

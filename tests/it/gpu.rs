@@ -8,6 +8,15 @@
 //! when `J1` changes by at most 1e-5 relative in the f64 reference itself is reported and left
 //! out of that time's tolerance only (at most 5 per 1,000). The GPU run is also repeated and must be bit-identical.
 //!
+//! On 1,000 samples jittered by +-10 % around an 8-node general train (a coupling with the
+//! non-linear rubber, a bull gear driving two pinions, branches, a ring on the hub, a second
+//! S-N curve; `gpu_8node.toml`): the same contract for the main coupling's section 5 keys,
+//! and for every element 0.5 % relative on each peak (`max_pp_twist_deg`, `max_abs_twist_deg`,
+//! `max_torque_pct`, `max_elastic_torque_pct`, `max_dynamic_torque_pct`), or 1e-3 of the
+//! element's own scale (its peak total torque for torques, its peak twist for twists) where
+//! the peak is tiny; 0.5 % on every ring's deflection; for every fatigue slot 2 % relative on
+//! the damage and 2 % (or one cycle) on the cycle count.
+//!
 //! Without an adapter the GPU tests print a skip line, unless `TORSIM_REQUIRE_GPU=1` (set by
 //! `.ci/run`), where they fail.
 
@@ -85,6 +94,145 @@ fn gpu_f32_agrees_with_cpu_f64_on_jittered_presets() {
         let other = g.run(&params).unwrap();
         check("gpu", preset, &params, &reference, &other);
     }
+}
+
+/// The 8-node general train of the parity contract (module docs).
+const GENERAL_8NODE: &str = include_str!("gpu_8node.toml");
+
+/// Every per-element, per-ring and per-fatigue-slot value of one outcome that the general-tree
+/// contract compares: (name, value, floor of the relative difference's denominator,
+/// tolerance). See the module docs.
+fn tree_values(o: &torsim::engine::Outcome, names: &[String]) -> Vec<(String, f64, f64, f64)> {
+    let mut v = vec![];
+    for (e, m) in o.elements.iter().enumerate() {
+        // 0.5 % relative, or 1e-3 of the element's own scale: a floor of 0.2 x the scale.
+        let twist = 0.2 * m.max_abs_twist_deg;
+        let torque = 0.2 * m.max_torque_pct;
+        let n = &names[e];
+        v.push((
+            format!("{n} max_pp_twist_deg"),
+            m.max_pp_twist_deg,
+            twist,
+            5e-3,
+        ));
+        v.push((
+            format!("{n} max_abs_twist_deg"),
+            m.max_abs_twist_deg,
+            twist,
+            5e-3,
+        ));
+        v.push((
+            format!("{n} max_torque_pct"),
+            m.max_torque_pct,
+            torque,
+            5e-3,
+        ));
+        let elastic = m.max_elastic_torque_pct;
+        v.push((format!("{n} max_elastic_torque_pct"), elastic, torque, 5e-3));
+        let dynamic = m.max_dynamic_torque_pct;
+        v.push((format!("{n} max_dynamic_torque_pct"), dynamic, torque, 5e-3));
+        if let (Some(c), Some(d)) = (m.rainflow_cycles, m.fatigue_damage) {
+            v.push((format!("{n} rainflow_cycles"), c, 50.0, 2e-2));
+            v.push((format!("{n} fatigue_damage"), d, 0.0, 2e-2));
+        }
+    }
+    for (i, r) in o.rings.iter().enumerate() {
+        v.push((
+            format!("ring {i} max_deflection_deg"),
+            r.max_deflection_deg,
+            0.0,
+            5e-3,
+        ));
+    }
+    v
+}
+
+fn rel_diff(x: f64, reference: f64, floor: f64) -> f64 {
+    (x - reference).abs() / reference.abs().max(floor).max(1e-300)
+}
+
+/// Every element, ring and fatigue slot of `other` against `reference` (module docs). A
+/// sample out of tolerance whose backend value is within tolerance of the reference run with
+/// `J1` perturbed by at most 1e-5 (`torsim::crosscheck::PROBES`) is ill-conditioned in the
+/// reference itself (a turning point that a rounding-level change creates or removes):
+/// reported, and allowed for at most 5 samples per 1,000 and metric.
+fn check_elements(
+    label: &str,
+    params: &[SolverParams<f64>],
+    reference: &[torsim::engine::Outcome],
+    other: &[torsim::engine::Outcome],
+    names: &[String],
+) {
+    let mut worst: Vec<(String, f64, usize, f64)> = vec![];
+    let mut ill: Vec<(String, Vec<usize>)> = vec![];
+    let mut fail = vec![];
+    for (k, (r, o)) in reference.iter().zip(other).enumerate() {
+        assert_eq!(r.elements.len(), o.elements.len());
+        assert_eq!(r.rings.len(), o.rings.len());
+        let (rv, ov) = (tree_values(r, names), tree_values(o, names));
+        assert_eq!(rv.len(), ov.len(), "{label}: fatigue slots differ");
+        let mut probes: Option<Vec<Vec<(String, f64, f64, f64)>>> = None;
+        for (m, ((name, a, floor, tol), (_, b, _, _))) in rv.iter().zip(&ov).enumerate() {
+            let d = rel_diff(*b, *a, *floor);
+            if worst.len() <= m {
+                worst.push((name.clone(), 0.0, 0, *tol));
+            }
+            if d > worst[m].1 {
+                worst[m].1 = d;
+                worst[m].2 = k;
+            }
+            if d <= *tol {
+                continue;
+            }
+            let probes = probes.get_or_insert_with(|| {
+                torsim::crosscheck::PROBES
+                    .iter()
+                    .map(|&h| {
+                        let mut p = params[k];
+                        p.inertia[0] *= 1.0 + h;
+                        tree_values(&torsim::engine::simulate(&p), names)
+                    })
+                    .collect()
+            });
+            if probes
+                .iter()
+                .any(|pv| rel_diff(*b, pv[m].1, *floor) <= *tol)
+            {
+                match ill.iter_mut().find(|(n, _)| n == name) {
+                    Some((_, s)) => s.push(k),
+                    None => ill.push((name.clone(), vec![k])),
+                }
+            } else {
+                fail.push(format!("{name} sample {k}: {b} vs {a}"));
+            }
+        }
+    }
+    for (name, max, sample, tol) in &worst {
+        eprintln!("{label} {name:<40} max {max:.3e} (sample {sample}, tolerance {tol:.0e})");
+    }
+    for (name, samples) in &ill {
+        eprintln!("{label}: {name} ill-conditioned in the reference: samples {samples:?}");
+        assert!(
+            samples.len() <= reference.len() / 200,
+            "{label}: {name}: too many ill-conditioned samples"
+        );
+    }
+    assert!(fail.is_empty(), "{label}: out of tolerance: {fail:#?}");
+}
+
+#[test]
+fn gpu_f32_agrees_with_cpu_f64_on_a_general_8_node_tree() {
+    let Some(g) = gpu() else { return };
+    let scenario = Scenario::from_toml_str(GENERAL_8NODE, "gpu_8node.toml").unwrap();
+    let trains = jittered_trains(&scenario, SAMPLES, 0.1, 11).unwrap();
+    let names: Vec<String> = trains[0].elements.iter().map(|e| e.name.clone()).collect();
+    let params: Vec<SolverParams<f64>> = trains.iter().map(SolverParams::from_train).collect();
+    assert_eq!(params[0].n_nodes, 9);
+    assert_eq!(params[0].n_fatigue, 2);
+    let reference = CpuF64.run(&params).unwrap();
+    let other = g.run(&params).unwrap();
+    check("gpu", "general-8node", &params, &reference, &other);
+    check_elements("gpu general-8node", &params, &reference, &other, &names);
 }
 
 #[test]
