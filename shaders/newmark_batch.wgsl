@@ -222,8 +222,8 @@ fn evaluate(q: array<real, MAX_NODES>, v: array<real, MAX_NODES>, x: array<real,
     // Excitation frequency: every frequency-dependent damping reads it.
     e.w_exc = P.two_w_line * (1.0 - w0 * K.inv_wsyn);
     let dwexc_dw0 = -P.two_w_line * K.inv_wsyn;
-    // Polynomial rubbers: the series solves, slot by slot (outside the node loop, whose body
-    // must hold no loop of its own to be unrolled).
+    // Polynomial rubbers: the series solves, slot by slot (kept out of the node loop so that
+    // its body stays straight-line code).
     var series: array<vec4<real>, MAX_COUPLINGS>;
     for (var c = 0u; c < N_COUPLINGS; c++) { series[c] = series_slot(c, q, d_guess); }
     // Diagonal d, dense motor column u, residual r, link stiffness kt per node.

@@ -15,11 +15,13 @@
 //! [`GpuParams`] holds the numbers of one start-up in the [`SolverParams`] layout (per node
 //! arrays of [`MAX_NODES`], per coupling slot, per fatigue slot). The *structure* of the tree
 //! (node count, parents, element kinds, which nodes are loaded, fatigue nodes) is not in it:
-//! it is a [`Topology`], passed to the kernel as WGSL `override` constants, so the loops over
-//! the nodes have constant bounds and constant parent indices once the pipeline is built. The
-//! driver then unrolls them and keeps every per-node array in registers, as it did for the
-//! old fixed four-node kernel. One pipeline is built per topology in use (a jittered batch or a
-//! study has one), and a batch is run in groups of samples that share it.
+//! it is a [`Topology`], the pipeline key: its loops over the tree are unrolled in the WGSL
+//! text ([`super::specialise`]) and its words are set as WGSL `override` constants, so every
+//! index, parent and element-kind branch is a constant and the per-node arrays stay in
+//! registers, as they did in the old fixed four-node kernel. One module and pipeline pair is
+//! built per topology in use (a jittered batch or a study has one; the paper's linear and
+//! non-linear dual trains share one, the rubber law being a per-sample flag), and a batch is
+//! run in groups of samples that share it.
 
 use super::Precision;
 use crate::model::params::{
@@ -472,7 +474,7 @@ impl<R: DeviceFloat> GpuParams<R> {
     pub fn from_params(p: &SolverParams<R>) -> crate::error::Result<Self> {
         let zero = R::zero();
         let cp = &p.couplings;
-        let slots = |f: &dyn Fn(usize) -> R| std::array::from_fn(|s| f(s));
+        let slots = |f: &dyn Fn(usize) -> R| std::array::from_fn(f);
         let fat = &p.fatigue;
         Ok(Self {
             inertia: p.inertia,

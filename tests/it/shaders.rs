@@ -162,3 +162,43 @@ fn shaders_constants_match_rust() {
     assert_eq!(std::mem::size_of::<GpuState<f32>>() % 4, 0);
     assert_eq!(std::mem::size_of::<GpuParams<f32>>() % 4, 0);
 }
+
+#[test]
+fn shaders_specialised_sources_validate() {
+    // The per-topology source (tree loops unrolled in the text, gpu::specialise) is valid WGSL
+    // for the paper's trains and a general tree, in both precisions, and holds no loop over
+    // the tree any more.
+    use torsim::gpu::layout::Topology;
+    use torsim::gpu::specialise::unroll;
+    use torsim::model::SolverParams;
+    use torsim::scenario::Scenario;
+    let general = Scenario::from_toml_str(include_str!("gpu_8node.toml"), "gpu_8node.toml")
+        .unwrap()
+        .resolve()
+        .unwrap();
+    let trains = [
+        Scenario::preset("paper-fig08").unwrap().resolve().unwrap(),
+        Scenario::preset("paper-fig17").unwrap().resolve().unwrap(),
+        general,
+    ];
+    for train in &trains {
+        let topo = Topology::of(&SolverParams::<f64>::from_train(train));
+        for (precision, caps) in [
+            (Precision::F32, Capabilities::empty()),
+            (Precision::F64, Capabilities::FLOAT64),
+        ] {
+            let src = unroll(&shader_source(precision), &topo);
+            for bound in ["N_NODES", "N_TRAIN", "N_COUPLINGS", "N_FATIGUE"] {
+                assert!(
+                    !src.contains(&format!("< {bound}; ")),
+                    "a loop to {bound} is left"
+                );
+            }
+            let m = naga::front::wgsl::parse_str(&src)
+                .unwrap_or_else(|e| panic!("{}", e.emit_to_string(&src)));
+            Validator::new(ValidationFlags::all(), caps)
+                .validate(&m)
+                .unwrap_or_else(|e| panic!("{}", e.emit_to_string(&src)));
+        }
+    }
+}
