@@ -17,6 +17,9 @@
 //! the peak is tiny; 0.5 % on every ring's deflection; for every fatigue slot 2 % relative on
 //! the damage and 2 % (or one cycle) on the cycle count.
 //!
+//! The f64 variant of the kernel (where the adapter offers `SHADER_F64`) agrees with the CPU
+//! reference to 1e-6 relative on the presets and on every value of the 8-node tree.
+//!
 //! Without an adapter the GPU tests print a skip line, unless `TORSIM_REQUIRE_GPU=1` (set by
 //! `.ci/run`), where they fail.
 
@@ -99,10 +102,14 @@ fn gpu_f32_agrees_with_cpu_f64_on_jittered_presets() {
 /// The 8-node general train of the parity contract (module docs).
 const GENERAL_8NODE: &str = include_str!("gpu_8node.toml");
 
+/// One compared value: (name, value, floor of the relative difference's denominator,
+/// tolerance).
+type TreeValue = (String, f64, f64, f64);
+
 /// Every per-element, per-ring and per-fatigue-slot value of one outcome that the general-tree
 /// contract compares: (name, value, floor of the relative difference's denominator,
 /// tolerance). See the module docs.
-fn tree_values(o: &torsim::engine::Outcome, names: &[String]) -> Vec<(String, f64, f64, f64)> {
+fn tree_values(o: &torsim::engine::Outcome, names: &[String]) -> Vec<TreeValue> {
     let mut v = vec![];
     for (e, m) in o.elements.iter().enumerate() {
         // 0.5 % relative, or 1e-3 of the element's own scale: a floor of 0.2 x the scale.
@@ -171,7 +178,7 @@ fn check_elements(
         assert_eq!(r.rings.len(), o.rings.len());
         let (rv, ov) = (tree_values(r, names), tree_values(o, names));
         assert_eq!(rv.len(), ov.len(), "{label}: fatigue slots differ");
-        let mut probes: Option<Vec<Vec<(String, f64, f64, f64)>>> = None;
+        let mut probes: Option<Vec<Vec<TreeValue>>> = None;
         for (m, ((name, a, floor, tol), (_, b, _, _))) in rv.iter().zip(&ov).enumerate() {
             let d = rel_diff(*b, *a, *floor);
             if worst.len() <= m {
@@ -294,4 +301,28 @@ fn gpu_f64_agrees_with_cpu_f64_to_1e6() {
         }
         assert!(r.pass, "gpu-f64 {preset}");
     }
+    // The general 8-node tree: every element, ring and fatigue slot to 1e-6 as well.
+    let scenario = Scenario::from_toml_str(GENERAL_8NODE, "gpu_8node.toml").unwrap();
+    let trains = jittered_trains(&scenario, 100, 0.1, 11).unwrap();
+    let names: Vec<String> = trains[0].elements.iter().map(|e| e.name.clone()).collect();
+    let params: Vec<SolverParams<f64>> = trains.iter().map(SolverParams::from_train).collect();
+    let reference = CpuF64.run(&params).unwrap();
+    let other = g.run(&params).unwrap();
+    let r = torsim::crosscheck::with_tolerance(compare(&reference, &other, &[]), 1e-6);
+    assert!(r.pass, "gpu-f64 general-8node");
+    let mut worst = 0.0f64;
+    for (a, b) in reference.iter().zip(&other) {
+        for (x, y) in tree_values(a, &names).iter().zip(&tree_values(b, &names)) {
+            let d = rel_diff(y.1, x.1, x.2);
+            assert!(
+                d <= 1e-6,
+                "gpu-f64 general-8node {}: {} vs {}",
+                x.0,
+                y.1,
+                x.1
+            );
+            worst = worst.max(d);
+        }
+    }
+    eprintln!("gpu-f64 general-8node: every element, ring and fatigue slot within {worst:.3e}");
 }
