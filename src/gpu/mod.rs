@@ -7,10 +7,11 @@
 //!   generator of their WGSL mirror `shaders/params.wgsl` ([`layout::params_wgsl`]).
 //! - [`GpuContext`]: adapter, device, shader module and bind-group layout, built once; one
 //!   pair of compute pipelines per tree [`layout::Topology`] in use, built at its first batch
-//!   and cached. The topology (node count, parents, element kinds, loaded nodes, fatigue
-//!   nodes) is set as WGSL `override` constants, so every loop of the kernel over the nodes
-//!   has constant bounds and indices and the driver unrolls it (the paper's four-node trains
-//!   run as fast as the old fixed-layout kernel did).
+//!   and cached. The topology (node count, parents, element kinds, loaded nodes, coupling and
+//!   fatigue nodes) unrolls the kernel's loops over the tree in the WGSL text ([`specialise`])
+//!   and sets the WGSL `override` constants, so every index, parent and element-kind branch is
+//!   a constant and the per-node arrays stay in registers (the paper's four-node trains run
+//!   as fast as the old fixed-layout kernel did; measured on lavapipe, a little faster).
 //! - [`GpuContext::run`]: a batch of any size, grouped by topology (input order kept in the
 //!   result), in chunks that bound device memory, each chunk advanced by time-sliced
 //!   dispatches (a fixed number of steps per dispatch, the state kept in a device buffer in
@@ -26,7 +27,8 @@
 //!   slot); when it is full, its oldest range is counted as the half cycle the full algorithm
 //!   would count at the end, and the oldest point is dropped. This only changes a count when
 //!   a later reversal would have closed a cycle through the dropped point; the presets never
-//!   reach 64 (deepest: 54), and `overflow` in the counters says when a sample did;
+//!   reach 64 (deepest: 54), a lightly damped branch shaft of the 8-node parity train goes
+//!   above 100, and `overflow` in the counters says when a sample did;
 //! - the fatigue damage is summed with Kahan compensation in `f32`;
 //! - the closing of the rainflow history (the pending extreme and the residual half cycles) is
 //!   done on the host, in `f64`, from the device's final stacks;
