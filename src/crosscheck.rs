@@ -15,11 +15,15 @@
 //! 1e-5 relative, in `f64`) decides whether the motor pulls in on this slip cycle or one slip
 //! period (about 0.35 s) later. `f32` rounding is a perturbation of that size, so for such
 //! samples `t_pullin_s` is ill-conditioned in the reference itself. The same holds for
-//! `t_cross_s`: near resonance the motor speed oscillates, and its first crossing of the
-//! crossing speed can move by a fraction of an oscillation period. [`probe_crossing`] finds
-//! such samples: one whose backend time is within tolerance of the reference run with `J1`
-//! perturbed by at most [`PROBES`] (1e-5 relative) is counted as ill-conditioned, reported,
-//! and excluded from that time's tolerance (never from the others).
+//! `t_cross_s` (near resonance the motor speed oscillates, and its first crossing of the
+//! crossing speed can move by a fraction of an oscillation period), and for the peak-to-peak
+//! twist of a stiff element (the largest difference of consecutive turning points jumps when a
+//! small ripple does or does not make a turning point; measured: 1 % to 4 % on a shaft and a
+//! gear mesh of the 8-node test train when `J1` moves by 1e-5). [`probe_all`] finds such
+//! samples for every toleranced quantity: one whose backend value is within tolerance of the
+//! reference run with `J1` perturbed by at most [`PROBES`] (1e-5 relative) is counted as
+//! ill-conditioned, reported, and excluded from that quantity's tolerance (never from the
+//! others). Callers bound how many may be excluded (the tests: 5 per 1,000 samples).
 
 use crate::engine::{simulate, Outcome};
 use crate::metrics::catalog::{self, columns, Check, Source, Value};
@@ -69,8 +73,8 @@ pub struct Report {
     pub reached_pullin_mismatches: usize,
     /// Samples whose status differs, or is not `ok` on either side.
     pub status_mismatches: usize,
-    /// Per crossing time, the samples ill-conditioned in the reference (see [`probe_crossing`]).
-    pub ill_conditioned: Vec<(&'static str, Vec<usize>)>,
+    /// Per quantity, the samples ill-conditioned in the reference (see [`probe_all`]).
+    pub ill_conditioned: Vec<(String, Vec<usize>)>,
     /// Every tolerance holds.
     pub pass: bool,
 }
@@ -151,58 +155,82 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
 /// Relative perturbations of `J1` that probe the reference's conditioning.
 pub const PROBES: [f64; 4] = [1e-6, -1e-6, 1e-5, -1e-5];
 
-/// The threshold-crossing times, whose conditioning is probed.
-pub const CROSSING_TIMES: [&str; 2] = ["t_pullin_s", "t_cross_s"];
-
-fn crossing_time(o: &Outcome, metric: &str) -> Option<f64> {
-    match metric {
-        "t_pullin_s" => o.metrics.t_pullin_s,
-        "t_cross_s" => o.metrics.t_cross_s,
-        _ => None,
+/// The difference of `b` from the reference `a` for a quantity of `kind`: relative (floor
+/// 1e-12) or absolute; both absent is 0, one absent infinite.
+fn diff(kind: Kind, a: Option<f64>, b: Option<f64>) -> f64 {
+    let d = match (a, b) {
+        (Some(a), Some(b)) => match kind {
+            Kind::Relative => (b - a).abs() / a.abs().max(1e-12),
+            Kind::AbsoluteSeconds => (b - a).abs(),
+        },
+        (None, None) => 0.0,
+        _ => f64::INFINITY,
+    };
+    if d.is_nan() {
+        f64::INFINITY
+    } else {
+        d
     }
 }
 
-/// Samples whose backend value of the crossing time `metric` (`t_pullin_s` or `t_cross_s`)
-/// misses the reference by more than `tol` [s] but lies within `tol` of the reference run
-/// with `J1` perturbed by one of [`PROBES`]: the reference itself is ill-conditioned there.
-pub fn probe_crossing(
-    params: &[SolverParams<f64>],
-    reference: &[Outcome],
-    other: &[Outcome],
-    metric: &str,
-    tol: f64,
-) -> Vec<usize> {
-    let mut out = vec![];
-    for (i, (r, o)) in reference.iter().zip(other).enumerate() {
-        let (Some(a), Some(b)) = (crossing_time(r, metric), crossing_time(o, metric)) else {
-            continue;
-        };
-        if (a - b).abs() <= tol {
-            continue;
-        }
-        let explained = PROBES.iter().any(|e| {
-            let mut q = params[i];
-            q.inertia[0] *= 1.0 + e;
-            crossing_time(&simulate(&q), metric).is_some_and(|c| (c - b).abs() <= tol)
-        });
-        if explained {
-            out.push(i);
-        }
-    }
-    out
-}
-
-/// [`probe_crossing`] for every crossing time: `(metric, samples)`.
+/// Samples whose backend value of a toleranced quantity misses the reference by more than
+/// its tolerance but lies within it of the reference run with `J1` perturbed by one of
+/// [`PROBES`]: the reference itself is ill-conditioned there (see the module docs), per
+/// quantity. Names as in [`compare`] (element and ring columns by index); `tol_s` replaces the
+/// tolerance of the times.
 pub fn probe_all(
     params: &[SolverParams<f64>],
     reference: &[Outcome],
     other: &[Outcome],
-    tol: f64,
-) -> Vec<(&'static str, Vec<usize>)> {
-    CROSSING_TIMES
-        .iter()
-        .map(|m| (*m, probe_crossing(params, reference, other, m, tol)))
-        .collect()
+    tol_s: f64,
+) -> Vec<(String, Vec<usize>)> {
+    probe_all_train(None, params, reference, other, tol_s)
+}
+
+/// [`probe_all`] with the element and ring columns named after `train`'s.
+pub fn probe_all_train(
+    train: Option<&Train>,
+    params: &[SolverParams<f64>],
+    reference: &[Outcome],
+    other: &[Outcome],
+    tol_s: f64,
+) -> Vec<(String, Vec<usize>)> {
+    let Some(first) = reference.first() else {
+        return vec![];
+    };
+    let mut probed: std::collections::HashMap<usize, Vec<Outcome>> = Default::default();
+    let mut out = vec![];
+    for (name, check, src) in compared(train, first) {
+        let (kind, tol) = match check {
+            Check::Seconds(Some(_)) => (Kind::AbsoluteSeconds, tol_s),
+            Check::Relative(Some(t)) => (Kind::Relative, t),
+            _ => continue,
+        };
+        let mut ill = vec![];
+        for (i, (r, o)) in reference.iter().zip(other).enumerate() {
+            let b = value(o, src);
+            if diff(kind, value(r, src), b) <= tol {
+                continue;
+            }
+            let runs = probed.entry(i).or_insert_with(|| {
+                PROBES
+                    .iter()
+                    .map(|e| {
+                        let mut q = params[i];
+                        q.inertia[0] *= 1.0 + e;
+                        simulate(&q)
+                    })
+                    .collect()
+            });
+            if runs.iter().any(|p| diff(kind, value(p, src), b) <= tol) {
+                ill.push(i);
+            }
+        }
+        if !ill.is_empty() {
+            out.push((name, ill));
+        }
+    }
+    out
 }
 
 /// Compares `other` against the reference `reference` (same samples, same order); the samples
@@ -211,7 +239,7 @@ pub fn probe_all(
 pub fn compare(
     reference: &[Outcome],
     other: &[Outcome],
-    ill_conditioned: &[(&'static str, Vec<usize>)],
+    ill_conditioned: &[(String, Vec<usize>)],
 ) -> Report {
     compare_train(None, reference, other, ill_conditioned)
 }
@@ -222,7 +250,7 @@ pub fn compare_train(
     train: Option<&Train>,
     reference: &[Outcome],
     other: &[Outcome],
-    ill_conditioned: &[(&'static str, Vec<usize>)],
+    ill_conditioned: &[(String, Vec<usize>)],
 ) -> Report {
     assert_eq!(
         reference.len(),
@@ -257,15 +285,7 @@ pub fn compare_train(
     for (name, kind, tol, get) in quantities {
         let mut diffs: Vec<(f64, usize)> = vec![];
         for (i, (r, o)) in reference.iter().zip(other).enumerate() {
-            let d = match (get(r), get(o)) {
-                (Some(a), Some(b)) => match kind {
-                    Kind::Relative => (b - a).abs() / a.abs().max(1e-12),
-                    Kind::AbsoluteSeconds => (b - a).abs(),
-                },
-                (None, None) => 0.0,
-                _ => f64::INFINITY,
-            };
-            diffs.push((if d.is_nan() { f64::INFINITY } else { d }, i));
+            diffs.push((diff(kind, get(r), get(o)), i));
         }
         let (max, worst) =
             diffs.iter().fold(
@@ -275,7 +295,7 @@ pub fn compare_train(
         let excused = |i: usize| {
             ill_conditioned
                 .iter()
-                .any(|(m, v)| *m == name.as_str() && v.contains(&i))
+                .any(|(m, v)| *m == name && v.contains(&i))
         };
         let max_well_conditioned = diffs
             .iter()

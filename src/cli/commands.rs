@@ -569,8 +569,8 @@ fn cmd_crosscheck(
     let b = select_noticed(backend, precision)?;
     let (other, wall_other) = timed_run(b.as_ref(), &params, b.name())?;
     let (reference, wall_ref) = timed_run(&CpuF64, &params, "cpu")?;
-    let ill = crate::crosscheck::probe_all(&params, &reference, &other, 5e-3);
     let nominal = base.resolve()?;
+    let ill = crate::crosscheck::probe_all_train(Some(&nominal), &params, &reference, &other, 5e-3);
     let mut report = crate::crosscheck::compare_train(Some(&nominal), &reference, &other, &ill);
     if b.name() == "gpu-f64" {
         // GPU f64 against CPU f64: 1e-6 relative on the compared metrics, 1e-6 s on the times.
