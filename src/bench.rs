@@ -70,11 +70,12 @@ pub fn jittered_trains(base: &Scenario, n: usize, rel: f64, seed: u64) -> Result
 }
 
 /// The presets `torsim bench` measures: linear rubber (dual absorber) and polynomial rubber.
-pub const PRESETS: [&str; 2] = ["paper-fig15", "paper-fig17"];
+pub const PRESETS: [&str; 3] = ["paper-fig15", "paper-fig17", "general-gearbox-2casing"];
 
 /// Hand count of the kernel's floating-point operations per Newmark step (two Newton
 /// iterations; additions, multiplications, divisions and transcendental calls one each),
-/// linear rubber and polynomial rubber.
+/// linear rubber and polynomial rubber (paper presets only: the general train's count
+/// depends on its topology and is not estimated).
 pub const FLOPS_PER_STEP: [(&str, f64); 2] = [("paper-fig15", 620.0), ("paper-fig17", 880.0)];
 
 /// fp32 peak of known adapters [flop/s], with how it was derived.
@@ -175,8 +176,11 @@ pub fn run(
         let mut results = vec![];
         let (mut all_steps, mut all_wall) = (0.0, 0.0);
         // Warm-up, not timed: a Vulkan driver may compile the pipelines at their first
-        // dispatch (lavapipe takes about a second), which is not throughput.
-        b.run(&batches[0][..batches[0].len().min(64)])?;
+        // dispatch (lavapipe takes about a second), which is not throughput; the GPU builds
+        // one pipeline per train topology, so every preset is warmed up.
+        for batch in &batches {
+            b.run(&batch[..batch.len().min(64)])?;
+        }
         for (preset, params) in PRESETS.iter().zip(&batches) {
             let (out, wall) = timed_run(b.as_ref(), params, &format!("{} {preset}", b.name()))?;
             let steps: u64 = out.iter().map(|o| o.steps).sum();
@@ -194,11 +198,8 @@ pub fn run(
                 "startups_per_s": samples as f64 / wall,
                 "failed": failed,
             });
-            if b.name() == "gpu" {
-                let flops = FLOPS_PER_STEP
-                    .iter()
-                    .find(|f| f.0 == *preset)
-                    .map_or(0.0, |f| f.1);
+            let counted = FLOPS_PER_STEP.iter().find(|f| f.0 == *preset);
+            if let (true, Some(&(_, flops))) = (b.name() == "gpu", counted) {
                 r["flops_per_step_estimate"] = json!(flops);
                 r["flop_per_s"] = json!(flops * rate);
                 if let Some((peak, how)) = fp32_peak(&b.describe()) {

@@ -212,7 +212,7 @@ struct Consts<F, const N: usize> {
 }
 
 impl<F: Real, const N: usize> Consts<F, N> {
-    fn new(p: &SolverParams<F>, n: usize, b: F, g: F) -> Self {
+    fn new<P: Parents>(p: &SolverParams<F>, n: usize, b: F, g: F) -> Self {
         let zero = F::zero();
         let mut c = Consts {
             inv_wsyn: F::one() / p.w_syn,
@@ -232,7 +232,7 @@ impl<F: Real, const N: usize> Consts<F, N> {
         }
         let mut children_fixed = [true; N];
         for i in (1..n).rev() {
-            let pa = p.parent[i];
+            let pa = P::of(p, i);
             let own = p.coupling_slot[i] == NO_COUPLING
                 && p.magnifier_stiffness[i] == zero
                 && p.load_share[i] == zero;
@@ -256,6 +256,32 @@ impl<F: Real, const N: usize> Consts<F, N> {
             }
         }
         c
+    }
+}
+
+/// Where a node's parent is looked up: in the parameters (any tree), or in a constant table
+/// for the paper's shapes, so that after unrolling every index is a constant and the per-node
+/// arrays live in registers (measured: the runtime lookups cost a quarter of a step on the
+/// paper's four-node dual-absorber train).
+trait Parents {
+    fn of<F: Real>(p: &SolverParams<F>, i: usize) -> usize;
+}
+
+/// Any tree: `p.parent`.
+struct AnyTree;
+impl Parents for AnyTree {
+    #[inline(always)]
+    fn of<F: Real>(p: &SolverParams<F>, i: usize) -> usize {
+        p.parent[i]
+    }
+}
+
+/// A constant parent table (`T[i]` for node `i`).
+struct Table<const A: usize, const B: usize, const C: usize, const D: usize>;
+impl<const A: usize, const B: usize, const C: usize, const D: usize> Parents for Table<A, B, C, D> {
+    #[inline(always)]
+    fn of<F: Real>(_p: &SolverParams<F>, i: usize) -> usize {
+        [A, B, C, D][i]
     }
 }
 
@@ -308,7 +334,7 @@ fn damping_frequency<F: Real>(w_exc: F, floor: F, dwexc_dw0: F) -> (F, F) {
 /// elimination (module docs).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn evaluate<F: Real, const N: usize>(
+fn evaluate<F: Real, const N: usize, P: Parents>(
     p: &SolverParams<F>,
     n: usize,
     k: &Consts<F, N>,
@@ -337,7 +363,7 @@ fn evaluate<F: Real, const N: usize>(
     w[0] = v[0];
     acc[0] = x[0];
     for i in 1..n {
-        let pa = p.parent[i];
+        let pa = P::of(p, i);
         w[i] = w[pa] - v[i];
         acc[i] = acc[pa] - x[i];
     }
@@ -434,7 +460,7 @@ fn evaluate<F: Real, const N: usize>(
         e.t_s[i] = ts_i;
         e.c[i] = c_i;
         kt[i] = k_i;
-        let pa = p.parent[i];
+        let pa = P::of(p, i);
         if !k.fixed[i] {
             d[i] = d[i] + p.inertia[i] + k_i + tl_w * g;
             d[pa] = d[pa] + k_i;
@@ -447,7 +473,7 @@ fn evaluate<F: Real, const N: usize>(
     // Leaf-to-root elimination, then root-to-leaf recovery.
     let mut inv_d = [zero; N];
     for i in (1..n).rev() {
-        let pa = p.parent[i];
+        let pa = P::of(p, i);
         if k.fixed[i] {
             inv_d[i] = k.inv_d_fixed[i];
             r[pa] = r[pa] + k.f_fixed[i] * r[i];
@@ -463,7 +489,7 @@ fn evaluate<F: Real, const N: usize>(
     dy[0] = r[0] / (d[0] + u[0]);
     e.dx[0] = dy[0];
     for i in 1..n {
-        let pa = p.parent[i];
+        let pa = P::of(p, i);
         dy[i] = (r[i] + kt[i] * dy[pa] - u[i] * dy[0]) * inv_d[i];
         e.dx[i] = dy[pa] - dy[i];
     }
@@ -531,18 +557,23 @@ fn wrap_phase<F: Real>(th: F) -> F {
 /// assert_eq!(steps, info.steps + 1);
 /// ```
 pub fn integrate<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> RunInfo<F> {
-    // Specialised on the node count where the paper's trains live (2 to 4 nodes: every loop
-    // unrolls, every array is exact); any other tree runs the general loops.
+    // Specialised on the node count and parent table where the paper's trains live (2 to 4
+    // nodes: every loop unrolls, every array is exact, every index is a constant); any other
+    // tree runs the general loops.
+    let parents = |n: usize| &p.parent[..n];
     match p.n_nodes {
-        2 => integrate_n::<F, O, 2>(p, obs),
-        3 => integrate_n::<F, O, 3>(p, obs),
-        4 => integrate_n::<F, O, 4>(p, obs),
-        _ => integrate_n::<F, O, MAX_NODES>(p, obs),
+        2 => integrate_n::<F, O, 2, Table<0, 0, 0, 0>>(p, obs),
+        3 if parents(3) == [0, 0, 0] => integrate_n::<F, O, 3, Table<0, 0, 0, 0>>(p, obs),
+        3 if parents(3) == [0, 0, 1] => integrate_n::<F, O, 3, Table<0, 0, 1, 0>>(p, obs),
+        4 if parents(4) == [0, 0, 0, 1] => integrate_n::<F, O, 4, Table<0, 0, 0, 1>>(p, obs),
+        3 => integrate_n::<F, O, 3, AnyTree>(p, obs),
+        4 => integrate_n::<F, O, 4, AnyTree>(p, obs),
+        _ => integrate_n::<F, O, MAX_NODES, AnyTree>(p, obs),
     }
 }
 
 /// [`integrate`] with arrays of `N` nodes (`N = n_nodes`, or [`MAX_NODES`] with runtime loops).
-fn integrate_n<F: Real, O: Observer<F>, const N: usize>(
+fn integrate_n<F: Real, O: Observer<F>, const N: usize, P: Parents>(
     p: &SolverParams<F>,
     obs: &mut O,
 ) -> RunInfo<F> {
@@ -565,10 +596,10 @@ fn integrate_n<F: Real, O: Observer<F>, const N: usize>(
     let mut q_prev = [zero; N];
     // Initial accelerations: at rest the residual is linear in x with the bare inertia matrix
     // (b = g = 0), so one Newton update from x = 0 is exact.
-    let k0 = Consts::<F, N>::new(p, n, zero, zero);
-    let e0 = evaluate(p, n, &k0, &q, &v, &[zero; N], theta.sin_cos(), &d_prev);
+    let k0 = Consts::<F, N>::new::<P>(p, n, zero, zero);
+    let e0 = evaluate::<F, N, P>(p, n, &k0, &q, &v, &[zero; N], theta.sin_cos(), &d_prev);
     let mut a = e0.dx.map(|d| -d);
-    let k = Consts::<F, N>::new(p, n, b, g);
+    let k = Consts::<F, N>::new::<P>(p, n, b, g);
     // One state handed to the observer, updated in place (entries beyond `n` stay zero).
     let mut st = StepState {
         step: 0,
@@ -601,7 +632,7 @@ fn integrate_n<F: Real, O: Observer<F>, const N: usize>(
         st.dphi[0] = dq[0];
         st.twist_rate[0] = v[0];
         for i in 1..n {
-            let pa = p.parent[i];
+            let pa = P::of(p, i);
             st.w[i] = st.w[pa] - v[i];
             st.dphi[i] = st.dphi[pa] - dq[i];
             st.twist[i] = q[i];
@@ -671,7 +702,7 @@ fn integrate_n<F: Real, O: Observer<F>, const N: usize>(
                 let i = p.couplings[s].node;
                 guess[s] = d_prev[s] + p.ratio[i] * (qi[i] - q_prev[i]);
             }
-            let e = evaluate(p, n, &k, &qi, &vi, &x, sc, &guess);
+            let e = evaluate::<F, N, P>(p, n, &k, &qi, &vi, &x, sc, &guess);
             let mut dmax = zero;
             let mut xmax = zero;
             for i in 0..n {

@@ -17,6 +17,11 @@
 //! the peak is tiny; 0.5 % on every ring's deflection; for every fatigue slot 2 % relative on
 //! the damage and 2 % (or one cycle) on the cycle count.
 //!
+//! On 1,000 samples jittered by +-10 % around each general preset (`general-gearbox-2casing`,
+//! `general-integrally-geared`, `paper-fig17-general`): the catalog's tolerances
+//! (`torsim::metrics::catalog`) on every metric of every element and ring, with the same
+//! conditioning rule (now applied to every toleranced quantity).
+//!
 //! The f64 variant of the kernel (where the adapter offers `SHADER_F64`) agrees with the CPU
 //! reference to 1e-6 relative on the presets and on every value of the 8-node tree.
 //!
@@ -240,6 +245,33 @@ fn gpu_f32_agrees_with_cpu_f64_on_a_general_8_node_tree() {
     let other = g.run(&params).unwrap();
     check("gpu", "general-8node", &params, &reference, &other);
     check_elements("gpu general-8node", &params, &reference, &other, &names);
+}
+
+#[test]
+fn gpu_f32_agrees_with_cpu_f64_on_the_general_presets() {
+    // Issue 8: 1,000 jittered samples of each general preset, the catalog's tolerances on
+    // every metric of every element and ring (`torsim::crosscheck`, the same contract as the
+    // paper presets).
+    let Some(g) = gpu() else { return };
+    for preset in [
+        "general-gearbox-2casing",
+        "general-integrally-geared",
+        "paper-fig17-general",
+    ] {
+        let params = batch(preset);
+        let reference = CpuF64.run(&params).unwrap();
+        let other = g.run(&params).unwrap();
+        let r = check("gpu", preset, &params, &reference, &other);
+        // Every element and ring was compared, not only the main coupling.
+        let n_el = reference[0].elements.len();
+        assert!(
+            r.metrics
+                .iter()
+                .filter(|m| m.metric.starts_with("elem_"))
+                .count()
+                >= 6 * n_el
+        );
+    }
 }
 
 #[test]
