@@ -668,3 +668,43 @@ fn general_mistuning_named_ring_equals_all_on_a_one_ring_train() {
     let err = map(&s, &o.with_rings("nope"), &CpuF64, &mut |_| {}).unwrap_err();
     assert!(err.to_string().contains("motor_ring"), "{err}");
 }
+
+#[test]
+fn general_fleet_rows_name_a_general_train() {
+    // A fleet row may name a general-train preset and override its entries by name; the
+    // override reaches the element (a much stiffer diaphragm coupling moves the unit's peak),
+    // the placement column names the rings, and a mistyped entry name is refused naming the
+    // column.
+    let dir = std::env::temp_dir().join(format!("torsim-it-{}-general-fleet", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let csv = dir.join("fleet.csv");
+    std::fs::write(
+        &csv,
+        "unit_id,scenario,starts_per_year,years_in_service,coupling_rating_pct,samples,simulation.t_end_s,train.element.hs_coupling.stiffness_nm_per_rad\n\
+         G1,general-gearbox-2casing,10,5,1000,8,16,\n\
+         G2,general-gearbox-2casing,10,5,10,8,16,2.5e6\n",
+    )
+    .unwrap();
+    let units = torsim::risk::fleet::read(&csv).unwrap();
+    let g2 = units[1].scenario.resolve().unwrap();
+    let hs = g2
+        .elements
+        .iter()
+        .find(|e| e.name == "hs_coupling")
+        .unwrap();
+    assert_eq!(hs.stiffness_nm_per_rad, 2.5e6);
+    let r = torsim::risk::fleet::run(&units, &torsim::backend::CpuF64, &mut |_| {}).unwrap();
+    assert_eq!(r[0].unit_id, "G2");
+    assert_eq!((r[0].p_exceed, r[1].p_exceed), (1.0, 0.0));
+    assert_eq!(r[0].placement, "motor_ring");
+    std::fs::write(
+        &csv,
+        "unit_id,scenario,coupling_rating_pct,train.element.nosuch.stiffness_nm_per_rad\nA,general-gearbox-2casing,150,1e6\n",
+    )
+    .unwrap();
+    let err = torsim::risk::fleet::read(&csv).unwrap_err().to_string();
+    assert!(
+        err.contains("train.element.nosuch.stiffness_nm_per_rad"),
+        "{err}"
+    );
+}
