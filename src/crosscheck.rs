@@ -26,7 +26,7 @@
 //! others). Callers bound how many may be excluded (the tests: 5 per 1,000 samples).
 
 use crate::engine::{simulate, Outcome};
-use crate::metrics::catalog::{self, columns, Check, Source, Value};
+use crate::metrics::catalog::{self, columns, Check, Column, Value};
 use crate::model::{SolverParams, Train};
 use crate::solver::Status;
 use serde::Serialize;
@@ -79,52 +79,18 @@ pub struct Report {
     pub pass: bool,
 }
 
-/// The compared quantities of a train: every number of the metric catalog
-/// ([`crate::metrics::catalog`]: the section 5 metrics, every element's and every ring's) with
-/// its declared check, plus the step count (reported only). Element and ring columns are named
-/// as in the study outputs when `train` is given, else by index (`elem_0_...`).
-pub fn compared(train: Option<&Train>, sample: &Outcome) -> Vec<(String, Check, Source)> {
-    let mut out: Vec<(String, Check, Source)> = vec![];
-    let push = |out: &mut Vec<(String, Check, Source)>, name: String, src: Source| {
-        let check = match src {
-            Source::Main(d) => d.check,
-            Source::Element(_, d) => d.check,
-            Source::Ring(_, d) => d.check,
-        };
-        if check != Check::Not {
-            out.push((name, check, src));
-        }
+/// The compared quantities of a train: every column of the metric catalog
+/// ([`crate::metrics::catalog`]: the section 5 metrics, every element's and every ring's) that
+/// declares a check. Element and ring columns are named as in the study outputs when `train`
+/// is given, else by index (`elem_0_...`).
+pub fn compared(train: Option<&Train>, sample: &Outcome) -> Vec<Column> {
+    let all = match train {
+        Some(t) => columns(t),
+        None => catalog::columns_by_index(&sample.elements, &sample.rings),
     };
-    match train {
-        Some(t) => {
-            for c in columns(t) {
-                push(&mut out, c.name, c.source);
-            }
-        }
-        None => {
-            for d in &catalog::MAIN {
-                push(&mut out, d.key.to_string(), Source::Main(d));
-            }
-            for (i, e) in sample.elements.iter().enumerate() {
-                for d in catalog::ELEMENT
-                    .iter()
-                    .filter(|d| !d.needs_sn_curve || e.fatigue_damage.is_some())
-                {
-                    push(
-                        &mut out,
-                        format!("elem_{i}_{}", d.key),
-                        Source::Element(i, d),
-                    );
-                }
-            }
-            for i in 0..sample.rings.len() {
-                for d in &catalog::RING {
-                    push(&mut out, format!("ring_{i}_{}", d.key), Source::Ring(i, d));
-                }
-            }
-        }
-    }
-    out
+    all.into_iter()
+        .filter(|c| c.check() != Check::Not)
+        .collect()
 }
 
 /// One compared quantity: name, kind, tolerance, accessor.
@@ -132,13 +98,8 @@ type Quantity = (String, Kind, Option<f64>, Getter);
 /// An accessor of a compared quantity.
 type Getter = Box<dyn Fn(&Outcome) -> Option<f64>>;
 
-fn value(o: &Outcome, src: Source) -> Option<f64> {
-    let v = match src {
-        Source::Main(d) => (d.get)(&o.metrics),
-        Source::Element(i, d) => o.elements.get(i).map_or(Value::Num(None), d.get),
-        Source::Ring(i, d) => o.rings.get(i).map_or(Value::Num(None), d.get),
-    };
-    match v {
+fn value(o: &Outcome, c: &Column) -> Option<f64> {
+    match c.value(&o.metrics, &o.elements, &o.rings) {
         Value::Num(x) => x,
         Value::Flag(b) => Some(b as u8 as f64),
     }
@@ -200,16 +161,16 @@ pub fn probe_all_train(
     };
     let mut probed: std::collections::HashMap<usize, Vec<Outcome>> = Default::default();
     let mut out = vec![];
-    for (name, check, src) in compared(train, first) {
-        let (kind, tol) = match check {
+    for c in compared(train, first) {
+        let (kind, tol) = match c.check() {
             Check::Seconds(Some(_)) => (Kind::AbsoluteSeconds, tol_s),
             Check::Relative(Some(t)) => (Kind::Relative, t),
             _ => continue,
         };
         let mut ill = vec![];
         for (i, (r, o)) in reference.iter().zip(other).enumerate() {
-            let b = value(o, src);
-            if diff(kind, value(r, src), b) <= tol {
+            let b = value(o, &c);
+            if diff(kind, value(r, &c), b) <= tol {
                 continue;
             }
             let runs = probed.entry(i).or_insert_with(|| {
@@ -222,12 +183,12 @@ pub fn probe_all_train(
                     })
                     .collect()
             });
-            if runs.iter().any(|p| diff(kind, value(p, src), b) <= tol) {
+            if runs.iter().any(|p| diff(kind, value(p, &c), b) <= tol) {
                 ill.push(i);
             }
         }
         if !ill.is_empty() {
-            out.push((name, ill));
+            out.push((c.name, ill));
         }
     }
     out
@@ -271,13 +232,14 @@ pub fn compare_train(
     let steps = |o: &Outcome| Some(o.steps as f64);
     let mut quantities: Vec<Quantity> = compared(train, first)
         .into_iter()
-        .map(|(name, check, src)| {
-            let (kind, tol) = match check {
+        .map(|c| {
+            let (kind, tol) = match c.check() {
                 Check::Seconds(t) => (Kind::AbsoluteSeconds, t),
                 Check::Relative(t) => (Kind::Relative, t),
                 Check::Not => (Kind::Relative, None),
             };
-            let get: Getter = Box::new(move |o: &Outcome| value(o, src));
+            let name = c.name.clone();
+            let get: Getter = Box::new(move |o: &Outcome| value(o, &c));
             (name, kind, tol, get)
         })
         .collect();

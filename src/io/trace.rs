@@ -9,7 +9,7 @@
 //! train element `elem_<name>_twist_deg` (physical) and `elem_<name>_torque_pct`, for every
 //! ring `ring_<name>_deflection_deg`, and for every node `node_<name>_speed_rpm` (physical).
 
-use crate::model::params::MAX_NODES;
+use crate::metrics::RigidTorque;
 use crate::model::{Real, SolverParams, Train, DEG_PER_RAD};
 use crate::solver::{Observer, StepState};
 
@@ -43,6 +43,7 @@ pub const COL_RING_FAR: usize = 8;
 pub struct TraceRecorder {
     every: u64,
     p: SolverParams<f64>,
+    rigid: RigidTorque,
     node_ratio: Vec<f64>,
     /// Column names.
     pub columns: Vec<String>,
@@ -65,9 +66,11 @@ impl TraceRecorder {
         for n in &train.nodes {
             columns.push(format!("node_{}_speed_rpm", n.name));
         }
+        let p = SolverParams::from_train(train);
         Self {
             every: every.max(1),
-            p: SolverParams::from_train(train),
+            rigid: RigidTorque::new(&p),
+            p,
             node_ratio: train.nodes.iter().map(|n| n.speed_ratio).collect(),
             columns,
             rows: vec![],
@@ -142,16 +145,8 @@ impl<F: Real> Observer<F> for TraceRecorder {
         let rpm = 30.0 / std::f64::consts::PI;
         let pct = 100.0 / p.rated_torque;
         let f = |x: F| x.f64();
-        // Loads beyond each element, for the rigid-train torque (see `metrics`).
-        let mut sub = [0.0; MAX_NODES];
-        for (x, &l) in sub.iter_mut().zip(&s.load).take(p.n_train) {
-            *x = f(l);
-        }
-        for i in (1..p.n_train).rev() {
-            sub[p.parent[i]] += sub[i];
-        }
         let m = p.main;
-        let t_rigid = p.sub_inertia_fraction[m] * (f(s.motor_torque) - sub[0]) + sub[m];
+        let t_rigid = f(self.rigid.at(s, m, F::c(p.sub_inertia_fraction[m])));
         let side = |far: bool| {
             p.ring_nodes()
                 .filter(|&i| p.far_side[i] == far)

@@ -359,6 +359,34 @@ impl Column {
 /// damage only where the element has an S-N curve; the main coupling's are the main ones),
 /// then each ring's.
 pub fn columns(train: &Train) -> Vec<Column> {
+    columns_of(
+        train
+            .elements
+            .iter()
+            .map(|e| (e.name.clone(), e.fatigue.is_some())),
+        train.rings.iter().map(|r| r.name.clone()),
+    )
+}
+
+/// The columns of a start-up's metrics when the train is not at hand: elements and rings
+/// named by index (`elem_0_...`, `ring_0_...`); an element has rainflow and damage columns
+/// where its metrics carry them.
+pub fn columns_by_index(elements: &[ElementMetrics], rings: &[RingMetrics]) -> Vec<Column> {
+    columns_of(
+        elements
+            .iter()
+            .enumerate()
+            .map(|(i, e)| (i.to_string(), e.fatigue_damage.is_some())),
+        (0..rings.len()).map(|i| i.to_string()),
+    )
+}
+
+/// The columns of elements `(name, has an S-N curve)` and rings `name`, in that order after
+/// the main metrics.
+fn columns_of(
+    elements: impl Iterator<Item = (String, bool)>,
+    rings: impl Iterator<Item = String>,
+) -> Vec<Column> {
     let mut out: Vec<Column> = MAIN
         .iter()
         .map(|d| Column {
@@ -366,19 +394,18 @@ pub fn columns(train: &Train) -> Vec<Column> {
             source: Source::Main(d),
         })
         .collect();
-    for (i, e) in train.elements.iter().enumerate() {
-        let sn = e.fatigue.is_some();
+    for (i, (name, sn)) in elements.enumerate() {
         for d in ELEMENT.iter().filter(|d| !d.needs_sn_curve || sn) {
             out.push(Column {
-                name: format!("elem_{}_{}", e.name, d.key),
+                name: format!("elem_{name}_{}", d.key),
                 source: Source::Element(i, d),
             });
         }
     }
-    for (i, r) in train.rings.iter().enumerate() {
+    for (i, name) in rings.enumerate() {
         for d in &RING {
             out.push(Column {
-                name: format!("ring_{}_{}", r.name, d.key),
+                name: format!("ring_{name}_{}", d.key),
                 source: Source::Ring(i, d),
             });
         }

@@ -224,6 +224,54 @@ impl Accumulated {
     }
 }
 
+/// The rigid-train torque of every element (module docs), from the loads of one step:
+/// `T_rigid,e = (J'_sub,e / J'_tot) (T_m - T_L) + T_L,sub,e`. The loaded nodes are listed once,
+/// with per node the bit mask of the loaded nodes in its subtree (bit `k` for `loaded[k]`), so
+/// the load beyond an element is a short masked sum.
+#[derive(Clone, Debug)]
+pub struct RigidTorque {
+    loaded: Vec<usize>,
+    sub_loaded: [u32; MAX_NODES],
+}
+
+impl RigidTorque {
+    /// The loaded nodes and subtrees of `p`.
+    pub fn new<F: Real>(p: &SolverParams<F>) -> Self {
+        let loaded: Vec<usize> = (0..p.n_train)
+            .filter(|&i| p.load_share[i] > F::zero())
+            .collect();
+        let mut sub_loaded = [0u32; MAX_NODES];
+        for (k, &j) in loaded.iter().enumerate() {
+            sub_loaded[j] |= 1 << k;
+        }
+        for i in (1..p.n_train).rev() {
+            sub_loaded[p.parent[i]] |= sub_loaded[i];
+        }
+        Self { loaded, sub_loaded }
+    }
+
+    /// The load beyond node `i` (its subtree, `i` included; node 0: the whole load) [N m].
+    #[inline(always)]
+    pub fn load_beyond<F: Real>(&self, s: &StepState<F>, i: usize) -> F {
+        let mask = self.sub_loaded[i];
+        let mut t = F::zero();
+        for (k, &j) in self.loaded.iter().enumerate() {
+            if mask & (1 << k) != 0 {
+                t = t + s.load[j];
+            }
+        }
+        t
+    }
+
+    /// `T_rigid` of the element into node `i`, with `sub_inertia_fraction` its
+    /// `J'_sub / J'_tot` [N m].
+    #[inline(always)]
+    pub fn at<F: Real>(&self, s: &StepState<F>, i: usize, sub_inertia_fraction: F) -> F {
+        let drive = s.motor_torque - self.load_beyond(s, 0);
+        sub_inertia_fraction * drive + self.load_beyond(s, i)
+    }
+}
+
 /// Streaming turning-point tracker of one signal (consecutive extrema difference).
 #[derive(Clone, Copy, Debug)]
 struct Turns<F> {
@@ -267,10 +315,7 @@ impl<F: Real> Turns<F> {
 pub struct MetricsObserver<F: Real> {
     p: SolverParams<F>,
     inv_tr: F,
-    /// The loaded nodes, and per node the bit mask of the loaded nodes in its subtree (bit
-    /// `k` for `loaded[k]`), so the load beyond an element is a short masked sum.
-    loaded: Vec<usize>,
-    sub_loaded: [u32; MAX_NODES],
+    rigid: RigidTorque,
     turns: [Turns<F>; MAX_NODES],
     max_abs: [F; MAX_NODES],
     max_t: [F; MAX_NODES],
@@ -301,21 +346,10 @@ impl<F: Real> MetricsObserver<F> {
                 .with_endurance(f.endurance_limit_pu)
             })
             .collect();
-        let loaded: Vec<usize> = (0..p.n_train)
-            .filter(|&i| p.load_share[i] > F::zero())
-            .collect();
-        let mut sub_loaded = [0u32; MAX_NODES];
-        for (k, &j) in loaded.iter().enumerate() {
-            sub_loaded[j] |= 1 << k;
-        }
-        for i in (1..p.n_train).rev() {
-            sub_loaded[p.parent[i]] |= sub_loaded[i];
-        }
         Self {
             p: *p,
             inv_tr: F::one() / p.rated_torque,
-            loaded,
-            sub_loaded,
+            rigid: RigidTorque::new(p),
             turns: [Turns::new(); MAX_NODES],
             max_abs: [zero; MAX_NODES],
             max_t: [zero; MAX_NODES],
@@ -374,25 +408,15 @@ impl<F: Real> crate::solver::Observer<F> for MetricsObserver<F> {
     fn observe(&mut self, s: &StepState<F>) {
         let p = &self.p;
         let first = s.step == 0;
-        // Loads beyond each element: masked sums over the loaded nodes.
-        let sub = |mask: u32| {
-            let mut t = F::zero();
-            for (k, &j) in self.loaded.iter().enumerate() {
-                if mask & (1 << k) != 0 {
-                    t = t + s.load[j];
-                }
-            }
-            t
-        };
         // a_rigid J'_tot = T_m - T_L.
-        let drive = s.motor_torque - sub(self.sub_loaded[0]);
+        let drive = s.motor_torque - self.rigid.load_beyond(s, 0);
         for i in p.train_elements() {
             let q = s.twist[i];
             self.turns[i].push(q, first);
             self.max_abs[i] = self.max_abs[i].max(q.abs());
             self.max_t[i] = self.max_t[i].max(s.torque[i].abs());
             self.max_ts[i] = self.max_ts[i].max(s.elastic_torque[i].abs());
-            let t_rigid = p.sub_inertia_fraction[i] * drive + sub(self.sub_loaded[i]);
+            let t_rigid = p.sub_inertia_fraction[i] * drive + self.rigid.load_beyond(s, i);
             let dyn_t = (s.elastic_torque[i] - t_rigid).abs();
             self.max_dyn[i] = self.max_dyn[i].max(dyn_t);
             if i == p.main && dyn_t >= p.transient_threshold {
