@@ -283,6 +283,16 @@ pub const RING: [Def<RingMetrics>; 1] = [num(
     |m| Value::Num(Some(m.max_deflection_deg)),
 )];
 
+/// Section 5 metric `key` of `m` (panics on a key the catalog does not declare: callers pass
+/// catalog keys).
+pub fn main_value(m: &Metrics, key: &str) -> Value {
+    let d = MAIN
+        .iter()
+        .find(|d| d.key == key)
+        .unwrap_or_else(|| panic!("unknown metric {key}"));
+    (d.get)(m)
+}
+
 /// The SPEC.md section 5 keys, in output order.
 pub fn main_keys() -> impl Iterator<Item = &'static str> {
     MAIN.iter().map(|d| d.key)

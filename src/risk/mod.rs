@@ -10,7 +10,7 @@ pub mod sensitivity;
 use crate::backend::Backend;
 use crate::error::{invalid, Result};
 use crate::scenario::{CorrelateSpec, Scenario, StudySpec, VarySpec};
-use crate::study::table::{metric, Columns, MetricValue, Table};
+use crate::study::table::{Columns, Table};
 use crate::study::{run_units, Row, Study, UnitPoint};
 use sensitivity::Est;
 use serde_json::json;
@@ -45,11 +45,7 @@ pub fn no_pullin(rows: &[Row]) -> (u64, u64) {
 /// A metric of a row as `f64`: NaN when the sample failed or the metric is absent.
 pub fn metric_f64(r: &Row, key: &str) -> f64 {
     match &r.outcome {
-        Some(o) if r.status == "ok" => match metric(&o.metrics, key) {
-            MetricValue::Num(Some(x)) => x,
-            MetricValue::Flag(b) => b as u8 as f64,
-            MetricValue::Num(None) => f64::NAN,
-        },
+        Some(o) if r.status == "ok" => crate::metrics::catalog::main_value(&o.metrics, key).f64(),
         _ => f64::NAN,
     }
 }

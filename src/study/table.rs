@@ -11,7 +11,7 @@
 use super::Row;
 use crate::error::{Error, Result};
 use crate::io::AtomicFile;
-use crate::metrics::{catalog, Metrics};
+use crate::metrics::catalog;
 use polars::prelude::*;
 use std::path::Path;
 
@@ -26,32 +26,6 @@ pub fn pq_err(path: &Path, e: impl std::fmt::Display) -> Error {
         path: path.display().to_string(),
         cause: std::io::Error::other(e.to_string()),
     }
-}
-
-/// A metric value of either type.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum MetricValue {
-    /// A number (or null).
-    Num(Option<f64>),
-    /// A flag.
-    Flag(bool),
-}
-
-/// Section 5 metric `key` of `m` (from the metric catalog).
-pub fn metric(m: &Metrics, key: &str) -> MetricValue {
-    let d = catalog::MAIN
-        .iter()
-        .find(|d| d.key == key)
-        .unwrap_or_else(|| panic!("unknown metric {key}"));
-    match (d.get)(m) {
-        catalog::Value::Num(x) => MetricValue::Num(x),
-        catalog::Value::Flag(b) => MetricValue::Flag(b),
-    }
-}
-
-/// Whether section 5 metric `key` is a boolean column.
-pub fn is_flag(key: &str) -> bool {
-    catalog::MAIN.iter().any(|d| d.key == key && d.flag)
 }
 
 /// The samples table of `rows` with the input columns `inputs`.
