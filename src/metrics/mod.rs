@@ -36,7 +36,7 @@ pub mod rainflow;
 
 use crate::model::params::{SolverParams, MAX_NODES};
 use crate::model::{Real, DEG_PER_RAD};
-use crate::solver::{RunInfo, StepState};
+use crate::solver::{each_node, RunInfo, StepState, UNROLL_NODES};
 use rainflow::Rainflow;
 use serde::Serialize;
 
@@ -225,13 +225,14 @@ impl Accumulated {
 }
 
 /// The rigid-train torque of every element (module docs), from the loads of one step:
-/// `T_rigid,e = (J'_sub,e / J'_tot) (T_m - T_L) + T_L,sub,e`. The loaded nodes are listed once,
-/// with per node the bit mask of the loaded nodes in its subtree (bit `k` for `loaded[k]`), so
-/// the load beyond an element is a short masked sum.
+/// `T_rigid,e = (J'_sub,e / J'_tot) (T_m - T_L) + T_L,sub,e`. Per node the bit mask of the
+/// nodes in its subtree (bit `j` for node `j`) is kept, so the load beyond an element is a
+/// masked sum: over the loaded nodes (listed once), or over every node where the node count
+/// is a small constant and the sum unrolls (an unloaded node's load is zero).
 #[derive(Clone, Debug)]
 pub struct RigidTorque {
     loaded: Vec<usize>,
-    sub_loaded: [u32; MAX_NODES],
+    subtree: [u32; MAX_NODES],
 }
 
 impl RigidTorque {
@@ -240,24 +241,38 @@ impl RigidTorque {
         let loaded: Vec<usize> = (0..p.n_train)
             .filter(|&i| p.load_share[i] > F::zero())
             .collect();
-        let mut sub_loaded = [0u32; MAX_NODES];
-        for (k, &j) in loaded.iter().enumerate() {
-            sub_loaded[j] |= 1 << k;
+        let mut subtree = [0u32; MAX_NODES];
+        for i in (0..p.n_train).rev() {
+            subtree[i] |= 1 << i;
+            if i > 0 {
+                subtree[p.parent[i]] |= subtree[i];
+            }
         }
-        for i in (1..p.n_train).rev() {
-            sub_loaded[p.parent[i]] |= sub_loaded[i];
-        }
-        Self { loaded, sub_loaded }
+        Self { loaded, subtree }
     }
 
     /// The load beyond node `i` (its subtree, `i` included; node 0: the whole load) [N m].
     #[inline(always)]
     pub fn load_beyond<F: Real>(&self, s: &StepState<F>, i: usize) -> F {
-        let mask = self.sub_loaded[i];
+        self.load_beyond_n::<F, MAX_NODES>(s, i)
+    }
+
+    /// [`RigidTorque::load_beyond`] for a run with arrays of `N` nodes.
+    #[inline(always)]
+    pub fn load_beyond_n<F: Real, const N: usize>(&self, s: &StepState<F, N>, i: usize) -> F {
+        let mask = self.subtree[i];
         let mut t = F::zero();
-        for (k, &j) in self.loaded.iter().enumerate() {
-            if mask & (1 << k) != 0 {
-                t = t + s.load[j];
+        if N <= UNROLL_NODES {
+            each_node!(N, 0, N, fwd, |j| {
+                if mask & (1 << j) != 0 {
+                    t = t + s.load[j];
+                }
+            });
+        } else {
+            for &j in &self.loaded {
+                if mask & (1 << j) != 0 {
+                    t = t + s.load[j];
+                }
             }
         }
         t
@@ -328,6 +343,8 @@ pub struct MetricsObserver<F: Real> {
     t_cross: Option<F>,
     left_fit: bool,
     rainflow: Vec<Rainflow<F>>,
+    /// Per node, the S-N slot of the element into it (`usize::MAX`: none).
+    fatigue_slot: [usize; MAX_NODES],
 }
 
 impl<F: Real> MetricsObserver<F> {
@@ -362,6 +379,13 @@ impl<F: Real> MetricsObserver<F> {
             t_cross: None,
             left_fit: false,
             rainflow,
+            fatigue_slot: {
+                let mut f = [usize::MAX; MAX_NODES];
+                for slot in 0..p.n_fatigue {
+                    f[p.fatigue[slot].node] = slot;
+                }
+                f
+            },
         }
     }
 
@@ -403,32 +427,40 @@ impl<F: Real> MetricsObserver<F> {
     }
 }
 
-impl<F: Real> crate::solver::Observer<F> for MetricsObserver<F> {
+impl<F: Real> MetricsObserver<F> {
+    /// One step, with the per-node loops unrolled for arrays of `N` nodes.
     #[inline(always)]
-    fn observe(&mut self, s: &StepState<F>) {
+    fn step<const N: usize>(&mut self, s: &StepState<F, N>) {
         let p = &self.p;
         let first = s.step == 0;
         // a_rigid J'_tot = T_m - T_L.
-        let drive = s.motor_torque - self.rigid.load_beyond(s, 0);
-        for i in p.train_elements() {
+        let drive = s.motor_torque - self.rigid.load_beyond_n::<F, N>(s, 0);
+        // Every node index below is a constant once unrolled (`each_node`), so an inlined
+        // observer reads the state from registers.
+        each_node!(N, 1, p.n_train, fwd, |i| {
             let q = s.twist[i];
             self.turns[i].push(q, first);
-            self.max_abs[i] = self.max_abs[i].max(q.abs());
-            self.max_t[i] = self.max_t[i].max(s.torque[i].abs());
-            self.max_ts[i] = self.max_ts[i].max(s.elastic_torque[i].abs());
-            let t_rigid = p.sub_inertia_fraction[i] * drive + self.rigid.load_beyond(s, i);
+            raise(&mut self.max_abs[i], q.abs());
+            raise(&mut self.max_t[i], s.torque[i].abs());
+            raise(&mut self.max_ts[i], s.elastic_torque[i].abs());
+            let t_rigid =
+                p.sub_inertia_fraction[i] * drive + self.rigid.load_beyond_n::<F, N>(s, i);
             let dyn_t = (s.elastic_torque[i] - t_rigid).abs();
-            self.max_dyn[i] = self.max_dyn[i].max(dyn_t);
+            raise(&mut self.max_dyn[i], dyn_t);
             if i == p.main && dyn_t >= p.transient_threshold {
                 if self.first_transient.is_none() {
                     self.first_transient = Some(s.t);
                 }
                 self.last_transient = Some(s.t);
             }
-        }
-        for i in p.ring_nodes() {
-            self.max_abs[i] = self.max_abs[i].max(s.twist[i].abs());
-        }
+            let slot = self.fatigue_slot[i];
+            if slot != usize::MAX {
+                self.rainflow[slot].push(s.elastic_torque[i] * self.inv_tr);
+            }
+        });
+        each_node!(N, p.n_train, p.n_nodes, fwd, |i| {
+            raise(&mut self.max_abs[i], s.twist[i].abs());
+        });
         let w0 = s.w[0];
         if self.t_cross.is_none() && s.step > 0 && w0 >= p.w_cross {
             let frac = (p.w_cross - self.prev_w0) / (w0 - self.prev_w0);
@@ -441,8 +473,26 @@ impl<F: Real> crate::solver::Observer<F> for MetricsObserver<F> {
                 self.left_fit = true;
             }
         }
-        for (slot, rf) in self.rainflow.iter_mut().enumerate() {
-            rf.push(s.elastic_torque[p.fatigue[slot].node] * self.inv_tr);
-        }
+    }
+}
+
+/// `*m = max(*m, x)` for a running maximum that starts at zero: a NaN `x` leaves it as it is,
+/// as `F::max` does, in one compare (without `max`'s NaN handling of `*m`, which is never NaN).
+#[inline(always)]
+fn raise<F: Real>(m: &mut F, x: F) {
+    if x > *m {
+        *m = x;
+    }
+}
+
+impl<F: Real> crate::solver::Observer<F> for MetricsObserver<F> {
+    #[inline(always)]
+    fn observe(&mut self, s: &StepState<F>) {
+        self.step::<MAX_NODES>(s);
+    }
+
+    #[inline(always)]
+    fn observe_n<const N: usize>(&mut self, s: &StepState<F, N>) {
+        self.step::<N>(s);
     }
 }

@@ -7,4 +7,5 @@
 
 pub mod newmark;
 
+pub(crate) use newmark::{each_node, UNROLL_NODES};
 pub use newmark::{integrate, Nothing, Observer, RunInfo, Status, StepState};

@@ -99,7 +99,7 @@ impl Status {
 /// the Newton tolerance (relative); an observer that needs them exact at the accepted state
 /// (e.g. an energy balance to 1e-12) runs with a tighter `newton_tol`.
 #[derive(Clone, Copy, Debug)]
-pub struct StepState<F> {
+pub struct StepState<F, const N: usize = MAX_NODES> {
     /// Step index (0 = initial state).
     pub step: u64,
     /// Time [s].
@@ -107,21 +107,21 @@ pub struct StepState<F> {
     /// Nodes in use.
     pub n_nodes: usize,
     /// Node speeds [rad/s].
-    pub w: [F; MAX_NODES],
+    pub w: [F; N],
     /// Node angle increments over the last step [rad] (zero at step 0).
-    pub dphi: [F; MAX_NODES],
+    pub dphi: [F; N],
     /// Element twists `q_i` [rad].
-    pub twist: [F; MAX_NODES],
+    pub twist: [F; N],
     /// Element twist rates [rad/s].
-    pub twist_rate: [F; MAX_NODES],
+    pub twist_rate: [F; N],
     /// Element elastic torques (a coupling's `T_s`, a linear element's `K' q`) [N m].
-    pub elastic_torque: [F; MAX_NODES],
+    pub elastic_torque: [F; N],
     /// Element total torques [N m].
-    pub torque: [F; MAX_NODES],
+    pub torque: [F; N],
     /// Element total damping coefficients `dT/dq'` at the evaluation [N m s/rad].
-    pub damping: [F; MAX_NODES],
+    pub damping: [F; N],
     /// Load torque on each node [N m] (acts as `-T_L`).
-    pub load: [F; MAX_NODES],
+    pub load: [F; N],
     /// Rubber share of each coupling slot's physical twist [rad].
     pub rubber_deflection: [F; MAX_COUPLINGS],
     /// Motor torque `T_m` [N m].
@@ -132,12 +132,38 @@ pub struct StepState<F> {
     pub theta: F,
 }
 
-impl<F: Real> StepState<F> {
+impl<F: Real, const N: usize> StepState<F, N> {
     /// Total load torque `sum_i T_L,i` [N m].
     pub fn load_total(&self) -> F {
         self.load[..self.n_nodes]
             .iter()
             .fold(F::zero(), |a, &b| a + b)
+    }
+
+    /// The same state with arrays of [`MAX_NODES`] (entries beyond `N` zero).
+    pub fn widen(&self) -> StepState<F> {
+        let wide = |a: &[F; N]| {
+            let mut w = [F::zero(); MAX_NODES];
+            w[..N].copy_from_slice(a);
+            w
+        };
+        StepState {
+            step: self.step,
+            t: self.t,
+            n_nodes: self.n_nodes,
+            w: wide(&self.w),
+            dphi: wide(&self.dphi),
+            twist: wide(&self.twist),
+            twist_rate: wide(&self.twist_rate),
+            elastic_torque: wide(&self.elastic_torque),
+            torque: wide(&self.torque),
+            damping: wide(&self.damping),
+            load: wide(&self.load),
+            rubber_deflection: self.rubber_deflection,
+            motor_torque: self.motor_torque,
+            w_exc: self.w_exc,
+            theta: self.theta,
+        }
     }
 }
 
@@ -145,6 +171,16 @@ impl<F: Real> StepState<F> {
 pub trait Observer<F: Real> {
     /// Called for the initial state and after every accepted step.
     fn observe(&mut self, s: &StepState<F>);
+
+    /// [`Observer::observe`] for a run whose arrays have `N` nodes (`N = s.n_nodes`, or
+    /// [`MAX_NODES`] for any count): the integrator calls this one, so that an observer whose
+    /// per-step cost matters can take the exact arrays and unroll its node loops on `N`
+    /// ([`each_node`]). By default the state is widened to [`MAX_NODES`] for
+    /// [`Observer::observe`].
+    #[inline(always)]
+    fn observe_n<const N: usize>(&mut self, s: &StepState<F, N>) {
+        self.observe(&s.widen());
+    }
 }
 
 impl<F: Real, A: Observer<F>, B: Observer<F>> Observer<F> for (A, B) {
@@ -153,12 +189,23 @@ impl<F: Real, A: Observer<F>, B: Observer<F>> Observer<F> for (A, B) {
         self.0.observe(s);
         self.1.observe(s);
     }
+
+    #[inline(always)]
+    fn observe_n<const N: usize>(&mut self, s: &StepState<F, N>) {
+        self.0.observe_n::<N>(s);
+        self.1.observe_n::<N>(s);
+    }
 }
 
 impl<F: Real, O: Observer<F>> Observer<F> for &mut O {
     #[inline(always)]
     fn observe(&mut self, s: &StepState<F>) {
         (**self).observe(s);
+    }
+
+    #[inline(always)]
+    fn observe_n<const N: usize>(&mut self, s: &StepState<F, N>) {
+        (**self).observe_n::<N>(s);
     }
 }
 
@@ -168,6 +215,9 @@ pub struct Nothing;
 impl<F: Real> Observer<F> for Nothing {
     #[inline(always)]
     fn observe(&mut self, _s: &StepState<F>) {}
+
+    #[inline(always)]
+    fn observe_n<const N: usize>(&mut self, _s: &StepState<F, N>) {}
 }
 
 /// Summary of one integration.
@@ -212,7 +262,7 @@ struct Consts<F, const N: usize> {
 }
 
 impl<F: Real, const N: usize> Consts<F, N> {
-    fn new<P: Parents>(p: &SolverParams<F>, n: usize, b: F, g: F) -> Self {
+    fn new<P: Shape>(p: &SolverParams<F>, n: usize, b: F, g: F) -> Self {
         let zero = F::zero();
         let mut c = Consts {
             inv_wsyn: F::one() / p.w_syn,
@@ -232,7 +282,7 @@ impl<F: Real, const N: usize> Consts<F, N> {
         }
         let mut children_fixed = [true; N];
         for i in (1..n).rev() {
-            let pa = P::of(p, i);
+            let pa = P::parent(p, i);
             let own = p.coupling_slot[i] == NO_COUPLING
                 && p.magnifier_stiffness[i] == zero
                 && p.load_share[i] == zero;
@@ -259,31 +309,212 @@ impl<F: Real, const N: usize> Consts<F, N> {
     }
 }
 
-/// Where a node's parent is looked up: in the parameters (any tree), or in a constant table
-/// for the paper's shapes, so that after unrolling every index is a constant and the per-node
-/// arrays live in registers (measured: the runtime lookups cost a quarter of a step on the
-/// paper's four-node dual-absorber train).
-trait Parents {
-    fn of<F: Real>(p: &SolverParams<F>, i: usize) -> usize;
+/// What the step knows of the tree's shape: read from the parameters (any tree), or constant
+/// for the paper's shapes, so that after unrolling every index, element kind and load flag is
+/// a constant, the per-node arrays live in registers and the untaken branches vanish
+/// (measured: the runtime lookups cost a quarter of a step on the paper's four-node
+/// dual-absorber train, and the runtime kind and load tests another 15 %).
+trait Shape {
+    /// Whether node 1 is the only node besides the root whose condensed row is not fixed, and
+    /// a child of the root: the two free rows are then solved together by Cramer's rule, with
+    /// one division and both corrections in parallel, instead of two dependent divisions
+    /// (node 1's pivot, then the root's).
+    const PAIR: bool = false;
+    /// Node `i`'s parent.
+    fn parent<F: Real>(p: &SolverParams<F>, i: usize) -> usize;
+    /// The coupling slot of the element into node `i` ([`NO_COUPLING`]: a linear element).
+    fn slot<F: Real>(p: &SolverParams<F>, i: usize) -> usize;
+    /// Whether node `i` carries load.
+    fn loaded<F: Real>(p: &SolverParams<F>, i: usize) -> bool;
+    /// Whether the linear element into node `i` follows the magnifier law.
+    fn magnified<F: Real>(p: &SolverParams<F>, i: usize) -> bool;
+    /// Whether node `i`'s condensed row is constant (see [`Consts::fixed`]).
+    fn fixed(fixed: &[bool], i: usize) -> bool;
+    /// The speed ratio of the element into node `i`.
+    fn ratio<F: Real>(p: &SolverParams<F>, i: usize) -> F;
+    /// The explicit damping `C'` of the element into node `i` [N m s/rad].
+    fn damping<F: Real>(p: &SolverParams<F>, i: usize) -> F;
+    /// Node `i`'s share of the load.
+    fn load_share<F: Real>(p: &SolverParams<F>, i: usize) -> F;
+    /// Couplings in use.
+    fn n_couplings<F: Real>(p: &SolverParams<F>) -> usize;
+    /// The node of coupling slot `s`.
+    fn coupling_node<F: Real>(p: &SolverParams<F>, s: usize) -> usize;
 }
 
-/// Any tree: `p.parent`.
+/// Any tree: everything from the parameters.
 struct AnyTree;
-impl Parents for AnyTree {
+impl Shape for AnyTree {
     #[inline(always)]
-    fn of<F: Real>(p: &SolverParams<F>, i: usize) -> usize {
+    fn parent<F: Real>(p: &SolverParams<F>, i: usize) -> usize {
         p.parent[i]
     }
-}
-
-/// A constant parent table (`T[i]` for node `i`).
-struct Table<const A: usize, const B: usize, const C: usize, const D: usize>;
-impl<const A: usize, const B: usize, const C: usize, const D: usize> Parents for Table<A, B, C, D> {
     #[inline(always)]
-    fn of<F: Real>(_p: &SolverParams<F>, i: usize) -> usize {
-        [A, B, C, D][i]
+    fn slot<F: Real>(p: &SolverParams<F>, i: usize) -> usize {
+        p.coupling_slot[i]
+    }
+    #[inline(always)]
+    fn loaded<F: Real>(p: &SolverParams<F>, i: usize) -> bool {
+        p.load_share[i] > F::zero()
+    }
+    #[inline(always)]
+    fn magnified<F: Real>(p: &SolverParams<F>, i: usize) -> bool {
+        p.magnifier_stiffness[i] > F::zero()
+    }
+    #[inline(always)]
+    fn fixed(fixed: &[bool], i: usize) -> bool {
+        fixed[i]
+    }
+    #[inline(always)]
+    fn ratio<F: Real>(p: &SolverParams<F>, i: usize) -> F {
+        p.ratio[i]
+    }
+    #[inline(always)]
+    fn damping<F: Real>(p: &SolverParams<F>, i: usize) -> F {
+        p.damping[i]
+    }
+    #[inline(always)]
+    fn load_share<F: Real>(p: &SolverParams<F>, i: usize) -> F {
+        p.load_share[i]
+    }
+    #[inline(always)]
+    fn n_couplings<F: Real>(p: &SolverParams<F>) -> usize {
+        p.n_couplings
+    }
+    #[inline(always)]
+    fn coupling_node<F: Real>(p: &SolverParams<F>, s: usize) -> usize {
+        p.couplings[s].node
     }
 }
+
+/// The paper's shapes: the motor (node 0), the compressor (node 1, behind coupling slot 0 with
+/// ratio 1 and no parallel damper, carrying the whole load), and rings on node `RINGS_ON[k]` as nodes 2 and 3; every ring is a
+/// plain linear element (no magnifier law), so its row is fixed. [`Paper::matches`] checks a
+/// train against the shape before the specialised step runs it.
+struct Paper<const N: usize, const R0: usize, const R1: usize>;
+impl<const N: usize, const R0: usize, const R1: usize> Paper<N, R0, R1> {
+    const PARENT: [usize; 4] = [0, 0, R0, R1];
+
+    /// Whether `p` has this shape.
+    fn matches<F: Real>(p: &SolverParams<F>) -> bool {
+        let zero = F::zero();
+        p.n_nodes == N
+            && p.n_train == 2
+            && p.n_couplings == 1
+            && p.couplings[0].node == 1
+            && p.coupling_slot[1] == 0
+            && p.parent[1] == 0
+            && p.load_share[0] == zero
+            && p.load_share[1] == F::one()
+            && p.ratio[1] == F::one()
+            && p.damping[1] == zero
+            && (2..N).all(|i| {
+                p.parent[i] == Self::PARENT[i]
+                    && p.coupling_slot[i] == NO_COUPLING
+                    && p.load_share[i] == zero
+                    && p.magnifier_stiffness[i] == zero
+            })
+    }
+}
+impl<const N: usize, const R0: usize, const R1: usize> Shape for Paper<N, R0, R1> {
+    const PAIR: bool = true;
+    #[inline(always)]
+    fn parent<F: Real>(_p: &SolverParams<F>, i: usize) -> usize {
+        Self::PARENT[i]
+    }
+    #[inline(always)]
+    fn slot<F: Real>(_p: &SolverParams<F>, i: usize) -> usize {
+        if i == 1 {
+            0
+        } else {
+            NO_COUPLING
+        }
+    }
+    #[inline(always)]
+    fn loaded<F: Real>(_p: &SolverParams<F>, i: usize) -> bool {
+        i == 1
+    }
+    #[inline(always)]
+    fn magnified<F: Real>(_p: &SolverParams<F>, _i: usize) -> bool {
+        false
+    }
+    #[inline(always)]
+    fn fixed(_fixed: &[bool], i: usize) -> bool {
+        i >= 2
+    }
+    #[inline(always)]
+    fn ratio<F: Real>(p: &SolverParams<F>, i: usize) -> F {
+        if i == 1 {
+            F::one()
+        } else {
+            p.ratio[i]
+        }
+    }
+    #[inline(always)]
+    fn damping<F: Real>(p: &SolverParams<F>, i: usize) -> F {
+        if i == 1 {
+            F::zero()
+        } else {
+            p.damping[i]
+        }
+    }
+    #[inline(always)]
+    fn load_share<F: Real>(_p: &SolverParams<F>, i: usize) -> F {
+        if i == 1 {
+            F::one()
+        } else {
+            F::zero()
+        }
+    }
+    #[inline(always)]
+    fn n_couplings<F: Real>(_p: &SolverParams<F>) -> usize {
+        1
+    }
+    #[inline(always)]
+    fn coupling_node<F: Real>(_p: &SolverParams<F>, _s: usize) -> usize {
+        1
+    }
+}
+
+/// Largest node count whose per-node loops are unrolled by hand (see [`each_node`]).
+pub(crate) const UNROLL_NODES: usize = 4;
+const _: () = assert!(UNROLL_NODES == 4, "each_node! writes out four copies");
+
+/// `for i in lo..n` (`rev`: from `n - 1` down) over the nodes, written out for arrays of at
+/// most [`UNROLL_NODES`] nodes so that every `i` is a constant in its copy of the body. LLVM
+/// unrolls neither the step's node loops (their bodies are too large) nor a closure called
+/// four times (it outlines it), which leaves the per-node arrays on the stack and every shape
+/// test at run time (measured: a third more instructions per paper-train step).
+macro_rules! each_node {
+    (@at $i:ident = $k:literal, $lo:expr, $n:expr, $body:block) => {{
+        let $i: usize = $k;
+        let (lo_, n_): (usize, usize) = ($lo, $n);
+        if $i >= lo_ && $i < n_ $body
+    }};
+    ($N:expr, $lo:expr, $n:expr, fwd, |$i:ident| $body:block) => {
+        if $N <= $crate::solver::UNROLL_NODES {
+            let n_ = $N.min($n);
+            each_node!(@at $i = 0, $lo, n_, $body);
+            each_node!(@at $i = 1, $lo, n_, $body);
+            each_node!(@at $i = 2, $lo, n_, $body);
+            each_node!(@at $i = 3, $lo, n_, $body);
+        } else {
+            for $i in $lo..$n $body
+        }
+    };
+    ($N:expr, $lo:expr, $n:expr, rev, |$i:ident| $body:block) => {
+        if $N <= $crate::solver::UNROLL_NODES {
+            let n_ = $N.min($n);
+            each_node!(@at $i = 3, $lo, n_, $body);
+            each_node!(@at $i = 2, $lo, n_, $body);
+            each_node!(@at $i = 1, $lo, n_, $body);
+            each_node!(@at $i = 0, $lo, n_, $body);
+        } else {
+            for $i in ($lo..$n).rev() $body
+        }
+    };
+}
+pub(crate) use each_node;
 
 /// Forces at one Newton iterate, and the Newton update that cancels its residual.
 struct Eval<F, const N: usize> {
@@ -334,7 +565,7 @@ fn damping_frequency<F: Real>(w_exc: F, floor: F, dwexc_dw0: F) -> (F, F) {
 /// elimination (module docs).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn evaluate<F: Real, const N: usize, P: Parents>(
+fn evaluate<F: Real, const N: usize, P: Shape>(
     p: &SolverParams<F>,
     n: usize,
     k: &Consts<F, N>,
@@ -362,11 +593,11 @@ fn evaluate<F: Real, const N: usize, P: Parents>(
     let mut w = [zero; N];
     w[0] = v[0];
     acc[0] = x[0];
-    for i in 1..n {
-        let pa = P::of(p, i);
+    each_node!(N, 1, n, fwd, |i| {
+        let pa = P::parent(p, i);
         w[i] = w[pa] - v[i];
         acc[i] = acc[pa] - x[i];
-    }
+    });
     // Motor torque.
     let w0 = v[0];
     let (n0, in0) = clip_pu(w0 * k.inv_wsyn);
@@ -387,24 +618,25 @@ fn evaluate<F: Real, const N: usize, P: Parents>(
     d[..n].copy_from_slice(&k.d_fixed[..n]);
     d[0] = d[0] + p.inertia[0] - dtm_dx0;
     r[0] = p.inertia[0] * acc[0] - e.t_m;
-    for i in 1..n {
+    each_node!(N, 1, n, fwd, |i| {
         // Loads.
         let mut tl_w = zero;
-        if p.load_share[i] > zero {
+        if P::loaded(p, i) {
             let wi = w[i];
             let (ni, ini) = clip_pu(wi * k.inv_wsyn);
             let (l, dl) = p.torque_load.eval_d(ni);
             let th = tanh_sat(wi * k.inv_tanh_speed);
-            let s = p.load_share[i];
+            let s = P::load_share(p, i);
             e.t_l[i] = s * l * th;
             tl_w = s * (dl * k.inv_wsyn * ini * th + l * (one - th * th) * k.inv_tanh_speed);
         }
         // Element into node i.
         let (t_i, ts_i, k_i, m_i, c_i);
-        let slot = p.coupling_slot[i];
+        let slot = P::slot(p, i);
         if slot != NO_COUPLING {
             let cp = &p.couplings[slot];
-            let nr = p.ratio[i];
+            let nr = P::ratio(p, i);
+            let c_el = P::damping(p, i);
             let delta = nr * q[i];
             let rate = nr * v[i];
             let (dr, t_s, k_s, k_r, dk_r_ddelta) = if cp.polynomial {
@@ -436,13 +668,13 @@ fn evaluate<F: Real, const N: usize, P: Parents>(
             let dceq_dw0 = -dceq_dcr * c_r * inv_wd * dwd_dw0;
             e.d[slot] = dr;
             ts_i = nr * t_s;
-            t_i = nr * (t_s + c_eq * rate) + p.damping[i] * v[i];
-            c_i = nr * nr * c_eq + p.damping[i];
-            k_i = nr * nr * ((k_s + dceq_ddelta * rate) * b + c_eq * g) + p.damping[i] * g;
+            t_i = nr * (t_s + c_eq * rate) + c_el * v[i];
+            c_i = nr * nr * c_eq + c_el;
+            k_i = nr * nr * ((k_s + dceq_ddelta * rate) * b + c_eq * g) + c_el * g;
             m_i = nr * dceq_dw0 * rate * g;
         } else {
             let mk = p.magnifier_stiffness[i];
-            let (c_law, dc_dw0) = if mk > zero {
+            let (c_law, dc_dw0) = if P::magnified(p, i) {
                 let (w_d, dwd_dw0) =
                     damping_frequency(e.w_exc, p.damping_floor_rad_s[i], dwexc_dw0);
                 let c = mk / w_d;
@@ -460,8 +692,8 @@ fn evaluate<F: Real, const N: usize, P: Parents>(
         e.t_s[i] = ts_i;
         e.c[i] = c_i;
         kt[i] = k_i;
-        let pa = P::of(p, i);
-        if !k.fixed[i] {
+        let pa = P::parent(p, i);
+        if !P::fixed(&k.fixed, i) {
             d[i] = d[i] + p.inertia[i] + k_i + tl_w * g;
             d[pa] = d[pa] + k_i;
             u[i] = u[i] - m_i;
@@ -469,30 +701,41 @@ fn evaluate<F: Real, const N: usize, P: Parents>(
         }
         r[i] = r[i] + p.inertia[i] * acc[i] - t_i + e.t_l[i];
         r[pa] = r[pa] + t_i;
-    }
+    });
     // Leaf-to-root elimination, then root-to-leaf recovery.
     let mut inv_d = [zero; N];
-    for i in (1..n).rev() {
-        let pa = P::of(p, i);
-        if k.fixed[i] {
+    each_node!(N, 1, n, rev, |i| {
+        let pa = P::parent(p, i);
+        if P::fixed(&k.fixed, i) {
             inv_d[i] = k.inv_d_fixed[i];
             r[pa] = r[pa] + k.f_fixed[i] * r[i];
-        } else {
+        } else if !(P::PAIR && i == 1) {
             inv_d[i] = one / d[i];
             let f = kt[i] * inv_d[i];
             d[pa] = d[pa] - kt[i] * f;
             r[pa] = r[pa] + f * r[i];
             u[pa] = u[pa] + f * u[i];
         }
-    }
+    });
     let mut dy = [zero; N];
-    dy[0] = r[0] / (d[0] + u[0]);
-    e.dx[0] = dy[0];
-    for i in 1..n {
-        let pa = P::of(p, i);
-        dy[i] = (r[i] + kt[i] * dy[pa] - u[i] * dy[0]) * inv_d[i];
-        e.dx[i] = dy[pa] - dy[i];
+    if P::PAIR {
+        // Rows 0 and 1 as left by the fixed rows:
+        // (d_0 + u_0) dy_0 - k_1 dy_1 = r_0,  (u_1 - k_1) dy_0 + d_1 dy_1 = r_1.
+        let (a00, a10, d1, k1) = (d[0] + u[0], u[1] - kt[1], d[1], kt[1]);
+        let inv_det = one / (a00 * d1 + k1 * a10);
+        dy[0] = (r[0] * d1 + k1 * r[1]) * inv_det;
+        dy[1] = (a00 * r[1] - a10 * r[0]) * inv_det;
+    } else {
+        dy[0] = r[0] / (d[0] + u[0]);
     }
+    e.dx[0] = dy[0];
+    each_node!(N, 1, n, fwd, |i| {
+        let pa = P::parent(p, i);
+        if !(P::PAIR && i == 1) {
+            dy[i] = (r[i] + kt[i] * dy[pa] - u[i] * dy[0]) * inv_d[i];
+        }
+        e.dx[i] = dy[pa] - dy[i];
+    });
     e
 }
 
@@ -541,6 +784,45 @@ fn wrap_phase<F: Real>(th: F) -> F {
     t
 }
 
+/// The state handed to the observer, built by value each step (not kept across steps) so that
+/// an inlined observer reads it from registers. Entries beyond `n` are zero: so are those of
+/// `q`, `v`, `dq` and of the evaluation's arrays, and `q_0`, `T_0`, ... (no element into the
+/// root) are zero too.
+#[inline(always)]
+fn step_state<F: Real, const N: usize, P: Shape>(
+    p: &SolverParams<F>,
+    n: usize,
+    (step, t): (u64, F),
+    (q, v, dq): (&[F; N], &[F; N], &[F; N]),
+    e: &Eval<F, N>,
+    theta: F,
+) -> StepState<F, N> {
+    let mut w = *v;
+    let mut dphi = *dq;
+    each_node!(N, 1, n, fwd, |i| {
+        let pa = P::parent(p, i);
+        w[i] = w[pa] - v[i];
+        dphi[i] = dphi[pa] - dq[i];
+    });
+    StepState {
+        step,
+        t,
+        n_nodes: n,
+        w,
+        dphi,
+        twist: *q,
+        twist_rate: *v,
+        elastic_torque: e.t_s,
+        torque: e.t,
+        damping: e.c,
+        load: e.t_l,
+        rubber_deflection: e.d,
+        motor_torque: e.t_m,
+        w_exc: e.w_exc,
+        theta,
+    }
+}
+
 /// Integrates one start-up from rest to pull-in or `t_end`, streaming every step to `obs`.
 ///
 /// ```
@@ -557,15 +839,33 @@ fn wrap_phase<F: Real>(th: F) -> F {
 /// assert_eq!(steps, info.steps + 1);
 /// ```
 pub fn integrate<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> RunInfo<F> {
-    // Specialised on the node count and parent table where the paper's trains live (2 to 4
-    // nodes: every loop unrolls, every array is exact, every index is a constant); any other
-    // tree runs the general loops.
-    let parents = |n: usize| &p.parent[..n];
+    // Specialised on the node count (2 to 4 nodes: every loop unrolls, every array is exact)
+    // and on the paper's shapes (every index, element kind and load flag a constant); any
+    // other tree runs the general loops.
+    if std::env::var("TS_DBG").is_ok() {
+        eprintln!(
+            "n={} train={} nc={} parent={:?} slot={:?} load={:?} mag={:?}",
+            p.n_nodes,
+            p.n_train,
+            p.n_couplings,
+            &p.parent[..p.n_nodes],
+            &p.coupling_slot[..p.n_nodes],
+            &p.load_share[..p.n_nodes]
+                .iter()
+                .map(|x| x.f64())
+                .collect::<Vec<_>>(),
+            &p.magnifier_stiffness[..p.n_nodes]
+                .iter()
+                .map(|x| x.f64())
+                .collect::<Vec<_>>()
+        );
+    }
     match p.n_nodes {
-        2 => integrate_n::<F, O, 2, Table<0, 0, 0, 0>>(p, obs),
-        3 if parents(3) == [0, 0, 0] => integrate_n::<F, O, 3, Table<0, 0, 0, 0>>(p, obs),
-        3 if parents(3) == [0, 0, 1] => integrate_n::<F, O, 3, Table<0, 0, 1, 0>>(p, obs),
-        4 if parents(4) == [0, 0, 0, 1] => integrate_n::<F, O, 4, Table<0, 0, 0, 1>>(p, obs),
+        2 if Paper::<2, 0, 0>::matches(p) => integrate_n::<F, O, 2, Paper<2, 0, 0>>(p, obs),
+        3 if Paper::<3, 0, 0>::matches(p) => integrate_n::<F, O, 3, Paper<3, 0, 0>>(p, obs),
+        3 if Paper::<3, 1, 0>::matches(p) => integrate_n::<F, O, 3, Paper<3, 1, 0>>(p, obs),
+        4 if Paper::<4, 0, 1>::matches(p) => integrate_n::<F, O, 4, Paper<4, 0, 1>>(p, obs),
+        2 => integrate_n::<F, O, 2, AnyTree>(p, obs),
         3 => integrate_n::<F, O, 3, AnyTree>(p, obs),
         4 => integrate_n::<F, O, 4, AnyTree>(p, obs),
         _ => integrate_n::<F, O, MAX_NODES, AnyTree>(p, obs),
@@ -573,7 +873,8 @@ pub fn integrate<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> R
 }
 
 /// [`integrate`] with arrays of `N` nodes (`N = n_nodes`, or [`MAX_NODES`] with runtime loops).
-fn integrate_n<F: Real, O: Observer<F>, const N: usize, P: Parents>(
+#[inline(never)]
+fn integrate_n<F: Real, O: Observer<F>, const N: usize, P: Shape>(
     p: &SolverParams<F>,
     obs: &mut O,
 ) -> RunInfo<F> {
@@ -600,55 +901,10 @@ fn integrate_n<F: Real, O: Observer<F>, const N: usize, P: Parents>(
     let e0 = evaluate::<F, N, P>(p, n, &k0, &q, &v, &[zero; N], theta.sin_cos(), &d_prev);
     let mut a = e0.dx.map(|d| -d);
     let k = Consts::<F, N>::new::<P>(p, n, b, g);
-    // One state handed to the observer, updated in place (entries beyond `n` stay zero).
-    let mut st = StepState {
-        step: 0,
-        t: zero,
-        n_nodes: n,
-        w: [zero; MAX_NODES],
-        dphi: [zero; MAX_NODES],
-        twist: [zero; MAX_NODES],
-        twist_rate: [zero; MAX_NODES],
-        elastic_torque: [zero; MAX_NODES],
-        torque: [zero; MAX_NODES],
-        damping: [zero; MAX_NODES],
-        load: [zero; MAX_NODES],
-        rubber_deflection: [zero; MAX_COUPLINGS],
-        motor_torque: zero,
-        w_exc: zero,
-        theta: zero,
+    let state = |step: u64, t: F, q: &[F; N], v: &[F; N], dq: &[F; N], e: &Eval<F, N>, th: F| {
+        step_state::<F, N, P>(p, n, (step, t), (q, v, dq), e, th)
     };
-    let fill = |st: &mut StepState<F>,
-                step: u64,
-                t: F,
-                q: &[F; N],
-                v: &[F; N],
-                dq: &[F; N],
-                e: &Eval<F, N>,
-                e_theta: F| {
-        st.step = step;
-        st.t = t;
-        st.w[0] = v[0];
-        st.dphi[0] = dq[0];
-        st.twist_rate[0] = v[0];
-        for i in 1..n {
-            let pa = P::of(p, i);
-            st.w[i] = st.w[pa] - v[i];
-            st.dphi[i] = st.dphi[pa] - dq[i];
-            st.twist[i] = q[i];
-            st.twist_rate[i] = v[i];
-            st.elastic_torque[i] = e.t_s[i];
-            st.torque[i] = e.t[i];
-            st.damping[i] = e.c[i];
-            st.load[i] = e.t_l[i];
-        }
-        st.rubber_deflection = e.d;
-        st.motor_torque = e.t_m;
-        st.w_exc = e.w_exc;
-        st.theta = e_theta;
-    };
-    fill(&mut st, 0, zero, &q, &v, &[zero; N], &e0, theta);
-    obs.observe(&st);
+    obs.observe_n::<N>(&state(0, zero, &q, &v, &[zero; N], &e0, theta));
 
     let mut info = RunInfo {
         status: Status::Ok,
@@ -698,9 +954,9 @@ fn integrate_n<F: Real, O: Observer<F>, const N: usize, P: Parents>(
             // The rubber takes almost all of a twist change (K_G >> k_R): a good series-solve
             // guess.
             let mut guess = [zero; MAX_COUPLINGS];
-            for s in 0..p.n_couplings {
-                let i = p.couplings[s].node;
-                guess[s] = d_prev[s] + p.ratio[i] * (qi[i] - q_prev[i]);
+            for s in 0..P::n_couplings(p) {
+                let i = P::coupling_node(p, s);
+                guess[s] = d_prev[s] + P::ratio(p, i) * (qi[i] - q_prev[i]);
             }
             let e = evaluate::<F, N, P>(p, n, &k, &qi, &vi, &x, sc, &guess);
             let mut dmax = zero;
@@ -711,8 +967,8 @@ fn integrate_n<F: Real, O: Observer<F>, const N: usize, P: Parents>(
                 xmax = xmax.max(x[i].abs());
             }
             d_prev = e.d;
-            for s in 0..p.n_couplings {
-                let i = p.couplings[s].node;
+            for s in 0..P::n_couplings(p) {
+                let i = P::coupling_node(p, s);
                 q_prev[i] = qi[i];
             }
             last = Some(e);
@@ -766,8 +1022,7 @@ fn integrate_n<F: Real, O: Observer<F>, const N: usize, P: Parents>(
         let t = F::from_u64(step).unwrap_or(zero) * dt;
         info.steps = step;
         info.t_last = t;
-        fill(&mut st, step, t, &q, &v, &dq, &e, theta);
-        obs.observe(&st);
+        obs.observe_n::<N>(&state(step, t, &q, &v, &dq, &e, theta));
         if v[0] >= p.w_pullin {
             let frac = (p.w_pullin - w0_old) / (v[0] - w0_old);
             info.t_pullin = Some(t - dt + frac * dt);
