@@ -784,43 +784,38 @@ fn wrap_phase<F: Real>(th: F) -> F {
     t
 }
 
-/// The state handed to the observer, built by value each step (not kept across steps) so that
-/// an inlined observer reads it from registers. Entries beyond `n` are zero: so are those of
-/// `q`, `v`, `dq` and of the evaluation's arrays, and `q_0`, `T_0`, ... (no element into the
-/// root) are zero too.
+/// Writes the state handed to the observer into `st`, which is kept across steps (entries
+/// beyond `n` stay zero; so do `q_0`, `T_0`, ...: no element runs into the root).
 #[inline(always)]
-fn step_state<F: Real, const N: usize, P: Shape>(
+fn fill_state<F: Real, const N: usize, P: Shape>(
+    st: &mut StepState<F, N>,
     p: &SolverParams<F>,
     n: usize,
     (step, t): (u64, F),
     (q, v, dq): (&[F; N], &[F; N], &[F; N]),
     e: &Eval<F, N>,
     theta: F,
-) -> StepState<F, N> {
-    let mut w = *v;
-    let mut dphi = *dq;
+) {
+    st.step = step;
+    st.t = t;
+    st.w[0] = v[0];
+    st.dphi[0] = dq[0];
+    st.twist_rate[0] = v[0];
     each_node!(N, 1, n, fwd, |i| {
         let pa = P::parent(p, i);
-        w[i] = w[pa] - v[i];
-        dphi[i] = dphi[pa] - dq[i];
+        st.w[i] = st.w[pa] - v[i];
+        st.dphi[i] = st.dphi[pa] - dq[i];
+        st.twist[i] = q[i];
+        st.twist_rate[i] = v[i];
+        st.elastic_torque[i] = e.t_s[i];
+        st.torque[i] = e.t[i];
+        st.damping[i] = e.c[i];
+        st.load[i] = e.t_l[i];
     });
-    StepState {
-        step,
-        t,
-        n_nodes: n,
-        w,
-        dphi,
-        twist: *q,
-        twist_rate: *v,
-        elastic_torque: e.t_s,
-        torque: e.t,
-        damping: e.c,
-        load: e.t_l,
-        rubber_deflection: e.d,
-        motor_torque: e.t_m,
-        w_exc: e.w_exc,
-        theta,
-    }
+    st.rubber_deflection = e.d;
+    st.motor_torque = e.t_m;
+    st.w_exc = e.w_exc;
+    st.theta = theta;
 }
 
 /// Integrates one start-up from rest to pull-in or `t_end`, streaming every step to `obs`.
@@ -901,10 +896,25 @@ fn integrate_n<F: Real, O: Observer<F>, const N: usize, P: Shape>(
     let e0 = evaluate::<F, N, P>(p, n, &k0, &q, &v, &[zero; N], theta.sin_cos(), &d_prev);
     let mut a = e0.dx.map(|d| -d);
     let k = Consts::<F, N>::new::<P>(p, n, b, g);
-    let state = |step: u64, t: F, q: &[F; N], v: &[F; N], dq: &[F; N], e: &Eval<F, N>, th: F| {
-        step_state::<F, N, P>(p, n, (step, t), (q, v, dq), e, th)
+    let mut st = StepState::<F, N> {
+        step: 0,
+        t: zero,
+        n_nodes: n,
+        w: [zero; N],
+        dphi: [zero; N],
+        twist: [zero; N],
+        twist_rate: [zero; N],
+        elastic_torque: [zero; N],
+        torque: [zero; N],
+        damping: [zero; N],
+        load: [zero; N],
+        rubber_deflection: [zero; MAX_COUPLINGS],
+        motor_torque: zero,
+        w_exc: zero,
+        theta: zero,
     };
-    obs.observe_n::<N>(&state(0, zero, &q, &v, &[zero; N], &e0, theta));
+    fill_state::<F, N, P>(&mut st, p, n, (0, zero), (&q, &v, &[zero; N]), &e0, theta);
+    obs.observe_n::<N>(&st);
 
     let mut info = RunInfo {
         status: Status::Ok,
@@ -1022,7 +1032,17 @@ fn integrate_n<F: Real, O: Observer<F>, const N: usize, P: Shape>(
         let t = F::from_u64(step).unwrap_or(zero) * dt;
         info.steps = step;
         info.t_last = t;
-        obs.observe_n::<N>(&state(step, t, &q, &v, &dq, &e, theta));
+        if N <= UNROLL_NODES {
+            // A fresh state each step: not carried across steps, an inlined observer reads it
+            // from registers. Larger trains update one state in place (a fresh one would
+            // copy all [`MAX_NODES`] entries).
+            let mut fresh = st;
+            fill_state::<F, N, P>(&mut fresh, p, n, (step, t), (&q, &v, &dq), &e, theta);
+            obs.observe_n::<N>(&fresh);
+        } else {
+            fill_state::<F, N, P>(&mut st, p, n, (step, t), (&q, &v, &dq), &e, theta);
+            obs.observe_n::<N>(&st);
+        }
         if v[0] >= p.w_pullin {
             let frac = (p.w_pullin - w0_old) / (v[0] - w0_old);
             info.t_pullin = Some(t - dt + frac * dt);
