@@ -53,7 +53,10 @@
 //! (`d_p -= k_i^2/d_i`, `r_p += k_i r_i/d_i`, `u_p += k_i u_i/d_i`), the root gives
 //! `dy_0 = r_0/(d_0 + u_0)`, and a forward loop recovers `dy_i = (r_i + k_i dy_p - u_i dy_0)/d_i`
 //! and the twist corrections `dx_i = dy_p - dy_i`. The ring condensation of the paper's
-//! two-inertia train is the leaf case of this elimination. Newton stops when the update is
+//! two-inertia train is the leaf case of this elimination. On the paper's shapes (rings fixed,
+//! node 1 the only other free row) rows 0 and 1 are solved together by Cramer's rule, one
+//! division instead of two dependent ones: the same solution, rounded differently (the paper
+//! presets' metrics move by at most 3e-14 relative). Newton stops when the update is
 //! below `tol (|x|_inf + T_r/J'_train)`; the iteration count is bounded and reported. The
 //! twists and speeds are accumulated in split high/low parts (see [`fold`]) so the `f32` path
 //! keeps the run-up of the `f64` one. A step that does not converge, or a non-finite state,
@@ -865,6 +868,13 @@ pub fn integrate<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> R
         4 => integrate_n::<F, O, 4, AnyTree>(p, obs),
         _ => integrate_n::<F, O, MAX_NODES, AnyTree>(p, obs),
     }
+}
+
+/// [`integrate`] on the general loops whatever the train (arrays of [`MAX_NODES`], parents and
+/// element kinds read from `p`, the plain elimination): the reference that the specialised
+/// code of [`integrate`] is tested against (same results up to rounding).
+pub fn integrate_any_tree<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> RunInfo<F> {
+    integrate_n::<F, O, MAX_NODES, AnyTree>(p, obs)
 }
 
 /// [`integrate`] with arrays of `N` nodes (`N = n_nodes`, or [`MAX_NODES`] with runtime loops).

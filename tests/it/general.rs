@@ -708,3 +708,54 @@ fn general_fleet_rows_name_a_general_train() {
         "{err}"
     );
 }
+
+/// The specialised integrator (2-4 nodes written out, the paper's shapes with constant element
+/// kinds and the Cramer solve of the two free rows) against the general loops on the same
+/// trains: every metric of every element and ring within 1e-12 relative (rounding only: the
+/// two solve the same Newton system in a different order). Covers every specialised shape: no
+/// ring (2 nodes), one ring on the motor or on the compressor (3), the dual absorber linear
+/// and non-linear (4), and a 3-node shape that is not the paper's (a third inertia in series).
+#[test]
+fn general_specialised_step_equals_general_loops() {
+    use torsim::metrics::MetricsObserver;
+    use torsim::solver::{integrate, integrate_any_tree};
+    let motor_ring = std::fs::read_to_string("scenarios/paper-fig14.toml")
+        .unwrap()
+        .replace("placement = \"compressor\"", "placement = \"motor\"");
+    assert!(motor_ring.contains("placement = \"motor\""), "{motor_ring}");
+    let mut trains: Vec<Train> = ["paper-fig08", "paper-fig14", "paper-fig15", "paper-fig17"]
+        .iter()
+        .map(|n| Scenario::preset(n).unwrap().resolve().unwrap())
+        .collect();
+    trains.push(resolve(&motor_ring));
+    trains.push(resolve(&chain(3, 50.0, 2.0e5)));
+    for t in &trains {
+        let p = SolverParams::<f64>::from_train(t);
+        let metrics = |general: bool| {
+            let mut obs = MetricsObserver::new(&p);
+            let info = if general {
+                integrate_any_tree(&p, &mut obs)
+            } else {
+                integrate(&p, &mut obs)
+            };
+            assert_eq!(info.status, Status::Ok, "{}", t.name);
+            (info.steps, obs.finish(&info))
+        };
+        let ((steps_s, fast), (steps_g, general)) = (metrics(false), metrics(true));
+        assert_eq!(steps_s, steps_g, "{}: steps", t.name);
+        let as_outcome = |m: torsim::metrics::AllMetrics| Outcome {
+            metrics: m.metrics,
+            elements: m.elements,
+            rings: m.rings,
+            status: Status::Ok,
+            steps: steps_s,
+            newton_iters_max: 0,
+        };
+        assert_same(
+            &as_outcome(fast),
+            &as_outcome(general),
+            1e-12,
+            &format!("{} specialised vs general", t.name),
+        );
+    }
+}
