@@ -178,7 +178,7 @@ pub trait Observer<F: Real> {
     /// [`Observer::observe`] for a run whose arrays have `N` nodes (`N = s.n_nodes`, or
     /// [`MAX_NODES`] for any count): the integrator calls this one, so that an observer whose
     /// per-step cost matters can take the exact arrays and unroll its node loops on `N`
-    /// ([`each_node`]). By default the state is widened to [`MAX_NODES`] for
+    /// (`each_node!`). By default the state is widened to [`MAX_NODES`] for
     /// [`Observer::observe`].
     #[inline(always)]
     fn observe_n<const N: usize>(&mut self, s: &StepState<F, N>) {
