@@ -327,8 +327,6 @@ trait Shape {
     fn parent<F: Real>(p: &SolverParams<F>, i: usize) -> usize;
     /// The coupling slot of the element into node `i` ([`NO_COUPLING`]: a linear element).
     fn slot<F: Real>(p: &SolverParams<F>, i: usize) -> usize;
-    /// Whether node `i` carries load.
-    fn loaded<F: Real>(p: &SolverParams<F>, i: usize) -> bool;
     /// Whether the linear element into node `i` follows the magnifier law.
     fn magnified<F: Real>(p: &SolverParams<F>, i: usize) -> bool;
     /// Whether node `i`'s condensed row is constant (see [`Consts::fixed`]).
@@ -355,10 +353,6 @@ impl Shape for AnyTree {
     #[inline(always)]
     fn slot<F: Real>(p: &SolverParams<F>, i: usize) -> usize {
         p.coupling_slot[i]
-    }
-    #[inline(always)]
-    fn loaded<F: Real>(p: &SolverParams<F>, i: usize) -> bool {
-        p.load_share[i] > F::zero()
     }
     #[inline(always)]
     fn magnified<F: Real>(p: &SolverParams<F>, i: usize) -> bool {
@@ -391,9 +385,10 @@ impl Shape for AnyTree {
 }
 
 /// The paper's shapes: the motor (node 0), the compressor (node 1, behind coupling slot 0 with
-/// ratio 1 and no parallel damper, carrying the whole load), and rings on node `RINGS_ON[k]` as nodes 2 and 3; every ring is a
-/// plain linear element (no magnifier law), so its row is fixed. [`Paper::matches`] checks a
-/// train against the shape before the specialised step runs it.
+/// ratio 1 and no parallel damper, carrying the whole load), and `N - 2` rings as nodes 2 and 3,
+/// on nodes `R0` and `R1`. Every ring is a plain linear element (no magnifier law), so its row
+/// is fixed. [`Paper::matches`] checks a train against the shape before the specialised step
+/// runs it.
 struct Paper<const N: usize, const R0: usize, const R1: usize>;
 impl<const N: usize, const R0: usize, const R1: usize> Paper<N, R0, R1> {
     const PARENT: [usize; 4] = [0, 0, R0, R1];
@@ -432,10 +427,6 @@ impl<const N: usize, const R0: usize, const R1: usize> Shape for Paper<N, R0, R1
         } else {
             NO_COUPLING
         }
-    }
-    #[inline(always)]
-    fn loaded<F: Real>(_p: &SolverParams<F>, i: usize) -> bool {
-        i == 1
     }
     #[inline(always)]
     fn magnified<F: Real>(_p: &SolverParams<F>, _i: usize) -> bool {
@@ -624,12 +615,12 @@ fn evaluate<F: Real, const N: usize, P: Shape>(
     each_node!(N, 1, n, fwd, |i| {
         // Loads.
         let mut tl_w = zero;
-        if P::loaded(p, i) {
+        let s = P::load_share(p, i);
+        if s > zero {
             let wi = w[i];
             let (ni, ini) = clip_pu(wi * k.inv_wsyn);
             let (l, dl) = p.torque_load.eval_d(ni);
             let th = tanh_sat(wi * k.inv_tanh_speed);
-            let s = P::load_share(p, i);
             e.t_l[i] = s * l * th;
             tl_w = s * (dl * k.inv_wsyn * ini * th + l * (one - th * th) * k.inv_tanh_speed);
         }
@@ -840,24 +831,6 @@ pub fn integrate<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> R
     // Specialised on the node count (2 to 4 nodes: every loop unrolls, every array is exact)
     // and on the paper's shapes (every index, element kind and load flag a constant); any
     // other tree runs the general loops.
-    if std::env::var("TS_DBG").is_ok() {
-        eprintln!(
-            "n={} train={} nc={} parent={:?} slot={:?} load={:?} mag={:?}",
-            p.n_nodes,
-            p.n_train,
-            p.n_couplings,
-            &p.parent[..p.n_nodes],
-            &p.coupling_slot[..p.n_nodes],
-            &p.load_share[..p.n_nodes]
-                .iter()
-                .map(|x| x.f64())
-                .collect::<Vec<_>>(),
-            &p.magnifier_stiffness[..p.n_nodes]
-                .iter()
-                .map(|x| x.f64())
-                .collect::<Vec<_>>()
-        );
-    }
     match p.n_nodes {
         2 if Paper::<2, 0, 0>::matches(p) => integrate_n::<F, O, 2, Paper<2, 0, 0>>(p, obs),
         3 if Paper::<3, 0, 0>::matches(p) => integrate_n::<F, O, 3, Paper<3, 0, 0>>(p, obs),
@@ -878,6 +851,8 @@ pub fn integrate_any_tree<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mu
 }
 
 /// [`integrate`] with arrays of `N` nodes (`N = n_nodes`, or [`MAX_NODES`] with runtime loops).
+/// Kept out of line: one function per shape, rather than all of them inlined into the
+/// dispatch of [`integrate`].
 #[inline(never)]
 fn integrate_n<F: Real, O: Observer<F>, const N: usize, P: Shape>(
     p: &SolverParams<F>,
