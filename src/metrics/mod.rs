@@ -167,7 +167,7 @@ impl Accumulated {
             let i = e + 1;
             let a = &self.elements[e];
             let ratio = p.ratio[i].f64();
-            let slot = (0..p.n_fatigue).find(|&s| p.fatigue[s].node == i);
+            let slot = p.fatigue_slot(i);
             ElementMetrics {
                 max_pp_twist_deg: a.max_pp_rad * ratio * DEG_PER_RAD,
                 max_abs_twist_deg: a.max_abs_rad * ratio * DEG_PER_RAD,
@@ -379,13 +379,7 @@ impl<F: Real> MetricsObserver<F> {
             t_cross: None,
             left_fit: false,
             rainflow,
-            fatigue_slot: {
-                let mut f = [usize::MAX; MAX_NODES];
-                for slot in 0..p.n_fatigue {
-                    f[p.fatigue[slot].node] = slot;
-                }
-                f
-            },
+            fatigue_slot: std::array::from_fn(|i| p.fatigue_slot(i).unwrap_or(usize::MAX)),
         }
     }
 

@@ -298,6 +298,11 @@ impl<F: Real> SolverParams<F> {
         self.n_train..self.n_nodes
     }
 
+    /// The S-N slot of the element into node `i`, if it has one.
+    pub fn fatigue_slot(&self, i: usize) -> Option<usize> {
+        (0..self.n_fatigue).find(|&s| self.fatigue[s].node == i)
+    }
+
     /// Whether any coupling has a polynomial rubber.
     pub fn any_polynomial(&self) -> bool {
         self.couplings[..self.n_couplings]

@@ -226,6 +226,24 @@ fn numeric_nominal(base: &toml::Table, field: &str, key: &str) -> Result<f64> {
     }
 }
 
+/// Refuses `name` (at `field`) unless it is one of `names`, the names of the train's `what`s.
+fn known<'a>(
+    field: &str,
+    name: &str,
+    names: impl Iterator<Item = &'a str> + Clone,
+    what: &str,
+) -> Result<()> {
+    if names.clone().any(|x| x == name) {
+        return Ok(());
+    }
+    let names: Vec<&str> = names.collect();
+    Err(invalid(
+        field,
+        format!("\"{name}\""),
+        &format!("the name of {what} of the train ({})", names.join(", ")),
+    ))
+}
+
 /// `[limits.element.NAME]` and `[limits.ring.NAME]`, checked against the train's names.
 fn named_limits(
     t: &Train,
@@ -240,14 +258,12 @@ fn named_limits(
         }
     };
     for (name, e) in &l.element {
-        if !t.elements.iter().any(|x| x.name == *name) {
-            let names: Vec<&str> = t.elements.iter().map(|x| x.name.as_str()).collect();
-            return Err(invalid(
-                &format!("limits.element.{name}"),
-                format!("\"{name}\""),
-                &format!("the name of an element of the train ({})", names.join(", ")),
-            ));
-        }
+        known(
+            &format!("limits.element.{name}"),
+            name,
+            t.elements.iter().map(|x| x.name.as_str()),
+            "an element",
+        )?;
         for (key, v, metric, unit) in [
             (
                 "peak_torque_pct",
@@ -269,14 +285,12 @@ fn named_limits(
         }
     }
     for (name, r) in &l.ring {
-        if !t.rings.iter().any(|x| x.name == *name) {
-            let names: Vec<&str> = t.rings.iter().map(|x| x.name.as_str()).collect();
-            return Err(invalid(
-                &format!("limits.ring.{name}"),
-                format!("\"{name}\""),
-                &format!("the name of a ring of the train ({})", names.join(", ")),
-            ));
-        }
+        known(
+            &format!("limits.ring.{name}"),
+            name,
+            t.rings.iter().map(|x| x.name.as_str()),
+            "a ring",
+        )?;
         if let Some(v) = r.deflection_deg {
             let v = positive(&format!("limits.ring.{name}.deflection_deg"), v)?;
             out.push((

@@ -759,3 +759,45 @@ fn general_specialised_step_equals_general_loops() {
         );
     }
 }
+
+/// `[limits.element.NAME]` / `[limits.ring.NAME]` naming nothing of the train: `study` exits 2
+/// with one line naming the table and listing the train's names, and writes no output folder.
+#[test]
+fn general_limits_naming_an_unknown_entry_are_refused() {
+    let dir = std::env::temp_dir().join(format!("torsim-it-{}-general-limits", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let base = std::fs::read_to_string("scenarios/general-gearbox-2casing.toml").unwrap();
+    let cases = [
+        (
+            "[limits.element.nope]\npeak_torque_pct = 100.0\n",
+            vec![
+                "limits.element.nope",
+                "an element of the train",
+                "ls_coupling, ls_shaft, mesh, hs_coupling, lp_shaft, interstage",
+            ],
+        ),
+        (
+            "[limits.ring.nope]\ndeflection_deg = 1.0\n",
+            vec!["limits.ring.nope", "a ring of the train (motor_ring)"],
+        ),
+    ];
+    for (i, (extra, fragments)) in cases.iter().enumerate() {
+        let path = dir.join(format!("limits{i}.toml"));
+        std::fs::write(&path, format!("{base}\n{extra}")).unwrap();
+        let out_dir = dir.join(format!("out{i}"));
+        let out = Command::new(env!("CARGO_BIN_EXE_torsim"))
+            .args(["study", path.to_str().unwrap(), "--samples", "4", "--out"])
+            .arg(&out_dir)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "case {i}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "case {i}: one line: {err}");
+        for f in fragments {
+            assert!(err.contains(f), "case {i}: {f:?} not in {err}");
+        }
+        assert!(!out_dir.exists(), "case {i}: nothing written");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
