@@ -85,20 +85,41 @@ pub(super) fn check_form(s: &Scenario) -> Result<()> {
 /// Fills a coupling element's `[coupling]` keys that were left out with the `[coupling]`
 /// defaults, so the serialised scenario carries every nominal value.
 pub(super) fn fill_coupling_defaults(e: &mut ElementSpec) {
+    let c = coupling_spec(e);
+    e.gear_stiffness_nm_per_rad = Some(c.gear_stiffness_nm_per_rad);
+    e.gear_damping_nms_per_rad = Some(c.gear_damping_nms_per_rad);
+    e.rubber = Some(c.rubber);
+    e.rubber_stiffness_nm_per_rad = Some(c.rubber_stiffness_nm_per_rad);
+    e.linearised_stiffness_nm_per_rad = Some(c.linearised_stiffness_nm_per_rad);
+    e.rubber_stiffness_scale = Some(c.rubber_stiffness_scale);
+    e.dynamic_magnifier = Some(c.dynamic_magnifier);
+    e.damping_floor_hz = Some(c.damping_floor_hz);
+}
+
+/// A coupling element's keys as a `[coupling]` table, each one not given at its
+/// [`CouplingSpec::default`] value.
+fn coupling_spec(e: &ElementSpec) -> CouplingSpec {
     let d = CouplingSpec::default();
-    e.gear_stiffness_nm_per_rad
-        .get_or_insert(d.gear_stiffness_nm_per_rad);
-    e.gear_damping_nms_per_rad
-        .get_or_insert(d.gear_damping_nms_per_rad);
-    e.rubber.get_or_insert(d.rubber);
-    e.rubber_stiffness_nm_per_rad
-        .get_or_insert(d.rubber_stiffness_nm_per_rad);
-    e.linearised_stiffness_nm_per_rad
-        .get_or_insert(d.linearised_stiffness_nm_per_rad);
-    e.rubber_stiffness_scale
-        .get_or_insert(d.rubber_stiffness_scale);
-    e.dynamic_magnifier.get_or_insert(d.dynamic_magnifier);
-    e.damping_floor_hz.get_or_insert(d.damping_floor_hz);
+    CouplingSpec {
+        gear_stiffness_nm_per_rad: e
+            .gear_stiffness_nm_per_rad
+            .unwrap_or(d.gear_stiffness_nm_per_rad),
+        gear_damping_nms_per_rad: e
+            .gear_damping_nms_per_rad
+            .clone()
+            .unwrap_or(d.gear_damping_nms_per_rad),
+        rubber: e.rubber.clone().unwrap_or(d.rubber),
+        rubber_curve: e.rubber_curve.clone().or(d.rubber_curve),
+        rubber_stiffness_nm_per_rad: e
+            .rubber_stiffness_nm_per_rad
+            .unwrap_or(d.rubber_stiffness_nm_per_rad),
+        linearised_stiffness_nm_per_rad: e
+            .linearised_stiffness_nm_per_rad
+            .unwrap_or(d.linearised_stiffness_nm_per_rad),
+        rubber_stiffness_scale: e.rubber_stiffness_scale.unwrap_or(d.rubber_stiffness_scale),
+        dynamic_magnifier: e.dynamic_magnifier.unwrap_or(d.dynamic_magnifier),
+        damping_floor_hz: e.damping_floor_hz.unwrap_or(d.damping_floor_hz),
+    }
 }
 
 /// The train of `s` (shorthand or general), with its rings.
@@ -666,24 +687,7 @@ fn element(el: &ElementSpec, from: usize, to: usize) -> Result<Element> {
                     ("damping_nms_per_rad", el.damping_nms_per_rad.is_some()),
                 ],
             )?;
-            let mut filled = el.clone();
-            fill_coupling_defaults(&mut filled);
-            let spec = CouplingSpec {
-                gear_stiffness_nm_per_rad: filled.gear_stiffness_nm_per_rad.unwrap_or_default(),
-                gear_damping_nms_per_rad: filled
-                    .gear_damping_nms_per_rad
-                    .clone()
-                    .unwrap_or(DampingSpec::Word("rigid".into())),
-                rubber: filled.rubber.clone().unwrap_or_default(),
-                rubber_curve: filled.rubber_curve.clone(),
-                rubber_stiffness_nm_per_rad: filled.rubber_stiffness_nm_per_rad.unwrap_or_default(),
-                linearised_stiffness_nm_per_rad: filled
-                    .linearised_stiffness_nm_per_rad
-                    .unwrap_or_default(),
-                rubber_stiffness_scale: filled.rubber_stiffness_scale.unwrap_or_default(),
-                dynamic_magnifier: filled.dynamic_magnifier.unwrap_or_default(),
-                damping_floor_hz: filled.damping_floor_hz.unwrap_or_default(),
-            };
+            let spec = coupling_spec(el);
             let c = resolve::coupling(&k, &spec)?;
             let kl = c.equivalent_stiffness();
             (ElementKind::Coupling(c), kl, 0.0, None)
