@@ -26,6 +26,9 @@
 // third of the run time).
 @group(0) @binding(3) var<storage, read_write> revs: array<real>;
 @group(0) @binding(4) var<storage, read_write> counters: array<Rainflow>;
+// Samples finished so far: each invocation whose sample ends in a dispatch adds one, so the
+// host knows when a chunk is done (adaptive steps make the dispatch count unknown).
+@group(0) @binding(5) var<storage, read_write> done: atomic<u32>;
 
 // The sample's parameters and per-run constants, copied once per dispatch.
 var<private> P: Params;
@@ -57,6 +60,12 @@ struct Eval {
     dx: array<real, MAX_NODES>,
     d: array<real, MAX_COUPLINGS>,
     t_s: array<real, MAX_NODES>,
+    // Elastic stiffness dT_s/dq and total damping dT/dq' of each element.
+    ks: array<real, MAX_NODES>,
+    c: array<real, MAX_NODES>,
+    // Motor torque slopes in the motor speed and in the phase.
+    tm_w: real,
+    tm_th: real,
     t: array<real, MAX_NODES>,
     t_l: array<real, MAX_NODES>,
     t_m: real,
@@ -218,6 +227,8 @@ fn evaluate(q: array<real, MAX_NODES>, v: array<real, MAX_NODES>, x: array<real,
     e.t_m = avg.x + osc.x * s_th;
     let tm_w = (avg.y + osc.y * s_th) * K.inv_wsyn * n0.y;
     let tm_th = osc.x * c_th;
+    e.tm_w = tm_w;
+    e.tm_th = tm_th;
     let dtm_dx0 = tm_w * g - tm_th * P.poles * b;
     // Excitation frequency: every frequency-dependent damping reads it.
     e.w_exc = P.two_w_line * (1.0 - w0 * K.inv_wsyn);
@@ -289,6 +300,8 @@ fn evaluate(q: array<real, MAX_NODES>, v: array<real, MAX_NODES>, x: array<real,
             let dceq_dw0 = -dceq_dcr * c_r * inv_wd * wd.y;
             e.d[s] = dr;
             ts_i = nr * t_s;
+            e.ks[i] = nr * nr * k_s;
+            e.c[i] = nr * nr * c_eq + P.damping[i];
             t_i = nr * (t_s + c_eq * rate) + P.damping[i] * v[i];
             k_i = nr * nr * ((k_s + dceq_ddelta * rate) * b + c_eq * g) + P.damping[i] * g;
             m_i = nr * dceq_dw0 * rate * g;
@@ -301,6 +314,8 @@ fn evaluate(q: array<real, MAX_NODES>, v: array<real, MAX_NODES>, x: array<real,
                 dc_dw0 = -c_law / wd.x * wd.y;
             }
             ts_i = P.stiffness[i] * q[i];
+            e.ks[i] = P.stiffness[i];
+            e.c[i] = P.damping[i] + c_law;
             t_i = ts_i + (P.damping[i] + c_law) * v[i];
             k_i = K.k_lin[i] + c_law * g;
             m_i = dc_dw0 * v[i] * g;
@@ -385,8 +400,8 @@ fn wrap_phase(th: real) -> real {
 // ---- streaming metrics (src/metrics/mod.rs, src/metrics/rainflow.rs) ----
 
 // A reversal of fatigue slot f found by the integration kernel: stored for the `rainflow`
-// kernel. The buffer has steps_per_dispatch + 1 slots per fatigue slot, one more than the
-// reversals a slice can produce.
+// kernel. The buffer has 2 steps_per_dispatch + 1 slots per fatigue slot, one more than the
+// reversals a slice can produce (two values per step attempt: `rev_cap` in src/gpu/mod.rs).
 fn emit_reversal(s: ptr<function, State>, f: u32, x: real) {
     revs[rev_base + f * ctrl.rev_cap + (*s).rev_n[f]] = x;
     (*s).rev_n[f] = (*s).rev_n[f] + 1u;
@@ -429,9 +444,78 @@ fn rf_push(s: ptr<function, State>, f: u32, x: real) {
     }
 }
 
-// MetricsObserver::observe: per-element extremes, ring deflections, the main coupling's
-// transient window, the crossing time, the fit range, and the reversals of every fatigue slot.
-fn observe(s: ptr<function, State>, step: u32, t: real, e: Eval) {
+// The step's cubic Hermite interpolant (`Hermite` in src/solver/newmark.rs): y(s) on [0, 1]
+// from the values y0, y1 and the slopes d0, d1 (in units of s) at the ends.
+fn hermite_at(y0: real, y1: real, d0: real, d1: real, s: real) -> real {
+    let dy = y1 - y0;
+    let c2 = 3.0 * dy - (d0 + d0) - d1;
+    let c3 = d0 + d1 - (dy + dy);
+    return y0 + s * (d0 + s * (c2 + s * c3));
+}
+
+fn hermite_slope(y0: real, y1: real, d0: real, d1: real, s: real) -> real {
+    let dy = y1 - y0;
+    let c2 = 3.0 * dy - (d0 + d0) - d1;
+    let c3 = d0 + d1 - (dy + dy);
+    return d0 + s * (2.0 * c2 + s * 3.0 * c3);
+}
+
+// `turning_point` in src/solver/newmark.rs: (found, s, y(s)) of the interior turning point,
+// where the slope changes sign between the ends.
+fn turning(y0: real, y1: real, d0: real, d1: real) -> vec3<real> {
+    if (!((d0 > 0.0 && d1 <= 0.0) || (d0 < 0.0 && d1 >= 0.0))) { return vec3<real>(0.0); }
+    let dy = y1 - y0;
+    let c2 = 3.0 * dy - (d0 + d0) - d1;
+    let c3 = d0 + d1 - (dy + dy);
+    let a = 3.0 * c3;
+    let b = 2.0 * c2;
+    let disc = max(b * b - 4.0 * a * d0, 0.0);
+    var sb: real = 1.0;
+    if (b < 0.0) { sb = -1.0; }
+    let qq = -0.5 * (b + sb * sqrt(disc));
+    var r1: real = 2.0;
+    if (qq != 0.0) { r1 = d0 / qq; }
+    var r2: real = 2.0;
+    if (a != 0.0) { r2 = qq / a; }
+    var s: real;
+    if (r1 >= 0.0 && r1 <= 1.0) {
+        s = r1;
+    } else if (r2 >= 0.0 && r2 <= 1.0) {
+        s = r2;
+    } else if (abs(d0) < abs(d1)) {
+        s = 0.0;
+    } else {
+        s = 1.0;
+    }
+    return vec3<real>(1.0, s, y0 + s * (d0 + s * (c2 + s * c3)));
+}
+
+// `Hermite::crossing`: where y(s) = level for a rising crossing (linear guess, three Newton
+// steps, kept in [0, 1]).
+fn hermite_crossing(y0: real, y1: real, d0: real, d1: real, level: real) -> real {
+    var s: real = 1.0;
+    if (y1 != y0) { s = clamp((level - y0) / (y1 - y0), 0.0, 1.0); }
+    for (var k = 0; k < 3; k++) {
+        let d = hermite_slope(y0, y1, d0, d1, s);
+        if (d > 0.0) { s = clamp(s - (hermite_at(y0, y1, d0, d1, s) - level) / d, 0.0, 1.0); }
+    }
+    return s;
+}
+
+fn hit_transient(s: ptr<function, State>, t: real) {
+    if ((*s).first_transient < 0.0) { (*s).first_transient = t; }
+    (*s).last_transient = t;
+}
+
+// MetricsObserver::step: per-element extremes at the step's end and at its interior turning
+// points, ring deflections, the main coupling's transient window, the crossing time, the fit
+// range, and the reversals of every fatigue slot. `x` holds the accelerations, `dt` the step
+// just taken (0 at step 0).
+fn observe(s: ptr<function, State>, step: u32, t: real, dt: real, x: array<real, MAX_NODES>, e: Eval) {
+    let first = step == 0u;
+    let t0 = (*s).prev_t;
+    let thr = P.transient_threshold;
+    let inv_tr = 1.0 / P.rated_torque;
     // Loads beyond each element: sums over the subtrees, leaves to root.
     var sub = e.t_l;
     for (var j = 1u; j < N_TRAIN; j++) {
@@ -439,36 +523,80 @@ fn observe(s: ptr<function, State>, step: u32, t: real, e: Eval) {
         let pa = parent_of(i);
         sub[pa] = sub[pa] + sub[i];
     }
-    // a_rigid J'_tot = T_m - T_L.
-    let drive = e.t_m - sub[0];
+    let load_tot = sub[0];
+    let tm_rate = e.tm_w * x[0] + e.tm_th * P.poles * (P.w_syn - (*s).v[0]);
     for (var i = 1u; i < N_TRAIN; i++) {
         let q = (*s).q[i];
-        if (step > 0u) {
-            let diff = q - (*s).prev_twist[i];
-            if (diff != 0.0) {
-                var nd: i32 = -1;
-                if (diff > 0.0) { nd = 1; }
-                if ((*s).dir[i] != 0 && nd != (*s).dir[i]) {
-                    if ((*s).has_turn[i] != 0u) {
-                        (*s).max_pp[i] = max((*s).max_pp[i], abs((*s).prev_twist[i] - (*s).last_turn[i]));
-                    }
-                    (*s).last_turn[i] = (*s).prev_twist[i];
-                    (*s).has_turn[i] = 1u;
+        let v = (*s).v[i];
+        let ts = e.t_s[i];
+        let dts = e.ks[i] * v;
+        let tt = e.t[i];
+        let dtt = dts + e.c[i] * x[i];
+        let frac = P.sub_inertia_fraction[i];
+        let lpart = sub[i] - frac * load_tot;
+        let dy = ts - (frac * e.t_m + lpart);
+        var dyn_found = false;
+        var dyn_s: real = 0.0;
+        var dyn_y: real = 0.0;
+        if (!first) {
+            let tp = turning((*s).prev_twist[i], q, (*s).prev_v[i] * dt, v * dt);
+            if (tp.x != 0.0) {
+                if ((*s).has_turn[i] != 0u) {
+                    (*s).max_pp[i] = max((*s).max_pp[i], abs(tp.z - (*s).last_turn[i]));
                 }
-                (*s).dir[i] = nd;
+                (*s).last_turn[i] = tp.z;
+                (*s).has_turn[i] = 1u;
+                (*s).max_abs[i] = max((*s).max_abs[i], abs(tp.z));
+                let tsx = hermite_at((*s).prev_ts[i], ts, (*s).prev_dts[i] * dt, dts * dt, tp.y);
+                (*s).max_ts[i] = max((*s).max_ts[i], abs(tsx));
+                for (var f = 0u; f < N_FATIGUE; f++) {
+                    if (fatigue_node(f) == i) { rf_push(s, f, tsx * inv_tr); }
+                }
+            }
+            let tq = turning((*s).prev_tt[i], tt, (*s).prev_dtt[i] * dt, dtt * dt);
+            if (tq.x != 0.0) { (*s).max_t[i] = max((*s).max_t[i], abs(tq.z)); }
+            let chord = lpart - (*s).prev_lpart[i];
+            let d0 = ((*s).prev_dts[i] - frac * (*s).prev_tm_rate) * dt - chord;
+            let d1 = (dts - frac * tm_rate) * dt - chord;
+            let td = turning((*s).prev_dy[i], dy, d0, d1);
+            if (td.x != 0.0) {
+                (*s).max_dyn[i] = max((*s).max_dyn[i], abs(td.z));
+                dyn_found = true;
+                dyn_s = td.y;
+                dyn_y = abs(td.z);
+            }
+        }
+        (*s).max_abs[i] = max((*s).max_abs[i], abs(q));
+        (*s).max_t[i] = max((*s).max_t[i], abs(tt));
+        (*s).max_ts[i] = max((*s).max_ts[i], abs(ts));
+        (*s).max_dyn[i] = max((*s).max_dyn[i], abs(dy));
+        for (var f = 0u; f < N_FATIGUE; f++) {
+            if (fatigue_node(f) == i) { rf_push(s, f, ts * inv_tr); }
+        }
+        if (i == MAIN) {
+            let y0 = abs((*s).prev_dy[i]);
+            let y1 = abs(dy);
+            if (first) {
+                if (y1 >= thr) { hit_transient(s, t); }
+            } else if (y0 < thr && y1 >= thr) {
+                hit_transient(s, t0 + dt * (thr - y0) / (y1 - y0));
+                hit_transient(s, t);
+            } else if (y0 >= thr && y1 >= thr) {
+                hit_transient(s, t);
+            } else if (y0 >= thr && y1 < thr) {
+                hit_transient(s, t0 + dt * (y0 - thr) / (y0 - y1));
+            } else if (dyn_found && dyn_y >= thr) {
+                hit_transient(s, t0 + dyn_s * dt);
             }
         }
         (*s).prev_twist[i] = q;
-        (*s).max_abs[i] = max((*s).max_abs[i], abs(q));
-        (*s).max_t[i] = max((*s).max_t[i], abs(e.t[i]));
-        (*s).max_ts[i] = max((*s).max_ts[i], abs(e.t_s[i]));
-        let t_rigid = P.sub_inertia_fraction[i] * drive + sub[i];
-        let dyn_t = abs(e.t_s[i] - t_rigid);
-        (*s).max_dyn[i] = max((*s).max_dyn[i], dyn_t);
-        if (i == MAIN && dyn_t >= P.transient_threshold) {
-            if ((*s).first_transient < 0.0) { (*s).first_transient = t; }
-            (*s).last_transient = t;
-        }
+        (*s).prev_v[i] = v;
+        (*s).prev_ts[i] = ts;
+        (*s).prev_dts[i] = dts;
+        (*s).prev_tt[i] = tt;
+        (*s).prev_dtt[i] = dtt;
+        (*s).prev_dy[i] = dy;
+        (*s).prev_lpart[i] = lpart;
         if (has(i, TOPO_COUPLING)) {
             let sl = slot_of(i);
             if ((P.coupling_flags[sl] & COUPLING_POLY) != 0u && abs(e.d[sl]) > P.fit_range_rad) {
@@ -477,19 +605,26 @@ fn observe(s: ptr<function, State>, step: u32, t: real, e: Eval) {
         }
     }
     for (var i = N_TRAIN; i < N_NODES; i++) {
-        (*s).max_abs[i] = max((*s).max_abs[i], abs((*s).q[i]));
+        let q = (*s).q[i];
+        let v = (*s).v[i];
+        if (!first) {
+            let tp = turning((*s).prev_twist[i], q, (*s).prev_v[i] * dt, v * dt);
+            if (tp.x != 0.0) { (*s).max_abs[i] = max((*s).max_abs[i], abs(tp.z)); }
+        }
+        (*s).max_abs[i] = max((*s).max_abs[i], abs(q));
+        (*s).prev_twist[i] = q;
+        (*s).prev_v[i] = v;
     }
     let w0 = (*s).v[0];
-    if ((*s).t_cross < 0.0 && step > 0u && w0 >= P.w_cross) {
-        let frac = (P.w_cross - (*s).prev_w0) / (w0 - (*s).prev_w0);
-        (*s).t_cross = (*s).prev_t + frac * (t - (*s).prev_t);
+    let a0 = x[0];
+    if ((*s).t_cross < 0.0 && !first && w0 >= P.w_cross) {
+        let sc = hermite_crossing((*s).prev_w0, w0, (*s).prev_a0 * dt, a0 * dt, P.w_cross);
+        (*s).t_cross = t0 + sc * dt;
     }
     (*s).prev_w0 = w0;
+    (*s).prev_a0 = a0;
+    (*s).prev_tm_rate = tm_rate;
     (*s).prev_t = t;
-    let inv_tr = 1.0 / P.rated_torque;
-    for (var f = 0u; f < N_FATIGUE; f++) {
-        rf_push(s, f, e.t_s[fatigue_node(f)] * inv_tr);
-    }
 }
 
 fn finite(x: real) -> bool {
@@ -505,11 +640,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (s.status != STATUS_RUNNING) { return; }
     P = params[i];
     rev_base = i * N_FATIGUE * ctrl.rev_cap;
-    let dt = P.dt;
-    let b = 0.25 * dt * dt;
-    let g = 0.5 * dt;
     let tol = P.newton_tol;
     let noise_tol = EPS * 1.0e4;
+    let adaptive = P.adaptive != 0u;
+    let err_coef = 1.0 / (12.0 * P.step_tol);
     if (s.started == 0u) {
         // Initial accelerations at rest: the residual is linear in x with the bare inertia
         // matrix (b = g = 0), so one Newton update from x = 0 is exact.
@@ -523,12 +657,35 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         s.last_transient = -1.0;
         s.t_cross = -1.0;
         s.t_pullin = -1.0;
-        observe(&s, 0u, 0.0, e0);
+        s.level = 0u;
+        if (adaptive) { s.level = min(P.level0, P.levels); }
+        s.theta = 0.0;
+        observe(&s, 0u, 0.0, 0.0, s.a, e0);
     }
-    make_consts(b, g);
-    let last = min(s.step + ctrl.steps_per_dispatch, P.max_steps);
-    while (s.step < last) {
-        let step = s.step + 1u;
+    // Step control (src/solver/newmark.rs): steps of dt_min 2^level, time in dt_min ticks.
+    var dt = P.dt;
+    if (adaptive) { dt = ldexp(P.dt_min, i32(s.level)); }
+    make_consts(0.25 * dt * dt, 0.5 * dt);
+    var attempts = 0u;
+    var w_exc = P.two_w_line * (1.0 - s.v[0] / P.w_syn);
+    while (attempts < ctrl.steps_per_dispatch && s.ticks < P.max_ticks) {
+        attempts = attempts + 1u;
+        if (adaptive) {
+            // The largest step the excitation and the end time allow.
+            var lv = s.level;
+            while (lv > 0u && (ldexp(P.dt_min, i32(lv)) * abs(w_exc) > EXC_CAP
+                               || s.ticks + (1u << lv) > P.max_ticks)) {
+                lv = lv - 1u;
+            }
+            if (lv != s.level) {
+                s.level = lv;
+                dt = ldexp(P.dt_min, i32(lv));
+                make_consts(0.25 * dt * dt, 0.5 * dt);
+                s.calm = 0u;
+            }
+        }
+        let b = K.b;
+        let g = K.g;
         // Predictors.
         var q_pred: array<real, MAX_NODES>;
         var v_pred: array<real, MAX_NODES>;
@@ -593,7 +750,31 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             dmax_prev = dmax;
         }
         s.iters_max = max(s.iters_max, iters);
+        var err: real = 0.0;
+        if (adaptive) {
+            // Zienkiewicz-Xie local error, dt^2/12 |x_i - a_i| on each coordinate's scale.
+            for (var j = 0u; j < N_NODES; j++) {
+                err = max(err, abs(x[j] - s.a[j]) * P.err_inv_scale[j]);
+            }
+            err = err * dt * dt * err_coef;
+            let good = converged && ok && finite(err);
+            if ((!good || err > 1.0) && s.level > 0u) {
+                s.rejected = s.rejected + 1u;
+                var r = err;
+                if (!good) { r = 1.0e30; }
+                while (r > 1.0 && s.level > 0u) {
+                    s.level = s.level - 1u;
+                    r = r * 0.125;
+                }
+                dt = ldexp(P.dt_min, i32(s.level));
+                make_consts(0.25 * dt * dt, 0.5 * dt);
+                s.calm = 0u;
+                continue;
+            }
+        }
         let w0_old = s.v[0];
+        let a0_old = s.a[0];
+        let fold_now = (s.step + 1u) % FOLD_STEPS == 0u;
         var fin = true;
         for (var j = 0u; j < N_NODES; j++) {
             // Increments, accumulated in split high/low parts (`fold` in src/solver/newmark.rs).
@@ -601,7 +782,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             let dv = 0.5 * dt * s.a[j] + g * x[j];
             s.q_lo[j] = s.q_lo[j] + dq;
             s.v_lo[j] = s.v_lo[j] + dv;
-            if (step % FOLD_STEPS == 0u) {
+            if (fold_now) {
                 let tq = s.q_hi[j] + s.q_lo[j];
                 s.q_lo[j] = s.q_lo[j] - (tq - s.q_hi[j]);
                 s.q_hi[j] = tq;
@@ -618,17 +799,30 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         fin = fin && finite(s.theta);
         if (!fin || !ok) { s.status = STATUS_NON_FINITE; break; }
         if (!converged) { s.status = STATUS_NEWTON; break; }
-        s.step = step;
-        let t = real(step) * dt;
-        observe(&s, step, t, e);
+        s.ticks = s.ticks + (1u << s.level);
+        s.step = s.step + 1u;
+        let t = real(s.ticks) * P.dt_min;
+        w_exc = e.w_exc;
+        observe(&s, s.step, t, dt, x, e);
         if (s.v[0] >= P.w_pullin) {
-            let frac = (P.w_pullin - w0_old) / (s.v[0] - w0_old);
-            s.t_pullin = t - dt + frac * dt;
+            // Pull-in inside the step, on the motor speed's Hermite interpolant.
+            let sp = hermite_crossing(w0_old, s.v[0], a0_old * dt, x[0] * dt, P.w_pullin);
+            s.t_pullin = t - dt + sp * dt;
             s.status = STATUS_OK;
             break;
         }
+        if (adaptive && s.level < P.levels) {
+            if (err <= GROW_BELOW) { s.calm = s.calm + 1u; } else { s.calm = 0u; }
+            if (s.calm >= GROW_AFTER && ldexp(P.dt_min, i32(s.level + 1u)) * abs(w_exc) <= EXC_CAP) {
+                s.level = s.level + 1u;
+                dt = ldexp(P.dt_min, i32(s.level));
+                make_consts(0.25 * dt * dt, 0.5 * dt);
+                s.calm = 0u;
+            }
+        }
     }
-    if (s.status == STATUS_RUNNING && s.step >= P.max_steps) { s.status = STATUS_OK; }
+    if (s.status == STATUS_RUNNING && s.ticks >= P.max_ticks) { s.status = STATUS_OK; }
+    if (s.status != STATUS_RUNNING) { atomicAdd(&done, 1u); }
     states[i] = s;
 }
 

@@ -39,6 +39,12 @@ const RF_STACK: u32 = 256u;
 const WORKGROUP_SIZE: u32 = 64u;
 // steps between folds of the split accumulators (solver::newmark)
 const FOLD_STEPS: u32 = 256u;
+// largest adaptive step times |w_exc| (solver::newmark) [rad]
+const EXC_CAP: real = 0.31415927;
+// error ratio below which a step may double (solver::newmark)
+const GROW_BELOW: real = 0.0625;
+// steps below GROW_BELOW before the step doubles (solver::newmark)
+const GROW_AFTER: u32 = 2u;
 // topology word: parent
 const TOPO_PARENT_MASK: u32 = 255u;
 // topology word: coupling element
@@ -205,8 +211,14 @@ struct Params {
     two_w_line: real,
     // Number of poles.
     poles: real,
-    // Time step [s].
+    // Time step [s] (adaptive: the first step).
     dt: real,
+    // Smallest step, the time quantum [s] (fixed steps: `dt`).
+    dt_min: real,
+    // Local error tolerance of the adaptive step.
+    step_tol: real,
+    // Inverse error scale of each generalised coordinate.
+    err_inv_scale: array<real, 20>,
     // Pull-in motor speed [rad/s].
     w_pullin: real,
     // Crossing motor speed [rad/s] (`NEVER` if none).
@@ -225,8 +237,16 @@ struct Params {
     coupling_flags: array<u32, 4>,
     // Newton iteration bound.
     newton_max_iter: u32,
-    // `round(t_end/dt)`.
-    max_steps: u32,
+    // `round(t_end/dt_min)`: the end time in smallest steps.
+    max_ticks: u32,
+    // 1: adaptive step control, 0: fixed steps.
+    adaptive: u32,
+    // Step levels above `dt_min`.
+    levels: u32,
+    // Level of the first step.
+    level0: u32,
+    // Padding.
+    pad_u: u32,
 }
 
 // One start-up's integration state and accumulators (GpuState).
@@ -249,8 +269,22 @@ struct State {
     d_prev: array<real, 4>,
     // Per coupling slot: referred twist at that rubber share [rad].
     q_prev: array<real, 4>,
-    // Per node: previous twist (turning-point tracker) [rad].
+    // Per node: previous twist [rad] (the in-step interpolation keeps the previous
     prev_twist: array<real, 20>,
+    // Per node: previous twist rate [rad/s].
+    prev_v: array<real, 20>,
+    // Per element: previous elastic torque [N m].
+    prev_ts: array<real, 20>,
+    // Per element: previous elastic torque rate [N m/s].
+    prev_dts: array<real, 20>,
+    // Per element: previous total torque [N m].
+    prev_tt: array<real, 20>,
+    // Per element: previous total torque rate [N m/s].
+    prev_dtt: array<real, 20>,
+    // Per element: previous dynamic torque (signed) [N m].
+    prev_dy: array<real, 20>,
+    // Per element: previous load part of the rigid torque [N m].
+    prev_lpart: array<real, 20>,
     // Per node: last turning point [rad].
     last_turn: array<real, 20>,
     // Per element: largest consecutive turning-point difference [rad].
@@ -279,12 +313,14 @@ struct State {
     prev_w0: real,
     // Previous time [s].
     prev_t: real,
+    // Previous motor acceleration [rad/s^2].
+    prev_a0: real,
+    // Previous motor torque rate [N m/s].
+    prev_tm_rate: real,
     // Crossing time [s] (-1: none).
     t_cross: real,
     // Padding (keeps the float count even).
     pad_f: real,
-    // Per node: direction of the twist (-1, 0, 1).
-    dir: array<i32, 20>,
     // Per node: whether a turning point exists.
     has_turn: array<u32, 20>,
     // Per fatigue slot: extraction started.
@@ -295,6 +331,14 @@ struct State {
     rev_n: array<u32, 4>,
     // Accepted steps.
     step: u32,
+    // Time in smallest steps (`t = ticks dt_min`).
+    ticks: u32,
+    // Current step level (`dt = dt_min 2^level`).
+    level: u32,
+    // Consecutive steps below the growth threshold.
+    calm: u32,
+    // Rejected step attempts.
+    rejected: u32,
     // `STATUS_RUNNING`, `STATUS_OK`, `STATUS_NEWTON` or `STATUS_NON_FINITE`.
     status: u32,
     // Largest Newton iteration count.
@@ -329,7 +373,7 @@ struct Control {
     n_samples: u32,
     // Steps per dispatch.
     steps_per_dispatch: u32,
-    // Reversal-buffer slots per sample and fatigue slot (`steps_per_dispatch + 1`).
+    // Reversal-buffer slots per sample and fatigue slot (`2 steps_per_dispatch + 1`).
     rev_cap: u32,
     // Padding.
     pad1: u32,

@@ -27,6 +27,8 @@ pub struct Outcome {
     pub status: Status,
     /// Accepted steps.
     pub steps: u64,
+    /// Rejected step attempts (adaptive step control; 0 with fixed steps).
+    pub rejected_steps: u64,
     /// Largest Newton iteration count of any step.
     pub newton_iters_max: u32,
 }
@@ -42,6 +44,7 @@ pub fn simulate_with<F: Real, O: Observer<F>>(p: &SolverParams<F>, extra: &mut O
         rings: m.rings,
         status: info.status,
         steps: info.steps,
+        rejected_steps: info.rejected,
         newton_iters_max: info.newton_iters_max,
     }
 }

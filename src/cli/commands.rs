@@ -476,9 +476,12 @@ fn cmd_simulate(
         );
         panels_png(path, &title, "time [s]", &transient_panels(&t, &rec), 1000)?;
     }
+    let sim = &t.simulation;
     let solver = json!({
-        "dt_s": t.simulation.dt_s,
+        "step_control": if sim.adaptive { "adaptive" } else { "fixed" },
+        "dt_s": sim.dt_s,
         "steps": out.steps,
+        "rejected_steps": out.rejected_steps,
         "newton_iters_max": out.newton_iters_max,
     });
     let (elements, rings) = out.by_name(&t);
@@ -494,11 +497,16 @@ fn cmd_simulate(
     }
     let v = serde_json::to_value(out.metrics)?;
     println!(
-        "scenario {}: status {}, {} steps of {} s, Newton iterations <= {}, {:.3} s wall",
+        "scenario {}: status {}, {} steps {} ({} rejected), Newton iterations <= {}, {:.3} s wall",
         t.name,
         out.status.as_str(),
         out.steps,
-        t.simulation.dt_s,
+        if sim.adaptive {
+            format!("of {} to {} s", sim.dt_min_s, sim.dt_max_s)
+        } else {
+            format!("of {} s", sim.dt_s)
+        },
+        out.rejected_steps,
         out.newton_iters_max,
         wall
     );

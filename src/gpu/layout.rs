@@ -238,8 +238,14 @@ gpu_struct! {
         pub two_w_line: R,
         /// Number of poles.
         pub poles: R,
-        /// Time step [s].
+        /// Time step [s] (adaptive: the first step).
         pub dt: R,
+        /// Smallest step, the time quantum [s] (fixed steps: `dt`).
+        pub dt_min: R,
+        /// Local error tolerance of the adaptive step.
+        pub step_tol: R,
+        /// Inverse error scale of each generalised coordinate.
+        pub err_inv_scale: [R; MAX_NODES],
         /// Pull-in motor speed [rad/s].
         pub w_pullin: R,
         /// Crossing motor speed [rad/s] (`NEVER` if none).
@@ -258,8 +264,16 @@ gpu_struct! {
         pub coupling_flags: [u32; MAX_COUPLINGS],
         /// Newton iteration bound.
         pub newton_max_iter: u32,
-        /// `round(t_end/dt)`.
-        pub max_steps: u32,
+        /// `round(t_end/dt_min)`: the end time in smallest steps.
+        pub max_ticks: u32,
+        /// 1: adaptive step control, 0: fixed steps.
+        pub adaptive: u32,
+        /// Step levels above `dt_min`.
+        pub levels: u32,
+        /// Level of the first step.
+        pub level0: u32,
+        /// Padding.
+        pub pad_u: u32,
     }
 }
 
@@ -285,8 +299,23 @@ gpu_struct! {
         pub d_prev: [R; MAX_COUPLINGS],
         /// Per coupling slot: referred twist at that rubber share [rad].
         pub q_prev: [R; MAX_COUPLINGS],
-        /// Per node: previous twist (turning-point tracker) [rad].
+        /// Per node: previous twist [rad] (the in-step interpolation keeps the previous
+        /// step's values, `Prev` in src/metrics/mod.rs).
         pub prev_twist: [R; MAX_NODES],
+        /// Per node: previous twist rate [rad/s].
+        pub prev_v: [R; MAX_NODES],
+        /// Per element: previous elastic torque [N m].
+        pub prev_ts: [R; MAX_NODES],
+        /// Per element: previous elastic torque rate [N m/s].
+        pub prev_dts: [R; MAX_NODES],
+        /// Per element: previous total torque [N m].
+        pub prev_tt: [R; MAX_NODES],
+        /// Per element: previous total torque rate [N m/s].
+        pub prev_dtt: [R; MAX_NODES],
+        /// Per element: previous dynamic torque (signed) [N m].
+        pub prev_dy: [R; MAX_NODES],
+        /// Per element: previous load part of the rigid torque [N m].
+        pub prev_lpart: [R; MAX_NODES],
         /// Per node: last turning point [rad].
         pub last_turn: [R; MAX_NODES],
         /// Per element: largest consecutive turning-point difference [rad].
@@ -315,12 +344,14 @@ gpu_struct! {
         pub prev_w0: R,
         /// Previous time [s].
         pub prev_t: R,
+        /// Previous motor acceleration [rad/s^2].
+        pub prev_a0: R,
+        /// Previous motor torque rate [N m/s].
+        pub prev_tm_rate: R,
         /// Crossing time [s] (-1: none).
         pub t_cross: R,
         /// Padding (keeps the float count even).
         pub pad_f: R,
-        /// Per node: direction of the twist (-1, 0, 1).
-        pub dir: [i32; MAX_NODES],
         /// Per node: whether a turning point exists.
         pub has_turn: [u32; MAX_NODES],
         /// Per fatigue slot: extraction started.
@@ -331,6 +362,14 @@ gpu_struct! {
         pub rev_n: [u32; MAX_FATIGUE],
         /// Accepted steps.
         pub step: u32,
+        /// Time in smallest steps (`t = ticks dt_min`).
+        pub ticks: u32,
+        /// Current step level (`dt = dt_min 2^level`).
+        pub level: u32,
+        /// Consecutive steps below the growth threshold.
+        pub calm: u32,
+        /// Rejected step attempts.
+        pub rejected: u32,
         /// `STATUS_RUNNING`, `STATUS_OK`, `STATUS_NEWTON` or `STATUS_NON_FINITE`.
         pub status: u32,
         /// Largest Newton iteration count.
@@ -369,7 +408,7 @@ gpu_struct! {
         pub n_samples: u32,
         /// Steps per dispatch.
         pub steps_per_dispatch: u32,
-        /// Reversal-buffer slots per sample and fatigue slot (`steps_per_dispatch + 1`).
+        /// Reversal-buffer slots per sample and fatigue slot (`2 steps_per_dispatch + 1`).
         pub rev_cap: u32,
         /// Padding.
         pub pad1: u32,
@@ -469,7 +508,7 @@ impl Topology {
 }
 
 impl<R: DeviceFloat> GpuParams<R> {
-    /// Flattens the solver parameters; `max_steps = round(t_end/dt)` as on the CPU. Every
+    /// Flattens the solver parameters; `max_ticks = round(t_end/dt_min)` as on the CPU. Every
     /// train that fits [`SolverParams`] fits (the structure goes to [`Topology::of`]).
     pub fn from_params(p: &SolverParams<R>) -> crate::error::Result<Self> {
         let zero = R::zero();
@@ -506,6 +545,9 @@ impl<R: DeviceFloat> GpuParams<R> {
             two_w_line: p.two_w_line,
             poles: p.poles,
             dt: p.dt,
+            dt_min: p.quantum(),
+            step_tol: p.step_tol,
+            err_inv_scale: p.err_inv_scale,
             w_pullin: p.w_pullin,
             w_cross: if p.w_cross.is_finite() {
                 p.w_cross
@@ -525,7 +567,11 @@ impl<R: DeviceFloat> GpuParams<R> {
                 }
             }),
             newton_max_iter: p.newton_max_iter,
-            max_steps: (p.t_end / p.dt).round().f64() as u32,
+            max_ticks: (p.t_end / p.quantum()).round().f64() as u32,
+            adaptive: p.adaptive as u32,
+            levels: p.levels,
+            level0: p.level0,
+            pad_u: 0,
         })
     }
 }
@@ -640,6 +686,24 @@ pub fn wgsl_constants(precision: Precision) -> Vec<(&'static str, &'static str, 
             "u32",
             u(crate::solver::newmark::FOLD_STEPS as u32),
             "steps between folds of the split accumulators (solver::newmark)".into(),
+        ),
+        (
+            "EXC_CAP",
+            "real",
+            r(std::f64::consts::TAU / crate::solver::newmark::MIN_STEPS_PER_EXCITATION_CYCLE),
+            "largest adaptive step times |w_exc| (solver::newmark) [rad]".into(),
+        ),
+        (
+            "GROW_BELOW",
+            "real",
+            r(crate::solver::newmark::GROW_BELOW),
+            "error ratio below which a step may double (solver::newmark)".into(),
+        ),
+        (
+            "GROW_AFTER",
+            "u32",
+            u(crate::solver::newmark::GROW_AFTER),
+            "steps below GROW_BELOW before the step doubles (solver::newmark)".into(),
         ),
         (
             "TOPO_PARENT_MASK",

@@ -18,7 +18,7 @@
 //!   between) so no dispatch runs long enough to trip a driver watchdog. Host memory is
 //!   proportional to the samples, never to the steps.
 //! - Two kernels per slice: `main` integrates and only extracts the rainflow reversals of every
-//!   fatigue slot into a per-sample buffer (`steps_per_dispatch + 1` slots per fatigue slot,
+//!   fatigue slot into a per-sample buffer (`2 steps_per_dispatch + 1` slots per fatigue slot,
 //!   which a slice cannot overflow); `rainflow` then counts them through the residual stacks.
 //!   The counting is the same algorithm in the same order, out of the integrator's SIMD lanes.
 //!
@@ -82,10 +82,11 @@ pub fn shader_source(precision: Precision) -> String {
 /// Default number of Newmark steps per dispatch.
 pub const STEPS_PER_DISPATCH: u32 = 1024;
 
-/// Reversal-buffer slots per sample for a slice of `steps` steps: a step yields at most one
-/// reversal, and the start one more, so the buffer never overflows.
+/// Reversal-buffer slots per sample for a slice of `steps` step attempts: an attempt feeds
+/// the extraction at most two values (an interior turning point and the step's end), each
+/// yielding at most one reversal, and the start one more, so the buffer never overflows.
 pub fn rev_cap(steps: u32) -> u32 {
-    steps.max(1) + 1
+    2 * steps.max(1) + 1
 }
 
 /// Largest number of samples per chunk.
@@ -231,6 +232,7 @@ impl GpuContext {
                 storage_entry(1, false),
                 storage_entry(3, false),
                 storage_entry(4, false),
+                storage_entry(5, false),
                 wgpu::BindGroupLayoutEntry {
                     binding: 2,
                     visibility: wgpu::ShaderStages::COMPUTE,
@@ -423,6 +425,15 @@ impl GpuContext {
         let counter_size = n * std::mem::size_of::<GpuRainflow<R>>();
         let state_buf = zeroed("states", state_size);
         let counter_buf = zeroed("counters", counter_size);
+        // Samples finished so far (the kernel counts each as it ends): with adaptive steps
+        // the host cannot know the dispatch count in advance.
+        let done_buf = zeroed("done", 4);
+        let done_read = d.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("done readback"),
+            size: 4,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
         let ctrl = Control {
             n_samples: n as u32,
             steps_per_dispatch: steps_per_dispatch.max(1),
@@ -460,10 +471,16 @@ impl GpuContext {
                 entry(2, &ctrl_buf),
                 entry(3, &revs_buf),
                 entry(4, &counter_buf),
+                entry(5, &done_buf),
             ],
         });
-        let max_steps = gp.iter().map(|p| p.max_steps).max().unwrap_or(0);
-        let dispatches = max_steps.div_ceil(ctrl.steps_per_dispatch).max(1);
+        // Every attempt advances a fixed-step sample by one tick; an adaptive one by at least
+        // one tick or one rejection (and each rejection follows a growth or the first step),
+        // so twice the ticks bound the attempts. The loop ends when every sample has.
+        let max_ticks = gp.iter().map(|p| p.max_ticks).max().unwrap_or(0);
+        let adaptive = gp.iter().any(|p| p.adaptive != 0);
+        let bound = max_ticks.div_ceil(ctrl.steps_per_dispatch).max(1);
+        let dispatches = if adaptive { 2 * bound + 1 } else { bound };
         let groups = (n as u32).div_ceil(WORKGROUP_SIZE);
         let wait = || {
             d.poll(wgpu::PollType::Wait {
@@ -471,6 +488,25 @@ impl GpuContext {
                 timeout: None,
             })
             .map_err(|e| Error::Numerical(format!("GPU poll failed: {e}")))
+        };
+        let read_u32 = |buf: &wgpu::Buffer| -> Result<u32> {
+            let slice = buf.slice(..);
+            let (tx, rx) = std::sync::mpsc::channel();
+            slice.map_async(wgpu::MapMode::Read, move |r| {
+                let _ = tx.send(r);
+            });
+            wait()?;
+            rx.recv()
+                .map_err(|e| Error::Numerical(format!("GPU readback lost: {e}")))?
+                .map_err(|e| Error::Numerical(format!("GPU readback failed: {e}")))?;
+            let v = {
+                let view = slice
+                    .get_mapped_range()
+                    .map_err(|e| Error::Numerical(format!("GPU map failed: {e}")))?;
+                u32::from_le_bytes([view[0], view[1], view[2], view[3]])
+            };
+            buf.unmap();
+            Ok(v)
         };
         for k in 0..dispatches {
             let mut enc = d.create_command_encoder(&wgpu::CommandEncoderDescriptor {
@@ -489,20 +525,32 @@ impl GpuContext {
                 pass.set_pipeline(&pipes.rainflow);
                 pass.dispatch_workgroups(groups, 1, 1);
             }
-            if k + 1 == dispatches {
-                enc.copy_buffer_to_buffer(&state_buf, 0, &readback, 0, state_size as u64);
-                enc.copy_buffer_to_buffer(
-                    &counter_buf,
-                    0,
-                    &readback,
-                    state_size as u64,
-                    counter_size as u64,
-                );
-            }
+            enc.copy_buffer_to_buffer(&done_buf, 0, &done_read, 0, 4);
             self.queue.submit([enc.finish()]);
             wait()?;
-            progress((k + 1) as f64 / dispatches as f64);
+            let done = read_u32(&done_read)?;
+            progress(if adaptive {
+                done as f64 / n as f64
+            } else {
+                (k + 1) as f64 / dispatches as f64
+            });
+            if done as usize >= n {
+                break;
+            }
         }
+        let mut enc = d.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+            label: Some("readback"),
+        });
+        enc.copy_buffer_to_buffer(&state_buf, 0, &readback, 0, state_size as u64);
+        enc.copy_buffer_to_buffer(
+            &counter_buf,
+            0,
+            &readback,
+            state_size as u64,
+            counter_size as u64,
+        );
+        self.queue.submit([enc.finish()]);
+        wait()?;
         let slice = readback.slice(..);
         let (tx, rx) = std::sync::mpsc::channel();
         slice.map_async(wgpu::MapMode::Read, move |r| {
@@ -595,6 +643,7 @@ pub fn outcome<R: layout::DeviceFloat>(
         rings: m.rings,
         status,
         steps: s.step as u64,
+        rejected_steps: s.rejected as u64,
         newton_iters_max: s.iters_max,
     }
 }

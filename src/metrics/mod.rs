@@ -36,7 +36,7 @@ pub mod rainflow;
 
 use crate::model::params::{SolverParams, MAX_NODES};
 use crate::model::{Real, DEG_PER_RAD};
-use crate::solver::{each_node, RunInfo, StepState, UNROLL_NODES};
+use crate::solver::{each_node, turning_point, Hermite, RunInfo, StepState, UNROLL_NODES};
 use rainflow::Rainflow;
 use serde::Serialize;
 
@@ -287,11 +287,11 @@ impl RigidTorque {
     }
 }
 
-/// Streaming turning-point tracker of one signal (consecutive extrema difference).
+/// Streaming turning-point tracker of one signal (consecutive extrema difference). The
+/// turning points are found inside the steps (where the rate changes sign, on the step's
+/// cubic Hermite interpolant: `solver::turning_point`).
 #[derive(Clone, Copy, Debug)]
 struct Turns<F> {
-    prev: F,
-    dir: i8,
     last_turn: Option<F>,
     max_pp: F,
 }
@@ -299,29 +299,47 @@ struct Turns<F> {
 impl<F: Real> Turns<F> {
     fn new() -> Self {
         Self {
-            prev: F::zero(),
-            dir: 0,
             last_turn: None,
             max_pp: F::zero(),
         }
     }
 
     #[inline(always)]
-    fn push(&mut self, d: F, first: bool) {
-        if !first {
-            let diff = d - self.prev;
-            if diff != F::zero() {
-                let nd: i8 = if diff > F::zero() { 1 } else { -1 };
-                if self.dir != 0 && nd != self.dir {
-                    if let Some(lt) = self.last_turn {
-                        self.max_pp = self.max_pp.max((self.prev - lt).abs());
-                    }
-                    self.last_turn = Some(self.prev);
-                }
-                self.dir = nd;
-            }
+    fn turn(&mut self, y: F) {
+        if let Some(lt) = self.last_turn {
+            raise(&mut self.max_pp, (y - lt).abs());
         }
-        self.prev = d;
+        self.last_turn = Some(y);
+    }
+}
+
+/// What the observer keeps of the previous step of each node, for the in-step interpolation.
+#[derive(Clone, Copy, Debug)]
+struct Prev<F> {
+    q: F,
+    v: F,
+    ts: F,
+    dts: F,
+    tt: F,
+    dtt: F,
+    dy: F,
+    /// The load part of the rigid torque, `T_L,sub - (J'_sub/J'_tot) T_L`.
+    lpart: F,
+}
+
+impl<F: Real> Prev<F> {
+    fn new() -> Self {
+        let z = F::zero();
+        Self {
+            q: z,
+            v: z,
+            ts: z,
+            dts: z,
+            tt: z,
+            dtt: z,
+            dy: z,
+            lpart: z,
+        }
     }
 }
 
@@ -338,7 +356,10 @@ pub struct MetricsObserver<F: Real> {
     max_dyn: [F; MAX_NODES],
     first_transient: Option<F>,
     last_transient: Option<F>,
+    prev: [Prev<F>; MAX_NODES],
     prev_w0: F,
+    prev_a0: F,
+    prev_tm_rate: F,
     prev_t: F,
     t_cross: Option<F>,
     left_fit: bool,
@@ -374,7 +395,10 @@ impl<F: Real> MetricsObserver<F> {
             max_dyn: [zero; MAX_NODES],
             first_transient: None,
             last_transient: None,
+            prev: [Prev::new(); MAX_NODES],
             prev_w0: zero,
+            prev_a0: zero,
+            prev_tm_rate: zero,
             prev_t: zero,
             t_cross: None,
             left_fit: false,
@@ -423,44 +447,125 @@ impl<F: Real> MetricsObserver<F> {
 
 impl<F: Real> MetricsObserver<F> {
     /// One step, with the per-node loops unrolled for arrays of `N` nodes.
+    ///
+    /// Every extreme is taken at the step's end and, where the quantity turns inside the
+    /// step, at its turning point on the step's cubic Hermite interpolant (module docs): the
+    /// twist from its rate, the elastic torque from `k_s q'` (at the twist's turning point:
+    /// `T_s` is monotone in the twist), the total torque from `k_s q' + C q''`, the dynamic
+    /// torque from `k_s q'` less the rigid torque's rate (`dT_m/dt` at each end, the load part
+    /// as the step's chord).
     #[inline(always)]
     fn step<const N: usize>(&mut self, s: &StepState<F, N>) {
         let p = &self.p;
         let first = s.step == 0;
+        let dt = s.dt;
+        let t0 = self.prev_t;
+        let thr = p.transient_threshold;
         // a_rigid J'_tot = T_m - T_L.
-        let drive = s.motor_torque - self.rigid.load_beyond_n::<F, N>(s, 0);
+        let load_tot = self.rigid.load_beyond_n::<F, N>(s, 0);
         // Every node index below is a constant once unrolled (`each_node`), so an inlined
         // observer reads the state from registers.
         each_node!(N, 1, p.n_train, fwd, |i| {
+            let pr = self.prev[i];
             let q = s.twist[i];
-            self.turns[i].push(q, first);
-            raise(&mut self.max_abs[i], q.abs());
-            raise(&mut self.max_t[i], s.torque[i].abs());
-            raise(&mut self.max_ts[i], s.elastic_torque[i].abs());
-            let t_rigid =
-                p.sub_inertia_fraction[i] * drive + self.rigid.load_beyond_n::<F, N>(s, i);
-            let dyn_t = (s.elastic_torque[i] - t_rigid).abs();
-            raise(&mut self.max_dyn[i], dyn_t);
-            if i == p.main && dyn_t >= p.transient_threshold {
-                if self.first_transient.is_none() {
-                    self.first_transient = Some(s.t);
-                }
-                self.last_transient = Some(s.t);
-            }
+            let v = s.twist_rate[i];
+            let ts = s.elastic_torque[i];
+            let dts = s.elastic_stiffness[i] * v;
+            let tt = s.torque[i];
+            let dtt = dts + s.damping[i] * s.twist_acc[i];
+            let frac = p.sub_inertia_fraction[i];
+            let lpart = self.rigid.load_beyond_n::<F, N>(s, i) - frac * load_tot;
+            let dy = ts - (frac * s.motor_torque + lpart);
             let slot = self.fatigue_slot[i];
-            if slot != usize::MAX {
-                self.rainflow[slot].push(s.elastic_torque[i] * self.inv_tr);
+            let mut dyn_peak = None;
+            if !first {
+                if let Some((sx, qx)) = turning_point(pr.q, q, pr.v * dt, v * dt) {
+                    self.turns[i].turn(qx);
+                    raise(&mut self.max_abs[i], qx.abs());
+                    let tsx = Hermite::new(pr.ts, ts, pr.dts * dt, dts * dt).at(sx);
+                    raise(&mut self.max_ts[i], tsx.abs());
+                    if slot != usize::MAX {
+                        self.rainflow[slot].push(tsx * self.inv_tr);
+                    }
+                }
+                if let Some((_, tx)) = turning_point(pr.tt, tt, pr.dtt * dt, dtt * dt) {
+                    raise(&mut self.max_t[i], tx.abs());
+                }
+                let chord = lpart - pr.lpart;
+                let d0 = (pr.dts - frac * self.prev_tm_rate) * dt - chord;
+                let d1 = (dts - frac * s.motor_torque_rate) * dt - chord;
+                if let Some((sx, yx)) = turning_point(pr.dy, dy, d0, d1) {
+                    raise(&mut self.max_dyn[i], yx.abs());
+                    dyn_peak = Some((sx, yx.abs()));
+                }
             }
+            raise(&mut self.max_abs[i], q.abs());
+            raise(&mut self.max_t[i], tt.abs());
+            raise(&mut self.max_ts[i], ts.abs());
+            raise(&mut self.max_dyn[i], dy.abs());
+            if slot != usize::MAX {
+                self.rainflow[slot].push(ts * self.inv_tr);
+            }
+            if i == p.main {
+                // The transient window: threshold crossings inside the step, linear in
+                // |dynamic torque| between the step's ends, or at its interior peak.
+                let (y0, y1) = (pr.dy.abs(), dy.abs());
+                let mut hit = |t: F| {
+                    if self.first_transient.is_none() {
+                        self.first_transient = Some(t);
+                    }
+                    self.last_transient = Some(t);
+                };
+                if first {
+                    if y1 >= thr {
+                        hit(s.t);
+                    }
+                } else if y0 < thr && y1 >= thr {
+                    hit(t0 + dt * (thr - y0) / (y1 - y0));
+                    hit(s.t);
+                } else if y0 >= thr && y1 >= thr {
+                    hit(s.t);
+                } else if y0 >= thr && y1 < thr {
+                    hit(t0 + dt * (y0 - thr) / (y0 - y1));
+                } else if let Some((sx, yx)) = dyn_peak {
+                    if yx >= thr {
+                        hit(t0 + sx * dt);
+                    }
+                }
+            }
+            self.prev[i] = Prev {
+                q,
+                v,
+                ts,
+                dts,
+                tt,
+                dtt,
+                dy,
+                lpart,
+            };
         });
         each_node!(N, p.n_train, p.n_nodes, fwd, |i| {
-            raise(&mut self.max_abs[i], s.twist[i].abs());
+            let q = s.twist[i];
+            let v = s.twist_rate[i];
+            if !first {
+                let pr = &self.prev[i];
+                if let Some((_, qx)) = turning_point(pr.q, q, pr.v * dt, v * dt) {
+                    raise(&mut self.max_abs[i], qx.abs());
+                }
+            }
+            raise(&mut self.max_abs[i], q.abs());
+            self.prev[i].q = q;
+            self.prev[i].v = v;
         });
         let w0 = s.w[0];
-        if self.t_cross.is_none() && s.step > 0 && w0 >= p.w_cross {
-            let frac = (p.w_cross - self.prev_w0) / (w0 - self.prev_w0);
-            self.t_cross = Some(self.prev_t + frac * (s.t - self.prev_t));
+        let a0 = s.twist_acc[0];
+        if self.t_cross.is_none() && !first && w0 >= p.w_cross {
+            let h = Hermite::new(self.prev_w0, w0, self.prev_a0 * dt, a0 * dt);
+            self.t_cross = Some(t0 + h.crossing(p.w_cross) * dt);
         }
         self.prev_w0 = w0;
+        self.prev_a0 = a0;
+        self.prev_tm_rate = s.motor_torque_rate;
         self.prev_t = s.t;
         for c in 0..p.n_couplings {
             if p.couplings[c].polynomial && s.rubber_deflection[c].abs() > p.fit_range_rad {

@@ -130,8 +130,23 @@ pub struct SolverParams<F> {
     pub two_w_line: F,
     /// Number of poles `p`.
     pub poles: F,
-    /// Time step [s].
+    /// Time step [s] (adaptive: the first step).
     pub dt: F,
+    /// Error-controlled steps ([`crate::solver`] docs, "Step control").
+    pub adaptive: bool,
+    /// Smallest step `dt_max / 2^levels` [s]: the time quantum, `t = ticks dt_min` (fixed
+    /// steps: `dt`).
+    pub dt_min: F,
+    /// Step levels: steps are `dt_min 2^k`, `k = 0 ..= levels` (fixed steps: 0).
+    pub levels: u32,
+    /// Level of the first step (`dt = dt_min 2^level0`).
+    pub level0: u32,
+    /// Local error tolerance per step (relative to [`SolverParams::err_inv_scale`]).
+    pub step_tol: F,
+    /// Inverse error scale of each generalised coordinate: node 0 the excitation phase
+    /// (`poles`, per radian of motor angle), a train element its twist at rated torque
+    /// (`K'/T_r`), a ring the main coupling's (rings deflect as much as the coupling they tame).
+    pub err_inv_scale: [F; MAX_NODES],
     /// End time [s].
     pub t_end: F,
     /// Pull-in motor speed [rad/s].
@@ -217,6 +232,12 @@ impl<F: Real> SolverParams<F> {
             two_w_line: F::c(4.0 * std::f64::consts::PI * m.line_frequency_hz),
             poles: F::c(m.poles as f64),
             dt: F::c(t.simulation.dt_s),
+            adaptive: t.simulation.adaptive,
+            dt_min: F::c(t.simulation.dt_min_s),
+            levels: t.simulation.levels,
+            level0: (t.simulation.dt_s / t.simulation.dt_min_s).log2().round() as u32,
+            step_tol: F::c(t.simulation.step_tolerance),
+            err_inv_scale: [zero; MAX_NODES],
             t_end: F::c(t.simulation.t_end_s),
             w_pullin: F::c(t.simulation.pullin_speed_pu * w_syn),
             w_cross: F::c(w_cross),
@@ -285,7 +306,25 @@ impl<F: Real> SolverParams<F> {
             p.sub_inertia_fraction[i] = F::c(j / j_tot);
             p.far_side[i] = !t.ring_on_motor_side(ring);
         }
+        p.err_inv_scale[0] = p.poles;
+        for i in 1..n_nodes {
+            let k = if i < n_train {
+                p.stiffness[i]
+            } else {
+                p.stiffness[main]
+            };
+            p.err_inv_scale[i] = k / p.rated_torque;
+        }
         p
+    }
+
+    /// The time quantum: `dt_min` with adaptive steps, `dt` with fixed ones.
+    pub fn quantum(&self) -> F {
+        if self.adaptive {
+            self.dt_min
+        } else {
+            self.dt
+        }
     }
 
     /// The element-into-node indices `1 .. n_train` of the train elements.
@@ -356,6 +395,12 @@ impl<F: Real> SolverParams<F> {
             two_w_line: c(self.two_w_line),
             poles: c(self.poles),
             dt: c(self.dt),
+            adaptive: self.adaptive,
+            dt_min: c(self.dt_min),
+            levels: self.levels,
+            level0: self.level0,
+            step_tol: c(self.step_tol),
+            err_inv_scale: self.err_inv_scale.map(c),
             t_end: c(self.t_end),
             w_pullin: c(self.w_pullin),
             w_cross: c(self.w_cross),

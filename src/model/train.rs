@@ -218,8 +218,18 @@ pub struct Ring {
 /// Integration settings (SPEC.md section 4).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Simulation {
-    /// Time step [s].
+    /// Error-controlled steps (`step_control = "adaptive"`) instead of fixed ones.
+    pub adaptive: bool,
+    /// Time step [s] (adaptive: the first step, a power-of-two fraction of `dt_max_s`).
     pub dt_s: f64,
+    /// Adaptive: local error tolerance per step (relative).
+    pub step_tolerance: f64,
+    /// Adaptive: smallest step [s], `dt_max_s / 2^levels`.
+    pub dt_min_s: f64,
+    /// Adaptive: largest step [s].
+    pub dt_max_s: f64,
+    /// Adaptive: step levels below `dt_max_s` (`dt_min_s = dt_max_s / 2^levels`).
+    pub levels: u32,
     /// End time when pull-in is never reached [s].
     pub t_end_s: f64,
     /// Pull-in speed [p.u. of synchronous speed].

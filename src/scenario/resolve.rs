@@ -159,20 +159,86 @@ pub(super) fn coupling(k: &str, c: &CouplingSpec) -> Result<Coupling> {
 }
 
 /// `[simulation]`; `f_l` is the line frequency [Hz].
+///
+/// Fixed steps: `dt_s` resolves twice the line frequency with at least 10 steps a cycle.
+/// Adaptive steps are `dt_max_s / 2^k`, `k = 0 ..= levels` with `levels` the smallest count
+/// that reaches `dt_min_s` (so the smallest step is at or below it); the first step is the
+/// largest of them at or below `dt_s`. `dt_max_s` is at most 10 ms (the controller also keeps
+/// 8 steps per cycle of the excitation, `solver` docs), and the run at the smallest step must
+/// fit 2^31 steps (the device counts time in smallest steps, in 32 bits).
 pub(super) fn simulation(s: &SimulationSpec, f_l: f64) -> Result<Simulation> {
-    let dt_max = 1.0 / (10.0 * 2.0 * f_l);
-    let dt = within("simulation.dt_s", s.dt_s, 0.0, dt_max, true, false).map_err(|_| {
-        invalid(
-            "simulation.dt_s",
-            s.dt_s,
-            &format!(
-                "(0, {dt_max}] s: at least 10 steps a cycle of 2 x line frequency ({} Hz)",
-                2.0 * f_l
-            ),
-        )
-    })?;
+    let adaptive = match s.step_control.as_str() {
+        "fixed" => false,
+        "adaptive" => true,
+        other => {
+            return Err(invalid(
+                "simulation.step_control",
+                format!("\"{other}\""),
+                "\"fixed\" or \"adaptive\"",
+            ))
+        }
+    };
     let t_end = within("simulation.t_end_s", s.t_end_s, 0.0, 3600.0, true, false)?;
-    if t_end / dt > 1e9 {
+    let (dt, dt_min, dt_max, levels, tol) = if adaptive {
+        let dt_max = within("simulation.dt_max_s", s.dt_max_s, 0.0, 0.01, true, false)?;
+        let dt_min = within("simulation.dt_min_s", s.dt_min_s, 0.0, dt_max, true, false)?;
+        let levels = (dt_max / dt_min).log2().ceil().max(0.0);
+        if levels > 20.0 {
+            return Err(invalid(
+                "simulation.dt_min_s",
+                dt_min,
+                &format!("at least dt_max_s / 2^20 = {} s", dt_max / 2f64.powi(20)),
+            ));
+        }
+        let levels = levels as u32;
+        let dt_min = dt_max / 2f64.powi(levels as i32);
+        let dt = within("simulation.dt_s", s.dt_s, 0.0, dt_max, true, false).map_err(|_| {
+            invalid(
+                "simulation.dt_s",
+                s.dt_s,
+                &format!("(0, dt_max_s = {dt_max}] s: the first adaptive step"),
+            )
+        })?;
+        let first = ((dt_max / dt).log2() - 1e-9)
+            .ceil()
+            .clamp(0.0, levels as f64);
+        let tol = within(
+            "simulation.step_tolerance",
+            s.step_tolerance,
+            1e-9,
+            0.1,
+            false,
+            false,
+        )?;
+        if t_end / dt_min > 2f64.powi(31) {
+            return Err(invalid(
+                "simulation.t_end_s",
+                t_end,
+                &format!("at most 2^31 steps of the smallest adaptive step ({dt_min} s)"),
+            ));
+        }
+        (
+            dt_max / 2f64.powi(first as i32),
+            dt_min,
+            dt_max,
+            levels,
+            tol,
+        )
+    } else {
+        let dt_max = 1.0 / (10.0 * 2.0 * f_l);
+        let dt = within("simulation.dt_s", s.dt_s, 0.0, dt_max, true, false).map_err(|_| {
+            invalid(
+                "simulation.dt_s",
+                s.dt_s,
+                &format!(
+                    "(0, {dt_max}] s: at least 10 steps a cycle of 2 x line frequency ({} Hz)",
+                    2.0 * f_l
+                ),
+            )
+        })?;
+        (dt, dt, dt, 0, s.step_tolerance)
+    };
+    if t_end / dt_min > 1e9 {
         return Err(invalid(
             "simulation.t_end_s",
             t_end,
@@ -180,7 +246,12 @@ pub(super) fn simulation(s: &SimulationSpec, f_l: f64) -> Result<Simulation> {
         ));
     }
     let simulation = Simulation {
+        adaptive,
         dt_s: dt,
+        step_tolerance: tol,
+        dt_min_s: dt_min,
+        dt_max_s: dt_max,
+        levels,
         t_end_s: t_end,
         pullin_speed_pu: within(
             "simulation.pullin_speed_pu",

@@ -403,8 +403,17 @@ impl Default for RingScales {
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct SimulationSpec {
-    /// Time step [s].
+    /// `"fixed"`: every step is `dt_s`; `"adaptive"`: error-controlled steps of
+    /// `dt_max_s / 2^k` (the first the largest at or below `dt_s`).
+    pub step_control: String,
+    /// Time step [s] (adaptive: the first step).
     pub dt_s: f64,
+    /// Adaptive: local error per step, relative (see `solver` docs).
+    pub step_tolerance: f64,
+    /// Adaptive: smallest step [s] (rounded down to `dt_max_s / 2^k`).
+    pub dt_min_s: f64,
+    /// Adaptive: largest step [s].
+    pub dt_max_s: f64,
     /// End time [s].
     pub t_end_s: f64,
     /// Pull-in speed [p.u.].
@@ -418,7 +427,11 @@ pub struct SimulationSpec {
 impl Default for SimulationSpec {
     fn default() -> Self {
         Self {
+            step_control: "fixed".into(),
             dt_s: 5e-4,
+            step_tolerance: 1e-4,
+            dt_min_s: 1e-5,
+            dt_max_s: 4e-3,
             t_end_s: 16.0,
             pullin_speed_pu: 0.99,
             newton_tolerance: 1e-7,

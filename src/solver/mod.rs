@@ -8,4 +8,7 @@
 pub mod newmark;
 
 pub(crate) use newmark::{each_node, UNROLL_NODES};
-pub use newmark::{integrate, integrate_any_tree, Nothing, Observer, RunInfo, Status, StepState};
+pub use newmark::{
+    integrate, integrate_any_tree, turning_point, Hermite, Nothing, Observer, RunInfo, Status,
+    StepState,
+};

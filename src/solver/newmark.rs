@@ -107,6 +107,8 @@ pub struct StepState<F, const N: usize = MAX_NODES> {
     pub step: u64,
     /// Time [s].
     pub t: F,
+    /// Length of the step that ended here [s] (0 at step 0).
+    pub dt: F,
     /// Nodes in use.
     pub n_nodes: usize,
     /// Node speeds [rad/s].
@@ -115,8 +117,12 @@ pub struct StepState<F, const N: usize = MAX_NODES> {
     pub dphi: [F; N],
     /// Element twists `q_i` [rad].
     pub twist: [F; N],
-    /// Element twist rates [rad/s].
+    /// Element twist rates [rad/s] (index 0: the motor speed).
     pub twist_rate: [F; N],
+    /// Element twist accelerations [rad/s^2] (index 0: the motor acceleration).
+    pub twist_acc: [F; N],
+    /// Element elastic stiffness `dT_s/dq` at the evaluation [N m/rad].
+    pub elastic_stiffness: [F; N],
     /// Element elastic torques (a coupling's `T_s`, a linear element's `K' q`) [N m].
     pub elastic_torque: [F; N],
     /// Element total torques [N m].
@@ -129,6 +135,8 @@ pub struct StepState<F, const N: usize = MAX_NODES> {
     pub rubber_deflection: [F; MAX_COUPLINGS],
     /// Motor torque `T_m` [N m].
     pub motor_torque: F,
+    /// Its rate `dT_m/dt` [N m/s] (speed and phase terms).
+    pub motor_torque_rate: F,
     /// Excitation frequency `w_exc = 2 w_l (1 - w_0/w_syn)` [rad/s].
     pub w_exc: F,
     /// Excitation phase, wrapped to [-pi, pi) [rad].
@@ -153,17 +161,21 @@ impl<F: Real, const N: usize> StepState<F, N> {
         StepState {
             step: self.step,
             t: self.t,
+            dt: self.dt,
             n_nodes: self.n_nodes,
             w: wide(&self.w),
             dphi: wide(&self.dphi),
             twist: wide(&self.twist),
             twist_rate: wide(&self.twist_rate),
+            twist_acc: wide(&self.twist_acc),
+            elastic_stiffness: wide(&self.elastic_stiffness),
             elastic_torque: wide(&self.elastic_torque),
             torque: wide(&self.torque),
             damping: wide(&self.damping),
             load: wide(&self.load),
             rubber_deflection: self.rubber_deflection,
             motor_torque: self.motor_torque,
+            motor_torque_rate: self.motor_torque_rate,
             w_exc: self.w_exc,
             theta: self.theta,
         }
@@ -230,6 +242,10 @@ pub struct RunInfo<F> {
     pub status: Status,
     /// Accepted steps.
     pub steps: u64,
+    /// Rejected step attempts (adaptive steps only).
+    pub rejected: u64,
+    /// Shortest and longest accepted step [s].
+    pub dt_range: (F, F),
     /// Largest Newton iteration count of any step.
     pub newton_iters_max: u32,
     /// Total Newton iterations.
@@ -515,6 +531,9 @@ struct Eval<F, const N: usize> {
     dx: [F; N],
     d: [F; MAX_COUPLINGS],
     t_s: [F; N],
+    ks: [F; N],
+    tm_w: F,
+    tm_th: F,
     t: [F; N],
     c: [F; N],
     t_l: [F; N],
@@ -576,6 +595,9 @@ fn evaluate<F: Real, const N: usize, P: Shape>(
         dx: [zero; N],
         d: [zero; MAX_COUPLINGS],
         t_s: [zero; N],
+        ks: [zero; N],
+        tm_w: zero,
+        tm_th: zero,
         t: [zero; N],
         c: [zero; N],
         t_l: [zero; N],
@@ -600,6 +622,8 @@ fn evaluate<F: Real, const N: usize, P: Shape>(
     e.t_m = a_avg + a_osc * s_th;
     let tm_w = (da_avg + da_osc * s_th) * k.inv_wsyn * in0;
     let tm_th = a_osc * c_th;
+    e.tm_w = tm_w;
+    e.tm_th = tm_th;
     let dtm_dx0 = tm_w * g - tm_th * p.poles * b;
     // Excitation frequency: every frequency-dependent damping reads it.
     e.w_exc = p.two_w_line * (one - w0 * k.inv_wsyn);
@@ -625,7 +649,7 @@ fn evaluate<F: Real, const N: usize, P: Shape>(
             tl_w = s * (dl * k.inv_wsyn * ini * th + l * (one - th * th) * k.inv_tanh_speed);
         }
         // Element into node i.
-        let (t_i, ts_i, k_i, m_i, c_i);
+        let (t_i, ts_i, k_i, m_i, c_i, ks_i);
         let slot = P::slot(p, i);
         if slot != NO_COUPLING {
             let cp = &p.couplings[slot];
@@ -662,6 +686,7 @@ fn evaluate<F: Real, const N: usize, P: Shape>(
             let dceq_dw0 = -dceq_dcr * c_r * inv_wd * dwd_dw0;
             e.d[slot] = dr;
             ts_i = nr * t_s;
+            ks_i = nr * nr * k_s;
             t_i = nr * (t_s + c_eq * rate) + c_el * v[i];
             c_i = nr * nr * c_eq + c_el;
             k_i = nr * nr * ((k_s + dceq_ddelta * rate) * b + c_eq * g) + c_el * g;
@@ -677,6 +702,7 @@ fn evaluate<F: Real, const N: usize, P: Shape>(
                 (zero, zero)
             };
             ts_i = p.stiffness[i] * q[i];
+            ks_i = p.stiffness[i];
             t_i = ts_i + (p.damping[i] + c_law) * v[i];
             c_i = p.damping[i] + c_law;
             k_i = k.k_lin[i] + c_law * g;
@@ -684,6 +710,7 @@ fn evaluate<F: Real, const N: usize, P: Shape>(
         }
         e.t[i] = t_i;
         e.t_s[i] = ts_i;
+        e.ks[i] = ks_i;
         e.c[i] = c_i;
         kt[i] = k_i;
         let pa = P::parent(p, i);
@@ -781,26 +808,31 @@ fn wrap_phase<F: Real>(th: F) -> F {
 /// Writes the state handed to the observer into `st`, which is kept across steps (entries
 /// beyond `n` stay zero; so do `q_0`, `T_0`, ...: no element runs into the root).
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn fill_state<F: Real, const N: usize, P: Shape>(
     st: &mut StepState<F, N>,
     p: &SolverParams<F>,
     n: usize,
-    (step, t): (u64, F),
-    (q, v, dq): (&[F; N], &[F; N], &[F; N]),
+    (step, t, dt): (u64, F, F),
+    (q, v, x, dq): (&[F; N], &[F; N], &[F; N], &[F; N]),
     e: &Eval<F, N>,
     theta: F,
 ) {
     st.step = step;
     st.t = t;
+    st.dt = dt;
     st.w[0] = v[0];
     st.dphi[0] = dq[0];
     st.twist_rate[0] = v[0];
+    st.twist_acc[0] = x[0];
     each_node!(N, 1, n, fwd, |i| {
         let pa = P::parent(p, i);
         st.w[i] = st.w[pa] - v[i];
         st.dphi[i] = st.dphi[pa] - dq[i];
         st.twist[i] = q[i];
         st.twist_rate[i] = v[i];
+        st.twist_acc[i] = x[i];
+        st.elastic_stiffness[i] = e.ks[i];
         st.elastic_torque[i] = e.t_s[i];
         st.torque[i] = e.t[i];
         st.damping[i] = e.c[i];
@@ -808,9 +840,110 @@ fn fill_state<F: Real, const N: usize, P: Shape>(
     });
     st.rubber_deflection = e.d;
     st.motor_torque = e.t_m;
+    st.motor_torque_rate = e.tm_w * x[0] + e.tm_th * p.poles * (p.w_syn - v[0]);
     st.w_exc = e.w_exc;
     st.theta = theta;
 }
+
+/// The cubic Hermite interpolant of one step, `y(s)` for `s` in [0, 1], from the values
+/// `y0`, `y1` and the derivatives `d0`, `d1` at the two ends, both in units of `s` (the time
+/// derivative times the step).
+#[derive(Clone, Copy, Debug)]
+pub struct Hermite<F> {
+    c: [F; 4],
+}
+
+impl<F: Real> Hermite<F> {
+    /// The interpolant of `(y0, d0)` to `(y1, d1)`.
+    #[inline(always)]
+    pub fn new(y0: F, y1: F, d0: F, d1: F) -> Self {
+        let dy = y1 - y0;
+        let c2 = F::c(3.0) * dy - (d0 + d0) - d1;
+        let c3 = d0 + d1 - (dy + dy);
+        Self {
+            c: [y0, d0, c2, c3],
+        }
+    }
+
+    /// `y(s)`.
+    #[inline(always)]
+    pub fn at(&self, s: F) -> F {
+        let c = &self.c;
+        c[0] + s * (c[1] + s * (c[2] + s * c[3]))
+    }
+
+    /// `y'(s)` (per unit `s`).
+    #[inline(always)]
+    pub fn slope(&self, s: F) -> F {
+        let c = &self.c;
+        c[1] + s * (F::c(2.0) * c[2] + s * F::c(3.0) * c[3])
+    }
+
+    /// Where `y(s) = level` in [0, 1], for `y0 < level <= y1` (a rising crossing; the
+    /// interpolant is taken as monotone there): linear first guess, then three Newton
+    /// steps, kept in [0, 1].
+    #[inline(always)]
+    pub fn crossing(&self, level: F) -> F {
+        let zero = F::zero();
+        let y0 = self.c[0];
+        let y1 = self.at(F::one());
+        let mut s = if y1 != y0 {
+            ((level - y0) / (y1 - y0)).max(zero).min(F::one())
+        } else {
+            F::one()
+        };
+        for _ in 0..3 {
+            let d = self.slope(s);
+            if d > zero {
+                s = (s - (self.at(s) - level) / d).max(zero).min(F::one());
+            }
+        }
+        s
+    }
+}
+
+/// The interior turning point of the step's cubic Hermite interpolant (see [`Hermite`]), where
+/// its slope changes sign between the ends (`d0` and `d1` of opposite signs, `d1` may be 0):
+/// `(s, y(s))`. The slope is quadratic and of opposite signs at the ends, so there is exactly
+/// one root in (0, 1]. The sign test comes first: most steps have no turning point.
+#[inline(always)]
+pub fn turning_point<F: Real>(y0: F, y1: F, d0: F, d1: F) -> Option<(F, F)> {
+    let zero = F::zero();
+    if !((d0 > zero && d1 <= zero) || (d0 < zero && d1 >= zero)) {
+        return None;
+    }
+    let h = Hermite::new(y0, y1, d0, d1);
+    // a s^2 + b s + d0 = 0.
+    let a = F::c(3.0) * h.c[3];
+    let b = F::c(2.0) * h.c[2];
+    let disc = (b * b - F::c(4.0) * a * d0).max(zero);
+    let qq = -F::c(0.5) * (b + b.signum() * disc.sqrt());
+    let big = F::c(2.0);
+    let r1 = if qq != zero { d0 / qq } else { big };
+    let r2 = if a != zero { qq / a } else { big };
+    let inside = |r: F| r >= zero && r <= F::one();
+    let s = if inside(r1) {
+        r1
+    } else if inside(r2) {
+        r2
+    } else if d0.abs() < d1.abs() {
+        // Rounding at an end: the root is at the end where the slope is smaller.
+        zero
+    } else {
+        F::one()
+    };
+    Some((s, h.at(s)))
+}
+
+/// Fewest steps per cycle of the excitation the adaptive controller allows (the forcing is
+/// never undersampled, whatever the error estimate says).
+pub const MIN_STEPS_PER_EXCITATION_CYCLE: f64 = 20.0;
+
+/// Error ratio below which a step may double (`2^3 x` it stays under 1/2).
+pub const GROW_BELOW: f64 = 1.0 / 16.0;
+
+/// Consecutive steps below [`GROW_BELOW`] before the step doubles.
+pub const GROW_AFTER: u32 = 2;
 
 /// Integrates one start-up from rest to pull-in or `t_end`, streaming every step to `obs`.
 ///
@@ -863,9 +996,6 @@ fn integrate_n<F: Real, O: Observer<F>, const N: usize, P: Shape>(
     let half = F::c(0.5);
     let beta = F::c(0.25);
     let gamma = half;
-    let dt = p.dt;
-    let b = beta * dt * dt;
-    let g = gamma * dt;
     let a_ref = p.a_ref;
 
     let mut q = [zero; N];
@@ -880,39 +1010,85 @@ fn integrate_n<F: Real, O: Observer<F>, const N: usize, P: Shape>(
     let k0 = Consts::<F, N>::new::<P>(p, n, zero, zero);
     let e0 = evaluate::<F, N, P>(p, n, &k0, &q, &v, &[zero; N], theta.sin_cos(), &d_prev);
     let mut a = e0.dx.map(|d| -d);
-    let k = Consts::<F, N>::new::<P>(p, n, b, g);
+    // Step control (module docs): steps of `dt_min 2^level`, time counted in `dt_min` ticks.
+    let dt_q = p.quantum();
+    let step_of = |level: u32| dt_q * F::from_u64(1u64 << level).unwrap_or(F::one());
+    let mut level = if p.adaptive {
+        p.level0.min(p.levels)
+    } else {
+        0
+    };
+    let mut dt = if p.adaptive { step_of(level) } else { p.dt };
+    let mut k = Consts::<F, N>::new::<P>(p, n, beta * dt * dt, gamma * dt);
     let mut st = StepState::<F, N> {
         step: 0,
         t: zero,
+        dt: zero,
         n_nodes: n,
         w: [zero; N],
         dphi: [zero; N],
         twist: [zero; N],
         twist_rate: [zero; N],
+        twist_acc: [zero; N],
+        elastic_stiffness: [zero; N],
         elastic_torque: [zero; N],
         torque: [zero; N],
         damping: [zero; N],
         load: [zero; N],
         rubber_deflection: [zero; MAX_COUPLINGS],
         motor_torque: zero,
+        motor_torque_rate: zero,
         w_exc: zero,
         theta: zero,
     };
-    fill_state::<F, N, P>(&mut st, p, n, (0, zero), (&q, &v, &[zero; N]), &e0, theta);
+    fill_state::<F, N, P>(
+        &mut st,
+        p,
+        n,
+        (0, zero, zero),
+        (&q, &v, &a, &[zero; N]),
+        &e0,
+        theta,
+    );
     obs.observe_n::<N>(&st);
 
     let mut info = RunInfo {
         status: Status::Ok,
         steps: 0,
+        rejected: 0,
+        dt_range: (F::infinity(), zero),
         newton_iters_max: 0,
         newton_iters_total: 0,
         t_pullin: None,
         t_last: zero,
     };
-    let n_max = (p.t_end / dt).round().to_u64().unwrap_or(0);
+    let end_ticks = (p.t_end / dt_q).round().to_u64().unwrap_or(0);
+    let mut ticks = 0u64;
+    let mut calm = 0u32;
+    let mut w_exc = e0.w_exc;
     let tol = p.newton_tol;
     let noise_tol = F::epsilon() * F::c(1e4);
-    for step in 1..=n_max {
+    let err_coef = F::one() / (F::c(12.0) * p.step_tol);
+    let exc_cap = F::c(2.0 * std::f64::consts::PI / MIN_STEPS_PER_EXCITATION_CYCLE);
+    while ticks < end_ticks {
+        if p.adaptive {
+            // The largest step the excitation and the end time allow.
+            let mut new_level = level;
+            while new_level > 0
+                && (step_of(new_level) * w_exc.abs() > exc_cap
+                    || ticks + (1u64 << new_level) > end_ticks)
+            {
+                new_level -= 1;
+            }
+            if new_level != level {
+                level = new_level;
+                dt = step_of(level);
+                k = Consts::<F, N>::new::<P>(p, n, beta * dt * dt, gamma * dt);
+                calm = 0;
+            }
+        }
+        let b = k.b;
+        let g = k.g;
         // Predictors.
         let mut q_pred = [zero; N];
         let mut v_pred = [zero; N];
@@ -988,15 +1164,41 @@ fn integrate_n<F: Real, O: Observer<F>, const N: usize, P: Shape>(
             info.status = Status::NewtonNotConverged;
             break;
         };
+        let mut err = zero;
+        if p.adaptive {
+            // Zienkiewicz-Xie local error of the average-acceleration rule,
+            // e_i = dt^2/12 |x_i - a_i|, against `step_tol` on each coordinate's scale.
+            for i in 0..n {
+                err = err.max((x[i] - a[i]).abs() * p.err_inv_scale[i]);
+            }
+            err = err * dt * dt * err_coef;
+            let good = converged && err.is_finite() && x[..n].iter().all(|z| z.is_finite());
+            if (!good || err > F::one()) && level > 0 {
+                // Rejected: the state stays; the step shrinks by the levels the estimate asks
+                // for (the error goes as dt^3: a level divides it by 8).
+                info.rejected += 1;
+                let mut r = if good { err } else { F::c(1e30) };
+                while r > F::one() && level > 0 {
+                    level -= 1;
+                    r = r * F::c(0.125);
+                }
+                dt = step_of(level);
+                k = Consts::<F, N>::new::<P>(p, n, beta * dt * dt, gamma * dt);
+                calm = 0;
+                continue;
+            }
+        }
         let mut dq = [zero; N];
         let w0_old = v[0];
+        let a0_old = a[0];
+        let fold_now = (info.steps + 1) % FOLD_STEPS == 0;
         for i in 0..n {
             // Increments, accumulated in split high/low parts (see `fold`).
             dq[i] = dt * v[i] + (half - beta) * dt * dt * a[i] + b * x[i];
             let dv = (F::one() - gamma) * dt * a[i] + g * x[i];
             q_lo[i] = q_lo[i] + dq[i];
             v_lo[i] = v_lo[i] + dv;
-            if step % FOLD_STEPS == 0 {
+            if fold_now {
                 fold(&mut q_hi[i], &mut q_lo[i]);
                 fold(&mut v_hi[i], &mut v_lo[i]);
             }
@@ -1014,24 +1216,46 @@ fn integrate_n<F: Real, O: Observer<F>, const N: usize, P: Shape>(
             info.status = Status::NewtonNotConverged;
             break;
         }
-        let t = F::from_u64(step).unwrap_or(zero) * dt;
-        info.steps = step;
+        ticks += 1u64 << level;
+        let t = F::from_u64(ticks).unwrap_or(zero) * dt_q;
+        info.steps += 1;
         info.t_last = t;
+        info.dt_range = (info.dt_range.0.min(dt), info.dt_range.1.max(dt));
+        w_exc = e.w_exc;
+        let step = info.steps;
         if N <= UNROLL_NODES {
             // A fresh state each step: not carried across steps, an inlined observer reads it
             // from registers. Larger trains update one state in place (a fresh one would
             // copy all [`MAX_NODES`] entries).
             let mut fresh = st;
-            fill_state::<F, N, P>(&mut fresh, p, n, (step, t), (&q, &v, &dq), &e, theta);
+            fill_state::<F, N, P>(
+                &mut fresh,
+                p,
+                n,
+                (step, t, dt),
+                (&q, &v, &x, &dq),
+                &e,
+                theta,
+            );
             obs.observe_n::<N>(&fresh);
         } else {
-            fill_state::<F, N, P>(&mut st, p, n, (step, t), (&q, &v, &dq), &e, theta);
+            fill_state::<F, N, P>(&mut st, p, n, (step, t, dt), (&q, &v, &x, &dq), &e, theta);
             obs.observe_n::<N>(&st);
         }
         if v[0] >= p.w_pullin {
-            let frac = (p.w_pullin - w0_old) / (v[0] - w0_old);
-            info.t_pullin = Some(t - dt + frac * dt);
+            // Pull-in inside the step, on the motor speed's Hermite interpolant.
+            let h = Hermite::new(w0_old, v[0], a0_old * dt, x[0] * dt);
+            info.t_pullin = Some(t - dt + h.crossing(p.w_pullin) * dt);
             break;
+        }
+        if p.adaptive && level < p.levels {
+            calm = if err <= F::c(GROW_BELOW) { calm + 1 } else { 0 };
+            if calm >= GROW_AFTER && step_of(level + 1) * w_exc.abs() <= exc_cap {
+                level += 1;
+                dt = step_of(level);
+                k = Consts::<F, N>::new::<P>(p, n, beta * dt * dt, gamma * dt);
+                calm = 0;
+            }
         }
     }
     info

@@ -4,7 +4,7 @@
 //! `sample_index` (u64); one f64 column per varied input under its scenario key; the SPEC.md
 //! section 5 metrics under their keys (f64, nullable where the metric can be absent; booleans
 //! for `reached_pullin` and `left_fit_range`); `status` (string); `steps` (u64),
-//! `newton_iters_max` (u32); `nat_freq_1_hz` .. `nat_freq_3_hz` (flexible natural frequencies,
+//! `rejected_steps` (u64, adaptive step control), `newton_iters_max` (u32); `nat_freq_1_hz` .. `nat_freq_3_hz` (flexible natural frequencies,
 //! ascending, null where the train has fewer modes); `min_separation_margin_pct` and
 //! `separation_violation` (API 617, 10 %). Rows whose inputs did not resolve have null metrics.
 
@@ -69,6 +69,12 @@ pub fn samples_frame(study: &super::Study, inputs: &[String], rows: &[Row]) -> R
         "steps",
         rows.iter()
             .map(|r| r.outcome.as_ref().map(|o| o.steps))
+            .collect::<Vec<Option<u64>>>(),
+    );
+    t.push(
+        "rejected_steps",
+        rows.iter()
+            .map(|r| r.outcome.as_ref().map(|o| o.rejected_steps))
             .collect::<Vec<Option<u64>>>(),
     );
     t.push(

@@ -749,6 +749,7 @@ fn general_specialised_step_equals_general_loops() {
             rings: m.rings,
             status: Status::Ok,
             steps: steps_s,
+            rejected_steps: 0,
             newton_iters_max: 0,
         };
         assert_same(

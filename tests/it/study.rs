@@ -375,6 +375,7 @@ fn parquet_round_trip_has_the_documented_schema() {
         ("left_fit_range", DataType::Boolean),
         ("status", DataType::String),
         ("steps", DataType::UInt64),
+        ("rejected_steps", DataType::UInt64),
         ("newton_iters_max", DataType::UInt32),
         ("nat_freq_1_hz", DataType::Float64),
         ("min_separation_margin_pct", DataType::Float64),
@@ -388,8 +389,9 @@ fn parquet_round_trip_has_the_documented_schema() {
         assert_eq!(schema.get(name), Some(dt), "column {name}");
     }
     // index, 3 inputs, 15 section 5 metrics, 6 of the coupling element, 1 per ring (2),
-    // status, steps and Newton count, 3 natural frequencies, the separation margin and flag.
-    assert_eq!(schema.len(), 1 + 3 + 15 + 6 + 2 + 1 + 2 + 3 + 2);
+    // status, steps, rejected steps and Newton count, 3 natural frequencies, the separation
+    // margin and flag.
+    assert_eq!(schema.len(), 1 + 3 + 15 + 6 + 2 + 1 + 3 + 3 + 2);
     // The main coupling's element columns are its section 5 metrics.
     let a = df
         .column("elem_coupling_max_torque_pct")
