@@ -23,8 +23,12 @@ fn main() {
     let mut r = Rec(vec![]);
     let info = integrate(&p, &mut r);
     println!(
-        "steps {} rejected {} t_pullin {:?} dt {:?}",
-        info.steps, info.rejected, info.t_pullin, info.dt_range
+        "steps {} rejected {} newton/step {:.3} t_pullin {:?} dt {:?}",
+        info.steps,
+        info.rejected,
+        info.newton_iters_total as f64 / info.steps as f64,
+        info.t_pullin,
+        info.dt_range
     );
     let mut w = 0.0;
     let mut n = 0;

@@ -66,6 +66,12 @@ struct Eval {
     // Motor torque slopes in the motor speed and in the phase.
     tm_w: real,
     tm_th: real,
+    // Slopes of the forces in the accelerations x (`Eval::extrapolate`).
+    kt: array<real, MAX_NODES>,
+    m: array<real, MAX_NODES>,
+    tl_x: array<real, MAX_NODES>,
+    dtm_dx0: real,
+    dwexc_dx0: real,
     t: array<real, MAX_NODES>,
     t_l: array<real, MAX_NODES>,
     t_m: real,
@@ -230,9 +236,11 @@ fn evaluate(q: array<real, MAX_NODES>, v: array<real, MAX_NODES>, x: array<real,
     e.tm_w = tm_w;
     e.tm_th = tm_th;
     let dtm_dx0 = tm_w * g - tm_th * P.poles * b;
+    e.dtm_dx0 = dtm_dx0;
     // Excitation frequency: every frequency-dependent damping reads it.
     e.w_exc = P.two_w_line * (1.0 - w0 * K.inv_wsyn);
     let dwexc_dw0 = -P.two_w_line * K.inv_wsyn;
+    e.dwexc_dx0 = dwexc_dw0 * g;
     // Polynomial rubbers: the series solves, slot by slot (kept out of the node loop so that
     // its body stays straight-line code).
     var series: array<vec4<real>, MAX_COUPLINGS>;
@@ -323,6 +331,9 @@ fn evaluate(q: array<real, MAX_NODES>, v: array<real, MAX_NODES>, x: array<real,
         e.t[i] = t_i;
         e.t_s[i] = ts_i;
         kt[i] = k_i;
+        e.kt[i] = k_i;
+        e.m[i] = m_i;
+        e.tl_x[i] = tl_w * g;
         let pa = parent_of(i);
         if (!has(i, TOPO_FIXED)) {
             d[i] = d[i] + P.inertia[i] + k_i + tl_w * g;
@@ -358,6 +369,24 @@ fn evaluate(q: array<real, MAX_NODES>, v: array<real, MAX_NODES>, x: array<real,
         e.dx[i] = dy[pa] - dy[i];
     }
     return e;
+}
+
+// The forces at the accepted iterate x - dx, to first order in the last update dx
+// (`Eval::extrapolate` in src/solver/newmark.rs).
+fn extrapolate(e: Eval, b: real) -> Eval {
+    var r = e;
+    var dacc: array<real, MAX_NODES>;
+    dacc[0] = -e.dx[0];
+    for (var i = 1u; i < N_NODES; i++) {
+        let pa = parent_of(i);
+        dacc[i] = dacc[pa] + e.dx[i];
+        r.t_s[i] = e.t_s[i] - e.ks[i] * b * e.dx[i];
+        r.t[i] = e.t[i] - e.kt[i] * e.dx[i] - e.m[i] * e.dx[0];
+        r.t_l[i] = e.t_l[i] + e.tl_x[i] * dacc[i];
+    }
+    r.t_m = e.t_m - e.dtm_dx0 * e.dx[0];
+    r.w_exc = e.w_exc - e.dwexc_dx0 * e.dx[0];
+    return r;
 }
 
 // sin and cos to about 1 ulp for |x| < 8 (Cody-Waite reduction by pi/2, Taylor polynomials
@@ -660,6 +689,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         s.level = 0u;
         if (adaptive) { s.level = min(P.level0, P.levels); }
         s.theta = 0.0;
+        s.newton_c = NEVER;
+        s.w_exc = e0.w_exc;
         observe(&s, 0u, 0.0, 0.0, s.a, e0);
     }
     // Step control (src/solver/newmark.rs): steps of dt_min 2^level, time in dt_min ticks.
@@ -667,7 +698,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (adaptive) { dt = ldexp(P.dt_min, i32(s.level)); }
     make_consts(0.25 * dt * dt, 0.5 * dt);
     var attempts = 0u;
-    var w_exc = P.two_w_line * (1.0 - s.v[0] / P.w_syn);
+    var w_exc = s.w_exc;
     while (attempts < ctrl.steps_per_dispatch && s.ticks < P.max_ticks) {
         attempts = attempts + 1u;
         if (adaptive) {
@@ -740,6 +771,19 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             }
             if (!(finite(dmax) && finite(xmax))) { ok = false; break; }
             let scale = xmax + P.a_ref;
+            if (iters == 2u) {
+                // Newton's quadratic constant, |dx_2| = C |dx_1|^2 (src/solver/newmark.rs).
+                s.newton_c = dmax / max(dmax_prev * dmax_prev, MIN_POSITIVE);
+                s.since_refresh = 0u;
+            }
+            // One update is enough when the error it leaves, C |dx_1|^2, is below the tolerance
+            // with a margin; every NEWTON_REFRESH-th step takes a second update.
+            if (iters == 1u && s.since_refresh < NEWTON_REFRESH
+                && NEWTON_MARGIN * s.newton_c * dmax * dmax <= tol * scale) {
+                s.since_refresh = s.since_refresh + 1u;
+                converged = true;
+                break;
+            }
             // In f32 the iterate can stall on a two-point cycle at the rounding floor of the
             // residual; an update that stops shrinking while below the noise floor counts as
             // converged.
@@ -772,6 +816,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 continue;
             }
         }
+        e = extrapolate(e, b);
         let w0_old = s.v[0];
         let a0_old = s.a[0];
         let fold_now = (s.step + 1u) % FOLD_STEPS == 0u;
@@ -803,6 +848,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         s.step = s.step + 1u;
         let t = real(s.ticks) * P.dt_min;
         w_exc = e.w_exc;
+        s.w_exc = w_exc;
         observe(&s, s.step, t, dt, x, e);
         if (s.v[0] >= P.w_pullin) {
             // Pull-in inside the step, on the motor speed's Hermite interpolant.

@@ -11,6 +11,8 @@ alias real = f32;
 const EPS: real = 1.1920929e-7;
 // its square root
 const SQRT_EPS: real = 0.00034526698;
+// smallest positive normal `real`
+const MIN_POSITIVE: real = 1.1754944e-38;
 // pi/2 split for argument reduction: PIO2_HI has 24 bits, so k * PIO2_HI is exact
 const PIO2_HI: real = 1.5707963705062866;
 // pi/2 - PIO2_HI
@@ -45,6 +47,10 @@ const EXC_CAP: real = 0.31415927;
 const GROW_BELOW: real = 0.0625;
 // steps below GROW_BELOW before the step doubles (solver::newmark)
 const GROW_AFTER: u32 = 2u;
+// one-update steps between measurements of Newton's constant (solver::newmark)
+const NEWTON_REFRESH: u32 = 8u;
+// safety factor of the one-update error estimate (solver::newmark)
+const NEWTON_MARGIN: real = 4.0;
 // topology word: parent
 const TOPO_PARENT_MASK: u32 = 255u;
 // topology word: coupling element
@@ -317,6 +323,10 @@ struct State {
     prev_a0: real,
     // Previous motor torque rate [N m/s].
     prev_tm_rate: real,
+    // Newton's measured quadratic constant (`solver::newmark`; `NEVER` until measured).
+    newton_c: real,
+    // Excitation frequency of the last accepted step [rad/s].
+    w_exc: real,
     // Crossing time [s] (-1: none).
     t_cross: real,
     // Padding (keeps the float count even).
@@ -347,8 +357,8 @@ struct State {
     left_fit: u32,
     // The initial state has been set up.
     started: u32,
-    // Padding.
-    pad_u: u32,
+    // Steps since Newton's constant was measured.
+    since_refresh: u32,
 }
 
 // One start-up's rainflow counters (GpuRainflow).

@@ -156,15 +156,42 @@ pub fn probe_all_train(
     other: &[Outcome],
     tol_s: f64,
 ) -> Vec<(String, Vec<usize>)> {
+    let tolerance = |c: &Column| match c.check() {
+        Check::Seconds(Some(_)) => (Kind::AbsoluteSeconds, Some(tol_s)),
+        other => catalog_tolerance(other),
+    };
+    probe_all_with(train, params, reference, other, &tolerance)
+}
+
+/// How a column is compared by default: its catalog check.
+fn catalog_tolerance(check: Check) -> (Kind, Option<f64>) {
+    match check {
+        Check::Seconds(t) => (Kind::AbsoluteSeconds, t),
+        Check::Relative(t) => (Kind::Relative, t),
+        Check::Not => (Kind::Relative, None),
+    }
+}
+
+/// A comparison's kind and tolerance per column (`None`: reported only).
+pub type Tolerance<'a> = &'a dyn Fn(&Column) -> (Kind, Option<f64>);
+
+/// [`probe_all_train`] with the tolerances of `tolerance`; `params` are the reference's (the
+/// probes rerun the reference with `J1` perturbed).
+pub fn probe_all_with(
+    train: Option<&Train>,
+    params: &[SolverParams<f64>],
+    reference: &[Outcome],
+    other: &[Outcome],
+    tolerance: Tolerance,
+) -> Vec<(String, Vec<usize>)> {
     let Some(first) = reference.first() else {
         return vec![];
     };
     let mut probed: std::collections::HashMap<usize, Vec<Outcome>> = Default::default();
     let mut out = vec![];
     for c in compared(train, first) {
-        let (kind, tol) = match c.check() {
-            Check::Seconds(Some(_)) => (Kind::AbsoluteSeconds, tol_s),
-            Check::Relative(Some(t)) => (Kind::Relative, t),
+        let (kind, tol) = match tolerance(&c) {
+            (k, Some(t)) => (k, t),
             _ => continue,
         };
         let mut ill = vec![];
@@ -213,6 +240,18 @@ pub fn compare_train(
     other: &[Outcome],
     ill_conditioned: &[(String, Vec<usize>)],
 ) -> Report {
+    let tolerance = |c: &Column| catalog_tolerance(c.check());
+    compare_with(train, reference, other, ill_conditioned, &tolerance)
+}
+
+/// [`compare_train`] with the tolerances of `tolerance` instead of the catalog's.
+pub fn compare_with(
+    train: Option<&Train>,
+    reference: &[Outcome],
+    other: &[Outcome],
+    ill_conditioned: &[(String, Vec<usize>)],
+    tolerance: Tolerance,
+) -> Report {
     assert_eq!(
         reference.len(),
         other.len(),
@@ -233,11 +272,7 @@ pub fn compare_train(
     let mut quantities: Vec<Quantity> = compared(train, first)
         .into_iter()
         .map(|c| {
-            let (kind, tol) = match c.check() {
-                Check::Seconds(t) => (Kind::AbsoluteSeconds, t),
-                Check::Relative(t) => (Kind::Relative, t),
-                Check::Not => (Kind::Relative, None),
-            };
+            let (kind, tol) = tolerance(&c);
             let name = c.name.clone();
             let get: Getter = Box::new(move |o: &Outcome| value(o, &c));
             (name, kind, tol, get)

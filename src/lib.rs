@@ -25,6 +25,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod accuracy;
 pub mod analysis;
 pub mod backend;
 pub mod bench;

@@ -47,6 +47,15 @@ pub struct Device {
     pub precision: Precision,
 }
 
+/// The reference of `torsim crosscheck`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Against {
+    /// The CPU f64 path with the scenario's steps (cross-check tolerances).
+    Cpu,
+    /// The CPU f64 path at a fixed 0.0625 ms step (accuracy targets).
+    Fine,
+}
+
 /// GPU float precision.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum Precision {
@@ -154,6 +163,11 @@ pub enum Command {
         /// GPU precision.
         #[arg(long, value_enum, default_value = "f32")]
         precision: Precision,
+        /// The reference: `cpu` (the CPU f64 path with the scenario's own steps, under the
+        /// cross-check tolerances) or `fine` (the CPU f64 path at a fixed 0.0625 ms step,
+        /// under the accuracy targets: peaks 0.1 %, t_pullin_s and t_cross_s 3 ms, damage 2 %).
+        #[arg(long, value_enum, default_value = "cpu")]
+        against: Against,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,

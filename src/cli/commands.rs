@@ -193,6 +193,7 @@ pub fn run(cli: Cli) -> Result<()> {
             seed,
             backend,
             precision,
+            against,
             json,
         } => {
             if cmd_crosscheck(
@@ -200,8 +201,8 @@ pub fn run(cli: Cli) -> Result<()> {
                 samples,
                 jitter,
                 seed,
-                backend,
-                precision.into(),
+                (backend, precision.into()),
+                against == super::args::Against::Fine,
                 json,
             )? {
                 Ok(())
@@ -566,8 +567,8 @@ fn cmd_crosscheck(
     samples: usize,
     jitter: f64,
     seed: u64,
-    backend: BackendArg,
-    precision: crate::gpu::Precision,
+    (backend, precision): (BackendArg, crate::gpu::Precision),
+    fine: bool,
     json_out: bool,
 ) -> Result<bool> {
     check_batch_args(samples, jitter)?;
@@ -576,17 +577,53 @@ fn cmd_crosscheck(
     let params: Vec<SolverParams<f64>> = trains.iter().map(SolverParams::from_train).collect();
     let b = select_noticed(backend, precision)?;
     let (other, wall_other) = timed_run(b.as_ref(), &params, b.name())?;
-    let (reference, wall_ref) = timed_run(&CpuF64, &params, "cpu")?;
     let nominal = base.resolve()?;
+    if fine {
+        let ref_params: Vec<SolverParams<f64>> =
+            params.iter().map(crate::accuracy::reference).collect();
+        let (reference, wall_ref) = timed_run(&CpuF64, &ref_params, "cpu fine")?;
+        let report = crate::accuracy::compare(Some(&nominal), &params, &reference, &other);
+        return print_crosscheck(
+            &base.name,
+            (samples, jitter, seed),
+            b.as_ref(),
+            (wall_ref, wall_other),
+            &report,
+            "the CPU f64 reference at a fixed 0.0625 ms step",
+            json_out,
+        );
+    }
+    let (reference, wall_ref) = timed_run(&CpuF64, &params, "cpu")?;
     let ill = crate::crosscheck::probe_all_train(Some(&nominal), &params, &reference, &other, 5e-3);
     let mut report = crate::crosscheck::compare_train(Some(&nominal), &reference, &other, &ill);
     if b.name() == "gpu-f64" {
         // GPU f64 against CPU f64: 1e-6 relative on the compared metrics, 1e-6 s on the times.
         report = crate::crosscheck::with_tolerance(report, 1e-6);
     }
+    print_crosscheck(
+        &base.name,
+        (samples, jitter, seed),
+        b.as_ref(),
+        (wall_ref, wall_other),
+        &report,
+        "the CPU f64 reference",
+        json_out,
+    )
+}
+
+/// Prints a cross-check or accuracy report; whether it passed.
+fn print_crosscheck(
+    name: &str,
+    (samples, jitter, seed): (usize, f64, u64),
+    b: &dyn crate::backend::Backend,
+    (wall_ref, wall_other): (f64, f64),
+    report: &crate::crosscheck::Report,
+    against: &str,
+    json_out: bool,
+) -> Result<bool> {
     if json_out {
         print_json(&json!({
-            "scenario": base.name,
+            "scenario": name,
             "backend": b.name(),
             "adapter": b.describe(),
             "jitter": jitter,
@@ -596,11 +633,12 @@ fn cmd_crosscheck(
         }))?;
     } else {
         println!(
-            "{}: {} samples jittered by +-{} %, {} against the CPU f64 reference",
-            base.name,
+            "{}: {} samples jittered by +-{} %, {} against {}",
+            name,
             samples,
             jitter * 100.0,
-            b.describe()
+            b.describe(),
+            against
         );
         let w = report
             .metrics

@@ -348,6 +348,10 @@ gpu_struct! {
         pub prev_a0: R,
         /// Previous motor torque rate [N m/s].
         pub prev_tm_rate: R,
+        /// Newton's measured quadratic constant (`solver::newmark`; `NEVER` until measured).
+        pub newton_c: R,
+        /// Excitation frequency of the last accepted step [rad/s].
+        pub w_exc: R,
         /// Crossing time [s] (-1: none).
         pub t_cross: R,
         /// Padding (keeps the float count even).
@@ -378,8 +382,8 @@ gpu_struct! {
         pub left_fit: u32,
         /// The initial state has been set up.
         pub started: u32,
-        /// Padding.
-        pub pad_u: u32,
+        /// Steps since Newton's constant was measured.
+        pub since_refresh: u32,
     }
 }
 
@@ -597,11 +601,21 @@ pub fn wgsl_constants(precision: Precision) -> Vec<(&'static str, &'static str, 
         Precision::F32 => (f32::EPSILON as f64, (f32::EPSILON as f64).sqrt()),
         Precision::F64 => (f64::EPSILON, f64::EPSILON.sqrt()),
     };
+    let min_positive = match precision {
+        Precision::F32 => f32::MIN_POSITIVE as f64,
+        Precision::F64 => f64::MIN_POSITIVE,
+    };
     let pio2 = std::f64::consts::FRAC_PI_2;
     let pio2_hi = pio2 as f32 as f64;
     vec![
         ("EPS", "real", r(eps), "machine epsilon of `real`".into()),
         ("SQRT_EPS", "real", r(sqrt_eps), "its square root".into()),
+        (
+            "MIN_POSITIVE",
+            "real",
+            r(min_positive),
+            "smallest positive normal `real`".into(),
+        ),
         (
             "PIO2_HI",
             "real",
@@ -704,6 +718,18 @@ pub fn wgsl_constants(precision: Precision) -> Vec<(&'static str, &'static str, 
             "u32",
             u(crate::solver::newmark::GROW_AFTER),
             "steps below GROW_BELOW before the step doubles (solver::newmark)".into(),
+        ),
+        (
+            "NEWTON_REFRESH",
+            "u32",
+            u(crate::solver::newmark::NEWTON_REFRESH),
+            "one-update steps between measurements of Newton's constant (solver::newmark)".into(),
+        ),
+        (
+            "NEWTON_MARGIN",
+            "real",
+            r(crate::solver::newmark::NEWTON_MARGIN),
+            "safety factor of the one-update error estimate (solver::newmark)".into(),
         ),
         (
             "TOPO_PARENT_MASK",

@@ -56,11 +56,46 @@
 //! two-inertia train is the leaf case of this elimination. On the paper's shapes (rings fixed,
 //! node 1 the only other free row) rows 0 and 1 are solved together by Cramer's rule, one
 //! division instead of two dependent ones: the same solution, rounded differently (the paper
-//! presets' metrics move by at most 3e-14 relative). Newton stops when the update is
-//! below `tol (|x|_inf + T_r/J'_train)`; the iteration count is bounded and reported. The
-//! twists and speeds are accumulated in split high/low parts (see [`fold`]) so the `f32` path
-//! keeps the run-up of the `f64` one. A step that does not converge, or a non-finite state,
-//! ends the run with a [`Status`], never a panic.
+//! presets' metrics move by at most 3e-14 relative). The twists and speeds are accumulated in
+//! split high/low parts (see [`fold`]) so the `f32` path keeps the run-up of the `f64` one. A
+//! step that does not converge, or a non-finite state, ends the run with a [`Status`], never a
+//! panic.
+//!
+//! # Newton
+//!
+//! Newton stops when the update is below `tol (|x|_inf + T_r/J'_train)`, or after a single
+//! update when the error that update leaves is estimated below that bound: Newton with the
+//! exact Jacobian converges quadratically, `|dx_2| = C |dx_1|^2`, and the second update of a
+//! two-update step measures `C`. A step ends after its first update when
+//! [`NEWTON_MARGIN`]` C |dx_1|^2` is within the tolerance; every [`NEWTON_REFRESH`]-th step
+//! takes a second update to measure `C` again (the first step always does: `C` starts
+//! infinite). On the paper's linear-rubber train `C |dx_1|^2` is about a fifth of the
+//! tolerance, and 7 steps in 8 take one update (measured: 1.12 evaluations a step instead of
+//! 2, 50 % more steps/s). The observer is handed the forces at the accepted iterate, extrapolated
+//! to first order from the last evaluation ([`Eval::extrapolate`]: error of Newton's own order).
+//! The iteration count is bounded and reported.
+//!
+//! # Step control
+//!
+//! With `[simulation] step_control = "fixed"` every step is `dt`. With `"adaptive"` the steps
+//! are `dt_min 2^k`, `k = 0 ..= levels`, and time is counted in `dt_min` ticks (exact in any
+//! float; the device counts them in 32 bits). A step is accepted when the Zienkiewicz-Xie
+//! estimate of its local error, `e_i = dt^2/12 |x_i - a_i|` (the average-acceleration rule's
+//! `(beta - 1/6) dt^2 (a_n+1 - a_n)`), is within `step_tol` on every coordinate's scale
+//! ([`SolverParams::err_inv_scale`]: the excitation phase per radian of motor angle, each
+//! element's twist at rated torque, each ring the main coupling's). A rejected attempt (or one
+//! whose Newton iteration fails) is repeated with the state unchanged at the level the estimate
+//! asks for (the error goes as `dt^3`: a level divides it by 8). After [`GROW_AFTER`]
+//! consecutive steps with the estimate below [`GROW_BELOW`] the step doubles. Whatever the
+//! estimate, a step never exceeds `2 pi / (`[`MIN_STEPS_PER_EXCITATION_CYCLE`]` |w_exc|)` and
+//! never passes `t_end`.
+//!
+//! Decisions where SPEC.md is silent: the cap of 20 steps per excitation cycle is there
+//! because the local estimate does not see the error that decides `t_pullin_s`: the phase of
+//! the motor's speed ripple at twice the slip frequency, accumulated over the whole run-up
+//! (measured on paper-fig15 against a 0.0625 ms run: 1 ms steps in the first 3 s alone move
+//! pull-in by 2.3 ms; 2 ms steps after the resonance crossing alone by 13 ms, while the peaks
+//! stay within 1e-3 at 2 ms everywhere).
 
 // Index loops over the parallel per-node arrays are kept: they are the loops of the WGSL
 // kernel, written the same way on both sides.
@@ -534,6 +569,13 @@ struct Eval<F, const N: usize> {
     ks: [F; N],
     tm_w: F,
     tm_th: F,
+    /// Slopes of the evaluated forces in the accelerations `x` (for [`Eval::extrapolate`]):
+    /// each element torque in its own `x_i` and in `x_0`, each load, the motor torque in `x_0`.
+    kt: [F; N],
+    m: [F; N],
+    tl_x: [F; N],
+    dtm_dx0: F,
+    dwexc_dx0: F,
     t: [F; N],
     c: [F; N],
     t_l: [F; N],
@@ -598,6 +640,11 @@ fn evaluate<F: Real, const N: usize, P: Shape>(
         ks: [zero; N],
         tm_w: zero,
         tm_th: zero,
+        kt: [zero; N],
+        m: [zero; N],
+        tl_x: [zero; N],
+        dtm_dx0: zero,
+        dwexc_dx0: zero,
         t: [zero; N],
         c: [zero; N],
         t_l: [zero; N],
@@ -625,9 +672,11 @@ fn evaluate<F: Real, const N: usize, P: Shape>(
     e.tm_w = tm_w;
     e.tm_th = tm_th;
     let dtm_dx0 = tm_w * g - tm_th * p.poles * b;
+    e.dtm_dx0 = dtm_dx0;
     // Excitation frequency: every frequency-dependent damping reads it.
     e.w_exc = p.two_w_line * (one - w0 * k.inv_wsyn);
     let dwexc_dw0 = -p.two_w_line * k.inv_wsyn;
+    e.dwexc_dx0 = dwexc_dw0 * g;
     // Diagonal `d`, dense motor column `u`, residual `r`, link stiffness `kt` per node.
     let mut d = [zero; N];
     let mut u = [zero; N];
@@ -713,6 +762,9 @@ fn evaluate<F: Real, const N: usize, P: Shape>(
         e.ks[i] = ks_i;
         e.c[i] = c_i;
         kt[i] = k_i;
+        e.kt[i] = k_i;
+        e.m[i] = m_i;
+        e.tl_x[i] = tl_w * g;
         let pa = P::parent(p, i);
         if !P::fixed(&k.fixed, i) {
             d[i] = d[i] + p.inertia[i] + k_i + tl_w * g;
@@ -758,6 +810,30 @@ fn evaluate<F: Real, const N: usize, P: Shape>(
         e.dx[i] = dy[pa] - dy[i];
     });
     e
+}
+
+impl<F: Real, const N: usize> Eval<F, N> {
+    /// The forces at the accepted iterate `x - dx`, to first order in the last update `dx`:
+    /// the element torques (elastic and total), the loads, the motor torque and the
+    /// excitation frequency. Their error is of the order of Newton's own, `C |dx|^2`, so a step
+    /// that ends after one update hands the observer forces at its accepted state, not at the
+    /// predictor. (The rubber shares of the twist stay at the evaluation: the fit-range flag
+    /// reads them.)
+    #[inline(always)]
+    fn extrapolate<P: Shape>(&mut self, p: &SolverParams<F>, n: usize, b: F) {
+        let dx = self.dx;
+        let mut dacc = [F::zero(); N];
+        dacc[0] = -dx[0];
+        each_node!(N, 1, n, fwd, |i| {
+            let pa = P::parent(p, i);
+            dacc[i] = dacc[pa] + dx[i];
+            self.t_s[i] = self.t_s[i] - self.ks[i] * b * dx[i];
+            self.t[i] = self.t[i] - self.kt[i] * dx[i] - self.m[i] * dx[0];
+            self.t_l[i] = self.t_l[i] + self.tl_x[i] * dacc[i];
+        });
+        self.t_m = self.t_m - self.dtm_dx0 * dx[0];
+        self.w_exc = self.w_exc - self.dwexc_dx0 * dx[0];
+    }
 }
 
 /// Sine and cosine of `theta + eps` from those of `theta`, for a small Newton correction
@@ -935,6 +1011,13 @@ pub fn turning_point<F: Real>(y0: F, y1: F, d0: F, d1: F) -> Option<(F, F)> {
     Some((s, h.at(s)))
 }
 
+/// Steps that may end after one Newton update before one takes a second to measure Newton's
+/// quadratic constant again.
+pub const NEWTON_REFRESH: u32 = 8;
+
+/// Safety factor on the error estimate `C |dx_1|^2` of a one-update step.
+pub const NEWTON_MARGIN: f64 = 4.0;
+
 /// Fewest steps per cycle of the excitation the adaptive controller allows (the forcing is
 /// never undersampled, whatever the error estimate says).
 pub const MIN_STEPS_PER_EXCITATION_CYCLE: f64 = 20.0;
@@ -1066,6 +1149,10 @@ fn integrate_n<F: Real, O: Observer<F>, const N: usize, P: Shape>(
     let mut ticks = 0u64;
     let mut calm = 0u32;
     let mut w_exc = e0.w_exc;
+    // Newton's measured quadratic constant (infinite until measured: the first step takes two
+    // updates) and the steps since it was measured.
+    let mut newton_c = F::infinity();
+    let mut since_refresh = 0u32;
     let tol = p.newton_tol;
     let noise_tol = F::epsilon() * F::c(1e4);
     let err_coef = F::one() / (F::c(12.0) * p.step_tol);
@@ -1147,6 +1234,23 @@ fn integrate_n<F: Real, O: Observer<F>, const N: usize, P: Shape>(
                 break;
             }
             let scale = xmax + a_ref;
+            if iters == 2 {
+                // Quadratic convergence: the second update measures the constant of
+                // |dx_2| = C |dx_1|^2 for the steps that follow.
+                newton_c = dmax / (dmax_prev * dmax_prev).max(F::min_positive_value());
+                since_refresh = 0;
+            }
+            // One update is enough when the error it leaves, C |dx_1|^2, is below the
+            // tolerance with a margin (module docs, "Newton"); every NEWTON_REFRESH-th step
+            // takes a second update to measure C again.
+            if iters == 1
+                && since_refresh < NEWTON_REFRESH
+                && F::c(NEWTON_MARGIN) * newton_c * dmax * dmax <= tol * scale
+            {
+                since_refresh += 1;
+                converged = true;
+                break;
+            }
             // In f32 the iterate can stall on a two-point cycle at the rounding floor of the
             // residual (the speeds and twists no longer change with x at that level); an update
             // that stops shrinking while below the noise floor counts as converged.
@@ -1160,7 +1264,7 @@ fn integrate_n<F: Real, O: Observer<F>, const N: usize, P: Shape>(
         }
         info.newton_iters_max = info.newton_iters_max.max(iters);
         info.newton_iters_total += iters as u64;
-        let Some(e) = last else {
+        let Some(mut e) = last else {
             info.status = Status::NewtonNotConverged;
             break;
         };
@@ -1188,6 +1292,7 @@ fn integrate_n<F: Real, O: Observer<F>, const N: usize, P: Shape>(
                 continue;
             }
         }
+        e.extrapolate::<P>(p, n, b);
         let mut dq = [zero; N];
         let w0_old = v[0];
         let a0_old = a[0];
