@@ -704,7 +704,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         if (adaptive) {
             // The largest step the excitation and the end time allow.
             var lv = s.level;
-            while (lv > 0u && (ldexp(P.dt_min, i32(lv)) * abs(w_exc) > EXC_CAP
+            while (lv > 0u && (ldexp(P.dt_min, i32(lv)) * abs(w_exc) > P.exc_cap
                                || s.ticks + (1u << lv) > P.max_ticks)) {
                 lv = lv - 1u;
             }
@@ -859,7 +859,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
         if (adaptive && s.level < P.levels) {
             if (err <= GROW_BELOW) { s.calm = s.calm + 1u; } else { s.calm = 0u; }
-            if (s.calm >= GROW_AFTER && ldexp(P.dt_min, i32(s.level + 1u)) * abs(w_exc) <= EXC_CAP) {
+            if (s.calm >= GROW_AFTER && ldexp(P.dt_min, i32(s.level + 1u)) * abs(w_exc) <= P.exc_cap) {
                 s.level = s.level + 1u;
                 dt = ldexp(P.dt_min, i32(s.level));
                 make_consts(0.25 * dt * dt, 0.5 * dt);

@@ -41,8 +41,6 @@ const RF_STACK: u32 = 256u;
 const WORKGROUP_SIZE: u32 = 64u;
 // steps between folds of the split accumulators (solver::newmark)
 const FOLD_STEPS: u32 = 256u;
-// largest adaptive step times |w_exc| (solver::newmark) [rad]
-const EXC_CAP: real = 0.31415927;
 // error ratio below which a step may double (solver::newmark)
 const GROW_BELOW: real = 0.0625;
 // steps below GROW_BELOW before the step doubles (solver::newmark)
@@ -223,6 +221,8 @@ struct Params {
     dt_min: real,
     // Local error tolerance of the adaptive step.
     step_tol: real,
+    // Largest adaptive step times `|w_exc|` [rad].
+    exc_cap: real,
     // Inverse error scale of each generalised coordinate.
     err_inv_scale: array<real, 20>,
     // Pull-in motor speed [rad/s].
@@ -237,8 +237,6 @@ struct Params {
     transient_threshold: real,
     // Rubber fit range [rad].
     fit_range_rad: real,
-    // Padding (keeps the float count even).
-    pad_f: real,
     // Coupling slots: `COUPLING_POLY` or 0.
     coupling_flags: array<u32, 4>,
     // Newton iteration bound.

@@ -66,6 +66,13 @@ pub fn compare(
     other: &[Outcome],
 ) -> Report {
     let ref_params: Vec<SolverParams<f64>> = params.iter().map(reference).collect();
-    let ill = crosscheck::probe_all_with(train, &ref_params, reference_outcomes, other, &target);
+    let ill = crosscheck::probe_all_with(
+        train,
+        &ref_params,
+        reference_outcomes,
+        other,
+        &target,
+        &crosscheck::PROBES,
+    );
     crosscheck::compare_with(train, reference_outcomes, other, &ill, &target)
 }

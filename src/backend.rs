@@ -26,6 +26,11 @@ pub trait Backend {
         params: &[SolverParams<f64>],
         progress: &mut dyn FnMut(usize),
     ) -> Result<Vec<Outcome>>;
+    /// The lane utilisation of the runs since the last call (useful lane steps, dispatched
+    /// lane steps), and resets it; `None` for a backend without lanes (the CPU).
+    fn lane_stats(&self) -> Option<(u64, u64)> {
+        None
+    }
     /// [`Backend::run_with`] without progress reporting.
     fn run(&self, params: &[SolverParams<f64>]) -> Result<Vec<Outcome>> {
         self.run_with(params, &mut |_| {})
@@ -112,6 +117,9 @@ impl Backend for Gpu {
         progress: &mut dyn FnMut(usize),
     ) -> Result<Vec<Outcome>> {
         self.0.run(params, STEPS_PER_DISPATCH, progress)
+    }
+    fn lane_stats(&self) -> Option<(u64, u64)> {
+        Some(self.0.take_lane_stats())
     }
 }
 

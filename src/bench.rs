@@ -154,8 +154,36 @@ pub fn timed_run(
     Ok((out, wall))
 }
 
+/// Samples of each bench batch whose accuracy is measured against the fine reference.
+pub const ACCURACY_SUBSET: usize = 64;
+
+/// The accuracy of a bench batch's subset (`crate::accuracy`): the largest relative
+/// difference of any peak, the largest of the crossing times and of the damage, against the
+/// fine fixed-step reference, and whether every target holds.
+fn accuracy_summary(r: &crate::crosscheck::Report) -> serde_json::Value {
+    let worst = |pred: &dyn Fn(&str) -> bool| {
+        r.metrics
+            .iter()
+            .filter(|m| m.tolerance.is_some() && pred(&m.metric))
+            .map(|m| m.max_well_conditioned)
+            .fold(0.0f64, f64::max)
+    };
+    json!({
+        "subset": r.samples,
+        "against": format!("cpu f64, fixed {} s", crate::accuracy::REFERENCE_DT_S),
+        "peak_rel_max": worst(&|m| m.contains("max_")),
+        "t_pullin_max_s": worst(&|m| m == "t_pullin_s"),
+        "t_cross_max_s": worst(&|m| m == "t_cross_s"),
+        "damage_rel_max": worst(&|m| m.ends_with("fatigue_damage")),
+        "meets_target": r.pass,
+    })
+}
+
 /// The bench: `samples` start-ups of each of [`PRESETS`] jittered by `jitter` (seed `seed`)
 /// on each of `backends`, after an untimed warm-up; the JSON object `torsim bench` prints.
+/// Each result carries the accuracy reached on its first [`ACCURACY_SUBSET`] samples
+/// against the fine fixed-step CPU f64 reference (not timed), so that no speed is reported
+/// without its accuracy.
 pub fn run(
     backends: &[Box<dyn Backend>],
     samples: usize,
@@ -170,6 +198,18 @@ pub fn run(
             Ok(trains.iter().map(SolverParams::from_train).collect())
         })
         .collect::<Result<_>>()?;
+    // The accuracy subset: the first ACCURACY_SUBSET samples of each batch, integrated once by
+    // the fine fixed-step reference (crate::accuracy).
+    let references: Vec<Vec<Outcome>> = batches
+        .iter()
+        .map(|batch| {
+            let sub: Vec<SolverParams<f64>> = batch[..batch.len().min(ACCURACY_SUBSET)]
+                .iter()
+                .map(crate::accuracy::reference)
+                .collect();
+            CpuF64.run(&sub)
+        })
+        .collect::<Result<_>>()?;
     let mut per_backend = vec![];
     let mut rates = std::collections::BTreeMap::new();
     for b in backends {
@@ -181,8 +221,13 @@ pub fn run(
         for batch in &batches {
             b.run(&batch[..batch.len().min(64)])?;
         }
-        for (preset, params) in PRESETS.iter().zip(&batches) {
+        for ((preset, params), reference) in PRESETS.iter().zip(&batches).zip(&references) {
+            b.lane_stats();
             let (out, wall) = timed_run(b.as_ref(), params, &format!("{} {preset}", b.name()))?;
+            let lanes = b.lane_stats();
+            let k = reference.len();
+            let train = Scenario::preset(preset)?.resolve()?;
+            let acc = crate::accuracy::compare(Some(&train), &params[..k], reference, &out[..k]);
             let steps: u64 = out.iter().map(|o| o.steps).sum();
             let failed = out.iter().filter(|o| o.status != Status::Ok).count();
             let rate = steps as f64 / wall;
@@ -197,7 +242,11 @@ pub fn run(
                 "steps_per_s": rate,
                 "startups_per_s": samples as f64 / wall,
                 "failed": failed,
+                "accuracy": accuracy_summary(&acc),
             });
+            if let Some((useful, dispatched)) = lanes.filter(|l| l.1 > 0) {
+                r["lane_utilisation"] = json!(useful as f64 / dispatched as f64);
+            }
             let counted = FLOPS_PER_STEP.iter().find(|f| f.0 == *preset);
             if let (true, Some(&(_, flops))) = (b.name() == "gpu", counted) {
                 r["flops_per_step_estimate"] = json!(flops);

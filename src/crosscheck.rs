@@ -160,7 +160,7 @@ pub fn probe_all_train(
         Check::Seconds(Some(_)) => (Kind::AbsoluteSeconds, Some(tol_s)),
         other => catalog_tolerance(other),
     };
-    probe_all_with(train, params, reference, other, &tolerance)
+    probe_all_with(train, params, reference, other, &tolerance, &PROBES)
 }
 
 /// How a column is compared by default: its catalog check.
@@ -175,14 +175,16 @@ fn catalog_tolerance(check: Check) -> (Kind, Option<f64>) {
 /// A comparison's kind and tolerance per column (`None`: reported only).
 pub type Tolerance<'a> = &'a dyn Fn(&Column) -> (Kind, Option<f64>);
 
-/// [`probe_all_train`] with the tolerances of `tolerance`; `params` are the reference's (the
-/// probes rerun the reference with `J1` perturbed).
+/// [`probe_all_train`] with the tolerances of `tolerance` and the relative `J1` perturbations
+/// `probes`; `params` are the reference's (the probes rerun the reference with `J1`
+/// perturbed).
 pub fn probe_all_with(
     train: Option<&Train>,
     params: &[SolverParams<f64>],
     reference: &[Outcome],
     other: &[Outcome],
     tolerance: Tolerance,
+    probes: &[f64],
 ) -> Vec<(String, Vec<usize>)> {
     let Some(first) = reference.first() else {
         return vec![];
@@ -201,7 +203,7 @@ pub fn probe_all_with(
                 continue;
             }
             let runs = probed.entry(i).or_insert_with(|| {
-                PROBES
+                probes
                     .iter()
                     .map(|e| {
                         let mut q = params[i];

@@ -846,8 +846,12 @@ fn print_study(out: &Path, r: &crate::study::RunReport, json_out: bool) -> Resul
     }
     if let Some(w) = m.wall_s {
         println!(
-            "wall {w:.1} s, {:.3e} steps/s",
-            m.steps_per_s.unwrap_or(0.0)
+            "wall {w:.1} s, {:.3e} steps/s{}",
+            m.steps_per_s.unwrap_or(0.0),
+            m.lane_utilisation.map_or(String::new(), |u| format!(
+                ", GPU lane utilisation {:.1} %",
+                100.0 * u
+            ))
         );
     }
     println!(

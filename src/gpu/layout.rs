@@ -244,6 +244,8 @@ gpu_struct! {
         pub dt_min: R,
         /// Local error tolerance of the adaptive step.
         pub step_tol: R,
+        /// Largest adaptive step times `|w_exc|` [rad].
+        pub exc_cap: R,
         /// Inverse error scale of each generalised coordinate.
         pub err_inv_scale: [R; MAX_NODES],
         /// Pull-in motor speed [rad/s].
@@ -258,8 +260,6 @@ gpu_struct! {
         pub transient_threshold: R,
         /// Rubber fit range [rad].
         pub fit_range_rad: R,
-        /// Padding (keeps the float count even).
-        pub pad_f: R,
         /// Coupling slots: `COUPLING_POLY` or 0.
         pub coupling_flags: [u32; MAX_COUPLINGS],
         /// Newton iteration bound.
@@ -515,7 +515,6 @@ impl<R: DeviceFloat> GpuParams<R> {
     /// Flattens the solver parameters; `max_ticks = round(t_end/dt_min)` as on the CPU. Every
     /// train that fits [`SolverParams`] fits (the structure goes to [`Topology::of`]).
     pub fn from_params(p: &SolverParams<R>) -> crate::error::Result<Self> {
-        let zero = R::zero();
         let cp = &p.couplings;
         let slots = |f: &dyn Fn(usize) -> R| std::array::from_fn(f);
         let fat = &p.fatigue;
@@ -551,6 +550,7 @@ impl<R: DeviceFloat> GpuParams<R> {
             dt: p.dt,
             dt_min: p.quantum(),
             step_tol: p.step_tol,
+            exc_cap: p.exc_cap,
             err_inv_scale: p.err_inv_scale,
             w_pullin: p.w_pullin,
             w_cross: if p.w_cross.is_finite() {
@@ -562,7 +562,6 @@ impl<R: DeviceFloat> GpuParams<R> {
             a_ref: p.a_ref,
             transient_threshold: p.transient_threshold,
             fit_range_rad: p.fit_range_rad,
-            pad_f: zero,
             coupling_flags: std::array::from_fn(|s| {
                 if s < p.n_couplings && cp[s].polynomial {
                     COUPLING_POLY
@@ -700,12 +699,6 @@ pub fn wgsl_constants(precision: Precision) -> Vec<(&'static str, &'static str, 
             "u32",
             u(crate::solver::newmark::FOLD_STEPS as u32),
             "steps between folds of the split accumulators (solver::newmark)".into(),
-        ),
-        (
-            "EXC_CAP",
-            "real",
-            r(std::f64::consts::TAU / crate::solver::newmark::MIN_STEPS_PER_EXCITATION_CYCLE),
-            "largest adaptive step times |w_exc| (solver::newmark) [rad]".into(),
         ),
         (
             "GROW_BELOW",

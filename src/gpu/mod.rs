@@ -114,6 +114,8 @@ pub struct GpuContext {
     layout: wgpu::BindGroupLayout,
     pipelines: Mutex<HashMap<Topology, Arc<Pipelines>>>,
     max_binding: u64,
+    /// Lane attempts since the last [`GpuContext::take_lane_stats`]: (useful, dispatched).
+    lanes: Mutex<(u64, u64)>,
     /// The adapter.
     pub info: wgpu::AdapterInfo,
 }
@@ -262,8 +264,17 @@ impl GpuContext {
             layout,
             pipelines: Mutex::new(HashMap::new()),
             max_binding,
+            lanes: Mutex::new((0, 0)),
             info,
         }))
+    }
+
+    /// The lane utilisation of the runs since the last call, and resets it: (useful lane
+    /// attempts, dispatched lane attempts). A dispatch gives every invocation of its
+    /// workgroups `steps_per_dispatch` step attempts; a sample's accepted and rejected steps
+    /// are the useful ones, a lane whose sample has ended (or beyond the last sample) idles.
+    pub fn take_lane_stats(&self) -> (u64, u64) {
+        std::mem::take(&mut *self.lanes.lock().unwrap_or_else(|e| e.into_inner()))
     }
 
     /// `name (driver, backend)` of the adapter.
@@ -508,7 +519,9 @@ impl GpuContext {
             buf.unmap();
             Ok(v)
         };
+        let mut ran = 0u64;
         for k in 0..dispatches {
+            ran += 1;
             let mut enc = d.create_command_encoder(&wgpu::CommandEncoderDescriptor {
                 label: Some("slice"),
             });
@@ -566,6 +579,14 @@ impl GpuContext {
                 .map_err(|e| Error::Numerical(format!("GPU map failed: {e}")))?;
             let states: &[GpuState<R>] = bytemuck::cast_slice(&view[..state_size]);
             let counters: &[GpuRainflow<R>] = bytemuck::cast_slice(&view[state_size..]);
+            let useful: u64 = states
+                .iter()
+                .map(|s| s.step as u64 + s.rejected as u64)
+                .sum();
+            let lanes = (groups * WORKGROUP_SIZE) as u64 * ctrl.steps_per_dispatch as u64 * ran;
+            let mut l = self.lanes.lock().unwrap_or_else(|e| e.into_inner());
+            l.0 += useful;
+            l.1 += lanes;
             states
                 .iter()
                 .copied()

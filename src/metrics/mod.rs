@@ -36,7 +36,9 @@ pub mod rainflow;
 
 use crate::model::params::{SolverParams, MAX_NODES};
 use crate::model::{Real, DEG_PER_RAD};
-use crate::solver::{each_node, turning_point, Hermite, RunInfo, StepState, UNROLL_NODES};
+use crate::solver::{
+    each_node, first_crossing, turning_point, Hermite, RunInfo, StepState, UNROLL_NODES,
+};
 use rainflow::Rainflow;
 use serde::Serialize;
 
@@ -559,9 +561,12 @@ impl<F: Real> MetricsObserver<F> {
         });
         let w0 = s.w[0];
         let a0 = s.twist_acc[0];
-        if self.t_cross.is_none() && !first && w0 >= p.w_cross {
-            let h = Hermite::new(self.prev_w0, w0, self.prev_a0 * dt, a0 * dt);
-            self.t_cross = Some(t0 + h.crossing(p.w_cross) * dt);
+        if self.t_cross.is_none() && !first {
+            if let Some(sc) =
+                first_crossing(self.prev_w0, w0, self.prev_a0 * dt, a0 * dt, p.w_cross)
+            {
+                self.t_cross = Some(t0 + sc * dt);
+            }
         }
         self.prev_w0 = w0;
         self.prev_a0 = a0;

@@ -143,6 +143,8 @@ pub struct SolverParams<F> {
     pub level0: u32,
     /// Local error tolerance per step (relative to [`SolverParams::err_inv_scale`]).
     pub step_tol: F,
+    /// Largest adaptive step times `|w_exc|`: `2 pi / steps_per_excitation_cycle` [rad].
+    pub exc_cap: F,
     /// Inverse error scale of each generalised coordinate: node 0 the excitation phase
     /// (`poles`, per radian of motor angle), a train element its twist at rated torque
     /// (`K'/T_r`), a ring the main coupling's (rings deflect as much as the coupling they tame).
@@ -237,6 +239,7 @@ impl<F: Real> SolverParams<F> {
             levels: t.simulation.levels,
             level0: (t.simulation.dt_s / t.simulation.dt_min_s).log2().round() as u32,
             step_tol: F::c(t.simulation.step_tolerance),
+            exc_cap: F::c(std::f64::consts::TAU / t.simulation.steps_per_excitation_cycle),
             err_inv_scale: [zero; MAX_NODES],
             t_end: F::c(t.simulation.t_end_s),
             w_pullin: F::c(t.simulation.pullin_speed_pu * w_syn),
@@ -400,6 +403,7 @@ impl<F: Real> SolverParams<F> {
             levels: self.levels,
             level0: self.level0,
             step_tol: c(self.step_tol),
+            exc_cap: c(self.exc_cap),
             err_inv_scale: self.err_inv_scale.map(c),
             t_end: c(self.t_end),
             w_pullin: c(self.w_pullin),

@@ -230,6 +230,8 @@ pub struct Simulation {
     pub dt_max_s: f64,
     /// Adaptive: step levels below `dt_max_s` (`dt_min_s = dt_max_s / 2^levels`).
     pub levels: u32,
+    /// Adaptive: fewest steps per cycle of the excitation.
+    pub steps_per_excitation_cycle: f64,
     /// End time when pull-in is never reached [s].
     pub t_end_s: f64,
     /// Pull-in speed [p.u. of synchronous speed].

@@ -179,6 +179,14 @@ pub(super) fn simulation(s: &SimulationSpec, f_l: f64) -> Result<Simulation> {
         }
     };
     let t_end = within("simulation.t_end_s", s.t_end_s, 0.0, 3600.0, true, false)?;
+    let steps_per_cycle = within(
+        "simulation.steps_per_excitation_cycle",
+        s.steps_per_excitation_cycle,
+        4.0,
+        1000.0,
+        false,
+        false,
+    )?;
     let (dt, dt_min, dt_max, levels, tol) = if adaptive {
         let dt_max = within("simulation.dt_max_s", s.dt_max_s, 0.0, 0.01, true, false)?;
         let dt_min = within("simulation.dt_min_s", s.dt_min_s, 0.0, dt_max, true, false)?;
@@ -252,6 +260,7 @@ pub(super) fn simulation(s: &SimulationSpec, f_l: f64) -> Result<Simulation> {
         dt_min_s: dt_min,
         dt_max_s: dt_max,
         levels,
+        steps_per_excitation_cycle: steps_per_cycle,
         t_end_s: t_end,
         pullin_speed_pu: within(
             "simulation.pullin_speed_pu",

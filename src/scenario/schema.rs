@@ -414,6 +414,8 @@ pub struct SimulationSpec {
     pub dt_min_s: f64,
     /// Adaptive: largest step [s].
     pub dt_max_s: f64,
+    /// Adaptive: fewest steps per cycle of the excitation (twice the slip frequency).
+    pub steps_per_excitation_cycle: f64,
     /// End time [s].
     pub t_end_s: f64,
     /// Pull-in speed [p.u.].
@@ -432,6 +434,7 @@ impl Default for SimulationSpec {
             step_tolerance: 1e-4,
             dt_min_s: 1e-5,
             dt_max_s: 4e-3,
+            steps_per_excitation_cycle: 20.0,
             t_end_s: 16.0,
             pullin_speed_pu: 0.99,
             newton_tolerance: 1e-7,

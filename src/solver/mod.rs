@@ -9,6 +9,6 @@ pub mod newmark;
 
 pub(crate) use newmark::{each_node, UNROLL_NODES};
 pub use newmark::{
-    integrate, integrate_any_tree, turning_point, Hermite, Nothing, Observer, RunInfo, Status,
-    StepState,
+    first_crossing, integrate, integrate_any_tree, turning_point, Hermite, Nothing, Observer,
+    RunInfo, Status, StepState,
 };

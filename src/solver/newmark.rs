@@ -87,8 +87,8 @@
 //! whose Newton iteration fails) is repeated with the state unchanged at the level the estimate
 //! asks for (the error goes as `dt^3`: a level divides it by 8). After [`GROW_AFTER`]
 //! consecutive steps with the estimate below [`GROW_BELOW`] the step doubles. Whatever the
-//! estimate, a step never exceeds `2 pi / (`[`MIN_STEPS_PER_EXCITATION_CYCLE`]` |w_exc|)` and
-//! never passes `t_end`.
+//! estimate, a step never exceeds `2 pi / (steps_per_excitation_cycle |w_exc|)`
+//! ([`SolverParams::exc_cap`]) and never passes `t_end`.
 //!
 //! Decisions where SPEC.md is silent: the cap of 20 steps per excitation cycle is there
 //! because the local estimate does not see the error that decides `t_pullin_s`: the phase of
@@ -955,27 +955,45 @@ impl<F: Real> Hermite<F> {
         c[1] + s * (F::c(2.0) * c[2] + s * F::c(3.0) * c[3])
     }
 
-    /// Where `y(s) = level` in [0, 1], for `y0 < level <= y1` (a rising crossing; the
-    /// interpolant is taken as monotone there): linear first guess, then three Newton
-    /// steps, kept in [0, 1].
+    /// Where `y(s) = level` in [0, `s_hi`], for `y(0) < level <= y(s_hi)` and `y` rising
+    /// there: linear first guess, then three Newton steps, kept in [0, `s_hi`].
     #[inline(always)]
-    pub fn crossing(&self, level: F) -> F {
+    fn crossing_below(&self, level: F, s_hi: F, y_hi: F) -> F {
         let zero = F::zero();
         let y0 = self.c[0];
-        let y1 = self.at(F::one());
-        let mut s = if y1 != y0 {
-            ((level - y0) / (y1 - y0)).max(zero).min(F::one())
+        let mut s = if y_hi != y0 {
+            (s_hi * (level - y0) / (y_hi - y0)).max(zero).min(s_hi)
         } else {
-            F::one()
+            s_hi
         };
         for _ in 0..3 {
             let d = self.slope(s);
             if d > zero {
-                s = (s - (self.at(s) - level) / d).max(zero).min(F::one());
+                s = (s - (self.at(s) - level) / d).max(zero).min(s_hi);
             }
         }
         s
     }
+}
+
+/// The first rising crossing of `level` inside a step, on its cubic Hermite interpolant (see
+/// [`Hermite`]): `s` in (0, 1] where `y` first reaches `level`, for `y0 < level`, when the step
+/// ends at or above it or when its interior maximum reaches it (a grazing crossing, which a
+/// test at the step ends misses). `None` when `y` stays below.
+#[inline(always)]
+pub fn first_crossing<F: Real>(y0: F, y1: F, d0: F, d1: F, level: F) -> Option<F> {
+    if y0 >= level {
+        return None;
+    }
+    let h = Hermite::new(y0, y1, d0, d1);
+    if d0 > F::zero() {
+        if let Some((s, y)) = turning_point(y0, y1, d0, d1) {
+            if y >= level {
+                return Some(h.crossing_below(level, s, y));
+            }
+        }
+    }
+    (y1 >= level).then(|| h.crossing_below(level, F::one(), y1))
 }
 
 /// The interior turning point of the step's cubic Hermite interpolant (see [`Hermite`]), where
@@ -1017,10 +1035,6 @@ pub const NEWTON_REFRESH: u32 = 8;
 
 /// Safety factor on the error estimate `C |dx_1|^2` of a one-update step.
 pub const NEWTON_MARGIN: f64 = 4.0;
-
-/// Fewest steps per cycle of the excitation the adaptive controller allows (the forcing is
-/// never undersampled, whatever the error estimate says).
-pub const MIN_STEPS_PER_EXCITATION_CYCLE: f64 = 20.0;
 
 /// Error ratio below which a step may double (`2^3 x` it stays under 1/2).
 pub const GROW_BELOW: f64 = 1.0 / 16.0;
@@ -1156,7 +1170,7 @@ fn integrate_n<F: Real, O: Observer<F>, const N: usize, P: Shape>(
     let tol = p.newton_tol;
     let noise_tol = F::epsilon() * F::c(1e4);
     let err_coef = F::one() / (F::c(12.0) * p.step_tol);
-    let exc_cap = F::c(2.0 * std::f64::consts::PI / MIN_STEPS_PER_EXCITATION_CYCLE);
+    let exc_cap = p.exc_cap;
     while ticks < end_ticks {
         if p.adaptive {
             // The largest step the excitation and the end time allow.
@@ -1347,10 +1361,10 @@ fn integrate_n<F: Real, O: Observer<F>, const N: usize, P: Shape>(
             fill_state::<F, N, P>(&mut st, p, n, (step, t, dt), (&q, &v, &x, &dq), &e, theta);
             obs.observe_n::<N>(&st);
         }
-        if v[0] >= p.w_pullin {
-            // Pull-in inside the step, on the motor speed's Hermite interpolant.
-            let h = Hermite::new(w0_old, v[0], a0_old * dt, x[0] * dt);
-            info.t_pullin = Some(t - dt + h.crossing(p.w_pullin) * dt);
+        if let Some(s) = first_crossing(w0_old, v[0], a0_old * dt, x[0] * dt, p.w_pullin) {
+            // Pull-in inside the step, on the motor speed's Hermite interpolant (also when a
+            // slip-cycle maximum only grazes the pull-in speed between two step ends).
+            info.t_pullin = Some(t - dt + s * dt);
             break;
         }
         if p.adaptive && level < p.levels {

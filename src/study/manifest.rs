@@ -69,6 +69,9 @@ pub struct Manifest {
     /// Steps per second of integration time.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub steps_per_s: Option<f64>,
+    /// GPU lane utilisation of the run: useful lane steps over dispatched lane steps.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lane_utilisation: Option<f64>,
     /// The shard folders a merge read.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub merged_from: Option<Vec<MergedFrom>>,

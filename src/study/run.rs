@@ -244,6 +244,7 @@ fn git_commit() -> Option<&'static str> {
 /// Runs (or resumes) shard `o.shard` of `study` on `backend` and finalises its files.
 pub fn run(study: &Study, backend: &dyn Backend, o: &RunOptions) -> Result<RunReport> {
     let t0 = Instant::now();
+    backend.lane_stats();
     if o.chunk == 0 || o.chunk > 10_000_000 {
         return Err(invalid("--chunk", o.chunk, "1 to 1e7 samples"));
     }
@@ -418,6 +419,10 @@ pub fn run(study: &Study, backend: &dyn Backend, o: &RunOptions) -> Result<RunRe
     } else {
         0.0
     });
+    m.lane_utilisation = backend
+        .lane_stats()
+        .filter(|l| l.1 > 0)
+        .map(|(useful, dispatched)| useful as f64 / dispatched as f64);
     m.write(&dir.join("manifest.json"))?;
     let _ = std::fs::remove_dir_all(&chunks);
     Ok(report)
@@ -744,6 +749,7 @@ pub fn finalize(
         timing_s: None,
         steps_computed_now: None,
         steps_per_s: None,
+        lane_utilisation: None,
         merged_from: from.merged_from,
         wall_s_shards_sum: from.wall_s_shards_sum,
     };

@@ -4,6 +4,8 @@
 //! a different algorithm written here, or a figure published in the paper / fixed by SPEC.md
 //! (section 6). Each assertion states its tolerance and where it comes from.
 //!
+//! - [`accuracy`]: every preset's step control against a converged fixed-step run (the
+//!   step-control targets: peaks 0.1 %, crossing times 3 ms, damage 2 %), on every backend.
 //! - [`physics`]: SPEC.md section 6 reference values, closed-form 2-DOF modes, absolute versus
 //!   relative (paper eqs. 10, 22) assemblies, Den Hartog's fixed points, the series coupling.
 //! - [`integrator`]: exact solution and convergence order of the Newmark integrator, energy
@@ -18,6 +20,7 @@
 //! - [`study`]: Monte-Carlo samplers, Parquet outputs, shards, merge and resume.
 //! - [`risk`]: sensitivity estimators (Ishigami, linear model), S-N damage, mistuning, fleet, report.
 
+mod accuracy;
 mod cli;
 mod curves;
 mod general;
