@@ -825,12 +825,15 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             // Increments, accumulated in split high/low parts (`fold` in src/solver/newmark.rs).
             let dq = dt * s.v[j] + 0.25 * dt * dt * s.a[j] + b * x[j];
             let dv = 0.5 * dt * s.a[j] + g * x[j];
-            s.q_lo[j] = s.q_lo[j] + dq;
+            // The motor angle itself is never accumulated (only its increment is read).
+            if (j > 0u) { s.q_lo[j] = s.q_lo[j] + dq; }
             s.v_lo[j] = s.v_lo[j] + dv;
             if (fold_now) {
-                let tq = s.q_hi[j] + s.q_lo[j];
-                s.q_lo[j] = s.q_lo[j] - (tq - s.q_hi[j]);
-                s.q_hi[j] = tq;
+                if (j > 0u) {
+                    let tq = s.q_hi[j] + s.q_lo[j];
+                    s.q_lo[j] = s.q_lo[j] - (tq - s.q_hi[j]);
+                    s.q_hi[j] = tq;
+                }
                 let tv = s.v_hi[j] + s.v_lo[j];
                 s.v_lo[j] = s.v_lo[j] - (tv - s.v_hi[j]);
                 s.v_hi[j] = tv;

@@ -1312,13 +1312,18 @@ fn integrate_n<F: Real, O: Observer<F>, const N: usize, P: Shape>(
         let a0_old = a[0];
         let fold_now = (info.steps + 1) % FOLD_STEPS == 0;
         for i in 0..n {
-            // Increments, accumulated in split high/low parts (see `fold`).
+            // Increments, accumulated in split high/low parts (see `fold`); the motor angle
+            // itself is never accumulated (only its increment is read).
             dq[i] = dt * v[i] + (half - beta) * dt * dt * a[i] + b * x[i];
             let dv = (F::one() - gamma) * dt * a[i] + g * x[i];
-            q_lo[i] = q_lo[i] + dq[i];
+            if i > 0 {
+                q_lo[i] = q_lo[i] + dq[i];
+            }
             v_lo[i] = v_lo[i] + dv;
             if fold_now {
-                fold(&mut q_hi[i], &mut q_lo[i]);
+                if i > 0 {
+                    fold(&mut q_hi[i], &mut q_lo[i]);
+                }
                 fold(&mut v_hi[i], &mut v_lo[i]);
             }
             q[i] = if i > 0 { q_hi[i] + q_lo[i] } else { zero };
