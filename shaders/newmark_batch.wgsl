@@ -373,20 +373,20 @@ fn evaluate(q: array<real, MAX_NODES>, v: array<real, MAX_NODES>, x: array<real,
 
 // The forces at the accepted iterate x - dx, to first order in the last update dx
 // (`Eval::extrapolate` in src/solver/newmark.rs).
-fn extrapolate(e: Eval, b: real) -> Eval {
-    var r = e;
+fn extrapolate(e: ptr<function, Eval>, b: real) {
     var dacc: array<real, MAX_NODES>;
-    dacc[0] = -e.dx[0];
+    let dx0 = (*e).dx[0];
+    dacc[0] = -dx0;
     for (var i = 1u; i < N_NODES; i++) {
         let pa = parent_of(i);
-        dacc[i] = dacc[pa] + e.dx[i];
-        r.t_s[i] = e.t_s[i] - e.ks[i] * b * e.dx[i];
-        r.t[i] = e.t[i] - e.kt[i] * e.dx[i] - e.m[i] * e.dx[0];
-        r.t_l[i] = e.t_l[i] + e.tl_x[i] * dacc[i];
+        let dxi = (*e).dx[i];
+        dacc[i] = dacc[pa] + dxi;
+        (*e).t_s[i] = (*e).t_s[i] - (*e).ks[i] * b * dxi;
+        (*e).t[i] = (*e).t[i] - (*e).kt[i] * dxi - (*e).m[i] * dx0;
+        (*e).t_l[i] = (*e).t_l[i] + (*e).tl_x[i] * dacc[i];
     }
-    r.t_m = e.t_m - e.dtm_dx0 * e.dx[0];
-    r.w_exc = e.w_exc - e.dwexc_dx0 * e.dx[0];
-    return r;
+    (*e).t_m = (*e).t_m - (*e).dtm_dx0 * dx0;
+    (*e).w_exc = (*e).w_exc - (*e).dwexc_dx0 * dx0;
 }
 
 // sin and cos to about 1 ulp for |x| < 8 (Cody-Waite reduction by pi/2, Taylor polynomials
@@ -774,13 +774,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             if (iters == 2u) {
                 // Newton's quadratic constant, |dx_2| = C |dx_1|^2 (src/solver/newmark.rs).
                 s.newton_c = dmax / max(dmax_prev * dmax_prev, MIN_POSITIVE);
-                s.since_refresh = 0u;
             }
             // One update is enough when the error it leaves, C |dx_1|^2, is below the tolerance
-            // with a margin; every NEWTON_REFRESH-th step takes a second update.
-            if (iters == 1u && s.since_refresh < NEWTON_REFRESH
+            // with a margin; every NEWTON_REFRESH-th step (by index: the lanes refresh
+            // together) takes a second update.
+            if (iters == 1u && ((s.step + 1u) % NEWTON_REFRESH) != 0u
                 && NEWTON_MARGIN * s.newton_c * dmax * dmax <= tol * scale) {
-                s.since_refresh = s.since_refresh + 1u;
                 converged = true;
                 break;
             }
@@ -816,7 +815,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 continue;
             }
         }
-        e = extrapolate(e, b);
+        extrapolate(&e, b);
         let w0_old = s.v[0];
         let a0_old = s.a[0];
         let fold_now = (s.step + 1u) % FOLD_STEPS == 0u;

@@ -45,7 +45,7 @@ const FOLD_STEPS: u32 = 256u;
 const GROW_BELOW: real = 0.0625;
 // steps below GROW_BELOW before the step doubles (solver::newmark)
 const GROW_AFTER: u32 = 2u;
-// one-update steps between measurements of Newton's constant (solver::newmark)
+// every NEWTON_REFRESH-th step measures Newton's constant (solver::newmark)
 const NEWTON_REFRESH: u32 = 8u;
 // safety factor of the one-update error estimate (solver::newmark)
 const NEWTON_MARGIN: real = 4.0;
@@ -355,8 +355,8 @@ struct State {
     left_fit: u32,
     // The initial state has been set up.
     started: u32,
-    // Steps since Newton's constant was measured.
-    since_refresh: u32,
+    // Padding.
+    pad_u: u32,
 }
 
 // One start-up's rainflow counters (GpuRainflow).

@@ -382,8 +382,8 @@ gpu_struct! {
         pub left_fit: u32,
         /// The initial state has been set up.
         pub started: u32,
-        /// Steps since Newton's constant was measured.
-        pub since_refresh: u32,
+        /// Padding.
+        pub pad_u: u32,
     }
 }
 
@@ -716,7 +716,7 @@ pub fn wgsl_constants(precision: Precision) -> Vec<(&'static str, &'static str, 
             "NEWTON_REFRESH",
             "u32",
             u(crate::solver::newmark::NEWTON_REFRESH),
-            "one-update steps between measurements of Newton's constant (solver::newmark)".into(),
+            "every NEWTON_REFRESH-th step measures Newton's constant (solver::newmark)".into(),
         ),
         (
             "NEWTON_MARGIN",

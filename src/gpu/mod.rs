@@ -538,17 +538,20 @@ impl GpuContext {
                 pass.set_pipeline(&pipes.rainflow);
                 pass.dispatch_workgroups(groups, 1, 1);
             }
-            enc.copy_buffer_to_buffer(&done_buf, 0, &done_read, 0, 4);
+            if adaptive {
+                enc.copy_buffer_to_buffer(&done_buf, 0, &done_read, 0, 4);
+            }
             self.queue.submit([enc.finish()]);
             wait()?;
-            let done = read_u32(&done_read)?;
-            progress(if adaptive {
-                done as f64 / n as f64
+            // Fixed steps: the dispatch count is known; adaptive: read the done counter.
+            if adaptive {
+                let done = read_u32(&done_read)?;
+                progress(done as f64 / n as f64);
+                if done as usize >= n {
+                    break;
+                }
             } else {
-                (k + 1) as f64 / dispatches as f64
-            });
-            if done as usize >= n {
-                break;
+                progress((k + 1) as f64 / dispatches as f64);
             }
         }
         let mut enc = d.create_command_encoder(&wgpu::CommandEncoderDescriptor {

@@ -68,8 +68,9 @@
 //! exact Jacobian converges quadratically, `|dx_2| = C |dx_1|^2`, and the second update of a
 //! two-update step measures `C`. A step ends after its first update when
 //! [`NEWTON_MARGIN`]` C |dx_1|^2` is within the tolerance; every [`NEWTON_REFRESH`]-th step
-//! takes a second update to measure `C` again (the first step always does: `C` starts
-//! infinite). On the paper's linear-rubber train `C |dx_1|^2` is about a fifth of the
+//! (by index, so that the SIMD lanes of a device batch, which run the same step indices with
+//! fixed steps, take their second update together) takes a second update to measure `C`
+//! again (the first step always does: `C` starts infinite). On the paper's linear-rubber train `C |dx_1|^2` is about a fifth of the
 //! tolerance, and 7 steps in 8 take one update (measured: 1.12 evaluations a step instead of
 //! 2, 50 % more steps/s). The observer is handed the forces at the accepted iterate, extrapolated
 //! to first order from the last evaluation ([`Eval::extrapolate`]: error of Newton's own order).
@@ -1029,8 +1030,8 @@ pub fn turning_point<F: Real>(y0: F, y1: F, d0: F, d1: F) -> Option<(F, F)> {
     Some((s, h.at(s)))
 }
 
-/// Steps that may end after one Newton update before one takes a second to measure Newton's
-/// quadratic constant again.
+/// Every `NEWTON_REFRESH`-th step (by index) takes a second Newton update to measure Newton's
+/// quadratic constant again; the others may end after one.
 pub const NEWTON_REFRESH: u32 = 8;
 
 /// Safety factor on the error estimate `C |dx_1|^2` of a one-update step.
@@ -1166,7 +1167,6 @@ fn integrate_n<F: Real, O: Observer<F>, const N: usize, P: Shape>(
     // Newton's measured quadratic constant (infinite until measured: the first step takes two
     // updates) and the steps since it was measured.
     let mut newton_c = F::infinity();
-    let mut since_refresh = 0u32;
     let tol = p.newton_tol;
     let noise_tol = F::epsilon() * F::c(1e4);
     let err_coef = F::one() / (F::c(12.0) * p.step_tol);
@@ -1252,16 +1252,15 @@ fn integrate_n<F: Real, O: Observer<F>, const N: usize, P: Shape>(
                 // Quadratic convergence: the second update measures the constant of
                 // |dx_2| = C |dx_1|^2 for the steps that follow.
                 newton_c = dmax / (dmax_prev * dmax_prev).max(F::min_positive_value());
-                since_refresh = 0;
             }
             // One update is enough when the error it leaves, C |dx_1|^2, is below the
             // tolerance with a margin (module docs, "Newton"); every NEWTON_REFRESH-th step
-            // takes a second update to measure C again.
+            // (by step index, so that the lanes of a device batch refresh together) takes a
+            // second update to measure C again.
             if iters == 1
-                && since_refresh < NEWTON_REFRESH
+                && (info.steps + 1) % NEWTON_REFRESH as u64 != 0
                 && F::c(NEWTON_MARGIN) * newton_c * dmax * dmax <= tol * scale
             {
-                since_refresh += 1;
                 converged = true;
                 break;
             }
