@@ -500,18 +500,22 @@ impl GpuContext {
             })
             .map_err(|e| Error::Numerical(format!("GPU poll failed: {e}")))
         };
-        let read_u32 = |buf: &wgpu::Buffer| -> Result<u32> {
-            let slice = buf.slice(..);
+        // Maps a readback buffer for reading and waits until it is mapped.
+        let map_read = |buf: &wgpu::Buffer| -> Result<()> {
             let (tx, rx) = std::sync::mpsc::channel();
-            slice.map_async(wgpu::MapMode::Read, move |r| {
+            buf.slice(..).map_async(wgpu::MapMode::Read, move |r| {
                 let _ = tx.send(r);
             });
             wait()?;
             rx.recv()
                 .map_err(|e| Error::Numerical(format!("GPU readback lost: {e}")))?
-                .map_err(|e| Error::Numerical(format!("GPU readback failed: {e}")))?;
+                .map_err(|e| Error::Numerical(format!("GPU readback failed: {e}")))
+        };
+        let read_u32 = |buf: &wgpu::Buffer| -> Result<u32> {
+            map_read(buf)?;
             let v = {
-                let view = slice
+                let view = buf
+                    .slice(..)
                     .get_mapped_range()
                     .map_err(|e| Error::Numerical(format!("GPU map failed: {e}")))?;
                 u32::from_le_bytes([view[0], view[1], view[2], view[3]])
@@ -567,15 +571,8 @@ impl GpuContext {
         );
         self.queue.submit([enc.finish()]);
         wait()?;
+        map_read(&readback)?;
         let slice = readback.slice(..);
-        let (tx, rx) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        wait()?;
-        rx.recv()
-            .map_err(|e| Error::Numerical(format!("GPU readback lost: {e}")))?
-            .map_err(|e| Error::Numerical(format!("GPU readback failed: {e}")))?;
         let out = {
             let view = slice
                 .get_mapped_range()
