@@ -584,12 +584,7 @@ fn general_bad_trees_exit_2_naming_the_key() {
             .arg(&keep)
             .output()
             .unwrap();
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "case {i}: {err}");
-        assert_eq!(err.trim().lines().count(), 1, "case {i}: one line: {err}");
-        for f in fragments {
-            assert!(err.contains(f), "case {i}: {f:?} not in {err}");
-        }
+        assert_refused(&out, i, fragments);
         assert_eq!(
             std::fs::read_to_string(&keep).unwrap(),
             "old",
@@ -792,13 +787,19 @@ fn general_limits_naming_an_unknown_entry_are_refused() {
             .arg(&out_dir)
             .output()
             .unwrap();
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "case {i}: {err}");
-        assert_eq!(err.trim().lines().count(), 1, "case {i}: one line: {err}");
-        for f in fragments {
-            assert!(err.contains(f), "case {i}: {f:?} not in {err}");
-        }
+        assert_refused(&out, i, fragments);
         assert!(!out_dir.exists(), "case {i}: nothing written");
     }
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Case `i` of a bad-input table was refused: exit status 2 and one line of stderr holding
+/// every fragment.
+fn assert_refused(out: &std::process::Output, i: usize, fragments: &[&str]) {
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "case {i}: {err}");
+    assert_eq!(err.trim().lines().count(), 1, "case {i}: one line: {err}");
+    for f in fragments {
+        assert!(err.contains(f), "case {i}: {f:?} not in {err}");
+    }
 }
