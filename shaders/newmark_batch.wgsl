@@ -1,9 +1,10 @@
-// One invocation integrates one start-up of any tree: Newmark average acceleration with Newton
-// on the full residual, the same algorithm as src/solver/newmark.rs (read its docs for the
-// equations and the leaf-to-root elimination), streaming the metrics of src/metrics/ into the
-// sample's State. Each dispatch advances every unfinished sample by at most
-// ctrl.steps_per_dispatch steps, so no dispatch runs long; the state lives in the storage
-// buffer between dispatches.
+// One invocation (a lane) integrates one start-up of any tree at a time: Newmark average
+// acceleration with Newton on the full residual, the same algorithm as src/solver/newmark.rs
+// (read its docs for the equations and the leaf-to-root elimination), streaming the metrics of
+// src/metrics/ into the sample's State. Each dispatch advances every lane's sample by at most
+// ctrl.steps_per_dispatch step attempts, so no dispatch runs long; the state lives in the
+// storage buffer between dispatches. A lane whose sample has ended takes the chunk's next
+// sample at the start of the next dispatch (lane refill: `lane_sample`, `sched`).
 //
 // The tree's structure is the pipeline's (override constants N_NODES, N_TRAIN, N_FATIGUE, MAIN,
 // topo(i), fatigue_node(f) in params.wgsl): every loop below runs over the nodes with a bound
@@ -19,16 +20,22 @@
 @group(0) @binding(1) var<storage, read_write> states: array<State>;
 @group(0) @binding(2) var<uniform> ctrl: Control;
 // Reversals of the elastic torque in p.u. found in the current slice, ctrl.rev_cap slots per
-// sample and fatigue slot (index ((sample * N_FATIGUE) + slot) * rev_cap + k): the
+// lane and fatigue slot (index ((lane * N_FATIGUE) + slot) * rev_cap + k): the
 // integration kernel (`main`) only extracts reversals; the `rainflow` kernel, dispatched after
 // it, counts them. Keeping the residual stack and its three-point loop out of the step loop
 // keeps the integrator's SIMD lanes in step (on lavapipe the divergent counting code cost a
 // third of the run time).
 @group(0) @binding(3) var<storage, read_write> revs: array<real>;
 @group(0) @binding(4) var<storage, read_write> counters: array<Rainflow>;
-// Samples finished so far: each invocation whose sample ends in a dispatch adds one, so the
-// host knows when a chunk is done (adaptive steps make the dispatch count unknown).
-@group(0) @binding(5) var<storage, read_write> done: atomic<u32>;
+// The schedule: [SCHED_DONE] samples finished so far (each invocation whose sample ends in a
+// dispatch adds one, so the host knows when a chunk is done), [SCHED_NEXT] the next sample a
+// lane takes.
+@group(0) @binding(5) var<storage, read_write> sched: array<atomic<u32>, 2>;
+// Lane refill: the sample each lane integrates (ctrl.n_lanes entries, NO_SAMPLE once the
+// chunk has none left for it). A lane whose sample has ended takes the next one at the start
+// of the next dispatch, so the reversal buffer of a slice belongs to one sample and a chunk
+// does not run at the pace of its longest start-up.
+@group(0) @binding(6) var<storage, read_write> lane_sample: array<u32>;
 
 // The sample's parameters and per-run constants, copied once per dispatch.
 var<private> P: Params;
@@ -663,12 +670,22 @@ fn finite(x: real) -> bool {
 
 @compute @workgroup_size(WORKGROUP_SIZE)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = gid.x;
-    if (i >= ctrl.n_samples) { return; }
+    let lane = gid.x;
+    if (lane >= ctrl.n_lanes) { return; }
+    var i = lane_sample[lane];
+    if (i == NO_SAMPLE) { return; }
+    if (states[i].status != STATUS_RUNNING) {
+        // The lane's sample ended in an earlier slice (its reversals are counted): refill.
+        i = atomicAdd(&sched[SCHED_NEXT], 1u);
+        if (i >= ctrl.n_samples) {
+            lane_sample[lane] = NO_SAMPLE;
+            return;
+        }
+        lane_sample[lane] = i;
+    }
     var s = states[i];
-    if (s.status != STATUS_RUNNING) { return; }
     P = params[i];
-    rev_base = i * N_FATIGUE * ctrl.rev_cap;
+    rev_base = lane * N_FATIGUE * ctrl.rev_cap;
     let tol = P.newton_tol;
     let noise_tol = EPS * 1.0e4;
     let adaptive = P.adaptive != 0u;
@@ -870,7 +887,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
     }
     if (s.status == STATUS_RUNNING && s.ticks >= P.max_ticks) { s.status = STATUS_OK; }
-    if (s.status != STATUS_RUNNING) { atomicAdd(&done, 1u); }
+    if (s.status != STATUS_RUNNING) { atomicAdd(&sched[SCHED_DONE], 1u); }
     states[i] = s;
 }
 
@@ -930,16 +947,18 @@ fn rf_reversal(f: u32, x: real) {
     counters[RI].len[f] = n;
 }
 
-// Counts the reversals `main` stored in this slice, per fatigue slot, in the order they were
-// found.
+// Counts the reversals `main` stored in this slice for the lane's sample, per fatigue slot, in
+// the order they were found.
 @compute @workgroup_size(WORKGROUP_SIZE)
 fn rainflow(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = gid.x;
-    if (i >= ctrl.n_samples) { return; }
+    let lane = gid.x;
+    if (lane >= ctrl.n_lanes) { return; }
+    let i = lane_sample[lane];
+    if (i == NO_SAMPLE) { return; }
     RI = i;
     for (var f = 0u; f < N_FATIGUE; f++) {
         let n = states[i].rev_n[f];
-        let base = (i * N_FATIGUE + f) * ctrl.rev_cap;
+        let base = (lane * N_FATIGUE + f) * ctrl.rev_cap;
         for (var k = 0u; k < n; k++) {
             rf_reversal(f, revs[base + k]);
         }

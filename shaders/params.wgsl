@@ -63,6 +63,12 @@ const TOPO_LOADED: u32 = 4096u;
 const TOPO_FIXED: u32 = 8192u;
 // coupling flag: polynomial rubber
 const COUPLING_POLY: u32 = 1u;
+// lane map: no sample left for the lane
+const NO_SAMPLE: u32 = 4294967295u;
+// schedule buffer: samples finished
+const SCHED_DONE: u32 = 0u;
+// schedule buffer: next sample to take
+const SCHED_NEXT: u32 = 1u;
 // status: integrating
 const STATUS_RUNNING: u32 = 0u;
 // status: pull-in or t_end
@@ -381,8 +387,8 @@ struct Control {
     n_samples: u32,
     // Steps per dispatch.
     steps_per_dispatch: u32,
-    // Reversal-buffer slots per sample and fatigue slot (`2 steps_per_dispatch + 1`).
+    // Reversal-buffer slots per lane and fatigue slot (`2 steps_per_dispatch + 1`).
     rev_cap: u32,
-    // Padding.
-    pad1: u32,
+    // Lanes (invocations that integrate; each takes the chunk's next sample when its
+    n_lanes: u32,
 }

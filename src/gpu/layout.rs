@@ -56,6 +56,14 @@ pub const TOPO_FIXED: u32 = 1 << 13;
 /// [`GpuParams::coupling_flags`]: polynomial rubber (else linear).
 pub const COUPLING_POLY: u32 = 1;
 
+/// [`Control::n_lanes`]: the lane-to-sample map's entry of a lane with no sample left.
+pub const NO_SAMPLE: u32 = u32::MAX;
+/// Index in the schedule buffer (binding 5) of the count of samples finished.
+pub const SCHED_DONE: u32 = 0;
+/// Index in the schedule buffer of the next sample a lane takes (host starts it at the lane
+/// count: lane `l` starts with sample `l`).
+pub const SCHED_NEXT: u32 = 1;
+
 /// Run status on the device: still integrating.
 pub const STATUS_RUNNING: u32 = 0;
 /// Run status: reached pull-in or `t_end`.
@@ -412,10 +420,11 @@ gpu_struct! {
         pub n_samples: u32,
         /// Steps per dispatch.
         pub steps_per_dispatch: u32,
-        /// Reversal-buffer slots per sample and fatigue slot (`2 steps_per_dispatch + 1`).
+        /// Reversal-buffer slots per lane and fatigue slot (`2 steps_per_dispatch + 1`).
         pub rev_cap: u32,
-        /// Padding.
-        pub pad1: u32,
+        /// Lanes (invocations that integrate; each takes the chunk's next sample when its
+        /// own has ended, at the start of a dispatch).
+        pub n_lanes: u32,
     }
 }
 
@@ -765,6 +774,24 @@ pub fn wgsl_constants(precision: Precision) -> Vec<(&'static str, &'static str, 
             "u32",
             u(COUPLING_POLY),
             "coupling flag: polynomial rubber".into(),
+        ),
+        (
+            "NO_SAMPLE",
+            "u32",
+            u(NO_SAMPLE),
+            "lane map: no sample left for the lane".into(),
+        ),
+        (
+            "SCHED_DONE",
+            "u32",
+            u(SCHED_DONE),
+            "schedule buffer: samples finished".into(),
+        ),
+        (
+            "SCHED_NEXT",
+            "u32",
+            u(SCHED_NEXT),
+            "schedule buffer: next sample to take".into(),
         ),
         (
             "STATUS_RUNNING",

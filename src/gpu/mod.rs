@@ -14,13 +14,25 @@
 //!   as fast as the old fixed-layout kernel did; measured on lavapipe, a little faster).
 //! - [`GpuContext::run`]: a batch of any size, grouped by topology (input order kept in the
 //!   result), in chunks that bound device memory, each chunk advanced by time-sliced
-//!   dispatches (a fixed number of steps per dispatch, the state kept in a device buffer in
-//!   between) so no dispatch runs long enough to trip a driver watchdog. Host memory is
-//!   proportional to the samples, never to the steps.
+//!   dispatches (a fixed number of step attempts per dispatch, the state kept in a device
+//!   buffer in between) so no dispatch runs long enough to trip a driver watchdog. Host memory
+//!   is proportional to the samples, never to the steps.
+//! - Lane refill: a chunk is integrated by at most [`GpuContext::lanes`] lanes (invocations);
+//!   lane `l` starts with sample `l`, and a lane whose sample has ended takes the chunk's next
+//!   sample (an atomic counter) at the start of the next dispatch, so a chunk runs at the pace
+//!   of its total work, not of its longest start-up. Refilling only at dispatch boundaries
+//!   keeps a slice's reversals one sample's, and keeps fixed-step lanes on the same step index
+//!   modulo the Newton refresh period (a sample starts at a dispatch's first attempt and the
+//!   dispatch length is a multiple of the period), so their second Newton updates stay in
+//!   step. The host reads the count of finished samples after each dispatch and stops at `n`.
+//!   Lanes: [`CPU_LANES_PER_CORE`] per core on a CPU adapter (lavapipe), [`GPU_LANES`] on a
+//!   GPU. [`GpuContext::take_lane_stats`] gives the utilisation (useful lane attempts over
+//!   dispatched ones) that `torsim bench` and the study manifest report.
 //! - Two kernels per slice: `main` integrates and only extracts the rainflow reversals of every
-//!   fatigue slot into a per-sample buffer (`2 steps_per_dispatch + 1` slots per fatigue slot,
-//!   which a slice cannot overflow); `rainflow` then counts them through the residual stacks.
-//!   The counting is the same algorithm in the same order, out of the integrator's SIMD lanes.
+//!   fatigue slot into a per-lane buffer (`2 steps_per_dispatch + 1` slots per fatigue slot,
+//!   which a slice cannot overflow); `rainflow` then counts them, for the lane's sample,
+//!   through the residual stacks. The counting is the same algorithm in the same order, out of
+//!   the integrator's SIMD lanes.
 //!
 //! Where the device differs from the CPU path:
 //! - the rainflow residual stack is bounded ([`layout::RF_STACK`] = 256 reversals per fatigue
@@ -116,6 +128,8 @@ pub struct GpuContext {
     max_binding: u64,
     /// Lane attempts since the last [`GpuContext::take_lane_stats`]: (useful, dispatched).
     lanes: Mutex<(u64, u64)>,
+    /// Lanes per chunk (invocations that integrate; a chunk with more samples refills them).
+    n_lanes: usize,
     /// The adapter.
     pub info: wgpu::AdapterInfo,
 }
@@ -139,14 +153,25 @@ fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
     }
 }
 
-/// Device bytes of one sample in a chunk whose samples have `n_fatigue` fatigue slots.
-fn sample_bytes<R>(n_fatigue: usize, steps_per_dispatch: u32) -> u64 {
+/// Device bytes of one sample in a chunk (parameters, state, rainflow counters).
+fn sample_bytes<R>() -> u64 {
     (std::mem::size_of::<GpuParams<R>>()
         + std::mem::size_of::<GpuState<R>>()
-        + std::mem::size_of::<GpuRainflow<R>>()
-        + n_fatigue.max(1) * rev_cap(steps_per_dispatch) as usize * std::mem::size_of::<R>())
-        as u64
+        + std::mem::size_of::<GpuRainflow<R>>()) as u64
 }
+
+/// Device bytes of one lane's reversal buffer for samples with `n_fatigue` fatigue slots.
+fn lane_bytes<R>(n_fatigue: usize, steps_per_dispatch: u32) -> u64 {
+    (n_fatigue.max(1) * rev_cap(steps_per_dispatch) as usize * std::mem::size_of::<R>()) as u64
+}
+
+/// Lanes of a CPU adapter (lavapipe) per core: a few SIMD groups of workgroups per thread keep
+/// every core busy; more lanes would only put more samples in the chunk's tail.
+pub const CPU_LANES_PER_CORE: usize = 512;
+
+/// Lanes of a GPU: enough resident invocations for the largest devices (an H100 holds about
+/// 270,000 at full occupancy; this kernel's register use allows a fraction of that).
+pub const GPU_LANES: usize = 1 << 17;
 
 impl GpuContext {
     /// Finds an adapter and builds the f32 shader module; `Ok(None)` when the machine has no
@@ -158,7 +183,15 @@ impl GpuContext {
     /// As [`GpuContext::new`] for `precision`; `f64` on an adapter without `SHADER_F64` is an
     /// error naming the adapter.
     pub fn with_precision(precision: Precision) -> Result<Option<Self>> {
-        pollster::block_on(Self::new_async(precision))
+        pollster::block_on(Self::new_async(precision, shader_source(precision)))
+    }
+
+    /// As [`GpuContext::with_precision`] with another kernel text (the struct mirror and the
+    /// kernels, as [`shader_source`] returns them): for measuring a kernel variant against the
+    /// built-in one in the same process (`examples/shader_ab.rs`). The text must keep the
+    /// bindings and structs of the built-in kernel.
+    pub fn with_source(precision: Precision, source: String) -> Result<Option<Self>> {
+        pollster::block_on(Self::new_async(precision, source))
     }
 
     /// The precision of the pipelines.
@@ -166,7 +199,7 @@ impl GpuContext {
         self.precision
     }
 
-    async fn new_async(precision: Precision) -> Result<Option<Self>> {
+    async fn new_async(precision: Precision, source: String) -> Result<Option<Self>> {
         // Mesa's Vulkan drivers (lavapipe included) print "XDG_RUNTIME_DIR is invalid or not
         // set in the environment" twice on stderr when the variable is unset or not a folder,
         // as on a headless server or in CI. torsim draws nothing, so any private folder does:
@@ -235,6 +268,7 @@ impl GpuContext {
                 storage_entry(3, false),
                 storage_entry(4, false),
                 storage_entry(5, false),
+                storage_entry(6, false),
                 wgpu::BindGroupLayoutEntry {
                     binding: 2,
                     visibility: wgpu::ShaderStages::COMPUTE,
@@ -255,26 +289,49 @@ impl GpuContext {
         let max_binding = limits
             .max_storage_buffer_binding_size
             .min(limits.max_buffer_size);
+        // A CPU adapter runs a workgroup's invocations in SIMD groups on one thread: a few
+        // groups per core fill it, and the fewer the lanes, the more samples each lane takes
+        // in turn (a shorter tail). A GPU needs its resident invocations.
+        let n_lanes = match info.device_type {
+            wgpu::DeviceType::Cpu => {
+                CPU_LANES_PER_CORE * std::thread::available_parallelism().map_or(1, |n| n.get())
+            }
+            _ => GPU_LANES,
+        };
         Ok(Some(Self {
             precision,
             device,
             queue,
-            source: shader_source(precision),
+            source,
             pipeline_layout,
             layout,
             pipelines: Mutex::new(HashMap::new()),
             max_binding,
             lanes: Mutex::new((0, 0)),
+            n_lanes,
             info,
         }))
     }
 
     /// The lane utilisation of the runs since the last call, and resets it: (useful lane
-    /// attempts, dispatched lane attempts). A dispatch gives every invocation of its
-    /// workgroups `steps_per_dispatch` step attempts; a sample's accepted and rejected steps
-    /// are the useful ones, a lane whose sample has ended (or beyond the last sample) idles.
+    /// attempts, dispatched lane attempts). A dispatch gives each of the chunk's lanes
+    /// `steps_per_dispatch` step attempts; a sample's accepted and rejected steps are the
+    /// useful ones; a lane idles from the end of its sample to the end of that dispatch, and
+    /// for good once the chunk has no sample left for it.
     pub fn take_lane_stats(&self) -> (u64, u64) {
         std::mem::take(&mut *self.lanes.lock().unwrap_or_else(|e| e.into_inner()))
+    }
+
+    /// Lanes per chunk: a chunk with more samples than lanes refills a lane whose sample has
+    /// ended with the next one.
+    pub fn lanes(&self) -> usize {
+        self.n_lanes
+    }
+
+    /// The same context with `n` lanes per chunk (tests of the refill; tuning).
+    pub fn with_lanes(mut self, n: usize) -> Self {
+        self.n_lanes = n.max(1);
+        self
     }
 
     /// `name (driver, backend)` of the adapter.
@@ -325,15 +382,29 @@ impl GpuContext {
             .clone()
     }
 
+    /// Lanes for a chunk of `n` samples with `n_fatigue` fatigue slots: at most
+    /// [`GpuContext::lanes`], and their reversal buffers within the largest binding and half
+    /// of [`MAX_CHUNK_BYTES`].
+    fn chunk_lanes(&self, n: usize, n_fatigue: usize) -> usize {
+        let per_lane = lane_bytes::<f64>(n_fatigue, STEPS_PER_DISPATCH);
+        let by_binding = self.max_binding / per_lane;
+        let by_total = MAX_CHUNK_BYTES / 2 / per_lane;
+        n.min(self.n_lanes)
+            .min(by_binding.min(by_total) as usize)
+            .max(1)
+    }
+
     /// Samples per chunk for this device, for samples with `n_fatigue` fatigue slots: bounded
-    /// by the largest binding and by [`MAX_CHUNK_BYTES`] of device memory.
+    /// by the largest binding and by [`MAX_CHUNK_BYTES`] of device memory (with the lanes'
+    /// reversal buffers).
     pub fn chunk_len(&self, n_fatigue: usize) -> usize {
-        let per_sample = sample_bytes::<f64>(n_fatigue, STEPS_PER_DISPATCH);
-        let rev_bytes = (n_fatigue.max(1) * rev_cap(STEPS_PER_DISPATCH) as usize * 8) as u64;
+        let lanes = self.chunk_lanes(usize::MAX, n_fatigue) as u64;
+        let per_sample = sample_bytes::<f64>();
         let by_state = self.max_binding / std::mem::size_of::<GpuState<f64>>() as u64;
-        let by_revs = self.max_binding / rev_bytes;
-        let by_total = MAX_CHUNK_BYTES / per_sample;
-        (by_state.min(by_revs).min(by_total) as usize).clamp(WORKGROUP_SIZE as usize, MAX_CHUNK)
+        let by_params = self.max_binding / std::mem::size_of::<GpuParams<f64>>() as u64;
+        let by_total = (MAX_CHUNK_BYTES - lanes * lane_bytes::<f64>(n_fatigue, STEPS_PER_DISPATCH))
+            / per_sample;
+        (by_state.min(by_params).min(by_total) as usize).clamp(WORKGROUP_SIZE as usize, MAX_CHUNK)
     }
 
     /// Integrates every sample; `progress(done)` is called after each dispatch with an
@@ -436,9 +507,24 @@ impl GpuContext {
         let counter_size = n * std::mem::size_of::<GpuRainflow<R>>();
         let state_buf = zeroed("states", state_size);
         let counter_buf = zeroed("counters", counter_size);
-        // Samples finished so far (the kernel counts each as it ends): with adaptive steps
-        // the host cannot know the dispatch count in advance.
-        let done_buf = zeroed("done", 4);
+        // Lanes: lane l starts with sample l; the schedule counts the samples finished (the
+        // kernel counts each as it ends, so the host knows when the chunk is done: with lane
+        // refill and adaptive steps the dispatch count is not known in advance) and holds the
+        // next sample a lane takes.
+        let lanes = self.chunk_lanes(n, topo.n_fatigue as usize);
+        let lane_init: Vec<u32> = (0..lanes as u32).collect();
+        let lane_buf = d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("lane samples"),
+            contents: bytemuck::cast_slice(&lane_init),
+            usage: wgpu::BufferUsages::STORAGE,
+        });
+        let mut sched_init = [0u32; 2];
+        sched_init[layout::SCHED_NEXT as usize] = lanes as u32;
+        let sched_buf = d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("schedule"),
+            contents: bytemuck::cast_slice(&sched_init),
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+        });
         let done_read = d.create_buffer(&wgpu::BufferDescriptor {
             label: Some("done readback"),
             size: 4,
@@ -449,7 +535,7 @@ impl GpuContext {
             n_samples: n as u32,
             steps_per_dispatch: steps_per_dispatch.max(1),
             rev_cap: rev_cap(steps_per_dispatch),
-            pad1: 0,
+            n_lanes: lanes as u32,
         };
         let ctrl_buf = d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("control"),
@@ -459,7 +545,7 @@ impl GpuContext {
         let n_fat = topo.n_fatigue.max(1) as usize;
         let revs_buf = zeroed(
             "reversals",
-            n * n_fat * ctrl.rev_cap as usize * std::mem::size_of::<R>(),
+            lanes * n_fat * ctrl.rev_cap as usize * std::mem::size_of::<R>(),
         );
         let readback = d.create_buffer(&wgpu::BufferDescriptor {
             label: Some("readback"),
@@ -482,17 +568,28 @@ impl GpuContext {
                 entry(2, &ctrl_buf),
                 entry(3, &revs_buf),
                 entry(4, &counter_buf),
-                entry(5, &done_buf),
+                entry(5, &sched_buf),
+                entry(6, &lane_buf),
             ],
         });
         // Every attempt advances a fixed-step sample by one tick; an adaptive one by at least
         // one tick or one rejection (and each rejection follows a growth or the first step),
-        // so twice the ticks bound the attempts. The loop ends when every sample has.
-        let max_ticks = gp.iter().map(|p| p.max_ticks).max().unwrap_or(0);
-        let adaptive = gp.iter().any(|p| p.adaptive != 0);
-        let bound = max_ticks.div_ceil(ctrl.steps_per_dispatch).max(1);
-        let dispatches = if adaptive { 2 * bound + 1 } else { bound };
-        let groups = (n as u32).div_ceil(WORKGROUP_SIZE);
+        // so twice the ticks bound the attempts. A lane runs its samples one after another,
+        // each from the start of a dispatch: the dispatches of the busiest lane are bounded by
+        // the sum over all samples (a bound, not an estimate: the loop ends on the done count).
+        let spd = ctrl.steps_per_dispatch as u64;
+        let dispatches: u64 = gp
+            .iter()
+            .map(|p| {
+                let attempts = if p.adaptive != 0 {
+                    2 * p.max_ticks as u64 + 1
+                } else {
+                    p.max_ticks as u64
+                };
+                attempts.div_ceil(spd).max(1) + 1
+            })
+            .sum();
+        let groups = (lanes as u32).div_ceil(WORKGROUP_SIZE);
         let wait = || {
             d.poll(wgpu::PollType::Wait {
                 submission_index: None,
@@ -524,7 +621,8 @@ impl GpuContext {
             Ok(v)
         };
         let mut ran = 0u64;
-        for k in 0..dispatches {
+        let mut finished = false;
+        while ran < dispatches {
             ran += 1;
             let mut enc = d.create_command_encoder(&wgpu::CommandEncoderDescriptor {
                 label: Some("slice"),
@@ -542,21 +640,21 @@ impl GpuContext {
                 pass.set_pipeline(&pipes.rainflow);
                 pass.dispatch_workgroups(groups, 1, 1);
             }
-            if adaptive {
-                enc.copy_buffer_to_buffer(&done_buf, 0, &done_read, 0, 4);
-            }
+            enc.copy_buffer_to_buffer(&sched_buf, layout::SCHED_DONE as u64 * 4, &done_read, 0, 4);
             self.queue.submit([enc.finish()]);
             wait()?;
-            // Fixed steps: the dispatch count is known; adaptive: read the done counter.
-            if adaptive {
-                let done = read_u32(&done_read)?;
-                progress(done as f64 / n as f64);
-                if done as usize >= n {
-                    break;
-                }
-            } else {
-                progress((k + 1) as f64 / dispatches as f64);
+            let done = read_u32(&done_read)?;
+            progress(done as f64 / n as f64);
+            if done as usize >= n {
+                finished = true;
+                break;
             }
+        }
+        if !finished {
+            return Err(Error::Numerical(format!(
+                "GPU chunk of {n} samples not finished after {ran} dispatches (the bound on \
+                 its step attempts): kernel fault"
+            )));
         }
         let mut enc = d.create_command_encoder(&wgpu::CommandEncoderDescriptor {
             label: Some("readback"),
@@ -583,10 +681,12 @@ impl GpuContext {
                 .iter()
                 .map(|s| s.step as u64 + s.rejected as u64)
                 .sum();
-            let lanes = (groups * WORKGROUP_SIZE) as u64 * ctrl.steps_per_dispatch as u64 * ran;
+            // The chunk's lanes (the invocations of a partial last workgroup beyond them
+            // return at once and are not counted).
+            let dispatched = lanes as u64 * spd * ran;
             let mut l = self.lanes.lock().unwrap_or_else(|e| e.into_inner());
             l.0 += useful;
-            l.1 += lanes;
+            l.1 += dispatched;
             states
                 .iter()
                 .copied()

@@ -713,10 +713,12 @@ pub fn rigid_length_s(t: &Train) -> f64 {
 
 /// Integrates samples `indices` on `backend`; rows in index order.
 ///
-/// The backend gets the samples ordered by their rigid-body start-up time, so that start-ups
-/// of similar length share SIMD lanes and workgroups on a device (a lane that has pulled in
-/// idles until its group is done); every start-up is independent, so the order changes no
-/// result, only the wall time.
+/// The backend gets the samples ordered by their rigid-body start-up time, longest first, so
+/// that start-ups of similar length share SIMD lanes and workgroups on a device (a SIMD group
+/// runs at the pace of its slowest lane), and so that the device's lanes, which refill with
+/// the next sample as theirs ends, end the chunk on the shortest ones (longest processing
+/// time first: a short tail); every start-up is independent, so the order changes no result,
+/// only the wall time.
 pub fn run_indices(
     study: &Study,
     indices: std::ops::Range<u64>,
@@ -767,7 +769,8 @@ pub fn run_many(
     let mut order: Vec<usize> = (0..prepared.len())
         .filter(|&i| prepared[i].params.is_some())
         .collect();
-    order.sort_by(|&a, &b| prepared[a].length_s.total_cmp(&prepared[b].length_s));
+    // Longest first: lanes that refill take the long start-ups first and end on short ones.
+    order.sort_by(|&a, &b| prepared[b].length_s.total_cmp(&prepared[a].length_s));
     let params: Vec<SolverParams<f64>> = order.iter().filter_map(|&i| prepared[i].params).collect();
     let sorted = backend.run_with(&params, progress)?;
     let mut outcomes: Vec<Option<Outcome>> = vec![None; prepared.len()];

@@ -288,6 +288,53 @@ fn gpu_results_identical_run_to_run() {
 }
 
 #[test]
+fn gpu_lane_refill_changes_no_result_and_fills_the_lanes() {
+    // Lane refill (src/gpu/mod.rs): a sample's arithmetic does not depend on the lane that
+    // runs it or on when it starts, so a chunk run by 16 lanes (each taking about eight
+    // samples in turn, a partial workgroup) must give bit-identical outcomes to one lane per
+    // sample, with fixed (paper-fig15) and adaptive (general-gearbox-2casing) steps. The
+    // refilled run's lane utilisation (useful lane attempts over dispatched ones, counted,
+    // not timed) must be at least 0.9 and above the one-lane-per-sample run's, whose chunk
+    // runs at the pace of its longest start-up.
+    let Some(g) = gpu() else { return };
+    let one_per_sample = g.0;
+    let Some(few) = GpuContext::new().expect("GPU initialisation") else {
+        unreachable!("an adapter was found above")
+    };
+    let few = Gpu(few.with_lanes(16));
+    let one = Gpu(one_per_sample);
+    for preset in ["paper-fig15", "general-gearbox-2casing"] {
+        let trains = jittered_trains(&Scenario::preset(preset).unwrap(), 128, 0.1, 11).unwrap();
+        let params: Vec<SolverParams<f64>> = trains.iter().map(SolverParams::from_train).collect();
+        assert!(
+            one.0.lanes() >= params.len(),
+            "the reference run has a lane per sample"
+        );
+        let _ = one.0.take_lane_stats();
+        let a = one.run(&params).unwrap();
+        let (ua, da) = one.0.take_lane_stats();
+        let _ = few.0.take_lane_stats();
+        let b = few.run(&params).unwrap();
+        let (ub, db) = few.0.take_lane_stats();
+        for (k, (x, y)) in a.iter().zip(&b).enumerate() {
+            let bits = |o: &torsim::engine::Outcome| serde_json::to_string(o).unwrap();
+            assert_eq!(
+                bits(x),
+                bits(y),
+                "{preset} sample {k}: refill changed the outcome"
+            );
+        }
+        let (fa, fb) = (ua as f64 / da as f64, ub as f64 / db as f64);
+        eprintln!("{preset}: lane utilisation one lane per sample {fa:.3}, 16 lanes {fb:.3}");
+        assert_eq!(ua, ub, "{preset}: the same useful attempts");
+        assert!(
+            fb >= 0.9 && fb > fa,
+            "{preset}: utilisation {fb:.3} (one per sample {fa:.3})"
+        );
+    }
+}
+
+#[test]
 fn cpu_f32_agrees_with_cpu_f64_on_jittered_presets() {
     // The same Rust code in f32 meets the same contract: precision alone is not the limit.
     for preset in ["paper-fig15", "paper-fig17"] {
