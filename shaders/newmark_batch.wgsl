@@ -497,32 +497,22 @@ fn hermite_slope(y0: real, y1: real, d0: real, d1: real, s: real) -> real {
 }
 
 // `turning_point` in src/solver/newmark.rs: (found, s, y(s)) of the interior turning point,
-// where the slope changes sign between the ends.
+// where the slope changes sign between the ends: the root of the slope's chord refined by one
+// Newton step (kept when it stays in [0, 1]).
 fn turning(y0: real, y1: real, d0: real, d1: real) -> vec3<real> {
     if (!((d0 > 0.0 && d1 <= 0.0) || (d0 < 0.0 && d1 >= 0.0))) { return vec3<real>(0.0); }
     let dy = y1 - y0;
     let c2 = 3.0 * dy - (d0 + d0) - d1;
     let c3 = d0 + d1 - (dy + dy);
-    let a = 3.0 * c3;
     let b = 2.0 * c2;
-    let disc = max(b * b - 4.0 * a * d0, 0.0);
-    var sb: real = 1.0;
-    if (b < 0.0) { sb = -1.0; }
-    let qq = -0.5 * (b + sb * sqrt(disc));
-    var r1: real = 2.0;
-    if (qq != 0.0) { r1 = d0 / qq; }
-    var r2: real = 2.0;
-    if (a != 0.0) { r2 = qq / a; }
-    var s: real;
-    if (r1 >= 0.0 && r1 <= 1.0) {
-        s = r1;
-    } else if (r2 >= 0.0 && r2 <= 1.0) {
-        s = r2;
-    } else if (abs(d0) < abs(d1)) {
-        s = 0.0;
-    } else {
-        s = 1.0;
-    }
+    let a = 3.0 * c3;
+    let s0 = d0 / (d0 - d1);
+    let p = d0 + s0 * (b + s0 * a);
+    let dp = b + 2.0 * a * s0;
+    var s1 = s0;
+    if (dp != 0.0) { s1 = s0 - p / dp; }
+    var s = s0;
+    if (s1 >= 0.0 && s1 <= 1.0) { s = s1; }
     return vec3<real>(1.0, s, y0 + s * (d0 + s * (c2 + s * c3)));
 }
 
@@ -688,7 +678,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     rev_base = lane * N_FATIGUE * ctrl.rev_cap;
     let tol = P.newton_tol;
     let noise_tol = EPS * 1.0e4;
-    let adaptive = P.adaptive != 0u;
+    // The pipeline's step control (a constant: the other mode's code is not compiled in).
+    let adaptive = STEP_ADAPTIVE != 0u;
     let err_coef = 1.0 / (12.0 * P.step_tol);
     if (s.started == 0u) {
         // Initial accelerations at rest: the residual is linear in x with the bare inertia

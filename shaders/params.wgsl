@@ -85,6 +85,8 @@ override N_TRAIN: u32 = 2u;
 override N_COUPLINGS: u32 = 1u;
 override N_FATIGUE: u32 = 1u;
 override MAIN: u32 = 1u;
+// Step control of the pipeline's start-ups: 1 adaptive, 0 fixed.
+override STEP_ADAPTIVE: u32 = 0u;
 override TOPO_0: u32 = 0u;
 override TOPO_1: u32 = 4352u;
 override TOPO_2: u32 = 0u;

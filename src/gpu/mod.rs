@@ -8,9 +8,10 @@
 //! - [`GpuContext`]: adapter, device, shader module and bind-group layout, built once; one
 //!   pair of compute pipelines per tree [`layout::Topology`] in use, built at its first batch
 //!   and cached. The topology (node count, parents, element kinds, loaded nodes, coupling and
-//!   fatigue nodes) unrolls the kernel's loops over the tree in the WGSL text ([`specialise`])
-//!   and sets the WGSL `override` constants, so every index, parent and element-kind branch is
-//!   a constant and the per-node arrays stay in registers (the paper's four-node trains run
+//!   fatigue nodes, and the step control) unrolls the kernel's loops over the tree in the WGSL
+//!   text ([`specialise`]) and sets the WGSL `override` constants, so every index, parent,
+//!   element-kind and step-control branch is a constant and the per-node arrays stay in
+//!   registers (the paper's four-node trains run
 //!   as fast as the old fixed-layout kernel did; measured on lavapipe, a little faster).
 //! - [`GpuContext::run`]: a batch of any size, grouped by topology (input order kept in the
 //!   result), in chunks that bound device memory, each chunk advanced by time-sliced

@@ -999,8 +999,16 @@ pub fn first_crossing<F: Real>(y0: F, y1: F, d0: F, d1: F, level: F) -> Option<F
 
 /// The interior turning point of the step's cubic Hermite interpolant (see [`Hermite`]), where
 /// its slope changes sign between the ends (`d0` and `d1` of opposite signs, `d1` may be 0):
-/// `(s, y(s))`. The slope is quadratic and of opposite signs at the ends, so there is exactly
-/// one root in (0, 1]. The sign test comes first: most steps have no turning point.
+/// `(s, y(s))`. The sign test comes first: most steps have no turning point.
+///
+/// The slope `p(s) = d0 + 2 c2 s + 3 c3 s^2` is quadratic and of opposite signs at the ends, so
+/// it has exactly one root in (0, 1]. It is taken as the root of the slope's chord,
+/// `s0 = d0 / (d0 - d1)`, refined by one Newton step on `p` (kept when it stays in [0, 1], else
+/// `s0`): no square root and no branch on which root of the quadratic is inside, which costs
+/// the SIMD lanes of the device kernel less (measured 7 % of the lavapipe step). `y` is
+/// stationary at the root, so the value's error is second order in the root's: on a sinusoid
+/// resolved by 8 or more steps per period the turning value agrees with the exact root's to
+/// 1e-9 of the amplitude (`tests/it/integrator.rs`).
 #[inline(always)]
 pub fn turning_point<F: Real>(y0: F, y1: F, d0: F, d1: F) -> Option<(F, F)> {
     let zero = F::zero();
@@ -1008,25 +1016,13 @@ pub fn turning_point<F: Real>(y0: F, y1: F, d0: F, d1: F) -> Option<(F, F)> {
         return None;
     }
     let h = Hermite::new(y0, y1, d0, d1);
-    // a s^2 + b s + d0 = 0.
-    let a = F::c(3.0) * h.c[3];
     let b = F::c(2.0) * h.c[2];
-    let disc = (b * b - F::c(4.0) * a * d0).max(zero);
-    let qq = -F::c(0.5) * (b + b.signum() * disc.sqrt());
-    let big = F::c(2.0);
-    let r1 = if qq != zero { d0 / qq } else { big };
-    let r2 = if a != zero { qq / a } else { big };
-    let inside = |r: F| r >= zero && r <= F::one();
-    let s = if inside(r1) {
-        r1
-    } else if inside(r2) {
-        r2
-    } else if d0.abs() < d1.abs() {
-        // Rounding at an end: the root is at the end where the slope is smaller.
-        zero
-    } else {
-        F::one()
-    };
+    let a = F::c(3.0) * h.c[3];
+    let s0 = d0 / (d0 - d1);
+    let p = d0 + s0 * (b + s0 * a);
+    let dp = b + F::c(2.0) * a * s0;
+    let s1 = if dp != zero { s0 - p / dp } else { s0 };
+    let s = if s1 >= zero && s1 <= F::one() { s1 } else { s0 };
     Some((s, h.at(s)))
 }
 

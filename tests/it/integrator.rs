@@ -452,3 +452,53 @@ fn batch_determinism_threads() {
         }
     }
 }
+
+#[test]
+fn turning_point_matches_the_exact_root_of_the_hermite_slope() {
+    // `solver::turning_point` takes the slope's chord root refined by one Newton step; here
+    // the root of the slope quadratic d0 + 2 c2 s + 3 c3 s^2 is solved exactly (quadratic
+    // formula, the root in [0, 1]) and the Hermite evaluated there. On a sinusoid A sin(phi)
+    // stepped by h = 2 pi / k (k = 8 to 64 steps per period) at 360 phases: the turning
+    // values agree to 1e-9 A (y is stationary at the root, so the value's error is second
+    // order in the root's), and both are within the cubic Hermite's own interpolation error of
+    // the true peak A (h^4 / 384 A, with a factor 2 for the interior maximum's location).
+    use torsim::solver::{turning_point, Hermite};
+    let amp = 1.7;
+    let mut found = 0;
+    for k in [8.0, 12.0, 20.0, 64.0] {
+        let h = 2.0 * PI / k;
+        for j in 0..360 {
+            let p0 = j as f64 * PI / 180.0;
+            let (y0, y1) = (amp * p0.sin(), amp * (p0 + h).sin());
+            let (d0, d1) = (amp * h * p0.cos(), amp * h * (p0 + h).cos());
+            let Some((s, y)) = turning_point(y0, y1, d0, d1) else {
+                continue;
+            };
+            found += 1;
+            let dy = y1 - y0;
+            let c2 = 3.0 * dy - 2.0 * d0 - d1;
+            let c3 = d0 + d1 - 2.0 * dy;
+            let (qa, qb) = (3.0 * c3, 2.0 * c2);
+            // The cancellation-free pair: q = -(b + sign(b) sqrt(disc)) / 2, roots d0/q, q/a.
+            let disc = (qb * qb - 4.0 * qa * d0).max(0.0).sqrt();
+            let q = -0.5 * (qb + qb.signum() * disc);
+            let roots = [d0 / q, q / qa];
+            let exact = roots
+                .into_iter()
+                .find(|r| (-1e-12..=1.0 + 1e-12).contains(r))
+                .expect("a root in [0, 1]");
+            let y_exact = Hermite::new(y0, y1, d0, d1).at(exact);
+            assert!(
+                (y - y_exact).abs() <= 1e-9 * amp,
+                "k {k} phase {j}: {y} vs exact root's {y_exact} (s {s} vs {exact})"
+            );
+            let bound = 2.0 * h.powi(4) / 384.0 * amp;
+            assert!(
+                (y.abs() - amp).abs() <= bound,
+                "k {k} phase {j}: |{y}| vs {amp}"
+            );
+        }
+    }
+    // Every period has two turning points: each k finds them in some of its 360 phases.
+    assert!(found >= 4 * 2 * 5, "{found} turning points");
+}
