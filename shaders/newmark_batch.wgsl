@@ -443,41 +443,29 @@ fn emit_reversal(s: ptr<function, State>, f: u32, x: real) {
     (*s).rev_n[f] = (*s).rev_n[f] + 1u;
 }
 
-// Reversal extraction with the hysteresis gate (Rainflow::push in src/metrics/rainflow.rs).
+// Reversal extraction with the hysteresis gate (Rainflow::push in src/metrics/rainflow.rs),
+// the same decisions written as selects: only the store of a reversal is a branch, so the
+// SIMD lanes stay in step (the nested branches cost a fifth of the lavapipe step).
+// Not started: the first value is a reversal and the candidate. Direction 0: a move of at
+// least the gate from the last reversal sets the direction and the candidate. Direction +-1:
+// a move on in the direction extends the candidate; a move back by the gate makes the
+// candidate a reversal and turns the direction.
 fn rf_push(s: ptr<function, State>, f: u32, x: real) {
-    if ((*s).rf_started[f] == 0u) {
-        (*s).rf_started[f] = 1u;
-        (*s).rf_last_rev[f] = x;
-        (*s).rf_cand[f] = x;
-        emit_reversal(s, f, x);
-        return;
-    }
+    let started = (*s).rf_started[f] != 0u;
     let dir = (*s).rf_dir[f];
     let cand = (*s).rf_cand[f];
-    if (dir == 0) {
-        if (abs(x - (*s).rf_last_rev[f]) >= RF_GATE_PU) {
-            if (x > (*s).rf_last_rev[f]) { (*s).rf_dir[f] = 1; } else { (*s).rf_dir[f] = -1; }
-            (*s).rf_cand[f] = x;
-        }
-    } else if (dir == 1) {
-        if (x > cand) {
-            (*s).rf_cand[f] = x;
-        } else if (cand - x >= RF_GATE_PU) {
-            emit_reversal(s, f, cand);
-            (*s).rf_last_rev[f] = cand;
-            (*s).rf_dir[f] = -1;
-            (*s).rf_cand[f] = x;
-        }
-    } else {
-        if (x < cand) {
-            (*s).rf_cand[f] = x;
-        } else if (x - cand >= RF_GATE_PU) {
-            emit_reversal(s, f, cand);
-            (*s).rf_last_rev[f] = cand;
-            (*s).rf_dir[f] = 1;
-            (*s).rf_cand[f] = x;
-        }
-    }
+    let last = (*s).rf_last_rev[f];
+    let fdir = real(dir);
+    let ext = started && dir != 0 && fdir * (x - cand) > 0.0;
+    let turn = started && dir != 0 && !ext && fdir * (cand - x) >= RF_GATE_PU;
+    let init = started && dir == 0 && abs(x - last) >= RF_GATE_PU;
+    var up: i32 = -1;
+    if (x > last) { up = 1; }
+    (*s).rf_cand[f] = select(cand, x, ext || turn || init || !started);
+    (*s).rf_last_rev[f] = select(select(last, cand, turn), x, !started);
+    (*s).rf_dir[f] = select(select(dir, up, init), -dir, turn);
+    (*s).rf_started[f] = 1u;
+    if (turn || !started) { emit_reversal(s, f, select(cand, x, !started)); }
 }
 
 // The step's cubic Hermite interpolant (`Hermite` in src/solver/newmark.rs): y(s) on [0, 1]
