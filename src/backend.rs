@@ -1,9 +1,10 @@
-//! Backends that integrate a batch of start-ups: `cpu` (rayon, `f64`, the reference),
-//! `cpu-f32` (the same Rust code in `f32`, to separate precision from implementation
-//! differences) and `gpu` (the WGSL kernel, `f32`). All take the same `f64` parameter sets and
-//! return [`Outcome`]s in input order.
+//! Backends that integrate a batch of start-ups: `cpu` (rayon, `f64`, the samples integrated
+//! in groups over SIMD lanes: [`crate::solver::batch`]), `cpu-scalar` (rayon, `f64`, one sample
+//! at a time: the reference the lanes are tested against), `cpu-f32` (the scalar Rust code in
+//! `f32`, to separate precision from implementation differences) and `gpu` (the WGSL kernel,
+//! `f32`). All take the same `f64` parameter sets and return [`Outcome`]s in input order.
 
-use crate::engine::{simulate, Outcome};
+use crate::engine::{run_lanes, simulate, Outcome};
 use crate::error::Result;
 use crate::gpu::{cast_params, GpuContext, Precision, STEPS_PER_DISPATCH};
 use crate::model::SolverParams;
@@ -13,7 +14,7 @@ use std::time::{Duration, Instant};
 
 /// A batch integrator.
 pub trait Backend {
-    /// `cpu`, `cpu-f32` or `gpu`.
+    /// `cpu`, `cpu-scalar`, `cpu-f32`, `gpu` or `gpu-f64`.
     fn name(&self) -> &'static str;
     /// What runs it (threads, adapter, driver).
     fn describe(&self) -> String;
@@ -39,9 +40,15 @@ pub trait Backend {
 
 /// Samples per CPU work unit between progress updates.
 const CPU_CHUNK: usize = 1024;
+/// Samples per work unit of the lane-batched CPU backend between progress updates (groups of
+/// [`crate::engine::LANE_GROUP`], several per thread).
+const LANE_CHUNK: usize = 2048;
 
-/// The reference: rayon, `f64`.
+/// Rayon, `f64`, the samples in groups over SIMD lanes ([`crate::solver::batch`]): the
+/// results of [`CpuScalar`] to 1e-12.
 pub struct CpuF64;
+/// The reference: rayon, `f64`, one sample at a time ([`simulate`]).
+pub struct CpuScalar;
 /// The same Rust integrator in `f32`.
 pub struct CpuF32;
 /// The WGSL kernel on a wgpu adapter.
@@ -52,7 +59,43 @@ impl Backend for CpuF64 {
         "cpu"
     }
     fn describe(&self) -> String {
-        format!("CPU f64, rayon, {} threads", rayon::current_num_threads())
+        format!(
+            "CPU f64, {} lanes ({}), rayon, {} threads",
+            crate::solver::batch::LANES,
+            if crate::solver::batch::uses_avx2() {
+                "AVX2"
+            } else {
+                "SSE2"
+            },
+            rayon::current_num_threads()
+        )
+    }
+    fn precision(&self) -> &'static str {
+        "f64"
+    }
+    fn run_with(
+        &self,
+        params: &[SolverParams<f64>],
+        progress: &mut dyn FnMut(usize),
+    ) -> Result<Vec<Outcome>> {
+        let mut out = Vec::with_capacity(params.len());
+        for chunk in params.chunks(LANE_CHUNK) {
+            out.extend(run_lanes(chunk));
+            progress(out.len());
+        }
+        Ok(out)
+    }
+}
+
+impl Backend for CpuScalar {
+    fn name(&self) -> &'static str {
+        "cpu-scalar"
+    }
+    fn describe(&self) -> String {
+        format!(
+            "CPU f64, scalar, rayon, {} threads",
+            rayon::current_num_threads()
+        )
     }
     fn precision(&self) -> &'static str {
         "f64"
@@ -130,6 +173,8 @@ pub enum Choice {
     Auto,
     /// [`CpuF64`].
     Cpu,
+    /// [`CpuScalar`].
+    CpuScalar,
     /// [`CpuF32`].
     CpuF32,
     /// [`Gpu`] (an error when no adapter exists).
@@ -146,6 +191,7 @@ pub fn gpu_required() -> bool {
 pub fn select(choice: Choice, precision: Precision) -> Result<(Box<dyn Backend>, String)> {
     match choice {
         Choice::Cpu => Ok((Box::new(CpuF64), CpuF64.describe())),
+        Choice::CpuScalar => Ok((Box::new(CpuScalar), CpuScalar.describe())),
         Choice::CpuF32 => Ok((Box::new(CpuF32), CpuF32.describe())),
         Choice::Gpu => match GpuContext::with_precision(precision)? {
             Some(ctx) => {

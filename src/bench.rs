@@ -6,7 +6,7 @@
 //! Sample `i` draws from a ChaCha8 stream selected by `i`, so any sample can be regenerated
 //! alone. The Monte-Carlo samplers of the studies are separate; this is only a load generator.
 
-use crate::backend::{Backend, CpuF32, CpuF64, Gpu, Progress};
+use crate::backend::{Backend, CpuF32, CpuF64, CpuScalar, Gpu, Progress};
 use crate::engine::Outcome;
 use crate::error::Result;
 use crate::gpu::{GpuContext, Precision};
@@ -118,13 +118,24 @@ pub fn fp32_peak(name: &str) -> Option<(f64, String)> {
     None
 }
 
+/// Which batches the bench measures.
+#[derive(Clone, Debug, Default)]
+pub struct Selection {
+    /// Preset names (empty: [`PRESETS`]).
+    pub presets: Vec<String>,
+    /// `"fixed"` or `"adaptive"` for every preset (`None`: each preset's own).
+    pub step_control: Option<String>,
+}
+
 /// A list of backends.
 pub type Backends = Vec<Box<dyn Backend>>;
 
-/// Every backend of this machine: the CPU in f64 and f32, and the GPU in f32 and (where the
-/// adapter offers `SHADER_F64`) f64; with a notice when there is no GPU adapter.
+/// Every backend of this machine: the CPU in f64 (lanes and scalar) and f32, and the GPU in
+/// f32 and (where the adapter offers `SHADER_F64`) f64; with a notice when there is no GPU
+/// adapter.
 pub fn all_backends() -> Result<(Backends, Vec<String>)> {
-    let mut backends: Vec<Box<dyn Backend>> = vec![Box::new(CpuF64), Box::new(CpuF32)];
+    let mut backends: Vec<Box<dyn Backend>> =
+        vec![Box::new(CpuF64), Box::new(CpuScalar), Box::new(CpuF32)];
     let mut notices = vec![];
     match GpuContext::new()? {
         Some(ctx) => {
@@ -179,21 +190,35 @@ fn accuracy_summary(r: &crate::crosscheck::Report) -> serde_json::Value {
     })
 }
 
-/// The bench: `samples` start-ups of each of [`PRESETS`] jittered by `jitter` (seed `seed`)
-/// on each of `backends`, after an untimed warm-up; the JSON object `torsim bench` prints.
+/// The bench: `samples` start-ups of each of [`PRESETS`] (or of the selection's presets, with
+/// its step control) jittered by `jitter` (seed `seed`) on each of `backends`, after an untimed
+/// warm-up; the JSON object `torsim bench` prints.
 /// Each result carries the accuracy reached on its first [`ACCURACY_SUBSET`] samples
 /// against the fine fixed-step CPU f64 reference (not timed), so that no speed is reported
 /// without its accuracy.
 pub fn run(
     backends: &[Box<dyn Backend>],
+    selection: &Selection,
     samples: usize,
     jitter: f64,
     seed: u64,
 ) -> Result<serde_json::Value> {
-    let batches: Vec<Vec<SolverParams<f64>>> = PRESETS
+    let presets: Vec<&str> = if selection.presets.is_empty() {
+        PRESETS.to_vec()
+    } else {
+        selection.presets.iter().map(String::as_str).collect()
+    };
+    let scenario = |p: &str| -> Result<Scenario> {
+        let mut s = Scenario::preset(p)?;
+        if let Some(c) = &selection.step_control {
+            s.simulation.step_control = c.clone();
+        }
+        Ok(s)
+    };
+    let batches: Vec<Vec<SolverParams<f64>>> = presets
         .iter()
         .map(|p| -> Result<_> {
-            let base = Scenario::preset(p)?;
+            let base = scenario(p)?;
             let trains = jittered_trains(&base, samples, jitter, seed)?;
             Ok(trains.iter().map(SolverParams::from_train).collect())
         })
@@ -221,12 +246,12 @@ pub fn run(
         for batch in &batches {
             b.run(&batch[..batch.len().min(64)])?;
         }
-        for ((preset, params), reference) in PRESETS.iter().zip(&batches).zip(&references) {
+        for ((preset, params), reference) in presets.iter().zip(&batches).zip(&references) {
             b.lane_stats();
             let (out, wall) = timed_run(b.as_ref(), params, &format!("{} {preset}", b.name()))?;
             let lanes = b.lane_stats();
             let k = reference.len();
-            let train = Scenario::preset(preset)?.resolve()?;
+            let train = scenario(preset)?.resolve()?;
             let acc = crate::accuracy::compare(Some(&train), &params[..k], reference, &out[..k]);
             let steps: u64 = out.iter().map(|o| o.steps).sum();
             let failed = out.iter().filter(|o| o.status != Status::Ok).count();
@@ -262,16 +287,21 @@ pub fn run(
         per_backend.push(json!({
             "backend": b.name(),
             "describe": b.describe(),
-            "samples": samples * PRESETS.len(),
+            "samples": samples * presets.len(),
             "wall_s": all_wall,
             "steps_per_s": all_steps / all_wall,
             "results": results,
         }));
     }
     let mut ratios = serde_json::Map::new();
-    for preset in PRESETS {
+    let mut cpu_over_scalar = serde_json::Map::new();
+    for &preset in &presets {
         if let (Some(g), Some(c)) = (rates.get(&("gpu", preset)), rates.get(&("cpu", preset))) {
             ratios.insert(preset.to_string(), json!(g / c));
+        }
+        let scalar = rates.get(&("cpu-scalar", preset));
+        if let (Some(c), Some(s)) = (rates.get(&("cpu", preset)), scalar) {
+            cpu_over_scalar.insert(preset.to_string(), json!(c / s));
         }
     }
     Ok(json!({
@@ -280,6 +310,8 @@ pub fn run(
         "jitter": jitter,
         "seed": seed,
         "backends": per_backend,
+        "step_control": selection.step_control,
         "gpu_over_cpu": ratios,
+        "cpu_over_cpu_scalar": cpu_over_scalar,
     }))
 }

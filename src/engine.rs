@@ -10,7 +10,7 @@
 
 use crate::metrics::{ElementMetrics, Metrics, MetricsObserver, RingMetrics};
 use crate::model::{Real, SolverParams};
-use crate::solver::{integrate, Nothing, Observer, Status};
+use crate::solver::{batch, integrate, Nothing, Observer, RunInfo, Status};
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -37,7 +37,12 @@ pub struct Outcome {
 pub fn simulate_with<F: Real, O: Observer<F>>(p: &SolverParams<F>, extra: &mut O) -> Outcome {
     let mut obs = (MetricsObserver::new(p), extra);
     let info = integrate(p, &mut obs);
-    let m = obs.0.finish(&info);
+    outcome(obs.0, &info)
+}
+
+/// The outcome of a finished run from its metrics observer.
+fn outcome<F: Real>(obs: MetricsObserver<F>, info: &RunInfo<F>) -> Outcome {
+    let m = obs.finish(info);
     Outcome {
         metrics: m.metrics,
         elements: m.elements,
@@ -65,6 +70,45 @@ pub fn simulate<F: Real>(p: &SolverParams<F>) -> Outcome {
 /// ```
 pub fn run_batch<F: Real>(params: &[SolverParams<F>]) -> Vec<Outcome> {
     params.par_iter().map(simulate).collect()
+}
+
+/// Samples per group of the lane-batched path ([`run_lanes`]): enough that the lanes refill
+/// many times (a group's last samples run with lanes idle), few enough that a batch makes
+/// several groups per thread.
+pub const LANE_GROUP: usize = 64;
+
+/// [`run_batch`] in `f64` on the lane-batched integrator ([`crate::solver::batch`]): the
+/// samples grouped by tree shape, groups of [`LANE_GROUP`] on the current rayon pool; the
+/// same outcomes as [`simulate`] (to rounding, 1e-12 relative), in input order.
+///
+/// ```
+/// use torsim::{scenario::Scenario, model::SolverParams, engine::{run_lanes, simulate}};
+/// let train = Scenario::preset("paper-fig08").unwrap().resolve().unwrap();
+/// let p = SolverParams::<f64>::from_train(&train);
+/// let out = run_lanes(&[p; 3]);
+/// assert_eq!(out[2].steps, simulate(&p).steps);
+/// ```
+pub fn run_lanes(params: &[SolverParams<f64>]) -> Vec<Outcome> {
+    let groups = batch::groups(params, LANE_GROUP);
+    let parts: Vec<Vec<(usize, Outcome)>> = groups
+        .par_iter()
+        .map(|members| {
+            let mut done = Vec::with_capacity(members.len());
+            batch::integrate_group(
+                params,
+                members,
+                |i| MetricsObserver::new(&params[i]),
+                |i, obs, info| done.push((i, outcome(obs, &info))),
+            );
+            done
+        })
+        .collect();
+    let mut out: Vec<Option<Outcome>> = vec![None; params.len()];
+    for (i, o) in parts.into_iter().flatten() {
+        out[i] = Some(o);
+    }
+    // Every index is in exactly one group, and every group member finishes once.
+    out.into_iter().flatten().collect()
 }
 
 impl Outcome {

@@ -17,8 +17,10 @@ pub struct Cli {
 pub enum Backend {
     /// A GPU adapter when one exists, else the CPU reference (with a notice).
     Auto,
-    /// rayon, f64: the reference path.
+    /// rayon, f64, samples in groups over SIMD lanes (the results of cpu-scalar to 1e-12).
     Cpu,
+    /// rayon, f64, one sample at a time: the reference path.
+    CpuScalar,
     /// The same Rust code in f32 (separates precision from implementation differences).
     CpuF32,
     /// The WGSL kernel on a wgpu adapter (f32).
@@ -30,6 +32,7 @@ impl From<Backend> for crate::backend::Choice {
         match b {
             Backend::Auto => Self::Auto,
             Backend::Cpu => Self::Cpu,
+            Backend::CpuScalar => Self::CpuScalar,
             Backend::CpuF32 => Self::CpuF32,
             Backend::Gpu => Self::Gpu,
         }
@@ -174,9 +177,17 @@ pub enum Command {
     },
     /// Benchmark a jittered batch of the linear-dual and non-linear-dual presets.
     Bench {
-        /// Only this backend (default: every available backend on the same batch).
+        /// Only these backends, in this order (repeatable; default: every available backend
+        /// on the same batch).
         #[arg(long, value_enum)]
-        backend: Option<Backend>,
+        backend: Vec<Backend>,
+        /// Only these presets (repeatable; default: paper-fig15, paper-fig17,
+        /// general-gearbox-2casing).
+        #[arg(long)]
+        preset: Vec<String>,
+        /// Step control for every preset (default: each preset's own).
+        #[arg(long, value_parser = ["fixed", "adaptive"])]
+        step_control: Option<String>,
         /// GPU precision.
         #[arg(long, value_enum, default_value = "f32")]
         precision: Precision,

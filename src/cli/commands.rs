@@ -212,12 +212,22 @@ pub fn run(cli: Cli) -> Result<()> {
         }
         Command::Bench {
             backend,
+            preset,
+            step_control,
             precision,
             samples,
             jitter,
             seed,
             json: _,
-        } => cmd_bench(backend, precision.into(), samples, jitter, seed),
+        } => cmd_bench(
+            &backend,
+            crate::bench::Selection {
+                presets: preset,
+                step_control,
+            },
+            precision.into(),
+            (samples, jitter, seed),
+        ),
     }
 }
 
@@ -704,24 +714,30 @@ fn print_crosscheck(
 }
 
 fn cmd_bench(
-    backend: Option<BackendArg>,
+    backend: &[BackendArg],
+    selection: crate::bench::Selection,
     precision: crate::gpu::Precision,
-    samples: usize,
-    jitter: f64,
-    seed: u64,
+    (samples, jitter, seed): (usize, f64, u64),
 ) -> Result<()> {
     check_batch_args(samples, jitter)?;
-    let (backends, notices) = match backend {
-        Some(b) => {
-            let (b, n) = select(b.into(), precision)?;
-            (vec![b], vec![n])
+    let (backends, notices) = if backend.is_empty() {
+        crate::bench::all_backends()?
+    } else {
+        let mut backends: crate::bench::Backends = vec![];
+        let mut notices = vec![];
+        for b in backend {
+            let (b, n) = select((*b).into(), precision)?;
+            backends.push(b);
+            notices.push(n);
         }
-        None => crate::bench::all_backends()?,
+        (backends, notices)
     };
     for n in &notices {
         eprintln!("{n}");
     }
-    print_json(&crate::bench::run(&backends, samples, jitter, seed)?)
+    print_json(&crate::bench::run(
+        &backends, &selection, samples, jitter, seed,
+    )?)
 }
 
 #[allow(clippy::too_many_arguments)]

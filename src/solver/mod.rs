@@ -5,6 +5,8 @@
 //! step to an [`Observer`]. Nothing here stores a time history or computes a metric: observers
 //! decide what to keep ([`crate::metrics`]), and [`crate::engine`] joins the two.
 
+pub mod batch;
+mod lanes;
 pub mod newmark;
 
 pub(crate) use newmark::{each_node, UNROLL_NODES};

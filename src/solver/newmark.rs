@@ -293,31 +293,31 @@ pub struct RunInfo<F> {
 }
 
 /// Per-run constants of the Newton iteration (hoisted out of the step loop), for `N` nodes.
-struct Consts<F, const N: usize> {
-    inv_wsyn: F,
-    b: F,
-    g: F,
-    inv_tanh_speed: F,
+pub(super) struct Consts<F, const N: usize> {
+    pub(super) inv_wsyn: F,
+    pub(super) b: F,
+    pub(super) g: F,
+    pub(super) inv_tanh_speed: F,
     /// Constant part of each linear element's Newton stiffness `K' b + C' g`.
-    k_lin: [F; N],
+    pub(super) k_lin: [F; N],
     /// Linear rubber: series stiffness and the rubber's share of the twist, per slot.
-    k_eq: [F; MAX_COUPLINGS],
-    rubber_share: [F; MAX_COUPLINGS],
+    pub(super) k_eq: [F; MAX_COUPLINGS],
+    pub(super) rubber_share: [F; MAX_COUPLINGS],
     /// Nodes whose condensed Newton row is constant: a linear element without the magnifier
     /// law, no load, and only such children (a ring is the usual case). Their elimination
     /// factors are computed once here, so the step divides only for the others.
-    fixed: [bool; N],
+    pub(super) fixed: [bool; N],
     /// `1/d_i` of a fixed node's condensed row.
-    inv_d_fixed: [F; N],
+    pub(super) inv_d_fixed: [F; N],
     /// `k_i/d_i` of a fixed node.
-    f_fixed: [F; N],
+    pub(super) f_fixed: [F; N],
     /// Constant part of each node's condensed diagonal: `sum (k_c - k_c f_c)` over its fixed
     /// children.
-    d_fixed: [F; N],
+    pub(super) d_fixed: [F; N],
 }
 
 impl<F: Real, const N: usize> Consts<F, N> {
-    fn new<P: Shape>(p: &SolverParams<F>, n: usize, b: F, g: F) -> Self {
+    pub(super) fn new<P: Shape>(p: &SolverParams<F>, n: usize, b: F, g: F) -> Self {
         let zero = F::zero();
         let mut c = Consts {
             inv_wsyn: F::one() / p.w_syn,
@@ -369,7 +369,7 @@ impl<F: Real, const N: usize> Consts<F, N> {
 /// a constant, the per-node arrays live in registers and the untaken branches vanish
 /// (measured: the runtime lookups cost a quarter of a step on the paper's four-node
 /// dual-absorber train, and the runtime kind and load tests another 15 %).
-trait Shape {
+pub(super) trait Shape {
     /// Whether node 1 is the only node besides the root whose condensed row is not fixed, and
     /// a child of the root: the two free rows are then solved together by Cramer's rule, with
     /// one division and both corrections in parallel, instead of two dependent divisions
@@ -396,7 +396,7 @@ trait Shape {
 }
 
 /// Any tree: everything from the parameters.
-struct AnyTree;
+pub(super) struct AnyTree;
 impl Shape for AnyTree {
     #[inline(always)]
     fn parent<F: Real>(p: &SolverParams<F>, i: usize) -> usize {
@@ -441,12 +441,12 @@ impl Shape for AnyTree {
 /// on nodes `R0` and `R1`. Every ring is a plain linear element (no magnifier law), so its row
 /// is fixed. [`Paper::matches`] checks a train against the shape before the specialised step
 /// runs it.
-struct Paper<const N: usize, const R0: usize, const R1: usize>;
+pub(super) struct Paper<const N: usize, const R0: usize, const R1: usize>;
 impl<const N: usize, const R0: usize, const R1: usize> Paper<N, R0, R1> {
     const PARENT: [usize; 4] = [0, 0, R0, R1];
 
     /// Whether `p` has this shape.
-    fn matches<F: Real>(p: &SolverParams<F>) -> bool {
+    pub(super) fn matches<F: Real>(p: &SolverParams<F>) -> bool {
         let zero = F::zero();
         p.n_nodes == N
             && p.n_train == 2
@@ -563,25 +563,25 @@ macro_rules! each_node {
 pub(crate) use each_node;
 
 /// Forces at one Newton iterate, and the Newton update that cancels its residual.
-struct Eval<F, const N: usize> {
-    dx: [F; N],
-    d: [F; MAX_COUPLINGS],
-    t_s: [F; N],
-    ks: [F; N],
-    tm_w: F,
-    tm_th: F,
+pub(super) struct Eval<F, const N: usize> {
+    pub(super) dx: [F; N],
+    pub(super) d: [F; MAX_COUPLINGS],
+    pub(super) t_s: [F; N],
+    pub(super) ks: [F; N],
+    pub(super) tm_w: F,
+    pub(super) tm_th: F,
     /// Slopes of the evaluated forces in the accelerations `x` (for [`Eval::extrapolate`]):
     /// each element torque in its own `x_i` and in `x_0`, each load, the motor torque in `x_0`.
-    kt: [F; N],
-    m: [F; N],
-    tl_x: [F; N],
-    dtm_dx0: F,
-    dwexc_dx0: F,
-    t: [F; N],
-    c: [F; N],
-    t_l: [F; N],
-    t_m: F,
-    w_exc: F,
+    pub(super) kt: [F; N],
+    pub(super) m: [F; N],
+    pub(super) tl_x: [F; N],
+    pub(super) dtm_dx0: F,
+    pub(super) dwexc_dx0: F,
+    pub(super) t: [F; N],
+    pub(super) c: [F; N],
+    pub(super) t_l: [F; N],
+    pub(super) t_m: F,
+    pub(super) w_exc: F,
 }
 
 #[inline(always)]
@@ -598,7 +598,7 @@ fn clip_pu<F: Real>(n: F) -> (F, F) {
 
 /// `tanh`, returning exactly +-1 where `f64`'s tanh already rounds to it.
 #[inline(always)]
-fn tanh_sat<F: Real>(x: F) -> F {
+pub(super) fn tanh_sat<F: Real>(x: F) -> F {
     if x.abs() > F::c(20.0) {
         x.signum()
     } else {
@@ -621,7 +621,7 @@ fn damping_frequency<F: Real>(w_exc: F, floor: F, dwexc_dw0: F) -> (F, F) {
 /// elimination (module docs).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn evaluate<F: Real, const N: usize, P: Shape>(
+pub(super) fn evaluate<F: Real, const N: usize, P: Shape>(
     p: &SolverParams<F>,
     n: usize,
     k: &Consts<F, N>,
@@ -840,7 +840,7 @@ impl<F: Real, const N: usize> Eval<F, N> {
 /// Sine and cosine of `theta + eps` from those of `theta`, for a small Newton correction
 /// `eps` (|eps| < 1e-3 rad: the series below is then exact to rounding).
 #[inline(always)]
-fn rotate<F: Real>((s, c): (F, F), eps: F) -> (F, F) {
+pub(super) fn rotate<F: Real>((s, c): (F, F), eps: F) -> (F, F) {
     let e2 = eps * eps;
     let ce = F::one() - e2 * F::c(0.5) * (F::one() - e2 * F::c(1.0 / 12.0));
     let se = eps * (F::one() - e2 * F::c(1.0 / 6.0) * (F::one() - e2 * F::c(0.05)));
@@ -862,14 +862,14 @@ pub const FOLD_STEPS: u64 = 256;
 /// SPIR-V without `NoContraction`, which defeats per-step Kahan compensation: measured on
 /// lavapipe, Kahan made the GPU run-up worse, not better).
 #[inline(always)]
-fn fold<F: Real>(hi: &mut F, lo: &mut F) {
+pub(super) fn fold<F: Real>(hi: &mut F, lo: &mut F) {
     let t = *hi + *lo;
     *lo = *lo - (t - *hi);
     *hi = t;
 }
 
 #[inline(always)]
-fn wrap_phase<F: Real>(th: F) -> F {
+pub(super) fn wrap_phase<F: Real>(th: F) -> F {
     let pi = F::c(std::f64::consts::PI);
     let two_pi = pi + pi;
     let mut t = th;
@@ -886,7 +886,7 @@ fn wrap_phase<F: Real>(th: F) -> F {
 /// beyond `n` stay zero; so do `q_0`, `T_0`, ...: no element runs into the root).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn fill_state<F: Real, const N: usize, P: Shape>(
+pub(super) fn fill_state<F: Real, const N: usize, P: Shape>(
     st: &mut StepState<F, N>,
     p: &SolverParams<F>,
     n: usize,
@@ -1062,15 +1062,53 @@ pub fn integrate<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> R
     // Specialised on the node count (2 to 4 nodes: every loop unrolls, every array is exact)
     // and on the paper's shapes (every index, element kind and load flag a constant); any
     // other tree runs the general loops.
-    match p.n_nodes {
-        2 if Paper::<2, 0, 0>::matches(p) => integrate_n::<F, O, 2, Paper<2, 0, 0>>(p, obs),
-        3 if Paper::<3, 0, 0>::matches(p) => integrate_n::<F, O, 3, Paper<3, 0, 0>>(p, obs),
-        3 if Paper::<3, 1, 0>::matches(p) => integrate_n::<F, O, 3, Paper<3, 1, 0>>(p, obs),
-        4 if Paper::<4, 0, 1>::matches(p) => integrate_n::<F, O, 4, Paper<4, 0, 1>>(p, obs),
-        2 => integrate_n::<F, O, 2, AnyTree>(p, obs),
-        3 => integrate_n::<F, O, 3, AnyTree>(p, obs),
-        4 => integrate_n::<F, O, 4, AnyTree>(p, obs),
-        _ => integrate_n::<F, O, MAX_NODES, AnyTree>(p, obs),
+    match Specialised::of(p) {
+        Specialised::Paper2 => integrate_n::<F, O, 2, Paper<2, 0, 0>>(p, obs),
+        Specialised::Paper3Motor => integrate_n::<F, O, 3, Paper<3, 0, 0>>(p, obs),
+        Specialised::Paper3Far => integrate_n::<F, O, 3, Paper<3, 1, 0>>(p, obs),
+        Specialised::Paper4 => integrate_n::<F, O, 4, Paper<4, 0, 1>>(p, obs),
+        Specialised::Any2 => integrate_n::<F, O, 2, AnyTree>(p, obs),
+        Specialised::Any3 => integrate_n::<F, O, 3, AnyTree>(p, obs),
+        Specialised::Any4 => integrate_n::<F, O, 4, AnyTree>(p, obs),
+        Specialised::AnyMax => integrate_n::<F, O, MAX_NODES, AnyTree>(p, obs),
+    }
+}
+
+/// Which specialisation of the step [`integrate`] runs a train on (the batched path,
+/// [`super::batch`], groups samples by it).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub(super) enum Specialised {
+    /// The paper's two-inertia train.
+    Paper2,
+    /// One ring, on the motor.
+    Paper3Motor,
+    /// One ring, on the compressor.
+    Paper3Far,
+    /// The dual absorber.
+    Paper4,
+    /// Any tree of two nodes.
+    Any2,
+    /// Any tree of three nodes.
+    Any3,
+    /// Any tree of four nodes.
+    Any4,
+    /// Any tree (runtime node loops).
+    AnyMax,
+}
+
+impl Specialised {
+    /// The specialisation of `p`.
+    pub(super) fn of<F: Real>(p: &SolverParams<F>) -> Self {
+        match p.n_nodes {
+            2 if Paper::<2, 0, 0>::matches(p) => Self::Paper2,
+            3 if Paper::<3, 0, 0>::matches(p) => Self::Paper3Motor,
+            3 if Paper::<3, 1, 0>::matches(p) => Self::Paper3Far,
+            4 if Paper::<4, 0, 1>::matches(p) => Self::Paper4,
+            2 => Self::Any2,
+            3 => Self::Any3,
+            4 => Self::Any4,
+            _ => Self::AnyMax,
+        }
     }
 }
 

@@ -8,6 +8,8 @@
 //!   step-control targets: peaks 0.1 %, crossing times 3 ms, damage 2 %), on every backend.
 //! - [`physics`]: SPEC.md section 6 reference values, closed-form 2-DOF modes, absolute versus
 //!   relative (paper eqs. 10, 22) assemblies, Den Hartog's fixed points, the series coupling.
+//! - [`batch`]: the lane-batched CPU path against the scalar reference (1e-12 on every value,
+//!   equal step counts and statuses), every preset, fixed and adaptive steps, failing samples.
 //! - [`integrator`]: exact solution and convergence order of the Newmark integrator, energy
 //!   balance, batch determinism.
 //! - [`general`]: general trains (SPEC.md section 8.5): explicit paper presets, chain closed
@@ -21,6 +23,7 @@
 //! - [`risk`]: sensitivity estimators (Ishigami, linear model), S-N damage, mistuning, fleet, report.
 
 mod accuracy;
+mod batch;
 mod cli;
 mod curves;
 mod general;
