@@ -58,7 +58,7 @@ use super::newmark::{
 use crate::model::curves::Shifted;
 use crate::model::params::{SolverParams, LOAD_TANH_SPEED, MAX_COUPLINGS, MAX_NODES, NO_COUPLING};
 use crate::model::DEG_PER_RAD;
-use crate::solver::each_node;
+use crate::solver::{each_node, UNROLL_NODES};
 
 pub use super::lanes::LANES;
 
@@ -651,7 +651,9 @@ impl<const N: usize> EvalV<N> {
 
 /// `newmark::evaluate` on lanes: the residual and the Newton update by leaf-to-root
 /// elimination, the same operations in the same order. `p0` gives the structure (shared by
-/// the lanes), `lp` the values.
+/// the lanes), `lp` the values. Written into `e`, which is reused from call to call (no
+/// clearing): every entry that the step reads afterwards is written, the others (the root's
+/// element entries, unused coupling slots) stay at the zero they start with.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn evaluate_v<const N: usize, P: Shape>(
@@ -665,11 +667,11 @@ fn evaluate_v<const N: usize, P: Shape>(
     x: &[V; N],
     (s_th, c_th): (V, V),
     d_guess: &[V; C],
-) -> EvalV<N> {
+    e: &mut EvalV<N>,
+) {
     let one = V::ONE;
     let (b, g) = (k.b, k.g);
     let inv_tanh_speed = V::splat(1.0 / LOAD_TANH_SPEED);
-    let mut e = EvalV::<N>::zero();
     let mut acc = [Z; N];
     let mut w = [Z; N];
     w[0] = v[0];
@@ -714,6 +716,8 @@ fn evaluate_v<const N: usize, P: Shape>(
             }
             e.t_l[i] = s * l * th;
             tl_w = s * (dl * k.inv_wsyn * ini * th + l * (one - th * th) * inv_tanh_speed);
+        } else {
+            e.t_l[i] = Z;
         }
         let (t_i, ts_i, k_i, m_i, c_i, ks_i);
         let slot = P::slot(p0, i);
@@ -820,7 +824,6 @@ fn evaluate_v<const N: usize, P: Shape>(
         }
         e.dx[i] = dy[pa] - dy[i];
     });
-    e
 }
 
 /// The vector state of a group: one lane per running sample.
@@ -1076,6 +1079,10 @@ where
     let mut kv = ConstsV::<N>::zero();
     let mut s = StateV::<N>::zero();
     let mut lanes: [Option<Lane<'_, O, N>>; LANES] = std::array::from_fn(|_| None);
+    // The last evaluation of each lane, and the evaluation of an iteration where some lanes
+    // are masked (blended into `last` for the iterating lanes).
+    let mut last = EvalV::<N>::zero();
+    let mut masked = EvalV::<N>::zero();
     let mut next = 0usize;
     let mut gi = 0u64;
     let quarter = V::splat(0.25);
@@ -1163,7 +1170,6 @@ where
         let mut conv = M::splat(false);
         let mut iters = [0u32; LANES];
         let mut dmax_prev = [f64::INFINITY; LANES];
-        let mut last = EvalV::<N>::zero();
         let mut it = 0u32;
         loop {
             for l in 0..LANES {
@@ -1203,7 +1209,26 @@ where
                 let i = P::coupling_node(p0, c);
                 guess[c] = s.d_prev[c] + lp.ratio::<P>(i) * (qi[i] - s.q_prev[i]);
             }
-            let e = evaluate_v::<N, P>(p0, &fixed, n, &lp, &kv, &qi, &vi, &x, sc, &guess);
+            let all = act.all();
+            let e = if all {
+                evaluate_v::<N, P>(p0, &fixed, n, &lp, &kv, &qi, &vi, &x, sc, &guess, &mut last);
+                &last
+            } else {
+                evaluate_v::<N, P>(
+                    p0,
+                    &fixed,
+                    n,
+                    &lp,
+                    &kv,
+                    &qi,
+                    &vi,
+                    &x,
+                    sc,
+                    &guess,
+                    &mut masked,
+                );
+                &masked
+            };
             let mut dmax = Z;
             let mut xmax = Z;
             for i in 0..n {
@@ -1216,10 +1241,8 @@ where
                 s.d_prev[c] = V::select(act, e.d[c], s.d_prev[c]);
                 s.q_prev[i] = V::select(act, qi[i], s.q_prev[i]);
             }
-            if act.all() {
-                last = e;
-            } else {
-                last.blend(act, &e, n);
+            if !all {
+                last.blend(act, &masked, n);
             }
             for l in 0..LANES {
                 if !act.0[l] {
@@ -1369,18 +1392,36 @@ where
             ln.info.dt_range = (ln.info.dt_range.0.min(dt), ln.info.dt_range.1.max(dt));
             ln.w_exc = last.w_exc.0[l];
             let step = ln.info.steps;
-            fill_lane::<N, P>(
-                &mut ln.st,
-                p0,
-                ln.p,
-                n,
-                l,
-                (step, t, dt),
-                (&s.q, &s.v, &x, &dq),
-                &last,
-                th,
-            );
-            ln.obs.observe_n::<N>(&ln.st);
+            if N <= UNROLL_NODES {
+                // A fresh state each step, as the scalar path hands it: an inlined observer
+                // can read it from registers.
+                let mut fresh = ln.st;
+                fill_lane::<N, P>(
+                    &mut fresh,
+                    p0,
+                    ln.p,
+                    n,
+                    l,
+                    (step, t, dt),
+                    (&s.q, &s.v, &x, &dq),
+                    &last,
+                    th,
+                );
+                ln.obs.observe_n::<N>(&fresh);
+            } else {
+                fill_lane::<N, P>(
+                    &mut ln.st,
+                    p0,
+                    ln.p,
+                    n,
+                    l,
+                    (step, t, dt),
+                    (&s.q, &s.v, &x, &dq),
+                    &last,
+                    th,
+                );
+                ln.obs.observe_n::<N>(&ln.st);
+            }
             let pulled_in = first_crossing(
                 w0_old.0[l],
                 s.v[0].0[l],
