@@ -426,7 +426,10 @@ fn rotate(sc: vec2<real>, eps: real) -> vec2<real> {
     return vec2<real>(sc.x * ce + sc.y * se, sc.y * ce - sc.x * se);
 }
 
+// A phase that is not finite is returned as it is (the loops would not end on an infinite
+// one); the lane then ends as non-finite.
 fn wrap_phase(th: real) -> real {
+    if (!finite(th)) { return th; }
     var t = th;
     while (t >= PI) { t = t - TWO_PI; }
     while (t < -PI) { t = t + TWO_PI; }

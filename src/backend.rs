@@ -44,6 +44,22 @@ const CPU_CHUNK: usize = 1024;
 /// [`crate::engine::LANE_GROUP`], several per thread).
 const LANE_CHUNK: usize = 2048;
 
+/// The CPU backends' loop: `run` on each chunk of `chunk` samples in turn (each chunk in
+/// parallel inside `run`), `progress` after each, results in input order.
+fn in_chunks(
+    params: &[SolverParams<f64>],
+    chunk: usize,
+    progress: &mut dyn FnMut(usize),
+    run: impl Fn(&[SolverParams<f64>]) -> Vec<Outcome>,
+) -> Vec<Outcome> {
+    let mut out = Vec::with_capacity(params.len());
+    for c in params.chunks(chunk) {
+        out.extend(run(c));
+        progress(out.len());
+    }
+    out
+}
+
 /// Rayon, `f64`, the samples in groups over SIMD lanes ([`crate::solver::batch`]): the
 /// results of [`CpuScalar`] to 1e-12.
 pub struct CpuF64;
@@ -78,12 +94,7 @@ impl Backend for CpuF64 {
         params: &[SolverParams<f64>],
         progress: &mut dyn FnMut(usize),
     ) -> Result<Vec<Outcome>> {
-        let mut out = Vec::with_capacity(params.len());
-        for chunk in params.chunks(LANE_CHUNK) {
-            out.extend(run_lanes(chunk));
-            progress(out.len());
-        }
-        Ok(out)
+        Ok(in_chunks(params, LANE_CHUNK, progress, run_lanes))
     }
 }
 
@@ -105,12 +116,9 @@ impl Backend for CpuScalar {
         params: &[SolverParams<f64>],
         progress: &mut dyn FnMut(usize),
     ) -> Result<Vec<Outcome>> {
-        let mut out = Vec::with_capacity(params.len());
-        for chunk in params.chunks(CPU_CHUNK) {
-            out.par_extend(chunk.par_iter().map(simulate));
-            progress(out.len());
-        }
-        Ok(out)
+        Ok(in_chunks(params, CPU_CHUNK, progress, |c| {
+            c.par_iter().map(simulate).collect()
+        }))
     }
 }
 
@@ -129,12 +137,9 @@ impl Backend for CpuF32 {
         params: &[SolverParams<f64>],
         progress: &mut dyn FnMut(usize),
     ) -> Result<Vec<Outcome>> {
-        let mut out = Vec::with_capacity(params.len());
-        for chunk in params.chunks(CPU_CHUNK) {
-            out.par_extend(chunk.par_iter().map(|p| simulate(&cast_params(p))));
-            progress(out.len());
-        }
-        Ok(out)
+        Ok(in_chunks(params, CPU_CHUNK, progress, |c| {
+            c.par_iter().map(|p| simulate(&cast_params(p))).collect()
+        }))
     }
 }
 

@@ -49,8 +49,14 @@ impl Poly8 {
 /// Degree-8 polynomial in ascending coefficients `a[k] x^k`, Estrin's scheme: a tree of
 /// independent products instead of Horner's chain of eight dependent multiply-adds, so the
 /// integrator's critical path (latency, not throughput) is about half as long.
+///
+/// Generic over any copyable ring-like type, so that the batched CPU path evaluates the same
+/// expression on its SIMD lane vectors (`solver::lanes::V`).
 #[inline(always)]
-fn estrin8<F: Real>(a: [F; 9], x: F, x2: F, x4: F, x8: F) -> F {
+pub(crate) fn estrin8<F>(a: &[F; 9], x: F, x2: F, x4: F, x8: F) -> F
+where
+    F: Copy + std::ops::Add<Output = F> + std::ops::Mul<Output = F>,
+{
     let p01 = a[0] + a[1] * x;
     let p23 = a[2] + a[3] * x;
     let p45 = a[4] + a[5] * x;
@@ -81,7 +87,7 @@ fn ascending<F: Real>(c: &[F; 9]) -> ([F; 9], [F; 9]) {
 pub fn horner<F: Real>(c: &[F; 9], x: F) -> (F, F) {
     let (x2, x4, x8) = powers(x);
     let (a, da) = ascending(c);
-    (estrin8(a, x, x2, x4, x8), estrin8(da, x, x2, x4, x8))
+    (estrin8(&a, x, x2, x4, x8), estrin8(&da, x, x2, x4, x8))
 }
 
 /// Value, first and second derivative at `x`, descending coefficients.
@@ -97,14 +103,18 @@ pub fn horner2<F: Real>(c: &[F; 9], x: F) -> (F, F, F) {
         }
     });
     (
-        estrin8(a, x, x2, x4, x8),
-        estrin8(da, x, x2, x4, x8),
-        estrin8(dda, x, x2, x4, x8),
+        estrin8(&a, x, x2, x4, x8),
+        estrin8(&da, x, x2, x4, x8),
+        estrin8(&dda, x, x2, x4, x8),
     )
 }
 
+/// `x^2`, `x^4`, `x^8` for [`estrin8`] (generic like it).
 #[inline(always)]
-fn powers<F: Real>(x: F) -> (F, F, F) {
+pub(crate) fn powers<F>(x: F) -> (F, F, F)
+where
+    F: Copy + std::ops::Mul<Output = F>,
+{
     let x2 = x * x;
     let x4 = x2 * x2;
     (x2, x4, x4 * x4)

@@ -42,9 +42,8 @@
 //!   `ymm` instructions. Neither copy contracts a product and a sum into an FMA (Rust never
 //!   does without `mul_add`), so both give the scalar code's results.
 //!
-//! Where the batch differs from the scalar code: the phase wrap of a lane whose phase is not
-//! finite does nothing (the scalar loop would not end on an infinite phase; the lane then
-//! ends as [`Status::NonFinite`], as a scalar run ends on a NaN phase).
+//! The phase wrap of a lane whose phase is not finite does nothing, as the scalar
+//! `wrap_phase` does; the lane then ends as [`Status::NonFinite`].
 
 // Index loops over the parallel per-node arrays are kept, as in `newmark`.
 #![allow(clippy::needless_range_loop)]
@@ -55,7 +54,7 @@ use super::newmark::{
     Observer, Paper, RunInfo, Shape, Specialised, Status, StepState, FOLD_STEPS, GROW_AFTER,
     GROW_BELOW, NEWTON_MARGIN, NEWTON_REFRESH,
 };
-use crate::model::curves::Shifted;
+use crate::model::curves::{estrin8, powers, Shifted};
 use crate::model::params::{SolverParams, LOAD_TANH_SPEED, MAX_COUPLINGS, MAX_NODES, NO_COUPLING};
 use crate::model::DEG_PER_RAD;
 use crate::solver::{each_node, UNROLL_NODES};
@@ -292,25 +291,6 @@ impl PolyV {
             estrin8(&self.dda, y, y2, y4, y8) * ih * ih,
         )
     }
-}
-
-#[inline(always)]
-fn powers(x: V) -> (V, V, V) {
-    let x2 = x * x;
-    let x4 = x2 * x2;
-    (x2, x4, x4 * x4)
-}
-
-/// `curves::estrin8`.
-#[inline(always)]
-fn estrin8(a: &[V; 9], x: V, x2: V, x4: V, x8: V) -> V {
-    let p01 = a[0] + a[1] * x;
-    let p23 = a[2] + a[3] * x;
-    let p45 = a[4] + a[5] * x;
-    let p67 = a[6] + a[7] * x;
-    let q0 = p01 + p23 * x2;
-    let q1 = p45 + p67 * x2;
-    (q0 + q1 * x4) + a[8] * x8
 }
 
 /// `coupling::rubber_poly_torque`.

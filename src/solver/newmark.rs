@@ -868,8 +868,13 @@ pub(super) fn fold<F: Real>(hi: &mut F, lo: &mut F) {
     *hi = t;
 }
 
+/// `th` moved by whole turns into [-pi, pi). A phase that is not finite is returned as it is
+/// (the loops would not end on an infinite one); the run then ends as [`Status::NonFinite`].
 #[inline(always)]
 pub(super) fn wrap_phase<F: Real>(th: F) -> F {
+    if !th.is_finite() {
+        return th;
+    }
     let pi = F::c(std::f64::consts::PI);
     let two_pi = pi + pi;
     let mut t = th;
