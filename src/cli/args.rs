@@ -309,6 +309,48 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Probability per start of exceeding limits: subset simulation (rare events) or crude
+    /// Monte-Carlo in the standard normal space of the study's inputs.
+    Reliability {
+        /// Preset or scenario file (its [study] inputs; default tolerances without one).
+        scenario: String,
+        /// Failure limit `COLUMN>VALUE` on a metric column of the samples (repeatable: the
+        /// start-up fails when any limit is exceeded), e.g. `max_coupling_torque_pct>150`.
+        #[arg(long = "limit", required = true)]
+        limits: Vec<String>,
+        /// Method.
+        #[arg(long, value_enum, default_value = "subset")]
+        method: ReliabilityMethod,
+        /// Start-ups per level (subset) or in all (mc).
+        #[arg(long, default_value_t = 2000)]
+        level_samples: usize,
+        /// Conditional probability of each subset level (1/p0 a whole number).
+        #[arg(long, default_value_t = 0.1)]
+        p0: f64,
+        /// Most subset levels (level 0 included).
+        #[arg(long, default_value_t = 12)]
+        max_levels: usize,
+        /// Repeat independent subset runs until the combined coefficient of variation is at
+        /// most this (default: one run).
+        #[arg(long)]
+        target_cov: Option<f64>,
+        /// Seed (default: the study's seed).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Output folder (reliability.json, samples.parquet, checkpoint.json; default
+        /// reliability-SCENARIO).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Continue the subset run saved in the output folder's checkpoint.json.
+        #[arg(long)]
+        resume: bool,
+        /// Backend and precision.
+        #[command(flatten)]
+        device: Device,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
     /// Fleet risk: one study per unit, ranked.
     Fleet {
         /// Fleet file (.csv or .parquet), one row per unit.
@@ -332,6 +374,18 @@ pub enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+}
+
+/// Methods of `torsim reliability`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ReliabilityMethod {
+    /// Subset simulation (Au and Beck 2001): levels of conditional samples, for 1e-3 to 1e-8.
+    Subset,
+    /// Crude Monte-Carlo: `level-samples` independent start-ups.
+    Mc,
+    /// Subset simulation, then importance sampling (`level-samples` start-ups) centred on the
+    /// most likely failure point it found.
+    Is,
 }
 
 /// Sensitivity methods.

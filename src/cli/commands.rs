@@ -179,6 +179,32 @@ pub fn run(cli: Cli) -> Result<()> {
                 json,
             )
         }
+        Command::Reliability {
+            scenario,
+            limits,
+            method,
+            level_samples,
+            p0,
+            max_levels,
+            target_cov,
+            seed,
+            out,
+            resume,
+            device,
+            json,
+        } => {
+            let out = out.unwrap_or_else(|| default_out("reliability", &scenario));
+            cmd_reliability(
+                &scenario,
+                &limits,
+                method,
+                (level_samples, p0, max_levels, seed),
+                target_cov,
+                (&out, resume),
+                device,
+                json,
+            )
+        }
         Command::Fleet {
             file,
             out,
@@ -965,6 +991,118 @@ fn parse_range(flag: &str, s: &str) -> Result<(f64, f64), Error> {
         a.trim().parse().map_err(|_| bad())?,
         b.trim().parse().map_err(|_| bad())?,
     ))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn cmd_reliability(
+    arg: &str,
+    limits: &[String],
+    method: super::args::ReliabilityMethod,
+    (level_samples, p0, max_levels, seed): (usize, f64, usize, Option<u64>),
+    target_cov: Option<f64>,
+    (out, resume): (&Path, bool),
+    device: Device,
+    json_out: bool,
+) -> Result<()> {
+    use crate::risk::reliability::{run_to_folder, Analysis, Method};
+    use crate::risk::subset::Options;
+    let s = load_scenario(arg)?;
+    let method = match method {
+        super::args::ReliabilityMethod::Subset => Method::Subset,
+        super::args::ReliabilityMethod::Mc => Method::MonteCarlo,
+        super::args::ReliabilityMethod::Is => Method::ImportanceSampling,
+    };
+    if let Some(c) = target_cov {
+        if !(c.is_finite() && c > 0.0 && c < 1.0) {
+            return Err(invalid("--target-cov", c, "a number in (0, 1)").into());
+        }
+        if method != Method::Subset {
+            return Err(invalid("--target-cov", c, "only with --method subset").into());
+        }
+    }
+    let seed = match seed {
+        Some(v) => v,
+        None => s.study.as_ref().and_then(|st| st.seed).unwrap_or(1),
+    };
+    if resume && target_cov.is_some() {
+        return Err(invalid(
+            "--resume",
+            "with --target-cov",
+            "one subset run (resume the runs of --target-cov one at a time with --seed)",
+        )
+        .into());
+    }
+    let options = Options {
+        level_samples,
+        p0,
+        max_levels,
+        seed,
+    };
+    let a = Analysis::new(&s, limits, method, options)?;
+    let b = select_noticed(device.backend, device.precision.into())?;
+    let summary = run_to_folder(&a, b.as_ref(), out, resume, target_cov, &mut |line| {
+        if !json_out {
+            eprintln!("{line}");
+        }
+    })?;
+    if json_out {
+        return print_json(&summary);
+    }
+    let f = |k: &str| summary[k].as_f64().unwrap_or(f64::NAN);
+    println!(
+        "{}: P(any of {}) per start = {:.3e}, CoV {:.2}, 95 % interval {:.3e} to {:.3e}{}",
+        a.study.scenario.name,
+        a.limits
+            .iter()
+            .map(|l| l.label())
+            .collect::<Vec<_>>()
+            .join(", "),
+        f("p_f"),
+        f("cov"),
+        summary["ci95"][0].as_f64().unwrap_or(f64::NAN),
+        summary["ci95"][1].as_f64().unwrap_or(f64::NAN),
+        if summary["reached_failure_threshold"] == true {
+            ""
+        } else {
+            " (failure threshold not reached: an upper bound)"
+        }
+    );
+    println!(
+        "{} start-ups on {} in {:.1} s{}",
+        summary["startups"],
+        b.describe(),
+        f("wall_s"),
+        summary["mc_startups_for_same_cov"]
+            .as_f64()
+            .map(|m| format!("; crude Monte-Carlo would need {m:.3e} for the same CoV"))
+            .unwrap_or_default()
+    );
+    if let Some(imp) = summary["importance_factors"].as_object() {
+        let mut v: Vec<(&String, f64)> = imp
+            .iter()
+            .map(|(k, x)| (k, x.as_f64().unwrap_or(0.0)))
+            .collect();
+        v.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
+        for (k, x) in v {
+            println!("  importance {x:+.3}  {k}");
+        }
+    }
+    if let Some(vals) = summary["most_likely_failure_point"]["values"].as_object() {
+        println!(
+            "most likely failure point found ({:.2} sd from nominal):",
+            summary["most_likely_failure_point"]["distance"]
+                .as_f64()
+                .unwrap_or(f64::NAN)
+        );
+        for (k, x) in vals {
+            println!(
+                "  {k} = {}",
+                x.as_f64().map_or("-".into(), |x| format!("{x:.6}"))
+            );
+        }
+    }
+    println!("wrote {}", out.display());
+    Ok(())
 }
 
 #[allow(clippy::too_many_arguments)]

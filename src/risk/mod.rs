@@ -1,11 +1,14 @@
 //! Risk answers built on the studies: global sensitivity ([`sensitivity`]), the absorber
-//! mistuning map ([`mistuning`]), fleet risk ([`fleet`]). Each reads and writes Parquet through
+//! mistuning map ([`mistuning`]), fleet risk ([`fleet`]), rare-event probabilities
+//! ([`reliability`], by the subset simulation of [`subset`]). Each reads and writes Parquet through
 //! [`crate::study::table`] and runs its start-ups through [`crate::study::run_units`] /
 //! [`crate::study::run_many`] on any backend.
 
 pub mod fleet;
 pub mod mistuning;
+pub mod reliability;
 pub mod sensitivity;
+pub mod subset;
 
 use crate::backend::Backend;
 use crate::error::{invalid, Result};

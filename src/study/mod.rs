@@ -509,6 +509,22 @@ impl Study {
         u
     }
 
+    /// Unit coordinates (one per entry, after the copula) of a point `z` of the inputs'
+    /// standard normal space: independent standard normals, one per entry, that
+    /// [`Study::unit`] would reach from the sampler's uniforms (`z_k = Phi^-1(u_k)`): the
+    /// correlated entries through the copula's Cholesky factor, `u_d = Phi((L z)_r)`, the
+    /// others `u_k = Phi(z_k)`. The space of the rare-event methods (`risk::subset`).
+    pub fn unit_from_normal(&self, z: &[f64]) -> Vec<f64> {
+        let mut u: Vec<f64> = z.iter().map(|&x| dist::phi(x)).collect();
+        if let Some((l, dims)) = &self.copula {
+            for (r, &d) in dims.iter().enumerate() {
+                let zr: f64 = (0..=r).map(|c| l[(r, c)] * z[dims[c]]).sum();
+                u[d] = dist::phi(zr);
+            }
+        }
+        u
+    }
+
     /// Values of the input columns of sample `index`.
     pub fn values(&self, index: u64) -> Vec<f64> {
         self.values_from_unit(&self.unit(index))

@@ -20,6 +20,8 @@
 //! - [`shaders`]: WGSL parsed and validated by naga, struct layouts against the Rust mirror.
 //! - [`gpu`]: backend parity (GPU f32 and CPU f32 against CPU f64) on jittered presets.
 //! - [`study`]: Monte-Carlo samplers, Parquet outputs, shards, merge and resume.
+//! - [`reliability`]: subset simulation against exact rare-event probabilities, Monte-Carlo,
+//!   resume, the inputs' normal space.
 //! - [`risk`]: sensitivity estimators (Ishigami, linear model), S-N damage, mistuning, fleet, report.
 
 mod accuracy;
@@ -31,6 +33,7 @@ mod gpu;
 mod integrator;
 mod physics;
 mod rainflow;
+mod reliability;
 mod risk;
 mod shaders;
 mod study;
