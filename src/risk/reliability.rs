@@ -242,14 +242,6 @@ impl Analysis {
             Ok(response)
         };
         let est = match self.method {
-            Method::Subset => subset::subset(
-                dims,
-                1.0,
-                &self.options,
-                &mut model,
-                &mut |lv, ck| on_level(lv, ck, &lookup(&ck.samples)),
-                resume,
-            )?,
             Method::MonteCarlo => subset::monte_carlo(
                 dims,
                 1.0,
@@ -257,7 +249,7 @@ impl Analysis {
                 self.options.seed,
                 &mut model,
             )?,
-            Method::ImportanceSampling => {
+            Method::Subset | Method::ImportanceSampling => {
                 let ss = subset::subset(
                     dims,
                     1.0,
@@ -266,30 +258,34 @@ impl Analysis {
                     &mut |lv, ck| on_level(lv, ck, &lookup(&ck.samples)),
                     resume,
                 )?;
-                let Some(center) = ss.design_point.clone() else {
-                    return Err(Error::Numerical(format!(
+                if self.method == Method::Subset {
+                    ss
+                } else {
+                    let Some(center) = ss.design_point.clone() else {
+                        return Err(Error::Numerical(format!(
                         "importance sampling: subset simulation found no failing start-up in {} levels (P < {:.3e}); nothing to centre on",
                         ss.levels.len(),
                         ss.ci95.1
                     )));
-                };
-                let mut is = subset::importance_sampling(
-                    1.0,
-                    &center,
-                    self.options.level_samples,
-                    self.options.seed,
-                    &mut model,
-                )?;
-                // The subset levels stay on record; the estimate is the sampling's.
-                let mut levels = ss.levels.clone();
-                levels.extend(is.levels.iter().cloned().map(|mut l| {
-                    l.level = ss.levels.len();
-                    l
-                }));
-                is.levels = levels;
-                is.evaluations += ss.evaluations;
-                is.design_point = is.design_point.or(Some(center));
-                is
+                    };
+                    let mut is = subset::importance_sampling(
+                        1.0,
+                        &center,
+                        self.options.level_samples,
+                        self.options.seed,
+                        &mut model,
+                    )?;
+                    // The subset levels stay on record; the estimate is the sampling's.
+                    let mut levels = ss.levels.clone();
+                    levels.extend(is.levels.iter().cloned().map(|mut l| {
+                        l.level = ss.levels.len();
+                        l
+                    }));
+                    is.levels = levels;
+                    is.evaluations += ss.evaluations;
+                    is.design_point = is.design_point.or(Some(center));
+                    is
+                }
             }
         };
         let metrics = lookup(&est.samples);
@@ -412,29 +408,14 @@ pub fn run_to_folder(
     let mut runs: Vec<(Estimate, Vec<Vec<f64>>)> = Vec::new();
     let mut resume_from = if resume {
         let text = std::fs::read_to_string(&ck_path).map_err(|e| io_err(&ck_path, e))?;
-        let v: Value = serde_json::from_str(&text).map_err(|e| {
-            invalid(
-                "checkpoint.json",
-                e.to_string(),
-                "a checkpoint of torsim reliability",
-            )
-        })?;
-        let ck: Checkpoint = serde_json::from_value(v["checkpoint"].clone()).map_err(|e| {
-            invalid(
-                "checkpoint.json",
-                e.to_string(),
-                "a checkpoint of torsim reliability",
-            )
-        })?;
+        let bad = |e: serde_json::Error| {
+            invalid("checkpoint.json", e, "a checkpoint of torsim reliability")
+        };
+        let v: Value = serde_json::from_str(&text).map_err(bad)?;
+        let ck: Checkpoint = serde_json::from_value(v["checkpoint"].clone()).map_err(bad)?;
         let metrics: Vec<Vec<f64>> =
             serde_json::from_value::<Vec<Vec<Option<f64>>>>(v["metrics"].clone())
-                .map_err(|e| {
-                    invalid(
-                        "checkpoint.json",
-                        e.to_string(),
-                        "a checkpoint of torsim reliability",
-                    )
-                })?
+                .map_err(bad)?
                 .into_iter()
                 .map(|m| m.into_iter().map(|x| x.unwrap_or(f64::NAN)).collect())
                 .collect();

@@ -254,32 +254,7 @@ pub fn monte_carlo(
         f64::INFINITY
     };
     let ci95 = crate::study::stats::clopper_pearson(k as u64, n as u64);
-    let nan = y.iter().filter(|v| v.is_nan()).count() as u64;
-    let (importance, design_point) = importance(&z, &y, failure_at);
-    Ok(Estimate {
-        p_f: p,
-        cov,
-        ci95,
-        reached: true,
-        levels: vec![Level {
-            level: 0,
-            conditioned_on: None,
-            threshold: failure_at,
-            p_cond: p,
-            gamma: 0.0,
-            cov,
-            p_cumulative: p,
-            acceptance: None,
-            lambda: None,
-            evaluations: n as u64,
-            nan_responses: nan,
-        }],
-        evaluations: n as u64,
-        samples: z,
-        responses: y,
-        importance,
-        design_point,
-    })
+    Ok(single_level(failure_at, z, y, p, cov, ci95))
 }
 
 /// Importance sampling of `P(y > failure_at)` centred on `center` (a failure point, e.g. the
@@ -322,12 +297,32 @@ pub fn importance_sampling(
     } else {
         f64::INFINITY
     };
+    Ok(single_level(
+        failure_at,
+        z,
+        y,
+        p,
+        cov,
+        lognormal_interval(p, cov),
+    ))
+}
+
+/// The estimate of a one-batch method (Monte-Carlo, importance sampling): one level.
+fn single_level(
+    failure_at: f64,
+    z: Vec<Vec<f64>>,
+    y: Vec<f64>,
+    p: f64,
+    cov: f64,
+    ci95: (f64, f64),
+) -> Estimate {
+    let n = z.len() as u64;
     let nan = y.iter().filter(|v| v.is_nan()).count() as u64;
     let (importance, design_point) = importance(&z, &y, failure_at);
-    Ok(Estimate {
+    Estimate {
         p_f: p,
         cov,
-        ci95: lognormal_interval(p, cov),
+        ci95,
         reached: true,
         levels: vec![Level {
             level: 0,
@@ -339,15 +334,15 @@ pub fn importance_sampling(
             p_cumulative: p,
             acceptance: None,
             lambda: None,
-            evaluations: n as u64,
+            evaluations: n,
             nan_responses: nan,
         }],
-        evaluations: n as u64,
+        evaluations: n,
         samples: z,
         responses: y,
         importance,
         design_point,
-    })
+    }
 }
 
 /// Importance factors and the most likely failing sample (module docs).

@@ -5,7 +5,8 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-fn torsim(args: &[&str]) -> Output {
+/// Runs the binary (shared with the other end-to-end tests).
+pub(crate) fn torsim(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_torsim"))
         .args(args)
         .output()

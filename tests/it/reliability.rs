@@ -302,13 +302,6 @@ fn subset_simulation_agrees_with_crude_monte_carlo_on_the_fig15_study() {
     assert!(s.importance[k] > 0.3, "{:?}", s.importance);
 }
 
-fn torsim_cli(args: &[&str]) -> std::process::Output {
-    std::process::Command::new(env!("CARGO_BIN_EXE_torsim"))
-        .args(args)
-        .output()
-        .expect("run torsim")
-}
-
 #[test]
 fn cli_reliability_bad_input_exits_2_naming_the_flag() {
     let dir = std::env::temp_dir().join(format!("torsim-it-{}-rel-bad", std::process::id()));
@@ -374,7 +367,7 @@ fn cli_reliability_bad_input_exits_2_naming_the_flag() {
             "cpu",
         ];
         args.extend_from_slice(extra);
-        let r = torsim_cli(&args);
+        let r = super::cli::torsim(&args);
         let err = String::from_utf8_lossy(&r.stderr);
         assert_eq!(r.status.code(), Some(2), "{extra:?}: {err}");
         for f in *frags {
@@ -417,7 +410,7 @@ fn cli_reliability_writes_its_folder_and_resumes() {
         if resume {
             args.push("--resume");
         }
-        torsim_cli(&args)
+        super::cli::torsim(&args)
     };
     let r = run("2", false, "0.1");
     assert_eq!(
