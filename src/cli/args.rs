@@ -351,6 +351,59 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Robust absorber design: the ring factors (stiffness, damping, inertia) that minimise a
+    /// statistic of the start-up under the study's tolerances, verified on fresh samples
+    /// against the scenario's ring (Kelly's design).
+    Tune {
+        /// Preset or scenario file with an absorber (its [study] tolerances; default
+        /// tolerances without one).
+        scenario: String,
+        /// The rings designed: `all` (one common factor per quantity) or ring names `a,b`
+        /// (each its own factors; `motor_ring`, `compressor_ring` for the paper shorthand).
+        #[arg(long, default_value = "all")]
+        rings: String,
+        /// The quantities designed: a list of `stiffness`, `damping`, `inertia`.
+        #[arg(long, default_value = "stiffness,damping")]
+        vary: String,
+        /// What to minimise: `pQ:COLUMN` (a quantile), `mean:COLUMN`, or
+        /// `exceedance:COLUMN>VALUE[,...]` (P(any exceeded) per start).
+        #[arg(long, default_value = "p95:max_coupling_torque_pct")]
+        objective: String,
+        /// Study samples every candidate is evaluated on (common random numbers).
+        #[arg(long, default_value_t = 256)]
+        samples_per_eval: u64,
+        /// Fresh samples of the verification and the detuning tolerance.
+        #[arg(long, default_value_t = 1024)]
+        verify_samples: u64,
+        /// Bounds `lo,hi` of the stiffness factor.
+        #[arg(long, default_value = "0.5,2")]
+        stiffness_range: String,
+        /// Bounds `lo,hi` of the damping factor.
+        #[arg(long, default_value = "0.25,4")]
+        damping_range: String,
+        /// Bounds `lo,hi` of the inertia factor.
+        #[arg(long, default_value = "0.5,2")]
+        inertia_range: String,
+        /// Space-filling candidates before Nelder-Mead (default: the power of two at or above
+        /// 4 per variable).
+        #[arg(long)]
+        explore: Option<usize>,
+        /// Most candidates of the search (default: 1 + explore + variables + 20 per variable).
+        #[arg(long)]
+        max_evals: Option<usize>,
+        /// Seed (default: the study's seed).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Output folder (tune.json, evaluations.parquet; default tune-SCENARIO).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Backend and precision.
+        #[command(flatten)]
+        device: Device,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
     /// Fleet risk: one study per unit, ranked.
     Fleet {
         /// Fleet file (.csv or .parquet), one row per unit.

@@ -205,6 +205,52 @@ pub fn run(cli: Cli) -> Result<()> {
                 json,
             )
         }
+        Command::Tune {
+            scenario,
+            rings,
+            vary,
+            objective,
+            samples_per_eval,
+            verify_samples,
+            stiffness_range,
+            damping_range,
+            inertia_range,
+            explore,
+            max_evals,
+            seed,
+            out,
+            device,
+            json,
+        } => {
+            let out = out.unwrap_or_else(|| default_out("tune", &scenario));
+            let range = |name: &str, v: &str| -> Result<(f64, f64)> {
+                let p: Vec<f64> = v
+                    .split(',')
+                    .map(|x| x.trim().parse::<f64>())
+                    .collect::<std::result::Result<_, _>>()
+                    .map_err(|_| invalid(name, v, "lo,hi with two numbers"))?;
+                match p[..] {
+                    [lo, hi] => Ok((lo, hi)),
+                    _ => Err(invalid(name, v, "lo,hi with two numbers").into()),
+                }
+            };
+            let options = crate::risk::tune::Options {
+                rings,
+                vary,
+                bounds: [
+                    range("--stiffness-range", &stiffness_range)?,
+                    range("--damping-range", &damping_range)?,
+                    range("--inertia-range", &inertia_range)?,
+                ],
+                samples_per_eval,
+                verify_samples,
+                explore,
+                max_evals,
+                seed,
+                ..Default::default()
+            };
+            cmd_tune(&scenario, &objective, options, &out, device, json)
+        }
         Command::Fleet {
             file,
             out,
@@ -1101,6 +1147,109 @@ fn cmd_reliability(
             );
         }
     }
+    println!("wrote {}", out.display());
+    Ok(())
+}
+
+fn cmd_tune(
+    arg: &str,
+    objective: &str,
+    options: crate::risk::tune::Options,
+    out: &Path,
+    device: Device,
+    json_out: bool,
+) -> Result<()> {
+    use crate::risk::tune::{run_to_folder, Tuner};
+    let s = load_scenario(arg)?;
+    let t = Tuner::new(&s, objective, options)?;
+    let b = select_noticed(device.backend, device.precision.into())?;
+    let (r, summary) = run_to_folder(&t, b.as_ref(), out, &mut |line| {
+        if !json_out {
+            eprintln!("{line}");
+        }
+    })?;
+    if json_out {
+        return print_json(&summary);
+    }
+    let unit = t.objective.unit();
+    println!(
+        "{}: {} over the tolerances, {} fresh start-ups each",
+        s.name, t.objective.text, t.verify.samples
+    );
+    for (name, d) in [
+        ("reference (scenario's ring)", &r.reference),
+        ("optimum", &r.optimum),
+    ] {
+        let bound = |x: f64| {
+            if x.is_finite() {
+                format!("{x:.4}")
+            } else {
+                "unbounded (too few samples)".to_string()
+            }
+        };
+        println!(
+            "  {name:<28} {:.4} {unit} (95 % {} to {})  factors {}",
+            d.value,
+            bound(d.ci95.0),
+            bound(d.ci95.1),
+            t.describe(&d.scales, 3)
+        );
+    }
+    println!(
+        "  gain {:.4} {unit} (95 % {:.4} to {:.4}), {:.1} % of the reference",
+        r.gain,
+        r.gain_ci95.0,
+        r.gain_ci95.1,
+        100.0 * r.gain / r.reference.value
+    );
+    println!("rings to build (optimum; physical, on their own shafts):");
+    for (g, k) in r.optimum.rings.iter().zip(&r.reference.rings) {
+        println!(
+            "  {} on {}: J {:.4} kg m^2, K {:.4e} N m/rad, C {:.2} N m s/rad, tuned {:.3} Hz ({:+.1} % on the reference's {:.3} Hz), damping ratio {:.3}",
+            g.name,
+            g.node,
+            g.inertia_kgm2,
+            g.stiffness_nm_per_rad,
+            g.damping_nms_per_rad,
+            g.tuning_frequency_hz,
+            100.0 * (g.tuning_frequency_hz / k.tuning_frequency_hz - 1.0),
+            k.tuning_frequency_hz,
+            g.damping_ratio
+        );
+    }
+    if !r.at_bound.is_empty() {
+        println!(
+            "  on a bound (widen its range, or the bound is the decision): {}",
+            r.at_bound.join(", ")
+        );
+    }
+    match &r.detuning {
+        Some(d) => {
+            let side = |x: Option<f64>| {
+                x.map_or(format!("beyond {:.0} %", d.beyond_pct), |v| {
+                    format!("{v:+.1} %")
+                })
+            };
+            println!(
+                "further frequency detuning before half of the gain is lost ({} >= {:.4}): {} / {}",
+                t.objective.text,
+                d.level,
+                side(d.frequency_detuning_pct.0),
+                side(d.frequency_detuning_pct.1)
+            );
+        }
+        None => println!(
+            "the optimum does not beat the reference on the fresh samples: keep the reference"
+        ),
+    }
+    println!(
+        "{} start-ups ({} candidates searched, {}) on {} in {:.1} s",
+        r.startups,
+        r.search.history.len(),
+        summary["optimiser"]["stop"].as_str().unwrap_or(""),
+        b.describe(),
+        r.wall_s
+    );
     println!("wrote {}", out.display());
     Ok(())
 }

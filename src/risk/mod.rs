@@ -6,9 +6,11 @@
 
 pub mod fleet;
 pub mod mistuning;
+pub mod optimise;
 pub mod reliability;
 pub mod sensitivity;
 pub mod subset;
+pub mod tune;
 
 use crate::backend::Backend;
 use crate::error::{invalid, Result};

@@ -47,9 +47,14 @@ pub struct Limit {
 impl Limit {
     /// `COLUMN>VALUE` against the study's columns.
     pub fn parse(s: &str, study: &Study) -> Result<Self> {
+        Self::parse_as("--limit", s, study)
+    }
+
+    /// [`Limit::parse`] of the value of option `field` (for its messages).
+    pub fn parse_as(field: &str, s: &str, study: &Study) -> Result<Self> {
         let Some((name, v)) = s.split_once('>') else {
             return Err(invalid(
-                "--limit",
+                field,
                 s,
                 "COLUMN>VALUE, e.g. max_coupling_torque_pct>150",
             ));
@@ -63,14 +68,14 @@ impl Limit {
                 .map(|c| c.name.as_str())
                 .collect();
             return Err(invalid(
-                "--limit",
+                field,
                 name,
                 &format!("a metric column of the scenario: {}", names.join(", ")),
             ));
         };
         if column.flag() {
             return Err(invalid(
-                "--limit",
+                field,
                 name,
                 "a numeric metric (this one is a flag)",
             ));
@@ -78,10 +83,10 @@ impl Limit {
         let value: f64 = v
             .trim()
             .parse()
-            .map_err(|_| invalid("--limit", s, "COLUMN>VALUE with VALUE a number"))?;
+            .map_err(|_| invalid(field, s, "COLUMN>VALUE with VALUE a number"))?;
         if !(value.is_finite() && value > 0.0) {
             return Err(invalid(
-                &format!("--limit {name}"),
+                &format!("{field} {name}"),
                 value,
                 "a finite number > 0 (the response is the metric over its limit)",
             ));
@@ -97,7 +102,8 @@ impl Limit {
         format!("{}>{}", self.column.name, self.value)
     }
 
-    fn of(&self, r: &Row) -> f64 {
+    /// The limit's metric in row `r` (NaN when the start-up failed).
+    pub fn of(&self, r: &Row) -> f64 {
         match &r.outcome {
             Some(o) if r.status == "ok" => {
                 self.column.value(&o.metrics, &o.elements, &o.rings).f64()

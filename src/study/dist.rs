@@ -237,6 +237,38 @@ impl Dist {
         }
     }
 
+    /// The distribution of `f X` for `f > 0`: every family here is closed under a positive
+    /// scale, and `scaled(f).quantile(u)` is `f * quantile(u)` to rounding for every `u` (the same unit
+    /// coordinate maps to the scaled value: a design scale keeps a study's common random
+    /// numbers, `Study::with_scaled`).
+    pub fn scaled(&self, f: f64) -> Self {
+        match *self {
+            Dist::Normal { mean, sd } => Dist::Normal {
+                mean: mean * f,
+                sd: sd * f,
+            },
+            Dist::Lognormal { mu_ln, sigma_ln } => Dist::Lognormal {
+                mu_ln: mu_ln + f.ln(),
+                sigma_ln,
+            },
+            Dist::Uniform { lo, hi } => Dist::Uniform {
+                lo: lo * f,
+                hi: hi * f,
+            },
+            Dist::Truncnormal { mean, sd, lo, hi } => Dist::Truncnormal {
+                mean: mean * f,
+                sd: sd * f,
+                lo: lo * f,
+                hi: hi * f,
+            },
+            Dist::Triangular { lo, mode, hi } => Dist::Triangular {
+                lo: lo * f,
+                mode: mode * f,
+                hi: hi * f,
+            },
+        }
+    }
+
     /// The quantile function at `u` (clamped to `[U_MIN, 1 - U_MIN]`).
     pub fn quantile(&self, u: f64) -> f64 {
         let u = u.clamp(U_MIN, 1.0 - U_MIN);

@@ -563,6 +563,44 @@ impl Study {
             .map_err(|e| Error::Numerical(format!("sample scenario: {e}")))
     }
 
+    /// The same study with the nominal of `key` (dotted, existing, numeric) multiplied by
+    /// `factor > 0`, its tolerance kept relative: where `key` is a `[[study.vary]]` entry (or
+    /// one of its `also` keys), its distribution is scaled too, so that every sample's value of
+    /// `key` is `factor` times what it was (the same unit coordinates: common random numbers).
+    /// A ring design of `torsim tune`, e.g. `absorber.motor.stiffness_scale` x 1.2 under a
+    /// +-8 % tolerance on that scale.
+    pub fn with_scaled(&self, key: &str, factor: f64) -> Result<Self> {
+        if !(factor.is_finite() && factor > 0.0) {
+            return Err(invalid(key, format!("x {factor}"), "a finite factor > 0"));
+        }
+        let v = match get_path(&self.base, key) {
+            Some(toml::Value::Float(x)) => *x,
+            Some(toml::Value::Integer(i)) => *i as f64,
+            _ => return Err(invalid(key, "missing", "an existing numeric scenario key")),
+        };
+        let mut st = self.with_base(key, toml::Value::Float(v * factor))?;
+        for i in &mut st.inputs {
+            if i.key == key {
+                i.nominal *= factor;
+                i.dist = i.dist.scaled(factor);
+            }
+            for (k, n) in &mut i.also {
+                if k == key {
+                    *n *= factor;
+                }
+            }
+        }
+        Ok(st)
+    }
+
+    /// The nominal scenario of the study (absorber frozen, every [`Study::with_base`] and
+    /// [`Study::with_scaled`] applied), without `[study]`.
+    pub fn base_scenario(&self) -> Result<Scenario> {
+        toml::Value::Table(self.base.clone())
+            .try_into::<Scenario>()
+            .map_err(|e| Error::Numerical(format!("base scenario: {e}")))
+    }
+
     /// The same study around a changed nominal: `key` (dotted, existing) set to `value` in the
     /// frozen base scenario (e.g. a mistuning cell's absorber scales, or `absorber.placement =
     /// "none"` for the no-absorber baseline under the same tolerances).

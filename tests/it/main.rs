@@ -22,6 +22,8 @@
 //! - [`study`]: Monte-Carlo samplers, Parquet outputs, shards, merge and resume.
 //! - [`reliability`]: subset simulation against exact rare-event probabilities, Monte-Carlo,
 //!   resume, the inputs' normal space.
+//! - [`tune`]: the ring-design optimiser on known minima, common random numbers under design
+//!   scales, `tune` against the best mistuning-map cell at equal samples, the CLI.
 //! - [`risk`]: sensitivity estimators (Ishigami, linear model), S-N damage, mistuning, fleet, report.
 
 mod accuracy;
@@ -37,3 +39,4 @@ mod reliability;
 mod risk;
 mod shaders;
 mod study;
+mod tune;
