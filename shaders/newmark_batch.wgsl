@@ -879,11 +879,29 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
 // buffer itself (four residual stacks are too large for a private copy).
 var<private> RI: u32;
 
-fn rf_count(f: u32, range: real, n: real) {
+// The cycle (n = 1) or half cycle (n = 1/2) between points a and b (Rainflow::count): its
+// amplitude against the vibratory rating, and its damage at the amplitude the mean-stress
+// correction makes of it (the denominator floored at MEAN_STRESS_FLOOR).
+fn rf_count(f: u32, a: real, b: real, n: real) {
     counters[RI].cycles[f] = counters[RI].cycles[f] + n;
-    let s_a = range * 0.5 / params[RI].reference_amplitude_pu[f];
+    let amp = abs(b - a) * 0.5;
+    counters[RI].max_amp[f] = max(counters[RI].max_amp[f], amp);
+    let vib = params[RI].vibratory_pu[f];
+    if (vib > 0.0 && amp > vib) {
+        counters[RI].above[f] = counters[RI].above[f] + n;
+    }
+    if (params[RI].has_sn[f] == 0.0) { return; }
+    let r = abs(a + b) * 0.5 * params[RI].inv_ultimate_pu[f];
+    let kind = params[RI].mean_stress[f];
+    var amp_eq = amp;
+    if (kind == 1.0) {
+        amp_eq = amp / max(1.0 - r, MEAN_STRESS_FLOOR);
+    } else if (kind == 2.0) {
+        amp_eq = amp / max(1.0 - r * r, MEAN_STRESS_FLOOR);
+    }
+    let s_a = amp_eq / params[RI].reference_amplitude_pu[f];
     var term: real = 0.0;
-    if (s_a > 0.0 && range * 0.5 >= params[RI].endurance_limit_pu[f]) {
+    if (s_a > 0.0 && amp_eq >= params[RI].endurance_limit_pu[f]) {
         term = n * pow_pos(s_a, params[RI].basquin_exponent[f]) / params[RI].reference_cycles[f];
     }
     // Kahan summation of the damage.
@@ -898,7 +916,7 @@ fn rf_reversal(f: u32, x: real) {
     if (counters[RI].len[f] == RF_STACK) {
         // Bounded residual: count the oldest range as the half cycle the full algorithm would
         // count at the end, and drop the oldest point.
-        rf_count(f, abs(counters[RI].stack[f][1] - counters[RI].stack[f][0]), 0.5);
+        rf_count(f, counters[RI].stack[f][0], counters[RI].stack[f][1], 0.5);
         for (var k = 1u; k < RF_STACK; k++) {
             counters[RI].stack[f][k - 1u] = counters[RI].stack[f][k];
         }
@@ -916,12 +934,12 @@ fn rf_reversal(f: u32, x: real) {
         let yr = abs(b - a);
         if (xr < yr) { break; }
         if (n == 3u) {
-            rf_count(f, yr, 0.5);
+            rf_count(f, a, b, 0.5);
             counters[RI].stack[f][0] = b;
             counters[RI].stack[f][1] = c;
             n = 2u;
         } else {
-            rf_count(f, yr, 1.0);
+            rf_count(f, a, b, 1.0);
             counters[RI].stack[f][n - 3u] = c;
             n = n - 2u;
         }

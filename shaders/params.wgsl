@@ -27,6 +27,8 @@ const R2D: real = 57.29577951308232;
 const INV_TANH_SPEED: real = 10.0;
 // rainflow hysteresis gate [p.u.] (metrics::RAINFLOW_GATE_PU)
 const RF_GATE_PU: real = 0.001;
+// floor of a mean-stress correction's denominator (model::MeanStress)
+const MEAN_STRESS_FLOOR: real = 0.001;
 // "never" sentinel
 const NEVER: real = 3e38;
 // nodes per start-up, rings included
@@ -205,6 +207,14 @@ struct Params {
     reference_amplitude_pu: array<real, 4>,
     // Fatigue slots: endurance limit [p.u. amplitude] (0: none).
     endurance_limit_pu: array<real, 4>,
+    // Fatigue slots: mean-stress correction (0 none, 1 Goodman, 2 Gerber).
+    mean_stress: array<real, 4>,
+    // Fatigue slots: `1 / S_u` [1/p.u.] (0: no correction).
+    inv_ultimate_pu: array<real, 4>,
+    // Fatigue slots: 1 with an S-N curve (damage counted), 0 for a vibratory rating only.
+    has_sn: array<real, 4>,
+    // Fatigue slots: vibratory rating `T_KW` [referred p.u. amplitude] (0: none).
+    vibratory_pu: array<real, 4>,
     // Average motor torque [N m] (shifted variable).
     torque_avg: array<real, 9>,
     // Oscillating motor torque amplitude [N m].
@@ -375,6 +385,10 @@ struct Rainflow {
     damage: array<real, 4>,
     // Kahan compensation of the damage.
     damage_c: array<real, 4>,
+    // Cycles above the vibratory rating (half cycles 1/2).
+    above: array<real, 4>,
+    // Largest amplitude counted [p.u.].
+    max_amp: array<real, 4>,
     // Residual stacks.
     stack: array<array<real, 256>, 4>,
     // Residual stack lengths.

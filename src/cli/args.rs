@@ -315,7 +315,8 @@ pub enum Command {
         /// Preset or scenario file (its [study] inputs; default tolerances without one).
         scenario: String,
         /// Failure limit `COLUMN>VALUE` on a metric column of the samples (repeatable: the
-        /// start-up fails when any limit is exceeded), e.g. `max_coupling_torque_pct>150`.
+        /// start-up fails when any limit is exceeded), e.g. `max_coupling_torque_pct>150`, or
+        /// a limit of the scenario by name, e.g. `elem_coupling_max_torque_rating` (T_Kmax).
         #[arg(long = "limit", required = true)]
         limits: Vec<String>,
         /// Method.

@@ -1396,6 +1396,22 @@ fn cmd_fleet(file: &Path, out: &Path, device: Device, json_out: bool) -> Result<
             u.driver
         );
     }
+    for u in &risk {
+        let mut rated = vec![format!("limit {}", u.limit)];
+        for (name, p) in [
+            ("P(peak > T_KOL)", u.p_overload.zip(u.p_overload_hi)),
+            ("P(amplitude > T_KW)", u.p_vibratory.zip(u.p_vibratory_hi)),
+            ("P(steady x SF > T_KN)", u.p_nominal.zip(u.p_nominal_hi)),
+        ] {
+            if let Some((p, hi)) = p {
+                rated.push(format!("{name} {p:.4} (<= {hi:.4})"));
+            }
+        }
+        if let Some(sh) = u.vibratory_share_mean {
+            rated.push(format!("mean share of cycles > T_KW {:.2} %", sh * 100.0));
+        }
+        println!("  {}: {}", u.unit_id, rated.join("; "));
+    }
     for u in risk.iter().filter(|u| u.p_no_pullin > 0.0) {
         eprintln!("warning: unit {}: {:.1} % of the samples did not reach pull-in by t_end (raise simulation.t_end_s: their peaks may be missed)", u.unit_id, u.p_no_pullin * 100.0);
     }

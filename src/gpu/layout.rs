@@ -228,6 +228,14 @@ gpu_struct! {
         pub reference_amplitude_pu: [R; MAX_FATIGUE],
         /// Fatigue slots: endurance limit [p.u. amplitude] (0: none).
         pub endurance_limit_pu: [R; MAX_FATIGUE],
+        /// Fatigue slots: mean-stress correction (0 none, 1 Goodman, 2 Gerber).
+        pub mean_stress: [R; MAX_FATIGUE],
+        /// Fatigue slots: `1 / S_u` [1/p.u.] (0: no correction).
+        pub inv_ultimate_pu: [R; MAX_FATIGUE],
+        /// Fatigue slots: 1 with an S-N curve (damage counted), 0 for a vibratory rating only.
+        pub has_sn: [R; MAX_FATIGUE],
+        /// Fatigue slots: vibratory rating `T_KW` [referred p.u. amplitude] (0: none).
+        pub vibratory_pu: [R; MAX_FATIGUE],
         /// Average motor torque [N m] (shifted variable).
         pub torque_avg: [R; 9],
         /// Oscillating motor torque amplitude [N m].
@@ -404,6 +412,10 @@ gpu_struct! {
         pub damage: [R; MAX_FATIGUE],
         /// Kahan compensation of the damage.
         pub damage_c: [R; MAX_FATIGUE],
+        /// Cycles above the vibratory rating (half cycles 1/2).
+        pub above: [R; MAX_FATIGUE],
+        /// Largest amplitude counted [p.u.].
+        pub max_amp: [R; MAX_FATIGUE],
         /// Residual stacks.
         pub stack: [[R; RF_STACK]; MAX_FATIGUE],
         /// Residual stack lengths.
@@ -552,6 +564,17 @@ impl<R: DeviceFloat> GpuParams<R> {
             reference_cycles: std::array::from_fn(|s| fat[s].reference_cycles),
             reference_amplitude_pu: std::array::from_fn(|s| fat[s].reference_amplitude_pu),
             endurance_limit_pu: std::array::from_fn(|s| fat[s].endurance_limit_pu),
+            mean_stress: std::array::from_fn(|s| fat[s].mean_stress),
+            inv_ultimate_pu: std::array::from_fn(|s| {
+                let u = fat[s].ultimate_pu;
+                if u > R::zero() {
+                    R::one() / u
+                } else {
+                    R::zero()
+                }
+            }),
+            has_sn: std::array::from_fn(|s| fat[s].has_sn),
+            vibratory_pu: std::array::from_fn(|s| fat[s].vibratory_pu),
             torque_avg: p.torque_avg.c,
             torque_osc: p.torque_osc.c,
             torque_load: p.torque_load.c,
@@ -671,6 +694,12 @@ pub fn wgsl_constants(precision: Precision) -> Vec<(&'static str, &'static str, 
             "real",
             r(crate::metrics::RAINFLOW_GATE_PU),
             "rainflow hysteresis gate [p.u.] (metrics::RAINFLOW_GATE_PU)".into(),
+        ),
+        (
+            "MEAN_STRESS_FLOOR",
+            "real",
+            r(crate::model::train::MEAN_STRESS_FLOOR),
+            "floor of a mean-stress correction's denominator (model::MeanStress)".into(),
         ),
         (
             "NEVER",

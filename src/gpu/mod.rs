@@ -54,7 +54,7 @@ pub mod specialise;
 use crate::engine::Outcome;
 use crate::error::{Error, Result};
 use crate::metrics::rainflow::Rainflow;
-use crate::metrics::{Accumulated, ElementAcc, RAINFLOW_GATE_PU};
+use crate::metrics::{Accumulated, ElementAcc, SlotAcc, RAINFLOW_GATE_PU};
 use crate::model::SolverParams;
 use crate::solver::Status;
 use layout::{Control, GpuParams, GpuRainflow, GpuState, Topology, WORKGROUP_SIZE};
@@ -727,11 +727,17 @@ pub fn outcome<R: layout::DeviceFloat>(
                 f(c.cycles[slot]),
                 f(c.damage[slot]) - f(c.damage_c[slot]),
             )
-            .with_endurance(sn.endurance_limit_pu);
+            .with_endurance(sn.endurance_limit_pu)
+            .with_mean_stress(sn.mean_stress, sn.ultimate_pu)
+            .with_vibratory(sn.vibratory_pu)
+            .with_totals(f(c.above[slot]), f(c.max_amp[slot]));
+            if sn.has_sn == 0.0 {
+                rf = rf.without_damage();
+            }
             if s.rf_dir[slot] != 0 {
                 rf.push_reversal(f(s.rf_cand[slot]));
             }
-            rf.finish()
+            SlotAcc::of(&mut rf)
         })
         .collect();
     let m = Accumulated {

@@ -56,6 +56,42 @@ pub enum Scope {
     Ring,
 }
 
+/// Which elements have a column.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Needs {
+    /// Every element.
+    Always,
+    /// Elements with an S-N curve of their own (rainflow cycles and damage; the main
+    /// coupling's are the main metrics).
+    SnCurve,
+    /// Elements with a rainflow count (the main coupling, an S-N curve or a vibratory rating).
+    Rainflow,
+    /// Elements with a vibratory rating `T_KW`.
+    Vibratory,
+}
+
+/// What an element has, for its columns ([`Needs`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Has {
+    /// An S-N curve of its own.
+    pub sn_curve: bool,
+    /// A rainflow count.
+    pub rainflow: bool,
+    /// A vibratory rating.
+    pub vibratory: bool,
+}
+
+impl Has {
+    fn has(self, n: Needs) -> bool {
+        match n {
+            Needs::Always => true,
+            Needs::SnCurve => self.sn_curve,
+            Needs::Rainflow => self.rainflow,
+            Needs::Vibratory => self.vibratory,
+        }
+    }
+}
+
 /// One declared metric of records of type `T`.
 #[derive(Clone, Copy, Debug)]
 pub struct Def<T: 'static> {
@@ -67,8 +103,9 @@ pub struct Def<T: 'static> {
     pub flag: bool,
     /// Cross-check.
     pub check: Check,
-    /// Present only where an S-N curve exists (element rainflow and damage).
-    pub needs_sn_curve: bool,
+    /// Where the column exists (element rainflow, damage and rating columns are not on every
+    /// element).
+    pub needs: Needs,
     /// One-line description.
     pub doc: &'static str,
     /// The value of a record.
@@ -87,7 +124,7 @@ const fn num<T>(
         unit,
         flag: false,
         check,
-        needs_sn_curve: false,
+        needs: Needs::Always,
         doc,
         get,
     }
@@ -146,7 +183,7 @@ pub const MAIN: [Def<Metrics>; 15] = [
         unit: "1",
         flag: true,
         check: Check::Not,
-        needs_sn_curve: false,
+        needs: Needs::Always,
         doc: "the motor reached the pull-in speed",
         get: |m| Value::Flag(m.reached_pullin),
     },
@@ -204,14 +241,14 @@ pub const MAIN: [Def<Metrics>; 15] = [
         unit: "1",
         flag: true,
         check: Check::Not,
-        needs_sn_curve: false,
+        needs: Needs::Always,
         doc: "a non-linear rubber left its 2 deg fit range",
         get: |m| Value::Flag(m.left_fit_range),
     },
 ];
 
 /// SPEC.md section 8.4: per train element.
-pub const ELEMENT: [Def<ElementMetrics>; 8] = [
+pub const ELEMENT: [Def<ElementMetrics>; 12] = [
     num(
         "max_pp_twist_deg",
         "deg",
@@ -254,12 +291,19 @@ pub const ELEMENT: [Def<ElementMetrics>; 8] = [
         "largest total torque on the element's own shaft",
         |m| Value::Num(Some(m.max_torque_nm)),
     ),
+    num(
+        "steady_torque_nm",
+        "N m",
+        Check::Not,
+        "steady torque at synchronism on the element's own shaft (the load beyond it)",
+        |m| Value::Num(Some(m.steady_torque_nm)),
+    ),
     Def {
         key: "rainflow_cycles",
         unit: "1",
         flag: false,
         check: REPORT,
-        needs_sn_curve: true,
+        needs: Needs::SnCurve,
         doc: "rainflow cycles of the elastic torque",
         get: |m| Value::Num(m.rainflow_cycles),
     },
@@ -268,9 +312,36 @@ pub const ELEMENT: [Def<ElementMetrics>; 8] = [
         unit: "1",
         flag: false,
         check: Check::Relative(Some(2e-2)),
-        needs_sn_curve: true,
+        needs: Needs::SnCurve,
         doc: "Miner damage per start (the element's S-N curve)",
         get: |m| Value::Num(m.fatigue_damage),
+    },
+    Def {
+        key: "max_cycle_amplitude_nm",
+        unit: "N m",
+        flag: false,
+        check: PEAK,
+        needs: Needs::Rainflow,
+        doc: "largest rainflow amplitude of the elastic torque on the element's own shaft",
+        get: |m| Value::Num(m.max_cycle_amplitude_nm),
+    },
+    Def {
+        key: "vibratory_cycles",
+        unit: "1",
+        flag: false,
+        check: REPORT,
+        needs: Needs::Vibratory,
+        doc: "rainflow cycles with an amplitude above the vibratory rating T_KW",
+        get: |m| Value::Num(m.vibratory_cycles),
+    },
+    Def {
+        key: "vibratory_share",
+        unit: "1",
+        flag: false,
+        check: REPORT,
+        needs: Needs::Vibratory,
+        doc: "their share of the element's rainflow cycles",
+        get: |m| Value::Num(m.vibratory_share),
     },
 ];
 
@@ -366,35 +437,50 @@ impl Column {
 }
 
 /// Every output column of `train`: the main metrics, then each element's (rainflow and
-/// damage only where the element has an S-N curve; the main coupling's are the main ones),
-/// then each ring's.
+/// damage only where the element has an S-N curve, the main coupling's being the main ones;
+/// the largest cycle amplitude where it has a rainflow count; the vibratory counts where it
+/// has a vibratory rating), then each ring's.
 pub fn columns(train: &Train) -> Vec<Column> {
     columns_of(
-        train
-            .elements
-            .iter()
-            .map(|e| (e.name.clone(), e.fatigue.is_some())),
+        train.elements.iter().enumerate().map(|(e, el)| {
+            let vibratory = el.ratings.vibratory_torque_nm.is_some();
+            let sn_curve = el.fatigue.is_some();
+            (
+                el.name.clone(),
+                Has {
+                    sn_curve,
+                    rainflow: e == train.main_coupling || sn_curve || vibratory,
+                    vibratory,
+                },
+            )
+        }),
         train.rings.iter().map(|r| r.name.clone()),
     )
 }
 
 /// The columns of a start-up's metrics when the train is not at hand: elements and rings
-/// named by index (`elem_0_...`, `ring_0_...`); an element has rainflow and damage columns
-/// where its metrics carry them.
+/// named by index (`elem_0_...`, `ring_0_...`); an element has the rainflow, damage and
+/// rating columns its metrics carry.
 pub fn columns_by_index(elements: &[ElementMetrics], rings: &[RingMetrics]) -> Vec<Column> {
     columns_of(
-        elements
-            .iter()
-            .enumerate()
-            .map(|(i, e)| (i.to_string(), e.fatigue_damage.is_some())),
+        elements.iter().enumerate().map(|(i, e)| {
+            (
+                i.to_string(),
+                Has {
+                    sn_curve: e.fatigue_damage.is_some(),
+                    rainflow: e.max_cycle_amplitude_nm.is_some(),
+                    vibratory: e.vibratory_cycles.is_some(),
+                },
+            )
+        }),
         (0..rings.len()).map(|i| i.to_string()),
     )
 }
 
-/// The columns of elements `(name, has an S-N curve)` and rings `name`, in that order after
-/// the main metrics.
+/// The columns of elements `(name, what it has)` and rings `name`, in that order after the
+/// main metrics.
 fn columns_of(
-    elements: impl Iterator<Item = (String, bool)>,
+    elements: impl Iterator<Item = (String, Has)>,
     rings: impl Iterator<Item = String>,
 ) -> Vec<Column> {
     let mut out: Vec<Column> = MAIN
@@ -404,8 +490,8 @@ fn columns_of(
             source: Source::Main(d),
         })
         .collect();
-    for (i, (name, sn)) in elements.enumerate() {
-        for d in ELEMENT.iter().filter(|d| !d.needs_sn_curve || sn) {
+    for (i, (name, has)) in elements.enumerate() {
+        for d in ELEMENT.iter().filter(|d| has.has(d.needs)) {
             out.push(Column {
                 name: format!("elem_{name}_{}", d.key),
                 source: Source::Element(i, d),

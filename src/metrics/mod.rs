@@ -29,7 +29,11 @@
 //! - `transient_duration_s` is the main coupling's; `left_fit_range` is set when any
 //!   polynomial rubber of the train leaves its fit range.
 //! - Rainflow counting (and damage) runs on the main coupling always (its S-N curve is
-//!   `[fatigue]`) and on every other element that has an S-N curve of its own.
+//!   `[fatigue]`) and on every other element that has an S-N curve of its own or a
+//!   vibratory rating (`T_KW`: then only cycles are counted, no damage).
+//! - The steady torque at synchronism ([`steady_torques`]) is the load beyond the element at
+//!   synchronous speed: the torque API 671's service factor multiplies. It is taken from
+//!   the parameters, not the integration, so every backend reports the same value.
 
 pub mod catalog;
 pub mod rainflow;
@@ -96,12 +100,27 @@ pub struct ElementMetrics {
     pub max_dynamic_torque_pct: f64,
     /// Largest total torque on the element's own shaft [N m].
     pub max_torque_nm: f64,
+    /// Steady torque at synchronism on the element's own shaft [N m]: the load beyond it at
+    /// synchronous speed (no acceleration), the torque a service factor applies to.
+    pub steady_torque_nm: f64,
     /// Rainflow cycles of the elastic torque (elements with an S-N curve).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub rainflow_cycles: Option<f64>,
     /// Miner damage per start (elements with an S-N curve).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub fatigue_damage: Option<f64>,
+    /// Largest rainflow amplitude of the elastic torque on the element's own shaft [N m]
+    /// (elements with a rainflow count: the main coupling, an S-N curve or a vibratory
+    /// rating).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_cycle_amplitude_nm: Option<f64>,
+    /// Rainflow cycles (half cycles 1/2) with an amplitude above the vibratory rating `T_KW`
+    /// (elements with one).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub vibratory_cycles: Option<f64>,
+    /// Their share of the element's rainflow cycles (0 when none counted).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub vibratory_share: Option<f64>,
 }
 
 /// The SPEC.md section 8.4 metric of one ring.
@@ -155,8 +174,52 @@ pub struct Accumulated {
     pub t_pullin_s: Option<f64>,
     /// Whether a rubber left the fit range.
     pub left_fit_range: bool,
-    /// `(cycles, damage)` per S-N slot (closed history; slot 0 the main coupling).
-    pub fatigue: Vec<(f64, f64)>,
+    /// Per S-N slot (closed history; slot 0 the main coupling).
+    pub fatigue: Vec<SlotAcc>,
+}
+
+/// The closed rainflow count of one S-N slot.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SlotAcc {
+    /// Cycles (half cycles 1/2).
+    pub cycles: f64,
+    /// Miner damage.
+    pub damage: f64,
+    /// Cycles above the vibratory rating.
+    pub above: f64,
+    /// Largest amplitude [referred p.u.].
+    pub max_amplitude: f64,
+}
+
+impl SlotAcc {
+    /// The totals of a finished counter.
+    pub fn of<F: Real>(r: &mut Rainflow<F>) -> Self {
+        let (c, d) = r.finish();
+        Self {
+            cycles: c.f64(),
+            damage: d.f64(),
+            above: r.cycles_above().f64(),
+            max_amplitude: r.max_amplitude().f64(),
+        }
+    }
+}
+
+/// The steady torque at synchronism of the element into each train node, referred [N m]:
+/// every node turns at synchronous speed with no acceleration, so an element carries the
+/// load beyond it, `sum_j share_j T_L(1) tanh(w_syn / w_tanh)` over its subtree (the
+/// integrator's load law at `n = 1`).
+pub fn steady_torques<F: Real>(p: &SolverParams<F>) -> [f64; MAX_NODES] {
+    let l = p.torque_load.eval_d(F::one()).0.f64()
+        * (p.w_syn.f64() / crate::model::params::LOAD_TANH_SPEED).tanh();
+    let mut t = [0.0; MAX_NODES];
+    for i in (1..p.n_train).rev() {
+        t[i] += p.load_share[i].f64() * l;
+        let up = p.parent[i];
+        if up > 0 {
+            t[up] += t[i];
+        }
+    }
+    t
 }
 
 impl Accumulated {
@@ -165,11 +228,15 @@ impl Accumulated {
     pub fn into_metrics<F: Real>(self, p: &SolverParams<F>) -> AllMetrics {
         let tr = p.rated_torque.f64();
         let pct = |x: f64| x / tr * 100.0;
+        let steady = steady_torques(p);
         let el = |e: usize| {
             let i = e + 1;
             let a = &self.elements[e];
             let ratio = p.ratio[i].f64();
             let slot = p.fatigue_slot(i);
+            let sn = slot.filter(|&s| p.fatigue[s].has_sn > F::zero());
+            let vib = slot.filter(|&s| p.fatigue[s].vibratory_pu > F::zero());
+            let f = |s: usize| self.fatigue[s];
             ElementMetrics {
                 max_pp_twist_deg: a.max_pp_rad * ratio * DEG_PER_RAD,
                 max_abs_twist_deg: a.max_abs_rad * ratio * DEG_PER_RAD,
@@ -177,8 +244,19 @@ impl Accumulated {
                 max_elastic_torque_pct: pct(a.max_elastic_nm),
                 max_dynamic_torque_pct: pct(a.max_dynamic_nm),
                 max_torque_nm: a.max_torque_nm / ratio,
-                rainflow_cycles: slot.map(|s| self.fatigue[s].0),
-                fatigue_damage: slot.map(|s| self.fatigue[s].1),
+                steady_torque_nm: steady[i] / ratio,
+                rainflow_cycles: sn.map(|s| f(s).cycles),
+                fatigue_damage: sn.map(|s| f(s).damage),
+                max_cycle_amplitude_nm: slot.map(|s| f(s).max_amplitude * tr / ratio),
+                vibratory_cycles: vib.map(|s| f(s).above),
+                vibratory_share: vib.map(|s| {
+                    let c = f(s);
+                    if c.cycles > 0.0 {
+                        c.above / c.cycles
+                    } else {
+                        0.0
+                    }
+                }),
             }
         };
         let elements: Vec<ElementMetrics> = p.train_elements().map(|i| el(i - 1)).collect();
@@ -197,7 +275,7 @@ impl Accumulated {
                 .reduce(f64::max)
         };
         let main = &elements[p.main - 1];
-        let (cycles, damage) = self.fatigue[0];
+        let SlotAcc { cycles, damage, .. } = self.fatigue[0];
         let metrics = Metrics {
             max_pp_deflection_deg: main.max_pp_twist_deg,
             max_abs_deflection_deg: main.max_abs_twist_deg,
@@ -375,16 +453,7 @@ impl<F: Real> MetricsObserver<F> {
     pub fn new(p: &SolverParams<F>) -> Self {
         let zero = F::zero();
         let rainflow = (0..p.n_fatigue)
-            .map(|s| {
-                let f = &p.fatigue[s];
-                Rainflow::new(
-                    F::c(RAINFLOW_GATE_PU),
-                    f.basquin_exponent,
-                    f.reference_amplitude_pu,
-                    f.reference_cycles,
-                )
-                .with_endurance(f.endurance_limit_pu)
-            })
+            .map(|s| Rainflow::for_slot(F::c(RAINFLOW_GATE_PU), &p.fatigue[s]))
             .collect();
         Self {
             p: *p,
@@ -429,14 +498,7 @@ impl<F: Real> MetricsObserver<F> {
             t_cross_s: self.t_cross.map(|t| t.f64()),
             t_pullin_s: info.t_pullin.map(|t| t.f64()),
             left_fit_range: self.left_fit,
-            fatigue: self
-                .rainflow
-                .iter_mut()
-                .map(|r| {
-                    let (c, d) = r.finish();
-                    (c.f64(), d.f64())
-                })
-                .collect(),
+            fatigue: self.rainflow.iter_mut().map(SlotAcc::of).collect(),
         }
     }
 

@@ -12,6 +12,14 @@
 //!
 //! The counter keeps the residual stack only (no history). On the CPU the stack is unbounded;
 //! its length is the number of unclosed reversals, which stays small for start-up histories.
+//!
+//! Each counted cycle (or half cycle) between points `a` and `b` has the amplitude
+//! `S_a = |b - a| / 2` and the mean `S_m = (a + b) / 2`. Its damage is Basquin's at the
+//! amplitude a mean-stress correction makes of it ([`crate::model::MeanStress`]: Goodman or
+//! Gerber, the denominator floored at [`crate::model::train::MEAN_STRESS_FLOOR`]); an
+//! endurance limit applies to that corrected amplitude. Beside the damage the counter keeps
+//! the largest amplitude and the cycles whose amplitude exceeds a vibratory rating (`T_KW`,
+//! a catalogue amplitude, compared uncorrected).
 
 use crate::model::Real;
 
@@ -30,6 +38,12 @@ pub struct Rainflow<F> {
     inv_s_ref: F,
     inv_n_ref: F,
     endurance: F,
+    mean_kind: u8,
+    inv_ultimate: F,
+    has_sn: bool,
+    vibratory: F,
+    above: F,
+    max_amplitude: F,
     counted: Vec<(F, F)>,
     keep_counts: bool,
     max_depth: usize,
@@ -52,6 +66,12 @@ impl<F: Real> Rainflow<F> {
             inv_s_ref: F::one() / s_ref,
             inv_n_ref: F::one() / n_ref,
             endurance: F::zero(),
+            mean_kind: 0,
+            inv_ultimate: F::zero(),
+            has_sn: true,
+            vibratory: F::zero(),
+            above: F::zero(),
+            max_amplitude: F::zero(),
             counted: Vec::new(),
             keep_counts: false,
             max_depth: 0,
@@ -84,6 +104,78 @@ impl<F: Real> Rainflow<F> {
     pub fn with_endurance(mut self, endurance: F) -> Self {
         self.endurance = endurance;
         self
+    }
+
+    /// A mean-stress correction: `code` 0 none, 1 Goodman, 2 Gerber
+    /// ([`crate::model::MeanStress::code`]), with the ultimate strength `ultimate` [p.u.].
+    pub fn with_mean_stress(mut self, code: F, ultimate: F) -> Self {
+        self.mean_kind = code.f64().round() as u8;
+        self.inv_ultimate = if ultimate > F::zero() {
+            F::one() / ultimate
+        } else {
+            F::zero()
+        };
+        self
+    }
+
+    /// Counts the cycles whose amplitude exceeds `threshold` [p.u.] (0: none counted).
+    pub fn with_vibratory(mut self, threshold: F) -> Self {
+        self.vibratory = threshold;
+        self
+    }
+
+    /// No damage (a counter for a vibratory rating only: the S-N values are unused).
+    pub fn without_damage(mut self) -> Self {
+        self.has_sn = false;
+        self
+    }
+
+    /// The totals a device carries beside the stack (for [`Rainflow::resume`]): cycles above
+    /// the vibratory rating and the largest amplitude so far.
+    pub fn with_totals(mut self, above: F, max_amplitude: F) -> Self {
+        self.above = above;
+        self.max_amplitude = max_amplitude;
+        self
+    }
+
+    /// The counter of S-N slot `f` of a run (its curve, correction and vibratory rating).
+    pub fn for_slot(gate: F, f: &crate::model::params::FatigueParams<F>) -> Self {
+        let r = Self::new(
+            gate,
+            f.basquin_exponent,
+            f.reference_amplitude_pu,
+            f.reference_cycles,
+        )
+        .with_endurance(f.endurance_limit_pu)
+        .with_mean_stress(f.mean_stress, f.ultimate_pu)
+        .with_vibratory(f.vibratory_pu);
+        if f.has_sn > F::zero() {
+            r
+        } else {
+            r.without_damage()
+        }
+    }
+
+    /// Cycles (half cycles 1/2) whose amplitude exceeded the vibratory rating.
+    pub fn cycles_above(&self) -> F {
+        self.above
+    }
+
+    /// The largest amplitude (half range) counted.
+    pub fn max_amplitude(&self) -> F {
+        self.max_amplitude
+    }
+
+    /// The amplitude of a fully reversed cycle as damaging as amplitude `s_a` about mean
+    /// `s_m` (the mean-stress correction; `s_a` itself without one).
+    pub fn equivalent_amplitude(&self, s_a: F, s_m: F) -> F {
+        let r = s_m.abs() * self.inv_ultimate;
+        let floor = F::c(crate::model::train::MEAN_STRESS_FLOOR);
+        match self.mean_kind {
+            1 => s_a / (F::one() - r).max(floor),
+            2 => s_a / (F::one() - r * r).max(floor),
+            _ => s_a,
+        }
     }
 
     /// Deepest residual stack seen so far (the device keeps a bounded one).
@@ -145,11 +237,23 @@ impl<F: Real> Rainflow<F> {
         self.reversal(x);
     }
 
-    fn count(&mut self, range: F, n: F) {
+    /// Counts the cycle (`n = 1`) or half cycle (`n = 1/2`) between points `a` and `b`.
+    fn count(&mut self, a: F, b: F, n: F) {
+        let range = (b - a).abs();
+        let s_a = range * F::c(0.5);
         self.cycles = self.cycles + n;
-        if range * F::c(0.5) >= self.endurance {
-            let s_a = range * F::c(0.5) * self.inv_s_ref;
-            self.damage = self.damage + n * s_a.powf(self.exponent) * self.inv_n_ref;
+        if s_a > self.max_amplitude {
+            self.max_amplitude = s_a;
+        }
+        if self.vibratory > F::zero() && s_a > self.vibratory {
+            self.above = self.above + n;
+        }
+        if self.has_sn {
+            let s_eq = self.equivalent_amplitude(s_a, (a + b) * F::c(0.5));
+            if s_eq >= self.endurance {
+                let x = s_eq * self.inv_s_ref;
+                self.damage = self.damage + n * x.powf(self.exponent) * self.inv_n_ref;
+            }
         }
         if self.keep_counts {
             self.counted.push((range, n));
@@ -162,15 +266,16 @@ impl<F: Real> Rainflow<F> {
         while self.stack.len() >= 3 {
             let n = self.stack.len();
             let xr = (self.stack[n - 1] - self.stack[n - 2]).abs();
-            let yr = (self.stack[n - 2] - self.stack[n - 3]).abs();
+            let (ya, yb) = (self.stack[n - 3], self.stack[n - 2]);
+            let yr = (yb - ya).abs();
             if xr < yr {
                 break;
             }
             if n == 3 {
-                self.count(yr, F::c(0.5));
+                self.count(ya, yb, F::c(0.5));
                 self.stack.remove(0);
             } else {
-                self.count(yr, F::one());
+                self.count(ya, yb, F::one());
                 let last = self.stack[n - 1];
                 self.stack.truncate(n - 3);
                 self.stack.push(last);
@@ -186,9 +291,9 @@ impl<F: Real> Rainflow<F> {
             self.reversal(r);
             self.dir = 0;
         }
-        let res: Vec<F> = self.stack.windows(2).map(|w| (w[1] - w[0]).abs()).collect();
-        for r in res {
-            self.count(r, F::c(0.5));
+        let res: Vec<(F, F)> = self.stack.windows(2).map(|w| (w[0], w[1])).collect();
+        for (a, b) in res {
+            self.count(a, b, F::c(0.5));
         }
         self.stack.clear();
         (self.cycles, self.damage)

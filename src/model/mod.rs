@@ -20,7 +20,10 @@ pub use curves::Poly8;
 pub use linear::LinearModel;
 pub use params::SolverParams;
 pub use real::Real;
-pub use train::{Element, ElementKind, Fatigue, Motor, Node, Placement, Ring, Simulation, Train};
+pub use train::{
+    Element, ElementKind, Fatigue, MeanStress, Motor, Node, Placement, Ratings, Ring, Simulation,
+    Train,
+};
 
 /// Degrees per radian.
 pub const DEG_PER_RAD: f64 = 180.0 / std::f64::consts::PI;

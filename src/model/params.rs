@@ -73,6 +73,15 @@ pub struct FatigueParams<F> {
     pub reference_amplitude_pu: F,
     /// Endurance limit as a torque amplitude [p.u.] (0: none).
     pub endurance_limit_pu: F,
+    /// Mean-stress correction code ([`super::MeanStress::code`]: 0 none, 1 Goodman, 2 Gerber).
+    pub mean_stress: F,
+    /// Ultimate strength as a torque [p.u.] (0: no correction).
+    pub ultimate_pu: F,
+    /// 1 where the element has an S-N curve (damage counted), 0 for a slot that only counts
+    /// cycles against a vibratory rating.
+    pub has_sn: F,
+    /// The vibratory rating `T_KW` as a referred torque amplitude [p.u.] (0: none).
+    pub vibratory_pu: F,
 }
 
 /// Everything one start-up integration needs, in float type `F` (SI units, referred).
@@ -199,12 +208,35 @@ impl<F: Real> SolverParams<F> {
             rubber_poly: empty_poly,
             inv_magnifier: zero,
         };
-        let fat = |node: usize, f: &super::Fatigue| FatigueParams {
-            node,
-            basquin_exponent: F::c(f.basquin_exponent),
-            reference_cycles: F::c(f.reference_cycles),
-            reference_amplitude_pu: F::c(f.reference_amplitude_pu),
-            endurance_limit_pu: F::c(f.endurance_limit_pu),
+        // A rainflow slot: the element's S-N curve (damage) or only its vibratory rating
+        // (cycles counted against T_KW, the curve's values unused); T_KW [N m, own shaft] as
+        // the referred p.u. amplitude the slot counts in.
+        let fat = |e: usize, f: Option<&super::Fatigue>| {
+            let el = &t.elements[e];
+            let vib = el
+                .ratings
+                .vibratory_torque_nm
+                .map_or(0.0, |v| v * t.element_ratio(e) / tr);
+            let d = super::Fatigue {
+                basquin_exponent: 1.0,
+                reference_cycles: 1.0,
+                reference_amplitude_pu: 1.0,
+                endurance_limit_pu: 0.0,
+                mean_stress: super::MeanStress::None,
+                ultimate_pu: 0.0,
+            };
+            let g = f.unwrap_or(&d);
+            FatigueParams {
+                node: el.to,
+                basquin_exponent: F::c(g.basquin_exponent),
+                reference_cycles: F::c(g.reference_cycles),
+                reference_amplitude_pu: F::c(g.reference_amplitude_pu),
+                endurance_limit_pu: F::c(g.endurance_limit_pu),
+                mean_stress: F::c(g.mean_stress.code()),
+                ultimate_pu: F::c(g.ultimate_pu),
+                has_sn: F::c(f.is_some() as u8 as f64),
+                vibratory_pu: F::c(vib),
+            }
         };
         let main = t.elements[t.main_coupling].to;
         let mut p = Self {
@@ -225,7 +257,7 @@ impl<F: Real> SolverParams<F> {
             sub_inertia_fraction: [zero; MAX_NODES],
             far_side: [false; MAX_NODES],
             n_fatigue: 1,
-            fatigue: [fat(main, &t.fatigue); MAX_FATIGUE],
+            fatigue: [fat(t.main_coupling, Some(&t.fatigue)); MAX_FATIGUE],
             torque_avg: curve(&m.average, m.average_torque_scale),
             torque_osc: curve(&m.oscillating, m.oscillating_torque_scale),
             torque_load: curve(&m.load, m.load_torque_scale),
@@ -293,8 +325,10 @@ impl<F: Real> SolverParams<F> {
                     }
                 }
             }
-            if let (Some(f), true) = (&el.fatigue, e != t.main_coupling) {
-                p.fatigue[p.n_fatigue] = fat(i, f);
+            if e != t.main_coupling
+                && (el.fatigue.is_some() || el.ratings.vibratory_torque_nm.is_some())
+            {
+                p.fatigue[p.n_fatigue] = fat(e, el.fatigue.as_ref());
                 p.n_fatigue += 1;
             }
         }
@@ -389,6 +423,10 @@ impl<F: Real> SolverParams<F> {
                 reference_cycles: c(f.reference_cycles),
                 reference_amplitude_pu: c(f.reference_amplitude_pu),
                 endurance_limit_pu: c(f.endurance_limit_pu),
+                mean_stress: c(f.mean_stress),
+                ultimate_pu: c(f.ultimate_pu),
+                has_sn: c(f.has_sn),
+                vibratory_pu: c(f.vibratory_pu),
             }),
             torque_avg: self.torque_avg.cast(),
             torque_osc: self.torque_osc.cast(),

@@ -139,6 +139,111 @@ pub struct Fatigue {
     pub reference_amplitude_pu: f64,
     /// Endurance limit as a torque amplitude [p.u.]: smaller cycles do no damage (0: none).
     pub endurance_limit_pu: f64,
+    /// Mean-stress correction of each rainflow cycle's amplitude.
+    pub mean_stress: MeanStress,
+    /// Ultimate strength of the section as a torque [p.u.] (the correction's `S_u`; 0 when
+    /// there is no correction).
+    pub ultimate_pu: f64,
+}
+
+/// The mean-stress correction of an S-N curve (SPEC.md section 5, `[fatigue]`): a rainflow
+/// cycle of amplitude `S_a` about mean `S_m` does the damage of a fully reversed cycle of
+/// amplitude
+///
+/// ```text
+/// Goodman:  S_ar = S_a / (1 - |S_m| / S_u)        Gerber:  S_ar = S_a / (1 - (S_m / S_u)^2)
+/// ```
+///
+/// with `S_u` the section's ultimate strength (torsional stresses: the shear ultimate). The
+/// mean is taken by magnitude: a torsional mean stress is a shear stress whose sign is a
+/// direction of twist, not tension or compression (the von Mises treatment of a torsional
+/// mean in Shigley's Mechanical Engineering Design, ch. 6). The stress concentration factor
+/// multiplies the mean as it does the amplitude (Shigley's choice for ductile sections
+/// without notch yielding: both are divided by `K_t k_s` on the way to p.u.). A cycle whose
+/// mean reaches `S_u` is a static failure, not fatigue: its denominator is floored at
+/// [`MEAN_STRESS_FLOOR`], so it counts as a cycle of 1000 times its amplitude and its damage
+/// dominates any start.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MeanStress {
+    /// Amplitude only (the S-N curve as given).
+    #[default]
+    None,
+    /// Goodman's line.
+    Goodman,
+    /// Gerber's parabola.
+    Gerber,
+}
+
+/// The floor of a mean-stress correction's denominator ([`MeanStress`]).
+pub const MEAN_STRESS_FLOOR: f64 = 1e-3;
+
+impl MeanStress {
+    /// The code the solver parameters and the device carry (0, 1, 2).
+    pub fn code(self) -> f64 {
+        match self {
+            MeanStress::None => 0.0,
+            MeanStress::Goodman => 1.0,
+            MeanStress::Gerber => 2.0,
+        }
+    }
+
+    /// The scenario word.
+    pub fn word(self) -> &'static str {
+        match self {
+            MeanStress::None => "none",
+            MeanStress::Goodman => "goodman",
+            MeanStress::Gerber => "gerber",
+        }
+    }
+}
+
+/// Catalogue ratings of an element, physical on its own shaft (a coupling catalogue's
+/// `T_KN`, `T_Kmax`, `T_KW`, `T_KOL`; a shaft or gear may state its allowables the same way).
+/// What each is compared with (SPEC.md section 8.4, ratings):
+///
+/// - `T_Kmax` (`max_torque_nm`): the start-up peak total torque (`max_torque_nm`);
+/// - `T_KOL` (`overload_torque_nm`): the same peak (a rare exceptional event: the coupling
+///   may need inspection after it);
+/// - `T_KW` (`vibratory_torque_nm`, an amplitude): the rainflow amplitudes of the elastic
+///   torque (count and share of cycles above it, the largest amplitude);
+/// - `T_KN` (`nominal_torque_nm`): the steady torque at synchronism times the service
+///   factor (API 671 applies its service factor to the continuous torque, not to transient
+///   peaks).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Ratings {
+    /// `T_KN` [N m].
+    pub nominal_torque_nm: Option<f64>,
+    /// `T_Kmax` [N m].
+    pub max_torque_nm: Option<f64>,
+    /// `T_KW` [N m, amplitude].
+    pub vibratory_torque_nm: Option<f64>,
+    /// `T_KOL` [N m].
+    pub overload_torque_nm: Option<f64>,
+    /// Service factor on the steady torque (default 1).
+    pub service_factor: f64,
+}
+
+impl Default for Ratings {
+    fn default() -> Self {
+        Self {
+            nominal_torque_nm: None,
+            max_torque_nm: None,
+            vibratory_torque_nm: None,
+            overload_torque_nm: None,
+            service_factor: 1.0,
+        }
+    }
+}
+
+impl Ratings {
+    /// Whether any rating is given.
+    pub fn any(&self) -> bool {
+        self.nominal_torque_nm.is_some()
+            || self.max_torque_nm.is_some()
+            || self.vibratory_torque_nm.is_some()
+            || self.overload_torque_nm.is_some()
+    }
 }
 
 /// A two-node element: the `from` node is the parent (motor side), `to` the child.
@@ -163,6 +268,8 @@ pub struct Element {
     pub damping_floor_hz: f64,
     /// The element's own S-N curve (the main coupling uses the train's `[fatigue]`).
     pub fatigue: Option<Fatigue>,
+    /// Catalogue ratings (none given: all `None`).
+    pub ratings: Ratings,
 }
 
 impl Element {

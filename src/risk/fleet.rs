@@ -5,15 +5,27 @@
 //! `unit_id`, `scenario` (a preset or a scenario file, relative to the fleet file), and
 //! optionally `starts_per_year` (default 12), `years_in_service` (0), `coupling_rating_pct`
 //! (the coupling's peak torque rating, % of motor rated torque; default the scenario's
-//! `limits.coupling_peak_torque_pct`), `service_factor` (1), `samples` (1000). Every column
-//! whose name contains a `.` is a nominal override of that scenario key for the unit (empty:
-//! none), e.g. `coupling.rubber_stiffness_scale` for a hardened rubber or
-//! `absorber.compressor.stiffness_scale` for an aged ring. The unit's tolerances are its
-//! scenario's `[study]`, or the default tolerances of [`super::default_tolerances`].
+//! `limits.coupling_peak_torque_pct`), `service_factor` (1), `samples` (1000), and the main
+//! coupling's catalogue ratings `nominal_torque_nm`, `max_torque_nm`, `vibratory_torque_nm`,
+//! `overload_torque_nm` (N m on its own shaft; default the scenario's, `[coupling]` or the
+//! main `[[train.element]]`). Every column whose name contains a `.` is a nominal override of
+//! that scenario key for the unit (empty: none), e.g. `coupling.rubber_stiffness_scale` for a
+//! hardened rubber or `absorber.compressor.stiffness_scale` for an aged ring. The unit's
+//! tolerances are its scenario's `[study]`, or the default tolerances of
+//! [`super::default_tolerances`].
 //!
 //! Decisions where the issue is silent:
-//! - The exceedance threshold is `coupling_rating_pct x service_factor` against the peak total
-//!   coupling torque of each start.
+//! - The ranking's exceedance is the start-up peak total torque of the main coupling against
+//!   `T_Kmax` where the unit has one (the rating columns override the main coupling's keys, so
+//!   the unit's scenario carries them), and the old `coupling_rating_pct x service_factor`
+//!   against `max_coupling_torque_pct` where it has none; the `limit` column says which was
+//!   applied. With `T_Kmax` the service factor applies to the steady torque against `T_KN`
+//!   only (API 671), never to the peak, so a unit with a `service_factor` other than 1 and
+//!   `T_Kmax` must state `T_KN` too.
+//! - The other ratings of the main coupling are reported beside the ranking, per start:
+//!   `p_overload` (peak above `T_KOL`), `p_vibratory` (a rainflow amplitude above `T_KW`) with
+//!   the mean share of cycles above it, and `p_nominal` (steady torque x SF above `T_KN`),
+//!   each with its Clopper-Pearson upper 95 % bound; null where the rating is not given.
 //! - Fatigue: Miner's rule over starts, so the life consumed so far is
 //!   `years x starts/year x E[D per start]` and the remaining life is
 //!   `(1 - consumed) / (starts/year x E[D])` years (0 when already consumed, null when the
@@ -44,8 +56,11 @@ pub struct Unit {
     pub starts_per_year: f64,
     /// Years in service so far.
     pub years_in_service: f64,
-    /// Threshold of the peak coupling torque [% rated] (rating x service factor).
+    /// Threshold of the peak coupling torque [% rated] (`T_Kmax` as % of rated on the main
+    /// coupling's shaft, or rating x service factor).
     pub threshold_pct: f64,
+    /// Which limit the ranking applies (`T_Kmax` or `coupling_rating_pct x service_factor`).
+    pub limit: String,
     /// Samples.
     pub samples: u64,
 }
@@ -102,6 +117,10 @@ pub fn read(path: &Path) -> Result<Vec<Unit>> {
         "coupling_rating_pct",
         "service_factor",
         "samples",
+        "nominal_torque_nm",
+        "max_torque_nm",
+        "vibratory_torque_nm",
+        "overload_torque_nm",
     ];
     for h in &header {
         if !known.contains(&h.as_str()) && !h.contains('.') {
@@ -168,12 +187,49 @@ pub fn read(path: &Path) -> Result<Vec<Unit>> {
             Scenario::from_toml_str(&text, &p.display().to_string())?
         };
         let base = toml::Table::try_from(&scenario).map_err(|e| Error::Numerical(e.to_string()))?;
-        let overrides: Vec<(&str, &str)> = header
+        // The rating columns as overrides of the main coupling's keys.
+        let main_prefix = {
+            let t = scenario.resolve()?;
+            if scenario.is_general() {
+                format!("train.element.{}", t.elements[t.main_coupling].name)
+            } else {
+                "coupling".to_string()
+            }
+        };
+        let mut rating_cols: Vec<(String, &str, &str)> = RATING_COLUMNS
+            .iter()
+            .filter_map(|c| {
+                get(c)
+                    .filter(|v| !v.is_empty())
+                    .map(|v| (format!("{main_prefix}.{c}"), *c, v))
+            })
+            .collect();
+        let sf_col = get("service_factor").filter(|v| !v.is_empty());
+        let rated_max = rating_cols.iter().any(|c| c.1 == "max_torque_nm")
+            || main_rating(&scenario, |r| r.max_torque_nm.is_some());
+        let rated_nominal = rating_cols.iter().any(|c| c.1 == "nominal_torque_nm")
+            || main_rating(&scenario, |r| r.nominal_torque_nm.is_some());
+        if let (true, Some(v)) = (rated_max, sf_col) {
+            if rated_nominal {
+                rating_cols.push((format!("{main_prefix}.service_factor"), "service_factor", v));
+            } else if v.parse::<f64>() != Ok(1.0) {
+                return Err(field_err(
+                    &file,
+                    row,
+                    &id,
+                    "service_factor",
+                    v,
+                    "empty or 1 for a unit rated by max_torque_nm without nominal_torque_nm (the service factor applies to the steady torque against T_KN, not to the peak)",
+                ));
+            }
+        }
+        let mut overrides: Vec<(&str, &str)> = header
             .iter()
             .enumerate()
             .map(|(i, h)| (h.as_str(), rec.get(i).map(String::as_str).unwrap_or("")))
             .filter(|(h, v)| h.contains('.') && !v.is_empty())
             .collect();
+        overrides.extend(rating_cols.iter().map(|(k, _, v)| (k.as_str(), *v)));
         // The unit's scenario with `cols` applied: the column at fault (when a path part is a
         // value), or the message and the allowed values of the failure.
         let apply = |cols: &[(&str, &str)]| -> std::result::Result<Scenario, (Option<Error>, String, &str)> {
@@ -219,16 +275,30 @@ pub fn read(path: &Path) -> Result<Vec<Unit>> {
                 ));
             }
         };
-        let rating = num(
-            "coupling_rating_pct",
-            scenario
-                .limits
-                .as_ref()
-                .and_then(|l| l.coupling_peak_torque_pct),
-            1e-9,
-            "a rating > 0 [% rated torque] (or limits.coupling_peak_torque_pct in the scenario)",
-        )?;
-        let sf = num("service_factor", Some(1.0), 1e-9, "a number > 0")?;
+        let t = scenario.resolve()?;
+        let main = &t.elements[t.main_coupling];
+        let (threshold_pct, limit) = match main.ratings.max_torque_nm {
+            Some(tk) => (
+                100.0 * tk * t.element_ratio(t.main_coupling) / t.motor.rated_torque_nm(),
+                format!("T_Kmax {tk} N m (elem_{}_max_torque_nm)", main.name),
+            ),
+            None => {
+                let rating = num(
+                    "coupling_rating_pct",
+                    scenario
+                        .limits
+                        .as_ref()
+                        .and_then(|l| l.coupling_peak_torque_pct),
+                    1e-9,
+                    "a rating > 0 [% rated torque] (or limits.coupling_peak_torque_pct, or max_torque_nm, in the scenario)",
+                )?;
+                let sf = num("service_factor", Some(1.0), 1e-9, "a number > 0")?;
+                (
+                    rating * sf,
+                    format!("coupling_rating_pct {rating} x service_factor {sf} (max_coupling_torque_pct)"),
+                )
+            }
+        };
         let samples = num("samples", Some(1000.0), 1.0, "an integer from 1 to 1e6")?;
         if samples.fract() != 0.0 || samples > 1e6 {
             return Err(field_err(
@@ -248,7 +318,8 @@ pub fn read(path: &Path) -> Result<Vec<Unit>> {
             scenario,
             starts_per_year,
             years_in_service,
-            threshold_pct: rating * sf,
+            threshold_pct,
+            limit,
             samples: samples as u64,
         });
     }
@@ -256,6 +327,43 @@ pub fn read(path: &Path) -> Result<Vec<Unit>> {
         return Err(invalid(&file, "no units", "at least one row"));
     }
     Ok(units)
+}
+
+/// The rating columns of a fleet file (the main coupling's catalogue keys).
+const RATING_COLUMNS: [&str; 4] = [
+    "nominal_torque_nm",
+    "max_torque_nm",
+    "vibratory_torque_nm",
+    "overload_torque_nm",
+];
+
+/// Whether the main coupling of `s` (as it resolves) has a rating `has`.
+fn main_rating(s: &Scenario, has: impl Fn(&crate::model::Ratings) -> bool) -> bool {
+    s.resolve()
+        .is_ok_and(|t| has(&t.elements[t.main_coupling].ratings))
+}
+
+/// The starts that exceed the main coupling's rating limit `name` (a suffix of
+/// [`crate::study::rating_limits`]) and the starts compared, `(k, n)` (`None`: the unit has
+/// no such rating).
+fn rating_count(study: &Study, rows: &[crate::study::Row], name: &str) -> Option<(u64, u64)> {
+    let t = study.scenario.resolve().ok()?;
+    let full = format!("elem_{}_{name}", t.elements[t.main_coupling].name);
+    let (_, column, _, value) = study.limits.named.iter().find(|l| l.0 == full)?;
+    let limit = super::reliability::Limit::parse(&format!("{column}>{value}"), study).ok()?;
+    let xs: Vec<f64> = rows
+        .iter()
+        .map(|r| limit.of(r))
+        .filter(|v| !v.is_nan())
+        .collect();
+    let k = xs.iter().filter(|&&v| v > *value).count() as u64;
+    Some((k, xs.len() as u64))
+}
+
+/// `(k / n, upper 95 % bound)`.
+fn p_hi((k, n): (u64, u64)) -> (f64, f64) {
+    let p = if n > 0 { k as f64 / n as f64 } else { f64::NAN };
+    (p, clopper_pearson(k, n).1)
 }
 
 /// The risk of one unit.
@@ -279,6 +387,8 @@ pub struct UnitRisk {
     pub years_in_service: f64,
     /// Threshold [% rated].
     pub threshold_pct: f64,
+    /// The limit applied.
+    pub limit: String,
     /// Median peak coupling torque [% rated].
     pub coupling_torque_median_pct: f64,
     /// p95 peak coupling torque [% rated].
@@ -303,6 +413,20 @@ pub struct UnitRisk {
     pub remaining_life_years: Option<f64>,
     /// Share of the samples that did not reach pull-in by `t_end` (their peaks may be missed).
     pub p_no_pullin: f64,
+    /// P(peak above `T_KOL`) per start (null: no overload rating).
+    pub p_overload: Option<f64>,
+    /// Its upper 95 % bound.
+    pub p_overload_hi: Option<f64>,
+    /// P(a rainflow amplitude above `T_KW`) per start (null: no vibratory rating).
+    pub p_vibratory: Option<f64>,
+    /// Its upper 95 % bound.
+    pub p_vibratory_hi: Option<f64>,
+    /// Mean share of the rainflow cycles above `T_KW`.
+    pub vibratory_share_mean: Option<f64>,
+    /// P(steady torque x SF above `T_KN`) per start (null: no nominal rating).
+    pub p_nominal: Option<f64>,
+    /// Its upper 95 % bound.
+    pub p_nominal_hi: Option<f64>,
     /// What ranks the unit: `exceedance` or `fatigue` (or `none`).
     pub driver: String,
 }
@@ -333,20 +457,43 @@ pub fn run(
     let mut out: Vec<UnitRisk> = units
         .iter()
         .zip(&rows)
-        .map(|(u, rows)| {
+        .zip(&studies)
+        .map(|((u, rows), study)| {
             let mut tc: Vec<f64> = rows
                 .iter()
                 .map(|r| metric_f64(r, "max_coupling_torque_pct"))
                 .filter(|v| v.is_finite())
                 .collect();
             tc.sort_by(f64::total_cmp);
+            // T_Kmax: the exact comparison in N m on the coupling's own shaft.
+            let (k, n) = rating_count(study, rows, "max_torque_rating").unwrap_or((
+                tc.iter().filter(|&&v| v > u.threshold_pct).count() as u64,
+                tc.len() as u64,
+            ));
+            let overload = rating_count(study, rows, "overload_torque_rating").map(p_hi);
+            let vibratory = rating_count(study, rows, "vibratory_torque_rating").map(p_hi);
+            let nominal = rating_count(study, rows, "nominal_torque_rating").map(p_hi);
+            let share = vibratory.and_then(|_| {
+                let t = study.scenario.resolve().ok()?;
+                let c = format!("elem_{}_vibratory_share", t.elements[t.main_coupling].name);
+                let col = study.columns.iter().find(|x| x.name == c)?;
+                let xs: Vec<f64> = rows
+                    .iter()
+                    .filter_map(|r| match &r.outcome {
+                        Some(o) if r.status == "ok" => {
+                            Some(col.value(&o.metrics, &o.elements, &o.rings).f64())
+                        }
+                        _ => None,
+                    })
+                    .filter(|v| !v.is_nan())
+                    .collect();
+                Some(xs.iter().sum::<f64>() / xs.len().max(1) as f64)
+            });
             let dmg: Vec<f64> = rows
                 .iter()
                 .map(|r| metric_f64(r, "fatigue_damage"))
                 .filter(|v| v.is_finite())
                 .collect();
-            let n = tc.len() as u64;
-            let k = tc.iter().filter(|&&v| v > u.threshold_pct).count() as u64;
             let (lo, hi) = clopper_pearson(k, n);
             let p = if n > 0 { k as f64 / n as f64 } else { f64::NAN };
             let d = dmg.iter().sum::<f64>() / dmg.len().max(1) as f64;
@@ -369,6 +516,7 @@ pub fn run(
                 starts_per_year: u.starts_per_year,
                 years_in_service: u.years_in_service,
                 threshold_pct: u.threshold_pct,
+                limit: u.limit.clone(),
                 coupling_torque_median_pct: quantile_sorted(&tc, 0.5),
                 coupling_torque_p95_pct: quantile_sorted(&tc, 0.95),
                 p_exceed: p,
@@ -381,6 +529,13 @@ pub fn run(
                 life_consumed: consumed,
                 remaining_life_years: remaining,
                 p_no_pullin: np as f64 / nok.max(1) as f64,
+                p_overload: overload.map(|x| x.0),
+                p_overload_hi: overload.map(|x| x.1),
+                p_vibratory: vibratory.map(|x| x.0),
+                p_vibratory_hi: vibratory.map(|x| x.1),
+                vibratory_share_mean: share,
+                p_nominal: nominal.map(|x| x.0),
+                p_nominal_hi: nominal.map(|x| x.1),
                 driver: String::new(),
             }
         })
@@ -408,6 +563,7 @@ pub fn run(
 pub fn write(path: &Path, r: &[UnitRisk]) -> Result<()> {
     let f = |g: fn(&UnitRisk) -> f64| r.iter().map(g).collect::<Vec<f64>>();
     let s = |g: fn(&UnitRisk) -> &str| r.iter().map(g).collect::<Vec<&str>>();
+    let o = |g: fn(&UnitRisk) -> Option<f64>| r.iter().map(g).collect::<Vec<Option<f64>>>();
     let mut t = Columns::new(r.len());
     t.push("rank", r.iter().map(|u| u.rank).collect::<Vec<u64>>())
         .push("unit_id", s(|u| &u.unit_id))
@@ -421,6 +577,7 @@ pub fn write(path: &Path, r: &[UnitRisk]) -> Result<()> {
         .push("starts_per_year", f(|u| u.starts_per_year))
         .push("years_in_service", f(|u| u.years_in_service))
         .push("threshold_pct", f(|u| u.threshold_pct))
+        .push("limit", s(|u| &u.limit))
         .push(
             "coupling_torque_median_pct",
             f(|u| u.coupling_torque_median_pct),
@@ -441,6 +598,13 @@ pub fn write(path: &Path, r: &[UnitRisk]) -> Result<()> {
                 .collect::<Vec<Option<f64>>>(),
         )
         .push("p_no_pullin", f(|u| u.p_no_pullin))
+        .push("p_overload", o(|u| u.p_overload))
+        .push("p_overload_hi", o(|u| u.p_overload_hi))
+        .push("p_vibratory", o(|u| u.p_vibratory))
+        .push("p_vibratory_hi", o(|u| u.p_vibratory_hi))
+        .push("vibratory_share_mean", o(|u| u.vibratory_share_mean))
+        .push("p_nominal", o(|u| u.p_nominal))
+        .push("p_nominal_hi", o(|u| u.p_nominal_hi))
         .push("driver", s(|u| &u.driver));
     t.write(path)
 }

@@ -50,13 +50,50 @@ impl Limit {
         Self::parse_as("--limit", s, study)
     }
 
-    /// [`Limit::parse`] of the value of option `field` (for its messages).
+    /// The study's limits by name, as `(name, column, value)`: `[limits]`'s
+    /// `coupling_peak_torque_pct` and `pp_deflection_deg`, its element and ring limits and
+    /// the elements' catalogue ratings (`elem_NAME_max_torque_rating`, ...).
+    pub fn named(study: &Study) -> Vec<(String, String, f64)> {
+        let l = &study.limits;
+        let mut out = vec![];
+        if let Some(v) = l.coupling_peak_torque_pct {
+            out.push((
+                "coupling_peak_torque_pct".into(),
+                "max_coupling_torque_pct".into(),
+                v,
+            ));
+        }
+        if let Some(v) = l.pp_deflection_deg {
+            out.push((
+                "pp_deflection_deg".into(),
+                "max_pp_deflection_deg".into(),
+                v,
+            ));
+        }
+        for (name, column, _, v) in &l.named {
+            out.push((name.clone(), column.clone(), *v));
+        }
+        out
+    }
+
+    /// [`Limit::parse`] of the value of option `field` (for its messages): `COLUMN>VALUE`, or
+    /// the name of one of the study's limits ([`Limit::named`]).
     pub fn parse_as(field: &str, s: &str, study: &Study) -> Result<Self> {
         let Some((name, v)) = s.split_once('>') else {
+            let named = Self::named(study);
+            if let Some((_, column, value)) = named.iter().find(|(n, _, _)| n == s.trim()) {
+                return Self::parse_as(field, &format!("{column}>{value}"), study);
+            }
+            let names: Vec<&str> = named.iter().map(|(n, _, _)| n.as_str()).collect();
+            let also = if names.is_empty() {
+                String::new()
+            } else {
+                format!(", or a limit of the scenario: {}", names.join(", "))
+            };
             return Err(invalid(
                 field,
                 s,
-                "COLUMN>VALUE, e.g. max_coupling_torque_pct>150",
+                &format!("COLUMN>VALUE, e.g. max_coupling_torque_pct>150{also}"),
             ));
         };
         let name = name.trim();

@@ -6,7 +6,7 @@ use super::schema::*;
 use super::tree;
 use crate::error::{invalid, Result};
 use crate::model::curves::{TABLE1_AVG, TABLE1_LOAD, TABLE1_OSC, TABLE2_TORQUE_KNM};
-use crate::model::{Coupling, Fatigue, Motor, Rubber, Simulation, Train};
+use crate::model::{Coupling, Fatigue, MeanStress, Motor, Ratings, Rubber, Simulation, Train};
 
 /// Validates every value of `s` and resolves it into a [`Train`].
 pub(super) fn resolve(s: &Scenario) -> Result<Train> {
@@ -299,16 +299,116 @@ pub(super) fn fatigue(k: &str, f: &FatigueSpec) -> Result<Fatigue> {
     if let Some(n) = f.required_starts {
         positive(&format!("{k}.required_starts"), n)?;
     }
+    let (mean_stress, ultimate_pu) = f.mean_stress_at(k)?;
     let fatigue = Fatigue {
         basquin_exponent: positive(&format!("{k}.basquin_exponent"), f.basquin_exponent)?,
         reference_cycles: positive(&format!("{k}.reference_cycles"), f.reference_cycles)?,
         reference_amplitude_pu: s_ref_pu,
         endurance_limit_pu: endurance_pu,
+        mean_stress,
+        ultimate_pu,
     };
     Ok(fatigue)
 }
 
+/// Catalogue ratings under key prefix `k` (each > 0; `T_Kmax >= T_KN`, `T_KOL >= T_Kmax`
+/// where both are given, as catalogues state them; service factor 1 to 5).
+pub(super) fn ratings(k: &str, r: &RatingsSpec) -> Result<Ratings> {
+    let pos = |key: &str, v: Option<f64>| v.map(|v| positive(&format!("{k}.{key}"), v)).transpose();
+    let out = Ratings {
+        nominal_torque_nm: pos("nominal_torque_nm", r.nominal_torque_nm)?,
+        max_torque_nm: pos("max_torque_nm", r.max_torque_nm)?,
+        vibratory_torque_nm: pos("vibratory_torque_nm", r.vibratory_torque_nm)?,
+        overload_torque_nm: pos("overload_torque_nm", r.overload_torque_nm)?,
+        service_factor: match r.service_factor {
+            Some(sf) => within(&format!("{k}.service_factor"), sf, 1.0, 5.0, false, false)?,
+            None => 1.0,
+        },
+    };
+    let order = [
+        (
+            "max_torque_nm",
+            out.max_torque_nm,
+            "nominal_torque_nm",
+            out.nominal_torque_nm,
+        ),
+        (
+            "overload_torque_nm",
+            out.overload_torque_nm,
+            "max_torque_nm",
+            out.max_torque_nm,
+        ),
+    ];
+    for (key, v, below, w) in order {
+        if let (Some(v), Some(w)) = (v, w) {
+            if v < w {
+                return Err(invalid(
+                    &format!("{k}.{key}"),
+                    v,
+                    &format!("at least {k}.{below} ({w} N m): catalogues rate it so"),
+                ));
+            }
+        }
+    }
+    if r.service_factor.is_some() && out.nominal_torque_nm.is_none() {
+        return Err(invalid(
+            &format!("{k}.service_factor"),
+            "given",
+            &format!("only together with {k}.nominal_torque_nm (it applies to the steady torque)"),
+        ));
+    }
+    Ok(out)
+}
+
 impl FatigueSpec {
+    /// The mean-stress correction and the ultimate strength as a torque [p.u.] (the stress
+    /// `S_u` over `K_t k_s`, as the S-N curve's stresses), under key prefix `k`.
+    pub fn mean_stress_at(&self, k: &str) -> Result<(MeanStress, f64)> {
+        let kind = match self.mean_stress_correction.as_deref() {
+            None | Some("none") => MeanStress::None,
+            Some("goodman") => MeanStress::Goodman,
+            Some("gerber") => MeanStress::Gerber,
+            Some(other) => {
+                return Err(invalid(
+                    &format!("{k}.mean_stress_correction"),
+                    format!("\"{other}\""),
+                    "\"none\", \"goodman\" or \"gerber\"",
+                ))
+            }
+        };
+        let uk = format!("{k}.ultimate_strength_mpa");
+        match (kind, self.ultimate_strength_mpa, self.stress_per_torque_mpa) {
+            (MeanStress::None, None, _) => Ok((kind, 0.0)),
+            (MeanStress::None, Some(_), _) => Err(invalid(
+                &uk,
+                "given",
+                &format!("only with {k}.mean_stress_correction \"goodman\" or \"gerber\""),
+            )),
+            (_, _, None) => Err(invalid(
+                &format!("{k}.mean_stress_correction"),
+                format!("\"{}\"", kind.word()),
+                &format!("\"none\" unless {k}.stress_per_torque_mpa is given (the correction works in stress)"),
+            )),
+            (_, None, Some(_)) => Err(invalid(
+                &uk,
+                "missing",
+                "the section's ultimate strength [MPa] > 0 with a mean-stress correction",
+            )),
+            (_, Some(su), Some(ks)) => {
+                let su = positive(&uk, su)?;
+                let s_ref = self.reference_amplitude_mpa.unwrap_or(0.0);
+                if su <= s_ref {
+                    return Err(invalid(
+                        &uk,
+                        su,
+                        &format!("above {k}.reference_amplitude_mpa ({s_ref} MPa)"),
+                    ));
+                }
+                Ok((kind, su / (self.stress_concentration * ks)))
+            }
+        }
+    }
+
     /// The S-N curve in p.u. torque: `(S_ref [p.u.], endurance [p.u.])`. With a stress factor,
     /// a stress amplitude `S` corresponds to the torque amplitude `S / (K_t k_s)`.
     pub fn resolved(&self) -> Result<(f64, f64)> {

@@ -196,6 +196,23 @@ pub struct ElementSpec {
     /// is `[fatigue]`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub fatigue: Option<FatigueSpec>,
+    /// Catalogue nominal torque `T_KN` [N m], against the steady torque at synchronism times
+    /// `service_factor`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub nominal_torque_nm: Option<f64>,
+    /// Catalogue maximum torque `T_Kmax` [N m], against the start-up peak total torque.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_torque_nm: Option<f64>,
+    /// Catalogue permissible vibratory torque `T_KW` [N m, amplitude], against the rainflow
+    /// amplitudes of the elastic torque.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub vibratory_torque_nm: Option<f64>,
+    /// Catalogue overload torque `T_KOL` [N m], against the start-up peak total torque.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub overload_torque_nm: Option<f64>,
+    /// Service factor on the steady torque (API 671; default 1).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub service_factor: Option<f64>,
 }
 
 /// A damping value or the word `"rigid"`.
@@ -231,6 +248,23 @@ pub struct CouplingSpec {
     pub dynamic_magnifier: f64,
     /// Damping frequency floor [Hz].
     pub damping_floor_hz: f64,
+    /// Catalogue nominal torque `T_KN` [N m], against the steady torque at synchronism times
+    /// `service_factor`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub nominal_torque_nm: Option<f64>,
+    /// Catalogue maximum torque `T_Kmax` [N m], against the start-up peak total torque.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_torque_nm: Option<f64>,
+    /// Catalogue permissible vibratory torque `T_KW` [N m, amplitude], against the rainflow
+    /// amplitudes of the elastic torque.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub vibratory_torque_nm: Option<f64>,
+    /// Catalogue overload torque `T_KOL` [N m], against the start-up peak total torque.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub overload_torque_nm: Option<f64>,
+    /// Service factor on the steady torque (API 671; default 1).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub service_factor: Option<f64>,
 }
 
 impl Default for CouplingSpec {
@@ -245,9 +279,48 @@ impl Default for CouplingSpec {
             rubber_stiffness_scale: 1.0,
             dynamic_magnifier: 2.5,
             damping_floor_hz: 1.0,
+            nominal_torque_nm: None,
+            max_torque_nm: None,
+            vibratory_torque_nm: None,
+            overload_torque_nm: None,
+            service_factor: None,
         }
     }
 }
+
+/// The catalogue rating keys of a coupling or element (`[coupling]`, `[[train.element]]`).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RatingsSpec {
+    /// `nominal_torque_nm`.
+    pub nominal_torque_nm: Option<f64>,
+    /// `max_torque_nm`.
+    pub max_torque_nm: Option<f64>,
+    /// `vibratory_torque_nm`.
+    pub vibratory_torque_nm: Option<f64>,
+    /// `overload_torque_nm`.
+    pub overload_torque_nm: Option<f64>,
+    /// `service_factor`.
+    pub service_factor: Option<f64>,
+}
+
+macro_rules! ratings_spec {
+    ($t:ty) => {
+        impl $t {
+            /// Its catalogue rating keys.
+            pub fn ratings_spec(&self) -> RatingsSpec {
+                RatingsSpec {
+                    nominal_torque_nm: self.nominal_torque_nm,
+                    max_torque_nm: self.max_torque_nm,
+                    vibratory_torque_nm: self.vibratory_torque_nm,
+                    overload_torque_nm: self.overload_torque_nm,
+                    service_factor: self.service_factor,
+                }
+            }
+        }
+    };
+}
+ratings_spec!(CouplingSpec);
+ratings_spec!(ElementSpec);
 
 /// `[coupling.rubber_curve]`.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
@@ -475,6 +548,14 @@ pub struct FatigueSpec {
     /// P(safe_starts < required_starts).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub required_starts: Option<f64>,
+    /// Mean-stress correction of each rainflow cycle: `"none"` (default), `"goodman"` or
+    /// `"gerber"` (needs `stress_per_torque_mpa` and `ultimate_strength_mpa`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mean_stress_correction: Option<String>,
+    /// Ultimate strength of the section in the S-N curve's stress measure [MPa] (torsional
+    /// shear stresses: the shear ultimate, about 0.67 x the tensile one for steels).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ultimate_strength_mpa: Option<f64>,
 }
 
 impl Default for FatigueSpec {
@@ -490,6 +571,8 @@ impl Default for FatigueSpec {
             endurance_limit_mpa: None,
             endurance_limit_pu: None,
             required_starts: None,
+            mean_stress_correction: None,
+            ultimate_strength_mpa: None,
         }
     }
 }

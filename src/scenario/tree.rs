@@ -119,6 +119,11 @@ fn coupling_spec(e: &ElementSpec) -> CouplingSpec {
         rubber_stiffness_scale: e.rubber_stiffness_scale.unwrap_or(d.rubber_stiffness_scale),
         dynamic_magnifier: e.dynamic_magnifier.unwrap_or(d.dynamic_magnifier),
         damping_floor_hz: e.damping_floor_hz.unwrap_or(d.damping_floor_hz),
+        nominal_torque_nm: e.nominal_torque_nm,
+        max_torque_nm: e.max_torque_nm,
+        vibratory_torque_nm: e.vibratory_torque_nm,
+        overload_torque_nm: e.overload_torque_nm,
+        service_factor: e.service_factor,
     }
 }
 
@@ -166,7 +171,9 @@ fn shorthand(s: &Scenario, t: &mut Train) -> Result<()> {
         s.train.compressor_inertia_kgm2.unwrap_or(d2),
     )?;
     let default_coupling = CouplingSpec::default();
-    let c = resolve::coupling("coupling", s.coupling.as_ref().unwrap_or(&default_coupling))?;
+    let spec = s.coupling.as_ref().unwrap_or(&default_coupling);
+    let c = resolve::coupling("coupling", spec)?;
+    let ratings = resolve::ratings("coupling", &spec.ratings_spec())?;
     let floor = c.damping_floor_hz;
     t.nodes = vec![
         node("motor", j1, 0.0, 1.0, None),
@@ -182,6 +189,7 @@ fn shorthand(s: &Scenario, t: &mut Train) -> Result<()> {
         dynamic_magnifier: None,
         damping_floor_hz: floor,
         fatigue: None,
+        ratings,
     }];
     let a = &s.absorber;
     let placement = a.placement.unwrap_or(Placement::None);
@@ -454,15 +462,11 @@ fn general(s: &Scenario, t: &mut Train) -> Result<()> {
     loads(t)?;
     // Elements in the order of their child nodes.
     let mut n_couplings = 0;
-    let mut n_fatigue = 0;
     for &i in order.iter().skip(1) {
         let e = parent_el[i].unwrap_or(0);
         let el = element(&elements[e], pos(ends[e].0), pos(i))?;
         if el.coupling().is_some() {
             n_couplings += 1;
-        }
-        if el.fatigue.is_some() {
-            n_fatigue += 1;
         }
         t.elements.push(el);
     }
@@ -510,10 +514,20 @@ fn general(s: &Scenario, t: &mut Train) -> Result<()> {
             "left out on the main coupling (its S-N curve is [fatigue])",
         ));
     }
-    if n_fatigue + 1 > MAX_FATIGUE {
+    // Rainflow slots besides the main coupling's: an S-N curve or a vibratory rating.
+    let n_rainflow = t
+        .elements
+        .iter()
+        .enumerate()
+        .filter(|(e, el)| {
+            *e != t.main_coupling
+                && (el.fatigue.is_some() || el.ratings.vibratory_torque_nm.is_some())
+        })
+        .count();
+    if n_rainflow + 1 > MAX_FATIGUE {
         return Err(invalid(
             "train.element",
-            format!("{n_fatigue} elements with a fatigue table"),
+            format!("{n_rainflow} elements with a fatigue table or a vibratory_torque_nm"),
             &format!("at most {} besides the main coupling", MAX_FATIGUE - 1),
         ));
     }
@@ -710,6 +724,7 @@ fn element(el: &ElementSpec, from: usize, to: usize) -> Result<Element> {
         dynamic_magnifier: magnifier,
         damping_floor_hz: floor,
         fatigue,
+        ratings: resolve::ratings(&k, &el.ratings_spec())?,
     })
 }
 

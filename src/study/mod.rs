@@ -73,9 +73,10 @@ pub struct Limits {
     pub absorber_deflection_deg: Option<f64>,
     /// Count API 617 separation-margin violations.
     pub separation_margin: bool,
-    /// Per element and ring (`[limits.element.NAME]`, `[limits.ring.NAME]`): `(limit name,
-    /// column, unit, value)`, e.g. `("elem_hs_coupling_peak_torque_pct",
-    /// "elem_hs_coupling_max_torque_pct", "% rated torque", 80.0)`.
+    /// Per element and ring (`[limits.element.NAME]`, `[limits.ring.NAME]`) and per rated
+    /// element (its catalogue ratings, [`rating_limits`]): `(limit name, column, unit,
+    /// value)`, e.g. `("elem_hs_coupling_peak_torque_pct", "elem_hs_coupling_max_torque_pct",
+    /// "% rated torque", 80.0)`.
     pub named: Vec<(String, String, String, f64)>,
 }
 
@@ -301,7 +302,62 @@ fn named_limits(
             ));
         }
     }
+    out.extend(rating_limits(t));
     Ok(out)
+}
+
+/// The limits of the elements' catalogue ratings ([`crate::model::Ratings`]), per rated
+/// element `NAME`: `elem_NAME_max_torque_rating` (peak total torque above `T_Kmax`),
+/// `elem_NAME_overload_torque_rating` (above `T_KOL`), `elem_NAME_vibratory_torque_rating`
+/// (a rainflow amplitude above `T_KW`) and `elem_NAME_nominal_torque_rating` (steady torque
+/// at synchronism times the service factor above `T_KN`, i.e. the steady torque above
+/// `T_KN / SF`, which is the value the row states).
+pub fn rating_limits(t: &Train) -> Vec<(String, String, String, f64)> {
+    let mut out = vec![];
+    for el in &t.elements {
+        let r = &el.ratings;
+        let n = &el.name;
+        let rows = [
+            (
+                "max_torque_rating",
+                "max_torque_nm",
+                "N m (T_Kmax, catalogue maximum torque)".to_string(),
+                r.max_torque_nm,
+            ),
+            (
+                "overload_torque_rating",
+                "max_torque_nm",
+                "N m (T_KOL, catalogue overload torque)".to_string(),
+                r.overload_torque_nm,
+            ),
+            (
+                "vibratory_torque_rating",
+                "max_cycle_amplitude_nm",
+                "N m amplitude (T_KW, catalogue vibratory torque)".to_string(),
+                r.vibratory_torque_nm,
+            ),
+            (
+                "nominal_torque_rating",
+                "steady_torque_nm",
+                format!(
+                    "N m (T_KN / service factor {}: steady torque x SF above T_KN)",
+                    r.service_factor
+                ),
+                r.nominal_torque_nm.map(|v| v / r.service_factor),
+            ),
+        ];
+        for (limit, column, unit, v) in rows {
+            if let Some(v) = v {
+                out.push((
+                    format!("elem_{n}_{limit}"),
+                    format!("elem_{n}_{column}"),
+                    unit,
+                    v,
+                ));
+            }
+        }
+    }
+    out
 }
 
 /// Freezes every designed ring at its nominal design (physical, before detuning scales) by

@@ -596,11 +596,18 @@ fn general_bad_trees_exit_2_naming_the_key() {
 #[test]
 fn general_metric_catalog_matches_json_keys() {
     // The serde keys of the metric structs are the catalog's names, in order (one definition):
-    // checked on a train with every kind of column (an element with an S-N curve, a ring).
-    let t = Scenario::preset("general-gearbox-2casing")
-        .unwrap()
-        .resolve()
-        .unwrap();
+    // checked on a train with every kind of column (an element with an S-N curve and a
+    // vibratory rating, a ring).
+    let mut sc = Scenario::preset("general-gearbox-2casing").unwrap();
+    for e in sc
+        .train
+        .element
+        .iter_mut()
+        .filter(|e| e.name == "hs_coupling")
+    {
+        e.vibratory_torque_nm = Some(500.0);
+    }
+    let t = sc.resolve().unwrap();
     let o = run(&t);
     let keys =
         |v: serde_json::Value| -> Vec<String> { v.as_object().unwrap().keys().cloned().collect() };
@@ -621,8 +628,10 @@ fn general_metric_catalog_matches_json_keys() {
     el.sort();
     assert_eq!(keys(serde_json::to_value(o.elements[hs]).unwrap()), el);
     let cols = torsim::metrics::catalog::columns(&t);
-    // 15 main + 6 elements x 6 + 2 S-N columns of hs_coupling + 1 ring.
-    assert_eq!(cols.len(), 15 + 6 * 6 + 2 + 1);
+    // 15 main + 6 elements x 7 (torques, twists, steady torque) + hs_coupling's 2 S-N, its
+    // largest cycle amplitude and 2 vibratory columns + the main coupling's largest cycle
+    // amplitude + 1 ring.
+    assert_eq!(cols.len(), 15 + 6 * 7 + 5 + 1 + 1);
     let c = cols
         .iter()
         .find(|c| c.name == "elem_hs_coupling_fatigue_damage")

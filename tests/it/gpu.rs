@@ -147,6 +147,13 @@ fn tree_values(o: &torsim::engine::Outcome, names: &[String]) -> Vec<TreeValue> 
             v.push((format!("{n} rainflow_cycles"), c, 50.0, 2e-2));
             v.push((format!("{n} fatigue_damage"), d, 0.0, 2e-2));
         }
+        if let Some(a) = m.max_cycle_amplitude_nm {
+            v.push((format!("{n} max_cycle_amplitude_nm"), a, 0.0, 5e-3));
+        }
+        // A cycle at the rating may count on one side only: 1 cycle in 50.
+        if let Some(c) = m.vibratory_cycles {
+            v.push((format!("{n} vibratory_cycles"), c, 50.0, 2e-2));
+        }
     }
     for (i, r) in o.rings.iter().enumerate() {
         v.push((
@@ -240,7 +247,8 @@ fn gpu_f32_agrees_with_cpu_f64_on_a_general_8_node_tree() {
     let names: Vec<String> = trains[0].elements.iter().map(|e| e.name.clone()).collect();
     let params: Vec<SolverParams<f64>> = trains.iter().map(SolverParams::from_train).collect();
     assert_eq!(params[0].n_nodes, 9);
-    assert_eq!(params[0].n_fatigue, 2);
+    // The main coupling, hs_b's S-N curve, hs_a's vibratory rating.
+    assert_eq!(params[0].n_fatigue, 3);
     let reference = CpuF64.run(&params).unwrap();
     let other = g.run(&params).unwrap();
     check("gpu", "general-8node", &params, &reference, &other);

@@ -22,6 +22,9 @@
 //! - [`study`]: Monte-Carlo samplers, Parquet outputs, shards, merge and resume.
 //! - [`reliability`]: subset simulation against exact rare-event probabilities, Monte-Carlo,
 //!   resume, the inputs' normal space.
+//! - [`ratings`]: catalogue ratings (T_KN, T_Kmax, T_KW, T_KOL, service factor) and the
+//!   Goodman/Gerber mean-stress correction: hand rainflow histories, a start-up against a
+//!   rainflow of its recorded history, steady torques by hand, study, reliability and fleet.
 //! - [`tune`]: the ring-design optimiser on known minima, common random numbers under design
 //!   scales, `tune` against the best mistuning-map cell at equal samples, the CLI.
 //! - [`risk`]: sensitivity estimators (Ishigami, linear model), S-N damage, mistuning, fleet, report.
@@ -35,6 +38,7 @@ mod gpu;
 mod integrator;
 mod physics;
 mod rainflow;
+mod ratings;
 mod reliability;
 mod risk;
 mod shaders;

@@ -388,10 +388,11 @@ fn parquet_round_trip_has_the_documented_schema() {
     for (name, dt) in want {
         assert_eq!(schema.get(name), Some(dt), "column {name}");
     }
-    // index, 3 inputs, 15 section 5 metrics, 6 of the coupling element, 1 per ring (2),
+    // index, 3 inputs, 15 section 5 metrics, 8 of the coupling element (6 torques and twists,
+    // the steady torque, the largest rainflow amplitude of the main coupling), 1 per ring (2),
     // status, steps, rejected steps and Newton count, 3 natural frequencies, the separation
     // margin and flag.
-    assert_eq!(schema.len(), 1 + 3 + 15 + 6 + 2 + 1 + 3 + 3 + 2);
+    assert_eq!(schema.len(), 1 + 3 + 15 + 8 + 2 + 1 + 3 + 3 + 2);
     // The main coupling's element columns are its section 5 metrics.
     let a = df
         .column("elem_coupling_max_torque_pct")
