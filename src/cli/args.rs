@@ -419,14 +419,18 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Write report.md and its figures from study, sensitivity, mistuning or fleet folders.
+    /// Write report.md and its figures from study, sensitivity, mistuning, fleet or reliability
+    /// folders, and a start-up assessment page per study folder.
     Report {
-        /// Output folders of `study`, `sensitivity`, `mistuning`, `fleet`.
+        /// Output folders of `study`, `sensitivity`, `mistuning`, `fleet`, `reliability`.
         #[arg(required = true)]
         dirs: Vec<PathBuf>,
         /// Report folder (default: the first folder).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Starts a year of the unit, for the assessment page's per-year figures.
+        #[arg(long, default_value_t = 12.0)]
+        starts_per_year: f64,
     },
 }
 

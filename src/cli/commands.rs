@@ -257,7 +257,11 @@ pub fn run(cli: Cli) -> Result<()> {
             device,
             json,
         } => cmd_fleet(&file, &out, device, json),
-        Command::Report { dirs, out } => cmd_report(&dirs, out.as_deref()),
+        Command::Report {
+            dirs,
+            out,
+            starts_per_year,
+        } => cmd_report(&dirs, out.as_deref(), starts_per_year),
         Command::Crosscheck {
             scenario,
             samples,
@@ -1419,7 +1423,7 @@ fn cmd_fleet(file: &Path, out: &Path, device: Device, json_out: bool) -> Result<
     Ok(())
 }
 
-fn cmd_report(dirs: &[std::path::PathBuf], out: Option<&Path>) -> Result<()> {
+fn cmd_report(dirs: &[std::path::PathBuf], out: Option<&Path>, starts_per_year: f64) -> Result<()> {
     let out = out.unwrap_or(&dirs[0]);
     let command = format!(
         "torsim report {}{}",
@@ -1432,8 +1436,12 @@ fn cmd_report(dirs: &[std::path::PathBuf], out: Option<&Path>) -> Result<()> {
         } else {
             format!(" --out {}", out.display())
         }
-    );
-    let files = crate::report::study::write_report(dirs, out, &command)?;
+    ) + &if starts_per_year == 12.0 {
+        String::new()
+    } else {
+        format!(" --starts-per-year {starts_per_year}")
+    };
+    let files = crate::report::study::write_report(dirs, out, &command, starts_per_year)?;
     for f in files {
         println!("wrote {}", f.display());
     }

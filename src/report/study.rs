@@ -1,6 +1,8 @@
 //! `torsim report DIR...`: `report.md` and its figures from the output folders of `study`,
-//! `sensitivity`, `mistuning` and `fleet` (each folder contributes the sections whose files it
-//! holds).
+//! `sensitivity`, `mistuning`, `fleet` and `reliability` (each folder contributes the
+//! sections whose files it holds), and a start-up assessment page per study folder
+//! ([`super::assessment`]; a reliability folder of the same scenario adds its rare-event
+//! probability there).
 
 use super::charts::{bars_png, campbell_png, exceedance_png, heatmap_png, histogram_png, Bar};
 use crate::error::{invalid, Error, Result};
@@ -674,8 +676,21 @@ fn fleet_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<PathBu
     Ok(())
 }
 
-/// Writes `out/report.md` and its figures; returns the files written.
-pub fn write_report(dirs: &[PathBuf], out: &Path, command: &str) -> Result<Vec<PathBuf>> {
+/// Writes `out/report.md`, its figures and an assessment page per study folder at
+/// `starts_per_year`; returns the files written.
+pub fn write_report(
+    dirs: &[PathBuf],
+    out: &Path,
+    command: &str,
+    starts_per_year: f64,
+) -> Result<Vec<PathBuf>> {
+    if !(starts_per_year.is_finite() && starts_per_year > 0.0) {
+        return Err(invalid(
+            "--starts-per-year",
+            starts_per_year,
+            "a number of starts a year > 0",
+        ));
+    }
     if dirs.is_empty() {
         return Err(invalid(
             "report",
@@ -685,7 +700,7 @@ pub fn write_report(dirs: &[PathBuf], out: &Path, command: &str) -> Result<Vec<P
     }
     // Every folder is checked before anything is written (`out` is the first folder by
     // default: a mistyped name must not become a new empty folder).
-    let kinds: Vec<[bool; 4]> = dirs
+    let kinds: Vec<[bool; 5]> = dirs
         .iter()
         .map(|d| {
             let k = [
@@ -693,13 +708,14 @@ pub fn write_report(dirs: &[PathBuf], out: &Path, command: &str) -> Result<Vec<P
                 d.join("sensitivity.parquet").exists(),
                 d.join("mistuning.parquet").exists(),
                 d.join("fleet.parquet").exists(),
+                d.join("reliability.json").exists(),
             ];
             if k[0] {
                 crate::study::check_study_folder(d, &crate::study::STUDY_FILES)?;
             } else if !k.iter().any(|x| *x) {
                 crate::study::check_study_folder(d, &[])?;
                 return Err(Error::BadInput(format!(
-                    "{} is not a torsim study folder: no manifest.json (nor the sensitivity.parquet, mistuning.parquet or fleet.parquet of the other commands)",
+                    "{} is not a torsim study folder: no manifest.json (nor the sensitivity.parquet, mistuning.parquet, fleet.parquet or reliability.json of the other commands)",
                     d.display()
                 )));
             }
@@ -726,6 +742,52 @@ pub fn write_report(dirs: &[PathBuf], out: &Path, command: &str) -> Result<Vec<P
         if k[3] {
             fleet_section(d, out, &mut md, &mut files)?;
         }
+    }
+    // The rare-event results, and an assessment page per study folder with those of its
+    // scenario.
+    let reliability: Vec<serde_json::Value> = dirs
+        .iter()
+        .zip(&kinds)
+        .filter(|(_, k)| k[4])
+        .map(|(d, _)| crate::study::read_json(&d.join("reliability.json")))
+        .collect::<Result<_>>()?;
+    for r in &reliability {
+        let _ = writeln!(
+            md,
+            "## Rare event `{}`\n\nP(any of {}) per start = {} (CoV {}, 95 % {} to {}), {} method, {} start-ups.\n",
+            r["scenario"].as_str().unwrap_or(""),
+            r["limits"]
+                .as_array()
+                .map(|a| a
+                    .iter()
+                    .map(|l| format!("`{}>{}`", l["column"].as_str().unwrap_or(""), l["value"]))
+                    .collect::<Vec<_>>()
+                    .join(", "))
+                .unwrap_or_default(),
+            f(r["p_f"].as_f64(), 4),
+            f(r["cov"].as_f64(), 3),
+            f(r["ci95"][0].as_f64(), 4),
+            f(r["ci95"][1].as_f64(), 4),
+            r["method"].as_str().unwrap_or(""),
+            r["startups"].as_u64().unwrap_or(0)
+        );
+    }
+    for (d, _) in dirs.iter().zip(&kinds).filter(|(_, k)| k[0]) {
+        let m = Manifest::read(&d.join("manifest.json"))?;
+        let own: Vec<serde_json::Value> = reliability
+            .iter()
+            .filter(|r| r["scenario"].as_str() == Some(m.scenario_name.as_str()))
+            .cloned()
+            .collect();
+        let pages = super::assessment::write_page(d, &own, starts_per_year, out)?;
+        let _ = writeln!(
+            md,
+            "## Start-up assessment `{}`\n\nThe signable table of every element against its allowables: [{}]({}).\n",
+            m.scenario_name,
+            pages[0].file_name().unwrap().to_string_lossy(),
+            pages[0].file_name().unwrap().to_string_lossy()
+        );
+        files.extend(pages);
     }
     let p = out.join("report.md");
     write_atomic(&p, md.as_bytes())?;

@@ -544,3 +544,199 @@ fn bad_ratings_and_corrections_name_the_key() {
         "{e}"
     );
 }
+
+/// The first number in a table cell.
+fn first_number(cell: &str) -> Option<f64> {
+    cell.split(|c: char| !(c.is_ascii_digit() || "+-.e".contains(c)))
+        .filter(|t| !t.is_empty())
+        .find_map(|t| t.parse::<f64>().ok())
+}
+
+#[test]
+fn assessment_page_states_every_check_as_its_sources_give_it() {
+    // A rated study (512 samples: the p99's interval needs about 370), a crude Monte-Carlo
+    // reliability run of the same scenario, and the report at 20 starts a year; every row is
+    // recomputed here from the study's own files.
+    let dir = scratch("assessment");
+    let st = rated_study(512);
+    let scen = dir.join("rated.toml");
+    std::fs::write(&scen, toml::to_string(&st.scenario).unwrap()).unwrap();
+    let bin = env!("CARGO_BIN_EXE_torsim");
+    let run_cli = |args: &[&str]| {
+        let o = std::process::Command::new(bin).args(args).output().unwrap();
+        assert!(
+            o.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    };
+    let (sd, rd, out) = (dir.join("study"), dir.join("rel"), dir.join("report"));
+    let s = scen.to_str().unwrap();
+    run_cli(&[
+        "study",
+        s,
+        "--samples",
+        "512",
+        "--backend",
+        "cpu",
+        "--out",
+        sd.to_str().unwrap(),
+    ]);
+    run_cli(&[
+        "reliability",
+        s,
+        "--limit",
+        "elem_coupling_max_torque_rating",
+        "--method",
+        "mc",
+        "--level-samples",
+        "300",
+        "--backend",
+        "cpu",
+        "--out",
+        rd.to_str().unwrap(),
+    ]);
+    run_cli(&[
+        "report",
+        sd.to_str().unwrap(),
+        rd.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--starts-per-year",
+        "20",
+    ]);
+    let name = &st.scenario.name;
+    let page = std::fs::read_to_string(out.join(format!("{name}_assessment.md"))).unwrap();
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(report.contains(&format!("{name}_assessment.md")));
+    assert!(out
+        .join(format!("{name}_assessment_coupling_peak.png"))
+        .exists());
+    let rows: Vec<Vec<String>> = page
+        .lines()
+        .filter(|l| {
+            l.starts_with("| `coupling`") || l.starts_with("| train") || l.starts_with("| ring")
+        })
+        .map(|l| l.split('|').map(|c| c.trim().to_string()).collect())
+        .collect();
+    let find = |item: &str, check: &str, allowable: &str| -> &Vec<String> {
+        rows.iter()
+            .find(|r| r[1].starts_with(item) && r[2].starts_with(check) && r[4].contains(allowable))
+            .unwrap_or_else(|| panic!("no row {item} / {check} / {allowable} in\n{page}"))
+    };
+    let summary = read_parquet(&sd.join("summary.parquet"), None).unwrap();
+    let q = summary.column("quantity").unwrap().str().unwrap().clone();
+    let stat = |quantity: &str, c: &str| {
+        let i = q.iter().position(|x| x == Some(quantity)).unwrap();
+        summary.column(c).unwrap().f64().unwrap().get(i).unwrap()
+    };
+    let samples = read_parquet(&sd.join("samples.parquet"), None).unwrap();
+    let above = |col: &str, v: f64| {
+        let x: Vec<f64> = samples
+            .column(col)
+            .unwrap()
+            .f64()
+            .unwrap()
+            .iter()
+            .flatten()
+            .collect();
+        x.iter().filter(|&&y| y > v).count() as f64 / x.len() as f64
+    };
+    let close = |a: f64, b: f64| (a - b).abs() <= 2e-3 * b.abs().max(1e-12);
+    // Peak torque against T_Kmax (17.8 kN m): the p99's upper bound decides; P per start and
+    // per year (x 20) are the study's exceedance.
+    let r = find("`coupling`", "start-up peak torque", "T_Kmax");
+    let hi = stat("elem_coupling_max_torque_nm", "p99_hi");
+    assert!(close(
+        first_number(&r[3]).unwrap(),
+        stat("elem_coupling_max_torque_nm", "p99")
+    ));
+    assert_eq!(
+        r[7],
+        if hi <= 17_800.0 {
+            "**pass**"
+        } else {
+            "**FAIL**"
+        }
+    );
+    let p = above("elem_coupling_max_torque_nm", 17_800.0);
+    assert!(close(first_number(&r[5]).unwrap(), p), "{} vs {p}", r[5]);
+    assert!(close(first_number(&r[6]).unwrap(), 20.0 * p), "{}", r[6]);
+    // The old % rating row beside it.
+    let r = find(
+        "`coupling`",
+        "start-up peak torque",
+        "coupling_peak_torque_pct",
+    );
+    let hi = stat("elem_coupling_max_torque_pct", "p99_hi");
+    assert_eq!(r[7], if hi <= 130.0 { "**pass**" } else { "**FAIL**" });
+    // Overload, vibratory amplitude and steady torque x SF.
+    let r = find("`coupling`", "peak torque against overload", "T_KOL");
+    let hi = stat("elem_coupling_max_torque_nm", "p99_hi");
+    assert_eq!(
+        r[7],
+        if hi <= 19_900.0 {
+            "**pass**"
+        } else {
+            "**FAIL**"
+        }
+    );
+    // A start-up amplitude above the continuous T_KW is noted, not failed, where T_Kmax
+    // judges the resonance passage (DIN 740-2).
+    let r = find("`coupling`", "largest vibratory amplitude", "T_KW");
+    let hi = stat("elem_coupling_max_cycle_amplitude_nm", "p99_hi");
+    assert_eq!(
+        r[7],
+        if hi <= 4_300.0 {
+            "**pass**"
+        } else {
+            "note: transient, see T_Kmax"
+        }
+    );
+    let r = find("`coupling`", "steady torque x service factor 1.5", "T_KN");
+    let st_max = stat("elem_coupling_steady_torque_nm", "max");
+    assert!(close(first_number(&r[3]).unwrap(), 1.5 * st_max));
+    assert_eq!(
+        r[7],
+        if 1.5 * st_max <= 14_000.0 {
+            "**pass**"
+        } else {
+            "**FAIL**"
+        }
+    );
+    // Allowable starts: 1 / the p99 damage's upper bound, against required_starts (5000).
+    let r = find("`coupling`", "allowable starts", "5000 starts");
+    let allowed = 1.0 / stat("fatigue_damage", "p99_hi");
+    assert!(
+        close(first_number(&r[3]).unwrap(), allowed),
+        "{} vs {allowed}",
+        r[3]
+    );
+    assert_eq!(
+        r[7],
+        if allowed >= 5000.0 {
+            "**pass**"
+        } else {
+            "**FAIL**"
+        }
+    );
+    // Separation margin: the p01's lower bound against 10 %.
+    let r = find("train", "separation margin", "10 %");
+    let lo = stat("min_separation_margin_pct", "p01_lo");
+    assert_eq!(r[7], if lo >= 10.0 { "**pass**" } else { "**FAIL**" });
+    // The rare-event row is the reliability run's P_f, per year x 20.
+    let rel: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(rd.join("reliability.json")).unwrap())
+            .unwrap();
+    let pf = rel["p_f"].as_f64().unwrap();
+    let r = find("train", "rare event (mc)", "-");
+    assert!(close(first_number(&r[5]).unwrap(), pf), "{} vs {pf}", r[5]);
+    assert!(close(first_number(&r[6]).unwrap(), 20.0 * pf));
+    // Both rings against absorber_deflection_deg, each with its own probability.
+    assert_eq!(rows.iter().filter(|r| r[1].starts_with("ring")).count(), 2);
+    let r = find("ring `compressor_ring`", "peak deflection", "1.1");
+    let p = above("ring_compressor_ring_max_deflection_deg", 1.1);
+    assert!(close(first_number(&r[5]).unwrap(), p), "{} vs {p}", r[5]);
+    // The signature block.
+    assert!(page.contains("| reviewed |"));
+}
