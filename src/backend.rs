@@ -10,6 +10,8 @@ use crate::gpu::{cast_params, GpuContext, Precision, STEPS_PER_DISPATCH};
 use crate::model::SolverParams;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 /// A batch integrator.
@@ -51,13 +53,51 @@ fn in_chunks(
     chunk: usize,
     progress: &mut dyn FnMut(usize),
     run: impl Fn(&[SolverParams<f64>]) -> Vec<Outcome>,
-) -> Vec<Outcome> {
+) -> Result<Vec<Outcome>> {
     let mut out = Vec::with_capacity(params.len());
     for c in params.chunks(chunk) {
+        check_cancel()?;
         out.extend(run(c));
         progress(out.len());
     }
-    out
+    Ok(out)
+}
+
+thread_local! {
+    /// The cancel flag of the batch running on this thread ([`with_cancel`]).
+    static CANCEL: std::cell::RefCell<Option<Arc<AtomicBool>>> = const { std::cell::RefCell::new(None) };
+}
+
+/// Runs `f` on this thread with `flag` as its cancel flag: once another thread sets it, every
+/// backend run inside `f` stops at its next work unit (a CPU chunk of [`CPU_CHUNK`] or
+/// [`LANE_CHUNK`] samples, a GPU dispatch) with [`Error::Cancelled`](crate::error::Error).
+/// The backends' loops run on the calling thread (rayon and the device do the work inside a
+/// unit), so the flag is per thread: two batches on two threads are cancelled apart. The
+/// Python package sets it from `KeyboardInterrupt`.
+pub fn with_cancel<T>(flag: &Arc<AtomicBool>, f: impl FnOnce() -> T) -> T {
+    struct Restore(Option<Arc<AtomicBool>>);
+    impl Drop for Restore {
+        fn drop(&mut self) {
+            let old = self.0.take();
+            CANCEL.with(|c| *c.borrow_mut() = old);
+        }
+    }
+    let _restore = Restore(CANCEL.with(|c| c.borrow_mut().replace(flag.clone())));
+    f()
+}
+
+/// `Err(Cancelled)` when this thread's batch has been cancelled ([`with_cancel`]).
+pub fn check_cancel() -> Result<()> {
+    let cancelled = CANCEL.with(|c| {
+        c.borrow()
+            .as_ref()
+            .is_some_and(|f| f.load(Ordering::Relaxed))
+    });
+    if cancelled {
+        Err(crate::error::Error::Cancelled)
+    } else {
+        Ok(())
+    }
 }
 
 /// Rayon, `f64`, the samples in groups over SIMD lanes ([`crate::solver::batch`]): the
@@ -94,7 +134,7 @@ impl Backend for CpuF64 {
         params: &[SolverParams<f64>],
         progress: &mut dyn FnMut(usize),
     ) -> Result<Vec<Outcome>> {
-        Ok(in_chunks(params, LANE_CHUNK, progress, run_lanes))
+        in_chunks(params, LANE_CHUNK, progress, run_lanes)
     }
 }
 
@@ -116,9 +156,9 @@ impl Backend for CpuScalar {
         params: &[SolverParams<f64>],
         progress: &mut dyn FnMut(usize),
     ) -> Result<Vec<Outcome>> {
-        Ok(in_chunks(params, CPU_CHUNK, progress, |c| {
+        in_chunks(params, CPU_CHUNK, progress, |c| {
             c.par_iter().map(simulate).collect()
-        }))
+        })
     }
 }
 
@@ -137,9 +177,9 @@ impl Backend for CpuF32 {
         params: &[SolverParams<f64>],
         progress: &mut dyn FnMut(usize),
     ) -> Result<Vec<Outcome>> {
-        Ok(in_chunks(params, CPU_CHUNK, progress, |c| {
+        in_chunks(params, CPU_CHUNK, progress, |c| {
             c.par_iter().map(|p| simulate(&cast_params(p))).collect()
-        }))
+        })
     }
 }
 
@@ -211,7 +251,11 @@ pub fn select(choice: Choice, precision: Precision) -> Result<(Box<dyn Backend>,
         Choice::Auto => match GpuContext::with_precision(precision)? {
             Some(ctx) => {
                 let b = Gpu(ctx);
-                let d = format!("backend auto: using {}", b.describe());
+                let d = format!(
+                    "backend auto: picked the {} adapter, using {}",
+                    b.0.api(),
+                    b.describe()
+                );
                 Ok((Box::new(b), d))
             }
             None => Ok((Box::new(CpuF64), format!("backend auto: no GPU adapter found, using {}", CpuF64.describe()))),

@@ -27,6 +27,7 @@
 
 pub mod accuracy;
 pub mod analysis;
+pub mod api;
 pub mod backend;
 pub mod bench;
 pub mod cli;

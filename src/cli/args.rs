@@ -229,6 +229,37 @@ pub enum Command {
         /// Print one JSON object (the manifest and the headline numbers).
         #[arg(long)]
         json: bool,
+        /// Design gate LIMIT_NAME>P (repeatable): exit 3 when the upper 95 % bound of that
+        /// limit's exceedance probability per start-up is above P, e.g.
+        /// elem_hub_coupling_max_torque_rating>1e-3 (the limit names: exceedance.parquet's
+        /// limit_name).
+        #[arg(long = "fail-on", value_name = "LIMIT_NAME>P")]
+        fail_on: Vec<String>,
+    },
+    /// Run one start-up per row of a given design (CSV or Parquet) and write every metric.
+    Evaluate {
+        /// Preset name or path to a scenario TOML file (its [study] is not read).
+        scenario: String,
+        /// The design: a column per scenario key (a name with a `.`, e.g.
+        /// coupling.rubber_stiffness_scale), any other column carried through.
+        #[arg(long)]
+        inputs: PathBuf,
+        /// Output Parquet file (the inputs, then the samples.parquet columns, in input order).
+        #[arg(long)]
+        out: PathBuf,
+        /// Backend and precision.
+        #[command(flatten)]
+        device: Device,
+        /// Rows per chunk (one Parquet row group).
+        #[arg(long, default_value_t = crate::study::DEFAULT_CHUNK)]
+        chunk: u64,
+        /// Keep rows whose inputs do not resolve (status invalid_input) instead of refusing
+        /// the design.
+        #[arg(long)]
+        keep_invalid: bool,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
     },
     /// Merge study shards into the files a single run writes.
     Merge {

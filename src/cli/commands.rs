@@ -24,26 +24,7 @@ fn select_noticed(
     Ok(b)
 }
 
-/// Loads a preset by name, or a scenario file by path.
-pub fn load_scenario(arg: &str) -> Result<Scenario, Error> {
-    if PRESETS.iter().any(|(n, _)| *n == arg) {
-        return Scenario::preset(arg);
-    }
-    let path = Path::new(arg);
-    if !path.exists() {
-        return Err(Error::UnknownScenario(arg.to_string()));
-    }
-    if path.is_dir() {
-        return Err(Error::BadInput(format!(
-            "{arg} is a folder, not a scenario: give a preset name (see `torsim scenarios`) or a scenario TOML file"
-        )));
-    }
-    let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-        path: arg.to_string(),
-        cause: source,
-    })?;
-    Scenario::from_toml_str(&text, arg)
-}
+use crate::api::load_scenario;
 
 fn load_train(arg: &str) -> Result<Train> {
     let s = load_scenario(arg)?;
@@ -120,6 +101,7 @@ pub fn run(cli: Cli) -> Result<()> {
             resume,
             chunk,
             json,
+            fail_on,
         } => cmd_study(
             &scenario,
             &out,
@@ -129,7 +111,17 @@ pub fn run(cli: Cli) -> Result<()> {
             resume,
             chunk,
             json,
+            &fail_on,
         ),
+        Command::Evaluate {
+            scenario,
+            inputs,
+            out,
+            device,
+            chunk,
+            keep_invalid,
+            json,
+        } => cmd_evaluate(&scenario, &inputs, &out, device, chunk, keep_invalid, json),
         Command::Merge {
             dirs,
             out,
@@ -344,67 +336,8 @@ fn cmd_modes(arg: &str, json_out: bool, plot: Option<&Path>) -> Result<()> {
             &m,
         )?;
     }
-    let design_json = |d: &crate::model::AbsorberDesign| {
-        json!({
-            "inertia_kgm2": d.inertia_kgm2,
-            "stiffness_nm_per_rad": d.stiffness_nm_per_rad,
-            "damping_nms_per_rad": d.damping_nms_per_rad,
-            "q": d.q,
-            "zeta": d.zeta,
-            "mass_ratio": d.mass_ratio,
-            "design_modal_inertia_kgm2": d.modal_inertia_kgm2,
-            "design_modal_stiffness_nm_per_rad": d.modal_stiffness_nm_per_rad,
-            "design_frequency_hz": d.design_frequency_hz,
-            "stiffness_rule": d.stiffness_rule,
-        })
-    };
-    let fitted = |name: &str| t.rings.iter().find(|r| r.name == name);
-    let absorber = t.rings.first().and_then(|r| r.design.as_ref()).map(|d| {
-        let mut a = design_json(d);
-        a["fitted_rings"] =
-            json!({ "motor": fitted("motor_ring"), "compressor": fitted("compressor_ring") });
-        a
-    });
-    let rings: serde_json::Map<String, serde_json::Value> = t
-        .rings
-        .iter()
-        .map(|r| {
-            (
-                r.name.clone(),
-                json!({
-                    "node": t.nodes[r.node].name,
-                    "inertia_kgm2": r.inertia_kgm2,
-                    "stiffness_nm_per_rad": r.stiffness_nm_per_rad,
-                    "damping_nms_per_rad": r.damping_nms_per_rad,
-                    "design": r.design.as_ref().map(design_json),
-                }),
-            )
-        })
-        .collect();
-    let shapes: Vec<serde_json::Map<String, serde_json::Value>> = m
-        .mode_shapes
-        .iter()
-        .map(|phi| {
-            m.dofs
-                .iter()
-                .zip(phi)
-                .map(|(d, x)| (d.clone(), json!(x)))
-                .collect()
-        })
-        .collect();
     if json_out {
-        return print_json(&json!({
-            "scenario": t.name,
-            "dofs": m.dofs,
-            "natural_frequencies_hz": m.natural_frequencies_hz,
-            "mode_shapes": shapes,
-            "modal_inertia_kgm2": m.modal_inertia_kgm2,
-            "modal_stiffness_nm_per_rad": m.modal_stiffness_nm_per_rad,
-            "absorber": absorber,
-            "rings": rings,
-            "crossing_speeds_pu": crossings,
-            "separation": sep,
-        }));
+        return print_json(&crate::api::modes_json(&t)?);
     }
     println!("scenario {}  (DOFs: {})", t.name, m.dofs.join(", "));
     println!(
@@ -563,25 +496,10 @@ fn cmd_simulate(
         );
         panels_png(path, &title, "time [s]", &transient_panels(&t, &rec), 1000)?;
     }
-    let sim = &t.simulation;
-    let solver = json!({
-        "step_control": if sim.adaptive { "adaptive" } else { "fixed" },
-        "dt_s": sim.dt_s,
-        "steps": out.steps,
-        "rejected_steps": out.rejected_steps,
-        "newton_iters_max": out.newton_iters_max,
-    });
-    let (elements, rings) = out.by_name(&t);
     if json_out {
-        return print_json(&json!({
-            "scenario": t.name,
-            "metrics": out.metrics,
-            "elements": elements,
-            "rings": rings,
-            "status": out.status,
-            "solver": solver,
-        }));
+        return print_json(&crate::api::outcome_json(&t, &out));
     }
+    let sim = &t.simulation;
     let v = serde_json::to_value(out.metrics)?;
     println!(
         "scenario {}: status {}, {} steps {} ({} rejected), Newton iterations <= {}, {:.3} s wall",
@@ -826,10 +744,16 @@ fn cmd_study(
     resume: bool,
     chunk: u64,
     json_out: bool,
+    fail_on: &[String],
 ) -> Result<()> {
+    use crate::study::gate::{check, Gate};
     use crate::study::{run, RunOptions, Shard, Study};
     let scenario = load_scenario(arg)?;
     let study = Study::new(&scenario, samples).with_context(|| format!("scenario {arg}"))?;
+    let gates: Vec<Gate> = fail_on
+        .iter()
+        .map(|g| Gate::parse(g, &study))
+        .collect::<Result<_, _>>()?;
     let shard = shard.map(Shard::parse).transpose()?.unwrap_or(Shard::ALL);
     let b = select_noticed(device.backend, device.precision.into())?;
     let opts = RunOptions {
@@ -841,7 +765,106 @@ fn cmd_study(
         progress: true,
     };
     let report = run(&study, b.as_ref(), &opts)?;
-    print_study(out, &report, json_out)
+    print_study(out, &report, json_out)?;
+    if gates.is_empty() {
+        return Ok(());
+    }
+    let rows = if report.already_complete {
+        crate::study::read_exceedance(out)?
+    } else {
+        report.exceedance.clone()
+    };
+    let verdicts = check(&gates, &rows)?;
+    for v in &verdicts {
+        let e = &v.exceedance;
+        let line = format!(
+            "{} P = {} (95 % CI {} to {}; {} of {} start-ups) {} {}",
+            v.gate.limit,
+            fmt_p(e.probability),
+            fmt_p(e.probability_lo),
+            fmt_p(e.probability_hi),
+            e.exceedances,
+            e.count,
+            if v.failed {
+                "upper bound above"
+            } else {
+                "within"
+            },
+            v.gate.p
+        );
+        if v.failed {
+            eprintln!("torsim: gate failed: {line}");
+        } else {
+            eprintln!("torsim: gate passed: {line}");
+        }
+    }
+    let failed = verdicts.iter().filter(|v| v.failed).count();
+    if failed > 0 {
+        return Err(GateFailed(failed).into());
+    }
+    Ok(())
+}
+
+/// A design gate of `torsim study --fail-on` that failed (exit status 3).
+#[derive(Debug, thiserror::Error)]
+#[error("{0} design gate(s) failed (--fail-on)")]
+pub struct GateFailed(pub usize);
+
+fn cmd_evaluate(
+    arg: &str,
+    inputs: &Path,
+    out: &Path,
+    device: Device,
+    chunk: u64,
+    keep_invalid: bool,
+    json_out: bool,
+) -> Result<()> {
+    let scenario = load_scenario(arg)?;
+    if !inputs.is_file() {
+        return Err(Error::BadInput(format!(
+            "--inputs {}: not a file (a .csv or .parquet design)",
+            inputs.display()
+        ))
+        .into());
+    }
+    let b = select_noticed(device.backend, device.precision.into())?;
+    let r = crate::study::evaluate::evaluate_file(
+        &scenario,
+        inputs,
+        out,
+        b.as_ref(),
+        chunk.min(usize::MAX as u64) as usize,
+        keep_invalid,
+        true,
+    )
+    .with_context(|| format!("scenario {arg}"))?;
+    if json_out {
+        return print_json(&json!({ "out": out.display().to_string(), "report": r }));
+    }
+    println!(
+        "{}: {} rows on {} ({} keys: {}; carried: {})",
+        inputs.display(),
+        r.rows,
+        r.adapter,
+        r.keys.len(),
+        r.keys.join(", "),
+        if r.carried.is_empty() {
+            "none".to_string()
+        } else {
+            r.carried.join(", ")
+        }
+    );
+    println!(
+        "status: {} ok, {} failed start-ups, {} invalid inputs; wall {:.1} s ({:.1} s integrating, {:.3e} steps/s)",
+        r.ok,
+        r.failed,
+        r.invalid,
+        r.wall_s,
+        r.integrate_s,
+        if r.integrate_s > 0.0 { r.steps as f64 / r.integrate_s } else { 0.0 }
+    );
+    println!("wrote {}", out.display());
+    Ok(())
 }
 
 fn cmd_merge(dirs: &[std::path::PathBuf], out: &Path, chunk: u64, json_out: bool) -> Result<()> {

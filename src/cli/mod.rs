@@ -4,7 +4,7 @@
 //!
 //! Exit codes: 0 success, 1 a run-time failure, 2 bad input (a scenario value out of range, an
 //! unknown key, a wrong type, a bad flag, a folder where a file belongs, a folder that is not a
-//! study), 3 a cross-check tolerance exceeded.
+//! study), 3 a cross-check tolerance exceeded or a design gate failed (`study --fail-on`).
 
 pub mod args;
 mod commands;
@@ -20,7 +20,17 @@ pub const EXIT_BAD_INPUT: u8 = 2;
 
 /// Parses the process arguments and runs the command; returns the exit code.
 pub fn main() -> u8 {
-    let cli = match args::Cli::try_parse() {
+    main_from(std::env::args_os())
+}
+
+/// [`main`] with the given arguments (the first is the program name): `python -m torsim`
+/// runs the CLI in-process this way.
+pub fn main_from<I, T>(args: I) -> u8
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
+    let cli = match args::Cli::try_parse_from(args) {
         Ok(c) => c,
         Err(e) => {
             let _ = e.print();
@@ -31,7 +41,9 @@ pub fn main() -> u8 {
         Ok(()) => 0,
         Err(e) => {
             eprintln!("torsim: error: {e:#}");
-            if e.downcast_ref::<commands::CrosscheckFailed>().is_some() {
+            if e.downcast_ref::<commands::CrosscheckFailed>().is_some()
+                || e.downcast_ref::<commands::GateFailed>().is_some()
+            {
                 return EXIT_CROSSCHECK;
             }
             let bad_input = e.chain().any(|c| {

@@ -335,6 +335,19 @@ impl GpuContext {
         self
     }
 
+    /// The graphics API of the adapter: `Vulkan`, `Metal`, `DX12` or `GL` (torsim is built with
+    /// the first three; `Cargo.toml`).
+    pub fn api(&self) -> &'static str {
+        match self.info.backend {
+            wgpu::Backend::Vulkan => "Vulkan",
+            wgpu::Backend::Metal => "Metal",
+            wgpu::Backend::Dx12 => "DX12",
+            wgpu::Backend::Gl => "GL",
+            wgpu::Backend::BrowserWebGpu => "WebGPU",
+            wgpu::Backend::Noop => "noop",
+        }
+    }
+
     /// `name (driver, backend)` of the adapter.
     pub fn describe(&self) -> String {
         let i = &self.info;
@@ -646,6 +659,7 @@ impl GpuContext {
             wait()?;
             let done = read_u32(&done_read)?;
             progress(done as f64 / n as f64);
+            crate::backend::check_cancel()?;
             if done as usize >= n {
                 finished = true;
                 break;

@@ -28,6 +28,8 @@
 //!   `status = "invalid_input"` and null metrics.
 
 pub mod dist;
+pub mod evaluate;
+pub mod gate;
 pub mod manifest;
 pub mod sampler;
 pub mod stats;
@@ -385,6 +387,61 @@ fn freeze_rings(frozen: &mut Scenario, nominal: &crate::model::Train) {
     }
 }
 
+/// The nominal scenario with `[study]` and `[limits]` removed and the rings frozen at their
+/// design ([`freeze_rings`]), as the TOML table every sample is built from.
+fn frozen_base(scenario: &Scenario, nominal: &Train) -> Result<toml::Table> {
+    let mut frozen = scenario.clone();
+    frozen.study = None;
+    frozen.limits = None;
+    freeze_rings(&mut frozen, nominal);
+    toml::Table::try_from(&frozen).map_err(|e| Error::Numerical(format!("scenario to TOML: {e}")))
+}
+
+/// The checked `[limits]` of `scenario` (with the element, ring and rating limits).
+fn limits_of(scenario: &Scenario, nominal: &Train) -> Result<Limits> {
+    let l = scenario.limits.clone().unwrap_or_default();
+    let chk = |k: &str, v: Option<f64>| -> Result<Option<f64>> {
+        v.map(|x| {
+            if x.is_finite() && x > 0.0 {
+                Ok(x)
+            } else {
+                Err(invalid(&format!("limits.{k}"), x, "a finite number > 0"))
+            }
+        })
+        .transpose()
+    };
+    Ok(Limits {
+        coupling_peak_torque_pct: chk("coupling_peak_torque_pct", l.coupling_peak_torque_pct)?,
+        pp_deflection_deg: chk("pp_deflection_deg", l.pp_deflection_deg)?,
+        absorber_deflection_deg: chk("absorber_deflection_deg", l.absorber_deflection_deg)?,
+        separation_margin: l.separation_margin.unwrap_or(true),
+        named: named_limits(nominal, &l)?,
+    })
+}
+
+/// SHA-256 of the scenario's canonical TOML.
+fn scenario_sha256(scenario: &Scenario) -> Result<String> {
+    let canonical = toml::to_string(scenario).map_err(|e| Error::Numerical(e.to_string()))?;
+    Ok(sha256_hex(canonical.as_bytes()))
+}
+
+/// Flexible natural frequencies kept per sample: every mode of the nominal train below 2.2 x
+/// line frequency, and at least 3.
+fn n_modes_of(nominal: &Train) -> usize {
+    let cutoff =
+        crate::analysis::modes::MODE_CUTOFF_LINE_MULTIPLE * nominal.motor.line_frequency_hz;
+    let below = modes(&LinearModel::from_train(nominal))
+        .map(|m| {
+            m.natural_frequencies_hz
+                .iter()
+                .skip(1)
+                .filter(|&&f| f < cutoff)
+                .count()
+        })
+        .unwrap_or(0);
+    below.max(3)
+}
+
 impl Study {
     /// Validates `scenario`'s `[study]` and `[limits]`; `samples` overrides `study.samples`.
     pub fn new(scenario: &Scenario, samples: Option<u64>) -> Result<Self> {
@@ -396,12 +453,7 @@ impl Study {
             )
         })?;
         let nominal = scenario.resolve()?;
-        let mut frozen = scenario.clone();
-        frozen.study = None;
-        frozen.limits = None;
-        freeze_rings(&mut frozen, &nominal);
-        let base = toml::Table::try_from(&frozen)
-            .map_err(|e| Error::Numerical(format!("scenario to TOML: {e}")))?;
+        let base = frozen_base(scenario, &nominal)?;
 
         if spec.vary.is_empty() {
             return Err(invalid(
@@ -488,41 +540,7 @@ impl Study {
             return Err(invalid("study.samples", n, "1 to 1e9"));
         }
         let copula = copula(spec, &inputs)?;
-        let limits = {
-            let l = scenario.limits.clone().unwrap_or_default();
-            let chk = |k: &str, v: Option<f64>| -> Result<Option<f64>> {
-                v.map(|x| {
-                    if x.is_finite() && x > 0.0 {
-                        Ok(x)
-                    } else {
-                        Err(invalid(&format!("limits.{k}"), x, "a finite number > 0"))
-                    }
-                })
-                .transpose()
-            };
-            Limits {
-                coupling_peak_torque_pct: chk(
-                    "coupling_peak_torque_pct",
-                    l.coupling_peak_torque_pct,
-                )?,
-                pp_deflection_deg: chk("pp_deflection_deg", l.pp_deflection_deg)?,
-                absorber_deflection_deg: chk("absorber_deflection_deg", l.absorber_deflection_deg)?,
-                separation_margin: l.separation_margin.unwrap_or(true),
-                named: named_limits(&nominal, &l)?,
-            }
-        };
-        let canonical = toml::to_string(scenario).map_err(|e| Error::Numerical(e.to_string()))?;
-        let cutoff =
-            crate::analysis::modes::MODE_CUTOFF_LINE_MULTIPLE * nominal.motor.line_frequency_hz;
-        let below = modes(&LinearModel::from_train(&nominal))
-            .map(|m| {
-                m.natural_frequencies_hz
-                    .iter()
-                    .skip(1)
-                    .filter(|&&f| f < cutoff)
-                    .count()
-            })
-            .unwrap_or(0);
+        let limits = limits_of(scenario, &nominal)?;
         Ok(Self {
             scenario: scenario.clone(),
             base,
@@ -532,10 +550,77 @@ impl Study {
             seed: spec.seed.unwrap_or(1),
             samples: n,
             limits,
-            scenario_sha256: sha256_hex(canonical.as_bytes()),
+            scenario_sha256: scenario_sha256(scenario)?,
             columns: crate::metrics::catalog::columns(&nominal),
-            n_modes: below.max(3),
+            n_modes: n_modes_of(&nominal),
         })
+    }
+
+    /// The study-less form of `scenario` for a given design ([`evaluate`]): its nominal with
+    /// the rings frozen at their design (as [`Study::new`] freezes them), its output columns,
+    /// modes kept and limits, and no varied input (`[study]`, if any, is not read).
+    pub fn nominal(scenario: &Scenario) -> Result<Self> {
+        let nominal = scenario.resolve()?;
+        Ok(Self {
+            scenario: scenario.clone(),
+            base: frozen_base(scenario, &nominal)?,
+            inputs: vec![],
+            copula: None,
+            sampler: Sampler::Sobol,
+            seed: 1,
+            samples: 0,
+            limits: limits_of(scenario, &nominal)?,
+            scenario_sha256: scenario_sha256(scenario)?,
+            columns: crate::metrics::catalog::columns(&nominal),
+            n_modes: n_modes_of(&nominal),
+        })
+    }
+
+    /// The names of the study's limits, in the order of `exceedance.parquet`'s rows (the
+    /// `limit_name` column): `[limits]`'s keys that are set, the element, ring and rating
+    /// limits, `required_starts` (with `fatigue.required_starts`) and `separation_margin`
+    /// (unless `limits.separation_margin = false`).
+    pub fn limit_names(&self) -> Vec<String> {
+        let l = &self.limits;
+        let mut out: Vec<String> = [
+            ("coupling_peak_torque_pct", l.coupling_peak_torque_pct),
+            ("pp_deflection_deg", l.pp_deflection_deg),
+            ("absorber_deflection_deg", l.absorber_deflection_deg),
+        ]
+        .into_iter()
+        .filter(|(_, v)| v.is_some())
+        .map(|(n, _)| n.to_string())
+        .collect();
+        out.extend(l.named.iter().map(|n| n.0.clone()));
+        if self.scenario.fatigue.required_starts.is_some() {
+            out.push("required_starts".into());
+        }
+        if l.separation_margin {
+            out.push("separation_margin".into());
+        }
+        out
+    }
+
+    /// The nominal scenario (absorber frozen) with the dotted `keys` set to `values`: a row of
+    /// a given design ([`evaluate`]). The keys are not checked here (an unknown one is
+    /// `false` from [`set_path`], reported as the key).
+    pub fn scenario_with(&self, keys: &[String], values: &[f64]) -> Result<Scenario> {
+        let mut t = self.base.clone();
+        for (k, &x) in keys.iter().zip(values) {
+            if !set_path(&mut t, k, toml::Value::Float(x)) {
+                return Err(invalid(k, x, "an existing numeric scenario key"));
+            }
+        }
+        toml::Value::Table(t)
+            .try_into::<Scenario>()
+            .map_err(|e| Error::Numerical(format!("design scenario: {e}")))
+    }
+
+    /// The value of the dotted `key` in the nominal scenario (absorber frozen), or an error
+    /// naming `field.key` where it is not an existing continuous number or is a study setting
+    /// ([`Study::new`]'s rule for `[[study.vary]]` keys).
+    pub fn nominal_value(&self, field: &str, key: &str) -> Result<f64> {
+        numeric_nominal(&self.base, field, key)
     }
 
     /// Column names of the varied inputs (entry keys, then their `also` keys).
@@ -772,11 +857,20 @@ struct Prepared {
 
 fn prepare(study: &Study, index: u64, u: &[f64]) -> Prepared {
     let values = study.values_from_unit(u);
-    let train: Option<Train> = study
-        .scenario_from_values(&values[..study.inputs.len()])
-        .and_then(|s| s.resolve())
-        .ok();
-    let mut freqs = vec![None; study.n_modes];
+    let scenario = study.scenario_from_values(&values[..study.inputs.len()]);
+    prepare_scenario(study.n_modes, index, values, scenario)
+}
+
+/// A sample's train, its parameters, modes and separation margin (`None` where `scenario` does
+/// not resolve: the row's `invalid_input`).
+fn prepare_scenario(
+    n_modes: usize,
+    index: u64,
+    values: Vec<f64>,
+    scenario: Result<Scenario>,
+) -> Prepared {
+    let train: Option<Train> = scenario.and_then(|s| s.resolve()).ok();
+    let mut freqs = vec![None; n_modes];
     let mut margin = None;
     if let Some(t) = &train {
         if let Ok(m) = modes(&LinearModel::from_train(t)) {
@@ -800,6 +894,40 @@ fn prepare(study: &Study, index: u64, u: &[f64]) -> Prepared {
         freqs,
         margin,
     }
+}
+
+/// Integrates prepared samples on `backend` (longest first, see [`run_indices`]); rows in the
+/// order of `prepared`.
+fn integrate(
+    prepared: Vec<Prepared>,
+    backend: &dyn Backend,
+    progress: &mut dyn FnMut(usize),
+) -> Result<Vec<Row>> {
+    let mut order: Vec<usize> = (0..prepared.len())
+        .filter(|&i| prepared[i].params.is_some())
+        .collect();
+    // Longest first: lanes that refill take the long start-ups first and end on short ones.
+    order.sort_by(|&a, &b| prepared[b].length_s.total_cmp(&prepared[a].length_s));
+    let params: Vec<SolverParams<f64>> = order.iter().filter_map(|&i| prepared[i].params).collect();
+    let sorted = backend.run_with(&params, progress)?;
+    let mut outcomes: Vec<Option<Outcome>> = vec![None; prepared.len()];
+    for (&i, o) in order.iter().zip(sorted) {
+        outcomes[i] = Some(o);
+    }
+    Ok(prepared
+        .into_iter()
+        .zip(outcomes)
+        .map(|(p, outcome)| Row {
+            index: p.index,
+            values: p.values,
+            status: outcome
+                .as_ref()
+                .map_or("invalid_input", |o| o.status.as_str()),
+            outcome,
+            natural_frequencies_hz: p.freqs,
+            min_separation_margin_pct: p.margin,
+        })
+        .collect())
 }
 
 /// The rigid-train start-up time to pull-in, `J_tot w_syn / T_r * integral dn / (T_avg - T_L)`
@@ -876,32 +1004,13 @@ pub fn run_many(
         .par_iter()
         .map(|&(j, id, u)| prepare(jobs[j].0, id, u))
         .collect();
-    let mut order: Vec<usize> = (0..prepared.len())
-        .filter(|&i| prepared[i].params.is_some())
-        .collect();
-    // Longest first: lanes that refill take the long start-ups first and end on short ones.
-    order.sort_by(|&a, &b| prepared[b].length_s.total_cmp(&prepared[a].length_s));
-    let params: Vec<SolverParams<f64>> = order.iter().filter_map(|&i| prepared[i].params).collect();
-    let sorted = backend.run_with(&params, progress)?;
-    let mut outcomes: Vec<Option<Outcome>> = vec![None; prepared.len()];
-    for (&i, o) in order.iter().zip(sorted) {
-        outcomes[i] = Some(o);
-    }
+    let rows = integrate(prepared, backend, progress)?;
     let mut out: Vec<Vec<Row>> = jobs
         .iter()
         .map(|(_, u)| Vec::with_capacity(u.len()))
         .collect();
-    for ((p, outcome), &(j, _, _)) in prepared.into_iter().zip(outcomes).zip(&flat) {
-        out[j].push(Row {
-            index: p.index,
-            values: p.values,
-            status: outcome
-                .as_ref()
-                .map_or("invalid_input", |o| o.status.as_str()),
-            outcome,
-            natural_frequencies_hz: p.freqs,
-            min_separation_margin_pct: p.margin,
-        });
+    for (row, &(j, _, _)) in rows.into_iter().zip(&flat) {
+        out[j].push(row);
     }
     Ok(out)
 }
@@ -912,6 +1021,6 @@ pub const SEPARATION_MARGIN_PCT: f64 = API617_MARGIN_PCT;
 mod run;
 pub use manifest::Manifest;
 pub use run::{
-    check_study_folder, finalize, merge, read_json, run, Provenance, RunOptions, RunReport, Shard,
-    STUDY_FILES,
+    check_study_folder, finalize, merge, read_exceedance, read_json, run, Exceedance, Provenance,
+    RunOptions, RunReport, Shard, STUDY_FILES,
 };

@@ -882,3 +882,37 @@ pub fn merge(dirs: &[PathBuf], out: &Path, chunk: u64) -> Result<RunReport> {
         },
     )
 }
+
+/// The exceedance rows of a finished study folder (`exceedance.parquet`), in file order.
+pub fn read_exceedance(dir: &Path) -> Result<Vec<Exceedance>> {
+    let path = dir.join("exceedance.parquet");
+    let df = read_parquet(&path, None)?;
+    let strs = |c: &str| super::table::column_str(&df, c).map_err(|e| pq_err(&path, e));
+    let nums = |c: &str| column_f64(&df, c).map_err(|e| pq_err(&path, e));
+    let (limit, metric, unit) = (strs("limit_name")?, strs("metric")?, strs("unit")?);
+    let (value, k, n, x) = (
+        nums("limit_value")?,
+        nums("exceedances")?,
+        nums("count")?,
+        nums("excluded")?,
+    );
+    let (p, lo, hi) = (
+        nums("probability")?,
+        nums("probability_lo")?,
+        nums("probability_hi")?,
+    );
+    Ok((0..df.height())
+        .map(|i| Exceedance {
+            limit: limit[i].clone(),
+            metric: metric[i].clone(),
+            limit_value: value[i].unwrap_or(f64::NAN),
+            unit: unit[i].clone(),
+            exceedances: k[i].unwrap_or(0.0) as u64,
+            count: n[i].unwrap_or(0.0) as u64,
+            excluded: x[i].unwrap_or(0.0) as u64,
+            probability: p[i].unwrap_or(f64::NAN),
+            probability_lo: lo[i].unwrap_or(f64::NAN),
+            probability_hi: hi[i].unwrap_or(f64::NAN),
+        })
+        .collect())
+}

@@ -38,6 +38,34 @@ pub fn samples_frame(study: &super::Study, inputs: &[String], rows: &[Row]) -> R
     for (j, name) in inputs.iter().enumerate() {
         t.push(name, rows.iter().map(|r| r.values[j]).collect::<Vec<f64>>());
     }
+    push_outcomes(&mut t, study, rows);
+    t.frame()
+}
+
+/// The output columns of `rows` after their inputs (the metrics of `study.columns`, `status`,
+/// the solver statistics, the natural frequencies and the separation check), in the order of
+/// `samples.parquet` and of `torsim evaluate`'s output.
+pub fn outcome_frame(study: &super::Study, rows: &[Row]) -> Result<DataFrame> {
+    let mut t = Columns::new(rows.len());
+    push_outcomes(&mut t, study, rows);
+    t.frame()
+}
+
+/// The names of [`outcome_frame`]'s columns.
+pub fn outcome_columns(study: &super::Study) -> Vec<String> {
+    let mut v: Vec<String> = study.columns.iter().map(|c| c.name.clone()).collect();
+    v.extend(
+        ["status", "steps", "rejected_steps", "newton_iters_max"]
+            .iter()
+            .map(|s| s.to_string()),
+    );
+    v.extend((0..study.n_modes).map(|k| format!("nat_freq_{}_hz", k + 1)));
+    v.push("min_separation_margin_pct".into());
+    v.push("separation_violation".into());
+    v
+}
+
+fn push_outcomes(t: &mut Columns, study: &super::Study, rows: &[Row]) {
     for c in &study.columns {
         let value = |r: &Row| {
             r.outcome
@@ -106,7 +134,153 @@ pub fn samples_frame(study: &super::Study, inputs: &[String], rows: &[Row]) -> R
             })
             .collect::<Vec<Option<bool>>>(),
     );
-    t.frame()
+}
+
+/// A given design (`torsim evaluate`'s `--inputs`, the Python package's `inputs`) as read,
+/// every column kept as it came (the carried-through columns are written back unchanged).
+///
+/// CSV: a header row, `,`-separated, cells trimmed, `#` comment lines skipped; each column's
+/// type is inferred from its non-empty cells: all integers → `Int64`, else all numbers (`NaN`
+/// and `inf` included) → `Float64`, else `String`; an empty cell is null.
+pub struct DesignTable(DataFrame);
+
+impl DesignTable {
+    /// Reads a `.parquet` file (any other extension is read as CSV).
+    pub fn read(path: &Path) -> Result<Self> {
+        if path.extension().is_some_and(|e| e == "parquet") {
+            return read_parquet(path, None).map(Self);
+        }
+        let mut rd = csv::ReaderBuilder::new()
+            .trim(csv::Trim::All)
+            .comment(Some(b'#'))
+            .from_path(path)
+            .map_err(|e| pq_err(path, e))?;
+        let header: Vec<String> = rd
+            .headers()
+            .map_err(|e| pq_err(path, e))?
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        let mut cells: Vec<Vec<String>> = vec![vec![]; header.len()];
+        for rec in rd.records() {
+            let rec = rec.map_err(|e| pq_err(path, e))?;
+            for (j, c) in cells.iter_mut().enumerate() {
+                c.push(rec.get(j).unwrap_or("").to_string());
+            }
+        }
+        let rows = cells.first().map_or(0, Vec::len);
+        let mut t = Columns::new(rows);
+        for (name, col) in header.iter().zip(&cells) {
+            let filled = || col.iter().filter(|c| !c.is_empty());
+            if filled().all(|c| c.parse::<i64>().is_ok()) {
+                t.push(
+                    name,
+                    col.iter()
+                        .map(|c| c.parse::<i64>().ok())
+                        .collect::<Vec<Option<i64>>>(),
+                );
+            } else if filled().all(|c| c.parse::<f64>().is_ok()) {
+                t.push(
+                    name,
+                    col.iter()
+                        .map(|c| c.parse::<f64>().ok())
+                        .collect::<Vec<Option<f64>>>(),
+                );
+            } else {
+                t.push(
+                    name,
+                    col.iter()
+                        .map(|c| (!c.is_empty()).then_some(c.as_str()))
+                        .collect::<Vec<Option<&str>>>(),
+                );
+            }
+        }
+        t.frame().map(Self)
+    }
+
+    /// Reads an in-memory Parquet buffer (the Python package hands its table over this way).
+    pub fn from_parquet_bytes(bytes: &[u8]) -> Result<Self> {
+        ParquetReader::new(std::io::Cursor::new(bytes))
+            .finish()
+            .map(Self)
+            .map_err(|e| Error::BadInput(format!("inputs: not a readable table ({e})")))
+    }
+
+    /// Number of rows.
+    pub fn height(&self) -> usize {
+        self.0.height()
+    }
+
+    /// Column names in order.
+    pub fn column_names(&self) -> Vec<String> {
+        self.0
+            .get_column_names()
+            .iter()
+            .map(|s| s.to_string())
+            .collect()
+    }
+
+    /// Column `name` as `f64` when its type is numeric (integers and floats), `None` when it
+    /// is not (text, booleans, dates).
+    pub fn numeric(&self, name: &str) -> Result<Option<Vec<Option<f64>>>> {
+        let c = self
+            .0
+            .column(name)
+            .map_err(|e| Error::Numerical(e.to_string()))?;
+        if !c.dtype().is_primitive_numeric() {
+            return Ok(None);
+        }
+        column_f64(&self.0, name).map(Some)
+    }
+
+    /// The type of column `name` as polars names it (messages).
+    pub fn dtype(&self, name: &str) -> String {
+        self.0
+            .column(name)
+            .map_or_else(|_| "missing".into(), |c| c.dtype().to_string())
+    }
+
+    /// Rows `[offset, offset + len)` with `outputs` (same height) appended on the right.
+    pub fn with_outputs(&self, offset: usize, outputs: &DataFrame) -> Result<DataFrame> {
+        self.0
+            .slice(offset as i64, outputs.height())
+            .hstack(outputs.columns())
+            .map_err(|e| Error::Numerical(e.to_string()))
+    }
+}
+
+/// `frames` (one schema) as one in-memory Parquet file, a row group per frame.
+pub fn parquet_bytes(frames: &[DataFrame]) -> Result<Vec<u8>> {
+    let Some(first) = frames.first() else {
+        return Err(Error::Numerical("no rows to write".into()));
+    };
+    let mut buf = Vec::new();
+    let err = |e: PolarsError| Error::Numerical(format!("in-memory Parquet: {e}"));
+    {
+        let mut w = ParquetWriter::new(&mut buf)
+            .with_compression(ParquetCompression::Uncompressed)
+            .batched(first.schema())
+            .map_err(err)?;
+        for f in frames {
+            w.write_batch(f).map_err(err)?;
+        }
+        w.finish().map_err(err)?;
+    }
+    Ok(buf)
+}
+
+/// A table of `f64` columns (NaN: null) as an in-memory Parquet file (a trace).
+pub fn f64_parquet_bytes(names: &[String], rows: &[Vec<f64>]) -> Result<Vec<u8>> {
+    let mut t = Columns::new(rows.len());
+    for (j, name) in names.iter().enumerate() {
+        t.push(
+            name,
+            rows.iter()
+                .map(|r| r.get(j).copied().filter(|x| !x.is_nan()))
+                .collect::<Vec<Option<f64>>>(),
+        );
+    }
+    parquet_bytes(&[t.frame()?])
 }
 
 /// The one Parquet writer of torsim: zstd, row groups of `row_group` rows.

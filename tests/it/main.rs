@@ -14,6 +14,9 @@
 //!   balance, batch determinism.
 //! - [`general`]: general trains (SPEC.md section 8.5): explicit paper presets, chain closed
 //!   form, geared train referred by hand and assembled physically, rigid limit, energy, bad trees.
+//! - [`evaluate`]: given-design evaluation against the study's own rows (bit for bit on the
+//!   CPU, the GPU against its study), CSV and Parquet designs, carried columns, failed and
+//!   invalid rows, bad designs, and the `--fail-on` design gate.
 //! - [`rainflow`]: ASTM E1049-85 rainflow counting and Miner damage.
 //! - [`curves`]: the Table 1 torque curves (paper Fig. 5) and the Table 2 rubber slope.
 //! - [`cli`]: the binary end to end: bad-input table, JSON keys, atomic files.
@@ -33,6 +36,7 @@ mod accuracy;
 mod batch;
 mod cli;
 mod curves;
+mod evaluate;
 mod general;
 mod gpu;
 mod integrator;

@@ -1,0 +1,308 @@
+"""torsim: start-up torsional vibration of synchronous-motor-driven compressors with tuned
+absorbers (Al-Bedoor, Moustafa and Al-Hussain 1999), from Python.
+
+The package is a thin layer over the torsim Rust library (the same code as the ``torsim``
+command line): a scenario goes in, SI results come out.
+
+- :func:`simulate` one start-up, :func:`trace` its time history, :func:`modes` the linear
+  analysis (natural frequencies, absorber design, API 617 separation);
+- :func:`evaluate` one start-up per row of *your* design (a SALib Saltelli matrix, an
+  OpenTURNS sample, a DOE from a spreadsheet): the columns named by dotted scenario keys set
+  the scenario, every other column is carried through; the result has every metric column of
+  a study's ``samples.parquet``, in input order;
+- :func:`study` a Monte-Carlo study from the scenario's ``[study]`` section, and
+  :func:`read_samples`, :func:`read_summary`, :func:`read_exceedance`,
+  :func:`read_manifest` to open what it wrote.
+
+A ``scenario`` is a preset name (see :func:`presets`), a path to a scenario TOML file, the
+TOML text itself, or a ``dict`` of the same keys. Bad input raises :class:`ScenarioError`
+(a ``ValueError``) with ``key``, ``value`` and ``allowed`` attributes, as the CLI names them.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from . import _torsim
+from ._torsim import ScenarioError, TorsimError
+
+__version__: str = _torsim.__version__
+
+__all__ = [
+    "ScenarioError",
+    "TorsimError",
+    "presets",
+    "scenario",
+    "study_inputs",
+    "simulate",
+    "trace",
+    "modes",
+    "evaluate",
+    "study",
+    "read_samples",
+    "read_summary",
+    "read_exceedance",
+    "read_manifest",
+    "main",
+]
+
+ScenarioLike = Union[str, "os.PathLike[str]", Mapping[str, Any]]
+
+def _scenario(scenario: ScenarioLike) -> Tuple[str, str]:
+    """The scenario as the Rust side takes it: ``(text, kind)``."""
+    if isinstance(scenario, Mapping):
+        try:
+            return json.dumps(scenario, allow_nan=False), "json"
+        except (TypeError, ValueError) as e:
+            err = ScenarioError(f"scenario dict: not a TOML-representable value ({e})")
+            err.key, err.value, err.allowed = "scenario", repr(e), "TOML values (no None, NaN)"
+            raise err from None
+    if isinstance(scenario, os.PathLike):
+        return os.fspath(scenario), "any"
+    if isinstance(scenario, str):
+        return scenario, "any"
+    raise TypeError(
+        "scenario must be a preset name, a path, TOML text or a dict, not "
+        f"{type(scenario).__name__}"
+    )
+
+
+def presets() -> List[Tuple[str, str]]:
+    """The built-in scenarios as ``(name, description)`` pairs."""
+    return _torsim.presets()
+
+
+def scenario(scenario: ScenarioLike, frozen: bool = False) -> Dict[str, Any]:
+    """The scenario as a dict in its normalised form (every default filled in): the form
+    every function takes back as ``scenario``. ``frozen=True`` gives the scenario every row
+    of :func:`evaluate` and every sample of :func:`study` starts from: the absorber rings
+    frozen at their nominal design (explicit inertia, stiffness and damping), without
+    ``[study]`` and ``[limits]``."""
+    text, kind = _scenario(scenario)
+    return json.loads(_torsim.scenario(text, kind, bool(frozen)))
+
+
+def study_inputs(scenario: ScenarioLike) -> List[Dict[str, Any]]:
+    """The scenario's ``[[study.vary]]`` entries as the study resolves them: per entry
+    ``key``, ``nominal``, ``dist`` (``{"dist": "uniform", "lo": .., "hi": ..}``,
+    ``truncnormal`` with ``mean``, ``sd``, ``lo``, ``hi``, ``normal``, ``lognormal`` with
+    ``mu_ln``, ``sigma_ln``, ``triangular``), in the key's own units, and ``also`` (the keys
+    that move by the same factor, with their nominal values). What a SALib problem or an
+    OpenTURNS distribution is built from."""
+    text, kind = _scenario(scenario)
+    return json.loads(_torsim.study_inputs(text, kind))
+
+
+def simulate(scenario: ScenarioLike) -> Dict[str, Any]:
+    """One start-up from rest to pull-in on the CPU f64 reference path.
+
+    Returns a dict: ``scenario`` (its name), ``metrics`` (SPEC.md section 5 metrics of the
+    main coupling: ``max_coupling_torque_pct``, ``max_pp_deflection_deg``, ``fatigue_damage``,
+    ...), ``elements`` and ``rings`` (per element and per ring, by name), ``status``
+    (``"ok"``, ``"newton_not_converged"``, ``"non_finite"``) and ``solver`` (step control,
+    steps, rejected steps, Newton iterations). The same JSON as ``torsim simulate --json``.
+    """
+    text, kind = _scenario(scenario)
+    return json.loads(_torsim.simulate(text, kind))
+
+
+def trace(scenario: ScenarioLike, dt_s: float = 1e-3) -> pa.Table:
+    """One start-up's time history as a ``pyarrow.Table``.
+
+    A row every ``dt_s`` seconds (rounded to whole steps of the scenario's ``dt_s``) and the
+    last step; the columns of ``torsim simulate --trace`` (``t_s``, the motor speed, coupling
+    deflection and torque, every element's twist and torque, every ring's deflection) in
+    output units, null where a column does not apply. The run's result (as :func:`simulate`
+    returns it) is in the table's schema metadata under ``torsim.result``.
+    """
+    text, kind = _scenario(scenario)
+    buf, result = _torsim.trace(text, kind, float(dt_s))
+    table = pq.read_table(pa.BufferReader(buf))
+    return table.replace_schema_metadata({"torsim.result": result})
+
+
+def modes(scenario: ScenarioLike) -> Dict[str, Any]:
+    """The linear analysis (``torsim modes --json``): ``dofs``, ``natural_frequencies_hz``,
+    ``mode_shapes`` (by DOF), ``modal_inertia_kgm2``, ``modal_stiffness_nm_per_rad``,
+    ``absorber`` (the Kelly design), ``rings``, ``crossing_speeds_pu`` (interference
+    diagram) and ``separation`` (API 617, every mode below 2.2 x line frequency)."""
+    text, kind = _scenario(scenario)
+    return json.loads(_torsim.modes(text, kind))
+
+
+def _as_table(inputs: Any) -> pa.Table:
+    """A pandas or polars DataFrame, a pyarrow Table or RecordBatch, or a mapping of column
+    names to arrays, as a ``pyarrow.Table`` (columns in their order)."""
+    if isinstance(inputs, pa.Table):
+        return inputs
+    if isinstance(inputs, pa.RecordBatch):
+        return pa.Table.from_batches([inputs])
+    mod = type(inputs).__module__.split(".")[0]
+    if mod == "polars":
+        return inputs.to_arrow()
+    if mod == "pandas":
+        return pa.Table.from_pandas(inputs, preserve_index=False)
+    if isinstance(inputs, Mapping):
+        import numpy as np
+
+        return pa.table({str(k): np.asarray(v) for k, v in inputs.items()})
+    raise TypeError(
+        "inputs must be a pandas or polars DataFrame, a pyarrow Table or a dict of arrays, "
+        f"not {type(inputs).__name__}"
+    )
+
+
+def evaluate(
+    scenario: ScenarioLike,
+    inputs: Any,
+    backend: str = "auto",
+    *,
+    precision: str = "f32",
+    chunk: int = 16384,
+    keep_invalid: bool = False,
+    progress: bool = True,
+) -> pa.Table:
+    """One start-up per row of a given design; the outputs as a ``pyarrow.Table``.
+
+    ``inputs`` is a pandas or polars DataFrame, a pyarrow Table or a dict of NumPy arrays.
+    A column whose name contains a ``.`` is a scenario key (the keys a ``[[study.vary]]``
+    entry takes, e.g. ``coupling.rubber_stiffness_scale``,
+    ``train.element.hs_shaft.stiffness_nm_per_rad``, ``absorber.motor.stiffness_scale``),
+    set to the row's value on the scenario with its absorber rings frozen at the nominal
+    design; every other column (an id, a weight) is carried through unchanged.
+
+    The result has the input columns in their order, then every metric column of a study's
+    ``samples.parquet`` (``max_coupling_torque_pct``, ``fatigue_damage``, per element
+    ``elem_NAME_*`` and per ring ``ring_NAME_*``), ``status``, ``steps``,
+    ``rejected_steps``, ``newton_iters_max``, ``nat_freq_K_hz``,
+    ``min_separation_margin_pct`` and ``separation_violation``, in input order. Its schema
+    metadata ``torsim.report`` holds the run's report (rows ok / failed / invalid, backend,
+    timings) as JSON.
+
+    ``backend`` is ``"auto"`` (a GPU adapter when there is one: Vulkan, Metal or DX12; else
+    the CPU), ``"cpu"``, ``"cpu-scalar"``, ``"cpu-f32"`` or ``"gpu"``; ``precision`` the
+    GPU's float (``"f32"``, or ``"f64"`` where the adapter has it). The batch runs with the
+    GIL released; Ctrl-C (``KeyboardInterrupt``) stops it at its next work unit.
+
+    Raises :class:`ScenarioError` naming the row and the column of a bad value (a missing or
+    non-finite key value, a row whose scenario does not resolve) before anything runs; with
+    ``keep_invalid=True`` such rows are kept with ``status == "invalid_input"`` instead. A row
+    whose start-up fails keeps its row with its status.
+    """
+    text, kind = _scenario(scenario)
+    table = _as_table(inputs)
+    sink = pa.BufferOutputStream()
+    pq.write_table(table, sink, compression="none")
+    buf, report = _torsim.evaluate(
+        text,
+        kind,
+        sink.getvalue().to_pybytes(),
+        backend,
+        precision,
+        int(chunk),
+        bool(keep_invalid),
+        bool(progress),
+    )
+    out = pq.read_table(pa.BufferReader(buf))
+    return out.replace_schema_metadata({"torsim.report": report})
+
+
+def study(
+    scenario: ScenarioLike,
+    out: Union[str, "os.PathLike[str]"],
+    samples: Optional[int] = None,
+    *,
+    backend: str = "auto",
+    precision: str = "f32",
+    chunk: int = 16384,
+    resume: bool = False,
+    shard: Optional[str] = None,
+    progress: bool = True,
+) -> Dict[str, Any]:
+    """A Monte-Carlo study of the scenario's ``[study]`` section (``torsim study``).
+
+    Writes ``samples.parquet``, ``summary.parquet``, ``exceedance.parquet`` and
+    ``manifest.json`` into the folder ``out``; ``samples`` overrides ``study.samples``,
+    ``shard="I/N"`` runs one shard, ``resume=True`` continues an interrupted run (or checks a
+    finished one). Returns a dict: ``files`` (name to path), ``manifest``, ``exceedance``
+    (one dict per limit: probability and its Clopper-Pearson 95 % interval), ``notice``
+    (which backend ran it) and ``already_complete``. Open the tables with
+    :func:`read_samples`, :func:`read_summary` and :func:`read_exceedance`.
+    """
+    text, kind = _scenario(scenario)
+    res = json.loads(
+        _torsim.study(
+            text,
+            kind,
+            os.fspath(out),
+            None if samples is None else int(samples),
+            backend,
+            precision,
+            int(chunk),
+            bool(resume),
+            shard,
+            bool(progress),
+        )
+    )
+    res["files"] = {
+        name: os.path.join(os.fspath(out), name)
+        for name in ("samples.parquet", "summary.parquet", "exceedance.parquet", "manifest.json")
+    }
+    return res
+
+
+def _read(out: Union[str, "os.PathLike[str]"], name: str, as_: str, columns: Optional[Sequence[str]]):
+    path = os.path.join(os.fspath(out), name)
+    if as_ == "pyarrow":
+        return pq.read_table(path, columns=None if columns is None else list(columns))
+    if as_ == "polars":
+        import polars as pl
+
+        return pl.read_parquet(path, columns=None if columns is None else list(columns))
+    if as_ == "pandas":
+        return pq.read_table(path, columns=None if columns is None else list(columns)).to_pandas()
+    raise ValueError(f"as_ must be 'pyarrow', 'polars' or 'pandas', not {as_!r}")
+
+
+def read_samples(out, as_: str = "pyarrow", columns: Optional[Sequence[str]] = None):
+    """A study folder's ``samples.parquet`` (one row per start-up) as a pyarrow Table, or a
+    polars / pandas DataFrame with ``as_="polars"`` / ``"pandas"``."""
+    return _read(out, "samples.parquet", as_, columns)
+
+
+def read_summary(out, as_: str = "pyarrow"):
+    """A study folder's ``summary.parquet``: per column, mean, standard deviation, quantiles
+    with their 95 % intervals, and the maximum."""
+    return _read(out, "summary.parquet", as_, None)
+
+
+def read_exceedance(out, as_: str = "pyarrow"):
+    """A study folder's ``exceedance.parquet``: per limit, the exceedances, the count and the
+    probability with its Clopper-Pearson 95 % interval."""
+    return _read(out, "exceedance.parquet", as_, None)
+
+
+def read_manifest(out) -> Dict[str, Any]:
+    """A study folder's ``manifest.json`` (scenario hash, sampler, backend, timings, file
+    hashes)."""
+    with open(os.path.join(os.fspath(out), "manifest.json"), encoding="utf-8") as f:
+        return json.load(f)
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """The ``torsim`` command line in this process (``python -m torsim ARGS``)."""
+    import signal
+    import sys
+
+    args = list(sys.argv[1:] if argv is None else argv)
+    # The CLI handles its own output and exit status; Ctrl-C ends it as it ends the binary.
+    old = signal.signal(signal.SIGINT, signal.SIG_DFL)
+    try:
+        return int(_torsim.cli(["torsim", *args]))
+    finally:
+        signal.signal(signal.SIGINT, old)

@@ -1,0 +1,48 @@
+"""Type stubs of ``torsim._torsim``, the Rust half of the package (see ``torsim``)."""
+
+from typing import List, Optional, Tuple
+
+__version__: str
+
+class ScenarioError(ValueError):
+    """A scenario or input value torsim refuses (the CLI's exit status 2)."""
+
+    key: Optional[str]
+    """The dotted scenario key, or the input's row and column (None for a parse error)."""
+    value: Optional[str]
+    """The refused value as written."""
+    allowed: Optional[str]
+    """The allowed range or set."""
+
+class TorsimError(RuntimeError):
+    """A run-time failure (numerical, GPU)."""
+
+def presets() -> List[Tuple[str, str]]: ...
+def scenario(scenario: str, kind: str, frozen: bool) -> str: ...
+def study_inputs(scenario: str, kind: str) -> str: ...
+def simulate(scenario: str, kind: str) -> str: ...
+def trace(scenario: str, kind: str, dt_s: float) -> Tuple[bytes, str]: ...
+def modes(scenario: str, kind: str) -> str: ...
+def evaluate(
+    scenario: str,
+    kind: str,
+    inputs: bytes,
+    backend: str,
+    precision: str,
+    chunk: int,
+    keep_invalid: bool,
+    progress: bool,
+) -> Tuple[bytes, str]: ...
+def study(
+    scenario: str,
+    kind: str,
+    out: str,
+    samples: Optional[int],
+    backend: str,
+    precision: str,
+    chunk: int,
+    resume: bool,
+    shard: Optional[str],
+    progress: bool,
+) -> str: ...
+def cli(argv: List[str]) -> int: ...

@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# The test command of the README (and of CI, through .ci/run): the Rust tests, then the Python
+# package built as a wheel into a virtual environment and its tests with pytest.
+#
+#   bash scripts/test.sh            # everything
+#   TORSIM_SKIP_PYTHON=1 bash scripts/test.sh   # the Rust tests only
+#
+# The virtual environment is target/py-venv (made on first use; PyPI packages: maturin,
+# pytest, numpy, scipy, pyarrow, pandas, polars, SALib). The wheel is built with the same
+# release profile and target folder as `cargo test --release`, so it reuses that build.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+cargo test --release
+
+if [ "${TORSIM_SKIP_PYTHON:-0}" = 1 ]; then
+    echo "TORSIM_SKIP_PYTHON=1: Python tests skipped"
+    exit 0
+fi
+python="${PYTHON:-python3}"
+venv="${TORSIM_VENV:-target/py-venv}"
+if [ ! -x "$venv/bin/python" ]; then
+    "$python" -m venv "$venv"
+fi
+"$venv/bin/python" -m pip install -q --disable-pip-version-check \
+    "maturin>=1.9.4,<2" pytest numpy scipy pyarrow pandas polars SALib
+rm -rf target/wheels
+"$venv/bin/maturin" build --release -m python/Cargo.toml --out target/wheels
+"$venv/bin/python" -m pip install -q --disable-pip-version-check --force-reinstall --no-deps target/wheels/torsim-*.whl
+"$venv/bin/python" -m pytest -v python/tests
