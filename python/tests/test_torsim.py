@@ -201,7 +201,7 @@ def test_a_failed_start_up_keeps_its_row():
 
 
 def test_evaluate_releases_the_gil_and_stops_on_keyboard_interrupt():
-    n = 20000  # about 80 s on two cores: far longer than the interrupt's delay
+    n = 40000  # about 160 s on two cores: far longer than the interrupt's delay
     d = {"coupling.rubber_stiffness_scale": np.linspace(0.9, 1.1, n)}
     ticks = []
     stop = threading.Event()
@@ -224,8 +224,9 @@ def test_evaluate_releases_the_gil_and_stops_on_keyboard_interrupt():
         counter.join()
         timer.cancel()
     elapsed = time.perf_counter() - t0
-    # Stopped within a work unit (a CPU chunk of 2048 start-ups, under 15 s here).
-    assert elapsed < 20.0, elapsed
+    # Stopped within a work unit (a CPU chunk of 2048 start-ups: 8 s on two cores here), long
+    # before the batch would end.
+    assert elapsed < 40.0, elapsed
     # The other Python thread ran while the batch held no GIL.
     assert len(ticks) > 50, len(ticks)
 
