@@ -3,7 +3,7 @@
 //! and linear results as JSON values. Both front ends are thin over these functions, so a
 //! number printed by `torsim simulate --json` is the number `torsim.simulate` returns.
 
-use crate::analysis::{modes, separation_check, LinearModel};
+use crate::analysis::{modes, separation_check, LinearModel, Modes};
 use crate::engine::Outcome;
 use crate::error::{Error, Result};
 use crate::model::{AbsorberDesign, SolverParams, Train};
@@ -128,18 +128,26 @@ fn design_json(d: &AbsorberDesign) -> Value {
     })
 }
 
+/// The interference crossing speed [p.u.] of each mode of `m` (none for the rigid mode 0).
+pub fn crossing_speeds(t: &Train, m: &Modes) -> Vec<Option<f64>> {
+    m.natural_frequencies_hz
+        .iter()
+        .enumerate()
+        .map(|(i, &f)| if i == 0 { None } else { t.crossing_speed_pu(f) })
+        .collect()
+}
+
 /// The linear analysis of `t` (`torsim modes --json`): DOFs, natural frequencies, mode
 /// shapes by DOF, modal inertia and stiffness, the absorber design, every ring, the
 /// interference crossing speeds and the API 617 separation check.
 pub fn modes_json(t: &Train) -> Result<Value> {
-    let m = modes(&LinearModel::from_train(t))?;
-    let crossings: Vec<Option<f64>> = m
-        .natural_frequencies_hz
-        .iter()
-        .enumerate()
-        .map(|(i, &f)| if i == 0 { None } else { t.crossing_speed_pu(f) })
-        .collect();
-    let sep = separation_check(t, &m);
+    Ok(modes_json_of(t, &modes(&LinearModel::from_train(t))?))
+}
+
+/// [`modes_json`] of modes `m` already computed for `t`.
+pub fn modes_json_of(t: &Train, m: &Modes) -> Value {
+    let crossings = crossing_speeds(t, m);
+    let sep = separation_check(t, m);
     let fitted = |name: &str| t.rings.iter().find(|r| r.name == name);
     let absorber = t.rings.first().and_then(|r| r.design.as_ref()).map(|d| {
         let mut a = design_json(d);
@@ -174,7 +182,7 @@ pub fn modes_json(t: &Train) -> Result<Value> {
                 .collect()
         })
         .collect();
-    Ok(json!({
+    json!({
         "scenario": t.name,
         "dofs": m.dofs,
         "natural_frequencies_hz": m.natural_frequencies_hz,
@@ -185,5 +193,5 @@ pub fn modes_json(t: &Train) -> Result<Value> {
         "rings": rings,
         "crossing_speeds_pu": crossings,
         "separation": sep,
-    }))
+    })
 }

@@ -261,11 +261,7 @@ fn study(
             progress,
         };
         let r = run(&st, b.as_ref(), &opts)?;
-        let exceedance = if r.already_complete {
-            torsim::study::read_exceedance(&out)?
-        } else {
-            r.exceedance.clone()
-        };
+        let exceedance = torsim::study::run_exceedance(&r, &out)?;
         Ok(serde_json::json!({
             "out": out.display().to_string(),
             "already_complete": r.already_complete,

@@ -321,12 +321,7 @@ fn scenarios(json: bool) -> Result<()> {
 fn cmd_modes(arg: &str, json_out: bool, plot: Option<&Path>) -> Result<()> {
     let t = load_train(arg)?;
     let m = modes(&LinearModel::from_train(&t))?;
-    let crossings: Vec<Option<f64>> = m
-        .natural_frequencies_hz
-        .iter()
-        .enumerate()
-        .map(|(i, &f)| if i == 0 { None } else { t.crossing_speed_pu(f) })
-        .collect();
+    let crossings = crate::api::crossing_speeds(&t, &m);
     let sep = separation_check(&t, &m);
     if let Some(path) = plot {
         crate::report::paper::interference_png(
@@ -337,7 +332,7 @@ fn cmd_modes(arg: &str, json_out: bool, plot: Option<&Path>) -> Result<()> {
         )?;
     }
     if json_out {
-        return print_json(&crate::api::modes_json(&t)?);
+        return print_json(&crate::api::modes_json_of(&t, &m));
     }
     println!("scenario {}  (DOFs: {})", t.name, m.dofs.join(", "));
     println!(
@@ -769,11 +764,7 @@ fn cmd_study(
     if gates.is_empty() {
         return Ok(());
     }
-    let rows = if report.already_complete {
-        crate::study::read_exceedance(out)?
-    } else {
-        report.exceedance.clone()
-    };
+    let rows = crate::study::run_exceedance(&report, out)?;
     let verdicts = check(&gates, &rows)?;
     for v in &verdicts {
         let e = &v.exceedance;

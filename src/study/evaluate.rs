@@ -28,7 +28,7 @@
 //! - A carried column may not take the name of an output column (it would be ambiguous):
 //!   rename it.
 
-use super::table::{outcome_columns, outcome_frame, DesignTable};
+use super::table::{outcome_columns, outcome_frame, Table};
 use super::{integrate, prepare_scenario, Prepared, Study};
 use crate::backend::{Backend, Progress};
 use crate::error::{invalid, Error, Result};
@@ -66,7 +66,7 @@ pub struct Evaluation {
     pub study: Study,
     /// Where the design came from (messages).
     pub source: String,
-    design: DesignTable,
+    design: Table,
     /// The scenario-key columns, in design order.
     pub keys: Vec<String>,
     /// The key values, row-major (`keys.len()` per row).
@@ -112,7 +112,7 @@ impl Evaluation {
     /// that do not resolve instead of refusing them.
     pub fn new(
         scenario: &Scenario,
-        design: DesignTable,
+        design: Table,
         source: &str,
         labels: RowLabels,
         keep_invalid: bool,
@@ -352,7 +352,7 @@ pub fn evaluate_file(
 ) -> Result<EvalReport> {
     let t0 = Instant::now();
     let csv = inputs.extension().is_none_or(|e| e != "parquet");
-    let design = DesignTable::read(inputs)?;
+    let design = Table::read_design(inputs)?;
     let source = inputs.display().to_string();
     let ev = Evaluation::new(
         scenario,
@@ -381,7 +381,7 @@ pub fn evaluate_bytes(
     progress: bool,
 ) -> Result<(Vec<u8>, EvalReport)> {
     let t0 = Instant::now();
-    let design = DesignTable::from_parquet_bytes(inputs)?;
+    let design = Table::from_parquet_bytes(inputs)?;
     let ev = Evaluation::new(
         scenario,
         design,

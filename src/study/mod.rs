@@ -1021,6 +1021,6 @@ pub const SEPARATION_MARGIN_PCT: f64 = API617_MARGIN_PCT;
 mod run;
 pub use manifest::Manifest;
 pub use run::{
-    check_study_folder, finalize, merge, read_exceedance, read_json, run, Exceedance, Provenance,
-    RunOptions, RunReport, Shard, STUDY_FILES,
+    check_study_folder, finalize, merge, read_exceedance, read_json, run, run_exceedance,
+    Exceedance, Provenance, RunOptions, RunReport, Shard, STUDY_FILES,
 };

@@ -916,3 +916,13 @@ pub fn read_exceedance(dir: &Path) -> Result<Vec<Exceedance>> {
         })
         .collect())
 }
+
+/// The exceedance rows of a run of [`run`] into `dir`: the report's, or, for a study that was
+/// already complete (its report carries none), `dir`'s `exceedance.parquet`.
+pub fn run_exceedance(report: &RunReport, dir: &Path) -> Result<Vec<Exceedance>> {
+    if report.already_complete {
+        read_exceedance(dir)
+    } else {
+        Ok(report.exceedance.clone())
+    }
+}

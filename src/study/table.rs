@@ -136,17 +136,15 @@ fn push_outcomes(t: &mut Columns, study: &super::Study, rows: &[Row]) {
     );
 }
 
-/// A given design (`torsim evaluate`'s `--inputs`, the Python package's `inputs`) as read,
-/// every column kept as it came (the carried-through columns are written back unchanged).
-///
-/// CSV: a header row, `,`-separated, cells trimmed, `#` comment lines skipped; each column's
-/// type is inferred from its non-empty cells: all integers → `Int64`, else all numbers (`NaN`
-/// and `inf` included) → `Float64`, else `String`; an empty cell is null.
-pub struct DesignTable(DataFrame);
-
-impl DesignTable {
-    /// Reads a `.parquet` file (any other extension is read as CSV).
-    pub fn read(path: &Path) -> Result<Self> {
+impl Table {
+    /// Reads a given design (`torsim evaluate`'s `--inputs`): a `.parquet` file, any other
+    /// extension as CSV, every column kept as it came (the carried-through columns are
+    /// written back unchanged).
+    ///
+    /// CSV: a header row, `,`-separated, cells trimmed, `#` comment lines skipped; each
+    /// column's type is inferred from its non-empty cells: all integers → `Int64`, else all
+    /// numbers (`NaN` and `inf` included) → `Float64`, else `String`; an empty cell is null.
+    pub fn read_design(path: &Path) -> Result<Self> {
         if path.extension().is_some_and(|e| e == "parquet") {
             return read_parquet(path, None).map(Self);
         }
@@ -204,20 +202,6 @@ impl DesignTable {
             .finish()
             .map(Self)
             .map_err(|e| Error::BadInput(format!("inputs: not a readable table ({e})")))
-    }
-
-    /// Number of rows.
-    pub fn height(&self) -> usize {
-        self.0.height()
-    }
-
-    /// Column names in order.
-    pub fn column_names(&self) -> Vec<String> {
-        self.0
-            .get_column_names()
-            .iter()
-            .map(|s| s.to_string())
-            .collect()
     }
 
     /// Column `name` as `f64` when its type is numeric (integers and floats), `None` when it

@@ -20,6 +20,20 @@ fn scratch(name: &str) -> PathBuf {
     dir
 }
 
+/// `torsim evaluate paper-fig15 --inputs INPUTS --out OUT --backend cpu`.
+fn evaluate_cli(inputs: &Path, out: &Path) -> std::process::Output {
+    torsim(&[
+        "evaluate",
+        "paper-fig15",
+        "--inputs",
+        inputs.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--backend",
+        "cpu",
+    ])
+}
+
 fn study(samples: u64) -> Study {
     Study::new(
         &Scenario::preset("paper-fig15-study").unwrap(),
@@ -164,16 +178,7 @@ fn csv_and_parquet_designs_agree_and_carry_their_columns() {
     write_parquet(&pq_path, &mut df).unwrap();
     let (out_csv, out_pq) = (dir.join("a.parquet"), dir.join("b.parquet"));
     for (i, o) in [(&csv_path, &out_csv), (&pq_path, &out_pq)] {
-        let out = torsim(&[
-            "evaluate",
-            "paper-fig15",
-            "--inputs",
-            i.to_str().unwrap(),
-            "--out",
-            o.to_str().unwrap(),
-            "--backend",
-            "cpu",
-        ]);
+        let out = evaluate_cli(i, o);
         assert!(
             out.status.success(),
             "{}",
@@ -359,16 +364,7 @@ fn bad_designs_exit_2_naming_row_and_column_and_write_nothing() {
     for (i, (body, want)) in BAD.iter().enumerate() {
         let path = dir.join(format!("bad{i}.csv"));
         std::fs::write(&path, body).unwrap();
-        let o = torsim(&[
-            "evaluate",
-            "paper-fig15",
-            "--inputs",
-            path.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--backend",
-            "cpu",
-        ]);
+        let o = evaluate_cli(&path, &out);
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "case {i}: {err}");
         for w in *want {
@@ -384,14 +380,7 @@ fn bad_designs_exit_2_naming_row_and_column_and_write_nothing() {
         .collect();
     assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
     // A missing design file.
-    let o = torsim(&[
-        "evaluate",
-        "paper-fig15",
-        "--inputs",
-        dir.join("none.csv").to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = evaluate_cli(&dir.join("none.csv"), &out);
     assert_eq!(o.status.code(), Some(2));
 }
 
