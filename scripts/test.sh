@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# The test command of the README (and of CI, through .ci/run): the Rust tests, then the Python
-# package built as a wheel into a virtual environment and its tests with pytest.
+# The test command of the README (and of CI, through .ci/run): the Rust tests of both crates,
+# then the Python package built as a wheel into a virtual environment and its tests with pytest.
 #
 #   bash scripts/test.sh            # everything
 #   TORSIM_SKIP_PYTHON=1 bash scripts/test.sh   # the Rust tests only
@@ -11,7 +11,13 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-cargo test --release
+# The workspace's default members: the application (tests/it, the binary) and the engine
+# (engine/tests/engine), each crate's library, its binaries and its test binary, then the doc
+# tests. The examples are profiling tools that `cargo clippy --all-targets` (.ci/run) already
+# compiles in check mode; building them here at opt-level 3 would cost minutes (lanes_profile
+# instantiates the lane kernel twice).
+cargo test --release --lib --bins --tests
+cargo test --release --doc
 
 if [ "${TORSIM_SKIP_PYTHON:-0}" = 1 ]; then
     echo "TORSIM_SKIP_PYTHON=1: Python tests skipped"

@@ -1,7 +1,7 @@
 // One invocation (a lane) integrates one start-up of any tree at a time: Newmark average
-// acceleration with Newton on the full residual, the same algorithm as src/solver/newmark.rs
+// acceleration with Newton on the full residual, the same algorithm as engine/src/solver/newmark.rs
 // (read its docs for the equations and the leaf-to-root elimination), streaming the metrics of
-// src/metrics/ into the sample's State. Each dispatch advances every lane's sample by at most
+// engine/src/metrics/ into the sample's State. Each dispatch advances every lane's sample by at most
 // ctrl.steps_per_dispatch step attempts, so no dispatch runs long; the state lives in the
 // storage buffer between dispatches. A lane whose sample has ended takes the chunk's next
 // sample at the start of the next dispatch (lane refill: `lane_sample`, `sched`).
@@ -46,7 +46,7 @@ fn parent_of(i: u32) -> u32 { return topo(i) & TOPO_PARENT_MASK; }
 fn has(i: u32, bit: u32) -> bool { return (topo(i) & bit) != 0u; }
 fn slot_of(i: u32) -> u32 { return (topo(i) >> TOPO_SLOT_SHIFT) & 3u; }
 
-// Per-run constants of the Newton iteration (`Consts` in src/solver/newmark.rs).
+// Per-run constants of the Newton iteration (`Consts` in engine/src/solver/newmark.rs).
 struct Consts {
     inv_wsyn: real,
     b: real,
@@ -125,7 +125,7 @@ fn pow_pos(x: real, y: real) -> real {
     return real(exp2(f32(y) * log2(f32(x))));
 }
 
-// Torque curve in its shifted variable (src/model/curves.rs, Shifted): value, d/dn.
+// Torque curve in its shifted variable (engine/src/model/curves.rs, Shifted): value, d/dn.
 fn curve_d(c: array<real, 9>, n: real) -> vec2<real> {
     let ih = P.curve_inv_half_width;
     let r = poly_d(c, (n - P.curve_center) * ih);
@@ -143,7 +143,7 @@ fn rubber_torque(s: u32, d: real) -> vec3<real> {
     return vec3<real>(sg * r.x, r.y * R2D, sg * r.z * R2D * R2D);
 }
 
-// The series solve d + T_R(d)/K_G = delta of slot s (src/model/coupling.rs): (d, T, k, dk).
+// The series solve d + T_R(d)/K_G = delta of slot s (engine/src/model/coupling.rs): (d, T, k, dk).
 fn series_solve(s: u32, delta: real, d0: real) -> vec4<real> {
     let kg = P.gear_stiffness[s];
     var d = d0;
@@ -216,7 +216,7 @@ fn damping_frequency(w_exc: real, floor: real, dwexc_dw0: real) -> vec2<real> {
 
 // Residual at q, v (generalised), x (generalised accelerations), the excitation phase given by
 // its sine and cosine, and the Newton update J^-1 R by leaf-to-root elimination
-// (`evaluate` in src/solver/newmark.rs, line by line).
+// (`evaluate` in engine/src/solver/newmark.rs, line by line).
 fn evaluate(q: array<real, MAX_NODES>, v: array<real, MAX_NODES>, x: array<real, MAX_NODES>,
             s_th: real, c_th: real, d_guess: array<real, MAX_COUPLINGS>) -> Eval {
     var e: Eval;
@@ -379,7 +379,7 @@ fn evaluate(q: array<real, MAX_NODES>, v: array<real, MAX_NODES>, x: array<real,
 }
 
 // The forces at the accepted iterate x - dx, to first order in the last update dx
-// (`Eval::extrapolate` in src/solver/newmark.rs).
+// (`Eval::extrapolate` in engine/src/solver/newmark.rs).
 fn extrapolate(e: ptr<function, Eval>, b: real) {
     var dacc: array<real, MAX_NODES>;
     let dx0 = (*e).dx[0];
@@ -436,17 +436,17 @@ fn wrap_phase(th: real) -> real {
     return t;
 }
 
-// ---- streaming metrics (src/metrics/mod.rs, src/metrics/rainflow.rs) ----
+// ---- streaming metrics (engine/src/metrics/mod.rs, engine/src/metrics/rainflow.rs) ----
 
 // A reversal of fatigue slot f found by the integration kernel: stored for the `rainflow`
 // kernel. The buffer has 2 steps_per_dispatch + 1 slots per fatigue slot, one more than the
-// reversals a slice can produce (two values per step attempt: `rev_cap` in src/gpu/mod.rs).
+// reversals a slice can produce (two values per step attempt: `rev_cap` in engine/src/gpu/mod.rs).
 fn emit_reversal(s: ptr<function, State>, f: u32, x: real) {
     revs[rev_base + f * ctrl.rev_cap + (*s).rev_n[f]] = x;
     (*s).rev_n[f] = (*s).rev_n[f] + 1u;
 }
 
-// Reversal extraction with the hysteresis gate (Rainflow::push in src/metrics/rainflow.rs),
+// Reversal extraction with the hysteresis gate (Rainflow::push in engine/src/metrics/rainflow.rs),
 // the same decisions written as selects: only the store of a reversal is a branch, so the
 // SIMD lanes stay in step (the nested branches cost a fifth of the lavapipe step).
 // Not started: the first value is a reversal and the candidate. Direction 0: a move of at
@@ -471,7 +471,7 @@ fn rf_push(s: ptr<function, State>, f: u32, x: real) {
     if (turn || !started) { emit_reversal(s, f, select(cand, x, !started)); }
 }
 
-// The step's cubic Hermite interpolant (`Hermite` in src/solver/newmark.rs): y(s) on [0, 1]
+// The step's cubic Hermite interpolant (`Hermite` in engine/src/solver/newmark.rs): y(s) on [0, 1]
 // from the values y0, y1 and the slopes d0, d1 (in units of s) at the ends.
 fn hermite_at(y0: real, y1: real, d0: real, d1: real, s: real) -> real {
     let dy = y1 - y0;
@@ -487,7 +487,7 @@ fn hermite_slope(y0: real, y1: real, d0: real, d1: real, s: real) -> real {
     return d0 + s * (2.0 * c2 + s * 3.0 * c3);
 }
 
-// `turning_point` in src/solver/newmark.rs: (found, s, y(s)) of the interior turning point,
+// `turning_point` in engine/src/solver/newmark.rs: (found, s, y(s)) of the interior turning point,
 // where the slope changes sign between the ends: the root of the slope's chord refined by one
 // Newton step (kept when it stays in [0, 1]).
 fn turning(y0: real, y1: real, d0: real, d1: real) -> vec3<real> {
@@ -692,7 +692,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         s.w_exc = e0.w_exc;
         observe(&s, 0u, 0.0, 0.0, s.a, e0);
     }
-    // Step control (src/solver/newmark.rs): steps of dt_min 2^level, time in dt_min ticks.
+    // Step control (engine/src/solver/newmark.rs): steps of dt_min 2^level, time in dt_min ticks.
     var dt = P.dt;
     if (adaptive) { dt = ldexp(P.dt_min, i32(s.level)); }
     make_consts(0.25 * dt * dt, 0.5 * dt);
@@ -771,7 +771,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             if (!(finite(dmax) && finite(xmax))) { ok = false; break; }
             let scale = xmax + P.a_ref;
             if (iters == 2u) {
-                // Newton's quadratic constant, |dx_2| = C |dx_1|^2 (src/solver/newmark.rs).
+                // Newton's quadratic constant, |dx_2| = C |dx_1|^2 (engine/src/solver/newmark.rs).
                 s.newton_c = dmax / max(dmax_prev * dmax_prev, MIN_POSITIVE);
             }
             // One update is enough when the error it leaves, C |dx_1|^2, is below the tolerance
@@ -820,7 +820,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         let fold_now = (s.step + 1u) % FOLD_STEPS == 0u;
         var fin = true;
         for (var j = 0u; j < N_NODES; j++) {
-            // Increments, accumulated in split high/low parts (`fold` in src/solver/newmark.rs).
+            // Increments, accumulated in split high/low parts (`fold` in engine/src/solver/newmark.rs).
             let dq = dt * s.v[j] + 0.25 * dt * dt * s.a[j] + b * x[j];
             let dv = 0.5 * dt * s.a[j] + g * x[j];
             // The motor angle itself is never accumulated (only its increment is read).

@@ -5,16 +5,25 @@
 //! absorber for the torsional vibrations of synchronous motor-driven compressors"). The model,
 //! its data and the metric definitions are fixed by `SPEC.md` (shared with the project).
 //!
+//! This is the application crate: studies and the answers built on them, reports, the command
+//! line. The physics and the integrators are the engine crate's ([`torsim_engine`]), whose
+//! modules are re-exported here under their own names, so `torsim::model`, `torsim::solver`,
+//! `torsim::gpu`, ... are the engine's.
+//!
 //! Module map (dependencies flow downwards only):
 //!
 //! - [`cli`]: the `torsim` command line (argument parsing, output formatting, exit codes).
-//! - [`report`]: `torsim paper`, figures ([`report::plot`]).
-//! - [`io`]: atomic file writes, CSV traces.
-//! - [`analysis`]: linear analyses: modes, interference diagram, separation check, FRF.
-//! - [`solver`]: Newmark integration of one start-up, batches on rayon.
-//! - [`metrics`]: streaming per-start-up metrics (SPEC.md section 5), rainflow.
-//! - [`scenario`]: the TOML scenario, validation, presets.
-//! - [`model`]: physics only (curves, coupling, absorber design, the resolved train).
+//! - [`api`]: what the CLI's `--json` and the Python package share (scenario loading, the
+//!   one-start-up result, traces, modes).
+//! - [`report`]: `torsim paper`, `torsim report`, the assessment page, figures
+//!   ([`report::plot`], [`report::charts`]).
+//! - [`risk`]: sensitivity, mistuning maps, fleet risk, reliability (subset simulation), ring
+//!   tuning, on [`study`].
+//! - [`study`]: Monte-Carlo studies (sampling, chunks, resume, shards, the Parquet folder),
+//!   given-design evaluation, gates.
+//! - The engine ([`torsim_engine`], re-exported): [`bench`], [`accuracy`], [`crosscheck`],
+//!   [`backend`], [`gpu`], [`engine`], [`io`], [`metrics`], [`solver`], [`analysis`],
+//!   [`scenario`], [`model`], [`cancel`], [`error`].
 //!
 //! ```
 //! use torsim::{scenario::Scenario, model::SolverParams, engine::simulate};
@@ -25,21 +34,13 @@
 //! ```
 #![warn(missing_docs)]
 
-pub mod accuracy;
-pub mod analysis;
+pub use torsim_engine::{
+    accuracy, analysis, backend, bench, cancel, crosscheck, engine, error, gpu, io, metrics, model,
+    scenario, solver,
+};
+
 pub mod api;
-pub mod backend;
-pub mod bench;
 pub mod cli;
-pub mod crosscheck;
-pub mod engine;
-pub mod error;
-pub mod gpu;
-pub mod io;
-pub mod metrics;
-pub mod model;
 pub mod report;
 pub mod risk;
-pub mod scenario;
-pub mod solver;
 pub mod study;

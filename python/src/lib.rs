@@ -6,7 +6,7 @@
 //! as Parquet: exact for every value and any column type, no Arrow dependency on either side).
 //! Batches run on a worker thread with the GIL released; the calling thread waits in slices of
 //! 20 ms and checks for signals between them, so Ctrl-C (`KeyboardInterrupt`) sets the batch's
-//! cancel flag ([`torsim::backend::with_cancel`]) and the batch stops at its next work unit.
+//! cancel flag ([`torsim::cancel::with_cancel`]) and the batch stops at its next work unit.
 
 use pyo3::create_exception;
 use pyo3::exceptions::{PyKeyboardInterrupt, PyOSError, PyRuntimeError, PyValueError};
@@ -117,7 +117,7 @@ where
     let flag = Arc::new(AtomicBool::new(false));
     std::thread::scope(|s| {
         let worker_flag = flag.clone();
-        let h = s.spawn(move || torsim::backend::with_cancel(&worker_flag, f));
+        let h = s.spawn(move || torsim::cancel::with_cancel(&worker_flag, f));
         loop {
             py.detach(|| {
                 let t0 = std::time::Instant::now();
@@ -206,11 +206,17 @@ fn evaluate(
     let (c, p) = (choice(backend)?, self::precision(precision)?);
     let inputs = inputs.to_vec();
     let (bytes, json) = interruptible(py, move || {
-        let (b, notice) = select(c, p)?;
+        // The backend starts only once every row is checked.
+        let mut notice = String::new();
+        let open = || {
+            let (b, n) = select(c, p)?;
+            notice = n;
+            Ok(b)
+        };
         let (bytes, report) = torsim::study::evaluate::evaluate_bytes(
             &s,
             &inputs,
-            b.as_ref(),
+            open,
             chunk,
             keep_invalid,
             progress,

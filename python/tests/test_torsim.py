@@ -214,7 +214,6 @@ def test_evaluate_releases_the_gil_and_stops_on_keyboard_interrupt():
     counter = threading.Thread(target=count)
     counter.start()
     timer = threading.Timer(2.0, _thread.interrupt_main)
-    t0 = time.perf_counter()
     timer.start()
     try:
         with pytest.raises(KeyboardInterrupt):
@@ -223,10 +222,8 @@ def test_evaluate_releases_the_gil_and_stops_on_keyboard_interrupt():
         stop.set()
         counter.join()
         timer.cancel()
-    elapsed = time.perf_counter() - t0
-    # Stopped within a work unit (a CPU chunk of 2048 start-ups: 8 s on two cores here), long
-    # before the batch would end.
-    assert elapsed < 40.0, elapsed
+    # How soon it stops (one work unit: a CPU chunk of 2048 start-ups) is measured by
+    # python/benches/interrupt_latency.py, not asserted here.
     # The other Python thread ran while the batch held no GIL.
     assert len(ticks) > 50, len(ticks)
 

@@ -818,12 +818,17 @@ fn cmd_evaluate(
         ))
         .into());
     }
-    let b = select_noticed(device.backend, device.precision.into())?;
+    // The backend starts only once every row is checked.
+    let open = || {
+        let (b, notice) = select(device.backend.into(), device.precision.into())?;
+        eprintln!("{notice}");
+        Ok(b)
+    };
     let r = crate::study::evaluate::evaluate_file(
         &scenario,
         inputs,
         out,
-        b.as_ref(),
+        open,
         chunk.min(usize::MAX as u64) as usize,
         keep_invalid,
         true,

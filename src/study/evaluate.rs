@@ -338,14 +338,15 @@ fn parts(e: &Error) -> (String, String) {
     }
 }
 
-/// `torsim evaluate`: reads `inputs` (`.csv` or `.parquet`), runs every row on `backend`, and
-/// writes `out` (Parquet, a row group per chunk) under a temporary name renamed into place
+/// `torsim evaluate`: reads `inputs` (`.csv` or `.parquet`) and checks every row; only then
+/// opens the backend (`backend()`: a bad design fails before any device starts), runs every
+/// row on it, and writes `out` (Parquet, a row group per chunk) under a temporary name renamed into place
 /// when every row is done, so an error leaves nothing behind and an old `out` intact.
-pub fn evaluate_file(
+pub fn evaluate_file<'b>(
     scenario: &Scenario,
     inputs: &std::path::Path,
     out: &std::path::Path,
-    backend: &dyn Backend,
+    backend: impl FnOnce() -> Result<Box<dyn Backend + 'b>>,
     chunk: usize,
     keep_invalid: bool,
     progress: bool,
@@ -362,8 +363,9 @@ pub fn evaluate_file(
         keep_invalid,
     )?;
     let check_s = t0.elapsed().as_secs_f64();
+    let backend = backend()?;
     let mut w = super::table::StreamWriter::new(out)?;
-    let mut report = ev.run(backend, chunk, progress, &mut |df| w.write(&df))?;
+    let mut report = ev.run(backend.as_ref(), chunk, progress, &mut |df| w.write(&df))?;
     w.finish()?;
     report.check_s = check_s;
     report.wall_s = t0.elapsed().as_secs_f64();
@@ -372,10 +374,10 @@ pub fn evaluate_file(
 
 /// [`evaluate_file`] in memory: the design as a Parquet buffer (rows named from 0), the
 /// output as one (the Python package's boundary: exact for every value, any column type).
-pub fn evaluate_bytes(
+pub fn evaluate_bytes<'b>(
     scenario: &Scenario,
     inputs: &[u8],
-    backend: &dyn Backend,
+    backend: impl FnOnce() -> Result<Box<dyn Backend + 'b>>,
     chunk: usize,
     keep_invalid: bool,
     progress: bool,
@@ -390,8 +392,9 @@ pub fn evaluate_bytes(
         keep_invalid,
     )?;
     let check_s = t0.elapsed().as_secs_f64();
+    let backend = backend()?;
     let mut frames = vec![];
-    let mut report = ev.run(backend, chunk, progress, &mut |df| {
+    let mut report = ev.run(backend.as_ref(), chunk, progress, &mut |df| {
         frames.push(df);
         Ok(())
     })?;

@@ -159,6 +159,7 @@ impl Table {
             .iter()
             .map(|s| s.to_string())
             .collect();
+        unique_columns(&path.display().to_string(), &header)?;
         let mut cells: Vec<Vec<String>> = vec![vec![]; header.len()];
         for rec in rd.records() {
             let rec = rec.map_err(|e| pq_err(path, e))?;
@@ -425,6 +426,21 @@ pub fn read_parquet(path: &Path, columns: Option<&[&str]>) -> Result<DataFrame> 
         .with_columns(columns.map(|c| c.iter().map(|s| s.to_string()).collect()))
         .finish()
         .map_err(|e| pq_err(path, e))
+}
+
+/// Refuses a design whose header names a column twice (`source column NAME` in the message):
+/// a repeated scenario key would set the key twice, a repeated carried column is ambiguous.
+pub fn unique_columns(source: &str, names: &[String]) -> Result<()> {
+    for (i, n) in names.iter().enumerate() {
+        if let Some(j) = names[i + 1..].iter().position(|m| m == n) {
+            return Err(crate::error::invalid(
+                &format!("{source} column {n}"),
+                format!("columns {} and {} (counted from 1)", i + 1, i + j + 2),
+                "each column name once",
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Reads rows `[offset, offset + len)` of `path`.

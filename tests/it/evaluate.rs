@@ -103,7 +103,16 @@ fn evaluate_on_the_study_values_gives_the_study_rows_bit_for_bit() {
     let out = dir.join("out.parquet");
     let scenario = Scenario::preset("paper-fig15-study").unwrap();
     // Chunks of 16 rows: three chunks, the order must survive them.
-    let r = evaluate_file(&scenario, &inputs, &out, &CpuF64, 16, false, false).unwrap();
+    let r = evaluate_file(
+        &scenario,
+        &inputs,
+        &out,
+        || Ok(Box::new(CpuF64)),
+        16,
+        false,
+        false,
+    )
+    .unwrap();
     assert_eq!((r.rows, r.ok + r.failed + r.invalid), (40, 40));
     assert_eq!(r.keys, st.input_columns());
     assert_eq!(r.carried, vec!["sample_index".to_string()]);
@@ -119,7 +128,8 @@ fn evaluate_on_the_study_values_gives_the_study_rows_bit_for_bit() {
     // The in-memory form (the Python package's) gives the same table.
     let mut buf = Vec::new();
     ParquetWriter::new(&mut buf).finish(&mut design).unwrap();
-    let (bytes, r2) = evaluate_bytes(&scenario, &buf, &CpuF64, 7, false, false).unwrap();
+    let (bytes, r2) =
+        evaluate_bytes(&scenario, &buf, || Ok(Box::new(CpuF64)), 7, false, false).unwrap();
     assert_eq!(r2.rows, 40);
     let mem = ParquetReader::new(std::io::Cursor::new(bytes))
         .finish()
@@ -129,7 +139,7 @@ fn evaluate_on_the_study_values_gives_the_study_rows_bit_for_bit() {
 
 #[test]
 fn evaluate_on_the_gpu_gives_the_gpu_study_rows() {
-    let Some(gpu) = super::gpu::gpu() else { return };
+    let Some(gpu) = super::gpu() else { return };
     let st = study(64);
     let dir = scratch("gpu");
     let samples = run_study(&st, &gpu, &dir.join("study"));
@@ -138,7 +148,16 @@ fn evaluate_on_the_gpu_gives_the_gpu_study_rows() {
     write_parquet(&inputs, &mut design).unwrap();
     let out = dir.join("out.parquet");
     let scenario = Scenario::preset("paper-fig15-study").unwrap();
-    evaluate_file(&scenario, &inputs, &out, &gpu, 1 << 14, false, false).unwrap();
+    evaluate_file(
+        &scenario,
+        &inputs,
+        &out,
+        || Ok(Box::new(&gpu)),
+        1 << 14,
+        false,
+        false,
+    )
+    .unwrap();
     let got = read_parquet(&out, None).unwrap();
     // The same parameter sets in the same chunk and order on the same kernel: each lane
     // computes its sample alone, so the f32 results are identical.
@@ -254,7 +273,16 @@ fn a_failed_start_up_keeps_its_row_and_invalid_rows_can_be_kept() {
     std::fs::write(&path, csv).unwrap();
     let out = dir.join("o.parquet");
     // Row c cannot resolve: refused by default...
-    let e = evaluate_file(&scenario, &path, &out, &CpuF64, 64, false, false).unwrap_err();
+    let e = evaluate_file(
+        &scenario,
+        &path,
+        &out,
+        || Ok(Box::new(CpuF64)),
+        64,
+        false,
+        false,
+    )
+    .unwrap_err();
     let msg = e.to_string();
     assert!(
         msg.contains("row 3 (line 4) column train.motor_inertia_kgm2") && msg.contains("> 0"),
@@ -262,7 +290,16 @@ fn a_failed_start_up_keeps_its_row_and_invalid_rows_can_be_kept() {
     );
     assert!(!out.exists());
     // ... and kept with `invalid_input` on request.
-    let r = evaluate_file(&scenario, &path, &out, &CpuF64, 64, true, false).unwrap();
+    let r = evaluate_file(
+        &scenario,
+        &path,
+        &out,
+        || Ok(Box::new(CpuF64)),
+        64,
+        true,
+        false,
+    )
+    .unwrap();
     assert_eq!((r.ok, r.failed, r.invalid), (1, 1, 1));
     let df = read_parquet(&out, None).unwrap();
     let status: Vec<Option<&str>> = df.column("status").unwrap().str().unwrap().iter().collect();
@@ -382,6 +419,41 @@ fn bad_designs_exit_2_naming_row_and_column_and_write_nothing() {
     // A missing design file.
     let o = evaluate_cli(&dir.join("none.csv"), &out);
     assert_eq!(o.status.code(), Some(2));
+}
+
+#[test]
+fn issue_20_a_repeated_design_column_exits_2_before_the_backend_starts() {
+    // A key set twice, and a carried column twice: refused at the header (exit 2, the column
+    // and both positions named), before the backend is opened: stderr holds the error line
+    // only, not the backend's notice (which `--backend cpu` prints once it starts).
+    let dir = scratch("repeated");
+    let out = dir.join("out.parquet");
+    let cases: [(&str, &[&str]); 2] = [
+        (
+            "coupling.rubber_stiffness_scale,id,coupling.rubber_stiffness_scale\n1.0,a,1.1\n",
+            &[
+                "column coupling.rubber_stiffness_scale",
+                "columns 1 and 3",
+                "each column name once",
+            ],
+        ),
+        (
+            "id,coupling.rubber_stiffness_scale,id\na,1.0,b\n",
+            &["column id", "columns 1 and 3"],
+        ),
+    ];
+    for (i, (body, want)) in cases.iter().enumerate() {
+        let path = dir.join(format!("rep{i}.csv"));
+        std::fs::write(&path, body).unwrap();
+        let o = evaluate_cli(&path, &out);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "case {i}: {err}");
+        for w in *want {
+            assert!(err.contains(w), "case {i}: `{w}` not in: {err}");
+        }
+        assert_eq!(err.trim_end().lines().count(), 1, "case {i}: {err}");
+        assert!(!out.exists(), "case {i}");
+    }
 }
 
 #[test]

@@ -14,7 +14,7 @@
 //! - the energy balance holds at every step on an 8-inertia train (8.5);
 //! - bad trees exit 2 naming the key, and write nothing.
 
-use crate::integrator::{assert_balance, energy_run_train};
+use crate::energy::{assert_balance, energy_run_train};
 use nalgebra::{DMatrix, SymmetricEigen};
 use std::f64::consts::PI;
 use std::process::Command;

@@ -227,7 +227,11 @@ fn a_start_up_counts_as_a_rainflow_of_its_recorded_history() {
 fn steady_torque_of_a_geared_tree_by_hand() {
     // gpu_8node.toml: imp_a (share 0.55) behind pinion_a (3x), imp_b (0.45) behind pinion_b
     // (4x). On its own shaft an element carries the loads beyond it referred to that shaft.
-    let s = Scenario::from_toml_str(include_str!("gpu_8node.toml"), "gpu_8node.toml").unwrap();
+    let s = Scenario::from_toml_str(
+        include_str!("../../engine/tests/gpu_8node.toml"),
+        "gpu_8node.toml",
+    )
+    .unwrap();
     let train = s.resolve().unwrap();
     let p = SolverParams::<f64>::from_train(&train);
     let out = torsim::engine::simulate(&p);
@@ -532,7 +536,11 @@ fn bad_ratings_and_corrections_name_the_key() {
     }
     // A shaft of a general train takes ratings too; one element too many rainflow slots is
     // refused, naming the vibratory rating.
-    let mut s = Scenario::from_toml_str(include_str!("gpu_8node.toml"), "gpu_8node.toml").unwrap();
+    let mut s = Scenario::from_toml_str(
+        include_str!("../../engine/tests/gpu_8node.toml"),
+        "gpu_8node.toml",
+    )
+    .unwrap();
     for e in s.train.element.iter_mut() {
         if ["ls_shaft", "tail"].contains(&e.name.as_str()) {
             e.vibratory_torque_nm = Some(100.0);

@@ -285,7 +285,7 @@ endurance_limit_mpa = 30.0
     let cpu = CpuF64.run(&[p, p0]).unwrap();
     let (d, d0) = (cpu[0].metrics.fatigue_damage, cpu[1].metrics.fatigue_damage);
     assert!(d > 0.0 && d < d0, "{d} vs {d0}");
-    if let Some(g) = super::gpu::gpu() {
+    if let Some(g) = super::gpu() {
         let gpu = g.run(&[p]).unwrap();
         let rel = (gpu[0].metrics.fatigue_damage - d).abs() / d;
         assert!(

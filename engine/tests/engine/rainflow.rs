@@ -1,10 +1,10 @@
-//! Rainflow counting (`torsim::metrics::rainflow::Rainflow`) against ASTM E1049-85 (2017)
+//! Rainflow counting (`torsim_engine::metrics::rainflow::Rainflow`) against ASTM E1049-85 (2017)
 //! section 5.4.4: the standard's worked example (Fig. 6 and its table), hand-counted cases, the
 //! equivalence of a densely sampled signal with its extracted reversals, Basquin/Miner damage
 //! computed by hand, and the hysteresis gate (oscillations smaller than the gate are not
 //! reversals).
 
-use torsim::metrics::rainflow::Rainflow;
+use torsim_engine::metrics::rainflow::Rainflow;
 
 /// A counter with a negligible gate and the neutral S-N curve `m = 1, S_ref = 1, N_ref = 1`.
 fn counter(gate: f64) -> Rainflow<f64> {

@@ -30,7 +30,7 @@ pub struct Modes {
 /// Solves the undamped eigenproblem of `m`.
 ///
 /// ```
-/// use torsim::{scenario::Scenario, analysis::{modes, LinearModel}};
+/// use torsim_engine::{scenario::Scenario, analysis::{modes, LinearModel}};
 /// let t = Scenario::preset("paper-fig08").unwrap().resolve().unwrap();
 /// let m = modes(&LinearModel::from_train(&t)).unwrap();
 /// assert!((m.natural_frequencies_hz[1] - 11.75).abs() < 0.01);

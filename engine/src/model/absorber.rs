@@ -54,7 +54,7 @@ pub struct AbsorberDesign {
 /// Kelly's optimum for a two-inertia train `j1`, `j2` joined by `k_eq` (the design system).
 ///
 /// ```
-/// use torsim::model::{absorber::kelly, StiffnessRule};
+/// use torsim_engine::model::{absorber::kelly, StiffnessRule};
 /// let d = kelly(139.0, 224.0, 9.77e7 * 0.47e6 / (9.77e7 + 0.47e6), 0.25, StiffnessRule::Ring);
 /// assert!((d.modal_inertia_kgm2 - 225.25).abs() < 0.01);
 /// assert!((d.q - 0.8).abs() < 1e-12);
@@ -71,7 +71,7 @@ pub fn kelly(j1: f64, j2: f64, k_eq: f64, mass_ratio: f64, rule: StiffnessRule) 
 /// amplitude at the design node).
 ///
 /// ```
-/// use torsim::model::{absorber::kelly_modal, StiffnessRule};
+/// use torsim_engine::model::{absorber::kelly_modal, StiffnessRule};
 /// let d = kelly_modal(225.25, 225.25 * (2.0 * std::f64::consts::PI * 11.75f64).powi(2), 0.25, StiffnessRule::Ring);
 /// assert!((d.design_frequency_hz - 11.75).abs() < 1e-12);
 /// assert!((d.inertia_kgm2 - 56.3125).abs() < 1e-9);

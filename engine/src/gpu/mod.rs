@@ -64,13 +64,13 @@ use wgpu::util::DeviceExt;
 
 /// The integration and rainflow kernels (`shaders/newmark_batch.wgsl`), written once for any
 /// tree and any precision; [`shader_source`] prefixes the struct mirror.
-pub const KERNEL_SOURCE: &str = include_str!("../../shaders/newmark_batch.wgsl");
+pub const KERNEL_SOURCE: &str = include_str!("../../../shaders/newmark_batch.wgsl");
 
 /// The WGSL source (f32): the generated struct mirror (`shaders/params.wgsl`, as committed)
 /// followed by the kernels.
 pub const SHADER_SOURCE: &str = concat!(
-    include_str!("../../shaders/params.wgsl"),
-    include_str!("../../shaders/newmark_batch.wgsl")
+    include_str!("../../../shaders/params.wgsl"),
+    include_str!("../../../shaders/newmark_batch.wgsl")
 );
 
 /// Device float precision.
@@ -659,7 +659,7 @@ impl GpuContext {
             wait()?;
             let done = read_u32(&done_read)?;
             progress(done as f64 / n as f64);
-            crate::backend::check_cancel()?;
+            crate::cancel::check_cancel()?;
             if done as usize >= n {
                 finished = true;
                 break;

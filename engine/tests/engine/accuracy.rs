@@ -1,7 +1,7 @@
 //! Accuracy of every preset's own step control against a converged run: 1,000 samples
 //! jittered by +-10 %, each integrated by the backend with the preset's `[simulation]` and by
 //! the CPU f64 path at a fixed 0.0625 ms step (an eighth of the default), compared under the
-//! targets of `torsim::accuracy` (peaks 0.1 % relative, `t_cross_s` 3 ms, damage 2 %,
+//! targets of `torsim_engine::accuracy` (peaks 0.1 % relative, `t_cross_s` 3 ms, damage 2 %,
 //! `reached_pullin` equal, every run `ok`). The reference is converged: its own steps halve
 //! to within 1e-5 of it on the peaks (the Newmark error goes as dt^2, a factor 64 below the
 //! default step's).
@@ -22,12 +22,12 @@
 //! a reference step); its peak-to-peak twists differ by up to 8 % between the two.
 
 use super::gpu::gpu;
-use torsim::accuracy::{self, TIME_S};
-use torsim::backend::{Backend, CpuF32, CpuF64};
-use torsim::bench::jittered_trains;
-use torsim::engine::Outcome;
-use torsim::model::SolverParams;
-use torsim::scenario::Scenario;
+use torsim_engine::accuracy::{self, TIME_S};
+use torsim_engine::backend::{Backend, CpuF32, CpuF64};
+use torsim_engine::bench::jittered_trains;
+use torsim_engine::engine::Outcome;
+use torsim_engine::model::SolverParams;
+use torsim_engine::scenario::Scenario;
 
 const SAMPLES: usize = 1000;
 /// Samples per 1,000 allowed to miss the `t_pullin_s` target of 3 ms (module docs).
@@ -39,7 +39,7 @@ const PULLIN_EXCUSED: usize = 20;
 
 struct Batch {
     name: &'static str,
-    train: torsim::model::Train,
+    train: torsim_engine::model::Train,
     params: Vec<SolverParams<f64>>,
     reference: Vec<Outcome>,
 }

@@ -3,10 +3,10 @@
 //! and the Table 2 torque row's slope at zero deflection must be 5.38 kN m/deg = 0.308e6 N m/rad
 //! (SPEC.md section 1), both as a bare polynomial and as the coupling element's tangent.
 
-use torsim::model::coupling::rubber_poly_torque;
-use torsim::model::curves::{TABLE1_AVG, TABLE1_LOAD, TABLE1_OSC, TABLE2_TORQUE_KNM};
-use torsim::model::DEG_PER_RAD;
-use torsim::scenario::Scenario;
+use torsim_engine::model::coupling::rubber_poly_torque;
+use torsim_engine::model::curves::{TABLE1_AVG, TABLE1_LOAD, TABLE1_OSC, TABLE2_TORQUE_KNM};
+use torsim_engine::model::DEG_PER_RAD;
+use torsim_engine::scenario::Scenario;
 
 /// Tolerance on every Fig. 5 value [p.u.] (SPEC.md section 2: "these values to 0.005").
 const FIG5_TOL: f64 = 0.005;

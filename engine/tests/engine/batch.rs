@@ -1,5 +1,5 @@
-//! The lane-batched CPU path (`torsim::solver::batch`, the `cpu` backend) against the scalar
-//! reference (`torsim::engine::simulate`, the `cpu-scalar` backend), which it must reproduce:
+//! The lane-batched CPU path (`torsim_engine::solver::batch`, the `cpu` backend) against the scalar
+//! reference (`torsim_engine::engine::simulate`, the `cpu-scalar` backend), which it must reproduce:
 //! the same operations in the same order per lane.
 //!
 //! Contract: on every built-in preset, 64 samples jittered by +-10 %, with fixed and with
@@ -13,12 +13,12 @@
 //! group (Newton not converged, non-finite state), which must end as their scalar runs end
 //! while the lanes beside them carry on.
 
-use torsim::bench::jittered_trains;
-use torsim::engine::{run_lanes, simulate, Outcome};
-use torsim::model::SolverParams;
-use torsim::scenario::{Scenario, PRESETS};
-use torsim::solver::batch::{integrate_group, LANES};
-use torsim::solver::{integrate, Observer, RunInfo, Status, StepState};
+use torsim_engine::bench::jittered_trains;
+use torsim_engine::engine::{run_lanes, simulate, Outcome};
+use torsim_engine::model::SolverParams;
+use torsim_engine::scenario::{Scenario, PRESETS};
+use torsim_engine::solver::batch::{integrate_group, LANES};
+use torsim_engine::solver::{integrate, Observer, RunInfo, Status, StepState};
 
 /// Relative agreement required of every value.
 const REL: f64 = 1e-12;

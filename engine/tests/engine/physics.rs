@@ -11,13 +11,13 @@
 
 use nalgebra::{DMatrix, SymmetricEigen};
 use std::f64::consts::PI;
-use torsim::analysis::{frf, modes, LinearModel};
-use torsim::engine::simulate;
-use torsim::model::coupling::series_solve;
-use torsim::model::curves::TABLE2_TORQUE_KNM;
-use torsim::model::{SolverParams, Train, DEG_PER_RAD};
-use torsim::scenario::Scenario;
-use torsim::solver::Status;
+use torsim_engine::analysis::{frf, modes, LinearModel};
+use torsim_engine::engine::simulate;
+use torsim_engine::model::coupling::series_solve;
+use torsim_engine::model::curves::TABLE2_TORQUE_KNM;
+use torsim_engine::model::{SolverParams, Train, DEG_PER_RAD};
+use torsim_engine::scenario::Scenario;
+use torsim_engine::solver::Status;
 
 // Paper data (section 4.1, SPEC.md section 2).
 const J1: f64 = 139.0;

@@ -1,19 +1,19 @@
 //! The WGSL, checked without a GPU: `shaders/params.wgsl` is the text generated from the Rust
-//! layout (`torsim::gpu::layout::params_wgsl`), naga parses and validates every shader, and
+//! layout (`torsim_engine::gpu::layout::params_wgsl`), naga parses and validates every shader, and
 //! the structs that cross to the device (`Params`, `State`, `Rainflow`, `Control`) have exactly
 //! the members, byte offsets and sizes of their `#[repr(C)]` Rust mirrors in
-//! `torsim::gpu::layout`.
+//! `torsim_engine::gpu::layout`.
 
 use naga::valid::{Capabilities, ValidationFlags, Validator};
-use torsim::gpu::layout::{
+use torsim_engine::gpu::layout::{
     params_wgsl, Control, GpuParams, GpuRainflow, GpuState, RF_STACK, WORKGROUP_SIZE,
 };
-use torsim::gpu::{shader_source, Precision};
+use torsim_engine::gpu::{shader_source, Precision};
 
 #[test]
 fn shaders_params_wgsl_is_generated() {
     // The committed mirror is the generated one; TORSIM_BLESS=1 rewrites a stale copy.
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/shaders/params.wgsl");
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../shaders/params.wgsl");
     let want = params_wgsl(Precision::F32);
     let have = std::fs::read_to_string(path).unwrap_or_default();
     if have == want {
@@ -30,7 +30,7 @@ fn shaders_params_wgsl_is_generated() {
         .position(|(a, b)| a != b)
         .unwrap_or(have.lines().count().min(want.lines().count()));
     panic!(
-        "shaders/params.wgsl differs from the text generated from src/gpu/layout.rs (first at \
+        "shaders/params.wgsl differs from the text generated from engine/src/gpu/layout.rs (first at \
          line {}); regenerate it with\n  TORSIM_BLESS=1 cargo test --release --test it \
          shaders_params_wgsl_is_generated\nand rebuild",
         line + 1
@@ -168,11 +168,11 @@ fn shaders_specialised_sources_validate() {
     // The per-topology source (tree loops unrolled in the text, gpu::specialise) is valid WGSL
     // for the paper's trains and a general tree, in both precisions, and holds no loop over
     // the tree any more.
-    use torsim::gpu::layout::Topology;
-    use torsim::gpu::specialise::unroll;
-    use torsim::model::SolverParams;
-    use torsim::scenario::Scenario;
-    let general = Scenario::from_toml_str(include_str!("gpu_8node.toml"), "gpu_8node.toml")
+    use torsim_engine::gpu::layout::Topology;
+    use torsim_engine::gpu::specialise::unroll;
+    use torsim_engine::model::SolverParams;
+    use torsim_engine::scenario::Scenario;
+    let general = Scenario::from_toml_str(include_str!("../gpu_8node.toml"), "gpu_8node.toml")
         .unwrap()
         .resolve()
         .unwrap();

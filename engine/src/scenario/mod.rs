@@ -34,9 +34,9 @@ impl Scenario {
     /// Parses TOML text; `origin` names the file or preset in messages.
     ///
     /// ```
-    /// let s = torsim::scenario::Scenario::from_toml_str("[train]\nmotor_inertia_kgm2 = 150.0", "x").unwrap();
+    /// let s = torsim_engine::scenario::Scenario::from_toml_str("[train]\nmotor_inertia_kgm2 = 150.0", "x").unwrap();
     /// assert_eq!(s.train.motor_inertia_kgm2, Some(150.0));
-    /// let e = torsim::scenario::Scenario::from_toml_str("[train]\nmotr_inertia = 1.0", "x").unwrap_err();
+    /// let e = torsim_engine::scenario::Scenario::from_toml_str("[train]\nmotr_inertia = 1.0", "x").unwrap_err();
     /// assert!(e.to_string().contains("motr_inertia"));
     /// ```
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self> {
@@ -112,42 +112,42 @@ impl Scenario {
 pub const PRESETS: [(&str, &str); 10] = [
     (
         "paper-fig08",
-        include_str!("../../scenarios/paper-fig08.toml"),
+        include_str!("../../../scenarios/paper-fig08.toml"),
     ),
     (
         "paper-fig09",
-        include_str!("../../scenarios/paper-fig09.toml"),
+        include_str!("../../../scenarios/paper-fig09.toml"),
     ),
     (
         "paper-fig10",
-        include_str!("../../scenarios/paper-fig10.toml"),
+        include_str!("../../../scenarios/paper-fig10.toml"),
     ),
     (
         "paper-fig14",
-        include_str!("../../scenarios/paper-fig14.toml"),
+        include_str!("../../../scenarios/paper-fig14.toml"),
     ),
     (
         "paper-fig15",
-        include_str!("../../scenarios/paper-fig15.toml"),
+        include_str!("../../../scenarios/paper-fig15.toml"),
     ),
     (
         "paper-fig17",
-        include_str!("../../scenarios/paper-fig17.toml"),
+        include_str!("../../../scenarios/paper-fig17.toml"),
     ),
     (
         "paper-fig15-study",
-        include_str!("../../scenarios/paper-fig15-study.toml"),
+        include_str!("../../../scenarios/paper-fig15-study.toml"),
     ),
     (
         "paper-fig17-general",
-        include_str!("../../scenarios/paper-fig17-general.toml"),
+        include_str!("../../../scenarios/paper-fig17-general.toml"),
     ),
     (
         "general-gearbox-2casing",
-        include_str!("../../scenarios/general-gearbox-2casing.toml"),
+        include_str!("../../../scenarios/general-gearbox-2casing.toml"),
     ),
     (
         "general-integrally-geared",
-        include_str!("../../scenarios/general-integrally-geared.toml"),
+        include_str!("../../../scenarios/general-integrally-geared.toml"),
     ),
 ];

@@ -62,7 +62,7 @@ pub fn simulate<F: Real>(p: &SolverParams<F>) -> Outcome {
 /// Runs every parameter set on the current rayon pool; results in input order.
 ///
 /// ```
-/// use torsim::{scenario::Scenario, model::SolverParams, engine::run_batch};
+/// use torsim_engine::{scenario::Scenario, model::SolverParams, engine::run_batch};
 /// let train = Scenario::preset("paper-fig08").unwrap().resolve().unwrap();
 /// let p = SolverParams::<f64>::from_train(&train);
 /// let out = run_batch(&[p, p]);
@@ -82,7 +82,7 @@ pub const LANE_GROUP: usize = 64;
 /// same outcomes as [`simulate`] (to rounding, 1e-12 relative), in input order.
 ///
 /// ```
-/// use torsim::{scenario::Scenario, model::SolverParams, engine::{run_lanes, simulate}};
+/// use torsim_engine::{scenario::Scenario, model::SolverParams, engine::{run_lanes, simulate}};
 /// let train = Scenario::preset("paper-fig08").unwrap().resolve().unwrap();
 /// let p = SolverParams::<f64>::from_train(&train);
 /// let out = run_lanes(&[p; 3]);

@@ -4,14 +4,13 @@
 //! `f32`, to separate precision from implementation differences) and `gpu` (the WGSL kernel,
 //! `f32`). All take the same `f64` parameter sets and return [`Outcome`]s in input order.
 
+use crate::cancel::check_cancel;
 use crate::engine::{run_lanes, simulate, Outcome};
 use crate::error::Result;
 use crate::gpu::{cast_params, GpuContext, Precision, STEPS_PER_DISPATCH};
 use crate::model::SolverParams;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 /// A batch integrator.
@@ -40,6 +39,30 @@ pub trait Backend {
     }
 }
 
+/// A borrowed backend is one (a caller that opens the backend lazily, as
+/// `torsim::study::evaluate` does, can hand over one it holds).
+impl<T: Backend + ?Sized> Backend for &T {
+    fn name(&self) -> &'static str {
+        (**self).name()
+    }
+    fn describe(&self) -> String {
+        (**self).describe()
+    }
+    fn precision(&self) -> &'static str {
+        (**self).precision()
+    }
+    fn run_with(
+        &self,
+        params: &[SolverParams<f64>],
+        progress: &mut dyn FnMut(usize),
+    ) -> Result<Vec<Outcome>> {
+        (**self).run_with(params, progress)
+    }
+    fn lane_stats(&self) -> Option<(u64, u64)> {
+        (**self).lane_stats()
+    }
+}
+
 /// Samples per CPU work unit between progress updates.
 const CPU_CHUNK: usize = 1024;
 /// Samples per work unit of the lane-batched CPU backend between progress updates (groups of
@@ -61,43 +84,6 @@ fn in_chunks(
         progress(out.len());
     }
     Ok(out)
-}
-
-thread_local! {
-    /// The cancel flag of the batch running on this thread ([`with_cancel`]).
-    static CANCEL: std::cell::RefCell<Option<Arc<AtomicBool>>> = const { std::cell::RefCell::new(None) };
-}
-
-/// Runs `f` on this thread with `flag` as its cancel flag: once another thread sets it, every
-/// backend run inside `f` stops at its next work unit (a CPU chunk of [`CPU_CHUNK`] or
-/// [`LANE_CHUNK`] samples, a GPU dispatch) with [`Error::Cancelled`](crate::error::Error).
-/// The backends' loops run on the calling thread (rayon and the device do the work inside a
-/// unit), so the flag is per thread: two batches on two threads are cancelled apart. The
-/// Python package sets it from `KeyboardInterrupt`.
-pub fn with_cancel<T>(flag: &Arc<AtomicBool>, f: impl FnOnce() -> T) -> T {
-    struct Restore(Option<Arc<AtomicBool>>);
-    impl Drop for Restore {
-        fn drop(&mut self) {
-            let old = self.0.take();
-            CANCEL.with(|c| *c.borrow_mut() = old);
-        }
-    }
-    let _restore = Restore(CANCEL.with(|c| c.borrow_mut().replace(flag.clone())));
-    f()
-}
-
-/// `Err(Cancelled)` when this thread's batch has been cancelled ([`with_cancel`]).
-pub fn check_cancel() -> Result<()> {
-    let cancelled = CANCEL.with(|c| {
-        c.borrow()
-            .as_ref()
-            .is_some_and(|f| f.load(Ordering::Relaxed))
-    });
-    if cancelled {
-        Err(crate::error::Error::Cancelled)
-    } else {
-        Ok(())
-    }
 }
 
 /// Rayon, `f64`, the samples in groups over SIMD lanes ([`crate::solver::batch`]): the
@@ -229,6 +215,31 @@ pub enum Choice {
 /// Whether the environment demands a GPU (`TORSIM_REQUIRE_GPU=1`, set by CI).
 pub fn gpu_required() -> bool {
     std::env::var("TORSIM_REQUIRE_GPU").is_ok_and(|v| v == "1")
+}
+
+/// The GPU of a test or a benchmark: the `f32` kernel on the adapter when one exists (named on
+/// stderr), else `None` with the reason on stderr, unless the environment demands a GPU
+/// ([`gpu_required`], set by CI), which makes a missing adapter an error: under
+/// `TORSIM_REQUIRE_GPU=1` no GPU test skips. The lines go to the stderr handle itself, which
+/// libtest does not capture, so a test log shows where each GPU test ran or why it skipped.
+pub fn gpu_or_skip(what: &str) -> Result<Option<Gpu>> {
+    use std::io::Write;
+    match GpuContext::new()? {
+        Some(ctx) => {
+            let _ = writeln!(std::io::stderr(), "{what} running on {}", ctx.describe());
+            Ok(Some(Gpu(ctx)))
+        }
+        None if gpu_required() => Err(crate::error::Error::Numerical(format!(
+            "{what}: TORSIM_REQUIRE_GPU=1 but no GPU adapter was found"
+        ))),
+        None => {
+            let _ = writeln!(
+                std::io::stderr(),
+                "skipping {what}: no GPU adapter (install mesa-vulkan-drivers for lavapipe)"
+            );
+            Ok(None)
+        }
+    }
 }
 
 /// Builds the chosen backend (`precision` applies to the GPU); the second value is a one-line

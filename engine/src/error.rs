@@ -35,7 +35,7 @@ pub enum Error {
     /// A numerical failure (e.g. an eigen-solve that did not converge).
     #[error("numerical failure: {0}")]
     Numerical(String),
-    /// The run was stopped by its caller ([`crate::backend::with_cancel`]: Ctrl-C in Python).
+    /// The run was stopped by its caller ([`crate::cancel::with_cancel`]: Ctrl-C in Python).
     #[error("cancelled before the batch finished")]
     Cancelled,
     /// File input/output. The cause is part of the message and deliberately not the error's

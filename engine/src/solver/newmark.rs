@@ -1013,7 +1013,7 @@ pub fn first_crossing<F: Real>(y0: F, y1: F, d0: F, d1: F, level: F) -> Option<F
 /// the SIMD lanes of the device kernel less (measured 7 % of the lavapipe step). `y` is
 /// stationary at the root, so the value's error is second order in the root's: on a sinusoid
 /// resolved by 8 or more steps per period the turning value agrees with the exact root's to
-/// 1e-9 of the amplitude (`tests/it/integrator.rs`).
+/// 1e-9 of the amplitude (`engine/tests/engine/integrator.rs`).
 #[inline(always)]
 pub fn turning_point<F: Real>(y0: F, y1: F, d0: F, d1: F) -> Option<(F, F)> {
     let zero = F::zero();
@@ -1047,13 +1047,13 @@ pub const GROW_AFTER: u32 = 2;
 /// Integrates one start-up from rest to pull-in or `t_end`, streaming every step to `obs`.
 ///
 /// ```
-/// use torsim::{scenario::Scenario, solver::integrate, model::SolverParams};
+/// use torsim_engine::{scenario::Scenario, solver::integrate, model::SolverParams};
 /// let train = Scenario::preset("paper-fig08").unwrap().resolve().unwrap();
 /// let p = SolverParams::<f64>::from_train(&train);
 /// let mut steps = 0u64;
 /// struct Count<'a>(&'a mut u64);
-/// impl torsim::solver::Observer<f64> for Count<'_> {
-///     fn observe(&mut self, _s: &torsim::solver::StepState<f64>) { *self.0 += 1; }
+/// impl torsim_engine::solver::Observer<f64> for Count<'_> {
+///     fn observe(&mut self, _s: &torsim_engine::solver::StepState<f64>) { *self.0 += 1; }
 /// }
 /// let info = integrate(&p, &mut Count(&mut steps));
 /// assert!(info.t_pullin.is_some());

@@ -577,7 +577,8 @@ impl Default for FatigueSpec {
     }
 }
 
-/// `[study]`: a Monte-Carlo study around the scenario (validated and run by [`crate::study`]).
+/// `[study]`: a Monte-Carlo study around the scenario (validated and run by the application
+/// crate's `torsim::study`).
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct StudySpec {

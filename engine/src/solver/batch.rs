@@ -133,7 +133,7 @@ pub fn groups(params: &[SolverParams<f64>], size: usize) -> Vec<Vec<usize>> {
 /// run on the scalar path.
 ///
 /// ```
-/// use torsim::{scenario::Scenario, solver::{integrate, batch, Nothing}, model::SolverParams};
+/// use torsim_engine::{scenario::Scenario, solver::{integrate, batch, Nothing}, model::SolverParams};
 /// let train = Scenario::preset("paper-fig08").unwrap().resolve().unwrap();
 /// let p = SolverParams::<f64>::from_train(&train);
 /// let params = vec![p; 5];

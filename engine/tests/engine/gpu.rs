@@ -4,7 +4,7 @@
 //! On 1,000 samples jittered by +-10 % around paper-fig09, paper-fig15 and paper-fig17:
 //! 0.5 % relative on the peak deflection, coupling and elastic torques and ring deflections,
 //! 0.005 s on `t_pullin_s` and `t_cross_s`, `reached_pullin` equal, every status `ok`
-//! (`torsim::crosscheck`). A sample whose pull-in or crossing time moves past the tolerance
+//! (`torsim_engine::crosscheck`). A sample whose pull-in or crossing time moves past the tolerance
 //! when `J1` changes by at most 1e-5 relative in the f64 reference itself is reported and left
 //! out of that time's tolerance only (at most 5 per 1,000). The GPU run is also repeated and must be bit-identical.
 //!
@@ -19,7 +19,7 @@
 //!
 //! On 1,000 samples jittered by +-10 % around each general preset (`general-gearbox-2casing`,
 //! `general-integrally-geared`, `paper-fig17-general`): the catalog's tolerances
-//! (`torsim::metrics::catalog`) on every metric of every element and ring, with the same
+//! (`torsim_engine::metrics::catalog`) on every metric of every element and ring, with the same
 //! conditioning rule (now applied to every toleranced quantity).
 //!
 //! The f64 variant of the kernel (where the adapter offers `SHADER_F64`) agrees with the CPU
@@ -28,12 +28,12 @@
 //! Without an adapter the GPU tests print a skip line, unless `TORSIM_REQUIRE_GPU=1` (set by
 //! `.ci/run`), where they fail.
 
-use torsim::backend::{gpu_required, Backend, CpuF32, CpuF64, Gpu};
-use torsim::bench::jittered_trains;
-use torsim::crosscheck::{compare, probe_all, Report};
-use torsim::gpu::GpuContext;
-use torsim::model::SolverParams;
-use torsim::scenario::Scenario;
+use torsim_engine::backend::{gpu_required, Backend, CpuF32, CpuF64, Gpu};
+use torsim_engine::bench::jittered_trains;
+use torsim_engine::crosscheck::{compare, probe_all, Report};
+use torsim_engine::gpu::GpuContext;
+use torsim_engine::model::SolverParams;
+use torsim_engine::scenario::Scenario;
 
 const PRESETS: [&str; 3] = ["paper-fig09", "paper-fig15", "paper-fig17"];
 const SAMPLES: usize = 1000;
@@ -44,28 +44,22 @@ fn batch(preset: &str) -> Vec<SolverParams<f64>> {
 }
 
 pub fn gpu() -> Option<Gpu> {
-    match GpuContext::new().expect("GPU initialisation") {
-        Some(ctx) => {
-            // Written to the stderr handle itself (not eprintln!) so the CI log shows the
-            // adapter even though libtest captures the output of passing tests.
-            use std::io::Write;
-            let _ = writeln!(std::io::stderr(), "GPU tests running on {}", ctx.describe());
-            Some(Gpu(ctx))
-        }
-        None if gpu_required() => panic!("TORSIM_REQUIRE_GPU=1 but no GPU adapter was found"),
-        None => {
-            eprintln!("skipping GPU test: no adapter (install mesa-vulkan-drivers for lavapipe)");
-            None
-        }
-    }
+    torsim_engine::backend::gpu_or_skip("GPU test").unwrap()
+}
+
+/// A line on the stderr handle itself (not `eprintln!`, which libtest captures): why a GPU
+/// test skipped (only without `TORSIM_REQUIRE_GPU=1`).
+pub fn say(line: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "{line}");
 }
 
 fn check(
     name: &str,
     preset: &str,
     params: &[SolverParams<f64>],
-    reference: &[torsim::engine::Outcome],
-    other: &[torsim::engine::Outcome],
+    reference: &[torsim_engine::engine::Outcome],
+    other: &[torsim_engine::engine::Outcome],
 ) -> Report {
     let ill = probe_all(params, reference, other, 5e-3);
     let r = compare(reference, other, &ill);
@@ -105,7 +99,7 @@ fn gpu_f32_agrees_with_cpu_f64_on_jittered_presets() {
 }
 
 /// The 8-node general train of the parity contract (module docs).
-const GENERAL_8NODE: &str = include_str!("gpu_8node.toml");
+const GENERAL_8NODE: &str = include_str!("../gpu_8node.toml");
 
 /// One compared value: (name, value, floor of the relative difference's denominator,
 /// tolerance).
@@ -114,7 +108,7 @@ type TreeValue = (String, f64, f64, f64);
 /// Every per-element, per-ring and per-fatigue-slot value of one outcome that the general-tree
 /// contract compares: (name, value, floor of the relative difference's denominator,
 /// tolerance). See the module docs.
-fn tree_values(o: &torsim::engine::Outcome, names: &[String]) -> Vec<TreeValue> {
+fn tree_values(o: &torsim_engine::engine::Outcome, names: &[String]) -> Vec<TreeValue> {
     let mut v = vec![];
     for (e, m) in o.elements.iter().enumerate() {
         // 0.5 % relative, or 1e-3 of the element's own scale: a floor of 0.2 x the scale.
@@ -172,14 +166,14 @@ fn rel_diff(x: f64, reference: f64, floor: f64) -> f64 {
 
 /// Every element, ring and fatigue slot of `other` against `reference` (module docs). A
 /// sample out of tolerance whose backend value is within tolerance of the reference run with
-/// `J1` perturbed by at most 1e-5 (`torsim::crosscheck::PROBES`) is ill-conditioned in the
+/// `J1` perturbed by at most 1e-5 (`torsim_engine::crosscheck::PROBES`) is ill-conditioned in the
 /// reference itself (a turning point that a rounding-level change creates or removes):
 /// reported, and allowed for at most 5 samples per 1,000 and metric.
 fn check_elements(
     label: &str,
     params: &[SolverParams<f64>],
-    reference: &[torsim::engine::Outcome],
-    other: &[torsim::engine::Outcome],
+    reference: &[torsim_engine::engine::Outcome],
+    other: &[torsim_engine::engine::Outcome],
     names: &[String],
 ) {
     let mut worst: Vec<(String, f64, usize, f64)> = vec![];
@@ -204,12 +198,12 @@ fn check_elements(
                 continue;
             }
             let probes = probes.get_or_insert_with(|| {
-                torsim::crosscheck::PROBES
+                torsim_engine::crosscheck::PROBES
                     .iter()
                     .map(|&h| {
                         let mut p = params[k];
                         p.inertia[0] *= 1.0 + h;
-                        tree_values(&torsim::engine::simulate(&p), names)
+                        tree_values(&torsim_engine::engine::simulate(&p), names)
                     })
                     .collect()
             });
@@ -258,7 +252,7 @@ fn gpu_f32_agrees_with_cpu_f64_on_a_general_8_node_tree() {
 #[test]
 fn gpu_f32_agrees_with_cpu_f64_on_the_general_presets() {
     // Issue 8: 1,000 jittered samples of each general preset, the catalog's tolerances on
-    // every metric of every element and ring (`torsim::crosscheck`, the same contract as the
+    // every metric of every element and ring (`torsim_engine::crosscheck`, the same contract as the
     // paper presets).
     let Some(g) = gpu() else { return };
     for preset in [
@@ -290,14 +284,14 @@ fn gpu_results_identical_run_to_run() {
     let a = g.run(params).unwrap();
     let b = g.run(params).unwrap();
     for (x, y) in a.iter().zip(&b) {
-        let bits = |o: &torsim::engine::Outcome| serde_json::to_string(o).unwrap();
+        let bits = |o: &torsim_engine::engine::Outcome| serde_json::to_string(o).unwrap();
         assert_eq!(bits(x), bits(y));
     }
 }
 
 #[test]
 fn gpu_lane_refill_changes_no_result_and_fills_the_lanes() {
-    // Lane refill (src/gpu/mod.rs): a sample's arithmetic does not depend on the lane that
+    // Lane refill (engine/src/gpu/mod.rs): a sample's arithmetic does not depend on the lane that
     // runs it or on when it starts, so a chunk run by 16 lanes (each taking about eight
     // samples in turn, a partial workgroup) must give bit-identical outcomes to one lane per
     // sample, with fixed (paper-fig15) and adaptive (general-gearbox-2casing) steps. The
@@ -325,7 +319,7 @@ fn gpu_lane_refill_changes_no_result_and_fills_the_lanes() {
         let b = few.run(&params).unwrap();
         let (ub, db) = few.0.take_lane_stats();
         for (k, (x, y)) in a.iter().zip(&b).enumerate() {
-            let bits = |o: &torsim::engine::Outcome| serde_json::to_string(o).unwrap();
+            let bits = |o: &torsim_engine::engine::Outcome| serde_json::to_string(o).unwrap();
             assert_eq!(
                 bits(x),
                 bits(y),
@@ -358,26 +352,26 @@ fn cpu_f32_agrees_with_cpu_f64_on_jittered_presets() {
 fn gpu_f64_agrees_with_cpu_f64_to_1e6() {
     // Where the adapter offers SHADER_F64, the f64 variant of the same kernel agrees with the
     // CPU reference to 1e-6 relative (1e-6 s on the times): same algorithm, same precision.
-    let Some(ctx) = (match torsim::gpu::GpuContext::with_precision(torsim::gpu::Precision::F64) {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("skipping GPU f64 test: {e}");
-            return;
-        }
-    }) else {
-        if gpu_required() {
-            panic!("TORSIM_REQUIRE_GPU=1 but no GPU adapter was found");
-        }
-        eprintln!("skipping GPU f64 test: no adapter");
-        return;
-    };
+    // Under TORSIM_REQUIRE_GPU=1 neither a missing adapter nor one that refuses f64 skips.
+    let ctx =
+        match torsim_engine::gpu::GpuContext::with_precision(torsim_engine::gpu::Precision::F64) {
+            Ok(Some(c)) => c,
+            Ok(None) if gpu_required() => {
+                panic!("TORSIM_REQUIRE_GPU=1 but no GPU adapter was found")
+            }
+            Err(e) if gpu_required() => {
+                panic!("TORSIM_REQUIRE_GPU=1 but the f64 kernel failed: {e}")
+            }
+            Ok(None) => return say("skipping GPU f64 test: no adapter"),
+            Err(e) => return say(&format!("skipping GPU f64 test: {e}")),
+        };
     let g = Gpu(ctx);
     for preset in ["paper-fig15", "paper-fig17"] {
         let params = batch(preset);
         let params = &params[..200];
         let reference = CpuF64.run(params).unwrap();
         let other = g.run(params).unwrap();
-        let r = torsim::crosscheck::with_tolerance(compare(&reference, &other, &[]), 1e-6);
+        let r = torsim_engine::crosscheck::with_tolerance(compare(&reference, &other, &[]), 1e-6);
         for m in &r.metrics {
             eprintln!(
                 "gpu-f64 {preset} {:<40} max {:.3e} {}",
@@ -395,7 +389,7 @@ fn gpu_f64_agrees_with_cpu_f64_to_1e6() {
     let params: Vec<SolverParams<f64>> = trains.iter().map(SolverParams::from_train).collect();
     let reference = CpuF64.run(&params).unwrap();
     let other = g.run(&params).unwrap();
-    let r = torsim::crosscheck::with_tolerance(compare(&reference, &other, &[]), 1e-6);
+    let r = torsim_engine::crosscheck::with_tolerance(compare(&reference, &other, &[]), 1e-6);
     assert!(r.pass, "gpu-f64 general-8node");
     let mut worst = 0.0f64;
     for (a, b) in reference.iter().zip(&other) {
