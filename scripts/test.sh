@@ -7,7 +7,9 @@
 #
 # The virtual environment is target/py-venv (made on first use; PyPI packages: maturin,
 # pytest, numpy, scipy, pyarrow, pandas, polars, SALib). The wheel is built with the same
-# release profile and target folder as `cargo test --release`, so it reuses that build.
+# release profile and target folder as `cargo test --release` and resolves the same features
+# (Cargo.toml's build-dependency pins), so it reuses that build: it compiles pyo3 and the
+# extension only.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
