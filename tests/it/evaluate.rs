@@ -392,6 +392,20 @@ const BAD: &[(&str, &[&str])] = &[
     ),
 ];
 
+/// Writes `body` to `path`, runs `torsim evaluate` on it, and checks that it is refused (exit
+/// 2) with every fragment of `want` in its stderr, which it returns.
+fn refused(path: &Path, body: &str, want: &[&str], out: &Path) -> String {
+    std::fs::write(path, body).unwrap();
+    let o = evaluate_cli(path, out);
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    let case = path.display();
+    assert_eq!(o.status.code(), Some(2), "{case}: {err}");
+    for w in want {
+        assert!(err.contains(w), "{case}: `{w}` not in: {err}");
+    }
+    err
+}
+
 #[test]
 fn bad_designs_exit_2_naming_row_and_column_and_write_nothing() {
     let dir = scratch("bad");
@@ -399,14 +413,7 @@ fn bad_designs_exit_2_naming_row_and_column_and_write_nothing() {
     // An older result at --out must survive a refused design.
     std::fs::write(&out, b"previous result").unwrap();
     for (i, (body, want)) in BAD.iter().enumerate() {
-        let path = dir.join(format!("bad{i}.csv"));
-        std::fs::write(&path, body).unwrap();
-        let o = evaluate_cli(&path, &out);
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "case {i}: {err}");
-        for w in *want {
-            assert!(err.contains(w), "case {i}: `{w}` not in: {err}");
-        }
+        refused(&dir.join(format!("bad{i}.csv")), body, want, &out);
         assert_eq!(std::fs::read(&out).unwrap(), b"previous result", "case {i}");
     }
     let leftovers: Vec<_> = std::fs::read_dir(&dir)
@@ -443,14 +450,7 @@ fn issue_20_a_repeated_design_column_exits_2_before_the_backend_starts() {
         ),
     ];
     for (i, (body, want)) in cases.iter().enumerate() {
-        let path = dir.join(format!("rep{i}.csv"));
-        std::fs::write(&path, body).unwrap();
-        let o = evaluate_cli(&path, &out);
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "case {i}: {err}");
-        for w in *want {
-            assert!(err.contains(w), "case {i}: `{w}` not in: {err}");
-        }
+        let err = refused(&dir.join(format!("rep{i}.csv")), body, want, &out);
         assert_eq!(err.trim_end().lines().count(), 1, "case {i}: {err}");
         assert!(!out.exists(), "case {i}");
     }
