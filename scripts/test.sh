@@ -14,11 +14,13 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 # The workspace's default members: the application (tests/it, the binary) and the engine
-# (engine/tests/engine), each crate's library, its binaries and its test binary, then the doc
-# tests. The examples are profiling tools that `cargo clippy --all-targets` (.ci/run) already
-# compiles in check mode; building them here at opt-level 3 would cost minutes (lanes_profile
-# instantiates the lane kernel twice).
-cargo test --release --lib --bins --tests
+# (engine/tests/engine): every target with `test = true` (the application's library and
+# binary unit tests, both integration binaries; not the engine's library, which has no unit
+# tests and would be compiled a second time at one codegen unit), then the doc tests. The
+# examples are profiling tools that `cargo clippy --all-targets` (.ci/run) already compiles in
+# check mode; building them here at opt-level 3 would cost minutes (lanes_profile instantiates
+# the lane kernel twice).
+cargo test --release --tests
 cargo test --release --doc
 
 if [ "${TORSIM_SKIP_PYTHON:-0}" = 1 ]; then
