@@ -11,8 +11,10 @@
 //! (odd, zero at zero, `s` the hardness scale). Gear spring and rubber are composed exactly in
 //! series: the rubber share `d` solves `d + T_R(d)/K_G = Delta`.
 
-use super::curves::{Poly8, Shifted};
+use super::curves::{Poly, Poly8, Shifted};
+use super::lanes::{Mask, Num};
 use super::{Real, DEG_PER_RAD};
+use num_traits::Float;
 
 /// The rubber element of the coupling.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
@@ -123,10 +125,17 @@ pub fn series(a: f64, b: f64) -> f64 {
 /// `d` [rad]; `poly` in N m against degrees with zero constant term.
 #[inline(always)]
 pub fn rubber_poly_torque<F: Real>(poly: &Shifted<F>, d: F) -> (F, F, F) {
-    let r2d = F::c(DEG_PER_RAD);
+    rubber_torque(&Poly::of(poly), d)
+}
+
+/// [`rubber_poly_torque`] on an expanded curve, one float or a lane per sample (the step's
+/// form).
+#[inline(always)]
+pub(crate) fn rubber_torque<T: Num>(poly: &Poly<T>, d: T) -> (T, T, T) {
+    let r2d = T::c(DEG_PER_RAD);
     let x = d.abs() * r2d;
     let (p, dp, ddp) = poly.eval_dd(x);
-    let s = if d < F::zero() { -F::one() } else { F::one() };
+    let s = T::select(d.lt(T::c(0.0)), T::c(-1.0), T::c(1.0));
     // T(d) = s P(|d| r2d); k = dT/dd = P'(|d| r2d) r2d; dk/dd = s P'' r2d^2.
     (s * p, dp * r2d, s * ddp * r2d * r2d)
 }
@@ -141,20 +150,35 @@ pub fn rubber_poly_torque<F: Real>(poly: &Shifted<F>, d: F) -> (F, F, F) {
 /// Returns `(d, T_R(d), k_R(d), dk_R/dd)`.
 #[inline(always)]
 pub fn series_solve<F: Real>(poly: &Shifted<F>, k_gear: F, delta: F, d0: F) -> (F, F, F, F) {
-    let small = F::epsilon().sqrt();
-    let tiny = F::c(1e-15);
+    series_solve_n(&Poly::of(poly), k_gear, delta, d0)
+}
+
+/// [`series_solve`] on an expanded curve, one float or a lane per sample (the step's form):
+/// each lane leaves the iteration where a scalar solve of its own would (a lane that has
+/// converged is masked while the others iterate).
+#[inline(always)]
+pub(crate) fn series_solve_n<T: Num>(poly: &Poly<T>, k_gear: T, delta: T, d0: T) -> (T, T, T, T) {
+    let small = T::splat(<T::S as Float>::epsilon().sqrt());
+    let tiny = T::c(1e-15);
+    let one = T::c(1.0);
     let mut d = d0;
-    let (mut t, mut k, mut dk) = rubber_poly_torque(poly, d);
+    let (mut t, mut k, mut dk) = rubber_torque(poly, d);
+    let mut active = T::M::splat(true);
     for _ in 0..16 {
         let g = d + t / k_gear - delta;
-        let dd = g / (F::one() + k / k_gear);
-        d = d - dd;
-        if dd.abs() <= small * d.abs() + tiny {
-            t = t - k * dd;
-            k = k - dk * dd;
+        let dd = g / (one + k / k_gear);
+        d = T::select(active, d - dd, d);
+        let done = active.and(dd.abs().le(small * d.abs() + tiny));
+        t = T::select(done, t - k * dd, t);
+        k = T::select(done, k - dk * dd, k);
+        active = active.and_not(done);
+        if !active.any() {
             break;
         }
-        (t, k, dk) = rubber_poly_torque(poly, d);
+        let (t2, k2, dk2) = rubber_torque(poly, d);
+        t = T::select(active, t2, t);
+        k = T::select(active, k2, k);
+        dk = T::select(active, dk2, dk);
     }
     (d, t, k, dk)
 }

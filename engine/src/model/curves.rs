@@ -5,6 +5,7 @@
 //! constant. Table 2 (rubber coupling) is read the same way in the rubber deflection in
 //! **degrees**, giving kN m (torque row) or MN m/rad (stiffness row).
 
+use super::lanes::Num as Lanes;
 use super::Real;
 
 /// Coefficients of a polynomial of degree at most 8, descending powers (`c[0]` multiplies
@@ -51,7 +52,7 @@ impl Poly8 {
 /// integrator's critical path (latency, not throughput) is about half as long.
 ///
 /// Generic over any copyable ring-like type, so that the batched CPU path evaluates the same
-/// expression on its SIMD lane vectors (`solver::lanes::V`).
+/// expression on its SIMD lane vectors (`model::lanes::V`).
 #[inline(always)]
 pub(crate) fn estrin8<F>(a: &[F; 9], x: F, x2: F, x4: F, x8: F) -> F
 where
@@ -189,6 +190,67 @@ impl<F: Real> Shifted<F> {
             center: G::c(self.center.f64()),
             inv_half_width: G::c(self.inv_half_width.f64()),
         }
+    }
+}
+
+super::lanes::lane_struct! {
+    /// A [`Shifted`] curve expanded for the step: its ascending coefficients and those of its
+    /// first two derivatives, computed once (by the same operations as [`horner`] and
+    /// [`horner2`], which expand them at each call: the same values), on a [`Lanes`] number (one float,
+    /// or one curve per lane of a batch).
+    pub(crate) struct Poly<T> {
+        a: [T; 9],
+        da: [T; 9],
+        dda: [T; 9],
+        center: T,
+        ihw: T,
+    }
+}
+
+impl<F: Real> Poly<F> {
+    /// The expansion of `s`.
+    pub(crate) fn of(s: &Shifted<F>) -> Self {
+        let (a, da) = ascending(&s.c);
+        let dda = std::array::from_fn(|k| {
+            if k < 7 {
+                F::c(((k + 1) * (k + 2)) as f64) * a[k + 2]
+            } else {
+                F::zero()
+            }
+        });
+        Self {
+            a,
+            da,
+            dda,
+            center: s.center,
+            ihw: s.inv_half_width,
+        }
+    }
+}
+
+impl<T: Lanes> Poly<T> {
+    /// [`Shifted::eval_d`]: value and slope at `x`.
+    #[inline(always)]
+    pub(crate) fn eval_d(&self, x: T) -> (T, T) {
+        let y = (x - self.center) * self.ihw;
+        let (y2, y4, y8) = powers(y);
+        (
+            estrin8(&self.a, y, y2, y4, y8),
+            estrin8(&self.da, y, y2, y4, y8) * self.ihw,
+        )
+    }
+
+    /// [`Shifted::eval_dd`]: value, slope and curvature at `x`.
+    #[inline(always)]
+    pub(crate) fn eval_dd(&self, x: T) -> (T, T, T) {
+        let ih = self.ihw;
+        let y = (x - self.center) * ih;
+        let (y2, y4, y8) = powers(y);
+        (
+            estrin8(&self.a, y, y2, y4, y8),
+            estrin8(&self.da, y, y2, y4, y8) * ih,
+            estrin8(&self.dda, y, y2, y4, y8) * ih * ih,
+        )
     }
 }
 

@@ -4,11 +4,14 @@
 //! paper's Table 2 polynomial), the absorber design (Kelly's optimum), and the resolved
 //! [`Train`] that every analysis starts from. It never touches files, wgpu or polars: the
 //! scenario file is turned into a [`Train`] by [`crate::scenario`], and the solvers read the flat
-//! [`SolverParams`] that a [`Train`] produces.
+//! [`SolverParams`] that a [`Train`] produces. The laws the step evaluates (the expanded curves,
+//! the rubber's series solve) are written on [`lanes::Num`], one float or a vector of lanes, so
+//! that the scalar and the batched integrators run the same code.
 
 pub mod absorber;
 pub mod coupling;
 pub mod curves;
+pub(crate) mod lanes;
 pub mod linear;
 pub mod params;
 pub mod real;

@@ -1,0 +1,1137 @@
+//! The step of [`super::newmark`], written once on [`ln::Num`]: one float for the scalar
+//! integrator ([`super::integrate`], `f32` or `f64`), or a vector of [`ln::LANES`] `f64` lanes
+//! for the batched one ([`super::batch`]). The predictors, the residual and its Newton update
+//! ([`evaluate`]), the Newton iteration and its stopping tests, the step control, the
+//! acceptance and accumulation, the observer's state and the pull-in test are all here; the
+//! scalar path runs one sample through [`step`], the batched path keeps only the scheduling
+//! of samples onto lanes (refill) around the same [`step`].
+//!
+//! # Lanes
+//!
+//! - **Values** live in structs of [`ln::Num`] ([`StepParams`], [`Consts`], [`State`],
+//!   [`Eval`]), declared once with `lane_struct!`, which derives their zero, lane set and get
+//!   from one sample's struct, and lane blend. A sample's own struct is the same declaration
+//!   on its float (`StepParams<f64, N>`), which is what the scalar path runs on.
+//! - **Structure** (node count, parents, element kinds, which nodes are loaded, coupling
+//!   kinds, step control) is read from the parameters of the group's first sample, `p0`, and
+//!   from the [`Shape`]: every lane of a group shares it ([`super::batch::ShapeKey`]), so every
+//!   branch on structure is taken by all lanes together.
+//! - **Masks.** Data-dependent branches are lane selects (the clipped speed, the damping
+//!   frequency, the series solve's convergence, the phase wrap). Newton runs while any lane
+//!   iterates; a lane that has converged (or failed, or reached its bound) is masked: its
+//!   iterate, its last evaluation and its series-solve guess stay as they were, so every lane
+//!   takes exactly the updates a run of its own takes. An attempt that a lane rejects leaves
+//!   its state unchanged while the other lanes accept theirs.
+//! - **Per sample** ([`Run`]): the step level, the counters, Newton's measured constant, the
+//!   stopping tests, the observer: branchy, read lane by lane as plain floats.
+//!
+//! Every operation is the IEEE operation of the float, lane by lane, in the same order (no
+//! fused multiply-add, no reassociation): a lane of a batch computes what the scalar path
+//! computes for its sample, bit for bit.
+
+// Index loops over the parallel per-node arrays are kept: they are the loops of the WGSL
+// kernel, written the same way on both sides.
+#![allow(clippy::needless_range_loop)]
+
+use super::newmark::{
+    first_crossing, RunInfo, Shape, Status, StepState, FOLD_STEPS, GROW_AFTER, GROW_BELOW,
+    NEWTON_MARGIN, NEWTON_REFRESH,
+};
+use super::{each_node, Observer, UNROLL_NODES};
+use crate::model::coupling::series_solve_n;
+use crate::model::curves::Poly;
+use crate::model::lanes::{self as ln, lane_struct, Mask as _};
+use crate::model::params::{SolverParams, LOAD_TANH_SPEED, MAX_COUPLINGS, MAX_NODES, NO_COUPLING};
+use crate::model::Real;
+use num_traits::{Float, FromPrimitive};
+
+const C: usize = MAX_COUPLINGS;
+
+lane_struct! {
+    /// The values of a sample's parameters that the step reads (its structure stays in the
+    /// [`SolverParams`]).
+    pub(super) struct StepParams<T, const N: usize> {
+        inertia: [T; N],
+        stiffness: [T; N],
+        damping: [T; N],
+        magnifier: [T; N],
+        floor: [T; N],
+        ratio: [T; N],
+        load_share: [T; N],
+        err_inv_scale: [T; N],
+        gear_stiffness: [T; C],
+        gear_damping_inv: [T; C],
+        rubber_stiffness: [T; C],
+        inv_magnifier: [T; C],
+        rubber: [Poly<T>; C],
+        torque_avg: Poly<T>,
+        torque_osc: Poly<T>,
+        torque_load: Poly<T>,
+        w_syn: T,
+        two_w_line: T,
+        poles: T,
+        err_coef: T,
+    }
+}
+
+impl<F: Real, const N: usize> StepParams<F, N> {
+    /// The values of `p`.
+    pub(super) fn of(p: &SolverParams<F>) -> Self {
+        let node = |a: &[F; MAX_NODES]| -> [F; N] { std::array::from_fn(|i| a[i]) };
+        let cp = &p.couplings;
+        Self {
+            inertia: node(&p.inertia),
+            stiffness: node(&p.stiffness),
+            damping: node(&p.damping),
+            magnifier: node(&p.magnifier_stiffness),
+            floor: node(&p.damping_floor_rad_s),
+            ratio: node(&p.ratio),
+            load_share: node(&p.load_share),
+            err_inv_scale: node(&p.err_inv_scale),
+            gear_stiffness: std::array::from_fn(|s| cp[s].gear_stiffness),
+            gear_damping_inv: std::array::from_fn(|s| cp[s].gear_damping_inv),
+            rubber_stiffness: std::array::from_fn(|s| cp[s].rubber_stiffness),
+            inv_magnifier: std::array::from_fn(|s| cp[s].inv_magnifier),
+            rubber: std::array::from_fn(|s| Poly::of(&cp[s].rubber_poly)),
+            torque_avg: Poly::of(&p.torque_avg),
+            torque_osc: Poly::of(&p.torque_osc),
+            torque_load: Poly::of(&p.torque_load),
+            w_syn: p.w_syn,
+            two_w_line: p.two_w_line,
+            poles: p.poles,
+            err_coef: F::one() / (F::c(12.0) * p.step_tol),
+        }
+    }
+}
+
+impl<T: ln::Num, const N: usize> StepParams<T, N> {
+    /// The speed ratio of the element into node `i` (the paper's shapes: 1 on node 1).
+    #[inline(always)]
+    fn ratio<P: Shape>(&self, i: usize) -> T {
+        if P::PAIR && i == 1 {
+            T::c(1.0)
+        } else {
+            self.ratio[i]
+        }
+    }
+
+    /// The explicit damping `C'` of the element into node `i` (the paper's shapes: 0 on node
+    /// 1) [N m s/rad].
+    #[inline(always)]
+    fn el_damping<P: Shape>(&self, i: usize) -> T {
+        if P::PAIR && i == 1 {
+            T::c(0.0)
+        } else {
+            self.damping[i]
+        }
+    }
+
+    /// Node `i`'s share of the load (the paper's shapes: 1 on node 1).
+    #[inline(always)]
+    fn load_share<P: Shape>(&self, i: usize) -> T {
+        if P::PAIR && i == 1 {
+            T::c(1.0)
+        } else {
+            self.load_share[i]
+        }
+    }
+}
+
+lane_struct! {
+    /// Per-step constants of the Newton iteration (they change with the step), for `N` nodes.
+    pub(super) struct Consts<T, const N: usize> {
+        inv_wsyn: T,
+        pub(super) b: T,
+        g: T,
+        inv_tanh_speed: T,
+        /// Constant part of each linear element's Newton stiffness `K' b + C' g`.
+        k_lin: [T; N],
+        /// Linear rubber: series stiffness and the rubber's share of the twist, per slot.
+        k_eq: [T; C],
+        rubber_share: [T; C],
+        /// Nodes whose condensed Newton row is constant: a linear element without the
+        /// magnifier law, no load, and only such children (a ring is the usual case). Their
+        /// elimination factors are computed once here, so the step divides only for the
+        /// others. Structure: the same in every lane.
+        fixed: [bool; N],
+        /// `1/d_i` of a fixed node's condensed row.
+        inv_d_fixed: [T; N],
+        /// `k_i/d_i` of a fixed node.
+        f_fixed: [T; N],
+        /// Constant part of each node's condensed diagonal: `sum (k_c - k_c f_c)` over its
+        /// fixed children.
+        d_fixed: [T; N],
+    }
+}
+
+impl<F: Real, const N: usize> Consts<F, N> {
+    /// The constants of `p` for Newmark's `b = beta dt^2` and `g = gamma dt`.
+    pub(super) fn new<P: Shape>(p: &SolverParams<F>, n: usize, b: F, g: F) -> Self {
+        let zero = F::zero();
+        let mut c = Consts {
+            inv_wsyn: F::one() / p.w_syn,
+            b,
+            g,
+            inv_tanh_speed: F::c(1.0 / LOAD_TANH_SPEED),
+            k_lin: [zero; N],
+            k_eq: [zero; MAX_COUPLINGS],
+            rubber_share: [zero; MAX_COUPLINGS],
+            fixed: [false; N],
+            inv_d_fixed: [zero; N],
+            f_fixed: [zero; N],
+            d_fixed: [zero; N],
+        };
+        for i in 1..n {
+            c.k_lin[i] = p.stiffness[i] * b + p.damping[i] * g;
+        }
+        let mut children_fixed = [true; N];
+        for i in (1..n).rev() {
+            let pa = P::parent(p, i);
+            let own = p.coupling_slot[i] == NO_COUPLING
+                && p.magnifier_stiffness[i] == zero
+                && p.load_share[i] == zero;
+            c.fixed[i] = own && children_fixed[i];
+            if c.fixed[i] {
+                let inv = F::one() / (p.inertia[i] + c.k_lin[i] + c.d_fixed[i]);
+                let f = c.k_lin[i] * inv;
+                c.inv_d_fixed[i] = inv;
+                c.f_fixed[i] = f;
+                c.d_fixed[pa] = c.d_fixed[pa] + (c.k_lin[i] - c.k_lin[i] * f);
+            } else {
+                children_fixed[pa] = false;
+            }
+        }
+        for s in 0..p.n_couplings {
+            let cp = &p.couplings[s];
+            if !cp.polynomial {
+                let (kg, kr) = (cp.gear_stiffness, cp.rubber_stiffness);
+                c.k_eq[s] = kg * kr / (kg + kr);
+                c.rubber_share[s] = kg / (kg + kr);
+            }
+        }
+        c
+    }
+
+    /// The constants of the average-acceleration rule (`beta = 1/4`, `gamma = 1/2`) at step
+    /// `dt`.
+    pub(super) fn at_step<P: Shape>(p: &SolverParams<F>, n: usize, dt: F) -> Self {
+        Self::new::<P>(p, n, F::c(0.25) * dt * dt, F::c(0.5) * dt)
+    }
+}
+
+lane_struct! {
+    /// Forces at one Newton iterate, and the Newton update that cancels its residual.
+    pub(super) struct Eval<T, const N: usize> {
+        pub(super) dx: [T; N],
+        d: [T; C],
+        t_s: [T; N],
+        ks: [T; N],
+        tm_w: T,
+        tm_th: T,
+        /// Slopes of the evaluated forces in the accelerations `x` (for [`Eval::extrapolate`]):
+        /// each element torque in its own `x_i` and in `x_0`, each load, the motor torque in
+        /// `x_0`.
+        kt: [T; N],
+        m: [T; N],
+        tl_x: [T; N],
+        dtm_dx0: T,
+        dwexc_dx0: T,
+        t: [T; N],
+        c: [T; N],
+        t_l: [T; N],
+        t_m: T,
+        w_exc: T,
+    }
+}
+
+lane_struct! {
+    /// The integrated state: twists and speeds (and their split accumulators), the
+    /// accelerations, the series-solve memory, the phase and the step.
+    pub(super) struct State<T, const N: usize> {
+        q: [T; N],
+        v: [T; N],
+        q_hi: [T; N],
+        q_lo: [T; N],
+        v_hi: [T; N],
+        v_lo: [T; N],
+        a: [T; N],
+        q_prev: [T; N],
+        d_prev: [T; C],
+        theta: T,
+        dt: T,
+    }
+}
+
+/// The speed in p.u. clipped to the curves' range [0, 1.1], and whether it was inside (the
+/// slope factor of the clipped curve).
+#[inline(always)]
+fn clip_pu<T: ln::Num>(n: T) -> (T, T) {
+    let (zero, one, hi) = (T::c(0.0), T::c(1.0), T::c(1.1));
+    let below = n.lt(zero);
+    let above = n.gt(hi);
+    let c = T::select(below, zero, T::select(above, hi, n));
+    let inside = T::select(below, zero, T::select(above, zero, one));
+    (c, inside)
+}
+
+/// `tanh`, returning exactly +-1 where `f64`'s tanh already rounds to it.
+#[inline(always)]
+fn tanh_sat<F: Real>(x: F) -> F {
+    if x.abs() > F::c(20.0) {
+        x.signum()
+    } else {
+        x.tanh()
+    }
+}
+
+/// The damping frequency `w_d = max(|w_exc|, floor)` and its slope in the motor speed.
+#[inline(always)]
+fn damping_frequency<T: ln::Num>(w_exc: T, floor: T, dwexc_dw0: T) -> (T, T) {
+    let a = w_exc.abs();
+    let m = a.gt(floor);
+    (
+        T::select(m, a, floor),
+        T::select(m, w_exc.signum() * dwexc_dw0, T::c(0.0)),
+    )
+}
+
+/// Residual at `q`, `v` (generalised), `x` (generalised accelerations), with the excitation
+/// phase given by its sine and cosine, and the Newton update `J^-1 R` by leaf-to-root
+/// elimination (module docs of [`super::newmark`]), written into `e`. `p0` gives the
+/// structure, `sp` the values. `e` may be reused from call to call: every entry that the step
+/// reads afterwards is written, the others (the root's element entries, unused coupling
+/// slots) stay at the zero they start with.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(super) fn evaluate<T: ln::Num, const N: usize, P: Shape>(
+    p0: &SolverParams<T::S>,
+    sp: &StepParams<T, N>,
+    n: usize,
+    k: &Consts<T, N>,
+    (q, v, x): (&[T; N], &[T; N], &[T; N]),
+    (s_th, c_th): (T, T),
+    d_guess: &[T; C],
+    e: &mut Eval<T, N>,
+) {
+    let zero = T::c(0.0);
+    let one = T::c(1.0);
+    let (b, g) = (k.b, k.g);
+    // Node speeds and accelerations, root to leaves.
+    let mut acc = [zero; N];
+    let mut w = [zero; N];
+    w[0] = v[0];
+    acc[0] = x[0];
+    each_node!(N, 1, n, fwd, |i| {
+        let pa = P::parent(p0, i);
+        w[i] = w[pa] - v[i];
+        acc[i] = acc[pa] - x[i];
+    });
+    // Motor torque.
+    let w0 = v[0];
+    let (n0, in0) = clip_pu(w0 * k.inv_wsyn);
+    let (a_avg, da_avg) = sp.torque_avg.eval_d(n0);
+    let (a_osc, da_osc) = sp.torque_osc.eval_d(n0);
+    e.t_m = a_avg + a_osc * s_th;
+    let tm_w = (da_avg + da_osc * s_th) * k.inv_wsyn * in0;
+    let tm_th = a_osc * c_th;
+    e.tm_w = tm_w;
+    e.tm_th = tm_th;
+    let dtm_dx0 = tm_w * g - tm_th * sp.poles * b;
+    e.dtm_dx0 = dtm_dx0;
+    // Excitation frequency: every frequency-dependent damping reads it.
+    e.w_exc = sp.two_w_line * (one - w0 * k.inv_wsyn);
+    let dwexc_dw0 = -sp.two_w_line * k.inv_wsyn;
+    e.dwexc_dx0 = dwexc_dw0 * g;
+    // Diagonal `d`, dense motor column `u`, residual `r`, link stiffness `kt` per node.
+    let mut d = [zero; N];
+    let mut u = [zero; N];
+    let mut r = [zero; N];
+    let mut kt = [zero; N];
+    d[..n].copy_from_slice(&k.d_fixed[..n]);
+    d[0] = d[0] + sp.inertia[0] - dtm_dx0;
+    r[0] = sp.inertia[0] * acc[0] - e.t_m;
+    each_node!(N, 1, n, fwd, |i| {
+        // Loads.
+        let mut tl_w = zero;
+        if P::load_share(p0, i) > <T::S as num_traits::Zero>::zero() {
+            let s = sp.load_share::<P>(i);
+            let wi = w[i];
+            let (ni, ini) = clip_pu(wi * k.inv_wsyn);
+            let (l, dl) = sp.torque_load.eval_d(ni);
+            let th = (wi * k.inv_tanh_speed).map(tanh_sat);
+            e.t_l[i] = s * l * th;
+            tl_w = s * (dl * k.inv_wsyn * ini * th + l * (one - th * th) * k.inv_tanh_speed);
+        } else {
+            e.t_l[i] = zero;
+        }
+        // Element into node i.
+        let (t_i, ts_i, k_i, m_i, c_i, ks_i);
+        let slot = P::slot(p0, i);
+        if slot != NO_COUPLING {
+            let cp = &p0.couplings[slot];
+            let nr = sp.ratio::<P>(i);
+            let c_el = sp.el_damping::<P>(i);
+            let delta = nr * q[i];
+            let rate = nr * v[i];
+            let (dr, t_s, k_s, k_r, dk_r_ddelta) = if cp.polynomial {
+                let kg = sp.gear_stiffness[slot];
+                let (dr, t_r, k_r, dk_r) =
+                    series_solve_n(&sp.rubber[slot], kg, delta, d_guess[slot]);
+                let dd = kg / (kg + k_r);
+                (dr, t_r, k_r * dd, k_r, dk_r * dd)
+            } else {
+                (
+                    delta * k.rubber_share[slot],
+                    k.k_eq[slot] * delta,
+                    k.k_eq[slot],
+                    sp.rubber_stiffness[slot],
+                    zero,
+                )
+            };
+            // Rubber damping C_R = k_R / (M w_d), in series with the gear damper.
+            let (w_d, dwd_dw0) = damping_frequency(e.w_exc, sp.floor[i], dwexc_dw0);
+            let inv_wd = one / w_d;
+            let c_r = k_r * sp.inv_magnifier[slot] * inv_wd;
+            let (c_eq, dceq_dcr) = if cp.gear_damping_inv > <T::S as num_traits::Zero>::zero() {
+                let c_eq = one / (one / c_r + sp.gear_damping_inv[slot]);
+                (c_eq, (c_eq / c_r) * (c_eq / c_r))
+            } else {
+                (c_r, one)
+            };
+            let dceq_ddelta = dceq_dcr * dk_r_ddelta * sp.inv_magnifier[slot] * inv_wd;
+            let dceq_dw0 = -dceq_dcr * c_r * inv_wd * dwd_dw0;
+            e.d[slot] = dr;
+            ts_i = nr * t_s;
+            ks_i = nr * nr * k_s;
+            t_i = nr * (t_s + c_eq * rate) + c_el * v[i];
+            c_i = nr * nr * c_eq + c_el;
+            k_i = nr * nr * ((k_s + dceq_ddelta * rate) * b + c_eq * g) + c_el * g;
+            m_i = nr * dceq_dw0 * rate * g;
+        } else {
+            let mk = sp.magnifier[i];
+            let (c_law, dc_dw0) = if P::magnified(p0, i) {
+                let (w_d, dwd_dw0) = damping_frequency(e.w_exc, sp.floor[i], dwexc_dw0);
+                let c = mk / w_d;
+                (c, -c / w_d * dwd_dw0)
+            } else {
+                (zero, zero)
+            };
+            ts_i = sp.stiffness[i] * q[i];
+            ks_i = sp.stiffness[i];
+            t_i = ts_i + (sp.damping[i] + c_law) * v[i];
+            c_i = sp.damping[i] + c_law;
+            k_i = k.k_lin[i] + c_law * g;
+            m_i = dc_dw0 * v[i] * g;
+        }
+        e.t[i] = t_i;
+        e.t_s[i] = ts_i;
+        e.ks[i] = ks_i;
+        e.c[i] = c_i;
+        kt[i] = k_i;
+        e.kt[i] = k_i;
+        e.m[i] = m_i;
+        e.tl_x[i] = tl_w * g;
+        let pa = P::parent(p0, i);
+        if !P::fixed(&k.fixed, i) {
+            d[i] = d[i] + sp.inertia[i] + k_i + tl_w * g;
+            d[pa] = d[pa] + k_i;
+            u[i] = u[i] - m_i;
+            u[pa] = u[pa] + m_i;
+        }
+        r[i] = r[i] + sp.inertia[i] * acc[i] - t_i + e.t_l[i];
+        r[pa] = r[pa] + t_i;
+    });
+    // Leaf-to-root elimination, then root-to-leaf recovery.
+    let mut inv_d = [zero; N];
+    each_node!(N, 1, n, rev, |i| {
+        let pa = P::parent(p0, i);
+        if P::fixed(&k.fixed, i) {
+            inv_d[i] = k.inv_d_fixed[i];
+            r[pa] = r[pa] + k.f_fixed[i] * r[i];
+        } else if !(P::PAIR && i == 1) {
+            inv_d[i] = one / d[i];
+            let f = kt[i] * inv_d[i];
+            d[pa] = d[pa] - kt[i] * f;
+            r[pa] = r[pa] + f * r[i];
+            u[pa] = u[pa] + f * u[i];
+        }
+    });
+    let mut dy = [zero; N];
+    if P::PAIR {
+        // Rows 0 and 1 as left by the fixed rows:
+        // (d_0 + u_0) dy_0 - k_1 dy_1 = r_0,  (u_1 - k_1) dy_0 + d_1 dy_1 = r_1.
+        let (a00, a10, d1, k1) = (d[0] + u[0], u[1] - kt[1], d[1], kt[1]);
+        let inv_det = one / (a00 * d1 + k1 * a10);
+        dy[0] = (r[0] * d1 + k1 * r[1]) * inv_det;
+        dy[1] = (a00 * r[1] - a10 * r[0]) * inv_det;
+    } else {
+        dy[0] = r[0] / (d[0] + u[0]);
+    }
+    e.dx[0] = dy[0];
+    each_node!(N, 1, n, fwd, |i| {
+        let pa = P::parent(p0, i);
+        if !(P::PAIR && i == 1) {
+            dy[i] = (r[i] + kt[i] * dy[pa] - u[i] * dy[0]) * inv_d[i];
+        }
+        e.dx[i] = dy[pa] - dy[i];
+    });
+}
+
+impl<T: ln::Num, const N: usize> Eval<T, N> {
+    /// The forces at the accepted iterate `x - dx`, to first order in the last update `dx`:
+    /// the element torques (elastic and total), the loads, the motor torque and the
+    /// excitation frequency. Their error is of the order of Newton's own, `C |dx|^2`, so a step
+    /// that ends after one update hands the observer forces at its accepted state, not at the
+    /// predictor. (The rubber shares of the twist stay at the evaluation: the fit-range flag
+    /// reads them.)
+    #[inline(always)]
+    fn extrapolate<P: Shape>(&mut self, p0: &SolverParams<T::S>, n: usize, b: T) {
+        let dx = self.dx;
+        let mut dacc = [T::c(0.0); N];
+        dacc[0] = -dx[0];
+        each_node!(N, 1, n, fwd, |i| {
+            let pa = P::parent(p0, i);
+            dacc[i] = dacc[pa] + dx[i];
+            self.t_s[i] = self.t_s[i] - self.ks[i] * b * dx[i];
+            self.t[i] = self.t[i] - self.kt[i] * dx[i] - self.m[i] * dx[0];
+            self.t_l[i] = self.t_l[i] + self.tl_x[i] * dacc[i];
+        });
+        self.t_m = self.t_m - self.dtm_dx0 * dx[0];
+        self.w_exc = self.w_exc - self.dwexc_dx0 * dx[0];
+    }
+}
+
+/// Sine and cosine of `theta + eps` from those of `theta`, for a small Newton correction
+/// `eps` (|eps| < 1e-3 rad: the series below is then exact to rounding).
+#[inline(always)]
+fn rotate<T: ln::Num>((s, c): (T, T), eps: T) -> (T, T) {
+    let one = T::c(1.0);
+    let e2 = eps * eps;
+    let ce = one - e2 * T::c(0.5) * (one - e2 * T::c(1.0 / 12.0));
+    let se = eps * (one - e2 * T::c(1.0 / 6.0) * (one - e2 * T::c(0.05)));
+    (s * ce + c * se, c * ce - s * se)
+}
+
+/// Split accumulation of the twists and speeds (module docs of [`super::newmark`],
+/// [`FOLD_STEPS`]): where `m`, `lo` is folded into `hi` (Fast2Sum, keeping the rounding
+/// remainder in `lo`).
+#[inline(always)]
+fn fold<T: ln::Num>(m: T::M, hi: &mut T, lo: &mut T) {
+    let t = *hi + *lo;
+    *lo = T::select(m, *lo - (t - *hi), *lo);
+    *hi = T::select(m, t, *hi);
+}
+
+/// `th` moved by whole turns into [-pi, pi). A phase that is not finite is returned as it is
+/// (the loops would not end on an infinite one); the run then ends as [`Status::NonFinite`].
+#[inline(always)]
+fn wrap_phase<T: ln::Num>(th: T) -> T {
+    let pi = T::c(std::f64::consts::PI);
+    let two_pi = pi + pi;
+    let finite = th.is_finite();
+    let mut t = th;
+    loop {
+        let m = finite.and(t.ge(pi));
+        if !m.any() {
+            break;
+        }
+        t = T::select(m, t - two_pi, t);
+    }
+    loop {
+        let m = finite.and(t.lt(-pi));
+        if !m.any() {
+            break;
+        }
+        t = T::select(m, t + two_pi, t);
+    }
+    t
+}
+
+/// `(sin x, cos x)` of the lanes in `m` (libm, lane by lane; the other lanes of `out` stay).
+#[inline(always)]
+fn sin_cos_where<T: ln::Num>(m: T::M, x: T, out: &mut (T, T)) {
+    for l in 0..T::WIDTH {
+        if m.lane(l) {
+            let (s, c) = x.lane(l).sin_cos();
+            out.0.set_lane(l, s);
+            out.1.set_lane(l, c);
+        }
+    }
+}
+
+/// A [`StepState`] of `n` nodes at rest (every entry zero).
+fn rest_state<F: Real, const N: usize>(n: usize) -> StepState<F, N> {
+    let zero = F::zero();
+    StepState {
+        step: 0,
+        t: zero,
+        dt: zero,
+        n_nodes: n,
+        w: [zero; N],
+        dphi: [zero; N],
+        twist: [zero; N],
+        twist_rate: [zero; N],
+        twist_acc: [zero; N],
+        elastic_stiffness: [zero; N],
+        elastic_torque: [zero; N],
+        torque: [zero; N],
+        damping: [zero; N],
+        load: [zero; N],
+        rubber_deflection: [zero; MAX_COUPLINGS],
+        motor_torque: zero,
+        motor_torque_rate: zero,
+        w_exc: zero,
+        theta: zero,
+    }
+}
+
+/// Writes lane `l`'s state for the observer into `st`, which is kept across steps (entries
+/// beyond `n` stay zero; so do `q_0`, `T_0`, ...: no element runs into the root).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn fill_state<T: ln::Num, const N: usize, P: Shape>(
+    st: &mut StepState<T::S, N>,
+    p0: &SolverParams<T::S>,
+    p: &SolverParams<T::S>,
+    (n, l): (usize, usize),
+    (step, t, dt): (u64, T::S, T::S),
+    (q, v, x, dq): (&[T; N], &[T; N], &[T; N], &[T; N]),
+    e: &Eval<T, N>,
+    theta: T::S,
+) {
+    st.step = step;
+    st.t = t;
+    st.dt = dt;
+    let v0 = v[0].lane(l);
+    let x0 = x[0].lane(l);
+    st.w[0] = v0;
+    st.dphi[0] = dq[0].lane(l);
+    st.twist_rate[0] = v0;
+    st.twist_acc[0] = x0;
+    each_node!(N, 1, n, fwd, |i| {
+        let pa = P::parent(p0, i);
+        st.w[i] = st.w[pa] - v[i].lane(l);
+        st.dphi[i] = st.dphi[pa] - dq[i].lane(l);
+        st.twist[i] = q[i].lane(l);
+        st.twist_rate[i] = v[i].lane(l);
+        st.twist_acc[i] = x[i].lane(l);
+        st.elastic_stiffness[i] = e.ks[i].lane(l);
+        st.elastic_torque[i] = e.t_s[i].lane(l);
+        st.torque[i] = e.t[i].lane(l);
+        st.damping[i] = e.c[i].lane(l);
+        st.load[i] = e.t_l[i].lane(l);
+    });
+    for s in 0..C {
+        st.rubber_deflection[s] = e.d[s].lane(l);
+    }
+    st.motor_torque = e.t_m.lane(l);
+    st.motor_torque_rate = e.tm_w.lane(l) * x0 + e.tm_th.lane(l) * p.poles * (p.w_syn - v0);
+    st.w_exc = e.w_exc.lane(l);
+    st.theta = theta;
+}
+
+/// One sample's side of a run: its parameters, observer, step control and counters (plain
+/// floats, read lane by lane).
+pub(super) struct Run<'a, F, O, const N: usize> {
+    /// The sample's index (handed back when it ends).
+    pub(super) sample: usize,
+    p: &'a SolverParams<F>,
+    obs: O,
+    info: RunInfo<F>,
+    st: StepState<F, N>,
+    level: u32,
+    dt: F,
+    dt_q: F,
+    ticks: u64,
+    end_ticks: u64,
+    calm: u32,
+    w_exc: F,
+    /// Newton's measured quadratic constant (infinite until measured: the first step takes
+    /// two updates).
+    newton_c: F,
+}
+
+/// A sample's lane at its start: the values [`Machine::load`] puts into a lane.
+pub(super) struct Start<F, const N: usize> {
+    sp: StepParams<F, N>,
+    k: Consts<F, N>,
+    s: State<F, N>,
+}
+
+impl<F: Real, O: Observer<F>, const N: usize> Run<'_, F, O, N> {
+    /// The step of level `level`: `dt_min 2^level`, time counted in `dt_min` ticks.
+    #[inline(always)]
+    fn step_of(&self, level: u32) -> F {
+        self.dt_q * F::from_u64(1u64 << level).unwrap_or(F::one())
+    }
+
+    /// Sets the step to the lane's level, and its constants into lane `l` of `m`.
+    fn set_level<T: ln::Num<S = F>, P: Shape>(
+        &mut self,
+        n: usize,
+        l: usize,
+        m: &mut Machine<T, N>,
+    ) {
+        self.dt = self.step_of(self.level);
+        m.k.set_lane(l, &Consts::at_step::<P>(self.p, n, self.dt));
+        m.s.dt.set_lane(l, self.dt);
+        self.calm = 0;
+    }
+}
+
+/// Starts sample `p` (index `sample`) as a run from rest: the initial accelerations, the
+/// first step's constants, the observer's step 0. `Err` when the run has no step to take.
+#[allow(clippy::type_complexity)]
+pub(super) fn start<'a, F: Real, O: Observer<F>, const N: usize, P: Shape>(
+    p: &'a SolverParams<F>,
+    n: usize,
+    sample: usize,
+    mut obs: O,
+) -> Result<(Run<'a, F, O, N>, Start<F, N>), (O, RunInfo<F>)> {
+    let zero = F::zero();
+    let sp = StepParams::<F, N>::of(p);
+    let mut s = State::<F, N>::zero();
+    // Initial accelerations: at rest the residual is linear in x with the bare inertia matrix
+    // (b = g = 0), so one Newton update from x = 0 is exact.
+    let k0 = Consts::<F, N>::new::<P>(p, n, zero, zero);
+    let mut e0 = Eval::<F, N>::zero();
+    let sc = s.theta.sin_cos();
+    evaluate::<F, N, P>(p, &sp, n, &k0, (&s.q, &s.v, &s.a), sc, &s.d_prev, &mut e0);
+    s.a = e0.dx.map(|d| -d);
+    // Step control (module docs of `newmark`): steps of `dt_min 2^level`.
+    let dt_q = p.quantum();
+    let level = if p.adaptive {
+        p.level0.min(p.levels)
+    } else {
+        0
+    };
+    let dt = if p.adaptive {
+        dt_q * F::from_u64(1u64 << level).unwrap_or(F::one())
+    } else {
+        p.dt
+    };
+    s.dt = dt;
+    let k = Consts::<F, N>::at_step::<P>(p, n, dt);
+    let mut st = rest_state::<F, N>(n);
+    let rest = [zero; N];
+    fill_state::<F, N, P>(
+        &mut st,
+        p,
+        p,
+        (n, 0),
+        (0, zero, zero),
+        (&rest, &rest, &s.a, &rest),
+        &e0,
+        zero,
+    );
+    obs.observe_n::<N>(&st);
+    let info = RunInfo {
+        status: Status::Ok,
+        steps: 0,
+        rejected: 0,
+        dt_range: (F::infinity(), zero),
+        newton_iters_max: 0,
+        newton_iters_total: 0,
+        t_pullin: None,
+        t_last: zero,
+    };
+    let end_ticks = (p.t_end / dt_q).round().to_u64().unwrap_or(0);
+    if end_ticks == 0 {
+        return Err((obs, info));
+    }
+    let run = Run {
+        sample,
+        p,
+        obs,
+        info,
+        st,
+        level,
+        dt,
+        dt_q,
+        ticks: 0,
+        end_ticks,
+        calm: 0,
+        w_exc: e0.w_exc,
+        newton_c: F::infinity(),
+    };
+    Ok((run, Start { sp, k, s }))
+}
+
+/// The vector side of a run: every lane's values, state, step constants and last evaluation
+/// (one lane on the scalar path).
+pub(super) struct Machine<T, const N: usize> {
+    sp: StepParams<T, N>,
+    k: Consts<T, N>,
+    s: State<T, N>,
+    /// The last evaluation of each lane, and the evaluation of an iteration where some lanes
+    /// are masked (blended into `last` for the iterating lanes).
+    last: Eval<T, N>,
+    masked: Eval<T, N>,
+}
+
+impl<T: ln::Num, const N: usize> Machine<T, N> {
+    /// Every lane zero.
+    pub(super) fn zero() -> Self {
+        Self {
+            sp: StepParams::zero(),
+            k: Consts::zero(),
+            s: State::zero(),
+            last: Eval::zero(),
+            masked: Eval::zero(),
+        }
+    }
+
+    /// Puts a started sample into lane `l`.
+    pub(super) fn load(&mut self, l: usize, x: &Start<T::S, N>) {
+        self.sp.set_lane(l, &x.sp);
+        self.k.set_lane(l, &x.k);
+        self.s.set_lane(l, &x.s);
+    }
+}
+
+/// One step attempt on every lane that runs a sample (`runs[l]` is lane `l`'s sample, `None`
+/// for an idle lane): step control, predictors, Newton, acceptance and accumulation; the
+/// accepted steps are handed to their observers, and a sample that has ended (pull-in, the
+/// end time, a failure) is handed to `finish` with its observer and summary, and its lane
+/// left idle. `p0` is the group's first sample (its structure is every lane's).
+#[inline(always)]
+pub(super) fn step<T, O, D, const N: usize, P>(
+    m: &mut Machine<T, N>,
+    p0: &SolverParams<T::S>,
+    n: usize,
+    runs: &mut [Option<Run<'_, T::S, O, N>>],
+    finish: &mut D,
+) where
+    T: ln::Num,
+    O: Observer<T::S>,
+    D: FnMut(usize, O, RunInfo<T::S>),
+    P: Shape,
+{
+    debug_assert_eq!(runs.len(), T::WIDTH);
+    let zero = <T::S as num_traits::Zero>::zero();
+    let one = <T::S as num_traits::One>::one();
+    let adaptive = p0.adaptive;
+    let mut running = T::M::splat(false);
+    for l in 0..T::WIDTH {
+        running.set_lane(l, runs[l].is_some());
+    }
+    // Step control: the largest step the excitation and the end time allow.
+    if adaptive {
+        for l in 0..T::WIDTH {
+            let Some(r) = runs[l].as_mut() else {
+                continue;
+            };
+            let mut new_level = r.level;
+            while new_level > 0
+                && (r.step_of(new_level) * r.w_exc.abs() > r.p.exc_cap
+                    || r.ticks + (1u64 << new_level) > r.end_ticks)
+            {
+                new_level -= 1;
+            }
+            if new_level != r.level {
+                r.level = new_level;
+                r.set_level::<T, P>(n, l, m);
+            }
+        }
+    }
+    let (quarter, half) = (T::c(0.25), T::c(0.5));
+    let s = &mut m.s;
+    let sp = &m.sp;
+    let dt = s.dt;
+    let b = m.k.b;
+    let g = m.k.g;
+    // Predictors.
+    let mut q_pred = [T::c(0.0); N];
+    let mut v_pred = [T::c(0.0); N];
+    for i in 0..n {
+        q_pred[i] = dt * s.v[i] + quarter * dt * dt * s.a[i];
+        if i > 0 {
+            q_pred[i] = q_pred[i] + s.q[i];
+        }
+        v_pred[i] = s.v[i] + half * dt * s.a[i];
+    }
+    // Phase advance without the unknown part: p (w_syn dt - dphi0_pred).
+    let dth_pred = sp.poles * ((sp.w_syn - s.v[0]) * dt - quarter * dt * dt * s.a[0]);
+    let mut x = s.a;
+    let x0_first = x[0];
+    let th_base = s.theta + dth_pred;
+    let mut sc_first = (T::c(0.0), T::c(0.0));
+    sin_cos_where(running, th_base - sp.poles * b * x0_first, &mut sc_first);
+    // Newton, lane by lane masked (module docs).
+    let mut act = running;
+    let mut conv = T::M::splat(false);
+    let mut iters = [0u32; ln::LANES];
+    let mut dmax_prev = [<T::S as num_traits::Float>::infinity(); ln::LANES];
+    let noise_tol = <T::S as num_traits::Float>::epsilon() * T::S::c(1e4);
+    let mut it = 0u32;
+    loop {
+        for l in 0..T::WIDTH {
+            if let Some(r) = &runs[l] {
+                if it >= r.p.newton_max_iter {
+                    act.set_lane(l, false);
+                }
+            }
+        }
+        if !act.any() {
+            break;
+        }
+        it += 1;
+        let mut qi = [T::c(0.0); N];
+        let mut vi = [T::c(0.0); N];
+        for i in 0..n {
+            qi[i] = q_pred[i] + b * x[i];
+            vi[i] = v_pred[i] + g * x[i];
+        }
+        // The phase's sine and cosine rotated by the iteration's correction, or anew where
+        // the correction is not small.
+        let eps = -sp.poles * b * (x[0] - x0_first);
+        let mut sc = rotate(sc_first, eps);
+        let far = act.and_not(eps.abs().lt(T::c(1e-3)));
+        if far.any() {
+            sin_cos_where(far, th_base - sp.poles * b * x[0], &mut sc);
+        }
+        // The rubber takes almost all of a twist change (K_G >> k_R): a good series-solve
+        // guess.
+        let mut guess = [T::c(0.0); C];
+        for c in 0..P::n_couplings(p0) {
+            let i = P::coupling_node(p0, c);
+            guess[c] = s.d_prev[c] + sp.ratio::<P>(i) * (qi[i] - s.q_prev[i]);
+        }
+        let all = act.all();
+        let e = if all { &mut m.last } else { &mut m.masked };
+        evaluate::<T, N, P>(p0, sp, n, &m.k, (&qi, &vi, &x), sc, &guess, e);
+        let e = &*e;
+        let mut dmax = T::c(0.0);
+        let mut xmax = T::c(0.0);
+        for i in 0..n {
+            x[i] = T::select(act, x[i] - e.dx[i], x[i]);
+            dmax = dmax.max(e.dx[i].abs());
+            xmax = xmax.max(x[i].abs());
+        }
+        for c in 0..P::n_couplings(p0) {
+            let i = P::coupling_node(p0, c);
+            s.d_prev[c] = T::select(act, e.d[c], s.d_prev[c]);
+            s.q_prev[i] = T::select(act, qi[i], s.q_prev[i]);
+        }
+        if !all {
+            m.last.blend(act, &m.masked);
+        }
+        // Stopping tests, lane by lane.
+        for l in 0..T::WIDTH {
+            if !act.lane(l) {
+                continue;
+            }
+            let Some(r) = runs[l].as_mut() else {
+                continue;
+            };
+            iters[l] = it;
+            let (dm, xm) = (dmax.lane(l), xmax.lane(l));
+            if !(dm.is_finite() && xm.is_finite()) {
+                act.set_lane(l, false);
+                continue;
+            }
+            let scale = xm + r.p.a_ref;
+            let tol = r.p.newton_tol;
+            if it == 2 {
+                // Quadratic convergence: the second update measures the constant of
+                // |dx_2| = C |dx_1|^2 for the steps that follow.
+                r.newton_c = dm / (dmax_prev[l] * dmax_prev[l]).max(T::S::min_positive_value());
+            }
+            // One update is enough when the error it leaves, C |dx_1|^2, is below the
+            // tolerance with a margin (module docs, "Newton"); every NEWTON_REFRESH-th step
+            // (by step index, so that the lanes of a batch refresh together) takes a second
+            // update to measure C again.
+            let one_update = it == 1
+                && (r.info.steps + 1) % NEWTON_REFRESH as u64 != 0
+                && T::S::c(NEWTON_MARGIN) * r.newton_c * dm * dm <= tol * scale;
+            // In f32 the iterate can stall on a two-point cycle at the rounding floor of the
+            // residual (the speeds and twists no longer change with x at that level); an
+            // update that stops shrinking while below the noise floor counts as converged.
+            if one_update
+                || dm <= tol * scale
+                || (it >= 3 && dm >= T::S::c(0.5) * dmax_prev[l] && dm <= noise_tol * scale)
+            {
+                conv.set_lane(l, true);
+                act.set_lane(l, false);
+                continue;
+            }
+            dmax_prev[l] = dm;
+        }
+    }
+    // Acceptance, lane by lane: the Zienkiewicz-Xie local error of the average-acceleration
+    // rule, e_i = dt^2/12 |x_i - a_i|, against `step_tol` on each coordinate's scale.
+    let mut err_v = T::c(0.0);
+    if adaptive {
+        for i in 0..n {
+            err_v = err_v.max((x[i] - s.a[i]).abs() * sp.err_inv_scale[i]);
+        }
+        err_v = err_v * dt * dt * sp.err_coef;
+    }
+    let mut accepted = T::M::splat(false);
+    let mut folds = T::M::splat(false);
+    for l in 0..T::WIDTH {
+        let Some(r) = runs[l].as_mut() else {
+            continue;
+        };
+        r.info.newton_iters_max = r.info.newton_iters_max.max(iters[l]);
+        r.info.newton_iters_total += iters[l] as u64;
+        if iters[l] == 0 {
+            if let Some(mut r) = runs[l].take() {
+                r.info.status = Status::NewtonNotConverged;
+                finish(r.sample, r.obs, r.info);
+            }
+            continue;
+        }
+        if adaptive {
+            let err = err_v.lane(l);
+            let good = conv.lane(l) && err.is_finite() && (0..n).all(|i| x[i].lane(l).is_finite());
+            if (!good || err > one) && r.level > 0 {
+                // Rejected: the state stays; the step shrinks by the levels the estimate asks
+                // for (the error goes as dt^3: a level divides it by 8).
+                r.info.rejected += 1;
+                let mut e = if good { err } else { T::S::c(1e30) };
+                while e > one && r.level > 0 {
+                    r.level -= 1;
+                    e = e * T::S::c(0.125);
+                }
+                r.set_level::<T, P>(n, l, m);
+                continue;
+            }
+        }
+        accepted.set_lane(l, true);
+        folds.set_lane(l, (r.info.steps + 1) % FOLD_STEPS == 0);
+    }
+    if !accepted.any() {
+        return;
+    }
+    let s = &mut m.s;
+    let sp = &m.sp;
+    m.last.extrapolate::<P>(p0, n, b);
+    let w0_old = s.v[0];
+    let a0_old = s.a[0];
+    let mut dq = [T::c(0.0); N];
+    for i in 0..n {
+        // Increments, accumulated in split high/low parts (see `newmark::FOLD_STEPS`); the
+        // motor angle itself is never accumulated (only its increment is read).
+        dq[i] = dt * s.v[i] + quarter * dt * dt * s.a[i] + b * x[i];
+        let dv = half * dt * s.a[i] + g * x[i];
+        if i > 0 {
+            s.q_lo[i] = T::select(accepted, s.q_lo[i] + dq[i], s.q_lo[i]);
+        }
+        s.v_lo[i] = T::select(accepted, s.v_lo[i] + dv, s.v_lo[i]);
+    }
+    if folds.any() {
+        for i in 0..n {
+            if i > 0 {
+                fold(folds, &mut s.q_hi[i], &mut s.q_lo[i]);
+            }
+            fold(folds, &mut s.v_hi[i], &mut s.v_lo[i]);
+        }
+    }
+    for i in 0..n {
+        s.q[i] = if i > 0 {
+            T::select(accepted, s.q_hi[i] + s.q_lo[i], s.q[i])
+        } else {
+            T::c(0.0)
+        };
+        s.v[i] = T::select(accepted, s.v_hi[i] + s.v_lo[i], s.v[i]);
+        s.a[i] = T::select(accepted, x[i], s.a[i]);
+    }
+    let theta = wrap_phase(th_base - sp.poles * b * x[0]);
+    s.theta = T::select(accepted, theta, s.theta);
+    // The accepted steps: end, observe, pull-in, growth.
+    for l in 0..T::WIDTH {
+        if !accepted.lane(l) {
+            continue;
+        }
+        let Some(r) = runs[l].as_mut() else {
+            continue;
+        };
+        let s = &m.s;
+        let th = s.theta.lane(l);
+        let finite = (0..n).all(|i| s.q[i].lane(l).is_finite() && s.v[i].lane(l).is_finite())
+            && th.is_finite();
+        let status = if !finite {
+            Some(Status::NonFinite)
+        } else if !conv.lane(l) {
+            Some(Status::NewtonNotConverged)
+        } else {
+            None
+        };
+        if let Some(status) = status {
+            if let Some(mut r) = runs[l].take() {
+                r.info.status = status;
+                finish(r.sample, r.obs, r.info);
+            }
+            continue;
+        }
+        let dt = r.dt;
+        r.ticks += 1u64 << r.level;
+        let t = T::S::from_u64(r.ticks).unwrap_or(zero) * r.dt_q;
+        r.info.steps += 1;
+        r.info.t_last = t;
+        r.info.dt_range = (r.info.dt_range.0.min(dt), r.info.dt_range.1.max(dt));
+        r.w_exc = m.last.w_exc.lane(l);
+        let step = r.info.steps;
+        let state = (&s.q, &s.v, &x, &dq);
+        if N <= UNROLL_NODES {
+            // A fresh state each step: not carried across steps, an inlined observer reads it
+            // from registers. Larger trains update one state in place (a fresh one would
+            // copy all [`MAX_NODES`] entries).
+            let mut fresh = r.st;
+            let k = (step, t, dt);
+            fill_state::<T, N, P>(&mut fresh, p0, r.p, (n, l), k, state, &m.last, th);
+            r.obs.observe_n::<N>(&fresh);
+        } else {
+            let k = (step, t, dt);
+            fill_state::<T, N, P>(&mut r.st, p0, r.p, (n, l), k, state, &m.last, th);
+            r.obs.observe_n::<N>(&r.st);
+        }
+        // Pull-in inside the step, on the motor speed's Hermite interpolant (also when a
+        // slip-cycle maximum only grazes the pull-in speed between two step ends).
+        let (w0, w1) = (w0_old.lane(l), s.v[0].lane(l));
+        let pulled_in =
+            first_crossing(w0, w1, a0_old.lane(l) * dt, x[0].lane(l) * dt, r.p.w_pullin);
+        if let Some(sx) = pulled_in {
+            r.info.t_pullin = Some(t - dt + sx * dt);
+        } else if adaptive && r.level < r.p.levels {
+            let err = err_v.lane(l);
+            r.calm = if err <= T::S::c(GROW_BELOW) {
+                r.calm + 1
+            } else {
+                0
+            };
+            if r.calm >= GROW_AFTER && r.step_of(r.level + 1) * r.w_exc.abs() <= r.p.exc_cap {
+                r.level += 1;
+                r.set_level::<T, P>(n, l, m);
+            }
+        }
+        if pulled_in.is_some() || r.ticks >= r.end_ticks {
+            if let Some(r) = runs[l].take() {
+                finish(r.sample, r.obs, r.info);
+            }
+        }
+    }
+}
+
+/// Runs one sample on the scalar path: [`start`], then [`step`] on one lane until it ends.
+#[inline(always)]
+pub(super) fn run_one<F: Real, O: Observer<F>, const N: usize, P: Shape>(
+    p: &SolverParams<F>,
+    n: usize,
+    obs: &mut O,
+) -> RunInfo<F> {
+    let (run, lane) = match start::<F, &mut O, N, P>(p, n, 0, obs) {
+        Ok(x) => x,
+        Err((_, info)) => return info,
+    };
+    let mut m = Machine::<F, N>::zero();
+    m.load(0, &lane);
+    let mut runs = [Some(run)];
+    let mut out = None;
+    let mut done = |_: usize, _: &mut O, info: RunInfo<F>| out = Some(info);
+    while runs[0].is_some() {
+        step::<F, &mut O, _, N, P>(&mut m, p, n, &mut runs, &mut done);
+    }
+    out.expect("a run ends with a summary")
+}
