@@ -6,7 +6,7 @@
 
 use crate::cancel::check_cancel;
 use crate::engine::{run_lanes, simulate, Outcome};
-use crate::error::Result;
+use crate::error::{Named, Result};
 use crate::gpu::{cast_params, GpuContext, Precision, STEPS_PER_DISPATCH};
 use crate::model::SolverParams;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -169,11 +169,15 @@ impl Backend for CpuF32 {
     }
 }
 
+/// The name of the GPU backend in `f64` ([`Backend::name`]): the cross-check holds it to
+/// 1e-6 ([`crate::bench::crosscheck`]).
+pub const GPU_F64: &str = "gpu-f64";
+
 impl Backend for Gpu {
     fn name(&self) -> &'static str {
         match self.0.precision() {
             Precision::F32 => "gpu",
-            Precision::F64 => "gpu-f64",
+            Precision::F64 => GPU_F64,
         }
     }
     fn describe(&self) -> String {
@@ -197,7 +201,8 @@ impl Backend for Gpu {
     }
 }
 
-/// Which backend a command asked for.
+/// Which backend a command asked for: the one backend type of the CLI (`--backend`), the
+/// Python package (`backend=`) and the reports, named through [`Named`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Choice {
     /// A GPU adapter when one exists, else the CPU reference.
@@ -210,6 +215,44 @@ pub enum Choice {
     CpuF32,
     /// [`Gpu`] (an error when no adapter exists).
     Gpu,
+}
+
+impl Named for Choice {
+    const FIELD: &'static str = "backend";
+    const VALUES: &'static [(Self, &'static str, &'static str)] = &[
+        (
+            Choice::Auto,
+            "auto",
+            "A GPU adapter when one exists, else the CPU reference (with a notice)",
+        ),
+        (
+            Choice::Cpu,
+            "cpu",
+            "rayon, f64, samples in groups over SIMD lanes (the results of cpu-scalar to 1e-12)",
+        ),
+        (
+            Choice::CpuScalar,
+            "cpu-scalar",
+            "rayon, f64, one sample at a time: the reference path",
+        ),
+        (
+            Choice::CpuF32,
+            "cpu-f32",
+            "The same Rust code in f32 (separates precision from implementation differences)",
+        ),
+        (
+            Choice::Gpu,
+            "gpu",
+            "The WGSL kernel on a wgpu adapter (f32)",
+        ),
+    ];
+}
+
+impl std::str::FromStr for Choice {
+    type Err = crate::error::Error;
+    fn from_str(s: &str) -> Result<Self> {
+        Self::parse(s)
+    }
 }
 
 /// Whether the environment demands a GPU (`TORSIM_REQUIRE_GPU=1`, set by CI).

@@ -6,7 +6,7 @@
 //! Sample `i` draws from a ChaCha8 stream selected by `i`, so any sample can be regenerated
 //! alone. The Monte-Carlo samplers of the studies are separate; this is only a load generator.
 
-use crate::backend::{Backend, CpuF32, CpuF64, CpuScalar, Gpu, Progress};
+use crate::backend::{Backend, CpuF32, CpuF64, CpuScalar, Gpu, Progress, GPU_F64};
 use crate::engine::Outcome;
 use crate::error::Result;
 use crate::gpu::{GpuContext, Precision};
@@ -314,4 +314,141 @@ pub fn run(
         "gpu_over_cpu": ratios,
         "cpu_over_cpu_scalar": cpu_over_scalar,
     }))
+}
+
+/// The range of a jittered batch: 1 to 1e7 samples, a relative jitter in [0, 0.5); errors
+/// name the field.
+pub fn check_batch(samples: usize, jitter: f64) -> Result<()> {
+    if samples == 0 || samples > 10_000_000 {
+        return Err(crate::error::invalid("samples", samples, "1 to 1e7"));
+    }
+    if !(jitter.is_finite() && (0.0..0.5).contains(&jitter)) {
+        return Err(crate::error::invalid("jitter", jitter, "[0, 0.5)"));
+    }
+    Ok(())
+}
+
+/// The reference a cross-check compares a backend with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Against {
+    /// The CPU f64 path with the scenario's own steps, under the cross-check tolerances
+    /// (SPEC.md section 6; 1e-6 for the GPU in f64).
+    Cpu,
+    /// The CPU f64 path at a fixed 0.0625 ms step, under the accuracy targets (SPEC.md 4.1).
+    Fine,
+}
+
+impl crate::error::Named for Against {
+    const FIELD: &'static str = "against";
+    const VALUES: &'static [(Self, &'static str, &'static str)] = &[
+        (
+            Against::Cpu,
+            "cpu",
+            "The CPU f64 path with the scenario's own steps (cross-check tolerances)",
+        ),
+        (
+            Against::Fine,
+            "fine",
+            "The CPU f64 path at a fixed 0.0625 ms step (accuracy targets)",
+        ),
+    ];
+}
+
+impl Against {
+    /// What the report is against, in words.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Against::Cpu => "the CPU f64 reference",
+            Against::Fine => "the CPU f64 reference at a fixed 0.0625 ms step",
+        }
+    }
+}
+
+/// Wall times of a cross-check [s].
+#[derive(Clone, Copy, Debug, serde::Serialize)]
+pub struct Walls {
+    /// The reference run.
+    pub reference: f64,
+    /// The backend's run.
+    pub backend: f64,
+}
+
+/// A cross-check of a backend on a jittered batch: what `torsim crosscheck --json` prints and
+/// the Python package's `crosscheck` returns.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Crosscheck {
+    /// Scenario name.
+    pub scenario: String,
+    /// The backend's name (`gpu`, `gpu-f64`, `cpu-f32`, ...).
+    pub backend: String,
+    /// The backend in words (adapter, threads).
+    pub adapter: String,
+    /// Samples, jitter and seed of the batch ([`jittered_trains`]).
+    pub samples: usize,
+    /// Relative jitter half-width.
+    pub jitter: f64,
+    /// Seed of the jitter.
+    pub seed: u64,
+    /// The reference.
+    pub against: Against,
+    /// Wall times.
+    pub wall_s: Walls,
+    /// The comparison, metric by metric.
+    pub report: crate::crosscheck::Report,
+}
+
+/// Runs the jittered batch of `base` (`samples`, `jitter`, `seed`) on `b` and on the CPU f64
+/// reference `against`, and compares them: against [`Against::Cpu`] under the cross-check
+/// tolerances (1e-6 relative and 1e-6 s for the GPU in f64, whose only difference from the
+/// reference is the implementation), against [`Against::Fine`] under the accuracy targets.
+pub fn crosscheck(
+    base: &Scenario,
+    (samples, jitter, seed): (usize, f64, u64),
+    b: &dyn Backend,
+    against: Against,
+) -> Result<Crosscheck> {
+    check_batch(samples, jitter)?;
+    let trains = jittered_trains(base, samples, jitter, seed)?;
+    let params: Vec<SolverParams<f64>> = trains.iter().map(SolverParams::from_train).collect();
+    let (other, wall_other) = timed_run(b, &params, b.name())?;
+    let nominal = base.resolve()?;
+    let (report, wall_ref) = match against {
+        Against::Fine => {
+            let ref_params: Vec<SolverParams<f64>> =
+                params.iter().map(crate::accuracy::reference).collect();
+            let (reference, wall_ref) = timed_run(&CpuF64, &ref_params, "cpu fine")?;
+            let r = crate::accuracy::compare(Some(&nominal), &params, &reference, &other);
+            (r, wall_ref)
+        }
+        Against::Cpu => {
+            let (reference, wall_ref) = timed_run(&CpuF64, &params, "cpu")?;
+            let ill = crate::crosscheck::probe_all_train(
+                Some(&nominal),
+                &params,
+                &reference,
+                &other,
+                5e-3,
+            );
+            let mut r = crate::crosscheck::compare_train(Some(&nominal), &reference, &other, &ill);
+            if b.name() == GPU_F64 {
+                r = crate::crosscheck::with_tolerance(r, 1e-6);
+            }
+            (r, wall_ref)
+        }
+    };
+    Ok(Crosscheck {
+        scenario: base.name.clone(),
+        backend: b.name().to_string(),
+        adapter: b.describe(),
+        samples,
+        jitter,
+        seed,
+        against,
+        wall_s: Walls {
+            reference: wall_ref,
+            backend: wall_other,
+        },
+        report,
+    })
 }

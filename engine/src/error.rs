@@ -60,3 +60,44 @@ pub fn invalid(key: &str, value: impl std::fmt::Display, allowed: &str) -> Error
         allowed: allowed.to_string(),
     }
 }
+
+/// An option whose values have names (the CLI's `--backend gpu`, the Python package's
+/// `backend="gpu"`, a report's field), declared once on the library's own type: the CLI
+/// parses and lists it through this trait (a clap value parser in the app crate), Python
+/// through [`Named::parse`].
+pub trait Named: Copy + PartialEq + Send + Sync + 'static {
+    /// The option's name in error messages.
+    const FIELD: &'static str;
+    /// Every value, with its name and a one-line help.
+    const VALUES: &'static [(Self, &'static str, &'static str)];
+
+    /// The value's name.
+    fn name(self) -> &'static str {
+        Self::VALUES
+            .iter()
+            .find(|(v, _, _)| *v == self)
+            .map_or("?", |(_, n, _)| n)
+    }
+
+    /// The value named `s`, or an error naming the option and every allowed name.
+    fn parse(s: &str) -> Result<Self> {
+        Self::VALUES
+            .iter()
+            .find(|(_, n, _)| *n == s)
+            .map(|(v, _, _)| *v)
+            .ok_or_else(|| invalid(Self::FIELD, format!("\"{s}\""), &Self::allowed()))
+    }
+
+    /// The allowed names, quoted: `"a", "b" or "c"`.
+    fn allowed() -> String {
+        let names: Vec<String> = Self::VALUES
+            .iter()
+            .map(|(_, n, _)| format!("\"{n}\""))
+            .collect();
+        match names.split_last() {
+            Some((last, [])) => last.clone(),
+            Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
+            None => String::new(),
+        }
+    }
+}

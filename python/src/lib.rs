@@ -15,7 +15,7 @@ use pyo3::types::PyBytes;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use torsim::backend::{select, Choice};
-use torsim::error::Error;
+use torsim::error::{Error, Named};
 use torsim::gpu::Precision;
 use torsim::scenario::Scenario;
 
@@ -78,32 +78,11 @@ fn load(scenario: &str, kind: &str) -> PyResult<Scenario> {
 }
 
 fn choice(backend: &str) -> PyResult<Choice> {
-    Ok(match backend {
-        "auto" => Choice::Auto,
-        "cpu" => Choice::Cpu,
-        "cpu-scalar" => Choice::CpuScalar,
-        "cpu-f32" => Choice::CpuF32,
-        "gpu" => Choice::Gpu,
-        other => {
-            return Err(py_err(torsim::error::invalid(
-                "backend",
-                format!("\"{other}\""),
-                "\"auto\", \"cpu\", \"cpu-scalar\", \"cpu-f32\" or \"gpu\"",
-            )))
-        }
-    })
+    Choice::parse(backend).map_err(py_err)
 }
 
 fn precision(p: &str) -> PyResult<Precision> {
-    match p {
-        "f32" => Ok(Precision::F32),
-        "f64" => Ok(Precision::F64),
-        other => Err(py_err(torsim::error::invalid(
-            "precision",
-            format!("\"{other}\""),
-            "\"f32\" or \"f64\"",
-        ))),
-    }
+    Precision::parse(p).map_err(py_err)
 }
 
 /// Runs `f` on a worker thread with the GIL released, checking for signals every 20 ms; a
@@ -184,6 +163,50 @@ fn modes(scenario: &str, kind: &str) -> PyResult<String> {
     torsim::api::modes_json(&t)
         .map(|v| v.to_string())
         .map_err(py_err)
+}
+
+/// `frf(scenario, kind, f_min_hz, f_max_hz, df_hz) -> str`: the JSON of `torsim frf --json`
+/// (`f_max_hz` None: twice the line frequency).
+#[pyfunction]
+#[pyo3(signature = (scenario, kind, f_min_hz, f_max_hz, df_hz))]
+fn frf(
+    scenario: &str,
+    kind: &str,
+    f_min_hz: f64,
+    f_max_hz: Option<f64>,
+    df_hz: f64,
+) -> PyResult<String> {
+    let t = load(scenario, kind)?.resolve().map_err(py_err)?;
+    let r = torsim::analysis::frf::report(&t, f_min_hz, f_max_hz, df_hz).map_err(py_err)?;
+    serde_json::to_string(&r).map_err(|e| TorsimError::new_err(e.to_string()))
+}
+
+/// `crosscheck(scenario, kind, samples, jitter, seed, backend, precision, against) -> str`:
+/// the JSON of `torsim crosscheck --json` (with the backend's notice under `notice`).
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+fn crosscheck(
+    py: Python<'_>,
+    scenario: &str,
+    kind: &str,
+    samples: usize,
+    jitter: f64,
+    seed: u64,
+    backend: &str,
+    precision: &str,
+    against: &str,
+) -> PyResult<String> {
+    let s = load(scenario, kind)?;
+    let (c, p) = (choice(backend)?, self::precision(precision)?);
+    let against = torsim::bench::Against::parse(against).map_err(py_err)?;
+    torsim::bench::check_batch(samples, jitter).map_err(py_err)?;
+    interruptible(py, move || {
+        let (b, notice) = select(c, p)?;
+        let r = torsim::bench::crosscheck(&s, (samples, jitter, seed), b.as_ref(), against)?;
+        let mut v = serde_json::to_value(&r).map_err(|e| Error::Numerical(e.to_string()))?;
+        v["notice"] = notice.into();
+        Ok(v.to_string())
+    })
 }
 
 /// `evaluate(scenario, kind, inputs, backend, precision, chunk, keep_invalid, progress) ->
@@ -323,7 +346,10 @@ fn cli(py: Python<'_>, argv: Vec<String>) -> u8 {
 #[pymodule]
 mod _torsim {
     #[pymodule_export]
-    use super::{cli, evaluate, modes, presets, scenario, simulate, study, study_inputs, trace};
+    use super::{
+        cli, crosscheck, evaluate, frf, modes, presets, scenario, simulate, study, study_inputs,
+        trace,
+    };
 
     use pyo3::prelude::*;
 

@@ -86,6 +86,34 @@ def test_modes_equal_the_cli():
     assert len(m["separation"]) >= 1
 
 
+def test_frf_equals_the_cli():
+    f = torsim.frf("paper-fig15", f_max_hz=20.0)
+    assert f == cli_json("frf", "paper-fig15", "--f-max-hz", "20")
+    # 0.5 .. 20 Hz by 0.05 Hz: 391 points; the coupling peak is one of them.
+    assert len(f["points"]) == 391
+    peak = f["peaks"]["coupling_twist"]
+    assert peak["deg_per_pu"] == max(p["coupling_twist_deg_per_pu"] for p in f["points"])
+    with pytest.raises(torsim.ScenarioError, match="df_hz"):
+        torsim.frf("paper-fig15", df_hz=0.0)
+
+
+def test_crosscheck_equals_the_cli():
+    args = dict(samples=3, jitter=0.05, seed=7, backend="cpu-f32")
+    got = torsim.crosscheck("paper-fig15", **args)
+    ref = cli_json(
+        "crosscheck", "paper-fig15", "--samples", "3", "--jitter", "0.05", "--seed", "7",
+        "--backend", "cpu-f32",
+    )
+    # The same numbers; only the wall times differ.
+    for d in (got, ref):
+        d.pop("wall_s")
+    assert got.pop("notice").startswith("CPU f32")
+    assert got == ref
+    assert got["report"]["pass"] is True
+    with pytest.raises(torsim.ScenarioError, match="backend"):
+        torsim.crosscheck("paper-fig15", samples=1, backend="tpu")
+
+
 def design(n=6, seed=3):
     rng = np.random.default_rng(seed)
     return {

@@ -42,6 +42,8 @@ __all__ = [
     "simulate",
     "trace",
     "modes",
+    "frf",
+    "crosscheck",
     "evaluate",
     "study",
     "read_samples",
@@ -133,6 +135,40 @@ def modes(scenario: ScenarioLike) -> Dict[str, Any]:
     diagram) and ``separation`` (API 617, every mode below 2.2 x line frequency)."""
     text, kind = _scenario(scenario)
     return json.loads(_torsim.modes(text, kind))
+
+
+def frf(
+    scenario: ScenarioLike,
+    f_min_hz: float = 0.5,
+    f_max_hz: Optional[float] = None,
+    df_hz: float = 0.05,
+) -> Dict[str, Any]:
+    """The frequency response to a unit per-unit motor torque (``torsim frf --json``):
+    ``peaks`` (``coupling_twist``, ``motor_ring``, ``compressor_ring``: ``frequency_hz`` and
+    ``deg_per_pu``, or None) and ``points``, every ``df_hz`` from ``f_min_hz`` to ``f_max_hz``
+    (default twice the line frequency)."""
+    text, kind = _scenario(scenario)
+    return json.loads(_torsim.frf(text, kind, f_min_hz, f_max_hz, df_hz))
+
+
+def crosscheck(
+    scenario: ScenarioLike,
+    samples: int = 1000,
+    jitter: float = 0.1,
+    seed: int = 1,
+    backend: str = "gpu",
+    precision: str = "f32",
+    against: str = "cpu",
+) -> Dict[str, Any]:
+    """The same jittered samples on ``backend`` and on the CPU f64 reference, compared
+    (``torsim crosscheck --json``): ``report`` (per metric: ``max``, ``p999``,
+    ``worst_sample``, ``tolerance``, ``pass``; and ``pass``), ``wall_s``, ``adapter``, and
+    the backend's ``notice``. ``against="fine"`` compares with the fixed 0.0625 ms reference
+    under the accuracy targets."""
+    text, kind = _scenario(scenario)
+    return json.loads(
+        _torsim.crosscheck(text, kind, samples, jitter, seed, backend, precision, against)
+    )
 
 
 def _as_table(inputs: Any) -> pa.Table:

@@ -23,6 +23,19 @@ def study_inputs(scenario: str, kind: str) -> str: ...
 def simulate(scenario: str, kind: str) -> str: ...
 def trace(scenario: str, kind: str, dt_s: float) -> Tuple[bytes, str]: ...
 def modes(scenario: str, kind: str) -> str: ...
+def frf(
+    scenario: str, kind: str, f_min_hz: float, f_max_hz: Optional[float], df_hz: float
+) -> str: ...
+def crosscheck(
+    scenario: str,
+    kind: str,
+    samples: int,
+    jitter: float,
+    seed: int,
+    backend: str,
+    precision: str,
+    against: str,
+) -> str: ...
 def evaluate(
     scenario: str,
     kind: str,

@@ -1,5 +1,9 @@
 //! Raw command-line flags (clap derive). Validation of values happens in the commands.
 
+use crate::backend::Choice;
+use crate::bench::Against;
+use crate::error::Named;
+use crate::gpu::Precision;
 use clap::{Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
@@ -12,30 +16,47 @@ pub struct Cli {
     pub command: Command,
 }
 
-/// Batch backends.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum Backend {
-    /// A GPU adapter when one exists, else the CPU reference (with a notice).
-    Auto,
-    /// rayon, f64, samples in groups over SIMD lanes (the results of cpu-scalar to 1e-12).
-    Cpu,
-    /// rayon, f64, one sample at a time: the reference path.
-    CpuScalar,
-    /// The same Rust code in f32 (separates precision from implementation differences).
-    CpuF32,
-    /// The WGSL kernel on a wgpu adapter (f32).
-    Gpu,
+/// The clap value parser of a library option ([`Named`]): its values, their help lines and its
+/// error come from the library's own type, so the CLI, Python and the reports share one list.
+#[derive(Clone, Copy, Debug)]
+pub struct NamedParser<T>(std::marker::PhantomData<T>);
+
+/// [`NamedParser`] for `T`.
+pub fn named<T: Named>() -> NamedParser<T> {
+    NamedParser(std::marker::PhantomData)
 }
 
-impl From<Backend> for crate::backend::Choice {
-    fn from(b: Backend) -> Self {
-        match b {
-            Backend::Auto => Self::Auto,
-            Backend::Cpu => Self::Cpu,
-            Backend::CpuScalar => Self::CpuScalar,
-            Backend::CpuF32 => Self::CpuF32,
-            Backend::Gpu => Self::Gpu,
-        }
+impl<T: Named> clap::builder::TypedValueParser for NamedParser<T> {
+    type Value = T;
+
+    fn parse_ref(
+        &self,
+        cmd: &clap::Command,
+        arg: Option<&clap::Arg>,
+        value: &std::ffi::OsStr,
+    ) -> Result<T, clap::Error> {
+        use clap::error::{ContextKind, ContextValue, ErrorKind};
+        let text = value.to_string_lossy();
+        T::parse(&text).map_err(|_| {
+            let mut e = clap::Error::new(ErrorKind::InvalidValue).with_cmd(cmd);
+            let name = arg.map_or_else(|| T::FIELD.to_string(), ToString::to_string);
+            e.insert(ContextKind::InvalidArg, ContextValue::String(name));
+            e.insert(
+                ContextKind::InvalidValue,
+                ContextValue::String(text.into_owned()),
+            );
+            let valid = T::VALUES.iter().map(|(_, n, _)| n.to_string()).collect();
+            e.insert(ContextKind::ValidValue, ContextValue::Strings(valid));
+            e
+        })
+    }
+
+    fn possible_values(
+        &self,
+    ) -> Option<Box<dyn Iterator<Item = clap::builder::PossibleValue> + '_>> {
+        Some(Box::new(T::VALUES.iter().map(|(_, name, help)| {
+            clap::builder::PossibleValue::new(*name).help(*help)
+        })))
     }
 }
 
@@ -43,38 +64,11 @@ impl From<Backend> for crate::backend::Choice {
 #[derive(Clone, Copy, Debug, clap::Args)]
 pub struct Device {
     /// Backend.
-    #[arg(long, value_enum, default_value = "auto")]
-    pub backend: Backend,
+    #[arg(long, value_parser = named::<Choice>(), default_value = "auto")]
+    pub backend: Choice,
     /// GPU precision.
-    #[arg(long, value_enum, default_value = "f32")]
+    #[arg(long, value_parser = named::<Precision>(), default_value = "f32")]
     pub precision: Precision,
-}
-
-/// The reference of `torsim crosscheck`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum Against {
-    /// The CPU f64 path with the scenario's steps (cross-check tolerances).
-    Cpu,
-    /// The CPU f64 path at a fixed 0.0625 ms step (accuracy targets).
-    Fine,
-}
-
-/// GPU float precision.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum Precision {
-    /// f32 (every adapter).
-    F32,
-    /// f64 (adapters with SHADER_F64).
-    F64,
-}
-
-impl From<Precision> for crate::gpu::Precision {
-    fn from(p: Precision) -> Self {
-        match p {
-            Precision::F32 => Self::F32,
-            Precision::F64 => Self::F64,
-        }
-    }
 }
 
 /// The subcommands.
@@ -161,15 +155,15 @@ pub enum Command {
         #[arg(long, default_value_t = 1)]
         seed: u64,
         /// Backend compared with the reference.
-        #[arg(long, value_enum, default_value = "gpu")]
-        backend: Backend,
+        #[arg(long, value_parser = named::<Choice>(), default_value = "gpu")]
+        backend: Choice,
         /// GPU precision.
-        #[arg(long, value_enum, default_value = "f32")]
+        #[arg(long, value_parser = named::<Precision>(), default_value = "f32")]
         precision: Precision,
         /// The reference: `cpu` (the CPU f64 path with the scenario's own steps, under the
         /// cross-check tolerances) or `fine` (the CPU f64 path at a fixed 0.0625 ms step,
         /// under the accuracy targets: peaks 0.1 %, t_pullin_s and t_cross_s 3 ms, damage 2 %).
-        #[arg(long, value_enum, default_value = "cpu")]
+        #[arg(long, value_parser = named::<Against>(), default_value = "cpu")]
         against: Against,
         /// Print one JSON object.
         #[arg(long)]
@@ -179,8 +173,8 @@ pub enum Command {
     Bench {
         /// Only these backends, in this order (repeatable; default: every available backend
         /// on the same batch).
-        #[arg(long, value_enum)]
-        backend: Vec<Backend>,
+        #[arg(long, value_parser = named::<Choice>())]
+        backend: Vec<Choice>,
         /// Only these presets (repeatable; default: paper-fig15, paper-fig17,
         /// general-gearbox-2casing).
         #[arg(long)]
@@ -189,7 +183,7 @@ pub enum Command {
         #[arg(long, value_parser = ["fixed", "adaptive"])]
         step_control: Option<String>,
         /// GPU precision.
-        #[arg(long, value_enum, default_value = "f32")]
+        #[arg(long, value_parser = named::<Precision>(), default_value = "f32")]
         precision: Precision,
         /// Samples per preset.
         #[arg(long, default_value_t = 4096)]

@@ -1,13 +1,13 @@
 //! The commands behind each subcommand.
 
-use super::args::{Backend as BackendArg, Cli, Command, Device};
-use crate::analysis::{frf, modes, separation_check, LinearModel};
-use crate::backend::{select, Backend, CpuF64, Progress};
-use crate::bench::timed_run;
+use super::args::{Cli, Command, Device};
+use crate::analysis::{modes, separation_check, LinearModel};
+use crate::backend::Choice;
+use crate::backend::{select, Backend, Progress};
 use crate::error::{invalid, Error};
 use crate::io::write_atomic;
 use crate::model::{SolverParams, Train};
-use crate::report::paper::{frf_panels, simulate_traced, transient_panels, write_paper};
+use crate::report::paper::{simulate_traced, transient_panels, write_paper};
 use crate::report::plot::panels_png;
 use crate::scenario::{Scenario, PRESETS};
 use anyhow::{Context, Result};
@@ -15,11 +15,8 @@ use serde_json::json;
 use std::path::Path;
 
 /// The chosen backend, with its one-line notice (which adapter, or the CPU fallback) on stderr.
-fn select_noticed(
-    backend: BackendArg,
-    precision: crate::gpu::Precision,
-) -> Result<Box<dyn Backend>> {
-    let (b, notice) = select(backend.into(), precision)?;
+fn select_noticed(backend: Choice, precision: crate::gpu::Precision) -> Result<Box<dyn Backend>> {
+    let (b, notice) = select(backend, precision)?;
     eprintln!("{notice}");
     Ok(b)
 }
@@ -266,11 +263,9 @@ pub fn run(cli: Cli) -> Result<()> {
         } => {
             if cmd_crosscheck(
                 &scenario,
-                samples,
-                jitter,
-                seed,
-                (backend, precision.into()),
-                against == super::args::Against::Fine,
+                (samples, jitter, seed),
+                (backend, precision),
+                against,
                 json,
             )? {
                 Ok(())
@@ -293,7 +288,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 presets: preset,
                 step_control,
             },
-            precision.into(),
+            precision,
             (samples, jitter, seed),
         ),
     }
@@ -387,68 +382,28 @@ fn cmd_frf(
     df: f64,
 ) -> Result<()> {
     let t = load_train(arg)?;
-    let f_max = f_max.unwrap_or(2.0 * t.motor.line_frequency_hz);
-    if !(f_min.is_finite() && f_min > 0.0) {
-        return Err(invalid("--f-min-hz", f_min, "a finite number > 0").into());
-    }
-    if !(f_max.is_finite() && f_max > f_min) {
-        return Err(invalid(
-            "--f-max-hz",
-            f_max,
-            &format!("a finite number > --f-min-hz ({f_min})"),
-        )
-        .into());
-    }
-    if !(df.is_finite() && df > 0.0 && (f_max - f_min) / df <= 1e6) {
-        return Err(invalid(
-            "--df-hz",
-            df,
-            "a finite number > 0 giving at most 1e6 points",
-        )
-        .into());
-    }
-    let n = ((f_max - f_min) / df).floor() as usize;
-    let freqs: Vec<f64> = (0..=n).map(|i| f_min + df * i as f64).collect();
-    let resp = frf(&t, &freqs)?;
-    if let Some(path) = csv {
-        write_atomic(path, crate::io::frf_csv(&t, &resp).as_bytes())?;
-    }
-    if let Some(path) = plot {
-        panels_png(
-            path,
-            &format!("{}: frequency response to 1 p.u. motor torque", t.name),
-            "excitation frequency [Hz]",
-            &frf_panels(&t, &resp),
-            900,
-        )?;
-    }
-    let peak = |g: &dyn Fn(&crate::analysis::FrfPoint) -> Option<f64>| {
-        resp.iter()
-            .filter_map(|p| g(p).map(|v| (p.frequency_hz, v)))
-            .max_by(|a, b| a.1.total_cmp(&b.1))
-            .map(|(f, v)| json!({ "frequency_hz": f, "deg_per_pu": v }))
-    };
-    let peaks = json!({
-        "coupling_twist": peak(&|p| Some(p.coupling_twist_deg_per_pu)),
-        "motor_ring": peak(&|p| p.motor_ring_deg_per_pu),
-        "compressor_ring": peak(&|p| p.compressor_ring_deg_per_pu),
-    });
+    let r = crate::analysis::frf::report(&t, f_min, f_max, df)?;
+    crate::report::paper::write_frf(&t, &r, csv, plot)?;
     if json_out {
-        return print_json(
-            &json!({ "scenario": t.name, "unit": "deg per p.u. motor torque", "peaks": peaks, "points": resp }),
-        );
+        return print_json(&serde_json::to_value(&r)?);
     }
     println!(
-        "scenario {}: {} frequencies from {f_min} to {f_max} Hz",
-        t.name,
-        resp.len()
+        "scenario {}: {} frequencies from {} to {} Hz",
+        r.scenario,
+        r.points.len(),
+        r.f_min_hz,
+        r.f_max_hz
     );
-    for (k, v) in peaks.as_object().into_iter().flatten() {
-        if !v.is_null() {
+    let p = &r.peaks;
+    for (k, v) in [
+        ("coupling_twist", p.coupling_twist),
+        ("motor_ring", p.motor_ring),
+        ("compressor_ring", p.compressor_ring),
+    ] {
+        if let Some(v) = v {
             println!(
                 "  peak {k:<16} {:.4} deg/p.u. at {:.3} Hz",
-                v["deg_per_pu"].as_f64().unwrap_or(f64::NAN),
-                v["frequency_hz"].as_f64().unwrap_or(f64::NAN)
+                v.deg_per_pu, v.frequency_hz
             );
         }
     }
@@ -551,93 +506,33 @@ fn cmd_simulate(
     Ok(())
 }
 
-fn check_batch_args(samples: usize, jitter: f64) -> Result<()> {
-    if samples == 0 || samples > 10_000_000 {
-        return Err(invalid("--samples", samples, "1 to 1e7").into());
-    }
-    if !(jitter.is_finite() && (0.0..0.5).contains(&jitter)) {
-        return Err(invalid("--jitter", jitter, "[0, 0.5)").into());
-    }
-    Ok(())
-}
-
 fn cmd_crosscheck(
     arg: &str,
-    samples: usize,
-    jitter: f64,
-    seed: u64,
-    (backend, precision): (BackendArg, crate::gpu::Precision),
-    fine: bool,
+    batch: (usize, f64, u64),
+    (backend, precision): (Choice, crate::gpu::Precision),
+    against: crate::bench::Against,
     json_out: bool,
 ) -> Result<bool> {
-    check_batch_args(samples, jitter)?;
     let base = load_scenario(arg)?;
-    let trains = crate::bench::jittered_trains(&base, samples, jitter, seed)?;
-    let params: Vec<SolverParams<f64>> = trains.iter().map(SolverParams::from_train).collect();
+    crate::bench::check_batch(batch.0, batch.1)?;
     let b = select_noticed(backend, precision)?;
-    let (other, wall_other) = timed_run(b.as_ref(), &params, b.name())?;
-    let nominal = base.resolve()?;
-    if fine {
-        let ref_params: Vec<SolverParams<f64>> =
-            params.iter().map(crate::accuracy::reference).collect();
-        let (reference, wall_ref) = timed_run(&CpuF64, &ref_params, "cpu fine")?;
-        let report = crate::accuracy::compare(Some(&nominal), &params, &reference, &other);
-        return print_crosscheck(
-            &base.name,
-            (samples, jitter, seed),
-            b.as_ref(),
-            (wall_ref, wall_other),
-            &report,
-            "the CPU f64 reference at a fixed 0.0625 ms step",
-            json_out,
-        );
-    }
-    let (reference, wall_ref) = timed_run(&CpuF64, &params, "cpu")?;
-    let ill = crate::crosscheck::probe_all_train(Some(&nominal), &params, &reference, &other, 5e-3);
-    let mut report = crate::crosscheck::compare_train(Some(&nominal), &reference, &other, &ill);
-    if b.name() == "gpu-f64" {
-        // GPU f64 against CPU f64: 1e-6 relative on the compared metrics, 1e-6 s on the times.
-        report = crate::crosscheck::with_tolerance(report, 1e-6);
-    }
-    print_crosscheck(
-        &base.name,
-        (samples, jitter, seed),
-        b.as_ref(),
-        (wall_ref, wall_other),
-        &report,
-        "the CPU f64 reference",
-        json_out,
-    )
+    let r = crate::bench::crosscheck(&base, batch, b.as_ref(), against)?;
+    print_crosscheck(&r, json_out)
 }
 
 /// Prints a cross-check or accuracy report; whether it passed.
-fn print_crosscheck(
-    name: &str,
-    (samples, jitter, seed): (usize, f64, u64),
-    b: &dyn crate::backend::Backend,
-    (wall_ref, wall_other): (f64, f64),
-    report: &crate::crosscheck::Report,
-    against: &str,
-    json_out: bool,
-) -> Result<bool> {
+fn print_crosscheck(r: &crate::bench::Crosscheck, json_out: bool) -> Result<bool> {
+    let report = &r.report;
     if json_out {
-        print_json(&json!({
-            "scenario": name,
-            "backend": b.name(),
-            "adapter": b.describe(),
-            "jitter": jitter,
-            "seed": seed,
-            "wall_s": { "reference": wall_ref, "backend": wall_other },
-            "report": report,
-        }))?;
+        print_json(&serde_json::to_value(r)?)?;
     } else {
         println!(
             "{}: {} samples jittered by +-{} %, {} against {}",
-            name,
-            samples,
-            jitter * 100.0,
-            b.describe(),
-            against
+            r.scenario,
+            r.samples,
+            r.jitter * 100.0,
+            r.adapter,
+            r.against.describe()
         );
         let w = report
             .metrics
@@ -703,19 +598,19 @@ fn print_crosscheck(
 }
 
 fn cmd_bench(
-    backend: &[BackendArg],
+    backend: &[Choice],
     selection: crate::bench::Selection,
     precision: crate::gpu::Precision,
     (samples, jitter, seed): (usize, f64, u64),
 ) -> Result<()> {
-    check_batch_args(samples, jitter)?;
+    crate::bench::check_batch(samples, jitter)?;
     let (backends, notices) = if backend.is_empty() {
         crate::bench::all_backends()?
     } else {
         let mut backends: crate::bench::Backends = vec![];
         let mut notices = vec![];
         for b in backend {
-            let (b, n) = select((*b).into(), precision)?;
+            let (b, n) = select(*b, precision)?;
             backends.push(b);
             notices.push(n);
         }
@@ -750,7 +645,7 @@ fn cmd_study(
         .map(|g| Gate::parse(g, &study))
         .collect::<Result<_, _>>()?;
     let shard = shard.map(Shard::parse).transpose()?.unwrap_or(Shard::ALL);
-    let b = select_noticed(device.backend, device.precision.into())?;
+    let b = select_noticed(device.backend, device.precision)?;
     let opts = RunOptions {
         out: out.to_path_buf(),
         shard,
@@ -820,7 +715,7 @@ fn cmd_evaluate(
     }
     // The backend starts only once every row is checked.
     let open = || {
-        let (b, notice) = select(device.backend.into(), device.precision.into())?;
+        let (b, notice) = select(device.backend, device.precision)?;
         eprintln!("{notice}");
         Ok(b)
     };
@@ -1006,7 +901,7 @@ fn cmd_sensitivity(
         }
         let s = load_scenario(arg)?;
         let design = SensDesign::new(&s, samples, method == super::args::SensMethod::Morris)?;
-        let b = select_noticed(device.backend, device.precision.into())?;
+        let b = select_noticed(device.backend, device.precision)?;
         let mut bar = Progress::new(design.runs(), "sensitivity");
         let sens = design.run(b.as_ref(), &mut |d| bar.set(d))?;
         bar.finish();
@@ -1108,7 +1003,7 @@ fn cmd_reliability(
         seed,
     };
     let a = Analysis::new(&s, limits, method, options)?;
-    let b = select_noticed(device.backend, device.precision.into())?;
+    let b = select_noticed(device.backend, device.precision)?;
     let summary = run_to_folder(&a, b.as_ref(), out, resume, target_cov, &mut |line| {
         if !json_out {
             eprintln!("{line}");
@@ -1185,7 +1080,7 @@ fn cmd_tune(
     use crate::risk::tune::{run_to_folder, Tuner};
     let s = load_scenario(arg)?;
     let t = Tuner::new(&s, objective, options)?;
-    let b = select_noticed(device.backend, device.precision.into())?;
+    let b = select_noticed(device.backend, device.precision)?;
     let (r, summary) = run_to_folder(&t, b.as_ref(), out, &mut |line| {
         if !json_out {
             eprintln!("{line}");
@@ -1310,7 +1205,7 @@ fn cmd_mistuning(
             *slot = Some(v);
         }
     }
-    let b = select_noticed(device.backend, device.precision.into())?;
+    let b = select_noticed(device.backend, device.precision)?;
     let total = (o.stiffness_scales.len() * o.damping_scales.len() + 1) * samples_per_cell as usize;
     let mut bar = Progress::new(total, "mistuning");
     let t0 = std::time::Instant::now();
@@ -1381,7 +1276,7 @@ fn cmd_mistuning(
 fn cmd_fleet(file: &Path, out: &Path, device: Device, json_out: bool) -> Result<()> {
     use crate::risk::fleet::{read, run, write};
     let units = read(file)?;
-    let b = select_noticed(device.backend, device.precision.into())?;
+    let b = select_noticed(device.backend, device.precision)?;
     let total: usize = units.iter().map(|u| u.samples as usize).sum();
     let mut bar = Progress::new(total, "fleet");
     let t0 = std::time::Instant::now();

@@ -152,6 +152,29 @@ pub fn interference_png(
     )
 }
 
+/// Writes a frequency response's files: its CSV (`crate::io::frf_csv`) and its panels as a
+/// PNG, each where asked (written to a temporary name, then renamed).
+pub fn write_frf(
+    train: &Train,
+    r: &crate::analysis::FrfReport,
+    csv: Option<&std::path::Path>,
+    png: Option<&std::path::Path>,
+) -> Result<()> {
+    if let Some(path) = csv {
+        crate::io::write_atomic(path, crate::io::frf_csv(train, &r.points).as_bytes())?;
+    }
+    if let Some(path) = png {
+        super::plot::panels_png(
+            path,
+            &format!("{}: frequency response to 1 p.u. motor torque", train.name),
+            "excitation frequency [Hz]",
+            &frf_panels(train, &r.points),
+            900,
+        )?;
+    }
+    Ok(())
+}
+
 /// The frequency-response panels: coupling twist, then each present ring.
 pub fn frf_panels(train: &Train, resp: &[FrfPoint]) -> Vec<Panel> {
     let col = |g: &dyn Fn(&FrfPoint) -> Option<f64>| {

@@ -92,3 +92,97 @@ pub fn frf(t: &Train, freqs_hz: &[f64]) -> Result<Vec<FrfPoint>> {
         })
         .collect()
 }
+
+/// The largest value of one response quantity over the frequencies, and where.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct FrfPeak {
+    /// Excitation frequency of the peak [Hz].
+    pub frequency_hz: f64,
+    /// Amplitude there [deg per p.u. motor torque].
+    pub deg_per_pu: f64,
+}
+
+/// The peaks of a response: the main coupling's twist and the rings on either side of it
+/// (null where the train has no such ring).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct FrfPeaks {
+    /// Main coupling twist.
+    pub coupling_twist: Option<FrfPeak>,
+    /// The largest ring deflection on the motor side.
+    pub motor_ring: Option<FrfPeak>,
+    /// The largest ring deflection on the far side.
+    pub compressor_ring: Option<FrfPeak>,
+}
+
+/// A frequency response on an even grid, with its peaks: what `torsim frf --json` prints and
+/// the Python package's `frf` returns.
+#[derive(Clone, Debug, Serialize)]
+pub struct FrfReport {
+    /// Scenario name.
+    pub scenario: String,
+    /// Unit of every amplitude.
+    pub unit: &'static str,
+    /// First frequency of the grid [Hz].
+    pub f_min_hz: f64,
+    /// Upper end of the grid (the last point is the last `f_min_hz + k df_hz` at or below
+    /// it) [Hz].
+    pub f_max_hz: f64,
+    /// Spacing [Hz].
+    pub df_hz: f64,
+    /// The peaks over the grid.
+    pub peaks: FrfPeaks,
+    /// Every frequency.
+    pub points: Vec<FrfPoint>,
+}
+
+/// The response of `t` from `f_min_hz` to `f_max_hz` (default: twice the line frequency, the
+/// start-up's excitation at standstill) every `df_hz`, and its peaks. Each bound is checked
+/// (finite, positive, ordered, at most 1e6 points) with an error naming it.
+pub fn report(t: &Train, f_min_hz: f64, f_max_hz: Option<f64>, df_hz: f64) -> Result<FrfReport> {
+    use crate::error::invalid;
+    let f_max = f_max_hz.unwrap_or(2.0 * t.motor.line_frequency_hz);
+    if !(f_min_hz.is_finite() && f_min_hz > 0.0) {
+        return Err(invalid("f_min_hz", f_min_hz, "a finite number > 0"));
+    }
+    if !(f_max.is_finite() && f_max > f_min_hz) {
+        return Err(invalid(
+            "f_max_hz",
+            f_max,
+            &format!("a finite number > f_min_hz ({f_min_hz})"),
+        ));
+    }
+    if !(df_hz.is_finite() && df_hz > 0.0 && (f_max - f_min_hz) / df_hz <= 1e6) {
+        return Err(invalid(
+            "df_hz",
+            df_hz,
+            "a finite number > 0 giving at most 1e6 points",
+        ));
+    }
+    let n = ((f_max - f_min_hz) / df_hz).floor() as usize;
+    let freqs: Vec<f64> = (0..=n).map(|i| f_min_hz + df_hz * i as f64).collect();
+    let points = frf(t, &freqs)?;
+    let peak = |g: &dyn Fn(&FrfPoint) -> Option<f64>| {
+        points
+            .iter()
+            .filter_map(|p| g(p).map(|v| (p.frequency_hz, v)))
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(frequency_hz, deg_per_pu)| FrfPeak {
+                frequency_hz,
+                deg_per_pu,
+            })
+    };
+    let peaks = FrfPeaks {
+        coupling_twist: peak(&|p| Some(p.coupling_twist_deg_per_pu)),
+        motor_ring: peak(&|p| p.motor_ring_deg_per_pu),
+        compressor_ring: peak(&|p| p.compressor_ring_deg_per_pu),
+    };
+    Ok(FrfReport {
+        scenario: t.name.clone(),
+        unit: "deg per p.u. motor torque",
+        f_min_hz,
+        f_max_hz: f_max,
+        df_hz,
+        peaks,
+        points,
+    })
+}

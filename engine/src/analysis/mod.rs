@@ -7,5 +7,5 @@
 pub mod frf;
 pub mod modes;
 
-pub use frf::{frf, FrfPoint};
+pub use frf::{frf, FrfPeak, FrfPeaks, FrfPoint, FrfReport};
 pub use modes::{modes, separation_check, LinearModel, Modes, Separation, API617_MARGIN_PCT};

@@ -83,6 +83,21 @@ pub enum Precision {
     F64,
 }
 
+impl crate::error::Named for Precision {
+    const FIELD: &'static str = "precision";
+    const VALUES: &'static [(Self, &'static str, &'static str)] = &[
+        (Precision::F32, "f32", "f32 (every adapter)"),
+        (Precision::F64, "f64", "f64 (adapters with SHADER_F64)"),
+    ];
+}
+
+impl std::str::FromStr for Precision {
+    type Err = crate::error::Error;
+    fn from_str(s: &str) -> crate::error::Result<Self> {
+        <Self as crate::error::Named>::parse(s)
+    }
+}
+
 /// The WGSL source for `precision`: the struct mirror rendered for it
 /// ([`layout::params_wgsl`]: the `real` alias and the epsilons) followed by the kernels.
 pub fn shader_source(precision: Precision) -> String {

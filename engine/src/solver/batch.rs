@@ -228,14 +228,14 @@ where
     loop {
         // Refill (module docs): with fixed steps only on multiples of NEWTON_REFRESH.
         if p0.adaptive || gi % NEWTON_REFRESH as u64 == 0 {
-            for l in 0..LANES {
-                while lanes[l].is_none() && next < g.members.len() {
+            for (l, lane) in lanes.iter_mut().enumerate() {
+                while lane.is_none() && next < g.members.len() {
                     let i = g.members[next];
                     next += 1;
                     match step::start::<f64, O, N, P>(&g.params[i], n, i, start(i)) {
                         Ok((run, at_rest)) => {
                             m.load(l, &at_rest);
-                            lanes[l] = Some(run);
+                            *lane = Some(run);
                         }
                         Err((obs, info)) => finish(i, obs, info),
                     }
