@@ -138,17 +138,9 @@ fn simulate(py: Python<'_>, scenario: &str, kind: &str) -> PyResult<String> {
 /// result JSON.
 #[pyfunction]
 fn trace(py: Python<'_>, scenario: &str, kind: &str, dt_s: f64) -> PyResult<(Py<PyBytes>, String)> {
-    let s = load(scenario, kind)?;
-    if !(dt_s.is_finite() && dt_s > 0.0) {
-        return Err(py_err(torsim::error::invalid(
-            "dt_s",
-            dt_s,
-            "a finite number > 0",
-        )));
-    }
+    let t = load(scenario, kind)?.resolve().map_err(py_err)?;
+    let every = torsim::report::paper::trace_every(&t, dt_s).map_err(py_err)?;
     let (bytes, json) = interruptible(py, move || {
-        let t = s.resolve()?;
-        let every = ((dt_s / t.simulation.dt_s).round() as u64).max(1);
         let (json, columns, rows) = torsim::api::trace(&t, every);
         let bytes = torsim::study::table::f64_parquet_bytes(&columns, &rows)?;
         Ok((bytes, json.to_string()))
@@ -207,6 +199,86 @@ fn crosscheck(
         v["notice"] = notice.into();
         Ok(v.to_string())
     })
+}
+
+/// `mistuning(scenario, kind, out, k_range, k_points, c_range, c_points, samples_per_cell,
+/// rings, coupling_limit_pct, pp_limit_deg, backend, precision) -> (str, list)`: `torsim
+/// mistuning` into folder `out`; the JSON it prints (`mistuning.json`) and its warnings.
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (scenario, kind, out, k_range, k_points, c_range, c_points, samples_per_cell, rings, coupling_limit_pct, pp_limit_deg, backend, precision))]
+fn mistuning(
+    py: Python<'_>,
+    scenario: &str,
+    kind: &str,
+    out: &str,
+    k_range: (f64, f64),
+    k_points: usize,
+    c_range: (f64, f64),
+    c_points: usize,
+    samples_per_cell: u64,
+    rings: &str,
+    coupling_limit_pct: Option<f64>,
+    pp_limit_deg: Option<f64>,
+    backend: &str,
+    precision: &str,
+) -> PyResult<(String, Vec<String>)> {
+    use torsim::risk::mistuning::{run_to_folder, set_limits, Options};
+    let mut s = load(scenario, kind)?;
+    let (c, p) = (choice(backend)?, self::precision(precision)?);
+    let o = Options::grid(
+        (k_range.0, k_range.1, k_points),
+        (c_range.0, c_range.1, c_points),
+        samples_per_cell,
+    )
+    .map_err(py_err)?
+    .with_rings(rings);
+    set_limits(&mut s, coupling_limit_pct, pp_limit_deg).map_err(py_err)?;
+    let out = std::path::PathBuf::from(out);
+    interruptible(py, move || {
+        let (b, _) = select(c, p)?;
+        let w = run_to_folder(&s, &o, b.as_ref(), &out, &mut |_| {})?;
+        Ok((w.meta.to_string(), w.warnings))
+    })
+}
+
+/// `fleet(file, out, backend, precision) -> str`: `torsim fleet FILE --out OUT`; the JSON it
+/// prints.
+#[pyfunction]
+fn fleet(
+    py: Python<'_>,
+    file: &str,
+    out: &str,
+    backend: &str,
+    precision: &str,
+) -> PyResult<String> {
+    let (c, p) = (choice(backend)?, self::precision(precision)?);
+    let units = torsim::risk::fleet::read(std::path::Path::new(file)).map_err(py_err)?;
+    let out = std::path::PathBuf::from(out);
+    interruptible(py, move || {
+        let (b, _) = select(c, p)?;
+        let w = torsim::risk::fleet::run_to_folder(&units, b.as_ref(), &out, &mut |_| {})?;
+        serde_json::to_string(&w).map_err(|e| Error::Numerical(e.to_string()))
+    })
+}
+
+/// `folder_files() -> dict`: the file names of the folders torsim writes
+/// (`torsim::study::folder`), by role, so that the Python readers spell none of them.
+#[pyfunction]
+fn folder_files() -> std::collections::HashMap<&'static str, &'static str> {
+    use torsim::study::folder as f;
+    [
+        ("manifest", f::MANIFEST),
+        ("samples", f::SAMPLES),
+        ("summary", f::SUMMARY),
+        ("exceedance", f::EXCEEDANCE),
+        ("sensitivity", f::SENSITIVITY),
+        ("fleet", f::FLEET),
+        ("reliability", f::RELIABILITY),
+        ("tune", f::TUNE),
+    ]
+    .into_iter()
+    .collect()
 }
 
 /// `evaluate(scenario, kind, inputs, backend, precision, chunk, keep_invalid, progress) ->
@@ -347,8 +419,8 @@ fn cli(py: Python<'_>, argv: Vec<String>) -> u8 {
 mod _torsim {
     #[pymodule_export]
     use super::{
-        cli, crosscheck, evaluate, frf, modes, presets, scenario, simulate, study, study_inputs,
-        trace,
+        cli, crosscheck, evaluate, fleet, folder_files, frf, mistuning, modes, presets, scenario,
+        simulate, study, study_inputs, trace,
     };
 
     use pyo3::prelude::*;

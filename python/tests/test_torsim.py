@@ -114,6 +114,38 @@ def test_crosscheck_equals_the_cli():
         torsim.crosscheck("paper-fig15", samples=1, backend="tpu")
 
 
+def test_mistuning_equals_the_cli(tmp_path):
+    args = dict(k_points=2, c_points=2, samples_per_cell=2, backend="cpu")
+    got = torsim.mistuning("paper-fig15", tmp_path / "py", **args)
+    ref = cli_json(
+        "mistuning", "paper-fig15", "--out", str(tmp_path / "cli"), "--k-points", "2",
+        "--c-points", "2", "--samples-per-cell", "2", "--backend", "cpu",
+    )
+    for d in (got, ref):
+        d.pop("wall_s")
+    assert got == ref
+    assert (tmp_path / "py" / "mistuning.png").exists()
+    assert got["stiffness_scales"] == [0.7, 1.3]
+
+
+def test_fleet_equals_the_cli(tmp_path):
+    csv = tmp_path / "fleet.csv"
+    csv.write_text(
+        "unit_id,scenario,coupling_rating_pct,samples,simulation.dt_s\n"
+        "007,paper-fig15,150,2,1e-3\n"
+        "U2,paper-fig09,10,2,1e-3\n"
+    )
+    got = torsim.fleet(csv, tmp_path / "py", backend="cpu")
+    ref = cli_json("fleet", str(csv), "--out", str(tmp_path / "cli"), "--backend", "cpu")
+    for d in (got, ref):
+        d.pop("wall_s")
+        d.pop("out")
+    assert got == ref
+    assert [u["unit_id"] for u in got["units"]] == ["U2", "007"]
+    back = torsim.read_fleet(tmp_path / "py")
+    assert sorted(back.column("unit_id").to_pylist()) == ["007", "U2"]
+
+
 def design(n=6, seed=3):
     rng = np.random.default_rng(seed)
     return {

@@ -22,6 +22,7 @@ TOML text itself, or a ``dict`` of the same keys. Bad input raises :class:`Scena
 from __future__ import annotations
 
 import json
+import warnings
 import os
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
@@ -44,12 +45,15 @@ __all__ = [
     "modes",
     "frf",
     "crosscheck",
+    "mistuning",
+    "fleet",
     "evaluate",
     "study",
     "read_samples",
     "read_summary",
     "read_exceedance",
     "read_manifest",
+    "read_fleet",
     "main",
 ]
 
@@ -169,6 +173,47 @@ def crosscheck(
     return json.loads(
         _torsim.crosscheck(text, kind, samples, jitter, seed, backend, precision, against)
     )
+
+
+def mistuning(
+    scenario: ScenarioLike,
+    out: Union[str, "os.PathLike[str]"],
+    k_range: Tuple[float, float] = (0.7, 1.3),
+    k_points: int = 13,
+    c_range: Tuple[float, float] = (0.25, 4.0),
+    c_points: int = 9,
+    samples_per_cell: int = 64,
+    rings: str = "all",
+    coupling_limit_pct: Optional[float] = None,
+    pp_limit_deg: Optional[float] = None,
+    backend: str = "auto",
+    precision: str = "f32",
+) -> Dict[str, Any]:
+    """The absorber-mistuning map (``torsim mistuning --json``), written to ``out``
+    (``mistuning.parquet``, ``mistuning.json``, ``mistuning.png``): the returned dict is
+    ``mistuning.json`` (baseline, design cell, the p95 bands, backend, wall time). Samples
+    that did not reach pull-in are reported with ``warnings.warn``."""
+    text, kind = _scenario(scenario)
+    meta, warns = _torsim.mistuning(
+        text, kind, os.fspath(out), tuple(k_range), k_points, tuple(c_range), c_points,
+        samples_per_cell, rings, coupling_limit_pct, pp_limit_deg, backend, precision,
+    )
+    for w in warns:
+        warnings.warn(w)
+    return json.loads(meta)
+
+
+def fleet(
+    file: Union[str, "os.PathLike[str]"],
+    out: Union[str, "os.PathLike[str]"],
+    backend: str = "auto",
+    precision: str = "f32",
+) -> Dict[str, Any]:
+    """Fleet risk (``torsim fleet FILE --out OUT --json``): every unit of the fleet file
+    (CSV or Parquet) in one batch, ranked, written to ``out/fleet.parquet``; the returned
+    dict has ``units`` (ranked rows), ``backend``, ``wall_s``, ``startups`` and
+    ``warnings``."""
+    return json.loads(_torsim.fleet(os.fspath(file), os.fspath(out), backend, precision))
 
 
 def _as_table(inputs: Any) -> pa.Table:
@@ -292,8 +337,12 @@ def study(
     return res
 
 
-def _read(out: Union[str, "os.PathLike[str]"], name: str, as_: str, columns: Optional[Sequence[str]]):
-    path = os.path.join(os.fspath(out), name)
+# The file names of torsim's folders, from the library's one schema (torsim::study::folder).
+_FILES = _torsim.folder_files()
+
+
+def _read(out: Union[str, "os.PathLike[str]"], role: str, as_: str, columns: Optional[Sequence[str]]):
+    path = os.path.join(os.fspath(out), _FILES[role])
     if as_ == "pyarrow":
         return pq.read_table(path, columns=None if columns is None else list(columns))
     if as_ == "polars":
@@ -308,26 +357,31 @@ def _read(out: Union[str, "os.PathLike[str]"], name: str, as_: str, columns: Opt
 def read_samples(out, as_: str = "pyarrow", columns: Optional[Sequence[str]] = None):
     """A study folder's ``samples.parquet`` (one row per start-up) as a pyarrow Table, or a
     polars / pandas DataFrame with ``as_="polars"`` / ``"pandas"``."""
-    return _read(out, "samples.parquet", as_, columns)
+    return _read(out, "samples", as_, columns)
 
 
 def read_summary(out, as_: str = "pyarrow"):
     """A study folder's ``summary.parquet``: per column, mean, standard deviation, quantiles
     with their 95 % intervals, and the maximum."""
-    return _read(out, "summary.parquet", as_, None)
+    return _read(out, "summary", as_, None)
 
 
 def read_exceedance(out, as_: str = "pyarrow"):
     """A study folder's ``exceedance.parquet``: per limit, the exceedances, the count and the
     probability with its Clopper-Pearson 95 % interval."""
-    return _read(out, "exceedance.parquet", as_, None)
+    return _read(out, "exceedance", as_, None)
 
 
 def read_manifest(out) -> Dict[str, Any]:
     """A study folder's ``manifest.json`` (scenario hash, sampler, backend, timings, file
     hashes)."""
-    with open(os.path.join(os.fspath(out), "manifest.json"), encoding="utf-8") as f:
+    with open(os.path.join(os.fspath(out), _FILES["manifest"]), encoding="utf-8") as f:
         return json.load(f)
+
+
+def read_fleet(out, as_: str = "pyarrow"):
+    """A fleet folder's ``fleet.parquet``: one row per unit, ranked (``torsim fleet``)."""
+    return _read(out, "fleet", as_, None)
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:

@@ -1,6 +1,6 @@
 """Type stubs of ``torsim._torsim``, the Rust half of the package (see ``torsim``)."""
 
-from typing import List, Optional, Tuple
+from typing import Dict, List, Optional, Tuple
 
 __version__: str
 
@@ -26,6 +26,23 @@ def modes(scenario: str, kind: str) -> str: ...
 def frf(
     scenario: str, kind: str, f_min_hz: float, f_max_hz: Optional[float], df_hz: float
 ) -> str: ...
+def mistuning(
+    scenario: str,
+    kind: str,
+    out: str,
+    k_range: Tuple[float, float],
+    k_points: int,
+    c_range: Tuple[float, float],
+    c_points: int,
+    samples_per_cell: int,
+    rings: str,
+    coupling_limit_pct: Optional[float],
+    pp_limit_deg: Optional[float],
+    backend: str,
+    precision: str,
+) -> Tuple[str, List[str]]: ...
+def fleet(file: str, out: str, backend: str, precision: str) -> str: ...
+def folder_files() -> Dict[str, str]: ...
 def crosscheck(
     scenario: str,
     kind: str,

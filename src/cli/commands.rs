@@ -5,11 +5,10 @@ use crate::analysis::{modes, separation_check, LinearModel};
 use crate::backend::Choice;
 use crate::backend::{select, Backend, Progress};
 use crate::error::{invalid, Error};
-use crate::io::write_atomic;
-use crate::model::{SolverParams, Train};
-use crate::report::paper::{simulate_traced, transient_panels, write_paper};
-use crate::report::plot::panels_png;
+use crate::model::Train;
+use crate::report::paper::write_paper;
 use crate::scenario::{Scenario, PRESETS};
+use crate::study::folder::{FLEET, SENSITIVITY};
 use anyhow::{Context, Result};
 use serde_json::json;
 use std::path::Path;
@@ -418,34 +417,10 @@ fn cmd_simulate(
     plot: Option<&Path>,
 ) -> Result<()> {
     let t = load_train(arg)?;
-    if !(trace_dt.is_finite() && trace_dt > 0.0) {
-        return Err(invalid("--trace-dt-s", trace_dt, "a finite number > 0").into());
-    }
-    let every = ((trace_dt / t.simulation.dt_s).round() as u64).max(1);
+    let every = crate::report::paper::trace_every(&t, trace_dt)?;
     let t0 = std::time::Instant::now();
-    let (out, rec) = if trace.is_some() || plot.is_some() {
-        simulate_traced(&t, if plot.is_some() { 1 } else { every })
-    } else {
-        let o = crate::engine::simulate(&SolverParams::<f64>::from_train(&t));
-        (o, crate::io::trace::TraceRecorder::new(1, &t))
-    };
+    let out = crate::report::paper::simulate_to_files(&t, trace, every, plot)?;
     let wall = t0.elapsed().as_secs_f64();
-    if let Some(path) = trace {
-        // A plot records every step: the CSV keeps every `every`-th.
-        let dec = if plot.is_some() {
-            rec.decimated(every)
-        } else {
-            rec.clone()
-        };
-        write_atomic(path, dec.to_csv().as_bytes())?;
-    }
-    if let Some(path) = plot {
-        let title = format!(
-            "{}: start-up (max p-p {:.2} deg)",
-            t.name, out.metrics.max_pp_deflection_deg
-        );
-        panels_png(path, &title, "time [s]", &transient_panels(&t, &rec), 1000)?;
-    }
     if json_out {
         return print_json(&crate::api::outcome_json(&t, &out));
     }
@@ -944,7 +919,7 @@ fn cmd_sensitivity(
             ),
         }
     }
-    println!("wrote {}", dir.join("sensitivity.parquet").display());
+    println!("wrote {}", dir.join(SENSITIVITY).display());
     Ok(())
 }
 
@@ -1183,40 +1158,25 @@ fn cmd_mistuning(
     device: Device,
     json_out: bool,
 ) -> Result<()> {
-    use crate::risk::mistuning::{run, write_files, Options};
+    use crate::risk::mistuning::{run_to_folder, set_limits, Options};
     let (k_lo, k_hi) = parse_range("--k-range", k.0)?;
     let (c_lo, c_hi) = parse_range("--c-range", c.0)?;
     let o =
         Options::grid((k_lo, k_hi, k.1), (c_lo, c_hi, c.1), samples_per_cell)?.with_rings(rings);
     let mut s = load_scenario(arg)?;
-    let l = s.limits.get_or_insert_with(Default::default);
-    for (flag, v, slot) in [
-        (
-            "--coupling-limit-pct",
-            limits.0,
-            &mut l.coupling_peak_torque_pct,
-        ),
-        ("--pp-limit-deg", limits.1, &mut l.pp_deflection_deg),
-    ] {
-        if let Some(v) = v {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(invalid(flag, v, "a finite number > 0").into());
-            }
-            *slot = Some(v);
-        }
-    }
+    set_limits(&mut s, limits.0, limits.1)?;
     let b = select_noticed(device.backend, device.precision)?;
     let total = (o.stiffness_scales.len() * o.damping_scales.len() + 1) * samples_per_cell as usize;
     let mut bar = Progress::new(total, "mistuning");
-    let t0 = std::time::Instant::now();
-    let map = run(&s, &o, b.as_ref(), &mut |d| bar.set(d))?;
+    let w = run_to_folder(&s, &o, b.as_ref(), out, &mut |d| bar.set(d))?;
     bar.finish();
-    let wall = t0.elapsed().as_secs_f64();
-    let meta = map.meta(&b.describe(), wall, samples_per_cell);
-    write_files(out, &map, &meta)?;
-    crate::report::study::mistuning_png(out, &out.join("mistuning.png"), &meta)?;
+    let (map, meta) = (&w.map, &w.meta);
+    let wall = meta["wall_s"].as_f64().unwrap_or(f64::NAN);
+    for line in &w.warnings {
+        eprintln!("{line}");
+    }
     if json_out {
-        return print_json(&meta);
+        return print_json(meta);
     }
     println!(
         "{} ({} absorber): {} x {} cells x {} samples + no-absorber baseline on {}, {:.1} s",
@@ -1263,43 +1223,35 @@ fn cmd_mistuning(
             if map.half_benefit_open.1 { ">= " } else { "" }
         );
     }
-    if map.no_pullin > 0 {
-        eprintln!("warning: {} samples did not reach pull-in by t_end (raise simulation.t_end_s: their peaks may be missed)", map.no_pullin);
-    }
-    println!(
-        "wrote {}/mistuning.parquet, mistuning.json, mistuning.png",
-        out.display()
-    );
+    println!("wrote {}/{}", out.display(), w.files.join(", "));
     Ok(())
 }
 
 fn cmd_fleet(file: &Path, out: &Path, device: Device, json_out: bool) -> Result<()> {
-    use crate::risk::fleet::{read, run, write};
-    let units = read(file)?;
+    let units = crate::risk::fleet::read(file)?;
     let b = select_noticed(device.backend, device.precision)?;
-    let total: usize = units.iter().map(|u| u.samples as usize).sum();
-    let mut bar = Progress::new(total, "fleet");
-    let t0 = std::time::Instant::now();
-    let risk = run(&units, b.as_ref(), &mut |d| bar.set(d))?;
+    let mut bar = Progress::new(units.iter().map(|u| u.samples as usize).sum(), "fleet");
+    let w = crate::risk::fleet::run_to_folder(&units, b.as_ref(), out, &mut |d| bar.set(d))?;
     bar.finish();
-    write(&out.join("fleet.parquet"), &risk)?;
+    for line in &w.warnings {
+        eprintln!("{line}");
+    }
     if json_out {
-        return print_json(
-            &json!({"out": out.display().to_string(), "backend": b.describe(), "wall_s": t0.elapsed().as_secs_f64(), "units": risk}),
-        );
+        return print_json(&serde_json::to_value(&w)?);
     }
     println!(
         "{} units, {} start-ups in one batch on {}, {:.1} s",
-        units.len(),
-        total,
-        b.describe(),
-        t0.elapsed().as_secs_f64()
+        w.units.len(),
+        w.startups,
+        w.backend,
+        w.wall_s
     );
     println!(
         "{:>4}  {:10} {:>10} {:>12} {:>22} {:>10} {:>10}  driver",
         "rank", "unit", "p95 [%]", "threshold", "P(exceed)/start", "exc./yr", "life used"
     );
-    for u in &risk {
+    let risk = &w.units;
+    for u in risk {
         println!(
             "{:>4}  {:10} {:>10.1} {:>12.1} {:>9.4} [{:.4},{:.4}] {:>10.3} {:>9.1}%  {}",
             u.rank,
@@ -1314,7 +1266,7 @@ fn cmd_fleet(file: &Path, out: &Path, device: Device, json_out: bool) -> Result<
             u.driver
         );
     }
-    for u in &risk {
+    for u in risk {
         let mut rated = vec![format!("limit {}", u.limit)];
         for (name, p) in [
             ("P(peak > T_KOL)", u.p_overload.zip(u.p_overload_hi)),
@@ -1330,10 +1282,7 @@ fn cmd_fleet(file: &Path, out: &Path, device: Device, json_out: bool) -> Result<
         }
         println!("  {}: {}", u.unit_id, rated.join("; "));
     }
-    for u in risk.iter().filter(|u| u.p_no_pullin > 0.0) {
-        eprintln!("warning: unit {}: {:.1} % of the samples did not reach pull-in by t_end (raise simulation.t_end_s: their peaks may be missed)", u.unit_id, u.p_no_pullin * 100.0);
-    }
-    println!("wrote {}", out.join("fleet.parquet").display());
+    println!("wrote {}", out.join(FLEET).display());
     Ok(())
 }
 

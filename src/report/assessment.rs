@@ -42,6 +42,7 @@ use crate::error::{invalid, Result};
 use crate::io::write_atomic;
 use crate::model::Train;
 use crate::scenario::Scenario;
+use crate::study::folder::{MANIFEST, SAMPLES, SUMMARY};
 use crate::study::manifest::Manifest;
 use crate::study::table::Table;
 use std::fmt::Write as _;
@@ -109,7 +110,7 @@ struct Summary {
 
 impl Summary {
     fn read(dir: &Path) -> Result<Self> {
-        let t = Table::read(&dir.join("summary.parquet"), None)?;
+        let t = Table::read(&dir.join(SUMMARY), None)?;
         let names = t.str("quantity")?;
         let mut cols = std::collections::HashMap::new();
         for c in [
@@ -129,30 +130,22 @@ impl Summary {
     }
 }
 
-/// A study's `exceedance.parquet`, by limit name: `(probability, lo, hi)`.
-struct Exceedances(Vec<(String, f64, f64, f64)>);
+/// A study's exceedance rows ([`crate::study::folder::Exceedance`]), by limit name.
+struct Exceedances(Vec<crate::study::Exceedance>);
 
 impl Exceedances {
     fn read(dir: &Path) -> Result<Self> {
-        let t = Table::read(&dir.join("exceedance.parquet"), None)?;
-        let (n, p, lo, hi) = (
-            t.str("limit_name")?,
-            t.f64("probability")?,
-            t.f64("probability_lo")?,
-            t.f64("probability_hi")?,
-        );
-        Ok(Self(
-            (0..t.height())
-                .map(|i| {
-                    let g = |v: &[Option<f64>]| v[i].unwrap_or(f64::NAN);
-                    (n[i].clone(), g(&p), g(&lo), g(&hi))
-                })
-                .collect(),
-        ))
+        crate::study::folder::Folder::new(dir)
+            .exceedance()
+            .map(Self)
     }
 
+    /// `(probability, lo, hi)` of limit `name`.
     fn get(&self, name: &str) -> Option<(f64, f64, f64)> {
-        self.0.iter().find(|e| e.0 == name).map(|e| (e.1, e.2, e.3))
+        self.0
+            .iter()
+            .find(|e| e.limit == name)
+            .map(|e| (e.probability, e.probability_lo, e.probability_hi))
     }
 }
 
@@ -202,9 +195,9 @@ pub fn checks(
     reliability: &[serde_json::Value],
     starts_per_year: f64,
 ) -> Result<(Scenario, Train, Vec<Check>)> {
-    let m = Manifest::read(&dir.join("manifest.json"))
+    let m = Manifest::read(&dir.join(MANIFEST))
         .map_err(|_| invalid("report", dir.display(), "a study folder with manifest.json"))?;
-    let scenario = Scenario::from_toml_str(&m.scenario_toml, "manifest.json")?;
+    let scenario = Scenario::from_toml_str(&m.scenario_toml, MANIFEST)?;
     let train = scenario.resolve()?;
     let s = Summary::read(dir)?;
     let ex = Exceedances::read(dir)?;
@@ -380,7 +373,7 @@ pub fn checks(
             out[k].check.push_str(", governs");
         }
     }
-    let samples = Table::read(&dir.join("samples.parquet"), None)?;
+    let samples = Table::read(&dir.join(SAMPLES), None)?;
     let ok = samples.is("status", "ok")?;
     for ring in &train.rings {
         let q = format!("ring_{}_max_deflection_deg", ring.name);
@@ -478,7 +471,7 @@ pub fn write_page(
     out: &Path,
 ) -> Result<Vec<PathBuf>> {
     let (scenario, train, rows) = checks(dir, reliability, starts_per_year)?;
-    let m = Manifest::read(&dir.join("manifest.json"))?;
+    let m = Manifest::read(&dir.join(MANIFEST))?;
     let name = &m.scenario_name;
     let mut md = String::new();
     let _ = writeln!(md, "# Start-up assessment: `{name}`\n");
@@ -542,7 +535,7 @@ pub fn write_page(
         "| | name | signature | date |\n|---|---|---|---|\n| prepared | | | |\n| reviewed | | | |\n| approved | | | |\n"
     );
     // Charts: the peak torque of every element with a torque allowable, against it.
-    let samples = Table::read(&dir.join("samples.parquet"), None)?;
+    let samples = Table::read(&dir.join(SAMPLES), None)?;
     let ok = samples.is("status", "ok")?;
     let mut files = vec![];
     for el in &train.elements {

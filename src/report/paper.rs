@@ -152,6 +152,51 @@ pub fn interference_png(
     )
 }
 
+/// Steps of `t` between two rows of a trace every `dt_s` seconds (rounded to whole steps, at
+/// least one); `dt_s` must be a finite number > 0.
+pub fn trace_every(t: &Train, dt_s: f64) -> Result<u64> {
+    if !(dt_s.is_finite() && dt_s > 0.0) {
+        return Err(crate::error::invalid(
+            "trace_dt_s",
+            dt_s,
+            "a finite number > 0",
+        ));
+    }
+    Ok(((dt_s / t.simulation.dt_s).round() as u64).max(1))
+}
+
+/// One start-up of `t` and its files, each where asked (written to a temporary name, then
+/// renamed): the time history every `every` steps as CSV at `trace`, the paper-style panels
+/// (every step) as a PNG at `plot`. Without either, the plain run.
+pub fn simulate_to_files(
+    t: &Train,
+    trace: Option<&Path>,
+    every: u64,
+    plot: Option<&Path>,
+) -> Result<Outcome> {
+    if trace.is_none() && plot.is_none() {
+        return Ok(crate::engine::simulate(&SolverParams::<f64>::from_train(t)));
+    }
+    let (out, rec) = simulate_traced(t, if plot.is_some() { 1 } else { every });
+    if let Some(path) = trace {
+        // A plot records every step: the CSV keeps every `every`-th.
+        let dec = if plot.is_some() {
+            rec.decimated(every)
+        } else {
+            rec.clone()
+        };
+        write_atomic(path, dec.to_csv().as_bytes())?;
+    }
+    if let Some(path) = plot {
+        let title = format!(
+            "{}: start-up (max p-p {:.2} deg)",
+            t.name, out.metrics.max_pp_deflection_deg
+        );
+        panels_png(path, &title, "time [s]", &transient_panels(t, &rec), 1000)?;
+    }
+    Ok(out)
+}
+
 /// Writes a frequency response's files: its CSV (`crate::io::frf_csv`) and its panels as a
 /// PNG, each where asked (written to a temporary name, then renamed).
 pub fn write_frf(

@@ -8,6 +8,9 @@ use super::charts::{bars_png, campbell_png, exceedance_png, heatmap_png, histogr
 use crate::error::{invalid, Error, Result};
 use crate::io::write_atomic;
 use crate::scenario::Scenario;
+use crate::study::folder::{
+    FLEET, MANIFEST, RELIABILITY, SAMPLES, SENSITIVITY, SENSITIVITY_JSON, SUMMARY,
+};
 use crate::study::manifest::Manifest;
 use crate::study::table::Table;
 use std::fmt::Write as _;
@@ -46,9 +49,9 @@ fn ok_values(df: &Table, ok: &[bool], col: &str) -> Result<Vec<f64>> {
 }
 
 fn study_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<PathBuf>) -> Result<()> {
-    let m = Manifest::read(&dir.join("manifest.json"))
+    let m = Manifest::read(&dir.join(MANIFEST))
         .map_err(|_| invalid("report", dir.display(), "a study folder with manifest.json"))?;
-    let scenario = Scenario::from_toml_str(&m.scenario_toml, "manifest.json")?;
+    let scenario = Scenario::from_toml_str(&m.scenario_toml, MANIFEST)?;
     let train = scenario.resolve()?;
     let limits = scenario.limits.clone().unwrap_or_default();
     let name = &m.scenario_name;
@@ -88,7 +91,7 @@ fn study_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<PathBu
             params.join(", ")
         );
     }
-    let summary = Table::read(&dir.join("summary.parquet"), None)?;
+    let summary = Table::read(&dir.join(SUMMARY), None)?;
     let names = summary.str("quantity")?;
     let col = |c: &str| summary.f64(c);
     let (p50, p50l, p50h, p95, p99, p99l, p99h, mx, cnt) = (
@@ -198,44 +201,31 @@ fn study_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<PathBu
             q(format!("ring_{}_max_deflection_deg", r.name))
         );
     }
-    let ex = Table::read(&dir.join("exceedance.parquet"), None)?;
-    if ex.height() > 0 {
-        let (ln, me, lv, un) = (
-            ex.str("limit_name")?,
-            ex.str("metric")?,
-            ex.f64("limit_value")?,
-            ex.str("unit")?,
-        );
-        let (p, lo, hi, k, n) = (
-            ex.f64("probability")?,
-            ex.f64("probability_lo")?,
-            ex.f64("probability_hi")?,
-            ex.f64("exceedances")?,
-            ex.f64("count")?,
-        );
+    let ex = crate::study::folder::Folder::new(dir).exceedance()?;
+    if !ex.is_empty() {
         let _ = writeln!(
             md,
             "\nExceedance probabilities per start (Clopper-Pearson 95 %):\n"
         );
         let _ = writeln!(md, "| limit | metric | limit value | P | 95 % interval | count |\n|---|---|---|---|---|---|");
-        for i in 0..ex.height() {
+        for e in &ex {
             let _ = writeln!(
                 md,
                 "| `{}` | `{}` | {} {} | {} | {} to {} | {} of {} |",
-                ln[i],
-                me[i],
-                f(lv[i], 3),
-                un[i],
-                f(p[i], 4),
-                f(lo[i], 4),
-                f(hi[i], 4),
-                k[i].unwrap_or(0.0) as u64,
-                n[i].unwrap_or(0.0) as u64
+                e.limit,
+                e.metric,
+                f(Some(e.limit_value), 3),
+                e.unit,
+                f(Some(e.probability), 4),
+                f(Some(e.probability_lo), 4),
+                f(Some(e.probability_hi), 4),
+                e.exceedances,
+                e.count
             );
         }
     }
     // Figures.
-    let samples = Table::read(&dir.join("samples.parquet"), None)?;
+    let samples = Table::read(&dir.join(SAMPLES), None)?;
     let ok = samples.is("status", "ok")?;
     let _ = writeln!(md);
     let figs: [(&str, &str, &str, Option<f64>, &str); 3] = [
@@ -330,8 +320,8 @@ fn sensitivity_section(
     md: &mut String,
     files: &mut Vec<PathBuf>,
 ) -> Result<()> {
-    let df = Table::read(&dir.join("sensitivity.parquet"), None)?;
-    let meta = read_json(&dir.join("sensitivity.json")).unwrap_or_default();
+    let df = Table::read(&dir.join(SENSITIVITY), None)?;
+    let meta = read_json(&dir.join(SENSITIVITY_JSON)).unwrap_or_default();
     let (method, input, metric) = (df.str("method")?, df.str("input")?, df.str("metric")?);
     let g = |c: &str| df.f64(c);
     let (s1, s1l, s1h, st, stl, sth, mu, mul, muh, sig, src, srcl, srch, prcc, r2, n) = (
@@ -595,7 +585,7 @@ pub fn mistuning_png(dir: &Path, path: &Path, meta: &serde_json::Value) -> Resul
 }
 
 fn fleet_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<PathBuf>) -> Result<()> {
-    let df = Table::read(&dir.join("fleet.parquet"), None)?;
+    let df = Table::read(&dir.join(FLEET), None)?;
     let (id, sc, drv) = (df.str("unit_id")?, df.str("scenario")?, df.str("driver")?);
     let g = |c: &str| df.f64(c);
     let (rank, thr, p95, p, plo, phi, epy, epyh, life, rem, spy) = (
@@ -704,11 +694,11 @@ pub fn write_report(
         .iter()
         .map(|d| {
             let k = [
-                d.join("manifest.json").exists(),
-                d.join("sensitivity.parquet").exists(),
+                d.join(MANIFEST).exists(),
+                d.join(SENSITIVITY).exists(),
                 d.join("mistuning.parquet").exists(),
-                d.join("fleet.parquet").exists(),
-                d.join("reliability.json").exists(),
+                d.join(FLEET).exists(),
+                d.join(RELIABILITY).exists(),
             ];
             if k[0] {
                 crate::study::check_study_folder(d, &crate::study::STUDY_FILES)?;
@@ -749,7 +739,7 @@ pub fn write_report(
         .iter()
         .zip(&kinds)
         .filter(|(_, k)| k[4])
-        .map(|(d, _)| crate::study::read_json(&d.join("reliability.json")))
+        .map(|(d, _)| crate::study::read_json(&d.join(RELIABILITY)))
         .collect::<Result<_>>()?;
     for r in &reliability {
         let _ = writeln!(
@@ -773,7 +763,7 @@ pub fn write_report(
         );
     }
     for (d, _) in dirs.iter().zip(&kinds).filter(|(_, k)| k[0]) {
-        let m = Manifest::read(&d.join("manifest.json"))?;
+        let m = Manifest::read(&d.join(MANIFEST))?;
         let own: Vec<serde_json::Value> = reliability
             .iter()
             .filter(|r| r["scenario"].as_str() == Some(m.scenario_name.as_str()))

@@ -38,7 +38,7 @@ use crate::backend::Backend;
 use crate::error::{invalid, Error, Result};
 use crate::scenario::Scenario;
 use crate::study::stats::{clopper_pearson, quantile_sorted};
-use crate::study::table::{Columns, Table};
+use crate::study::table::Table;
 use crate::study::{run_many, Job, Study, UnitPoint};
 use serde::Serialize;
 use std::path::Path;
@@ -76,39 +76,17 @@ fn field_err(file: &str, row: usize, id: &str, col: &str, value: &str, allowed: 
 /// Reads a fleet file (`.csv` or `.parquet`).
 pub fn read(path: &Path) -> Result<Vec<Unit>> {
     let file = path.display().to_string();
-    let (header, records): (Vec<String>, Vec<Vec<String>>) =
-        if path.extension().is_some_and(|e| e == "parquet") {
-            let df = Table::read(path, None)?;
-            let header = df.column_names();
-            let cols: Vec<Vec<String>> = header
-                .iter()
-                .map(|h| df.to_strings(h))
-                .collect::<Result<_>>()?;
-            let recs = (0..df.height())
-                .map(|r| cols.iter().map(|c| c[r].clone()).collect())
-                .collect();
-            (header, recs)
-        } else {
-            let mut rd = csv::ReaderBuilder::new()
-                .trim(csv::Trim::All)
-                .comment(Some(b'#'))
-                .from_path(path)
-                .map_err(|e| crate::study::table::pq_err(path, e))?;
-            let header = rd
-                .headers()
-                .map_err(|e| crate::study::table::pq_err(path, e))?
-                .iter()
-                .map(|s| s.to_string())
-                .collect();
-            let recs = rd
-                .records()
-                .map(|r| {
-                    r.map(|r| r.iter().map(|s| s.to_string()).collect())
-                        .map_err(|e| crate::study::table::pq_err(path, e))
-                })
-                .collect::<Result<_>>()?;
-            (header, recs)
-        };
+    // The design reader (CSV or Parquet, repeated columns refused), with the identifier and
+    // the scenario kept as text; every cell then as text, parsed per column below.
+    let df = Table::read_design_text(path, &["unit_id", "scenario"])?;
+    let header = df.column_names();
+    let cols: Vec<Vec<String>> = header
+        .iter()
+        .map(|h| df.to_strings(h))
+        .collect::<Result<_>>()?;
+    let records: Vec<Vec<String>> = (0..df.height())
+        .map(|r| cols.iter().map(|c| c[r].clone()).collect())
+        .collect();
     let known = [
         "unit_id",
         "scenario",
@@ -366,7 +344,8 @@ fn p_hi((k, n): (u64, u64)) -> (f64, f64) {
     (p, clopper_pearson(k, n).1)
 }
 
-/// The risk of one unit.
+crate::table_rows! {
+/// The risk of one unit: a row of `fleet.parquet` (the column names are the fields').
 #[derive(Clone, Debug, Serialize)]
 pub struct UnitRisk {
     /// 1 = look at first.
@@ -429,6 +408,7 @@ pub struct UnitRisk {
     pub p_nominal_hi: Option<f64>,
     /// What ranks the unit: `exceedance` or `fatigue` (or `none`).
     pub driver: String,
+}
 }
 
 /// Runs every unit (one backend batch) and ranks them.
@@ -561,50 +541,56 @@ pub fn run(
 
 /// Writes `fleet.parquet`.
 pub fn write(path: &Path, r: &[UnitRisk]) -> Result<()> {
-    let f = |g: fn(&UnitRisk) -> f64| r.iter().map(g).collect::<Vec<f64>>();
-    let s = |g: fn(&UnitRisk) -> &str| r.iter().map(g).collect::<Vec<&str>>();
-    let o = |g: fn(&UnitRisk) -> Option<f64>| r.iter().map(g).collect::<Vec<Option<f64>>>();
-    let mut t = Columns::new(r.len());
-    t.push("rank", r.iter().map(|u| u.rank).collect::<Vec<u64>>())
-        .push("unit_id", s(|u| &u.unit_id))
-        .push("scenario", s(|u| &u.scenario))
-        .push("placement", s(|u| &u.placement))
-        .push("samples", r.iter().map(|u| u.samples).collect::<Vec<u64>>())
-        .push(
-            "excluded",
-            r.iter().map(|u| u.excluded).collect::<Vec<u64>>(),
-        )
-        .push("starts_per_year", f(|u| u.starts_per_year))
-        .push("years_in_service", f(|u| u.years_in_service))
-        .push("threshold_pct", f(|u| u.threshold_pct))
-        .push("limit", s(|u| &u.limit))
-        .push(
-            "coupling_torque_median_pct",
-            f(|u| u.coupling_torque_median_pct),
-        )
-        .push("coupling_torque_p95_pct", f(|u| u.coupling_torque_p95_pct))
-        .push("p_exceed", f(|u| u.p_exceed))
-        .push("p_exceed_lo", f(|u| u.p_exceed_lo))
-        .push("p_exceed_hi", f(|u| u.p_exceed_hi))
-        .push("exceedances_per_year", f(|u| u.exceedances_per_year))
-        .push("exceedances_per_year_lo", f(|u| u.exceedances_per_year_lo))
-        .push("exceedances_per_year_hi", f(|u| u.exceedances_per_year_hi))
-        .push("damage_per_start_mean", f(|u| u.damage_per_start_mean))
-        .push("life_consumed", f(|u| u.life_consumed))
-        .push(
-            "remaining_life_years",
-            r.iter()
-                .map(|u| u.remaining_life_years)
-                .collect::<Vec<Option<f64>>>(),
-        )
-        .push("p_no_pullin", f(|u| u.p_no_pullin))
-        .push("p_overload", o(|u| u.p_overload))
-        .push("p_overload_hi", o(|u| u.p_overload_hi))
-        .push("p_vibratory", o(|u| u.p_vibratory))
-        .push("p_vibratory_hi", o(|u| u.p_vibratory_hi))
-        .push("vibratory_share_mean", o(|u| u.vibratory_share_mean))
-        .push("p_nominal", o(|u| u.p_nominal))
-        .push("p_nominal_hi", o(|u| u.p_nominal_hi))
-        .push("driver", s(|u| &u.driver));
-    t.write(path)
+    UnitRisk::write_rows(path, r)
+}
+
+/// A fleet run written to its folder: what `torsim fleet` prints and the Python package's
+/// `fleet` returns.
+#[derive(Clone, Debug, Serialize)]
+pub struct Written {
+    /// The folder.
+    pub out: String,
+    /// The backend in words.
+    pub backend: String,
+    /// Wall time of the run [s].
+    pub wall_s: f64,
+    /// Start-ups run (every unit's samples, one batch).
+    pub startups: usize,
+    /// The units, ranked.
+    pub units: Vec<UnitRisk>,
+    /// Warnings for the user (units whose samples did not all reach pull-in).
+    pub warnings: Vec<String>,
+}
+
+/// Runs the fleet's `units` ([`read`]) on `backend` ([`run`]) and writes `out/fleet.parquet`.
+pub fn run_to_folder(
+    units: &[Unit],
+    backend: &dyn Backend,
+    out: &Path,
+    progress: &mut dyn FnMut(usize),
+) -> Result<Written> {
+    let startups = units.iter().map(|u| u.samples as usize).sum();
+    let t0 = std::time::Instant::now();
+    let risk = run(units, backend, progress)?;
+    let wall_s = t0.elapsed().as_secs_f64();
+    write(&out.join(crate::study::folder::FLEET), &risk)?;
+    let warnings = risk
+        .iter()
+        .filter(|u| u.p_no_pullin > 0.0)
+        .map(|u| {
+            super::mistuning::no_pullin_warning(&format!(
+                "unit {}: {:.1} % of the samples",
+                u.unit_id,
+                u.p_no_pullin * 100.0
+            ))
+        })
+        .collect();
+    Ok(Written {
+        out: out.display().to_string(),
+        backend: backend.describe(),
+        wall_s,
+        startups,
+        units: risk,
+        warnings,
+    })
 }

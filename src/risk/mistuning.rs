@@ -185,9 +185,9 @@ impl Map {
 /// Writes `DIR/mistuning.parquet` (see [`write`]) and `DIR/mistuning.json` (`meta`, see
 /// [`Map::meta`]).
 pub fn write_files(dir: &Path, m: &Map, meta: &serde_json::Value) -> Result<()> {
-    write(&dir.join("mistuning.parquet"), m)?;
+    write(&dir.join(PARQUET), m)?;
     crate::io::write_atomic(
-        &dir.join("mistuning.json"),
+        &dir.join(JSON),
         (serde_json::to_string_pretty(meta).expect("json") + "\n").as_bytes(),
     )
 }
@@ -492,3 +492,86 @@ pub fn placement_label(t: &crate::model::Train) -> String {
             .join("+"),
     }
 }
+
+/// The warning of a run whose samples did not all reach pull-in by `t_end`: `what` says which
+/// (`"12 samples"`, `"3.0 % of the samples"`). One wording for every command and Python.
+pub fn no_pullin_warning(what: &str) -> String {
+    format!(
+        "warning: {what} did not reach pull-in by t_end (raise simulation.t_end_s: their peaks may be missed)"
+    )
+}
+
+/// Sets the limits a map reports exceedance probabilities against (`None`: the scenario's
+/// own `[limits]`): the peak coupling torque [% rated] and the peak-to-peak coupling
+/// deflection [deg], each a finite number > 0.
+pub fn set_limits(
+    s: &mut Scenario,
+    coupling_limit_pct: Option<f64>,
+    pp_limit_deg: Option<f64>,
+) -> Result<()> {
+    let l = s.limits.get_or_insert_with(Default::default);
+    for (name, v, slot) in [
+        (
+            "coupling_limit_pct",
+            coupling_limit_pct,
+            &mut l.coupling_peak_torque_pct,
+        ),
+        ("pp_limit_deg", pp_limit_deg, &mut l.pp_deflection_deg),
+    ] {
+        if let Some(v) = v {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(invalid(name, v, "a finite number > 0"));
+            }
+            *slot = Some(v);
+        }
+    }
+    Ok(())
+}
+
+/// A map written to its folder: what `torsim mistuning` prints and the Python package's
+/// `mistuning` returns.
+#[derive(Clone, Debug)]
+pub struct Written {
+    /// The map.
+    pub map: Map,
+    /// The content of `mistuning.json` ([`Map::meta`]; `torsim mistuning --json`).
+    pub meta: serde_json::Value,
+    /// The files written, in `out`.
+    pub files: Vec<&'static str>,
+    /// Warnings for the user ([`no_pullin_warning`]).
+    pub warnings: Vec<String>,
+}
+
+/// Runs the map of `scenario` ([`run`]) and writes its folder `out`: `mistuning.parquet`,
+/// `mistuning.json` and the heat map `mistuning.png`.
+pub fn run_to_folder(
+    scenario: &Scenario,
+    o: &Options,
+    backend: &dyn Backend,
+    out: &Path,
+    progress: &mut dyn FnMut(usize),
+) -> Result<Written> {
+    let t0 = std::time::Instant::now();
+    let map = run(scenario, o, backend, progress)?;
+    let wall = t0.elapsed().as_secs_f64();
+    let meta = map.meta(&backend.describe(), wall, o.samples_per_cell);
+    write_files(out, &map, &meta)?;
+    crate::report::study::mistuning_png(out, &out.join(PNG), &meta)?;
+    let mut warnings = vec![];
+    if map.no_pullin > 0 {
+        warnings.push(no_pullin_warning(&format!("{} samples", map.no_pullin)));
+    }
+    Ok(Written {
+        map,
+        meta,
+        files: vec![PARQUET, JSON, PNG],
+        warnings,
+    })
+}
+
+/// The map's table.
+pub const PARQUET: &str = "mistuning.parquet";
+/// The map without its cells.
+pub const JSON: &str = "mistuning.json";
+/// The heat map.
+pub const PNG: &str = "mistuning.png";

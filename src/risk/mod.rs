@@ -15,6 +15,7 @@ pub mod tune;
 use crate::backend::Backend;
 use crate::error::{invalid, Result};
 use crate::scenario::{CorrelateSpec, Scenario, StudySpec, VarySpec};
+use crate::study::folder::{SAMPLES, SENSITIVITY, SENSITIVITY_JSON};
 use crate::study::table::{Columns, Table};
 use crate::study::{run_units, Row, Study, UnitPoint};
 use sensitivity::Est;
@@ -320,9 +321,9 @@ pub fn write_sensitivity_files(dir: &Path, s: &Sensitivity) -> Result<()> {
             "at least one metric with finite values",
         ));
     }
-    write_sensitivity(&dir.join("sensitivity.parquet"), &s.rows)?;
+    write_sensitivity(&dir.join(SENSITIVITY), &s.rows)?;
     crate::io::write_atomic(
-        &dir.join("sensitivity.json"),
+        &dir.join(SENSITIVITY_JSON),
         (serde_json::to_string_pretty(&s.meta).expect("json") + "\n").as_bytes(),
     )
 }
@@ -399,8 +400,8 @@ pub fn run_sensitivity(
 /// Given-data SRC and PRCC from an existing `samples.parquet` (its `ok` rows): inputs are the
 /// columns named in `manifest.json`'s `inputs`, or every column with a `.` in its name.
 pub fn sensitivity_from(dir: &Path, seed: u64) -> Result<Vec<SensRow>> {
-    crate::study::check_study_folder(dir, &["samples.parquet"])?;
-    let path = dir.join("samples.parquet");
+    crate::study::check_study_folder(dir, &[SAMPLES])?;
+    let path = dir.join(SAMPLES);
     let df = Table::read(&path, None)?;
     let ok = df.is("status", "ok")?;
     let inputs: Vec<String> = df

@@ -28,6 +28,7 @@ use crate::backend::Backend;
 use crate::error::{invalid, Error, Result};
 use crate::metrics::catalog::Column;
 use crate::scenario::Scenario;
+use crate::study::folder::{CHECKPOINT, RELIABILITY, SAMPLES};
 use crate::study::table::Columns;
 use crate::study::{run_units, Row, Study, UnitPoint};
 use serde_json::{json, Value};
@@ -446,14 +447,13 @@ pub fn run_to_folder(
     say: &mut dyn FnMut(String),
 ) -> Result<Value> {
     std::fs::create_dir_all(out).map_err(|e| io_err(out, e))?;
-    let ck_path = out.join("checkpoint.json");
+    let ck_path = out.join(CHECKPOINT);
     let t0 = std::time::Instant::now();
     let mut runs: Vec<(Estimate, Vec<Vec<f64>>)> = Vec::new();
     let mut resume_from = if resume {
         let text = std::fs::read_to_string(&ck_path).map_err(|e| io_err(&ck_path, e))?;
-        let bad = |e: serde_json::Error| {
-            invalid("checkpoint.json", e, "a checkpoint of torsim reliability")
-        };
+        let bad =
+            |e: serde_json::Error| invalid(CHECKPOINT, e, "a checkpoint of torsim reliability");
         let v: Value = serde_json::from_str(&text).map_err(bad)?;
         let ck: Checkpoint = serde_json::from_value(v["checkpoint"].clone()).map_err(bad)?;
         let metrics: Vec<Vec<f64>> =
@@ -552,9 +552,9 @@ pub fn run_to_folder(
             .map(|r| json!({"p_f": r.0.p_f, "cov": r.0.cov, "startups": r.0.evaluations}))
             .collect::<Vec<_>>());
     }
-    a.write_samples(&out.join("samples.parquet"), &est, &metrics)?;
+    a.write_samples(&out.join(SAMPLES), &est, &metrics)?;
     crate::io::write_atomic(
-        &out.join("reliability.json"),
+        &out.join(RELIABILITY),
         (serde_json::to_string_pretty(&summary).expect("json") + "\n").as_bytes(),
     )?;
     Ok(summary)

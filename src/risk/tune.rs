@@ -47,6 +47,7 @@ use crate::backend::Backend;
 use crate::error::{invalid, Error, Result};
 use crate::metrics::catalog::Column;
 use crate::scenario::Scenario;
+use crate::study::folder::{EVALUATIONS, TUNE};
 use crate::study::sampler::mix;
 use crate::study::stats::{clopper_pearson, quantile_ci_ranks, quantile_sorted};
 use crate::study::table::Columns;
@@ -988,9 +989,9 @@ pub fn run_to_folder(
     })?;
     let r = t.run(backend, say)?;
     let summary = t.summary(&r, &backend.describe());
-    t.write_evaluations(&out.join("evaluations.parquet"), &r)?;
+    t.write_evaluations(&out.join(EVALUATIONS), &r)?;
     crate::io::write_atomic(
-        &out.join("tune.json"),
+        &out.join(TUNE),
         (serde_json::to_string_pretty(&summary).expect("json") + "\n").as_bytes(),
     )?;
     Ok((r, summary))

@@ -7,7 +7,7 @@
 //! `1 - 0.025^(1/n)`, about `3.7 / n`): a gate of 1e-3 needs at least 3,689 start-ups that all
 //! pass. A limit whose every row was excluded (count 0) has bound 1 and fails.
 
-use super::run::Exceedance;
+use super::folder::Exceedance;
 use super::Study;
 use crate::error::{invalid, Result};
 

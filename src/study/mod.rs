@@ -29,6 +29,7 @@
 
 pub mod dist;
 pub mod evaluate;
+pub mod folder;
 pub mod gate;
 pub mod manifest;
 pub mod sampler;
@@ -1019,8 +1020,9 @@ pub fn run_many(
 pub const SEPARATION_MARGIN_PCT: f64 = API617_MARGIN_PCT;
 
 mod run;
+pub use folder::{Exceedance, STUDY_FILES};
 pub use manifest::Manifest;
 pub use run::{
     check_study_folder, finalize, merge, read_exceedance, read_json, run, run_exceedance,
-    Exceedance, Provenance, RunOptions, RunReport, Shard, STUDY_FILES,
+    Provenance, RunOptions, RunReport, Shard,
 };

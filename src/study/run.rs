@@ -1,5 +1,8 @@
 //! Running a study in chunks (sharded, resumable), finalising its files, merging shards.
 
+use super::folder::{
+    Exceedance, EXCEEDANCE, HASHED_FILES, MANIFEST, PLAN, SAMPLES, STUDY_FILES, SUMMARY,
+};
 use super::manifest::{Chunks, Manifest, MergedFrom, Plan, RunPlan, ShardRange, Timing};
 use super::stats::{clopper_pearson, summarize, Summary, QUANTILES};
 use super::table::{
@@ -83,31 +86,6 @@ pub struct RunReport {
     pub already_complete: bool,
 }
 
-/// One exceedance row.
-#[derive(Clone, Debug, serde::Serialize)]
-pub struct Exceedance {
-    /// The `[limits]` key.
-    pub limit: String,
-    /// The compared column.
-    pub metric: String,
-    /// The limit value.
-    pub limit_value: f64,
-    /// Its unit.
-    pub unit: String,
-    /// Samples beyond the limit.
-    pub exceedances: u64,
-    /// Samples compared.
-    pub count: u64,
-    /// Rows excluded (status not ok, or the metric absent).
-    pub excluded: u64,
-    /// `exceedances / count`.
-    pub probability: f64,
-    /// Clopper-Pearson 95 % lower bound.
-    pub probability_lo: f64,
-    /// Clopper-Pearson 95 % upper bound.
-    pub probability_hi: f64,
-}
-
 fn plan(study: &Study, o: &RunOptions, backend: &dyn Backend) -> RunPlan {
     RunPlan {
         scenario_sha256: study.scenario_sha256.clone(),
@@ -142,14 +120,6 @@ pub struct Provenance {
     /// A merge's sum of the shards' wall times [s].
     pub wall_s_shards_sum: Option<f64>,
 }
-
-/// The files of a finished study folder.
-pub const STUDY_FILES: [&str; 4] = [
-    "manifest.json",
-    "samples.parquet",
-    "summary.parquet",
-    "exceedance.parquet",
-];
 
 /// Checks that `dir` is a folder holding each of `files` (e.g. [`STUDY_FILES`]); the error
 /// (bad input) says what it lacks: `DIR is not a torsim study folder: no manifest.json`.
@@ -250,7 +220,7 @@ pub fn run(study: &Study, backend: &dyn Backend, o: &RunOptions) -> Result<RunRe
     }
     let dir = &o.out;
     let chunks = dir.join("chunks");
-    let manifest_path = dir.join("manifest.json");
+    let manifest_path = dir.join(MANIFEST);
     let plan_now = plan(study, o, backend);
     if manifest_path.exists() {
         if !o.resume {
@@ -275,7 +245,7 @@ pub fn run(study: &Study, backend: &dyn Backend, o: &RunOptions) -> Result<RunRe
             "the same study (its manifest.json describes a different study or its files changed)",
         ));
     }
-    let plan_path = chunks.join("plan.json");
+    let plan_path = chunks.join(PLAN);
     if plan_path.exists() {
         if !o.resume {
             return Err(invalid(
@@ -423,7 +393,7 @@ pub fn run(study: &Study, backend: &dyn Backend, o: &RunOptions) -> Result<RunRe
         .lane_stats()
         .filter(|l| l.1 > 0)
         .map(|(useful, dispatched)| useful as f64 / dispatched as f64);
-    m.write(&dir.join("manifest.json"))?;
+    m.write(&dir.join(MANIFEST))?;
     let _ = std::fs::remove_dir_all(&chunks);
     Ok(report)
 }
@@ -434,7 +404,7 @@ fn plan_json(p: &RunPlan) -> Value {
 
 fn verify_files(dir: &Path, m: &Manifest) -> Result<()> {
     if m.files.is_empty() {
-        return Err(pq_err(&dir.join("manifest.json"), "no files"));
+        return Err(pq_err(&dir.join(MANIFEST), "no files"));
     }
     for (name, h) in &m.files {
         let got = file_sha256(&dir.join(name))?;
@@ -457,7 +427,7 @@ pub fn finalize(
     frames: impl Iterator<Item = Result<DataFrame>>,
     from: Provenance,
 ) -> Result<RunReport> {
-    let samples_path = dir.join("samples.parquet");
+    let samples_path = dir.join(SAMPLES);
     let mut w = StreamWriter::new(&samples_path)?;
     let mut next = range.start;
     let mut steps_total = 0u64;
@@ -576,7 +546,7 @@ pub fn finalize(
         "max",
         summaries.iter().map(|s| s.1.max).collect::<Vec<f64>>(),
     );
-    st.write(&dir.join("summary.parquet"))?;
+    st.write(&dir.join(SUMMARY))?;
 
     // Exceedance of each limit.
     let l = &study.limits;
@@ -679,48 +649,10 @@ pub fn finalize(
             false,
         );
     }
-    let mut et = Columns::new(ex.len());
-    et.push(
-        "limit_name",
-        ex.iter().map(|e| e.limit.as_str()).collect::<Vec<_>>(),
-    )
-    .push(
-        "metric",
-        ex.iter().map(|e| e.metric.as_str()).collect::<Vec<_>>(),
-    )
-    .push(
-        "limit_value",
-        ex.iter().map(|e| e.limit_value).collect::<Vec<f64>>(),
-    )
-    .push(
-        "unit",
-        ex.iter().map(|e| e.unit.as_str()).collect::<Vec<_>>(),
-    )
-    .push(
-        "exceedances",
-        ex.iter().map(|e| e.exceedances).collect::<Vec<u64>>(),
-    )
-    .push("count", ex.iter().map(|e| e.count).collect::<Vec<u64>>())
-    .push(
-        "excluded",
-        ex.iter().map(|e| e.excluded).collect::<Vec<u64>>(),
-    )
-    .push(
-        "probability",
-        ex.iter().map(|e| e.probability).collect::<Vec<f64>>(),
-    )
-    .push(
-        "probability_lo",
-        ex.iter().map(|e| e.probability_lo).collect::<Vec<f64>>(),
-    )
-    .push(
-        "probability_hi",
-        ex.iter().map(|e| e.probability_hi).collect::<Vec<f64>>(),
-    );
-    et.write(&dir.join("exceedance.parquet"))?;
+    Exceedance::write_rows(&dir.join(EXCEEDANCE), &ex)?;
 
     let mut files = std::collections::BTreeMap::new();
-    for f in ["samples.parquet", "summary.parquet", "exceedance.parquet"] {
+    for f in HASHED_FILES {
         files.insert(f.to_string(), file_sha256(&dir.join(f))?);
     }
     let manifest = Manifest {
@@ -753,7 +685,7 @@ pub fn finalize(
         merged_from: from.merged_from,
         wall_s_shards_sum: from.wall_s_shards_sum,
     };
-    manifest.write(&dir.join("manifest.json"))?;
+    manifest.write(&dir.join(MANIFEST))?;
     Ok(RunReport {
         manifest,
         summaries,
@@ -772,7 +704,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, chunk: u64) -> Result<RunReport> {
     let mut shards: Vec<(u64, PathBuf, Manifest)> = Vec::new();
     for d in dirs {
         check_study_folder(d, &STUDY_FILES)?;
-        let m = Manifest::read(&d.join("manifest.json"))?;
+        let m = Manifest::read(&d.join(MANIFEST))?;
         verify_files(d, &m)?;
         shards.push((m.shard.index, d.clone(), m));
     }
@@ -817,7 +749,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, chunk: u64) -> Result<RunReport> {
             &format!("each of the shards 0..{count} exactly once"),
         ));
     }
-    let scenario = Scenario::from_toml_str(&first.scenario_toml, "manifest.json")?;
+    let scenario = Scenario::from_toml_str(&first.scenario_toml, MANIFEST)?;
     let study = Study::new(&scenario, Some(first.samples))?;
     if study.scenario_sha256 != first.scenario_sha256 {
         return Err(invalid(
@@ -826,7 +758,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, chunk: u64) -> Result<RunReport> {
             "a scenario whose hash matches scenario_sha256",
         ));
     }
-    if out.join("manifest.json").exists() {
+    if out.join(MANIFEST).exists() {
         return Err(invalid(
             "--out",
             out.display(),
@@ -839,7 +771,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, chunk: u64) -> Result<RunReport> {
     })?;
     let mut slices: Vec<(PathBuf, usize, usize)> = Vec::new();
     for (_, d, _) in &shards {
-        let p = d.join("samples.parquet");
+        let p = d.join(SAMPLES);
         let rows = parquet_rows(&p)?;
         let mut off = 0;
         while off < rows {
@@ -856,7 +788,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, chunk: u64) -> Result<RunReport> {
         .map(|(i, d, m)| MergedFrom {
             shard: *i,
             dir: d.display().to_string(),
-            samples_sha256: m.files.get("samples.parquet").cloned(),
+            samples_sha256: m.files.get(SAMPLES).cloned(),
         })
         .collect();
     let wall: f64 = shards.iter().filter_map(|s| s.2.wall_s).sum();
@@ -885,36 +817,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, chunk: u64) -> Result<RunReport> {
 
 /// The exceedance rows of a finished study folder (`exceedance.parquet`), in file order.
 pub fn read_exceedance(dir: &Path) -> Result<Vec<Exceedance>> {
-    let path = dir.join("exceedance.parquet");
-    let df = read_parquet(&path, None)?;
-    let strs = |c: &str| super::table::column_str(&df, c).map_err(|e| pq_err(&path, e));
-    let nums = |c: &str| column_f64(&df, c).map_err(|e| pq_err(&path, e));
-    let (limit, metric, unit) = (strs("limit_name")?, strs("metric")?, strs("unit")?);
-    let (value, k, n, x) = (
-        nums("limit_value")?,
-        nums("exceedances")?,
-        nums("count")?,
-        nums("excluded")?,
-    );
-    let (p, lo, hi) = (
-        nums("probability")?,
-        nums("probability_lo")?,
-        nums("probability_hi")?,
-    );
-    Ok((0..df.height())
-        .map(|i| Exceedance {
-            limit: limit[i].clone(),
-            metric: metric[i].clone(),
-            limit_value: value[i].unwrap_or(f64::NAN),
-            unit: unit[i].clone(),
-            exceedances: k[i].unwrap_or(0.0) as u64,
-            count: n[i].unwrap_or(0.0) as u64,
-            excluded: x[i].unwrap_or(0.0) as u64,
-            probability: p[i].unwrap_or(f64::NAN),
-            probability_lo: lo[i].unwrap_or(f64::NAN),
-            probability_hi: hi[i].unwrap_or(f64::NAN),
-        })
-        .collect())
+    super::folder::Folder::new(dir).exceedance()
 }
 
 /// The exceedance rows of a run of [`run`] into `dir`: the report's, or, for a study that was

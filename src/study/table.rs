@@ -145,6 +145,12 @@ impl Table {
     /// column's type is inferred from its non-empty cells: all integers → `Int64`, else all
     /// numbers (`NaN` and `inf` included) → `Float64`, else `String`; an empty cell is null.
     pub fn read_design(path: &Path) -> Result<Self> {
+        Self::read_design_text(path, &[])
+    }
+
+    /// [`Table::read_design`] with the CSV columns named in `text` kept as text whatever they
+    /// hold (identifiers: `007` stays `007`, not the integer 7).
+    pub fn read_design_text(path: &Path, text: &[&str]) -> Result<Self> {
         if path.extension().is_some_and(|e| e == "parquet") {
             return read_parquet(path, None).map(Self);
         }
@@ -171,14 +177,15 @@ impl Table {
         let mut t = Columns::new(rows);
         for (name, col) in header.iter().zip(&cells) {
             let filled = || col.iter().filter(|c| !c.is_empty());
-            if filled().all(|c| c.parse::<i64>().is_ok()) {
+            let as_text = text.contains(&name.as_str());
+            if !as_text && filled().all(|c| c.parse::<i64>().is_ok()) {
                 t.push(
                     name,
                     col.iter()
                         .map(|c| c.parse::<i64>().ok())
                         .collect::<Vec<Option<i64>>>(),
                 );
-            } else if filled().all(|c| c.parse::<f64>().is_ok()) {
+            } else if !as_text && filled().all(|c| c.parse::<f64>().is_ok()) {
                 t.push(
                     name,
                     col.iter()
@@ -525,4 +532,108 @@ pub fn column_u64(df: &DataFrame, name: &str) -> Result<Vec<Option<u64>>> {
         .map_err(|e| Error::Numerical(e.to_string()))?
         .iter()
         .collect())
+}
+
+/// A value of a [`table_rows!`] column: how a column of it is written and read back.
+pub trait Cell: Sized + Clone {
+    /// Appends the column `name` of `values`.
+    fn push_column(t: &mut Columns, name: &str, values: Vec<Self>);
+    /// Reads the column `name` of `t`.
+    fn read_column(t: &Table, name: &str) -> Result<Vec<Self>>;
+}
+
+impl Cell for f64 {
+    fn push_column(t: &mut Columns, name: &str, values: Vec<Self>) {
+        t.push(name, values);
+    }
+    fn read_column(t: &Table, name: &str) -> Result<Vec<Self>> {
+        Ok(t.f64(name)?
+            .into_iter()
+            .map(|v| v.unwrap_or(f64::NAN))
+            .collect())
+    }
+}
+
+impl Cell for Option<f64> {
+    fn push_column(t: &mut Columns, name: &str, values: Vec<Self>) {
+        t.push(name, values);
+    }
+    fn read_column(t: &Table, name: &str) -> Result<Vec<Self>> {
+        t.f64(name)
+    }
+}
+
+impl Cell for u64 {
+    fn push_column(t: &mut Columns, name: &str, values: Vec<Self>) {
+        t.push(name, values);
+    }
+    fn read_column(t: &Table, name: &str) -> Result<Vec<Self>> {
+        Ok(t.f64(name)?
+            .into_iter()
+            .map(|v| v.unwrap_or(0.0) as u64)
+            .collect())
+    }
+}
+
+impl Cell for String {
+    fn push_column(t: &mut Columns, name: &str, values: Vec<Self>) {
+        t.push(name, values.iter().map(String::as_str).collect::<Vec<_>>());
+    }
+    fn read_column(t: &Table, name: &str) -> Result<Vec<Self>> {
+        t.str(name)
+    }
+}
+
+/// Declares a row struct of a Parquet table of a study folder, and derives from its one list
+/// of fields the table's column names (`COLUMNS`, each field's name or the name after `=>`),
+/// its writer (`write_rows`, atomic) and its typed reader (`read_rows`). Every field is a
+/// [`Cell`].
+#[macro_export]
+macro_rules! table_rows {
+    (
+        $(#[$m:meta])*
+        $vis:vis struct $name:ident {
+            $( $(#[$fm:meta])* $fvis:vis $f:ident : $ty:ty $(=> $col:literal)? ),* $(,)?
+        }
+    ) => {
+        $(#[$m])*
+        $vis struct $name {
+            $( $(#[$fm])* $fvis $f: $ty ),*
+        }
+        impl $name {
+            /// The table's column names, in order.
+            pub const COLUMNS: &'static [&'static str] =
+                &[$( $crate::table_rows!(@col $f $($col)?) ),*];
+
+            /// Writes `rows` to `path` (to a temporary name, then renamed).
+            pub fn write_rows(path: &std::path::Path, rows: &[Self]) -> $crate::error::Result<()> {
+                use $crate::study::table::Cell;
+                let mut t = $crate::study::table::Columns::new(rows.len());
+                $( <$ty as Cell>::push_column(
+                    &mut t,
+                    $crate::table_rows!(@col $f $($col)?),
+                    rows.iter().map(|r| r.$f.clone()).collect(),
+                ); )*
+                t.write(path)
+            }
+
+            /// Reads the rows of `path`, in file order (a missing column is an error naming
+            /// the file and the column).
+            pub fn read_rows(path: &std::path::Path) -> $crate::error::Result<Vec<Self>> {
+                use $crate::study::table::Cell;
+                let t = $crate::study::table::Table::read(path, None)?;
+                let n = t.height();
+                $(
+                    let mut $f = <$ty as Cell>::read_column(&t, $crate::table_rows!(@col $f $($col)?))
+                        .map_err(|e| $crate::study::table::pq_err(path, e))?
+                        .into_iter();
+                )*
+                Ok((0..n)
+                    .map(|_| Self { $( $f: $f.next().expect("a column of the table's height") ),* })
+                    .collect())
+            }
+        }
+    };
+    (@col $f:ident $col:literal) => { $col };
+    (@col $f:ident) => { stringify!($f) };
 }

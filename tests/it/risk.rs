@@ -506,3 +506,35 @@ fn report_writes_markdown_and_figures_for_each_output() {
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
 }
+
+#[test]
+fn issue_20_fleet_ids_stay_text_and_a_repeated_column_is_refused() {
+    // The fleet reads its CSV through the design reader with the identifier kept as text:
+    // `007` and `7` are two units, written back as they were given.
+    let dir = scratch("fleet-ids");
+    let csv = dir.join("fleet.csv");
+    std::fs::write(
+        &csv,
+        "unit_id,scenario,coupling_rating_pct,samples,simulation.dt_s\n\
+         007,paper-fig15,1000,2,1e-3\n\
+         7,paper-fig15,1000,2,1e-3\n",
+    )
+    .unwrap();
+    let units = torsim::risk::fleet::read(&csv).unwrap();
+    let ids: Vec<&str> = units.iter().map(|u| u.id.as_str()).collect();
+    assert_eq!(ids, ["007", "7"]);
+    let w = torsim::risk::fleet::run_to_folder(&units, &CpuF64, &dir, &mut |_| {}).unwrap();
+    let back = torsim::study::folder::Folder::new(&dir).fleet().unwrap();
+    let mut got = back.str("unit_id").unwrap();
+    got.sort();
+    assert_eq!(got, ["007", "7"]);
+    assert_eq!(w.startups, 4);
+    // A repeated column is refused naming both positions (the design reader's rule).
+    std::fs::write(
+        &csv,
+        "unit_id,scenario,samples,unit_id\nA,paper-fig15,2,B\n",
+    )
+    .unwrap();
+    let e = torsim::risk::fleet::read(&csv).unwrap_err().to_string();
+    assert!(e.contains("columns 1 and 4"), "{e}");
+}
