@@ -121,6 +121,7 @@ where
     (x2, x4, x4 * x4)
 }
 
+super::real::recast_struct! {
 /// A [`Poly8`] re-expanded about the centre of its working interval, `x = (n - centre) /
 /// half_width`, for evaluation in `f32`.
 ///
@@ -136,6 +137,7 @@ pub struct Shifted<F> {
     pub center: F,
     /// `1 / half_width`.
     pub inv_half_width: F,
+}
 }
 
 /// Working interval of the torque curves [p.u. speed] (the speed is clipped to it).
@@ -185,11 +187,7 @@ impl<F: Real> Shifted<F> {
 
     /// Every coefficient rounded to another float type.
     pub fn cast<G: Real>(&self) -> Shifted<G> {
-        Shifted {
-            c: self.c.map(|x| G::c(x.f64())),
-            center: G::c(self.center.f64()),
-            inv_half_width: G::c(self.inv_half_width.f64()),
-        }
+        super::real::Recast::<G>::recast(self)
     }
 }
 

@@ -41,6 +41,7 @@ pub const MAX_FATIGUE: usize = 4;
 /// No coupling slot (a linear element).
 pub const NO_COUPLING: usize = usize::MAX;
 
+crate::model::real::recast_struct! {
 /// One coupling element's data, physical on its own shaft.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CouplingParams<F> {
@@ -59,7 +60,9 @@ pub struct CouplingParams<F> {
     /// `1/M`, the inverse dynamic magnifier (0 gives an undamped rubber).
     pub inv_magnifier: F,
 }
+}
 
+crate::model::real::recast_struct! {
 /// One S-N curve on one element (rainflow of the element's elastic torque in p.u.).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FatigueParams<F> {
@@ -83,7 +86,9 @@ pub struct FatigueParams<F> {
     /// The vibratory rating `T_KW` as a referred torque amplitude [p.u.] (0: none).
     pub vibratory_pu: F,
 }
+}
 
+crate::model::real::recast_struct! {
 /// Everything one start-up integration needs, in float type `F` (SI units, referred).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SolverParams<F> {
@@ -174,6 +179,7 @@ pub struct SolverParams<F> {
     pub transient_threshold: F,
     /// Rubber deflection beyond which the fit is not trusted [rad].
     pub fit_range_rad: F,
+}
 }
 
 /// Speed scale of the `tanh` that removes the load's jump at standstill [rad/s].
@@ -390,67 +396,8 @@ impl<F: Real> SolverParams<F> {
 impl<F: Real> SolverParams<F> {
     /// Every float rounded to another float type (the `f32` mirror of the `f64` reference).
     pub fn cast<G: Real>(&self) -> SolverParams<G> {
-        let c = |x: F| G::c(x.f64());
-        SolverParams {
-            n_nodes: self.n_nodes,
-            n_train: self.n_train,
-            parent: self.parent,
-            inertia: self.inertia.map(c),
-            load_share: self.load_share.map(c),
-            stiffness: self.stiffness.map(c),
-            damping: self.damping.map(c),
-            magnifier_stiffness: self.magnifier_stiffness.map(c),
-            damping_floor_rad_s: self.damping_floor_rad_s.map(c),
-            ratio: self.ratio.map(c),
-            coupling_slot: self.coupling_slot,
-            n_couplings: self.n_couplings,
-            couplings: self.couplings.map(|k| CouplingParams {
-                node: k.node,
-                gear_stiffness: c(k.gear_stiffness),
-                gear_damping_inv: c(k.gear_damping_inv),
-                polynomial: k.polynomial,
-                rubber_stiffness: c(k.rubber_stiffness),
-                rubber_poly: k.rubber_poly.cast(),
-                inv_magnifier: c(k.inv_magnifier),
-            }),
-            main: self.main,
-            sub_inertia_fraction: self.sub_inertia_fraction.map(c),
-            far_side: self.far_side,
-            n_fatigue: self.n_fatigue,
-            fatigue: self.fatigue.map(|f| FatigueParams {
-                node: f.node,
-                basquin_exponent: c(f.basquin_exponent),
-                reference_cycles: c(f.reference_cycles),
-                reference_amplitude_pu: c(f.reference_amplitude_pu),
-                endurance_limit_pu: c(f.endurance_limit_pu),
-                mean_stress: c(f.mean_stress),
-                ultimate_pu: c(f.ultimate_pu),
-                has_sn: c(f.has_sn),
-                vibratory_pu: c(f.vibratory_pu),
-            }),
-            torque_avg: self.torque_avg.cast(),
-            torque_osc: self.torque_osc.cast(),
-            torque_load: self.torque_load.cast(),
-            rated_torque: c(self.rated_torque),
-            w_syn: c(self.w_syn),
-            two_w_line: c(self.two_w_line),
-            poles: c(self.poles),
-            dt: c(self.dt),
-            adaptive: self.adaptive,
-            dt_min: c(self.dt_min),
-            levels: self.levels,
-            level0: self.level0,
-            step_tol: c(self.step_tol),
-            exc_cap: c(self.exc_cap),
-            err_inv_scale: self.err_inv_scale.map(c),
-            t_end: c(self.t_end),
-            w_pullin: c(self.w_pullin),
-            w_cross: c(self.w_cross),
-            newton_tol: c(self.newton_tol).max(G::epsilon() * G::c(16.0)),
-            newton_max_iter: self.newton_max_iter,
-            a_ref: c(self.a_ref),
-            transient_threshold: c(self.transient_threshold),
-            fit_range_rad: c(self.fit_range_rad),
-        }
+        let mut p: SolverParams<G> = super::real::Recast::<G>::recast(self);
+        p.newton_tol = p.newton_tol.max(G::epsilon() * G::c(16.0));
+        p
     }
 }
