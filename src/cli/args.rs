@@ -4,7 +4,9 @@ use crate::backend::Choice;
 use crate::bench::Against;
 use crate::error::Named;
 use crate::gpu::Precision;
-use clap::{Parser, Subcommand, ValueEnum};
+use crate::risk::reliability::Method;
+use crate::risk::SensMethod;
+use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
 /// Start-up torsional vibration of synchronous-motor-driven compressors with tuned absorbers.
@@ -282,7 +284,7 @@ pub enum Command {
         #[arg(long, conflicts_with = "scenario")]
         from: Option<PathBuf>,
         /// `saltelli` (N (k + 2) runs) or `morris` (N (k + 1) runs).
-        #[arg(long, value_enum, default_value = "saltelli")]
+        #[arg(long, value_parser = named::<SensMethod>(), default_value = "saltelli")]
         method: SensMethod,
         /// Base rows N (Saltelli) or trajectories (Morris).
         #[arg(long, default_value_t = 512)]
@@ -345,8 +347,8 @@ pub enum Command {
         #[arg(long = "limit", required = true)]
         limits: Vec<String>,
         /// Method.
-        #[arg(long, value_enum, default_value = "subset")]
-        method: ReliabilityMethod,
+        #[arg(long, value_parser = named::<Method>(), default_value = "subset")]
+        method: Method,
         /// Start-ups per level (subset) or in all (mc).
         #[arg(long, default_value_t = 2000)]
         level_samples: usize,
@@ -457,25 +459,4 @@ pub enum Command {
         #[arg(long, default_value_t = 12.0)]
         starts_per_year: f64,
     },
-}
-
-/// Methods of `torsim reliability`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum ReliabilityMethod {
-    /// Subset simulation (Au and Beck 2001): levels of conditional samples, for 1e-3 to 1e-8.
-    Subset,
-    /// Crude Monte-Carlo: `level-samples` independent start-ups.
-    Mc,
-    /// Subset simulation, then importance sampling (`level-samples` start-ups) centred on the
-    /// most likely failure point it found.
-    Is,
-}
-
-/// Sensitivity methods.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum SensMethod {
-    /// Saltelli design, S1 (Saltelli 2010) and ST (Jansen).
-    Saltelli,
-    /// Morris elementary effects.
-    Morris,
 }

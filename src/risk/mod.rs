@@ -240,6 +240,27 @@ pub fn given_data_sensitivity(from: &Path) -> Result<Sensitivity> {
     })
 }
 
+/// The design of `torsim sensitivity`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SensMethod {
+    /// Saltelli design: S1 (Saltelli 2010) and ST (Jansen), N (k + 2) runs.
+    Saltelli,
+    /// Morris elementary effects, N (k + 1) runs.
+    Morris,
+}
+
+impl crate::error::Named for SensMethod {
+    const FIELD: &'static str = "method";
+    const VALUES: &'static [(Self, &'static str, &'static str)] = &[
+        (
+            SensMethod::Saltelli,
+            "saltelli",
+            "Saltelli design, S1 (Saltelli 2010) and ST (Jansen)",
+        ),
+        (SensMethod::Morris, "morris", "Morris elementary effects"),
+    ];
+}
+
 /// A Saltelli or Morris design on a scenario's tolerances ([`study_for`]).
 pub struct SensDesign<'a> {
     scenario: &'a Scenario,

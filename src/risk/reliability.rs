@@ -167,6 +167,55 @@ pub enum Method {
     ImportanceSampling,
 }
 
+impl crate::error::Named for Method {
+    const FIELD: &'static str = "method";
+    const VALUES: &'static [(Self, &'static str, &'static str)] = &[
+        (
+            Method::Subset,
+            "subset",
+            "Subset simulation (Au and Beck 2001): levels of conditional samples, for 1e-3 to 1e-8",
+        ),
+        (
+            Method::MonteCarlo,
+            "mc",
+            "Crude Monte-Carlo: `level-samples` independent start-ups",
+        ),
+        (
+            Method::ImportanceSampling,
+            "is",
+            "Subset simulation, then importance sampling (`level-samples` start-ups) centred on the most likely failure point it found",
+        ),
+    ];
+}
+
+/// The seed of a reliability run: the one given, else the scenario's `[study] seed`, else 1
+/// (the study's own default), so a run without `--seed` samples the study's stream.
+pub fn default_seed(scenario: &Scenario, seed: Option<u64>) -> u64 {
+    seed.unwrap_or_else(|| scenario.study.as_ref().and_then(|st| st.seed).unwrap_or(1))
+}
+
+/// Checks the run options of `run_to_folder` against the method: a target CoV in (0, 1) and
+/// with subset simulation only; `resume` continues one subset run, so not with a target CoV
+/// (whose runs are resumed one at a time by their seeds).
+pub fn check_run(method: Method, target_cov: Option<f64>, resume: bool) -> Result<()> {
+    if let Some(c) = target_cov {
+        if !(c.is_finite() && c > 0.0 && c < 1.0) {
+            return Err(invalid("target-cov", c, "a number in (0, 1)"));
+        }
+        if method != Method::Subset {
+            return Err(invalid("target-cov", c, "only with method subset"));
+        }
+        if resume {
+            return Err(invalid(
+                "resume",
+                "with target-cov",
+                "one subset run (resume the runs of a target CoV one at a time with their seeds)",
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// A reliability analysis: the study, its limits, how.
 pub struct Analysis {
     /// The study whose inputs are sampled.

@@ -345,7 +345,7 @@ fn cli_reliability_bad_input_exits_2_naming_the_flag() {
                 "--target-cov",
                 "0",
             ],
-            &["--target-cov", "(0, 1)"],
+            &["target-cov", "(0, 1)"],
         ),
         (
             &[
