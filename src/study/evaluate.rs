@@ -33,7 +33,7 @@ use super::{integrate, prepare_scenario, Prepared, Study};
 use crate::backend::{Backend, Progress};
 use crate::error::{invalid, Error, Result};
 use crate::scenario::Scenario;
-use polars::prelude::DataFrame;
+use polars_core::prelude::DataFrame;
 use rayon::prelude::*;
 use std::time::Instant;
 

@@ -14,7 +14,7 @@ use crate::backend::{Backend, Progress};
 use crate::error::{invalid, Error, Result};
 use crate::io::write_atomic;
 use crate::scenario::Scenario;
-use polars::prelude::*;
+use polars_core::prelude::*;
 use serde_json::{json, Value};
 use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};

@@ -12,7 +12,8 @@ use super::Row;
 use crate::error::{Error, Result};
 use crate::io::AtomicFile;
 use crate::metrics::catalog;
-use polars::prelude::*;
+use polars_core::prelude::*;
+use polars_io::prelude::*;
 use std::path::Path;
 
 /// Parquet files are written with zstd.
@@ -295,7 +296,7 @@ pub fn write_parquet(path: &Path, df: &mut DataFrame) -> Result<()> {
 /// A Parquet file written row group by row group, renamed into place by [`StreamWriter::finish`].
 pub struct StreamWriter {
     out: AtomicFile,
-    writer: Option<polars::io::parquet::write::BatchedWriter<std::fs::File>>,
+    writer: Option<polars_io::parquet::write::BatchedWriter<std::fs::File>>,
 }
 
 impl StreamWriter {

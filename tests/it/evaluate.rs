@@ -5,7 +5,8 @@
 //! nothing, and `torsim study --fail-on` gates against the study's own exceedance rows.
 
 use super::cli::torsim;
-use polars::prelude::*;
+use polars_core::prelude::*;
+use polars_io::prelude::*;
 use std::path::{Path, PathBuf};
 use torsim::backend::{Backend, CpuF64};
 use torsim::scenario::Scenario;

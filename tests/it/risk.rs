@@ -366,7 +366,7 @@ fn fleet_ranks_units_and_refuses_bad_rows() {
     let units = torsim::risk::fleet::read(&csv).unwrap();
     // The same fleet as Parquet (numeric columns typed as numbers) reads to the same units.
     {
-        use polars::prelude::*;
+        use polars_core::prelude::*;
         let mut df = DataFrame::new(
             2,
             vec![

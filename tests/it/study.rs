@@ -3,7 +3,7 @@
 //! resume against a single uninterrupted run, the Parquet round trip and schema, the coverage
 //! of the exceedance interval, and the bad-input table of `[[study.vary]]`.
 
-use polars::prelude::*;
+use polars_core::prelude::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use statrs::distribution::{ContinuousCDF, LogNormal, Normal, Triangular, Uniform};
