@@ -362,15 +362,9 @@ fn study(
             progress,
         };
         let r = run(&st, b.as_ref(), &opts)?;
-        let exceedance = torsim::study::run_exceedance(&r, &out)?;
-        Ok(serde_json::json!({
-            "out": out.display().to_string(),
-            "already_complete": r.already_complete,
-            "notice": notice,
-            "manifest": r.manifest,
-            "exceedance": exceedance,
-        })
-        .to_string())
+        let mut v = r.to_json(&out)?;
+        v["notice"] = notice.into();
+        Ok(v.to_string())
     })
 }
 

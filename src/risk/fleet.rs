@@ -578,7 +578,7 @@ pub fn run_to_folder(
         .iter()
         .filter(|u| u.p_no_pullin > 0.0)
         .map(|u| {
-            super::mistuning::no_pullin_warning(&format!(
+            crate::study::no_pullin_warning(&format!(
                 "unit {}: {:.1} % of the samples",
                 u.unit_id,
                 u.p_no_pullin * 100.0

@@ -493,14 +493,6 @@ pub fn placement_label(t: &crate::model::Train) -> String {
     }
 }
 
-/// The warning of a run whose samples did not all reach pull-in by `t_end`: `what` says which
-/// (`"12 samples"`, `"3.0 % of the samples"`). One wording for every command and Python.
-pub fn no_pullin_warning(what: &str) -> String {
-    format!(
-        "warning: {what} did not reach pull-in by t_end (raise simulation.t_end_s: their peaks may be missed)"
-    )
-}
-
 /// Sets the limits a map reports exceedance probabilities against (`None`: the scenario's
 /// own `[limits]`): the peak coupling torque [% rated] and the peak-to-peak coupling
 /// deflection [deg], each a finite number > 0.
@@ -538,7 +530,7 @@ pub struct Written {
     pub meta: serde_json::Value,
     /// The files written, in `out`.
     pub files: Vec<&'static str>,
-    /// Warnings for the user ([`no_pullin_warning`]).
+    /// Warnings for the user ([`crate::study::no_pullin_warning`]).
     pub warnings: Vec<String>,
 }
 
@@ -559,7 +551,10 @@ pub fn run_to_folder(
     crate::report::study::mistuning_png(out, &out.join(PNG), &meta)?;
     let mut warnings = vec![];
     if map.no_pullin > 0 {
-        warnings.push(no_pullin_warning(&format!("{} samples", map.no_pullin)));
+        warnings.push(crate::study::no_pullin_warning(&format!(
+            "{} samples",
+            map.no_pullin
+        )));
     }
     Ok(Written {
         map,

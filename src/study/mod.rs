@@ -1019,6 +1019,14 @@ pub fn run_many(
 /// The separation-margin limit [%] (API 617).
 pub const SEPARATION_MARGIN_PCT: f64 = API617_MARGIN_PCT;
 
+/// The warning of a run whose samples did not all reach pull-in by `t_end`: `what` says which
+/// (`"12 samples"`, `"3.0 % of the samples"`). One wording for every command and Python.
+pub fn no_pullin_warning(what: &str) -> String {
+    format!(
+        "warning: {what} did not reach pull-in by t_end (raise simulation.t_end_s: their peaks may be missed)"
+    )
+}
+
 mod run;
 pub use folder::{Exceedance, STUDY_FILES};
 pub use manifest::Manifest;

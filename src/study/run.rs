@@ -820,6 +820,47 @@ pub fn read_exceedance(dir: &Path) -> Result<Vec<Exceedance>> {
     super::folder::Folder::new(dir).exceedance()
 }
 
+impl RunReport {
+    /// The report's warnings for the user: samples that did not reach pull-in by `t_end`.
+    pub fn warnings(&self) -> Vec<String> {
+        let reached = self.summaries.iter().find(|s| s.0 == "reached_pullin");
+        match reached {
+            Some((_, s, _)) if s.count > 0 && s.mean < 1.0 => {
+                vec![super::no_pullin_warning(&format!(
+                    "{:.1} % of the samples",
+                    (1.0 - s.mean) * 100.0
+                ))]
+            }
+            _ => vec![],
+        }
+    }
+
+    /// The report of a run into `dir` as `torsim study --json` prints it and `torsim.study`
+    /// returns it: the folder, whether it was already complete, the manifest, the headline
+    /// (median and p99 of the peak coupling torque), the exceedance rows (read back from
+    /// `dir` for a study that was already complete), every column's summary, the warnings.
+    pub fn to_json(&self, dir: &Path) -> Result<Value> {
+        let q = |name: &str| self.summaries.iter().find(|s| s.0 == name);
+        let head = q("max_coupling_torque_pct").map(
+            |(_, s, _)| json!({"p50": s.quantiles[2], "p99": s.quantiles[4], "count": s.count}),
+        );
+        let summary: Vec<Value> = self
+            .summaries
+            .iter()
+            .map(|(name, s, excluded)| json!({"column": name, "excluded": excluded, "summary": s}))
+            .collect();
+        Ok(json!({
+            "out": dir.display().to_string(),
+            "already_complete": self.already_complete,
+            "manifest": self.manifest,
+            "max_coupling_torque_pct": head,
+            "exceedance": run_exceedance(self, dir)?,
+            "summary": summary,
+            "warnings": self.warnings(),
+        }))
+    }
+}
+
 /// The exceedance rows of a run of [`run`] into `dir`: the report's, or, for a study that was
 /// already complete (its report carries none), `dir`'s `exceedance.parquet`.
 pub fn run_exceedance(report: &RunReport, dir: &Path) -> Result<Vec<Exceedance>> {

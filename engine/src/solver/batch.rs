@@ -221,7 +221,9 @@ where
     };
     let p0 = &g.params[first];
     let n = if N == MAX_NODES { p0.n_nodes } else { N };
-    let mut m = Box::new(Machine::<V, N>::zero());
+    // On the stack, not boxed: LLVM keeps the fields of a local struct in registers where it
+    // can (SROA), never those of a heap allocation.
+    let mut m = Machine::<V, N>::zero();
     let mut lanes: [Option<Run<'_, f64, O, N>>; LANES] = std::array::from_fn(|_| None);
     let mut next = 0usize;
     let mut gi = 0u64;

@@ -665,7 +665,11 @@ impl<F: Real, O: Observer<F>, const N: usize> Run<'_, F, O, N> {
         self.dt_q * F::from_u64(1u64 << level).unwrap_or(F::one())
     }
 
-    /// Sets the step to the lane's level, and its constants into lane `l` of `m`.
+    /// Sets the step to the lane's level, and its constants into lane `l` of `m`. Inlined,
+    /// like every function that takes the machine: a `&mut Machine` passed to a call that is
+    /// not inlined makes LLVM keep the whole machine in memory (measured: a third more
+    /// instructions per scalar step).
+    #[inline(always)]
     fn set_level<T: ln::Num<S = F>, P: Shape>(
         &mut self,
         n: usize,
@@ -771,6 +775,7 @@ pub(super) struct Machine<T, const N: usize> {
 
 impl<T: ln::Num, const N: usize> Machine<T, N> {
     /// Every lane zero.
+    #[inline(always)]
     pub(super) fn zero() -> Self {
         Self {
             sp: StepParams::zero(),
@@ -782,6 +787,7 @@ impl<T: ln::Num, const N: usize> Machine<T, N> {
     }
 
     /// Puts a started sample into lane `l`.
+    #[inline(always)]
     pub(super) fn load(&mut self, l: usize, x: &Start<T::S, N>) {
         self.sp.set_lane(l, &x.sp);
         self.k.set_lane(l, &x.k);
@@ -897,10 +903,18 @@ pub(super) fn step<T, O, D, const N: usize, P>(
             let i = P::coupling_node(p0, c);
             guess[c] = s.d_prev[c] + sp.ratio::<P>(i) * (qi[i] - s.q_prev[i]);
         }
-        let all = act.all();
-        let e = if all { &mut m.last } else { &mut m.masked };
-        evaluate::<T, N, P>(p0, sp, n, &m.k, (&qi, &vi, &x), sc, &guess, e);
-        let e = &*e;
+        // Every lane iterating (always, on one lane): the evaluation goes straight into the
+        // last one; else into `masked`, blended below. Two calls, not one through a chosen
+        // pointer: with stores to a known struct LLVM keeps its fields in registers (SROA;
+        // measured: a store through a selected pointer cost the scalar path a fifth of its
+        // instructions).
+        let all = T::WIDTH == 1 || act.all();
+        if all {
+            evaluate::<T, N, P>(p0, sp, n, &m.k, (&qi, &vi, &x), sc, &guess, &mut m.last);
+        } else {
+            evaluate::<T, N, P>(p0, sp, n, &m.k, (&qi, &vi, &x), sc, &guess, &mut m.masked);
+        }
+        let e = if all { &m.last } else { &m.masked };
         let mut dmax = T::c(0.0);
         let mut xmax = T::c(0.0);
         for i in 0..n {

@@ -161,18 +161,11 @@ pub(super) fn fmt_p(p: f64) -> String {
 pub(super) fn print_study(out: &Path, r: &crate::study::RunReport, json_out: bool) -> Result<()> {
     let m = &r.manifest;
     let q = |name: &str| r.summaries.iter().find(|s| s.0 == name);
+    for line in r.warnings() {
+        eprintln!("{line}");
+    }
     if json_out {
-        let head = q("max_coupling_torque_pct").map(
-            |(_, s, _)| json!({"p50": s.quantiles[2], "p99": s.quantiles[4], "count": s.count}),
-        );
-        print_json(&json!({
-            "out": out.display().to_string(),
-            "already_complete": r.already_complete,
-            "manifest": m,
-            "max_coupling_torque_pct": head,
-            "exceedance": r.exceedance,
-            "summary": r.summaries.iter().map(|(name, s, excluded)| json!({"column": name, "excluded": excluded, "summary": s})).collect::<Vec<_>>(),
-        }))?;
+        print_json(&r.to_json(out)?)?;
         return Ok(());
     }
     if r.already_complete {
@@ -224,14 +217,6 @@ pub(super) fn print_study(out: &Path, r: &crate::study::RunReport, json_out: boo
             e.exceedances,
             e.count
         );
-    }
-    if let Some((_, s, _)) = q("reached_pullin") {
-        if s.count > 0 && s.mean < 1.0 {
-            eprintln!(
-                "warning: {:.1} % of the samples did not reach pull-in by t_end (raise simulation.t_end_s: their peaks may be missed)",
-                (1.0 - s.mean) * 100.0
-            );
-        }
     }
     if let Some(w) = m.wall_s {
         println!(
