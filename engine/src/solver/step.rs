@@ -665,11 +665,7 @@ impl<F: Real, O: Observer<F>, const N: usize> Run<'_, F, O, N> {
         self.dt_q * F::from_u64(1u64 << level).unwrap_or(F::one())
     }
 
-    /// Sets the step to the lane's level, and its constants into lane `l` of `m`. Inlined,
-    /// like every function that takes the machine: a `&mut Machine` passed to a call that is
-    /// not inlined makes LLVM keep the whole machine in memory (measured: a third more
-    /// instructions per scalar step).
-    #[inline(always)]
+    /// Sets the step to the lane's level, and its constants into lane `l` of `m`.
     fn set_level<T: ln::Num<S = F>, P: Shape>(
         &mut self,
         n: usize,
@@ -775,7 +771,6 @@ pub(super) struct Machine<T, const N: usize> {
 
 impl<T: ln::Num, const N: usize> Machine<T, N> {
     /// Every lane zero.
-    #[inline(always)]
     pub(super) fn zero() -> Self {
         Self {
             sp: StepParams::zero(),
@@ -787,7 +782,6 @@ impl<T: ln::Num, const N: usize> Machine<T, N> {
     }
 
     /// Puts a started sample into lane `l`.
-    #[inline(always)]
     pub(super) fn load(&mut self, l: usize, x: &Start<T::S, N>) {
         self.sp.set_lane(l, &x.sp);
         self.k.set_lane(l, &x.k);
