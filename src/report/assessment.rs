@@ -42,9 +42,7 @@ use crate::error::{invalid, Result};
 use crate::io::write_atomic;
 use crate::model::Train;
 use crate::scenario::Scenario;
-use crate::study::folder::{MANIFEST, SAMPLES, SUMMARY};
-use crate::study::manifest::Manifest;
-use crate::study::table::Table;
+use crate::study::folder::{Folder, MANIFEST};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -110,7 +108,7 @@ struct Summary {
 
 impl Summary {
     fn read(dir: &Path) -> Result<Self> {
-        let t = Table::read(&dir.join(SUMMARY), None)?;
+        let t = Folder::new(dir).summary()?;
         let names = t.str("quantity")?;
         let mut cols = std::collections::HashMap::new();
         for c in [
@@ -195,7 +193,8 @@ pub fn checks(
     reliability: &[serde_json::Value],
     starts_per_year: f64,
 ) -> Result<(Scenario, Train, Vec<Check>)> {
-    let m = Manifest::read(&dir.join(MANIFEST))
+    let m = Folder::new(dir)
+        .manifest()
         .map_err(|_| invalid("report", dir.display(), "a study folder with manifest.json"))?;
     let scenario = Scenario::from_toml_str(&m.scenario_toml, MANIFEST)?;
     let train = scenario.resolve()?;
@@ -373,7 +372,7 @@ pub fn checks(
             out[k].check.push_str(", governs");
         }
     }
-    let samples = Table::read(&dir.join(SAMPLES), None)?;
+    let samples = Folder::new(dir).samples(None)?;
     let ok = samples.is("status", "ok")?;
     for ring in &train.rings {
         let q = format!("ring_{}_max_deflection_deg", ring.name);
@@ -471,7 +470,7 @@ pub fn write_page(
     out: &Path,
 ) -> Result<Vec<PathBuf>> {
     let (scenario, train, rows) = checks(dir, reliability, starts_per_year)?;
-    let m = Manifest::read(&dir.join(MANIFEST))?;
+    let m = Folder::new(dir).manifest()?;
     let name = &m.scenario_name;
     let mut md = String::new();
     let _ = writeln!(md, "# Start-up assessment: `{name}`\n");
@@ -535,7 +534,7 @@ pub fn write_page(
         "| | name | signature | date |\n|---|---|---|---|\n| prepared | | | |\n| reviewed | | | |\n| approved | | | |\n"
     );
     // Charts: the peak torque of every element with a torque allowable, against it.
-    let samples = Table::read(&dir.join(SAMPLES), None)?;
+    let samples = Folder::new(dir).samples(None)?;
     let ok = samples.is("status", "ok")?;
     let mut files = vec![];
     for el in &train.elements {

@@ -9,9 +9,8 @@ use crate::error::{invalid, Error, Result};
 use crate::io::write_atomic;
 use crate::scenario::Scenario;
 use crate::study::folder::{
-    FLEET, MANIFEST, RELIABILITY, SAMPLES, SENSITIVITY, SENSITIVITY_JSON, SUMMARY,
+    Folder, FLEET, MANIFEST, MISTUNING, MISTUNING_JSON, RELIABILITY, SENSITIVITY, SENSITIVITY_JSON,
 };
-use crate::study::manifest::Manifest;
 use crate::study::table::Table;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -49,7 +48,8 @@ fn ok_values(df: &Table, ok: &[bool], col: &str) -> Result<Vec<f64>> {
 }
 
 fn study_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<PathBuf>) -> Result<()> {
-    let m = Manifest::read(&dir.join(MANIFEST))
+    let m = Folder::new(dir)
+        .manifest()
         .map_err(|_| invalid("report", dir.display(), "a study folder with manifest.json"))?;
     let scenario = Scenario::from_toml_str(&m.scenario_toml, MANIFEST)?;
     let train = scenario.resolve()?;
@@ -91,7 +91,7 @@ fn study_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<PathBu
             params.join(", ")
         );
     }
-    let summary = Table::read(&dir.join(SUMMARY), None)?;
+    let summary = Folder::new(dir).summary()?;
     let names = summary.str("quantity")?;
     let col = |c: &str| summary.f64(c);
     let (p50, p50l, p50h, p95, p99, p99l, p99h, mx, cnt) = (
@@ -201,7 +201,7 @@ fn study_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<PathBu
             q(format!("ring_{}_max_deflection_deg", r.name))
         );
     }
-    let ex = crate::study::folder::Folder::new(dir).exceedance()?;
+    let ex = Folder::new(dir).exceedance()?;
     if !ex.is_empty() {
         let _ = writeln!(
             md,
@@ -225,7 +225,7 @@ fn study_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<PathBu
         }
     }
     // Figures.
-    let samples = Table::read(&dir.join(SAMPLES), None)?;
+    let samples = Folder::new(dir).samples(None)?;
     let ok = samples.is("status", "ok")?;
     let _ = writeln!(md);
     let figs: [(&str, &str, &str, Option<f64>, &str); 3] = [
@@ -320,7 +320,7 @@ fn sensitivity_section(
     md: &mut String,
     files: &mut Vec<PathBuf>,
 ) -> Result<()> {
-    let df = Table::read(&dir.join(SENSITIVITY), None)?;
+    let df = Folder::new(dir).sensitivity()?;
     let meta = read_json(&dir.join(SENSITIVITY_JSON)).unwrap_or_default();
     let (method, input, metric) = (df.str("method")?, df.str("input")?, df.str("metric")?);
     let g = |c: &str| df.f64(c);
@@ -484,7 +484,7 @@ fn mistuning_section(
     md: &mut String,
     files: &mut Vec<PathBuf>,
 ) -> Result<()> {
-    let meta = read_json(&dir.join("mistuning.json")).ok_or_else(|| {
+    let meta = read_json(&dir.join(MISTUNING_JSON)).ok_or_else(|| {
         invalid(
             "report",
             dir.display(),
@@ -533,7 +533,7 @@ fn mistuning_section(
 
 /// Draws the mistuning heatmap of a `mistuning` folder.
 pub fn mistuning_png(dir: &Path, path: &Path, meta: &serde_json::Value) -> Result<()> {
-    let df = Table::read(&dir.join("mistuning.parquet"), None)?;
+    let df = Table::read(&dir.join(MISTUNING), None)?;
     let kind = df.str("kind")?;
     let (k, c, p95) = (
         df.f64("stiffness_scale")?,
@@ -585,7 +585,7 @@ pub fn mistuning_png(dir: &Path, path: &Path, meta: &serde_json::Value) -> Resul
 }
 
 fn fleet_section(dir: &Path, out: &Path, md: &mut String, files: &mut Vec<PathBuf>) -> Result<()> {
-    let df = Table::read(&dir.join(FLEET), None)?;
+    let df = Folder::new(dir).fleet()?;
     let (id, sc, drv) = (df.str("unit_id")?, df.str("scenario")?, df.str("driver")?);
     let g = |c: &str| df.f64(c);
     let (rank, thr, p95, p, plo, phi, epy, epyh, life, rem, spy) = (
@@ -693,12 +693,13 @@ pub fn write_report(
     let kinds: Vec<[bool; 5]> = dirs
         .iter()
         .map(|d| {
+            let f = Folder::new(d);
             let k = [
-                d.join(MANIFEST).exists(),
-                d.join(SENSITIVITY).exists(),
-                d.join("mistuning.parquet").exists(),
-                d.join(FLEET).exists(),
-                d.join(RELIABILITY).exists(),
+                f.has(MANIFEST),
+                f.has(SENSITIVITY),
+                f.has(MISTUNING),
+                f.has(FLEET),
+                f.has(RELIABILITY),
             ];
             if k[0] {
                 crate::study::check_study_folder(d, &crate::study::STUDY_FILES)?;
@@ -763,7 +764,7 @@ pub fn write_report(
         );
     }
     for (d, _) in dirs.iter().zip(&kinds).filter(|(_, k)| k[0]) {
-        let m = Manifest::read(&d.join(MANIFEST))?;
+        let m = Folder::new(d).manifest()?;
         let own: Vec<serde_json::Value> = reliability
             .iter()
             .filter(|r| r["scenario"].as_str() == Some(m.scenario_name.as_str()))

@@ -22,6 +22,7 @@ use super::{metric_f64, study_for};
 use crate::backend::Backend;
 use crate::error::{invalid, Result};
 use crate::scenario::Scenario;
+use crate::study::folder::{MISTUNING, MISTUNING_JSON, MISTUNING_PNG};
 use crate::study::stats::{clopper_pearson, quantile_sorted};
 use crate::study::table::Columns;
 use crate::study::{run_many, Job, Row, Study, UnitPoint};
@@ -185,9 +186,9 @@ impl Map {
 /// Writes `DIR/mistuning.parquet` (see [`write`]) and `DIR/mistuning.json` (`meta`, see
 /// [`Map::meta`]).
 pub fn write_files(dir: &Path, m: &Map, meta: &serde_json::Value) -> Result<()> {
-    write(&dir.join(PARQUET), m)?;
+    write(&dir.join(MISTUNING), m)?;
     crate::io::write_atomic(
-        &dir.join(JSON),
+        &dir.join(MISTUNING_JSON),
         (serde_json::to_string_pretty(meta).expect("json") + "\n").as_bytes(),
     )
 }
@@ -548,7 +549,7 @@ pub fn run_to_folder(
     let wall = t0.elapsed().as_secs_f64();
     let meta = map.meta(&backend.describe(), wall, o.samples_per_cell);
     write_files(out, &map, &meta)?;
-    crate::report::study::mistuning_png(out, &out.join(PNG), &meta)?;
+    crate::report::study::mistuning_png(out, &out.join(MISTUNING_PNG), &meta)?;
     let mut warnings = vec![];
     if map.no_pullin > 0 {
         warnings.push(crate::study::no_pullin_warning(&format!(
@@ -559,14 +560,7 @@ pub fn run_to_folder(
     Ok(Written {
         map,
         meta,
-        files: vec![PARQUET, JSON, PNG],
+        files: vec![MISTUNING, MISTUNING_JSON, MISTUNING_PNG],
         warnings,
     })
 }
-
-/// The map's table.
-pub const PARQUET: &str = "mistuning.parquet";
-/// The map without its cells.
-pub const JSON: &str = "mistuning.json";
-/// The heat map.
-pub const PNG: &str = "mistuning.png";

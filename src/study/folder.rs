@@ -2,7 +2,7 @@
 //! files that more than one module reads. A study folder (`torsim study`, `evaluate` with
 //! `--out`, `merge`) holds [`MANIFEST`], [`SAMPLES`], [`SUMMARY`] and [`EXCEEDANCE`]; the
 //! other analyses write their own folders ([`SENSITIVITY`], [`FLEET`], [`RELIABILITY`],
-//! `risk::mistuning::{PARQUET, JSON, PNG}`, [`TUNE`]). The report, the assessment page, the
+//! [`MISTUNING`], [`TUNE`]). The report, the assessment page, the
 //! gates, the fleet, the merge and the Python package read them through this module, so a
 //! file name or a column is spelled once.
 //!
@@ -31,6 +31,12 @@ pub const STUDY_FILES: [&str; 4] = [MANIFEST, SAMPLES, SUMMARY, EXCEEDANCE];
 pub const SENSITIVITY: &str = "sensitivity.parquet";
 /// The sensitivity run's settings.
 pub const SENSITIVITY_JSON: &str = "sensitivity.json";
+/// The mistuning map's cells (`torsim mistuning`).
+pub const MISTUNING: &str = "mistuning.parquet";
+/// The mistuning map without its cells.
+pub const MISTUNING_JSON: &str = "mistuning.json";
+/// The mistuning heat map.
+pub const MISTUNING_PNG: &str = "mistuning.png";
 /// One row per fleet unit, ranked (`risk::fleet::UnitRisk`).
 pub const FLEET: &str = "fleet.parquet";
 /// The reliability estimate.
