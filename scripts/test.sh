@@ -13,10 +13,10 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-# The workspace's default members: the application (tests/it, the binary) and the engine
-# (engine/tests/engine): every target with `test = true` (the application's library and
-# binary unit tests, both integration binaries; not the engine's library, which has no unit
-# tests and would be compiled a second time at one codegen unit), then the doc tests. The
+# The workspace's default members: the application (tests/it, the binary), the engine and its
+# test package (engine/tests, the binary `engine`): every target with `test = true`, which is
+# the two integration binaries (no library or binary has unit tests: a unit-test harness
+# compiles its crate a second time), then the doc tests. The
 # examples are profiling tools that `cargo clippy --all-targets` (.ci/run) already compiles in
 # check mode; building them here at opt-level 3 would cost minutes (lanes_profile instantiates
 # the lane kernel twice).

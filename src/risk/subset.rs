@@ -395,8 +395,10 @@ fn next_threshold(y: &[f64], nc: usize) -> (f64, Vec<usize>) {
     (b, order[..nc].to_vec())
 }
 
-/// Au and Beck's `gamma` of the indicator `I[j][l]` (chain `j`, state `l`) with mean `p`.
-fn chain_gamma(ind: &[Vec<bool>], p: f64) -> f64 {
+/// Au and Beck's `gamma` of the indicator `I[j][l]` (chain `j`, state `l`) with mean `p`: the
+/// correlation factor of a level's estimate along its Markov chains (`0` for independent
+/// states, `Ns - 1` for chains that never move).
+pub fn chain_gamma(ind: &[Vec<bool>], p: f64) -> f64 {
     let nc = ind.len();
     let ns = ind.first().map_or(0, Vec::len);
     let n = (nc * ns) as f64;
@@ -654,25 +656,4 @@ pub fn subset(
         importance,
         design_point,
     })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn gamma_of_independent_and_of_frozen_chains() {
-        // Chains that never move: every state equals its seed's, so the indicator is fully
-        // correlated along a chain: gamma = 2 sum (1 - k/Ns) = Ns - 1.
-        let frozen: Vec<Vec<bool>> = (0..10).map(|j| vec![j < 3; 5]).collect();
-        let g = chain_gamma(&frozen, 0.3);
-        assert!((g - 4.0).abs() < 1e-12, "{g}");
-    }
-
-    #[test]
-    fn interval_brackets_the_estimate() {
-        let (lo, hi) = lognormal_interval(1e-4, 0.2);
-        assert!(lo < 1e-4 && hi > 1e-4);
-        assert!((lo * hi - 1e-8).abs() < 1e-20);
-    }
 }

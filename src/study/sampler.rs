@@ -113,20 +113,3 @@ pub fn permute(i: u64, n: u64, key: u64) -> u64 {
         }
     }
 }
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn permute_is_a_bijection() {
-        for n in [1u64, 2, 3, 5, 17, 1000, 4097] {
-            let mut seen = vec![false; n as usize];
-            for i in 0..n {
-                let j = permute(i, n, 42) as usize;
-                assert!(!seen[j], "n {n}: {j} hit twice");
-                seen[j] = true;
-            }
-        }
-    }
-}

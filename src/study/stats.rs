@@ -181,17 +181,3 @@ pub fn summarize(x: &mut [f64]) -> Summary {
         quantiles,
     }
 }
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn type7_matches_numpy() {
-        // numpy.quantile([1, 2, 3, 4, 10], [0.01, 0.5, 0.95]) = [1.04, 3.0, 8.8]
-        let x = [1.0, 2.0, 3.0, 4.0, 10.0];
-        assert!((quantile_sorted(&x, 0.01) - 1.04).abs() < 1e-12);
-        assert_eq!(quantile_sorted(&x, 0.5), 3.0);
-        assert!((quantile_sorted(&x, 0.95) - 8.8).abs() < 1e-12);
-    }
-}

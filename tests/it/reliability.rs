@@ -496,3 +496,22 @@ fn importance_sampling_at_the_design_point_of_a_linear_limit_state() {
     let sd = (phi(-1.0) * (1.0 - phi(-1.0)) / 20_000.0).sqrt();
     assert!((m.p_f - phi(-1.0)).abs() < 4.0 * sd, "{}", m.p_f);
 }
+
+#[test]
+fn chain_gamma_of_frozen_chains_is_their_length_less_one() {
+    // Chains that never move: every state equals its seed's, so the indicator is fully
+    // correlated along a chain: gamma = 2 sum_{k=1}^{Ns-1} (1 - k/Ns) = Ns - 1.
+    use torsim::risk::subset::chain_gamma;
+    let frozen: Vec<Vec<bool>> = (0..10).map(|j| vec![j < 3; 5]).collect();
+    let g = chain_gamma(&frozen, 0.3);
+    assert!((g - 4.0).abs() < 1e-12, "{g}");
+}
+
+#[test]
+fn lognormal_interval_brackets_the_estimate_symmetrically_in_log() {
+    use torsim::risk::subset::lognormal_interval;
+    let (lo, hi) = lognormal_interval(1e-4, 0.2);
+    assert!(lo < 1e-4 && hi > 1e-4);
+    // exp(-z s) exp(z s) = 1: the bounds' product is p^2.
+    assert!((lo * hi - 1e-8).abs() < 1e-20);
+}

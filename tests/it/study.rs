@@ -683,3 +683,26 @@ fn cli_study_prints_the_headline_and_refuses_to_overwrite() {
         before
     );
 }
+
+#[test]
+fn type7_quantile_matches_numpy() {
+    // numpy.quantile([1, 2, 3, 4, 10], [0.01, 0.5, 0.95]) = [1.04, 3.0, 8.8]
+    use torsim::study::stats::quantile_sorted;
+    let x = [1.0, 2.0, 3.0, 4.0, 10.0];
+    assert!((quantile_sorted(&x, 0.01) - 1.04).abs() < 1e-12);
+    assert_eq!(quantile_sorted(&x, 0.5), 3.0);
+    assert!((quantile_sorted(&x, 0.95) - 8.8).abs() < 1e-12);
+}
+
+#[test]
+fn sample_index_permutation_is_a_bijection() {
+    use torsim::study::sampler::permute;
+    for n in [1u64, 2, 3, 5, 17, 1000, 4097] {
+        let mut seen = vec![false; n as usize];
+        for i in 0..n {
+            let j = permute(i, n, 42) as usize;
+            assert!(!seen[j], "n {n}: {j} hit twice");
+            seen[j] = true;
+        }
+    }
+}

@@ -1,4 +1,4 @@
-//! The engine's test suite: one integration binary (`cargo test --release -p torsim-engine`),
+//! The engine's test suite: one integration binary (`cargo test --release -p torsim-engine-tests`),
 //! the physics and the integrators of `torsim-engine` with nothing of the application crate,
 //! so it compiles while the application does. The studies, risk answers, reports and the CLI
 //! are tested by the application's binary (`tests/it` at the repository root).

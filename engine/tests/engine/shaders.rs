@@ -13,7 +13,7 @@ use torsim_engine::gpu::{shader_source, Precision};
 #[test]
 fn shaders_params_wgsl_is_generated() {
     // The committed mirror is the generated one; TORSIM_BLESS=1 rewrites a stale copy.
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../shaders/params.wgsl");
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shaders/params.wgsl");
     let want = params_wgsl(Precision::F32);
     let have = std::fs::read_to_string(path).unwrap_or_default();
     if have == want {
