@@ -31,8 +31,8 @@ fn shaders_params_wgsl_is_generated() {
         .unwrap_or(have.lines().count().min(want.lines().count()));
     panic!(
         "shaders/params.wgsl differs from the text generated from engine/src/gpu/layout.rs (first at \
-         line {}); regenerate it with\n  TORSIM_BLESS=1 cargo test --release --test it \
-         shaders_params_wgsl_is_generated\nand rebuild",
+         line {}); regenerate it with\n  TORSIM_BLESS=1 cargo test --release -p torsim-engine-tests \
+         --test engine shaders_params_wgsl_is_generated\nand rebuild",
         line + 1
     );
 }
