@@ -101,14 +101,13 @@ impl Backend for CpuF64 {
         "cpu"
     }
     fn describe(&self) -> String {
+        let lanes = if crate::solver::batch::uses_avx2() {
+            format!("{} lanes (AVX2)", crate::solver::batch::LANES)
+        } else {
+            "one sample at a time (no AVX2 for the lanes)".to_string()
+        };
         format!(
-            "CPU f64, {} lanes ({}), rayon, {} threads",
-            crate::solver::batch::LANES,
-            if crate::solver::batch::uses_avx2() {
-                "AVX2"
-            } else {
-                "SSE2"
-            },
+            "CPU f64, {lanes}, rayon, {} threads",
             rayon::current_num_threads()
         )
     }

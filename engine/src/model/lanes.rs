@@ -1,114 +1,179 @@
 //! Lane vectors for the batched integrator ([`crate::solver::batch`]): `LANES` `f64` values, one per
-//! sample, with element-wise arithmetic written as plain loops over the lanes, which LLVM turns
-//! into packed instructions (SSE2 `xmm` pairs in the portable build, AVX2 `ymm` registers in
-//! the kernel that [`crate::solver::batch`] compiles with `#[target_feature(enable = "avx2")]`).
+//! sample, in one AVX `ymm` register, with explicit SIMD instructions (`std::arch`): the lane
+//! code does not depend on LLVM's vectorisers, so the engine crate builds at opt-level 2,
+//! where rustc runs no SLP vectoriser (ARCHITECTURE.md, "One step, two widths": the
+//! opt-level 3 build of the step is not the same algorithm).
+//!
+//! **Only in AVX2 code.** A [`V`] is made and used only inside the batch kernel that
+//! [`crate::solver::batch`] compiles with `#[target_feature(enable = "avx2")]` and calls after
+//! `is_x86_feature_detected!("avx2")`; there every operation below inlines to one or a few
+//! instructions. (The `unsafe` blocks below rest on that: the intrinsics need AVX.) A CPU
+//! without AVX2, and any other architecture, runs the batch's samples on the scalar path,
+//! which computes the same values.
 //!
 //! Every operation is the IEEE operation of the scalar code applied lane by lane (no fused
 //! multiply-add, no reassociation), so a lane computes exactly what the scalar integrator
-//! computes for its sample. Comparisons give a [`M`] (one `bool` per lane) and [`V::select`]
+//! computes for its sample. Comparisons give a [`M`] (one bit per lane) and [`V::select`]
 //! blends two vectors by it.
-
-// Lane loops index several arrays at once; they are the loops LLVM vectorises.
-#![allow(clippy::needless_range_loop)]
 
 use super::Real;
 use num_traits::Float;
+#[cfg(target_arch = "x86_64")]
+use std::arch::x86_64::*;
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
-/// Samples integrated together by one group of [`crate::solver::batch`] (one AVX2 register of `f64`).
+/// Samples integrated together by one group of [`crate::solver::batch`] (one AVX register of
+/// `f64`).
 pub const LANES: usize = 4;
 
-/// One `f64` per lane.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// One `f64` per lane (module docs: only in AVX2 code).
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy, Debug)]
 #[repr(transparent)]
-pub(crate) struct V(pub(crate) [f64; LANES]);
+pub(crate) struct V(__m256d);
 
-/// One `bool` per lane.
+/// One `bool` per lane, as the bits of a byte (bit `l` is lane `l`): the per-lane code of the
+/// step (stopping tests, step control) reads and sets lanes in registers, and [`V::select`]
+/// expands the bits to a vector mask from a table. (A vector mask read back right after one
+/// lane of it is written stalls on the store: measured, the lane batch's hottest
+/// instruction.)
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub(crate) struct M(pub(crate) [bool; LANES]);
+pub(crate) struct M(u8);
 
-macro_rules! lanewise {
-    ($a:expr, |$x:ident| $body:expr) => {{
-        let a_ = $a;
-        let mut r_ = [0.0f64; LANES];
-        for l in 0..LANES {
-            let $x = a_.0[l];
-            r_[l] = $body;
+/// Every lane set.
+const ALL: u8 = (1 << LANES) - 1;
+
+/// The vector mask of each [`M`]: all bits set in the lanes of its set bits.
+#[repr(C, align(32))]
+struct Masks([[u64; LANES]; 1 << LANES]);
+
+static MASKS: Masks = {
+    const fn lane(m: usize, l: usize) -> u64 {
+        if m >> l & 1 != 0 {
+            u64::MAX
+        } else {
+            0
         }
-        V(r_)
-    }};
-    ($a:expr, $b:expr, |$x:ident, $y:ident| $body:expr) => {{
-        let (a_, b_) = ($a, $b);
-        let mut r_ = [0.0f64; LANES];
-        for l in 0..LANES {
-            let ($x, $y) = (a_.0[l], b_.0[l]);
-            r_[l] = $body;
-        }
-        V(r_)
-    }};
+    }
+    let mut t = [[0u64; LANES]; 1 << LANES];
+    let mut m = 0;
+    while m < 1 << LANES {
+        t[m] = [lane(m, 0), lane(m, 1), lane(m, 2), lane(m, 3)];
+        m += 1;
+    }
+    Masks(t)
+};
+
+#[cfg(target_arch = "x86_64")]
+impl M {
+    /// The mask of a comparison's vector result.
+    #[inline(always)]
+    fn of(v: __m256d) -> M {
+        // SAFETY: as for `V` (an AVX instruction, in the AVX2 kernel only).
+        M(unsafe { _mm256_movemask_pd(v) } as u8)
+    }
 }
 
-macro_rules! compare {
-    ($name:ident, $op:tt) => {
-        #[inline(always)]
-        pub(crate) fn $name(self, o: V) -> M {
-            let mut r = [false; LANES];
-            for l in 0..LANES {
-                r[l] = self.0[l] $op o.0[l];
-            }
-            M(r)
-        }
-    };
-}
-
+// SAFETY (every `unsafe` block of `V`): the intrinsics need AVX (and `_mm256_cmp_pd` only
+// AVX); a `V` exists only in the AVX2 kernel, called after the CPU was checked (module docs).
+// The loads read a 32-byte aligned table entry of `MASKS`.
+#[cfg(target_arch = "x86_64")]
 impl V {
     /// Every lane `x`.
     #[inline(always)]
-    pub(crate) const fn splat(x: f64) -> V {
-        V([x; LANES])
+    pub(crate) fn splat(x: f64) -> V {
+        V(unsafe { _mm256_set1_pd(x) })
     }
 
-    /// `|x|`.
+    /// `|x|` (clears the sign bit, as `f64::abs`).
     #[inline(always)]
     pub(crate) fn abs(self) -> V {
-        lanewise!(self, |x| x.abs())
+        V(unsafe { _mm256_andnot_pd(_mm256_set1_pd(-0.0), self.0) })
     }
 
-    /// `f64::max` lane by lane (a NaN operand gives the other).
+    /// `f64::max` lane by lane: a NaN operand gives the other, and of two equal operands the
+    /// first (as LLVM lowers `f64::max` on x86: `maxpd` returns its second operand when the
+    /// two compare equal or either is NaN).
     #[inline(always)]
     pub(crate) fn max(self, o: V) -> V {
-        lanewise!(self, o, |x, y| x.max(y))
+        unsafe {
+            let m = _mm256_max_pd(o.0, self.0);
+            let nan = _mm256_cmp_pd::<_CMP_UNORD_Q>(self.0, self.0);
+            V(_mm256_blendv_pd(m, o.0, nan))
+        }
     }
 
-    /// `f64::signum` lane by lane.
+    /// `f64::signum` lane by lane: `1` with the sign of `x`, a NaN where `x` is one.
     #[inline(always)]
     pub(crate) fn signum(self) -> V {
-        lanewise!(self, |x| x.signum())
+        unsafe {
+            let s = _mm256_or_pd(
+                _mm256_and_pd(self.0, _mm256_set1_pd(-0.0)),
+                _mm256_set1_pd(1.0),
+            );
+            let nan = _mm256_cmp_pd::<_CMP_UNORD_Q>(self.0, self.0);
+            V(_mm256_blendv_pd(s, self.0, nan))
+        }
     }
 
     /// `a` where `m`, else `b`.
     #[inline(always)]
     pub(crate) fn select(m: M, a: V, b: V) -> V {
-        let mut r = [0.0f64; LANES];
-        for l in 0..LANES {
-            r[l] = if m.0[l] { a.0[l] } else { b.0[l] };
+        unsafe {
+            let mask = _mm256_load_pd(MASKS.0[m.0 as usize].as_ptr().cast::<f64>());
+            V(_mm256_blendv_pd(b.0, a.0, mask))
         }
-        V(r)
     }
 
-    compare!(lt, <);
-    compare!(le, <=);
-    compare!(gt, >);
-    compare!(ge, >=);
+    /// `<` lane by lane (false where either is NaN).
+    #[inline(always)]
+    pub(crate) fn lt(self, o: V) -> M {
+        M::of(unsafe { _mm256_cmp_pd::<_CMP_LT_OQ>(self.0, o.0) })
+    }
 
-    /// Whether each lane is finite.
+    /// `<=` lane by lane.
+    #[inline(always)]
+    pub(crate) fn le(self, o: V) -> M {
+        M::of(unsafe { _mm256_cmp_pd::<_CMP_LE_OQ>(self.0, o.0) })
+    }
+
+    /// `>` lane by lane.
+    #[inline(always)]
+    pub(crate) fn gt(self, o: V) -> M {
+        M::of(unsafe { _mm256_cmp_pd::<_CMP_GT_OQ>(self.0, o.0) })
+    }
+
+    /// `>=` lane by lane.
+    #[inline(always)]
+    pub(crate) fn ge(self, o: V) -> M {
+        M::of(unsafe { _mm256_cmp_pd::<_CMP_GE_OQ>(self.0, o.0) })
+    }
+
+    /// Whether each lane is finite: `|x| < inf` (false for an infinity and a NaN).
     #[inline(always)]
     pub(crate) fn is_finite(self) -> M {
-        let mut r = [false; LANES];
-        for l in 0..LANES {
-            r[l] = self.0[l].is_finite();
-        }
-        M(r)
+        self.abs().lt(V::splat(f64::INFINITY))
+    }
+
+    /// The lanes as an array.
+    #[inline(always)]
+    fn to_array(self) -> [f64; LANES] {
+        let mut a = [0.0; LANES];
+        unsafe { _mm256_storeu_pd(a.as_mut_ptr(), self.0) };
+        a
+    }
+
+    /// The vector of an array of lanes.
+    #[inline(always)]
+    fn of_array(a: [f64; LANES]) -> V {
+        V(unsafe { _mm256_loadu_pd(a.as_ptr()) })
+    }
+
+    /// `f` on each lane.
+    #[inline(always)]
+    fn each(self, f: impl Fn(f64) -> f64) -> V {
+        let a = self.to_array();
+        V::of_array([f(a[0]), f(a[1]), f(a[2]), f(a[3])])
     }
 }
 
@@ -116,79 +181,93 @@ impl M {
     /// Every lane `b`.
     #[inline(always)]
     pub(crate) const fn splat(b: bool) -> M {
-        M([b; LANES])
+        M(if b { ALL } else { 0 })
     }
 
     /// Whether any lane is set.
     #[inline(always)]
     pub(crate) fn any(self) -> bool {
-        self.0.iter().any(|&b| b)
+        self.0 != 0
     }
 
     /// Whether every lane is set.
     #[inline(always)]
     pub(crate) fn all(self) -> bool {
-        self.0.iter().all(|&b| b)
+        self.0 == ALL
     }
 
     /// Lane-wise `and`.
     #[inline(always)]
     pub(crate) fn and(self, o: M) -> M {
-        let mut r = [false; LANES];
-        for l in 0..LANES {
-            r[l] = self.0[l] & o.0[l];
-        }
-        M(r)
+        M(self.0 & o.0)
     }
 
     /// Lane-wise `and not`.
     #[inline(always)]
     pub(crate) fn and_not(self, o: M) -> M {
-        let mut r = [false; LANES];
-        for l in 0..LANES {
-            r[l] = self.0[l] & !o.0[l];
-        }
-        M(r)
+        M(self.0 & !o.0)
+    }
+
+    /// Lane `l`.
+    #[inline(always)]
+    fn get(self, l: usize) -> bool {
+        self.0 >> l & 1 != 0
+    }
+
+    /// Sets lane `l`.
+    #[inline(always)]
+    fn set(&mut self, l: usize, b: bool) {
+        self.0 = (self.0 & !(1 << l)) | (u8::from(b) << l);
     }
 }
 
+#[cfg(target_arch = "x86_64")]
 impl Add for V {
     type Output = V;
     #[inline(always)]
     fn add(self, o: V) -> V {
-        lanewise!(self, o, |x, y| x + y)
+        // SAFETY: as for `V`'s methods.
+        V(unsafe { _mm256_add_pd(self.0, o.0) })
     }
 }
 
+#[cfg(target_arch = "x86_64")]
 impl Sub for V {
     type Output = V;
     #[inline(always)]
     fn sub(self, o: V) -> V {
-        lanewise!(self, o, |x, y| x - y)
+        // SAFETY: as for `V`'s methods.
+        V(unsafe { _mm256_sub_pd(self.0, o.0) })
     }
 }
 
+#[cfg(target_arch = "x86_64")]
 impl Mul for V {
     type Output = V;
     #[inline(always)]
     fn mul(self, o: V) -> V {
-        lanewise!(self, o, |x, y| x * y)
+        // SAFETY: as for `V`'s methods.
+        V(unsafe { _mm256_mul_pd(self.0, o.0) })
     }
 }
 
+#[cfg(target_arch = "x86_64")]
 impl Div for V {
     type Output = V;
     #[inline(always)]
     fn div(self, o: V) -> V {
-        lanewise!(self, o, |x, y| x / y)
+        // SAFETY: as for `V`'s methods.
+        V(unsafe { _mm256_div_pd(self.0, o.0) })
     }
 }
 
+#[cfg(target_arch = "x86_64")]
 impl Neg for V {
     type Output = V;
     #[inline(always)]
     fn neg(self) -> V {
-        lanewise!(self, |x| -x)
+        // SAFETY: as for `V`'s methods.
+        V(unsafe { _mm256_xor_pd(self.0, _mm256_set1_pd(-0.0)) })
     }
 }
 
@@ -245,6 +324,9 @@ pub(crate) trait Num:
     fn is_finite(self) -> Self::M;
     /// `f` applied to each lane (the libm calls: `tanh`).
     fn map(self, f: impl Fn(Self::S) -> Self::S) -> Self;
+    /// `(sin x, cos x)` (libm, lane by lane) into the lanes of `out` where `m`; the other
+    /// lanes of `out` stay.
+    fn sin_cos_where(self, m: Self::M, out: &mut (Self, Self));
 }
 
 /// The lane mask of a [`Num`].
@@ -303,11 +385,11 @@ impl Mask for M {
     }
     #[inline(always)]
     fn lane(self, l: usize) -> bool {
-        self.0[l]
+        M::get(self, l)
     }
     #[inline(always)]
     fn set_lane(&mut self, l: usize, b: bool) {
-        self.0[l] = b;
+        M::set(self, l, b);
     }
     #[inline(always)]
     fn any(self) -> bool {
@@ -388,8 +470,15 @@ impl<F: Real> Num for F {
     fn map(self, f: impl Fn(F) -> F) -> Self {
         f(self)
     }
+    #[inline(always)]
+    fn sin_cos_where(self, m: bool, out: &mut (Self, Self)) {
+        if m {
+            *out = Float::sin_cos(self);
+        }
+    }
 }
 
+#[cfg(target_arch = "x86_64")]
 impl Num for V {
     type S = f64;
     type M = M;
@@ -400,11 +489,13 @@ impl Num for V {
     }
     #[inline(always)]
     fn lane(self, l: usize) -> f64 {
-        self.0[l]
+        self.to_array()[l]
     }
     #[inline(always)]
     fn set_lane(&mut self, l: usize, x: f64) {
-        self.0[l] = x;
+        let mut a = self.to_array();
+        a[l] = x;
+        *self = V::of_array(a);
     }
     #[inline(always)]
     fn abs(self) -> Self {
@@ -444,7 +535,20 @@ impl Num for V {
     }
     #[inline(always)]
     fn map(self, f: impl Fn(f64) -> f64) -> Self {
-        lanewise!(self, |x| f(x))
+        V::each(self, f)
+    }
+    #[inline(always)]
+    fn sin_cos_where(self, m: M, out: &mut (Self, Self)) {
+        // Through arrays, written back once: a vector read right after one of its lanes was
+        // written stalls on the store.
+        let x = self.to_array();
+        let (mut s, mut c) = (out.0.to_array(), out.1.to_array());
+        for l in 0..LANES {
+            if m.get(l) {
+                (s[l], c[l]) = x[l].sin_cos();
+            }
+        }
+        *out = (V::of_array(s), V::of_array(c));
     }
 }
 
@@ -596,3 +700,140 @@ macro_rules! lane_struct {
     };
 }
 pub(crate) use lane_struct;
+
+/// Checks every lane operation against the scalar `f64` operation it stands for, on every
+/// ordered pair of `values` four pairs a vector, bit for bit (a NaN result only as a NaN:
+/// `f64::signum` returns the canonical NaN, the lanes the operand's), and every mask
+/// operation against `bool`s, for [`crate::solver::batch::lane_ops_match_scalar`]. `None`
+/// where the CPU has no AVX2 (the lanes never run there).
+pub(crate) fn check_against_scalar(values: &[f64]) -> Option<Result<(), String>> {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked just above).
+        return Some(unsafe { check_avx2(values) });
+    }
+    let _ = values;
+    None
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn check_avx2(values: &[f64]) -> Result<(), String> {
+    let same = |a: f64, b: f64| a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan());
+    let pairs: Vec<(f64, f64)> = values
+        .iter()
+        .flat_map(|&x| values.iter().map(move |&y| (x, y)))
+        .collect();
+    type Unary = (&'static str, fn(V) -> V, fn(f64) -> f64);
+    type Binary = (&'static str, fn(V, V) -> V, fn(f64, f64) -> f64);
+    type Compare = (&'static str, fn(V, V) -> M, fn(f64, f64) -> bool);
+    let unary: [Unary; 4] = [
+        ("neg", |a| -a, |x| -x),
+        ("abs", V::abs, f64::abs),
+        ("signum", V::signum, f64::signum),
+        ("map(tanh)", |a| Num::map(a, f64::tanh), f64::tanh),
+    ];
+    let binary: [Binary; 5] = [
+        ("add", |a, b| a + b, |x, y| x + y),
+        ("sub", |a, b| a - b, |x, y| x - y),
+        ("mul", |a, b| a * b, |x, y| x * y),
+        ("div", |a, b| a / b, |x, y| x / y),
+        ("max", V::max, f64::max),
+    ];
+    let compare: [Compare; 5] = [
+        ("lt", V::lt, |x, y| x < y),
+        ("le", V::le, |x, y| x <= y),
+        ("gt", V::gt, |x, y| x > y),
+        ("ge", V::ge, |x, y| x >= y),
+        ("is_finite", |a, _| a.is_finite(), |x, _| x.is_finite()),
+    ];
+    for chunk in pairs.chunks(LANES) {
+        let mut xs = [0.0; LANES];
+        let mut ys = [0.0; LANES];
+        for (l, &(x, y)) in chunk.iter().enumerate() {
+            xs[l] = x;
+            ys[l] = y;
+        }
+        let (a, b) = (V::of_array(xs), V::of_array(ys));
+        let n = chunk.len();
+        for (name, v, s) in unary {
+            let r = v(a).to_array();
+            if let Some(l) = (0..n).find(|&l| !same(r[l], s(xs[l]))) {
+                return Err(format!(
+                    "{name}({:e}): lane {:e}, scalar {:e}",
+                    xs[l],
+                    r[l],
+                    s(xs[l])
+                ));
+            }
+        }
+        for (name, v, s) in binary {
+            let r = v(a, b).to_array();
+            if let Some(l) = (0..n).find(|&l| !same(r[l], s(xs[l], ys[l]))) {
+                let e = s(xs[l], ys[l]);
+                return Err(format!(
+                    "{name}({:e}, {:e}): lane {:e}, scalar {e:e}",
+                    xs[l], ys[l], r[l]
+                ));
+            }
+        }
+        let mut sc = (V::splat(0.5), V::splat(-0.5));
+        let m = a.lt(b);
+        a.sin_cos_where(m, &mut sc);
+        let (sv, cv) = (sc.0.to_array(), sc.1.to_array());
+        for l in 0..n {
+            let want = if xs[l] < ys[l] {
+                xs[l].sin_cos()
+            } else {
+                (0.5, -0.5)
+            };
+            if !same(sv[l], want.0) || !same(cv[l], want.1) {
+                return Err(format!("sin_cos_where({:e}), lane {l}", xs[l]));
+            }
+        }
+        for (name, v, s) in compare {
+            let m = v(a, b);
+            if let Some(l) = (0..n).find(|&l| m.get(l) != s(xs[l], ys[l])) {
+                return Err(format!(
+                    "{name}({:e}, {:e}): lane {}",
+                    xs[l],
+                    ys[l],
+                    m.get(l)
+                ));
+            }
+        }
+        // Every mask: select, the lane reads and writes, any, all, and, and_not.
+        for bits in 0..1u8 << LANES {
+            let m = M(bits);
+            let r = V::select(m, a, b).to_array();
+            for l in 0..LANES {
+                let want = if bits >> l & 1 != 0 { xs[l] } else { ys[l] };
+                if !same(r[l], want) || m.get(l) != (bits >> l & 1 != 0) {
+                    return Err(format!("select/lane with mask {bits:04b}, lane {l}"));
+                }
+            }
+            let mut w = M::splat(false);
+            for l in 0..LANES {
+                w.set(l, bits >> l & 1 != 0);
+            }
+            if w != m || m.any() != (bits != 0) || m.all() != (bits == ALL) {
+                return Err(format!("set/any/all with mask {bits:04b}"));
+            }
+            for other in 0..1u8 << LANES {
+                let o = M(other);
+                if m.and(o) != M(bits & other) || m.and_not(o) != M(bits & !other) {
+                    return Err(format!("and/and_not of {bits:04b} and {other:04b}"));
+                }
+            }
+        }
+        // Lane reads and writes of a vector.
+        let mut c = a;
+        for l in 0..LANES {
+            Num::set_lane(&mut c, l, ys[l]);
+            if !same(Num::lane(c, l), ys[l]) || !same(Num::lane(V::splat(xs[l]), 0), xs[l]) {
+                return Err(format!("lane set/get, lane {l}"));
+            }
+        }
+    }
+    Ok(())
+}

@@ -21,11 +21,13 @@
 //!   index is the same modulo [`NEWTON_REFRESH`], and the lanes take the refresh steps' second
 //!   Newton update together instead of each at its own (a lane waits at most 7 steps of a run
 //!   of tens of thousands).
-//! - **Dispatch.** The release build targets baseline x86-64 (SSE2: two lanes a register). On a
-//!   CPU with AVX2 (checked once per group with `is_x86_feature_detected!`) the kernel runs a
-//!   copy compiled with `#[target_feature(enable = "avx2")]`, where the lane loops become
-//!   `ymm` instructions. Neither copy contracts a product and a sum into an FMA (Rust never
-//!   does without `mul_add`), so both give the scalar code's results.
+//! - **Dispatch.** The release build targets baseline x86-64. On a CPU with AVX2 (checked
+//!   once per group with `is_x86_feature_detected!`) the kernel runs the lanes, compiled with
+//!   `#[target_feature(enable = "avx2")]` on explicit `ymm` instructions
+//!   ([`crate::model::lanes`]); elsewhere (no AVX2, another architecture) each sample of the
+//!   group runs on the scalar path, which gives the same results. No product and sum is
+//!   contracted into an FMA (Rust never does without `mul_add`; the lanes use no FMA
+//!   instruction).
 //!
 //! The sine and cosine of the phase and the load's `tanh` (libm calls), the step control
 //! decisions, Newton's stopping tests and the observer (metrics, rainflow) run lane by lane on
@@ -35,7 +37,9 @@
 use super::newmark::{
     integrate, AnyTree, Observer, Paper, RunInfo, Shape, Specialised, NEWTON_REFRESH,
 };
+#[cfg(target_arch = "x86_64")]
 use super::step::{self, Machine, Run};
+#[cfg(target_arch = "x86_64")]
 use crate::model::lanes::V;
 use crate::model::params::{SolverParams, MAX_COUPLINGS, MAX_NODES};
 
@@ -167,7 +171,16 @@ struct Group<'a> {
     members: &'a [usize],
 }
 
-/// Whether the kernel runs its AVX2 copy on this CPU.
+/// Checks the lane vector's operations (`model::lanes`) against the scalar `f64` operations
+/// they stand for, bit for bit, on every ordered pair of `values` (for the engine's tests):
+/// `None` where the CPU has no AVX2 (the lanes never run there), else `Err` naming the first
+/// operation and operands that differ.
+#[doc(hidden)]
+pub fn lane_ops_match_scalar(values: &[f64]) -> Option<Result<(), String>> {
+    crate::model::lanes::check_against_scalar(values)
+}
+
+/// Whether the kernel runs its lanes (AVX2) on this CPU.
 pub fn uses_avx2() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
@@ -179,7 +192,8 @@ pub fn uses_avx2() -> bool {
     }
 }
 
-/// The kernel, on AVX2 where the CPU has it (module docs, "Dispatch").
+/// The kernel: the lanes on a CPU with AVX2, else each sample on the scalar path (module
+/// docs, "Dispatch").
 fn kernel<O, S, D, const N: usize, P: Shape>(g: Group<'_>, start: &mut S, finish: &mut D)
 where
     O: Observer<f64>,
@@ -192,10 +206,14 @@ where
         unsafe { run_avx2::<O, S, D, N, P>(g, start, finish) };
         return;
     }
-    run::<O, S, D, N, P>(g, start, finish);
+    for &i in g.members {
+        let mut obs = start(i);
+        let info = integrate(&g.params[i], &mut obs);
+        finish(i, obs, info);
+    }
 }
 
-/// [`run`] compiled for AVX2.
+/// [`run`] compiled for AVX2, the only place a lane vector ([`V`]) is used.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn run_avx2<O, S, D, const N: usize, P: Shape>(g: Group<'_>, start: &mut S, finish: &mut D)
@@ -209,6 +227,7 @@ where
 
 /// The group's loop: refill the lanes, one step attempt on every running lane (the step of
 /// the scalar path, [`step::step`], on [`V`]), until every member has ended.
+#[cfg(target_arch = "x86_64")]
 #[inline(always)]
 fn run<O, S, D, const N: usize, P: Shape>(g: Group<'_>, start: &mut S, finish: &mut D)
 where

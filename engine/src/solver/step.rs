@@ -550,13 +550,7 @@ fn wrap_phase<T: ln::Num>(th: T) -> T {
 /// `(sin x, cos x)` of the lanes in `m` (libm, lane by lane; the other lanes of `out` stay).
 #[inline(always)]
 fn sin_cos_where<T: ln::Num>(m: T::M, x: T, out: &mut (T, T)) {
-    for l in 0..T::WIDTH {
-        if m.lane(l) {
-            let (s, c) = x.lane(l).sin_cos();
-            out.0.set_lane(l, s);
-            out.1.set_lane(l, c);
-        }
-    }
+    x.sin_cos_where(m, out);
 }
 
 /// A [`StepState`] of `n` nodes at rest (every entry zero).
@@ -666,6 +660,7 @@ impl<F: Real, O: Observer<F>, const N: usize> Run<'_, F, O, N> {
     }
 
     /// Sets the step to the lane's level, and its constants into lane `l` of `m`.
+    #[inline(always)]
     fn set_level<T: ln::Num<S = F>, P: Shape>(
         &mut self,
         n: usize,
@@ -771,6 +766,7 @@ pub(super) struct Machine<T, const N: usize> {
 
 impl<T: ln::Num, const N: usize> Machine<T, N> {
     /// Every lane zero.
+    #[inline(always)]
     pub(super) fn zero() -> Self {
         Self {
             sp: StepParams::zero(),
@@ -782,6 +778,7 @@ impl<T: ln::Num, const N: usize> Machine<T, N> {
     }
 
     /// Puts a started sample into lane `l`.
+    #[inline(always)]
     pub(super) fn load(&mut self, l: usize, x: &Start<T::S, N>) {
         self.sp.set_lane(l, &x.sp);
         self.k.set_lane(l, &x.k);

@@ -292,3 +292,41 @@ fn batch_mixed_shapes_keep_input_order() {
     let reference: Vec<Outcome> = params.iter().map(simulate).collect();
     check("mixed", &reference, &run_lanes(&params));
 }
+
+/// The lane vector's operations (AVX intrinsics written by hand in `model::lanes`) against
+/// the scalar `f64` operations they stand for, bit for bit, on every ordered pair of values
+/// that exercise IEEE's corners: signed zeros, subnormals, infinities, NaN, and values whose
+/// products and quotients round. (The presets above reach only finite, mostly positive
+/// operands of `max` and `signum`.)
+#[test]
+fn lane_operations_match_scalar_f64_bit_for_bit() {
+    let values = [
+        0.0,
+        -0.0,
+        1.0,
+        -1.0,
+        2.5,
+        -3.75,
+        1.0 / 3.0,
+        -7.1e-3,
+        f64::MIN_POSITIVE,
+        -f64::MIN_POSITIVE / 8.0,
+        5e-324,
+        f64::MAX,
+        -f64::MAX,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NAN,
+        -f64::NAN,
+        std::f64::consts::PI,
+        1e154,
+        -1e-154,
+        20.5,
+    ];
+    match torsim_engine::solver::batch::lane_ops_match_scalar(&values) {
+        Some(r) => r.unwrap(),
+        None => {
+            eprintln!("skip: this CPU has no AVX2; the batch runs its samples on the scalar path")
+        }
+    }
+}
