@@ -18,8 +18,8 @@ cd "$(dirname "$0")/.."
 # the two integration binaries (no library or binary has unit tests: a unit-test harness
 # compiles its crate a second time), then the doc tests. The
 # examples are profiling tools that `cargo clippy --all-targets` (.ci/run) already compiles in
-# check mode; building them here at opt-level 3 would cost minutes (lanes_profile instantiates
-# the lane kernel twice).
+# check mode; building them here in the release profile would cost minutes (each instantiates
+# the integrator with its own observers).
 cargo test --release --tests
 cargo test --release --doc
 

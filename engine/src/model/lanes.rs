@@ -44,9 +44,11 @@ pub(crate) struct M(u8);
 const ALL: u8 = (1 << LANES) - 1;
 
 /// The vector mask of each [`M`]: all bits set in the lanes of its set bits.
+#[cfg(target_arch = "x86_64")]
 #[repr(C, align(32))]
 struct Masks([[u64; LANES]; 1 << LANES]);
 
+#[cfg(target_arch = "x86_64")]
 static MASKS: Masks = {
     const fn lane(m: usize, l: usize) -> u64 {
         if m >> l & 1 != 0 {
@@ -73,6 +75,37 @@ impl M {
         M(unsafe { _mm256_movemask_pd(v) } as u8)
     }
 }
+
+/// A comparison of [`V`]: the ordered, quiet `_mm256_cmp_pd` predicate `$p`, as a [`M`].
+#[cfg(target_arch = "x86_64")]
+macro_rules! compare {
+    ($(#[$doc:meta])* $name:ident, $p:ident) => {
+        $(#[$doc])*
+        #[inline(always)]
+        pub(crate) fn $name(self, o: V) -> M {
+            // SAFETY: as for `V`'s methods.
+            M::of(unsafe { _mm256_cmp_pd::<$p>(self.0, o.0) })
+        }
+    };
+}
+
+/// An arithmetic operator of [`V`]: the AVX instruction `$f`, lane by lane.
+#[cfg(target_arch = "x86_64")]
+macro_rules! arithmetic {
+    ($($tr:ident $m:ident $f:ident),*) => {$(
+        impl $tr for V {
+            type Output = V;
+            #[inline(always)]
+            fn $m(self, o: V) -> V {
+                // SAFETY: as for `V`'s methods.
+                V(unsafe { $f(self.0, o.0) })
+            }
+        }
+    )*};
+}
+
+#[cfg(target_arch = "x86_64")]
+arithmetic!(Add add _mm256_add_pd, Sub sub _mm256_sub_pd, Mul mul _mm256_mul_pd, Div div _mm256_div_pd);
 
 // SAFETY (every `unsafe` block of `V`): the intrinsics need AVX (and `_mm256_cmp_pd` only
 // AVX); a `V` exists only in the AVX2 kernel, called after the CPU was checked (module docs).
@@ -125,29 +158,22 @@ impl V {
         }
     }
 
-    /// `<` lane by lane (false where either is NaN).
-    #[inline(always)]
-    pub(crate) fn lt(self, o: V) -> M {
-        M::of(unsafe { _mm256_cmp_pd::<_CMP_LT_OQ>(self.0, o.0) })
-    }
-
-    /// `<=` lane by lane.
-    #[inline(always)]
-    pub(crate) fn le(self, o: V) -> M {
-        M::of(unsafe { _mm256_cmp_pd::<_CMP_LE_OQ>(self.0, o.0) })
-    }
-
-    /// `>` lane by lane.
-    #[inline(always)]
-    pub(crate) fn gt(self, o: V) -> M {
-        M::of(unsafe { _mm256_cmp_pd::<_CMP_GT_OQ>(self.0, o.0) })
-    }
-
-    /// `>=` lane by lane.
-    #[inline(always)]
-    pub(crate) fn ge(self, o: V) -> M {
-        M::of(unsafe { _mm256_cmp_pd::<_CMP_GE_OQ>(self.0, o.0) })
-    }
+    compare!(
+        /// `<` lane by lane (false where either is NaN, as every comparison below).
+        lt, _CMP_LT_OQ
+    );
+    compare!(
+        /// `<=` lane by lane.
+        le, _CMP_LE_OQ
+    );
+    compare!(
+        /// `>` lane by lane.
+        gt, _CMP_GT_OQ
+    );
+    compare!(
+        /// `>=` lane by lane.
+        ge, _CMP_GE_OQ
+    );
 
     /// Whether each lane is finite: `|x| < inf` (false for an infinity and a NaN).
     #[inline(always)]
@@ -218,46 +244,6 @@ impl M {
     #[inline(always)]
     fn set(&mut self, l: usize, b: bool) {
         self.0 = (self.0 & !(1 << l)) | (u8::from(b) << l);
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-impl Add for V {
-    type Output = V;
-    #[inline(always)]
-    fn add(self, o: V) -> V {
-        // SAFETY: as for `V`'s methods.
-        V(unsafe { _mm256_add_pd(self.0, o.0) })
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-impl Sub for V {
-    type Output = V;
-    #[inline(always)]
-    fn sub(self, o: V) -> V {
-        // SAFETY: as for `V`'s methods.
-        V(unsafe { _mm256_sub_pd(self.0, o.0) })
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-impl Mul for V {
-    type Output = V;
-    #[inline(always)]
-    fn mul(self, o: V) -> V {
-        // SAFETY: as for `V`'s methods.
-        V(unsafe { _mm256_mul_pd(self.0, o.0) })
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-impl Div for V {
-    type Output = V;
-    #[inline(always)]
-    fn div(self, o: V) -> V {
-        // SAFETY: as for `V`'s methods.
-        V(unsafe { _mm256_div_pd(self.0, o.0) })
     }
 }
 

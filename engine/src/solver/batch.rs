@@ -141,11 +141,7 @@ pub fn integrate_group<O, S, D>(
     let (same, other): (Vec<usize>, Vec<usize>) = members
         .iter()
         .partition(|&&i| ShapeKey::of(&params[i]) == key);
-    for i in other {
-        let mut obs = start(i);
-        let info = integrate(&params[i], &mut obs);
-        finish(i, obs, info);
-    }
+    scalar(params, &other, &mut start, &mut finish);
     let g = Group {
         params,
         members: &same,
@@ -206,9 +202,19 @@ where
         unsafe { run_avx2::<O, S, D, N, P>(g, start, finish) };
         return;
     }
-    for &i in g.members {
+    scalar(g.params, g.members, start, finish);
+}
+
+/// Samples `members` one at a time on the scalar path, in order.
+fn scalar<O, S, D>(params: &[SolverParams<f64>], members: &[usize], start: &mut S, finish: &mut D)
+where
+    O: Observer<f64>,
+    S: FnMut(usize) -> O,
+    D: FnMut(usize, O, RunInfo<f64>),
+{
+    for &i in members {
         let mut obs = start(i);
-        let info = integrate(&g.params[i], &mut obs);
+        let info = integrate(&params[i], &mut obs);
         finish(i, obs, info);
     }
 }

@@ -547,12 +547,6 @@ fn wrap_phase<T: ln::Num>(th: T) -> T {
     t
 }
 
-/// `(sin x, cos x)` of the lanes in `m` (libm, lane by lane; the other lanes of `out` stay).
-#[inline(always)]
-fn sin_cos_where<T: ln::Num>(m: T::M, x: T, out: &mut (T, T)) {
-    x.sin_cos_where(m, out);
-}
-
 /// A [`StepState`] of `n` nodes at rest (every entry zero).
 fn rest_state<F: Real, const N: usize>(n: usize) -> StepState<F, N> {
     let zero = F::zero();
@@ -853,7 +847,7 @@ pub(super) fn step<T, O, D, const N: usize, P>(
     let x0_first = x[0];
     let th_base = s.theta + dth_pred;
     let mut sc_first = (T::c(0.0), T::c(0.0));
-    sin_cos_where(running, th_base - sp.poles * b * x0_first, &mut sc_first);
+    (th_base - sp.poles * b * x0_first).sin_cos_where(running, &mut sc_first);
     // Newton, lane by lane masked (module docs).
     let mut act = running;
     let mut conv = T::M::splat(false);
@@ -885,7 +879,7 @@ pub(super) fn step<T, O, D, const N: usize, P>(
         let mut sc = rotate(sc_first, eps);
         let far = act.and_not(eps.abs().lt(T::c(1e-3)));
         if far.any() {
-            sin_cos_where(far, th_base - sp.poles * b * x[0], &mut sc);
+            (th_base - sp.poles * b * x[0]).sin_cos_where(far, &mut sc);
         }
         // The rubber takes almost all of a twist change (K_G >> k_R): a good series-solve
         // guess.
