@@ -287,7 +287,7 @@ pub(crate) trait Num:
         Self::splat(<Self::S as Real>::c(x))
     }
     /// Lane `l`.
-    fn lane(self, l: usize) -> Self::S;
+    fn lane(&self, l: usize) -> Self::S;
     /// Sets lane `l`.
     fn set_lane(&mut self, l: usize, x: Self::S);
     /// `|x|`.
@@ -405,8 +405,8 @@ impl<F: Real> Num for F {
         x
     }
     #[inline(always)]
-    fn lane(self, _l: usize) -> F {
-        self
+    fn lane(&self, _l: usize) -> F {
+        *self
     }
     #[inline(always)]
     fn set_lane(&mut self, _l: usize, x: F) {
@@ -474,8 +474,15 @@ impl Num for V {
         V::splat(x)
     }
     #[inline(always)]
-    fn lane(self, l: usize) -> f64 {
-        self.to_array()[l]
+    fn lane(&self, l: usize) -> f64 {
+        // Read from where the vector is (its lanes are `f64`s in order): most lane reads are
+        // of the step's arrays and the last evaluation, in memory; a copy to a temporary
+        // first would be two more memory operations (measured: the observer's state fill
+        // was an eighth of the batch's time).
+        assert!(l < LANES);
+        // SAFETY: `V` is `repr(transparent)` over `__m256d`, four `f64` lanes in order; `l`
+        // is below `LANES`.
+        unsafe { (self as *const V).cast::<f64>().add(l).read() }
     }
     #[inline(always)]
     fn set_lane(&mut self, l: usize, x: f64) {
@@ -550,8 +557,11 @@ pub(crate) trait Field<T: Num>: Copy {
     fn set_lane(&mut self, l: usize, x: &Self::One);
     /// Lane `l`.
     fn get_lane(&self, l: usize) -> Self::One;
-    /// Takes `o`'s lanes where `m`.
-    fn blend(&mut self, m: T::M, o: &Self);
+    /// Takes `o`'s lanes where `m`, in the first `n` entries of every array (the entries a
+    /// train of `n` nodes reads: node arrays are indexed below `n`, coupling slots below
+    /// `n - 1`; an array of [`crate::model::params::MAX_NODES`] blended whole would cost a
+    /// small train's masked Newton iteration more than its evaluation).
+    fn blend(&mut self, m: T::M, o: &Self, n: usize);
 }
 
 impl<T: Num> Field<T> for T {
@@ -569,7 +579,7 @@ impl<T: Num> Field<T> for T {
         self.lane(l)
     }
     #[inline(always)]
-    fn blend(&mut self, m: T::M, o: &Self) {
+    fn blend(&mut self, m: T::M, o: &Self, _n: usize) {
         *self = T::select(m, *o, *self);
     }
 }
@@ -589,7 +599,7 @@ impl<T: Num> Field<T> for bool {
         *self
     }
     #[inline(always)]
-    fn blend(&mut self, _m: T::M, _o: &Self) {}
+    fn blend(&mut self, _m: T::M, _o: &Self, _n: usize) {}
 }
 
 impl<T: Num, X: Field<T>, const K: usize> Field<T> for [X; K] {
@@ -609,9 +619,9 @@ impl<T: Num, X: Field<T>, const K: usize> Field<T> for [X; K] {
         std::array::from_fn(|k| self[k].get_lane(l))
     }
     #[inline(always)]
-    fn blend(&mut self, m: T::M, o: &Self) {
-        for k in 0..K {
-            self[k].blend(m, &o[k]);
+    fn blend(&mut self, m: T::M, o: &Self, n: usize) {
+        for k in 0..K.min(n) {
+            self[k].blend(m, &o[k], n);
         }
     }
 }
@@ -654,12 +664,13 @@ macro_rules! lane_struct {
                 use $crate::model::lanes::Field;
                 $name { $( $f: <$ty as Field<T>>::get_lane(&self.$f, l) ),* }
             }
-            /// Takes `o`'s lanes where `m`.
+            /// Takes `o`'s lanes where `m`, in the first `n` entries of every array
+            /// ([`Field::blend`]).
             #[allow(dead_code)]
             #[inline(always)]
-            pub(crate) fn blend(&mut self, m: T::M, o: &Self) {
+            pub(crate) fn blend(&mut self, m: T::M, o: &Self, n: usize) {
                 use $crate::model::lanes::Field;
-                $( <$ty as Field<T>>::blend(&mut self.$f, m, &o.$f); )*
+                $( <$ty as Field<T>>::blend(&mut self.$f, m, &o.$f, n); )*
             }
         }
         impl<T: $crate::model::lanes::Num $(, const $n: usize)?> $crate::model::lanes::Field<T>
@@ -679,8 +690,8 @@ macro_rules! lane_struct {
                 $name::get_lane(self, l)
             }
             #[inline(always)]
-            fn blend(&mut self, m: T::M, o: &Self) {
-                $name::blend(self, m, o)
+            fn blend(&mut self, m: T::M, o: &Self, n: usize) {
+                $name::blend(self, m, o, n)
             }
         }
     };
@@ -816,7 +827,7 @@ fn check_avx2(values: &[f64]) -> Result<(), String> {
         let mut c = a;
         for l in 0..LANES {
             Num::set_lane(&mut c, l, ys[l]);
-            if !same(Num::lane(c, l), ys[l]) || !same(Num::lane(V::splat(xs[l]), 0), xs[l]) {
+            if !same(Num::lane(&c, l), ys[l]) || !same(Num::lane(&V::splat(xs[l]), 0), xs[l]) {
                 return Err(format!("lane set/get, lane {l}"));
             }
         }

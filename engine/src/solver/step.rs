@@ -913,7 +913,7 @@ pub(super) fn step<T, O, D, const N: usize, P>(
             s.q_prev[i] = T::select(act, qi[i], s.q_prev[i]);
         }
         if !all {
-            m.last.blend(act, &m.masked);
+            m.last.blend(act, &m.masked, n);
         }
         // Stopping tests, lane by lane.
         for l in 0..T::WIDTH {
