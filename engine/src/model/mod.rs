@@ -13,6 +13,7 @@ pub mod coupling;
 pub mod curves;
 pub(crate) mod lanes;
 pub mod linear;
+pub mod machine;
 pub mod params;
 pub mod real;
 pub mod train;

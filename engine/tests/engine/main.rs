@@ -16,6 +16,9 @@
 //! - [`integrator`]: exact solution and convergence order of the Newmark integrator, energy
 //!   balance, batch determinism.
 //! - [`rainflow`]: ASTM E1049-85 rainflow counting and Miner damage.
+//! - [`machine`]: the dq machine models of SPEC.md 9.6: locked-slip torque against the
+//!   equivalent circuit and against time stepping, open-circuit voltage, the classical
+//!   conversion of the standard parameters.
 //! - [`curves`]: the Table 1 torque curves (paper Fig. 5) and the Table 2 rubber slope.
 //! - [`shaders`]: WGSL parsed and validated by naga, struct layouts against the Rust mirror.
 //! - [`gpu`]: backend parity (GPU f32 and CPU f32 against CPU f64) on jittered presets.
@@ -29,6 +32,7 @@ mod curves;
 mod energy;
 mod gpu;
 mod integrator;
+mod machine;
 mod physics;
 mod rainflow;
 mod shaders;

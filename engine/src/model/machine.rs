@@ -1,0 +1,655 @@
+//! Electrical machines by their windings (SPEC.md section 9.1): the Park (dq) model of a
+//! synchronous, reluctance or induction motor as one circuit in the rotor's reference frame,
+//! its parameters in SI or (synchronous) as the standard parameters of IEC 60034-4, the
+//! per-unit bases, and the machine's behaviour at a locked constant slip: the steady state by
+//! phasors ([`Circuit::locked_slip`], the average and pulsating torque against speed of
+//! `torsim motor`) and by time stepping ([`LockedRun`], the same windings integrated by the
+//! trapezoidal rule, which is the integration of section 9.4).
+//!
+//! **One circuit for every machine.** Each axis (d, q) has the stator winding and any number
+//! of rotor windings, coupled by one mutual (magnetising) inductance per axis; every winding
+//! has its own resistance and leakage inductance, rotor quantities referred to the stator:
+//! `psi_s = L_ls i_s + L_m (i_s + sum i_k)`, `psi_k = L_lk i_k + L_m (i_s + sum i_j)`.
+//! - synchronous: d = field `f` (first) and damper `D`, q = damper `Q1` (and `Q2`);
+//! - reluctance: the same without the field;
+//! - induction: the same cage (single or double) on both axes, `L_md = L_mq`. In the rotor's
+//!   frame the cage is two identical windings at right angles, which is the cage's usual
+//!   two-axis model; the frame is free for a symmetric rotor, the rotor's is taken for all.
+//!
+//! Conventions: motor convention (`v = R i + dpsi/dt`, power into the machine positive);
+//! amplitude-invariant Park transform `x_dq = 2/3 (x_a + a x_b + a^2 x_c) e^(-j theta_e)`,
+//! `theta_e = p phi_motor`, d on the field axis; `v_d = R_s i_d + dpsi_d/dt - w_e psi_q`,
+//! `v_q = R_s i_q + dpsi_q/dt + w_e psi_d`, rotor windings `v_k = R_k i_k + dpsi_k/dt`;
+//! air-gap torque `T_e = 3/2 p (psi_d i_q - psi_q i_d)`. Magnetics are linear: no saturation
+//! of either axis and no cross-saturation (SPEC.md 9.6), so a machine that starts far into
+//! saturation (a high-flux induction motor at locked rotor) draws less current in the model
+//! than in the test bay.
+//!
+//! **Per unit** (only at the edges, [`Bases`]): the rated apparent power `S`, the rated
+//! line-to-line rms voltage `V` and the rated frequency `f`. With the amplitude-invariant
+//! transform the voltage base is the peak phase voltage `sqrt(2/3) V`, the current base the
+//! peak phase current `2 S / (3 sqrt(2/3) V)`, so that `S = 3/2 V_b I_b`; then
+//! `Z_b = V^2 / S`, `w_b = 2 pi f`, `L_b = Z_b / w_b`, `psi_b = V_b / w_b` and the torque base
+//! `S p / w_b` (rated apparent power at synchronous speed). A reactance in per unit is the
+//! inductance in per unit.
+
+use crate::error::{Error, Result};
+use nalgebra::{Complex, DMatrix, DVector};
+use std::f64::consts::PI;
+
+/// The per-unit bases of a machine (module docs).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Bases {
+    /// Rated apparent power `S` [VA].
+    pub apparent_power_va: f64,
+    /// Rated line-to-line rms voltage `V` [V].
+    pub voltage_v: f64,
+    /// Rated frequency `f` [Hz].
+    pub frequency_hz: f64,
+    /// Pole pairs `p`.
+    pub pole_pairs: u32,
+}
+
+impl Bases {
+    /// Voltage base: the peak phase voltage `sqrt(2/3) V` [V].
+    pub fn voltage(&self) -> f64 {
+        (2.0f64 / 3.0).sqrt() * self.voltage_v
+    }
+    /// Current base: the rated peak phase current `2 S / (3 V_b)` [A].
+    pub fn current(&self) -> f64 {
+        2.0 * self.apparent_power_va / (3.0 * self.voltage())
+    }
+    /// Impedance base `V^2 / S` [ohm].
+    pub fn impedance(&self) -> f64 {
+        self.voltage_v * self.voltage_v / self.apparent_power_va
+    }
+    /// Electrical angular frequency base `2 pi f` [rad/s].
+    pub fn omega(&self) -> f64 {
+        2.0 * PI * self.frequency_hz
+    }
+    /// Inductance base `Z_b / w_b` [H].
+    pub fn inductance(&self) -> f64 {
+        self.impedance() / self.omega()
+    }
+    /// Mechanical synchronous speed `w_b / p` [rad/s].
+    pub fn synchronous_speed(&self) -> f64 {
+        self.omega() / f64::from(self.pole_pairs)
+    }
+    /// Torque base `S / w_syn` [N m].
+    pub fn torque(&self) -> f64 {
+        self.apparent_power_va / self.synchronous_speed()
+    }
+}
+
+/// A rotor winding: resistance and leakage inductance, referred to the stator.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Winding {
+    /// Resistance [ohm].
+    pub resistance_ohm: f64,
+    /// Leakage inductance [H].
+    pub leakage_h: f64,
+}
+
+/// One axis of the circuit: its magnetising inductance and its rotor windings (the field
+/// winding first where there is one).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Axis {
+    /// Mutual (magnetising) inductance of the axis [H].
+    pub magnetising_h: f64,
+    /// The field winding (synchronous machine, d axis only).
+    pub field: Option<Winding>,
+    /// Damper windings or cages.
+    pub dampers: Vec<Winding>,
+}
+
+impl Axis {
+    /// The rotor windings in state order: the field, then the dampers.
+    pub fn rotor(&self) -> impl Iterator<Item = &Winding> {
+        self.field.iter().chain(self.dampers.iter())
+    }
+
+    /// Windings of the axis, the stator's included.
+    pub fn size(&self) -> usize {
+        1 + usize::from(self.field.is_some()) + self.dampers.len()
+    }
+
+    /// The axis's inductance matrix (stator first, then [`Axis::rotor`]) for a stator
+    /// leakage `l_ls` [H].
+    pub fn inductance(&self, l_ls: f64) -> DMatrix<f64> {
+        let n = self.size();
+        let mut l = DMatrix::from_element(n, n, self.magnetising_h);
+        l[(0, 0)] += l_ls;
+        for (k, w) in self.rotor().enumerate() {
+            l[(k + 1, k + 1)] += w.leakage_h;
+        }
+        l
+    }
+}
+
+/// The machine's kind (SPEC.md 9.1, `[motor] model`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    /// Salient pole, electrically excited.
+    Synchronous,
+    /// Salient pole, no field winding.
+    Reluctance,
+    /// Squirrel cage (single or double).
+    Induction,
+}
+
+/// A machine's windings in SI, referred to the stator (module docs).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Circuit {
+    /// What the circuit models.
+    pub kind: Kind,
+    /// The per-unit bases (rating) and the pole pairs.
+    pub bases: Bases,
+    /// Stator resistance per phase [ohm].
+    pub stator_resistance_ohm: f64,
+    /// Stator leakage inductance per phase [H].
+    pub stator_leakage_h: f64,
+    /// Direct axis.
+    pub d: Axis,
+    /// Quadrature axis.
+    pub q: Axis,
+}
+
+/// The steady state at a locked constant slip ([`Circuit::locked_slip`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SlipTorque {
+    /// Slip `s = 1 - p w_m / w_e`.
+    pub slip: f64,
+    /// Mean air-gap torque [N m].
+    pub mean_nm: f64,
+    /// Amplitude of its component at twice slip frequency [N m] (zero for a symmetric rotor).
+    pub pulsating_nm: f64,
+    /// Phase of that component [rad]: `T_e = mean + pulsating cos(2 s w_e t + phase)` with
+    /// phase a's voltage `V_b cos(w_e t)` and the rotor's d axis on phase a at `t = 0`.
+    pub phase_rad: f64,
+    /// Amplitude of the stator phase current at line frequency [A].
+    pub current_a: f64,
+    /// Amplitude of the stator phase current at `(1 - 2 s) f` [A]: a salient rotor's
+    /// negative-sequence reaction (zero for a symmetric rotor); the phase current beats at
+    /// `2 s f` between `current_a -` and `current_a + current_2s_a`.
+    pub current_2s_a: f64,
+}
+
+impl Circuit {
+    /// Number of winding states (fluxes) of the model: every winding of both axes.
+    pub fn states(&self) -> usize {
+        self.d.size() + self.q.size()
+    }
+
+    /// The block-diagonal inductance matrix (d windings, then q) [H].
+    pub fn inductance(&self) -> DMatrix<f64> {
+        let (nd, nq) = (self.d.size(), self.q.size());
+        let mut l = DMatrix::zeros(nd + nq, nd + nq);
+        l.view_mut((0, 0), (nd, nd))
+            .copy_from(&self.d.inductance(self.stator_leakage_h));
+        l.view_mut((nd, nd), (nq, nq))
+            .copy_from(&self.q.inductance(self.stator_leakage_h));
+        l
+    }
+
+    /// The winding resistances in state order [ohm]; the field's multiplied by
+    /// `field_resistance_factor` (1 + the discharge ratio during an asynchronous run-up, 1
+    /// with the exciter).
+    pub fn resistances(&self, field_resistance_factor: f64) -> DVector<f64> {
+        let mut r = Vec::with_capacity(self.states());
+        for axis in [&self.d, &self.q] {
+            r.push(self.stator_resistance_ohm);
+            if let Some(f) = &axis.field {
+                r.push(f.resistance_ohm * field_resistance_factor);
+            }
+            r.extend(axis.dampers.iter().map(|w| w.resistance_ohm));
+        }
+        DVector::from_vec(r)
+    }
+
+    /// The steady state at a locked slip `slip` under balanced rated voltage of rated
+    /// frequency, the field winding closed through `field_resistance_factor` times its own
+    /// resistance (no field voltage): every quantity is then a sinusoid at slip frequency in
+    /// the rotor's frame, solved as phasors (`x(t) = Re(X e^(j s w t))`), and the torque, a
+    /// product of two such sinusoids, is its mean plus a component at twice slip frequency.
+    pub fn locked_slip(&self, slip: f64, field_resistance_factor: f64) -> Result<SlipTorque> {
+        let n = self.states();
+        let nd = self.d.size();
+        let we = self.bases.omega();
+        let wr = (1.0 - slip) * we;
+        let big_omega = slip * we;
+        let l = self.inductance();
+        let r = self.resistances(field_resistance_factor);
+        // A I = V with A = R + j W L + (speed voltages): rows 0 (stator d) and nd (stator q).
+        let mut a = DMatrix::<Complex<f64>>::zeros(n, n);
+        for i in 0..n {
+            a[(i, i)] += Complex::new(r[i], 0.0);
+            for j in 0..n {
+                a[(i, j)] += Complex::new(0.0, big_omega * l[(i, j)]);
+            }
+        }
+        for j in 0..n {
+            a[(0, j)] -= Complex::new(wr * l[(nd, j)], 0.0);
+            a[(nd, j)] += Complex::new(wr * l[(0, j)], 0.0);
+        }
+        // v_d = V_b cos(s w t), v_q = V_b sin(s w t): phasors V_b and -j V_b.
+        let vb = self.bases.voltage();
+        let mut v = DVector::<Complex<f64>>::zeros(n);
+        v[0] = Complex::new(vb, 0.0);
+        v[nd] = Complex::new(0.0, -vb);
+        let i = a
+            .lu()
+            .solve(&v)
+            .ok_or_else(|| Error::Numerical(format!("locked-slip solve at slip {slip}")))?;
+        let lc = l.map(|x| Complex::new(x, 0.0));
+        let psi = &lc * &i;
+        let k = 1.5 * f64::from(self.bases.pole_pairs);
+        let (pd, pq, id, iq) = (psi[0], psi[nd], i[0], i[nd]);
+        let mean = 0.5 * k * (pd * iq.conj() - pq * id.conj()).re;
+        let puls = 0.5 * k * (pd * iq - pq * id);
+        // The stator current space vector i_d + j i_q = I_+ e^(j s w t) + I_- e^(-j s w t).
+        let i_plus = 0.5 * (id + Complex::new(0.0, 1.0) * iq);
+        let i_minus = 0.5 * (id.conj() + Complex::new(0.0, 1.0) * iq.conj());
+        Ok(SlipTorque {
+            slip,
+            mean_nm: mean,
+            pulsating_nm: puls.norm(),
+            phase_rad: puls.arg(),
+            current_a: i_plus.norm(),
+            current_2s_a: i_minus.norm(),
+        })
+    }
+
+    /// The circuit's values in per unit on its bases, for printing (`torsim motor`).
+    pub fn per_unit(&self) -> CircuitPu {
+        let (zb, lb) = (self.bases.impedance(), self.bases.inductance());
+        let w = |x: &Winding| (x.resistance_ohm / zb, x.leakage_h / lb);
+        CircuitPu {
+            r_s: self.stator_resistance_ohm / zb,
+            x_ls: self.stator_leakage_h / lb,
+            x_md: self.d.magnetising_h / lb,
+            x_mq: self.q.magnetising_h / lb,
+            field: self.d.field.as_ref().map(w),
+            d_dampers: self.d.dampers.iter().map(w).collect(),
+            q_dampers: self.q.dampers.iter().map(w).collect(),
+        }
+    }
+}
+
+/// A circuit's values in per unit (reactances equal inductances in per unit): each rotor
+/// winding as `(r, x_l)`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CircuitPu {
+    /// Stator resistance.
+    pub r_s: f64,
+    /// Stator leakage reactance.
+    pub x_ls: f64,
+    /// d-axis magnetising reactance.
+    pub x_md: f64,
+    /// q-axis magnetising reactance.
+    pub x_mq: f64,
+    /// Field winding.
+    pub field: Option<(f64, f64)>,
+    /// d-axis dampers.
+    pub d_dampers: Vec<(f64, f64)>,
+    /// q-axis dampers.
+    pub q_dampers: Vec<(f64, f64)>,
+}
+
+/// The standard parameters of a synchronous machine (IEC 60034-4), per unit on the machine's
+/// bases, time constants in seconds. `x_q_t`/`T_q0_t_s` are absent: the q axis has one damper
+/// (`Q1`), the usual model of a salient-pole machine with a laminated or bar-damper rotor.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StandardParams {
+    /// Synchronous reactance, d axis.
+    pub x_d: f64,
+    /// Synchronous reactance, q axis.
+    pub x_q: f64,
+    /// Stator leakage reactance.
+    pub x_l: f64,
+    /// Transient reactance, d axis.
+    pub x_d_t: f64,
+    /// Subtransient reactance, d axis.
+    pub x_d_st: f64,
+    /// Subtransient reactance, q axis.
+    pub x_q_st: f64,
+    /// Open-circuit transient time constant, d axis [s].
+    pub t_d0_t_s: f64,
+    /// Open-circuit subtransient time constant, d axis [s].
+    pub t_d0_st_s: f64,
+    /// Open-circuit subtransient time constant, q axis [s].
+    pub t_q0_st_s: f64,
+    /// Stator resistance.
+    pub r_s: f64,
+}
+
+/// The short-circuit time constants of [`StandardParams`] under the classical conversion.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ShortCircuitConstants {
+    /// `T_d' = T_d0' x_d' / x_d` [s].
+    pub t_d_t_s: f64,
+    /// `T_d'' = T_d0'' x_d'' / x_d'` [s].
+    pub t_d_st_s: f64,
+    /// `T_q'' = T_q0'' x_q'' / x_q` [s].
+    pub t_q_st_s: f64,
+    /// Armature time constant `T_a = x_2 / (w r_s)`, `x_2 = (x_d'' + x_q'') / 2` [s].
+    pub t_a_s: f64,
+}
+
+fn invalid(key: &str, value: f64, allowed: impl Into<String>) -> Error {
+    Error::Invalid {
+        key: format!("motor.{key}"),
+        value: format!("{value}"),
+        allowed: allowed.into(),
+    }
+}
+
+impl StandardParams {
+    /// Checks the ordering a physical machine has: `x_d > x_d' > x_d'' > x_l > 0`,
+    /// `x_q > x_q'' > x_l`, `T_d0' > T_d0'' > 0`, `T_q0'' > 0`, `r_s > 0`; without a field
+    /// winding (`field = false`) `x_d'` and `T_d0'` are not read and `x_d > x_d''`. The error
+    /// names the key and its allowed range.
+    pub fn check(&self, field: bool) -> Result<()> {
+        let positive = |k: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(invalid(k, v, "a finite value > 0"))
+            }
+        };
+        positive("x_l", self.x_l)?;
+        positive("r_s", self.r_s)?;
+        positive("T_d0_st_s", self.t_d0_st_s)?;
+        positive("T_q0_st_s", self.t_q0_st_s)?;
+        let above = |k: &str, v: f64, lo: f64, lo_name: &str| {
+            if v.is_finite() && v > lo {
+                Ok(())
+            } else {
+                Err(invalid(k, v, format!("> {lo_name} = {lo}")))
+            }
+        };
+        above("x_d_st", self.x_d_st, self.x_l, "x_l")?;
+        if field {
+            above("x_d_t", self.x_d_t, self.x_d_st, "x_d_st")?;
+            above("x_d", self.x_d, self.x_d_t, "x_d_t")?;
+            above("T_d0_t_s", self.t_d0_t_s, self.t_d0_st_s, "T_d0_st_s")?;
+        } else {
+            above("x_d", self.x_d, self.x_d_st, "x_d_st")?;
+        }
+        above("x_q_st", self.x_q_st, self.x_l, "x_l")?;
+        above("x_q", self.x_q, self.x_q_st, "x_q_st")?;
+        Ok(())
+    }
+
+    /// The short-circuit time constants of the classical conversion.
+    pub fn short_circuit_constants(&self, frequency_hz: f64) -> ShortCircuitConstants {
+        let w = 2.0 * PI * frequency_hz;
+        ShortCircuitConstants {
+            t_d_t_s: self.t_d0_t_s * self.x_d_t / self.x_d,
+            t_d_st_s: self.t_d0_st_s * self.x_d_st / self.x_d_t,
+            t_q_st_s: self.t_q0_st_s * self.x_q_st / self.x_q,
+            t_a_s: 0.5 * (self.x_d_st + self.x_q_st) / (w * self.r_s),
+        }
+    }
+
+    /// The equivalent circuit by the **classical conversion** (Kundur, *Power System Stability
+    /// and Control*, section 4.2; IEC 60034-4's approximate relations): each open-circuit time
+    /// constant is taken as one rotor circuit's own (`T_d0' = (x_md + x_lf) / (w r_f)`, the
+    /// damper open; `T_d0'' = (x_lD + x_md || x_lf) / (w r_D)`, the field's resistance
+    /// neglected), and each reactance from the leakages in parallel
+    /// (`x_d' = x_l + x_md || x_lf`, `x_d'' = x_l + x_md || x_lf || x_lD`,
+    /// `x_q'' = x_l + x_mq || x_lQ`). The reactances are then exact, the time constants exact
+    /// when `T_d0'' << T_d0'` (the error is of the order of `T_d0''/T_d0'`). Without a field
+    /// winding (`field = false`, a reluctance machine) `x_d'` and `T_d0'` are not used and
+    /// the d-axis damper is found from `x_d''` and `T_d0''` alone.
+    pub fn to_circuit(&self, bases: Bases, field: bool) -> Result<Circuit> {
+        self.check(field)?;
+        let w = bases.omega();
+        let (zb, lb) = (bases.impedance(), bases.inductance());
+        let x_md = self.x_d - self.x_l;
+        let x_mq = self.x_q - self.x_l;
+        let par = |a: f64, b: f64| a * b / (a + b);
+        let (field_w, x_rest) = if field {
+            // x_d' - x_l = x_md || x_lf.
+            let x_lf = 1.0 / (1.0 / (self.x_d_t - self.x_l) - 1.0 / x_md);
+            let r_f = (x_md + x_lf) / (w * self.t_d0_t_s);
+            (Some((r_f, x_lf)), par(x_md, x_lf))
+        } else {
+            (None, x_md)
+        };
+        // x_d'' - x_l = x_rest || x_lD.
+        let x_ld = 1.0 / (1.0 / (self.x_d_st - self.x_l) - 1.0 / x_rest);
+        let r_d = (x_ld + x_rest) / (w * self.t_d0_st_s);
+        let x_lq = 1.0 / (1.0 / (self.x_q_st - self.x_l) - 1.0 / x_mq);
+        let r_q = (x_lq + x_mq) / (w * self.t_q0_st_s);
+        let si = |(r, x): (f64, f64)| Winding {
+            resistance_ohm: r * zb,
+            leakage_h: x * lb,
+        };
+        for (key, x) in [
+            ("x_d_t", field_w.map_or(1.0, |f| f.1)),
+            ("x_d_st", x_ld),
+            ("x_q_st", x_lq),
+        ] {
+            if !(x.is_finite() && x > 0.0) {
+                return Err(invalid(
+                    key,
+                    x,
+                    "a value that leaves the rotor winding a positive leakage reactance",
+                ));
+            }
+        }
+        Ok(Circuit {
+            kind: if field {
+                Kind::Synchronous
+            } else {
+                Kind::Reluctance
+            },
+            bases,
+            stator_resistance_ohm: self.r_s * zb,
+            stator_leakage_h: self.x_l * lb,
+            d: Axis {
+                magnetising_h: x_md * lb,
+                field: field_w.map(si),
+                dampers: vec![si((r_d, x_ld))],
+            },
+            q: Axis {
+                magnetising_h: x_mq * lb,
+                field: None,
+                dampers: vec![si((r_q, x_lq))],
+            },
+        })
+    }
+}
+
+/// An induction machine's equivalent circuit in SI (per phase, star equivalent, rotor
+/// referred to the stator): a single cage, or a double cage as two rotor branches in parallel
+/// behind the magnetising reactance.
+#[derive(Clone, Debug, PartialEq)]
+pub struct InductionParams {
+    /// Stator resistance [ohm].
+    pub stator_resistance_ohm: f64,
+    /// Stator leakage inductance [H].
+    pub stator_leakage_h: f64,
+    /// Magnetising inductance [H].
+    pub magnetising_h: f64,
+    /// The cage or cages.
+    pub cages: Vec<Winding>,
+}
+
+impl InductionParams {
+    /// The circuit (the cages on both axes; module docs), after checking that every
+    /// resistance and inductance is positive and that there are one or two cages.
+    pub fn to_circuit(&self, bases: Bases) -> Result<Circuit> {
+        let positive = |k: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(invalid(k, v, "a finite value > 0"))
+            }
+        };
+        positive("stator_resistance_ohm", self.stator_resistance_ohm)?;
+        positive("stator_leakage_h", self.stator_leakage_h)?;
+        positive("magnetising_h", self.magnetising_h)?;
+        if !(1..=2).contains(&self.cages.len()) {
+            return Err(invalid("rotor", self.cages.len() as f64, "1 or 2 cages"));
+        }
+        let names = [
+            ("rotor_resistance_ohm", "rotor_leakage_h"),
+            ("rotor2_resistance_ohm", "rotor2_leakage_h"),
+        ];
+        for (c, (kr, kl)) in self.cages.iter().zip(names) {
+            positive(kr, c.resistance_ohm)?;
+            positive(kl, c.leakage_h)?;
+        }
+        let axis = Axis {
+            magnetising_h: self.magnetising_h,
+            field: None,
+            dampers: self.cages.clone(),
+        };
+        Ok(Circuit {
+            kind: Kind::Induction,
+            bases,
+            stator_resistance_ohm: self.stator_resistance_ohm,
+            stator_leakage_h: self.stator_leakage_h,
+            d: axis.clone(),
+            q: axis,
+        })
+    }
+}
+
+/// The windings at a locked rotor speed, integrated in time by the trapezoidal rule (the
+/// average-acceleration Newmark rule for first-order states, SPEC.md 9.4): the fluxes `psi`
+/// with `dpsi/dt = v - R L^-1 psi + w_r J psi` (`J` the speed-voltage rotation of the two
+/// stator rows, `w_r` the rotor's electrical speed). The stator is supplied with balanced
+/// voltages of amplitude `V_b` at the rated frequency ([`LockedRun::supplied`]) or shorted
+/// ([`LockedRun::short_circuit`]); the field winding, where there is one, has a constant
+/// voltage. Linear at a fixed speed, so each step is one product with matrices formed once.
+pub struct LockedRun {
+    nd: usize,
+    slip: f64,
+    we: f64,
+    /// Stator voltage amplitude (0: shorted) [V].
+    supply_v: f64,
+    /// Field voltage (row 1) [V].
+    field_v: f64,
+    has_field: bool,
+    dt: f64,
+    /// `(I - dt/2 A)^-1` and `(I + dt/2 A)`, with `dpsi/dt = A psi + v`.
+    lhs_inv: DMatrix<f64>,
+    rhs: DMatrix<f64>,
+    l_inv: DMatrix<f64>,
+    pole_pairs: f64,
+    /// Time [s].
+    pub t: f64,
+    /// Winding flux linkages, d windings then q, in [`Circuit::inductance`]'s order [Wb].
+    pub psi: DVector<f64>,
+}
+
+impl LockedRun {
+    fn with(c: &Circuit, slip: f64, field_resistance_factor: f64, dt: f64) -> Result<Self> {
+        let n = c.states();
+        let nd = c.d.size();
+        let l = c.inductance();
+        let l_inv = l
+            .clone()
+            .try_inverse()
+            .ok_or_else(|| Error::Numerical("singular winding inductance matrix".into()))?;
+        let r = c.resistances(field_resistance_factor);
+        let we = c.bases.omega();
+        let wr = (1.0 - slip) * we;
+        // A = -R L^-1 + the speed rows: dpsi_d/dt += w_r psi_q, dpsi_q/dt -= w_r psi_d.
+        let mut a = -DMatrix::from_diagonal(&r) * &l_inv;
+        a[(0, nd)] += wr;
+        a[(nd, 0)] -= wr;
+        let id = DMatrix::<f64>::identity(n, n);
+        let lhs_inv = (&id - &a * (0.5 * dt))
+            .try_inverse()
+            .ok_or_else(|| Error::Numerical("singular trapezoidal matrix".into()))?;
+        let rhs = &id + &a * (0.5 * dt);
+        Ok(Self {
+            nd,
+            slip,
+            we,
+            supply_v: c.bases.voltage(),
+            field_v: 0.0,
+            has_field: c.d.field.is_some(),
+            dt,
+            lhs_inv,
+            rhs,
+            l_inv,
+            pole_pairs: f64::from(c.bases.pole_pairs),
+            t: 0.0,
+            psi: DVector::zeros(n),
+        })
+    }
+
+    /// From zero flux, the supply (rated voltage and frequency) closed at `t = 0`: phase a's
+    /// voltage `V_b cos(w_e t)`, the rotor's d axis on phase a at `t = 0`, the rotor at slip
+    /// `slip`, the field (if any) closed through `field_resistance_factor` times its
+    /// resistance.
+    pub fn supplied(c: &Circuit, slip: f64, field_resistance_factor: f64, dt: f64) -> Result<Self> {
+        Self::with(c, slip, field_resistance_factor, dt)
+    }
+
+    /// A three-phase terminal short circuit at `t = 0` from no load at synchronous speed, the
+    /// field current `field_current_pu` times the one that gives rated open-circuit voltage
+    /// (`i_f0 = field_current_pu V_b / (w L_md)`), held by a constant field voltage
+    /// `R_f i_f0`.
+    pub fn short_circuit(c: &Circuit, field_current_pu: f64, dt: f64) -> Result<Self> {
+        let Some(f) = c.d.field else {
+            return Err(Error::BadInput(
+                "a terminal short circuit from no load needs a field winding (a synchronous machine)"
+                    .into(),
+            ));
+        };
+        let mut run = Self::with(c, 0.0, 1.0, dt)?;
+        let i_f0 = field_current_pu * c.bases.voltage() / (c.bases.omega() * c.d.magnetising_h);
+        let mut i0 = DVector::zeros(c.states());
+        i0[1] = i_f0;
+        run.psi = c.inductance() * i0;
+        run.supply_v = 0.0;
+        run.field_v = f.resistance_ohm * i_f0;
+        Ok(run)
+    }
+
+    /// The applied voltages at time `t` in the rotor frame.
+    fn voltage(&self, t: f64) -> DVector<f64> {
+        let mut v = DVector::zeros(self.psi.len());
+        let ang = self.slip * self.we * t;
+        v[0] = self.supply_v * ang.cos();
+        v[self.nd] = self.supply_v * ang.sin();
+        if self.has_field {
+            v[1] = self.field_v;
+        }
+        v
+    }
+
+    /// One step of the trapezoidal rule.
+    pub fn step(&mut self) {
+        let v = (self.voltage(self.t) + self.voltage(self.t + self.dt)) * (0.5 * self.dt);
+        self.psi = &self.lhs_inv * (&self.rhs * &self.psi + v);
+        self.t += self.dt;
+    }
+
+    /// The winding currents, in [`LockedRun::psi`]'s order [A].
+    pub fn currents(&self) -> DVector<f64> {
+        &self.l_inv * &self.psi
+    }
+
+    /// The stator's d and q current [A].
+    pub fn stator_current(&self) -> (f64, f64) {
+        let i = self.currents();
+        (i[0], i[self.nd])
+    }
+
+    /// The stator's d and q flux linkage [Wb] (at no load, the terminal voltage is `w psi`).
+    pub fn stator_flux(&self) -> (f64, f64) {
+        (self.psi[0], self.psi[self.nd])
+    }
+
+    /// The air-gap torque `3/2 p (psi_d i_q - psi_q i_d)` [N m].
+    pub fn torque(&self) -> f64 {
+        let i = self.currents();
+        1.5 * self.pole_pairs * (self.psi[0] * i[self.nd] - self.psi[self.nd] * i[0])
+    }
+}

@@ -1,0 +1,426 @@
+//! Electrical machines (`model::machine`, SPEC.md 9.6) against independent references:
+//!
+//! - an induction machine at a locked slip: the mean air-gap torque of the dq model, by
+//!   phasors and by time stepping the windings, against the steady-state equivalent circuit's
+//!   torque in Thevenin form (written here from the per-phase circuit), single and double
+//!   cage, at 10 slips, to 1e-4;
+//! - a salient synchronous machine at a locked slip: the mean and twice-slip-frequency
+//!   torque of the phasor solution against the same windings stepped in time and Fourier
+//!   analysed here;
+//! - open circuit at synchronous speed: terminal voltage = field current (p.u.) x rated;
+//! - the classical conversion of IEC 60034-4's standard parameters: the circuit's reactances
+//!   seen from the stator (its operational inductance, computed here from the circuit's
+//!   matrices at zero and infinite frequency and at the field's own) and the bad-input errors.
+
+use nalgebra::{Complex, DMatrix};
+use std::f64::consts::PI;
+use torsim_engine::model::machine::{
+    Bases, Circuit, InductionParams, LockedRun, StandardParams, Winding,
+};
+
+fn rel(a: f64, b: f64) -> f64 {
+    (a - b).abs() / b.abs()
+}
+
+/// A 4-pole 400 V 50 Hz cage motor of about 55 kW (illustrative per-phase values, star
+/// equivalent).
+fn induction(double: bool) -> Circuit {
+    let w = 2.0 * PI * 50.0;
+    let mut cages = vec![Winding {
+        resistance_ohm: 0.04,
+        leakage_h: 0.2 / w,
+    }];
+    if double {
+        // A resistive outer cage with little leakage, a deep inner one.
+        cages[0] = Winding {
+            resistance_ohm: 0.25,
+            leakage_h: 0.08 / w,
+        };
+        cages.push(Winding {
+            resistance_ohm: 0.03,
+            leakage_h: 0.45 / w,
+        });
+    }
+    InductionParams {
+        stator_resistance_ohm: 0.05,
+        stator_leakage_h: 0.2 / w,
+        magnetising_h: 8.0 / w,
+        cages,
+    }
+    .to_circuit(Bases {
+        apparent_power_va: 65e3,
+        voltage_v: 400.0,
+        frequency_hz: 50.0,
+        pole_pairs: 2,
+    })
+    .unwrap()
+}
+
+/// The per-phase equivalent circuit's torque (rms phase voltage `V/sqrt(3)`): Thevenin form
+/// of the stator side, the rotor branch (one cage, or two cages in parallel) at slip `s`,
+/// `T = 3 p |V_th|^2 Re(Z_r) / (w |Z_th + Z_r|^2)` (for one cage the textbook
+/// `3 p V_th^2 (R_r/s) / (w ((R_th + R_r/s)^2 + (X_th + X_lr)^2))`).
+fn equivalent_circuit_torque(c: &Circuit, s: f64) -> f64 {
+    let w = c.bases.omega();
+    let j = Complex::new(0.0, 1.0);
+    let v_ph = Complex::new(c.bases.voltage_v / 3f64.sqrt(), 0.0);
+    let zs = c.stator_resistance_ohm + j * w * c.stator_leakage_h;
+    let zm = j * w * c.d.magnetising_h;
+    let v_th = v_ph * zm / (zs + zm);
+    let z_th = zm * zs / (zm + zs);
+    let zr =
+        c.d.dampers
+            .iter()
+            .map(|k| 1.0 / (k.resistance_ohm / s + j * w * k.leakage_h))
+            .sum::<Complex<f64>>()
+            .inv();
+    let i_r = v_th / (z_th + zr);
+    3.0 * f64::from(c.bases.pole_pairs) * i_r.norm_sqr() * zr.re / w
+}
+
+const SLIPS: [f64; 10] = [0.005, 0.01, 0.02, 0.04, 0.07, 0.1, 0.2, 0.4, 0.7, 1.0];
+
+#[test]
+fn induction_locked_slip_torque_matches_equivalent_circuit() {
+    for double in [false, true] {
+        let c = induction(double);
+        for s in SLIPS {
+            let want = equivalent_circuit_torque(&c, s);
+            let got = c.locked_slip(s, 1.0).unwrap();
+            // Phasors: the same linear equations solved another way (to rounding).
+            assert!(
+                rel(got.mean_nm, want) < 1e-9,
+                "double {double} slip {s}: phasor {} vs circuit {want}",
+                got.mean_nm
+            );
+            assert!(
+                got.pulsating_nm < 1e-9 * want.abs(),
+                "symmetric rotor: no 2sf torque"
+            );
+            // Time stepping from rest. The transients' slowest mode is the magnetising
+            // flux's, nearly `L_s/R_s + L_r/R_r` (1.2 s) at standstill, faster where the
+            // rotor moves: the run goes on in chunks of 0.1 s until a chunk's mean torque
+            // differs from the previous one's by less than 1e-6 (the remaining transient
+            // then below about 2e-5 of the torque). Trapezoidal frequency warping at
+            // dt = 40 us is (w dt)^2 / 12 < 1.3e-5.
+            let dt = 4e-5;
+            let chunk = (0.1 / dt) as usize;
+            let mut run = LockedRun::supplied(&c, s, 1.0, dt).unwrap();
+            let (mut mean, mut prev) = (0.0, f64::INFINITY);
+            while run.t < 30.0 {
+                mean = 0.0;
+                for _ in 0..chunk {
+                    run.step();
+                    mean += run.torque() / chunk as f64;
+                }
+                if (mean - prev).abs() < 1e-6 * mean.abs() {
+                    break;
+                }
+                prev = mean;
+            }
+            assert!(
+                rel(mean, want) < 1e-4,
+                "double {double} slip {s}: stepped {mean} vs circuit {want}"
+            );
+        }
+    }
+}
+
+/// x_d 1.8, x_q 1.2, x_l 0.15, x_d' 0.3, x_d'' 0.2, x_q'' 0.25, T_d0' 0.5 s (short, so
+/// that a test run is short), T_d0'' 0.03 s, T_q0'' 0.05 s, r_s 0.005, on 5 MVA 6.6 kV 50 Hz
+/// 4 poles.
+fn standard() -> StandardParams {
+    StandardParams {
+        x_d: 1.8,
+        x_q: 1.2,
+        x_l: 0.15,
+        x_d_t: 0.3,
+        x_d_st: 0.2,
+        x_q_st: 0.25,
+        t_d0_t_s: 0.5,
+        t_d0_st_s: 0.03,
+        t_q0_st_s: 0.05,
+        r_s: 0.005,
+    }
+}
+
+fn sync_bases() -> Bases {
+    Bases {
+        apparent_power_va: 5e6,
+        voltage_v: 6600.0,
+        frequency_hz: 50.0,
+        pole_pairs: 2,
+    }
+}
+
+#[test]
+fn synchronous_locked_slip_mean_and_pulsating_torque_match_time_stepping() {
+    let c = standard().to_circuit(sync_bases(), true).unwrap();
+    let tb = sync_bases().torque();
+    for (s, factor) in [(0.5, 6.0), (0.2, 6.0), (0.1, 1.0), (0.05, 6.0)] {
+        let ph = c.locked_slip(s, factor).unwrap();
+        // Salient rotor with a field winding: a pulsating torque of the order of the mean.
+        assert!(
+            ph.pulsating_nm > 0.05 * tb,
+            "slip {s}: pulsating {}",
+            ph.pulsating_nm
+        );
+        let dt = 2e-5;
+        let mut run = LockedRun::supplied(&c, s, factor, dt).unwrap();
+        // Transients: the slowest, the field's in short circuit, T_d0' x_d'/x_d / factor
+        // at most 0.083 s; 2 s is 24 of them.
+        let settle = (2.0 / dt) as usize;
+        for _ in 0..settle {
+            run.step();
+        }
+        // Fourier analysis over 4 periods of the twice-slip component, by the trapezoidal
+        // sum (exact for a trigonometric polynomial of the period's harmonics, to the step's
+        // own resolution).
+        let period = 1.0 / (2.0 * s * 50.0);
+        let n = (4.0 * period / dt).round() as usize;
+        let w2 = 2.0 * s * 2.0 * PI * 50.0;
+        let (mut m, mut a, mut b) = (0.0, 0.0, 0.0);
+        let t0 = run.t;
+        for _ in 0..n {
+            let te = run.torque();
+            let x = w2 * (run.t - t0);
+            m += te;
+            a += te * x.cos();
+            b += te * x.sin();
+            run.step();
+        }
+        let (m, amp) = (m / n as f64, 2.0 * (a * a + b * b).sqrt() / n as f64);
+        assert!(
+            (m - ph.mean_nm).abs() < 1e-4 * tb,
+            "slip {s}: mean stepped {m} vs phasor {} (T_b {tb})",
+            ph.mean_nm
+        );
+        assert!(
+            (amp - ph.pulsating_nm).abs() < 1e-4 * tb,
+            "slip {s}: 2sf stepped {amp} vs phasor {}",
+            ph.pulsating_nm
+        );
+    }
+}
+
+#[test]
+fn open_circuit_voltage_at_synchronous_speed_is_field_current_times_rated() {
+    let c = standard().to_circuit(sync_bases(), true).unwrap();
+    for fc in [0.5, 1.0, 1.3] {
+        // The short-circuit run starts from the open-circuit state: its flux at t = 0.
+        let run = LockedRun::short_circuit(&c, fc, 1e-4).unwrap();
+        let (pd, pq) = run.stator_flux();
+        let e = c.bases.omega() * (pd * pd + pq * pq).sqrt();
+        assert!(rel(e, fc * c.bases.voltage()) < 1e-12, "field {fc}: {e}");
+        let (id, iq) = run.stator_current();
+        assert!(
+            id.abs() + iq.abs() < 1e-9 * c.bases.current(),
+            "no stator current"
+        );
+    }
+}
+
+/// The d-axis operational inductance `L_d(j w)` seen from the stator (rotor windings closed
+/// on their resistances), from the circuit's own matrices.
+fn operational_d(c: &Circuit, w: f64) -> Complex<f64> {
+    let l = c.d.inductance(c.stator_leakage_h);
+    let n = l.nrows();
+    let r: Vec<f64> = c.d.rotor().map(|k| k.resistance_ohm).collect();
+    // Rotor rows: 0 = R_k i_k + j w (L_k0 i_s + sum L_kj i_j); solve for i_rotor per unit i_s.
+    let m = n - 1;
+    let mut a = DMatrix::<Complex<f64>>::zeros(m, m);
+    let mut b = nalgebra::DVector::<Complex<f64>>::zeros(m);
+    for k in 0..m {
+        a[(k, k)] += Complex::new(r[k], 0.0);
+        for j in 0..m {
+            a[(k, j)] += Complex::new(0.0, w * l[(k + 1, j + 1)]);
+        }
+        b[k] = -Complex::new(0.0, w * l[(k + 1, 0)]);
+    }
+    let ir = a.lu().solve(&b).unwrap();
+    let mut psi = Complex::new(l[(0, 0)], 0.0);
+    for k in 0..m {
+        psi += l[(0, k + 1)] * ir[k];
+    }
+    psi
+}
+
+#[test]
+fn classical_conversion_gives_the_standard_reactances() {
+    let sp = standard();
+    let b = sync_bases();
+    let c = sp.to_circuit(b, true).unwrap();
+    let lb = b.inductance();
+    // Synchronous (w -> 0) and subtransient (w -> inf) reactances are exact in the classical
+    // conversion; the q axis likewise.
+    let x_d = operational_d(&c, 1e-9).re / lb;
+    let x_d_st = operational_d(&c, 1e9).re / lb;
+    assert!(rel(x_d, sp.x_d) < 1e-9, "x_d {x_d}");
+    assert!(rel(x_d_st, sp.x_d_st) < 1e-6, "x_d'' {x_d_st}");
+    // Open-circuit time constant of the field alone (damper open): T_d0' exactly.
+    let f = c.d.field.unwrap();
+    let t_f = (f.leakage_h + c.d.magnetising_h) / f.resistance_ohm;
+    assert!(rel(t_f, sp.t_d0_t_s) < 1e-12);
+    let pu = c.per_unit();
+    assert!(rel(pu.x_md + pu.x_ls, sp.x_d) < 1e-12 && rel(pu.x_mq + pu.x_ls, sp.x_q) < 1e-12);
+}
+
+#[test]
+fn standard_parameters_out_of_order_are_refused_with_the_key() {
+    let b = sync_bases();
+    type Edit = fn(&mut StandardParams);
+    let cases: [(&str, Edit); 6] = [
+        ("motor.x_d_t", |p| p.x_d_t = p.x_d_st),
+        ("motor.x_d", |p| p.x_d = 0.25),
+        ("motor.x_d_st", |p| p.x_d_st = 0.1),
+        ("motor.T_d0_t_s", |p| p.t_d0_t_s = 0.01),
+        ("motor.r_s", |p| p.r_s = 0.0),
+        ("motor.x_q_st", |p| p.x_q_st = -1.0),
+    ];
+    for (key, f) in cases {
+        let mut p = standard();
+        f(&mut p);
+        let e = p.to_circuit(b, true).unwrap_err().to_string();
+        assert!(e.contains(&format!("`{key}`")), "{key}: {e}");
+        assert!(e.contains("allowed"), "{key}: {e}");
+    }
+    let bad = InductionParams {
+        stator_resistance_ohm: 0.05,
+        stator_leakage_h: -1e-3,
+        magnetising_h: 0.03,
+        cages: vec![],
+    };
+    let e = bad.to_circuit(b).unwrap_err().to_string();
+    assert!(
+        e.contains("`motor.stator_leakage_h`") && e.contains("> 0"),
+        "{e}"
+    );
+}
+
+/// Nelder-Mead minimisation of `f` from `x0` with initial steps `step` (for the fit below).
+fn nelder_mead(f: &dyn Fn(&[f64]) -> f64, x0: &[f64], step: &[f64], iters: usize) -> Vec<f64> {
+    let n = x0.len();
+    let mut pts: Vec<(Vec<f64>, f64)> = (0..=n)
+        .map(|k| {
+            let mut x = x0.to_vec();
+            if k > 0 {
+                x[k - 1] += step[k - 1];
+            }
+            let v = f(&x);
+            (x, v)
+        })
+        .collect();
+    for _ in 0..iters {
+        pts.sort_by(|a, b| a.1.total_cmp(&b.1));
+        let centroid: Vec<f64> = (0..n)
+            .map(|i| pts[..n].iter().map(|p| p.0[i]).sum::<f64>() / n as f64)
+            .collect();
+        let along = |t: f64| -> Vec<f64> {
+            (0..n)
+                .map(|i| centroid[i] + t * (pts[n].0[i] - centroid[i]))
+                .collect()
+        };
+        let xr = along(-1.0);
+        let fr = f(&xr);
+        if fr < pts[0].1 {
+            let xe = along(-2.0);
+            let fe = f(&xe);
+            pts[n] = if fe < fr { (xe, fe) } else { (xr, fr) };
+        } else if fr < pts[n - 1].1 {
+            pts[n] = (xr, fr);
+        } else {
+            let xc = along(0.5);
+            let fc = f(&xc);
+            if fc < pts[n].1 {
+                pts[n] = (xc, fc);
+            } else {
+                let best = pts[0].0.clone();
+                for p in pts.iter_mut().skip(1) {
+                    for (x, b) in p.0.iter_mut().zip(&best) {
+                        *x = b + 0.5 * (*x - b);
+                    }
+                    p.1 = f(&p.0);
+                }
+            }
+        }
+    }
+    pts.sort_by(|a, b| a.1.total_cmp(&b.1));
+    pts.swap_remove(0).0
+}
+
+#[test]
+fn three_phase_short_circuit_current_follows_the_standard_parameters() {
+    // SPEC.md 9.6's machine: x_d 1.8, x_d' 0.3, x_d'' 0.2, T_d0' 5 s, T_d0'' 0.03 s.
+    let sp = StandardParams {
+        t_d0_t_s: 5.0,
+        ..standard()
+    };
+    let b = sync_bases();
+    let c = sp.to_circuit(b, true).unwrap();
+    let dt = 5e-5;
+    let mut run = LockedRun::short_circuit(&c, 1.0, dt).unwrap();
+    // The stator current in the rotor frame, per unit: its slowly varying part is the AC
+    // component of the phase currents (`sqrt(2) E [...]` in rms terms, `E [...]` in peak
+    // per unit), its line-frequency part the decaying DC offset.
+    let (mut ts, mut ys) = (vec![], vec![]);
+    for k in 0..(4.0 / dt) as usize {
+        run.step();
+        if k % 8 == 0 {
+            ts.push(run.t);
+            ys.push(run.stator_current().0 / b.current());
+        }
+    }
+    let w = b.omega();
+    // Variable projection: for given time constants and DC-offset frequency, the amplitudes
+    // by linear least squares; Nelder-Mead on the logarithms of the time constants.
+    let basis = |x: &[f64]| {
+        let (t1, t2, ta, wf) = (x[0].exp(), x[1].exp(), x[2].exp(), w * x[3]);
+        DMatrix::from_fn(ts.len(), 5, |i, j| {
+            let t = ts[i];
+            match j {
+                0 => 1.0,
+                1 => (-t / t1).exp(),
+                2 => (-t / t2).exp(),
+                3 => (-t / ta).exp() * (wf * t).cos(),
+                _ => (-t / ta).exp() * (wf * t).sin(),
+            }
+        })
+    };
+    let y = nalgebra::DVector::from_vec(ys.clone());
+    let fit = |x: &[f64]| {
+        let a = basis(x);
+        let coef = a.clone().svd(true, true).solve(&y, 1e-14).unwrap();
+        ((&a * &coef) - &y).norm_squared()
+    };
+    let sc = sp.short_circuit_constants(50.0);
+    // Started 30 % off the expected constants.
+    let x0 = [
+        (1.3 * sc.t_d_t_s).ln(),
+        (1.3 * sc.t_d_st_s).ln(),
+        (1.3 * sc.t_a_s).ln(),
+        1.0,
+    ];
+    let x = nelder_mead(&fit, &x0, &[0.2, 0.2, 0.2, 0.01], 600);
+    let a = basis(&x);
+    let coef = a.svd(true, true).solve(&y, 1e-14).unwrap();
+    let x_d = 1.0 / coef[0].abs();
+    let x_d_t = 1.0 / (coef[1].abs() + 1.0 / x_d);
+    let x_d_st = 1.0 / (coef[2].abs() + 1.0 / x_d_t);
+    let (t_d_t, t_d_st) = (x[0].exp(), x[1].exp());
+    eprintln!(
+        "fitted x_d {x_d:.4} x_d' {x_d_t:.4} x_d'' {x_d_st:.4} T_d' {t_d_t:.4} T_d'' {t_d_st:.5} T_a {:.4} (classical T_d' {:.4} T_d'' {:.5} T_a {:.4})",
+        x[2].exp(),
+        sc.t_d_t_s,
+        sc.t_d_st_s,
+        sc.t_a_s
+    );
+    // SPEC.md 9.6: within 3 % of the parameters with the classical conversion (measured
+    // 2026-12-23: x_d' 0.2940 (2.0 %), x_d'' 0.2003 (0.2 %), T_d' 0.842 s (1.0 %), T_d''
+    // 19.6 ms (1.8 %): the classical conversion's own error, of the order of T_d0''/T_d0'
+    // and x_d''/x_d', as SPEC.md records for the same machine).
+    assert!(rel(x_d, sp.x_d) < 1e-3, "x_d {x_d}");
+    assert!(rel(x_d_t, sp.x_d_t) < 0.03, "x_d' {x_d_t}");
+    assert!(rel(x_d_st, sp.x_d_st) < 0.03, "x_d'' {x_d_st}");
+    assert!(rel(t_d_t, sc.t_d_t_s) < 0.03, "T_d' {t_d_t}");
+    assert!(rel(t_d_st, sc.t_d_st_s) < 0.03, "T_d'' {t_d_st}");
+}
