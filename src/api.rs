@@ -195,3 +195,9 @@ pub fn modes_json_of(t: &Train, m: &Modes) -> Value {
         "separation": sep,
     })
 }
+
+/// `torsim motor`: the motor report of scenario `s`, both motor models (the CLI prints it,
+/// `--json` and the Python package's `torsim.motor` give it whole).
+pub fn motor_report(s: &Scenario) -> Result<crate::analysis::MotorReport> {
+    crate::analysis::motor_report(&s.name, &s.resolve_motor()?)
+}

@@ -157,6 +157,14 @@ fn modes(scenario: &str, kind: &str) -> PyResult<String> {
         .map_err(py_err)
 }
 
+/// `motor(scenario, kind) -> str`: the JSON of `torsim motor --json`.
+#[pyfunction]
+fn motor(scenario: &str, kind: &str) -> PyResult<String> {
+    let s = load(scenario, kind)?;
+    let r = torsim::api::motor_report(&s).map_err(py_err)?;
+    serde_json::to_string(&r).map_err(|e| TorsimError::new_err(e.to_string()))
+}
+
 /// `frf(scenario, kind, f_min_hz, f_max_hz, df_hz) -> str`: the JSON of `torsim frf --json`
 /// (`f_max_hz` None: twice the line frequency).
 #[pyfunction]
@@ -413,8 +421,8 @@ fn cli(py: Python<'_>, argv: Vec<String>) -> u8 {
 mod _torsim {
     #[pymodule_export]
     use super::{
-        cli, crosscheck, evaluate, fleet, folder_files, frf, mistuning, modes, presets, scenario,
-        simulate, study, study_inputs, trace,
+        cli, crosscheck, evaluate, fleet, folder_files, frf, mistuning, modes, motor, presets,
+        scenario, simulate, study, study_inputs, trace,
     };
 
     use pyo3::prelude::*;

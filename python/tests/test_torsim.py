@@ -13,6 +13,7 @@ import math
 import os
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -84,6 +85,26 @@ def test_modes_equal_the_cli():
     assert m == cli_json("modes", "paper-fig15")
     assert m["natural_frequencies_hz"][0] == pytest.approx(0.0, abs=1e-6)
     assert len(m["separation"]) >= 1
+
+
+def test_motor_equals_the_cli():
+    toml = (
+        'name = "sm"\n[motor]\nmodel = "synchronous"\nrated_apparent_power_va = 2.6e6\n'
+        "rated_voltage_v = 6600.0\nx_d = 1.8\nx_q = 1.2\nx_l = 0.15\nx_d_t = 0.3\n"
+        "x_d_st = 0.2\nx_q_st = 0.25\nT_d0_t_s = 5.0\nT_d0_st_s = 0.03\nT_q0_st_s = 0.05\n"
+        "r_s = 0.005\n"
+    )
+    m = torsim.motor(toml)
+    path = os.path.join(tempfile.mkdtemp(), "sm.toml")
+    with open(path, "w") as f:
+        f.write(toml)
+    assert m == cli_json("motor", path)
+    assert m["model"] == "synchronous" and len(m["points"]) == 100
+    # The curves model alone: no windings, the Table 1 curves.
+    c = torsim.motor("paper-fig15")
+    assert c["windings"] is None and c["points"][0]["curves_average_pct"] == pytest.approx(30.0)
+    with pytest.raises(torsim.ScenarioError, match="motor.x_d_t"):
+        torsim.motor(toml.replace("x_d_t = 0.3", "x_d_t = 0.1"))
 
 
 def test_frf_equals_the_cli():

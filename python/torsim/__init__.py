@@ -141,6 +141,16 @@ def modes(scenario: ScenarioLike) -> Dict[str, Any]:
     return json.loads(_torsim.modes(text, kind))
 
 
+def motor(scenario: ScenarioLike) -> Dict[str, Any]:
+    """The motor in both its models (``torsim motor --json``): ``model``, ``rated_torque_nm``,
+    ``rated_current_a``, ``windings`` (the circuit in SI, the standard parameters where
+    given, the field settings), ``circuit_pu``, ``short_circuit`` (classical time
+    constants) and ``points``: per speed the windings' mean and twice-slip
+    torque [% T_r] and stator current [p.u.] at a locked slip (0 to 0.99 p.u.), beside the curves model's."""
+    text, kind = _scenario(scenario)
+    return json.loads(_torsim.motor(text, kind))
+
+
 def frf(
     scenario: ScenarioLike,
     f_min_hz: float = 0.5,

@@ -117,6 +117,20 @@ pub enum Command {
         #[arg(long, default_value_t = 0.05)]
         df_hz: f64,
     },
+    /// The motor in both its models: the windings' parameters (standard and circuit), rated
+    /// current and torque, and the average and pulsating torque against speed at locked slips
+    /// beside the torque-speed curves.
+    Motor {
+        /// Preset name or path to a scenario TOML file.
+        scenario: String,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+        /// Draw the average and pulsating torque and the stator current against speed to this
+        /// PNG file.
+        #[arg(long)]
+        plot: Option<PathBuf>,
+    },
     /// Integrate one start-up and print its metrics.
     Simulate {
         /// Preset name or path to a scenario TOML file.

@@ -1,7 +1,8 @@
 //! The study-report figures (plotters, bitmap backend, the bundled font): histograms with limit
 //! lines, exceedance curves on a log scale, the mistuning heatmap with its baseline contour,
-//! the tornado chart of total indices, the fleet ranking, and the interference (Campbell)
-//! diagram with the API 617 bands and the sampled spread of natural frequencies.
+//! the tornado chart of total indices, the fleet ranking, the interference (Campbell)
+//! diagram with the API 617 bands and the sampled spread of natural frequencies, and the
+//! motor's torque against speed (`torsim motor --plot`).
 
 use super::plot::{ensure_font, tick, PALETTE};
 use crate::error::Result;
@@ -591,4 +592,70 @@ pub fn campbell_png(
         .legend(|(x, y)| PathElement::new([(x, y), (x + 22, y)], PALETTE[1].stroke_width(3)));
         legend_box(&mut c, SeriesLabelPosition::UpperRight)
     })
+}
+
+/// `torsim motor --plot`: the average and the pulsating (twice slip frequency) torque against
+/// speed at locked slips, the windings' beside the torque-speed curves (the form of the
+/// paper's Fig. 5), and the windings' stator current.
+pub fn motor_png(path: &Path, r: &crate::analysis::MotorReport) -> Result<()> {
+    use super::plot::{panels_png, Panel, Series};
+    let pts = |f: &dyn Fn(&crate::analysis::MotorPoint) -> Option<f64>| -> Vec<(f64, f64)> {
+        r.points
+            .iter()
+            .filter_map(|p| f(p).map(|y| (p.speed_pu, y)))
+            .collect()
+    };
+    let windings = format!("{} (windings, locked slip)", r.model);
+    let mut avg = vec![Series::line(
+        "curves model",
+        pts(&|p| Some(p.curves_average_pct)),
+        PALETTE[5],
+    )];
+    let mut osc = vec![Series::line(
+        "curves model",
+        pts(&|p| Some(p.curves_oscillating_pct)),
+        PALETTE[5],
+    )];
+    let mut panels = vec![];
+    if r.windings.is_some() {
+        avg.insert(
+            0,
+            Series::line(&windings, pts(&|p| p.windings_average_pct), PALETTE[0]),
+        );
+        osc.insert(
+            0,
+            Series::line(&windings, pts(&|p| p.windings_pulsating_pct), PALETTE[1]),
+        );
+    }
+    panels.push(Panel {
+        caption: "average torque".into(),
+        y_label: "torque [% T_r]".into(),
+        series: avg,
+        y_range: None,
+    });
+    panels.push(Panel {
+        caption: "pulsating torque at twice slip frequency (amplitude)".into(),
+        y_label: "torque [% T_r]".into(),
+        series: osc,
+        y_range: None,
+    });
+    if r.windings.is_some() {
+        panels.push(Panel {
+            caption: "stator current at line frequency (amplitude)".into(),
+            y_label: "current [p.u. of rated]".into(),
+            series: vec![Series::line(
+                &windings,
+                pts(&|p| p.windings_current_pu),
+                PALETTE[2],
+            )],
+            y_range: None,
+        });
+    }
+    panels_png(
+        path,
+        &format!("{}: motor torque against speed", r.scenario),
+        "motor speed [p.u. of synchronous]",
+        &panels,
+        1000,
+    )
 }

@@ -49,6 +49,47 @@ const BAD: &[(&str, &[&str])] = &[
         "frobnicate = 1\n",
         &["frobnicate", "unknown field", "line 1"],
     ),
+    // The motor's winding models (SPEC.md 9.1).
+    (
+        "[motor]\nmodel = \"synchronus\"\n",
+        &["motor.model", "synchronus", "\"curves\", \"synchronous\""],
+    ),
+    (
+        "[motor]\nx_d = 1.8\n",
+        &["motor.x_d", "1.8", "not read by model = \"curves\""],
+    ),
+    (
+        concat!(
+            "[motor]\nmodel = \"synchronous\"\nrated_apparent_power_va = 2.5e6\n",
+            "rated_voltage_v = 6600.0\nx_d = 1.8\nx_q = 1.2\nx_l = 0.15\nx_d_t = 0.2\n",
+            "x_d_st = 0.2\nx_q_st = 0.25\nT_d0_t_s = 5.0\nT_d0_st_s = 0.03\n",
+            "T_q0_st_s = 0.05\nr_s = 0.005\n"
+        ),
+        &["motor.x_d_t", "0.2", "> x_d_st = 0.2"],
+    ),
+    (
+        concat!(
+            "[motor]\nmodel = \"synchronous\"\nrated_apparent_power_va = 2.5e6\n",
+            "x_d = 1.8\n"
+        ),
+        &["motor.rated_voltage_v", "missing", "> 0"],
+    ),
+    (
+        concat!(
+            "[motor]\nmodel = \"induction\"\nrated_apparent_power_va = 2.5e6\n",
+            "rated_voltage_v = 6600.0\nmagnetising_d_h = 0.05\n"
+        ),
+        &["motor.magnetising_d_h", "not read by model = \"induction\""],
+    ),
+    (
+        concat!(
+            "[motor]\nmodel = \"synchronous\"\nrated_apparent_power_va = 2.5e6\n",
+            "rated_voltage_v = 6600.0\nx_d = 1.8\nx_q = 1.2\nx_l = 0.15\nx_d_t = 0.3\n",
+            "x_d_st = 0.2\nx_q_st = 0.25\nT_d0_t_s = 5.0\nT_d0_st_s = 0.03\n",
+            "T_q0_st_s = 0.05\nr_s = 0.005\n"
+        ),
+        &["motor.model", "\"synchronous\"", "torsim motor"],
+    ),
     (
         "[train]\nmotr_inertia = 139.0\n",
         &["motr_inertia", "unknown field", "motor_inertia_kgm2"],

@@ -12,6 +12,8 @@
 //!   CPU, the GPU against its study), CSV and Parquet designs, carried columns, failed and
 //!   invalid rows, bad designs, and the `--fail-on` design gate.
 //! - [`cli`]: the binary end to end: bad-input table, JSON keys, atomic files.
+//! - [`motor`]: `torsim motor`: an induction motor's characteristic against its equivalent
+//!   circuit, a synchronous machine's parameters in both forms, the plot.
 //! - [`study`]: Monte-Carlo samplers, Parquet outputs, shards, merge and resume.
 //! - [`reliability`]: subset simulation against exact rare-event probabilities, Monte-Carlo,
 //!   resume, the inputs' normal space.
@@ -29,6 +31,7 @@ mod cli;
 mod energy;
 mod evaluate;
 mod general;
+mod motor;
 mod ratings;
 mod reliability;
 mod risk;

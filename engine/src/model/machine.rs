@@ -35,10 +35,11 @@
 
 use crate::error::{Error, Result};
 use nalgebra::{Complex, DMatrix, DVector};
+use serde::Serialize;
 use std::f64::consts::PI;
 
 /// The per-unit bases of a machine (module docs).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Bases {
     /// Rated apparent power `S` [VA].
     pub apparent_power_va: f64,
@@ -82,7 +83,7 @@ impl Bases {
 }
 
 /// A rotor winding: resistance and leakage inductance, referred to the stator.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Winding {
     /// Resistance [ohm].
     pub resistance_ohm: f64,
@@ -92,7 +93,7 @@ pub struct Winding {
 
 /// One axis of the circuit: its magnetising inductance and its rotor windings (the field
 /// winding first where there is one).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Axis {
     /// Mutual (magnetising) inductance of the axis [H].
     pub magnetising_h: f64,
@@ -127,7 +128,8 @@ impl Axis {
 }
 
 /// The machine's kind (SPEC.md 9.1, `[motor] model`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Kind {
     /// Salient pole, electrically excited.
     Synchronous,
@@ -138,7 +140,7 @@ pub enum Kind {
 }
 
 /// A machine's windings in SI, referred to the stator (module docs).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Circuit {
     /// What the circuit models.
     pub kind: Kind,
@@ -155,7 +157,7 @@ pub struct Circuit {
 }
 
 /// The steady state at a locked constant slip ([`Circuit::locked_slip`]).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct SlipTorque {
     /// Slip `s = 1 - p w_m / w_e`.
     pub slip: f64,
@@ -211,6 +213,8 @@ impl Circuit {
     /// resistance (no field voltage): every quantity is then a sinusoid at slip frequency in
     /// the rotor's frame, solved as phasors (`x(t) = Re(X e^(j s w t))`), and the torque, a
     /// product of two such sinusoids, is its mean plus a component at twice slip frequency.
+    /// (At slip 0 the two parts are one constant, `mean + pulsating cos(phase)`, which
+    /// depends on where the locked rotor stands.)
     pub fn locked_slip(&self, slip: f64, field_resistance_factor: f64) -> Result<SlipTorque> {
         let n = self.states();
         let nd = self.d.size();
@@ -277,7 +281,7 @@ impl Circuit {
 
 /// A circuit's values in per unit (reactances equal inductances in per unit): each rotor
 /// winding as `(r, x_l)`.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct CircuitPu {
     /// Stator resistance.
     pub r_s: f64,
@@ -298,7 +302,7 @@ pub struct CircuitPu {
 /// The standard parameters of a synchronous machine (IEC 60034-4), per unit on the machine's
 /// bases, time constants in seconds. `x_q_t`/`T_q0_t_s` are absent: the q axis has one damper
 /// (`Q1`), the usual model of a salient-pole machine with a laminated or bar-damper rotor.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct StandardParams {
     /// Synchronous reactance, d axis.
     pub x_d: f64,
@@ -323,7 +327,7 @@ pub struct StandardParams {
 }
 
 /// The short-circuit time constants of [`StandardParams`] under the classical conversion.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct ShortCircuitConstants {
     /// `T_d' = T_d0' x_d' / x_d` [s].
     pub t_d_t_s: f64,
@@ -335,12 +339,8 @@ pub struct ShortCircuitConstants {
     pub t_a_s: f64,
 }
 
-fn invalid(key: &str, value: f64, allowed: impl Into<String>) -> Error {
-    Error::Invalid {
-        key: format!("motor.{key}"),
-        value: format!("{value}"),
-        allowed: allowed.into(),
-    }
+fn invalid(key: &str, value: f64, allowed: impl AsRef<str>) -> Error {
+    crate::error::invalid(&format!("motor.{key}"), value, allowed.as_ref())
 }
 
 impl StandardParams {
@@ -461,10 +461,39 @@ impl StandardParams {
     }
 }
 
+/// How the field is excited once applied: a current per unit of the one that gives rated
+/// open-circuit voltage at synchronous speed, or a voltage.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FieldExcitation {
+    /// Field current [p.u. of the no-load rated-voltage current].
+    CurrentPu(f64),
+    /// Field voltage [V].
+    Voltage(f64),
+}
+
+/// A motor modelled by its windings (`[motor] model` other than `"curves"`): the circuit, the
+/// standard parameters it was converted from (when given so), and the field's start-up
+/// settings (synchronous machine; SPEC.md 9.1).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Windings {
+    /// The windings in SI.
+    pub circuit: Circuit,
+    /// The standard parameters, when the scenario gave them.
+    pub standard: Option<StandardParams>,
+    /// The field closed through this many times its own resistance during the asynchronous
+    /// run-up (the discharge resistor).
+    pub field_discharge_ratio: f64,
+    /// The field's excitation once applied.
+    pub excitation: FieldExcitation,
+    /// The per-unit speed at which the field is applied.
+    pub field_apply_speed_pu: f64,
+}
+
 /// An induction machine's equivalent circuit in SI (per phase, star equivalent, rotor
 /// referred to the stator): a single cage, or a double cage as two rotor branches in parallel
 /// behind the magnetising reactance.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct InductionParams {
     /// Stator resistance [ohm].
     pub stator_resistance_ohm: f64,
@@ -612,8 +641,8 @@ impl LockedRun {
         Ok(run)
     }
 
-    /// The applied voltages at time `t` in the rotor frame.
-    fn voltage(&self, t: f64) -> DVector<f64> {
+    /// The winding voltages applied at time `t`, in [`LockedRun::psi`]'s order [V].
+    pub fn voltage(&self, t: f64) -> DVector<f64> {
         let mut v = DVector::zeros(self.psi.len());
         let ang = self.slip * self.we * t;
         v[0] = self.supply_v * ang.cos();
@@ -629,6 +658,16 @@ impl LockedRun {
         let v = (self.voltage(self.t) + self.voltage(self.t + self.dt)) * (0.5 * self.dt);
         self.psi = &self.lhs_inv * (&self.rhs * &self.psi + v);
         self.t += self.dt;
+    }
+
+    /// The rotor's electrical speed `w_r` [rad/s].
+    pub fn rotor_speed(&self) -> f64 {
+        (1.0 - self.slip) * self.we
+    }
+
+    /// The step [s].
+    pub fn dt(&self) -> f64 {
+        self.dt
     }
 
     /// The winding currents, in [`LockedRun::psi`]'s order [A].

@@ -69,6 +69,9 @@ pub struct Motor {
     pub oscillating_torque_scale: f64,
     /// `s_L`.
     pub load_torque_scale: f64,
+    /// The machine by its windings (`[motor] model`, SPEC.md 9.1); `None` for the curves
+    /// model, whose `T_m` is the torque of `average` and `oscillating`.
+    pub windings: Option<crate::model::machine::Windings>,
 }
 
 impl Motor {

@@ -24,6 +24,7 @@ mod check;
 mod resolve;
 pub mod schema;
 mod tree;
+mod windings;
 
 pub use schema::*;
 
@@ -105,6 +106,13 @@ impl Scenario {
     /// absorber designs, overrides and scales.
     pub fn resolve(&self) -> Result<Train> {
         resolve::resolve(self)
+    }
+
+    /// Validates and resolves `[motor]` alone, the winding models included (`torsim
+    /// motor`): [`Scenario::resolve`] refuses a winding model until the step integrates the
+    /// windings (issue 21's next stage).
+    pub fn resolve_motor(&self) -> Result<crate::model::Motor> {
+        resolve::motor(&self.motor)
     }
 }
 

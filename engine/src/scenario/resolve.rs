@@ -12,6 +12,14 @@ use crate::model::{Coupling, Fatigue, MeanStress, Motor, Ratings, Rubber, Simula
 pub(super) fn resolve(s: &Scenario) -> Result<Train> {
     tree::check_form(s)?;
     let motor = motor(&s.motor)?;
+    if motor.windings.is_some() {
+        return Err(invalid(
+            "motor.model",
+            format!("\"{}\"", s.motor.model.as_deref().unwrap_or_default()),
+            "\"curves\" for a start-up, a study or an analysis of the train in this version \
+             (`torsim motor` reads the winding models)",
+        ));
+    }
     let simulation = simulation(&s.simulation, motor.line_frequency_hz)?;
     let fatigue = fatigue("fatigue", &s.fatigue)?;
     tree::train(s, motor, simulation, fatigue)
@@ -76,6 +84,7 @@ pub(super) fn motor(m: &MotorSpec) -> Result<Motor> {
             m.oscillating_torque_scale,
         )?,
         load_torque_scale: non_negative("motor.load_torque_scale", m.load_torque_scale)?,
+        windings: super::windings::windings(m, f_l, m.poles as u32)?,
     };
     Ok(motor)
 }

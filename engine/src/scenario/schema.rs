@@ -69,6 +69,120 @@ pub struct MotorSpec {
     pub oscillating_torque_scale: f64,
     /// `s_L`.
     pub load_torque_scale: f64,
+    /// `"curves"` (the default: the torque-speed model of SPEC.md section 2),
+    /// `"synchronous"`, `"reluctance"` or `"induction"` (the windings, section 9.1).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub model: Option<String>,
+    // The windings' keys (SPEC.md 9.1), read only with a winding model: the rating (the
+    // per-unit bases), the parameters (IEC 60034-4 standard parameters in per unit, or the
+    // circuit in SI) and the field's start-up settings. `resolve` says which a model needs.
+    /// Rated apparent power [VA].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rated_apparent_power_va: Option<f64>,
+    /// Rated line-to-line rms voltage [V].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rated_voltage_v: Option<f64>,
+    /// Standard parameters (per unit): synchronous reactances.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub x_d: Option<f64>,
+    /// Synchronous reactance, q axis (per unit).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub x_q: Option<f64>,
+    /// Stator leakage reactance.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub x_l: Option<f64>,
+    /// Transient and subtransient reactances.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub x_d_t: Option<f64>,
+    /// Subtransient reactance, d axis (per unit).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub x_d_st: Option<f64>,
+    /// Subtransient reactance, q axis (per unit).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub x_q_st: Option<f64>,
+    /// Open-circuit time constants [s].
+    #[serde(rename = "T_d0_t_s", skip_serializing_if = "Option::is_none")]
+    pub t_d0_t_s: Option<f64>,
+    /// Open-circuit subtransient time constant, d axis [s].
+    #[serde(rename = "T_d0_st_s", skip_serializing_if = "Option::is_none")]
+    pub t_d0_st_s: Option<f64>,
+    /// Open-circuit subtransient time constant, q axis [s].
+    #[serde(rename = "T_q0_st_s", skip_serializing_if = "Option::is_none")]
+    pub t_q0_st_s: Option<f64>,
+    /// Stator resistance (per unit), or the armature time constant `T_a_s` [s].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub r_s: Option<f64>,
+    /// Armature time constant [s] (instead of `r_s`).
+    #[serde(rename = "T_a_s", skip_serializing_if = "Option::is_none")]
+    pub t_a_s: Option<f64>,
+    /// Equivalent circuit (SI, referred to the stator): stator.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stator_resistance_ohm: Option<f64>,
+    /// Stator leakage inductance [H].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stator_leakage_h: Option<f64>,
+    /// Magnetising inductances: per axis (synchronous, reluctance) or one (induction).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub magnetising_d_h: Option<f64>,
+    /// q-axis magnetising inductance [H].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub magnetising_q_h: Option<f64>,
+    /// Magnetising inductance of an induction machine [H].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub magnetising_h: Option<f64>,
+    /// Field winding (synchronous).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub field_resistance_ohm: Option<f64>,
+    /// Field leakage inductance [H].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub field_leakage_h: Option<f64>,
+    /// Dampers: d axis, q axis, a second q-axis damper (optional).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub damper_d_resistance_ohm: Option<f64>,
+    /// d-axis damper leakage inductance [H].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub damper_d_leakage_h: Option<f64>,
+    /// q-axis damper resistance [ohm].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub damper_q_resistance_ohm: Option<f64>,
+    /// q-axis damper leakage inductance [H].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub damper_q_leakage_h: Option<f64>,
+    /// Second q-axis damper resistance [ohm].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub damper_q2_resistance_ohm: Option<f64>,
+    /// Second q-axis damper leakage inductance [H].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub damper_q2_leakage_h: Option<f64>,
+    /// Induction: `"single_cage"` (default) or `"double_cage"`, and the cages.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rotor: Option<String>,
+    /// Cage resistance [ohm] (the outer cage of a double cage).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rotor_resistance_ohm: Option<f64>,
+    /// Cage leakage inductance [H].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rotor_leakage_h: Option<f64>,
+    /// Inner cage resistance [ohm] (double cage).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rotor2_resistance_ohm: Option<f64>,
+    /// Inner cage leakage inductance [H].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rotor2_leakage_h: Option<f64>,
+    /// Synchronous start: the field closed through this many times its resistance during
+    /// the asynchronous run-up (default 5).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub field_discharge_ratio: Option<f64>,
+    /// The field current applied, per unit of the one that gives rated open-circuit voltage
+    /// (default 1), or the field voltage [V].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub field_current_pu: Option<f64>,
+    /// The field voltage applied [V] (instead of `field_current_pu`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub field_voltage_v: Option<f64>,
+    /// The per-unit speed at which the field is applied (default 0.95).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub field_apply_speed_pu: Option<f64>,
 }
 
 impl Default for MotorSpec {
@@ -82,6 +196,42 @@ impl Default for MotorSpec {
             average_torque_scale: 1.0,
             oscillating_torque_scale: 1.0,
             load_torque_scale: 1.0,
+            model: None,
+            rated_apparent_power_va: None,
+            rated_voltage_v: None,
+            x_d: None,
+            x_q: None,
+            x_l: None,
+            x_d_t: None,
+            x_d_st: None,
+            x_q_st: None,
+            t_d0_t_s: None,
+            t_d0_st_s: None,
+            t_q0_st_s: None,
+            r_s: None,
+            t_a_s: None,
+            stator_resistance_ohm: None,
+            stator_leakage_h: None,
+            magnetising_d_h: None,
+            magnetising_q_h: None,
+            magnetising_h: None,
+            field_resistance_ohm: None,
+            field_leakage_h: None,
+            damper_d_resistance_ohm: None,
+            damper_d_leakage_h: None,
+            damper_q_resistance_ohm: None,
+            damper_q_leakage_h: None,
+            damper_q2_resistance_ohm: None,
+            damper_q2_leakage_h: None,
+            rotor: None,
+            rotor_resistance_ohm: None,
+            rotor_leakage_h: None,
+            rotor2_resistance_ohm: None,
+            rotor2_leakage_h: None,
+            field_discharge_ratio: None,
+            field_current_pu: None,
+            field_voltage_v: None,
+            field_apply_speed_pu: None,
         }
     }
 }

@@ -424,3 +424,44 @@ fn three_phase_short_circuit_current_follows_the_standard_parameters() {
     assert!(rel(t_d_t, sc.t_d_t_s) < 0.03, "T_d' {t_d_t}");
     assert!(rel(t_d_st, sc.t_d_st_s) < 0.03, "T_d'' {t_d_st}");
 }
+
+#[test]
+fn windings_energy_balance_holds_per_step() {
+    // Per step of the trapezoidal rule, with every quantity at the step's midpoint (the
+    // average of its ends): electrical input 3/2 dt v.i = losses 3/2 dt i.R.i + the change of
+    // magnetic energy 3/4 psi.L^-1.psi + the mechanical work dt (w_r/p) T_e (SPEC.md 9.6,
+    // 1e-6 of the input; the identity is exact for this rule, so rounding is what is left).
+    let sync = standard().to_circuit(sync_bases(), true).unwrap();
+    for (c, slip, factor) in [(induction(true), 0.3, 1.0), (sync, 0.2, 6.0)] {
+        let dt = 1e-4;
+        let mut run = LockedRun::supplied(&c, slip, factor, dt).unwrap();
+        let r = c.resistances(factor);
+        let l = c.inductance();
+        let l_inv = l.clone().try_inverse().unwrap();
+        let energy = |psi: &nalgebra::DVector<f64>| 0.75 * psi.dot(&(&l_inv * psi));
+        let p = f64::from(c.bases.pole_pairs);
+        let nd = c.d.size();
+        let mut worst = 0.0f64;
+        let mut scale = 0.0f64;
+        for _ in 0..3000 {
+            let (t0, psi0, i0) = (run.t, run.psi.clone(), run.currents());
+            run.step();
+            let (psi1, i1) = (run.psi.clone(), run.currents());
+            let v = (run.voltage(t0) + run.voltage(t0 + dt)) * 0.5;
+            let i = (&i0 + &i1) * 0.5;
+            let psi = (&psi0 + &psi1) * 0.5;
+            let e_in = 1.5 * dt * v.dot(&i);
+            let e_loss = 1.5 * dt * i.component_mul(&r).dot(&i);
+            let t_e = 1.5 * p * (psi[0] * i[nd] - psi[nd] * i[0]);
+            let e_mech = dt * run.rotor_speed() / p * t_e;
+            let residual = e_in - e_loss - (energy(&psi1) - energy(&psi0)) - e_mech;
+            worst = worst.max(residual.abs());
+            scale = scale.max(e_in.abs());
+        }
+        assert!(
+            worst <= 1e-6 * scale,
+            "{:?} slip {slip}: residual {worst:.3e} of input {scale:.3e}",
+            c.kind
+        );
+    }
+}

@@ -1,4 +1,4 @@
-//! The linear analyses of one train: `scenarios`, `modes`, `frf`.
+//! The linear analyses of one train: `scenarios`, `modes`, `frf`; and `motor`.
 
 use super::*;
 
@@ -114,6 +114,99 @@ pub(super) fn cmd_frf(
                 v.deg_per_pu, v.frequency_hz
             );
         }
+    }
+    Ok(())
+}
+
+pub(super) fn cmd_motor(arg: &str, json_out: bool, plot: Option<&Path>) -> Result<()> {
+    let s = load_scenario(arg)?;
+    let r = crate::api::motor_report(&s).with_context(|| format!("scenario {arg}"))?;
+    if let Some(path) = plot {
+        crate::report::charts::motor_png(path, &r)?;
+    }
+    if json_out {
+        return print_json(&serde_json::to_value(&r)?);
+    }
+    println!(
+        "scenario {}  motor model {}  P_rated {:.4e} W  {:.1} rpm  T_r {:.4e} N m",
+        r.scenario, r.model, r.rated_power_w, r.synchronous_speed_rpm, r.rated_torque_nm
+    );
+    if let Some(w) = &r.windings {
+        let b = &w.circuit.bases;
+        println!(
+            "rating S {:.4e} VA  V {:.1} V  f {} Hz  {} pole pairs  rated current {:.2} A rms",
+            b.apparent_power_va,
+            b.voltage_v,
+            b.frequency_hz,
+            b.pole_pairs,
+            r.rated_current_a.unwrap_or(f64::NAN)
+        );
+        if let Some(s) = &w.standard {
+            println!(
+                "standard parameters (p.u., s): x_d {} x_q {} x_l {} x_d' {} x_d'' {} x_q'' {} T_d0' {} T_d0'' {} T_q0'' {} r_s {:.5}",
+                s.x_d, s.x_q, s.x_l, s.x_d_t, s.x_d_st, s.x_q_st, s.t_d0_t_s, s.t_d0_st_s, s.t_q0_st_s, s.r_s
+            );
+        }
+        if let Some(sc) = &r.short_circuit {
+            println!(
+                "short-circuit time constants (classical): T_d' {:.4} s  T_d'' {:.5} s  T_q'' {:.5} s  T_a {:.4} s",
+                sc.t_d_t_s, sc.t_d_st_s, sc.t_q_st_s, sc.t_a_s
+            );
+        }
+        let c = &w.circuit;
+        println!(
+            "circuit (SI, referred to the stator): R_s {:.5} ohm  L_ls {:.5e} H  L_md {:.5e} H  L_mq {:.5e} H",
+            c.stator_resistance_ohm, c.stator_leakage_h, c.d.magnetising_h, c.q.magnetising_h
+        );
+        let winding = |name: &str, k: &crate::model::machine::Winding| {
+            println!(
+                "  {name:<8} R {:.5e} ohm  L_l {:.5e} H",
+                k.resistance_ohm, k.leakage_h
+            );
+        };
+        if let Some(f) = &c.d.field {
+            winding("field", f);
+        }
+        for (i, k) in c.d.dampers.iter().enumerate() {
+            winding(&format!("d rotor{}", i + 1), k);
+        }
+        for (i, k) in c.q.dampers.iter().enumerate() {
+            winding(&format!("q rotor{}", i + 1), k);
+        }
+        if let Some(pu) = &r.circuit_pu {
+            let f = |x: &[(f64, f64)]| {
+                x.iter()
+                    .map(|(r, x)| format!("({r:.5}, {x:.4})"))
+                    .collect::<Vec<_>>()
+                    .join(" ")
+            };
+            println!(
+                "circuit (p.u.): r_s {:.5} x_ls {:.4} x_md {:.4} x_mq {:.4} field (r, x) {} d rotor {} q rotor {}",
+                pu.r_s,
+                pu.x_ls,
+                pu.x_md,
+                pu.x_mq,
+                pu.field.map_or("-".into(), |(r, x)| format!("({r:.5}, {x:.4})")),
+                f(&pu.d_dampers),
+                f(&pu.q_dampers)
+            );
+        }
+    }
+    println!(
+        "{:>6} {:>12} {:>12} {:>10} {:>12} {:>12}",
+        "n [pu]", "T_avg [%]", "T_puls [%]", "I [pu]", "curves avg", "curves osc"
+    );
+    let opt = |x: Option<f64>, p: usize| x.map_or("-".into(), |v| format!("{v:.p$}"));
+    for p in r.points.iter().step_by(5) {
+        println!(
+            "{:>6.2} {:>12} {:>12} {:>10} {:>12.1} {:>12.1}",
+            p.speed_pu,
+            opt(p.windings_average_pct, 1),
+            opt(p.windings_pulsating_pct, 1),
+            opt(p.windings_current_pu, 3),
+            p.curves_average_pct,
+            p.curves_oscillating_pct
+        );
     }
     Ok(())
 }

@@ -52,6 +52,11 @@ pub struct CrosscheckFailed;
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Scenarios { json } => scenarios(json),
+        Command::Motor {
+            scenario,
+            json,
+            plot,
+        } => cmd_motor(&scenario, json, plot.as_deref()),
         Command::Modes {
             scenario,
             json,
