@@ -343,19 +343,21 @@ fn invalid(key: &str, value: f64, allowed: impl AsRef<str>) -> Error {
     crate::error::invalid(&format!("motor.{key}"), value, allowed.as_ref())
 }
 
+/// `Ok` for a finite `v > 0`, else the error naming `motor.{key}`.
+fn positive(key: &str, v: f64) -> Result<()> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(key, v, "a finite number > 0"))
+    }
+}
+
 impl StandardParams {
     /// Checks the ordering a physical machine has: `x_d > x_d' > x_d'' > x_l > 0`,
     /// `x_q > x_q'' > x_l`, `T_d0' > T_d0'' > 0`, `T_q0'' > 0`, `r_s > 0`; without a field
     /// winding (`field = false`) `x_d'` and `T_d0'` are not read and `x_d > x_d''`. The error
     /// names the key and its allowed range.
     pub fn check(&self, field: bool) -> Result<()> {
-        let positive = |k: &str, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(invalid(k, v, "a finite value > 0"))
-            }
-        };
         positive("x_l", self.x_l)?;
         positive("r_s", self.r_s)?;
         positive("T_d0_st_s", self.t_d0_st_s)?;
@@ -509,13 +511,6 @@ impl InductionParams {
     /// The circuit (the cages on both axes; module docs), after checking that every
     /// resistance and inductance is positive and that there are one or two cages.
     pub fn to_circuit(&self, bases: Bases) -> Result<Circuit> {
-        let positive = |k: &str, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(invalid(k, v, "a finite value > 0"))
-            }
-        };
         positive("stator_resistance_ohm", self.stator_resistance_ohm)?;
         positive("stator_leakage_h", self.stator_leakage_h)?;
         positive("magnetising_h", self.magnetising_h)?;
