@@ -558,7 +558,16 @@ pub struct LockedRun {
     field_v: f64,
     has_field: bool,
     dt: f64,
-    /// `(I - dt/2 A)^-1` and `(I + dt/2 A)`, with `dpsi/dt = A psi + v`.
+    /// The rotor's d axis from phase a at `t = 0` [rad].
+    theta0: f64,
+    /// A line-to-line fault between phases b and c (the stator voltage is then the
+    /// constraint's, [`LockedRun::line_to_line_short_circuit`]).
+    bc_fault: bool,
+    /// The voltages applied at `t` (the previous step's end).
+    applied: DVector<f64>,
+    /// `A` of `dpsi/dt = A psi + v`.
+    a: DMatrix<f64>,
+    /// `(I - dt/2 A)^-1` and `(I + dt/2 A)`.
     lhs_inv: DMatrix<f64>,
     rhs: DMatrix<f64>,
     l_inv: DMatrix<f64>,
@@ -598,6 +607,10 @@ impl LockedRun {
             field_v: 0.0,
             has_field: c.d.field.is_some(),
             dt,
+            theta0: 0.0,
+            bc_fault: false,
+            applied: DVector::zeros(n),
+            a,
             lhs_inv,
             rhs,
             l_inv,
@@ -612,7 +625,9 @@ impl LockedRun {
     /// `slip`, the field (if any) closed through `field_resistance_factor` times its
     /// resistance.
     pub fn supplied(c: &Circuit, slip: f64, field_resistance_factor: f64, dt: f64) -> Result<Self> {
-        Self::with(c, slip, field_resistance_factor, dt)
+        let mut run = Self::with(c, slip, field_resistance_factor, dt)?;
+        run.applied = run.voltage(0.0);
+        Ok(run)
     }
 
     /// A three-phase terminal short circuit at `t = 0` from no load at synchronous speed, the
@@ -633,10 +648,53 @@ impl LockedRun {
         run.psi = c.inductance() * i0;
         run.supply_v = 0.0;
         run.field_v = f.resistance_ohm * i_f0;
+        run.applied = run.voltage(0.0);
         Ok(run)
     }
 
-    /// The winding voltages applied at time `t`, in [`LockedRun::psi`]'s order [V].
+    /// A line-to-line terminal short circuit between phases b and c at `t = 0` from no load
+    /// at synchronous speed (star stator, isolated neutral), the field as in
+    /// [`LockedRun::short_circuit`], the rotor's d axis at `theta0` from phase a at the
+    /// fault. The fault is the constraint `i_a = 0` and `v_b = v_c`: in the rotor frame the
+    /// stator voltage is `u (cos theta, -sin theta)` (`u` = `v_a`) and the current lies
+    /// along `(sin theta, cos theta)`; each step solves for the `u` that keeps `i_a = 0` at
+    /// its end (the trapezoidal step is linear in `u`), and the first step starts from the
+    /// `u` that keeps `di_a/dt = 0` at `t = 0`.
+    pub fn line_to_line_short_circuit(
+        c: &Circuit,
+        field_current_pu: f64,
+        theta0: f64,
+        dt: f64,
+    ) -> Result<Self> {
+        let mut run = Self::short_circuit(c, field_current_pu, dt)?;
+        run.theta0 = theta0;
+        run.bc_fault = true;
+        let e = run.direction(0.0);
+        let v_f = run.voltage(0.0);
+        let li = &run.l_inv;
+        let u0 = -(e.dot(&(li * (&run.a * &run.psi + &v_f)))) / e.dot(&(li * &e));
+        run.applied = v_f + e * u0;
+        Ok(run)
+    }
+
+    /// The rotor's d axis from phase a at time `t` [rad].
+    pub fn rotor_angle(&self, t: f64) -> f64 {
+        self.theta0 + self.rotor_speed() * t
+    }
+
+    /// `(cos theta, -sin theta)` on the two stator rows at time `t`: phase a's direction
+    /// (`x_a = e . x_dq`).
+    fn direction(&self, t: f64) -> DVector<f64> {
+        let th = self.rotor_angle(t);
+        let mut e = DVector::zeros(self.psi.len());
+        e[0] = th.cos();
+        e[self.nd] = -th.sin();
+        e
+    }
+
+    /// The winding voltages of the supply and the field at time `t`, in
+    /// [`LockedRun::psi`]'s order [V] (under a line-to-line fault the stator's are the
+    /// constraint's: [`LockedRun::applied`]).
     pub fn voltage(&self, t: f64) -> DVector<f64> {
         let mut v = DVector::zeros(self.psi.len());
         let ang = self.slip * self.we * t;
@@ -650,9 +708,35 @@ impl LockedRun {
 
     /// One step of the trapezoidal rule.
     pub fn step(&mut self) {
-        let v = (self.voltage(self.t) + self.voltage(self.t + self.dt)) * (0.5 * self.dt);
-        self.psi = &self.lhs_inv * (&self.rhs * &self.psi + v);
-        self.t += self.dt;
+        let t1 = self.t + self.dt;
+        let v1 = self.voltage(t1);
+        let h = 0.5 * self.dt;
+        let known = &self.lhs_inv * (&self.rhs * &self.psi + (&self.applied + &v1) * h);
+        if self.bc_fault {
+            // i_a(t1) = e . L^-1 (known + u g) = 0, with g the flux per unit of u.
+            let e = self.direction(t1);
+            let g = &self.lhs_inv * &e * h;
+            let u = -e.dot(&(&self.l_inv * &known)) / e.dot(&(&self.l_inv * &g));
+            self.psi = known + g * u;
+            self.applied = v1 + e * u;
+        } else {
+            self.psi = known;
+            self.applied = v1;
+        }
+        self.t = t1;
+    }
+
+    /// The winding voltages applied at the present time [V].
+    pub fn applied(&self) -> &DVector<f64> {
+        &self.applied
+    }
+
+    /// The stator's phase currents `(i_a, i_b, i_c)` [A] (no zero sequence).
+    pub fn phase_currents(&self) -> [f64; 3] {
+        let (id, iq) = self.stator_current();
+        let th = self.rotor_angle(self.t);
+        let third = 2.0 * PI / 3.0;
+        [0.0, -third, third].map(|o| id * (th + o).cos() - iq * (th + o).sin())
     }
 
     /// The rotor's electrical speed `w_r` [rad/s].

@@ -8,6 +8,10 @@
 //!   torque of the phasor solution against the same windings stepped in time and Fourier
 //!   analysed here;
 //! - open circuit at synchronous speed: terminal voltage = field current (p.u.) x rated;
+//! - the three-phase terminal short circuit from no load: x_d', x_d'', T_d', T_d'' fitted to
+//!   the simulated current (variable projection, Nelder-Mead written here) against the
+//!   classical values; the line-to-line one: `i_a = 0`, `i_b = -i_c`, and the steady fault
+//!   current against symmetrical components; the energy balance of every step;
 //! - the classical conversion of IEC 60034-4's standard parameters: the circuit's reactances
 //!   seen from the stator (its operational inductance, computed here from the circuit's
 //!   matrices at zero and infinite frequency and at the field's own) and the bad-input errors.
@@ -462,6 +466,55 @@ fn windings_energy_balance_holds_per_step() {
             worst <= 1e-6 * scale,
             "{:?} slip {slip}: residual {worst:.3e} of input {scale:.3e}",
             c.kind
+        );
+    }
+}
+
+#[test]
+fn line_to_line_short_circuit_settles_at_the_symmetrical_components_current() {
+    // SPEC.md 9.6: a machine with x_q = x_d and x_q'' = x_d'' (r_s 0.005, classical
+    // conversion): after the DC part and the transients, the fault current's amplitude is
+    // sqrt(3) E / (x_d + x_2) with x_2 ~ x_d'' (symmetrical components: the positive and
+    // negative sequence networks in series), within 2 % (SPEC.md measured 1.6 %).
+    let sp = StandardParams {
+        x_q: 1.8,
+        x_q_st: 0.2,
+        t_q0_st_s: 0.03,
+        t_d0_t_s: 5.0,
+        ..standard()
+    };
+    let b = sync_bases();
+    let c = sp.to_circuit(b, true).unwrap();
+    let ib = b.current();
+    let want = 3f64.sqrt() / (sp.x_d + sp.x_d_st);
+    let period = 1.0 / 50.0;
+    for theta0 in [0.0, 1.0] {
+        let dt = 1e-4;
+        let mut run = LockedRun::line_to_line_short_circuit(&c, 1.0, theta0, dt).unwrap();
+        // The fundamental of i_b over the last 10 cycles, by Fourier analysis (the current
+        // also carries odd harmonics: the d and q axes' operational impedances differ at
+        // twice line frequency, the q damper's loss there).
+        let (mut fc, mut fs, mut nf) = (0.0, 0.0, 0usize);
+        let w = b.omega();
+        // The transient's time constant is T_d0' (x_d' + x_2)/(x_d + x_2) = 1.25 s: 12 s
+        // leave e^-9.6 of it.
+        let steps = (12.0 / dt) as usize;
+        for k in 0..steps {
+            run.step();
+            let [ia, ibc, ic] = run.phase_currents();
+            assert!(ia.abs() < 1e-9 * ib, "i_a = {ia} under the fault");
+            assert!((ibc + ic).abs() < 1e-9 * ib, "i_b = -i_c");
+            if k >= steps - (10.0 * period / dt).round() as usize {
+                fc += ibc / ib * (w * run.t).cos();
+                fs += ibc / ib * (w * run.t).sin();
+                nf += 1;
+            }
+        }
+        // Measured 2026-12-23: 0.8633 p.u. against 0.8660 (0.3 %) at theta0 = 0.
+        let fundamental = 2.0 * (fc * fc + fs * fs).sqrt() / nf as f64;
+        assert!(
+            rel(fundamental, want) < 0.02,
+            "theta0 {theta0}: steady amplitude {fundamental:.4} p.u. vs {want:.4}"
         );
     }
 }
