@@ -10,8 +10,9 @@
 //! - open circuit at synchronous speed: terminal voltage = field current (p.u.) x rated;
 //! - the three-phase terminal short circuit from no load: x_d', x_d'', T_d', T_d'' fitted to
 //!   the simulated current (variable projection, Nelder-Mead written here) against the
-//!   classical values; the line-to-line one: `i_a = 0`, `i_b = -i_c`, and the steady fault
-//!   current against symmetrical components; the energy balance of every step;
+//!   classical values; the line-to-line one: against a phase-coordinate model written here
+//!   (angle-dependent inductances, the fault as a constraint, RK4), and its steady current
+//!   against symmetrical components; the energy balance of every step;
 //! - the classical conversion of IEC 60034-4's standard parameters: the circuit's reactances
 //!   seen from the stator (its operational inductance, computed here from the circuit's
 //!   matrices at zero and infinite frequency and at the field's own) and the bad-input errors.
@@ -517,4 +518,166 @@ fn line_to_line_short_circuit_settles_at_the_symmetrical_components_current() {
             "theta0 {theta0}: steady amplitude {fundamental:.4} p.u. vs {want:.4}"
         );
     }
+}
+
+/// The line-to-line fault b-c from no load in phase coordinates, written here independently
+/// of the dq model: the stator's self and mutual inductances as functions of the rotor angle
+/// (`L_aa = L_ls + L_0 + L_2 cos 2theta`, `L_ab = -L_0/2 + L_2 cos(2theta - 2pi/3)`, ... with
+/// `L_0 = (L_md + L_mq)/3`, `L_2 = (L_md - L_mq)/3`), the stator-rotor mutuals
+/// `L_md cos theta_ph` (d windings) and `-L_mq sin theta_ph` (q windings), the rotor's fluxes
+/// from the stator currents through `i_d = 2/3 sum i_ph cos theta_ph`,
+/// `i_q = -2/3 sum i_ph sin theta_ph`; the fault as the constraint `i_a = 0`, `i_b = -i_c = j`
+/// with the loop equation `0 = 2 R_s j + d(psi_b - psi_c)/dt`. The state is the loop flux and
+/// the rotor fluxes, integrated by classical RK4. Returns `(t, i_b, T_e)` samples.
+fn phase_domain_line_to_line(
+    c: &Circuit,
+    i_f0: f64,
+    theta0: f64,
+    dt: f64,
+    t_end: f64,
+) -> Vec<(f64, f64, f64)> {
+    let w = c.bases.omega();
+    let p = f64::from(c.bases.pole_pairs);
+    let (lmd, lmq, lls) = (c.d.magnetising_h, c.q.magnetising_h, c.stator_leakage_h);
+    let (l0, l2) = ((lmd + lmq) / 3.0, (lmd - lmq) / 3.0);
+    let third = 2.0 * PI / 3.0;
+    // Rotor windings: (axis d?, resistance, leakage, field voltage).
+    let mut rotor: Vec<(bool, f64, f64, f64)> = vec![];
+    for (k, wd) in c.d.rotor().enumerate() {
+        let vf = if k == 0 && c.d.field.is_some() {
+            wd.resistance_ohm * i_f0
+        } else {
+            0.0
+        };
+        rotor.push((true, wd.resistance_ohm, wd.leakage_h, vf));
+    }
+    for wq in c.q.rotor() {
+        rotor.push((false, wq.resistance_ohm, wq.leakage_h, 0.0));
+    }
+    let nr = rotor.len();
+    let n = 1 + nr;
+    // Phase fluxes (a, b, c) and rotor fluxes for phase currents `i` and rotor currents `ir`.
+    let fluxes = |th: f64, i: [f64; 3], ir: &[f64]| -> ([f64; 3], Vec<f64>) {
+        let ang = [th, th - third, th + third];
+        let mut psi = [0.0; 3];
+        for a in 0..3 {
+            for b in 0..3 {
+                let l = if a == b {
+                    lls + l0 + l2 * (2.0 * ang[a]).cos()
+                } else {
+                    -0.5 * l0 + l2 * (ang[a] + ang[b]).cos()
+                };
+                psi[a] += l * i[b];
+            }
+            for (k, r) in rotor.iter().enumerate() {
+                psi[a] += if r.0 {
+                    lmd * ang[a].cos()
+                } else {
+                    -lmq * ang[a].sin()
+                } * ir[k];
+            }
+        }
+        let id = 2.0 / 3.0 * (0..3).map(|a| i[a] * ang[a].cos()).sum::<f64>();
+        let iq = -2.0 / 3.0 * (0..3).map(|a| i[a] * ang[a].sin()).sum::<f64>();
+        let (sd, sq): (f64, f64) =
+            rotor.iter().zip(ir).fold(
+                (0.0, 0.0),
+                |(d, q), (r, &x)| if r.0 { (d + x, q) } else { (d, q + x) },
+            );
+        let pr = rotor
+            .iter()
+            .zip(ir)
+            .map(|(r, &x)| {
+                if r.0 {
+                    lmd * (id + sd) + r.2 * x
+                } else {
+                    lmq * (iq + sq) + r.2 * x
+                }
+            })
+            .collect();
+        (psi, pr)
+    };
+    // lambda = G(theta) y with y = (j, rotor currents), lambda = (psi_b - psi_c, rotor fluxes).
+    let g_matrix = |th: f64| {
+        DMatrix::from_fn(n, n, |row, col| {
+            let mut y = vec![0.0; n];
+            y[col] = 1.0;
+            let (ps, pr) = fluxes(th, [0.0, y[0], -y[0]], &y[1..]);
+            if row == 0 {
+                ps[1] - ps[2]
+            } else {
+                pr[row - 1]
+            }
+        })
+    };
+    let rhs = |t: f64, lam: &nalgebra::DVector<f64>| {
+        let y = g_matrix(theta0 + w * t).lu().solve(lam).unwrap();
+        nalgebra::DVector::from_fn(n, |row, _| {
+            if row == 0 {
+                -2.0 * c.stator_resistance_ohm * y[0]
+            } else {
+                let r = rotor[row - 1];
+                r.3 - r.1 * y[row]
+            }
+        })
+    };
+    let mut y0 = nalgebra::DVector::zeros(n);
+    y0[1] = i_f0;
+    let mut lam = g_matrix(theta0) * y0;
+    let mut t = 0.0;
+    let mut out = vec![];
+    while t < t_end - 0.5 * dt {
+        let k1 = rhs(t, &lam);
+        let k2 = rhs(t + 0.5 * dt, &(&lam + &k1 * (0.5 * dt)));
+        let k3 = rhs(t + 0.5 * dt, &(&lam + &k2 * (0.5 * dt)));
+        let k4 = rhs(t + dt, &(&lam + &k3 * dt));
+        lam += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (dt / 6.0);
+        t += dt;
+        let th = theta0 + w * t;
+        let y = g_matrix(th).lu().solve(&lam).unwrap();
+        let i = [0.0, y[0], -y[0]];
+        let (ps, _) = fluxes(th, i, &y.as_slice()[1..]);
+        // The torque from the phase quantities by Park: 3/2 p (psi_d i_q - psi_q i_d).
+        let ang = [th, th - third, th + third];
+        let park = |x: [f64; 3]| {
+            (
+                2.0 / 3.0 * (0..3).map(|a| x[a] * ang[a].cos()).sum::<f64>(),
+                -2.0 / 3.0 * (0..3).map(|a| x[a] * ang[a].sin()).sum::<f64>(),
+            )
+        };
+        let ((pd, pq), (id, iq)) = (park(ps), park(i));
+        out.push((t, y[0], 1.5 * p * (pd * iq - pq * id)));
+    }
+    out
+}
+
+#[test]
+fn line_to_line_short_circuit_agrees_with_a_phase_domain_model() {
+    // SPEC.md 9.6 (a): current and torque to 1e-6 of their peaks, over the first 5 cycles
+    // (the subtransient and DC parts, where the two models differ most if they differ).
+    // Measured 2026-12-23: 3.9e-8 and 4.7e-8; a fault instant 1 mrad off gives 9e-4.
+    let c = standard().to_circuit(sync_bases(), true).unwrap();
+    let theta0 = 0.7;
+    let i_f0 = c.bases.voltage() / (c.bases.omega() * c.d.magnetising_h);
+    let reference = phase_domain_line_to_line(&c, i_f0, theta0, 1e-5, 0.1);
+    // The trapezoidal rule at 1 us: phase error (w dt)^2 / 12 per radian, 3e-7 over 5 cycles.
+    let mut run = LockedRun::line_to_line_short_circuit(&c, 1.0, theta0, 1e-6).unwrap();
+    let (mut di, mut dt_e, mut pi, mut pt) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    for &(t, ib, te) in &reference {
+        while run.t < t - 0.5e-6 {
+            run.step();
+        }
+        let got = run.phase_currents()[1];
+        di = di.max((got - ib).abs());
+        dt_e = dt_e.max((run.torque() - te).abs());
+        pi = pi.max(ib.abs());
+        pt = pt.max(te.abs());
+    }
+    eprintln!(
+        "line-to-line: current {:.2e}, torque {:.2e} of their peaks",
+        di / pi,
+        dt_e / pt
+    );
+    assert!(di <= 1e-6 * pi, "current: {di:.3e} of peak {pi:.3e}");
+    assert!(dt_e <= 1e-6 * pt, "torque: {dt_e:.3e} of peak {pt:.3e}");
 }
