@@ -771,3 +771,168 @@ impl LockedRun {
         1.5 * self.pole_pairs * (self.psi[0] * i[self.nd] - self.psi[self.nd] * i[0])
     }
 }
+
+/// The windings driving one rigid rotor (inertia `J`, load torque `T_L(w)`), switched on to
+/// the rated supply at `t = 0` from rest: the single-mass form of the joint step of SPEC.md
+/// 9.4, integrated by the trapezoidal rule (the average-acceleration Newmark rule for
+/// first-order states) with Newton on the joint residual of the fluxes and the speed. The
+/// fluxes are eliminated onto the speed row ([`RigidStart::step`]), which is how the train's
+/// step couples the windings to its motor node: only that node's diagonal and residual
+/// change.
+///
+/// States: the fluxes `psi` in the rotor's frame, the mechanical speed `w`, and the supply's
+/// angle from the rotor's d axis `delta = w_e t + a_on - p phi` (wrapped to `[-pi, pi)`),
+/// so that the stator voltage is `V_b (cos delta, sin delta)` and no absolute angle is
+/// carried. `dpsi/dt = v(delta) - R L^-1 psi + p w J psi`, `J dw/dt = T_e(psi) - T_L(w)`,
+/// `ddelta/dt = w_e - p w`.
+pub struct RigidStart<'a> {
+    nd: usize,
+    vb: f64,
+    we: f64,
+    p: f64,
+    inertia: f64,
+    load: &'a dyn Fn(f64) -> (f64, f64),
+    r: DVector<f64>,
+    l_inv: DMatrix<f64>,
+    /// Time [s].
+    pub t: f64,
+    /// Fluxes [Wb].
+    pub psi: DVector<f64>,
+    /// Mechanical speed [rad/s].
+    pub w: f64,
+    /// Supply angle from the rotor's d axis [rad].
+    pub delta: f64,
+    /// Newton updates of the last step.
+    pub newton_iters: u32,
+}
+
+impl<'a> RigidStart<'a> {
+    /// From rest and zero flux, the supply closed at `t = 0` with phase a's voltage
+    /// `V_b cos(w_e t + a_on)`; `load(w)` gives `T_L` and `dT_L/dw`; the field (if any) closed
+    /// through `field_resistance_factor` times its resistance.
+    pub fn new(
+        c: &Circuit,
+        inertia_kgm2: f64,
+        load: &'a dyn Fn(f64) -> (f64, f64),
+        switch_on_angle_rad: f64,
+        field_resistance_factor: f64,
+    ) -> Result<Self> {
+        let l_inv = c
+            .inductance()
+            .try_inverse()
+            .ok_or_else(|| Error::Numerical("singular winding inductance matrix".into()))?;
+        Ok(Self {
+            nd: c.d.size(),
+            vb: c.bases.voltage(),
+            we: c.bases.omega(),
+            p: f64::from(c.bases.pole_pairs),
+            inertia: inertia_kgm2,
+            load,
+            r: c.resistances(field_resistance_factor),
+            l_inv,
+            t: 0.0,
+            psi: DVector::zeros(c.states()),
+            w: 0.0,
+            delta: wrap(switch_on_angle_rad),
+            newton_iters: 0,
+        })
+    }
+
+    /// The flux derivative at `(psi, w, delta)`.
+    fn f(&self, psi: &DVector<f64>, w: f64, delta: f64) -> DVector<f64> {
+        let i = &self.l_inv * psi;
+        let mut d = -i.component_mul(&self.r);
+        let wr = self.p * w;
+        d[0] += self.vb * delta.cos() + wr * psi[self.nd];
+        d[self.nd] += self.vb * delta.sin() - wr * psi[0];
+        d
+    }
+
+    /// The air-gap torque of `psi` and its gradient in `psi`.
+    fn torque(&self, psi: &DVector<f64>) -> (f64, DVector<f64>) {
+        let (nd, k) = (self.nd, 1.5 * self.p);
+        let i = &self.l_inv * psi;
+        let t = k * (psi[0] * i[nd] - psi[nd] * i[0]);
+        let mut g =
+            (self.l_inv.row(nd).transpose() * psi[0] - self.l_inv.row(0).transpose() * psi[nd]) * k;
+        g[0] += k * i[nd];
+        g[nd] -= k * i[0];
+        (t, g)
+    }
+
+    /// The air-gap torque [N m].
+    pub fn airgap_torque(&self) -> f64 {
+        self.torque(&self.psi).0
+    }
+
+    /// The stator's d and q current [A].
+    pub fn stator_current(&self) -> (f64, f64) {
+        let i = &self.l_inv * &self.psi;
+        (i[0], i[self.nd])
+    }
+
+    /// One step of `dt`: Newton on the joint residual, the fluxes eliminated onto the speed
+    /// (Schur complement), until the speed update is below `1e-12` of the synchronous speed
+    /// and the flux update below `1e-12` of the fluxes (at most 20 updates; `Err` if it does
+    /// not converge).
+    pub fn step(&mut self, dt: f64) -> Result<()> {
+        let h = 0.5 * dt;
+        let n = self.psi.len();
+        let (nd, p, j) = (self.nd, self.p, self.inertia);
+        let f0 = self.f(&self.psi, self.w, self.delta);
+        let (te0, _) = self.torque(&self.psi);
+        let (tl0, _) = (self.load)(self.w);
+        let (mut psi1, mut w1) = (self.psi.clone(), self.w);
+        let w_syn = self.we / p;
+        let psi_b = self.vb / self.we;
+        for it in 1..=20 {
+            let delta1 = self.delta + h * (2.0 * self.we - p * (self.w + w1));
+            let f1 = self.f(&psi1, w1, delta1);
+            let (te1, g) = self.torque(&psi1);
+            let (tl1, dtl1) = (self.load)(w1);
+            let r_psi = &psi1 - &self.psi - (&f0 + &f1) * h;
+            let r_w = w1 - self.w - (h / j) * (te0 - tl0 + te1 - tl1);
+            // dR_psi/dpsi1 = I - h (-R L^-1 + p w1 J); dR_psi/dw1 = -h (p J psi1 + dv/ddelta
+            // ddelta/dw1) with ddelta/dw1 = -h p.
+            let mut dpsi =
+                DMatrix::<f64>::identity(n, n) + DMatrix::from_diagonal(&self.r) * &self.l_inv * h;
+            dpsi[(0, nd)] -= h * p * w1;
+            dpsi[(nd, 0)] += h * p * w1;
+            let mut dw = DVector::zeros(n);
+            dw[0] = -h * (p * psi1[nd] + self.vb * (-delta1.sin()) * (-h * p));
+            dw[nd] = -h * (-p * psi1[0] + self.vb * delta1.cos() * (-h * p));
+            // dR_w/dpsi1 = -(h/J) g, dR_w/dw1 = 1 + (h/J) dT_L/dw.
+            let lu = dpsi.lu();
+            let y_r = lu
+                .solve(&r_psi)
+                .ok_or_else(|| Error::Numerical("singular winding Newton matrix".into()))?;
+            let y_w = lu
+                .solve(&dw)
+                .ok_or_else(|| Error::Numerical("singular winding Newton matrix".into()))?;
+            // Condensed speed row: (dRw/dw - B D^-1 C) dw = -(R_w - B D^-1 R_psi), B = -(h/J) g.
+            let a = 1.0 + (h / j) * dtl1 + (h / j) * g.dot(&y_w);
+            let rhs = -(r_w + (h / j) * g.dot(&y_r));
+            let d_w = rhs / a;
+            let d_psi = -(y_r + y_w * d_w);
+            psi1 += &d_psi;
+            w1 += d_w;
+            self.newton_iters = it;
+            if d_w.abs() <= 1e-12 * w_syn && d_psi.norm() <= 1e-12 * (psi1.norm() + psi_b) {
+                self.delta = wrap(self.delta + h * (2.0 * self.we - p * (self.w + w1)));
+                self.psi = psi1;
+                self.w = w1;
+                self.t += dt;
+                return Ok(());
+            }
+        }
+        Err(Error::Numerical(format!(
+            "winding Newton did not converge at t = {} s",
+            self.t
+        )))
+    }
+}
+
+/// `x` wrapped to `[-pi, pi)`.
+fn wrap(x: f64) -> f64 {
+    (x + PI).rem_euclid(2.0 * PI) - PI
+}

@@ -681,3 +681,81 @@ fn line_to_line_short_circuit_agrees_with_a_phase_domain_model() {
     assert!(di <= 1e-6 * pi, "current: {di:.3e} of peak {pi:.3e}");
     assert!(dt_e <= 1e-6 * pt, "torque: {dt_e:.3e} of peak {pt:.3e}");
 }
+
+#[test]
+fn direct_on_line_start_of_a_rigid_rotor_matches_rk4_and_settles_at_the_circuit_slip() {
+    use torsim_engine::model::machine::RigidStart;
+    let c = induction(false);
+    let j = 1.0;
+    let w_s = c.bases.synchronous_speed();
+    let t0 = 200.0;
+    let load = |w: f64| (t0 * (w / w_s).powi(2), 2.0 * t0 * w / (w_s * w_s));
+    // The same equations integrated by classical RK4 at 5 us, written here: fluxes, speed,
+    // the supply's angle from the rotor's d axis.
+    let l_inv = c.inductance().try_inverse().unwrap();
+    let r = c.resistances(1.0);
+    let (nd, p, we, vb) = (c.d.size(), 2.0, c.bases.omega(), c.bases.voltage());
+    let n = c.states();
+    let deriv = |y: &nalgebra::DVector<f64>| {
+        let psi = y.rows(0, n).into_owned();
+        let (w, delta) = (y[n], y[n + 1]);
+        let i = &l_inv * &psi;
+        let mut d = nalgebra::DVector::zeros(n + 2);
+        for k in 0..n {
+            d[k] = -r[k] * i[k];
+        }
+        d[0] += vb * delta.cos() + p * w * psi[nd];
+        d[nd] += vb * delta.sin() - p * w * psi[0];
+        let te = 1.5 * p * (psi[0] * i[nd] - psi[nd] * i[0]);
+        d[n] = (te - load(w).0) / j;
+        d[n + 1] = we - p * w;
+        d
+    };
+    let mut y = nalgebra::DVector::zeros(n + 2);
+    y[n + 1] = 0.3;
+    let h = 5e-6;
+    let mut run = RigidStart::new(&c, j, &load, 0.3, 1.0).unwrap();
+    let dt = 5e-5;
+    let mut worst = 0.0f64;
+    let mut t = 0.0;
+    for k in 1..=(3.0 / dt) as usize {
+        run.step(dt).unwrap();
+        while t < k as f64 * dt - 0.5 * h {
+            let k1 = deriv(&y);
+            let k2 = deriv(&(&y + &k1 * (0.5 * h)));
+            let k3 = deriv(&(&y + &k2 * (0.5 * h)));
+            let k4 = deriv(&(&y + &k3 * h));
+            y += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
+            t += h;
+        }
+        worst = worst.max((run.w - y[n]).abs() / w_s);
+    }
+    // The trapezoidal rule at 50 us against RK4: second order, (w dt)^2 / 12 = 2e-5 of a
+    // line-frequency phase; the speed integrates it.
+    eprintln!(
+        "rigid DOL start: speed against RK4 within {worst:.2e} of w_syn, final {}",
+        run.w / w_s
+    );
+    assert!(
+        worst < 1e-4,
+        "speed differs from RK4 by {worst:.3e} of w_syn"
+    );
+    // Steady state: T_e(s) = T_L at the slip the equivalent circuit gives, found here by
+    // bisection on the Thevenin torque.
+    let (mut lo, mut hi) = (1e-6, 0.2);
+    for _ in 0..200 {
+        let s = 0.5 * (lo + hi);
+        let f = equivalent_circuit_torque(&c, s) - load((1.0 - s) * w_s).0;
+        if f > 0.0 {
+            hi = s;
+        } else {
+            lo = s;
+        }
+    }
+    let s_eq = 0.5 * (lo + hi);
+    let s_run = 1.0 - run.w / w_s;
+    assert!(
+        rel(s_run, s_eq) < 1e-4,
+        "slip {s_run:.6e} vs circuit {s_eq:.6e}"
+    );
+}
