@@ -794,6 +794,15 @@ pub struct RigidStart<'a> {
     load: &'a dyn Fn(f64) -> (f64, f64),
     r: DVector<f64>,
     l_inv: DMatrix<f64>,
+    /// The field's start: (apply speed [rad/s], its resistance [ohm], the field voltage
+    /// once applied [V]), synchronous machines only.
+    field: Option<(f64, f64, f64)>,
+    /// Field voltage now [V] (zero before the field is applied).
+    field_v: f64,
+    /// When the speed has stayed within `1e-3` of synchronous since (pull-in, SPEC.md 9.1).
+    in_sync_since: Option<f64>,
+    /// A salient machine (synchronous or reluctance): one that can pull in.
+    salient: bool,
     /// Time [s].
     pub t: f64,
     /// Fluxes [Wb].
@@ -804,6 +813,12 @@ pub struct RigidStart<'a> {
     pub delta: f64,
     /// Newton updates of the last step.
     pub newton_iters: u32,
+    /// When the field was applied [s].
+    pub t_field_s: Option<f64>,
+    /// Pull-in (a synchronous machine with its field applied, or a reluctance machine):
+    /// synchronism reached and held, `|w/w_syn - 1| < 1e-3` for 5 electrical cycles; the
+    /// time it was first reached [s].
+    pub t_pullin_s: Option<f64>,
 }
 
 impl<'a> RigidStart<'a> {
@@ -830,12 +845,44 @@ impl<'a> RigidStart<'a> {
             load,
             r: c.resistances(field_resistance_factor),
             l_inv,
+            field: None,
+            field_v: 0.0,
+            in_sync_since: None,
+            salient: c.kind != Kind::Induction,
+            t_field_s: None,
+            t_pullin_s: None,
             t: 0.0,
             psi: DVector::zeros(c.states()),
             w: 0.0,
             delta: wrap(switch_on_angle_rad),
             newton_iters: 0,
         })
+    }
+
+    /// A synchronous machine's start (SPEC.md 9.1): the field closed through its discharge
+    /// resistor (`w.field_discharge_ratio`, as given to [`RigidStart::new`] by
+    /// `field_resistance_factor`), then, when the speed first reaches
+    /// `w.field_apply_speed_pu`, closed on its exciter: its own resistance and the voltage of
+    /// `w.excitation` (a current per unit of the no-load rated-voltage one, `R_f i_f`).
+    pub fn with_field(mut self, w: &Windings) -> Result<Self> {
+        let c = &w.circuit;
+        let Some(f) = c.d.field else {
+            return Err(Error::BadInput(
+                "a field start needs a field winding (a synchronous machine)".into(),
+            ));
+        };
+        let v_f = match w.excitation {
+            FieldExcitation::CurrentPu(k) => {
+                f.resistance_ohm * k * c.bases.voltage() / (c.bases.omega() * c.d.magnetising_h)
+            }
+            FieldExcitation::Voltage(v) => v,
+        };
+        self.field = Some((
+            w.field_apply_speed_pu * c.bases.synchronous_speed(),
+            f.resistance_ohm,
+            v_f,
+        ));
+        Ok(self)
     }
 
     /// The flux derivative at `(psi, w, delta)`.
@@ -845,6 +892,9 @@ impl<'a> RigidStart<'a> {
         let wr = self.p * w;
         d[0] += self.vb * delta.cos() + wr * psi[self.nd];
         d[self.nd] += self.vb * delta.sin() - wr * psi[0];
+        if self.field.is_some() {
+            d[1] += self.field_v;
+        }
         d
     }
 
@@ -922,6 +972,7 @@ impl<'a> RigidStart<'a> {
                 self.psi = psi1;
                 self.w = w1;
                 self.t += dt;
+                self.after_step();
                 return Ok(());
             }
         }
@@ -929,6 +980,31 @@ impl<'a> RigidStart<'a> {
             "winding Newton did not converge at t = {} s",
             self.t
         )))
+    }
+}
+
+impl RigidStart<'_> {
+    /// The field's application and the pull-in test at a step's end (the field's voltage and
+    /// resistance change from the next step on).
+    fn after_step(&mut self) {
+        if let (Some((w_apply, r_f, v_f)), None) = (self.field, self.t_field_s) {
+            if self.w >= w_apply {
+                self.t_field_s = Some(self.t);
+                self.r[1] = r_f;
+                self.field_v = v_f;
+            }
+        }
+        let w_syn = self.we / self.p;
+        if (self.w / w_syn - 1.0).abs() < 1e-3 {
+            let since = *self.in_sync_since.get_or_insert(self.t);
+            let cycles = 5.0 * 2.0 * PI / self.we;
+            let excited = self.field.is_none() || self.t_field_s.is_some();
+            if self.salient && excited && self.t_pullin_s.is_none() && self.t - since >= cycles {
+                self.t_pullin_s = Some(since);
+            }
+        } else {
+            self.in_sync_since = None;
+        }
     }
 }
 

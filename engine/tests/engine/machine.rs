@@ -13,6 +13,10 @@
 //!   classical values; the line-to-line one: against a phase-coordinate model written here
 //!   (angle-dependent inductances, the fault as a constraint, RK4), and its steady current
 //!   against symmetrical components; the energy balance of every step;
+//! - the windings driving a rigid rotor: a cage motor's direct-on-line start against RK4 on
+//!   the same equations and its final slip against the equivalent circuit's equilibrium; a
+//!   synchronous start with field application, pull-in, and the load angle against the
+//!   steady-state dq equations;
 //! - the classical conversion of IEC 60034-4's standard parameters: the circuit's reactances
 //!   seen from the stator (its operational inductance, computed here from the circuit's
 //!   matrices at zero and infinite frequency and at the field's own) and the bad-input errors.
@@ -757,5 +761,83 @@ fn direct_on_line_start_of_a_rigid_rotor_matches_rk4_and_settles_at_the_circuit_
     assert!(
         rel(s_run, s_eq) < 1e-4,
         "slip {s_run:.6e} vs circuit {s_eq:.6e}"
+    );
+}
+
+#[test]
+fn synchronous_start_applies_the_field_pulls_in_and_settles_at_the_load_angle() {
+    use torsim_engine::model::machine::{FieldExcitation, RigidStart, Windings};
+    let c = standard().to_circuit(sync_bases(), true).unwrap();
+    let w = Windings {
+        circuit: c.clone(),
+        standard: Some(standard()),
+        field_discharge_ratio: 5.0,
+        excitation: FieldExcitation::CurrentPu(1.2),
+        field_apply_speed_pu: 0.95,
+    };
+    let b = sync_bases();
+    let (w_s, t_b) = (b.synchronous_speed(), b.torque());
+    let t_load = 0.3 * t_b;
+    let load = |x: f64| (t_load * (x / w_s).powi(2), 2.0 * t_load * x / (w_s * w_s));
+    let mut run = RigidStart::new(&c, 300.0, &load, 0.0, 1.0 + w.field_discharge_ratio)
+        .unwrap()
+        .with_field(&w)
+        .unwrap();
+    let dt = 1e-4;
+    while run.t < 12.0 {
+        run.step(dt).unwrap();
+    }
+    let t_field = run.t_field_s.expect("the field is applied at 0.95 p.u.");
+    let t_pullin = run.t_pullin_s.expect("pull-in");
+    assert!(
+        t_pullin > t_field,
+        "pull-in {t_pullin} after the field {t_field}"
+    );
+    assert!(
+        (run.w / w_s - 1.0).abs() < 1e-6,
+        "synchronous: {}",
+        run.w / w_s
+    );
+    // The steady state from the dq equations written here (d/dt = 0, no damper current,
+    // i_f = 1.2 i_f0): V cos d = R i_d - w L_q i_q, V sin d = R i_q + w (L_d i_d + L_md i_f),
+    // T = 3/2 p (psi_d i_q - psi_q i_d); the load angle where T = T_L, by bisection near the
+    // run's.
+    let (we, vb, rs) = (b.omega(), b.voltage(), c.stator_resistance_ohm);
+    let (ld, lq) = (
+        c.stator_leakage_h + c.d.magnetising_h,
+        c.stator_leakage_h + c.q.magnetising_h,
+    );
+    let i_f = 1.2 * vb / (we * c.d.magnetising_h);
+    let torque = |d: f64| {
+        let m = nalgebra::Matrix2::new(rs, -we * lq, we * ld, rs);
+        let rhs = nalgebra::Vector2::new(vb * d.cos(), vb * d.sin() - we * c.d.magnetising_h * i_f);
+        let i = m.lu().solve(&rhs).unwrap();
+        let (pd, pq) = (ld * i[0] + c.d.magnetising_h * i_f, lq * i[1]);
+        1.5 * 2.0 * (pd * i[1] - pq * i[0])
+    };
+    let f = |d: f64| torque(d) - t_load;
+    let (mut lo, mut hi) = (run.delta - 0.4, run.delta + 0.4);
+    assert!(
+        f(lo) * f(hi) < 0.0,
+        "a root near the run's angle {}",
+        run.delta
+    );
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if f(lo) * f(mid) <= 0.0 {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    let d_eq = 0.5 * (lo + hi);
+    eprintln!(
+        "synchronous start: field at {t_field:.3} s, pull-in at {t_pullin:.3} s, load angle {:.6} vs {d_eq:.6} rad",
+        run.delta
+    );
+    assert!(
+        (run.delta - d_eq).abs() < 1e-4,
+        "load angle {} vs {d_eq}",
+        run.delta
     );
 }
