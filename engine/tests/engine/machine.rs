@@ -841,3 +841,52 @@ fn synchronous_start_applies_the_field_pulls_in_and_settles_at_the_load_angle() 
         run.delta
     );
 }
+
+#[test]
+fn direct_on_line_start_energy_balance_holds_per_step() {
+    // SPEC.md 9.6, on the joint step (windings and rotor): per step, with every quantity at
+    // the step's midpoint (the average of its ends), electrical input 3/2 dt v.i = winding
+    // losses 3/2 dt i.R.i + the change of magnetic energy 3/4 psi.L^-1.psi + the work on
+    // the rotor dt T_e w, to 1e-6 of the largest step input. The trapezoidal rule averages
+    // the products `w J psi` (speed voltage) and `T_e(psi)` over the step's ends, not at its
+    // midpoint, so the balance holds to their second-order term, `dt dw dpsi`: measured
+    // 1.7e-6 at 50 us, 4.4e-7 at 25 us (the step here). Evaluating those two products at the
+    // midpoint would make it exact; the train's step decides that with its Newmark residual.
+    use torsim_engine::model::machine::RigidStart;
+    let c = induction(false);
+    let w_s = c.bases.synchronous_speed();
+    let load = |w: f64| (200.0 * (w / w_s).powi(2), 400.0 * w / (w_s * w_s));
+    let mut run = RigidStart::new(&c, 1.0, &load, 0.3, 1.0).unwrap();
+    let l_inv = c.inductance().try_inverse().unwrap();
+    let r = c.resistances(1.0);
+    let (nd, p, vb) = (c.d.size(), 2.0, c.bases.voltage());
+    let v_of = |delta: f64| {
+        let mut v = nalgebra::DVector::zeros(c.states());
+        v[0] = vb * delta.cos();
+        v[nd] = vb * delta.sin();
+        v
+    };
+    let energy = |psi: &nalgebra::DVector<f64>| 0.75 * psi.dot(&(&l_inv * psi));
+    let dt = 2.5e-5;
+    let (mut worst, mut scale) = (0.0f64, 0.0f64);
+    for _ in 0..(1.5 / dt) as usize {
+        let (psi0, w0, d0) = (run.psi.clone(), run.w, run.delta);
+        run.step(dt).unwrap();
+        let (psi1, w1, d1) = (run.psi.clone(), run.w, run.delta);
+        let psi = (&psi0 + &psi1) * 0.5;
+        let i = &l_inv * &psi;
+        let v = (v_of(d0) + v_of(d1)) * 0.5;
+        let e_in = 1.5 * dt * v.dot(&i);
+        let e_loss = 1.5 * dt * i.component_mul(&r).dot(&i);
+        let t_e = 1.5 * p * (psi[0] * i[nd] - psi[nd] * i[0]);
+        let e_mech = dt * 0.5 * (w0 + w1) * t_e;
+        let residual = e_in - e_loss - (energy(&psi1) - energy(&psi0)) - e_mech;
+        worst = worst.max(residual.abs());
+        scale = scale.max(e_in.abs());
+    }
+    eprintln!(
+        "DOL energy: worst step residual {:.2e} of the largest input",
+        worst / scale
+    );
+    assert!(worst <= 1e-6 * scale, "residual {worst:.3e} of {scale:.3e}");
+}
