@@ -4,7 +4,10 @@
 //! per-unit bases, and the machine's behaviour at a locked constant slip: the steady state by
 //! phasors ([`Circuit::locked_slip`], the average and pulsating torque against speed of
 //! `torsim motor`) and by time stepping ([`LockedRun`], the same windings integrated by the
-//! trapezoidal rule, which is the integration of section 9.4).
+//! trapezoidal rule, which is the integration of section 9.4, supplied or in a terminal short
+//! circuit); and the windings driving one rigid rotor ([`RigidStart`]: the joint step of
+//! section 9.4 on a single mass, with the field's application and pull-in), the form the
+//! train's step will take on its motor node.
 //!
 //! **One circuit for every machine.** Each axis (d, q) has the stator winding and any number
 //! of rotor windings, coupled by one mutual (magnetising) inductance per axis; every winding
