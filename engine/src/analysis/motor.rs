@@ -72,12 +72,7 @@ pub fn motor_report(scenario: &str, m: &Motor) -> Result<MotorReport> {
         let slip = 1.0 - n;
         let (avg, osc, cur) = match &m.windings {
             Some(w) => {
-                let factor = if w.circuit.kind == Kind::Synchronous {
-                    1.0 + w.field_discharge_ratio
-                } else {
-                    1.0
-                };
-                let s = w.circuit.locked_slip(slip, factor)?;
+                let s = w.circuit.locked_slip(slip, w.run_up_field_factor())?;
                 (
                     Some(100.0 * s.mean_nm / tr),
                     Some(100.0 * s.pulsating_nm / tr),

@@ -196,6 +196,19 @@ impl Circuit {
         l
     }
 
+    /// The inverse of [`Circuit::inductance`] (currents from fluxes).
+    pub fn inductance_inverse(&self) -> Result<DMatrix<f64>> {
+        self.inductance()
+            .try_inverse()
+            .ok_or_else(|| Error::Numerical("singular winding inductance matrix".into()))
+    }
+
+    /// The field current that gives `field_current_pu` times rated open-circuit voltage at
+    /// synchronous speed, `field_current_pu V_b / (w L_md)` [A].
+    pub fn no_load_field_current(&self, field_current_pu: f64) -> f64 {
+        field_current_pu * self.bases.voltage() / (self.bases.omega() * self.d.magnetising_h)
+    }
+
     /// The winding resistances in state order [ohm]; the field's multiplied by
     /// `field_resistance_factor` (1 + the discharge ratio during an asynchronous run-up, 1
     /// with the exciter).
@@ -340,6 +353,12 @@ pub struct ShortCircuitConstants {
     pub t_q_st_s: f64,
     /// Armature time constant `T_a = x_2 / (w r_s)`, `x_2 = (x_d'' + x_q'') / 2` [s].
     pub t_a_s: f64,
+}
+
+/// The air-gap torque `3/2 p (psi_d i_q - psi_q i_d)` [N m] of fluxes `psi` and currents `i`
+/// in state order (the stator's q row at `nd`), `p` pole pairs.
+fn airgap_torque(p: f64, nd: usize, psi: &DVector<f64>, i: &DVector<f64>) -> f64 {
+    1.5 * p * (psi[0] * i[nd] - psi[nd] * i[0])
 }
 
 fn invalid(key: &str, value: f64, allowed: impl AsRef<str>) -> Error {
@@ -495,6 +514,18 @@ pub struct Windings {
     pub field_apply_speed_pu: f64,
 }
 
+impl Windings {
+    /// The field's resistance factor during the asynchronous run-up: 1 + the discharge
+    /// ratio for a synchronous machine (1 where there is no field).
+    pub fn run_up_field_factor(&self) -> f64 {
+        if self.circuit.d.field.is_some() {
+            1.0 + self.field_discharge_ratio
+        } else {
+            1.0
+        }
+    }
+}
+
 /// An induction machine's equivalent circuit in SI (per phase, star equivalent, rotor
 /// referred to the stator): a single cage, or a double cage as two rotor branches in parallel
 /// behind the magnetising reactance.
@@ -585,11 +616,7 @@ impl LockedRun {
     fn with(c: &Circuit, slip: f64, field_resistance_factor: f64, dt: f64) -> Result<Self> {
         let n = c.states();
         let nd = c.d.size();
-        let l = c.inductance();
-        let l_inv = l
-            .clone()
-            .try_inverse()
-            .ok_or_else(|| Error::Numerical("singular winding inductance matrix".into()))?;
+        let l_inv = c.inductance_inverse()?;
         let r = c.resistances(field_resistance_factor);
         let we = c.bases.omega();
         let wr = (1.0 - slip) * we;
@@ -645,7 +672,7 @@ impl LockedRun {
             ));
         };
         let mut run = Self::with(c, 0.0, 1.0, dt)?;
-        let i_f0 = field_current_pu * c.bases.voltage() / (c.bases.omega() * c.d.magnetising_h);
+        let i_f0 = c.no_load_field_current(field_current_pu);
         let mut i0 = DVector::zeros(c.states());
         i0[1] = i_f0;
         run.psi = c.inductance() * i0;
@@ -770,8 +797,7 @@ impl LockedRun {
 
     /// The air-gap torque `3/2 p (psi_d i_q - psi_q i_d)` [N m].
     pub fn torque(&self) -> f64 {
-        let i = self.currents();
-        1.5 * self.pole_pairs * (self.psi[0] * i[self.nd] - self.psi[self.nd] * i[0])
+        airgap_torque(self.pole_pairs, self.nd, &self.psi, &self.currents())
     }
 }
 
@@ -835,10 +861,7 @@ impl<'a> RigidStart<'a> {
         switch_on_angle_rad: f64,
         field_resistance_factor: f64,
     ) -> Result<Self> {
-        let l_inv = c
-            .inductance()
-            .try_inverse()
-            .ok_or_else(|| Error::Numerical("singular winding inductance matrix".into()))?;
+        let l_inv = c.inductance_inverse()?;
         Ok(Self {
             nd: c.d.size(),
             vb: c.bases.voltage(),
@@ -863,8 +886,8 @@ impl<'a> RigidStart<'a> {
     }
 
     /// A synchronous machine's start (SPEC.md 9.1): the field closed through its discharge
-    /// resistor (`w.field_discharge_ratio`, as given to [`RigidStart::new`] by
-    /// `field_resistance_factor`), then, when the speed first reaches
+    /// resistor ([`Windings::run_up_field_factor`], whatever [`RigidStart::new`] was given),
+    /// then, when the speed first reaches
     /// `w.field_apply_speed_pu`, closed on its exciter: its own resistance and the voltage of
     /// `w.excitation` (a current per unit of the no-load rated-voltage one, `R_f i_f`).
     pub fn with_field(mut self, w: &Windings) -> Result<Self> {
@@ -875,9 +898,7 @@ impl<'a> RigidStart<'a> {
             ));
         };
         let v_f = match w.excitation {
-            FieldExcitation::CurrentPu(k) => {
-                f.resistance_ohm * k * c.bases.voltage() / (c.bases.omega() * c.d.magnetising_h)
-            }
+            FieldExcitation::CurrentPu(k) => f.resistance_ohm * c.no_load_field_current(k),
             FieldExcitation::Voltage(v) => v,
         };
         self.field = Some((
@@ -885,6 +906,7 @@ impl<'a> RigidStart<'a> {
             f.resistance_ohm,
             v_f,
         ));
+        self.r[1] = f.resistance_ohm * w.run_up_field_factor();
         Ok(self)
     }
 
@@ -905,7 +927,7 @@ impl<'a> RigidStart<'a> {
     fn torque(&self, psi: &DVector<f64>) -> (f64, DVector<f64>) {
         let (nd, k) = (self.nd, 1.5 * self.p);
         let i = &self.l_inv * psi;
-        let t = k * (psi[0] * i[nd] - psi[nd] * i[0]);
+        let t = airgap_torque(self.p, nd, psi, &i);
         let mut g =
             (self.l_inv.row(nd).transpose() * psi[0] - self.l_inv.row(0).transpose() * psi[nd]) * k;
         g[0] += k * i[nd];

@@ -192,9 +192,10 @@ pub(super) fn windings(m: &MotorSpec, frequency_hz: f64, poles: u32) -> Result<O
         }
     };
     let shown = format!("model = \"{model}\"");
+    let need = |k: &str| required(m, k, &shown);
     let bases = Bases {
-        apparent_power_va: required(m, "rated_apparent_power_va", &shown)?,
-        voltage_v: required(m, "rated_voltage_v", &shown)?,
+        apparent_power_va: need("rated_apparent_power_va")?,
+        voltage_v: need("rated_voltage_v")?,
         frequency_hz,
         pole_pairs: poles / 2,
     };
@@ -232,9 +233,9 @@ pub(super) fn windings(m: &MotorSpec, frequency_hz: f64, poles: u32) -> Result<O
                 );
             }
             let p = InductionParams {
-                stator_resistance_ohm: required(m, "stator_resistance_ohm", &shown)?,
-                stator_leakage_h: required(m, "stator_leakage_h", &shown)?,
-                magnetising_h: required(m, "magnetising_h", &shown)?,
+                stator_resistance_ohm: need("stator_resistance_ohm")?,
+                stator_leakage_h: need("stator_leakage_h")?,
+                magnetising_h: need("magnetising_h")?,
                 cages,
             };
             (p.to_circuit(bases)?, None)
@@ -258,7 +259,6 @@ pub(super) fn windings(m: &MotorSpec, frequency_hz: f64, poles: u32) -> Result<O
                         "\"reluctance\" (no field winding)",
                     )?;
                 }
-                let need = |k: &str| required(m, k, &shown);
                 let x_d_st = need("x_d_st")?;
                 let x_q_st = need("x_q_st")?;
                 let r_s = match (m.r_s, m.t_a_s) {
@@ -306,7 +306,6 @@ pub(super) fn windings(m: &MotorSpec, frequency_hz: f64, poles: u32) -> Result<O
                         "\"reluctance\" (no field winding)",
                     )?;
                 }
-                let need = |k: &str| required(m, k, &shown);
                 let d_damper = winding(
                     m,
                     "damper_d_resistance_ohm",
