@@ -13,7 +13,8 @@ pub(crate) fn torsim(args: &[&str]) -> Output {
         .expect("run torsim")
 }
 
-fn scratch(name: &str) -> PathBuf {
+/// A scratch folder of this test process (also the motor tests').
+pub(crate) fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("torsim-it-{}-{name}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     dir

@@ -3,15 +3,10 @@
 //! machine's standard parameters echoed with the classical short-circuit time constants
 //! computed here, the curves model beside it, the plot, and the refusals.
 
-use super::cli::torsim;
+use super::cli::{scratch, torsim};
+use nalgebra::Complex;
 use serde_json::Value;
 use std::f64::consts::PI;
-
-fn scratch(name: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("torsim-it-{}-motor-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
 
 /// A 2-pole 6.6 kV 50 Hz double-cage compressor motor (illustrative SI values, star
 /// equivalent).
@@ -71,30 +66,23 @@ fn motor_json(dir: &std::path::Path, body: &str, extra: &[&str]) -> Value {
 /// The equivalent circuit's torque at slip `s`: `3 p |I_r|^2 Re(Z_r) / w` with the stator
 /// side in Thevenin form and the two cages in parallel [N m].
 fn circuit_torque(s: f64) -> f64 {
-    #[derive(Clone, Copy)]
-    struct C(f64, f64);
-    let mul = |a: C, b: C| C(a.0 * b.0 - a.1 * b.1, a.0 * b.1 + a.1 * b.0);
-    let div = |a: C, b: C| {
-        let d = b.0 * b.0 + b.1 * b.1;
-        C((a.0 * b.0 + a.1 * b.1) / d, (a.1 * b.0 - a.0 * b.1) / d)
-    };
-    let add = |a: C, b: C| C(a.0 + b.0, a.1 + b.1);
+    let c = |re: f64, im: f64| Complex::new(re, im);
     let w = 2.0 * PI * 50.0;
-    let v = C(6600.0 / 3f64.sqrt(), 0.0);
-    let zs = C(0.11, w * 0.0068);
-    let zm = C(0.0, w * 0.30);
-    let v_th = div(mul(v, zm), add(zs, zm));
-    let z_th = div(mul(zs, zm), add(zs, zm));
-    let y1 = div(C(1.0, 0.0), C(0.75 / s, w * 0.0035));
-    let y2 = div(C(1.0, 0.0), C(0.09 / s, w * 0.0150));
-    let zr = div(C(1.0, 0.0), add(y1, y2));
-    let i = div(v_th, add(z_th, zr));
-    3.0 * 1.0 * (i.0 * i.0 + i.1 * i.1) * zr.0 / w
+    let v = c(6600.0 / 3f64.sqrt(), 0.0);
+    let zs = c(0.11, w * 0.0068);
+    let zm = c(0.0, w * 0.30);
+    let v_th = v * zm / (zs + zm);
+    let z_th = zs * zm / (zs + zm);
+    let y1 = c(0.75 / s, w * 0.0035).inv();
+    let y2 = c(0.09 / s, w * 0.0150).inv();
+    let zr = (y1 + y2).inv();
+    let i = v_th / (z_th + zr);
+    3.0 * 1.0 * i.norm_sqr() * zr.re / w
 }
 
 #[test]
 fn motor_induction_characteristic_is_the_equivalent_circuit() {
-    let dir = scratch("induction");
+    let dir = scratch("motor-induction");
     let png = dir.join("motor.png");
     let r = motor_json(&dir, INDUCTION, &["--plot", png.to_str().unwrap()]);
     assert_eq!(r["model"], "induction");
@@ -121,7 +109,7 @@ fn motor_induction_characteristic_is_the_equivalent_circuit() {
 
 #[test]
 fn motor_synchronous_parameters_in_both_forms() {
-    let dir = scratch("synchronous");
+    let dir = scratch("motor-synchronous");
     let r = motor_json(&dir, SYNCHRONOUS, &[]);
     assert_eq!(r["model"], "synchronous");
     let sp = &r["windings"]["standard"];

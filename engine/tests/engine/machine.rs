@@ -21,15 +21,12 @@
 //!   seen from the stator (its operational inductance, computed here from the circuit's
 //!   matrices at zero and infinite frequency and at the field's own) and the bad-input errors.
 
+use super::physics::rel;
 use nalgebra::{Complex, DMatrix};
 use std::f64::consts::PI;
 use torsim_engine::model::machine::{
     Bases, Circuit, InductionParams, LockedRun, StandardParams, Winding,
 };
-
-fn rel(a: f64, b: f64) -> f64 {
-    (a - b).abs() / b.abs()
-}
 
 /// A 4-pole 400 V 50 Hz cage motor of about 55 kW (illustrative per-phase values, star
 /// equivalent).

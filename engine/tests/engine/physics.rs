@@ -35,7 +35,8 @@ fn series(a: f64, b: f64) -> f64 {
     1.0 / (1.0 / a + 1.0 / b)
 }
 
-fn rel(a: f64, b: f64) -> f64 {
+/// `|a - b| / |b|` (also the machine tests').
+pub(crate) fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs()
 }
 
