@@ -86,7 +86,7 @@ pub struct Report {
 pub fn compared(train: Option<&Train>, sample: &Outcome) -> Vec<Column> {
     let all = match train {
         Some(t) => columns(t),
-        None => catalog::columns_by_index(&sample.elements, &sample.rings),
+        None => catalog::columns_by_index(&sample.metrics, &sample.elements, &sample.rings),
     };
     all.into_iter()
         .filter(|c| c.check() != Check::Not)

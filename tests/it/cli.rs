@@ -87,9 +87,35 @@ const BAD: &[(&str, &[&str])] = &[
             "[motor]\nmodel = \"synchronous\"\nrated_apparent_power_va = 2.5e6\n",
             "rated_voltage_v = 6600.0\nx_d = 1.8\nx_q = 1.2\nx_l = 0.15\nx_d_t = 0.3\n",
             "x_d_st = 0.2\nx_q_st = 0.25\nT_d0_t_s = 5.0\nT_d0_st_s = 0.03\n",
-            "T_q0_st_s = 0.05\nr_s = 0.005\n"
+            "T_q0_st_s = 0.05\nr_s = 0.005\n[simulation]\nstep_control = \"adaptive\"\n"
         ),
-        &["motor.model", "\"synchronous\"", "torsim motor"],
+        &[
+            "simulation.step_control",
+            "\"adaptive\"",
+            "\"fixed\" with a motor modelled",
+        ],
+    ),
+    (
+        "[supply]\nvoltage_v = 6600.0\n",
+        &["supply", "only with a motor modelled by its windings"],
+    ),
+    (
+        concat!(
+            "[motor]\nmodel = \"induction\"\nrated_apparent_power_va = 2.3e6\n",
+            "rated_voltage_v = 6600.0\nstator_resistance_ohm = 0.11\nstator_leakage_h = 0.0068\n",
+            "magnetising_h = 0.30\nrotor_resistance_ohm = 0.75\nrotor_leakage_h = 0.0035\n",
+            "[supply]\nshort_circuit_mva = 60.0\n"
+        ),
+        &["supply.x_over_r", "missing", "short_circuit_mva"],
+    ),
+    (
+        concat!(
+            "[motor]\nmodel = \"induction\"\nrated_apparent_power_va = 2.3e6\n",
+            "rated_voltage_v = 6600.0\nstator_resistance_ohm = 0.11\nstator_leakage_h = 0.0068\n",
+            "magnetising_h = 0.30\nrotor_resistance_ohm = 0.75\nrotor_leakage_h = 0.0035\n",
+            "[supply]\nswitch_on_angle_deg = 400.0\n"
+        ),
+        &["supply.switch_on_angle_deg", "400", "[-360, 360]"],
     ),
     (
         "[train]\nmotr_inertia = 139.0\n",
@@ -264,7 +290,7 @@ fn cli_simulate_json_has_exactly_the_spec_keys() {
     assert_eq!(out.status.code(), Some(0));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let keys: Vec<&String> = v["metrics"].as_object().unwrap().keys().collect();
-    let mut want: Vec<&str> = torsim::metrics::catalog::main_keys().collect();
+    let mut want: Vec<&str> = torsim::metrics::catalog::main_keys(false).collect();
     want.sort();
     let mut got: Vec<&str> = keys.iter().map(|s| s.as_str()).collect();
     got.sort();

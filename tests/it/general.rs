@@ -611,7 +611,7 @@ fn general_metric_catalog_matches_json_keys() {
     let o = run(&t);
     let keys =
         |v: serde_json::Value| -> Vec<String> { v.as_object().unwrap().keys().cloned().collect() };
-    let mut main: Vec<String> = torsim::metrics::catalog::main_keys()
+    let mut main: Vec<String> = torsim::metrics::catalog::main_keys(false)
         .map(String::from)
         .collect();
     main.sort();

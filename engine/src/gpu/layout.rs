@@ -541,6 +541,15 @@ impl<R: DeviceFloat> GpuParams<R> {
     /// Flattens the solver parameters; `max_ticks = round(t_end/dt_min)` as on the CPU. Every
     /// train that fits [`SolverParams`] fits (the structure goes to [`Topology::of`]).
     pub fn from_params(p: &SolverParams<R>) -> crate::error::Result<Self> {
+        if p.has_windings {
+            return Err(crate::error::Error::BadInput(
+                "backend \"gpu\": a motor modelled by its windings (motor.model = \
+                 \"synchronous\", \"reluctance\" or \"induction\") runs on the cpu and \
+                 cpu-f32 backends in this version (the WGSL step does not yet integrate the \
+                 windings)"
+                    .into(),
+            ));
+        }
         let cp = &p.couplings;
         let slots = |f: &dyn Fn(usize) -> R| std::array::from_fn(f);
         let fat = &p.fatigue;

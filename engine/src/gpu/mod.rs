@@ -787,6 +787,7 @@ pub fn outcome<R: layout::DeviceFloat>(
         t_pullin_s: opt(s.t_pullin),
         left_fit_range: s.left_fit != 0,
         fatigue,
+        electrical: None,
     }
     .into_metrics(p);
     let status = match s.status {

@@ -7,7 +7,10 @@
 //! "compressor" speed is the physical speed of the main coupling's far node, the absorber
 //! columns the largest ring deflection on each side, empty without a ring there), then for every
 //! train element `elem_<name>_twist_deg` (physical) and `elem_<name>_torque_pct`, for every
-//! ring `ring_<name>_deflection_deg`, and for every node `node_<name>_speed_rpm` (physical).
+//! ring `ring_<name>_deflection_deg`, and for every node `node_<name>_speed_rpm` (physical);
+//! for a motor modelled by its windings, last, [`WINDING_COLUMNS`]: the air-gap torque, the
+//! three phase currents in per unit of the rated peak phase current and the terminal voltage
+//! in per unit of the rated peak phase voltage.
 
 use crate::metrics::RigidTorque;
 use crate::model::{Real, SolverParams, Train, DEG_PER_RAD};
@@ -25,6 +28,15 @@ pub const MAIN_COLUMNS: [&str; 10] = [
     "absorber_deflection_deg_motor",
     "absorber_deflection_deg_compressor",
     "excitation_frequency_hz",
+];
+
+/// The columns of a motor modelled by its windings (after every other column).
+pub const WINDING_COLUMNS: [&str; 5] = [
+    "airgap_torque_pct",
+    "phase_a_current_pu",
+    "phase_b_current_pu",
+    "phase_c_current_pu",
+    "terminal_voltage_pu",
 ];
 
 /// Index of `coupling_twist_deg`.
@@ -65,6 +77,9 @@ impl TraceRecorder {
         }
         for n in &train.nodes {
             columns.push(format!("node_{}_speed_rpm", n.name));
+        }
+        if train.motor.windings.is_some() {
+            columns.extend(WINDING_COLUMNS.iter().map(|s| s.to_string()));
         }
         let p = SolverParams::from_train(train);
         Self {
@@ -175,6 +190,12 @@ impl<F: Real> Observer<F> for TraceRecorder {
         }
         for i in 0..p.n_train {
             row.push(f(s.w[i]) * rpm * self.node_ratio[i]);
+        }
+        if p.has_windings {
+            let (i_b, v_b) = (p.windings.current_base, p.windings.voltage_base);
+            row.push(f(s.motor_torque) * pct);
+            row.extend(s.phase_current.iter().map(|&i| f(i) / i_b));
+            row.push(f(s.terminal_voltage) / v_b);
         }
         if s.step % self.every == 0 {
             self.rows.push(row);

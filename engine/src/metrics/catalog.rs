@@ -68,6 +68,8 @@ pub enum Needs {
     Rainflow,
     /// Elements with a vibratory rating `T_KW`.
     Vibratory,
+    /// A main metric of a motor modelled by its windings (SPEC.md 9.5).
+    Windings,
 }
 
 /// What an element has, for its columns ([`Needs`]).
@@ -88,6 +90,7 @@ impl Has {
             Needs::SnCurve => self.sn_curve,
             Needs::Rainflow => self.rainflow,
             Needs::Vibratory => self.vibratory,
+            Needs::Windings => false,
         }
     }
 }
@@ -135,7 +138,7 @@ const TIME: Check = Check::Seconds(Some(5e-3));
 const REPORT: Check = Check::Relative(None);
 
 /// SPEC.md section 5: the start-up's metrics, for the main coupling.
-pub const MAIN: [Def<Metrics>; 15] = [
+pub const MAIN: [Def<Metrics>; 18] = [
     num(
         "max_pp_deflection_deg",
         "deg",
@@ -244,6 +247,33 @@ pub const MAIN: [Def<Metrics>; 15] = [
         needs: Needs::Always,
         doc: "a non-linear rubber left its 2 deg fit range",
         get: |m| Value::Flag(m.left_fit_range),
+    },
+    Def {
+        key: "max_airgap_torque_pct",
+        unit: "% rated",
+        flag: false,
+        check: PEAK,
+        needs: Needs::Windings,
+        doc: "largest air-gap torque of the motor's windings",
+        get: |m| Value::Num(m.max_airgap_torque_pct),
+    },
+    Def {
+        key: "max_stator_current_pu",
+        unit: "p.u.",
+        flag: false,
+        check: PEAK,
+        needs: Needs::Windings,
+        doc: "largest stator phase current over the rated peak phase current",
+        get: |m| Value::Num(m.max_stator_current_pu),
+    },
+    Def {
+        key: "min_terminal_voltage_pu",
+        unit: "p.u.",
+        flag: false,
+        check: PEAK,
+        needs: Needs::Windings,
+        doc: "smallest terminal voltage over the rated peak phase voltage",
+        get: |m| Value::Num(m.min_terminal_voltage_pu),
     },
 ];
 
@@ -364,9 +394,12 @@ pub fn main_value(m: &Metrics, key: &str) -> Value {
     (d.get)(m)
 }
 
-/// The SPEC.md section 5 keys, in output order.
-pub fn main_keys() -> impl Iterator<Item = &'static str> {
-    MAIN.iter().map(|d| d.key)
+/// The SPEC.md section 5 keys (and, for a motor modelled by its windings, section 9.5's),
+/// in output order.
+pub fn main_keys(windings: bool) -> impl Iterator<Item = &'static str> {
+    MAIN.iter()
+        .filter(move |d| windings || d.needs != Needs::Windings)
+        .map(|d| d.key)
 }
 
 /// Which record a column reads.
@@ -455,13 +488,18 @@ pub fn columns(train: &Train) -> Vec<Column> {
             )
         }),
         train.rings.iter().map(|r| r.name.clone()),
+        train.motor.windings.is_some(),
     )
 }
 
 /// The columns of a start-up's metrics when the train is not at hand: elements and rings
 /// named by index (`elem_0_...`, `ring_0_...`); an element has the rainflow, damage and
 /// rating columns its metrics carry.
-pub fn columns_by_index(elements: &[ElementMetrics], rings: &[RingMetrics]) -> Vec<Column> {
+pub fn columns_by_index(
+    m: &Metrics,
+    elements: &[ElementMetrics],
+    rings: &[RingMetrics],
+) -> Vec<Column> {
     columns_of(
         elements.iter().enumerate().map(|(i, e)| {
             (
@@ -474,17 +512,20 @@ pub fn columns_by_index(elements: &[ElementMetrics], rings: &[RingMetrics]) -> V
             )
         }),
         (0..rings.len()).map(|i| i.to_string()),
+        m.max_airgap_torque_pct.is_some(),
     )
 }
 
 /// The columns of elements `(name, what it has)` and rings `name`, in that order after the
-/// main metrics.
+/// main metrics (section 9.5's where the motor is modelled by its windings).
 fn columns_of(
     elements: impl Iterator<Item = (String, Has)>,
     rings: impl Iterator<Item = String>,
+    windings: bool,
 ) -> Vec<Column> {
     let mut out: Vec<Column> = MAIN
         .iter()
+        .filter(|d| windings || d.needs != Needs::Windings)
         .map(|d| Column {
             name: d.key.to_string(),
             source: Source::Main(d),

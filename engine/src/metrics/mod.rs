@@ -83,6 +83,16 @@ pub struct Metrics {
     pub safe_starts: Option<f64>,
     /// Whether a non-linear rubber left the 2 deg fit range.
     pub left_fit_range: bool,
+    /// Largest air-gap torque `|T_e|` [% T_r] (a motor modelled by its windings; absent
+    /// for the curves model).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_airgap_torque_pct: Option<f64>,
+    /// Largest stator phase current over the rated peak phase current [p.u.] (windings).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_stator_current_pu: Option<f64>,
+    /// Smallest terminal voltage over the rated peak phase voltage [p.u.] (windings).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub min_terminal_voltage_pu: Option<f64>,
 }
 
 /// The SPEC.md section 8.4 metrics of one train element.
@@ -176,6 +186,19 @@ pub struct Accumulated {
     pub left_fit_range: bool,
     /// Per S-N slot (closed history; slot 0 the main coupling).
     pub fatigue: Vec<SlotAcc>,
+    /// A motor modelled by its windings: its electrical extremes.
+    pub electrical: Option<ElectricalAcc>,
+}
+
+/// The electrical extremes of a run whose motor is modelled by its windings (SPEC.md 9.5).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ElectricalAcc {
+    /// Largest `|T_e|` [N m].
+    pub max_airgap_nm: f64,
+    /// Largest stator phase current [A].
+    pub max_phase_current_a: f64,
+    /// Smallest terminal voltage (space-vector amplitude) [V].
+    pub min_terminal_voltage_v: f64,
 }
 
 /// The closed rainflow count of one S-N slot.
@@ -295,6 +318,13 @@ impl Accumulated {
             fatigue_damage: damage,
             safe_starts: (damage > 0.0).then(|| 1.0 / damage),
             left_fit_range: self.left_fit_range,
+            max_airgap_torque_pct: self.electrical.map(|e| pct(e.max_airgap_nm)),
+            max_stator_current_pu: self
+                .electrical
+                .map(|e| e.max_phase_current_a / p.windings.current_base.f64()),
+            min_terminal_voltage_pu: self
+                .electrical
+                .map(|e| e.min_terminal_voltage_v / p.windings.voltage_base.f64()),
         };
         AllMetrics {
             metrics,
@@ -446,6 +476,11 @@ pub struct MetricsObserver<F: Real> {
     rainflow: Vec<Rainflow<F>>,
     /// Per node, the S-N slot of the element into it (`usize::MAX`: none).
     fatigue_slot: [usize; MAX_NODES],
+    /// A motor modelled by its windings: largest `|T_e|`, largest phase current, smallest
+    /// terminal voltage (at step ends).
+    max_te: F,
+    max_current: F,
+    min_voltage: F,
 }
 
 impl<F: Real> MetricsObserver<F> {
@@ -475,6 +510,9 @@ impl<F: Real> MetricsObserver<F> {
             left_fit: false,
             rainflow,
             fatigue_slot: std::array::from_fn(|i| p.fatigue_slot(i).unwrap_or(usize::MAX)),
+            max_te: zero,
+            max_current: zero,
+            min_voltage: F::infinity(),
         }
     }
 
@@ -499,6 +537,11 @@ impl<F: Real> MetricsObserver<F> {
             t_pullin_s: info.t_pullin.map(|t| t.f64()),
             left_fit_range: self.left_fit,
             fatigue: self.rainflow.iter_mut().map(SlotAcc::of).collect(),
+            electrical: p.has_windings.then(|| ElectricalAcc {
+                max_airgap_nm: self.max_te.f64(),
+                max_phase_current_a: self.max_current.f64(),
+                min_terminal_voltage_v: self.min_voltage.f64(),
+            }),
         }
     }
 
@@ -632,6 +675,15 @@ impl<F: Real> MetricsObserver<F> {
         }
         self.prev_w0 = w0;
         self.prev_a0 = a0;
+        if p.has_windings {
+            raise(&mut self.max_te, s.motor_torque.abs());
+            for k in 0..3 {
+                raise(&mut self.max_current, s.phase_current[k].abs());
+            }
+            if s.terminal_voltage < self.min_voltage {
+                self.min_voltage = s.terminal_voltage;
+            }
+        }
         self.prev_tm_rate = s.motor_torque_rate;
         self.prev_t = s.t;
         for c in 0..p.n_couplings {

@@ -512,6 +512,62 @@ pub struct Windings {
     pub excitation: FieldExcitation,
     /// The per-unit speed at which the field is applied.
     pub field_apply_speed_pu: f64,
+    /// The supply the stator is connected to (SPEC.md 9.2).
+    pub supply: Supply,
+}
+
+/// The supply of a machine modelled by its windings (SPEC.md 9.2): a balanced three-phase
+/// source of line-to-line rms voltage `voltage_v` and frequency `frequency_hz` behind a
+/// series impedance `R + j w L` per phase, closed at `t = 0` with phase a's source voltage
+/// `sqrt(2/3) V cos(w t + a_on)`.
+///
+/// The source impedance is in series with each stator phase, so in the machine's dq circuit
+/// it adds to the stator's resistance and leakage ([`Supply::with_source`]); the terminal
+/// voltage is the source's less the drop across that impedance.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Supply {
+    /// Source line-to-line rms voltage [V].
+    pub voltage_v: f64,
+    /// Source frequency [Hz].
+    pub frequency_hz: f64,
+    /// Source resistance per phase [ohm].
+    pub resistance_ohm: f64,
+    /// Source inductance per phase [H].
+    pub inductance_h: f64,
+    /// Phase a's source voltage angle at `t = 0`, `a_on` [rad].
+    pub switch_on_angle_rad: f64,
+}
+
+impl Supply {
+    /// The machine's rated voltage and frequency, no source impedance, `a_on = 0`.
+    pub fn rated(b: &Bases) -> Self {
+        Self {
+            voltage_v: b.voltage_v,
+            frequency_hz: b.frequency_hz,
+            resistance_ohm: 0.0,
+            inductance_h: 0.0,
+            switch_on_angle_rad: 0.0,
+        }
+    }
+
+    /// Peak phase voltage `sqrt(2/3) V` [V].
+    pub fn peak_phase_voltage(&self) -> f64 {
+        (2.0f64 / 3.0).sqrt() * self.voltage_v
+    }
+
+    /// Angular frequency `2 pi f` [rad/s].
+    pub fn omega(&self) -> f64 {
+        2.0 * PI * self.frequency_hz
+    }
+
+    /// `c` with the source impedance in series with its stator: the stator resistance and
+    /// leakage inductance increased by the source's.
+    pub fn with_source(&self, c: &Circuit) -> Circuit {
+        let mut c = c.clone();
+        c.stator_resistance_ohm += self.resistance_ohm;
+        c.stator_leakage_h += self.inductance_h;
+        c
+    }
 }
 
 impl Windings {

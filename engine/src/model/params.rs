@@ -88,6 +88,129 @@ pub struct FatigueParams<F> {
 }
 }
 
+/// Most windings on one axis of a machine modelled by its windings: the stator and two rotor
+/// windings (the field and a damper, two dampers, or a double cage).
+pub const AXIS_WINDINGS: usize = 3;
+
+crate::model::real::recast_struct! {
+/// A motor modelled by its windings (SPEC.md 9.1, 9.2), as the step reads it: each axis's
+/// windings in state order (the stator, then [`crate::model::machine::Axis::rotor`]),
+/// padded to [`AXIS_WINDINGS`] (a padded winding has no resistance and a zero row and column
+/// in `L^-1`: its flux stays zero). The source impedance is in the stator's resistance and
+/// inductance ([`crate::model::machine::Supply::with_source`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WindingParams<F> {
+    /// `L^-1` of the d axis, row-major [1/H].
+    pub l_inv_d: [F; 9],
+    /// `L^-1` of the q axis, row-major [1/H].
+    pub l_inv_q: [F; 9],
+    /// Resistances of the d windings, the field's at its run-up value (with the discharge
+    /// resistor) [ohm].
+    pub r_d: [F; AXIS_WINDINGS],
+    /// Resistances of the q windings [ohm].
+    pub r_q: [F; AXIS_WINDINGS],
+    /// A field winding (d-axis winding 1).
+    pub has_field: bool,
+    /// The field's own resistance, once on its exciter [ohm].
+    pub field_resistance: F,
+    /// The field voltage once applied [V].
+    pub field_voltage: F,
+    /// Motor speed at which the field is applied [rad/s] (infinite without a field).
+    pub field_apply_speed: F,
+    /// A salient rotor (synchronous or reluctance): one that pulls in.
+    pub salient: bool,
+    /// Source peak phase voltage `sqrt(2/3) V` [V].
+    pub source_voltage: F,
+    /// Source angular frequency [rad/s].
+    pub w_supply: F,
+    /// Pole pairs.
+    pub pole_pairs: F,
+    /// Phase a's source voltage angle at `t = 0` [rad].
+    pub switch_on_angle: F,
+    /// Source resistance per phase [ohm].
+    pub source_resistance: F,
+    /// Source inductance per phase [H].
+    pub source_inductance: F,
+    /// Rated peak phase current (the current base) [A].
+    pub current_base: F,
+    /// Rated peak phase voltage (the voltage base) [V].
+    pub voltage_base: F,
+}
+}
+
+impl<F: Real> WindingParams<F> {
+    /// The step's values of `w` (zero for the curves model).
+    pub fn of(w: Option<&crate::model::machine::Windings>) -> Self {
+        let zero = F::zero();
+        let mut p = Self {
+            l_inv_d: [zero; 9],
+            l_inv_q: [zero; 9],
+            r_d: [zero; AXIS_WINDINGS],
+            r_q: [zero; AXIS_WINDINGS],
+            has_field: false,
+            field_resistance: zero,
+            field_voltage: zero,
+            field_apply_speed: F::infinity(),
+            salient: false,
+            source_voltage: zero,
+            w_supply: zero,
+            pole_pairs: zero,
+            switch_on_angle: zero,
+            source_resistance: zero,
+            source_inductance: zero,
+            current_base: zero,
+            voltage_base: zero,
+        };
+        let Some(w) = w else {
+            return p;
+        };
+        use crate::model::machine::{FieldExcitation, Kind};
+        let c = w.supply.with_source(&w.circuit);
+        let b = c.bases;
+        let r = c.resistances(w.run_up_field_factor());
+        let nd = c.d.size();
+        for (axis, l_inv, r_ax, off) in [
+            (&c.d, &mut p.l_inv_d, &mut p.r_d, 0),
+            (&c.q, &mut p.l_inv_q, &mut p.r_q, nd),
+        ] {
+            let l = axis
+                .inductance(c.stator_leakage_h)
+                .try_inverse()
+                .expect("positive inductances: a positive definite matrix");
+            let n = axis.size();
+            assert!(n <= AXIS_WINDINGS);
+            for i in 0..n {
+                r_ax[i] = F::c(r[off + i]);
+                for j in 0..n {
+                    l_inv[i * AXIS_WINDINGS + j] = F::c(l[(i, j)]);
+                }
+            }
+        }
+        if let Some(f) = c.d.field {
+            p.has_field = true;
+            p.field_resistance = F::c(f.resistance_ohm);
+            let v = match w.excitation {
+                FieldExcitation::CurrentPu(k) => {
+                    f.resistance_ohm * w.circuit.no_load_field_current(k)
+                }
+                FieldExcitation::Voltage(v) => v,
+            };
+            p.field_voltage = F::c(v);
+            p.field_apply_speed = F::c(w.field_apply_speed_pu * b.synchronous_speed());
+        }
+        p.salient = c.kind != Kind::Induction;
+        p.source_voltage = F::c(w.supply.peak_phase_voltage());
+        p.w_supply = F::c(w.supply.omega());
+        p.pole_pairs = F::c(f64::from(b.pole_pairs));
+        p.switch_on_angle = F::c(w.supply.switch_on_angle_rad);
+        p.source_resistance = F::c(w.supply.resistance_ohm);
+        p.source_inductance = F::c(w.supply.inductance_h);
+        p.current_base = F::c(b.current());
+        p.voltage_base = F::c(b.voltage());
+        p
+    }
+}
+
 crate::model::real::recast_struct! {
 /// Everything one start-up integration needs, in float type `F` (SI units, referred).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -179,6 +302,10 @@ pub struct SolverParams<F> {
     pub transient_threshold: F,
     /// Rubber deflection beyond which the fit is not trusted [rad].
     pub fit_range_rad: F,
+    /// The motor is modelled by its windings (`windings`), not by its torque curves.
+    pub has_windings: bool,
+    /// The windings (zero for the curves model).
+    pub windings: WindingParams<F>,
 }
 }
 
@@ -287,7 +414,14 @@ impl<F: Real> SolverParams<F> {
             a_ref: F::c(tr / t.train_inertia()),
             transient_threshold: F::c(0.5 * tr),
             fit_range_rad: F::c(FIT_RANGE_DEG / DEG_PER_RAD),
+            has_windings: m.windings.is_some(),
+            windings: WindingParams::of(m.windings.as_ref()),
         };
+        if p.has_windings {
+            // The run goes on after synchronism (an event may follow): no pull-in speed ends
+            // it; the pull-in time is synchronism reached and held (SPEC.md 9.1).
+            p.w_pullin = F::infinity();
+        }
         let j_tot = t.total_inertia();
         let beta = t.stiffness_proportional_damping_s;
         for (i, n) in t.nodes.iter().enumerate() {

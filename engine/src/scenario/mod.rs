@@ -108,11 +108,9 @@ impl Scenario {
         resolve::resolve(self)
     }
 
-    /// Validates and resolves `[motor]` alone, the winding models included (`torsim
-    /// motor`): [`Scenario::resolve`] refuses a winding model until the step integrates the
-    /// windings (issue 21's next stage).
+    /// Validates and resolves `[motor]` (and `[supply]`) alone (`torsim motor`).
     pub fn resolve_motor(&self) -> Result<crate::model::Motor> {
-        resolve::motor(&self.motor)
+        resolve::motor_and_supply(self)
     }
 }
 

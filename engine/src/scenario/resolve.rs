@@ -11,18 +11,28 @@ use crate::model::{Coupling, Fatigue, MeanStress, Motor, Ratings, Rubber, Simula
 /// Validates every value of `s` and resolves it into a [`Train`].
 pub(super) fn resolve(s: &Scenario) -> Result<Train> {
     tree::check_form(s)?;
-    let motor = motor(&s.motor)?;
-    if motor.windings.is_some() {
+    let motor = motor_and_supply(s)?;
+    let simulation = simulation(&s.simulation, motor.line_frequency_hz)?;
+    if motor.windings.is_some() && simulation.adaptive {
         return Err(invalid(
-            "motor.model",
-            format!("\"{}\"", s.motor.model.as_deref().unwrap_or_default()),
-            "\"curves\" for a start-up, a study or an analysis of the train in this version \
-             (`torsim motor` reads the winding models)",
+            "simulation.step_control",
+            "\"adaptive\"",
+            "\"fixed\" with a motor modelled by its windings in this version (the step \
+             control does not yet estimate the fluxes' local error)",
         ));
     }
-    let simulation = simulation(&s.simulation, motor.line_frequency_hz)?;
     let fatigue = fatigue("fatigue", &s.fatigue)?;
     tree::train(s, motor, simulation, fatigue)
+}
+
+/// `[motor]` and, for a motor modelled by its windings, `[supply]`.
+pub(super) fn motor_and_supply(s: &Scenario) -> Result<Motor> {
+    let mut motor = motor(&s.motor)?;
+    let supply = super::windings::supply(s.supply.as_ref(), motor.windings.as_ref())?;
+    if let (Some(w), Some(supply)) = (motor.windings.as_mut(), supply) {
+        w.supply = supply;
+    }
+    Ok(motor)
 }
 
 /// `[motor]`.

@@ -36,6 +36,9 @@ pub struct Scenario {
     /// `[fatigue]`.
     #[serde(default)]
     pub fatigue: FatigueSpec,
+    /// `[supply]` (a motor modelled by its windings; SPEC.md 9.2).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub supply: Option<SupplySpec>,
     /// `[study]`: parsed here, used by the Monte-Carlo studies.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub study: Option<StudySpec>,
@@ -664,6 +667,35 @@ impl Default for SimulationSpec {
             newton_max_iterations: 25,
         }
     }
+}
+
+/// `[supply]`: the source of a motor modelled by its windings (SPEC.md 9.2). Every key is
+/// optional: the machine's rated voltage and frequency, no source impedance, `a_on = 0`.
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct SupplySpec {
+    /// Source line-to-line rms voltage [V].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub voltage_v: Option<f64>,
+    /// Source frequency [Hz].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub frequency_hz: Option<f64>,
+    /// Source resistance per phase [ohm].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub resistance_ohm: Option<f64>,
+    /// Source inductance per phase [H].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub inductance_h: Option<f64>,
+    /// Short-circuit power at the motor's bus [MVA] (with `x_over_r`, instead of the
+    /// resistance and inductance).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub short_circuit_mva: Option<f64>,
+    /// `X/R` of the source impedance (with `short_circuit_mva`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub x_over_r: Option<f64>,
+    /// Phase a's source voltage angle at `t = 0` [deg] (-90: a sine source).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub switch_on_angle_deg: Option<f64>,
 }
 
 /// `[fatigue]`.

@@ -18,10 +18,11 @@
 //!   `field_apply_speed_pu` to 0.95 (SPEC.md).
 
 use super::check::{non_negative, positive, within};
-use super::schema::MotorSpec;
+use super::schema::{MotorSpec, SupplySpec};
 use crate::error::{invalid, Result};
 use crate::model::machine::{
-    Axis, Bases, Circuit, FieldExcitation, InductionParams, Kind, StandardParams, Winding, Windings,
+    Axis, Bases, Circuit, FieldExcitation, InductionParams, Kind, StandardParams, Supply, Winding,
+    Windings,
 };
 
 /// The standard parameters' keys.
@@ -385,5 +386,102 @@ pub(super) fn windings(m: &MotorSpec, frequency_hz: f64, poles: u32) -> Result<O
             true,
             false,
         )?,
+        supply: Supply::rated(&bases),
+    }))
+}
+
+/// `[supply]` of a motor modelled by its windings (SPEC.md 9.2); `Err` naming the table for
+/// the curves model, whose supply is its torque curves' scale.
+///
+/// Decisions where SPEC.md is silent: every key defaults to the machine's rating (its rated
+/// voltage and frequency), a stiff source (no impedance) and `a_on = 0` (phase a's voltage
+/// at its positive peak at switch-on). The impedance is given either as `resistance_ohm` and
+/// `inductance_h` or as `short_circuit_mva` and `x_over_r` (`|Z| = V^2 / S_sc` at the source
+/// voltage), never a mix.
+pub(super) fn supply(s: Option<&SupplySpec>, w: Option<&Windings>) -> Result<Option<Supply>> {
+    let Some(w) = w else {
+        if s.is_some() {
+            return Err(invalid(
+                "supply",
+                "a [supply] table",
+                "only with a motor modelled by its windings (motor.model = \"synchronous\", \
+                 \"reluctance\" or \"induction\"); the curves model's supply is its torque \
+                 scales",
+            ));
+        }
+        return Ok(None);
+    };
+    let d = SupplySpec::default();
+    let s = s.unwrap_or(&d);
+    let rated = Supply::rated(&w.circuit.bases);
+    let voltage_v = within(
+        "supply.voltage_v",
+        s.voltage_v.unwrap_or(rated.voltage_v),
+        0.0,
+        1e7,
+        true,
+        false,
+    )?;
+    let frequency_hz = within(
+        "supply.frequency_hz",
+        s.frequency_hz.unwrap_or(rated.frequency_hz),
+        1.0,
+        1000.0,
+        false,
+        false,
+    )?;
+    let by_rl = s.resistance_ohm.is_some() || s.inductance_h.is_some();
+    let (resistance_ohm, inductance_h) = match (s.short_circuit_mva, s.x_over_r) {
+        (None, None) => (
+            non_negative("supply.resistance_ohm", s.resistance_ohm.unwrap_or(0.0))?,
+            non_negative("supply.inductance_h", s.inductance_h.unwrap_or(0.0))?,
+        ),
+        (Some(mva), Some(xr)) => {
+            if by_rl {
+                let (k, v) = match s.resistance_ohm {
+                    Some(r) => ("supply.resistance_ohm", r),
+                    None => ("supply.inductance_h", s.inductance_h.unwrap_or(f64::NAN)),
+                };
+                return Err(invalid(
+                    k,
+                    v,
+                    "not with short_circuit_mva and x_over_r: give one form of the impedance",
+                ));
+            }
+            let mva = within("supply.short_circuit_mva", mva, 0.0, 1e6, true, false)?;
+            let xr = within("supply.x_over_r", xr, 0.0, 1000.0, false, false)?;
+            let z = voltage_v * voltage_v / (mva * 1e6);
+            let r = z / (1.0 + xr * xr).sqrt();
+            (r, xr * r / (2.0 * std::f64::consts::PI * frequency_hz))
+        }
+        (Some(_), None) => {
+            return Err(invalid(
+                "supply.x_over_r",
+                "missing",
+                "X/R >= 0 (needed with short_circuit_mva)",
+            ))
+        }
+        (None, Some(_)) => {
+            return Err(invalid(
+                "supply.short_circuit_mva",
+                "missing",
+                "S_sc > 0 MVA (needed with x_over_r)",
+            ))
+        }
+    };
+    let a_on = within(
+        "supply.switch_on_angle_deg",
+        s.switch_on_angle_deg.unwrap_or(0.0),
+        -360.0,
+        360.0,
+        false,
+        false,
+    )?;
+    Ok(Some(Supply {
+        voltage_v,
+        frequency_hz,
+        resistance_ohm,
+        inductance_h,
+        switch_on_angle_rad: a_on.to_radians(),
     }))
 }

@@ -35,7 +35,7 @@
 //! lane's [`super::StepState`] as the scalar path hands it.
 
 use super::newmark::{
-    integrate, AnyTree, Observer, Paper, RunInfo, Shape, Specialised, NEWTON_REFRESH,
+    integrate, AnyTree, Electric, Observer, Paper, RunInfo, Shape, Specialised, NEWTON_REFRESH,
 };
 #[cfg(target_arch = "x86_64")]
 use super::step::{self, Machine, Run};
@@ -157,6 +157,7 @@ pub fn integrate_group<O, S, D>(
         Specialised::Any3 => kernel::<O, S, D, 3, AnyTree>(g, &mut start, &mut finish),
         Specialised::Any4 => kernel::<O, S, D, 4, AnyTree>(g, &mut start, &mut finish),
         Specialised::AnyMax => kernel::<O, S, D, MAX_NODES, AnyTree>(g, &mut start, &mut finish),
+        Specialised::Electric => kernel::<O, S, D, MAX_NODES, Electric>(g, &mut start, &mut finish),
     }
 }
 

@@ -175,8 +175,15 @@ pub struct StepState<F, const N: usize = MAX_NODES> {
     pub motor_torque_rate: F,
     /// Excitation frequency `w_exc = 2 w_l (1 - w_0/w_syn)` [rad/s].
     pub w_exc: F,
-    /// Excitation phase, wrapped to [-pi, pi) [rad].
+    /// Excitation phase, wrapped to [-pi, pi) [rad]; for a motor modelled by its windings
+    /// the supply's angle from the rotor's d axis.
     pub theta: F,
+    /// A motor modelled by its windings: the stator's phase currents a, b, c [A] (zero for
+    /// the curves model).
+    pub phase_current: [F; 3],
+    /// A motor modelled by its windings: the terminal voltage, the amplitude of its space
+    /// vector (the peak phase voltage of a balanced set) [V] (zero for the curves model).
+    pub terminal_voltage: F,
 }
 
 impl<F: Real, const N: usize> StepState<F, N> {
@@ -214,6 +221,8 @@ impl<F: Real, const N: usize> StepState<F, N> {
             motor_torque_rate: self.motor_torque_rate,
             w_exc: self.w_exc,
             theta: self.theta,
+            phase_current: self.phase_current,
+            terminal_voltage: self.terminal_voltage,
         }
     }
 }
@@ -303,6 +312,9 @@ pub(super) trait Shape {
     /// one division and both corrections in parallel, instead of two dependent divisions
     /// (node 1's pivot, then the root's).
     const PAIR: bool = false;
+    /// Whether the motor is modelled by its windings (their fluxes are integrated with the
+    /// train, `super::windings`), not by its torque curves.
+    const WINDINGS: bool = false;
     /// Node `i`'s parent.
     fn parent<F: Real>(p: &SolverParams<F>, i: usize) -> usize;
     /// The coupling slot of the element into node `i` ([`NO_COUPLING`]: a linear element).
@@ -350,6 +362,40 @@ impl Shape for AnyTree {
     #[inline(always)]
     fn coupling_node<F: Real>(p: &SolverParams<F>, s: usize) -> usize {
         p.couplings[s].node
+    }
+}
+
+/// Any tree driven by a motor modelled by its windings.
+pub(super) struct Electric;
+impl Shape for Electric {
+    const WINDINGS: bool = true;
+    #[inline(always)]
+    fn parent<F: Real>(p: &SolverParams<F>, i: usize) -> usize {
+        AnyTree::parent(p, i)
+    }
+    #[inline(always)]
+    fn slot<F: Real>(p: &SolverParams<F>, i: usize) -> usize {
+        AnyTree::slot(p, i)
+    }
+    #[inline(always)]
+    fn magnified<F: Real>(p: &SolverParams<F>, i: usize) -> bool {
+        AnyTree::magnified(p, i)
+    }
+    #[inline(always)]
+    fn fixed(fixed: &[bool], i: usize) -> bool {
+        AnyTree::fixed(fixed, i)
+    }
+    #[inline(always)]
+    fn load_share<F: Real>(p: &SolverParams<F>, i: usize) -> F {
+        AnyTree::load_share(p, i)
+    }
+    #[inline(always)]
+    fn n_couplings<F: Real>(p: &SolverParams<F>) -> usize {
+        AnyTree::n_couplings(p)
+    }
+    #[inline(always)]
+    fn coupling_node<F: Real>(p: &SolverParams<F>, s: usize) -> usize {
+        AnyTree::coupling_node(p, s)
     }
 }
 
@@ -623,6 +669,7 @@ pub fn integrate<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> R
         Specialised::Any3 => integrate_n::<F, O, 3, AnyTree>(p, obs),
         Specialised::Any4 => integrate_n::<F, O, 4, AnyTree>(p, obs),
         Specialised::AnyMax => integrate_n::<F, O, MAX_NODES, AnyTree>(p, obs),
+        Specialised::Electric => integrate_n::<F, O, MAX_NODES, Electric>(p, obs),
     }
 }
 
@@ -646,11 +693,16 @@ pub(super) enum Specialised {
     Any4,
     /// Any tree (runtime node loops).
     AnyMax,
+    /// Any tree driven by a motor modelled by its windings (runtime node loops).
+    Electric,
 }
 
 impl Specialised {
     /// The specialisation of `p`.
     pub(super) fn of<F: Real>(p: &SolverParams<F>) -> Self {
+        if p.has_windings {
+            return Self::Electric;
+        }
         match p.n_nodes {
             2 if Paper::<2, 0, 0>::matches(p) => Self::Paper2,
             3 if Paper::<3, 0, 0>::matches(p) => Self::Paper3Motor,

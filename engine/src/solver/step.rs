@@ -37,6 +37,7 @@ use super::newmark::{
     first_crossing, RunInfo, Shape, Status, StepState, FOLD_STEPS, GROW_AFTER, GROW_BELOW,
     NEWTON_MARGIN, NEWTON_REFRESH,
 };
+use super::windings::{self as wd, Pre, WindConsts, WindOut, WindState, WindValues};
 use super::{each_node, Observer, UNROLL_NODES};
 use crate::model::coupling::series_solve_n;
 use crate::model::curves::Poly;
@@ -71,6 +72,13 @@ lane_struct! {
         two_w_line: T,
         poles: T,
         err_coef: T,
+        /// The step's phase advances by `phase_k (phase_w dt - dphi_0)`: the curves'
+        /// excitation phase (`poles`, `w_syn`), or the supply's angle from the rotor's d axis
+        /// (the pole pairs, the supply's synchronous speed).
+        phase_w: T,
+        phase_k: T,
+        /// The windings (zero for the curves model).
+        wv: WindValues<T>,
     }
 }
 
@@ -100,6 +108,17 @@ impl<F: Real, const N: usize> StepParams<F, N> {
             two_w_line: p.two_w_line,
             poles: p.poles,
             err_coef: F::one() / (F::c(12.0) * p.step_tol),
+            phase_w: if p.has_windings {
+                p.windings.w_supply / p.windings.pole_pairs
+            } else {
+                p.w_syn
+            },
+            phase_k: if p.has_windings {
+                p.windings.pole_pairs
+            } else {
+                p.poles
+            },
+            wv: WindValues::of(&p.windings),
         }
     }
 }
@@ -161,12 +180,20 @@ lane_struct! {
         /// Constant part of each node's condensed diagonal: `sum (k_c - k_c f_c)` over its
         /// fixed children.
         d_fixed: [T; N],
+        /// The flux solve's (zero for the curves model).
+        wk: WindConsts<T>,
     }
 }
 
 impl<F: Real, const N: usize> Consts<F, N> {
-    /// The constants of `p` for Newmark's `b = beta dt^2` and `g = gamma dt`.
-    pub(super) fn new<P: Shape>(p: &SolverParams<F>, n: usize, b: F, g: F) -> Self {
+    /// The constants of `p` for Newmark's `b = beta dt^2` and `g = gamma dt`, the field (if
+    /// any) on its exciter (`field_on`) or its discharge resistor.
+    pub(super) fn new<P: Shape>(
+        p: &SolverParams<F>,
+        n: usize,
+        (b, g): (F, F),
+        field_on: bool,
+    ) -> Self {
         let zero = F::zero();
         let mut c = Consts {
             inv_wsyn: F::one() / p.w_syn,
@@ -180,6 +207,12 @@ impl<F: Real, const N: usize> Consts<F, N> {
             inv_d_fixed: [zero; N],
             f_fixed: [zero; N],
             d_fixed: [zero; N],
+            wk: if p.has_windings {
+                // `g = dt/2` is the trapezoidal rule's `h`.
+                WindConsts::new(&p.windings, g, field_on)
+            } else {
+                WindConsts::zero()
+            },
         };
         for i in 1..n {
             c.k_lin[i] = p.stiffness[i] * b + p.damping[i] * g;
@@ -214,8 +247,8 @@ impl<F: Real, const N: usize> Consts<F, N> {
 
     /// The constants of the average-acceleration rule (`beta = 1/4`, `gamma = 1/2`) at step
     /// `dt`.
-    pub(super) fn at_step<P: Shape>(p: &SolverParams<F>, n: usize, dt: F) -> Self {
-        Self::new::<P>(p, n, F::c(0.25) * dt * dt, F::c(0.5) * dt)
+    pub(super) fn at_step<P: Shape>(p: &SolverParams<F>, n: usize, dt: F, field_on: bool) -> Self {
+        Self::new::<P>(p, n, (F::c(0.25) * dt * dt, F::c(0.5) * dt), field_on)
     }
 }
 
@@ -259,6 +292,8 @@ lane_struct! {
         d_prev: [T; C],
         theta: T,
         dt: T,
+        /// The windings (zero for the curves model).
+        ws: WindState<T>,
     }
 }
 
@@ -311,6 +346,7 @@ pub(super) fn evaluate<T: ln::Num, const N: usize, P: Shape>(
     (q, v, x): (&[T; N], &[T; N], &[T; N]),
     (s_th, c_th): (T, T),
     d_guess: &[T; C],
+    pre: &Pre<T>,
     e: &mut Eval<T, N>,
 ) {
     let zero = T::c(0.0);
@@ -326,17 +362,26 @@ pub(super) fn evaluate<T: ln::Num, const N: usize, P: Shape>(
         w[i] = w[pa] - v[i];
         acc[i] = acc[pa] - x[i];
     });
-    // Motor torque.
+    // Motor torque: the curves', or the windings' air-gap torque at the fluxes this iterate
+    // gives (module docs of `windings`).
     let w0 = v[0];
-    let (n0, in0) = clip_pu(w0 * k.inv_wsyn);
-    let (a_avg, da_avg) = sp.torque_avg.eval_d(n0);
-    let (a_osc, da_osc) = sp.torque_osc.eval_d(n0);
-    e.t_m = a_avg + a_osc * s_th;
-    let tm_w = (da_avg + da_osc * s_th) * k.inv_wsyn * in0;
-    let tm_th = a_osc * c_th;
-    e.tm_w = tm_w;
-    e.tm_th = tm_th;
-    let dtm_dx0 = tm_w * g - tm_th * sp.poles * b;
+    let dtm_dx0 = if P::WINDINGS {
+        let (t_e, dte) = wd::torque(&sp.wv, &k.wk, pre, w0, (s_th, c_th), (sp.phase_k * b, g));
+        e.t_m = t_e;
+        e.tm_w = zero;
+        e.tm_th = zero;
+        dte
+    } else {
+        let (n0, in0) = clip_pu(w0 * k.inv_wsyn);
+        let (a_avg, da_avg) = sp.torque_avg.eval_d(n0);
+        let (a_osc, da_osc) = sp.torque_osc.eval_d(n0);
+        e.t_m = a_avg + a_osc * s_th;
+        let tm_w = (da_avg + da_osc * s_th) * k.inv_wsyn * in0;
+        let tm_th = a_osc * c_th;
+        e.tm_w = tm_w;
+        e.tm_th = tm_th;
+        tm_w * g - tm_th * sp.poles * b
+    };
     e.dtm_dx0 = dtm_dx0;
     // Excitation frequency: every frequency-dependent damping reads it.
     e.w_exc = sp.two_w_line * (one - w0 * k.inv_wsyn);
@@ -570,6 +615,8 @@ fn rest_state<F: Real, const N: usize>(n: usize) -> StepState<F, N> {
         motor_torque_rate: zero,
         w_exc: zero,
         theta: zero,
+        phase_current: [zero; 3],
+        terminal_voltage: zero,
     }
 }
 
@@ -585,7 +632,7 @@ fn fill_state<T: ln::Num, const N: usize, P: Shape>(
     (step, t, dt): (u64, T::S, T::S),
     (q, v, x, dq): (&[T; N], &[T; N], &[T; N], &[T; N]),
     e: &Eval<T, N>,
-    theta: T::S,
+    (theta, wo, theta_s): (T::S, &WindOut<T>, T::S),
 ) {
     st.step = step;
     st.t = t;
@@ -612,10 +659,64 @@ fn fill_state<T: ln::Num, const N: usize, P: Shape>(
     for s in 0..C {
         st.rubber_deflection[s] = e.d[s].lane(l);
     }
-    st.motor_torque = e.t_m.lane(l);
-    st.motor_torque_rate = e.tm_w.lane(l) * x0 + e.tm_th.lane(l) * p.poles * (p.w_syn - v0);
     st.w_exc = e.w_exc.lane(l);
     st.theta = theta;
+    if P::WINDINGS {
+        // The phase currents from the rotor's frame: phase a's axis is at `theta_e =
+        // theta_s - delta` from the d axis.
+        st.motor_torque = wo.te.lane(l);
+        st.motor_torque_rate = wo.te_rate.lane(l);
+        let (id, iq) = (wo.id.lane(l), wo.iq.lane(l));
+        let th_e = theta_s - theta;
+        let third = T::S::c(2.0 * std::f64::consts::PI / 3.0);
+        for (k, shift) in [T::S::c(0.0), -third, third].into_iter().enumerate() {
+            let (sn, cs) = (th_e + shift).sin_cos();
+            st.phase_current[k] = id * cs - iq * sn;
+        }
+        let (vd, vq) = (wo.vd.lane(l), wo.vq.lane(l));
+        st.terminal_voltage = (vd * vd + vq * vq).sqrt();
+    } else {
+        st.motor_torque = e.t_m.lane(l);
+        st.motor_torque_rate = e.tm_w.lane(l) * x0 + e.tm_th.lane(l) * p.poles * (p.w_syn - v0);
+    }
+}
+
+/// A motor modelled by its windings, at an accepted step's end `t` of lane `l` (SPEC.md 9.1):
+/// the field's application when the speed first reaches its apply speed (its resistance and
+/// voltage change from the next step on: the step's constants and the field row of the flux
+/// rates anew), and pull-in, synchronism reached and held for 5 electrical cycles by a
+/// salient rotor with its field applied (the run goes on after it).
+#[inline(never)]
+fn windings_after_step<T: ln::Num, const N: usize, P: Shape>(
+    r: &mut Run<'_, T::S, impl Observer<T::S>, N>,
+    m: &mut Machine<T, N>,
+    n: usize,
+    l: usize,
+    t: T::S,
+) {
+    let w = &r.p.windings;
+    let speed = m.s.v[0].lane(l);
+    if w.has_field && !r.field_on && speed >= w.field_apply_speed {
+        r.field_on = true;
+        r.set_level::<T, P>(n, l, m);
+        let mut ws = m.s.ws.get_lane(l);
+        ws.v_f = w.field_voltage;
+        let wv = m.sp.wv.get_lane(l);
+        let wk = m.k.wk.get_lane(l);
+        wd::field_rate(&wv, &wk, &ws.psi, &mut ws.f, ws.v_f);
+        m.s.ws.set_lane(l, &ws);
+    }
+    let w_syn = w.w_supply / w.pole_pairs;
+    if (speed / w_syn - T::S::c(1.0)).abs() < T::S::c(1e-3) {
+        let since = *r.sync_since.get_or_insert(t);
+        let cycles = T::S::c(5.0 * std::f64::consts::TAU) / w.w_supply;
+        let excited = !w.has_field || r.field_on;
+        if w.salient && excited && r.info.t_pullin.is_none() && t - since >= cycles {
+            r.info.t_pullin = Some(since);
+        }
+    } else {
+        r.sync_since = None;
+    }
 }
 
 /// One sample's side of a run: its parameters, observer, step control and counters (plain
@@ -637,6 +738,10 @@ pub(super) struct Run<'a, F, O, const N: usize> {
     /// Newton's measured quadratic constant (infinite until measured: the first step takes
     /// two updates).
     newton_c: F,
+    /// A motor modelled by its windings: the field on its exciter (applied), and since when
+    /// the speed has stayed within `1e-3` of synchronous (pull-in, SPEC.md 9.1).
+    field_on: bool,
+    sync_since: Option<F>,
 }
 
 /// A sample's lane at its start: the values [`Machine::load`] puts into a lane.
@@ -662,7 +767,7 @@ impl<F: Real, O: Observer<F>, const N: usize> Run<'_, F, O, N> {
         m: &mut Machine<T, N>,
     ) {
         self.dt = self.step_of(self.level);
-        m.k.set_lane(l, &Consts::at_step::<P>(self.p, n, self.dt));
+        m.k.set_lane(l, &Consts::at_step::<P>(self.p, n, self.dt, self.field_on));
         m.s.dt.set_lane(l, self.dt);
         self.calm = 0;
     }
@@ -682,10 +787,31 @@ pub(super) fn start<'a, F: Real, O: Observer<F>, const N: usize, P: Shape>(
     let mut s = State::<F, N>::zero();
     // Initial accelerations: at rest the residual is linear in x with the bare inertia matrix
     // (b = g = 0), so one Newton update from x = 0 is exact.
-    let k0 = Consts::<F, N>::new::<P>(p, n, zero, zero);
+    let k0 = Consts::<F, N>::new::<P>(p, n, (zero, zero), false);
     let mut e0 = Eval::<F, N>::zero();
+    let mut wo = WindOut::zero();
+    if P::WINDINGS {
+        // At rest with no flux; the supply's angle from the d axis is `a_on`.
+        let a_on = wrap_phase(p.windings.switch_on_angle);
+        s.theta = a_on;
+        s.ws.theta_s = a_on;
+        let (f, out) = wd::rates(&sp.wv, &k0.wk, &s.ws.psi, zero, zero, a_on.sin_cos());
+        s.ws.f = f;
+        wo = out;
+    }
     let sc = s.theta.sin_cos();
-    evaluate::<F, N, P>(p, &sp, n, &k0, (&s.q, &s.v, &s.a), sc, &s.d_prev, &mut e0);
+    let pre = wd::pre(&k0.wk, &s.ws);
+    evaluate::<F, N, P>(
+        p,
+        &sp,
+        n,
+        &k0,
+        (&s.q, &s.v, &s.a),
+        sc,
+        &s.d_prev,
+        &pre,
+        &mut e0,
+    );
     s.a = e0.dx.map(|d| -d);
     // Step control (module docs of `newmark`): steps of `dt_min 2^level`.
     let dt_q = p.quantum();
@@ -700,7 +826,7 @@ pub(super) fn start<'a, F: Real, O: Observer<F>, const N: usize, P: Shape>(
         p.dt
     };
     s.dt = dt;
-    let k = Consts::<F, N>::at_step::<P>(p, n, dt);
+    let k = Consts::<F, N>::at_step::<P>(p, n, dt, false);
     let mut st = rest_state::<F, N>(n);
     let rest = [zero; N];
     fill_state::<F, N, P>(
@@ -711,7 +837,7 @@ pub(super) fn start<'a, F: Real, O: Observer<F>, const N: usize, P: Shape>(
         (0, zero, zero),
         (&rest, &rest, &s.a, &rest),
         &e0,
-        zero,
+        (s.theta, &wo, s.ws.theta_s),
     );
     obs.observe_n::<N>(&st);
     let info = RunInfo {
@@ -742,6 +868,8 @@ pub(super) fn start<'a, F: Real, O: Observer<F>, const N: usize, P: Shape>(
         calm: 0,
         w_exc: e0.w_exc,
         newton_c: F::infinity(),
+        field_on: false,
+        sync_since: None,
     };
     Ok((run, Start { sp, k, s }))
 }
@@ -842,12 +970,18 @@ pub(super) fn step<T, O, D, const N: usize, P>(
         v_pred[i] = s.v[i] + half * dt * s.a[i];
     }
     // Phase advance without the unknown part: p (w_syn dt - dphi0_pred).
-    let dth_pred = sp.poles * ((sp.w_syn - s.v[0]) * dt - quarter * dt * dt * s.a[0]);
+    let dth_pred = sp.phase_k * ((sp.phase_w - s.v[0]) * dt - quarter * dt * dt * s.a[0]);
     let mut x = s.a;
     let x0_first = x[0];
     let th_base = s.theta + dth_pred;
     let mut sc_first = (T::c(0.0), T::c(0.0));
-    (th_base - sp.poles * b * x0_first).sin_cos_where(running, &mut sc_first);
+    (th_base - sp.phase_k * b * x0_first).sin_cos_where(running, &mut sc_first);
+    // The flux solve's part that the step's start fixes.
+    let pre = if P::WINDINGS {
+        wd::pre(&m.k.wk, &s.ws)
+    } else {
+        Pre::zero()
+    };
     // Newton, lane by lane masked (module docs).
     let mut act = running;
     let mut conv = T::M::splat(false);
@@ -875,11 +1009,11 @@ pub(super) fn step<T, O, D, const N: usize, P>(
         }
         // The phase's sine and cosine rotated by the iteration's correction, or anew where
         // the correction is not small.
-        let eps = -sp.poles * b * (x[0] - x0_first);
+        let eps = -sp.phase_k * b * (x[0] - x0_first);
         let mut sc = rotate(sc_first, eps);
         let far = act.and_not(eps.abs().lt(T::c(1e-3)));
         if far.any() {
-            (th_base - sp.poles * b * x[0]).sin_cos_where(far, &mut sc);
+            (th_base - sp.phase_k * b * x[0]).sin_cos_where(far, &mut sc);
         }
         // The rubber takes almost all of a twist change (K_G >> k_R): a good series-solve
         // guess.
@@ -895,9 +1029,11 @@ pub(super) fn step<T, O, D, const N: usize, P>(
         // instructions).
         let all = T::WIDTH == 1 || act.all();
         if all {
-            evaluate::<T, N, P>(p0, sp, n, &m.k, (&qi, &vi, &x), sc, &guess, &mut m.last);
+            let e = &mut m.last;
+            evaluate::<T, N, P>(p0, sp, n, &m.k, (&qi, &vi, &x), sc, &guess, &pre, e);
         } else {
-            evaluate::<T, N, P>(p0, sp, n, &m.k, (&qi, &vi, &x), sc, &guess, &mut m.masked);
+            let e = &mut m.masked;
+            evaluate::<T, N, P>(p0, sp, n, &m.k, (&qi, &vi, &x), sc, &guess, &pre, e);
         }
         let e = if all { &m.last } else { &m.masked };
         let mut dmax = T::c(0.0);
@@ -1036,8 +1172,24 @@ pub(super) fn step<T, O, D, const N: usize, P>(
         s.v[i] = T::select(accepted, s.v_hi[i] + s.v_lo[i], s.v[i]);
         s.a[i] = T::select(accepted, x[i], s.a[i]);
     }
-    let theta = wrap_phase(th_base - sp.poles * b * x[0]);
+    let theta = wrap_phase(th_base - sp.phase_k * b * x[0]);
     s.theta = T::select(accepted, theta, s.theta);
+    // The windings at the accepted step: the fluxes solved exactly for its motor speed and
+    // supply angle, their rates (the next step's `f_0`), the supply's phase.
+    let mut wo = WindOut::zero();
+    if P::WINDINGS {
+        let mut sc = (T::c(0.0), T::c(0.0));
+        theta.sin_cos_where(accepted, &mut sc);
+        let (psi, f, out) = wd::accept(&sp.wv, &m.k.wk, &pre, s.ws.v_f, s.v[0], sc);
+        for j in 0..wd::FLUXES {
+            s.ws.psi[j] = T::select(accepted, psi[j], s.ws.psi[j]);
+            s.ws.f[j] = T::select(accepted, f[j], s.ws.f[j]);
+        }
+        let th_s = wrap_phase(s.ws.theta_s + sp.wv.w_e * dt);
+        s.ws.theta_s = T::select(accepted, th_s, s.ws.theta_s);
+        wo = out;
+        m.last.t_m = T::select(accepted, out.te, m.last.t_m);
+    }
     // The accepted steps: end, observe, pull-in, growth.
     for l in 0..T::WIDTH {
         if !accepted.lane(l) {
@@ -1073,22 +1225,27 @@ pub(super) fn step<T, O, D, const N: usize, P>(
         r.w_exc = m.last.w_exc.lane(l);
         let step = r.info.steps;
         let state = (&s.q, &s.v, &x, &dq);
+        let wind = (th, &wo, s.ws.theta_s.lane(l));
         if N <= UNROLL_NODES {
             // A fresh state each step: not carried across steps, an inlined observer reads it
             // from registers. Larger trains update one state in place (a fresh one would
             // copy all [`MAX_NODES`] entries).
             let mut fresh = r.st;
             let k = (step, t, dt);
-            fill_state::<T, N, P>(&mut fresh, p0, r.p, (n, l), k, state, &m.last, th);
+            fill_state::<T, N, P>(&mut fresh, p0, r.p, (n, l), k, state, &m.last, wind);
             r.obs.observe_n::<N>(&fresh);
         } else {
             let k = (step, t, dt);
-            fill_state::<T, N, P>(&mut r.st, p0, r.p, (n, l), k, state, &m.last, th);
+            fill_state::<T, N, P>(&mut r.st, p0, r.p, (n, l), k, state, &m.last, wind);
             r.obs.observe_n::<N>(&r.st);
         }
+
         // Pull-in inside the step, on the motor speed's Hermite interpolant (also when a
         // slip-cycle maximum only grazes the pull-in speed between two step ends).
         let (w0, w1) = (w0_old.lane(l), s.v[0].lane(l));
+        if P::WINDINGS {
+            windings_after_step::<T, N, P>(r, m, n, l, t);
+        }
         let pulled_in =
             first_crossing(w0, w1, a0_old.lane(l) * dt, x[0].lane(l) * dt, r.p.w_pullin);
         if let Some(sx) = pulled_in {

@@ -763,7 +763,7 @@ fn direct_on_line_start_of_a_rigid_rotor_matches_rk4_and_settles_at_the_circuit_
 
 #[test]
 fn synchronous_start_applies_the_field_pulls_in_and_settles_at_the_load_angle() {
-    use torsim_engine::model::machine::{FieldExcitation, RigidStart, Windings};
+    use torsim_engine::model::machine::{FieldExcitation, RigidStart, Supply, Windings};
     let c = standard().to_circuit(sync_bases(), true).unwrap();
     let w = Windings {
         circuit: c.clone(),
@@ -771,6 +771,7 @@ fn synchronous_start_applies_the_field_pulls_in_and_settles_at_the_load_angle() 
         field_discharge_ratio: 5.0,
         excitation: FieldExcitation::CurrentPu(1.2),
         field_apply_speed_pu: 0.95,
+        supply: Supply::rated(&sync_bases()),
     };
     let b = sync_bases();
     let (w_s, t_b) = (b.synchronous_speed(), b.torque());

@@ -19,6 +19,8 @@
 //! - [`machine`]: the dq machine models of SPEC.md 9.6: locked-slip torque against the
 //!   equivalent circuit and against time stepping, open-circuit voltage, the classical
 //!   conversion of the standard parameters.
+//! - [`electric`]: a motor modelled by its windings in the train's step against a dense
+//!   Newton reference of the same discrete equations, the lanes against the scalar step.
 //! - [`curves`]: the Table 1 torque curves (paper Fig. 5) and the Table 2 rubber slope.
 //! - [`shaders`]: WGSL parsed and validated by naga, struct layouts against the Rust mirror.
 //! - [`gpu`]: backend parity (GPU f32 and CPU f32 against CPU f64) on jittered presets.
@@ -29,6 +31,7 @@
 mod accuracy;
 mod batch;
 mod curves;
+mod electric;
 mod energy;
 mod gpu;
 mod integrator;

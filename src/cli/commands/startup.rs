@@ -33,7 +33,7 @@ pub(super) fn cmd_simulate(
         out.newton_iters_max,
         wall
     );
-    for k in crate::metrics::catalog::main_keys() {
+    for k in crate::metrics::catalog::main_keys(t.motor.windings.is_some()) {
         let val = &v[k];
         let s = match val {
             serde_json::Value::Number(n) => {
