@@ -89,14 +89,40 @@ pub fn outcome_json(t: &Train, out: &Outcome) -> Value {
         "newton_iters_max": out.newton_iters_max,
     });
     let (elements, rings) = out.by_name(t);
-    json!({
+    let mut v = json!({
         "scenario": t.name,
         "metrics": out.metrics,
         "elements": elements,
         "rings": rings,
         "status": out.status,
         "solver": solver,
-    })
+    });
+    if let Some(w) = t.motor.windings.as_ref().filter(|w| !w.events.is_empty()) {
+        // SPEC.md 9.5: per event, each element's peak torque in the event's window.
+        let events: serde_json::Map<String, Value> = w
+            .events
+            .iter()
+            .zip(&out.events)
+            .map(|(e, per)| {
+                let els: serde_json::Map<String, Value> = t
+                    .elements
+                    .iter()
+                    .zip(per)
+                    .map(|(el, &nm)| (el.name.clone(), json!({ "max_torque_nm": nm })))
+                    .collect();
+                let end = e.t_s + e.duration_s;
+                // The kind and its own values (`kind`, `retained`, ...), then the window.
+                let mut ev = json!(e.kind);
+                ev["t_s"] = json!(e.t_s);
+                ev["end_s"] = json!(end);
+                ev["window_end_s"] = json!(end + e.window_s);
+                ev["elements"] = Value::Object(els);
+                (e.name.clone(), ev)
+            })
+            .collect();
+        v["events"] = Value::Object(events);
+    }
+    v
 }
 
 /// One start-up of `t` on the CPU f64 reference, as [`outcome_json`].

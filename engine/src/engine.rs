@@ -23,6 +23,10 @@ pub struct Outcome {
     pub elements: Vec<ElementMetrics>,
     /// Per ring, in ring order.
     pub rings: Vec<RingMetrics>,
+    /// Per event (time order), per train element (element order): the largest total torque
+    /// on the element's own shaft in the event's window [N m] (SPEC.md 9.5; empty without
+    /// events).
+    pub events: Vec<Vec<f64>>,
     /// How the integration ended.
     pub status: Status,
     /// Accepted steps.
@@ -47,6 +51,7 @@ fn outcome<F: Real>(obs: MetricsObserver<F>, info: &RunInfo<F>) -> Outcome {
         metrics: m.metrics,
         elements: m.elements,
         rings: m.rings,
+        events: m.events,
         status: info.status,
         steps: info.steps,
         rejected_steps: info.rejected,

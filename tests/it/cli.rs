@@ -537,3 +537,108 @@ fn issue_8_no_xdg_runtime_dir_warning_on_a_headless_gpu_run() {
     assert_eq!(out.status.code(), Some(0), "{err}");
     assert!(!err.contains("XDG_RUNTIME_DIR"), "{err}");
 }
+
+/// An induction motor on the paper's train, for the event cases below.
+const INDUCTION_MOTOR: &str = concat!(
+    "[motor]\nmodel = \"induction\"\nrated_apparent_power_va = 2.3e6\n",
+    "rated_voltage_v = 6600.0\nstator_resistance_ohm = 0.11\nstator_leakage_h = 0.0068\n",
+    "magnetising_h = 0.30\nrotor_resistance_ohm = 0.75\nrotor_leakage_h = 0.0035\n",
+    "[simulation]\nt_end_s = 2.0\n",
+);
+
+/// A synchronous motor (standard parameters) on the paper's train.
+const SYNCHRONOUS_MOTOR: &str = concat!(
+    "[motor]\nmodel = \"synchronous\"\nrated_apparent_power_va = 2.5e6\n",
+    "rated_voltage_v = 6600.0\nx_d = 1.8\nx_q = 1.2\nx_l = 0.15\nx_d_t = 0.3\n",
+    "x_d_st = 0.2\nx_q_st = 0.25\nT_d0_t_s = 5.0\nT_d0_st_s = 0.03\n",
+    "T_q0_st_s = 0.05\nr_s = 0.005\n[simulation]\nt_end_s = 2.0\n",
+);
+
+#[test]
+fn cli_bad_events_exit_2_naming_the_key_and_write_nothing() {
+    // SPEC.md 9.3 and issue 21's bad-input list: each case's message names the key, the
+    // value and the allowed range; --trace writes no file.
+    let dip = |extra: &str| {
+        format!("[[event]]\nname = \"dip\"\nkind = \"voltage_dip\"\nt_s = 0.5\n{extra}")
+    };
+    let cases: Vec<(String, &[&str])> = vec![
+        (
+            format!("{INDUCTION_MOTOR}[[event]]\nname = \"x\"\nkind = \"brownout\"\nt_s = 0.5\n"),
+            &["event.x.kind", "brownout", "\"voltage_dip\""],
+        ),
+        (
+            format!("{INDUCTION_MOTOR}{}", dip("duration_s = 0.1\nretained = 0.5\n").replace("t_s = 0.5", "t_s = 2.5")),
+            &["event.dip.t_s", "2.5", "(0, t_end_s = 2) s"],
+        ),
+        (
+            format!("{INDUCTION_MOTOR}{}", dip("duration_s = 1.6\nretained = 0.5\n")),
+            &["event.dip.duration_s", "1.6", "t_end_s - t_s = 1.5"],
+        ),
+        (
+            format!(
+                "{INDUCTION_MOTOR}{}[[event]]\nname = \"transfer\"\nkind = \"interruption\"\nt_s = 0.6\nduration_s = 0.1\n",
+                dip("duration_s = 0.3\nretained = 0.5\n")
+            ),
+            &["event.transfer.t_s", "0.6", "do not overlap"],
+        ),
+        (
+            format!("{SYNCHRONOUS_MOTOR}[[event]]\nname = \"sd\"\nkind = \"star_delta\"\nt_s = 0.5\nduration_s = 0.05\n"),
+            &["event.sd.kind", "star_delta", "synchronous or reluctance machine is not"],
+        ),
+        (
+            format!("{INDUCTION_MOTOR}[[event]]\nname = \"f\"\nkind = \"field_apply\"\nt_s = 0.5\n"),
+            &["event.f.kind", "field_apply", "synchronous machine"],
+        ),
+        (
+            format!("{INDUCTION_MOTOR}{}", dip("duration_s = 0.1\nretained = 0.5\nreconnect = true\n")),
+            &["event.dip.reconnect", "not read by kind = \"voltage_dip\""],
+        ),
+        (
+            format!("{INDUCTION_MOTOR}{}", dip("duration_s = 0.1\n")),
+            &["event.dip.retained", "missing", "[0, 1)"],
+        ),
+        (
+            format!("{INDUCTION_MOTOR}{}", dip("duration_s = 0.1\nretained = 1.2\n")),
+            &["event.dip.retained", "1.2", "[0, 1)"],
+        ),
+        (
+            dip("duration_s = 0.1\nretained = 0.5\n"),
+            &["event.dip", "only with a motor modelled by its windings"],
+        ),
+        (
+            format!(
+                "{INDUCTION_MOTOR}{}{}",
+                dip("duration_s = 0.1\nretained = 0.5\n"),
+                dip("duration_s = 0.1\nretained = 0.5\n").replace("t_s = 0.5", "t_s = 1.0")
+            ),
+            &["event[1].name", "\"dip\"", "no other event has"],
+        ),
+    ];
+    let dir = scratch("bad-events");
+    for (i, (body, fragments)) in cases.iter().enumerate() {
+        let path = dir.join(format!("case{i:02}.toml"));
+        let trace = dir.join(format!("case{i:02}.csv"));
+        std::fs::write(&path, body).unwrap();
+        let out = torsim(&[
+            "simulate",
+            path.to_str().unwrap(),
+            "--trace",
+            trace.to_str().unwrap(),
+        ]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(
+            out.status.code(),
+            Some(2),
+            "case {i} ({body:?}): stderr {err}"
+        );
+        assert_eq!(
+            err.trim().lines().count(),
+            1,
+            "case {i}: one message, got {err}"
+        );
+        for f in *fragments {
+            assert!(err.contains(f), "case {i}: message lacks {f:?}: {err}");
+        }
+        assert!(!trace.exists(), "case {i}: nothing written");
+    }
+}

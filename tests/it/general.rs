@@ -751,6 +751,7 @@ fn general_specialised_step_equals_general_loops() {
             metrics: m.metrics,
             elements: m.elements,
             rings: m.rings,
+            events: m.events,
             status: Status::Ok,
             steps: steps_s,
             rejected_steps: 0,

@@ -799,6 +799,7 @@ pub fn outcome<R: layout::DeviceFloat>(
         metrics: m.metrics,
         elements: m.elements,
         rings: m.rings,
+        events: m.events,
         status,
         steps: s.step as u64,
         rejected_steps: s.rejected as u64,

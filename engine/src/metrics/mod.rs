@@ -38,7 +38,7 @@
 pub mod catalog;
 pub mod rainflow;
 
-use crate::model::params::{SolverParams, MAX_NODES};
+use crate::model::params::{SolverParams, MAX_EVENTS, MAX_NODES};
 use crate::model::{Real, DEG_PER_RAD};
 use crate::solver::{
     each_node, first_crossing, turning_point, Hermite, RunInfo, StepState, UNROLL_NODES,
@@ -149,6 +149,9 @@ pub struct AllMetrics {
     pub elements: Vec<ElementMetrics>,
     /// Per ring, in ring order.
     pub rings: Vec<RingMetrics>,
+    /// Per event (time order), per train element (element order): the largest total torque
+    /// on the element's own shaft in the event's window [N m] (SPEC.md 9.5).
+    pub events: Vec<Vec<f64>>,
 }
 
 /// Running extremes of one element (referred SI units).
@@ -191,7 +194,7 @@ pub struct Accumulated {
 }
 
 /// The electrical extremes of a run whose motor is modelled by its windings (SPEC.md 9.5).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct ElectricalAcc {
     /// Largest `|T_e|` [N m].
     pub max_airgap_nm: f64,
@@ -199,6 +202,9 @@ pub struct ElectricalAcc {
     pub max_phase_current_a: f64,
     /// Smallest terminal voltage (space-vector amplitude) [V].
     pub min_terminal_voltage_v: f64,
+    /// Per event (time order), per train element (element order): the largest total torque
+    /// in the event's window, referred [N m].
+    pub event_max_torque_nm: Vec<Vec<f64>>,
 }
 
 /// The closed rainflow count of one S-N slot.
@@ -318,18 +324,32 @@ impl Accumulated {
             fatigue_damage: damage,
             safe_starts: (damage > 0.0).then(|| 1.0 / damage),
             left_fit_range: self.left_fit_range,
-            max_airgap_torque_pct: self.electrical.map(|e| pct(e.max_airgap_nm)),
+            max_airgap_torque_pct: self.electrical.as_ref().map(|e| pct(e.max_airgap_nm)),
             max_stator_current_pu: self
                 .electrical
+                .as_ref()
                 .map(|e| e.max_phase_current_a / p.windings.current_base.f64()),
             min_terminal_voltage_pu: self
                 .electrical
+                .as_ref()
                 .map(|e| e.min_terminal_voltage_v / p.windings.voltage_base.f64()),
         };
+        let events = self.electrical.map_or(vec![], |e| {
+            e.event_max_torque_nm
+                .iter()
+                .map(|per| {
+                    per.iter()
+                        .zip(p.train_elements())
+                        .map(|(t, i)| t / p.ratio[i].f64())
+                        .collect()
+                })
+                .collect()
+        });
         AllMetrics {
             metrics,
             elements,
             rings,
+            events,
         }
     }
 }
@@ -481,6 +501,11 @@ pub struct MetricsObserver<F: Real> {
     max_te: F,
     max_current: F,
     min_voltage: F,
+    /// Events with metrics windows: the step's largest element torques, and each event's
+    /// largest element torques in its window (referred N m).
+    windows: bool,
+    step_t: [F; MAX_NODES],
+    event_t: [[F; MAX_NODES]; MAX_EVENTS],
 }
 
 impl<F: Real> MetricsObserver<F> {
@@ -513,6 +538,9 @@ impl<F: Real> MetricsObserver<F> {
             max_te: zero,
             max_current: zero,
             min_voltage: F::infinity(),
+            windows: p.has_windings && p.windings.n_events > 0,
+            step_t: [zero; MAX_NODES],
+            event_t: [[zero; MAX_NODES]; MAX_EVENTS],
         }
     }
 
@@ -541,6 +569,13 @@ impl<F: Real> MetricsObserver<F> {
                 max_airgap_nm: self.max_te.f64(),
                 max_phase_current_a: self.max_current.f64(),
                 min_terminal_voltage_v: self.min_voltage.f64(),
+                event_max_torque_nm: (0..p.windings.n_events)
+                    .map(|e| {
+                        p.train_elements()
+                            .map(|i| self.event_t[e][i].f64())
+                            .collect()
+                    })
+                    .collect(),
             }),
         }
     }
@@ -597,6 +632,9 @@ impl<F: Real> MetricsObserver<F> {
                 }
                 if let Some((_, tx)) = turning_point(pr.tt, tt, pr.dtt * dt, dtt * dt) {
                     raise(&mut self.max_t[i], tx.abs());
+                    if self.windows {
+                        raise(&mut self.step_t[i], tx.abs());
+                    }
                 }
                 let chord = lpart - pr.lpart;
                 let d0 = (pr.dts - frac * self.prev_tm_rate) * dt - chord;
@@ -608,6 +646,9 @@ impl<F: Real> MetricsObserver<F> {
             }
             raise(&mut self.max_abs[i], q.abs());
             raise(&mut self.max_t[i], tt.abs());
+            if self.windows {
+                raise(&mut self.step_t[i], tt.abs());
+            }
             raise(&mut self.max_ts[i], ts.abs());
             raise(&mut self.max_dyn[i], dy.abs());
             if slot != usize::MAX {
@@ -675,6 +716,19 @@ impl<F: Real> MetricsObserver<F> {
         }
         self.prev_w0 = w0;
         self.prev_a0 = a0;
+        if self.windows {
+            // Each event's window takes the step's largest element torques when the step
+            // ends inside it.
+            let w = &p.windings;
+            for e in 0..w.n_events {
+                if s.t >= w.event_from[e] && s.t <= w.event_to[e] {
+                    for i in p.train_elements() {
+                        raise(&mut self.event_t[e][i], self.step_t[i]);
+                    }
+                }
+            }
+            self.step_t = [F::zero(); MAX_NODES];
+        }
         if p.has_windings {
             raise(&mut self.max_te, s.motor_torque.abs());
             for k in 0..3 {

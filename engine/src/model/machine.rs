@@ -514,6 +514,49 @@ pub struct Windings {
     pub field_apply_speed_pu: f64,
     /// The supply the stator is connected to (SPEC.md 9.2).
     pub supply: Supply,
+    /// The electrical events of the run, in time order (SPEC.md 9.3).
+    pub events: Vec<Event>,
+}
+
+/// What an electrical event does (SPEC.md 9.3).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case", tag = "kind")]
+pub enum EventKind {
+    /// The source voltage drops to `retained` of itself for the event's duration, its phase
+    /// shifted by `phase_jump_rad` meanwhile.
+    VoltageDip {
+        /// Retained voltage (0..1).
+        retained: f64,
+        /// Phase jump during the dip [rad].
+        phase_jump_rad: f64,
+    },
+    /// A bolted three-phase fault at the motor's terminals: the terminal voltage is zero
+    /// for the event's duration; then the fault is cleared and the motor is either
+    /// disconnected for the rest of the run or, with `reconnect`, supplied again.
+    ShortCircuit {
+        /// Whether the motor is supplied again after the clearing.
+        reconnect: bool,
+    },
+    /// The source is disconnected for the event's duration and closed again at whatever
+    /// phase the run has reached then (a bus transfer, an auto-reclose).
+    Interruption,
+    /// The field voltage is applied at the event's time instead of at a speed.
+    FieldApply,
+}
+
+/// A named electrical event (SPEC.md 9.3).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Event {
+    /// Its name (the key of its metrics and of its study inputs).
+    pub name: String,
+    /// What it does.
+    pub kind: EventKind,
+    /// When it starts [s].
+    pub t_s: f64,
+    /// How long it lasts [s] (0 for a field application).
+    pub duration_s: f64,
+    /// Its metrics' window extends this long past its end [s].
+    pub window_s: f64,
 }
 
 /// The supply of a machine modelled by its windings (SPEC.md 9.2): a balanced three-phase

@@ -91,6 +91,24 @@ pub struct FatigueParams<F> {
 /// Most windings on one axis of a machine modelled by its windings: the stator and two rotor
 /// windings (the field and a damper, two dampers, or a double cage).
 pub const AXIS_WINDINGS: usize = 3;
+/// Most electrical events of one start-up (SPEC.md 9.3).
+pub const MAX_EVENTS: usize = 4;
+/// Most switchings of the stator's connection or the field in one start-up: each event's
+/// start and end.
+pub const MAX_SWITCHES: usize = 2 * MAX_EVENTS;
+
+/// What a switching does to the stator (`WindingParams::switch_mode`).
+pub mod switch {
+    /// Supplied from the source (at `switch_scale` of its voltage, phase shifted by
+    /// `switch_jump`).
+    pub const SUPPLIED: u32 = 0;
+    /// The terminals shorted (a bolted fault).
+    pub const SHORTED: u32 = 1;
+    /// The stator open (no current).
+    pub const OPEN: u32 = 2;
+    /// The field voltage applied (the stator stays as it is).
+    pub const FIELD: u32 = 3;
+}
 
 crate::model::real::recast_struct! {
 /// A motor modelled by its windings (SPEC.md 9.1, 9.2), as the step reads it: each axis's
@@ -104,6 +122,31 @@ pub struct WindingParams<F> {
     pub l_inv_d: [F; 9],
     /// `L^-1` of the q axis, row-major [1/H].
     pub l_inv_q: [F; 9],
+    /// `L^-1` of the machine alone (no source impedance: its terminals shorted), d axis.
+    pub l_inv_md: [F; 9],
+    /// The same, q axis.
+    pub l_inv_mq: [F; 9],
+    /// The d stator's flux with the stator open, `psi_s = open_d . psi_d` (entry 0 zero):
+    /// `L_m` times the sum of the rotor currents `L_r^-1 psi_r`.
+    pub open_d: [F; AXIS_WINDINGS],
+    /// The same, q axis.
+    pub open_q: [F; AXIS_WINDINGS],
+    /// Switchings in use (each event's start and end, in time order).
+    pub n_switches: usize,
+    /// When each switching takes effect [s].
+    pub switch_t: [F; MAX_SWITCHES],
+    /// What it does (`switch::*`).
+    pub switch_mode: [u32; MAX_SWITCHES],
+    /// The source voltage's scale once supplied.
+    pub switch_scale: [F; MAX_SWITCHES],
+    /// The source voltage's phase shift once supplied [rad].
+    pub switch_jump: [F; MAX_SWITCHES],
+    /// Events in use (in time order).
+    pub n_events: usize,
+    /// Each event's metrics window: from its start [s] ...
+    pub event_from: [F; MAX_EVENTS],
+    /// ... to its end plus its window [s].
+    pub event_to: [F; MAX_EVENTS],
     /// Resistances of the d windings, the field's at its run-up value (with the discharge
     /// resistor) [ohm].
     pub r_d: [F; AXIS_WINDINGS],
@@ -145,6 +188,18 @@ impl<F: Real> WindingParams<F> {
         let mut p = Self {
             l_inv_d: [zero; 9],
             l_inv_q: [zero; 9],
+            l_inv_md: [zero; 9],
+            l_inv_mq: [zero; 9],
+            open_d: [zero; AXIS_WINDINGS],
+            open_q: [zero; AXIS_WINDINGS],
+            n_switches: 0,
+            switch_t: [zero; MAX_SWITCHES],
+            switch_mode: [0; MAX_SWITCHES],
+            switch_scale: [zero; MAX_SWITCHES],
+            switch_jump: [zero; MAX_SWITCHES],
+            n_events: 0,
+            event_from: [zero; MAX_EVENTS],
+            event_to: [zero; MAX_EVENTS],
             r_d: [zero; AXIS_WINDINGS],
             r_q: [zero; AXIS_WINDINGS],
             has_field: false,
@@ -164,27 +219,93 @@ impl<F: Real> WindingParams<F> {
         let Some(w) = w else {
             return p;
         };
-        use crate::model::machine::{FieldExcitation, Kind};
+        use crate::model::machine::{EventKind, FieldExcitation, Kind};
         let c = w.supply.with_source(&w.circuit);
         let b = c.bases;
         let r = c.resistances(w.run_up_field_factor());
         let nd = c.d.size();
-        for (axis, l_inv, r_ax, off) in [
-            (&c.d, &mut p.l_inv_d, &mut p.r_d, 0),
-            (&c.q, &mut p.l_inv_q, &mut p.r_q, nd),
+        let inverse = |l: nalgebra::DMatrix<f64>| {
+            l.try_inverse()
+                .expect("positive inductances: a positive definite matrix")
+        };
+        for (axis, l_inv, l_inv_m, open, r_ax, off) in [
+            (
+                &c.d,
+                &mut p.l_inv_d,
+                &mut p.l_inv_md,
+                &mut p.open_d,
+                &mut p.r_d,
+                0,
+            ),
+            (
+                &c.q,
+                &mut p.l_inv_q,
+                &mut p.l_inv_mq,
+                &mut p.open_q,
+                &mut p.r_q,
+                nd,
+            ),
         ] {
-            let l = axis
-                .inductance(c.stator_leakage_h)
-                .try_inverse()
-                .expect("positive inductances: a positive definite matrix");
+            let l = inverse(axis.inductance(c.stator_leakage_h));
+            let lm = inverse(axis.inductance(w.circuit.stator_leakage_h));
             let n = axis.size();
             assert!(n <= AXIS_WINDINGS);
             for i in 0..n {
                 r_ax[i] = F::c(r[off + i]);
                 for j in 0..n {
                     l_inv[i * AXIS_WINDINGS + j] = F::c(l[(i, j)]);
+                    l_inv_m[i * AXIS_WINDINGS + j] = F::c(lm[(i, j)]);
                 }
             }
+            // Open stator: the rotor block alone; psi_s = L_m sum_k i_k.
+            let full = axis.inductance(c.stator_leakage_h);
+            let lr = inverse(full.view((1, 1), (n - 1, n - 1)).into_owned());
+            for j in 1..n {
+                let s: f64 = (1..n).map(|k| lr[(k - 1, j - 1)]).sum();
+                open[j] = F::c(axis.magnetising_h * s);
+            }
+        }
+        // The switchings of the events, and their metrics windows.
+        let mut sw: Vec<(f64, u32, f64, f64)> = vec![];
+        for e in &w.events {
+            let end = e.t_s + e.duration_s;
+            match e.kind {
+                EventKind::VoltageDip {
+                    retained,
+                    phase_jump_rad,
+                } => {
+                    sw.push((e.t_s, switch::SUPPLIED, retained, phase_jump_rad));
+                    sw.push((end, switch::SUPPLIED, 1.0, 0.0));
+                }
+                EventKind::ShortCircuit { reconnect } => {
+                    sw.push((e.t_s, switch::SHORTED, 0.0, 0.0));
+                    let after = if reconnect {
+                        switch::SUPPLIED
+                    } else {
+                        switch::OPEN
+                    };
+                    sw.push((end, after, 1.0, 0.0));
+                }
+                EventKind::Interruption => {
+                    sw.push((e.t_s, switch::OPEN, 0.0, 0.0));
+                    sw.push((end, switch::SUPPLIED, 1.0, 0.0));
+                }
+                EventKind::FieldApply => sw.push((e.t_s, switch::FIELD, 0.0, 0.0)),
+            }
+        }
+        sw.sort_by(|a, b| a.0.total_cmp(&b.0));
+        assert!(sw.len() <= MAX_SWITCHES && w.events.len() <= MAX_EVENTS);
+        p.n_switches = sw.len();
+        for (k, (t, m, s, j)) in sw.into_iter().enumerate() {
+            p.switch_t[k] = F::c(t);
+            p.switch_mode[k] = m;
+            p.switch_scale[k] = F::c(s);
+            p.switch_jump[k] = F::c(j);
+        }
+        p.n_events = w.events.len();
+        for (k, e) in w.events.iter().enumerate() {
+            p.event_from[k] = F::c(e.t_s);
+            p.event_to[k] = F::c(e.t_s + e.duration_s + e.window_s);
         }
         if let Some(f) = c.d.field {
             p.has_field = true;
@@ -196,7 +317,13 @@ impl<F: Real> WindingParams<F> {
                 FieldExcitation::Voltage(v) => v,
             };
             p.field_voltage = F::c(v);
-            p.field_apply_speed = F::c(w.field_apply_speed_pu * b.synchronous_speed());
+            // A field_apply event replaces the speed rule.
+            let by_event = w.events.iter().any(|e| e.kind == EventKind::FieldApply);
+            p.field_apply_speed = if by_event {
+                F::infinity()
+            } else {
+                F::c(w.field_apply_speed_pu * b.synchronous_speed())
+            };
         }
         p.salient = c.kind != Kind::Induction;
         p.source_voltage = F::c(w.supply.peak_phase_voltage());

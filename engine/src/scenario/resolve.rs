@@ -11,8 +11,12 @@ use crate::model::{Coupling, Fatigue, MeanStress, Motor, Ratings, Rubber, Simula
 /// Validates every value of `s` and resolves it into a [`Train`].
 pub(super) fn resolve(s: &Scenario) -> Result<Train> {
     tree::check_form(s)?;
-    let motor = motor_and_supply(s)?;
+    let mut motor = motor_and_supply(s)?;
     let simulation = simulation(&s.simulation, motor.line_frequency_hz)?;
+    let events = super::windings::events(&s.events, motor.windings.as_ref(), simulation.t_end_s)?;
+    if let Some(w) = motor.windings.as_mut() {
+        w.events = events;
+    }
     if motor.windings.is_some() && simulation.adaptive {
         return Err(invalid(
             "simulation.step_control",

@@ -39,6 +39,9 @@ pub struct Scenario {
     /// `[supply]` (a motor modelled by its windings; SPEC.md 9.2).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub supply: Option<SupplySpec>,
+    /// `[[event]]`: electrical events (a motor modelled by its windings; SPEC.md 9.3).
+    #[serde(default, rename = "event", skip_serializing_if = "Vec::is_empty")]
+    pub events: Vec<EventSpec>,
     /// `[study]`: parsed here, used by the Monte-Carlo studies.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub study: Option<StudySpec>,
@@ -696,6 +699,40 @@ pub struct SupplySpec {
     /// Phase a's source voltage angle at `t = 0` [deg] (-90: a sine source).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub switch_on_angle_deg: Option<f64>,
+}
+
+/// `[[event]]`: one electrical event (SPEC.md 9.3). Which keys a kind reads is checked when
+/// the scenario is resolved (`scenario::windings::events`).
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct EventSpec {
+    /// Its name (letters, digits and `_`): study inputs are `event.NAME.t_s`, ...
+    pub name: String,
+    /// `"voltage_dip"`, `"short_circuit"`, `"interruption"`, `"star_delta"`, `"field_apply"`.
+    pub kind: String,
+    /// Start [s].
+    pub t_s: f64,
+    /// Duration [s] (every kind but `field_apply`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub duration_s: Option<f64>,
+    /// `voltage_dip`: retained voltage (0..1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub retained: Option<f64>,
+    /// `voltage_dip`: phase jump during the dip [deg].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub phase_jump_deg: Option<f64>,
+    /// `short_circuit`: `"abc"` (three-phase) or `"bc"` (line to line).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub phases: Option<String>,
+    /// `short_circuit`: fault resistance [ohm].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fault_resistance_ohm: Option<f64>,
+    /// `short_circuit`: the motor is supplied again after the clearing.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reconnect: Option<bool>,
+    /// The event's metrics window extends this long past its end [s] (default 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub window_s: Option<f64>,
 }
 
 /// `[fatigue]`.

@@ -18,11 +18,11 @@
 //!   `field_apply_speed_pu` to 0.95 (SPEC.md).
 
 use super::check::{non_negative, positive, within};
-use super::schema::{MotorSpec, SupplySpec};
+use super::schema::{EventSpec, MotorSpec, SupplySpec};
 use crate::error::{invalid, Result};
 use crate::model::machine::{
-    Axis, Bases, Circuit, FieldExcitation, InductionParams, Kind, StandardParams, Supply, Winding,
-    Windings,
+    Axis, Bases, Circuit, Event, EventKind, FieldExcitation, InductionParams, Kind, StandardParams,
+    Supply, Winding, Windings,
 };
 
 /// The standard parameters' keys.
@@ -387,6 +387,7 @@ pub(super) fn windings(m: &MotorSpec, frequency_hz: f64, poles: u32) -> Result<O
             false,
         )?,
         supply: Supply::rated(&bases),
+        events: vec![],
     }))
 }
 
@@ -484,4 +485,249 @@ pub(super) fn supply(s: Option<&SupplySpec>, w: Option<&Windings>) -> Result<Opt
         inductance_h,
         switch_on_angle_rad: a_on.to_radians(),
     }))
+}
+
+/// `[[event]]` (SPEC.md 9.3) of a run of `t_end_s` driven by `w` (`None`: the curves model,
+/// which has no events), in time order.
+///
+/// Every key is named `event.NAME.key` in errors (the form a study varies). Refused: an
+/// event of the curves model, a name that is empty, repeated or not a plain identifier, an
+/// unknown kind, a key the kind does not read, a start outside `(0, t_end_s)`, an end past
+/// `t_end_s`, two supply events (a dip, a short circuit, an interruption) whose intervals
+/// overlap, an event after a short circuit that leaves the motor disconnected, and an event
+/// that does not fit the machine (`field_apply` without a field winding, `star_delta` on a
+/// synchronous or reluctance machine).
+///
+/// Decisions where SPEC.md is silent:
+/// - An event takes effect at the step end nearest its time (fixed steps: within `dt / 2`).
+/// - A short circuit's clearing disconnects the motor for the rest of the run unless
+///   `reconnect = true`, which supplies it again from the clearing instant (the fault cleared
+///   by its own breaker, the motor staying on its bus).
+/// - A voltage dip's phase jump holds during the dip; the voltage recovers in its old phase.
+/// - `window_s` (default 1 s) extends an event's metrics window past its end.
+/// - A `field_apply` event replaces the speed rule (`field_apply_speed_pu` is then unused).
+pub(super) fn events(
+    specs: &[EventSpec],
+    w: Option<&Windings>,
+    t_end_s: f64,
+) -> Result<Vec<Event>> {
+    let Some(w) = w else {
+        return match specs.first() {
+            Some(e) => Err(invalid(
+                &format!("event.{}", e.name),
+                format!("\"{}\"", e.kind),
+                "events only with a motor modelled by its windings (motor.model = \
+                 \"synchronous\", \"reluctance\" or \"induction\")",
+            )),
+            None => Ok(vec![]),
+        };
+    };
+    let kind = w.circuit.kind;
+    let mut out: Vec<Event> = vec![];
+    for (i, e) in specs.iter().enumerate() {
+        let plain = !e.name.is_empty()
+            && e.name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_');
+        if !plain {
+            return Err(invalid(
+                &format!("event[{i}].name"),
+                format!("\"{}\"", e.name),
+                "a name of letters, digits and _ (it names the event's keys and columns)",
+            ));
+        }
+        if out.iter().any(|o| o.name == e.name) {
+            return Err(invalid(
+                &format!("event[{i}].name"),
+                format!("\"{}\"", e.name),
+                "a name no other event has",
+            ));
+        }
+        let k = |key: &str| format!("event.{}.{key}", e.name);
+        // The keys each kind reads.
+        let reads: &[&str] = match e.kind.as_str() {
+            "voltage_dip" => &["duration_s", "retained", "phase_jump_deg", "window_s"],
+            "short_circuit" => &[
+                "duration_s",
+                "phases",
+                "fault_resistance_ohm",
+                "reconnect",
+                "window_s",
+            ],
+            "interruption" | "star_delta" => &["duration_s", "window_s"],
+            "field_apply" => &["window_s"],
+            other => {
+                return Err(invalid(
+                    &k("kind"),
+                    format!("\"{other}\""),
+                    "\"voltage_dip\", \"short_circuit\", \"interruption\", \"star_delta\" or \
+                     \"field_apply\"",
+                ))
+            }
+        };
+        let given = [
+            ("duration_s", e.duration_s.is_some()),
+            ("retained", e.retained.is_some()),
+            ("phase_jump_deg", e.phase_jump_deg.is_some()),
+            ("phases", e.phases.is_some()),
+            ("fault_resistance_ohm", e.fault_resistance_ohm.is_some()),
+            ("reconnect", e.reconnect.is_some()),
+            ("window_s", e.window_s.is_some()),
+        ];
+        if let Some((key, _)) = given.iter().find(|(key, g)| *g && !reads.contains(key)) {
+            return Err(invalid(
+                &k(key),
+                "given",
+                &format!("not read by kind = \"{}\"", e.kind),
+            ));
+        }
+        let t_s = within(&k("t_s"), e.t_s, 0.0, t_end_s, true, true).map_err(|_| {
+            invalid(
+                &k("t_s"),
+                e.t_s,
+                &format!("(0, t_end_s = {t_end_s}) s: inside the run"),
+            )
+        })?;
+        let duration_s = if reads.contains(&"duration_s") {
+            let d = e
+                .duration_s
+                .ok_or_else(|| invalid(&k("duration_s"), "missing", "a duration > 0 s"))?;
+            within(&k("duration_s"), d, 0.0, t_end_s - t_s, true, false).map_err(|_| {
+                invalid(
+                    &k("duration_s"),
+                    d,
+                    &format!(
+                        "(0, t_end_s - t_s = {}] s: the event ends within the run",
+                        t_end_s - t_s
+                    ),
+                )
+            })?
+        } else {
+            0.0
+        };
+        let ek = match e.kind.as_str() {
+            "voltage_dip" => {
+                let r = e
+                    .retained
+                    .ok_or_else(|| invalid(&k("retained"), "missing", "[0, 1)"))?;
+                EventKind::VoltageDip {
+                    retained: within(&k("retained"), r, 0.0, 1.0, false, true)?,
+                    phase_jump_rad: within(
+                        &k("phase_jump_deg"),
+                        e.phase_jump_deg.unwrap_or(0.0),
+                        -180.0,
+                        180.0,
+                        false,
+                        false,
+                    )?
+                    .to_radians(),
+                }
+            }
+            "short_circuit" => {
+                match e.phases.as_deref().unwrap_or("abc") {
+                    "abc" => {}
+                    "bc" => {
+                        return Err(invalid(
+                            &k("phases"),
+                            "\"bc\"",
+                            "\"abc\" in this version (the line-to-line fault in the train's \
+                             step comes with the next stage of issue 21; `torsim motor`'s \
+                             checks simulate it on a locked rotor)",
+                        ))
+                    }
+                    other => {
+                        return Err(invalid(
+                            &k("phases"),
+                            format!("\"{other}\""),
+                            "\"abc\" (three-phase) or \"bc\" (line to line)",
+                        ))
+                    }
+                }
+                let r_f = non_negative(
+                    &k("fault_resistance_ohm"),
+                    e.fault_resistance_ohm.unwrap_or(0.0),
+                )?;
+                if r_f > 0.0 {
+                    return Err(invalid(
+                        &k("fault_resistance_ohm"),
+                        r_f,
+                        "0 (a bolted fault) in this version",
+                    ));
+                }
+                EventKind::ShortCircuit {
+                    reconnect: e.reconnect.unwrap_or(false),
+                }
+            }
+            "interruption" => EventKind::Interruption,
+            "star_delta" => {
+                return Err(invalid(
+                    &k("kind"),
+                    "\"star_delta\"",
+                    if kind == Kind::Induction {
+                        "\"voltage_dip\", \"short_circuit\", \"interruption\" in this version \
+                         (the star-delta change comes with the next stage of issue 21)"
+                    } else {
+                        "an induction motor's event: a synchronous or reluctance machine is not \
+                         started star-delta"
+                    },
+                ))
+            }
+            _ => {
+                if kind != Kind::Synchronous {
+                    return Err(invalid(
+                        &k("kind"),
+                        "\"field_apply\"",
+                        "an event of a synchronous machine (one with a field winding)",
+                    ));
+                }
+                if out.iter().any(|o| o.kind == EventKind::FieldApply) {
+                    return Err(invalid(
+                        &k("kind"),
+                        "\"field_apply\"",
+                        "one field application per run",
+                    ));
+                }
+                EventKind::FieldApply
+            }
+        };
+        let window_s = non_negative(&k("window_s"), e.window_s.unwrap_or(1.0))?;
+        out.push(Event {
+            name: e.name.clone(),
+            kind: ek,
+            t_s,
+            duration_s,
+            window_s,
+        });
+    }
+    out.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
+    let supply: Vec<&Event> = out
+        .iter()
+        .filter(|e| e.kind != EventKind::FieldApply)
+        .collect();
+    for pair in supply.windows(2) {
+        let (a, b) = (pair[0], pair[1]);
+        if b.t_s <= a.t_s + a.duration_s {
+            return Err(invalid(
+                &format!("event.{}.t_s", b.name),
+                b.t_s,
+                &format!(
+                    "after event {}'s end at {} s: supply events do not overlap",
+                    a.name,
+                    a.t_s + a.duration_s
+                ),
+            ));
+        }
+        if a.kind == (EventKind::ShortCircuit { reconnect: false }) {
+            return Err(invalid(
+                &format!("event.{}.t_s", b.name),
+                b.t_s,
+                &format!(
+                    "before event {}: the short circuit leaves the motor disconnected from \
+                     its clearing on (reconnect = true supplies it again)",
+                    a.name
+                ),
+            ));
+        }
+    }
+    Ok(out)
 }

@@ -37,7 +37,7 @@ use super::newmark::{
     first_crossing, RunInfo, Shape, Status, StepState, FOLD_STEPS, GROW_AFTER, GROW_BELOW,
     NEWTON_MARGIN, NEWTON_REFRESH,
 };
-use super::windings::{self as wd, Pre, WindConsts, WindOut, WindState, WindValues};
+use super::windings::{self as wd, Connection, Pre, WindConsts, WindOut, WindState, WindValues};
 use super::{each_node, Observer, UNROLL_NODES};
 use crate::model::coupling::series_solve_n;
 use crate::model::curves::Poly;
@@ -186,13 +186,13 @@ lane_struct! {
 }
 
 impl<F: Real, const N: usize> Consts<F, N> {
-    /// The constants of `p` for Newmark's `b = beta dt^2` and `g = gamma dt`, the field (if
-    /// any) on its exciter (`field_on`) or its discharge resistor.
+    /// The constants of `p` for Newmark's `b = beta dt^2` and `g = gamma dt`, the windings'
+    /// (if any) for the stator's connection and the field's state `cn`.
     pub(super) fn new<P: Shape>(
         p: &SolverParams<F>,
         n: usize,
         (b, g): (F, F),
-        field_on: bool,
+        cn: &Connection<F>,
     ) -> Self {
         let zero = F::zero();
         let mut c = Consts {
@@ -209,7 +209,7 @@ impl<F: Real, const N: usize> Consts<F, N> {
             d_fixed: [zero; N],
             wk: if p.has_windings {
                 // `g = dt/2` is the trapezoidal rule's `h`.
-                WindConsts::new(&p.windings, g, field_on)
+                WindConsts::new(&p.windings, g, cn)
             } else {
                 WindConsts::zero()
             },
@@ -247,8 +247,13 @@ impl<F: Real, const N: usize> Consts<F, N> {
 
     /// The constants of the average-acceleration rule (`beta = 1/4`, `gamma = 1/2`) at step
     /// `dt`.
-    pub(super) fn at_step<P: Shape>(p: &SolverParams<F>, n: usize, dt: F, field_on: bool) -> Self {
-        Self::new::<P>(p, n, (F::c(0.25) * dt * dt, F::c(0.5) * dt), field_on)
+    pub(super) fn at_step<P: Shape>(
+        p: &SolverParams<F>,
+        n: usize,
+        dt: F,
+        cn: &Connection<F>,
+    ) -> Self {
+        Self::new::<P>(p, n, (F::c(0.25) * dt * dt, F::c(0.5) * dt), cn)
     }
 }
 
@@ -681,11 +686,13 @@ fn fill_state<T: ln::Num, const N: usize, P: Shape>(
     }
 }
 
-/// A motor modelled by its windings, at an accepted step's end `t` of lane `l` (SPEC.md 9.1):
-/// the field's application when the speed first reaches its apply speed (its resistance and
-/// voltage change from the next step on: the step's constants and the field row of the flux
-/// rates anew), and pull-in, synchronism reached and held for 5 electrical cycles by a
-/// salient rotor with its field applied (the run goes on after it).
+/// A motor modelled by its windings, at an accepted step's end `t` of lane `l` (SPEC.md 9.1,
+/// 9.3): the events' switchings due by then (each at the step end nearest its time), the
+/// field's application when the speed first reaches its apply speed (without a
+/// `field_apply` event), and pull-in, synchronism reached and held for 5 electrical cycles
+/// by a salient rotor with its field applied (the run goes on after it). A switching or the
+/// field changes the step's constants (the connection's, the field's resistance) from the
+/// next step on, and the lane's fluxes and flux rates with them ([`wd::switch_state`]).
 #[inline(never)]
 fn windings_after_step<T: ln::Num, const N: usize, P: Shape>(
     r: &mut Run<'_, T::S, impl Observer<T::S>, N>,
@@ -694,23 +701,44 @@ fn windings_after_step<T: ln::Num, const N: usize, P: Shape>(
     l: usize,
     t: T::S,
 ) {
+    use crate::model::params::switch;
     let w = &r.p.windings;
     let speed = m.s.v[0].lane(l);
-    if w.has_field && !r.field_on && speed >= w.field_apply_speed {
-        r.field_on = true;
+    let old = r.conn;
+    let mut ws = m.s.ws.get_lane(l);
+    let half = T::S::c(0.5) * r.dt;
+    while r.next_switch < w.n_switches && t >= w.switch_t[r.next_switch] - half {
+        let k = r.next_switch;
+        r.next_switch += 1;
+        match w.switch_mode[k] {
+            switch::FIELD => r.conn.field_on = true,
+            mode => {
+                r.conn.mode = mode;
+                r.conn.scale = w.switch_scale[k];
+                r.conn.jump = w.switch_jump[k];
+            }
+        }
+    }
+    if w.has_field && !r.conn.field_on && speed >= w.field_apply_speed {
+        r.conn.field_on = true;
+    }
+    if r.conn != old {
+        if r.conn.field_on && !old.field_on {
+            ws.v_f = w.field_voltage;
+        }
+        let k_old = m.k.wk.get_lane(l);
         r.set_level::<T, P>(n, l, m);
-        let mut ws = m.s.ws.get_lane(l);
-        ws.v_f = w.field_voltage;
+        let k_new = m.k.wk.get_lane(l);
         let wv = m.sp.wv.get_lane(l);
-        let wk = m.k.wk.get_lane(l);
-        wd::field_rate(&wv, &wk, &ws.psi, &mut ws.f, ws.v_f);
+        let sc = m.s.theta.lane(l).sin_cos();
+        wd::switch_state(&wv, (&k_old, &k_new), &mut ws, speed, sc);
         m.s.ws.set_lane(l, &ws);
     }
     let w_syn = w.w_supply / w.pole_pairs;
     if (speed / w_syn - T::S::c(1.0)).abs() < T::S::c(1e-3) {
         let since = *r.sync_since.get_or_insert(t);
         let cycles = T::S::c(5.0 * std::f64::consts::TAU) / w.w_supply;
-        let excited = !w.has_field || r.field_on;
+        let excited = !w.has_field || r.conn.field_on;
         if w.salient && excited && r.info.t_pullin.is_none() && t - since >= cycles {
             r.info.t_pullin = Some(since);
         }
@@ -738,9 +766,11 @@ pub(super) struct Run<'a, F, O, const N: usize> {
     /// Newton's measured quadratic constant (infinite until measured: the first step takes
     /// two updates).
     newton_c: F,
-    /// A motor modelled by its windings: the field on its exciter (applied), and since when
-    /// the speed has stayed within `1e-3` of synchronous (pull-in, SPEC.md 9.1).
-    field_on: bool,
+    /// A motor modelled by its windings: the stator's connection and the field's state, the
+    /// next switching of the events, and since when the speed has stayed within `1e-3` of
+    /// synchronous (pull-in, SPEC.md 9.1).
+    conn: Connection<F>,
+    next_switch: usize,
     sync_since: Option<F>,
 }
 
@@ -767,7 +797,7 @@ impl<F: Real, O: Observer<F>, const N: usize> Run<'_, F, O, N> {
         m: &mut Machine<T, N>,
     ) {
         self.dt = self.step_of(self.level);
-        m.k.set_lane(l, &Consts::at_step::<P>(self.p, n, self.dt, self.field_on));
+        m.k.set_lane(l, &Consts::at_step::<P>(self.p, n, self.dt, &self.conn));
         m.s.dt.set_lane(l, self.dt);
         self.calm = 0;
     }
@@ -787,7 +817,7 @@ pub(super) fn start<'a, F: Real, O: Observer<F>, const N: usize, P: Shape>(
     let mut s = State::<F, N>::zero();
     // Initial accelerations: at rest the residual is linear in x with the bare inertia matrix
     // (b = g = 0), so one Newton update from x = 0 is exact.
-    let k0 = Consts::<F, N>::new::<P>(p, n, (zero, zero), false);
+    let k0 = Consts::<F, N>::new::<P>(p, n, (zero, zero), &Connection::start());
     let mut e0 = Eval::<F, N>::zero();
     let mut wo = WindOut::zero();
     if P::WINDINGS {
@@ -826,7 +856,7 @@ pub(super) fn start<'a, F: Real, O: Observer<F>, const N: usize, P: Shape>(
         p.dt
     };
     s.dt = dt;
-    let k = Consts::<F, N>::at_step::<P>(p, n, dt, false);
+    let k = Consts::<F, N>::at_step::<P>(p, n, dt, &Connection::start());
     let mut st = rest_state::<F, N>(n);
     let rest = [zero; N];
     fill_state::<F, N, P>(
@@ -868,7 +898,8 @@ pub(super) fn start<'a, F: Real, O: Observer<F>, const N: usize, P: Shape>(
         calm: 0,
         w_exc: e0.w_exc,
         newton_c: F::infinity(),
-        field_on: false,
+        conn: Connection::start(),
+        next_switch: 0,
         sync_since: None,
     };
     Ok((run, Start { sp, k, s }))

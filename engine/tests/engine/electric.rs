@@ -13,7 +13,7 @@
 
 use nalgebra::{DMatrix, DVector};
 use std::f64::consts::{PI, TAU};
-use torsim_engine::model::machine::{FieldExcitation, Windings};
+use torsim_engine::model::machine::{EventKind, FieldExcitation, Windings};
 use torsim_engine::model::SolverParams;
 use torsim_engine::scenario::Scenario;
 use torsim_engine::solver::{batch, integrate, Observer, StepState};
@@ -110,6 +110,136 @@ stiffness_nm_per_rad = 1.5e6
 damping_nms_per_rad = 600.0
 "#;
 
+/// The induction train with lighter inertias (at speed in about a second) through a voltage
+/// dip with a phase jump, a bus transfer (an interruption) and a bolted three-phase fault
+/// that leaves it disconnected.
+const INDUCTION_EVENTS: &str = r#"
+name = "induction-events"
+[motor]
+model = "induction"
+rotor = "double_cage"
+rated_power_w = 2.0e6
+poles = 2
+line_frequency_hz = 50.0
+rated_apparent_power_va = 2.3e6
+rated_voltage_v = 6600.0
+stator_resistance_ohm = 0.11
+stator_leakage_h = 0.0068
+magnetising_h = 0.30
+rotor_resistance_ohm = 0.75
+rotor_leakage_h = 0.0035
+rotor2_resistance_ohm = 0.09
+rotor2_leakage_h = 0.0150
+load_torque_scale = 0.0
+
+[supply]
+short_circuit_mva = 60.0
+x_over_r = 10.0
+
+[[event]]
+name = "dip"
+kind = "voltage_dip"
+t_s = 1.2
+duration_s = 0.1
+retained = 0.3
+phase_jump_deg = 20.0
+
+[[event]]
+name = "transfer"
+kind = "interruption"
+t_s = 1.6
+duration_s = 0.12
+
+[[event]]
+name = "fault"
+kind = "short_circuit"
+t_s = 2.2
+duration_s = 0.08
+
+[simulation]
+dt_s = 1e-4
+t_end_s = 2.6
+newton_tolerance = 1e-12
+
+[[train.node]]
+name = "motor"
+inertia_kgm2 = 12.0
+[[train.node]]
+name = "pump"
+inertia_kgm2 = 10.0
+load_share = 1.0
+[[train.element]]
+name = "shaft"
+from = "motor"
+to = "pump"
+kind = "shaft"
+stiffness_nm_per_rad = 2.0e6
+damping_nms_per_rad = 800.0
+"#;
+
+/// The synchronous train with its field applied by an event, then a bolted three-phase fault
+/// cleared with the motor supplied again.
+const SYNCHRONOUS_EVENTS: &str = r#"
+name = "synchronous-events"
+[motor]
+model = "synchronous"
+rated_power_w = 2.237e6
+poles = 4
+line_frequency_hz = 50.0
+rated_apparent_power_va = 2.6e6
+rated_voltage_v = 6600.0
+x_d = 1.8
+x_q = 1.2
+x_l = 0.12
+x_d_t = 0.3
+x_d_st = 0.2
+x_q_st = 0.22
+T_d0_t_s = 5.0
+T_d0_st_s = 0.03
+T_q0_st_s = 0.05
+r_s = 0.005
+field_current_pu = 1.2
+load_torque_scale = 0.0
+
+[supply]
+resistance_ohm = 0.05
+inductance_h = 0.002
+switch_on_angle_deg = 30.0
+
+[[event]]
+name = "excite"
+kind = "field_apply"
+t_s = 0.35
+
+[[event]]
+name = "fault"
+kind = "short_circuit"
+t_s = 1.4
+duration_s = 0.1
+reconnect = true
+window_s = 0.5
+
+[simulation]
+dt_s = 2e-4
+t_end_s = 2.4
+newton_tolerance = 1e-12
+
+[[train.node]]
+name = "motor"
+inertia_kgm2 = 12.0
+[[train.node]]
+name = "compressor"
+inertia_kgm2 = 8.0
+load_share = 1.0
+[[train.element]]
+name = "shaft"
+from = "motor"
+to = "compressor"
+kind = "shaft"
+stiffness_nm_per_rad = 1.5e6
+damping_nms_per_rad = 600.0
+"#;
+
 fn train(text: &str) -> torsim_engine::model::Train {
     Scenario::from_toml_str(text, "test")
         .unwrap()
@@ -135,11 +265,78 @@ impl Observer<f64> for Rec {
     }
 }
 
+/// The stator's connection in the reference (SPEC.md 9.3).
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Mode {
+    /// From the source at `scale` of its voltage, phase shifted by `jump` [rad].
+    Supplied { scale: f64, jump: f64 },
+    /// The terminals shorted.
+    Shorted,
+    /// No stator current.
+    Open,
+}
+
+/// What happens at a switching: the stator's new connection, or the field applied.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Switch {
+    Stator(Mode),
+    Field,
+}
+
+/// The switchings of the scenario's events, written here from SPEC.md 9.3 and the decisions
+/// of `scenario::windings::events`: a dip at its retained voltage and phase jump, then back;
+/// a short circuit, then open or (reconnect) supplied; an interruption open, then supplied;
+/// a field application.
+fn switchings(w: &Windings) -> Vec<(f64, Switch)> {
+    let full = Switch::Stator(Mode::Supplied {
+        scale: 1.0,
+        jump: 0.0,
+    });
+    let mut out = vec![];
+    for e in &w.events {
+        let end = e.t_s + e.duration_s;
+        match e.kind {
+            EventKind::VoltageDip {
+                retained,
+                phase_jump_rad,
+            } => {
+                let dip = Mode::Supplied {
+                    scale: retained,
+                    jump: phase_jump_rad,
+                };
+                out.push((e.t_s, Switch::Stator(dip)));
+                out.push((end, full));
+            }
+            EventKind::ShortCircuit { reconnect } => {
+                out.push((e.t_s, Switch::Stator(Mode::Shorted)));
+                out.push((
+                    end,
+                    if reconnect {
+                        full
+                    } else {
+                        Switch::Stator(Mode::Open)
+                    },
+                ));
+            }
+            EventKind::Interruption => {
+                out.push((e.t_s, Switch::Stator(Mode::Open)));
+                out.push((end, full));
+            }
+            EventKind::FieldApply => out.push((e.t_s, Switch::Field)),
+        }
+    }
+    out.sort_by(|a, b| a.0.total_cmp(&b.0));
+    out
+}
+
 /// The reference: the windings and two inertias joined by a damped shaft, in absolute
 /// coordinates, stepped by one dense Newton on `[psi_1, a_0, a_1]`.
 struct Reference {
-    l_inv: DMatrix<f64>,
-    r: DVector<f64>,
+    /// The circuit with the source impedance in the stator (supplied) and without it.
+    l_src: DMatrix<f64>,
+    l_mach: DMatrix<f64>,
+    r_src_circ: DVector<f64>,
+    r_mach: DVector<f64>,
     nd: usize,
     pp: f64,
     vb: f64,
@@ -147,11 +344,16 @@ struct Reference {
     j: [f64; 2],
     k: f64,
     c: f64,
-    r_src: f64,
-    l_src: f64,
-    /// Field: (apply speed, own resistance, voltage once applied, applied).
-    field: Option<(f64, f64, f64, bool)>,
+    src_r: f64,
+    src_l: f64,
+    /// Field: (apply speed, or none with a field_apply event; own resistance; voltage once
+    /// applied).
+    field: Option<(Option<f64>, f64, f64)>,
+    field_on: bool,
     v_f: f64,
+    mode: Mode,
+    switches: Vec<(f64, Switch)>,
+    next: usize,
     // State.
     psi: DVector<f64>,
     phi: [f64; 2],
@@ -167,36 +369,42 @@ struct Reference {
 
 impl Reference {
     fn new(w: &Windings, j: [f64; 2], k: f64, c: f64) -> Self {
-        let circ = w.supply.with_source(&w.circuit);
-        let field = circ.d.field.map(|f| {
+        let src = w.supply.with_source(&w.circuit);
+        let by_event = w.events.iter().any(|e| e.kind == EventKind::FieldApply);
+        let field = src.d.field.map(|f| {
             let v = match w.excitation {
                 FieldExcitation::CurrentPu(x) => {
                     f.resistance_ohm * w.circuit.no_load_field_current(x)
                 }
                 FieldExcitation::Voltage(v) => v,
             };
-            (
-                w.field_apply_speed_pu * circ.bases.synchronous_speed(),
-                f.resistance_ohm,
-                v,
-                false,
-            )
+            let speed = w.field_apply_speed_pu * src.bases.synchronous_speed();
+            ((!by_event).then_some(speed), f.resistance_ohm, v)
         });
         Self {
-            l_inv: circ.inductance().try_inverse().unwrap(),
-            r: circ.resistances(w.run_up_field_factor()),
-            nd: circ.d.size(),
-            pp: f64::from(circ.bases.pole_pairs),
+            l_src: src.inductance(),
+            l_mach: w.circuit.inductance(),
+            r_src_circ: src.resistances(w.run_up_field_factor()),
+            r_mach: w.circuit.resistances(w.run_up_field_factor()),
+            nd: src.d.size(),
+            pp: f64::from(src.bases.pole_pairs),
             vb: w.supply.peak_phase_voltage(),
             we: w.supply.omega(),
             j,
             k,
             c,
-            r_src: w.supply.resistance_ohm,
-            l_src: w.supply.inductance_h,
+            src_r: w.supply.resistance_ohm,
+            src_l: w.supply.inductance_h,
             field,
+            field_on: false,
             v_f: 0.0,
-            psi: DVector::zeros(circ.states()),
+            mode: Mode::Supplied {
+                scale: 1.0,
+                jump: 0.0,
+            },
+            switches: switchings(w),
+            next: 0,
+            psi: DVector::zeros(src.states()),
             phi: [0.0; 2],
             w: [0.0; 2],
             a: [0.0; 2],
@@ -207,24 +415,54 @@ impl Reference {
         }
     }
 
+    /// The inductance matrix and resistances of the connection `m`.
+    fn circuit(&self, m: Mode) -> (&DMatrix<f64>, DVector<f64>) {
+        let (l, mut r) = match m {
+            Mode::Supplied { .. } => (&self.l_src, self.r_src_circ.clone()),
+            _ => (&self.l_mach, self.r_mach.clone()),
+        };
+        if let (Some((_, r_f, _)), true) = (self.field, self.field_on) {
+            r[1] = r_f;
+        }
+        (l, r)
+    }
+
+    /// The source voltage (d, q) in the rotor's frame for the connection `m`.
+    fn source(&self, m: Mode, delta: f64) -> (f64, f64) {
+        match m {
+            Mode::Supplied { scale, jump } => {
+                let v = self.vb * scale;
+                (v * (delta + jump).cos(), v * (delta + jump).sin())
+            }
+            _ => (0.0, 0.0),
+        }
+    }
+
     fn f(&self, psi: &DVector<f64>, w: f64, delta: f64) -> DVector<f64> {
-        let i = &self.l_inv * psi;
-        let mut d = -i.component_mul(&self.r);
+        let (l, r) = self.circuit(self.mode);
+        let i = l.clone().try_inverse().unwrap() * psi;
+        let mut d = -i.component_mul(&r);
         let wr = self.pp * w;
-        d[0] += self.vb * delta.cos() + wr * psi[self.nd];
-        d[self.nd] += self.vb * delta.sin() - wr * psi[0];
+        let (vd, vq) = self.source(self.mode, delta);
+        d[0] += vd + wr * psi[self.nd];
+        d[self.nd] += vq - wr * psi[0];
         if self.field.is_some() {
             d[1] += self.v_f;
         }
         d
     }
 
+    fn currents(&self, psi: &DVector<f64>) -> DVector<f64> {
+        self.circuit(self.mode).0.clone().try_inverse().unwrap() * psi
+    }
+
     fn torque(&self, psi: &DVector<f64>) -> f64 {
-        let i = &self.l_inv * psi;
+        let i = self.currents(psi);
         1.5 * self.pp * (psi[0] * i[self.nd] - psi[self.nd] * i[0])
     }
 
-    /// The residual of the step of `dt` at `z = [psi_1, a_0, a_1]`.
+    /// The residual of the step of `dt` at `z = [psi_1, a_0, a_1]`: the trapezoidal rule on
+    /// the fluxes (an open stator's rows: its current zero), Newmark on the two inertias.
     fn residual(&self, dt: f64, z: &DVector<f64>) -> DVector<f64> {
         let n = self.psi.len();
         let h = 0.5 * dt;
@@ -237,7 +475,12 @@ impl Reference {
         let delta1 = self.delta + self.we * dt - self.pp * (phi1[0] - self.phi[0]);
         let f0 = self.f(&self.psi, self.w[0], self.delta);
         let f1 = self.f(&psi1, w1[0], delta1);
-        let r_psi = &psi1 - &self.psi - (f0 + f1) * h;
+        let mut r_psi = &psi1 - &self.psi - (f0 + f1) * h;
+        if self.mode == Mode::Open {
+            let i = self.currents(&psi1);
+            r_psi[0] = i[0];
+            r_psi[self.nd] = i[self.nd];
+        }
         let t_sh = self.k * (phi1[0] - phi1[1]) + self.c * (w1[0] - w1[1]);
         let t_e = self.torque(&psi1);
         let mut out = DVector::zeros(n + 2);
@@ -249,7 +492,7 @@ impl Reference {
 
     /// One step: dense Newton with a central-difference Jacobian, each unknown on its own
     /// scale, to 1e-10 of it (the absolute angles' rounding, 1e-14 of some hundred radians
-    /// times the shaft's stiffness, is the residual's noise floor); then the field rule of SPEC.md 9.1 at the step's end.
+    /// times the shaft's stiffness, is the residual's noise floor).
     fn step(&mut self, dt: f64, psi_scale: f64, a_scale: f64) {
         let n = self.psi.len();
         let mut z = DVector::zeros(n + 2);
@@ -290,27 +533,99 @@ impl Reference {
         self.delta = (d + PI).rem_euclid(TAU) - PI;
         self.a = a1;
         self.psi = z.rows(0, n).into_owned();
-        if let Some((w_apply, r_f, v, applied)) = self.field {
-            if !applied && self.w[0] >= w_apply {
-                self.r[1] = r_f;
-                self.v_f = v;
-                self.field = Some((w_apply, r_f, v, true));
+    }
+
+    /// The switchings due at the step's end just taken (each at the step end nearest its
+    /// time) and the field's speed rule: they hold from the next step on (the step's end
+    /// is observed before them).
+    fn switch(&mut self, dt: f64) {
+        while self.next < self.switches.len() && self.t >= self.switches[self.next].0 - 0.5 * dt {
+            let (_, sw) = self.switches[self.next];
+            self.next += 1;
+            match sw {
+                Switch::Field => self.apply_field(),
+                Switch::Stator(m) => self.reconnect(m),
+            }
+        }
+        if let Some((Some(w_apply), _, _)) = self.field {
+            if !self.field_on && self.w[0] >= w_apply {
+                self.apply_field();
             }
         }
     }
 
+    fn apply_field(&mut self) {
+        if let Some((_, _, v)) = self.field {
+            self.field_on = true;
+            self.v_f = v;
+        }
+    }
+
+    /// The stator to the connection `m`: the currents of the inductors that stay in the
+    /// circuit continuous (from an open stator, or between supplied and shorted), or, on
+    /// opening, the rotor's flux linkages (closed rotor circuits) with no stator current.
+    fn reconnect(&mut self, m: Mode) {
+        let nd = self.nd;
+        let n = self.psi.len();
+        if m == Mode::Open {
+            // Rotor fluxes kept; the stator flux is what the rotor currents alone give.
+            let l = self.l_mach.clone();
+            for (s0, len) in [(0, nd), (nd, n - nd)] {
+                let lr = l.view((s0 + 1, s0 + 1), (len - 1, len - 1)).into_owned();
+                let psi_r = self.psi.rows(s0 + 1, len - 1).into_owned();
+                let i_r = lr.try_inverse().unwrap() * psi_r;
+                let mut psi_s = 0.0;
+                for k in 0..len - 1 {
+                    psi_s += l[(s0, s0 + 1 + k)] * i_r[k];
+                }
+                self.psi[s0] = psi_s;
+            }
+        } else {
+            let i = self.currents(&self.psi.clone());
+            let (l_new, _) = self.circuit(m);
+            self.psi = l_new * i;
+        }
+        self.mode = m;
+    }
+
     /// Phase a's current and the terminal voltage (space-vector amplitude) now.
     fn observed(&self) -> (f64, f64) {
-        let i = &self.l_inv * &self.psi;
-        let f = self.f(&self.psi, self.w[0], self.delta);
-        let di = &self.l_inv * f;
+        let i = self.currents(&self.psi);
         let (id, iq) = (i[0], i[self.nd]);
-        let (did, diq) = (di[0], di[self.nd]);
         let th_e = self.pp * self.phi[0];
         let ia = id * th_e.cos() - iq * th_e.sin();
         let wr = self.pp * self.w[0];
-        let vd = self.vb * self.delta.cos() - self.r_src * id - self.l_src * (did - wr * iq);
-        let vq = self.vb * self.delta.sin() - self.r_src * iq - self.l_src * (diq + wr * id);
+        let f = self.f(&self.psi, self.w[0], self.delta);
+        let (vd, vq) = match self.mode {
+            Mode::Supplied { .. } => {
+                let di = self.circuit(self.mode).0.clone().try_inverse().unwrap() * &f;
+                let (did, diq) = (di[0], di[self.nd]);
+                let (sd, sq) = self.source(self.mode, self.delta);
+                (
+                    sd - self.src_r * id - self.src_l * (did - wr * iq),
+                    sq - self.src_r * iq - self.src_l * (diq + wr * id),
+                )
+            }
+            Mode::Shorted => (0.0, 0.0),
+            Mode::Open => {
+                // The residual voltage: the stator flux's rate from the rotor's, less the
+                // speed voltage.
+                let l = &self.l_mach;
+                let n = self.psi.len();
+                let mut dpsi = [0.0; 2];
+                for (a, (s0, len)) in [(0, self.nd), (self.nd, n - self.nd)]
+                    .into_iter()
+                    .enumerate()
+                {
+                    let lr = l.view((s0 + 1, s0 + 1), (len - 1, len - 1)).into_owned();
+                    let di_r = lr.try_inverse().unwrap() * f.rows(s0 + 1, len - 1);
+                    for k in 0..len - 1 {
+                        dpsi[a] += l[(s0, s0 + 1 + k)] * di_r[k];
+                    }
+                }
+                (dpsi[0] - wr * self.psi[self.nd], dpsi[1] + wr * self.psi[0])
+            }
+        };
         (ia, vd.hypot(vq))
     }
 }
@@ -342,6 +657,7 @@ fn against_reference(text: &str) -> (Vec<[f64; 6]>, Option<f64>, Vec<(f64, f64)>
         let t_sh = r.k * (r.phi[0] - r.phi[1]) + r.c * (r.w[0] - r.w[1]);
         let want = [r.t, r.torque(&r.psi), t_sh, r.w[0], ia, vt];
         speeds.push((r.t, r.w[0]));
+        r.switch(dt);
         for q in 0..6 {
             peak[q] = peak[q].max(want[q].abs());
             diff[q] = diff[q].max((e[q] - want[q]).abs());
@@ -401,11 +717,66 @@ fn synchronous_start_with_field_application_matches_a_dense_newton_reference() {
     assert!(want > 3.0 && want < 4.1, "pull-in at {want} s");
 }
 
+/// Each event's largest shaft torque in its window, from the reference's step ends (the
+/// engine also takes the turning points inside the steps: at least these, and within the
+/// sampling error of a resolved oscillation, 1e-3 here).
+fn event_windows_match(text: &str, rec: &[[f64; 6]]) {
+    let t = train(text);
+    let w = t.motor.windings.clone().unwrap();
+    let out = torsim_engine::engine::simulate(&SolverParams::<f64>::from_train(&t));
+    assert_eq!(out.events.len(), w.events.len());
+    for (e, per) in w.events.iter().zip(&out.events) {
+        let (from, to) = (e.t_s, e.t_s + e.duration_s + e.window_s);
+        let want = rec
+            .iter()
+            .filter(|x| x[0] >= from && x[0] <= to)
+            .map(|x| x[2].abs())
+            .fold(0.0, f64::max);
+        let got = per[0];
+        println!(
+            "event {}: shaft peak {got:.1} N m, reference step ends {want:.1}",
+            e.name
+        );
+        assert!(
+            got >= want * (1.0 - 1e-9) && got <= want * (1.0 + 1e-3),
+            "{}",
+            e.name
+        );
+    }
+}
+
+#[test]
+fn induction_dip_transfer_and_fault_match_the_dense_newton_reference() {
+    let (rec, _, _) = against_reference(INDUCTION_EVENTS);
+    let v_b = (2.0f64 / 3.0).sqrt() * 6600.0;
+    let at = |t0: f64| rec.iter().find(|x| x[0] >= t0).unwrap();
+    // During the dip the terminal voltage is near the retained 0.3 (between the dipped
+    // source and the machine's own voltage, which feeds back into it while its flux
+    // decays); in the interruption the stator current is zero and the terminal shows the
+    // machine's residual voltage; in the fault the terminal voltage is zero.
+    let dip = at(1.25)[5] / v_b;
+    assert!(dip > 0.25 && dip < 0.45, "dip {dip}");
+    let open = at(1.65);
+    assert!(
+        open[4].abs() < 1e-6 && open[1].abs() < 1e-6,
+        "no current while open"
+    );
+    assert!(open[5] / v_b > 0.3, "residual voltage {}", open[5] / v_b);
+    assert!(at(2.25)[5] < 1e-9, "shorted terminals");
+    event_windows_match(INDUCTION_EVENTS, &rec);
+}
+
+#[test]
+fn synchronous_field_event_and_cleared_fault_match_the_dense_newton_reference() {
+    let (rec, _, _) = against_reference(SYNCHRONOUS_EVENTS);
+    event_windows_match(SYNCHRONOUS_EVENTS, &rec);
+}
+
 #[test]
 fn winding_lanes_equal_the_scalar_step() {
     // Jittered copies of both trains, batched (4 lanes) against one at a time: bit for bit.
     let mut params = vec![];
-    for text in [INDUCTION, SYNCHRONOUS] {
+    for text in [INDUCTION, SYNCHRONOUS, INDUCTION_EVENTS, SYNCHRONOUS_EVENTS] {
         let t = train(text);
         for k in 0..6 {
             let mut p = SolverParams::<f64>::from_train(&t);
@@ -413,7 +784,6 @@ fn winding_lanes_equal_the_scalar_step() {
             p.inertia[1] *= s;
             p.stiffness[1] /= s;
             p.windings.switch_on_angle += 0.4 * k as f64;
-            p.t_end = p.t_end.min(0.3);
             params.push(p);
         }
     }

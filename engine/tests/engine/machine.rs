@@ -772,6 +772,7 @@ fn synchronous_start_applies_the_field_pulls_in_and_settles_at_the_load_angle() 
         excitation: FieldExcitation::CurrentPu(1.2),
         field_apply_speed_pu: 0.95,
         supply: Supply::rated(&sync_bases()),
+        events: vec![],
     };
     let b = sync_bases();
     let (w_s, t_b) = (b.synchronous_speed(), b.torque());
