@@ -86,7 +86,7 @@ pub struct Report {
 pub fn compared(train: Option<&Train>, sample: &Outcome) -> Vec<Column> {
     let all = match train {
         Some(t) => columns(t),
-        None => catalog::columns_by_index(&sample.metrics, &sample.elements, &sample.rings),
+        None => catalog::columns_by_index(sample),
     };
     all.into_iter()
         .filter(|c| c.check() != Check::Not)
@@ -99,7 +99,7 @@ type Quantity = (String, Kind, Option<f64>, Getter);
 type Getter = Box<dyn Fn(&Outcome) -> Option<f64>>;
 
 fn value(o: &Outcome, c: &Column) -> Option<f64> {
-    match c.value(&o.metrics, &o.elements, &o.rings) {
+    match c.value(o) {
         Value::Num(x) => x,
         Value::Flag(b) => Some(b as u8 as f64),
     }

@@ -460,9 +460,7 @@ pub fn run(
                 let xs: Vec<f64> = rows
                     .iter()
                     .filter_map(|r| match &r.outcome {
-                        Some(o) if r.status == "ok" => {
-                            Some(col.value(&o.metrics, &o.elements, &o.rings).f64())
-                        }
+                        Some(o) if r.status == "ok" => Some(col.value(o).f64()),
                         _ => None,
                     })
                     .filter(|v| !v.is_nan())

@@ -143,9 +143,7 @@ impl Limit {
     /// The limit's metric in row `r` (NaN when the start-up failed).
     pub fn of(&self, r: &Row) -> f64 {
         match &r.outcome {
-            Some(o) if r.status == "ok" => {
-                self.column.value(&o.metrics, &o.elements, &o.rings).f64()
-            }
+            Some(o) if r.status == "ok" => self.column.value(o).f64(),
             _ => f64::NAN,
         }
     }

@@ -213,7 +213,7 @@ impl Objective {
                     .as_ref()
                     .expect("a metric objective has a column");
                 let y = match &r.outcome {
-                    Some(o) if r.status == "ok" => c.value(&o.metrics, &o.elements, &o.rings).f64(),
+                    Some(o) if r.status == "ok" => c.value(o).f64(),
                     _ => f64::NAN,
                 };
                 if y.is_nan() {

@@ -68,11 +68,7 @@ pub fn outcome_columns(study: &super::Study) -> Vec<String> {
 
 fn push_outcomes(t: &mut Columns, study: &super::Study, rows: &[Row]) {
     for c in &study.columns {
-        let value = |r: &Row| {
-            r.outcome
-                .as_ref()
-                .map(|o| c.value(&o.metrics, &o.elements, &o.rings))
-        };
+        let value = |r: &Row| r.outcome.as_ref().map(|o| c.value(o));
         if c.flag() {
             let v: Vec<Option<bool>> = rows
                 .iter()

@@ -637,7 +637,7 @@ fn general_metric_catalog_matches_json_keys() {
         .find(|c| c.name == "elem_hs_coupling_fatigue_damage")
         .unwrap();
     assert_eq!(
-        c.value(&o.metrics, &o.elements, &o.rings),
+        c.value(&o),
         torsim::metrics::catalog::Value::Num(o.elements[hs].fatigue_damage)
     );
     assert!(cols

@@ -12,6 +12,8 @@
 //!   CPU, the GPU against its study), CSV and Parquet designs, carried columns, failed and
 //!   invalid rows, bad designs, and the `--fail-on` design gate.
 //! - [`cli`]: the binary end to end: bad-input table, JSON keys, atomic files.
+//! - [`electric`]: studies of a motor modelled by its windings: a fault's instant and a
+//!   switch-on angle as inputs, the study's maximum against a dense sweep.
 //! - [`motor`]: `torsim motor`: an induction motor's characteristic against its equivalent
 //!   circuit, a synchronous machine's parameters in both forms, the plot.
 //! - [`study`]: Monte-Carlo samplers, Parquet outputs, shards, merge and resume.
@@ -25,6 +27,7 @@
 //! - [`risk`]: sensitivity estimators (Ishigami, linear model), S-N damage, mistuning, fleet, report.
 
 mod cli;
+mod electric;
 // The energy-balance observer of the engine's tests (one definition for both binaries).
 #[path = "../../engine/tests/engine/energy.rs"]
 #[allow(dead_code)]

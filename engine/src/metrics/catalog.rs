@@ -11,6 +11,7 @@
 //! so every column is a plain SQL identifier).
 
 use super::{ElementMetrics, Metrics, RingMetrics};
+use crate::engine::Outcome;
 use crate::model::Train;
 
 /// A metric's value.
@@ -54,6 +55,8 @@ pub enum Scope {
     Element,
     /// One ring.
     Ring,
+    /// One element in one event's window (SPEC.md 9.5).
+    Event,
 }
 
 /// Which elements have a column.
@@ -384,6 +387,15 @@ pub const RING: [Def<RingMetrics>; 1] = [num(
     |m| Value::Num(Some(m.max_deflection_deg)),
 )];
 
+/// SPEC.md 9.5: per event and train element, in the event's window.
+pub const EVENT: [Def<f64>; 1] = [num(
+    "max_torque_nm",
+    "N m",
+    PEAK,
+    "largest total torque on the element's own shaft in the event's window",
+    |x| Value::Num(Some(*x)),
+)];
+
 /// Section 5 metric `key` of `m` (panics on a key the catalog does not declare: callers pass
 /// catalog keys).
 pub fn main_value(m: &Metrics, key: &str) -> Value {
@@ -411,6 +423,8 @@ pub enum Source {
     Element(usize, &'static Def<ElementMetrics>),
     /// Metric of ring `index`.
     Ring(usize, &'static Def<RingMetrics>),
+    /// Metric of element `index` (second) in event `index`'s window (first).
+    Event(usize, usize, &'static Def<f64>),
 }
 
 /// One output column of a train's start-ups.
@@ -423,12 +437,17 @@ pub struct Column {
 }
 
 impl Column {
-    /// Its value in one start-up's metrics.
-    pub fn value(&self, m: &Metrics, elements: &[ElementMetrics], rings: &[RingMetrics]) -> Value {
+    /// Its value in one start-up's outcome.
+    pub fn value(&self, o: &Outcome) -> Value {
         match self.source {
-            Source::Main(d) => (d.get)(m),
-            Source::Element(i, d) => elements.get(i).map_or(Value::Num(None), d.get),
-            Source::Ring(i, d) => rings.get(i).map_or(Value::Num(None), d.get),
+            Source::Main(d) => (d.get)(&o.metrics),
+            Source::Element(i, d) => o.elements.get(i).map_or(Value::Num(None), d.get),
+            Source::Ring(i, d) => o.rings.get(i).map_or(Value::Num(None), d.get),
+            Source::Event(e, i, d) => o
+                .events
+                .get(e)
+                .and_then(|per| per.get(i))
+                .map_or(Value::Num(None), d.get),
         }
     }
 
@@ -438,6 +457,7 @@ impl Column {
             Source::Main(d) => d.unit,
             Source::Element(_, d) => d.unit,
             Source::Ring(_, d) => d.unit,
+            Source::Event(_, _, d) => d.unit,
         }
     }
 
@@ -447,6 +467,7 @@ impl Column {
             Source::Main(d) => d.flag,
             Source::Element(_, d) => d.flag,
             Source::Ring(_, d) => d.flag,
+            Source::Event(_, _, d) => d.flag,
         }
     }
 
@@ -456,6 +477,7 @@ impl Column {
             Source::Main(d) => d.check,
             Source::Element(_, d) => d.check,
             Source::Ring(_, d) => d.check,
+            Source::Event(_, _, d) => d.check,
         }
     }
 
@@ -465,6 +487,7 @@ impl Column {
             Source::Main(_) => Scope::Main,
             Source::Element(..) => Scope::Element,
             Source::Ring(..) => Scope::Ring,
+            Source::Event(..) => Scope::Event,
         }
     }
 }
@@ -489,19 +512,20 @@ pub fn columns(train: &Train) -> Vec<Column> {
         }),
         train.rings.iter().map(|r| r.name.clone()),
         train.motor.windings.is_some(),
+        train
+            .motor
+            .windings
+            .iter()
+            .flat_map(|w| w.events.iter().map(|e| e.name.clone())),
     )
 }
 
 /// The columns of a start-up's metrics when the train is not at hand: elements and rings
 /// named by index (`elem_0_...`, `ring_0_...`); an element has the rainflow, damage and
 /// rating columns its metrics carry.
-pub fn columns_by_index(
-    m: &Metrics,
-    elements: &[ElementMetrics],
-    rings: &[RingMetrics],
-) -> Vec<Column> {
+pub fn columns_by_index(o: &Outcome) -> Vec<Column> {
     columns_of(
-        elements.iter().enumerate().map(|(i, e)| {
+        o.elements.iter().enumerate().map(|(i, e)| {
             (
                 i.to_string(),
                 Has {
@@ -511,17 +535,20 @@ pub fn columns_by_index(
                 },
             )
         }),
-        (0..rings.len()).map(|i| i.to_string()),
-        m.max_airgap_torque_pct.is_some(),
+        (0..o.rings.len()).map(|i| i.to_string()),
+        o.metrics.max_airgap_torque_pct.is_some(),
+        (0..o.events.len()).map(|e| e.to_string()),
     )
 }
 
-/// The columns of elements `(name, what it has)` and rings `name`, in that order after the
-/// main metrics (section 9.5's where the motor is modelled by its windings).
+/// The columns of elements `(name, what it has)`, rings `name` and events `name`, in that
+/// order after the main metrics (section 9.5's where the motor is modelled by its windings):
+/// an event's are `event_<event>_elem_<element>_<key>` for every element.
 fn columns_of(
     elements: impl Iterator<Item = (String, Has)>,
     rings: impl Iterator<Item = String>,
     windings: bool,
+    events: impl Iterator<Item = String>,
 ) -> Vec<Column> {
     let mut out: Vec<Column> = MAIN
         .iter()
@@ -531,7 +558,8 @@ fn columns_of(
             source: Source::Main(d),
         })
         .collect();
-    for (i, (name, has)) in elements.enumerate() {
+    let elements: Vec<(String, Has)> = elements.collect();
+    for (i, (name, has)) in elements.iter().enumerate() {
         for d in ELEMENT.iter().filter(|d| has.has(d.needs)) {
             out.push(Column {
                 name: format!("elem_{name}_{}", d.key),
@@ -545,6 +573,16 @@ fn columns_of(
                 name: format!("ring_{name}_{}", d.key),
                 source: Source::Ring(i, d),
             });
+        }
+    }
+    for (e, event) in events.enumerate() {
+        for (i, (name, _)) in elements.iter().enumerate() {
+            for d in &EVENT {
+                out.push(Column {
+                    name: format!("event_{event}_elem_{name}_{}", d.key),
+                    source: Source::Event(e, i, d),
+                });
+            }
         }
     }
     out

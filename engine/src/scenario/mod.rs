@@ -76,7 +76,9 @@ impl Scenario {
     /// Refuses a scenario that mixes the shorthand and the general form, then fills the
     /// defaults that the serialised form must carry (so that every variable key of a study has
     /// a nominal value): the shorthand's inertias, `[coupling]` and absorber design for a
-    /// shorthand scenario, a coupling element's `[coupling]` keys in a general one.
+    /// shorthand scenario, a coupling element's `[coupling]` keys in a general one, and for a
+    /// motor modelled by its windings the supply's, the field's and the events' optional
+    /// numeric keys (`windings::fill_defaults`).
     pub fn normalise(&mut self) -> Result<()> {
         tree::check_form(self)?;
         if self.is_general() {
@@ -99,6 +101,7 @@ impl Scenario {
             a.motor.get_or_insert_with(RingScales::default);
             a.compressor.get_or_insert_with(RingScales::default);
         }
+        windings::fill_defaults(self);
         Ok(())
     }
 

@@ -731,3 +731,35 @@ pub(super) fn events(
     }
     Ok(out)
 }
+
+/// The optional numeric keys of a motor modelled by its windings filled with their defaults
+/// in `s` (`Scenario::normalise`: every key a study may vary then has a nominal value): the
+/// supply's voltage, frequency and switch-on angle (the machine's rating, 0), the field's
+/// discharge ratio, excitation and apply speed (a synchronous machine), each event's window
+/// and a dip's phase jump. The curves model's scenario is left as it is.
+pub(super) fn fill_defaults(s: &mut super::Scenario) {
+    let m = &mut s.motor;
+    let model = m.model.as_deref().unwrap_or("curves");
+    if model == "curves" {
+        return;
+    }
+    let sup = s.supply.get_or_insert_with(SupplySpec::default);
+    if let Some(v) = m.rated_voltage_v {
+        sup.voltage_v.get_or_insert(v);
+    }
+    sup.frequency_hz.get_or_insert(m.line_frequency_hz);
+    sup.switch_on_angle_deg.get_or_insert(0.0);
+    if model == "synchronous" {
+        m.field_discharge_ratio.get_or_insert(5.0);
+        m.field_apply_speed_pu.get_or_insert(0.95);
+        if m.field_voltage_v.is_none() {
+            m.field_current_pu.get_or_insert(1.0);
+        }
+    }
+    for e in &mut s.events {
+        e.window_s.get_or_insert(1.0);
+        if e.kind == "voltage_dip" {
+            e.phase_jump_deg.get_or_insert(0.0);
+        }
+    }
+}

@@ -1,0 +1,215 @@
+//! Studies of a motor modelled by its windings (issue 21): a fault's instant and a switch's
+//! angle as study inputs. The study's largest peak must be within 1 % of a dense
+//! deterministic sweep of the same input written here (every sweep point simulated on its
+//! own, through the library's scenario and the CPU f64 reference); the study's samples are
+//! random (Sobol), the sweep's a uniform grid, so the two meet only if the study covers the
+//! input and reads the right column.
+
+use std::path::Path;
+use torsim::backend::CpuF64;
+use torsim::model::SolverParams;
+use torsim::scenario::Scenario;
+use torsim::study::table::read_parquet;
+use torsim::study::{run, RunOptions, Shard, Study};
+
+/// A 2-pole induction motor driving a pump, at speed after about a second, then a bolted
+/// three-phase fault at its terminals (cleared after 50 ms, the motor supplied again); the
+/// study varies the fault's instant over one line cycle.
+const FAULT_STUDY: &str = r#"
+name = "induction-fault-study"
+[motor]
+model = "induction"
+rotor = "double_cage"
+rated_power_w = 2.0e6
+poles = 2
+line_frequency_hz = 50.0
+rated_apparent_power_va = 2.3e6
+rated_voltage_v = 6600.0
+stator_resistance_ohm = 0.11
+stator_leakage_h = 0.0068
+magnetising_h = 0.30
+rotor_resistance_ohm = 0.75
+rotor_leakage_h = 0.0035
+rotor2_resistance_ohm = 0.09
+rotor2_leakage_h = 0.0150
+load_torque_scale = 0.5
+
+[supply]
+short_circuit_mva = 60.0
+x_over_r = 10.0
+
+[[event]]
+name = "fault"
+kind = "short_circuit"
+t_s = 1.2
+duration_s = 0.05
+reconnect = true
+window_s = 0.3
+
+[simulation]
+dt_s = 1e-4
+t_end_s = 1.6
+
+[[train.node]]
+name = "motor"
+inertia_kgm2 = 12.0
+[[train.node]]
+name = "pump"
+inertia_kgm2 = 10.0
+load_share = 1.0
+[[train.element]]
+name = "shaft"
+from = "motor"
+to = "pump"
+kind = "shaft"
+stiffness_nm_per_rad = 2.0e6
+damping_nms_per_rad = 800.0
+
+[study]
+samples = 64
+seed = 3
+sampler = "sobol"
+
+[[study.vary]]
+key = "event.fault.t_s"
+dist = "uniform"
+lo = 1.2
+hi = 1.22
+"#;
+
+/// A salient-pole synchronous motor switched on direct on line: the study varies the
+/// switch-on angle over a whole turn (the rotor's d axis on phase a at rest, so the angle
+/// sets where the first flux lands on the salient rotor).
+const SWITCH_STUDY: &str = r#"
+name = "synchronous-switch-on-study"
+[motor]
+model = "synchronous"
+rated_power_w = 2.237e6
+poles = 4
+line_frequency_hz = 50.0
+rated_apparent_power_va = 2.6e6
+rated_voltage_v = 6600.0
+x_d = 1.8
+x_q = 1.0
+x_l = 0.12
+x_d_t = 0.3
+x_d_st = 0.2
+x_q_st = 0.35
+T_d0_t_s = 5.0
+T_d0_st_s = 0.03
+T_q0_st_s = 0.05
+r_s = 0.005
+
+[simulation]
+dt_s = 1e-4
+t_end_s = 0.25
+
+[[train.node]]
+name = "motor"
+inertia_kgm2 = 60.0
+[[train.node]]
+name = "compressor"
+inertia_kgm2 = 90.0
+load_share = 1.0
+[[train.element]]
+name = "shaft"
+from = "motor"
+to = "compressor"
+kind = "shaft"
+stiffness_nm_per_rad = 3.0e6
+damping_nms_per_rad = 1000.0
+
+[study]
+samples = 64
+seed = 5
+sampler = "sobol"
+
+[[study.vary]]
+key = "supply.switch_on_angle_deg"
+dist = "uniform"
+lo = -180.0
+hi = 180.0
+"#;
+
+fn study_max(text: &str, column: &str, dir: &Path) -> f64 {
+    let sc = Scenario::from_toml_str(text, "study").unwrap();
+    let st = Study::new(&sc, None).unwrap();
+    let o = RunOptions {
+        out: dir.to_path_buf(),
+        shard: Shard::ALL,
+        chunk: 64,
+        resume: false,
+        stop_after_chunks: None,
+        progress: false,
+    };
+    run(&st, &CpuF64, &o).unwrap();
+    let df = read_parquet(&dir.join("samples.parquet"), None).unwrap();
+    let c = df.column(column).unwrap().f64().unwrap().clone();
+    c.iter().flatten().fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// The sweep: `n` points from `lo` to `hi` of the scenario key set by `set`, each simulated
+/// alone; the largest of `get`.
+fn sweep_max(
+    text: &str,
+    (lo, hi, n): (f64, f64, usize),
+    set: impl Fn(&mut Scenario, f64),
+    get: impl Fn(&torsim::engine::Outcome) -> f64,
+) -> f64 {
+    let mut best = f64::NEG_INFINITY;
+    for k in 0..n {
+        let x = lo + (hi - lo) * k as f64 / (n - 1) as f64;
+        let mut sc = Scenario::from_toml_str(text, "sweep").unwrap();
+        sc.study = None;
+        set(&mut sc, x);
+        let t = sc.resolve().unwrap();
+        let out = torsim::engine::simulate(&SolverParams::<f64>::from_train(&t));
+        best = best.max(get(&out));
+    }
+    best
+}
+
+fn scratch(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("torsim-it-electric-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn fault_instant_study_max_is_the_dense_sweep_max() {
+    let dir = scratch("fault");
+    let got = study_max(FAULT_STUDY, "event_fault_elem_shaft_max_torque_nm", &dir);
+    let want = sweep_max(
+        FAULT_STUDY,
+        (1.2, 1.22, 201),
+        |sc, x| sc.events[0].t_s = x,
+        |o| o.events[0][0],
+    );
+    println!("fault peak: study max {got:.1} N m, sweep max {want:.1} N m");
+    assert!(
+        ((got - want) / want).abs() < 0.01,
+        "study {got}, sweep {want}"
+    );
+}
+
+#[test]
+fn switch_on_angle_study_max_is_the_dense_sweep_max() {
+    let dir = scratch("switch");
+    let got = study_max(SWITCH_STUDY, "elem_shaft_max_torque_nm", &dir);
+    let want = sweep_max(
+        SWITCH_STUDY,
+        (-180.0, 180.0, 361),
+        |sc, x| {
+            sc.supply
+                .get_or_insert_with(Default::default)
+                .switch_on_angle_deg = Some(x);
+        },
+        |o| o.elements[0].max_torque_nm,
+    );
+    println!("switch-on peak: study max {got:.1} N m, sweep max {want:.1} N m");
+    assert!(
+        ((got - want) / want).abs() < 0.01,
+        "study {got}, sweep {want}"
+    );
+}
