@@ -1,6 +1,6 @@
 //! The accuracy a backend's step control reaches, against a converged reference: every metric
 //! of a batch compared with the CPU `f64` path at a fixed step of [`REFERENCE_DT_S`] (an
-//! eighth of the default 0.5 ms), under the targets of the step-control issue:
+//! eighth of the default 0.5 ms, or of a smaller fixed step: [`reference`]), under the targets of the step-control issue:
 //!
 //! - every peak (every `max_*` metric of the main coupling, of each element and of each ring)
 //!   within [`PEAK_REL`] (0.1 %) relative;
@@ -31,12 +31,19 @@ pub const TIME_S: f64 = 3e-3;
 /// Target on every fatigue damage (relative).
 pub const DAMAGE_REL: f64 = 2e-2;
 
-/// The reference parameters of `p`: the same start-up at the fixed step [`REFERENCE_DT_S`].
+/// The reference parameters of `p`: the same start-up at the fixed step [`REFERENCE_DT_S`],
+/// or at an eighth of `p`'s fixed step where that is smaller (SPEC.md 4.1's fine reference,
+/// `dt/8`: a motor modelled by its windings runs steps below the default 0.5 ms).
 pub fn reference(p: &SolverParams<f64>) -> SolverParams<f64> {
     let mut r = *p;
+    let dt = if p.adaptive {
+        REFERENCE_DT_S
+    } else {
+        REFERENCE_DT_S.min(p.dt / 8.0)
+    };
     r.adaptive = false;
-    r.dt = REFERENCE_DT_S;
-    r.dt_min = REFERENCE_DT_S;
+    r.dt = dt;
+    r.dt_min = dt;
     r.levels = 0;
     r.level0 = 0;
     r

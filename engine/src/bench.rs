@@ -181,7 +181,7 @@ fn accuracy_summary(r: &crate::crosscheck::Report) -> serde_json::Value {
     };
     json!({
         "subset": r.samples,
-        "against": format!("cpu f64, fixed {} s", crate::accuracy::REFERENCE_DT_S),
+        "against": format!("cpu f64, fixed {} s or dt/8", crate::accuracy::REFERENCE_DT_S),
         "peak_rel_max": worst(&|m| m.contains("max_")),
         "t_pullin_max_s": worst(&|m| m == "t_pullin_s"),
         "t_cross_max_s": worst(&|m| m == "t_cross_s"),

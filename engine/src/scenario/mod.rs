@@ -118,7 +118,7 @@ impl Scenario {
 }
 
 /// The built-in presets: `(name, TOML text)`.
-pub const PRESETS: [(&str, &str); 10] = [
+pub const PRESETS: [(&str, &str); 14] = [
     (
         "paper-fig08",
         include_str!("../../../scenarios/paper-fig08.toml"),
@@ -158,5 +158,21 @@ pub const PRESETS: [(&str, &str); 10] = [
     (
         "general-integrally-geared",
         include_str!("../../../scenarios/general-integrally-geared.toml"),
+    ),
+    (
+        "sync-dol-start",
+        include_str!("../../../scenarios/sync-dol-start.toml"),
+    ),
+    (
+        "sync-fault-abc",
+        include_str!("../../../scenarios/sync-fault-abc.toml"),
+    ),
+    (
+        "induction-dol-pump",
+        include_str!("../../../scenarios/induction-dol-pump.toml"),
+    ),
+    (
+        "induction-bus-transfer",
+        include_str!("../../../scenarios/induction-bus-transfer.toml"),
     ),
 ];

@@ -109,6 +109,12 @@ fn preset_names() -> Vec<&'static str> {
 fn presets_agree(step_control: &str) {
     let mut overall = 0.0f64;
     for name in preset_names() {
+        let windings = Scenario::preset(name).unwrap().motor.model.is_some();
+        if windings && step_control == "adaptive" {
+            // A motor modelled by its windings runs fixed steps in this version (the
+            // scenario refuses adaptive ones).
+            continue;
+        }
         let params = samples(name, step_control, SAMPLES);
         let reference: Vec<Outcome> = params.iter().map(simulate).collect();
         let batch = run_lanes(&params);
