@@ -157,6 +157,7 @@ pub fn integrate_group<O, S, D>(
         Specialised::Any3 => kernel::<O, S, D, 3, AnyTree>(g, &mut start, &mut finish),
         Specialised::Any4 => kernel::<O, S, D, 4, AnyTree>(g, &mut start, &mut finish),
         Specialised::AnyMax => kernel::<O, S, D, MAX_NODES, AnyTree>(g, &mut start, &mut finish),
+        Specialised::Electric3 => kernel::<O, S, D, 3, Electric>(g, &mut start, &mut finish),
         Specialised::Electric => kernel::<O, S, D, MAX_NODES, Electric>(g, &mut start, &mut finish),
     }
 }

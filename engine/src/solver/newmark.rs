@@ -669,6 +669,7 @@ pub fn integrate<F: Real, O: Observer<F>>(p: &SolverParams<F>, obs: &mut O) -> R
         Specialised::Any3 => integrate_n::<F, O, 3, AnyTree>(p, obs),
         Specialised::Any4 => integrate_n::<F, O, 4, AnyTree>(p, obs),
         Specialised::AnyMax => integrate_n::<F, O, MAX_NODES, AnyTree>(p, obs),
+        Specialised::Electric3 => integrate_n::<F, O, 3, Electric>(p, obs),
         Specialised::Electric => integrate_n::<F, O, MAX_NODES, Electric>(p, obs),
     }
 }
@@ -693,6 +694,9 @@ pub(super) enum Specialised {
     Any4,
     /// Any tree (runtime node loops).
     AnyMax,
+    /// Any tree of three nodes driven by a motor modelled by its windings (the presets'
+    /// size: the node loops written out).
+    Electric3,
     /// Any tree driven by a motor modelled by its windings (runtime node loops).
     Electric,
 }
@@ -701,7 +705,11 @@ impl Specialised {
     /// The specialisation of `p`.
     pub(super) fn of<F: Real>(p: &SolverParams<F>) -> Self {
         if p.has_windings {
-            return Self::Electric;
+            return if p.n_nodes == 3 {
+                Self::Electric3
+            } else {
+                Self::Electric
+            };
         }
         match p.n_nodes {
             2 if Paper::<2, 0, 0>::matches(p) => Self::Paper2,
