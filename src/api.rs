@@ -110,12 +110,11 @@ pub fn outcome_json(t: &Train, out: &Outcome) -> Value {
                     .zip(per)
                     .map(|(el, &nm)| (el.name.clone(), json!({ "max_torque_nm": nm })))
                     .collect();
-                let end = e.t_s + e.duration_s;
                 // The kind and its own values (`kind`, `retained`, ...), then the window.
                 let mut ev = json!(e.kind);
                 ev["t_s"] = json!(e.t_s);
-                ev["end_s"] = json!(end);
-                ev["window_end_s"] = json!(end + e.window_s);
+                ev["end_s"] = json!(e.end_s());
+                ev["window_end_s"] = json!(e.window_end_s());
                 ev["elements"] = Value::Object(els);
                 (e.name.clone(), ev)
             })

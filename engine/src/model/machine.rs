@@ -142,6 +142,43 @@ pub enum Kind {
     Induction,
 }
 
+impl Kind {
+    /// A salient rotor (synchronous or reluctance): one that pulls into synchronism.
+    pub fn salient(self) -> bool {
+        self != Kind::Induction
+    }
+}
+
+/// SPEC.md 9.1's pull-in: synchronism, `|w/w_syn - 1| < 1e-3`, reached and held for 5
+/// electrical cycles; the instant it was reached is the pull-in time. One tracker per run,
+/// updated at every step end (`RigidStart` and the train's step).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Synchronism<F> {
+    since: Option<F>,
+}
+
+impl<F> Default for Synchronism<F> {
+    fn default() -> Self {
+        Self { since: None }
+    }
+}
+
+impl<F: crate::model::Real> Synchronism<F> {
+    /// At time `t` with speed `w` (synchronous speed `w_syn`, supply frequency `w_e`): the
+    /// pull-in time once synchronism has been held for 5 cycles and the rotor can pull in
+    /// (`eligible`: salient, its field applied), else `None`.
+    pub fn update(&mut self, t: F, w: F, (w_syn, w_e): (F, F), eligible: bool) -> Option<F> {
+        if (w / w_syn - F::one()).abs() < F::c(1e-3) {
+            let since = *self.since.get_or_insert(t);
+            let cycles = F::c(5.0 * std::f64::consts::TAU) / w_e;
+            (eligible && t - since >= cycles).then_some(since)
+        } else {
+            self.since = None;
+            None
+        }
+    }
+}
+
 /// A machine's windings in SI, referred to the stator (module docs).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Circuit {
@@ -508,7 +545,7 @@ pub struct Windings {
     /// The field closed through this many times its own resistance during the asynchronous
     /// run-up (the discharge resistor).
     pub field_discharge_ratio: f64,
-    /// The field's excitation once applied.
+    /// The field's excitation once applied (its voltage: [`Windings::field_voltage`]).
     pub excitation: FieldExcitation,
     /// The per-unit speed at which the field is applied.
     pub field_apply_speed_pu: f64,
@@ -557,6 +594,18 @@ pub struct Event {
     pub duration_s: f64,
     /// Its metrics' window extends this long past its end [s].
     pub window_s: f64,
+}
+
+impl Event {
+    /// Its end, `t_s + duration_s` [s].
+    pub fn end_s(&self) -> f64 {
+        self.t_s + self.duration_s
+    }
+
+    /// The end of its metrics window, `end_s + window_s` [s].
+    pub fn window_end_s(&self) -> f64 {
+        self.end_s() + self.window_s
+    }
 }
 
 /// The supply of a machine modelled by its windings (SPEC.md 9.2): a balanced three-phase
@@ -614,6 +663,19 @@ impl Supply {
 }
 
 impl Windings {
+    /// The field voltage once applied [V]: `excitation`'s voltage, or `R_f` times the field
+    /// current that gives `field_current_pu` times rated open-circuit voltage (`None` without
+    /// a field winding).
+    pub fn field_voltage(&self) -> Option<f64> {
+        let f = self.circuit.d.field?;
+        Some(match self.excitation {
+            FieldExcitation::CurrentPu(k) => {
+                f.resistance_ohm * self.circuit.no_load_field_current(k)
+            }
+            FieldExcitation::Voltage(v) => v,
+        })
+    }
+
     /// The field's resistance factor during the asynchronous run-up: 1 + the discharge
     /// ratio for a synchronous machine (1 where there is no field).
     pub fn run_up_field_factor(&self) -> f64 {
@@ -927,8 +989,8 @@ pub struct RigidStart<'a> {
     field: Option<(f64, f64, f64)>,
     /// Field voltage now [V] (zero before the field is applied).
     field_v: f64,
-    /// When the speed has stayed within `1e-3` of synchronous since (pull-in, SPEC.md 9.1).
-    in_sync_since: Option<f64>,
+    /// Pull-in (SPEC.md 9.1).
+    sync: Synchronism<f64>,
     /// A salient machine (synchronous or reluctance): one that can pull in.
     salient: bool,
     /// Time [s].
@@ -972,8 +1034,8 @@ impl<'a> RigidStart<'a> {
             l_inv,
             field: None,
             field_v: 0.0,
-            in_sync_since: None,
-            salient: c.kind != Kind::Induction,
+            sync: Synchronism::default(),
+            salient: c.kind.salient(),
             t_field_s: None,
             t_pullin_s: None,
             t: 0.0,
@@ -996,10 +1058,7 @@ impl<'a> RigidStart<'a> {
                 "a field start needs a field winding (a synchronous machine)".into(),
             ));
         };
-        let v_f = match w.excitation {
-            FieldExcitation::CurrentPu(k) => f.resistance_ohm * c.no_load_field_current(k),
-            FieldExcitation::Voltage(v) => v,
-        };
+        let v_f = w.field_voltage().expect("a field winding");
         self.field = Some((
             w.field_apply_speed_pu * c.bases.synchronous_speed(),
             f.resistance_ohm,
@@ -1118,16 +1177,13 @@ impl RigidStart<'_> {
                 self.field_v = v_f;
             }
         }
+        let excited = self.field.is_none() || self.t_field_s.is_some();
         let w_syn = self.we / self.p;
-        if (self.w / w_syn - 1.0).abs() < 1e-3 {
-            let since = *self.in_sync_since.get_or_insert(self.t);
-            let cycles = 5.0 * 2.0 * PI / self.we;
-            let excited = self.field.is_none() || self.t_field_s.is_some();
-            if self.salient && excited && self.t_pullin_s.is_none() && self.t - since >= cycles {
-                self.t_pullin_s = Some(since);
-            }
-        } else {
-            self.in_sync_since = None;
+        let pulled = self
+            .sync
+            .update(self.t, self.w, (w_syn, self.we), self.salient && excited);
+        if self.t_pullin_s.is_none() {
+            self.t_pullin_s = pulled;
         }
     }
 }

@@ -219,7 +219,7 @@ impl<F: Real> WindingParams<F> {
         let Some(w) = w else {
             return p;
         };
-        use crate::model::machine::{EventKind, FieldExcitation, Kind};
+        use crate::model::machine::EventKind;
         let c = w.supply.with_source(&w.circuit);
         let b = c.bases;
         let r = c.resistances(w.run_up_field_factor());
@@ -246,7 +246,8 @@ impl<F: Real> WindingParams<F> {
                 nd,
             ),
         ] {
-            let l = inverse(axis.inductance(c.stator_leakage_h));
+            let full = axis.inductance(c.stator_leakage_h);
+            let l = inverse(full.clone());
             let lm = inverse(axis.inductance(w.circuit.stator_leakage_h));
             let n = axis.size();
             assert!(n <= AXIS_WINDINGS);
@@ -258,7 +259,6 @@ impl<F: Real> WindingParams<F> {
                 }
             }
             // Open stator: the rotor block alone; psi_s = L_m sum_k i_k.
-            let full = axis.inductance(c.stator_leakage_h);
             let lr = inverse(full.view((1, 1), (n - 1, n - 1)).into_owned());
             for j in 1..n {
                 let s: f64 = (1..n).map(|k| lr[(k - 1, j - 1)]).sum();
@@ -268,7 +268,7 @@ impl<F: Real> WindingParams<F> {
         // The switchings of the events, and their metrics windows.
         let mut sw: Vec<(f64, u32, f64, f64)> = vec![];
         for e in &w.events {
-            let end = e.t_s + e.duration_s;
+            let end = e.end_s();
             match e.kind {
                 EventKind::VoltageDip {
                     retained,
@@ -305,17 +305,11 @@ impl<F: Real> WindingParams<F> {
         p.n_events = w.events.len();
         for (k, e) in w.events.iter().enumerate() {
             p.event_from[k] = F::c(e.t_s);
-            p.event_to[k] = F::c(e.t_s + e.duration_s + e.window_s);
+            p.event_to[k] = F::c(e.window_end_s());
         }
-        if let Some(f) = c.d.field {
+        if let (Some(f), Some(v)) = (c.d.field, w.field_voltage()) {
             p.has_field = true;
             p.field_resistance = F::c(f.resistance_ohm);
-            let v = match w.excitation {
-                FieldExcitation::CurrentPu(k) => {
-                    f.resistance_ohm * w.circuit.no_load_field_current(k)
-                }
-                FieldExcitation::Voltage(v) => v,
-            };
             p.field_voltage = F::c(v);
             // A field_apply event replaces the speed rule.
             let by_event = w.events.iter().any(|e| e.kind == EventKind::FieldApply);
@@ -325,7 +319,7 @@ impl<F: Real> WindingParams<F> {
                 F::c(w.field_apply_speed_pu * b.synchronous_speed())
             };
         }
-        p.salient = c.kind != Kind::Induction;
+        p.salient = c.kind.salient();
         p.source_voltage = F::c(w.supply.peak_phase_voltage());
         p.w_supply = F::c(w.supply.omega());
         p.pole_pairs = F::c(f64::from(b.pole_pairs));

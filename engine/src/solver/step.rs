@@ -42,6 +42,7 @@ use super::{each_node, Observer, UNROLL_NODES};
 use crate::model::coupling::series_solve_n;
 use crate::model::curves::Poly;
 use crate::model::lanes::{self as ln, lane_struct, Mask as _};
+use crate::model::machine::Synchronism;
 use crate::model::params::{SolverParams, LOAD_TANH_SPEED, MAX_COUPLINGS, MAX_NODES, NO_COUPLING};
 use crate::model::Real;
 use num_traits::{Float, FromPrimitive};
@@ -734,16 +735,13 @@ fn windings_after_step<T: ln::Num, const N: usize, P: Shape>(
         wd::switch_state(&wv, (&k_old, &k_new), &mut ws, speed, sc);
         m.s.ws.set_lane(l, &ws);
     }
+    let excited = !w.has_field || r.conn.field_on;
     let w_syn = w.w_supply / w.pole_pairs;
-    if (speed / w_syn - T::S::c(1.0)).abs() < T::S::c(1e-3) {
-        let since = *r.sync_since.get_or_insert(t);
-        let cycles = T::S::c(5.0 * std::f64::consts::TAU) / w.w_supply;
-        let excited = !w.has_field || r.conn.field_on;
-        if w.salient && excited && r.info.t_pullin.is_none() && t - since >= cycles {
-            r.info.t_pullin = Some(since);
-        }
-    } else {
-        r.sync_since = None;
+    let pulled = r
+        .sync
+        .update(t, speed, (w_syn, w.w_supply), w.salient && excited);
+    if r.info.t_pullin.is_none() {
+        r.info.t_pullin = pulled;
     }
 }
 
@@ -771,7 +769,7 @@ pub(super) struct Run<'a, F, O, const N: usize> {
     /// synchronous (pull-in, SPEC.md 9.1).
     conn: Connection<F>,
     next_switch: usize,
-    sync_since: Option<F>,
+    sync: Synchronism<F>,
 }
 
 /// A sample's lane at its start: the values [`Machine::load`] puts into a lane.
@@ -900,7 +898,7 @@ pub(super) fn start<'a, F: Real, O: Observer<F>, const N: usize, P: Shape>(
         newton_c: F::infinity(),
         conn: Connection::start(),
         next_switch: 0,
-        sync_since: None,
+        sync: Synchronism::default(),
     };
     Ok((run, Start { sp, k, s }))
 }
@@ -1219,7 +1217,6 @@ pub(super) fn step<T, O, D, const N: usize, P>(
         let th_s = wrap_phase(s.ws.theta_s + sp.wv.w_e * dt);
         s.ws.theta_s = T::select(accepted, th_s, s.ws.theta_s);
         wo = out;
-        m.last.t_m = T::select(accepted, out.te, m.last.t_m);
     }
     // The accepted steps: end, observe, pull-in, growth.
     for l in 0..T::WIDTH {

@@ -74,15 +74,14 @@ pub(super) fn cmd_simulate(
     if let Some(w) = &t.motor.windings {
         // SPEC.md 9.5: each event's window and every element's peak torque in it.
         for (e, per) in w.events.iter().zip(&out.events) {
-            let end = e.t_s + e.duration_s;
             let kind = serde_json::to_value(e.kind)?;
             println!(
                 "  event {:<10} {:<14} {:.4} to {:.4} s, window to {:.4} s",
                 e.name,
                 kind["kind"].as_str().unwrap_or_default(),
                 e.t_s,
-                end,
-                end + e.window_s
+                e.end_s(),
+                e.window_end_s()
             );
             for (el, nm) in t.elements.iter().zip(per) {
                 println!("    {:<16} max torque {nm:>12.1} N m", el.name);
