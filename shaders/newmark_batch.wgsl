@@ -232,17 +232,27 @@ fn evaluate(q: array<real, MAX_NODES>, v: array<real, MAX_NODES>, x: array<real,
         w[i] = w[pa] - v[i];
         acc[i] = acc[pa] - x[i];
     }
-    // Motor torque.
+    // Motor torque: the curves', or the windings' air-gap torque at the fluxes this iterate
+    // gives (windings.wgsl).
     let w0 = v[0];
-    let n0 = clip_pu(w0 * K.inv_wsyn);
-    let avg = curve_d(P.torque_avg, n0.x);
-    let osc = curve_d(P.torque_osc, n0.x);
-    e.t_m = avg.x + osc.x * s_th;
-    let tm_w = (avg.y + osc.y * s_th) * K.inv_wsyn * n0.y;
-    let tm_th = osc.x * c_th;
-    e.tm_w = tm_w;
-    e.tm_th = tm_th;
-    let dtm_dx0 = tm_w * g - tm_th * P.poles * b;
+    var dtm_dx0: real;
+    if (WINDINGS != 0u) {
+        let te = wind_torque(w0, vec2<real>(s_th, c_th), P.phase_k * b, g);
+        e.t_m = te.x;
+        e.tm_w = 0.0;
+        e.tm_th = 0.0;
+        dtm_dx0 = te.y;
+    } else {
+        let n0 = clip_pu(w0 * K.inv_wsyn);
+        let avg = curve_d(P.torque_avg, n0.x);
+        let osc = curve_d(P.torque_osc, n0.x);
+        e.t_m = avg.x + osc.x * s_th;
+        let tm_w = (avg.y + osc.y * s_th) * K.inv_wsyn * n0.y;
+        let tm_th = osc.x * c_th;
+        e.tm_w = tm_w;
+        e.tm_th = tm_th;
+        dtm_dx0 = tm_w * g - tm_th * P.poles * b;
+    }
     e.dtm_dx0 = dtm_dx0;
     // Excitation frequency: every frequency-dependent damping reads it.
     e.w_exc = P.two_w_line * (1.0 - w0 * K.inv_wsyn);
@@ -527,8 +537,11 @@ fn hit_transient(s: ptr<function, State>, t: real) {
 // MetricsObserver::step: per-element extremes at the step's end and at its interior turning
 // points, ring deflections, the main coupling's transient window, the crossing time, the fit
 // range, and the reversals of every fatigue slot. `x` holds the accelerations, `dt` the step
-// just taken (0 at step 0).
-fn observe(s: ptr<function, State>, step: u32, t: real, dt: real, x: array<real, MAX_NODES>, e: Eval) {
+// just taken (0 at step 0), `tm` and `tm_rate` the motor torque and its rate (the curves' at
+// the evaluation, or the windings' air-gap torque at the accepted fluxes); a winding model's
+// electrical part from `wo` and the supply angle `delta` from the d axis.
+fn observe(s: ptr<function, State>, step: u32, t: real, dt: real, x: array<real, MAX_NODES>, e: Eval,
+           tm: real, tm_rate: real, wo: WindOut, delta: real) {
     let first = step == 0u;
     let t0 = (*s).prev_t;
     let thr = P.transient_threshold;
@@ -541,7 +554,8 @@ fn observe(s: ptr<function, State>, step: u32, t: real, dt: real, x: array<real,
         sub[pa] = sub[pa] + sub[i];
     }
     let load_tot = sub[0];
-    let tm_rate = e.tm_w * x[0] + e.tm_th * P.poles * (P.w_syn - (*s).v[0]);
+    // Each element's largest total torque in this step (a winding model's event windows).
+    var step_t: array<real, MAX_NODES>;
     for (var i = 1u; i < N_TRAIN; i++) {
         let q = (*s).q[i];
         let v = (*s).v[i];
@@ -551,7 +565,7 @@ fn observe(s: ptr<function, State>, step: u32, t: real, dt: real, x: array<real,
         let dtt = dts + e.c[i] * x[i];
         let frac = P.sub_inertia_fraction[i];
         let lpart = sub[i] - frac * load_tot;
-        let dy = ts - (frac * e.t_m + lpart);
+        let dy = ts - (frac * tm + lpart);
         var dyn_found = false;
         var dyn_s: real = 0.0;
         var dyn_y: real = 0.0;
@@ -571,7 +585,10 @@ fn observe(s: ptr<function, State>, step: u32, t: real, dt: real, x: array<real,
                 }
             }
             let tq = turning((*s).prev_tt[i], tt, (*s).prev_dtt[i] * dt, dtt * dt);
-            if (tq.x != 0.0) { (*s).max_t[i] = max((*s).max_t[i], abs(tq.z)); }
+            if (tq.x != 0.0) {
+                (*s).max_t[i] = max((*s).max_t[i], abs(tq.z));
+                if (WINDINGS != 0u) { step_t[i] = max(step_t[i], abs(tq.z)); }
+            }
             let chord = lpart - (*s).prev_lpart[i];
             let d0 = ((*s).prev_dts[i] - frac * (*s).prev_tm_rate) * dt - chord;
             let d1 = (dts - frac * tm_rate) * dt - chord;
@@ -585,6 +602,7 @@ fn observe(s: ptr<function, State>, step: u32, t: real, dt: real, x: array<real,
         }
         (*s).max_abs[i] = max((*s).max_abs[i], abs(q));
         (*s).max_t[i] = max((*s).max_t[i], abs(tt));
+        if (WINDINGS != 0u) { step_t[i] = max(step_t[i], abs(tt)); }
         (*s).max_ts[i] = max((*s).max_ts[i], abs(ts));
         (*s).max_dyn[i] = max((*s).max_dyn[i], abs(dy));
         for (var f = 0u; f < N_FATIGUE; f++) {
@@ -640,6 +658,7 @@ fn observe(s: ptr<function, State>, step: u32, t: real, dt: real, x: array<real,
     }
     (*s).prev_w0 = w0;
     (*s).prev_a0 = a0;
+    if (WINDINGS != 0u) { observe_windings(t, wo, delta, step_t); }
     (*s).prev_tm_rate = tm_rate;
     (*s).prev_t = t;
 }
@@ -666,6 +685,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     var s = states[i];
     P = params[i];
+    if (WINDINGS != 0u) {
+        W = wparams[i];
+        WS = wstates[i];
+    }
     rev_base = lane * N_FATIGUE * ctrl.rev_cap;
     let tol = P.newton_tol;
     let noise_tol = EPS * 1.0e4;
@@ -679,7 +702,14 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         make_consts(0.0, 0.0);
         var zero: array<real, MAX_NODES>;
         var no_guess: array<real, MAX_COUPLINGS>;
-        let e0 = evaluate(zero, zero, zero, 0.0, 1.0, no_guess);
+        var sc0 = vec2<real>(0.0, 1.0);
+        var wo0: WindOut;
+        s.theta = 0.0;
+        if (WINDINGS != 0u) {
+            wo0 = windings_start(&s);
+            sc0 = sin_cos(s.theta);
+        }
+        let e0 = evaluate(zero, zero, zero, sc0.x, sc0.y, no_guess);
         for (var j = 0u; j < N_NODES; j++) { s.a[j] = -e0.dx[j]; }
         s.first_transient = -1.0;
         s.last_transient = -1.0;
@@ -687,15 +717,23 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         s.t_pullin = -1.0;
         s.level = 0u;
         if (adaptive) { s.level = min(P.level0, P.levels); }
-        s.theta = 0.0;
         s.newton_c = NEVER;
         s.w_exc = e0.w_exc;
-        observe(&s, 0u, 0.0, 0.0, s.a, e0);
+        var tm0 = e0.t_m;
+        var tm_rate0 = e0.tm_w * s.a[0] + e0.tm_th * P.poles * (P.w_syn - s.v[0]);
+        if (WINDINGS != 0u) {
+            tm0 = wo0.te;
+            tm_rate0 = wo0.te_rate;
+        }
+        observe(&s, 0u, 0.0, 0.0, s.a, e0, tm0, tm_rate0, wo0, s.theta);
     }
     // Step control (engine/src/solver/newmark.rs): steps of dt_min 2^level, time in dt_min ticks.
     var dt = P.dt;
     if (adaptive) { dt = ldexp(P.dt_min, i32(s.level)); }
     make_consts(0.25 * dt * dt, 0.5 * dt);
+    // A winding model's flux constants for the step and the connection in use (its steps
+    // are fixed: the adaptive step's changes below never meet a winding model).
+    if (WINDINGS != 0u) { make_wind_consts(0.5 * dt); }
     var attempts = 0u;
     var w_exc = s.w_exc;
     while (attempts < ctrl.steps_per_dispatch && s.ticks < P.max_ticks) {
@@ -724,15 +762,17 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             if (j > 0u) { q_pred[j] = q_pred[j] + s.q[j]; }
             v_pred[j] = s.v[j] + 0.5 * dt * s.a[j];
         }
-        // Phase advance without the unknown part: p (w_syn dt - dphi0_pred).
-        let dth_pred = P.poles * ((P.w_syn - s.v[0]) * dt - 0.25 * dt * dt * s.a[0]);
+        // Phase advance without the unknown part: phase_k (phase_w dt - dphi0_pred).
+        let dth_pred = P.phase_k * ((P.phase_w - s.v[0]) * dt - 0.25 * dt * dt * s.a[0]);
         var x = s.a;
         var converged = false;
         var iters = 0u;
         var e: Eval;
         var dmax_prev: real = NEVER;
         let x0_first = x[0];
-        let sc_first = sin_cos(s.theta + dth_pred - P.poles * b * x0_first);
+        let sc_first = sin_cos(s.theta + dth_pred - P.phase_k * b * x0_first);
+        // The flux solve's part that the step's start fixes.
+        if (WINDINGS != 0u) { wind_pre(); }
         var ok = true;
         while (iters < P.newton_max_iter) {
             iters = iters + 1u;
@@ -742,10 +782,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 qi[j] = q_pred[j] + b * x[j];
                 vi[j] = v_pred[j] + g * x[j];
             }
-            let eps = -P.poles * b * (x[0] - x0_first);
+            let eps = -P.phase_k * b * (x[0] - x0_first);
             var sc = rotate(sc_first, eps);
             if (abs(eps) >= 1e-3) {
-                sc = sin_cos(s.theta + dth_pred - P.poles * b * x[0]);
+                sc = sin_cos(s.theta + dth_pred - P.phase_k * b * x[0]);
             }
             // The rubber takes almost all of a twist change (K_G >> k_R): a good series-solve
             // guess.
@@ -841,8 +881,18 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             fin = fin && finite(s.q[j]) && finite(s.v[j]);
         }
         s.a = x;
-        s.theta = wrap_phase(s.theta + dth_pred - P.poles * b * x[0]);
+        s.theta = wrap_phase(s.theta + dth_pred - P.phase_k * b * x[0]);
         fin = fin && finite(s.theta);
+        // The windings at the accepted step: the fluxes solved exactly for its motor speed and
+        // supply angle, their rates (the next step's f_0), the supply's phase.
+        var wo: WindOut;
+        if (WINDINGS != 0u) {
+            let acc = wind_accept(WS.v_f, s.v[0], sin_cos(s.theta));
+            WS.psi = acc.psi;
+            WS.f = acc.f;
+            wo = acc.o;
+            WS.theta_s = wrap_phase(WS.theta_s + W.w_supply * dt);
+        }
         if (!fin || !ok) { s.status = STATUS_NON_FINITE; break; }
         if (!converged) { s.status = STATUS_NEWTON; break; }
         s.ticks = s.ticks + (1u << s.level);
@@ -850,7 +900,16 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         let t = real(s.ticks) * P.dt_min;
         w_exc = e.w_exc;
         s.w_exc = w_exc;
-        observe(&s, s.step, t, dt, x, e);
+        var tm = e.t_m;
+        var tm_rate = e.tm_w * x[0] + e.tm_th * P.poles * (P.w_syn - s.v[0]);
+        if (WINDINGS != 0u) {
+            tm = wo.te;
+            tm_rate = wo.te_rate;
+        }
+        observe(&s, s.step, t, dt, x, e, tm, tm_rate, wo, s.theta);
+        // A winding model's switchings, field and pull-in (its w_pullin is NEVER: the run
+        // goes on to t_end).
+        if (WINDINGS != 0u) { windings_after_step(&s, t, dt); }
         if (s.v[0] >= P.w_pullin) {
             // Pull-in inside the step, on the motor speed's Hermite interpolant.
             let sp = hermite_crossing(w0_old, s.v[0], a0_old * dt, x[0] * dt, P.w_pullin);
@@ -871,6 +930,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (s.status == STATUS_RUNNING && s.ticks >= P.max_ticks) { s.status = STATUS_OK; }
     if (s.status != STATUS_RUNNING) { atomicAdd(&sched[SCHED_DONE], 1u); }
     states[i] = s;
+    if (WINDINGS != 0u) { wstates[i] = WS; }
 }
 
 // ---- rainflow counting: the `rainflow` kernel ----

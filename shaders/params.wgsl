@@ -71,6 +71,16 @@ const NO_SAMPLE: u32 = 4294967295u;
 const SCHED_DONE: u32 = 0u;
 // schedule buffer: next sample to take
 const SCHED_NEXT: u32 = 1u;
+// stator connection: supplied (model::params::switch)
+const SWITCH_SUPPLIED: u32 = 0u;
+// stator connection: terminals shorted
+const SWITCH_SHORTED: u32 = 1u;
+// stator connection: open
+const SWITCH_OPEN: u32 = 2u;
+// switching: the field voltage applied
+const SWITCH_FIELD: u32 = 3u;
+// electrical events per start-up
+const MAX_EVENTS: u32 = 4u;
 // status: integrating
 const STATUS_RUNNING: u32 = 0u;
 // status: pull-in or t_end
@@ -89,6 +99,8 @@ override N_FATIGUE: u32 = 1u;
 override MAIN: u32 = 1u;
 // Step control of the pipeline's start-ups: 1 adaptive, 0 fixed.
 override STEP_ADAPTIVE: u32 = 0u;
+// Motor model of the pipeline's start-ups: 1 by its windings, 0 by its curves.
+override WINDINGS: u32 = 0u;
 override TOPO_0: u32 = 0u;
 override TOPO_1: u32 = 4352u;
 override TOPO_2: u32 = 0u;
@@ -233,6 +245,10 @@ struct Params {
     two_w_line: real,
     // Number of poles.
     poles: real,
+    // The step's phase advances by `phase_k (phase_w dt - dphi_0)`: the curves'
+    phase_w: real,
+    // See `phase_w`.
+    phase_k: real,
     // Time step [s] (adaptive: the first step).
     dt: real,
     // Smallest step, the time quantum [s] (fixed steps: `dt`).
@@ -395,6 +411,98 @@ struct Rainflow {
     len: array<u32, 4>,
     // Times each bounded stack overflowed.
     overflow: array<u32, 4>,
+}
+
+// One start-up's winding numbers (GpuWindings).
+struct Windings {
+    // `L^-1` of the d axis with the source inductance, row-major [1/H].
+    l_inv_d: array<real, 9>,
+    // `L^-1` of the q axis with the source inductance, row-major [1/H].
+    l_inv_q: array<real, 9>,
+    // `L^-1` of the machine alone (terminals shorted), d axis [1/H].
+    l_inv_md: array<real, 9>,
+    // `L^-1` of the machine alone, q axis [1/H].
+    l_inv_mq: array<real, 9>,
+    // The d stator's flux with the stator open, `psi_s = open_d . psi_d`.
+    open_d: array<real, 3>,
+    // The same, q axis.
+    open_q: array<real, 3>,
+    // Resistances of the d windings, the field's with its discharge resistor [ohm].
+    r_d: array<real, 3>,
+    // Resistances of the q windings [ohm].
+    r_q: array<real, 3>,
+    // When each switching takes effect [s].
+    switch_t: array<real, 8>,
+    // The source voltage's scale once supplied.
+    switch_scale: array<real, 8>,
+    // The source voltage's phase shift once supplied [rad].
+    switch_jump: array<real, 8>,
+    // Each event's metrics window: from its start [s] ...
+    event_from: array<real, 4>,
+    // ... to its end plus its window [s].
+    event_to: array<real, 4>,
+    // The field's own resistance, once on its exciter [ohm].
+    field_resistance: real,
+    // The field voltage once applied [V].
+    field_voltage: real,
+    // Motor speed at which the field is applied [rad/s] (`NEVER`: not by speed).
+    field_apply_speed: real,
+    // Source peak phase voltage [V].
+    source_voltage: real,
+    // Source angular frequency [rad/s].
+    w_supply: real,
+    // Pole pairs.
+    pole_pairs: real,
+    // Phase a's source voltage angle at `t = 0` [rad].
+    switch_on_angle: real,
+    // Source resistance per phase [ohm].
+    source_resistance: real,
+    // Source inductance per phase [H].
+    source_inductance: real,
+    // What each switching does (`SWITCH_*`).
+    switch_mode: array<u32, 8>,
+    // Switchings in use.
+    n_switches: u32,
+    // Events in use.
+    n_events: u32,
+    // 1 with a field winding (d-axis winding 1).
+    has_field: u32,
+    // 1 for a salient rotor (one that pulls in).
+    salient: u32,
+}
+
+// One start-up's winding state and electrical accumulators (GpuWindState).
+struct WindState {
+    // Flux linkages, d windings then q [Wb].
+    psi: array<real, 6>,
+    // Their rates at the last accepted step [V].
+    f: array<real, 6>,
+    // Field voltage in use [V].
+    v_f: real,
+    // Supply phase `w_e t + a_on`, wrapped [rad].
+    theta_s: real,
+    // Source voltage scale of the connection.
+    scale: real,
+    // Source phase shift of the connection [rad].
+    jump: real,
+    // Largest `|T_e|` [N m].
+    max_te: real,
+    // Largest phase current [A].
+    max_current: real,
+    // Smallest terminal voltage [V].
+    min_voltage: real,
+    // Since when the speed has stayed within 1e-3 of synchronous [s] (-1: not).
+    sync_since: real,
+    // Per event, per element: largest total torque in the event's window [N m].
+    event_t: array<array<real, 20>, 4>,
+    // Stator connection (`SWITCH_SUPPLIED`, `SWITCH_SHORTED`, `SWITCH_OPEN`).
+    mode: u32,
+    // 1 once the field is on its exciter.
+    field_on: u32,
+    // Next switching to apply.
+    next_switch: u32,
+    // Padding.
+    pad_u: u32,
 }
 
 // Per-dispatch control (Control).

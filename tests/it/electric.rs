@@ -6,7 +6,7 @@
 //! input and reads the right column.
 
 use std::path::Path;
-use torsim::backend::CpuF64;
+use torsim::backend::{gpu_or_skip, Backend, CpuF64};
 use torsim::model::SolverParams;
 use torsim::scenario::Scenario;
 use torsim::study::table::read_parquet;
@@ -132,6 +132,10 @@ hi = 180.0
 "#;
 
 fn study_max(text: &str, column: &str, dir: &Path) -> f64 {
+    study_max_on(&CpuF64, text, column, dir)
+}
+
+fn study_max_on(backend: &dyn Backend, text: &str, column: &str, dir: &Path) -> f64 {
     let sc = Scenario::from_toml_str(text, "study").unwrap();
     let st = Study::new(&sc, None).unwrap();
     let o = RunOptions {
@@ -142,7 +146,7 @@ fn study_max(text: &str, column: &str, dir: &Path) -> f64 {
         stop_after_chunks: None,
         progress: false,
     };
-    run(&st, &CpuF64, &o).unwrap();
+    run(&st, backend, &o).unwrap();
     let df = read_parquet(&dir.join("samples.parquet"), None).unwrap();
     let c = df.column(column).unwrap().f64().unwrap().clone();
     c.iter().flatten().fold(f64::NEG_INFINITY, f64::max)
@@ -191,6 +195,38 @@ fn fault_instant_study_max_is_the_dense_sweep_max() {
         ((got - want) / want).abs() < 0.01,
         "study {got}, sweep {want}"
     );
+}
+
+#[test]
+fn fault_instant_study_on_the_gpu_meets_the_dense_sweep() {
+    // The same study on the WGSL kernel (f32): its event column within 1 % of the CPU f64
+    // sweep's maximum, and within the cross-check's 0.5 % of the CPU study's own.
+    let Some(gpu) = gpu_or_skip("GPU fault study").unwrap() else {
+        return;
+    };
+    let got = study_max_on(
+        &gpu,
+        FAULT_STUDY,
+        "event_fault_elem_shaft_max_torque_nm",
+        &scratch("fault-gpu"),
+    );
+    let cpu = study_max(
+        FAULT_STUDY,
+        "event_fault_elem_shaft_max_torque_nm",
+        &scratch("fault-cpu"),
+    );
+    let want = sweep_max(
+        FAULT_STUDY,
+        (1.2, 1.22, 201),
+        |sc, x| sc.events[0].t_s = x,
+        |o| o.events[0][0],
+    );
+    println!("fault peak: gpu study max {got:.1} N m, cpu study {cpu:.1}, sweep {want:.1}");
+    assert!(
+        ((got - want) / want).abs() < 0.01,
+        "gpu {got}, sweep {want}"
+    );
+    assert!(((got - cpu) / cpu).abs() < 5e-3, "gpu {got}, cpu {cpu}");
 }
 
 #[test]

@@ -25,7 +25,8 @@
 
 use super::Precision;
 use crate::model::params::{
-    SolverParams, LOAD_TANH_SPEED, MAX_COUPLINGS, MAX_FATIGUE, MAX_NODES, NO_COUPLING,
+    switch, SolverParams, AXIS_WINDINGS, LOAD_TANH_SPEED, MAX_COUPLINGS, MAX_EVENTS, MAX_FATIGUE,
+    MAX_NODES, MAX_SWITCHES, NO_COUPLING,
 };
 
 /// Depth of the device's bounded rainflow residual stack, per fatigue slot. The deepest
@@ -254,6 +255,12 @@ gpu_struct! {
         pub two_w_line: R,
         /// Number of poles.
         pub poles: R,
+        /// The step's phase advances by `phase_k (phase_w dt - dphi_0)`: the curves'
+        /// excitation phase (`poles`, `w_syn`), or a winding model's supply angle from the
+        /// rotor's d axis (the pole pairs, the supply's synchronous speed).
+        pub phase_w: R,
+        /// See `phase_w`.
+        pub phase_k: R,
         /// Time step [s] (adaptive: the first step).
         pub dt: R,
         /// Smallest step, the time quantum [s] (fixed steps: `dt`).
@@ -426,6 +433,107 @@ gpu_struct! {
 }
 
 gpu_struct! {
+    /// A motor modelled by its windings: one start-up's winding numbers on the device
+    /// ([`crate::model::params::WindingParams`] in the device float; SPEC.md 9). Bound only
+    /// for a pipeline whose [`Topology::windings`] is set (a curves pipeline binds one zero
+    /// entry and never reads it).
+    pub struct GpuWindings<R> {
+        /// `L^-1` of the d axis with the source inductance, row-major [1/H].
+        pub l_inv_d: [R; 9],
+        /// `L^-1` of the q axis with the source inductance, row-major [1/H].
+        pub l_inv_q: [R; 9],
+        /// `L^-1` of the machine alone (terminals shorted), d axis [1/H].
+        pub l_inv_md: [R; 9],
+        /// `L^-1` of the machine alone, q axis [1/H].
+        pub l_inv_mq: [R; 9],
+        /// The d stator's flux with the stator open, `psi_s = open_d . psi_d`.
+        pub open_d: [R; AXIS_WINDINGS],
+        /// The same, q axis.
+        pub open_q: [R; AXIS_WINDINGS],
+        /// Resistances of the d windings, the field's with its discharge resistor [ohm].
+        pub r_d: [R; AXIS_WINDINGS],
+        /// Resistances of the q windings [ohm].
+        pub r_q: [R; AXIS_WINDINGS],
+        /// When each switching takes effect [s].
+        pub switch_t: [R; MAX_SWITCHES],
+        /// The source voltage's scale once supplied.
+        pub switch_scale: [R; MAX_SWITCHES],
+        /// The source voltage's phase shift once supplied [rad].
+        pub switch_jump: [R; MAX_SWITCHES],
+        /// Each event's metrics window: from its start [s] ...
+        pub event_from: [R; MAX_EVENTS],
+        /// ... to its end plus its window [s].
+        pub event_to: [R; MAX_EVENTS],
+        /// The field's own resistance, once on its exciter [ohm].
+        pub field_resistance: R,
+        /// The field voltage once applied [V].
+        pub field_voltage: R,
+        /// Motor speed at which the field is applied [rad/s] (`NEVER`: not by speed).
+        pub field_apply_speed: R,
+        /// Source peak phase voltage [V].
+        pub source_voltage: R,
+        /// Source angular frequency [rad/s].
+        pub w_supply: R,
+        /// Pole pairs.
+        pub pole_pairs: R,
+        /// Phase a's source voltage angle at `t = 0` [rad].
+        pub switch_on_angle: R,
+        /// Source resistance per phase [ohm].
+        pub source_resistance: R,
+        /// Source inductance per phase [H].
+        pub source_inductance: R,
+        /// What each switching does (`SWITCH_*`).
+        pub switch_mode: [u32; MAX_SWITCHES],
+        /// Switchings in use.
+        pub n_switches: u32,
+        /// Events in use.
+        pub n_events: u32,
+        /// 1 with a field winding (d-axis winding 1).
+        pub has_field: u32,
+        /// 1 for a salient rotor (one that pulls in).
+        pub salient: u32,
+    }
+}
+
+gpu_struct! {
+    /// A motor modelled by its windings: one start-up's winding state and electrical
+    /// accumulators on the device (`WindState`, `Connection`, the pull-in rule's memory and
+    /// the electrical part of `MetricsObserver`).
+    pub struct GpuWindState<R> {
+        /// Flux linkages, d windings then q [Wb].
+        pub psi: [R; 6],
+        /// Their rates at the last accepted step [V].
+        pub f: [R; 6],
+        /// Field voltage in use [V].
+        pub v_f: R,
+        /// Supply phase `w_e t + a_on`, wrapped [rad].
+        pub theta_s: R,
+        /// Source voltage scale of the connection.
+        pub scale: R,
+        /// Source phase shift of the connection [rad].
+        pub jump: R,
+        /// Largest `|T_e|` [N m].
+        pub max_te: R,
+        /// Largest phase current [A].
+        pub max_current: R,
+        /// Smallest terminal voltage [V].
+        pub min_voltage: R,
+        /// Since when the speed has stayed within 1e-3 of synchronous [s] (-1: not).
+        pub sync_since: R,
+        /// Per event, per element: largest total torque in the event's window [N m].
+        pub event_t: [[R; MAX_NODES]; MAX_EVENTS],
+        /// Stator connection (`SWITCH_SUPPLIED`, `SWITCH_SHORTED`, `SWITCH_OPEN`).
+        pub mode: u32,
+        /// 1 once the field is on its exciter.
+        pub field_on: u32,
+        /// Next switching to apply.
+        pub next_switch: u32,
+        /// Padding.
+        pub pad_u: u32,
+    }
+}
+
+gpu_struct! {
     /// Per-dispatch control (uniform).
     pub struct Control {
         /// Samples in this chunk.
@@ -463,6 +571,9 @@ pub struct Topology {
     /// Step control: 1 adaptive, 0 fixed (a pipeline per mode, so a fixed-step kernel holds
     /// no adaptive code: measured 12 % faster on lavapipe).
     pub adaptive: u32,
+    /// 1: the motor is modelled by its windings (the pipeline binds [`GpuWindings`] and
+    /// [`GpuWindState`] and integrates them), 0: the curves model (none of that code).
+    pub windings: u32,
 }
 
 impl Topology {
@@ -511,6 +622,7 @@ impl Topology {
             coupling_node,
             fatigue_node,
             adaptive: p.adaptive as u32,
+            windings: p.has_windings as u32,
         }
     }
 
@@ -523,6 +635,7 @@ impl Topology {
             ("N_FATIGUE".to_string(), self.n_fatigue as f64),
             ("MAIN".to_string(), self.main as f64),
             ("STEP_ADAPTIVE".to_string(), self.adaptive as f64),
+            ("WINDINGS".to_string(), self.windings as f64),
         ];
         for (i, &d) in self.node.iter().enumerate() {
             c.push((format!("TOPO_{i}"), d as f64));
@@ -541,15 +654,6 @@ impl<R: DeviceFloat> GpuParams<R> {
     /// Flattens the solver parameters; `max_ticks = round(t_end/dt_min)` as on the CPU. Every
     /// train that fits [`SolverParams`] fits (the structure goes to [`Topology::of`]).
     pub fn from_params(p: &SolverParams<R>) -> crate::error::Result<Self> {
-        if p.has_windings {
-            return Err(crate::error::Error::BadInput(
-                "backend \"gpu\": a motor modelled by its windings (motor.model = \
-                 \"synchronous\", \"reluctance\" or \"induction\") runs on the cpu and \
-                 cpu-f32 backends in this version (the WGSL step does not yet integrate the \
-                 windings)"
-                    .into(),
-            ));
-        }
         let cp = &p.couplings;
         let slots = |f: &dyn Fn(usize) -> R| std::array::from_fn(f);
         let fat = &p.fatigue;
@@ -593,12 +697,18 @@ impl<R: DeviceFloat> GpuParams<R> {
             w_syn: p.w_syn,
             two_w_line: p.two_w_line,
             poles: p.poles,
+            phase_w: p.phase_rate().0,
+            phase_k: p.phase_rate().1,
             dt: p.dt,
             dt_min: p.quantum(),
             step_tol: p.step_tol,
             exc_cap: p.exc_cap,
             err_inv_scale: p.err_inv_scale,
-            w_pullin: p.w_pullin,
+            w_pullin: if p.w_pullin.is_finite() {
+                p.w_pullin
+            } else {
+                R::c(NEVER as f64)
+            },
             w_cross: if p.w_cross.is_finite() {
                 p.w_cross
             } else {
@@ -622,6 +732,47 @@ impl<R: DeviceFloat> GpuParams<R> {
             level0: p.level0,
             pad_u: 0,
         })
+    }
+}
+
+impl<R: DeviceFloat> GpuWindings<R> {
+    /// The winding numbers of `p` (all zero for the curves model).
+    pub fn of(p: &SolverParams<R>) -> Self {
+        let w = &p.windings;
+        let never = R::c(NEVER as f64);
+        Self {
+            l_inv_d: w.l_inv_d,
+            l_inv_q: w.l_inv_q,
+            l_inv_md: w.l_inv_md,
+            l_inv_mq: w.l_inv_mq,
+            open_d: w.open_d,
+            open_q: w.open_q,
+            r_d: w.r_d,
+            r_q: w.r_q,
+            switch_t: w.switch_t,
+            switch_scale: w.switch_scale,
+            switch_jump: w.switch_jump,
+            event_from: w.event_from,
+            event_to: w.event_to,
+            field_resistance: w.field_resistance,
+            field_voltage: w.field_voltage,
+            field_apply_speed: if w.field_apply_speed.is_finite() {
+                w.field_apply_speed
+            } else {
+                never
+            },
+            source_voltage: w.source_voltage,
+            w_supply: w.w_supply,
+            pole_pairs: w.pole_pairs,
+            switch_on_angle: w.switch_on_angle,
+            source_resistance: w.source_resistance,
+            source_inductance: w.source_inductance,
+            switch_mode: w.switch_mode,
+            n_switches: w.n_switches as u32,
+            n_events: w.n_events as u32,
+            has_field: w.has_field as u32,
+            salient: w.salient as u32,
+        }
     }
 }
 
@@ -837,6 +988,36 @@ pub fn wgsl_constants(precision: Precision) -> Vec<(&'static str, &'static str, 
             "schedule buffer: next sample to take".into(),
         ),
         (
+            "SWITCH_SUPPLIED",
+            "u32",
+            u(switch::SUPPLIED),
+            "stator connection: supplied (model::params::switch)".into(),
+        ),
+        (
+            "SWITCH_SHORTED",
+            "u32",
+            u(switch::SHORTED),
+            "stator connection: terminals shorted".into(),
+        ),
+        (
+            "SWITCH_OPEN",
+            "u32",
+            u(switch::OPEN),
+            "stator connection: open".into(),
+        ),
+        (
+            "SWITCH_FIELD",
+            "u32",
+            u(switch::FIELD),
+            "switching: the field voltage applied".into(),
+        ),
+        (
+            "MAX_EVENTS",
+            "u32",
+            u(MAX_EVENTS as u32),
+            "electrical events per start-up".into(),
+        ),
+        (
             "STATUS_RUNNING",
             "u32",
             u(STATUS_RUNNING),
@@ -903,6 +1084,8 @@ pub fn params_wgsl(precision: Precision) -> String {
     s.push_str("override MAIN: u32 = 1u;\n");
     s.push_str("// Step control of the pipeline's start-ups: 1 adaptive, 0 fixed.\n");
     s.push_str("override STEP_ADAPTIVE: u32 = 0u;\n");
+    s.push_str("// Motor model of the pipeline's start-ups: 1 by its windings, 0 by its curves.\n");
+    s.push_str("override WINDINGS: u32 = 0u;\n");
     for i in 0..MAX_NODES {
         let default = if i == 1 {
             TOPO_COUPLING | TOPO_LOADED
@@ -958,6 +1141,18 @@ pub fn params_wgsl(precision: Precision) -> String {
         "One start-up's rainflow counters (GpuRainflow).",
         "Rainflow",
         &GpuRainflow::<f32>::wgsl_fields(),
+    );
+    render_struct(
+        &mut s,
+        "One start-up's winding numbers (GpuWindings).",
+        "Windings",
+        &GpuWindings::<f32>::wgsl_fields(),
+    );
+    render_struct(
+        &mut s,
+        "One start-up's winding state and electrical accumulators (GpuWindState).",
+        "WindState",
+        &GpuWindState::<f32>::wgsl_fields(),
     );
     render_struct(
         &mut s,

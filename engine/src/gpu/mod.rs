@@ -54,22 +54,29 @@ pub mod specialise;
 use crate::engine::Outcome;
 use crate::error::{Error, Result};
 use crate::metrics::rainflow::Rainflow;
-use crate::metrics::{Accumulated, ElementAcc, SlotAcc, RAINFLOW_GATE_PU};
+use crate::metrics::{Accumulated, ElectricalAcc, ElementAcc, SlotAcc, RAINFLOW_GATE_PU};
 use crate::model::SolverParams;
 use crate::solver::Status;
-use layout::{Control, GpuParams, GpuRainflow, GpuState, Topology, WORKGROUP_SIZE};
+use layout::{
+    Control, GpuParams, GpuRainflow, GpuState, GpuWindState, GpuWindings, Topology, WORKGROUP_SIZE,
+};
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 use wgpu::util::DeviceExt;
 
-/// The integration and rainflow kernels (`shaders/newmark_batch.wgsl`), written once for any
-/// tree and any precision; [`shader_source`] prefixes the struct mirror.
-pub const KERNEL_SOURCE: &str = include_str!("../../../shaders/newmark_batch.wgsl");
+/// The integration and rainflow kernels (`shaders/newmark_batch.wgsl`) and the windings'
+/// step (`shaders/windings.wgsl`), written once for any tree and any precision;
+/// [`shader_source`] prefixes the struct mirror.
+pub const KERNEL_SOURCE: &str = concat!(
+    include_str!("../../../shaders/windings.wgsl"),
+    include_str!("../../../shaders/newmark_batch.wgsl")
+);
 
 /// The WGSL source (f32): the generated struct mirror (`shaders/params.wgsl`, as committed)
 /// followed by the kernels.
 pub const SHADER_SOURCE: &str = concat!(
     include_str!("../../../shaders/params.wgsl"),
+    include_str!("../../../shaders/windings.wgsl"),
     include_str!("../../../shaders/newmark_batch.wgsl")
 );
 
@@ -169,11 +176,14 @@ fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
     }
 }
 
-/// Device bytes of one sample in a chunk (parameters, state, rainflow counters).
+/// Device bytes of one sample in a chunk (parameters, state, rainflow counters, and the
+/// windings' numbers and state, counted for every chunk).
 fn sample_bytes<R>() -> u64 {
     (std::mem::size_of::<GpuParams<R>>()
         + std::mem::size_of::<GpuState<R>>()
-        + std::mem::size_of::<GpuRainflow<R>>()) as u64
+        + std::mem::size_of::<GpuRainflow<R>>()
+        + std::mem::size_of::<GpuWindings<R>>()
+        + std::mem::size_of::<GpuWindState<R>>()) as u64
 }
 
 /// Device bytes of one lane's reversal buffer for samples with `n_fatigue` fatigue slots.
@@ -285,6 +295,8 @@ impl GpuContext {
                 storage_entry(4, false),
                 storage_entry(5, false),
                 storage_entry(6, false),
+                storage_entry(7, true),
+                storage_entry(8, false),
                 wgpu::BindGroupLayoutEntry {
                     binding: 2,
                     visibility: wgpu::ShaderStages::COMPUTE,
@@ -462,6 +474,8 @@ impl GpuContext {
         GpuParams<R>: bytemuck::Pod,
         GpuState<R>: bytemuck::Pod,
         GpuRainflow<R>: bytemuck::Pod,
+        GpuWindings<R>: bytemuck::Pod,
+        GpuWindState<R>: bytemuck::Pod,
     {
         // Group by topology, groups in order of first appearance, input order within a group.
         let mut groups: Vec<(Topology, Vec<usize>)> = vec![];
@@ -478,15 +492,22 @@ impl GpuContext {
         let mut done = 0usize;
         for (topo, members) in &groups {
             for chunk in members.chunks(self.chunk_len(topo.n_fatigue as usize)) {
-                let gp: Vec<GpuParams<R>> = chunk
+                let converted: Vec<SolverParams<R>> =
+                    chunk.iter().map(|&i| convert(&params[i])).collect();
+                let gp: Vec<GpuParams<R>> = converted
                     .iter()
-                    .map(|&i| GpuParams::from_params(&convert(&params[i])))
+                    .map(GpuParams::from_params)
                     .collect::<Result<_>>()?;
-                let results = self.run_chunk(topo, &gp, steps_per_dispatch, &mut |f| {
+                let gw: Vec<GpuWindings<R>> = if topo.windings != 0 {
+                    converted.iter().map(GpuWindings::of).collect()
+                } else {
+                    vec![]
+                };
+                let results = self.run_chunk(topo, (&gp, &gw), steps_per_dispatch, &mut |f| {
                     progress(done + (f * chunk.len() as f64) as usize)
                 })?;
-                for ((s, c), &i) in results.iter().zip(chunk) {
-                    out[i] = Some(outcome(s, c, &params[i]));
+                for ((s, c, w), &i) in results.iter().zip(chunk) {
+                    out[i] = Some(outcome(s, c, w.as_ref(), &params[i]));
                 }
                 done += chunk.len();
                 progress(done);
@@ -499,18 +520,23 @@ impl GpuContext {
     }
 
     /// Runs one chunk of samples that share `topo` to completion and returns the final device
-    /// states and rainflow counters; `progress(fraction)` after each dispatch.
+    /// states, rainflow counters and (a winding model's) winding states; `progress(fraction)`
+    /// after each dispatch. `gw` holds one [`GpuWindings`] per sample when `topo.windings` is
+    /// set, else none (the kernel's winding bindings then get one zero entry it never reads).
+    #[allow(clippy::type_complexity)]
     pub fn run_chunk<R: layout::DeviceFloat>(
         &self,
         topo: &Topology,
-        gp: &[GpuParams<R>],
+        (gp, gw): (&[GpuParams<R>], &[GpuWindings<R>]),
         steps_per_dispatch: u32,
         progress: &mut dyn FnMut(f64),
-    ) -> Result<Vec<(GpuState<R>, GpuRainflow<R>)>>
+    ) -> Result<Vec<(GpuState<R>, GpuRainflow<R>, Option<GpuWindState<R>>)>>
     where
         GpuParams<R>: bytemuck::Pod,
         GpuState<R>: bytemuck::Pod,
         GpuRainflow<R>: bytemuck::Pod,
+        GpuWindings<R>: bytemuck::Pod,
+        GpuWindState<R>: bytemuck::Pod,
     {
         let n = gp.len();
         if n == 0 {
@@ -536,6 +562,23 @@ impl GpuContext {
         let counter_size = n * std::mem::size_of::<GpuRainflow<R>>();
         let state_buf = zeroed("states", state_size);
         let counter_buf = zeroed("counters", counter_size);
+        // A winding model's numbers and states (one zero entry each for a curves chunk).
+        let windings = topo.windings != 0;
+        if windings && gw.len() != n {
+            return Err(Error::Numerical(format!(
+                "GPU chunk of {n} winding-model samples given {} winding parameter sets",
+                gw.len()
+            )));
+        }
+        let wind_zero = [bytemuck::Zeroable::zeroed()];
+        let wind_params: &[GpuWindings<R>] = if windings { gw } else { &wind_zero };
+        let wparams_buf = d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("winding params"),
+            contents: bytemuck::cast_slice(wind_params),
+            usage: wgpu::BufferUsages::STORAGE,
+        });
+        let wstate_size = wind_params.len() * std::mem::size_of::<GpuWindState<R>>();
+        let wstate_buf = zeroed("winding states", wstate_size);
         // Lanes: lane l starts with sample l; the schedule counts the samples finished (the
         // kernel counts each as it ends, so the host knows when the chunk is done: with lane
         // refill and adaptive steps the dispatch count is not known in advance) and holds the
@@ -578,7 +621,7 @@ impl GpuContext {
         );
         let readback = d.create_buffer(&wgpu::BufferDescriptor {
             label: Some("readback"),
-            size: (state_size + counter_size) as u64,
+            size: (state_size + counter_size + wstate_size) as u64,
             usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
@@ -599,6 +642,8 @@ impl GpuContext {
                 entry(4, &counter_buf),
                 entry(5, &sched_buf),
                 entry(6, &lane_buf),
+                entry(7, &wparams_buf),
+                entry(8, &wstate_buf),
             ],
         });
         // Every attempt advances a fixed-step sample by one tick; an adaptive one by at least
@@ -697,6 +742,13 @@ impl GpuContext {
             state_size as u64,
             counter_size as u64,
         );
+        enc.copy_buffer_to_buffer(
+            &wstate_buf,
+            0,
+            &readback,
+            (state_size + counter_size) as u64,
+            wstate_size as u64,
+        );
         self.queue.submit([enc.finish()]);
         wait()?;
         map_read(&readback)?;
@@ -706,7 +758,10 @@ impl GpuContext {
                 .get_mapped_range()
                 .map_err(|e| Error::Numerical(format!("GPU map failed: {e}")))?;
             let states: &[GpuState<R>] = bytemuck::cast_slice(&view[..state_size]);
-            let counters: &[GpuRainflow<R>] = bytemuck::cast_slice(&view[state_size..]);
+            let counters: &[GpuRainflow<R>] =
+                bytemuck::cast_slice(&view[state_size..state_size + counter_size]);
+            let wstates: &[GpuWindState<R>] =
+                bytemuck::cast_slice(&view[state_size + counter_size..]);
             let useful: u64 = states
                 .iter()
                 .map(|s| s.step as u64 + s.rejected as u64)
@@ -719,8 +774,9 @@ impl GpuContext {
             l.1 += dispatched;
             states
                 .iter()
-                .copied()
-                .zip(counters.iter().copied())
+                .zip(counters)
+                .enumerate()
+                .map(|(k, (s, c))| (*s, *c, windings.then(|| wstates[k])))
                 .collect()
         };
         readback.unmap();
@@ -733,11 +789,12 @@ pub fn cast_params(p: &SolverParams<f64>) -> SolverParams<f32> {
     p.cast()
 }
 
-/// The metrics of a finished device state and its rainflow counters (the rainflow history of
-/// every fatigue slot is closed here, in `f64`).
+/// The metrics of a finished device state, its rainflow counters and (a winding model's)
+/// winding state (the rainflow history of every fatigue slot is closed here, in `f64`).
 pub fn outcome<R: layout::DeviceFloat>(
     s: &GpuState<R>,
     c: &GpuRainflow<R>,
+    w: Option<&GpuWindState<R>>,
     p: &SolverParams<f64>,
 ) -> Outcome {
     let f = |x: R| x.f64();
@@ -787,7 +844,14 @@ pub fn outcome<R: layout::DeviceFloat>(
         t_pullin_s: opt(s.t_pullin),
         left_fit_range: s.left_fit != 0,
         fatigue,
-        electrical: None,
+        electrical: w.map(|w| ElectricalAcc {
+            max_airgap_nm: f(w.max_te),
+            max_phase_current_a: f(w.max_current),
+            min_terminal_voltage_v: f(w.min_voltage),
+            event_max_torque_nm: (0..p.windings.n_events)
+                .map(|e| p.train_elements().map(|i| f(w.event_t[e][i])).collect())
+                .collect(),
+        }),
     }
     .into_metrics(p);
     let status = match s.status {

@@ -616,6 +616,21 @@ impl<F: Real> SolverParams<F> {
         p
     }
 
+    /// The step's wrapped phase `(w, k)`: it advances by `k (w dt - dphi_0)` over a step
+    /// (`dphi_0` the motor node's angle increment). The curves model's excitation phase
+    /// (`w_syn`, the poles: twice the slip angle), or a winding model's supply angle from the
+    /// rotor's d axis (the supply's synchronous speed, the pole pairs).
+    pub fn phase_rate(&self) -> (F, F) {
+        if self.has_windings {
+            (
+                self.windings.w_supply / self.windings.pole_pairs,
+                self.windings.pole_pairs,
+            )
+        } else {
+            (self.w_syn, self.poles)
+        }
+    }
+
     /// The time quantum: `dt_min` with adaptive steps, `dt` with fixed ones.
     pub fn quantum(&self) -> F {
         if self.adaptive {

@@ -109,16 +109,8 @@ impl<F: Real, const N: usize> StepParams<F, N> {
             two_w_line: p.two_w_line,
             poles: p.poles,
             err_coef: F::one() / (F::c(12.0) * p.step_tol),
-            phase_w: if p.has_windings {
-                p.windings.w_supply / p.windings.pole_pairs
-            } else {
-                p.w_syn
-            },
-            phase_k: if p.has_windings {
-                p.windings.pole_pairs
-            } else {
-                p.poles
-            },
+            phase_w: p.phase_rate().0,
+            phase_k: p.phase_rate().1,
             wv: WindValues::of(&p.windings),
         }
     }

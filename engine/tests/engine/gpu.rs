@@ -407,3 +407,155 @@ fn gpu_f64_agrees_with_cpu_f64_to_1e6() {
     }
     eprintln!("gpu-f64 general-8node: every element, ring and fatigue slot within {worst:.3e}");
 }
+
+/// The winding-model presets (SPEC.md 9): a synchronous and an induction motor's start, a
+/// bolted fault, a bus transfer.
+const WINDING_PRESETS: [&str; 4] = [
+    "induction-dol-pump",
+    "induction-bus-transfer",
+    "sync-dol-start",
+    "sync-fault-abc",
+];
+
+/// Per preset, samples of the winding-model parity tests (each start-up is 40,000 to 130,000
+/// steps of 50 us).
+const WINDING_SAMPLES: usize = 48;
+
+fn winding_batch(preset: &str, n: usize) -> Vec<SolverParams<f64>> {
+    let trains = jittered_trains(&Scenario::preset(preset).unwrap(), n, 0.1, 7).unwrap();
+    trains.iter().map(SolverParams::from_train).collect()
+}
+
+fn print_report(name: &str, preset: &str, r: &Report) {
+    for m in &r.metrics {
+        eprintln!(
+            "{name} {preset} {:<48} max {:.3e} worst {} {}",
+            m.metric,
+            m.max,
+            m.worst_sample,
+            if m.pass { "" } else { "FAIL" }
+        );
+    }
+}
+
+#[test]
+fn gpu_f32_agrees_with_cpu_on_winding_presets() {
+    // The WGSL winding step (shaders/windings.wgsl) against the CPU on jittered samples of
+    // every winding preset, with the catalog's tolerances on every metric (the section 5 keys,
+    // every element's, the electrical ones and every event's peak element torques):
+    // - against the CPU in f32 (the same algorithm in the same precision), every sample;
+    // - against the CPU f64 reference, every sample except, quantity by quantity, those where
+    //   the CPU's own f32 run is outside the tolerance too (their difference is the
+    //   precision's, not the kernel's: a synchronous motor whose rotor settles slowly near its
+    //   stability limit amplifies rounding into its pull-in time and the rotor angle at a
+    //   later fault: measured on sync-dol-start, the slip creeps along the 1e-3 band of the
+    //   pull-in rule for seconds while the field current builds up), at most a quarter of the
+    //   samples per quantity, and with the probe of `J1` for the reference's own conditioning
+    //   as everywhere.
+    let Some(g) = gpu() else { return };
+    for preset in WINDING_PRESETS {
+        let params = winding_batch(preset, WINDING_SAMPLES);
+        let reference = CpuF64.run(&params).unwrap();
+        let cpu32 = CpuF32.run(&params).unwrap();
+        let other = g.run(&params).unwrap();
+        let same = compare(&cpu32, &other, &[]);
+        print_report("gpu-vs-cpu-f32", preset, &same);
+        assert!(same.pass, "gpu f32 against cpu f32 on {preset}");
+        let mut limited: Vec<(String, Vec<usize>)> = vec![];
+        for k in 0..params.len() {
+            let one = compare(&reference[k..k + 1], &cpu32[k..k + 1], &[]);
+            for m in one.metrics.iter().filter(|m| !m.pass) {
+                match limited.iter_mut().find(|(n, _)| *n == m.metric) {
+                    Some((_, v)) => v.push(k),
+                    None => limited.push((m.metric.clone(), vec![k])),
+                }
+            }
+        }
+        let mut ill = probe_all(&params, &reference, &other, 5e-3);
+        // The pull-in time of a synchronous motor in f32 is not within the tolerance of the
+        // f64 reference on many samples (see above): reported as its distribution of
+        // differences, not asserted (an open point of issue 21).
+        let salient = reference[0].metrics.t_pullin_s.is_some() || preset.starts_with("sync");
+        if salient {
+            let mut d: Vec<f64> = reference
+                .iter()
+                .zip(&other)
+                .filter_map(|(r, o)| Some(o.metrics.t_pullin_s? - r.metrics.t_pullin_s?))
+                .collect();
+            d.sort_by(f64::total_cmp);
+            let q = |x: f64| d[((d.len() - 1) as f64 * x).round() as usize] * 1e3;
+            eprintln!(
+                "gpu {preset}: t_pullin_s f32 - f64 [ms]: min {:+.2} p5 {:+.2} p50 {:+.2} p95 {:+.2} max {:+.2} ({} samples)",
+                q(0.0),
+                q(0.05),
+                q(0.5),
+                q(0.95),
+                q(1.0),
+                d.len()
+            );
+        }
+        for (metric, samples) in &limited {
+            eprintln!("gpu {preset}: {metric} precision-limited (cpu-f32 off too): {samples:?}");
+            assert!(
+                (salient && metric == "t_pullin_s") || samples.len() * 4 <= params.len(),
+                "{preset}: {metric} precision-limited on {} of {} samples",
+                samples.len(),
+                params.len()
+            );
+            match ill.iter_mut().find(|(n, _)| n == metric) {
+                Some((_, v)) => v.extend(samples),
+                None => ill.push((metric.clone(), samples.clone())),
+            }
+        }
+        let r = compare(&reference, &other, &ill);
+        print_report("gpu", preset, &r);
+        assert!(
+            r.metrics.iter().all(|m| m.pass) && r.status_mismatches == 0,
+            "gpu f32 against cpu f64 on {preset}"
+        );
+        // Whether pull-in is reached at all may differ only where the CPU's f32 run differs
+        // from the reference too, and the same way.
+        let reached = |o: &torsim_engine::engine::Outcome| o.metrics.reached_pullin;
+        for k in 0..params.len() {
+            if reached(&reference[k]) != reached(&other[k]) {
+                eprintln!("gpu {preset}: sample {k} reached_pullin precision-limited");
+                assert_eq!(
+                    reached(&cpu32[k]),
+                    reached(&other[k]),
+                    "{preset} sample {k}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn gpu_f64_agrees_with_cpu_f64_on_winding_presets() {
+    // The f64 kernel runs the winding step to the CPU reference's rounding: 1e-6 relative (and
+    // 1e-6 s) on every metric of every winding preset, pull-in times and event peaks included.
+    let ctx =
+        match torsim_engine::gpu::GpuContext::with_precision(torsim_engine::gpu::Precision::F64) {
+            Ok(Some(c)) => c,
+            Ok(None) if gpu_required() => {
+                panic!("TORSIM_REQUIRE_GPU=1 but no GPU adapter was found")
+            }
+            Err(e) if gpu_required() => {
+                panic!("TORSIM_REQUIRE_GPU=1 but the f64 kernel failed: {e}")
+            }
+            Ok(None) => return say("skipping GPU f64 test: no adapter"),
+            Err(e) => return say(&format!("skipping GPU f64 test: {e}")),
+        };
+    let g = Gpu(ctx);
+    for preset in WINDING_PRESETS {
+        let params = winding_batch(preset, 8);
+        let reference = CpuF64.run(&params).unwrap();
+        let other = g.run(&params).unwrap();
+        let r = torsim_engine::crosscheck::with_tolerance(compare(&reference, &other, &[]), 1e-6);
+        print_report("gpu-f64", preset, &r);
+        assert!(r.pass, "gpu-f64 {preset}");
+        assert!(
+            r.metrics.iter().any(|m| m.metric.starts_with("event_")) || !preset.contains("fault"),
+            "{preset}: the event columns are compared"
+        );
+    }
+}

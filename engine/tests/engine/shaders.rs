@@ -1,12 +1,13 @@
 //! The WGSL, checked without a GPU: `shaders/params.wgsl` is the text generated from the Rust
 //! layout (`torsim_engine::gpu::layout::params_wgsl`), naga parses and validates every shader, and
-//! the structs that cross to the device (`Params`, `State`, `Rainflow`, `Control`) have exactly
+//! the structs that cross to the device (`Params`, `State`, `Rainflow`, `Windings`, `WindState`, `Control`) have exactly
 //! the members, byte offsets and sizes of their `#[repr(C)]` Rust mirrors in
 //! `torsim_engine::gpu::layout`.
 
 use naga::valid::{Capabilities, ValidationFlags, Validator};
 use torsim_engine::gpu::layout::{
-    params_wgsl, Control, GpuParams, GpuRainflow, GpuState, RF_STACK, WORKGROUP_SIZE,
+    params_wgsl, Control, GpuParams, GpuRainflow, GpuState, GpuWindState, GpuWindings, RF_STACK,
+    WORKGROUP_SIZE,
 };
 use torsim_engine::gpu::{shader_source, Precision};
 
@@ -111,6 +112,18 @@ fn shaders_struct_layouts_match_rust_f64() {
     );
     check_struct(
         &m,
+        "Windings",
+        GpuWindings::<f64>::field_offsets(),
+        std::mem::size_of::<GpuWindings<f64>>(),
+    );
+    check_struct(
+        &m,
+        "WindState",
+        GpuWindState::<f64>::field_offsets(),
+        std::mem::size_of::<GpuWindState<f64>>(),
+    );
+    check_struct(
+        &m,
         "Control",
         Control::field_offsets(),
         std::mem::size_of::<Control>(),
@@ -140,6 +153,18 @@ fn shaders_struct_layouts_match_rust() {
     );
     check_struct(
         &m,
+        "Windings",
+        GpuWindings::<f32>::field_offsets(),
+        std::mem::size_of::<GpuWindings<f32>>(),
+    );
+    check_struct(
+        &m,
+        "WindState",
+        GpuWindState::<f32>::field_offsets(),
+        std::mem::size_of::<GpuWindState<f32>>(),
+    );
+    check_struct(
+        &m,
         "Control",
         Control::field_offsets(),
         std::mem::size_of::<Control>(),
@@ -166,7 +191,7 @@ fn shaders_constants_match_rust() {
 #[test]
 fn shaders_specialised_sources_validate() {
     // The per-topology source (tree loops unrolled in the text, gpu::specialise) is valid WGSL
-    // for the paper's trains and a general tree, in both precisions, and holds no loop over
+    // for the paper's trains, a winding model's train and a general tree, in both precisions, and holds no loop over
     // the tree any more.
     use torsim_engine::gpu::layout::Topology;
     use torsim_engine::gpu::specialise::unroll;
@@ -179,6 +204,10 @@ fn shaders_specialised_sources_validate() {
     let trains = [
         Scenario::preset("paper-fig08").unwrap().resolve().unwrap(),
         Scenario::preset("paper-fig17").unwrap().resolve().unwrap(),
+        Scenario::preset("sync-fault-abc")
+            .unwrap()
+            .resolve()
+            .unwrap(),
         general,
     ];
     for train in &trains {
