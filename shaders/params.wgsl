@@ -79,6 +79,14 @@ const SWITCH_SHORTED: u32 = 1u;
 const SWITCH_OPEN: u32 = 2u;
 // switching: the field voltage applied
 const SWITCH_FIELD: u32 = 3u;
+// stator connection: supplied in star (a star-delta starter's first stage)
+const SWITCH_STAR: u32 = 4u;
+// star stage: source voltage scale (model::machine::STAR_STAGE)
+const STAR_VOLTAGE_SCALE: real = 0.57735026;
+// star stage: source phase shift [rad]
+const STAR_PHASE_SHIFT: real = -0.5235988;
+// star stage: source impedance scale
+const STAR_IMPEDANCE_SCALE: real = 0.33333334;
 // electrical events per start-up
 const MAX_EVENTS: u32 = 4u;
 // status: integrating
@@ -423,6 +431,10 @@ struct Windings {
     l_inv_md: array<real, 9>,
     // `L^-1` of the machine alone, q axis [1/H].
     l_inv_mq: array<real, 9>,
+    // `L^-1` in a star-delta starter's star stage, d axis [1/H].
+    l_inv_sd: array<real, 9>,
+    // The same, q axis [1/H].
+    l_inv_sq: array<real, 9>,
     // The d stator's flux with the stator open, `psi_s = open_d . psi_d`.
     open_d: array<real, 3>,
     // The same, q axis.
@@ -469,6 +481,10 @@ struct Windings {
     has_field: u32,
     // 1 for a salient rotor (one that pulls in).
     salient: u32,
+    // The stator's connection at the start (`SWITCH_SUPPLIED` or `SWITCH_STAR`).
+    start_mode: u32,
+    // Padding.
+    pad_u: u32,
 }
 
 // One start-up's winding state and electrical accumulators (GpuWindState).
@@ -495,7 +511,7 @@ struct WindState {
     sync_since: real,
     // Per event, per element: largest total torque in the event's window [N m].
     event_t: array<array<real, 20>, 4>,
-    // Stator connection (`SWITCH_SUPPLIED`, `SWITCH_SHORTED`, `SWITCH_OPEN`).
+    // Stator connection (`SWITCH_SUPPLIED`, `SWITCH_STAR`, `SWITCH_SHORTED`,
     mode: u32,
     // 1 once the field is on its exciter.
     field_on: u32,

@@ -44,6 +44,11 @@ struct WindConsts {
     l_src: real,
     // 1 where the stator rows are flux equations, 0 for the open stator's constraint.
     closed: real,
+    // The line current from the state's (rotation cos, sin and scale) and the terminal
+    // voltage's scale: a star stage's, else 1, 0, 1.
+    i_c: real,
+    i_s: real,
+    v_scale: real,
 }
 
 struct WindPre {
@@ -144,11 +149,25 @@ fn wind_a(r: array<real, 3>, l_inv: array<real, 9>, h: real, closed: bool) -> ar
 // WK for h = dt/2 and the connection in WS (`WindConsts::new`).
 fn make_wind_consts(h: real) {
     var c: WindConsts;
-    let supplied = WS.mode == SWITCH_SUPPLIED;
+    let star = WS.mode == SWITCH_STAR;
+    let supplied = WS.mode == SWITCH_SUPPLIED || star;
     let closed = WS.mode != SWITCH_OPEN;
     var r_d = W.r_d;
     var r_q = W.r_q;
-    if (supplied) {
+    // The source impedance in the circuit: a third of it in a star stage.
+    if (star) {
+        c.r_src = STAR_IMPEDANCE_SCALE * W.source_resistance;
+        c.l_src = STAR_IMPEDANCE_SCALE * W.source_inductance;
+    } else if (supplied) {
+        c.r_src = W.source_resistance;
+        c.l_src = W.source_inductance;
+    }
+    if (star) {
+        r_d[0] = r_d[0] - W.source_resistance + c.r_src;
+        r_q[0] = r_q[0] - W.source_resistance + c.r_src;
+        c.l_inv_d = W.l_inv_sd;
+        c.l_inv_q = W.l_inv_sq;
+    } else if (supplied) {
         c.l_inv_d = W.l_inv_d;
         c.l_inv_q = W.l_inv_q;
     } else {
@@ -169,13 +188,25 @@ fn make_wind_consts(h: real) {
     c.r_d = r_d;
     c.r_q = r_q;
     c.h = h;
-    if (supplied) {
-        let v = W.source_voltage * WS.scale;
-        let sj = sin_cos(WS.jump);
+    if (star) {
+        let v = W.source_voltage * WS.scale * STAR_VOLTAGE_SCALE;
+        let sj = sin_cos(WS.jump + STAR_PHASE_SHIFT);
         c.vr = v * sj.y;
         c.vi = v * sj.x;
-        c.r_src = W.source_resistance;
-        c.l_src = W.source_inductance;
+        // The line current: 1/sqrt(3) of the state's, 30 deg ahead.
+        let sc = sin_cos(-STAR_PHASE_SHIFT);
+        c.i_c = STAR_VOLTAGE_SCALE * sc.y;
+        c.i_s = STAR_VOLTAGE_SCALE * sc.x;
+        c.v_scale = 1.0 / STAR_VOLTAGE_SCALE;
+    } else {
+        if (supplied) {
+            let v = W.source_voltage * WS.scale;
+            let sj = sin_cos(WS.jump);
+            c.vr = v * sj.y;
+            c.vi = v * sj.x;
+        }
+        c.i_c = 1.0;
+        c.v_scale = 1.0;
     }
     c.hvr = h * c.vr;
     c.hvi = h * c.vi;
@@ -292,12 +323,14 @@ fn wind_rates(psi: array<real, 6>, v_f: real, w: real, sc: vec2<real>) -> WindRa
     let k_te = 1.5 * W.pole_pairs;
     r.o.te = k_te * (pd[0] * iq - pq[0] * id);
     r.o.te_rate = k_te * (fd[0] * iq + pd[0] * diq - fq[0] * id - pq[0] * did) * WK.closed;
-    r.o.id = id;
-    r.o.iq = iq;
-    r.o.vd = vs.x - WK.r_src * id - WK.l_src * (did - wr * iq)
+    let vd = vs.x - WK.r_src * id - WK.l_src * (did - wr * iq)
         + open * (dot3(W.open_d[0], W.open_d[1], W.open_d[2], fd) - wr * pq[0]);
-    r.o.vq = vs.y - WK.r_src * iq - WK.l_src * (diq + wr * id)
+    let vq = vs.y - WK.r_src * iq - WK.l_src * (diq + wr * id)
         + open * (dot3(W.open_q[0], W.open_q[1], W.open_q[2], fq) + wr * pd[0]);
+    r.o.id = WK.i_c * id - WK.i_s * iq;
+    r.o.iq = WK.i_s * id + WK.i_c * iq;
+    r.o.vd = WK.v_scale * vd;
+    r.o.vq = WK.v_scale * vq;
     return r;
 }
 
@@ -343,13 +376,14 @@ fn wind_switch(old: WindConsts, w: real, sc: vec2<real>) {
 }
 
 // The windings at the start, at rest with no flux (`start` in engine/src/solver/step.rs): the
-// supply's angle from the d axis is a_on, the stator supplied, the field on its discharge
+// supply's angle from the d axis is a_on, the stator supplied (in star with a star-delta
+// starter), the field on its discharge
 // resistor; WK and WPRE for b = g = 0. Returns the observer's values of step 0.
 fn windings_start(s: ptr<function, State>) -> WindOut {
     let a_on = wrap_phase(W.switch_on_angle);
     (*s).theta = a_on;
     WS.theta_s = a_on;
-    WS.mode = SWITCH_SUPPLIED;
+    WS.mode = W.start_mode;
     WS.scale = 1.0;
     WS.jump = 0.0;
     WS.field_on = 0u;

@@ -84,6 +84,9 @@ pub struct RunReport {
     pub exceedance: Vec<Exceedance>,
     /// Whether the study was already complete (a `--resume` of a finished study).
     pub already_complete: bool,
+    /// Whether a run ends at pull-in (the curves model; a motor modelled by its windings
+    /// runs to `t_end` whatever happens, so missing pull-in misses no peak).
+    pub ends_at_pullin: bool,
 }
 
 fn plan(study: &Study, o: &RunOptions, backend: &dyn Backend) -> RunPlan {
@@ -237,6 +240,7 @@ pub fn run(study: &Study, backend: &dyn Backend, o: &RunOptions) -> Result<RunRe
                 summaries: vec![],
                 exceedance: vec![],
                 already_complete: true,
+                ends_at_pullin: ends_at_pullin(study),
             });
         }
         return Err(invalid(
@@ -691,7 +695,19 @@ pub fn finalize(
         summaries,
         exceedance: ex,
         already_complete: false,
+        ends_at_pullin: ends_at_pullin(study),
     })
+}
+
+/// Whether `study`'s runs end at pull-in: the curves model's (SPEC.md 4), not a motor
+/// modelled by its windings, whose runs go on to `t_end` (SPEC.md 9.1).
+fn ends_at_pullin(study: &Study) -> bool {
+    study
+        .scenario
+        .motor
+        .model
+        .as_deref()
+        .is_none_or(|m| m == "curves")
 }
 
 /// Merges shard folders into `out`: checks that their manifests describe the same study (same
@@ -821,11 +837,12 @@ pub fn read_exceedance(dir: &Path) -> Result<Vec<Exceedance>> {
 }
 
 impl RunReport {
-    /// The report's warnings for the user: samples that did not reach pull-in by `t_end`.
+    /// The report's warnings for the user: samples that did not reach pull-in by `t_end`
+    /// (only where a run ends at pull-in: otherwise no peak is missed).
     pub fn warnings(&self) -> Vec<String> {
         let reached = self.summaries.iter().find(|s| s.0 == "reached_pullin");
         match reached {
-            Some((_, s, _)) if s.count > 0 && s.mean < 1.0 => {
+            Some((_, s, _)) if self.ends_at_pullin && s.count > 0 && s.mean < 1.0 => {
                 vec![super::no_pullin_warning(&format!(
                     "{:.1} % of the samples",
                     (1.0 - s.mean) * 100.0

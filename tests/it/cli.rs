@@ -586,6 +586,14 @@ fn cli_bad_events_exit_2_naming_the_key_and_write_nothing() {
             &["event.sd.kind", "star_delta", "synchronous or reluctance machine is not"],
         ),
         (
+            format!("{INDUCTION_MOTOR}[[event]]\nname = \"sd\"\nkind = \"star_delta\"\nt_s = 0.3\nduration_s = 0.05\n[[event]]\nname = \"sd2\"\nkind = \"star_delta\"\nt_s = 0.6\nduration_s = 0.05\n"),
+            &["event.sd2.kind", "star_delta", "one star-delta change per run"],
+        ),
+        (
+            format!("{INDUCTION_MOTOR}[[event]]\nname = \"sd\"\nkind = \"star_delta\"\nt_s = 0.3\n"),
+            &["event.sd.duration_s", "missing"],
+        ),
+        (
             format!("{INDUCTION_MOTOR}[[event]]\nname = \"f\"\nkind = \"field_apply\"\nt_s = 0.5\n"),
             &["event.f.kind", "field_apply", "synchronous machine"],
         ),

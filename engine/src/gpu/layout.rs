@@ -24,6 +24,7 @@
 //! run in groups of samples that share it.
 
 use super::Precision;
+use crate::model::machine::STAR_STAGE;
 use crate::model::params::{
     switch, SolverParams, AXIS_WINDINGS, LOAD_TANH_SPEED, MAX_COUPLINGS, MAX_EVENTS, MAX_FATIGUE,
     MAX_NODES, MAX_SWITCHES, NO_COUPLING,
@@ -446,6 +447,10 @@ gpu_struct! {
         pub l_inv_md: [R; 9],
         /// `L^-1` of the machine alone, q axis [1/H].
         pub l_inv_mq: [R; 9],
+        /// `L^-1` in a star-delta starter's star stage, d axis [1/H].
+        pub l_inv_sd: [R; 9],
+        /// The same, q axis [1/H].
+        pub l_inv_sq: [R; 9],
         /// The d stator's flux with the stator open, `psi_s = open_d . psi_d`.
         pub open_d: [R; AXIS_WINDINGS],
         /// The same, q axis.
@@ -492,6 +497,10 @@ gpu_struct! {
         pub has_field: u32,
         /// 1 for a salient rotor (one that pulls in).
         pub salient: u32,
+        /// The stator's connection at the start (`SWITCH_SUPPLIED` or `SWITCH_STAR`).
+        pub start_mode: u32,
+        /// Padding.
+        pub pad_u: u32,
     }
 }
 
@@ -522,7 +531,8 @@ gpu_struct! {
         pub sync_since: R,
         /// Per event, per element: largest total torque in the event's window [N m].
         pub event_t: [[R; MAX_NODES]; MAX_EVENTS],
-        /// Stator connection (`SWITCH_SUPPLIED`, `SWITCH_SHORTED`, `SWITCH_OPEN`).
+        /// Stator connection (`SWITCH_SUPPLIED`, `SWITCH_STAR`, `SWITCH_SHORTED`,
+        /// `SWITCH_OPEN`).
         pub mode: u32,
         /// 1 once the field is on its exciter.
         pub field_on: u32,
@@ -745,6 +755,8 @@ impl<R: DeviceFloat> GpuWindings<R> {
             l_inv_q: w.l_inv_q,
             l_inv_md: w.l_inv_md,
             l_inv_mq: w.l_inv_mq,
+            l_inv_sd: w.l_inv_sd,
+            l_inv_sq: w.l_inv_sq,
             open_d: w.open_d,
             open_q: w.open_q,
             r_d: w.r_d,
@@ -772,6 +784,8 @@ impl<R: DeviceFloat> GpuWindings<R> {
             n_events: w.n_events as u32,
             has_field: w.has_field as u32,
             salient: w.salient as u32,
+            start_mode: w.start_mode,
+            pad_u: 0,
         }
     }
 }
@@ -1010,6 +1024,30 @@ pub fn wgsl_constants(precision: Precision) -> Vec<(&'static str, &'static str, 
             "u32",
             u(switch::FIELD),
             "switching: the field voltage applied".into(),
+        ),
+        (
+            "SWITCH_STAR",
+            "u32",
+            u(switch::STAR),
+            "stator connection: supplied in star (a star-delta starter's first stage)".into(),
+        ),
+        (
+            "STAR_VOLTAGE_SCALE",
+            "real",
+            r(STAR_STAGE.voltage_scale),
+            "star stage: source voltage scale (model::machine::STAR_STAGE)".into(),
+        ),
+        (
+            "STAR_PHASE_SHIFT",
+            "real",
+            r(STAR_STAGE.phase_shift_rad),
+            "star stage: source phase shift [rad]".into(),
+        ),
+        (
+            "STAR_IMPEDANCE_SCALE",
+            "real",
+            r(STAR_STAGE.impedance_scale),
+            "star stage: source impedance scale".into(),
         ),
         (
             "MAX_EVENTS",

@@ -579,6 +579,43 @@ pub enum EventKind {
     Interruption,
     /// The field voltage is applied at the event's time instead of at a speed.
     FieldApply,
+    /// An induction motor started in star changes to delta, its running connection: the
+    /// stator opens at the event's time and is supplied again in delta after the event's
+    /// duration (an open transition). Until then every winding has `1/sqrt(3)` of its
+    /// running voltage (see [`STAR_STAGE`]).
+    StarDelta,
+}
+
+/// A star-delta starter's star stage in the machine's circuit (SPEC.md 9.3, `star_delta`).
+///
+/// The machine's parameters are those of its running connection, delta, given as every
+/// machine's here: the star-equivalent circuit per phase at the rated line voltage. Its
+/// states are the windings' in that frame (winding voltage over `sqrt(3) e^(j 30 deg)`,
+/// winding current times `sqrt(3) e^(-j 30 deg)`: the delta's star-equivalent voltage and
+/// line current), the same in both connections, so the fluxes are continuous across the
+/// change. In star each winding sees the source's phase voltage and carries the line
+/// current, which in that frame is a source of `1/sqrt(3)` of the voltage, 30 deg behind,
+/// behind a third of the source impedance; the line current is the state's current over
+/// `sqrt(3)`, 30 deg ahead, and the terminal (phase) voltage `sqrt(3)` times the state's.
+/// Hence the textbook star start: a third of the direct-on-line torque and line current
+/// (exactly, with no source impedance; `engine/tests/engine/electric.rs`). The dq model has
+/// no zero sequence: a delta's circulating current is not modelled (it is zero for a
+/// balanced supply and a symmetric, unsaturated machine).
+pub const STAR_STAGE: StarStage = StarStage {
+    voltage_scale: 0.577_350_269_189_625_8,
+    phase_shift_rad: -std::f64::consts::FRAC_PI_6,
+    impedance_scale: 1.0 / 3.0,
+};
+
+/// The factors of [`STAR_STAGE`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StarStage {
+    /// Source voltage scale in the machine's frame, `1/sqrt(3)`.
+    pub voltage_scale: f64,
+    /// Source phase shift in the machine's frame [rad], -30 deg.
+    pub phase_shift_rad: f64,
+    /// Source impedance scale, 1/3.
+    pub impedance_scale: f64,
 }
 
 /// A named electrical event (SPEC.md 9.3).

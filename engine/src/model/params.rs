@@ -108,6 +108,10 @@ pub mod switch {
     pub const OPEN: u32 = 2;
     /// The field voltage applied (the stator stays as it is).
     pub const FIELD: u32 = 3;
+    /// Supplied in star: a star-delta starter's first stage
+    /// ([`crate::model::machine::STAR_STAGE`]), at `switch_scale` of the source voltage,
+    /// phase shifted by `switch_jump`.
+    pub const STAR: u32 = 4;
 }
 
 crate::model::real::recast_struct! {
@@ -126,6 +130,14 @@ pub struct WindingParams<F> {
     pub l_inv_md: [F; 9],
     /// The same, q axis.
     pub l_inv_mq: [F; 9],
+    /// `L^-1` in a star-delta starter's star stage (a third of the source inductance), d
+    /// axis (zero without a `star_delta` event).
+    pub l_inv_sd: [F; 9],
+    /// The same, q axis.
+    pub l_inv_sq: [F; 9],
+    /// The stator's connection at the start: `switch::SUPPLIED`, or `switch::STAR` with a
+    /// `star_delta` event.
+    pub start_mode: u32,
     /// The d stator's flux with the stator open, `psi_s = open_d . psi_d` (entry 0 zero):
     /// `L_m` times the sum of the rotor currents `L_r^-1 psi_r`.
     pub open_d: [F; AXIS_WINDINGS],
@@ -190,6 +202,9 @@ impl<F: Real> WindingParams<F> {
             l_inv_q: [zero; 9],
             l_inv_md: [zero; 9],
             l_inv_mq: [zero; 9],
+            l_inv_sd: [zero; 9],
+            l_inv_sq: [zero; 9],
+            start_mode: switch::SUPPLIED,
             open_d: [zero; AXIS_WINDINGS],
             open_q: [zero; AXIS_WINDINGS],
             n_switches: 0,
@@ -228,11 +243,15 @@ impl<F: Real> WindingParams<F> {
             l.try_inverse()
                 .expect("positive inductances: a positive definite matrix")
         };
-        for (axis, l_inv, l_inv_m, open, r_ax, off) in [
+        let star_delta = w.events.iter().any(|e| e.kind == EventKind::StarDelta);
+        let star_leakage = w.circuit.stator_leakage_h
+            + crate::model::machine::STAR_STAGE.impedance_scale * w.supply.inductance_h;
+        for (axis, l_inv, l_inv_m, l_inv_s, open, r_ax, off) in [
             (
                 &c.d,
                 &mut p.l_inv_d,
                 &mut p.l_inv_md,
+                &mut p.l_inv_sd,
                 &mut p.open_d,
                 &mut p.r_d,
                 0,
@@ -241,6 +260,7 @@ impl<F: Real> WindingParams<F> {
                 &c.q,
                 &mut p.l_inv_q,
                 &mut p.l_inv_mq,
+                &mut p.l_inv_sq,
                 &mut p.open_q,
                 &mut p.r_q,
                 nd,
@@ -249,6 +269,7 @@ impl<F: Real> WindingParams<F> {
             let full = axis.inductance(c.stator_leakage_h);
             let l = inverse(full.clone());
             let lm = inverse(axis.inductance(w.circuit.stator_leakage_h));
+            let ls = inverse(axis.inductance(star_leakage));
             let n = axis.size();
             assert!(n <= AXIS_WINDINGS);
             for i in 0..n {
@@ -256,6 +277,9 @@ impl<F: Real> WindingParams<F> {
                 for j in 0..n {
                     l_inv[i * AXIS_WINDINGS + j] = F::c(l[(i, j)]);
                     l_inv_m[i * AXIS_WINDINGS + j] = F::c(lm[(i, j)]);
+                    if star_delta {
+                        l_inv_s[i * AXIS_WINDINGS + j] = F::c(ls[(i, j)]);
+                    }
                 }
             }
             // Open stator: the rotor block alone; psi_s = L_m sum_k i_k.
@@ -265,28 +289,42 @@ impl<F: Real> WindingParams<F> {
                 open[j] = F::c(axis.magnetising_h * s);
             }
         }
-        // The switchings of the events, and their metrics windows.
+        // The switchings of the events, and their metrics windows. Before a star-delta
+        // change the stator is supplied in star.
+        let delta_from = w
+            .events
+            .iter()
+            .find(|e| e.kind == EventKind::StarDelta)
+            .map_or(f64::NEG_INFINITY, |e| e.t_s);
+        if star_delta {
+            p.start_mode = switch::STAR;
+        }
         let mut sw: Vec<(f64, u32, f64, f64)> = vec![];
         for e in &w.events {
             let end = e.end_s();
+            let supplied = if e.t_s < delta_from {
+                switch::STAR
+            } else {
+                switch::SUPPLIED
+            };
             match e.kind {
                 EventKind::VoltageDip {
                     retained,
                     phase_jump_rad,
                 } => {
-                    sw.push((e.t_s, switch::SUPPLIED, retained, phase_jump_rad));
-                    sw.push((end, switch::SUPPLIED, 1.0, 0.0));
+                    sw.push((e.t_s, supplied, retained, phase_jump_rad));
+                    sw.push((end, supplied, 1.0, 0.0));
                 }
                 EventKind::ShortCircuit { reconnect } => {
                     sw.push((e.t_s, switch::SHORTED, 0.0, 0.0));
-                    let after = if reconnect {
-                        switch::SUPPLIED
-                    } else {
-                        switch::OPEN
-                    };
+                    let after = if reconnect { supplied } else { switch::OPEN };
                     sw.push((end, after, 1.0, 0.0));
                 }
                 EventKind::Interruption => {
+                    sw.push((e.t_s, switch::OPEN, 0.0, 0.0));
+                    sw.push((end, supplied, 1.0, 0.0));
+                }
+                EventKind::StarDelta => {
                     sw.push((e.t_s, switch::OPEN, 0.0, 0.0));
                     sw.push((end, switch::SUPPLIED, 1.0, 0.0));
                 }

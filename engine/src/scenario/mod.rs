@@ -118,7 +118,7 @@ impl Scenario {
 }
 
 /// The built-in presets: `(name, TOML text)`.
-pub const PRESETS: [(&str, &str); 14] = [
+pub const PRESETS: [(&str, &str); 15] = [
     (
         "paper-fig08",
         include_str!("../../../scenarios/paper-fig08.toml"),
@@ -174,5 +174,9 @@ pub const PRESETS: [(&str, &str); 14] = [
     (
         "induction-bus-transfer",
         include_str!("../../../scenarios/induction-bus-transfer.toml"),
+    ),
+    (
+        "induction-star-delta",
+        include_str!("../../../scenarios/induction-star-delta.toml"),
     ),
 ];

@@ -505,6 +505,9 @@ pub(super) fn supply(s: Option<&SupplySpec>, w: Option<&Windings>) -> Result<Opt
 ///   by its own breaker, the motor staying on its bus).
 /// - A voltage dip's phase jump holds during the dip; the voltage recovers in its old phase.
 /// - `window_s` (default 1 s) extends an event's metrics window past its end.
+/// - A `star_delta` event makes the motor start in star; its parameters are those of its
+///   running connection, delta ([`crate::model::machine::STAR_STAGE`]). Events before it
+///   act on the star stage (a dip, a fault reconnected in star).
 /// - A `field_apply` event replaces the speed rule (`field_apply_speed_pu` is then unused).
 pub(super) fn events(
     specs: &[EventSpec],
@@ -660,17 +663,23 @@ pub(super) fn events(
             }
             "interruption" => EventKind::Interruption,
             "star_delta" => {
-                return Err(invalid(
-                    &k("kind"),
-                    "\"star_delta\"",
-                    if kind == Kind::Induction {
-                        "\"voltage_dip\", \"short_circuit\", \"interruption\" in this version \
-                         (the star-delta change comes with the next stage of issue 21)"
-                    } else {
+                if kind != Kind::Induction {
+                    return Err(invalid(
+                        &k("kind"),
+                        "\"star_delta\"",
                         "an induction motor's event: a synchronous or reluctance machine is not \
-                         started star-delta"
-                    },
-                ))
+                         started star-delta",
+                    ));
+                }
+                if out.iter().any(|o| o.kind == EventKind::StarDelta) {
+                    return Err(invalid(
+                        &k("kind"),
+                        "\"star_delta\"",
+                        "one star-delta change per run (the motor starts in star and runs in \
+                         delta)",
+                    ));
+                }
+                EventKind::StarDelta
             }
             _ => {
                 if kind != Kind::Synchronous {

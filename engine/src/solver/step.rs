@@ -807,7 +807,7 @@ pub(super) fn start<'a, F: Real, O: Observer<F>, const N: usize, P: Shape>(
     let mut s = State::<F, N>::zero();
     // Initial accelerations: at rest the residual is linear in x with the bare inertia matrix
     // (b = g = 0), so one Newton update from x = 0 is exact.
-    let k0 = Consts::<F, N>::new::<P>(p, n, (zero, zero), &Connection::start());
+    let k0 = Consts::<F, N>::new::<P>(p, n, (zero, zero), &Connection::start(&p.windings));
     let mut e0 = Eval::<F, N>::zero();
     let mut wo = WindOut::zero();
     if P::WINDINGS {
@@ -846,7 +846,7 @@ pub(super) fn start<'a, F: Real, O: Observer<F>, const N: usize, P: Shape>(
         p.dt
     };
     s.dt = dt;
-    let k = Consts::<F, N>::at_step::<P>(p, n, dt, &Connection::start());
+    let k = Consts::<F, N>::at_step::<P>(p, n, dt, &Connection::start(&p.windings));
     let mut st = rest_state::<F, N>(n);
     let rest = [zero; N];
     fill_state::<F, N, P>(
@@ -888,7 +888,7 @@ pub(super) fn start<'a, F: Real, O: Observer<F>, const N: usize, P: Shape>(
         calm: 0,
         w_exc: e0.w_exc,
         newton_c: F::infinity(),
-        conn: Connection::start(),
+        conn: Connection::start(&p.windings),
         next_switch: 0,
         sync: Synchronism::default(),
     };

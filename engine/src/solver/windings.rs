@@ -37,6 +37,11 @@
 //!   behind the source impedance, which is in the stator's resistance and leakage;
 //! - **shorted** (a bolted fault at the terminals): zero terminal voltage, the machine's own
 //!   stator resistance and leakage;
+//! - **supplied in star** (a star-delta starter's first stage): the same with the source at
+//!   `1/sqrt(3)` of its voltage, 30 deg behind, behind a third of its impedance, in the
+//!   machine's frame of its running delta ([`crate::model::machine::STAR_STAGE`]); the
+//!   observer's line current and terminal voltage are transformed back
+//!   ([`WindConsts`]' `i_c`, `i_s`, `v_scale`);
 //! - **open** (the source disconnected, a fault cleared): no stator current. The stator rows
 //!   of the flux equations become the constraint `i_s = (L^-1 psi)_s = 0` (row 0 of each
 //!   axis's matrix is then `L^-1`'s row 0, its right-hand side zero, and the speed voltages
@@ -91,7 +96,7 @@ impl<F: Real> WindValues<F> {
 /// events' switchings and at the field's application).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(super) struct Connection<F> {
-    /// `switch::SUPPLIED`, `SHORTED` or `OPEN`.
+    /// `switch::SUPPLIED`, `STAR`, `SHORTED` or `OPEN`.
     pub(super) mode: u32,
     /// The source voltage's scale and phase shift [rad] when supplied.
     pub(super) scale: F,
@@ -101,10 +106,11 @@ pub(super) struct Connection<F> {
 }
 
 impl<F: Real> Connection<F> {
-    /// Supplied at full voltage, the field on its discharge resistor: the start.
-    pub(super) fn start() -> Self {
+    /// Supplied at full voltage (in star with a star-delta starter), the field on its
+    /// discharge resistor: the start of `w`'s run.
+    pub(super) fn start(w: &WindingParams<F>) -> Self {
         Self {
-            mode: switch::SUPPLIED,
+            mode: w.start_mode,
             scale: F::one(),
             jump: F::zero(),
             field_on: false,
@@ -143,6 +149,12 @@ lane_struct! {
         /// 1 where the stator rows are flux equations (supplied, shorted), 0 where they are
         /// the open stator's constraint `i_s = 0`.
         closed: T,
+        /// The line current from the state's stator current, `(i_c - j i_s)`-rotation and
+        /// scale, and the terminal voltage's scale: `1/sqrt(3)` ahead by 30 deg and
+        /// `sqrt(3)` in a star stage ([`crate::model::machine::STAR_STAGE`]), else 1, 0, 1.
+        i_c: T,
+        i_s: T,
+        v_scale: T,
     }
 }
 
@@ -170,11 +182,26 @@ impl<F: Real> WindConsts<F> {
     /// The constants of `w` at `h = dt/2` for the connection `cn`.
     pub(super) fn new(w: &WindingParams<F>, h: F, cn: &Connection<F>) -> Self {
         let zero = F::zero();
-        let supplied = cn.mode == switch::SUPPLIED;
+        let star = cn.mode == switch::STAR;
+        let supplied = cn.mode == switch::SUPPLIED || star;
         let closed = cn.mode != switch::OPEN;
+        let stage = crate::model::machine::STAR_STAGE;
         let mut r_d = w.r_d;
         let mut r_q = w.r_q;
-        let (l_inv_d, l_inv_q) = if supplied {
+        // The source impedance in the circuit: a third of it in a star stage.
+        let (r_src, l_src) = if star {
+            let k = F::c(stage.impedance_scale);
+            (k * w.source_resistance, k * w.source_inductance)
+        } else if supplied {
+            (w.source_resistance, w.source_inductance)
+        } else {
+            (zero, zero)
+        };
+        let (l_inv_d, l_inv_q) = if star {
+            r_d[0] = r_d[0] - w.source_resistance + r_src;
+            r_q[0] = r_q[0] - w.source_resistance + r_src;
+            (w.l_inv_sd, w.l_inv_sq)
+        } else if supplied {
             (w.l_inv_d, w.l_inv_q)
         } else {
             r_d[0] = r_d[0] - w.source_resistance;
@@ -201,12 +228,24 @@ impl<F: Real> WindConsts<F> {
         let rho = |l_inv: &[F; W2], a_inv: &[F; W2]| -> [F; W] {
             std::array::from_fn(|j| (0..W).fold(zero, |s, i| s + l_inv[i] * a_inv[i * W + j]))
         };
-        let (vr, vi) = if supplied {
+        let (vr, vi) = if star {
+            let v = w.source_voltage * cn.scale * F::c(stage.voltage_scale);
+            let (sj, cj) = (cn.jump + F::c(stage.phase_shift_rad)).sin_cos();
+            (v * cj, v * sj)
+        } else if supplied {
             let v = w.source_voltage * cn.scale;
             let (sj, cj) = cn.jump.sin_cos();
             (v * cj, v * sj)
         } else {
             (zero, zero)
+        };
+        let (i_c, i_s, v_scale) = if star {
+            // The line current: 1/sqrt(3) of the state's, 30 deg ahead.
+            let k = F::c(stage.voltage_scale);
+            let (s, c) = F::c(-stage.phase_shift_rad).sin_cos();
+            (k * c, k * s, F::one() / k)
+        } else {
+            (F::one(), zero, F::one())
         };
         Self {
             l_inv_d,
@@ -222,9 +261,12 @@ impl<F: Real> WindConsts<F> {
             vi,
             hvr: h * vr,
             hvi: h * vi,
-            r_src: if supplied { w.source_resistance } else { zero },
-            l_src: if supplied { w.source_inductance } else { zero },
+            r_src,
+            l_src,
             closed: if closed { F::one() } else { zero },
+            i_c,
+            i_s,
+            v_scale,
         }
     }
 }
@@ -365,10 +407,10 @@ pub(super) struct WindOut<T> {
     /// Air-gap torque [N m] and its rate [N m/s].
     pub(super) te: T,
     pub(super) te_rate: T,
-    /// Stator current, d and q [A].
+    /// Line current, d and q [A] (the stator current but in a star stage).
     pub(super) id: T,
     pub(super) iq: T,
-    /// Terminal voltage, d and q [V].
+    /// Terminal (phase) voltage, d and q [V] (its magnitude is what is read).
     pub(super) vd: T,
     pub(super) vq: T,
 }
@@ -423,15 +465,17 @@ pub(super) fn rates<T: ln::Num>(
     let diq = dot3(&k.l_inv_q[..W], &fq) * k.closed;
     let (id, iq) = (i_d[0], i_q[0]);
     let open = one - k.closed;
+    let vd =
+        vsd - k.r_src * id - k.l_src * (did - wr * iq) + open * (dot3(&v.open_d, &fd) - wr * pq[0]);
+    let vq =
+        vsq - k.r_src * iq - k.l_src * (diq + wr * id) + open * (dot3(&v.open_q, &fq) + wr * pd[0]);
     let out = WindOut {
         te: v.k_te * (pd[0] * iq - pq[0] * id),
         te_rate: v.k_te * (fd[0] * iq + pd[0] * diq - fq[0] * id - pq[0] * did) * k.closed,
-        id,
-        iq,
-        vd: vsd - k.r_src * id - k.l_src * (did - wr * iq)
-            + open * (dot3(&v.open_d, &fd) - wr * pq[0]),
-        vq: vsq - k.r_src * iq - k.l_src * (diq + wr * id)
-            + open * (dot3(&v.open_q, &fq) + wr * pd[0]),
+        id: k.i_c * id - k.i_s * iq,
+        iq: k.i_s * id + k.i_c * iq,
+        vd: k.v_scale * vd,
+        vq: k.v_scale * vq,
     };
     (f, out)
 }

@@ -270,6 +270,9 @@ impl Observer<f64> for Rec {
 enum Mode {
     /// From the source at `scale` of its voltage, phase shifted by `jump` [rad].
     Supplied { scale: f64, jump: f64 },
+    /// A star-delta starter's star stage, from the source at `scale` and `jump`: written here
+    /// from the windings' connection (module docs of the star stage below).
+    Star { scale: f64, jump: f64 },
     /// The terminals shorted.
     Shorted,
     /// No stator current.
@@ -288,22 +291,32 @@ enum Switch {
 /// a short circuit, then open or (reconnect) supplied; an interruption open, then supplied;
 /// a field application.
 fn switchings(w: &Windings) -> Vec<(f64, Switch)> {
-    let full = Switch::Stator(Mode::Supplied {
-        scale: 1.0,
-        jump: 0.0,
-    });
+    let delta_from = w
+        .events
+        .iter()
+        .find(|e| e.kind == EventKind::StarDelta)
+        .map_or(f64::NEG_INFINITY, |e| e.t_s);
+    let supplied = |t: f64, scale: f64, jump: f64| {
+        if t < delta_from {
+            Mode::Star { scale, jump }
+        } else {
+            Mode::Supplied { scale, jump }
+        }
+    };
     let mut out = vec![];
     for e in &w.events {
         let end = e.t_s + e.duration_s;
+        let full = Switch::Stator(supplied(e.t_s, 1.0, 0.0));
         match e.kind {
+            EventKind::StarDelta => {
+                out.push((e.t_s, Switch::Stator(Mode::Open)));
+                out.push((end, Switch::Stator(supplied(end, 1.0, 0.0))));
+            }
             EventKind::VoltageDip {
                 retained,
                 phase_jump_rad,
             } => {
-                let dip = Mode::Supplied {
-                    scale: retained,
-                    jump: phase_jump_rad,
-                };
+                let dip = supplied(e.t_s, retained, phase_jump_rad);
                 out.push((e.t_s, Switch::Stator(dip)));
                 out.push((end, full));
             }
@@ -332,10 +345,13 @@ fn switchings(w: &Windings) -> Vec<(f64, Switch)> {
 /// The reference: the windings and two inertias joined by a damped shaft, in absolute
 /// coordinates, stepped by one dense Newton on `[psi_1, a_0, a_1]`.
 struct Reference {
-    /// The circuit with the source impedance in the stator (supplied) and without it.
+    /// The circuit with the source impedance in the stator (supplied), with a third of it
+    /// (in star), and without it.
     l_src: DMatrix<f64>,
+    l_star: DMatrix<f64>,
     l_mach: DMatrix<f64>,
     r_src_circ: DVector<f64>,
+    r_star: DVector<f64>,
     r_mach: DVector<f64>,
     nd: usize,
     pp: f64,
@@ -381,10 +397,21 @@ impl Reference {
             let speed = w.field_apply_speed_pu * src.bases.synchronous_speed();
             ((!by_event).then_some(speed), f.resistance_ohm, v)
         });
+        // The star stage: each winding on the source's phase voltage, carrying the line
+        // current. In the machine's frame of its running delta (winding voltage over
+        // sqrt(3) e^(j30), winding current times sqrt(3) e^(-j30)): the source at 1/sqrt(3),
+        // 30 deg behind, through a third of its impedance.
+        let mut third = w.supply;
+        third.resistance_ohm /= 3.0;
+        third.inductance_h /= 3.0;
+        let star = third.with_source(&w.circuit);
+        let star_delta = w.events.iter().any(|e| e.kind == EventKind::StarDelta);
         Self {
             l_src: src.inductance(),
+            l_star: star.inductance(),
             l_mach: w.circuit.inductance(),
             r_src_circ: src.resistances(w.run_up_field_factor()),
+            r_star: star.resistances(w.run_up_field_factor()),
             r_mach: w.circuit.resistances(w.run_up_field_factor()),
             nd: src.d.size(),
             pp: f64::from(src.bases.pole_pairs),
@@ -398,9 +425,16 @@ impl Reference {
             field,
             field_on: false,
             v_f: 0.0,
-            mode: Mode::Supplied {
-                scale: 1.0,
-                jump: 0.0,
+            mode: if star_delta {
+                Mode::Star {
+                    scale: 1.0,
+                    jump: 0.0,
+                }
+            } else {
+                Mode::Supplied {
+                    scale: 1.0,
+                    jump: 0.0,
+                }
             },
             switches: switchings(w),
             next: 0,
@@ -419,6 +453,7 @@ impl Reference {
     fn circuit(&self, m: Mode) -> (&DMatrix<f64>, DVector<f64>) {
         let (l, mut r) = match m {
             Mode::Supplied { .. } => (&self.l_src, self.r_src_circ.clone()),
+            Mode::Star { .. } => (&self.l_star, self.r_star.clone()),
             _ => (&self.l_mach, self.r_mach.clone()),
         };
         if let (Some((_, r_f, _)), true) = (self.field, self.field_on) {
@@ -433,6 +468,11 @@ impl Reference {
             Mode::Supplied { scale, jump } => {
                 let v = self.vb * scale;
                 (v * (delta + jump).cos(), v * (delta + jump).sin())
+            }
+            Mode::Star { scale, jump } => {
+                let v = self.vb * scale / 3f64.sqrt();
+                let a = delta + jump - PI / 6.0;
+                (v * a.cos(), v * a.sin())
             }
             _ => (0.0, 0.0),
         }
@@ -588,22 +628,32 @@ impl Reference {
         self.mode = m;
     }
 
-    /// Phase a's current and the terminal voltage (space-vector amplitude) now.
+    /// Phase a's line current and the terminal (phase) voltage (space-vector amplitude) now;
+    /// in star the winding's: the state's current over sqrt(3) and 30 deg ahead, the state's
+    /// voltage times sqrt(3).
     fn observed(&self) -> (f64, f64) {
         let i = self.currents(&self.psi);
         let (id, iq) = (i[0], i[self.nd]);
         let th_e = self.pp * self.phi[0];
-        let ia = id * th_e.cos() - iq * th_e.sin();
+        let star = matches!(self.mode, Mode::Star { .. });
+        let (th_i, i_scale, z_scale) = if star {
+            (th_e + PI / 6.0, 1.0 / 3f64.sqrt(), 1.0 / 3.0)
+        } else {
+            (th_e, 1.0, 1.0)
+        };
+        let ia = i_scale * (id * th_i.cos() - iq * th_i.sin());
         let wr = self.pp * self.w[0];
         let f = self.f(&self.psi, self.w[0], self.delta);
         let (vd, vq) = match self.mode {
-            Mode::Supplied { .. } => {
+            Mode::Supplied { .. } | Mode::Star { .. } => {
                 let di = self.circuit(self.mode).0.clone().try_inverse().unwrap() * &f;
                 let (did, diq) = (di[0], di[self.nd]);
                 let (sd, sq) = self.source(self.mode, self.delta);
+                let (r, l) = (z_scale * self.src_r, z_scale * self.src_l);
+                let k = 1.0 / i_scale;
                 (
-                    sd - self.src_r * id - self.src_l * (did - wr * iq),
-                    sq - self.src_r * iq - self.src_l * (diq + wr * id),
+                    k * (sd - r * id - l * (did - wr * iq)),
+                    k * (sq - r * iq - l * (diq + wr * id)),
                 )
             }
             Mode::Shorted => (0.0, 0.0),
@@ -772,11 +822,162 @@ fn synchronous_field_event_and_cleared_fault_match_the_dense_newton_reference() 
     event_windows_match(SYNCHRONOUS_EVENTS, &rec);
 }
 
+/// The induction train started star-delta: a dip in the star stage, the change to delta
+/// with an open transition of 60 ms at 1.1 s, then a bus transfer in delta.
+const INDUCTION_STAR_DELTA: &str = r#"
+name = "induction-star-delta"
+[motor]
+model = "induction"
+rotor = "double_cage"
+rated_power_w = 2.0e6
+poles = 2
+line_frequency_hz = 50.0
+rated_apparent_power_va = 2.3e6
+rated_voltage_v = 6600.0
+stator_resistance_ohm = 0.11
+stator_leakage_h = 0.0068
+magnetising_h = 0.30
+rotor_resistance_ohm = 0.75
+rotor_leakage_h = 0.0035
+rotor2_resistance_ohm = 0.09
+rotor2_leakage_h = 0.0150
+load_torque_scale = 0.0
+
+[supply]
+short_circuit_mva = 60.0
+x_over_r = 10.0
+switch_on_angle_deg = 35.0
+
+[[event]]
+name = "dip"
+kind = "voltage_dip"
+t_s = 0.5
+duration_s = 0.08
+retained = 0.6
+phase_jump_deg = -15.0
+
+[[event]]
+name = "to_delta"
+kind = "star_delta"
+t_s = 1.1
+duration_s = 0.06
+window_s = 0.4
+
+[[event]]
+name = "transfer"
+kind = "interruption"
+t_s = 1.8
+duration_s = 0.1
+
+[simulation]
+dt_s = 1e-4
+t_end_s = 2.2
+newton_tolerance = 1e-12
+
+[[train.node]]
+name = "motor"
+inertia_kgm2 = 12.0
+[[train.node]]
+name = "pump"
+inertia_kgm2 = 10.0
+load_share = 1.0
+[[train.element]]
+name = "shaft"
+from = "motor"
+to = "pump"
+kind = "shaft"
+stiffness_nm_per_rad = 2.0e6
+damping_nms_per_rad = 800.0
+"#;
+
+#[test]
+fn induction_star_delta_start_matches_the_dense_newton_reference() {
+    let (rec, _, _) = against_reference(INDUCTION_STAR_DELTA);
+    let at = |t0: f64| rec.iter().find(|x| x[0] >= t0).unwrap();
+    // Open transition: no current, the machine's residual voltage at the terminals.
+    let open = at(1.13);
+    assert!(
+        open[4].abs() < 1e-6 && open[1].abs() < 1e-6,
+        "no current while open"
+    );
+    event_windows_match(INDUCTION_STAR_DELTA, &rec);
+}
+
+/// Air-gap torque and the line current's space-vector amplitude per step.
+#[derive(Default)]
+struct Amplitudes(Vec<[f64; 3]>);
+
+impl Observer<f64> for Amplitudes {
+    fn observe(&mut self, s: &StepState<f64>) {
+        let i = &s.phase_current;
+        let amp = ((2.0 / 3.0) * (i[0] * i[0] + i[1] * i[1] + i[2] * i[2])).sqrt();
+        self.0.push([s.t, s.motor_torque, amp]);
+    }
+}
+
+/// A star start at a standstill held by a huge inertia, without source impedance, against
+/// the same machine direct on line (in delta) with the supply's phase 30 deg behind: the
+/// textbook star-delta ratios (each winding at 1/sqrt(3) of its voltage: a third of the
+/// torque and of the line current) at every instant, the machine being linear and the speed
+/// staying at rest to 1e-7 of synchronous.
+#[test]
+fn star_stage_gives_a_third_of_the_direct_on_line_torque_and_line_current() {
+    let run = |star: bool| {
+        let mut text = INDUCTION
+            .replace(
+                "short_circuit_mva = 60.0\nx_over_r = 10.0\nswitch_on_angle_deg = -50.0",
+                if star {
+                    "resistance_ohm = 0.0\ninductance_h = 0.0\nswitch_on_angle_deg = 10.0"
+                } else {
+                    "resistance_ohm = 0.0\ninductance_h = 0.0\nswitch_on_angle_deg = -20.0"
+                },
+            )
+            .replace("inertia_kgm2 = 40.0", "inertia_kgm2 = 4.0e9")
+            .replace("inertia_kgm2 = 30.0", "inertia_kgm2 = 3.0e9")
+            .replace("t_end_s = 0.6", "t_end_s = 0.3");
+        if star {
+            text.push_str(
+                "\n[[event]]\nname = \"to_delta\"\nkind = \"star_delta\"\nt_s = 0.29\nduration_s = 0.005\n",
+            );
+        }
+        assert!(
+            text.contains("inductance_h = 0.0"),
+            "the supply was replaced"
+        );
+        let t = train(&text);
+        let mut rec = Amplitudes::default();
+        integrate(&SolverParams::<f64>::from_train(&t), &mut rec);
+        rec.0
+    };
+    let (star, dol) = (run(true), run(false));
+    assert_eq!(star.len(), dol.len());
+    let (mut te, mut ia, mut peak_te, mut peak_ia) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    for (s, d) in star.iter().zip(&dol).filter(|(s, _)| s[0] <= 0.285) {
+        te = te.max((3.0 * s[1] - d[1]).abs());
+        peak_te = peak_te.max(d[1].abs());
+        ia = ia.max((3.0 * s[2] - d[2]).abs());
+        peak_ia = peak_ia.max(d[2].abs());
+    }
+    println!(
+        "star stage: 3 T_e within {:.2e}, 3 |i| within {:.2e} of the direct-on-line peaks",
+        te / peak_te,
+        ia / peak_ia
+    );
+    assert!(peak_te > 0.0 && peak_ia > 0.0);
+    assert!(te / peak_te < 1e-6 && ia / peak_ia < 1e-6);
+}
+
 #[test]
 fn winding_lanes_equal_the_scalar_step() {
     // Jittered copies of both trains, batched (4 lanes) against one at a time: bit for bit.
     let mut params = vec![];
-    for text in [INDUCTION, SYNCHRONOUS, INDUCTION_EVENTS, SYNCHRONOUS_EVENTS] {
+    for text in [
+        INDUCTION,
+        SYNCHRONOUS,
+        INDUCTION_EVENTS,
+        SYNCHRONOUS_EVENTS,
+        INDUCTION_STAR_DELTA,
+    ] {
         let t = train(text);
         for k in 0..6 {
             let mut p = SolverParams::<f64>::from_train(&t);

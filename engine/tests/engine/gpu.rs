@@ -409,10 +409,11 @@ fn gpu_f64_agrees_with_cpu_f64_to_1e6() {
 }
 
 /// The winding-model presets (SPEC.md 9): a synchronous and an induction motor's start, a
-/// bolted fault, a bus transfer.
-const WINDING_PRESETS: [&str; 4] = [
+/// star-delta start, a bolted fault, a bus transfer.
+const WINDING_PRESETS: [&str; 5] = [
     "induction-dol-pump",
     "induction-bus-transfer",
+    "induction-star-delta",
     "sync-dol-start",
     "sync-fault-abc",
 ];
