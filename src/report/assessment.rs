@@ -13,6 +13,7 @@
 //! | fatigue | allowable starts `1 / D` at the p99 damage per start (upper bound) | `required_starts` |
 //! | separation | p01 of the smallest separation margin (lower bound) | 10 % (API 617) |
 //! | ring deflection | p99 of the ring's peak deflection | `[limits]` |
+//! | event peak torque | p99 of `event_EV_elem_NAME_max_torque_nm`, the element's peak in electrical event `EV`'s window (upper bound) | `T_Kmax`, `T_KOL` |
 //! | rare event | `P_f` per start of a `torsim reliability` folder of the same scenario | - |
 //!
 //! Decisions where the issue is silent:
@@ -370,6 +371,44 @@ pub fn checks(
     if let Some(&(k, _)) = fatigue.iter().min_by(|a, b| a.1.total_cmp(&b.1)) {
         if fatigue.len() > 1 {
             out[k].check.push_str(", governs");
+        }
+    }
+    // SPEC.md 9.5 and issue 21: each electrical event's peak torque per element in the
+    // event's window, against T_Kmax and T_KOL, with its probability over the study's inputs.
+    let events = train
+        .motor
+        .windings
+        .as_ref()
+        .map_or(&[][..], |w| &w.events[..]);
+    for ev in events {
+        for el in &train.elements {
+            let (n, r) = (&el.name, &el.ratings);
+            let col = format!("event_{}_elem_{n}_max_torque_nm", ev.name);
+            for (check, allowable, v, limit) in [
+                (
+                    "peak torque",
+                    "T_Kmax",
+                    r.max_torque_nm,
+                    "max_torque_rating",
+                ),
+                (
+                    "peak torque against overload",
+                    "T_KOL",
+                    r.overload_torque_nm,
+                    "overload_torque_rating",
+                ),
+            ] {
+                let Some(v) = v else { continue };
+                let (res, hi) = p99(&s, &col, "N m");
+                out.push(row(
+                    &format!("`{n}`"),
+                    &format!("event `{}` {check}", ev.name),
+                    res,
+                    format!("{allowable} {} N m", num(v)),
+                    ex.get(&format!("event_{}_elem_{n}_{limit}", ev.name)),
+                    Verdict::of(hi.map(|h| h <= v)),
+                ));
+            }
         }
     }
     let samples = Folder::new(dir).samples(None)?;

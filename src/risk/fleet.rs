@@ -574,7 +574,13 @@ pub fn run_to_folder(
     write(&out.join(crate::study::folder::FLEET), &risk)?;
     let warnings = risk
         .iter()
-        .filter(|u| u.p_no_pullin > 0.0)
+        .filter(|u| {
+            u.p_no_pullin > 0.0
+                && units
+                    .iter()
+                    .find(|x| x.id == u.unit_id)
+                    .is_none_or(|x| crate::study::ends_at_pullin(&x.scenario))
+        })
         .map(|u| {
             crate::study::no_pullin_warning(&format!(
                 "unit {}: {:.1} % of the samples",

@@ -551,7 +551,7 @@ pub fn run_to_folder(
     write_files(out, &map, &meta)?;
     crate::report::study::mistuning_png(out, &out.join(MISTUNING_PNG), &meta)?;
     let mut warnings = vec![];
-    if map.no_pullin > 0 {
+    if map.no_pullin > 0 && crate::study::ends_at_pullin(scenario) {
         warnings.push(crate::study::no_pullin_warning(&format!(
             "{} samples",
             map.no_pullin

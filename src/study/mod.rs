@@ -314,9 +314,40 @@ fn named_limits(
 /// `elem_NAME_overload_torque_rating` (above `T_KOL`), `elem_NAME_vibratory_torque_rating`
 /// (a rainflow amplitude above `T_KW`) and `elem_NAME_nominal_torque_rating` (steady torque
 /// at synchronism times the service factor above `T_KN`, i.e. the steady torque above
-/// `T_KN / SF`, which is the value the row states).
+/// `T_KN / SF`, which is the value the row states). With a motor modelled by its windings,
+/// per electrical event `EV` and element with `T_Kmax` or `T_KOL` (SPEC.md 9.5):
+/// `event_EV_elem_NAME_max_torque_rating` and `event_EV_elem_NAME_overload_torque_rating`,
+/// the element's peak torque in the event's window above them.
 pub fn rating_limits(t: &Train) -> Vec<(String, String, String, f64)> {
     let mut out = vec![];
+    let events = t.motor.windings.as_ref().map_or(&[][..], |w| &w.events[..]);
+    for ev in events {
+        for el in &t.elements {
+            let r = &el.ratings;
+            let n = &el.name;
+            for (limit, what, v) in [
+                (
+                    "max_torque_rating",
+                    "T_Kmax, catalogue maximum torque",
+                    r.max_torque_nm,
+                ),
+                (
+                    "overload_torque_rating",
+                    "T_KOL, catalogue overload torque",
+                    r.overload_torque_nm,
+                ),
+            ] {
+                if let Some(v) = v {
+                    out.push((
+                        format!("event_{}_elem_{n}_{limit}", ev.name),
+                        format!("event_{}_elem_{n}_max_torque_nm", ev.name),
+                        format!("N m ({what}, in event {}'s window)", ev.name),
+                        v,
+                    ));
+                }
+            }
+        }
+    }
     for el in &t.elements {
         let r = &el.ratings;
         let n = &el.name;
@@ -1018,6 +1049,17 @@ pub fn run_many(
 
 /// The separation-margin limit [%] (API 617).
 pub const SEPARATION_MARGIN_PCT: f64 = API617_MARGIN_PCT;
+
+/// Whether `scenario`'s runs end at pull-in: the curves model's (SPEC.md 4), not a motor
+/// modelled by its windings, whose runs go on to `t_end` (SPEC.md 9.1), so that a sample
+/// that does not pull in misses no peak and [`no_pullin_warning`] does not apply.
+pub fn ends_at_pullin(scenario: &Scenario) -> bool {
+    scenario
+        .motor
+        .model
+        .as_deref()
+        .is_none_or(|m| m == "curves")
+}
 
 /// The warning of a run whose samples did not all reach pull-in by `t_end`: `what` says which
 /// (`"12 samples"`, `"3.0 % of the samples"`). One wording for every command and Python.

@@ -240,7 +240,7 @@ pub fn run(study: &Study, backend: &dyn Backend, o: &RunOptions) -> Result<RunRe
                 summaries: vec![],
                 exceedance: vec![],
                 already_complete: true,
-                ends_at_pullin: ends_at_pullin(study),
+                ends_at_pullin: super::ends_at_pullin(&study.scenario),
             });
         }
         return Err(invalid(
@@ -695,19 +695,8 @@ pub fn finalize(
         summaries,
         exceedance: ex,
         already_complete: false,
-        ends_at_pullin: ends_at_pullin(study),
+        ends_at_pullin: super::ends_at_pullin(&study.scenario),
     })
-}
-
-/// Whether `study`'s runs end at pull-in: the curves model's (SPEC.md 4), not a motor
-/// modelled by its windings, whose runs go on to `t_end` (SPEC.md 9.1).
-fn ends_at_pullin(study: &Study) -> bool {
-    study
-        .scenario
-        .motor
-        .model
-        .as_deref()
-        .is_none_or(|m| m == "curves")
 }
 
 /// Merges shard folders into `out`: checks that their manifests describe the same study (same

@@ -249,3 +249,103 @@ fn switch_on_angle_study_max_is_the_dense_sweep_max() {
         "study {got}, sweep {want}"
     );
 }
+
+#[test]
+fn event_peaks_against_the_ratings_in_exceedances_and_the_assessment_page() {
+    // The fault study with the shaft rated (T_Kmax and T_KOL chosen to split the samples):
+    // the exceedance rows of the event's peak against each rating, and the assessment page's
+    // event rows, recounted here from samples.parquet.
+    let (t_kmax, t_kol) = (15_600.0, 15_900.0);
+    let text = FAULT_STUDY.replace(
+        "damping_nms_per_rad = 800.0\n",
+        &format!(
+            "damping_nms_per_rad = 800.0\nmax_torque_nm = {t_kmax}\noverload_torque_nm = {t_kol}\n"
+        ),
+    );
+    assert!(text.contains("max_torque_nm = 15600"), "the rating was set");
+    let dir = scratch("rated");
+    let scen = dir.join("rated.toml");
+    std::fs::write(&scen, &text).unwrap();
+    let (sd, out) = (dir.join("study"), dir.join("report"));
+    let bin = env!("CARGO_BIN_EXE_torsim");
+    for args in [
+        vec![
+            "study",
+            scen.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--out",
+            sd.to_str().unwrap(),
+        ],
+        vec![
+            "report",
+            sd.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    ] {
+        let o = std::process::Command::new(bin)
+            .args(&args)
+            .output()
+            .unwrap();
+        assert!(
+            o.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+    let samples = read_parquet(&sd.join("samples.parquet"), None).unwrap();
+    let peaks: Vec<f64> = samples
+        .column("event_fault_elem_shaft_max_torque_nm")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .iter()
+        .flatten()
+        .collect();
+    let share = |v: f64| peaks.iter().filter(|&&x| x > v).count() as f64 / peaks.len() as f64;
+    let (p_max, p_ol) = (share(t_kmax), share(t_kol));
+    assert!(
+        p_max > 0.0 && p_max < 1.0 && p_ol < p_max,
+        "the ratings split the samples: {p_max} {p_ol}"
+    );
+    let ex = read_parquet(&sd.join("exceedance.parquet"), None).unwrap();
+    let names = ex.column("limit_name").unwrap().str().unwrap().clone();
+    let counts = ex.column("exceedances").unwrap().u64().unwrap().clone();
+    for (limit, v) in [
+        ("event_fault_elem_shaft_max_torque_rating", t_kmax),
+        ("event_fault_elem_shaft_overload_torque_rating", t_kol),
+    ] {
+        let i = names
+            .iter()
+            .position(|x| x == Some(limit))
+            .unwrap_or_else(|| panic!("no row {limit}"));
+        let want = peaks.iter().filter(|&&x| x > v).count() as u64;
+        assert_eq!(counts.get(i), Some(want), "{limit}");
+    }
+    let page = std::fs::read_to_string(out.join("induction-fault-study_assessment.md")).unwrap();
+    for (check, allowable, want) in [
+        ("event `fault` peak torque", "T_Kmax", p_max),
+        ("event `fault` peak torque against overload", "T_KOL", p_ol),
+    ] {
+        let row: Vec<&str> = page
+            .lines()
+            .find(|l| {
+                l.starts_with("| `shaft`")
+                    && l.contains(&format!("| {check} |"))
+                    && l.contains(allowable)
+            })
+            .unwrap_or_else(|| panic!("no row {check} in\n{page}"))
+            .split('|')
+            .map(str::trim)
+            .collect();
+        let p: f64 = row[5]
+            .split(|c: char| !(c.is_ascii_digit() || ".e-".contains(c)))
+            .find_map(|t| t.parse().ok())
+            .unwrap();
+        assert!(
+            (p - want).abs() <= 2e-3 * want,
+            "{check}: page {p}, samples {want}"
+        );
+    }
+}
