@@ -79,8 +79,10 @@ const SWITCH_SHORTED: u32 = 1u;
 const SWITCH_OPEN: u32 = 2u;
 // switching: the field voltage applied
 const SWITCH_FIELD: u32 = 3u;
-// stator connection: supplied in star (a star-delta starter's first stage)
-const SWITCH_STAR: u32 = 4u;
+// stator connection flag: the windings in star (a star-delta starter's first stage)
+const SWITCH_STAR_STAGE: u32 = 8u;
+// stator connection without its flag
+const SWITCH_BASE: u32 = 7u;
 // star stage: source voltage scale (model::machine::STAR_STAGE)
 const STAR_VOLTAGE_SCALE: real = 0.57735026;
 // star stage: source phase shift [rad]
@@ -481,7 +483,7 @@ struct Windings {
     has_field: u32,
     // 1 for a salient rotor (one that pulls in).
     salient: u32,
-    // The stator's connection at the start (`SWITCH_SUPPLIED` or `SWITCH_STAR`).
+    // The stator's connection at the start (`SWITCH_SUPPLIED`, with `SWITCH_STAR_STAGE`
     start_mode: u32,
     // Padding.
     pad_u: u32,
@@ -511,7 +513,7 @@ struct WindState {
     sync_since: real,
     // Per event, per element: largest total torque in the event's window [N m].
     event_t: array<array<real, 20>, 4>,
-    // Stator connection (`SWITCH_SUPPLIED`, `SWITCH_STAR`, `SWITCH_SHORTED`,
+    // Stator connection (`SWITCH_SUPPLIED`, `SWITCH_SHORTED`, `SWITCH_OPEN`; flag `SWITCH_STAR_STAGE`).
     mode: u32,
     // 1 once the field is on its exciter.
     field_on: u32,

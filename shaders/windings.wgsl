@@ -1,6 +1,6 @@
 // A motor modelled by its windings, in the train's step (SPEC.md 9.1, 9.4): the same algorithm
 // as engine/src/solver/windings.rs, function by function and operation by operation (read its
-// docs for the flux solve, the stator's three connections and the switchings), and the
+// docs for the flux solve, the stator's connections and the switchings), and the
 // events' switchings, the field's application and the pull-in rule of
 // `windings_after_step` in engine/src/solver/step.rs. Only a pipeline with WINDINGS = 1 reads
 // any of it (every use in newmark_batch.wgsl is under that constant).
@@ -149,9 +149,11 @@ fn wind_a(r: array<real, 3>, l_inv: array<real, 9>, h: real, closed: bool) -> ar
 // WK for h = dt/2 and the connection in WS (`WindConsts::new`).
 fn make_wind_consts(h: real) {
     var c: WindConsts;
-    let star = WS.mode == SWITCH_STAR;
-    let supplied = WS.mode == SWITCH_SUPPLIED || star;
-    let closed = WS.mode != SWITCH_OPEN;
+    let base = WS.mode & SWITCH_BASE;
+    let stage_star = (WS.mode & SWITCH_STAR_STAGE) != 0u;
+    let supplied = base == SWITCH_SUPPLIED;
+    let star = supplied && stage_star;
+    let closed = base != SWITCH_OPEN;
     var r_d = W.r_d;
     var r_q = W.r_q;
     // The source impedance in the circuit: a third of it in a star stage.
@@ -193,18 +195,19 @@ fn make_wind_consts(h: real) {
         let sj = sin_cos(WS.jump + STAR_PHASE_SHIFT);
         c.vr = v * sj.y;
         c.vi = v * sj.x;
+    } else if (supplied) {
+        let v = W.source_voltage * WS.scale;
+        let sj = sin_cos(WS.jump);
+        c.vr = v * sj.y;
+        c.vi = v * sj.x;
+    }
+    if (stage_star) {
         // The line current: 1/sqrt(3) of the state's, 30 deg ahead.
         let sc = sin_cos(-STAR_PHASE_SHIFT);
         c.i_c = STAR_VOLTAGE_SCALE * sc.y;
         c.i_s = STAR_VOLTAGE_SCALE * sc.x;
         c.v_scale = 1.0 / STAR_VOLTAGE_SCALE;
     } else {
-        if (supplied) {
-            let v = W.source_voltage * WS.scale;
-            let sj = sin_cos(WS.jump);
-            c.vr = v * sj.y;
-            c.vi = v * sj.x;
-        }
         c.i_c = 1.0;
         c.v_scale = 1.0;
     }
@@ -436,7 +439,8 @@ fn windings_after_step(s: ptr<function, State>, t: real, dt: real) {
     let w_syn = W.w_supply / W.pole_pairs;
     if (abs(speed / w_syn - 1.0) < 1e-3) {
         if (WS.sync_since < 0.0) { WS.sync_since = t; }
-        let cycles = (5.0 * TWO_PI) / W.w_supply;
+        // 5 cycles: 5 x 2 pi rounded once, as on the CPU.
+        let cycles = 31.41592653589793 / W.w_supply;
         if (W.salient != 0u && excited && t - WS.sync_since >= cycles && (*s).t_pullin < 0.0) {
             (*s).t_pullin = WS.sync_since;
         }

@@ -497,7 +497,8 @@ gpu_struct! {
         pub has_field: u32,
         /// 1 for a salient rotor (one that pulls in).
         pub salient: u32,
-        /// The stator's connection at the start (`SWITCH_SUPPLIED` or `SWITCH_STAR`).
+        /// The stator's connection at the start (`SWITCH_SUPPLIED`, with `SWITCH_STAR_STAGE`
+        /// for a star-delta starter).
         pub start_mode: u32,
         /// Padding.
         pub pad_u: u32,
@@ -531,8 +532,7 @@ gpu_struct! {
         pub sync_since: R,
         /// Per event, per element: largest total torque in the event's window [N m].
         pub event_t: [[R; MAX_NODES]; MAX_EVENTS],
-        /// Stator connection (`SWITCH_SUPPLIED`, `SWITCH_STAR`, `SWITCH_SHORTED`,
-        /// `SWITCH_OPEN`).
+        /// Stator connection (`SWITCH_SUPPLIED`, `SWITCH_SHORTED`, `SWITCH_OPEN`; flag `SWITCH_STAR_STAGE`).
         pub mode: u32,
         /// 1 once the field is on its exciter.
         pub field_on: u32,
@@ -664,6 +664,15 @@ impl<R: DeviceFloat> GpuParams<R> {
     /// Flattens the solver parameters; `max_ticks = round(t_end/dt_min)` as on the CPU. Every
     /// train that fits [`SolverParams`] fits (the structure goes to [`Topology::of`]).
     pub fn from_params(p: &SolverParams<R>) -> crate::error::Result<Self> {
+        if p.has_windings && p.adaptive {
+            // The kernel's flux constants follow the fixed step (shaders/windings.wgsl);
+            // `Scenario::resolve` refuses the combination first, naming the key.
+            return Err(crate::error::Error::BadInput(
+                "backend \"gpu\": a motor modelled by its windings runs fixed steps \
+                 (simulation.step_control = \"fixed\")"
+                    .into(),
+            ));
+        }
         let cp = &p.couplings;
         let slots = |f: &dyn Fn(usize) -> R| std::array::from_fn(f);
         let fat = &p.fatigue;
@@ -1026,10 +1035,17 @@ pub fn wgsl_constants(precision: Precision) -> Vec<(&'static str, &'static str, 
             "switching: the field voltage applied".into(),
         ),
         (
-            "SWITCH_STAR",
+            "SWITCH_STAR_STAGE",
             "u32",
-            u(switch::STAR),
-            "stator connection: supplied in star (a star-delta starter's first stage)".into(),
+            u(switch::STAR_STAGE),
+            "stator connection flag: the windings in star (a star-delta starter's first stage)"
+                .into(),
+        ),
+        (
+            "SWITCH_BASE",
+            "u32",
+            u(switch::BASE),
+            "stator connection without its flag".into(),
         ),
         (
             "STAR_VOLTAGE_SCALE",

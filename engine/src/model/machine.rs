@@ -597,6 +597,9 @@ pub enum EventKind {
 /// current, which in that frame is a source of `1/sqrt(3)` of the voltage, 30 deg behind,
 /// behind a third of the source impedance; the line current is the state's current over
 /// `sqrt(3)`, 30 deg ahead, and the terminal (phase) voltage `sqrt(3)` times the state's.
+/// The delta is the usual starter's: winding U across lines L1 and L2 (U2 to V1), so its
+/// voltage leads the star's by 30 deg (the other sequence, U across L3 and L1, lags: the
+/// phase shift's sign flips, which moves only the reclosing angle of the change).
 /// Hence the textbook star start: a third of the direct-on-line torque and line current
 /// (exactly, with no source impedance; `engine/tests/engine/electric.rs`). The dq model has
 /// no zero sequence: a delta's circulating current is not modelled (it is zero for a

@@ -108,10 +108,16 @@ pub mod switch {
     pub const OPEN: u32 = 2;
     /// The field voltage applied (the stator stays as it is).
     pub const FIELD: u32 = 3;
-    /// Supplied in star: a star-delta starter's first stage
-    /// ([`crate::model::machine::STAR_STAGE`]), at `switch_scale` of the source voltage,
-    /// phase shifted by `switch_jump`.
-    pub const STAR: u32 = 4;
+    /// A flag on a connection: the windings are in star, a star-delta starter's first stage
+    /// ([`crate::model::machine::STAR_STAGE`]): a supplied stator sees the star stage's
+    /// source, and the observer's line current and terminal voltage are the star's, whatever
+    /// the connection (supplied, shorted or open).
+    pub const STAR_STAGE: u32 = 8;
+    /// The connection without its flag.
+    pub const BASE: u32 = 7;
+    /// Supplied in star, at `switch_scale` of the source voltage, phase shifted by
+    /// `switch_jump`.
+    pub const STAR: u32 = SUPPLIED | STAR_STAGE;
 }
 
 crate::model::real::recast_struct! {
@@ -302,11 +308,13 @@ impl<F: Real> WindingParams<F> {
         let mut sw: Vec<(f64, u32, f64, f64)> = vec![];
         for e in &w.events {
             let end = e.end_s();
-            let supplied = if e.t_s < delta_from {
-                switch::STAR
+            // The star stage's flag on every connection before the change.
+            let stage = if e.t_s < delta_from {
+                switch::STAR_STAGE
             } else {
-                switch::SUPPLIED
+                0
             };
+            let supplied = switch::SUPPLIED | stage;
             match e.kind {
                 EventKind::VoltageDip {
                     retained,
@@ -316,12 +324,16 @@ impl<F: Real> WindingParams<F> {
                     sw.push((end, supplied, 1.0, 0.0));
                 }
                 EventKind::ShortCircuit { reconnect } => {
-                    sw.push((e.t_s, switch::SHORTED, 0.0, 0.0));
-                    let after = if reconnect { supplied } else { switch::OPEN };
+                    sw.push((e.t_s, switch::SHORTED | stage, 0.0, 0.0));
+                    let after = if reconnect {
+                        supplied
+                    } else {
+                        switch::OPEN | stage
+                    };
                     sw.push((end, after, 1.0, 0.0));
                 }
                 EventKind::Interruption => {
-                    sw.push((e.t_s, switch::OPEN, 0.0, 0.0));
+                    sw.push((e.t_s, switch::OPEN | stage, 0.0, 0.0));
                     sw.push((end, supplied, 1.0, 0.0));
                 }
                 EventKind::StarDelta => {

@@ -29,9 +29,9 @@
 //! torque needs only the stator's fluxes and currents, so an evaluation costs about forty
 //! operations; the whole flux vector is formed once a step, at acceptance ([`accept`]).
 //!
-//! # The stator's connection: supplied, shorted, open
+//! # The stator's connection: supplied (in delta or star), shorted, open
 //!
-//! The events of SPEC.md 9.3 switch the stator between three connections, each with its own
+//! The events of SPEC.md 9.3 switch the stator between four connections, each with its own
 //! constants ([`WindConsts`], formed per lane when the connection changes):
 //! - **supplied**: the source's voltage (at a dip's retained share, with its phase jump)
 //!   behind the source impedance, which is in the stator's resistance and leakage;
@@ -96,7 +96,8 @@ impl<F: Real> WindValues<F> {
 /// events' switchings and at the field's application).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(super) struct Connection<F> {
-    /// `switch::SUPPLIED`, `STAR`, `SHORTED` or `OPEN`.
+    /// `switch::SUPPLIED`, `SHORTED` or `OPEN`, with the flag `switch::STAR_STAGE` in a
+    /// star-delta starter's star stage.
     pub(super) mode: u32,
     /// The source voltage's scale and phase shift [rad] when supplied.
     pub(super) scale: F,
@@ -151,7 +152,8 @@ lane_struct! {
         closed: T,
         /// The line current from the state's stator current, `(i_c - j i_s)`-rotation and
         /// scale, and the terminal voltage's scale: `1/sqrt(3)` ahead by 30 deg and
-        /// `sqrt(3)` in a star stage ([`crate::model::machine::STAR_STAGE`]), else 1, 0, 1.
+        /// `sqrt(3)` in the star stage, supplied, shorted or open
+        /// ([`crate::model::machine::STAR_STAGE`]), else 1, 0, 1.
         i_c: T,
         i_s: T,
         v_scale: T,
@@ -182,9 +184,11 @@ impl<F: Real> WindConsts<F> {
     /// The constants of `w` at `h = dt/2` for the connection `cn`.
     pub(super) fn new(w: &WindingParams<F>, h: F, cn: &Connection<F>) -> Self {
         let zero = F::zero();
-        let star = cn.mode == switch::STAR;
-        let supplied = cn.mode == switch::SUPPLIED || star;
-        let closed = cn.mode != switch::OPEN;
+        let base = cn.mode & switch::BASE;
+        let stage_star = cn.mode & switch::STAR_STAGE != 0;
+        let supplied = base == switch::SUPPLIED;
+        let star = supplied && stage_star;
+        let closed = base != switch::OPEN;
         let stage = crate::model::machine::STAR_STAGE;
         let mut r_d = w.r_d;
         let mut r_q = w.r_q;
@@ -239,7 +243,7 @@ impl<F: Real> WindConsts<F> {
         } else {
             (zero, zero)
         };
-        let (i_c, i_s, v_scale) = if star {
+        let (i_c, i_s, v_scale) = if stage_star {
             // The line current: 1/sqrt(3) of the state's, 30 deg ahead.
             let k = F::c(stage.voltage_scale);
             let (s, c) = F::c(-stage.phase_shift_rad).sin_cos();

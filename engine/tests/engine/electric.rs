@@ -284,6 +284,8 @@ enum Mode {
 enum Switch {
     Stator(Mode),
     Field,
+    /// The star stage ends (a star-delta change starts).
+    EndStar,
 }
 
 /// The switchings of the scenario's events, written here from SPEC.md 9.3 and the decisions
@@ -309,6 +311,7 @@ fn switchings(w: &Windings) -> Vec<(f64, Switch)> {
         let full = Switch::Stator(supplied(e.t_s, 1.0, 0.0));
         match e.kind {
             EventKind::StarDelta => {
+                out.push((e.t_s, Switch::EndStar));
                 out.push((e.t_s, Switch::Stator(Mode::Open)));
                 out.push((end, Switch::Stator(supplied(end, 1.0, 0.0))));
             }
@@ -368,6 +371,9 @@ struct Reference {
     field_on: bool,
     v_f: f64,
     mode: Mode,
+    /// The windings in star (until a star-delta change): line current and terminal voltage
+    /// are the star's, whatever the connection.
+    stage_star: bool,
     switches: Vec<(f64, Switch)>,
     next: usize,
     // State.
@@ -425,6 +431,7 @@ impl Reference {
             field,
             field_on: false,
             v_f: 0.0,
+            stage_star: star_delta,
             mode: if star_delta {
                 Mode::Star {
                     scale: 1.0,
@@ -584,6 +591,7 @@ impl Reference {
             self.next += 1;
             match sw {
                 Switch::Field => self.apply_field(),
+                Switch::EndStar => self.stage_star = false,
                 Switch::Stator(m) => self.reconnect(m),
             }
         }
@@ -635,11 +643,15 @@ impl Reference {
         let i = self.currents(&self.psi);
         let (id, iq) = (i[0], i[self.nd]);
         let th_e = self.pp * self.phi[0];
-        let star = matches!(self.mode, Mode::Star { .. });
-        let (th_i, i_scale, z_scale) = if star {
-            (th_e + PI / 6.0, 1.0 / 3f64.sqrt(), 1.0 / 3.0)
+        let (th_i, i_scale) = if self.stage_star {
+            (th_e + PI / 6.0, 1.0 / 3f64.sqrt())
         } else {
-            (th_e, 1.0, 1.0)
+            (th_e, 1.0)
+        };
+        let z_scale = if matches!(self.mode, Mode::Star { .. }) {
+            1.0 / 3.0
+        } else {
+            1.0
         };
         let ia = i_scale * (id * th_i.cos() - iq * th_i.sin());
         let wr = self.pp * self.w[0];
@@ -673,7 +685,12 @@ impl Reference {
                         dpsi[a] += l[(s0, s0 + 1 + k)] * di_r[k];
                     }
                 }
-                (dpsi[0] - wr * self.psi[self.nd], dpsi[1] + wr * self.psi[0])
+                // In the star stage the windings' own voltage.
+                let k = 1.0 / i_scale;
+                (
+                    k * (dpsi[0] - wr * self.psi[self.nd]),
+                    k * (dpsi[1] + wr * self.psi[0]),
+                )
             }
         };
         (ia, vd.hypot(vq))
@@ -822,8 +839,8 @@ fn synchronous_field_event_and_cleared_fault_match_the_dense_newton_reference() 
     event_windows_match(SYNCHRONOUS_EVENTS, &rec);
 }
 
-/// The induction train started star-delta: a dip in the star stage, the change to delta
-/// with an open transition of 60 ms at 1.1 s, then a bus transfer in delta.
+/// The induction train started star-delta: a dip and a cleared fault in the star stage, the
+/// change to delta with an open transition of 60 ms at 1.1 s, then a bus transfer in delta.
 const INDUCTION_STAR_DELTA: &str = r#"
 name = "induction-star-delta"
 [motor]
@@ -855,6 +872,13 @@ t_s = 0.5
 duration_s = 0.08
 retained = 0.6
 phase_jump_deg = -15.0
+
+[[event]]
+name = "star_fault"
+kind = "short_circuit"
+t_s = 0.8
+duration_s = 0.04
+reconnect = true
 
 [[event]]
 name = "to_delta"

@@ -418,8 +418,8 @@ const WINDING_PRESETS: [&str; 5] = [
     "sync-fault-abc",
 ];
 
-/// Per preset, samples of the winding-model parity tests (each start-up is 40,000 to 130,000
-/// steps of 50 us).
+/// Per preset, samples of the winding-model parity tests (each start-up is 30,000 to 130,000
+/// steps of 50 or 100 us).
 const WINDING_SAMPLES: usize = 48;
 
 fn winding_batch(preset: &str, n: usize) -> Vec<SolverParams<f64>> {
