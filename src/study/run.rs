@@ -87,6 +87,9 @@ pub struct RunReport {
     /// Whether a run ends at pull-in (the curves model; a motor modelled by its windings
     /// runs to `t_end` whatever happens, so missing pull-in misses no peak).
     pub ends_at_pullin: bool,
+    /// Whether the scenario is a salient motor modelled by its windings (synchronous or
+    /// reluctance), whose f32 runs are precision-limited ([`super::f32_limited`]).
+    pub f32_limited: bool,
 }
 
 fn plan(study: &Study, o: &RunOptions, backend: &dyn Backend) -> RunPlan {
@@ -241,6 +244,7 @@ pub fn run(study: &Study, backend: &dyn Backend, o: &RunOptions) -> Result<RunRe
                 exceedance: vec![],
                 already_complete: true,
                 ends_at_pullin: super::ends_at_pullin(&study.scenario),
+                f32_limited: super::f32_limited(&study.scenario),
             });
         }
         return Err(invalid(
@@ -696,6 +700,7 @@ pub fn finalize(
         exceedance: ex,
         already_complete: false,
         ends_at_pullin: super::ends_at_pullin(&study.scenario),
+        f32_limited: super::f32_limited(&study.scenario),
     })
 }
 
@@ -827,8 +832,20 @@ pub fn read_exceedance(dir: &Path) -> Result<Vec<Exceedance>> {
 
 impl RunReport {
     /// The report's warnings for the user: samples that did not reach pull-in by `t_end`
-    /// (only where a run ends at pull-in: otherwise no peak is missed).
+    /// (only where a run ends at pull-in: otherwise no peak is missed), and an f32 run of a
+    /// precision-limited scenario ([`super::f32_limited`]).
     pub fn warnings(&self) -> Vec<String> {
+        let mut out = vec![];
+        if let Plan::Run(p) = &self.manifest.plan {
+            if self.f32_limited && p.precision == "f32" {
+                out.push(super::F32_LIMITED_WARNING.to_string());
+            }
+        }
+        out.extend(self.pullin_warnings());
+        out
+    }
+
+    fn pullin_warnings(&self) -> Vec<String> {
         let reached = self.summaries.iter().find(|s| s.0 == "reached_pullin");
         match reached {
             Some((_, s, _)) if self.ends_at_pullin && s.count > 0 && s.mean < 1.0 => {

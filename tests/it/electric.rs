@@ -349,3 +349,26 @@ fn event_peaks_against_the_ratings_in_exceedances_and_the_assessment_page() {
         );
     }
 }
+
+#[test]
+fn an_f32_study_of_a_synchronous_motor_warns_of_its_precision() {
+    // The synchronous switch-on study on 4 samples: in f32 the report warns (the rotor's
+    // creep into synchronism makes f32 precision-limited, engine/tests/engine/gpu.rs), in f64
+    // it does not; no run of a winding model warns of a missed pull-in (it runs to t_end).
+    let sc = Scenario::from_toml_str(SWITCH_STUDY, "study").unwrap();
+    let st = Study::new(&sc, Some(4)).unwrap();
+    let warnings = |backend: &dyn Backend, name: &str| {
+        let o = RunOptions {
+            out: scratch(name),
+            shard: Shard::ALL,
+            chunk: 4,
+            resume: false,
+            stop_after_chunks: None,
+            progress: false,
+        };
+        run(&st, backend, &o).unwrap().warnings()
+    };
+    let w32 = warnings(&torsim::backend::CpuF32, "warn-f32");
+    assert_eq!(w32, vec![torsim::study::F32_LIMITED_WARNING.to_string()]);
+    assert!(warnings(&CpuF64, "warn-f64").is_empty());
+}
