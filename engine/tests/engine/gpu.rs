@@ -348,24 +348,34 @@ fn cpu_f32_agrees_with_cpu_f64_on_jittered_presets() {
     }
 }
 
+/// The f64 kernel where the adapter offers `SHADER_F64`; under `TORSIM_REQUIRE_GPU=1`
+/// neither a missing adapter nor one that refuses f64 skips.
+fn gpu_f64() -> Option<Gpu> {
+    match torsim_engine::gpu::GpuContext::with_precision(torsim_engine::gpu::Precision::F64) {
+        Ok(Some(c)) => Some(Gpu(c)),
+        Ok(None) if gpu_required() => {
+            panic!("TORSIM_REQUIRE_GPU=1 but no GPU adapter was found")
+        }
+        Err(e) if gpu_required() => {
+            panic!("TORSIM_REQUIRE_GPU=1 but the f64 kernel failed: {e}")
+        }
+        Ok(None) => {
+            say("skipping GPU f64 test: no adapter");
+            None
+        }
+        Err(e) => {
+            say(&format!("skipping GPU f64 test: {e}"));
+            None
+        }
+    }
+}
+
 #[test]
 fn gpu_f64_agrees_with_cpu_f64_to_1e6() {
     // Where the adapter offers SHADER_F64, the f64 variant of the same kernel agrees with the
     // CPU reference to 1e-6 relative (1e-6 s on the times): same algorithm, same precision.
     // Under TORSIM_REQUIRE_GPU=1 neither a missing adapter nor one that refuses f64 skips.
-    let ctx =
-        match torsim_engine::gpu::GpuContext::with_precision(torsim_engine::gpu::Precision::F64) {
-            Ok(Some(c)) => c,
-            Ok(None) if gpu_required() => {
-                panic!("TORSIM_REQUIRE_GPU=1 but no GPU adapter was found")
-            }
-            Err(e) if gpu_required() => {
-                panic!("TORSIM_REQUIRE_GPU=1 but the f64 kernel failed: {e}")
-            }
-            Ok(None) => return say("skipping GPU f64 test: no adapter"),
-            Err(e) => return say(&format!("skipping GPU f64 test: {e}")),
-        };
-    let g = Gpu(ctx);
+    let Some(g) = gpu_f64() else { return };
     for preset in ["paper-fig15", "paper-fig17"] {
         let params = batch(preset);
         let params = &params[..200];
@@ -534,19 +544,7 @@ fn gpu_f32_agrees_with_cpu_on_winding_presets() {
 fn gpu_f64_agrees_with_cpu_f64_on_winding_presets() {
     // The f64 kernel runs the winding step to the CPU reference's rounding: 1e-6 relative (and
     // 1e-6 s) on every metric of every winding preset, pull-in times and event peaks included.
-    let ctx =
-        match torsim_engine::gpu::GpuContext::with_precision(torsim_engine::gpu::Precision::F64) {
-            Ok(Some(c)) => c,
-            Ok(None) if gpu_required() => {
-                panic!("TORSIM_REQUIRE_GPU=1 but no GPU adapter was found")
-            }
-            Err(e) if gpu_required() => {
-                panic!("TORSIM_REQUIRE_GPU=1 but the f64 kernel failed: {e}")
-            }
-            Ok(None) => return say("skipping GPU f64 test: no adapter"),
-            Err(e) => return say(&format!("skipping GPU f64 test: {e}")),
-        };
-    let g = Gpu(ctx);
+    let Some(g) = gpu_f64() else { return };
     for preset in WINDING_PRESETS {
         let params = winding_batch(preset, 8);
         let reference = CpuF64.run(&params).unwrap();
