@@ -537,11 +537,10 @@ fn hit_transient(s: ptr<function, State>, t: real) {
 // MetricsObserver::step: per-element extremes at the step's end and at its interior turning
 // points, ring deflections, the main coupling's transient window, the crossing time, the fit
 // range, and the reversals of every fatigue slot. `x` holds the accelerations, `dt` the step
-// just taken (0 at step 0), `tm` and `tm_rate` the motor torque and its rate (the curves' at
-// the evaluation, or the windings' air-gap torque at the accepted fluxes); a winding model's
-// electrical part from `wo` and the supply angle `delta` from the d axis.
+// just taken (0 at step 0); a winding model's electrical part from `wo` (its air-gap torque at
+// the accepted fluxes is the motor torque) and the supply angle `delta` from the d axis.
 fn observe(s: ptr<function, State>, step: u32, t: real, dt: real, x: array<real, MAX_NODES>, e: Eval,
-           tm: real, tm_rate: real, wo: WindOut, delta: real) {
+           wo: WindOut, delta: real) {
     let first = step == 0u;
     let t0 = (*s).prev_t;
     let thr = P.transient_threshold;
@@ -554,6 +553,12 @@ fn observe(s: ptr<function, State>, step: u32, t: real, dt: real, x: array<real,
         sub[pa] = sub[pa] + sub[i];
     }
     let load_tot = sub[0];
+    var tm = e.t_m;
+    var tm_rate = e.tm_w * x[0] + e.tm_th * P.poles * (P.w_syn - (*s).v[0]);
+    if (WINDINGS != 0u) {
+        tm = wo.te;
+        tm_rate = wo.te_rate;
+    }
     // Each element's largest total torque in this step (a winding model's event windows).
     var step_t: array<real, MAX_NODES>;
     for (var i = 1u; i < N_TRAIN; i++) {
@@ -719,13 +724,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         if (adaptive) { s.level = min(P.level0, P.levels); }
         s.newton_c = NEVER;
         s.w_exc = e0.w_exc;
-        var tm0 = e0.t_m;
-        var tm_rate0 = e0.tm_w * s.a[0] + e0.tm_th * P.poles * (P.w_syn - s.v[0]);
-        if (WINDINGS != 0u) {
-            tm0 = wo0.te;
-            tm_rate0 = wo0.te_rate;
-        }
-        observe(&s, 0u, 0.0, 0.0, s.a, e0, tm0, tm_rate0, wo0, s.theta);
+        observe(&s, 0u, 0.0, 0.0, s.a, e0, wo0, s.theta);
     }
     // Step control (engine/src/solver/newmark.rs): steps of dt_min 2^level, time in dt_min ticks.
     var dt = P.dt;
@@ -900,13 +899,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         let t = real(s.ticks) * P.dt_min;
         w_exc = e.w_exc;
         s.w_exc = w_exc;
-        var tm = e.t_m;
-        var tm_rate = e.tm_w * x[0] + e.tm_th * P.poles * (P.w_syn - s.v[0]);
-        if (WINDINGS != 0u) {
-            tm = wo.te;
-            tm_rate = wo.te_rate;
-        }
-        observe(&s, s.step, t, dt, x, e, tm, tm_rate, wo, s.theta);
+        observe(&s, s.step, t, dt, x, e, wo, s.theta);
         // A winding model's switchings, field and pull-in (its w_pullin is NEVER: the run
         // goes on to t_end).
         if (WINDINGS != 0u) { windings_after_step(&s, t, dt); }

@@ -674,6 +674,7 @@ impl<R: DeviceFloat> GpuParams<R> {
             ));
         }
         let cp = &p.couplings;
+        let (phase_w, phase_k) = p.phase_rate();
         let slots = |f: &dyn Fn(usize) -> R| std::array::from_fn(f);
         let fat = &p.fatigue;
         Ok(Self {
@@ -716,23 +717,15 @@ impl<R: DeviceFloat> GpuParams<R> {
             w_syn: p.w_syn,
             two_w_line: p.two_w_line,
             poles: p.poles,
-            phase_w: p.phase_rate().0,
-            phase_k: p.phase_rate().1,
+            phase_w,
+            phase_k,
             dt: p.dt,
             dt_min: p.quantum(),
             step_tol: p.step_tol,
             exc_cap: p.exc_cap,
             err_inv_scale: p.err_inv_scale,
-            w_pullin: if p.w_pullin.is_finite() {
-                p.w_pullin
-            } else {
-                R::c(NEVER as f64)
-            },
-            w_cross: if p.w_cross.is_finite() {
-                p.w_cross
-            } else {
-                R::c(NEVER as f64)
-            },
+            w_pullin: or_never(p.w_pullin),
+            w_cross: or_never(p.w_cross),
             newton_tol: p.newton_tol,
             a_ref: p.a_ref,
             transient_threshold: p.transient_threshold,
@@ -758,7 +751,6 @@ impl<R: DeviceFloat> GpuWindings<R> {
     /// The winding numbers of `p` (all zero for the curves model).
     pub fn of(p: &SolverParams<R>) -> Self {
         let w = &p.windings;
-        let never = R::c(NEVER as f64);
         Self {
             l_inv_d: w.l_inv_d,
             l_inv_q: w.l_inv_q,
@@ -777,11 +769,7 @@ impl<R: DeviceFloat> GpuWindings<R> {
             event_to: w.event_to,
             field_resistance: w.field_resistance,
             field_voltage: w.field_voltage,
-            field_apply_speed: if w.field_apply_speed.is_finite() {
-                w.field_apply_speed
-            } else {
-                never
-            },
+            field_apply_speed: or_never(w.field_apply_speed),
             source_voltage: w.source_voltage,
             w_supply: w.w_supply,
             pole_pairs: w.pole_pairs,
@@ -796,6 +784,15 @@ impl<R: DeviceFloat> GpuWindings<R> {
             start_mode: w.start_mode,
             pad_u: 0,
         }
+    }
+}
+
+/// `x`, or [`NEVER`] where it is infinite ("never": WGSL may assume no infinities).
+fn or_never<R: DeviceFloat>(x: R) -> R {
+    if x.is_finite() {
+        x
+    } else {
+        R::c(NEVER as f64)
     }
 }
 

@@ -249,7 +249,12 @@ impl<F: Real> WindingParams<F> {
             l.try_inverse()
                 .expect("positive inductances: a positive definite matrix")
         };
-        let star_delta = w.events.iter().any(|e| e.kind == EventKind::StarDelta);
+        // A star-delta change: its instant (the star stage is before it).
+        let delta_from = w
+            .events
+            .iter()
+            .find(|e| e.kind == EventKind::StarDelta)
+            .map(|e| e.t_s);
         let star_leakage = w.circuit.stator_leakage_h
             + crate::model::machine::STAR_STAGE.impedance_scale * w.supply.inductance_h;
         for (axis, l_inv, l_inv_m, l_inv_s, open, r_ax, off) in [
@@ -275,7 +280,7 @@ impl<F: Real> WindingParams<F> {
             let full = axis.inductance(c.stator_leakage_h);
             let l = inverse(full.clone());
             let lm = inverse(axis.inductance(w.circuit.stator_leakage_h));
-            let ls = inverse(axis.inductance(star_leakage));
+            let ls = delta_from.map(|_| inverse(axis.inductance(star_leakage)));
             let n = axis.size();
             assert!(n <= AXIS_WINDINGS);
             for i in 0..n {
@@ -283,7 +288,7 @@ impl<F: Real> WindingParams<F> {
                 for j in 0..n {
                     l_inv[i * AXIS_WINDINGS + j] = F::c(l[(i, j)]);
                     l_inv_m[i * AXIS_WINDINGS + j] = F::c(lm[(i, j)]);
-                    if star_delta {
+                    if let Some(ls) = &ls {
                         l_inv_s[i * AXIS_WINDINGS + j] = F::c(ls[(i, j)]);
                     }
                 }
@@ -297,14 +302,10 @@ impl<F: Real> WindingParams<F> {
         }
         // The switchings of the events, and their metrics windows. Before a star-delta
         // change the stator is supplied in star.
-        let delta_from = w
-            .events
-            .iter()
-            .find(|e| e.kind == EventKind::StarDelta)
-            .map_or(f64::NEG_INFINITY, |e| e.t_s);
-        if star_delta {
+        if delta_from.is_some() {
             p.start_mode = switch::STAR;
         }
+        let delta_from = delta_from.unwrap_or(f64::NEG_INFINITY);
         let mut sw: Vec<(f64, u32, f64, f64)> = vec![];
         for e in &w.events {
             let end = e.end_s();

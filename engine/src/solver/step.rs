@@ -88,6 +88,7 @@ impl<F: Real, const N: usize> StepParams<F, N> {
     pub(super) fn of(p: &SolverParams<F>) -> Self {
         let node = |a: &[F; MAX_NODES]| -> [F; N] { std::array::from_fn(|i| a[i]) };
         let cp = &p.couplings;
+        let (phase_w, phase_k) = p.phase_rate();
         Self {
             inertia: node(&p.inertia),
             stiffness: node(&p.stiffness),
@@ -109,8 +110,8 @@ impl<F: Real, const N: usize> StepParams<F, N> {
             two_w_line: p.two_w_line,
             poles: p.poles,
             err_coef: F::one() / (F::c(12.0) * p.step_tol),
-            phase_w: p.phase_rate().0,
-            phase_k: p.phase_rate().1,
+            phase_w,
+            phase_k,
             wv: WindValues::of(&p.windings),
         }
     }

@@ -54,6 +54,20 @@ pub fn say(line: &str) {
     let _ = writeln!(std::io::stderr(), "{line}");
 }
 
+/// Every compared metric of `r`: its largest difference, 99.9th percentile, worst sample.
+fn print_report(name: &str, preset: &str, r: &Report) {
+    for m in &r.metrics {
+        eprintln!(
+            "{name} {preset} {:<48} max {:.3e} p99.9 {:.3e} worst {} {}",
+            m.metric,
+            m.max,
+            m.p999,
+            m.worst_sample,
+            if m.pass { "" } else { "FAIL" }
+        );
+    }
+}
+
 fn check(
     name: &str,
     preset: &str,
@@ -63,16 +77,7 @@ fn check(
 ) -> Report {
     let ill = probe_all(params, reference, other, 5e-3);
     let r = compare(reference, other, &ill);
-    for m in &r.metrics {
-        eprintln!(
-            "{name} {preset} {:<40} max {:.3e} p99.9 {:.3e} worst {} {}",
-            m.metric,
-            m.max,
-            m.p999,
-            m.worst_sample,
-            if m.pass { "" } else { "FAIL" }
-        );
-    }
+    print_report(name, preset, &r);
     for (metric, samples) in &r.ill_conditioned {
         eprintln!(
             "{name} {preset}: {metric} ill-conditioned in the reference: samples {samples:?}"
@@ -382,14 +387,7 @@ fn gpu_f64_agrees_with_cpu_f64_to_1e6() {
         let reference = CpuF64.run(params).unwrap();
         let other = g.run(params).unwrap();
         let r = torsim_engine::crosscheck::with_tolerance(compare(&reference, &other, &[]), 1e-6);
-        for m in &r.metrics {
-            eprintln!(
-                "gpu-f64 {preset} {:<40} max {:.3e} {}",
-                m.metric,
-                m.max,
-                if m.pass { "" } else { "FAIL" }
-            );
-        }
+        print_report("gpu-f64", preset, &r);
         assert!(r.pass, "gpu-f64 {preset}");
     }
     // The general 8-node tree: every element, ring and fatigue slot to 1e-6 as well.
@@ -435,18 +433,6 @@ const WINDING_SAMPLES: usize = 48;
 fn winding_batch(preset: &str, n: usize) -> Vec<SolverParams<f64>> {
     let trains = jittered_trains(&Scenario::preset(preset).unwrap(), n, 0.1, 7).unwrap();
     trains.iter().map(SolverParams::from_train).collect()
-}
-
-fn print_report(name: &str, preset: &str, r: &Report) {
-    for m in &r.metrics {
-        eprintln!(
-            "{name} {preset} {:<48} max {:.3e} worst {} {}",
-            m.metric,
-            m.max,
-            m.worst_sample,
-            if m.pass { "" } else { "FAIL" }
-        );
-    }
 }
 
 #[test]
