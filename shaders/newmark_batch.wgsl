@@ -771,7 +771,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         let x0_first = x[0];
         let sc_first = sin_cos(s.theta + dth_pred - P.phase_k * b * x0_first);
         // The flux solve's part that the step's start fixes.
-        if (WINDINGS != 0u) { wind_pre(); }
+        if (WINDINGS != 0u) { wind_pre(s.theta); }
         var ok = true;
         while (iters < P.newton_max_iter) {
             iters = iters + 1u;
@@ -889,6 +889,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             let acc = wind_accept(WS.v_f, s.v[0], sin_cos(s.theta));
             WS.psi = acc.psi;
             WS.f = acc.f;
+            WS.j[0] = acc.j.x;
+            WS.j[1] = acc.j.y;
             wo = acc.o;
             WS.theta_s = wrap_phase(WS.theta_s + W.w_supply * dt);
         }

@@ -77,6 +77,10 @@ const SWITCH_SUPPLIED: u32 = 0u;
 const SWITCH_SHORTED: u32 = 1u;
 // stator connection: open
 const SWITCH_OPEN: u32 = 2u;
+// stator connection: a three-phase fault through a resistance, fed by the source
+const SWITCH_FAULTED_ABC: u32 = 4u;
+// stator connection: a line-to-line fault b-c, fed by the source
+const SWITCH_FAULTED_BC: u32 = 5u;
 // switching: the field voltage applied
 const SWITCH_FIELD: u32 = 3u;
 // stator connection flag: the windings in star (a star-delta starter's first stage)
@@ -91,6 +95,30 @@ const STAR_PHASE_SHIFT: real = -0.5235988;
 const STAR_IMPEDANCE_SCALE: real = 0.33333334;
 // electrical events per start-up
 const MAX_EVENTS: u32 = 4u;
+// a faulted stator's constants per stationary axis (solver::windings::fx)
+const FX_N: u32 = 11u;
+// fx: kappa
+const FX_KAPPA: u32 = 0u;
+// fx: ci
+const FX_CI: u32 = 1u;
+// fx: cj
+const FX_CJ: u32 = 2u;
+// fx: ce0
+const FX_CE0: u32 = 3u;
+// fx: ce1
+const FX_CE1: u32 = 4u;
+// fx: js
+const FX_JS: u32 = 5u;
+// fx: jt0
+const FX_JT0: u32 = 6u;
+// fx: jt1
+const FX_JT1: u32 = 7u;
+// fx: jn0
+const FX_JN0: u32 = 8u;
+// fx: jn1
+const FX_JN1: u32 = 9u;
+// fx: rf
+const FX_RF: u32 = 10u;
 // status: integrating
 const STATUS_RUNNING: u32 = 0u;
 // status: pull-in or t_end
@@ -451,6 +479,8 @@ struct Windings {
     switch_scale: array<real, 8>,
     // The source voltage's phase shift once supplied [rad].
     switch_jump: array<real, 8>,
+    // The fault's resistance of a `SWITCH_FAULTED_*` switching [ohm].
+    switch_rf: array<real, 8>,
     // Each event's metrics window: from its start [s] ...
     event_from: array<real, 4>,
     // ... to its end plus its window [s].
@@ -511,6 +541,10 @@ struct WindState {
     min_voltage: real,
     // Since when the speed has stayed within 1e-3 of synchronous [s] (-1: not).
     sync_since: real,
+    // The fault's resistance of the connection [ohm].
+    rf: real,
+    // The source's currents in alpha and beta with a fault fed through a resistance [A].
+    j: array<real, 2>,
     // Per event, per element: largest total torque in the event's window [N m].
     event_t: array<array<real, 20>, 4>,
     // Stator connection (`SWITCH_SUPPLIED`, `SWITCH_SHORTED`, `SWITCH_OPEN`; flag `SWITCH_STAR_STAGE`).

@@ -42,8 +42,23 @@ struct WindConsts {
     // The source impedance in the circuit (zero unless supplied).
     r_src: real,
     l_src: real,
-    // 1 where the stator rows are flux equations, 0 for the open stator's constraint.
+    // 1 where the stator rows are flux equations, 0 for the open stator's constraint or the
+    // faulted stator's.
     closed: real,
+    // 1 where the stator carries current (supplied, shorted, faulted), 0 where open.
+    live: real,
+    // 1 with a fault fed by the source: the stator rows in the stationary frame.
+    fault: real,
+    // The faulted stator's constants of the axes alpha and beta (FX_*).
+    fa: array<real, FX_N>,
+    fb: array<real, FX_N>,
+    // 1 where alpha is supplied through the source (line to line), its R and L.
+    sup_a: real,
+    r_sa: real,
+    l_sa: real,
+    // The source voltage's phasor at supply phase 0 in a faulted connection.
+    er: real,
+    ei: real,
     // The line current from the state's (rotation cos, sin and scale) and the terminal
     // voltage's scale: a star stage's, else 1, 0, 1.
     i_c: real,
@@ -56,6 +71,28 @@ struct WindPre {
     b: array<real, 3>,
     id: real,
     iq: real,
+    // The faulted stator's part (`FaultPre`), where WK.fault: (sin, cos) of the supply phase
+    // at the step's end, R_alpha and R_beta, (p, q) of (alpha, d), (alpha, q), (beta, d),
+    // (beta, q), n_d and n_q, the source voltage at both ends, the stator current at the start.
+    on: bool,
+    ts1: vec2<real>,
+    r: vec2<real>,
+    ad: vec2<real>,
+    aq: vec2<real>,
+    bd: vec2<real>,
+    bq: vec2<real>,
+    n: vec2<real>,
+    e0: vec2<real>,
+    e1: vec2<real>,
+    i0: vec2<real>,
+}
+
+// The faulted stator's fluxes (`fault_stator`).
+struct FaultStator {
+    pd: real,
+    pq: real,
+    th: vec2<real>,
+    inv: real,
 }
 
 // What the observer reads of the windings at a step's end (`WindOut`).
@@ -88,6 +125,48 @@ struct WindAccept {
     psi: array<real, 6>,
     f: array<real, 6>,
     o: WindOut,
+    j: vec2<real>,
+}
+
+// FX constants of an axis supplied through the source (`supplied_axis`).
+fn supplied_axis(h: real, rs: real, r_src: real, l_src: real) -> array<real, FX_N> {
+    var c: array<real, FX_N>;
+    let r = h * (rs + r_src);
+    c[FX_KAPPA] = l_src + r;
+    c[FX_CI] = l_src - r;
+    c[FX_CE0] = h;
+    c[FX_CE1] = h;
+    c[FX_JN1] = 1.0;
+    return c;
+}
+
+// FX constants of an axis with a fault path of resistance rf beside the source (`fault_axis`).
+fn fault_axis(h: real, rs: real, rf: real, r_src: real, l_src: real) -> array<real, FX_N> {
+    var c: array<real, FX_N>;
+    if (rf == 0.0) {
+        c[FX_KAPPA] = h * rs;
+        c[FX_CI] = -(h * rs);
+        return c;
+    }
+    if (l_src > 0.0) {
+        let d = 1.0 / (l_src + h * (r_src + rf));
+        c[FX_JS] = (l_src - h * (r_src + rf)) * d;
+        c[FX_JT0] = h * d;
+        c[FX_JT1] = h * d;
+        c[FX_JN0] = h * rf * d;
+        c[FX_JN1] = h * rf * d;
+    } else {
+        let d = 1.0 / (r_src + rf);
+        c[FX_JT1] = d;
+        c[FX_JN1] = rf * d;
+    }
+    c[FX_KAPPA] = h * (rs + rf * (1.0 - c[FX_JN1]));
+    c[FX_CI] = h * (rf * c[FX_JN0] - rs - rf);
+    c[FX_CJ] = h * rf * (1.0 + c[FX_JS]);
+    c[FX_CE0] = h * rf * c[FX_JT0];
+    c[FX_CE1] = h * rf * c[FX_JT1];
+    c[FX_RF] = rf;
+    return c;
 }
 
 // The inverse of the row-major 3x3 matrix m, by cofactors (`inv3`).
@@ -130,12 +209,17 @@ fn dot3(r0: real, r1: real, r2: real, x: array<real, 3>) -> real {
     return r0 * x[0] + r1 * x[1] + r2 * x[2];
 }
 
-// One axis's A = I + h R L^-1, its stator row L^-1's row 0 when the stator is open.
-fn wind_a(r: array<real, 3>, l_inv: array<real, 9>, h: real, closed: bool) -> array<real, 9> {
+// One axis's A = I + h R L^-1, its stator row L^-1's row 0 when the stator is open, the unit
+// row when faulted.
+fn wind_a(r: array<real, 3>, l_inv: array<real, 9>, h: real, closed: bool, faulted: bool)
+    -> array<real, 9> {
     var a: array<real, 9>;
     for (var k = 0u; k < 9u; k++) {
         let i = k / 3u;
-        if (i == 0u && !closed) {
+        if (i == 0u && faulted) {
+            a[k] = 0.0;
+            if (k == 0u) { a[k] = 1.0; }
+        } else if (i == 0u && !closed) {
             a[k] = l_inv[k];
         } else {
             var id: real = 0.0;
@@ -153,7 +237,8 @@ fn make_wind_consts(h: real) {
     let stage_star = (WS.mode & SWITCH_STAR_STAGE) != 0u;
     let supplied = base == SWITCH_SUPPLIED;
     let star = supplied && stage_star;
-    let closed = base != SWITCH_OPEN;
+    let faulted = base == SWITCH_FAULTED_ABC || base == SWITCH_FAULTED_BC;
+    let closed = supplied || base == SWITCH_SHORTED;
     var r_d = W.r_d;
     var r_q = W.r_q;
     // The source impedance in the circuit: a third of it in a star stage.
@@ -179,8 +264,8 @@ fn make_wind_consts(h: real) {
         c.l_inv_q = W.l_inv_mq;
     }
     if (W.has_field != 0u && WS.field_on != 0u) { r_d[1] = W.field_resistance; }
-    c.ad_inv = inv3(wind_a(r_d, c.l_inv_d, h, closed));
-    c.aq_inv = inv3(wind_a(r_q, c.l_inv_q, h, closed));
+    c.ad_inv = inv3(wind_a(r_d, c.l_inv_d, h, closed, faulted));
+    c.aq_inv = inv3(wind_a(r_q, c.l_inv_q, h, closed, faulted));
     for (var j = 0u; j < 3u; j++) {
         c.rho_d[j] = c.l_inv_d[0] * c.ad_inv[j] + c.l_inv_d[1] * c.ad_inv[3u + j]
             + c.l_inv_d[2] * c.ad_inv[6u + j];
@@ -201,6 +286,25 @@ fn make_wind_consts(h: real) {
         c.vr = v * sj.y;
         c.vi = v * sj.x;
     }
+    // The faulted stator's axes: three-phase, both with the fault path per phase; line to
+    // line, alpha supplied and beta across the fault at half its resistance.
+    let rs = r_d[0];
+    if (base == SWITCH_FAULTED_ABC) {
+        c.fa = fault_axis(h, rs, WS.rf, W.source_resistance, W.source_inductance);
+        c.fb = fault_axis(h, rs, WS.rf, W.source_resistance, W.source_inductance);
+    } else if (base == SWITCH_FAULTED_BC) {
+        c.fa = supplied_axis(h, rs, W.source_resistance, W.source_inductance);
+        c.fb = fault_axis(h, rs, 0.5 * WS.rf, W.source_resistance, W.source_inductance);
+        c.sup_a = 1.0;
+        c.r_sa = W.source_resistance;
+        c.l_sa = W.source_inductance;
+    }
+    if (faulted) {
+        let v = W.source_voltage * WS.scale;
+        let sj = sin_cos(WS.jump);
+        c.er = v * sj.y;
+        c.ei = v * sj.x;
+    }
     if (stage_star) {
         // The line current: 1/sqrt(3) of the state's, 30 deg ahead.
         let sc = sin_cos(-STAR_PHASE_SHIFT);
@@ -214,11 +318,106 @@ fn make_wind_consts(h: real) {
     c.hvr = h * c.vr;
     c.hvi = h * c.vi;
     if (closed) { c.closed = 1.0; }
+    if (closed || faulted) { c.live = 1.0; }
+    if (faulted) { c.fault = 1.0; }
     WK = c;
 }
 
-// WPRE of the state WS with the constants WK (`pre`).
-fn wind_pre() {
+// (x_alpha, x_beta) of (x_d, x_q) at the rotor angle's (sin, cos) th (`to_ab`).
+fn to_ab(th: vec2<real>, x: vec2<real>) -> vec2<real> {
+    return vec2<real>(th.y * x.x - th.x * x.y, th.x * x.x + th.y * x.y);
+}
+
+// The source's voltage (e_alpha, e_beta) at the supply phase's (sin, cos) ts (`source_ab`).
+fn source_ab(ts: vec2<real>) -> vec2<real> {
+    return vec2<real>(WK.er * ts.y - WK.ei * ts.x, WK.er * ts.x + WK.ei * ts.y);
+}
+
+// The rotor angle's (sin, cos) from the supply phase's ts and the supply angle's sd
+// (`rotor_angle`).
+fn rotor_angle(ts: vec2<real>, sd: vec2<real>) -> vec2<real> {
+    return vec2<real>(ts.x * sd.y - ts.y * sd.x, ts.y * sd.y + ts.x * sd.x);
+}
+
+// The faulted part of WPRE from WS at the step's start with the supply angle delta0
+// (`fault_pre`).
+fn wind_fault_pre(delta0: real) {
+    let ts0 = sin_cos(WS.theta_s);
+    let ts1 = sin_cos(WS.theta_s + W.w_supply * (WK.h + WK.h));
+    let th0 = sin_cos(WS.theta_s - delta0);
+    var pd: array<real, 3>;
+    var pq: array<real, 3>;
+    for (var i = 0u; i < 3u; i++) {
+        pd[i] = WS.psi[i];
+        pq[i] = WS.psi[3u + i];
+    }
+    let i0 = to_ab(th0, vec2<real>(dot3(WK.l_inv_d[0], WK.l_inv_d[1], WK.l_inv_d[2], pd),
+        dot3(WK.l_inv_q[0], WK.l_inv_q[1], WK.l_inv_q[2], pq)));
+    let psi0 = to_ab(th0, vec2<real>(pd[0], pq[0]));
+    let e0 = source_ab(ts0);
+    let e1 = source_ab(ts1);
+    let ra = psi0.x + WK.fa[FX_CI] * i0.x + WK.fa[FX_CJ] * WS.j[0] + WK.fa[FX_CE0] * e0.x
+        + WK.fa[FX_CE1] * e1.x;
+    let rb = psi0.y + WK.fb[FX_CI] * i0.y + WK.fb[FX_CJ] * WS.j[1] + WK.fb[FX_CE0] * e0.y
+        + WK.fb[FX_CE1] * e1.y;
+    let ka = WK.fa[FX_KAPPA];
+    let kb = WK.fb[FX_KAPPA];
+    let n = vec2<real>(WK.rho_d[0], WK.rho_q[0]);
+    WPRE.on = true;
+    WPRE.ts1 = ts1;
+    WPRE.r = vec2<real>(ra, rb);
+    WPRE.ad = vec2<real>(ka * WPRE.id, 1.0 + ka * n.x);
+    WPRE.aq = vec2<real>(ka * WPRE.iq, 1.0 + ka * n.y);
+    WPRE.bd = vec2<real>(kb * WPRE.id, 1.0 + kb * n.x);
+    WPRE.bq = vec2<real>(kb * WPRE.iq, 1.0 + kb * n.y);
+    WPRE.n = n;
+    WPRE.e0 = e0;
+    WPRE.e1 = e1;
+    WPRE.i0 = i0;
+}
+
+// The faulted stator's fluxes at the step's end for the supply angle sc (`fault_stator`).
+fn fault_stator(sc: vec2<real>) -> FaultStator {
+    var o: FaultStator;
+    let th = rotor_angle(WPRE.ts1, sc);
+    let s = th.x;
+    let c = th.y;
+    let r1 = WPRE.r.x - c * WPRE.ad.x + s * WPRE.aq.x;
+    let r2 = WPRE.r.y - s * WPRE.bd.x - c * WPRE.bq.x;
+    let inv = 1.0 / (c * c * WPRE.ad.y * WPRE.bq.y + s * s * WPRE.aq.y * WPRE.bd.y);
+    o.pd = (c * WPRE.bq.y * r1 + s * WPRE.aq.y * r2) * inv;
+    o.pq = (c * WPRE.ad.y * r2 - s * WPRE.bd.y * r1) * inv;
+    o.th = th;
+    o.inv = inv;
+    return o;
+}
+
+// The faulted stator's air-gap torque and its derivative in x_0 (`fault_torque`).
+fn fault_torque(sc: vec2<real>, pb: real) -> vec2<real> {
+    let st = fault_stator(sc);
+    let s = st.th.x;
+    let c = st.th.y;
+    let k_te = 1.5 * W.pole_pairs;
+    let id = WPRE.id + WPRE.n.x * st.pd;
+    let iq = WPRE.iq + WPRE.n.y * st.pq;
+    let te = k_te * (st.pd * iq - st.pq * id);
+    let dc = -(s * pb);
+    let ds = c * pb;
+    let y1 = -(dc * WPRE.ad.x) + ds * WPRE.aq.x
+        - (dc * WPRE.ad.y * st.pd - ds * WPRE.aq.y * st.pq);
+    let y2 = -(ds * WPRE.bd.x) - dc * WPRE.bq.x
+        - (ds * WPRE.bd.y * st.pd + dc * WPRE.bq.y * st.pq);
+    let dpd = (c * WPRE.bq.y * y1 + s * WPRE.aq.y * y2) * st.inv;
+    let dpq = (c * WPRE.ad.y * y2 - s * WPRE.bd.y * y1) * st.inv;
+    let did = WPRE.n.x * dpd;
+    let diq = WPRE.n.y * dpq;
+    let dte = k_te * (dpd * iq + st.pd * diq - dpq * id - st.pq * did);
+    return vec2<real>(te, dte);
+}
+
+// WPRE of the state WS with the constants WK (`pre`; `fault_pre` too where faulted, with the
+// step's start supply angle delta0).
+fn wind_pre(delta0: real) {
     let h = WK.h;
     var bd: array<real, 3>;
     var bq: array<real, 3>;
@@ -233,6 +432,8 @@ fn wind_pre() {
     WPRE.b = mul3(WK.aq_inv, bq);
     WPRE.id = dot3(WK.rho_d[0], WK.rho_d[1], WK.rho_d[2], bd);
     WPRE.iq = dot3(WK.rho_q[0], WK.rho_q[1], WK.rho_q[2], bq);
+    WPRE.on = false;
+    if (WK.fault != 0.0) { wind_fault_pre(delta0); }
 }
 
 // The source voltage in the rotor's frame at the supply angle's (sin, cos) sc, h times it
@@ -271,6 +472,7 @@ fn wind_stator(w1: real, sc: vec2<real>) -> WindStator {
 // The air-gap torque at the fluxes that the iterate gives and its derivative in x_0 (`torque`):
 // pb = phase_k b, g = gamma dt.
 fn wind_torque(w1: real, sc: vec2<real>, pb: real, g: real) -> vec2<real> {
+    if (WPRE.on) { return fault_torque(sc, pb); }
     let st = wind_stator(w1, sc);
     let k_te = 1.5 * W.pole_pairs;
     let te = k_te * (st.pd * st.iq - st.pq * st.id);
@@ -291,9 +493,33 @@ fn wind_torque(w1: real, sc: vec2<real>, pb: real, g: real) -> vec2<real> {
     return vec2<real>(te, dte);
 }
 
+// A faulted stator's terminal voltage in the rotor's frame (`fault_voltage`) from the flux rates
+// f0 without it, the stator currents i, the rotor's speed wr and angle th, the supply phase ts
+// and the source's currents j.
+fn fault_voltage(f0: array<real, 6>, i: vec2<real>, wr: real, th: vec2<real>, ts: vec2<real>,
+    j: vec2<real>) -> vec2<real> {
+    let s = th.x;
+    let c = th.y;
+    let iab = to_ab(th, i);
+    let vb = WK.fb[FX_RF] * (j.y - iab.y);
+    let va_fault = WK.fa[FX_RF] * (j.x - iab.x);
+    let kd = WK.l_inv_d[0] * f0[0] + WK.l_inv_d[1] * f0[1] + WK.l_inv_d[2] * f0[2];
+    let kq = WK.l_inv_q[0] * f0[3] + WK.l_inv_q[1] * f0[4] + WK.l_inv_q[2] * f0[5];
+    let ld = WK.l_inv_d[0];
+    let lq = WK.l_inv_q[0];
+    let ea = source_ab(ts).x;
+    let known = c * s * (ld - lq) * vb + c * kd - s * kq - wr * (c * i.y + s * i.x);
+    let va_sup = (ea - WK.r_sa * iab.x - WK.l_sa * known)
+        / (1.0 + WK.l_sa * (c * c * ld + s * s * lq));
+    let va = WK.sup_a * va_sup + (1.0 - WK.sup_a) * va_fault;
+    return vec2<real>(c * va + s * vb, c * vb - s * va);
+}
+
 // The flux rates of the fluxes psi at speed w and supply angle sc, with the field voltage v_f,
-// and the observer's values there (`rates`).
-fn wind_rates(psi: array<real, 6>, v_f: real, w: real, sc: vec2<real>) -> WindRates {
+// and the observer's values there (`rates`); a faulted stator's voltage with the supply phase
+// ts and the source's currents j, where `fault`.
+fn wind_rates(psi: array<real, 6>, v_f: real, w: real, sc: vec2<real>, fault: bool,
+    ts: vec2<real>, j: vec2<real>) -> WindRates {
     var pd: array<real, 3>;
     var pq: array<real, 3>;
     for (var i = 0u; i < 3u; i++) {
@@ -303,11 +529,19 @@ fn wind_rates(psi: array<real, 6>, v_f: real, w: real, sc: vec2<real>) -> WindRa
     let i_d = mul3(WK.l_inv_d, pd);
     let i_q = mul3(WK.l_inv_q, pq);
     let wr = W.pole_pairs * w;
-    let vs = wind_source(sc, false);
+    var vs = wind_source(sc, false);
     var r: WindRates;
     for (var i = 0u; i < 3u; i++) {
         r.f[i] = -(WK.r_d[i] * i_d[i]);
         r.f[3u + i] = -(WK.r_q[i] * i_q[i]);
+    }
+    if (fault) {
+        var f0 = r.f;
+        f0[0] = f0[0] + wr * pq[0];
+        f0[1] = f0[1] + v_f;
+        f0[3] = f0[3] - wr * pd[0];
+        let vf = fault_voltage(f0, vec2<real>(i_d[0], i_q[0]), wr, rotor_angle(ts, sc), ts, j);
+        vs = vs + WK.fault * vf;
     }
     r.f[0] = r.f[0] + (vs.x + wr * pq[0]);
     r.f[1] = r.f[1] + v_f;
@@ -318,14 +552,14 @@ fn wind_rates(psi: array<real, 6>, v_f: real, w: real, sc: vec2<real>) -> WindRa
         fd[i] = r.f[i];
         fq[i] = r.f[3u + i];
     }
-    let did = dot3(WK.l_inv_d[0], WK.l_inv_d[1], WK.l_inv_d[2], fd) * WK.closed;
-    let diq = dot3(WK.l_inv_q[0], WK.l_inv_q[1], WK.l_inv_q[2], fq) * WK.closed;
+    let did = dot3(WK.l_inv_d[0], WK.l_inv_d[1], WK.l_inv_d[2], fd) * WK.live;
+    let diq = dot3(WK.l_inv_q[0], WK.l_inv_q[1], WK.l_inv_q[2], fq) * WK.live;
     let id = i_d[0];
     let iq = i_q[0];
-    let open = 1.0 - WK.closed;
+    let open = 1.0 - WK.live;
     let k_te = 1.5 * W.pole_pairs;
     r.o.te = k_te * (pd[0] * iq - pq[0] * id);
-    r.o.te_rate = k_te * (fd[0] * iq + pd[0] * diq - fq[0] * id - pq[0] * did) * WK.closed;
+    r.o.te_rate = k_te * (fd[0] * iq + pd[0] * diq - fq[0] * id - pq[0] * did) * WK.live;
     let vd = vs.x - WK.r_src * id - WK.l_src * (did - wr * iq)
         + open * (dot3(W.open_d[0], W.open_d[1], W.open_d[2], fd) - wr * pq[0]);
     let vq = vs.y - WK.r_src * iq - WK.l_src * (diq + wr * id)
@@ -348,11 +582,26 @@ fn wind_accept(v_f: real, w1: real, sc: vec2<real>) -> WindAccept {
         psi[i] = WPRE.a[i] + st.hvd * al + st.cw * st.pq * al;
         psi[3u + i] = WPRE.b[i] + st.hvq * be - st.cw * st.pd * be;
     }
-    let r = wind_rates(psi, v_f, w1, sc);
+    var j = vec2<real>(WS.j[0], WS.j[1]);
+    if (WPRE.on) {
+        let fs = fault_stator(sc);
+        for (var i = 0u; i < 3u; i++) {
+            psi[i] = WPRE.a[i] + fs.pd * WK.ad_inv[i * 3u];
+            psi[3u + i] = WPRE.b[i] + fs.pq * WK.aq_inv[i * 3u];
+        }
+        let i1 = to_ab(fs.th, vec2<real>(WPRE.id + WPRE.n.x * fs.pd, WPRE.iq + WPRE.n.y * fs.pq));
+        let ja = WK.fa[FX_JS] * j.x + WK.fa[FX_JT0] * WPRE.e0.x + WK.fa[FX_JT1] * WPRE.e1.x
+            + WK.fa[FX_JN0] * WPRE.i0.x + WK.fa[FX_JN1] * i1.x;
+        let jb = WK.fb[FX_JS] * j.y + WK.fb[FX_JT0] * WPRE.e0.y + WK.fb[FX_JT1] * WPRE.e1.y
+            + WK.fb[FX_JN0] * WPRE.i0.y + WK.fb[FX_JN1] * i1.y;
+        j = vec2<real>(ja, jb);
+    }
+    let r = wind_rates(psi, v_f, w1, sc, WPRE.on, WPRE.ts1, j);
     var o: WindAccept;
     o.psi = psi;
     o.f = r.f;
     o.o = r.o;
+    o.j = j;
     return o;
 }
 
@@ -365,17 +614,30 @@ fn wind_switch(old: WindConsts, w: real, sc: vec2<real>) {
         pd[i] = WS.psi[i];
         pq[i] = WS.psi[3u + i];
     }
-    if (WK.closed == 0.0) {
+    if (WK.live == 0.0) {
         WS.psi[0] = dot3(W.open_d[0], W.open_d[1], W.open_d[2], pd);
         WS.psi[3] = dot3(W.open_q[0], W.open_q[1], W.open_q[2], pq);
     } else {
         // From an open stator the current is zero and nothing changes.
-        let i_d = dot3(old.l_inv_d[0], old.l_inv_d[1], old.l_inv_d[2], pd) * old.closed;
-        let i_q = dot3(old.l_inv_q[0], old.l_inv_q[1], old.l_inv_q[2], pq) * old.closed;
+        let i_d = dot3(old.l_inv_d[0], old.l_inv_d[1], old.l_inv_d[2], pd) * old.live;
+        let i_q = dot3(old.l_inv_q[0], old.l_inv_q[1], old.l_inv_q[2], pq) * old.live;
         WS.psi[0] = WS.psi[0] + (WK.l_src - old.l_src) * i_d;
         WS.psi[3] = WS.psi[3] + (WK.l_src - old.l_src) * i_q;
     }
-    WS.f = wind_rates(WS.psi, WS.v_f, w, sc).f;
+    let ts = sin_cos(WS.theta_s);
+    if (WK.fault != 0.0) {
+        // The source's currents are the stator's at the fault's start.
+        for (var i = 0u; i < 3u; i++) {
+            pd[i] = WS.psi[i];
+            pq[i] = WS.psi[3u + i];
+        }
+        let i = vec2<real>(dot3(WK.l_inv_d[0], WK.l_inv_d[1], WK.l_inv_d[2], pd),
+            dot3(WK.l_inv_q[0], WK.l_inv_q[1], WK.l_inv_q[2], pq));
+        let iab = to_ab(rotor_angle(ts, sc), i);
+        WS.j[0] = iab.x;
+        WS.j[1] = iab.y;
+    }
+    WS.f = wind_rates(WS.psi, WS.v_f, w, sc, true, ts, vec2<real>(WS.j[0], WS.j[1])).f;
 }
 
 // The windings at the start, at rest with no flux (`start` in engine/src/solver/step.rs): the
@@ -394,10 +656,14 @@ fn windings_start(s: ptr<function, State>) -> WindOut {
     WS.v_f = 0.0;
     WS.sync_since = -1.0;
     WS.min_voltage = NEVER;
+    WS.rf = 0.0;
+    WS.j[0] = 0.0;
+    WS.j[1] = 0.0;
     make_wind_consts(0.0);
-    let r = wind_rates(WS.psi, 0.0, 0.0, sin_cos(a_on));
+    let r = wind_rates(WS.psi, 0.0, 0.0, sin_cos(a_on), false, vec2<real>(0.0, 1.0),
+        vec2<real>(0.0, 0.0));
     WS.f = r.f;
-    wind_pre();
+    wind_pre(a_on);
     return r.o;
 }
 
@@ -411,6 +677,7 @@ fn windings_after_step(s: ptr<function, State>, t: real, dt: real) {
     let old_scale = WS.scale;
     let old_jump = WS.jump;
     let old_field = WS.field_on;
+    let old_rf = WS.rf;
     let half = 0.5 * dt;
     while (WS.next_switch < W.n_switches && t >= W.switch_t[WS.next_switch] - half) {
         let k = WS.next_switch;
@@ -422,13 +689,14 @@ fn windings_after_step(s: ptr<function, State>, t: real, dt: real) {
             WS.mode = m;
             WS.scale = W.switch_scale[k];
             WS.jump = W.switch_jump[k];
+            WS.rf = W.switch_rf[k];
         }
     }
     if (W.has_field != 0u && WS.field_on == 0u && speed >= W.field_apply_speed) {
         WS.field_on = 1u;
     }
     if (WS.mode != old_mode || WS.scale != old_scale || WS.jump != old_jump
-        || WS.field_on != old_field) {
+        || WS.field_on != old_field || WS.rf != old_rf) {
         if (WS.field_on != 0u && old_field == 0u) { WS.v_f = W.field_voltage; }
         let k_old = WK;
         make_wind_consts(0.5 * dt);

@@ -57,6 +57,7 @@ pub fn target(c: &Column) -> (Kind, Option<f64>) {
             (Kind::AbsoluteSeconds, Some(TIME_S))
         }
         Check::Seconds(_) => (Kind::AbsoluteSeconds, None),
+        Check::PerUnit(_) => (Kind::AbsolutePerUnit, None),
         _ if name.ends_with("fatigue_damage") => (Kind::Relative, Some(DAMAGE_REL)),
         _ if name.starts_with("max_") || name.contains("_max_") => (Kind::Relative, Some(PEAK_REL)),
         _ => (Kind::Relative, None),

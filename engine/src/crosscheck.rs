@@ -39,6 +39,8 @@ pub enum Kind {
     Relative,
     /// Absolute difference in seconds.
     AbsoluteSeconds,
+    /// Absolute difference in per unit (a smallest voltage, which may be near zero).
+    AbsolutePerUnit,
 }
 
 /// The comparison of one metric over all samples.
@@ -122,7 +124,7 @@ fn diff(kind: Kind, a: Option<f64>, b: Option<f64>) -> f64 {
     let d = match (a, b) {
         (Some(a), Some(b)) => match kind {
             Kind::Relative => (b - a).abs() / a.abs().max(1e-12),
-            Kind::AbsoluteSeconds => (b - a).abs(),
+            Kind::AbsoluteSeconds | Kind::AbsolutePerUnit => (b - a).abs(),
         },
         (None, None) => 0.0,
         _ => f64::INFINITY,
@@ -167,6 +169,7 @@ pub fn probe_all_train(
 fn catalog_tolerance(check: Check) -> (Kind, Option<f64>) {
     match check {
         Check::Seconds(t) => (Kind::AbsoluteSeconds, t),
+        Check::PerUnit(t) => (Kind::AbsolutePerUnit, t),
         Check::Relative(t) => (Kind::Relative, t),
         Check::Not => (Kind::Relative, None),
     }

@@ -594,6 +594,22 @@ fn cli_bad_events_exit_2_naming_the_key_and_write_nothing() {
             &["event.sd.duration_s", "missing"],
         ),
         (
+            format!("{INDUCTION_MOTOR}[[event]]\nname = \"f\"\nkind = \"short_circuit\"\nphases = \"ab\"\nt_s = 0.5\nduration_s = 0.1\n"),
+            &["event.f.phases", "\"ab\"", "\"abc\" (three-phase) or \"bc\" (line to line)"],
+        ),
+        (
+            format!("{INDUCTION_MOTOR}[[event]]\nname = \"f\"\nkind = \"short_circuit\"\nfault_resistance_ohm = -1.0\nt_s = 0.5\nduration_s = 0.1\n"),
+            &["event.f.fault_resistance_ohm", "-1"],
+        ),
+        (
+            format!("{INDUCTION_MOTOR}[supply]\nshort_circuit_mva = 60.0\nx_over_r = 10.0\n[[event]]\nname = \"f\"\nkind = \"short_circuit\"\nphases = \"bc\"\nfault_resistance_ohm = 5000.0\nt_s = 0.5\nduration_s = 0.1\n"),
+            &["event.f.fault_resistance_ohm", "5000", "ohm at simulation.dt_s", "faster than the step resolves"],
+        ),
+        (
+            format!("{INDUCTION_MOTOR}[[event]]\nname = \"f\"\nkind = \"short_circuit\"\nphases = \"bc\"\nt_s = 0.2\nduration_s = 0.05\nreconnect = true\n[[event]]\nname = \"sd\"\nkind = \"star_delta\"\nt_s = 0.6\nduration_s = 0.05\n"),
+            &["event.f.t_s", "0.2", ">= the star-delta change at 0.6 s", "phases = \"abc\""],
+        ),
+        (
             format!("{INDUCTION_MOTOR}[[event]]\nname = \"f\"\nkind = \"field_apply\"\nt_s = 0.5\n"),
             &["event.f.kind", "field_apply", "synchronous machine"],
         ),

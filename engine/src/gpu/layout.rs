@@ -29,6 +29,7 @@ use crate::model::params::{
     switch, SolverParams, AXIS_WINDINGS, LOAD_TANH_SPEED, MAX_COUPLINGS, MAX_EVENTS, MAX_FATIGUE,
     MAX_NODES, MAX_SWITCHES, NO_COUPLING,
 };
+use crate::solver::windings::fx;
 
 /// Depth of the device's bounded rainflow residual stack, per fatigue slot. The deepest
 /// residual of the presets' start-ups on the CPU is 54 (paper-fig08); a lightly damped branch
@@ -465,6 +466,8 @@ gpu_struct! {
         pub switch_scale: [R; MAX_SWITCHES],
         /// The source voltage's phase shift once supplied [rad].
         pub switch_jump: [R; MAX_SWITCHES],
+        /// The fault's resistance of a `SWITCH_FAULTED_*` switching [ohm].
+        pub switch_rf: [R; MAX_SWITCHES],
         /// Each event's metrics window: from its start [s] ...
         pub event_from: [R; MAX_EVENTS],
         /// ... to its end plus its window [s].
@@ -530,6 +533,10 @@ gpu_struct! {
         pub min_voltage: R,
         /// Since when the speed has stayed within 1e-3 of synchronous [s] (-1: not).
         pub sync_since: R,
+        /// The fault's resistance of the connection [ohm].
+        pub rf: R,
+        /// The source's currents in alpha and beta with a fault fed through a resistance [A].
+        pub j: [R; 2],
         /// Per event, per element: largest total torque in the event's window [N m].
         pub event_t: [[R; MAX_NODES]; MAX_EVENTS],
         /// Stator connection (`SWITCH_SUPPLIED`, `SWITCH_SHORTED`, `SWITCH_OPEN`; flag `SWITCH_STAR_STAGE`).
@@ -765,6 +772,7 @@ impl<R: DeviceFloat> GpuWindings<R> {
             switch_t: w.switch_t,
             switch_scale: w.switch_scale,
             switch_jump: w.switch_jump,
+            switch_rf: w.switch_rf,
             event_from: w.event_from,
             event_to: w.event_to,
             field_resistance: w.field_resistance,
@@ -1026,6 +1034,18 @@ pub fn wgsl_constants(precision: Precision) -> Vec<(&'static str, &'static str, 
             "stator connection: open".into(),
         ),
         (
+            "SWITCH_FAULTED_ABC",
+            "u32",
+            u(switch::FAULTED_ABC),
+            "stator connection: a three-phase fault through a resistance, fed by the source".into(),
+        ),
+        (
+            "SWITCH_FAULTED_BC",
+            "u32",
+            u(switch::FAULTED_BC),
+            "stator connection: a line-to-line fault b-c, fed by the source".into(),
+        ),
+        (
             "SWITCH_FIELD",
             "u32",
             u(switch::FIELD),
@@ -1068,6 +1088,23 @@ pub fn wgsl_constants(precision: Precision) -> Vec<(&'static str, &'static str, 
             u(MAX_EVENTS as u32),
             "electrical events per start-up".into(),
         ),
+        (
+            "FX_N",
+            "u32",
+            u(fx::N as u32),
+            "a faulted stator's constants per stationary axis (solver::windings::fx)".into(),
+        ),
+        ("FX_KAPPA", "u32", u(fx::KAPPA as u32), "fx: kappa".into()),
+        ("FX_CI", "u32", u(fx::CI as u32), "fx: ci".into()),
+        ("FX_CJ", "u32", u(fx::CJ as u32), "fx: cj".into()),
+        ("FX_CE0", "u32", u(fx::CE0 as u32), "fx: ce0".into()),
+        ("FX_CE1", "u32", u(fx::CE1 as u32), "fx: ce1".into()),
+        ("FX_JS", "u32", u(fx::JS as u32), "fx: js".into()),
+        ("FX_JT0", "u32", u(fx::JT0 as u32), "fx: jt0".into()),
+        ("FX_JT1", "u32", u(fx::JT1 as u32), "fx: jt1".into()),
+        ("FX_JN0", "u32", u(fx::JN0 as u32), "fx: jn0".into()),
+        ("FX_JN1", "u32", u(fx::JN1 as u32), "fx: jn1".into()),
+        ("FX_RF", "u32", u(fx::RF as u32), "fx: rf".into()),
         (
             "STATUS_RUNNING",
             "u32",

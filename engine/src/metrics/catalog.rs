@@ -41,6 +41,10 @@ pub enum Check {
     Relative(Option<f64>),
     /// Absolute difference in seconds, with the tolerance (`None`: reported only).
     Seconds(Option<f64>),
+    /// Absolute difference in per unit, with the tolerance (`None`: reported only): a
+    /// smallest value that may be near zero (the terminal voltage in a fault), where a
+    /// relative difference measures nothing.
+    PerUnit(Option<f64>),
     /// Not compared as a number (flags, derived values).
     Not,
 }
@@ -138,6 +142,8 @@ const fn num<T>(
 
 const PEAK: Check = Check::Relative(Some(5e-3));
 const TIME: Check = Check::Seconds(Some(5e-3));
+/// A smallest voltage: 5e-3 p.u. absolute, the peaks' relative tolerance at rated voltage.
+const LOW_PU: Check = Check::PerUnit(Some(5e-3));
 const REPORT: Check = Check::Relative(None);
 
 /// SPEC.md section 5: the start-up's metrics, for the main coupling.
@@ -273,7 +279,7 @@ pub const MAIN: [Def<Metrics>; 18] = [
         key: "min_terminal_voltage_pu",
         unit: "p.u.",
         flag: false,
-        check: PEAK,
+        check: LOW_PU,
         needs: Needs::Windings,
         doc: "smallest terminal voltage over the rated peak phase voltage",
         get: |m| Value::Num(m.min_terminal_voltage_pu),

@@ -567,12 +567,18 @@ pub enum EventKind {
         /// Phase jump during the dip [rad].
         phase_jump_rad: f64,
     },
-    /// A bolted three-phase fault at the motor's terminals: the terminal voltage is zero
-    /// for the event's duration; then the fault is cleared and the motor is either
+    /// A fault at the motor's terminals for the event's duration, with the source still
+    /// feeding it: three-phase (a bolted one holds the terminal voltage at zero) or between
+    /// lines b and c, through a resistance; then the fault is cleared and the motor is either
     /// disconnected for the rest of the run or, with `reconnect`, supplied again.
     ShortCircuit {
         /// Whether the motor is supplied again after the clearing.
         reconnect: bool,
+        /// A line-to-line fault between phases b and c (else three-phase).
+        line_to_line: bool,
+        /// The fault's resistance [ohm]: per phase to the fault's star point (three-phase),
+        /// or between the two lines (line to line); 0 for a bolted fault.
+        resistance_ohm: f64,
     },
     /// The source is disconnected for the event's duration and closed again at whatever
     /// phase the run has reached then (a bus transfer, an auto-reclose).

@@ -108,6 +108,12 @@ pub mod switch {
     pub const OPEN: u32 = 2;
     /// The field voltage applied (the stator stays as it is).
     pub const FIELD: u32 = 3;
+    /// A three-phase fault through a resistance (`switch_rf` per phase) with the source
+    /// feeding it (a bolted one is [`SHORTED`]).
+    pub const FAULTED_ABC: u32 = 4;
+    /// A line-to-line fault between phases b and c through `switch_rf` (0: bolted) with
+    /// the source feeding it.
+    pub const FAULTED_BC: u32 = 5;
     /// A flag on a connection: the windings are in star, a star-delta starter's first stage
     /// ([`crate::model::machine::STAR_STAGE`]): a supplied stator sees the star stage's
     /// source, and the observer's line current and terminal voltage are the star's, whatever
@@ -159,6 +165,8 @@ pub struct WindingParams<F> {
     pub switch_scale: [F; MAX_SWITCHES],
     /// The source voltage's phase shift once supplied [rad].
     pub switch_jump: [F; MAX_SWITCHES],
+    /// The fault's resistance of a `FAULTED_*` switching [ohm].
+    pub switch_rf: [F; MAX_SWITCHES],
     /// Events in use (in time order).
     pub n_events: usize,
     /// Each event's metrics window: from its start [s] ...
@@ -218,6 +226,7 @@ impl<F: Real> WindingParams<F> {
             switch_mode: [0; MAX_SWITCHES],
             switch_scale: [zero; MAX_SWITCHES],
             switch_jump: [zero; MAX_SWITCHES],
+            switch_rf: [zero; MAX_SWITCHES],
             n_events: 0,
             event_from: [zero; MAX_EVENTS],
             event_to: [zero; MAX_EVENTS],
@@ -306,7 +315,7 @@ impl<F: Real> WindingParams<F> {
             p.start_mode = switch::STAR;
         }
         let delta_from = delta_from.unwrap_or(f64::NEG_INFINITY);
-        let mut sw: Vec<(f64, u32, f64, f64)> = vec![];
+        let mut sw: Vec<(f64, u32, f64, f64, f64)> = vec![];
         for e in &w.events {
             let end = e.end_s();
             // The star stage's flag on every connection before the change.
@@ -321,37 +330,52 @@ impl<F: Real> WindingParams<F> {
                     retained,
                     phase_jump_rad,
                 } => {
-                    sw.push((e.t_s, supplied, retained, phase_jump_rad));
-                    sw.push((end, supplied, 1.0, 0.0));
+                    sw.push((e.t_s, supplied, retained, phase_jump_rad, 0.0));
+                    sw.push((end, supplied, 1.0, 0.0, 0.0));
                 }
-                EventKind::ShortCircuit { reconnect } => {
-                    sw.push((e.t_s, switch::SHORTED | stage, 0.0, 0.0));
+                EventKind::ShortCircuit {
+                    reconnect,
+                    line_to_line,
+                    resistance_ohm,
+                } => {
+                    // A bolted three-phase fault is the shorted stator; the others need the
+                    // source's currents (`switch::FAULTED_*`, never in a star stage: the
+                    // scenario refuses them there).
+                    let mode = if line_to_line {
+                        switch::FAULTED_BC
+                    } else if resistance_ohm > 0.0 {
+                        switch::FAULTED_ABC
+                    } else {
+                        switch::SHORTED | stage
+                    };
+                    sw.push((e.t_s, mode, 1.0, 0.0, resistance_ohm));
                     let after = if reconnect {
                         supplied
                     } else {
                         switch::OPEN | stage
                     };
-                    sw.push((end, after, 1.0, 0.0));
+                    sw.push((end, after, 1.0, 0.0, 0.0));
                 }
                 EventKind::Interruption => {
-                    sw.push((e.t_s, switch::OPEN | stage, 0.0, 0.0));
-                    sw.push((end, supplied, 1.0, 0.0));
+                    sw.push((e.t_s, switch::OPEN | stage, 0.0, 0.0, 0.0));
+                    sw.push((end, supplied, 1.0, 0.0, 0.0));
                 }
                 EventKind::StarDelta => {
-                    sw.push((e.t_s, switch::OPEN, 0.0, 0.0));
-                    sw.push((end, switch::SUPPLIED, 1.0, 0.0));
+                    sw.push((e.t_s, switch::OPEN, 0.0, 0.0, 0.0));
+                    sw.push((end, switch::SUPPLIED, 1.0, 0.0, 0.0));
                 }
-                EventKind::FieldApply => sw.push((e.t_s, switch::FIELD, 0.0, 0.0)),
+                EventKind::FieldApply => sw.push((e.t_s, switch::FIELD, 0.0, 0.0, 0.0)),
             }
         }
         sw.sort_by(|a, b| a.0.total_cmp(&b.0));
         assert!(sw.len() <= MAX_SWITCHES && w.events.len() <= MAX_EVENTS);
         p.n_switches = sw.len();
-        for (k, (t, m, s, j)) in sw.into_iter().enumerate() {
+        for (k, (t, m, s, j, rf)) in sw.into_iter().enumerate() {
             p.switch_t[k] = F::c(t);
             p.switch_mode[k] = m;
             p.switch_scale[k] = F::c(s);
             p.switch_jump[k] = F::c(j);
+            p.switch_rf[k] = F::c(rf);
         }
         p.n_events = w.events.len();
         for (k, e) in w.events.iter().enumerate() {

@@ -118,7 +118,7 @@ impl Scenario {
 }
 
 /// The built-in presets: `(name, TOML text)`.
-pub const PRESETS: [(&str, &str); 15] = [
+pub const PRESETS: [(&str, &str); 16] = [
     (
         "paper-fig08",
         include_str!("../../../scenarios/paper-fig08.toml"),
@@ -166,6 +166,10 @@ pub const PRESETS: [(&str, &str); 15] = [
     (
         "sync-fault-abc",
         include_str!("../../../scenarios/sync-fault-abc.toml"),
+    ),
+    (
+        "sync-fault-bc",
+        include_str!("../../../scenarios/sync-fault-bc.toml"),
     ),
     (
         "induction-dol-pump",

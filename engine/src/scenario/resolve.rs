@@ -16,6 +16,7 @@ pub(super) fn resolve(s: &Scenario) -> Result<Train> {
     let events = super::windings::events(&s.events, motor.windings.as_ref(), simulation.t_end_s)?;
     if let Some(w) = motor.windings.as_mut() {
         w.events = events;
+        super::windings::check_fault_resistances(w, simulation.dt_s)?;
     }
     if motor.windings.is_some() && simulation.adaptive {
         return Err(invalid(

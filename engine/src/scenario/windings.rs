@@ -627,17 +627,9 @@ pub(super) fn events(
                 }
             }
             "short_circuit" => {
-                match e.phases.as_deref().unwrap_or("abc") {
-                    "abc" => {}
-                    "bc" => {
-                        return Err(invalid(
-                            &k("phases"),
-                            "\"bc\"",
-                            "\"abc\" in this version (the line-to-line fault in the train's \
-                             step comes with the next stage of issue 21; `torsim motor`'s \
-                             checks simulate it on a locked rotor)",
-                        ))
-                    }
+                let line_to_line = match e.phases.as_deref().unwrap_or("abc") {
+                    "abc" => false,
+                    "bc" => true,
                     other => {
                         return Err(invalid(
                             &k("phases"),
@@ -645,20 +637,15 @@ pub(super) fn events(
                             "\"abc\" (three-phase) or \"bc\" (line to line)",
                         ))
                     }
-                }
+                };
                 let r_f = non_negative(
                     &k("fault_resistance_ohm"),
                     e.fault_resistance_ohm.unwrap_or(0.0),
                 )?;
-                if r_f > 0.0 {
-                    return Err(invalid(
-                        &k("fault_resistance_ohm"),
-                        r_f,
-                        "0 (a bolted fault) in this version",
-                    ));
-                }
                 EventKind::ShortCircuit {
                     reconnect: e.reconnect.unwrap_or(false),
+                    line_to_line,
+                    resistance_ohm: r_f,
                 }
             }
             "interruption" => EventKind::Interruption,
@@ -709,6 +696,31 @@ pub(super) fn events(
         });
     }
     out.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
+    // A star-delta starter's star stage takes the bolted three-phase fault only: the
+    // line-to-line and the resistive faults are modelled in the running connection.
+    if let Some(sd) = out.iter().find(|e| e.kind == EventKind::StarDelta) {
+        for e in out.iter().filter(|e| e.t_s < sd.t_s) {
+            if let EventKind::ShortCircuit {
+                line_to_line,
+                resistance_ohm,
+                ..
+            } = e.kind
+            {
+                if line_to_line || resistance_ohm > 0.0 {
+                    return Err(invalid(
+                        &format!("event.{}.t_s", e.name),
+                        e.t_s,
+                        &format!(
+                            ">= the star-delta change at {} s for a line-to-line or resistive \
+                             fault (in the star stage: phases = \"abc\", \
+                             fault_resistance_ohm = 0)",
+                            sd.t_s
+                        ),
+                    ));
+                }
+            }
+        }
+    }
     let supply: Vec<&Event> = out
         .iter()
         .filter(|e| e.kind != EventKind::FieldApply)
@@ -726,7 +738,13 @@ pub(super) fn events(
                 ),
             ));
         }
-        if a.kind == (EventKind::ShortCircuit { reconnect: false }) {
+        if matches!(
+            a.kind,
+            EventKind::ShortCircuit {
+                reconnect: false,
+                ..
+            }
+        ) {
             return Err(invalid(
                 &format!("event.{}.t_s", b.name),
                 b.t_s,
@@ -739,6 +757,62 @@ pub(super) fn events(
         }
     }
     Ok(out)
+}
+
+/// The largest fault resistance that a step of `dt_s` resolves on a machine with the
+/// circuit `w` behind its source, per fault path (a line-to-line fault's resistance is twice
+/// its path's): with a source inductance `L`, a fault through `r` closes a loop of the
+/// source's and the machine's inductances whose rate is `r (1/L + 1/L'')` (`1/L''` the
+/// stator's current per flux at fixed rotor fluxes, its larger axis). The trapezoidal rule
+/// damps a mode of rate `a` by `|1 - h a|/(1 + h a)` a step (`h = dt/2`): unresolved (`h a`
+/// far above 1) the loop rings at the step's frequency and keeps the start's inconsistency
+/// (the fault path's current starts at zero) in the terminal voltage for the whole fault.
+/// `h a <= 4` damps it to 0.6 a step (1e-3 within 14 steps). A fault through more
+/// resistance barely loads the source (for the illustrative presets' machines the bound is
+/// several times the base impedance); a smaller step models it. Without source inductance
+/// the fault only divides the source's resistance and no bound applies (`None`).
+pub fn max_fault_resistance_ohm(w: &Windings, dt_s: f64) -> Option<f64> {
+    let l_src = w.supply.inductance_h;
+    if l_src <= 0.0 {
+        return None;
+    }
+    let l_inv = w.circuit.inductance_inverse().ok()?;
+    let nd = w.circuit.d.size();
+    let lam = l_inv[(0, 0)].max(l_inv[(nd, nd)]);
+    Some(4.0 / (0.5 * dt_s * (1.0 / l_src + lam)))
+}
+
+/// Every fault's resistance within [`max_fault_resistance_ohm`] at the step `dt_s`.
+pub(super) fn check_fault_resistances(w: &Windings, dt_s: f64) -> Result<()> {
+    let Some(per_path) = max_fault_resistance_ohm(w, dt_s) else {
+        return Ok(());
+    };
+    for e in &w.events {
+        if let EventKind::ShortCircuit {
+            line_to_line,
+            resistance_ohm,
+            ..
+        } = e.kind
+        {
+            let max = if line_to_line {
+                2.0 * per_path
+            } else {
+                per_path
+            };
+            if resistance_ohm > max {
+                return Err(invalid(
+                    &format!("event.{}.fault_resistance_ohm", e.name),
+                    resistance_ohm,
+                    &format!(
+                        "[0, {max:.4}] ohm at simulation.dt_s = {dt_s}: above it the fault \
+                         loop through the source's and the machine's inductances is faster than \
+                         the step resolves (a smaller dt_s models it)"
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The optional numeric keys of a motor modelled by its windings filled with their defaults
@@ -769,6 +843,9 @@ pub(super) fn fill_defaults(s: &mut super::Scenario) {
         e.window_s.get_or_insert(1.0);
         if e.kind == "voltage_dip" {
             e.phase_jump_deg.get_or_insert(0.0);
+        }
+        if e.kind == "short_circuit" {
+            e.fault_resistance_ohm.get_or_insert(0.0);
         }
     }
 }

@@ -10,7 +10,7 @@
 pub mod batch;
 pub mod newmark;
 mod step;
-mod windings;
+pub(crate) mod windings;
 
 pub(crate) use newmark::{each_node, UNROLL_NODES};
 pub use newmark::{

@@ -710,6 +710,7 @@ fn windings_after_step<T: ln::Num, const N: usize, P: Shape>(
                 r.conn.mode = mode;
                 r.conn.scale = w.switch_scale[k];
                 r.conn.jump = w.switch_jump[k];
+                r.conn.rf = w.switch_rf[k];
             }
         }
     }
@@ -816,7 +817,14 @@ pub(super) fn start<'a, F: Real, O: Observer<F>, const N: usize, P: Shape>(
         let a_on = wrap_phase(p.windings.switch_on_angle);
         s.theta = a_on;
         s.ws.theta_s = a_on;
-        let (f, out) = wd::rates(&sp.wv, &k0.wk, &s.ws.psi, zero, zero, a_on.sin_cos());
+        let (f, out) = wd::rates(
+            &sp.wv,
+            &k0.wk,
+            &s.ws.psi,
+            zero,
+            (zero, a_on.sin_cos()),
+            None,
+        );
         s.ws.f = f;
         wo = out;
     }
@@ -1000,7 +1008,13 @@ pub(super) fn step<T, O, D, const N: usize, P>(
     (th_base - sp.phase_k * b * x0_first).sin_cos_where(running, &mut sc_first);
     // The flux solve's part that the step's start fixes.
     let pre = if P::WINDINGS {
-        wd::pre(&m.k.wk, &s.ws)
+        let mut pre = wd::pre(&m.k.wk, &s.ws);
+        // A fault fed by the source: the stationary frame's stator rows (`wd` module docs).
+        let faulted = m.k.wk.fault.gt(T::c(0.5)).and(running);
+        if faulted.any() {
+            wd::fault_pre(&sp.wv, &m.k.wk, &s.ws, s.theta, &mut pre, faulted);
+        }
+        pre
     } else {
         Pre::zero()
     };
@@ -1202,10 +1216,13 @@ pub(super) fn step<T, O, D, const N: usize, P>(
     if P::WINDINGS {
         let mut sc = (T::c(0.0), T::c(0.0));
         theta.sin_cos_where(accepted, &mut sc);
-        let (psi, f, out) = wd::accept(&sp.wv, &m.k.wk, &pre, s.ws.v_f, s.v[0], sc);
+        let (psi, f, out, js) = wd::accept(&sp.wv, &m.k.wk, &pre, (s.ws.v_f, s.ws.j), s.v[0], sc);
         for j in 0..wd::FLUXES {
             s.ws.psi[j] = T::select(accepted, psi[j], s.ws.psi[j]);
             s.ws.f[j] = T::select(accepted, f[j], s.ws.f[j]);
+        }
+        for (j, v) in js.into_iter().enumerate() {
+            s.ws.j[j] = T::select(accepted, v, s.ws.j[j]);
         }
         let th_s = wrap_phase(s.ws.theta_s + sp.wv.w_e * dt);
         s.ws.theta_s = T::select(accepted, th_s, s.ws.theta_s);

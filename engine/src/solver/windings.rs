@@ -29,9 +29,9 @@
 //! torque needs only the stator's fluxes and currents, so an evaluation costs about forty
 //! operations; the whole flux vector is formed once a step, at acceptance ([`accept`]).
 //!
-//! # The stator's connection: supplied (in delta or star), shorted, open
+//! # The stator's connection: supplied (in delta or star), shorted, open, faulted
 //!
-//! The events of SPEC.md 9.3 switch the stator between four connections, each with its own
+//! The events of SPEC.md 9.3 switch the stator between five connections, each with its own
 //! constants ([`WindConsts`], formed per lane when the connection changes):
 //! - **supplied**: the source's voltage (at a dip's retained share, with its phase jump)
 //!   behind the source impedance, which is in the stator's resistance and leakage;
@@ -49,11 +49,43 @@
 //!   leave; the terminal voltage is the machine's residual voltage,
 //!   `dpsi_s/dt -+ w_r psi_(q, d)`.
 //!
+//! - **faulted** (a fault fed by the source, `switch::FAULTED_ABC` through a resistance,
+//!   `switch::FAULTED_BC` between lines b and c; a bolted three-phase fault is the shorted
+//!   stator): the source stays in the circuit and feeds the fault, and the connection is no
+//!   longer symmetric in the rotor's frame. The stator's rows are written in the stationary
+//!   frame (alpha on phase a, beta 90 deg ahead, `x_ab = e^(j theta_e) x_dq` with the rotor
+//!   angle `theta_e = theta_s - delta`), each axis `k` one of
+//!   - across a fault path of resistance `r_k`: `v_k = r_k (j_k - i_k)`, `j_k` the source's
+//!     current, `L dj_k/dt = e_k - R j_k - v_k` (algebraic without source inductance);
+//!     bolted (`r_k = 0`): `v_k = 0`, the source's current not needed. A three-phase fault
+//!     through `R_f` per phase has this path in both axes with `r = R_f`; a b-c fault has it
+//!     in beta with `r_b = R_f / 2` (`v_b - v_c = sqrt(3) v_beta = R_f i_f` and the fault
+//!     current `i_f = sqrt(3)/2 (j_beta - i_beta)`);
+//!   - supplied through the source: `d(psi_k + L i_k)/dt = e_k - (R_s + R) i_k` (a b-c
+//!     fault's alpha, which carries no fault current).
+//!
+//!   The trapezoidal rule on each axis gives `psi_k1 + kappa_k i_k1 = R_k`, with `kappa_k`
+//!   constant and `R_k` fixed by the step's start ([`fx`], [`fault_pre`]). The rotor rows stay
+//!   in the rotor's frame, unchanged. With each axis's stator flux as the parameter of its
+//!   rotor rows' solve (row 0 of `A` the unit row), `psi_x + kappa i_x` is affine in the
+//!   stator flux `psi_x`. The two stationary rows are then a 2x2 system in `(psi_d, psi_q)`
+//!   whose coefficients turn with the rotor angle at the step's end, the only quantity that
+//!   the iterate `x_0` moves (no speed voltages in that frame: [`fault_torque`] gives `T_e`
+//!   and its derivative). The terminal voltage solves alpha's supply with its own current's
+//!   rate ([`fault_voltage`]).
+//!
+//!   The stator is thus integrated in another frame than in the other connections. The two
+//!   agree to the rule's discretisation error: a test runs a three-phase fault through 1e-9
+//!   ohm against the bolted one and finds them within 5e-4. A fault resistance whose loop
+//!   the step does not resolve is refused (`scenario::windings::max_fault_resistance_ohm`).
+//!
 //! At a switching the currents of the inductors that stay in the circuit are continuous:
 //! from supplied to shorted the stator current stays and the stator flux loses the source
 //! inductance's share (and gains it back the other way); on opening the stator current drops
 //! to zero with the rotor fluxes unchanged (constant flux linkage of the closed rotor
 //! circuits), so the stator flux is what the rotor currents alone give ([`switch_state`]).
+//! Into a faulted connection the stator flux loses the source inductance's share as into a
+//! short circuit, and the source's currents start at the stator's.
 //!
 //! Every function here is generic on [`ln::Num`]: the scalar path runs it on one float, the
 //! batched one on lanes, with the same operations in the same order.
@@ -104,6 +136,8 @@ pub(super) struct Connection<F> {
     pub(super) jump: F,
     /// The field on its exciter.
     pub(super) field_on: bool,
+    /// The fault's resistance of a `switch::FAULTED_*` connection [ohm].
+    pub(super) rf: F,
 }
 
 impl<F: Real> Connection<F> {
@@ -115,6 +149,7 @@ impl<F: Real> Connection<F> {
             scale: F::one(),
             jump: F::zero(),
             field_on: false,
+            rf: F::zero(),
         }
     }
 }
@@ -148,8 +183,25 @@ lane_struct! {
         r_src: T,
         l_src: T,
         /// 1 where the stator rows are flux equations (supplied, shorted), 0 where they are
-        /// the open stator's constraint `i_s = 0`.
+        /// the open stator's constraint `i_s = 0` or the faulted stator's (module docs).
         closed: T,
+        /// 1 where the stator carries current (supplied, shorted, faulted), 0 where open.
+        live: T,
+        /// 1 with a fault fed by the source (`switch::FAULTED_*`, module docs): the stator
+        /// rows are then the stationary frame's `psi_k + kappa_k i_k = R_k`.
+        pub(super) fault: T,
+        /// The faulted stator's constants of the axes alpha and beta ([`fx`]).
+        fa: [T; fx::N],
+        fb: [T; fx::N],
+        /// 1 where alpha is supplied through the source (a line-to-line fault), 0 where it
+        /// has a fault path.
+        sup_a: T,
+        /// The source's resistance and inductance in alpha's supply (a line-to-line fault).
+        r_sa: T,
+        l_sa: T,
+        /// The source voltage's phasor at the supply angle 0 in a faulted connection.
+        er: T,
+        ei: T,
         /// The line current from the state's stator current, `(i_c - j i_s)`-rotation and
         /// scale, and the terminal voltage's scale: `1/sqrt(3)` ahead by 30 deg and
         /// `sqrt(3)` in the star stage, supplied, shorted or open
@@ -158,6 +210,74 @@ lane_struct! {
         i_s: T,
         v_scale: T,
     }
+}
+
+/// The faulted stator's constants of one stationary axis `k` (alpha or beta, module docs):
+/// the stator row `psi_k1 + kappa i_k1 = psi_k0 + ci i_k0 + cj j_k0 + ce0 e_k0 + ce1 e_k1`,
+/// the source current's update `j_k1 = js j_k0 + jt0 e_k0 + jt1 e_k1 + jn0 i_k0 + jn1 i_k1`,
+/// and the fault path's resistance `rf` (the axis voltage `rf (j_k - i_k)`).
+pub(crate) mod fx {
+    pub(crate) const KAPPA: usize = 0;
+    pub(crate) const CI: usize = 1;
+    pub(crate) const CJ: usize = 2;
+    pub(crate) const CE0: usize = 3;
+    pub(crate) const CE1: usize = 4;
+    pub(crate) const JS: usize = 5;
+    pub(crate) const JT0: usize = 6;
+    pub(crate) const JT1: usize = 7;
+    pub(crate) const JN0: usize = 8;
+    pub(crate) const JN1: usize = 9;
+    pub(crate) const RF: usize = 10;
+    /// The number of constants.
+    pub(crate) const N: usize = 11;
+}
+
+/// [`fx`]'s constants of an axis supplied through the source (`r_src`, `l_src`; `rs` the
+/// stator's resistance, `h = dt/2`): the source's and the stator's flux equations summed,
+/// `d(psi + L i)/dt = e - (R_s + R) i`, and the source current the stator's.
+fn supplied_axis<F: Real>(h: F, rs: F, (r_src, l_src): (F, F)) -> [F; fx::N] {
+    let mut c = [F::zero(); fx::N];
+    let r = h * (rs + r_src);
+    c[fx::KAPPA] = l_src + r;
+    c[fx::CI] = l_src - r;
+    c[fx::CE0] = h;
+    c[fx::CE1] = h;
+    c[fx::JN1] = F::one();
+    c
+}
+
+/// [`fx`]'s constants of an axis with a fault path of resistance `rf` beside the source
+/// (`rs` the stator's resistance): the stator's voltage `v = rf (j - i)`, the source
+/// current `j` by the trapezoidal rule on `L dj/dt = e - R j - v` (algebraic without source
+/// inductance); bolted (`rf = 0`): `v = 0` and the source's current is not needed.
+fn fault_axis<F: Real>(h: F, rs: F, rf: F, (r_src, l_src): (F, F)) -> [F; fx::N] {
+    let mut c = [F::zero(); fx::N];
+    let zero = F::zero();
+    if rf == zero {
+        c[fx::KAPPA] = h * rs;
+        c[fx::CI] = -(h * rs);
+        return c;
+    }
+    if l_src > zero {
+        let d = F::one() / (l_src + h * (r_src + rf));
+        c[fx::JS] = (l_src - h * (r_src + rf)) * d;
+        c[fx::JT0] = h * d;
+        c[fx::JT1] = h * d;
+        c[fx::JN0] = h * rf * d;
+        c[fx::JN1] = h * rf * d;
+    } else {
+        let d = F::one() / (r_src + rf);
+        c[fx::JT1] = d;
+        c[fx::JN1] = rf * d;
+    }
+    // psi_1 - psi_0 = h (v_0 + v_1) - h R_s (i_0 + i_1), v = rf (j - i), j_1 as above.
+    c[fx::KAPPA] = h * (rs + rf * (F::one() - c[fx::JN1]));
+    c[fx::CI] = h * (rf * c[fx::JN0] - rs - rf);
+    c[fx::CJ] = h * rf * (F::one() + c[fx::JS]);
+    c[fx::CE0] = h * rf * c[fx::JT0];
+    c[fx::CE1] = h * rf * c[fx::JT1];
+    c[fx::RF] = rf;
+    c
 }
 
 /// The inverse of the 3x3 matrix `m` (row-major), by cofactors.
@@ -188,7 +308,8 @@ impl<F: Real> WindConsts<F> {
         let stage_star = cn.mode & switch::STAR_STAGE != 0;
         let supplied = base == switch::SUPPLIED;
         let star = supplied && stage_star;
-        let closed = base != switch::OPEN;
+        let faulted = base == switch::FAULTED_ABC || base == switch::FAULTED_BC;
+        let closed = supplied || base == switch::SHORTED;
         let stage = crate::model::machine::STAR_STAGE;
         let mut r_d = w.r_d;
         let mut r_q = w.r_q;
@@ -218,7 +339,14 @@ impl<F: Real> WindConsts<F> {
         let a = |r: &[F; W], l_inv: &[F; W2]| -> [F; W2] {
             std::array::from_fn(|k| {
                 let (i, j) = (k / W, k % W);
-                if i == 0 && !closed {
+                if i == 0 && faulted {
+                    // The faulted stator's flux is the parameter of the rotor rows' solve.
+                    if j == 0 {
+                        F::one()
+                    } else {
+                        zero
+                    }
+                } else if i == 0 && !closed {
                     // The open stator's constraint: its current is zero.
                     l_inv[k]
                 } else {
@@ -237,6 +365,32 @@ impl<F: Real> WindConsts<F> {
             let (sj, cj) = (cn.jump + F::c(stage.phase_shift_rad)).sin_cos();
             (v * cj, v * sj)
         } else if supplied {
+            let v = w.source_voltage * cn.scale;
+            let (sj, cj) = cn.jump.sin_cos();
+            (v * cj, v * sj)
+        } else {
+            (zero, zero)
+        };
+        // The faulted stator's axes (module docs): three-phase, both with the fault path
+        // per phase; line to line, alpha supplied and beta across the fault, whose
+        // resistance is twice beta's (`v_b - v_c = sqrt(3) v_beta`, the fault current
+        // `sqrt(3)/2` of beta's source-less current).
+        let rs = r_d[0];
+        let src = (w.source_resistance, w.source_inductance);
+        let (fa, fb, sup_a) = match base {
+            switch::FAULTED_ABC => (
+                fault_axis(h, rs, cn.rf, src),
+                fault_axis(h, rs, cn.rf, src),
+                false,
+            ),
+            switch::FAULTED_BC => (
+                supplied_axis(h, rs, src),
+                fault_axis(h, rs, F::c(0.5) * cn.rf, src),
+                true,
+            ),
+            _ => ([zero; fx::N], [zero; fx::N], false),
+        };
+        let (er, ei) = if faulted {
             let v = w.source_voltage * cn.scale;
             let (sj, cj) = cn.jump.sin_cos();
             (v * cj, v * sj)
@@ -268,6 +422,15 @@ impl<F: Real> WindConsts<F> {
             r_src,
             l_src,
             closed: if closed { F::one() } else { zero },
+            live: if closed || faulted { F::one() } else { zero },
+            fault: if faulted { F::one() } else { zero },
+            fa,
+            fb,
+            sup_a: if sup_a { F::one() } else { zero },
+            r_sa: if sup_a { src.0 } else { zero },
+            l_sa: if sup_a { src.1 } else { zero },
+            er,
+            ei,
             i_c,
             i_s,
             v_scale,
@@ -284,17 +447,23 @@ lane_struct! {
         pub(super) f: [T; FLUXES],
         pub(super) v_f: T,
         pub(super) theta_s: T,
+        /// The source's currents in alpha and beta while a fault is fed through a
+        /// resistance (module docs).
+        pub(super) j: [T; 2],
     }
 }
 
 /// The part of the flux solve that the step's start fixes: `A^-1 (psi_0 + h f_0 + h v_f)`
 /// per axis and its stator currents (everything but the supply's and the speed's terms).
 #[derive(Clone, Copy)]
-pub(super) struct Pre<T> {
+pub(super) struct Pre<T: ln::Num> {
     a: [T; W],
     b: [T; W],
     id: T,
     iq: T,
+    /// The faulted stator's part, where a lane has a fault fed by the source
+    /// ([`fault_pre`]).
+    fz: Option<FaultPre<T>>,
 }
 
 impl<T: ln::Num> Pre<T> {
@@ -307,8 +476,145 @@ impl<T: ln::Num> Pre<T> {
             b: [z; W],
             id: z,
             iq: z,
+            fz: None,
         }
     }
+}
+
+/// The part of the faulted stator's solve that the step's start fixes (module docs): the
+/// stationary axes' right-hand sides, the stator flux's coefficients there, the source's
+/// voltage and the stator's currents at both ends, and the supply's phase at the end.
+#[derive(Clone, Copy)]
+pub(super) struct FaultPre<T: ln::Num> {
+    /// The lanes with a fault.
+    on: T::M,
+    /// `sin, cos` of the supply's phase at the step's end.
+    ts1: (T, T),
+    /// `R_alpha`, `R_beta`.
+    r: (T, T),
+    /// `psi_x + kappa_k i_x = p_kx + q_kx psi_x` on the stator flux `psi_x` of axis x: `(p,
+    /// q)` of (alpha, d), (alpha, q), (beta, d), (beta, q).
+    ad: (T, T),
+    aq: (T, T),
+    bd: (T, T),
+    bq: (T, T),
+    /// The stator current per stator flux of each axis (`i_x = m_x + n_x psi_x`, `m_x` in
+    /// [`Pre`]'s `id`, `iq`).
+    n: (T, T),
+    /// The source's voltage (alpha, beta) at the step's start and end, the stator's current
+    /// at its start.
+    e0: (T, T),
+    e1: (T, T),
+    i0: (T, T),
+}
+
+/// `(x_alpha, x_beta)` of `(x_d, x_q)` at the rotor angle's `(sin, cos)`.
+#[inline(always)]
+fn to_ab<T: ln::Num>((s, c): (T, T), (xd, xq): (T, T)) -> (T, T) {
+    (c * xd - s * xq, s * xd + c * xq)
+}
+
+/// The source's voltage `(e_alpha, e_beta)` at the supply phase's `(sin, cos)`.
+#[inline(always)]
+fn source_ab<T: ln::Num>(k: &WindConsts<T>, (s, c): (T, T)) -> (T, T) {
+    (k.er * c - k.ei * s, k.er * s + k.ei * c)
+}
+
+/// The rotor angle's `(sin, cos)` from the supply phase's and the supply angle's: `theta_e
+/// = theta_s - delta`.
+#[inline(always)]
+fn rotor_angle<T: ln::Num>((st, ct): (T, T), (sd, cd): (T, T)) -> (T, T) {
+    (st * cd - ct * sd, ct * cd + st * sd)
+}
+
+/// [`FaultPre`] into `pre` for the lanes `on` (those with `k.fault`), from the state `s` at
+/// the step's start, its supply angle `delta0` and the step's `2 h`.
+#[inline(always)]
+pub(super) fn fault_pre<T: ln::Num>(
+    v: &WindValues<T>,
+    k: &WindConsts<T>,
+    s: &WindState<T>,
+    delta0: T,
+    pre: &mut Pre<T>,
+    on: T::M,
+) {
+    let one = T::c(1.0);
+    let unit = (T::c(0.0), one);
+    let (mut ts0, mut ts1, mut th0) = (unit, unit, unit);
+    s.theta_s.sin_cos_where(on, &mut ts0);
+    (s.theta_s + v.w_e * (k.h + k.h)).sin_cos_where(on, &mut ts1);
+    (s.theta_s - delta0).sin_cos_where(on, &mut th0);
+    let pd: [T; W] = std::array::from_fn(|i| s.psi[i]);
+    let pq: [T; W] = std::array::from_fn(|i| s.psi[W + i]);
+    let i0 = to_ab(
+        th0,
+        (dot3(&k.l_inv_d[..W], &pd), dot3(&k.l_inv_q[..W], &pq)),
+    );
+    let psi0 = to_ab(th0, (pd[0], pq[0]));
+    let e0 = source_ab(k, ts0);
+    let e1 = source_ab(k, ts1);
+    let rhs = |c: &[T; fx::N], psi: T, i: T, j: T, e0: T, e1: T| {
+        psi + c[fx::CI] * i + c[fx::CJ] * j + c[fx::CE0] * e0 + c[fx::CE1] * e1
+    };
+    let r = (
+        rhs(&k.fa, psi0.0, i0.0, s.j[0], e0.0, e1.0),
+        rhs(&k.fb, psi0.1, i0.1, s.j[1], e0.1, e1.1),
+    );
+    let (ka, kb) = (k.fa[fx::KAPPA], k.fb[fx::KAPPA]);
+    let n = (k.rho_d[0], k.rho_q[0]);
+    pre.fz = Some(FaultPre {
+        on,
+        ts1,
+        r,
+        ad: (ka * pre.id, one + ka * n.0),
+        aq: (ka * pre.iq, one + ka * n.1),
+        bd: (kb * pre.id, one + kb * n.0),
+        bq: (kb * pre.iq, one + kb * n.1),
+        n,
+        e0,
+        e1,
+        i0,
+    });
+}
+
+/// The faulted stator's fluxes at the step's end for the supply angle `sc` (module docs):
+/// `(psi_d, psi_q, (sin, cos) of the rotor angle, 1/det, r_1, r_2)`.
+#[inline(always)]
+#[allow(clippy::type_complexity)]
+fn fault_stator<T: ln::Num>(fz: &FaultPre<T>, sc: (T, T)) -> (T, T, (T, T), T, T, T) {
+    let th = rotor_angle(fz.ts1, sc);
+    let (s, c) = th;
+    let r1 = fz.r.0 - c * fz.ad.0 + s * fz.aq.0;
+    let r2 = fz.r.1 - s * fz.bd.0 - c * fz.bq.0;
+    let inv = T::c(1.0) / (c * c * fz.ad.1 * fz.bq.1 + s * s * fz.aq.1 * fz.bd.1);
+    let pd = (c * fz.bq.1 * r1 + s * fz.aq.1 * r2) * inv;
+    let pq = (c * fz.ad.1 * r2 - s * fz.bd.1 * r1) * inv;
+    (pd, pq, th, inv, r1, r2)
+}
+
+/// The faulted stator's air-gap torque and its derivative in `x_0` (module docs): the rotor
+/// angle moves with `p b x_0` (`pb`); the stationary frame has no speed voltages.
+#[inline(always)]
+fn fault_torque<T: ln::Num>(
+    v: &WindValues<T>,
+    pre: &Pre<T>,
+    fz: &FaultPre<T>,
+    sc: (T, T),
+    pb: T,
+) -> (T, T) {
+    let (pd, pq, (s, c), inv, _, _) = fault_stator(fz, sc);
+    let id = pre.id + fz.n.0 * pd;
+    let iq = pre.iq + fz.n.1 * pq;
+    let te = v.k_te * (pd * iq - pq * id);
+    let (dc, ds) = (-(s * pb), c * pb);
+    let y1 = -(dc * fz.ad.0) + ds * fz.aq.0 - (dc * fz.ad.1 * pd - ds * fz.aq.1 * pq);
+    let y2 = -(ds * fz.bd.0) - dc * fz.bq.0 - (ds * fz.bd.1 * pd + dc * fz.bq.1 * pq);
+    let dpd = (c * fz.bq.1 * y1 + s * fz.aq.1 * y2) * inv;
+    let dpq = (c * fz.ad.1 * y2 - s * fz.bd.1 * y1) * inv;
+    let did = fz.n.0 * dpd;
+    let diq = fz.n.1 * dpq;
+    let dte = v.k_te * (dpd * iq + pd * diq - dpq * id - pq * did);
+    (te, dte)
 }
 
 /// `m x` for a row-major 3x3 `m`.
@@ -337,6 +643,7 @@ pub(super) fn pre<T: ln::Num>(k: &WindConsts<T>, s: &WindState<T>) -> Pre<T> {
         b: mul3(&k.aq_inv, &bq),
         id: dot3(&k.rho_d, &bd),
         iq: dot3(&k.rho_q, &bq),
+        fz: None,
     }
 }
 
@@ -402,6 +709,10 @@ pub(super) fn torque<T: ln::Num>(
     let did = gd * (dvd + dc * pq + cw * dpq);
     let diq = gq * (dvq - dc * pd - cw * dpd);
     let dte = v.k_te * (dpd * iq + pd * diq - dpq * id - pq * did);
+    if let Some(fz) = &pre.fz {
+        let (tf, dtf) = fault_torque(v, pre, fz, sc, pb);
+        return (T::select(fz.on, tf, te), T::select(fz.on, dtf, dte));
+    }
     (te, dte)
 }
 
@@ -438,15 +749,17 @@ impl<T: ln::Num> WindOut<T> {
 /// The flux rates `f = v - R L^-1 psi + p w J psi` of the fluxes `psi` at speed `w` and
 /// supply angle `sc`, the field voltage `v_f` and the connection of `k`, and the observer's
 /// values there. With the stator open its rows of `f` are not used (the constraint replaces
-/// them); its terminal voltage is then `open . f_r -+ w_r psi` (module docs).
+/// them); its terminal voltage is then `open . f_r -+ w_r psi` (module docs). A faulted
+/// stator's voltage ([`fault_voltage`]) needs the supply phase's `(sin, cos)` and the
+/// source's currents: `fault`, where a lane is faulted.
 #[inline(always)]
 pub(super) fn rates<T: ln::Num>(
     v: &WindValues<T>,
     k: &WindConsts<T>,
     psi: &[T; FLUXES],
     v_f: T,
-    w: T,
-    sc: (T, T),
+    (w, sc): (T, (T, T)),
+    fault: Option<((T, T), [T; 2])>,
 ) -> ([T; FLUXES], WindOut<T>) {
     let one = T::c(1.0);
     let pd: [T; W] = std::array::from_fn(|i| psi[i]);
@@ -454,28 +767,37 @@ pub(super) fn rates<T: ln::Num>(
     let i_d = mul3(&k.l_inv_d, &pd);
     let i_q = mul3(&k.l_inv_q, &pq);
     let wr = v.pp * w;
-    let (vsd, vsq) = source(k, sc, false);
+    let (mut vsd, mut vsq) = source(k, sc, false);
     let mut f = [T::c(0.0); FLUXES];
     for i in 0..W {
         f[i] = -(k.r_d[i] * i_d[i]);
         f[W + i] = -(k.r_q[i] * i_q[i]);
+    }
+    let (id, iq) = (i_d[0], i_q[0]);
+    if let Some((ts, j)) = fault {
+        let mut f0 = f;
+        f0[0] = f0[0] + wr * pq[0];
+        f0[1] = f0[1] + v_f;
+        f0[W] = f0[W] - wr * pd[0];
+        let (vd, vq) = fault_voltage(k, &f0, (id, iq), wr, rotor_angle(ts, sc), (ts, j));
+        vsd = vsd + k.fault * vd;
+        vsq = vsq + k.fault * vq;
     }
     f[0] = f[0] + (vsd + wr * pq[0]);
     f[1] = f[1] + v_f;
     f[W] = f[W] + (vsq - wr * pd[0]);
     let fd: [T; W] = std::array::from_fn(|i| f[i]);
     let fq: [T; W] = std::array::from_fn(|i| f[W + i]);
-    let did = dot3(&k.l_inv_d[..W], &fd) * k.closed;
-    let diq = dot3(&k.l_inv_q[..W], &fq) * k.closed;
-    let (id, iq) = (i_d[0], i_q[0]);
-    let open = one - k.closed;
+    let did = dot3(&k.l_inv_d[..W], &fd) * k.live;
+    let diq = dot3(&k.l_inv_q[..W], &fq) * k.live;
+    let open = one - k.live;
     let vd =
         vsd - k.r_src * id - k.l_src * (did - wr * iq) + open * (dot3(&v.open_d, &fd) - wr * pq[0]);
     let vq =
         vsq - k.r_src * iq - k.l_src * (diq + wr * id) + open * (dot3(&v.open_q, &fq) + wr * pd[0]);
     let out = WindOut {
         te: v.k_te * (pd[0] * iq - pq[0] * id),
-        te_rate: v.k_te * (fd[0] * iq + pd[0] * diq - fq[0] * id - pq[0] * did) * k.closed,
+        te_rate: v.k_te * (fd[0] * iq + pd[0] * diq - fq[0] * id - pq[0] * did) * k.live,
         id: k.i_c * id - k.i_s * iq,
         iq: k.i_s * id + k.i_c * iq,
         vd: k.v_scale * vd,
@@ -484,17 +806,48 @@ pub(super) fn rates<T: ln::Num>(
     (f, out)
 }
 
+/// A faulted stator's terminal voltage in the rotor's frame (module docs) from the flux
+/// rates `f0` without it, the stator currents `i`, the rotor's electrical speed `wr` and
+/// angle `th`, the supply phase `ts` and the source's currents `j`: across a fault path
+/// `v_k = rf (j_k - i_k)`; alpha supplied (line to line) `v_a = e_a - R i_a - L di_a/dt`,
+/// solved with `di_a/dt`, which depends on `v_a` through the stator's inverse inductance.
+#[inline(always)]
+fn fault_voltage<T: ln::Num>(
+    k: &WindConsts<T>,
+    f0: &[T; FLUXES],
+    (id, iq): (T, T),
+    wr: T,
+    (s, c): (T, T),
+    (ts, j): ((T, T), [T; 2]),
+) -> (T, T) {
+    let one = T::c(1.0);
+    let (ia, ib) = to_ab((s, c), (id, iq));
+    let vb = k.fb[fx::RF] * (j[1] - ib);
+    let va_fault = k.fa[fx::RF] * (j[0] - ia);
+    // di/dt in the rotor's frame without the stator voltage, and per unit of it.
+    let kd = dot3(&k.l_inv_d[..W], &std::array::from_fn(|i| f0[i]));
+    let kq = dot3(&k.l_inv_q[..W], &std::array::from_fn(|i| f0[W + i]));
+    let (ld, lq) = (k.l_inv_d[0], k.l_inv_q[0]);
+    let (ea, _) = source_ab(k, ts);
+    // di_a/dt = Re(e^(j th) (di/dt + j wr i)) with v_d = c v_a + s v_b, v_q = c v_b - s v_a.
+    let known = c * s * (ld - lq) * vb + c * kd - s * kq - wr * (c * iq + s * id);
+    let va_sup = (ea - k.r_sa * ia - k.l_sa * known) / (one + k.l_sa * (c * c * ld + s * s * lq));
+    let va = k.sup_a * va_sup + (one - k.sup_a) * va_fault;
+    (c * va + s * vb, c * vb - s * va)
+}
+
 /// The fluxes at the step's end for the accepted motor speed `w1` and supply angle `sc`
-/// (the exact solve of the module docs), with their rates and the observer's values.
+/// (the exact solve of the module docs), with their rates, the observer's values and the
+/// source's currents `j` (from `j0` at the step's start, where a lane is faulted).
 #[inline(always)]
 pub(super) fn accept<T: ln::Num>(
     v: &WindValues<T>,
     k: &WindConsts<T>,
     pre: &Pre<T>,
-    v_f: T,
+    (v_f, j0): (T, [T; 2]),
     w1: T,
     sc: (T, T),
-) -> ([T; FLUXES], [T; FLUXES], WindOut<T>) {
+) -> ([T; FLUXES], [T; FLUXES], WindOut<T>, [T; 2]) {
     let (pd, pq, _, _, cw, _, hvd, hvq) = stator(v, k, pre, w1, sc);
     let mut psi = [T::c(0.0); FLUXES];
     for i in 0..W {
@@ -503,8 +856,27 @@ pub(super) fn accept<T: ln::Num>(
         psi[i] = pre.a[i] + hvd * al + cw * pq * al;
         psi[W + i] = pre.b[i] + hvq * be - cw * pd * be;
     }
-    let (f, out) = rates(v, k, &psi, v_f, w1, sc);
-    (psi, f, out)
+    let mut j = j0;
+    let mut fault = None;
+    if let Some(fz) = &pre.fz {
+        let (fd, fq, th, _, _, _) = fault_stator(fz, sc);
+        for i in 0..W {
+            let fi = pre.a[i] + fd * k.ad_inv[i * W];
+            let fqi = pre.b[i] + fq * k.aq_inv[i * W];
+            psi[i] = T::select(fz.on, fi, psi[i]);
+            psi[W + i] = T::select(fz.on, fqi, psi[W + i]);
+        }
+        let i1 = to_ab(th, (pre.id + fz.n.0 * fd, pre.iq + fz.n.1 * fq));
+        let upd = |c: &[T; fx::N], j0: T, e0: T, e1: T, i0: T, i1: T| {
+            c[fx::JS] * j0 + c[fx::JT0] * e0 + c[fx::JT1] * e1 + c[fx::JN0] * i0 + c[fx::JN1] * i1
+        };
+        let ja = upd(&k.fa, j0[0], fz.e0.0, fz.e1.0, fz.i0.0, i1.0);
+        let jb = upd(&k.fb, j0[1], fz.e0.1, fz.e1.1, fz.i0.1, i1.1);
+        j = [T::select(fz.on, ja, j0[0]), T::select(fz.on, jb, j0[1])];
+        fault = Some((fz.ts1, j));
+    }
+    let (f, out) = rates(v, k, &psi, v_f, (w1, sc), fault);
+    (psi, f, out, j)
 }
 
 /// A lane's windings across a switching from the constants `old` to `new` (module docs): the
@@ -517,15 +889,26 @@ pub(super) fn switch_state<F: Real>(
     w: F,
     sc: (F, F),
 ) {
+    let zero = F::zero();
     for (off, l_inv, open) in [(0, &old.l_inv_d, &v.open_d), (W, &old.l_inv_q, &v.open_q)] {
         let psi: [F; W] = std::array::from_fn(|i| s.psi[off + i]);
-        if new.closed == F::zero() {
+        if new.live == zero {
             s.psi[off] = dot3(open, &psi);
         } else {
             // From an open stator the current is zero and nothing changes.
-            let i_s = dot3(&l_inv[..W], &psi) * old.closed;
+            let i_s = dot3(&l_inv[..W], &psi) * old.live;
             s.psi[off] = s.psi[off] + (new.l_src - old.l_src) * i_s;
         }
     }
-    s.f = rates(v, new, &s.psi, s.v_f, w, sc).0;
+    let ts = s.theta_s.sin_cos();
+    if new.fault != zero {
+        // The source's currents are the stator's at the fault's start (no fault current
+        // yet through the inductances).
+        let pd: [F; W] = std::array::from_fn(|i| s.psi[i]);
+        let pq: [F; W] = std::array::from_fn(|i| s.psi[W + i]);
+        let i = (dot3(&new.l_inv_d[..W], &pd), dot3(&new.l_inv_q[..W], &pq));
+        let (ia, ib) = to_ab(rotor_angle(ts, sc), i);
+        s.j = [ia, ib];
+    }
+    s.f = rates(v, new, &s.psi, s.v_f, (w, sc), Some((ts, s.j))).0;
 }

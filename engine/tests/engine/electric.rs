@@ -275,6 +275,9 @@ enum Mode {
     Star { scale: f64, jump: f64 },
     /// The terminals shorted.
     Shorted,
+    /// A fault fed by the source: three-phase through `r_f` per phase, or (`bc`) between
+    /// lines b and c through `r_f`.
+    Fault { bc: bool, r_f: f64 },
     /// No stator current.
     Open,
 }
@@ -323,8 +326,20 @@ fn switchings(w: &Windings) -> Vec<(f64, Switch)> {
                 out.push((e.t_s, Switch::Stator(dip)));
                 out.push((end, full));
             }
-            EventKind::ShortCircuit { reconnect } => {
-                out.push((e.t_s, Switch::Stator(Mode::Shorted)));
+            EventKind::ShortCircuit {
+                reconnect,
+                line_to_line,
+                resistance_ohm,
+            } => {
+                let fault = if line_to_line || resistance_ohm > 0.0 {
+                    Mode::Fault {
+                        bc: line_to_line,
+                        r_f: resistance_ohm,
+                    }
+                } else {
+                    Mode::Shorted
+                };
+                out.push((e.t_s, Switch::Stator(fault)));
                 out.push((
                     end,
                     if reconnect {
@@ -387,6 +402,9 @@ struct Reference {
     delta0: f64,
     steps: u32,
     t: f64,
+    /// The source's currents in alpha and beta (phase a's axis and 90 deg ahead), integrated
+    /// with a fault fed through a resistance.
+    js: [f64; 2],
 }
 
 impl Reference {
@@ -453,6 +471,7 @@ impl Reference {
             delta0: w.supply.switch_on_angle_rad,
             steps: 0,
             t: 0.0,
+            js: [0.0; 2],
         }
     }
 
@@ -515,6 +534,7 @@ impl Reference {
         let h = 0.5 * dt;
         let psi1 = z.rows(0, n).into_owned();
         let a1 = [z[n], z[n + 1]];
+        let js1 = [z[n + 2], z[n + 3]];
         let w1: [f64; 2] = std::array::from_fn(|k| self.w[k] + h * (self.a[k] + a1[k]));
         let phi1: [f64; 2] = std::array::from_fn(|k| {
             self.phi[k] + dt * self.w[k] + 0.25 * dt * dt * (self.a[k] + a1[k])
@@ -528,13 +548,101 @@ impl Reference {
             r_psi[0] = i[0];
             r_psi[self.nd] = i[self.nd];
         }
+        // The source's currents are held unless a fault is fed.
+        let mut r_j = [js1[0] - self.js[0], js1[1] - self.js[1]];
+        if let Mode::Fault { bc, r_f } = self.mode {
+            let t1 = self.t + dt;
+            let (rows, rj) = self.fault_rows(dt, (&psi1, phi1[0], t1), js1, (bc, r_f));
+            r_psi[0] = rows[0];
+            r_psi[self.nd] = rows[1];
+            r_j = rj;
+        }
         let t_sh = self.k * (phi1[0] - phi1[1]) + self.c * (w1[0] - w1[1]);
         let t_e = self.torque(&psi1);
-        let mut out = DVector::zeros(n + 2);
+        let mut out = DVector::zeros(n + 4);
         out.rows_mut(0, n).copy_from(&r_psi);
         out[n] = self.j[0] * a1[0] - (t_e - t_sh);
         out[n + 1] = self.j[1] * a1[1] - t_sh;
+        out[n + 2] = r_j[0];
+        out[n + 3] = r_j[1];
         out
+    }
+
+    /// The source's phase voltages in alpha and beta at `t` (amplitude-invariant Clarke
+    /// transform of `sqrt(2/3) V cos(w t + a_on - k 120 deg)`).
+    fn source_ab(&self, t: f64) -> [f64; 2] {
+        let a = self.we * t + self.delta0;
+        [self.vb * a.cos(), self.vb * a.sin()]
+    }
+
+    /// The stator's flux and current in alpha and beta with the rotor's d axis at `p phi`.
+    fn stationary(&self, psi: &DVector<f64>, phi: f64) -> ([f64; 2], [f64; 2]) {
+        let i = self.l_mach.clone().try_inverse().unwrap() * psi;
+        let th = self.pp * phi;
+        let rot = |d: f64, q: f64| [d * th.cos() - q * th.sin(), d * th.sin() + q * th.cos()];
+        (rot(psi[0], psi[self.nd]), rot(i[0], i[self.nd]))
+    }
+
+    /// The fault's axes: for each of alpha and beta, its fault path's resistance (`None`:
+    /// supplied through the source, no fault current in it). Written here from the phase
+    /// quantities: a three-phase fault through `r_f` per phase, `v_k = r_f (j_k - i_k)` in
+    /// either axis; between lines b and c, no fault current in alpha (it enters b and leaves
+    /// c), and beta's `v_beta = (v_b - v_c)/sqrt(3) = r_f i_f / sqrt(3)` with the fault
+    /// current `i_f = sqrt(3)/2 (j_beta - i_beta)`: `r_f / 2`.
+    fn fault_paths(bc: bool, r_f: f64) -> [Option<f64>; 2] {
+        if bc {
+            [None, Some(0.5 * r_f)]
+        } else {
+            [Some(r_f); 2]
+        }
+    }
+
+    /// A fed fault's rows at the step's end (`psi1`, motor angle `phi1`, time `t1`): the
+    /// trapezoidal rule in the stationary frame on the stator's `dpsi_k/dt = v_k - R_s i_k`
+    /// and on the source's `L dj_k/dt = e_k - R j_k - v_k` (algebraic without `L`), with
+    /// `v_k = r (j_k - i_k)` across a fault path (bolted: `v_k = 0`, the source's current not
+    /// needed), and an axis without a fault path supplied, `j_k = i_k`.
+    fn fault_rows(
+        &self,
+        dt: f64,
+        (psi1, phi1, t1): (&DVector<f64>, f64, f64),
+        js1: [f64; 2],
+        (bc, r_f): (bool, f64),
+    ) -> ([f64; 2], [f64; 2]) {
+        let h = 0.5 * dt;
+        let rs = self.r_mach[0];
+        let (p0, i0) = self.stationary(&self.psi, self.phi[0]);
+        let (p1, i1) = self.stationary(psi1, phi1);
+        let (e0, e1) = (self.source_ab(self.t), self.source_ab(t1));
+        let (rsrc, lsrc) = (self.src_r, self.src_l);
+        let mut rows = [0.0; 2];
+        let mut rj = [0.0; 2];
+        for (k, path) in Self::fault_paths(bc, r_f).into_iter().enumerate() {
+            match path {
+                None => {
+                    let v0 = e0[k] + e1[k];
+                    rows[k] = (p1[k] + lsrc * i1[k]) - (p0[k] + lsrc * i0[k]) - h * v0
+                        + h * (rs + rsrc) * (i0[k] + i1[k]);
+                    rj[k] = js1[k] - i1[k];
+                }
+                Some(0.0) => {
+                    rows[k] = p1[k] - p0[k] + h * rs * (i0[k] + i1[k]);
+                    rj[k] = js1[k];
+                }
+                Some(r) => {
+                    let v0 = r * (self.js[k] - i0[k]);
+                    let v1 = r * (js1[k] - i1[k]);
+                    rows[k] = p1[k] - p0[k] - h * (v0 + v1) + h * rs * (i0[k] + i1[k]);
+                    rj[k] = if lsrc > 0.0 {
+                        lsrc * (js1[k] - self.js[k])
+                            - h * (e0[k] + e1[k] - rsrc * (self.js[k] + js1[k]) - (v0 + v1))
+                    } else {
+                        e1[k] - rsrc * js1[k] - v1
+                    };
+                }
+            }
+        }
+        (rows, rj)
     }
 
     /// One step: dense Newton with a central-difference Jacobian, each unknown on its own
@@ -542,16 +650,28 @@ impl Reference {
     /// times the shaft's stiffness, is the residual's noise floor).
     fn step(&mut self, dt: f64, psi_scale: f64, a_scale: f64) {
         let n = self.psi.len();
-        let mut z = DVector::zeros(n + 2);
+        let mut z = DVector::zeros(n + 4);
         z.rows_mut(0, n).copy_from(&self.psi);
         z[n] = self.a[0];
         z[n + 1] = self.a[1];
-        let scale = |j: usize| if j < n { psi_scale } else { a_scale };
+        z[n + 2] = self.js[0];
+        z[n + 3] = self.js[1];
+        let m = n + 4;
+        let i_scale = psi_scale / self.src_l.max(1e-3);
+        let scale = |j: usize| {
+            if j < n {
+                psi_scale
+            } else if j < n + 2 {
+                a_scale
+            } else {
+                i_scale
+            }
+        };
         let mut converged = false;
         for _ in 0..30 {
             let r0 = self.residual(dt, &z);
-            let mut jac = DMatrix::zeros(n + 2, n + 2);
-            for j in 0..n + 2 {
+            let mut jac = DMatrix::zeros(m, m);
+            for j in 0..m {
                 let e = 1e-6 * scale(j);
                 let mut zp = z.clone();
                 zp[j] += e;
@@ -562,7 +682,7 @@ impl Reference {
             }
             let dz = jac.lu().solve(&r0).unwrap();
             z -= &dz;
-            if (0..n + 2).all(|j| dz[j].abs() <= 1e-10 * scale(j)) {
+            if (0..m).all(|j| dz[j].abs() <= 1e-10 * scale(j)) {
                 converged = true;
                 break;
             }
@@ -580,6 +700,7 @@ impl Reference {
         self.delta = (d + PI).rem_euclid(TAU) - PI;
         self.a = a1;
         self.psi = z.rows(0, n).into_owned();
+        self.js = [z[n + 2], z[n + 3]];
     }
 
     /// The switchings due at the step's end just taken (each at the step end nearest its
@@ -634,6 +755,10 @@ impl Reference {
             self.psi = l_new * i;
         }
         self.mode = m;
+        if let Mode::Fault { .. } = m {
+            // The source's currents at the fault's start are the stator's.
+            self.js = self.stationary(&self.psi, self.phi[0]).1;
+        }
     }
 
     /// Phase a's line current and the terminal (phase) voltage (space-vector amplitude) now;
@@ -669,6 +794,7 @@ impl Reference {
                 )
             }
             Mode::Shorted => (0.0, 0.0),
+            Mode::Fault { bc, r_f } => self.fault_voltage(bc, r_f),
             Mode::Open => {
                 // The residual voltage: the stator flux's rate from the rotor's, less the
                 // speed voltage.
@@ -694,6 +820,54 @@ impl Reference {
             }
         };
         (ia, vd.hypot(vq))
+    }
+}
+
+impl Reference {
+    /// A fed fault's terminal voltage (d, q) now: across a fault path `r (j_k - i_k)`; an
+    /// axis supplied through the source `e - R i - L di/dt`, whose current's rate depends
+    /// on the voltage itself: linear in it, so solved from two evaluations of the stator's
+    /// rates at trial voltages.
+    fn fault_voltage(&self, bc: bool, r_f: f64) -> (f64, f64) {
+        let (_, i) = self.stationary(&self.psi, self.phi[0]);
+        let th = self.pp * self.phi[0];
+        let wr = self.pp * self.w[0];
+        let l_inv = self.l_mach.clone().try_inverse().unwrap();
+        let r = &self.circuit(self.mode).1;
+        let e = self.source_ab(self.t);
+        let paths = Self::fault_paths(bc, r_f);
+        let mut v = [0.0; 2];
+        for k in 0..2 {
+            if let Some(rk) = paths[k] {
+                v[k] = rk * (self.js[k] - i[k]);
+            }
+        }
+        // d/dt of the stator's alpha current at stationary voltages `v`.
+        let rate_a = |v: [f64; 2]| {
+            let (vd, vq) = (
+                v[0] * th.cos() + v[1] * th.sin(),
+                -v[0] * th.sin() + v[1] * th.cos(),
+            );
+            let ir = &l_inv * &self.psi;
+            let mut f = -ir.component_mul(r);
+            f[0] += vd + wr * self.psi[self.nd];
+            f[self.nd] += vq - wr * self.psi[0];
+            if self.field.is_some() {
+                f[1] += self.v_f;
+            }
+            let di = &l_inv * f;
+            let (did, diq) = (di[0] - wr * ir[self.nd], di[self.nd] + wr * ir[0]);
+            did * th.cos() - diq * th.sin()
+        };
+        if paths[0].is_none() {
+            let g = |va: f64| va - (e[0] - self.src_r * i[0] - self.src_l * rate_a([va, v[1]]));
+            let (g0, g1) = (g(0.0), g(1.0));
+            v[0] = -g0 / (g1 - g0);
+        }
+        (
+            v[0] * th.cos() + v[1] * th.sin(),
+            -v[0] * th.sin() + v[1] * th.cos(),
+        )
     }
 }
 
@@ -837,6 +1011,347 @@ fn induction_dip_transfer_and_fault_match_the_dense_newton_reference() {
 fn synchronous_field_event_and_cleared_fault_match_the_dense_newton_reference() {
     let (rec, _, _) = against_reference(SYNCHRONOUS_EVENTS);
     event_windows_match(SYNCHRONOUS_EVENTS, &rec);
+}
+
+/// `base` with its events replaced by `events` (the text from its first `[[event]]` to its
+/// `[simulation]`).
+fn with_events(base: &str, events: &str) -> String {
+    let from = base.find("[[event]]").expect("events");
+    let to = base.find("[simulation]").expect("simulation");
+    format!("{}{events}{}", &base[..from], &base[to..])
+}
+
+/// The induction train through the faults fed by the source: a bolted line-to-line fault
+/// and a three-phase one through 2 ohm per phase, each cleared with the motor supplied
+/// again, then a line-to-line fault through 1 ohm that leaves it disconnected.
+fn induction_fed_faults() -> String {
+    with_events(
+        INDUCTION_EVENTS,
+        r#"[[event]]
+name = "bc"
+kind = "short_circuit"
+phases = "bc"
+t_s = 1.2
+duration_s = 0.08
+reconnect = true
+
+[[event]]
+name = "abc_r"
+kind = "short_circuit"
+fault_resistance_ohm = 2.0
+t_s = 1.6
+duration_s = 0.1
+reconnect = true
+
+[[event]]
+name = "bc_r"
+kind = "short_circuit"
+phases = "bc"
+fault_resistance_ohm = 1.0
+t_s = 2.1
+duration_s = 0.1
+
+"#,
+    )
+}
+
+#[test]
+fn induction_faults_fed_by_the_source_match_the_dense_newton_reference() {
+    let text = induction_fed_faults();
+    let (rec, _, _) = against_reference(&text);
+    let v_b = (2.0f64 / 3.0).sqrt() * 6600.0;
+    let at = |t0: f64| rec.iter().find(|x| x[0] >= t0).unwrap();
+    // A line-to-line fault leaves the alpha axis fed (the terminal voltage is not zero, as
+    // in a bolted three-phase fault), and 2 ohm per phase against the source's 0.72 ohm
+    // holds a good part of the voltage.
+    let bc = at(1.25)[5] / v_b;
+    assert!(
+        bc > 0.2 && bc < 0.9,
+        "line-to-line fault: terminal voltage {bc}"
+    );
+    let abc = at(1.65)[5] / v_b;
+    assert!(
+        abc > 0.3 && abc < 0.95,
+        "resistive fault: terminal voltage {abc}"
+    );
+    event_windows_match(&text, &rec);
+}
+
+/// Every step's record of `text` (the engine's).
+fn records(text: &str) -> Vec<[f64; 6]> {
+    let p = SolverParams::<f64>::from_train(&train(text));
+    let mut rec = Rec::default();
+    assert_eq!(
+        integrate(&p, &mut rec).status,
+        torsim_engine::solver::Status::Ok
+    );
+    rec.0
+}
+
+/// The largest difference of each recorded signal between two runs over their peak.
+fn differences(a: &[[f64; 6]], b: &[[f64; 6]]) -> [f64; 6] {
+    assert_eq!(a.len(), b.len());
+    let mut peak = [0.0f64; 6];
+    let mut diff = [0.0f64; 6];
+    for (x, y) in a.iter().zip(b) {
+        for q in 0..6 {
+            peak[q] = peak[q].max(x[q].abs());
+            diff[q] = diff[q].max((x[q] - y[q]).abs());
+        }
+    }
+    std::array::from_fn(|q| diff[q] / peak[q].max(1e-300))
+}
+
+/// A three-phase fault through a vanishing resistance against the bolted one: the
+/// faulted connection integrates the stator in the stationary frame (module docs of the
+/// windings' step), the shorted one in the rotor's, so they agree to the trapezoidal rule's
+/// discretisation error, `(w dt)^2/12` of about 1e-4 at 50 Hz and 0.1 ms, not to
+/// rounding: 1e-3 of each signal's peak.
+#[test]
+fn a_fault_through_a_vanishing_resistance_is_the_bolted_one() {
+    let event = |r: f64| {
+        with_events(
+            INDUCTION_EVENTS,
+            &format!(
+                "[[event]]\nname = \"f\"\nkind = \"short_circuit\"\n\
+                 fault_resistance_ohm = {r:e}\nt_s = 1.2\nduration_s = 0.1\nreconnect = true\n\n"
+            ),
+        )
+    };
+    let d = differences(&records(&event(1e-9)), &records(&event(0.0)));
+    let show: Vec<String> = d[1..].iter().map(|x| format!("{x:.2e}")).collect();
+    println!("T_e, T_shaft, w, i_a, v_t through 1e-9 ohm against bolted: {show:?}");
+    assert!(d[1..].iter().all(|&x| x < 1e-3), "{show:?}");
+}
+
+/// A single-cage induction motor held at standstill by a huge inertia behind a 60 MVA
+/// source, supplied from `t = 0`, then a fault from 0.3 s to the end of the run; `FAULT`
+/// is replaced by the event's keys.
+const STANDSTILL_FAULT: &str = r#"
+name = "standstill-fault"
+[motor]
+model = "induction"
+rotor = "single_cage"
+rated_power_w = 2.0e6
+poles = 2
+line_frequency_hz = 50.0
+rated_apparent_power_va = 2.3e6
+rated_voltage_v = 6600.0
+stator_resistance_ohm = 0.3
+stator_leakage_h = 0.0068
+magnetising_h = 0.30
+rotor_resistance_ohm = 0.5
+rotor_leakage_h = 0.0035
+load_torque_scale = 0.0
+
+[supply]
+short_circuit_mva = 60.0
+x_over_r = 10.0
+switch_on_angle_deg = 25.0
+
+[[event]]
+name = "fault"
+kind = "short_circuit"
+t_s = 0.3
+duration_s = 0.7
+FAULT
+
+[simulation]
+dt_s = 1e-4
+t_end_s = 1.0
+
+[[train.node]]
+name = "motor"
+inertia_kgm2 = 1.0e12
+[[train.node]]
+name = "pump"
+inertia_kgm2 = 1.0e12
+load_share = 1.0
+[[train.element]]
+name = "shaft"
+from = "motor"
+to = "pump"
+kind = "shaft"
+stiffness_nm_per_rad = 2.0e6
+"#;
+
+/// Every step's time and phase currents.
+#[derive(Default)]
+struct Phases(Vec<(f64, [f64; 3])>);
+
+impl Observer<f64> for Phases {
+    fn observe(&mut self, s: &StepState<f64>) {
+        self.0.push((s.t, s.phase_current));
+    }
+}
+
+/// The fault's steady state at standstill against a phasor solution written here in phase
+/// coordinates: at standstill the machine is a linear, time-invariant impedance per phase,
+/// `Z_m = Z_ss - Z_sr Z_rr^-1 Z_rs` at the line frequency from its circuit's matrices (`R +
+/// j w L`, the rotor shorted), in star with an isolated neutral; the source `E_k` behind
+/// `Z_s = R + j w L` per phase; the fault between b and c through `R_f`, or from each phase
+/// through `R_f` to a floating star point; nodal analysis on the terminals, the machine's
+/// neutral and the fault's star point (no Park transform, no symmetrical components). The
+/// simulated currents' fundamentals over the last 10 cycles (the transients, with time
+/// constants of at most some 20 ms, have decayed over 0.5 s) agree within 1e-3 of their
+/// amplitude: the trapezoidal rule's phase error at 1/200 of a cycle is `(w dt)^2/12`,
+/// about 1e-4.
+#[test]
+fn fed_faults_at_standstill_match_a_phasor_solution_in_phase_coordinates() {
+    use nalgebra::{Complex, DMatrix, DVector};
+    let j = Complex::new(0.0, 1.0);
+    let cases = [
+        ("phases = \"bc\"", true, 0.0),
+        ("phases = \"bc\"\nfault_resistance_ohm = 5.0", true, 5.0),
+        ("fault_resistance_ohm = 3.0", false, 3.0),
+    ];
+    for (keys, bc, r_f) in cases {
+        let text = STANDSTILL_FAULT.replace("FAULT", keys);
+        let t = train(&text);
+        let w = t.motor.windings.clone().unwrap();
+        let p = SolverParams::<f64>::from_train(&t);
+        let mut rec = Phases::default();
+        assert_eq!(
+            integrate(&p, &mut rec).status,
+            torsim_engine::solver::Status::Ok
+        );
+        let we = w.supply.omega();
+        // The machine per phase at standstill (one axis: the cage is symmetric).
+        let c = &w.circuit;
+        let nd = c.d.size();
+        let l = c.inductance();
+        let r = c.resistances(1.0);
+        let z = DMatrix::<Complex<f64>>::from_fn(nd, nd, |a, b| {
+            let rr = if a == b { r[a] } else { 0.0 };
+            Complex::new(rr, 0.0) + j * we * l[(a, b)]
+        });
+        let zrr = z.view((1, 1), (nd - 1, nd - 1)).into_owned();
+        let zrr_inv = zrr.try_inverse().unwrap();
+        let zsr = z.view((0, 1), (1, nd - 1)).into_owned();
+        let zrs = z.view((1, 0), (nd - 1, 1)).into_owned();
+        let z_m = z[(0, 0)] - (zsr * zrr_inv * zrs)[(0, 0)];
+        let z_s = Complex::new(w.supply.resistance_ohm, we * w.supply.inductance_h);
+        let e = |k: usize| {
+            let a = w.supply.switch_on_angle_rad - k as f64 * 2.0 * PI / 3.0;
+            Complex::new(a.cos(), a.sin()) * w.supply.peak_phase_voltage()
+        };
+        // Nodes: terminals a, b, c, the machine's neutral n, the fault's star point f.
+        let mut y = DMatrix::<Complex<f64>>::zeros(5, 5);
+        let mut inj = DVector::<Complex<f64>>::zeros(5);
+        let branch = |y: &mut DMatrix<Complex<f64>>, a: usize, b: usize, g: Complex<f64>| {
+            y[(a, a)] += g;
+            y[(b, b)] += g;
+            y[(a, b)] -= g;
+            y[(b, a)] -= g;
+        };
+        let one = Complex::new(1.0, 0.0);
+        for k in 0..3 {
+            y[(k, k)] += one / z_s;
+            inj[k] += e(k) / z_s;
+            branch(&mut y, k, 3, one / z_m);
+        }
+        if bc {
+            if r_f > 0.0 {
+                branch(&mut y, 1, 2, one / r_f);
+            }
+        } else {
+            for k in 0..3 {
+                branch(&mut y, k, 4, one / r_f);
+            }
+        }
+        // A bolted b-c fault: b and c at one potential (c's row becomes the constraint, its
+        // currents go into b's). The sources tie the terminals to ground through Z_s, so the
+        // machine's neutral and the fault's star point are determined; a line-to-line fault
+        // has no star point (its row pinned to zero).
+        if bc && r_f == 0.0 {
+            // v_b = v_c: replace c's row by the constraint and add c's injection to b's.
+            let row_c = y.row(2).into_owned();
+            let inj_c = inj[2];
+            for col in 0..5 {
+                y[(1, col)] += row_c[col];
+                y[(2, col)] = Complex::new(0.0, 0.0);
+            }
+            inj[1] += inj_c;
+            inj[2] = Complex::new(0.0, 0.0);
+            y[(2, 1)] = one;
+            y[(2, 2)] = -one;
+        }
+        if bc {
+            y[(4, 4)] = one;
+        }
+        let v = y.lu().solve(&inj).unwrap();
+        let want: Vec<Complex<f64>> = (0..3).map(|k| (v[k] - v[3]) / z_m).collect();
+        // The simulation's fundamentals over the last 10 cycles: i_k = Re(I_k e^(j w t)).
+        let period = 2.0 * PI / we;
+        let from = 1.0 - 10.0 * period;
+        let tail: Vec<&(f64, [f64; 3])> = rec.0.iter().filter(|(t, _)| *t > from + 1e-9).collect();
+        assert_eq!(tail.len(), 2000);
+        let peak = want.iter().map(|x| x.norm()).fold(0.0, f64::max);
+        for (k, want_k) in want.iter().enumerate() {
+            let got: Complex<f64> = tail
+                .iter()
+                .map(|(t, i)| Complex::new(0.0, -we * t).exp() * i[k])
+                .sum::<Complex<f64>>()
+                * (2.0 / tail.len() as f64);
+            let err = (got - want_k).norm() / peak;
+            println!(
+                "{keys:?}: phase {k} current {:.2} A at {:.2} deg, phasor {:.2} A at {:.2} deg: {err:.2e}",
+                got.norm(),
+                got.arg().to_degrees(),
+                want_k.norm(),
+                want_k.arg().to_degrees()
+            );
+            assert!(err < 1e-3, "{keys}: phase {k} {err:.3e}");
+        }
+    }
+}
+
+/// The synchronous train with its field applied by an event, then a bolted line-to-line
+/// fault cleared with the motor supplied again, behind a source without inductance (the
+/// source's currents algebraic), and a resistive three-phase fault.
+fn synchronous_fed_faults() -> String {
+    with_events(
+        SYNCHRONOUS_EVENTS,
+        r#"[[event]]
+name = "excite"
+kind = "field_apply"
+t_s = 0.35
+
+[[event]]
+name = "bc"
+kind = "short_circuit"
+phases = "bc"
+t_s = 1.0
+duration_s = 0.1
+reconnect = true
+window_s = 0.3
+
+[[event]]
+name = "abc_r"
+kind = "short_circuit"
+fault_resistance_ohm = 0.5
+t_s = 1.6
+duration_s = 0.1
+reconnect = true
+window_s = 0.3
+
+"#,
+    )
+    .replace(
+        "resistance_ohm = 0.05\ninductance_h = 0.002",
+        "resistance_ohm = 0.3\ninductance_h = 0.0",
+    )
+}
+
+#[test]
+fn synchronous_faults_fed_by_the_source_match_the_dense_newton_reference() {
+    let text = synchronous_fed_faults();
+    assert!(
+        text.contains("inductance_h = 0.0\n"),
+        "the source without inductance"
+    );
+    let (rec, _, _) = against_reference(&text);
+    event_windows_match(&text, &rec);
 }
 
 /// The induction train started star-delta: a dip and a cleared fault in the star stage, the

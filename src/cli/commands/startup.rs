@@ -133,6 +133,7 @@ pub(super) fn print_crosscheck(r: &crate::bench::Crosscheck, json_out: bool) -> 
             let unit = match m.kind {
                 crate::crosscheck::Kind::Relative => "",
                 crate::crosscheck::Kind::AbsoluteSeconds => " s",
+                crate::crosscheck::Kind::AbsolutePerUnit => " p.u.",
             };
             println!(
                 "{:<w$} {:>12.3e} {:>12.3e} {:>8} {:>10}  {}",
