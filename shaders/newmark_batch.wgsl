@@ -518,6 +518,14 @@ fn turning(y0: real, y1: real, d0: real, d1: real) -> vec3<real> {
 }
 
 // `Hermite::crossing`: where y(s) = level for a rising crossing (linear guess, three Newton
+
+// The step's constants at dt: the train's (b = dt^2/4, g = dt/2), a winding model's flux
+// constants for the connection in use.
+fn set_step(dt: real) {
+    make_consts(0.25 * dt * dt, 0.5 * dt);
+    if (WINDINGS != 0u) { make_wind_consts(0.5 * dt); }
+}
+
 // steps, kept in [0, 1]).
 fn hermite_crossing(y0: real, y1: real, d0: real, d1: real, level: real) -> real {
     var s: real = 1.0;
@@ -724,15 +732,18 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         if (adaptive) { s.level = min(P.level0, P.levels); }
         s.newton_c = NEVER;
         s.w_exc = e0.w_exc;
+        if (WINDINGS != 0u) {
+            // The flux error estimate's history: the first step's (`start` on the CPU).
+            WS.f_prev = WS.f;
+            WS.dt_prev = P.dt;
+            if (adaptive) { WS.dt_prev = ldexp(P.dt_min, i32(s.level)); }
+        }
         observe(&s, 0u, 0.0, 0.0, s.a, e0, wo0, s.theta);
     }
     // Step control (engine/src/solver/newmark.rs): steps of dt_min 2^level, time in dt_min ticks.
     var dt = P.dt;
     if (adaptive) { dt = ldexp(P.dt_min, i32(s.level)); }
-    make_consts(0.25 * dt * dt, 0.5 * dt);
-    // A winding model's flux constants for the step and the connection in use (its steps
-    // are fixed: the adaptive step's changes below never meet a winding model).
-    if (WINDINGS != 0u) { make_wind_consts(0.5 * dt); }
+    set_step(dt);
     var attempts = 0u;
     var w_exc = s.w_exc;
     while (attempts < ctrl.steps_per_dispatch && s.ticks < P.max_ticks) {
@@ -740,14 +751,17 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         if (adaptive) {
             // The largest step the excitation and the end time allow.
             var lv = s.level;
+            var land = 0xffffffffu;
+            if (WINDINGS != 0u) { land = wind_switch_tick(s.ticks); }
             while (lv > 0u && (ldexp(P.dt_min, i32(lv)) * abs(w_exc) > P.exc_cap
-                               || s.ticks + (1u << lv) > P.max_ticks)) {
+                               || s.ticks + (1u << lv) > P.max_ticks
+                               || s.ticks + (1u << lv) > land)) {
                 lv = lv - 1u;
             }
             if (lv != s.level) {
                 s.level = lv;
                 dt = ldexp(P.dt_min, i32(lv));
-                make_consts(0.25 * dt * dt, 0.5 * dt);
+                set_step(dt);
                 s.calm = 0u;
             }
         }
@@ -838,6 +852,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 err = max(err, abs(x[j] - s.a[j]) * P.err_inv_scale[j]);
             }
             err = err * dt * dt * err_coef;
+            if (WINDINGS != 0u) {
+                // The fluxes' own estimate at the converged iterate (`flux_error`).
+                let tr = wind_accept(WS.v_f, v_pred[0] + g * x[0],
+                    sin_cos(s.theta + dth_pred - P.phase_k * b * x[0]));
+                err = max(err, wind_flux_error(tr.f, dt));
+            }
             let good = converged && ok && finite(err);
             if ((!good || err > 1.0) && s.level > 0u) {
                 s.rejected = s.rejected + 1u;
@@ -848,7 +868,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                     r = r * 0.125;
                 }
                 dt = ldexp(P.dt_min, i32(s.level));
-                make_consts(0.25 * dt * dt, 0.5 * dt);
+                set_step(dt);
                 s.calm = 0u;
                 continue;
             }
@@ -888,6 +908,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         if (WINDINGS != 0u) {
             let acc = wind_accept(WS.v_f, s.v[0], sin_cos(s.theta));
             WS.psi = acc.psi;
+            WS.f_prev = WS.f;
+            WS.dt_prev = dt;
             WS.f = acc.f;
             WS.j[0] = acc.j.x;
             WS.j[1] = acc.j.y;
@@ -904,7 +926,14 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         observe(&s, s.step, t, dt, x, e, wo, s.theta);
         // A winding model's switchings, field and pull-in (its w_pullin is NEVER: the run
         // goes on to t_end).
-        if (WINDINGS != 0u) { windings_after_step(&s, t, dt); }
+        if (WINDINGS != 0u && windings_after_step(&s, t, dt) && adaptive) {
+            // Adaptive steps start again from the smallest after a switching.
+            s.level = 0u;
+            dt = P.dt_min;
+            set_step(dt);
+            s.calm = 0u;
+            WS.dt_prev = dt;
+        }
         if (s.v[0] >= P.w_pullin) {
             // Pull-in inside the step, on the motor speed's Hermite interpolant.
             let sp = hermite_crossing(w0_old, s.v[0], a0_old * dt, x[0] * dt, P.w_pullin);
@@ -917,7 +946,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             if (s.calm >= GROW_AFTER && ldexp(P.dt_min, i32(s.level + 1u)) * abs(w_exc) <= P.exc_cap) {
                 s.level = s.level + 1u;
                 dt = ldexp(P.dt_min, i32(s.level));
-                make_consts(0.25 * dt * dt, 0.5 * dt);
+                set_step(dt);
                 s.calm = 0u;
             }
         }

@@ -503,6 +503,8 @@ struct Windings {
     source_resistance: real,
     // Source inductance per phase [H].
     source_inductance: real,
+    // `1 / (6 psi_b step_tol)`: the fluxes' local error per unit of their rates' second
+    err_psi: real,
     // What each switching does (`SWITCH_*`).
     switch_mode: array<u32, 8>,
     // Switchings in use.
@@ -545,6 +547,10 @@ struct WindState {
     rf: real,
     // The source's currents in alpha and beta with a fault fed through a resistance [A].
     j: array<real, 2>,
+    // The flux rates at the start of the last accepted step [V] (adaptive steps' error
+    f_prev: array<real, 6>,
+    // That step's length [s].
+    dt_prev: real,
     // Per event, per element: largest total torque in the event's window [N m].
     event_t: array<array<real, 20>, 4>,
     // Stator connection (`SWITCH_SUPPLIED`, `SWITCH_SHORTED`, `SWITCH_OPEN`; flag `SWITCH_STAR_STAGE`).

@@ -667,18 +667,38 @@ fn windings_start(s: ptr<function, State>) -> WindOut {
     return r.o;
 }
 
+// The fluxes' local error estimate of a step of dt with the trial rates f1 (`flux_error`).
+fn wind_flux_error(f1: array<real, 6>, dt: real) -> real {
+    var d: real = 0.0;
+    for (var j = 0u; j < 6u; j++) {
+        let x = (f1[j] - WS.f[j]) / dt - (WS.f[j] - WS.f_prev[j]) / WS.dt_prev;
+        d = max(d, abs(x));
+    }
+    return d * dt * dt * dt / (dt + WS.dt_prev) * W.err_psi;
+}
+
+// The tick of the next switching (`Run::switch_tick`): the first at which it is taken, which
+// a step does not pass.
+fn wind_switch_tick(ticks: u32) -> u32 {
+    if (WS.next_switch >= W.n_switches) { return 0xffffffffu; }
+    let k = u32(ceil(W.switch_t[WS.next_switch] / P.dt_min - 0.5));
+    return max(k, ticks + 1u);
+}
+
 // At an accepted step's end t (`windings_after_step` in engine/src/solver/step.rs): the
 // events' switchings due by then (each at the step end nearest its time), the field's
 // application at its speed, and pull-in (synchronism reached and held for 5 electrical cycles
 // by a salient rotor with its field applied, SPEC.md 9.1; the run goes on after it).
-fn windings_after_step(s: ptr<function, State>, t: real, dt: real) {
+// Returns whether the connection or the field changed.
+fn windings_after_step(s: ptr<function, State>, t: real, dt: real) -> bool {
     let speed = (*s).v[0];
     let old_mode = WS.mode;
     let old_scale = WS.scale;
     let old_jump = WS.jump;
     let old_field = WS.field_on;
     let old_rf = WS.rf;
-    let half = 0.5 * dt;
+    // Each switching at the step end nearest its time: the nearest tick.
+    let half = 0.5 * P.dt_min;
     while (WS.next_switch < W.n_switches && t >= W.switch_t[WS.next_switch] - half) {
         let k = WS.next_switch;
         WS.next_switch = k + 1u;
@@ -695,8 +715,9 @@ fn windings_after_step(s: ptr<function, State>, t: real, dt: real) {
     if (W.has_field != 0u && WS.field_on == 0u && speed >= W.field_apply_speed) {
         WS.field_on = 1u;
     }
-    if (WS.mode != old_mode || WS.scale != old_scale || WS.jump != old_jump
-        || WS.field_on != old_field || WS.rf != old_rf) {
+    let switched = WS.mode != old_mode || WS.scale != old_scale || WS.jump != old_jump
+        || WS.field_on != old_field || WS.rf != old_rf;
+    if (switched) {
         if (WS.field_on != 0u && old_field == 0u) { WS.v_f = W.field_voltage; }
         let k_old = WK;
         make_wind_consts(0.5 * dt);
@@ -715,6 +736,7 @@ fn windings_after_step(s: ptr<function, State>, t: real, dt: real) {
     } else {
         WS.sync_since = -1.0;
     }
+    return switched;
 }
 
 // The electrical part of the observer at a step's end (`MetricsObserver::step` on a winding

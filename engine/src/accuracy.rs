@@ -36,7 +36,10 @@ pub const DAMAGE_REL: f64 = 2e-2;
 /// `dt/8`: a motor modelled by its windings runs steps below the default 0.5 ms).
 pub fn reference(p: &SolverParams<f64>) -> SolverParams<f64> {
     let mut r = *p;
-    let dt = if p.adaptive {
+    // A motor modelled by its windings: an eighth of its first step also with adaptive steps
+    // (the fixed step the adaptive ones replace; the windings need far finer steps than
+    // the curves' 0.5 ms).
+    let dt = if p.adaptive && !p.has_windings {
         REFERENCE_DT_S
     } else {
         REFERENCE_DT_S.min(p.dt / 8.0)

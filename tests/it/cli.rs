@@ -87,13 +87,10 @@ const BAD: &[(&str, &[&str])] = &[
             "[motor]\nmodel = \"synchronous\"\nrated_apparent_power_va = 2.5e6\n",
             "rated_voltage_v = 6600.0\nx_d = 1.8\nx_q = 1.2\nx_l = 0.15\nx_d_t = 0.3\n",
             "x_d_st = 0.2\nx_q_st = 0.25\nT_d0_t_s = 5.0\nT_d0_st_s = 0.03\n",
-            "T_q0_st_s = 0.05\nr_s = 0.005\n[simulation]\nstep_control = \"adaptive\"\n"
+            "T_q0_st_s = 0.05\nr_s = 0.005\n[[event]]\nname = \"f\"\nkind = \"short_circuit\"\n",
+            "phases = \"bc\"\nt_s = 0.5\nduration_s = 0.1\nwindow_s = -1.0\n"
         ),
-        &[
-            "simulation.step_control",
-            "\"adaptive\"",
-            "\"fixed\" with a motor modelled",
-        ],
+        &["event.f.window_s", "-1"],
     ),
     (
         "[supply]\nvoltage_v = 6600.0\n",

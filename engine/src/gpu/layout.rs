@@ -490,6 +490,9 @@ gpu_struct! {
         pub source_resistance: R,
         /// Source inductance per phase [H].
         pub source_inductance: R,
+        /// `1 / (6 psi_b step_tol)`: the fluxes' local error per unit of their rates' second
+        /// difference (adaptive steps; `flux_error` in engine/src/solver/windings.rs).
+        pub err_psi: R,
         /// What each switching does (`SWITCH_*`).
         pub switch_mode: [u32; MAX_SWITCHES],
         /// Switchings in use.
@@ -537,6 +540,11 @@ gpu_struct! {
         pub rf: R,
         /// The source's currents in alpha and beta with a fault fed through a resistance [A].
         pub j: [R; 2],
+        /// The flux rates at the start of the last accepted step [V] (adaptive steps' error
+        /// estimate).
+        pub f_prev: [R; 6],
+        /// That step's length [s].
+        pub dt_prev: R,
         /// Per event, per element: largest total torque in the event's window [N m].
         pub event_t: [[R; MAX_NODES]; MAX_EVENTS],
         /// Stator connection (`SWITCH_SUPPLIED`, `SWITCH_SHORTED`, `SWITCH_OPEN`; flag `SWITCH_STAR_STAGE`).
@@ -671,15 +679,6 @@ impl<R: DeviceFloat> GpuParams<R> {
     /// Flattens the solver parameters; `max_ticks = round(t_end/dt_min)` as on the CPU. Every
     /// train that fits [`SolverParams`] fits (the structure goes to [`Topology::of`]).
     pub fn from_params(p: &SolverParams<R>) -> crate::error::Result<Self> {
-        if p.has_windings && p.adaptive {
-            // The kernel's flux constants follow the fixed step (shaders/windings.wgsl);
-            // `Scenario::resolve` refuses the combination first, naming the key.
-            return Err(crate::error::Error::BadInput(
-                "backend \"gpu\": a motor modelled by its windings runs fixed steps \
-                 (simulation.step_control = \"fixed\")"
-                    .into(),
-            ));
-        }
         let cp = &p.couplings;
         let (phase_w, phase_k) = p.phase_rate();
         let slots = |f: &dyn Fn(usize) -> R| std::array::from_fn(f);
@@ -784,6 +783,7 @@ impl<R: DeviceFloat> GpuWindings<R> {
             switch_on_angle: w.switch_on_angle,
             source_resistance: w.source_resistance,
             source_inductance: w.source_inductance,
+            err_psi: crate::solver::windings::err_psi(w, p.step_tol),
             switch_mode: w.switch_mode,
             n_switches: w.n_switches as u32,
             n_events: w.n_events as u32,

@@ -18,14 +18,6 @@ pub(super) fn resolve(s: &Scenario) -> Result<Train> {
         w.events = events;
         super::windings::check_fault_resistances(w, simulation.dt_s)?;
     }
-    if motor.windings.is_some() && simulation.adaptive {
-        return Err(invalid(
-            "simulation.step_control",
-            "\"adaptive\"",
-            "\"fixed\" with a motor modelled by its windings in this version (the step \
-             control does not yet estimate the fluxes' local error)",
-        ));
-    }
     let fatigue = fatigue("fatigue", &s.fatigue)?;
     tree::train(s, motor, simulation, fatigue)
 }

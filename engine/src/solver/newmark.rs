@@ -91,6 +91,20 @@
 //! estimate, a step never exceeds `2 pi / (steps_per_excitation_cycle |w_exc|)`
 //! ([`SolverParams::exc_cap`]) and never passes `t_end`.
 //!
+//! A motor modelled by its windings adds the fluxes' own estimate, the trapezoidal rule's
+//! `dt^3/12 |psi'''|` from the flux rates' second difference over the step and the last
+//! accepted one, on the rated flux (`windings::flux_error`): the stator's line-frequency
+//! transients after a switching, which the train's coordinates barely show, set the step
+//! there. A step never passes the next switching of the events (it lands on the tick that
+//! the fixed steps' rule, the step end nearest the switching's time, gives), and after a
+//! switching the steps start again from the smallest (the estimate has no history across
+//! it). Measured on the illustrative presets at a tolerance of 1e-6: `induction-bus-transfer`
+//! meets SPEC.md 4.1's targets in 29,000 steps against 80,000 fixed 50 us ones, its run mostly
+//! steady between its events. The synchronous presets would take a quarter of their fixed
+//! steps, but there rounding turns an accept-or-reject decision at the tolerance's edge and
+//! their ill-conditioned pull-in follows it, so the backends part; they keep fixed steps
+//! (README, "Electrical events").
+//!
 //! Decisions where SPEC.md is silent: the cap of 20 steps per excitation cycle is there
 //! because the local estimate does not see the error that decides `t_pullin_s`: the phase of
 //! the motor's speed ripple at twice the slip frequency, accumulated over the whole run-up

@@ -112,7 +112,7 @@ impl<F: Real, const N: usize> StepParams<F, N> {
             err_coef: F::one() / (F::c(12.0) * p.step_tol),
             phase_w,
             phase_k,
-            wv: WindValues::of(&p.windings),
+            wv: WindValues::of(&p.windings, p.step_tol),
         }
     }
 }
@@ -700,7 +700,9 @@ fn windings_after_step<T: ln::Num, const N: usize, P: Shape>(
     let speed = m.s.v[0].lane(l);
     let old = r.conn;
     let mut ws = m.s.ws.get_lane(l);
-    let half = T::S::c(0.5) * r.dt;
+    // Each switching at the step end nearest its time: the nearest tick (adaptive steps land
+    // on it, [`Run::switch_tick`]).
+    let half = T::S::c(0.5) * r.dt_q;
     while r.next_switch < w.n_switches && t >= w.switch_t[r.next_switch] - half {
         let k = r.next_switch;
         r.next_switch += 1;
@@ -722,11 +724,18 @@ fn windings_after_step<T: ln::Num, const N: usize, P: Shape>(
             ws.v_f = w.field_voltage;
         }
         let k_old = m.k.wk.get_lane(l);
+        // Adaptive steps start again from the smallest after a switching (its transients
+        // are of the line frequency; the estimate has no history across it).
+        if r.p.adaptive {
+            r.level = 0;
+        }
         r.set_level::<T, P>(n, l, m);
         let k_new = m.k.wk.get_lane(l);
         let wv = m.sp.wv.get_lane(l);
         let sc = m.s.theta.lane(l).sin_cos();
         wd::switch_state(&wv, (&k_old, &k_new), &mut ws, speed, sc);
+        ws.f_prev = ws.f;
+        ws.dt_prev = r.dt;
         m.s.ws.set_lane(l, &ws);
     }
     let excited = !w.has_field || r.conn.field_on;
@@ -778,6 +787,22 @@ impl<F: Real, O: Observer<F>, const N: usize> Run<'_, F, O, N> {
     #[inline(always)]
     fn step_of(&self, level: u32) -> F {
         self.dt_q * F::from_u64(1u64 << level).unwrap_or(F::one())
+    }
+
+    /// The tick of the next switching of a winding model's events (the one nearest its
+    /// time), which a step does not pass; `u64::MAX` without one.
+    #[inline(always)]
+    fn switch_tick(&self) -> u64 {
+        let w = &self.p.windings;
+        if !self.p.has_windings || self.next_switch >= w.n_switches {
+            return u64::MAX;
+        }
+        // The first tick at which `windings_after_step` takes it: `t >= t_s - dt_q/2`.
+        (w.switch_t[self.next_switch] / self.dt_q - F::c(0.5))
+            .ceil()
+            .to_u64()
+            .unwrap_or(u64::MAX)
+            .max(self.ticks + 1)
     }
 
     /// Sets the step to the lane's level, and its constants into lane `l` of `m`.
@@ -855,6 +880,8 @@ pub(super) fn start<'a, F: Real, O: Observer<F>, const N: usize, P: Shape>(
         p.dt
     };
     s.dt = dt;
+    s.ws.f_prev = s.ws.f;
+    s.ws.dt_prev = dt;
     let k = Consts::<F, N>::at_step::<P>(p, n, dt, &Connection::start(&p.windings));
     let mut st = rest_state::<F, N>(n);
     let rest = [zero; N];
@@ -971,9 +998,11 @@ pub(super) fn step<T, O, D, const N: usize, P>(
                 continue;
             };
             let mut new_level = r.level;
+            let land = r.switch_tick();
             while new_level > 0
                 && (r.step_of(new_level) * r.w_exc.abs() > r.p.exc_cap
-                    || r.ticks + (1u64 << new_level) > r.end_ticks)
+                    || r.ticks + (1u64 << new_level) > r.end_ticks
+                    || r.ticks + (1u64 << new_level) > land)
             {
                 new_level -= 1;
             }
@@ -1137,6 +1166,14 @@ pub(super) fn step<T, O, D, const N: usize, P>(
             err_v = err_v.max((x[i] - s.a[i]).abs() * sp.err_inv_scale[i]);
         }
         err_v = err_v * dt * dt * sp.err_coef;
+        if P::WINDINGS {
+            // The fluxes' own estimate, at the converged iterate's fluxes and rates.
+            let mut sc = (T::c(0.0), T::c(0.0));
+            (th_base - sp.phase_k * b * x[0]).sin_cos_where(running, &mut sc);
+            let w1 = v_pred[0] + g * x[0];
+            let (_, f1, _, _) = wd::accept(&sp.wv, &m.k.wk, &pre, (s.ws.v_f, s.ws.j), w1, sc);
+            err_v = err_v.max(wd::flux_error(&sp.wv, &s.ws, &f1, dt));
+        }
     }
     let mut accepted = T::M::splat(false);
     let mut folds = T::M::splat(false);
@@ -1219,8 +1256,10 @@ pub(super) fn step<T, O, D, const N: usize, P>(
         let (psi, f, out, js) = wd::accept(&sp.wv, &m.k.wk, &pre, (s.ws.v_f, s.ws.j), s.v[0], sc);
         for j in 0..wd::FLUXES {
             s.ws.psi[j] = T::select(accepted, psi[j], s.ws.psi[j]);
+            s.ws.f_prev[j] = T::select(accepted, s.ws.f[j], s.ws.f_prev[j]);
             s.ws.f[j] = T::select(accepted, f[j], s.ws.f[j]);
         }
+        s.ws.dt_prev = T::select(accepted, dt, s.ws.dt_prev);
         for (j, v) in js.into_iter().enumerate() {
             s.ws.j[j] = T::select(accepted, v, s.ws.j[j]);
         }

@@ -108,20 +108,55 @@ lane_struct! {
         pub(super) w_e: T,
         open_d: [T; W],
         open_q: [T; W],
+        /// `1 / (6 psi_b step_tol)`: the fluxes' local error estimate per unit of their
+        /// rates' second difference (adaptive steps, [`flux_error`]; `psi_b` the rated flux).
+        pub(super) err_psi: T,
     }
 }
 
 impl<F: Real> WindValues<F> {
-    /// The values of `w`.
-    pub(super) fn of(w: &WindingParams<F>) -> Self {
+    /// The values of `w` with the adaptive steps' tolerance `step_tol`.
+    pub(super) fn of(w: &WindingParams<F>, step_tol: F) -> Self {
         Self {
             pp: w.pole_pairs,
             k_te: F::c(1.5) * w.pole_pairs,
             w_e: w.w_supply,
             open_d: w.open_d,
             open_q: w.open_q,
+            err_psi: err_psi(w, step_tol),
         }
     }
+}
+
+/// `1 / (6 psi_b step_tol)` of `w` ([`flux_error`]; `psi_b` the rated peak phase flux, zero
+/// for the curves model).
+pub(crate) fn err_psi<F: Real>(w: &WindingParams<F>, step_tol: F) -> F {
+    let psi_b = w.voltage_base / w.w_supply;
+    if psi_b > F::zero() {
+        F::one() / (F::c(6.0) * psi_b * step_tol)
+    } else {
+        F::zero()
+    }
+}
+
+/// The fluxes' local error estimate of a step of `dt` (adaptive steps, `solver::newmark`
+/// docs): the trapezoidal rule's `dt^3/12 |psi'''|`, with `psi'''` from the rates' second
+/// difference over this step and the last accepted one (`f0 - f_prev` over `dt_prev`), on
+/// the rated flux and the tolerance: `dt^3 / (6 (dt + dt_prev)) |(f1 - f0)/dt - (f0 -
+/// f_prev)/dt_prev|` over `psi_b step_tol`, the largest over the fluxes.
+#[inline(always)]
+pub(super) fn flux_error<T: ln::Num>(
+    v: &WindValues<T>,
+    s: &WindState<T>,
+    f1: &[T; FLUXES],
+    dt: T,
+) -> T {
+    let mut d = T::c(0.0);
+    for ((&f1, &f0), &fp) in f1.iter().zip(&s.f).zip(&s.f_prev) {
+        let x = (f1 - f0) / dt - (f0 - fp) / s.dt_prev;
+        d = d.max(x.abs());
+    }
+    d * dt * dt * dt / (dt + s.dt_prev) * v.err_psi
 }
 
 /// How the stator is connected and the field excited now (a lane's side: it changes at the
@@ -450,6 +485,11 @@ lane_struct! {
         /// The source's currents in alpha and beta while a fault is fed through a
         /// resistance (module docs).
         pub(super) j: [T; 2],
+        /// The rates at the start of the last accepted step (adaptive steps:
+        /// [`flux_error`]).
+        pub(super) f_prev: [T; FLUXES],
+        /// That step's length.
+        pub(super) dt_prev: T,
     }
 }
 

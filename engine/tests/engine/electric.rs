@@ -1508,16 +1508,21 @@ fn star_stage_gives_a_third_of_the_direct_on_line_torque_and_line_current() {
 
 #[test]
 fn winding_lanes_equal_the_scalar_step() {
-    // Jittered copies of both trains, batched (4 lanes) against one at a time: bit for bit.
+    // Jittered copies of the trains, with fixed and adaptive steps, batched (4 lanes) against
+    // one at a time: bit for bit.
     let mut params = vec![];
     for text in [
-        INDUCTION,
-        SYNCHRONOUS,
-        INDUCTION_EVENTS,
-        SYNCHRONOUS_EVENTS,
-        INDUCTION_STAR_DELTA,
+        INDUCTION.to_string(),
+        SYNCHRONOUS.to_string(),
+        INDUCTION_EVENTS.to_string(),
+        SYNCHRONOUS_EVENTS.to_string(),
+        INDUCTION_STAR_DELTA.to_string(),
+        induction_fed_faults(),
+        synchronous_fed_faults(),
+        adaptive(&induction_fed_faults(), 1e-6),
+        adaptive(SYNCHRONOUS_EVENTS, 1e-6),
     ] {
-        let t = train(text);
+        let t = train(&text);
         for k in 0..6 {
             let mut p = SolverParams::<f64>::from_train(&t);
             let s = 1.0 + 0.03 * (k as f64 - 2.5);
@@ -1546,5 +1551,65 @@ fn winding_lanes_equal_the_scalar_step() {
                 assert_eq!(x[q].to_bits(), y[q].to_bits(), "sample {i}");
             }
         }
+    }
+}
+
+/// `text` with adaptive steps from 50 us to 4 ms at the local error tolerance `tol`.
+fn adaptive(text: &str, tol: f64) -> String {
+    text.replacen(
+        "[simulation]\n",
+        &format!(
+            "[simulation]\nstep_control = \"adaptive\"\ndt_max_s = 4e-3\ndt_min_s = 5e-5\n\
+             step_tolerance = {tol:e}\n"
+        ),
+        1,
+    )
+}
+
+/// Adaptive steps with the fluxes' error estimate (`solver::windings::flux_error`) against the
+/// fine reference, the same trains at fixed steps of 12.5 us (an eighth of the fixed 0.1 ms):
+/// every metric of SPEC.md 4.1's per-sample targets (the start-up's peaks and each event's
+/// peak element torques within 0.1 %) at a local tolerance of 1e-6; each switching is taken
+/// at its tick (the steps land on it). These short trains switch every few tenths of a
+/// second and each switching restarts the steps from the smallest, so they take about as
+/// many steps as the fixed 0.1 ms (printed); the presets' long steady stretches are where
+/// the steps grow (README, bench).
+#[test]
+fn adaptive_steps_with_windings_meet_the_fine_reference() {
+    use torsim_engine::engine::simulate;
+    for (name, text) in [
+        ("induction-events", INDUCTION_EVENTS.to_string()),
+        ("induction-fed-faults", induction_fed_faults()),
+        ("synchronous-fed-faults", synchronous_fed_faults()),
+    ] {
+        let fixed = |dt: f64| {
+            let mut p = SolverParams::<f64>::from_train(&train(&text));
+            p.dt = dt;
+            p.dt_min = dt;
+            p
+        };
+        let fine = simulate(&fixed(1.25e-5));
+        let coarse = simulate(&fixed(1e-4));
+        let a = simulate(&SolverParams::<f64>::from_train(&train(&adaptive(
+            &text, 1e-6,
+        ))));
+        assert_eq!(a.status, torsim_engine::solver::Status::Ok);
+        let rel = |x: f64, y: f64| (x - y).abs() / y.abs();
+        let mut worst = rel(
+            a.metrics.max_coupling_torque_pct,
+            fine.metrics.max_coupling_torque_pct,
+        );
+        for (e, (pa, pf)) in a.events.iter().zip(&fine.events).enumerate() {
+            for (x, y) in pa.iter().zip(pf) {
+                let r = rel(*x, *y);
+                println!("{name}: event {e}: adaptive {x:.2}, fine {y:.2} N m: {r:.2e}");
+                worst = worst.max(r);
+            }
+        }
+        println!(
+            "{name}: {} adaptive steps against {} fixed 0.1 ms steps; worst peak {worst:.2e}",
+            a.steps, coarse.steps
+        );
+        assert!(worst < 1e-3, "{name}: {worst:.3e}");
     }
 }

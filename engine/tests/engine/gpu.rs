@@ -535,6 +535,47 @@ fn gpu_f32_agrees_with_cpu_on_winding_presets() {
     }
 }
 
+/// Jittered samples of a winding preset with adaptive steps from 50 us to 4 ms at the local
+/// tolerance 1e-6 (the fluxes' error estimate and the steps' landing on the switchings).
+fn adaptive_winding_batch(preset: &str, n: usize) -> Vec<SolverParams<f64>> {
+    let mut sc = Scenario::preset(preset).unwrap();
+    sc.simulation.step_control = "adaptive".into();
+    sc.simulation.dt_max_s = 4e-3;
+    sc.simulation.dt_min_s = 5e-5;
+    sc.simulation.dt_s = 5e-5;
+    sc.simulation.step_tolerance = 1e-6;
+    let trains = jittered_trains(&sc, n, 0.1, 7).unwrap();
+    trains.iter().map(SolverParams::from_train).collect()
+}
+
+#[test]
+fn gpu_f64_agrees_with_cpu_f64_on_adaptive_winding_steps() {
+    // The kernel's adaptive step with a winding model (the flux constants at each level, the
+    // fluxes' estimate, the landing on the switchings, the restart from the smallest step
+    // after one) is the CPU's: 1e-6 relative on every metric. The step sequence itself may
+    // part where rounding turns an accept-or-reject decision at the tolerance's edge
+    // (measured: up to 3.3e-4 of the steps), which moves an ill-conditioned pull-in time
+    // (sync-fault-bc's creep into synchronism, README) by up to 0.84 ms: the step count is
+    // reported, `t_pullin_s` held to the cross-check's 5 ms.
+    let Some(g) = gpu_f64() else { return };
+    for preset in ["induction-bus-transfer", "sync-fault-bc"] {
+        let params = adaptive_winding_batch(preset, 8);
+        let reference = CpuF64.run(&params).unwrap();
+        let other = g.run(&params).unwrap();
+        let r = torsim_engine::crosscheck::with_tolerance(compare(&reference, &other, &[]), 1e-6);
+        print_report("gpu-f64-adaptive", preset, &r);
+        for m in &r.metrics {
+            let ok = match m.metric.as_str() {
+                "steps" => true,
+                "t_pullin_s" => m.max <= 5e-3,
+                _ => m.pass,
+            };
+            assert!(ok, "gpu-f64 adaptive {preset}: {} {:.3e}", m.metric, m.max);
+        }
+        assert_eq!(r.status_mismatches, 0, "{preset}: statuses");
+    }
+}
+
 #[test]
 fn gpu_f64_agrees_with_cpu_f64_on_winding_presets() {
     // The f64 kernel runs the winding step to the CPU reference's rounding: 1e-6 relative (and
