@@ -665,7 +665,8 @@ fn observe(s: ptr<function, State>, step: u32, t: real, dt: real, x: array<real,
     }
     let w0 = (*s).v[0];
     let a0 = x[0];
-    if ((*s).t_cross < 0.0 && !first && w0 >= P.w_cross) {
+    // A rising crossing from below (`first_crossing`; a running start begins above it).
+    if ((*s).t_cross < 0.0 && !first && (*s).prev_w0 < P.w_cross && w0 >= P.w_cross) {
         let sc = hermite_crossing((*s).prev_w0, w0, (*s).prev_a0 * dt, a0 * dt, P.w_cross);
         (*s).t_cross = t0 + sc * dt;
     }
@@ -714,7 +715,6 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         s.started = 1u;
         make_consts(0.0, 0.0);
         var zero: array<real, MAX_NODES>;
-        var no_guess: array<real, MAX_COUPLINGS>;
         var sc0 = vec2<real>(0.0, 1.0);
         var wo0: WindOut;
         s.theta = 0.0;
@@ -722,7 +722,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             wo0 = windings_start(&s);
             sc0 = sin_cos(s.theta);
         }
-        let e0 = evaluate(zero, zero, zero, sc0.x, sc0.y, no_guess);
+        // At rest, or a winding model's running start (`windings_start`).
+        let e0 = evaluate(s.q, s.v, zero, sc0.x, sc0.y, s.d_prev);
         for (var j = 0u; j < N_NODES; j++) { s.a[j] = -e0.dx[j]; }
         s.first_transient = -1.0;
         s.last_transient = -1.0;

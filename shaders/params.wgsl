@@ -505,6 +505,16 @@ struct Windings {
     source_inductance: real,
     // `1 / (6 psi_b step_tol)`: the fluxes' local error per unit of their rates' second
     err_psi: real,
+    // A running start's motor speed [rad/s] (`WindingParams::running`).
+    init_speed: real,
+    // Its supply angle from the rotor's d axis [rad].
+    init_delta: real,
+    // Its fluxes, d windings then q [Wb].
+    init_psi: array<real, 6>,
+    // Its twists per node (referred) [rad].
+    init_q: array<real, 20>,
+    // Its polynomial couplings' rubber shares [rad].
+    init_d: array<real, 4>,
     // What each switching does (`SWITCH_*`).
     switch_mode: array<u32, 8>,
     // Switchings in use.
@@ -517,8 +527,8 @@ struct Windings {
     salient: u32,
     // The stator's connection at the start (`SWITCH_SUPPLIED`, with `SWITCH_STAR_STAGE`
     start_mode: u32,
-    // Padding.
-    pad_u: u32,
+    // 1: the run starts running on its supply from the `init_*` state (else from rest).
+    running: u32,
 }
 
 // One start-up's winding state and electrical accumulators (GpuWindState).

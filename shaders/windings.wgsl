@@ -640,10 +640,10 @@ fn wind_switch(old: WindConsts, w: real, sc: vec2<real>) {
     WS.f = wind_rates(WS.psi, WS.v_f, w, sc, true, ts, vec2<real>(WS.j[0], WS.j[1])).f;
 }
 
-// The windings at the start, at rest with no flux (`start` in engine/src/solver/step.rs): the
-// supply's angle from the d axis is a_on, the stator supplied (in star with a star-delta
-// starter), the field on its discharge
-// resistor; WK and WPRE for b = g = 0. Returns the observer's values of step 0.
+// The windings at the start (`start` in engine/src/solver/step.rs): at rest with no flux,
+// the supply's angle from the d axis a_on, the stator supplied (in star with a star-delta
+// starter), the field on its discharge resistor; or running on the supply. WK and WPRE for
+// b = g = 0. Returns the observer's values of step 0.
 fn windings_start(s: ptr<function, State>) -> WindOut {
     let a_on = wrap_phase(W.switch_on_angle);
     (*s).theta = a_on;
@@ -659,11 +659,30 @@ fn windings_start(s: ptr<function, State>) -> WindOut {
     WS.rf = 0.0;
     WS.j[0] = 0.0;
     WS.j[1] = 0.0;
+    if (W.running != 0u) {
+        // Running on the supply (`WindingParams::running`): the machine's fluxes, speed and
+        // angle, the field on, in synchronism from t = 0; the train twisted by its steady
+        // torques.
+        (*s).theta = wrap_phase(W.init_delta);
+        WS.psi = W.init_psi;
+        WS.field_on = W.has_field;
+        if (W.has_field != 0u) { WS.v_f = W.field_voltage; }
+        WS.sync_since = 0.0;
+        (*s).v[0] = W.init_speed;
+        (*s).v_hi[0] = W.init_speed;
+        for (var i = 1u; i < N_NODES; i++) {
+            (*s).q[i] = W.init_q[i];
+            (*s).q_hi[i] = W.init_q[i];
+            if (has(i, TOPO_COUPLING)) { (*s).q_prev[slot_of(i)] = W.init_q[i]; }
+        }
+        (*s).d_prev = W.init_d;
+    }
     make_wind_consts(0.0);
-    let r = wind_rates(WS.psi, 0.0, 0.0, sin_cos(a_on), false, vec2<real>(0.0, 1.0),
+    let delta = (*s).theta;
+    let r = wind_rates(WS.psi, WS.v_f, (*s).v[0], sin_cos(delta), false, vec2<real>(0.0, 1.0),
         vec2<real>(0.0, 0.0));
     WS.f = r.f;
-    wind_pre(a_on);
+    wind_pre(delta);
     return r.o;
 }
 

@@ -169,8 +169,9 @@ pub fn timed_run(
 pub const ACCURACY_SUBSET: usize = 64;
 
 /// The accuracy of a bench batch's subset (`crate::accuracy`): the largest relative
-/// difference of any peak, the largest of the crossing times and of the damage, against the
-/// fine fixed-step reference, and whether every target holds.
+/// difference of any peak, of the crossing time and of the damage, the pull-in time's
+/// largest quantile difference and share of samples beyond 3 ms, against the fine
+/// fixed-step reference, and whether every target holds.
 fn accuracy_summary(r: &crate::crosscheck::Report) -> serde_json::Value {
     let worst = |pred: &dyn Fn(&str) -> bool| {
         r.metrics
@@ -183,7 +184,8 @@ fn accuracy_summary(r: &crate::crosscheck::Report) -> serde_json::Value {
         "subset": r.samples,
         "against": format!("cpu f64, fixed {} s or dt/8", crate::accuracy::REFERENCE_DT_S),
         "peak_rel_max": worst(&|m| m.contains("max_")),
-        "t_pullin_max_s": worst(&|m| m == "t_pullin_s"),
+        "t_pullin_quantile_diff_max_s": r.pullin.as_ref().map(|p| p.max_quantile_diff_s),
+        "t_pullin_beyond_3ms_share": r.pullin.as_ref().map(|p| p.beyond_share),
         "t_cross_max_s": worst(&|m| m == "t_cross_s"),
         "damage_rel_max": worst(&|m| m.ends_with("fatigue_damage")),
         "meets_target": r.pass,

@@ -77,6 +77,10 @@ pub struct Report {
     pub status_mismatches: usize,
     /// Per quantity, the samples ill-conditioned in the reference (see [`probe_all`]).
     pub ill_conditioned: Vec<(String, Vec<usize>)>,
+    /// The pull-in time judged by its distribution (the accuracy targets,
+    /// [`crate::accuracy::PullinCheck`]); `None` under the cross-check tolerances.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pullin: Option<crate::accuracy::PullinCheck>,
     /// Every tolerance holds.
     pub pass: bool,
 }
@@ -270,6 +274,7 @@ pub fn compare_with(
             reached_pullin_mismatches: 0,
             status_mismatches: 0,
             ill_conditioned: ill_conditioned.to_vec(),
+            pullin: None,
             pass: true,
         };
     };
@@ -335,6 +340,7 @@ pub fn compare_with(
         reached_pullin_mismatches,
         status_mismatches,
         ill_conditioned: ill_conditioned.to_vec(),
+        pullin: None,
         pass,
     }
 }

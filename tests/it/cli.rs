@@ -627,6 +627,27 @@ fn cli_bad_events_exit_2_naming_the_key_and_write_nothing() {
             &["event.dip", "only with a motor modelled by its windings"],
         ),
         (
+            INDUCTION_MOTOR.replace("[simulation]\n", "[simulation]\nstart = \"sideways\"\n"),
+            &["simulation.start", "\"sideways\"", "\"rest\" or \"running\""],
+        ),
+        (
+            "[simulation]\nstart = \"running\"\n".to_string(),
+            &["simulation.start", "\"rest\" for a motor modelled by its torque curves"],
+        ),
+        (
+            format!(
+                "{}[[event]]\nname = \"sd\"\nkind = \"star_delta\"\nt_s = 0.3\nduration_s = 0.05\n",
+                INDUCTION_MOTOR.replace("[simulation]\n", "[simulation]\nstart = \"running\"\n")
+            ),
+            &["simulation.start", "event `sd` (a star-delta change)"],
+        ),
+        (
+            SYNCHRONOUS_MOTOR
+                .replace("[simulation]\n", "[simulation]\nstart = \"running\"\n")
+                .replace("[motor]\n", "[motor]\nload_torque_scale = 10.0\n"),
+            &["motor.load_torque_scale", "largest steady torque there"],
+        ),
+        (
             format!(
                 "{INDUCTION_MOTOR}{}{}",
                 dip("duration_s = 0.1\nretained = 0.5\n"),

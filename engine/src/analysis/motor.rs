@@ -6,12 +6,14 @@
 //! closed through its discharge resistor as in the asynchronous run-up. Beside it, the
 //! scenario's torque-speed curves (`torque_curves`: the curves model's `T_avg` and `T_osc`,
 //! paper Table 1 by default), so that the two motor models can be compared on one plot (the
-//! form of the paper's Fig. 5).
+//! form of the paper's Fig. 5). And the machine's steady running point on its supply under the
+//! scenario's whole load (the load curve at `load_torque_scale`: load shares sum to 1), as a
+//! run with `[simulation] start = "running"` starts from.
 //!
 //! [`Circuit::locked_slip`]: crate::model::machine::Circuit::locked_slip
 
 use crate::error::Result;
-use crate::model::machine::{CircuitPu, Kind, ShortCircuitConstants, Windings};
+use crate::model::machine::{CircuitPu, Kind, RunningPoint, ShortCircuitConstants, Windings};
 use crate::model::Motor;
 use serde::Serialize;
 
@@ -58,6 +60,11 @@ pub struct MotorReport {
     pub short_circuit: Option<ShortCircuitConstants>,
     /// The characteristic, speed 0 to 0.99 p.u. in steps of 0.01.
     pub points: Vec<MotorPoint>,
+    /// The steady running point on the supply under the whole load (winding models; `None`
+    /// where the load exceeds the largest steady torque: [`MotorReport::running_note`]).
+    pub running_point: Option<RunningPoint>,
+    /// Why there is no running point, for a winding model without one.
+    pub running_note: Option<String>,
 }
 
 /// The report of motor `m` of scenario `scenario` (`Scenario::resolve_motor`).
@@ -92,6 +99,22 @@ pub fn motor_report(scenario: &str, m: &Motor) -> Result<MotorReport> {
         });
     }
     let w = m.windings.as_ref();
+    let (running_point, running_note) = match w {
+        Some(w) => {
+            let w_syn = m.w_syn();
+            let load = |wm: f64| {
+                let n = (wm / w_syn).clamp(0.0, 1.1);
+                tr * m.load_torque_scale
+                    * m.load.eval(n)
+                    * (wm / crate::model::params::LOAD_TANH_SPEED).tanh()
+            };
+            match w.running_point(&load, 0.0) {
+                Ok(p) => (Some(p), None),
+                Err(e) => (None, Some(e.to_string())),
+            }
+        }
+        None => (None, None),
+    };
     Ok(MotorReport {
         scenario: scenario.into(),
         model: match w.map(|w| w.circuit.kind) {
@@ -115,5 +138,7 @@ pub fn motor_report(scenario: &str, m: &Motor) -> Result<MotorReport> {
                 .map(|s| s.short_circuit_constants(w.circuit.bases.frequency_hz))
         }),
         points,
+        running_point,
+        running_note,
     })
 }

@@ -493,6 +493,16 @@ gpu_struct! {
         /// `1 / (6 psi_b step_tol)`: the fluxes' local error per unit of their rates' second
         /// difference (adaptive steps; `flux_error` in engine/src/solver/windings.rs).
         pub err_psi: R,
+        /// A running start's motor speed [rad/s] (`WindingParams::running`).
+        pub init_speed: R,
+        /// Its supply angle from the rotor's d axis [rad].
+        pub init_delta: R,
+        /// Its fluxes, d windings then q [Wb].
+        pub init_psi: [R; 6],
+        /// Its twists per node (referred) [rad].
+        pub init_q: [R; MAX_NODES],
+        /// Its polynomial couplings' rubber shares [rad].
+        pub init_d: [R; MAX_COUPLINGS],
         /// What each switching does (`SWITCH_*`).
         pub switch_mode: [u32; MAX_SWITCHES],
         /// Switchings in use.
@@ -506,8 +516,8 @@ gpu_struct! {
         /// The stator's connection at the start (`SWITCH_SUPPLIED`, with `SWITCH_STAR_STAGE`
         /// for a star-delta starter).
         pub start_mode: u32,
-        /// Padding.
-        pub pad_u: u32,
+        /// 1: the run starts running on its supply from the `init_*` state (else from rest).
+        pub running: u32,
     }
 }
 
@@ -784,13 +794,18 @@ impl<R: DeviceFloat> GpuWindings<R> {
             source_resistance: w.source_resistance,
             source_inductance: w.source_inductance,
             err_psi: crate::solver::windings::err_psi(w, p.step_tol),
+            init_speed: w.init_speed,
+            init_delta: w.init_delta,
+            init_psi: w.init_psi,
+            init_q: w.init_q,
+            init_d: w.init_d,
             switch_mode: w.switch_mode,
             n_switches: w.n_switches as u32,
             n_events: w.n_events as u32,
             has_field: w.has_field as u32,
             salient: w.salient as u32,
             start_mode: w.start_mode,
-            pad_u: 0,
+            running: w.running as u32,
         }
     }
 }

@@ -164,6 +164,14 @@ impl<F> Default for Synchronism<F> {
 }
 
 impl<F: crate::model::Real> Synchronism<F> {
+    /// The tracker of a run that starts in synchronism (`running`: a running start, whose
+    /// pull-in time is 0 once synchronism holds for 5 cycles), else [`Default`].
+    pub fn running(running: bool) -> Self {
+        Self {
+            since: running.then(F::zero),
+        }
+    }
+
     /// At time `t` with speed `w` (synchronous speed `w_syn`, supply frequency `w_e`): the
     /// pull-in time once synchronism has been held for 5 cycles and the rotor can pull in
     /// (`eligible`: salient, its field applied), else `None`.
@@ -730,6 +738,232 @@ impl Windings {
         } else {
             1.0
         }
+    }
+}
+
+/// A machine running steadily on its supply (`[simulation] start = "running"`): the state a
+/// run starts from instead of rest, so that an event (a terminal fault, a dip, a transfer)
+/// is simulated from the operating point it meets in service rather than after a start-up
+/// whose residual transients it would inherit.
+///
+/// - **Synchronous and reluctance machines** run at synchronous speed with the field on its
+///   exciter (its current `v_f / R_f`) and no damper current. In the rotor's frame every
+///   quantity is constant, so with the source impedance in the stator's circuit
+///   ([`Supply::with_source`]) the currents solve the linear system
+///   `R i - w_e J L i = v(delta)`, `v_d = V cos delta`, `v_q = V sin delta` (`delta` the
+///   supply's angle from the d axis, the state `theta` of the step). The load angle is the
+///   root of `T_e(delta) = T_load` on the stable branch (`dT_e/d delta > 0`) nearest the
+///   no-load angle; the largest `T_e` over `delta` is the pull-out torque on this supply.
+/// - **Induction machines** run at the slip where the mean air-gap torque equals the
+///   load's at that speed, on the stable branch (below the breakdown slip); the fluxes are
+///   the phasor solution at that slip (as [`Circuit::locked_slip`], with the supply's voltage
+///   and impedance), taken at `t = 0` with the rotor's d axis on phase a.
+///
+/// `load` is the total load on the motor at a motor speed [rad/s] (every node's, referred).
+/// The point is steady, so it is given at any instant `t0` of its own time (the supply's
+/// angle `w t0 + a_on`): a run may start at the instant that puts an event's switching on its
+/// step grid ([`crate::model::SolverParams::running_state`]).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct RunningPoint {
+    /// Slip `1 - p w_m / w_s` (0 for a synchronous or reluctance machine).
+    pub slip: f64,
+    /// Motor speed [rad/s].
+    pub speed_rad_s: f64,
+    /// The supply's angle from the rotor's d axis at `t0` [rad]: a synchronous machine's
+    /// load angle measured from its d axis (`pi/2` plus the angle by which the supply leads
+    /// the excitation voltage); for an induction machine `a_on + s w t0`, the rotor's d
+    /// axis on phase a at `t = 0`.
+    pub delta_rad: f64,
+    /// Phase a's supply angle at `t0`, `w t0 + a_on`, wrapped [rad].
+    pub supply_angle_rad: f64,
+    /// The winding fluxes at `t0` in state order (d windings, then q) [Wb].
+    pub psi: Vec<f64>,
+    /// The air-gap torque [N m] (the load's).
+    pub torque_nm: f64,
+    /// The largest steady torque on this supply [N m]: pull-out (synchronous, reluctance)
+    /// or breakdown (induction).
+    pub max_torque_nm: f64,
+    /// Peak phase current of the stator [A].
+    pub stator_current_a: f64,
+}
+
+impl Windings {
+    /// The steady running point on the supply under the load `load(w_m)` [N m], at the
+    /// instant `t0` [s] (see [`RunningPoint`]). `Err` naming `motor.load_torque_scale` when the
+    /// load exceeds the largest steady torque the machine develops on its supply.
+    pub fn running_point(&self, load: &dyn Fn(f64) -> f64, t0: f64) -> Result<RunningPoint> {
+        let c = self.supply.with_source(&self.circuit);
+        let we = self.supply.omega();
+        let pp = f64::from(c.bases.pole_pairs);
+        let vs = self.supply.peak_phase_voltage();
+        let n = c.states();
+        let nd = c.d.size();
+        let l = c.inductance();
+        let k_te = 1.5 * pp;
+        let torque = |i: &DVector<f64>| {
+            let psi = &l * i;
+            k_te * (psi[0] * i[nd] - psi[nd] * i[0])
+        };
+        let too_much = |max: f64, t: f64| Error::Invalid {
+            key: "motor.load_torque_scale".into(),
+            value: format!("{t:.6e} N m of load at the running speed"),
+            allowed: format!(
+                "a load the machine carries on its supply with simulation.start = \"running\" \
+                 (its largest steady torque there: {max:.6e} N m)"
+            ),
+        };
+        if c.kind.salient() {
+            let w_m = we / pp;
+            let t_l = load(w_m);
+            let r = c.resistances(1.0);
+            let mut a = DMatrix::<f64>::zeros(n, n);
+            for i in 0..n {
+                a[(i, i)] += r[i];
+            }
+            for j in 0..n {
+                a[(0, j)] -= we * l[(nd, j)];
+                a[(nd, j)] += we * l[(0, j)];
+            }
+            let lu = a.lu();
+            let unit = |k: usize, x: f64| -> Result<DVector<f64>> {
+                let mut v = DVector::zeros(n);
+                v[k] = x;
+                lu.solve(&v)
+                    .ok_or_else(|| Error::Numerical("running point: singular circuit".into()))
+            };
+            let ic = unit(0, vs)?;
+            let is = unit(nd, vs)?;
+            let i_f = match (c.d.field.is_some(), self.field_voltage()) {
+                (true, Some(v_f)) => unit(1, v_f)?,
+                _ => DVector::zeros(n),
+            };
+            let current = |d: f64| &ic * d.cos() + &is * d.sin() + &i_f;
+            let t_of = |d: f64| torque(&current(d));
+            // The torque over a whole turn of the load angle: the stable roots, the no-load
+            // angle and the pull-out torque.
+            const GRID: usize = 3600;
+            let at = |k: usize| -PI + 2.0 * PI * k as f64 / GRID as f64;
+            let ts: Vec<f64> = (0..=GRID).map(|k| t_of(at(k))).collect();
+            let max = ts.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let rising = |level: f64| -> Vec<usize> {
+                (0..GRID)
+                    .filter(|&k| ts[k] - level < 0.0 && ts[k + 1] - level >= 0.0)
+                    .collect()
+            };
+            let wrap = |x: f64| (x + PI).rem_euclid(2.0 * PI) - PI;
+            let refine = |k: usize, level: f64| {
+                let (mut lo, mut hi) = (at(k), at(k + 1));
+                for _ in 0..80 {
+                    let mid = 0.5 * (lo + hi);
+                    if t_of(mid) < level {
+                        lo = mid;
+                    } else {
+                        hi = mid;
+                    }
+                }
+                0.5 * (lo + hi)
+            };
+            let d0 = rising(0.0)
+                .first()
+                .map(|&k| refine(k, 0.0))
+                .ok_or_else(|| too_much(max, t_l))?;
+            let delta = rising(t_l)
+                .into_iter()
+                .map(|k| refine(k, t_l))
+                .min_by(|a, b| wrap(a - d0).abs().total_cmp(&wrap(b - d0).abs()))
+                .ok_or_else(|| too_much(max, t_l))?;
+            let i = current(delta);
+            let psi = &l * &i;
+            return Ok(RunningPoint {
+                slip: 0.0,
+                speed_rad_s: w_m,
+                delta_rad: wrap(delta),
+                supply_angle_rad: wrap(we * t0 + self.supply.switch_on_angle_rad),
+                psi: psi.iter().copied().collect(),
+                torque_nm: torque(&i),
+                max_torque_nm: max,
+                stator_current_a: i[0].hypot(i[nd]),
+            });
+        }
+        // Induction: the phasors at a slip, then the slip of the load on the stable branch.
+        let d0 = self.supply.switch_on_angle_rad;
+        let r = c.resistances(1.0);
+        let phasors = |slip: f64| -> Result<DVector<Complex<f64>>> {
+            let (wr, big_omega) = ((1.0 - slip) * we, slip * we);
+            let mut a = DMatrix::<Complex<f64>>::zeros(n, n);
+            for i in 0..n {
+                a[(i, i)] += Complex::new(r[i], 0.0);
+                for j in 0..n {
+                    a[(i, j)] += Complex::new(0.0, big_omega * l[(i, j)]);
+                }
+            }
+            for j in 0..n {
+                a[(0, j)] -= Complex::new(wr * l[(nd, j)], 0.0);
+                a[(nd, j)] += Complex::new(wr * l[(0, j)], 0.0);
+            }
+            let rot = Complex::from_polar(vs, d0);
+            let mut v = DVector::<Complex<f64>>::zeros(n);
+            v[0] = rot;
+            v[nd] = Complex::new(0.0, -1.0) * rot;
+            a.lu()
+                .solve(&v)
+                .ok_or_else(|| Error::Numerical(format!("running point at slip {slip}")))
+        };
+        let lc = l.map(|x| Complex::new(x, 0.0));
+        let mean = |slip: f64| -> Result<f64> {
+            let i = phasors(slip)?;
+            let psi = &lc * &i;
+            Ok(0.5 * k_te * (psi[0] * i[nd].conj() - psi[nd] * i[0].conj()).re)
+        };
+        let speed = |slip: f64| (1.0 - slip) * we / pp;
+        // Breakdown: the largest mean torque over slips in (0, 1] on a logarithmic grid.
+        let grid: Vec<f64> = (0..=600)
+            .map(|k| 1e-6 * 1e6f64.powf(k as f64 / 600.0))
+            .collect();
+        let torques: Vec<f64> = grid.iter().map(|&s| mean(s)).collect::<Result<_>>()?;
+        let (kb, max) =
+            torques
+                .iter()
+                .copied()
+                .enumerate()
+                .fold(
+                    (0, f64::NEG_INFINITY),
+                    |a, (k, t)| if t > a.1 { (k, t) } else { a },
+                );
+        let excess = |s: f64| -> Result<f64> { Ok(mean(s)? - load(speed(s))) };
+        let slip = if excess(grid[0])? >= 0.0 {
+            grid[0]
+        } else {
+            let k = (0..kb)
+                .find(|&k| excess(grid[k + 1]).is_ok_and(|e| e >= 0.0))
+                .ok_or_else(|| too_much(max, load(speed(grid[kb]))))?;
+            let (mut lo, mut hi) = (grid[k], grid[k + 1]);
+            for _ in 0..80 {
+                let mid = 0.5 * (lo + hi);
+                if excess(mid)? < 0.0 {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            0.5 * (lo + hi)
+        };
+        let i = phasors(slip)?;
+        // At t0: every rotor-frame quantity turned by the slip angle `s w t0`.
+        let turn = Complex::from_polar(1.0, slip * we * t0);
+        let i0: DVector<f64> = i.map(|x| (x * turn).re);
+        let psi = &l * &i0;
+        let wrap = |x: f64| (x + PI).rem_euclid(2.0 * PI) - PI;
+        Ok(RunningPoint {
+            slip,
+            speed_rad_s: speed(slip),
+            delta_rad: wrap(d0 + slip * we * t0),
+            supply_angle_rad: wrap(we * t0 + d0),
+            psi: psi.iter().copied().collect(),
+            torque_nm: mean(slip)?,
+            max_torque_nm: max,
+            stator_current_a: (0.5 * (i[0] + Complex::new(0.0, 1.0) * i[nd])).norm(),
+        })
     }
 }
 

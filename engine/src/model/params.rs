@@ -204,6 +204,20 @@ pub struct WindingParams<F> {
     pub current_base: F,
     /// Rated peak phase voltage (the voltage base) [V].
     pub voltage_base: F,
+    /// The run starts running on the supply (`[simulation] start = "running"`) from the
+    /// state below, instead of from rest ([`SolverParams::running_state`]).
+    pub running: bool,
+    /// That start's motor speed [rad/s].
+    pub init_speed: F,
+    /// Its supply angle from the rotor's d axis [rad] (the step's `theta`).
+    pub init_delta: F,
+    /// Its fluxes (d windings, then q, padded as `l_inv_d`) [Wb].
+    pub init_psi: [F; 2 * AXIS_WINDINGS],
+    /// Its twists (per node, referred, as the step's `q`) [rad].
+    pub init_q: [F; MAX_NODES],
+    /// Its rubber shares of the polynomial couplings' twists (the series solve's memory)
+    /// [rad].
+    pub init_d: [F; MAX_COUPLINGS],
 }
 }
 
@@ -245,6 +259,12 @@ impl<F: Real> WindingParams<F> {
             source_inductance: zero,
             current_base: zero,
             voltage_base: zero,
+            running: false,
+            init_speed: zero,
+            init_delta: zero,
+            init_psi: [zero; 2 * AXIS_WINDINGS],
+            init_q: [zero; MAX_NODES],
+            init_d: [zero; MAX_COUPLINGS],
         };
         let Some(w) = w else {
             return p;
@@ -508,12 +528,155 @@ pub struct SolverParams<F> {
 /// Speed scale of the `tanh` that removes the load's jump at standstill [rad/s].
 pub const LOAD_TANH_SPEED: f64 = 0.1;
 
+/// The state a run of a train starts from with `[simulation] start = "running"`: the motor
+/// in its steady state on the supply ([`crate::model::machine::RunningPoint`]) and the train
+/// turning with it at that speed, every element twisted by the torque it carries (the loads
+/// of the nodes beyond it, at that speed), no twist rate and no absorber deflection.
+///
+/// **The first switching on the step grid.** A switching is taken at the step end nearest
+/// its time, so a run at steps of `dt` meets an event up to `dt/2` early or late: a first
+/// order error in the event's instant, which a fault's peak torque feels (measured on
+/// `sync-fault-bc`: 0.2 % at 50 us steps against the fine reference, whose own instant is
+/// off by up to 3 us). A steady start has no instant of its own, so the run starts at the
+/// instant `shift` of the steady solution's time that puts the first switching on a tick
+/// (`t_s - shift = k dt_q`, `dt_q` the step quantum): every event's time and metrics window
+/// moves by `-shift` and the supply's angle at `t = 0` by `w shift`, so the event meets the
+/// same supply phase and rotor position, exactly, on every step grid that `dt_q` divides
+/// (the fine reference's among them). Later switchings land on ticks where their distance
+/// from the first is a multiple of `dt_q` (a fault's duration of 0.1 s at 50 us steps), else
+/// at the nearest tick as in a start from rest. A start from rest is not shifted: its
+/// instant 0 is the supply's closing.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunningState {
+    /// The machine's operating point.
+    pub point: crate::model::machine::RunningPoint,
+    /// Its fluxes padded as [`WindingParams::init_psi`] [Wb].
+    pub psi: [f64; 2 * AXIS_WINDINGS],
+    /// The twists (per node, referred) [rad].
+    pub q: [f64; MAX_NODES],
+    /// The polynomial couplings' rubber shares [rad].
+    pub d: [f64; MAX_COUPLINGS],
+    /// The instant of the steady solution the run starts at [s] (see above).
+    pub shift_s: f64,
+    /// The torque each element carries (per node, referred) [N m].
+    pub torque_nm: [f64; MAX_NODES],
+}
+
+impl SolverParams<f64> {
+    /// The running start of `t` ([`RunningState`]). The load is the step's own: every
+    /// node's share of the load curve at the motor's speed (all speeds referred to the
+    /// motor's). A linear element's twist is its torque over its stiffness; a polynomial
+    /// rubber's share solves its curve for the coupling's torque (Newton), and the gear
+    /// mesh in series takes that torque over its stiffness. `Err` without a winding model or
+    /// where the machine cannot carry the load on its supply.
+    pub fn running_state(t: &Train) -> crate::error::Result<RunningState> {
+        let Some(w) = t.motor.windings.as_ref() else {
+            return Err(crate::error::invalid(
+                "simulation.start",
+                "\"running\"",
+                "\"rest\" for a motor modelled by its torque curves (model = \"curves\")",
+            ));
+        };
+        let p = Self::build(t);
+        let n = p.n_nodes;
+        let share = |i: usize, wm: f64| {
+            let x = (wm / p.w_syn).clamp(TORQUE_CURVE_RANGE.0, TORQUE_CURVE_RANGE.1);
+            p.load_share[i] * p.torque_load.eval_d(x).0 * (wm / LOAD_TANH_SPEED).tanh()
+        };
+        let load = |wm: f64| (1..n).map(|i| share(i, wm)).sum::<f64>();
+        let dt_q = p.quantum();
+        let shift_s = match w.events.first() {
+            Some(_) if p.windings.n_switches > 0 => {
+                let t1 = p.windings.switch_t[0];
+                t1 - (t1 / dt_q - 0.5).ceil().max(1.0) * dt_q
+            }
+            _ => 0.0,
+        };
+        let point = w.running_point(&load, shift_s)?;
+        let mut torque = [0.0; MAX_NODES];
+        for i in 1..n {
+            torque[i] = share(i, point.speed_rad_s);
+        }
+        for i in (1..n).rev() {
+            let pa = p.parent[i];
+            if pa != 0 {
+                torque[pa] += torque[i];
+            }
+        }
+        let mut q = [0.0; MAX_NODES];
+        let mut d = [0.0; MAX_COUPLINGS];
+        for i in 1..n {
+            let slot = p.coupling_slot[i];
+            if slot != NO_COUPLING && p.couplings[slot].polynomial {
+                let cp = &p.couplings[slot];
+                let nr = p.ratio[i];
+                let own = torque[i] / nr;
+                let poly = super::curves::Poly::of(&cp.rubber_poly);
+                let mut x = own / cp.rubber_stiffness;
+                for _ in 0..100 {
+                    let (tr, kr, _) = super::coupling::rubber_torque(&poly, x);
+                    let dx = (tr - own) / kr;
+                    x -= dx;
+                    if dx.abs() <= 1e-15 * x.abs().max(1e-12) {
+                        break;
+                    }
+                }
+                d[slot] = x;
+                q[i] = (x + own / cp.gear_stiffness) / nr;
+            } else {
+                q[i] = torque[i] / p.stiffness[i];
+            }
+        }
+        let nd = w.circuit.d.size();
+        let mut psi = [0.0; 2 * AXIS_WINDINGS];
+        for (k, &x) in point.psi.iter().enumerate() {
+            let at = if k < nd { k } else { AXIS_WINDINGS + k - nd };
+            psi[at] = x;
+        }
+        Ok(RunningState {
+            point,
+            psi,
+            q,
+            d,
+            shift_s,
+            torque_nm: torque,
+        })
+    }
+}
+
 impl<F: Real> SolverParams<F> {
     /// Flattens a train into the integrator's parameters.
     ///
     /// The train must fit the capacity ([`MAX_TRAIN_NODES`], [`MAX_RINGS`], [`MAX_COUPLINGS`],
-    /// [`MAX_FATIGUE`]); the scenario resolution refuses one that does not.
+    /// [`MAX_FATIGUE`]), and a running start must have its operating point
+    /// ([`SolverParams::running_state`]); the scenario resolution refuses one that does not.
     pub fn from_train(t: &Train) -> Self {
+        let mut p = Self::build(t);
+        if p.has_windings && t.simulation.running_start {
+            let r = SolverParams::<f64>::running_state(t)
+                .expect("a resolved train has its running point (scenario resolution)");
+            let w = &mut p.windings;
+            w.running = true;
+            w.init_speed = F::c(r.point.speed_rad_s);
+            w.init_delta = F::c(r.point.delta_rad);
+            w.init_psi = r.psi.map(F::c);
+            w.init_q = r.q.map(F::c);
+            w.init_d = r.d.map(F::c);
+            w.switch_on_angle = F::c(r.point.supply_angle_rad);
+            let shift = F::c(r.shift_s);
+            for k in 0..w.n_switches {
+                w.switch_t[k] = w.switch_t[k] - shift;
+            }
+            for e in 0..w.n_events {
+                w.event_from[e] = w.event_from[e] - shift;
+                w.event_to[e] = w.event_to[e] - shift;
+            }
+        }
+        p
+    }
+
+    /// [`SolverParams::from_train`] from rest.
+    fn build(t: &Train) -> Self {
         let zero = F::zero();
         let m = &t.motor;
         let tr = m.rated_torque_nm();

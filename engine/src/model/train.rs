@@ -350,6 +350,10 @@ pub struct Simulation {
     pub newton_tolerance: f64,
     /// Newton iteration bound per step.
     pub newton_max_iterations: u32,
+    /// A motor modelled by its windings starts running on its supply
+    /// (`[simulation] start = "running"`, [`crate::model::machine::RunningPoint`]) instead of
+    /// from rest.
+    pub running_start: bool,
 }
 
 /// A fully resolved drive train.

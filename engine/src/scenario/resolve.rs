@@ -19,7 +19,37 @@ pub(super) fn resolve(s: &Scenario) -> Result<Train> {
         super::windings::check_fault_resistances(w, simulation.dt_s)?;
     }
     let fatigue = fatigue("fatigue", &s.fatigue)?;
-    tree::train(s, motor, simulation, fatigue)
+    let t = tree::train(s, motor, simulation, fatigue)?;
+    if t.simulation.running_start {
+        running_start(&t)?;
+    }
+    Ok(t)
+}
+
+/// `[simulation] start = "running"`: a motor modelled by its windings, in its running
+/// connection with its field on from the start (no star-delta change, no field application
+/// to come), and a load it carries on its supply.
+fn running_start(t: &Train) -> Result<()> {
+    use crate::model::machine::EventKind;
+    if let Some(w) = &t.motor.windings {
+        for e in &w.events {
+            let what = match e.kind {
+                EventKind::StarDelta => "a star-delta change",
+                EventKind::FieldApply => "a field application",
+                _ => continue,
+            };
+            return Err(invalid(
+                "simulation.start",
+                "\"running\"",
+                &format!(
+                    "\"rest\" with event `{}` ({what}): a running start is in the running \
+                     connection with the field on",
+                    e.name
+                ),
+            ));
+        }
+    }
+    crate::model::SolverParams::<f64>::running_state(t).map(|_| ())
 }
 
 /// `[motor]` and, for a motor modelled by its windings, `[supply]`.
@@ -194,6 +224,17 @@ pub(super) fn simulation(s: &SimulationSpec, f_l: f64) -> Result<Simulation> {
             ))
         }
     };
+    let running_start = match s.start.as_str() {
+        "rest" => false,
+        "running" => true,
+        other => {
+            return Err(invalid(
+                "simulation.start",
+                format!("\"{other}\""),
+                "\"rest\" or \"running\"",
+            ))
+        }
+    };
     let t_end = within("simulation.t_end_s", s.t_end_s, 0.0, 3600.0, true, false)?;
     let steps_per_cycle = within(
         "simulation.steps_per_excitation_cycle",
@@ -270,6 +311,7 @@ pub(super) fn simulation(s: &SimulationSpec, f_l: f64) -> Result<Simulation> {
         ));
     }
     let simulation = Simulation {
+        running_start,
         adaptive,
         dt_s: dt,
         step_tolerance: tol,

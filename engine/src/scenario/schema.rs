@@ -653,6 +653,10 @@ pub struct SimulationSpec {
     pub newton_tolerance: f64,
     /// Newton iteration bound.
     pub newton_max_iterations: i64,
+    /// `"rest"` (the default: a start-up from standstill) or `"running"`: a motor modelled by
+    /// its windings starts in its steady state on the supply under the train's load
+    /// (`model::machine::RunningPoint`), for an event met in service.
+    pub start: String,
 }
 
 impl Default for SimulationSpec {
@@ -668,6 +672,7 @@ impl Default for SimulationSpec {
             pullin_speed_pu: 0.99,
             newton_tolerance: 1e-7,
             newton_max_iterations: 25,
+            start: "rest".into(),
         }
     }
 }

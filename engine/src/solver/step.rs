@@ -838,16 +838,35 @@ pub(super) fn start<'a, F: Real, O: Observer<F>, const N: usize, P: Shape>(
     let mut e0 = Eval::<F, N>::zero();
     let mut wo = WindOut::zero();
     if P::WINDINGS {
-        // At rest with no flux; the supply's angle from the d axis is `a_on`.
-        let a_on = wrap_phase(p.windings.switch_on_angle);
+        // At rest with no flux, the supply's angle from the d axis `a_on`; or running on the
+        // supply (`WindingParams::running`): the machine's fluxes, speed and angle, the
+        // field on, the train twisted by its steady torques (the rates and accelerations
+        // this state gives are zero up to rounding).
+        let w = &p.windings;
+        let a_on = wrap_phase(w.switch_on_angle);
         s.theta = a_on;
         s.ws.theta_s = a_on;
+        if w.running {
+            s.theta = wrap_phase(w.init_delta);
+            s.ws.psi = w.init_psi;
+            if w.has_field {
+                s.ws.v_f = w.field_voltage;
+            }
+            s.v[0] = w.init_speed;
+            s.v_hi[0] = w.init_speed;
+            for i in 1..n {
+                s.q[i] = w.init_q[i];
+                s.q_hi[i] = w.init_q[i];
+                s.q_prev[i] = w.init_q[i];
+            }
+            s.d_prev[..C].copy_from_slice(&w.init_d[..C]);
+        }
         let (f, out) = wd::rates(
             &sp.wv,
             &k0.wk,
             &s.ws.psi,
-            zero,
-            (zero, a_on.sin_cos()),
+            s.ws.v_f,
+            (s.v[0], s.theta.sin_cos()),
             None,
         );
         s.ws.f = f;
@@ -891,7 +910,7 @@ pub(super) fn start<'a, F: Real, O: Observer<F>, const N: usize, P: Shape>(
         p,
         (n, 0),
         (0, zero, zero),
-        (&rest, &rest, &s.a, &rest),
+        (&s.q, &s.v, &s.a, &rest),
         &e0,
         (s.theta, &wo, s.ws.theta_s),
     );
@@ -926,7 +945,7 @@ pub(super) fn start<'a, F: Real, O: Observer<F>, const N: usize, P: Shape>(
         newton_c: F::infinity(),
         conn: Connection::start(&p.windings),
         next_switch: 0,
-        sync: Synchronism::default(),
+        sync: Synchronism::running(p.has_windings && p.windings.running),
     };
     Ok((run, Start { sp, k, s }))
 }

@@ -177,13 +177,13 @@ pub(super) struct Connection<F> {
 
 impl<F: Real> Connection<F> {
     /// Supplied at full voltage (in star with a star-delta starter), the field on its
-    /// discharge resistor: the start of `w`'s run.
+    /// discharge resistor (on its exciter in a running start): the start of `w`'s run.
     pub(super) fn start(w: &WindingParams<F>) -> Self {
         Self {
             mode: w.start_mode,
             scale: F::one(),
             jump: F::zero(),
-            field_on: false,
+            field_on: w.running && w.has_field,
             rf: F::zero(),
         }
     }

@@ -2,27 +2,23 @@
 //! jittered by +-10 %, each integrated by the backend with the preset's `[simulation]` and by
 //! the CPU f64 path at a fixed 0.0625 ms step (an eighth of the default), compared under the
 //! targets of `torsim_engine::accuracy` (peaks 0.1 % relative, `t_cross_s` 3 ms, damage 2 %,
-//! `reached_pullin` equal, every run `ok`). The reference is converged: its own steps halve
+//! the pull-in time's distribution, every run `ok`). The reference is converged: its own steps halve
 //! to within 1e-5 of it on the peaks (the Newmark error goes as dt^2, a factor 64 below the
 //! default step's).
 //!
-//! `t_pullin_s` is held to 3 ms on all but [`PULLIN_LATE`] samples per 1,000 and to
-//! [`PULLIN_MAX_S`] on every one: at the default 0.5 ms step, 2 to 5 samples per 1,000 of the
-//! paper presets pull in 3.9 to 7.4 ms late (measured; the median error is 0.5 ms, p99
-//! 2.8 ms). They are not ill-conditioned under a 1e-5 change of `J1`, and a fixed 0.25 ms
-//! step brings them within 2.7 ms: the late tail is the step's. As everywhere, a sample whose
-//! reference is ill-conditioned (a crossing that moves past the target when `J1` moves by at
-//! most 1e-5) is excused for that quantity, at most 5 per 1,000; for `t_pullin_s`, whose
-//! target of 3 ms is close to the step's own error, a 1e-5 change of `J1` brings up to 13
-//! samples per 1,000 within it (a slip cycle late, or 3 to 4 ms off), and [`PULLIN_EXCUSED`]
-//! are allowed.
+//! `t_pullin_s` is judged by its distribution (SPEC.md 4.1, `accuracy::pullin_check`): the
+//! quantiles p1, p5, p50, p95 and p99 within 3 ms of the reference's, at most 1 % of the
+//! samples more than 3 ms off (measured at the default 0.5 ms step before this rule: 2 to 5
+//! samples per 1,000 of the paper presets 3.9 to 7.4 ms late, the median error 0.5 ms). As
+//! everywhere, a sample whose reference is ill-conditioned (a crossing that moves past the
+//! target when `J1` moves by at most 1e-5) is excused for that quantity, at most 5 per 1,000.
 //!
 //! `general-integrally-geared` is not held to the targets: its pinion shafts' modes at 1.1 and
 //! 1.45 kHz are resolved neither by the preset's steps nor by the reference (0.57 rad of phase
 //! a reference step); its peak-to-peak twists differ by up to 8 % between the two.
 
 use super::gpu::gpu;
-use torsim_engine::accuracy::{self, TIME_S};
+use torsim_engine::accuracy;
 use torsim_engine::backend::{Backend, CpuF32, CpuF64};
 use torsim_engine::bench::jittered_trains;
 use torsim_engine::engine::Outcome;
@@ -30,12 +26,6 @@ use torsim_engine::model::SolverParams;
 use torsim_engine::scenario::Scenario;
 
 const SAMPLES: usize = 1000;
-/// Samples per 1,000 allowed to miss the `t_pullin_s` target of 3 ms (module docs).
-const PULLIN_LATE: usize = 10;
-/// Largest `t_pullin_s` difference of any sample [s] (module docs).
-const PULLIN_MAX_S: f64 = 20e-3;
-/// Samples per 1,000 whose `t_pullin_s` may be excused as ill-conditioned (module docs).
-const PULLIN_EXCUSED: usize = 20;
 
 struct Batch {
     name: &'static str,
@@ -73,7 +63,7 @@ fn check(b: &Batch, backend: &str, other: &[Outcome]) {
                 if m.pass { "" } else { "MISS" }
             );
         }
-        if !m.pass && m.metric != "t_pullin_s" {
+        if !m.pass {
             failed.push(m.metric.clone());
         }
     }
@@ -82,13 +72,8 @@ fn check(b: &Batch, backend: &str, other: &[Outcome]) {
             "{backend} {}: {metric} ill-conditioned: {samples:?}",
             b.name
         );
-        let bound = if metric == "t_pullin_s" {
-            PULLIN_EXCUSED
-        } else {
-            SAMPLES / 200
-        };
         assert!(
-            samples.len() <= bound,
+            samples.len() <= SAMPLES / 200,
             "{backend} {}: {metric}: {} ill-conditioned samples",
             b.name,
             samples.len()
@@ -99,40 +84,17 @@ fn check(b: &Batch, backend: &str, other: &[Outcome]) {
         "{backend} {}: {failed:?} miss the target",
         b.name
     );
-    assert_eq!(r.reached_pullin_mismatches, 0, "{backend} {}", b.name);
     assert_eq!(r.status_mismatches, 0, "{backend} {}", b.name);
-    // t_pullin_s: the late tail (module docs), excused samples left out.
-    let excused: Vec<usize> = r
-        .ill_conditioned
-        .iter()
-        .filter(|(m, _)| m == "t_pullin_s")
-        .flat_map(|(_, v)| v.clone())
-        .collect();
-    let diffs: Vec<f64> = b
-        .reference
-        .iter()
-        .zip(other)
-        .enumerate()
-        .filter(|(i, _)| !excused.contains(i))
-        .filter_map(|(_, (r, o))| Some((o.metrics.t_pullin_s? - r.metrics.t_pullin_s?).abs()))
-        .collect();
-    let late = diffs.iter().filter(|&&d| d > TIME_S).count();
-    let worst = diffs.iter().fold(0.0f64, |a, &d| a.max(d));
+    let pc = r
+        .pullin
+        .as_ref()
+        .expect("the accuracy report judges pull-in");
     eprintln!(
-        "{backend} {}: t_pullin_s beyond 3 ms on {late} of {} samples, worst {worst:.3e} s",
-        b.name,
-        diffs.len()
+        "{backend} {}: t_pullin_s quantiles (reference, compared) {:?}: largest difference \
+         {:.3e} s; {} of {} samples beyond 3 ms",
+        b.name, pc.quantiles, pc.max_quantile_diff_s, pc.beyond, SAMPLES
     );
-    assert!(
-        late <= PULLIN_LATE,
-        "{backend} {}: {late} late pull-ins",
-        b.name
-    );
-    assert!(
-        worst <= PULLIN_MAX_S,
-        "{backend} {}: t_pullin_s off by {worst}",
-        b.name
-    );
+    assert!(pc.pass, "{backend} {}: t_pullin_s distribution", b.name);
 }
 
 fn presets_on_cpu(names: &[&'static str]) {

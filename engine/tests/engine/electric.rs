@@ -1521,8 +1521,14 @@ fn winding_lanes_equal_the_scalar_step() {
         synchronous_fed_faults(),
         adaptive(&induction_fed_faults(), 1e-6),
         adaptive(SYNCHRONOUS_EVENTS, 1e-6),
+        running(&induction_fed_faults(), "2.5", "0.6"),
+        "sync-fault-bc".to_string(),
     ] {
-        let t = train(&text);
+        let t = if text.contains('\n') {
+            train(&text)
+        } else {
+            Scenario::preset(&text).unwrap().resolve().unwrap()
+        };
         for k in 0..6 {
             let mut p = SolverParams::<f64>::from_train(&t);
             let s = 1.0 + 0.03 * (k as f64 - 2.5);
@@ -1612,4 +1618,182 @@ fn adaptive_steps_with_windings_meet_the_fine_reference() {
         );
         assert!(worst < 1e-3, "{name}: {worst:.3e}");
     }
+}
+
+/// `text` started running on its supply (`[simulation] start = "running"`) at the load
+/// `load_torque_scale` for `t_end` seconds.
+fn running(text: &str, load_scale: &str, t_end: &str) -> String {
+    text.replacen("[simulation]\n", "[simulation]\nstart = \"running\"\n", 1)
+        .replacen(
+            "load_torque_scale = 0.0",
+            &format!("load_torque_scale = {load_scale}"),
+            1,
+        )
+        .replacen("t_end_s = 0.6", &format!("t_end_s = {t_end}"), 1)
+        .replacen("t_end_s = 4.2", &format!("t_end_s = {t_end}"), 1)
+}
+
+/// A running start (the steady state solved by phasors, `RunningPoint`) is a fixed point of
+/// the time step (a different algorithm: the trapezoidal rule and Newmark with Newton): over
+/// 0.3 s without an event the air-gap torque and the shaft's stay at the load's, the speed
+/// at its steady value, the terminal voltage and the phase current's amplitude constant, to
+/// 1e-9 of their values (speed 1e-10). The synchronous machine's are constant in the rotor's
+/// frame, met to rounding (1e-13); the induction machine's turn at slip frequency there, so
+/// the discrete rule's own steady state differs from the phasor one by its discretisation
+/// error (1.6e-10 of the torque, measured).
+#[test]
+fn a_running_start_stays_at_its_operating_point() {
+    for (text, scale) in [(SYNCHRONOUS, "2.0"), (INDUCTION, "2.5")] {
+        let text = running(text, scale, "0.3");
+        let t = train(&text);
+        let r = SolverParams::<f64>::running_state(&t).unwrap();
+        let load = r.torque_nm[1];
+        assert!(load > 0.0);
+        let rec = records(&text);
+        let i_amp = r.point.stator_current_a;
+        let (mut de, mut ds, mut dw, mut dv, mut di) = (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
+        let v0 = rec[1][5];
+        for x in &rec[1..] {
+            de = de.max((x[1] - load).abs() / load);
+            ds = ds.max((x[2] - load).abs() / load);
+            dw = dw.max((x[3] - r.point.speed_rad_s).abs() / r.point.speed_rad_s);
+            dv = dv.max((x[5] - v0).abs() / v0);
+            di = di.max(x[4].abs() / i_amp - 1.0);
+        }
+        // Phase a's current never passes its amplitude, and reaches it to within the step's
+        // sampling of a line cycle (100 steps: cos(pi/100) = 0.9995).
+        let top = rec.iter().map(|x| x[4].abs()).fold(0.0, f64::max) / i_amp;
+        println!(
+            "{}: load {load:.3} N m, slip {:.4e}, delta {:.4} rad, I {i_amp:.2} A: T_e {de:.1e}, \
+             shaft {ds:.1e}, speed {dw:.1e}, v_t {dv:.1e}, |i_a|max/I {top:.10}",
+            t.name, r.point.slip, r.point.delta_rad
+        );
+        assert!(
+            de < 1e-9 && ds < 1e-9 && dw < 1e-10 && dv < 1e-9,
+            "{}",
+            t.name
+        );
+        assert!(di < 1e-9 && top > 0.9995, "{}", t.name);
+    }
+}
+
+/// The synchronous machine's running point against the steady phasor equations written
+/// here in the reduced form of a textbook (the dampers carry no current, the field's current
+/// is `v_f / R_f`, so the stator obeys `v_d = R i_d - X_q i_q`, `v_q = R i_q + X_d i_d + E`
+/// with `E = w L_md i_f`, R and X with the source's): the model's load angle gives the
+/// load's torque (1e-9), the torque rises through it, it is the stable root nearest the
+/// no-load angle, and the pull-out torque is the largest torque of a dense scan (1e-6).
+#[test]
+fn the_synchronous_running_point_solves_the_phasor_equations() {
+    let text = format!(
+        "{}[supply]\nshort_circuit_mva = 80.0\nx_over_r = 12.0\nswitch_on_angle_deg = 30.0\n",
+        running(SYNCHRONOUS, "2.0", "0.3")
+            .replace("field_current_pu = 1.2", "field_current_pu = 2.0")
+    );
+    let t = train(&text);
+    let w = t.motor.windings.as_ref().unwrap();
+    let c = w.supply.with_source(&w.circuit);
+    let we = w.supply.omega();
+    let pp = f64::from(c.bases.pole_pairs);
+    let v = w.supply.peak_phase_voltage();
+    let r = c.stator_resistance_ohm;
+    let (l_d, l_q) = (
+        c.stator_leakage_h + c.d.magnetising_h,
+        c.stator_leakage_h + c.q.magnetising_h,
+    );
+    let i_f = w.field_voltage().unwrap() / w.circuit.d.field.unwrap().resistance_ohm;
+    let e = we * c.d.magnetising_h * i_f;
+    let torque = |delta: f64| {
+        // [R, -X_q; X_d, R] (i_d, i_q) = (V cos d, V sin d - E).
+        let (xd, xq) = (we * l_d, we * l_q);
+        let (a, b) = (v * delta.cos(), v * delta.sin() - e);
+        let det = r * r + xd * xq;
+        let id = (r * a + xq * b) / det;
+        let iq = (r * b - xd * a) / det;
+        let psi_d = l_d * id + c.d.magnetising_h * i_f;
+        let psi_q = l_q * iq;
+        1.5 * pp * (psi_d * iq - psi_q * id)
+    };
+    let rs = SolverParams::<f64>::running_state(&t).unwrap();
+    let pt = &rs.point;
+    let load = rs.torque_nm[1];
+    let at = torque(pt.delta_rad);
+    println!(
+        "delta {:.6} rad, T {at:.6} against the load {load:.6} N m, pull-out {:.6e} N m",
+        pt.delta_rad, pt.max_torque_nm
+    );
+    assert!((at - load).abs() < 1e-9 * load);
+    assert!(torque(pt.delta_rad + 1e-4) > torque(pt.delta_rad - 1e-4));
+    let scan: Vec<f64> = (0..200_000)
+        .map(|k| -PI + TAU * k as f64 / 200_000.0)
+        .collect();
+    let max = scan
+        .iter()
+        .map(|&d| torque(d))
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert!(
+        (pt.max_torque_nm - max).abs() < 1e-6 * max,
+        "{} {max}",
+        pt.max_torque_nm
+    );
+    // The no-load angle, and no rising root of the load between it and the model's.
+    let d0 = scan
+        .windows(2)
+        .find(|s| torque(s[0]) < 0.0 && torque(s[1]) >= 0.0)
+        .map(|s| s[0])
+        .unwrap();
+    let wrap = |x: f64| (x + PI).rem_euclid(TAU) - PI;
+    let span = wrap(pt.delta_rad - d0);
+    let steps = 10_000;
+    for k in 1..steps {
+        let d = d0 + span * k as f64 / steps as f64;
+        let d1 = d0 + span * (k + 1) as f64 / steps as f64;
+        let rising = torque(d) < load && torque(d1) >= load;
+        assert!(!rising || (d1 - d0 - span).abs() <= span.abs() / steps as f64 * 1.5);
+    }
+    // The same machine's phase current, on the supply, against the reduced form's.
+    let (xd, xq) = (we * l_d, we * l_q);
+    let (a, b) = (v * pt.delta_rad.cos(), v * pt.delta_rad.sin() - e);
+    let det = r * r + xd * xq;
+    let amp = ((r * a + xq * b) / det).hypot((r * b - xd * a) / det);
+    assert!((pt.stator_current_a - amp).abs() < 1e-9 * amp);
+}
+
+/// The induction machine's running slip against the equivalent circuit (SPEC.md 9.6's
+/// torque, exact for a single cage): at the model's slip the circuit's torque, with the
+/// source's impedance in the stator's, equals the load's at that speed (1e-8), and the slip
+/// lies below the breakdown slip of that circuit.
+#[test]
+fn the_induction_running_slip_solves_the_equivalent_circuit() {
+    let text = running(INDUCTION, "2.5", "0.3")
+        .replace("rotor = \"double_cage\"", "rotor = \"single_cage\"")
+        .replace("rotor2_resistance_ohm = 0.09\n", "")
+        .replace("rotor2_leakage_h = 0.0150\n", "")
+        .replace("rotor_resistance_ohm = 0.75", "rotor_resistance_ohm = 0.12")
+        .replace("rotor_leakage_h = 0.0035", "rotor_leakage_h = 0.0090");
+    let t = train(&text);
+    let w = t.motor.windings.as_ref().unwrap();
+    let c = w.supply.with_source(&w.circuit);
+    let we = w.supply.omega();
+    let pp = f64::from(c.bases.pole_pairs);
+    let v = w.supply.peak_phase_voltage();
+    let cage = c.d.dampers[0];
+    let torque = |s: f64| {
+        // Per phase: Z_s + (Z_m || Z_r(s)), the rotor branch's current by the divider.
+        let zs = nalgebra::Complex::new(c.stator_resistance_ohm, we * c.stator_leakage_h);
+        let zm = nalgebra::Complex::new(0.0, we * c.d.magnetising_h);
+        let zr = nalgebra::Complex::new(cage.resistance_ohm / s, we * cage.leakage_h);
+        let i_s = v / (zs + zm * zr / (zm + zr));
+        let i_r = i_s * zm / (zm + zr);
+        1.5 * pp / we * i_r.norm_sqr() * cage.resistance_ohm / s
+    };
+    let rs = SolverParams::<f64>::running_state(&t).unwrap();
+    let s = rs.point.slip;
+    let load = rs.torque_nm[1];
+    println!(
+        "slip {s:.6e}: circuit {:.6} N m, load {load:.6} N m",
+        torque(s)
+    );
+    assert!((torque(s) - load).abs() < 1e-8 * load);
+    assert!(torque(s * 1.01) > torque(s), "the stable branch");
 }

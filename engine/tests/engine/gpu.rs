@@ -474,7 +474,9 @@ fn gpu_f32_agrees_with_cpu_on_winding_presets() {
         // The pull-in time of a synchronous motor in f32 is not within the tolerance of the
         // f64 reference on many samples (see above): reported as its distribution of
         // differences, not asserted (an open point of issue 21).
-        let salient = reference[0].metrics.t_pullin_s.is_some() || preset.starts_with("sync");
+        let salient = reference
+            .iter()
+            .any(|o| o.metrics.t_pullin_s.is_some_and(|t| t > 0.0));
         if salient {
             let mut d: Vec<f64> = reference
                 .iter()
@@ -494,11 +496,11 @@ fn gpu_f32_agrees_with_cpu_on_winding_presets() {
             );
         }
         // At most a quarter of the samples per quantity are precision-limited, a third on a
-        // synchronous preset with a fault, whose peaks inherit the pull-in's history (the
-        // rotor's settling, at times a pole slipped, leaves the field's flux seconds to
-        // recover; measured with seed 7: 6 of 48 samples on sync-fault-abc's event peaks, 13
-        // on sync-fault-bc's, the same samples off in the CPU's f32 and at any later fault
-        // instant tried, 8 s included).
+        // synchronous start from rest (its pull-in, above). The fault presets start running
+        // on the supply (`[simulation] start = "running"`): none of their samples is
+        // precision-limited (measured with seed 7: every metric of the 48 within the
+        // tolerances, the event peaks within 6.2e-4). When they ran up first, their peaks
+        // inherited the pull-in's history, off on 6 and 13 of 48 samples.
         let share = if salient { 3 } else { 4 };
         for (metric, samples) in &limited {
             eprintln!("gpu {preset}: {metric} precision-limited (cpu-f32 off too): {samples:?}");

@@ -191,6 +191,25 @@ pub(super) fn cmd_motor(arg: &str, json_out: bool, plot: Option<&Path>) -> Resul
                 f(&pu.q_dampers)
             );
         }
+        let b = &w.circuit.bases;
+        match (&r.running_point, &r.running_note) {
+            (Some(p), _) => {
+                println!(
+                "running on its supply under the whole load ([simulation] start = \"running\"): \
+                 {:.2} rpm (slip {:.3e}), T_e {:.1} % T_r, delta {:.2} deg from the d axis, \
+                 stator current {:.3} p.u., largest steady torque ({}) {:.1} % T_r",
+                p.speed_rad_s * 60.0 / std::f64::consts::TAU,
+                p.slip,
+                100.0 * p.torque_nm / r.rated_torque_nm,
+                p.delta_rad.to_degrees(),
+                p.stator_current_a / b.current(),
+                if w.circuit.kind.salient() { "pull-out" } else { "breakdown" },
+                100.0 * p.max_torque_nm / r.rated_torque_nm
+            )
+            }
+            (None, Some(note)) => println!("no steady running point on the supply: {note}"),
+            _ => {}
+        }
     }
     println!(
         "{:>6} {:>12} {:>12} {:>10} {:>12} {:>12}",

@@ -161,6 +161,21 @@ pub(super) fn print_crosscheck(r: &crate::bench::Crosscheck, json_out: bool) -> 
             "reached_pullin mismatches: {}, status mismatches or failures: {}",
             report.reached_pullin_mismatches, report.status_mismatches
         );
+        if let Some(pc) = &report.pullin {
+            let qs: Vec<String> = pc
+                .quantiles
+                .iter()
+                .map(|(q, a, b)| format!("p{} {a:.4} / {b:.4}", q * 100.0))
+                .collect();
+            println!(
+                "t_pullin_s by its distribution (reference / compared, s): {}; largest quantile difference {:.3e} s (target 3e-3); {} of {} samples more than 3 ms off (at most 1 %): {}",
+                if qs.is_empty() { "no pull-in".to_string() } else { qs.join(", ") },
+                pc.max_quantile_diff_s,
+                pc.beyond,
+                report.samples,
+                if pc.pass { "pass" } else { "FAIL" }
+            );
+        }
         for (metric, samples) in &report.ill_conditioned {
             if samples.is_empty() {
                 continue;
