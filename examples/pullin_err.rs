@@ -23,7 +23,8 @@ fn main() {
             let r = simulate(&accuracy::reference(&p));
             let d = match (o.metrics.t_pullin_s, r.metrics.t_pullin_s) {
                 (Some(x), Some(y)) => x - y,
-                _ => f64::NAN,
+                (None, None) => 0.0,
+                _ => f64::INFINITY,
             };
             (d, i, r.metrics.t_pullin_s.unwrap_or(f64::NAN))
         })
@@ -38,9 +39,10 @@ fn main() {
     let mut abs: Vec<f64> = rows.iter().map(|r| r.0.abs()).collect();
     abs.sort_by(f64::total_cmp);
     println!(
-        "median {:.2e} p90 {:.2e} p99 {:.2e}",
+        "median {:.2e} p90 {:.2e} p99 {:.2e}; beyond 3 ms: {} of {n} (a pull-in on one side only counts)",
         abs[n / 2],
         abs[n * 9 / 10],
-        abs[n * 99 / 100]
+        abs[n * 99 / 100],
+        abs.iter().filter(|&&d| d > 3e-3).count()
     );
 }

@@ -35,8 +35,12 @@ struct Batch {
 }
 
 fn batch(name: &'static str) -> Batch {
+    batch_of(name, SAMPLES)
+}
+
+fn batch_of(name: &'static str, n: usize) -> Batch {
     let sc = Scenario::preset(name).unwrap();
-    let trains = jittered_trains(&sc, SAMPLES, 0.1, 3).unwrap();
+    let trains = jittered_trains(&sc, n, 0.1, 3).unwrap();
     let params: Vec<SolverParams<f64>> = trains.iter().map(SolverParams::from_train).collect();
     let ref_params: Vec<SolverParams<f64>> = params.iter().map(accuracy::reference).collect();
     let reference = CpuF64.run(&ref_params).unwrap();
@@ -73,7 +77,7 @@ fn check(b: &Batch, backend: &str, other: &[Outcome]) {
             b.name
         );
         assert!(
-            samples.len() <= SAMPLES / 200,
+            samples.len() <= b.params.len() / 200,
             "{backend} {}: {metric}: {} ill-conditioned samples",
             b.name,
             samples.len()
@@ -92,7 +96,11 @@ fn check(b: &Batch, backend: &str, other: &[Outcome]) {
     eprintln!(
         "{backend} {}: t_pullin_s quantiles (reference, compared) {:?}: largest difference \
          {:.3e} s; {} of {} samples beyond 3 ms",
-        b.name, pc.quantiles, pc.max_quantile_diff_s, pc.beyond, SAMPLES
+        b.name,
+        pc.quantiles,
+        pc.max_quantile_diff_s,
+        pc.beyond,
+        b.params.len()
     );
     assert!(pc.pass, "{backend} {}: t_pullin_s distribution", b.name);
 }
@@ -122,6 +130,22 @@ fn dual_absorber_presets_meet_the_accuracy_target_on_every_backend() {
         let b = batch(name);
         check(&b, "cpu", &CpuF64.run(&b.params).unwrap());
         check(&b, "cpu-f32", &CpuF32.run(&b.params).unwrap());
+        if let Some(g) = &g {
+            check(&b, "gpu", &g.run(&b.params).unwrap());
+        }
+    }
+}
+
+/// The fault presets, which start running on the supply at rated load (`[simulation] start =
+/// "running"`), on the CPU and the GPU, on 64 samples: their fine reference is an eighth of a
+/// 31 us step over 1.1 s (280,000 steps a start-up). The 1,000-sample measurement is the
+/// README's (`torsim crosscheck sync-fault-bc --against fine --samples 1000`, every backend).
+#[test]
+fn fault_presets_meet_the_accuracy_target_on_every_backend() {
+    let g = gpu();
+    for name in ["sync-fault-abc", "sync-fault-bc"] {
+        let b = batch_of(name, 64);
+        check(&b, "cpu", &CpuF64.run(&b.params).unwrap());
         if let Some(g) = &g {
             check(&b, "gpu", &g.run(&b.params).unwrap());
         }
