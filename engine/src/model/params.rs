@@ -536,8 +536,9 @@ pub const LOAD_TANH_SPEED: f64 = 0.1;
 /// **The first switching on the step grid.** A switching is taken at the step end nearest
 /// its time, so a run at steps of `dt` meets an event up to `dt/2` early or late: a first
 /// order error in the event's instant, which a fault's peak torque feels (measured on
-/// `sync-fault-bc`: 0.2 % at 50 us steps against the fine reference, whose own instant is
-/// off by up to 3 us). A steady start has no instant of its own, so the run starts at the
+/// `sync-fault-bc`: the coupling's peak in the fault's window moves by 2.8e-4 when the fault
+/// comes 50 us later, against the accuracy target's 1e-3). A steady start has no instant of
+/// its own, so the run starts at the
 /// instant `shift` of the steady solution's time that puts the first switching on a tick
 /// (`t_s - shift = k dt_q`, `dt_q` the step quantum): every event's time and metrics window
 /// moves by `-shift` and the supply's angle at `t = 0` by `w shift`, so the event meets the

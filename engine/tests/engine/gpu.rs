@@ -557,8 +557,10 @@ fn gpu_f64_agrees_with_cpu_f64_on_adaptive_winding_steps() {
     // after one) is the CPU's: 1e-6 relative on every metric. The step sequence itself may
     // part where rounding turns an accept-or-reject decision at the tolerance's edge
     // (measured: up to 3.3e-4 of the steps), which moves an ill-conditioned pull-in time
-    // (sync-fault-bc's creep into synchronism, README) by up to 0.84 ms: the step count is
-    // reported, `t_pullin_s` held to the cross-check's 5 ms.
+    // (measured on sync-fault-bc when it ran up from rest: up to 0.84 ms): the step count is
+    // reported, `t_pullin_s` held to the cross-check's 5 ms. sync-fault-bc now starts running
+    // on its supply: the running start's state and the first switching's landing under
+    // adaptive steps.
     let Some(g) = gpu_f64() else { return };
     for preset in ["induction-bus-transfer", "sync-fault-bc"] {
         let params = adaptive_winding_batch(preset, 8);
