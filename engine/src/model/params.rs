@@ -595,8 +595,8 @@ impl SolverParams<f64> {
         };
         let point = w.running_point(&load, shift_s)?;
         let mut torque = [0.0; MAX_NODES];
-        for i in 1..n {
-            torque[i] = share(i, point.speed_rad_s);
+        for (i, t) in torque.iter_mut().enumerate().take(n).skip(1) {
+            *t = share(i, point.speed_rad_s);
         }
         for i in (1..n).rev() {
             let pa = p.parent[i];
