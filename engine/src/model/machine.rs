@@ -269,22 +269,22 @@ impl Circuit {
         DVector::from_vec(r)
     }
 
-    /// The steady state at a locked slip `slip` under balanced rated voltage of rated
-    /// frequency, the field winding closed through `field_resistance_factor` times its own
-    /// resistance (no field voltage): every quantity is then a sinusoid at slip frequency in
-    /// the rotor's frame, solved as phasors (`x(t) = Re(X e^(j s w t))`), and the torque, a
-    /// product of two such sinusoids, is its mean plus a component at twice slip frequency.
-    /// (At slip 0 the two parts are one constant, `mean + pulsating cos(phase)`, which
-    /// depends on where the locked rotor stands.)
-    pub fn locked_slip(&self, slip: f64, field_resistance_factor: f64) -> Result<SlipTorque> {
+    /// The steady-state matrix at slip `slip` on a supply of angular frequency `we`: every
+    /// quantity a sinusoid at slip frequency in the rotor's frame, `x(t) = Re(X e^(j s we t))`,
+    /// so `A I = V` with `A = R + j s we L` plus the speed voltages `-+ (1 - s) we psi` in
+    /// rows 0 (stator d) and `nd` (stator q); the field's resistance times
+    /// `field_resistance_factor`. Real at slip 0 (the synchronous running point).
+    pub fn slip_matrix(
+        &self,
+        slip: f64,
+        we: f64,
+        field_resistance_factor: f64,
+    ) -> DMatrix<Complex<f64>> {
         let n = self.states();
         let nd = self.d.size();
-        let we = self.bases.omega();
-        let wr = (1.0 - slip) * we;
-        let big_omega = slip * we;
+        let (wr, big_omega) = ((1.0 - slip) * we, slip * we);
         let l = self.inductance();
         let r = self.resistances(field_resistance_factor);
-        // A I = V with A = R + j W L + (speed voltages): rows 0 (stator d) and nd (stator q).
         let mut a = DMatrix::<Complex<f64>>::zeros(n, n);
         for i in 0..n {
             a[(i, i)] += Complex::new(r[i], 0.0);
@@ -296,6 +296,22 @@ impl Circuit {
             a[(0, j)] -= Complex::new(wr * l[(nd, j)], 0.0);
             a[(nd, j)] += Complex::new(wr * l[(0, j)], 0.0);
         }
+        a
+    }
+
+    /// The steady state at a locked slip `slip` under balanced rated voltage of rated
+    /// frequency, the field winding closed through `field_resistance_factor` times its own
+    /// resistance (no field voltage): every quantity is then a sinusoid at slip frequency in
+    /// the rotor's frame, solved as phasors (`x(t) = Re(X e^(j s w t))`), and the torque, a
+    /// product of two such sinusoids, is its mean plus a component at twice slip frequency.
+    /// (At slip 0 the two parts are one constant, `mean + pulsating cos(phase)`, which
+    /// depends on where the locked rotor stands.)
+    pub fn locked_slip(&self, slip: f64, field_resistance_factor: f64) -> Result<SlipTorque> {
+        let n = self.states();
+        let nd = self.d.size();
+        let we = self.bases.omega();
+        let l = self.inductance();
+        let a = self.slip_matrix(slip, we, field_resistance_factor);
         // v_d = V_b cos(s w t), v_q = V_b sin(s w t): phasors V_b and -j V_b.
         let vb = self.bases.voltage();
         let mut v = DVector::<Complex<f64>>::zeros(n);
@@ -815,16 +831,7 @@ impl Windings {
         if c.kind.salient() {
             let w_m = we / pp;
             let t_l = load(w_m);
-            let r = c.resistances(1.0);
-            let mut a = DMatrix::<f64>::zeros(n, n);
-            for i in 0..n {
-                a[(i, i)] += r[i];
-            }
-            for j in 0..n {
-                a[(0, j)] -= we * l[(nd, j)];
-                a[(nd, j)] += we * l[(0, j)];
-            }
-            let lu = a.lu();
+            let lu = c.slip_matrix(0.0, we, 1.0).map(|z| z.re).lu();
             let unit = |k: usize, x: f64| -> Result<DVector<f64>> {
                 let mut v = DVector::zeros(n);
                 v[k] = x;
@@ -887,20 +894,8 @@ impl Windings {
         }
         // Induction: the phasors at a slip, then the slip of the load on the stable branch.
         let d0 = self.supply.switch_on_angle_rad;
-        let r = c.resistances(1.0);
         let phasors = |slip: f64| -> Result<DVector<Complex<f64>>> {
-            let (wr, big_omega) = ((1.0 - slip) * we, slip * we);
-            let mut a = DMatrix::<Complex<f64>>::zeros(n, n);
-            for i in 0..n {
-                a[(i, i)] += Complex::new(r[i], 0.0);
-                for j in 0..n {
-                    a[(i, j)] += Complex::new(0.0, big_omega * l[(i, j)]);
-                }
-            }
-            for j in 0..n {
-                a[(0, j)] -= Complex::new(wr * l[(nd, j)], 0.0);
-                a[(nd, j)] += Complex::new(wr * l[(0, j)], 0.0);
-            }
+            let a = c.slip_matrix(slip, we, 1.0);
             let rot = Complex::from_polar(vs, d0);
             let mut v = DVector::<Complex<f64>>::zeros(n);
             v[0] = rot;
