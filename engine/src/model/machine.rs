@@ -816,6 +816,7 @@ impl Windings {
         let nd = c.d.size();
         let l = c.inductance();
         let k_te = 1.5 * pp;
+        let wrap = |x: f64| (x + PI).rem_euclid(2.0 * PI) - PI;
         let torque = |i: &DVector<f64>| {
             let psi = &l * i;
             k_te * (psi[0] * i[nd] - psi[nd] * i[0])
@@ -857,7 +858,6 @@ impl Windings {
                     .filter(|&k| ts[k] - level < 0.0 && ts[k + 1] - level >= 0.0)
                     .collect()
             };
-            let wrap = |x: f64| (x + PI).rem_euclid(2.0 * PI) - PI;
             let refine = |k: usize, level: f64| {
                 let (mut lo, mut hi) = (at(k), at(k + 1));
                 for _ in 0..80 {
@@ -948,7 +948,6 @@ impl Windings {
         let turn = Complex::from_polar(1.0, slip * we * t0);
         let i0: DVector<f64> = i.map(|x| (x * turn).re);
         let psi = &l * &i0;
-        let wrap = |x: f64| (x + PI).rem_euclid(2.0 * PI) - PI;
         Ok(RunningPoint {
             slip,
             speed_rad_s: speed(slip),

@@ -586,12 +586,11 @@ impl SolverParams<f64> {
         };
         let load = |wm: f64| (1..n).map(|i| share(i, wm)).sum::<f64>();
         let dt_q = p.quantum();
-        let shift_s = match w.events.first() {
-            Some(_) if p.windings.n_switches > 0 => {
-                let t1 = p.windings.switch_t[0];
-                t1 - (t1 / dt_q - 0.5).ceil().max(1.0) * dt_q
-            }
-            _ => 0.0,
+        let shift_s = if p.windings.n_switches > 0 {
+            let t1 = p.windings.switch_t[0];
+            t1 - (t1 / dt_q - 0.5).ceil().max(1.0) * dt_q
+        } else {
+            0.0
         };
         let point = w.running_point(&load, shift_s)?;
         let mut torque = [0.0; MAX_NODES];
