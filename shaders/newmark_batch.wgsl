@@ -40,6 +40,10 @@
 // The sample's parameters and per-run constants, copied once per dispatch.
 var<private> P: Params;
 var<private> K: Consts;
+// A composed step (STEP_STAGES > 1): the constants of the substep length not in K (the
+// middle substep's while K holds the others'), swapped around the middle substep
+// (`Machine::k_alt` in engine/src/solver/step.rs).
+var<private> K_ALT: Consts;
 var<private> rev_base: u32;
 
 fn parent_of(i: u32) -> u32 { return topo(i) & TOPO_PARENT_MASK; }
@@ -519,6 +523,35 @@ fn turning(y0: real, y1: real, d0: real, d1: real) -> vec3<real> {
 
 // `Hermite::crossing`: where y(s) = level for a rising crossing (linear guess, three Newton
 
+// Substep k's length as a fraction of a composed step (STEP_STAGES = 5, Suzuki's fractal:
+// `COMPOSE_G1`, `substep` in engine/src/solver/step.rs): g1, g1, 1 - 4 g1, g1, g1.
+fn substep_factor(k: u32) -> real {
+    let g1 = real(0.4144907717943757);
+    if (k == 2u) { return 1.0 - 4.0 * g1; }
+    return g1;
+}
+
+// A composed step's constants for the connection in use: the first substep's length in K
+// (WK), the middle one's in K_ALT (WK_ALT).
+fn set_composed() {
+    set_step(P.dt * substep_factor(2u));
+    K_ALT = K;
+    if (WINDINGS != 0u) { WK_ALT = WK; }
+    set_step(P.dt * substep_factor(0u));
+}
+
+// Swaps the constants of the two substep lengths (before and after the middle substep).
+fn swap_consts() {
+    let k = K;
+    K = K_ALT;
+    K_ALT = k;
+    if (WINDINGS != 0u) {
+        let w = WK;
+        WK = WK_ALT;
+        WK_ALT = w;
+    }
+}
+
 // The step's constants at dt: the train's (b = dt^2/4, g = dt/2), a winding model's flux
 // constants for the connection in use.
 fn set_step(dt: real) {
@@ -744,7 +777,14 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     // Step control (engine/src/solver/newmark.rs): steps of dt_min 2^level, time in dt_min ticks.
     var dt = P.dt;
     if (adaptive) { dt = ldexp(P.dt_min, i32(s.level)); }
-    set_step(dt);
+    if (STEP_STAGES > 1u) {
+        // A composed step, resumed at its substep.
+        dt = P.dt * substep_factor(s.sub);
+        set_composed();
+        if (s.sub == 2u) { swap_consts(); }
+    } else {
+        set_step(dt);
+    }
     var attempts = 0u;
     var w_exc = s.w_exc;
     while (attempts < ctrl.steps_per_dispatch && s.ticks < P.max_ticks) {
@@ -919,26 +959,49 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
         if (!fin || !ok) { s.status = STATUS_NON_FINITE; break; }
         if (!converged) { s.status = STATUS_NEWTON; break; }
+        // A composed step (engine/src/solver/step.rs): the next substep's length and constants;
+        // the step's end is observed with its own length and start.
+        var w0_s = w0_old;
+        var a0_s = a0_old;
+        var dt_s = dt;
+        if (STEP_STAGES > 1u) {
+            if (s.sub == 0u) {
+                s.w0_c = w0_old;
+                s.a0_c = a0_old;
+            }
+            s.sub = (s.sub + 1u) % STEP_STAGES;
+            dt = P.dt * substep_factor(s.sub);
+            if (s.sub == 2u || s.sub == 3u) { swap_consts(); }
+            if (s.sub != 0u) { continue; }
+            w0_s = s.w0_c;
+            a0_s = s.a0_c;
+            dt_s = P.dt;
+        }
         s.ticks = s.ticks + (1u << s.level);
         s.step = s.step + 1u;
         let t = real(s.ticks) * P.dt_min;
         w_exc = e.w_exc;
         s.w_exc = w_exc;
-        observe(&s, s.step, t, dt, x, e, wo, s.theta);
+        observe(&s, s.step, t, dt_s, x, e, wo, s.theta);
         // A winding model's switchings, field and pull-in (its w_pullin is NEVER: the run
         // goes on to t_end).
-        if (WINDINGS != 0u && windings_after_step(&s, t, dt) && adaptive) {
-            // Adaptive steps start again from the smallest after a switching.
-            s.level = 0u;
-            dt = P.dt_min;
-            set_step(dt);
-            s.calm = 0u;
-            WS.dt_prev = dt;
+        if (WINDINGS != 0u && windings_after_step(&s, t, dt)) {
+            if (STEP_STAGES > 1u) {
+                // A composed step: both substep lengths' constants for the new connection.
+                set_composed();
+            } else if (adaptive) {
+                // Adaptive steps start again from the smallest after a switching.
+                s.level = 0u;
+                dt = P.dt_min;
+                set_step(dt);
+                s.calm = 0u;
+                WS.dt_prev = dt;
+            }
         }
         if (s.v[0] >= P.w_pullin) {
             // Pull-in inside the step, on the motor speed's Hermite interpolant.
-            let sp = hermite_crossing(w0_old, s.v[0], a0_old * dt, x[0] * dt, P.w_pullin);
-            s.t_pullin = t - dt + sp * dt;
+            let sp = hermite_crossing(w0_s, s.v[0], a0_s * dt_s, x[0] * dt_s, P.w_pullin);
+            s.t_pullin = t - dt_s + sp * dt_s;
             s.status = STATUS_OK;
             break;
         }

@@ -137,6 +137,8 @@ override N_FATIGUE: u32 = 1u;
 override MAIN: u32 = 1u;
 // Step control of the pipeline's start-ups: 1 adaptive, 0 fixed.
 override STEP_ADAPTIVE: u32 = 0u;
+// Average-acceleration solves a step: 1, or 5 for the composed step (Suzuki's fractal).
+override STEP_STAGES: u32 = 1u;
 // Motor model of the pipeline's start-ups: 1 by its windings, 0 by its curves.
 override WINDINGS: u32 = 0u;
 override TOPO_0: u32 = 0u;
@@ -321,8 +323,8 @@ struct Params {
     levels: u32,
     // Level of the first step.
     level0: u32,
-    // Padding.
-    pad_u: u32,
+    // Average-acceleration solves a step (`SolverParams::stages`: 1, or 5 for the
+    stages: u32,
 }
 
 // One start-up's integration state and accumulators (GpuState).
@@ -399,6 +401,10 @@ struct State {
     w_exc: real,
     // Crossing time [s] (-1: none).
     t_cross: real,
+    // A composed step: the motor speed at its start [rad/s] (`Run::w0_c` in
+    w0_c: real,
+    // ... and the motor acceleration [rad/s^2].
+    a0_c: real,
     // Padding (keeps the float count even).
     pad_f: real,
     // Per node: whether a turning point exists.
@@ -427,8 +433,8 @@ struct State {
     left_fit: u32,
     // The initial state has been set up.
     started: u32,
-    // Padding.
-    pad_u: u32,
+    // A composed step: the substep next taken (0 at a step's start).
+    sub: u32,
 }
 
 // One start-up's rainflow counters (GpuRainflow).

@@ -17,6 +17,8 @@ var<private> W: Windings;
 var<private> WS: WindState;
 // The flux solve's constants for the step and the stator's connection in use (`WindConsts`).
 var<private> WK: WindConsts;
+// A composed step: the middle substep's (or the others') while WK holds the others' (K_ALT).
+var<private> WK_ALT: WindConsts;
 // The part of the flux solve that the step's start fixes (`Pre`).
 var<private> WPRE: WindPre;
 

@@ -108,9 +108,12 @@ pub fn pullin_check(reference: &[Outcome], other: &[Outcome]) -> PullinCheck {
     }
 }
 
-/// The reference parameters of `p`: the same start-up at the fixed step [`REFERENCE_DT_S`],
-/// or at an eighth of `p`'s fixed step where that is smaller (SPEC.md 4.1's fine reference,
-/// `dt/8`: a motor modelled by its windings runs steps below the default 0.5 ms).
+/// The reference parameters of `p`: the same start-up by Newmark average acceleration at
+/// the fixed step [`REFERENCE_DT_S`], or at an eighth of `p`'s fixed step per
+/// average-acceleration solve where that is smaller (SPEC.md 4.1's fine reference, `dt/8`: a
+/// motor modelled by its windings runs steps below the default 0.5 ms; a composed step of
+/// `s` solves, `integrator = "newmark4"`, is referred to its mean substep `dt/s`, so its
+/// reference takes eight Newmark steps for each of its solves).
 pub fn reference(p: &SolverParams<f64>) -> SolverParams<f64> {
     let mut r = *p;
     // A motor modelled by its windings: an eighth of its first step also with adaptive steps
@@ -119,9 +122,10 @@ pub fn reference(p: &SolverParams<f64>) -> SolverParams<f64> {
     let dt = if p.adaptive && !p.has_windings {
         REFERENCE_DT_S
     } else {
-        REFERENCE_DT_S.min(p.dt / 8.0)
+        REFERENCE_DT_S.min(p.dt / (8.0 * p.stages as f64))
     };
     r.adaptive = false;
+    r.stages = 1;
     r.dt = dt;
     r.dt_min = dt;
     r.levels = 0;

@@ -337,7 +337,9 @@ pub enum Against {
     /// The CPU f64 path with the scenario's own steps, under the cross-check tolerances
     /// (SPEC.md section 6; 1e-6 for the GPU in f64).
     Cpu,
-    /// The CPU f64 path at a fixed 0.0625 ms step, under the accuracy targets (SPEC.md 4.1).
+    /// The CPU f64 path by Newmark at a fixed fine step ([`crate::accuracy::reference`]:
+    /// 0.0625 ms, or an eighth of the scenario's step per solve where smaller), under the
+    /// accuracy targets (SPEC.md 4.1).
     Fine,
 }
 
@@ -352,7 +354,8 @@ impl crate::error::Named for Against {
         (
             Against::Fine,
             "fine",
-            "The CPU f64 path at a fixed 0.0625 ms step (accuracy targets)",
+            "The CPU f64 path by Newmark at a fixed fine step: 0.0625 ms, or an eighth of the \
+             scenario's step per solve where smaller (accuracy targets)",
         ),
     ];
 }
@@ -362,7 +365,10 @@ impl Against {
     pub fn describe(self) -> &'static str {
         match self {
             Against::Cpu => "the CPU f64 reference",
-            Against::Fine => "the CPU f64 reference at a fixed 0.0625 ms step",
+            Against::Fine => {
+                "the CPU f64 reference by Newmark at a fixed fine step (0.0625 ms, or an eighth \
+                 of the scenario's step per solve)"
+            }
         }
     }
 }

@@ -177,8 +177,10 @@ pub enum Command {
         #[arg(long, value_parser = named::<Precision>(), default_value = "f32")]
         precision: Precision,
         /// The reference: `cpu` (the CPU f64 path with the scenario's own steps, under the
-        /// cross-check tolerances) or `fine` (the CPU f64 path at a fixed 0.0625 ms step,
-        /// under the accuracy targets: peaks 0.1 %, t_pullin_s and t_cross_s 3 ms, damage 2 %).
+        /// cross-check tolerances) or `fine` (the CPU f64 path by Newmark at a fixed fine
+        /// step: 0.0625 ms, or an eighth of the scenario's step per solve where smaller, under
+        /// the accuracy targets: peaks 0.1 %, t_cross_s 3 ms, damage 2 %, t_pullin_s by its
+        /// distribution).
         #[arg(long, value_parser = named::<Against>(), default_value = "cpu")]
         against: Against,
         /// Print one JSON object.

@@ -631,6 +631,14 @@ fn cli_bad_events_exit_2_naming_the_key_and_write_nothing() {
             &["simulation.start", "\"sideways\"", "\"rest\" or \"running\""],
         ),
         (
+            INDUCTION_MOTOR.replace("[simulation]\n", "[simulation]\nintegrator = \"rk4\"\n"),
+            &["simulation.integrator", "\"rk4\"", "\"newmark\" or \"newmark4\""],
+        ),
+        (
+            "[simulation]\nintegrator = \"newmark4\"\nstep_control = \"adaptive\"\n".to_string(),
+            &["simulation.integrator", "\"newmark4\"", "fixed steps only"],
+        ),
+        (
             "[simulation]\nstart = \"running\"\n".to_string(),
             &["simulation.start", "\"rest\" for a motor modelled by its torque curves"],
         ),

@@ -297,8 +297,9 @@ gpu_struct! {
         pub levels: u32,
         /// Level of the first step.
         pub level0: u32,
-        /// Padding.
-        pub pad_u: u32,
+        /// Average-acceleration solves a step (`SolverParams::stages`: 1, or 5 for the
+        /// composed step).
+        pub stages: u32,
     }
 }
 
@@ -379,6 +380,11 @@ gpu_struct! {
         pub w_exc: R,
         /// Crossing time [s] (-1: none).
         pub t_cross: R,
+        /// A composed step: the motor speed at its start [rad/s] (`Run::w0_c` in
+        /// engine/src/solver/step.rs).
+        pub w0_c: R,
+        /// ... and the motor acceleration [rad/s^2].
+        pub a0_c: R,
         /// Padding (keeps the float count even).
         pub pad_f: R,
         /// Per node: whether a turning point exists.
@@ -407,8 +413,8 @@ gpu_struct! {
         pub left_fit: u32,
         /// The initial state has been set up.
         pub started: u32,
-        /// Padding.
-        pub pad_u: u32,
+        /// A composed step: the substep next taken (0 at a step's start).
+        pub sub: u32,
     }
 }
 
@@ -606,6 +612,9 @@ pub struct Topology {
     /// Step control: 1 adaptive, 0 fixed (a pipeline per mode, so a fixed-step kernel holds
     /// no adaptive code: measured 12 % faster on lavapipe).
     pub adaptive: u32,
+    /// Average-acceleration solves a step (`SolverParams::stages`; a plain step's pipeline
+    /// holds no composition code).
+    pub stages: u32,
     /// 1: the motor is modelled by its windings (the pipeline binds [`GpuWindings`] and
     /// [`GpuWindState`] and integrates them), 0: the curves model (none of that code).
     pub windings: u32,
@@ -657,6 +666,7 @@ impl Topology {
             coupling_node,
             fatigue_node,
             adaptive: p.adaptive as u32,
+            stages: p.stages,
             windings: p.has_windings as u32,
         }
     }
@@ -670,6 +680,7 @@ impl Topology {
             ("N_FATIGUE".to_string(), self.n_fatigue as f64),
             ("MAIN".to_string(), self.main as f64),
             ("STEP_ADAPTIVE".to_string(), self.adaptive as f64),
+            ("STEP_STAGES".to_string(), self.stages as f64),
             ("WINDINGS".to_string(), self.windings as f64),
         ];
         for (i, &d) in self.node.iter().enumerate() {
@@ -758,7 +769,7 @@ impl<R: DeviceFloat> GpuParams<R> {
             adaptive: p.adaptive as u32,
             levels: p.levels,
             level0: p.level0,
-            pad_u: 0,
+            stages: p.stages,
         })
     }
 }
@@ -1187,6 +1198,11 @@ pub fn params_wgsl(precision: Precision) -> String {
     s.push_str("override MAIN: u32 = 1u;\n");
     s.push_str("// Step control of the pipeline's start-ups: 1 adaptive, 0 fixed.\n");
     s.push_str("override STEP_ADAPTIVE: u32 = 0u;\n");
+    s.push_str(
+        "// Average-acceleration solves a step: 1, or 5 for the composed step (Suzuki's \
+         fractal).\n",
+    );
+    s.push_str("override STEP_STAGES: u32 = 1u;\n");
     s.push_str("// Motor model of the pipeline's start-ups: 1 by its windings, 0 by its curves.\n");
     s.push_str("override WINDINGS: u32 = 0u;\n");
     for i in 0..MAX_NODES {

@@ -658,7 +658,8 @@ impl GpuContext {
                 let attempts = if p.adaptive != 0 {
                     2 * p.max_ticks as u64 + 1
                 } else {
-                    p.max_ticks as u64
+                    // A composed step: one attempt a substep.
+                    p.max_ticks as u64 * p.stages.max(1) as u64
                 };
                 attempts.div_ceil(spd).max(1) + 1
             })

@@ -25,8 +25,8 @@ pub use linear::LinearModel;
 pub use params::SolverParams;
 pub use real::Real;
 pub use train::{
-    Element, ElementKind, Fatigue, MeanStress, Motor, Node, Placement, Ratings, Ring, Simulation,
-    Train,
+    Element, ElementKind, Fatigue, Integrator, MeanStress, Motor, Node, Placement, Ratings, Ring,
+    Simulation, Train,
 };
 
 /// Degrees per radian.

@@ -487,6 +487,9 @@ pub struct SolverParams<F> {
     pub dt: F,
     /// Error-controlled steps ([`crate::solver`] docs, "Step control").
     pub adaptive: bool,
+    /// Substeps of one step: 1, the average-acceleration step; 5, that step composed in
+    /// Suzuki's fractal (order 4).
+    pub stages: u32,
     /// Smallest step `dt_max / 2^levels` [s]: the time quantum, `t = ticks dt_min` (fixed
     /// steps: `dt`).
     pub dt_min: F,
@@ -759,6 +762,7 @@ impl<F: Real> SolverParams<F> {
             poles: F::c(m.poles as f64),
             dt: F::c(t.simulation.dt_s),
             adaptive: t.simulation.adaptive,
+            stages: t.simulation.integrator.stages(),
             dt_min: F::c(t.simulation.dt_min_s),
             levels: t.simulation.levels,
             level0: (t.simulation.dt_s / t.simulation.dt_min_s).log2().round() as u32,

@@ -325,11 +325,49 @@ pub struct Ring {
     pub design: Option<AbsorberDesign>,
 }
 
+/// The step algorithm (`[simulation] integrator`, SPEC.md 4.1).
+///
+/// - `Newmark`: the paper's Newmark average acceleration (`gamma = 1/2`, `beta = 1/4`, the
+///   trapezoidal rule for the windings' first-order states), order 2; the reference method.
+/// - `Newmark4`: the same step composed in Suzuki's fractal (M. Suzuki, Phys. Lett. A 146
+///   (1990) 319; H. Yoshida, Phys. Lett. A 150 (1990) 262): one step `h` is five average-
+///   acceleration substeps of `g1 h, g1 h, (1 - 4 g1) h, g1 h, g1 h`,
+///   `g1 = 1/(4 - 4^(1/3)) = 0.41449`, the middle one backwards in time (`-0.65797 h`). The
+///   average-acceleration step is symmetric (its adjoint is itself), so the composition is
+///   of order 4; each substep is the reference step itself (the same Newton on the same
+///   residual), so the composition inherits its stability on the oscillatory modes (a mode
+///   far above `1/h` is carried at amplitude 1, as by the plain step). Its backward substep
+///   solves `I + 0.33 h J` on the damped modes: singular only for a real decay rate of
+///   `3.04/h` (15,000 1/s at `h` = 0.2 ms), far from the windings' time constants
+///   (milliseconds and above) and the trains' modal damping. Metrics, events and pull-in are
+///   taken at the step ends `h` (the observer's in-step Hermite location applies over `h`);
+///   the substeps' intermediate states, out of time order, are not observed. Measured cost
+///   and accuracy: README, "Integrators".
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub enum Integrator {
+    /// Newmark average acceleration, one solve a step.
+    Newmark,
+    /// Five average-acceleration substeps a step, order 4.
+    Newmark4,
+}
+
+impl Integrator {
+    /// Average-acceleration solves per step.
+    pub fn stages(self) -> u32 {
+        match self {
+            Integrator::Newmark => 1,
+            Integrator::Newmark4 => 5,
+        }
+    }
+}
+
 /// Integration settings (SPEC.md section 4).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Simulation {
     /// Error-controlled steps (`step_control = "adaptive"`) instead of fixed ones.
     pub adaptive: bool,
+    /// The step algorithm.
+    pub integrator: Integrator,
     /// Time step [s] (adaptive: the first step, a power-of-two fraction of `dt_max_s`).
     pub dt_s: f64,
     /// Adaptive: local error tolerance per step (relative).

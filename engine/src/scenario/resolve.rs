@@ -6,7 +6,9 @@ use super::schema::*;
 use super::tree;
 use crate::error::{invalid, Result};
 use crate::model::curves::{TABLE1_AVG, TABLE1_LOAD, TABLE1_OSC, TABLE2_TORQUE_KNM};
-use crate::model::{Coupling, Fatigue, MeanStress, Motor, Ratings, Rubber, Simulation, Train};
+use crate::model::{
+    Coupling, Fatigue, Integrator, MeanStress, Motor, Ratings, Rubber, Simulation, Train,
+};
 
 /// Validates every value of `s` and resolves it into a [`Train`].
 pub(super) fn resolve(s: &Scenario) -> Result<Train> {
@@ -224,6 +226,25 @@ pub(super) fn simulation(s: &SimulationSpec, f_l: f64) -> Result<Simulation> {
             ))
         }
     };
+    let integrator = match s.integrator.as_str() {
+        "newmark" => Integrator::Newmark,
+        "newmark4" if adaptive => {
+            return Err(invalid(
+                "simulation.integrator",
+                "\"newmark4\"",
+                "\"newmark\" with step_control = \"adaptive\" (the composed step takes fixed \
+                 steps only)",
+            ))
+        }
+        "newmark4" => Integrator::Newmark4,
+        other => {
+            return Err(invalid(
+                "simulation.integrator",
+                format!("\"{other}\""),
+                "\"newmark\" or \"newmark4\"",
+            ))
+        }
+    };
     let running_start = match s.start.as_str() {
         "rest" => false,
         "running" => true,
@@ -313,6 +334,7 @@ pub(super) fn simulation(s: &SimulationSpec, f_l: f64) -> Result<Simulation> {
     let simulation = Simulation {
         running_start,
         adaptive,
+        integrator,
         dt_s: dt,
         step_tolerance: tol,
         dt_min_s: dt_min,

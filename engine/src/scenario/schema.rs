@@ -635,6 +635,9 @@ pub struct SimulationSpec {
     /// `"fixed"`: every step is `dt_s`; `"adaptive"`: error-controlled steps of
     /// `dt_max_s / 2^k` (the first the largest at or below `dt_s`).
     pub step_control: String,
+    /// `"newmark"` (the default): the paper's average-acceleration step; `"newmark4"`: that
+    /// step composed to order 4 (`model::train::Integrator`), fixed steps only.
+    pub integrator: String,
     /// Time step [s] (adaptive: the first step).
     pub dt_s: f64,
     /// Adaptive: local error per step, relative (see `solver` docs).
@@ -663,6 +666,7 @@ impl Default for SimulationSpec {
     fn default() -> Self {
         Self {
             step_control: "fixed".into(),
+            integrator: "newmark".into(),
             dt_s: 5e-4,
             step_tolerance: 1e-4,
             dt_min_s: 1e-5,

@@ -62,6 +62,7 @@ pub struct ShapeKey {
     /// Per coupling: polynomial rubber, gear damper.
     coupling_kind: [[bool; 2]; C],
     adaptive: bool,
+    stages: u32,
 }
 
 impl ShapeKey {
@@ -83,6 +84,7 @@ impl ShapeKey {
                 [c.polynomial, c.gear_damping_inv > 0.0]
             }),
             adaptive: p.adaptive,
+            stages: p.stages,
         }
     }
 }
@@ -255,8 +257,10 @@ where
     let mut next = 0usize;
     let mut gi = 0u64;
     loop {
-        // Refill (module docs): with fixed steps only on multiples of NEWTON_REFRESH.
-        if p0.adaptive || gi % NEWTON_REFRESH as u64 == 0 {
+        // Refill (module docs): with fixed steps only on multiples of NEWTON_REFRESH, and a
+        // composed step's only at a step's end (counted in substeps: the lanes take their
+        // substeps together, `step::Machine::k_alt`).
+        if p0.adaptive || gi % (NEWTON_REFRESH as u64 * p0.stages as u64) == 0 {
             for (l, lane) in lanes.iter_mut().enumerate() {
                 while lane.is_none() && next < g.members.len() {
                     let i = g.members[next];

@@ -773,12 +773,39 @@ pub(super) struct Run<'a, F, O, const N: usize> {
     conn: Connection<F>,
     next_switch: usize,
     sync: Synchronism<F>,
+    /// A composed step ([`SolverParams::stages`] > 1, `integrator = "newmark4"`): the
+    /// substep next taken ([`substep`]), and the step's motor speed and acceleration at its
+    /// start and its increments so far (the observer and the pull-in interpolant see the step
+    /// `h`, not its substeps).
+    sub: u32,
+    dq_acc: [F; N],
+    w0_c: F,
+    a0_c: F,
+}
+
+/// Suzuki's fractal composition of the symmetric average-acceleration step (order 4,
+/// [`crate::model::Integrator::Newmark4`]): substeps `G1 h, G1 h, G3 h, G1 h, G1 h`,
+/// `G1 = 1/(4 - 4^(1/3))`.
+const COMPOSE_G1: f64 = 0.414_490_771_794_375_7;
+/// The middle substep's factor, `1 - 4 G1` (negative: backwards in time).
+const COMPOSE_G3: f64 = 1.0 - 4.0 * COMPOSE_G1;
+
+/// Substep `k` of a composed step: which of a run's two substep constants it takes and its
+/// length as a fraction of the step.
+#[inline(always)]
+fn substep(k: u32) -> (usize, f64) {
+    if k == 2 {
+        (1, COMPOSE_G3)
+    } else {
+        (0, COMPOSE_G1)
+    }
 }
 
 /// A sample's lane at its start: the values [`Machine::load`] puts into a lane.
 pub(super) struct Start<F, const N: usize> {
     sp: StepParams<F, N>,
     k: Consts<F, N>,
+    k_alt: Consts<F, N>,
     s: State<F, N>,
 }
 
@@ -813,6 +840,19 @@ impl<F: Real, O: Observer<F>, const N: usize> Run<'_, F, O, N> {
         l: usize,
         m: &mut Machine<T, N>,
     ) {
+        if self.p.stages > 1 {
+            // A composed step's constants, at a step's end (its next substep the first): the
+            // first substep's length in `k`, the middle one's in `k_alt` ([`Machine`]).
+            let h = self.p.dt;
+            self.sub = 0;
+            self.dt = F::c(COMPOSE_G1) * h;
+            m.k.set_lane(l, &Consts::at_step::<P>(self.p, n, self.dt, &self.conn));
+            let alt = Consts::at_step::<P>(self.p, n, F::c(COMPOSE_G3) * h, &self.conn);
+            m.k_alt.set_lane(l, &alt);
+            m.s.dt.set_lane(l, self.dt);
+            self.calm = 0;
+            return;
+        }
         self.dt = self.step_of(self.level);
         m.k.set_lane(l, &Consts::at_step::<P>(self.p, n, self.dt, &self.conn));
         m.s.dt.set_lane(l, self.dt);
@@ -895,6 +935,8 @@ pub(super) fn start<'a, F: Real, O: Observer<F>, const N: usize, P: Shape>(
     };
     let dt = if p.adaptive {
         dt_q * F::from_u64(1u64 << level).unwrap_or(F::one())
+    } else if p.stages > 1 {
+        F::c(COMPOSE_G1) * p.dt
     } else {
         p.dt
     };
@@ -946,8 +988,18 @@ pub(super) fn start<'a, F: Real, O: Observer<F>, const N: usize, P: Shape>(
         conn: Connection::start(&p.windings),
         next_switch: 0,
         sync: Synchronism::running(p.has_windings && p.windings.running),
+        sub: 0,
+        dq_acc: [zero; N],
+        w0_c: zero,
+        a0_c: zero,
     };
-    Ok((run, Start { sp, k, s }))
+    let k_alt = if p.stages > 1 {
+        let h = F::c(COMPOSE_G3) * p.dt;
+        Consts::<F, N>::at_step::<P>(p, n, h, &Connection::start(&p.windings))
+    } else {
+        k
+    };
+    Ok((run, Start { sp, k, k_alt, s }))
 }
 
 /// The vector side of a run: every lane's values, state, step constants and last evaluation
@@ -955,6 +1007,10 @@ pub(super) fn start<'a, F: Real, O: Observer<F>, const N: usize, P: Shape>(
 pub(super) struct Machine<T, const N: usize> {
     sp: StepParams<T, N>,
     k: Consts<T, N>,
+    /// A composed step: the constants of the substep length not in `k` (the middle
+    /// substep's while `k` holds the others', swapped around the middle substep). The lanes
+    /// of a group take their substeps together (refilled at step ends only, `batch`).
+    k_alt: Consts<T, N>,
     s: State<T, N>,
     /// The last evaluation of each lane, and the evaluation of an iteration where some lanes
     /// are masked (blended into `last` for the iterating lanes).
@@ -969,6 +1025,7 @@ impl<T: ln::Num, const N: usize> Machine<T, N> {
         Self {
             sp: StepParams::zero(),
             k: Consts::zero(),
+            k_alt: Consts::zero(),
             s: State::zero(),
             last: Eval::zero(),
             masked: Eval::zero(),
@@ -980,6 +1037,7 @@ impl<T: ln::Num, const N: usize> Machine<T, N> {
     pub(super) fn load(&mut self, l: usize, x: &Start<T::S, N>) {
         self.sp.set_lane(l, &x.sp);
         self.k.set_lane(l, &x.k);
+        self.k_alt.set_lane(l, &x.k_alt);
         self.s.set_lane(l, &x.s);
     }
 }
@@ -1003,6 +1061,9 @@ pub(super) fn step<T, O, D, const N: usize, P>(
     P: Shape,
 {
     debug_assert_eq!(runs.len(), T::WIDTH);
+    // A composed step: the group's substep (every running lane's, `Machine::k_alt`).
+    let phase = runs.iter().flatten().next().map(|r| r.sub);
+    debug_assert!(runs.iter().flatten().all(|r| Some(r.sub) == phase));
     let zero = <T::S as num_traits::Zero>::zero();
     let one = <T::S as num_traits::One>::one();
     let adaptive = p0.adaptive;
@@ -1312,7 +1373,32 @@ pub(super) fn step<T, O, D, const N: usize, P>(
             }
             continue;
         }
-        let dt = r.dt;
+        let mut dq = dq;
+        let (mut w0_l, mut a0_l) = (w0_old.lane(l), a0_old.lane(l));
+        if r.p.stages > 1 {
+            if r.sub == 0 {
+                r.w0_c = w0_l;
+                r.a0_c = a0_l;
+                r.dq_acc = [zero; N];
+            }
+            for i in 0..n {
+                r.dq_acc[i] = r.dq_acc[i] + dq[i].lane(l);
+            }
+            // The next substep's length (the first of the next step's after the last); its
+            // constants are swapped in below, for the group.
+            r.sub = (r.sub + 1) % r.p.stages;
+            r.dt = T::S::c(substep(r.sub).1) * r.p.dt;
+            m.s.dt.set_lane(l, r.dt);
+            if r.sub != 0 {
+                continue;
+            }
+            for i in 0..n {
+                dq[i].set_lane(l, r.dq_acc[i]);
+            }
+            (w0_l, a0_l) = (r.w0_c, r.a0_c);
+        }
+        let s = &m.s;
+        let dt = if r.p.stages > 1 { r.p.dt } else { r.dt };
         r.ticks += 1u64 << r.level;
         let t = T::S::from_u64(r.ticks).unwrap_or(zero) * r.dt_q;
         r.info.steps += 1;
@@ -1338,12 +1424,11 @@ pub(super) fn step<T, O, D, const N: usize, P>(
 
         // Pull-in inside the step, on the motor speed's Hermite interpolant (also when a
         // slip-cycle maximum only grazes the pull-in speed between two step ends).
-        let (w0, w1) = (w0_old.lane(l), s.v[0].lane(l));
+        let (w0, w1) = (w0_l, m.s.v[0].lane(l));
         if P::WINDINGS {
             windings_after_step::<T, N, P>(r, m, n, l, t);
         }
-        let pulled_in =
-            first_crossing(w0, w1, a0_old.lane(l) * dt, x[0].lane(l) * dt, r.p.w_pullin);
+        let pulled_in = first_crossing(w0, w1, a0_l * dt, x[0].lane(l) * dt, r.p.w_pullin);
         if let Some(sx) = pulled_in {
             r.info.t_pullin = Some(t - dt + sx * dt);
         } else if adaptive && r.level < r.p.levels {
@@ -1362,6 +1447,12 @@ pub(super) fn step<T, O, D, const N: usize, P>(
             if let Some(r) = runs[l].take() {
                 finish(r.sample, r.obs, r.info);
             }
+        }
+    }
+    // A composed step: the next substep's constants, where its length changes.
+    if let Some(k) = phase.filter(|_| p0.stages > 1) {
+        if substep(k).0 != substep((k + 1) % p0.stages).0 {
+            std::mem::swap(&mut m.k, &mut m.k_alt);
         }
     }
 }

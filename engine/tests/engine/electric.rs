@@ -1508,8 +1508,8 @@ fn star_stage_gives_a_third_of_the_direct_on_line_torque_and_line_current() {
 
 #[test]
 fn winding_lanes_equal_the_scalar_step() {
-    // Jittered copies of the trains, with fixed and adaptive steps, batched (4 lanes) against
-    // one at a time: bit for bit.
+    // Jittered copies of the trains, with fixed and adaptive steps and the composed step,
+    // batched (4 lanes) against one at a time: bit for bit.
     let mut params = vec![];
     for text in [
         INDUCTION.to_string(),
@@ -1523,6 +1523,12 @@ fn winding_lanes_equal_the_scalar_step() {
         adaptive(SYNCHRONOUS_EVENTS, 1e-6),
         running(&induction_fed_faults(), "2.5", "0.6"),
         "sync-fault-bc".to_string(),
+        // The composed step (`integrator = "newmark4"`), with its events and without.
+        SYNCHRONOUS_EVENTS.replace(
+            "[simulation]\n",
+            "[simulation]\nintegrator = \"newmark4\"\n",
+        ),
+        "sync-dol-start".to_string(),
     ] {
         let t = if text.contains('\n') {
             train(&text)

@@ -57,14 +57,37 @@ struct ExactRun {
 }
 
 fn exact_run(dt: f64) -> ExactRun {
-    let (train, p) = constant_torque_params(dt);
+    exact_run_with(dt, 1)
+}
+
+/// The composition's substep factors (`integrator = "newmark4"`, Suzuki's fractal), derived
+/// here from their definition: `g1 = 1/(4 - 4^(1/3))`, the middle substep `1 - 4 g1`.
+fn suzuki_factors() -> [f64; 5] {
+    let g1 = 1.0 / (4.0 - 4f64.powf(1.0 / 3.0));
+    [g1, g1, 1.0 - 4.0 * g1, g1, g1]
+}
+
+/// [`exact_run`] with `stages` average-acceleration solves a step (1: Newmark, 5: the
+/// composition). Each substep of length `g h` turns the undamped mode by `2 atan(w g h/2)`
+/// (the average-acceleration map is a rotation of `(Delta, Delta'/w)` about the static
+/// twist), so the composed step turns it by the sum of its substeps' angles.
+fn exact_run_with(dt: f64, stages: u32) -> ExactRun {
+    let (train, mut p) = constant_torque_params(dt);
+    p.stages = stages;
     let (j1, j2) = (train.nodes[0].inertia_kgm2, train.nodes[1].inertia_kgm2);
     let j_tot = j1 + j2;
     let k_eq = series(9.77e7, 0.47e6);
     let torque = 0.5 * 2.237e6 / (50.0 * PI); // 0.5 T_r, T_r = P / w_syn, w_syn = 2 w_l / p
     let w = (k_eq * j_tot / (j1 * j2)).sqrt();
     let delta_s = torque * j2 / (j_tot * k_eq);
-    let theta = 2.0 * (w * dt / 2.0).atan();
+    let theta = if stages == 1 {
+        2.0 * (w * dt / 2.0).atan()
+    } else {
+        suzuki_factors()
+            .iter()
+            .map(|g| 2.0 * (w * g * dt / 2.0).atan())
+            .sum()
+    };
     let mut rec = Twist(vec![]);
     let info = integrate(&p, &mut rec);
     assert_eq!(info.status, Status::Ok);
@@ -323,4 +346,35 @@ fn turning_point_matches_the_exact_root_of_the_hermite_slope() {
     }
     // Every period has two turning points: each k finds them in some of its 360 phases.
     assert!(found >= 4 * 2 * 5, "{found} turning points");
+}
+
+#[test]
+fn newmark4_order_four() {
+    // The composed step on the undamped oscillator under a constant torque: its phase per step
+    // is the sum of its substeps' (`exact_run_with`), which equals w h to fourth order
+    // (Suzuki's condition: sum g = 1, sum g^3 = 0), so the phase error per step is O(h^5)
+    // and over 1 s O(h^4): halving dt divides it by 16 (asserted 14 to 18). The run matches
+    // the closed-form discrete solution to rounding (1e-9 of Delta_s), and at 0.5 ms its
+    // error is below a hundredth of Newmark's at the same step (measured: 1.5e-5 of it,
+    // 1.2e-9 against 7.9e-5 rad).
+    let g = suzuki_factors();
+    assert!((g.iter().sum::<f64>() - 1.0).abs() < 1e-15);
+    assert!(g.iter().map(|g| g.powi(3)).sum::<f64>().abs() < 1e-15);
+    let c1 = exact_run_with(5e-4, 5);
+    let c2 = exact_run_with(2.5e-4, 5);
+    let n1 = exact_run(5e-4);
+    let ratio = c1.err / c2.err;
+    eprintln!(
+        "newmark4: err(5e-4) {:e}, err(2.5e-4) {:e}, ratio {ratio}, vs newmark {:e}, vs discrete {:e}",
+        c1.err, c2.err, n1.err, c1.err_discrete
+    );
+    assert!((14.0..=18.0).contains(&ratio), "ratio {ratio}");
+    assert!(c1.err < 0.01 * n1.err, "{} vs newmark {}", c1.err, n1.err);
+    for r in [&c1, &c2] {
+        assert!(
+            r.err_discrete <= 1e-9 * r.delta_s,
+            "vs discrete {}",
+            r.err_discrete
+        );
+    }
 }
