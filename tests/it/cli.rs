@@ -639,6 +639,14 @@ fn cli_bad_events_exit_2_naming_the_key_and_write_nothing() {
             &["simulation.integrator", "\"newmark4\"", "fixed steps only"],
         ),
         (
+            format!(
+                "{}{}",
+                INDUCTION_MOTOR.replace("[simulation]\n", "[simulation]\nintegrator = \"newmark4\"\n"),
+                dip("duration_s = 0.1\nretained = 0.5\n")
+            ),
+            &["simulation.integrator", "\"newmark\" with event `dip`"],
+        ),
+        (
             "[simulation]\nstart = \"running\"\n".to_string(),
             &["simulation.start", "\"rest\" for a motor modelled by its torque curves"],
         ),

@@ -342,7 +342,9 @@ pub struct Ring {
 ///   (milliseconds and above) and the trains' modal damping. Metrics, events and pull-in are
 ///   taken at the step ends `h` (the observer's in-step Hermite location applies over `h`);
 ///   the substeps' intermediate states, out of time order, are not observed. Measured cost
-///   and accuracy: README, "Integrators".
+///   and accuracy: README, "Integrators". A scenario may not combine it with an event that
+///   switches the stator's supply or connection (`scenario::resolve`: the step after a
+///   switching starts from the acceleration before it, a first-order error).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 pub enum Integrator {
     /// Newmark average acceleration, one solve a step.

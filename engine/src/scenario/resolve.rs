@@ -25,7 +25,40 @@ pub(super) fn resolve(s: &Scenario) -> Result<Train> {
     if t.simulation.running_start {
         running_start(&t)?;
     }
+    composed_step(&t)?;
     Ok(t)
+}
+
+/// `[simulation] integrator = "newmark4"`: no event that switches the stator's supply or
+/// connection (a field application is allowed). Measured on `induction-bus-transfer` and
+/// `induction-star-delta`: at a switching the stator currents, and so the air-gap torque,
+/// jump, and the step after it starts from the acceleration before it, an error of the
+/// order of the step that the composed step's longer steps expose (event peaks 0.30 %,
+/// 0.13 %, 0.06 % off at 0.4, 0.2, 0.1 ms on the bus transfer: first order, not fourth).
+fn composed_step(t: &Train) -> Result<()> {
+    use crate::model::machine::EventKind;
+    if t.simulation.integrator != Integrator::Newmark4 {
+        return Ok(());
+    }
+    let Some(w) = &t.motor.windings else {
+        return Ok(());
+    };
+    match w
+        .events
+        .iter()
+        .find(|e| !matches!(e.kind, EventKind::FieldApply))
+    {
+        Some(e) => Err(invalid(
+            "simulation.integrator",
+            "\"newmark4\"",
+            &format!(
+                "\"newmark\" with event `{}` (a switching of the stator's supply or \
+                 connection; the composed step takes a field application only)",
+                e.name
+            ),
+        )),
+        None => Ok(()),
+    }
 }
 
 /// `[simulation] start = "running"`: a motor modelled by its windings, in its running

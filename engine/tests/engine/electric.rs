@@ -1523,11 +1523,7 @@ fn winding_lanes_equal_the_scalar_step() {
         adaptive(SYNCHRONOUS_EVENTS, 1e-6),
         running(&induction_fed_faults(), "2.5", "0.6"),
         "sync-fault-bc".to_string(),
-        // The composed step (`integrator = "newmark4"`), with its events and without.
-        SYNCHRONOUS_EVENTS.replace(
-            "[simulation]\n",
-            "[simulation]\nintegrator = \"newmark4\"\n",
-        ),
+        // The composed step (`integrator = "newmark4"`).
         "sync-dol-start".to_string(),
     ] {
         let t = if text.contains('\n') {
@@ -1537,6 +1533,12 @@ fn winding_lanes_equal_the_scalar_step() {
         };
         for k in 0..6 {
             let mut p = SolverParams::<f64>::from_train(&t);
+            if text == SYNCHRONOUS_EVENTS && k >= 3 {
+                // The composed step's lanes across the events' switchings (a scenario may not
+                // combine them, for their accuracy: `scenario::resolve`; the lanes must still
+                // equal the scalar path).
+                p.stages = 5;
+            }
             let s = 1.0 + 0.03 * (k as f64 - 2.5);
             p.inertia[1] *= s;
             p.stiffness[1] /= s;
