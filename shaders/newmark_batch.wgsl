@@ -521,14 +521,11 @@ fn turning(y0: real, y1: real, d0: real, d1: real) -> vec3<real> {
     return vec3<real>(1.0, s, y0 + s * (d0 + s * (c2 + s * c3)));
 }
 
-// `Hermite::crossing`: where y(s) = level for a rising crossing (linear guess, three Newton
-
-// Substep k's length as a fraction of a composed step (STEP_STAGES = 5, Suzuki's fractal:
-// `COMPOSE_G1`, `substep` in engine/src/solver/step.rs): g1, g1, 1 - 4 g1, g1, g1.
+// Substep k's length as a fraction of a composed step (STEP_STAGES = 5, Suzuki's fractal,
+// `substep` in engine/src/solver/step.rs): G1, G1, G3, G1, G1.
 fn substep_factor(k: u32) -> real {
-    let g1 = real(0.4144907717943757);
-    if (k == 2u) { return 1.0 - 4.0 * g1; }
-    return g1;
+    if (k == 2u) { return COMPOSE_G3; }
+    return COMPOSE_G1;
 }
 
 // A composed step's constants for the connection in use: the first substep's length in K
@@ -559,6 +556,7 @@ fn set_step(dt: real) {
     if (WINDINGS != 0u) { make_wind_consts(0.5 * dt); }
 }
 
+// `Hermite::crossing`: where y(s) = level for a rising crossing (linear guess, three Newton
 // steps, kept in [0, 1]).
 fn hermite_crossing(y0: real, y1: real, d0: real, d1: real, level: real) -> real {
     var s: real = 1.0;

@@ -49,6 +49,10 @@ const GROW_BELOW: real = 0.0625;
 const GROW_AFTER: u32 = 2u;
 // every NEWTON_REFRESH-th step measures Newton's constant (solver::newmark)
 const NEWTON_REFRESH: u32 = 8u;
+// a composed step's substep, as a fraction of the step (solver::newmark)
+const COMPOSE_G1: real = 0.41449076;
+// a composed step's middle substep, backwards (solver::newmark)
+const COMPOSE_G3: real = -0.6579631;
 // safety factor of the one-update error estimate (solver::newmark)
 const NEWTON_MARGIN: real = 4.0;
 // topology word: parent

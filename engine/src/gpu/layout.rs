@@ -976,6 +976,18 @@ pub fn wgsl_constants(precision: Precision) -> Vec<(&'static str, &'static str, 
             "every NEWTON_REFRESH-th step measures Newton's constant (solver::newmark)".into(),
         ),
         (
+            "COMPOSE_G1",
+            "real",
+            r(crate::solver::newmark::COMPOSE_G1),
+            "a composed step's substep, as a fraction of the step (solver::newmark)".into(),
+        ),
+        (
+            "COMPOSE_G3",
+            "real",
+            r(crate::solver::newmark::COMPOSE_G3),
+            "a composed step's middle substep, backwards (solver::newmark)".into(),
+        ),
+        (
             "NEWTON_MARGIN",
             "real",
             r(crate::solver::newmark::NEWTON_MARGIN),

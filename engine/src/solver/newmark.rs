@@ -642,6 +642,13 @@ pub fn turning_point<F: Real>(y0: F, y1: F, d0: F, d1: F) -> Option<(F, F)> {
     Some((s, h.at(s)))
 }
 
+/// Suzuki's fractal composition of the symmetric average-acceleration step (order 4,
+/// [`crate::model::Integrator::Newmark4`]): substeps `G1 h, G1 h, G3 h, G1 h, G1 h`,
+/// `G1 = 1/(4 - 4^(1/3))`.
+pub const COMPOSE_G1: f64 = 0.414_490_771_794_375_7;
+/// The middle substep's factor, `1 - 4 G1` (negative: backwards in time).
+pub const COMPOSE_G3: f64 = 1.0 - 4.0 * COMPOSE_G1;
+
 /// Every `NEWTON_REFRESH`-th step (by index) takes a second Newton update to measure Newton's
 /// quadratic constant again; the others may end after one.
 pub const NEWTON_REFRESH: u32 = 8;

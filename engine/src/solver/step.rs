@@ -34,8 +34,8 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::newmark::{
-    first_crossing, RunInfo, Shape, Status, StepState, FOLD_STEPS, GROW_AFTER, GROW_BELOW,
-    NEWTON_MARGIN, NEWTON_REFRESH,
+    first_crossing, RunInfo, Shape, Status, StepState, COMPOSE_G1, COMPOSE_G3, FOLD_STEPS,
+    GROW_AFTER, GROW_BELOW, NEWTON_MARGIN, NEWTON_REFRESH,
 };
 use super::windings::{self as wd, Connection, Pre, WindConsts, WindOut, WindState, WindValues};
 use super::{each_node, Observer, UNROLL_NODES};
@@ -783,15 +783,9 @@ pub(super) struct Run<'a, F, O, const N: usize> {
     a0_c: F,
 }
 
-/// Suzuki's fractal composition of the symmetric average-acceleration step (order 4,
-/// [`crate::model::Integrator::Newmark4`]): substeps `G1 h, G1 h, G3 h, G1 h, G1 h`,
-/// `G1 = 1/(4 - 4^(1/3))`.
-const COMPOSE_G1: f64 = 0.414_490_771_794_375_7;
-/// The middle substep's factor, `1 - 4 G1` (negative: backwards in time).
-const COMPOSE_G3: f64 = 1.0 - 4.0 * COMPOSE_G1;
-
-/// Substep `k` of a composed step: which of a run's two substep constants it takes and its
-/// length as a fraction of the step.
+/// Substep `k` of a composed step (`newmark::COMPOSE_G1`, `COMPOSE_G3`): which of the two
+/// substep lengths' constants it takes (`Machine::k`, `k_alt`) and its length as a fraction
+/// of the step.
 #[inline(always)]
 fn substep(k: u32) -> (usize, f64) {
     if k == 2 {
@@ -799,6 +793,19 @@ fn substep(k: u32) -> (usize, f64) {
     } else {
         (0, COMPOSE_G1)
     }
+}
+
+/// A composed step's constants for the connection `cn`: the first substep's length (`k`),
+/// the middle one's (`k_alt`, [`Machine`]).
+fn composed_consts<F: Real, const N: usize, P: Shape>(
+    p: &SolverParams<F>,
+    n: usize,
+    cn: &Connection<F>,
+) -> (Consts<F, N>, Consts<F, N>) {
+    (
+        Consts::at_step::<P>(p, n, F::c(COMPOSE_G1) * p.dt, cn),
+        Consts::at_step::<P>(p, n, F::c(COMPOSE_G3) * p.dt, cn),
+    )
 }
 
 /// A sample's lane at its start: the values [`Machine::load`] puts into a lane.
@@ -841,13 +848,11 @@ impl<F: Real, O: Observer<F>, const N: usize> Run<'_, F, O, N> {
         m: &mut Machine<T, N>,
     ) {
         if self.p.stages > 1 {
-            // A composed step's constants, at a step's end (its next substep the first): the
-            // first substep's length in `k`, the middle one's in `k_alt` ([`Machine`]).
-            let h = self.p.dt;
+            // A composed step's constants, at a step's end (its next substep the first).
             self.sub = 0;
-            self.dt = F::c(COMPOSE_G1) * h;
-            m.k.set_lane(l, &Consts::at_step::<P>(self.p, n, self.dt, &self.conn));
-            let alt = Consts::at_step::<P>(self.p, n, F::c(COMPOSE_G3) * h, &self.conn);
+            self.dt = F::c(COMPOSE_G1) * self.p.dt;
+            let (k, alt) = composed_consts::<F, N, P>(self.p, n, &self.conn);
+            m.k.set_lane(l, &k);
             m.k_alt.set_lane(l, &alt);
             m.s.dt.set_lane(l, self.dt);
             self.calm = 0;
@@ -943,7 +948,12 @@ pub(super) fn start<'a, F: Real, O: Observer<F>, const N: usize, P: Shape>(
     s.dt = dt;
     s.ws.f_prev = s.ws.f;
     s.ws.dt_prev = dt;
-    let k = Consts::<F, N>::at_step::<P>(p, n, dt, &Connection::start(&p.windings));
+    let (k, k_alt) = if p.stages > 1 {
+        composed_consts::<F, N, P>(p, n, &Connection::start(&p.windings))
+    } else {
+        let k = Consts::<F, N>::at_step::<P>(p, n, dt, &Connection::start(&p.windings));
+        (k, k)
+    };
     let mut st = rest_state::<F, N>(n);
     let rest = [zero; N];
     fill_state::<F, N, P>(
@@ -992,12 +1002,6 @@ pub(super) fn start<'a, F: Real, O: Observer<F>, const N: usize, P: Shape>(
         dq_acc: [zero; N],
         w0_c: zero,
         a0_c: zero,
-    };
-    let k_alt = if p.stages > 1 {
-        let h = F::c(COMPOSE_G3) * p.dt;
-        Consts::<F, N>::at_step::<P>(p, n, h, &Connection::start(&p.windings))
-    } else {
-        k
     };
     Ok((run, Start { sp, k, k_alt, s }))
 }
@@ -1373,7 +1377,9 @@ pub(super) fn step<T, O, D, const N: usize, P>(
             }
             continue;
         }
-        let mut dq = dq;
+        // The increments the observer sees: the step's (a composed step's sum, in `dq_c`).
+        let mut dq_c;
+        let mut dq_obs = &dq;
         let (mut w0_l, mut a0_l) = (w0_old.lane(l), a0_old.lane(l));
         if r.p.stages > 1 {
             if r.sub == 0 {
@@ -1392,9 +1398,11 @@ pub(super) fn step<T, O, D, const N: usize, P>(
             if r.sub != 0 {
                 continue;
             }
+            dq_c = dq;
             for i in 0..n {
-                dq[i].set_lane(l, r.dq_acc[i]);
+                dq_c[i].set_lane(l, r.dq_acc[i]);
             }
+            dq_obs = &dq_c;
             (w0_l, a0_l) = (r.w0_c, r.a0_c);
         }
         let s = &m.s;
@@ -1406,7 +1414,7 @@ pub(super) fn step<T, O, D, const N: usize, P>(
         r.info.dt_range = (r.info.dt_range.0.min(dt), r.info.dt_range.1.max(dt));
         r.w_exc = m.last.w_exc.lane(l);
         let step = r.info.steps;
-        let state = (&s.q, &s.v, &x, &dq);
+        let state = (&s.q, &s.v, &x, dq_obs);
         let wind = (th, &wo, s.ws.theta_s.lane(l));
         if N <= UNROLL_NODES {
             // A fresh state each step: not carried across steps, an inlined observer reads it
