@@ -440,6 +440,25 @@ fn rotate(sc: vec2<real>, eps: real) -> vec2<real> {
     return vec2<real>(sc.x * ce + sc.y * se, sc.y * ce - sc.x * se);
 }
 
+// The phase split as hi + lo advanced by inc: (hi, lo, the phase wrapped to [-pi, pi))
+// (`advance_phase` in engine/src/solver/step.rs: lo folded into hi once beyond PHASE_FOLD, hi
+// kept in [-pi, pi) by whole turns of TAU_HI, the remainder TAU_LO going to lo).
+fn advance_phase(hi: real, lo: real, inc: real) -> vec3<real> {
+    let l = lo + inc;
+    if (!(abs(l) > PHASE_FOLD)) { return vec3<real>(hi, l, wrap_phase(hi + l)); }
+    let t = hi + l;
+    var r = l - (t - hi);
+    var th = t;
+    if (t >= PI) {
+        th = t - TAU_HI;
+        r = r - TAU_LO;
+    } else if (t < -PI) {
+        th = t + TAU_HI;
+        r = r + TAU_LO;
+    }
+    return vec3<real>(th, r, wrap_phase(th + r));
+}
+
 // A phase that is not finite is returned as it is (the loops would not end on an infinite
 // one); the lane then ends as non-finite.
 fn wrap_phase(th: real) -> real {
@@ -753,6 +772,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             wo0 = windings_start(&s);
             sc0 = sin_cos(s.theta);
         }
+        s.theta_hi = s.theta;
+        s.theta_lo = 0.0;
         // At rest, or a winding model's running start (`windings_start`).
         let e0 = evaluate(s.q, s.v, zero, sc0.x, sc0.y, s.d_prev);
         for (var j = 0u; j < N_NODES; j++) { s.a[j] = -e0.dx[j]; }
@@ -815,7 +836,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             v_pred[j] = s.v[j] + 0.5 * dt * s.a[j];
         }
         // Phase advance without the unknown part: phase_k (phase_w dt - dphi0_pred).
-        let dth_pred = P.phase_k * ((P.phase_w - s.v[0]) * dt - 0.25 * dt * dt * s.a[0]);
+        // The slip speed from the split speed: phase_w - v_hi is exact near synchronism.
+        let slip = (P.phase_w - s.v_hi[0]) - s.v_lo[0];
+        let dth_pred = P.phase_k * (slip * dt - 0.25 * dt * dt * s.a[0]);
         var x = s.a;
         var converged = false;
         var iters = 0u;
@@ -939,21 +962,36 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             fin = fin && finite(s.q[j]) && finite(s.v[j]);
         }
         s.a = x;
-        s.theta = wrap_phase(s.theta + dth_pred - P.phase_k * b * x[0]);
+        let ph = advance_phase(s.theta_hi, s.theta_lo, dth_pred - P.phase_k * b * x[0]);
+        s.theta_hi = ph.x;
+        s.theta_lo = ph.y;
+        s.theta = ph.z;
         fin = fin && finite(s.theta);
         // The windings at the accepted step: the fluxes solved exactly for its motor speed and
         // supply angle, their rates (the next step's f_0), the supply's phase.
         var wo: WindOut;
         if (WINDINGS != 0u) {
             let acc = wind_accept(WS.v_f, s.v[0], sin_cos(s.theta));
-            WS.psi = acc.psi;
+            // The fluxes accumulated split, as the speeds are.
+            for (var j = 0u; j < 6u; j++) {
+                WS.psi_lo[j] = WS.psi_lo[j] + acc.dpsi[j];
+                if (fold_now) {
+                    let tp = WS.psi_hi[j] + WS.psi_lo[j];
+                    WS.psi_lo[j] = WS.psi_lo[j] - (tp - WS.psi_hi[j]);
+                    WS.psi_hi[j] = tp;
+                }
+                WS.psi[j] = WS.psi_hi[j] + WS.psi_lo[j];
+            }
             WS.f_prev = WS.f;
             WS.dt_prev = dt;
             WS.f = acc.f;
             WS.j[0] = acc.j.x;
             WS.j[1] = acc.j.y;
             wo = acc.o;
-            WS.theta_s = wrap_phase(WS.theta_s + W.w_supply * dt);
+            let ps = advance_phase(WS.theta_s_hi, WS.theta_s_lo, W.w_supply * dt);
+            WS.theta_s_hi = ps.x;
+            WS.theta_s_lo = ps.y;
+            WS.theta_s = ps.z;
         }
         if (!fin || !ok) { s.status = STATUS_NON_FINITE; break; }
         if (!converged) { s.status = STATUS_NEWTON; break; }

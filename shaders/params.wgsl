@@ -21,6 +21,12 @@ const PIO2_LO: real = -4.371139006309477e-8;
 const PI: real = 3.141592653589793;
 // 2 pi
 const TWO_PI: real = 6.283185307179586;
+// 2 pi rounded to `real`: the high part of the split phases' turn
+const TAU_HI: real = 6.2831855;
+// 2 pi - TAU_HI (Cody-Waite)
+const TAU_LO: real = -1.7484555e-7;
+// a split phase's low part is folded beyond this [rad] (solver::newmark)
+const PHASE_FOLD: real = 0.0625;
 // degrees per radian
 const R2D: real = 57.29577951308232;
 // 1 / LOAD_TANH_SPEED (model::params) [s/rad]
@@ -385,6 +391,10 @@ struct State {
     rf_cand: array<real, 4>,
     // Wrapped excitation phase [rad].
     theta: real,
+    // Its split accumulation's high part [rad] (`advance_phase`).
+    theta_hi: real,
+    // Its split accumulation's low part [rad].
+    theta_lo: real,
     // Pull-in time [s] (-1: none).
     t_pullin: real,
     // First transient instant [s] (-1: none).
@@ -545,12 +555,20 @@ struct Windings {
 struct WindState {
     // Flux linkages, d windings then q [Wb].
     psi: array<real, 6>,
+    // Their split accumulation's high parts [Wb].
+    psi_hi: array<real, 6>,
+    // Their split accumulation's low parts [Wb].
+    psi_lo: array<real, 6>,
     // Their rates at the last accepted step [V].
     f: array<real, 6>,
     // Field voltage in use [V].
     v_f: real,
     // Supply phase `w_e t + a_on`, wrapped [rad].
     theta_s: real,
+    // Its split accumulation's high part [rad].
+    theta_s_hi: real,
+    // Its split accumulation's low part [rad].
+    theta_s_lo: real,
     // Source voltage scale of the connection.
     scale: real,
     // Source phase shift of the connection [rad].

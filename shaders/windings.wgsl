@@ -5,9 +5,10 @@
 // `windings_after_step` in engine/src/solver/step.rs. Only a pipeline with WINDINGS = 1 reads
 // any of it (every use in newmark_batch.wgsl is under that constant).
 //
-// f32 (SPEC.md 4): the fluxes are integrated as they are (they stay of the order of the rated
-// flux, they are not accumulated angles); the supply's phase and its angle from the rotor's d
-// axis are wrapped to [-pi, pi) every step.
+// f32 (SPEC.md 4): the fluxes advance by increments formed from small terms only (A^-1 - I
+// kept apart, `ed`, `eq`) and are accumulated split, as the speeds are (engine/src/solver/
+// windings.rs, "The fluxes' increments"); the supply's phase and its angle from the rotor's d
+// axis advance split too and are wrapped to [-pi, pi) (`advance_phase`).
 
 @group(0) @binding(7) var<storage, read> wparams: array<Windings>;
 @group(0) @binding(8) var<storage, read_write> wstates: array<WindState>;
@@ -29,6 +30,9 @@ struct WindConsts {
     // A_d^-1, A_q^-1, row-major.
     ad_inv: array<real, 9>,
     aq_inv: array<real, 9>,
+    // A_d^-1 - I, A_q^-1 - I, row-major, formed as -A^-1 (A - I).
+    ed: array<real, 9>,
+    eq: array<real, 9>,
     // The resistances in use.
     r_d: array<real, 3>,
     r_q: array<real, 3>,
@@ -71,6 +75,9 @@ struct WindConsts {
 struct WindPre {
     a: array<real, 3>,
     b: array<real, 3>,
+    // a - psi_d0, b - psi_q0: the increments, formed from small terms only.
+    da: array<real, 3>,
+    db: array<real, 3>,
     id: real,
     iq: real,
     // The faulted stator's part (`FaultPre`), where WK.fault: (sin, cos) of the supply phase
@@ -124,7 +131,7 @@ struct WindRates {
 }
 
 struct WindAccept {
-    psi: array<real, 6>,
+    dpsi: array<real, 6>,
     f: array<real, 6>,
     o: WindOut,
     j: vec2<real>,
@@ -232,6 +239,31 @@ fn wind_a(r: array<real, 3>, l_inv: array<real, 9>, h: real, closed: bool, fault
     return a;
 }
 
+// A^-1 - I = -A^-1 (A - I) of the axis whose A wind_a gives, with A - I formed entry by entry
+// (never as A minus one: `WindConsts::new`).
+fn wind_e(r: array<real, 3>, l_inv: array<real, 9>, a_inv: array<real, 9>, h: real, closed: bool,
+    faulted: bool) -> array<real, 9> {
+    var d: array<real, 9>;
+    for (var k = 0u; k < 9u; k++) {
+        let i = k / 3u;
+        if (i == 0u && faulted) {
+            d[k] = 0.0;
+        } else if (i == 0u && !closed) {
+            d[k] = l_inv[k];
+            if (k == 0u) { d[k] = l_inv[k] - 1.0; }
+        } else {
+            d[k] = h * r[i] * l_inv[k];
+        }
+    }
+    var e: array<real, 9>;
+    for (var k = 0u; k < 9u; k++) {
+        let i = k / 3u;
+        let j = k % 3u;
+        e[k] = -(a_inv[i * 3u] * d[j] + a_inv[i * 3u + 1u] * d[3u + j] + a_inv[i * 3u + 2u] * d[6u + j]);
+    }
+    return e;
+}
+
 // WK for h = dt/2 and the connection in WS (`WindConsts::new`).
 fn make_wind_consts(h: real) {
     var c: WindConsts;
@@ -268,6 +300,8 @@ fn make_wind_consts(h: real) {
     if (W.has_field != 0u && WS.field_on != 0u) { r_d[1] = W.field_resistance; }
     c.ad_inv = inv3(wind_a(r_d, c.l_inv_d, h, closed, faulted));
     c.aq_inv = inv3(wind_a(r_q, c.l_inv_q, h, closed, faulted));
+    c.ed = wind_e(r_d, c.l_inv_d, c.ad_inv, h, closed, faulted);
+    c.eq = wind_e(r_q, c.l_inv_q, c.aq_inv, h, closed, faulted);
     for (var j = 0u; j < 3u; j++) {
         c.rho_d[j] = c.l_inv_d[0] * c.ad_inv[j] + c.l_inv_d[1] * c.ad_inv[3u + j]
             + c.l_inv_d[2] * c.ad_inv[6u + j];
@@ -421,17 +455,33 @@ fn fault_torque(sc: vec2<real>, pb: real) -> vec2<real> {
 // step's start supply angle delta0).
 fn wind_pre(delta0: real) {
     let h = WK.h;
+    // The right-hand sides' parts beyond the fluxes, rhs - psi_0 (the open or faulted stator's
+    // row 0: -psi_0, its right-hand side zero).
+    let open = WK.closed - 1.0;
+    var cd: array<real, 3>;
+    var cq: array<real, 3>;
+    for (var i = 0u; i < 3u; i++) {
+        cd[i] = h * WS.f[i];
+        cq[i] = h * WS.f[3u + i];
+    }
+    cd[0] = cd[0] * WK.closed + open * WS.psi[0];
+    cd[1] = cd[1] + h * WS.v_f;
+    cq[0] = cq[0] * WK.closed + open * WS.psi[3];
     var bd: array<real, 3>;
     var bq: array<real, 3>;
     for (var i = 0u; i < 3u; i++) {
-        bd[i] = WS.psi[i] + h * WS.f[i];
-        bq[i] = WS.psi[3u + i] + h * WS.f[3u + i];
+        bd[i] = WS.psi[i] + cd[i];
+        bq[i] = WS.psi[3u + i] + cq[i];
     }
-    bd[0] = bd[0] * WK.closed;
-    bd[1] = bd[1] + h * WS.v_f;
-    bq[0] = bq[0] * WK.closed;
-    WPRE.a = mul3(WK.ad_inv, bd);
-    WPRE.b = mul3(WK.aq_inv, bq);
+    // A^-1 rhs - psi_0 = (rhs - psi_0) + (A^-1 - I) rhs.
+    let ed = mul3(WK.ed, bd);
+    let eq = mul3(WK.eq, bq);
+    for (var i = 0u; i < 3u; i++) {
+        WPRE.da[i] = cd[i] + ed[i];
+        WPRE.db[i] = cq[i] + eq[i];
+        WPRE.a[i] = WS.psi[i] + WPRE.da[i];
+        WPRE.b[i] = WS.psi[3u + i] + WPRE.db[i];
+    }
     WPRE.id = dot3(WK.rho_d[0], WK.rho_d[1], WK.rho_d[2], bd);
     WPRE.iq = dot3(WK.rho_q[0], WK.rho_q[1], WK.rho_q[2], bq);
     WPRE.on = false;
@@ -578,18 +628,28 @@ fn wind_rates(psi: array<real, 6>, v_f: real, w: real, sc: vec2<real>, fault: bo
 fn wind_accept(v_f: real, w1: real, sc: vec2<real>) -> WindAccept {
     let st = wind_stator(w1, sc);
     var psi: array<real, 6>;
+    var dpsi: array<real, 6>;
+    // The stator rows' forcing at the step's end, on the first columns of A^-1.
+    let ud = st.hvd + st.cw * st.pq;
+    let uq = st.hvq - st.cw * st.pd;
     for (var i = 0u; i < 3u; i++) {
         let al = WK.ad_inv[i * 3u];
         let be = WK.aq_inv[i * 3u];
-        psi[i] = WPRE.a[i] + st.hvd * al + st.cw * st.pq * al;
-        psi[3u + i] = WPRE.b[i] + st.hvq * be - st.cw * st.pd * be;
+        dpsi[i] = WPRE.da[i] + ud * al;
+        dpsi[3u + i] = WPRE.db[i] + uq * be;
+        psi[i] = WPRE.a[i] + ud * al;
+        psi[3u + i] = WPRE.b[i] + uq * be;
     }
     var j = vec2<real>(WS.j[0], WS.j[1]);
     if (WPRE.on) {
         let fs = fault_stator(sc);
         for (var i = 0u; i < 3u; i++) {
-            psi[i] = WPRE.a[i] + fs.pd * WK.ad_inv[i * 3u];
-            psi[3u + i] = WPRE.b[i] + fs.pq * WK.aq_inv[i * 3u];
+            let al = WK.ad_inv[i * 3u];
+            let be = WK.aq_inv[i * 3u];
+            psi[i] = WPRE.a[i] + fs.pd * al;
+            psi[3u + i] = WPRE.b[i] + fs.pq * be;
+            dpsi[i] = WPRE.da[i] + fs.pd * al;
+            dpsi[3u + i] = WPRE.db[i] + fs.pq * be;
         }
         let i1 = to_ab(fs.th, vec2<real>(WPRE.id + WPRE.n.x * fs.pd, WPRE.iq + WPRE.n.y * fs.pq));
         let ja = WK.fa[FX_JS] * j.x + WK.fa[FX_JT0] * WPRE.e0.x + WK.fa[FX_JT1] * WPRE.e1.x
@@ -600,7 +660,7 @@ fn wind_accept(v_f: real, w1: real, sc: vec2<real>) -> WindAccept {
     }
     let r = wind_rates(psi, v_f, w1, sc, WPRE.on, WPRE.ts1, j);
     var o: WindAccept;
-    o.psi = psi;
+    o.dpsi = dpsi;
     o.f = r.f;
     o.o = r.o;
     o.j = j;
@@ -640,6 +700,13 @@ fn wind_switch(old: WindConsts, w: real, sc: vec2<real>) {
         WS.j[1] = iab.y;
     }
     WS.f = wind_rates(WS.psi, WS.v_f, w, sc, true, ts, vec2<real>(WS.j[0], WS.j[1])).f;
+    wind_set_psi();
+}
+
+// The split accumulation of the fluxes started anew from WS.psi (`WindState::set_psi`).
+fn wind_set_psi() {
+    WS.psi_hi = WS.psi;
+    for (var j = 0u; j < 6u; j++) { WS.psi_lo[j] = 0.0; }
 }
 
 // The windings at the start (`start` in engine/src/solver/step.rs): at rest with no flux,
@@ -650,6 +717,8 @@ fn windings_start(s: ptr<function, State>) -> WindOut {
     let a_on = wrap_phase(W.switch_on_angle);
     (*s).theta = a_on;
     WS.theta_s = a_on;
+    WS.theta_s_hi = a_on;
+    WS.theta_s_lo = 0.0;
     WS.mode = W.start_mode;
     WS.scale = 1.0;
     WS.jump = 0.0;
@@ -679,6 +748,7 @@ fn windings_start(s: ptr<function, State>) -> WindOut {
         }
         (*s).d_prev = W.init_d;
     }
+    wind_set_psi();
     make_wind_consts(0.0);
     let delta = (*s).theta;
     let r = wind_rates(WS.psi, WS.v_f, (*s).v[0], sin_cos(delta), false, vec2<real>(0.0, 1.0),

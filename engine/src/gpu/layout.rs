@@ -360,6 +360,10 @@ gpu_struct! {
         pub rf_cand: [R; MAX_FATIGUE],
         /// Wrapped excitation phase [rad].
         pub theta: R,
+        /// Its split accumulation's high part [rad] (`advance_phase`).
+        pub theta_hi: R,
+        /// Its split accumulation's low part [rad].
+        pub theta_lo: R,
         /// Pull-in time [s] (-1: none).
         pub t_pullin: R,
         /// First transient instant [s] (-1: none).
@@ -534,12 +538,20 @@ gpu_struct! {
     pub struct GpuWindState<R> {
         /// Flux linkages, d windings then q [Wb].
         pub psi: [R; 6],
+        /// Their split accumulation's high parts [Wb].
+        pub psi_hi: [R; 6],
+        /// Their split accumulation's low parts [Wb].
+        pub psi_lo: [R; 6],
         /// Their rates at the last accepted step [V].
         pub f: [R; 6],
         /// Field voltage in use [V].
         pub v_f: R,
         /// Supply phase `w_e t + a_on`, wrapped [rad].
         pub theta_s: R,
+        /// Its split accumulation's high part [rad].
+        pub theta_s_hi: R,
+        /// Its split accumulation's low part [rad].
+        pub theta_s_lo: R,
         /// Source voltage scale of the connection.
         pub scale: R,
         /// Source phase shift of the connection [rad].
@@ -890,6 +902,30 @@ pub fn wgsl_constants(precision: Precision) -> Vec<(&'static str, &'static str, 
             "real",
             format!("{:?}", std::f64::consts::TAU),
             "2 pi".into(),
+        ),
+        (
+            "TAU_HI",
+            "real",
+            r(std::f64::consts::TAU),
+            "2 pi rounded to `real`: the high part of the split phases' turn".into(),
+        ),
+        (
+            "TAU_LO",
+            "real",
+            r(match precision {
+                Precision::F32 => {
+                    (std::f64::consts::TAU - std::f64::consts::TAU as f32 as f64)
+                        + crate::solver::newmark::TAU_LO_64
+                }
+                Precision::F64 => crate::solver::newmark::TAU_LO_64,
+            }),
+            "2 pi - TAU_HI (Cody-Waite)".into(),
+        ),
+        (
+            "PHASE_FOLD",
+            "real",
+            r(crate::solver::newmark::PHASE_FOLD),
+            "a split phase's low part is folded beyond this [rad] (solver::newmark)".into(),
         ),
         (
             "R2D",

@@ -538,6 +538,14 @@ pub(crate) use each_node;
 /// lavapipe, Kahan made the GPU run-up worse, not better).
 pub const FOLD_STEPS: u64 = 256;
 
+/// A phase's low part is folded into its high part once it exceeds this [rad] (the split
+/// phase of `step::advance_phase`: the slip phase and the supply's).
+pub const PHASE_FOLD: f64 = 1.0 / 16.0;
+
+/// `2 pi` minus the `f64` nearest it (`2 pi` to 33 digits less `std::f64::consts::TAU`): the
+/// low part of the Cody-Waite split by which a split phase is kept in [-pi, pi).
+pub const TAU_LO_64: f64 = 2.449_293_598_294_706_4e-16;
+
 /// The cubic Hermite interpolant of one step, `y(s)` for `s` in [0, 1], from the values
 /// `y0`, `y1` and the derivatives `d0`, `d1` at the two ends, both in units of `s` (the time
 /// derivative times the step).

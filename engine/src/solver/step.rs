@@ -35,7 +35,7 @@
 
 use super::newmark::{
     first_crossing, RunInfo, Shape, Status, StepState, COMPOSE_G1, COMPOSE_G3, FOLD_STEPS,
-    GROW_AFTER, GROW_BELOW, NEWTON_MARGIN, NEWTON_REFRESH,
+    GROW_AFTER, GROW_BELOW, NEWTON_MARGIN, NEWTON_REFRESH, PHASE_FOLD, TAU_LO_64,
 };
 use super::windings::{self as wd, Connection, Pre, WindConsts, WindOut, WindState, WindValues};
 use super::{each_node, Observer, UNROLL_NODES};
@@ -289,7 +289,10 @@ lane_struct! {
         a: [T; N],
         q_prev: [T; N],
         d_prev: [T; C],
+        /// The phase, wrapped to [-pi, pi), and its split accumulation ([`advance_phase`]).
         theta: T,
+        theta_hi: T,
+        theta_lo: T,
         dt: T,
         /// The windings (zero for the curves model).
         ws: WindState<T>,
@@ -564,6 +567,43 @@ fn fold<T: ln::Num>(m: T::M, hi: &mut T, lo: &mut T) {
     let t = *hi + *lo;
     *lo = T::select(m, *lo - (t - *hi), *lo);
     *hi = T::select(m, t, *hi);
+}
+
+/// Advances the phase split as `hi + lo` by `inc` where `m`, and returns it wrapped to
+/// [-pi, pi).
+///
+/// A wrapped phase added to step by step rounds each increment to the phase's own ulp
+/// (`2.4e-7` rad near pi in `f32`), and alike over many steps (the increments change slowly):
+/// measured on `sync-dol-start` in `f32`, the rotor's angle drifted by 4.5e-4 rad in 1.4 s.
+/// The increments go instead into the small `lo`, which is folded into `hi` (Fast2Sum, the
+/// remainder kept in `lo`) once beyond `newmark::PHASE_FOLD`; `hi` stays in [-pi, pi) by whole
+/// turns of `TAU_HI` (exact: Sterbenz), the remainder of `2 pi` going to `lo` (Cody-Waite).
+/// A shader compiler that simplified the remainder away would lose half an ulp of `hi` per
+/// fold, which near synchronism (increments of 1e-5 rad) is once in thousands of steps.
+#[inline(always)]
+fn advance_phase<T: ln::Num>(m: T::M, hi: &mut T, lo: &mut T, inc: T) -> T {
+    let pi = T::c(std::f64::consts::PI);
+    let (tau_hi, tau_lo) = tau_split::<T::S>();
+    let (tau_hi, tau_lo) = (T::splat(tau_hi), T::splat(tau_lo));
+    let l = *lo + inc;
+    let big = m.and(l.abs().gt(T::c(PHASE_FOLD)));
+    let t = *hi + l;
+    let mut r = l - (t - *hi);
+    let up = t.ge(pi);
+    let down = t.lt(-pi);
+    let th = T::select(up, t - tau_hi, T::select(down, t + tau_hi, t));
+    r = T::select(up, r - tau_lo, T::select(down, r + tau_lo, r));
+    *hi = T::select(big, th, *hi);
+    *lo = T::select(big, r, T::select(m, l, *lo));
+    wrap_phase(*hi + *lo)
+}
+
+/// `2 pi = TAU_HI + TAU_LO` with `TAU_HI` the float nearest `2 pi` (Cody-Waite).
+#[inline(always)]
+fn tau_split<F: Real>() -> (F, F) {
+    let hi = F::c(std::f64::consts::TAU);
+    let lo = F::c((std::f64::consts::TAU - hi.f64()) + TAU_LO_64);
+    (hi, lo)
 }
 
 /// `th` moved by whole turns into [-pi, pi). A phase that is not finite is returned as it is
@@ -893,7 +933,7 @@ pub(super) fn start<'a, F: Real, O: Observer<F>, const N: usize, P: Shape>(
         s.ws.theta_s = a_on;
         if w.running {
             s.theta = wrap_phase(w.init_delta);
-            s.ws.psi = w.init_psi;
+            s.ws.set_psi(w.init_psi);
             if w.has_field {
                 s.ws.v_f = w.field_voltage;
             }
@@ -915,8 +955,10 @@ pub(super) fn start<'a, F: Real, O: Observer<F>, const N: usize, P: Shape>(
             None,
         );
         s.ws.f = f;
+        s.ws.theta_s_hi = s.ws.theta_s;
         wo = out;
     }
+    s.theta_hi = s.theta;
     let sc = s.theta.sin_cos();
     let pre = wd::pre(&k0.wk, &s.ws);
     evaluate::<F, N, P>(
@@ -1113,7 +1155,9 @@ pub(super) fn step<T, O, D, const N: usize, P>(
         v_pred[i] = s.v[i] + half * dt * s.a[i];
     }
     // Phase advance without the unknown part: p (w_syn dt - dphi0_pred).
-    let dth_pred = sp.phase_k * ((sp.phase_w - s.v[0]) * dt - quarter * dt * dt * s.a[0]);
+    // The slip speed from the split speed: `w_syn - v_hi` is exact near synchronism.
+    let slip = (sp.phase_w - s.v_hi[0]) - s.v_lo[0];
+    let dth_pred = sp.phase_k * (slip * dt - quarter * dt * dt * s.a[0]);
     let mut x = s.a;
     let x0_first = x[0];
     let th_base = s.theta + dth_pred;
@@ -1255,7 +1299,7 @@ pub(super) fn step<T, O, D, const N: usize, P>(
             let mut sc = (T::c(0.0), T::c(0.0));
             (th_base - sp.phase_k * b * x[0]).sin_cos_where(running, &mut sc);
             let w1 = v_pred[0] + g * x[0];
-            let (_, f1, _, _) = wd::accept(&sp.wv, &m.k.wk, &pre, (s.ws.v_f, s.ws.j), w1, sc);
+            let f1 = wd::accept(&sp.wv, &m.k.wk, &pre, (s.ws.v_f, s.ws.j), w1, sc).f;
             err_v = err_v.max(wd::flux_error(&sp.wv, &s.ws, &f1, dt));
         }
     }
@@ -1329,7 +1373,8 @@ pub(super) fn step<T, O, D, const N: usize, P>(
         s.v[i] = T::select(accepted, s.v_hi[i] + s.v_lo[i], s.v[i]);
         s.a[i] = T::select(accepted, x[i], s.a[i]);
     }
-    let theta = wrap_phase(th_base - sp.phase_k * b * x[0]);
+    let dth = dth_pred - sp.phase_k * b * x[0];
+    let theta = advance_phase(accepted, &mut s.theta_hi, &mut s.theta_lo, dth);
     s.theta = T::select(accepted, theta, s.theta);
     // The windings at the accepted step: the fluxes solved exactly for its motor speed and
     // supply angle, their rates (the next step's `f_0`), the supply's phase.
@@ -1337,18 +1382,31 @@ pub(super) fn step<T, O, D, const N: usize, P>(
     if P::WINDINGS {
         let mut sc = (T::c(0.0), T::c(0.0));
         theta.sin_cos_where(accepted, &mut sc);
-        let (psi, f, out, js) = wd::accept(&sp.wv, &m.k.wk, &pre, (s.ws.v_f, s.ws.j), s.v[0], sc);
+        let acc = wd::accept(&sp.wv, &m.k.wk, &pre, (s.ws.v_f, s.ws.j), s.v[0], sc);
+        let (f, out, js) = (acc.f, acc.out, acc.j);
+        let ws = &mut s.ws;
         for j in 0..wd::FLUXES {
-            s.ws.psi[j] = T::select(accepted, psi[j], s.ws.psi[j]);
-            s.ws.f_prev[j] = T::select(accepted, s.ws.f[j], s.ws.f_prev[j]);
-            s.ws.f[j] = T::select(accepted, f[j], s.ws.f[j]);
+            // The fluxes accumulated split, as the speeds are (`wd` module docs).
+            ws.psi_lo[j] = T::select(accepted, ws.psi_lo[j] + acc.dpsi[j], ws.psi_lo[j]);
+            if folds.any() {
+                fold(folds, &mut ws.psi_hi[j], &mut ws.psi_lo[j]);
+            }
+            ws.psi[j] = T::select(accepted, ws.psi_hi[j] + ws.psi_lo[j], ws.psi[j]);
+            ws.f_prev[j] = T::select(accepted, ws.f[j], ws.f_prev[j]);
+            ws.f[j] = T::select(accepted, f[j], ws.f[j]);
         }
         s.ws.dt_prev = T::select(accepted, dt, s.ws.dt_prev);
         for (j, v) in js.into_iter().enumerate() {
             s.ws.j[j] = T::select(accepted, v, s.ws.j[j]);
         }
-        let th_s = wrap_phase(s.ws.theta_s + sp.wv.w_e * dt);
-        s.ws.theta_s = T::select(accepted, th_s, s.ws.theta_s);
+        let ws = &mut s.ws;
+        let th_s = advance_phase(
+            accepted,
+            &mut ws.theta_s_hi,
+            &mut ws.theta_s_lo,
+            sp.wv.w_e * dt,
+        );
+        ws.theta_s = T::select(accepted, th_s, ws.theta_s);
         wo = out;
     }
     // The accepted steps: end, observe, pull-in, growth.

@@ -29,6 +29,29 @@
 //! torque needs only the stator's fluxes and currents, so an evaluation costs about forty
 //! operations; the whole flux vector is formed once a step, at acceptance ([`accept`]).
 //!
+//! # The fluxes' increments
+//!
+//! `A = I + h R L^-1` is near the identity: over a step its rotor entries differ from 1 by
+//! `h/T`, 8e-6 for the field of `sync-dol-start` (`T'_d0 = 5 s`, 41 us substeps). Rounded to
+//! `f32`, `A^-1 rhs` carries a relative error of 6e-8 in each entry, a change of the field's
+//! resistance by about 1 % that acts at every step. The fluxes are therefore advanced by
+//! their increment, formed from small terms only: with `c = rhs - psi_0` (`h f_0`, the field
+//! voltage; the open or faulted stator's row 0 `-psi_0`) and `E = A^-1 - I`, formed as
+//! `-A^-1 (A - I)` from the exact `A - I`,
+//!
+//! ```text
+//! psi_1 - psi_0 = c + E rhs + u alpha
+//! ```
+//!
+//! (`u` the stator row's forcing at the step's end, `alpha` the first column of `A^-1`), and
+//! accumulated split into `psi_hi + psi_lo` as the speeds are (`newmark::FOLD_STEPS`). In
+//! `f64` this is the same solve rounded differently. Measured on `sync-dol-start` (256
+//! samples, `f32` against `f64` on the CPU): the coupling torque's peak agreed to 1.2e-3 and
+//! `t_cross_s` to 23 ms before, and to 4.5e-5 and 1.1e-5 s with the increments; the rotor's
+//! angle and the supply's phase advance split as well (`step::advance_phase`), which brought
+//! them to 3.2e-5 and 4.8e-6 s. The same perturbation of `A^-1` by 6e-8 in an `f64` run
+//! moves `t_cross_s` of one sample by 23 ms: it was the `f32` error, not the conditioning.
+//!
 //! # The stator's connection: supplied (in delta or star), shorted, open, faulted
 //!
 //! The events of SPEC.md 9.3 switch the stator between five connections, each with its own
@@ -200,6 +223,10 @@ lane_struct! {
         /// `A_d^-1`, `A_q^-1`, row-major.
         ad_inv: [T; W2],
         aq_inv: [T; W2],
+        /// `A_d^-1 - I`, `A_q^-1 - I`, row-major, formed as `-A^-1 (A - I)` so that its small
+        /// entries keep their own precision (module docs, "The fluxes' increments").
+        ed: [T; W2],
+        eq: [T; W2],
         /// The resistances in use.
         r_d: [T; W],
         r_q: [T; W],
@@ -392,6 +419,31 @@ impl<F: Real> WindConsts<F> {
         };
         let ad_inv = inv3(&a(&r_d, &l_inv_d));
         let aq_inv = inv3(&a(&r_q, &l_inv_q));
+        // A^-1 - I = -A^-1 (A - I), with A - I formed entry by entry (never as A minus one).
+        let e = |r: &[F; W], l_inv: &[F; W2], a_inv: &[F; W2]| -> [F; W2] {
+            let d: [F; W2] = std::array::from_fn(|k| {
+                let (i, j) = (k / W, k % W);
+                if i == 0 && faulted {
+                    zero
+                } else if i == 0 && !closed {
+                    if j == 0 {
+                        l_inv[k] - F::one()
+                    } else {
+                        l_inv[k]
+                    }
+                } else {
+                    h * r[i] * l_inv[k]
+                }
+            });
+            std::array::from_fn(|k| {
+                let (i, j) = (k / W, k % W);
+                -(a_inv[i * W] * d[j]
+                    + a_inv[i * W + 1] * d[W + j]
+                    + a_inv[i * W + 2] * d[2 * W + j])
+            })
+        };
+        let ed = e(&r_d, &l_inv_d, &ad_inv);
+        let eq = e(&r_q, &l_inv_q, &aq_inv);
         let rho = |l_inv: &[F; W2], a_inv: &[F; W2]| -> [F; W] {
             std::array::from_fn(|j| (0..W).fold(zero, |s, i| s + l_inv[i] * a_inv[i * W + j]))
         };
@@ -445,6 +497,8 @@ impl<F: Real> WindConsts<F> {
             l_inv_q,
             ad_inv,
             aq_inv,
+            ed,
+            eq,
             r_d,
             r_q,
             rho_d: rho(&l_inv_d, &ad_inv),
@@ -478,10 +532,18 @@ lane_struct! {
     /// last accepted step, the field voltage in use, and the supply's phase `w_e t + a_on`
     /// (wrapped: it gives the phase currents).
     pub(super) struct WindState<T> {
+        /// The fluxes, `psi_hi + psi_lo` rounded: what every reader takes.
         pub(super) psi: [T; FLUXES],
+        /// Their split accumulation (module docs, "The fluxes' increments"): `psi_lo` the
+        /// increments since the last fold into `psi_hi` (`newmark::FOLD_STEPS`).
+        pub(super) psi_hi: [T; FLUXES],
+        pub(super) psi_lo: [T; FLUXES],
         pub(super) f: [T; FLUXES],
         pub(super) v_f: T,
         pub(super) theta_s: T,
+        /// The supply phase's split accumulation (`step::advance_phase`).
+        pub(super) theta_s_hi: T,
+        pub(super) theta_s_lo: T,
         /// The source's currents in alpha and beta while a fault is fed through a
         /// resistance (module docs).
         pub(super) j: [T; 2],
@@ -499,6 +561,9 @@ lane_struct! {
 pub(super) struct Pre<T: ln::Num> {
     a: [T; W],
     b: [T; W],
+    /// `a - psi_d0`, `b - psi_q0`: the increments, formed from small terms only.
+    da: [T; W],
+    db: [T; W],
     id: T,
     iq: T,
     /// The faulted stator's part, where a lane has a fault fed by the source
@@ -514,6 +579,8 @@ impl<T: ln::Num> Pre<T> {
         Self {
             a: [z; W],
             b: [z; W],
+            da: [z; W],
+            db: [z; W],
             id: z,
             iq: z,
             fz: None,
@@ -673,14 +740,26 @@ fn dot3<T: ln::Num>(r: &[T], x: &[T; W]) -> T {
 #[inline(always)]
 pub(super) fn pre<T: ln::Num>(k: &WindConsts<T>, s: &WindState<T>) -> Pre<T> {
     let h = k.h;
-    let mut bd: [T; W] = std::array::from_fn(|i| s.psi[i] + h * s.f[i]);
-    bd[0] = bd[0] * k.closed;
-    bd[1] = bd[1] + h * s.v_f;
-    let mut bq: [T; W] = std::array::from_fn(|i| s.psi[W + i] + h * s.f[W + i]);
-    bq[0] = bq[0] * k.closed;
+    // The right-hand sides' parts beyond the fluxes, `rhs - psi_0` (the open or faulted
+    // stator's row 0: `-psi_0`, its right-hand side zero).
+    let open = k.closed - T::c(1.0);
+    let mut cd: [T; W] = std::array::from_fn(|i| h * s.f[i]);
+    cd[0] = cd[0] * k.closed + open * s.psi[0];
+    cd[1] = cd[1] + h * s.v_f;
+    let mut cq: [T; W] = std::array::from_fn(|i| h * s.f[W + i]);
+    cq[0] = cq[0] * k.closed + open * s.psi[W];
+    let bd: [T; W] = std::array::from_fn(|i| s.psi[i] + cd[i]);
+    let bq: [T; W] = std::array::from_fn(|i| s.psi[W + i] + cq[i]);
+    // A^-1 rhs - psi_0 = (rhs - psi_0) + (A^-1 - I) rhs.
+    let ed = mul3(&k.ed, &bd);
+    let eq = mul3(&k.eq, &bq);
+    let da: [T; W] = std::array::from_fn(|i| cd[i] + ed[i]);
+    let db: [T; W] = std::array::from_fn(|i| cq[i] + eq[i]);
     Pre {
-        a: mul3(&k.ad_inv, &bd),
-        b: mul3(&k.aq_inv, &bq),
+        a: std::array::from_fn(|i| s.psi[i] + da[i]),
+        b: std::array::from_fn(|i| s.psi[W + i] + db[i]),
+        da,
+        db,
         id: dot3(&k.rho_d, &bd),
         iq: dot3(&k.rho_q, &bq),
         fz: None,
@@ -887,24 +966,30 @@ pub(super) fn accept<T: ln::Num>(
     (v_f, j0): (T, [T; 2]),
     w1: T,
     sc: (T, T),
-) -> ([T; FLUXES], [T; FLUXES], WindOut<T>, [T; 2]) {
+) -> Accepted<T> {
     let (pd, pq, _, _, cw, _, hvd, hvq) = stator(v, k, pre, w1, sc);
     let mut psi = [T::c(0.0); FLUXES];
+    let mut dpsi = [T::c(0.0); FLUXES];
+    // The stator rows' forcing at the step's end, on the first columns of A^-1.
+    let (ud, uq) = (hvd + cw * pq, hvq - cw * pd);
     for i in 0..W {
         let al = k.ad_inv[i * W];
         let be = k.aq_inv[i * W];
-        psi[i] = pre.a[i] + hvd * al + cw * pq * al;
-        psi[W + i] = pre.b[i] + hvq * be - cw * pd * be;
+        dpsi[i] = pre.da[i] + ud * al;
+        dpsi[W + i] = pre.db[i] + uq * be;
+        psi[i] = pre.a[i] + ud * al;
+        psi[W + i] = pre.b[i] + uq * be;
     }
     let mut j = j0;
     let mut fault = None;
     if let Some(fz) = &pre.fz {
         let (fd, fq, th, _, _, _) = fault_stator(fz, sc);
         for i in 0..W {
-            let fi = pre.a[i] + fd * k.ad_inv[i * W];
-            let fqi = pre.b[i] + fq * k.aq_inv[i * W];
-            psi[i] = T::select(fz.on, fi, psi[i]);
-            psi[W + i] = T::select(fz.on, fqi, psi[W + i]);
+            let (al, be) = (k.ad_inv[i * W], k.aq_inv[i * W]);
+            psi[i] = T::select(fz.on, pre.a[i] + fd * al, psi[i]);
+            psi[W + i] = T::select(fz.on, pre.b[i] + fq * be, psi[W + i]);
+            dpsi[i] = T::select(fz.on, pre.da[i] + fd * al, dpsi[i]);
+            dpsi[W + i] = T::select(fz.on, pre.db[i] + fq * be, dpsi[W + i]);
         }
         let i1 = to_ab(th, (pre.id + fz.n.0 * fd, pre.iq + fz.n.1 * fq));
         let upd = |c: &[T; fx::N], j0: T, e0: T, e1: T, i0: T, i1: T| {
@@ -916,7 +1001,17 @@ pub(super) fn accept<T: ln::Num>(
         fault = Some((fz.ts1, j));
     }
     let (f, out) = rates(v, k, &psi, v_f, (w1, sc), fault);
-    (psi, f, out, j)
+    Accepted { dpsi, f, out, j }
+}
+
+/// The windings at an accepted step's end ([`accept`]).
+pub(super) struct Accepted<T> {
+    /// The fluxes' increments over the step (formed from small terms only: module docs).
+    pub(super) dpsi: [T; FLUXES],
+    /// Their rates, the observer's values, the source's currents.
+    pub(super) f: [T; FLUXES],
+    pub(super) out: WindOut<T>,
+    pub(super) j: [T; 2],
 }
 
 /// A lane's windings across a switching from the constants `old` to `new` (module docs): the
@@ -951,4 +1046,14 @@ pub(super) fn switch_state<F: Real>(
         s.j = [ia, ib];
     }
     s.f = rates(v, new, &s.psi, s.v_f, (w, sc), Some((ts, s.j))).0;
+    s.set_psi(s.psi);
+}
+
+impl<F: Real> WindState<F> {
+    /// The fluxes set to `psi` (the split accumulation started anew from them).
+    pub(super) fn set_psi(&mut self, psi: [F; FLUXES]) {
+        self.psi = psi;
+        self.psi_hi = psi;
+        self.psi_lo = [F::zero(); FLUXES];
+    }
 }
