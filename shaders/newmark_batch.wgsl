@@ -722,7 +722,7 @@ fn observe(s: ptr<function, State>, step: u32, t: real, dt: real, x: array<real,
     }
     (*s).prev_w0 = w0;
     (*s).prev_a0 = a0;
-    if (WINDINGS != 0u) { observe_windings(t, wo, delta, step_t); }
+    if (WINDINGS != 0u) { observe_windings(t, dt, first, (*s).prev_tm_rate, wo, delta, step_t); }
     (*s).prev_tm_rate = tm_rate;
     (*s).prev_t = t;
 }

@@ -575,6 +575,8 @@ struct WindState {
     jump: real,
     // Largest `|T_e|` [N m].
     max_te: real,
+    // `T_e` at the last step's end [N m] (the in-step turning point's interpolant).
+    prev_te: real,
     // Largest phase current [A].
     max_current: real,
     // Smallest terminal voltage [V].

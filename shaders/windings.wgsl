@@ -834,7 +834,8 @@ fn windings_after_step(s: ptr<function, State>, t: real, dt: real) -> bool {
 // model's StepState, from `fill_state`): |T_e|, the phase currents from the rotor's frame
 // (phase a's axis at theta_s - delta from the d axis), the terminal voltage, and each event's
 // window taking the step's largest element torques when the step ends inside it.
-fn observe_windings(t: real, wo: WindOut, delta: real, step_t: array<real, MAX_NODES>) {
+fn observe_windings(t: real, dt: real, first: bool, prev_rate: real, wo: WindOut, delta: real,
+    step_t: array<real, MAX_NODES>) {
     for (var e = 0u; e < W.n_events; e++) {
         if (t >= W.event_from[e] && t <= W.event_to[e]) {
             for (var i = 1u; i < N_TRAIN; i++) {
@@ -842,7 +843,13 @@ fn observe_windings(t: real, wo: WindOut, delta: real, step_t: array<real, MAX_N
             }
         }
     }
+    // T_e at its turning point inside the step, on the step's Hermite interpolant.
+    if (!first) {
+        let tx = turning(WS.prev_te, wo.te, prev_rate * dt, wo.te_rate * dt);
+        if (tx.x != 0.0) { WS.max_te = max(WS.max_te, abs(tx.z)); }
+    }
     WS.max_te = max(WS.max_te, abs(wo.te));
+    WS.prev_te = wo.te;
     let th_e = WS.theta_s - delta;
     let third = TWO_PI / 3.0;
     let a = sin_cos(th_e);

@@ -21,9 +21,22 @@
 //! small ripple does or does not make a turning point; measured: 1 % to 4 % on a shaft and a
 //! gear mesh of the 8-node test train when `J1` moves by 1e-5). [`probe_all`] finds such
 //! samples for every toleranced quantity: one whose backend value is within tolerance of the
-//! reference run with `J1` perturbed by at most [`PROBES`] (1e-5 relative) is counted as
-//! ill-conditioned, reported, and excluded from that quantity's tolerance (never from the
+//! reference run with `J1` perturbed by at most [`PROBES`] (1e-5 relative), or within the
+//! range that the reference and its probed runs span (a quantity that moves continuously under
+//! the probes takes the values between them: measured on `sync-dol-start`, a pull-in time that
+//! moves by 6.5 ms per 1e-6 of `J1`), is counted as ill-conditioned, reported, and excluded from that quantity's tolerance (never from the
 //! others). Callers bound how many may be excluded (the tests: 5 per 1,000 samples).
+//!
+//! A motor modelled by its windings pulls in when its speed has stayed in the band for 5
+//! electrical cycles (SPEC.md 9.1), judged at step ends. Where the slip passes slowly through
+//! the band (a slip cycle's turn near synchronism) the hold can last 5 cycles to within a step:
+//! whether it counts is then decided by one step end, and a perturbation that moves the
+//! band's crossings by a fraction of a step turns the verdict, while `J1`'s probes move both
+//! crossings alike and keep it (measured on `sync-dol-start`: a hold 0.3 ms longer than 5
+//! cycles at 0.2 ms steps, reached in `f64` and missed in `f32`, the rotor slipping a pole a
+//! second later). A sample whose reference verdict has a margin of at most one step
+//! ([`crate::engine::Outcome::pullin_margin_s`]) is therefore counted as ill-conditioned for
+//! `t_pullin_s` too, and its `reached_pullin` is not counted as a mismatch.
 
 use crate::engine::{simulate, Outcome};
 use crate::metrics::catalog::{self, columns, Check, Column, Value};
@@ -122,6 +135,44 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
 /// Relative perturbations of `J1` that probe the reference's conditioning.
 pub const PROBES: [f64; 4] = [1e-6, -1e-6, 1e-5, -1e-5];
 
+/// Whether `b` lies within the range that the reference `a` and its probed values span,
+/// widened by the tolerance (every value present): a quantity that moves continuously under
+/// the probes takes every value between them for some perturbation within theirs.
+fn within_hull(
+    kind: Kind,
+    tol: f64,
+    a: Option<f64>,
+    probed: &[Option<f64>],
+    b: Option<f64>,
+) -> bool {
+    let (Some(a), Some(b)) = (a, b) else {
+        return false;
+    };
+    let mut lo = a;
+    let mut hi = a;
+    for p in probed {
+        let Some(p) = *p else { return false };
+        lo = lo.min(p);
+        hi = hi.max(p);
+    }
+    let w = match kind {
+        Kind::Relative => tol * a.abs().max(1e-12),
+        Kind::AbsoluteSeconds | Kind::AbsolutePerUnit => tol,
+    };
+    b >= lo - w && b <= hi + w
+}
+
+/// The pull-in time's column.
+const PULLIN: &str = "t_pullin_s";
+
+/// Whether the reference's pull-in verdict is decided by one step end: its margin
+/// ([`Outcome::pullin_margin_s`]) below the step (module docs).
+fn knife_edge(r: &Outcome, p: &SolverParams<f64>) -> bool {
+    // Both of the hold's band crossings are judged at step ends: a margin of none or one step
+    // (a multiple of the step, up to rounding).
+    r.pullin_margin_s.is_some_and(|m| m < 1.5 * p.dt)
+}
+
 /// The difference of `b` from the reference `a` for a quantity of `kind`: relative (floor
 /// 1e-12) or absolute; both absent is 0, one absent infinite.
 fn diff(kind: Kind, a: Option<f64>, b: Option<f64>) -> f64 {
@@ -209,6 +260,10 @@ pub fn probe_all_with(
             if diff(kind, value(r, &c), b) <= tol {
                 continue;
             }
+            if c.name == PULLIN && knife_edge(r, &params[i]) {
+                ill.push(i);
+                continue;
+            }
             let runs = probed.entry(i).or_insert_with(|| {
                 probes
                     .iter()
@@ -219,7 +274,10 @@ pub fn probe_all_with(
                     })
                     .collect()
             });
-            if runs.iter().any(|p| diff(kind, value(p, &c), b) <= tol) {
+            let probed: Vec<Option<f64>> = runs.iter().map(|p| value(p, &c)).collect();
+            if probed.iter().any(|&p| diff(kind, p, b) <= tol)
+                || within_hull(kind, tol, value(r, &c), &probed, b)
+            {
                 ill.push(i);
             }
         }
@@ -322,10 +380,19 @@ pub fn compare_with(
             max_well_conditioned,
         });
     }
+    // A sample ill-conditioned for the pull-in time is not a mismatch of its verdict either.
+    let pullin_ill = |i: usize| {
+        ill_conditioned
+            .iter()
+            .any(|(m, v)| m == PULLIN && v.contains(&i))
+    };
     let reached_pullin_mismatches = reference
         .iter()
         .zip(other)
-        .filter(|(r, o)| r.metrics.reached_pullin != o.metrics.reached_pullin)
+        .enumerate()
+        .filter(|(i, (r, o))| {
+            r.metrics.reached_pullin != o.metrics.reached_pullin && !pullin_ill(*i)
+        })
         .count();
     let status_mismatches = reference
         .iter()

@@ -35,6 +35,11 @@ pub struct Outcome {
     pub rejected_steps: u64,
     /// Largest Newton iteration count of any step.
     pub newton_iters_max: u32,
+    /// A salient motor modelled by its windings, on the CPU: the pull-in verdict's margin
+    /// [s] (`model::machine::Synchronism::margin`), which `crosscheck` reads of the
+    /// reference; not printed (`None` from the GPU, which does not keep it).
+    #[serde(skip)]
+    pub pullin_margin_s: Option<f64>,
 }
 
 /// Runs one start-up, computing the metrics and feeding every step to `extra` as well.
@@ -56,6 +61,7 @@ fn outcome<F: Real>(obs: MetricsObserver<F>, info: &RunInfo<F>) -> Outcome {
         steps: info.steps,
         rejected_steps: info.rejected,
         newton_iters_max: info.newton_iters_max,
+        pullin_margin_s: info.pullin_margin.map(|m| m.f64()),
     }
 }
 

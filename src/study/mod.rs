@@ -1061,24 +1061,6 @@ pub fn ends_at_pullin(scenario: &Scenario) -> bool {
         .is_none_or(|m| m == "curves")
 }
 
-/// Whether `scenario`'s f32 runs are precision-limited: a salient motor modelled by its
-/// windings (synchronous or reluctance). Its rotor can creep into synchronism over seconds
-/// (the slip inside the pull-in rule's band while the field builds up), which turns f32
-/// rounding into pull-in times and later event peaks off by more than the cross-check
-/// tolerances on some samples (measured: README, "Electrical events").
-pub fn f32_limited(scenario: &Scenario) -> bool {
-    matches!(
-        scenario.motor.model.as_deref(),
-        Some("synchronous" | "reluctance")
-    )
-}
-
-/// The warning of an f32 study of an [`f32_limited`] scenario.
-pub const F32_LIMITED_WARNING: &str = "warning: f32 on a synchronous or reluctance motor \
-     modelled by its windings: its pull-in time and the peaks of events after it can be off \
-     by more than the cross-check tolerances on some samples (its rotor creeps into \
-     synchronism); run with --precision f64 or --backend cpu";
-
 /// The warning of a run whose samples did not all reach pull-in by `t_end`: `what` says which
 /// (`"12 samples"`, `"3.0 % of the samples"`). One wording for every command and Python.
 pub fn no_pullin_warning(what: &str) -> String {

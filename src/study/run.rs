@@ -87,9 +87,6 @@ pub struct RunReport {
     /// Whether a run ends at pull-in (the curves model; a motor modelled by its windings
     /// runs to `t_end` whatever happens, so missing pull-in misses no peak).
     pub ends_at_pullin: bool,
-    /// Whether the scenario is a salient motor modelled by its windings (synchronous or
-    /// reluctance), whose f32 runs are precision-limited ([`super::f32_limited`]).
-    pub f32_limited: bool,
 }
 
 fn plan(study: &Study, o: &RunOptions, backend: &dyn Backend) -> RunPlan {
@@ -244,7 +241,6 @@ pub fn run(study: &Study, backend: &dyn Backend, o: &RunOptions) -> Result<RunRe
                 exceedance: vec![],
                 already_complete: true,
                 ends_at_pullin: super::ends_at_pullin(&study.scenario),
-                f32_limited: super::f32_limited(&study.scenario),
             });
         }
         return Err(invalid(
@@ -700,7 +696,6 @@ pub fn finalize(
         exceedance: ex,
         already_complete: false,
         ends_at_pullin: super::ends_at_pullin(&study.scenario),
-        f32_limited: super::f32_limited(&study.scenario),
     })
 }
 
@@ -832,17 +827,9 @@ pub fn read_exceedance(dir: &Path) -> Result<Vec<Exceedance>> {
 
 impl RunReport {
     /// The report's warnings for the user: samples that did not reach pull-in by `t_end`
-    /// (only where a run ends at pull-in: otherwise no peak is missed), and an f32 run of a
-    /// precision-limited scenario ([`super::f32_limited`]).
+    /// (only where a run ends at pull-in: otherwise no peak is missed).
     pub fn warnings(&self) -> Vec<String> {
-        let mut out = vec![];
-        if let Plan::Run(p) = &self.manifest.plan {
-            if self.f32_limited && p.precision == "f32" {
-                out.push(super::F32_LIMITED_WARNING.to_string());
-            }
-        }
-        out.extend(self.pullin_warnings());
-        out
+        self.pullin_warnings()
     }
 
     fn pullin_warnings(&self) -> Vec<String> {

@@ -351,13 +351,15 @@ fn event_peaks_against_the_ratings_in_exceedances_and_the_assessment_page() {
 }
 
 #[test]
-fn an_f32_study_of_a_synchronous_motor_warns_of_its_precision() {
-    // The synchronous switch-on study on 4 samples: in f32 the report warns (the rotor's
-    // creep into synchronism makes f32 precision-limited, engine/tests/engine/gpu.rs), in f64
-    // it does not; no run of a winding model warns of a missed pull-in (it runs to t_end).
+fn an_f32_study_of_a_synchronous_motor_agrees_with_f64_and_does_not_warn() {
+    // The synchronous switch-on study on 4 samples, in f32 and f64: neither warns (a winding
+    // model runs to t_end, so a missed pull-in misses no peak; f32 is no longer
+    // precision-limited on a synchronous motor since its fluxes advance by increments,
+    // engine/tests/engine/gpu.rs), and the f32 study's summaries of every peak agree with the
+    // f64 study's within the cross-check tolerance, 5e-3.
     let sc = Scenario::from_toml_str(SWITCH_STUDY, "study").unwrap();
     let st = Study::new(&sc, Some(4)).unwrap();
-    let warnings = |backend: &dyn Backend, name: &str| {
+    let report = |backend: &dyn Backend, name: &str| {
         let o = RunOptions {
             out: scratch(name),
             shard: Shard::ALL,
@@ -366,9 +368,23 @@ fn an_f32_study_of_a_synchronous_motor_warns_of_its_precision() {
             stop_after_chunks: None,
             progress: false,
         };
-        run(&st, backend, &o).unwrap().warnings()
+        run(&st, backend, &o).unwrap()
     };
-    let w32 = warnings(&torsim::backend::CpuF32, "warn-f32");
-    assert_eq!(w32, vec![torsim::study::F32_LIMITED_WARNING.to_string()]);
-    assert!(warnings(&CpuF64, "warn-f64").is_empty());
+    let r32 = report(&torsim::backend::CpuF32, "warn-f32");
+    let r64 = report(&CpuF64, "warn-f64");
+    assert!(r32.warnings().is_empty() && r64.warnings().is_empty());
+    let mut compared = 0;
+    for ((name, a, _), (name64, b, _)) in r32.summaries.iter().zip(&r64.summaries) {
+        assert_eq!(name, name64);
+        if !name.contains("max_") || b.count == 0 {
+            continue;
+        }
+        let (x, y) = (a.max, b.max);
+        assert!(
+            (x - y).abs() <= 5e-3 * y.abs().max(1e-9),
+            "{name}: f32 {x}, f64 {y}"
+        );
+        compared += 1;
+    }
+    assert!(compared >= 5, "{compared} peaks compared");
 }

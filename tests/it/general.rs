@@ -756,6 +756,7 @@ fn general_specialised_step_equals_general_loops() {
             steps: steps_s,
             rejected_steps: 0,
             newton_iters_max: 0,
+            pullin_margin_s: None,
         };
         assert_same(
             &as_outcome(fast),

@@ -558,6 +558,8 @@ gpu_struct! {
         pub jump: R,
         /// Largest `|T_e|` [N m].
         pub max_te: R,
+        /// `T_e` at the last step's end [N m] (the in-step turning point's interpolant).
+        pub prev_te: R,
         /// Largest phase current [A].
         pub max_current: R,
         /// Smallest terminal voltage [V].

@@ -869,5 +869,6 @@ pub fn outcome<R: layout::DeviceFloat>(
         steps: s.step as u64,
         rejected_steps: s.rejected as u64,
         newton_iters_max: s.iters_max,
+        pullin_margin_s: None,
     }
 }

@@ -489,6 +489,7 @@ pub struct MetricsObserver<F: Real> {
     prev: [Prev<F>; MAX_NODES],
     prev_w0: F,
     prev_a0: F,
+    prev_tm: F,
     prev_tm_rate: F,
     prev_t: F,
     t_cross: Option<F>,
@@ -496,8 +497,8 @@ pub struct MetricsObserver<F: Real> {
     rainflow: Vec<Rainflow<F>>,
     /// Per node, the S-N slot of the element into it (`usize::MAX`: none).
     fatigue_slot: [usize; MAX_NODES],
-    /// A motor modelled by its windings: largest `|T_e|`, largest phase current, smallest
-    /// terminal voltage (at step ends).
+    /// A motor modelled by its windings: largest `|T_e|` (at step ends and turning points
+    /// inside steps), largest phase current, smallest terminal voltage (at step ends).
     max_te: F,
     max_current: F,
     min_voltage: F,
@@ -529,6 +530,7 @@ impl<F: Real> MetricsObserver<F> {
             prev: [Prev::new(); MAX_NODES],
             prev_w0: zero,
             prev_a0: zero,
+            prev_tm: zero,
             prev_tm_rate: zero,
             prev_t: zero,
             t_cross: None,
@@ -730,7 +732,16 @@ impl<F: Real> MetricsObserver<F> {
             self.step_t = [F::zero(); MAX_NODES];
         }
         if p.has_windings {
-            raise(&mut self.max_te, s.motor_torque.abs());
+            // `T_e` at its turning point inside the step, on the step's Hermite interpolant
+            // from its values and rates at both ends, as the element torques are.
+            let (tm, dtm) = (s.motor_torque, s.motor_torque_rate);
+            if !first {
+                let (d0, d1) = (self.prev_tm_rate * dt, dtm * dt);
+                if let Some((_, tx)) = turning_point(self.prev_tm, tm, d0, d1) {
+                    raise(&mut self.max_te, tx.abs());
+                }
+            }
+            raise(&mut self.max_te, tm.abs());
             for k in 0..3 {
                 raise(&mut self.max_current, s.phase_current[k].abs());
             }
@@ -738,6 +749,7 @@ impl<F: Real> MetricsObserver<F> {
                 self.min_voltage = s.terminal_voltage;
             }
         }
+        self.prev_tm = s.motor_torque;
         self.prev_tm_rate = s.motor_torque_rate;
         self.prev_t = s.t;
         for c in 0..p.n_couplings {

@@ -152,14 +152,32 @@ impl Kind {
 /// SPEC.md 9.1's pull-in: synchronism, `|w/w_syn - 1| < 1e-3`, reached and held for 5
 /// electrical cycles; the instant it was reached is the pull-in time. One tracker per run,
 /// updated at every step end (`RigidStart` and the train's step).
+///
+/// It also keeps the verdict's margin ([`Synchronism::margin`]): a hold is judged at step
+/// ends, so a rotor whose slip passes through the band for about 5 cycles (a slip cycle's
+/// slow turn near synchronism, not a pull-in) is reached or not by one step end either way.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Synchronism<F> {
     since: Option<F>,
+    /// The last step end inside the band.
+    last_in: Option<F>,
+    /// The hold that reached pull-in (its start), once reached.
+    reached: Option<F>,
+    /// Its length until it ended (`None` while it lasts).
+    reached_len: Option<F>,
+    /// The longest hold of an eligible rotor so far.
+    longest: Option<F>,
 }
 
 impl<F> Default for Synchronism<F> {
     fn default() -> Self {
-        Self { since: None }
+        Self {
+            since: None,
+            last_in: None,
+            reached: None,
+            reached_len: None,
+            longest: None,
+        }
     }
 }
 
@@ -169,6 +187,7 @@ impl<F: crate::model::Real> Synchronism<F> {
     pub fn running(running: bool) -> Self {
         Self {
             since: running.then(F::zero),
+            ..Self::default()
         }
     }
 
@@ -178,11 +197,42 @@ impl<F: crate::model::Real> Synchronism<F> {
     pub fn update(&mut self, t: F, w: F, (w_syn, w_e): (F, F), eligible: bool) -> Option<F> {
         if (w / w_syn - F::one()).abs() < F::c(1e-3) {
             let since = *self.since.get_or_insert(t);
+            self.last_in = Some(t);
+            if eligible {
+                let held = t - since;
+                self.longest = Some(self.longest.map_or(held, |l| l.max(held)));
+            }
             let cycles = F::c(5.0 * std::f64::consts::TAU) / w_e;
-            (eligible && t - since >= cycles).then_some(since)
+            let pulled = eligible && t - since >= cycles;
+            if pulled && self.reached.is_none() {
+                self.reached = Some(since);
+            }
+            pulled.then_some(since)
         } else {
+            if self.reached.is_some() && self.reached == self.since && self.reached_len.is_none() {
+                self.reached_len = self.last_in.zip(self.since).map(|(l, s)| l - s);
+            }
             self.since = None;
             None
+        }
+    }
+
+    /// The pull-in verdict's margin at the run's end (supply frequency `w_e`): reached, how
+    /// much longer than 5 cycles the hold that reached it lasted (to its last step end in the
+    /// band, or to the run's end); not reached, how much the longest hold of an eligible
+    /// rotor fell short (5 cycles with none). A margin below a step is a verdict that one step
+    /// end decides: `crosscheck` counts such a sample's pull-in as ill-conditioned in the
+    /// reference.
+    pub fn margin(&self, w_e: F) -> F {
+        let cycles = F::c(5.0 * std::f64::consts::TAU) / w_e;
+        match self.reached {
+            Some(since) => {
+                let len = self
+                    .reached_len
+                    .unwrap_or_else(|| self.last_in.map_or(F::zero(), |l| l - since));
+                len - cycles
+            }
+            None => cycles - self.longest.unwrap_or(F::zero()),
         }
     }
 }

@@ -311,6 +311,9 @@ pub struct RunInfo<F> {
     pub newton_iters_total: u64,
     /// Pull-in time, interpolated within the step [s].
     pub t_pullin: Option<F>,
+    /// A salient motor modelled by its windings: the pull-in verdict's margin at the run's
+    /// end [s] (`model::machine::Synchronism::margin`; `None` otherwise).
+    pub pullin_margin: Option<F>,
     /// Time of the last accepted step [s].
     pub t_last: F,
 }

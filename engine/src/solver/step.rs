@@ -786,6 +786,9 @@ fn windings_after_step<T: ln::Num, const N: usize, P: Shape>(
     if r.info.t_pullin.is_none() {
         r.info.t_pullin = pulled;
     }
+    if w.salient {
+        r.info.pullin_margin = Some(r.sync.margin(w.w_supply));
+    }
 }
 
 /// One sample's side of a run: its parameters, observer, step control and counters (plain
@@ -1017,6 +1020,7 @@ pub(super) fn start<'a, F: Real, O: Observer<F>, const N: usize, P: Shape>(
         newton_iters_max: 0,
         newton_iters_total: 0,
         t_pullin: None,
+        pullin_margin: None,
         t_last: zero,
     };
     let end_ticks = (p.t_end / dt_q).round().to_u64().unwrap_or(0);

@@ -353,6 +353,47 @@ fn cpu_f32_agrees_with_cpu_f64_on_jittered_presets() {
     }
 }
 
+#[test]
+fn cpu_f32_keeps_the_f64_run_up_of_a_synchronous_start() {
+    // sync-dol-start's rotor runs up for 2.4 s and creeps into synchronism: its fluxes (the
+    // field's time constant 5 s, 2e-5 of it a substep) and its load angle carry the whole
+    // run-up. The f32 path keeps the f64 one's: every peak within 2e-4 relative, t_cross_s
+    // within 1e-4 s and the pull-in time within 5 ms on every sample but one whose verdict a
+    // step end decides (crosscheck's probes). Measured on 256 samples (seed 1): 3.2e-5,
+    // 4.8e-6 s, 0.4 ms, one knife-edge sample. Before the fluxes advanced by their increments
+    // and the phases split (engine/src/solver/windings.rs, "The fluxes' increments"): 1.2e-3,
+    // 23 ms and a pull-in verdict changed.
+    let trains = jittered_trains(&Scenario::preset("sync-dol-start").unwrap(), 24, 0.1, 1).unwrap();
+    let params: Vec<SolverParams<f64>> = trains.iter().map(SolverParams::from_train).collect();
+    let reference = CpuF64.run(&params).unwrap();
+    let other = CpuF32.run(&params).unwrap();
+    let tol = |c: &torsim_engine::metrics::catalog::Column| {
+        use torsim_engine::crosscheck::Kind;
+        use torsim_engine::metrics::catalog::Check;
+        match c.check() {
+            Check::Seconds(_) if c.name == "t_cross_s" => (Kind::AbsoluteSeconds, Some(1e-4)),
+            Check::Seconds(t) => (Kind::AbsoluteSeconds, t),
+            Check::Relative(Some(_)) => (Kind::Relative, Some(2e-4)),
+            Check::Relative(t) => (Kind::Relative, t),
+            Check::PerUnit(t) => (Kind::AbsolutePerUnit, t),
+            Check::Not => (Kind::Relative, None),
+        }
+    };
+    let ill = torsim_engine::crosscheck::probe_all_with(
+        None,
+        &params,
+        &reference,
+        &other,
+        &tol,
+        &torsim_engine::crosscheck::PROBES,
+    );
+    let excluded: usize = ill.iter().map(|(_, v)| v.len()).sum();
+    assert!(excluded <= 1, "ill-conditioned: {ill:?}");
+    let r = torsim_engine::crosscheck::compare_with(None, &reference, &other, &ill, &tol);
+    print_report("cpu-f32", "sync-dol-start", &r);
+    assert!(r.pass, "cpu f32 against cpu f64 on sync-dol-start");
+}
+
 /// The f64 kernel where the adapter offers `SHADER_F64`; under `TORSIM_REQUIRE_GPU=1`
 /// neither a missing adapter nor one that refuses f64 skips.
 fn gpu_f64() -> Option<Gpu> {
@@ -444,13 +485,13 @@ fn gpu_f32_agrees_with_cpu_on_winding_presets() {
     // every element's, the electrical ones and every event's peak element torques):
     // - against the CPU in f32 (the same algorithm in the same precision), every sample;
     // - against the CPU f64 reference, every sample except, quantity by quantity, those where
-    //   the CPU's own f32 run is outside the tolerance too (their difference is the
-    //   precision's, not the kernel's: a synchronous motor whose rotor settles slowly near its
-    //   stability limit amplifies rounding into its pull-in time and the rotor angle at a
-    //   later fault: measured on sync-dol-start, the slip creeps along the 1e-3 band of the
-    //   pull-in rule for seconds while the field current builds up), at most a quarter of the
-    //   samples per quantity (a third on a synchronous preset, below), and with the probe of `J1` for the reference's own conditioning
-    //   as everywhere.
+    //   the CPU's own f32 run is outside the tolerance too (their difference would be the
+    //   precision's, not the kernel's), at most one in 24 per quantity, and with the probes
+    //   for the reference's own conditioning as everywhere (`J1`, and a pull-in held within a
+    //   step of 5 cycles: `crosscheck` module docs). Measured with seed 7 since the fluxes
+    //   advance by their increments and the phases split (engine/src/solver/windings.rs):
+    //   no sample of any preset is precision-limited; before, a third of sync-dol-start's
+    //   pull-in times were, its coupling peak 1.2e-3 off and t_cross_s 23 ms.
     let Some(g) = gpu() else { return };
     for preset in WINDING_PRESETS {
         let params = winding_batch(preset, WINDING_SAMPLES);
@@ -471,9 +512,7 @@ fn gpu_f32_agrees_with_cpu_on_winding_presets() {
             }
         }
         let mut ill = probe_all(&params, &reference, &other, 5e-3);
-        // The pull-in time of a synchronous motor in f32 is not within the tolerance of the
-        // f64 reference on many samples (see above): reported as its distribution of
-        // differences, not asserted (an open point of issue 21).
+        // The pull-in time's differences, reported as their distribution.
         let salient = reference
             .iter()
             .any(|o| o.metrics.t_pullin_s.is_some_and(|t| t > 0.0));
@@ -495,17 +534,11 @@ fn gpu_f32_agrees_with_cpu_on_winding_presets() {
                 d.len()
             );
         }
-        // At most a quarter of the samples per quantity are precision-limited, a third on a
-        // synchronous start from rest (its pull-in, above). The fault presets start running
-        // on the supply (`[simulation] start = "running"`): none of their samples is
-        // precision-limited (measured with seed 7: every metric of the 48 within the
-        // tolerances, the event peaks within 6.2e-4). When they ran up first, their peaks
-        // inherited the pull-in's history, off on 6 and 13 of 48 samples.
-        let share = if salient { 3 } else { 4 };
+        // At most one sample in 24 per quantity is precision-limited.
         for (metric, samples) in &limited {
             eprintln!("gpu {preset}: {metric} precision-limited (cpu-f32 off too): {samples:?}");
             assert!(
-                (salient && metric == "t_pullin_s") || samples.len() * share <= params.len(),
+                samples.len() * 24 <= params.len(),
                 "{preset}: {metric} precision-limited on {} of {} samples",
                 samples.len(),
                 params.len()

@@ -182,7 +182,8 @@ pub(super) fn print_crosscheck(r: &crate::bench::Crosscheck, json_out: bool) -> 
             }
             let m = report.metrics.iter().find(|m| m.metric == *metric);
             println!(
-                "{metric} ill-conditioned in the reference (moves past the tolerance under a relative change of J1 <= 1e-5): samples {samples:?}; max difference elsewhere {:.3e} s",
+                "{metric} ill-conditioned in the reference (moves past the tolerance, or spans the value compared, under relative changes of J1 <= 1e-5{}): samples {samples:?}; max difference elsewhere {:.3e} s",
+                if metric == "t_pullin_s" { ", or its pull-in held within a step of 5 cycles" } else { "" },
                 m.map_or(0.0, |m| m.max_well_conditioned)
             );
         }
