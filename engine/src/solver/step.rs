@@ -739,7 +739,6 @@ fn windings_after_step<T: ln::Num, const N: usize, P: Shape>(
     let w = &r.p.windings;
     let speed = m.s.v[0].lane(l);
     let old = r.conn;
-    let mut ws = m.s.ws.get_lane(l);
     // Each switching at the step end nearest its time: the nearest tick (adaptive steps land
     // on it, [`Run::switch_tick`]).
     let half = T::S::c(0.5) * r.dt_q;
@@ -760,6 +759,8 @@ fn windings_after_step<T: ln::Num, const N: usize, P: Shape>(
         r.conn.field_on = true;
     }
     if r.conn != old {
+        // The lane's winding state, read only where it switches (the read is of every field).
+        let mut ws = m.s.ws.get_lane(l);
         if r.conn.field_on && !old.field_on {
             ws.v_f = w.field_voltage;
         }

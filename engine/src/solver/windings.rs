@@ -651,8 +651,7 @@ pub(super) fn fault_pre<T: ln::Num>(
     s.theta_s.sin_cos_where(on, &mut ts0);
     (s.theta_s + v.w_e * (k.h + k.h)).sin_cos_where(on, &mut ts1);
     (s.theta_s - delta0).sin_cos_where(on, &mut th0);
-    let pd: [T; W] = std::array::from_fn(|i| s.psi[i]);
-    let pq: [T; W] = std::array::from_fn(|i| s.psi[W + i]);
+    let (pd, pq) = split(&s.psi);
     let i0 = to_ab(
         th0,
         (dot3(&k.l_inv_d[..W], &pd), dot3(&k.l_inv_q[..W], &pq)),
@@ -725,9 +724,29 @@ fn fault_torque<T: ln::Num>(
 }
 
 /// `m x` for a row-major 3x3 `m`.
+///
+/// The hot functions here build their arrays with loops, not `std::array::from_fn`: the
+/// batched path's kernel is compiled for AVX2 (`solver::batch`), and `from_fn`'s
+/// `try_from_fn`, left out of line, is compiled without it, so every lane operation inside
+/// became a call (measured on `sync-dol-start`: `_mm256_mul_pd` and `_mm256_add_pd` out of
+/// line took 30 % of the batch, `try_from_fn` 9 %, the lanes ran at 0.57 of the scalar path).
 #[inline(always)]
 fn mul3<T: ln::Num>(m: &[T; W2], x: &[T; W]) -> [T; W] {
-    std::array::from_fn(|i| m[i * W] * x[0] + m[i * W + 1] * x[1] + m[i * W + 2] * x[2])
+    let mut y = [T::c(0.0); W];
+    for i in 0..W {
+        y[i] = m[i * W] * x[0] + m[i * W + 1] * x[1] + m[i * W + 2] * x[2];
+    }
+    y
+}
+
+/// The d and q halves of a flux vector.
+#[inline(always)]
+fn split<T: Copy>(x: &[T; FLUXES]) -> ([T; W], [T; W]) {
+    let mut d = [x[0]; W];
+    let mut q = [x[W]; W];
+    d.copy_from_slice(&x[..W]);
+    q.copy_from_slice(&x[W..]);
+    (d, q)
 }
 
 /// `r . x`.
@@ -743,21 +762,33 @@ pub(super) fn pre<T: ln::Num>(k: &WindConsts<T>, s: &WindState<T>) -> Pre<T> {
     // The right-hand sides' parts beyond the fluxes, `rhs - psi_0` (the open or faulted
     // stator's row 0: `-psi_0`, its right-hand side zero).
     let open = k.closed - T::c(1.0);
-    let mut cd: [T; W] = std::array::from_fn(|i| h * s.f[i]);
+    let (mut cd, mut cq) = split(&s.f);
+    for i in 0..W {
+        cd[i] = h * cd[i];
+        cq[i] = h * cq[i];
+    }
     cd[0] = cd[0] * k.closed + open * s.psi[0];
     cd[1] = cd[1] + h * s.v_f;
-    let mut cq: [T; W] = std::array::from_fn(|i| h * s.f[W + i]);
     cq[0] = cq[0] * k.closed + open * s.psi[W];
-    let bd: [T; W] = std::array::from_fn(|i| s.psi[i] + cd[i]);
-    let bq: [T; W] = std::array::from_fn(|i| s.psi[W + i] + cq[i]);
+    let (mut bd, mut bq) = split(&s.psi);
+    for i in 0..W {
+        bd[i] = bd[i] + cd[i];
+        bq[i] = bq[i] + cq[i];
+    }
     // A^-1 rhs - psi_0 = (rhs - psi_0) + (A^-1 - I) rhs.
     let ed = mul3(&k.ed, &bd);
     let eq = mul3(&k.eq, &bq);
-    let da: [T; W] = std::array::from_fn(|i| cd[i] + ed[i]);
-    let db: [T; W] = std::array::from_fn(|i| cq[i] + eq[i]);
+    let (mut a, mut b) = split(&s.psi);
+    let (mut da, mut db) = (cd, cq);
+    for i in 0..W {
+        da[i] = cd[i] + ed[i];
+        db[i] = cq[i] + eq[i];
+        a[i] = a[i] + da[i];
+        b[i] = b[i] + db[i];
+    }
     Pre {
-        a: std::array::from_fn(|i| s.psi[i] + da[i]),
-        b: std::array::from_fn(|i| s.psi[W + i] + db[i]),
+        a,
+        b,
         da,
         db,
         id: dot3(&k.rho_d, &bd),
@@ -881,8 +912,7 @@ pub(super) fn rates<T: ln::Num>(
     fault: Option<((T, T), [T; 2])>,
 ) -> ([T; FLUXES], WindOut<T>) {
     let one = T::c(1.0);
-    let pd: [T; W] = std::array::from_fn(|i| psi[i]);
-    let pq: [T; W] = std::array::from_fn(|i| psi[W + i]);
+    let (pd, pq) = split(psi);
     let i_d = mul3(&k.l_inv_d, &pd);
     let i_q = mul3(&k.l_inv_q, &pq);
     let wr = v.pp * w;
@@ -905,8 +935,7 @@ pub(super) fn rates<T: ln::Num>(
     f[0] = f[0] + (vsd + wr * pq[0]);
     f[1] = f[1] + v_f;
     f[W] = f[W] + (vsq - wr * pd[0]);
-    let fd: [T; W] = std::array::from_fn(|i| f[i]);
-    let fq: [T; W] = std::array::from_fn(|i| f[W + i]);
+    let (fd, fq) = split(&f);
     let did = dot3(&k.l_inv_d[..W], &fd) * k.live;
     let diq = dot3(&k.l_inv_q[..W], &fq) * k.live;
     let open = one - k.live;
@@ -944,8 +973,9 @@ fn fault_voltage<T: ln::Num>(
     let vb = k.fb[fx::RF] * (j[1] - ib);
     let va_fault = k.fa[fx::RF] * (j[0] - ia);
     // di/dt in the rotor's frame without the stator voltage, and per unit of it.
-    let kd = dot3(&k.l_inv_d[..W], &std::array::from_fn(|i| f0[i]));
-    let kq = dot3(&k.l_inv_q[..W], &std::array::from_fn(|i| f0[W + i]));
+    let (f0d, f0q) = split(f0);
+    let kd = dot3(&k.l_inv_d[..W], &f0d);
+    let kq = dot3(&k.l_inv_q[..W], &f0q);
     let (ld, lq) = (k.l_inv_d[0], k.l_inv_q[0]);
     let (ea, _) = source_ab(k, ts);
     // di_a/dt = Re(e^(j th) (di/dt + j wr i)) with v_d = c v_a + s v_b, v_q = c v_b - s v_a.
