@@ -1,6 +1,7 @@
-//! t_pullin differences of a jittered batch against the fine fixed-step reference, with the
-//! motor's acceleration at the crossing (a development probe):
-//! `cargo run --release --example pullin_err -- paper-fig15 1000`.
+//! t_pullin differences of a jittered batch against the fine fixed-step reference, with a
+//! second reference at half its step and the reference's pull-in margin
+//! (`Outcome::pullin_margin_s`), to tell the solve's error from the reference's and from a
+//! knife edge (a development probe): `cargo run --release --example pullin_err -- paper-fig15 1000`.
 use rayon::prelude::*;
 use torsim::{
     accuracy, bench::jittered_trains, engine::simulate, model::SolverParams, scenario::Scenario,
@@ -14,26 +15,47 @@ fn main() {
         .or_else(|_| Scenario::from_toml_str(&std::fs::read_to_string(&name).unwrap(), &name))
         .unwrap();
     let trains = jittered_trains(&sc, n, 0.1, 1).unwrap();
-    let mut rows: Vec<(f64, usize, f64)> = trains
+    let diff = |x: Option<f64>, y: Option<f64>| match (x, y) {
+        (Some(x), Some(y)) => x - y,
+        (None, None) => 0.0,
+        _ => f64::INFINITY,
+    };
+    // (difference, sample, solve's pull-in, reference's, reference's margin)
+    type Row = (f64, usize, Option<f64>, Option<f64>, Option<f64>);
+    let rows: Vec<Row> = trains
         .par_iter()
         .enumerate()
         .map(|(i, t)| {
             let p = SolverParams::<f64>::from_train(t);
             let o = simulate(&p);
             let r = simulate(&accuracy::reference(&p));
-            let d = match (o.metrics.t_pullin_s, r.metrics.t_pullin_s) {
-                (Some(x), Some(y)) => x - y,
-                (None, None) => 0.0,
-                _ => f64::INFINITY,
-            };
-            (d, i, r.metrics.t_pullin_s.unwrap_or(f64::NAN))
+            let d = diff(o.metrics.t_pullin_s, r.metrics.t_pullin_s);
+            (
+                d,
+                i,
+                o.metrics.t_pullin_s,
+                r.metrics.t_pullin_s,
+                r.pullin_margin_s,
+            )
         })
         .collect();
-    rows.sort_by(|a, b| b.0.abs().total_cmp(&a.0.abs()));
-    for r in rows.iter().take(12) {
+    let mut bad: Vec<_> = rows.iter().filter(|r| r.0.abs() > 3e-3).collect();
+    bad.sort_by(|a, b| b.0.abs().total_cmp(&a.0.abs()));
+    let bad: Vec<_> = bad
+        .into_par_iter()
+        .map(|r| {
+            let p = SolverParams::<f64>::from_train(&trains[r.1]);
+            let mut q = accuracy::reference(&p);
+            q.dt /= 2.0;
+            q.dt_min = q.dt;
+            let h = simulate(&q);
+            (r, h.metrics.t_pullin_s, h.pullin_margin_s)
+        })
+        .collect();
+    for (r, half, half_margin) in &bad {
         println!(
-            "sample {:4}: dt_pullin {:+.3e} s (ref {:.4} s)",
-            r.1, r.0, r.2
+            "sample {:4}: dt_pullin {:+.3e} s (solve {:?}, ref {:?} margin {:?}; ref at half its step {:?} margin {:?})",
+            r.1, r.0, r.2, r.3, r.4, half, half_margin
         );
     }
     let mut abs: Vec<f64> = rows.iter().map(|r| r.0.abs()).collect();

@@ -40,10 +40,6 @@
 // The sample's parameters and per-run constants, copied once per dispatch.
 var<private> P: Params;
 var<private> K: Consts;
-// A composed step (STEP_STAGES > 1): the constants of the substep length not in K (the
-// middle substep's while K holds the others'), swapped around the middle substep
-// (`Machine::k_alt` in engine/src/solver/step.rs).
-var<private> K_ALT: Consts;
 var<private> rev_base: u32;
 
 fn parent_of(i: u32) -> u32 { return topo(i) & TOPO_PARENT_MASK; }
@@ -410,21 +406,19 @@ fn extrapolate(e: ptr<function, Eval>, b: real) {
     (*e).w_exc = (*e).w_exc - (*e).dwexc_dx0 * dx0;
 }
 
-// sin and cos to about 1 ulp for |x| < 8 (Cody-Waite reduction by pi/2, Taylor polynomials
-// on [-pi/4, pi/4]). The built-ins are only required to an absolute error of 2^-11 by
-// Vulkan, which biases the oscillating torque by up to 4e-4 p.u. and the run-up with it.
+// sin and cos to about 1 ulp for |x| < 8 (`sin_cos` in engine/src/model/lanes.rs, the same
+// algorithm on the CPU: Cody-Waite reduction by pi/2, Taylor polynomials SIN_C*, COS_C* on
+// [-pi/4, pi/4]). The built-ins are only required to an absolute error of 2^-11 by Vulkan,
+// which biases the oscillating torque by up to 4e-4 p.u. and the run-up with it.
 fn sin_cos(x: real) -> vec2<real> {
     let k = round(x * 0.6366197723675814);
     // Cody-Waite: pi/2 = PIO2_HI + PIO2_LO with PIO2_HI exact in the working precision.
     let r = (x - k * PIO2_HI) - k * PIO2_LO;
     let r2 = r * r;
-    // Taylor to r^17 / r^16: truncation below 5e-16 on [-pi/4, pi/4] (enough for f64).
-    let sr = r + r * r2 * (-0.16666666666666666 + r2 * (0.008333333333333333
-        + r2 * (-0.0001984126984126984 + r2 * (2.7557319223985893e-6 + r2 * (-2.505210838544172e-8
-        + r2 * (1.6059043836821613e-10 + r2 * (-7.647163731819816e-13 + r2 * 2.8114572543455206e-15)))))));
-    let cr = 1.0 - 0.5 * r2 + r2 * r2 * (0.041666666666666664 + r2 * (-0.001388888888888889
-        + r2 * (2.48015873015873e-5 + r2 * (-2.755731922398589e-7 + r2 * (2.08767569878681e-9
-        + r2 * (-1.1470745597729725e-11 + r2 * (4.779477332387385e-14 - r2 * 1.5619206968586225e-16)))))));
+    let sr = r + r * r2 * (SIN_C0 + r2 * (SIN_C1 + r2 * (SIN_C2 + r2 * (SIN_C3 + r2 * (SIN_C4
+        + r2 * (SIN_C5 + r2 * (SIN_C6 + r2 * SIN_C7)))))));
+    let cr = 1.0 - 0.5 * r2 + r2 * r2 * (COS_C0 + r2 * (COS_C1 + r2 * (COS_C2 + r2 * (COS_C3
+        + r2 * (COS_C4 + r2 * (COS_C5 + r2 * (COS_C6 + r2 * COS_C7)))))));
     let q = i32(k) & 3;
     if (q == 0) { return vec2<real>(sr, cr); }
     if (q == 1) { return vec2<real>(cr, -sr); }
@@ -545,27 +539,6 @@ fn turning(y0: real, y1: real, d0: real, d1: real) -> vec3<real> {
 fn substep_factor(k: u32) -> real {
     if (k == 2u) { return COMPOSE_G3; }
     return COMPOSE_G1;
-}
-
-// A composed step's constants for the connection in use: the first substep's length in K
-// (WK), the middle one's in K_ALT (WK_ALT).
-fn set_composed() {
-    set_step(P.dt * substep_factor(2u));
-    K_ALT = K;
-    if (WINDINGS != 0u) { WK_ALT = WK; }
-    set_step(P.dt * substep_factor(0u));
-}
-
-// Swaps the constants of the two substep lengths (before and after the middle substep).
-fn swap_consts() {
-    let k = K;
-    K = K_ALT;
-    K_ALT = k;
-    if (WINDINGS != 0u) {
-        let w = WK;
-        WK = WK_ALT;
-        WK_ALT = w;
-    }
 }
 
 // The step's constants at dt: the train's (b = dt^2/4, g = dt/2), a winding model's flux
@@ -799,8 +772,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (STEP_STAGES > 1u) {
         // A composed step, resumed at its substep.
         dt = P.dt * substep_factor(s.sub);
-        set_composed();
-        if (s.sub == 2u) { swap_consts(); }
+        set_step(dt);
     } else {
         set_step(dt);
     }
@@ -1007,7 +979,11 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             }
             s.sub = (s.sub + 1u) % STEP_STAGES;
             dt = P.dt * substep_factor(s.sub);
-            if (s.sub == 2u || s.sub == 3u) { swap_consts(); }
+            // The constants of the new length, computed anew (the CPU swaps two sets,
+            // `Machine::k_alt`: the same values; a second set of private constants, swapped,
+            // cost the kernel a quarter of sync-dol-start's time on lavapipe, measured with
+            // examples/shader_ab).
+            if (s.sub == 2u || s.sub == 3u) { set_step(dt); }
             if (s.sub != 0u) { continue; }
             w0_s = s.w0_c;
             a0_s = s.a0_c;
@@ -1021,10 +997,11 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         observe(&s, s.step, t, dt_s, x, e, wo, s.theta);
         // A winding model's switchings, field and pull-in (its w_pullin is NEVER: the run
         // goes on to t_end).
-        if (WINDINGS != 0u && windings_after_step(&s, t, dt)) {
+        let herm = vec4<real>(w0_s, a0_s * dt_s, x[0] * dt_s, dt_s);
+        if (WINDINGS != 0u && windings_after_step(&s, t, dt, herm)) {
             if (STEP_STAGES > 1u) {
-                // A composed step: both substep lengths' constants for the new connection.
-                set_composed();
+                // A composed step: the next substep's constants for the new connection.
+                set_step(dt);
             } else if (adaptive) {
                 // Adaptive steps start again from the smallest after a switching.
                 s.level = 0u;

@@ -17,6 +17,8 @@ const MIN_POSITIVE: real = 1.1754944e-38;
 const PIO2_HI: real = 1.5707963705062866;
 // pi/2 - PIO2_HI
 const PIO2_LO: real = -4.371139006309477e-8;
+// sin(2 pi/3): the phases' axes turn by -+ 2 pi/3 (model::lanes::SIN_THIRD)
+const SIN_THIRD: real = 0.8660254037844386;
 // pi
 const PI: real = 3.141592653589793;
 // 2 pi
@@ -137,6 +139,38 @@ const STATUS_OK: u32 = 1u;
 const STATUS_NEWTON: u32 = 2u;
 // status: non-finite state
 const STATUS_NON_FINITE: u32 = 3u;
+// sin_cos: Taylor coefficient of sin (model::lanes::SIN_TAYLOR)
+const SIN_C0: real = -0.16666666666666666;
+// sin_cos: Taylor coefficient of sin (model::lanes::SIN_TAYLOR)
+const SIN_C1: real = 0.008333333333333333;
+// sin_cos: Taylor coefficient of sin (model::lanes::SIN_TAYLOR)
+const SIN_C2: real = -0.0001984126984126984;
+// sin_cos: Taylor coefficient of sin (model::lanes::SIN_TAYLOR)
+const SIN_C3: real = 2.7557319223985893e-6;
+// sin_cos: Taylor coefficient of sin (model::lanes::SIN_TAYLOR)
+const SIN_C4: real = -2.505210838544172e-8;
+// sin_cos: Taylor coefficient of sin (model::lanes::SIN_TAYLOR)
+const SIN_C5: real = 1.6059043836821613e-10;
+// sin_cos: Taylor coefficient of sin (model::lanes::SIN_TAYLOR)
+const SIN_C6: real = -7.647163731819816e-13;
+// sin_cos: Taylor coefficient of sin (model::lanes::SIN_TAYLOR)
+const SIN_C7: real = 2.8114572543455206e-15;
+// sin_cos: Taylor coefficient of cos (model::lanes::COS_TAYLOR)
+const COS_C0: real = 0.041666666666666664;
+// sin_cos: Taylor coefficient of cos (model::lanes::COS_TAYLOR)
+const COS_C1: real = -0.001388888888888889;
+// sin_cos: Taylor coefficient of cos (model::lanes::COS_TAYLOR)
+const COS_C2: real = 2.48015873015873e-5;
+// sin_cos: Taylor coefficient of cos (model::lanes::COS_TAYLOR)
+const COS_C3: real = -2.755731922398589e-7;
+// sin_cos: Taylor coefficient of cos (model::lanes::COS_TAYLOR)
+const COS_C4: real = 2.08767569878681e-9;
+// sin_cos: Taylor coefficient of cos (model::lanes::COS_TAYLOR)
+const COS_C5: real = -1.1470745597729725e-11;
+// sin_cos: Taylor coefficient of cos (model::lanes::COS_TAYLOR)
+const COS_C6: real = 4.779477332387385e-14;
+// sin_cos: Taylor coefficient of cos (model::lanes::COS_TAYLOR)
+const COS_C7: real = -1.5619206968586225e-16;
 
 // Tree structure of the pipeline's start-ups (gpu::layout::Topology). The defaults
 // describe a two-node train (motor, coupling, compressor) for validation only.

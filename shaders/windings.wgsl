@@ -18,8 +18,6 @@ var<private> W: Windings;
 var<private> WS: WindState;
 // The flux solve's constants for the step and the stator's connection in use (`WindConsts`).
 var<private> WK: WindConsts;
-// A composed step: the middle substep's (or the others') while WK holds the others' (K_ALT).
-var<private> WK_ALT: WindConsts;
 // The part of the flux solve that the step's start fixes (`Pre`).
 var<private> WPRE: WindPre;
 
@@ -703,6 +701,18 @@ fn wind_switch(old: WindConsts, w: real, sc: vec2<real>) {
     wind_set_psi();
 }
 
+// The field applied `late` seconds after its instant (`field_late` in
+// engine/src/solver/windings.rs): its flux corrected by what the field circuit's rate would
+// have added in between; WK holds the new constants, `old` those before.
+fn wind_field_late(old: WindConsts, late: real) {
+    var pd: array<real, 3>;
+    for (var i = 0u; i < 3u; i++) { pd[i] = WS.psi[i]; }
+    let i_f = dot3(old.l_inv_d[3], old.l_inv_d[4], old.l_inv_d[5], pd);
+    let df = (W.field_voltage - WS.v_f) - (WK.r_d[1] - old.r_d[1]) * i_f;
+    WS.psi[1] = WS.psi[1] + late * df;
+    WS.v_f = W.field_voltage;
+}
+
 // The split accumulation of the fluxes started anew from WS.psi (`WindState::set_psi`).
 fn wind_set_psi() {
     WS.psi_hi = WS.psi;
@@ -781,8 +791,11 @@ fn wind_switch_tick(ticks: u32) -> u32 {
 // application at its speed, and pull-in (synchronism reached and held for 5 electrical cycles
 // by a salient rotor with its field applied, SPEC.md 9.1; the run goes on after it).
 // Returns whether the connection or the field changed.
-fn windings_after_step(s: ptr<function, State>, t: real, dt: real) -> bool {
+// `herm` is the step's speed interpolant: (w0, d0, d1, its length).
+fn windings_after_step(s: ptr<function, State>, t: real, dt: real, herm: vec4<real>) -> bool {
     let speed = (*s).v[0];
+    // How long before t the field should have been applied (`wind_field_late`).
+    var late: real = 0.0;
     let old_mode = WS.mode;
     let old_scale = WS.scale;
     let old_jump = WS.jump;
@@ -795,6 +808,7 @@ fn windings_after_step(s: ptr<function, State>, t: real, dt: real) -> bool {
         WS.next_switch = k + 1u;
         let m = W.switch_mode[k];
         if (m == SWITCH_FIELD) {
+            if (WS.field_on == 0u) { late = t - W.switch_t[k]; }
             WS.field_on = 1u;
         } else {
             WS.mode = m;
@@ -805,29 +819,56 @@ fn windings_after_step(s: ptr<function, State>, t: real, dt: real) -> bool {
     }
     if (W.has_field != 0u && WS.field_on == 0u && speed >= W.field_apply_speed) {
         WS.field_on = 1u;
+        // At the speed's crossing inside the step, on its Hermite interpolant.
+        if (herm.x < W.field_apply_speed) {
+            late = (1.0 - hermite_crossing(herm.x, speed, herm.y, herm.z, W.field_apply_speed))
+                * herm.w;
+        }
     }
     let switched = WS.mode != old_mode || WS.scale != old_scale || WS.jump != old_jump
         || WS.field_on != old_field || WS.rf != old_rf;
     if (switched) {
-        if (WS.field_on != 0u && old_field == 0u) { WS.v_f = W.field_voltage; }
         let k_old = WK;
         make_wind_consts(0.5 * dt);
+        if (WS.field_on != 0u && old_field == 0u) { wind_field_late(k_old, late); }
         wind_switch(k_old, speed, sin_cos((*s).theta));
     }
-    // Pull-in (`Synchronism::update` in engine/src/model/machine.rs).
+    // Pull-in (`Synchronism::update` in engine/src/model/machine.rs): the band's entry and
+    // exit located inside the step, on the speed's Hermite interpolant.
     let excited = W.has_field == 0u || WS.field_on != 0u;
     let w_syn = W.w_supply / W.pole_pairs;
+    // 5 cycles: 5 x 2 pi rounded once, as on the CPU.
+    let cycles = 31.41592653589793 / W.w_supply;
+    let eligible = W.salient != 0u && excited;
     if (abs(speed / w_syn - 1.0) < 1e-3) {
-        if (WS.sync_since < 0.0) { WS.sync_since = t; }
-        // 5 cycles: 5 x 2 pi rounded once, as on the CPU.
-        let cycles = 31.41592653589793 / W.w_supply;
-        if (W.salient != 0u && excited && t - WS.sync_since >= cycles && (*s).t_pullin < 0.0) {
+        if (WS.sync_since < 0.0) { WS.sync_since = band_edge(herm, speed, t, w_syn, herm.x); }
+        if (eligible && t - WS.sync_since >= cycles && (*s).t_pullin < 0.0) {
             (*s).t_pullin = WS.sync_since;
         }
     } else {
+        if (WS.sync_since >= 0.0) {
+            let end = band_edge(herm, speed, t, w_syn, speed);
+            if (eligible && end - WS.sync_since >= cycles && (*s).t_pullin < 0.0) {
+                (*s).t_pullin = WS.sync_since;
+            }
+        }
         WS.sync_since = -1.0;
     }
     return switched;
+}
+
+// Where the speed passed the synchronism band's edge on the side of `side` inside the step
+// ending at t with speed w1 (`crossing` in engine/src/solver/newmark.rs, rising or falling).
+fn band_edge(herm: vec4<real>, w1: real, t: real, w_syn: real, side: real) -> real {
+    var level = w_syn * (1.0 + 1e-3);
+    if (side < w_syn) { level = w_syn * (1.0 - 1e-3); }
+    var sx: real;
+    if (herm.x <= w1) {
+        sx = hermite_crossing(herm.x, w1, herm.y, herm.z, level);
+    } else {
+        sx = hermite_crossing(-herm.x, -w1, -herm.y, -herm.z, -level);
+    }
+    return t - herm.w + sx * herm.w;
 }
 
 // The electrical part of the observer at a step's end (`MetricsObserver::step` on a winding
@@ -850,11 +891,10 @@ fn observe_windings(t: real, dt: real, first: bool, prev_rate: real, wo: WindOut
     }
     WS.max_te = max(WS.max_te, abs(wo.te));
     WS.prev_te = wo.te;
-    let th_e = WS.theta_s - delta;
-    let third = TWO_PI / 3.0;
-    let a = sin_cos(th_e);
-    let b = sin_cos(th_e - third);
-    let c = sin_cos(th_e + third);
+    // Phases b and c by rotating phase a's axis by -+ 2 pi/3 (`fill_state` on the CPU).
+    let a = sin_cos(WS.theta_s - delta);
+    let b = vec2<real>(a.x * -0.5 - a.y * SIN_THIRD, a.y * -0.5 + a.x * SIN_THIRD);
+    let c = vec2<real>(a.x * -0.5 + a.y * SIN_THIRD, a.y * -0.5 - a.x * SIN_THIRD);
     WS.max_current = max(WS.max_current, abs(wo.id * a.y - wo.iq * a.x));
     WS.max_current = max(WS.max_current, abs(wo.id * b.y - wo.iq * b.x));
     WS.max_current = max(WS.max_current, abs(wo.id * c.y - wo.iq * c.x));

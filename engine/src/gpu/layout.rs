@@ -869,9 +869,32 @@ pub fn wgsl_constants(precision: Precision) -> Vec<(&'static str, &'static str, 
         Precision::F32 => f32::MIN_POSITIVE as f64,
         Precision::F64 => f64::MIN_POSITIVE,
     };
-    let pio2 = std::f64::consts::FRAC_PI_2;
-    let pio2_hi = pio2 as f32 as f64;
-    vec![
+    use crate::model::lanes::{COS_TAYLOR, PIO2_HI, PIO2_LO, SIN_TAYLOR};
+    const SIN_NAMES: [&str; 8] = [
+        "SIN_C0", "SIN_C1", "SIN_C2", "SIN_C3", "SIN_C4", "SIN_C5", "SIN_C6", "SIN_C7",
+    ];
+    const COS_NAMES: [&str; 8] = [
+        "COS_C0", "COS_C1", "COS_C2", "COS_C3", "COS_C4", "COS_C5", "COS_C6", "COS_C7",
+    ];
+    let taylor = SIN_NAMES
+        .iter()
+        .zip(SIN_TAYLOR)
+        .map(|(n, c)| {
+            (
+                *n,
+                c,
+                "sin_cos: Taylor coefficient of sin (model::lanes::SIN_TAYLOR)",
+            )
+        })
+        .chain(COS_NAMES.iter().zip(COS_TAYLOR).map(|(n, c)| {
+            (
+                *n,
+                c,
+                "sin_cos: Taylor coefficient of cos (model::lanes::COS_TAYLOR)",
+            )
+        }))
+        .map(|(n, c, d)| (n, "real", format!("{c:?}"), d.to_string()));
+    let mut v = vec![
         ("EPS", "real", r(eps), "machine epsilon of `real`".into()),
         ("SQRT_EPS", "real", r(sqrt_eps), "its square root".into()),
         (
@@ -883,15 +906,21 @@ pub fn wgsl_constants(precision: Precision) -> Vec<(&'static str, &'static str, 
         (
             "PIO2_HI",
             "real",
-            format!("{pio2_hi:?}"),
+            format!("{PIO2_HI:?}"),
             "pi/2 split for argument reduction: PIO2_HI has 24 bits, so k * PIO2_HI is exact"
                 .into(),
         ),
         (
             "PIO2_LO",
             "real",
-            format!("{:?}", pio2 - pio2_hi),
+            format!("{PIO2_LO:?}"),
             "pi/2 - PIO2_HI".into(),
+        ),
+        (
+            "SIN_THIRD",
+            "real",
+            format!("{:?}", crate::model::lanes::SIN_THIRD),
+            "sin(2 pi/3): the phases' axes turn by -+ 2 pi/3 (model::lanes::SIN_THIRD)".into(),
         ),
         (
             "PI",
@@ -1205,7 +1234,9 @@ pub fn wgsl_constants(precision: Precision) -> Vec<(&'static str, &'static str, 
             u(STATUS_NON_FINITE),
             "status: non-finite state".into(),
         ),
-    ]
+    ];
+    v.extend(taylor);
+    v
 }
 
 fn render_struct(out: &mut String, doc: &str, name: &str, fields: &[WgslField]) {

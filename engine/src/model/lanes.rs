@@ -175,6 +175,12 @@ impl V {
         ge, _CMP_GE_OQ
     );
 
+    /// The nearest integer lane by lane, ties to even (`f64::round_ties_even`).
+    #[inline(always)]
+    pub(crate) fn round_even(self) -> V {
+        V(unsafe { _mm256_round_pd::<{ _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC }>(self.0) })
+    }
+
     /// Whether each lane is finite: `|x| < inf` (false for an infinity and a NaN).
     #[inline(always)]
     pub(crate) fn is_finite(self) -> M {
@@ -310,9 +316,79 @@ pub(crate) trait Num:
     fn is_finite(self) -> Self::M;
     /// `f` applied to each lane (the libm calls: `tanh`).
     fn map(self, f: impl Fn(Self::S) -> Self::S) -> Self;
-    /// `(sin x, cos x)` (libm, lane by lane) into the lanes of `out` where `m`; the other
-    /// lanes of `out` stay.
+    /// The nearest integer lane by lane, ties to even.
+    fn round_even(self) -> Self;
+    /// `(sin x, cos x)` by [`sin_cos`] into the lanes of `out` where `m`; the other lanes of
+    /// `out` stay.
     fn sin_cos_where(self, m: Self::M, out: &mut (Self, Self));
+}
+
+/// The Taylor coefficients of [`sin_cos`]: `sin r = r + r^3 (S[0] + r^2 (S[1] + ...))` and
+/// `cos r = 1 - r^2/2 + r^4 (C[0] + r^2 (C[1] + ...))`, to `r^17` and `r^16` (generated into
+/// the kernel's `params.wgsl`, `SIN_C*` and `COS_C*`).
+pub const SIN_TAYLOR: [f64; 8] = [
+    -0.16666666666666666,
+    0.008333333333333333,
+    -0.0001984126984126984,
+    2.7557319223985893e-6,
+    -2.505210838544172e-8,
+    1.6059043836821613e-10,
+    -7.647163731819816e-13,
+    2.8114572543455206e-15,
+];
+/// See [`SIN_TAYLOR`].
+pub const COS_TAYLOR: [f64; 8] = [
+    0.041666666666666664,
+    -0.001388888888888889,
+    2.48015873015873e-5,
+    -2.755731922398589e-7,
+    2.08767569878681e-9,
+    -1.1470745597729725e-11,
+    4.779477332387385e-14,
+    -1.5619206968586225e-16,
+];
+/// `sin(2 pi/3)`: the phases' axes turn by `-+ 2 pi/3` from phase a's (`cos(2 pi/3) = -1/2`).
+pub const SIN_THIRD: f64 = 0.866_025_403_784_438_6;
+
+/// `pi/2` rounded to `f32`: the high part of [`sin_cos`]'s Cody-Waite reduction (24 bits, so
+/// `k PIO2_HI` is exact in `f64` for every `k` the phases reach).
+pub const PIO2_HI: f64 = std::f64::consts::FRAC_PI_2 as f32 as f64;
+/// `pi/2 - PIO2_HI` (the low part).
+pub const PIO2_LO: f64 = std::f64::consts::FRAC_PI_2 - PIO2_HI;
+
+/// `(sin x, cos x)`, the kernel's algorithm (`sin_cos` in shaders/newmark_batch.wgsl) written
+/// once on [`Num`], so that the lanes, the scalar path and the kernel compute alike: `x`
+/// reduced by Cody-Waite to `r = x - k pi/2` in [-pi/4, pi/4] (`k` the nearest integer, ties
+/// to even), the Taylor polynomials of [`SIN_TAYLOR`] and [`COS_TAYLOR`] (truncation below
+/// 5e-16 there), and the quadrant `k mod 4`. Measured on [-8, 8] (`sin_cos_is_libm_to_an_ulp`
+/// in the engine tests): in `f64` within 3.3e-16 of libm's values (1.5 ulp of 1), in `f32`
+/// within 1.44e-7 of the exact value of its argument (1.2 ulp of 1).
+///
+/// Replaces libm lane by lane in the step (the phase's sine and cosine): on `sync-dol-start`
+/// libm's `sincos` was 27 % of the CPU batch, four scalar calls a vector.
+#[inline(always)]
+pub(crate) fn sin_cos<T: Num>(x: T) -> (T, T) {
+    let k = (x * T::c(std::f64::consts::FRAC_2_PI)).round_even();
+    let r = (x - k * T::c(PIO2_HI)) - k * T::c(PIO2_LO);
+    let r2 = r * r;
+    // Horner's rule written out in the body: a closure is not inlined into the AVX2 kernel,
+    // and its lane operations would become calls (`solver::batch`).
+    let (mut ps, mut pc) = (T::c(SIN_TAYLOR[7]), T::c(COS_TAYLOR[7]));
+    for k in (0..7).rev() {
+        ps = T::c(SIN_TAYLOR[k]) + r2 * ps;
+        pc = T::c(COS_TAYLOR[k]) + r2 * pc;
+    }
+    let sr = r + r * r2 * ps;
+    let cr = T::c(1.0) - T::c(0.5) * r2 + r2 * r2 * pc;
+    // The quadrant as k - 4 round(k / 4), in {-2, -1, 0, 1, 2}.
+    let q = k - T::c(4.0) * (k * T::c(0.25)).round_even();
+    let aq = q.abs();
+    let odd = aq.gt(T::c(0.5)).and(aq.lt(T::c(1.5)));
+    let (s0, c0) = (T::select(odd, cr, sr), T::select(odd, sr, cr));
+    // sin keeps its sign in quadrants 0 and 1, cos in quadrants 0 and -1 (3).
+    let sin = T::select(q.gt(T::c(-0.5)).and(q.lt(T::c(1.5))), s0, -s0);
+    let cos = T::select(q.gt(T::c(-1.5)).and(q.lt(T::c(0.5))), c0, -c0);
+    (sin, cos)
 }
 
 /// The lane mask of a [`Num`].
@@ -457,9 +533,13 @@ impl<F: Real> Num for F {
         f(self)
     }
     #[inline(always)]
+    fn round_even(self) -> Self {
+        Real::round_even(self)
+    }
+    #[inline(always)]
     fn sin_cos_where(self, m: bool, out: &mut (Self, Self)) {
         if m {
-            *out = Float::sin_cos(self);
+            *out = sin_cos(self);
         }
     }
 }
@@ -531,17 +611,15 @@ impl Num for V {
         V::each(self, f)
     }
     #[inline(always)]
+    fn round_even(self) -> Self {
+        V::round_even(self)
+    }
+    #[inline(always)]
     fn sin_cos_where(self, m: M, out: &mut (Self, Self)) {
-        // Through arrays, written back once: a vector read right after one of its lanes was
-        // written stalls on the store.
-        let x = self.to_array();
-        let (mut s, mut c) = (out.0.to_array(), out.1.to_array());
-        for l in 0..LANES {
-            if m.get(l) {
-                (s[l], c[l]) = x[l].sin_cos();
-            }
+        if m.any() {
+            let (s, c) = sin_cos(self);
+            *out = (V::select(m, s, out.0), V::select(m, c, out.1));
         }
-        *out = (V::of_array(s), V::of_array(c));
     }
 }
 
@@ -724,11 +802,14 @@ fn check_avx2(values: &[f64]) -> Result<(), String> {
     type Unary = (&'static str, fn(V) -> V, fn(f64) -> f64);
     type Binary = (&'static str, fn(V, V) -> V, fn(f64, f64) -> f64);
     type Compare = (&'static str, fn(V, V) -> M, fn(f64, f64) -> bool);
-    let unary: [Unary; 4] = [
+    let unary: [Unary; 7] = [
         ("neg", |a| -a, |x| -x),
         ("abs", V::abs, f64::abs),
         ("signum", V::signum, f64::signum),
         ("map(tanh)", |a| Num::map(a, f64::tanh), f64::tanh),
+        ("round_even", V::round_even, f64::round_ties_even),
+        ("sin_cos.0", |a| sin_cos(a).0, |x| sin_cos(x).0),
+        ("sin_cos.1", |a| sin_cos(a).1, |x| sin_cos(x).1),
     ];
     let binary: [Binary; 5] = [
         ("add", |a, b| a + b, |x, y| x + y),
@@ -780,7 +861,7 @@ fn check_avx2(values: &[f64]) -> Result<(), String> {
         let (sv, cv) = (sc.0.to_array(), sc.1.to_array());
         for l in 0..n {
             let want = if xs[l] < ys[l] {
-                xs[l].sin_cos()
+                sin_cos(xs[l])
             } else {
                 (0.5, -0.5)
             };

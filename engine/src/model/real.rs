@@ -9,6 +9,8 @@ pub trait Real: Float + FromPrimitive + std::fmt::Debug + Send + Sync + 'static 
     fn c(x: f64) -> Self;
     /// Converts back to `f64` for reporting.
     fn f64(self) -> f64;
+    /// The nearest integer, ties to even (WGSL's `round`, AVX's `roundpd` to nearest).
+    fn round_even(self) -> Self;
 }
 
 impl Real for f64 {
@@ -20,6 +22,10 @@ impl Real for f64 {
     fn f64(self) -> f64 {
         self
     }
+    #[inline(always)]
+    fn round_even(self) -> Self {
+        self.round_ties_even()
+    }
 }
 
 impl Real for f32 {
@@ -30,6 +36,10 @@ impl Real for f32 {
     #[inline(always)]
     fn f64(self) -> f64 {
         self as f64
+    }
+    #[inline(always)]
+    fn round_even(self) -> Self {
+        self.round_ties_even()
     }
 }
 

@@ -180,6 +180,16 @@ pub fn lane_ops_match_scalar(values: &[f64]) -> Option<Result<(), String>> {
     crate::model::lanes::check_against_scalar(values)
 }
 
+/// The step's `(sin x, cos x)` (`model::lanes::sin_cos`, the kernel's algorithm) in `f64` and
+/// in `f32` (for the engine's tests).
+#[doc(hidden)]
+pub fn step_sin_cos(x: f64) -> ((f64, f64), (f32, f32)) {
+    (
+        crate::model::lanes::sin_cos(x),
+        crate::model::lanes::sin_cos(x as f32),
+    )
+}
+
 /// Whether the kernel runs its lanes (AVX2) on this CPU.
 pub fn uses_avx2() -> bool {
     #[cfg(target_arch = "x86_64")]

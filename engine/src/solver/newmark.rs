@@ -624,6 +624,18 @@ pub fn first_crossing<F: Real>(y0: F, y1: F, d0: F, d1: F, level: F) -> Option<F
     (y1 >= level).then(|| h.crossing_below(level, F::one(), y1))
 }
 
+/// Where the step's cubic Hermite interpolant (see [`Hermite`]) passes `level`, `s` in [0, 1],
+/// for `y0` and `y1` on either side of it, rising or falling (a band's edge passed by the
+/// motor speed: [`crate::model::machine::Synchronism`]).
+#[inline(always)]
+pub fn crossing<F: Real>(y0: F, y1: F, d0: F, d1: F, level: F) -> F {
+    if y0 <= y1 {
+        Hermite::new(y0, y1, d0, d1).crossing_below(level, F::one(), y1)
+    } else {
+        Hermite::new(-y0, -y1, -d0, -d1).crossing_below(-level, F::one(), -y1)
+    }
+}
+
 /// The interior turning point of the step's cubic Hermite interpolant (see [`Hermite`]), where
 /// its slope changes sign between the ends (`d0` and `d1` of opposite signs, `d1` may be 0):
 /// `(s, y(s))`. The sign test comes first: most steps have no turning point.

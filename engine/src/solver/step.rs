@@ -42,7 +42,7 @@ use super::{each_node, Observer, UNROLL_NODES};
 use crate::model::coupling::series_solve_n;
 use crate::model::curves::Poly;
 use crate::model::lanes::{self as ln, lane_struct, Mask as _};
-use crate::model::machine::Synchronism;
+use crate::model::machine::{StepSpeed, Synchronism};
 use crate::model::params::{SolverParams, LOAD_TANH_SPEED, MAX_COUPLINGS, MAX_NODES, NO_COUPLING};
 use crate::model::Real;
 use num_traits::{Float, FromPrimitive};
@@ -706,12 +706,14 @@ fn fill_state<T: ln::Num, const N: usize, P: Shape>(
         st.motor_torque = wo.te.lane(l);
         st.motor_torque_rate = wo.te_rate.lane(l);
         let (id, iq) = (wo.id.lane(l), wo.iq.lane(l));
-        let th_e = theta_s - theta;
-        let third = T::S::c(2.0 * std::f64::consts::PI / 3.0);
-        for (k, shift) in [T::S::c(0.0), -third, third].into_iter().enumerate() {
-            let (sn, cs) = (th_e + shift).sin_cos();
-            st.phase_current[k] = id * cs - iq * sn;
-        }
+        // Phases b and c by rotating phase a's axis by -+ 2 pi/3 (one sine and cosine).
+        let (sn, cs) = ln::sin_cos(theta_s - theta);
+        let (s3, c3) = (T::S::c(ln::SIN_THIRD), T::S::c(-0.5));
+        st.phase_current[0] = id * cs - iq * sn;
+        let (sb, cb) = (sn * c3 - cs * s3, cs * c3 + sn * s3);
+        st.phase_current[1] = id * cb - iq * sb;
+        let (sc, cc) = (sn * c3 + cs * s3, cs * c3 - sn * s3);
+        st.phase_current[2] = id * cc - iq * sc;
         let (vd, vq) = (wo.vd.lane(l), wo.vq.lane(l));
         st.terminal_voltage = (vd * vd + vq * vq).sqrt();
     } else {
@@ -734,11 +736,14 @@ fn windings_after_step<T: ln::Num, const N: usize, P: Shape>(
     n: usize,
     l: usize,
     t: T::S,
+    step: StepSpeed<T::S>,
 ) {
     use crate::model::params::switch;
     let w = &r.p.windings;
     let speed = m.s.v[0].lane(l);
     let old = r.conn;
+    // How long before `t` the field should have been applied ([`wd::field_late`]).
+    let mut late = T::S::c(0.0);
     // Each switching at the step end nearest its time: the nearest tick (adaptive steps land
     // on it, [`Run::switch_tick`]).
     let half = T::S::c(0.5) * r.dt_q;
@@ -746,7 +751,12 @@ fn windings_after_step<T: ln::Num, const N: usize, P: Shape>(
         let k = r.next_switch;
         r.next_switch += 1;
         match w.switch_mode[k] {
-            switch::FIELD => r.conn.field_on = true,
+            switch::FIELD => {
+                if !r.conn.field_on {
+                    late = t - w.switch_t[k];
+                }
+                r.conn.field_on = true;
+            }
             mode => {
                 r.conn.mode = mode;
                 r.conn.scale = w.switch_scale[k];
@@ -757,13 +767,15 @@ fn windings_after_step<T: ln::Num, const N: usize, P: Shape>(
     }
     if w.has_field && !r.conn.field_on && speed >= w.field_apply_speed {
         r.conn.field_on = true;
+        // At the speed's crossing inside the step, on its Hermite interpolant.
+        let one = T::S::c(1.0);
+        let StepSpeed { w0, d0, d1, dt } = step;
+        let sx = first_crossing(w0, speed, d0, d1, w.field_apply_speed).unwrap_or(one);
+        late = (one - sx) * dt;
     }
     if r.conn != old {
         // The lane's winding state, read only where it switches (the read is of every field).
         let mut ws = m.s.ws.get_lane(l);
-        if r.conn.field_on && !old.field_on {
-            ws.v_f = w.field_voltage;
-        }
         let k_old = m.k.wk.get_lane(l);
         // Adaptive steps start again from the smallest after a switching (its transients
         // are of the line frequency; the estimate has no history across it).
@@ -772,6 +784,9 @@ fn windings_after_step<T: ln::Num, const N: usize, P: Shape>(
         }
         r.set_level::<T, P>(n, l, m);
         let k_new = m.k.wk.get_lane(l);
+        if r.conn.field_on && !old.field_on {
+            wd::field_late((&k_old, &k_new), &mut ws, w.field_voltage, late);
+        }
         let wv = m.sp.wv.get_lane(l);
         let sc = m.s.theta.lane(l).sin_cos();
         wd::switch_state(&wv, (&k_old, &k_new), &mut ws, speed, sc);
@@ -781,14 +796,15 @@ fn windings_after_step<T: ln::Num, const N: usize, P: Shape>(
     }
     let excited = !w.has_field || r.conn.field_on;
     let w_syn = w.w_supply / w.pole_pairs;
-    let pulled = r
-        .sync
-        .update(t, speed, (w_syn, w.w_supply), w.salient && excited);
+    let pulled = r.sync.update(
+        t,
+        speed,
+        Some(step),
+        (w_syn, w.w_supply),
+        w.salient && excited,
+    );
     if r.info.t_pullin.is_none() {
         r.info.t_pullin = pulled;
-    }
-    if w.salient {
-        r.info.pullin_margin = Some(r.sync.margin(w.w_supply));
     }
 }
 
@@ -861,6 +877,17 @@ pub(super) struct Start<F, const N: usize> {
 }
 
 impl<F: Real, O: Observer<F>, const N: usize> Run<'_, F, O, N> {
+    /// The ended run's sample, observer and summary, with a salient motor's pull-in margin
+    /// ([`Synchronism::margin`], taken once here rather than at every step end).
+    fn close(self) -> (usize, O, RunInfo<F>) {
+        let mut info = self.info;
+        let w = &self.p.windings;
+        if self.p.has_windings && w.salient {
+            info.pullin_margin = Some(self.sync.margin(w.w_supply));
+        }
+        (self.sample, self.obs, info)
+    }
+
     /// The step of level `level`: `dt_min 2^level`, time counted in `dt_min` ticks.
     #[inline(always)]
     fn step_of(&self, level: u32) -> F {
@@ -1319,7 +1346,8 @@ pub(super) fn step<T, O, D, const N: usize, P>(
         if iters[l] == 0 {
             if let Some(mut r) = runs[l].take() {
                 r.info.status = Status::NewtonNotConverged;
-                finish(r.sample, r.obs, r.info);
+                let (sample, obs, info) = r.close();
+                finish(sample, obs, info);
             }
             continue;
         }
@@ -1436,7 +1464,8 @@ pub(super) fn step<T, O, D, const N: usize, P>(
         if let Some(status) = status {
             if let Some(mut r) = runs[l].take() {
                 r.info.status = status;
-                finish(r.sample, r.obs, r.info);
+                let (sample, obs, info) = r.close();
+                finish(sample, obs, info);
             }
             continue;
         }
@@ -1496,10 +1525,12 @@ pub(super) fn step<T, O, D, const N: usize, P>(
         // Pull-in inside the step, on the motor speed's Hermite interpolant (also when a
         // slip-cycle maximum only grazes the pull-in speed between two step ends).
         let (w0, w1) = (w0_l, m.s.v[0].lane(l));
+        let (d0, d1) = (a0_l * dt, x[0].lane(l) * dt);
         if P::WINDINGS {
-            windings_after_step::<T, N, P>(r, m, n, l, t);
+            let step = StepSpeed { w0, d0, d1, dt };
+            windings_after_step::<T, N, P>(r, m, n, l, t, step);
         }
-        let pulled_in = first_crossing(w0, w1, a0_l * dt, x[0].lane(l) * dt, r.p.w_pullin);
+        let pulled_in = first_crossing(w0, w1, d0, d1, r.p.w_pullin);
         if let Some(sx) = pulled_in {
             r.info.t_pullin = Some(t - dt + sx * dt);
         } else if adaptive && r.level < r.p.levels {
@@ -1516,7 +1547,8 @@ pub(super) fn step<T, O, D, const N: usize, P>(
         }
         if pulled_in.is_some() || r.ticks >= r.end_ticks {
             if let Some(r) = runs[l].take() {
-                finish(r.sample, r.obs, r.info);
+                let (sample, obs, info) = r.close();
+                finish(sample, obs, info);
             }
         }
     }

@@ -1079,6 +1079,31 @@ pub(super) fn switch_state<F: Real>(
     s.set_psi(s.psi);
 }
 
+/// The field applied `late` seconds after its instant (`t_step_end - t_apply`, negative when
+/// early): its flux corrected by what the field circuit's rate would have added in between,
+/// `late ((v_f,new - v_f,old) - (r_f,new - r_f,old) i_f)`, with `i_f` of the old connection
+/// (`old`, `new` the constants before and after; `v_f_new` the exciter's voltage). Taken
+/// before [`switch_state`] so that the rates follow from the corrected fluxes.
+///
+/// A field applied at a step end rather than at its instant (its speed's crossing inside the
+/// step, a `field_apply` event's time) is applied late by up to a step: an error of the first
+/// order in the step, which moves the rotor's angle at pull-in and with it the pull-in time
+/// (measured on `sync-dol-start` at 0.4 ms composed steps: pull-ins up to 4 ms off the
+/// converged run's). With the correction the application's error is of the second order
+/// (what the other windings' rates change over the delay, and the field rate's own change).
+pub(super) fn field_late<F: Real>(
+    (old, new): (&WindConsts<F>, &WindConsts<F>),
+    s: &mut WindState<F>,
+    v_f_new: F,
+    late: F,
+) {
+    let pd: [F; W] = std::array::from_fn(|i| s.psi[i]);
+    let i_f = dot3(&old.l_inv_d[W..2 * W], &pd);
+    let df = (v_f_new - s.v_f) - (new.r_d[1] - old.r_d[1]) * i_f;
+    s.psi[1] = s.psi[1] + late * df;
+    s.v_f = v_f_new;
+}
+
 impl<F: Real> WindState<F> {
     /// The fluxes set to `psi` (the split accumulation started anew from them).
     pub(super) fn set_psi(&mut self, psi: [F; FLUXES]) {

@@ -170,21 +170,21 @@ fn fault_presets_meet_the_accuracy_target_on_every_backend() {
     }
 }
 
-/// `sync-dol-start` by its composed step (`integrator = "newmark4"`, 0.2 ms) against the fine
-/// reference (Newmark at 5 us, an eighth of the step per solve), on 48 samples, SPEC.md
+/// `sync-dol-start` by its composed step (`integrator = "newmark4"`, 0.4 ms) against the fine
+/// reference (Newmark at 10 us, an eighth of the step per solve), on 48 samples, SPEC.md
 /// 4.1's targets including the pull-in time's distribution (measured on 1,000 samples, CPU
-/// f64: peaks within 3.5e-4, the air-gap torque's being the largest, the elements' within
-/// 6.4e-6, damage 5.8e-5, the pull-in quantiles within 1.2 ms and 3 samples beyond 3 ms; Newmark
-/// itself at 50 us put 16 % of the samples beyond). The GPU's f64 kernel equals the CPU's
+/// f64: peaks within 2.4e-5, the air-gap torque's 2.0e-6, damage 1.7e-4, `t_cross_s` 1.4e-5
+/// s, the pull-in quantiles within 0.22 ms and 6 samples beyond 3 ms, each the reference's own
+/// error: its rerun at 5 us moves them by 4 to 17 ms towards the composed run; Newmark itself
+/// at 50 us put 16 % of the samples beyond). The GPU's f64 kernel equals the CPU's
 /// (`gpu::gpu_f64_agrees_with_cpu_f64_on_winding_presets`); its f32 kernel meets the same
-/// targets (measured on 1,000 samples on lavapipe: peaks within 3.5e-4, t_cross_s 1.0e-5 s,
-/// the pull-in quantiles within 1.1 ms and 9 samples beyond 3 ms).
+/// targets (README, "Electrical events", for the 1,000-sample figures on lavapipe).
 #[test]
 fn sync_dol_start_meets_the_accuracy_target_by_the_composed_step() {
     let g = gpu();
     let b = batch_of("sync-dol-start", 48);
     assert_eq!(b.params[0].stages, 5, "the preset composes its step");
-    assert!((b.params[0].dt - 2e-4).abs() < 1e-12);
+    assert!((b.params[0].dt - 4e-4).abs() < 1e-12);
     let spec = (accuracy::TIME_S, accuracy::PULLIN_BEYOND);
     check_with(&b, "cpu", &CpuF64.run(&b.params).unwrap(), spec);
     if let Some(g) = &g {

@@ -328,6 +328,11 @@ fn lane_operations_match_scalar_f64_bit_for_bit() {
         1e154,
         -1e-154,
         20.5,
+        // sin_cos's quadrant boundaries.
+        std::f64::consts::FRAC_PI_4,
+        -3.0 * std::f64::consts::FRAC_PI_4,
+        5.0 * std::f64::consts::FRAC_PI_4,
+        -7.0,
     ];
     match torsim_engine::solver::batch::lane_ops_match_scalar(&values) {
         Some(r) => r.unwrap(),
@@ -335,4 +340,27 @@ fn lane_operations_match_scalar_f64_bit_for_bit() {
             eprintln!("skip: this CPU has no AVX2; the batch runs its samples on the scalar path")
         }
     }
+}
+
+/// The step's sine and cosine (`model::lanes::sin_cos`, the kernel's algorithm: Cody-Waite and
+/// Taylor polynomials) against libm's (to about half an ulp) on 400,001 points of [-8, 8],
+/// the phases' range: in `f64` within 4e-16 absolute (measured 3.3e-16, 1.5 ulp of 1), in
+/// `f32` within 1.8e-7 of the `f64` value of the `f32` argument (measured 1.44e-7, 1.2 ulp of
+/// 1 in `f32`).
+#[test]
+fn sin_cos_is_libm_to_an_ulp() {
+    let (mut e64, mut e32) = (0.0f64, 0.0f64);
+    for k in -200_000..=200_000 {
+        let x = k as f64 * 4e-5;
+        let ((s, c), (s32, c32)) = torsim_engine::solver::batch::step_sin_cos(x);
+        let (ls, lc) = x.sin_cos();
+        e64 = e64.max((s - ls).abs()).max((c - lc).abs());
+        let (ls, lc) = f64::from(x as f32).sin_cos();
+        e32 = e32
+            .max((f64::from(s32) - ls).abs())
+            .max((f64::from(c32) - lc).abs());
+    }
+    eprintln!("sin_cos against libm on [-8, 8]: f64 {e64:.3e}, f32 {e32:.3e}");
+    assert!(e64 <= 4e-16, "f64: {e64:e}");
+    assert!(e32 <= 1.8e-7, "f32: {e32:e}");
 }

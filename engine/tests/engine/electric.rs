@@ -396,6 +396,9 @@ struct Reference {
     phi: [f64; 2],
     w: [f64; 2],
     a: [f64; 2],
+    /// The motor's speed and acceleration at the last step's start.
+    w0_prev: f64,
+    a0_prev: f64,
     delta: f64,
     /// The supply's angle at `t = 0` and the steps taken: `delta = delta_0 + w_e k dt - p
     /// phi_0`, recomputed from the motor's angle each step (not accumulated).
@@ -467,6 +470,8 @@ impl Reference {
             phi: [0.0; 2],
             w: [0.0; 2],
             a: [0.0; 2],
+            w0_prev: 0.0,
+            a0_prev: 0.0,
             delta: w.supply.switch_on_angle_rad,
             delta0: w.supply.switch_on_angle_rad,
             steps: 0,
@@ -690,6 +695,7 @@ impl Reference {
         assert!(converged, "reference Newton at t = {}", self.t);
         let h = 0.5 * dt;
         let a1 = [z[n], z[n + 1]];
+        (self.w0_prev, self.a0_prev) = (self.w[0], self.a[0]);
         for (k, a1k) in a1.into_iter().enumerate() {
             self.phi[k] += dt * self.w[k] + 0.25 * dt * dt * (self.a[k] + a1k);
             self.w[k] += h * (self.a[k] + a1k);
@@ -708,23 +714,33 @@ impl Reference {
     /// is observed before them).
     fn switch(&mut self, dt: f64) {
         while self.next < self.switches.len() && self.t >= self.switches[self.next].0 - 0.5 * dt {
-            let (_, sw) = self.switches[self.next];
+            let (t_s, sw) = self.switches[self.next];
             self.next += 1;
             match sw {
-                Switch::Field => self.apply_field(),
+                Switch::Field => self.apply_field(self.t - t_s),
                 Switch::EndStar => self.stage_star = false,
                 Switch::Stator(m) => self.reconnect(m),
             }
         }
         if let Some((Some(w_apply), _, _)) = self.field {
             if !self.field_on && self.w[0] >= w_apply {
-                self.apply_field();
+                // Applied at this step end, later than the speed's crossing inside the step
+                // (on the step's cubic Hermite interpolant of the speed).
+                let (w0, w1) = (self.w0_prev, self.w[0]);
+                let sx = hermite_root(w0, w1, self.a0_prev * dt, self.a[0] * dt, w_apply);
+                self.apply_field((1.0 - sx) * dt);
             }
         }
     }
 
-    fn apply_field(&mut self) {
-        if let Some((_, _, v)) = self.field {
+    /// The field on its exciter, `late` seconds after its instant: the field's flux given
+    /// what the field circuit's rate would have added meanwhile, `late ((v_new - v_old) -
+    /// (R_new - R_old) i_f)` (the engine's rule, SPEC.md 9.4: a switching at a step end).
+    fn apply_field(&mut self, late: f64) {
+        if let Some((_, r_f, v)) = self.field {
+            let (l, r) = self.circuit(self.mode);
+            let i = l.clone().try_inverse().unwrap() * &self.psi;
+            self.psi[1] += late * ((v - self.v_f) - (r_f - r[1]) * i[1]);
             self.field_on = true;
             self.v_f = v;
         }
@@ -871,10 +887,34 @@ impl Reference {
     }
 }
 
+/// Where the cubic Hermite interpolant of `(y0, d0)` to `(y1, d1)` (derivatives per unit `s`)
+/// passes `level` in [0, 1], for `y0 < level <= y1`: by bisection on the Hermite basis
+/// (written here apart from the engine's Newton on its power form).
+fn hermite_root(y0: f64, y1: f64, d0: f64, d1: f64, level: f64) -> f64 {
+    let y = |s: f64| {
+        let (s2, s3) = (s * s, s * s * s);
+        (2.0 * s3 - 3.0 * s2 + 1.0) * y0
+            + (s3 - 2.0 * s2 + s) * d0
+            + (3.0 * s2 - 2.0 * s3) * y1
+            + (s3 - s2) * d1
+    };
+    let up = y1 >= y0;
+    let (mut lo, mut hi) = (0.0, 1.0);
+    for _ in 0..80 {
+        let mid = 0.5 * (lo + hi);
+        if (y(mid) < level) == up {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
 /// Runs the engine and the reference on `text` and compares every step; the engine's steps,
-/// its pull-in time, and the reference's `(t, w_motor)`.
+/// its pull-in time, and the reference's `(t, w_motor, a_motor)`.
 #[allow(clippy::type_complexity)]
-fn against_reference(text: &str) -> (Vec<[f64; 6]>, Option<f64>, Vec<(f64, f64)>) {
+fn against_reference(text: &str) -> (Vec<[f64; 6]>, Option<f64>, Vec<(f64, f64, f64)>) {
     let t = train(text);
     let w = t.motor.windings.clone().expect("windings");
     let p = SolverParams::<f64>::from_train(&t);
@@ -897,7 +937,7 @@ fn against_reference(text: &str) -> (Vec<[f64; 6]>, Option<f64>, Vec<(f64, f64)>
         let (ia, vt) = r.observed();
         let t_sh = r.k * (r.phi[0] - r.phi[1]) + r.c * (r.w[0] - r.w[1]);
         let want = [r.t, r.torque(&r.psi), t_sh, r.w[0], ia, vt];
-        speeds.push((r.t, r.w[0]));
+        speeds.push((r.t, r.w[0], r.a[0]));
         r.switch(dt);
         for q in 0..6 {
             peak[q] = peak[q].max(want[q].abs());
@@ -934,23 +974,33 @@ fn synchronous_start_with_field_application_matches_a_dense_newton_reference() {
     // SPEC.md 9.1's pull-in on the reference's speeds: the first instant from which
     // |w/w_syn - 1| < 1e-3 holds for 5 electrical cycles (the field is applied long before:
     // the speed passes 0.95 w_syn in the first 0.2 s; T_d0' = 5 s makes the field current
-    // build up slowly, so synchronism comes at about 3.8 s).
+    // build up slowly, so synchronism comes at about 3.8 s). The band's entry and exit are
+    // taken inside the steps, on each step's cubic Hermite interpolant of the speed.
     let w_syn = 2.0 * PI * 50.0 / 2.0;
     let hold = 5.0 / 50.0;
+    let dt = 2e-4;
+    let edge = |side: f64| w_syn * if side < w_syn { 1.0 - 1e-3 } else { 1.0 + 1e-3 };
     let mut since: Option<f64> = None;
     let mut want = None;
-    for &(t, w) in &speeds {
+    for k in 1..speeds.len() {
+        let ((_, w0, a0), (t, w, a)) = (speeds[k - 1], speeds[k]);
+        let at = |level: f64| t - dt + hermite_root(w0, w, a0 * dt, a * dt, level) * dt;
         if (w / w_syn - 1.0).abs() < 1e-3 {
-            let s0 = *since.get_or_insert(t);
+            let s0 = *since.get_or_insert_with(|| at(edge(w0)));
             if want.is_none() && t - s0 >= hold {
                 want = Some(s0);
             }
-        } else {
-            since = None;
+        } else if let Some(s0) = since.take() {
+            if want.is_none() && at(edge(w)) - s0 >= hold {
+                want = Some(s0);
+            }
         }
     }
     let want = want.expect("the reference pulls in within the run");
     let got = t_pullin.expect("the engine reports pull-in");
+    // The speeds agree to 1e-8 of their peak (asserted above; measured 8e-13): the located
+    // entry's time then within 1e-9 s (measured 2.3e-12 s).
+    println!("t_pullin {got} s, reference {want} s");
     assert!(
         (got - want).abs() < 1e-9,
         "t_pullin {got} s, reference {want} s"

@@ -25,7 +25,7 @@ use super::physics::rel;
 use nalgebra::{Complex, DMatrix};
 use std::f64::consts::PI;
 use torsim_engine::model::machine::{
-    Bases, Circuit, InductionParams, LockedRun, StandardParams, Winding,
+    Bases, Circuit, InductionParams, LockedRun, StandardParams, StepSpeed, Synchronism, Winding,
 };
 
 /// A 4-pole 400 V 50 Hz cage motor of about 55 kW (illustrative per-phase values, star
@@ -888,4 +888,52 @@ fn direct_on_line_start_energy_balance_holds_per_step() {
         worst / scale
     );
     assert!(worst <= 1e-6 * scale, "residual {worst:.3e} of {scale:.3e}");
+}
+
+/// SPEC.md 9.1's pull-in rule with the band located inside the step
+/// (`model::machine::Synchronism`), against a speed whose passages through the `1e-3` band
+/// are known in closed form: `w = w_syn (1 + 2e-3 cos(W t + p))` is inside while `|cos| <
+/// 1/2`, for `pi/3 / W` from `W t + p = pi/3`. Passages lasting a quarter of a 0.4 ms step
+/// more and less than 5 cycles (0.1 s at 50 Hz) are and are not pull-ins, with the pull-in
+/// time the closed-form entry and the margins `+-1e-4` s, to 1e-9 s (the speed's Hermite
+/// interpolant at 0.4 ms steps of a 10 rad/s cosine is exact to about 1e-13 s here), for
+/// entries at several offsets from the step grid.
+#[test]
+fn synchronism_locates_the_band_inside_the_step() {
+    let w_e = 2.0 * PI * 50.0;
+    let w_syn = w_e / 2.0;
+    let cycles = 5.0 * 2.0 * PI / w_e;
+    let dt = 4e-4;
+    for (len, pulls) in [(cycles + 1e-4, true), (cycles - 1e-4, false)] {
+        let om = PI / 3.0 / len;
+        for p in [-0.3, -0.3137, -0.33, -0.3512] {
+            let w = |t: f64| w_syn * (1.0 + 2e-3 * (om * t + p).cos());
+            let dw = |t: f64| -w_syn * 2e-3 * om * (om * t + p).sin();
+            let t_in = (PI / 3.0 - p) / om;
+            let mut sync = Synchronism::<f64>::default();
+            let mut got = None;
+            let mut k = 1u32;
+            while f64::from(k) * dt < t_in + len + 0.05 {
+                let t = f64::from(k) * dt;
+                let step = StepSpeed {
+                    w0: w(t - dt),
+                    d0: dw(t - dt) * dt,
+                    d1: dw(t) * dt,
+                    dt,
+                };
+                let pulled = sync.update(t, w(t), Some(step), (w_syn, w_e), true);
+                got = got.or(pulled);
+                k += 1;
+            }
+            let margin = sync.margin(w_e);
+            if pulls {
+                let t = got.expect("a hold of 5 cycles and a quarter step pulls in");
+                assert!((t - t_in).abs() < 1e-9, "entry {t} s, closed form {t_in} s");
+                assert!((margin - 1e-4).abs() < 1e-9, "margin {margin} s");
+            } else {
+                assert_eq!(got, None, "a hold a quarter step short of 5 cycles");
+                assert!((margin - 1e-4).abs() < 1e-9, "margin {margin} s");
+            }
+        }
+    }
 }
