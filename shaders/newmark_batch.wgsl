@@ -769,13 +769,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     // Step control (engine/src/solver/newmark.rs): steps of dt_min 2^level, time in dt_min ticks.
     var dt = P.dt;
     if (adaptive) { dt = ldexp(P.dt_min, i32(s.level)); }
-    if (STEP_STAGES > 1u) {
-        // A composed step, resumed at its substep.
-        dt = P.dt * substep_factor(s.sub);
-        set_step(dt);
-    } else {
-        set_step(dt);
-    }
+    // A composed step, resumed at its substep.
+    if (STEP_STAGES > 1u) { dt = P.dt * substep_factor(s.sub); }
+    set_step(dt);
     var attempts = 0u;
     var w_exc = s.w_exc;
     while (attempts < ctrl.steps_per_dispatch && s.ticks < P.max_ticks) {

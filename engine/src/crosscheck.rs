@@ -28,15 +28,16 @@
 //! others). Callers bound how many may be excluded (the tests: 5 per 1,000 samples).
 //!
 //! A motor modelled by its windings pulls in when its speed has stayed in the band for 5
-//! electrical cycles (SPEC.md 9.1), judged at step ends. Where the slip passes slowly through
-//! the band (a slip cycle's turn near synchronism) the hold can last 5 cycles to within a step:
-//! whether it counts is then decided by one step end, and a perturbation that moves the
-//! band's crossings by a fraction of a step turns the verdict, while `J1`'s probes move both
-//! crossings alike and keep it (measured on `sync-dol-start`: a hold 0.3 ms longer than 5
-//! cycles at 0.2 ms steps, reached in `f64` and missed in `f32`, the rotor slipping a pole a
-//! second later). A sample whose reference verdict has a margin of at most one step
-//! ([`crate::engine::Outcome::pullin_margin_s`]) is therefore counted as ill-conditioned for
-//! `t_pullin_s` too, and its `reached_pullin` is not counted as a mismatch.
+//! electrical cycles (SPEC.md 9.1). Where the slip passes slowly through the band (a slip
+//! cycle's turn near synchronism) the hold can last 5 cycles to within a step: a perturbation
+//! that moves the band's crossings by a fraction of a step turns the verdict, while `J1`'s
+//! probes move both crossings alike and keep it (measured on `sync-dol-start` when the hold
+//! was judged at step ends: a hold 0.3 ms longer than 5 cycles at 0.2 ms steps, reached in
+//! `f64` and missed in `f32`, the rotor slipping a pole a second later; the band's crossings
+//! are now located inside the step, `model::machine::Synchronism`, which leaves such verdicts
+//! to the step's own error). A sample whose reference verdict has a margin of at most one
+//! step ([`crate::engine::Outcome::pullin_margin_s`]) is therefore counted as ill-conditioned
+//! for `t_pullin_s` too, and its `reached_pullin` is not counted as a mismatch.
 
 use crate::engine::{simulate, Outcome};
 use crate::metrics::catalog::{self, columns, Check, Column, Value};
@@ -168,8 +169,8 @@ const PULLIN: &str = "t_pullin_s";
 /// Whether the reference's pull-in verdict is decided by one step end: its margin
 /// ([`Outcome::pullin_margin_s`]) below the step (module docs).
 fn knife_edge(r: &Outcome, p: &SolverParams<f64>) -> bool {
-    // Both of the hold's band crossings are judged at step ends: a margin of none or one step
-    // (a multiple of the step, up to rounding).
+    // Within a step and a half of 5 cycles (when the hold was judged at step ends its margin
+    // was a multiple of the step: none or one step).
     r.pullin_margin_s.is_some_and(|m| m < 1.5 * p.dt)
 }
 

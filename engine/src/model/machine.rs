@@ -226,6 +226,7 @@ impl<F: crate::model::Real> Synchronism<F> {
         (w_syn, w_e): (F, F),
         eligible: bool,
     ) -> Option<F> {
+        use crate::solver::newmark::crossing;
         let band = F::c(1e-3);
         let one = F::one();
         // Where the speed passed the band's edge on the side of `side` inside the step (the
@@ -237,7 +238,6 @@ impl<F: crate::model::Real> Synchronism<F> {
             }
             None => t,
         };
-        use crate::solver::newmark::crossing;
         let cycles = F::c(5.0 * std::f64::consts::TAU) / w_e;
         if (w / w_syn - one).abs() < band {
             let since = match self.since {
@@ -280,9 +280,10 @@ impl<F: crate::model::Real> Synchronism<F> {
     /// The pull-in verdict's margin at the run's end (supply frequency `w_e`): reached, how
     /// much longer than 5 cycles the hold that reached it lasted (to its last step end in the
     /// band, or to the run's end); not reached, how much the longest hold of an eligible
-    /// rotor fell short (5 cycles with none). A margin below a step is a verdict that one step
-    /// end decides: `crosscheck` counts such a sample's pull-in as ill-conditioned in the
-    /// reference.
+    /// rotor fell short (5 cycles with none). With the band located inside the steps the
+    /// margin is a located duration; `crosscheck` still counts a sample whose margin is below
+    /// a step as ill-conditioned in the reference (a perturbation smaller than the step's own
+    /// error can turn its verdict).
     pub fn margin(&self, w_e: F) -> F {
         let cycles = F::c(5.0 * std::f64::consts::TAU) / w_e;
         match self.reached {

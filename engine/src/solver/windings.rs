@@ -1097,7 +1097,7 @@ pub(super) fn field_late<F: Real>(
     v_f_new: F,
     late: F,
 ) {
-    let pd: [F; W] = std::array::from_fn(|i| s.psi[i]);
+    let (pd, _) = split(&s.psi);
     let i_f = dot3(&old.l_inv_d[W..2 * W], &pd);
     let df = (v_f_new - s.v_f) - (new.r_d[1] - old.r_d[1]) * i_f;
     s.psi[1] = s.psi[1] + late * df;
