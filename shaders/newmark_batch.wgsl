@@ -775,216 +775,232 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     var attempts = 0u;
     var w_exc = s.w_exc;
     while (attempts < ctrl.steps_per_dispatch && s.ticks < P.max_ticks) {
-        attempts = attempts + 1u;
-        if (adaptive) {
-            // The largest step the excitation and the end time allow.
-            var lv = s.level;
-            var land = 0xffffffffu;
-            if (WINDINGS != 0u) { land = wind_switch_tick(s.ticks); }
-            while (lv > 0u && (ldexp(P.dt_min, i32(lv)) * abs(w_exc) > P.exc_cap
-                               || s.ticks + (1u << lv) > P.max_ticks
-                               || s.ticks + (1u << lv) > land)) {
-                lv = lv - 1u;
-            }
-            if (lv != s.level) {
-                s.level = lv;
-                dt = ldexp(P.dt_min, i32(lv));
-                set_step(dt);
-                s.calm = 0u;
-            }
-        }
-        let b = K.b;
-        let g = K.g;
-        // Predictors.
-        var q_pred: array<real, MAX_NODES>;
-        var v_pred: array<real, MAX_NODES>;
-        for (var j = 0u; j < N_NODES; j++) {
-            q_pred[j] = dt * s.v[j] + 0.25 * dt * dt * s.a[j];
-            if (j > 0u) { q_pred[j] = q_pred[j] + s.q[j]; }
-            v_pred[j] = s.v[j] + 0.5 * dt * s.a[j];
-        }
-        // Phase advance without the unknown part: phase_k (phase_w dt - dphi0_pred).
-        // The slip speed from the split speed: phase_w - v_hi is exact near synchronism.
-        let slip = (P.phase_w - s.v_hi[0]) - s.v_lo[0];
-        let dth_pred = P.phase_k * (slip * dt - 0.25 * dt * dt * s.a[0]);
-        var x = s.a;
-        var converged = false;
-        var iters = 0u;
+        // The step's solves: one, or a composed step's STEP_STAGES (its substeps, `continue`),
+        // or an adaptive step's retries after a rejection (`continue`); the step's end below
+        // once they are done. A CPU adapter (lavapipe) runs every branch's code whatever its
+        // mask, so the step's end in the same loop as the substeps, skipped by a `continue`,
+        // still cost every substep: sync-dol-start runs 2.45 times the steps/s with it out
+        // of their loop (examples/shader_ab, 512 samples; outcomes bit-identical).
+        var x: array<real, MAX_NODES>;
         var e: Eval;
-        var dmax_prev: real = NEVER;
-        let x0_first = x[0];
-        let sc_first = sin_cos(s.theta + dth_pred - P.phase_k * b * x0_first);
-        // The flux solve's part that the step's start fixes.
-        if (WINDINGS != 0u) { wind_pre(s.theta); }
-        var ok = true;
-        while (iters < P.newton_max_iter) {
-            iters = iters + 1u;
-            var qi: array<real, MAX_NODES>;
-            var vi: array<real, MAX_NODES>;
-            for (var j = 0u; j < N_NODES; j++) {
-                qi[j] = q_pred[j] + b * x[j];
-                vi[j] = v_pred[j] + g * x[j];
-            }
-            let eps = -P.phase_k * b * (x[0] - x0_first);
-            var sc = rotate(sc_first, eps);
-            if (abs(eps) >= 1e-3) {
-                sc = sin_cos(s.theta + dth_pred - P.phase_k * b * x[0]);
-            }
-            // The rubber takes almost all of a twist change (K_G >> k_R): a good series-solve
-            // guess.
-            var guess: array<real, MAX_COUPLINGS>;
-            for (var j = 1u; j < N_NODES; j++) {
-                if (has(j, TOPO_COUPLING)) {
-                    let sl = slot_of(j);
-                    guess[sl] = s.d_prev[sl] + P.ratio[j] * (qi[j] - s.q_prev[sl]);
-                }
-            }
-            e = evaluate(qi, vi, x, sc.x, sc.y, guess);
-            var dmax: real = 0.0;
-            var xmax: real = 0.0;
-            for (var j = 0u; j < N_NODES; j++) {
-                x[j] = x[j] - e.dx[j];
-                dmax = max(dmax, abs(e.dx[j]));
-                xmax = max(xmax, abs(x[j]));
-            }
-            s.d_prev = e.d;
-            for (var j = 1u; j < N_NODES; j++) {
-                if (has(j, TOPO_COUPLING)) { s.q_prev[slot_of(j)] = qi[j]; }
-            }
-            if (!(finite(dmax) && finite(xmax))) { ok = false; break; }
-            let scale = xmax + P.a_ref;
-            if (iters == 2u) {
-                // Newton's quadratic constant, |dx_2| = C |dx_1|^2 (engine/src/solver/newmark.rs).
-                s.newton_c = dmax / max(dmax_prev * dmax_prev, MIN_POSITIVE);
-            }
-            // One update is enough when the error it leaves, C |dx_1|^2, is below the tolerance
-            // with a margin; every NEWTON_REFRESH-th step (by index: the lanes refresh
-            // together) takes a second update.
-            if (iters == 1u && ((s.step + 1u) % NEWTON_REFRESH) != 0u
-                && NEWTON_MARGIN * s.newton_c * dmax * dmax <= tol * scale) {
-                converged = true;
-                break;
-            }
-            // In f32 the iterate can stall on a two-point cycle at the rounding floor of the
-            // residual; an update that stops shrinking while below the noise floor counts as
-            // converged.
-            if (dmax <= tol * scale || (iters >= 3u && dmax >= 0.5 * dmax_prev && dmax <= noise_tol * scale)) {
-                converged = true;
-                break;
-            }
-            dmax_prev = dmax;
-        }
-        s.iters_max = max(s.iters_max, iters);
-        var err: real = 0.0;
-        if (adaptive) {
-            // Zienkiewicz-Xie local error, dt^2/12 |x_i - a_i| on each coordinate's scale.
-            for (var j = 0u; j < N_NODES; j++) {
-                err = max(err, abs(x[j] - s.a[j]) * P.err_inv_scale[j]);
-            }
-            err = err * dt * dt * err_coef;
-            if (WINDINGS != 0u) {
-                // The fluxes' own estimate at the converged iterate (`flux_error`).
-                let tr = wind_accept(WS.v_f, v_pred[0] + g * x[0],
-                    sin_cos(s.theta + dth_pred - P.phase_k * b * x[0]));
-                err = max(err, wind_flux_error(tr.f, dt));
-            }
-            let good = converged && ok && finite(err);
-            if ((!good || err > 1.0) && s.level > 0u) {
-                s.rejected = s.rejected + 1u;
-                var r = err;
-                if (!good) { r = 1.0e30; }
-                while (r > 1.0 && s.level > 0u) {
-                    s.level = s.level - 1u;
-                    r = r * 0.125;
-                }
-                dt = ldexp(P.dt_min, i32(s.level));
-                set_step(dt);
-                s.calm = 0u;
-                continue;
-            }
-        }
-        extrapolate(&e, b);
-        let w0_old = s.v[0];
-        let a0_old = s.a[0];
-        let fold_now = (s.step + 1u) % FOLD_STEPS == 0u;
-        var fin = true;
-        for (var j = 0u; j < N_NODES; j++) {
-            // Increments, accumulated in split high/low parts (`fold` in engine/src/solver/newmark.rs).
-            let dq = dt * s.v[j] + 0.25 * dt * dt * s.a[j] + b * x[j];
-            let dv = 0.5 * dt * s.a[j] + g * x[j];
-            // The motor angle itself is never accumulated (only its increment is read).
-            if (j > 0u) { s.q_lo[j] = s.q_lo[j] + dq; }
-            s.v_lo[j] = s.v_lo[j] + dv;
-            if (fold_now) {
-                if (j > 0u) {
-                    let tq = s.q_hi[j] + s.q_lo[j];
-                    s.q_lo[j] = s.q_lo[j] - (tq - s.q_hi[j]);
-                    s.q_hi[j] = tq;
-                }
-                let tv = s.v_hi[j] + s.v_lo[j];
-                s.v_lo[j] = s.v_lo[j] - (tv - s.v_hi[j]);
-                s.v_hi[j] = tv;
-            }
-            if (j > 0u) { s.q[j] = s.q_hi[j] + s.q_lo[j]; }
-            s.v[j] = s.v_hi[j] + s.v_lo[j];
-            fin = fin && finite(s.q[j]) && finite(s.v[j]);
-        }
-        s.a = x;
-        let ph = advance_phase(s.theta_hi, s.theta_lo, dth_pred - P.phase_k * b * x[0]);
-        s.theta_hi = ph.x;
-        s.theta_lo = ph.y;
-        s.theta = ph.z;
-        fin = fin && finite(s.theta);
-        // The windings at the accepted step: the fluxes solved exactly for its motor speed and
-        // supply angle, their rates (the next step's f_0), the supply's phase.
         var wo: WindOut;
-        if (WINDINGS != 0u) {
-            let acc = wind_accept(WS.v_f, s.v[0], sin_cos(s.theta));
-            // The fluxes accumulated split, as the speeds are.
-            for (var j = 0u; j < 6u; j++) {
-                WS.psi_lo[j] = WS.psi_lo[j] + acc.dpsi[j];
-                if (fold_now) {
-                    let tp = WS.psi_hi[j] + WS.psi_lo[j];
-                    WS.psi_lo[j] = WS.psi_lo[j] - (tp - WS.psi_hi[j]);
-                    WS.psi_hi[j] = tp;
+        var err: real = 0.0;
+        var w0_s: real;
+        var a0_s: real;
+        var dt_s: real;
+        var failed = false;
+        loop {
+            attempts = attempts + 1u;
+            if (adaptive) {
+                // The largest step the excitation and the end time allow.
+                var lv = s.level;
+                var land = 0xffffffffu;
+                if (WINDINGS != 0u) { land = wind_switch_tick(s.ticks); }
+                while (lv > 0u && (ldexp(P.dt_min, i32(lv)) * abs(w_exc) > P.exc_cap
+                                   || s.ticks + (1u << lv) > P.max_ticks
+                                   || s.ticks + (1u << lv) > land)) {
+                    lv = lv - 1u;
                 }
-                WS.psi[j] = WS.psi_hi[j] + WS.psi_lo[j];
+                if (lv != s.level) {
+                    s.level = lv;
+                    dt = ldexp(P.dt_min, i32(lv));
+                    set_step(dt);
+                    s.calm = 0u;
+                }
             }
-            WS.f_prev = WS.f;
-            WS.dt_prev = dt;
-            WS.f = acc.f;
-            WS.j[0] = acc.j.x;
-            WS.j[1] = acc.j.y;
-            wo = acc.o;
-            let ps = advance_phase(WS.theta_s_hi, WS.theta_s_lo, W.w_supply * dt);
-            WS.theta_s_hi = ps.x;
-            WS.theta_s_lo = ps.y;
-            WS.theta_s = ps.z;
-        }
-        if (!fin || !ok) { s.status = STATUS_NON_FINITE; break; }
-        if (!converged) { s.status = STATUS_NEWTON; break; }
-        // A composed step (engine/src/solver/step.rs): the next substep's length and constants;
-        // the step's end is observed with its own length and start.
-        var w0_s = w0_old;
-        var a0_s = a0_old;
-        var dt_s = dt;
-        if (STEP_STAGES > 1u) {
-            if (s.sub == 0u) {
-                s.w0_c = w0_old;
-                s.a0_c = a0_old;
+            let b = K.b;
+            let g = K.g;
+            // Predictors.
+            var q_pred: array<real, MAX_NODES>;
+            var v_pred: array<real, MAX_NODES>;
+            for (var j = 0u; j < N_NODES; j++) {
+                q_pred[j] = dt * s.v[j] + 0.25 * dt * dt * s.a[j];
+                if (j > 0u) { q_pred[j] = q_pred[j] + s.q[j]; }
+                v_pred[j] = s.v[j] + 0.5 * dt * s.a[j];
             }
-            s.sub = (s.sub + 1u) % STEP_STAGES;
-            dt = P.dt * substep_factor(s.sub);
-            // The constants of the new length, computed anew (the CPU swaps two sets,
-            // `Machine::k_alt`: the same values; a second set of private constants, swapped,
-            // cost the kernel a quarter of sync-dol-start's time on lavapipe, measured with
-            // examples/shader_ab).
-            if (s.sub == 2u || s.sub == 3u) { set_step(dt); }
-            if (s.sub != 0u) { continue; }
-            w0_s = s.w0_c;
-            a0_s = s.a0_c;
-            dt_s = P.dt;
+            // Phase advance without the unknown part: phase_k (phase_w dt - dphi0_pred).
+            // The slip speed from the split speed: phase_w - v_hi is exact near synchronism.
+            let slip = (P.phase_w - s.v_hi[0]) - s.v_lo[0];
+            let dth_pred = P.phase_k * (slip * dt - 0.25 * dt * dt * s.a[0]);
+            x = s.a;
+            var converged = false;
+            var iters = 0u;
+            var dmax_prev: real = NEVER;
+            let x0_first = x[0];
+            let sc_first = sin_cos(s.theta + dth_pred - P.phase_k * b * x0_first);
+            // The flux solve's part that the step's start fixes.
+            if (WINDINGS != 0u) { wind_pre(s.theta); }
+            var ok = true;
+            while (iters < P.newton_max_iter) {
+                iters = iters + 1u;
+                var qi: array<real, MAX_NODES>;
+                var vi: array<real, MAX_NODES>;
+                for (var j = 0u; j < N_NODES; j++) {
+                    qi[j] = q_pred[j] + b * x[j];
+                    vi[j] = v_pred[j] + g * x[j];
+                }
+                let eps = -P.phase_k * b * (x[0] - x0_first);
+                var sc = rotate(sc_first, eps);
+                if (abs(eps) >= 1e-3) {
+                    sc = sin_cos(s.theta + dth_pred - P.phase_k * b * x[0]);
+                }
+                // The rubber takes almost all of a twist change (K_G >> k_R): a good series-solve
+                // guess.
+                var guess: array<real, MAX_COUPLINGS>;
+                for (var j = 1u; j < N_NODES; j++) {
+                    if (has(j, TOPO_COUPLING)) {
+                        let sl = slot_of(j);
+                        guess[sl] = s.d_prev[sl] + P.ratio[j] * (qi[j] - s.q_prev[sl]);
+                    }
+                }
+                e = evaluate(qi, vi, x, sc.x, sc.y, guess);
+                var dmax: real = 0.0;
+                var xmax: real = 0.0;
+                for (var j = 0u; j < N_NODES; j++) {
+                    x[j] = x[j] - e.dx[j];
+                    dmax = max(dmax, abs(e.dx[j]));
+                    xmax = max(xmax, abs(x[j]));
+                }
+                s.d_prev = e.d;
+                for (var j = 1u; j < N_NODES; j++) {
+                    if (has(j, TOPO_COUPLING)) { s.q_prev[slot_of(j)] = qi[j]; }
+                }
+                if (!(finite(dmax) && finite(xmax))) { ok = false; break; }
+                let scale = xmax + P.a_ref;
+                if (iters == 2u) {
+                    // Newton's quadratic constant, |dx_2| = C |dx_1|^2 (engine/src/solver/newmark.rs).
+                    s.newton_c = dmax / max(dmax_prev * dmax_prev, MIN_POSITIVE);
+                }
+                // One update is enough when the error it leaves, C |dx_1|^2, is below the tolerance
+                // with a margin; every NEWTON_REFRESH-th step (by index: the lanes refresh
+                // together) takes a second update.
+                if (iters == 1u && ((s.step + 1u) % NEWTON_REFRESH) != 0u
+                    && NEWTON_MARGIN * s.newton_c * dmax * dmax <= tol * scale) {
+                    converged = true;
+                    break;
+                }
+                // In f32 the iterate can stall on a two-point cycle at the rounding floor of the
+                // residual; an update that stops shrinking while below the noise floor counts as
+                // converged.
+                if (dmax <= tol * scale || (iters >= 3u && dmax >= 0.5 * dmax_prev && dmax <= noise_tol * scale)) {
+                    converged = true;
+                    break;
+                }
+                dmax_prev = dmax;
+            }
+            s.iters_max = max(s.iters_max, iters);
+            err = 0.0;
+            if (adaptive) {
+                // Zienkiewicz-Xie local error, dt^2/12 |x_i - a_i| on each coordinate's scale.
+                for (var j = 0u; j < N_NODES; j++) {
+                    err = max(err, abs(x[j] - s.a[j]) * P.err_inv_scale[j]);
+                }
+                err = err * dt * dt * err_coef;
+                if (WINDINGS != 0u) {
+                    // The fluxes' own estimate at the converged iterate (`flux_error`).
+                    let tr = wind_accept(WS.v_f, v_pred[0] + g * x[0],
+                        sin_cos(s.theta + dth_pred - P.phase_k * b * x[0]));
+                    err = max(err, wind_flux_error(tr.f, dt));
+                }
+                let good = converged && ok && finite(err);
+                if ((!good || err > 1.0) && s.level > 0u) {
+                    s.rejected = s.rejected + 1u;
+                    var r = err;
+                    if (!good) { r = 1.0e30; }
+                    while (r > 1.0 && s.level > 0u) {
+                        s.level = s.level - 1u;
+                        r = r * 0.125;
+                    }
+                    dt = ldexp(P.dt_min, i32(s.level));
+                    set_step(dt);
+                    s.calm = 0u;
+                    continue;
+                }
+            }
+            extrapolate(&e, b);
+            let w0_old = s.v[0];
+            let a0_old = s.a[0];
+            let fold_now = (s.step + 1u) % FOLD_STEPS == 0u;
+            var fin = true;
+            for (var j = 0u; j < N_NODES; j++) {
+                // Increments, accumulated in split high/low parts (`fold` in engine/src/solver/newmark.rs).
+                let dq = dt * s.v[j] + 0.25 * dt * dt * s.a[j] + b * x[j];
+                let dv = 0.5 * dt * s.a[j] + g * x[j];
+                // The motor angle itself is never accumulated (only its increment is read).
+                if (j > 0u) { s.q_lo[j] = s.q_lo[j] + dq; }
+                s.v_lo[j] = s.v_lo[j] + dv;
+                if (fold_now) {
+                    if (j > 0u) {
+                        let tq = s.q_hi[j] + s.q_lo[j];
+                        s.q_lo[j] = s.q_lo[j] - (tq - s.q_hi[j]);
+                        s.q_hi[j] = tq;
+                    }
+                    let tv = s.v_hi[j] + s.v_lo[j];
+                    s.v_lo[j] = s.v_lo[j] - (tv - s.v_hi[j]);
+                    s.v_hi[j] = tv;
+                }
+                if (j > 0u) { s.q[j] = s.q_hi[j] + s.q_lo[j]; }
+                s.v[j] = s.v_hi[j] + s.v_lo[j];
+                fin = fin && finite(s.q[j]) && finite(s.v[j]);
+            }
+            s.a = x;
+            let ph = advance_phase(s.theta_hi, s.theta_lo, dth_pred - P.phase_k * b * x[0]);
+            s.theta_hi = ph.x;
+            s.theta_lo = ph.y;
+            s.theta = ph.z;
+            fin = fin && finite(s.theta);
+            // The windings at the accepted step: the fluxes solved exactly for its motor speed and
+            // supply angle, their rates (the next step's f_0), the supply's phase.
+            if (WINDINGS != 0u) {
+                let acc = wind_accept(WS.v_f, s.v[0], sin_cos(s.theta));
+                // The fluxes accumulated split, as the speeds are.
+                for (var j = 0u; j < 6u; j++) {
+                    WS.psi_lo[j] = WS.psi_lo[j] + acc.dpsi[j];
+                    if (fold_now) {
+                        let tp = WS.psi_hi[j] + WS.psi_lo[j];
+                        WS.psi_lo[j] = WS.psi_lo[j] - (tp - WS.psi_hi[j]);
+                        WS.psi_hi[j] = tp;
+                    }
+                    WS.psi[j] = WS.psi_hi[j] + WS.psi_lo[j];
+                }
+                WS.f_prev = WS.f;
+                WS.dt_prev = dt;
+                WS.f = acc.f;
+                WS.j[0] = acc.j.x;
+                WS.j[1] = acc.j.y;
+                wo = acc.o;
+                let ps = advance_phase(WS.theta_s_hi, WS.theta_s_lo, W.w_supply * dt);
+                WS.theta_s_hi = ps.x;
+                WS.theta_s_lo = ps.y;
+                WS.theta_s = ps.z;
+            }
+            if (!fin || !ok) { s.status = STATUS_NON_FINITE; failed = true; break; }
+            if (!converged) { s.status = STATUS_NEWTON; failed = true; break; }
+            // A composed step (engine/src/solver/step.rs): the next substep's length and constants;
+            // the step's end is observed with its own length and start.
+            w0_s = w0_old;
+            a0_s = a0_old;
+            dt_s = dt;
+            if (STEP_STAGES > 1u) {
+                if (s.sub == 0u) {
+                    s.w0_c = w0_old;
+                    s.a0_c = a0_old;
+                }
+                s.sub = (s.sub + 1u) % STEP_STAGES;
+                dt = P.dt * substep_factor(s.sub);
+                // The constants of the new length, computed anew (the CPU swaps two sets,
+                // `Machine::k_alt`: the same values; a second set of private constants, swapped,
+                // cost the kernel a quarter of sync-dol-start's time on lavapipe, measured with
+                // examples/shader_ab).
+                if (s.sub == 2u || s.sub == 3u) { set_step(dt); }
+                if (s.sub != 0u) { continue; }
+                w0_s = s.w0_c;
+                a0_s = s.a0_c;
+                dt_s = P.dt;
+            }
+            break;
         }
+        if (failed) { break; }
         s.ticks = s.ticks + (1u << s.level);
         s.step = s.step + 1u;
         let t = real(s.ticks) * P.dt_min;

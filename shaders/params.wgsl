@@ -185,6 +185,11 @@ override STEP_ADAPTIVE: u32 = 0u;
 override STEP_STAGES: u32 = 1u;
 // Motor model of the pipeline's start-ups: 1 by its windings, 0 by its curves.
 override WINDINGS: u32 = 0u;
+// What a winding model's start-ups can reach (1: the code is compiled in): a faulted stator,
+// a star stage, switchings.
+override WIND_FAULT: u32 = 1u;
+override WIND_STAR: u32 = 1u;
+override WIND_SWITCHES: u32 = 1u;
 override TOPO_0: u32 = 0u;
 override TOPO_1: u32 = 4352u;
 override TOPO_2: u32 = 0u;

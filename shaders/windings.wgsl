@@ -5,6 +5,12 @@
 // `windings_after_step` in engine/src/solver/step.rs. Only a pipeline with WINDINGS = 1 reads
 // any of it (every use in newmark_batch.wgsl is under that constant).
 //
+// The connections and events a pipeline's start-ups can reach are constants too (WIND_FAULT,
+// WIND_STAR, WIND_SWITCHES: `gpu::layout::Topology`): the code of the others is not compiled
+// in. A CPU adapter (lavapipe) runs both sides of every branch under a mask, so a fault's
+// code left in cost every step of a start-up without one (sync-dol-start: 41 % more steps/s
+// with the fault's code out, 61 % with the three, examples/shader_ab).
+//
 // f32 (SPEC.md 4): the fluxes advance by increments formed from small terms only (A^-1 - I
 // kept apart, `ed`, `eq`) and are accumulated split, as the speeds are (engine/src/solver/
 // windings.rs, "The fluxes' increments"); the supply's phase and its angle from the rotor's d
@@ -266,7 +272,7 @@ fn wind_e(r: array<real, 3>, l_inv: array<real, 9>, a_inv: array<real, 9>, h: re
 fn make_wind_consts(h: real) {
     var c: WindConsts;
     let base = WS.mode & SWITCH_BASE;
-    let stage_star = (WS.mode & SWITCH_STAR_STAGE) != 0u;
+    let stage_star = WIND_STAR != 0u && (WS.mode & SWITCH_STAR_STAGE) != 0u;
     let supplied = base == SWITCH_SUPPLIED;
     let star = supplied && stage_star;
     let faulted = base == SWITCH_FAULTED_ABC || base == SWITCH_FAULTED_BC;
@@ -323,17 +329,17 @@ fn make_wind_consts(h: real) {
     // The faulted stator's axes: three-phase, both with the fault path per phase; line to
     // line, alpha supplied and beta across the fault at half its resistance.
     let rs = r_d[0];
-    if (base == SWITCH_FAULTED_ABC) {
+    if (WIND_FAULT != 0u && base == SWITCH_FAULTED_ABC) {
         c.fa = fault_axis(h, rs, WS.rf, W.source_resistance, W.source_inductance);
         c.fb = fault_axis(h, rs, WS.rf, W.source_resistance, W.source_inductance);
-    } else if (base == SWITCH_FAULTED_BC) {
+    } else if (WIND_FAULT != 0u && base == SWITCH_FAULTED_BC) {
         c.fa = supplied_axis(h, rs, W.source_resistance, W.source_inductance);
         c.fb = fault_axis(h, rs, 0.5 * WS.rf, W.source_resistance, W.source_inductance);
         c.sup_a = 1.0;
         c.r_sa = W.source_resistance;
         c.l_sa = W.source_inductance;
     }
-    if (faulted) {
+    if (WIND_FAULT != 0u && faulted) {
         let v = W.source_voltage * WS.scale;
         let sj = sin_cos(WS.jump);
         c.er = v * sj.y;
@@ -483,7 +489,7 @@ fn wind_pre(delta0: real) {
     WPRE.id = dot3(WK.rho_d[0], WK.rho_d[1], WK.rho_d[2], bd);
     WPRE.iq = dot3(WK.rho_q[0], WK.rho_q[1], WK.rho_q[2], bq);
     WPRE.on = false;
-    if (WK.fault != 0.0) { wind_fault_pre(delta0); }
+    if (WIND_FAULT != 0u && WK.fault != 0.0) { wind_fault_pre(delta0); }
 }
 
 // The source voltage in the rotor's frame at the supply angle's (sin, cos) sc, h times it
@@ -522,7 +528,7 @@ fn wind_stator(w1: real, sc: vec2<real>) -> WindStator {
 // The air-gap torque at the fluxes that the iterate gives and its derivative in x_0 (`torque`):
 // pb = phase_k b, g = gamma dt.
 fn wind_torque(w1: real, sc: vec2<real>, pb: real, g: real) -> vec2<real> {
-    if (WPRE.on) { return fault_torque(sc, pb); }
+    if (WIND_FAULT != 0u && WPRE.on) { return fault_torque(sc, pb); }
     let st = wind_stator(w1, sc);
     let k_te = 1.5 * W.pole_pairs;
     let te = k_te * (st.pd * st.iq - st.pq * st.id);
@@ -585,7 +591,7 @@ fn wind_rates(psi: array<real, 6>, v_f: real, w: real, sc: vec2<real>, fault: bo
         r.f[i] = -(WK.r_d[i] * i_d[i]);
         r.f[3u + i] = -(WK.r_q[i] * i_q[i]);
     }
-    if (fault) {
+    if (WIND_FAULT != 0u && fault) {
         var f0 = r.f;
         f0[0] = f0[0] + wr * pq[0];
         f0[1] = f0[1] + v_f;
@@ -639,7 +645,7 @@ fn wind_accept(v_f: real, w1: real, sc: vec2<real>) -> WindAccept {
         psi[3u + i] = WPRE.b[i] + uq * be;
     }
     var j = vec2<real>(WS.j[0], WS.j[1]);
-    if (WPRE.on) {
+    if (WIND_FAULT != 0u && WPRE.on) {
         let fs = fault_stator(sc);
         for (var i = 0u; i < 3u; i++) {
             let al = WK.ad_inv[i * 3u];
@@ -685,7 +691,7 @@ fn wind_switch(old: WindConsts, w: real, sc: vec2<real>) {
         WS.psi[3] = WS.psi[3] + (WK.l_src - old.l_src) * i_q;
     }
     let ts = sin_cos(WS.theta_s);
-    if (WK.fault != 0.0) {
+    if (WIND_FAULT != 0u && WK.fault != 0.0) {
         // The source's currents are the stator's at the fault's start.
         for (var i = 0u; i < 3u; i++) {
             pd[i] = WS.psi[i];
@@ -781,7 +787,7 @@ fn wind_flux_error(f1: array<real, 6>, dt: real) -> real {
 // The tick of the next switching (`Run::switch_tick`): the first at which it is taken, which
 // a step does not pass.
 fn wind_switch_tick(ticks: u32) -> u32 {
-    if (WS.next_switch >= W.n_switches) { return 0xffffffffu; }
+    if (WIND_SWITCHES == 0u || WS.next_switch >= W.n_switches) { return 0xffffffffu; }
     let k = u32(ceil(W.switch_t[WS.next_switch] / P.dt_min - 0.5));
     return max(k, ticks + 1u);
 }
@@ -803,7 +809,8 @@ fn windings_after_step(s: ptr<function, State>, t: real, dt: real, herm: vec4<re
     let old_rf = WS.rf;
     // Each switching at the step end nearest its time: the nearest tick.
     let half = 0.5 * P.dt_min;
-    while (WS.next_switch < W.n_switches && t >= W.switch_t[WS.next_switch] - half) {
+    while (WIND_SWITCHES != 0u && WS.next_switch < W.n_switches
+           && t >= W.switch_t[WS.next_switch] - half) {
         let k = WS.next_switch;
         WS.next_switch = k + 1u;
         let m = W.switch_mode[k];
@@ -862,12 +869,11 @@ fn windings_after_step(s: ptr<function, State>, t: real, dt: real, herm: vec4<re
 fn band_edge(herm: vec4<real>, w1: real, t: real, w_syn: real, side: real) -> real {
     var level = w_syn * (1.0 + 1e-3);
     if (side < w_syn) { level = w_syn * (1.0 - 1e-3); }
-    var sx: real;
-    if (herm.x <= w1) {
-        sx = hermite_crossing(herm.x, w1, herm.y, herm.z, level);
-    } else {
-        sx = hermite_crossing(-herm.x, -w1, -herm.y, -herm.z, -level);
-    }
+    // A falling crossing as the rising one of the negated values (`crossing`), by a sign
+    // rather than a branch: lavapipe runs both sides of a branch under a mask.
+    var sg: real = 1.0;
+    if (herm.x > w1) { sg = -1.0; }
+    let sx = hermite_crossing(sg * herm.x, sg * w1, sg * herm.y, sg * herm.z, sg * level);
     return t - herm.w + sx * herm.w;
 }
 

@@ -632,6 +632,16 @@ pub struct Topology {
     /// 1: the motor is modelled by its windings (the pipeline binds [`GpuWindings`] and
     /// [`GpuWindState`] and integrates them), 0: the curves model (none of that code).
     pub windings: u32,
+    /// 1: a switching can fault the stator (a `short_circuit` event): the faulted stator's
+    /// code is compiled in. A CPU adapter runs both sides of every branch under a mask, so
+    /// code a start-up cannot reach still costs it every step: without it `sync-dol-start`
+    /// ran 41 % more steps/s on lavapipe (`examples/shader_ab`).
+    pub wind_fault: u32,
+    /// 1: the windings can be in a star-delta starter's star stage.
+    pub wind_star: u32,
+    /// 1: the start-up has switchings (`[[event]]`s, `field_apply` included): the loop that
+    /// takes them is compiled in.
+    pub wind_switches: u32,
 }
 
 impl Topology {
@@ -667,6 +677,10 @@ impl Topology {
             coupling_node[s] = c.node as u32;
         }
         let mut fatigue_node = [0u32; MAX_FATIGUE];
+        // The connections a winding model's start-up can be in: its first and its switchings'.
+        let w = &p.windings;
+        let w_modes =
+            || std::iter::once(w.start_mode).chain(w.switch_mode[..w.n_switches].iter().copied());
         for (s, f) in p.fatigue[..p.n_fatigue].iter().enumerate() {
             fatigue_node[s] = f.node as u32;
         }
@@ -682,6 +696,13 @@ impl Topology {
             adaptive: p.adaptive as u32,
             stages: p.stages,
             windings: p.has_windings as u32,
+            wind_fault: (p.has_windings
+                && w_modes().any(|m| {
+                    let base = m & switch::BASE;
+                    base == switch::FAULTED_ABC || base == switch::FAULTED_BC
+                })) as u32,
+            wind_star: (p.has_windings && w_modes().any(|m| m & switch::STAR_STAGE != 0)) as u32,
+            wind_switches: (p.has_windings && w.n_switches > 0) as u32,
         }
     }
 
@@ -696,6 +717,9 @@ impl Topology {
             ("STEP_ADAPTIVE".to_string(), self.adaptive as f64),
             ("STEP_STAGES".to_string(), self.stages as f64),
             ("WINDINGS".to_string(), self.windings as f64),
+            ("WIND_FAULT".to_string(), self.wind_fault as f64),
+            ("WIND_STAR".to_string(), self.wind_star as f64),
+            ("WIND_SWITCHES".to_string(), self.wind_switches as f64),
         ];
         for (i, &d) in self.node.iter().enumerate() {
             c.push((format!("TOPO_{i}"), d as f64));
@@ -1286,6 +1310,12 @@ pub fn params_wgsl(precision: Precision) -> String {
     s.push_str("override STEP_STAGES: u32 = 1u;\n");
     s.push_str("// Motor model of the pipeline's start-ups: 1 by its windings, 0 by its curves.\n");
     s.push_str("override WINDINGS: u32 = 0u;\n");
+    s.push_str(
+        "// What a winding model's start-ups can reach (1: the code is compiled in): a faulted \
+         stator,\n// a star stage, switchings.\n",
+    );
+    s.push_str("override WIND_FAULT: u32 = 1u;\noverride WIND_STAR: u32 = 1u;\n");
+    s.push_str("override WIND_SWITCHES: u32 = 1u;\n");
     for i in 0..MAX_NODES {
         let default = if i == 1 {
             TOPO_COUPLING | TOPO_LOADED
