@@ -21,12 +21,75 @@ pub(super) fn resolve(s: &Scenario) -> Result<Train> {
         super::windings::check_fault_resistances(w, simulation.dt_s)?;
     }
     let fatigue = fatigue("fatigue", &s.fatigue)?;
-    let t = tree::train(s, motor, simulation, fatigue)?;
+    let mut t = tree::train(s, motor, simulation, fatigue)?;
+    if t.motor.windings.is_some() {
+        mode_floors(s, &mut t)?;
+    }
     if t.simulation.running_start {
         running_start(&t)?;
     }
     composed_step(&t)?;
     Ok(t)
+}
+
+/// A motor modelled by its windings: the magnifier law's floor of every `[[train.element]]`
+/// that has the law and no `damping_floor_hz` of its own is the natural frequency of the mode
+/// whose strain energy is most in that element (the train with its rings, rubbers at their
+/// linear or linearised stiffness), not 1 Hz.
+///
+/// The law `C = K/(M w_d)` takes `w_d` at the excitation, twice the slip frequency, and SPEC.md
+/// section 1's floor of 1 Hz only keeps it finite at synchronism: right for the paper's
+/// run-up on its torque curves, whose excitation sweeps down through every mode and passes
+/// each at its own frequency. A winding model runs on at synchronism, or near it (an
+/// induction motor's slip of a few per cent is an excitation of 1 to 3 Hz), and its events
+/// (switching on, a fault, a transfer, a change of connection) ring the train's modes at
+/// their own frequencies: a floor of 1 Hz would damp a 30 Hz coupling mode thirty times over
+/// and understate every event's peak. The magnifier `M` is the amplification at resonance, so
+/// the floor at the element's own mode gives it exactly there, and the excitation law still
+/// governs above it. A given `damping_floor_hz` (and the paper's `[coupling]` shorthand, whose
+/// floor is always given) is kept.
+fn mode_floors(s: &Scenario, t: &mut Train) -> Result<()> {
+    use crate::model::ElementKind;
+    let unset: Vec<usize> = t
+        .elements
+        .iter()
+        .enumerate()
+        .filter(|(_, el)| {
+            let law = matches!(el.kind, ElementKind::Coupling(_)) || el.dynamic_magnifier.is_some();
+            let given = s
+                .train
+                .element
+                .iter()
+                .find(|spec| spec.name == el.name)
+                .is_none_or(|spec| spec.damping_floor_hz.is_some());
+            law && !given
+        })
+        .map(|(e, _)| e)
+        .collect();
+    if unset.is_empty() {
+        return Ok(());
+    }
+    let m = crate::model::LinearModel::from_train(t);
+    let eig = m.eigen()?;
+    for e in unset {
+        let (i, j) = m.element_dofs[e];
+        let k = -m.stiffness[(i, j)];
+        let mut best = (0.0, None);
+        for (f, phi) in eig.frequencies_hz.iter().zip(&eig.shapes).skip(1) {
+            let share = k * (phi[i] - phi[j]).powi(2) / m.modal_stiffness(phi);
+            if share > best.0 {
+                best = (share, Some(*f));
+            }
+        }
+        if let Some(f) = best.1 {
+            let el = &mut t.elements[e];
+            el.damping_floor_hz = f;
+            if let ElementKind::Coupling(c) = &mut el.kind {
+                c.damping_floor_hz = f;
+            }
+        }
+    }
+    Ok(())
 }
 
 /// `[simulation] integrator = "newmark4"`: no event that switches the stator's supply or

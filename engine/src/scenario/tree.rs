@@ -83,7 +83,9 @@ pub(super) fn check_form(s: &Scenario) -> Result<()> {
 }
 
 /// Fills a coupling element's `[coupling]` keys that were left out with the `[coupling]`
-/// defaults, so the serialised scenario carries every nominal value.
+/// defaults, so the serialised scenario carries every nominal value; but for
+/// `damping_floor_hz`, whose default depends on the motor model (1 Hz on torque curves, the
+/// element's own mode with windings: `resolve::mode_floors`), so left out it stays out.
 pub(super) fn fill_coupling_defaults(e: &mut ElementSpec) {
     let c = coupling_spec(e);
     e.gear_stiffness_nm_per_rad = Some(c.gear_stiffness_nm_per_rad);
@@ -93,7 +95,6 @@ pub(super) fn fill_coupling_defaults(e: &mut ElementSpec) {
     e.linearised_stiffness_nm_per_rad = Some(c.linearised_stiffness_nm_per_rad);
     e.rubber_stiffness_scale = Some(c.rubber_stiffness_scale);
     e.dynamic_magnifier = Some(c.dynamic_magnifier);
-    e.damping_floor_hz = Some(c.damping_floor_hz);
 }
 
 /// A coupling element's keys as a `[coupling]` table, each one not given at its

@@ -1855,3 +1855,59 @@ fn the_induction_running_slip_solves_the_equivalent_circuit() {
     assert!((torque(s) - load).abs() < 1e-8 * load);
     assert!(torque(s * 1.01) > torque(s), "the stable branch");
 }
+
+/// A motor modelled by its windings takes each magnifier-law element's floor at the natural
+/// frequency of the mode whose strain energy is most in it (`scenario::resolve::mode_floors`):
+/// on `induction-dol-pump`'s three-inertia chain `J1 -k1- J2 -k2- J3` the two modes' squared
+/// circular frequencies are the roots of `l^2 - b l + c = 0`, `b = k1 (1/J1 + 1/J2) + k2 (1/J2 +
+/// 1/J3)`, `c = k1 k2 (J1 + J2 + J3)/(J1 J2 J3)` (the characteristic polynomial of the chain,
+/// rigid-body root removed): the soft coupling's floor is the lower, the shaft's the upper, to
+/// 1e-9. A given `damping_floor_hz` is kept, and the curves model keeps SPEC.md's 1 Hz.
+#[test]
+fn a_winding_models_magnifier_floor_is_its_elements_own_mode() {
+    use torsim_engine::model::ElementKind;
+    let text = torsim_engine::scenario::PRESETS
+        .iter()
+        .find(|p| p.0 == "induction-dol-pump")
+        .unwrap()
+        .1;
+    let t = train(text);
+    let j: Vec<f64> = t.nodes.iter().map(|n| n.inertia_kgm2).collect();
+    let k: Vec<f64> = t.elements.iter().map(|e| e.linear_stiffness()).collect();
+    let b = k[0] * (1.0 / j[0] + 1.0 / j[1]) + k[1] * (1.0 / j[1] + 1.0 / j[2]);
+    let c = k[0] * k[1] * (j[0] + j[1] + j[2]) / (j[0] * j[1] * j[2]);
+    let root = (b * b - 4.0 * c).sqrt();
+    let hz = |l: f64| l.sqrt() / (2.0 * std::f64::consts::PI);
+    let (low, high) = (hz((b - root) / 2.0), hz((b + root) / 2.0));
+    println!("modes {low:.6} Hz, {high:.6} Hz");
+    let floors: Vec<f64> = t.elements.iter().map(|e| e.damping_floor_hz).collect();
+    assert!(
+        (floors[0] - low).abs() < 1e-9 * low,
+        "coupling {}",
+        floors[0]
+    );
+    assert!(
+        (floors[1] - high).abs() < 1e-9 * high,
+        "shaft {}",
+        floors[1]
+    );
+    // The coupling's rubber law reads its own copy.
+    let ElementKind::Coupling(cp) = &t.elements[0].kind else {
+        panic!("coupling")
+    };
+    assert_eq!(cp.damping_floor_hz, floors[0]);
+    // A floor given is kept.
+    let given = text.replace(
+        "dynamic_magnifier = 50.0\n",
+        "dynamic_magnifier = 50.0\ndamping_floor_hz = 7.0\n",
+    );
+    let t = train(&given);
+    assert_eq!(t.elements[1].damping_floor_hz, 7.0);
+    assert!((t.elements[0].damping_floor_hz - low).abs() < 1e-9 * low);
+    // The same train on torque curves: SPEC.md section 1's 1 Hz.
+    let tree = &text[text.find("[[train.node]]").unwrap()..text.find("[study]").unwrap()];
+    let t = train(&format!("name = \"curves\"\n{tree}"));
+    assert!(t.motor.windings.is_none());
+    assert_eq!(t.elements[0].damping_floor_hz, 1.0);
+    assert_eq!(t.elements[1].damping_floor_hz, 1.0);
+}
