@@ -772,6 +772,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     // A composed step, resumed at its substep.
     if (STEP_STAGES > 1u) { dt = P.dt * substep_factor(s.sub); }
     set_step(dt);
+    // Adaptive steps: the step's constants are due anew (a rejection, a level chosen or grown,
+    // a switching) and computed once, at the next attempt's start. Under lavapipe's masks each
+    // set_step where the level changes ran at every attempt, three of them.
+    var stale = false;
+    // A switching found at a step's end, taken after the loop (`wind_take_switch`).
+    var switching = false;
     var attempts = 0u;
     var w_exc = s.w_exc;
     while (attempts < ctrl.steps_per_dispatch && s.ticks < P.max_ticks) {
@@ -804,8 +810,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 if (lv != s.level) {
                     s.level = lv;
                     dt = ldexp(P.dt_min, i32(lv));
-                    set_step(dt);
+                    stale = true;
                     s.calm = 0u;
+                }
+                if (stale) {
+                    set_step(dt);
+                    stale = false;
                 }
             }
             let b = K.b;
@@ -912,7 +922,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                         r = r * 0.125;
                     }
                     dt = ldexp(P.dt_min, i32(s.level));
-                    set_step(dt);
+                    stale = true;
                     s.calm = 0u;
                     continue;
                 }
@@ -1011,17 +1021,18 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         // goes on to t_end).
         let herm = vec4<real>(w0_s, a0_s * dt_s, x[0] * dt_s, dt_s);
         if (WINDINGS != 0u && windings_after_step(&s, t, dt, herm)) {
-            if (STEP_STAGES > 1u) {
-                // A composed step: the next substep's constants for the new connection.
-                set_step(dt);
-            } else if (adaptive) {
+            if (adaptive) {
                 // Adaptive steps start again from the smallest after a switching.
                 s.level = 0u;
                 dt = P.dt_min;
-                set_step(dt);
                 s.calm = 0u;
                 WS.dt_prev = dt;
             }
+            // The switching is taken after the loop, where its code runs once a dispatch:
+            // under lavapipe's masks, in the loop it ran at every step (the lane waits for the
+            // rest of its group's dispatch, a few per cent of a start-up's lane time for two
+            // switchings). The next dispatch starts with the new constants.
+            switching = true;
         }
         if (s.v[0] >= P.w_pullin) {
             // Pull-in inside the step, on the motor speed's Hermite interpolant.
@@ -1035,11 +1046,13 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             if (s.calm >= GROW_AFTER && ldexp(P.dt_min, i32(s.level + 1u)) * abs(w_exc) <= P.exc_cap) {
                 s.level = s.level + 1u;
                 dt = ldexp(P.dt_min, i32(s.level));
-                set_step(dt);
+                stale = true;
                 s.calm = 0u;
             }
         }
+        if (switching) { break; }
     }
+    if (WINDINGS != 0u && switching) { wind_take_switch(&s, dt); }
     if (s.status == STATUS_RUNNING && s.ticks >= P.max_ticks) { s.status = STATUS_OK; }
     if (s.status != STATUS_RUNNING) { atomicAdd(&sched[SCHED_DONE], 1u); }
     states[i] = s;

@@ -26,6 +26,10 @@ var<private> WS: WindState;
 var<private> WK: WindConsts;
 // The part of the flux solve that the step's start fixes (`Pre`).
 var<private> WPRE: WindPre;
+// A switching found at a step's end and taken after the dispatch's steps
+// (`wind_take_switch`): the field's state before it and how late the field was applied.
+var<private> WSW_OLD_FIELD: u32;
+var<private> WSW_LATE: real;
 
 struct WindConsts {
     // L^-1 of the connection (with or without the source inductance), row-major.
@@ -796,7 +800,8 @@ fn wind_switch_tick(ticks: u32) -> u32 {
 // events' switchings due by then (each at the step end nearest its time), the field's
 // application at its speed, and pull-in (synchronism reached and held for 5 electrical cycles
 // by a salient rotor with its field applied, SPEC.md 9.1; the run goes on after it).
-// Returns whether the connection or the field changed.
+// Returns whether the connection or the field changed: the new constants and the state across
+// the switching are then `wind_take_switch`'s, which the caller runs before the next step.
 // `herm` is the step's speed interpolant: (w0, d0, d1, its length).
 fn windings_after_step(s: ptr<function, State>, t: real, dt: real, herm: vec4<real>) -> bool {
     let speed = (*s).v[0];
@@ -834,12 +839,8 @@ fn windings_after_step(s: ptr<function, State>, t: real, dt: real, herm: vec4<re
     }
     let switched = WS.mode != old_mode || WS.scale != old_scale || WS.jump != old_jump
         || WS.field_on != old_field || WS.rf != old_rf;
-    if (switched) {
-        let k_old = WK;
-        make_wind_consts(0.5 * dt);
-        if (WS.field_on != 0u && old_field == 0u) { wind_field_late(k_old, late); }
-        wind_switch(k_old, speed, sin_cos((*s).theta));
-    }
+    WSW_OLD_FIELD = old_field;
+    WSW_LATE = late;
     // Pull-in (`Synchronism::update` in engine/src/model/machine.rs): the band's entry and
     // exit located inside the step, on the speed's Hermite interpolant.
     let excited = W.has_field == 0u || WS.field_on != 0u;
@@ -862,6 +863,16 @@ fn windings_after_step(s: ptr<function, State>, t: real, dt: real, herm: vec4<re
         WS.sync_since = -1.0;
     }
     return switched;
+}
+
+// The switching that `windings_after_step` found, taken with the next step's length dt: the
+// new connection's constants, the field's late application, the state across the switching.
+// WK holds the constants before it.
+fn wind_take_switch(s: ptr<function, State>, dt: real) {
+    let k_old = WK;
+    make_wind_consts(0.5 * dt);
+    if (WS.field_on != 0u && WSW_OLD_FIELD == 0u) { wind_field_late(k_old, WSW_LATE); }
+    wind_switch(k_old, (*s).v[0], sin_cos((*s).theta));
 }
 
 // Where the speed passed the synchronism band's edge on the side of `side` inside the step

@@ -125,6 +125,10 @@ pub struct Selection {
     pub presets: Vec<String>,
     /// `"fixed"` or `"adaptive"` for every preset (`None`: each preset's own).
     pub step_control: Option<String>,
+    /// Timed rounds (1 to 100): each round runs every preset once in order, on each backend,
+    /// and a preset's rate is the median of its rounds, so that a machine whose speed drifts
+    /// within the run (1.7 times, measured) hits every preset alike.
+    pub rounds: usize,
 }
 
 /// A list of backends.
@@ -195,6 +199,10 @@ fn accuracy_summary(r: &crate::crosscheck::Report) -> serde_json::Value {
 /// The bench: `samples` start-ups of each of [`PRESETS`] (or of the selection's presets, with
 /// its step control) jittered by `jitter` (seed `seed`) on each of `backends`, after an untimed
 /// warm-up; the JSON object `torsim bench` prints.
+/// With [`Selection::rounds`] above 1 the presets run that many times, interleaved, and a
+/// rate is the median of a preset's rounds (`wall_s_rounds` lists them); with `paper-fig15`
+/// in the selection each result carries `share_of_paper_fig15`, its rate over the median of
+/// all of `paper-fig15`'s rounds on the same backend.
 /// Each result carries the accuracy reached on its first [`ACCURACY_SUBSET`] samples
 /// against the fine fixed-step CPU f64 reference (not timed), so that no speed is reported
 /// without its accuracy.
@@ -248,10 +256,38 @@ pub fn run(
         for batch in &batches {
             b.run(&batch[..batch.len().min(64)])?;
         }
-        for ((preset, params), reference) in presets.iter().zip(&batches).zip(&references) {
-            b.lane_stats();
-            let (out, wall) = timed_run(b.as_ref(), params, &format!("{} {preset}", b.name()))?;
-            let lanes = b.lane_stats();
+        // The rounds, interleaved: every preset once a round; the first round's outcomes are
+        // the ones whose accuracy is measured (every round computes the same).
+        let mut walls: Vec<Vec<f64>> = vec![vec![]; presets.len()];
+        let mut firsts = vec![];
+        let n_rounds = selection.rounds.max(1);
+        for round in 0..n_rounds {
+            for (i, (preset, params)) in presets.iter().zip(&batches).enumerate() {
+                b.lane_stats();
+                let label = format!("{} {preset} ({}/{n_rounds})", b.name(), round + 1);
+                let (out, wall) = timed_run(b.as_ref(), params, &label)?;
+                let lanes = b.lane_stats();
+                walls[i].push(wall);
+                if round == 0 {
+                    firsts.push((out, lanes));
+                }
+            }
+        }
+        // paper-fig15's rate: the median of all its rounds (the selection may name it twice).
+        let paper: Vec<f64> = presets
+            .iter()
+            .zip(&walls)
+            .filter(|(p, _)| **p == "paper-fig15")
+            .flat_map(|(_, w)| w.iter().map(|w| samples as f64 / w))
+            .collect();
+        let paper_rate = (!paper.is_empty()).then(|| median(&paper));
+        for (((preset, params), reference), ((out, lanes), rounds)) in presets
+            .iter()
+            .zip(&batches)
+            .zip(&references)
+            .zip(firsts.into_iter().zip(&walls))
+        {
+            let wall = median(rounds);
             let k = reference.len();
             let train = scenario(preset)?.resolve()?;
             let acc = crate::accuracy::compare(Some(&train), &params[..k], reference, &out[..k]);
@@ -268,9 +304,13 @@ pub fn run(
                 "wall_s": wall,
                 "steps_per_s": rate,
                 "startups_per_s": samples as f64 / wall,
+                "wall_s_rounds": rounds,
                 "failed": failed,
                 "accuracy": accuracy_summary(&acc),
             });
+            if let Some(p) = paper_rate {
+                r["share_of_paper_fig15"] = json!(samples as f64 / wall / p);
+            }
             if let Some((useful, dispatched)) = lanes.filter(|l| l.1 > 0) {
                 r["lane_utilisation"] = json!(useful as f64 / dispatched as f64);
             }
@@ -316,6 +356,26 @@ pub fn run(
         "gpu_over_cpu": ratios,
         "cpu_over_cpu_scalar": cpu_over_scalar,
     }))
+}
+
+/// The median of `x` (the mean of the middle two for an even count); `x` not empty.
+fn median(x: &[f64]) -> f64 {
+    let mut v = x.to_vec();
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+/// The bench's rounds: 1 to 100; the error names the field.
+pub fn check_rounds(rounds: usize) -> Result<()> {
+    if !(1..=100).contains(&rounds) {
+        return Err(crate::error::invalid("rounds", rounds, "1 to 100"));
+    }
+    Ok(())
 }
 
 /// The range of a jittered batch: 1 to 1e7 samples, a relative jitter in [0, 0.5); errors

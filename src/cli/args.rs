@@ -212,6 +212,10 @@ pub enum Command {
         /// Seed of the jitter.
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// Timed rounds, interleaved (each runs every preset once); a preset's rate is the
+        /// median of its rounds (1 to 100).
+        #[arg(long, default_value_t = 1)]
+        rounds: usize,
         /// Accepted for symmetry with the other commands: bench always prints JSON.
         #[arg(long)]
         json: bool,

@@ -700,3 +700,55 @@ fn cli_bad_events_exit_2_naming_the_key_and_write_nothing() {
         assert!(!trace.exists(), "case {i}: nothing written");
     }
 }
+
+/// `torsim bench --rounds`: out of 1 to 100 exits 2 naming the key; with three rounds each
+/// result's rate is its samples over the median of the three walls it lists (computed here),
+/// and `paper-fig15`'s share of itself is 1.
+#[test]
+fn bench_rounds_report_the_median_and_the_share() {
+    let out = torsim(&["bench", "--rounds", "0", "--samples", "2"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("rounds") && err.contains("1 to 100"), "{err}");
+    let out = torsim(&[
+        "bench",
+        "--rounds",
+        "3",
+        "--samples",
+        "2",
+        "--backend",
+        "cpu-scalar",
+        "--preset",
+        "paper-fig15",
+        "--preset",
+        "sync-fault-bc",
+    ]);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let results = v["backends"][0]["results"].as_array().unwrap();
+    let rate = |r: &serde_json::Value| {
+        let mut w: Vec<f64> = r["wall_s_rounds"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        assert_eq!(w.len(), 3);
+        w.sort_by(f64::total_cmp);
+        2.0 / w[1]
+    };
+    for r in results {
+        let want = rate(r);
+        let got = r["startups_per_s"].as_f64().unwrap();
+        assert!((got - want).abs() <= 1e-12 * want, "{got} against {want}");
+    }
+    let paper = rate(&results[0]);
+    assert_eq!(results[0]["share_of_paper_fig15"].as_f64(), Some(1.0));
+    let share = results[1]["share_of_paper_fig15"].as_f64().unwrap();
+    assert!((share - rate(&results[1]) / paper).abs() <= 1e-12 * share);
+}

@@ -296,12 +296,14 @@ pub fn run(cli: Cli) -> Result<()> {
             samples,
             jitter,
             seed,
+            rounds,
             json: _,
         } => cmd_bench(
             &backend,
             crate::bench::Selection {
                 presets: preset,
                 step_control,
+                rounds,
             },
             precision,
             (samples, jitter, seed),

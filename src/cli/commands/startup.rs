@@ -206,6 +206,7 @@ pub(super) fn cmd_bench(
     (samples, jitter, seed): (usize, f64, u64),
 ) -> Result<()> {
     crate::bench::check_batch(samples, jitter)?;
+    crate::bench::check_rounds(selection.rounds)?;
     let (backends, notices) = if backend.is_empty() {
         crate::bench::all_backends()?
     } else {
