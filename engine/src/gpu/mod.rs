@@ -649,19 +649,23 @@ impl GpuContext {
         // Every attempt advances a fixed-step sample by one tick; an adaptive one by at least
         // one tick or one rejection (and each rejection follows a growth or the first step),
         // so twice the ticks bound the attempts. A lane runs its samples one after another,
-        // each from the start of a dispatch: the dispatches of the busiest lane are bounded by
-        // the sum over all samples (a bound, not an estimate: the loop ends on the done count).
+        // each from the start of a dispatch, and a winding model's switching (an event's, or
+        // the field's by speed) ends its lane's dispatch: the dispatches of the busiest lane
+        // are bounded by the sum over all samples (a bound, not an estimate: the loop ends on
+        // the done count).
         let spd = ctrl.steps_per_dispatch as u64;
         let dispatches: u64 = gp
             .iter()
-            .map(|p| {
+            .enumerate()
+            .map(|(k, p)| {
                 let attempts = if p.adaptive != 0 {
                     2 * p.max_ticks as u64 + 1
                 } else {
                     // A composed step: one attempt a substep.
                     p.max_ticks as u64 * p.stages.max(1) as u64
                 };
-                attempts.div_ceil(spd).max(1) + 1
+                let switchings = gw.get(k).map_or(0, |w| w.n_switches as u64 + 1);
+                attempts.div_ceil(spd).max(1) + 1 + switchings
             })
             .sum();
         let groups = (lanes as u32).div_ceil(WORKGROUP_SIZE);

@@ -631,3 +631,31 @@ fn gpu_f64_agrees_with_cpu_f64_on_winding_presets() {
         );
     }
 }
+
+/// A switching ends its lane's dispatch (the kernel takes it after the dispatch's loop), so a
+/// lone sample with fixed steps and two switchings can need two dispatches more than its steps
+/// alone: `induction-bus-transfer` at fixed 50 us steps on one lane, its breaker opening after
+/// step 56,321 (= 55 x 1,024 + 1) and closing 1,025 steps later, runs 56 + 2 + 23 dispatches
+/// of at most 1,024 steps where its 80,000 steps alone take 79. It runs to its end, `t_end /
+/// dt` = 80,000 steps (4 s / 50 us), and agrees with the CPU's f32 path on its peak coupling
+/// torque to the cross-check's 1e-3. (The host's bound on dispatches, 79 + 1 without the
+/// switchings, failed it.)
+#[test]
+fn a_lone_sample_with_switchings_runs_to_its_end_on_the_gpu() {
+    let Some(g) = gpu() else { return };
+    let mut s = Scenario::preset("induction-bus-transfer").unwrap();
+    s.simulation.step_control = "fixed".into();
+    s.events[0].t_s = 56_321.0 * 50e-6;
+    s.events[0].duration_s = Some(1_025.0 * 50e-6);
+    let t = s.resolve().unwrap();
+    let params = vec![SolverParams::from_train(&t)];
+    let out = g.run(&params).unwrap();
+    assert_eq!(out[0].status, torsim_engine::solver::Status::Ok);
+    assert_eq!(out[0].steps, 80_000);
+    let cpu = CpuF32.run(&params).unwrap();
+    let (a, b) = (
+        out[0].metrics.max_coupling_torque_pct,
+        cpu[0].metrics.max_coupling_torque_pct,
+    );
+    assert!((a - b).abs() <= 1e-3 * b, "{a} against {b}");
+}
