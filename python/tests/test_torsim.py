@@ -11,6 +11,7 @@ import _thread
 import json
 import math
 import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -300,6 +301,10 @@ def test_evaluate_releases_the_gil_and_stops_on_keyboard_interrupt():
 
     counter = threading.Thread(target=count)
     counter.start()
+    # interrupt_main does nothing where SIGINT is not Python's (a process started in the
+    # background by a shell without job control inherits it ignored): Python's own handler
+    # for the test's duration.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     timer = threading.Timer(2.0, _thread.interrupt_main)
     timer.start()
     try:
@@ -309,6 +314,7 @@ def test_evaluate_releases_the_gil_and_stops_on_keyboard_interrupt():
         stop.set()
         counter.join()
         timer.cancel()
+        signal.signal(signal.SIGINT, previous)
     # How soon it stops (one work unit: a CPU chunk of 2048 start-ups) is measured by
     # python/benches/interrupt_latency.py, not asserted here.
     # The other Python thread ran while the batch held no GIL.
