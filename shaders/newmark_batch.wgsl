@@ -769,7 +769,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     // Step control (engine/src/solver/newmark.rs): steps of dt_min 2^level, time in dt_min ticks.
     var dt = P.dt;
     if (adaptive) { dt = ldexp(P.dt_min, i32(s.level)); }
-    // A composed step, resumed at its substep.
+    // A composed step's substep length (a dispatch now ends only at a step's end, so this is
+    // the first substep's; `s.sub` and `s.w0_c`, `s.a0_c` stay in the state, as on the CPU).
     if (STEP_STAGES > 1u) { dt = P.dt * substep_factor(s.sub); }
     set_step(dt);
     // Adaptive steps: the step's constants are due anew (a rejection, a level chosen or grown,
