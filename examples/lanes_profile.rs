@@ -2,7 +2,7 @@
 //! metrics observer (a development probe for `solver::batch`):
 //! `cargo run --release --example lanes_profile -- paper-fig15 64 [fixed|adaptive] [half]`,
 //! `half` one of `scalar-metrics`, `scalar-bare`, `lanes-metrics`, `lanes-bare` to run only
-//! that one (for profiles).
+//! that one (for profiles). The first argument may be a scenario file (`*.toml`).
 use torsim::{
     bench::jittered_trains,
     engine::simulate,
@@ -18,7 +18,12 @@ fn main() {
     let n: usize = args.next().and_then(|s| s.parse().ok()).unwrap_or(64);
     let ctl = args.next();
     let only = args.next();
-    let mut sc = Scenario::preset(&name).expect("preset");
+    let mut sc = if name.ends_with(".toml") {
+        let text = std::fs::read_to_string(&name).expect("scenario file");
+        Scenario::from_toml_str(&text, &name).expect("scenario")
+    } else {
+        Scenario::preset(&name).expect("preset")
+    };
     if let Some(c) = &ctl {
         sc.simulation.step_control = c.clone();
     }

@@ -1,6 +1,7 @@
 //! Runs one preset many times on one thread, with and without the metrics observer (for
 //! profiling the integrator): `cargo run --release --example profile_one -- paper-fig15 200`;
 //! a third argument `metrics` or `integrator` runs only that half (for instruction counts).
+//! The first argument may be a scenario file (`*.toml`).
 use torsim::{
     engine::simulate,
     model::SolverParams,
@@ -14,10 +15,13 @@ fn main() {
     let reps: usize = args.next().and_then(|s| s.parse().ok()).unwrap_or(200);
     let only = args.next();
     let run = |half: &str| only.as_deref().is_none_or(|o| o == half);
-    let train = Scenario::preset(&name)
-        .expect("preset")
-        .resolve()
-        .expect("valid");
+    let scenario = if name.ends_with(".toml") {
+        let text = std::fs::read_to_string(&name).expect("scenario file");
+        Scenario::from_toml_str(&text, &name).expect("scenario")
+    } else {
+        Scenario::preset(&name).expect("preset")
+    };
+    let train = scenario.resolve().expect("valid");
     let p = SolverParams::<f64>::from_train(&train);
     if run("metrics") {
         let t0 = std::time::Instant::now();

@@ -70,6 +70,10 @@ struct Eval {
     // Elastic stiffness dT_s/dq and total damping dT/dq' of each element.
     ks: array<real, MAX_NODES>,
     c: array<real, MAX_NODES>,
+    // The damping coefficient's slopes in the element's own twist and in the motor speed
+    // (the total torque's rate has a term (dc/dt) q').
+    c_q: array<real, MAX_NODES>,
+    c_w: array<real, MAX_NODES>,
     // Motor torque slopes in the motor speed and in the phase.
     tm_w: real,
     tm_th: real,
@@ -327,6 +331,8 @@ fn evaluate(q: array<real, MAX_NODES>, v: array<real, MAX_NODES>, x: array<real,
             ts_i = nr * t_s;
             e.ks[i] = nr * nr * k_s;
             e.c[i] = nr * nr * c_eq + P.damping[i];
+            e.c_q[i] = nr * nr * nr * dceq_ddelta;
+            e.c_w[i] = nr * nr * dceq_dw0;
             t_i = nr * (t_s + c_eq * rate) + P.damping[i] * v[i];
             k_i = nr * nr * ((k_s + dceq_ddelta * rate) * b + c_eq * g) + P.damping[i] * g;
             m_i = nr * dceq_dw0 * rate * g;
@@ -341,6 +347,8 @@ fn evaluate(q: array<real, MAX_NODES>, v: array<real, MAX_NODES>, x: array<real,
             ts_i = P.stiffness[i] * q[i];
             e.ks[i] = P.stiffness[i];
             e.c[i] = P.damping[i] + c_law;
+            e.c_q[i] = 0.0;
+            e.c_w[i] = dc_dw0;
             t_i = ts_i + (P.damping[i] + c_law) * v[i];
             k_i = K.k_lin[i] + c_law * g;
             m_i = dc_dw0 * v[i] * g;
@@ -544,6 +552,11 @@ fn substep_factor(k: u32) -> real {
 // The step's constants at dt: the train's (b = dt^2/4, g = dt/2), a winding model's flux
 // constants for the connection in use.
 fn set_step(dt: real) {
+    // The explicit step solves the bare inertia matrix (b = g = 0).
+    if (STEP_EXPLICIT != 0u) {
+        make_consts(0.0, 0.0);
+        return;
+    }
     make_consts(0.25 * dt * dt, 0.5 * dt);
     if (WINDINGS != 0u) { make_wind_consts(0.5 * dt); }
 }
@@ -598,7 +611,7 @@ fn observe(s: ptr<function, State>, step: u32, t: real, dt: real, x: array<real,
         let ts = e.t_s[i];
         let dts = e.ks[i] * v;
         let tt = e.t[i];
-        let dtt = dts + e.c[i] * x[i];
+        let dtt = dts + e.c[i] * x[i] + (e.c_q[i] * v + e.c_w[i] * x[0]) * v;
         let frac = P.sub_inertia_fraction[i];
         let lpart = sub[i] - frac * load_tot;
         let dy = ts - (frac * tm + lpart);
@@ -700,6 +713,52 @@ fn observe(s: ptr<function, State>, step: u32, t: real, dt: real, x: array<real,
     (*s).prev_t = t;
 }
 
+// The series solve's guess at twists q: the rubber takes almost all of a twist change from
+// the last solve (`series_guess` in engine/src/solver/step.rs).
+fn series_guess(s: ptr<function, State>, q: array<real, MAX_NODES>) -> array<real, MAX_COUPLINGS> {
+    var guess: array<real, MAX_COUPLINGS>;
+    for (var j = 1u; j < N_NODES; j++) {
+        if (has(j, TOPO_COUPLING)) {
+            let sl = slot_of(j);
+            guess[sl] = (*s).d_prev[sl] + P.ratio[j] * (q[j] - (*s).q_prev[sl]);
+        }
+    }
+    return guess;
+}
+
+fn series_remember(s: ptr<function, State>, q: array<real, MAX_NODES>, e: Eval) {
+    (*s).d_prev = e.d;
+    for (var j = 1u; j < N_NODES; j++) {
+        if (has(j, TOPO_COUPLING)) { (*s).q_prev[slot_of(j)] = q[j]; }
+    }
+}
+
+struct Stage {
+    v: array<real, MAX_NODES>,
+    a: array<real, MAX_NODES>,
+    slip: real,
+}
+
+// One stage of the explicit step at c seconds after the step's start, along the previous
+// stage's rates (v, a) and slip (`rk4_stage` in engine/src/solver/step.rs).
+fn rk4_stage(s: ptr<function, State>, c: real, v: array<real, MAX_NODES>, a: array<real, MAX_NODES>,
+             slip: real) -> Stage {
+    var st: Stage;
+    var q: array<real, MAX_NODES>;
+    for (var j = 0u; j < N_NODES; j++) {
+        if (j > 0u) { q[j] = (*s).q[j] + c * v[j]; }
+        st.v[j] = (*s).v[j] + c * a[j];
+    }
+    let sc = sin_cos((*s).theta + P.phase_k * c * slip);
+    var zero: array<real, MAX_NODES>;
+    let e = evaluate(q, st.v, zero, sc.x, sc.y, series_guess(s, q));
+    series_remember(s, q, e);
+    for (var j = 0u; j < N_NODES; j++) { st.a[j] = -e.dx[j]; }
+    let slip0 = (P.phase_w - (*s).v_hi[0]) - (*s).v_lo[0];
+    st.slip = slip0 - c * a[0];
+    return st;
+}
+
 fn finite(x: real) -> bool {
     // NaN fails both comparisons; +-inf fails the bound.
     return abs(x) <= 3.0e38;
@@ -798,6 +857,60 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         var failed = false;
         loop {
             attempts = attempts + 1u;
+            if (STEP_EXPLICIT != 0u) {
+                // The explicit step (`step_rk4` in engine/src/solver/step.rs): the classical
+                // Runge-Kutta method of order 4, the start's accelerations the first stage, an
+                // evaluation at the new state the observer's forces and the next first stage.
+                let w0_old = s.v[0];
+                let a0_old = s.a[0];
+                let slip1 = (P.phase_w - s.v_hi[0]) - s.v_lo[0];
+                let v1 = s.v;
+                let a1 = s.a;
+                let hh = 0.5 * dt;
+                let st2 = rk4_stage(&s, hh, v1, a1, slip1);
+                let st3 = rk4_stage(&s, hh, st2.v, st2.a, st2.slip);
+                let st4 = rk4_stage(&s, dt, st3.v, st3.a, st3.slip);
+                let sixth = dt * (1.0 / 6.0);
+                let fold_now = (s.step + 1u) % FOLD_STEPS == 0u;
+                var fin = true;
+                var q_new: array<real, MAX_NODES>;
+                for (var j = 0u; j < N_NODES; j++) {
+                    let dq = sixth * (v1[j] + 2.0 * (st2.v[j] + st3.v[j]) + st4.v[j]);
+                    let dv = sixth * (a1[j] + 2.0 * (st2.a[j] + st3.a[j]) + st4.a[j]);
+                    if (j > 0u) { s.q_lo[j] = s.q_lo[j] + dq; }
+                    s.v_lo[j] = s.v_lo[j] + dv;
+                    if (fold_now) {
+                        if (j > 0u) {
+                            let tq = s.q_hi[j] + s.q_lo[j];
+                            s.q_lo[j] = s.q_lo[j] - (tq - s.q_hi[j]);
+                            s.q_hi[j] = tq;
+                        }
+                        let tv = s.v_hi[j] + s.v_lo[j];
+                        s.v_lo[j] = s.v_lo[j] - (tv - s.v_hi[j]);
+                        s.v_hi[j] = tv;
+                    }
+                    if (j > 0u) { s.q[j] = s.q_hi[j] + s.q_lo[j]; }
+                    s.v[j] = s.v_hi[j] + s.v_lo[j];
+                    fin = fin && finite(s.q[j]) && finite(s.v[j]);
+                }
+                let dth = P.phase_k * sixth * (slip1 + 2.0 * (st2.slip + st3.slip) + st4.slip);
+                let ph = advance_phase(s.theta_hi, s.theta_lo, dth);
+                s.theta_hi = ph.x;
+                s.theta_lo = ph.y;
+                s.theta = ph.z;
+                fin = fin && finite(s.theta);
+                let sc = sin_cos(s.theta);
+                var zero: array<real, MAX_NODES>;
+                e = evaluate(s.q, s.v, zero, sc.x, sc.y, series_guess(&s, s.q));
+                series_remember(&s, s.q, e);
+                for (var j = 0u; j < N_NODES; j++) { x[j] = -e.dx[j]; }
+                s.a = x;
+                if (!fin) { s.status = STATUS_NON_FINITE; failed = true; break; }
+                w0_s = w0_old;
+                a0_s = a0_old;
+                dt_s = dt;
+                break;
+            }
             if (adaptive) {
                 // The largest step the excitation and the end time allow.
                 var lv = s.level;

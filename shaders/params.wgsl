@@ -183,6 +183,8 @@ override MAIN: u32 = 1u;
 override STEP_ADAPTIVE: u32 = 0u;
 // Average-acceleration solves a step: 1, or 5 for the composed step (Suzuki's fractal).
 override STEP_STAGES: u32 = 1u;
+// 1: the explicit step (classical Runge-Kutta of order 4), 0: Newmark with Newton.
+override STEP_EXPLICIT: u32 = 0u;
 // Motor model of the pipeline's start-ups: 1 by its windings, 0 by its curves.
 override WINDINGS: u32 = 0u;
 // What a winding model's start-ups can reach (1: the code is compiled in): a faulted stator,

@@ -293,7 +293,8 @@ fn cli_simulate_json_has_exactly_the_spec_keys() {
     got.sort();
     assert_eq!(got, want);
     assert_eq!(v["status"], "ok");
-    assert_eq!(v["solver"]["dt_s"], 5e-4);
+    // The paper presets' explicit order-4 step (README, "Integrators").
+    assert_eq!(v["solver"]["dt_s"], 2e-3);
     // SPEC.md section 6: 3.7 deg within 3 %.
     let pp = v["metrics"]["max_pp_deflection_deg"].as_f64().unwrap();
     assert!((pp / 3.7 - 1.0).abs() <= 0.03, "{pp}");
@@ -631,8 +632,33 @@ fn cli_bad_events_exit_2_naming_the_key_and_write_nothing() {
             &["simulation.start", "\"sideways\"", "\"rest\" or \"running\""],
         ),
         (
+            INDUCTION_MOTOR.replace("[simulation]\n", "[simulation]\nintegrator = \"gauss2\"\n"),
+            &["simulation.integrator", "\"gauss2\"", "\"newmark\", \"newmark4\" or \"rk4\""],
+        ),
+        (
             INDUCTION_MOTOR.replace("[simulation]\n", "[simulation]\nintegrator = \"rk4\"\n"),
-            &["simulation.integrator", "\"rk4\"", "\"newmark\" or \"newmark4\""],
+            &["simulation.integrator", "\"rk4\"", "its flux equations need the implicit step"],
+        ),
+        (
+            "[simulation]\nintegrator = \"rk4\"\nstep_control = \"adaptive\"\n".to_string(),
+            &["simulation.integrator", "\"rk4\"", "fixed steps only"],
+        ),
+        (
+            "[simulation]\nintegrator = \"rk4\"\ndt_s = 3e-3\n".to_string(),
+            &["simulation.dt_s", "0.003", "(0, 0.0025] s", "at least 4 steps a cycle"],
+        ),
+        (
+            // The 2-casing gearbox's highest mode is 1,823 Hz: w dt = 22.9 at 2 ms.
+            std::fs::read_to_string(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/scenarios/general-gearbox-2casing.toml"
+            ))
+            .unwrap()
+            .replace(
+                "step_control = \"adaptive\"",
+                "step_control = \"fixed\"\nintegrator = \"rk4\"\ndt_s = 2e-3",
+            ),
+            &["simulation.dt_s", "0.002", "(0, 8.729e-5] s", "highest mode, 1823.2 Hz"],
         ),
         (
             "[simulation]\nintegrator = \"newmark4\"\nstep_control = \"adaptive\"\n".to_string(),

@@ -262,7 +262,10 @@ fn csv_and_parquet_designs_agree_and_carry_their_columns() {
 #[test]
 fn a_failed_start_up_keeps_its_row_and_invalid_rows_can_be_kept() {
     let dir = scratch("failed");
-    let scenario = Scenario::preset("paper-fig17").unwrap();
+    let mut scenario = Scenario::preset("paper-fig17").unwrap();
+    // Newmark: the explicit step refuses row b's train as an input (its 130 kHz mode).
+    scenario.simulation.integrator = "newmark".into();
+    scenario.simulation.dt_s = 5e-4;
     let j1 = Study::nominal(&scenario)
         .unwrap()
         .nominal_value("test", "train.motor_inertia_kgm2")

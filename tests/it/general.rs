@@ -111,6 +111,10 @@ fn explicit_form(name: &str) -> String {
         c.dynamic_magnifier,
         c.damping_floor_hz,
     );
+    t += &format!(
+        "[simulation]\nintegrator = \"{}\"\ndt_s = {:?}\n",
+        s.simulation.integrator, s.simulation.dt_s
+    );
     t += "[absorber]\nstiffness_rule = \"ring\"\n";
     let on = a.placement.unwrap().rings();
     for (i, (ring, node)) in [("motor_ring", "motor"), ("compressor_ring", "compressor")]

@@ -629,6 +629,9 @@ pub struct Topology {
     /// Average-acceleration solves a step (`SolverParams::stages`; a plain step's pipeline
     /// holds no composition code).
     pub stages: u32,
+    /// 1: the explicit step (`integrator = "rk4"`, `SolverParams::explicit`): the pipeline
+    /// holds no Newton code, a Newmark pipeline no explicit code.
+    pub explicit: u32,
     /// 1: the motor is modelled by its windings (the pipeline binds [`GpuWindings`] and
     /// [`GpuWindState`] and integrates them), 0: the curves model (none of that code).
     pub windings: u32,
@@ -695,6 +698,7 @@ impl Topology {
             fatigue_node,
             adaptive: p.adaptive as u32,
             stages: p.stages,
+            explicit: p.explicit as u32,
             windings: p.has_windings as u32,
             wind_fault: (p.has_windings
                 && w_modes().any(|m| {
@@ -716,6 +720,7 @@ impl Topology {
             ("MAIN".to_string(), self.main as f64),
             ("STEP_ADAPTIVE".to_string(), self.adaptive as f64),
             ("STEP_STAGES".to_string(), self.stages as f64),
+            ("STEP_EXPLICIT".to_string(), self.explicit as f64),
             ("WINDINGS".to_string(), self.windings as f64),
             ("WIND_FAULT".to_string(), self.wind_fault as f64),
             ("WIND_STAR".to_string(), self.wind_star as f64),
@@ -1308,6 +1313,10 @@ pub fn params_wgsl(precision: Precision) -> String {
          fractal).\n",
     );
     s.push_str("override STEP_STAGES: u32 = 1u;\n");
+    s.push_str(
+        "// 1: the explicit step (classical Runge-Kutta of order 4), 0: Newmark with Newton.\n",
+    );
+    s.push_str("override STEP_EXPLICIT: u32 = 0u;\n");
     s.push_str("// Motor model of the pipeline's start-ups: 1 by its windings, 0 by its curves.\n");
     s.push_str("override WINDINGS: u32 = 0u;\n");
     s.push_str(

@@ -616,7 +616,7 @@ impl<F: Real> MetricsObserver<F> {
             let ts = s.elastic_torque[i];
             let dts = s.elastic_stiffness[i] * v;
             let tt = s.torque[i];
-            let dtt = dts + s.damping[i] * s.twist_acc[i];
+            let dtt = dts + s.damping[i] * s.twist_acc[i] + s.damping_rate[i] * v;
             let frac = p.sub_inertia_fraction[i];
             let lpart = self.rigid.load_beyond_n::<F, N>(s, i) - frac * load_tot;
             let dy = ts - (frac * s.motor_torque + lpart);

@@ -490,6 +490,8 @@ pub struct SolverParams<F> {
     /// Substeps of one step: 1, the average-acceleration step; 5, that step composed in
     /// Suzuki's fractal (order 4).
     pub stages: u32,
+    /// The explicit step (`integrator = "rk4"`, [`crate::solver`] docs, "Explicit step").
+    pub explicit: bool,
     /// Smallest step `dt_max / 2^levels` [s]: the time quantum, `t = ticks dt_min` (fixed
     /// steps: `dt`).
     pub dt_min: F,
@@ -763,6 +765,7 @@ impl<F: Real> SolverParams<F> {
             dt: F::c(t.simulation.dt_s),
             adaptive: t.simulation.adaptive,
             stages: t.simulation.integrator.stages(),
+            explicit: t.simulation.integrator.explicit(),
             dt_min: F::c(t.simulation.dt_min_s),
             levels: t.simulation.levels,
             level0: (t.simulation.dt_s / t.simulation.dt_min_s).log2().round() as u32,

@@ -345,12 +345,20 @@ pub struct Ring {
 ///   and accuracy: README, "Integrators". A scenario may not combine it with an event that
 ///   switches the stator's supply or connection (`scenario::resolve`: the step after a
 ///   switching starts from the acceleration before it, a first-order error).
+/// - `Rk4`: the classical explicit Runge-Kutta method of order 4, four force evaluations a
+///   step and no Newton ([`crate::solver`] docs, "Explicit step"); fixed steps, a curves
+///   motor, and a step that resolves the train's highest mode (`w_max dt <= 1`). The paper
+///   presets' default (2 ms; `paper-fig10` 1 ms): SPEC.md 4.1's targets at 2.8 times
+///   Newmark's start-ups/s on the CPU (README, "Integrators").
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 pub enum Integrator {
     /// Newmark average acceleration, one solve a step.
     Newmark,
     /// Five average-acceleration substeps a step, order 4.
     Newmark4,
+    /// The classical explicit Runge-Kutta method of order 4 (four force evaluations a
+    /// step, no Newton), for trains whose highest mode the step resolves.
+    Rk4,
 }
 
 impl Integrator {
@@ -359,7 +367,13 @@ impl Integrator {
         match self {
             Integrator::Newmark => 1,
             Integrator::Newmark4 => 5,
+            Integrator::Rk4 => 1,
         }
+    }
+
+    /// An explicit method (no Newton iteration, a step bounded by the train's highest mode).
+    pub fn explicit(self) -> bool {
+        self == Integrator::Rk4
     }
 }
 

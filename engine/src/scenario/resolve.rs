@@ -29,6 +29,7 @@ pub(super) fn resolve(s: &Scenario) -> Result<Train> {
         running_start(&t)?;
     }
     composed_step(&t)?;
+    explicit_step(&t)?;
     Ok(t)
 }
 
@@ -122,6 +123,46 @@ fn composed_step(t: &Train) -> Result<()> {
         )),
         None => Ok(()),
     }
+}
+
+/// The explicit step's bound on the highest mode: `w_max dt` at most this (RK4's stability
+/// interval on the imaginary axis is `2 sqrt(2)`; at 1 a free vibration of that mode loses
+/// 0.6 % of its amplitude a step, at the 0.23 of `paper-fig15`'s 18.2 Hz mode at 2 ms
+/// 2e-6).
+pub const RK4_MODE_BOUND: f64 = 1.0;
+
+/// `[simulation] integrator = "rk4"`: a motor modelled by its curves (the windings' flux
+/// equations carry the stator's decay and line-frequency transients, for an implicit step),
+/// and a step that resolves the train's highest mode, `w_max dt <= RK4_MODE_BOUND` (modes of
+/// the linearised train, its rings included).
+fn explicit_step(t: &Train) -> Result<()> {
+    if !t.simulation.integrator.explicit() {
+        return Ok(());
+    }
+    if t.motor.windings.is_some() {
+        return Err(invalid(
+            "simulation.integrator",
+            "\"rk4\"",
+            "\"newmark\" or \"newmark4\" with a motor modelled by its windings (its flux \
+             equations need the implicit step)",
+        ));
+    }
+    let eig = crate::model::LinearModel::from_train(t).eigen()?;
+    let f_max = eig.frequencies_hz.iter().copied().fold(0.0, f64::max);
+    let w_max = std::f64::consts::TAU * f_max;
+    let dt = t.simulation.dt_s;
+    if w_max * dt > RK4_MODE_BOUND {
+        return Err(invalid(
+            "simulation.dt_s",
+            dt,
+            &format!(
+                "(0, {:.3e}] s with integrator = \"rk4\": the train's highest mode, {f_max:.1} \
+                 Hz, needs w dt <= {RK4_MODE_BOUND} (or integrator = \"newmark\")",
+                RK4_MODE_BOUND / w_max
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// `[simulation] start = "running"`: a motor modelled by its windings, in its running
@@ -333,11 +374,20 @@ pub(super) fn simulation(s: &SimulationSpec, f_l: f64) -> Result<Simulation> {
             ))
         }
         "newmark4" => Integrator::Newmark4,
+        "rk4" if adaptive => {
+            return Err(invalid(
+                "simulation.integrator",
+                "\"rk4\"",
+                "\"newmark\" with step_control = \"adaptive\" (the explicit step takes fixed \
+                 steps only)",
+            ))
+        }
+        "rk4" => Integrator::Rk4,
         other => {
             return Err(invalid(
                 "simulation.integrator",
                 format!("\"{other}\""),
-                "\"newmark\" or \"newmark4\"",
+                "\"newmark\", \"newmark4\" or \"rk4\"",
             ))
         }
     };
@@ -407,14 +457,22 @@ pub(super) fn simulation(s: &SimulationSpec, f_l: f64) -> Result<Simulation> {
             tol,
         )
     } else {
-        let dt_max = 1.0 / (10.0 * 2.0 * f_l);
+        // The order-4 steps resolve the excitation at standstill with fewer steps a cycle.
+        let per_cycle = if integrator == Integrator::Newmark {
+            10.0
+        } else {
+            4.0
+        };
+        let dt_max = 1.0 / (per_cycle * 2.0 * f_l);
         let dt = within("simulation.dt_s", s.dt_s, 0.0, dt_max, true, false).map_err(|_| {
             invalid(
                 "simulation.dt_s",
                 s.dt_s,
                 &format!(
-                    "(0, {dt_max}] s: at least 10 steps a cycle of 2 x line frequency ({} Hz)",
-                    2.0 * f_l
+                    "(0, {dt_max}] s: at least {per_cycle} steps a cycle of 2 x line frequency \
+                     ({} Hz) with integrator = \"{}\"",
+                    2.0 * f_l,
+                    s.integrator
                 ),
             )
         })?;

@@ -636,7 +636,8 @@ pub struct SimulationSpec {
     /// `dt_max_s / 2^k` (the first the largest at or below `dt_s`).
     pub step_control: String,
     /// `"newmark"` (the default): the paper's average-acceleration step; `"newmark4"`: that
-    /// step composed to order 4 (`model::train::Integrator`), fixed steps only.
+    /// step composed to order 4 (`model::train::Integrator`), fixed steps only; `"rk4"`: the
+    /// classical explicit Runge-Kutta method of order 4, fixed steps, curves motors.
     pub integrator: String,
     /// Time step [s] (adaptive: the first step).
     pub dt_s: f64,

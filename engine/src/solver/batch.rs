@@ -63,6 +63,7 @@ pub struct ShapeKey {
     coupling_kind: [[bool; 2]; C],
     adaptive: bool,
     stages: u32,
+    explicit: bool,
 }
 
 impl ShapeKey {
@@ -85,6 +86,7 @@ impl ShapeKey {
             }),
             adaptive: p.adaptive,
             stages: p.stages,
+            explicit: p.explicit,
         }
     }
 }

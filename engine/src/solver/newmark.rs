@@ -105,6 +105,21 @@
 //! their ill-conditioned pull-in follows it, so the backends part; they keep fixed steps
 //! (README, "Electrical events").
 //!
+//! # Explicit step
+//!
+//! `[simulation] integrator = "rk4"` replaces the Newmark step by the classical Runge-Kutta
+//! method of order 4 on `q' = v`, `v' = x(q, v, theta)`, `theta' = phase_k (phase_w - v_0)`
+//! (`step::step_rk4`, and `STEP_EXPLICIT` in the WGSL kernel). The accelerations of a state
+//! are the Newton update of the residual at `x = 0` with the constants of `b = g = 0`: the
+//! same `evaluate` with the bare inertia matrix in the elimination (the initial
+//! accelerations at rest are found this way for every integrator). A step takes four
+//! evaluations: its start's accelerations are the last step's end's, three give the stages,
+//! one at the new state gives the accelerations and forces the observer sees (exact there,
+//! not extrapolated) and the next step's first stage. The phase's stages advance by the
+//! previous stage's slip, the phase itself by the stages' weighted slip, split as Newmark's.
+//! Fixed steps only, a curves motor only, and `w_max dt <= 1` on the train's highest mode
+//! (`scenario::resolve`). Measured cost and accuracy: README, "Integrators".
+//!
 //! Decisions where SPEC.md is silent: the cap of 20 steps per excitation cycle is there
 //! because the local estimate does not see the error that decides `t_pullin_s`: the phase of
 //! the motor's speed ripple at twice the slip frequency, accumulated over the whole run-up
@@ -179,6 +194,10 @@ pub struct StepState<F, const N: usize = MAX_NODES> {
     pub torque: [F; N],
     /// Element total damping coefficients `dT/dq'` at the evaluation [N m s/rad].
     pub damping: [F; N],
+    /// Their rates `dc/dt` along the motion (a rubber's tangent stiffness and the damping
+    /// laws' frequency change) [N m/rad]: the total torque's rate is
+    /// `k_s q' + c q'' + (dc/dt) q'`.
+    pub damping_rate: [F; N],
     /// Load torque on each node [N m] (acts as `-T_L`).
     pub load: [F; N],
     /// Rubber share of each coupling slot's physical twist [rad].
@@ -229,6 +248,7 @@ impl<F: Real, const N: usize> StepState<F, N> {
             elastic_torque: wide(&self.elastic_torque),
             torque: wide(&self.torque),
             damping: wide(&self.damping),
+            damping_rate: wide(&self.damping_rate),
             load: wide(&self.load),
             rubber_deflection: self.rubber_deflection,
             motor_torque: self.motor_torque,

@@ -270,6 +270,10 @@ lane_struct! {
         dwexc_dx0: T,
         t: [T; N],
         c: [T; N],
+        /// The slopes of each element's damping coefficient `c` in its own twist and in the
+        /// motor speed (the torque rate's `dc/dt q'` term, [`StepState::damping_rate`]).
+        c_q: [T; N],
+        c_w: [T; N],
         t_l: [T; N],
         t_m: T,
         w_exc: T,
@@ -452,6 +456,8 @@ pub(super) fn evaluate<T: ln::Num, const N: usize, P: Shape>(
             ks_i = nr * nr * k_s;
             t_i = nr * (t_s + c_eq * rate) + c_el * v[i];
             c_i = nr * nr * c_eq + c_el;
+            e.c_q[i] = nr * nr * nr * dceq_ddelta;
+            e.c_w[i] = nr * nr * dceq_dw0;
             k_i = nr * nr * ((k_s + dceq_ddelta * rate) * b + c_eq * g) + c_el * g;
             m_i = nr * dceq_dw0 * rate * g;
         } else {
@@ -467,6 +473,8 @@ pub(super) fn evaluate<T: ln::Num, const N: usize, P: Shape>(
             ks_i = sp.stiffness[i];
             t_i = ts_i + (sp.damping[i] + c_law) * v[i];
             c_i = sp.damping[i] + c_law;
+            e.c_q[i] = zero;
+            e.c_w[i] = dc_dw0;
             k_i = k.k_lin[i] + c_law * g;
             m_i = dc_dw0 * v[i] * g;
         }
@@ -648,6 +656,7 @@ fn rest_state<F: Real, const N: usize>(n: usize) -> StepState<F, N> {
         elastic_torque: [zero; N],
         torque: [zero; N],
         damping: [zero; N],
+        damping_rate: [zero; N],
         load: [zero; N],
         rubber_deflection: [zero; MAX_COUPLINGS],
         motor_torque: zero,
@@ -693,6 +702,7 @@ fn fill_state<T: ln::Num, const N: usize, P: Shape>(
         st.elastic_torque[i] = e.t_s[i].lane(l);
         st.torque[i] = e.t[i].lane(l);
         st.damping[i] = e.c[i].lane(l);
+        st.damping_rate[i] = e.c_q[i].lane(l) * st.twist_rate[i] + e.c_w[i].lane(l) * x0;
         st.load[i] = e.t_l[i].lane(l);
     });
     for s in 0..C {
@@ -1021,7 +1031,10 @@ pub(super) fn start<'a, F: Real, O: Observer<F>, const N: usize, P: Shape>(
     s.dt = dt;
     s.ws.f_prev = s.ws.f;
     s.ws.dt_prev = dt;
-    let (k, k_alt) = if p.stages > 1 {
+    let (k, k_alt) = if p.explicit {
+        // The explicit step evaluates the bare inertia matrix's solve (b = g = 0).
+        (k0, k0)
+    } else if p.stages > 1 {
         composed_consts::<F, N, P>(p, n, &Connection::start(&p.windings))
     } else {
         let k = Consts::<F, N>::at_step::<P>(p, n, dt, &Connection::start(&p.windings));
@@ -1139,6 +1152,9 @@ pub(super) fn step<T, O, D, const N: usize, P>(
     P: Shape,
 {
     debug_assert_eq!(runs.len(), T::WIDTH);
+    if p0.explicit {
+        return step_rk4::<T, O, D, N, P>(m, p0, n, runs, finish);
+    }
     // A composed step: the group's substep (every running lane's, `Machine::k_alt`).
     let phase = runs.iter().flatten().next().map(|r| r.sub);
     debug_assert!(runs.iter().flatten().all(|r| Some(r.sub) == phase));
@@ -1556,6 +1572,241 @@ pub(super) fn step<T, O, D, const N: usize, P>(
     if let Some(k) = phase.filter(|_| p0.stages > 1) {
         if substep(k).0 != substep((k + 1) % p0.stages).0 {
             std::mem::swap(&mut m.k, &mut m.k_alt);
+        }
+    }
+}
+
+/// The accelerations `x = M^-1 f(q, v, theta)` (the generalised ones, twists' second
+/// derivatives) and the forces at that state, into `e`: [`evaluate`] at `x = 0` with the
+/// constants of `b = g = 0` (the explicit step's `Machine::k`), whose Newton update is then
+/// `-M^-1 f`. The series solve starts from `guess` and leaves its deflections in `e.d`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn accelerations<T: ln::Num, const N: usize, P: Shape>(
+    p0: &SolverParams<T::S>,
+    sp: &StepParams<T, N>,
+    n: usize,
+    k: &Consts<T, N>,
+    (q, v): (&[T; N], &[T; N]),
+    sc: (T, T),
+    guess: &[T; C],
+    e: &mut Eval<T, N>,
+) -> [T; N] {
+    let zero = [T::c(0.0); N];
+    evaluate::<T, N, P>(p0, sp, n, k, (q, v, &zero), sc, guess, &Pre::zero(), e);
+    let mut x = zero;
+    for i in 0..n {
+        x[i] = -e.dx[i];
+    }
+    x
+}
+
+/// The series solve's guess at twists `q`: the rubber takes almost all of a twist change
+/// from the last solve (as Newton's guess).
+#[inline(always)]
+fn series_guess<T: ln::Num, const N: usize, P: Shape>(
+    p0: &SolverParams<T::S>,
+    sp: &StepParams<T, N>,
+    s: &State<T, N>,
+    q: &[T; N],
+) -> [T; C] {
+    let mut g = [T::c(0.0); C];
+    for c in 0..P::n_couplings(p0) {
+        let i = P::coupling_node(p0, c);
+        g[c] = s.d_prev[c] + sp.ratio::<P>(i) * (q[i] - s.q_prev[i]);
+    }
+    g
+}
+
+/// Keeps the series solve's result at twists `q` for the next guess (running lanes).
+#[inline(always)]
+fn series_remember<T: ln::Num, const N: usize, P: Shape>(
+    p0: &SolverParams<T::S>,
+    s: &mut State<T, N>,
+    q: &[T; N],
+    e: &Eval<T, N>,
+    running: T::M,
+) {
+    for c in 0..P::n_couplings(p0) {
+        let i = P::coupling_node(p0, c);
+        s.d_prev[c] = T::select(running, e.d[c], s.d_prev[c]);
+        s.q_prev[i] = T::select(running, q[i], s.q_prev[i]);
+    }
+}
+
+/// One stage of the explicit step at `c` (a fraction of the step, in seconds) after the
+/// step's start `s`, along the previous stage's rates `(v, a)` and slip: the stage's speeds,
+/// accelerations and slip. (A function, not a closure: a closure does not inherit the
+/// batch's target features, and its lane arithmetic would not be inlined.)
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn rk4_stage<T: ln::Num, const N: usize, P: Shape>(
+    p0: &SolverParams<T::S>,
+    sp: &StepParams<T, N>,
+    n: usize,
+    k: &Consts<T, N>,
+    (s, e): (&mut State<T, N>, &mut Eval<T, N>),
+    c: T,
+    (v, a): (&[T; N], &[T; N]),
+    slip: T,
+    running: T::M,
+) -> ([T; N], [T; N], T) {
+    let zero = T::c(0.0);
+    let mut q = [zero; N];
+    let mut w = [zero; N];
+    for i in 0..n {
+        q[i] = if i > 0 { s.q[i] + c * v[i] } else { zero };
+        w[i] = s.v[i] + c * a[i];
+    }
+    let mut sc = (zero, zero);
+    (s.theta + sp.phase_k * c * slip).sin_cos_where(running, &mut sc);
+    let g = series_guess::<T, N, P>(p0, sp, s, &q);
+    let x = accelerations::<T, N, P>(p0, sp, n, k, (&q, &w), sc, &g, e);
+    series_remember::<T, N, P>(p0, s, &q, e, running);
+    // This stage's slip: the start's less the speed change to it.
+    let slip0 = (sp.phase_w - s.v_hi[0]) - s.v_lo[0];
+    (w, x, slip0 - c * a[0])
+}
+
+/// The explicit step (`integrator = "rk4"`, [`super::newmark`] docs, "Explicit step"): the
+/// classical Runge-Kutta method of order 4 on `q' = v`, `v' = M^-1 f(q, v, theta)`,
+/// `theta' = phase_k (phase_w - v_0)`, every lane the same fixed step. The step's start
+/// has its accelerations from the last step's end (the first stage), three more
+/// evaluations give the stages, and a fourth at the new state gives its accelerations and
+/// forces exactly: the observer's, and the next step's first stage. The increments are
+/// accumulated split as Newmark's are; the phase is advanced by the stages' slip.
+#[inline(always)]
+fn step_rk4<T, O, D, const N: usize, P>(
+    m: &mut Machine<T, N>,
+    p0: &SolverParams<T::S>,
+    n: usize,
+    runs: &mut [Option<Run<'_, T::S, O, N>>],
+    finish: &mut D,
+) where
+    T: ln::Num,
+    O: Observer<T::S>,
+    D: FnMut(usize, O, RunInfo<T::S>),
+    P: Shape,
+{
+    let mut running = T::M::splat(false);
+    for l in 0..T::WIDTH {
+        running.set_lane(l, runs[l].is_some());
+    }
+    let s = &mut m.s;
+    let sp = &m.sp;
+    let h = s.dt;
+    let hh = T::c(0.5) * h;
+    let zero = T::c(0.0);
+    // Stage 1: the step's start.
+    let slip1 = (sp.phase_w - s.v_hi[0]) - s.v_lo[0];
+    let (v1, a1) = (s.v, s.a);
+    let e = &mut m.masked;
+    let k = &m.k;
+    // Each stage's phase from the previous stage's slip (the phase's own stage slope).
+    let (v2, a2, slip2) =
+        rk4_stage::<T, N, P>(p0, sp, n, k, (s, e), hh, (&v1, &a1), slip1, running);
+    let (v3, a3, slip3) =
+        rk4_stage::<T, N, P>(p0, sp, n, k, (s, e), hh, (&v2, &a2), slip2, running);
+    let (v4, a4, slip4) = rk4_stage::<T, N, P>(p0, sp, n, k, (s, e), h, (&v3, &a3), slip3, running);
+    let (sixth, two) = (h * T::c(1.0 / 6.0), T::c(2.0));
+    let mut dq = [zero; N];
+    let mut folds = T::M::splat(false);
+    for l in 0..T::WIDTH {
+        if let Some(r) = &runs[l] {
+            folds.set_lane(l, (r.info.steps + 1) % FOLD_STEPS == 0);
+        }
+    }
+    for i in 0..n {
+        dq[i] = sixth * (v1[i] + two * (v2[i] + v3[i]) + v4[i]);
+        let dv = sixth * (a1[i] + two * (a2[i] + a3[i]) + a4[i]);
+        if i > 0 {
+            s.q_lo[i] = T::select(running, s.q_lo[i] + dq[i], s.q_lo[i]);
+        }
+        s.v_lo[i] = T::select(running, s.v_lo[i] + dv, s.v_lo[i]);
+    }
+    if folds.any() {
+        for i in 0..n {
+            if i > 0 {
+                fold(folds, &mut s.q_hi[i], &mut s.q_lo[i]);
+            }
+            fold(folds, &mut s.v_hi[i], &mut s.v_lo[i]);
+        }
+    }
+    let mut q_new = [zero; N];
+    let mut v_new = [zero; N];
+    for i in 0..n {
+        q_new[i] = if i > 0 {
+            T::select(running, s.q_hi[i] + s.q_lo[i], s.q[i])
+        } else {
+            zero
+        };
+        v_new[i] = T::select(running, s.v_hi[i] + s.v_lo[i], s.v[i]);
+    }
+    // The phase: theta' = phase_k slip at each stage.
+    let dth = sp.phase_k * sixth * (slip1 + two * (slip2 + slip3) + slip4);
+    let theta = advance_phase(running, &mut s.theta_hi, &mut s.theta_lo, dth);
+    s.theta = T::select(running, theta, s.theta);
+    s.q = q_new;
+    s.v = v_new;
+    // The new state's accelerations and forces: the observer's, and the next first stage.
+    let mut sc = (zero, zero);
+    theta.sin_cos_where(running, &mut sc);
+    let g = series_guess::<T, N, P>(p0, sp, s, &q_new);
+    let e = &mut m.last;
+    let x = accelerations::<T, N, P>(p0, sp, n, &m.k, (&q_new, &v_new), sc, &g, e);
+    series_remember::<T, N, P>(p0, s, &q_new, e, running);
+    let w0_old = v1[0];
+    let a0_old = a1[0];
+    for i in 0..n {
+        s.a[i] = T::select(running, x[i], s.a[i]);
+    }
+    for l in 0..T::WIDTH {
+        let Some(r) = runs[l].as_mut() else {
+            continue;
+        };
+        let s = &m.s;
+        let th = s.theta.lane(l);
+        let finite = (0..n).all(|i| s.q[i].lane(l).is_finite() && s.v[i].lane(l).is_finite())
+            && th.is_finite();
+        if !finite {
+            if let Some(mut r) = runs[l].take() {
+                r.info.status = Status::NonFinite;
+                let (sample, obs, info) = r.close();
+                finish(sample, obs, info);
+            }
+            continue;
+        }
+        let dt = r.dt;
+        r.ticks += 1;
+        let t = T::S::from_u64(r.ticks).unwrap_or(T::S::c(0.0)) * r.dt_q;
+        r.info.steps += 1;
+        r.info.t_last = t;
+        r.info.dt_range = (r.info.dt_range.0.min(dt), r.info.dt_range.1.max(dt));
+        r.w_exc = m.last.w_exc.lane(l);
+        let step = r.info.steps;
+        let state = (&s.q, &s.v, &x, &dq);
+        let wo = WindOut::zero();
+        let wind = (th, &wo, T::S::c(0.0));
+        let k = (step, t, dt);
+        if N <= UNROLL_NODES {
+            let mut fresh = r.st;
+            fill_state::<T, N, P>(&mut fresh, p0, r.p, (n, l), k, state, &m.last, wind);
+            r.obs.observe_n::<N>(&fresh);
+        } else {
+            fill_state::<T, N, P>(&mut r.st, p0, r.p, (n, l), k, state, &m.last, wind);
+            r.obs.observe_n::<N>(&r.st);
+        }
+        let (w0, w1) = (w0_old.lane(l), m.s.v[0].lane(l));
+        let (d0, d1) = (a0_old.lane(l) * dt, x[0].lane(l) * dt);
+        let pulled_in = first_crossing(w0, w1, d0, d1, r.p.w_pullin);
+        if let Some(sx) = pulled_in {
+            r.info.t_pullin = Some(t - dt + sx * dt);
+        }
+        if pulled_in.is_some() || r.ticks >= r.end_ticks {
+            if let Some(r) = runs[l].take() {
+                let (sample, obs, info) = r.close();
+                finish(sample, obs, info);
+            }
         }
     }
 }

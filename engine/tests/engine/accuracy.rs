@@ -8,13 +8,12 @@
 //!
 //! `t_pullin_s` is judged by its distribution (SPEC.md 4.1, `accuracy::pullin_check`): the
 //! quantiles p1, p5, p50, p95 and p99 within 3 ms of the reference's, at most 1 % of the
-//! samples more than 3 ms off. The fault presets meet that. The curves presets at their
-//! default 0.5 ms step do not yet, which is the time-to-answer issue's to reach (measured on
-//! CPU f64, 1,000 samples: `paper-fig15` p95 6.1 ms off with 9 samples beyond 3 ms,
-//! `paper-fig17-general` 2.6 ms and 10, `general-gearbox-2casing` 0.95 ms and 15; on
-//! `paper-fig15` CPU f32 and the GPU 6.0 ms with 13 and 14): they are
-//! held to [`CURVES_PULLIN`], 10 ms and 3 %, the bound the per-sample rule before it
-//! implied (at most 10 samples late after at most 20 excused as ill-conditioned). As
+//! samples more than 3 ms off. The fault presets meet that, and so do the paper presets by
+//! their explicit order-4 step (`integrator = "rk4"`, 2 ms; `paper-fig10` and `paper-fig14` 1 ms), on every
+//! backend. `general-gearbox-2casing` (adaptive Newmark: its 1,823 Hz mesh mode rules the
+//! explicit step out) does not yet (measured on CPU f64, 1,000 samples: 0.95 ms and 15
+//! samples beyond 3 ms), which is the time-to-answer issue's to reach: it is held to
+//! [`CURVES_PULLIN`], 10 ms and 3 %, the bound the per-sample rule before it implied. As
 //! everywhere, a sample whose reference is ill-conditioned (a crossing that moves past the
 //! target when `J1` moves by at most 1e-5) is excused for that quantity, at most 5 per 1,000.
 //!
@@ -58,10 +57,6 @@ fn batch_of(name: &'static str, n: usize) -> Batch {
         params,
         reference,
     }
-}
-
-fn check(b: &Batch, backend: &str, other: &[Outcome]) {
-    check_with(b, backend, other, CURVES_PULLIN);
 }
 
 /// [`check`] with the pull-in time held to `(quantile difference [s], share beyond 3 ms)`.
@@ -122,22 +117,33 @@ fn check_with(b: &Batch, backend: &str, other: &[Outcome], (q_max, share): (f64,
     );
 }
 
-fn presets_on_cpu(names: &[&'static str]) {
+/// SPEC.md 4.1's pull-in bounds.
+const SPEC_PULLIN: (f64, f64) = (accuracy::TIME_S, accuracy::PULLIN_BEYOND);
+
+fn presets_on_cpu(names: &[&'static str], pullin: (f64, f64)) {
     for &name in names {
         let b = batch(name);
         let other = CpuF64.run(&b.params).unwrap();
-        check(&b, "cpu", &other);
+        check_with(&b, "cpu", &other, pullin);
     }
 }
 
 #[test]
 fn paper_presets_meet_the_accuracy_target_on_cpu_f64() {
-    presets_on_cpu(&["paper-fig08", "paper-fig09", "paper-fig10", "paper-fig14"]);
+    for name in ["paper-fig08", "paper-fig09", "paper-fig10", "paper-fig14"] {
+        let b = batch(name);
+        assert!(b.params[0].explicit, "{name} takes the explicit step");
+    }
+    presets_on_cpu(
+        &["paper-fig08", "paper-fig09", "paper-fig10", "paper-fig14"],
+        SPEC_PULLIN,
+    );
 }
 
 #[test]
 fn general_presets_meet_the_accuracy_target_on_cpu_f64() {
-    presets_on_cpu(&["paper-fig17-general", "general-gearbox-2casing"]);
+    presets_on_cpu(&["paper-fig17-general"], SPEC_PULLIN);
+    presets_on_cpu(&["general-gearbox-2casing"], CURVES_PULLIN);
 }
 
 #[test]
@@ -145,10 +151,10 @@ fn dual_absorber_presets_meet_the_accuracy_target_on_every_backend() {
     let g = gpu();
     for name in ["paper-fig15", "paper-fig17"] {
         let b = batch(name);
-        check(&b, "cpu", &CpuF64.run(&b.params).unwrap());
-        check(&b, "cpu-f32", &CpuF32.run(&b.params).unwrap());
+        check_with(&b, "cpu", &CpuF64.run(&b.params).unwrap(), SPEC_PULLIN);
+        check_with(&b, "cpu-f32", &CpuF32.run(&b.params).unwrap(), SPEC_PULLIN);
         if let Some(g) = &g {
-            check(&b, "gpu", &g.run(&b.params).unwrap());
+            check_with(&b, "gpu", &g.run(&b.params).unwrap(), SPEC_PULLIN);
         }
     }
 }

@@ -27,9 +27,28 @@ const ABS: f64 = 1e-12;
 /// Samples per preset.
 const SAMPLES: usize = 64;
 
+/// `n` jittered samples of `preset` under `step_control`. Adaptive steps are Newmark's: a
+/// preset on the explicit step (`integrator = "rk4"`) takes Newmark at 0.5 ms for them.
 fn samples(preset: &str, step_control: &str, n: usize) -> Vec<SolverParams<f64>> {
+    samples_by(preset, step_control, None, n)
+}
+
+/// [`samples`] by `integrator` (at 0.5 ms where it is Newmark's), or the preset's own.
+fn samples_by(
+    preset: &str,
+    step_control: &str,
+    integrator: Option<&str>,
+    n: usize,
+) -> Vec<SolverParams<f64>> {
     let mut sc = Scenario::preset(preset).unwrap();
     sc.simulation.step_control = step_control.into();
+    let integrator = integrator.or((step_control == "adaptive").then_some("newmark"));
+    if let Some(i) = integrator {
+        if i != sc.simulation.integrator {
+            sc.simulation.integrator = i.into();
+            sc.simulation.dt_s = 5e-4;
+        }
+    }
     let trains = jittered_trains(&sc, n, 0.1, 11).unwrap();
     trains.iter().map(SolverParams::from_train).collect()
 }
@@ -159,6 +178,7 @@ impl Observer<f64> for Record {
             &s.elastic_torque,
             &s.torque,
             &s.damping,
+            &s.damping_rate,
             &s.load,
         ] {
             row.extend_from_slice(&a[..n]);
@@ -248,7 +268,7 @@ fn batch_group_of_any_size_matches_scalar() {
 
 #[test]
 fn batch_failing_samples_end_as_on_the_scalar_path() {
-    let mut params = samples("paper-fig15", "fixed", 2 * LANES + 2);
+    let mut params = samples_by("paper-fig15", "fixed", Some("newmark"), 2 * LANES + 2);
     // One Newton update a step: the first step needs two.
     params[1].newton_max_iter = 1;
     // A NaN inertia: the first step is non-finite.
@@ -259,9 +279,14 @@ fn batch_failing_samples_end_as_on_the_scalar_path() {
     // Adaptive: a failed Newton iteration is a rejection while the step can shrink.
     adaptive[2].newton_max_iter = 1;
     adaptive[5].inertia[2] = f64::NAN;
+    // The explicit step: a NaN inertia, its first step non-finite.
+    let mut explicit = samples("paper-fig15", "fixed", LANES + 2);
+    assert!(explicit[0].explicit);
+    explicit[3].inertia[1] = f64::NAN;
     for (label, params, failing) in [
         ("fixed", &params, vec![1, 4, 6]),
         ("adaptive", &adaptive, vec![2, 5]),
+        ("explicit", &explicit, vec![3]),
     ] {
         let members: Vec<usize> = (0..params.len()).collect();
         let got = group_records(params, &members);

@@ -133,8 +133,14 @@ fn series_tangent(d: f64) -> f64 {
     series(9.77e7, table2_by_hand(d).1)
 }
 
+/// The balance of preset `name` under Newmark at 0.5 ms: the per-step identity below is the
+/// average-acceleration rule's (a preset on the explicit step meets it only to its
+/// truncation error, 2e-4 of the work on paper-fig15 at 2 ms).
 pub(crate) fn energy_run(name: &str) -> Energy {
-    let train = Scenario::preset(name).unwrap().resolve().unwrap();
+    let mut sc = Scenario::preset(name).unwrap();
+    sc.simulation.integrator = "newmark".into();
+    sc.simulation.dt_s = 5e-4;
+    let train = sc.resolve().unwrap();
     energy_run_train(name, &train)
 }
 

@@ -74,22 +74,36 @@ fn suzuki_factors() -> [f64; 5] {
 fn exact_run_with(dt: f64, stages: u32) -> ExactRun {
     let (train, mut p) = constant_torque_params(dt);
     p.stages = stages;
+    exact_against(&train, &p, |w| {
+        if stages == 1 {
+            (2.0 * (w * dt / 2.0).atan(), 1.0)
+        } else {
+            let turn = suzuki_factors()
+                .iter()
+                .map(|g| 2.0 * (w * g * dt / 2.0).atan())
+                .sum();
+            (turn, 1.0)
+        }
+    })
+}
+
+/// The run of `p` on the constant-torque oscillator against its exact solution and against
+/// the closed-form discrete one: `map(w)` gives the angle the step turns the undamped mode's
+/// deviation from the static twist by, and the factor it scales it by.
+fn exact_against(
+    train: &Train,
+    p: &SolverParams<f64>,
+    map: impl Fn(f64) -> (f64, f64),
+) -> ExactRun {
     let (j1, j2) = (train.nodes[0].inertia_kgm2, train.nodes[1].inertia_kgm2);
     let j_tot = j1 + j2;
     let k_eq = series(9.77e7, 0.47e6);
     let torque = 0.5 * 2.237e6 / (50.0 * PI); // 0.5 T_r, T_r = P / w_syn, w_syn = 2 w_l / p
     let w = (k_eq * j_tot / (j1 * j2)).sqrt();
     let delta_s = torque * j2 / (j_tot * k_eq);
-    let theta = if stages == 1 {
-        2.0 * (w * dt / 2.0).atan()
-    } else {
-        suzuki_factors()
-            .iter()
-            .map(|g| 2.0 * (w * g * dt / 2.0).atan())
-            .sum()
-    };
+    let (theta, scale) = map(w);
     let mut rec = Twist(vec![]);
-    let info = integrate(&p, &mut rec);
+    let info = integrate(p, &mut rec);
     assert_eq!(info.status, Status::Ok);
     assert!(
         info.t_pullin.is_none(),
@@ -100,7 +114,7 @@ fn exact_run_with(dt: f64, stages: u32) -> ExactRun {
     let (mut err, mut err_discrete) = (0.0f64, 0.0f64);
     for (n, &(t, d)) in rec.0.iter().enumerate() {
         let exact = delta_s * (1.0 - (w * t).cos());
-        let discrete = delta_s * (1.0 - (n as f64 * theta).cos());
+        let discrete = delta_s * (1.0 - scale.powi(n as i32) * (n as f64 * theta).cos());
         err = err.max((d - exact).abs());
         err_discrete = err_discrete.max((d - discrete).abs());
     }
@@ -346,6 +360,44 @@ fn turning_point_matches_the_exact_root_of_the_hermite_slope() {
     }
     // Every period has two turning points: each k finds them in some of its 360 phases.
     assert!(found >= 4 * 2 * 5, "{found} turning points");
+}
+
+#[test]
+fn rk4_order_four_against_the_closed_form() {
+    // The explicit step (`integrator = "rk4"`) on the undamped oscillator under a constant
+    // torque: RK4 keeps the static twist exactly and multiplies the deviation from it, in
+    // (Delta, Delta'/w), by its amplification factor R(i y) = 1 - y^2/2 + y^4/24 +
+    // i (y - y^3/6), y = w h: a turn by arg R and a scaling by |R| a step, so the run is
+    // Delta_n = Delta_s (1 - |R|^n cos(n arg R)) to rounding (1e-9 of Delta_s). Against the
+    // exact solution its error over 1 s is O(h^4): halving dt divides it by 16 (asserted 14
+    // to 18), and at 2 ms (4 evaluations a step, the evaluations of Newmark at 0.5 ms) it is
+    // below a tenth of Newmark's at 0.5 ms (measured: 6.4e-8 against 7.9e-5 rad).
+    let run = |dt: f64| {
+        let (train, mut p) = constant_torque_params(dt);
+        p.explicit = true;
+        exact_against(&train, &p, |w| {
+            let y = w * dt;
+            let (re, im) = (1.0 - y * y / 2.0 + y.powi(4) / 24.0, y - y.powi(3) / 6.0);
+            (im.atan2(re), re.hypot(im))
+        })
+    };
+    let (r1, r2) = (run(2e-3), run(1e-3));
+    let n = exact_run(5e-4);
+    let ratio = r1.err / r2.err;
+    eprintln!(
+        "rk4: err(2e-3) {:e}, err(1e-3) {:e}, ratio {ratio}, newmark(5e-4) {:e}, vs discrete {:e}",
+        r1.err, r2.err, n.err, r1.err_discrete
+    );
+    assert!((14.0..=18.0).contains(&ratio), "ratio {ratio}");
+    assert!(r1.err < 0.1 * n.err, "{} vs newmark {}", r1.err, n.err);
+    for r in [&r1, &r2] {
+        assert!(
+            r.err_discrete <= 1e-9 * r.delta_s,
+            "vs discrete {} (Delta_s {})",
+            r.err_discrete,
+            r.delta_s
+        );
+    }
 }
 
 #[test]
