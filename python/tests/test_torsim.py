@@ -275,10 +275,14 @@ def test_bad_inputs_raise_scenario_error_naming_the_key():
 
 def test_a_failed_start_up_keeps_its_row():
     # A motor of 1e-6 kg m^2 on Fig. 17's non-linear rubber overflows in its first steps: a
-    # valid input whose integration fails.
-    j1 = torsim.scenario("paper-fig17")["train"]["motor_inertia_kgm2"]
+    # valid input whose integration fails. Under Newmark: the preset's explicit step refuses
+    # that train as an input (its 130 kHz mode).
+    sc = torsim.scenario("paper-fig17")
+    sc["simulation"]["integrator"] = "newmark"
+    sc["simulation"]["dt_s"] = 5e-4
+    j1 = sc["train"]["motor_inertia_kgm2"]
     d = {"id": ["a", "b", "c"], "train.motor_inertia_kgm2": [j1, 1e-6, j1]}
-    t = torsim.evaluate("paper-fig17", d, backend="cpu")
+    t = torsim.evaluate(sc, d, backend="cpu")
     assert t.column("status").to_pylist() == ["ok", "non_finite", "ok"]
     assert t.column("id").to_pylist() == ["a", "b", "c"]
     assert t.column("steps")[1].as_py() is not None  # its statistics stay (0 accepted steps)
