@@ -465,6 +465,9 @@ fn advance_phase(hi: real, lo: real, inc: real) -> vec3<real> {
 // one); the lane then ends as non-finite.
 fn wrap_phase(th: real) -> real {
     if (!finite(th)) { return th; }
+    // A diverged run's phase (subtracting 2 pi from a huge one changes nothing): a value
+    // beyond finite()'s bound, so the lane ends as non-finite (step::wrap_phase returns NaN).
+    if (abs(th) > PHASE_WRAP_LIMIT) { return 3.3e38; }
     var t = th;
     while (t >= PI) { t = t - TWO_PI; }
     while (t < -PI) { t = t + TWO_PI; }
@@ -472,6 +475,32 @@ fn wrap_phase(th: real) -> real {
 }
 
 // ---- streaming metrics (engine/src/metrics/mod.rs, engine/src/metrics/rainflow.rs) ----
+
+// An extremum y of element i's twist (a maximum when is_max) through the turning-point gate
+// (`Turns::turn` in engine/src/metrics/mod.rs): a turning point once the twist has come back
+// from it by at least `gate`; the pending one is counted at readback (engine/src/gpu/mod.rs).
+fn twist_turn(s: ptr<function, State>, i: u32, y: real, is_max: bool, gate: real) {
+    let d = (*s).turn_dir[i];
+    let c = (*s).turn_cand[i];
+    if (d == 0) {
+        (*s).turn_cand[i] = y;
+        (*s).turn_dir[i] = select(-1, 1, is_max);
+        return;
+    }
+    if ((d == 1 && y > c) || (d == -1 && y < c)) {
+        (*s).turn_cand[i] = y;
+        return;
+    }
+    if (abs(c - y) >= gate) {
+        if ((*s).has_turn[i] != 0u) {
+            (*s).max_pp[i] = max((*s).max_pp[i], abs(c - (*s).last_turn[i]));
+        }
+        (*s).last_turn[i] = c;
+        (*s).has_turn[i] = 1u;
+        (*s).turn_dir[i] = -d;
+        (*s).turn_cand[i] = y;
+    }
+}
 
 // A reversal of fatigue slot f found by the integration kernel: stored for the `rainflow`
 // kernel. The buffer has 2 steps_per_dispatch + 1 slots per fatigue slot, one more than the
@@ -621,11 +650,7 @@ fn observe(s: ptr<function, State>, step: u32, t: real, dt: real, x: array<real,
         if (!first) {
             let tp = turning((*s).prev_twist[i], q, (*s).prev_v[i] * dt, v * dt);
             if (tp.x != 0.0) {
-                if ((*s).has_turn[i] != 0u) {
-                    (*s).max_pp[i] = max((*s).max_pp[i], abs(tp.z - (*s).last_turn[i]));
-                }
-                (*s).last_turn[i] = tp.z;
-                (*s).has_turn[i] = 1u;
+                twist_turn(s, i, tp.z, (*s).prev_v[i] > 0.0, PP_GATE_PU * P.rated_torque / P.stiffness[i]);
                 (*s).max_abs[i] = max((*s).max_abs[i], abs(tp.z));
                 let tsx = hermite_at((*s).prev_ts[i], ts, (*s).prev_dts[i] * dt, dts * dt, tp.y);
                 (*s).max_ts[i] = max((*s).max_ts[i], abs(tsx));

@@ -29,12 +29,16 @@ const TAU_HI: real = 6.2831855;
 const TAU_LO: real = -1.7484555e-7;
 // a split phase's low part is folded beyond this [rad] (solver::newmark)
 const PHASE_FOLD: real = 0.0625;
+// a phase beyond this [rad] is a diverged run's (solver::newmark)
+const PHASE_WRAP_LIMIT: real = 201.06194;
 // degrees per radian
 const R2D: real = 57.29577951308232;
 // 1 / LOAD_TANH_SPEED (model::params) [s/rad]
 const INV_TANH_SPEED: real = 10.0;
 // rainflow hysteresis gate [p.u.] (metrics::RAINFLOW_GATE_PU)
 const RF_GATE_PU: real = 0.001;
+// turning-point gate of the peak-to-peak twists [p.u.] (metrics::PP_GATE_PU)
+const PP_GATE_PU: real = 0.03;
 // floor of a mean-stress correction's denominator (model::MeanStress)
 const MEAN_STRESS_FLOOR: real = 0.001;
 // "never" sentinel
@@ -416,6 +420,8 @@ struct State {
     prev_lpart: array<real, 20>,
     // Per node: last turning point [rad].
     last_turn: array<real, 20>,
+    // Per element: the extremum not yet past the turning-point gate [rad].
+    turn_cand: array<real, 20>,
     // Per element: largest consecutive turning-point difference [rad].
     max_pp: array<real, 20>,
     // Per node: largest absolute twist (rings: deflection) [rad].
@@ -464,6 +470,8 @@ struct State {
     pad_f: real,
     // Per node: whether a turning point exists.
     has_turn: array<u32, 20>,
+    // Per element: the pending extremum's kind (1 a maximum, -1 a minimum, 0 none).
+    turn_dir: array<i32, 20>,
     // Per fatigue slot: extraction started.
     rf_started: array<u32, 4>,
     // Per fatigue slot: extraction direction.

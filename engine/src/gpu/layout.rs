@@ -344,6 +344,8 @@ gpu_struct! {
         pub prev_lpart: [R; MAX_NODES],
         /// Per node: last turning point [rad].
         pub last_turn: [R; MAX_NODES],
+        /// Per element: the extremum not yet past the turning-point gate [rad].
+        pub turn_cand: [R; MAX_NODES],
         /// Per element: largest consecutive turning-point difference [rad].
         pub max_pp: [R; MAX_NODES],
         /// Per node: largest absolute twist (rings: deflection) [rad].
@@ -393,6 +395,8 @@ gpu_struct! {
         pub pad_f: R,
         /// Per node: whether a turning point exists.
         pub has_turn: [u32; MAX_NODES],
+        /// Per element: the pending extremum's kind (1 a maximum, -1 a minimum, 0 none).
+        pub turn_dir: [i32; MAX_NODES],
         /// Per fatigue slot: extraction started.
         pub rf_started: [u32; MAX_FATIGUE],
         /// Per fatigue slot: extraction direction.
@@ -988,6 +992,12 @@ pub fn wgsl_constants(precision: Precision) -> Vec<(&'static str, &'static str, 
             "a split phase's low part is folded beyond this [rad] (solver::newmark)".into(),
         ),
         (
+            "PHASE_WRAP_LIMIT",
+            "real",
+            r(crate::solver::newmark::PHASE_WRAP_LIMIT),
+            "a phase beyond this [rad] is a diverged run's (solver::newmark)".into(),
+        ),
+        (
             "R2D",
             "real",
             format!("{:?}", crate::model::DEG_PER_RAD),
@@ -1004,6 +1014,12 @@ pub fn wgsl_constants(precision: Precision) -> Vec<(&'static str, &'static str, 
             "real",
             r(crate::metrics::RAINFLOW_GATE_PU),
             "rainflow hysteresis gate [p.u.] (metrics::RAINFLOW_GATE_PU)".into(),
+        ),
+        (
+            "PP_GATE_PU",
+            "real",
+            r(crate::metrics::PP_GATE_PU),
+            "turning-point gate of the peak-to-peak twists [p.u.] (metrics::PP_GATE_PU)".into(),
         ),
         (
             "MEAN_STRESS_FLOOR",

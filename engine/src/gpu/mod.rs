@@ -835,7 +835,12 @@ pub fn outcome<R: layout::DeviceFloat>(
         elements: p
             .train_elements()
             .map(|i| ElementAcc {
-                max_pp_rad: f(s.max_pp[i]),
+                // The pending extremum counts at the window's end (`Turns::max_pp`).
+                max_pp_rad: if s.has_turn[i] != 0 && s.turn_dir[i] != 0 {
+                    f(s.max_pp[i]).max((f(s.turn_cand[i]) - f(s.last_turn[i])).abs())
+                } else {
+                    f(s.max_pp[i])
+                },
                 max_abs_rad: f(s.max_abs[i]),
                 max_torque_nm: f(s.max_t[i]),
                 max_elastic_nm: f(s.max_ts[i]),

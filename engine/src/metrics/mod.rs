@@ -20,7 +20,20 @@
 //!
 //! Decisions where SPEC.md is silent:
 //! - `max_pp_deflection_deg` uses interior turning points only (the start from rest and the
-//!   pull-in instant are not extrema), the difference of *consecutive* ones.
+//!   pull-in instant are not extrema), the difference of *consecutive* ones. A turning point
+//!   passes a hysteresis gate, the extraction of the rainflow count: an extremum counts once
+//!   the twist has come back from it by [`PP_GATE_PU`] (3 %) of the rated torque over the
+//!   element's linear stiffness, the last one at the window's end. Without a gate the metric
+//!   is discontinuous: a ripple of a stiff mode that just reverses a swing's slope splits
+//!   the swing in two, and over a population of samples no step converges it
+//!   (`general-integrally-geared`'s meshes: a reversal of 5e-5 of the twist moved a
+//!   peak-to-peak twist by 7 %; Newmark at 0.0625 ms against 7.8 us, 1,000 samples: 9 %).
+//!   A gate only moves the discontinuity to reversals of its own depth, which the train's
+//!   resolved modes make more rarely the deeper it lies (measured on that preset at 0.125
+//!   ms, against the fine reference: 0.1 % of `T_r` still 2.9 % off on 100 samples, 1 % 4.9 %
+//!   on 300, 3 % within 0.1 % on all 1,000). A swing that turns back by less than 3 % of
+//!   the rated torque is one swing to a coupling's or a shaft's sizing; the paper's trains
+//!   have no such reversal (their values are unchanged).
 //! - `rainflow_cycles` counts full cycles as 1 and half cycles as 1/2; reversals closer than
 //!   [`RAINFLOW_GATE_PU`] (0.1 % of `T_r`) are merged. Such ranges are numerical, not physical,
 //!   and with `m = 6` their damage is below 1e-18 of a 1 p.u. cycle.
@@ -48,6 +61,11 @@ use serde::Serialize;
 
 /// Hysteresis gate of the rainflow reversal extraction [p.u. torque].
 pub const RAINFLOW_GATE_PU: f64 = 1e-3;
+
+/// Hysteresis gate of the peak-to-peak twists' turning points [p.u. torque]: an element's
+/// twist turns once it has come back by `PP_GATE_PU T_r / K'` (`K'` its referred linear
+/// stiffness), the twist 3 % of the rated torque makes (module docs, "Decisions").
+pub const PP_GATE_PU: f64 = 3e-2;
 
 /// The SPEC.md section 5 metrics of one start-up, for the main coupling (JSON keys and
 /// Parquet columns).
@@ -419,27 +437,82 @@ impl RigidTorque {
 
 /// Streaming turning-point tracker of one signal (consecutive extrema difference). The
 /// turning points are found inside the steps (where the rate changes sign, on the step's
-/// cubic Hermite interpolant: `solver::turning_point`).
+/// cubic Hermite interpolant: `solver::turning_point`) and pass a hysteresis gate: an
+/// extremum is a turning point once the signal has come back from it by at least the gate
+/// ([`PP_GATE_PU`] of the rated torque, as a twist of the element's linear stiffness), the
+/// extraction of `metrics::rainflow` (module docs, "Decisions"). The last extremum counts at
+/// the window's end.
 #[derive(Clone, Copy, Debug)]
-struct Turns<F> {
+pub struct Turns<F> {
+    /// The last turning point.
     last_turn: Option<F>,
+    /// The extremum not yet confirmed by a return of at least the gate.
+    cand: F,
+    /// Its kind: 1 a maximum, -1 a minimum, 0 none yet.
+    dir: i8,
     max_pp: F,
 }
 
+impl<F: Real> Default for Turns<F> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
 impl<F: Real> Turns<F> {
-    fn new() -> Self {
+    /// No extremum yet.
+    pub fn new() -> Self {
         Self {
             last_turn: None,
+            cand: F::zero(),
+            dir: 0,
             max_pp: F::zero(),
         }
     }
 
+    /// An extremum `y` of the signal (a maximum when `is_max`), gated by `gate`.
     #[inline(always)]
-    fn turn(&mut self, y: F) {
-        if let Some(lt) = self.last_turn {
-            raise(&mut self.max_pp, (y - lt).abs());
+    pub fn turn(&mut self, y: F, is_max: bool, gate: F) {
+        match self.dir {
+            0 => {
+                self.cand = y;
+                self.dir = if is_max { 1 } else { -1 };
+            }
+            1 => {
+                if y > self.cand {
+                    self.cand = y;
+                } else if self.cand - y >= gate {
+                    self.confirm();
+                    self.dir = -1;
+                    self.cand = y;
+                }
+            }
+            _ => {
+                if y < self.cand {
+                    self.cand = y;
+                } else if y - self.cand >= gate {
+                    self.confirm();
+                    self.dir = 1;
+                    self.cand = y;
+                }
+            }
         }
-        self.last_turn = Some(y);
+    }
+
+    #[inline(always)]
+    fn confirm(&mut self) {
+        if let Some(lt) = self.last_turn {
+            raise(&mut self.max_pp, (self.cand - lt).abs());
+        }
+        self.last_turn = Some(self.cand);
+    }
+
+    /// The largest difference of consecutive turning points, the pending extremum counted.
+    pub fn max_pp(&self) -> F {
+        match self.last_turn {
+            Some(lt) if self.dir != 0 => self.max_pp.max((self.cand - lt).abs()),
+            _ => self.max_pp,
+        }
     }
 }
 
@@ -553,7 +626,7 @@ impl<F: Real> MetricsObserver<F> {
             elements: p
                 .train_elements()
                 .map(|i| ElementAcc {
-                    max_pp_rad: self.turns[i].max_pp.f64(),
+                    max_pp_rad: self.turns[i].max_pp().f64(),
                     max_abs_rad: self.max_abs[i].f64(),
                     max_torque_nm: self.max_t[i].f64(),
                     max_elastic_nm: self.max_ts[i].f64(),
@@ -624,7 +697,8 @@ impl<F: Real> MetricsObserver<F> {
             let mut dyn_peak = None;
             if !first {
                 if let Some((sx, qx)) = turning_point(pr.q, q, pr.v * dt, v * dt) {
-                    self.turns[i].turn(qx);
+                    let gate = F::c(PP_GATE_PU) * p.rated_torque / p.stiffness[i];
+                    self.turns[i].turn(qx, pr.v > F::zero(), gate);
                     raise(&mut self.max_abs[i], qx.abs());
                     let tsx = Hermite::new(pr.ts, ts, pr.dts * dt, dts * dt).at(sx);
                     raise(&mut self.max_ts[i], tsx.abs());

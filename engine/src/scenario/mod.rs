@@ -26,6 +26,7 @@ pub mod schema;
 mod tree;
 mod windings;
 
+pub use resolve::{rk4_damped_bound, rk4_gain, DampedBound, RK4_DAMPED_MARGIN, RK4_MODE_BOUND};
 pub use schema::*;
 
 use crate::error::{Error, Result};

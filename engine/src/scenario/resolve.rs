@@ -131,10 +131,16 @@ fn composed_step(t: &Train) -> Result<()> {
 /// 2e-6).
 pub const RK4_MODE_BOUND: f64 = 1.0;
 
+/// The explicit step's margin on the damped train's roots: RK4 must be stable on every root
+/// of the linearised, damped train at this multiple of the step (a study's jitter moves the
+/// roots; a run that diverges all the same ends as `non_finite`).
+pub const RK4_DAMPED_MARGIN: f64 = 1.25;
+
 /// `[simulation] integrator = "rk4"`: a motor modelled by its curves (the windings' flux
 /// equations carry the stator's decay and line-frequency transients, for an implicit step),
-/// and a step that resolves the train's highest mode, `w_max dt <= RK4_MODE_BOUND` (modes of
-/// the linearised train, its rings included).
+/// a step that resolves the train's highest mode, `w_max dt <= RK4_MODE_BOUND` (modes of
+/// the linearised train, its rings included), and a step inside RK4's stability region on
+/// every root of the damped train ([`rk4_damped_bound`]).
 fn explicit_step(t: &Train) -> Result<()> {
     if !t.simulation.integrator.explicit() {
         return Ok(());
@@ -147,7 +153,8 @@ fn explicit_step(t: &Train) -> Result<()> {
              equations need the implicit step)",
         ));
     }
-    let eig = crate::model::LinearModel::from_train(t).eigen()?;
+    let lin = crate::model::LinearModel::from_train(t);
+    let eig = lin.eigen()?;
     let f_max = eig.frequencies_hz.iter().copied().fold(0.0, f64::max);
     let w_max = std::f64::consts::TAU * f_max;
     let dt = t.simulation.dt_s;
@@ -162,7 +169,153 @@ fn explicit_step(t: &Train) -> Result<()> {
             ),
         ));
     }
+    let b = rk4_damped_bound(t, &lin, dt)?;
+    if b.dt_max < dt {
+        return Err(invalid(
+            "simulation.dt_s",
+            dt,
+            &format!(
+                "(0, {:.3e}] s with integrator = \"rk4\": the damped train's root {:.4e} \
+                 {:+.4e}i 1/s (damping taken at an excitation of {:.2} Hz) leaves RK4's \
+                 stability region at {RK4_DAMPED_MARGIN} times the step (or integrator = \
+                 \"newmark\", whose step is stable on every damped root)",
+                b.dt_max, b.root.re, b.root.im, b.f_exc_hz
+            ),
+        ));
+    }
     Ok(())
+}
+
+/// RK4's amplification factor of one step on `y' = lambda y`, at `z = lambda dt`:
+/// `|1 + z + z^2/2 + z^3/6 + z^4/24|`.
+pub fn rk4_gain(z: nalgebra::Complex<f64>) -> f64 {
+    let one = nalgebra::Complex::new(1.0, 0.0);
+    (one + z * (one + z * (one / 2.0 + z * (one / 6.0 + z / 24.0)))).norm()
+}
+
+/// The largest explicit step that [`explicit_step`] admits on the damped train
+/// ([`rk4_damped_bound`]) and the root that bounds it.
+#[derive(Clone, Copy, Debug)]
+pub struct DampedBound {
+    /// The largest step [s] (`dt` itself, or less) whose `RK4_DAMPED_MARGIN` multiple keeps
+    /// every root's amplification at most 1.
+    pub dt_max: f64,
+    /// The root that bounds it [1/s] (the fastest root when none does).
+    pub root: nalgebra::Complex<f64>,
+    /// The excitation frequency its damping was taken at [Hz] (the lowest damping floor for
+    /// any below it, where the damping is the floor's).
+    pub f_exc_hz: f64,
+}
+
+/// The explicit step's bound on the damped train: the roots of the linearised train
+/// `J q'' + C(w) q' + K q = 0` (eigenvalues of `[[0, I], [-J^-1/2 K J^-1/2, -J^-1/2 C
+/// J^-1/2]]`, mass-normalised, the rigid rotation taken out), with every frequency-dependent damping taken at 25
+/// excitation frequencies log-spaced from half the lowest damping floor to twice the line
+/// frequency (the start-up's range: the magnifier law's `C = K/(M w_d)` is largest at its
+/// floor, where an overdamped stiff mode's fast root, about `w^2/(M w_d)` for a mode of
+/// frequency `w`, lies far beyond `w` itself: `general-integrally-geared`'s meshes reach
+/// 2.6e5 1/s beside their 9.1e3 rad/s), must
+/// keep RK4's amplification at most 1 at `RK4_DAMPED_MARGIN dt`. The step is bisected down
+/// to the largest that does (RK4's stability region is star-shaped about the origin in the
+/// left half-plane). Not covered: the slope of the motor's and the load's torque-speed
+/// curves (a damping on the motor and load nodes, small beside the elements') and the
+/// non-linear rubber's tangent stiffness beyond its linearised value.
+pub fn rk4_damped_bound(
+    t: &Train,
+    lin: &crate::model::LinearModel,
+    dt: f64,
+) -> Result<DampedBound> {
+    use nalgebra::{Complex, DMatrix, DVector};
+    let n = lin.labels.len();
+    let s: Vec<f64> = lin.inertia.iter().map(|j| 1.0 / j.sqrt()).collect();
+    // The rigid rotation (every referred node alike, `J^1/2 1` mass-normalised) is a double
+    // root at 0 (a Jordan block: rounding moves it by ~sqrt(eps |A|), off the stability
+    // region's edge); the roots are taken on its orthogonal complement, where K and C have
+    // no null space.
+    let u = DVector::from_iterator(n, lin.inertia.iter().map(|j| j.sqrt())).normalize();
+    let basis = {
+        let proj = DMatrix::<f64>::identity(n, n) - &u * u.transpose();
+        let e = nalgebra::SymmetricEigen::new(proj);
+        let cols: Vec<DVector<f64>> = (0..n)
+            .filter(|&i| e.eigenvalues[i] > 0.5)
+            .map(|i| e.eigenvectors.column(i).into_owned())
+            .collect();
+        DMatrix::from_columns(&cols)
+    };
+    let m = basis.ncols();
+    let reduce = |x: &DMatrix<f64>| {
+        let scaled = DMatrix::from_fn(n, n, |i, j| s[i] * x[(i, j)] * s[j]);
+        basis.transpose() * scaled * &basis
+    };
+    let k = reduce(&lin.stiffness);
+    let floor_hz = t
+        .elements
+        .iter()
+        .map(|e| match e.coupling() {
+            Some(c) => c.damping_floor_hz.min(e.damping_floor_hz),
+            None => e.damping_floor_hz,
+        })
+        .fold(f64::INFINITY, f64::min);
+    let (lo, hi) = (
+        0.5 * floor_hz.min(t.motor.line_frequency_hz),
+        2.0 * t.motor.line_frequency_hz,
+    );
+    let mut roots: Vec<(Complex<f64>, f64)> = Vec::new();
+    const GRID: usize = 25;
+    for g in 0..GRID {
+        let f = lo * (hi / lo).powf(g as f64 / (GRID - 1) as f64);
+        let c = reduce(&lin.damping(t, std::f64::consts::TAU * f));
+        let mut a = DMatrix::<f64>::zeros(2 * m, 2 * m);
+        for i in 0..m {
+            a[(i, m + i)] = 1.0;
+            for j in 0..m {
+                a[(m + i, j)] = -k[(i, j)];
+                a[(m + i, m + j)] = -c[(i, j)];
+            }
+        }
+        let schur = nalgebra::linalg::Schur::try_new(a, 1e-14, 100_000).ok_or_else(|| {
+            crate::error::Error::Numerical("the damped train's eigenvalues did not converge".into())
+        })?;
+        roots.extend(
+            schur
+                .complex_eigenvalues()
+                .iter()
+                .map(|&z| (z, f.max(floor_hz))),
+        );
+    }
+    let stable = |h: f64| {
+        roots
+            .iter()
+            .find(|(z, _)| rk4_gain(z * (RK4_DAMPED_MARGIN * h)) > 1.0 + 1e-9)
+            .copied()
+    };
+    let Some(first) = stable(dt) else {
+        let &(root, f) = roots
+            .iter()
+            .max_by(|a, b| a.0.norm().total_cmp(&b.0.norm()))
+            .expect("a train has roots");
+        return Ok(DampedBound {
+            dt_max: dt,
+            root,
+            f_exc_hz: f,
+        });
+    };
+    let (mut ok, mut bad, mut worst) = (0.0, dt, first);
+    for _ in 0..60 {
+        let mid = 0.5 * (ok + bad);
+        match stable(mid) {
+            None => ok = mid,
+            Some(r) => {
+                bad = mid;
+                worst = r;
+            }
+        }
+    }
+    Ok(DampedBound {
+        dt_max: ok,
+        root: worst.0,
+        f_exc_hz: worst.1,
+    })
 }
 
 /// `[simulation] start = "running"`: a motor modelled by its windings, in its running

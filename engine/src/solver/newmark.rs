@@ -565,6 +565,13 @@ pub const FOLD_STEPS: u64 = 256;
 /// phase of `step::advance_phase`: the slip phase and the supply's).
 pub const PHASE_FOLD: f64 = 1.0 / 16.0;
 
+/// A phase beyond this [rad] before its wrap to [-pi, pi) is taken as a diverged run's
+/// (`step::wrap_phase`: NaN on the CPU, beyond the kernel's finite bound in the WGSL; the run
+/// ends as non-finite). A step's phase increment is at most `2 w_line dt` (a fraction of a
+/// turn at every admitted step) and every input angle lies within a turn: 64 pi is far
+/// beyond both, yet the wrap's loops stay short.
+pub const PHASE_WRAP_LIMIT: f64 = 64.0 * std::f64::consts::PI;
+
 /// `2 pi` minus the `f64` nearest it (`2 pi` to 33 digits less `std::f64::consts::TAU`): the
 /// low part of the Cody-Waite split by which a split phase is kept in [-pi, pi).
 pub const TAU_LO_64: f64 = 2.449_293_598_294_706_4e-16;

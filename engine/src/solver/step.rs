@@ -35,7 +35,7 @@
 
 use super::newmark::{
     first_crossing, RunInfo, Shape, Status, StepState, COMPOSE_G1, COMPOSE_G3, FOLD_STEPS,
-    GROW_AFTER, GROW_BELOW, NEWTON_MARGIN, NEWTON_REFRESH, PHASE_FOLD, TAU_LO_64,
+    GROW_AFTER, GROW_BELOW, NEWTON_MARGIN, NEWTON_REFRESH, PHASE_FOLD, PHASE_WRAP_LIMIT, TAU_LO_64,
 };
 use super::windings::{self as wd, Connection, Pre, WindConsts, WindOut, WindState, WindValues};
 use super::{each_node, Observer, UNROLL_NODES};
@@ -615,13 +615,16 @@ fn tau_split<F: Real>() -> (F, F) {
 }
 
 /// `th` moved by whole turns into [-pi, pi). A phase that is not finite is returned as it is
-/// (the loops would not end on an infinite one); the run then ends as [`Status::NonFinite`].
+/// (the loops would not end on an infinite one), and one beyond [`PHASE_WRAP_LIMIT`] as NaN
+/// (nor on a huge one, where subtracting `2 pi` changes nothing: a diverging run's phase
+/// increment); the run then ends as [`Status::NonFinite`].
 #[inline(always)]
 fn wrap_phase<T: ln::Num>(th: T) -> T {
     let pi = T::c(std::f64::consts::PI);
     let two_pi = pi + pi;
-    let finite = th.is_finite();
-    let mut t = th;
+    let sane = th.abs().le(T::c(PHASE_WRAP_LIMIT));
+    let finite = th.is_finite().and(sane);
+    let mut t = T::select(sane, th, T::c(f64::NAN));
     loop {
         let m = finite.and(t.ge(pi));
         if !m.any() {

@@ -10,16 +10,18 @@
 //! quantiles p1, p5, p50, p95 and p99 within 3 ms of the reference's, at most 1 % of the
 //! samples more than 3 ms off. The fault presets meet that, and so do the paper presets by
 //! their explicit order-4 step (`integrator = "rk4"`, 2 ms; `paper-fig10` and `paper-fig14` 1 ms), on every
-//! backend. `general-gearbox-2casing` (adaptive Newmark: its 1,823 Hz mesh mode rules the
-//! explicit step out) does not yet (measured on CPU f64, 1,000 samples: 0.95 ms and 15
-//! samples beyond 3 ms), which is the time-to-answer issue's to reach: it is held to
-//! [`CURVES_PULLIN`], 10 ms and 3 %, the bound the per-sample rule before it implied. As
-//! everywhere, a sample whose reference is ill-conditioned (a crossing that moves past the
-//! target when `J1` moves by at most 1e-5) is excused for that quantity, at most 5 per 1,000.
+//! backend, and so do the general presets: `general-gearbox-2casing` by adaptive Newmark at
+//! a step tolerance of 3e-6 (its 1,823 Hz mesh mode rules the explicit step out; at 1e-5, 15
+//! samples of 1,000 lay beyond 3 ms), `general-integrally-geared` by Newmark at 0.125 ms
+//! (at the damping floor its meshes' magnifier law makes a root of -2.7e5 1/s, outside the
+//! explicit step's region at any useful step; its peak-to-peak twists need the turning-point
+//! gate, `metrics::PP_GATE_PU`). As everywhere, a sample whose reference is ill-conditioned
+//! (a crossing that moves past the target when `J1` moves by at most 1e-5) is excused for
+//! that quantity, at most 5 per 1,000.
 //!
-//! `general-integrally-geared` is not held to the targets: its pinion shafts' modes at 1.1 and
-//! 1.45 kHz are resolved neither by the preset's steps nor by the reference (0.57 rad of phase
-//! a reference step); its peak-to-peak twists differ by up to 8 % between the two.
+//! `general-integrally-geared` runs 250 samples here (its reference takes 600,000 steps a
+//! start-up); the 1,000-sample measurement is `torsim crosscheck general-integrally-geared
+//! --backend cpu --against fine --samples 1000` (README, "Integrators").
 
 use super::gpu::gpu;
 use torsim_engine::accuracy;
@@ -30,9 +32,6 @@ use torsim_engine::model::SolverParams;
 use torsim_engine::scenario::Scenario;
 
 const SAMPLES: usize = 1000;
-/// The pull-in time's bounds (largest quantile difference [s], share beyond 3 ms) for the
-/// curves presets (module docs); SPEC.md 4.1's are `(TIME_S, PULLIN_BEYOND)`.
-const CURVES_PULLIN: (f64, f64) = (10e-3, 0.03);
 
 struct Batch {
     name: &'static str,
@@ -142,8 +141,13 @@ fn paper_presets_meet_the_accuracy_target_on_cpu_f64() {
 
 #[test]
 fn general_presets_meet_the_accuracy_target_on_cpu_f64() {
-    presets_on_cpu(&["paper-fig17-general"], SPEC_PULLIN);
-    presets_on_cpu(&["general-gearbox-2casing"], CURVES_PULLIN);
+    presets_on_cpu(
+        &["paper-fig17-general", "general-gearbox-2casing"],
+        SPEC_PULLIN,
+    );
+    let b = batch_of("general-integrally-geared", 250);
+    assert!(!b.params[0].explicit && !b.params[0].adaptive);
+    check_with(&b, "cpu", &CpuF64.run(&b.params).unwrap(), SPEC_PULLIN);
 }
 
 #[test]

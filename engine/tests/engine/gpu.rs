@@ -34,6 +34,7 @@ use torsim_engine::crosscheck::{compare, probe_all, Report};
 use torsim_engine::gpu::GpuContext;
 use torsim_engine::model::SolverParams;
 use torsim_engine::scenario::Scenario;
+use torsim_engine::solver::Status;
 
 const PRESETS: [&str; 3] = ["paper-fig09", "paper-fig15", "paper-fig17"];
 const SAMPLES: usize = 1000;
@@ -292,6 +293,22 @@ fn gpu_results_identical_run_to_run() {
         let bits = |o: &torsim_engine::engine::Outcome| serde_json::to_string(o).unwrap();
         assert_eq!(bits(x), bits(y));
     }
+}
+
+#[test]
+fn gpu_a_diverging_explicit_run_ends_non_finite() {
+    // The explicit step forced past RK4's stability bound on the overdamped train's fast
+    // root (`integrator::diverging_rk4_params`): the lane ends non-finite, as on the CPU,
+    // and the kernel does not spin in the phase wrap (`PHASE_WRAP_LIMIT`), beside a lane of
+    // the same train at a stable step, which ends ok.
+    let Some(g) = gpu() else { return };
+    let bad = super::integrator::diverging_rk4_params();
+    let mut good = bad;
+    good.dt = bad.dt / 10.0;
+    good.dt_min = good.dt;
+    let out = g.run(&[bad, good]).unwrap();
+    assert_eq!(out[0].status, Status::NonFinite);
+    assert_eq!(out[1].status, Status::Ok);
 }
 
 #[test]

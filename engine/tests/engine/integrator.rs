@@ -400,6 +400,93 @@ fn rk4_order_four_against_the_closed_form() {
     }
 }
 
+/// Two inertias of 20 kg m^2 on a shaft of 1e6 N m/rad with a constant viscous damper of
+/// 2e5 N m s/rad (no magnifier law: the roots do not move with the excitation), driven by a
+/// constant half rated torque, under `integrator = "rk4"` at `dt` (its resolution, or the
+/// error).
+fn overdamped_rk4(dt: f64) -> torsim_engine::error::Result<Train> {
+    let toml = format!(
+        "name = \"overdamped\"\n\
+         [motor]\ntorque_curves = \"inline\"\n[motor.curves]\navg = [0.5]\nosc = [0.0]\nload = [0.0]\n\
+         [simulation]\nintegrator = \"rk4\"\ndt_s = {dt:e}\nt_end_s = 1.0\n\
+         [[train.node]]\nname = \"motor\"\ninertia_kgm2 = 20.0\n\
+         [[train.node]]\nname = \"load\"\ninertia_kgm2 = 20.0\nload_share = 1.0\n\
+         [[train.element]]\nname = \"shaft\"\nfrom = \"motor\"\nto = \"load\"\nkind = \"shaft\"\n\
+         stiffness_nm_per_rad = 1e6\ndamping_nms_per_rad = 2e5\n"
+    );
+    Scenario::from_toml_str(&toml, "overdamped")
+        .unwrap()
+        .resolve()
+}
+
+/// The overdamped train's fast root [1/s] and RK4's real stability bound `z*` (as a
+/// positive number), both in closed form (the test below).
+pub fn overdamped_closed_form() -> (f64, f64) {
+    let (k, c, j): (f64, f64, f64) = (1e6, 2e5, 20.0 * 20.0 / 40.0);
+    assert!(
+        (k / j).sqrt() * 2e-3 < 1.0,
+        "the undamped bound holds at 2 ms"
+    );
+    let lambda = (c + (c * c - 4.0 * j * k).sqrt()) / (2.0 * j);
+    let cubic = |z: f64| 1.0 + z / 2.0 + z * z / 6.0 + z * z * z / 24.0;
+    let (mut lo, mut hi) = (-4.0, -1.0);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if cubic(mid) < 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    (lambda, -0.5 * (lo + hi))
+}
+
+/// The overdamped train's explicit step forced past RK4's stability bound on its fast root
+/// (`1.5 z*/|lambda|`, a gain of 6 a step), on the solver parameters (`resolve` refuses
+/// it), for 2,000 steps (the gain lifts rounding past the f64 range in 400).
+pub fn diverging_rk4_params() -> SolverParams<f64> {
+    let (lambda, z_star) = overdamped_closed_form();
+    let mut p = SolverParams::<f64>::from_train(&overdamped_rk4(1e-5).unwrap());
+    p.dt = 1.5 * z_star / lambda;
+    p.dt_min = p.dt;
+    p.t_end = 2000.0 * p.dt;
+    p
+}
+
+#[test]
+fn rk4_refuses_a_step_outside_its_region_on_the_damped_train() {
+    // A damper of 2e5 N m s/rad makes the two-inertia train overdamped: its fast root
+    // lambda = -(C + sqrt(C^2 - 4 J K))/(2 J) (J = J1 J2/(J1 + J2)) lies far beyond its
+    // undamped w = sqrt(K/J): w dt is 0.63 at 2 ms, lambda dt 40. RK4 is stable on the
+    // negative real axis down to -z*, the negative root of 1 + z/2 + z^2/6 + z^3/24 (found
+    // by bisection: z* = 2.785), so the largest step `resolve` admits is
+    // z* / (RK4_DAMPED_MARGIN |lambda|): it refuses 2 ms naming that bound (to the message's
+    // 4 digits), and admits 0.99 of it, where the run ends ok. Forced past the stability
+    // bound itself (`diverging_rk4_params`), the run diverges and ends non-finite (before, a
+    // diverging run could spin for ever in the phase wrap).
+    let (lambda, z_star) = overdamped_closed_form();
+    let expected = z_star / (torsim_engine::scenario::RK4_DAMPED_MARGIN * lambda);
+    let e = overdamped_rk4(2e-3).unwrap_err().to_string();
+    eprintln!("z* {z_star}, lambda {lambda:e}, expected {expected:e}: {e}");
+    assert!((z_star - 2.785).abs() < 1e-3, "z* {z_star}");
+    assert!(e.contains("simulation.dt_s"), "{e}");
+    let bound: f64 = e
+        .split("allowed (0, ")
+        .nth(1)
+        .and_then(|r| r.split(']').next())
+        .and_then(|x| x.parse().ok())
+        .unwrap_or_else(|| panic!("no bound in: {e}"));
+    assert!(
+        (bound / expected - 1.0).abs() < 1e-3,
+        "bound {bound:e} against {expected:e}"
+    );
+    let p = SolverParams::<f64>::from_train(&overdamped_rk4(0.99 * expected).unwrap());
+    assert!(p.explicit);
+    assert_eq!(integrate(&p, &mut Twist(vec![])).status, Status::Ok);
+    let info = integrate(&diverging_rk4_params(), &mut Twist(vec![]));
+    assert_eq!(info.status, Status::NonFinite);
+}
+
 #[test]
 fn newmark4_order_four() {
     // The composed step on the undamped oscillator under a constant torque: its phase per step

@@ -210,3 +210,43 @@ fn rainflow_gate_large_wiggle() {
     eprintln!("large wiggle: {h:?}");
     assert_histogram(&h, &[(0.125, 1.0), (1.0, 0.5), (2.0, 1.0)], 0.0);
 }
+
+// ---------------------------------------------------------------------------------------------
+// The peak-to-peak twists' turning points (`torsim_engine::metrics::Turns`).
+
+/// `Turns` fed with the extrema `ys` (alternating, the first a maximum when `first_max`).
+fn max_pp(ys: &[f64], first_max: bool, gate: f64) -> f64 {
+    let mut t = torsim_engine::metrics::Turns::<f64>::new();
+    for (k, &y) in ys.iter().enumerate() {
+        t.turn(y, first_max == (k % 2 == 0), gate);
+    }
+    t.max_pp()
+}
+
+#[test]
+fn peak_to_peak_turning_points_pass_the_gate() {
+    // With a zero gate the largest difference of consecutive extrema (SPEC.md section 5),
+    // computed here directly, on 200 alternating extrema of a growing and decaying swing.
+    let ys: Vec<f64> = (0..200)
+        .map(|k| {
+            let k = k as f64;
+            let amp = 1.0 + 3.0 * (-(k - 80.0).powi(2) / 800.0).exp();
+            0.2 * (0.05 * k).sin() + if (k as i64) % 2 == 0 { amp } else { -amp }
+        })
+        .collect();
+    let direct = ys
+        .windows(2)
+        .map(|w| (w[1] - w[0]).abs())
+        .fold(0.0, f64::max);
+    assert_eq!(max_pp(&ys, true, 0.0), direct);
+    // A rise 0 -> 10 whose slope just reverses at 5 (a dip of 0.01): below the gate the
+    // swing stays whole (10), beyond it the reversal splits it (0 -> 5, 4.99 -> 10: 5.01).
+    let dip = [-1.0, 5.0, 4.99, 10.0, -1.0];
+    assert_eq!(max_pp(&dip, false, 0.1), 11.0);
+    assert_eq!(max_pp(&dip[..4], false, 0.1), 11.0);
+    assert!((max_pp(&dip[..4], false, 0.001) - 6.0).abs() < 1e-12);
+    assert!((max_pp(&[0.0, 5.0, 4.99, 10.0], false, 0.001) - 5.01).abs() < 1e-12);
+    // The last extremum counts at the window's end; a single one makes no difference.
+    assert_eq!(max_pp(&[0.0, 3.0], false, 0.1), 3.0);
+    assert_eq!(max_pp(&[3.0], true, 0.1), 0.0);
+}
