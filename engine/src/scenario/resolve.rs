@@ -209,17 +209,17 @@ pub struct DampedBound {
 
 /// The explicit step's bound on the damped train: the roots of the linearised train
 /// `J q'' + C(w) q' + K q = 0` (eigenvalues of `[[0, I], [-J^-1/2 K J^-1/2, -J^-1/2 C
-/// J^-1/2]]`, mass-normalised, the rigid rotation taken out), with every frequency-dependent damping taken at 25
-/// excitation frequencies log-spaced from half the lowest damping floor to twice the line
-/// frequency (the start-up's range: the magnifier law's `C = K/(M w_d)` is largest at its
-/// floor, where an overdamped stiff mode's fast root, about `w^2/(M w_d)` for a mode of
-/// frequency `w`, lies far beyond `w` itself: `general-integrally-geared`'s meshes reach
-/// 2.6e5 1/s beside their 9.1e3 rad/s), must
-/// keep RK4's amplification at most 1 at `RK4_DAMPED_MARGIN dt`. The step is bisected down
-/// to the largest that does (RK4's stability region is star-shaped about the origin in the
-/// left half-plane). Not covered: the slope of the motor's and the load's torque-speed
-/// curves (a damping on the motor and load nodes, small beside the elements') and the
-/// non-linear rubber's tangent stiffness beyond its linearised value.
+/// J^-1/2]]`, mass-normalised, the rigid rotation taken out), with every frequency-dependent
+/// damping taken at 25 excitation frequencies log-spaced from half the lowest damping floor
+/// to twice the line frequency, must keep RK4's amplification at most 1 at
+/// `RK4_DAMPED_MARGIN dt`. That is the start-up's range: the magnifier law's
+/// `C = K/(M w_d)` is largest at its floor, where an overdamped stiff mode's fast root,
+/// about `w^2/(M w_d)` for a mode of frequency `w`, lies far beyond `w` itself
+/// (`general-integrally-geared`'s meshes: 2.65e5 1/s beside their 9.1e3 rad/s). The step is
+/// bisected down to the largest that passes (RK4's stability region is star-shaped about the
+/// origin in the left half-plane). Not covered: the slopes of the motor's and the load's
+/// torque-speed curves (a damping on the motor and load nodes, small beside the elements')
+/// and the non-linear rubber's tangent stiffness beyond its linearised value.
 pub fn rk4_damped_bound(
     t: &Train,
     lin: &crate::model::LinearModel,
