@@ -6,7 +6,7 @@
 #   TORSIM_SKIP_PYTHON=1 bash scripts/test.sh   # the Rust tests only
 #
 # The virtual environment is target/py-venv (made on first use; PyPI packages: maturin,
-# pytest, numpy, scipy, pyarrow, pandas, polars, SALib). The wheel is built with the same
+# pytest, numpy, scipy, pyarrow, pandas, polars, SALib, dask, distributed). The wheel is built with the same
 # release profile and target folder as `cargo test --release` and resolves the same features
 # (Cargo.toml's build-dependency pins), so it reuses that build: it compiles pyo3 and the
 # extension only.
@@ -33,7 +33,7 @@ if [ ! -x "$venv/bin/python" ]; then
     "$python" -m venv "$venv"
 fi
 "$venv/bin/python" -m pip install -q --disable-pip-version-check \
-    "maturin>=1.9.4,<2" pytest numpy scipy pyarrow pandas polars SALib
+    "maturin>=1.9.4,<2" pytest numpy scipy pyarrow pandas polars SALib dask distributed
 rm -rf target/wheels
 "$venv/bin/maturin" build --release -m python/Cargo.toml --out target/wheels
 "$venv/bin/python" -m pip install -q --disable-pip-version-check --force-reinstall --no-deps target/wheels/torsim-*.whl

@@ -376,6 +376,23 @@ fn study(
     })
 }
 
+/// `merge(dirs, out, chunk) -> str`: `torsim merge`: the shard folders `dirs` (each a
+/// `study(..., shard="I/N")` folder of one study) into the folder `out` with the files a
+/// single run writes (`chunk` rows per row group of `samples.parquet`); the manifest, the
+/// headline numbers and the exceedance rows as JSON, as `study` returns them.
+#[pyfunction]
+fn merge(py: Python<'_>, dirs: Vec<String>, out: &str, chunk: u64) -> PyResult<String> {
+    if chunk == 0 {
+        return Err(py_err(torsim::error::invalid("chunk", chunk, "at least 1")));
+    }
+    let dirs: Vec<std::path::PathBuf> = dirs.into_iter().map(Into::into).collect();
+    let out = std::path::PathBuf::from(out);
+    interruptible(py, move || {
+        let r = torsim::study::merge(&dirs, &out, chunk)?;
+        Ok(r.to_json(&out)?.to_string())
+    })
+}
+
 /// `scenario(scenario, kind, frozen) -> str`: the scenario in its normalised form (every
 /// default filled in) as JSON, the form a `dict` scenario takes; `frozen` with the rings
 /// frozen at their nominal design and without `[study]` and `[limits]` (the scenario every
@@ -421,8 +438,8 @@ fn cli(py: Python<'_>, argv: Vec<String>) -> u8 {
 mod _torsim {
     #[pymodule_export]
     use super::{
-        cli, crosscheck, evaluate, fleet, folder_files, frf, mistuning, modes, motor, presets,
-        scenario, simulate, study, study_inputs, trace,
+        cli, crosscheck, evaluate, fleet, folder_files, frf, merge, mistuning, modes, motor,
+        presets, scenario, simulate, study, study_inputs, trace,
     };
 
     use pyo3::prelude::*;

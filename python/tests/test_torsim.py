@@ -354,3 +354,34 @@ def test_importance_sampling_example_agrees_with_subset_simulation(tmp_path):
 
     result = importance_sampling.main(out=tmp_path)
     assert result["agree"], result
+
+
+def test_dask_example_merges_shards_into_the_single_process_study(tmp_path):
+    """Four shards over a two-worker Dask LocalCluster, merged: every table equal to the one
+    process's study (CPU f64, bit for bit), the manifests' scenario hash, seed, sampler and
+    sample count the same."""
+    sys.path.insert(0, str(ROOT / "examples" / "python"))
+    import dask_study
+
+    result = dask_study.main(samples=48, shards=4, out=tmp_path)
+    assert result["equal"], result
+    assert result["tables"]["samples.parquet"]["rows"] == 48
+    assert sorted(result["shards"]) == ["0/4", "1/4", "2/4", "3/4"]
+    assert result["worker_pids"] and result["driver_pid"] not in result["worker_pids"]
+
+
+def test_merge_refuses_an_incomplete_set_of_shards(tmp_path):
+    """Shards 0 and 2 of 3 (1 missing): the merge names what is missing and writes nothing."""
+    for i in (0, 2):
+        torsim.study(
+            "paper-fig15-study", tmp_path / str(i), samples=9, backend="cpu",
+            shard=f"{i}/3", progress=False,
+        )
+    with pytest.raises(torsim.ScenarioError) as e:
+        torsim.merge([tmp_path / "0", tmp_path / "2"], tmp_path / "out")
+    assert e.value.key == "merge" and "[0, 2]" in e.value.value
+    assert "0..3 exactly once" in e.value.allowed
+    assert not (tmp_path / "out" / "samples.parquet").exists()
+    with pytest.raises(torsim.ScenarioError) as e:
+        torsim.study_sharded("paper-fig15-study", tmp_path / "none", 0, None)
+    assert e.value.key == "shards"

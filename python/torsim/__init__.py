@@ -12,7 +12,10 @@ command line): a scenario goes in, SI results come out.
   a study's ``samples.parquet``, in input order;
 - :func:`study` a Monte-Carlo study from the scenario's ``[study]`` section, and
   :func:`read_samples`, :func:`read_summary`, :func:`read_exceedance`,
-  :func:`read_manifest` to open what it wrote.
+  :func:`read_manifest` to open what it wrote;
+- :func:`study_sharded` the same study spread over the workers of any executor (a Dask
+  ``distributed.Client``, a ``concurrent.futures`` pool), one shard each by the study's own
+  sample indices, and :func:`merge` the shards into the files a single run writes.
 
 A ``scenario`` is a preset name (see :func:`presets`), a path to a scenario TOML file, the
 TOML text itself, or a ``dict`` of the same keys. Bad input raises :class:`ScenarioError`
@@ -49,6 +52,8 @@ __all__ = [
     "fleet",
     "evaluate",
     "study",
+    "merge",
+    "study_sharded",
     "read_samples",
     "read_summary",
     "read_exceedance",
@@ -344,6 +349,101 @@ def study(
         name: os.path.join(os.fspath(out), name)
         for name in ("samples.parquet", "summary.parquet", "exceedance.parquet", "manifest.json")
     }
+    return res
+
+
+def merge(
+    shards: Sequence[Union[str, "os.PathLike[str]"]],
+    out: Union[str, "os.PathLike[str]"],
+    chunk: int = 16384,
+) -> Dict[str, Any]:
+    """Merges the shard folders of one study (``torsim merge``) into the folder ``out``.
+
+    ``shards`` are the folders that :func:`study` wrote with ``shard="I/N"``, every one of
+    ``0/N`` to ``N-1/N`` once, in any order. Their manifests must agree (scenario hash, seed,
+    sampler, samples, shard count, backend, precision) and their files must match the hashes
+    their manifests record; anything else raises :class:`ScenarioError` naming the folder and
+    the key. ``out`` receives the files of a single run (``samples.parquet`` in ``chunk``
+    rows per row group, ``summary.parquet``, ``exceedance.parquet``, ``manifest.json``):
+    the same rows, bit for bit on the CPU backends, as one process's study. Returns what
+    :func:`study` returns.
+    """
+    res = json.loads(_torsim.merge([os.fspath(d) for d in shards], os.fspath(out), int(chunk)))
+    res["files"] = {
+        name: os.path.join(os.fspath(out), name)
+        for name in ("samples.parquet", "summary.parquet", "exceedance.parquet", "manifest.json")
+    }
+    return res
+
+
+def _shard(text: str, kind: str, out: str, shard: str, samples, backend, precision, chunk):
+    """One shard of :func:`study_sharded`, as a worker runs it (no progress bar, resumable)."""
+    res = json.loads(
+        _torsim.study(
+            text, kind, out, samples, backend, precision, int(chunk), True, shard, False
+        )
+    )
+    return {"out": out, "shard": shard, "wall_s": res["manifest"].get("wall_s"), "pid": os.getpid()}
+
+
+def study_sharded(
+    scenario: ScenarioLike,
+    out: Union[str, "os.PathLike[str]"],
+    shards: int,
+    executor: Any,
+    samples: Optional[int] = None,
+    *,
+    shard_dir: Optional[Union[str, "os.PathLike[str]"]] = None,
+    backend: str = "cpu",
+    precision: str = "f32",
+    chunk: int = 16384,
+) -> Dict[str, Any]:
+    """A Monte-Carlo study spread over ``shards`` shards, run by ``executor``, then merged.
+
+    ``executor`` is anything with ``submit(fn, *args)`` returning futures with ``result()``:
+    a Dask ``distributed.Client`` (a ``LocalCluster`` or a real cluster) or a
+    ``concurrent.futures.ProcessPoolExecutor``. Shard ``I`` of ``N`` computes the study's
+    samples ``[I n / N, (I + 1) n / N)`` by their own indices (the sampler is indexed, not
+    sequential), so the merged files equal a single process's study whatever ran each shard.
+
+    - The scenario is resolved here and sent to the workers in its normalised form: a path
+      need not exist on the workers, and the manifests' scenario hash is the single run's.
+    - Each shard writes into ``shard_dir/I`` (default: ``out`` + ``".shards"``) with
+      ``resume=True``: calling this again after a worker died recomputes only the chunks
+      that are missing, and a finished shard is checked, not recomputed. The shard folders
+      are kept (the merged manifest names them).
+    - ``backend`` defaults to ``"cpu"`` (f64; bit-identical merges); ``"auto"`` or ``"gpu"``
+      give each worker the adapter it finds, and a merge refuses shards whose backend or
+      precision differ.
+
+    Returns :func:`merge`'s dict with ``shards`` added (each shard's folder, ``"I/N"``, wall
+    time and the process id of the worker that ran it).
+    """
+    n = int(shards)
+    if n < 1:
+        err = ScenarioError(f"invalid scenario value `shards` = {shards}: allowed at least 1")
+        err.key, err.value, err.allowed = "shards", repr(shards), "at least 1"
+        raise err
+    text = _torsim.scenario(*_scenario(scenario), False)
+    base = os.fspath(shard_dir) if shard_dir is not None else os.fspath(out) + ".shards"
+    os.makedirs(base, exist_ok=True)
+    futures = [
+        executor.submit(
+            _shard,
+            text,
+            "json",
+            os.path.join(base, str(i)),
+            f"{i}/{n}",
+            None if samples is None else int(samples),
+            backend,
+            precision,
+            int(chunk),
+        )
+        for i in range(n)
+    ]
+    done = [f.result() for f in futures]
+    res = merge([d["out"] for d in done], out, chunk=chunk)
+    res["shards"] = done
     return res
 
 

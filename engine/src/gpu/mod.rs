@@ -435,17 +435,33 @@ impl GpuContext {
             .max(1)
     }
 
-    /// Samples per chunk for this device, for samples with `n_fatigue` fatigue slots: bounded
-    /// by the largest binding and by [`MAX_CHUNK_BYTES`] of device memory (with the lanes'
-    /// reversal buffers).
-    pub fn chunk_len(&self, n_fatigue: usize) -> usize {
+    /// Samples per chunk for this device, for samples with `n_fatigue` fatigue slots in the
+    /// device float `R`: every per-sample buffer (parameters, states, rainflow counters, the
+    /// windings' numbers and states) within the largest binding, and the chunk with the
+    /// lanes' reversal buffers within [`MAX_CHUNK_BYTES`]. The counters are the largest
+    /// (their residual stacks: 4.2 kB a sample in `f32`, twice in `f64`), so on lavapipe's
+    /// 128 MiB bindings a chunk holds at most 31,895 samples in `f32`.
+    pub fn chunk_len<R: layout::DeviceFloat>(&self, n_fatigue: usize) -> usize {
         let lanes = self.chunk_lanes(usize::MAX, n_fatigue) as u64;
-        let per_sample = sample_bytes::<f64>();
-        let by_state = self.max_binding / std::mem::size_of::<GpuState<f64>>() as u64;
-        let by_params = self.max_binding / std::mem::size_of::<GpuParams<f64>>() as u64;
-        let by_total = (MAX_CHUNK_BYTES - lanes * lane_bytes::<f64>(n_fatigue, STEPS_PER_DISPATCH))
-            / per_sample;
-        (by_state.min(by_params).min(by_total) as usize).clamp(WORKGROUP_SIZE as usize, MAX_CHUNK)
+        let largest = [
+            std::mem::size_of::<GpuParams<R>>(),
+            std::mem::size_of::<GpuState<R>>(),
+            std::mem::size_of::<GpuRainflow<R>>(),
+            std::mem::size_of::<GpuWindings<R>>(),
+            std::mem::size_of::<GpuWindState<R>>(),
+        ]
+        .into_iter()
+        .max()
+        .unwrap_or(1) as u64;
+        let by_binding = self.max_binding / largest;
+        let by_total = (MAX_CHUNK_BYTES - lanes * lane_bytes::<R>(n_fatigue, STEPS_PER_DISPATCH))
+            / sample_bytes::<R>();
+        (by_binding.min(by_total) as usize).clamp(WORKGROUP_SIZE as usize, MAX_CHUNK)
+    }
+
+    /// The largest storage binding this device allows [bytes].
+    pub fn max_binding(&self) -> u64 {
+        self.max_binding
     }
 
     /// Integrates every sample; `progress(done)` is called after each dispatch with an
@@ -491,7 +507,14 @@ impl GpuContext {
         let mut out: Vec<Option<Outcome>> = vec![None; params.len()];
         let mut done = 0usize;
         for (topo, members) in &groups {
-            for chunk in members.chunks(self.chunk_len(topo.n_fatigue as usize)) {
+            // Chunks of equal length (within one), so no chunk is a short remainder whose
+            // lanes drain at once: a chunk's lanes idle only in its tail.
+            let len = self.chunk_len::<R>(topo.n_fatigue as usize);
+            let len = members
+                .len()
+                .div_ceil(members.len().div_ceil(len).max(1))
+                .max(1);
+            for chunk in members.chunks(len) {
                 let converted: Vec<SolverParams<R>> =
                     chunk.iter().map(|&i| convert(&params[i])).collect();
                 let gp: Vec<GpuParams<R>> = converted

@@ -359,6 +359,48 @@ fn gpu_lane_refill_changes_no_result_and_fills_the_lanes() {
 }
 
 #[test]
+fn gpu_a_batch_beyond_one_binding_runs_in_chunks_and_changes_no_result() {
+    // A chunk's rainflow counters (their residual stacks, 4.2 kB a sample in f32) are its
+    // largest per-sample buffer: on lavapipe's 128 MiB bindings 31,895 samples. Before the
+    // chunk length counted them, a batch above that panicked in wgpu's validation (`torsim
+    // study --chunk 33334` on the main job). A batch of one chunk's length and a few more
+    // (short start-ups: 20 ms, every status ok at t_end) must run, in chunks of equal length,
+    // and give each sample the outcome it has alone (bit for bit: a sample's arithmetic does
+    // not depend on its chunk).
+    use torsim_engine::gpu::layout::GpuRainflow;
+    let Some(g) = gpu() else { return };
+    let mut sc = Scenario::preset("paper-fig15").unwrap();
+    sc.simulation.t_end_s = 0.02;
+    let train = sc.resolve().unwrap();
+    let nominal = SolverParams::<f64>::from_train(&train);
+    let len = g.0.chunk_len::<f32>(nominal.n_fatigue);
+    let counters = len as u64 * std::mem::size_of::<GpuRainflow<f32>>() as u64;
+    assert!(
+        counters <= g.0.max_binding(),
+        "a chunk's counters, {counters} bytes, exceed the binding limit {}",
+        g.0.max_binding()
+    );
+    let n = len + 37;
+    eprintln!(
+        "chunk length {len} (counters {counters} bytes of {}), batch {n}",
+        g.0.max_binding()
+    );
+    let trains = jittered_trains(&sc, n, 0.1, 5).unwrap();
+    let params: Vec<SolverParams<f64>> = trains.iter().map(SolverParams::from_train).collect();
+    let all = g.run(&params).unwrap();
+    assert_eq!(all.len(), n);
+    let picks: Vec<usize> = (0..4).chain(len - 2..len + 2).chain(n - 3..n).collect();
+    let alone = g
+        .run(&picks.iter().map(|&k| params[k]).collect::<Vec<_>>())
+        .unwrap();
+    for (o, &k) in alone.iter().zip(&picks) {
+        let bits = |o: &torsim_engine::engine::Outcome| serde_json::to_string(o).unwrap();
+        assert_eq!(bits(&all[k]), bits(o), "sample {k} of {n}");
+        assert_eq!(o.status, Status::Ok, "sample {k}");
+    }
+}
+
+#[test]
 fn cpu_f32_agrees_with_cpu_f64_on_jittered_presets() {
     // The same Rust code in f32 meets the same contract: precision alone is not the limit.
     for preset in ["paper-fig15", "paper-fig17"] {
