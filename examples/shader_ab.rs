@@ -56,9 +56,17 @@ fn main() {
                 (x - y).abs() / y.abs().max(1e-12)
             })
             .fold(0.0, f64::max);
+        // Whole outcomes (every metric, status and counter) that differ from the first
+        // variant's in any bit: a restructured kernel that claims the same arithmetic has 0.
+        let differ = out
+            .iter()
+            .zip(&reference)
+            .filter(|(a, b)| serde_json::to_string(a).ok() != serde_json::to_string(b).ok())
+            .count();
         println!(
-            "{}: peak torque vs first variant max rel {worst:.2e}",
-            g.0.describe()
+            "{}: peak torque vs first variant max rel {worst:.2e}, outcomes differing {differ} of {}",
+            g.0.describe(),
+            out.len()
         );
     }
     let mut best = vec![0.0f64; gpus.len()];

@@ -174,8 +174,9 @@ fn series_solve(s: u32, delta: real, d0: real) -> vec4<real> {
 
 // The series solve of coupling slot s at the referred twists q, when its rubber is polynomial.
 fn series_slot(s: u32, q: array<real, MAX_NODES>, d_guess: array<real, MAX_COUPLINGS>) -> vec4<real> {
-    if ((P.coupling_flags[s] & COUPLING_POLY) == 0u) { return vec4<real>(0.0); }
+    // A topology constant: a linear rubber's train has none of the solve's code.
     let i = coupling_node(s);
+    if (!has(i, TOPO_POLY)) { return vec4<real>(0.0); }
     return series_solve(s, P.ratio[i] * q[i], d_guess[s]);
 }
 
@@ -201,7 +202,7 @@ fn make_consts(b: real, g: real) {
         }
         if (has(i, TOPO_COUPLING)) {
             let s = slot_of(i);
-            if ((P.coupling_flags[s] & COUPLING_POLY) == 0u) {
+            if (!has(i, TOPO_POLY)) {
                 let kg = P.gear_stiffness[s];
                 let kr = P.rubber_stiffness[s];
                 c.k_eq[s] = kg * kr / (kg + kr);
@@ -300,7 +301,7 @@ fn evaluate(q: array<real, MAX_NODES>, v: array<real, MAX_NODES>, x: array<real,
             var k_s: real;
             var k_r: real;
             var dk_r_ddelta: real = 0.0;
-            if ((P.coupling_flags[s] & COUPLING_POLY) != 0u) {
+            if (has(i, TOPO_POLY)) {
                 let ss = series[s];
                 let kg = P.gear_stiffness[s];
                 let dd = kg / (kg + ss.z);
@@ -553,9 +554,12 @@ fn hermite_slope(y0: real, y1: real, d0: real, d1: real, s: real) -> real {
 
 // `turning_point` in engine/src/solver/newmark.rs: (found, s, y(s)) of the interior turning point,
 // where the slope changes sign between the ends: the root of the slope's chord refined by one
-// Newton step (kept when it stays in [0, 1]).
+// Newton step (kept when it stays in [0, 1]). Written with selects, not an early return: the
+// same numbers (a step without a turning point discards them), and lavapipe, which runs every
+// branch under masks, ran the paper presets' explicit step 1.2 to 1.3 times as fast
+// (examples/shader_ab, 4,096 fig15 start-ups, four runs; every outcome bit-identical).
 fn turning(y0: real, y1: real, d0: real, d1: real) -> vec3<real> {
-    if (!((d0 > 0.0 && d1 <= 0.0) || (d0 < 0.0 && d1 >= 0.0))) { return vec3<real>(0.0); }
+    let found = (d0 > 0.0 && d1 <= 0.0) || (d0 < 0.0 && d1 >= 0.0);
     let dy = y1 - y0;
     let c2 = 3.0 * dy - (d0 + d0) - d1;
     let c3 = d0 + d1 - (dy + dy);
@@ -564,11 +568,9 @@ fn turning(y0: real, y1: real, d0: real, d1: real) -> vec3<real> {
     let s0 = d0 / (d0 - d1);
     let p = d0 + s0 * (b + s0 * a);
     let dp = b + 2.0 * a * s0;
-    var s1 = s0;
-    if (dp != 0.0) { s1 = s0 - p / dp; }
-    var s = s0;
-    if (s1 >= 0.0 && s1 <= 1.0) { s = s1; }
-    return vec3<real>(1.0, s, y0 + s * (d0 + s * (c2 + s * c3)));
+    let s1 = select(s0, s0 - p / dp, dp != 0.0);
+    let s = select(s0, s1, s1 >= 0.0 && s1 <= 1.0);
+    return select(vec3<real>(0.0), vec3<real>(1.0, s, y0 + s * (d0 + s * (c2 + s * c3))), found);
 }
 
 // Substep k's length as a fraction of a composed step (STEP_STAGES = 5, Suzuki's fractal,
@@ -708,7 +710,7 @@ fn observe(s: ptr<function, State>, step: u32, t: real, dt: real, x: array<real,
         (*s).prev_lpart[i] = lpart;
         if (has(i, TOPO_COUPLING)) {
             let sl = slot_of(i);
-            if ((P.coupling_flags[sl] & COUPLING_POLY) != 0u && abs(e.d[sl]) > P.fit_range_rad) {
+            if (has(i, TOPO_POLY) && abs(e.d[sl]) > P.fit_range_rad) {
                 (*s).left_fit = 1u;
             }
         }

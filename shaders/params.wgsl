@@ -79,6 +79,8 @@ const TOPO_MAGNIFIER: u32 = 2048u;
 const TOPO_LOADED: u32 = 4096u;
 // topology word: constant Newton row
 const TOPO_FIXED: u32 = 8192u;
+// topology word: coupling with a polynomial rubber
+const TOPO_POLY: u32 = 16384u;
 // coupling flag: polynomial rubber
 const COUPLING_POLY: u32 = 1u;
 // lane map: no sample left for the lane

@@ -56,6 +56,12 @@ pub const TOPO_LOADED: u32 = 1 << 12;
 /// [`Topology::node`]: the node's condensed Newton row is constant (factored once per
 /// dispatch; see `Consts` in `engine/src/solver/newmark.rs`).
 pub const TOPO_FIXED: u32 = 1 << 13;
+/// [`Topology::node`]: a coupling element whose rubber is polynomial (its series solve is
+/// compiled in; [`GpuParams::coupling_flags`] says the same per sample). A CPU adapter runs
+/// code under a mask whatever the mask, so a linear rubber's train paid for the series
+/// solve's first Newton iteration in every force evaluation: the paper's fig15 ran 1.24 times
+/// the steps/s without it (lavapipe, `examples/shader_ab`, outcomes bit-identical).
+pub const TOPO_POLY: u32 = 1 << 14;
 /// [`GpuParams::coupling_flags`]: polynomial rubber (else linear).
 pub const COUPLING_POLY: u32 = 1;
 
@@ -664,6 +670,9 @@ impl Topology {
             let coupling = p.coupling_slot[i] != NO_COUPLING;
             if coupling {
                 d |= TOPO_COUPLING | ((p.coupling_slot[i] as u32) << TOPO_SLOT_SHIFT);
+                if p.couplings[p.coupling_slot[i]].polynomial {
+                    d |= TOPO_POLY;
+                }
             } else if p.magnifier_stiffness[i] != zero {
                 d |= TOPO_MAGNIFIER;
             }
@@ -1140,6 +1149,12 @@ pub fn wgsl_constants(precision: Precision) -> Vec<(&'static str, &'static str, 
             "u32",
             u(TOPO_FIXED),
             "topology word: constant Newton row".into(),
+        ),
+        (
+            "TOPO_POLY",
+            "u32",
+            u(TOPO_POLY),
+            "topology word: coupling with a polynomial rubber".into(),
         ),
         (
             "COUPLING_POLY",
