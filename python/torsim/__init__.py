@@ -308,6 +308,14 @@ def evaluate(
     return out.replace_schema_metadata({"torsim.report": report})
 
 
+def _study_files(out: Union[str, "os.PathLike[str]"]) -> Dict[str, str]:
+    """The paths of a study folder's files (what :func:`study` and :func:`merge` write)."""
+    return {
+        name: os.path.join(os.fspath(out), name)
+        for name in ("samples.parquet", "summary.parquet", "exceedance.parquet", "manifest.json")
+    }
+
+
 def study(
     scenario: ScenarioLike,
     out: Union[str, "os.PathLike[str]"],
@@ -345,10 +353,7 @@ def study(
             bool(progress),
         )
     )
-    res["files"] = {
-        name: os.path.join(os.fspath(out), name)
-        for name in ("samples.parquet", "summary.parquet", "exceedance.parquet", "manifest.json")
-    }
+    res["files"] = _study_files(out)
     return res
 
 
@@ -369,10 +374,7 @@ def merge(
     :func:`study` returns.
     """
     res = json.loads(_torsim.merge([os.fspath(d) for d in shards], os.fspath(out), int(chunk)))
-    res["files"] = {
-        name: os.path.join(os.fspath(out), name)
-        for name in ("samples.parquet", "summary.parquet", "exceedance.parquet", "manifest.json")
-    }
+    res["files"] = _study_files(out)
     return res
 
 
