@@ -382,6 +382,11 @@ pub enum Command {
         /// most this (default: one run).
         #[arg(long)]
         target_cov: Option<f64>,
+        /// Independent subset runs side by side, one backend batch per chain step of all of
+        /// them (fills a GPU's lanes; the estimate is their mean), and with --target-cov the
+        /// runs of its first round.
+        #[arg(long, default_value_t = 1)]
+        runs: usize,
         /// Seed (default: the study's seed).
         #[arg(long)]
         seed: Option<u64>,
@@ -439,6 +444,10 @@ pub enum Command {
         /// Most candidates of the search (default: 1 + explore + variables + 20 per variable).
         #[arg(long)]
         max_evals: Option<usize>,
+        /// Evaluate each Nelder-Mead step's candidates (reflection, expansion, contractions)
+        /// as one batch: the same search in fewer, larger batches (for a GPU).
+        #[arg(long)]
+        speculate: bool,
         /// Seed (default: the study's seed).
         #[arg(long)]
         seed: Option<u64>,

@@ -4,8 +4,7 @@
 //! **Algorithm.** A space-filling start, then Nelder-Mead:
 //! 1. The start point and `explore` points of a scrambled Sobol sequence in the box of the
 //!    bounds (uniform in the logarithm of each scale) are evaluated as one batch.
-//! 2. From the best of them, Nelder-Mead (the `argmin` crate's `NelderMead`, standard
-//!    coefficients) runs in transformed coordinates `t`, one per scale:
+//! 2. From the best of them, Nelder-Mead runs in transformed coordinates `t`, one per scale:
 //!    `ln s = ln lo + (ln hi - ln lo) (1 + sin t) / 2`, which maps every real `t` into
 //!    `[lo, hi]` (the bounded Nelder-Mead of D'Errico's `fminsearchbnd`): the simplex moves
 //!    freely and every point it asks for is inside the bounds. The initial simplex, `step`
@@ -14,24 +13,36 @@
 //!    (converged), or when `max_evals` evaluations are spent (budget; the best point so far
 //!    is the answer).
 //!
+//! **The Nelder-Mead step** is the `argmin` crate's (0.11), written out here so that a step's
+//! candidates can go to the backend together: the standard coefficients (reflection 1,
+//! expansion 2, contraction 0.5, shrink 0.5), its order of decisions and its arithmetic
+//! operation for operation, so the same objective gives the same search bit for bit (a test
+//! runs both). A step needs one or two evaluations in sequence (the reflection, then maybe an
+//! expansion or a contraction), or a shrink of `n` points.
+//!
+//! **Speculative steps** (`speculate`): each step evaluates the reflection, the expansion and
+//! both contractions as one batch, before its decisions, and a shrink's points as one batch.
+//! The decisions are the same, so the search takes the same path to the same answer; it
+//! costs up to four candidates a step instead of one or two, in fewer batches. It pays where
+//! a batch of four candidates' start-ups takes the time of one (a GPU whose lanes one
+//! candidate's sample points do not fill), not on a CPU. The budget counts the evaluations
+//! the search used, as without speculation; the others are recorded with stage
+//! `speculative` and never chosen as the answer.
+//!
 //! **Why Nelder-Mead.** The objective `torsim tune` minimises is a statistic of a fixed set
 //! of start-ups (common random numbers): a deterministic, continuous, piecewise-smooth
 //! function of a few scales (2 to 12), without gradients. Nelder-Mead needs `n + 1`
 //! evaluations to start and one or two a step; CMA-ES, the other candidate, samples a
 //! population of `4 + 3 ln n` points a generation and is built for noisy or multi-modal
 //! objectives that common random numbers and the space-filling start already tame: it spent
-//! several times the evaluations here for the same answer. `argmin` is maintained (0.11, 2025)
-//! and small (no default features).
+//! several times the evaluations here for the same answer.
 //!
 //! Every point evaluated is remembered (by its bits): the simplex's repeated points cost
 //! nothing, and the history is returned in evaluation order.
 
 use crate::error::{invalid, Error, Result};
-use argmin::core::{CostFunction, Executor, State, TerminationReason, TerminationStatus};
-use argmin::solver::neldermead::NelderMead;
 use serde::Serialize;
-use std::cell::RefCell;
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::f64::consts::FRAC_PI_2;
 
 /// How to search.
@@ -48,6 +59,8 @@ pub struct Options {
     /// Initial simplex edge in the transformed coordinates (radians of `t`; the box is `pi`
     /// wide).
     pub step: f64,
+    /// Evaluate each step's candidates as one batch (module docs).
+    pub speculate: bool,
 }
 
 impl Default for Options {
@@ -58,6 +71,7 @@ impl Default for Options {
             seed: 1,
             f_tol: 1e-3,
             step: 0.4,
+            speculate: false,
         }
     }
 }
@@ -72,6 +86,8 @@ pub enum Stage {
     Explore,
     /// The Nelder-Mead search.
     NelderMead,
+    /// Evaluated ahead by a speculative step and not used by the search.
+    Speculative,
 }
 
 /// One evaluated point.
@@ -106,6 +122,10 @@ pub struct Minimum {
     pub stop: Stop,
     /// Every evaluation, in order.
     pub history: Vec<Evaluation>,
+    /// Evaluations the search used (the history less its speculative points).
+    pub used: usize,
+    /// Batches of the objective.
+    pub batches: usize,
 }
 
 /// The box of the bounds in `ln s`.
@@ -152,73 +172,216 @@ fn key(x: &[f64]) -> Vec<u64> {
     x.iter().map(|v| v.to_bits()).collect()
 }
 
-/// The evaluator argmin calls, with the memory of every point and the budget.
-struct Problem<'a> {
+/// The search's evaluations: every point evaluated (by its bits), the points the search used,
+/// the budget, and the objective.
+struct Search<'a, 'f> {
     bx: Box<'a>,
-    memo: RefCell<HashMap<Vec<u64>, f64>>,
-    history: RefCell<Vec<Evaluation>>,
-    f: RefCell<&'a mut BatchObjective<'a>>,
+    /// Where in `history` each point evaluated is.
+    memo: HashMap<Vec<u64>, usize>,
+    /// The points the search used (without speculation, every point evaluated).
+    used: HashSet<Vec<u64>>,
+    history: Vec<Evaluation>,
     max_evals: usize,
-    /// The error of the objective, or that the budget is spent, to return after argmin.
-    failed: RefCell<Option<Error>>,
-    over_budget: RefCell<bool>,
+    batches: usize,
+    f: &'f mut BatchObjective<'f>,
 }
 
-impl Problem<'_> {
-    /// Evaluates the points not seen yet in one batch and records them.
-    fn batch(&self, xs: &[Vec<f64>], stage: Stage) -> Result<Vec<f64>> {
+impl Search<'_, '_> {
+    /// Evaluates the points not evaluated yet, in one batch, recorded with `stage`.
+    fn evaluate(&mut self, xs: &[Vec<f64>], stage: Stage) -> Result<()> {
         let mut fresh: Vec<Vec<f64>> = Vec::new();
-        {
-            let memo = self.memo.borrow();
-            for x in xs {
-                if !memo.contains_key(&key(x)) && !fresh.iter().any(|y| key(y) == key(x)) {
-                    fresh.push(x.clone());
+        for x in xs {
+            if !self.memo.contains_key(&key(x)) && !fresh.iter().any(|y| key(y) == key(x)) {
+                fresh.push(x.clone());
+            }
+        }
+        if fresh.is_empty() {
+            return Ok(());
+        }
+        let values = (self.f)(&fresh)?;
+        self.batches += 1;
+        if values.len() != fresh.len() {
+            return Err(Error::Numerical(format!(
+                "objective returned {} values for {} points",
+                values.len(),
+                fresh.len()
+            )));
+        }
+        for (x, v) in fresh.into_iter().zip(values) {
+            self.memo.insert(key(&x), self.history.len());
+            self.history.push(Evaluation { stage, x, f: v });
+        }
+        Ok(())
+    }
+
+    /// The values at `xs`, evaluated in one batch where new, all used.
+    fn batch(&mut self, xs: &[Vec<f64>], stage: Stage) -> Result<Vec<f64>> {
+        self.evaluate(xs, stage)?;
+        Ok(xs.iter().map(|x| self.take(x)).collect())
+    }
+
+    /// The value of an evaluated point, now used by the search (a speculative point becomes
+    /// one of the search's).
+    fn take(&mut self, x: &[f64]) -> f64 {
+        let k = key(x);
+        let i = self.memo[&k];
+        if self.used.insert(k) && self.history[i].stage == Stage::Speculative {
+            self.history[i].stage = Stage::NelderMead;
+        }
+        self.history[i].f
+    }
+
+    /// The value at transformed point `t`, one evaluation of the search (free when used
+    /// before); `None` when it is new and the budget is spent.
+    fn cost(&mut self, t: &[f64]) -> Result<Option<f64>> {
+        let x = self.bx.scales(t);
+        if !self.used.contains(&key(&x)) && self.used.len() >= self.max_evals {
+            return Ok(None);
+        }
+        self.evaluate(std::slice::from_ref(&x), Stage::NelderMead)?;
+        Ok(Some(self.take(&x)))
+    }
+
+    /// Evaluates ahead, as one batch, the transformed points `ts` a run of the search would
+    /// evaluate in turn before its budget is spent.
+    fn speculate(&mut self, ts: &[Vec<f64>]) -> Result<()> {
+        let room = self.max_evals.saturating_sub(self.used.len());
+        let mut new: HashSet<Vec<u64>> = HashSet::new();
+        let mut xs = Vec::new();
+        for t in ts {
+            let x = self.bx.scales(t);
+            let k = key(&x);
+            if !self.used.contains(&k) && !new.contains(&k) {
+                if new.len() == room {
+                    break;
                 }
+                new.insert(k);
             }
+            xs.push(x);
         }
-        if !fresh.is_empty() {
-            let values = (self.f.borrow_mut())(&fresh)?;
-            if values.len() != fresh.len() {
-                return Err(Error::Numerical(format!(
-                    "objective returned {} values for {} points",
-                    values.len(),
-                    fresh.len()
-                )));
-            }
-            let mut memo = self.memo.borrow_mut();
-            let mut h = self.history.borrow_mut();
-            for (x, v) in fresh.into_iter().zip(values) {
-                memo.insert(key(&x), v);
-                h.push(Evaluation { stage, x, f: v });
-            }
-        }
-        let memo = self.memo.borrow();
-        Ok(xs.iter().map(|x| memo[&key(x)]).collect())
+        self.evaluate(&xs, Stage::Speculative)
     }
 }
 
-impl CostFunction for Problem<'_> {
-    type Param = Vec<f64>;
-    type Output = f64;
+/// Nelder-Mead coefficients: reflection, expansion, contraction, shrink (argmin's defaults,
+/// the standard ones).
+const ALPHA: f64 = 1.0;
+const GAMMA: f64 = 2.0;
+const RHO: f64 = 0.5;
+const SIGMA: f64 = 0.5;
 
-    fn cost(&self, t: &Self::Param) -> std::result::Result<f64, argmin::core::Error> {
-        let x = self.bx.scales(t);
-        if let Some(&v) = self.memo.borrow().get(&key(&x)) {
-            return Ok(v);
-        }
-        if self.history.borrow().len() >= self.max_evals {
-            *self.over_budget.borrow_mut() = true;
-            return Err(argmin::core::Error::msg("evaluation budget spent"));
-        }
-        match self.batch(std::slice::from_ref(&x), Stage::NelderMead) {
-            Ok(v) => Ok(v[0]),
-            Err(e) => {
-                let msg = e.to_string();
-                *self.failed.borrow_mut() = Some(e);
-                Err(argmin::core::Error::msg(msg))
-            }
+/// `x0 + (x - x0) c`, component by component. With `c = -ALPHA` it is argmin's reflection
+/// `x0 + (x0 - x) ALPHA` to the bit: IEEE negation and rounding are symmetric.
+fn toward(x0: &[f64], x: &[f64], c: f64) -> Vec<f64> {
+    x0.iter().zip(x).map(|(a, b)| a + (b - a) * c).collect()
+}
+
+/// The centroid of all vertices but the worst, summed from the best and scaled by the
+/// reciprocal of their number (argmin's order of operations).
+fn centroid(simplex: &[(Vec<f64>, f64)]) -> Vec<f64> {
+    let k = simplex.len() - 1;
+    let mut c = simplex[0].0.clone();
+    for (v, _) in &simplex[1..k] {
+        for (ci, vi) in c.iter_mut().zip(v) {
+            *ci += vi;
         }
     }
+    let s = 1.0 / k as f64;
+    c.iter_mut().for_each(|x| *x *= s);
+    c
+}
+
+/// The sample standard deviation of the simplex's values (argmin's convergence test).
+fn value_sd(simplex: &[(Vec<f64>, f64)]) -> f64 {
+    let n = simplex.len() as f64;
+    let c0: f64 = simplex.iter().map(|(_, c)| *c).sum::<f64>() / n;
+    (1.0 / (n - 1.0) * simplex.iter().map(|(_, c)| (*c - c0).powi(2)).sum::<f64>()).sqrt()
+}
+
+fn sort(simplex: &mut [(Vec<f64>, f64)]) {
+    simplex.sort_by(|a, b| a.1.partial_cmp(&b.1).unwrap_or(std::cmp::Ordering::Equal));
+}
+
+/// Nelder-Mead from `simplex` (vertices in `t` with their values) until its values agree
+/// within `f_tol` or the budget (`max_evals`, and `4 max_evals` steps) is spent (module docs).
+fn nelder_mead(p: &mut Search, simplex: &mut [(Vec<f64>, f64)], o: &Options) -> Result<Stop> {
+    sort(simplex);
+    let m = simplex.len();
+    for _ in 0..o.max_evals * 4 {
+        if value_sd(simplex) < o.f_tol {
+            return Ok(Stop::Converged);
+        }
+        let x0 = centroid(simplex);
+        let (best, second, worst) = (simplex[0].1, simplex[m - 2].1, simplex[m - 1].1);
+        let xw = simplex[m - 1].0.clone();
+        let xr = toward(&x0, &xw, -ALPHA);
+        if o.speculate {
+            let ahead = [
+                xr.clone(),
+                toward(&x0, &xr, GAMMA),
+                toward(&x0, &xr, RHO),
+                toward(&x0, &xw, RHO),
+            ];
+            p.speculate(&ahead)?;
+        }
+        macro_rules! cost {
+            ($t:expr) => {
+                match p.cost(&$t)? {
+                    Some(v) => v,
+                    None => return Ok(Stop::Budget),
+                }
+            };
+        }
+        let fr = cost!(xr);
+        let mut shrink = false;
+        if fr < second && fr >= best {
+            simplex[m - 1] = (xr, fr);
+        } else if fr < best {
+            let xe = toward(&x0, &xr, GAMMA);
+            let fe = cost!(xe);
+            simplex[m - 1] = if fe < fr { (xe, fe) } else { (xr, fr) };
+        } else if fr >= second {
+            // Outside the simplex (better than the worst) or inside.
+            let (xc, fc) = if fr < worst {
+                let xc = toward(&x0, &xr, RHO);
+                let fc = cost!(xc);
+                (xc, fc)
+            } else {
+                let xc = toward(&x0, &xw, RHO);
+                let fc = cost!(xc);
+                (xc, fc)
+            };
+            let keep = if fr < worst { fc <= fr } else { fc < worst };
+            if keep {
+                simplex[m - 1] = (xc, fc);
+            } else {
+                shrink = true;
+            }
+        } else {
+            return Err(Error::Numerical(format!(
+                "Nelder-Mead: the reflection's value {fr} compares with none of the simplex's"
+            )));
+        }
+        if shrink {
+            let shrunk: Vec<Vec<f64>> = simplex[1..]
+                .iter()
+                .map(|(v, _)| toward(&simplex[0].0, v, SIGMA))
+                .collect();
+            if o.speculate {
+                p.speculate(&shrunk)?;
+            }
+            for (i, t) in shrunk.into_iter().enumerate() {
+                let c = cost!(t);
+                simplex[i + 1] = (t, c);
+            }
+        }
+        sort(simplex);
+    }
+    Ok(if value_sd(simplex) < o.f_tol {
+        Stop::Converged
+    } else {
+        Stop::Budget
+    })
 }
 
 /// Checks the bounds (`0 < lo < hi`, finite; `names` for messages) and that `start` lies
@@ -283,14 +446,14 @@ pub fn minimise(
             .map(|v| if v.is_nan() { f64::INFINITY } else { v })
             .collect())
     };
-    let p = Problem {
+    let mut p = Search {
         bx: Box { bounds },
-        memo: RefCell::new(HashMap::new()),
-        history: RefCell::new(Vec::new()),
-        f: RefCell::new(&mut guarded),
+        memo: HashMap::new(),
+        used: HashSet::new(),
+        history: Vec::new(),
         max_evals: o.max_evals,
-        failed: RefCell::new(None),
-        over_budget: RefCell::new(false),
+        batches: 0,
+        f: &mut guarded,
     };
     // 1. The start and the space-filling points, one batch (one backend run).
     let scramble = o.seed as u32 ^ (o.seed >> 32) as u32;
@@ -305,7 +468,7 @@ pub fn minimise(
     let mut first = vec![start.to_vec()];
     first.extend(explore);
     let values = p.batch(&first, Stage::Explore)?;
-    p.history.borrow_mut()[0].stage = Stage::Start;
+    p.history[0].stage = Stage::Start;
     let ib = (0..first.len())
         .min_by(|&a, &b| values[a].total_cmp(&values[b]))
         .expect("points");
@@ -326,43 +489,23 @@ pub fn minimise(
         simplex.push(t);
     }
     let points: Vec<Vec<f64>> = simplex.iter().map(|t| p.bx.scales(t)).collect();
-    p.batch(&points, Stage::NelderMead)?;
+    let values = p.batch(&points, Stage::NelderMead)?;
     // 3. Nelder-Mead.
-    let solver = NelderMead::new(simplex)
-        .with_sd_tolerance(o.f_tol)
-        .map_err(|e| Error::Numerical(e.to_string()))?;
-    let run = Executor::new(&p, solver)
-        .configure(|s| s.max_iters(o.max_evals as u64 * 4))
-        .run();
-    if let Some(e) = p.failed.borrow_mut().take() {
-        return Err(e);
-    }
-    let stop = match &run {
-        Ok(r) => match r.state().get_termination_status() {
-            TerminationStatus::Terminated(TerminationReason::SolverConverged) => Stop::Converged,
-            _ => Stop::Budget,
-        },
-        Err(_) if *p.over_budget.borrow() => Stop::Budget,
-        Err(e) => return Err(Error::Numerical(format!("Nelder-Mead: {e}"))),
-    };
-    let history = p.history.into_inner();
-    let best = history
+    let mut vertices: Vec<(Vec<f64>, f64)> = simplex.into_iter().zip(values).collect();
+    let stop = nelder_mead(&mut p, &mut vertices, o)?;
+    let used = p.used.len();
+    let best = p
+        .history
         .iter()
+        .filter(|e| e.stage != Stage::Speculative)
         .min_by(|a, b| a.f.total_cmp(&b.f))
         .expect("evaluations");
     Ok(Minimum {
         x: best.x.clone(),
         f: best.f,
         stop,
-        history,
+        used,
+        batches: p.batches,
+        history: p.history,
     })
-}
-
-impl CostFunction for &Problem<'_> {
-    type Param = Vec<f64>;
-    type Output = f64;
-
-    fn cost(&self, t: &Self::Param) -> std::result::Result<f64, argmin::core::Error> {
-        (*self).cost(t)
-    }
 }

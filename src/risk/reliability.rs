@@ -153,6 +153,43 @@ impl Limit {
 /// limit metrics of the checkpoint's samples.
 pub type OnLevel<'a> = dyn FnMut(&subset::Level, &Checkpoint, &[Vec<f64>]) -> Result<()> + 'a;
 
+/// What [`Analysis::run_subsets`] hands each batch that finished levels: those levels with
+/// their runs' checkpoints, and the limit metrics of each checkpoint's samples.
+pub type OnLevels<'a> = dyn FnMut(&[subset::LevelDone], &[Vec<Vec<f64>>]) -> Result<()> + 'a;
+
+/// A saved subset run: its checkpoint and the limit metrics of the checkpoint's samples.
+pub type Saved = (Checkpoint, Vec<Vec<f64>>);
+
+/// The limit metrics of every point evaluated, keyed by the point's bits: the samples a level
+/// keeps are copies of evaluated points.
+#[derive(Default)]
+struct Memo(RefCell<HashMap<Vec<u64>, Vec<f64>>>);
+
+impl Memo {
+    fn bits(z: &[f64]) -> Vec<u64> {
+        z.iter().map(|x| x.to_bits()).collect()
+    }
+
+    fn insert(&self, zs: &[Vec<f64>], metrics: Vec<Vec<f64>>) {
+        let mut c = self.0.borrow_mut();
+        for (z, m) in zs.iter().zip(metrics) {
+            c.insert(Self::bits(z), m);
+        }
+    }
+
+    /// The metrics of `zs` (NaN for a point never evaluated).
+    fn lookup(&self, zs: &[Vec<f64>], width: usize) -> Vec<Vec<f64>> {
+        let c = self.0.borrow();
+        zs.iter()
+            .map(|z| {
+                c.get(&Self::bits(z))
+                    .cloned()
+                    .unwrap_or_else(|| vec![f64::NAN; width])
+            })
+            .collect()
+    }
+}
+
 /// The method of `torsim reliability`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Method {
@@ -193,9 +230,16 @@ pub fn default_seed(scenario: &Scenario, seed: Option<u64>) -> u64 {
 }
 
 /// Checks the run options of `run_to_folder` against the method: a target CoV in (0, 1) and
-/// with subset simulation only; `resume` continues one subset run, so not with a target CoV
-/// (whose runs are resumed one at a time by their seeds).
-pub fn check_run(method: Method, target_cov: Option<f64>, resume: bool) -> Result<()> {
+/// with subset simulation only; `runs` in 1 to [`MAX_RUNS`], several only with subset
+/// simulation; `resume` continues the saved runs (as many as `runs`), so not with a target CoV
+/// (whose rounds are resumed one run at a time by their seeds).
+pub fn check_run(method: Method, target_cov: Option<f64>, resume: bool, runs: usize) -> Result<()> {
+    if !(1..=MAX_RUNS).contains(&runs) {
+        return Err(invalid("runs", runs, &format!("1 to {MAX_RUNS}")));
+    }
+    if runs > 1 && method != Method::Subset {
+        return Err(invalid("runs", runs, "1, unless the method is subset"));
+    }
     if let Some(c) = target_cov {
         if !(c.is_finite() && c > 0.0 && c < 1.0) {
             return Err(invalid("target-cov", c, "a number in (0, 1)"));
@@ -207,7 +251,7 @@ pub fn check_run(method: Method, target_cov: Option<f64>, resume: bool) -> Resul
             return Err(invalid(
                 "resume",
                 "with target-cov",
-                "one subset run (resume the runs of a target CoV one at a time with their seeds)",
+                "the runs of one checkpoint (resume the runs of a target CoV one at a time with their seeds)",
             ));
         }
     }
@@ -292,6 +336,20 @@ impl Analysis {
         Ok((response, metrics))
     }
 
+    /// The model of the subset engine: the responses of a batch of points, their limit metrics
+    /// remembered in `memo`.
+    fn model<'s>(
+        &'s self,
+        backend: &'s dyn Backend,
+        memo: &'s Memo,
+    ) -> impl FnMut(&[Vec<f64>]) -> Result<Vec<f64>> + 's {
+        move |z: &[Vec<f64>]| {
+            let (response, metrics) = self.evaluate(z, backend, &mut |_| {})?;
+            memo.insert(z, metrics);
+            Ok(response)
+        }
+    }
+
     /// Runs the analysis on `backend`; `on_level` sees each level with the checkpoint to
     /// resume from and the limit metrics of the checkpoint's samples, `resume` continues a
     /// saved subset run (with the metrics saved beside it). Returns the estimate and the limit
@@ -300,87 +358,113 @@ impl Analysis {
         &self,
         backend: &dyn Backend,
         on_level: &mut OnLevel,
-        resume: Option<(Checkpoint, Vec<Vec<f64>>)>,
+        resume: Option<Saved>,
     ) -> Result<(Estimate, Vec<Vec<f64>>)> {
         let dims = self.study.inputs.len();
-        // The limit metrics of every point evaluated, keyed by the point's bits: the samples
-        // a level keeps are copies of evaluated points.
-        let cache: RefCell<HashMap<Vec<u64>, Vec<f64>>> = RefCell::new(HashMap::new());
-        let bits = |z: &[f64]| z.iter().map(|x| x.to_bits()).collect::<Vec<u64>>();
-        let lookup = |zs: &[Vec<f64>]| -> Vec<Vec<f64>> {
-            let c = cache.borrow();
-            zs.iter()
-                .map(|z| {
-                    c.get(&bits(z))
-                        .cloned()
-                        .unwrap_or_else(|| vec![f64::NAN; self.limits.len()])
-                })
-                .collect()
-        };
-        let resume = resume.map(|(ck, metrics)| {
-            let mut c = cache.borrow_mut();
-            for (z, m) in ck.samples.iter().zip(metrics) {
-                c.insert(bits(z), m);
-            }
-            ck
-        });
-        let mut model = |z: &[Vec<f64>]| -> Result<Vec<f64>> {
-            let (response, metrics) = self.evaluate(z, backend, &mut |_| {})?;
-            let mut c = cache.borrow_mut();
-            for (z, m) in z.iter().zip(metrics) {
-                c.insert(bits(z), m);
-            }
-            Ok(response)
-        };
-        let est = match self.method {
-            Method::MonteCarlo => subset::monte_carlo(
+        if self.method == Method::MonteCarlo {
+            let memo = Memo::default();
+            let mut model = self.model(backend, &memo);
+            let est = subset::monte_carlo(
                 dims,
                 1.0,
                 self.options.level_samples,
                 self.options.seed,
                 &mut model,
-            )?,
-            Method::Subset | Method::ImportanceSampling => {
-                let ss = subset::subset(
-                    dims,
-                    1.0,
-                    &self.options,
-                    &mut model,
-                    &mut |lv, ck| on_level(lv, ck, &lookup(&ck.samples)),
-                    resume,
-                )?;
-                if self.method == Method::Subset {
-                    ss
-                } else {
-                    let Some(center) = ss.design_point.clone() else {
-                        return Err(Error::Numerical(format!(
-                        "importance sampling: subset simulation found no failing start-up in {} levels (P < {:.3e}); nothing to centre on",
-                        ss.levels.len(),
-                        ss.ci95.1
-                    )));
-                    };
-                    let mut is = subset::importance_sampling(
-                        1.0,
-                        &center,
-                        self.options.level_samples,
-                        self.options.seed,
-                        &mut model,
-                    )?;
-                    // The subset levels stay on record; the estimate is the sampling's.
-                    let mut levels = ss.levels.clone();
-                    levels.extend(is.levels.iter().cloned().map(|mut l| {
-                        l.level = ss.levels.len();
-                        l
-                    }));
-                    is.levels = levels;
-                    is.evaluations += ss.evaluations;
-                    is.design_point = is.design_point.or(Some(center));
-                    is
-                }
-            }
+            )?;
+            let metrics = memo.lookup(&est.samples, self.limits.len());
+            return Ok((est, metrics));
+        }
+        let (ss, ss_metrics) = self
+            .run_subsets(
+                backend,
+                std::slice::from_ref(&self.options),
+                &mut |done, metrics| {
+                    for (d, m) in done.iter().zip(metrics) {
+                        on_level(&d.level, &d.checkpoint, m)?;
+                    }
+                    Ok(())
+                },
+                vec![resume],
+            )?
+            .pop()
+            .expect("one run");
+        if self.method == Method::Subset {
+            return Ok((ss, ss_metrics));
+        }
+        let Some(center) = ss.design_point.clone() else {
+            return Err(Error::Numerical(format!(
+                "importance sampling: subset simulation found no failing start-up in {} levels (P < {:.3e}); nothing to centre on",
+                ss.levels.len(),
+                ss.ci95.1
+            )));
         };
-        let metrics = lookup(&est.samples);
-        Ok((est, metrics))
+        let memo = Memo::default();
+        let mut model = self.model(backend, &memo);
+        let mut is = subset::importance_sampling(
+            1.0,
+            &center,
+            self.options.level_samples,
+            self.options.seed,
+            &mut model,
+        )?;
+        // The subset levels stay on record; the estimate is the sampling's.
+        let mut levels = ss.levels.clone();
+        levels.extend(is.levels.iter().cloned().map(|mut l| {
+            l.level = ss.levels.len();
+            l
+        }));
+        is.levels = levels;
+        is.evaluations += ss.evaluations;
+        is.design_point = is.design_point.or(Some(center));
+        let metrics = memo.lookup(&is.samples, self.limits.len());
+        Ok((is, metrics))
+    }
+
+    /// Independent subset runs, one per entry of `opts`, in lockstep
+    /// ([`subset::subset_runs`]: one backend batch per chain step of all of them).
+    /// `on_levels` sees the levels each batch finished, with their checkpoints and the limit
+    /// metrics of the checkpoints' samples; `resume` holds a saved run (with its metrics) per
+    /// entry, or is empty. Returns each run's estimate and the limit metrics of its samples.
+    pub fn run_subsets(
+        &self,
+        backend: &dyn Backend,
+        opts: &[Options],
+        on_levels: &mut OnLevels,
+        resume: Vec<Option<Saved>>,
+    ) -> Result<Vec<(Estimate, Vec<Vec<f64>>)>> {
+        let width = self.limits.len();
+        let memo = Memo::default();
+        let resume: Vec<Option<Checkpoint>> = resume
+            .into_iter()
+            .map(|r| {
+                r.map(|(ck, metrics)| {
+                    memo.insert(&ck.samples, metrics);
+                    ck
+                })
+            })
+            .collect();
+        let mut model = self.model(backend, &memo);
+        let estimates = subset::subset_runs(
+            self.study.inputs.len(),
+            1.0,
+            opts,
+            &mut model,
+            &mut |done| {
+                let metrics: Vec<Vec<Vec<f64>>> = done
+                    .iter()
+                    .map(|d| memo.lookup(&d.checkpoint.samples, width))
+                    .collect();
+                on_levels(done, &metrics)
+            },
+            resume,
+        )?;
+        Ok(estimates
+            .into_iter()
+            .map(|e| {
+                let m = memo.lookup(&e.samples, width);
+                (e, m)
+            })
+            .collect())
     }
 
     /// The input values (input columns) at `z`.
@@ -482,119 +566,144 @@ impl Analysis {
 }
 
 /// Runs `a` on `backend` into folder `out` (module docs), printing a line per level through
-/// `say`; with `target_cov`, independent subset runs (seeds `mix(seed, r)` after the first)
-/// until their combined coefficient of variation is at most it (at most [`MAX_RUNS`]).
-/// Returns the summary written to `reliability.json`.
+/// `say`. `runs` independent subset runs (seeds: the given one, then `mix(seed, r)` for run
+/// `r`) go in lockstep, one backend batch per chain step of all of them
+/// ([`Analysis::run_subsets`]), and their mean is the estimate. With `target_cov`, rounds of
+/// runs until the combined coefficient of variation is at most it (at most [`MAX_RUNS`]): the
+/// first round holds `runs` runs, and each later one as many more as the CoV so far says are
+/// needed (it falls as `1 / sqrt(R)`), so a round's runs share its batches. The runs and their
+/// seeds are those of one run after the other; a round may end one or two runs past where
+/// runs one at a time would have stopped. Returns the summary written to `reliability.json`.
 pub fn run_to_folder(
     a: &Analysis,
     backend: &dyn Backend,
     out: &Path,
-    resume: bool,
-    target_cov: Option<f64>,
+    (resume, target_cov, runs): (bool, Option<f64>, usize),
     say: &mut dyn FnMut(String),
 ) -> Result<Value> {
+    check_run(a.method, target_cov, resume, runs)?;
     std::fs::create_dir_all(out).map_err(|e| io_err(out, e))?;
     let ck_path = out.join(CHECKPOINT);
     let t0 = std::time::Instant::now();
-    let mut runs: Vec<(Estimate, Vec<Vec<f64>>)> = Vec::new();
+    let labels: Vec<String> = a.limits.iter().map(|l| l.label()).collect();
     let mut resume_from = if resume {
-        let text = std::fs::read_to_string(&ck_path).map_err(|e| io_err(&ck_path, e))?;
-        let bad =
-            |e: serde_json::Error| invalid(CHECKPOINT, e, "a checkpoint of torsim reliability");
-        let v: Value = serde_json::from_str(&text).map_err(bad)?;
-        let ck: Checkpoint = serde_json::from_value(v["checkpoint"].clone()).map_err(bad)?;
-        let metrics: Vec<Vec<f64>> =
-            serde_json::from_value::<Vec<Vec<Option<f64>>>>(v["metrics"].clone())
-                .map_err(bad)?
-                .into_iter()
-                .map(|m| m.into_iter().map(|x| x.unwrap_or(f64::NAN)).collect())
-                .collect();
-        if v["scenario_sha256"] != json!(a.study.scenario_sha256)
-            || v["limits"] != json!(a.limits.iter().map(|l| l.label()).collect::<Vec<_>>())
-        {
-            return Err(invalid(
-                "--resume",
-                ck_path.display().to_string(),
-                "a checkpoint of the same scenario and limits",
-            ));
-        }
-        say(format!("resuming after level {}", ck.levels.len() - 1));
-        Some((ck, metrics))
-    } else {
-        None
-    };
-    loop {
-        let r = runs.len();
-        let mut opts = a.options;
-        if r > 0 {
-            opts.seed = crate::study::sampler::mix(a.options.seed, r as u64);
-        }
-        let run_a = Analysis {
-            study: a.study.clone(),
-            limits: a.limits.clone(),
-            method: a.method,
-            options: opts,
-        };
-        let labels: Vec<String> = a.limits.iter().map(|l| l.label()).collect();
-        let res = run_a.run(
-            backend,
-            &mut |lv, ck, metrics| {
-                say(format!(
-                    "level {}: threshold {:.4} (response = metric / limit), P = {:.3e}, CoV {:.3}, {} start-ups{}",
-                    lv.level,
-                    lv.threshold,
-                    lv.p_cumulative,
-                    lv.cov,
-                    lv.evaluations,
-                    lv.acceptance.map(|x| format!(", acceptance {x:.2}")).unwrap_or_default()
-                ));
-                let metrics: Vec<Vec<Option<f64>>> = metrics
-                    .iter()
-                    .map(|m| m.iter().map(|x| x.is_finite().then_some(*x)).collect())
-                    .collect();
-                let v = json!({
-                    "scenario_sha256": a.study.scenario_sha256,
-                    "limits": labels,
-                    "checkpoint": ck,
-                    "metrics": metrics,
-                });
-                crate::io::write_atomic(&ck_path, v.to_string().as_bytes())
-            },
-            resume_from.take(),
-        )?;
-        runs.push(res);
-        let Some(target) = target_cov else { break };
-        let (p, cov) = combine(&runs);
+        let saved = read_checkpoints(a, &ck_path, &labels, runs)?;
         say(format!(
-            "run {}: combined P = {p:.3e}, CoV {cov:.3}",
-            runs.len()
+            "resuming after level {}",
+            saved
+                .iter()
+                .map(|(ck, _)| ck.levels.len() - 1)
+                .max()
+                .unwrap_or(0)
         ));
-        if cov <= target || runs.len() >= MAX_RUNS || a.method != Method::Subset {
+        saved.into_iter().map(Some).collect()
+    } else {
+        vec![]
+    };
+    let seed_of = |r: usize| {
+        if r == 0 {
+            a.options.seed
+        } else {
+            crate::study::sampler::mix(a.options.seed, r as u64)
+        }
+    };
+    let mut done_runs: Vec<(Estimate, Vec<Vec<f64>>)> = Vec::new();
+    let mut round = runs;
+    loop {
+        let first = done_runs.len();
+        let round_runs = first..first + round;
+        let many = runs > 1 || target_cov.is_some();
+        let res = if a.method == Method::Subset {
+            let opts: Vec<Options> = round_runs
+                .clone()
+                .map(|r| Options {
+                    seed: seed_of(r),
+                    ..a.options
+                })
+                .collect();
+            let mut latest: Vec<Option<Saved>> = vec![None; opts.len()];
+            a.run_subsets(
+                backend,
+                &opts,
+                &mut |done, metrics| {
+                    for (d, m) in done.iter().zip(metrics) {
+                        let lv = &d.level;
+                        say(format!(
+                            "{}level {}: threshold {:.4} (response = metric / limit), P = {:.3e}, CoV {:.3}, {} start-ups{}",
+                            if many { format!("run {}, ", first + d.run + 1) } else { String::new() },
+                            lv.level,
+                            lv.threshold,
+                            lv.p_cumulative,
+                            lv.cov,
+                            lv.evaluations,
+                            lv.acceptance.map(|x| format!(", acceptance {x:.2}")).unwrap_or_default()
+                        ));
+                        latest[d.run] = Some((d.checkpoint.clone(), m.clone()));
+                    }
+                    write_checkpoints(a, &ck_path, &labels, &latest)
+                },
+                std::mem::take(&mut resume_from),
+            )?
+        } else {
+            let labels = &labels;
+            vec![a.run(
+                backend,
+                &mut |lv, ck, metrics| {
+                    say(format!(
+                        "level {}: threshold {:.4} (response = metric / limit), P = {:.3e}, CoV {:.3}, {} start-ups{}",
+                        lv.level,
+                        lv.threshold,
+                        lv.p_cumulative,
+                        lv.cov,
+                        lv.evaluations,
+                        lv.acceptance.map(|x| format!(", acceptance {x:.2}")).unwrap_or_default()
+                    ));
+                    write_checkpoints(a, &ck_path, labels, &[Some((ck.clone(), metrics.to_vec()))])
+                },
+                resume_from.pop().flatten(),
+            )?]
+        };
+        done_runs.extend(res);
+        let Some(target) = target_cov else { break };
+        let (p, cov) = combine(&done_runs);
+        let r = done_runs.len();
+        say(format!("runs 1 to {r}: combined P = {p:.3e}, CoV {cov:.3}"));
+        if cov <= target || r >= MAX_RUNS {
             break;
         }
+        // The combined CoV falls as 1 / sqrt(R): the runs still needed, one at least.
+        let needed = if cov.is_finite() {
+            (r as f64 * (cov / target).powi(2)).ceil() as usize
+        } else {
+            2 * r
+        };
+        round = needed.saturating_sub(r).clamp(1, MAX_RUNS - r);
     }
     let wall = t0.elapsed().as_secs_f64();
     // One run: its estimate. Several: the mean, its CoV from the runs' own, and the pooled
     // last-level samples for the importance factors and the failure point.
-    let mut est = runs[0].0.clone();
-    let mut metrics = runs[0].1.clone();
-    if runs.len() > 1 {
-        let (p, cov) = combine(&runs);
+    let mut est = done_runs[0].0.clone();
+    let mut metrics = done_runs[0].1.clone();
+    if done_runs.len() > 1 {
+        let (p, cov) = combine(&done_runs);
         est.p_f = p;
         est.cov = cov;
         est.ci95 = super::subset::lognormal_interval(p, cov);
-        est.reached = runs.iter().all(|r| r.0.reached);
-        est.evaluations = runs.iter().map(|r| r.0.evaluations).sum();
-        est.samples = runs.iter().flat_map(|r| r.0.samples.clone()).collect();
-        est.responses = runs.iter().flat_map(|r| r.0.responses.clone()).collect();
-        metrics = runs.iter().flat_map(|r| r.1.clone()).collect();
+        est.reached = done_runs.iter().all(|r| r.0.reached);
+        est.evaluations = done_runs.iter().map(|r| r.0.evaluations).sum();
+        est.samples = done_runs.iter().flat_map(|r| r.0.samples.clone()).collect();
+        est.responses = done_runs
+            .iter()
+            .flat_map(|r| r.0.responses.clone())
+            .collect();
+        metrics = done_runs.iter().flat_map(|r| r.1.clone()).collect();
         let (imp, dp) = super::subset::importance(&est.samples, &est.responses, 1.0);
         est.importance = imp;
         est.design_point = dp;
     }
     let mut summary = a.summary(&est, &backend.describe(), wall);
-    if runs.len() > 1 {
-        summary["runs"] = json!(runs
+    if done_runs.len() > 1 {
+        summary["runs"] = json!(done_runs
             .iter()
             .map(|r| json!({"p_f": r.0.p_f, "cov": r.0.cov, "startups": r.0.evaluations}))
             .collect::<Vec<_>>());
@@ -607,7 +716,93 @@ pub fn run_to_folder(
     Ok(summary)
 }
 
-/// Most independent subset runs of `--target-cov`.
+/// `checkpoint.json`: the scenario's hash, the limits, and the runs' latest checkpoints with
+/// the limit metrics of their samples; one run's as `checkpoint` and `metrics`, several as
+/// `checkpoints` and `metrics` (a list per run).
+fn write_checkpoints(
+    a: &Analysis,
+    path: &Path,
+    labels: &[String],
+    latest: &[Option<Saved>],
+) -> Result<()> {
+    let opt = |m: &[Vec<f64>]| -> Vec<Vec<Option<f64>>> {
+        m.iter()
+            .map(|m| m.iter().map(|x| x.is_finite().then_some(*x)).collect())
+            .collect()
+    };
+    let saved: Vec<&Saved> = latest.iter().flatten().collect();
+    let mut v = json!({
+        "scenario_sha256": a.study.scenario_sha256,
+        "limits": labels,
+    });
+    if let [(ck, m)] = saved.as_slice() {
+        v["checkpoint"] = json!(ck);
+        v["metrics"] = json!(opt(m));
+    } else {
+        v["checkpoints"] = json!(saved.iter().map(|(ck, _)| ck).collect::<Vec<_>>());
+        v["metrics"] = json!(saved.iter().map(|(_, m)| opt(m)).collect::<Vec<_>>());
+    }
+    crate::io::write_atomic(path, v.to_string().as_bytes())
+}
+
+/// The runs saved in `checkpoint.json` ([`write_checkpoints`]), checked against the scenario,
+/// the limits and the number of runs asked for.
+fn read_checkpoints(
+    a: &Analysis,
+    path: &Path,
+    labels: &[String],
+    runs: usize,
+) -> Result<Vec<Saved>> {
+    let text = std::fs::read_to_string(path).map_err(|e| io_err(path, e))?;
+    let bad = |e: serde_json::Error| invalid(CHECKPOINT, e, "a checkpoint of torsim reliability");
+    let v: Value = serde_json::from_str(&text).map_err(bad)?;
+    if v["scenario_sha256"] != json!(a.study.scenario_sha256) || v["limits"] != json!(labels) {
+        return Err(invalid(
+            "--resume",
+            path.display().to_string(),
+            "a checkpoint of the same scenario and limits",
+        ));
+    }
+    let metrics = |m: &Value| -> Result<Vec<Vec<f64>>> {
+        Ok(serde_json::from_value::<Vec<Vec<Option<f64>>>>(m.clone())
+            .map_err(bad)?
+            .into_iter()
+            .map(|m| m.into_iter().map(|x| x.unwrap_or(f64::NAN)).collect())
+            .collect())
+    };
+    let saved: Vec<Saved> = if v.get("checkpoints").is_some() {
+        let cks: Vec<Checkpoint> = serde_json::from_value(v["checkpoints"].clone()).map_err(bad)?;
+        let ms = v["metrics"].as_array().cloned().unwrap_or_default();
+        if ms.len() != cks.len() {
+            return Err(invalid(
+                CHECKPOINT,
+                format!("{} checkpoints, {} metric lists", cks.len(), ms.len()),
+                "one metric list per checkpoint",
+            ));
+        }
+        cks.into_iter()
+            .zip(&ms)
+            .map(|(ck, m)| Ok((ck, metrics(m)?)))
+            .collect::<Result<_>>()?
+    } else {
+        let ck: Checkpoint = serde_json::from_value(v["checkpoint"].clone()).map_err(bad)?;
+        vec![(ck, metrics(&v["metrics"])?)]
+    };
+    if saved.len() != runs {
+        return Err(invalid(
+            "--runs",
+            runs,
+            &format!(
+                "{}, the runs of the checkpoint in {}",
+                saved.len(),
+                path.display()
+            ),
+        ));
+    }
+    Ok(saved)
+}
+
+/// Most independent subset runs (`--runs`, `--target-cov`).
 pub const MAX_RUNS: usize = 50;
 
 /// The mean of independent runs' estimates and its coefficient of variation (from each run's

@@ -56,7 +56,7 @@
 //! run is reproducible from its seed, and a run resumed from a saved level (its samples and
 //! `lambda`) continues exactly as the uninterrupted run.
 
-use crate::error::{invalid, Result};
+use crate::error::{invalid, Error, Result};
 use crate::study::sampler::mix;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -452,208 +452,428 @@ pub fn subset(
     on_level: &mut dyn FnMut(&Level, &Checkpoint) -> Result<()>,
     resume: Option<Checkpoint>,
 ) -> Result<Estimate> {
-    opts.validate()?;
+    let mut each = |done: &[LevelDone]| -> Result<()> {
+        for d in done {
+            on_level(&d.level, &d.checkpoint)?;
+        }
+        Ok(())
+    };
+    let mut v = subset_runs(
+        dims,
+        failure_at,
+        std::slice::from_ref(opts),
+        model,
+        &mut each,
+        vec![resume],
+    )?;
+    Ok(v.pop().expect("one run"))
+}
+
+/// A level one of the runs of [`subset_runs`] finished, with the checkpoint to resume that run
+/// from.
+#[derive(Clone, Debug)]
+pub struct LevelDone {
+    /// Which run (index into the options).
+    pub run: usize,
+    /// The level.
+    pub level: Level,
+    /// The run's checkpoint after it.
+    pub checkpoint: Checkpoint,
+}
+
+/// Independent subset simulations (one per entry of `opts`, typically the same options with
+/// different seeds) advanced in lockstep: every chain step of every run that is still going is
+/// one batch of `model`, so `R` runs cost the batches of one (`1 / p0 - 1` a level) with
+/// `R` times the start-ups in each, and a GPU's lanes fill `R` times as far. Each run draws
+/// from its own streams and the model's response to a point does not depend on what else is
+/// in its batch, so each estimate is bit for bit the one [`subset`] gives alone.
+///
+/// All runs start at level 0 together and every level takes the same number of batches, so
+/// the runs that are still going finish their levels in the same batch: `on_levels` sees, once
+/// per such batch, every level finished in it with its run's checkpoint. `resume` holds one
+/// optional checkpoint per run (or is empty); a resumed run that had finished stays finished.
+pub fn subset_runs(
+    dims: usize,
+    failure_at: f64,
+    opts: &[Options],
+    model: &mut Model,
+    on_levels: &mut dyn FnMut(&[LevelDone]) -> Result<()>,
+    resume: Vec<Option<Checkpoint>>,
+) -> Result<Vec<Estimate>> {
     if dims == 0 {
         return Err(invalid("inputs", 0, "at least one varied input"));
     }
-    let n = opts.level_samples;
-    let nc = opts.chains();
-    let ns = opts.chain_length();
-    let (mut levels, mut z, mut y, mut lambda) = match resume {
-        Some(c) => {
-            // `max_levels` may grow: a run that ran out of levels continues.
-            let same = Options {
-                max_levels: opts.max_levels,
-                ..c.options
-            } == *opts;
-            if !same || c.failure_at != failure_at {
-                return Err(invalid(
-                    "--resume",
-                    "a checkpoint of other options",
-                    "the options (level-samples, p0, seed; max-levels may grow) and limits of the run that wrote it",
-                ));
-            }
-            (c.levels, c.samples, c.responses, c.lambda)
-        }
-        None => (vec![], vec![], vec![], LAMBDA0),
-    };
-    let mut evaluations: u64 = levels.iter().map(|l: &Level| l.evaluations).sum();
+    if opts.is_empty() {
+        return Err(invalid("runs", 0, "at least one"));
+    }
+    if !resume.is_empty() && resume.len() != opts.len() {
+        return Err(invalid(
+            "--resume",
+            format!("checkpoints of {} runs", resume.len()),
+            &format!("the checkpoints of the {} runs asked for", opts.len()),
+        ));
+    }
+    let mut resume = resume;
+    resume.resize(opts.len(), None);
+    let mut runs = opts
+        .iter()
+        .zip(resume)
+        .map(|(o, ck)| Run::new(dims, failure_at, o, ck))
+        .collect::<Result<Vec<_>>>()?;
     loop {
-        let level = levels.len();
-        let done = levels
-            .last()
-            .is_some_and(|l: &Level| l.threshold >= failure_at)
-            || level >= opts.max_levels;
-        if done {
+        let live: Vec<usize> = (0..runs.len()).filter(|&r| !runs[r].finished()).collect();
+        if live.is_empty() {
             break;
         }
-        let mut rng = level_rng(opts.seed, level);
-        let conditioned_on;
-        let mut acceptance = None;
-        let mut lam_out = None;
-        let mut level_evals = 0u64;
-        // Indicator chains for gamma: chain j's states in order (level 0: one state each).
-        let chains: Vec<Vec<usize>>;
-        if level == 0 {
-            conditioned_on = None;
-            z = (0..n)
-                .map(|_| (0..dims).map(|_| normal(&mut rng)).collect())
-                .collect();
-            y = model(&z)?;
-            level_evals += n as u64;
-            chains = (0..n).map(|i| vec![i]).collect();
-        } else {
-            let b = levels[level - 1].threshold;
-            conditioned_on = Some(b);
-            let (_, seeds) = next_threshold(&y, nc);
-            // The seeds' spread per component.
-            let sd: Vec<f64> = (0..dims)
-                .map(|k| {
-                    let m = seeds.iter().map(|&i| z[i][k]).sum::<f64>() / nc as f64;
-                    let v = seeds.iter().map(|&i| (z[i][k] - m).powi(2)).sum::<f64>()
-                        / (nc as f64 - 1.0).max(1.0);
-                    v.sqrt()
-                })
-                .collect();
-            let mut new_z: Vec<Vec<f64>> = seeds.iter().map(|&i| z[i].clone()).collect();
-            let mut new_y: Vec<f64> = seeds.iter().map(|&i| y[i]).collect();
-            let mut chain_idx: Vec<Vec<usize>> = (0..nc).map(|j| vec![j]).collect();
-            let mut current: Vec<usize> = (0..nc).collect();
-            let (mut accepted, mut steps) = (0u64, 0u64);
-            for j in 1..ns {
-                let spread: Vec<f64> = sd.iter().map(|s| (lambda * s).min(1.0)).collect();
-                let mut cand: Vec<Vec<f64>> = Vec::with_capacity(nc);
-                let mut moved = vec![false; nc];
-                for c in 0..nc {
-                    let x = &new_z[current[c]];
-                    let mut xi = x.clone();
-                    for k in 0..dims {
-                        let prop = x[k] + spread[k] * normal(&mut rng);
-                        let ratio = (-0.5 * (prop * prop - x[k] * x[k])).exp();
-                        let u: f64 = rng.random();
-                        if u < ratio {
-                            xi[k] = prop;
-                            moved[c] = true;
-                        }
-                    }
-                    cand.push(xi);
-                }
-                let to_eval: Vec<usize> = (0..nc).filter(|&c| moved[c]).collect();
-                let pts: Vec<Vec<f64>> = to_eval.iter().map(|&c| cand[c].clone()).collect();
-                let ys = if pts.is_empty() { vec![] } else { model(&pts)? };
-                level_evals += pts.len() as u64;
-                let mut yc: Vec<Option<f64>> = vec![None; nc];
-                for (&c, &v) in to_eval.iter().zip(&ys) {
-                    yc[c] = Some(v);
-                }
-                let mut acc_now = 0u64;
-                for c in 0..nc {
-                    let idx = new_z.len();
-                    match yc[c] {
-                        Some(v) if key(v) > b => {
-                            new_z.push(cand[c].clone());
-                            new_y.push(v);
-                            acc_now += 1;
-                        }
-                        _ => {
-                            new_z.push(new_z[current[c]].clone());
-                            new_y.push(new_y[current[c]]);
-                        }
-                    }
-                    current[c] = idx;
-                    chain_idx[c].push(idx);
-                }
-                accepted += acc_now;
-                steps += nc as u64;
-                let a = acc_now as f64 / nc as f64;
-                lambda *= ((a - TARGET_ACCEPTANCE) / (j as f64).sqrt()).exp();
-            }
-            acceptance = Some(accepted as f64 / steps.max(1) as f64);
-            lam_out = Some(lambda);
-            z = new_z;
-            y = new_y;
-            chains = chain_idx;
+        let mut points: Vec<Vec<f64>> = Vec::new();
+        let mut counts = Vec::with_capacity(live.len());
+        for &r in &live {
+            let p = runs[r].propose();
+            counts.push(p.len());
+            points.extend(p);
         }
-        evaluations += level_evals;
+        let ys = if points.is_empty() {
+            vec![]
+        } else {
+            model(&points)?
+        };
+        if ys.len() != points.len() {
+            return Err(Error::Numerical(format!(
+                "the model returned {} responses for {} points",
+                ys.len(),
+                points.len()
+            )));
+        }
+        let mut done = Vec::new();
+        let mut at = 0;
+        for (&r, &c) in live.iter().zip(&counts) {
+            if let Some((level, checkpoint)) = runs[r].accept(&ys[at..at + c]) {
+                done.push(LevelDone {
+                    run: r,
+                    level,
+                    checkpoint,
+                });
+            }
+            at += c;
+        }
+        if !done.is_empty() {
+            on_levels(&done)?;
+        }
+    }
+    runs.into_iter().map(Run::estimate).collect()
+}
+
+/// One subset run, advanced one batch at a time: [`Run::propose`] gives the points of its next
+/// batch, [`Run::accept`] takes their responses.
+struct Run {
+    opts: Options,
+    dims: usize,
+    failure_at: f64,
+    levels: Vec<Level>,
+    z: Vec<Vec<f64>>,
+    y: Vec<f64>,
+    lambda: f64,
+    evaluations: u64,
+    /// The level in progress.
+    step: Option<LevelState>,
+}
+
+/// A level in progress: its draws, its chains so far, and the candidates of the batch out.
+struct LevelState {
+    rng: ChaCha8Rng,
+    level: usize,
+    /// The threshold the level is conditioned on (`None` at level 0).
+    b: Option<f64>,
+    /// The seeds' spread per component.
+    sd: Vec<f64>,
+    new_z: Vec<Vec<f64>>,
+    new_y: Vec<f64>,
+    chain_idx: Vec<Vec<usize>>,
+    current: Vec<usize>,
+    accepted: u64,
+    steps: u64,
+    /// The chain step out (1 to `1 / p0 - 1`).
+    j: usize,
+    level_evals: u64,
+    cand: Vec<Vec<f64>>,
+    to_eval: Vec<usize>,
+}
+
+impl Run {
+    fn new(
+        dims: usize,
+        failure_at: f64,
+        opts: &Options,
+        resume: Option<Checkpoint>,
+    ) -> Result<Self> {
+        opts.validate()?;
+        let (levels, z, y, lambda) = match resume {
+            Some(c) => {
+                // `max_levels` may grow: a run that ran out of levels continues.
+                let same = Options {
+                    max_levels: opts.max_levels,
+                    ..c.options
+                } == *opts;
+                if !same || c.failure_at != failure_at {
+                    return Err(invalid(
+                        "--resume",
+                        "a checkpoint of other options",
+                        "the options (level-samples, p0, seed; max-levels may grow) and limits of the run that wrote it",
+                    ));
+                }
+                (c.levels, c.samples, c.responses, c.lambda)
+            }
+            None => (vec![], vec![], vec![], LAMBDA0),
+        };
+        let evaluations = levels.iter().map(|l: &Level| l.evaluations).sum();
+        Ok(Self {
+            opts: *opts,
+            dims,
+            failure_at,
+            levels,
+            z,
+            y,
+            lambda,
+            evaluations,
+            step: None,
+        })
+    }
+
+    /// No level in progress and none to start: the failure threshold reached, the levels
+    /// spent, or a level with no sample above its threshold.
+    fn finished(&self) -> bool {
+        self.step.is_none()
+            && (self.levels.len() >= self.opts.max_levels
+                || self
+                    .levels
+                    .last()
+                    .is_some_and(|l| l.threshold >= self.failure_at || l.p_cond == 0.0))
+    }
+
+    /// The points of the next batch (possibly none: a chain step in which no candidate moved).
+    fn propose(&mut self) -> Vec<Vec<f64>> {
+        let (n, nc, dims) = (self.opts.level_samples, self.opts.chains(), self.dims);
+        let st = match self.step.as_mut() {
+            Some(st) => st,
+            None => {
+                let level = self.levels.len();
+                let mut rng = level_rng(self.opts.seed, level);
+                if level == 0 {
+                    self.z = (0..n)
+                        .map(|_| (0..dims).map(|_| normal(&mut rng)).collect())
+                        .collect();
+                    self.step = Some(LevelState {
+                        rng,
+                        level,
+                        b: None,
+                        sd: vec![],
+                        new_z: vec![],
+                        new_y: vec![],
+                        chain_idx: vec![],
+                        current: vec![],
+                        accepted: 0,
+                        steps: 0,
+                        j: 0,
+                        level_evals: 0,
+                        cand: vec![],
+                        to_eval: vec![],
+                    });
+                    return self.z.clone();
+                }
+                let (_, seeds) = next_threshold(&self.y, nc);
+                let (z, y) = (&self.z, &self.y);
+                let sd: Vec<f64> = (0..dims)
+                    .map(|k| {
+                        let m = seeds.iter().map(|&i| z[i][k]).sum::<f64>() / nc as f64;
+                        let v = seeds.iter().map(|&i| (z[i][k] - m).powi(2)).sum::<f64>()
+                            / (nc as f64 - 1.0).max(1.0);
+                        v.sqrt()
+                    })
+                    .collect();
+                self.step.insert(LevelState {
+                    rng,
+                    level,
+                    b: Some(self.levels[level - 1].threshold),
+                    sd,
+                    new_z: seeds.iter().map(|&i| z[i].clone()).collect(),
+                    new_y: seeds.iter().map(|&i| y[i]).collect(),
+                    chain_idx: (0..nc).map(|j| vec![j]).collect(),
+                    current: (0..nc).collect(),
+                    accepted: 0,
+                    steps: 0,
+                    j: 1,
+                    level_evals: 0,
+                    cand: vec![],
+                    to_eval: vec![],
+                })
+            }
+        };
+        // A chain step: a candidate per chain, component by component (module docs).
+        let lambda = self.lambda;
+        let spread: Vec<f64> = st.sd.iter().map(|s| (lambda * s).min(1.0)).collect();
+        st.cand.clear();
+        st.to_eval.clear();
+        for c in 0..nc {
+            let x = &st.new_z[st.current[c]];
+            let mut xi = x.clone();
+            let mut moved = false;
+            for k in 0..dims {
+                let prop = x[k] + spread[k] * normal(&mut st.rng);
+                let ratio = (-0.5 * (prop * prop - x[k] * x[k])).exp();
+                let u: f64 = st.rng.random();
+                if u < ratio {
+                    xi[k] = prop;
+                    moved = true;
+                }
+            }
+            if moved {
+                st.to_eval.push(c);
+            }
+            st.cand.push(xi);
+        }
+        st.to_eval.iter().map(|&c| st.cand[c].clone()).collect()
+    }
+
+    /// Takes the responses of the points [`Run::propose`] gave; at the end of a level, the
+    /// level and the checkpoint after it.
+    fn accept(&mut self, ys: &[f64]) -> Option<(Level, Checkpoint)> {
+        let (n, nc, ns) = (
+            self.opts.level_samples,
+            self.opts.chains(),
+            self.opts.chain_length(),
+        );
+        let mut st = self.step.take().expect("a level in progress");
+        let chains: Vec<Vec<usize>> = if st.level == 0 {
+            self.y = ys.to_vec();
+            st.level_evals += n as u64;
+            (0..n).map(|i| vec![i]).collect()
+        } else {
+            let b = st.b.expect("a chain level's condition");
+            st.level_evals += ys.len() as u64;
+            let mut yc: Vec<Option<f64>> = vec![None; nc];
+            for (&c, &v) in st.to_eval.iter().zip(ys) {
+                yc[c] = Some(v);
+            }
+            let mut acc_now = 0u64;
+            for (c, yc) in yc.iter().enumerate() {
+                let idx = st.new_z.len();
+                match *yc {
+                    Some(v) if key(v) > b => {
+                        st.new_z.push(st.cand[c].clone());
+                        st.new_y.push(v);
+                        acc_now += 1;
+                    }
+                    _ => {
+                        st.new_z.push(st.new_z[st.current[c]].clone());
+                        st.new_y.push(st.new_y[st.current[c]]);
+                    }
+                }
+                st.current[c] = idx;
+                st.chain_idx[c].push(idx);
+            }
+            st.accepted += acc_now;
+            st.steps += nc as u64;
+            let a = acc_now as f64 / nc as f64;
+            self.lambda *= ((a - TARGET_ACCEPTANCE) / (st.j as f64).sqrt()).exp();
+            st.j += 1;
+            if st.j < ns {
+                self.step = Some(st);
+                return None;
+            }
+            self.z = std::mem::take(&mut st.new_z);
+            self.y = std::mem::take(&mut st.new_y);
+            std::mem::take(&mut st.chain_idx)
+        };
+        Some(self.finish_level(&st, &chains))
+    }
+
+    /// The level's estimate (module docs), recorded with its checkpoint.
+    fn finish_level(&mut self, st: &LevelState, chains: &[Vec<usize>]) -> (Level, Checkpoint) {
+        let (n, nc) = (self.opts.level_samples, self.opts.chains());
+        let y = &self.y;
+        self.evaluations += st.level_evals;
         let nan = y.iter().filter(|v| v.is_nan()).count() as u64;
         // The next threshold, or the failure threshold when this level's quantile reaches it.
-        let (b_next, _) = next_threshold(&y, nc);
-        let (threshold, p_cond) = if b_next >= failure_at {
-            let k = y.iter().filter(|&&v| key(v) > failure_at).count();
-            (failure_at, k as f64 / n as f64)
+        let (b_next, _) = next_threshold(y, nc);
+        let (threshold, p_cond) = if b_next >= self.failure_at {
+            let k = y.iter().filter(|&&v| key(v) > self.failure_at).count();
+            (self.failure_at, k as f64 / n as f64)
         } else {
             (b_next, nc as f64 / n as f64)
         };
-        let ind: Vec<Vec<bool>> = chains
-            .iter()
-            .map(|c| c.iter().map(|&i| key(y[i]) > threshold).collect())
-            .collect();
-        let gamma = if level == 0 {
+        let gamma = if st.level == 0 {
             0.0
         } else {
+            let ind: Vec<Vec<bool>> = chains
+                .iter()
+                .map(|c| c.iter().map(|&i| key(y[i]) > threshold).collect())
+                .collect();
             chain_gamma(&ind, p_cond)
         };
         let cov = level_cov(p_cond, n, gamma);
-        let p_cumulative = levels.last().map_or(1.0, |l: &Level| l.p_cumulative) * p_cond;
+        let p_cumulative = self.levels.last().map_or(1.0, |l| l.p_cumulative) * p_cond;
+        let chain_level = st.level > 0;
         let lv = Level {
-            level,
-            conditioned_on,
+            level: st.level,
+            conditioned_on: st.b,
             threshold,
             p_cond,
             gamma,
             cov,
             p_cumulative,
-            acceptance,
-            lambda: lam_out,
-            evaluations: level_evals,
+            acceptance: chain_level.then(|| st.accepted as f64 / st.steps.max(1) as f64),
+            lambda: chain_level.then_some(self.lambda),
+            evaluations: st.level_evals,
             nan_responses: nan,
         };
-        levels.push(lv.clone());
+        self.levels.push(lv.clone());
         let ck = Checkpoint {
-            options: *opts,
-            failure_at,
-            levels: levels.clone(),
-            samples: z.clone(),
-            responses: y.clone(),
-            lambda,
+            options: self.opts,
+            failure_at: self.failure_at,
+            levels: self.levels.clone(),
+            samples: self.z.clone(),
+            responses: self.y.clone(),
+            lambda: self.lambda,
         };
-        on_level(&lv, &ck)?;
-        if p_cond == 0.0 {
-            break;
-        }
+        (lv, ck)
     }
-    let last = levels
-        .last()
-        .cloned()
-        .ok_or_else(|| invalid("levels", 0, "at least one"))?;
-    let reached = last.threshold >= failure_at;
-    let p_f = last.p_cumulative;
-    let cov = levels.iter().map(|l| l.cov * l.cov).sum::<f64>().sqrt();
-    let (importance, design_point) = importance(&z, &y, failure_at);
-    // No failing sample at the last level: the Clopper-Pearson bound of 0 in N there, times
-    // the probability of the level's condition.
-    let ci95 = if p_f > 0.0 {
-        lognormal_interval(p_f, cov)
-    } else {
-        let before = levels
-            .len()
-            .checked_sub(2)
-            .map_or(1.0, |i| levels[i].p_cumulative);
-        (
-            0.0,
-            before * crate::study::stats::clopper_pearson(0, n as u64).1,
-        )
-    };
-    Ok(Estimate {
-        p_f,
-        cov,
-        ci95,
-        reached,
-        levels,
-        evaluations,
-        samples: z,
-        responses: y,
-        importance,
-        design_point,
-    })
+
+    /// The run's estimate from its levels (module docs).
+    fn estimate(self) -> Result<Estimate> {
+        let (levels, z, y, n) = (self.levels, self.z, self.y, self.opts.level_samples);
+        let last = levels
+            .last()
+            .cloned()
+            .ok_or_else(|| invalid("levels", 0, "at least one"))?;
+        let reached = last.threshold >= self.failure_at;
+        let p_f = last.p_cumulative;
+        let cov = levels.iter().map(|l| l.cov * l.cov).sum::<f64>().sqrt();
+        let (importance, design_point) = importance(&z, &y, self.failure_at);
+        // No failing sample at the last level: the Clopper-Pearson bound of 0 in N there, times
+        // the probability of the level's condition.
+        let ci95 = if p_f > 0.0 {
+            lognormal_interval(p_f, cov)
+        } else {
+            let before = levels
+                .len()
+                .checked_sub(2)
+                .map_or(1.0, |i| levels[i].p_cumulative);
+            (
+                0.0,
+                before * crate::study::stats::clopper_pearson(0, n as u64).1,
+            )
+        };
+        Ok(Estimate {
+            p_f,
+            cov,
+            ci95,
+            reached,
+            levels,
+            evaluations: self.evaluations,
+            samples: z,
+            responses: y,
+            importance,
+            design_point,
+        })
+    }
 }

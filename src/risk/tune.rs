@@ -295,6 +295,8 @@ pub struct Options {
     pub max_evals: Option<usize>,
     /// Converged when the simplex's values agree within this fraction of the best.
     pub f_rtol: f64,
+    /// Speculative Nelder-Mead steps ([`super::optimise`]): the same search in fewer batches.
+    pub speculate: bool,
     /// Seed (None: the study's seed).
     pub seed: Option<u64>,
 }
@@ -310,6 +312,7 @@ impl Default for Options {
             explore: None,
             max_evals: None,
             f_rtol: 1e-3,
+            speculate: false,
             seed: None,
         }
     }
@@ -468,6 +471,7 @@ impl Tuner {
             seed: study.seed,
             f_tol: 0.0,
             step: 0.4,
+            speculate: o.speculate,
         };
         let t = Self {
             study,
@@ -613,12 +617,18 @@ impl Tuner {
             }
         };
         say(format!(
-            "search ended ({}) after {} candidates: {} = {} at {}",
+            "search ended ({}) after {} candidates{} in {} batches: {} = {} at {}",
             match min.stop {
                 Stop::Converged => "converged",
                 Stop::Budget => "evaluation budget spent",
             },
-            min.history.len(),
+            min.used,
+            if min.history.len() > min.used {
+                format!(" (and {} speculative)", min.history.len() - min.used)
+            } else {
+                String::new()
+            },
+            min.batches,
             self.objective.text,
             fmt(min.f),
             self.describe(&min.x, 4)
@@ -916,12 +926,15 @@ impl Tuner {
             "verify_samples": self.verify.samples,
             "seed": self.study.seed,
             "optimiser": {
-                "method": "space-filling start (scrambled Sobol) + Nelder-Mead (argmin 0.11), bounds by the sine transform",
+                "method": "space-filling start (scrambled Sobol) + Nelder-Mead (argmin 0.11's step), bounds by the sine transform",
                 "explore": self.search.explore,
                 "max_evals": self.search.max_evals,
                 "f_tol": t.f_tol,
                 "stop": t.search.stop,
-                "evaluations": t.search.history.len(),
+                "evaluations": t.search.used,
+                "speculate": self.search.speculate,
+                "speculative_evaluations": t.search.history.len() - t.search.used,
+                "batches": t.search.batches,
             },
             "reference": design(&t.reference),
             "optimum": design(&t.optimum),
@@ -956,6 +969,7 @@ impl Tuner {
                     Stage::Start => "start",
                     Stage::Explore => "explore",
                     Stage::NelderMead => "nelder-mead",
+                    Stage::Speculative => "speculative",
                 })
                 .collect::<Vec<_>>(),
         );

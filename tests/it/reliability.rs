@@ -17,7 +17,7 @@
 //! On a torsim scenario, subset simulation and crude Monte-Carlo of the same exceedance
 //! (`p` about 1e-3) agree within their combined 95 % intervals.
 
-use torsim::risk::subset::{monte_carlo, subset, Options};
+use torsim::risk::subset::{monte_carlo, subset, subset_runs, Options};
 use torsim::study::dist::phi;
 
 const RUNS: usize = 50;
@@ -178,6 +178,96 @@ fn a_resumed_subset_run_continues_exactly() {
     )
     .unwrap();
     assert_eq!(whole, resumed);
+}
+
+#[test]
+fn runs_in_lockstep_equal_the_runs_one_at_a_time_in_the_batches_of_one() {
+    // Three independent runs of a linear limit state (P about 1e-4) side by side: each
+    // estimate is bit for bit the one it gives alone, and the model is called as often as for
+    // the longest run alone, each call holding the chain steps of every run still going.
+    let y = |z: &[Vec<f64>]| {
+        Ok(z.iter()
+            .map(|z| 0.6 * z[0] + 0.8 * z[1])
+            .collect::<Vec<f64>>())
+    };
+    let opts: Vec<Options> = (0..3)
+        .map(|r| Options {
+            level_samples: 400,
+            p0: 0.1,
+            max_levels: 12,
+            seed: 11 + r,
+        })
+        .collect();
+    let mut alone = Vec::new();
+    let mut alone_calls = Vec::new();
+    for o in &opts {
+        let mut calls = 0usize;
+        let mut m = |z: &[Vec<f64>]| {
+            calls += 1;
+            y(z)
+        };
+        alone.push(subset(2, 3.7, o, &mut m, &mut |_, _| Ok(()), None).unwrap());
+        alone_calls.push(calls);
+    }
+    let mut sizes = Vec::new();
+    let mut finished = Vec::new();
+    let mut m = |z: &[Vec<f64>]| {
+        sizes.push(z.len());
+        y(z)
+    };
+    let together = subset_runs(
+        2,
+        3.7,
+        &opts,
+        &mut m,
+        &mut |done| {
+            finished.push(
+                done.iter()
+                    .map(|d| (d.run, d.level.level))
+                    .collect::<Vec<_>>(),
+            );
+            Ok(())
+        },
+        vec![],
+    )
+    .unwrap();
+    assert_eq!(together, alone);
+    assert_eq!(sizes.len(), *alone_calls.iter().max().unwrap());
+    let evals: u64 = alone.iter().map(|e| e.evaluations).sum();
+    assert_eq!(sizes.iter().sum::<usize>() as u64, evals);
+    // Level 0 of all three is one batch of 1,200; the runs still going end each level in
+    // the same batch.
+    assert_eq!(sizes[0], 1200);
+    assert_eq!(finished[0], vec![(0, 0), (1, 0), (2, 0)]);
+    for f in &finished {
+        assert!(f.iter().all(|&(_, l)| l == f[0].1), "{f:?}");
+    }
+    // Resumed from the checkpoints after level 1, the same estimates.
+    let mut saved = vec![None; 3];
+    subset_runs(
+        2,
+        3.7,
+        &opts,
+        &mut |z: &[Vec<f64>]| y(z),
+        &mut |done| {
+            for d in done.iter().filter(|d| d.level.level == 1) {
+                saved[d.run] = Some(d.checkpoint.clone());
+            }
+            Ok(())
+        },
+        vec![],
+    )
+    .unwrap();
+    let resumed = subset_runs(
+        2,
+        3.7,
+        &opts,
+        &mut |z: &[Vec<f64>]| y(z),
+        &mut |_| Ok(()),
+        saved,
+    )
+    .unwrap();
+    assert_eq!(resumed, alone);
 }
 
 #[test]
@@ -356,6 +446,21 @@ fn cli_reliability_bad_input_exits_2_naming_the_flag() {
             ],
             &["max-levels", "1 to 40"],
         ),
+        (
+            &["--limit", "max_coupling_torque_pct>150", "--runs", "0"],
+            &["runs", "1 to 50"],
+        ),
+        (
+            &[
+                "--limit",
+                "max_coupling_torque_pct>150",
+                "--runs",
+                "2",
+                "--method",
+                "mc",
+            ],
+            &["runs", "unless the method is subset"],
+        ),
     ];
     for (extra, frags) in cases {
         let mut args = vec![
@@ -468,6 +573,73 @@ fn cli_reliability_writes_its_folder_and_resumes() {
     assert!(l2.len() > 2, "{v2}");
     assert_eq!(&l2[..2], &l1[..], "the saved levels are kept");
     assert_eq!(v2["reached_failure_threshold"], true, "{v2}");
+}
+
+#[test]
+fn cli_reliability_runs_side_by_side_and_resumes_them() {
+    // `--runs 2`: the first run is the single run of the same seed, the estimate the mean of
+    // the two; a checkpoint of two runs resumes as two runs (with more levels, the levels of
+    // the uninterrupted runs), and not as one.
+    let base = std::env::temp_dir().join(format!("torsim-it-{}-rel-runs", std::process::id()));
+    let run = |dir: &str, runs: &str, levels: &str, resume: bool| {
+        let out = base.join(dir);
+        let mut args = vec![
+            "reliability",
+            "paper-fig15",
+            "--limit",
+            "max_coupling_torque_pct>140",
+            "--level-samples",
+            "100",
+            "--max-levels",
+            levels,
+            "--runs",
+            runs,
+            "--backend",
+            "cpu",
+            "--json",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        if resume {
+            args.push("--resume");
+        }
+        let r = super::cli::torsim(&args);
+        (
+            r.status.code(),
+            r.stdout,
+            String::from_utf8_lossy(&r.stderr).to_string(),
+        )
+    };
+    let json = |(code, out, err): (Option<i32>, Vec<u8>, String)| -> serde_json::Value {
+        assert_eq!(code, Some(0), "{err}");
+        serde_json::from_slice(&out).unwrap()
+    };
+    let one = json(run("one", "1", "2", false));
+    let two = json(run("two", "2", "2", false));
+    let r = two["runs"].as_array().unwrap();
+    assert_eq!(r.len(), 2, "{two}");
+    assert_eq!(r[0]["p_f"], one["p_f"]);
+    assert_eq!(r[0]["startups"], one["startups"]);
+    let mean = 0.5 * (r[0]["p_f"].as_f64().unwrap() + r[1]["p_f"].as_f64().unwrap());
+    assert!(
+        (two["p_f"].as_f64().unwrap() - mean).abs() <= 1e-15 * mean,
+        "{two}"
+    );
+    // Two levels do not reach 140 %: both estimates are p0^2, their CoVs the seeds' own.
+    assert_ne!(r[0]["cov"], r[1]["cov"], "two seeds, two runs");
+    assert_eq!(r[0]["cov"], one["cov"]);
+    // As one run: refused, naming --runs; nothing written over.
+    let (code, _, err) = run("two", "1", "3", true);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("--runs") && err.contains("2, the runs of the checkpoint"),
+        "{err}"
+    );
+    let resumed = json(run("two", "2", "3", true));
+    let whole = json(run("whole", "2", "3", false));
+    assert_eq!(resumed["runs"], whole["runs"]);
+    assert_eq!(resumed["p_f"], whole["p_f"]);
+    assert_eq!(resumed["levels"], whole["levels"]);
 }
 
 #[test]

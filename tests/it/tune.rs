@@ -24,6 +24,182 @@ use torsim::study::Study;
 
 type Res = torsim::error::Result<Vec<f64>>;
 
+/// The search of `minimise` with no space-filling points, its Nelder-Mead run by the `argmin`
+/// crate (0.11) itself: the points it evaluates, in order, with the same sine transform and
+/// the same budget rule (a new point past `max_evals` ends the run). An independent reference
+/// for the step that `risk::optimise` writes out.
+fn argmin_search(
+    bounds: &[(f64, f64)],
+    start: &[f64],
+    o: &Options,
+    f: &dyn Fn(&[f64]) -> f64,
+) -> (Vec<Vec<f64>>, Stop) {
+    use argmin::core::{CostFunction, Executor, State, TerminationReason, TerminationStatus};
+    use argmin::solver::neldermead::NelderMead;
+    use std::cell::RefCell;
+    struct P<'a> {
+        bounds: &'a [(f64, f64)],
+        f: &'a dyn Fn(&[f64]) -> f64,
+        seen: RefCell<Vec<Vec<f64>>>,
+        max_evals: usize,
+    }
+    impl P<'_> {
+        fn scales(&self, t: &[f64]) -> Vec<f64> {
+            t.iter()
+                .zip(self.bounds)
+                .map(|(&t, &(lo, hi))| {
+                    let (a, b) = (lo.ln(), hi.ln());
+                    (a + (b - a) * (1.0 + t.sin()) / 2.0).exp().clamp(lo, hi)
+                })
+                .collect()
+        }
+        fn add(&self, x: Vec<f64>) {
+            let mut s = self.seen.borrow_mut();
+            if !s.contains(&x) {
+                s.push(x);
+            }
+        }
+    }
+    impl CostFunction for &P<'_> {
+        type Param = Vec<f64>;
+        type Output = f64;
+        fn cost(&self, t: &Vec<f64>) -> Result<f64, argmin::core::Error> {
+            let x = self.scales(t);
+            let new = !self.seen.borrow().contains(&x);
+            if new && self.seen.borrow().len() >= self.max_evals {
+                return Err(argmin::core::Error::msg("budget"));
+            }
+            let v = (self.f)(&x);
+            self.add(x);
+            Ok(if v.is_nan() { f64::INFINITY } else { v })
+        }
+    }
+    let p = P {
+        bounds,
+        f,
+        seen: RefCell::new(vec![start.to_vec()]),
+        max_evals: o.max_evals,
+    };
+    let t0: Vec<f64> = start
+        .iter()
+        .zip(bounds)
+        .map(|(&s, &(lo, hi))| {
+            let u = ((s.ln() - lo.ln()) / (hi.ln() - lo.ln())).clamp(0.0, 1.0);
+            (2.0 * u - 1.0).asin()
+        })
+        .collect();
+    let mut simplex = vec![t0.clone()];
+    for i in 0..t0.len() {
+        let mut t = t0.clone();
+        t[i] += if t0[i] + o.step <= std::f64::consts::FRAC_PI_2 {
+            o.step
+        } else {
+            -o.step
+        };
+        simplex.push(t);
+    }
+    for t in &simplex {
+        p.add(p.scales(t));
+    }
+    let solver = NelderMead::new(simplex).with_sd_tolerance(o.f_tol).unwrap();
+    let run = Executor::new(&p, solver)
+        .configure(|s| s.max_iters(o.max_evals as u64 * 4))
+        .run();
+    let stop = match &run {
+        Ok(r) => match r.state().get_termination_status() {
+            TerminationStatus::Terminated(TerminationReason::SolverConverged) => Stop::Converged,
+            _ => Stop::Budget,
+        },
+        Err(_) => Stop::Budget,
+    };
+    (p.seen.into_inner(), stop)
+}
+
+#[test]
+fn nelder_mead_is_argmins_step_and_speculation_takes_the_same_path_in_fewer_batches() {
+    // Rosenbrock's valley in the logarithms (converges), three scales with the minimiser of
+    // one outside the box (converges on the bound), and the quadratic under a budget of 20.
+    let rosen = |x: &[f64]| {
+        let (p, q) = (5.0 * x[0].ln(), 5.0 * x[1].ln());
+        (1.0 - p).powi(2) + 100.0 * (q - p * p).powi(2)
+    };
+    let bound = |x: &[f64]| {
+        (x[0].ln() - 3f64.ln()).powi(2) + (x[1].ln() - 0.9f64.ln()).powi(2) + x[2].ln().powi(2)
+    };
+    let quad = |x: &[f64]| (x[0].ln() - 0.3).powi(2) + x[1].ln().powi(2);
+    type Case<'a> = (&'a dyn Fn(&[f64]) -> f64, Vec<(f64, f64)>, usize, f64);
+    let cases: [Case; 3] = [
+        (&rosen, vec![(0.3, 3.0); 2], 400, 1e-12),
+        (&bound, vec![(0.5, 2.0); 3], 400, 1e-12),
+        (&quad, vec![(0.5, 2.0); 2], 20, 0.0),
+    ];
+    for (k, (f, bounds, max_evals, f_tol)) in cases.into_iter().enumerate() {
+        let n = bounds.len();
+        let o = Options {
+            explore: 0,
+            max_evals,
+            f_tol,
+            ..Default::default()
+        };
+        let start = vec![1.0; n];
+        let (reference, ref_stop) = argmin_search(&bounds, &start, &o, f);
+        let run = |speculate: bool| {
+            let mut batches = Vec::new();
+            let mut g = |xs: &[Vec<f64>]| -> Res {
+                batches.push(xs.len());
+                Ok(xs.iter().map(|x| f(x)).collect())
+            };
+            let o = Options { speculate, ..o };
+            let m = minimise(&bounds, &start, &o, &mut g).unwrap();
+            (m, batches)
+        };
+        let (seq, seq_batches) = run(false);
+        let xs: Vec<Vec<f64>> = seq.history.iter().map(|e| e.x.clone()).collect();
+        assert_eq!(
+            xs, reference,
+            "case {k}: the points argmin's search evaluates, in order"
+        );
+        assert_eq!(seq.stop, ref_stop, "case {k}");
+        assert_eq!(seq.used, seq.history.len());
+        assert!(seq.used <= max_evals, "case {k}");
+        let (spec, spec_batches) = run(true);
+        assert_eq!(
+            (&spec.x, spec.f, spec.stop),
+            (&seq.x, seq.f, seq.stop),
+            "case {k}"
+        );
+        assert_eq!(spec.used, seq.used, "case {k}");
+        let key = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<u64>>();
+        let mut a: Vec<Vec<u64>> = xs.iter().map(|x| key(x)).collect();
+        let mut b: Vec<Vec<u64>> = spec
+            .history
+            .iter()
+            .filter(|e| e.stage != Stage::Speculative)
+            .map(|e| key(&e.x))
+            .collect();
+        a.sort();
+        b.sort();
+        assert_eq!(a, b, "case {k}: the points the search used");
+        assert!(spec.history.len() > spec.used, "case {k}: speculated ahead");
+        assert_eq!(spec.batches, spec_batches.len());
+        assert_eq!(seq.batches, seq_batches.len());
+        // One batch a step instead of one or two (measured: Rosenbrock 79 against 149).
+        println!(
+            "case {k}: {} batches speculative ({} evaluations), {} one at a time ({})",
+            spec.batches,
+            spec.history.len(),
+            seq.batches,
+            seq.history.len()
+        );
+        assert!(
+            4 * spec.batches <= 3 * seq.batches,
+            "case {k}: {} batches speculative, {} one at a time",
+            spec.batches,
+            seq.batches
+        );
+    }
+}
+
 #[test]
 fn optimiser_finds_known_minima_within_bounds_and_budget() {
     // Correlated quadratic in (ln x0, ln x1), minimiser (1.3, 1.4): to 1e-3.

@@ -191,6 +191,7 @@ pub fn run(cli: Cli) -> Result<()> {
             p0,
             max_levels,
             target_cov,
+            runs,
             seed,
             out,
             resume,
@@ -203,7 +204,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 &limits,
                 method,
                 (level_samples, p0, max_levels, seed),
-                target_cov,
+                (target_cov, runs),
                 (&out, resume),
                 device,
                 json,
@@ -221,6 +222,7 @@ pub fn run(cli: Cli) -> Result<()> {
             inertia_range,
             explore,
             max_evals,
+            speculate,
             seed,
             out,
             device,
@@ -250,6 +252,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 verify_samples,
                 explore,
                 max_evals,
+                speculate,
                 seed,
                 ..Default::default()
             };

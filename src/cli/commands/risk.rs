@@ -89,7 +89,7 @@ pub(super) fn cmd_reliability(
     limits: &[String],
     method: crate::risk::reliability::Method,
     (level_samples, p0, max_levels, seed): (usize, f64, usize, Option<u64>),
-    target_cov: Option<f64>,
+    (target_cov, runs): (Option<f64>, usize),
     (out, resume): (&Path, bool),
     device: Device,
     json_out: bool,
@@ -97,7 +97,7 @@ pub(super) fn cmd_reliability(
     use crate::risk::reliability::{check_run, default_seed, run_to_folder, Analysis};
     use crate::risk::subset::Options;
     let s = load_scenario(arg)?;
-    check_run(method, target_cov, resume)?;
+    check_run(method, target_cov, resume, runs)?;
     let seed = default_seed(&s, seed);
     let options = Options {
         level_samples,
@@ -107,11 +107,17 @@ pub(super) fn cmd_reliability(
     };
     let a = Analysis::new(&s, limits, method, options)?;
     let b = select_noticed(device.backend, device.precision)?;
-    let summary = run_to_folder(&a, b.as_ref(), out, resume, target_cov, &mut |line| {
-        if !json_out {
-            eprintln!("{line}");
-        }
-    })?;
+    let summary = run_to_folder(
+        &a,
+        b.as_ref(),
+        out,
+        (resume, target_cov, runs),
+        &mut |line| {
+            if !json_out {
+                eprintln!("{line}");
+            }
+        },
+    )?;
     if json_out {
         return print_json(&summary);
     }
