@@ -72,11 +72,25 @@ pub fn jittered_trains(base: &Scenario, n: usize, rel: f64, seed: u64) -> Result
 /// The presets `torsim bench` measures: linear rubber (dual absorber) and polynomial rubber.
 pub const PRESETS: [&str; 3] = ["paper-fig15", "paper-fig17", "general-gearbox-2casing"];
 
-/// Hand count of the kernel's floating-point operations per Newmark step (two Newton
-/// iterations; additions, multiplications, divisions and transcendental calls one each),
-/// linear rubber and polynomial rubber (paper presets only: the general train's count
-/// depends on its topology and is not estimated).
-pub const FLOPS_PER_STEP: [(&str, f64); 2] = [("paper-fig15", 620.0), ("paper-fig17", 880.0)];
+/// Samples of a batch whose operations are counted ([`crate::flops::per_step`]) for its
+/// flops per step.
+pub const FLOP_COUNT_SAMPLES: usize = 8;
+
+/// Floating-point operations per step of a batch: counted on the CPU path over its first
+/// [`FLOP_COUNT_SAMPLES`] start-ups (the same algorithm as the kernel's, metrics included),
+/// weighted by their steps.
+pub fn flops_per_step(params: &[SolverParams<f64>]) -> f64 {
+    let k = params.len().min(FLOP_COUNT_SAMPLES);
+    let (mut ops, mut steps) = (0.0, 0.0);
+    for p in &params[..k] {
+        let q: SolverParams<crate::flops::Counted> = p.cast();
+        crate::flops::Counted::reset();
+        let o = crate::engine::simulate(&q);
+        ops += crate::flops::Counted::count() as f64;
+        steps += o.steps as f64;
+    }
+    ops / steps.max(1.0)
+}
 
 /// fp32 peak of known adapters [flop/s], with how it was derived.
 pub fn fp32_peak(name: &str) -> Option<(f64, String)> {
@@ -125,6 +139,12 @@ pub struct Selection {
     pub presets: Vec<String>,
     /// `"fixed"` or `"adaptive"` for every preset (`None`: each preset's own).
     pub step_control: Option<String>,
+    /// The integrator of every preset (`"newmark"`, `"newmark4"`, `"rk4"`; `None`: each
+    /// preset's own), validated as the scenario key `simulation.integrator`.
+    pub integrator: Option<String>,
+    /// The time step of every preset [s] (`None`: each preset's own), validated as
+    /// `simulation.dt_s`.
+    pub dt_s: Option<f64>,
     /// Timed rounds (1 to 100): each round runs every preset once in order, on each backend,
     /// and a preset's rate is the median of its rounds, so that a machine whose speed drifts
     /// within the run (1.7 times, measured) hits every preset alike.
@@ -223,6 +243,12 @@ pub fn run(
         if let Some(c) = &selection.step_control {
             s.simulation.step_control = c.clone();
         }
+        if let Some(i) = &selection.integrator {
+            s.simulation.integrator = i.clone();
+        }
+        if let Some(dt) = selection.dt_s {
+            s.simulation.dt_s = dt;
+        }
         Ok(s)
     };
     let batches: Vec<Vec<SolverParams<f64>>> = presets
@@ -314,9 +340,9 @@ pub fn run(
             if let Some((useful, dispatched)) = lanes.filter(|l| l.1 > 0) {
                 r["lane_utilisation"] = json!(useful as f64 / dispatched as f64);
             }
-            let counted = FLOPS_PER_STEP.iter().find(|f| f.0 == *preset);
-            if let (true, Some(&(_, flops))) = (b.name() == "gpu", counted) {
-                r["flops_per_step_estimate"] = json!(flops);
+            if b.name() == "gpu" {
+                let flops = flops_per_step(params);
+                r["flops_per_step"] = json!(flops);
                 r["flop_per_s"] = json!(flops * rate);
                 if let Some((peak, how)) = fp32_peak(&b.describe()) {
                     r["fp32_peak_flop_per_s"] = json!(peak);
@@ -353,6 +379,8 @@ pub fn run(
         "seed": seed,
         "backends": per_backend,
         "step_control": selection.step_control,
+        "integrator": selection.integrator,
+        "dt_s": selection.dt_s,
         "gpu_over_cpu": ratios,
         "cpu_over_cpu_scalar": cpu_over_scalar,
     }))

@@ -42,6 +42,7 @@ pub mod cancel;
 pub mod crosscheck;
 pub mod engine;
 pub mod error;
+pub mod flops;
 pub mod gpu;
 pub mod io;
 pub mod metrics;

@@ -200,6 +200,14 @@ pub enum Command {
         /// Step control for every preset (default: each preset's own).
         #[arg(long, value_parser = ["fixed", "adaptive"])]
         step_control: Option<String>,
+        /// Integrator for every preset (default: each preset's own; checked as
+        /// simulation.integrator).
+        #[arg(long)]
+        integrator: Option<String>,
+        /// Time step for every preset [s] (default: each preset's own; checked as
+        /// simulation.dt_s).
+        #[arg(long)]
+        dt_s: Option<f64>,
         /// GPU precision.
         #[arg(long, value_parser = named::<Precision>(), default_value = "f32")]
         precision: Precision,

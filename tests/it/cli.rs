@@ -731,6 +731,52 @@ fn cli_bad_events_exit_2_naming_the_key_and_write_nothing() {
 /// result's rate is its samples over the median of the three walls it lists (computed here),
 /// and `paper-fig15`'s share of itself is 1.
 #[test]
+fn bench_integrator_and_step_apply_to_every_preset_and_are_checked() {
+    // The paper's Newmark at 0.5 ms against the preset's own explicit step at 2 ms: the same
+    // start-ups, a quarter of the step, so four times the steps (within the few steps by
+    // which the run ends differ).
+    let steps = |extra: &[&str]| -> (f64, serde_json::Value) {
+        let mut args = vec![
+            "bench",
+            "--samples",
+            "2",
+            "--backend",
+            "cpu-scalar",
+            "--preset",
+            "paper-fig15",
+        ];
+        args.extend_from_slice(extra);
+        let out = torsim(&args);
+        assert_eq!(
+            out.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        (v["backends"][0]["results"][0]["steps"].as_f64().unwrap(), v)
+    };
+    let (own, v) = steps(&[]);
+    assert_eq!(v["integrator"], serde_json::Value::Null);
+    let (newmark, v) = steps(&["--integrator", "newmark", "--dt-s", "5e-4"]);
+    assert_eq!(v["integrator"], "newmark");
+    assert_eq!(v["dt_s"], 5e-4);
+    let r = newmark / own;
+    assert!((r - 4.0).abs() < 0.02, "{newmark} steps against {own}: {r}");
+    for (extra, key) in [
+        (["--integrator", "euler"], "simulation.integrator"),
+        (["--dt-s", "0"], "simulation.dt_s"),
+    ] {
+        let mut args = vec!["bench", "--samples", "2", "--backend", "cpu-scalar"];
+        args.extend_from_slice(&extra);
+        let out = torsim(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{extra:?}: {err}");
+        assert!(err.contains(key), "{extra:?}: {err}");
+    }
+}
+
+#[test]
 fn bench_rounds_report_the_median_and_the_share() {
     let out = torsim(&["bench", "--rounds", "0", "--samples", "2"]);
     assert_eq!(out.status.code(), Some(2));

@@ -15,6 +15,7 @@
 //!   equal step counts and statuses), every preset, fixed and adaptive steps, failing samples.
 //! - [`integrator`]: exact solution and convergence order of the Newmark integrator, energy
 //!   balance, batch determinism.
+//! - [`flops`]: the operation-counting float of `torsim bench`'s flops per step.
 //! - [`rainflow`]: ASTM E1049-85 rainflow counting and Miner damage.
 //! - [`machine`]: the dq machine models of SPEC.md 9.6: locked-slip torque against the
 //!   equivalent circuit and against time stepping, open-circuit voltage, the classical
@@ -33,6 +34,7 @@ mod batch;
 mod curves;
 mod electric;
 mod energy;
+mod flops;
 mod gpu;
 mod integrator;
 mod machine;

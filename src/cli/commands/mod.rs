@@ -295,6 +295,8 @@ pub fn run(cli: Cli) -> Result<()> {
             backend,
             preset,
             step_control,
+            integrator,
+            dt_s,
             precision,
             samples,
             jitter,
@@ -306,6 +308,8 @@ pub fn run(cli: Cli) -> Result<()> {
             crate::bench::Selection {
                 presets: preset,
                 step_control,
+                integrator,
+                dt_s,
                 rounds,
             },
             precision,
