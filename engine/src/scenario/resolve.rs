@@ -518,23 +518,23 @@ pub(super) fn simulation(s: &SimulationSpec, f_l: f64) -> Result<Simulation> {
     };
     let integrator = match s.integrator.as_str() {
         "newmark" => Integrator::Newmark,
-        "newmark4" if adaptive => {
+        // The composed and the explicit step take fixed steps only.
+        name @ ("newmark4" | "rk4") if adaptive => {
+            let which = if name == "rk4" {
+                "explicit"
+            } else {
+                "composed"
+            };
             return Err(invalid(
                 "simulation.integrator",
-                "\"newmark4\"",
-                "\"newmark\" with step_control = \"adaptive\" (the composed step takes fixed \
-                 steps only)",
-            ))
+                format!("\"{name}\""),
+                &format!(
+                    "\"newmark\" with step_control = \"adaptive\" (the {which} step takes fixed \
+                     steps only)"
+                ),
+            ));
         }
         "newmark4" => Integrator::Newmark4,
-        "rk4" if adaptive => {
-            return Err(invalid(
-                "simulation.integrator",
-                "\"rk4\"",
-                "\"newmark\" with step_control = \"adaptive\" (the explicit step takes fixed \
-                 steps only)",
-            ))
-        }
         "rk4" => Integrator::Rk4,
         other => {
             return Err(invalid(

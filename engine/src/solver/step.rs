@@ -577,6 +577,42 @@ fn fold<T: ln::Num>(m: T::M, hi: &mut T, lo: &mut T) {
     *hi = T::select(m, t, *hi);
 }
 
+/// A step's end, the same for every integrator: the increments `dq`, `dv` added to the split
+/// twists and speeds where `m` (the motor angle itself is never accumulated: only its
+/// increment is read), `lo` folded into `hi` where `folds` ([`fold`]), and the twists and
+/// speeds set from them (kept where not `m`).
+#[inline(always)]
+fn accumulate<T: ln::Num, const N: usize>(
+    s: &mut State<T, N>,
+    n: usize,
+    (m, folds): (T::M, T::M),
+    dq: &[T; N],
+    dv: &[T; N],
+) {
+    for i in 0..n {
+        if i > 0 {
+            s.q_lo[i] = T::select(m, s.q_lo[i] + dq[i], s.q_lo[i]);
+        }
+        s.v_lo[i] = T::select(m, s.v_lo[i] + dv[i], s.v_lo[i]);
+    }
+    if folds.any() {
+        for i in 0..n {
+            if i > 0 {
+                fold(folds, &mut s.q_hi[i], &mut s.q_lo[i]);
+            }
+            fold(folds, &mut s.v_hi[i], &mut s.v_lo[i]);
+        }
+    }
+    for i in 0..n {
+        s.q[i] = if i > 0 {
+            T::select(m, s.q_hi[i] + s.q_lo[i], s.q[i])
+        } else {
+            T::c(0.0)
+        };
+        s.v[i] = T::select(m, s.v_hi[i] + s.v_lo[i], s.v[i]);
+    }
+}
+
 /// Advances the phase split as `hi + lo` by `inc` where `m`, and returns it wrapped to
 /// [-pi, pi).
 ///
@@ -1397,32 +1433,15 @@ pub(super) fn step<T, O, D, const N: usize, P>(
     m.last.extrapolate::<P>(p0, n, b);
     let w0_old = s.v[0];
     let a0_old = s.a[0];
+    // Increments, accumulated in split high/low parts (see `newmark::FOLD_STEPS`).
     let mut dq = [T::c(0.0); N];
+    let mut dv = [T::c(0.0); N];
     for i in 0..n {
-        // Increments, accumulated in split high/low parts (see `newmark::FOLD_STEPS`); the
-        // motor angle itself is never accumulated (only its increment is read).
         dq[i] = dt * s.v[i] + quarter * dt * dt * s.a[i] + b * x[i];
-        let dv = half * dt * s.a[i] + g * x[i];
-        if i > 0 {
-            s.q_lo[i] = T::select(accepted, s.q_lo[i] + dq[i], s.q_lo[i]);
-        }
-        s.v_lo[i] = T::select(accepted, s.v_lo[i] + dv, s.v_lo[i]);
+        dv[i] = half * dt * s.a[i] + g * x[i];
     }
-    if folds.any() {
-        for i in 0..n {
-            if i > 0 {
-                fold(folds, &mut s.q_hi[i], &mut s.q_lo[i]);
-            }
-            fold(folds, &mut s.v_hi[i], &mut s.v_lo[i]);
-        }
-    }
+    accumulate(s, n, (accepted, folds), &dq, &dv);
     for i in 0..n {
-        s.q[i] = if i > 0 {
-            T::select(accepted, s.q_hi[i] + s.q_lo[i], s.q[i])
-        } else {
-            T::c(0.0)
-        };
-        s.v[i] = T::select(accepted, s.v_hi[i] + s.v_lo[i], s.v[i]);
         s.a[i] = T::select(accepted, x[i], s.a[i]);
     }
     let dth = dth_pred - sp.phase_k * b * x[0];
@@ -1713,6 +1732,7 @@ fn step_rk4<T, O, D, const N: usize, P>(
     let (v4, a4, slip4) = rk4_stage::<T, N, P>(p0, sp, n, k, (s, e), h, (&v3, &a3), slip3, running);
     let (sixth, two) = (h * T::c(1.0 / 6.0), T::c(2.0));
     let mut dq = [zero; N];
+    let mut dv = [zero; N];
     let mut folds = T::M::splat(false);
     for l in 0..T::WIDTH {
         if let Some(r) = &runs[l] {
@@ -1721,36 +1741,14 @@ fn step_rk4<T, O, D, const N: usize, P>(
     }
     for i in 0..n {
         dq[i] = sixth * (v1[i] + two * (v2[i] + v3[i]) + v4[i]);
-        let dv = sixth * (a1[i] + two * (a2[i] + a3[i]) + a4[i]);
-        if i > 0 {
-            s.q_lo[i] = T::select(running, s.q_lo[i] + dq[i], s.q_lo[i]);
-        }
-        s.v_lo[i] = T::select(running, s.v_lo[i] + dv, s.v_lo[i]);
+        dv[i] = sixth * (a1[i] + two * (a2[i] + a3[i]) + a4[i]);
     }
-    if folds.any() {
-        for i in 0..n {
-            if i > 0 {
-                fold(folds, &mut s.q_hi[i], &mut s.q_lo[i]);
-            }
-            fold(folds, &mut s.v_hi[i], &mut s.v_lo[i]);
-        }
-    }
-    let mut q_new = [zero; N];
-    let mut v_new = [zero; N];
-    for i in 0..n {
-        q_new[i] = if i > 0 {
-            T::select(running, s.q_hi[i] + s.q_lo[i], s.q[i])
-        } else {
-            zero
-        };
-        v_new[i] = T::select(running, s.v_hi[i] + s.v_lo[i], s.v[i]);
-    }
+    accumulate(s, n, (running, folds), &dq, &dv);
+    let (q_new, v_new) = (s.q, s.v);
     // The phase: theta' = phase_k slip at each stage.
     let dth = sp.phase_k * sixth * (slip1 + two * (slip2 + slip3) + slip4);
     let theta = advance_phase(running, &mut s.theta_hi, &mut s.theta_lo, dth);
     s.theta = T::select(running, theta, s.theta);
-    s.q = q_new;
-    s.v = v_new;
     // The new state's accelerations and forces: the observer's, and the next first stage.
     let mut sc = (zero, zero);
     theta.sin_cos_where(running, &mut sc);
