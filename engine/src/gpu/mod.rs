@@ -54,7 +54,7 @@ pub mod specialise;
 use crate::engine::Outcome;
 use crate::error::{Error, Result};
 use crate::metrics::rainflow::Rainflow;
-use crate::metrics::{Accumulated, ElectricalAcc, ElementAcc, SlotAcc, RAINFLOW_GATE_PU};
+use crate::metrics::{Accumulated, ElectricalAcc, ElementAcc, SlotAcc, Turns, RAINFLOW_GATE_PU};
 use crate::model::SolverParams;
 use crate::solver::Status;
 use layout::{
@@ -858,12 +858,14 @@ pub fn outcome<R: layout::DeviceFloat>(
         elements: p
             .train_elements()
             .map(|i| ElementAcc {
-                // The pending extremum counts at the window's end (`Turns::max_pp`).
-                max_pp_rad: if s.has_turn[i] != 0 && s.turn_dir[i] != 0 {
-                    f(s.max_pp[i]).max((f(s.turn_cand[i]) - f(s.last_turn[i])).abs())
-                } else {
-                    f(s.max_pp[i])
-                },
+                // The pending extremum counts at the window's end.
+                max_pp_rad: Turns::from_parts(
+                    (s.has_turn[i] != 0).then(|| f(s.last_turn[i])),
+                    f(s.turn_cand[i]),
+                    s.turn_dir[i].signum() as i8,
+                    f(s.max_pp[i]),
+                )
+                .max_pp(),
                 max_abs_rad: f(s.max_abs[i]),
                 max_torque_nm: f(s.max_t[i]),
                 max_elastic_nm: f(s.max_ts[i]),

@@ -507,6 +507,18 @@ impl<F: Real> Turns<F> {
         self.last_turn = Some(self.cand);
     }
 
+    /// The state read back from elsewhere (the GPU's per-element turning-point state): the
+    /// last turning point, the pending extremum and its kind (1 a maximum, -1 a minimum, 0
+    /// none), the largest difference so far.
+    pub fn from_parts(last_turn: Option<F>, cand: F, dir: i8, max_pp: F) -> Self {
+        Self {
+            last_turn,
+            cand,
+            dir,
+            max_pp,
+        }
+    }
+
     /// The largest difference of consecutive turning points, the pending extremum counted.
     pub fn max_pp(&self) -> F {
         match self.last_turn {
