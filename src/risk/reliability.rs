@@ -627,17 +627,7 @@ pub fn run_to_folder(
                 &opts,
                 &mut |done, metrics| {
                     for (d, m) in done.iter().zip(metrics) {
-                        let lv = &d.level;
-                        say(format!(
-                            "{}level {}: threshold {:.4} (response = metric / limit), P = {:.3e}, CoV {:.3}, {} start-ups{}",
-                            if many { format!("run {}, ", first + d.run + 1) } else { String::new() },
-                            lv.level,
-                            lv.threshold,
-                            lv.p_cumulative,
-                            lv.cov,
-                            lv.evaluations,
-                            lv.acceptance.map(|x| format!(", acceptance {x:.2}")).unwrap_or_default()
-                        ));
+                        say(level_line(&d.level, many.then_some(first + d.run + 1)));
                         latest[d.run] = Some((d.checkpoint.clone(), m.clone()));
                     }
                     write_checkpoints(a, &ck_path, &labels, &latest)
@@ -649,15 +639,7 @@ pub fn run_to_folder(
             vec![a.run(
                 backend,
                 &mut |lv, ck, metrics| {
-                    say(format!(
-                        "level {}: threshold {:.4} (response = metric / limit), P = {:.3e}, CoV {:.3}, {} start-ups{}",
-                        lv.level,
-                        lv.threshold,
-                        lv.p_cumulative,
-                        lv.cov,
-                        lv.evaluations,
-                        lv.acceptance.map(|x| format!(", acceptance {x:.2}")).unwrap_or_default()
-                    ));
+                    say(level_line(lv, None));
                     write_checkpoints(a, &ck_path, labels, &[Some((ck.clone(), metrics.to_vec()))])
                 },
                 resume_from.pop().flatten(),
@@ -714,6 +696,22 @@ pub fn run_to_folder(
         (serde_json::to_string_pretty(&summary).expect("json") + "\n").as_bytes(),
     )?;
     Ok(summary)
+}
+
+/// The line `say` hears for a finished level (of run `run`, counted from 1, where several go).
+fn level_line(lv: &subset::Level, run: Option<usize>) -> String {
+    format!(
+        "{}level {}: threshold {:.4} (response = metric / limit), P = {:.3e}, CoV {:.3}, {} start-ups{}",
+        run.map(|r| format!("run {r}, ")).unwrap_or_default(),
+        lv.level,
+        lv.threshold,
+        lv.p_cumulative,
+        lv.cov,
+        lv.evaluations,
+        lv.acceptance
+            .map(|x| format!(", acceptance {x:.2}"))
+            .unwrap_or_default()
+    )
 }
 
 /// `checkpoint.json`: the scenario's hash, the limits, and the runs' latest checkpoints with
