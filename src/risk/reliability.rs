@@ -609,19 +609,23 @@ pub fn run_to_folder(
     };
     let mut done_runs: Vec<(Estimate, Vec<Vec<f64>>)> = Vec::new();
     let mut round = runs;
+    let many = runs > 1 || target_cov.is_some();
     loop {
         let first = done_runs.len();
-        let round_runs = first..first + round;
-        let many = runs > 1 || target_cov.is_some();
         let res = if a.method == Method::Subset {
-            let opts: Vec<Options> = round_runs
-                .clone()
+            let opts: Vec<Options> = (first..first + round)
                 .map(|r| Options {
                     seed: seed_of(r),
                     ..a.options
                 })
                 .collect();
-            let mut latest: Vec<Option<Saved>> = vec![None; opts.len()];
+            // Every run's latest checkpoint, the resumed ones to begin with: a resumed run
+            // that had already finished ends no level and keeps its saved one.
+            let mut latest: Vec<Option<Saved>> = if resume_from.is_empty() {
+                vec![None; opts.len()]
+            } else {
+                resume_from.clone()
+            };
             a.run_subsets(
                 backend,
                 &opts,

@@ -643,6 +643,70 @@ fn cli_reliability_runs_side_by_side_and_resumes_them() {
 }
 
 #[test]
+fn cli_reliability_keeps_the_checkpoint_of_a_run_that_finished_before_the_resume() {
+    // At 130 % the first run's level 0 already reaches the limit and the second's does not
+    // (100 start-ups a level, the default seed): after one level the first run is finished.
+    // Resumed, only the second goes on; the checkpoint it writes keeps the first run's, so a
+    // second resume is again one of two runs, and both resumes end where the uninterrupted
+    // runs end.
+    let base = std::env::temp_dir().join(format!("torsim-it-{}-rel-keep", std::process::id()));
+    let run = |dir: &str, levels: &str, resume: bool| {
+        let out = base.join(dir);
+        let mut args = vec![
+            "reliability",
+            "paper-fig15",
+            "--limit",
+            "max_coupling_torque_pct>130",
+            "--level-samples",
+            "100",
+            "--max-levels",
+            levels,
+            "--runs",
+            "2",
+            "--backend",
+            "cpu",
+            "--json",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        if resume {
+            args.push("--resume");
+        }
+        let r = super::cli::torsim(&args);
+        assert_eq!(
+            r.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&r.stderr)
+        );
+        serde_json::from_slice::<serde_json::Value>(&r.stdout).unwrap()
+    };
+    let first = run("keep", "1", false);
+    let r = first["runs"].as_array().unwrap();
+    assert_eq!(
+        r[0]["startups"], 100,
+        "the first run finished at level 0: {first}"
+    );
+    assert_eq!(
+        r[1]["startups"], 100,
+        "the second ran out of levels: {first}"
+    );
+    assert!(first["reached_failure_threshold"] == false, "{first}");
+    let resumed = run("keep", "3", true);
+    let ck: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(base.join("keep").join("checkpoint.json")).unwrap())
+            .unwrap();
+    assert_eq!(
+        ck["checkpoints"].as_array().map(Vec::len),
+        Some(2),
+        "both runs kept"
+    );
+    assert_eq!(resumed["runs"], run("whole3", "3", false)["runs"]);
+    let again = run("keep", "4", true);
+    assert_eq!(again["runs"], run("whole4", "4", false)["runs"]);
+}
+
+#[test]
 fn importance_sampling_at_the_design_point_of_a_linear_limit_state() {
     // y = a.z > beta in 6 dimensions, centred on the exact design point beta a: P = Phi(-beta)
     // within 3 of the estimate's CoV, and a CoV far below crude Monte-Carlo's for the same
