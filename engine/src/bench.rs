@@ -72,7 +72,7 @@ pub fn jittered_trains(base: &Scenario, n: usize, rel: f64, seed: u64) -> Result
 /// The presets `torsim bench` measures: linear rubber (dual absorber) and polynomial rubber.
 pub const PRESETS: [&str; 3] = ["paper-fig15", "paper-fig17", "general-gearbox-2casing"];
 
-/// Samples of a batch whose operations are counted ([`crate::flops::per_step`]) for its
+/// Samples of a batch whose operations are counted ([`crate::flops::Counted`]) for its
 /// flops per step.
 pub const FLOP_COUNT_SAMPLES: usize = 8;
 

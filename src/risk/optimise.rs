@@ -341,18 +341,12 @@ fn nelder_mead(p: &mut Search, simplex: &mut [(Vec<f64>, f64)], o: &Options) -> 
             let fe = cost!(xe);
             simplex[m - 1] = if fe < fr { (xe, fe) } else { (xr, fr) };
         } else if fr >= second {
-            // Outside the simplex (better than the worst) or inside.
-            let (xc, fc) = if fr < worst {
-                let xc = toward(&x0, &xr, RHO);
-                let fc = cost!(xc);
-                (xc, fc)
-            } else {
-                let xc = toward(&x0, &xw, RHO);
-                let fc = cost!(xc);
-                (xc, fc)
-            };
-            let keep = if fr < worst { fc <= fr } else { fc < worst };
-            if keep {
+            // Contracted outside the simplex (the reflection better than the worst) or
+            // inside it.
+            let outside = fr < worst;
+            let xc = toward(&x0, if outside { &xr } else { &xw }, RHO);
+            let fc = cost!(xc);
+            if (outside && fc <= fr) || (!outside && fc < worst) {
                 simplex[m - 1] = (xc, fc);
             } else {
                 shrink = true;
