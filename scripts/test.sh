@@ -35,6 +35,14 @@ fi
 "$venv/bin/python" -m pip install -q --disable-pip-version-check \
     "maturin>=1.9.4,<2" pytest numpy scipy pyarrow pandas polars SALib dask distributed
 rm -rf target/wheels
-"$venv/bin/maturin" build --release -m python/Cargo.toml --out target/wheels
+# The wheel's build must reuse the Rust tests' (see above): a shared dependency resolved with
+# other features compiles the engine and the library again, minutes of CI. Fail loudly then.
+"$venv/bin/maturin" build --release -m python/Cargo.toml --out target/wheels 2>&1 | tee target/maturin.log
+if grep -q "Compiling torsim-engine " target/maturin.log; then
+    echo "error: the Python wheel's build compiled torsim-engine again: a dependency shared with" >&2
+    echo "the test build resolves other features (compare cargo tree -e features -p torsim-python" >&2
+    echo "with --workspace, and pin the feature in Cargo.toml)" >&2
+    exit 1
+fi
 "$venv/bin/python" -m pip install -q --disable-pip-version-check --force-reinstall --no-deps target/wheels/torsim-*.whl
 "$venv/bin/python" -m pytest -v python/tests

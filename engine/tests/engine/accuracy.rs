@@ -119,9 +119,12 @@ fn check_with(b: &Batch, backend: &str, other: &[Outcome], (q_max, share): (f64,
 /// SPEC.md 4.1's pull-in bounds.
 const SPEC_PULLIN: (f64, f64) = (accuracy::TIME_S, accuracy::PULLIN_BEYOND);
 
-fn presets_on_cpu(names: &[&'static str], pullin: (f64, f64)) {
+/// Each preset's batch (its fine reference the longest part) once: `explicit` says whether
+/// its defaults must take the explicit step.
+fn presets_on_cpu(names: &[&'static str], explicit: bool, pullin: (f64, f64)) {
     for &name in names {
         let b = batch(name);
+        assert_eq!(b.params[0].explicit, explicit, "{name}: explicit step");
         let other = CpuF64.run(&b.params).unwrap();
         check_with(&b, "cpu", &other, pullin);
     }
@@ -129,22 +132,17 @@ fn presets_on_cpu(names: &[&'static str], pullin: (f64, f64)) {
 
 #[test]
 fn paper_presets_meet_the_accuracy_target_on_cpu_f64() {
-    for name in ["paper-fig08", "paper-fig09", "paper-fig10", "paper-fig14"] {
-        let b = batch(name);
-        assert!(b.params[0].explicit, "{name} takes the explicit step");
-    }
     presets_on_cpu(
         &["paper-fig08", "paper-fig09", "paper-fig10", "paper-fig14"],
+        true,
         SPEC_PULLIN,
     );
 }
 
 #[test]
 fn general_presets_meet_the_accuracy_target_on_cpu_f64() {
-    presets_on_cpu(
-        &["paper-fig17-general", "general-gearbox-2casing"],
-        SPEC_PULLIN,
-    );
+    presets_on_cpu(&["paper-fig17-general"], true, SPEC_PULLIN);
+    presets_on_cpu(&["general-gearbox-2casing"], false, SPEC_PULLIN);
     let b = batch_of("general-integrally-geared", 250);
     assert!(!b.params[0].explicit && !b.params[0].adaptive);
     check_with(&b, "cpu", &CpuF64.run(&b.params).unwrap(), SPEC_PULLIN);
