@@ -94,6 +94,19 @@ pub enum Command {
         #[arg(long)]
         plot: Option<std::path::PathBuf>,
     },
+    /// Campbell diagram of a drive-fed train (`[drive]`): every mode against every drive
+    /// component's line over the speed range, each crossing, each separation margin against
+    /// the required one, and a verdict.
+    Campbell {
+        /// Preset name or path to a scenario TOML file (with a `[drive]`).
+        scenario: String,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+        /// Also draw the diagram to this PNG.
+        #[arg(long)]
+        plot: Option<std::path::PathBuf>,
+    },
     /// Frequency response to a unit per-unit motor torque.
     Frf {
         /// Preset name or path to a scenario TOML file.

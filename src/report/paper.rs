@@ -152,6 +152,89 @@ pub fn interference_png(
     )
 }
 
+/// The Campbell diagram of a drive-fed train (`torsim campbell --plot`): each mode below the
+/// cut-off as a horizontal line, each component's line, the crossings as markers, the
+/// operating range's ends as vertical lines.
+pub fn campbell_png(
+    path: &Path,
+    title: &str,
+    c: &crate::analysis::Campbell,
+) -> crate::error::Result<()> {
+    // Up to a quarter above the highest mode shown: a line far above every mode crosses none.
+    let top_f = match c.modes.iter().map(|m| m.1).reduce(f64::max) {
+        Some(f) => 1.25 * f,
+        None => c.max_frequency_hz,
+    };
+    let [lo, hi] = c.speed_range_rpm;
+    let mut series = vec![
+        Series::line("operating range", vec![(lo, 0.0), (lo, top_f)], PALETTE[0]),
+        Series::line("", vec![(hi, 0.0), (hi, top_f)], PALETTE[0]),
+    ];
+    for (k, l) in c.lines.iter().enumerate() {
+        // The plot clamps points to its range, which would bend a line: cut it at the top.
+        for (j, piece) in clip_below(&l.points, top_f).into_iter().enumerate() {
+            let name = if j == 0 {
+                format!("{}: {}", l.name, l.formula)
+            } else {
+                String::new()
+            };
+            series.push(Series::line(&name, piece, PALETTE[(k + 1) % 6]));
+        }
+    }
+    for (i, f) in &c.modes {
+        series.push(Series::line(
+            &format!("mode {i}: {f:.2} Hz"),
+            vec![(c.axis_rpm[0], *f), (c.axis_rpm[1], *f)],
+            PALETTE[5],
+        ));
+    }
+    let crossings = c
+        .crossings
+        .iter()
+        .map(|x| (x.speed_rpm, x.natural_frequency_hz))
+        .collect();
+    series.push(Series::markers("", crossings, PALETTE[5]));
+    panels_png(
+        path,
+        title,
+        "motor speed [rpm]",
+        &[Panel {
+            caption: String::new(),
+            y_label: "frequency [Hz]".into(),
+            series,
+            y_range: Some((0.0, top_f)),
+        }],
+        900,
+    )
+}
+
+/// The parts of polyline `pts` (non-negative `y`) at or below `top`, each a polyline, cut
+/// where a segment crosses `top`.
+fn clip_below(pts: &[(f64, f64)], top: f64) -> Vec<Vec<(f64, f64)>> {
+    let mut out: Vec<Vec<(f64, f64)>> = vec![];
+    let mut cur: Vec<(f64, f64)> = vec![];
+    let cut = |a: (f64, f64), b: (f64, f64)| (a.0 + (b.0 - a.0) * (top - a.1) / (b.1 - a.1), top);
+    for (i, &p) in pts.iter().enumerate() {
+        if i > 0 {
+            let q = pts[i - 1];
+            if (q.1 <= top) != (p.1 <= top) {
+                cur.push(cut(q, p));
+                if q.1 <= top {
+                    out.push(std::mem::take(&mut cur));
+                }
+            }
+        }
+        if p.1 <= top {
+            cur.push(p);
+        }
+    }
+    if cur.len() > 1 {
+        out.push(cur);
+    }
+    out.retain(|piece| piece.len() > 1);
+    out
+}
+
 /// Steps of `t` between two rows of a trace every `dt_s` seconds (rounded to whole steps, at
 /// least one); `dt_s` must be a finite number > 0.
 pub fn trace_every(t: &Train, dt_s: f64) -> Result<u64> {

@@ -12,6 +12,8 @@
 //!   CPU, the GPU against its study), CSV and Parquet designs, carried columns, failed and
 //!   invalid rows, bad designs, and the `--fail-on` design gate.
 //! - [`cli`]: the binary end to end: bad-input table, JSON keys, atomic files.
+//! - [`drive`]: `[drive]` and `torsim campbell`: crossing speeds and margins against the
+//!   frequency rules solved by hand on the closed-form two-inertia mode, bad drive input.
 //! - [`electric`]: studies of a motor modelled by its windings: a fault's instant and a
 //!   switch-on angle as inputs, the study's maximum against a dense sweep.
 //! - [`motor`]: `torsim motor`: an induction motor's characteristic against its equivalent
@@ -27,6 +29,7 @@
 //! - [`risk`]: sensitivity estimators (Ishigami, linear model), S-N damage, mistuning, fleet, report.
 
 mod cli;
+mod drive;
 mod electric;
 // The energy-balance observer of the engine's tests (one definition for both binaries).
 #[path = "../../engine/tests/engine/energy.rs"]

@@ -5,10 +5,12 @@
 //! All of them use the linear (or linearised, for a non-linear rubber) coupling stiffness, in
 //! absolute node coordinates referred to motor speed (train nodes, then rings).
 
+pub mod campbell;
 pub mod frf;
 pub mod modes;
 pub mod motor;
 
+pub use campbell::{campbell, Campbell};
 pub use frf::{frf, FrfPeak, FrfPeaks, FrfPoint, FrfReport};
 pub use modes::{modes, separation_check, LinearModel, Modes, Separation, API617_MARGIN_PCT};
 pub use motor::{motor_report, MotorPoint, MotorReport};

@@ -11,6 +11,7 @@
 pub mod absorber;
 pub mod coupling;
 pub mod curves;
+pub mod drive;
 pub(crate) mod lanes;
 pub mod linear;
 pub mod machine;

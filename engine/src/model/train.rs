@@ -433,6 +433,8 @@ pub struct Train {
     pub simulation: Simulation,
     /// S-N curve of the main coupling.
     pub fatigue: Fatigue,
+    /// The variable-frequency drive feeding the motor (`[drive]`), if any.
+    pub drive: Option<crate::model::drive::Drive>,
 }
 
 impl Train {

@@ -21,6 +21,7 @@
 //!   `pullin_speed_pu` lies in (0, 1.1) where the torque curves are defined.
 
 mod check;
+pub mod drive;
 mod resolve;
 pub mod schema;
 mod tree;

@@ -21,7 +21,13 @@ pub(super) fn resolve(s: &Scenario) -> Result<Train> {
         super::windings::check_fault_resistances(w, simulation.dt_s)?;
     }
     let fatigue = fatigue("fatigue", &s.fatigue)?;
+    let drive = s
+        .drive
+        .as_ref()
+        .map(|d| super::drive::resolve(d, motor.poles, motor.line_frequency_hz))
+        .transpose()?;
     let mut t = tree::train(s, motor, simulation, fatigue)?;
+    t.drive = drive;
     if t.motor.windings.is_some() {
         mode_floors(s, &mut t)?;
     }

@@ -48,6 +48,9 @@ pub struct Scenario {
     /// `[limits]`: ratings for the studies' exceedance probabilities.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub limits: Option<LimitsSpec>,
+    /// `[drive]`: a variable-frequency drive and its pulsating torques (`torsim campbell`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub drive: Option<super::drive::DriveSpec>,
 }
 
 fn default_name() -> String {

@@ -150,6 +150,7 @@ pub(super) fn train(
         placement: None,
         simulation,
         fatigue,
+        drive: None,
     };
     if s.is_general() {
         general(s, &mut t)?;

@@ -21,6 +21,73 @@ pub(super) fn scenarios(json: bool) -> Result<()> {
     Ok(())
 }
 
+pub(super) fn cmd_campbell(arg: &str, json_out: bool, plot: Option<&Path>) -> Result<()> {
+    let t = load_train(arg)?;
+    let d = t.drive.as_ref().ok_or_else(|| {
+        crate::error::invalid(
+            "drive",
+            "absent",
+            "a [drive] section (torsim campbell reads it)",
+        )
+    })?;
+    let c = crate::analysis::campbell(&t, d)?;
+    if let Some(path) = plot {
+        crate::report::paper::campbell_png(path, &format!("{}: Campbell diagram", t.name), &c)?;
+    }
+    if json_out {
+        return print_json(&json!({ "scenario": t.name, "drive": d, "campbell": c }));
+    }
+    println!(
+        "scenario {}  drive {:?}, operating range {:.0} to {:.0} rpm, required margin {} %",
+        t.name, d.kind, c.speed_range_rpm[0], c.speed_range_rpm[1], c.required_margin_pct
+    );
+    println!("modes below {:.1} Hz:", c.max_frequency_hz);
+    for (i, f) in &c.modes {
+        println!("  mode {i}: {f:.3} Hz");
+    }
+    println!("components (f_m = {} n / 60):", d.pole_pairs);
+    for l in &c.lines {
+        println!(
+            "  {:<16} {:<24} {:>9.2} Hz at {:.0} rpm, {:>9.2} Hz at {:.0} rpm",
+            l.name,
+            l.formula,
+            l.frequency_at_min_hz,
+            c.speed_range_rpm[0],
+            l.frequency_at_max_hz,
+            c.speed_range_rpm[1]
+        );
+    }
+    println!("crossings from standstill to {:.0} rpm:", c.axis_rpm[1]);
+    for x in &c.crossings {
+        println!(
+            "  {:>8.1} rpm  mode {} ({:.3} Hz) x {:<16} {}",
+            x.speed_rpm,
+            x.mode,
+            x.natural_frequency_hz,
+            x.component,
+            if x.in_operating_range { "IN RANGE" } else { "" }
+        );
+    }
+    println!(
+        "separation over the operating range (margin >= {} %):",
+        c.required_margin_pct
+    );
+    for s in &c.separations {
+        println!(
+            "  mode {} {:>9.3} Hz vs {:<16} {:>9.2} Hz at {:>6.0} rpm: margin {:>7.1} %  {}",
+            s.mode,
+            s.natural_frequency_hz,
+            s.component,
+            s.nearest_frequency_hz,
+            s.nearest_speed_rpm,
+            s.margin_pct,
+            if s.ok { "ok" } else { "VIOLATED" }
+        );
+    }
+    println!("verdict: {}", if c.pass { "pass" } else { "FAIL" });
+    Ok(())
+}
+
 pub(super) fn cmd_modes(arg: &str, json_out: bool, plot: Option<&Path>) -> Result<()> {
     let t = load_train(arg)?;
     let m = modes(&LinearModel::from_train(&t))?;

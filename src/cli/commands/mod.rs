@@ -62,6 +62,11 @@ pub fn run(cli: Cli) -> Result<()> {
             json,
             plot,
         } => cmd_modes(&scenario, json, plot.as_deref()),
+        Command::Campbell {
+            scenario,
+            json,
+            plot,
+        } => cmd_campbell(&scenario, json, plot.as_deref()),
         Command::Frf {
             scenario,
             json,
