@@ -162,6 +162,24 @@ pub fn crossing_speeds(t: &Train, m: &Modes) -> Vec<Option<f64>> {
         .collect()
 }
 
+/// The drive of `t` and its Campbell diagram (`torsim campbell`, `torsim.campbell`); a train
+/// without `[drive]` is refused by name.
+pub fn campbell(t: &Train) -> Result<(&crate::model::drive::Drive, crate::analysis::Campbell)> {
+    let d = t.drive.as_ref().ok_or_else(|| {
+        crate::error::invalid("drive", "absent", "a [drive] section (campbell reads it)")
+    })?;
+    Ok((d, crate::analysis::campbell(t, d)?))
+}
+
+/// `torsim campbell --json`: the scenario's name, its resolved drive and the diagram.
+pub fn campbell_json(
+    t: &Train,
+    d: &crate::model::drive::Drive,
+    c: &crate::analysis::Campbell,
+) -> Value {
+    json!({ "scenario": t.name, "drive": d, "campbell": c })
+}
+
 /// The linear analysis of `t` (`torsim modes --json`): DOFs, natural frequencies, mode
 /// shapes by DOF, modal inertia and stiffness, the absorber design, every ring, the
 /// interference crossing speeds and the API 617 separation check.

@@ -157,6 +157,14 @@ fn modes(scenario: &str, kind: &str) -> PyResult<String> {
         .map_err(py_err)
 }
 
+/// `campbell(scenario, kind) -> str`: the JSON of `torsim campbell --json`.
+#[pyfunction]
+fn campbell(scenario: &str, kind: &str) -> PyResult<String> {
+    let t = load(scenario, kind)?.resolve().map_err(py_err)?;
+    let (d, c) = torsim::api::campbell(&t).map_err(py_err)?;
+    Ok(torsim::api::campbell_json(&t, d, &c).to_string())
+}
+
 /// `motor(scenario, kind) -> str`: the JSON of `torsim motor --json`.
 #[pyfunction]
 fn motor(scenario: &str, kind: &str) -> PyResult<String> {
@@ -438,8 +446,8 @@ fn cli(py: Python<'_>, argv: Vec<String>) -> u8 {
 mod _torsim {
     #[pymodule_export]
     use super::{
-        cli, crosscheck, evaluate, fleet, folder_files, frf, merge, mistuning, modes, motor,
-        presets, scenario, simulate, study, study_inputs, trace,
+        campbell, cli, crosscheck, evaluate, fleet, folder_files, frf, merge, mistuning, modes,
+        motor, presets, scenario, simulate, study, study_inputs, trace,
     };
 
     use pyo3::prelude::*;

@@ -88,6 +88,27 @@ def test_modes_equal_the_cli():
     assert len(m["separation"]) >= 1
 
 
+def test_campbell_equals_the_cli(tmp_path):
+    toml = (
+        'name = "lci"\n[coupling]\nrubber = "linear"\nrubber_stiffness_nm_per_rad = 0.47e6\n'
+        '[absorber]\nplacement = "none"\n[drive]\nkind = "lci"\npulses_rectifier = 6\n'
+        "pulses_inverter = 6\nspeed_min_rpm = 1000.0\nspeed_max_rpm = 1800.0\n"
+        '[[drive.component]]\nname = "6fs-6fm"\nrule = "lci"\nk = 1\nm = 1\nsign = -1\n'
+        "amplitude_pct = 1.0\n"
+    )
+    path = tmp_path / "lci.toml"
+    path.write_text(toml)
+    c = torsim.campbell(toml)
+    assert c == cli_json("campbell", str(path))
+    # |300 - 6 f_m| = f_n with f_m = n / 30 (4 poles): n = 5 (300 -+ f_n), both in the range.
+    f_n = c["campbell"]["modes"][0][1]
+    speeds = [x["speed_rpm"] for x in c["campbell"]["crossings"]]
+    assert speeds == pytest.approx([5 * (300 - f_n), 5 * (300 + f_n)], rel=1e-12)
+    assert c["campbell"]["pass"] is False
+    with pytest.raises(torsim.ScenarioError, match="drive"):
+        torsim.campbell("paper-fig15")
+
+
 def test_motor_equals_the_cli():
     toml = (
         'name = "sm"\n[motor]\nmodel = "synchronous"\nrated_apparent_power_va = 2.6e6\n'

@@ -46,6 +46,7 @@ __all__ = [
     "simulate",
     "trace",
     "modes",
+    "campbell",
     "frf",
     "crosscheck",
     "mistuning",
@@ -144,6 +145,16 @@ def modes(scenario: ScenarioLike) -> Dict[str, Any]:
     diagram) and ``separation`` (API 617, every mode below 2.2 x line frequency)."""
     text, kind = _scenario(scenario)
     return json.loads(_torsim.modes(text, kind))
+
+
+def campbell(scenario: ScenarioLike) -> Dict[str, Any]:
+    """The Campbell diagram of a drive-fed train (``torsim campbell --json``): ``drive`` (the
+    resolved ``[drive]``) and ``campbell``: ``modes`` ([index, Hz] below the cut-off),
+    ``lines`` (each component's formula and points), ``crossings`` (speed, mode, component,
+    whether in the operating range), ``separations`` (each mode's API 617 margin from each
+    component over the range, smallest first) and ``pass``."""
+    text, kind = _scenario(scenario)
+    return json.loads(_torsim.campbell(text, kind))
 
 
 def motor(scenario: ScenarioLike) -> Dict[str, Any]:

@@ -23,19 +23,12 @@ pub(super) fn scenarios(json: bool) -> Result<()> {
 
 pub(super) fn cmd_campbell(arg: &str, json_out: bool, plot: Option<&Path>) -> Result<()> {
     let t = load_train(arg)?;
-    let d = t.drive.as_ref().ok_or_else(|| {
-        crate::error::invalid(
-            "drive",
-            "absent",
-            "a [drive] section (torsim campbell reads it)",
-        )
-    })?;
-    let c = crate::analysis::campbell(&t, d)?;
+    let (d, c) = crate::api::campbell(&t)?;
     if let Some(path) = plot {
         crate::report::paper::campbell_png(path, &format!("{}: Campbell diagram", t.name), &c)?;
     }
     if json_out {
-        return print_json(&json!({ "scenario": t.name, "drive": d, "campbell": c }));
+        return print_json(&crate::api::campbell_json(&t, d, &c));
     }
     println!(
         "scenario {}  drive {:?}, operating range {:.0} to {:.0} rpm, required margin {} %",
