@@ -180,6 +180,28 @@ pub fn campbell_json(
     json!({ "scenario": t.name, "drive": d, "campbell": c })
 }
 
+/// The drive of `t` and its steady vibratory response at `points` speeds over the operating
+/// range (`torsim vibratory`, `torsim.vibratory`); a train without `[drive]` is refused by
+/// name.
+pub fn vibratory(
+    t: &Train,
+    points: usize,
+) -> Result<(&crate::model::drive::Drive, crate::analysis::Steady)> {
+    let d = t.drive.as_ref().ok_or_else(|| {
+        crate::error::invalid("drive", "absent", "a [drive] section (vibratory reads it)")
+    })?;
+    Ok((d, crate::analysis::steady(t, d, points)?))
+}
+
+/// `torsim vibratory --json`: the scenario's name, its resolved drive and the response.
+pub fn vibratory_json(
+    t: &Train,
+    d: &crate::model::drive::Drive,
+    s: &crate::analysis::Steady,
+) -> Value {
+    json!({ "scenario": t.name, "drive": d, "steady": s })
+}
+
 /// The linear analysis of `t` (`torsim modes --json`): DOFs, natural frequencies, mode
 /// shapes by DOF, modal inertia and stiffness, the absorber design, every ring, the
 /// interference crossing speeds and the API 617 separation check.

@@ -165,6 +165,14 @@ fn campbell(scenario: &str, kind: &str) -> PyResult<String> {
     Ok(torsim::api::campbell_json(&t, d, &c).to_string())
 }
 
+/// `vibratory(scenario, kind, points) -> str`: the JSON of `torsim vibratory --json`.
+#[pyfunction]
+fn vibratory(scenario: &str, kind: &str, points: usize) -> PyResult<String> {
+    let t = load(scenario, kind)?.resolve().map_err(py_err)?;
+    let (d, s) = torsim::api::vibratory(&t, points).map_err(py_err)?;
+    Ok(torsim::api::vibratory_json(&t, d, &s).to_string())
+}
+
 /// `motor(scenario, kind) -> str`: the JSON of `torsim motor --json`.
 #[pyfunction]
 fn motor(scenario: &str, kind: &str) -> PyResult<String> {
@@ -447,7 +455,7 @@ mod _torsim {
     #[pymodule_export]
     use super::{
         campbell, cli, crosscheck, evaluate, fleet, folder_files, frf, merge, mistuning, modes,
-        motor, presets, scenario, simulate, study, study_inputs, trace,
+        motor, presets, scenario, simulate, study, study_inputs, trace, vibratory,
     };
 
     use pyo3::prelude::*;

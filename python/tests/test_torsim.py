@@ -107,6 +107,13 @@ def test_campbell_equals_the_cli(tmp_path):
     assert c["campbell"]["pass"] is False
     with pytest.raises(torsim.ScenarioError, match="drive"):
         torsim.campbell("paper-fig15")
+    v = torsim.vibratory(toml, points=21)
+    assert v == cli_json("vibratory", str(path), "--points", "21")
+    # The coupling's worst amplitude is the largest of its grid values.
+    worst = v["steady"]["element_summary"][0]["worst_sum_nm"]
+    assert worst == max(p["element_sum_nm"][0] for p in v["steady"]["points"])
+    with pytest.raises(torsim.ScenarioError, match="points"):
+        torsim.vibratory(toml, points=1)
 
 
 def test_motor_equals_the_cli():

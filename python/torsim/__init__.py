@@ -47,6 +47,7 @@ __all__ = [
     "trace",
     "modes",
     "campbell",
+    "vibratory",
     "frf",
     "crosscheck",
     "mistuning",
@@ -155,6 +156,16 @@ def campbell(scenario: ScenarioLike) -> Dict[str, Any]:
     component over the range, smallest first) and ``pass``."""
     text, kind = _scenario(scenario)
     return json.loads(_torsim.campbell(text, kind))
+
+
+def vibratory(scenario: ScenarioLike, points: int = 401) -> Dict[str, Any]:
+    """The steady vibratory response over a drive's operating range (``torsim vibratory
+    --json``): ``drive`` and ``steady``: ``points`` (per speed: each component's frequency
+    and amplitude, each element's torque amplitude per component, summed and RSS, each ring's
+    deflection), ``element_summary`` (each element's worst against ``T_KW`` and its endurance
+    limit), ``ring_summary``, ``worst`` and ``pass``."""
+    text, kind = _scenario(scenario)
+    return json.loads(_torsim.vibratory(text, kind, points))
 
 
 def motor(scenario: ScenarioLike) -> Dict[str, Any]:

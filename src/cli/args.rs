@@ -107,6 +107,22 @@ pub enum Command {
         #[arg(long)]
         plot: Option<std::path::PathBuf>,
     },
+    /// Steady vibratory torque of every element and deflection of every ring over a drive's
+    /// operating range (`[drive]`), each component through the linearised train, against
+    /// `T_KW` and the endurance limit; the worst speed named.
+    Vibratory {
+        /// Preset name or path to a scenario TOML file (with a `[drive]`).
+        scenario: String,
+        /// Grid speeds, evenly spaced over the operating range (2 to 100000).
+        #[arg(long, default_value_t = 401)]
+        points: usize,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+        /// Also draw the amplitudes against speed to this PNG.
+        #[arg(long)]
+        plot: Option<std::path::PathBuf>,
+    },
     /// Frequency response to a unit per-unit motor torque.
     Frf {
         /// Preset name or path to a scenario TOML file.

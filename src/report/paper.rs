@@ -208,6 +208,67 @@ pub fn campbell_png(
     )
 }
 
+/// The steady response over a drive's range (`torsim vibratory --plot`): each element's
+/// summed amplitude against speed with its `T_KW` (a horizontal line of its colour), and each
+/// ring's deflection.
+pub fn vibratory_png(
+    path: &Path,
+    title: &str,
+    t: &Train,
+    s: &crate::analysis::Steady,
+) -> crate::error::Result<()> {
+    let speeds: Vec<f64> = s.points.iter().map(|p| p.speed_rpm).collect();
+    let (lo, hi) = (speeds[0], speeds[speeds.len() - 1]);
+    let mut torque = vec![];
+    for (e, name) in s.elements.iter().enumerate() {
+        let colour = PALETTE[e % 6];
+        torque.push(Series::line(
+            name,
+            s.points
+                .iter()
+                .map(|p| (p.speed_rpm, p.element_sum_nm[e]))
+                .collect(),
+            colour,
+        ));
+        if let Some(v) = t.elements[e].ratings.vibratory_torque_nm {
+            torque.push(Series::line(
+                &format!("{name} T_KW"),
+                vec![(lo, v), (hi, v)],
+                colour,
+            ));
+        }
+    }
+    let mut panels = vec![Panel {
+        caption: "element vibratory torque, components summed".into(),
+        y_label: "torque amplitude [N m]".into(),
+        series: torque,
+        y_range: None,
+    }];
+    if !s.rings.is_empty() {
+        panels.push(Panel {
+            caption: "ring deflection, components summed".into(),
+            y_label: "deflection amplitude [deg]".into(),
+            series: s
+                .rings
+                .iter()
+                .enumerate()
+                .map(|(r, name)| {
+                    Series::line(
+                        name,
+                        s.points
+                            .iter()
+                            .map(|p| (p.speed_rpm, p.ring_sum_deg[r]))
+                            .collect(),
+                        PALETTE[r % 6],
+                    )
+                })
+                .collect(),
+            y_range: None,
+        });
+    }
+    panels_png(path, title, "motor speed [rpm]", &panels, 900)
+}
+
 /// The parts of polyline `pts` (non-negative `y`) at or below `top`, each a polyline, cut
 /// where a segment crosses `top`.
 fn clip_below(pts: &[(f64, f64)], top: f64) -> Vec<Vec<(f64, f64)>> {

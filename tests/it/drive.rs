@@ -281,3 +281,336 @@ fn bad_drive_input_exits_2_naming_the_key_and_writes_nothing() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("drive"));
 }
+
+/// The two-inertia train with a coupling rating, one LCI component crossing its mode in the
+/// range.
+const ONE_COMPONENT: &str = r#"
+[drive]
+kind = "lci"
+pulses_rectifier = 6
+pulses_inverter = 6
+speed_min_rpm = 1300.0
+speed_max_rpm = 1700.0
+
+[[drive.component]]
+name = "6fs-6fm"
+rule = "lci"
+k = 1
+m = 1
+sign = -1
+amplitude_pct = 1.0
+"#;
+
+fn resolved(body: &str) -> torsim::model::Train {
+    torsim::scenario::Scenario::from_toml_str(body, "test")
+        .unwrap()
+        .resolve()
+        .unwrap()
+}
+
+#[test]
+fn vibratory_torque_of_a_two_inertia_train_equals_its_closed_form() {
+    let body = format!(
+        "name = \"two-inertia\"\n[coupling]\nrubber = \"linear\"\nrubber_stiffness_nm_per_rad = 0.47e6\n\
+         dynamic_magnifier = 2.5\ndamping_floor_hz = 1.0\nvibratory_torque_nm = 3000.0\n\
+         [absorber]\nplacement = \"none\"\n{ONE_COMPONENT}"
+    );
+    let t = resolved(&body);
+    let d = t.drive.as_ref().unwrap();
+    let s = torsim::analysis::steady(&t, d, 81).unwrap();
+    let tr = s.rated_torque_nm;
+    // SPEC.md 2's data: J1, J2; the gear and the rubber in series; C = K_R / (M w) with the
+    // floor, the gear damper rigid (the rubber's damping alone).
+    let (j1, j2, kg, kr, mag) = (139.0, 224.0, 9.77e7, 0.47e6, 2.5);
+    let k = 1.0 / (1.0 / kg + 1.0 / kr);
+    let mut peak: (f64, f64) = (0.0, 0.0);
+    for p in &s.points {
+        let fm = 2.0 * p.speed_rpm / 60.0;
+        let f = (300.0 - 6.0 * fm).abs();
+        let w = 2.0 * PI * f;
+        if f == 0.0 {
+            // The line's fold: a steady torque, no vibratory part (steady.rs's docs).
+            assert_eq!(p.element_torque_nm[0][0], 0.0, "{} rpm", p.speed_rpm);
+            continue;
+        }
+        let c = kr / (mag * w.max(2.0 * PI));
+        // [z - w^2 J1, -z; -z, z - w^2 J2] X = [F, 0] by Cramer's rule; T = z (X1 - X2).
+        let z = nalgebra::Complex::new(k, w * c);
+        let det = (z - w * w * j1) * (z - w * w * j2) - z * z;
+        let force = 0.01 * tr;
+        let twist = force * (-w * w * j2) / det;
+        let expect = (z * twist).norm();
+        let got = p.element_torque_nm[0][0];
+        assert!(
+            close(got, expect, 1e-9),
+            "{} rpm: {got} against {expect}",
+            p.speed_rpm
+        );
+        assert!(close(p.element_sum_nm[0], expect, 1e-12));
+        assert!(close(p.element_rss_nm[0], expect, 1e-12));
+        assert!(close(p.component_frequency_hz[0], f, 1e-12));
+        if got > peak.0 {
+            peak = (got, p.speed_rpm);
+        }
+    }
+    // The worst speed is the grid's largest, next to a crossing: 5 (300 -+ f_n).
+    let e = &s.element_summary[0];
+    assert_eq!((e.worst_sum_nm, e.worst_speed_rpm), peak);
+    let f1 = two_inertia_hz();
+    let near = [5.0 * (300.0 - f1), 5.0 * (300.0 + f1)]
+        .iter()
+        .map(|x| (x - peak.1).abs())
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        near <= 5.0,
+        "the peak at {} rpm is within a grid step of a crossing",
+        peak.1
+    );
+    assert_eq!(e.vibratory_rating_nm, Some(3000.0));
+    assert_eq!(e.ok, peak.0 <= 3000.0);
+    assert!(close(e.utilisation.unwrap(), peak.0 / 3000.0, 1e-12));
+    let w = s.worst.as_ref().unwrap();
+    assert_eq!((w.0.as_str(), w.1), ("coupling", peak.1));
+}
+
+/// A dense complex solve of the referred train, written here: the inertia, stiffness and
+/// damping matrices assembled element by element and ring by ring, Gaussian elimination with
+/// partial pivoting.
+fn dense_element_torques(t: &torsim::model::Train, w: f64, force: f64) -> Vec<f64> {
+    use nalgebra::Complex;
+    let nn = t.nodes.len();
+    let n = nn + t.rings.len();
+    let mut a = vec![vec![Complex::new(0.0, 0.0); n]; n];
+    for (i, node) in t.nodes.iter().enumerate() {
+        a[i][i] -= w * w * node.referred_inertia();
+    }
+    let beta = t.stiffness_proportional_damping_s;
+    let add = |a: &mut [Vec<Complex<f64>>], i: usize, j: usize, z: Complex<f64>| {
+        a[i][i] += z;
+        a[j][j] += z;
+        a[i][j] -= z;
+        a[j][i] -= z;
+    };
+    let mut z_el = vec![];
+    for (e, el) in t.elements.iter().enumerate() {
+        let n2 = t.element_ratio(e).powi(2);
+        let z = Complex::new(el.linear_stiffness(), w * el.linear_damping(w, beta));
+        add(&mut a, el.from, el.to, z * n2);
+        z_el.push(z);
+    }
+    for (r, ring) in t.rings.iter().enumerate() {
+        let (j, k, c) = t.ring_referred(ring);
+        a[nn + r][nn + r] -= w * w * j;
+        add(&mut a, ring.node, nn + r, Complex::new(k, w * c));
+    }
+    let mut b = vec![Complex::new(0.0, 0.0); n];
+    b[0] = Complex::new(force, 0.0);
+    for col in 0..n {
+        let piv = (col..n)
+            .max_by(|&p, &q| a[p][col].norm().total_cmp(&a[q][col].norm()))
+            .unwrap();
+        a.swap(col, piv);
+        b.swap(col, piv);
+        let pivot = a[col].clone();
+        for row in col + 1..n {
+            let f = a[row][col] / pivot[col];
+            for (v, p) in a[row].iter_mut().zip(&pivot).skip(col) {
+                *v -= f * p;
+            }
+            let v = b[col];
+            b[row] -= f * v;
+        }
+    }
+    let mut x = vec![Complex::new(0.0, 0.0); n];
+    for row in (0..n).rev() {
+        let mut s = b[row];
+        for k in row + 1..n {
+            s -= a[row][k] * x[k];
+        }
+        x[row] = s / a[row][row];
+    }
+    t.elements
+        .iter()
+        .enumerate()
+        .map(|(e, el)| (z_el[e] * (x[el.from] - x[el.to]) * t.element_ratio(e)).norm())
+        .collect()
+}
+
+#[test]
+fn vibratory_torque_of_a_many_node_train_equals_a_dense_complex_solve() {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenarios/general-gearbox-2casing.toml"
+    ))
+    .unwrap();
+    let drive = r#"
+[drive]
+kind = "pwm"
+switching_frequency_hz = 900.0
+speed_min_rpm = 900.0
+speed_max_rpm = 1600.0
+
+[[drive.component]]
+name = "6fm"
+rule = "pwm"
+m = 0
+n = 6
+amplitude_table = [[900.0, 0.5], [1600.0, 1.5]]
+
+[[drive.component]]
+name = "fsw-18fm"
+rule = "pwm"
+m = 1
+n = 18
+sign = -1
+amplitude_pct = 0.4
+"#;
+    let t = resolved(&format!("{text}\n{drive}"));
+    assert!(t.nodes.len() >= 7 && !t.rings.is_empty());
+    assert!(
+        t.elements.iter().all(|e| match &e.kind {
+            torsim::model::ElementKind::Coupling(c) => c.rubber_poly_nm_vs_deg().is_none(),
+            _ => true,
+        }),
+        "linear couplings only: the dense solve takes each element's linear stiffness"
+    );
+    let d = t.drive.as_ref().unwrap();
+    let s = torsim::analysis::steady(&t, d, 29).unwrap();
+    let tr = s.rated_torque_nm;
+    for p in &s.points {
+        let mut sum = vec![0.0; t.elements.len()];
+        for (c, comp) in d.components.iter().enumerate() {
+            let f = d.frequency_hz(comp, p.speed_rpm);
+            let amp = comp.amplitude_pct.pct_at(p.speed_rpm);
+            assert!(close(p.component_amplitude_pct[c], amp, 1e-15));
+            let expect = if f == 0.0 {
+                // The fold at 1,500 rpm: no vibratory part.
+                vec![0.0; t.elements.len()]
+            } else {
+                dense_element_torques(&t, 2.0 * PI * f, amp / 100.0 * tr)
+            };
+            for (e, x) in expect.iter().enumerate() {
+                let got = p.element_torque_nm[e][c];
+                assert!(
+                    close(got, *x, 1e-9),
+                    "{} rpm, {}, element {e}: {got} against {x}",
+                    p.speed_rpm,
+                    comp.name
+                );
+                sum[e] += x;
+            }
+        }
+        for (e, x) in sum.iter().enumerate() {
+            assert!(close(p.element_sum_nm[e], *x, 1e-9));
+        }
+    }
+}
+
+#[test]
+fn a_non_linear_rubber_takes_its_tangent_at_the_operating_torque() {
+    // paper-fig10's Table 2 rubber: at each speed the coupling carries the load torque
+    // TL(n) s_L T_r (the paper's Table 1 curve), and the response is that of the linear
+    // train whose rubber stiffness is the curve's slope there, found here by a central
+    // difference on the curve solved for the deflection by Newton's method.
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenarios/paper-fig10.toml"
+    ))
+    .unwrap();
+    let t = resolved(&format!("{text}\n{ONE_COMPONENT}"));
+    let d = t.drive.as_ref().unwrap();
+    let s = torsim::analysis::steady(&t, d, 9).unwrap();
+    let torsim::model::ElementKind::Coupling(c) = &t.elements[0].kind else {
+        panic!("the shorthand's coupling")
+    };
+    let poly = c.rubber_poly_nm_vs_deg().unwrap();
+    for p in &s.points {
+        let n_pu = p.speed_rpm / t.motor.speed_rpm();
+        let load = t.motor.load.eval(n_pu) * t.motor.load_torque_scale * s.rated_torque_nm;
+        assert!(close(p.element_steady_nm[0], load, 1e-12));
+        // Newton on P(x) = load from 1 deg, then the slope by a central difference.
+        let mut x = 1.0;
+        for _ in 0..50 {
+            let (v, dv) = poly.eval_d(x);
+            x -= (v - load) / dv;
+        }
+        let h = 1e-6;
+        let k_r = (poly.eval(x + h) - poly.eval(x - h)) / (2.0 * h) * 180.0 / PI;
+        let mut lin = t.clone();
+        if let torsim::model::ElementKind::Coupling(cc) = &mut lin.elements[0].kind {
+            cc.rubber = torsim::model::Rubber::Linear {
+                stiffness_nm_per_rad: k_r,
+            };
+        }
+        let f = d.frequency_hz(&d.components[0], p.speed_rpm);
+        if f == 0.0 {
+            continue;
+        }
+        let expect = dense_element_torques(&lin, 2.0 * PI * f, 0.01 * s.rated_torque_nm)[0];
+        assert!(
+            close(p.element_torque_nm[0][0], expect, 1e-6),
+            "{} rpm: {} against {expect} (K_R {k_r})",
+            p.speed_rpm,
+            p.element_torque_nm[0][0]
+        );
+        assert!(!p.left_fit_range);
+    }
+}
+
+#[test]
+fn cli_vibratory_prints_the_worst_speed_and_refuses_bad_points() {
+    let dir = scratch("vibratory");
+    let path = dir.join("two.toml");
+    std::fs::write(
+        &path,
+        format!(
+            "name = \"two\"\n[coupling]\nrubber = \"linear\"\nrubber_stiffness_nm_per_rad = 0.47e6\n\
+             vibratory_torque_nm = 3000.0\n[absorber]\nplacement = \"none\"\n{ONE_COMPONENT}"
+        ),
+    )
+    .unwrap();
+    let p = path.to_str().unwrap();
+    let png = dir.join("v.png");
+    let out = torsim(&[
+        "vibratory",
+        p,
+        "--points",
+        "41",
+        "--plot",
+        png.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("worst: coupling at") && text.contains("verdict:"),
+        "{text}"
+    );
+    assert_eq!(&std::fs::read(&png).unwrap()[1..4], b"PNG");
+    let json: Value =
+        serde_json::from_slice(&torsim(&["vibratory", p, "--points", "41", "--json"]).stdout)
+            .unwrap();
+    assert_eq!(json["steady"]["points"].as_array().unwrap().len(), 41);
+    std::fs::write(&png, "previous contents\n").unwrap();
+    let out = torsim(&[
+        "vibratory",
+        p,
+        "--points",
+        "1",
+        "--plot",
+        png.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("points") && err.contains("[2, 100000]"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(&png).unwrap(),
+        "previous contents\n"
+    );
+}

@@ -9,8 +9,10 @@ pub mod campbell;
 pub mod frf;
 pub mod modes;
 pub mod motor;
+pub mod steady;
 
 pub use campbell::{campbell, Campbell};
 pub use frf::{frf, FrfPeak, FrfPeaks, FrfPoint, FrfReport};
 pub use modes::{modes, separation_check, LinearModel, Modes, Separation, API617_MARGIN_PCT};
 pub use motor::{motor_report, MotorPoint, MotorReport};
+pub use steady::{steady, Steady};

@@ -21,6 +21,66 @@ pub(super) fn scenarios(json: bool) -> Result<()> {
     Ok(())
 }
 
+pub(super) fn cmd_vibratory(
+    arg: &str,
+    points: usize,
+    json_out: bool,
+    plot: Option<&Path>,
+) -> Result<()> {
+    let t = load_train(arg)?;
+    let (d, s) = crate::api::vibratory(&t, points)?;
+    if let Some(path) = plot {
+        crate::report::paper::vibratory_png(
+            path,
+            &format!("{}: steady vibratory response", t.name),
+            &t,
+            &s,
+        )?;
+    }
+    if json_out {
+        return print_json(&crate::api::vibratory_json(&t, d, &s));
+    }
+    println!(
+        "scenario {}  {} speeds from {:.0} to {:.0} rpm, {} components (amplitudes summed in phase; RSS beside)",
+        t.name,
+        s.points.len(),
+        d.speed_min_rpm,
+        d.speed_max_rpm,
+        s.components.len()
+    );
+    for e in &s.element_summary {
+        let opt = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.1}"));
+        println!(
+            "  {:<18} worst {:>10.1} N m at {:>6.0} rpm (RSS {:>10.1})  T_KW {:>10}  endurance {:>10}  {}",
+            e.name,
+            e.worst_sum_nm,
+            e.worst_speed_rpm,
+            e.worst_rss_nm,
+            opt(e.vibratory_rating_nm),
+            opt(e.endurance_limit_nm),
+            if e.ok { "ok" } else { "EXCEEDED" }
+        );
+    }
+    for r in &s.ring_summary {
+        println!(
+            "  ring {:<13} worst {:>10.4} deg at {:>6.0} rpm",
+            r.name, r.worst_sum_deg, r.worst_speed_rpm
+        );
+    }
+    if s.points.iter().any(|p| p.left_fit_range) {
+        println!("  a rubber's operating torque lies beyond its curve's fit range at some speeds");
+    }
+    match &s.worst {
+        Some((name, speed, u)) => println!(
+            "worst: {name} at {speed:.0} rpm, {:.1} % of its limit",
+            u * 100.0
+        ),
+        None => println!("worst: no element has a T_KW or an endurance limit"),
+    }
+    println!("verdict: {}", if s.pass { "pass" } else { "FAIL" });
+    Ok(())
+}
+
 pub(super) fn cmd_campbell(arg: &str, json_out: bool, plot: Option<&Path>) -> Result<()> {
     let t = load_train(arg)?;
     let (d, c) = crate::api::campbell(&t)?;

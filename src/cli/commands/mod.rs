@@ -62,6 +62,12 @@ pub fn run(cli: Cli) -> Result<()> {
             json,
             plot,
         } => cmd_modes(&scenario, json, plot.as_deref()),
+        Command::Vibratory {
+            scenario,
+            points,
+            json,
+            plot,
+        } => cmd_vibratory(&scenario, points, json, plot.as_deref()),
         Command::Campbell {
             scenario,
             json,
