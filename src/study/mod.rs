@@ -1051,14 +1051,17 @@ pub fn run_many(
 pub const SEPARATION_MARGIN_PCT: f64 = API617_MARGIN_PCT;
 
 /// Whether `scenario`'s runs end at pull-in: the curves model's (SPEC.md 4), not a motor
-/// modelled by its windings, whose runs go on to `t_end` (SPEC.md 9.1), so that a sample
-/// that does not pull in misses no peak and [`no_pullin_warning`] does not apply.
+/// modelled by its windings, whose runs go on to `t_end` (SPEC.md 9.1), nor a drive's ramp
+/// (`[drive.ramp]`: the run lasts the ramp, and has no pull-in), so that a sample that does
+/// not pull in misses no peak and [`no_pullin_warning`] does not apply.
 pub fn ends_at_pullin(scenario: &Scenario) -> bool {
-    scenario
-        .motor
-        .model
-        .as_deref()
-        .is_none_or(|m| m == "curves")
+    let ramp = scenario.drive.as_ref().is_some_and(|d| d.ramp.is_some());
+    !ramp
+        && scenario
+            .motor
+            .model
+            .as_deref()
+            .is_none_or(|m| m == "curves")
 }
 
 /// The warning of a run whose samples did not all reach pull-in by `t_end`: `what` says which

@@ -614,3 +614,324 @@ fn cli_vibratory_prints_the_worst_speed_and_refuses_bad_points() {
         "previous contents\n"
     );
 }
+
+// ---- The speed-controlled ramp (issue 23 item 4) ----
+
+/// The paper's shorthand train (linear rubber, `M` = 8, the magnifier's floor at the coupling
+/// mode's own frequency) on a PWM drive whose one component runs at the motor frequency
+/// (`f = f_m`, 5 % rated), ramped through its crossing with the coupling mode (352.5 rpm on a
+/// 4-pole motor) from 300 to 400 rpm at `rate` rpm/s; `integrator` and `dt_s` in
+/// `[simulation]`.
+fn ramp_scenario(rate: f64, integrator: &str, dt: f64) -> String {
+    format!(
+        "name = \"ramp-test\"\n[coupling]\nrubber = \"linear\"\nrubber_stiffness_nm_per_rad = 0.47e6\n\
+         dynamic_magnifier = 8.0\ndamping_floor_hz = {f1}\n[absorber]\nplacement = \"none\"\n\
+         [simulation]\nintegrator = \"{integrator}\"\ndt_s = {dt}\n\
+         [drive]\nkind = \"pwm\"\nswitching_frequency_hz = 1000.0\nspeed_min_rpm = 300.0\n\
+         speed_max_rpm = 400.0\n[drive.ramp]\nrate_rpm_per_s = {rate}\nbandwidth_hz = 1.0\n\
+         [[drive.component]]\nname = \"fm\"\nrule = \"pwm\"\nm = 0\nn = 1\namplitude_pct = 5.0\n",
+        f1 = two_inertia_hz(),
+    )
+}
+
+/// The ramp of [`ramp_scenario`] integrated by a plain classical RK4 loop written here, at
+/// `dt` (the scenario's numbers: SPEC.md section 2's inertias and gear, the rubber's linear
+/// stiffness with the magnifier law at its floor, Table 1's load on the compressor): the
+/// largest total coupling torque [N m]. The speed loop `K_p (w_ref - w_rigid) + K_i z`,
+/// `z' = w_ref - w_rigid`, reads the rigid speed `(J1 w1 + J2 w2) / (J1 + J2)`, with
+/// `K_p = 2 w_n J`, `K_i = w_n^2 J` at `w_n = 2 pi 1 Hz`; the component's phase is
+/// `2 int w_ref dt` (`n = 1`, two pole pairs), in closed form.
+fn ramp_by_hand(rate: f64, dt: f64) -> f64 {
+    let (j1, j2) = (139.0, 224.0);
+    let j = j1 + j2;
+    let kr = 0.47e6;
+    let k = 1.0 / (1.0 / 9.77e7 + 1.0 / kr);
+    let c = kr / (8.0 * 2.0 * PI * two_inertia_hz());
+    let t_r = resolved(&ramp_scenario(rate, "newmark", 5e-4))
+        .motor
+        .rated_torque_nm();
+    let w_syn = 2.0 * PI * 50.0 / 2.0;
+    let rpm = PI / 30.0;
+    let (w_from, alpha) = (300.0 * rpm, rate * rpm);
+    let t_end = 100.0 / rate;
+    let wn = 2.0 * PI * 1.0;
+    let (kp, ki) = (2.0 * wn * j, wn * wn * j);
+    let amp = 0.05 * t_r;
+    let load = |w: f64| {
+        let n = (w / w_syn).clamp(0.0, 1.1);
+        t_r * torsim::model::curves::TABLE1_LOAD.eval(n) * (w / 0.1).tanh()
+    };
+    let w_ref = |t: f64| w_from + alpha * t.min(t_end);
+    let phase = |t: f64| 2.0 * (w_from * t + 0.5 * alpha * t * t);
+    // State: motor speed, compressor speed, twist, the loop's integral.
+    let rates = |t: f64, y: [f64; 4]| -> [f64; 4] {
+        let [w1, w2, q, z] = y;
+        let w_rigid = (j1 * w1 + j2 * w2) / j;
+        let tm = kp * (w_ref(t) - w_rigid) + ki * z + amp * phase(t).sin();
+        let tc = k * q + c * (w1 - w2);
+        [
+            (tm - tc) / j1,
+            (tc - load(w2)) / j2,
+            w1 - w2,
+            w_ref(t) - w_rigid,
+        ]
+    };
+    let t0 = load(w_from) + j2 * alpha;
+    let mut y = [w_from, w_from, t0 / k, (load(w_from) + j * alpha) / ki];
+    let steps = (t_end / dt).round() as usize;
+    let mut peak = f64::NEG_INFINITY;
+    for s in 0..steps {
+        let t = s as f64 * dt;
+        let add = |y: [f64; 4], d: [f64; 4], h: f64| std::array::from_fn(|i| y[i] + h * d[i]);
+        let k1 = rates(t, y);
+        let k2 = rates(t + dt / 2.0, add(y, k1, dt / 2.0));
+        let k3 = rates(t + dt / 2.0, add(y, k2, dt / 2.0));
+        let k4 = rates(t + dt, add(y, k3, dt));
+        y = std::array::from_fn(|i| y[i] + dt / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]));
+        peak = peak.max(k * y[2] + c * (y[0] - y[1]));
+    }
+    peak
+}
+
+/// The steady twist amplitude of the coupling at the crossing, the largest over the motor
+/// speed of the closed-form two-inertia response to the component `F e^{i w t}` on the motor,
+/// `|q| = F J2 / |K (J1 + J2) - w^2 J1 J2 + i w C (J1 + J2)|`, `w = 2 pi f_m` [rad].
+fn steady_peak_twist(t_r: f64) -> f64 {
+    let (j1, j2) = (139.0, 224.0);
+    let kr = 0.47e6;
+    let k = 1.0 / (1.0 / 9.77e7 + 1.0 / kr);
+    let c = kr / (8.0 * 2.0 * PI * two_inertia_hz());
+    let amp = 0.05 * t_r;
+    (0..=200_000)
+        .map(|i| {
+            let n = 300.0 + 100.0 * i as f64 / 200_000.0;
+            let w = 2.0 * PI * 2.0 * n / 60.0;
+            let re = k * (j1 + j2) - w * w * j1 * j2;
+            let im = w * c * (j1 + j2);
+            amp * j2 / (re * re + im * im).sqrt()
+        })
+        .fold(0.0, f64::max)
+}
+
+fn ramp_params(rate: f64, integrator: &str, dt: f64) -> torsim::model::SolverParams<f64> {
+    torsim::model::SolverParams::from_train(&resolved(&ramp_scenario(rate, integrator, dt)))
+}
+
+#[test]
+fn a_slow_ramp_approaches_the_steady_peak_and_every_rate_agrees_with_an_independent_integration() {
+    let t_r = resolved(&ramp_scenario(6.0, "newmark", 5e-4))
+        .motor
+        .rated_torque_nm();
+    let steady = steady_peak_twist(t_r);
+    let rates = [96.0, 24.0, 6.0];
+    let mut shares = vec![];
+    for &rate in &rates {
+        let p = ramp_params(rate, "newmark", 5e-4);
+        let out = torsim::engine::simulate(&p);
+        assert_eq!(out.status, torsim::solver::Status::Ok, "{rate}");
+        // SPEC.md 4.1: a peak within 1e-3 of the reference (here the hand-written RK4 at
+        // 20 us, whose own error is below 1e-6).
+        let by_hand = ramp_by_hand(rate, 2e-5);
+        let got = out.metrics.max_coupling_torque_pct / 100.0 * t_r;
+        assert!(
+            close(got, by_hand, 1e-3),
+            "rate {rate}: {got} against {by_hand}"
+        );
+        // The explicit step on the same ramp.
+        let rk = torsim::engine::simulate(&ramp_params(rate, "rk4", 1e-3));
+        let got_rk = rk.metrics.max_coupling_torque_pct / 100.0 * t_r;
+        assert!(
+            close(got_rk, by_hand, 1e-3),
+            "rk4, rate {rate}: {got_rk} against {by_hand}"
+        );
+        // The f32 path (the GPU's precision: phases wrapped and split, twists and speeds
+        // split) within the cross-check tolerance of peaks (README, "GPU agreement": 0.5 %).
+        let t = resolved(&ramp_scenario(rate, "newmark", 5e-4));
+        let f32_out = torsim::engine::simulate(&torsim::model::SolverParams::<f32>::from_train(&t));
+        let got32 = f32_out.metrics.max_coupling_torque_pct / 100.0 * t_r;
+        assert!(
+            close(got32, got, 5e-3),
+            "f32, rate {rate}: {got32} against {got}"
+        );
+        eprintln!(
+            "  f32: {got32:.3} N m ({:.1e} from f64)",
+            (got32 / got - 1.0).abs()
+        );
+        let amplitude = out.metrics.max_pp_deflection_deg / 2.0 / torsim::model::DEG_PER_RAD;
+        shares.push(amplitude / steady);
+        eprintln!(
+            "rate {rate} rpm/s: peak torque {got:.3} N m (by hand {by_hand:.3}, rk4 {got_rk:.3}), \
+             twist amplitude {:.4e} rad, {:.4} of the steady peak",
+            amplitude,
+            amplitude / steady
+        );
+    }
+    // Slower, closer: the passage's amplitude grows toward the steady peak and stays below it.
+    assert!(shares.windows(2).all(|w| w[1] > w[0]), "{shares:?}");
+    assert!(shares[2] > 0.98 && shares[2] < 1.0 + 1e-3, "{shares:?}");
+    // The lanes take the ramps together (ends at different times, refills) as each alone.
+    let batch: Vec<_> = rates
+        .iter()
+        .map(|&r| ramp_params(r, "newmark", 5e-4))
+        .collect();
+    let lanes = torsim::engine::run_lanes(&batch);
+    for (p, l) in batch.iter().zip(&lanes) {
+        let s = torsim::engine::simulate(p);
+        assert_eq!(
+            s.metrics.max_coupling_torque_pct,
+            l.metrics.max_coupling_torque_pct
+        );
+        assert_eq!(
+            s.metrics.max_pp_deflection_deg,
+            l.metrics.max_pp_deflection_deg
+        );
+    }
+}
+
+#[test]
+fn bad_ramp_input_exits_2_naming_the_key_and_writes_nothing() {
+    let good = ramp_scenario(24.0, "newmark", 5e-4);
+    let cases: Vec<(String, &[&str])> = vec![
+        (
+            good.replace("rate_rpm_per_s = 24", "rate_rpm_per_s = 0"),
+            &["drive.ramp.rate_rpm_per_s", "(0, 100000]"],
+        ),
+        (
+            good.replace("[drive.ramp]\n", "[drive.ramp]\nfrom_rpm = 400.0\n"),
+            &["drive.ramp.to_rpm", "other than drive.ramp.from_rpm"],
+        ),
+        (
+            good.replace("bandwidth_hz = 1.0", "bandwidth_hz = 12.0"),
+            &[
+                "drive.ramp.bandwidth_hz",
+                "12",
+                "below the train's first torsional mode",
+                "11.7",
+            ],
+        ),
+        (
+            good.replace("dt_s = 0.0005", "dt_s = 0.005"),
+            &["simulation.dt_s", "0.005", "20 steps a cycle", "13.33"],
+        ),
+        (
+            good.replace("[simulation]\n", "[simulation]\nt_end_s = 5.0\n"),
+            &["simulation.t_end_s", "absent with [drive.ramp]"],
+        ),
+        (
+            good.replace(&format!("damping_floor_hz = {}\n", two_inertia_hz()), ""),
+            &["coupling.damping_floor_hz", "1", "mode frequency (11.75"],
+        ),
+        (
+            good.replace("bandwidth_hz = 1.0", "bandwidth_hz = 1.0\nbandwith = 2.0"),
+            &["bandwith"],
+        ),
+        (
+            good.replace(
+                "[simulation]\n",
+                "[simulation]\nstep_control = \"adaptive\"\n",
+            ),
+            &["simulation.step_control", "\"fixed\" with [drive.ramp]"],
+        ),
+    ];
+    let dir = scratch("ramp-bad");
+    let json = dir.join("trace.csv");
+    for (i, (body, fragments)) in cases.iter().enumerate() {
+        assert_ne!(body, &good, "case {i} changes the scenario");
+        std::fs::write(&json, "previous contents\n").unwrap();
+        let path = dir.join(format!("case{i}.toml"));
+        std::fs::write(&path, body).unwrap();
+        let out = torsim(&[
+            "simulate",
+            path.to_str().unwrap(),
+            "--trace",
+            json.to_str().unwrap(),
+        ]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "case {i}: {err}");
+        for f in *fragments {
+            assert!(err.contains(f), "case {i}: message lacks {f:?}: {err}");
+        }
+        assert_eq!(
+            std::fs::read_to_string(&json).unwrap(),
+            "previous contents\n",
+            "case {i}"
+        );
+    }
+    // The GPU does not step the speed loop yet: named, not run.
+    let path = dir.join("good.toml");
+    std::fs::write(&path, &good).unwrap();
+    let out_dir = dir.join("study");
+    let out = torsim(&[
+        "crosscheck",
+        path.to_str().unwrap(),
+        "--samples",
+        "2",
+        "--backend",
+        "gpu",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    let required = std::env::var("TORSIM_REQUIRE_GPU").is_ok_and(|v| v == "1");
+    if !required && err.contains("adapter") {
+        eprintln!("skipped the GPU refusal: no adapter ({err})");
+    } else {
+        assert!(
+            err.contains("backend") && err.contains("[drive.ramp]"),
+            "{err}"
+        );
+    }
+    assert!(!out_dir.exists());
+}
+
+#[test]
+fn a_study_of_a_ramp_varies_the_components_amplitude_and_warns_of_no_pull_in() {
+    // The linear ramp's twist swing is proportional to the component's amplitude: the study's
+    // spread of the swing is the amplitude's (the dotted key reaches the component by name).
+    let body = format!(
+        "{}[study]\nsamples = 16\nseed = 1\nsampler = \"sobol\"\n[[study.vary]]\n\
+         key = \"drive.component.fm.amplitude_pct\"\ndist = \"uniform\"\nrel_lo = 0.5\nrel_hi = 1.5\n",
+        ramp_scenario(24.0, "newmark", 5e-4)
+    );
+    let dir = scratch("ramp-study");
+    let path = dir.join("ramp.toml");
+    std::fs::write(&path, body).unwrap();
+    let out_dir = dir.join("study");
+    let out = torsim(&[
+        "study",
+        path.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--out",
+        out_dir.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    // A ramp has no pull-in to miss: no warning.
+    assert_eq!(
+        v["warnings"].as_array().unwrap().len(),
+        0,
+        "{}",
+        v["warnings"]
+    );
+    let col = |name: &str| {
+        v["summary"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|s| s["column"] == name)
+            .unwrap_or_else(|| panic!("no column {name}"))["summary"]
+            .clone()
+    };
+    let (amp, pp) = (
+        col("drive.component.fm.amplitude_pct"),
+        col("max_pp_deflection_deg"),
+    );
+    let ratio = |s: &Value| s["max"].as_f64().unwrap() / s["min"].as_f64().unwrap();
+    assert!(ratio(&amp) > 2.0, "{amp}");
+    assert!(close(ratio(&pp), ratio(&amp), 1e-4), "{pp} against {amp}");
+}

@@ -128,7 +128,70 @@ pub struct Drive {
     pub max_frequency_hz: Option<f64>,
     /// The components.
     pub components: Vec<Component>,
+    /// The speed-controlled ramp the start-up commands simulate (`[drive.ramp]`), if any.
+    pub ramp: Option<Ramp>,
 }
+
+/// Most components a ramp's time domain carries ([`crate::model::params::DriveParams`]).
+pub const MAX_RAMP_COMPONENTS: usize = 8;
+/// Most points of a component's amplitude table in a ramp's time domain.
+pub const MAX_RAMP_POINTS: usize = 8;
+
+/// `[drive.ramp]`: the drive's speed loop ramping the motor through a speed range (issue 23
+/// item 4). The reference speed runs linearly from `from_rpm` to `to_rpm` at
+/// `rate_rpm_per_s`, then holds for `hold_s`; the speed loop is a PI on the motor node,
+/// tuned on the rigid train ([`Ramp::gains`]).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Ramp {
+    /// The reference speed at `t = 0`, where the train runs steadily [rpm].
+    pub from_rpm: f64,
+    /// The reference speed at the ramp's end [rpm] (below `from_rpm`: a ramp down).
+    pub to_rpm: f64,
+    /// The ramp's rate, its magnitude [rpm/s].
+    pub rate_rpm_per_s: f64,
+    /// Time at `to_rpm` after the ramp [s].
+    pub hold_s: f64,
+    /// The speed loop's bandwidth: the natural frequency of the rigid train under the loop
+    /// [Hz].
+    pub bandwidth_hz: f64,
+    /// The loop's damping ratio on the rigid train.
+    pub damping_ratio: f64,
+}
+
+impl Ramp {
+    /// The ramp's duration, `|to - from| / rate` [s].
+    pub fn ramp_s(&self) -> f64 {
+        (self.to_rpm - self.from_rpm).abs() / self.rate_rpm_per_s
+    }
+
+    /// The run's duration: the ramp and the hold [s].
+    pub fn duration_s(&self) -> f64 {
+        self.ramp_s() + self.hold_s
+    }
+
+    /// The reference's acceleration, signed [rad/s^2].
+    pub fn acceleration_rad_s2(&self) -> f64 {
+        (self.to_rpm - self.from_rpm).signum() * self.rate_rpm_per_s * RAD_S_PER_RPM
+    }
+
+    /// The reference speed at time `t` [rpm].
+    pub fn speed_rpm_at(&self, t: f64) -> f64 {
+        let s = (self.to_rpm - self.from_rpm).signum() * self.rate_rpm_per_s;
+        self.from_rpm + s * t.clamp(0.0, self.ramp_s())
+    }
+
+    /// The PI gains `(K_p, K_i)` [N m s/rad, N m/rad] on a rigid train of inertia `j`
+    /// [kg m^2]: `T = K_p e + K_i \int e dt`, `e = w_ref - w_motor`, whose closed loop
+    /// `J s^2 + K_p s + K_i` has the natural frequency `w_n = 2 pi bandwidth_hz` and the
+    /// damping ratio `damping_ratio`: `K_p = 2 zeta w_n J`, `K_i = w_n^2 J`.
+    pub fn gains(&self, j: f64) -> (f64, f64) {
+        let wn = 2.0 * std::f64::consts::PI * self.bandwidth_hz;
+        (2.0 * self.damping_ratio * wn * j, wn * wn * j)
+    }
+}
+
+/// `rad/s` per `rpm`.
+pub const RAD_S_PER_RPM: f64 = std::f64::consts::PI / 30.0;
 
 impl Drive {
     /// Motor (stator) frequency at motor speed `speed_rpm`: `p_p n / 60` [Hz].
@@ -208,6 +271,14 @@ impl Drive {
             .map(|c| self.frequency_range_hz(c, 0.0, top).1)
             .fold(0.0, f64::max);
         f * (1.0 + self.required_margin_pct / 100.0)
+    }
+
+    /// The highest frequency any component reaches over motor speeds `[lo, hi]` [Hz].
+    pub fn highest_hz(&self, lo: f64, hi: f64) -> f64 {
+        self.components
+            .iter()
+            .map(|c| self.frequency_range_hz(c, lo, hi).1)
+            .fold(0.0, f64::max)
     }
 
     /// A component's rule as a formula with the drive's numbers, e.g. `|600 - 6 f_m| Hz`.

@@ -527,7 +527,176 @@ pub struct SolverParams<F> {
     pub has_windings: bool,
     /// The windings (zero for the curves model).
     pub windings: WindingParams<F>,
+    /// The motor node is driven by a drive's speed loop and pulsating torques
+    /// (`[drive.ramp]`), not by its torque curves.
+    pub has_drive: bool,
+    /// The drive (zero without one).
+    pub drive: DriveParams<F>,
 }
+}
+
+use super::drive::{MAX_RAMP_COMPONENTS as RC, MAX_RAMP_POINTS as RP};
+
+crate::model::real::recast_struct! {
+/// A drive's speed-controlled ramp as the step reads it ([`super::drive::Ramp`], issue 23
+/// item 4). The motor node carries
+///
+/// ```text
+/// T_m = K_p (w_ref(t) - w_0) + K_i z + sum_c A_c(w_ref(t)) sin(phi_c(t)),   z' = w_ref(t) - w_0
+/// w_ref(t) = w_from + alpha min(t, t_ramp)
+/// phi_c' = |a_c + b_c w_ref(t)|,  phi_c(0) = 0
+/// ```
+///
+/// **The components' frequencies follow the reference**, `w_ref`, the frequency the drive's
+/// modulator synthesises (a PWM inverter's; an LCI's follows the rotor, whose mean speed
+/// tracks the ramp with no steady error under a PI, while its torsional vibration would
+/// modulate a component's phase by `b_c` times the motor's vibratory angle, of the order of
+/// 1e-3 rad here): so each phase is a function of time, integrated exactly over every step
+/// (`|a + b w_ref|` is piecewise linear in `t`), carried wrapped, and the drive's torques are
+/// forcing, not unknowns of Newton. The amplitudes are read at the reference speed too.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DriveParams<F> {
+    /// Components in use.
+    pub n_comp: usize,
+    /// The reference at `t = 0` [rad/s].
+    pub w_from: F,
+    /// Its acceleration on the ramp, signed [rad/s^2].
+    pub alpha: F,
+    /// The ramp's duration [s] (the reference holds after it).
+    pub t_ramp: F,
+    /// `K_p` [N m s/rad] and `K_i` [N m/rad] ([`super::drive::Ramp::gains`]).
+    pub kp: F,
+    /// `K_i` [N m/rad].
+    pub ki: F,
+    /// The loop's integral at `t = 0` [rad]: `K_i z_0` carries the load at `w_from` and
+    /// accelerates the rigid train at `alpha`.
+    pub z0: F,
+    /// Each component's `a_c = 2 pi a` [rad/s] and `b_c = b p_p` [-]: its angular frequency
+    /// is `|a_c + b_c w|` at motor speed `w` [rad/s].
+    pub a: [F; RC],
+    /// Each component's `b_c` [-].
+    pub b: [F; RC],
+    /// Each component's amplitude table: points in use, speeds [rad/s] ascending and
+    /// amplitudes [N m] (linear between, the end values beyond).
+    pub n_pts: [usize; RC],
+    /// The tables' speeds [rad/s].
+    pub amp_w: [[F; RP]; RC],
+    /// The tables' amplitudes [N m].
+    pub amp_nm: [[F; RP]; RC],
+    /// The start's twists (per node, referred) [rad] and polynomial rubbers' shares [rad]:
+    /// every element carrying the loads beyond it at `w_from` and the torque that
+    /// accelerates the inertia beyond it at `alpha`.
+    pub init_q: [F; MAX_NODES],
+    /// The start's polynomial rubber shares [rad].
+    pub init_d: [F; MAX_COUPLINGS],
+}
+}
+
+impl<F: Real> DriveParams<F> {
+    /// No drive.
+    pub fn zero() -> Self {
+        let z = F::zero();
+        Self {
+            n_comp: 0,
+            w_from: z,
+            alpha: z,
+            t_ramp: z,
+            kp: z,
+            ki: z,
+            z0: z,
+            a: [z; RC],
+            b: [z; RC],
+            n_pts: [0; RC],
+            amp_w: [[z; RP]; RC],
+            amp_nm: [[z; RP]; RC],
+            init_q: [z; MAX_NODES],
+            init_d: [z; MAX_COUPLINGS],
+        }
+    }
+
+    /// The drive of `t` (its `[drive.ramp]`), the start's state left at zero
+    /// ([`SolverParams::ramp_state`] fills it).
+    fn of(t: &Train) -> Self {
+        let mut d = Self::zero();
+        let Some(dr) = t.drive.as_ref() else {
+            return d;
+        };
+        let Some(r) = dr.ramp.as_ref() else {
+            return d;
+        };
+        use super::drive::{Amplitude, RAD_S_PER_RPM};
+        let tr = t.motor.rated_torque_nm();
+        let (kp, ki) = r.gains(t.total_inertia());
+        d.n_comp = dr.components.len();
+        d.w_from = F::c(r.from_rpm * RAD_S_PER_RPM);
+        d.alpha = F::c(r.acceleration_rad_s2());
+        d.t_ramp = F::c(r.ramp_s());
+        d.kp = F::c(kp);
+        d.ki = F::c(ki);
+        for (c, comp) in dr.components.iter().enumerate() {
+            let (a, b) = dr.line(comp);
+            d.a[c] = F::c(2.0 * std::f64::consts::PI * a);
+            d.b[c] = F::c(b * dr.pole_pairs as f64);
+            let pts: Vec<(f64, f64)> = match &comp.amplitude_pct {
+                Amplitude::Constant(v) => vec![(0.0, *v)],
+                Amplitude::Table(p) => p.clone(),
+            };
+            d.n_pts[c] = pts.len();
+            for (k, (n, pct)) in pts.into_iter().enumerate() {
+                d.amp_w[c][k] = F::c(n * RAD_S_PER_RPM);
+                d.amp_nm[c][k] = F::c(pct / 100.0 * tr);
+            }
+        }
+        d
+    }
+
+    /// The reference speed at `t` [rad/s].
+    #[inline(always)]
+    pub fn w_ref(&self, t: F) -> F {
+        self.w_from + self.alpha * t.max(F::zero()).min(self.t_ramp)
+    }
+
+    /// Component `c`'s amplitude at reference speed `w` [N m].
+    #[inline(always)]
+    pub fn amplitude(&self, c: usize, w: F) -> F {
+        let (xs, ys, n) = (&self.amp_w[c], &self.amp_nm[c], self.n_pts[c]);
+        if n == 1 || w <= xs[0] {
+            return ys[0];
+        }
+        for k in 1..n {
+            if w <= xs[k] {
+                return ys[k - 1] + (ys[k] - ys[k - 1]) * (w - xs[k - 1]) / (xs[k] - xs[k - 1]);
+            }
+        }
+        ys[n - 1]
+    }
+
+    /// Component `c`'s phase advance from `t0` to `t1`, `int |a_c + b_c w_ref| dt` [rad]
+    /// (`t1 < t0`: negative, a composed step's backward substep), exact: the integrand is
+    /// piecewise linear, split where the reference stops and where it folds at zero.
+    #[inline(always)]
+    pub fn phase_advance(&self, c: usize, t0: F, t1: F) -> F {
+        let tr = self.t_ramp;
+        if (t0 - tr) * (t1 - tr) < F::zero() {
+            return self.linear_advance(c, t0, tr) + self.linear_advance(c, tr, t1);
+        }
+        self.linear_advance(c, t0, t1)
+    }
+
+    /// [`DriveParams::phase_advance`] over an interval on which the reference is linear.
+    #[inline(always)]
+    fn linear_advance(&self, c: usize, t0: F, t1: F) -> F {
+        let g0 = self.a[c] + self.b[c] * self.w_ref(t0);
+        let g1 = self.a[c] + self.b[c] * self.w_ref(t1);
+        let h = t1 - t0;
+        let half = F::c(0.5);
+        if g0 * g1 >= F::zero() {
+            h * half * (g0.abs() + g1.abs())
+        } else {
+            // The line folds inside: two triangles.
+            h * half * (g0 * g0 + g1 * g1) / (g0 - g1).abs()
+        }
+    }
 }
 
 /// Speed scale of the `tanh` that removes the load's jump at standstill [rad/s].
@@ -569,6 +738,64 @@ pub struct RunningState {
 }
 
 impl SolverParams<f64> {
+    /// The twists (per node, referred) and the polynomial rubbers' shares under the element
+    /// torques `torque` (per node, referred) [rad]: a linear element's twist is its torque
+    /// over its stiffness; a polynomial rubber's share solves its curve for the coupling's
+    /// torque (Newton), and the gear mesh in series takes that torque over its stiffness.
+    fn twists(&self, torque: &[f64; MAX_NODES]) -> ([f64; MAX_NODES], [f64; MAX_COUPLINGS]) {
+        let p = self;
+        let mut q = [0.0; MAX_NODES];
+        let mut d = [0.0; MAX_COUPLINGS];
+        for i in 1..p.n_nodes {
+            let slot = p.coupling_slot[i];
+            if slot != NO_COUPLING && p.couplings[slot].polynomial {
+                let cp = &p.couplings[slot];
+                let nr = p.ratio[i];
+                let own = torque[i] / nr;
+                let poly = super::curves::Poly::of(&cp.rubber_poly);
+                let mut x = own / cp.rubber_stiffness;
+                for _ in 0..100 {
+                    let (tr, kr, _) = super::coupling::rubber_torque(&poly, x);
+                    let dx = (tr - own) / kr;
+                    x -= dx;
+                    if dx.abs() <= 1e-15 * x.abs().max(1e-12) {
+                        break;
+                    }
+                }
+                d[slot] = x;
+                q[i] = (x + own / cp.gear_stiffness) / nr;
+            } else {
+                q[i] = torque[i] / p.stiffness[i];
+            }
+        }
+        (q, d)
+    }
+
+    /// The ramp's start ([`DriveParams`]): the train turning at `w_from`, every element
+    /// carrying the loads beyond it at that speed and the torque that accelerates the inertia
+    /// beyond it at the ramp's `alpha` (the rigid train's state on the ramp), and the loop's
+    /// integral `z_0` that supplies the whole load and acceleration torque: `(q, d, z_0)`.
+    pub fn ramp_state(t: &Train) -> ([f64; MAX_NODES], [f64; MAX_COUPLINGS], f64) {
+        let p = Self::build(t);
+        let n = p.n_nodes;
+        let w = p.drive.w_from;
+        let x = (w / p.w_syn).clamp(TORQUE_CURVE_RANGE.0, TORQUE_CURVE_RANGE.1);
+        let (l, _) = p.torque_load.eval_d(x);
+        let mut torque = [0.0; MAX_NODES];
+        for (i, t) in torque.iter_mut().enumerate().take(n).skip(1) {
+            *t = p.load_share[i] * l * (w / LOAD_TANH_SPEED).tanh() + p.inertia[i] * p.drive.alpha;
+        }
+        let total = torque[1..n].iter().sum::<f64>() + p.inertia[0] * p.drive.alpha;
+        for i in (1..n).rev() {
+            let pa = p.parent[i];
+            if pa != 0 {
+                torque[pa] += torque[i];
+            }
+        }
+        let (q, d) = p.twists(&torque);
+        (q, d, total / p.drive.ki)
+    }
+
     /// The running start of `t` ([`RunningState`]). The load is the step's own: every
     /// node's share of the load curve at the motor's speed (all speeds referred to the
     /// motor's). A linear element's twist is its torque over its stiffness; a polynomial
@@ -608,30 +835,7 @@ impl SolverParams<f64> {
                 torque[pa] += torque[i];
             }
         }
-        let mut q = [0.0; MAX_NODES];
-        let mut d = [0.0; MAX_COUPLINGS];
-        for i in 1..n {
-            let slot = p.coupling_slot[i];
-            if slot != NO_COUPLING && p.couplings[slot].polynomial {
-                let cp = &p.couplings[slot];
-                let nr = p.ratio[i];
-                let own = torque[i] / nr;
-                let poly = super::curves::Poly::of(&cp.rubber_poly);
-                let mut x = own / cp.rubber_stiffness;
-                for _ in 0..100 {
-                    let (tr, kr, _) = super::coupling::rubber_torque(&poly, x);
-                    let dx = (tr - own) / kr;
-                    x -= dx;
-                    if dx.abs() <= 1e-15 * x.abs().max(1e-12) {
-                        break;
-                    }
-                }
-                d[slot] = x;
-                q[i] = (x + own / cp.gear_stiffness) / nr;
-            } else {
-                q[i] = torque[i] / p.stiffness[i];
-            }
-        }
+        let (q, d) = p.twists(&torque);
         let nd = w.circuit.d.size();
         let mut psi = [0.0; 2 * AXIS_WINDINGS];
         for (k, &x) in point.psi.iter().enumerate() {
@@ -657,6 +861,12 @@ impl<F: Real> SolverParams<F> {
     /// ([`SolverParams::running_state`]); the scenario resolution refuses one that does not.
     pub fn from_train(t: &Train) -> Self {
         let mut p = Self::build(t);
+        if p.has_drive {
+            let (q, d, z0) = SolverParams::<f64>::ramp_state(t);
+            p.drive.init_q = q.map(F::c);
+            p.drive.init_d = d.map(F::c);
+            p.drive.z0 = F::c(z0);
+        }
         if p.has_windings && t.simulation.running_start {
             let r = SolverParams::<f64>::running_state(t)
                 .expect("a resolved train has its running point (scenario resolution)");
@@ -782,7 +992,17 @@ impl<F: Real> SolverParams<F> {
             fit_range_rad: F::c(FIT_RANGE_DEG / DEG_PER_RAD),
             has_windings: m.windings.is_some(),
             windings: WindingParams::of(m.windings.as_ref()),
+            has_drive: t.drive.as_ref().is_some_and(|d| d.ramp.is_some()),
+            drive: DriveParams::of(t),
         };
+        if p.has_drive {
+            // The speed loop drives the motor: no slip excitation (every magnifier law at its
+            // floor, the element's own mode: `scenario::resolve::mode_floors`), no pull-in
+            // and no crossing of a falling excitation.
+            p.two_w_line = zero;
+            p.w_pullin = F::infinity();
+            p.w_cross = F::infinity();
+        }
         if p.has_windings {
             // The run goes on after synchronism (an event may follow): no pull-in speed ends
             // it; the pull-in time is synchronism reached and held (SPEC.md 9.1).

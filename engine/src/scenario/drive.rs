@@ -4,7 +4,9 @@
 
 use super::check::{positive, within};
 use crate::error::{invalid, Result};
-use crate::model::drive::{Amplitude, Component, Drive, DriveKind, Rule};
+use crate::model::drive::{
+    Amplitude, Component, Drive, DriveKind, Ramp, Rule, MAX_RAMP_COMPONENTS, MAX_RAMP_POINTS,
+};
 use serde::{Deserialize, Serialize};
 
 /// `[drive]`: a variable-frequency drive feeding the motor (issue 23).
@@ -39,6 +41,32 @@ pub struct DriveSpec {
     /// `[[drive.component]]`.
     #[serde(default, rename = "component")]
     pub components: Vec<ComponentSpec>,
+    /// `[drive.ramp]`: the speed-controlled ramp the start-up commands simulate.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ramp: Option<RampSpec>,
+}
+
+/// `[drive.ramp]`: the drive's speed loop ramping the motor through a range (issue 23 item 4,
+/// [`crate::model::drive::Ramp`]).
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RampSpec {
+    /// Reference speed at the start [rpm] (default `drive.speed_min_rpm`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub from_rpm: Option<f64>,
+    /// Reference speed at the ramp's end [rpm] (default `drive.speed_max_rpm`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub to_rpm: Option<f64>,
+    /// The ramp's rate [rpm/s], > 0.
+    pub rate_rpm_per_s: f64,
+    /// Time at `to_rpm` after the ramp [s] (default 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hold_s: Option<f64>,
+    /// The speed loop's bandwidth [Hz]: above 0, below the train's first torsional mode.
+    pub bandwidth_hz: f64,
+    /// The loop's damping ratio on the rigid train (default 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub damping_ratio: Option<f64>,
 }
 
 /// `[[drive.component]]`: one pulsating torque, as a drive vendor gives it.
@@ -330,6 +358,11 @@ pub fn resolve(spec: &DriveSpec, poles: u32, line_hz: f64) -> Result<Drive> {
             amplitude_pct,
         });
     }
+    let ramp = spec
+        .ramp
+        .as_ref()
+        .map(|r| ramp(r, min, max, components.len(), &components))
+        .transpose()?;
     Ok(Drive {
         kind,
         pulses_rectifier: p1,
@@ -342,5 +375,84 @@ pub fn resolve(spec: &DriveSpec, poles: u32, line_hz: f64) -> Result<Drive> {
         required_margin_pct: margin,
         max_frequency_hz: max_f,
         components,
+        ramp,
     })
+}
+
+/// `[drive.ramp]` checked (the checks that need the train, the step and the motor model are
+/// in `scenario::resolve::drive_ramp`).
+fn ramp(r: &RampSpec, min: f64, max: f64, n: usize, components: &[Component]) -> Result<Ramp> {
+    let from = match r.from_rpm {
+        Some(v) => within("drive.ramp.from_rpm", v, 0.0, 1e5, false, false)?,
+        None => min,
+    };
+    let to = match r.to_rpm {
+        Some(v) => within("drive.ramp.to_rpm", v, 0.0, 1e5, false, false)?,
+        None => max,
+    };
+    if to == from {
+        return Err(invalid(
+            "drive.ramp.to_rpm",
+            to,
+            &format!("a speed other than drive.ramp.from_rpm ({from}): a ramp"),
+        ));
+    }
+    let rate = within(
+        "drive.ramp.rate_rpm_per_s",
+        r.rate_rpm_per_s,
+        0.0,
+        1e5,
+        true,
+        false,
+    )?;
+    let hold = match r.hold_s {
+        Some(v) => within("drive.ramp.hold_s", v, 0.0, 1e4, false, false)?,
+        None => 0.0,
+    };
+    let bandwidth = within(
+        "drive.ramp.bandwidth_hz",
+        r.bandwidth_hz,
+        0.0,
+        1e3,
+        true,
+        false,
+    )?;
+    let zeta = match r.damping_ratio {
+        Some(v) => within("drive.ramp.damping_ratio", v, 0.0, 10.0, true, false)?,
+        None => 1.0,
+    };
+    if n > MAX_RAMP_COMPONENTS {
+        return Err(invalid(
+            "drive.component",
+            format!("{n} components"),
+            &format!("at most {MAX_RAMP_COMPONENTS} with [drive.ramp]"),
+        ));
+    }
+    for (i, c) in components.iter().enumerate() {
+        if let Amplitude::Table(t) = &c.amplitude_pct {
+            if t.len() > MAX_RAMP_POINTS {
+                return Err(invalid(
+                    &format!("drive.component[{i}].amplitude_table"),
+                    format!("{} points", t.len()),
+                    &format!("at most {MAX_RAMP_POINTS} points with [drive.ramp]"),
+                ));
+            }
+        }
+    }
+    let ramp = Ramp {
+        from_rpm: from,
+        to_rpm: to,
+        rate_rpm_per_s: rate,
+        hold_s: hold,
+        bandwidth_hz: bandwidth,
+        damping_ratio: zeta,
+    };
+    if ramp.duration_s() > 1e4 {
+        return Err(invalid(
+            "drive.ramp.rate_rpm_per_s",
+            rate,
+            "a rate that ends the ramp and its hold within 1e4 s",
+        ));
+    }
+    Ok(ramp)
 }

@@ -14,7 +14,15 @@ use crate::model::{
 pub(super) fn resolve(s: &Scenario) -> Result<Train> {
     tree::check_form(s)?;
     let mut motor = motor_and_supply(s)?;
-    let simulation = simulation(&s.simulation, motor.line_frequency_hz)?;
+    // A drive's ramp has no excitation at twice the line frequency: its step is bounded by
+    // its components instead (`drive_ramp`).
+    let has_ramp = s.drive.as_ref().is_some_and(|d| d.ramp.is_some());
+    let f_exc = if has_ramp {
+        0.0
+    } else {
+        motor.line_frequency_hz
+    };
+    let simulation = simulation(&s.simulation, f_exc)?;
     let events = super::windings::events(&s.events, motor.windings.as_ref(), simulation.t_end_s)?;
     if let Some(w) = motor.windings.as_mut() {
         w.events = events;
@@ -28,8 +36,15 @@ pub(super) fn resolve(s: &Scenario) -> Result<Train> {
         .transpose()?;
     let mut t = tree::train(s, motor, simulation, fatigue)?;
     t.drive = drive;
-    if t.motor.windings.is_some() {
+    let ramp = t.drive.as_ref().and_then(|d| d.ramp.clone());
+    if let Some(r) = &ramp {
+        t.simulation.t_end_s = r.duration_s();
+    }
+    if t.motor.windings.is_some() || ramp.is_some() {
         mode_floors(s, &mut t)?;
+    }
+    if let Some(r) = &ramp {
+        drive_ramp(s, &t, r)?;
     }
     if t.simulation.running_start {
         running_start(&t)?;
@@ -39,7 +54,9 @@ pub(super) fn resolve(s: &Scenario) -> Result<Train> {
     Ok(t)
 }
 
-/// A motor modelled by its windings: the magnifier law's floor of every `[[train.element]]`
+/// A motor modelled by its windings, or a drive's ramp (no slip excitation at all: the law's
+/// frequency is the floor throughout, [`drive_ramp`]): the magnifier law's floor of every
+/// `[[train.element]]`
 /// that has the law and no `damping_floor_hz` of its own is the natural frequency of the mode
 /// whose strain energy is most in that element (the train with its rings, rubbers at their
 /// linear or linearised stiffness), not 1 Hz.
@@ -98,6 +115,87 @@ fn mode_floors(s: &Scenario, t: &mut Train) -> Result<()> {
     }
     Ok(())
 }
+
+/// `[drive.ramp]` against the rest of the scenario: the motor on its torque curves (the
+/// speed loop replaces them), fixed steps (the step control's cap is the slip excitation's,
+/// which a drive has not), no `simulation.t_end_s` of its own (the run lasts the ramp and its
+/// hold), the paper's `[coupling]` shorthand with a damping floor of its own (its default, 1
+/// Hz, would damp the coupling's mode at that mode many times over: the speed loop has no slip
+/// excitation, so the magnifier law's frequency is the floor throughout), a step that
+/// resolves the fastest component by 20 steps a cycle, and a loop slower than the train's
+/// first torsional mode.
+fn drive_ramp(s: &Scenario, t: &Train, r: &crate::model::drive::Ramp) -> Result<()> {
+    if t.motor.windings.is_some() {
+        return Err(invalid(
+            "motor.model",
+            "a winding model",
+            "\"curves\" with [drive.ramp] (the drive's speed loop drives the motor node)",
+        ));
+    }
+    if t.simulation.adaptive {
+        return Err(invalid(
+            "simulation.step_control",
+            "\"adaptive\"",
+            "\"fixed\" with [drive.ramp]",
+        ));
+    }
+    if s.simulation.t_end_s != SimulationSpec::default().t_end_s {
+        return Err(invalid(
+            "simulation.t_end_s",
+            s.simulation.t_end_s,
+            "absent with [drive.ramp] (the run lasts the ramp and drive.ramp.hold_s)",
+        ));
+    }
+    let m = crate::model::LinearModel::from_train(t);
+    let eig = m.eigen()?;
+    if s.coupling.is_some() {
+        let floor = s.coupling.as_ref().map_or(1.0, |c| c.damping_floor_hz);
+        if floor == CouplingSpec::default().damping_floor_hz {
+            let f = eig.frequencies_hz.get(1).copied().unwrap_or(0.0);
+            return Err(invalid(
+                "coupling.damping_floor_hz",
+                floor,
+                &format!(
+                    "the coupling's mode frequency ({f:.4} Hz) with [drive.ramp]: a speed \
+                     loop has no slip excitation, so the magnifier law damps at its floor \
+                     throughout (or write the train as [[train.element]]s: the floor then \
+                     defaults to each element's own mode)"
+                ),
+            ));
+        }
+    }
+    let Some(&f1) = eig.frequencies_hz.get(1) else {
+        return Ok(());
+    };
+    if r.bandwidth_hz >= f1 {
+        return Err(invalid(
+            "drive.ramp.bandwidth_hz",
+            r.bandwidth_hz,
+            &format!("below the train's first torsional mode ({f1:.4} Hz)"),
+        ));
+    }
+    let d = t.drive.as_ref().expect("a ramp has its drive");
+    let (lo, hi) = (r.from_rpm.min(r.to_rpm), r.from_rpm.max(r.to_rpm));
+    let f_max = d.highest_hz(lo, hi);
+    let dt = t.simulation.dt_s;
+    let dt_max = 1.0 / (RAMP_STEPS_PER_CYCLE * f_max);
+    if dt > dt_max {
+        return Err(invalid(
+            "simulation.dt_s",
+            dt,
+            &format!(
+                "at most {dt_max:.4e} s with [drive.ramp]: {RAMP_STEPS_PER_CYCLE} steps a \
+                 cycle of its fastest component ({f_max:.4} Hz over the ramp)"
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The fewest steps a cycle of a drive's fastest component ([`drive_ramp`]). Newmark's
+/// period error at 20 steps a cycle is `(w dt)^2 / 12 = 0.8 %`, an explicit step's
+/// amplitude error far less; what the targets of SPEC.md 4.1 need is measured per preset.
+pub const RAMP_STEPS_PER_CYCLE: f64 = 20.0;
 
 /// `[simulation] integrator = "newmark4"`: no event that switches the stator's supply or
 /// connection (a field application is allowed). Measured on `induction-bus-transfer` and
@@ -510,6 +608,7 @@ pub(super) fn coupling(k: &str, c: &CouplingSpec) -> Result<Coupling> {
 /// largest of them at or below `dt_s`. `dt_max_s` is at most 10 ms (the controller also keeps
 /// 8 steps per cycle of the excitation, `solver` docs), and the run at the smallest step must
 /// fit 2^31 steps (the device counts time in smallest steps, in 32 bits).
+/// `f_l`: the line frequency whose twice bounds a fixed step (0: no bound, a drive's ramp).
 pub(super) fn simulation(s: &SimulationSpec, f_l: f64) -> Result<Simulation> {
     let adaptive = match s.step_control.as_str() {
         "fixed" => false,

@@ -41,6 +41,7 @@ use super::windings::{self as wd, Connection, Pre, WindConsts, WindOut, WindStat
 use super::{each_node, Observer, UNROLL_NODES};
 use crate::model::coupling::series_solve_n;
 use crate::model::curves::Poly;
+use crate::model::drive::MAX_RAMP_COMPONENTS as RC;
 use crate::model::lanes::{self as ln, lane_struct, Mask as _};
 use crate::model::machine::{StepSpeed, Synchronism};
 use crate::model::params::{SolverParams, LOAD_TANH_SPEED, MAX_COUPLINGS, MAX_NODES, NO_COUPLING};
@@ -80,6 +81,11 @@ lane_struct! {
         phase_k: T,
         /// The windings (zero for the curves model).
         wv: WindValues<T>,
+        /// A drive's speed loop `K_p`, `K_i` (zero without one), and each element's share of
+        /// the inertia beyond it (the rigid speed the loop reads, [`rigid_speed`]).
+        kp: T,
+        ki: T,
+        sub_frac: [T; N],
     }
 }
 
@@ -113,6 +119,9 @@ impl<F: Real, const N: usize> StepParams<F, N> {
             phase_w,
             phase_k,
             wv: WindValues::of(&p.windings, p.step_tol),
+            kp: p.drive.kp,
+            ki: p.drive.ki,
+            sub_frac: node(&p.sub_inertia_fraction),
         }
     }
 }
@@ -300,6 +309,9 @@ lane_struct! {
         dt: T,
         /// The windings (zero for the curves model).
         ws: WindState<T>,
+        /// A drive's speed loop: its integral `z = int (w_ref - w_0) dt` [rad]
+        /// ([`crate::model::params::DriveParams`]).
+        z: T,
     }
 }
 
@@ -337,7 +349,8 @@ fn damping_frequency<T: ln::Num>(w_exc: T, floor: T, dwexc_dw0: T) -> (T, T) {
 }
 
 /// Residual at `q`, `v` (generalised), `x` (generalised accelerations), with the excitation
-/// phase given by its sine and cosine, and the Newton update `J^-1 R` by leaf-to-root
+/// phase given by its sine and cosine (a drive's motor torque by `drv`, [`drive_at`]),
+/// and the Newton update `J^-1 R` by leaf-to-root
 /// elimination (module docs of [`super::newmark`]), written into `e`. `p0` gives the
 /// structure, `sp` the values. `e` may be reused from call to call: every entry that the step
 /// reads afterwards is written, the others (the root's element entries, unused coupling
@@ -353,6 +366,7 @@ pub(super) fn evaluate<T: ln::Num, const N: usize, P: Shape>(
     (s_th, c_th): (T, T),
     d_guess: &[T; C],
     pre: &Pre<T>,
+    drv: (T, T),
     e: &mut Eval<T, N>,
 ) {
     let zero = T::c(0.0);
@@ -377,6 +391,17 @@ pub(super) fn evaluate<T: ln::Num, const N: usize, P: Shape>(
         e.tm_w = zero;
         e.tm_th = zero;
         dte
+    } else if p0.has_drive {
+        // A drive's speed loop and pulsating torques: `T_m = c_0 - sigma w_rigid` with `c_0`,
+        // `sigma` fixed over the step ([`drive_at`]). Newton's row of the motor takes the
+        // loop's slope in the motor's own speed only (its slopes in the twist rates,
+        // `sigma f_i g` against diagonals of `J_i`, are below 1e-2 of them: the iteration
+        // contracts by that factor where Newton's would square).
+        let (c0, sigma) = drv;
+        e.t_m = c0 - sigma * rigid_speed(sp, n, v);
+        e.tm_w = zero - sigma;
+        e.tm_th = zero;
+        zero - sigma * g
     } else {
         let (n0, in0) = clip_pu(w0 * k.inv_wsyn);
         let (a_avg, da_avg) = sp.torque_avg.eval_d(n0);
@@ -890,6 +915,9 @@ pub(super) struct Run<'a, F, O, const N: usize> {
     dq_acc: [F; N],
     w0_c: F,
     a0_c: F,
+    /// A drive's components' phases at the step's start, split ([`advance_phase`]).
+    drv_hi: [F; RC],
+    drv_lo: [F; RC],
 }
 
 /// Substep `k` of a composed step (`newmark::COMPOSE_G1`, `COMPOSE_G3`): which of the two
@@ -935,6 +963,41 @@ impl<F: Real, O: Observer<F>, const N: usize> Run<'_, F, O, N> {
             info.pullin_margin = Some(self.sync.margin(w.w_supply));
         }
         (self.sample, self.obs, info)
+    }
+
+    /// The lane's time at the start of its step (a composed step: of its substep) [s]:
+    /// `ticks dt_q`, exact, and a composed step's substeps taken so far.
+    #[inline(always)]
+    fn drive_time(&self) -> F {
+        let mut t = F::from_u64(self.ticks).unwrap_or(F::zero()) * self.dt_q;
+        for j in 0..self.sub {
+            t = t + F::c(substep(j).1) * self.p.dt;
+        }
+        t
+    }
+
+    /// A drive's pulsating torque at `t1`, `sum_c A_c(w_ref(t1)) sin(phi_c(t1))`, from the
+    /// phases at the step's start `t0` [N m] ([`crate::model::params::DriveParams`]).
+    #[inline(always)]
+    fn drive_force(&self, t0: F, t1: F) -> F {
+        let d = &self.p.drive;
+        let w = d.w_ref(t1);
+        let mut f = F::zero();
+        for c in 0..d.n_comp {
+            let ph = (self.drv_hi[c] + self.drv_lo[c]) + d.phase_advance(c, t0, t1);
+            f = f + d.amplitude(c, w) * ln::sin_cos(ph).0;
+        }
+        f
+    }
+
+    /// Advances a drive's phases over the accepted step from `t0` to `t1`.
+    #[inline(always)]
+    fn drive_advance(&mut self, t0: F, t1: F) {
+        let d = &self.p.drive;
+        for c in 0..d.n_comp {
+            let inc = d.phase_advance(c, t0, t1);
+            advance_phase::<F>(true, &mut self.drv_hi[c], &mut self.drv_lo[c], inc);
+        }
     }
 
     /// The step of level `level`: `dt_min 2^level`, time counted in `dt_min` ticks.
@@ -1038,6 +1101,22 @@ pub(super) fn start<'a, F: Real, O: Observer<F>, const N: usize, P: Shape>(
         s.ws.theta_s_hi = s.ws.theta_s;
         wo = out;
     }
+    if p.has_drive {
+        // A drive's ramp starts running steadily at its first speed ([`crate::model::params::DriveParams`]).
+        let d = &p.drive;
+        s.v[0] = d.w_from;
+        s.v_hi[0] = d.w_from;
+        for i in 1..n {
+            s.q[i] = d.init_q[i];
+            s.q_hi[i] = d.init_q[i];
+            s.q_prev[i] = d.init_q[i];
+        }
+        s.d_prev[..C].copy_from_slice(&d.init_d[..C]);
+        s.z = d.z0;
+    }
+    // Every phase of a drive is zero at `t = 0`: its pulsating torque is.
+    let d = &p.drive;
+    let drv0 = (d.kp * d.w_ref(zero) + d.ki * d.z0, d.kp);
     s.theta_hi = s.theta;
     let sc = s.theta.sin_cos();
     let pre = wd::pre(&k0.wk, &s.ws);
@@ -1050,6 +1129,7 @@ pub(super) fn start<'a, F: Real, O: Observer<F>, const N: usize, P: Shape>(
         sc,
         &s.d_prev,
         &pre,
+        drv0,
         &mut e0,
     );
     s.a = e0.dx.map(|d| -d);
@@ -1128,6 +1208,8 @@ pub(super) fn start<'a, F: Real, O: Observer<F>, const N: usize, P: Shape>(
         dq_acc: [zero; N],
         w0_c: zero,
         a0_c: zero,
+        drv_hi: [zero; RC],
+        drv_lo: [zero; RC],
     };
     Ok((run, Start { sp, k, k_alt, s }))
 }
@@ -1170,6 +1252,54 @@ impl<T: ln::Num, const N: usize> Machine<T, N> {
         self.k_alt.set_lane(l, &x.k_alt);
         self.s.set_lane(l, &x.s);
     }
+}
+
+/// The rigid speed of the train, `sum_i J_i w_i / J`: the motor's speed less each twist rate
+/// times the share of the inertia beyond it. A drive's speed loop reads it (a drive's
+/// measured speed filtered of the torsional modes, whose mass-weighted sum it is free of):
+/// the loop then moves the rigid train only, and adds neither damping nor stiffness to a
+/// torsional mode, whose steady response is the free train's (`analysis::steady`).
+#[inline(always)]
+fn rigid_speed<T: ln::Num, const N: usize>(sp: &StepParams<T, N>, n: usize, v: &[T; N]) -> T {
+    let mut w = v[0];
+    for i in 1..n {
+        w = w - sp.sub_frac[i] * v[i];
+    }
+    w
+}
+
+/// A drive's reference speed and pulsating torque at each lane's `t0 + c_k h` (`t0` its
+/// step's start, `h` its step): `(w_ref, F)` per fraction `c_k`, and every lane's `t0`.
+/// Zero on an idle lane.
+#[inline(always)]
+#[allow(clippy::type_complexity)]
+fn drive_at<T: ln::Num, O: Observer<T::S>, const N: usize, const K: usize>(
+    runs: &[Option<Run<'_, T::S, O, N>>],
+    fractions: [f64; K],
+) -> ([(T, T); K], [T::S; ln::LANES]) {
+    let zero = <T::S as num_traits::Zero>::zero();
+    let mut out = [(T::c(0.0), T::c(0.0)); K];
+    let mut t0s = [zero; ln::LANES];
+    for l in 0..T::WIDTH {
+        let Some(r) = &runs[l] else {
+            continue;
+        };
+        let t0 = r.drive_time();
+        t0s[l] = t0;
+        for (k, c) in fractions.iter().enumerate() {
+            let t = t0 + T::S::c(*c) * r.dt;
+            out[k].0.set_lane(l, r.p.drive.w_ref(t));
+            out[k].1.set_lane(
+                l,
+                if *c == 0.0 {
+                    zero
+                } else {
+                    r.drive_force(t0, t)
+                },
+            );
+        }
+    }
+    (out, t0s)
 }
 
 /// One step attempt on every lane that runs a sample (`runs[l]` is lane `l`'s sample, `None`
@@ -1226,6 +1356,23 @@ pub(super) fn step<T, O, D, const N: usize, P>(
         }
     }
     let (quarter, half) = (T::c(0.25), T::c(0.5));
+    // A drive: `T_m = c_0 - sigma w_0` at the step's end, the loop's integral by the
+    // trapezoidal rule (`z_1 = z_0 + h/2 (e_0 + e_1)`, `e = w_ref - w_0`: Newmark's own rule
+    // for a twist), the pulsating torque at the step's end.
+    let mut drv = (T::c(0.0), T::c(0.0));
+    let mut wref = (T::c(0.0), T::c(0.0));
+    let mut t0s = [zero; ln::LANES];
+    let mut w_rigid0 = T::c(0.0);
+    if p0.has_drive {
+        let ([(w0r, _), (w1r, f1)], t0) = drive_at::<T, O, N, 2>(runs, [0.0, 1.0]);
+        let (s, sp) = (&m.s, &m.sp);
+        let h = s.dt;
+        w_rigid0 = rigid_speed(sp, n, &s.v);
+        let c0 = sp.kp * w1r + sp.ki * (s.z + half * h * ((w0r - w_rigid0) + w1r)) + f1;
+        drv = (c0, sp.kp + sp.ki * half * h);
+        wref = (w0r, w1r);
+        t0s = t0;
+    }
     let s = &mut m.s;
     let sp = &m.sp;
     let dt = s.dt;
@@ -1310,10 +1457,10 @@ pub(super) fn step<T, O, D, const N: usize, P>(
         let all = T::WIDTH == 1 || act.all();
         if all {
             let e = &mut m.last;
-            evaluate::<T, N, P>(p0, sp, n, &m.k, (&qi, &vi, &x), sc, &guess, &pre, e);
+            evaluate::<T, N, P>(p0, sp, n, &m.k, (&qi, &vi, &x), sc, &guess, &pre, drv, e);
         } else {
             let e = &mut m.masked;
-            evaluate::<T, N, P>(p0, sp, n, &m.k, (&qi, &vi, &x), sc, &guess, &pre, e);
+            evaluate::<T, N, P>(p0, sp, n, &m.k, (&qi, &vi, &x), sc, &guess, &pre, drv, e);
         }
         let e = if all { &m.last } else { &m.masked };
         let mut dmax = T::c(0.0);
@@ -1444,6 +1591,11 @@ pub(super) fn step<T, O, D, const N: usize, P>(
     for i in 0..n {
         s.a[i] = T::select(accepted, x[i], s.a[i]);
     }
+    if p0.has_drive {
+        let w_rigid1 = rigid_speed(sp, n, &s.v);
+        let z1 = s.z + half * dt * ((wref.0 - w_rigid0) + (wref.1 - w_rigid1));
+        s.z = T::select(accepted, z1, s.z);
+    }
     let dth = dth_pred - sp.phase_k * b * x[0];
     let theta = advance_phase(accepted, &mut s.theta_hi, &mut s.theta_lo, dth);
     s.theta = T::select(accepted, theta, s.theta);
@@ -1506,6 +1658,9 @@ pub(super) fn step<T, O, D, const N: usize, P>(
                 finish(sample, obs, info);
             }
             continue;
+        }
+        if p0.has_drive {
+            r.drive_advance(t0s[l], t0s[l] + r.dt);
         }
         // The increments the observer sees: the step's (a composed step's sum, in `dq_c`).
         let mut dq_c;
@@ -1612,10 +1767,11 @@ fn accelerations<T: ln::Num, const N: usize, P: Shape>(
     (q, v): (&[T; N], &[T; N]),
     sc: (T, T),
     guess: &[T; C],
+    drv: (T, T),
     e: &mut Eval<T, N>,
 ) -> [T; N] {
     let zero = [T::c(0.0); N];
-    evaluate::<T, N, P>(p0, sp, n, k, (q, v, &zero), sc, guess, &Pre::zero(), e);
+    evaluate::<T, N, P>(p0, sp, n, k, (q, v, &zero), sc, guess, &Pre::zero(), drv, e);
     let mut x = zero;
     for i in 0..n {
         x[i] = -e.dx[i];
@@ -1671,6 +1827,7 @@ fn rk4_stage<T: ln::Num, const N: usize, P: Shape>(
     c: T,
     (v, a): (&[T; N], &[T; N]),
     slip: T,
+    drv: (T, T),
     running: T::M,
 ) -> ([T; N], [T; N], T) {
     let zero = T::c(0.0);
@@ -1683,7 +1840,7 @@ fn rk4_stage<T: ln::Num, const N: usize, P: Shape>(
     let mut sc = (zero, zero);
     (s.theta + sp.phase_k * c * slip).sin_cos_where(running, &mut sc);
     let g = series_guess::<T, N, P>(p0, sp, s, &q);
-    let x = accelerations::<T, N, P>(p0, sp, n, k, (&q, &w), sc, &g, e);
+    let x = accelerations::<T, N, P>(p0, sp, n, k, (&q, &w), sc, &g, drv, e);
     series_remember::<T, N, P>(p0, s, &q, e, running);
     // This stage's slip: the start's less the speed change to it.
     let slip0 = (sp.phase_w - s.v_hi[0]) - s.v_lo[0];
@@ -1724,13 +1881,51 @@ fn step_rk4<T, O, D, const N: usize, P>(
     let (v1, a1) = (s.v, s.a);
     let e = &mut m.masked;
     let k = &m.k;
+    // A drive: the reference and the pulsating torque at the stages' instants; the loop's
+    // integral is a state of the method (`z' = w_ref - w_0`), each stage's from the previous
+    // stage's slope.
+    let ([(wr0, _), (wrh, fh), (wr1, f1)], t0s) = if p0.has_drive {
+        drive_at::<T, O, N, 3>(runs, [0.0, 0.5, 1.0])
+    } else {
+        (
+            [(zero, zero); 3],
+            [<T::S as num_traits::Zero>::zero(); ln::LANES],
+        )
+    };
+    let (kp, ki) = (sp.kp, sp.ki);
+    let z0 = s.z;
+    let drive = p0.has_drive;
+    let (mut k1, mut k2, mut k3) = (zero, zero, zero);
+    let mut drv2 = (zero, zero);
+    if drive {
+        k1 = wr0 - rigid_speed(sp, n, &v1);
+        drv2 = (kp * wrh + ki * (z0 + hh * k1) + fh, kp);
+    }
     // Each stage's phase from the previous stage's slip (the phase's own stage slope).
     let (v2, a2, slip2) =
-        rk4_stage::<T, N, P>(p0, sp, n, k, (s, e), hh, (&v1, &a1), slip1, running);
+        rk4_stage::<T, N, P>(p0, sp, n, k, (s, e), hh, (&v1, &a1), slip1, drv2, running);
+    let mut drv3 = (zero, zero);
+    if drive {
+        k2 = wrh - rigid_speed(sp, n, &v2);
+        drv3 = (kp * wrh + ki * (z0 + hh * k2) + fh, kp);
+    }
     let (v3, a3, slip3) =
-        rk4_stage::<T, N, P>(p0, sp, n, k, (s, e), hh, (&v2, &a2), slip2, running);
-    let (v4, a4, slip4) = rk4_stage::<T, N, P>(p0, sp, n, k, (s, e), h, (&v3, &a3), slip3, running);
+        rk4_stage::<T, N, P>(p0, sp, n, k, (s, e), hh, (&v2, &a2), slip2, drv3, running);
+    let mut drv4 = (zero, zero);
+    if drive {
+        k3 = wrh - rigid_speed(sp, n, &v3);
+        drv4 = (kp * wr1 + ki * (z0 + h * k3) + f1, kp);
+    }
+    let (v4, a4, slip4) =
+        rk4_stage::<T, N, P>(p0, sp, n, k, (s, e), h, (&v3, &a3), slip3, drv4, running);
     let (sixth, two) = (h * T::c(1.0 / 6.0), T::c(2.0));
+    let mut drv1 = (zero, zero);
+    if drive {
+        let k4 = wr1 - rigid_speed(sp, n, &v4);
+        let z1 = z0 + sixth * (k1 + two * (k2 + k3) + k4);
+        s.z = T::select(running, z1, s.z);
+        drv1 = (kp * wr1 + ki * z1 + f1, kp);
+    }
     let mut dq = [zero; N];
     let mut dv = [zero; N];
     let mut folds = T::M::splat(false);
@@ -1754,7 +1949,7 @@ fn step_rk4<T, O, D, const N: usize, P>(
     theta.sin_cos_where(running, &mut sc);
     let g = series_guess::<T, N, P>(p0, sp, s, &q_new);
     let e = &mut m.last;
-    let x = accelerations::<T, N, P>(p0, sp, n, &m.k, (&q_new, &v_new), sc, &g, e);
+    let x = accelerations::<T, N, P>(p0, sp, n, &m.k, (&q_new, &v_new), sc, &g, drv1, e);
     series_remember::<T, N, P>(p0, s, &q_new, e, running);
     let w0_old = v1[0];
     let a0_old = a1[0];
@@ -1778,6 +1973,9 @@ fn step_rk4<T, O, D, const N: usize, P>(
             continue;
         }
         let dt = r.dt;
+        if p0.has_drive {
+            r.drive_advance(t0s[l], t0s[l] + dt);
+        }
         r.ticks += 1;
         let t = T::S::from_u64(r.ticks).unwrap_or(T::S::c(0.0)) * r.dt_q;
         r.info.steps += 1;
