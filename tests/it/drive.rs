@@ -744,6 +744,14 @@ fn a_slow_ramp_approaches_the_steady_peak_and_every_rate_agrees_with_an_independ
             close(got_rk, by_hand, 1e-3),
             "rk4, rate {rate}: {got_rk} against {by_hand}"
         );
+        // The composed order-4 step (its middle substep runs backward in time: the drive's
+        // phases and reference are taken at each substep's own instant).
+        let nm4 = torsim::engine::simulate(&ramp_params(rate, "newmark4", 1e-3));
+        let got_nm4 = nm4.metrics.max_coupling_torque_pct / 100.0 * t_r;
+        assert!(
+            close(got_nm4, by_hand, 1e-3),
+            "newmark4, rate {rate}: {got_nm4} against {by_hand}"
+        );
         // The f32 path (the GPU's precision: phases wrapped and split, twists and speeds
         // split) within the cross-check tolerance of peaks (README, "GPU agreement": 0.5 %).
         let t = resolved(&ramp_scenario(rate, "newmark", 5e-4));
@@ -760,7 +768,8 @@ fn a_slow_ramp_approaches_the_steady_peak_and_every_rate_agrees_with_an_independ
         let amplitude = out.metrics.max_pp_deflection_deg / 2.0 / torsim::model::DEG_PER_RAD;
         shares.push(amplitude / steady);
         eprintln!(
-            "rate {rate} rpm/s: peak torque {got:.3} N m (by hand {by_hand:.3}, rk4 {got_rk:.3}), \
+            "rate {rate} rpm/s: peak torque {got:.3} N m (by hand {by_hand:.3}, rk4 {got_rk:.3}, \
+             newmark4 {got_nm4:.3}), \
              twist amplitude {:.4e} rad, {:.4} of the steady peak",
             amplitude,
             amplitude / steady
