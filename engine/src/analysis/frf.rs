@@ -14,7 +14,7 @@
 use super::modes::LinearModel;
 use crate::error::{Error, Result};
 use crate::model::{Train, DEG_PER_RAD};
-use nalgebra::{Complex, DMatrix, DVector};
+use nalgebra::{Complex, DVector};
 use serde::Serialize;
 
 /// One frequency of the response.
@@ -49,14 +49,8 @@ pub fn frf(t: &Train, freqs_hz: &[f64]) -> Result<Vec<FrfPoint>> {
         .iter()
         .map(|&fh| {
             let w = 2.0 * std::f64::consts::PI * fh;
-            let c = m.damping(t, w);
-            let a = DMatrix::from_fn(n, n, |i, j| {
-                let jw2 = if i == j { m.inertia[i] * w * w } else { 0.0 };
-                Complex::new(m.stiffness[(i, j)] - jw2, w * c[(i, j)])
-            });
-            let x = a
-                .lu()
-                .solve(&f)
+            let x = m
+                .response(&m.stiffness, &m.damping(t, w), w, &f)
                 .ok_or_else(|| Error::Numerical(format!("singular FRF matrix at {fh} Hz")))?;
             let dof: Vec<f64> = (0..n)
                 .map(|i| x[i].norm() * m.speed_ratio[i] * DEG_PER_RAD)

@@ -33,7 +33,7 @@ use crate::model::coupling::{series, FIT_RANGE_DEG};
 use crate::model::drive::Drive;
 use crate::model::linear::add_element;
 use crate::model::{ElementKind, LinearModel, Train, DEG_PER_RAD};
-use nalgebra::{Complex, DMatrix, DVector};
+use nalgebra::{Complex, DVector};
 use serde::Serialize;
 use std::f64::consts::PI;
 
@@ -255,13 +255,9 @@ pub fn steady(t: &Train, d: &Drive, points: usize) -> Result<Steady> {
                 let lin = t.elements[e].linear_damping(w, beta);
                 add_element(&mut damp, a, b, n2 * (element_kc(e, w).1 - lin));
             }
-            let m = DMatrix::from_fn(n, n, |i, j| {
-                let jw2 = if i == j { base.inertia[i] * w * w } else { 0.0 };
-                Complex::new(stiff[(i, j)] - jw2, w * damp[(i, j)])
-            });
             let mut force = DVector::<Complex<f64>>::zeros(n);
             force[0] = Complex::new(a_pct / 100.0 * tr, 0.0);
-            let x = m.lu().solve(&force).ok_or_else(|| {
+            let x = base.response(&stiff, &damp, w, &force).ok_or_else(|| {
                 Error::Numerical(format!("singular response matrix at {f} Hz, {speed} rpm"))
             })?;
             for e in 0..ne {

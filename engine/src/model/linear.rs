@@ -14,7 +14,7 @@
 
 use super::Train;
 use crate::error::{Error, Result};
-use nalgebra::{DMatrix, DVector, SymmetricEigen};
+use nalgebra::{Complex, DMatrix, DVector, SymmetricEigen};
 use std::f64::consts::PI;
 
 /// Absolute-coordinate linear model of a train, referred to motor speed.
@@ -130,6 +130,25 @@ impl LinearModel {
             add_element(&mut c, host, dof, t.ring_referred(&t.rings[r]).2);
         }
         c
+    }
+
+    /// The steady complex response `x` to `force` at `w` [rad/s]: `(K - w^2 J + i w C) x =
+    /// force`, with the stiffness and damping matrices given (`self.stiffness` and
+    /// [`LinearModel::damping`], or a linearisation of them); `None` where the matrix is
+    /// singular.
+    pub fn response(
+        &self,
+        stiffness: &DMatrix<f64>,
+        damping: &DMatrix<f64>,
+        w: f64,
+        force: &DVector<Complex<f64>>,
+    ) -> Option<DVector<Complex<f64>>> {
+        let n = self.labels.len();
+        let a = DMatrix::from_fn(n, n, |i, j| {
+            let jw2 = if i == j { self.inertia[i] * w * w } else { 0.0 };
+            Complex::new(stiffness[(i, j)] - jw2, w * damping[(i, j)])
+        });
+        a.lu().solve(force)
     }
 
     /// Undamped eigen-solution, ascending.

@@ -738,6 +738,14 @@ pub struct RunningState {
 }
 
 impl SolverParams<f64> {
+    /// Node `i`'s share of the load at motor speed `w` [rad/s] (all speeds referred to the
+    /// motor's), as the step takes it: the load curve clipped to its range, the `tanh` at
+    /// standstill.
+    fn node_load(&self, i: usize, w: f64) -> f64 {
+        let x = (w / self.w_syn).clamp(TORQUE_CURVE_RANGE.0, TORQUE_CURVE_RANGE.1);
+        self.load_share[i] * self.torque_load.eval_d(x).0 * (w / LOAD_TANH_SPEED).tanh()
+    }
+
     /// The twists (per node, referred) and the polynomial rubbers' shares under the element
     /// torques `torque` (per node, referred) [rad]: a linear element's twist is its torque
     /// over its stiffness; a polynomial rubber's share solves its curve for the coupling's
@@ -779,11 +787,9 @@ impl SolverParams<f64> {
         let p = Self::build(t);
         let n = p.n_nodes;
         let w = p.drive.w_from;
-        let x = (w / p.w_syn).clamp(TORQUE_CURVE_RANGE.0, TORQUE_CURVE_RANGE.1);
-        let (l, _) = p.torque_load.eval_d(x);
         let mut torque = [0.0; MAX_NODES];
         for (i, t) in torque.iter_mut().enumerate().take(n).skip(1) {
-            *t = p.load_share[i] * l * (w / LOAD_TANH_SPEED).tanh() + p.inertia[i] * p.drive.alpha;
+            *t = p.node_load(i, w) + p.inertia[i] * p.drive.alpha;
         }
         let total = torque[1..n].iter().sum::<f64>() + p.inertia[0] * p.drive.alpha;
         for i in (1..n).rev() {
@@ -812,10 +818,7 @@ impl SolverParams<f64> {
         };
         let p = Self::build(t);
         let n = p.n_nodes;
-        let share = |i: usize, wm: f64| {
-            let x = (wm / p.w_syn).clamp(TORQUE_CURVE_RANGE.0, TORQUE_CURVE_RANGE.1);
-            p.load_share[i] * p.torque_load.eval_d(x).0 * (wm / LOAD_TANH_SPEED).tanh()
-        };
+        let share = |i: usize, wm: f64| p.node_load(i, wm);
         let load = |wm: f64| (1..n).map(|i| share(i, wm)).sum::<f64>();
         let dt_q = p.quantum();
         let shift_s = if p.windings.n_switches > 0 {
