@@ -41,6 +41,9 @@
 var<private> P: Params;
 var<private> K: Consts;
 var<private> rev_base: u32;
+// A drive's motor torque over the evaluation at hand, T_m = DRV.x - DRV.y w_rigid (`drv` in
+// engine/src/solver/step.rs, `drive_at`): set before each evaluate of a DRIVE pipeline.
+var<private> DRV: vec2<real>;
 
 fn parent_of(i: u32) -> u32 { return topo(i) & TOPO_PARENT_MASK; }
 fn has(i: u32, bit: u32) -> bool { return (topo(i) & bit) != 0u; }
@@ -247,6 +250,13 @@ fn evaluate(q: array<real, MAX_NODES>, v: array<real, MAX_NODES>, x: array<real,
         e.tm_w = 0.0;
         e.tm_th = 0.0;
         dtm_dx0 = te.y;
+    } else if (DRIVE != 0u) {
+        // A drive's speed loop and pulsating torques, c_0 - sigma w_rigid with c_0, sigma fixed
+        // over the step; Newton's motor row takes the loop's slope in the motor's own speed.
+        e.t_m = DRV.x - DRV.y * rigid_speed(v);
+        e.tm_w = -DRV.y;
+        e.tm_th = 0.0;
+        dtm_dx0 = -DRV.y * g;
     } else {
         let n0 = clip_pu(w0 * K.inv_wsyn);
         let avg = curve_d(P.torque_avg, n0.x);
@@ -791,6 +801,90 @@ fn finite(x: real) -> bool {
     return abs(x) <= 3.0e38;
 }
 
+// ---- a drive's ramp ([drive.ramp]; DriveParams in engine/src/model/params.rs, the drive's
+// functions of engine/src/solver/step.rs line by line) ----
+
+// The rigid speed sum J_i w_i / J: the motor's speed less each twist rate times the share of
+// the inertia beyond it (`rigid_speed`).
+fn rigid_speed(v: array<real, MAX_NODES>) -> real {
+    var w = v[0];
+    for (var i = 1u; i < N_NODES; i++) { w = w - P.sub_inertia_fraction[i] * v[i]; }
+    return w;
+}
+
+// The time at the start of the lane's step (a composed step: of its substep) [s]
+// (`Run::drive_time`).
+fn drive_time(s: ptr<function, State>) -> real {
+    var t = real((*s).ticks) * P.dt_min;
+    if (STEP_STAGES > 1u) {
+        for (var j = 0u; j < (*s).sub; j++) { t = t + substep_factor(j) * P.dt; }
+    }
+    return t;
+}
+
+// The reference speed at t [rad/s] (`DriveParams::w_ref`).
+fn drive_w_ref(t: real) -> real {
+    return P.drive_w_from + P.drive_alpha * min(max(t, 0.0), P.drive_t_ramp);
+}
+
+// Component c's amplitude at reference speed w [N m] (`DriveParams::amplitude`).
+fn drive_amplitude(c: u32, w: real) -> real {
+    let n = P.drive_n_pts[c];
+    if (n <= 1u || w <= P.drive_amp_w[c][0]) { return P.drive_amp_nm[c][0]; }
+    for (var k = 1u; k < n; k++) {
+        let x1 = P.drive_amp_w[c][k];
+        if (w <= x1) {
+            let x0 = P.drive_amp_w[c][k - 1u];
+            let y0 = P.drive_amp_nm[c][k - 1u];
+            let y1 = P.drive_amp_nm[c][k];
+            return y0 + (y1 - y0) * (w - x0) / (x1 - x0);
+        }
+    }
+    return P.drive_amp_nm[c][n - 1u];
+}
+
+// Component c's phase advance over the h seconds from t0 on which the reference is linear
+// (`DriveParams::linear_advance`).
+fn drive_linear_advance(c: u32, t0: real, h: real) -> real {
+    let g0 = P.drive_a[c] + P.drive_b[c] * drive_w_ref(t0);
+    let g1 = P.drive_a[c] + P.drive_b[c] * drive_w_ref(t0 + h);
+    if (g0 * g1 >= 0.0) { return h * 0.5 * (abs(g0) + abs(g1)); }
+    // The line folds inside: two triangles.
+    return h * 0.5 * (g0 * g0 + g1 * g1) / abs(g0 - g1);
+}
+
+// Component c's phase advance over the h seconds from t0, split where the ramp ends
+// (`DriveParams::phase_advance`).
+fn drive_phase_advance(c: u32, t0: real, h: real) -> real {
+    let tr = P.drive_t_ramp;
+    if ((t0 - tr) * (t0 + h - tr) < 0.0) {
+        let h1 = tr - t0;
+        return drive_linear_advance(c, t0, h1) + drive_linear_advance(c, tr, h - h1);
+    }
+    return drive_linear_advance(c, t0, h);
+}
+
+// The drive's pulsating torque h seconds after the step's start t0, from the phases at t0
+// [N m] (`Run::drive_force`).
+fn drive_force(s: ptr<function, State>, t0: real, h: real) -> real {
+    let w = drive_w_ref(t0 + h);
+    var f: real = 0.0;
+    for (var c = 0u; c < DRIVE; c++) {
+        let ph = ((*s).drive_hi[c] + (*s).drive_lo[c]) + drive_phase_advance(c, t0, h);
+        f = f + drive_amplitude(c, w) * sin_cos(ph).x;
+    }
+    return f;
+}
+
+// Advances the drive's phases over the accepted step of h seconds from t0 (`Run::drive_advance`).
+fn drive_advance(s: ptr<function, State>, t0: real, h: real) {
+    for (var c = 0u; c < DRIVE; c++) {
+        let ph = advance_phase((*s).drive_hi[c], (*s).drive_lo[c], drive_phase_advance(c, t0, h));
+        (*s).drive_hi[c] = ph.x;
+        (*s).drive_lo[c] = ph.y;
+    }
+}
+
 @compute @workgroup_size(WORKGROUP_SIZE)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let lane = gid.x;
@@ -831,9 +925,24 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             wo0 = windings_start(&s);
             sc0 = sin_cos(s.theta);
         }
+        if (DRIVE != 0u) {
+            // A drive's ramp starts running steadily at its first speed: the loads and the
+            // ramp's acceleration torque carried by every element, the loop's integral
+            // supplying them; every phase, and so the pulsating torque, zero at t = 0.
+            s.v[0] = P.drive_w_from;
+            s.v_hi[0] = P.drive_w_from;
+            for (var j = 1u; j < N_NODES; j++) {
+                s.q[j] = P.drive_init_q[j];
+                s.q_hi[j] = P.drive_init_q[j];
+                if (has(j, TOPO_COUPLING)) { s.q_prev[slot_of(j)] = P.drive_init_q[j]; }
+            }
+            s.d_prev = P.drive_init_d;
+            s.drive_z = P.drive_z0;
+            DRV = vec2<real>(P.drive_kp * drive_w_ref(0.0) + P.drive_ki * P.drive_z0, P.drive_kp);
+        }
         s.theta_hi = s.theta;
         s.theta_lo = 0.0;
-        // At rest, or a winding model's running start (`windings_start`).
+        // At rest, or a winding model's running start (`windings_start`), or a drive's ramp.
         let e0 = evaluate(s.q, s.v, zero, sc0.x, sc0.y, s.d_prev);
         for (var j = 0u; j < N_NODES; j++) { s.a[j] = -e0.dx[j]; }
         s.first_transient = -1.0;
@@ -894,10 +1003,45 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 let v1 = s.v;
                 let a1 = s.a;
                 let hh = 0.5 * dt;
+                // A drive: the reference and the pulsating torque at the stages' instants; the
+                // loop's integral a state of the method, each stage's from the previous
+                // stage's slope.
+                var drv_t0: real = 0.0;
+                var wr1: real = 0.0;
+                var f1: real = 0.0;
+                var wrh: real = 0.0;
+                var fh: real = 0.0;
+                var k1: real = 0.0;
+                let z0 = s.drive_z;
+                if (DRIVE != 0u) {
+                    drv_t0 = drive_time(&s);
+                    wrh = drive_w_ref(drv_t0 + hh);
+                    fh = drive_force(&s, drv_t0, hh);
+                    wr1 = drive_w_ref(drv_t0 + dt);
+                    f1 = drive_force(&s, drv_t0, dt);
+                    k1 = drive_w_ref(drv_t0) - rigid_speed(v1);
+                    DRV = vec2<real>(P.drive_kp * wrh + P.drive_ki * (z0 + hh * k1) + fh, P.drive_kp);
+                }
                 let st2 = rk4_stage(&s, hh, v1, a1, slip1);
+                var k2: real = 0.0;
+                if (DRIVE != 0u) {
+                    k2 = wrh - rigid_speed(st2.v);
+                    DRV = vec2<real>(P.drive_kp * wrh + P.drive_ki * (z0 + hh * k2) + fh, P.drive_kp);
+                }
                 let st3 = rk4_stage(&s, hh, st2.v, st2.a, st2.slip);
+                var k3: real = 0.0;
+                if (DRIVE != 0u) {
+                    k3 = wrh - rigid_speed(st3.v);
+                    DRV = vec2<real>(P.drive_kp * wr1 + P.drive_ki * (z0 + dt * k3) + f1, P.drive_kp);
+                }
                 let st4 = rk4_stage(&s, dt, st3.v, st3.a, st3.slip);
                 let sixth = dt * (1.0 / 6.0);
+                if (DRIVE != 0u) {
+                    let k4 = wr1 - rigid_speed(st4.v);
+                    let z1 = z0 + sixth * (k1 + 2.0 * (k2 + k3) + k4);
+                    s.drive_z = z1;
+                    DRV = vec2<real>(P.drive_kp * wr1 + P.drive_ki * z1 + f1, P.drive_kp);
+                }
                 let fold_now = (s.step + 1u) % FOLD_STEPS == 0u;
                 var fin = true;
                 var q_new: array<real, MAX_NODES>;
@@ -933,6 +1077,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 for (var j = 0u; j < N_NODES; j++) { x[j] = -e.dx[j]; }
                 s.a = x;
                 if (!fin) { s.status = STATUS_NON_FINITE; failed = true; break; }
+                if (DRIVE != 0u) { drive_advance(&s, drv_t0, dt); }
                 w0_s = w0_old;
                 a0_s = a0_old;
                 dt_s = dt;
@@ -973,6 +1118,20 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             // The slip speed from the split speed: phase_w - v_hi is exact near synchronism.
             let slip = (P.phase_w - s.v_hi[0]) - s.v_lo[0];
             let dth_pred = P.phase_k * (slip * dt - 0.25 * dt * dt * s.a[0]);
+            // A drive: T_m = c_0 - sigma w_rigid at the step's end, the loop's integral by the
+            // trapezoidal rule (Newmark's own rule for a twist), the pulsating torque at the
+            // step's end.
+            var drv_t0: real = 0.0;
+            var drv_e0: real = 0.0;
+            var drv_w1: real = 0.0;
+            if (DRIVE != 0u) {
+                drv_t0 = drive_time(&s);
+                drv_w1 = drive_w_ref(drv_t0 + dt);
+                drv_e0 = drive_w_ref(drv_t0) - rigid_speed(s.v);
+                let f1 = drive_force(&s, drv_t0, dt);
+                DRV = vec2<real>(P.drive_kp * drv_w1 + P.drive_ki * (s.drive_z + 0.5 * dt * (drv_e0 + drv_w1)) + f1,
+                                 P.drive_kp + P.drive_ki * 0.5 * dt);
+            }
             x = s.a;
             var converged = false;
             var iters = 0u;
@@ -1095,6 +1254,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 fin = fin && finite(s.q[j]) && finite(s.v[j]);
             }
             s.a = x;
+            if (DRIVE != 0u) {
+                s.drive_z = s.drive_z + 0.5 * dt * (drv_e0 + (drv_w1 - rigid_speed(s.v)));
+                drive_advance(&s, drv_t0, dt);
+            }
             let ph = advance_phase(s.theta_hi, s.theta_lo, dth_pred - P.phase_k * b * x[0]);
             s.theta_hi = ph.x;
             s.theta_lo = ph.y;

@@ -198,6 +198,8 @@ override WINDINGS: u32 = 0u;
 override WIND_FAULT: u32 = 1u;
 override WIND_STAR: u32 = 1u;
 override WIND_SWITCHES: u32 = 1u;
+// A drive's ramp ([drive.ramp]): its components in use, 0 without a drive.
+override DRIVE: u32 = 0u;
 override TOPO_0: u32 = 0u;
 override TOPO_1: u32 = 4352u;
 override TOPO_2: u32 = 0u;
@@ -368,6 +370,30 @@ struct Params {
     transient_threshold: real,
     // Rubber fit range [rad].
     fit_range_rad: real,
+    // A drive's ramp ([`crate::model::params::DriveParams`]; zero without one): the
+    drive_w_from: real,
+    // The reference's acceleration on the ramp [rad/s^2].
+    drive_alpha: real,
+    // The ramp's duration [s].
+    drive_t_ramp: real,
+    // The speed loop's `K_p` [N m s/rad].
+    drive_kp: real,
+    // The speed loop's `K_i` [N m/rad].
+    drive_ki: real,
+    // The loop's integral at `t = 0` [rad].
+    drive_z0: real,
+    // Each component's `a_c` [rad/s].
+    drive_a: array<real, 8>,
+    // Each component's `b_c` [-].
+    drive_b: array<real, 8>,
+    // Each component's amplitude table: speeds [rad/s] ascending.
+    drive_amp_w: array<array<real, 8>, 8>,
+    // ... and amplitudes [N m].
+    drive_amp_nm: array<array<real, 8>, 8>,
+    // The start's twists per node (referred) [rad].
+    drive_init_q: array<real, 20>,
+    // The start's polynomial rubber shares [rad].
+    drive_init_d: array<real, 4>,
     // Coupling slots: `COUPLING_POLY` or 0.
     coupling_flags: array<u32, 4>,
     // Newton iteration bound.
@@ -382,6 +408,8 @@ struct Params {
     level0: u32,
     // Average-acceleration solves a step (`SolverParams::stages`: 1, or 5 for the
     stages: u32,
+    // A drive's amplitude tables: points in use per component.
+    drive_n_pts: array<u32, 8>,
 }
 
 // One start-up's integration state and accumulators (GpuState).
@@ -468,8 +496,12 @@ struct State {
     w0_c: real,
     // ... and the motor acceleration [rad/s^2].
     a0_c: real,
-    // Padding (keeps the float count even).
-    pad_f: real,
+    // A drive's speed loop: its integral `z = int (w_ref - w_rigid) dt` [rad].
+    drive_z: real,
+    // A drive's components' phases, wrapped, split: high parts [rad].
+    drive_hi: array<real, 8>,
+    // ... and low parts [rad].
+    drive_lo: array<real, 8>,
     // Per node: whether a turning point exists.
     has_turn: array<u32, 20>,
     // Per element: the pending extremum's kind (1 a maximum, -1 a minimum, 0 none).

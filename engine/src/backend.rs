@@ -193,15 +193,6 @@ impl Backend for Gpu {
         params: &[SolverParams<f64>],
         progress: &mut dyn FnMut(usize),
     ) -> Result<Vec<Outcome>> {
-        if params.iter().any(|p| p.has_drive) {
-            // Issue 23 item 4 lands on the CPU first; the kernel does not step the speed loop.
-            return Err(crate::error::invalid(
-                "backend",
-                self.name(),
-                "cpu, cpu-scalar or cpu-f32 for a [drive.ramp] (the WGSL kernel does not \
-                 step a drive's speed loop yet)",
-            ));
-        }
         self.0.run(params, STEPS_PER_DISPATCH, progress)
     }
     fn lane_stats(&self) -> Option<(u64, u64)> {

@@ -109,9 +109,12 @@ def test_campbell_equals_the_cli(tmp_path):
         torsim.campbell("paper-fig15")
     v = torsim.vibratory(toml, points=21)
     assert v == cli_json("vibratory", str(path), "--points", "21")
-    # The coupling's worst amplitude is the largest of its grid values.
-    worst = v["steady"]["element_summary"][0]["worst_sum_nm"]
-    assert worst == max(p["element_sum_nm"][0] for p in v["steady"]["points"])
+    # The coupling's worst amplitude is the largest of its grid values refined between the
+    # grid speeds either side of it: at least the grid's, within one grid cell (40 rpm).
+    e = v["steady"]["element_summary"][0]
+    grid = max((p["element_sum_nm"][0], p["speed_rpm"]) for p in v["steady"]["points"])
+    assert e["worst_sum_nm"] >= grid[0]
+    assert abs(e["worst_speed_rpm"] - grid[1]) <= 40.0
     with pytest.raises(torsim.ScenarioError, match="points"):
         torsim.vibratory(toml, points=1)
 

@@ -303,6 +303,19 @@ pub fn checks(
                 },
             ));
         }
+        if let (Some(tkw), Some(_)) = (r.vibratory_torque_nm, &train.drive) {
+            // A drive's steady vibratory torque over its operating range (issue 23): the worst
+            // speed's sum of the components, against T_KW.
+            let (res, hi) = p99(&s, &col("steady_vibratory_torque_nm"), "N m");
+            out.push(row(
+                &label,
+                "steady vibratory torque over the drive's range",
+                res,
+                format!("T_KW {} N m", num(tkw)),
+                ex.get(&col("steady_vibratory_rating")),
+                Verdict::of(hi.map(|h| h <= tkw)),
+            ));
+        }
         if let Some(tkn) = r.nominal_torque_nm {
             let sf = r.service_factor;
             let st = s.get(&col("steady_torque_nm"), "max");
@@ -460,6 +473,27 @@ pub fn checks(
         ex.get("separation_margin"),
         Verdict::of(s.get(q, "p01_lo").map(|lo| lo >= margin)),
     ));
+    if let Some(d) = &train.drive {
+        // The drive's Campbell diagram (issue 23): the smallest separation of any mode from
+        // any component over the operating range, against the drive's required margin.
+        let q = "drive_min_margin_pct";
+        let need = d.required_margin_pct;
+        let values: Vec<f64> = samples
+            .f64(q)?
+            .into_iter()
+            .zip(&ok)
+            .filter_map(|(x, ok)| x.filter(|_| *ok))
+            .collect();
+        let least = values.iter().copied().reduce(f64::min);
+        out.push(row(
+            "train",
+            "separation of every mode from the drive's components over its range (Campbell)",
+            least.map_or("-".into(), |v| format!("smallest {} %", num(v))),
+            format!("at least {} % (`[drive] required_margin_pct`)", num(need)),
+            ex.get("drive_separation_margin"),
+            Verdict::of(least.map(|v| v >= need)),
+        ));
+    }
     for r in reliability {
         let limits: Vec<String> = r["limits"]
             .as_array()

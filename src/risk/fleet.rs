@@ -24,8 +24,10 @@
 //!   `T_Kmax` must state `T_KN` too.
 //! - The other ratings of the main coupling are reported beside the ranking, per start:
 //!   `p_overload` (peak above `T_KOL`), `p_vibratory` (a rainflow amplitude above `T_KW`) with
-//!   the mean share of cycles above it, and `p_nominal` (steady torque x SF above `T_KN`),
-//!   each with its Clopper-Pearson upper 95 % bound; null where the rating is not given.
+//!   the mean share of cycles above it, `p_nominal` (steady torque x SF above `T_KN`) and, for
+//!   a unit on a drive (`[drive]`), `p_steady_vibratory` (the worst steady vibratory torque over
+//!   the drive's operating range above `T_KW`, over the unit's tolerances), each with its
+//!   Clopper-Pearson upper 95 % bound; null where the rating is not given.
 //! - Fatigue: Miner's rule over starts, so the life consumed so far is
 //!   `years x starts/year x E[D per start]` and the remaining life is
 //!   `(1 - consumed) / (starts/year x E[D])` years (0 when already consumed, null when the
@@ -402,6 +404,12 @@ pub struct UnitRisk {
     pub p_vibratory_hi: Option<f64>,
     /// Mean share of the rainflow cycles above `T_KW`.
     pub vibratory_share_mean: Option<f64>,
+    /// A unit on a drive (`[drive]`): P(the worst steady vibratory torque over the drive's
+    /// operating range above `T_KW`) over the tolerances (null: no drive or no vibratory
+    /// rating).
+    pub p_steady_vibratory: Option<f64>,
+    /// Its upper 95 % bound.
+    pub p_steady_vibratory_hi: Option<f64>,
     /// P(steady torque x SF above `T_KN`) per start (null: no nominal rating).
     pub p_nominal: Option<f64>,
     /// Its upper 95 % bound.
@@ -453,6 +461,7 @@ pub fn run(
             let overload = rating_count(study, rows, "overload_torque_rating").map(p_hi);
             let vibratory = rating_count(study, rows, "vibratory_torque_rating").map(p_hi);
             let nominal = rating_count(study, rows, "nominal_torque_rating").map(p_hi);
+            let steady = rating_count(study, rows, "steady_vibratory_rating").map(p_hi);
             let share = vibratory.and_then(|_| {
                 let t = study.scenario.resolve().ok()?;
                 let c = format!("elem_{}_vibratory_share", t.elements[t.main_coupling].name);
@@ -512,6 +521,8 @@ pub fn run(
                 p_vibratory: vibratory.map(|x| x.0),
                 p_vibratory_hi: vibratory.map(|x| x.1),
                 vibratory_share_mean: share,
+                p_steady_vibratory: steady.map(|x| x.0),
+                p_steady_vibratory_hi: steady.map(|x| x.1),
                 p_nominal: nominal.map(|x| x.0),
                 p_nominal_hi: nominal.map(|x| x.1),
                 driver: String::new(),

@@ -371,6 +371,13 @@ pub fn rating_limits(t: &Train) -> Vec<(String, String, String, f64)> {
                 r.vibratory_torque_nm,
             ),
             (
+                "steady_vibratory_rating",
+                "steady_vibratory_torque_nm",
+                "N m amplitude (T_KW against the worst steady vibratory torque over the drive's range)"
+                    .to_string(),
+                r.vibratory_torque_nm.filter(|_| t.drive.is_some()),
+            ),
+            (
                 "nominal_torque_rating",
                 "steady_torque_nm",
                 format!(
@@ -630,6 +637,9 @@ impl Study {
         if l.separation_margin {
             out.push("separation_margin".into());
         }
+        if drive_margin_pct(&self.scenario).is_some() {
+            out.push("drive_separation_margin".into());
+        }
         out
     }
 
@@ -885,6 +895,8 @@ struct Prepared {
     length_s: f64,
     freqs: Vec<Option<f64>>,
     margin: Option<f64>,
+    /// A train on a drive: its steady range, written into the outcome's columns.
+    range: Option<crate::analysis::steady::Range>,
 }
 
 fn prepare(study: &Study, index: u64, u: &[f64]) -> Prepared {
@@ -904,6 +916,16 @@ fn prepare_scenario(
     let train: Option<Train> = scenario.and_then(|s| s.resolve()).ok();
     let mut freqs = vec![None; n_modes];
     let mut margin = None;
+    // A drive's steady range (issue 23 item 5): a train whose range does not solve (a
+    // singular response) is an input that did not resolve.
+    let mut range = None;
+    let mut train = train;
+    if let Some(t) = &train {
+        match crate::analysis::steady::range(t) {
+            Ok(r) => range = r,
+            Err(_) => train = None,
+        }
+    }
     if let Some(t) = &train {
         if let Ok(m) = modes(&LinearModel::from_train(t)) {
             for (f, v) in freqs
@@ -925,6 +947,7 @@ fn prepare_scenario(
         params: train.as_ref().map(SolverParams::from_train),
         freqs,
         margin,
+        range,
     }
 }
 
@@ -943,7 +966,10 @@ fn integrate(
     let params: Vec<SolverParams<f64>> = order.iter().filter_map(|&i| prepared[i].params).collect();
     let sorted = backend.run_with(&params, progress)?;
     let mut outcomes: Vec<Option<Outcome>> = vec![None; prepared.len()];
-    for (&i, o) in order.iter().zip(sorted) {
+    for (&i, mut o) in order.iter().zip(sorted) {
+        if let Some(r) = &prepared[i].range {
+            r.apply(&mut o);
+        }
         outcomes[i] = Some(o);
     }
     Ok(prepared
@@ -1045,6 +1071,14 @@ pub fn run_many(
         out[j].push(row);
     }
     Ok(out)
+}
+
+/// A drive's required separation margin [%] (`[drive] required_margin_pct`, resolved), the
+/// limit of the exceedance row `drive_separation_margin` (the samples' `drive_min_margin_pct`
+/// below it); `None` without a drive.
+pub fn drive_margin_pct(s: &Scenario) -> Option<f64> {
+    s.drive.as_ref()?;
+    s.resolve().ok()?.drive.map(|d| d.required_margin_pct)
 }
 
 /// The separation-margin limit [%] (API 617).

@@ -653,6 +653,22 @@ pub fn finalize(
             false,
         );
     }
+    if let Some(need) = super::drive_margin_pct(&study.scenario) {
+        // A drive's Campbell separation (issue 23): the smallest separation of any mode from
+        // any component over the operating range, below the drive's required margin.
+        let v = column_f64(
+            &read_parquet(&samples_path, Some(&["drive_min_margin_pct"]))?,
+            "drive_min_margin_pct",
+        )?;
+        count(
+            "drive_separation_margin",
+            "drive_min_margin_pct",
+            "% (the drive's required margin, below is a violation)",
+            need,
+            v,
+            false,
+        );
+    }
     Exceedance::write_rows(&dir.join(EXCEEDANCE), &ex)?;
 
     let mut files = std::collections::BTreeMap::new();

@@ -323,23 +323,31 @@ fn vibratory_torque_of_a_two_inertia_train_equals_its_closed_form() {
     // floor, the gear damper rigid (the rubber's damping alone).
     let (j1, j2, kg, kr, mag) = (139.0, 224.0, 9.77e7, 0.47e6, 2.5);
     let k = 1.0 / (1.0 / kg + 1.0 / kr);
+    // The coupling's torque amplitude at motor speed `n` [rpm], in closed form.
+    let expect_at = |n: f64| -> f64 {
+        let fm = 2.0 * n / 60.0;
+        let f = (300.0 - 6.0 * fm).abs();
+        if f == 0.0 {
+            return 0.0;
+        }
+        let w = 2.0 * PI * f;
+        let c = kr / (mag * w.max(2.0 * PI));
+        // [z - w^2 J1, -z; -z, z - w^2 J2] X = [F, 0] by Cramer's rule; T = z (X1 - X2).
+        let z = nalgebra::Complex::new(k, w * c);
+        let det = (z - w * w * j1) * (z - w * w * j2) - z * z;
+        let twist = 0.01 * tr * (-w * w * j2) / det;
+        (z * twist).norm()
+    };
     let mut peak: (f64, f64) = (0.0, 0.0);
     for p in &s.points {
         let fm = 2.0 * p.speed_rpm / 60.0;
         let f = (300.0 - 6.0 * fm).abs();
-        let w = 2.0 * PI * f;
         if f == 0.0 {
             // The line's fold: a steady torque, no vibratory part (steady.rs's docs).
             assert_eq!(p.element_torque_nm[0][0], 0.0, "{} rpm", p.speed_rpm);
             continue;
         }
-        let c = kr / (mag * w.max(2.0 * PI));
-        // [z - w^2 J1, -z; -z, z - w^2 J2] X = [F, 0] by Cramer's rule; T = z (X1 - X2).
-        let z = nalgebra::Complex::new(k, w * c);
-        let det = (z - w * w * j1) * (z - w * w * j2) - z * z;
-        let force = 0.01 * tr;
-        let twist = force * (-w * w * j2) / det;
-        let expect = (z * twist).norm();
+        let expect = expect_at(p.speed_rpm);
         let got = p.element_torque_nm[0][0];
         assert!(
             close(got, expect, 1e-9),
@@ -353,24 +361,53 @@ fn vibratory_torque_of_a_two_inertia_train_equals_its_closed_form() {
             peak = (got, p.speed_rpm);
         }
     }
-    // The worst speed is the grid's largest, next to a crossing: 5 (300 -+ f_n).
+    // The worst value is the grid's largest refined between its neighbours: the closed form's
+    // largest on a scan of 10^6 speeds over the range (1e-6, and within 0.01 rpm), at least
+    // the grid's, and next to a crossing: 5 (300 -+ f_n).
     let e = &s.element_summary[0];
-    assert_eq!((e.worst_sum_nm, e.worst_speed_rpm), peak);
+    let dense = (0..=1_000_000)
+        .map(|i| 1300.0 + 400.0 * i as f64 / 1e6)
+        .map(|n| (expect_at(n), n))
+        .fold((0.0, 0.0), |a: (f64, f64), b| if b.0 > a.0 { b } else { a });
+    assert!(
+        close(e.worst_sum_nm, dense.0, 1e-6),
+        "{} against the scan's {}",
+        e.worst_sum_nm,
+        dense.0
+    );
+    assert!(
+        (e.worst_speed_rpm - dense.1).abs() <= 0.01,
+        "{e:?} {dense:?}"
+    );
+    assert!(
+        e.worst_sum_nm >= peak.0,
+        "{} below the grid's {}",
+        e.worst_sum_nm,
+        peak.0
+    );
+    eprintln!(
+        "worst {:.6} N m at {:.4} rpm; the scan's {:.6} at {:.4}; the grid's {:.6} at {}",
+        e.worst_sum_nm, e.worst_speed_rpm, dense.0, dense.1, peak.0, peak.1
+    );
     let f1 = two_inertia_hz();
     let near = [5.0 * (300.0 - f1), 5.0 * (300.0 + f1)]
         .iter()
-        .map(|x| (x - peak.1).abs())
+        .map(|x| (x - e.worst_speed_rpm).abs())
         .fold(f64::INFINITY, f64::min);
     assert!(
         near <= 5.0,
         "the peak at {} rpm is within a grid step of a crossing",
-        peak.1
+        e.worst_speed_rpm
     );
     assert_eq!(e.vibratory_rating_nm, Some(3000.0));
-    assert_eq!(e.ok, peak.0 <= 3000.0);
-    assert!(close(e.utilisation.unwrap(), peak.0 / 3000.0, 1e-12));
+    assert_eq!(e.ok, e.worst_sum_nm <= 3000.0);
+    assert!(close(
+        e.utilisation.unwrap(),
+        e.worst_sum_nm / 3000.0,
+        1e-12
+    ));
     let w = s.worst.as_ref().unwrap();
-    assert_eq!((w.0.as_str(), w.1), ("coupling", peak.1));
+    assert_eq!((w.0.as_str(), w.1), ("coupling", e.worst_speed_rpm));
 }
 
 /// A dense complex solve of the referred train, written here: the inertia, stiffness and
@@ -866,30 +903,6 @@ fn bad_ramp_input_exits_2_naming_the_key_and_writes_nothing() {
             "case {i}"
         );
     }
-    // The GPU does not step the speed loop yet: named, not run.
-    let path = dir.join("good.toml");
-    std::fs::write(&path, &good).unwrap();
-    let out_dir = dir.join("study");
-    let out = torsim(&[
-        "crosscheck",
-        path.to_str().unwrap(),
-        "--samples",
-        "2",
-        "--backend",
-        "gpu",
-    ]);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{err}");
-    let required = std::env::var("TORSIM_REQUIRE_GPU").is_ok_and(|v| v == "1");
-    if !required && err.contains("adapter") {
-        eprintln!("skipped the GPU refusal: no adapter ({err})");
-    } else {
-        assert!(
-            err.contains("backend") && err.contains("[drive.ramp]"),
-            "{err}"
-        );
-    }
-    assert!(!out_dir.exists());
 }
 
 #[test]
@@ -943,4 +956,199 @@ fn a_study_of_a_ramp_varies_the_components_amplitude_and_warns_of_no_pull_in() {
     let ratio = |s: &Value| s["max"].as_f64().unwrap() / s["min"].as_f64().unwrap();
     assert!(ratio(&amp) > 2.0, "{amp}");
     assert!(close(ratio(&pp), ratio(&amp), 1e-4), "{pp} against {amp}");
+}
+
+/// The coupling's steady torque amplitude of the two-inertia train (compressor inertia `j2`)
+/// under one LCI component `|300 - 6 f_m|` of `amp_pct` % rated, at motor speed `n` [rpm], in
+/// closed form (the magnifier `M` = 2.5, the floor 1 Hz; `tr` the rated torque).
+fn two_inertia_torque(n: f64, j2: f64, amp_pct: f64, tr: f64) -> f64 {
+    let (j1, kg, kr, mag) = (139.0, 9.77e7, 0.47e6, 2.5);
+    let k = 1.0 / (1.0 / kg + 1.0 / kr);
+    let f = (300.0 - 6.0 * 2.0 * n / 60.0).abs();
+    if f == 0.0 {
+        return 0.0;
+    }
+    let w = 2.0 * PI * f;
+    let c = kr / (mag * w.max(2.0 * PI));
+    let z = nalgebra::Complex::new(k, w * c);
+    let det = (z - w * w * j1) * (z - w * w * j2) - z * z;
+    (z * (amp_pct / 100.0 * tr * (-w * w * j2) / det)).norm()
+}
+
+#[test]
+fn a_study_carries_the_steady_range_into_its_columns_exceedances_reliability_and_page() {
+    // The two-inertia train on one LCI component (no ramp: each sample integrates the motor's
+    // start-up, and carries its drive's steady range), the compressor inertia and the
+    // component's amplitude varied, T_KW set inside the spread of the steady torque.
+    let t_kw = 235.0;
+    let body = format!(
+        "name = \"two-inertia-study\"\n[coupling]\nrubber = \"linear\"\nrubber_stiffness_nm_per_rad = 0.47e6\n\
+         dynamic_magnifier = 2.5\ndamping_floor_hz = 1.0\nvibratory_torque_nm = {t_kw}\n\
+         [absorber]\nplacement = \"none\"\n{ONE_COMPONENT}\n[study]\nsamples = 12\nseed = 2\n\
+         sampler = \"sobol\"\n[[study.vary]]\nkey = \"train.compressor_inertia_kgm2\"\n\
+         dist = \"uniform\"\nrel_lo = 0.9\nrel_hi = 1.1\n[[study.vary]]\n\
+         key = \"drive.component.6fs-6fm.amplitude_pct\"\ndist = \"uniform\"\nrel_lo = 0.5\nrel_hi = 1.5\n"
+    );
+    let tr = resolved(&body).motor.rated_torque_nm();
+    let dir = scratch("steady-study");
+    let scen = dir.join("s.toml");
+    std::fs::write(&scen, &body).unwrap();
+    let (sd, report, rel) = (dir.join("study"), dir.join("report"), dir.join("rel"));
+    for args in [
+        vec![
+            "study",
+            scen.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--out",
+            sd.to_str().unwrap(),
+        ],
+        vec![
+            "report",
+            sd.to_str().unwrap(),
+            "--out",
+            report.to_str().unwrap(),
+        ],
+    ] {
+        let o = torsim(&args);
+        assert!(
+            o.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+    let samples = torsim::study::table::read_parquet(&sd.join("samples.parquet"), None).unwrap();
+    let col = |c: &str| -> Vec<f64> {
+        samples
+            .column(c)
+            .unwrap()
+            .f64()
+            .unwrap()
+            .iter()
+            .map(|x| x.unwrap())
+            .collect()
+    };
+    let (j2s, amps) = (
+        col("train.compressor_inertia_kgm2"),
+        col("drive.component.6fs-6fm.amplitude_pct"),
+    );
+    let (worst, at) = (
+        col("elem_coupling_steady_vibratory_torque_nm"),
+        col("elem_coupling_steady_vibratory_speed_rpm"),
+    );
+    let (margin, crossings) = (col("drive_min_margin_pct"), col("drive_crossings_in_range"));
+    let mut above = 0u64;
+    for i in 0..worst.len() {
+        // Each sample's worst against the closed form's largest on 4e5 speeds (1e-6).
+        let (best, n_best) = (0..=400_000)
+            .map(|k| 1300.0 + 400.0 * k as f64 / 4e5)
+            .map(|n| (two_inertia_torque(n, j2s[i], amps[i], tr), n))
+            .fold((0.0, 0.0), |a: (f64, f64), b| if b.0 > a.0 { b } else { a });
+        assert!(
+            close(worst[i], best, 1e-6),
+            "sample {i}: {} against {best}",
+            worst[i]
+        );
+        assert!(
+            (at[i] - n_best).abs() <= 0.01,
+            "sample {i}: {} against {n_best}",
+            at[i]
+        );
+        // The mode's two crossings 5 (300 -+ f_1) are in the range whatever J2: margin 0.
+        let f1 = (1.0 / (1.0 / 9.77e7 + 1.0 / 0.47e6) * (139.0 + j2s[i]) / (139.0 * j2s[i])).sqrt()
+            / (2.0 * PI);
+        assert!(5.0 * (300.0 + f1) < 1700.0 && 5.0 * (300.0 - f1) > 1300.0);
+        assert_eq!((margin[i], crossings[i]), (0.0, 2.0), "sample {i}");
+        above += (worst[i] > t_kw) as u64;
+    }
+    assert!(
+        above > 0 && above < worst.len() as u64,
+        "T_KW splits the samples: {above}"
+    );
+    // The exceedance row counts them.
+    let ex = torsim::study::table::read_parquet(&sd.join("exceedance.parquet"), None).unwrap();
+    let names = ex.column("limit_name").unwrap().str().unwrap().clone();
+    let counts = ex.column("exceedances").unwrap().u64().unwrap().clone();
+    let row = names
+        .iter()
+        .position(|x| x == Some("elem_coupling_steady_vibratory_rating"))
+        .expect("the steady range's exceedance row");
+    assert_eq!(counts.get(row), Some(above));
+    // The assessment page's row states the same share.
+    let page = std::fs::read_to_string(report.join("two-inertia-study_assessment.md")).unwrap();
+    let line = page
+        .lines()
+        .find(|l| l.contains("steady vibratory torque over the drive's range"))
+        .unwrap_or_else(|| panic!("no steady row in\n{page}"));
+    let share = above as f64 / worst.len() as f64;
+    assert!(line.contains(&format!("T_KW {t_kw:.0} N m")), "{line}");
+    assert!(
+        line.contains(&format!("{share:.4}")) || line.contains(&format!("{share:.3}")),
+        "{share} in {line}"
+    );
+    assert!(
+        page.contains("separation of every mode from the drive's components"),
+        "{page}"
+    );
+    // `reliability` takes the column as a limit: crude Monte-Carlo of 16 start-ups, whose
+    // failures are the samples above T_KW (its own samples.parquet, recounted).
+    let o = torsim(&[
+        "reliability",
+        scen.to_str().unwrap(),
+        "--limit",
+        &format!("elem_coupling_steady_vibratory_torque_nm>{t_kw}"),
+        "--method",
+        "mc",
+        "--level-samples",
+        "16",
+        "--backend",
+        "cpu",
+        "--out",
+        rel.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: Value =
+        serde_json::from_str(&std::fs::read_to_string(rel.join("reliability.json")).unwrap())
+            .unwrap();
+    let rs = torsim::study::table::read_parquet(&rel.join("samples.parquet"), None).unwrap();
+    let v: Vec<f64> = rs
+        .column("elem_coupling_steady_vibratory_torque_nm")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .iter()
+        .map(|x| x.unwrap())
+        .collect();
+    let k = v.iter().filter(|&&x| x > t_kw).count() as f64;
+    let p = r["p_f"].as_f64().unwrap();
+    assert!(
+        close(p, k / v.len() as f64, 1e-12),
+        "p_f {p}, {k} of {}",
+        v.len()
+    );
+    // The fleet: a unit of this scenario with its study's 12 samples (the same sampler and
+    // seed, so the same trains) gives the study's share above T_KW as `p_steady_vibratory`.
+    let fleet = dir.join("fleet.csv");
+    std::fs::write(
+        &fleet,
+        format!(
+            "unit_id,scenario,samples,coupling_rating_pct\nU1,{},12,130\n",
+            scen.display()
+        ),
+    )
+    .unwrap();
+    let o = torsim(&[
+        "fleet",
+        fleet.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--out",
+        dir.join("fleet").to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let f: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let u = &f["units"][0];
+    assert_eq!(u["p_steady_vibratory"].as_f64(), Some(share), "{u}");
+    assert!(u["p_steady_vibratory_hi"].as_f64().unwrap() > share);
 }

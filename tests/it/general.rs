@@ -625,12 +625,32 @@ fn general_metric_catalog_matches_json_keys() {
         .iter()
         .position(|e| e.name == "hs_coupling")
         .unwrap();
-    let mut el: Vec<String> = torsim::metrics::catalog::ELEMENT
+    use torsim::metrics::catalog::{Needs, ELEMENT, MAIN};
+    let mut el: Vec<String> = ELEMENT
         .iter()
+        .filter(|d| d.needs != Needs::Drive)
         .map(|d| d.key.to_string())
         .collect();
     el.sort();
     assert_eq!(keys(serde_json::to_value(o.elements[hs]).unwrap()), el);
+    // A drive's steady range (a study's sample, `Range::apply`) adds the `Needs::Drive` keys.
+    let mut od = o.clone();
+    torsim::analysis::steady::Range {
+        min_margin_pct: Some(1.0),
+        crossings_in_range: 2,
+        element_worst: vec![(1.0, 2.0); t.elements.len()],
+    }
+    .apply(&mut od);
+    let mut el_all: Vec<String> = ELEMENT.iter().map(|d| d.key.to_string()).collect();
+    el_all.sort();
+    assert_eq!(keys(serde_json::to_value(od.elements[hs]).unwrap()), el_all);
+    let mut main_drive: Vec<String> = MAIN
+        .iter()
+        .filter(|d| d.needs != Needs::Windings)
+        .map(|d| d.key.to_string())
+        .collect();
+    main_drive.sort();
+    assert_eq!(keys(serde_json::to_value(od.metrics).unwrap()), main_drive);
     let cols = torsim::metrics::catalog::columns(&t);
     // 15 main + 6 elements x 7 (torques, twists, steady torque) + hs_coupling's 2 S-N, its
     // largest cycle amplitude and 2 vibratory columns + the main coupling's largest cycle

@@ -27,6 +27,10 @@
 //!   vibratory one: it contributes nothing there.
 //! - The endurance limit is the element's S-N curve's (`[fatigue]` or its own), in referred
 //!   p.u. as the rainflow counts it, reported physical on the element's own shaft.
+//! - The worst value of each element and ring is the grid's largest refined by golden-section
+//!   search between the grid speeds either side of it (a resonance peak spans a few grid
+//!   cells; the grid alone reads it low by up to half a per cent at 401 speeds). The RSS's
+//!   worst is refined the same way; the grid itself is reported as computed.
 
 use crate::error::{invalid, Error, Result};
 use crate::model::coupling::{series, FIT_RANGE_DEG};
@@ -39,6 +43,62 @@ use std::f64::consts::PI;
 
 /// Most grid speeds.
 pub const MAX_POINTS: usize = 100_000;
+
+/// Golden-section steps that refine each worst value between the grid speeds either side of
+/// the grid's largest (the bracket shrinks to 0.618^60 of two grid cells: below a
+/// micro-rpm).
+pub const REFINE_ITERATIONS: usize = 60;
+
+/// Grid speeds of a study's steady range per sample ([`range`]), `torsim vibratory`'s default.
+pub const RANGE_POINTS: usize = 401;
+
+/// What a study's sample of a train on a drive carries beyond its integration (issue 23
+/// item 5): the Campbell diagram's smallest separation and its crossings in the operating
+/// range, and every element's worst steady vibratory torque ([`steady`] at
+/// [`RANGE_POINTS`] speeds, refined). The study puts them into the sample's outcome
+/// ([`Range::apply`]): `drive_min_margin_pct`, `drive_crossings_in_range` and per element
+/// `steady_vibratory_torque_nm`, `steady_vibratory_speed_rpm`, so that `reliability`, the
+/// fleet and the assessment page take them as any column.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Range {
+    /// Smallest separation of any mode below the cut-off from any component over the range [%]
+    /// (`None`: no mode below the cut-off).
+    pub min_margin_pct: Option<f64>,
+    /// Crossings in the operating range.
+    pub crossings_in_range: usize,
+    /// Per element: the worst sum of the components [N m, own shaft] and its speed [rpm].
+    pub element_worst: Vec<(f64, f64)>,
+}
+
+/// The steady range of train `t` on its drive (`None` without one).
+pub fn range(t: &Train) -> Result<Option<Range>> {
+    let Some(d) = t.drive.as_ref() else {
+        return Ok(None);
+    };
+    let c = super::campbell::campbell(t, d)?;
+    let s = steady(t, d, RANGE_POINTS)?;
+    Ok(Some(Range {
+        min_margin_pct: c.separations.iter().map(|x| x.margin_pct).reduce(f64::min),
+        crossings_in_range: c.crossings.iter().filter(|x| x.in_operating_range).count(),
+        element_worst: s
+            .element_summary
+            .iter()
+            .map(|e| (e.worst_sum_nm, e.worst_speed_rpm))
+            .collect(),
+    }))
+}
+
+impl Range {
+    /// Writes the range's columns into a start-up's outcome of the same train.
+    pub fn apply(&self, o: &mut crate::engine::Outcome) {
+        o.metrics.drive_min_margin_pct = self.min_margin_pct;
+        o.metrics.drive_crossings_in_range = Some(self.crossings_in_range as f64);
+        for (m, &(nm, rpm)) in o.elements.iter_mut().zip(&self.element_worst) {
+            m.steady_vibratory_torque_nm = Some(nm);
+            m.steady_vibratory_speed_rpm = Some(rpm);
+        }
+    }
+}
 
 /// One speed of the grid.
 #[derive(Clone, Debug, Serialize)]
@@ -174,9 +234,7 @@ pub fn steady(t: &Train, d: &Drive, points: usize) -> Result<Steady> {
         })
         .collect();
     let (lo, hi) = (d.speed_min_rpm, d.speed_max_rpm);
-    let mut out_points = vec![];
-    for k in 0..points {
-        let speed = lo + (hi - lo) * k as f64 / (points - 1) as f64;
+    let point = |speed: f64| -> Result<SteadyPoint> {
         let t_load = t.motor.load.eval(speed / n_syn) * t.motor.load_torque_scale * tr;
         let steady_nm: Vec<f64> = (0..ne)
             .map(|e| share[e] * t_load / t.element_ratio(e))
@@ -279,22 +337,48 @@ pub fn steady(t: &Train, d: &Drive, points: usize) -> Result<Steady> {
         }
         p.element_rss_nm.iter_mut().for_each(|v| *v = v.sqrt());
         p.ring_rss_deg.iter_mut().for_each(|v| *v = v.sqrt());
-        out_points.push(p);
-    }
-    let worst_of = |g: &dyn Fn(&SteadyPoint) -> f64| -> (f64, f64) {
-        out_points
-            .iter()
-            .map(|p| (g(p), p.speed_rpm))
-            .fold(
+        Ok(p)
+    };
+    let step = (hi - lo) / (points - 1) as f64;
+    let out_points: Vec<SteadyPoint> = (0..points)
+        .map(|k| point(lo + step * k as f64))
+        .collect::<Result<_>>()?;
+    // The worst of `g` over the range: the grid's largest, then refined by golden-section
+    // search over the grid cells either side of it (a resonance peak is a few grid cells
+    // wide at the default 401 speeds: the grid alone reads it up to 0.5 % low).
+    let worst_of =
+        |g: &dyn Fn(&SteadyPoint) -> f64| -> Result<(f64, f64)> {
+            let (mut best, mut at) = out_points.iter().map(|p| (g(p), p.speed_rpm)).fold(
                 (f64::NEG_INFINITY, lo),
                 |a, b| if b.0 > a.0 { b } else { a },
-            )
-    };
+            );
+            let (mut a, mut b) = ((at - step).max(lo), (at + step).min(hi));
+            let r = 0.5 * (5f64.sqrt() - 1.0);
+            let (mut x1, mut x2) = (b - r * (b - a), a + r * (b - a));
+            let (mut f1, mut f2) = (g(&point(x1)?), g(&point(x2)?));
+            for _ in 0..REFINE_ITERATIONS {
+                if f1 >= f2 {
+                    (b, x2, f2) = (x2, x1, f1);
+                    x1 = b - r * (b - a);
+                    f1 = g(&point(x1)?);
+                } else {
+                    (a, x1, f1) = (x1, x2, f2);
+                    x2 = a + r * (b - a);
+                    f2 = g(&point(x2)?);
+                }
+            }
+            for (f, x) in [(f1, x1), (f2, x2)] {
+                if f > best {
+                    (best, at) = (f, x);
+                }
+            }
+            Ok((best, at))
+        };
     let mut element_summary = vec![];
     let mut worst: Option<(String, f64, f64)> = None;
     for (e, el) in t.elements.iter().enumerate() {
-        let (sum, at) = worst_of(&|p| p.element_sum_nm[e]);
-        let (rss, _) = worst_of(&|p| p.element_rss_nm[e]);
+        let (sum, at) = worst_of(&|p| p.element_sum_nm[e])?;
+        let (rss, _) = worst_of(&|p| p.element_rss_nm[e])?;
         let fatigue = if e == t.main_coupling {
             Some(&t.fatigue)
         } else {
@@ -328,14 +412,14 @@ pub fn steady(t: &Train, d: &Drive, points: usize) -> Result<Steady> {
         .iter()
         .enumerate()
         .map(|(r, ring)| {
-            let (sum, at) = worst_of(&|p| p.ring_sum_deg[r]);
-            RingSteady {
+            let (sum, at) = worst_of(&|p| p.ring_sum_deg[r])?;
+            Ok(RingSteady {
                 name: ring.name.clone(),
                 worst_sum_deg: sum,
                 worst_speed_rpm: at,
-            }
+            })
         })
-        .collect();
+        .collect::<Result<_>>()?;
     let pass = element_summary.iter().all(|e| e.ok);
     Ok(Steady {
         rated_torque_nm: tr,

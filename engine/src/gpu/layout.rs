@@ -24,6 +24,7 @@
 //! run in groups of samples that share it.
 
 use super::Precision;
+use crate::model::drive::{MAX_RAMP_COMPONENTS as RC, MAX_RAMP_POINTS as RP};
 use crate::model::machine::STAR_STAGE;
 use crate::model::params::{
     switch, SolverParams, AXIS_WINDINGS, LOAD_TANH_SPEED, MAX_COUPLINGS, MAX_EVENTS, MAX_FATIGUE,
@@ -291,6 +292,31 @@ gpu_struct! {
         pub transient_threshold: R,
         /// Rubber fit range [rad].
         pub fit_range_rad: R,
+        /// A drive's ramp ([`crate::model::params::DriveParams`]; zero without one): the
+        /// reference at `t = 0` [rad/s].
+        pub drive_w_from: R,
+        /// The reference's acceleration on the ramp [rad/s^2].
+        pub drive_alpha: R,
+        /// The ramp's duration [s].
+        pub drive_t_ramp: R,
+        /// The speed loop's `K_p` [N m s/rad].
+        pub drive_kp: R,
+        /// The speed loop's `K_i` [N m/rad].
+        pub drive_ki: R,
+        /// The loop's integral at `t = 0` [rad].
+        pub drive_z0: R,
+        /// Each component's `a_c` [rad/s].
+        pub drive_a: [R; RC],
+        /// Each component's `b_c` [-].
+        pub drive_b: [R; RC],
+        /// Each component's amplitude table: speeds [rad/s] ascending.
+        pub drive_amp_w: [[R; RP]; RC],
+        /// ... and amplitudes [N m].
+        pub drive_amp_nm: [[R; RP]; RC],
+        /// The start's twists per node (referred) [rad].
+        pub drive_init_q: [R; MAX_NODES],
+        /// The start's polynomial rubber shares [rad].
+        pub drive_init_d: [R; MAX_COUPLINGS],
         /// Coupling slots: `COUPLING_POLY` or 0.
         pub coupling_flags: [u32; MAX_COUPLINGS],
         /// Newton iteration bound.
@@ -306,6 +332,8 @@ gpu_struct! {
         /// Average-acceleration solves a step (`SolverParams::stages`: 1, or 5 for the
         /// composed step).
         pub stages: u32,
+        /// A drive's amplitude tables: points in use per component.
+        pub drive_n_pts: [u32; RC],
     }
 }
 
@@ -397,8 +425,12 @@ gpu_struct! {
         pub w0_c: R,
         /// ... and the motor acceleration [rad/s^2].
         pub a0_c: R,
-        /// Padding (keeps the float count even).
-        pub pad_f: R,
+        /// A drive's speed loop: its integral `z = int (w_ref - w_rigid) dt` [rad].
+        pub drive_z: R,
+        /// A drive's components' phases, wrapped, split: high parts [rad].
+        pub drive_hi: [R; RC],
+        /// ... and low parts [rad].
+        pub drive_lo: [R; RC],
         /// Per node: whether a turning point exists.
         pub has_turn: [u32; MAX_NODES],
         /// Per element: the pending extremum's kind (1 a maximum, -1 a minimum, 0 none).
@@ -655,6 +687,9 @@ pub struct Topology {
     /// 1: the start-up has switchings (`[[event]]`s, `field_apply` included): the loop that
     /// takes them is compiled in.
     pub wind_switches: u32,
+    /// A drive's ramp (`[drive.ramp]`): its components in use (their loops unrolled), 0
+    /// without a drive (none of its code compiled in).
+    pub drive: u32,
 }
 
 impl Topology {
@@ -720,6 +755,12 @@ impl Topology {
                 })) as u32,
             wind_star: (p.has_windings && w_modes().any(|m| m & switch::STAR_STAGE != 0)) as u32,
             wind_switches: (p.has_windings && w.n_switches > 0) as u32,
+            drive: if p.has_drive {
+                // At least one: a ramp without components still runs its speed loop.
+                (p.drive.n_comp as u32).max(1)
+            } else {
+                0
+            },
         }
     }
 
@@ -738,6 +779,7 @@ impl Topology {
             ("WIND_FAULT".to_string(), self.wind_fault as f64),
             ("WIND_STAR".to_string(), self.wind_star as f64),
             ("WIND_SWITCHES".to_string(), self.wind_switches as f64),
+            ("DRIVE".to_string(), self.drive as f64),
         ];
         for (i, &d) in self.node.iter().enumerate() {
             c.push((format!("TOPO_{i}"), d as f64));
@@ -813,6 +855,18 @@ impl<R: DeviceFloat> GpuParams<R> {
             a_ref: p.a_ref,
             transient_threshold: p.transient_threshold,
             fit_range_rad: p.fit_range_rad,
+            drive_w_from: p.drive.w_from,
+            drive_alpha: p.drive.alpha,
+            drive_t_ramp: p.drive.t_ramp,
+            drive_kp: p.drive.kp,
+            drive_ki: p.drive.ki,
+            drive_z0: p.drive.z0,
+            drive_a: p.drive.a,
+            drive_b: p.drive.b,
+            drive_amp_w: p.drive.amp_w,
+            drive_amp_nm: p.drive.amp_nm,
+            drive_init_q: p.drive.init_q,
+            drive_init_d: p.drive.init_d,
             coupling_flags: std::array::from_fn(|s| {
                 if s < p.n_couplings && cp[s].polynomial {
                     COUPLING_POLY
@@ -826,6 +880,7 @@ impl<R: DeviceFloat> GpuParams<R> {
             levels: p.levels,
             level0: p.level0,
             stages: p.stages,
+            drive_n_pts: p.drive.n_pts.map(|n| n as u32),
         })
     }
 }
@@ -1356,6 +1411,8 @@ pub fn params_wgsl(precision: Precision) -> String {
     );
     s.push_str("override WIND_FAULT: u32 = 1u;\noverride WIND_STAR: u32 = 1u;\n");
     s.push_str("override WIND_SWITCHES: u32 = 1u;\n");
+    s.push_str("// A drive's ramp ([drive.ramp]): its components in use, 0 without a drive.\n");
+    s.push_str("override DRIVE: u32 = 0u;\n");
     for i in 0..MAX_NODES {
         let default = if i == 1 {
             TOPO_COUPLING | TOPO_LOADED

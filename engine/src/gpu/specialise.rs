@@ -16,7 +16,7 @@
 use super::layout::Topology;
 
 /// The loop bounds that are topology constants, and their values.
-pub const BOUNDS: [&str; 4] = ["N_NODES", "N_TRAIN", "N_COUPLINGS", "N_FATIGUE"];
+pub const BOUNDS: [&str; 5] = ["N_NODES", "N_TRAIN", "N_COUPLINGS", "N_FATIGUE", "DRIVE"];
 
 fn bound_value(name: &str, topo: &Topology) -> Option<u32> {
     match name {
@@ -26,6 +26,7 @@ fn bound_value(name: &str, topo: &Topology) -> Option<u32> {
         "N_TRAIN" => Some(topo.n_train),
         "N_COUPLINGS" => Some(topo.n_couplings),
         "N_FATIGUE" => Some(topo.n_fatigue),
+        "DRIVE" => Some(topo.drive),
         _ => None,
     }
 }

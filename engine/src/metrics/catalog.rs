@@ -77,6 +77,8 @@ pub enum Needs {
     Vibratory,
     /// A main metric of a motor modelled by its windings (SPEC.md 9.5).
     Windings,
+    /// A train on a drive (`[drive]`): its steady range (issue 23, a study's sample).
+    Drive,
 }
 
 /// What an element has, for its columns ([`Needs`]).
@@ -88,6 +90,8 @@ pub struct Has {
     pub rainflow: bool,
     /// A vibratory rating.
     pub vibratory: bool,
+    /// A drive (`[drive]`).
+    pub drive: bool,
 }
 
 impl Has {
@@ -98,6 +102,7 @@ impl Has {
             Needs::Rainflow => self.rainflow,
             Needs::Vibratory => self.vibratory,
             Needs::Windings => false,
+            Needs::Drive => self.drive,
         }
     }
 }
@@ -147,7 +152,7 @@ const LOW_PU: Check = Check::PerUnit(Some(5e-3));
 const REPORT: Check = Check::Relative(None);
 
 /// SPEC.md section 5: the start-up's metrics, for the main coupling.
-pub const MAIN: [Def<Metrics>; 18] = [
+pub const MAIN: [Def<Metrics>; 20] = [
     num(
         "max_pp_deflection_deg",
         "deg",
@@ -284,10 +289,28 @@ pub const MAIN: [Def<Metrics>; 18] = [
         doc: "smallest terminal voltage over the rated peak phase voltage",
         get: |m| Value::Num(m.min_terminal_voltage_pu),
     },
+    Def {
+        key: "drive_min_margin_pct",
+        unit: "%",
+        flag: false,
+        check: Check::Not,
+        needs: Needs::Drive,
+        doc: "smallest separation of any mode from any drive component over the operating range (0: a crossing in it)",
+        get: |m| Value::Num(m.drive_min_margin_pct),
+    },
+    Def {
+        key: "drive_crossings_in_range",
+        unit: "1",
+        flag: false,
+        check: Check::Not,
+        needs: Needs::Drive,
+        doc: "crossings of a mode by a drive component in the operating range",
+        get: |m| Value::Num(m.drive_crossings_in_range),
+    },
 ];
 
 /// SPEC.md section 8.4: per train element.
-pub const ELEMENT: [Def<ElementMetrics>; 12] = [
+pub const ELEMENT: [Def<ElementMetrics>; 14] = [
     num(
         "max_pp_twist_deg",
         "deg",
@@ -382,6 +405,24 @@ pub const ELEMENT: [Def<ElementMetrics>; 12] = [
         doc: "their share of the element's rainflow cycles",
         get: |m| Value::Num(m.vibratory_share),
     },
+    Def {
+        key: "steady_vibratory_torque_nm",
+        unit: "N m",
+        flag: false,
+        check: Check::Not,
+        needs: Needs::Drive,
+        doc: "worst steady vibratory torque over the drive's operating range (components in phase) on the element's own shaft",
+        get: |m| Value::Num(m.steady_vibratory_torque_nm),
+    },
+    Def {
+        key: "steady_vibratory_speed_rpm",
+        unit: "rpm",
+        flag: false,
+        check: Check::Not,
+        needs: Needs::Drive,
+        doc: "the motor speed where it is worst",
+        get: |m| Value::Num(m.steady_vibratory_speed_rpm),
+    },
 ];
 
 /// SPEC.md section 8.4: per ring.
@@ -416,7 +457,7 @@ pub fn main_value(m: &Metrics, key: &str) -> Value {
 /// in output order.
 pub fn main_keys(windings: bool) -> impl Iterator<Item = &'static str> {
     MAIN.iter()
-        .filter(move |d| windings || d.needs != Needs::Windings)
+        .filter(move |d| (windings || d.needs != Needs::Windings) && d.needs != Needs::Drive)
         .map(|d| d.key)
 }
 
@@ -503,6 +544,7 @@ impl Column {
 /// the largest cycle amplitude where it has a rainflow count; the vibratory counts where it
 /// has a vibratory rating), then each ring's.
 pub fn columns(train: &Train) -> Vec<Column> {
+    let drive = train.drive.is_some();
     columns_of(
         train.elements.iter().enumerate().map(|(e, el)| {
             let vibratory = el.ratings.vibratory_torque_nm.is_some();
@@ -513,11 +555,13 @@ pub fn columns(train: &Train) -> Vec<Column> {
                     sn_curve,
                     rainflow: e == train.main_coupling || sn_curve || vibratory,
                     vibratory,
+                    drive,
                 },
             )
         }),
         train.rings.iter().map(|r| r.name.clone()),
         train.motor.windings.is_some(),
+        drive,
         train
             .motor
             .windings
@@ -538,27 +582,35 @@ pub fn columns_by_index(o: &Outcome) -> Vec<Column> {
                     sn_curve: e.fatigue_damage.is_some(),
                     rainflow: e.max_cycle_amplitude_nm.is_some(),
                     vibratory: e.vibratory_cycles.is_some(),
+                    drive: e.steady_vibratory_torque_nm.is_some(),
                 },
             )
         }),
         (0..o.rings.len()).map(|i| i.to_string()),
         o.metrics.max_airgap_torque_pct.is_some(),
+        o.metrics.drive_min_margin_pct.is_some(),
         (0..o.events.len()).map(|e| e.to_string()),
     )
 }
 
 /// The columns of elements `(name, what it has)`, rings `name` and events `name`, in that
-/// order after the main metrics (section 9.5's where the motor is modelled by its windings):
-/// an event's are `event_<event>_elem_<element>_<key>` for every element.
+/// order after the main metrics (section 9.5's where the motor is modelled by its windings,
+/// the steady range's on a drive): an event's are `event_<event>_elem_<element>_<key>` for
+/// every element.
 fn columns_of(
     elements: impl Iterator<Item = (String, Has)>,
     rings: impl Iterator<Item = String>,
     windings: bool,
+    drive: bool,
     events: impl Iterator<Item = String>,
 ) -> Vec<Column> {
     let mut out: Vec<Column> = MAIN
         .iter()
-        .filter(|d| windings || d.needs != Needs::Windings)
+        .filter(|d| match d.needs {
+            Needs::Windings => windings,
+            Needs::Drive => drive,
+            _ => true,
+        })
         .map(|d| Column {
             name: d.key.to_string(),
             source: Source::Main(d),

@@ -111,6 +111,15 @@ pub struct Metrics {
     /// Smallest terminal voltage over the rated peak phase voltage [p.u.] (windings).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub min_terminal_voltage_pu: Option<f64>,
+    /// A train on a drive (`[drive]`, a study's sample): the smallest API 617 separation of
+    /// any mode from any of the drive's components over the operating range [%] (0 where a
+    /// line crosses a mode in the range; `analysis::steady::range`). Absent without a drive
+    /// and outside a study.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub drive_min_margin_pct: Option<f64>,
+    /// ... and the number of its crossings in the operating range.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub drive_crossings_in_range: Option<f64>,
 }
 
 /// The SPEC.md section 8.4 metrics of one train element.
@@ -149,6 +158,14 @@ pub struct ElementMetrics {
     /// Their share of the element's rainflow cycles (0 when none counted).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub vibratory_share: Option<f64>,
+    /// A train on a drive (a study's sample): the worst steady vibratory torque over the
+    /// operating range, the components summed in phase, on the element's own shaft [N m
+    /// amplitude] (`analysis::steady::range`). Absent without a drive and outside a study.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub steady_vibratory_torque_nm: Option<f64>,
+    /// ... and the motor speed where it is worst [rpm].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub steady_vibratory_speed_rpm: Option<f64>,
 }
 
 /// The SPEC.md section 8.4 metric of one ring.
@@ -304,6 +321,8 @@ impl Accumulated {
                         0.0
                     }
                 }),
+                steady_vibratory_torque_nm: None,
+                steady_vibratory_speed_rpm: None,
             }
         };
         let elements: Vec<ElementMetrics> = p.train_elements().map(|i| el(i - 1)).collect();
@@ -351,6 +370,8 @@ impl Accumulated {
                 .electrical
                 .as_ref()
                 .map(|e| e.min_terminal_voltage_v / p.windings.voltage_base.f64()),
+            drive_min_margin_pct: None,
+            drive_crossings_in_range: None,
         };
         let events = self.electrical.map_or(vec![], |e| {
             e.event_max_torque_nm

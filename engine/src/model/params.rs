@@ -671,24 +671,28 @@ impl<F: Real> DriveParams<F> {
         ys[n - 1]
     }
 
-    /// Component `c`'s phase advance from `t0` to `t1`, `int |a_c + b_c w_ref| dt` [rad]
-    /// (`t1 < t0`: negative, a composed step's backward substep), exact: the integrand is
-    /// piecewise linear, split where the reference stops and where it folds at zero.
+    /// Component `c`'s phase advance over the `h` seconds from `t0`, `int |a_c + b_c w_ref| dt`
+    /// [rad] (`h < 0`: negative, a composed step's backward substep), exact: the integrand is
+    /// piecewise linear, split where the reference stops and where it folds at zero. The
+    /// step's length is `h` itself, not a difference of two instants: in `f32` an instant of
+    /// tens of seconds carries an ulp of a few microseconds, which a difference would put
+    /// into every step's advance (a random walk of the phase), while the instant only sets
+    /// the frequency read.
     #[inline(always)]
-    pub fn phase_advance(&self, c: usize, t0: F, t1: F) -> F {
+    pub fn phase_advance(&self, c: usize, t0: F, h: F) -> F {
         let tr = self.t_ramp;
-        if (t0 - tr) * (t1 - tr) < F::zero() {
-            return self.linear_advance(c, t0, tr) + self.linear_advance(c, tr, t1);
+        if (t0 - tr) * (t0 + h - tr) < F::zero() {
+            let h1 = tr - t0;
+            return self.linear_advance(c, t0, h1) + self.linear_advance(c, tr, h - h1);
         }
-        self.linear_advance(c, t0, t1)
+        self.linear_advance(c, t0, h)
     }
 
     /// [`DriveParams::phase_advance`] over an interval on which the reference is linear.
     #[inline(always)]
-    fn linear_advance(&self, c: usize, t0: F, t1: F) -> F {
+    fn linear_advance(&self, c: usize, t0: F, h: F) -> F {
         let g0 = self.a[c] + self.b[c] * self.w_ref(t0);
-        let g1 = self.a[c] + self.b[c] * self.w_ref(t1);
-        let h = t1 - t0;
+        let g1 = self.a[c] + self.b[c] * self.w_ref(t0 + h);
         let half = F::c(0.5);
         if g0 * g1 >= F::zero() {
             h * half * (g0.abs() + g1.abs())

@@ -120,7 +120,7 @@ impl Scenario {
 }
 
 /// The built-in presets: `(name, TOML text)`.
-pub const PRESETS: [(&str, &str); 16] = [
+pub const PRESETS: [(&str, &str); 18] = [
     (
         "paper-fig08",
         include_str!("../../../scenarios/paper-fig08.toml"),
@@ -184,5 +184,13 @@ pub const PRESETS: [(&str, &str); 16] = [
     (
         "induction-star-delta",
         include_str!("../../../scenarios/induction-star-delta.toml"),
+    ),
+    (
+        "lci-compressor-ramp",
+        include_str!("../../../scenarios/lci-compressor-ramp.toml"),
+    ),
+    (
+        "pwm-compressor-ramp",
+        include_str!("../../../scenarios/pwm-compressor-ramp.toml"),
     ),
 ];

@@ -976,26 +976,27 @@ impl<F: Real, O: Observer<F>, const N: usize> Run<'_, F, O, N> {
         t
     }
 
-    /// A drive's pulsating torque at `t1`, `sum_c A_c(w_ref(t1)) sin(phi_c(t1))`, from the
-    /// phases at the step's start `t0` [N m] ([`crate::model::params::DriveParams`]).
+    /// A drive's pulsating torque `h` seconds after the step's start `t0`,
+    /// `sum_c A_c(w_ref) sin(phi_c)`, from the phases at `t0` [N m]
+    /// ([`crate::model::params::DriveParams`]).
     #[inline(always)]
-    fn drive_force(&self, t0: F, t1: F) -> F {
+    fn drive_force(&self, t0: F, h: F) -> F {
         let d = &self.p.drive;
-        let w = d.w_ref(t1);
+        let w = d.w_ref(t0 + h);
         let mut f = F::zero();
         for c in 0..d.n_comp {
-            let ph = (self.drv_hi[c] + self.drv_lo[c]) + d.phase_advance(c, t0, t1);
+            let ph = (self.drv_hi[c] + self.drv_lo[c]) + d.phase_advance(c, t0, h);
             f = f + d.amplitude(c, w) * ln::sin_cos(ph).0;
         }
         f
     }
 
-    /// Advances a drive's phases over the accepted step from `t0` to `t1`.
+    /// Advances a drive's phases over the accepted step of `h` seconds from `t0`.
     #[inline(always)]
-    fn drive_advance(&mut self, t0: F, t1: F) {
+    fn drive_advance(&mut self, t0: F, h: F) {
         let d = &self.p.drive;
         for c in 0..d.n_comp {
-            let inc = d.phase_advance(c, t0, t1);
+            let inc = d.phase_advance(c, t0, h);
             advance_phase::<F>(true, &mut self.drv_hi[c], &mut self.drv_lo[c], inc);
         }
     }
@@ -1287,14 +1288,14 @@ fn drive_at<T: ln::Num, O: Observer<T::S>, const N: usize, const K: usize>(
         let t0 = r.drive_time();
         t0s[l] = t0;
         for (k, c) in fractions.iter().enumerate() {
-            let t = t0 + T::S::c(*c) * r.dt;
-            out[k].0.set_lane(l, r.p.drive.w_ref(t));
+            let h = T::S::c(*c) * r.dt;
+            out[k].0.set_lane(l, r.p.drive.w_ref(t0 + h));
             out[k].1.set_lane(
                 l,
                 if *c == 0.0 {
                     zero
                 } else {
-                    r.drive_force(t0, t)
+                    r.drive_force(t0, h)
                 },
             );
         }
@@ -1660,7 +1661,7 @@ pub(super) fn step<T, O, D, const N: usize, P>(
             continue;
         }
         if p0.has_drive {
-            r.drive_advance(t0s[l], t0s[l] + r.dt);
+            r.drive_advance(t0s[l], r.dt);
         }
         // The increments the observer sees: the step's (a composed step's sum, in `dq_c`).
         let mut dq_c;
@@ -1974,7 +1975,7 @@ fn step_rk4<T, O, D, const N: usize, P>(
         }
         let dt = r.dt;
         if p0.has_drive {
-            r.drive_advance(t0s[l], t0s[l] + dt);
+            r.drive_advance(t0s[l], dt);
         }
         r.ticks += 1;
         let t = T::S::from_u64(r.ticks).unwrap_or(T::S::c(0.0)) * r.dt_q;

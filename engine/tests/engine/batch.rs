@@ -128,10 +128,12 @@ fn preset_names() -> Vec<&'static str> {
 fn presets_agree(step_control: &str) {
     let mut overall = 0.0f64;
     for name in preset_names() {
-        let windings = Scenario::preset(name).unwrap().motor.model.is_some();
-        if windings && step_control == "adaptive" {
-            // A motor modelled by its windings runs fixed steps in this version (the
-            // scenario refuses adaptive ones).
+        let sc = Scenario::preset(name).unwrap();
+        let windings = sc.motor.model.is_some();
+        let ramp = sc.drive.as_ref().is_some_and(|d| d.ramp.is_some());
+        if (windings || ramp) && step_control == "adaptive" {
+            // A motor modelled by its windings, and a drive's ramp, run fixed steps in this
+            // version (the scenario refuses adaptive ones).
             continue;
         }
         let params = samples(name, step_control, SAMPLES);

@@ -25,6 +25,13 @@
 //! The f64 variant of the kernel (where the adapter offers `SHADER_F64`) agrees with the CPU
 //! reference to 1e-6 relative on the presets and on every value of the 8-node tree.
 //!
+//! A drive's ramp (`[drive.ramp]`, issue 23): on 16 samples jittered by +-10 % around each ramp
+//! preset (`lci-compressor-ramp`, the paper's two-inertia train on an LCI; and
+//! `pwm-compressor-ramp`, a 4-node geared train on a PWM inverter), the catalog's tolerances on
+//! every metric of every element, in f32 against the CPU f64 reference, and to 1e-6 in f64; and
+//! the same for the Newmark kernel at the paper's step form (`newmark` at 0.125 ms on the LCI
+//! ramp: the loop's integral by the trapezoidal rule, Newton's motor row at its slope).
+//!
 //! Without an adapter the GPU tests print a skip line, unless `TORSIM_REQUIRE_GPU=1` (set by
 //! `.ci/run`), where they fail.
 
@@ -527,6 +534,63 @@ fn gpu_f64_agrees_with_cpu_f64_to_1e6() {
         }
     }
     eprintln!("gpu-f64 general-8node: every element, ring and fatigue slot within {worst:.3e}");
+}
+
+/// Samples per ramp preset (a ramp is 97,000 to 120,000 steps: 16 keep the test to about a
+/// minute on lavapipe, f32 and f64 together).
+const RAMP_SAMPLES: usize = 16;
+
+fn ramp_batch(preset: &str, integrator: Option<(&str, f64)>) -> Vec<SolverParams<f64>> {
+    let mut sc = Scenario::preset(preset).unwrap();
+    if let Some((name, dt)) = integrator {
+        sc.simulation.integrator = name.into();
+        sc.simulation.dt_s = dt;
+    }
+    let trains = jittered_trains(&sc, RAMP_SAMPLES, 0.1, 7).unwrap();
+    trains.iter().map(SolverParams::from_train).collect()
+}
+
+#[test]
+fn gpu_agrees_with_cpu_f64_on_the_ramp_presets() {
+    let Some(g) = gpu() else { return };
+    let g64 = gpu_f64();
+    let cases = [
+        ("lci-compressor-ramp", None),
+        ("pwm-compressor-ramp", None),
+        ("lci-compressor-ramp", Some(("newmark", 1.25e-4))),
+    ];
+    for (preset, integrator) in cases {
+        let label = match integrator {
+            Some((name, _)) => format!("{preset} ({name})"),
+            None => preset.to_string(),
+        };
+        let params = ramp_batch(preset, integrator);
+        assert!(params.iter().all(|p| p.has_drive), "{label}: a ramp");
+        let reference = CpuF64.run(&params).unwrap();
+        assert!(
+            reference.iter().all(|o| o.status == Status::Ok),
+            "{label}: every reference ramp runs to its end"
+        );
+        let other = g.run(&params).unwrap();
+        // The catalog's tolerances: the same contract as every preset's (SAMPLES / 200 of the
+        // ill-conditioned allowance is 5; a ramp has no pull-in or crossing time to be so).
+        let ill = probe_all(&params, &reference, &other, 5e-3);
+        let r = compare(&reference, &other, &ill);
+        print_report("gpu", &label, &r);
+        assert!(
+            r.ill_conditioned.is_empty(),
+            "{label}: {:?}",
+            r.ill_conditioned
+        );
+        assert!(r.pass, "gpu {label}: cross-check failed");
+        if let Some(g64) = &g64 {
+            let other = g64.run(&params).unwrap();
+            let r =
+                torsim_engine::crosscheck::with_tolerance(compare(&reference, &other, &[]), 1e-6);
+            print_report("gpu-f64", &label, &r);
+            assert!(r.pass, "gpu-f64 {label}");
+        }
+    }
 }
 
 /// The winding-model presets (SPEC.md 9): a synchronous and an induction motor's start, a

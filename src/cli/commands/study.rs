@@ -204,7 +204,13 @@ pub(super) fn print_study(out: &Path, r: &crate::study::RunReport, json_out: boo
         println!(
             "P({} {} {} {}) = {} (95 % CI {} to {}; {} of {})",
             e.metric,
-            if e.limit == "separation_margin" || e.limit == "required_starts" {
+            if [
+                "separation_margin",
+                "required_starts",
+                "drive_separation_margin"
+            ]
+            .contains(&e.limit.as_str())
+            {
                 "<"
             } else {
                 ">"
