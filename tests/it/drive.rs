@@ -319,25 +319,10 @@ fn vibratory_torque_of_a_two_inertia_train_equals_its_closed_form() {
     let d = t.drive.as_ref().unwrap();
     let s = torsim::analysis::steady(&t, d, 81).unwrap();
     let tr = s.rated_torque_nm;
-    // SPEC.md 2's data: J1, J2; the gear and the rubber in series; C = K_R / (M w) with the
-    // floor, the gear damper rigid (the rubber's damping alone).
-    let (j1, j2, kg, kr, mag) = (139.0, 224.0, 9.77e7, 0.47e6, 2.5);
-    let k = 1.0 / (1.0 / kg + 1.0 / kr);
-    // The coupling's torque amplitude at motor speed `n` [rpm], in closed form.
-    let expect_at = |n: f64| -> f64 {
-        let fm = 2.0 * n / 60.0;
-        let f = (300.0 - 6.0 * fm).abs();
-        if f == 0.0 {
-            return 0.0;
-        }
-        let w = 2.0 * PI * f;
-        let c = kr / (mag * w.max(2.0 * PI));
-        // [z - w^2 J1, -z; -z, z - w^2 J2] X = [F, 0] by Cramer's rule; T = z (X1 - X2).
-        let z = nalgebra::Complex::new(k, w * c);
-        let det = (z - w * w * j1) * (z - w * w * j2) - z * z;
-        let twist = 0.01 * tr * (-w * w * j2) / det;
-        (z * twist).norm()
-    };
+    // The coupling's torque amplitude at motor speed `n` [rpm], in closed form
+    // ([`two_inertia_torque`]: SPEC.md 2's J1, J2, the gear and the rubber in series,
+    // C = K_R / (M w) with the floor, the gear damper rigid).
+    let expect_at = |n: f64| two_inertia_torque(n, 224.0, 1.0, tr);
     let mut peak: (f64, f64) = (0.0, 0.0);
     for p in &s.points {
         let fm = 2.0 * p.speed_rpm / 60.0;
@@ -960,7 +945,8 @@ fn a_study_of_a_ramp_varies_the_components_amplitude_and_warns_of_no_pull_in() {
 
 /// The coupling's steady torque amplitude of the two-inertia train (compressor inertia `j2`)
 /// under one LCI component `|300 - 6 f_m|` of `amp_pct` % rated, at motor speed `n` [rpm], in
-/// closed form (the magnifier `M` = 2.5, the floor 1 Hz; `tr` the rated torque).
+/// closed form (the magnifier `M` = 2.5, the floor 1 Hz; `tr` the rated torque):
+/// `[z - w^2 J1, -z; -z, z - w^2 J2] X = [F, 0]` by Cramer's rule, `T = z (X1 - X2)`.
 fn two_inertia_torque(n: f64, j2: f64, amp_pct: f64, tr: f64) -> f64 {
     let (j1, kg, kr, mag) = (139.0, 9.77e7, 0.47e6, 2.5);
     let k = 1.0 / (1.0 / kg + 1.0 / kr);
