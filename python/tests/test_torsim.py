@@ -110,11 +110,14 @@ def test_campbell_equals_the_cli(tmp_path):
     v = torsim.vibratory(toml, points=21)
     assert v == cli_json("vibratory", str(path), "--points", "21")
     # The coupling's worst amplitude is the largest of its grid values refined between the
-    # grid speeds either side of it: at least the grid's, within one grid cell (40 rpm).
+    # grid speeds either side of it: at least the grid's, within one grid cell (40 rpm) of a
+    # grid speed that attains it (the two crossings, 1440 and 1560 rpm on this grid, tie:
+    # both give |300 - 6 f_m| = 12 Hz).
     e = v["steady"]["element_summary"][0]
-    grid = max((p["element_sum_nm"][0], p["speed_rpm"]) for p in v["steady"]["points"])
-    assert e["worst_sum_nm"] >= grid[0]
-    assert abs(e["worst_speed_rpm"] - grid[1]) <= 40.0
+    top = max(p["element_sum_nm"][0] for p in v["steady"]["points"])
+    at = [p["speed_rpm"] for p in v["steady"]["points"] if p["element_sum_nm"][0] == top]
+    assert e["worst_sum_nm"] >= top
+    assert min(abs(e["worst_speed_rpm"] - n) for n in at) <= 40.0
     with pytest.raises(torsim.ScenarioError, match="points"):
         torsim.vibratory(toml, points=1)
 
